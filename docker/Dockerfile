@@ -1,0 +1,109 @@
+# otoc-server container image (issue 5).
+#
+#   docker build -f docker/Dockerfile -t otoc .            (from the repository root)
+#   docker run -d -p 127.0.0.1:8080:8080 -v otoc-data:/var/lib/otoc otoc
+#
+# Build arguments:
+#   BASE_IMAGE  Debian 12 image for both stages (default debian:bookworm-slim); point it
+#               at a local image where no registry can be reached (docker/test.sh makes one
+#               with debootstrap).
+#   RUN_TESTS   1 (default) runs the unit tests in the build stage; 0 skips them.
+#   CTEST_EXCLUDE  regex of CTest names left out in the build stage (browser tests).
+#
+# The dashboard's npm package (uPlot) is taken from static/node_modules when the build
+# context has it (scripts/setup.sh installs it there); otherwise the build stage runs
+# `npm ci` with Debian's node, which needs the npm registry.
+ARG BASE_IMAGE=debian:bookworm-slim
+
+########################################################################## build stage
+FROM ${BASE_IMAGE} AS build
+ARG DEBIAN_FRONTEND=noninteractive
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends \
+      build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev \
+      libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev \
+ && rm -rf /var/lib/apt/lists/*
+
+WORKDIR /src
+# Sources only (see .dockerignore): editing static/ or docker/ keeps the compile cached.
+COPY CMakeLists.txt ./
+COPY cmake cmake
+COPY core core
+COPY codec codec
+COPY cli cli
+COPY server server
+COPY tests tests
+
+RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release \
+ && cmake --build build -j"$(nproc)"
+
+ARG RUN_TESTS=1
+ARG CTEST_EXCLUDE=e2e|browser|chromium
+RUN if [ "$RUN_TESTS" = 1 ]; then \
+      cd build && ctest --output-on-failure -j"$(nproc)" -E "$CTEST_EXCLUDE"; \
+    else echo "build: unit tests skipped (RUN_TESTS=$RUN_TESTS)"; fi
+
+# Stage the payload: stripped binaries, and the Debian packages that own every shared
+# library they load, so the runtime stage installs exactly those (nothing hand-listed).
+RUN set -eu; mkdir -p /out/bin; \
+    for b in otoc otoc-server; do \
+      test -x "build/bin/$b" || { echo "build: build/bin/$b missing" >&2; exit 1; }; \
+      strip -o "/out/bin/$b" "build/bin/$b"; \
+    done; \
+    ldd /out/bin/* | awk '$2 == "=>" && $3 ~ /^\// {print $3}' | sort -u | while read -r lib; do \
+      real=$(readlink -f "$lib"); \
+      for p in "$lib" "$real" "${real#/usr}" "/usr$lib"; do \
+        if pkg=$(dpkg -S "$p" 2>/dev/null); then echo "${pkg%%:*}"; break; fi; \
+      done || true; \
+    done | sed 's/,.*//' | sort -u > /out/runtime-packages; \
+    echo "build: runtime packages: $(tr '\n' ' ' < /out/runtime-packages)"; \
+    test -s /out/runtime-packages
+
+# The dashboard with its one npm package.
+COPY static /src/static
+RUN set -eu; cd /src/static; \
+    if [ -f package.json ] && [ ! -f node_modules/uplot/package.json ]; then \
+      echo "build: static/node_modules not in the build context, running npm ci"; \
+      apt-get update; \
+      apt-get install -y --no-install-recommends nodejs npm ca-certificates; \
+      npm ci --no-audit --no-fund --loglevel=error --omit=dev; \
+    fi; \
+    mkdir -p /out/static; \
+    tar -c --exclude=./node_modules --exclude=./package.json --exclude=./package-lock.json . \
+      | tar -x -C /out/static; \
+    if [ -d node_modules/uplot ]; then \
+      mkdir -p /out/static/node_modules; \
+      cp -a node_modules/uplot /out/static/node_modules/; \
+    fi
+
+######################################################################## runtime stage
+FROM ${BASE_IMAGE} AS runtime
+ARG DEBIAN_FRONTEND=noninteractive
+COPY --from=build /out/runtime-packages /tmp/runtime-packages
+RUN apt-get update \
+ && apt-get install -y --no-install-recommends $(cat /tmp/runtime-packages) \
+ && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /var/log/apt /var/log/dpkg.log /tmp/runtime-packages \
+ && useradd --system --uid 10001 --user-group --home-dir /var/lib/otoc --no-create-home \
+      --shell /usr/sbin/nologin otoc \
+ && install -d -o otoc -g otoc -m 0750 /var/lib/otoc
+
+COPY --from=build /out/bin/ /usr/local/bin/
+COPY --from=build /out/static/ /usr/share/otoc/static/
+
+ENV OTOC_HOST=0.0.0.0 \
+    OTOC_PORT=8080 \
+    OTOC_DATA_DIR=/var/lib/otoc \
+    OTOC_STATIC_DIR=/usr/share/otoc/static
+
+USER otoc:otoc
+WORKDIR /var/lib/otoc
+VOLUME ["/var/lib/otoc"]
+EXPOSE 8080
+
+# No curl in the image: bash's /dev/tcp asks the server itself, on the port it listens on.
+HEALTHCHECK --interval=10s --timeout=3s --start-period=5s --retries=3 \
+  CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/${OTOC_PORT:-8080} && printf 'GET /api/v1/health HTTP/1.0\\r\\nHost: localhost\\r\\n\\r\\n' >&3 && read -r -t 2 _ code _ <&3 && [ \"$code\" = 200 ]"]
+
+# Exec form: otoc-server is PID 1 and receives docker stop's SIGTERM itself.
+STOPSIGNAL SIGTERM
+ENTRYPOINT ["/usr/local/bin/otoc-server"]

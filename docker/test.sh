@@ -1,0 +1,372 @@
+#!/usr/bin/env bash
+# Container test (issue 5): builds the image, runs it with a named volume, submits the
+# fig4a preset through the published loopback port, checks J, restarts the container and
+# checks the job is still there, then removes everything it made.
+#
+# Works on a fresh Debian 12 machine as root with no Docker and no image registry:
+#   - installs Debian's docker.io (and debootstrap, curl) when missing;
+#   - uses a Docker daemon that already answers, or else starts its own dockerd
+#     (private socket, data root and pid file) and stops it by PID at the end;
+#   - when the base image is absent, builds one with debootstrap --variant=minbase from the
+#     Debian mirror that apt on this machine is configured with, and docker-imports it.
+#
+# Environment:
+#   BASE_IMAGE             base of both stages (default debian:bookworm-slim)
+#   OTOC_IMAGE             tag to build (default otoc:test)
+#   OTOC_DOCKER_DATA_ROOT  data root for the private dockerd; when set it is kept, with
+#                          the images in it, so a second run reuses the base and the cache
+#   OTOC_DOCKER_RUN_TESTS  1 (default) runs the unit tests in the image's build stage
+#   OTOC_DOCKER_TIMEOUT    seconds allowed for the image build (default 1500)
+set -uo pipefail
+cd "$(dirname "$0")/.."
+
+BASE_IMAGE=${BASE_IMAGE:-debian:bookworm-slim}
+IMAGE=${OTOC_IMAGE:-otoc:test}
+RUN_TESTS=${OTOC_DOCKER_RUN_TESTS:-1}
+BUILD_TIMEOUT=${OTOC_DOCKER_TIMEOUT:-1500}
+EXPECTED_J=8.629
+NAME=otoc-test-$$
+VOLUME=otoc-test-data-$$
+
+T0=$SECONDS
+PASSED=0
+FAILED=0
+WORK=$(mktemp -d /tmp/otoc-docker.XXXXXX)
+DOCKERD_PID=
+OWN_DATA_ROOT=
+MADE_DOCKER0=
+IMPORTED_BASE=
+BUILT_IMAGE=
+CONTAINERS=()
+
+log()  { printf '[docker/test %4ds] %s\n' "$((SECONDS - T0))" "$*"; }
+pass() { PASSED=$((PASSED + 1)); printf 'PASS: %s\n' "$*"; }
+fail() { FAILED=$((FAILED + 1)); printf 'FAIL: %s\n' "$*"; }
+die()  { fail "$*"; exit 1; }
+abort() { log "stopping: $*"; exit 1; }   # after a check that already counted the failure
+check() {  # check "what" command...
+  local what=$1; shift
+  if "$@"; then pass "$what"; else fail "$what"; return 1; fi
+}
+
+# ------------------------------------------------------------------------- clean-up
+unmount_under() {  # unmount_under DIR: unmounts what is mounted below DIR; fails if any stays
+  local m
+  for m in $(awk -v d="$1/" 'index($2, d) == 1 {print $2}' /proc/mounts | sort -r); do
+    umount "$m" 2>/dev/null || umount -l "$m" 2>/dev/null
+  done
+  if awk -v d="$1/" 'index($2, d) == 1 {found=1} END {exit !found}' /proc/mounts; then
+    log "left $1 in place: something is still mounted under it"
+    return 1
+  fi
+}
+cleanup() {
+  local rc=$?
+  trap - EXIT INT TERM
+  set +e
+  if [[ -n "${DOCKER:-}" ]] && "${DOCKER[@]}" info >/dev/null 2>&1; then
+    if ((FAILED)) && ((${#CONTAINERS[@]})); then
+      for c in "${CONTAINERS[@]}"; do
+        log "last log lines of container $c:"
+        "${DOCKER[@]}" logs --tail 30 "$c" 2>&1 | sed 's/^/    /'
+      done
+    fi
+    for c in "${CONTAINERS[@]}"; do "${DOCKER[@]}" rm -f "$c" >/dev/null 2>&1; done
+    "${DOCKER[@]}" volume rm -f "$VOLUME" >/dev/null 2>&1
+    if [[ -z "${OTOC_DOCKER_DATA_ROOT:-}" ]]; then
+      [[ -n "$BUILT_IMAGE" ]] && "${DOCKER[@]}" rmi -f "$IMAGE" >/dev/null 2>&1
+      [[ -n "$IMPORTED_BASE" ]] && "${DOCKER[@]}" rmi -f "$BASE_IMAGE" >/dev/null 2>&1
+      [[ -n "$BUILT_IMAGE" ]] && "${DOCKER[@]}" image prune -f >/dev/null 2>&1
+    fi
+  fi
+  if [[ -n "$DOCKERD_PID" ]]; then
+    log "stopping dockerd (pid $DOCKERD_PID)"
+    local children
+    children=$(ps -o pid= --ppid "$DOCKERD_PID" 2>/dev/null)   # its containerd
+    kill -TERM "$DOCKERD_PID" 2>/dev/null
+    for _ in $(seq 1 60); do kill -0 "$DOCKERD_PID" 2>/dev/null || break; sleep 0.5; done
+    if kill -0 "$DOCKERD_PID" 2>/dev/null; then
+      log "dockerd did not stop in 30 s, killing it"
+      kill -KILL "$DOCKERD_PID" $children 2>/dev/null
+    fi
+    wait "$DOCKERD_PID" 2>/dev/null
+  fi
+  if [[ -n "$MADE_DOCKER0" ]] && ip link show docker0 >/dev/null 2>&1; then
+    ip link delete docker0 2>/dev/null
+  fi
+  # dockerd leaves its network namespace mounted under the exec root; never recurse
+  # into anything that is still mounted.
+  unmount_under "$WORK"
+  if [[ -n "$OWN_DATA_ROOT" ]]; then
+    unmount_under "$OWN_DATA_ROOT" && rm -rf "$OWN_DATA_ROOT"
+  fi
+  unmount_under "$WORK" && rm -rf "$WORK"
+  if ((rc != 0 && FAILED == 0)); then fail "docker/test.sh stopped early (exit $rc)"; fi
+  printf 'docker: %d passed, %d failed\n' "$PASSED" "$FAILED"
+  log "took $((SECONDS - T0)) s"
+  if ((FAILED)); then exit 1; fi
+  exit "$rc"
+}
+trap cleanup EXIT
+trap 'log "interrupted"; exit 130' INT TERM
+
+# --------------------------------------------------------------------- prerequisites
+apt_install() {
+  log "installing $*"
+  DEBIAN_FRONTEND=noninteractive timeout 900 apt-get install -y -qq --no-install-recommends \
+    -o DPkg::Lock::Timeout=300 "$@" >"$WORK/apt.log" 2>&1 && return 0
+  # The lists may be missing or stale on a fresh machine: update once and retry.
+  timeout 300 apt-get update -qq -o DPkg::Lock::Timeout=300 >>"$WORK/apt.log" 2>&1
+  DEBIAN_FRONTEND=noninteractive timeout 900 apt-get install -y -qq --no-install-recommends \
+    -o DPkg::Lock::Timeout=300 "$@" >>"$WORK/apt.log" 2>&1 && return 0
+  tail -20 "$WORK/apt.log"
+  return 1
+}
+
+[[ $(id -u) -eq 0 ]] || log "not root: installing packages and starting dockerd will fail"
+need=()
+command -v curl >/dev/null || need+=(curl)
+command -v python3 >/dev/null || need+=(python3)
+if ((${#need[@]})); then apt_install "${need[@]}" || die "install ${need[*]}"; fi
+
+# --------------------------------------------------------------------- docker daemon
+# Debian's client matches Debian's daemon; another one on PATH may be newer and lack the
+# legacy builder this script uses (DOCKER_BUILDKIT=0: no buildx, nothing to pull).
+docker_cli() { if [[ -x /usr/bin/docker ]]; then echo /usr/bin/docker; else command -v docker; fi; }
+export DOCKER_BUILDKIT=0
+
+CLI=$(docker_cli || true)
+if [[ -n "$CLI" ]] && timeout 20 "$CLI" info >/dev/null 2>&1; then
+  DOCKER=("$CLI")
+  log "using the Docker daemon that answers at ${DOCKER_HOST:-the default socket}"
+else
+  command -v dockerd >/dev/null || apt_install docker.io || die "install docker.io"
+  CLI=$(docker_cli) || die "no docker client after installing docker.io"
+  if [[ -n "${OTOC_DOCKER_DATA_ROOT:-}" ]]; then
+    DATA_ROOT=$OTOC_DOCKER_DATA_ROOT
+    mkdir -p "$DATA_ROOT"
+  else
+    DATA_ROOT=$WORK/root
+    OWN_DATA_ROOT=$DATA_ROOT
+  fi
+  ip link show docker0 >/dev/null 2>&1 || MADE_DOCKER0=1
+  SOCK=$WORK/docker.sock
+  export DOCKER_HOST=unix://$SOCK
+  DOCKER=("$CLI" -H "unix://$SOCK")
+  # No iptables rules on the host: the image build uses the host network, and a published
+  # loopback port is served by docker-proxy. overlay2 first, vfs if the kernel refuses it.
+  for driver in overlay2 vfs; do
+    log "starting dockerd (storage driver $driver, log $WORK/dockerd.log)"
+    dockerd --data-root "$DATA_ROOT" --exec-root "$WORK/exec" --pidfile "$WORK/dockerd.pid" \
+            --host "unix://$SOCK" --storage-driver "$driver" \
+            --iptables=false --ip-masq=false --ip-forward=false --userland-proxy=true \
+            >>"$WORK/dockerd.log" 2>&1 &
+    DOCKERD_PID=$!
+    for _ in $(seq 1 60); do
+      "${DOCKER[@]}" info >/dev/null 2>&1 && break
+      kill -0 "$DOCKERD_PID" 2>/dev/null || break
+      sleep 0.5
+    done
+    if "${DOCKER[@]}" info >/dev/null 2>&1; then break; fi
+    log "dockerd did not come up with $driver:"
+    tail -5 "$WORK/dockerd.log" | sed 's/^/    /'
+    kill -TERM "$DOCKERD_PID" 2>/dev/null; wait "$DOCKERD_PID" 2>/dev/null; DOCKERD_PID=
+  done
+  [[ -n "$DOCKERD_PID" ]] || die "dockerd did not start (see above)"
+  pass "dockerd $("${DOCKER[@]}" version -f '{{.Server.Version}}') started (pid $DOCKERD_PID, $("${DOCKER[@]}" info -f '{{.Driver}}'), cgroup v$("${DOCKER[@]}" info -f '{{.CgroupVersion}}'))"
+fi
+
+# ------------------------------------------------------------------------ base image
+build_base_image() {
+  command -v debootstrap >/dev/null || apt_install debootstrap || return 1
+  # The Debian mirror and suites as apt on this machine sees them.
+  local targets mirror
+  targets=$(apt-get indextargets --no-release-info --format '$(SITE) $(RELEASE) $(COMPONENT)' \
+              'Created-By: Packages' 2>/dev/null | awk '$2 ~ /^bookworm(-updates|-security)?$/' | sort -u)
+  mirror=$(awk '$2 == "bookworm" {print $1; exit}' <<<"$targets")
+  [[ -n "$mirror" ]] || { log "no bookworm entry in this machine's apt sources"; return 1; }
+  local proxy=
+  eval "$(apt-config shell proxy Acquire::http::Proxy)"
+  local rootfs=$WORK/rootfs
+  log "debootstrap --variant=minbase bookworm from the machine's mirror (log $WORK/debootstrap.log)"
+  http_proxy=${proxy:-${http_proxy:-}} timeout 900 \
+    debootstrap --variant=minbase bookworm "$rootfs" "$mirror" >"$WORK/debootstrap.log" 2>&1 \
+    || { tail -20 "$WORK/debootstrap.log"; return 1; }
+  # apt inside the image: the same sources, and the apt settings that reach them
+  # (proxy, validity checks), as on this machine.
+  awk '{print "deb", $1, $2, $3}' <<<"$targets" >"$rootfs/etc/apt/sources.list"
+  local f
+  for f in /etc/apt/apt.conf /etc/apt/apt.conf.d/*; do
+    [[ -f "$f" ]] || continue
+    grep -qE 'Proxy|Check-Valid-Until|Check-Date' "$f" && cp "$f" "$rootfs/etc/apt/apt.conf.d/90host-$(basename "$f")"
+  done
+  # Trimmed like Debian's official slim image.
+  cat >"$rootfs/etc/dpkg/dpkg.cfg.d/docker" <<'EOF'
+path-exclude /usr/share/doc/*
+path-include /usr/share/doc/*/copyright
+path-exclude /usr/share/man/*
+path-exclude /usr/share/groff/*
+path-exclude /usr/share/info/*
+path-exclude /usr/share/lintian/*
+path-exclude /usr/share/linda/*
+path-exclude /usr/share/locale/*
+EOF
+  cat >"$rootfs/etc/apt/apt.conf.d/docker-clean" <<'EOF'
+DPkg::Post-Invoke { "rm -f /var/cache/apt/archives/*.deb /var/cache/apt/archives/partial/*.deb /var/cache/apt/*.bin || true"; };
+APT::Update::Post-Invoke { "rm -f /var/cache/apt/archives/*.deb /var/cache/apt/archives/partial/*.deb /var/cache/apt/*.bin || true"; };
+Dir::Cache::pkgcache "";
+Dir::Cache::srcpkgcache "";
+EOF
+  echo 'Acquire::Languages "none";' >"$rootfs/etc/apt/apt.conf.d/docker-no-languages"
+  echo 'Acquire::GzipIndexes "true";' >"$rootfs/etc/apt/apt.conf.d/docker-gzip-indexes"
+  printf 'APT::AutoRemove::SuggestsImportant "false";\n' >"$rootfs/etc/apt/apt.conf.d/docker-autoremove-suggests"
+  find "$rootfs/usr/share/doc" -mindepth 1 -not -name copyright -not -type d -delete
+  rm -rf "$rootfs"/usr/share/{man,groff,info,lintian,linda,locale}/* \
+         "$rootfs"/var/cache/apt/archives/*.deb "$rootfs"/var/cache/apt/*.bin \
+         "$rootfs"/var/lib/apt/lists/* "$rootfs"/var/log/* "$rootfs"/tmp/*
+  : >"$rootfs/etc/machine-id"
+  log "importing the root file system as $BASE_IMAGE"
+  tar -C "$rootfs" --numeric-owner -c . | "${DOCKER[@]}" import \
+      --change 'ENV PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin' \
+      --change 'CMD ["bash"]' - "$BASE_IMAGE" >/dev/null || return 1
+  rm -rf "$rootfs"
+  IMPORTED_BASE=1
+}
+
+if "${DOCKER[@]}" image inspect "$BASE_IMAGE" >/dev/null 2>&1; then
+  log "base image $BASE_IMAGE is there"
+else
+  t=$SECONDS
+  build_base_image || die "build the base image $BASE_IMAGE with debootstrap"
+  pass "base image $BASE_IMAGE built with debootstrap and imported ($((SECONDS - t)) s, $("${DOCKER[@]}" image inspect -f '{{.Size}}' "$BASE_IMAGE" | awk '{printf "%.0f MB", $1/1e6}'))"
+fi
+
+# ----------------------------------------------------------------------------- image
+# The dashboard's npm package comes from the build context (scripts/setup.sh puts it there).
+if [[ -f static/package.json && ! -f static/node_modules/uplot/dist/uPlot.iife.min.js ]]; then
+  log "static/node_modules missing: running scripts/setup.sh"
+  scripts/setup.sh >"$WORK/setup.log" 2>&1 || { tail -20 "$WORK/setup.log"; die "scripts/setup.sh"; }
+fi
+
+t=$SECONDS
+log "building $IMAGE from docker/Dockerfile (log $WORK/build.log)"
+if timeout "$BUILD_TIMEOUT" "${DOCKER[@]}" build --network host --force-rm \
+     --build-arg BASE_IMAGE="$BASE_IMAGE" --build-arg RUN_TESTS="$RUN_TESTS" \
+     -f docker/Dockerfile -t "$IMAGE" . >"$WORK/build.log" 2>&1; then
+  BUILT_IMAGE=1
+  grep -E 'tests passed|tests failed|runtime packages' "$WORK/build.log" | sed 's/^/    /'
+  pass "image $IMAGE built ($((SECONDS - t)) s)"
+else
+  BUILT_IMAGE=1
+  tail -60 "$WORK/build.log"
+  die "docker build (exit status above)"
+fi
+
+size=$("${DOCKER[@]}" image inspect -f '{{.Size}}' "$IMAGE")
+size_mb=$(awk -v s="$size" 'BEGIN {printf "%.1f", s/1e6}')
+check "image size $size_mb MB < 150 MB" test "$size" -lt 150000000
+user=$("${DOCKER[@]}" image inspect -f '{{.Config.User}}' "$IMAGE")
+check "image runs as a non-root user ($user)" test -n "$user" -a "${user%%:*}" != root -a "${user%%:*}" != 0
+exposed=$("${DOCKER[@]}" image inspect -f '{{json .Config.ExposedPorts}}' "$IMAGE")
+check "image exposes 8080/tcp ($exposed)" grep -q 8080/tcp <<<"$exposed"
+
+# ---------------------------------------------------------------------- run and solve
+http() {  # http METHOD PATH [BODY-FILE] -> prints the status; body in $WORK/body
+  local args=(-s -o "$WORK/body" -w '%{http_code}' --max-time 10 -X "$1")
+  [[ -n "${3:-}" ]] && args+=(-H 'Content-Type: application/json' --data-binary "@$3")
+  curl "${args[@]}" "http://$ADDR$2" 2>/dev/null || echo 000
+}
+json() {  # json EXPR < file: prints EXPR evaluated on the JSON document `d`
+  python3 -c 'import json,sys; d=json.load(sys.stdin); v=eval(sys.argv[1]); print(v if not isinstance(v,(dict,list)) else json.dumps(v))' "$1"
+}
+start_container() {  # start_container NAME: runs the image on the volume, sets ADDR
+  "${DOCKER[@]}" run -d --name "$1" -p 127.0.0.1::8080 -v "$VOLUME:/var/lib/otoc" \
+      --health-interval 2s --health-start-period 20s "$IMAGE" >/dev/null || return 1
+  CONTAINERS+=("$1")
+  wait_ready "$1"
+}
+wait_ready() {  # wait_ready NAME: sets ADDR, waits for /api/v1/health and the health check
+  ADDR=$("${DOCKER[@]}" port "$1" 8080/tcp | grep -m1 '^127\.0\.0\.1:') || return 1
+  local i code=000
+  for i in $(seq 1 60); do
+    code=$(http GET /api/v1/health)
+    [[ $code == 200 ]] && break
+    [[ $("${DOCKER[@]}" inspect -f '{{.State.Running}}' "$1") == true ]] || { log "container $1 exited"; return 1; }
+    sleep 0.5
+  done
+  [[ $code == 200 ]] || { log "GET /api/v1/health: $code"; return 1; }
+  local health
+  for i in $(seq 1 30); do
+    health=$("${DOCKER[@]}" inspect -f '{{.State.Health.Status}}' "$1")
+    [[ $health == healthy ]] && return 0
+    sleep 1
+  done
+  log "docker health status: $health"; return 1
+}
+
+"${DOCKER[@]}" volume create "$VOLUME" >/dev/null || die "docker volume create"
+check "container starts on a named volume and turns healthy" start_container "$NAME" \
+  || abort "container did not become healthy"
+log "server published at http://$ADDR (loopback only)"
+
+uid=$("${DOCKER[@]}" exec "$NAME" id -u)
+check "server runs as uid $uid, not root" test "$uid" != 0
+pid1=$("${DOCKER[@]}" exec "$NAME" cat /proc/1/comm)
+check "otoc-server is PID 1 in the container ($pid1)" test "$pid1" = otoc-server
+check "the dashboard is served at /" test "$(http GET /)" = 200
+check "uPlot is served from static/node_modules" test "$(http GET /node_modules/uplot/dist/uPlot.iife.min.js)" = 200
+
+code=$(http GET /api/v1/presets/fig4a)
+[[ $code == 200 ]] || die "GET /api/v1/presets/fig4a: $code $(head -c 300 "$WORK/body")"
+json 'd["spec"] if isinstance(d, dict) and "spec" in d else d' <"$WORK/body" >"$WORK/spec.json" \
+  || die "fig4a preset is not JSON"
+code=$(http POST /api/v1/jobs "$WORK/spec.json")
+check "POST /api/v1/jobs with fig4a answers 202 (got $code)" test "$code" = 202 \
+  || abort "submit: $(head -c 500 "$WORK/body")"
+JOB=$(json 'd["id"]' <"$WORK/body") || die "no id in $(head -c 300 "$WORK/body")"
+log "job $JOB submitted"
+
+wait_job() {  # wait_job ID: polls until a final status, prints it
+  local status= i
+  for i in $(seq 1 600); do
+    [[ $(http GET "/api/v1/jobs/$1") == 200 ]] && status=$(json 'd["status"]' <"$WORK/body")
+    case $status in succeeded|failed|cancelled) break ;; esac
+    sleep 0.5
+  done
+  echo "${status:-unknown}"
+}
+t=$SECONDS
+status=$(wait_job "$JOB")
+check "job $JOB succeeded in $((SECONDS - t)) s (status $status)" test "$status" = succeeded \
+  || abort "job detail: $(head -c 500 "$WORK/body")"
+
+check_J() {  # check_J WHEN
+  local code J
+  code=$(http GET "/api/v1/jobs/$JOB/result")
+  J=$( [[ $code == 200 ]] && json 'd["J"]' <"$WORK/body")
+  check "$1: result J=${J:-none} within 0.5% of $EXPECTED_J" \
+    python3 -c 'import sys; J=float(sys.argv[1]); e=float(sys.argv[2]); sys.exit(abs(J-e) > 0.005*e)' \
+    "${J:-nan}" "$EXPECTED_J"
+}
+check_J "first run"
+
+# ---------------------------------------------------------- restart: the job is kept
+t=$SECONDS
+"${DOCKER[@]}" stop -t 30 "$NAME" >/dev/null
+exit_code=$("${DOCKER[@]}" inspect -f '{{.State.ExitCode}}' "$NAME")
+check "docker stop: SIGTERM ends the server cleanly (exit $exit_code in $((SECONDS - t)) s)" \
+  test "$exit_code" = 0 -a $((SECONDS - t)) -lt 30
+"${DOCKER[@]}" start "$NAME" >/dev/null
+check "container restarts and turns healthy" wait_ready "$NAME" || abort "restart"
+check "after restart the job is still there" test "$(http GET "/api/v1/jobs/$JOB")" = 200
+status=$(json 'd["status"]' <"$WORK/body")
+check "after restart the job is $status" test "$status" = succeeded
+check_J "after restart"
+
+# A new container on the same volume: the job lives in the volume, not the container.
+"${DOCKER[@]}" rm -f "$NAME" >/dev/null
+check "a new container on the same volume turns healthy" start_container "$NAME-2" || abort "second container"
+check "the new container has the job" test "$(http GET "/api/v1/jobs/$JOB")" = 200
+check_J "new container, same volume"
+
+log "image $IMAGE: $size_mb MB"

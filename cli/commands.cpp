@@ -1,0 +1,203 @@
+#include "commands.hpp"
+
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <iterator>
+#include <sstream>
+
+#include "otoc/codec.hpp"
+#include "otoc/presets.hpp"
+#include "otoc/solver.hpp"
+
+namespace otoc::cli {
+namespace {
+
+using nlohmann::json;
+
+json read_json(const std::string& path) {
+  if (path == "-") return json::parse(std::cin);
+  std::ifstream in(path);
+  if (!in) throw UsageError("cannot read '" + path + "'");
+  return json::parse(in);
+}
+
+struct Output {
+  bool pretty = false;
+  void print(const json& j) const { std::cout << (pretty ? j.dump(2) : j.dump()) << "\n"; }
+};
+
+// Parses "FILE|- [--pretty]"; returns the file argument.
+std::string file_and_output(const Args& args, Output& out, std::vector<std::string> extra_flags,
+                            std::vector<bool*> extra_values) {
+  std::string file;
+  for (const auto& a : args) {
+    if (a == "--pretty") {
+      out.pretty = true;
+      continue;
+    }
+    bool matched = false;
+    for (std::size_t i = 0; i < extra_flags.size(); ++i)
+      if (a == extra_flags[i]) *extra_values[i] = matched = true;
+    if (matched) continue;
+    if (a.size() > 1 && a[0] == '-') throw UsageError("unknown option '" + a + "'");
+    if (!file.empty()) throw UsageError("expected one FILE, got '" + file + "' and '" + a + "'");
+    file = a;
+  }
+  if (file.empty()) throw UsageError("missing FILE (use - for standard input)");
+  return file;
+}
+
+Payoffs parse_payoffs(const std::string& flag, const std::string& text) {
+  std::vector<double> v;
+  std::stringstream s(text);
+  std::string item;
+  while (std::getline(s, item, ',')) {
+    try {
+      std::size_t used = 0;
+      v.push_back(std::stod(item, &used));
+      if (used != item.size()) throw std::invalid_argument(item);
+    } catch (const std::exception&) {
+      throw UsageError(flag + ": '" + item + "' is not a number");
+    }
+  }
+  if (v.size() != 4) throw UsageError(flag + " takes four numbers R,S,T,P");
+  return {v[0], v[1], v[2], v[3]};
+}
+
+double parse_number(const std::string& flag, const std::string& text) {
+  try {
+    std::size_t used = 0;
+    const double d = std::stod(text, &used);
+    if (used == text.size()) return d;
+  } catch (const std::exception&) {
+  }
+  throw UsageError(flag + ": '" + text + "' is not a number");
+}
+
+}  // namespace
+
+bool wants_help(const Args& args, const char* text) {
+  for (const auto& a : args)
+    if (a == "--help" || a == "-h") {
+      std::cout << text;
+      return true;
+    }
+  return false;
+}
+
+int cmd_solve(const Args& args) {
+  if (wants_help(args, R"(usage: otoc solve FILE|- [--pretty] [--progress]
+
+Solves the control problem in FILE (a JSON problem spec, SPEC section 5; - reads
+standard input) with Algorithm 1 and prints the result JSON on standard output,
+with the spec as solved (every default filled in) under "spec".
+  --pretty     indent the JSON
+  --progress   print one line per iteration (k, J, Theta, step) on standard error
+)"))
+    return 0;
+  Output out;
+  bool progress = false;
+  const ProblemSpec spec = codec::parse_problem(read_json(file_and_output(args, out, {"--progress"}, {&progress})));
+  SolveHooks hooks;
+  if (progress)
+    hooks.on_iteration = [](const IterationRecord& r) {
+      std::fprintf(stderr, "k %4d/%d  J %.10g  Theta %.6g  step %s\n", r.k, r.iterations, r.J,
+                   r.theta, r.step ? std::to_string(*r.step).c_str() : "-");
+    };
+  const SolveResult result = solve(spec, hooks);
+  json j = codec::to_json(result);
+  j["spec"] = codec::to_json(spec);
+  out.print(j);
+  return 0;
+}
+
+int cmd_simulate(const Args& args) {
+  if (wants_help(args, R"(usage: otoc simulate FILE|- [--pretty]
+
+Simulates the model in FILE (a JSON simulation spec: {"model": "game"|"opinion",
+"game", "initial", "horizon", "dt", optional "control"}) and prints the
+trajectory on the grid t_i = i*dt with the game's regime.
+)"))
+    return 0;
+  Output out;
+  const SimulationSpec spec = codec::parse_simulation(read_json(file_and_output(args, out, {}, {})));
+  json j = codec::to_json(simulate(spec));
+  j["spec"] = codec::to_json(spec);
+  out.print(j);
+  return 0;
+}
+
+int cmd_regime(const Args& args) {
+  if (wants_help(args, R"(usage: otoc regime FILE|-
+       otoc regime --A0 R,S,T,P [--A1 R,S,T,P] [--theta X] [--epsilon X]
+
+Classifies a game into the regimes of the paper's Figure 1 (TOC1-4, V1, V2,
+OTOC, or boundary) and lists the fixed points of the uncontrolled dynamics with
+the eigenvalues of their Jacobians. FILE holds {"game": {...}} or any problem or
+simulation spec. Defaults: A1 = 3,1,6,2, theta = 0.5, epsilon = 1.
+)"))
+    return 0;
+  Game game;
+  bool have_flags = false, have_A0 = false;
+  std::string file;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    auto value = [&]() -> const std::string& {
+      if (i + 1 >= args.size()) throw UsageError(a + " needs a value");
+      have_flags = true;
+      return args[++i];
+    };
+    if (a == "--A0") game.A0 = parse_payoffs(a, value()), have_A0 = true;
+    else if (a == "--A1") game.A1 = parse_payoffs(a, value());
+    else if (a == "--theta") game.theta = parse_number(a, value());
+    else if (a == "--epsilon") game.epsilon = parse_number(a, value());
+    else if (a.size() > 1 && a[0] == '-') throw UsageError("unknown option '" + a + "'");
+    else file = a;
+  }
+  if (have_flags && !file.empty()) throw UsageError("give either FILE or --A0 ..., not both");
+  if (have_flags) {
+    if (!have_A0) throw UsageError("--A0 R,S,T,P is required");
+    if (auto errors = validate(game); !errors.empty()) throw InvalidSpec(std::move(errors));
+  } else if (!file.empty()) {
+    game = codec::parse_regime(read_json(file));
+  } else {
+    throw UsageError("missing FILE or --A0 R,S,T,P");
+  }
+  json j = codec::to_json(classify(game));
+  j["warnings"] = warnings(game);
+  std::cout << j.dump(2) << "\n";
+  return 0;
+}
+
+int cmd_presets(const Args& args) {
+  if (wants_help(args, "usage: otoc presets [--json]\n\nLists the paper's presets.\n")) return 0;
+  const bool as_json = !args.empty() && args[0] == "--json";
+  if (!args.empty() && !as_json) throw UsageError("unknown option '" + args[0] + "'");
+  json list = json::array();
+  for (const auto& p : presets()) {
+    if (as_json) {
+      list.push_back({{"name", p.name}, {"kind", p.kind}, {"description", p.description}});
+    } else {
+      std::printf("%-10s %-9s %s\n", p.name.c_str(), p.kind.c_str(), p.description.c_str());
+    }
+  }
+  if (as_json) std::cout << list.dump(2) << "\n";
+  return 0;
+}
+
+int cmd_preset(const Args& args) {
+  if (wants_help(args, R"(usage: otoc preset NAME
+
+Prints the spec of one preset (see otoc presets), ready for otoc solve or
+otoc simulate:  otoc preset fig4a | otoc solve -
+)"))
+    return 0;
+  if (args.size() != 1) throw UsageError("usage: otoc preset NAME");
+  const Preset* p = find_preset(args[0]);
+  if (!p) throw UsageError("no preset named '" + args[0] + "' (see otoc presets)");
+  std::cout << p->spec.dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace otoc::cli

@@ -1,0 +1,8 @@
+# Compile options shared by every otoc target, carried by an interface target
+# so that each folder's target opts in with one link line.
+add_library(otoc_flags INTERFACE)
+add_library(otoc::flags ALIAS otoc_flags)
+target_compile_features(otoc_flags INTERFACE cxx_std_20)
+target_compile_options(otoc_flags INTERFACE
+  -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion
+  $<$<BOOL:${OTOC_WERROR}>:-Werror>)

@@ -1,0 +1,30 @@
+// The JSON contract of SPEC §5, shared by the command-line tool and the server.
+// Parsing is strict: unknown fields, wrong types and out-of-range values throw
+// InvalidSpec, naming every bad field by JSON pointer.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include "otoc/regime.hpp"
+#include "otoc/result.hpp"
+#include "otoc/spec.hpp"
+#include "otoc/validate.hpp"
+
+namespace otoc::codec {
+
+using nlohmann::json;
+
+ProblemSpec parse_problem(const json&);
+SimulationSpec parse_simulation(const json&);
+// A regime request: {"game": {...}}; a problem or simulation spec is accepted too.
+Game parse_regime(const json&);
+
+json to_json(const ProblemSpec&);     // the spec with every default filled in
+json to_json(const SimulationSpec&);
+json to_json(const SolveResult&);
+json to_json(const SimulationResult&);
+json to_json(const Regime&);
+json to_json(const IterationRecord&);  // {"k", "J", "theta", "step"}
+json to_json(const std::vector<FieldError>&);  // [{"pointer", "message"}, ...]
+
+}  // namespace otoc::codec

@@ -1,0 +1,43 @@
+// Single passes of the solver's discretisation for a given control: J(u), and
+// the first-order information Algorithm 1 builds its direction from.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <span>
+#include <vector>
+
+#include "otoc/spec.hpp"
+
+namespace otoc {
+
+struct ControlEvaluation {
+  double J = 0;
+  double theta = 0;                 // Theta(u) <= 0
+  std::vector<double> u_star;       // argmax_v H(y_i, lambda_i, v), i = 0..N-1
+  std::vector<double> dH_du;        // dH/du at (y_i, lambda_i, u_i)
+};
+
+// Holds the buffers of one problem so repeated passes allocate nothing.
+class ControlEvaluator {
+ public:
+  explicit ControlEvaluator(const ProblemSpec&);  // throws InvalidSpec
+  ~ControlEvaluator();
+  ControlEvaluator(ControlEvaluator&&) noexcept;
+  ControlEvaluator& operator=(ControlEvaluator&&) noexcept;
+
+  long intervals() const;
+  double dt() const;
+  // The spec's initial guess u_0 (sign_feedback runs its closed loop).
+  std::vector<double> initial_guess();
+  // One forward pass: J(u), or nullopt when u drives the state out of (0, 1).
+  std::optional<double> objective(std::span<const double> u);
+  // A forward and a backward pass.
+  std::optional<ControlEvaluation> evaluate(std::span<const double> u);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace otoc

@@ -1,0 +1,59 @@
+// What a solve or a simulation returns: a status plus data, never NaN or Inf.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "otoc/regime.hpp"
+
+namespace otoc {
+
+enum class SolveStatus { iterations, tolerance, line_search_stalled, cancelled };
+const char* name(SolveStatus);
+
+// One entry per iterate u_k, k = 0..K. `step` is beta^l taken from u_k to
+// u_{k+1}; it is empty for the last iterate (no step was taken from it).
+struct IterationRecord {
+  int k = 0;
+  int iterations = 0;  // K requested, so a progress report can say "k of K"
+  double J = 0;
+  double theta = 0;
+  std::optional<double> step;
+  int backtracks = 0;  // l of the accepted step
+};
+
+// States on the grid t_i = i*dt, i = 0..N. `o` is empty for the game model.
+struct Trajectory {
+  std::vector<double> t, x, n, o;
+};
+
+struct SolveStats {
+  long forward_passes = 0;
+  long backward_passes = 0;
+  double solve_ms = 0;
+};
+
+struct SolveResult {
+  double J = 0;      // J(u_final)
+  double theta = 0;  // Theta(u_final)
+  SolveStatus status = SolveStatus::iterations;
+  std::vector<IterationRecord> history;
+  Trajectory trajectory;               // under u_final, N+1 points
+  std::vector<double> u;               // u_final, N values (one per interval)
+  std::vector<double> lambda_x, lambda_n, lambda_o;  // costate, N+1 points
+  std::vector<double> switching_function;  // incentive: phi(t_i), N+1 points
+  std::vector<double> switching_times;     // incentive bang-bang: zeros of phi
+  Trajectory after;                        // uncontrolled continuation
+  SolveStats stats;
+  std::vector<std::string> warnings;
+};
+
+struct SimulationResult {
+  Trajectory trajectory;
+  std::vector<double> u;  // the fixed control, if any
+  Regime regime;
+  std::vector<std::string> warnings;
+};
+
+}  // namespace otoc

@@ -1,0 +1,27 @@
+// Algorithm 1 of the paper (Hale et al.'s Hamiltonian-based hill climbing with
+// Armijo steps) on the three control problems, and plain simulation.
+#pragma once
+
+#include <functional>
+
+#include "otoc/result.hpp"
+#include "otoc/spec.hpp"
+
+namespace otoc {
+
+// The solver reports through hooks and never logs. Both are optional.
+struct SolveHooks {
+  // Called once per iterate, k = 0..K, after J(u_k) and Theta(u_k) are known.
+  std::function<void(const IterationRecord&)> on_iteration;
+  // Polled before every iteration; true stops with status `cancelled` and
+  // the best control so far.
+  std::function<bool()> cancel_requested;
+};
+
+// Throws InvalidSpec for a spec that fails validate().
+SolveResult solve(const ProblemSpec&, const SolveHooks& = {});
+
+// Uncontrolled (or fixed-control) dynamics on the grid t_i = i*dt.
+SimulationResult simulate(const SimulationSpec&);
+
+}  // namespace otoc

@@ -1,0 +1,91 @@
+// Problem and simulation specifications: plain data, the C++ form of SPEC §5.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace otoc {
+
+// A 2x2 game [[R, S], [T, P]] written as the array [R, S, T, P].
+struct Payoffs {
+  double R = 0, S = 0, T = 0, P = 0;
+};
+
+struct Game {
+  Payoffs A0;
+  Payoffs A1{3, 1, 6, 2};
+  double theta = 0.5;    // ratio of enhancement to degradation rates
+  double gamma = 0.5;    // opinion relaxation rate (opinion model only)
+  double epsilon = 1.0;  // strategy time scale of Weitz et al. 2016
+};
+
+struct InitialState {
+  double x = 0.5, n = 0.5, o = 0.5;  // o only used by the opinion model
+};
+
+enum class ProblemKind { incentive, propaganda, awareness };
+enum class ModelKind { game, opinion };
+// Which payoff entry the incentive control shifts (SPEC §2.1 generalisation).
+enum class PayoffEntry { R0, S0, T0, P0, R1, S1, T1, P1 };
+enum class GuessKind { zero, constant, sign_feedback, values };
+
+inline ModelKind model_of(ProblemKind p) {
+  return p == ProblemKind::incentive ? ModelKind::game : ModelKind::opinion;
+}
+
+struct InitialGuess {
+  GuessKind kind = GuessKind::zero;
+  double value = 0;            // kind == constant
+  std::vector<double> values;  // kind == values: one per grid interval
+};
+
+struct SolverOptions {
+  int iterations = 40;
+  double dt = 0.01;
+  double alpha = 0.5;
+  double beta = 0.5;
+  double theta_tolerance = 0;
+  int max_backtracks = 50;
+  InitialGuess initial_guess;
+};
+
+struct ProblemSpec {
+  ProblemKind problem = ProblemKind::incentive;
+  Game game;
+  InitialState initial;
+  double horizon = 100;
+  double C1 = 1;
+  double C2 = 0;     // incentive default 0 (bang-bang); opinion problems need > 0
+  double u_max = 1;  // incentive only
+  PayoffEntry target = PayoffEntry::R0;
+  SolverOptions solver;
+  double after_horizon = 0;
+};
+
+// A fixed control applied during a simulation, entering as in the named problem.
+struct FixedControl {
+  ProblemKind problem = ProblemKind::incentive;
+  PayoffEntry target = PayoffEntry::R0;  // incentive only
+  std::vector<double> values;            // one per grid interval
+};
+
+struct SimulationSpec {
+  ModelKind model = ModelKind::game;
+  Game game;
+  InitialState initial;
+  double horizon = 300;
+  double dt = 0.01;
+  std::optional<FixedControl> control;
+};
+
+// Number of grid intervals of a horizon, or -1 when horizon is not a multiple of dt.
+long grid_intervals(double horizon, double dt);
+
+// Names as they appear in the JSON contract.
+const char* name(ProblemKind);
+const char* name(ModelKind);
+const char* name(PayoffEntry);
+const char* name(GuessKind);
+
+}  // namespace otoc

@@ -1,0 +1,76 @@
+#include "otoc/evaluate.hpp"
+
+#include <cmath>
+#include <variant>
+
+#include "hill_climb.hpp"
+
+namespace otoc {
+
+struct ControlEvaluator::Impl {
+  ProblemSpec spec;
+  std::variant<detail::Passes<detail::IncentiveProblem>, detail::Passes<detail::PropagandaProblem>,
+               detail::Passes<detail::AwarenessProblem>>
+      passes;
+};
+
+namespace {
+template <class Problem>
+detail::Passes<Problem> make_passes(const ProblemSpec& spec, const Problem& p) {
+  return detail::Passes<Problem>(p, detail::initial_state<Problem>(spec), spec.solver.dt,
+                                 grid_intervals(spec.horizon, spec.solver.dt));
+}
+void check_length(std::span<const double> u, long N) {
+  if (static_cast<long>(u.size()) != N)
+    throw InvalidSpec("/control/values", "must hold exactly one value per grid interval: " +
+                                             std::to_string(N) + " values, got " +
+                                             std::to_string(u.size()));
+}
+}  // namespace
+
+ControlEvaluator::ControlEvaluator(const ProblemSpec& spec) {
+  if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
+  impl_ = detail::with_problem(spec, [&](const auto& p) {
+    return std::unique_ptr<Impl>(new Impl{spec, make_passes(spec, p)});
+  });
+}
+ControlEvaluator::~ControlEvaluator() = default;
+ControlEvaluator::ControlEvaluator(ControlEvaluator&&) noexcept = default;
+ControlEvaluator& ControlEvaluator::operator=(ControlEvaluator&&) noexcept = default;
+
+long ControlEvaluator::intervals() const {
+  return std::visit([](const auto& p) { return p.intervals(); }, impl_->passes);
+}
+double ControlEvaluator::dt() const { return impl_->spec.solver.dt; }
+
+std::vector<double> ControlEvaluator::initial_guess() {
+  return std::visit([&](auto& p) { return detail::initial_guess(impl_->spec, p); }, impl_->passes);
+}
+
+std::optional<double> ControlEvaluator::objective(std::span<const double> u) {
+  check_length(u, intervals());
+  const double J = std::visit([&](auto& p) { return p.forward(u); }, impl_->passes);
+  if (!std::isfinite(J)) return std::nullopt;
+  return J;
+}
+
+std::optional<ControlEvaluation> ControlEvaluator::evaluate(std::span<const double> u) {
+  const auto J = objective(u);
+  if (!J) return std::nullopt;
+  return std::visit(
+      [&](auto& p) {
+        const long N = p.intervals();
+        ControlEvaluation e;
+        e.J = *J;
+        e.u_star.resize(N);
+        e.dH_du.resize(N);
+        p.backward(u);
+        e.theta = p.direction(u, e.u_star);
+        for (long i = 0; i < N; ++i)
+          e.dH_du[i] = detail::dH_du(p.problem(), p.state_at(i), p.costate_at(i), u[i]);
+        return e;
+      },
+      impl_->passes);
+}
+
+}  // namespace otoc

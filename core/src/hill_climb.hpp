@@ -1,0 +1,113 @@
+// Algorithm 1 (Hale et al.), generic over the problem type.
+#pragma once
+
+#include <chrono>
+#include <cmath>
+#include <utility>
+#include <vector>
+
+#include "line_search.hpp"
+#include "otoc/solver.hpp"
+#include "otoc/validate.hpp"
+#include "passes.hpp"
+
+namespace otoc::detail {
+
+template <class Problem>
+typename Problem::State initial_state(const ProblemSpec& s) {
+  if constexpr (Problem::nx == 2) {
+    return {s.initial.x, s.initial.n};
+  } else {
+    return {s.initial.x, s.initial.n, s.initial.o};
+  }
+}
+
+// The spec's initial control u_0.
+template <class Problem>
+std::vector<double> initial_guess(const ProblemSpec& spec, Passes<Problem>& passes) {
+  const long N = passes.intervals();
+  const InitialGuess& g = spec.solver.initial_guess;
+  switch (g.kind) {
+    case GuessKind::zero: return std::vector<double>(N, 0.0);
+    case GuessKind::constant: return std::vector<double>(N, g.value);
+    case GuessKind::values: return g.values;
+    case GuessKind::sign_feedback: break;
+  }
+  // The paper's u_0(t) = u_max sgn(x(t) - x_c), x_c = 1/(1+theta), recorded
+  // along the closed-loop trajectory it produces (validation admits it for
+  // the incentive problem only).
+  std::vector<double> u(N);
+  const double x_c = 1 / (1 + spec.game.theta);
+  passes.forward_closed_loop(u, [&](long, const auto& y) {
+    const double d = y[0] - x_c;
+    return spec.u_max * static_cast<double>((d > 0) - (d < 0));
+  });
+  return u;
+}
+
+// Everything the iteration loop produces, before it is turned into a result.
+template <class Problem>
+struct ClimbOutcome {
+  SolveStatus status = SolveStatus::iterations;
+  std::vector<IterationRecord> history;
+  std::vector<double> u;  // the last accepted control
+  long forward_passes = 0, backward_passes = 0;
+};
+
+// Runs Algorithm 1; on return `passes` holds the forward and backward pass of
+// the returned control.
+template <class Problem>
+ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
+                            std::vector<double> u, const SolveHooks& hooks) {
+  using State = typename Problem::State;
+  const long N = passes.intervals();
+  const int K = spec.solver.iterations;
+  const ArmijoParams armijo_params{spec.solver.alpha, spec.solver.beta,
+                                   spec.solver.max_backtracks};
+
+  ClimbOutcome<Problem> out;
+  std::vector<double> u_star(N), trial(N);
+  std::vector<State> trial_grid(2 * N + 1);
+
+  double J = passes.forward(u);
+  ++out.forward_passes;
+  if (!std::isfinite(J))
+    throw InvalidSpec("/solver/initial_guess",
+                      "the initial control drives the state out of the open interval (0, 1)");
+
+  for (int k = 0;; ++k) {
+    passes.backward(u);
+    ++out.backward_passes;
+    const double theta = passes.direction(u, u_star);
+    IterationRecord record{k, K, J, theta, std::nullopt, 0};
+
+    auto finish = [&](SolveStatus status) {
+      out.status = status;
+      out.history.push_back(record);
+      if (hooks.on_iteration) hooks.on_iteration(record);
+    };
+    if (k == K) { finish(SolveStatus::iterations); break; }
+    if (std::abs(theta) <= spec.solver.theta_tolerance) { finish(SolveStatus::tolerance); break; }
+    if (hooks.cancel_requested && hooks.cancel_requested()) { finish(SolveStatus::cancelled); break; }
+
+    const auto accepted = armijo(J, theta, armijo_params, [&](double step) {
+      for (long i = 0; i < N; ++i) trial[i] = u[i] + step * (u_star[i] - u[i]);
+      ++out.forward_passes;
+      return passes.forward(trial, trial_grid);
+    });
+    if (!accepted) { finish(SolveStatus::line_search_stalled); break; }
+
+    // The accepted trial's forward pass is still in trial_grid; keep it.
+    std::swap(u, trial);
+    std::swap(trial_grid, passes.half_grid_storage());
+    J = accepted->J;
+    record.step = accepted->step;
+    record.backtracks = accepted->backtracks;
+    out.history.push_back(record);
+    if (hooks.on_iteration) hooks.on_iteration(record);
+  }
+  out.u = std::move(u);
+  return out;
+}
+
+}  // namespace otoc::detail

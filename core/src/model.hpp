@@ -1,0 +1,49 @@
+// The feedback-evolving game of SPEC §1: payoff differences and their derivatives.
+#pragma once
+
+#include "otoc/spec.hpp"
+
+namespace otoc::detail {
+
+// a = R - T and b = S - P of the two payoff matrices. The game at environment
+// (or opinion) m is A_m = m*A1 + (1-m)*A0, so a(m), b(m) are linear in m.
+struct GameTerms {
+  double a0, b0, a1, b1;
+
+  explicit GameTerms(const Game& g)
+      : a0(g.A0.R - g.A0.T), b0(g.A0.S - g.A0.P), a1(g.A1.R - g.A1.T), b1(g.A1.S - g.A1.P) {}
+
+  double a(double m) const { return m * a1 + (1 - m) * a0; }
+  double b(double m) const { return m * b1 + (1 - m) * b0; }
+  // Fitness of C minus fitness of D; `one_minus_x` is passed so that callers
+  // that know 1-x more accurately than by subtraction (logit coordinates) can say so.
+  double g(double x, double one_minus_x, double m) const { return a(m) * x + b(m) * one_minus_x; }
+  double g_x(double m) const { return a(m) - b(m); }
+  double g_m(double x, double one_minus_x) const { return (a1 - a0) * x + (b1 - b0) * one_minus_x; }
+};
+
+// dg/du when the control shifts one payoff entry by u (SPEC §2.1), written as
+// sign * (n or 1-n) * (x or 1-x) so that its partial derivatives follow at once.
+struct ControlGain {
+  double sign;   // +1 for R and S (they raise the C payoff), -1 for T and P
+  bool uses_n;   // entries of A1 are weighted by n, entries of A0 by 1-n
+  bool uses_x;   // entries of the C column (R, T) meet cooperators, weight x
+
+  explicit ControlGain(PayoffEntry e)
+      : sign(e == PayoffEntry::R0 || e == PayoffEntry::S0 || e == PayoffEntry::R1 ||
+                     e == PayoffEntry::S1
+                 ? 1.0
+                 : -1.0),
+        uses_n(e == PayoffEntry::R1 || e == PayoffEntry::S1 || e == PayoffEntry::T1 ||
+               e == PayoffEntry::P1),
+        uses_x(e == PayoffEntry::R0 || e == PayoffEntry::T0 || e == PayoffEntry::R1 ||
+               e == PayoffEntry::T1) {}
+
+  double w(double x, double n) const {
+    return sign * (uses_n ? n : 1 - n) * (uses_x ? x : 1 - x);
+  }
+  double w_x(double n) const { return sign * (uses_n ? n : 1 - n) * (uses_x ? 1.0 : -1.0); }
+  double w_n(double x) const { return sign * (uses_n ? 1.0 : -1.0) * (uses_x ? x : 1 - x); }
+};
+
+}  // namespace otoc::detail

@@ -1,0 +1,167 @@
+// The three control problems of SPEC §2 as small value types. Each provides
+// f(y,u), df/dy, df/du, L(y,u), dL/dy, dL/du and argmax_u H(y, lambda, u), with
+// fixed-size Eigen types; the integrators and the solver are generic over them.
+#pragma once
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+
+#include "model.hpp"
+#include "otoc/spec.hpp"
+
+namespace otoc::detail {
+
+// Incentive (paper eq. 5): the planner shifts one payoff entry by u in [-u_max, u_max].
+struct IncentiveProblem {
+  static constexpr int nx = 2;
+  using State = Eigen::Matrix<double, 2, 1>;
+  using Jacobian = Eigen::Matrix<double, 2, 2>;
+
+  GameTerms terms;
+  ControlGain gain;
+  double theta, inv_eps, C1, C2, u_max;
+
+  IncentiveProblem(const ProblemSpec& s)
+      : terms(s.game), gain(s.target), theta(s.game.theta), inv_eps(1 / s.game.epsilon),
+        C1(s.C1), C2(s.C2), u_max(s.u_max) {}
+
+  State f(const State& y, double u) const {
+    const double x = y[0], n = y[1];
+    const double G = terms.g(x, 1 - x, n) + gain.w(x, n) * u;
+    return {x * (1 - x) * G * inv_eps, n * (1 - n) * (-1 + (1 + theta) * x)};
+  }
+  Jacobian dfdy(const State& y, double u) const {
+    const double x = y[0], n = y[1];
+    const double G = terms.g(x, 1 - x, n) + gain.w(x, n) * u;
+    Jacobian J;
+    J(0, 0) = ((1 - 2 * x) * G + x * (1 - x) * (terms.g_x(n) + gain.w_x(n) * u)) * inv_eps;
+    J(0, 1) = x * (1 - x) * (terms.g_m(x, 1 - x) + gain.w_n(x) * u) * inv_eps;
+    J(1, 0) = n * (1 - n) * (1 + theta);
+    J(1, 1) = (1 - 2 * n) * (-1 + (1 + theta) * x);
+    return J;
+  }
+  State dfdu(const State& y, double) const {
+    const double x = y[0], n = y[1];
+    return {x * (1 - x) * gain.w(x, n) * inv_eps, 0};
+  }
+  double L(const State& y, double u) const { return C1 * y[1] * y[1] - C2 * u * u; }
+  State dLdy(const State& y, double) const { return {0, 2 * C1 * y[1]}; }
+  double dLdu(const State&, double u) const { return -2 * C2 * u; }
+
+  // phi = dH/du at u = 0; H is linear (C2 = 0) or concave (C2 > 0) in u.
+  double switching_function(const State& y, const State& lambda) const {
+    return lambda.dot(dfdu(y, 0));
+  }
+  double argmax_u(const State& y, const State& lambda) const {
+    const double phi = switching_function(y, lambda);
+    if (C2 == 0) return phi >= 0 ? u_max : -u_max;
+    return std::clamp(phi / (2 * C2), -u_max, u_max);
+  }
+};
+
+// What the two opinion problems share (paper eq. 8): x responds to opinion o,
+// o relaxes towards n at rate gamma; L = (C1 n^2 - C2 u^2)/2.
+struct OpinionBase {
+  static constexpr int nx = 3;
+  using State = Eigen::Matrix<double, 3, 1>;
+  using Jacobian = Eigen::Matrix<double, 3, 3>;
+
+  GameTerms terms;
+  double theta, gamma, inv_eps, C1, C2;
+
+  OpinionBase(const ProblemSpec& s)
+      : terms(s.game), theta(s.game.theta), gamma(s.game.gamma), inv_eps(1 / s.game.epsilon),
+        C1(s.C1), C2(s.C2) {}
+
+  // The (x, n) rows, identical in both problems.
+  void fill_xn(const State& y, State& out) const {
+    const double x = y[0], n = y[1], o = y[2];
+    out[0] = x * (1 - x) * terms.g(x, 1 - x, o) * inv_eps;
+    out[1] = n * (1 - n) * (-1 + (1 + theta) * x);
+  }
+  void fill_xn(const State& y, Jacobian& J) const {
+    const double x = y[0], n = y[1], o = y[2];
+    J.setZero();
+    J(0, 0) = ((1 - 2 * x) * terms.g(x, 1 - x, o) + x * (1 - x) * terms.g_x(o)) * inv_eps;
+    J(0, 2) = x * (1 - x) * terms.g_m(x, 1 - x) * inv_eps;
+    J(1, 0) = n * (1 - n) * (1 + theta);
+    J(1, 1) = (1 - 2 * n) * (-1 + (1 + theta) * x);
+  }
+  double L(const State& y, double u) const { return 0.5 * (C1 * y[1] * y[1] - C2 * u * u); }
+  State dLdy(const State& y, double) const { return {0, C1 * y[1], 0}; }
+  double dLdu(const State&, double u) const { return -C2 * u; }
+};
+
+// Propaganda (paper eq. 9): u pushes opinion directly, o' = -gamma(o-n) + o(1-o)u, u free.
+struct PropagandaProblem : OpinionBase {
+  using OpinionBase::OpinionBase;
+
+  State f(const State& y, double u) const {
+    State out;
+    fill_xn(y, out);
+    const double n = y[1], o = y[2];
+    out[2] = -gamma * (o - n) + o * (1 - o) * u;
+    return out;
+  }
+  Jacobian dfdy(const State& y, double u) const {
+    Jacobian J;
+    fill_xn(y, J);
+    J(2, 1) = gamma;
+    J(2, 2) = -gamma + (1 - 2 * y[2]) * u;
+    return J;
+  }
+  State dfdu(const State& y, double) const { return {0, 0, y[2] * (1 - y[2])}; }
+  double argmax_u(const State& y, const State& lambda) const {
+    return lambda[2] * y[2] * (1 - y[2]) / C2;
+  }
+};
+
+// Awareness (paper eq. 10): u >= 0 speeds up opinion's relaxation to the truth.
+struct AwarenessProblem : OpinionBase {
+  using OpinionBase::OpinionBase;
+
+  State f(const State& y, double u) const {
+    State out;
+    fill_xn(y, out);
+    out[2] = -(gamma + u) * (y[2] - y[1]);
+    return out;
+  }
+  Jacobian dfdy(const State& y, double u) const {
+    Jacobian J;
+    fill_xn(y, J);
+    J(2, 1) = gamma + u;
+    J(2, 2) = -(gamma + u);
+    return J;
+  }
+  State dfdu(const State& y, double) const { return {0, 0, -(y[2] - y[1])}; }
+  double argmax_u(const State& y, const State& lambda) const {
+    return std::max(0.0, -lambda[2] * (y[2] - y[1]) / C2);
+  }
+};
+
+template <class Problem>
+double hamiltonian(const Problem& p, const typename Problem::State& y,
+                   const typename Problem::State& lambda, double u) {
+  return lambda.dot(p.f(y, u)) + p.L(y, u);
+}
+
+template <class Problem>
+double dH_du(const Problem& p, const typename Problem::State& y,
+             const typename Problem::State& lambda, double u) {
+  return lambda.dot(p.dfdu(y, u)) + p.dLdu(y, u);
+}
+
+// Calls fn(problem) with the concrete problem type of a spec: the one place
+// where the runtime problem kind becomes a compile-time type.
+template <class Fn>
+decltype(auto) with_problem(const ProblemSpec& spec, Fn&& fn) {
+  switch (spec.problem) {
+    case ProblemKind::incentive: return fn(IncentiveProblem(spec));
+    case ProblemKind::propaganda: return fn(PropagandaProblem(spec));
+    case ProblemKind::awareness: break;
+  }
+  return fn(AwarenessProblem(spec));
+}
+
+}  // namespace otoc::detail

@@ -1,0 +1,92 @@
+#include <chrono>
+#include <cmath>
+
+#include "hill_climb.hpp"
+#include "otoc/solver.hpp"
+#include "otoc/validate.hpp"
+#include "simulate.hpp"
+
+namespace otoc {
+namespace detail {
+namespace {
+
+// Zeros of the switching function phi on the grid, located by linear
+// interpolation between the grid points where its sign flips.
+std::vector<double> zero_crossings(const std::vector<double>& phi, double dt) {
+  std::vector<double> times;
+  for (std::size_t i = 1; i < phi.size(); ++i) {
+    const double a = phi[i - 1], b = phi[i];
+    if ((a < 0 && b >= 0) || (a >= 0 && b < 0))
+      times.push_back((static_cast<double>(i - 1) + a / (a - b)) * dt);
+  }
+  return times;
+}
+
+template <class Problem>
+void fill_solution(const Passes<Problem>& passes, SolveResult& r) {
+  const long N = passes.intervals();
+  const double dt = passes.dt();
+  const auto points = static_cast<std::size_t>(N + 1);
+  constexpr bool opinion = Problem::nx == 3;
+  Trajectory& tr = r.trajectory;
+  tr.t.resize(points), tr.x.resize(points), tr.n.resize(points);
+  r.lambda_x.resize(points), r.lambda_n.resize(points);
+  if (opinion) tr.o.resize(points), r.lambda_o.resize(points);
+  for (long i = 0; i <= N; ++i) {
+    const auto& y = passes.state_at(i);
+    const auto& l = passes.costate_at(i);
+    tr.t[i] = static_cast<double>(i) * dt;
+    tr.x[i] = y[0], tr.n[i] = y[1];
+    r.lambda_x[i] = l[0], r.lambda_n[i] = l[1];
+    if constexpr (opinion) tr.o[i] = y[2], r.lambda_o[i] = l[2];
+  }
+  if constexpr (std::is_same_v<Problem, IncentiveProblem>) {
+    r.switching_function.resize(points);
+    for (long i = 0; i <= N; ++i)
+      r.switching_function[i] =
+          passes.problem().switching_function(passes.state_at(i), passes.costate_at(i));
+    if (passes.problem().C2 == 0) r.switching_times = zero_crossings(r.switching_function, dt);
+  }
+}
+
+}  // namespace
+}  // namespace detail
+
+SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
+  using namespace detail;
+  if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
+  const auto started = std::chrono::steady_clock::now();
+  const long N = grid_intervals(spec.horizon, spec.solver.dt);
+
+  SolveResult r = with_problem(spec, [&](const auto& problem) {
+    using Problem = std::decay_t<decltype(problem)>;
+    Passes<Problem> passes(problem, initial_state<Problem>(spec), spec.solver.dt, N);
+    std::vector<double> u0 = initial_guess(spec, passes);
+    auto outcome = climb(passes, spec, std::move(u0), hooks);
+    SolveResult res;
+    res.status = outcome.status;
+    res.history = std::move(outcome.history);
+    res.J = res.history.back().J;
+    res.theta = res.history.back().theta;
+    res.u = std::move(outcome.u);
+    res.stats.forward_passes = outcome.forward_passes + (spec.solver.initial_guess.kind ==
+                                                         GuessKind::sign_feedback);
+    res.stats.backward_passes = outcome.backward_passes;
+    fill_solution(passes, res);
+    return res;
+  });
+
+  if (spec.after_horizon > 0) {
+    const Trajectory& tr = r.trajectory;
+    const InitialState end{tr.x.back(), tr.n.back(), tr.o.empty() ? 0.5 : tr.o.back()};
+    r.after = integrate_model(model_of(spec.problem), spec.game, end, spec.horizon,
+                              spec.solver.dt, grid_intervals(spec.after_horizon, spec.solver.dt),
+                              nullptr);
+  }
+  r.warnings = warnings(spec.game);
+  r.stats.solve_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
+  return r;
+}
+
+}  // namespace otoc

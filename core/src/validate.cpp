@@ -1,0 +1,197 @@
+#include "otoc/validate.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace otoc {
+namespace {
+
+std::string summary(const std::vector<FieldError>& errors) {
+  std::ostringstream s;
+  for (std::size_t i = 0; i < errors.size(); ++i)
+    s << (i ? "; " : "") << errors[i].pointer << ": " << errors[i].message;
+  return s.str();
+}
+
+// Collects errors as a spec is walked; each check names its field.
+class Checker {
+ public:
+  std::vector<FieldError> errors;
+
+  void add(std::string pointer, std::string message) {
+    errors.push_back({std::move(pointer), std::move(message)});
+  }
+  void finite(const std::string& ptr, double v) {
+    if (!std::isfinite(v)) add(ptr, "must be a finite number");
+  }
+  void positive(const std::string& ptr, double v) {
+    if (!(v > 0) || !std::isfinite(v)) add(ptr, "must be a finite number > 0");
+  }
+  void non_negative(const std::string& ptr, double v) {
+    if (!(v >= 0) || !std::isfinite(v)) add(ptr, "must be a finite number >= 0");
+  }
+  void open_unit(const std::string& ptr, double v) {
+    if (!(v > 0 && v < 1)) add(ptr, "must be in the open interval (0, 1)");
+  }
+  // A horizon must be a positive multiple of dt with at most kMaxGridPoints intervals.
+  long grid(const std::string& ptr, double horizon, double dt, bool dt_ok) {
+    if (!(horizon > 0) || !std::isfinite(horizon)) {
+      add(ptr, "must be a finite number > 0");
+      return -1;
+    }
+    if (!dt_ok) return -1;
+    const double ratio = horizon / dt;
+    if (ratio > static_cast<double>(kMaxGridPoints) + 0.5) {
+      add(ptr, "gives " + std::to_string(static_cast<long long>(ratio)) +
+                   " grid intervals at this dt; at most 1000000 are allowed");
+      return -1;
+    }
+    const long N = grid_intervals(horizon, dt);
+    if (N < 1) add(ptr, "must be a whole multiple of dt");
+    return N;
+  }
+};
+
+void check_payoffs(Checker& c, const std::string& ptr, const Payoffs& p) {
+  const double v[] = {p.R, p.S, p.T, p.P};
+  for (int i = 0; i < 4; ++i) c.finite(ptr + "/" + std::to_string(i), v[i]);
+}
+
+void check_game(Checker& c, const Game& g, const std::string& ptr, bool opinion) {
+  check_payoffs(c, ptr + "/A0", g.A0);
+  check_payoffs(c, ptr + "/A1", g.A1);
+  c.positive(ptr + "/theta", g.theta);
+  if (opinion) c.positive(ptr + "/gamma", g.gamma);
+  c.positive(ptr + "/epsilon", g.epsilon);
+}
+
+void check_initial(Checker& c, const InitialState& s, bool opinion) {
+  c.open_unit("/initial/x", s.x);
+  c.open_unit("/initial/n", s.n);
+  if (opinion) c.open_unit("/initial/o", s.o);
+}
+
+// Admissible control values of each problem (SPEC §2).
+struct ControlRange {
+  double lo, hi;
+  std::string text;
+};
+ControlRange control_range(const ProblemSpec& s) {
+  switch (s.problem) {
+    case ProblemKind::incentive:
+      return {-s.u_max, s.u_max, "must be in [-u_max, u_max] = [" + std::to_string(-s.u_max) +
+                                     ", " + std::to_string(s.u_max) + "]"};
+    case ProblemKind::propaganda: return {-INFINITY, INFINITY, "must be a finite number"};
+    case ProblemKind::awareness: break;
+  }
+  return {0, INFINITY, "must be a finite number >= 0"};
+}
+
+bool in_range(const ControlRange& r, double v) { return std::isfinite(v) && v >= r.lo && v <= r.hi; }
+
+}  // namespace
+
+InvalidSpec::InvalidSpec(std::vector<FieldError> errors)
+    : std::invalid_argument(summary(errors)), errors_(std::move(errors)) {}
+
+std::vector<FieldError> validate(const Game& g, const std::string& pointer) {
+  Checker c;
+  check_game(c, g, pointer, true);
+  return c.errors;
+}
+
+std::vector<FieldError> validate(const ProblemSpec& s) {
+  Checker c;
+  const bool opinion = model_of(s.problem) == ModelKind::opinion;
+  check_game(c, s.game, "/game", opinion);
+  check_initial(c, s.initial, opinion);
+  c.positive("/objective/C1", s.C1);
+  if (opinion) {
+    c.positive("/objective/C2", s.C2);
+  } else {
+    c.non_negative("/objective/C2", s.C2);
+    c.positive("/control/u_max", s.u_max);
+  }
+
+  const SolverOptions& o = s.solver;
+  const bool dt_ok = o.dt > 0 && std::isfinite(o.dt);
+  if (!dt_ok) c.add("/solver/dt", "must be a finite number > 0");
+  const long N = c.grid("/horizon", s.horizon, o.dt, dt_ok);
+  if (s.after_horizon != 0) c.grid("/after_horizon", s.after_horizon, o.dt, dt_ok);
+  if (o.iterations < 0 || o.iterations > kMaxIterations)
+    c.add("/solver/iterations", "must be an integer in [0, 100000]");
+  if (!(o.alpha > 0 && o.alpha < 1)) c.add("/solver/alpha", "must be in the open interval (0, 1)");
+  if (!(o.beta > 0 && o.beta < 1)) c.add("/solver/beta", "must be in the open interval (0, 1)");
+  c.non_negative("/solver/theta_tolerance", o.theta_tolerance);
+  if (o.max_backtracks < 0 || o.max_backtracks > 1000)
+    c.add("/solver/max_backtracks", "must be an integer in [0, 1000]");
+
+  const ControlRange range = control_range(s);
+  const InitialGuess& g = o.initial_guess;
+  const std::string gp = "/solver/initial_guess";
+  switch (g.kind) {
+    case GuessKind::zero: break;
+    case GuessKind::constant:
+      if (!in_range(range, g.value)) c.add(gp + "/value", range.text);
+      break;
+    case GuessKind::sign_feedback:
+      if (s.problem != ProblemKind::incentive)
+        c.add(gp + "/type", "sign_feedback is defined for the incentive problem only");
+      break;
+    case GuessKind::values:
+      if (N > 0 && static_cast<long>(g.values.size()) != N) {
+        c.add(gp + "/values", "must hold exactly one value per grid interval: " +
+                                  std::to_string(N) + " values, got " +
+                                  std::to_string(g.values.size()));
+      } else {
+        for (std::size_t i = 0; i < g.values.size(); ++i)
+          if (!in_range(range, g.values[i])) {
+            c.add(gp + "/values/" + std::to_string(i), range.text);
+            break;  // one is enough to point at; a million would not help
+          }
+      }
+      break;
+  }
+  return c.errors;
+}
+
+std::vector<FieldError> validate(const SimulationSpec& s) {
+  Checker c;
+  const bool opinion = s.model == ModelKind::opinion;
+  check_game(c, s.game, "/game", opinion);
+  check_initial(c, s.initial, opinion);
+  const bool dt_ok = s.dt > 0 && std::isfinite(s.dt);
+  if (!dt_ok) c.add("/dt", "must be a finite number > 0");
+  const long N = c.grid("/horizon", s.horizon, s.dt, dt_ok);
+  if (s.control) {
+    const FixedControl& fc = *s.control;
+    if (model_of(fc.problem) != s.model)
+      c.add("/control/problem", std::string(name(fc.problem)) + " control needs the " +
+                                    name(model_of(fc.problem)) + " model");
+    if (N > 0 && static_cast<long>(fc.values.size()) != N) {
+      c.add("/control/values", "must hold exactly one value per grid interval: " +
+                                   std::to_string(N) + " values, got " +
+                                   std::to_string(fc.values.size()));
+    } else {
+      const bool awareness = fc.problem == ProblemKind::awareness;
+      for (std::size_t i = 0; i < fc.values.size(); ++i)
+        if (!std::isfinite(fc.values[i]) || (awareness && fc.values[i] < 0)) {
+          c.add("/control/values/" + std::to_string(i),
+                awareness ? "must be a finite number >= 0" : "must be a finite number");
+          break;
+        }
+    }
+  }
+  return c.errors;
+}
+
+std::vector<std::string> warnings(const Game& g) {
+  std::vector<std::string> w;
+  if (!(g.A1.R < g.A1.T && g.A1.S < g.A1.P))
+    w.push_back(
+        "A1 does not make defection dominant (the paper assumes R1 < T1 and S1 < P1); "
+        "the regime labels of SPEC section 4 may not apply");
+  return w;
+}
+
+}  // namespace otoc

@@ -1,0 +1,358 @@
+// The dashboard: wires the form, the API, the plots and the job list together.
+import { api, follow, FINISHED } from './api.js';
+import { SpecForm } from './form.js';
+import { Card } from './card.js';
+import { statesChart, historyChart, historyData, phaseChart, switchingChart } from './plots.js';
+import { RegimeMap } from './regime.js';
+import { JobList, problemOf, short, memo } from './jobs.js';
+import { el, fmt, download, clone } from './util.js';
+import { resultCSV } from './export.js';
+
+const $ = id => document.getElementById(id);
+const state = {
+  presets: [],
+  current: null,   // {id, label, spec, status, progress, history[], result, kind}
+  compare: null,   // {id, label, result}
+  stop: null,      // stops following the current job
+  results: new Map(),
+};
+
+// ---- plots -----------------------------------------------------------------
+const plots = $('plots');
+const cards = {
+  states: new Card(plots, { id: 'plot-states', title: 'States x, n, o and control u', wide: true,
+    caption: 'States on the left axis, the control u (held on each interval) on the right; the shaded band is the after-horizon continuation without control.' }),
+  J: new Card(plots, { id: 'plot-J', title: 'Objective J(u_k) per iteration' }),
+  theta: new Card(plots, { id: 'plot-theta', title: '|Θ(u_k)| per iteration (log scale)', caption: 'Θ = 0 means the maximum principle holds.' }),
+  phase: new Card(plots, { id: 'plot-phase', title: 'Phase portrait (x, n)',
+    caption: 'Dot: initial state. ×: interior fixed point x* = 1/(1+θ), n* = G0/(G0−G1), when it exists.' }),
+  regime: new Card(plots, { id: 'plot-regime', title: 'Regime map (A0 for the current A1, θ)',
+    caption: 'Click, or focus the map and use the arrow keys and Enter, to set A0 (T0 and P0 stay, R0 = T0 + a0, S0 = P0 + b0).' }),
+  switching: new Card(plots, { id: 'plot-switching', title: 'Switching function φ(t) (incentive)', wide: true,
+    caption: 'u* = u_max·sign(φ); dashed lines mark the switching times.' }),
+};
+for (const k of ['states', 'J', 'theta', 'phase']) cards[k].clear('No data yet.');
+cards.switching.hidden = true;
+const regimeMap = new RegimeMap(cards.regime.body, {
+  onPick: A0 => { const { spec } = form.read(); form.fill({ ...spec, game: { ...spec.game, A0 } }, form.task); },
+});
+
+// ---- form ------------------------------------------------------------------
+let regimeTimer = null, form = null;
+form = new SpecForm($('form-fields'), () => {
+  if (!form) return;  // still being built
+  const { spec } = form.read();
+  $('spec-json').value = JSON.stringify(spec, null, 2);
+  $('submit').textContent = form.task === 'simulate' ? 'Simulate' : 'Solve';
+  regimeMap.update(spec.game || {});
+  clearTimeout(regimeTimer);
+  regimeTimer = setTimeout(() => updateRegime(spec.game), 250);
+});
+
+async function updateRegime(game) {
+  if (!game || !Array.isArray(game.A0)) { regimeMap.setStatus('Enter A0 to classify the game.'); return; }
+  try {
+    const r = await api.regime(game);
+    const fps = (r.fixed_points || []).map(p => `(${fmt(p.x, 3)}, ${fmt(p.n, 3)}) ${p.kind || ''}`.trim());
+    regimeMap.setStatus(`A0 is ${r.label}: ${r.outcome}.` + (fps.length ? ` Fixed points: ${fps.join('; ')}.` : ''));
+  } catch (e) {
+    regimeMap.setStatus(`Regime: ${e.errors.map(x => `${x.pointer} ${x.message}`).join('; ') || e.message}`);
+  }
+}
+
+$('apply-json').addEventListener('click', () => {
+  try {
+    form.fill(JSON.parse($('spec-json').value), form.task);
+    summary([]);
+  } catch (e) { summary([{ message: `JSON: ${e.message}` }]); }
+});
+$('reset-form').addEventListener('click', () => { form.clear(); summary([]); $('preset').value = ''; $('preset-description').textContent = ''; });
+
+function summary(errors) {
+  const box = $('form-errors');
+  box.hidden = !errors.length;
+  box.replaceChildren(...errors.map(e => el('span', { class: 'err-line' }, e.pointer ? `${e.pointer}: ${e.message}` : e.message)));
+}
+
+function showErrors(errors, title) {
+  const rest = form.showErrors(errors);
+  const msg = [];
+  if (title) msg.push({ message: `${title}${errors.length ? ' — see the marked fields.' : ''}` });
+  summary([...msg, ...rest]);
+}
+
+// ---- presets ---------------------------------------------------------------
+async function loadPresets() {
+  try {
+    const list = await api.presets();
+    state.presets = Array.isArray(list) ? list : list.presets || [];
+  } catch (e) { $('preset-description').textContent = `Presets unavailable: ${e.message}`; return; }
+  const sel = $('preset');
+  for (const [kind, label] of [['solve', 'Control problems (paper figures)'], ['simulate', 'Simulations']]) {
+    const ps = state.presets.filter(p => (p.kind || 'solve') === kind);
+    if (ps.length) sel.append(el('optgroup', { label }, ...ps.map(p => el('option', { value: p.name }, p.name))));
+  }
+}
+
+function presetByName(name) { return state.presets.find(p => p.name === name); }
+
+$('load-preset').addEventListener('click', () => {
+  const p = presetByName($('preset').value);
+  summary([]);
+  if (!p) { form.clear('solve'); $('preset-description').textContent = 'A blank problem: empty fields take the defaults shown.'; return; }
+  form.fill(clone(p.spec), p.kind === 'simulate' ? 'simulate' : 'solve');
+  state.loaded = { name: p.name, spec: JSON.stringify(form.read().spec) };
+  const pub = p.published_J != null ? ` Paper: J = ${p.published_J}.` : '';
+  $('preset-description').textContent = (p.description || '') + pub;
+});
+
+// ---- submitting and following a job ----------------------------------------
+$('spec-form').addEventListener('submit', async ev => {
+  ev.preventDefault();
+  const { spec, errors } = form.read();
+  if (errors.length) return showErrors(errors, 'Some fields are not numbers');
+  form.clearErrors(); summary([]);
+  const btn = $('submit');
+  btn.disabled = true;
+  try {
+    if (form.task === 'simulate') await runSimulation(spec);
+    else startJob(await api.submit(spec), spec);
+  } catch (e) {
+    showErrors(e.errors || [], `${e.body?.title || 'Request failed'}${e.body?.detail ? `: ${e.body.detail}` : ''}`);
+  } finally { btn.disabled = false; }
+});
+
+// A run is named after the preset it was loaded from, while the form is unchanged.
+function labelFor(spec) {
+  const s = JSON.stringify(spec);
+  if (state.loaded && state.loaded.spec === s) return state.loaded.name;
+  const p = state.presets.find(q => JSON.stringify(q.spec) === s);
+  return p ? p.name : null;
+}
+
+function startJob(st, spec) {
+  if (state.stop) state.stop();
+  const K = spec?.solver?.iterations ?? st.progress?.iterations;
+  state.current = { id: st.id, kind: 'solve', spec, status: st.status, label: labelFor(spec) || short(st.id),
+    progress: { K }, history: [], result: null };
+  memo.set(st.id, { label: state.current.label, spec });
+  renderRun();
+  cards.states.clear('Solving…');
+  cards.phase.clear('Solving…');
+  cards.switching.hidden = true;
+  drawHistory();
+  $('results').focus({ preventScroll: true });
+  watch(st.id);
+  jobs.load();
+}
+
+function watch(id) {
+  state.stop = follow(id, {
+    onProgress: p => {
+      const cur = state.current;
+      if (!cur || cur.id !== id) return;
+      if (cur.status === 'queued') cur.status = 'running';
+      cur.progress = { ...cur.progress, ...Object.fromEntries(Object.entries(p).filter(([, v]) => v != null)) };
+      if (p.k != null && p.J != null) {
+        const i = cur.history.findIndex(r => r.k === p.k);
+        const rec = { k: p.k, J: p.J, theta: p.theta, step: p.step };
+        if (i >= 0) cur.history[i] = rec; else cur.history.push(rec);
+        cur.history.sort((a, b) => a.k - b.k);
+        drawHistory();
+      }
+      renderRun();
+    },
+    onEnd: async st => {
+      const cur = state.current;
+      if (!cur || cur.id !== id) return;
+      cur.status = st.status;
+      cur.error = st.error;
+      renderRun();
+      jobs.load();
+      if (st.status === 'succeeded' || st.status === 'cancelled') {
+        try { showResult(await fetchResult(id)); } catch { if (st.status === 'cancelled') cards.states.clear('Cancelled before a result.'); }
+      } else cards.states.clear(`Job ${st.status}.`);
+    },
+  });
+}
+
+async function fetchResult(id) {
+  if (!state.results.has(id)) state.results.set(id, await api.result(id));
+  return state.results.get(id);
+}
+
+function showResult(res) {
+  const cur = state.current;
+  cur.result = res;
+  cur.history = res.history || cur.history;
+  if (res.spec) cur.spec = res.spec;
+  renderRun();
+  drawAll();
+  $('download-json').disabled = $('download-csv').disabled = false;
+  updateCompareOptions();
+}
+
+async function runSimulation(spec) {
+  if (state.stop) state.stop();
+  const res = await api.simulate(spec);
+  state.current = { id: null, kind: 'simulate', spec, status: 'succeeded', label: labelFor(spec) || 'simulation', history: [], result: { ...res, spec } };
+  renderRun();
+  drawAll();
+  $('download-json').disabled = $('download-csv').disabled = false;
+}
+
+// ---- rendering ---------------------------------------------------------------
+function renderRun() {
+  const cur = state.current, box = $('run-card');
+  if (!cur) return;
+  const res = cur.result, p = cur.progress || {};
+  const running = !FINISHED.has(cur.status);
+  const kv = (k, v, attrs = {}) => el('div', { class: 'kv' }, el('dt', {}, k), el('dd', attrs, v));
+  const head = el('div', { class: 'run-title' },
+    el('strong', {}, cur.label), ' ',
+    el('span', { class: 'muted' }, cur.spec?.problem || cur.spec?.model || ''), ' ',
+    el('span', { class: `badge ${cur.status}`, id: 'run-status', 'data-status': cur.status }, cur.status),
+    cur.id ? el('span', { class: 'muted small' }, ` job ${short(cur.id)}`) : '');
+  const items = [];
+  if (cur.kind === 'solve') {
+    const k = p.k ?? (res ? res.history?.length - 1 : null);
+    const K = p.K ?? cur.spec?.solver?.iterations;
+    items.push(kv('Iteration', k == null ? '—' : `${k} of ${K ?? '?'}`, { id: 'run-iteration' }));
+    const J = res ? res.J : p.J, th = res ? res.theta : p.theta;
+    items.push(kv('J', fmt(J), { id: 'run-J', 'data-value': J == null ? '' : String(J), class: 'big' }));
+    items.push(kv('Θ', fmt(th), { id: 'run-theta', 'data-value': th == null ? '' : String(th) }));
+    if (res) {
+      items.push(kv('Stopped by', res.status || '—', { id: 'run-reason' }));
+      if (res.stats?.solve_ms != null) items.push(kv('Solve time', `${fmt(res.stats.solve_ms / 1000, 3)} s`));
+      const pre = state.presets.find(q => q.name === cur.label);
+      if (pre?.published_J != null) items.push(kv('Paper', `J = ${pre.published_J}`));
+    }
+  } else if (res?.regime) {
+    items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`));
+  }
+  const bar = cur.kind === 'solve' && running
+    ? el('progress', { max: p.K || 1, value: p.k ?? 0, 'aria-label': 'solver progress' }) : '';
+  const cancel = running && cur.id ? el('button', { type: 'button', id: 'cancel', onclick: () => cancelJob(cur.id) }, 'Cancel') : '';
+  const warn = [...(res?.warnings || []), ...(cur.error ? [errText(cur.error)] : [])];
+  box.replaceChildren(head, el('dl', { class: 'kvs' }, ...items), bar, cancel,
+    warn.length ? el('ul', { class: 'warnings' }, ...warn.map(w => el('li', {}, typeof w === 'string' ? w : JSON.stringify(w)))) : '');
+}
+
+const errText = e => (typeof e === 'string' ? e : e?.detail || e?.message || JSON.stringify(e));
+
+function drawHistory() {
+  const cur = state.current;
+  const hs = [cur.history], labels = [cur.label];
+  if (state.compare && cur.kind === 'solve') { hs.push(state.compare.result.history || []); labels.push(state.compare.label); }
+  for (const key of ['J', 'theta']) {
+    const card = cards[key];
+    if (card.chart && card.chart.series.length === hs.length + 1 && !card.stale) card.update(historyData(hs, key));
+    else historyChart(card, hs, key, labels);
+    card.stale = false;
+  }
+}
+
+function fixedPointOf(game) {
+  if (!game || !Array.isArray(game.A0)) return null;
+  const [R0, S0, T0, P0] = game.A0, [R1, S1, T1, P1] = game.A1 || [3, 1, 6, 2], th = game.theta ?? 0.5;
+  const G0 = R0 - T0 + th * (S0 - P0), G1 = R1 - T1 + th * (S1 - P1);
+  const n = G0 / (G0 - G1);
+  return G0 > 0 && n > 0 && n < 1 ? { x: 1 / (1 + th), n } : null;
+}
+
+function drawAll() {
+  const cur = state.current, res = cur.result;
+  if (!res) return;
+  const B = state.compare && state.compare.id !== cur.id ? state.compare : null;
+  const labels = [cur.label, B?.label];
+  statesChart(cards.states, res, B?.result, labels);
+  phaseChart(cards.phase, res, B?.result, labels, fixedPointOf(res.spec?.game || cur.spec?.game));
+  const solve = cur.kind === 'solve';
+  cards.J.hidden = cards.theta.hidden = !solve;
+  if (solve) { cards.J.stale = cards.theta.stale = true; drawHistory(); }
+  const incentive = solve && (res.spec?.problem || cur.spec?.problem) === 'incentive' && res.trajectory?.lambda?.x;
+  cards.switching.hidden = !incentive;
+  if (incentive) switchingChart(cards.switching, res);
+}
+
+async function cancelJob(id) {
+  try { await api.remove(id); } catch (e) { summary([{ message: `Cancel failed: ${e.message}` }]); }
+}
+
+// ---- overlay, downloads, job list -------------------------------------------------
+function updateCompareOptions() {
+  const sel = $('compare'), cur = state.current;
+  const done = jobs.jobs.filter(j => j.status === 'succeeded' && j.id !== cur?.id);
+  const keep = sel.value;
+  sel.replaceChildren(el('option', { value: '' }, '(no second run)'),
+    ...done.map(j => el('option', { value: j.id }, `${problemOf(j)} · ${short(j.id)}`)));
+  sel.value = done.some(j => j.id === keep) ? keep : '';
+  sel.disabled = !cur?.result || !done.length;
+}
+
+async function setCompare(id) {
+  if (!id) { state.compare = null; drawAll(); return; }
+  const j = jobs.jobs.find(x => x.id === id);
+  try {
+    const result = await fetchResult(id);
+    state.compare = { id, label: memo.get(id)?.label || (j ? problemOf(j) : short(id)), result };
+    if (state.compare.label === state.current.label) state.compare.label += ` · ${short(id)}`;
+    $('compare').value = id;
+    drawAll();
+  } catch (e) { summary([{ message: `Overlay failed: ${e.message}` }]); }
+}
+$('compare').addEventListener('change', e => setCompare(e.target.value));
+
+$('download-json').addEventListener('click', () => {
+  const cur = state.current;
+  if (cur?.result) download(`${cur.label}-result.json`, JSON.stringify(cur.result, null, 1), 'application/json');
+});
+$('download-csv').addEventListener('click', () => {
+  const cur = state.current;
+  if (cur?.result) download(`${cur.label}-trajectory.csv`, resultCSV(cur.result), 'text/csv');
+});
+
+async function openJob(j) {
+  if (state.stop) state.stop();
+  let st = j;
+  try { st = await api.job(j.id); } catch { /* use the list entry */ }
+  const m = memo.get(j.id);
+  const spec = st.spec || m?.spec || null;
+  state.current = { id: j.id, kind: 'solve', spec, status: st.status, label: m?.label || problemOf(st),
+    progress: { K: st.progress?.iterations, k: st.progress?.iteration, J: st.progress?.J, theta: st.progress?.theta }, history: [], result: null };
+  if (state.compare?.id === j.id) state.compare = null;
+  renderRun();
+  if (spec) form.fill(clone(spec), 'solve');
+  if (st.status === 'succeeded' || st.status === 'cancelled') {
+    try { showResult(await fetchResult(j.id)); return; } catch { /* no result */ }
+  }
+  if (!FINISHED.has(st.status)) { cards.states.clear('Solving…'); drawHistory(); watch(j.id); }
+  else cards.states.clear(`Job ${st.status}${st.error ? `: ${errText(st.error)}` : ''}.`);
+  $('results').focus({ preventScroll: true });
+}
+
+async function deleteJob(j) {
+  try { await api.remove(j.id); } catch (e) { summary([{ message: `Delete failed: ${e.message}` }]); }
+  state.results.delete(j.id);
+  if (state.compare?.id === j.id) { state.compare = null; if (state.current?.result) drawAll(); }
+  jobs.load();
+}
+
+const jobs = new JobList({
+  table: $('job-table'), filter: $('job-filter'), refresh: $('refresh-jobs'), more: $('more-jobs'),
+  onOpen: openJob, onCompare: j => setCompare(j.id), onDelete: deleteJob, onList: updateCompareOptions,
+});
+
+// ---- start -------------------------------------------------------------------
+async function start() {
+  try {
+    const h = await api.health();
+    $('server-status').textContent = `server ${h.status || 'ok'}`;
+  } catch (e) { $('server-status').textContent = `server: ${e.message}`; }
+  await loadPresets();
+  form.clear('solve');
+  jobs.load();
+  setInterval(() => { if (document.visibilityState === 'visible') jobs.load(); }, 10000);
+  document.body.dataset.ready = 'true';
+}
+start();

@@ -1,0 +1,77 @@
+// The job list: status, problem, J, age; open, overlay or delete a job.
+import { api } from './api.js';
+import { el, fmt, age } from './util.js';
+
+export class JobList {
+  constructor({ table, filter, refresh, more, onOpen, onCompare, onDelete, onList }) {
+    this.tbody = table.querySelector('tbody');
+    this.filter = filter;
+    this.more = more;
+    Object.assign(this, { onOpen, onCompare, onDelete, onList });
+    this.jobs = [];
+    filter.addEventListener('change', () => this.load());
+    refresh.addEventListener('click', () => this.load());
+    more.addEventListener('click', () => this.load(this.cursor));
+  }
+
+  async load(cursor) {
+    let page;
+    try {
+      page = await api.jobs({ status: this.filter.value, limit: 25, cursor });
+    } catch (e) {
+      this.tbody.replaceChildren(el('tr', {}, el('td', { colspan: 5, class: 'muted' }, `Could not list jobs: ${e.message}`)));
+      return;
+    }
+    const items = Array.isArray(page) ? page : page.jobs || page.items || page.data || [];
+    this.cursor = page.next_cursor || page.cursor || page.next || null;
+    this.jobs = cursor ? [...this.jobs, ...items] : items;
+    this.more.hidden = !this.cursor;
+    this.render();
+    this.onList && this.onList(this.jobs);
+  }
+
+  render() {
+    if (!this.jobs.length) {
+      this.tbody.replaceChildren(el('tr', {}, el('td', { colspan: 5, class: 'muted' }, 'No jobs yet.')));
+      return;
+    }
+    this.tbody.replaceChildren(...this.jobs.map(j => this.row(j)));
+  }
+
+  row(j) {
+    const name = problemOf(j), J = jOf(j), done = j.status === 'succeeded';
+    const btn = (text, fn, extra = {}) => el('button', { type: 'button', class: 'small-btn', onclick: fn, ...extra },
+      text, el('span', { class: 'sr-only' }, ` job ${short(j.id)}`));
+    return el('tr', { 'data-id': j.id },
+      el('td', {}, el('span', { class: `badge ${j.status}` }, j.status)),
+      el('td', { title: j.id }, name),
+      el('td', { class: 'num' }, J == null ? '—' : fmt(J)),
+      el('td', { class: 'num' }, age(j.created_at || j.created || j.submitted_at)),
+      el('td', { class: 'row-actions' },
+        btn('Open', () => this.onOpen(j)),
+        btn('Overlay', () => this.onCompare(j), { disabled: !done }),
+        btn(j.status === 'running' || j.status === 'queued' ? 'Cancel' : 'Delete', () => this.onDelete(j))));
+  }
+}
+
+// What this browser remembers about the jobs it submitted: {label, spec} by id.
+const KEY = 'otoc.jobs';
+export const memo = {
+  all() { try { return JSON.parse(localStorage.getItem(KEY) || '{}'); } catch { return {}; } },
+  get(id) { return this.all()[id] || null; },
+  set(id, v) {
+    const m = this.all();
+    m[id] = v;
+    const ids = Object.keys(m);
+    for (const old of ids.slice(0, Math.max(0, ids.length - 200))) delete m[old];
+    try { localStorage.setItem(KEY, JSON.stringify(m)); } catch { /* storage full or off */ }
+  },
+};
+
+export const short = id => String(id || '').slice(0, 8);
+export const jOf = j => j.summary?.J ?? j.J ?? j.progress?.J ?? null;
+export function problemOf(j) {
+  const s = j.spec || {}, m = memo.get(j.id);
+  const p = j.problem || s.problem || s.model || '';
+  return m?.label ? `${m.label}${p && m.label !== p ? ` (${p})` : ''}` : (p || short(j.id));
+}

@@ -1,0 +1,162 @@
+// The regime map of SPEC §4: the (b0, a0) = (S0-P0, R0-T0) plane for the
+// current A1 and theta, its seven regions shaded and labelled, A0 marked.
+// Clicking (or Enter on the keyboard cursor) picks a new A0.
+import { el, fmt } from './util.js';
+
+export const REGIONS = {
+  TOC1: { color: '#f6c9c4', outcome: 'tragedy (bistable, interior saddle)' },
+  TOC2: { color: '#f3ddc0', outcome: 'tragedy' },
+  TOC3: { color: '#e9b9b1', outcome: 'tragedy (defection dominant)' },
+  TOC4: { color: '#f7e3d7', outcome: 'tragedy, mixed strategies' },
+  V1: { color: '#cfe8d5', outcome: 'averted, interior stable' },
+  V2: { color: '#bfe0e6', outcome: 'averted, interior stable' },
+  OTOC: { color: '#ddd0ee', outcome: 'oscillating tragedy (heteroclinic cycle)' },
+  boundary: { color: '#999999', outcome: 'on a region boundary' },
+};
+
+export function classify(a0, b0, theta, A1) {
+  const [R1, S1, T1, P1] = A1;
+  const G0 = a0 + theta * b0;
+  const delta = a0 * (P1 - S1) - b0 * (T1 - R1);
+  if (a0 === 0 || b0 === 0) return 'boundary';
+  if (a0 > 0 && b0 < 0) return G0 > 0 ? 'TOC1' : 'TOC2';
+  if (a0 < 0 && b0 < 0) return 'TOC3';
+  if (a0 < 0) return G0 <= 0 ? 'TOC4' : 'V1';
+  return delta < 0 ? 'V2' : delta > 0 ? 'OTOC' : 'boundary';
+}
+
+const PAD = { l: 44, r: 10, t: 10, b: 36 };
+
+export class RegimeMap {
+  constructor(container, { onPick }) {
+    this.onPick = onPick;
+    this.canvas = el('canvas', { tabindex: '0', role: 'img', class: 'regime-canvas',
+      'aria-label': 'Regime map. Arrow keys move a cursor, Shift for larger steps, Enter sets A0 to the cursor.' });
+    this.readout = el('p', { class: 'small readout', 'aria-live': 'polite' });
+    container.append(this.canvas, this.readout);
+    this.game = { A0: [4.5, 4, 3, 3], A1: [3, 1, 6, 2], theta: 0.5 };
+    this.cursor = null;
+    this.canvas.addEventListener('click', e => this.pick(this.fromPixel(e.offsetX, e.offsetY)));
+    this.canvas.addEventListener('mousemove', e => this.hover(this.fromPixel(e.offsetX, e.offsetY)));
+    this.canvas.addEventListener('mouseleave', () => this.hover(null));
+    this.canvas.addEventListener('keydown', e => this.key(e));
+    new ResizeObserver(() => this.draw()).observe(container);
+  }
+
+  get a0() { return this.game.A0[0] - this.game.A0[2]; }
+  get b0() { return this.game.A0[1] - this.game.A0[3]; }
+
+  update(game) {
+    const A0 = (game.A0 || []).map(Number);
+    this.game = {
+      A0: A0.length === 4 && A0.every(Number.isFinite) ? A0 : null,
+      A1: (game.A1 || [3, 1, 6, 2]).map(Number),
+      theta: Number.isFinite(+game.theta) ? +game.theta : 0.5,
+    };
+    const m = this.game.A0 ? Math.max(Math.abs(this.a0), Math.abs(this.b0)) : 0;
+    this.L = Math.max(5, Math.ceil(m * 1.3));
+    this.draw();
+  }
+
+  fromPixel(px, py) {
+    const w = this.canvas.clientWidth - PAD.l - PAD.r, h = this.canvas.clientHeight - PAD.t - PAD.b;
+    const b0 = ((px - PAD.l) / w * 2 - 1) * this.L, a0 = (1 - (py - PAD.t) / h * 2) * this.L;
+    return { a0: Math.round(a0 * 10) / 10, b0: Math.round(b0 * 10) / 10 };
+  }
+
+  toPixel(a0, b0) {
+    const w = this.canvas.clientWidth - PAD.l - PAD.r, h = this.canvas.clientHeight - PAD.t - PAD.b;
+    return [PAD.l + (b0 / this.L + 1) / 2 * w, PAD.t + (1 - a0 / this.L) / 2 * h];
+  }
+
+  describe(p) {
+    const lab = classify(p.a0, p.b0, this.game.theta, this.game.A1);
+    return `b0 = ${fmt(p.b0)}, a0 = ${fmt(p.a0)}: ${lab}, ${REGIONS[lab].outcome}`;
+  }
+
+  hover(p) { this.hoverPt = p; this.readout.textContent = p ? this.describe(p) : this.status || ''; this.draw(); }
+
+  pick(p) {
+    if (!p || !this.game.A0) return;
+    const [, , T0, P0] = this.game.A0;
+    this.onPick([round(T0 + p.a0), round(P0 + p.b0), T0, P0]);
+  }
+
+  key(e) {
+    const moves = { ArrowUp: [1, 0], ArrowDown: [-1, 0], ArrowRight: [0, 1], ArrowLeft: [0, -1] };
+    if (moves[e.key]) {
+      e.preventDefault();
+      const s = e.shiftKey ? 1 : 0.1;
+      const c = this.cursor || { a0: this.game.A0 ? this.a0 : 0, b0: this.game.A0 ? this.b0 : 0 };
+      this.cursor = { a0: round(c.a0 + moves[e.key][0] * s), b0: round(c.b0 + moves[e.key][1] * s) };
+      this.readout.textContent = 'Cursor ' + this.describe(this.cursor) + '. Enter sets A0.';
+      this.draw();
+    } else if ((e.key === 'Enter' || e.key === ' ') && this.cursor) {
+      e.preventDefault();
+      this.pick(this.cursor);
+      this.cursor = null;
+    } else if (e.key === 'Escape') { this.cursor = null; this.draw(); }
+  }
+
+  setStatus(text) { this.status = text; if (!this.hoverPt && !this.cursor) this.readout.textContent = text; }
+
+  draw() {
+    const c = this.canvas, dpr = window.devicePixelRatio || 1;
+    const W = c.clientWidth, H = c.clientHeight;
+    if (!W || !H || !this.L) return;
+    c.width = Math.round(W * dpr); c.height = Math.round(H * dpr);
+    const g = c.getContext('2d');
+    g.setTransform(dpr, 0, 0, dpr, 0, 0);
+    g.fillStyle = '#fff'; g.fillRect(0, 0, W, H);
+    const { theta, A1 } = this.game;
+    const w = W - PAD.l - PAD.r, h = H - PAD.t - PAD.b, step = 2;
+    const sums = {};
+    for (let py = 0; py < h; py += step) {
+      for (let px = 0; px < w; px += step) {
+        const b0 = ((px + step / 2) / w * 2 - 1) * this.L, a0 = (1 - (py + step / 2) / h * 2) * this.L;
+        const lab = classify(a0, b0, theta, A1);
+        g.fillStyle = REGIONS[lab].color;
+        g.fillRect(PAD.l + px, PAD.t + py, step, step);
+        const s = sums[lab] || (sums[lab] = [0, 0, 0]);
+        s[0] += px; s[1] += py; s[2]++;
+      }
+    }
+    this.drawAxes(g, w, h);
+    g.font = '600 13px system-ui, sans-serif'; g.textAlign = 'center'; g.textBaseline = 'middle';
+    for (const [lab, s] of Object.entries(sums)) {
+      if (lab === 'boundary' || s[2] < 40) continue;
+      g.fillStyle = '#333';
+      g.fillText(lab, PAD.l + s[0] / s[2], PAD.t + s[1] / s[2]);
+    }
+    if (this.game.A0) this.marker(g, this.a0, this.b0, '#111', 'A0');
+    if (this.cursor) this.marker(g, this.cursor.a0, this.cursor.b0, '#c026d3', '');
+  }
+
+  drawAxes(g, w, h) {
+    const L = this.L, tick = L <= 6 ? 1 : L <= 15 ? 2 : Math.ceil(L / 6);
+    g.strokeStyle = 'rgba(0,0,0,.25)'; g.lineWidth = 1;
+    g.strokeRect(PAD.l + .5, PAD.t + .5, w, h);
+    g.fillStyle = '#444'; g.font = '11px system-ui, sans-serif';
+    for (let v = -Math.floor(L / tick) * tick; v <= L; v += tick) {
+      const [x] = this.toPixel(0, v), [, y] = this.toPixel(v, 0);
+      g.textAlign = 'center'; g.textBaseline = 'top'; g.fillText(v, x, PAD.t + h + 4);
+      g.textAlign = 'right'; g.textBaseline = 'middle'; g.fillText(v, PAD.l - 5, y);
+    }
+    const [x0, y0] = this.toPixel(0, 0);
+    g.strokeStyle = 'rgba(0,0,0,.55)';
+    g.beginPath(); g.moveTo(x0, PAD.t); g.lineTo(x0, PAD.t + h); g.moveTo(PAD.l, y0); g.lineTo(PAD.l + w, y0); g.stroke();
+    g.textAlign = 'center'; g.textBaseline = 'bottom'; g.font = '12px system-ui, sans-serif';
+    g.fillText('b0 = S0 − P0', PAD.l + w / 2, PAD.t + h + 34);
+    g.save(); g.translate(12, PAD.t + h / 2); g.rotate(-Math.PI / 2); g.textBaseline = 'middle';
+    g.fillText('a0 = R0 − T0', 0, 0); g.restore();
+  }
+
+  marker(g, a0, b0, color, text) {
+    const [x, y] = this.toPixel(a0, b0);
+    g.fillStyle = color; g.strokeStyle = '#fff'; g.lineWidth = 2;
+    g.beginPath(); g.arc(x, y, 5, 0, 2 * Math.PI); g.fill(); g.stroke();
+    if (text) { g.font = '600 12px system-ui, sans-serif'; g.textAlign = 'left'; g.textBaseline = 'bottom'; g.fillStyle = color; g.fillText(text, x + 7, y - 3); }
+  }
+}
+
+const round = v => Math.round(v * 1000) / 1000;

@@ -1,0 +1,204 @@
+#!/usr/bin/env node
+// End-to-end test of the dashboard: starts the real otoc-server on a free port
+// with a temporary data directory, drives the page in headless Chromium
+// (Debian's /usr/bin/chromium through playwright-core), runs the fig4a preset
+// and checks what the page shows against the API.
+//
+//   node dashboard.test.mjs --server build/bin/otoc-server --static static
+//   node dashboard.test.mjs --url http://127.0.0.1:8080/     (a server already running)
+//
+// Exit 0 = pass, 1 = fail, 77 = skipped (no browser or no playwright-core).
+// Screenshots go to tests/e2e/artifacts/.
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+const HERE = path.dirname(fileURLToPath(import.meta.url));
+const ARTIFACTS = path.join(HERE, 'artifacts');
+const CHROMIUM = process.env.OTOC_CHROMIUM || '/usr/bin/chromium';
+const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 60);
+const started = Date.now();
+
+const opt = parseArgs(process.argv.slice(2));
+const checks = [];
+const problems = [];   // errors the page reported
+let server = null, context = null, tmpDirs = [];
+
+function parseArgs(argv) {
+  const o = {};
+  for (let i = 0; i < argv.length; i++) if (argv[i].startsWith('--')) o[argv[i].slice(2)] = argv[i + 1], i++;
+  return o;
+}
+
+function log(msg) { console.log(`[${((Date.now() - started) / 1000).toFixed(1)} s] ${msg}`); }
+function check(name, ok, detail = '') {
+  checks.push({ name, ok });
+  log(`${ok ? 'ok  ' : 'FAIL'} ${name}${detail ? ` — ${detail}` : ''}`);
+  if (!ok) throw new Error(`check failed: ${name}${detail ? ` (${detail})` : ''}`);
+}
+
+async function cleanup() {
+  if (context) { await context.close().catch(() => {}); context = null; }
+  if (server && server.exitCode === null && server.signalCode === null) {
+    const proc = server;
+    const gone = new Promise(r => proc.once('exit', r));
+    proc.kill('SIGTERM');
+    const t = setTimeout(() => proc.kill('SIGKILL'), 5000);
+    await gone;
+    clearTimeout(t);
+  }
+  server = null;
+  for (const d of tmpDirs) fs.rmSync(d, { recursive: true, force: true });
+  tmpDirs = [];
+}
+
+function finish(code, summary) {
+  console.log(summary);
+  cleanup().finally(() => process.exit(code));
+}
+
+for (const sig of ['SIGINT', 'SIGTERM']) process.on(sig, () => finish(1, `e2e_dashboard: FAIL (interrupted by ${sig})`));
+process.on('exit', () => { if (server && server.exitCode === null) server.kill('SIGKILL'); });
+const watchdog = setTimeout(() => finish(1, `e2e_dashboard: FAIL (timed out after ${BUDGET_S} s)`), BUDGET_S * 1000);
+
+async function startServer() {
+  const bin = opt.server, staticDir = opt.static;
+  if (!bin || !staticDir) throw new Error('need --server PATH and --static DIR (or --url URL)');
+  const dataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-data-'));
+  tmpDirs.push(dataDir);
+  server = spawn(bin, ['--host', '127.0.0.1', '--port', '0', '--data-dir', dataDir,
+    '--static-dir', path.resolve(staticDir), '--workers', '2'], { stdio: ['ignore', 'pipe', 'pipe'] });
+  let out = '';
+  const stderr = [];
+  server.stderr.on('data', d => { stderr.push(String(d)); if (stderr.length > 200) stderr.shift(); });
+  return new Promise((resolve, reject) => {
+    const t = setTimeout(() => reject(new Error(`server did not say where it listens within 15 s; stdout: ${out.slice(-500)}`)), 15000);
+    server.stdout.on('data', d => {
+      out += d;
+      const m = out.match(/listening on (http:\/\/[^\s]+)/);
+      if (m) { clearTimeout(t); resolve(m[1].replace(/\/?$/, '/')); }
+    });
+    server.once('exit', code => { clearTimeout(t); reject(new Error(`server exited (${code}) before listening: ${stderr.join('').slice(-800)}`)); });
+  });
+}
+
+async function main() {
+  let chromium;
+  try {
+    ({ chromium } = await import(path.join(HERE, 'node_modules', 'playwright-core', 'index.mjs')));
+  } catch {
+    return finish(77, 'e2e_dashboard: SKIP (playwright-core is not installed: run scripts/setup.sh --test)');
+  }
+  if (!fs.existsSync(CHROMIUM)) return finish(77, `e2e_dashboard: SKIP (no browser at ${CHROMIUM}: run scripts/setup.sh --test)`);
+  fs.mkdirSync(ARTIFACTS, { recursive: true });
+
+  const base = opt.url ? opt.url.replace(/\/?$/, '/') : await startServer();
+  log(`server at ${base}`);
+  const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-chromium-'));
+  tmpDirs.push(profile);
+  context = await chromium.launchPersistentContext(profile, {
+    executablePath: CHROMIUM, headless: true, viewport: { width: 1280, height: 800 }, acceptDownloads: true,
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+  });
+  const page = context.pages()[0] || await context.newPage();
+  page.on('pageerror', e => problems.push(`page error: ${e.message}`));
+  // The browser logs every 4xx answer; the bad-field step provokes one on purpose.
+  page.on('console', m => {
+    if (m.type() === 'error' && !/Failed to load resource: .* status of 4(00|22)/.test(m.text())) problems.push(`console error: ${m.text()}`);
+  });
+  page.on('requestfailed', r => { if (!r.url().includes('/events')) problems.push(`request failed: ${r.url()}`); });
+  const offsite = [];
+  await context.route('**/*', route => {
+    const u = new URL(route.request().url());
+    if (u.origin === new URL(base).origin || u.protocol === 'data:' || u.protocol === 'blob:') return route.continue();
+    offsite.push(u.href);
+    return route.abort();
+  });
+  const api = async (p, init) => {
+    const r = await fetch(new URL(`api/v1/${p}`, base), init);
+    return { status: r.status, body: await r.json().catch(() => null) };
+  };
+
+  await page.goto(base);
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  check('page loads and finds the presets', await page.locator('#preset option[value="fig4a"]').count() === 1);
+
+  // Run fig4a to completion.
+  await page.selectOption('#preset', 'fig4a');
+  await page.click('#load-preset');
+  check('fig4a fills the form', await page.inputValue('#f-problem') === 'propaganda' && await page.inputValue('#f-game-A0-0') !== '');
+  const submitted = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  await page.click('#submit');
+  const resp = await submitted;
+  check('POST /jobs accepted', resp.status() === 202, `status ${resp.status()}`);
+  const id = (await resp.json()).id;
+  await page.waitForSelector('#run-status[data-status="succeeded"]', { timeout: 45000 });
+  await page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, { timeout: 10000 });
+  log(`job ${id} succeeded`);
+
+  const result = await api(`jobs/${id}/result`);
+  check('GET /jobs/{id}/result is 200', result.status === 200, `status ${result.status}`);
+  const shownJ = await page.getAttribute('#run-J', 'data-value');
+  const shownText = (await page.textContent('#run-J')).trim();
+  check('J shown equals the API result J', Number(shownJ) === result.body.J, `page ${shownJ} (${shownText}), API ${result.body.J}`);
+  check('J text is the rounded J', Math.abs(Number(shownText) - result.body.J) <= 1e-5 * Math.abs(result.body.J), shownText);
+  const iterText = (await page.textContent('#run-iteration')).trim();
+  const K = result.body.history.length - 1;
+  check('progress reads "k of K"', iterText === `${K} of ${K}`, iterText);
+
+  for (const [plot, min] of [['plot-states', 1000], ['plot-J', K + 1], ['plot-theta', 1], ['plot-phase', 1000]]) {
+    const n = Number(await page.getAttribute(`#${plot}`, 'data-points'));
+    check(`${plot} holds data`, n >= min, `${n} values`);
+  }
+  const inked = await page.evaluate(() => [...document.querySelectorAll('#plots canvas')].filter(c => c.offsetParent).map(c => {
+    const g = c.getContext('2d'), d = g.getImageData(0, 0, c.width, c.height).data;
+    let ink = 0;
+    for (let i = 0; i < d.length; i += 16) if (d[i + 3] > 0 && (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200)) ink++;
+    return ink;
+  }));
+  check('every visible plot canvas has ink', inked.length >= 5 && inked.every(n => n > 50), JSON.stringify(inked));
+  await page.screenshot({ path: path.join(ARTIFACTS, 'fig4a-1280x800.png') });
+  await page.screenshot({ path: path.join(ARTIFACTS, 'fig4a-full.png'), fullPage: true });
+
+  // Downloads.
+  const [dl] = await Promise.all([page.waitForEvent('download'), page.click('#download-csv')]);
+  const csv = fs.readFileSync(await dl.path(), 'utf8').trim().split('\n');
+  check('trajectory CSV has a header and a row per grid point', csv[0].startsWith('segment,t,x,n,o,u') && csv.length > result.body.trajectory.t.length, `${csv.length} lines`);
+
+  // A bad field: the API's error shows next to it.
+  await page.fill('#f-game-theta', '-1');
+  const rejected = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  await page.click('#submit');
+  const bad = await rejected;
+  const badBody = await bad.json();
+  check('POST with theta = -1 is rejected with a field error', bad.status() >= 400 && (badBody.errors || []).some(e => e.pointer === '/game/theta'), `status ${bad.status()}`);
+  const err = page.locator('[data-ptr="/game/theta"] .field-error');
+  await err.waitFor({ state: 'visible', timeout: 5000 });
+  const msg = (await err.textContent()).trim();
+  const apiMsg = badBody.errors.find(e => e.pointer === '/game/theta').message;
+  check('the error is shown next to the theta field', msg.includes(apiMsg), `"${msg}"`);
+  check('the theta input is marked invalid and focused',
+    await page.getAttribute('#f-game-theta', 'aria-invalid') === 'true' && await page.evaluate(() => document.activeElement?.id) === 'f-game-theta');
+  await page.locator('#problem-panel').screenshot({ path: path.join(ARTIFACTS, 'field-error.png') });
+
+  // Narrow window.
+  await page.setViewportSize({ width: 420, height: 900 });
+  await page.waitForTimeout(300);
+  const overflow = await page.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
+  await page.screenshot({ path: path.join(ARTIFACTS, 'narrow-420.png'), fullPage: true });
+  check('no horizontal scrolling at 420 px', overflow <= 0, `${overflow} px too wide`);
+
+  check('no requests left the server', offsite.length === 0, offsite.join(' '));
+  check('no errors in the page', problems.length === 0, problems.join('; '));
+  clearTimeout(watchdog);
+  finish(0, `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; screenshots in ${path.relative(process.cwd(), ARTIFACTS) || ARTIFACTS})`);
+}
+
+main().catch(e => {
+  clearTimeout(watchdog);
+  for (const p of problems) log(p);
+  finish(1, `e2e_dashboard: FAIL (${e.message.split('\n')[0]}) after ${checks.filter(c => c.ok).length} passing checks, ${((Date.now() - started) / 1000).toFixed(1)} s`);
+});

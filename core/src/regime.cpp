@@ -80,7 +80,8 @@ Regime classify(const Game& game) {
     r.outcome = boundary_reason(a0, b0, r.delta);
   } else if (a0 > 0 && b0 < 0) {
     r.label = r.G0 > 0 ? "TOC1" : "TOC2";
-    r.outcome = r.G0 > 0 ? "tragedy of the commons: bistable, an interior saddle separates the basins"
+    r.outcome = r.G0 > 0 ? "tragedy of the commons: a coordination game at n = 0 with an unstable "
+                           "interior fixed point; the environment is depleted"
                          : "tragedy of the commons: the environment is depleted";
   } else if (a0 < 0 && b0 < 0) {
     r.label = "TOC3";

@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Usage: exit_codes.sh PATH/TO/otoc
+set -u
+otoc=$1
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+failures=0 passed=0
+
+# expect STATUS DESCRIPTION -- COMMAND...: runs COMMAND, checks its exit status.
+expect() {
+  local want=$1 what=$2
+  shift 3
+  "$@" >"$tmp/out" 2>"$tmp/err"
+  local got=$?
+  if [[ $got -ne $want ]]; then
+    echo "FAIL: $what: exit $got, expected $want"; sed 's/^/  stderr: /' "$tmp/err" | head -3
+    failures=$((failures + 1))
+  else
+    passed=$((passed + 1))
+  fi
+}
+# stderr_has TEXT: the last command's stderr is one line containing TEXT.
+stderr_has() {
+  if [[ $(wc -l <"$tmp/err") -ne 1 ]] || ! grep -qF -- "$1" "$tmp/err"; then
+    echo "FAIL: stderr should be one line naming '$1':"; cat "$tmp/err"
+    failures=$((failures + 1))
+  else
+    passed=$((passed + 1))
+  fi
+}
+
+expect 0 "help" -- "$otoc" --help
+for cmd in solve simulate regime presets preset reproduce bench; do
+  expect 0 "$cmd --help" -- "$otoc" "$cmd" --help
+done
+expect 2 "no command" -- "$otoc"
+expect 2 "unknown command" -- "$otoc" frobnicate
+expect 0 "presets" -- "$otoc" presets
+grep -q '^fig4a ' "$tmp/out" || { echo "FAIL: presets does not list fig4a"; failures=$((failures + 1)); }
+expect 2 "unknown preset" -- "$otoc" preset fig9z
+
+"$otoc" preset fig4a | sed 's/"iterations": 20/"iterations": 2/' >"$tmp/fig4a.json"
+expect 0 "solve a preset" -- "$otoc" solve "$tmp/fig4a.json"
+grep -q '"status":"iterations"' "$tmp/out" || { echo "FAIL: solve printed no result"; failures=$((failures + 1)); }
+expect 0 "solve from stdin" -- bash -c "'$otoc' solve - <'$tmp/fig4a.json'"
+
+echo '{"problem": "propaganda", "game": {"A0": [4.5,4,3,3], "theta": -1}, "initial": {"x": 0.5, "n": 0.3, "o": 0.3}}' >"$tmp/bad.json"
+expect 2 "invalid field" -- "$otoc" solve "$tmp/bad.json"
+stderr_has "/game/theta"
+echo '{"problem": ' >"$tmp/broken.json"
+expect 2 "malformed JSON" -- "$otoc" solve "$tmp/broken.json"
+stderr_has "invalid JSON"
+expect 2 "missing file" -- "$otoc" solve "$tmp/nope.json"
+stderr_has "cannot read"
+expect 2 "unknown option" -- "$otoc" solve --frob "$tmp/fig4a.json"
+
+expect 0 "regime by flags" -- "$otoc" regime --A0 7,4,3,3 --theta 0.5
+grep -q '"label": "OTOC"' "$tmp/out" || { echo "FAIL: regime label"; failures=$((failures + 1)); }
+expect 2 "regime bad payoffs" -- "$otoc" regime --A0 7,4,x,3
+expect 0 "simulate" -- bash -c "'$otoc' preset fig3-v2 | '$otoc' simulate -"
+
+echo "$passed passed, $failures failed"
+[[ $failures -eq 0 ]]

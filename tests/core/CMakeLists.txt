@@ -1,0 +1,14 @@
+add_executable(otoc_core_tests
+  main.cpp
+  test_derivatives.cpp
+  test_integrators.cpp
+  test_algorithm.cpp
+  test_reproduction.cpp
+  test_regime.cpp
+  test_codec.cpp)
+target_link_libraries(otoc_core_tests PRIVATE otoc::codec doctest::doctest otoc::flags)
+# White-box tests of the generic problem types and passes.
+target_include_directories(otoc_core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
+target_compile_definitions(otoc_core_tests PRIVATE
+  OTOC_REFERENCE_JSON="${PROJECT_SOURCE_DIR}/tests/core/data/presets.json")
+doctest_discover_tests(otoc_core_tests)

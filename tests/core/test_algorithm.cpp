@@ -1,0 +1,212 @@
+// Invariants of Algorithm 1, the adjoint gradient against finite differences,
+// the Armijo line search, hooks and stop reasons.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "helpers.hpp"
+#include "line_search.hpp"
+#include "otoc/evaluate.hpp"
+
+using namespace otoc;
+using otoc::test::all_finite;
+using otoc::test::preset_spec;
+
+TEST_CASE("Theta <= 0 and J never decreases, on every preset") {
+  for (const auto& name : test::solve_preset_names()) {
+    CAPTURE(name);
+    const SolveResult r = solve(preset_spec(name));
+    REQUIRE(r.history.size() >= 2);
+    for (std::size_t k = 0; k < r.history.size(); ++k) {
+      CHECK(r.history[k].theta <= 0);
+      CHECK(r.history[k].k == static_cast<int>(k));
+      if (k > 0) CHECK(r.history[k].J >= r.history[k - 1].J);
+      // Armijo's guarantee: the gain is at least alpha * step * |Theta|.
+      if (r.history[k].step)
+        CHECK(r.history[k + 1].J - r.history[k].J >= 0.5 * *r.history[k].step * -r.history[k].theta);
+    }
+    CHECK(!r.history.back().step);
+  }
+}
+
+TEST_CASE("the adjoint predicts the finite-difference derivative of J toward u*") {
+  // d/ds J(u + s (u* - u)) at s = 0 equals sum_i dt dH/du(t_i) (u*_i - u_i)
+  // up to the discretisation; for the bang-bang incentive H is linear in u,
+  // so that prediction is exactly -Theta.
+  for (const auto& name : test::solve_preset_names()) {
+    CAPTURE(name);
+    ProblemSpec spec = preset_spec(name);
+    for (int iterations : {0, 3}) {
+      CAPTURE(iterations);
+      spec.solver.iterations = iterations;
+      const std::vector<double> u = solve(spec).u;
+      ControlEvaluator eval(spec);
+      const auto e = eval.evaluate(u);
+      REQUIRE(e);
+      std::vector<double> d(u.size());
+      double predicted = 0, dmax = 0;
+      for (std::size_t i = 0; i < u.size(); ++i) {
+        d[i] = e->u_star[i] - u[i];
+        predicted += eval.dt() * e->dH_du[i] * d[i];
+        dmax = std::max(dmax, std::abs(d[i]));
+      }
+      // Forward differences stay admissible (awareness needs u >= 0), and
+      // Richardson's 2 D(s/2) - D(s) cancels the curvature term, which is
+      // large along the stiff cheap-control directions. Near the heteroclinic
+      // corners (fig5b) J is rough at relative 1e-8 from rounding in 1 - x, so
+      // the perturbation stays well above that.
+      auto slope = [&](double s) {
+        std::vector<double> trial(u);
+        for (std::size_t i = 0; i < u.size(); ++i) trial[i] += s * d[i];
+        const auto Jt = eval.objective(trial);
+        REQUIRE(Jt);
+        return (*Jt - e->J) / s;
+      };
+      const double s = 1e-3 / dmax;
+      const double fd = 2 * slope(s / 2) - slope(s);
+      if (name != "fig5b") {
+        CHECK(fd == doctest::Approx(predicted).epsilon(0.03));
+      } else {
+        // fig5b passes within ~1e-12 of the corners, where plain-coordinate
+        // RK4 makes J rough at every scale a difference needs (measured:
+        // quotients from -16 to 167 against an adjoint 146). Only the
+        // direction is checked: J rises along u* - u.
+        CHECK(predicted > 0);
+        CHECK(fd > 0);
+      }
+      if (spec.problem == ProblemKind::incentive)
+        CHECK(predicted == doctest::Approx(-e->theta).epsilon(1e-9));
+    }
+  }
+}
+
+TEST_CASE("Armijo takes the smallest l whose finite trial gains enough") {
+  const detail::ArmijoParams p{0.5, 0.5, 50};
+  SUBCASE("full step when it gains enough") {
+    const auto s = detail::armijo(1.0, -2.0, p, [](double) { return 2.0; });
+    REQUIRE(s);
+    CHECK(s->step == 1.0);
+    CHECK(s->backtracks == 0);
+  }
+  SUBCASE("non-finite trials are rejected like failed ones") {
+    int calls = 0;
+    const auto s = detail::armijo(1.0, -1.0, p, [&](double step) {
+      ++calls;
+      return step > 0.2 ? std::numeric_limits<double>::quiet_NaN() : 1.0 + step;
+    });
+    REQUIRE(s);
+    CHECK(s->step == 0.125);
+    CHECK(s->backtracks == 3);
+    CHECK(calls == 4);
+  }
+  SUBCASE("insufficient gain is rejected: J - J_trial <= alpha step Theta") {
+    // Gain of 0.4*step against the required 0.5*step*|Theta| = 0.5*step.
+    // (Up to l = 20: by l = 50 rounding of 1 + 0.4 step alone decides.)
+    const auto s = detail::armijo(1.0, -1.0, {0.5, 0.5, 20}, [](double step) { return 1.0 + 0.4 * step; });
+    CHECK(!s);
+  }
+  SUBCASE("stalls after max_backtracks + 1 trials, never loops") {
+    int calls = 0;
+    const auto s = detail::armijo(1.0, -1.0, {0.5, 0.5, 7}, [&](double) {
+      ++calls;
+      return std::numeric_limits<double>::infinity();
+    });
+    CHECK(!s);
+    CHECK(calls == 8);
+  }
+}
+
+TEST_CASE("hooks: one report per iterate, and cancel stops within one iteration") {
+  ProblemSpec spec = preset_spec("fig4a");
+  spec.solver.iterations = 5;
+  std::vector<int> seen;
+  SolveHooks hooks;
+  hooks.on_iteration = [&](const IterationRecord& r) {
+    seen.push_back(r.k);
+    CHECK(r.iterations == 5);
+  };
+  const SolveResult r = solve(spec, hooks);
+  CHECK(seen == std::vector<int>{0, 1, 2, 3, 4, 5});
+  CHECK(r.status == SolveStatus::iterations);
+
+  int polls = 0;
+  hooks.on_iteration = nullptr;
+  hooks.cancel_requested = [&] { return ++polls > 2; };
+  const SolveResult c = solve(spec, hooks);
+  CHECK(c.status == SolveStatus::cancelled);
+  CHECK(c.history.size() == 3);
+  CHECK(c.J == c.history.back().J);
+  CHECK(all_finite(c.u));
+}
+
+TEST_CASE("stop reasons: tolerance and a stalled line search") {
+  ProblemSpec spec = preset_spec("fig4a");
+  spec.solver.theta_tolerance = 0.1;
+  const SolveResult t = solve(spec);
+  CHECK(t.status == SolveStatus::tolerance);
+  CHECK(std::abs(t.theta) <= 0.1);
+  CHECK(std::abs(t.history[t.history.size() - 2].theta) > 0.1);
+
+  // fig5b converges to the last digit by k = 11; no further step passes Armijo.
+  const SolveResult s = solve(preset_spec("fig5b"));
+  CHECK(s.status == SolveStatus::line_search_stalled);
+  CHECK(std::isfinite(s.J));
+  CHECK(s.J == s.history.back().J);
+}
+
+TEST_CASE("initial guesses: values of zero equal the zero guess; constant; sign feedback") {
+  ProblemSpec spec = preset_spec("fig2a");
+  spec.solver.iterations = 2;
+  const SolveResult zero = solve(spec);
+  spec.solver.initial_guess.kind = GuessKind::values;
+  spec.solver.initial_guess.values.assign(10000, 0.0);
+  const SolveResult values = solve(spec);
+  CHECK(values.J == zero.J);
+
+  spec.solver.initial_guess = {GuessKind::constant, 0.25, {}};
+  ControlEvaluator eval(spec);
+  const auto u0 = eval.initial_guess();
+  CHECK(u0 == std::vector<double>(10000, 0.25));
+  CHECK(solve(spec).history[0].J == *eval.objective(u0));
+
+  // sgn(x - x_c) with x_c = 1/(1+theta), recorded along its own trajectory.
+  spec.solver.initial_guess = {GuessKind::sign_feedback, 0, {}};
+  spec.solver.iterations = 0;
+  const SolveResult fb = solve(spec);
+  const double x_c = 1 / 1.7;
+  for (std::size_t i = 0; i < fb.u.size(); ++i)
+    REQUIRE(fb.u[i] == (fb.trajectory.x[i] > x_c ? 1.0 : -1.0));
+}
+
+TEST_CASE("results: grid lengths, after-horizon continuation, switching times, no NaN") {
+  const ProblemSpec spec = preset_spec("fig4b");  // cheap control: trials reach thousands
+  const SolveResult r = solve(spec);
+  const std::size_t N = 5000;
+  CHECK(r.trajectory.t.size() == N + 1);
+  CHECK(r.trajectory.o.size() == N + 1);
+  CHECK(r.u.size() == N);
+  CHECK(r.lambda_o.size() == N + 1);
+  CHECK(r.lambda_o.back() == 0);
+  for (const auto* v : {&r.trajectory.x, &r.trajectory.n, &r.trajectory.o, &r.after.x, &r.after.n,
+                        &r.after.o, &r.u, &r.lambda_x, &r.lambda_n, &r.lambda_o}) {
+    CHECK(all_finite(*v));
+  }
+  for (double x : r.trajectory.x) REQUIRE((x > 0 && x < 1));
+  REQUIRE(r.after.t.size() == 5001);
+  CHECK(r.after.t.front() == 50);
+  CHECK(r.after.t.back() == 100);
+  CHECK(r.after.x.front() == doctest::Approx(r.trajectory.x.back()).epsilon(1e-15));
+  CHECK(r.after.o.front() == r.trajectory.o.back());
+
+  const SolveResult inc = solve(preset_spec("fig2a"));
+  REQUIRE(!inc.switching_times.empty());
+  const auto& phi = inc.switching_function;
+  for (double ts : inc.switching_times) {
+    const auto i = static_cast<std::size_t>(ts / 0.01);
+    REQUIRE(i + 1 < phi.size());
+    CHECK(((phi[i] < 0) != (phi[i + 1] < 0)));
+  }
+  CHECK(inc.stats.forward_passes > inc.stats.backward_passes);
+  CHECK(inc.stats.backward_passes == 41);
+}

@@ -1,0 +1,181 @@
+// The JSON contract: every validation rule rejects with the right pointer,
+// defaults per problem, and round trips.
+#include <doctest/doctest.h>
+
+#include "helpers.hpp"
+
+using namespace otoc;
+using nlohmann::json;
+
+namespace {
+
+// The pointers of every error parse_problem reports for `spec`.
+std::vector<std::string> problem_errors(const json& spec) {
+  try {
+    codec::parse_problem(spec);
+  } catch (const InvalidSpec& e) {
+    std::vector<std::string> out;
+    for (const auto& f : e.errors()) out.push_back(f.pointer);
+    return out;
+  }
+  return {};
+}
+
+json base(const char* problem = "propaganda") {
+  json j = {{"problem", problem},
+            {"game", {{"A0", {4.5, 4, 3, 3}}}},
+            {"initial", {{"x", 0.5}, {"n", 0.3}}}};
+  if (std::string(problem) != "incentive") j["initial"]["o"] = 0.3;
+  return j;
+}
+
+// Applies `path = value` to a copy of base(problem) via JSON pointer.
+json with(const json& doc, const std::string& path, const json& value) {
+  json j = doc;
+  j[json::json_pointer(path)] = value;
+  return j;
+}
+
+}  // namespace
+
+TEST_CASE("a minimal spec gets the per-problem defaults") {
+  const ProblemSpec inc = codec::parse_problem(base("incentive"));
+  CHECK(inc.horizon == 100);
+  CHECK(inc.C2 == 0);
+  CHECK(inc.u_max == 1);
+  CHECK(inc.solver.dt == 0.01);
+  CHECK(inc.solver.alpha == 0.5);
+  CHECK(inc.game.A1.T == 6);
+  const ProblemSpec prop = codec::parse_problem(base("propaganda"));
+  CHECK(prop.horizon == 50);
+  CHECK(prop.C2 == 1);
+  CHECK(prop.game.epsilon == 1);
+}
+
+TEST_CASE("each validation rule rejects with the right pointer") {
+  struct Case {
+    const char* problem;
+    const char* path;
+    json value;
+    const char* pointer;
+  };
+  const std::vector<Case> cases = {
+      {"propaganda", "/initial/x", 0.0, "/initial/x"},
+      {"propaganda", "/initial/n", 1.0, "/initial/n"},
+      {"propaganda", "/initial/o", 1.5, "/initial/o"},
+      {"propaganda", "/game/theta", 0.0, "/game/theta"},
+      {"propaganda", "/game/gamma", -1.0, "/game/gamma"},
+      {"propaganda", "/game/epsilon", 0.0, "/game/epsilon"},
+      {"propaganda", "/game/A0", json::array({1, 2, 3}), "/game/A0"},
+      {"propaganda", "/game/A0/2", "six", "/game/A0/2"},
+      {"propaganda", "/objective/C1", 0.0, "/objective/C1"},
+      {"propaganda", "/objective/C2", 0.0, "/objective/C2"},
+      {"awareness", "/objective/C2", -1.0, "/objective/C2"},
+      {"incentive", "/objective/C2", -0.1, "/objective/C2"},
+      {"incentive", "/control/u_max", 0.0, "/control/u_max"},
+      {"incentive", "/control/target", "Q0", "/control/target"},
+      {"propaganda", "/control/u_max", 1.0, "/control/u_max"},
+      {"propaganda", "/solver/alpha", 1.0, "/solver/alpha"},
+      {"propaganda", "/solver/beta", 0.0, "/solver/beta"},
+      {"propaganda", "/solver/dt", 0.0, "/solver/dt"},
+      {"propaganda", "/solver/iterations", 100001, "/solver/iterations"},
+      {"propaganda", "/solver/iterations", 2.5, "/solver/iterations"},
+      {"propaganda", "/solver/theta_tolerance", -1, "/solver/theta_tolerance"},
+      {"propaganda", "/horizon", 0, "/horizon"},
+      {"propaganda", "/horizon", 10001, "/horizon"},  // 1,000,100 intervals at dt = 0.01
+      {"propaganda", "/horizon", 0.015, "/horizon"},  // not a multiple of dt
+      {"propaganda", "/after_horizon", -5, "/after_horizon"},
+      {"propaganda", "/solver/initial_guess", {{"type", "values"}, {"values", {1, 2}}},
+       "/solver/initial_guess/values"},
+      {"propaganda", "/solver/initial_guess", {{"type", "sign_feedback"}}, "/solver/initial_guess/type"},
+      {"awareness", "/solver/initial_guess", {{"type", "constant"}, {"value", -1}},
+       "/solver/initial_guess/value"},
+      {"incentive", "/solver/initial_guess", {{"type", "constant"}, {"value", 2}},
+       "/solver/initial_guess/value"},
+      {"propaganda", "/solver/initial_guess", {{"type", "guess"}}, "/solver/initial_guess/type"},
+      {"propaganda", "/solver/initial_guess", {{"type", "constant"}}, "/solver/initial_guess/value"},
+      {"propaganda", "/surprise", 1, "/surprise"},
+      {"propaganda", "/game/delta", 1, "/game/delta"},
+      {"incentive", "/initial/o", 0.3, "/initial/o"},
+      {"propaganda", "/problem", "bribery", "/problem"},
+      {"propaganda", "/game/theta", "0.5", "/game/theta"},
+  };
+  for (const auto& c : cases) {
+    CAPTURE(c.path);
+    CAPTURE(c.value.dump());
+    const auto errors = problem_errors(with(base(c.problem), c.path, c.value));
+    REQUIRE(errors.size() >= 1);
+    CHECK(errors.front() == c.pointer);
+  }
+}
+
+TEST_CASE("required fields, non-objects and every error at once") {
+  CHECK(problem_errors(json::array()) == std::vector<std::string>{""});
+  CHECK(problem_errors({{"game", {{"A0", {1, 2, 3, 4}}}}}) == std::vector<std::string>{"/problem"});
+  json j = base();
+  j.erase("initial");
+  CHECK(problem_errors(j) == std::vector<std::string>{"/initial"});
+  j = base();
+  j["game"].erase("A0");
+  CHECK(problem_errors(j) == std::vector<std::string>{"/game/A0"});
+  j = with(with(base(), "/initial/x", 2), "/solver/dt", -1);
+  CHECK(problem_errors(j).size() == 2);
+}
+
+TEST_CASE("values guesses must have exactly the grid length, in range") {
+  json j = with(base("incentive"), "/horizon", 1);
+  j["solver"] = {{"initial_guess", {{"type", "values"}, {"values", json(std::vector<double>(100, 0.5))}}}};
+  CHECK(problem_errors(j).empty());
+  j["solver"]["initial_guess"]["values"][17] = 1.5;
+  CHECK(problem_errors(j) == std::vector<std::string>{"/solver/initial_guess/values/17"});
+}
+
+TEST_CASE("specs round-trip through to_json with every default filled in") {
+  for (const auto& p : presets()) {
+    CAPTURE(p.name);
+    if (p.kind == "solve") {
+      const json once = codec::to_json(codec::parse_problem(p.spec));
+      CHECK(codec::to_json(codec::parse_problem(once)) == once);
+    } else {
+      const json once = codec::to_json(codec::parse_simulation(p.spec));
+      CHECK(codec::to_json(codec::parse_simulation(once)) == once);
+    }
+  }
+}
+
+TEST_CASE("simulation specs: model and control must agree") {
+  json s = find_preset("fig3-v2")->spec;
+  s["horizon"] = 1;
+  s["control"] = {{"problem", "incentive"}, {"values", json(std::vector<double>(100, 0.0))}};
+  try {
+    codec::parse_simulation(s);
+    FAIL("expected InvalidSpec");
+  } catch (const InvalidSpec& e) {
+    CHECK(e.errors().front().pointer == "/control/problem");
+  }
+  s["control"]["problem"] = "propaganda";
+  const SimulationResult r = simulate(codec::parse_simulation(s));
+  CHECK(r.u.size() == 100);
+  CHECK(r.trajectory.o.size() == 101);
+}
+
+TEST_CASE("result JSON holds the contract's fields and nothing non-finite") {
+  ProblemSpec spec = test::preset_spec("fig2a");
+  spec.solver.iterations = 2;
+  const json j = codec::to_json(solve(spec));
+  for (const char* key : {"J", "theta", "status", "history", "trajectory", "after", "switching_times", "stats"})
+    CHECK(j.contains(key));
+  CHECK(j["history"].size() == 3);
+  CHECK(j["history"][2]["step"].is_null());
+  CHECK(j["trajectory"]["u"].size() == 10000);
+  CHECK(j["trajectory"]["x"].size() == 10001);
+  CHECK(!j["trajectory"].contains("o"));
+  CHECK(j["trajectory"]["lambda"].contains("n"));
+  CHECK(j.dump().find("null") == j.dump().rfind("null"));  // the last step only
+}
+
+TEST_CASE("regime requests accept a game or a whole spec") {
+  CHECK(classify(codec::parse_regime({{"game", {{"A0", {7, 4, 3, 3}}}}})).label == "OTOC");
+  CHECK(classify(codec::parse_regime(find_preset("fig2a")->spec)).label == "V2");
+  CHECK_THROWS_AS(codec::parse_regime({{"game", {{"A0", {7, 4, 3, 3}}, {"theta", -1}}}}), InvalidSpec);
+}

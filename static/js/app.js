@@ -7,6 +7,7 @@ import { RegimeMap } from './regime.js';
 import { JobList, problemOf, short, memo } from './jobs.js';
 import { el, fmt, download, clone } from './util.js';
 import { resultCSV } from './export.js';
+import { renderRun as renderRun_, errText } from './run.js';
 
 const $ = id => document.getElementById(id);
 const state = {
@@ -96,14 +97,24 @@ async function loadPresets() {
 
 function presetByName(name) { return state.presets.find(p => p.name === name); }
 
-$('load-preset').addEventListener('click', () => {
+$('load-preset').addEventListener('click', async () => {
   const p = presetByName($('preset').value);
   summary([]);
-  if (!p) { form.clear('solve'); $('preset-description').textContent = 'A blank problem: empty fields take the defaults shown.'; return; }
+  if (!p) {
+    form.clear('solve');
+    state.loaded = null;
+    delete $('preset-description').dataset.preset;
+    $('preset-description').textContent = 'A blank problem: empty fields take the defaults shown.';
+    return;
+  }
+  try {
+    if (!p.spec) p.spec = (await api.preset(p.name)).spec;
+  } catch (e) { $('preset-description').textContent = `Could not load ${p.name}: ${e.message}`; return; }
   form.fill(clone(p.spec), p.kind === 'simulate' ? 'simulate' : 'solve');
   state.loaded = { name: p.name, spec: JSON.stringify(form.read().spec) };
   const pub = p.published_J != null ? ` Paper: J = ${p.published_J}.` : '';
   $('preset-description').textContent = (p.description || '') + pub;
+  $('preset-description').dataset.preset = p.name;
 });
 
 // ---- submitting and following a job ----------------------------------------
@@ -124,18 +135,18 @@ $('spec-form').addEventListener('submit', async ev => {
 
 // A run is named after the preset it was loaded from, while the form is unchanged.
 function labelFor(spec) {
-  const s = JSON.stringify(spec);
-  if (state.loaded && state.loaded.spec === s) return state.loaded.name;
-  const p = state.presets.find(q => JSON.stringify(q.spec) === s);
-  return p ? p.name : null;
+  if (!state.loaded) return null;
+  return state.loaded.spec === JSON.stringify(spec) ? state.loaded.name : `${state.loaded.name} (edited)`;
 }
 
 function startJob(st, spec) {
   if (state.stop) state.stop();
   const K = spec?.solver?.iterations ?? st.progress?.iterations;
-  state.current = { id: st.id, kind: 'solve', spec, status: st.status, label: labelFor(spec) || short(st.id),
+  state.current = { id: st.id, kind: 'solve', spec, problem: spec.problem, status: st.status,
+    label: labelFor(spec) || `${spec.problem} ${short(st.id)}`,
     progress: { K }, history: [], result: null };
   memo.set(st.id, { label: state.current.label, spec });
+  $('download-json').disabled = $('download-csv').disabled = true;
   renderRun();
   cards.states.clear('Solving…');
   cards.phase.clear('Solving…');
@@ -185,7 +196,6 @@ function showResult(res) {
   const cur = state.current;
   cur.result = res;
   cur.history = res.history || cur.history;
-  if (res.spec) cur.spec = res.spec;
   renderRun();
   drawAll();
   $('download-json').disabled = $('download-csv').disabled = false;
@@ -195,7 +205,7 @@ function showResult(res) {
 async function runSimulation(spec) {
   if (state.stop) state.stop();
   const res = await api.simulate(spec);
-  state.current = { id: null, kind: 'simulate', spec, status: 'succeeded', label: labelFor(spec) || 'simulation', history: [], result: { ...res, spec } };
+  state.current = { id: null, kind: 'simulate', spec, status: 'succeeded', label: labelFor(spec) || 'simulation', history: [], result: res };
   renderRun();
   drawAll();
   $('download-json').disabled = $('download-csv').disabled = false;
@@ -203,42 +213,8 @@ async function runSimulation(spec) {
 
 // ---- rendering ---------------------------------------------------------------
 function renderRun() {
-  const cur = state.current, box = $('run-card');
-  if (!cur) return;
-  const res = cur.result, p = cur.progress || {};
-  const running = !FINISHED.has(cur.status);
-  const kv = (k, v, attrs = {}) => el('div', { class: 'kv' }, el('dt', {}, k), el('dd', attrs, v));
-  const head = el('div', { class: 'run-title' },
-    el('strong', {}, cur.label), ' ',
-    el('span', { class: 'muted' }, cur.spec?.problem || cur.spec?.model || ''), ' ',
-    el('span', { class: `badge ${cur.status}`, id: 'run-status', 'data-status': cur.status }, cur.status),
-    cur.id ? el('span', { class: 'muted small' }, ` job ${short(cur.id)}`) : '');
-  const items = [];
-  if (cur.kind === 'solve') {
-    const k = p.k ?? (res ? res.history?.length - 1 : null);
-    const K = p.K ?? cur.spec?.solver?.iterations;
-    items.push(kv('Iteration', k == null ? '—' : `${k} of ${K ?? '?'}`, { id: 'run-iteration' }));
-    const J = res ? res.J : p.J, th = res ? res.theta : p.theta;
-    items.push(kv('J', fmt(J), { id: 'run-J', 'data-value': J == null ? '' : String(J), class: 'big' }));
-    items.push(kv('Θ', fmt(th), { id: 'run-theta', 'data-value': th == null ? '' : String(th) }));
-    if (res) {
-      items.push(kv('Stopped by', res.status || '—', { id: 'run-reason' }));
-      if (res.stats?.solve_ms != null) items.push(kv('Solve time', `${fmt(res.stats.solve_ms / 1000, 3)} s`));
-      const pre = state.presets.find(q => q.name === cur.label);
-      if (pre?.published_J != null) items.push(kv('Paper', `J = ${pre.published_J}`));
-    }
-  } else if (res?.regime) {
-    items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`));
-  }
-  const bar = cur.kind === 'solve' && running
-    ? el('progress', { max: p.K || 1, value: p.k ?? 0, 'aria-label': 'solver progress' }) : '';
-  const cancel = running && cur.id ? el('button', { type: 'button', id: 'cancel', onclick: () => cancelJob(cur.id) }, 'Cancel') : '';
-  const warn = [...(res?.warnings || []), ...(cur.error ? [errText(cur.error)] : [])];
-  box.replaceChildren(head, el('dl', { class: 'kvs' }, ...items), bar, cancel,
-    warn.length ? el('ul', { class: 'warnings' }, ...warn.map(w => el('li', {}, typeof w === 'string' ? w : JSON.stringify(w)))) : '');
+  renderRun_($('run-card'), state.current, { presets: state.presets, onCancel: cancelJob });
 }
-
-const errText = e => (typeof e === 'string' ? e : e?.detail || e?.message || JSON.stringify(e));
 
 function drawHistory() {
   const cur = state.current;
@@ -266,13 +242,13 @@ function drawAll() {
   const B = state.compare && state.compare.id !== cur.id ? state.compare : null;
   const labels = [cur.label, B?.label];
   statesChart(cards.states, res, B?.result, labels);
-  phaseChart(cards.phase, res, B?.result, labels, fixedPointOf(res.spec?.game || cur.spec?.game));
+  phaseChart(cards.phase, res, B?.result, labels, fixedPointOf(cur.spec?.game));
   const solve = cur.kind === 'solve';
   cards.J.hidden = cards.theta.hidden = !solve;
   if (solve) { cards.J.stale = cards.theta.stale = true; drawHistory(); }
-  const incentive = solve && (res.spec?.problem || cur.spec?.problem) === 'incentive' && res.trajectory?.lambda?.x;
+  const incentive = solve && (cur.problem === 'incentive' || res.trajectory?.switching_function) && res.trajectory?.lambda?.x;
   cards.switching.hidden = !incentive;
-  if (incentive) switchingChart(cards.switching, res);
+  if (incentive) switchingChart(cards.switching, res, cur.spec);
 }
 
 async function cancelJob(id) {
@@ -296,6 +272,7 @@ async function setCompare(id) {
   try {
     const result = await fetchResult(id);
     state.compare = { id, label: memo.get(id)?.label || (j ? problemOf(j) : short(id)), result };
+    if (result.trajectory && !result.trajectory.t) throw new Error('result has no trajectory');
     if (state.compare.label === state.current.label) state.compare.label += ` · ${short(id)}`;
     $('compare').value = id;
     drawAll();
@@ -305,7 +282,9 @@ $('compare').addEventListener('change', e => setCompare(e.target.value));
 
 $('download-json').addEventListener('click', () => {
   const cur = state.current;
-  if (cur?.result) download(`${cur.label}-result.json`, JSON.stringify(cur.result, null, 1), 'application/json');
+  if (!cur?.result) return;
+  const doc = cur.result.spec || !cur.spec ? cur.result : { ...cur.result, spec: cur.spec };
+  download(`${cur.label}-result.json`, JSON.stringify(doc, null, 1), 'application/json');
 });
 $('download-csv').addEventListener('click', () => {
   const cur = state.current;
@@ -318,7 +297,7 @@ async function openJob(j) {
   try { st = await api.job(j.id); } catch { /* use the list entry */ }
   const m = memo.get(j.id);
   const spec = st.spec || m?.spec || null;
-  state.current = { id: j.id, kind: 'solve', spec, status: st.status, label: m?.label || problemOf(st),
+  state.current = { id: j.id, kind: 'solve', spec, problem: st.problem || spec?.problem, status: st.status, label: m?.label || problemOf(st),
     progress: { K: st.progress?.iterations, k: st.progress?.iteration, J: st.progress?.J, theta: st.progress?.theta }, history: [], result: null };
   if (state.compare?.id === j.id) state.compare = null;
   renderRun();

@@ -46,10 +46,11 @@ export class SpecForm {
     const wrap = el('div', { class: 'field', 'data-ptr': f.ptr },
       el('label', { for: id }, f.label, f.required ? el('span', { class: 'req', title: 'required' }, ' *') : ''),
       input);
+    f.errEl = el('p', { id: id + '-err', class: 'field-error', hidden: '' });
+    wrap.append(f.errEl);
     if (f.hint) { wrap.append(el('small', { id: id + '-hint', class: 'hint' }, f.hint)); describedBy.unshift(id + '-hint'); }
-    wrap.append(el('p', { id: id + '-err', class: 'field-error', hidden: '' }));
     input.setAttribute('aria-describedby', describedBy.join(' '));
-    f.input = input; f.wrap = wrap; f.errEl = wrap.lastChild;
+    f.input = input; f.wrap = wrap;
     return wrap;
   }
 

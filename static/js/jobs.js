@@ -31,6 +31,13 @@ export class JobList {
   }
 
   render() {
+    // Keep keyboard focus: re-rendering under it would throw it to the page start.
+    const focusId = this.tbody.contains(document.activeElement) ? document.activeElement.dataset.key : null;
+    this.draw();
+    if (focusId) this.tbody.querySelector(`[data-key="${CSS.escape(focusId)}"]`)?.focus();
+  }
+
+  draw() {
     if (!this.jobs.length) {
       this.tbody.replaceChildren(el('tr', {}, el('td', { colspan: 5, class: 'muted' }, 'No jobs yet.')));
       return;
@@ -40,7 +47,7 @@ export class JobList {
 
   row(j) {
     const name = problemOf(j), J = jOf(j), done = j.status === 'succeeded';
-    const btn = (text, fn, extra = {}) => el('button', { type: 'button', class: 'small-btn', onclick: fn, ...extra },
+    const btn = (text, fn, extra = {}) => el('button', { type: 'button', class: 'small-btn', onclick: fn, 'data-key': `${j.id}:${text}`, ...extra },
       text, el('span', { class: 'sr-only' }, ` job ${short(j.id)}`));
     return el('tr', { 'data-id': j.id },
       el('td', {}, el('span', { class: `badge ${j.status}` }, j.status)),
@@ -68,10 +75,11 @@ export const memo = {
   },
 };
 
-export const short = id => String(id || '').slice(0, 8);
+// Ids are time-ordered (their first characters are a timestamp): the end tells them apart.
+export const short = id => String(id || '').slice(-6).toLowerCase();
 export const jOf = j => j.summary?.J ?? j.J ?? j.progress?.J ?? null;
 export function problemOf(j) {
   const s = j.spec || {}, m = memo.get(j.id);
   const p = j.problem || s.problem || s.model || '';
-  return m?.label ? `${m.label}${p && m.label !== p ? ` (${p})` : ''}` : (p || short(j.id));
+  return m?.label ? `${m.label}${p && !m.label.startsWith(p) ? ` · ${p}` : ''}` : `${p || 'job'} ${short(j.id)}`;
 }

@@ -82,7 +82,7 @@ export function statesChart(card, A, B, labels = ['A', 'B']) {
   const cols = r => keys.map(k => r[k] || r.t.map(() => null));
   const name = { x: 'x cooperators', n: 'n environment', o: 'o opinion', u: 'u control' };
   const mk = (k, tag, dash) => ({
-    label: B ? `${name[k]} (${tag})` : name[k], stroke: COLORS[k], width: k === 'u' ? 1.25 : 2, dash, value: val,
+    label: B ? `${name[k]} (${tag})` : name[k], stroke: dash ? COLORS[k] + 'aa' : COLORS[k], width: k === 'u' ? 1.25 : 2, dash, value: val,
     scale: k === 'u' ? 'u' : 'y', ...(k === 'u' ? { paths: stepped } : {}),
   });
   keys.forEach(k => series.push(mk(k, labels[0])));
@@ -120,7 +120,7 @@ export function historyChart(card, hists, key, labels = ['A', 'B']) {
   return card.plot({
     scales: { x: { time: false }, y: log ? { distr: 3, log: 10 } : { auto: true } },
     series,
-    axes: [xAxis('iteration k'), axis(log ? '|Θ(u_k)|' : 'J(u_k)', log ? { splits: decades, values: (u, vs) => vs.map(v => fmt(v, 2)) } : {})],
+    axes: [{ ...xAxis('iteration k'), incrs: [1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 5000, 10000, 20000, 50000] }, axis(log ? '|Θ(u_k)|' : 'J(u_k)', log ? { splits: decades, values: (u, vs) => vs.map(v => fmt(v, 2)) } : {})],
   }, historyData(hists, key));
 }
 
@@ -186,8 +186,8 @@ function polyline(u, sidx) {
 }
 
 // Switching function phi(t) of the incentive problem with its zeros marked.
-export function switchingChart(card, res) {
-  const tr = res.trajectory, phi = switchingFunction(res);
+export function switchingChart(card, res, spec) {
+  const tr = res.trajectory, phi = switchingFunction(res, spec);
   const times = res.switching_times || [];
   const u = tr.u ? [...tr.u, tr.u[tr.u.length - 1]] : null;
   const series = [{ label: 't', value: val }, { label: 'φ switching function', stroke: COLORS.phi, width: 2, value: val }];
@@ -206,11 +206,10 @@ export function switchingChart(card, res) {
 }
 
 // phi = lambda_x x(1-x) w / epsilon (SPEC §2.1) unless the server sent it.
-export function switchingFunction(res) {
+export function switchingFunction(res, spec) {
   const tr = res.trajectory;
   if (Array.isArray(tr.switching_function) && tr.switching_function.length) return tr.switching_function;
-  if (Array.isArray(res.switching_function) && res.switching_function.length) return res.switching_function;
-  const lx = tr.lambda?.x || [], eps = res.spec?.game?.epsilon ?? 1, target = res.spec?.control?.target || 'R0';
+  const lx = tr.lambda?.x || [], eps = spec?.game?.epsilon ?? 1, target = spec?.control?.target || 'R0';
   const sign = /^[RS]/.test(target) ? 1 : -1, usesN = target.endsWith('1'), usesX = /^[RT]/.test(target);
   return tr.t.map((_, i) => {
     const x = tr.x[i], n = tr.n[i];

@@ -24,7 +24,7 @@ const started = Date.now();
 const opt = parseArgs(process.argv.slice(2));
 const checks = [];
 const problems = [];   // errors the page reported
-let server = null, context = null, tmpDirs = [];
+let server = null, context = null, page = null, tmpDirs = [];
 
 function parseArgs(argv) {
   const o = {};
@@ -69,7 +69,7 @@ async function startServer() {
   const dataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-data-'));
   tmpDirs.push(dataDir);
   server = spawn(bin, ['--host', '127.0.0.1', '--port', '0', '--data-dir', dataDir,
-    '--static-dir', path.resolve(staticDir), '--workers', '2'], { stdio: ['ignore', 'pipe', 'pipe'] });
+    '--static-dir', path.resolve(staticDir), '--workers', '2', '--shutdown-grace', '1'], { stdio: ['ignore', 'pipe', 'pipe'] });
   let out = '';
   const stderr = [];
   server.stderr.on('data', d => { stderr.push(String(d)); if (stderr.length > 200) stderr.shift(); });
@@ -103,7 +103,7 @@ async function main() {
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
       '--disable-background-networking', '--disable-component-update', '--disable-sync'],
   });
-  const page = context.pages()[0] || await context.newPage();
+  page = context.pages()[0] || await context.newPage();
   page.on('pageerror', e => problems.push(`page error: ${e.message}`));
   // The browser logs every 4xx answer; the bad-field step provokes one on purpose.
   page.on('console', m => {
@@ -122,13 +122,18 @@ async function main() {
     return { status: r.status, body: await r.json().catch(() => null) };
   };
 
+  const loadPreset = async name => {
+    await page.selectOption('#preset', name);
+    await page.click('#load-preset');
+    await page.waitForSelector(`#preset-description[data-preset="${name}"]`, { timeout: 5000 });
+  };
+
   await page.goto(base);
   await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
   check('page loads and finds the presets', await page.locator('#preset option[value="fig4a"]').count() === 1);
 
   // Run fig4a to completion.
-  await page.selectOption('#preset', 'fig4a');
-  await page.click('#load-preset');
+  await loadPreset('fig4a');
   check('fig4a fills the form', await page.inputValue('#f-problem') === 'propaganda' && await page.inputValue('#f-game-A0-0') !== '');
   const submitted = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
   await page.click('#submit');
@@ -168,6 +173,42 @@ async function main() {
   const csv = fs.readFileSync(await dl.path(), 'utf8').trim().split('\n');
   check('trajectory CSV has a header and a row per grid point', csv[0].startsWith('segment,t,x,n,o,u') && csv.length > result.body.trajectory.t.length, `${csv.length} lines`);
 
+  const [png] = await Promise.all([page.waitForEvent('download'), page.click('#plot-states .card-head button')]);
+  const head = fs.readFileSync(await png.path()).subarray(0, 8).toString('hex');
+  check('"PNG" saves the states plot as a PNG file', head === '89504e470d0a1a0a', png.suggestedFilename());
+
+  // Live progress and cancel: a long incentive run, cancelled once progress shows.
+  await loadPreset('fig2a');
+  await page.fill('#f-solver-iterations', '5000');
+  const longPost = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  await page.click('#submit');
+  const longId = (await (await longPost).json()).id;
+  await page.waitForFunction(() => /^[1-9]\d* of 5000$/.test(document.querySelector('#run-iteration')?.textContent || ''), null, { timeout: 15000 });
+  const live = await page.textContent('#run-iteration');
+  check('SSE progress shows "k of K" while the job runs', true, live);
+  await page.screenshot({ path: path.join(ARTIFACTS, 'running.png') });
+  await page.click('#cancel');
+  await page.waitForSelector('#run-status[data-status="cancelled"]', { timeout: 15000 });
+  const cancelled = (await api(`jobs/${longId}`)).body;
+  check('Cancel ends the job as cancelled', cancelled.status === 'cancelled', `${cancelled.status} at iteration ${cancelled.progress?.iteration}`);
+
+  // Overlay the finished fig4a run on the cancelled fig2a one.
+  await page.waitForFunction(() => !document.querySelector('#compare').disabled, null, { timeout: 10000 });
+  await page.selectOption('#compare', id);
+  await page.waitForFunction(() => /\(fig4a\)/.test(document.querySelector('#plot-states .u-legend')?.textContent || ''), null, { timeout: 10000 });
+  check('overlay adds the second run to the plots', /\(fig4a\)/.test(await page.textContent('#plot-J .u-legend')));
+  check('incentive run shows its switching function', await page.isVisible('#plot-switching') &&
+    Number(await page.getAttribute('#plot-switching', 'data-points')) > 1000);
+  await page.screenshot({ path: path.join(ARTIFACTS, 'overlay-full.png'), fullPage: true });
+
+  // The regime map sets A0 from the keyboard: up 0.1 in a0 = R0 - T0.
+  const r0 = Number(await page.inputValue('#f-game-A0-0'));
+  await page.focus('#plot-regime canvas');
+  await page.keyboard.press('ArrowUp');
+  await page.keyboard.press('Enter');
+  const r0after = Number(await page.inputValue('#f-game-A0-0'));
+  check('regime map: arrow + Enter sets A0', Math.abs(r0after - (r0 + 0.1)) < 1e-9, `R0 ${r0} -> ${r0after}`);
+
   // A bad field: the API's error shows next to it.
   await page.fill('#f-game-theta', '-1');
   const rejected = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
@@ -197,8 +238,9 @@ async function main() {
   finish(0, `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; screenshots in ${path.relative(process.cwd(), ARTIFACTS) || ARTIFACTS})`);
 }
 
-main().catch(e => {
+main().catch(async e => {
   clearTimeout(watchdog);
   for (const p of problems) log(p);
+  if (page) await page.screenshot({ path: path.join(ARTIFACTS, 'failure.png'), fullPage: true }).catch(() => {});
   finish(1, `e2e_dashboard: FAIL (${e.message.split('\n')[0]}) after ${checks.filter(c => c.ok).length} passing checks, ${((Date.now() - started) / 1000).toFixed(1)} s`);
 });

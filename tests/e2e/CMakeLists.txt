@@ -1,0 +1,15 @@
+# The dashboard's end-to-end test (issue 4): the real otoc-server on a free
+# port, the page in headless Chromium (Debian's chromium via playwright-core,
+# both installed by scripts/setup.sh --test). Exit code 77 means skipped.
+find_program(OTOC_NODE node)
+if(TARGET otoc-server AND OTOC_NODE)
+  add_test(NAME e2e_dashboard
+    COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/dashboard.test.mjs
+            --server $<TARGET_FILE:otoc-server>
+            --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
+  # RUN_SERIAL: the solve and the browser share 2 cores with nothing else.
+  set_tests_properties(e2e_dashboard PROPERTIES
+    SKIP_RETURN_CODE 77 TIMEOUT 120 RUN_SERIAL TRUE LABELS e2e)
+elseif(NOT OTOC_NODE)
+  message(STATUS "node not found: the e2e_dashboard test is not registered")
+endif()

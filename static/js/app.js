@@ -181,6 +181,8 @@ function watch(id) {
       renderRun();
       jobs.load();
       if (st.status === 'succeeded' || st.status === 'cancelled') {
+        cards.states.clear('Loading the result…');
+        cards.phase.clear('Loading the result…');
         try { showResult(await fetchResult(id)); } catch { if (st.status === 'cancelled') cards.states.clear('Cancelled before a result.'); }
       } else cards.states.clear(`Job ${st.status}.`);
     },
@@ -204,6 +206,7 @@ function showResult(res) {
 
 async function runSimulation(spec) {
   if (state.stop) state.stop();
+  cards.states.clear('Simulating…');
   const res = await api.simulate(spec);
   state.current = { id: null, kind: 'simulate', spec, status: 'succeeded', label: labelFor(spec) || 'simulation', history: [], result: res };
   renderRun();

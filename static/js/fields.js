@@ -33,14 +33,14 @@ export const GROUPS = [
   },
   {
     title: 'Initial state', id: 'initial', fields: [
-      { ptr: '/initial/x', label: 'x(0)', def: 0.5, hint: 'cooperators' },
-      { ptr: '/initial/n', label: 'n(0)', def: 0.5, hint: 'environment' },
-      { ptr: '/initial/o', label: 'o(0)', def: 0.5, when: 'opinion', hint: 'public opinion' },
+      { ptr: '/initial/x', label: 'x(0)', required: true, hint: 'cooperators, in (0, 1)' },
+      { ptr: '/initial/n', label: 'n(0)', required: true, hint: 'environment, in (0, 1)' },
+      { ptr: '/initial/o', label: 'o(0)', required: true, when: 'opinion', hint: 'public opinion, in (0, 1)' },
     ],
   },
   {
     title: 'Horizon', id: 'horizon', fields: [
-      { ptr: '/horizon', label: 'T_f (horizon)', def: 100, defSim: 300 },
+      { ptr: '/horizon', label: 'T_f (horizon)', def: 100, defOpinion: 50, defSim: 300 },
       { ptr: '/after_horizon', label: 'After horizon', def: 0, when: 'solve', hint: 'uncontrolled continuation' },
       { ptr: '/dt', label: 'dt', def: 0.01, when: 'simulate' },
     ],
@@ -48,7 +48,7 @@ export const GROUPS = [
   {
     title: 'Objective', id: 'objective', when: 'solve', fields: [
       { ptr: '/objective/C1', label: 'C1', def: 1, hint: 'weight of n²' },
-      { ptr: '/objective/C2', label: 'C2', def: 0, defOpinion: '> 0 needed', hint: 'cost of u²' },
+      { ptr: '/objective/C2', label: 'C2', def: 0, defOpinion: 1, hint: 'cost of u²' },
     ],
   },
   {
@@ -63,12 +63,14 @@ export const GROUPS = [
       { ptr: '/solver/dt', label: 'dt', def: 0.01 },
       { ptr: '/solver/alpha', label: 'α (Armijo)', def: 0.5 },
       { ptr: '/solver/beta', label: 'β (Armijo)', def: 0.5 },
-      { ptr: '/solver/theta_tolerance', label: '|Θ| tolerance', def: 0 },
+      { ptr: '/solver/theta_tolerance', label: '|Θ| tolerance', def: 0, hint: 'stop when |Θ| ≤ this' },
+      { ptr: '/solver/max_backtracks', label: 'Armijo limit', def: 50, integer: true, hint: 'trials per step' },
     ],
   },
   {
     title: 'Initial guess', id: 'guess', when: 'solve', fields: [
-      { ptr: '/solver/initial_guess/type', label: 'u₀', type: 'select', options: GUESSES, def: 'zero' },
+      { ptr: '/solver/initial_guess/type', label: 'u₀', type: 'select', options: GUESSES, def: 'zero',
+        hint: 'sign_feedback: u_max·sgn(x − x_c); values: one per interval, from the JSON' },
       { ptr: '/solver/initial_guess/value', label: 'Value', def: 0, when: 'constant', hint: 'for constant u₀' },
     ],
   },
@@ -90,7 +92,7 @@ export function shown(item, ctx) {
 
 export function placeholder(f, ctx) {
   if (ctx.task === 'simulate' && f.defSim !== undefined) return `default ${f.defSim}`;
-  if (f.defOpinion && ctx.task === 'solve' && ctx.problem !== 'incentive') return f.defOpinion;
+  if (f.defOpinion !== undefined && ctx.task === 'solve' && ctx.problem !== 'incentive') return `default ${f.defOpinion}`;
   if (f.def === undefined) return f.required ? 'required' : '';
   return `default ${f.def}`;
 }

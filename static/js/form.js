@@ -133,6 +133,8 @@ export class SpecForm {
       if (!Number.isFinite(x)) errors.push({ pointer: f.ptr, message: `"${raw}" is not a number` });
       setPtr(spec, f.ptr, Number.isFinite(x) ? x : raw);
     }
+    // Always send the required objects, so the server names the missing fields inside.
+    if (!spec.game) spec.game = {};
     if (!spec.initial) spec.initial = {};
     return { spec, errors };
   }
@@ -191,10 +193,17 @@ export class SpecForm {
     return unplaced;
   }
 
+  // The field a pointer names, else its nearest enclosing field, else the first
+  // field inside the nearest enclosing object (e.g. /solver/initial_guess/values
+  // goes to the initial-guess type).
   fieldFor(pointer) {
-    const visible = new Set(this.visibleFields());
+    const visible = this.visibleFields();
     for (let p = pointer; p; p = p.slice(0, p.lastIndexOf('/'))) {
-      const f = ALL_FIELDS.find(m => m.ptr === p && visible.has(m));
+      const f = visible.find(m => m.ptr === p);
+      if (f) return f;
+    }
+    for (let p = pointer; p; p = p.slice(0, p.lastIndexOf('/'))) {
+      const f = visible.find(m => m.ptr.startsWith(p + '/') && !m.ptr.match(/\/A[01]\/\d$/));
       if (f) return f;
     }
     return null;

@@ -201,6 +201,14 @@ async function main() {
     Number(await page.getAttribute('#plot-switching', 'data-points')) > 1000);
   await page.screenshot({ path: path.join(ARTIFACTS, 'overlay-full.png'), fullPage: true });
 
+  // The job list shows both jobs; deleting the cancelled one removes it.
+  await page.click('#refresh-jobs');
+  await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { timeout: 5000 });
+  check('job list shows the fig4a job with its J', (await page.textContent(`#job-table tr[data-id="${id}"]`)).includes(String(Number(result.body.J.toPrecision(6)))));
+  await page.click(`#job-table tr[data-id="${longId}"] button:has-text("Delete")`);
+  await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { state: 'detached', timeout: 5000 });
+  check('Delete removes a finished job', (await api(`jobs/${longId}`)).status === 404);
+
   // The regime map sets A0 from the keyboard: up 0.1 in a0 = R0 - T0.
   const r0 = Number(await page.inputValue('#f-game-A0-0'));
   await page.focus('#plot-regime canvas');

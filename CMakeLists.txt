@@ -11,6 +11,7 @@ endif()
 
 option(OTOC_WERROR "Treat compiler warnings as errors" OFF)
 option(OTOC_BUILD_TESTS "Build the test suites" ON)
+option(OTOC_BUILD_SERVER "Build otoc-server (needs cpp-httplib, spdlog, SQLite)" ON)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
@@ -24,7 +25,7 @@ include(cmake/flags.cmake)
 add_subdirectory(core)
 add_subdirectory(codec)
 add_subdirectory(cli)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/CMakeLists.txt)
+if(OTOC_BUILD_SERVER AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server/CMakeLists.txt)
   add_subdirectory(server)
 endif()
 

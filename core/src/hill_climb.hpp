@@ -1,6 +1,7 @@
 // Algorithm 1 (Hale et al.), generic over the problem type.
 #pragma once
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <utility>
@@ -66,8 +67,14 @@ ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
                                    spec.solver.max_backtracks};
 
   ClimbOutcome<Problem> out;
-  std::vector<double> u_star(N), trial(N);
-  std::vector<State> trial_grid(2 * N + 1);
+  // Trials run kLanes at a time (see Passes::forward_trials), each into its own
+  // grid. Measured on the presets: two lanes take ~25% less time than one;
+  // four saturate the core and waste more speculative trials than they gain.
+  constexpr int kLanes = 2;
+  std::vector<double> u_star(N);
+  std::array<std::vector<State>, kLanes> grids;
+  std::array<std::vector<State>*, kLanes> grid_ptrs;
+  for (int b = 0; b < kLanes; ++b) grids[b].resize(2 * N + 1), grid_ptrs[b] = &grids[b];
 
   double J = passes.forward(u);
   ++out.forward_passes;
@@ -90,16 +97,17 @@ ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
     if (std::abs(theta) <= spec.solver.theta_tolerance) { finish(SolveStatus::tolerance); break; }
     if (hooks.cancel_requested && hooks.cancel_requested()) { finish(SolveStatus::cancelled); break; }
 
-    const auto accepted = armijo(J, theta, armijo_params, [&](double step) {
-      for (long i = 0; i < N; ++i) trial[i] = u[i] + step * (u_star[i] - u[i]);
-      ++out.forward_passes;
-      return passes.forward(trial, trial_grid);
-    });
+    const auto accepted = armijo_batched<kLanes>(
+        J, theta, armijo_params, [&](const std::array<double, kLanes>& steps, int count) {
+          out.forward_passes += count;
+          return passes.template forward_trials<kLanes>(u, u_star, steps, count, grid_ptrs);
+        });
     if (!accepted) { finish(SolveStatus::line_search_stalled); break; }
 
-    // The accepted trial's forward pass is still in trial_grid; keep it.
-    std::swap(u, trial);
-    std::swap(trial_grid, passes.half_grid_storage());
+    // Take the accepted trial: its control, and its forward pass, still in its grid.
+    const double step = accepted->step;
+    for (long i = 0; i < N; ++i) u[i] = u[i] + step * (u_star[i] - u[i]);
+    std::swap(grids[accepted->backtracks % kLanes], passes.half_grid_storage());
     J = accepted->J;
     record.step = accepted->step;
     record.backtracks = accepted->backtracks;

@@ -7,6 +7,7 @@
 // A Passes object owns every buffer, so a pass allocates nothing.
 #pragma once
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <span>
@@ -44,6 +45,41 @@ class Passes {
     return forward_law(out, [&](long i, const State&) { return u[i]; });
   }
   double forward(std::span<const double> u) { return forward(u, half_grid_); }
+
+  // Integrates B trial controls u + steps[b] (u* - u) side by side, each into
+  // outs[b], and returns their J (NaN if infeasible). Each lane computes
+  // exactly what forward() would; running independent lanes together lets
+  // the processor overlap their dependency chains, so B trials cost far less
+  // than B passes. Lanes with count <= b are skipped.
+  template <int B>
+  std::array<double, B> forward_trials(std::span<const double> u, std::span<const double> u_star,
+                                       const std::array<double, B>& steps, int count,
+                                       std::array<std::vector<State>*, B> outs) const {
+    const double h = 0.5 * dt_;
+    std::array<State, B> y;
+    std::array<double, B> J{};
+    std::array<bool, B> alive{};
+    for (int b = 0; b < B; ++b) {
+      y[b] = y0_;
+      alive[b] = b < count;
+      if (alive[b]) (*outs[b])[0] = y0_;
+    }
+    for (long i = 0; i < N_; ++i) {
+      for (int s = 1; s <= 2; ++s) {
+        for (int b = 0; b < B; ++b) {
+          if (!alive[b]) continue;
+          const double ub = u[i] + steps[b] * (u_star[i] - u[i]);
+          rk4_step(y[b], J[b], ub, h);
+          (*outs[b])[2 * i + s] = y[b];
+        }
+      }
+      for (int b = 0; b < B; ++b)
+        if (alive[b] && !inside(y[b])) alive[b] = false, J[b] = std::numeric_limits<double>::quiet_NaN();
+    }
+    for (int b = 0; b < B; ++b)
+      if (b >= count || !std::isfinite(J[b])) J[b] = std::numeric_limits<double>::quiet_NaN();
+    return J;
+  }
 
   // Closed loop: the control of interval i is law(i, y(t_i)), written to u[i].
   template <class Law>
@@ -92,6 +128,19 @@ class Passes {
  private:
   static bool inside(const State& y) { return (y.array() > 0).all() && (y.array() < 1).all(); }
 
+  // One classical RK4 step of the state with J riding along as an extra state.
+  void rk4_step(State& y, double& J, double u, double h) const {
+    const State k1 = p_.f(y, u);
+    const State y2 = y + 0.5 * h * k1;
+    const State k2 = p_.f(y2, u);
+    const State y3 = y + 0.5 * h * k2;
+    const State k3 = p_.f(y3, u);
+    const State y4 = y + h * k3;
+    const State k4 = p_.f(y4, u);
+    J += (h / 6) * (p_.L(y, u) + 2 * p_.L(y2, u) + 2 * p_.L(y3, u) + p_.L(y4, u));
+    y += (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
+  }
+
   template <class ControlOf>
   double forward_law(std::span<State> out, ControlOf&& control_of) const {
     const double h = 0.5 * dt_;
@@ -101,15 +150,7 @@ class Passes {
     for (long i = 0; i < N_; ++i) {
       const double u = control_of(i, y);
       for (int s = 1; s <= 2; ++s) {
-        const State k1 = p_.f(y, u);
-        const State y2 = y + 0.5 * h * k1;
-        const State k2 = p_.f(y2, u);
-        const State y3 = y + 0.5 * h * k2;
-        const State k3 = p_.f(y3, u);
-        const State y4 = y + h * k3;
-        const State k4 = p_.f(y4, u);
-        J += (h / 6) * (p_.L(y, u) + 2 * p_.L(y2, u) + 2 * p_.L(y3, u) + p_.L(y4, u));
-        y += (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
+        rk4_step(y, J, u, h);
         out[2 * i + s] = y;
       }
       if (!inside(y)) return std::numeric_limits<double>::quiet_NaN();

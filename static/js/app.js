@@ -25,15 +25,16 @@ const cards = {
     caption: 'States on the left axis, the control u (held on each interval) on the right; the shaded band is the after-horizon continuation without control.' }),
   J: new Card(plots, { id: 'plot-J', title: 'Objective J(u_k) per iteration' }),
   theta: new Card(plots, { id: 'plot-theta', title: '|Θ(u_k)| per iteration (log scale)', caption: 'Θ = 0 means the maximum principle holds.' }),
-  phase: new Card(plots, { id: 'plot-phase', title: 'Phase portrait (x, n)',
+  phase: new Card(plots, { id: 'plot-phase', title: 'Phase portrait (x, n)', aspect: 0.8, maxHeight: 380,
     caption: 'Dot: initial state. ×: interior fixed point x* = 1/(1+θ), n* = G0/(G0−G1), when it exists.' }),
   regime: new Card(plots, { id: 'plot-regime', title: 'Regime map (A0 for the current A1, θ)',
     caption: 'Click, or focus the map and use the arrow keys and Enter, to set A0 (T0 and P0 stay, R0 = T0 + a0, S0 = P0 + b0).' }),
   switching: new Card(plots, { id: 'plot-switching', title: 'Switching function φ(t) (incentive)', wide: true,
     caption: 'u* = u_max·sign(φ); dashed lines mark the switching times.' }),
 };
-for (const k of ['states', 'J', 'theta', 'phase']) cards[k].clear('No data yet.');
-cards.switching.hidden = true;
+// Until there is a run, only the regime map (which follows the form) is shown.
+for (const k of ['states', 'J', 'theta', 'phase', 'switching']) { cards[k].clear('No data yet.'); cards[k].hidden = true; }
+const showRunCards = solve => { cards.states.hidden = cards.phase.hidden = false; cards.J.hidden = cards.theta.hidden = !solve; };
 const regimeMap = new RegimeMap(cards.regime.body, {
   onPick: A0 => { const { spec } = form.read(); form.fill({ ...spec, game: { ...spec.game, A0 } }, form.task); },
 });
@@ -148,6 +149,7 @@ function startJob(st, spec) {
   memo.set(st.id, { label: state.current.label, spec });
   $('download-json').disabled = $('download-csv').disabled = true;
   renderRun();
+  showRunCards(true);
   cards.states.clear('Solving…');
   cards.phase.clear('Solving…');
   cards.switching.hidden = true;
@@ -189,9 +191,20 @@ function watch(id) {
   });
 }
 
+// A job's result; retried briefly, since the status can say "succeeded" a moment
+// before the server has stored the result (it answers 404 or 409 meanwhile).
 async function fetchResult(id) {
-  if (!state.results.has(id)) state.results.set(id, await api.result(id));
-  return state.results.get(id);
+  if (state.results.has(id)) return state.results.get(id);
+  for (let attempt = 0; ; attempt++) {
+    try {
+      const res = await api.result(id);
+      state.results.set(id, res);
+      return res;
+    } catch (e) {
+      if (attempt >= 10 || (e.status !== 404 && e.status !== 409)) throw e;
+      await new Promise(r => setTimeout(r, 300));
+    }
+  }
 }
 
 function showResult(res) {
@@ -206,6 +219,7 @@ function showResult(res) {
 
 async function runSimulation(spec) {
   if (state.stop) state.stop();
+  showRunCards(false);
   cards.states.clear('Simulating…');
   const res = await api.simulate(spec);
   state.current = { id: null, kind: 'simulate', spec, status: 'succeeded', label: labelFor(spec) || 'simulation', history: [], result: res };
@@ -247,7 +261,7 @@ function drawAll() {
   statesChart(cards.states, res, B?.result, labels);
   phaseChart(cards.phase, res, B?.result, labels, fixedPointOf(cur.spec?.game));
   const solve = cur.kind === 'solve';
-  cards.J.hidden = cards.theta.hidden = !solve;
+  showRunCards(solve);
   if (solve) { cards.J.stale = cards.theta.stale = true; drawHistory(); }
   const incentive = solve && (cur.problem === 'incentive' || res.trajectory?.switching_function) && res.trajectory?.lambda?.x;
   cards.switching.hidden = !incentive;
@@ -304,6 +318,7 @@ async function openJob(j) {
     progress: { K: st.progress?.iterations, k: st.progress?.iteration, J: st.progress?.J, theta: st.progress?.theta }, history: [], result: null };
   if (state.compare?.id === j.id) state.compare = null;
   renderRun();
+  showRunCards(true);
   if (spec) form.fill(clone(spec), 'solve');
   if (st.status === 'succeeded' || st.status === 'cancelled') {
     try { showResult(await fetchResult(j.id)); return; } catch { /* no result */ }

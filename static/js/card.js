@@ -4,8 +4,10 @@ import uPlot from '../node_modules/uplot/dist/uPlot.esm.js';
 import { el } from './util.js';
 
 export class Card {
-  constructor(parent, { id, title, caption = '', wide = false }) {
+  constructor(parent, { id, title, caption = '', wide = false, aspect = 0.5, maxHeight = 320 }) {
     this.title = title;
+    this.aspect = aspect;
+    this.maxHeight = maxHeight;
     this.body = el('div', { class: 'card-body' });
     this.caption = el('figcaption', { class: 'small muted' }, caption);
     this.pngButton = el('button', { type: 'button', class: 'small-btn', onclick: () => this.savePNG() },
@@ -22,7 +24,7 @@ export class Card {
 
   size() {
     const w = Math.max(240, Math.floor(this.body.clientWidth || 600));
-    return { width: w, height: Math.round(Math.min(320, Math.max(200, w * 0.5))) };
+    return { width: w, height: Math.round(Math.min(this.maxHeight, Math.max(200, w * this.aspect))) };
   }
 
   resize() {

@@ -120,7 +120,7 @@ export function historyChart(card, hists, key, labels = ['A', 'B']) {
   return card.plot({
     scales: { x: { time: false }, y: log ? { distr: 3, log: 10 } : { auto: true } },
     series,
-    axes: [{ ...xAxis('iteration k'), incrs: [1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 5000, 10000, 20000, 50000] }, axis(log ? '|Θ(u_k)|' : 'J(u_k)', log ? { splits: decades, values: (u, vs) => vs.map(v => fmt(v, 2)) } : {})],
+    axes: [{ ...xAxis('iteration k'), incrs: [1, 2, 5, 10, 20, 25, 50, 100, 200, 250, 500, 1000, 2000, 5000, 10000, 20000, 50000] }, axis(log ? '|Θ(u_k)|' : 'J(u_k)', log ? { splits: decades, filter: (u, s) => s, values: (u, vs) => vs.map(decadeLabel) } : {})],
   }, historyData(hists, key));
 }
 
@@ -128,9 +128,11 @@ export function historyChart(card, hists, key, labels = ['A', 'B']) {
 function decades(u, axisIdx, min, max) {
   const lo = Math.floor(Math.log10(min)), hi = Math.ceil(Math.log10(max)), every = Math.ceil((hi - lo + 1) / 8);
   const out = [];
-  for (let e = lo; e <= hi; e += every) { const v = 10 ** e; if (v >= min * 0.999 && v <= max * 1.001) out.push(v); }
+  for (let e = lo; e <= hi; e += every) { const v = Number(`1e${e}`); if (v >= min * 0.999 && v <= max * 1.001) out.push(v); }
   return out;
 }
+
+const decadeLabel = v => (v == null ? '' : v >= 1e-3 && v < 1e5 ? String(v) : `1e${Math.round(Math.log10(v))}`);
 
 // Phase portrait (x, n): trajectory solid, continuation dotted, start dot, interior fixed point.
 export function phaseChart(card, A, B, labels = ['A', 'B'], fixedPoint = null) {

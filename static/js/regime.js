@@ -123,10 +123,13 @@ export class RegimeMap {
     }
     this.drawAxes(g, w, h);
     g.font = '600 13px system-ui, sans-serif'; g.textAlign = 'center'; g.textBaseline = 'middle';
+    const mark = this.game.A0 ? this.toPixel(this.a0, this.b0) : [-1e9, -1e9];
     for (const [lab, s] of Object.entries(sums)) {
       if (lab === 'boundary' || s[2] < 40) continue;
+      let x = PAD.l + s[0] / s[2], y = PAD.t + s[1] / s[2];
+      if (Math.hypot(x - mark[0], y - mark[1]) < 30) y += y > mark[1] ? 18 : -18;  // keep clear of the A0 marker
       g.fillStyle = '#333';
-      g.fillText(lab, PAD.l + s[0] / s[2], PAD.t + s[1] / s[2]);
+      g.fillText(lab, x, y);
     }
     if (this.game.A0) this.marker(g, this.a0, this.b0, '#111', 'A0');
     if (this.cursor) this.marker(g, this.cursor.a0, this.cursor.b0, '#c026d3', '');

@@ -105,9 +105,17 @@ async function main() {
   });
   page = context.pages()[0] || await context.newPage();
   page.on('pageerror', e => problems.push(`page error: ${e.message}`));
-  // The browser logs every 4xx answer; the bad-field step provokes one on purpose.
+  // The browser logs every error answer as a console error; those are judged
+  // from the responses instead: the bad-field step provokes a 422 on purpose (from /jobs and /regime),
+  // and the page retries a result that is not stored yet (404/409).
   page.on('console', m => {
-    if (m.type() === 'error' && !/Failed to load resource: .* status of 4(00|22)/.test(m.text())) problems.push(`console error: ${m.text()}`);
+    if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) problems.push(`console error: ${m.text()}`);
+  });
+  page.on('response', r => {
+    const expected = (r.status() === 422 && /\/api\/v1\/(jobs|regime)$/.test(r.url())) ||
+      ([404, 409].includes(r.status()) && r.url().endsWith('/result'));
+    if (r.status() >= 400 && !expected) problems.push(`HTTP ${r.status()} for ${r.request().method()} ${r.url()}`);
+    if (r.status() === 404 && r.url().endsWith('/result')) log(`note: ${r.url()} answered 404 once (result not stored yet); the page retries`);
   });
   page.on('requestfailed', r => { if (!r.url().includes('/events')) problems.push(`request failed: ${r.url()}`); });
   const offsite = [];
@@ -208,6 +216,9 @@ async function main() {
   await page.click(`#job-table tr[data-id="${longId}"] button:has-text("Delete")`);
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { state: 'detached', timeout: 5000 });
   check('Delete removes a finished job', (await api(`jobs/${longId}`)).status === 404);
+  await page.click(`#job-table tr[data-id="${id}"] button:has-text("Open")`);
+  await page.waitForFunction(v => document.querySelector('#run-J')?.dataset.value === v, String(result.body.J), { timeout: 10000 });
+  check('Open reopens the fig4a job', (await page.textContent('.run-title')).includes('fig4a'));
 
   // The regime map sets A0 from the keyboard: up 0.1 in a0 = R0 - T0.
   const r0 = Number(await page.inputValue('#f-game-A0-0'));
@@ -243,7 +254,7 @@ async function main() {
   check('no requests left the server', offsite.length === 0, offsite.join(' '));
   check('no errors in the page', problems.length === 0, problems.join('; '));
   clearTimeout(watchdog);
-  finish(0, `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; screenshots in ${path.relative(process.cwd(), ARTIFACTS) || ARTIFACTS})`);
+  finish(0, `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; screenshots in ${ARTIFACTS})`);
 }
 
 main().catch(async e => {

@@ -35,12 +35,13 @@ COPY server server
 COPY tests tests
 
 RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release \
- && cmake --build build -j"$(nproc)"
+ && cmake --build build -j"$(nproc)" --target otoc otoc-server
 
 ARG RUN_TESTS=1
 ARG CTEST_EXCLUDE=e2e|browser|chromium
 RUN if [ "$RUN_TESTS" = 1 ]; then \
-      cd build && ctest --output-on-failure -j"$(nproc)" -E "$CTEST_EXCLUDE"; \
+      cmake --build build -j"$(nproc)" \
+      && cd build && ctest --output-on-failure -j"$(nproc)" -E "$CTEST_EXCLUDE" -LE e2e; \
     else echo "build: unit tests skipped (RUN_TESTS=$RUN_TESTS)"; fi
 
 # Stage the payload: stripped binaries, and the Debian packages that own every shared
@@ -93,7 +94,8 @@ COPY --from=build /out/static/ /usr/share/otoc/static/
 ENV OTOC_HOST=0.0.0.0 \
     OTOC_PORT=8080 \
     OTOC_DATA_DIR=/var/lib/otoc \
-    OTOC_STATIC_DIR=/usr/share/otoc/static
+    OTOC_STATIC_DIR=/usr/share/otoc/static \
+    OTOC_SHUTDOWN_GRACE=8
 
 USER otoc:otoc
 WORKDIR /var/lib/otoc
@@ -104,6 +106,7 @@ EXPOSE 8080
 HEALTHCHECK --interval=10s --timeout=3s --start-period=5s --retries=3 \
   CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/${OTOC_PORT:-8080} && printf 'GET /api/v1/health HTTP/1.0\\r\\nHost: localhost\\r\\n\\r\\n' >&3 && read -r -t 2 _ code _ <&3 && [ \"$code\" = 200 ]"]
 
-# Exec form: otoc-server is PID 1 and receives docker stop's SIGTERM itself.
+# Exec form: otoc-server is PID 1 and receives docker stop's SIGTERM itself; its grace
+# period (8 s above) fits in docker stop's default 10 s.
 STOPSIGNAL SIGTERM
 ENTRYPOINT ["/usr/local/bin/otoc-server"]

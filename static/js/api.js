@@ -64,6 +64,7 @@ export function follow(id, { onProgress, onEnd }) {
       try { const s = await api.job(id); if (FINISHED.has(s.status)) st = s; } catch (e) { st = { id, status: 'failed', error: e.message }; }
       if (!st) await new Promise(r => setTimeout(r, 200));
     }
+    if (st?.progress) onProgress(normalise(st));
     onEnd(st || { id, status: 'unknown' });
   };
   const poll = async () => {
@@ -80,7 +81,10 @@ export function follow(id, { onProgress, onEnd }) {
   const onEvent = ev => {
     let d = {};
     try { d = JSON.parse(ev.data); } catch { /* keep {} */ }
-    if (ev.type === 'done' || ev.type === 'deleted' || (d.status && FINISHED.has(d.status))) return finish();
+    if (ev.type === 'done' || ev.type === 'deleted' || (d.status && FINISHED.has(d.status))) {
+      if (d.progress) onProgress(normalise(d));
+      return finish();
+    }
     if (ev.type === 'shutdown') { es.close(); es = null; timer = setTimeout(poll, 1000); return; }
     onProgress(normalise(d));
   };

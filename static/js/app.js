@@ -51,20 +51,25 @@ form = new SpecForm($('form-fields'), () => {
   regimeTimer = setTimeout(() => updateRegime(spec.game), 250);
 });
 
+let regimeSeq = 0;
 async function updateRegime(game) {
+  const seq = ++regimeSeq;
   if (!game || !Array.isArray(game.A0)) { regimeMap.setStatus('Enter A0 to classify the game.'); return; }
   try {
     const r = await api.regime(game);
+    if (seq !== regimeSeq) return;  // a newer request is on its way
     const fps = (r.fixed_points || []).map(p => `(${fmt(p.x, 3)}, ${fmt(p.n, 3)}) ${p.kind || ''}`.trim());
     regimeMap.setStatus(`A0 is ${r.label}: ${r.outcome}.` + (fps.length ? ` Fixed points: ${fps.join('; ')}.` : ''));
   } catch (e) {
+    if (seq !== regimeSeq) return;
     regimeMap.setStatus(`Regime: ${e.errors.map(x => `${x.pointer} ${x.message}`).join('; ') || e.message}`);
   }
 }
 
 $('apply-json').addEventListener('click', () => {
   try {
-    form.fill(JSON.parse($('spec-json').value), form.task);
+    const spec = JSON.parse($('spec-json').value);
+    form.fill(spec, 'model' in spec && !('problem' in spec) ? 'simulate' : 'solve');
     summary([]);
   } catch (e) { summary([{ message: `JSON: ${e.message}` }]); }
 });
@@ -229,8 +234,12 @@ async function runSimulation(spec) {
 }
 
 // ---- rendering ---------------------------------------------------------------
+// The run card, and one short announcement per status change for screen readers.
 function renderRun() {
-  renderRun_($('run-card'), state.current, { presets: state.presets, onCancel: cancelJob });
+  const cur = state.current;
+  renderRun_($('run-card'), cur, { presets: state.presets, onCancel: cancelJob });
+  const say = cur && `${cur.label}: ${cur.status}${cur.result?.J != null ? `, J = ${fmt(cur.result.J)}` : ''}`;
+  if (say && $('announce').textContent !== say) $('announce').textContent = say;
 }
 
 function drawHistory() {
@@ -337,7 +346,7 @@ async function deleteJob(j) {
 
 const jobs = new JobList({
   table: $('job-table'), filter: $('job-filter'), refresh: $('refresh-jobs'), more: $('more-jobs'),
-  onOpen: openJob, onCompare: j => setCompare(j.id), onDelete: deleteJob, onList: updateCompareOptions,
+  onOpen: openJob, onCompare: j => (state.current?.result ? setCompare(j.id) : openJob(j)), onDelete: deleteJob, onList: updateCompareOptions,
 });
 
 // ---- start -------------------------------------------------------------------

@@ -5,8 +5,10 @@ import { fmt } from './util.js';
 export const COLORS = { x: '#2563eb', n: '#16a34a', o: '#d97706', u: '#7c3aed', phi: '#0f766e', J: '#2563eb', theta: '#dc2626' };
 const DASH_B = [6, 4];
 const stepped = uPlot.paths.stepped({ align: 1 });
-const axis = (label, extra = {}) => ({ label, labelSize: 18, size: 48, grid: { stroke: '#eee' }, ticks: { stroke: '#ddd' }, ...extra });
-const xAxis = label => axis(label, { size: 36 });
+// A y axis as wide as its longest tick label (about 7 px a character at 12 px).
+const fit = (u, values) => 30 + 7 * Math.max(2, ...(values || []).map(v => String(v ?? '').length));
+const axis = (label, extra = {}) => ({ label, labelSize: 18, size: fit, grid: { stroke: '#eee' }, ticks: { stroke: '#ddd' }, ...extra });
+const xAxis = label => axis(label, { size: 40 });
 const val = (u, v) => (v == null ? '—' : fmt(v, 5));
 
 // t, states and u of a result (trajectory then after-horizon continuation),

@@ -1,0 +1,26 @@
+# otoc-server: the HTTP service (issue 3). A library so the tests can run the
+# real app in-process, and a thin executable that only wires it to the OS.
+find_package(spdlog REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(Threads REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
+add_library(otoc_server
+  src/config.cpp
+  src/logging.cpp
+  src/ids.cpp
+  src/store.cpp
+  src/jobs.cpp
+  src/metrics.cpp
+  src/router.cpp
+  src/controllers.cpp
+  src/openapi.cpp
+  src/app.cpp)
+add_library(otoc::server ALIAS otoc_server)
+target_include_directories(otoc_server PUBLIC include PRIVATE src)
+target_link_libraries(otoc_server
+  PUBLIC otoc::codec PkgConfig::HTTPLIB nlohmann_json::nlohmann_json spdlog::spdlog
+  PRIVATE SQLite::SQLite3 Threads::Threads otoc::flags)
+
+add_executable(otoc-server main.cpp)
+target_link_libraries(otoc-server PRIVATE otoc::server otoc::flags)

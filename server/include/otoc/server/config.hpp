@@ -1,0 +1,44 @@
+// Server configuration: command-line flags, each with an OTOC_* environment
+// variable as fallback (flag > environment > default).
+#pragma once
+
+#include <functional>
+#include <stdexcept>
+#include <string>
+
+namespace otoc::server {
+
+struct Config {
+  std::string host = "127.0.0.1";
+  int port = 8080;                 // 0 picks a free port
+  std::string data_dir = "./data";
+  std::string static_dir = "./static";
+  int workers = 0;                 // 0 = hardware threads
+  int queue_size = 1000;           // queued (not yet running) jobs
+  std::string api_token;           // empty = no authentication
+  std::string cors_origin;         // empty = CORS off
+  std::string log_level = "info";  // trace, debug, info, warn, error, off
+  std::string log_format = "text"; // text or json (one JSON object per line)
+  double shutdown_grace = 30;      // seconds running jobs may finish on SIGTERM
+  long retention_count = 1000;     // finished jobs kept (0 = no limit)
+  double retention_age = 0;        // seconds a finished job is kept (0 = no limit)
+  int http_threads = 64;           // connections served at once (SSE holds one each)
+};
+
+class ConfigError : public std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Thrown by parse_config for --help; what() is the usage text.
+class HelpRequested : public std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+using EnvLookup = std::function<const char*(const char*)>;
+
+// Throws ConfigError naming the bad flag or variable.
+Config parse_config(int argc, const char* const* argv, const EnvLookup& env);
+
+std::string usage();
+
+}  // namespace otoc::server

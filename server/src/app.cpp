@@ -1,0 +1,262 @@
+#include "otoc/server/app.hpp"
+
+#include <atomic>
+#include <filesystem>
+#include <mutex>
+#include <thread>
+
+#include <httplib.h>
+#include <spdlog/spdlog.h>
+
+#include "controllers.hpp"
+#include "errors.hpp"
+#include "jobs.hpp"
+#include "metrics.hpp"
+#include "otoc/codec.hpp"
+#include "router.hpp"
+#include "store.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+
+namespace {
+
+constexpr std::size_t kMaxBody = 1 << 20;  // 1 MiB
+const std::string kApiPrefix = "/api/v1";
+
+const char* reason(int status) {
+  switch (status) {
+    case 400: return "Bad Request";
+    case 401: return "Unauthorized";
+    case 403: return "Forbidden";
+    case 404: return "Not Found";
+    case 405: return "Method Not Allowed";
+    case 408: return "Request Timeout";
+    case 409: return "Conflict";
+    case 413: return "Content Too Large";
+    case 414: return "URI Too Long";
+    case 415: return "Unsupported Media Type";
+    case 416: return "Range Not Satisfiable";
+    case 422: return "Unprocessable Content";
+    case 503: return "Service Unavailable";
+    default: return status >= 500 ? "Internal Server Error" : "Error";
+  }
+}
+
+std::string slug(const std::string& title) {
+  std::string s;
+  for (char ch : title) s += ch == ' ' ? '-' : static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return s;
+}
+
+void send_problem(httplib::Response& res, const httplib::Request& req, int status,
+                  const std::string& type_slug, const std::string& title,
+                  const std::string& detail, const json& extra = json::object()) {
+  json body = {{"type", "urn:otoc:problem:" + type_slug},
+               {"title", title},
+               {"status", status},
+               {"detail", detail},
+               {"instance", req.path}};
+  body.update(extra);
+  res.status = status;
+  res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace),
+                  "application/problem+json");
+}
+
+// Runs over the whole secret whatever the guess, so the time taken does not
+// reveal how long a matching prefix was.
+bool same_secret(const std::string& given, const std::string& secret) {
+  unsigned char diff = given.size() == secret.size() ? 0 : 1;
+  for (std::size_t i = 0; i < secret.size(); ++i)
+    diff |= static_cast<unsigned char>((i < given.size() ? given[i] : '\0') ^ secret[i]);
+  return diff == 0;
+}
+
+thread_local std::chrono::steady_clock::time_point request_start{};
+
+}  // namespace
+
+struct App::Impl {
+  Config config;
+  Metrics metrics;
+  Store store;
+  JobService jobs;
+  Api api;
+  Router router;
+  httplib::Server http;
+  int port = -1;
+  std::atomic<bool> listen_done{false};
+  std::once_flag shut_once;
+
+  explicit Impl(Config c)
+      : config(std::move(c)),
+        store(config.data_dir),
+        jobs(store, metrics,
+             {config.workers, config.queue_size, config.retention_count, config.retention_age}),
+        api(jobs, store, metrics, config) {
+    api.register_routes(router);
+    configure_http();
+    jobs.start();
+  }
+
+  void configure_http() {
+    auto threads = static_cast<std::size_t>(config.http_threads);
+    http.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    http.set_payload_max_length(kMaxBody);
+    // Small responses go out in two writes (headers, body); without NODELAY
+    // Nagle's algorithm holds the second for the peer's delayed ACK.
+    http.set_tcp_nodelay(true);
+    http.set_keep_alive_max_count(1'000'000);
+    // An idle keep-alive connection holds its thread until this runs out, and
+    // httplib's shutdown waits for every thread: short keeps SIGTERM prompt.
+    http.set_keep_alive_timeout(1);
+    http.set_read_timeout(10);
+    http.set_write_timeout(10);
+
+    if (!config.cors_origin.empty())
+      http.set_default_headers({{"Access-Control-Allow-Origin", config.cors_origin},
+                                {"Access-Control-Expose-Headers", "Location, Retry-After, Idempotent-Replayed"},
+                                {"Vary", "Origin"}});
+
+    std::error_code ec;
+    if (std::filesystem::is_directory(config.static_dir, ec))
+      http.set_mount_point("/", config.static_dir);
+    else
+      spdlog::warn("static directory '{}' not found; / serves nothing", config.static_dir);
+
+    auto api_handler = [this](const httplib::Request& req, httplib::Response& res) { dispatch(req, res); };
+    const std::string pattern = kApiPrefix + "(/.*)?";
+    http.Get(pattern, api_handler);
+    http.Post(pattern, api_handler);
+    http.Delete(pattern, api_handler);
+    http.Put(pattern, api_handler);
+    http.Patch(pattern, api_handler);
+    http.Options(pattern, api_handler);
+
+    http.set_pre_routing_handler([](const httplib::Request&, httplib::Response&) {
+      request_start = std::chrono::steady_clock::now();
+      return httplib::Server::HandlerResponse::Unhandled;
+    });
+    http.set_exception_handler(
+        [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+          map_exception(req, res, ep);
+        });
+    // Statuses httplib decides itself (unknown route, 413, bad request line)
+    // arrive here with an empty body; give them the same problem shape.
+    http.set_error_handler(httplib::Server::HandlerWithResponse(
+        [](const httplib::Request& req, httplib::Response& res) {
+      if (!res.body.empty() || res.is_chunked_content_provider_)
+        return httplib::Server::HandlerResponse::Unhandled;
+      std::string detail = res.status == 404   ? "nothing at " + req.path
+                           : res.status == 413 ? "request body larger than 1 MiB"
+                                               : "the request could not be processed";
+      send_problem(res, req, res.status, slug(reason(res.status)), reason(res.status), detail);
+      return httplib::Server::HandlerResponse::Handled;
+    }));
+    http.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
+      double ms = request_start.time_since_epoch().count() == 0
+                      ? 0.0
+                      : std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
+                                                                  request_start)
+                            .count();
+      request_start = {};
+      metrics.request(res.status);
+      spdlog::info("{} {} {} {:.2f} ms", req.method, req.path, res.status, ms);
+    });
+  }
+
+  void dispatch(const httplib::Request& req, httplib::Response& res) {
+    std::string rest = req.path.substr(kApiPrefix.size());
+    if (req.method == "OPTIONS") {  // CORS preflight; no token needed
+      auto allow = router.allowed(rest);
+      if (allow.empty()) throw not_found("no route " + req.path);
+      res.set_header("Allow", allow + ", OPTIONS");
+      if (!config.cors_origin.empty()) {
+        res.set_header("Access-Control-Allow-Methods", allow + ", OPTIONS");
+        res.set_header("Access-Control-Allow-Headers", "Authorization, Content-Type, Idempotency-Key");
+        res.set_header("Access-Control-Max-Age", "600");
+      }
+      res.status = 204;
+      return;
+    }
+    auto match = router.match(req.method, rest);
+    if (!config.api_token.empty() && !match.route->public_route) {
+      const std::string prefix = "Bearer ";
+      auto auth = req.get_header_value("Authorization");
+      if (auth.compare(0, prefix.size(), prefix) != 0)
+        throw unauthorized("this server needs Authorization: Bearer <token>");
+      if (!same_secret(auth.substr(prefix.size()), config.api_token))
+        throw unauthorized("the bearer token is not valid");
+    }
+    RequestContext ctx{req, res, std::move(match.params)};
+    match.route->handler(ctx);
+  }
+
+  // The one place where errors become HTTP answers.
+  static void map_exception(const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+    try {
+      std::rethrow_exception(ep);
+    } catch (const HttpError& e) {
+      for (const auto& [k, v] : e.headers) res.set_header(k, v);
+      send_problem(res, req, e.status(), e.slug(), e.title(), e.what(), e.extra);
+    } catch (const InvalidSpec& e) {
+      send_problem(res, req, 422, "validation", "Invalid specification",
+                   std::to_string(e.errors().size()) + " field(s) are invalid",
+                   {{"errors", codec::to_json(e.errors())}});
+    } catch (const json::parse_error& e) {
+      send_problem(res, req, 400, "malformed-json", "Malformed JSON", e.what());
+    } catch (const json::exception& e) {
+      send_problem(res, req, 400, "bad-request", "Bad Request", e.what());
+    } catch (const std::exception& e) {
+      spdlog::error("{} {}: unexpected error: {}", req.method, req.path, e.what());
+      send_problem(res, req, 500, "internal", "Internal Server Error",
+                   "unexpected error; see the server log");
+    } catch (...) {
+      spdlog::error("{} {}: unexpected non-standard exception", req.method, req.path);
+      send_problem(res, req, 500, "internal", "Internal Server Error",
+                   "unexpected error; see the server log");
+    }
+  }
+};
+
+App::App(Config config) : impl_(std::make_unique<Impl>(std::move(config))) {}
+
+App::~App() { shutdown(std::chrono::milliseconds(0)); }
+
+int App::bind() {
+  auto& c = impl_->config;
+  int port = c.port == 0 ? impl_->http.bind_to_any_port(c.host)
+                         : (impl_->http.bind_to_port(c.host, c.port) ? c.port : -1);
+  if (port < 0)
+    throw std::runtime_error("cannot listen on " + c.host + ":" + std::to_string(c.port));
+  impl_->port = port;
+  return port;
+}
+
+void App::listen() {
+  impl_->http.listen_after_bind();
+  impl_->listen_done = true;
+}
+
+void App::shutdown() {
+  shutdown(std::chrono::milliseconds(static_cast<long>(impl_->config.shutdown_grace * 1000)));
+}
+
+void App::shutdown(std::chrono::milliseconds grace) {
+  std::call_once(impl_->shut_once, [&] {
+    spdlog::info("shutting down: no new connections or jobs");
+    // stop() is a no-op until the accept loop runs; give a listen() that is
+    // just starting a moment to get there.
+    if (impl_->port >= 0)
+      for (int i = 0; i < 2000 && !impl_->http.is_running() && !impl_->listen_done; ++i)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    impl_->http.stop();
+    impl_->jobs.shutdown(grace);
+  });
+}
+
+const Config& App::config() const { return impl_->config; }
+int App::port() const { return impl_->port; }
+
+}  // namespace otoc::server

@@ -1,0 +1,133 @@
+#include "otoc/server/config.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <map>
+#include <thread>
+
+namespace otoc::server {
+namespace {
+
+// One row per option: the flag name, its environment variable, and how to
+// store a textual value into the Config.
+struct Option {
+  const char* flag;
+  const char* env;
+  const char* help;
+  std::function<void(Config&, const std::string&)> set;
+};
+
+long to_long(const std::string& name, const std::string& v, long lo, long hi) {
+  long out = 0;
+  auto [p, ec] = std::from_chars(v.data(), v.data() + v.size(), out);
+  if (ec != std::errc{} || p != v.data() + v.size() || out < lo || out > hi)
+    throw ConfigError(name + ": expected an integer in [" + std::to_string(lo) + ", " +
+                      std::to_string(hi) + "], got '" + v + "'");
+  return out;
+}
+
+double to_seconds(const std::string& name, const std::string& v) {
+  try {
+    size_t used = 0;
+    double d = std::stod(v, &used);
+    if (used == v.size() && std::isfinite(d) && d >= 0) return d;
+  } catch (const std::exception&) {
+  }
+  throw ConfigError(name + ": expected a non-negative number of seconds, got '" + v + "'");
+}
+
+std::string one_of(const std::string& name, const std::string& v,
+                   std::initializer_list<const char*> allowed) {
+  std::string list;
+  for (const char* a : allowed) {
+    if (v == a) return v;
+    list += list.empty() ? a : std::string(", ") + a;
+  }
+  throw ConfigError(name + ": expected one of " + list + ", got '" + v + "'");
+}
+
+const std::vector<Option>& options() {
+  static const std::vector<Option> opts = {
+      {"--host", "OTOC_HOST", "address to listen on (default 127.0.0.1)",
+       [](Config& c, const std::string& v) { c.host = v; }},
+      {"--port", "OTOC_PORT", "TCP port, 0 picks a free one (default 8080)",
+       [](Config& c, const std::string& v) { c.port = int(to_long("port", v, 0, 65535)); }},
+      {"--data-dir", "OTOC_DATA_DIR", "directory of the SQLite job store (default ./data)",
+       [](Config& c, const std::string& v) { c.data_dir = v; }},
+      {"--static-dir", "OTOC_STATIC_DIR", "directory served at / (default ./static)",
+       [](Config& c, const std::string& v) { c.static_dir = v; }},
+      {"--workers", "OTOC_WORKERS", "solver threads (default: hardware threads)",
+       [](Config& c, const std::string& v) { c.workers = int(to_long("workers", v, 1, 256)); }},
+      {"--queue-size", "OTOC_QUEUE_SIZE", "jobs waiting before 503 (default 1000)",
+       [](Config& c, const std::string& v) {
+         c.queue_size = int(to_long("queue-size", v, 1, 10'000'000));
+       }},
+      {"--api-token", "OTOC_API_TOKEN", "require Authorization: Bearer TOKEN (default off)",
+       [](Config& c, const std::string& v) { c.api_token = v; }},
+      {"--cors-origin", "OTOC_CORS_ORIGIN", "allowed CORS origin (default off)",
+       [](Config& c, const std::string& v) { c.cors_origin = v; }},
+      {"--log-level", "OTOC_LOG_LEVEL", "trace|debug|info|warn|error|off (default info)",
+       [](Config& c, const std::string& v) {
+         c.log_level = one_of("log-level", v, {"trace", "debug", "info", "warn", "error", "off"});
+       }},
+      {"--log-format", "OTOC_LOG_FORMAT", "text|json (default text)",
+       [](Config& c, const std::string& v) { c.log_format = one_of("log-format", v, {"text", "json"}); }},
+      {"--shutdown-grace", "OTOC_SHUTDOWN_GRACE", "seconds running jobs may finish on SIGTERM (default 30)",
+       [](Config& c, const std::string& v) { c.shutdown_grace = to_seconds("shutdown-grace", v); }},
+      {"--retention-count", "OTOC_RETENTION_COUNT", "finished jobs kept, 0 = all (default 1000)",
+       [](Config& c, const std::string& v) {
+         c.retention_count = to_long("retention-count", v, 0, 1'000'000'000);
+       }},
+      {"--retention-age", "OTOC_RETENTION_AGE", "seconds finished jobs are kept, 0 = forever (default 0)",
+       [](Config& c, const std::string& v) { c.retention_age = to_seconds("retention-age", v); }},
+      {"--http-threads", "OTOC_HTTP_THREADS", "concurrent connections served (default 64)",
+       [](Config& c, const std::string& v) {
+         c.http_threads = int(to_long("http-threads", v, 2, 4096));
+       }},
+  };
+  return opts;
+}
+
+}  // namespace
+
+std::string usage() {
+  std::string out = "usage: otoc-server [options]\n\n";
+  for (const auto& o : options()) {
+    std::string left = std::string("  ") + o.flag + " VALUE";
+    left.resize(26, ' ');
+    out += left + o.help + "  [" + o.env + "]\n";
+  }
+  return out;
+}
+
+Config parse_config(int argc, const char* const* argv, const EnvLookup& env) {
+  Config c;
+  // Environment first, so that flags given on the command line override it.
+  for (const auto& o : options())
+    if (const char* v = env ? env(o.env) : nullptr; v && *v) o.set(c, v);
+
+  for (int i = 1; i < argc; ++i) {
+    std::string arg = argv[i];
+    if (arg == "--help" || arg == "-h") throw HelpRequested(usage());
+    std::string value;
+    bool has_value = false;
+    if (auto eq = arg.find('='); eq != std::string::npos) {
+      value = arg.substr(eq + 1);
+      arg.resize(eq);
+      has_value = true;
+    }
+    const Option* match = nullptr;
+    for (const auto& o : options())
+      if (arg == o.flag) match = &o;
+    if (!match) throw ConfigError("unknown option '" + arg + "' (see --help)");
+    if (!has_value) {
+      if (i + 1 >= argc) throw ConfigError(arg + " needs a value");
+      value = argv[++i];
+    }
+    match->set(c, value);
+  }
+  if (c.workers == 0) c.workers = int(std::max(1u, std::thread::hardware_concurrency()));
+  return c;
+}
+
+}  // namespace otoc::server

@@ -1,0 +1,315 @@
+#include "controllers.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <sstream>
+
+#include "errors.hpp"
+#include "ids.hpp"
+#include "otoc/codec.hpp"
+#include "otoc/presets.hpp"
+#include "otoc/solver.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+
+namespace {
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// application/json or application/<anything>+json, parameters allowed.
+void require_json(const httplib::Request& req) {
+  auto type = lower(req.get_header_value("Content-Type"));
+  type = type.substr(0, type.find(';'));
+  while (!type.empty() && type.back() == ' ') type.pop_back();
+  bool ok = type == "application/json" ||
+            (type.starts_with("application/") && type.ends_with("+json"));
+  if (!ok)
+    throw unsupported_media_type("expected Content-Type: application/json, got '" +
+                                 req.get_header_value("Content-Type") + "'");
+}
+
+// Depth-limited, so that a deeply nested body cannot exhaust the stack of
+// whatever walks the parsed value afterwards.
+json parse_body(const httplib::Request& req) {
+  auto guard = [](int depth, json::parse_event_t, json&) {
+    if (depth > kMaxJsonDepth)
+      throw malformed_json("JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
+    return true;
+  };
+  return json::parse(req.body, guard);  // json::parse_error -> 400 in the app's handler
+}
+
+void send_json(httplib::Response& res, const json& body, int status = 200) {
+  res.status = status;
+  res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
+}
+
+// {"preset": "fig4a", "overrides": {...}} expands to the preset's spec with the
+// overrides merged in (RFC 7386 merge patch); any other body is the spec itself.
+json expand_preset(const json& body, const std::string& kind) {
+  if (!body.is_object() || !body.contains("preset")) return body;
+  std::vector<FieldError> errors;
+  for (const auto& [key, value] : body.items())
+    if (key != "preset" && key != "overrides")
+      errors.push_back({"/" + key, "unknown field next to \"preset\" (allowed: preset, overrides)"});
+  const Preset* preset = nullptr;
+  if (!body["preset"].is_string()) {
+    errors.push_back({"/preset", "must be a preset name (string)"});
+  } else if (preset = find_preset(body["preset"].get<std::string>()); !preset) {
+    errors.push_back({"/preset", "no preset named '" + body["preset"].get<std::string>() +
+                                     "' (see GET /api/v1/presets)"});
+  } else if (preset->kind != kind) {
+    errors.push_back({"/preset", "preset '" + preset->name + "' is a " + preset->kind +
+                                     " preset; this endpoint needs a " + kind + " preset"});
+  }
+  if (body.contains("overrides") && !body["overrides"].is_object())
+    errors.push_back({"/overrides", "must be an object (a JSON merge patch of the spec)"});
+  if (!errors.empty()) throw InvalidSpec(std::move(errors));
+  json spec = preset->spec;
+  if (body.contains("overrides")) spec.merge_patch(body["overrides"]);
+  return spec;
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+// Removes a dotted path ("trajectory.lambda") from a result document.
+void erase_path(json& doc, const std::string& path) {
+  json* node = &doc;
+  std::stringstream in(path);
+  std::vector<std::string> parts;
+  for (std::string p; std::getline(in, p, '.');) parts.push_back(p);
+  for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
+    if (!node->is_object() || !node->contains(parts[i])) return;
+    node = &(*node)[parts[i]];
+  }
+  if (!parts.empty() && node->is_object()) node->erase(parts.back());
+}
+
+void require_job_id(const std::string& id) {
+  if (!looks_like_job_id(id)) throw not_found("no job with id '" + id + "'");
+}
+
+std::string sse_frame(const StreamEvent& ev) {
+  std::string out = "event: " + ev.name + "\n";
+  if (!ev.id.empty()) out += "id: " + ev.id + "\n";
+  out += "data: " + ev.data.dump(-1, ' ', false, json::error_handler_t::replace) + "\n\n";
+  return out;
+}
+
+}  // namespace
+
+Api::Api(JobService& jobs, Store& store, Metrics& metrics, const Config& config)
+    : jobs_(jobs), store_(store), metrics_(metrics), config_(config) {}
+
+void Api::register_routes(Router& r) {
+  auto bind = [this](void (Api::*fn)(RequestContext&)) {
+    return [this, fn](RequestContext& c) { (this->*fn)(c); };
+  };
+  r.add("POST", "/jobs", bind(&Api::submit_job));
+  r.add("GET", "/jobs", bind(&Api::list_jobs));
+  r.add("GET", "/jobs/{id}", bind(&Api::get_job));
+  r.add("DELETE", "/jobs/{id}", bind(&Api::delete_job));
+  r.add("GET", "/jobs/{id}/result", bind(&Api::get_result));
+  r.add("GET", "/jobs/{id}/events", bind(&Api::job_events));
+  r.add("POST", "/simulate", bind(&Api::simulate));
+  r.add("POST", "/regime", bind(&Api::regime));
+  r.add("GET", "/presets", bind(&Api::list_presets));
+  r.add("GET", "/presets/{name}", bind(&Api::get_preset));
+  r.add("GET", "/health", bind(&Api::health), /*public_route=*/true);
+  r.add("GET", "/metrics", bind(&Api::metrics));
+  r.add("GET", "/openapi.json", bind(&Api::openapi));
+}
+
+void Api::submit_job(RequestContext& c) {
+  require_json(c.req);
+  json body = parse_body(c.req);
+  ProblemSpec spec = codec::parse_problem(expand_preset(body, "solve"));
+  auto key = c.req.get_header_value("Idempotency-Key");
+  if (key.size() > 255) throw bad_request("Idempotency-Key longer than 255 characters");
+  auto sub = jobs_.submit(body, spec, key);
+  c.res.set_header("Location", "/api/v1/jobs/" + sub.id);
+  if (sub.replayed) c.res.set_header("Idempotent-Replayed", "true");
+  send_json(c.res, sub.status, 202);
+}
+
+void Api::list_jobs(RequestContext& c) {
+  static const std::set<std::string> known = {"queued", "running", "succeeded", "failed", "cancelled"};
+  std::set<std::string> statuses;
+  for (const auto& s : split_list(c.req.get_param_value("status"))) {
+    if (!known.count(s))
+      throw bad_request("status '" + s + "' is not one of queued, running, succeeded, failed, cancelled");
+    statuses.insert(s);
+  }
+  std::size_t limit = 50;
+  if (c.req.has_param("limit")) {
+    const auto v = c.req.get_param_value("limit");
+    if (v.empty() || v.size() > 4 || !std::all_of(v.begin(), v.end(), ::isdigit) ||
+        std::stoul(v) < 1 || std::stoul(v) > 1000)
+      throw bad_request("limit must be an integer from 1 to 1000");
+    limit = std::stoul(v);
+  }
+  auto cursor = c.req.get_param_value("cursor");
+  if (!cursor.empty() && !looks_like_job_id(cursor))
+    throw bad_request("cursor must be the next_cursor of an earlier page");
+  send_json(c.res, jobs_.list(statuses, limit, cursor));
+}
+
+void Api::get_job(RequestContext& c) {
+  require_job_id(c.param(0));
+  json st = jobs_.status(c.param(0));
+  const auto& s = st["status"];
+  if (s == "queued" || s == "running") c.res.set_header("Retry-After", "1");
+  send_json(c.res, st);
+}
+
+// ?fields=a,b keeps only those top-level members (J, theta and status always
+// stay); ?exclude=a,b.c drops members, dotted paths reaching inside. With
+// neither, the stored text is sent as it is.
+void Api::get_result(RequestContext& c) {
+  require_job_id(c.param(0));
+  std::string text = jobs_.result(c.param(0));
+  auto fields = split_list(c.req.get_param_value("fields"));
+  auto exclude = split_list(c.req.get_param_value("exclude"));
+  if (fields.empty() && exclude.empty()) {
+    c.res.set_content(std::move(text), "application/json");
+    return;
+  }
+  json doc = json::parse(text);
+  if (!fields.empty()) {
+    json kept = json::object();
+    for (const char* always : {"J", "theta", "status"})
+      if (doc.contains(always)) kept[always] = doc[always];
+    for (const auto& f : fields)
+      if (doc.contains(f)) kept[f] = doc[f];
+    doc = std::move(kept);
+  }
+  for (const auto& path : exclude) erase_path(doc, path);
+  send_json(c.res, doc);
+}
+
+void Api::job_events(RequestContext& c) {
+  require_job_id(c.param(0));
+  struct State {
+    std::uint64_t seq = 0;
+    std::string pending;  // frames produced but not yet written
+    bool more = true;
+    int idle = 0;
+  };
+  auto state = std::make_shared<State>();
+  std::vector<StreamEvent> first;
+  state->more = jobs_.next_events(c.param(0), state->seq, true, {}, first);  // 404 here, not mid-stream
+  state->pending = "retry: 2000\n\n";
+  for (const auto& ev : first) state->pending += sse_frame(ev);
+
+  c.res.set_header("Cache-Control", "no-cache");
+  c.res.set_header("X-Accel-Buffering", "no");
+  std::string id = c.param(0);
+  JobService* jobs = &jobs_;
+  c.res.set_chunked_content_provider(
+      "text/event-stream", [jobs, id, state](std::size_t, httplib::DataSink& sink) {
+        if (state->pending.empty() && state->more) {
+          std::vector<StreamEvent> evs;
+          state->more = jobs->next_events(id, state->seq, false, std::chrono::milliseconds(1000), evs);
+          for (const auto& ev : evs) state->pending += sse_frame(ev);
+          // A comment now and then finds clients that went away.
+          if (evs.empty() && ++state->idle >= 5) state->pending = ": keep-alive\n\n";
+          if (!evs.empty()) state->idle = 0;
+        }
+        if (!state->pending.empty()) {
+          if (!sink.write(state->pending.data(), state->pending.size())) return false;
+          state->pending.clear();
+        }
+        if (!state->more) sink.done();
+        return true;
+      });
+}
+
+void Api::delete_job(RequestContext& c) {
+  require_job_id(c.param(0));
+  auto [what, st] = jobs_.cancel_or_delete(c.param(0));
+  switch (what) {
+    case Removal::cancelled:
+      send_json(c.res, st, 200);
+      break;
+    case Removal::cancelling:
+      send_json(c.res, st, 202);
+      break;
+    case Removal::deleted:
+      c.res.status = 204;
+      break;
+  }
+}
+
+void Api::simulate(RequestContext& c) {
+  require_json(c.req);
+  SimulationSpec spec = codec::parse_simulation(expand_preset(parse_body(c.req), "simulate"));
+  if (grid_intervals(spec.horizon, spec.dt) > kMaxSimulationIntervals)
+    throw InvalidSpec({{"/horizon", "horizon/dt may be at most " +
+                                        std::to_string(kMaxSimulationIntervals) +
+                                        " steps here; submit a longer run as a job or use the CLI"}});
+  send_json(c.res, codec::to_json(otoc::simulate(spec)));
+}
+
+void Api::regime(RequestContext& c) {
+  require_json(c.req);
+  send_json(c.res, codec::to_json(classify(codec::parse_regime(parse_body(c.req)))));
+}
+
+namespace {
+json preset_json(const Preset& p, bool with_spec) {
+  json out = {{"name", p.name},
+              {"kind", p.kind},
+              {"description", p.description},
+              {"published_J", p.published_J ? json(*p.published_J) : json(nullptr)},
+              {"published_theta", p.published_theta ? json(*p.published_theta) : json(nullptr)},
+              {"paper_seconds", p.paper_seconds ? json(*p.paper_seconds) : json(nullptr)},
+              {"links", {{"self", "/api/v1/presets/" + p.name}}}};
+  if (with_spec) out["spec"] = p.spec;
+  return out;
+}
+}  // namespace
+
+void Api::list_presets(RequestContext& c) {
+  json items = json::array();
+  for (const auto& p : presets()) items.push_back(preset_json(p, false));
+  send_json(c.res, {{"presets", std::move(items)}});
+}
+
+void Api::get_preset(RequestContext& c) {
+  const Preset* p = find_preset(c.param(0));
+  if (!p) throw not_found("no preset named '" + c.param(0) + "'");
+  send_json(c.res, preset_json(*p, true));
+}
+
+void Api::health(RequestContext& c) {
+  bool store_ok = store_.healthy();
+  double uptime = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  send_json(c.res,
+            {{"status", store_ok ? "ok" : "degraded"},
+             {"store", store_ok ? "ok" : "unavailable"},
+             {"uptime_s", uptime},
+             {"workers", jobs_.workers()},
+             {"queue_depth", jobs_.queue_depth()},
+             {"running", jobs_.running()}},
+            store_ok ? 200 : 503);
+}
+
+void Api::metrics(RequestContext& c) {
+  c.res.set_content(metrics_.render(jobs_.queue_depth(), jobs_.running(), jobs_.workers()),
+                    "text/plain; version=0.0.4; charset=utf-8");
+}
+
+void Api::openapi(RequestContext& c) { c.res.set_content(openapi_document(), "application/json"); }
+
+}  // namespace otoc::server

@@ -1,0 +1,49 @@
+// The API's controllers: each parses the request, calls the service or the
+// core, and serialises the answer. Errors are thrown, never written here.
+#pragma once
+
+#include <chrono>
+
+#include "jobs.hpp"
+#include "metrics.hpp"
+#include "otoc/server/config.hpp"
+#include "router.hpp"
+#include "store.hpp"
+
+namespace otoc::server {
+
+// Simulations run on the HTTP thread, so their size is capped.
+inline constexpr long kMaxSimulationIntervals = 100'000;
+inline constexpr int kMaxJsonDepth = 64;
+
+class Api {
+ public:
+  Api(JobService& jobs, Store& store, Metrics& metrics, const Config& config);
+  void register_routes(Router& router);
+
+ private:
+  void submit_job(RequestContext&);
+  void list_jobs(RequestContext&);
+  void get_job(RequestContext&);
+  void get_result(RequestContext&);
+  void job_events(RequestContext&);
+  void delete_job(RequestContext&);
+  void simulate(RequestContext&);
+  void regime(RequestContext&);
+  void list_presets(RequestContext&);
+  void get_preset(RequestContext&);
+  void health(RequestContext&);
+  void metrics(RequestContext&);
+  void openapi(RequestContext&);
+
+  JobService& jobs_;
+  Store& store_;
+  Metrics& metrics_;
+  const Config& config_;
+  std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+};
+
+// The OpenAPI 3.1 description of the routes above (openapi.cpp).
+const std::string& openapi_document();
+
+}  // namespace otoc::server

@@ -1,0 +1,61 @@
+#include "metrics.hpp"
+
+#include <sstream>
+
+namespace otoc::server {
+
+void Metrics::request(int status) {
+  auto cls = status >= 100 && status < 600 ? size_t(status / 100 - 1) : 5;
+  http_[cls].fetch_add(1, std::memory_order_relaxed);
+}
+
+void Metrics::finished(const std::string& outcome, double solve_seconds) {
+  if (outcome == "succeeded") succeeded_++;
+  else if (outcome == "failed") failed_++;
+  else cancelled_++;
+  size_t b = 0;
+  while (b < kBuckets.size() && solve_seconds > kBuckets[b]) ++b;
+  hist_[b]++;
+  solve_us_sum_ += static_cast<std::uint64_t>(solve_seconds * 1e6);
+}
+
+std::string Metrics::render(std::size_t queue_depth, std::size_t running, int workers) const {
+  std::ostringstream o;
+  o << "# HELP otoc_queue_depth Jobs waiting for a worker.\n# TYPE otoc_queue_depth gauge\n"
+    << "otoc_queue_depth " << queue_depth << "\n"
+    << "# HELP otoc_jobs_running Jobs being solved now.\n# TYPE otoc_jobs_running gauge\n"
+    << "otoc_jobs_running " << running << "\n"
+    << "# HELP otoc_workers Solver threads.\n# TYPE otoc_workers gauge\n"
+    << "otoc_workers " << workers << "\n"
+    << "# HELP otoc_jobs_submitted_total Jobs accepted (202).\n"
+    << "# TYPE otoc_jobs_submitted_total counter\n"
+    << "otoc_jobs_submitted_total " << submitted_.load() << "\n"
+    << "# HELP otoc_jobs_rejected_total Jobs refused because the queue was full.\n"
+    << "# TYPE otoc_jobs_rejected_total counter\n"
+    << "otoc_jobs_rejected_total{reason=\"queue_full\"} " << rejected_full_.load() << "\n"
+    << "# HELP otoc_jobs_finished_total Jobs that ended, by outcome.\n"
+    << "# TYPE otoc_jobs_finished_total counter\n"
+    << "otoc_jobs_finished_total{outcome=\"succeeded\"} " << succeeded_.load() << "\n"
+    << "otoc_jobs_finished_total{outcome=\"failed\"} " << failed_.load() << "\n"
+    << "otoc_jobs_finished_total{outcome=\"cancelled\"} " << cancelled_.load() << "\n"
+    << "# HELP otoc_solve_seconds Wall time of finished solves.\n"
+    << "# TYPE otoc_solve_seconds histogram\n";
+  std::uint64_t cumulative = 0;
+  for (size_t b = 0; b < hist_.size(); ++b) {
+    cumulative += hist_[b].load();
+    o << "otoc_solve_seconds_bucket{le=\"";
+    if (b < kBuckets.size()) o << kBuckets[b];
+    else o << "+Inf";
+    o << "\"} " << cumulative << "\n";
+  }
+  o << "otoc_solve_seconds_sum " << double(solve_us_sum_.load()) / 1e6 << "\n"
+    << "otoc_solve_seconds_count " << cumulative << "\n"
+    << "# HELP otoc_http_responses_total HTTP responses by status class.\n"
+    << "# TYPE otoc_http_responses_total counter\n";
+  const char* classes[] = {"1xx", "2xx", "3xx", "4xx", "5xx", "other"};
+  for (size_t i = 0; i < http_.size(); ++i)
+    o << "otoc_http_responses_total{code=\"" << classes[i] << "\"} " << http_[i].load() << "\n";
+  return o.str();
+}
+
+}  // namespace otoc::server

@@ -1,0 +1,32 @@
+// Counters for GET /metrics (Prometheus text format 0.0.4). Lock-free where
+// it is on the request path; the gauges are read from the job service.
+#pragma once
+
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <string>
+
+namespace otoc::server {
+
+class Metrics {
+ public:
+  void request(int status);
+  void submitted() { submitted_.fetch_add(1, std::memory_order_relaxed); }
+  void rejected_full() { rejected_full_.fetch_add(1, std::memory_order_relaxed); }
+  // outcome: succeeded, failed, cancelled
+  void finished(const std::string& outcome, double solve_seconds);
+
+  std::string render(std::size_t queue_depth, std::size_t running, int workers) const;
+
+ private:
+  static constexpr std::array<double, 11> kBuckets = {0.01, 0.05, 0.1, 0.25, 0.5, 1,
+                                                      2.5,  5,    10,  30,   120};
+  std::array<std::atomic<std::uint64_t>, 6> http_{};  // 1xx..5xx, other
+  std::atomic<std::uint64_t> submitted_{0}, rejected_full_{0};
+  std::atomic<std::uint64_t> succeeded_{0}, failed_{0}, cancelled_{0};
+  std::array<std::atomic<std::uint64_t>, kBuckets.size() + 1> hist_{};  // last = +Inf
+  std::atomic<std::uint64_t> solve_us_sum_{0};
+};
+
+}  // namespace otoc::server

@@ -1,0 +1,200 @@
+// OpenAPI 3.1 description of /api/v1. Kept by hand next to the routes; the
+// server tests call every operation listed here and check that it answers
+// with one of the statuses it documents.
+#include <nlohmann/json.hpp>
+
+#include "controllers.hpp"
+
+namespace otoc::server {
+
+namespace {
+
+const char* kDocument = R"json({
+  "openapi": "3.1.0",
+  "info": {
+    "title": "otoc-server",
+    "version": "1.0.0",
+    "description": "Optimal control of evolutionary dynamics with environmental feedback (Paarporn et al., CDC 2018) as a service. Jobs solve control problems asynchronously; simulate and regime answer at once. Specs and results are those of SPEC section 5. Errors are application/problem+json (RFC 9457)."
+  },
+  "servers": [{"url": "/"}],
+  "security": [{}, {"bearer": []}],
+  "components": {
+    "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer", "description": "Needed on every route but /api/v1/health when the server runs with --api-token."}},
+    "parameters": {
+      "JobId": {"name": "id", "in": "path", "required": true, "schema": {"type": "string", "pattern": "^[0-9A-HJKMNP-TV-Z]{26}$"}, "description": "Job id (26 characters, time-sortable)."},
+      "PresetName": {"name": "name", "in": "path", "required": true, "schema": {"type": "string"}, "example": "fig4a"}
+    },
+    "schemas": {
+      "Problem": {
+        "type": "object",
+        "required": ["type", "title", "status", "detail"],
+        "properties": {
+          "type": {"type": "string"}, "title": {"type": "string"}, "status": {"type": "integer"},
+          "detail": {"type": "string"}, "instance": {"type": "string"},
+          "errors": {"type": "array", "items": {"$ref": "#/components/schemas/FieldError"}}
+        }
+      },
+      "FieldError": {"type": "object", "required": ["pointer", "message"], "properties": {"pointer": {"type": "string", "example": "/game/theta"}, "message": {"type": "string"}}},
+      "ProblemSpec": {"type": "object", "description": "A problem spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true},
+      "SimulationSpec": {"type": "object", "description": "A simulation spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true},
+      "RegimeRequest": {"type": "object", "description": "{\"game\": {...}}; a problem or simulation spec is accepted too.", "additionalProperties": true},
+      "Progress": {"type": "object", "properties": {"iteration": {"type": ["integer", "null"]}, "iterations": {"type": ["integer", "null"]}, "J": {"type": ["number", "null"]}, "theta": {"type": ["number", "null"]}}},
+      "Job": {
+        "type": "object",
+        "required": ["id", "status", "problem", "created_at", "progress"],
+        "properties": {
+          "id": {"type": "string"},
+          "status": {"enum": ["queued", "running", "succeeded", "failed", "cancelled"]},
+          "problem": {"enum": ["incentive", "propaganda", "awareness"]},
+          "created_at": {"type": "string", "format": "date-time"},
+          "started_at": {"type": ["string", "null"], "format": "date-time"},
+          "finished_at": {"type": ["string", "null"], "format": "date-time"},
+          "attempts": {"type": "integer", "description": "Times a worker started the job; more than 1 after a restart."},
+          "progress": {"$ref": "#/components/schemas/Progress"},
+          "summary": {"type": "object", "description": "Finished jobs: J, theta, solver_status, iterations_done, iterations, solve_ms."},
+          "error": {"type": "object", "description": "Failed jobs: type and detail."},
+          "cancel_requested": {"type": "boolean"},
+          "links": {"type": "object"}
+        }
+      },
+      "JobList": {"type": "object", "properties": {"jobs": {"type": "array", "items": {"$ref": "#/components/schemas/Job"}}, "next_cursor": {"type": ["string", "null"]}}},
+      "SolveResult": {"type": "object", "description": "SPEC section 5: J, theta, status, history, trajectory (with u and lambda), after, switching_times, stats, warnings."},
+      "Preset": {"type": "object", "properties": {"name": {"type": "string"}, "kind": {"enum": ["solve", "simulate"]}, "description": {"type": "string"}, "published_J": {"type": ["number", "null"]}, "published_theta": {"type": ["number", "null"]}, "paper_seconds": {"type": ["number", "null"]}, "spec": {"type": "object"}}}
+    },
+    "responses": {
+      "Error": {"description": "Problem details", "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}
+    }
+  },
+  "paths": {
+    "/api/v1/jobs": {
+      "post": {
+        "operationId": "submitJob",
+        "summary": "Validate, store durably and enqueue a solve.",
+        "parameters": [{"name": "Idempotency-Key", "in": "header", "schema": {"type": "string", "maxLength": 255}, "description": "Same key and body: the same job again; same key, other body: 422."}],
+        "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ProblemSpec"}}}},
+        "responses": {
+          "202": {"description": "Accepted and stored; Location names the job.", "headers": {"Location": {"schema": {"type": "string"}}}, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}},
+          "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"},
+          "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"},
+          "422": {"$ref": "#/components/responses/Error"},
+          "503": {"description": "Queue full or shutting down; see Retry-After.", "headers": {"Retry-After": {"schema": {"type": "integer"}}}, "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}
+        }
+      },
+      "get": {
+        "operationId": "listJobs",
+        "summary": "Jobs, newest first.",
+        "parameters": [
+          {"name": "status", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated statuses to keep."},
+          {"name": "limit", "in": "query", "schema": {"type": "integer", "minimum": 1, "maximum": 1000, "default": 50}},
+          {"name": "cursor", "in": "query", "schema": {"type": "string"}, "description": "next_cursor of the previous page."}
+        ],
+        "responses": {"200": {"description": "A page of jobs", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/JobList"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/api/v1/jobs/{id}": {
+      "parameters": [{"$ref": "#/components/parameters/JobId"}],
+      "get": {
+        "operationId": "getJob",
+        "summary": "Status and progress; Retry-After while queued or running.",
+        "responses": {"200": {"description": "The job", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+      },
+      "delete": {
+        "operationId": "deleteJob",
+        "summary": "Cancel a queued job (200) or a running one within an iteration (202); delete a finished one (204).",
+        "responses": {
+          "200": {"description": "Was queued; now cancelled", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}},
+          "202": {"description": "Running; cancel requested", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}},
+          "204": {"description": "Finished job deleted"},
+          "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}
+        }
+      }
+    },
+    "/api/v1/jobs/{id}/result": {
+      "parameters": [{"$ref": "#/components/parameters/JobId"}],
+      "get": {
+        "operationId": "getJobResult",
+        "summary": "The full result of a finished job.",
+        "parameters": [
+          {"name": "fields", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated top-level members to keep (J, theta, status always stay), e.g. fields=trajectory."},
+          {"name": "exclude", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated members to drop; dots reach inside, e.g. exclude=history,trajectory.lambda."}
+        ],
+        "responses": {
+          "200": {"description": "SPEC section 5 result", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SolveResult"}}}},
+          "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"},
+          "409": {"$ref": "#/components/responses/Error"}
+        }
+      }
+    },
+    "/api/v1/jobs/{id}/events": {
+      "parameters": [{"$ref": "#/components/parameters/JobId"}],
+      "get": {
+        "operationId": "jobEvents",
+        "summary": "Server-Sent Events: 'status' (current state, first), 'iteration' per iterate {k, iterations, J, theta, step, backtracks}, then 'done' with the final status (or 'deleted', 'shutdown').",
+        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/api/v1/simulate": {
+      "post": {
+        "operationId": "simulate",
+        "summary": "Uncontrolled or fixed-control dynamics, at most 100000 steps.",
+        "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SimulationSpec"}}}},
+        "responses": {"200": {"description": "trajectory and regime", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/api/v1/regime": {
+      "post": {
+        "operationId": "regime",
+        "summary": "Classify a game (SPEC section 4).",
+        "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/RegimeRequest"}}}},
+        "responses": {"200": {"description": "label, outcome, fixed points", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/api/v1/presets": {
+      "get": {
+        "operationId": "listPresets",
+        "summary": "The paper's examples (without their specs).",
+        "responses": {"200": {"description": "presets", "content": {"application/json": {"schema": {"type": "object", "properties": {"presets": {"type": "array", "items": {"$ref": "#/components/schemas/Preset"}}}}}}}, "401": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/api/v1/presets/{name}": {
+      "parameters": [{"$ref": "#/components/parameters/PresetName"}],
+      "get": {
+        "operationId": "getPreset",
+        "summary": "One preset with its spec.",
+        "responses": {"200": {"description": "preset", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Preset"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/api/v1/health": {
+      "get": {
+        "operationId": "health",
+        "summary": "Liveness and store check; never needs the token.",
+        "security": [{}],
+        "responses": {"200": {"description": "ok", "content": {"application/json": {"schema": {"type": "object"}}}}, "503": {"description": "store unavailable", "content": {"application/json": {"schema": {"type": "object"}}}}}
+      }
+    },
+    "/api/v1/metrics": {
+      "get": {
+        "operationId": "metrics",
+        "summary": "Prometheus text: queue depth, running, totals by outcome, solve-time histogram.",
+        "responses": {"200": {"description": "metrics", "content": {"text/plain": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/api/v1/openapi.json": {
+      "get": {
+        "operationId": "openapi",
+        "summary": "This document.",
+        "responses": {"200": {"description": "OpenAPI 3.1", "content": {"application/json": {"schema": {"type": "object"}}}}, "401": {"$ref": "#/components/responses/Error"}}
+      }
+    }
+  }
+})json";
+
+}  // namespace
+
+const std::string& openapi_document() {
+  // Parsed once so that a typo above fails loudly at first use, and served compact.
+  static const std::string doc = nlohmann::json::parse(kDocument).dump();
+  return doc;
+}
+
+}  // namespace otoc::server

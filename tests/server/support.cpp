@@ -1,0 +1,126 @@
+#include "support.hpp"
+
+#include <atomic>
+#include <fstream>
+#include <random>
+
+#include <doctest/doctest.h>
+#include <unistd.h>
+
+namespace test {
+
+TempDir::TempDir() {
+  static std::atomic<int> counter{0};
+  std::random_device rd;
+  path = std::filesystem::temp_directory_path() /
+         ("otoc-server-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++) + "-" +
+          std::to_string(rd() % 100000));
+  std::filesystem::create_directories(path);
+}
+
+TempDir::~TempDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path, ec);
+}
+
+otoc::server::Config test_config(const std::filesystem::path& root) {
+  otoc::server::Config c;
+  c.port = 0;
+  c.data_dir = (root / "data").string();
+  c.static_dir = (root / "static").string();
+  c.workers = 2;
+  c.http_threads = 16;
+  c.retention_count = 0;
+  c.shutdown_grace = 0;
+  // A static tree like the dashboard's, and a file next to it that must stay unreachable.
+  std::filesystem::create_directories(root / "static" / "node_modules" / "uplot" / "dist");
+  std::ofstream(root / "static" / "index.html") << "<!doctype html><title>otoc</title>\n";
+  std::ofstream(root / "static" / "node_modules" / "uplot" / "dist" / "uPlot.iife.min.js")
+      << "var uPlot = 1;\n";
+  std::ofstream(root / "secret.txt") << "not for the web\n";
+  return c;
+}
+
+TestServer::TestServer(const std::function<void(otoc::server::Config&)>& tweak)
+    : owned_(std::make_unique<TempDir>()), root_(owned_->path) {
+  start(tweak);
+}
+
+TestServer::TestServer(const std::filesystem::path& root,
+                       const std::function<void(otoc::server::Config&)>& tweak)
+    : root_(root) {
+  start(tweak);
+}
+
+void TestServer::start(const std::function<void(otoc::server::Config&)>& tweak) {
+  auto config = test_config(root_);
+  if (tweak) tweak(config);
+  app_ = std::make_unique<otoc::server::App>(config);
+  port_ = app_->bind();
+  thread_ = std::thread([this] { app_->listen(); });
+  client_ = std::make_unique<httplib::Client>("127.0.0.1", port_);
+  client_->set_read_timeout(20);
+  client_->set_connection_timeout(5);
+}
+
+void TestServer::stop(std::chrono::milliseconds grace) {
+  if (!app_) return;
+  app_->shutdown(grace);
+  if (thread_.joinable()) thread_.join();
+  app_.reset();
+}
+
+TestServer::~TestServer() { stop(); }
+
+json quick_spec(const std::string& preset, int iterations) {
+  return {{"preset", preset}, {"overrides", {{"solver", {{"iterations", iterations}}}}}};
+}
+
+// About 80 ms per iteration on the development machine and still climbing
+// after 60 iterations: a job that is reliably "running" until cancelled.
+json long_spec() {
+  return {{"preset", "fig2a"},
+          {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", 100000}}}}}};
+}
+
+httplib::Result post_json(httplib::Client& c, const std::string& path, const json& body,
+                          const httplib::Headers& headers) {
+  auto res = c.Post(path.c_str(), headers, body.dump(), "application/json");
+  REQUIRE_MESSAGE(res, "no response to POST " << path);
+  return res;
+}
+
+json body_of(const httplib::Result& res) {
+  REQUIRE(res);
+  return json::parse(res->body);
+}
+
+std::string submit(httplib::Client& c, const json& body) {
+  auto res = post_json(c, "/api/v1/jobs", body);
+  REQUIRE_MESSAGE(res->status == 202, res->body);
+  return body_of(res)["id"].get<std::string>();
+}
+
+bool is_finished(const json& job) {
+  auto s = job["status"].get<std::string>();
+  return s == "succeeded" || s == "failed" || s == "cancelled";
+}
+
+json wait_job(httplib::Client& c, const std::string& id, const std::function<bool(const json&)>& pred,
+              std::chrono::milliseconds timeout) {
+  auto deadline = std::chrono::steady_clock::now() + timeout;
+  json last;
+  while (std::chrono::steady_clock::now() < deadline) {
+    auto res = c.Get(("/api/v1/jobs/" + id).c_str());
+    REQUIRE(res);
+    if (res->status == 200) {
+      last = json::parse(res->body);
+      if (pred(last)) return last;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  FAIL("job " << id << " did not reach the expected state; last: " << last.dump());
+  return last;
+}
+
+}  // namespace test

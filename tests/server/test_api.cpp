@@ -1,0 +1,122 @@
+// The synchronous routes, static files, metrics, and the OpenAPI document
+// checked against what the server does.
+#include <doctest/doctest.h>
+
+#include <regex>
+
+#include "otoc/codec.hpp"
+#include "otoc/presets.hpp"
+#include "otoc/solver.hpp"
+#include "support.hpp"
+
+using namespace test;
+
+TEST_CASE("api: presets, simulate and regime") {
+  TestServer s;
+  json list = body_of(s.http().Get("/api/v1/presets"));
+  REQUIRE(list["presets"].size() == otoc::presets().size());
+  CHECK_FALSE(list["presets"][0].contains("spec"));
+  json fig4a = body_of(s.http().Get("/api/v1/presets/fig4a"));
+  CHECK(fig4a["kind"] == "solve");
+  CHECK(fig4a["spec"]["problem"] == "propaganda");
+  CHECK(fig4a["published_J"].get<double>() == doctest::Approx(8.629));
+
+  json sim_spec = {{"model", "game"},
+                   {"game", {{"A0", {7, 4, 3, 3}}, {"theta", 0.5}}},
+                   {"initial", {{"x", 0.5}, {"n", 0.3}}},
+                   {"horizon", 20},
+                   {"dt", 0.01}};
+  auto sim = post_json(s.http(), "/api/v1/simulate", sim_spec);
+  REQUIRE(sim->status == 200);
+  json out = body_of(sim);
+  auto direct = otoc::codec::to_json(otoc::simulate(otoc::codec::parse_simulation(sim_spec)));
+  CHECK(out["trajectory"]["x"].size() == 2001);
+  CHECK(out["trajectory"]["x"] == direct["trajectory"]["x"]);
+  CHECK(out["regime"]["label"] == "OTOC");
+
+  auto by_preset = post_json(s.http(), "/api/v1/simulate",
+                             {{"preset", "fig3-v2"}, {"overrides", {{"horizon", 10}}}});
+  REQUIRE(by_preset->status == 200);
+  CHECK(body_of(by_preset)["trajectory"]["t"].size() == 1001);
+
+  auto reg = post_json(s.http(), "/api/v1/regime", {{"game", {{"A0", {7, 4, 3, 3}}, {"theta", 0.5}}}});
+  REQUIRE(reg->status == 200);
+  CHECK(body_of(reg)["label"] == "OTOC");
+  CHECK(body_of(post_json(s.http(), "/api/v1/regime", {{"game", {{"A0", {5, 2, 3, 3}}, {"theta", 0.5}}}}))
+            ["label"] == "TOC1");
+}
+
+TEST_CASE("api: static files are served from the static dir and nothing outside it") {
+  TestServer s;
+  auto& c = s.http();
+  auto index = c.Get("/");
+  REQUIRE(index);
+  CHECK(index->status == 200);
+  CHECK(index->body.find("otoc") != std::string::npos);
+  auto lib = c.Get("/node_modules/uplot/dist/uPlot.iife.min.js");
+  REQUIRE(lib);
+  CHECK(lib->status == 200);
+  CHECK(lib->body == "var uPlot = 1;\n");
+  for (const char* path : {"/../secret.txt", "/%2e%2e/secret.txt", "/node_modules/../../secret.txt",
+                           "/..%2fsecret.txt"}) {
+    CAPTURE(path);
+    auto r = c.Get(path);
+    REQUIRE(r);
+    CHECK(r->status >= 400);
+    CHECK(r->body.find("not for the web") == std::string::npos);
+  }
+}
+
+TEST_CASE("api: health and metrics") {
+  TestServer s;
+  json h = body_of(s.http().Get("/api/v1/health"));
+  CHECK(h["status"] == "ok");
+  CHECK(h["store"] == "ok");
+  auto id = submit(s.http(), quick_spec("fig4a", 1));
+  wait_job(s.http(), id, is_finished);
+  auto m = s.http().Get("/api/v1/metrics");
+  REQUIRE(m->status == 200);
+  CHECK(m->get_header_value("Content-Type").find("text/plain") == 0);
+  for (const char* name :
+       {"otoc_queue_depth 0", "otoc_jobs_running 0", "otoc_jobs_submitted_total 1",
+        "otoc_jobs_finished_total{outcome=\"succeeded\"} 1", "otoc_solve_seconds_bucket{le=\"+Inf\"} 1",
+        "otoc_solve_seconds_count 1", "# TYPE otoc_solve_seconds histogram"})
+    CHECK_MESSAGE(m->body.find(name) != std::string::npos, name);
+}
+
+TEST_CASE("api: every operation in openapi.json answers with a status it documents") {
+  TestServer s;
+  auto doc_res = s.http().Get("/api/v1/openapi.json");
+  REQUIRE(doc_res->status == 200);
+  json doc = json::parse(doc_res->body);
+  CHECK(doc["openapi"] == "3.1.0");
+
+  auto finished = submit(s.http(), quick_spec("fig4a", 1));
+  wait_job(s.http(), finished, is_finished);
+  // A request body that succeeds for each POST route.
+  std::map<std::string, json> bodies = {
+      {"/api/v1/jobs", quick_spec("fig4a", 1)},
+      {"/api/v1/simulate", {{"preset", "fig3-otoc"}, {"overrides", {{"horizon", 5}}}}},
+      {"/api/v1/regime", {{"game", {{"A0", {4.5, 4, 3, 3}}}}}}};
+
+  int operations = 0;
+  // DELETE last: it removes the job the other routes look at.
+  for (const char* method : {"get", "post", "delete"}) {
+    for (const auto& [path, item] : doc["paths"].items()) {
+      if (!item.contains(method)) continue;
+      ++operations;
+      std::string url = std::regex_replace(path, std::regex("\\{id\\}"), finished);
+      url = std::regex_replace(url, std::regex("\\{name\\}"), "fig4a");
+      std::string m = method;
+      auto r = m == "get"      ? s.http().Get(url.c_str())
+               : m == "delete" ? s.http().Delete(url.c_str())
+                               : s.http().Post(url.c_str(), bodies.at(path).dump(), "application/json");
+      REQUIRE_MESSAGE(r, method << " " << url);
+      CAPTURE(url);
+      CAPTURE(method);
+      CHECK(item[method]["responses"].contains(std::to_string(r->status)));
+      CHECK(r->status < 400);
+    }
+  }
+  CHECK(operations == 13);
+}

@@ -1,0 +1,58 @@
+#include <doctest/doctest.h>
+
+#include <map>
+#include <vector>
+
+#include "otoc/server/config.hpp"
+
+using otoc::server::Config;
+using otoc::server::ConfigError;
+using otoc::server::parse_config;
+
+namespace {
+Config parse(std::vector<const char*> args, std::map<std::string, std::string> env = {}) {
+  args.insert(args.begin(), "otoc-server");
+  return parse_config(int(args.size()), args.data(), [env](const char* name) -> const char* {
+    auto it = env.find(name);
+    return it == env.end() ? nullptr : it->second.c_str();
+  });
+}
+}  // namespace
+
+TEST_CASE("config: defaults, flags, OTOC_* variables, flags win") {
+  auto d = parse({});
+  CHECK(d.host == "127.0.0.1");
+  CHECK(d.port == 8080);
+  CHECK(d.data_dir == "./data");
+  CHECK(d.static_dir == "./static");
+  CHECK(d.queue_size == 1000);
+  CHECK(d.workers >= 1);
+
+  auto c = parse({"--port", "0", "--workers=3", "--log-format", "json", "--api-token", "t"},
+                 {{"OTOC_PORT", "9000"}, {"OTOC_QUEUE_SIZE", "5"}, {"OTOC_HOST", "0.0.0.0"}});
+  CHECK(c.port == 0);
+  CHECK(c.workers == 3);
+  CHECK(c.queue_size == 5);
+  CHECK(c.host == "0.0.0.0");
+  CHECK(c.log_format == "json");
+  CHECK(c.api_token == "t");
+
+  auto e = parse({}, {{"OTOC_SHUTDOWN_GRACE", "2.5"}, {"OTOC_RETENTION_COUNT", "7"},
+                      {"OTOC_RETENTION_AGE", "60"}, {"OTOC_CORS_ORIGIN", "http://localhost:3000"}});
+  CHECK(e.shutdown_grace == doctest::Approx(2.5));
+  CHECK(e.retention_count == 7);
+  CHECK(e.retention_age == doctest::Approx(60));
+  CHECK(e.cors_origin == "http://localhost:3000");
+}
+
+TEST_CASE("config: bad values are refused with the option's name") {
+  CHECK_THROWS_AS(parse({"--port", "70000"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--port", "8o"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--workers", "0"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--log-format", "xml"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--shutdown-grace", "-1"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--frobnicate", "1"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--port"}), ConfigError);
+  CHECK_THROWS_AS(parse({}, {{"OTOC_QUEUE_SIZE", "lots"}}), ConfigError);
+  CHECK_THROWS_WITH(parse({"--port", "x"}), doctest::Contains("port"));
+}

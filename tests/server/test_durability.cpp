@@ -1,0 +1,160 @@
+// The server as a separate process: kill -9 in the middle of a solve loses no
+// accepted job, and SIGTERM exits 0 leaving unfinished jobs queued.
+#include <doctest/doctest.h>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "support.hpp"
+
+using namespace test;
+
+namespace {
+
+class ServerProcess {
+ public:
+  ServerProcess(const std::filesystem::path& root, const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {OTOC_SERVER_BIN, "--port", "0",
+                                     "--data-dir", (root / "data").string(),
+                                     "--static-dir", (root / "static").string(),
+                                     "--log-level", "info"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    int out[2];
+    REQUIRE(::pipe(out) == 0);
+    pid_ = ::fork();
+    REQUIRE(pid_ >= 0);
+    if (pid_ == 0) {
+      ::dup2(out[1], 1);
+      int log = ::open((root / "server.log").c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      if (log >= 0) ::dup2(log, 2);
+      ::close(out[0]);
+      ::close(out[1]);
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    ::close(out[1]);
+    out_ = out[0];
+    port_ = read_port();
+  }
+  ~ServerProcess() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+    if (out_ >= 0) ::close(out_);
+  }
+  int port() const { return port_; }
+  void kill9() {
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+  }
+  // Sends SIGTERM and returns the exit status (-1 if it did not exit in time).
+  int terminate(std::chrono::seconds timeout) {
+    ::kill(pid_, SIGTERM);
+    auto deadline = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < deadline) {
+      int status = 0;
+      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return -1;
+  }
+
+ private:
+  // The one line scripts rely on: "otoc-server listening on http://HOST:PORT".
+  int read_port() {
+    std::string line;
+    auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+    while (line.find('\n') == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+      pollfd p{out_, POLLIN, 0};
+      if (::poll(&p, 1, 100) <= 0) continue;
+      char buf[256];
+      auto n = ::read(out_, buf, sizeof buf);
+      if (n <= 0) break;
+      line.append(buf, size_t(n));
+    }
+    const std::string prefix = "otoc-server listening on http://127.0.0.1:";
+    REQUIRE_MESSAGE(line.rfind(prefix, 0) == 0, "unexpected first line: " << line);
+    return std::stoi(line.substr(prefix.size()));
+  }
+
+  pid_t pid_ = -1;
+  int out_ = -1;
+  int port_ = 0;
+};
+
+// About a second of solving each on the development machine.
+json medium_spec(int i) {
+  return {{"preset", "fig2a"},
+          {"overrides", {{"horizon", 1000 + i}, {"solver", {{"iterations", 30}}}}}};
+}
+
+}  // namespace
+
+TEST_CASE("durability: kill -9 mid-solve, restart, every accepted job succeeds") {
+  TempDir dir;
+  test_config(dir.path);  // creates the static dir
+  std::vector<std::string> ids;
+  {
+    ServerProcess p(dir.path, {"--workers", "1"});
+    httplib::Client c("127.0.0.1", p.port());
+    for (int i = 0; i < 4; ++i) ids.push_back(submit(c, medium_spec(i)));
+    wait_job(c, ids[0], [](const json& j) {
+      return j["status"] == "running" && j["progress"]["iteration"].is_number() &&
+             j["progress"]["iteration"].get<int>() >= 2;
+    });
+    p.kill9();
+  }
+  ServerProcess p(dir.path, {"--workers", "2"});
+  httplib::Client c("127.0.0.1", p.port());
+  c.set_read_timeout(20);
+  for (const auto& id : ids) {
+    CAPTURE(id);
+    json end = wait_job(c, id, is_finished, std::chrono::seconds(40));
+    CHECK(end["status"] == "succeeded");
+    auto r = c.Get(("/api/v1/jobs/" + id + "/result").c_str());
+    REQUIRE(r);
+    CHECK(r->status == 200);
+    CHECK(json::parse(r->body)["J"].is_number());
+  }
+  // The one that was running when the process died was started twice.
+  CHECK(body_of(c.Get(("/api/v1/jobs/" + ids[0]).c_str()))["attempts"] == 2);
+  CHECK(p.terminate(std::chrono::seconds(10)) == 0);
+}
+
+TEST_CASE("durability: SIGTERM stops within the grace period, exits 0, keeps jobs queued") {
+  TempDir dir;
+  test_config(dir.path);
+  std::string running, queued;
+  {
+    ServerProcess p(dir.path, {"--workers", "1", "--shutdown-grace", "0.3"});
+    httplib::Client c("127.0.0.1", p.port());
+    running = submit(c, long_spec());
+    wait_job(c, running, [](const json& j) { return j["status"] == "running"; });
+    queued = submit(c, quick_spec("fig4a", 2));
+    auto t0 = std::chrono::steady_clock::now();
+    CHECK(p.terminate(std::chrono::seconds(10)) == 0);
+    // Grace (0.3 s), the iteration in progress, and at most 1 s for idle
+    // keep-alive connections; far below the 30 s default grace.
+    CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(6));
+  }
+  ServerProcess p(dir.path, {"--workers", "1"});
+  httplib::Client c("127.0.0.1", p.port());
+  // The interrupted job comes back first (FIFO), so it runs again; cancel it
+  // and the queued one follows.
+  wait_job(c, running, [](const json& j) { return j["status"] == "running"; });
+  CHECK(body_of(c.Get(("/api/v1/jobs/" + running).c_str()))["attempts"] == 2);
+  CHECK(body_of(c.Get(("/api/v1/jobs/" + queued).c_str()))["status"] == "queued");
+  c.Delete(("/api/v1/jobs/" + running).c_str());
+  CHECK(wait_job(c, queued, is_finished)["status"] == "succeeded");
+}

@@ -1,0 +1,295 @@
+// Jobs end to end: round trips against the core, progress over SSE, cancel,
+// idempotency, the full queue, listing, and a graceful restart.
+#include <doctest/doctest.h>
+
+#include <sstream>
+
+#include "otoc/codec.hpp"
+#include "otoc/presets.hpp"
+#include "otoc/solver.hpp"
+#include "support.hpp"
+
+using namespace test;
+
+namespace {
+
+// What the core answers for the same request, solved here directly.
+double core_J(const json& request) {
+  const otoc::Preset* p = otoc::find_preset(request["preset"].get<std::string>());
+  REQUIRE(p);
+  json spec = p->spec;
+  spec.merge_patch(request["overrides"]);
+  return otoc::solve(otoc::codec::parse_problem(spec)).J;
+}
+
+struct SseEvent {
+  std::string name, id;
+  json data;
+};
+
+std::vector<SseEvent> parse_sse(const std::string& text) {
+  std::vector<SseEvent> out;
+  std::istringstream in(text);
+  SseEvent cur;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty()) {
+      if (!cur.name.empty()) out.push_back(cur);
+      cur = {};
+    } else if (line.rfind("event: ", 0) == 0) {
+      cur.name = line.substr(7);
+    } else if (line.rfind("id: ", 0) == 0) {
+      cur.id = line.substr(4);
+    } else if (line.rfind("data: ", 0) == 0) {
+      cur.data = json::parse(line.substr(6));
+    }
+  }
+  return out;
+}
+
+std::vector<SseEvent> read_events(TestServer& s, const std::string& id) {
+  httplib::Client c("127.0.0.1", s.port());
+  c.set_read_timeout(20);
+  std::string text;
+  auto res = c.Get(("/api/v1/jobs/" + id + "/events").c_str(), [&](const char* d, size_t n) {
+    text.append(d, n);
+    return true;
+  });
+  REQUIRE(res);
+  CHECK(res->status == 200);
+  CHECK(res->get_header_value("Content-Type") == "text/event-stream");
+  return parse_sse(text);
+}
+
+}  // namespace
+
+TEST_CASE("jobs: a round trip per problem type gives the core's J") {
+  TestServer s;
+  for (std::string preset : {"fig2a", "fig4a", "fig5b"}) {
+    CAPTURE(preset);
+    json req = quick_spec(preset, 4);
+    auto res = post_json(s.http(), "/api/v1/jobs", req);
+    REQUIRE(res->status == 202);
+    json st = body_of(res);
+    CHECK(res->get_header_value("Location") == "/api/v1/jobs/" + st["id"].get<std::string>());
+    CHECK(st["status"] == "queued");
+    CHECK(st["created_at"].get<std::string>().back() == 'Z');
+    std::string id = st["id"];
+
+    json done = wait_job(s.http(), id, is_finished);
+    REQUIRE(done["status"] == "succeeded");
+    CHECK(done["progress"]["iteration"] == 4);
+    CHECK(done["summary"]["solver_status"].is_string());
+    CHECK(done["started_at"].is_string());
+    CHECK(done["finished_at"].is_string());
+
+    auto r = s.http().Get(("/api/v1/jobs/" + id + "/result").c_str());
+    REQUIRE(r);
+    REQUIRE(r->status == 200);
+    json result = json::parse(r->body);
+    double expected = core_J(req);
+    CHECK(result["J"].get<double>() == doctest::Approx(expected).epsilon(1e-12));
+    CHECK(done["summary"]["J"].get<double>() == doctest::Approx(expected).epsilon(1e-12));
+    CHECK(result["history"].size() == 5);
+    CHECK(result["trajectory"].contains("lambda"));
+
+    // fields keeps what is asked (and J, theta, status); exclude drops dotted paths.
+    json only = body_of(s.http().Get(("/api/v1/jobs/" + id + "/result?fields=trajectory").c_str()));
+    CHECK(only.contains("trajectory"));
+    CHECK(only.contains("J"));
+    CHECK_FALSE(only.contains("history"));
+    json slim = body_of(
+        s.http().Get(("/api/v1/jobs/" + id + "/result?exclude=history,trajectory.lambda").c_str()));
+    CHECK_FALSE(slim.contains("history"));
+    CHECK_FALSE(slim["trajectory"].contains("lambda"));
+    CHECK(slim["trajectory"].contains("x"));
+  }
+}
+
+TEST_CASE("jobs: a plain spec body works as well as a preset reference") {
+  TestServer s;
+  json spec = otoc::find_preset("fig4a")->spec;
+  spec["solver"]["iterations"] = 2;
+  auto id = submit(s.http(), spec);
+  json done = wait_job(s.http(), id, is_finished);
+  CHECK(done["status"] == "succeeded");
+  CHECK(done["problem"] == "propaganda");
+}
+
+TEST_CASE("jobs: SSE streams every iteration and a final event and late clients get the state first") {
+  TestServer s([](auto& c) { c.workers = 1; });
+  // Hold the only worker so the observed job is still queued when we connect.
+  auto blocker = submit(s.http(), long_spec());
+  wait_job(s.http(), blocker, [](const json& j) { return j["status"] == "running"; });
+  auto id = submit(s.http(), quick_spec("fig4a", 6));
+
+  std::vector<SseEvent> events;
+  std::thread reader([&] { events = read_events(s, id); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  CHECK(s.http().Delete(("/api/v1/jobs/" + blocker).c_str())->status == 202);
+  reader.join();
+
+  REQUIRE(events.size() >= 3);
+  CHECK(events.front().name == "status");
+  CHECK(events.front().data["status"] == "queued");
+  CHECK(events.back().name == "done");
+  CHECK(events.back().data["status"] == "succeeded");
+  std::vector<int> ks;
+  for (const auto& e : events)
+    if (e.name == "iteration") {
+      ks.push_back(e.data["k"].get<int>());
+      CHECK(e.data.contains("J"));
+      CHECK(e.data.contains("theta"));
+      CHECK(e.data.contains("step"));
+      CHECK(e.data["iterations"] == 6);
+    }
+  CHECK(ks == std::vector<int>{0, 1, 2, 3, 4, 5, 6});
+
+  // Connecting after the end: the current state, then the final event.
+  auto late = read_events(s, id);
+  REQUIRE(late.size() == 2);
+  CHECK(late[0].name == "status");
+  CHECK(late[0].data["status"] == "succeeded");
+  CHECK(late[1].name == "done");
+
+  CHECK(s.http().Get("/api/v1/jobs/01ARZ3NDEKTSV4RRFFQ69G5FAV/events")->status == 404);
+}
+
+TEST_CASE("jobs: cancel a queued job at once and a running one within an iteration and delete a finished one") {
+  TestServer s([](auto& c) { c.workers = 1; });
+  auto running = submit(s.http(), long_spec());
+  wait_job(s.http(), running, [](const json& j) {
+    return j["status"] == "running" && j["progress"]["iteration"].is_number();
+  });
+  auto queued = submit(s.http(), quick_spec("fig4a", 2));
+
+  auto r = s.http().Get(("/api/v1/jobs/" + running).c_str());
+  CHECK(r->get_header_value("Retry-After") == "1");
+  CHECK(s.http().Get(("/api/v1/jobs/" + running + "/result").c_str())->status == 409);
+
+  auto q = s.http().Delete(("/api/v1/jobs/" + queued).c_str());
+  REQUIRE(q->status == 200);
+  CHECK(body_of(q)["status"] == "cancelled");
+  CHECK(body_of(s.http().Get(("/api/v1/jobs/" + queued).c_str()))["status"] == "cancelled");
+
+  auto d = s.http().Delete(("/api/v1/jobs/" + running).c_str());
+  REQUIRE(d->status == 202);
+  json at_cancel = body_of(d);
+  CHECK(at_cancel["cancel_requested"] == true);
+  json end = wait_job(s.http(), running, is_finished, std::chrono::seconds(15));
+  CHECK(end["status"] == "cancelled");
+  CHECK(end["summary"]["solver_status"] == "cancelled");
+  // The solver polls before every iteration: at most the one in progress completes.
+  CHECK(end["summary"]["iterations_done"].get<int>() <=
+        at_cancel["progress"]["iteration"].get<int>() + 1);
+  // The best control so far is kept.
+  CHECK(s.http().Get(("/api/v1/jobs/" + running + "/result").c_str())->status == 200);
+
+  CHECK(s.http().Delete(("/api/v1/jobs/" + running).c_str())->status == 204);
+  CHECK(s.http().Get(("/api/v1/jobs/" + running).c_str())->status == 404);
+  CHECK(s.http().Delete(("/api/v1/jobs/" + running).c_str())->status == 404);
+}
+
+TEST_CASE("jobs: Idempotency-Key returns the same job for the same body, 422 for another") {
+  TestServer s;
+  json body = quick_spec("fig4a", 2);
+  httplib::Headers key{{"Idempotency-Key", "abc-123"}};
+  auto a = post_json(s.http(), "/api/v1/jobs", body, key);
+  auto b = post_json(s.http(), "/api/v1/jobs", body, key);
+  REQUIRE(a->status == 202);
+  REQUIRE(b->status == 202);
+  CHECK(body_of(a)["id"] == body_of(b)["id"]);
+  CHECK(b->get_header_value("Idempotent-Replayed") == "true");
+
+  auto c = post_json(s.http(), "/api/v1/jobs", quick_spec("fig4a", 3), key);
+  CHECK(c->status == 422);
+  CHECK(c->get_header_value("Content-Type") == "application/problem+json");
+  CHECK(body_of(c)["job_id"] == body_of(a)["id"]);
+
+  // Without a key the same body is a new job.
+  CHECK(submit(s.http(), body) != body_of(a)["id"].get<std::string>());
+}
+
+TEST_CASE("jobs: a full queue answers 503 with Retry-After and recovers") {
+  TestServer s([](auto& c) {
+    c.workers = 1;
+    c.queue_size = 2;
+  });
+  auto running = submit(s.http(), long_spec());
+  wait_job(s.http(), running, [](const json& j) { return j["status"] == "running"; });
+  auto q1 = submit(s.http(), quick_spec("fig4a", 1));
+  auto q2 = submit(s.http(), quick_spec("fig4a", 1));
+  auto full = post_json(s.http(), "/api/v1/jobs", quick_spec("fig4a", 1));
+  CHECK(full->status == 503);
+  CHECK(full->get_header_value("Retry-After") != "");
+  CHECK(full->get_header_value("Content-Type") == "application/problem+json");
+  CHECK(body_of(full)["type"] == "urn:otoc:problem:queue-full");
+
+  auto metrics = s.http().Get("/api/v1/metrics");
+  CHECK(metrics->body.find("otoc_queue_depth 2") != std::string::npos);
+  CHECK(metrics->body.find("otoc_jobs_running 1") != std::string::npos);
+  CHECK(metrics->body.find("otoc_jobs_rejected_total{reason=\"queue_full\"} 1") != std::string::npos);
+
+  s.http().Delete(("/api/v1/jobs/" + running).c_str());
+  wait_job(s.http(), q2, is_finished);
+  CHECK(post_json(s.http(), "/api/v1/jobs", quick_spec("fig4a", 1))->status == 202);
+}
+
+TEST_CASE("jobs: listing is newest first, filters by status, and pages with a cursor") {
+  TestServer s;
+  std::vector<std::string> ids;
+  for (int i = 0; i < 5; ++i) ids.push_back(submit(s.http(), quick_spec("fig4a", 1)));
+  for (const auto& id : ids) wait_job(s.http(), id, is_finished);
+
+  json page1 = body_of(s.http().Get("/api/v1/jobs?limit=2"));
+  REQUIRE(page1["jobs"].size() == 2);
+  CHECK(page1["jobs"][0]["id"] == ids[4]);
+  CHECK(page1["jobs"][1]["id"] == ids[3]);
+  std::string cursor = page1["next_cursor"];
+  json page2 = body_of(s.http().Get(("/api/v1/jobs?limit=2&cursor=" + cursor).c_str()));
+  CHECK(page2["jobs"][0]["id"] == ids[2]);
+  CHECK(page2["jobs"][1]["id"] == ids[1]);
+  json page3 = body_of(
+      s.http().Get(("/api/v1/jobs?limit=2&cursor=" + page2["next_cursor"].get<std::string>()).c_str()));
+  CHECK(page3["jobs"].size() == 1);
+  CHECK(page3["next_cursor"].is_null());
+
+  CHECK(body_of(s.http().Get("/api/v1/jobs?status=succeeded"))["jobs"].size() == 5);
+  CHECK(body_of(s.http().Get("/api/v1/jobs?status=queued,running"))["jobs"].empty());
+  CHECK(s.http().Get("/api/v1/jobs?status=bogus")->status == 400);
+  CHECK(s.http().Get("/api/v1/jobs?limit=0")->status == 400);
+  CHECK(s.http().Get("/api/v1/jobs?cursor=nope")->status == 400);
+}
+
+TEST_CASE("jobs: retention keeps only the newest finished jobs") {
+  TestServer s([](auto& c) { c.retention_count = 2; });
+  std::vector<std::string> ids;
+  for (int i = 0; i < 4; ++i) ids.push_back(submit(s.http(), quick_spec("fig4a", 1)));
+  for (const auto& id : ids) wait_job(s.http(), id, is_finished);
+  auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+  while (s.http().Get(("/api/v1/jobs/" + ids[1]).c_str())->status != 404 &&
+         std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  CHECK(s.http().Get(("/api/v1/jobs/" + ids[0]).c_str())->status == 404);
+  CHECK(s.http().Get(("/api/v1/jobs/" + ids[1]).c_str())->status == 404);
+  CHECK(s.http().Get(("/api/v1/jobs/" + ids[3]).c_str())->status == 200);
+}
+
+TEST_CASE("jobs: shutdown leaves unfinished jobs queued and a restart runs them") {
+  TempDir dir;
+  std::string running, queued;
+  {
+    TestServer s(dir.path, [](auto& c) { c.workers = 1; });
+    running = submit(s.http(), quick_spec("fig2a", 100000));  // long enough to be interrupted
+    wait_job(s.http(), running, [](const json& j) { return j["status"] == "running"; });
+    queued = submit(s.http(), quick_spec("fig4a", 2));
+    s.stop(std::chrono::milliseconds(100));  // grace shorter than the solve
+  }
+  TestServer s(dir.path, [](auto& c) { c.workers = 2; });
+  json q = wait_job(s.http(), queued, is_finished);
+  CHECK(q["status"] == "succeeded");
+  // The interrupted solve starts again from scratch: a second attempt.
+  json r = wait_job(s.http(), running, is_finished);
+  CHECK(r["status"] == "succeeded");
+  CHECK(r["attempts"] == 2);
+  s.http().Delete(("/api/v1/jobs/" + running).c_str());
+}

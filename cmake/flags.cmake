@@ -6,3 +6,6 @@ target_compile_features(otoc_flags INTERFACE cxx_std_20)
 target_compile_options(otoc_flags INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion
   $<$<BOOL:${OTOC_WERROR}>:-Werror>)
+# -O2, not CMake's Release default -O3: measured on the paper presets, -O3
+# makes the awareness solves ~30% slower (fig5a 220 ms against 168 ms).
+target_compile_options(otoc_flags INTERFACE $<$<CONFIG:Release>:-O2>)

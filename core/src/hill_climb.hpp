@@ -67,10 +67,11 @@ ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
                                    spec.solver.max_backtracks};
 
   ClimbOutcome<Problem> out;
-  // Trials run kLanes at a time (see Passes::forward_trials), each into its own
-  // grid. Measured on the presets: two lanes take ~25% less time than one;
-  // four saturate the core and waste more speculative trials than they gain.
-  constexpr int kLanes = 2;
+  // Trials run kLanes at a time (see Passes::forward_trials), each into its
+  // own grid. Measured on fig2a and fig5a (min of 8, real-time priority):
+  // 1 lane 154/197 ms, 2 lanes 110/154, 4 lanes 90/131, 6 lanes 95/136,
+  // 8 lanes 114/140: past four, speculative trials cost more than they save.
+  constexpr int kLanes = 4;
   std::vector<double> u_star(N);
   std::array<std::vector<State>, kLanes> grids;
   std::array<std::vector<State>*, kLanes> grid_ptrs;
@@ -98,9 +99,9 @@ ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
     if (hooks.cancel_requested && hooks.cancel_requested()) { finish(SolveStatus::cancelled); break; }
 
     const auto accepted = armijo_batched<kLanes>(
-        J, theta, armijo_params, [&](const std::array<double, kLanes>& steps, int count) {
-          out.forward_passes += count;
-          return passes.template forward_trials<kLanes>(u, u_star, steps, count, grid_ptrs);
+        J, theta, armijo_params, [&](const std::array<double, kLanes>& steps, int) {
+          out.forward_passes += kLanes;
+          return passes.template forward_trials<kLanes>(u, u_star, steps, grid_ptrs);
         });
     if (!accepted) { finish(SolveStatus::line_search_stalled); break; }
 

@@ -31,8 +31,6 @@ class Passes {
   const Problem& problem() const { return p_; }
 
   // States at t = i*dt/2, i = 0..2N, of the last forward pass.
-  std::span<State> half_grid() { return half_grid_; }
-  std::span<const State> half_grid() const { return half_grid_; }
   std::vector<State>& half_grid_storage() { return half_grid_; }
   const State& state_at(long i) const { return half_grid_[2 * i]; }
   // Costate at t_i, i = 0..N, of the last backward pass.
@@ -41,8 +39,8 @@ class Passes {
   // Integrates the state under the control `u`, writing the half-grid into
   // `out` (2N+1 states). Returns J, or NaN as soon as the state leaves the
   // open box (0,1)^n or stops being finite: such a control is infeasible.
-  double forward(std::span<const double> u, std::span<State> out) const {
-    return forward_law(out, [&](long i, const State&) { return u[i]; });
+  double forward(std::span<const double> u, std::vector<State>& out) const {
+    return integrate<1>({&out}, [&](long i, int, const State&) { return u[i]; })[0];
   }
   double forward(std::span<const double> u) { return forward(u, half_grid_); }
 
@@ -50,41 +48,20 @@ class Passes {
   // outs[b], and returns their J (NaN if infeasible). Each lane computes
   // exactly what forward() would; running independent lanes together lets
   // the processor overlap their dependency chains, so B trials cost far less
-  // than B passes. Lanes with count <= b are skipped.
+  // than B passes.
   template <int B>
   std::array<double, B> forward_trials(std::span<const double> u, std::span<const double> u_star,
-                                       const std::array<double, B>& steps, int count,
+                                       const std::array<double, B>& steps,
                                        std::array<std::vector<State>*, B> outs) const {
-    const double h = 0.5 * dt_;
-    std::array<State, B> y;
-    std::array<double, B> J{};
-    std::array<bool, B> alive{};
-    for (int b = 0; b < B; ++b) {
-      y[b] = y0_;
-      alive[b] = b < count;
-      if (alive[b]) (*outs[b])[0] = y0_;
-    }
-    for (long i = 0; i < N_; ++i) {
-      for (int s = 1; s <= 2; ++s) {
-        for (int b = 0; b < B; ++b) {
-          if (!alive[b]) continue;
-          const double ub = u[i] + steps[b] * (u_star[i] - u[i]);
-          rk4_step(y[b], J[b], ub, h);
-          (*outs[b])[2 * i + s] = y[b];
-        }
-      }
-      for (int b = 0; b < B; ++b)
-        if (alive[b] && !inside(y[b])) alive[b] = false, J[b] = std::numeric_limits<double>::quiet_NaN();
-    }
-    for (int b = 0; b < B; ++b)
-      if (b >= count || !std::isfinite(J[b])) J[b] = std::numeric_limits<double>::quiet_NaN();
-    return J;
+    return integrate<B>(outs, [&](long i, int b, const State&) {
+      return u[i] + steps[b] * (u_star[i] - u[i]);
+    });
   }
 
   // Closed loop: the control of interval i is law(i, y(t_i)), written to u[i].
   template <class Law>
   double forward_closed_loop(std::span<double> u, Law&& law) {
-    return forward_law(half_grid_, [&](long i, const State& y) { return u[i] = law(i, y); });
+    return integrate<1>({&half_grid_}, [&](long i, int, const State& y) { return u[i] = law(i, y); })[0];
   }
 
   // Costate backward along the last forward pass under `u`; lambda(T) = 0.
@@ -128,34 +105,46 @@ class Passes {
  private:
   static bool inside(const State& y) { return (y.array() > 0).all() && (y.array() < 1).all(); }
 
-  // One classical RK4 step of the state with J riding along as an extra state.
-  void rk4_step(State& y, double& J, double u, double h) const {
-    const State k1 = p_.f(y, u);
-    const State y2 = y + 0.5 * h * k1;
-    const State k2 = p_.f(y2, u);
-    const State y3 = y + 0.5 * h * k2;
-    const State k3 = p_.f(y3, u);
-    const State y4 = y + h * k3;
-    const State k4 = p_.f(y4, u);
-    J += (h / 6) * (p_.L(y, u) + 2 * p_.L(y2, u) + 2 * p_.L(y3, u) + p_.L(y4, u));
-    y += (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
+  // B lanes of the forward integration; lane b's control on interval i is
+  // control_of(i, b, y_b(t_i)). A lane that leaves the box gets J = NaN; the
+  // pass ends early once every lane has.
+  template <int B, class ControlOf>
+  std::array<double, B> integrate(std::array<std::vector<State>*, B> outs, ControlOf&& control_of) const {
+    const double h = 0.5 * dt_;
+    std::array<State, B> y;
+    std::array<double, B> J{}, u{};
+    std::array<bool, B> alive;
+    for (int b = 0; b < B; ++b) y[b] = y0_, alive[b] = true, (*outs[b])[0] = y0_;
+    for (long i = 0; i < N_; ++i) {
+      for (int b = 0; b < B; ++b) u[b] = control_of(i, b, y[b]);
+      for (int s = 1; s <= 2; ++s) {
+        rk4_steps<B>(y, J, u, h);
+        for (int b = 0; b < B; ++b) (*outs[b])[2 * i + s] = y[b];
+      }
+      bool any_alive = false;
+      for (int b = 0; b < B; ++b) any_alive |= (alive[b] = alive[b] && inside(y[b]));
+      if (!any_alive) break;
+    }
+    for (int b = 0; b < B; ++b)
+      if (!alive[b] || !std::isfinite(J[b])) J[b] = std::numeric_limits<double>::quiet_NaN();
+    return J;
   }
 
-  template <class ControlOf>
-  double forward_law(std::span<State> out, ControlOf&& control_of) const {
-    const double h = 0.5 * dt_;
-    State y = y0_;
-    double J = 0;
-    out[0] = y;
-    for (long i = 0; i < N_; ++i) {
-      const double u = control_of(i, y);
-      for (int s = 1; s <= 2; ++s) {
-        rk4_step(y, J, u, h);
-        out[2 * i + s] = y;
-      }
-      if (!inside(y)) return std::numeric_limits<double>::quiet_NaN();
+  // One classical RK4 step in each lane, J riding along as an extra state.
+  // Written stage by stage across the lanes so their chains interleave.
+  template <int B>
+  [[gnu::always_inline]] void rk4_steps(std::array<State, B>& y, std::array<double, B>& J,
+                                        const std::array<double, B>& u, double h) const {
+    std::array<State, B> k1, k2, k3, k4, y2, y3, y4;
+    for (int b = 0; b < B; ++b) k1[b] = p_.f(y[b], u[b]), y2[b] = y[b] + 0.5 * h * k1[b];
+    for (int b = 0; b < B; ++b) k2[b] = p_.f(y2[b], u[b]), y3[b] = y[b] + 0.5 * h * k2[b];
+    for (int b = 0; b < B; ++b) k3[b] = p_.f(y3[b], u[b]), y4[b] = y[b] + h * k3[b];
+    for (int b = 0; b < B; ++b) {
+      k4[b] = p_.f(y4[b], u[b]);
+      J[b] += (h / 6) * (p_.L(y[b], u[b]) + 2 * p_.L(y2[b], u[b]) + 2 * p_.L(y3[b], u[b]) +
+                         p_.L(y4[b], u[b]));
+      y[b] += (h / 6) * (k1[b] + 2 * k2[b] + 2 * k3[b] + k4[b]);
     }
-    return std::isfinite(J) ? J : std::numeric_limits<double>::quiet_NaN();
   }
 
   Problem p_;

@@ -187,11 +187,7 @@ function watch(id) {
       cur.error = st.error;
       renderRun();
       jobs.load();
-      if (st.status === 'succeeded' || st.status === 'cancelled') {
-        cards.states.clear('Loading the result…');
-        cards.phase.clear('Loading the result…');
-        try { showResult(await fetchResult(id)); } catch { if (st.status === 'cancelled') cards.states.clear('Cancelled before a result.'); }
-      } else cards.states.clear(`Job ${st.status}.`);
+      ended(cur);
     },
   });
 }
@@ -209,6 +205,27 @@ async function fetchResult(id) {
       if (attempt >= 10 || (e.status !== 404 && e.status !== 409)) throw e;
       await new Promise(r => setTimeout(r, 300));
     }
+  }
+}
+
+// What a finished job shows: its result; for a cancelled job, a button that
+// loads the best control found so far (results can be megabytes).
+function ended(cur) {
+  if (cur.status === 'succeeded') return loadResult(cur);
+  const why = cur.status === 'cancelled' ? 'Cancelled: "Load partial result" shows the best control found so far.'
+    : `Job ${cur.status}${cur.error ? `: ${errText(cur.error)}` : ''}.`;
+  cards.states.clear(why);
+  cards.phase.clear(why);
+}
+
+async function loadResult(cur) {
+  cards.states.clear('Loading the result…');
+  cards.phase.clear('Loading the result…');
+  try {
+    const res = await fetchResult(cur.id);
+    if (state.current === cur) showResult(res);
+  } catch (e) {
+    if (state.current === cur) { cards.states.clear(`No result: ${e.message}`); cards.phase.clear('No result.'); }
   }
 }
 
@@ -237,7 +254,7 @@ async function runSimulation(spec) {
 // The run card, and one short announcement per status change for screen readers.
 function renderRun() {
   const cur = state.current;
-  renderRun_($('run-card'), cur, { presets: state.presets, onCancel: cancelJob });
+  renderRun_($('run-card'), cur, { presets: state.presets, onCancel: cancelJob, onLoad: () => loadResult(cur) });
   const say = cur && `${cur.label}: ${cur.status}${cur.result?.J != null ? `, J = ${fmt(cur.result.J)}` : ''}`;
   if (say && $('announce').textContent !== say) $('announce').textContent = say;
 }
@@ -329,11 +346,8 @@ async function openJob(j) {
   renderRun();
   showRunCards(true);
   if (spec) form.fill(clone(spec), 'solve');
-  if (st.status === 'succeeded' || st.status === 'cancelled') {
-    try { showResult(await fetchResult(j.id)); return; } catch { /* no result */ }
-  }
-  if (!FINISHED.has(st.status)) { cards.states.clear('Solving…'); drawHistory(); watch(j.id); }
-  else cards.states.clear(`Job ${st.status}${st.error ? `: ${errText(st.error)}` : ''}.`);
+  if (FINISHED.has(st.status)) ended(state.current);
+  else { cards.states.clear('Solving…'); drawHistory(); watch(j.id); }
   $('results').focus({ preventScroll: true });
 }
 

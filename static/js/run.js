@@ -5,13 +5,13 @@ import { FINISHED } from './api.js';
 import { el, fmt } from './util.js';
 import { short } from './jobs.js';
 
-export function renderRun(box, cur, { presets = [], onCancel }) {
+export function renderRun(box, cur, { presets = [], onCancel, onLoad }) {
   if (!cur) return;
   const res = cur.result, p = cur.progress || {};
   const key = [cur.id, cur.label, cur.status, !!res, cur.kind, !!cur.error].join('|');
   if (box.dataset.key !== key) {
     const hadFocus = box.contains(document.activeElement) ? document.activeElement.id : null;
-    box.replaceChildren(...skeleton(cur, presets, onCancel));
+    box.replaceChildren(...skeleton(cur, presets, onCancel, onLoad));
     box.dataset.key = key;
     if (hadFocus) document.getElementById(hadFocus)?.focus();
   }
@@ -33,7 +33,7 @@ function set(id, text, value) {
   if (value !== undefined) e.dataset.value = value == null ? '' : String(value);
 }
 
-function skeleton(cur, presets, onCancel) {
+function skeleton(cur, presets, onCancel, onLoad) {
   const res = cur.result, running = !FINISHED.has(cur.status);
   const kv = (k, v, attrs = {}) => el('div', { class: 'kv' }, el('dt', {}, k), el('dd', attrs, v));
   const head = el('div', { class: 'run-title' },
@@ -58,6 +58,7 @@ function skeleton(cur, presets, onCancel) {
   const out = [head, el('dl', { class: 'kvs' }, ...items)];
   if (cur.kind === 'solve' && running) out.push(el('progress', { id: 'run-progress', max: 1, value: 0, 'aria-label': 'solver progress' }));
   if (running && cur.id) out.push(el('button', { type: 'button', id: 'cancel', onclick: () => onCancel(cur.id) }, 'Cancel'));
+  if (cur.status === 'cancelled' && !res && cur.id) out.push(el('button', { type: 'button', id: 'load-partial', onclick: onLoad }, 'Load partial result'));
   const warn = [...(res?.warnings || []), ...(cur.error ? [errText(cur.error)] : [])];
   if (warn.length) out.push(el('ul', { class: 'warnings' }, ...warn.map(w => el('li', {}, typeof w === 'string' ? w : JSON.stringify(w)))));
   return out;

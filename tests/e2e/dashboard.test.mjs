@@ -18,7 +18,7 @@ import { fileURLToPath } from 'node:url';
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const ARTIFACTS = path.join(HERE, 'artifacts');
 const CHROMIUM = process.env.OTOC_CHROMIUM || '/usr/bin/chromium';
-const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 60);
+const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 90);  // about 20 s on an idle 2-core machine
 const started = Date.now();
 
 const opt = parseArgs(process.argv.slice(2));
@@ -185,8 +185,10 @@ async function main() {
   const head = fs.readFileSync(await png.path()).subarray(0, 8).toString('hex');
   check('"PNG" saves the states plot as a PNG file', head === '89504e470d0a1a0a', png.suggestedFilename());
 
-  // Live progress and cancel: a long incentive run, cancelled once progress shows.
+  // Live progress and cancel: a long incentive run (T_f = 300, K = 5000; about
+  // 40 iterations a second), cancelled once progress shows.
   await loadPreset('fig2a');
+  await page.fill('#f-horizon', '300');
   await page.fill('#f-solver-iterations', '5000');
   const longPost = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
   await page.click('#submit');
@@ -199,9 +201,14 @@ async function main() {
   await page.waitForSelector('#run-status[data-status="cancelled"]', { timeout: 15000 });
   const cancelled = (await api(`jobs/${longId}`)).body;
   check('Cancel ends the job as cancelled', cancelled.status === 'cancelled', `${cancelled.status} at iteration ${cancelled.progress?.iteration}`);
+  check('a cancelled job offers its partial result', await page.isVisible('#load-partial'));
 
-  // Overlay the finished fig4a run on the cancelled fig2a one.
-  await page.waitForFunction(() => !document.querySelector('#compare').disabled, null, { timeout: 10000 });
+  // fig2b, then overlay the finished fig4a run on it.
+  await loadPreset('fig2b');
+  await page.click('#submit');
+  await page.waitForSelector('#run-status[data-status="succeeded"]', { timeout: 20000 });
+  await page.waitForFunction(() => !document.querySelector('#compare').disabled, null, { timeout: 15000 });
+  await page.screenshot({ path: path.join(ARTIFACTS, 'fig2b-1280x800.png') });
   await page.selectOption('#compare', id);
   await page.waitForFunction(() => /\(fig4a\)/.test(document.querySelector('#plot-states .u-legend')?.textContent || ''), null, { timeout: 10000 });
   check('overlay adds the second run to the plots', /\(fig4a\)/.test(await page.textContent('#plot-J .u-legend')));

@@ -43,23 +43,25 @@ function joinXY(a, b) {
   return uPlot.join([a, b]);
 }
 
-// Shade [T_f, end] and mark T_f, so the uncontrolled continuation is plain to see.
-function afterHorizonHooks(getTf, getEnd) {
+// Shade [T_f, end] and mark T_f of each run, so the uncontrolled continuation is plain to see.
+// spans: [{Tf, end, tag}]
+function afterHorizonHooks(spans) {
+  const live = () => spans.filter(s => s && s.end > s.Tf);
   return {
     drawClear: [u => {
-      const Tf = getTf(), end = getEnd();
-      if (!(end > Tf)) return;
-      const x0 = u.valToPos(Tf, 'x', true), x1 = u.valToPos(end, 'x', true), { top, height } = u.bbox;
-      u.ctx.save(); u.ctx.fillStyle = 'rgba(100,116,139,.10)'; u.ctx.fillRect(x0, top, x1 - x0, height); u.ctx.restore();
+      for (const s of live()) {
+        const x0 = u.valToPos(s.Tf, 'x', true), x1 = u.valToPos(s.end, 'x', true), { top, height } = u.bbox;
+        u.ctx.save(); u.ctx.fillStyle = 'rgba(100,116,139,.09)'; u.ctx.fillRect(x0, top, x1 - x0, height); u.ctx.restore();
+      }
     }],
     draw: [u => {
-      const Tf = getTf(), end = getEnd();
-      if (!(end > Tf)) return;
-      const g = u.ctx, x0 = u.valToPos(Tf, 'x', true), { top, height } = u.bbox, dpr = uPlot.pxRatio;
-      g.save(); g.strokeStyle = '#64748b'; g.setLineDash([4 * dpr, 3 * dpr]); g.lineWidth = dpr;
-      g.beginPath(); g.moveTo(x0, top); g.lineTo(x0, top + height); g.stroke();
-      g.fillStyle = '#475569'; g.font = `${11 * dpr}px system-ui, sans-serif`; g.textBaseline = 'top';
-      g.fillText('after T_f: no control', x0 + 5 * dpr, top + 4 * dpr); g.restore();
+      live().forEach((s, i) => {
+        const g = u.ctx, x0 = u.valToPos(s.Tf, 'x', true), { top, height } = u.bbox, dpr = uPlot.pxRatio;
+        g.save(); g.strokeStyle = '#64748b'; g.setLineDash([4 * dpr, 3 * dpr]); g.lineWidth = dpr;
+        g.beginPath(); g.moveTo(x0, top); g.lineTo(x0, top + height); g.stroke();
+        g.fillStyle = '#475569'; g.font = `${11 * dpr}px system-ui, sans-serif`; g.textBaseline = 'top';
+        g.fillText(`after T_f${s.tag ? ` (${s.tag})` : ''}: no control`, x0 + 5 * dpr, top + (4 + 14 * i) * dpr); g.restore();
+      });
     }],
   };
 }
@@ -91,12 +93,12 @@ export function statesChart(card, A, B, labels = ['A', 'B']) {
   if (b) keys.forEach(k => series.push(mk(k, labels[1], DASH_B)));
   const data = joinXY([a.t, ...cols(a)], b && [b.t, ...cols(b)]);
   const hasU = keys.includes('u');
-  const end = () => Math.max(a.t[a.t.length - 1], b ? b.t[b.t.length - 1] : -Infinity);
+  const span = (r, tag) => r && { Tf: r.Tf, end: r.t[r.t.length - 1], tag };
   return card.plot({
     scales: { x: { time: false }, y: { range: [0, 1] }, u: { auto: true } },
     series,
     axes: [xAxis('t'), axis('state'), ...(hasU ? [axis('control u', { side: 1, scale: 'u', grid: { show: false } })] : [])],
-    hooks: afterHorizonHooks(() => a.Tf, end),
+    hooks: afterHorizonHooks([span(a, b ? labels[0] : ''), span(b, labels[1])]),
     cursor: { drag: { x: true, y: false } },
   }, data);
 }

@@ -184,6 +184,7 @@ async function main() {
   const [png] = await Promise.all([page.waitForEvent('download'), page.click('#plot-states .card-head button')]);
   const head = fs.readFileSync(await png.path()).subarray(0, 8).toString('hex');
   check('"PNG" saves the states plot as a PNG file', head === '89504e470d0a1a0a', png.suggestedFilename());
+  await png.saveAs(path.join(ARTIFACTS, 'exported-plot-states.png'));
 
   // Live progress and cancel: a long incentive run (T_f = 300, K = 5000; about
   // 40 iterations a second), cancelled once progress shows.

@@ -140,6 +140,11 @@ async function main() {
   await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
   check('page loads and finds the presets', await page.locator('#preset option[value="fig4a"]').count() === 1);
 
+  const unlabelled = await page.evaluate(() => [...document.querySelectorAll('input, select, textarea, button')]
+    .filter(e => !(e.labels?.length || e.getAttribute('aria-label') || (e.tagName === 'BUTTON' && e.textContent.trim())))
+    .map(e => e.id || e.outerHTML.slice(0, 60)));
+  check('every control has a label', unlabelled.length === 0, unlabelled.join(', '));
+
   // Run fig4a to completion.
   await loadPreset('fig4a');
   check('fig4a fills the form', await page.inputValue('#f-problem') === 'propaganda' && await page.inputValue('#f-game-A0-0') !== '');

@@ -54,7 +54,10 @@ async function cleanup() {
   tmpDirs = [];
 }
 
+let finishing = false;
 function finish(code, summary) {
+  if (finishing) return;  // a signal and a failing step may both get here
+  finishing = true;
   console.log(summary);
   cleanup().finally(() => process.exit(code));
 }
@@ -81,6 +84,7 @@ async function startServer() {
       if (m) { clearTimeout(t); resolve(m[1].replace(/\/?$/, '/')); }
     });
     server.once('exit', code => { clearTimeout(t); reject(new Error(`server exited (${code}) before listening: ${stderr.join('').slice(-800)}`)); });
+    server.once('error', e => { clearTimeout(t); reject(new Error(`cannot start ${bin}: ${e.message}`)); });
   });
 }
 
@@ -100,6 +104,7 @@ async function main() {
   tmpDirs.push(profile);
   context = await chromium.launchPersistentContext(profile, {
     executablePath: CHROMIUM, headless: true, viewport: { width: 1280, height: 800 }, acceptDownloads: true,
+    handleSIGINT: false, handleSIGTERM: false, handleSIGHUP: false,  // our handlers clean up, then exit
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
       '--disable-background-networking', '--disable-component-update', '--disable-sync'],
   });

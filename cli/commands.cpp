@@ -102,8 +102,10 @@ with the spec as solved (every default filled in) under "spec".
   SolveHooks hooks;
   if (progress)
     hooks.on_iteration = [](const IterationRecord& r) {
+      char step[32] = "-";
+      if (r.step) std::snprintf(step, sizeof step, "%g", *r.step);
       std::fprintf(stderr, "k %4d/%d  J %.10g  Theta %.6g  step %s\n", r.k, r.iterations, r.J,
-                   r.theta, r.step ? std::to_string(*r.step).c_str() : "-");
+                   r.theta, step);
     };
   const SolveResult result = solve(spec, hooks);
   json j = codec::to_json(result);

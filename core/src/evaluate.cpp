@@ -22,9 +22,7 @@ detail::Passes<Problem> make_passes(const ProblemSpec& spec, const Problem& p) {
 }
 void check_length(std::span<const double> u, long N) {
   if (static_cast<long>(u.size()) != N)
-    throw InvalidSpec("/control/values", "must hold exactly one value per grid interval: " +
-                                             std::to_string(N) + " values, got " +
-                                             std::to_string(u.size()));
+    throw InvalidSpec("/control/values", values_length_message(N, u.size()));
 }
 }  // namespace
 

@@ -6,12 +6,26 @@
 namespace otoc {
 namespace {
 
+// Numbers in messages as a person writes them: 1, not 1.000000.
+std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
 std::string summary(const std::vector<FieldError>& errors) {
   std::ostringstream s;
   for (std::size_t i = 0; i < errors.size(); ++i)
     s << (i ? "; " : "") << errors[i].pointer << ": " << errors[i].message;
   return s.str();
 }
+
+// Admissible control values of each problem (SPEC §2).
+struct ControlRange {
+  double lo, hi;
+  std::string text;
+  bool admits(double v) const { return std::isfinite(v) && v >= lo && v <= hi; }
+};
 
 // Collects errors as a spec is walked; each check names its field.
 class Checker {
@@ -32,6 +46,16 @@ class Checker {
   }
   void open_unit(const std::string& ptr, double v) {
     if (!(v > 0 && v < 1)) add(ptr, "must be in the open interval (0, 1)");
+  }
+  // A control given as one value per grid interval (N of them), each admissible.
+  void control_values(const std::string& ptr, const std::vector<double>& values, long N,
+                      const ControlRange& range) {
+    if (N > 0 && static_cast<long>(values.size()) != N) return add(ptr, values_length_message(N, values.size()));
+    for (std::size_t i = 0; i < values.size(); ++i)
+      if (!range.admits(values[i])) {
+        add(ptr + "/" + std::to_string(i), range.text);
+        return;  // one is enough to point at; a million would not help
+      }
   }
   // A horizon must be a positive multiple of dt with at most kMaxGridPoints intervals.
   long grid(const std::string& ptr, double horizon, double dt, bool dt_ok) {
@@ -71,25 +95,22 @@ void check_initial(Checker& c, const InitialState& s, bool opinion) {
   if (opinion) c.open_unit("/initial/o", s.o);
 }
 
-// Admissible control values of each problem (SPEC §2).
-struct ControlRange {
-  double lo, hi;
-  std::string text;
-};
 ControlRange control_range(const ProblemSpec& s) {
   switch (s.problem) {
     case ProblemKind::incentive:
-      return {-s.u_max, s.u_max, "must be in [-u_max, u_max] = [" + std::to_string(-s.u_max) +
-                                     ", " + std::to_string(s.u_max) + "]"};
+      return {-s.u_max, s.u_max, "must be in [-u_max, u_max] = [" + num(-s.u_max) + ", " + num(s.u_max) + "]"};
     case ProblemKind::propaganda: return {-INFINITY, INFINITY, "must be a finite number"};
     case ProblemKind::awareness: break;
   }
   return {0, INFINITY, "must be a finite number >= 0"};
 }
 
-bool in_range(const ControlRange& r, double v) { return std::isfinite(v) && v >= r.lo && v <= r.hi; }
-
 }  // namespace
+
+std::string values_length_message(long intervals, std::size_t given) {
+  return "must hold exactly one value per grid interval: " + std::to_string(intervals) +
+         " values, got " + std::to_string(given);
+}
 
 InvalidSpec::InvalidSpec(std::vector<FieldError> errors)
     : std::invalid_argument(summary(errors)), errors_(std::move(errors)) {}
@@ -132,24 +153,14 @@ std::vector<FieldError> validate(const ProblemSpec& s) {
   switch (g.kind) {
     case GuessKind::zero: break;
     case GuessKind::constant:
-      if (!in_range(range, g.value)) c.add(gp + "/value", range.text);
+      if (!range.admits(g.value)) c.add(gp + "/value", range.text);
       break;
     case GuessKind::sign_feedback:
       if (s.problem != ProblemKind::incentive)
         c.add(gp + "/type", "sign_feedback is defined for the incentive problem only");
       break;
     case GuessKind::values:
-      if (N > 0 && static_cast<long>(g.values.size()) != N) {
-        c.add(gp + "/values", "must hold exactly one value per grid interval: " +
-                                  std::to_string(N) + " values, got " +
-                                  std::to_string(g.values.size()));
-      } else {
-        for (std::size_t i = 0; i < g.values.size(); ++i)
-          if (!in_range(range, g.values[i])) {
-            c.add(gp + "/values/" + std::to_string(i), range.text);
-            break;  // one is enough to point at; a million would not help
-          }
-      }
+      c.control_values(gp + "/values", g.values, N, range);
       break;
   }
   return c.errors;
@@ -168,19 +179,10 @@ std::vector<FieldError> validate(const SimulationSpec& s) {
     if (model_of(fc.problem) != s.model)
       c.add("/control/problem", std::string(name(fc.problem)) + " control needs the " +
                                     name(model_of(fc.problem)) + " model");
-    if (N > 0 && static_cast<long>(fc.values.size()) != N) {
-      c.add("/control/values", "must hold exactly one value per grid interval: " +
-                                   std::to_string(N) + " values, got " +
-                                   std::to_string(fc.values.size()));
-    } else {
-      const bool awareness = fc.problem == ProblemKind::awareness;
-      for (std::size_t i = 0; i < fc.values.size(); ++i)
-        if (!std::isfinite(fc.values[i]) || (awareness && fc.values[i] < 0)) {
-          c.add("/control/values/" + std::to_string(i),
-                awareness ? "must be a finite number >= 0" : "must be a finite number");
-          break;
-        }
-    }
+    const bool awareness = fc.problem == ProblemKind::awareness;
+    c.control_values("/control/values", fc.values, N,
+                     awareness ? ControlRange{0, INFINITY, "must be a finite number >= 0"}
+                               : ControlRange{-INFINITY, INFINITY, "must be a finite number"});
   }
   return c.errors;
 }

@@ -34,6 +34,9 @@ std::vector<FieldError> validate(const ProblemSpec&);
 std::vector<FieldError> validate(const SimulationSpec&);
 std::vector<FieldError> validate(const Game&, const std::string& pointer = "/game");
 
+// The error for a control array whose length is not the number of grid intervals.
+std::string values_length_message(long intervals, std::size_t given);
+
 // Non-fatal remarks about a game (e.g. A1 does not make defection dominant).
 std::vector<std::string> warnings(const Game&);
 

@@ -17,6 +17,14 @@
 
 int main(int argc, char** argv) {
   using namespace otoc::server;
+  // Block the signals before any thread exists (the log flusher is one), so
+  // every thread inherits the mask and only the waiter below receives them.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);  // a client that hangs up must not kill the server
   Config config;
   try {
     config = parse_config(argc, argv, [](const char* name) { return std::getenv(name); });
@@ -28,15 +36,6 @@ int main(int argc, char** argv) {
     return 2;
   }
   setup_logging(config.log_level, config.log_format);
-
-  // Block the signals before any thread exists, so every thread inherits the
-  // mask and only the waiter below receives them.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  std::signal(SIGPIPE, SIG_IGN);  // a client that hangs up must not kill the server
 
   try {
     App app(config);

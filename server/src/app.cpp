@@ -75,6 +75,17 @@ bool same_secret(const std::string& given, const std::string& secret) {
 
 thread_local std::chrono::steady_clock::time_point request_start{};
 
+bool is_api_path(const std::string& path) {
+  return path.compare(0, kApiPrefix.size(), kApiPrefix) == 0 &&
+         (path.size() == kApiPrefix.size() || path[kApiPrefix.size()] == '/');
+}
+
+bool has_body(const httplib::Request& req) {
+  if (req.has_header("Transfer-Encoding")) return true;
+  auto len = req.get_header_value("Content-Length");
+  return !len.empty() && len != "0";
+}
+
 }  // namespace
 
 struct App::Impl {
@@ -134,8 +145,15 @@ struct App::Impl {
     http.Patch(pattern, api_handler);
     http.Options(pattern, api_handler);
 
-    http.set_pre_routing_handler([](const httplib::Request&, httplib::Response&) {
+    http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
       request_start = std::chrono::steady_clock::now();
+      // API calls without a body are answered here, before httplib stats a
+      // static file of that name and runs its regex routes: this is the
+      // polling fast path. Calls with a body need httplib to read it first.
+      if (is_api_path(req.path) && !has_body(req)) {
+        dispatch(req, res);
+        return httplib::Server::HandlerResponse::Handled;
+      }
       return httplib::Server::HandlerResponse::Unhandled;
     });
     http.set_exception_handler(

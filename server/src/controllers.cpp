@@ -167,10 +167,10 @@ void Api::list_jobs(RequestContext& c) {
 
 void Api::get_job(RequestContext& c) {
   require_job_id(c.param(0));
-  json st = jobs_.status(c.param(0));
-  const auto& s = st["status"];
-  if (s == "queued" || s == "running") c.res.set_header("Retry-After", "1");
-  send_json(c.res, st);
+  bool finished = false;
+  auto text = jobs_.status_text(c.param(0), finished);
+  if (!finished) c.res.set_header("Retry-After", "1");
+  c.res.set_content(std::move(text), "application/json");
 }
 
 // ?fields=a,b keeps only those top-level members (J, theta and status always

@@ -62,6 +62,12 @@ struct JobService::Job {
   std::deque<std::pair<std::uint64_t, StreamEvent>> recent;
   std::atomic<bool> cancel{false};   // DELETE while running
   std::atomic<bool> preempt{false};  // shutdown grace is over: stop and re-queue
+  // Polls far outnumber changes: keep the serialised status until one of
+  // the things it shows changes (see status_text).
+  std::string cached_text;
+  std::uint64_t cached_seq = ~0ull;
+  std::string cached_status;
+  bool cached_cancel = false;
 };
 
 JobService::JobService(Store& store, Metrics& metrics, JobServiceOptions options)
@@ -220,6 +226,23 @@ json JobService::status(const std::string& id) const {
   auto it = jobs_.find(id);
   if (it == jobs_.end()) throw not_found("no job with id '" + id + "'");
   return status_json(*it->second);
+}
+
+std::string JobService::status_text(const std::string& id, bool& finished_out) const {
+  std::lock_guard lock(mu_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) throw not_found("no job with id '" + id + "'");
+  Job& job = *it->second;
+  // Every change of status or progress bumps seq or changes status; a cancel
+  // request only flips the flag.
+  if (job.cached_seq != job.seq || job.cached_status != job.row.status || job.cached_cancel != job.cancel) {
+    job.cached_text = dump(status_json(job));
+    job.cached_seq = job.seq;
+    job.cached_status = job.row.status;
+    job.cached_cancel = job.cancel;
+  }
+  finished_out = finished(job.row.status);
+  return job.cached_text;
 }
 
 json JobService::list(const std::set<std::string>& statuses, std::size_t limit,

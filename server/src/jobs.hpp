@@ -61,6 +61,8 @@ class JobService {
                     const std::string& idempotency_key);
 
   nlohmann::json status(const std::string& id) const;  // throws 404
+  // The same, serialised and cached between changes (the polling fast path).
+  std::string status_text(const std::string& id, bool& finished) const;
   nlohmann::json list(const std::set<std::string>& statuses, std::size_t limit,
                       const std::string& cursor) const;
   std::string result(const std::string& id) const;  // JSON text; throws 404 / 409

@@ -4,10 +4,14 @@
 
 #include <chrono>
 #include <memory>
+#include <mutex>
+#include <string>
+
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/pattern_formatter.h>
-#include <spdlog/sinks/stdout_sinks.h>
+#include <spdlog/sinks/base_sink.h>
 #include <spdlog/spdlog.h>
 
 namespace otoc::server {
@@ -32,12 +36,36 @@ class JsonFormatter final : public spdlog::formatter {
   }
 };
 
+// stderr without a write(2) per line: lines are collected and written in
+// blocks, at least once a second and at once for warnings and errors. With a
+// line per request, the per-line system call was a tenth of a poll's cost.
+class BufferedStderrSink final : public spdlog::sinks::base_sink<std::mutex> {
+ protected:
+  void sink_it_(const spdlog::details::log_msg& msg) override {
+    spdlog::memory_buf_t line;
+    formatter_->format(msg, line);
+    buffer_.append(line.data(), line.size());
+    if (buffer_.size() > 32 * 1024) flush_();
+  }
+  void flush_() override {
+    std::size_t off = 0;
+    while (off < buffer_.size()) {
+      auto n = ::write(2, buffer_.data() + off, buffer_.size() - off);
+      if (n <= 0) break;
+      off += static_cast<std::size_t>(n);
+    }
+    buffer_.clear();
+  }
+
+ private:
+  std::string buffer_;
+};
+
 }  // namespace
 
 void setup_logging(const std::string& level, const std::string& format) {
   // Not registered by name, so tests may call this more than once.
-  auto logger = std::make_shared<spdlog::logger>(
-      "otoc", std::make_shared<spdlog::sinks::stderr_sink_mt>());
+  auto logger = std::make_shared<spdlog::logger>("otoc", std::make_shared<BufferedStderrSink>());
   if (format == "json")
     logger->set_formatter(std::make_unique<JsonFormatter>());
   else
@@ -45,7 +73,8 @@ void setup_logging(const std::string& level, const std::string& format) {
         "%Y-%m-%dT%H:%M:%S.%eZ %^%l%$ %v", spdlog::pattern_time_type::utc));
   logger->set_level(spdlog::level::from_str(level));
   logger->flush_on(spdlog::level::warn);
-  spdlog::set_default_logger(logger);
+  spdlog::set_default_logger(logger);  // registers it, so flush_every reaches it
+  spdlog::flush_every(std::chrono::seconds(1));
 }
 
 }  // namespace otoc::server

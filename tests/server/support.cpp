@@ -76,11 +76,13 @@ json quick_spec(const std::string& preset, int iterations) {
   return {{"preset", preset}, {"overrides", {{"solver", {{"iterations", iterations}}}}}};
 }
 
-// About 80 ms per iteration on the development machine and still climbing
-// after 60 iterations: a job that is reliably "running" until cancelled.
+// About 50 ms per iteration on the development machine, climbing for some
+// 100 iterations before the line search stalls: a job that is reliably
+// "running" for a few seconds. The coarse dt keeps its result small, so
+// storing it after a cancel is quick.
 json long_spec() {
   return {{"preset", "fig2a"},
-          {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", 100000}}}}}};
+          {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", 100000}, {"dt", 0.1}}}}}};
 }
 
 httplib::Result post_json(httplib::Client& c, const std::string& path, const json& body,

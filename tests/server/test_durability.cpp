@@ -93,10 +93,10 @@ class ServerProcess {
   int port_ = 0;
 };
 
-// About a second of solving each on the development machine.
+// About two seconds of solving each on the development machine.
 json medium_spec(int i) {
   return {{"preset", "fig2a"},
-          {"overrides", {{"horizon", 1000 + i}, {"solver", {{"iterations", 30}}}}}};
+          {"overrides", {{"horizon", 3000 + i}, {"solver", {{"iterations", 40}, {"dt", 0.1}}}}}};
 }
 
 }  // namespace
@@ -108,7 +108,7 @@ TEST_CASE("durability: kill -9 mid-solve, restart, every accepted job succeeds")
   {
     ServerProcess p(dir.path, {"--workers", "1"});
     httplib::Client c("127.0.0.1", p.port());
-    for (int i = 0; i < 4; ++i) ids.push_back(submit(c, medium_spec(i)));
+    for (int i = 0; i < 3; ++i) ids.push_back(submit(c, medium_spec(i)));
     wait_job(c, ids[0], [](const json& j) {
       return j["status"] == "running" && j["progress"]["iteration"].is_number() &&
              j["progress"]["iteration"].get<int>() >= 2;

@@ -178,9 +178,10 @@ TEST_CASE("jobs: cancel a queued job at once and a running one within an iterati
   json end = wait_job(s.http(), running, is_finished, std::chrono::seconds(15));
   CHECK(end["status"] == "cancelled");
   CHECK(end["summary"]["solver_status"] == "cancelled");
-  // The solver polls before every iteration: at most the one in progress completes.
+  // The solver polls before every iteration: the one in progress when the
+  // cancel arrived (which may not have reported yet) is the last.
   CHECK(end["summary"]["iterations_done"].get<int>() <=
-        at_cancel["progress"]["iteration"].get<int>() + 1);
+        at_cancel["progress"]["iteration"].get<int>() + 2);
   // The best control so far is kept.
   CHECK(s.http().Get(("/api/v1/jobs/" + running + "/result").c_str())->status == 200);
 

@@ -11,8 +11,8 @@ export class ApiError extends Error {
   }
 }
 
-async function call(method, path, body) {
-  const init = { method, headers: { Accept: 'application/json' } };
+async function call(method, path, body, headers = {}) {
+  const init = { method, headers: { Accept: 'application/json', ...headers } };
   if (body !== undefined) {
     init.headers['Content-Type'] = 'application/json';
     init.body = JSON.stringify(body);
@@ -30,10 +30,14 @@ async function call(method, path, body) {
   return data;
 }
 
+// crypto.randomUUID needs a secure context; getRandomValues works on plain http too.
+const randomKey = () => [...crypto.getRandomValues(new Uint8Array(16))].map(b => b.toString(16).padStart(2, '0')).join('');
+
 export const api = {
   presets: () => call('GET', 'presets'),
   preset: name => call('GET', `presets/${encodeURIComponent(name)}`),
-  submit: spec => call('POST', 'jobs', spec),
+  // One key per press of Solve: a retried request cannot start the job twice.
+  submit: spec => call('POST', 'jobs', spec, { 'Idempotency-Key': randomKey() }),
   job: id => call('GET', `jobs/${encodeURIComponent(id)}`),
   result: id => call('GET', `jobs/${encodeURIComponent(id)}/result`),
   remove: id => call('DELETE', `jobs/${encodeURIComponent(id)}`),

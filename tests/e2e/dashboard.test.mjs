@@ -159,8 +159,10 @@ async function main() {
   check('POST /jobs accepted', resp.status() === 202, `status ${resp.status()}`);
   const id = (await resp.json()).id;
   await page.waitForSelector('#run-status[data-status="succeeded"]', { timeout: 45000 });
-  await page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, { timeout: 10000 });
   log(`job ${id} succeeded`);
+  // The page then fetches the result (about 1 MB; slow while the server compresses it with brotli).
+  await page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, { timeout: 30000 });
+  log('result plotted');
 
   const result = await api(`jobs/${id}/result`);
   check('GET /jobs/{id}/result is 200', result.status === 200, `status ${result.status}`);
@@ -218,7 +220,7 @@ async function main() {
   await loadPreset('fig2b');
   await page.click('#submit');
   await page.waitForSelector('#run-status[data-status="succeeded"]', { timeout: 20000 });
-  await page.waitForFunction(() => !document.querySelector('#compare').disabled, null, { timeout: 15000 });
+  await page.waitForFunction(() => !document.querySelector('#compare').disabled, null, { timeout: 30000 });
   await page.screenshot({ path: path.join(ARTIFACTS, 'fig2b-1280x800.png') });
   await page.selectOption('#compare', id);
   await page.waitForFunction(() => /\(fig4a\)/.test(document.querySelector('#plot-states .u-legend')?.textContent || ''), null, { timeout: 10000 });

@@ -94,6 +94,7 @@ export function statesChart(card, A, B, labels = ['A', 'B']) {
   const data = joinXY([a.t, ...cols(a)], b && [b.t, ...cols(b)]);
   const hasU = keys.includes('u');
   const span = (r, tag) => r && { Tf: r.Tf, end: r.t[r.t.length - 1], tag };
+  card.root.dataset.afterHorizon = a.t.length > a.afterStart ? `${a.Tf}..${a.t[a.t.length - 1]}` : '';
   return card.plot({
     scales: { x: { time: false }, y: { range: [0, 1] }, u: { auto: true } },
     series,

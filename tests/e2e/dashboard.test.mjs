@@ -178,6 +178,8 @@ async function main() {
     const n = Number(await page.getAttribute(`#${plot}`, 'data-points'));
     check(`${plot} holds data`, n >= min, `${n} values`);
   }
+  const after = await page.getAttribute('#plot-states', 'data-after-horizon');
+  check('the after-horizon continuation is marked on the states plot', after === '50..100', after);
   const inked = await page.evaluate(() => [...document.querySelectorAll('#plots canvas')].filter(c => c.offsetParent).map(c => {
     const g = c.getContext('2d'), d = g.getImageData(0, 0, c.width, c.height).data;
     let ink = 0;
@@ -247,6 +249,13 @@ async function main() {
   await page.keyboard.press('Enter');
   const r0after = Number(await page.inputValue('#f-game-A0-0'));
   check('regime map: arrow + Enter sets A0', Math.abs(r0after - (r0 + 0.1)) < 1e-9, `R0 ${r0} -> ${r0after}`);
+
+  // A number the page cannot read is marked in place, before anything is sent.
+  await page.fill('#f-game-A0-1', 'four');
+  await page.click('#submit');
+  const cellErr = (await page.textContent('[data-ptr="/game/A0"] .field-error')).trim();
+  check('an unreadable A0 entry is marked next to A0', cellErr.startsWith('S0:') && await page.getAttribute('#f-game-A0-1', 'aria-invalid') === 'true', cellErr);
+  await page.fill('#f-game-A0-1', '4');
 
   // A bad field: the API's error shows next to it.
   await page.fill('#f-game-theta', '-1');

@@ -73,7 +73,7 @@ $('apply-json').addEventListener('click', () => {
     summary([]);
   } catch (e) { summary([{ message: `JSON: ${e.message}` }]); }
 });
-$('reset-form').addEventListener('click', () => { form.clear(); summary([]); $('preset').value = ''; $('preset-description').textContent = ''; });
+$('reset-form').addEventListener('click', () => { form.clear(); summary([]); describePreset(null); });
 
 function summary(errors) {
   const box = $('form-errors');
@@ -108,20 +108,26 @@ $('load-preset').addEventListener('click', async () => {
   summary([]);
   if (!p) {
     form.clear('solve');
-    state.loaded = null;
-    delete $('preset-description').dataset.preset;
-    $('preset-description').textContent = 'A blank problem: empty fields take the defaults shown.';
+    describePreset(null, 'A blank problem: empty fields take the defaults shown.');
     return;
   }
   try {
     if (!p.spec) p.spec = (await api.preset(p.name)).spec;
   } catch (e) { $('preset-description').textContent = `Could not load ${p.name}: ${e.message}`; return; }
   form.fill(clone(p.spec), p.kind === 'simulate' ? 'simulate' : 'solve');
-  state.loaded = { name: p.name, spec: JSON.stringify(form.read().spec) };
-  const pub = p.published_J != null ? ` Paper: J = ${p.published_J}.` : '';
-  $('preset-description').textContent = (p.description || '') + pub;
-  $('preset-description').dataset.preset = p.name;
+  describePreset(p);
 });
+
+// The preset picker and its description follow what the form was filled from.
+function describePreset(p, text) {
+  const box = $('preset-description');
+  $('preset').value = p ? p.name : '';
+  state.loaded = p ? { name: p.name, spec: JSON.stringify(form.read().spec) } : null;
+  if (p) box.dataset.preset = p.name; else delete box.dataset.preset;
+  if (text || !p) { box.textContent = text || ''; return; }
+  const d = p.description || '';
+  box.textContent = d + (p.published_J != null ? `${d && !/[.!?]$/.test(d) ? '.' : ''} Paper: J = ${p.published_J}.` : '');
+}
 
 // ---- submitting and following a job ----------------------------------------
 $('spec-form').addEventListener('submit', async ev => {
@@ -345,7 +351,11 @@ async function openJob(j) {
   if (state.compare?.id === j.id) state.compare = null;
   renderRun();
   showRunCards(true);
-  if (spec) form.fill(clone(spec), 'solve');
+  if (spec) {
+    form.fill(clone(spec), 'solve');
+    const p = m?.label && presetByName(m.label);
+    describePreset(p || null, p ? '' : `The spec of job ${short(j.id)}${m?.label ? ` (${m.label})` : ''}.`);
+  }
   if (FINISHED.has(st.status)) ended(state.current);
   else { cards.states.clear('Solving…'); drawHistory(); watch(j.id); }
   $('results').focus({ preventScroll: true });

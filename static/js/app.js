@@ -34,7 +34,7 @@ const cards = {
 };
 // Until there is a run, only the regime map (which follows the form) is shown.
 for (const k of ['states', 'J', 'theta', 'phase', 'switching']) { cards[k].clear('No data yet.'); cards[k].hidden = true; }
-const showRunCards = solve => { cards.states.hidden = cards.phase.hidden = false; cards.J.hidden = cards.theta.hidden = !solve; };
+const showRunCards = solve => { $('intro').hidden = true; cards.states.hidden = cards.phase.hidden = false; cards.J.hidden = cards.theta.hidden = !solve; };
 const regimeMap = new RegimeMap(cards.regime.body, {
   onPick: A0 => { const { spec } = form.read(); form.fill({ ...spec, game: { ...spec.game, A0 } }, form.task); },
 });

@@ -77,8 +77,8 @@ export class RegimeMap {
   hover(p) { this.hoverPt = p; this.readout.textContent = p ? this.describe(p) : this.status || ''; this.draw(); }
 
   pick(p) {
-    if (!p || !this.game.A0) return;
-    const [, , T0, P0] = this.game.A0;
+    if (!p) return;
+    const [, , T0, P0] = this.game.A0 || [0, 0, 3, 3];  // no A0 yet: the paper's T0 = P0 = 3
     this.onPick([round(T0 + p.a0), round(P0 + p.b0), T0, P0]);
   }
 

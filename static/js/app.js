@@ -249,7 +249,13 @@ async function runSimulation(spec) {
   if (state.stop) state.stop();
   showRunCards(false);
   cards.states.clear('Simulating…');
-  const res = await api.simulate(spec);
+  cards.phase.clear('Simulating…');
+  let res;
+  try { res = await api.simulate(spec); } catch (e) {
+    cards.states.clear('The simulation was not run: see the form.');
+    cards.phase.clear('No simulation.');
+    throw e;
+  }
   state.current = { id: null, kind: 'simulate', spec, status: 'succeeded', label: labelFor(spec) || 'simulation', history: [], result: res };
   renderRun();
   drawAll();

@@ -92,9 +92,13 @@ export function statesChart(card, A, B, labels = ['A', 'B']) {
   keys.forEach(k => series.push(mk(k, labels[0])));
   if (b) keys.forEach(k => series.push(mk(k, labels[1], DASH_B)));
   const data = joinXY([a.t, ...cols(a)], b && [b.t, ...cols(b)]);
-  const hasU = keys.includes('u');
   const span = (r, tag) => r && { Tf: r.Tf, end: r.t[r.t.length - 1], tag };
+  const hasU = keys.includes('u');
+  const hasAfter = a.t.length > a.afterStart || (b && b.t.length > b.afterStart);
   card.root.dataset.afterHorizon = a.t.length > a.afterStart ? `${a.Tf}..${a.t[a.t.length - 1]}` : '';
+  card.caption.textContent = (hasU ? 'States on the left axis, the control u (held on each interval) on the right.' : 'States of the uncontrolled model.') +
+    (hasAfter ? ' The shaded band is the after-horizon continuation without control.' : '') +
+    (b ? ` Dashed: ${labels[1]}.` : '');
   return card.plot({
     scales: { x: { time: false }, y: { range: [0, 1] }, u: { auto: true } },
     series,

@@ -9,3 +9,6 @@ target_compile_options(otoc_flags INTERFACE
 # -O2, not CMake's Release default -O3: measured on the paper presets, -O3
 # makes the awareness solves ~30% slower (fig5a 220 ms against 168 ms).
 target_compile_options(otoc_flags INTERFACE $<$<CONFIG:Release>:-O2>)
+# exp() without errno is a pure function, so the compiler can share the
+# exponentials that f and L of a logit state both need. No result changes.
+target_compile_options(otoc_flags INTERFACE -fno-math-errno)

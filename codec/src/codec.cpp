@@ -14,6 +14,7 @@ const std::vector<std::string> kProblems = {"incentive", "propaganda", "awarenes
 const std::vector<std::string> kModels = {"game", "opinion"};
 const std::vector<std::string> kTargets = {"R0", "S0", "T0", "P0", "R1", "S1", "T1", "P1"};
 const std::vector<std::string> kGuesses = {"zero", "constant", "sign_feedback", "values"};
+const std::vector<std::string> kCoordinates = {"auto", "plain", "logit"};
 
 void read_game(Reader game, Game& g) {
   game.payoffs("A0", g.A0, true);
@@ -114,6 +115,7 @@ ProblemSpec parse_problem(const json& doc) {
   solver.number("beta", o.beta);
   solver.number("theta_tolerance", o.theta_tolerance);
   solver.integer("max_backtracks", o.max_backtracks);
+  if (int c = solver.choice("coordinates", kCoordinates); c >= 0) o.coordinates = static_cast<Coordinates>(c);
   Reader guess = solver.object("initial_guess");
   if (guess.present()) {
     const int kind = guess.choice("type", kGuesses, true);
@@ -199,6 +201,7 @@ json to_json(const ProblemSpec& s) {
         {"beta", s.solver.beta},
         {"theta_tolerance", s.solver.theta_tolerance},
         {"max_backtracks", s.solver.max_backtracks},
+        {"coordinates", name(s.solver.coordinates)},
         {"initial_guess", guess}}},
       {"after_horizon", s.after_horizon}};
   if (!opinion) j["control"] = {{"u_max", s.u_max}, {"target", name(s.target)}};
@@ -238,6 +241,7 @@ json to_json(const SolveResult& r) {
   if (!r.switching_function.empty()) trajectory["switching_function"] = r.switching_function;
   json j = {{"J", r.J},
             {"theta", r.theta},
+            {"coordinates", name(r.coordinates)},
             {"status", name(r.status)},
             {"iterations", static_cast<int>(r.history.size()) - 1},
             {"history", history},

@@ -36,7 +36,7 @@ json incentive_fig2(int iterations, json guess) {
           {"objective", {{"C1", 1}, {"C2", 0}}},
           {"control", {{"u_max", 1}, {"target", "R0"}}},
           {"solver", {{"iterations", iterations}, {"dt", 0.01}, {"alpha", 0.5}, {"beta", 0.5},
-                      {"initial_guess", std::move(guess)}}}};
+                      {"coordinates", "plain"}, {"initial_guess", std::move(guess)}}}};
 }
 
 json opinion_fig(const char* problem, json A0, json initial, double C2, int iterations) {
@@ -46,7 +46,7 @@ json opinion_fig(const char* problem, json A0, json initial, double C2, int iter
           {"horizon", 50},
           {"objective", {{"C1", 1}, {"C2", C2}}},
           {"solver", {{"iterations", iterations}, {"dt", 0.01}, {"alpha", 0.5}, {"beta", 0.5},
-                      {"initial_guess", {{"type", "zero"}}}}},
+                      {"coordinates", "plain"}, {"initial_guess", {{"type", "zero"}}}}},
           {"after_horizon", 50}};
 }
 

@@ -4,13 +4,15 @@
 #include <variant>
 
 #include "hill_climb.hpp"
+#include "logit_problems.hpp"
 
 namespace otoc {
 
 struct ControlEvaluator::Impl {
   ProblemSpec spec;
   std::variant<detail::Passes<detail::IncentiveProblem>, detail::Passes<detail::PropagandaProblem>,
-               detail::Passes<detail::AwarenessProblem>>
+               detail::Passes<detail::AwarenessProblem>, detail::Passes<detail::IncentiveLogit>,
+               detail::Passes<detail::PropagandaLogit>, detail::Passes<detail::AwarenessLogit>>
       passes;
 };
 
@@ -28,7 +30,9 @@ void check_length(std::span<const double> u, long N) {
 
 ControlEvaluator::ControlEvaluator(const ProblemSpec& spec) {
   if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
-  impl_ = detail::with_problem(spec, [&](const auto& p) {
+  // auto evaluates in plain coordinates: a single pass has nothing to fall back from.
+  const bool logit = spec.solver.coordinates == Coordinates::logit;
+  impl_ = detail::with_problem(spec, logit, [&](const auto& p) {
     return std::unique_ptr<Impl>(new Impl{spec, make_passes(spec, p)});
   });
 }

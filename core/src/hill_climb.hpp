@@ -14,14 +14,24 @@
 
 namespace otoc::detail {
 
+// The spec's initial state in the problem's coordinates.
 template <class Problem>
 typename Problem::State initial_state(const ProblemSpec& s) {
-  if constexpr (Problem::nx == 2) {
-    return {s.initial.x, s.initial.n};
-  } else {
-    return {s.initial.x, s.initial.n, s.initial.o};
-  }
+  typename Problem::State y;
+  y[0] = s.initial.x, y[1] = s.initial.n;
+  if constexpr (Problem::nx == 3) y[2] = s.initial.o;
+  return Problem::from_plain(y);
 }
+
+// Thrown by climb() when it was asked to guard a plain-coordinate solve and
+// the trajectory came too close to a corner, or the costate overflowed:
+// solve() then redoes the problem in logit coordinates.
+struct PlainCoordinatesFailed {
+  std::string reason;
+};
+
+// Below this distance to a corner 1 - x keeps fewer than three digits.
+inline constexpr double kCornerMargin = 1e-13;
 
 // The spec's initial control u_0.
 template <class Problem>
@@ -40,7 +50,7 @@ std::vector<double> initial_guess(const ProblemSpec& spec, Passes<Problem>& pass
   std::vector<double> u(N);
   const double x_c = 1 / (1 + spec.game.theta);
   passes.forward_closed_loop(u, [&](long, const auto& y) {
-    const double d = y[0] - x_c;
+    const double d = Problem::to_plain(y)[0] - x_c;
     return spec.u_max * static_cast<double>((d > 0) - (d < 0));
   });
   return u;
@@ -59,7 +69,7 @@ struct ClimbOutcome {
 // the returned control.
 template <class Problem>
 ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
-                            std::vector<double> u, const SolveHooks& hooks) {
+                            std::vector<double> u, const SolveHooks& hooks, bool guard) {
   using State = typename Problem::State;
   const long N = passes.intervals();
   const int K = spec.solver.iterations;
@@ -79,14 +89,27 @@ ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
 
   double J = passes.forward(u);
   ++out.forward_passes;
+  if (!std::isfinite(J) && guard)
+    throw PlainCoordinatesFailed{"the initial control's trajectory rounds onto a corner"};
   if (!std::isfinite(J))
     throw InvalidSpec("/solver/initial_guess",
                       "the initial control drives the state out of the open interval (0, 1)");
 
   for (int k = 0;; ++k) {
+    if constexpr (!Problem::logit) {
+      if (guard && passes.margin() < kCornerMargin)
+        throw PlainCoordinatesFailed{"the trajectory came within 1e-13 of a corner of the state box"};
+    }
     passes.backward(u);
     ++out.backward_passes;
     const double theta = passes.direction(u, u_star);
+    if (!std::isfinite(theta)) {
+      if (guard) throw PlainCoordinatesFailed{"the costate overflowed"};
+      throw InvalidSpec("/solver/coordinates",
+                        std::string("the costate overflows in ") + (Problem::logit ? "logit" : "plain") +
+                            " coordinates at iteration " + std::to_string(k) +
+                            (Problem::logit ? "; shorten the horizon" : "; use \"logit\" or \"auto\""));
+    }
     IterationRecord record{k, K, J, theta, std::nullopt, 0};
 
     auto finish = [&](SolveStatus status) {

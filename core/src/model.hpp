@@ -1,6 +1,8 @@
 // The feedback-evolving game of SPEC §1: payoff differences and their derivatives.
 #pragma once
 
+#include <cmath>
+
 #include "otoc/spec.hpp"
 
 namespace otoc::detail {
@@ -39,11 +41,32 @@ struct ControlGain {
         uses_x(e == PayoffEntry::R0 || e == PayoffEntry::T0 || e == PayoffEntry::R1 ||
                e == PayoffEntry::T1) {}
 
-  double w(double x, double n) const {
-    return sign * (uses_n ? n : 1 - n) * (uses_x ? x : 1 - x);
+  // `cx` = 1 - x and `cn` = 1 - n, passed by callers that know them better
+  // than subtraction does (logit coordinates).
+  double w(double x, double cx, double n, double cn) const {
+    return sign * (uses_n ? n : cn) * (uses_x ? x : cx);
   }
-  double w_x(double n) const { return sign * (uses_n ? n : 1 - n) * (uses_x ? 1.0 : -1.0); }
-  double w_n(double x) const { return sign * (uses_n ? 1.0 : -1.0) * (uses_x ? x : 1 - x); }
+  double w_x(double n, double cn) const { return sign * (uses_n ? n : cn) * (uses_x ? 1.0 : -1.0); }
+  double w_n(double x, double cx) const { return sign * (uses_n ? 1.0 : -1.0) * (uses_x ? x : cx); }
+  double w(double x, double n) const { return w(x, 1 - x, n, 1 - n); }
+  double w_x(double n) const { return w_x(n, 1 - n); }
+  double w_n(double x) const { return w_n(x, 1 - x); }
 };
+
+// Numerically stable logistic function; sigmoid(-z) = 1 - sigmoid(z) exactly
+// where subtraction would round it to 0.
+inline double sigmoid(double z) {
+  if (z >= 0) return 1 / (1 + std::exp(-z));
+  const double e = std::exp(z);
+  return e / (1 + e);
+}
+inline double logit(double p) { return std::log(p) - std::log1p(-p); }
+
+// The nearest double strictly inside (0, 1): a state that is 1 - 1e-20 is
+// reported as 1 - 2^-53 rather than rounded onto the boundary.
+inline double open_unit(double p) {
+  constexpr double lo = 4.9406564584124654e-324, hi = 1 - 0x1p-53;
+  return p < lo ? lo : (p > hi ? hi : p);
+}
 
 }  // namespace otoc::detail

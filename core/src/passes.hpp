@@ -33,12 +33,18 @@ class Passes {
   // States at t = i*dt/2, i = 0..2N, of the last forward pass.
   std::vector<State>& half_grid_storage() { return half_grid_; }
   const State& state_at(long i) const { return half_grid_[2 * i]; }
+  // Closest approach of the last forward pass to the box's boundary.
+  double margin() const {
+    double m = 1;
+    for (const State& y : half_grid_) m = std::min(m, Problem::margin(y));
+    return m;
+  }
   // Costate at t_i, i = 0..N, of the last backward pass.
   const State& costate_at(long i) const { return lambda_[i]; }
 
   // Integrates the state under the control `u`, writing the half-grid into
-  // `out` (2N+1 states). Returns J, or NaN as soon as the state leaves the
-  // open box (0,1)^n or stops being finite: such a control is infeasible.
+  // `out` (2N+1 states). Returns J, or NaN as soon as the state becomes
+  // infeasible (leaves the open box (0,1)^n, or stops being finite).
   double forward(std::span<const double> u, std::vector<State>& out) const {
     return integrate<1>({&out}, [&](long i, int, const State&) { return u[i]; })[0];
   }
@@ -103,7 +109,6 @@ class Passes {
   }
 
  private:
-  static bool inside(const State& y) { return (y.array() > 0).all() && (y.array() < 1).all(); }
 
   // B lanes of the forward integration; lane b's control on interval i is
   // control_of(i, b, y_b(t_i)). A lane that leaves the box gets J = NaN; the
@@ -122,7 +127,7 @@ class Passes {
         for (int b = 0; b < B; ++b) (*outs[b])[2 * i + s] = y[b];
       }
       bool any_alive = false;
-      for (int b = 0; b < B; ++b) any_alive |= (alive[b] = alive[b] && inside(y[b]));
+      for (int b = 0; b < B; ++b) any_alive |= (alive[b] = alive[b] && p_.feasible(y[b]));
       if (!any_alive) break;
     }
     for (int b = 0; b < B; ++b)

@@ -12,8 +12,21 @@
 
 namespace otoc::detail {
 
+// The coordinates a problem integrates in. Plain problems integrate y itself;
+// the logit ones (logit_problems.hpp) integrate (logit x, logit n[, o]).
+template <class State>
+struct PlainCoordinates {
+  static constexpr bool logit = false;
+  static State from_plain(const State& y) { return y; }
+  static State to_plain(const State& z) { return z; }
+  // A state outside the open box (0,1)^n, or not finite, is infeasible.
+  static bool feasible(const State& y) { return (y.array() > 0).all() && (y.array() < 1).all(); }
+  // Distance to the box's boundary, below which 1 - y has lost its digits.
+  static double margin(const State& y) { return std::min(y.minCoeff(), 1 - y.maxCoeff()); }
+};
+
 // Incentive (paper eq. 5): the planner shifts one payoff entry by u in [-u_max, u_max].
-struct IncentiveProblem {
+struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>> {
   static constexpr int nx = 2;
   using State = Eigen::Matrix<double, 2, 1>;
   using Jacobian = Eigen::Matrix<double, 2, 2>;
@@ -62,7 +75,7 @@ struct IncentiveProblem {
 
 // What the two opinion problems share (paper eq. 8): x responds to opinion o,
 // o relaxes towards n at rate gamma; L = (C1 n^2 - C2 u^2)/2.
-struct OpinionBase {
+struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>> {
   static constexpr int nx = 3;
   using State = Eigen::Matrix<double, 3, 1>;
   using Jacobian = Eigen::Matrix<double, 3, 3>;
@@ -150,18 +163,6 @@ template <class Problem>
 double dH_du(const Problem& p, const typename Problem::State& y,
              const typename Problem::State& lambda, double u) {
   return lambda.dot(p.dfdu(y, u)) + p.dLdu(y, u);
-}
-
-// Calls fn(problem) with the concrete problem type of a spec: the one place
-// where the runtime problem kind becomes a compile-time type.
-template <class Fn>
-decltype(auto) with_problem(const ProblemSpec& spec, Fn&& fn) {
-  switch (spec.problem) {
-    case ProblemKind::incentive: return fn(IncentiveProblem(spec));
-    case ProblemKind::propaganda: return fn(PropagandaProblem(spec));
-    case ProblemKind::awareness: break;
-  }
-  return fn(AwarenessProblem(spec));
 }
 
 }  // namespace otoc::detail

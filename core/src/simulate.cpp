@@ -12,21 +12,6 @@ namespace otoc {
 namespace detail {
 namespace {
 
-// Numerically stable logistic function and its complement 1 - sigma(z) = sigma(-z).
-double sigmoid(double z) {
-  if (z >= 0) return 1 / (1 + std::exp(-z));
-  const double e = std::exp(z);
-  return e / (1 + e);
-}
-double logit(double p) { return std::log(p) - std::log1p(-p); }
-
-// The nearest double strictly inside (0, 1): a state that is 1 - 1e-20 is
-// reported as 1 - 2^-53 rather than rounded onto the boundary.
-double open_unit(double p) {
-  static const double lo = std::nextafter(0.0, 1.0), hi = std::nextafter(1.0, 0.0);
-  return p < lo ? lo : (p > hi ? hi : p);
-}
-
 using Z = Eigen::Vector3d;  // (xi, eta, o); o unused by the game model
 
 struct LogitModel {

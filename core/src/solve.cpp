@@ -2,6 +2,7 @@
 #include <cmath>
 
 #include "hill_climb.hpp"
+#include "logit_problems.hpp"
 #include "otoc/solver.hpp"
 #include "otoc/validate.hpp"
 #include "simulate.hpp"
@@ -33,14 +34,14 @@ void fill_solution(const Passes<Problem>& passes, SolveResult& r) {
   r.lambda_x.resize(points), r.lambda_n.resize(points);
   if (opinion) tr.o.resize(points), r.lambda_o.resize(points);
   for (long i = 0; i <= N; ++i) {
-    const auto& y = passes.state_at(i);
+    const auto y = Problem::to_plain(passes.state_at(i));
     const auto& l = passes.costate_at(i);
     tr.t[i] = static_cast<double>(i) * dt;
     tr.x[i] = y[0], tr.n[i] = y[1];
     r.lambda_x[i] = l[0], r.lambda_n[i] = l[1];
     if constexpr (opinion) tr.o[i] = y[2], r.lambda_o[i] = l[2];
   }
-  if constexpr (std::is_same_v<Problem, IncentiveProblem>) {
+  if constexpr (Problem::nx == 2) {
     r.switching_function.resize(points);
     for (long i = 0; i <= N; ++i)
       r.switching_function[i] =
@@ -52,38 +53,63 @@ void fill_solution(const Passes<Problem>& passes, SolveResult& r) {
 }  // namespace
 }  // namespace detail
 
-SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
-  using namespace detail;
-  if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
-  const auto started = std::chrono::steady_clock::now();
-  const long N = grid_intervals(spec.horizon, spec.solver.dt);
+namespace {
 
-  SolveResult r = with_problem(spec, [&](const auto& problem) {
+// Algorithm 1 in one set of coordinates; `guard` makes a plain solve throw
+// PlainCoordinatesFailed where plain coordinates stop being trustworthy.
+SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logit, bool guard) {
+  using namespace detail;
+  const long N = grid_intervals(spec.horizon, spec.solver.dt);
+  return with_problem(spec, logit, [&](const auto& problem) {
     using Problem = std::decay_t<decltype(problem)>;
     Passes<Problem> passes(problem, initial_state<Problem>(spec), spec.solver.dt, N);
-    std::vector<double> u0 = initial_guess(spec, passes);
-    auto outcome = climb(passes, spec, std::move(u0), hooks);
+    const bool sign_feedback = spec.solver.initial_guess.kind == GuessKind::sign_feedback;
+    auto outcome = climb(passes, spec, initial_guess(spec, passes), hooks, guard);
     SolveResult res;
+    res.coordinates = logit ? Coordinates::logit : Coordinates::plain;
     res.status = outcome.status;
     res.history = std::move(outcome.history);
     res.J = res.history.back().J;
     res.theta = res.history.back().theta;
     res.u = std::move(outcome.u);
-    res.stats.forward_passes = outcome.forward_passes + (spec.solver.initial_guess.kind ==
-                                                         GuessKind::sign_feedback);
+    res.stats.forward_passes = outcome.forward_passes + (sign_feedback ? 1 : 0);
     res.stats.backward_passes = outcome.backward_passes;
     fill_solution(passes, res);
     return res;
   });
+}
+
+}  // namespace
+
+SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
+  if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
+  const auto started = std::chrono::steady_clock::now();
+  const Coordinates asked = spec.solver.coordinates;
+
+  SolveResult r;
+  std::string switched;
+  if (asked == Coordinates::logit) {
+    r = solve_in(spec, hooks, true, false);
+  } else {
+    try {
+      r = solve_in(spec, hooks, false, asked == Coordinates::automatic);
+    } catch (const detail::PlainCoordinatesFailed& failure) {
+      switched = failure.reason;
+      r = solve_in(spec, hooks, true, false);
+    }
+  }
 
   if (spec.after_horizon > 0) {
     const Trajectory& tr = r.trajectory;
     const InitialState end{tr.x.back(), tr.n.back(), tr.o.empty() ? 0.5 : tr.o.back()};
-    r.after = integrate_model(model_of(spec.problem), spec.game, end, spec.horizon,
-                              spec.solver.dt, grid_intervals(spec.after_horizon, spec.solver.dt),
-                              nullptr);
+    r.after = detail::integrate_model(model_of(spec.problem), spec.game, end, spec.horizon,
+                                      spec.solver.dt,
+                                      grid_intervals(spec.after_horizon, spec.solver.dt), nullptr);
   }
   r.warnings = warnings(spec.game);
+  if (!switched.empty())
+    r.warnings.push_back("solved in logit coordinates: in plain coordinates " + switched +
+                         " (solver.coordinates = \"plain\" forces the paper's scheme)");
   r.stats.solve_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
   return r;

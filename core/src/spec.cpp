@@ -27,6 +27,14 @@ const char* name(PayoffEntry e) {
   static const char* const names[] = {"R0", "S0", "T0", "P0", "R1", "S1", "T1", "P1"};
   return names[static_cast<int>(e)];
 }
+const char* name(Coordinates c) {
+  switch (c) {
+    case Coordinates::automatic: return "auto";
+    case Coordinates::plain: return "plain";
+    case Coordinates::logit: return "logit";
+  }
+  return "?";
+}
 const char* name(GuessKind g) {
   switch (g) {
     case GuessKind::zero: return "zero";

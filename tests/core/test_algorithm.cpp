@@ -210,3 +210,53 @@ TEST_CASE("results: grid lengths, after-horizon continuation, switching times, n
   CHECK(inc.stats.forward_passes > inc.stats.backward_passes);
   CHECK(inc.stats.backward_passes == 41);
 }
+
+TEST_CASE("logit coordinates agree with plain where plain is accurate") {
+  for (const char* name : {"fig2a", "fig4a"}) {
+    CAPTURE(name);
+    ProblemSpec spec = preset_spec(name);
+    spec.solver.iterations = 5;
+    const SolveResult plain = solve(spec);
+    spec.solver.coordinates = Coordinates::logit;
+    const SolveResult logit = solve(spec);
+    CHECK(logit.coordinates == Coordinates::logit);
+    for (std::size_t k = 0; k < plain.history.size(); ++k)
+      // Two discretisations: they differ by O(dt^4) error, which grows as
+      // fig4a's trajectory passes within 5e-7 of a corner.
+      CHECK(logit.history[k].J == doctest::Approx(plain.history[k].J).epsilon(1e-7));
+    CHECK(logit.trajectory.n.back() == doctest::Approx(plain.trajectory.n.back()).epsilon(1e-8));
+  }
+}
+
+TEST_CASE("auto coordinates: a long OTOC horizon falls back to logit, never NaN") {
+  // Plain RK4 rounds onto the corner (1, 1) near t = 200 and its costate
+  // overflows; auto redoes the solve in logit coordinates and says so.
+  ProblemSpec spec;
+  spec.problem = ProblemKind::awareness;
+  spec.game.A0 = {7, 4, 3, 3};
+  spec.initial = {0.5, 0.3, 0.3};
+  spec.horizon = 300;
+  spec.C2 = 1;
+  spec.solver.iterations = 3;
+  const SolveResult r = solve(spec);
+  CHECK(r.coordinates == Coordinates::logit);
+  REQUIRE(r.warnings.size() == 1);
+  CHECK(r.warnings[0].find("logit") != std::string::npos);
+  CHECK(r.history.size() == 4);
+  for (std::size_t k = 0; k < r.history.size(); ++k) {
+    CHECK(std::isfinite(r.history[k].theta));
+    CHECK(r.history[k].theta <= 0);
+    if (k > 0) CHECK(r.history[k].J >= r.history[k - 1].J);
+  }
+  for (const auto* v : {&r.trajectory.x, &r.trajectory.n, &r.trajectory.o, &r.u, &r.lambda_x, &r.lambda_n, &r.lambda_o})
+    CHECK(all_finite(*v));
+  for (double x : r.trajectory.x) REQUIRE((x > 0 && x < 1));
+
+  spec.solver.coordinates = Coordinates::plain;
+  try {
+    solve(spec);
+    FAIL("plain coordinates should report the overflow");
+  } catch (const InvalidSpec& e) {
+    CHECK(e.errors().front().pointer == "/solver/coordinates");
+  }
+}

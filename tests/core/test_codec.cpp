@@ -99,6 +99,7 @@ TEST_CASE("each validation rule rejects with the right pointer") {
       {"incentive", "/initial/o", 0.3, "/initial/o"},
       {"propaganda", "/problem", "bribery", "/problem"},
       {"propaganda", "/game/theta", "0.5", "/game/theta"},
+      {"propaganda", "/solver/coordinates", "polar", "/solver/coordinates"},
   };
   for (const auto& c : cases) {
     CAPTURE(c.path);

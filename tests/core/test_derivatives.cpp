@@ -4,7 +4,7 @@
 
 #include <random>
 
-#include "problems.hpp"
+#include "logit_problems.hpp"
 
 using namespace otoc;
 using namespace otoc::detail;
@@ -27,14 +27,23 @@ ProblemSpec random_spec(std::mt19937& rng, ProblemKind kind, PayoffEntry target)
   return s;
 }
 
+// Random states: plain components in (0.05, 0.95); logit ones (xi, eta) far
+// out too, where x(1-x) is 1e-9 and plain coordinates would have rounded.
+template <class Problem>
+typename Problem::State random_state(std::mt19937& rng) {
+  std::uniform_real_distribution<double> unit(0.05, 0.95), far(-20, 20);
+  typename Problem::State y;
+  for (int i = 0; i < Problem::nx; ++i) y[i] = (Problem::logit && i < 2) ? far(rng) : unit(rng);
+  return y;
+}
+
 template <class Problem>
 void check_derivatives(const Problem& p, std::mt19937& rng) {
   using State = typename Problem::State;
-  std::uniform_real_distribution<double> unit(0.05, 0.95), ctl(-2, 2);
+  std::uniform_real_distribution<double> ctl(-2, 2);
   const double h = 1e-6;
   for (int trial = 0; trial < 20; ++trial) {
-    State y;
-    for (int i = 0; i < Problem::nx; ++i) y[i] = unit(rng);
+    const State y = random_state<Problem>(rng);
     const double u = ctl(rng);
     const auto J = p.dfdy(y, u);
     const State dL = p.dLdy(y, u);
@@ -57,10 +66,11 @@ void check_derivatives(const Problem& p, std::mt19937& rng) {
 template <class Problem>
 void check_argmax(const Problem& p, std::mt19937& rng, double lo, double hi) {
   using State = typename Problem::State;
-  std::uniform_real_distribution<double> unit(0.05, 0.95), lam(-5, 5), v(lo, hi);
+  std::uniform_real_distribution<double> lam(-5, 5), v(lo, hi);
   for (int trial = 0; trial < 50; ++trial) {
-    State y, l;
-    for (int i = 0; i < Problem::nx; ++i) y[i] = unit(rng), l[i] = lam(rng);
+    const State y = random_state<Problem>(rng);
+    State l;
+    for (int i = 0; i < Problem::nx; ++i) l[i] = lam(rng);
     const double us = p.argmax_u(y, l);
     CHECK(us >= lo);
     CHECK(us <= hi);
@@ -120,4 +130,30 @@ TEST_CASE("bang-bang incentive takes +u_max where the switching function is zero
   const IncentiveProblem p(s);
   CHECK(p.argmax_u({0.5, 0.5}, {0.0, 1.0}) == 0.7);
   CHECK(p.argmax_u({0.5, 0.5}, {-1.0, 0.0}) == -0.7);
+}
+
+TEST_CASE("logit-coordinate problems: Jacobians, argmax, and the same H as plain") {
+  std::mt19937 rng(5);
+  for (int t = 0; t < 8; ++t)
+    check_derivatives(IncentiveLogit(random_spec(rng, ProblemKind::incentive, PayoffEntry(t))), rng);
+  for (int rep = 0; rep < 4; ++rep) {
+    check_derivatives(PropagandaLogit(random_spec(rng, ProblemKind::propaganda, PayoffEntry::R0)), rng);
+    check_derivatives(AwarenessLogit(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)), rng);
+  }
+  ProblemSpec s = random_spec(rng, ProblemKind::incentive, PayoffEntry::R0);
+  s.C2 = 0;
+  check_argmax(IncentiveLogit(s), rng, -s.u_max, s.u_max);
+  check_argmax(AwarenessLogit(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)), rng, 0, 50);
+
+  // H is coordinate-free: with lambda_z = lambda_y dy/dz, the Hamiltonians
+  // agree, and so do u* and the switching function.
+  const ProblemSpec a = random_spec(rng, ProblemKind::awareness, PayoffEntry::R0);
+  const AwarenessProblem plain(a);
+  const AwarenessLogit logit(a);
+  const Eigen::Vector3d y{0.3, 0.7, 0.4}, ly{1.5, -2.0, 0.7};
+  const Eigen::Vector3d z = AwarenessLogit::from_plain(y);
+  const Eigen::Vector3d lz{ly[0] * 0.3 * 0.7, ly[1] * 0.7 * 0.3, ly[2]};
+  for (double u : {0.0, 0.5, 3.0})
+    CHECK(hamiltonian(logit, z, lz, u) == doctest::Approx(hamiltonian(plain, y, ly, u)).epsilon(1e-12));
+  CHECK(logit.argmax_u(z, lz) == doctest::Approx(plain.argmax_u(y, ly)).epsilon(1e-12));
 }

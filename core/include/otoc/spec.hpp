@@ -29,6 +29,10 @@ enum class ModelKind { game, opinion };
 // Which payoff entry the incentive control shifts (SPEC §2.1 generalisation).
 enum class PayoffEntry { R0, S0, T0, P0, R1, S1, T1, P1 };
 enum class GuessKind { zero, constant, sign_feedback, values };
+// What the solver integrates: x and n themselves (the paper's scheme), or
+// their logits, which never round onto a corner; auto starts plain and redoes
+// the solve in logit when a trajectory comes within 1e-13 of a corner.
+enum class Coordinates { automatic, plain, logit };
 
 inline ModelKind model_of(ProblemKind p) {
   return p == ProblemKind::incentive ? ModelKind::game : ModelKind::opinion;
@@ -47,6 +51,7 @@ struct SolverOptions {
   double beta = 0.5;
   double theta_tolerance = 0;
   int max_backtracks = 50;
+  Coordinates coordinates = Coordinates::automatic;
   InitialGuess initial_guess;
 };
 
@@ -87,5 +92,6 @@ const char* name(ProblemKind);
 const char* name(ModelKind);
 const char* name(PayoffEntry);
 const char* name(GuessKind);
+const char* name(Coordinates);
 
 }  // namespace otoc

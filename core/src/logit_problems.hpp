@@ -1,0 +1,201 @@
+// The three control problems in logit coordinates, xi = ln(x/(1-x)) and
+// eta = ln(n/(1-n)), with o left plain. The replicator and logistic equations
+// read xi' = (g + w u)/epsilon and eta' = -1 + (1+theta) x there, so a
+// trajectory near the heteroclinic cycle never rounds onto a corner of the
+// box, and the costate lambda_xi = lambda_x x(1-x) stays representable where
+// lambda_x overflows. J, H, Theta and u* are the same functions of the state
+// in either coordinates; only the discretisation error differs.
+#pragma once
+
+#include "problems.hpp"
+
+namespace otoc::detail {
+
+// x, 1-x, n, 1-n of a logit state, each to full relative precision, from one
+// exponential per coordinate (they dominate the cost of a logit pass).
+struct LogitPoint {
+  double x, cx, n, cn;
+  template <class State>
+  explicit LogitPoint(const State& z) {
+    split(z[0], x, cx);
+    split(z[1], n, cn);
+  }
+  static void split(double z, double& p, double& q) {
+    const double e = std::exp(-std::abs(z)), r = 1 / (1 + e);
+    p = z >= 0 ? r : e * r;
+    q = z >= 0 ? e * r : r;
+  }
+  double sx() const { return x * cx; }  // dx/dxi
+  double sn() const { return n * cn; }  // dn/deta
+};
+
+template <class State>
+struct LogitCoordinates {
+  static constexpr bool logit = true;
+  static State from_plain(const State& y) {
+    State z = y;
+    z[0] = detail::logit(y[0]), z[1] = detail::logit(y[1]);
+    return z;
+  }
+  static State to_plain(const State& z) {
+    State y = z;
+    y[0] = open_unit(sigmoid(z[0])), y[1] = open_unit(sigmoid(z[1]));
+    return y;
+  }
+  // Only a plain o can leave (0, 1); xi and eta just need to be finite.
+  static bool feasible(const State& z) {
+    if (!z.allFinite()) return false;
+    return State::RowsAtCompileTime == 2 || (z[2] > 0 && z[2] < 1);
+  }
+};
+
+struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>> {
+  static constexpr int nx = 2;
+  using State = Eigen::Matrix<double, 2, 1>;
+  using Jacobian = Eigen::Matrix<double, 2, 2>;
+
+  GameTerms terms;
+  ControlGain gain;
+  double theta, inv_eps, C1, C2, u_max;
+
+  IncentiveLogit(const ProblemSpec& s)
+      : terms(s.game), gain(s.target), theta(s.game.theta), inv_eps(1 / s.game.epsilon),
+        C1(s.C1), C2(s.C2), u_max(s.u_max) {}
+
+  State f(const State& z, double u) const {
+    const LogitPoint p(z);
+    const double G = terms.g(p.x, p.cx, p.n) + gain.w(p.x, p.cx, p.n, p.cn) * u;
+    return {G * inv_eps, -1 + (1 + theta) * p.x};
+  }
+  Jacobian dfdy(const State& z, double u) const {
+    const LogitPoint p(z);
+    Jacobian J;
+    J(0, 0) = (terms.g_x(p.n) + gain.w_x(p.n, p.cn) * u) * inv_eps * p.sx();
+    J(0, 1) = (terms.g_m(p.x, p.cx) + gain.w_n(p.x, p.cx) * u) * inv_eps * p.sn();
+    J(1, 0) = (1 + theta) * p.sx();
+    J(1, 1) = 0;
+    return J;
+  }
+  State dfdu(const State& z, double) const {
+    const LogitPoint p(z);
+    return {gain.w(p.x, p.cx, p.n, p.cn) * inv_eps, 0};
+  }
+  double L(const State& z, double u) const {
+    const double n = LogitPoint(z).n;
+    return C1 * n * n - C2 * u * u;
+  }
+  State dLdy(const State& z, double) const {
+    const LogitPoint p(z);
+    return {0, 2 * C1 * p.n * p.sn()};
+  }
+  double dLdu(const State&, double u) const { return -2 * C2 * u; }
+  // lambda_xi w / epsilon, the same number as lambda_x x(1-x) w / epsilon.
+  double switching_function(const State& z, const State& lambda) const {
+    return lambda.dot(dfdu(z, 0));
+  }
+  double argmax_u(const State& z, const State& lambda) const {
+    const double phi = switching_function(z, lambda);
+    if (C2 == 0) return phi >= 0 ? u_max : -u_max;
+    return std::clamp(phi / (2 * C2), -u_max, u_max);
+  }
+};
+
+// What the two opinion problems share, in (xi, eta, o).
+struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>> {
+  static constexpr int nx = 3;
+  using State = Eigen::Matrix<double, 3, 1>;
+  using Jacobian = Eigen::Matrix<double, 3, 3>;
+
+  GameTerms terms;
+  double theta, gamma, inv_eps, C1, C2;
+
+  OpinionLogitBase(const ProblemSpec& s)
+      : terms(s.game), theta(s.game.theta), gamma(s.game.gamma), inv_eps(1 / s.game.epsilon),
+        C1(s.C1), C2(s.C2) {}
+
+  void fill_xn(const LogitPoint& p, double o, State& out) const {
+    out[0] = terms.g(p.x, p.cx, o) * inv_eps;
+    out[1] = -1 + (1 + theta) * p.x;
+  }
+  void fill_xn(const LogitPoint& p, double o, Jacobian& J) const {
+    J.setZero();
+    J(0, 0) = terms.g_x(o) * inv_eps * p.sx();
+    J(0, 2) = terms.g_m(p.x, p.cx) * inv_eps;
+    J(1, 0) = (1 + theta) * p.sx();
+  }
+  double L(const State& z, double u) const {
+    const double n = LogitPoint(z).n;
+    return 0.5 * (C1 * n * n - C2 * u * u);
+  }
+  State dLdy(const State& z, double) const {
+    const LogitPoint p(z);
+    return {0, C1 * p.n * p.sn(), 0};
+  }
+  double dLdu(const State&, double u) const { return -C2 * u; }
+};
+
+struct PropagandaLogit : OpinionLogitBase {
+  using OpinionLogitBase::OpinionLogitBase;
+
+  State f(const State& z, double u) const {
+    const LogitPoint p(z);
+    const double o = z[2];
+    State out;
+    fill_xn(p, o, out);
+    out[2] = -gamma * (o - p.n) + o * (1 - o) * u;
+    return out;
+  }
+  Jacobian dfdy(const State& z, double u) const {
+    const LogitPoint p(z);
+    Jacobian J;
+    fill_xn(p, z[2], J);
+    J(2, 1) = gamma * p.sn();
+    J(2, 2) = -gamma + (1 - 2 * z[2]) * u;
+    return J;
+  }
+  State dfdu(const State& z, double) const { return {0, 0, z[2] * (1 - z[2])}; }
+  double argmax_u(const State& z, const State& lambda) const {
+    return lambda[2] * z[2] * (1 - z[2]) / C2;
+  }
+};
+
+struct AwarenessLogit : OpinionLogitBase {
+  using OpinionLogitBase::OpinionLogitBase;
+
+  State f(const State& z, double u) const {
+    const LogitPoint p(z);
+    const double o = z[2];
+    State out;
+    fill_xn(p, o, out);
+    out[2] = -(gamma + u) * (o - p.n);
+    return out;
+  }
+  Jacobian dfdy(const State& z, double u) const {
+    const LogitPoint p(z);
+    Jacobian J;
+    fill_xn(p, z[2], J);
+    J(2, 1) = (gamma + u) * p.sn();
+    J(2, 2) = -(gamma + u);
+    return J;
+  }
+  State dfdu(const State& z, double) const { return {0, 0, -(z[2] - sigmoid(z[1]))}; }
+  double argmax_u(const State& z, const State& lambda) const {
+    return std::max(0.0, -lambda[2] * (z[2] - sigmoid(z[1])) / C2);
+  }
+};
+
+// Calls fn(problem) with the concrete problem type of a spec in the given
+// coordinates: the one place where runtime choices become compile-time types.
+template <class Fn>
+decltype(auto) with_problem(const ProblemSpec& spec, bool logit, Fn&& fn) {
+  switch (spec.problem) {
+    case ProblemKind::incentive:
+      return logit ? fn(IncentiveLogit(spec)) : fn(IncentiveProblem(spec));
+    case ProblemKind::propaganda:
+      return logit ? fn(PropagandaLogit(spec)) : fn(PropagandaProblem(spec));
+    case ProblemKind::awareness: break;
+  }
+  return logit ? fn(AwarenessLogit(spec)) : fn(AwarenessProblem(spec));
+}
+
+}  // namespace otoc::detail

@@ -45,6 +45,12 @@ struct LogitModel {
 
 Trajectory integrate_model(ModelKind model, const Game& game, const InitialState& initial,
                            double t0, double dt, long intervals, const FixedControl* control) {
+  return integrate_model(model, game, LogitState{logit(initial.x), logit(initial.n), initial.o}, t0,
+                         dt, intervals, control);
+}
+
+Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& initial,
+                           double t0, double dt, long intervals, const FixedControl* control) {
   const LogitModel m{model, GameTerms(game), game.theta, game.gamma, 1 / game.epsilon, control,
                      ControlGain(control ? control->target : PayoffEntry::R0)};
   const bool opinion = model == ModelKind::opinion;
@@ -55,7 +61,7 @@ Trajectory integrate_model(ModelKind model, const Game& game, const InitialState
   tr.n.resize(points);
   if (opinion) tr.o.resize(points);
 
-  Z z{logit(initial.x), logit(initial.n), opinion ? initial.o : 0.0};
+  Z z{initial.xi, initial.eta, opinion ? initial.o : 0.0};
   auto record = [&](long i) {
     tr.t[i] = t0 + static_cast<double>(i) * dt;
     tr.x[i] = open_unit(sigmoid(z[0]));

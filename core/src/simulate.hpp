@@ -18,4 +18,12 @@ namespace otoc::detail {
 Trajectory integrate_model(ModelKind model, const Game& game, const InitialState& initial,
                            double t0, double dt, long intervals, const FixedControl* control);
 
+// The same from a state given as (logit x, logit n, o), for continuing a
+// logit-coordinate solve without rounding its end state through (0, 1).
+struct LogitState {
+  double xi, eta, o;
+};
+Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& initial,
+                           double t0, double dt, long intervals, const FixedControl* control);
+
 }  // namespace otoc::detail

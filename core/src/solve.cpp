@@ -57,7 +57,9 @@ namespace {
 
 // Algorithm 1 in one set of coordinates; `guard` makes a plain solve throw
 // PlainCoordinatesFailed where plain coordinates stop being trustworthy.
-SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logit, bool guard) {
+// `end` receives the final state as (logit x, logit n, o) for the continuation.
+SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logit, bool guard,
+                     detail::LogitState& end) {
   using namespace detail;
   const long N = grid_intervals(spec.horizon, spec.solver.dt);
   return with_problem(spec, logit, [&](const auto& problem) {
@@ -75,6 +77,10 @@ SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logi
     res.stats.forward_passes = outcome.forward_passes + (sign_feedback ? 1 : 0);
     res.stats.backward_passes = outcome.backward_passes;
     fill_solution(passes, res);
+    const auto z = passes.state_at(N);
+    const auto y = Problem::to_plain(z);
+    end = Problem::logit ? detail::LogitState{z[0], z[1], y[Problem::nx - 1]}
+                         : detail::LogitState{detail::logit(y[0]), detail::logit(y[1]), y[Problem::nx - 1]};
     return res;
   });
 }
@@ -87,21 +93,20 @@ SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
   const Coordinates asked = spec.solver.coordinates;
 
   SolveResult r;
+  detail::LogitState end{};
   std::string switched;
   if (asked == Coordinates::logit) {
-    r = solve_in(spec, hooks, true, false);
+    r = solve_in(spec, hooks, true, false, end);
   } else {
     try {
-      r = solve_in(spec, hooks, false, asked == Coordinates::automatic);
+      r = solve_in(spec, hooks, false, asked == Coordinates::automatic, end);
     } catch (const detail::PlainCoordinatesFailed& failure) {
       switched = failure.reason;
-      r = solve_in(spec, hooks, true, false);
+      r = solve_in(spec, hooks, true, false, end);
     }
   }
 
   if (spec.after_horizon > 0) {
-    const Trajectory& tr = r.trajectory;
-    const InitialState end{tr.x.back(), tr.n.back(), tr.o.empty() ? 0.5 : tr.o.back()};
     r.after = detail::integrate_model(model_of(spec.problem), spec.game, end, spec.horizon,
                                       spec.solver.dt,
                                       grid_intervals(spec.after_horizon, spec.solver.dt), nullptr);

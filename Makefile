@@ -5,7 +5,7 @@ BUILD ?= build
 JOBS  ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: run test build setup setup-test clean
+.PHONY: run test build setup setup-test reproduce bench clean
 
 setup:
 	scripts/setup.sh
@@ -17,8 +17,16 @@ build: setup
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
 	cmake --build $(BUILD) -j $(JOBS)
 
+# The service with its embedded SQLite store in ./data and the dashboard at /.
 run: build
+	exec $(BUILD)/bin/otoc-server --data-dir data --static-dir static
+
+# The paper's six presets against its published numbers.
+reproduce: build
 	$(BUILD)/bin/otoc reproduce
+
+bench: build
+	$(BUILD)/bin/otoc bench
 
 test: setup-test
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)

@@ -7,10 +7,14 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev
           libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev
-          curl ca-certificates nodejs npm)
+          curl ca-certificates)
 if [[ "${1:-}" == "--test" ]]; then
   packages+=(chromium)
 fi
+# Node.js may come from elsewhere than Debian (with its own npm, which
+# Debian's npm package conflicts with): ask for the commands, not packages.
+command -v node >/dev/null || packages+=(nodejs)
+command -v npm >/dev/null || packages+=(npm)
 
 missing=()
 for p in "${packages[@]}"; do

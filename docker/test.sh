@@ -241,6 +241,24 @@ else
   pass "base image $BASE_IMAGE built with debootstrap and imported ($((SECONDS - t)) s, $("${DOCKER[@]}" image inspect -f '{{.Size}}' "$BASE_IMAGE" | awk '{printf "%.0f MB", $1/1e6}'))"
 fi
 
+# ----------------------------------------------------------------------- compose file
+# Checked when a Compose client is installed (Debian 12 has docker-compose 1.29; the
+# script does not install it).
+if "${DOCKER[@]}" compose version >/dev/null 2>&1; then COMPOSE=("${DOCKER[@]}" compose)
+elif command -v docker-compose >/dev/null; then COMPOSE=(docker-compose)
+else COMPOSE=()
+fi
+if ((${#COMPOSE[@]})); then
+  if out=$("${COMPOSE[@]}" -f docker/compose.yaml config 2>&1); then
+    check "docker/compose.yaml is valid and publishes on loopback by default" \
+      grep -q '127.0.0.1:8080:8080' <<<"$out"
+  else
+    fail "docker/compose.yaml: $out"
+  fi
+else
+  log "no Compose client here: docker/compose.yaml not checked"
+fi
+
 # ----------------------------------------------------------------------------- image
 # The dashboard's npm package comes from the build context (scripts/setup.sh puts it there).
 if [[ -f static/package.json && ! -f static/node_modules/uplot/dist/uPlot.iife.min.js ]]; then
@@ -250,16 +268,23 @@ fi
 
 t=$SECONDS
 log "building $IMAGE from docker/Dockerfile (log $WORK/build.log)"
-if timeout "$BUILD_TIMEOUT" "${DOCKER[@]}" build --network host --force-rm \
-     --build-arg BASE_IMAGE="$BASE_IMAGE" --build-arg RUN_TESTS="$RUN_TESTS" \
-     -f docker/Dockerfile -t "$IMAGE" . >"$WORK/build.log" 2>&1; then
-  BUILT_IMAGE=1
-  grep -E 'tests passed|tests failed|runtime packages' "$WORK/build.log" | sed 's/^/    /'
+# Each line of the build log gets the seconds since the build started, for the summary.
+timeout "$BUILD_TIMEOUT" "${DOCKER[@]}" build --network host --force-rm \
+    --build-arg BASE_IMAGE="$BASE_IMAGE" --build-arg RUN_TESTS="$RUN_TESTS" \
+    -f docker/Dockerfile -t "$IMAGE" . 2>&1 \
+  | while IFS= read -r line; do printf '%4d %s\n' "$((SECONDS - t))" "$line"; done >"$WORK/build.log"
+build_rc=${PIPESTATUS[0]}
+BUILT_IMAGE=1
+# The slowest steps, and what the unit tests said.
+awk '$2 == "Step" {if (step != "") printf "%5d s  %s\n", $1 - start, step; start = $1; step = substr($0, 6, 90)}
+     END {if (step != "") printf "%5d s  %s\n", $1 - start, step}' "$WORK/build.log" \
+  | sort -rn | head -6 | sed 's/^/    /'
+grep -E 'tests passed|tests failed|Total Test time|runtime packages:|unity build failed' "$WORK/build.log" | cut -c6- | sed 's/^/    /'
+if ((build_rc == 0)); then
   pass "image $IMAGE built ($((SECONDS - t)) s)"
 else
-  BUILT_IMAGE=1
   tail -60 "$WORK/build.log"
-  die "docker build (exit status above)"
+  die "docker build (exit $build_rc$( ((build_rc == 124)) && echo ": timed out after $BUILD_TIMEOUT s"))"
 fi
 
 size=$("${DOCKER[@]}" image inspect -f '{{.Size}}' "$IMAGE")

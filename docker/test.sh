@@ -376,17 +376,43 @@ check_J() {  # check_J WHEN
 check_J "first run"
 
 # ---------------------------------------------------------- restart: the job is kept
+# A long solve (fig2a with many small steps) is running when docker stop sends SIGTERM:
+# the server's grace period must fit in docker stop's default 10 s, and the job must be
+# queued again, not lost.
+LONG=
+code=$(http GET /api/v1/presets/fig2a)
+if [[ $code == 200 ]] && json 'dict(d["spec"], solver=dict(d["spec"]["solver"], iterations=5000, dt=0.001))' \
+       <"$WORK/body" >"$WORK/long.json" && [[ $(http POST /api/v1/jobs "$WORK/long.json") == 202 ]]; then
+  LONG=$(json 'd["id"]' <"$WORK/body")
+  for _ in $(seq 1 40); do
+    [[ $(http GET "/api/v1/jobs/$LONG") == 200 && $(json 'd["status"]' <"$WORK/body") == running ]] && break
+    sleep 0.5
+  done
+  check "a long job $LONG is running before docker stop" \
+    test "$(json 'd["status"]' <"$WORK/body")" = running
+else
+  fail "submit a long fig2a job (GET preset: $code)"
+fi
 t=$SECONDS
-"${DOCKER[@]}" stop -t 30 "$NAME" >/dev/null
+"${DOCKER[@]}" stop "$NAME" >/dev/null
+took=$((SECONDS - t))
 exit_code=$("${DOCKER[@]}" inspect -f '{{.State.ExitCode}}' "$NAME")
-check "docker stop: SIGTERM ends the server cleanly (exit $exit_code in $((SECONDS - t)) s)" \
-  test "$exit_code" = 0 -a $((SECONDS - t)) -lt 30
+check "docker stop: SIGTERM ends the server cleanly within the default 10 s (exit $exit_code in $took s)" \
+  test "$exit_code" = 0 -a "$took" -le 10
 "${DOCKER[@]}" start "$NAME" >/dev/null
 check "container restarts and turns healthy" wait_ready "$NAME" || abort "restart"
 check "after restart the job is still there" test "$(http GET "/api/v1/jobs/$JOB")" = 200
 status=$(json 'd["status"]' <"$WORK/body")
 check "after restart the job is $status" test "$status" = succeeded
 check_J "after restart"
+if [[ -n "$LONG" ]]; then
+  code=$(http GET "/api/v1/jobs/$LONG")
+  status=$( [[ $code == 200 ]] && json 'd["status"]' <"$WORK/body")
+  check "after restart the interrupted job is back in the queue (${status:-HTTP $code})" \
+    grep -qxE 'queued|running' <<<"${status:-none}"
+  code=$(http DELETE "/api/v1/jobs/$LONG")
+  check "the interrupted job can be cancelled (DELETE: $code)" grep -qxE '200|202|204' <<<"$code"
+fi
 
 # A new container on the same volume: the job lives in the volume, not the container.
 "${DOCKER[@]}" rm -f "$NAME" >/dev/null

@@ -19,6 +19,10 @@ int main(int argc, char** argv) {
   using namespace otoc::server;
   // Block the signals before any thread exists (the log flusher is one), so
   // every thread inherits the mask and only the waiter below receives them.
+  // A shell starts background jobs with SIGINT ignored, and an ignored
+  // signal never reaches sigwait: take the default disposition back first.
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
   sigset_t signals;
   sigemptyset(&signals);
   sigaddset(&signals, SIGTERM);
@@ -58,10 +62,12 @@ int main(int argc, char** argv) {
     // is then finishing the jobs' grace period.
     waiter.join();
     spdlog::info("stopped");
+    spdlog::default_logger()->flush();
     spdlog::shutdown();
     return 0;
   } catch (const std::exception& e) {
     spdlog::critical("{}", e.what());
+    spdlog::default_logger()->flush();
     spdlog::shutdown();
     return 1;
   }

@@ -542,7 +542,12 @@ void JobService::shutdown(std::chrono::milliseconds grace) {
   for (auto& t : workers_) t.join();  // a preempted solve stops within one iteration
   workers_.clear();
   if (janitor_.joinable()) janitor_.join();
-  spdlog::info("shutdown: {} job(s) left queued for the next start", queue_depth());
+  std::size_t queued = 0;
+  {
+    std::lock_guard relock(mu_);
+    for (const auto& [id, job] : jobs_) queued += job->row.status == "queued";
+  }
+  spdlog::info("shutdown: {} job(s) left queued for the next start", queued);
 }
 
 std::size_t JobService::queue_depth() const {

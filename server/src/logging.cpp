@@ -24,10 +24,10 @@ class JsonFormatter final : public spdlog::formatter {
     using namespace std::chrono;
     auto ms = duration_cast<milliseconds>(msg.time.time_since_epoch()).count();
     auto ts = iso8601(ms);
-    nlohmann::json line = {{"ts", ts},
+    nlohmann::ordered_json line = {{"ts", ts},
                            {"level", spdlog::level::to_string_view(msg.level).data()},
                            {"msg", std::string(msg.payload.data(), msg.payload.size())}};
-    auto text = line.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+    auto text = line.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
     dest.append(text.data(), text.data() + text.size());
     dest.push_back('\n');
   }
@@ -40,6 +40,9 @@ class JsonFormatter final : public spdlog::formatter {
 // blocks, at least once a second and at once for warnings and errors. With a
 // line per request, the per-line system call was a tenth of a poll's cost.
 class BufferedStderrSink final : public spdlog::sinks::base_sink<std::mutex> {
+ public:
+  ~BufferedStderrSink() override { flush_(); }  // spdlog::shutdown() drops without flushing
+
  protected:
   void sink_it_(const spdlog::details::log_msg& msg) override {
     spdlog::memory_buf_t line;

@@ -265,14 +265,14 @@ TEST_CASE("jobs: retention keeps only the newest finished jobs") {
   TestServer s([](auto& c) { c.retention_count = 2; });
   std::vector<std::string> ids;
   for (int i = 0; i < 4; ++i) ids.push_back(submit(s.http(), quick_spec("fig4a", 1)));
-  for (const auto& id : ids) wait_job(s.http(), id, is_finished);
+  // Not wait_job: a job may finish and be pruned between two polls.
+  auto code = [&](int i) { return s.http().Get(("/api/v1/jobs/" + ids[size_t(i)]).c_str())->status; };
   auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(15);
-  while (s.http().Get(("/api/v1/jobs/" + ids[1]).c_str())->status != 404 &&
-         std::chrono::steady_clock::now() < deadline)
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  CHECK(s.http().Get(("/api/v1/jobs/" + ids[0]).c_str())->status == 404);
-  CHECK(s.http().Get(("/api/v1/jobs/" + ids[1]).c_str())->status == 404);
-  CHECK(s.http().Get(("/api/v1/jobs/" + ids[3]).c_str())->status == 200);
+  while (!(code(0) == 404 && code(1) == 404) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  CHECK(code(0) == 404);
+  CHECK(code(1) == 404);
+  for (int i : {2, 3}) CHECK(wait_job(s.http(), ids[size_t(i)], is_finished)["status"] == "succeeded");
 }
 
 TEST_CASE("jobs: shutdown leaves unfinished jobs queued and a restart runs them") {

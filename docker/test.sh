@@ -73,7 +73,9 @@ cleanup() {
     fi
     for c in "${CONTAINERS[@]}"; do "${DOCKER[@]}" rm -f "$c" >/dev/null 2>&1; done
     "${DOCKER[@]}" volume rm -f "$VOLUME" >/dev/null 2>&1
-    if [[ -z "${OTOC_DOCKER_DATA_ROOT:-}" ]]; then
+    # A private daemon's temporary data root goes as a whole below; a daemon that was
+    # already there, or a kept data root, loses only the images this run made.
+    if [[ -z "${OTOC_DOCKER_DATA_ROOT:-}" && -z "$OWN_DATA_ROOT" ]]; then
       [[ -n "$BUILT_IMAGE" ]] && "${DOCKER[@]}" rmi -f "$IMAGE" >/dev/null 2>&1
       [[ -n "$IMPORTED_BASE" ]] && "${DOCKER[@]}" rmi -f "$BASE_IMAGE" >/dev/null 2>&1
       [[ -n "$BUILT_IMAGE" ]] && "${DOCKER[@]}" image prune -f >/dev/null 2>&1

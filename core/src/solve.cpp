@@ -1,4 +1,5 @@
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 
 #include "hill_climb.hpp"
@@ -21,6 +22,23 @@ std::vector<double> zero_crossings(const std::vector<double>& phi, double dt) {
       times.push_back((static_cast<double>(i - 1) + a / (a - b)) * dt);
   }
   return times;
+}
+
+// The largest ||df/dy||_inf * dt along the final trajectory, and where: RK4
+// is stable only below about 2.8 and accurate only well below 1, so a large
+// value means the numbers are not to be trusted at this dt.
+struct Stiffness {
+  double measure = 0, t = 0;
+};
+template <class Problem>
+Stiffness stiffness(const Passes<Problem>& passes, const std::vector<double>& u) {
+  Stiffness s;
+  for (long i = 0; i < passes.intervals(); ++i) {
+    const auto J = passes.problem().dfdy(passes.state_at(i), u[i]);
+    const double m = J.cwiseAbs().rowwise().sum().maxCoeff() * passes.dt();
+    if (m > s.measure) s = {m, static_cast<double>(i) * passes.dt()};
+  }
+  return s;
 }
 
 template <class Problem>
@@ -77,6 +95,14 @@ SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logi
     res.stats.forward_passes = outcome.forward_passes + (sign_feedback ? 1 : 0);
     res.stats.backward_passes = outcome.backward_passes;
     fill_solution(passes, res);
+    if (const Stiffness s = stiffness(passes, res.u); s.measure > 1) {
+      char text[240];
+      std::snprintf(text, sizeof text,
+                    "the dynamics are stiff at this dt: ||df/dy|| dt reaches %.3g at t = %g "
+                    "(RK4 is stable only below 2.8 and accurate well below 1); reduce solver.dt",
+                    s.measure, s.t);
+      res.warnings.emplace_back(text);
+    }
     const auto z = passes.state_at(N);
     const auto y = Problem::to_plain(z);
     end = Problem::logit ? detail::LogitState{z[0], z[1], y[Problem::nx - 1]}
@@ -111,7 +137,8 @@ SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
                                       spec.solver.dt,
                                       grid_intervals(spec.after_horizon, spec.solver.dt), nullptr);
   }
-  r.warnings = warnings(spec.game);
+  const std::vector<std::string> game_warnings = warnings(spec.game);
+  r.warnings.insert(r.warnings.begin(), game_warnings.begin(), game_warnings.end());
   if (!switched.empty())
     r.warnings.push_back("solved in logit coordinates: in plain coordinates " + switched +
                          " (solver.coordinates = \"plain\" forces the paper's scheme)");

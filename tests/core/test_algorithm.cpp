@@ -260,3 +260,17 @@ TEST_CASE("auto coordinates: a long OTOC horizon falls back to logit, never NaN"
     CHECK(e.errors().front().pointer == "/solver/coordinates");
   }
 }
+
+TEST_CASE("a stiff problem says so; the paper presets are far from stiff") {
+  for (const auto& name : test::solve_preset_names()) {
+    CAPTURE(name);
+    CHECK(solve(preset_spec(name)).warnings.empty());  // max ||df/dy|| dt is 0.08 (fig5b)
+  }
+  ProblemSpec spec = preset_spec("fig4a");
+  spec.game.epsilon = 1e-4;  // strategies 10^4 times faster than the environment
+  spec.solver.iterations = 1;
+  spec.solver.coordinates = Coordinates::logit;
+  const SolveResult r = solve(spec);
+  REQUIRE(!r.warnings.empty());
+  CHECK(r.warnings.back().find("stiff") != std::string::npos);
+}

@@ -34,6 +34,7 @@ const char* reason(int status) {
     case 405: return "Method Not Allowed";
     case 408: return "Request Timeout";
     case 409: return "Conflict";
+    case 411: return "Length Required";
     case 413: return "Content Too Large";
     case 414: return "URI Too Long";
     case 415: return "Unsupported Media Type";
@@ -118,6 +119,12 @@ struct App::Impl {
     // Small responses go out in two writes (headers, body); without NODELAY
     // Nagle's algorithm holds the second for the peer's delayed ACK.
     http.set_tcp_nodelay(true);
+    // httplib's default adds SO_REUSEPORT, which lets a second server bind
+    // the same port and silently take half the connections.
+    http.set_socket_options([](socket_t sock) {
+      int yes = 1;
+      ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+    });
     http.set_keep_alive_max_count(1'000'000);
     // An idle keep-alive connection holds its thread until this runs out, and
     // httplib's shutdown waits for every thread: short keeps SIGTERM prompt.
@@ -150,6 +157,13 @@ struct App::Impl {
       // API calls without a body are answered here, before httplib stats a
       // static file of that name and runs its regex routes: this is the
       // polling fast path. Calls with a body need httplib to read it first.
+      // httplib applies the 1 MiB limit to Content-Length only and would read
+      // a chunked body of any size into memory: ask for a length instead.
+      if (is_api_path(req.path) && req.has_header("Transfer-Encoding")) {
+        send_problem(res, req, 411, "length-required", "Length Required",
+                     "send the body with a Content-Length (at most 1 MiB), not chunked");
+        return httplib::Server::HandlerResponse::Handled;
+      }
       if (is_api_path(req.path) && !has_body(req)) {
         dispatch(req, res);
         return httplib::Server::HandlerResponse::Handled;

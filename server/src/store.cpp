@@ -1,6 +1,9 @@
 #include "store.hpp"
 
+#include <fcntl.h>
 #include <sqlite3.h>
+#include <sys/file.h>
+#include <unistd.h>
 
 #include <stdexcept>
 
@@ -84,8 +87,21 @@ sqlite3* open_db(const std::filesystem::path& file) {
 
 Store::Store(const std::filesystem::path& data_dir) {
   std::filesystem::create_directories(data_dir);
+  // Two servers on one store would both re-queue and run the same jobs.
+  auto lock_file = data_dir / "otoc.lock";
+  lock_fd_ = ::open(lock_file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd_ < 0 || ::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    if (lock_fd_ >= 0) ::close(lock_fd_);
+    throw SqlError("data directory " + data_dir.string() +
+                   " is in use by another otoc-server (" + lock_file.string() + " is locked)");
+  }
   auto file = data_dir / "otoc.db";
-  wdb_ = open_db(file);
+  try {
+    wdb_ = open_db(file);
+  } catch (...) {
+    ::close(lock_fd_);
+    throw;
+  }
   try {
     exec(wdb_, "PRAGMA journal_mode=WAL");
     // FULL: a commit is on disk when it returns, so a 202 survives power loss
@@ -109,6 +125,7 @@ Store::Store(const std::filesystem::path& data_dir) {
     rdb_ = open_db(file);
   } catch (...) {
     sqlite3_close(wdb_);
+    ::close(lock_fd_);
     throw;
   }
   writer_ = std::thread([this] { writer_loop(); });
@@ -123,6 +140,7 @@ Store::~Store() {
   writer_.join();
   sqlite3_close(rdb_);
   sqlite3_close(wdb_);
+  ::close(lock_fd_);  // releases the flock
 }
 
 void Store::write(Op op) {

@@ -58,6 +58,7 @@ class Store {
   void write(Op op);
   void writer_loop();
 
+  int lock_fd_ = -1;        // flock on data_dir/otoc.lock: one server per store
   sqlite3* wdb_ = nullptr;  // writer thread only
   sqlite3* rdb_ = nullptr;  // readers, under read_mu_
   std::mutex read_mu_;

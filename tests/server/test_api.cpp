@@ -120,3 +120,16 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
   }
   CHECK(operations == 13);
 }
+
+TEST_CASE("api: a second server refuses a data directory or a port that is in use") {
+  TestServer s;
+  auto same_dir = test_config(s.root());
+  CHECK_THROWS_WITH(otoc::server::App{same_dir}, doctest::Contains("in use"));
+
+  TempDir other;
+  auto same_port = test_config(other.path);
+  same_port.port = s.port();
+  otoc::server::App second(same_port);
+  CHECK_THROWS(second.bind());
+  CHECK(s.http().Get("/api/v1/health")->status == 200);
+}

@@ -36,6 +36,13 @@ TEST_CASE("errors: malformed JSON, size, content type, route, id, method") {
   check_problem(c.Post("/api/v1/jobs", std::string(100000, '[') , "application/json"), 400);
   check_problem(c.Post("/api/v1/jobs", std::string((1 << 20) + 10, ' '), "application/json"), 413);
   check_problem(c.Post("/api/v1/jobs", "{}", "text/plain"), 415);
+  {
+    // A chunked body would slip past the size limit; it is refused unread.
+    httplib::Client raw("127.0.0.1", s.port());
+    auto chunked = raw.Post("/api/v1/jobs", {{"Transfer-Encoding", "chunked"}}, "1\r\n{\r\n0\r\n\r\n",
+                            "application/json");
+    if (chunked) check_problem(chunked, 411);
+  }
   check_problem(c.Post("/api/v1/simulate", "{}", "application/x-www-form-urlencoded"), 415);
   check_problem(c.Get("/api/v1/nothing-here"), 404);
   check_problem(c.Get("/no-such-file.html"), 404);

@@ -29,6 +29,7 @@ NAME=otoc-test-$$
 VOLUME=otoc-test-data-$$
 
 T0=$SECONDS
+exec {OUT}>&1 {ERR}>&2
 PASSED=0
 FAILED=0
 WORK=$(mktemp -d /tmp/otoc-docker.XXXXXX)
@@ -44,6 +45,14 @@ pass() { PASSED=$((PASSED + 1)); printf 'PASS: %s\n' "$*"; }
 fail() { FAILED=$((FAILED + 1)); printf 'FAIL: %s\n' "$*"; }
 die()  { fail "$*"; exit 1; }
 abort() { log "stopping: $*"; exit 1; }   # after a check that already counted the failure
+# Long steps run in the background so that a signal reaches the trap at once; the trap
+# passes it on (timeout hands it to its command).
+BG=
+bg_wait() {  # bg_wait LOG command...: runs it with its output in LOG and waits for it
+  local out=$1; shift
+  "$@" >"$out" 2>&1 &
+  BG=$!; wait "$BG"; local rc=$?; BG=; return "$rc"
+}
 check() {  # check "what" command...
   local what=$1; shift
   if "$@"; then pass "$what"; else fail "$what"; return 1; fi
@@ -64,6 +73,8 @@ cleanup() {
   local rc=$?
   trap - EXIT INT TERM
   set +e
+  exec 1>&"$OUT" 2>&"$ERR"   # wherever the script stopped, report on its own output
+  if [[ -n "$BG" ]]; then kill -TERM "$BG" 2>/dev/null; wait "$BG" 2>/dev/null; fi
   if [[ -n "${DOCKER:-}" ]] && "${DOCKER[@]}" info >/dev/null 2>&1; then
     if ((FAILED)) && ((${#CONTAINERS[@]})); then
       for c in "${CONTAINERS[@]}"; do
@@ -191,8 +202,8 @@ build_base_image() {
   eval "$(apt-config shell proxy Acquire::http::Proxy)"
   local rootfs=$WORK/rootfs
   log "debootstrap --variant=minbase bookworm from the machine's mirror (log $WORK/debootstrap.log)"
-  http_proxy=${proxy:-${http_proxy:-}} timeout 900 \
-    debootstrap --variant=minbase bookworm "$rootfs" "$mirror" >"$WORK/debootstrap.log" 2>&1 \
+  http_proxy=${proxy:-${http_proxy:-}} bg_wait "$WORK/debootstrap.log" timeout 900 \
+    debootstrap --variant=minbase bookworm "$rootfs" "$mirror" \
     || { tail -20 "$WORK/debootstrap.log"; return 1; }
   # apt inside the image: the same sources, and the apt settings that reach them
   # (proxy, validity checks), as on this machine.
@@ -271,11 +282,14 @@ fi
 t=$SECONDS
 log "building $IMAGE from docker/Dockerfile (log $WORK/build.log)"
 # Each line of the build log gets the seconds since the build started, for the summary.
-timeout "$BUILD_TIMEOUT" "${DOCKER[@]}" build --network host --force-rm \
+exec {stamp}> >(while IFS= read -r line; do printf '%4d %s\n' "$((SECONDS - t))" "$line"; done >"$WORK/build.log")
+stamp_pid=$!
+bg_wait "/dev/fd/$stamp" timeout "$BUILD_TIMEOUT" "${DOCKER[@]}" build --network host --force-rm \
     --build-arg BASE_IMAGE="$BASE_IMAGE" --build-arg RUN_TESTS="$RUN_TESTS" \
-    -f docker/Dockerfile -t "$IMAGE" . 2>&1 \
-  | while IFS= read -r line; do printf '%4d %s\n' "$((SECONDS - t))" "$line"; done >"$WORK/build.log"
-build_rc=${PIPESTATUS[0]}
+    -f docker/Dockerfile -t "$IMAGE" .
+build_rc=$?
+exec {stamp}>&-
+wait "$stamp_pid" 2>/dev/null
 BUILT_IMAGE=1
 # The slowest steps, and what the unit tests said.
 awk '$2 == "Step" {if (step != "") printf "%5d s  %s\n", $1 - start, step; start = $1; step = substr($0, 6, 90)}

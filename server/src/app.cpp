@@ -3,6 +3,7 @@
 #include <atomic>
 #include <filesystem>
 #include <mutex>
+#include <sstream>
 #include <thread>
 
 #include <httplib.h>
@@ -81,6 +82,22 @@ bool is_api_path(const std::string& path) {
          (path.size() == kApiPrefix.size() || path[kApiPrefix.size()] == '/');
 }
 
+// Removes "br" from Accept-Encoding (see the pre-routing handler).
+void withhold_brotli(httplib::Request& req) {
+  auto it = req.headers.find("Accept-Encoding");
+  if (it == req.headers.end() || it->second.find("br") == std::string::npos) return;
+  std::string kept, token;
+  std::istringstream offers(it->second);
+  while (std::getline(offers, token, ',')) {
+    const auto first = token.find_first_not_of(" \t");
+    if (first == std::string::npos) continue;
+    token = token.substr(first);
+    if (token.substr(0, token.find_first_of(" \t;")) == "br") continue;
+    kept += (kept.empty() ? "" : ", ") + token;
+  }
+  it->second = kept;
+}
+
 bool has_body(const httplib::Request& req) {
   if (req.has_header("Transfer-Encoding")) return true;
   auto len = req.get_header_value("Content-Length");
@@ -154,6 +171,12 @@ struct App::Impl {
 
     http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
       request_start = std::chrono::steady_clock::now();
+      // httplib prefers brotli whenever a client offers it, and at its fixed
+      // quality brotli takes seconds for a megabyte of trajectory JSON
+      // (fig3-v2's 2 MB simulation: 4.5 s, against 0.19 s for gzip), so the
+      // offer is withdrawn before httplib chooses. The request is httplib's
+      // own non-const object, handed to us by const reference.
+      withhold_brotli(const_cast<httplib::Request&>(req));
       // API calls without a body are answered here, before httplib stats a
       // static file of that name and runs its regex routes: this is the
       // polling fast path. Calls with a body need httplib to read it first.

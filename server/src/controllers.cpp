@@ -121,6 +121,7 @@ void Api::register_routes(Router& r) {
   r.add("GET", "/jobs/{id}", bind(&Api::get_job));
   r.add("DELETE", "/jobs/{id}", bind(&Api::delete_job));
   r.add("GET", "/jobs/{id}/result", bind(&Api::get_result));
+  r.add("GET", "/jobs/{id}/spec", bind(&Api::get_spec));
   r.add("GET", "/jobs/{id}/events", bind(&Api::job_events));
   r.add("POST", "/simulate", bind(&Api::simulate));
   r.add("POST", "/regime", bind(&Api::regime));
@@ -196,6 +197,13 @@ void Api::get_result(RequestContext& c) {
   }
   for (const auto& path : exclude) erase_path(doc, path);
   send_json(c.res, doc);
+}
+
+// The spec as it is solved (every default filled in), so a client that did
+// not submit the job can reopen it.
+void Api::get_spec(RequestContext& c) {
+  require_job_id(c.param(0));
+  c.res.set_content(jobs_.spec(c.param(0)), "application/json");
 }
 
 void Api::job_events(RequestContext& c) {

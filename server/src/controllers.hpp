@@ -26,6 +26,7 @@ class Api {
   void list_jobs(RequestContext&);
   void get_job(RequestContext&);
   void get_result(RequestContext&);
+  void get_spec(RequestContext&);
   void job_events(RequestContext&);
   void delete_job(RequestContext&);
   void simulate(RequestContext&);

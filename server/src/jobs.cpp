@@ -283,6 +283,13 @@ std::string JobService::result(const std::string& id) const {
   return *text;
 }
 
+std::string JobService::spec(const std::string& id) const {
+  std::lock_guard lock(mu_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) throw not_found("no job with id '" + id + "'");
+  return it->second->row.spec;
+}
+
 std::pair<Removal, json> JobService::cancel_or_delete(const std::string& id) {
   std::unique_lock lock(mu_);
   auto it = jobs_.find(id);

@@ -66,6 +66,7 @@ class JobService {
   nlohmann::json list(const std::set<std::string>& statuses, std::size_t limit,
                       const std::string& cursor) const;
   std::string result(const std::string& id) const;  // JSON text; throws 404 / 409
+  std::string spec(const std::string& id) const;    // the spec as solved; throws 404
   std::pair<Removal, nlohmann::json> cancel_or_delete(const std::string& id);
 
   // Server-Sent Events. The first call (first = true) yields the current

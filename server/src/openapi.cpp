@@ -126,6 +126,17 @@ const char* kDocument = R"json({
         }
       }
     },
+    "/api/v1/jobs/{id}/spec": {
+      "parameters": [{"$ref": "#/components/parameters/JobId"}],
+      "get": {
+        "operationId": "getJobSpec",
+        "summary": "The job's problem spec as solved, every default filled in.",
+        "responses": {
+          "200": {"description": "SPEC section 5 problem spec", "content": {"application/json": {"schema": {"type": "object"}}}},
+          "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}
+        }
+      }
+    },
     "/api/v1/jobs/{id}/events": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {

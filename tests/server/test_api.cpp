@@ -118,7 +118,7 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
       CHECK(r->status < 400);
     }
   }
-  CHECK(operations == 13);
+  CHECK(operations == 14);
 }
 
 TEST_CASE("api: a second server refuses a data directory or a port that is in use") {
@@ -132,4 +132,27 @@ TEST_CASE("api: a second server refuses a data directory or a port that is in us
   otoc::server::App second(same_port);
   CHECK_THROWS(second.bind());
   CHECK(s.http().Get("/api/v1/health")->status == 200);
+}
+
+TEST_CASE("api: a job's spec as solved; large bodies are never brotli") {
+  TestServer s;
+  const json spec = quick_spec("fig4a", 2);
+  const std::string id = submit(s.http(), spec);
+  const json solved = body_of(s.http().Get(("/api/v1/jobs/" + id + "/spec").c_str()));
+  CHECK(solved["problem"] == "propaganda");
+  CHECK(solved["solver"]["iterations"] == 2);
+  CHECK(solved["solver"]["alpha"] == 0.5);  // defaults filled in
+  CHECK(otoc::codec::to_json(otoc::codec::parse_problem(solved)) == solved);
+  CHECK(s.http().Get("/api/v1/jobs/01ZZZZZZZZZZZZZZZZZZZZZZZZ/spec")->status == 404);
+
+  // Browsers offer br; at httplib's quality it takes seconds per megabyte.
+  s.http().set_decompress(false);
+  auto big = post_json(s.http(), "/api/v1/simulate", {{"preset", "fig3-v2"}},
+                       {{"Accept-Encoding", "gzip, deflate, br"}});
+  REQUIRE(big->status == 200);
+  CHECK(big->get_header_value("Content-Encoding") == "gzip");
+  auto only_br = post_json(s.http(), "/api/v1/simulate", {{"preset", "fig3-v2"}},
+                           {{"Accept-Encoding", "br"}});
+  REQUIRE(only_br->status == 200);
+  CHECK(only_br->get_header_value("Content-Encoding").empty());
 }

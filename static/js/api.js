@@ -40,6 +40,7 @@ export const api = {
   submit: spec => call('POST', 'jobs', spec, { 'Idempotency-Key': randomKey() }),
   job: id => call('GET', `jobs/${encodeURIComponent(id)}`),
   result: id => call('GET', `jobs/${encodeURIComponent(id)}/result`),
+  spec: id => call('GET', `jobs/${encodeURIComponent(id)}/spec`),
   remove: id => call('DELETE', `jobs/${encodeURIComponent(id)}`),
   jobs: ({ status, limit = 50, cursor } = {}) => {
     const q = new URLSearchParams({ limit });

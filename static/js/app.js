@@ -351,7 +351,9 @@ async function openJob(j) {
   let st = j;
   try { st = await api.job(j.id); } catch { /* use the list entry */ }
   const m = memo.get(j.id);
-  const spec = st.spec || m?.spec || null;
+  let spec = st.spec || m?.spec || null;
+  // A job this browser did not submit (curl, a script): ask the server.
+  if (!spec) { try { spec = await api.spec(j.id); } catch { /* reopen without the form */ } }
   state.current = { id: j.id, kind: 'solve', spec, problem: st.problem || spec?.problem, status: st.status, label: m?.label || problemOf(st),
     progress: { K: st.progress?.iterations, k: st.progress?.iteration, J: st.progress?.J, theta: st.progress?.theta }, history: [], result: null };
   if (state.compare?.id === j.id) state.compare = null;

@@ -94,9 +94,7 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>> {
     return lambda.dot(dfdu(z, 0));
   }
   double argmax_u(const State& z, const State& lambda) const {
-    const double phi = switching_function(z, lambda);
-    if (C2 == 0) return phi >= 0 ? u_max : -u_max;
-    return std::clamp(phi / (2 * C2), -u_max, u_max);
+    return incentive_argmax(switching_function(z, lambda), C2, u_max);
   }
 };
 

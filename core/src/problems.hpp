@@ -25,6 +25,13 @@ struct PlainCoordinates {
   static double margin(const State& y) { return std::min(y.minCoeff(), 1 - y.maxCoeff()); }
 };
 
+// argmax over |u| <= u_max of phi u - C2 u^2, the incentive Hamiltonian's u
+// part: bang-bang for C2 = 0 (+u_max where phi = 0), else clamped.
+inline double incentive_argmax(double phi, double C2, double u_max) {
+  if (C2 == 0) return phi >= 0 ? u_max : -u_max;
+  return std::clamp(phi / (2 * C2), -u_max, u_max);
+}
+
 // Incentive (paper eq. 5): the planner shifts one payoff entry by u in [-u_max, u_max].
 struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>> {
   static constexpr int nx = 2;
@@ -67,9 +74,7 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>> {
     return lambda.dot(dfdu(y, 0));
   }
   double argmax_u(const State& y, const State& lambda) const {
-    const double phi = switching_function(y, lambda);
-    if (C2 == 0) return phi >= 0 ? u_max : -u_max;
-    return std::clamp(phi / (2 * C2), -u_max, u_max);
+    return incentive_argmax(switching_function(y, lambda), C2, u_max);
   }
 };
 

@@ -88,14 +88,18 @@ async function startServer() {
   });
 }
 
+// Under CI (CI=true, as .ci/run runs) a missing browser is a broken install
+// step, not a reason to skip: it fails, so a green run cannot hide it.
+const SKIP = process.env.CI === 'true' ? 1 : 77;
+
 async function main() {
   let chromium;
   try {
     ({ chromium } = await import(path.join(HERE, 'node_modules', 'playwright-core', 'index.mjs')));
   } catch {
-    return finish(77, 'e2e_dashboard: SKIP (playwright-core is not installed: run scripts/setup.sh --test)');
+    return finish(SKIP, 'e2e_dashboard: SKIP (playwright-core is not installed: run scripts/setup.sh --test)');
   }
-  if (!fs.existsSync(CHROMIUM)) return finish(77, `e2e_dashboard: SKIP (no browser at ${CHROMIUM}: run scripts/setup.sh --test)`);
+  if (!fs.existsSync(CHROMIUM)) return finish(SKIP, `e2e_dashboard: SKIP (no browser at ${CHROMIUM}: run scripts/setup.sh --test)`);
   fs.mkdirSync(ARTIFACTS, { recursive: true });
 
   const base = opt.url ? opt.url.replace(/\/?$/, '/') : await startServer();

@@ -7,6 +7,7 @@
 export const PROBLEMS = ['incentive', 'propaganda', 'awareness'];
 export const TARGETS = ['R0', 'S0', 'T0', 'P0', 'R1', 'S1', 'T1', 'P1'];
 export const GUESSES = ['zero', 'constant', 'sign_feedback', 'values'];
+const COORDINATES = ['auto', 'plain', 'logit'];
 
 const payoff = (m, defs) => ['R', 'S', 'T', 'P'].map((e, i) => ({
   ptr: `/game/${m}/${i}`, label: `${e}${m[1]}`, def: defs && defs[i],
@@ -65,6 +66,8 @@ export const GROUPS = [
       { ptr: '/solver/beta', label: 'β (Armijo)', def: 0.5 },
       { ptr: '/solver/theta_tolerance', label: '|Θ| tolerance', def: 0, hint: 'stop when |Θ| ≤ this' },
       { ptr: '/solver/max_backtracks', label: 'Armijo limit', def: 50, integer: true, hint: 'trials per step' },
+      { ptr: '/solver/coordinates', label: 'Coordinates', type: 'select', options: COORDINATES, def: 'auto',
+        hint: 'auto: plain, or logit x, n near a corner' },
     ],
   },
   {

@@ -49,18 +49,12 @@ struct LogitCoordinates {
   }
 };
 
-struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>> {
+struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>>, IncentiveParameters {
   static constexpr int nx = 2;
   using State = Eigen::Matrix<double, 2, 1>;
   using Jacobian = Eigen::Matrix<double, 2, 2>;
 
-  GameTerms terms;
-  ControlGain gain;
-  double theta, inv_eps, C1, C2, u_max;
-
-  IncentiveLogit(const ProblemSpec& s)
-      : terms(s.game), gain(s.target), theta(s.game.theta), inv_eps(1 / s.game.epsilon),
-        C1(s.C1), C2(s.C2), u_max(s.u_max) {}
+  using IncentiveParameters::IncentiveParameters;
 
   State f(const State& z, double u) const {
     const LogitPoint p(z);
@@ -88,7 +82,7 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>> {
     const LogitPoint p(z);
     return {0, 2 * C1 * p.n * p.sn()};
   }
-  double dLdu(const State&, double u) const { return -2 * C2 * u; }
+  double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
   // lambda_xi w / epsilon, the same number as lambda_x x(1-x) w / epsilon.
   double switching_function(const State& z, const State& lambda) const {
     return lambda.dot(dfdu(z, 0));
@@ -99,17 +93,12 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>> {
 };
 
 // What the two opinion problems share, in (xi, eta, o).
-struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>> {
+struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParameters {
   static constexpr int nx = 3;
   using State = Eigen::Matrix<double, 3, 1>;
   using Jacobian = Eigen::Matrix<double, 3, 3>;
 
-  GameTerms terms;
-  double theta, gamma, inv_eps, C1, C2;
-
-  OpinionLogitBase(const ProblemSpec& s)
-      : terms(s.game), theta(s.game.theta), gamma(s.game.gamma), inv_eps(1 / s.game.epsilon),
-        C1(s.C1), C2(s.C2) {}
+  using OpinionParameters::OpinionParameters;
 
   void fill_xn(const LogitPoint& p, double o, State& out) const {
     out[0] = terms.g(p.x, p.cx, o) * inv_eps;
@@ -129,7 +118,7 @@ struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>> {
     const LogitPoint p(z);
     return {0, C1 * p.n * p.sn(), 0};
   }
-  double dLdu(const State&, double u) const { return -C2 * u; }
+  double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
 };
 
 struct PropagandaLogit : OpinionLogitBase {

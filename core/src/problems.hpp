@@ -32,19 +32,36 @@ inline double incentive_argmax(double phi, double C2, double u_max) {
   return std::clamp(phi / (2 * C2), -u_max, u_max);
 }
 
-// Incentive (paper eq. 5): the planner shifts one payoff entry by u in [-u_max, u_max].
-struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>> {
-  static constexpr int nx = 2;
-  using State = Eigen::Matrix<double, 2, 1>;
-  using Jacobian = Eigen::Matrix<double, 2, 2>;
-
+// The incentive problem's parameters, in whichever coordinates it is solved.
+struct IncentiveParameters {
   GameTerms terms;
   ControlGain gain;
   double theta, inv_eps, C1, C2, u_max;
 
-  IncentiveProblem(const ProblemSpec& s)
+  explicit IncentiveParameters(const ProblemSpec& s)
       : terms(s.game), gain(s.target), theta(s.game.theta), inv_eps(1 / s.game.epsilon),
         C1(s.C1), C2(s.C2), u_max(s.u_max) {}
+  double dLdu(double u) const { return -2 * C2 * u; }
+};
+
+// The opinion problems' parameters (paper eq. 8), in either coordinates.
+struct OpinionParameters {
+  GameTerms terms;
+  double theta, gamma, inv_eps, C1, C2;
+
+  explicit OpinionParameters(const ProblemSpec& s)
+      : terms(s.game), theta(s.game.theta), gamma(s.game.gamma), inv_eps(1 / s.game.epsilon),
+        C1(s.C1), C2(s.C2) {}
+  double dLdu(double u) const { return -C2 * u; }
+};
+
+// Incentive (paper eq. 5): the planner shifts one payoff entry by u in [-u_max, u_max].
+struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, IncentiveParameters {
+  static constexpr int nx = 2;
+  using State = Eigen::Matrix<double, 2, 1>;
+  using Jacobian = Eigen::Matrix<double, 2, 2>;
+
+  using IncentiveParameters::IncentiveParameters;
 
   State f(const State& y, double u) const {
     const double x = y[0], n = y[1];
@@ -67,7 +84,7 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>> {
   }
   double L(const State& y, double u) const { return C1 * y[1] * y[1] - C2 * u * u; }
   State dLdy(const State& y, double) const { return {0, 2 * C1 * y[1]}; }
-  double dLdu(const State&, double u) const { return -2 * C2 * u; }
+  double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
 
   // phi = dH/du at u = 0; H is linear (C2 = 0) or concave (C2 > 0) in u.
   double switching_function(const State& y, const State& lambda) const {
@@ -80,17 +97,12 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>> {
 
 // What the two opinion problems share (paper eq. 8): x responds to opinion o,
 // o relaxes towards n at rate gamma; L = (C1 n^2 - C2 u^2)/2.
-struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>> {
+struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParameters {
   static constexpr int nx = 3;
   using State = Eigen::Matrix<double, 3, 1>;
   using Jacobian = Eigen::Matrix<double, 3, 3>;
 
-  GameTerms terms;
-  double theta, gamma, inv_eps, C1, C2;
-
-  OpinionBase(const ProblemSpec& s)
-      : terms(s.game), theta(s.game.theta), gamma(s.game.gamma), inv_eps(1 / s.game.epsilon),
-        C1(s.C1), C2(s.C2) {}
+  using OpinionParameters::OpinionParameters;
 
   // The (x, n) rows, identical in both problems.
   void fill_xn(const State& y, State& out) const {
@@ -108,7 +120,7 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>> {
   }
   double L(const State& y, double u) const { return 0.5 * (C1 * y[1] * y[1] - C2 * u * u); }
   State dLdy(const State& y, double) const { return {0, C1 * y[1], 0}; }
-  double dLdu(const State&, double u) const { return -C2 * u; }
+  double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
 };
 
 // Propaganda (paper eq. 9): u pushes opinion directly, o' = -gamma(o-n) + o(1-o)u, u free.

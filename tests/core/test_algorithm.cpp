@@ -155,7 +155,7 @@ TEST_CASE("stop reasons: tolerance and a stalled line search") {
   CHECK(s.J == s.history.back().J);
 }
 
-TEST_CASE("initial guesses: values of zero equal the zero guess; constant; sign feedback") {
+TEST_CASE("initial guesses: values of zero equal the zero guess, constant, sign feedback") {
   ProblemSpec spec = preset_spec("fig2a");
   spec.solver.iterations = 2;
   const SolveResult zero = solve(spec);
@@ -261,7 +261,7 @@ TEST_CASE("auto coordinates: a long OTOC horizon falls back to logit, never NaN"
   }
 }
 
-TEST_CASE("a stiff problem says so; the paper presets are far from stiff") {
+TEST_CASE("a stiff problem says so, and the paper presets are far from stiff") {
   for (const auto& name : test::solve_preset_names()) {
     CAPTURE(name);
     CHECK(solve(preset_spec(name)).warnings.empty());  // max ||df/dy|| dt is 0.08 (fig5b)

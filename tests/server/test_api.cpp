@@ -134,7 +134,7 @@ TEST_CASE("api: a second server refuses a data directory or a port that is in us
   CHECK(s.http().Get("/api/v1/health")->status == 200);
 }
 
-TEST_CASE("api: a job's spec as solved; large bodies are never brotli") {
+TEST_CASE("api: a job's spec as solved, and large bodies are never brotli") {
   TestServer s;
   const json spec = quick_spec("fig4a", 2);
   const std::string id = submit(s.http(), spec);

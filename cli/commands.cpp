@@ -27,22 +27,22 @@ struct Output {
   void print(const json& j) const { std::cout << (pretty ? j.dump(2) : j.dump()) << "\n"; }
 };
 
-// Parses "FILE|- [--pretty]"; returns the file argument.
-std::string file_and_output(const Args& args, Output& out, std::vector<std::string> extra_flags,
-                            std::vector<bool*> extra_values) {
+// Parses "FILE|- [--pretty]" (and "--progress" where `progress` is given);
+// returns the file argument.
+std::string file_argument(const Args& args, Output& out, bool* progress = nullptr) {
   std::string file;
   for (const auto& a : args) {
     if (a == "--pretty") {
       out.pretty = true;
-      continue;
+    } else if (progress && a == "--progress") {
+      *progress = true;
+    } else if (a.size() > 1 && a[0] == '-') {
+      throw UsageError("unknown option '" + a + "'");
+    } else if (!file.empty()) {
+      throw UsageError("expected one FILE, got '" + file + "' and '" + a + "'");
+    } else {
+      file = a;
     }
-    bool matched = false;
-    for (std::size_t i = 0; i < extra_flags.size(); ++i)
-      if (a == extra_flags[i]) *extra_values[i] = matched = true;
-    if (matched) continue;
-    if (a.size() > 1 && a[0] == '-') throw UsageError("unknown option '" + a + "'");
-    if (!file.empty()) throw UsageError("expected one FILE, got '" + file + "' and '" + a + "'");
-    file = a;
   }
   if (file.empty()) throw UsageError("missing FILE (use - for standard input)");
   return file;
@@ -98,7 +98,7 @@ with the spec as solved (every default filled in) under "spec".
     return 0;
   Output out;
   bool progress = false;
-  const ProblemSpec spec = codec::parse_problem(read_json(file_and_output(args, out, {"--progress"}, {&progress})));
+  const ProblemSpec spec = codec::parse_problem(read_json(file_argument(args, out, &progress)));
   SolveHooks hooks;
   if (progress)
     hooks.on_iteration = [](const IterationRecord& r) {
@@ -123,7 +123,7 @@ trajectory on the grid t_i = i*dt with the game's regime.
 )"))
     return 0;
   Output out;
-  const SimulationSpec spec = codec::parse_simulation(read_json(file_and_output(args, out, {}, {})));
+  const SimulationSpec spec = codec::parse_simulation(read_json(file_argument(args, out)));
   json j = codec::to_json(simulate(spec));
   j["spec"] = codec::to_json(spec);
   out.print(j);

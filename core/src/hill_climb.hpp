@@ -57,7 +57,6 @@ std::vector<double> initial_guess(const ProblemSpec& spec, Passes<Problem>& pass
 }
 
 // Everything the iteration loop produces, before it is turned into a result.
-template <class Problem>
 struct ClimbOutcome {
   SolveStatus status = SolveStatus::iterations;
   std::vector<IterationRecord> history;
@@ -68,7 +67,7 @@ struct ClimbOutcome {
 // Runs Algorithm 1; on return `passes` holds the forward and backward pass of
 // the returned control.
 template <class Problem>
-ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
+ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec,
                             std::vector<double> u, const SolveHooks& hooks, bool guard) {
   using State = typename Problem::State;
   const long N = passes.intervals();
@@ -76,7 +75,7 @@ ClimbOutcome<Problem> climb(Passes<Problem>& passes, const ProblemSpec& spec,
   const ArmijoParams armijo_params{spec.solver.alpha, spec.solver.beta,
                                    spec.solver.max_backtracks};
 
-  ClimbOutcome<Problem> out;
+  ClimbOutcome out;
   // Trials run kLanes at a time (see Passes::forward_trials), each into its
   // own grid. Measured on fig2a and fig5a (min of 8, real-time priority):
   // 1 lane 154/197 ms, 2 lanes 110/154, 4 lanes 90/131, 6 lanes 95/136,

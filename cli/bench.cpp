@@ -80,7 +80,7 @@ same discretisation. Exits 1 if any J is more than 0.5% from the published one.
   std::printf("\nall six: %.0f ms here against %.0f s of MATLAB in the paper (%.0fx)\n", total_ms,
               total_paper, 1000 * total_paper / total_ms);
   std::printf("%s\n", all_close ? "every J is within 0.5% of the published value"
-                                 : "SOME J IS MORE THAN 0.5% FROM THE PUBLISHED VALUE");
+                                : "SOME J IS MORE THAN 0.5% FROM THE PUBLISHED VALUE");
   return all_close ? 0 : 1;
 }
 

@@ -150,12 +150,18 @@ simulation spec. Defaults: A1 = 3,1,6,2, theta = 0.5, epsilon = 1.
       have_flags = true;
       return args[++i];
     };
-    if (a == "--A0") game.A0 = parse_payoffs(a, value()), have_A0 = true;
-    else if (a == "--A1") game.A1 = parse_payoffs(a, value());
-    else if (a == "--theta") game.theta = parse_number(a, value());
-    else if (a == "--epsilon") game.epsilon = parse_number(a, value());
-    else if (a.size() > 1 && a[0] == '-') throw UsageError("unknown option '" + a + "'");
-    else file = a;
+    if (a == "--A0")
+      game.A0 = parse_payoffs(a, value()), have_A0 = true;
+    else if (a == "--A1")
+      game.A1 = parse_payoffs(a, value());
+    else if (a == "--theta")
+      game.theta = parse_number(a, value());
+    else if (a == "--epsilon")
+      game.epsilon = parse_number(a, value());
+    else if (a.size() > 1 && a[0] == '-')
+      throw UsageError("unknown option '" + a + "'");
+    else
+      file = a;
   }
   if (have_flags && !file.empty()) throw UsageError("give either FILE or --A0 ..., not both");
   if (have_flags) {

@@ -10,7 +10,8 @@
 
 namespace {
 
-constexpr const char* kUsage = R"(otoc - optimal control of evolutionary games with environmental feedback
+constexpr const char* kUsage =
+    R"(otoc - optimal control of evolutionary games with environmental feedback
 
 usage: otoc COMMAND [ARGS]
 
@@ -32,8 +33,8 @@ Run 'otoc COMMAND --help' for a command's options. Exit status: 0 success,
 int main(int argc, char** argv) {
   using namespace otoc::cli;
   const std::map<std::string, int (*)(const Args&)> commands = {
-      {"solve", cmd_solve},         {"simulate", cmd_simulate}, {"regime", cmd_regime},
-      {"presets", cmd_presets},     {"preset", cmd_preset},     {"reproduce", cmd_reproduce},
+      {"solve", cmd_solve},     {"simulate", cmd_simulate}, {"regime", cmd_regime},
+      {"presets", cmd_presets}, {"preset", cmd_preset},     {"reproduce", cmd_reproduce},
       {"bench", cmd_bench}};
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h" ||
       std::string(argv[1]) == "help") {

@@ -9,7 +9,7 @@ packages=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev
           libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev
           curl ca-certificates)
 if [[ "${1:-}" == "--test" ]]; then
-  packages+=(chromium)
+  packages+=(chromium clang-format)
 fi
 # Node.js may come from elsewhere than Debian (with its own npm, which
 # Debian's npm package conflicts with): ask for the commands, not packages.

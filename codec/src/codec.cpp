@@ -28,8 +28,10 @@ void read_game(Reader game, Game& g) {
 void read_initial(Reader in, InitialState& s, bool opinion, const char* owner) {
   in.number("x", s.x, true);
   in.number("n", s.n, true);
-  if (opinion) in.number("o", s.o, true);
-  else in.forbid("o", std::string("the ") + owner + " has no opinion state o");
+  if (opinion)
+    in.number("o", s.o, true);
+  else
+    in.forbid("o", std::string("the ") + owner + " has no opinion state o");
   in.finish();
 }
 
@@ -50,7 +52,9 @@ void merge_and_throw(std::vector<FieldError> parse_errors, std::vector<FieldErro
 json payoffs_json(const Payoffs& p) { return json::array({p.R, p.S, p.T, p.P}); }
 
 json game_json(const Game& g, bool opinion) {
-  json j = {{"A0", payoffs_json(g.A0)}, {"A1", payoffs_json(g.A1)}, {"theta", g.theta},
+  json j = {{"A0", payoffs_json(g.A0)},
+            {"A1", payoffs_json(g.A1)},
+            {"theta", g.theta},
             {"epsilon", g.epsilon}};
   if (opinion) j["gamma"] = g.gamma;
   return j;
@@ -96,9 +100,10 @@ ProblemSpec parse_problem(const json& doc) {
 
   Reader control = root.object("control");
   if (opinion) {
-    const std::string why = s.problem == ProblemKind::propaganda
-                                ? "applies to the incentive problem only; propaganda controls are unbounded"
-                                : "applies to the incentive problem only; awareness controls are any u >= 0";
+    const std::string why =
+        s.problem == ProblemKind::propaganda
+            ? "applies to the incentive problem only; propaganda controls are unbounded"
+            : "applies to the incentive problem only; awareness controls are any u >= 0";
     control.forbid("u_max", why);
     control.forbid("target", why);
   } else {
@@ -115,16 +120,21 @@ ProblemSpec parse_problem(const json& doc) {
   solver.number("beta", o.beta);
   solver.number("theta_tolerance", o.theta_tolerance);
   solver.integer("max_backtracks", o.max_backtracks);
-  if (int c = solver.choice("coordinates", kCoordinates); c >= 0) o.coordinates = static_cast<Coordinates>(c);
+  if (int c = solver.choice("coordinates", kCoordinates); c >= 0)
+    o.coordinates = static_cast<Coordinates>(c);
   Reader guess = solver.object("initial_guess");
   if (guess.present()) {
     const int kind = guess.choice("type", kGuesses, true);
     if (kind >= 0) o.initial_guess.kind = static_cast<GuessKind>(kind);
     const GuessKind k = o.initial_guess.kind;
-    if (k == GuessKind::constant) guess.number("value", o.initial_guess.value, true);
-    else guess.forbid("value", "only the \"constant\" initial guess takes a value");
-    if (k == GuessKind::values) guess.numbers("values", o.initial_guess.values, true);
-    else guess.forbid("values", "only the \"values\" initial guess takes values");
+    if (k == GuessKind::constant)
+      guess.number("value", o.initial_guess.value, true);
+    else
+      guess.forbid("value", "only the \"constant\" initial guess takes a value");
+    if (k == GuessKind::values)
+      guess.numbers("values", o.initial_guess.values, true);
+    else
+      guess.forbid("values", "only the \"values\" initial guess takes values");
   }
   guess.finish();
   solver.finish();
@@ -157,7 +167,8 @@ SimulationSpec parse_simulation(const json& doc) {
     if (int p = control.choice("problem", kProblems, true); p >= 0)
       fc.problem = static_cast<ProblemKind>(p);
     if (fc.problem == ProblemKind::incentive) {
-      if (int t = control.choice("target", kTargets); t >= 0) fc.target = static_cast<PayoffEntry>(t);
+      if (int t = control.choice("target", kTargets); t >= 0)
+        fc.target = static_cast<PayoffEntry>(t);
     } else {
       control.forbid("target", "applies to incentive controls only");
     }
@@ -186,24 +197,25 @@ Game parse_regime(const json& doc) {
 json to_json(const ProblemSpec& s) {
   const bool opinion = model_of(s.problem) == ModelKind::opinion;
   json guess = {{"type", name(s.solver.initial_guess.kind)}};
-  if (s.solver.initial_guess.kind == GuessKind::constant) guess["value"] = s.solver.initial_guess.value;
-  if (s.solver.initial_guess.kind == GuessKind::values) guess["values"] = s.solver.initial_guess.values;
-  json j = {
-      {"problem", name(s.problem)},
-      {"game", game_json(s.game, opinion)},
-      {"initial", initial_json(s.initial, opinion)},
-      {"horizon", s.horizon},
-      {"objective", {{"C1", s.C1}, {"C2", s.C2}}},
-      {"solver",
-       {{"iterations", s.solver.iterations},
-        {"dt", s.solver.dt},
-        {"alpha", s.solver.alpha},
-        {"beta", s.solver.beta},
-        {"theta_tolerance", s.solver.theta_tolerance},
-        {"max_backtracks", s.solver.max_backtracks},
-        {"coordinates", name(s.solver.coordinates)},
-        {"initial_guess", guess}}},
-      {"after_horizon", s.after_horizon}};
+  if (s.solver.initial_guess.kind == GuessKind::constant)
+    guess["value"] = s.solver.initial_guess.value;
+  if (s.solver.initial_guess.kind == GuessKind::values)
+    guess["values"] = s.solver.initial_guess.values;
+  json j = {{"problem", name(s.problem)},
+            {"game", game_json(s.game, opinion)},
+            {"initial", initial_json(s.initial, opinion)},
+            {"horizon", s.horizon},
+            {"objective", {{"C1", s.C1}, {"C2", s.C2}}},
+            {"solver",
+             {{"iterations", s.solver.iterations},
+              {"dt", s.solver.dt},
+              {"alpha", s.solver.alpha},
+              {"beta", s.solver.beta},
+              {"theta_tolerance", s.solver.theta_tolerance},
+              {"max_backtracks", s.solver.max_backtracks},
+              {"coordinates", name(s.solver.coordinates)},
+              {"initial_guess", guess}}},
+            {"after_horizon", s.after_horizon}};
   if (!opinion) j["control"] = {{"u_max", s.u_max}, {"target", name(s.target)}};
   return j;
 }
@@ -217,7 +229,8 @@ json to_json(const SimulationSpec& s) {
             {"dt", s.dt}};
   if (s.control) {
     j["control"] = {{"problem", name(s.control->problem)}, {"values", s.control->values}};
-    if (s.control->problem == ProblemKind::incentive) j["control"]["target"] = name(s.control->target);
+    if (s.control->problem == ProblemKind::incentive)
+      j["control"]["target"] = name(s.control->target);
   }
   return j;
 }
@@ -266,9 +279,9 @@ json to_json(const Regime& r) {
                        {{{"re", p.eigenvalues[0].re}, {"im", p.eigenvalues[0].im}},
                         {{"re", p.eigenvalues[1].re}, {"im", p.eigenvalues[1].im}}}}});
   }
-  json j = {{"label", r.label}, {"outcome", r.outcome}, {"a0", r.a0}, {"b0", r.b0},
-            {"G0", r.G0},       {"G1", r.G1},           {"Delta", r.delta},
-            {"fixed_points", points}};
+  json j = {
+      {"label", r.label}, {"outcome", r.outcome}, {"a0", r.a0},       {"b0", r.b0},
+      {"G0", r.G0},       {"G1", r.G1},           {"Delta", r.delta}, {"fixed_points", points}};
   if (r.rho) j["rho"] = *r.rho;
   return j;
 }

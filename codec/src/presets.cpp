@@ -7,8 +7,8 @@ using nlohmann::json;
 
 Preset solve_preset(std::string name, std::string description, json spec, double J, double theta,
                     double seconds, double independent_J) {
-  return {std::move(name), "solve", std::move(description), std::move(spec), J, theta, seconds,
-          independent_J};
+  return {std::move(name), "solve", std::move(description), std::move(spec), J,
+          theta,           seconds, independent_J};
 }
 
 Preset opinion_comparison(std::string name, const char* label, json A0) {
@@ -35,8 +35,13 @@ json incentive_fig2(int iterations, json guess) {
           {"horizon", 100},
           {"objective", {{"C1", 1}, {"C2", 0}}},
           {"control", {{"u_max", 1}, {"target", "R0"}}},
-          {"solver", {{"iterations", iterations}, {"dt", 0.01}, {"alpha", 0.5}, {"beta", 0.5},
-                      {"coordinates", "plain"}, {"initial_guess", std::move(guess)}}}};
+          {"solver",
+           {{"iterations", iterations},
+            {"dt", 0.01},
+            {"alpha", 0.5},
+            {"beta", 0.5},
+            {"coordinates", "plain"},
+            {"initial_guess", std::move(guess)}}}};
 }
 
 json opinion_fig(const char* problem, json A0, json initial, double C2, int iterations) {
@@ -45,8 +50,13 @@ json opinion_fig(const char* problem, json A0, json initial, double C2, int iter
           {"initial", std::move(initial)},
           {"horizon", 50},
           {"objective", {{"C1", 1}, {"C2", C2}}},
-          {"solver", {{"iterations", iterations}, {"dt", 0.01}, {"alpha", 0.5}, {"beta", 0.5},
-                      {"coordinates", "plain"}, {"initial_guess", {{"type", "zero"}}}}},
+          {"solver",
+           {{"iterations", iterations},
+            {"dt", 0.01},
+            {"alpha", 0.5},
+            {"beta", 0.5},
+            {"coordinates", "plain"},
+            {"initial_guess", {{"type", "zero"}}}}},
           {"after_horizon", 50}};
 }
 
@@ -56,16 +66,18 @@ std::vector<Preset> make_presets() {
   return {
       solve_preset("fig2a", "Figure 2a: incentive control in regime V2, u_0 = 0, 40 iterations",
                    incentive_fig2(40, {{"type", "zero"}}), 25.6359, -0.0033, 485, 25.6349),
-      solve_preset("fig2b",
-                   "Figure 2b: incentive control in regime V2, u_0 = sgn(x - x_c), 20 iterations",
-                   incentive_fig2(20, {{"type", "sign_feedback"}}), 29.9707, -1.95e-5, 103, 29.9685),
+      solve_preset(
+          "fig2b", "Figure 2b: incentive control in regime V2, u_0 = sgn(x - x_c), 20 iterations",
+          incentive_fig2(20, {{"type", "sign_feedback"}}), 29.9707, -1.95e-5, 103, 29.9685),
       solve_preset("fig4a", "Figure 4a: propaganda in regime V2, C2 = 1, 20 iterations",
                    opinion_fig("propaganda", v2, start, 1, 20), 8.629, -0.0048, 69.938, 8.6295),
       solve_preset("fig4b", "Figure 4b: propaganda in regime V2, cheap control C2 = 0.001",
-                   opinion_fig("propaganda", v2, start, 0.001, 20), 22.22, -0.023, 257.197, 22.2288),
+                   opinion_fig("propaganda", v2, start, 0.001, 20), 22.22, -0.023, 257.197,
+                   22.2288),
       solve_preset("fig5a", "Figure 5a: awareness in regime V2, C2 = 0.001, 80 iterations",
                    opinion_fig("awareness", v2, start, 0.001, 80), 6.894, -0.0001, 313.2, 6.8911),
-      solve_preset("fig5b", "Figure 5b: awareness in regime OTOC, C2 = 0.001, (x, n, o) = (.5, .8, .8)",
+      solve_preset("fig5b",
+                   "Figure 5b: awareness in regime OTOC, C2 = 0.001, (x, n, o) = (.5, .8, .8)",
                    opinion_fig("awareness", otoc, {{"x", 0.5}, {"n", 0.8}, {"o", 0.8}}, 0.001, 20),
                    10.24, -3.271e-6, 51.87, 10.2475),
       opinion_comparison("fig3-toc1", "TOC1", {5, 2, 3, 3}),

@@ -7,9 +7,12 @@ namespace otoc::codec::detail {
 std::string pointer_token(const std::string& key) {
   std::string out;
   for (char c : key) {
-    if (c == '~') out += "~0";
-    else if (c == '/') out += "~1";
-    else out += c;
+    if (c == '~')
+      out += "~0";
+    else if (c == '/')
+      out += "~1";
+    else
+      out += c;
   }
   return out;
 }
@@ -68,7 +71,8 @@ void Reader::payoffs(const char* key, Payoffs& out, bool required) {
     return error(child(key), "must be an array of four numbers [R, S, T, P]");
   double p[4];
   for (std::size_t i = 0; i < 4; ++i) {
-    if (!(*v)[i].is_number()) return error(child(key) + "/" + std::to_string(i), "must be a number");
+    if (!(*v)[i].is_number())
+      return error(child(key) + "/" + std::to_string(i), "must be a number");
     p[i] = (*v)[i].get<double>();
   }
   out = {p[0], p[1], p[2], p[3]};
@@ -84,7 +88,8 @@ void Reader::numbers(const char* key, std::vector<double>& out, bool required) {
   out.clear();
   out.reserve(v->size());
   for (std::size_t i = 0; i < v->size(); ++i) {
-    if (!(*v)[i].is_number()) return error(child(key) + "/" + std::to_string(i), "must be a number");
+    if (!(*v)[i].is_number())
+      return error(child(key) + "/" + std::to_string(i), "must be a number");
     out.push_back((*v)[i].get<double>());
   }
 }

@@ -67,13 +67,12 @@ struct ClimbOutcome {
 // Runs Algorithm 1; on return `passes` holds the forward and backward pass of
 // the returned control.
 template <class Problem>
-ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec,
-                            std::vector<double> u, const SolveHooks& hooks, bool guard) {
+ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector<double> u,
+                   const SolveHooks& hooks, bool guard) {
   using State = typename Problem::State;
   const long N = passes.intervals();
   const int K = spec.solver.iterations;
-  const ArmijoParams armijo_params{spec.solver.alpha, spec.solver.beta,
-                                   spec.solver.max_backtracks};
+  const ArmijoParams armijo_params{spec.solver.alpha, spec.solver.beta, spec.solver.max_backtracks};
 
   ClimbOutcome out;
   // Trials run kLanes at a time (see Passes::forward_trials), each into its
@@ -97,17 +96,19 @@ ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec,
   for (int k = 0;; ++k) {
     if constexpr (!Problem::logit) {
       if (guard && passes.margin() < kCornerMargin)
-        throw PlainCoordinatesFailed{"the trajectory came within 1e-13 of a corner of the state box"};
+        throw PlainCoordinatesFailed{
+            "the trajectory came within 1e-13 of a corner of the state box"};
     }
     passes.backward(u);
     ++out.backward_passes;
     const double theta = passes.direction(u, u_star);
     if (!std::isfinite(theta)) {
       if (guard) throw PlainCoordinatesFailed{"the costate overflowed"};
-      throw InvalidSpec("/solver/coordinates",
-                        std::string("the costate overflows in ") + (Problem::logit ? "logit" : "plain") +
-                            " coordinates at iteration " + std::to_string(k) +
-                            (Problem::logit ? "; shorten the horizon" : "; use \"logit\" or \"auto\""));
+      throw InvalidSpec(
+          "/solver/coordinates",
+          std::string("the costate overflows in ") + (Problem::logit ? "logit" : "plain") +
+              " coordinates at iteration " + std::to_string(k) +
+              (Problem::logit ? "; shorten the horizon" : "; use \"logit\" or \"auto\""));
     }
     IterationRecord record{k, K, J, theta, std::nullopt, 0};
 
@@ -116,16 +117,28 @@ ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec,
       out.history.push_back(record);
       if (hooks.on_iteration) hooks.on_iteration(record);
     };
-    if (k == K) { finish(SolveStatus::iterations); break; }
-    if (std::abs(theta) <= spec.solver.theta_tolerance) { finish(SolveStatus::tolerance); break; }
-    if (hooks.cancel_requested && hooks.cancel_requested()) { finish(SolveStatus::cancelled); break; }
+    if (k == K) {
+      finish(SolveStatus::iterations);
+      break;
+    }
+    if (std::abs(theta) <= spec.solver.theta_tolerance) {
+      finish(SolveStatus::tolerance);
+      break;
+    }
+    if (hooks.cancel_requested && hooks.cancel_requested()) {
+      finish(SolveStatus::cancelled);
+      break;
+    }
 
     const auto accepted = armijo_batched<kLanes>(
         J, theta, armijo_params, [&](const std::array<double, kLanes>& steps, int) {
           out.forward_passes += kLanes;
           return passes.template forward_trials<kLanes>(u, u_star, steps, grid_ptrs);
         });
-    if (!accepted) { finish(SolveStatus::line_search_stalled); break; }
+    if (!accepted) {
+      finish(SolveStatus::line_search_stalled);
+      break;
+    }
 
     // Take the accepted trial: its control, and its forward pass, still in its grid.
     const double step = accepted->step;

@@ -15,9 +15,9 @@ struct ArmijoParams {
 };
 
 struct ArmijoStep {
-  double step;    // beta^l
+  double step;     // beta^l
   int backtracks;  // l
-  double J;       // J of the accepted trial
+  double J;        // J of the accepted trial
 };
 
 // Accepts the smallest l whose trial u + beta^l (u* - u) is finite and gains

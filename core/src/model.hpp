@@ -27,9 +27,9 @@ struct GameTerms {
 // dg/du when the control shifts one payoff entry by u (SPEC §2.1), written as
 // sign * (n or 1-n) * (x or 1-x) so that its partial derivatives follow at once.
 struct ControlGain {
-  double sign;   // +1 for R and S (they raise the C payoff), -1 for T and P
-  bool uses_n;   // entries of A1 are weighted by n, entries of A0 by 1-n
-  bool uses_x;   // entries of the C column (R, T) meet cooperators, weight x
+  double sign;  // +1 for R and S (they raise the C payoff), -1 for T and P
+  bool uses_n;  // entries of A1 are weighted by n, entries of A0 by 1-n
+  bool uses_x;  // entries of the C column (R, T) meet cooperators, weight x
 
   explicit ControlGain(PayoffEntry e)
       : sign(e == PayoffEntry::R0 || e == PayoffEntry::S0 || e == PayoffEntry::R1 ||

@@ -23,8 +23,12 @@ class Passes {
   using State = typename Problem::State;
 
   Passes(const Problem& problem, const State& y0, double dt, long intervals)
-      : p_(problem), y0_(y0), dt_(dt), N_(intervals),
-        half_grid_(2 * intervals + 1), lambda_(intervals + 1) {}
+      : p_(problem),
+        y0_(y0),
+        dt_(dt),
+        N_(intervals),
+        half_grid_(2 * intervals + 1),
+        lambda_(intervals + 1) {}
 
   long intervals() const { return N_; }
   double dt() const { return dt_; }
@@ -59,15 +63,15 @@ class Passes {
   std::array<double, B> forward_trials(std::span<const double> u, std::span<const double> u_star,
                                        const std::array<double, B>& steps,
                                        std::array<std::vector<State>*, B> outs) const {
-    return integrate<B>(outs, [&](long i, int b, const State&) {
-      return u[i] + steps[b] * (u_star[i] - u[i]);
-    });
+    return integrate<B>(
+        outs, [&](long i, int b, const State&) { return u[i] + steps[b] * (u_star[i] - u[i]); });
   }
 
   // Closed loop: the control of interval i is law(i, y(t_i)), written to u[i].
   template <class Law>
   double forward_closed_loop(std::span<double> u, Law&& law) {
-    return integrate<1>({&half_grid_}, [&](long i, int, const State& y) { return u[i] = law(i, y); })[0];
+    return integrate<1>({&half_grid_},
+                        [&](long i, int, const State& y) { return u[i] = law(i, y); })[0];
   }
 
   // Costate backward along the last forward pass under `u`; lambda(T) = 0.
@@ -109,12 +113,12 @@ class Passes {
   }
 
  private:
-
   // B lanes of the forward integration; lane b's control on interval i is
   // control_of(i, b, y_b(t_i)). A lane that leaves the box gets J = NaN; the
   // pass ends early once every lane has.
   template <int B, class ControlOf>
-  std::array<double, B> integrate(std::array<std::vector<State>*, B> outs, ControlOf&& control_of) const {
+  std::array<double, B> integrate(std::array<std::vector<State>*, B> outs,
+                                  ControlOf&& control_of) const {
     const double h = 0.5 * dt_;
     std::array<State, B> y;
     std::array<double, B> J{}, u{};

@@ -39,8 +39,13 @@ struct IncentiveParameters {
   double theta, inv_eps, C1, C2, u_max;
 
   explicit IncentiveParameters(const ProblemSpec& s)
-      : terms(s.game), gain(s.target), theta(s.game.theta), inv_eps(1 / s.game.epsilon),
-        C1(s.C1), C2(s.C2), u_max(s.u_max) {}
+      : terms(s.game),
+        gain(s.target),
+        theta(s.game.theta),
+        inv_eps(1 / s.game.epsilon),
+        C1(s.C1),
+        C2(s.C2),
+        u_max(s.u_max) {}
   double dLdu(double u) const { return -2 * C2 * u; }
 };
 
@@ -50,8 +55,12 @@ struct OpinionParameters {
   double theta, gamma, inv_eps, C1, C2;
 
   explicit OpinionParameters(const ProblemSpec& s)
-      : terms(s.game), theta(s.game.theta), gamma(s.game.gamma), inv_eps(1 / s.game.epsilon),
-        C1(s.C1), C2(s.C2) {}
+      : terms(s.game),
+        theta(s.game.theta),
+        gamma(s.game.gamma),
+        inv_eps(1 / s.game.epsilon),
+        C1(s.C1),
+        C2(s.C2) {}
   double dLdu(double u) const { return -C2 * u; }
 };
 

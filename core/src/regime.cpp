@@ -20,10 +20,14 @@ FixedPoint fixed_point(const detail::IncentiveProblem& p, double x, double n) {
     fp.eigenvalues[0] = {tr / 2 + s, 0};
     fp.eigenvalues[1] = {tr / 2 - s, 0};
     const double hi = fp.eigenvalues[0].re, lo = fp.eigenvalues[1].re;
-    if (hi < 0) fp.kind = "stable node";
-    else if (lo > 0) fp.kind = "unstable node";
-    else if (lo < 0 && hi > 0) fp.kind = "saddle";
-    else fp.kind = "non-hyperbolic";
+    if (hi < 0)
+      fp.kind = "stable node";
+    else if (lo > 0)
+      fp.kind = "unstable node";
+    else if (lo < 0 && hi > 0)
+      fp.kind = "saddle";
+    else
+      fp.kind = "non-hyperbolic";
   } else {
     const double s = std::sqrt(-disc);
     fp.eigenvalues[0] = {tr / 2, s};
@@ -38,7 +42,8 @@ std::string boundary_reason(double a0, double b0, double delta) {
   if (a0 == 0) return "a0 = R0-T0 = 0: the game at n = 0 sits between two game types";
   if (b0 == 0) return "b0 = S0-P0 = 0: the game at n = 0 sits between two game types";
   (void)delta;
-  return "Delta = 0: the interior fixed point is a center of the linearisation, on the border of V2 and OTOC";
+  return "Delta = 0: the interior fixed point is a center of the linearisation, on the border of "
+         "V2 and OTOC";
 }
 
 }  // namespace
@@ -88,8 +93,9 @@ Regime classify(const Game& game) {
     r.outcome = "tragedy of the commons: defection dominates and the environment is depleted";
   } else if (a0 < 0) {
     r.label = r.G0 > 0 ? "V1" : "TOC4";
-    r.outcome = r.G0 > 0 ? "tragedy averted: the interior fixed point is stable"
-                         : "tragedy of the commons with mixed strategies: the environment is depleted";
+    r.outcome = r.G0 > 0
+                    ? "tragedy averted: the interior fixed point is stable"
+                    : "tragedy of the commons with mixed strategies: the environment is depleted";
   } else if (r.delta < 0) {
     r.label = "V2";
     r.outcome = "tragedy averted: the interior fixed point is stable";
@@ -98,7 +104,7 @@ Regime classify(const Game& game) {
     r.rho = (a0 * (game.A1.P - game.A1.S)) / (b0 * (game.A1.T - game.A1.R));
     std::ostringstream text;
     text << "oscillating tragedy of the commons: the heteroclinic cycle attracts (rho = " << *r.rho
-      << ")";
+         << ")";
     r.outcome = text.str();
   }
   return r;

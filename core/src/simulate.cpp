@@ -49,9 +49,14 @@ Trajectory integrate_model(ModelKind model, const Game& game, const InitialState
                          dt, intervals, control);
 }
 
-Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& initial,
-                           double t0, double dt, long intervals, const FixedControl* control) {
-  const LogitModel m{model, GameTerms(game), game.theta, game.gamma, 1 / game.epsilon, control,
+Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& initial, double t0,
+                           double dt, long intervals, const FixedControl* control) {
+  const LogitModel m{model,
+                     GameTerms(game),
+                     game.theta,
+                     game.gamma,
+                     1 / game.epsilon,
+                     control,
                      ControlGain(control ? control->target : PayoffEntry::R0)};
   const bool opinion = model == ModelKind::opinion;
   const auto points = static_cast<std::size_t>(intervals + 1);
@@ -80,8 +85,9 @@ Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& 
       z += (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
     }
     if (opinion && !(z[2] > 0 && z[2] < 1))
-      throw InvalidSpec("/control/values", "the control drives the opinion o out of (0, 1) at t = " +
-                                               std::to_string(t0 + static_cast<double>(i + 1) * dt));
+      throw InvalidSpec("/control/values",
+                        "the control drives the opinion o out of (0, 1) at t = " +
+                            std::to_string(t0 + static_cast<double>(i + 1) * dt));
     record(i + 1);
   }
   return tr;

@@ -23,7 +23,7 @@ Trajectory integrate_model(ModelKind model, const Game& game, const InitialState
 struct LogitState {
   double xi, eta, o;
 };
-Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& initial,
-                           double t0, double dt, long intervals, const FixedControl* control);
+Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& initial, double t0,
+                           double dt, long intervals, const FixedControl* control);
 
 }  // namespace otoc::detail

@@ -1,6 +1,6 @@
 #include <chrono>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 
 #include "hill_climb.hpp"
 #include "logit_problems.hpp"
@@ -105,8 +105,9 @@ SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logi
     }
     const auto z = passes.state_at(N);
     const auto y = Problem::to_plain(z);
-    end = Problem::logit ? detail::LogitState{z[0], z[1], y[Problem::nx - 1]}
-                         : detail::LogitState{detail::logit(y[0]), detail::logit(y[1]), y[Problem::nx - 1]};
+    end = Problem::logit
+              ? detail::LogitState{z[0], z[1], y[Problem::nx - 1]}
+              : detail::LogitState{detail::logit(y[0]), detail::logit(y[1]), y[Problem::nx - 1]};
     return res;
   });
 }

@@ -50,7 +50,8 @@ class Checker {
   // A control given as one value per grid interval (N of them), each admissible.
   void control_values(const std::string& ptr, const std::vector<double>& values, long N,
                       const ControlRange& range) {
-    if (N > 0 && static_cast<long>(values.size()) != N) return add(ptr, values_length_message(N, values.size()));
+    if (N > 0 && static_cast<long>(values.size()) != N)
+      return add(ptr, values_length_message(N, values.size()));
     for (std::size_t i = 0; i < values.size(); ++i)
       if (!range.admits(values[i])) {
         add(ptr + "/" + std::to_string(i), range.text);
@@ -98,7 +99,8 @@ void check_initial(Checker& c, const InitialState& s, bool opinion) {
 ControlRange control_range(const ProblemSpec& s) {
   switch (s.problem) {
     case ProblemKind::incentive:
-      return {-s.u_max, s.u_max, "must be in [-u_max, u_max] = [" + num(-s.u_max) + ", " + num(s.u_max) + "]"};
+      return {-s.u_max, s.u_max,
+              "must be in [-u_max, u_max] = [" + num(-s.u_max) + ", " + num(s.u_max) + "]"};
     case ProblemKind::propaganda: return {-INFINITY, INFINITY, "must be a finite number"};
     case ProblemKind::awareness: break;
   }
@@ -159,9 +161,7 @@ std::vector<FieldError> validate(const ProblemSpec& s) {
       if (s.problem != ProblemKind::incentive)
         c.add(gp + "/type", "sign_feedback is defined for the incentive problem only");
       break;
-    case GuessKind::values:
-      c.control_values(gp + "/values", g.values, N, range);
-      break;
+    case GuessKind::values: c.control_values(gp + "/values", g.values, N, range); break;
   }
   return c.errors;
 }

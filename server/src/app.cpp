@@ -48,13 +48,14 @@ const char* reason(int status) {
 
 std::string slug(const std::string& title) {
   std::string s;
-  for (char ch : title) s += ch == ' ' ? '-' : static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  for (char ch : title)
+    s += ch == ' ' ? '-' : static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
   return s;
 }
 
 void send_problem(httplib::Response& res, const httplib::Request& req, int status,
-                  const std::string& type_slug, const std::string& title,
-                  const std::string& detail, const json& extra = json::object()) {
+                  const std::string& type_slug, const std::string& title, const std::string& detail,
+                  const json& extra = json::object()) {
   json body = {{"type", "urn:otoc:problem:" + type_slug},
                {"title", title},
                {"status", status},
@@ -150,9 +151,10 @@ struct App::Impl {
     http.set_write_timeout(10);
 
     if (!config.cors_origin.empty())
-      http.set_default_headers({{"Access-Control-Allow-Origin", config.cors_origin},
-                                {"Access-Control-Expose-Headers", "Location, Retry-After, Idempotent-Replayed"},
-                                {"Vary", "Origin"}});
+      http.set_default_headers(
+          {{"Access-Control-Allow-Origin", config.cors_origin},
+           {"Access-Control-Expose-Headers", "Location, Retry-After, Idempotent-Replayed"},
+           {"Vary", "Origin"}});
 
     std::error_code ec;
     if (std::filesystem::is_directory(config.static_dir, ec))
@@ -160,7 +162,9 @@ struct App::Impl {
     else
       spdlog::warn("static directory '{}' not found; / serves nothing", config.static_dir);
 
-    auto api_handler = [this](const httplib::Request& req, httplib::Response& res) { dispatch(req, res); };
+    auto api_handler = [this](const httplib::Request& req, httplib::Response& res) {
+      dispatch(req, res);
+    };
     const std::string pattern = kApiPrefix + "(/.*)?";
     http.Get(pattern, api_handler);
     http.Post(pattern, api_handler);
@@ -193,22 +197,20 @@ struct App::Impl {
       }
       return httplib::Server::HandlerResponse::Unhandled;
     });
-    http.set_exception_handler(
-        [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
-          map_exception(req, res, ep);
-        });
+    http.set_exception_handler([](const httplib::Request& req, httplib::Response& res,
+                                  std::exception_ptr ep) { map_exception(req, res, ep); });
     // Statuses httplib decides itself (unknown route, 413, bad request line)
     // arrive here with an empty body; give them the same problem shape.
     http.set_error_handler(httplib::Server::HandlerWithResponse(
         [](const httplib::Request& req, httplib::Response& res) {
-      if (!res.body.empty() || res.is_chunked_content_provider_)
-        return httplib::Server::HandlerResponse::Unhandled;
-      std::string detail = res.status == 404   ? "nothing at " + req.path
-                           : res.status == 413 ? "request body larger than 1 MiB"
-                                               : "the request could not be processed";
-      send_problem(res, req, res.status, slug(reason(res.status)), reason(res.status), detail);
-      return httplib::Server::HandlerResponse::Handled;
-    }));
+          if (!res.body.empty() || res.is_chunked_content_provider_)
+            return httplib::Server::HandlerResponse::Unhandled;
+          std::string detail = res.status == 404   ? "nothing at " + req.path
+                               : res.status == 413 ? "request body larger than 1 MiB"
+                                                   : "the request could not be processed";
+          send_problem(res, req, res.status, slug(reason(res.status)), reason(res.status), detail);
+          return httplib::Server::HandlerResponse::Handled;
+        }));
     http.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
       double ms = request_start.time_since_epoch().count() == 0
                       ? 0.0
@@ -229,7 +231,8 @@ struct App::Impl {
       res.set_header("Allow", allow + ", OPTIONS");
       if (!config.cors_origin.empty()) {
         res.set_header("Access-Control-Allow-Methods", allow + ", OPTIONS");
-        res.set_header("Access-Control-Allow-Headers", "Authorization, Content-Type, Idempotency-Key");
+        res.set_header("Access-Control-Allow-Headers",
+                       "Authorization, Content-Type, Idempotency-Key");
         res.set_header("Access-Control-Max-Age", "600");
       }
       res.status = 204;
@@ -249,7 +252,8 @@ struct App::Impl {
   }
 
   // The one place where errors become HTTP answers.
-  static void map_exception(const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+  static void map_exception(const httplib::Request& req, httplib::Response& res,
+                            std::exception_ptr ep) {
     try {
       std::rethrow_exception(ep);
     } catch (const HttpError& e) {

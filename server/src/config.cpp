@@ -71,14 +71,18 @@ const std::vector<Option>& options() {
          c.log_level = one_of("log-level", v, {"trace", "debug", "info", "warn", "error", "off"});
        }},
       {"--log-format", "OTOC_LOG_FORMAT", "text|json (default text)",
-       [](Config& c, const std::string& v) { c.log_format = one_of("log-format", v, {"text", "json"}); }},
-      {"--shutdown-grace", "OTOC_SHUTDOWN_GRACE", "seconds running jobs may finish on SIGTERM (default 30)",
+       [](Config& c, const std::string& v) {
+         c.log_format = one_of("log-format", v, {"text", "json"});
+       }},
+      {"--shutdown-grace", "OTOC_SHUTDOWN_GRACE",
+       "seconds running jobs may finish on SIGTERM (default 30)",
        [](Config& c, const std::string& v) { c.shutdown_grace = to_seconds("shutdown-grace", v); }},
       {"--retention-count", "OTOC_RETENTION_COUNT", "finished jobs kept, 0 = all (default 1000)",
        [](Config& c, const std::string& v) {
          c.retention_count = to_long("retention-count", v, 0, 1'000'000'000);
        }},
-      {"--retention-age", "OTOC_RETENTION_AGE", "seconds finished jobs are kept, 0 = forever (default 0)",
+      {"--retention-age", "OTOC_RETENTION_AGE",
+       "seconds finished jobs are kept, 0 = forever (default 0)",
        [](Config& c, const std::string& v) { c.retention_age = to_seconds("retention-age", v); }},
       {"--http-threads", "OTOC_HTTP_THREADS", "concurrent connections served (default 64)",
        [](Config& c, const std::string& v) {

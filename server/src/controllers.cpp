@@ -26,8 +26,8 @@ void require_json(const httplib::Request& req) {
   auto type = lower(req.get_header_value("Content-Type"));
   type = type.substr(0, type.find(';'));
   while (!type.empty() && type.back() == ' ') type.pop_back();
-  bool ok = type == "application/json" ||
-            (type.starts_with("application/") && type.ends_with("+json"));
+  bool ok =
+      type == "application/json" || (type.starts_with("application/") && type.ends_with("+json"));
   if (!ok)
     throw unsupported_media_type("expected Content-Type: application/json, got '" +
                                  req.get_header_value("Content-Type") + "'");
@@ -56,7 +56,8 @@ json expand_preset(const json& body, const std::string& kind) {
   std::vector<FieldError> errors;
   for (const auto& [key, value] : body.items())
     if (key != "preset" && key != "overrides")
-      errors.push_back({"/" + key, "unknown field next to \"preset\" (allowed: preset, overrides)"});
+      errors.push_back(
+          {"/" + key, "unknown field next to \"preset\" (allowed: preset, overrides)"});
   const Preset* preset = nullptr;
   if (!body["preset"].is_string()) {
     errors.push_back({"/preset", "must be a preset name (string)"});
@@ -145,11 +146,13 @@ void Api::submit_job(RequestContext& c) {
 }
 
 void Api::list_jobs(RequestContext& c) {
-  static const std::set<std::string> known = {"queued", "running", "succeeded", "failed", "cancelled"};
+  static const std::set<std::string> known = {"queued", "running", "succeeded", "failed",
+                                              "cancelled"};
   std::set<std::string> statuses;
   for (const auto& s : split_list(c.req.get_param_value("status"))) {
     if (!known.count(s))
-      throw bad_request("status '" + s + "' is not one of queued, running, succeeded, failed, cancelled");
+      throw bad_request("status '" + s +
+                        "' is not one of queued, running, succeeded, failed, cancelled");
     statuses.insert(s);
   }
   std::size_t limit = 50;
@@ -216,7 +219,8 @@ void Api::job_events(RequestContext& c) {
   };
   auto state = std::make_shared<State>();
   std::vector<StreamEvent> first;
-  state->more = jobs_.next_events(c.param(0), state->seq, true, {}, first);  // 404 here, not mid-stream
+  state->more =
+      jobs_.next_events(c.param(0), state->seq, true, {}, first);  // 404 here, not mid-stream
   state->pending = "retry: 2000\n\n";
   for (const auto& ev : first) state->pending += sse_frame(ev);
 
@@ -228,7 +232,8 @@ void Api::job_events(RequestContext& c) {
       "text/event-stream", [jobs, id, state](std::size_t, httplib::DataSink& sink) {
         if (state->pending.empty() && state->more) {
           std::vector<StreamEvent> evs;
-          state->more = jobs->next_events(id, state->seq, false, std::chrono::milliseconds(1000), evs);
+          state->more =
+              jobs->next_events(id, state->seq, false, std::chrono::milliseconds(1000), evs);
           for (const auto& ev : evs) state->pending += sse_frame(ev);
           // A comment now and then finds clients that went away.
           if (evs.empty() && ++state->idle >= 5) state->pending = ": keep-alive\n\n";
@@ -247,15 +252,9 @@ void Api::delete_job(RequestContext& c) {
   require_job_id(c.param(0));
   auto [what, st] = jobs_.cancel_or_delete(c.param(0));
   switch (what) {
-    case Removal::cancelled:
-      send_json(c.res, st, 200);
-      break;
-    case Removal::cancelling:
-      send_json(c.res, st, 202);
-      break;
-    case Removal::deleted:
-      c.res.status = 204;
-      break;
+    case Removal::cancelled: send_json(c.res, st, 200); break;
+    case Removal::cancelling: send_json(c.res, st, 202); break;
+    case Removal::deleted: c.res.status = 204; break;
   }
 }
 
@@ -263,9 +262,9 @@ void Api::simulate(RequestContext& c) {
   require_json(c.req);
   SimulationSpec spec = codec::parse_simulation(expand_preset(parse_body(c.req), "simulate"));
   if (grid_intervals(spec.horizon, spec.dt) > kMaxSimulationIntervals)
-    throw InvalidSpec({{"/horizon", "horizon/dt may be at most " +
-                                        std::to_string(kMaxSimulationIntervals) +
-                                        " steps here; submit a longer run as a job or use the CLI"}});
+    throw InvalidSpec(
+        {{"/horizon", "horizon/dt may be at most " + std::to_string(kMaxSimulationIntervals) +
+                          " steps here; submit a longer run as a job or use the CLI"}});
   send_json(c.res, codec::to_json(otoc::simulate(spec)));
 }
 
@@ -302,7 +301,8 @@ void Api::get_preset(RequestContext& c) {
 
 void Api::health(RequestContext& c) {
   bool store_ok = store_.healthy();
-  double uptime = std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  double uptime =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
   send_json(c.res,
             {{"status", store_ok ? "ok" : "degraded"},
              {"store", store_ok ? "ok" : "unavailable"},

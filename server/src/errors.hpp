@@ -14,10 +14,13 @@ namespace otoc::server {
 class HttpError : public std::runtime_error {
  public:
   HttpError(int status, std::string slug, std::string title, const std::string& detail)
-      : std::runtime_error(detail), status_(status), slug_(std::move(slug)), title_(std::move(title)) {}
+      : std::runtime_error(detail),
+        status_(status),
+        slug_(std::move(slug)),
+        title_(std::move(title)) {}
 
   int status() const { return status_; }
-  const std::string& slug() const { return slug_; }    // "not-found": the problem type
+  const std::string& slug() const { return slug_; }  // "not-found": the problem type
   const std::string& title() const { return title_; }
   // Extra members of the problem body, and extra response headers.
   nlohmann::json extra = nlohmann::json::object();
@@ -56,7 +59,8 @@ inline HttpError unsupported_media_type(const std::string& detail) {
 inline HttpError unprocessable(const std::string& detail) {
   return {422, "unprocessable", "Unprocessable Content", detail};
 }
-inline HttpError unavailable(const std::string& slug, const std::string& detail, int retry_after_s) {
+inline HttpError unavailable(const std::string& slug, const std::string& detail,
+                             int retry_after_s) {
   HttpError e{503, slug, "Service Unavailable", detail};
   e.headers.emplace_back("Retry-After", std::to_string(retry_after_s));
   return e;

@@ -135,15 +135,16 @@ json JobService::status_json(const Job& job) const {
     progress["theta"] = job.summary.value("theta", json(nullptr));
   }
   std::string self = "/api/v1/jobs/" + r.id;
-  json out = {{"id", r.id},
-              {"status", r.status},
-              {"problem", r.problem},
-              {"created_at", iso8601(r.created_ms)},
-              {"started_at", nullable_time(r.started_ms)},
-              {"finished_at", nullable_time(r.finished_ms)},
-              {"attempts", r.attempts},
-              {"progress", std::move(progress)},
-              {"links", {{"self", self}, {"result", self + "/result"}, {"events", self + "/events"}}}};
+  json out = {
+      {"id", r.id},
+      {"status", r.status},
+      {"problem", r.problem},
+      {"created_at", iso8601(r.created_ms)},
+      {"started_at", nullable_time(r.started_ms)},
+      {"finished_at", nullable_time(r.finished_ms)},
+      {"attempts", r.attempts},
+      {"progress", std::move(progress)},
+      {"links", {{"self", self}, {"result", self + "/result"}, {"events", self + "/events"}}}};
   if (!job.summary.is_null()) out["summary"] = job.summary;
   if (!job.error.is_null()) out["error"] = job.error;
   if (r.status == "running" && job.cancel) out["cancel_requested"] = true;
@@ -152,7 +153,8 @@ json JobService::status_json(const Job& job) const {
 
 void JobService::push_event(Job& job, std::string name, json data) {
   ++job.seq;
-  job.recent.emplace_back(job.seq, StreamEvent{std::move(name), std::to_string(job.seq), std::move(data)});
+  job.recent.emplace_back(job.seq,
+                          StreamEvent{std::move(name), std::to_string(job.seq), std::move(data)});
   if (job.recent.size() > kRecentEvents) job.recent.pop_front();
 }
 
@@ -164,8 +166,8 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   if (!key.empty()) {
     if (auto it = idem_.find(key); it != idem_.end()) {
       if (it->second.request != canonical) {
-        auto e = unprocessable("Idempotency-Key '" + key +
-                               "' was used before with a different body");
+        auto e =
+            unprocessable("Idempotency-Key '" + key + "' was used before with a different body");
         e.extra["job_id"] = it->second.id;
         throw e;
       }
@@ -178,10 +180,10 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   }
   if (queue_.size() + reserved_ >= static_cast<std::size_t>(options_.queue_size)) {
     metrics_.rejected_full();
-    throw unavailable("queue-full",
-                      "the job queue is full (" + std::to_string(options_.queue_size) +
-                          " waiting); retry later",
-                      2);
+    throw unavailable(
+        "queue-full",
+        "the job queue is full (" + std::to_string(options_.queue_size) + " waiting); retry later",
+        2);
   }
   ++reserved_;
   auto job = std::make_shared<Job>();
@@ -235,7 +237,8 @@ std::string JobService::status_text(const std::string& id, bool& finished_out) c
   Job& job = *it->second;
   // Every change of status or progress bumps seq or changes status; a cancel
   // request only flips the flag.
-  if (job.cached_seq != job.seq || job.cached_status != job.row.status || job.cached_cancel != job.cancel) {
+  if (job.cached_seq != job.seq || job.cached_status != job.row.status ||
+      job.cached_cancel != job.cancel) {
     job.cached_text = dump(status_json(job));
     job.cached_seq = job.seq;
     job.cached_status = job.row.status;
@@ -422,7 +425,8 @@ void JobService::run(const std::shared_ptr<Job>& job) {
       outcome = "succeeded";
   } catch (const InvalidSpec& e) {
     outcome = "failed";
-    error = {{"type", "invalid-spec"}, {"detail", e.what()}, {"errors", codec::to_json(e.errors())}};
+    error = {
+        {"type", "invalid-spec"}, {"detail", e.what()}, {"errors", codec::to_json(e.errors())}};
   } catch (const std::exception& e) {
     outcome = "failed";
     error = {{"type", "solver-error"}, {"detail", e.what()}};
@@ -484,7 +488,8 @@ void JobService::janitor_loop() {
   std::unique_lock lock(mu_);
   while (!stop_janitor_) {
     // Age-based pruning needs the periodic wake-up; count-based the nudge.
-    cv_janitor_.wait_for(lock, std::chrono::seconds(5), [&] { return stop_janitor_ || prune_requested_; });
+    cv_janitor_.wait_for(lock, std::chrono::seconds(5),
+                         [&] { return stop_janitor_ || prune_requested_; });
     if (stop_janitor_) break;
     prune_requested_ = false;
     lock.unlock();
@@ -535,10 +540,11 @@ void JobService::shutdown(std::chrono::milliseconds grace) {
   cv_work_.notify_all();
   cv_events_.notify_all();
   if (running_ > 0) {
-    spdlog::info("shutdown: waiting up to {:.1f} s for {} running job(s)", double(grace.count()) / 1000,
-                 running_);
+    spdlog::info("shutdown: waiting up to {:.1f} s for {} running job(s)",
+                 double(grace.count()) / 1000, running_);
     if (!cv_idle_.wait_for(lock, grace, [&] { return running_ == 0; })) {
-      spdlog::warn("shutdown: grace period over; interrupting {} job(s), they stay queued", running_);
+      spdlog::warn("shutdown: grace period over; interrupting {} job(s), they stay queued",
+                   running_);
       for (auto& [id, job] : jobs_)
         if (job->row.status == "running") job->preempt = true;
     }

@@ -27,8 +27,8 @@ namespace otoc::server {
 struct JobServiceOptions {
   int workers = 1;
   int queue_size = 1000;
-  long retention_count = 0;   // 0 = keep all finished jobs
-  double retention_age_s = 0; // 0 = keep forever
+  long retention_count = 0;    // 0 = keep all finished jobs
+  double retention_age_s = 0;  // 0 = keep forever
 };
 
 struct Submission {
@@ -97,16 +97,16 @@ class JobService {
   JobServiceOptions options_;
 
   mutable std::mutex mu_;
-  std::condition_variable cv_work_;    // queue_ gained a job, or stopping
-  mutable std::condition_variable cv_events_;  // any job changed
-  std::condition_variable cv_idle_;    // a running job ended
+  std::condition_variable cv_work_;                   // queue_ gained a job, or stopping
+  mutable std::condition_variable cv_events_;         // any job changed
+  std::condition_variable cv_idle_;                   // a running job ended
   std::map<std::string, std::shared_ptr<Job>> jobs_;  // by id = by creation time
   struct Idem {
     std::string id, request;
   };
-  std::map<std::string, Idem> idem_;   // Idempotency-Key -> job
-  std::deque<std::string> queue_;      // queued job ids, FIFO
-  std::size_t reserved_ = 0;           // queue slots held by submissions being committed
+  std::map<std::string, Idem> idem_;  // Idempotency-Key -> job
+  std::deque<std::string> queue_;     // queued job ids, FIFO
+  std::size_t reserved_ = 0;          // queue slots held by submissions being committed
   std::size_t running_ = 0;
   bool accepting_ = false;
   bool stop_workers_ = false;

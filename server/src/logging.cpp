@@ -9,10 +9,10 @@
 
 #include <unistd.h>
 
-#include <nlohmann/json.hpp>
 #include <spdlog/pattern_formatter.h>
 #include <spdlog/sinks/base_sink.h>
 #include <spdlog/spdlog.h>
+#include <nlohmann/json.hpp>
 
 namespace otoc::server {
 namespace {
@@ -25,8 +25,8 @@ class JsonFormatter final : public spdlog::formatter {
     auto ms = duration_cast<milliseconds>(msg.time.time_since_epoch()).count();
     auto ts = iso8601(ms);
     nlohmann::ordered_json line = {{"ts", ts},
-                           {"level", spdlog::level::to_string_view(msg.level).data()},
-                           {"msg", std::string(msg.payload.data(), msg.payload.size())}};
+                                   {"level", spdlog::level::to_string_view(msg.level).data()},
+                                   {"msg", std::string(msg.payload.data(), msg.payload.size())}};
     auto text = line.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
     dest.append(text.data(), text.data() + text.size());
     dest.push_back('\n');

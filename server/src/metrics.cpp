@@ -10,9 +10,12 @@ void Metrics::request(int status) {
 }
 
 void Metrics::finished(const std::string& outcome, double solve_seconds) {
-  if (outcome == "succeeded") succeeded_++;
-  else if (outcome == "failed") failed_++;
-  else cancelled_++;
+  if (outcome == "succeeded")
+    succeeded_++;
+  else if (outcome == "failed")
+    failed_++;
+  else
+    cancelled_++;
   size_t b = 0;
   while (b < kBuckets.size() && solve_seconds > kBuckets[b]) ++b;
   hist_[b]++;
@@ -44,8 +47,10 @@ std::string Metrics::render(std::size_t queue_depth, std::size_t running, int wo
   for (size_t b = 0; b < hist_.size(); ++b) {
     cumulative += hist_[b].load();
     o << "otoc_solve_seconds_bucket{le=\"";
-    if (b < kBuckets.size()) o << kBuckets[b];
-    else o << "+Inf";
+    if (b < kBuckets.size())
+      o << kBuckets[b];
+    else
+      o << "+Inf";
     o << "\"} " << cumulative << "\n";
   }
   o << "otoc_solve_seconds_sum " << double(solve_us_sum_.load()) / 1e6 << "\n"

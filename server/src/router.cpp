@@ -58,8 +58,7 @@ Router::Match Router::match(const std::string& method, const std::string& path) 
       return out;
     }
   }
-  if (path_known)
-    throw method_not_allowed(method + " is not supported on " + path, allowed(path));
+  if (path_known) throw method_not_allowed(method + " is not supported on " + path, allowed(path));
   throw not_found("no route " + path);
 }
 

@@ -30,7 +30,8 @@ struct Route {
 
 class Router {
  public:
-  void add(std::string method, std::string pattern, RouteHandler handler, bool public_route = false);
+  void add(std::string method, std::string pattern, RouteHandler handler,
+           bool public_route = false);
 
   struct Match {
     const Route* route = nullptr;

@@ -47,8 +47,8 @@ class Stmt {
     return *this;
   }
   Stmt& integer(std::int64_t v, bool null_if_zero = false) {
-    int rc = (null_if_zero && v == 0) ? sqlite3_bind_null(st_, ++n_)
-                                      : sqlite3_bind_int64(st_, ++n_, v);
+    int rc =
+        (null_if_zero && v == 0) ? sqlite3_bind_null(st_, ++n_) : sqlite3_bind_int64(st_, ++n_, v);
     check(db_, rc, "bind");
     return *this;
   }
@@ -72,8 +72,8 @@ class Stmt {
 
 sqlite3* open_db(const std::filesystem::path& file) {
   sqlite3* db = nullptr;
-  int rc = sqlite3_open_v2(file.c_str(), &db,
-                           SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
+  int rc = sqlite3_open_v2(
+      file.c_str(), &db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX, nullptr);
   if (rc != SQLITE_OK) {
     std::string msg = db ? sqlite3_errmsg(db) : "out of memory";
     sqlite3_close(db);
@@ -92,8 +92,8 @@ Store::Store(const std::filesystem::path& data_dir) {
   lock_fd_ = ::open(lock_file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (lock_fd_ < 0 || ::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
     if (lock_fd_ >= 0) ::close(lock_fd_);
-    throw SqlError("data directory " + data_dir.string() +
-                   " is in use by another otoc-server (" + lock_file.string() + " is locked)");
+    throw SqlError("data directory " + data_dir.string() + " is in use by another otoc-server (" +
+                   lock_file.string() + " is locked)");
   }
   auto file = data_dir / "otoc.db";
   try {
@@ -238,7 +238,8 @@ void Store::insert(const JobRow& r) {
 
 void Store::mark_running(const std::string& id, std::int64_t started_ms) {
   write([&](sqlite3* db) {
-    Stmt(db, "UPDATE jobs SET status = 'running', started_ms = ?, attempts = attempts + 1 WHERE id = ?")
+    Stmt(db,
+         "UPDATE jobs SET status = 'running', started_ms = ?, attempts = attempts + 1 WHERE id = ?")
         .integer(started_ms)
         .text(id)
         .step();

@@ -22,15 +22,15 @@ namespace otoc::server {
 
 struct JobRow {
   std::string id;
-  std::string status;   // queued, running, succeeded, failed, cancelled
-  std::string problem;  // incentive, propaganda, awareness
-  std::string request;  // the submitted body, canonical JSON (idempotency check)
-  std::string spec;     // the parsed spec with defaults filled in (what is solved)
+  std::string status;           // queued, running, succeeded, failed, cancelled
+  std::string problem;          // incentive, propaganda, awareness
+  std::string request;          // the submitted body, canonical JSON (idempotency check)
+  std::string spec;             // the parsed spec with defaults filled in (what is solved)
   std::string idempotency_key;  // empty = none
   std::int64_t created_ms = 0, started_ms = 0, finished_ms = 0;  // 0 = not yet
-  std::string summary;  // JSON, finished jobs
-  std::string error;    // JSON, failed jobs
-  int attempts = 0;     // times a worker started it (a restart makes it > 1)
+  std::string summary;                                           // JSON, finished jobs
+  std::string error;                                             // JSON, failed jobs
+  int attempts = 0;  // times a worker started it (a restart makes it > 1)
 };
 
 class Store {

@@ -25,31 +25,36 @@ async function call(method, path, body, headers = {}) {
   }
   const text = await res.text();
   let data = null;
-  try { data = text ? JSON.parse(text) : null; } catch { data = { detail: text }; }
+  try {
+    data = text ? JSON.parse(text) : null;
+  } catch {
+    data = { detail: text };
+  }
   if (!res.ok) throw new ApiError(res.status, data);
   return data;
 }
 
 // crypto.randomUUID needs a secure context; getRandomValues works on plain http too.
-const randomKey = () => [...crypto.getRandomValues(new Uint8Array(16))].map(b => b.toString(16).padStart(2, '0')).join('');
+const randomKey = () =>
+  [...crypto.getRandomValues(new Uint8Array(16))].map((b) => b.toString(16).padStart(2, '0')).join('');
 
 export const api = {
   presets: () => call('GET', 'presets'),
-  preset: name => call('GET', `presets/${encodeURIComponent(name)}`),
+  preset: (name) => call('GET', `presets/${encodeURIComponent(name)}`),
   // One key per press of Solve: a retried request cannot start the job twice.
-  submit: spec => call('POST', 'jobs', spec, { 'Idempotency-Key': randomKey() }),
-  job: id => call('GET', `jobs/${encodeURIComponent(id)}`),
-  result: id => call('GET', `jobs/${encodeURIComponent(id)}/result`),
-  spec: id => call('GET', `jobs/${encodeURIComponent(id)}/spec`),
-  remove: id => call('DELETE', `jobs/${encodeURIComponent(id)}`),
+  submit: (spec) => call('POST', 'jobs', spec, { 'Idempotency-Key': randomKey() }),
+  job: (id) => call('GET', `jobs/${encodeURIComponent(id)}`),
+  result: (id) => call('GET', `jobs/${encodeURIComponent(id)}/result`),
+  spec: (id) => call('GET', `jobs/${encodeURIComponent(id)}/spec`),
+  remove: (id) => call('DELETE', `jobs/${encodeURIComponent(id)}`),
   jobs: ({ status, limit = 50, cursor } = {}) => {
     const q = new URLSearchParams({ limit });
     if (status) q.set('status', status);
     if (cursor) q.set('cursor', cursor);
     return call('GET', `jobs?${q}`);
   },
-  simulate: spec => call('POST', 'simulate', spec),
-  regime: game => call('POST', 'regime', { game }),
+  simulate: (spec) => call('POST', 'simulate', spec),
+  regime: (game) => call('POST', 'regime', { game }),
   health: () => call('GET', 'health'),
 };
 
@@ -59,15 +64,26 @@ export const FINISHED = new Set(['succeeded', 'failed', 'cancelled']);
 // breaks. Calls onProgress({k, K, J, theta, step}) and onEnd(status body).
 // Returns a function that stops following.
 export function follow(id, { onProgress, onEnd }) {
-  let stopped = false, es = null, timer = null;
-  const stop = () => { stopped = true; es && es.close(); clearTimeout(timer); };
+  let stopped = false,
+    es = null,
+    timer = null;
+  const stop = () => {
+    stopped = true;
+    es && es.close();
+    clearTimeout(timer);
+  };
   const finish = async () => {
     if (stopped) return;
     stop();
     let st = null;
     for (let i = 0; i < 50 && !st; i++) {
-      try { const s = await api.job(id); if (FINISHED.has(s.status)) st = s; } catch (e) { st = { id, status: 'failed', error: e.message }; }
-      if (!st) await new Promise(r => setTimeout(r, 200));
+      try {
+        const s = await api.job(id);
+        if (FINISHED.has(s.status)) st = s;
+      } catch (e) {
+        st = { id, status: 'failed', error: e.message };
+      }
+      if (!st) await new Promise((r) => setTimeout(r, 200));
     }
     if (st?.progress) onProgress(normalise(st));
     onEnd(st || { id, status: 'unknown' });
@@ -78,25 +94,42 @@ export function follow(id, { onProgress, onEnd }) {
       const s = await api.job(id);
       if (s.progress) onProgress(normalise(s.progress));
       if (FINISHED.has(s.status)) return finish();
-    } catch { /* keep trying */ }
+    } catch {
+      /* keep trying */
+    }
     timer = setTimeout(poll, 500);
   };
   // Server events: status (a status body, first and on changes), iteration
   // ({k, iterations, J, theta, step}), done (final status body), deleted, shutdown.
-  const onEvent = ev => {
+  const onEvent = (ev) => {
     let d = {};
-    try { d = JSON.parse(ev.data); } catch { /* keep {} */ }
+    try {
+      d = JSON.parse(ev.data);
+    } catch {
+      /* keep {} */
+    }
     if (ev.type === 'done' || ev.type === 'deleted' || (d.status && FINISHED.has(d.status))) {
       if (d.progress) onProgress(normalise(d));
       return finish();
     }
-    if (ev.type === 'shutdown') { es.close(); es = null; timer = setTimeout(poll, 1000); return; }
+    if (ev.type === 'shutdown') {
+      es.close();
+      es = null;
+      timer = setTimeout(poll, 1000);
+      return;
+    }
     onProgress(normalise(d));
   };
   if (window.EventSource) {
     es = new EventSource(new URL(`jobs/${encodeURIComponent(id)}/events`, BASE));
     for (const t of ['message', 'status', 'iteration', 'done', 'deleted', 'shutdown']) es.addEventListener(t, onEvent);
-    es.onerror = () => { if (!stopped && es) { es.close(); es = null; poll(); } };
+    es.onerror = () => {
+      if (!stopped && es) {
+        es.close();
+        es = null;
+        poll();
+      }
+    };
   } else poll();
   return stop;
 }

@@ -9,40 +9,73 @@ import { el, fmt, download, clone } from './util.js';
 import { resultCSV } from './export.js';
 import { renderRun as renderRun_, errText } from './run.js';
 
-const $ = id => document.getElementById(id);
+const $ = (id) => document.getElementById(id);
 const state = {
   presets: [],
-  current: null,   // {id, label, spec, status, progress, history[], result, kind}
-  compare: null,   // {id, label, result}
-  stop: null,      // stops following the current job
+  current: null, // {id, label, spec, status, progress, history[], result, kind}
+  compare: null, // {id, label, result}
+  stop: null, // stops following the current job
   results: new Map(),
 };
 
 // ---- plots -----------------------------------------------------------------
 const plots = $('plots');
 const cards = {
-  states: new Card(plots, { id: 'plot-states', title: 'States x, n, o and control u', wide: true,
-    caption: 'States on the left axis, the control u (held on each interval) on the right; the shaded band is the after-horizon continuation without control.' }),
+  states: new Card(plots, {
+    id: 'plot-states',
+    title: 'States x, n, o and control u',
+    wide: true,
+    caption:
+      'States on the left axis, the control u (held on each interval) on the right; the shaded band is the after-horizon continuation without control.',
+  }),
   J: new Card(plots, { id: 'plot-J', title: 'Objective J(u_k) per iteration' }),
-  theta: new Card(plots, { id: 'plot-theta', title: '|Θ(u_k)| per iteration (log scale)', caption: 'Θ = 0 means the maximum principle holds.' }),
-  phase: new Card(plots, { id: 'plot-phase', title: 'Phase portrait (x, n)', aspect: 0.8, maxHeight: 380,
-    caption: 'Dot: initial state. ×: interior fixed point x* = 1/(1+θ), n* = G0/(G0−G1), when it exists.' }),
-  regime: new Card(plots, { id: 'plot-regime', title: 'Regime map (A0 for the current A1, θ)',
-    caption: 'Click, or focus the map and use the arrow keys and Enter, to set A0 (T0 and P0 stay, R0 = T0 + a0, S0 = P0 + b0).' }),
-  switching: new Card(plots, { id: 'plot-switching', title: 'Switching function φ(t) (incentive)', wide: true,
-    caption: 'u* = u_max·sign(φ); dashed lines mark the switching times.' }),
+  theta: new Card(plots, {
+    id: 'plot-theta',
+    title: '|Θ(u_k)| per iteration (log scale)',
+    caption: 'Θ = 0 means the maximum principle holds.',
+  }),
+  phase: new Card(plots, {
+    id: 'plot-phase',
+    title: 'Phase portrait (x, n)',
+    aspect: 0.8,
+    maxHeight: 380,
+    caption: 'Dot: initial state. ×: interior fixed point x* = 1/(1+θ), n* = G0/(G0−G1), when it exists.',
+  }),
+  regime: new Card(plots, {
+    id: 'plot-regime',
+    title: 'Regime map (A0 for the current A1, θ)',
+    caption:
+      'Click, or focus the map and use the arrow keys and Enter, to set A0 (T0 and P0 stay, R0 = T0 + a0, S0 = P0 + b0).',
+  }),
+  switching: new Card(plots, {
+    id: 'plot-switching',
+    title: 'Switching function φ(t) (incentive)',
+    wide: true,
+    caption: 'u* = u_max·sign(φ); dashed lines mark the switching times.',
+  }),
 };
 // Until there is a run, only the regime map (which follows the form) is shown.
-for (const k of ['states', 'J', 'theta', 'phase', 'switching']) { cards[k].clear('No data yet.'); cards[k].hidden = true; }
-const showRunCards = solve => { $('intro').hidden = true; cards.states.hidden = cards.phase.hidden = false; cards.J.hidden = cards.theta.hidden = !solve; };
+for (const k of ['states', 'J', 'theta', 'phase', 'switching']) {
+  cards[k].clear('No data yet.');
+  cards[k].hidden = true;
+}
+const showRunCards = (solve) => {
+  $('intro').hidden = true;
+  cards.states.hidden = cards.phase.hidden = false;
+  cards.J.hidden = cards.theta.hidden = !solve;
+};
 const regimeMap = new RegimeMap(cards.regime.body, {
-  onPick: A0 => { const { spec } = form.read(); form.fill({ ...spec, game: { ...spec.game, A0 } }, form.task); },
+  onPick: (A0) => {
+    const { spec } = form.read();
+    form.fill({ ...spec, game: { ...spec.game, A0 } }, form.task);
+  },
 });
 
 // ---- form ------------------------------------------------------------------
-let regimeTimer = null, form = null;
+let regimeTimer = null,
+  form = null;
 form = new SpecForm($('form-fields'), () => {
-  if (!form) return;  // still being built
+  if (!form) return; // still being built
   const { spec } = form.read();
   $('spec-json').value = JSON.stringify(spec, null, 2);
   $('submit').textContent = form.task === 'simulate' ? 'Simulate' : 'Solve';
@@ -54,15 +87,18 @@ form = new SpecForm($('form-fields'), () => {
 let regimeSeq = 0;
 async function updateRegime(game) {
   const seq = ++regimeSeq;
-  if (!game || !Array.isArray(game.A0)) { regimeMap.setStatus('Enter A0 to classify the game.'); return; }
+  if (!game || !Array.isArray(game.A0)) {
+    regimeMap.setStatus('Enter A0 to classify the game.');
+    return;
+  }
   try {
     const r = await api.regime(game);
-    if (seq !== regimeSeq) return;  // a newer request is on its way
-    const fps = (r.fixed_points || []).map(p => `(${fmt(p.x, 3)}, ${fmt(p.n, 3)}) ${p.kind || ''}`.trim());
+    if (seq !== regimeSeq) return; // a newer request is on its way
+    const fps = (r.fixed_points || []).map((p) => `(${fmt(p.x, 3)}, ${fmt(p.n, 3)}) ${p.kind || ''}`.trim());
     regimeMap.setStatus(`A0 is ${r.label}: ${r.outcome}.` + (fps.length ? ` Fixed points: ${fps.join('; ')}.` : ''));
   } catch (e) {
     if (seq !== regimeSeq) return;
-    regimeMap.setStatus(`Regime: ${e.errors.map(x => `${x.pointer} ${x.message}`).join('; ') || e.message}`);
+    regimeMap.setStatus(`Regime: ${e.errors.map((x) => `${x.pointer} ${x.message}`).join('; ') || e.message}`);
   }
 }
 
@@ -71,14 +107,22 @@ $('apply-json').addEventListener('click', () => {
     const spec = JSON.parse($('spec-json').value);
     form.fill(spec, 'model' in spec && !('problem' in spec) ? 'simulate' : 'solve');
     summary([]);
-  } catch (e) { summary([{ message: `JSON: ${e.message}` }]); }
+  } catch (e) {
+    summary([{ message: `JSON: ${e.message}` }]);
+  }
 });
-$('reset-form').addEventListener('click', () => { form.clear(); summary([]); describePreset(null); });
+$('reset-form').addEventListener('click', () => {
+  form.clear();
+  summary([]);
+  describePreset(null);
+});
 
 function summary(errors) {
   const box = $('form-errors');
   box.hidden = !errors.length;
-  box.replaceChildren(...errors.map(e => el('span', { class: 'err-line' }, e.pointer ? `${e.pointer}: ${e.message}` : e.message)));
+  box.replaceChildren(
+    ...errors.map((e) => el('span', { class: 'err-line' }, e.pointer ? `${e.pointer}: ${e.message}` : e.message)),
+  );
 }
 
 function showErrors(errors, title) {
@@ -93,15 +137,23 @@ async function loadPresets() {
   try {
     const list = await api.presets();
     state.presets = Array.isArray(list) ? list : list.presets || [];
-  } catch (e) { $('preset-description').textContent = `Presets unavailable: ${e.message}`; return; }
+  } catch (e) {
+    $('preset-description').textContent = `Presets unavailable: ${e.message}`;
+    return;
+  }
   const sel = $('preset');
-  for (const [kind, label] of [['solve', 'Control problems (paper figures)'], ['simulate', 'Simulations']]) {
-    const ps = state.presets.filter(p => (p.kind || 'solve') === kind);
-    if (ps.length) sel.append(el('optgroup', { label }, ...ps.map(p => el('option', { value: p.name }, p.name))));
+  for (const [kind, label] of [
+    ['solve', 'Control problems (paper figures)'],
+    ['simulate', 'Simulations'],
+  ]) {
+    const ps = state.presets.filter((p) => (p.kind || 'solve') === kind);
+    if (ps.length) sel.append(el('optgroup', { label }, ...ps.map((p) => el('option', { value: p.name }, p.name))));
   }
 }
 
-function presetByName(name) { return state.presets.find(p => p.name === name); }
+function presetByName(name) {
+  return state.presets.find((p) => p.name === name);
+}
 
 $('load-preset').addEventListener('click', async () => {
   const p = presetByName($('preset').value);
@@ -113,7 +165,10 @@ $('load-preset').addEventListener('click', async () => {
   }
   try {
     if (!p.spec) p.spec = (await api.preset(p.name)).spec;
-  } catch (e) { $('preset-description').textContent = `Could not load ${p.name}: ${e.message}`; return; }
+  } catch (e) {
+    $('preset-description').textContent = `Could not load ${p.name}: ${e.message}`;
+    return;
+  }
   form.fill(clone(p.spec), p.kind === 'simulate' ? 'simulate' : 'solve');
   describePreset(p);
 });
@@ -123,18 +178,24 @@ function describePreset(p, text) {
   const box = $('preset-description');
   $('preset').value = p ? p.name : '';
   state.loaded = p ? { name: p.name, spec: JSON.stringify(form.read().spec) } : null;
-  if (p) box.dataset.preset = p.name; else delete box.dataset.preset;
-  if (text || !p) { box.textContent = text || ''; return; }
+  if (p) box.dataset.preset = p.name;
+  else delete box.dataset.preset;
+  if (text || !p) {
+    box.textContent = text || '';
+    return;
+  }
   const d = p.description || '';
-  box.textContent = d + (p.published_J != null ? `${d && !/[.!?]$/.test(d) ? '.' : ''} Paper: J = ${p.published_J}.` : '');
+  box.textContent =
+    d + (p.published_J != null ? `${d && !/[.!?]$/.test(d) ? '.' : ''} Paper: J = ${p.published_J}.` : '');
 }
 
 // ---- submitting and following a job ----------------------------------------
-$('spec-form').addEventListener('submit', async ev => {
+$('spec-form').addEventListener('submit', async (ev) => {
   ev.preventDefault();
   const { spec, errors } = form.read();
   if (errors.length) return showErrors(errors, 'Some fields are not numbers');
-  form.clearErrors(); summary([]);
+  form.clearErrors();
+  summary([]);
   const btn = $('submit');
   btn.disabled = true;
   try {
@@ -142,7 +203,9 @@ $('spec-form').addEventListener('submit', async ev => {
     else startJob(await api.submit(spec), spec);
   } catch (e) {
     showErrors(e.errors || [], `${e.body?.title || 'Request failed'}${e.body?.detail ? `: ${e.body.detail}` : ''}`);
-  } finally { btn.disabled = false; }
+  } finally {
+    btn.disabled = false;
+  }
 });
 
 // A run is named after the preset it was loaded from, while the form is unchanged.
@@ -154,9 +217,17 @@ function labelFor(spec) {
 function startJob(st, spec) {
   if (state.stop) state.stop();
   const K = spec?.solver?.iterations ?? st.progress?.iterations;
-  state.current = { id: st.id, kind: 'solve', spec, problem: spec.problem, status: st.status,
+  state.current = {
+    id: st.id,
+    kind: 'solve',
+    spec,
+    problem: spec.problem,
+    status: st.status,
     label: labelFor(spec) || `${spec.problem} ${short(st.id)}`,
-    progress: { K }, history: [], result: null };
+    progress: { K },
+    history: [],
+    result: null,
+  };
   memo.set(st.id, { label: state.current.label, spec });
   $('download-json').disabled = $('download-csv').disabled = true;
   renderRun();
@@ -172,21 +243,22 @@ function startJob(st, spec) {
 
 function watch(id) {
   state.stop = follow(id, {
-    onProgress: p => {
+    onProgress: (p) => {
       const cur = state.current;
       if (!cur || cur.id !== id) return;
       if (cur.status === 'queued') cur.status = 'running';
       cur.progress = { ...cur.progress, ...Object.fromEntries(Object.entries(p).filter(([, v]) => v != null)) };
       if (p.k != null && p.J != null) {
-        const i = cur.history.findIndex(r => r.k === p.k);
+        const i = cur.history.findIndex((r) => r.k === p.k);
         const rec = { k: p.k, J: p.J, theta: p.theta, step: p.step };
-        if (i >= 0) cur.history[i] = rec; else cur.history.push(rec);
+        if (i >= 0) cur.history[i] = rec;
+        else cur.history.push(rec);
         cur.history.sort((a, b) => a.k - b.k);
         drawHistory();
       }
       renderRun();
     },
-    onEnd: async st => {
+    onEnd: async (st) => {
       const cur = state.current;
       if (!cur || cur.id !== id) return;
       cur.status = st.status;
@@ -209,7 +281,7 @@ async function fetchResult(id) {
       return res;
     } catch (e) {
       if (attempt >= 10 || (e.status !== 404 && e.status !== 409)) throw e;
-      await new Promise(r => setTimeout(r, 300));
+      await new Promise((r) => setTimeout(r, 300));
     }
   }
 }
@@ -218,8 +290,10 @@ async function fetchResult(id) {
 // loads the best control found so far (results can be megabytes).
 function ended(cur) {
   if (cur.status === 'succeeded') return loadResult(cur);
-  const why = cur.status === 'cancelled' ? 'Cancelled: "Load partial result" shows the best control found so far.'
-    : `Job ${cur.status}${cur.error ? `: ${errText(cur.error)}` : ''}.`;
+  const why =
+    cur.status === 'cancelled'
+      ? 'Cancelled: "Load partial result" shows the best control found so far.'
+      : `Job ${cur.status}${cur.error ? `: ${errText(cur.error)}` : ''}.`;
   cards.states.clear(why);
   cards.phase.clear(why);
 }
@@ -231,7 +305,10 @@ async function loadResult(cur) {
     const res = await fetchResult(cur.id);
     if (state.current === cur) showResult(res);
   } catch (e) {
-    if (state.current === cur) { cards.states.clear(`No result: ${e.message}`); cards.phase.clear('No result.'); }
+    if (state.current === cur) {
+      cards.states.clear(`No result: ${e.message}`);
+      cards.phase.clear('No result.');
+    }
   }
 }
 
@@ -251,12 +328,22 @@ async function runSimulation(spec) {
   cards.states.clear('Simulating…');
   cards.phase.clear('Simulating…');
   let res;
-  try { res = await api.simulate(spec); } catch (e) {
+  try {
+    res = await api.simulate(spec);
+  } catch (e) {
     cards.states.clear('The simulation was not run: see the form.');
     cards.phase.clear('No simulation.');
     throw e;
   }
-  state.current = { id: null, kind: 'simulate', spec, status: 'succeeded', label: labelFor(spec) || 'simulation', history: [], result: res };
+  state.current = {
+    id: null,
+    kind: 'simulate',
+    spec,
+    status: 'succeeded',
+    label: labelFor(spec) || 'simulation',
+    history: [],
+    result: res,
+  };
   renderRun();
   drawAll();
   $('download-json').disabled = $('download-csv').disabled = false;
@@ -273,8 +360,12 @@ function renderRun() {
 
 function drawHistory() {
   const cur = state.current;
-  const hs = [cur.history], labels = [cur.label];
-  if (state.compare && cur.kind === 'solve') { hs.push(state.compare.result.history || []); labels.push(state.compare.label); }
+  const hs = [cur.history],
+    labels = [cur.label];
+  if (state.compare && cur.kind === 'solve') {
+    hs.push(state.compare.result.history || []);
+    labels.push(state.compare.label);
+  }
   for (const key of ['J', 'theta']) {
     const card = cards[key];
     if (card.chart && card.chart.series.length === hs.length + 1 && !card.stale) card.update(historyData(hs, key));
@@ -285,14 +376,18 @@ function drawHistory() {
 
 function fixedPointOf(game) {
   if (!game || !Array.isArray(game.A0)) return null;
-  const [R0, S0, T0, P0] = game.A0, [R1, S1, T1, P1] = game.A1 || [3, 1, 6, 2], th = game.theta ?? 0.5;
-  const G0 = R0 - T0 + th * (S0 - P0), G1 = R1 - T1 + th * (S1 - P1);
+  const [R0, S0, T0, P0] = game.A0,
+    [R1, S1, T1, P1] = game.A1 || [3, 1, 6, 2],
+    th = game.theta ?? 0.5;
+  const G0 = R0 - T0 + th * (S0 - P0),
+    G1 = R1 - T1 + th * (S1 - P1);
   const n = G0 / (G0 - G1);
   return G0 > 0 && n > 0 && n < 1 ? { x: 1 / (1 + th), n } : null;
 }
 
 function drawAll() {
-  const cur = state.current, res = cur.result;
+  const cur = state.current,
+    res = cur.result;
   if (!res) return;
   const B = state.compare && state.compare.id !== cur.id ? state.compare : null;
   const labels = [cur.label, B?.label];
@@ -300,30 +395,45 @@ function drawAll() {
   phaseChart(cards.phase, res, B?.result, labels, fixedPointOf(cur.spec?.game));
   const solve = cur.kind === 'solve';
   showRunCards(solve);
-  if (solve) { cards.J.stale = cards.theta.stale = true; drawHistory(); }
-  const incentive = solve && (cur.problem === 'incentive' || res.trajectory?.switching_function) && res.trajectory?.lambda?.x;
+  if (solve) {
+    cards.J.stale = cards.theta.stale = true;
+    drawHistory();
+  }
+  const incentive =
+    solve && (cur.problem === 'incentive' || res.trajectory?.switching_function) && res.trajectory?.lambda?.x;
   cards.switching.hidden = !incentive;
   if (incentive) switchingChart(cards.switching, res, cur.spec);
 }
 
 async function cancelJob(id) {
-  try { await api.remove(id); } catch (e) { summary([{ message: `Cancel failed: ${e.message}` }]); }
+  try {
+    await api.remove(id);
+  } catch (e) {
+    summary([{ message: `Cancel failed: ${e.message}` }]);
+  }
 }
 
 // ---- overlay, downloads, job list -------------------------------------------------
 function updateCompareOptions() {
-  const sel = $('compare'), cur = state.current;
-  const done = jobs.jobs.filter(j => j.status === 'succeeded' && j.id !== cur?.id);
+  const sel = $('compare'),
+    cur = state.current;
+  const done = jobs.jobs.filter((j) => j.status === 'succeeded' && j.id !== cur?.id);
   const keep = sel.value;
-  sel.replaceChildren(el('option', { value: '' }, '(no second run)'),
-    ...done.map(j => el('option', { value: j.id }, `${problemOf(j)} · ${short(j.id)}`)));
-  sel.value = done.some(j => j.id === keep) ? keep : '';
+  sel.replaceChildren(
+    el('option', { value: '' }, '(no second run)'),
+    ...done.map((j) => el('option', { value: j.id }, `${problemOf(j)} · ${short(j.id)}`)),
+  );
+  sel.value = done.some((j) => j.id === keep) ? keep : '';
   sel.disabled = !cur?.result || !done.length;
 }
 
 async function setCompare(id) {
-  if (!id) { state.compare = null; drawAll(); return; }
-  const j = jobs.jobs.find(x => x.id === id);
+  if (!id) {
+    state.compare = null;
+    drawAll();
+    return;
+  }
+  const j = jobs.jobs.find((x) => x.id === id);
   try {
     const result = await fetchResult(id);
     state.compare = { id, label: memo.get(id)?.label || (j ? problemOf(j) : short(id)), result };
@@ -331,9 +441,11 @@ async function setCompare(id) {
     if (state.compare.label === state.current.label) state.compare.label += ` · ${short(id)}`;
     $('compare').value = id;
     drawAll();
-  } catch (e) { summary([{ message: `Overlay failed: ${e.message}` }]); }
+  } catch (e) {
+    summary([{ message: `Overlay failed: ${e.message}` }]);
+  }
 }
-$('compare').addEventListener('change', e => setCompare(e.target.value));
+$('compare').addEventListener('change', (e) => setCompare(e.target.value));
 
 $('download-json').addEventListener('click', () => {
   const cur = state.current;
@@ -349,13 +461,32 @@ $('download-csv').addEventListener('click', () => {
 async function openJob(j) {
   if (state.stop) state.stop();
   let st = j;
-  try { st = await api.job(j.id); } catch { /* use the list entry */ }
+  try {
+    st = await api.job(j.id);
+  } catch {
+    /* use the list entry */
+  }
   const m = memo.get(j.id);
   let spec = st.spec || m?.spec || null;
   // A job this browser did not submit (curl, a script): ask the server.
-  if (!spec) { try { spec = await api.spec(j.id); } catch { /* reopen without the form */ } }
-  state.current = { id: j.id, kind: 'solve', spec, problem: st.problem || spec?.problem, status: st.status, label: m?.label || problemOf(st),
-    progress: { K: st.progress?.iterations, k: st.progress?.iteration, J: st.progress?.J, theta: st.progress?.theta }, history: [], result: null };
+  if (!spec) {
+    try {
+      spec = await api.spec(j.id);
+    } catch {
+      /* reopen without the form */
+    }
+  }
+  state.current = {
+    id: j.id,
+    kind: 'solve',
+    spec,
+    problem: st.problem || spec?.problem,
+    status: st.status,
+    label: m?.label || problemOf(st),
+    progress: { K: st.progress?.iterations, k: st.progress?.iteration, J: st.progress?.J, theta: st.progress?.theta },
+    history: [],
+    result: null,
+  };
   if (state.compare?.id === j.id) state.compare = null;
   renderRun();
   showRunCards(true);
@@ -365,20 +496,37 @@ async function openJob(j) {
     describePreset(p || null, p ? '' : `The spec of job ${short(j.id)}${m?.label ? ` (${m.label})` : ''}.`);
   }
   if (FINISHED.has(st.status)) ended(state.current);
-  else { cards.states.clear('Solving…'); drawHistory(); watch(j.id); }
+  else {
+    cards.states.clear('Solving…');
+    drawHistory();
+    watch(j.id);
+  }
   $('results').focus({ preventScroll: true });
 }
 
 async function deleteJob(j) {
-  try { await api.remove(j.id); } catch (e) { summary([{ message: `Delete failed: ${e.message}` }]); }
+  try {
+    await api.remove(j.id);
+  } catch (e) {
+    summary([{ message: `Delete failed: ${e.message}` }]);
+  }
   state.results.delete(j.id);
-  if (state.compare?.id === j.id) { state.compare = null; if (state.current?.result) drawAll(); }
+  if (state.compare?.id === j.id) {
+    state.compare = null;
+    if (state.current?.result) drawAll();
+  }
   jobs.load();
 }
 
 const jobs = new JobList({
-  table: $('job-table'), filter: $('job-filter'), refresh: $('refresh-jobs'), more: $('more-jobs'),
-  onOpen: openJob, onCompare: j => (state.current?.result ? setCompare(j.id) : openJob(j)), onDelete: deleteJob, onList: updateCompareOptions,
+  table: $('job-table'),
+  filter: $('job-filter'),
+  refresh: $('refresh-jobs'),
+  more: $('more-jobs'),
+  onOpen: openJob,
+  onCompare: (j) => (state.current?.result ? setCompare(j.id) : openJob(j)),
+  onDelete: deleteJob,
+  onList: updateCompareOptions,
 });
 
 // ---- start -------------------------------------------------------------------
@@ -386,11 +534,15 @@ async function start() {
   try {
     const h = await api.health();
     $('server-status').textContent = `server ${h.status || 'ok'}`;
-  } catch (e) { $('server-status').textContent = `server: ${e.message}`; }
+  } catch (e) {
+    $('server-status').textContent = `server: ${e.message}`;
+  }
   await loadPresets();
   form.clear('solve');
   jobs.load();
-  setInterval(() => { if (document.visibilityState === 'visible') jobs.load(); }, 10000);
+  setInterval(() => {
+    if (document.visibilityState === 'visible') jobs.load();
+  }, 10000);
   document.body.dataset.ready = 'true';
 }
 start();

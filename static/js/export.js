@@ -2,17 +2,45 @@
 // first (u held on [t_i, t_i+1), so the last control row has no u), then the
 // uncontrolled after-horizon continuation.
 export function resultCSV(res) {
-  const tr = res.trajectory || {}, lam = tr.lambda || {}, af = res.after || {};
+  const tr = res.trajectory || {},
+    lam = tr.lambda || {},
+    af = res.after || {};
   const u = tr.u || res.u || [];
   const hasO = Array.isArray(tr.o) && tr.o.length > 0;
-  const cols = ['segment', 't', 'x', 'n', ...(hasO ? ['o'] : []), 'u', 'lambda_x', 'lambda_n', ...(hasO ? ['lambda_o'] : [])];
+  const cols = [
+    'segment',
+    't',
+    'x',
+    'n',
+    ...(hasO ? ['o'] : []),
+    'u',
+    'lambda_x',
+    'lambda_n',
+    ...(hasO ? ['lambda_o'] : []),
+  ];
   const rows = [cols.join(',')];
-  const v = x => (x == null ? '' : String(x));
+  const v = (x) => (x == null ? '' : String(x));
   (tr.t || []).forEach((t, i) => {
-    rows.push(['control', t, tr.x[i], tr.n[i], ...(hasO ? [tr.o[i]] : []), u[i], lam.x?.[i], lam.n?.[i], ...(hasO ? [lam.o?.[i]] : [])].map(v).join(','));
+    rows.push(
+      [
+        'control',
+        t,
+        tr.x[i],
+        tr.n[i],
+        ...(hasO ? [tr.o[i]] : []),
+        u[i],
+        lam.x?.[i],
+        lam.n?.[i],
+        ...(hasO ? [lam.o?.[i]] : []),
+      ]
+        .map(v)
+        .join(','),
+    );
   });
   (af.t || []).forEach((t, i) => {
-    rows.push(['after', t, af.x[i], af.n[i], ...(hasO ? [af.o?.[i]] : []), '', '', '', ...(hasO ? [''] : [])].map(v).join(','));
+    rows.push(
+      ['after', t, af.x[i], af.n[i], ...(hasO ? [af.o?.[i]] : []), '', '', '', ...(hasO ? [''] : [])].map(v).join(','),
+    );
   });
   return rows.join('\n') + '\n';
 }

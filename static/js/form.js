@@ -4,26 +4,35 @@
 import { GROUPS, ALL_FIELDS, shown, placeholder } from './fields.js';
 import { el, getPtr, setPtr, clone } from './util.js';
 
-const idOf = ptr => 'f' + ptr.replace(/\//g, '-');
+const idOf = (ptr) => 'f' + ptr.replace(/\//g, '-');
 
 export class SpecForm {
   constructor(root, onChange) {
     this.root = root;
     this.onChange = onChange;
-    this.extras = {};        // spec members the form has no input for (kept as loaded)
+    this.extras = {}; // spec members the form has no input for (kept as loaded)
     this.task = 'solve';
     this.render();
   }
 
   render() {
-    const task = el('div', { class: 'field' },
+    const task = el(
+      'div',
+      { class: 'field' },
       el('label', { for: 'f-task' }, 'Task'),
-      this.taskSelect = el('select', { id: 'f-task' },
+      (this.taskSelect = el(
+        'select',
+        { id: 'f-task' },
         el('option', { value: 'solve' }, 'Solve a control problem'),
-        el('option', { value: 'simulate' }, 'Simulate without control')));
-    this.taskSelect.addEventListener('change', () => { this.task = this.taskSelect.value; this.refresh(); });
+        el('option', { value: 'simulate' }, 'Simulate without control'),
+      )),
+    );
+    this.taskSelect.addEventListener('change', () => {
+      this.task = this.taskSelect.value;
+      this.refresh();
+    });
     this.groupEls = [];
-    const groups = GROUPS.map(g => {
+    const groups = GROUPS.map((g) => {
       const fs = el('fieldset', { class: `group group-${g.id}` }, el('legend', {}, g.title));
       if (g.id === 'task') fs.append(task);
       for (const f of g.fields) fs.append(f.type === 'matrix' ? this.matrix(f) : this.field(f));
@@ -38,32 +47,54 @@ export class SpecForm {
 
   field(f) {
     const id = idOf(f.ptr);
-    const input = f.type === 'select'
-      ? el('select', { id }, ...f.options.map(o => el('option', { value: o }, o)))
-      : el('input', { id, type: 'text', inputmode: 'decimal', autocomplete: 'off', spellcheck: 'false' });
+    const input =
+      f.type === 'select'
+        ? el('select', { id }, ...f.options.map((o) => el('option', { value: o }, o)))
+        : el('input', { id, type: 'text', inputmode: 'decimal', autocomplete: 'off', spellcheck: 'false' });
     if (f.type === 'select' && f.def) input.value = f.def;
     const describedBy = [id + '-err'];
-    const wrap = el('div', { class: 'field', 'data-ptr': f.ptr },
+    const wrap = el(
+      'div',
+      { class: 'field', 'data-ptr': f.ptr },
       el('label', { for: id }, f.label, f.required ? el('span', { class: 'req', title: 'required' }, ' *') : ''),
-      input);
+      input,
+    );
     f.errEl = el('p', { id: id + '-err', class: 'field-error', hidden: '' });
     wrap.append(f.errEl);
-    if (f.hint) { wrap.append(el('small', { id: id + '-hint', class: 'hint' }, f.hint)); describedBy.unshift(id + '-hint'); }
+    if (f.hint) {
+      wrap.append(el('small', { id: id + '-hint', class: 'hint' }, f.hint));
+      describedBy.unshift(id + '-hint');
+    }
     input.setAttribute('aria-describedby', describedBy.join(' '));
-    f.input = input; f.wrap = wrap;
+    f.input = input;
+    f.wrap = wrap;
     return wrap;
   }
 
   matrix(f) {
     const id = idOf(f.ptr);
-    const fs = el('fieldset', { class: 'field matrix', 'data-ptr': f.ptr, 'aria-describedby': id + '-err' },
-      el('legend', {}, f.label, f.required ? el('span', { class: 'req', title: 'required' }, ' *') : ''));
+    const fs = el(
+      'fieldset',
+      { class: 'field matrix', 'data-ptr': f.ptr, 'aria-describedby': id + '-err' },
+      el('legend', {}, f.label, f.required ? el('span', { class: 'req', title: 'required' }, ' *') : ''),
+    );
     const grid = el('div', { class: 'cells' });
     for (const c of f.cells) {
       const cid = idOf(c.ptr);
-      c.input = el('input', { id: cid, type: 'text', inputmode: 'decimal', autocomplete: 'off',
-        'aria-describedby': id + '-err', title: c.hint });
-      c.wrap = el('div', { class: 'cell', 'data-ptr': c.ptr }, el('label', { for: cid }, c.label, el('span', { class: 'sr-only' }, ` (${c.hint})`)), c.input);
+      c.input = el('input', {
+        id: cid,
+        type: 'text',
+        inputmode: 'decimal',
+        autocomplete: 'off',
+        'aria-describedby': id + '-err',
+        title: c.hint,
+      });
+      c.wrap = el(
+        'div',
+        { class: 'cell', 'data-ptr': c.ptr },
+        el('label', { for: cid }, c.label, el('span', { class: 'sr-only' }, ` (${c.hint})`)),
+        c.input,
+      );
       if (c.def !== undefined) c.input.placeholder = String(c.def);
       grid.append(c.wrap);
     }
@@ -74,7 +105,7 @@ export class SpecForm {
   }
 
   ctx() {
-    const v = p => ALL_FIELDS.find(f => f.ptr === p).input.value;
+    const v = (p) => ALL_FIELDS.find((f) => f.ptr === p).input.value;
     return { task: this.task, problem: v('/problem'), model: v('/model'), guess: v('/solver/initial_guess/type') };
   }
 
@@ -98,11 +129,12 @@ export class SpecForm {
 
   visibleFields() {
     const ctx = this.ctx();
-    const groupOf = f => GROUPS.find(g => g.fields.includes(f) || g.fields.some(m => m.cells && m.cells.includes(f)));
-    return ALL_FIELDS.filter(f => {
+    const groupOf = (f) =>
+      GROUPS.find((g) => g.fields.includes(f) || g.fields.some((m) => m.cells && m.cells.includes(f)));
+    return ALL_FIELDS.filter((f) => {
       const g = groupOf(f);
       if (!shown(g, ctx)) return false;
-      const parent = g.fields.find(m => m.cells && m.cells.includes(f));
+      const parent = g.fields.find((m) => m.cells && m.cells.includes(f));
       return shown(parent || f, ctx);
     });
   }
@@ -113,11 +145,14 @@ export class SpecForm {
     const errors = [];
     for (const f of this.visibleFields()) {
       if (f.type === 'matrix') {
-        const vals = f.cells.map(c => c.input.value.trim());
-        if (vals.every(v => v === '')) continue;
+        const vals = f.cells.map((c) => c.input.value.trim());
+        if (vals.every((v) => v === '')) continue;
         const arr = vals.map((v, i) => {
           if (v === '' && f.cells[i].def !== undefined) return f.cells[i].def;
-          if (v === '') { errors.push({ pointer: f.cells[i].ptr, message: 'enter a number (all four entries are needed)' }); return null; }
+          if (v === '') {
+            errors.push({ pointer: f.cells[i].ptr, message: 'enter a number (all four entries are needed)' });
+            return null;
+          }
           const x = Number(v);
           if (!Number.isFinite(x)) errors.push({ pointer: f.cells[i].ptr, message: `"${v}" is not a number` });
           return x;
@@ -128,7 +163,10 @@ export class SpecForm {
       if (f.ptr.match(/\/A[01]\/\d$/)) continue;
       const raw = f.input.value.trim();
       if (raw === '') continue;
-      if (f.type === 'select') { setPtr(spec, f.ptr, raw); continue; }
+      if (f.type === 'select') {
+        setPtr(spec, f.ptr, raw);
+        continue;
+      }
       const x = Number(raw);
       if (!Number.isFinite(x)) errors.push({ pointer: f.ptr, message: `"${raw}" is not a number` });
       setPtr(spec, f.ptr, Number.isFinite(x) ? x : raw);
@@ -147,7 +185,9 @@ export class SpecForm {
     for (const f of ALL_FIELDS) {
       if (f.type === 'matrix') {
         const arr = getPtr(spec, f.ptr);
-        f.cells.forEach((c, i) => { c.input.value = Array.isArray(arr) && arr[i] != null ? String(arr[i]) : ''; });
+        f.cells.forEach((c, i) => {
+          c.input.value = Array.isArray(arr) && arr[i] != null ? String(arr[i]) : '';
+        });
         deletePtr(extras, f.ptr);
         continue;
       }
@@ -162,12 +202,17 @@ export class SpecForm {
     this.refresh();
   }
 
-  clear(task = this.task) { this.fill(task === 'solve' ? { problem: this.ctx().problem } : { model: 'game' }, task); }
+  clear(task = this.task) {
+    this.fill(task === 'solve' ? { problem: this.ctx().problem } : { model: 'game' }, task);
+  }
 
   clearErrors() {
     for (const f of ALL_FIELDS) {
       if (f.input) f.input.removeAttribute('aria-invalid');
-      if (f.errEl) { f.errEl.hidden = true; f.errEl.textContent = ''; }
+      if (f.errEl) {
+        f.errEl.hidden = true;
+        f.errEl.textContent = '';
+      }
     }
   }
 
@@ -179,14 +224,17 @@ export class SpecForm {
     let first = null;
     for (const e of errors) {
       const f = this.fieldFor(e.pointer || '');
-      if (!f) { unplaced.push(e); continue; }
-      const target = f.errEl ? f : ALL_FIELDS.find(m => m.cells && m.cells.includes(f));
+      if (!f) {
+        unplaced.push(e);
+        continue;
+      }
+      const target = f.errEl ? f : ALL_FIELDS.find((m) => m.cells && m.cells.includes(f));
       const cell = f.errEl ? null : f;
       const label = cell ? `${cell.label}: ` : '';
       target.errEl.hidden = false;
       target.errEl.append(el('span', {}, label + e.message));
       (cell || target).input?.setAttribute('aria-invalid', 'true');
-      if (target.cells && !cell) target.cells.forEach(c => c.input.setAttribute('aria-invalid', 'true'));
+      if (target.cells && !cell) target.cells.forEach((c) => c.input.setAttribute('aria-invalid', 'true'));
       first = first || (cell || target.cells?.[0] || target).input;
     }
     if (first) first.focus();
@@ -199,11 +247,11 @@ export class SpecForm {
   fieldFor(pointer) {
     const visible = this.visibleFields();
     for (let p = pointer; p; p = p.slice(0, p.lastIndexOf('/'))) {
-      const f = visible.find(m => m.ptr === p);
+      const f = visible.find((m) => m.ptr === p);
       if (f) return f;
     }
     for (let p = pointer; p; p = p.slice(0, p.lastIndexOf('/'))) {
-      const f = visible.find(m => m.ptr.startsWith(p + '/') && !m.ptr.match(/\/A[01]\/\d$/));
+      const f = visible.find((m) => m.ptr.startsWith(p + '/') && !m.ptr.match(/\/A[01]\/\d$/));
       if (f) return f;
     }
     return null;
@@ -213,7 +261,10 @@ export class SpecForm {
 function deletePtr(obj, ptr) {
   const keys = ptr.split('/').slice(1);
   let o = obj;
-  for (const k of keys.slice(0, -1)) { if (!o || typeof o !== 'object') return; o = o[k]; }
+  for (const k of keys.slice(0, -1)) {
+    if (!o || typeof o !== 'object') return;
+    o = o[k];
+  }
   if (o && typeof o === 'object') delete o[keys[keys.length - 1]];
 }
 

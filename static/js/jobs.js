@@ -19,7 +19,9 @@ export class JobList {
     try {
       page = await api.jobs({ status: this.filter.value, limit: 25, cursor });
     } catch (e) {
-      this.tbody.replaceChildren(el('tr', {}, el('td', { colspan: 5, class: 'muted' }, `Could not list jobs: ${e.message}`)));
+      this.tbody.replaceChildren(
+        el('tr', {}, el('td', { colspan: 5, class: 'muted' }, `Could not list jobs: ${e.message}`)),
+      );
       return;
     }
     const items = Array.isArray(page) ? page : page.jobs || page.items || page.data || [];
@@ -42,44 +44,73 @@ export class JobList {
       this.tbody.replaceChildren(el('tr', {}, el('td', { colspan: 5, class: 'muted' }, 'No jobs yet.')));
       return;
     }
-    this.tbody.replaceChildren(...this.jobs.map(j => this.row(j)));
+    this.tbody.replaceChildren(...this.jobs.map((j) => this.row(j)));
   }
 
   row(j) {
-    const name = problemOf(j), J = jOf(j), done = j.status === 'succeeded';
-    const btn = (text, fn, extra = {}) => el('button', { type: 'button', class: 'small-btn', onclick: fn, 'data-key': `${j.id}:${text}`, ...extra },
-      text, el('span', { class: 'sr-only' }, ` job ${short(j.id)}`));
-    return el('tr', { 'data-id': j.id },
+    const name = problemOf(j),
+      J = jOf(j),
+      done = j.status === 'succeeded';
+    const btn = (text, fn, extra = {}) =>
+      el(
+        'button',
+        { type: 'button', class: 'small-btn', onclick: fn, 'data-key': `${j.id}:${text}`, ...extra },
+        text,
+        el('span', { class: 'sr-only' }, ` job ${short(j.id)}`),
+      );
+    return el(
+      'tr',
+      { 'data-id': j.id },
       el('td', {}, el('span', { class: `badge ${j.status}` }, j.status)),
       el('td', { title: j.id }, name),
       el('td', { class: 'num' }, J == null ? '—' : fmt(J)),
       el('td', { class: 'num' }, age(j.created_at || j.created || j.submitted_at)),
-      el('td', { class: 'row-actions' },
+      el(
+        'td',
+        { class: 'row-actions' },
         btn('Open', () => this.onOpen(j)),
         btn('Overlay', () => this.onCompare(j), { disabled: !done }),
-        btn(j.status === 'running' || j.status === 'queued' ? 'Cancel' : 'Delete', () => this.onDelete(j))));
+        btn(j.status === 'running' || j.status === 'queued' ? 'Cancel' : 'Delete', () => this.onDelete(j)),
+      ),
+    );
   }
 }
 
 // What this browser remembers about the jobs it submitted: {label, spec} by id.
 const KEY = 'otoc.jobs';
 export const memo = {
-  all() { try { return JSON.parse(localStorage.getItem(KEY) || '{}'); } catch { return {}; } },
-  get(id) { return this.all()[id] || null; },
+  all() {
+    try {
+      return JSON.parse(localStorage.getItem(KEY) || '{}');
+    } catch {
+      return {};
+    }
+  },
+  get(id) {
+    return this.all()[id] || null;
+  },
   set(id, v) {
     const m = this.all();
     m[id] = v;
     const ids = Object.keys(m);
     for (const old of ids.slice(0, Math.max(0, ids.length - 200))) delete m[old];
-    try { localStorage.setItem(KEY, JSON.stringify(m)); } catch { /* storage full or off */ }
+    try {
+      localStorage.setItem(KEY, JSON.stringify(m));
+    } catch {
+      /* storage full or off */
+    }
   },
 };
 
 // Ids are time-ordered (their first characters are a timestamp): the end tells them apart.
-export const short = id => String(id || '').slice(-6).toLowerCase();
-export const jOf = j => j.summary?.J ?? j.J ?? j.progress?.J ?? null;
+export const short = (id) =>
+  String(id || '')
+    .slice(-6)
+    .toLowerCase();
+export const jOf = (j) => j.summary?.J ?? j.J ?? j.progress?.J ?? null;
 export function problemOf(j) {
-  const s = j.spec || {}, m = memo.get(j.id);
+  const s = j.spec || {},
+    m = memo.get(j.id);
   const p = j.problem || s.problem || s.model || '';
   return m?.label ? `${m.label}${p && !m.label.startsWith(p) ? ` · ${p}` : ''}` : `${p || 'job'} ${short(j.id)}`;
 }

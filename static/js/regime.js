@@ -30,21 +30,29 @@ const PAD = { l: 44, r: 10, t: 10, b: 36 };
 export class RegimeMap {
   constructor(container, { onPick }) {
     this.onPick = onPick;
-    this.canvas = el('canvas', { tabindex: '0', role: 'img', class: 'regime-canvas',
-      'aria-label': 'Regime map. Arrow keys move a cursor, Shift for larger steps, Enter sets A0 to the cursor.' });
+    this.canvas = el('canvas', {
+      tabindex: '0',
+      role: 'img',
+      class: 'regime-canvas',
+      'aria-label': 'Regime map. Arrow keys move a cursor, Shift for larger steps, Enter sets A0 to the cursor.',
+    });
     this.readout = el('p', { class: 'small readout', 'aria-live': 'polite' });
     container.append(this.canvas, this.readout);
     this.game = { A0: [4.5, 4, 3, 3], A1: [3, 1, 6, 2], theta: 0.5 };
     this.cursor = null;
-    this.canvas.addEventListener('click', e => this.pick(this.fromPixel(e.offsetX, e.offsetY)));
-    this.canvas.addEventListener('mousemove', e => this.hover(this.fromPixel(e.offsetX, e.offsetY)));
+    this.canvas.addEventListener('click', (e) => this.pick(this.fromPixel(e.offsetX, e.offsetY)));
+    this.canvas.addEventListener('mousemove', (e) => this.hover(this.fromPixel(e.offsetX, e.offsetY)));
     this.canvas.addEventListener('mouseleave', () => this.hover(null));
-    this.canvas.addEventListener('keydown', e => this.key(e));
+    this.canvas.addEventListener('keydown', (e) => this.key(e));
     new ResizeObserver(() => this.draw()).observe(container);
   }
 
-  get a0() { return this.game.A0[0] - this.game.A0[2]; }
-  get b0() { return this.game.A0[1] - this.game.A0[3]; }
+  get a0() {
+    return this.game.A0[0] - this.game.A0[2];
+  }
+  get b0() {
+    return this.game.A0[1] - this.game.A0[3];
+  }
 
   update(game) {
     const A0 = (game.A0 || []).map(Number);
@@ -59,14 +67,17 @@ export class RegimeMap {
   }
 
   fromPixel(px, py) {
-    const w = this.canvas.clientWidth - PAD.l - PAD.r, h = this.canvas.clientHeight - PAD.t - PAD.b;
-    const b0 = ((px - PAD.l) / w * 2 - 1) * this.L, a0 = (1 - (py - PAD.t) / h * 2) * this.L;
+    const w = this.canvas.clientWidth - PAD.l - PAD.r,
+      h = this.canvas.clientHeight - PAD.t - PAD.b;
+    const b0 = (((px - PAD.l) / w) * 2 - 1) * this.L,
+      a0 = (1 - ((py - PAD.t) / h) * 2) * this.L;
     return { a0: Math.round(a0 * 10) / 10, b0: Math.round(b0 * 10) / 10 };
   }
 
   toPixel(a0, b0) {
-    const w = this.canvas.clientWidth - PAD.l - PAD.r, h = this.canvas.clientHeight - PAD.t - PAD.b;
-    return [PAD.l + (b0 / this.L + 1) / 2 * w, PAD.t + (1 - a0 / this.L) / 2 * h];
+    const w = this.canvas.clientWidth - PAD.l - PAD.r,
+      h = this.canvas.clientHeight - PAD.t - PAD.b;
+    return [PAD.l + ((b0 / this.L + 1) / 2) * w, PAD.t + ((1 - a0 / this.L) / 2) * h];
   }
 
   describe(p) {
@@ -74,11 +85,15 @@ export class RegimeMap {
     return `b0 = ${fmt(p.b0)}, a0 = ${fmt(p.a0)}: ${lab}, ${REGIONS[lab].outcome}`;
   }
 
-  hover(p) { this.hoverPt = p; this.readout.textContent = p ? this.describe(p) : this.status || ''; this.draw(); }
+  hover(p) {
+    this.hoverPt = p;
+    this.readout.textContent = p ? this.describe(p) : this.status || '';
+    this.draw();
+  }
 
   pick(p) {
     if (!p) return;
-    const [, , T0, P0] = this.game.A0 || [0, 0, 3, 3];  // no A0 yet: the paper's T0 = P0 = 3
+    const [, , T0, P0] = this.game.A0 || [0, 0, 3, 3]; // no A0 yet: the paper's T0 = P0 = 3
     this.onPick([round(T0 + p.a0), round(P0 + p.b0), T0, P0]);
   }
 
@@ -95,39 +110,57 @@ export class RegimeMap {
       e.preventDefault();
       this.pick(this.cursor);
       this.cursor = null;
-    } else if (e.key === 'Escape') { this.cursor = null; this.draw(); }
+    } else if (e.key === 'Escape') {
+      this.cursor = null;
+      this.draw();
+    }
   }
 
-  setStatus(text) { this.status = text; if (!this.hoverPt && !this.cursor) this.readout.textContent = text; }
+  setStatus(text) {
+    this.status = text;
+    if (!this.hoverPt && !this.cursor) this.readout.textContent = text;
+  }
 
   draw() {
-    const c = this.canvas, dpr = window.devicePixelRatio || 1;
-    const W = c.clientWidth, H = c.clientHeight;
+    const c = this.canvas,
+      dpr = window.devicePixelRatio || 1;
+    const W = c.clientWidth,
+      H = c.clientHeight;
     if (!W || !H || !this.L) return;
-    c.width = Math.round(W * dpr); c.height = Math.round(H * dpr);
+    c.width = Math.round(W * dpr);
+    c.height = Math.round(H * dpr);
     const g = c.getContext('2d');
     g.setTransform(dpr, 0, 0, dpr, 0, 0);
-    g.fillStyle = '#fff'; g.fillRect(0, 0, W, H);
+    g.fillStyle = '#fff';
+    g.fillRect(0, 0, W, H);
     const { theta, A1 } = this.game;
-    const w = W - PAD.l - PAD.r, h = H - PAD.t - PAD.b, step = 2;
+    const w = W - PAD.l - PAD.r,
+      h = H - PAD.t - PAD.b,
+      step = 2;
     const sums = {};
     for (let py = 0; py < h; py += step) {
       for (let px = 0; px < w; px += step) {
-        const b0 = ((px + step / 2) / w * 2 - 1) * this.L, a0 = (1 - (py + step / 2) / h * 2) * this.L;
+        const b0 = (((px + step / 2) / w) * 2 - 1) * this.L,
+          a0 = (1 - ((py + step / 2) / h) * 2) * this.L;
         const lab = classify(a0, b0, theta, A1);
         g.fillStyle = REGIONS[lab].color;
         g.fillRect(PAD.l + px, PAD.t + py, step, step);
         const s = sums[lab] || (sums[lab] = [0, 0, 0]);
-        s[0] += px; s[1] += py; s[2]++;
+        s[0] += px;
+        s[1] += py;
+        s[2]++;
       }
     }
     this.drawAxes(g, w, h);
-    g.font = '600 13px system-ui, sans-serif'; g.textAlign = 'center'; g.textBaseline = 'middle';
+    g.font = '600 13px system-ui, sans-serif';
+    g.textAlign = 'center';
+    g.textBaseline = 'middle';
     const mark = this.game.A0 ? this.toPixel(this.a0, this.b0) : [-1e9, -1e9];
     for (const [lab, s] of Object.entries(sums)) {
       if (lab === 'boundary' || s[2] < 40) continue;
-      let x = PAD.l + s[0] / s[2], y = PAD.t + s[1] / s[2];
-      if (Math.hypot(x - mark[0], y - mark[1]) < 30) y += y > mark[1] ? 18 : -18;  // keep clear of the A0 marker
+      let x = PAD.l + s[0] / s[2],
+        y = PAD.t + s[1] / s[2];
+      if (Math.hypot(x - mark[0], y - mark[1]) < 30) y += y > mark[1] ? 18 : -18; // keep clear of the A0 marker
       g.fillStyle = '#333';
       g.fillText(lab, x, y);
     }
@@ -136,30 +169,60 @@ export class RegimeMap {
   }
 
   drawAxes(g, w, h) {
-    const L = this.L, tick = L <= 6 ? 1 : L <= 15 ? 2 : Math.ceil(L / 6);
-    g.strokeStyle = 'rgba(0,0,0,.25)'; g.lineWidth = 1;
-    g.strokeRect(PAD.l + .5, PAD.t + .5, w, h);
-    g.fillStyle = '#444'; g.font = '11px system-ui, sans-serif';
+    const L = this.L,
+      tick = L <= 6 ? 1 : L <= 15 ? 2 : Math.ceil(L / 6);
+    g.strokeStyle = 'rgba(0,0,0,.25)';
+    g.lineWidth = 1;
+    g.strokeRect(PAD.l + 0.5, PAD.t + 0.5, w, h);
+    g.fillStyle = '#444';
+    g.font = '11px system-ui, sans-serif';
     for (let v = -Math.floor(L / tick) * tick; v <= L; v += tick) {
-      const [x] = this.toPixel(0, v), [, y] = this.toPixel(v, 0);
-      g.textAlign = 'center'; g.textBaseline = 'top'; g.fillText(v, x, PAD.t + h + 4);
-      g.textAlign = 'right'; g.textBaseline = 'middle'; g.fillText(v, PAD.l - 5, y);
+      const [x] = this.toPixel(0, v),
+        [, y] = this.toPixel(v, 0);
+      g.textAlign = 'center';
+      g.textBaseline = 'top';
+      g.fillText(v, x, PAD.t + h + 4);
+      g.textAlign = 'right';
+      g.textBaseline = 'middle';
+      g.fillText(v, PAD.l - 5, y);
     }
     const [x0, y0] = this.toPixel(0, 0);
     g.strokeStyle = 'rgba(0,0,0,.55)';
-    g.beginPath(); g.moveTo(x0, PAD.t); g.lineTo(x0, PAD.t + h); g.moveTo(PAD.l, y0); g.lineTo(PAD.l + w, y0); g.stroke();
-    g.textAlign = 'center'; g.textBaseline = 'bottom'; g.font = '12px system-ui, sans-serif';
+    g.beginPath();
+    g.moveTo(x0, PAD.t);
+    g.lineTo(x0, PAD.t + h);
+    g.moveTo(PAD.l, y0);
+    g.lineTo(PAD.l + w, y0);
+    g.stroke();
+    g.textAlign = 'center';
+    g.textBaseline = 'bottom';
+    g.font = '12px system-ui, sans-serif';
     g.fillText('b0 = S0 − P0', PAD.l + w / 2, PAD.t + h + 34);
-    g.save(); g.translate(12, PAD.t + h / 2); g.rotate(-Math.PI / 2); g.textBaseline = 'middle';
-    g.fillText('a0 = R0 − T0', 0, 0); g.restore();
+    g.save();
+    g.translate(12, PAD.t + h / 2);
+    g.rotate(-Math.PI / 2);
+    g.textBaseline = 'middle';
+    g.fillText('a0 = R0 − T0', 0, 0);
+    g.restore();
   }
 
   marker(g, a0, b0, color, text) {
     const [x, y] = this.toPixel(a0, b0);
-    g.fillStyle = color; g.strokeStyle = '#fff'; g.lineWidth = 2;
-    g.beginPath(); g.arc(x, y, 5, 0, 2 * Math.PI); g.fill(); g.stroke();
-    if (text) { g.font = '600 12px system-ui, sans-serif'; g.textAlign = 'left'; g.textBaseline = 'bottom'; g.fillStyle = color; g.fillText(text, x + 7, y - 3); }
+    g.fillStyle = color;
+    g.strokeStyle = '#fff';
+    g.lineWidth = 2;
+    g.beginPath();
+    g.arc(x, y, 5, 0, 2 * Math.PI);
+    g.fill();
+    g.stroke();
+    if (text) {
+      g.font = '600 12px system-ui, sans-serif';
+      g.textAlign = 'left';
+      g.textBaseline = 'bottom';
+      g.fillStyle = color;
+      g.fillText(text, x + 7, y - 3);
+    }
   }
 }
 
-const round = v => Math.round(v * 1000) / 1000;
+const round = (v) => Math.round(v * 1000) / 1000;

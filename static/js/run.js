@@ -7,7 +7,8 @@ import { short } from './jobs.js';
 
 export function renderRun(box, cur, { presets = [], onCancel, onLoad }) {
   if (!cur) return;
-  const res = cur.result, p = cur.progress || {};
+  const res = cur.result,
+    p = cur.progress || {};
   const key = [cur.id, cur.label, cur.status, !!res, cur.kind, !!cur.error].join('|');
   if (box.dataset.key !== key) {
     const hadFocus = box.contains(document.activeElement) ? document.activeElement.id : null;
@@ -18,12 +19,16 @@ export function renderRun(box, cur, { presets = [], onCancel, onLoad }) {
   if (cur.kind !== 'solve') return;
   const k = p.k ?? (res ? res.history?.length - 1 : null);
   const K = p.K ?? cur.spec?.solver?.iterations;
-  const J = res ? res.J : p.J, th = res ? res.theta : p.theta;
+  const J = res ? res.J : p.J,
+    th = res ? res.theta : p.theta;
   set('run-iteration', k == null ? '—' : `${k} of ${K ?? '?'}`);
   set('run-J', fmt(J), J);
   set('run-theta', fmt(th), th);
   const bar = document.getElementById('run-progress');
-  if (bar) { bar.max = K || 1; bar.value = k ?? 0; }
+  if (bar) {
+    bar.max = K || 1;
+    bar.value = k ?? 0;
+  }
 }
 
 function set(id, text, value) {
@@ -34,13 +39,19 @@ function set(id, text, value) {
 }
 
 function skeleton(cur, presets, onCancel, onLoad) {
-  const res = cur.result, running = !FINISHED.has(cur.status);
+  const res = cur.result,
+    running = !FINISHED.has(cur.status);
   const kv = (k, v, attrs = {}) => el('div', { class: 'kv' }, el('dt', {}, k), el('dd', attrs, v));
-  const head = el('div', { class: 'run-title' },
-    el('strong', {}, cur.label), ' ',
-    el('span', { class: 'muted' }, cur.problem || cur.spec?.model || ''), ' ',
+  const head = el(
+    'div',
+    { class: 'run-title' },
+    el('strong', {}, cur.label),
+    ' ',
+    el('span', { class: 'muted' }, cur.problem || cur.spec?.model || ''),
+    ' ',
     el('span', { class: `badge ${cur.status}`, id: 'run-status', 'data-status': cur.status }, cur.status),
-    cur.id ? el('span', { class: 'muted small' }, ` job ${short(cur.id)}`) : '');
+    cur.id ? el('span', { class: 'muted small' }, ` job ${short(cur.id)}`) : '',
+  );
   const items = [];
   if (cur.kind === 'solve') {
     items.push(kv('Iteration', '—', { id: 'run-iteration' }));
@@ -49,19 +60,25 @@ function skeleton(cur, presets, onCancel, onLoad) {
     if (res) {
       items.push(kv('Stopped by', res.status || '—', { id: 'run-reason' }));
       if (res.stats?.solve_ms != null) items.push(kv('Solve time', `${fmt(res.stats.solve_ms / 1000, 3)} s`));
-      const pre = presets.find(q => q.name === cur.label);
+      const pre = presets.find((q) => q.name === cur.label);
       if (pre?.published_J != null) items.push(kv('Paper', `J = ${pre.published_J}`));
     }
   } else if (res?.regime) {
     items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`, { id: 'run-regime' }));
   }
   const out = [head, el('dl', { class: 'kvs' }, ...items)];
-  if (cur.kind === 'solve' && running) out.push(el('progress', { id: 'run-progress', max: 1, value: 0, 'aria-label': 'solver progress' }));
-  if (running && cur.id) out.push(el('button', { type: 'button', id: 'cancel', onclick: () => onCancel(cur.id) }, 'Cancel'));
-  if (cur.status === 'cancelled' && !res && cur.id) out.push(el('button', { type: 'button', id: 'load-partial', onclick: onLoad }, 'Load partial result'));
+  if (cur.kind === 'solve' && running)
+    out.push(el('progress', { id: 'run-progress', max: 1, value: 0, 'aria-label': 'solver progress' }));
+  if (running && cur.id)
+    out.push(el('button', { type: 'button', id: 'cancel', onclick: () => onCancel(cur.id) }, 'Cancel'));
+  if (cur.status === 'cancelled' && !res && cur.id)
+    out.push(el('button', { type: 'button', id: 'load-partial', onclick: onLoad }, 'Load partial result'));
   const warn = [...(res?.warnings || []), ...(cur.error ? [errText(cur.error)] : [])];
-  if (warn.length) out.push(el('ul', { class: 'warnings' }, ...warn.map(w => el('li', {}, typeof w === 'string' ? w : JSON.stringify(w)))));
+  if (warn.length)
+    out.push(
+      el('ul', { class: 'warnings' }, ...warn.map((w) => el('li', {}, typeof w === 'string' ? w : JSON.stringify(w)))),
+    );
   return out;
 }
 
-export const errText = e => (typeof e === 'string' ? e : e?.detail || e?.message || JSON.stringify(e));
+export const errText = (e) => (typeof e === 'string' ? e : e?.detail || e?.message || JSON.stringify(e));

@@ -12,18 +12,24 @@ export function el(tag, attrs = {}, ...children) {
   return e;
 }
 
-export const clone = o => (o === undefined ? undefined : JSON.parse(JSON.stringify(o)));
+export const clone = (o) => (o === undefined ? undefined : JSON.parse(JSON.stringify(o)));
 
 export function getPtr(obj, ptr) {
   let o = obj;
-  for (const k of ptr.split('/').slice(1)) { if (o == null || typeof o !== 'object') return undefined; o = o[k]; }
+  for (const k of ptr.split('/').slice(1)) {
+    if (o == null || typeof o !== 'object') return undefined;
+    o = o[k];
+  }
   return o;
 }
 
 export function setPtr(obj, ptr, value) {
   const keys = ptr.split('/').slice(1);
   let o = obj;
-  for (const k of keys.slice(0, -1)) { if (!o[k] || typeof o[k] !== 'object') o[k] = {}; o = o[k]; }
+  for (const k of keys.slice(0, -1)) {
+    if (!o[k] || typeof o[k] !== 'object') o[k] = {};
+    o = o[k];
+  }
   o[keys[keys.length - 1]] = value;
 }
 

@@ -24,7 +24,8 @@ TEST_CASE("Theta <= 0 and J never decreases, on every preset") {
       if (k > 0) CHECK(r.history[k].J >= r.history[k - 1].J);
       // Armijo's guarantee: the gain is at least alpha * step * |Theta|.
       if (r.history[k].step)
-        CHECK(r.history[k + 1].J - r.history[k].J >= 0.5 * *r.history[k].step * -r.history[k].theta);
+        CHECK(r.history[k + 1].J - r.history[k].J >=
+              0.5 * *r.history[k].step * -r.history[k].theta);
     }
     CHECK(!r.history.back().step);
   }
@@ -103,7 +104,8 @@ TEST_CASE("Armijo takes the smallest l whose finite trial gains enough") {
   SUBCASE("insufficient gain is rejected: J - J_trial <= alpha step Theta") {
     // Gain of 0.4*step against the required 0.5*step*|Theta| = 0.5*step.
     // (Up to l = 20: by l = 50 rounding of 1 + 0.4 step alone decides.)
-    const auto s = detail::armijo(1.0, -1.0, {0.5, 0.5, 20}, [](double step) { return 1.0 + 0.4 * step; });
+    const auto s =
+        detail::armijo(1.0, -1.0, {0.5, 0.5, 20}, [](double step) { return 1.0 + 0.4 * step; });
     CHECK(!s);
   }
   SUBCASE("stalls after max_backtracks + 1 trials, never loops") {
@@ -248,7 +250,8 @@ TEST_CASE("auto coordinates: a long OTOC horizon falls back to logit, never NaN"
     CHECK(r.history[k].theta <= 0);
     if (k > 0) CHECK(r.history[k].J >= r.history[k - 1].J);
   }
-  for (const auto* v : {&r.trajectory.x, &r.trajectory.n, &r.trajectory.o, &r.u, &r.lambda_x, &r.lambda_n, &r.lambda_o})
+  for (const auto* v : {&r.trajectory.x, &r.trajectory.n, &r.trajectory.o, &r.u, &r.lambda_x,
+                        &r.lambda_n, &r.lambda_o})
     CHECK(all_finite(*v));
   for (double x : r.trajectory.x) REQUIRE((x > 0 && x < 1));
 

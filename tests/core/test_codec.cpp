@@ -85,15 +85,27 @@ TEST_CASE("each validation rule rejects with the right pointer") {
       {"propaganda", "/horizon", 10001, "/horizon"},  // 1,000,100 intervals at dt = 0.01
       {"propaganda", "/horizon", 0.015, "/horizon"},  // not a multiple of dt
       {"propaganda", "/after_horizon", -5, "/after_horizon"},
-      {"propaganda", "/solver/initial_guess", {{"type", "values"}, {"values", {1, 2}}},
+      {"propaganda",
+       "/solver/initial_guess",
+       {{"type", "values"}, {"values", {1, 2}}},
        "/solver/initial_guess/values"},
-      {"propaganda", "/solver/initial_guess", {{"type", "sign_feedback"}}, "/solver/initial_guess/type"},
-      {"awareness", "/solver/initial_guess", {{"type", "constant"}, {"value", -1}},
+      {"propaganda",
+       "/solver/initial_guess",
+       {{"type", "sign_feedback"}},
+       "/solver/initial_guess/type"},
+      {"awareness",
+       "/solver/initial_guess",
+       {{"type", "constant"}, {"value", -1}},
        "/solver/initial_guess/value"},
-      {"incentive", "/solver/initial_guess", {{"type", "constant"}, {"value", 2}},
+      {"incentive",
+       "/solver/initial_guess",
+       {{"type", "constant"}, {"value", 2}},
        "/solver/initial_guess/value"},
       {"propaganda", "/solver/initial_guess", {{"type", "guess"}}, "/solver/initial_guess/type"},
-      {"propaganda", "/solver/initial_guess", {{"type", "constant"}}, "/solver/initial_guess/value"},
+      {"propaganda",
+       "/solver/initial_guess",
+       {{"type", "constant"}},
+       "/solver/initial_guess/value"},
       {"propaganda", "/surprise", 1, "/surprise"},
       {"propaganda", "/game/delta", 1, "/game/delta"},
       {"incentive", "/initial/o", 0.3, "/initial/o"},
@@ -125,7 +137,8 @@ TEST_CASE("required fields, non-objects and every error at once") {
 
 TEST_CASE("values guesses must have exactly the grid length, in range") {
   json j = with(base("incentive"), "/horizon", 1);
-  j["solver"] = {{"initial_guess", {{"type", "values"}, {"values", json(std::vector<double>(100, 0.5))}}}};
+  j["solver"] = {
+      {"initial_guess", {{"type", "values"}, {"values", json(std::vector<double>(100, 0.5))}}}};
   CHECK(problem_errors(j).empty());
   j["solver"]["initial_guess"]["values"][17] = 1.5;
   CHECK(problem_errors(j) == std::vector<std::string>{"/solver/initial_guess/values/17"});
@@ -164,7 +177,8 @@ TEST_CASE("result JSON holds the contract's fields and nothing non-finite") {
   ProblemSpec spec = test::preset_spec("fig2a");
   spec.solver.iterations = 2;
   const json j = codec::to_json(solve(spec));
-  for (const char* key : {"J", "theta", "status", "history", "trajectory", "after", "switching_times", "stats"})
+  for (const char* key :
+       {"J", "theta", "status", "history", "trajectory", "after", "switching_times", "stats"})
     CHECK(j.contains(key));
   CHECK(j["history"].size() == 3);
   CHECK(j["history"][2]["step"].is_null());
@@ -178,5 +192,6 @@ TEST_CASE("result JSON holds the contract's fields and nothing non-finite") {
 TEST_CASE("regime requests accept a game or a whole spec") {
   CHECK(classify(codec::parse_regime({{"game", {{"A0", {7, 4, 3, 3}}}}})).label == "OTOC");
   CHECK(classify(codec::parse_regime(find_preset("fig2a")->spec)).label == "V2");
-  CHECK_THROWS_AS(codec::parse_regime({{"game", {{"A0", {7, 4, 3, 3}}, {"theta", -1}}}}), InvalidSpec);
+  CHECK_THROWS_AS(codec::parse_regime({{"game", {{"A0", {7, 4, 3, 3}}, {"theta", -1}}}}),
+                  InvalidSpec);
 }

@@ -52,13 +52,16 @@ void check_derivatives(const Problem& p, std::mt19937& rng) {
       yp[j] += h;
       ym[j] -= h;
       const State fd = (p.f(yp, u) - p.f(ym, u)) / (2 * h);
-      for (int i = 0; i < Problem::nx; ++i) CHECK(J(i, j) == doctest::Approx(fd[i]).epsilon(1e-7).scale(1));
+      for (int i = 0; i < Problem::nx; ++i)
+        CHECK(J(i, j) == doctest::Approx(fd[i]).epsilon(1e-7).scale(1));
       CHECK(dL[j] == doctest::Approx((p.L(yp, u) - p.L(ym, u)) / (2 * h)).epsilon(1e-7).scale(1));
     }
     const State fu = (p.f(y, u + h) - p.f(y, u - h)) / (2 * h);
     const State dfdu = p.dfdu(y, u);
-    for (int i = 0; i < Problem::nx; ++i) CHECK(dfdu[i] == doctest::Approx(fu[i]).epsilon(1e-7).scale(1));
-    CHECK(p.dLdu(y, u) == doctest::Approx((p.L(y, u + h) - p.L(y, u - h)) / (2 * h)).epsilon(1e-7).scale(1));
+    for (int i = 0; i < Problem::nx; ++i)
+      CHECK(dfdu[i] == doctest::Approx(fu[i]).epsilon(1e-7).scale(1));
+    CHECK(p.dLdu(y, u) ==
+          doctest::Approx((p.L(y, u + h) - p.L(y, u - h)) / (2 * h)).epsilon(1e-7).scale(1));
   }
 }
 
@@ -85,7 +88,8 @@ TEST_CASE("incentive Jacobians match finite differences for every control target
   std::mt19937 rng(1);
   for (int t = 0; t < 8; ++t) {
     CAPTURE(t);
-    check_derivatives(IncentiveProblem(random_spec(rng, ProblemKind::incentive, PayoffEntry(t))), rng);
+    check_derivatives(IncentiveProblem(random_spec(rng, ProblemKind::incentive, PayoffEntry(t))),
+                      rng);
   }
 }
 
@@ -107,8 +111,10 @@ TEST_CASE("control gain w is dg/du for every target") {
 TEST_CASE("opinion problem Jacobians match finite differences") {
   std::mt19937 rng(3);
   for (int rep = 0; rep < 4; ++rep) {
-    check_derivatives(PropagandaProblem(random_spec(rng, ProblemKind::propaganda, PayoffEntry::R0)), rng);
-    check_derivatives(AwarenessProblem(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)), rng);
+    check_derivatives(PropagandaProblem(random_spec(rng, ProblemKind::propaganda, PayoffEntry::R0)),
+                      rng);
+    check_derivatives(AwarenessProblem(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)),
+                      rng);
   }
 }
 
@@ -119,8 +125,10 @@ TEST_CASE("argmax_u H is the pointwise maximiser over admissible controls") {
   check_argmax(IncentiveProblem(s), rng, -s.u_max, s.u_max);  // bang-bang
   s.C2 = 0.3;
   check_argmax(IncentiveProblem(s), rng, -s.u_max, s.u_max);  // clamped quadratic
-  check_argmax(PropagandaProblem(random_spec(rng, ProblemKind::propaganda, PayoffEntry::R0)), rng, -50, 50);
-  check_argmax(AwarenessProblem(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)), rng, 0, 50);
+  check_argmax(PropagandaProblem(random_spec(rng, ProblemKind::propaganda, PayoffEntry::R0)), rng,
+               -50, 50);
+  check_argmax(AwarenessProblem(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)), rng, 0,
+               50);
 }
 
 TEST_CASE("bang-bang incentive takes +u_max where the switching function is zero") {
@@ -135,15 +143,19 @@ TEST_CASE("bang-bang incentive takes +u_max where the switching function is zero
 TEST_CASE("logit-coordinate problems: Jacobians, argmax, and the same H as plain") {
   std::mt19937 rng(5);
   for (int t = 0; t < 8; ++t)
-    check_derivatives(IncentiveLogit(random_spec(rng, ProblemKind::incentive, PayoffEntry(t))), rng);
+    check_derivatives(IncentiveLogit(random_spec(rng, ProblemKind::incentive, PayoffEntry(t))),
+                      rng);
   for (int rep = 0; rep < 4; ++rep) {
-    check_derivatives(PropagandaLogit(random_spec(rng, ProblemKind::propaganda, PayoffEntry::R0)), rng);
-    check_derivatives(AwarenessLogit(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)), rng);
+    check_derivatives(PropagandaLogit(random_spec(rng, ProblemKind::propaganda, PayoffEntry::R0)),
+                      rng);
+    check_derivatives(AwarenessLogit(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)),
+                      rng);
   }
   ProblemSpec s = random_spec(rng, ProblemKind::incentive, PayoffEntry::R0);
   s.C2 = 0;
   check_argmax(IncentiveLogit(s), rng, -s.u_max, s.u_max);
-  check_argmax(AwarenessLogit(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)), rng, 0, 50);
+  check_argmax(AwarenessLogit(random_spec(rng, ProblemKind::awareness, PayoffEntry::R0)), rng, 0,
+               50);
 
   // H is coordinate-free: with lambda_z = lambda_y dy/dz, the Hamiltonians
   // agree, and so do u* and the switching function.
@@ -154,6 +166,7 @@ TEST_CASE("logit-coordinate problems: Jacobians, argmax, and the same H as plain
   const Eigen::Vector3d z = AwarenessLogit::from_plain(y);
   const Eigen::Vector3d lz{ly[0] * 0.3 * 0.7, ly[1] * 0.7 * 0.3, ly[2]};
   for (double u : {0.0, 0.5, 3.0})
-    CHECK(hamiltonian(logit, z, lz, u) == doctest::Approx(hamiltonian(plain, y, ly, u)).epsilon(1e-12));
+    CHECK(hamiltonian(logit, z, lz, u) ==
+          doctest::Approx(hamiltonian(plain, y, ly, u)).epsilon(1e-12));
   CHECK(logit.argmax_u(z, lz) == doctest::Approx(plain.argmax_u(y, ly)).epsilon(1e-12));
 }

@@ -25,19 +25,20 @@ TEST_CASE("the paper's three examples get their labels") {
 }
 
 TEST_CASE("every region of Figure 1 and the boundary") {
-  CHECK(regime({5, 0, 3, 3}).label == "TOC1");  // a0 = 2, b0 = -3: G0 = 0.5
+  CHECK(regime({5, 0, 3, 3}).label == "TOC1");       // a0 = 2, b0 = -3: G0 = 0.5
   CHECK(regime({4, 0, 3, 3}, 0.5).label == "TOC2");  // a0 = 1, b0 = -3: G0 = -0.5
   CHECK(regime({2, 1, 3, 3}).label == "TOC3");
-  CHECK(regime({2, 5, 3, 3}).label == "TOC4");  // a0 = -1, b0 = 2: G0 = 0
+  CHECK(regime({2, 5, 3, 3}).label == "TOC4");    // a0 = -1, b0 = 2: G0 = 0
   CHECK(regime({2, 3.5, 3, 3}).label == "TOC4");  // a0 = -1, b0 = 0.5: G0 = -0.75
-  CHECK(regime({2, 6, 3, 3}).label == "V1");     // a0 = -1, b0 = 3: G0 = 0.5
+  CHECK(regime({2, 6, 3, 3}).label == "V1");      // a0 = -1, b0 = 3: G0 = 0.5
   CHECK(regime({3, 4, 3, 3}).label == "boundary");
   CHECK(regime({4, 3, 3, 3}).label == "boundary");
   CHECK(regime({6, 4, 3, 3}).label == "boundary");  // a0 = 3, b0 = 1: Delta = 0
 }
 
 TEST_CASE("fixed points are zeros of the vector field, interior one where SPEC puts it") {
-  for (Payoffs A0 : {Payoffs{5, 2, 3, 3}, Payoffs{4.5, 4, 3, 3}, Payoffs{7, 4, 3, 3}, Payoffs{2, 6, 3, 3}}) {
+  for (Payoffs A0 :
+       {Payoffs{5, 2, 3, 3}, Payoffs{4.5, 4, 3, 3}, Payoffs{7, 4, 3, 3}, Payoffs{2, 6, 3, 3}}) {
     Game g;
     g.A0 = A0;
     const Regime r = classify(g);

@@ -36,7 +36,7 @@ TEST_CASE("iteration paths match the independent implementation") {
     CAPTURE(name);
     const json& ref = reference().at(name);
     const SolveResult r = solve(test::preset_spec(name));
-    const auto& J = ref["J_history"], &theta = ref["theta_history"];
+    const auto &J = ref["J_history"], &theta = ref["theta_history"];
     if (name == "fig5b") {
       CHECK(r.status == SolveStatus::line_search_stalled);
       CHECK(r.J == doctest::Approx(ref["J"].get<double>()).epsilon(1e-12));
@@ -46,7 +46,8 @@ TEST_CASE("iteration paths match the independent implementation") {
     for (std::size_t k = 0; k < r.history.size(); ++k) {
       CAPTURE(k);
       CHECK(r.history[k].J == doctest::Approx(J[k].get<double>()).epsilon(1e-10));
-      CHECK(r.history[k].theta == doctest::Approx(theta[k].get<double>()).epsilon(1e-7).scale(1e-9));
+      CHECK(r.history[k].theta ==
+            doctest::Approx(theta[k].get<double>()).epsilon(1e-7).scale(1e-9));
     }
   }
 }
@@ -74,7 +75,8 @@ TEST_CASE("uncontrolled OTOC keeps cycling over [0, 300]") {
     const auto& n = r.trajectory.n;
     const auto& x = r.trajectory.x;
     REQUIRE(n.size() == 30001);
-    for (std::size_t i = 0; i < n.size(); ++i) REQUIRE((n[i] > 0 && n[i] < 1 && x[i] > 0 && x[i] < 1));
+    for (std::size_t i = 0; i < n.size(); ++i)
+      REQUIRE((n[i] > 0 && n[i] < 1 && x[i] > 0 && x[i] < 1));
     int peaks_late = 0;
     double lo = 1, hi = 0;
     for (std::size_t i = 20000; i + 1 < n.size(); ++i) {
@@ -84,7 +86,7 @@ TEST_CASE("uncontrolled OTOC keeps cycling over [0, 300]") {
     // The game model turns at t = 209.7 and 270.3; with opinion the period
     // grows faster (turns at 10, 57, 157), so there only the sweep is checked.
     if (std::string(model) == "game") CHECK(peaks_late >= 2);
-    CHECK(hi - lo > 0.9);    // and still sweeping the whole range
+    CHECK(hi - lo > 0.9);  // and still sweeping the whole range
     CHECK(r.regime.label == "OTOC");
   }
 }

@@ -18,21 +18,26 @@ import { fileURLToPath } from 'node:url';
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const ARTIFACTS = path.join(HERE, 'artifacts');
 const CHROMIUM = process.env.OTOC_CHROMIUM || '/usr/bin/chromium';
-const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 90);  // about 20 s on an idle 2-core machine
+const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 90); // about 20 s on an idle 2-core machine
 const started = Date.now();
 
 const opt = parseArgs(process.argv.slice(2));
 const checks = [];
-const problems = [];   // errors the page reported
-let server = null, context = null, page = null, tmpDirs = [];
+const problems = []; // errors the page reported
+let server = null,
+  context = null,
+  page = null,
+  tmpDirs = [];
 
 function parseArgs(argv) {
   const o = {};
-  for (let i = 0; i < argv.length; i++) if (argv[i].startsWith('--')) o[argv[i].slice(2)] = argv[i + 1], i++;
+  for (let i = 0; i < argv.length; i++) if (argv[i].startsWith('--')) ((o[argv[i].slice(2)] = argv[i + 1]), i++);
   return o;
 }
 
-function log(msg) { console.log(`[${((Date.now() - started) / 1000).toFixed(1)} s] ${msg}`); }
+function log(msg) {
+  console.log(`[${((Date.now() - started) / 1000).toFixed(1)} s] ${msg}`);
+}
 function check(name, ok, detail = '') {
   checks.push({ name, ok });
   log(`${ok ? 'ok  ' : 'FAIL'} ${name}${detail ? ` — ${detail}` : ''}`);
@@ -40,10 +45,13 @@ function check(name, ok, detail = '') {
 }
 
 async function cleanup() {
-  if (context) { await context.close().catch(() => {}); context = null; }
+  if (context) {
+    await context.close().catch(() => {});
+    context = null;
+  }
   if (server && server.exitCode === null && server.signalCode === null) {
     const proc = server;
-    const gone = new Promise(r => proc.once('exit', r));
+    const gone = new Promise((r) => proc.once('exit', r));
     proc.kill('SIGTERM');
     const t = setTimeout(() => proc.kill('SIGKILL'), 5000);
     await gone;
@@ -56,35 +64,70 @@ async function cleanup() {
 
 let finishing = false;
 function finish(code, summary) {
-  if (finishing) return;  // a signal and a failing step may both get here
+  if (finishing) return; // a signal and a failing step may both get here
   finishing = true;
   console.log(summary);
   cleanup().finally(() => process.exit(code));
 }
 
-for (const sig of ['SIGINT', 'SIGTERM']) process.on(sig, () => finish(1, `e2e_dashboard: FAIL (interrupted by ${sig})`));
-process.on('exit', () => { if (server && server.exitCode === null) server.kill('SIGKILL'); });
+for (const sig of ['SIGINT', 'SIGTERM'])
+  process.on(sig, () => finish(1, `e2e_dashboard: FAIL (interrupted by ${sig})`));
+process.on('exit', () => {
+  if (server && server.exitCode === null) server.kill('SIGKILL');
+});
 const watchdog = setTimeout(() => finish(1, `e2e_dashboard: FAIL (timed out after ${BUDGET_S} s)`), BUDGET_S * 1000);
 
 async function startServer() {
-  const bin = opt.server, staticDir = opt.static;
+  const bin = opt.server,
+    staticDir = opt.static;
   if (!bin || !staticDir) throw new Error('need --server PATH and --static DIR (or --url URL)');
   const dataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-data-'));
   tmpDirs.push(dataDir);
-  server = spawn(bin, ['--host', '127.0.0.1', '--port', '0', '--data-dir', dataDir,
-    '--static-dir', path.resolve(staticDir), '--workers', '2', '--shutdown-grace', '1'], { stdio: ['ignore', 'pipe', 'pipe'] });
+  server = spawn(
+    bin,
+    [
+      '--host',
+      '127.0.0.1',
+      '--port',
+      '0',
+      '--data-dir',
+      dataDir,
+      '--static-dir',
+      path.resolve(staticDir),
+      '--workers',
+      '2',
+      '--shutdown-grace',
+      '1',
+    ],
+    { stdio: ['ignore', 'pipe', 'pipe'] },
+  );
   let out = '';
   const stderr = [];
-  server.stderr.on('data', d => { stderr.push(String(d)); if (stderr.length > 200) stderr.shift(); });
+  server.stderr.on('data', (d) => {
+    stderr.push(String(d));
+    if (stderr.length > 200) stderr.shift();
+  });
   return new Promise((resolve, reject) => {
-    const t = setTimeout(() => reject(new Error(`server did not say where it listens within 15 s; stdout: ${out.slice(-500)}`)), 15000);
-    server.stdout.on('data', d => {
+    const t = setTimeout(
+      () => reject(new Error(`server did not say where it listens within 15 s; stdout: ${out.slice(-500)}`)),
+      15000,
+    );
+    server.stdout.on('data', (d) => {
       out += d;
       const m = out.match(/listening on (http:\/\/[^\s]+)/);
-      if (m) { clearTimeout(t); resolve(m[1].replace(/\/?$/, '/')); }
+      if (m) {
+        clearTimeout(t);
+        resolve(m[1].replace(/\/?$/, '/'));
+      }
     });
-    server.once('exit', code => { clearTimeout(t); reject(new Error(`server exited (${code}) before listening: ${stderr.join('').slice(-800)}`)); });
-    server.once('error', e => { clearTimeout(t); reject(new Error(`cannot start ${bin}: ${e.message}`)); });
+    server.once('exit', (code) => {
+      clearTimeout(t);
+      reject(new Error(`server exited (${code}) before listening: ${stderr.join('').slice(-800)}`));
+    });
+    server.once('error', (e) => {
+      clearTimeout(t);
+      reject(new Error(`cannot start ${bin}: ${e.message}`));
+    });
   });
 }
 
@@ -99,7 +142,8 @@ async function main() {
   } catch {
     return finish(SKIP, 'e2e_dashboard: SKIP (playwright-core is not installed: run scripts/setup.sh --test)');
   }
-  if (!fs.existsSync(CHROMIUM)) return finish(SKIP, `e2e_dashboard: SKIP (no browser at ${CHROMIUM}: run scripts/setup.sh --test)`);
+  if (!fs.existsSync(CHROMIUM))
+    return finish(SKIP, `e2e_dashboard: SKIP (no browser at ${CHROMIUM}: run scripts/setup.sh --test)`);
   fs.mkdirSync(ARTIFACTS, { recursive: true });
 
   const base = opt.url ? opt.url.replace(/\/?$/, '/') : await startServer();
@@ -107,28 +151,46 @@ async function main() {
   const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-chromium-'));
   tmpDirs.push(profile);
   context = await chromium.launchPersistentContext(profile, {
-    executablePath: CHROMIUM, headless: true, viewport: { width: 1280, height: 800 }, acceptDownloads: true,
-    handleSIGINT: false, handleSIGTERM: false, handleSIGHUP: false,  // our handlers clean up, then exit
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+    executablePath: CHROMIUM,
+    headless: true,
+    viewport: { width: 1280, height: 800 },
+    acceptDownloads: true,
+    handleSIGINT: false,
+    handleSIGTERM: false,
+    handleSIGHUP: false, // our handlers clean up, then exit
+    args: [
+      '--headless',
+      '--no-sandbox',
+      '--disable-gpu',
+      '--disable-quic',
+      '--no-first-run',
+      '--disable-background-networking',
+      '--disable-component-update',
+      '--disable-sync',
+    ],
   });
-  page = context.pages()[0] || await context.newPage();
-  page.on('pageerror', e => problems.push(`page error: ${e.message}`));
+  page = context.pages()[0] || (await context.newPage());
+  page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
   // The browser logs every error answer as a console error; those are judged
   // from the responses instead: the bad-field step provokes a 422 on purpose (from /jobs and /regime),
   // and the page retries a result that is not stored yet (404/409).
-  page.on('console', m => {
-    if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) problems.push(`console error: ${m.text()}`);
+  page.on('console', (m) => {
+    if (m.type() === 'error' && !m.text().startsWith('Failed to load resource'))
+      problems.push(`console error: ${m.text()}`);
   });
-  page.on('response', r => {
-    const expected = (r.status() === 422 && /\/api\/v1\/(jobs|regime)$/.test(r.url())) ||
+  page.on('response', (r) => {
+    const expected =
+      (r.status() === 422 && /\/api\/v1\/(jobs|regime)$/.test(r.url())) ||
       ([404, 409].includes(r.status()) && r.url().endsWith('/result'));
     if (r.status() >= 400 && !expected) problems.push(`HTTP ${r.status()} for ${r.request().method()} ${r.url()}`);
-    if (r.status() === 404 && r.url().endsWith('/result')) log(`note: ${r.url()} answered 404 once (result not stored yet); the page retries`);
+    if (r.status() === 404 && r.url().endsWith('/result'))
+      log(`note: ${r.url()} answered 404 once (result not stored yet); the page retries`);
   });
-  page.on('requestfailed', r => { if (!r.url().includes('/events')) problems.push(`request failed: ${r.url()}`); });
+  page.on('requestfailed', (r) => {
+    if (!r.url().includes('/events')) problems.push(`request failed: ${r.url()}`);
+  });
   const offsite = [];
-  await context.route('**/*', route => {
+  await context.route('**/*', (route) => {
     const u = new URL(route.request().url());
     if (u.origin === new URL(base).origin || u.protocol === 'data:' || u.protocol === 'blob:') return route.continue();
     offsite.push(u.href);
@@ -139,7 +201,7 @@ async function main() {
     return { status: r.status, body: await r.json().catch(() => null) };
   };
 
-  const loadPreset = async name => {
+  const loadPreset = async (name) => {
     await page.selectOption('#preset', name);
     await page.click('#load-preset');
     await page.waitForSelector(`#preset-description[data-preset="${name}"]`, { timeout: 5000 });
@@ -147,17 +209,24 @@ async function main() {
 
   await page.goto(base);
   await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
-  check('page loads and finds the presets', await page.locator('#preset option[value="fig4a"]').count() === 1);
+  check('page loads and finds the presets', (await page.locator('#preset option[value="fig4a"]').count()) === 1);
 
-  const unlabelled = await page.evaluate(() => [...document.querySelectorAll('input, select, textarea, button')]
-    .filter(e => !(e.labels?.length || e.getAttribute('aria-label') || (e.tagName === 'BUTTON' && e.textContent.trim())))
-    .map(e => e.id || e.outerHTML.slice(0, 60)));
+  const unlabelled = await page.evaluate(() =>
+    [...document.querySelectorAll('input, select, textarea, button')]
+      .filter(
+        (e) => !(e.labels?.length || e.getAttribute('aria-label') || (e.tagName === 'BUTTON' && e.textContent.trim())),
+      )
+      .map((e) => e.id || e.outerHTML.slice(0, 60)),
+  );
   check('every control has a label', unlabelled.length === 0, unlabelled.join(', '));
 
   // Run fig4a to completion.
   await loadPreset('fig4a');
-  check('fig4a fills the form', await page.inputValue('#f-problem') === 'propaganda' && await page.inputValue('#f-game-A0-0') !== '');
-  const submitted = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  check(
+    'fig4a fills the form',
+    (await page.inputValue('#f-problem')) === 'propaganda' && (await page.inputValue('#f-game-A0-0')) !== '',
+  );
+  const submitted = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
   await page.click('#submit');
   const resp = await submitted;
   check('POST /jobs accepted', resp.status() === 202, `status ${resp.status()}`);
@@ -165,42 +234,73 @@ async function main() {
   await page.waitForSelector('#run-status[data-status="succeeded"]', { timeout: 45000 });
   log(`job ${id} succeeded`);
   // The page then fetches the result (about 1 MB; slow while the server compresses it with brotli).
-  await page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, { timeout: 30000 });
+  await page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, {
+    timeout: 30000,
+  });
   log('result plotted');
 
   const result = await api(`jobs/${id}/result`);
   check('GET /jobs/{id}/result is 200', result.status === 200, `status ${result.status}`);
   const shownJ = await page.getAttribute('#run-J', 'data-value');
   const shownText = (await page.textContent('#run-J')).trim();
-  check('J shown equals the API result J', Number(shownJ) === result.body.J, `page ${shownJ} (${shownText}), API ${result.body.J}`);
-  check('J text is the rounded J', Math.abs(Number(shownText) - result.body.J) <= 1e-5 * Math.abs(result.body.J), shownText);
+  check(
+    'J shown equals the API result J',
+    Number(shownJ) === result.body.J,
+    `page ${shownJ} (${shownText}), API ${result.body.J}`,
+  );
+  check(
+    'J text is the rounded J',
+    Math.abs(Number(shownText) - result.body.J) <= 1e-5 * Math.abs(result.body.J),
+    shownText,
+  );
   const iterText = (await page.textContent('#run-iteration')).trim();
   const K = result.body.history.length - 1;
   check('progress reads "k of K"', iterText === `${K} of ${K}`, iterText);
 
-  for (const [plot, min] of [['plot-states', 1000], ['plot-J', K + 1], ['plot-theta', 1], ['plot-phase', 1000]]) {
+  for (const [plot, min] of [
+    ['plot-states', 1000],
+    ['plot-J', K + 1],
+    ['plot-theta', 1],
+    ['plot-phase', 1000],
+  ]) {
     const n = Number(await page.getAttribute(`#${plot}`, 'data-points'));
     check(`${plot} holds data`, n >= min, `${n} values`);
   }
   const after = await page.getAttribute('#plot-states', 'data-after-horizon');
   check('the after-horizon continuation is marked on the states plot', after === '50..100', after);
-  const inked = await page.evaluate(() => [...document.querySelectorAll('#plots canvas')].filter(c => c.offsetParent).map(c => {
-    const g = c.getContext('2d'), d = g.getImageData(0, 0, c.width, c.height).data;
-    let ink = 0;
-    for (let i = 0; i < d.length; i += 16) if (d[i + 3] > 0 && (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200)) ink++;
-    return ink;
-  }));
-  check('every visible plot canvas has ink', inked.length >= 5 && inked.every(n => n > 50), JSON.stringify(inked));
+  const inked = await page.evaluate(() =>
+    [...document.querySelectorAll('#plots canvas')]
+      .filter((c) => c.offsetParent)
+      .map((c) => {
+        const g = c.getContext('2d'),
+          d = g.getImageData(0, 0, c.width, c.height).data;
+        let ink = 0;
+        for (let i = 0; i < d.length; i += 16)
+          if (d[i + 3] > 0 && (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200)) ink++;
+        return ink;
+      }),
+  );
+  check('every visible plot canvas has ink', inked.length >= 5 && inked.every((n) => n > 50), JSON.stringify(inked));
   await page.screenshot({ path: path.join(ARTIFACTS, 'fig4a-1280x800.png') });
   await page.screenshot({ path: path.join(ARTIFACTS, 'fig4a-full.png'), fullPage: true });
 
   // Downloads.
   const [dl] = await Promise.all([page.waitForEvent('download'), page.click('#download-csv')]);
-  const csv = fs.readFileSync(await dl.path(), 'utf8').trim().split('\n');
-  check('trajectory CSV has a header and a row per grid point', csv[0].startsWith('segment,t,x,n,o,u') && csv.length > result.body.trajectory.t.length, `${csv.length} lines`);
+  const csv = fs
+    .readFileSync(await dl.path(), 'utf8')
+    .trim()
+    .split('\n');
+  check(
+    'trajectory CSV has a header and a row per grid point',
+    csv[0].startsWith('segment,t,x,n,o,u') && csv.length > result.body.trajectory.t.length,
+    `${csv.length} lines`,
+  );
 
   const [png] = await Promise.all([page.waitForEvent('download'), page.click('#plot-states .card-head button')]);
-  const head = fs.readFileSync(await png.path()).subarray(0, 8).toString('hex');
+  const head = fs
+    .readFileSync(await png.path())
+    .subarray(0, 8)
+    .toString('hex');
   check('"PNG" saves the states plot as a PNG file', head === '89504e470d0a1a0a', png.suggestedFilename());
   await png.saveAs(path.join(ARTIFACTS, 'exported-plot-states.png'));
 
@@ -209,17 +309,25 @@ async function main() {
   await loadPreset('fig2a');
   await page.fill('#f-horizon', '300');
   await page.fill('#f-solver-iterations', '5000');
-  const longPost = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  const longPost = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
   await page.click('#submit');
   const longId = (await (await longPost).json()).id;
-  await page.waitForFunction(() => /^[1-9]\d* of 5000$/.test(document.querySelector('#run-iteration')?.textContent || ''), null, { timeout: 15000 });
+  await page.waitForFunction(
+    () => /^[1-9]\d* of 5000$/.test(document.querySelector('#run-iteration')?.textContent || ''),
+    null,
+    { timeout: 15000 },
+  );
   const live = await page.textContent('#run-iteration');
   check('SSE progress shows "k of K" while the job runs', true, live);
   await page.screenshot({ path: path.join(ARTIFACTS, 'running.png') });
   await page.click('#cancel');
   await page.waitForSelector('#run-status[data-status="cancelled"]', { timeout: 15000 });
   const cancelled = (await api(`jobs/${longId}`)).body;
-  check('Cancel ends the job as cancelled', cancelled.status === 'cancelled', `${cancelled.status} at iteration ${cancelled.progress?.iteration}`);
+  check(
+    'Cancel ends the job as cancelled',
+    cancelled.status === 'cancelled',
+    `${cancelled.status} at iteration ${cancelled.progress?.iteration}`,
+  );
   check('a cancelled job offers its partial result', await page.isVisible('#load-partial'));
 
   // fig2b, then overlay the finished fig4a run on it.
@@ -229,21 +337,33 @@ async function main() {
   await page.waitForFunction(() => !document.querySelector('#compare').disabled, null, { timeout: 30000 });
   await page.screenshot({ path: path.join(ARTIFACTS, 'fig2b-1280x800.png') });
   await page.selectOption('#compare', id);
-  await page.waitForFunction(() => /\(fig4a\)/.test(document.querySelector('#plot-states .u-legend')?.textContent || ''), null, { timeout: 10000 });
+  await page.waitForFunction(
+    () => /\(fig4a\)/.test(document.querySelector('#plot-states .u-legend')?.textContent || ''),
+    null,
+    { timeout: 10000 },
+  );
   check('overlay adds the second run to the plots', /\(fig4a\)/.test(await page.textContent('#plot-J .u-legend')));
-  check('incentive run shows its switching function', await page.isVisible('#plot-switching') &&
-    Number(await page.getAttribute('#plot-switching', 'data-points')) > 1000);
+  check(
+    'incentive run shows its switching function',
+    (await page.isVisible('#plot-switching')) &&
+      Number(await page.getAttribute('#plot-switching', 'data-points')) > 1000,
+  );
   await page.screenshot({ path: path.join(ARTIFACTS, 'overlay-full.png'), fullPage: true });
 
   // The job list shows both jobs; deleting the cancelled one removes it.
   await page.click('#refresh-jobs');
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { timeout: 5000 });
-  check('job list shows the fig4a job with its J', (await page.textContent(`#job-table tr[data-id="${id}"]`)).includes(String(Number(result.body.J.toPrecision(6)))));
+  check(
+    'job list shows the fig4a job with its J',
+    (await page.textContent(`#job-table tr[data-id="${id}"]`)).includes(String(Number(result.body.J.toPrecision(6)))),
+  );
   await page.click(`#job-table tr[data-id="${longId}"] button:has-text("Delete")`);
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { state: 'detached', timeout: 5000 });
   check('Delete removes a finished job', (await api(`jobs/${longId}`)).status === 404);
   await page.click(`#job-table tr[data-id="${id}"] button:has-text("Open")`);
-  await page.waitForFunction(v => document.querySelector('#run-J')?.dataset.value === v, String(result.body.J), { timeout: 10000 });
+  await page.waitForFunction((v) => document.querySelector('#run-J')?.dataset.value === v, String(result.body.J), {
+    timeout: 10000,
+  });
   check('Open reopens the fig4a job', (await page.textContent('.run-title')).includes('fig4a'));
 
   // The regime map sets A0 from the keyboard: up 0.1 in a0 = R0 - T0.
@@ -258,41 +378,60 @@ async function main() {
   await page.fill('#f-game-A0-1', 'four');
   await page.click('#submit');
   const cellErr = (await page.textContent('[data-ptr="/game/A0"] .field-error')).trim();
-  check('an unreadable A0 entry is marked next to A0', cellErr.startsWith('S0:') && await page.getAttribute('#f-game-A0-1', 'aria-invalid') === 'true', cellErr);
+  check(
+    'an unreadable A0 entry is marked next to A0',
+    cellErr.startsWith('S0:') && (await page.getAttribute('#f-game-A0-1', 'aria-invalid')) === 'true',
+    cellErr,
+  );
   await page.fill('#f-game-A0-1', '4');
 
   // A bad field: the API's error shows next to it.
   await page.fill('#f-game-theta', '-1');
-  const rejected = page.waitForResponse(r => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  const rejected = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
   await page.click('#submit');
   const bad = await rejected;
   const badBody = await bad.json();
-  check('POST with theta = -1 is rejected with a field error', bad.status() >= 400 && (badBody.errors || []).some(e => e.pointer === '/game/theta'), `status ${bad.status()}`);
+  check(
+    'POST with theta = -1 is rejected with a field error',
+    bad.status() >= 400 && (badBody.errors || []).some((e) => e.pointer === '/game/theta'),
+    `status ${bad.status()}`,
+  );
   const err = page.locator('[data-ptr="/game/theta"] .field-error');
   await err.waitFor({ state: 'visible', timeout: 5000 });
   const msg = (await err.textContent()).trim();
-  const apiMsg = badBody.errors.find(e => e.pointer === '/game/theta').message;
+  const apiMsg = badBody.errors.find((e) => e.pointer === '/game/theta').message;
   check('the error is shown next to the theta field', msg.includes(apiMsg), `"${msg}"`);
-  check('the theta input is marked invalid and focused',
-    await page.getAttribute('#f-game-theta', 'aria-invalid') === 'true' && await page.evaluate(() => document.activeElement?.id) === 'f-game-theta');
+  check(
+    'the theta input is marked invalid and focused',
+    (await page.getAttribute('#f-game-theta', 'aria-invalid')) === 'true' &&
+      (await page.evaluate(() => document.activeElement?.id)) === 'f-game-theta',
+  );
   await page.locator('#problem-panel').screenshot({ path: path.join(ARTIFACTS, 'field-error.png') });
 
   // Narrow window.
   await page.setViewportSize({ width: 420, height: 900 });
   await page.waitForTimeout(300);
-  const overflow = await page.evaluate(() => document.documentElement.scrollWidth - document.documentElement.clientWidth);
+  const overflow = await page.evaluate(
+    () => document.documentElement.scrollWidth - document.documentElement.clientWidth,
+  );
   await page.screenshot({ path: path.join(ARTIFACTS, 'narrow-420.png'), fullPage: true });
   check('no horizontal scrolling at 420 px', overflow <= 0, `${overflow} px too wide`);
 
   check('no requests left the server', offsite.length === 0, offsite.join(' '));
   check('no errors in the page', problems.length === 0, problems.join('; '));
   clearTimeout(watchdog);
-  finish(0, `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; screenshots in ${ARTIFACTS})`);
+  finish(
+    0,
+    `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; screenshots in ${ARTIFACTS})`,
+  );
 }
 
-main().catch(async e => {
+main().catch(async (e) => {
   clearTimeout(watchdog);
   for (const p of problems) log(p);
   if (page) await page.screenshot({ path: path.join(ARTIFACTS, 'failure.png'), fullPage: true }).catch(() => {});
-  finish(1, `e2e_dashboard: FAIL (${e.message.split('\n')[0]}) after ${checks.filter(c => c.ok).length} passing checks, ${((Date.now() - started) / 1000).toFixed(1)} s`);
+  finish(
+    1,
+    `e2e_dashboard: FAIL (${e.message.split('\n')[0]}) after ${checks.filter((c) => c.ok).length} passing checks, ${((Date.now() - started) / 1000).toFixed(1)} s`,
+  );
 });

@@ -108,8 +108,8 @@ bool is_finished(const json& job) {
   return s == "succeeded" || s == "failed" || s == "cancelled";
 }
 
-json wait_job(httplib::Client& c, const std::string& id, const std::function<bool(const json&)>& pred,
-              std::chrono::milliseconds timeout) {
+json wait_job(httplib::Client& c, const std::string& id,
+              const std::function<bool(const json&)>& pred, std::chrono::milliseconds timeout) {
   auto deadline = std::chrono::steady_clock::now() + timeout;
   json last;
   while (std::chrono::steady_clock::now() < deadline) {

@@ -33,7 +33,8 @@ class TestServer {
  public:
   explicit TestServer(const std::function<void(otoc::server::Config&)>& tweak = {});
   // Reuses another server's data directory (restart tests).
-  TestServer(const std::filesystem::path& root, const std::function<void(otoc::server::Config&)>& tweak);
+  TestServer(const std::filesystem::path& root,
+             const std::function<void(otoc::server::Config&)>& tweak);
   ~TestServer();
 
   httplib::Client& http() { return *client_; }

@@ -39,11 +39,12 @@ TEST_CASE("api: presets, simulate and regime") {
   REQUIRE(by_preset->status == 200);
   CHECK(body_of(by_preset)["trajectory"]["t"].size() == 1001);
 
-  auto reg = post_json(s.http(), "/api/v1/regime", {{"game", {{"A0", {7, 4, 3, 3}}, {"theta", 0.5}}}});
+  auto reg =
+      post_json(s.http(), "/api/v1/regime", {{"game", {{"A0", {7, 4, 3, 3}}, {"theta", 0.5}}}});
   REQUIRE(reg->status == 200);
   CHECK(body_of(reg)["label"] == "OTOC");
-  CHECK(body_of(post_json(s.http(), "/api/v1/regime", {{"game", {{"A0", {5, 2, 3, 3}}, {"theta", 0.5}}}}))
-            ["label"] == "TOC1");
+  CHECK(body_of(post_json(s.http(), "/api/v1/regime",
+                          {{"game", {{"A0", {5, 2, 3, 3}}, {"theta", 0.5}}}}))["label"] == "TOC1");
 }
 
 TEST_CASE("api: static files are served from the static dir and nothing outside it") {
@@ -79,8 +80,9 @@ TEST_CASE("api: health and metrics") {
   CHECK(m->get_header_value("Content-Type").find("text/plain") == 0);
   for (const char* name :
        {"otoc_queue_depth 0", "otoc_jobs_running 0", "otoc_jobs_submitted_total 1",
-        "otoc_jobs_finished_total{outcome=\"succeeded\"} 1", "otoc_solve_seconds_bucket{le=\"+Inf\"} 1",
-        "otoc_solve_seconds_count 1", "# TYPE otoc_solve_seconds histogram"})
+        "otoc_jobs_finished_total{outcome=\"succeeded\"} 1",
+        "otoc_solve_seconds_bucket{le=\"+Inf\"} 1", "otoc_solve_seconds_count 1",
+        "# TYPE otoc_solve_seconds histogram"})
     CHECK_MESSAGE(m->body.find(name) != std::string::npos, name);
 }
 
@@ -108,9 +110,10 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
       std::string url = std::regex_replace(path, std::regex("\\{id\\}"), finished);
       url = std::regex_replace(url, std::regex("\\{name\\}"), "fig4a");
       std::string m = method;
-      auto r = m == "get"      ? s.http().Get(url.c_str())
-               : m == "delete" ? s.http().Delete(url.c_str())
-                               : s.http().Post(url.c_str(), bodies.at(path).dump(), "application/json");
+      auto r = m == "get" ? s.http().Get(url.c_str())
+               : m == "delete"
+                   ? s.http().Delete(url.c_str())
+                   : s.http().Post(url.c_str(), bodies.at(path).dump(), "application/json");
       REQUIRE_MESSAGE(r, method << " " << url);
       CAPTURE(url);
       CAPTURE(method);
@@ -151,8 +154,8 @@ TEST_CASE("api: a job's spec as solved, and large bodies are never brotli") {
                        {{"Accept-Encoding", "gzip, deflate, br"}});
   REQUIRE(big->status == 200);
   CHECK(big->get_header_value("Content-Encoding") == "gzip");
-  auto only_br = post_json(s.http(), "/api/v1/simulate", {{"preset", "fig3-v2"}},
-                           {{"Accept-Encoding", "br"}});
+  auto only_br =
+      post_json(s.http(), "/api/v1/simulate", {{"preset", "fig3-v2"}}, {{"Accept-Encoding", "br"}});
   REQUIRE(only_br->status == 200);
   CHECK(only_br->get_header_value("Content-Encoding").empty());
 }

@@ -37,8 +37,10 @@ TEST_CASE("config: defaults, flags, OTOC_* variables, flags win") {
   CHECK(c.log_format == "json");
   CHECK(c.api_token == "t");
 
-  auto e = parse({}, {{"OTOC_SHUTDOWN_GRACE", "2.5"}, {"OTOC_RETENTION_COUNT", "7"},
-                      {"OTOC_RETENTION_AGE", "60"}, {"OTOC_CORS_ORIGIN", "http://localhost:3000"}});
+  auto e = parse({}, {{"OTOC_SHUTDOWN_GRACE", "2.5"},
+                      {"OTOC_RETENTION_COUNT", "7"},
+                      {"OTOC_RETENTION_AGE", "60"},
+                      {"OTOC_CORS_ORIGIN", "http://localhost:3000"}});
   CHECK(e.shutdown_grace == doctest::Approx(2.5));
   CHECK(e.retention_count == 7);
   CHECK(e.retention_age == doctest::Approx(60));

@@ -17,10 +17,15 @@ namespace {
 class ServerProcess {
  public:
   ServerProcess(const std::filesystem::path& root, const std::vector<std::string>& extra) {
-    std::vector<std::string> args = {OTOC_SERVER_BIN, "--port", "0",
-                                     "--data-dir", (root / "data").string(),
-                                     "--static-dir", (root / "static").string(),
-                                     "--log-level", "info"};
+    std::vector<std::string> args = {OTOC_SERVER_BIN,
+                                     "--port",
+                                     "0",
+                                     "--data-dir",
+                                     (root / "data").string(),
+                                     "--static-dir",
+                                     (root / "static").string(),
+                                     "--log-level",
+                                     "info"};
     args.insert(args.end(), extra.begin(), extra.end());
     int out[2];
     REQUIRE(::pipe(out) == 0);

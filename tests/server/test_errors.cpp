@@ -33,14 +33,14 @@ TEST_CASE("errors: malformed JSON, size, content type, route, id, method") {
   auto& c = s.http();
   check_problem(c.Post("/api/v1/jobs", "{\"problem\": ", "application/json"), 400);
   check_problem(c.Post("/api/v1/jobs", "", "application/json"), 400);
-  check_problem(c.Post("/api/v1/jobs", std::string(100000, '[') , "application/json"), 400);
+  check_problem(c.Post("/api/v1/jobs", std::string(100000, '['), "application/json"), 400);
   check_problem(c.Post("/api/v1/jobs", std::string((1 << 20) + 10, ' '), "application/json"), 413);
   check_problem(c.Post("/api/v1/jobs", "{}", "text/plain"), 415);
   {
     // A chunked body would slip past the size limit; it is refused unread.
     httplib::Client raw("127.0.0.1", s.port());
-    auto chunked = raw.Post("/api/v1/jobs", {{"Transfer-Encoding", "chunked"}}, "1\r\n{\r\n0\r\n\r\n",
-                            "application/json");
+    auto chunked = raw.Post("/api/v1/jobs", {{"Transfer-Encoding", "chunked"}},
+                            "1\r\n{\r\n0\r\n\r\n", "application/json");
     if (chunked) check_problem(chunked, 411);
   }
   check_problem(c.Post("/api/v1/simulate", "{}", "application/x-www-form-urlencoded"), 415);
@@ -122,7 +122,8 @@ TEST_CASE("errors: CORS headers only when an origin is configured") {
   auto pre = s.http().Options("/api/v1/jobs");
   REQUIRE(pre);
   CHECK(pre->status == 204);
-  CHECK(pre->get_header_value("Access-Control-Allow-Headers").find("Authorization") != std::string::npos);
+  CHECK(pre->get_header_value("Access-Control-Allow-Headers").find("Authorization") !=
+        std::string::npos);
 }
 
 TEST_CASE("errors: a flood of bad requests on many connections leaves the server answering") {

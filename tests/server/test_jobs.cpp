@@ -115,7 +115,8 @@ TEST_CASE("jobs: a plain spec body works as well as a preset reference") {
   CHECK(done["problem"] == "propaganda");
 }
 
-TEST_CASE("jobs: SSE streams every iteration and a final event and late clients get the state first") {
+TEST_CASE(
+    "jobs: SSE streams every iteration and a final event and late clients get the state first") {
   TestServer s([](auto& c) { c.workers = 1; });
   // Hold the only worker so the observed job is still queued when we connect.
   auto blocker = submit(s.http(), long_spec());
@@ -154,7 +155,9 @@ TEST_CASE("jobs: SSE streams every iteration and a final event and late clients 
   CHECK(s.http().Get("/api/v1/jobs/01ARZ3NDEKTSV4RRFFQ69G5FAV/events")->status == 404);
 }
 
-TEST_CASE("jobs: cancel a queued job at once and a running one within an iteration and delete a finished one") {
+TEST_CASE(
+    "jobs: cancel a queued job at once and a running one within an iteration and delete a finished "
+    "one") {
   TestServer s([](auto& c) { c.workers = 1; });
   auto running = submit(s.http(), long_spec());
   wait_job(s.http(), running, [](const json& j) {
@@ -228,7 +231,8 @@ TEST_CASE("jobs: a full queue answers 503 with Retry-After and recovers") {
   auto metrics = s.http().Get("/api/v1/metrics");
   CHECK(metrics->body.find("otoc_queue_depth 2") != std::string::npos);
   CHECK(metrics->body.find("otoc_jobs_running 1") != std::string::npos);
-  CHECK(metrics->body.find("otoc_jobs_rejected_total{reason=\"queue_full\"} 1") != std::string::npos);
+  CHECK(metrics->body.find("otoc_jobs_rejected_total{reason=\"queue_full\"} 1") !=
+        std::string::npos);
 
   s.http().Delete(("/api/v1/jobs/" + running).c_str());
   wait_job(s.http(), q2, is_finished);
@@ -249,8 +253,8 @@ TEST_CASE("jobs: listing is newest first, filters by status, and pages with a cu
   json page2 = body_of(s.http().Get(("/api/v1/jobs?limit=2&cursor=" + cursor).c_str()));
   CHECK(page2["jobs"][0]["id"] == ids[2]);
   CHECK(page2["jobs"][1]["id"] == ids[1]);
-  json page3 = body_of(
-      s.http().Get(("/api/v1/jobs?limit=2&cursor=" + page2["next_cursor"].get<std::string>()).c_str()));
+  json page3 = body_of(s.http().Get(
+      ("/api/v1/jobs?limit=2&cursor=" + page2["next_cursor"].get<std::string>()).c_str()));
   CHECK(page3["jobs"].size() == 1);
   CHECK(page3["next_cursor"].is_null());
 
@@ -266,13 +270,16 @@ TEST_CASE("jobs: retention keeps only the newest finished jobs") {
   std::vector<std::string> ids;
   for (int i = 0; i < 4; ++i) ids.push_back(submit(s.http(), quick_spec("fig4a", 1)));
   // Not wait_job: a job may finish and be pruned between two polls.
-  auto code = [&](int i) { return s.http().Get(("/api/v1/jobs/" + ids[size_t(i)]).c_str())->status; };
+  auto code = [&](int i) {
+    return s.http().Get(("/api/v1/jobs/" + ids[size_t(i)]).c_str())->status;
+  };
   auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(15);
   while (!(code(0) == 404 && code(1) == 404) && std::chrono::steady_clock::now() < deadline)
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   CHECK(code(0) == 404);
   CHECK(code(1) == 404);
-  for (int i : {2, 3}) CHECK(wait_job(s.http(), ids[size_t(i)], is_finished)["status"] == "succeeded");
+  for (int i : {2, 3})
+    CHECK(wait_job(s.http(), ids[size_t(i)], is_finished)["status"] == "succeeded");
 }
 
 TEST_CASE("jobs: shutdown leaves unfinished jobs queued and a restart runs them") {

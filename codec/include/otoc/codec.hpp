@@ -19,12 +19,12 @@ SimulationSpec parse_simulation(const json&);
 // A regime request: {"game": {...}}; a problem or simulation spec is accepted too.
 Game parse_regime(const json&);
 
-json to_json(const ProblemSpec&);     // the spec with every default filled in
+json to_json(const ProblemSpec&);  // the spec with every default filled in
 json to_json(const SimulationSpec&);
 json to_json(const SolveResult&);
 json to_json(const SimulationResult&);
 json to_json(const Regime&);
-json to_json(const IterationRecord&);  // {"k", "J", "theta", "step"}
+json to_json(const IterationRecord&);          // {"k", "J", "theta", "step"}
 json to_json(const std::vector<FieldError>&);  // [{"pointer", "message"}, ...]
 
 }  // namespace otoc::codec

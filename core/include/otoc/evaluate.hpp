@@ -13,9 +13,9 @@ namespace otoc {
 
 struct ControlEvaluation {
   double J = 0;
-  double theta = 0;                 // Theta(u) <= 0
-  std::vector<double> u_star;       // argmax_v H(y_i, lambda_i, v), i = 0..N-1
-  std::vector<double> dH_du;        // dH/du at (y_i, lambda_i, u_i)
+  double theta = 0;            // Theta(u) <= 0
+  std::vector<double> u_star;  // argmax_v H(y_i, lambda_i, v), i = 0..N-1
+  std::vector<double> dH_du;   // dH/du at (y_i, lambda_i, u_i)
 };
 
 // Holds the buffers of one problem so repeated passes allocate nothing.

@@ -23,7 +23,7 @@ struct Regime {
   std::string label;    // TOC1..TOC4, V1, V2, OTOC, boundary
   std::string outcome;  // in words
   double a0 = 0, b0 = 0, G0 = 0, G1 = 0, delta = 0;
-  std::optional<double> rho;  // OTOC: cycle attracts iff rho > 1
+  std::optional<double> rho;             // OTOC: cycle attracts iff rho > 1
   std::vector<FixedPoint> fixed_points;  // corners, edges, interior (u = 0)
 };
 

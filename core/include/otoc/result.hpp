@@ -36,12 +36,12 @@ struct SolveStats {
 
 struct SolveResult {
   Coordinates coordinates = Coordinates::plain;  // what was integrated (plain or logit)
-  double J = 0;      // J(u_final)
-  double theta = 0;  // Theta(u_final)
+  double J = 0;                                  // J(u_final)
+  double theta = 0;                              // Theta(u_final)
   SolveStatus status = SolveStatus::iterations;
   std::vector<IterationRecord> history;
-  Trajectory trajectory;               // under u_final, N+1 points
-  std::vector<double> u;               // u_final, N values (one per interval)
+  Trajectory trajectory;  // under u_final, N+1 points
+  std::vector<double> u;  // u_final, N values (one per interval)
   // Costate, N+1 points, in the coordinates solved in: for logit the first two
   // are lambda_xi = lambda_x x(1-x) and lambda_eta = lambda_n n(1-n).
   std::vector<double> lambda_x, lambda_n, lambda_o;

@@ -10,19 +10,19 @@ namespace otoc::server {
 
 struct Config {
   std::string host = "127.0.0.1";
-  int port = 8080;                 // 0 picks a free port
+  int port = 8080;  // 0 picks a free port
   std::string data_dir = "./data";
   std::string static_dir = "./static";
-  int workers = 0;                 // 0 = hardware threads
-  int queue_size = 1000;           // queued (not yet running) jobs
-  std::string api_token;           // empty = no authentication
-  std::string cors_origin;         // empty = CORS off
-  std::string log_level = "info";  // trace, debug, info, warn, error, off
-  std::string log_format = "text"; // text or json (one JSON object per line)
-  double shutdown_grace = 30;      // seconds running jobs may finish on SIGTERM
-  long retention_count = 1000;     // finished jobs kept (0 = no limit)
-  double retention_age = 0;        // seconds a finished job is kept (0 = no limit)
-  int http_threads = 64;           // connections served at once (SSE holds one each)
+  int workers = 0;                  // 0 = hardware threads
+  int queue_size = 1000;            // queued (not yet running) jobs
+  std::string api_token;            // empty = no authentication
+  std::string cors_origin;          // empty = CORS off
+  std::string log_level = "info";   // trace, debug, info, warn, error, off
+  std::string log_format = "text";  // text or json (one JSON object per line)
+  double shutdown_grace = 30;       // seconds running jobs may finish on SIGTERM
+  long retention_count = 1000;      // finished jobs kept (0 = no limit)
+  double retention_age = 0;         // seconds a finished job is kept (0 = no limit)
+  int http_threads = 64;            // connections served at once (SSE holds one each)
 };
 
 class ConfigError : public std::runtime_error {

@@ -6,9 +6,9 @@
 #include <iostream>
 
 #include "commands.hpp"
-#include "otoc/codec.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/presets.hpp"
 #include "otoc/evaluate.hpp"
-#include "otoc/presets.hpp"
 #include "otoc/solver.hpp"
 
 namespace otoc::cli {

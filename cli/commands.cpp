@@ -6,8 +6,8 @@
 #include <iterator>
 #include <sstream>
 
-#include "otoc/codec.hpp"
-#include "otoc/presets.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
 
 namespace otoc::cli {

@@ -1,4 +1,4 @@
-#include "otoc/codec.hpp"
+#include "otoc/codec/codec.hpp"
 
 #include <algorithm>
 #include <cmath>

@@ -1,4 +1,4 @@
-#include "otoc/presets.hpp"
+#include "otoc/codec/presets.hpp"
 
 namespace otoc {
 namespace {

@@ -13,7 +13,7 @@
 #include "errors.hpp"
 #include "jobs.hpp"
 #include "metrics.hpp"
-#include "otoc/codec.hpp"
+#include "otoc/codec/codec.hpp"
 #include "router.hpp"
 #include "store.hpp"
 

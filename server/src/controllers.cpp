@@ -6,8 +6,8 @@
 
 #include "errors.hpp"
 #include "ids.hpp"
-#include "otoc/codec.hpp"
-#include "otoc/presets.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
 
 namespace otoc::server {

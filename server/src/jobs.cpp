@@ -8,7 +8,7 @@
 
 #include "errors.hpp"
 #include "ids.hpp"
-#include "otoc/codec.hpp"
+#include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
 
 namespace otoc::server {

@@ -5,8 +5,8 @@
 #include <string>
 #include <vector>
 
-#include "otoc/codec.hpp"
-#include "otoc/presets.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
 
 namespace otoc::test {

@@ -4,8 +4,8 @@
 
 #include <sstream>
 
-#include "otoc/codec.hpp"
-#include "otoc/presets.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
 #include "support.hpp"
 

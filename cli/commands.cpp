@@ -100,17 +100,25 @@ with the spec as solved (every default filled in) under "spec".
   bool progress = false;
   const ProblemSpec spec = codec::parse_problem(read_json(file_argument(args, out, &progress)));
   SolveHooks hooks;
-  if (progress)
-    hooks.on_iteration = [](const IterationRecord& r) {
+  if (progress) {
+    hooks.on_iteration = [K = spec.solver.iterations](const IterationRecord& r) {
       char step[32] = "-";
       if (r.step) std::snprintf(step, sizeof step, "%g", *r.step);
-      std::fprintf(stderr, "k %4d/%d  J %.10g  Theta %.6g  step %s\n", r.k, r.iterations, r.J,
-                   r.theta, step);
+      std::fprintf(stderr, "k %4d/%d  J %.10g  Theta %.6g  step %s\n", r.k, K, r.J, r.theta, step);
     };
+    hooks.on_restart = [](const Restart& r) {
+      std::fprintf(stderr, "restart in %s coordinates: %s\n", name(r.coordinates),
+                   r.reason.c_str());
+    };
+  }
   const SolveResult result = solve(spec, hooks);
   json j = codec::to_json(result);
   j["spec"] = codec::to_json(spec);
   out.print(j);
+  if (result.status == SolveStatus::breakdown) {
+    std::fprintf(stderr, "otoc: numerical breakdown: %s\n", result.breakdown.c_str());
+    return 1;
+  }
   return 0;
 }
 

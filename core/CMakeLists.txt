@@ -1,6 +1,7 @@
 # The numerical core: models, problems, integrators, Algorithm 1, regimes. No I/O.
 add_library(otoc_core
   src/spec.cpp
+  src/result.cpp
   src/validate.cpp
   src/regime.cpp
   src/solve.cpp

@@ -236,12 +236,15 @@ json to_json(const SimulationSpec& s) {
 }
 
 json to_json(const IterationRecord& r) {
-  json j = {{"k", r.k}, {"J", r.J}, {"theta", r.theta}, {"step", nullptr}};
-  if (r.step) {
-    j["step"] = *r.step;
-    j["backtracks"] = r.backtracks;
-  }
-  return j;
+  return {{"k", r.k},
+          {"J", r.J},
+          {"theta", r.theta},
+          {"step", r.step ? json(*r.step) : json(nullptr)},
+          {"backtracks", r.step ? json(r.backtracks) : json(nullptr)}};
+}
+
+json to_json(const Restart& r) {
+  return {{"coordinates", name(r.coordinates)}, {"reason", r.reason}};
 }
 
 json to_json(const SolveResult& r) {
@@ -252,11 +255,12 @@ json to_json(const SolveResult& r) {
   trajectory["lambda"] = {{"x", r.lambda_x}, {"n", r.lambda_n}};
   if (!r.lambda_o.empty()) trajectory["lambda"]["o"] = r.lambda_o;
   if (!r.switching_function.empty()) trajectory["switching_function"] = r.switching_function;
-  json j = {{"J", r.J},
-            {"theta", r.theta},
+  const bool solved = r.has_solution();
+  json j = {{"J", solved ? json(r.J) : json(nullptr)},
+            {"theta", solved ? json(r.theta) : json(nullptr)},
             {"coordinates", name(r.coordinates)},
             {"status", name(r.status)},
-            {"iterations", static_cast<int>(r.history.size()) - 1},
+            {"iterations_done", r.iterations_done()},
             {"history", history},
             {"trajectory", trajectory},
             {"after", trajectory_json(r.after)},
@@ -266,6 +270,7 @@ json to_json(const SolveResult& r) {
               {"solve_ms", r.stats.solve_ms}}},
             {"warnings", r.warnings}};
   if (!r.switching_function.empty()) j["switching_times"] = r.switching_times;
+  if (r.status == SolveStatus::breakdown) j["breakdown"] = r.breakdown;
   return j;
 }
 

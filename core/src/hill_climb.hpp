@@ -23,13 +23,6 @@ typename Problem::State initial_state(const ProblemSpec& s) {
   return Problem::from_plain(y);
 }
 
-// Thrown by climb() when it was asked to guard a plain-coordinate solve and
-// the trajectory came too close to a corner, or the costate overflowed:
-// solve() then redoes the problem in logit coordinates.
-struct PlainCoordinatesFailed {
-  std::string reason;
-};
-
 // Below this distance to a corner 1 - x keeps fewer than three digits.
 inline constexpr double kCornerMargin = 1e-13;
 
@@ -59,16 +52,24 @@ std::vector<double> initial_guess(const ProblemSpec& spec, Passes<Problem>& pass
 // Everything the iteration loop produces, before it is turned into a result.
 struct ClimbOutcome {
   SolveStatus status = SolveStatus::iterations;
+  std::string breakdown;  // status == breakdown: why
   std::vector<IterationRecord> history;
   std::vector<double> u;  // the last accepted control
   long forward_passes = 0, backward_passes = 0;
 };
 
+// What climb() treats as a breakdown besides non-finite numbers.
+enum class CornerGuard {
+  off,  // plain coordinates as the paper integrates them, however close to a corner
+  on,   // plain coordinates, and a trajectory within kCornerMargin of a corner breaks down
+};
+
 // Runs Algorithm 1; on return `passes` holds the forward and backward pass of
-// the returned control.
+// the returned control (unless it broke down at u_0, or under CornerGuard::on,
+// where the caller abandons the attempt).
 template <class Problem>
 ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector<double> u,
-                   const SolveHooks& hooks, bool guard) {
+                   const SolveHooks& hooks, CornerGuard corner_guard) {
   using State = typename Problem::State;
   const long N = passes.intervals();
   const int K = spec.solver.iterations;
@@ -85,32 +86,42 @@ ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector
   std::array<std::vector<State>*, kLanes> grid_ptrs;
   for (int b = 0; b < kLanes; ++b) grids[b].resize(2 * N + 1), grid_ptrs[b] = &grids[b];
 
+  // A breakdown ends the climb with the last sound iterate u_{k-1}: its passes
+  // are redone so that `passes` holds them again (under CornerGuard::on the
+  // attempt is abandoned, so there is nothing to redo).
+  std::vector<double> u_previous;
+  auto break_down = [&](std::string why) {
+    out.status = SolveStatus::breakdown;
+    out.breakdown = std::move(why);
+    if (corner_guard == CornerGuard::off && !out.history.empty()) {
+      u = std::move(u_previous);
+      passes.forward(u);
+      passes.backward(u);
+      ++out.forward_passes, ++out.backward_passes;
+    }
+    out.u = std::move(u);
+    return out;
+  };
+
   double J = passes.forward(u);
   ++out.forward_passes;
-  if (!std::isfinite(J) && guard)
-    throw PlainCoordinatesFailed{"the initial control's trajectory rounds onto a corner"};
   if (!std::isfinite(J))
-    throw InvalidSpec("/solver/initial_guess",
-                      "the initial control drives the state out of the open interval (0, 1)");
+    return break_down("the initial control drives the state out of the open interval (0, 1)");
 
   for (int k = 0;; ++k) {
     if constexpr (!Problem::logit) {
-      if (guard && passes.margin() < kCornerMargin)
-        throw PlainCoordinatesFailed{
-            "the trajectory came within 1e-13 of a corner of the state box"};
+      if (corner_guard == CornerGuard::on && passes.margin() < kCornerMargin)
+        return break_down("the trajectory came within 1e-13 of a corner of the state box");
     }
     passes.backward(u);
     ++out.backward_passes;
     const double theta = passes.direction(u, u_star);
-    if (!std::isfinite(theta)) {
-      if (guard) throw PlainCoordinatesFailed{"the costate overflowed"};
-      throw InvalidSpec(
-          "/solver/coordinates",
-          std::string("the costate overflows in ") + (Problem::logit ? "logit" : "plain") +
-              " coordinates at iteration " + std::to_string(k) +
-              (Problem::logit ? "; shorten the horizon" : "; use \"logit\" or \"auto\""));
-    }
-    IterationRecord record{k, K, J, theta, std::nullopt, 0};
+    if (!std::isfinite(theta))
+      return break_down(std::string("the costate overflows in ") +
+                        (Problem::logit ? "logit" : "plain") + " coordinates at iteration " +
+                        std::to_string(k) +
+                        (Problem::logit ? "; shorten the horizon" : "; use \"logit\" or \"auto\""));
+    IterationRecord record{k, J, theta, std::nullopt, 0};
 
     auto finish = [&](SolveStatus status) {
       out.status = status;
@@ -142,6 +153,7 @@ ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector
 
     // Take the accepted trial: its control, and its forward pass, still in its grid.
     const double step = accepted->step;
+    u_previous = u;
     for (long i = 0; i < N; ++i) u[i] = u[i] + step * (u_star[i] - u[i]);
     std::swap(grids[accepted->backtracks % kLanes], passes.half_grid_storage());
     J = accepted->J;

@@ -73,27 +73,39 @@ void fill_solution(const Passes<Problem>& passes, SolveResult& r) {
 
 namespace {
 
-// Algorithm 1 in one set of coordinates; `guard` makes a plain solve throw
-// PlainCoordinatesFailed where plain coordinates stop being trustworthy.
-// `end` receives the final state as (logit x, logit n, o) for the continuation.
-SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logit, bool guard,
-                     detail::LogitState& end) {
+// One run of Algorithm 1 in one set of coordinates.
+struct Attempt {
+  Coordinates coordinates;  // plain or logit
+  detail::CornerGuard corner_guard;
+};
+struct AttemptOutcome {
+  SolveResult result;
+  detail::LogitState end;  // the final state as (logit x, logit n, o), for the continuation
+};
+
+AttemptOutcome solve_in(const ProblemSpec& spec, const SolveHooks& hooks, Attempt attempt) {
   using namespace detail;
   const long N = grid_intervals(spec.horizon, spec.solver.dt);
+  const bool logit = attempt.coordinates == Coordinates::logit;
   return with_problem(spec, logit, [&](const auto& problem) {
     using Problem = std::decay_t<decltype(problem)>;
     Passes<Problem> passes(problem, initial_state<Problem>(spec), spec.solver.dt, N);
     const bool sign_feedback = spec.solver.initial_guess.kind == GuessKind::sign_feedback;
-    auto outcome = climb(passes, spec, initial_guess(spec, passes), hooks, guard);
-    SolveResult res;
-    res.coordinates = logit ? Coordinates::logit : Coordinates::plain;
-    res.status = outcome.status;
-    res.history = std::move(outcome.history);
+    auto climbed = climb(passes, spec, initial_guess(spec, passes), hooks, attempt.corner_guard);
+    AttemptOutcome out{};
+    SolveResult& res = out.result;
+    res.coordinates = attempt.coordinates;
+    res.status = climbed.status;
+    res.breakdown = std::move(climbed.breakdown);
+    res.history = std::move(climbed.history);
+    res.stats.forward_passes = climbed.forward_passes + (sign_feedback ? 1 : 0);
+    res.stats.backward_passes = climbed.backward_passes;
+    const bool abandoned =
+        res.status == SolveStatus::breakdown && attempt.corner_guard == CornerGuard::on;
+    if (!res.has_solution() || abandoned) return out;
     res.J = res.history.back().J;
     res.theta = res.history.back().theta;
-    res.u = std::move(outcome.u);
-    res.stats.forward_passes = outcome.forward_passes + (sign_feedback ? 1 : 0);
-    res.stats.backward_passes = outcome.backward_passes;
+    res.u = std::move(climbed.u);
     fill_solution(passes, res);
     if (const Stiffness s = stiffness(passes, res.u); s.measure > 1) {
       char text[240];
@@ -105,10 +117,10 @@ SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logi
     }
     const auto z = passes.state_at(N);
     const auto y = Problem::to_plain(z);
-    end = Problem::logit
-              ? detail::LogitState{z[0], z[1], y[Problem::nx - 1]}
-              : detail::LogitState{detail::logit(y[0]), detail::logit(y[1]), y[Problem::nx - 1]};
-    return res;
+    out.end = Problem::logit ? detail::LogitState{z[0], z[1], y[Problem::nx - 1]}
+                             : detail::LogitState{detail::logit(y[0]), detail::logit(y[1]),
+                                                  y[Problem::nx - 1]};
+    return out;
   });
 }
 
@@ -117,32 +129,43 @@ SolveResult solve_in(const ProblemSpec& spec, const SolveHooks& hooks, bool logi
 SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
   if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
   const auto started = std::chrono::steady_clock::now();
-  const Coordinates asked = spec.solver.coordinates;
+  using detail::CornerGuard;
 
-  SolveResult r;
-  detail::LogitState end{};
-  std::string switched;
-  if (asked == Coordinates::logit) {
-    r = solve_in(spec, hooks, true, false, end);
-  } else {
-    try {
-      r = solve_in(spec, hooks, false, asked == Coordinates::automatic, end);
-    } catch (const detail::PlainCoordinatesFailed& failure) {
-      switched = failure.reason;
-      r = solve_in(spec, hooks, true, false, end);
-    }
+  AttemptOutcome attempt;
+  switch (spec.solver.coordinates) {
+    case Coordinates::plain:
+      attempt = solve_in(spec, hooks, {Coordinates::plain, CornerGuard::off});
+      break;
+    case Coordinates::logit:
+      attempt = solve_in(spec, hooks, {Coordinates::logit, CornerGuard::off});
+      break;
+    case Coordinates::automatic:
+      attempt = solve_in(spec, hooks, {Coordinates::plain, CornerGuard::on});
+      if (attempt.result.status == SolveStatus::breakdown) {
+        const Restart restart{Coordinates::logit,
+                              "in plain coordinates " + attempt.result.breakdown};
+        if (hooks.on_restart) hooks.on_restart(restart);
+        const SolveStats abandoned = attempt.result.stats;
+        attempt = solve_in(spec, hooks, {Coordinates::logit, CornerGuard::off});
+        attempt.result.stats.forward_passes += abandoned.forward_passes;
+        attempt.result.stats.backward_passes += abandoned.backward_passes;
+        attempt.result.warnings.push_back(
+            "solved in logit coordinates: " + restart.reason +
+            " (solver.coordinates = \"plain\" forces the paper's scheme)");
+      }
+      break;
   }
+  SolveResult& r = attempt.result;
 
-  if (spec.after_horizon > 0) {
-    r.after = detail::integrate_model(model_of(spec.problem), spec.game, end, spec.horizon,
+  if (spec.after_horizon > 0 && r.has_solution()) {
+    r.after = detail::integrate_model(model_of(spec.problem), spec.game, attempt.end, spec.horizon,
                                       spec.solver.dt,
                                       grid_intervals(spec.after_horizon, spec.solver.dt), nullptr);
   }
   const std::vector<std::string> game_warnings = warnings(spec.game);
   r.warnings.insert(r.warnings.begin(), game_warnings.begin(), game_warnings.end());
-  if (!switched.empty())
-    r.warnings.push_back("solved in logit coordinates: in plain coordinates " + switched +
-                         " (solver.coordinates = \"plain\" forces the paper's scheme)");
+  if (r.status == SolveStatus::breakdown)
+    r.warnings.push_back("numerical breakdown: " + r.breakdown);
   r.stats.solve_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
   return r;

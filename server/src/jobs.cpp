@@ -30,15 +30,6 @@ json parse_or_null(const std::string& text) {
 
 json nullable_time(std::int64_t ms) { return ms ? json(iso8601(ms)) : json(nullptr); }
 
-json iteration_json(const IterationRecord& r) {
-  return {{"k", r.k},
-          {"iterations", r.iterations},
-          {"J", r.J},
-          {"theta", r.theta},
-          {"step", r.step ? json(*r.step) : json(nullptr)},
-          {"backtracks", r.backtracks}};
-}
-
 // Solves are background work: on a small machine the HTTP threads should win
 // the CPU when both want it, so polls stay fast while a solve runs.
 void lower_thread_priority() {
@@ -57,6 +48,7 @@ struct JobService::Job {
   // Latest iterate, for polls.
   bool has_progress = false;
   IterationRecord last;
+  int restarts = 0;  // of the running attempt's solve (coordinates auto falling back)
   // Recent events for SSE, numbered by seq.
   std::uint64_t seq = 0;
   std::deque<std::pair<std::uint64_t, StreamEvent>> recent;
@@ -119,20 +111,17 @@ void JobService::start() {
 
 json JobService::status_json(const Job& job) const {
   const auto& r = job.row;
-  json progress = {{"iteration", nullptr},
-                   {"iterations", job.spec.solver.iterations},
-                   {"J", nullptr},
-                   {"theta", nullptr}};
+  json progress = {
+      {"iterations", job.spec.solver.iterations}, {"restarts", job.restarts}, {"iterate", nullptr}};
   if (job.has_progress) {
-    progress["iteration"] = job.last.k;
-    progress["iterations"] = job.last.iterations;
-    progress["J"] = job.last.J;
-    progress["theta"] = job.last.theta;
-  } else if (job.summary.is_object()) {  // finished before this process started
-    progress["iteration"] = job.summary.value("iterations_done", json(nullptr));
-    progress["iterations"] = job.summary.value("iterations", json(nullptr));
-    progress["J"] = job.summary.value("J", json(nullptr));
-    progress["theta"] = job.summary.value("theta", json(nullptr));
+    progress["iterate"] = codec::to_json(job.last);
+  } else if (job.summary.is_object() && job.summary.contains("J")) {  // finished earlier
+    IterationRecord last;
+    last.k = job.summary.value("iterations_done", 0);
+    last.J = job.summary.value("J", 0.0);
+    last.theta = job.summary.value("theta", 0.0);
+    progress["iterate"] = codec::to_json(last);
+    progress["iterations"] = job.summary.value("iterations", job.spec.solver.iterations);
   }
   std::string self = "/api/v1/jobs/" + r.id;
   json out = {
@@ -399,7 +388,16 @@ void JobService::run(const std::shared_ptr<Job>& job) {
       std::lock_guard lock(mu_);
       job->has_progress = true;
       job->last = rec;
-      push_event(*job, "iteration", iteration_json(rec));
+      push_event(*job, "iteration", codec::to_json(rec));
+    }
+    cv_events_.notify_all();
+  };
+  hooks.on_restart = [&](const Restart& restart) {
+    {
+      std::lock_guard lock(mu_);
+      job->has_progress = false;
+      ++job->restarts;
+      push_event(*job, "restart", codec::to_json(restart));
     }
     cv_events_.notify_all();
   };
@@ -410,12 +408,12 @@ void JobService::run(const std::shared_ptr<Job>& job) {
   json summary, error;
   try {
     SolveResult res = solve(job->spec, hooks);
+    if (!res.has_solution()) throw std::runtime_error("numerical breakdown: " + res.breakdown);
     result_text = dump(codec::to_json(res));
-    int done_k = res.history.empty() ? 0 : res.history.back().k;
     summary = {{"J", res.J},
                {"theta", res.theta},
                {"solver_status", name(res.status)},
-               {"iterations_done", done_k},
+               {"iterations_done", res.iterations_done()},
                {"iterations", job->spec.solver.iterations},
                {"solve_ms", res.stats.solve_ms}};
     if (!res.warnings.empty()) summary["warnings"] = res.warnings;

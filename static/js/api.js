@@ -63,7 +63,7 @@ export const FINISHED = new Set(['succeeded', 'failed', 'cancelled']);
 // Follow a job: SSE progress events, falling back to polling when the stream
 // breaks. Calls onProgress({k, K, J, theta, step}) and onEnd(status body).
 // Returns a function that stops following.
-export function follow(id, { onProgress, onEnd }) {
+export function follow(id, { onProgress, onRestart, onEnd }) {
   let stopped = false,
     es = null,
     timer = null;
@@ -92,15 +92,16 @@ export function follow(id, { onProgress, onEnd }) {
     if (stopped) return;
     try {
       const s = await api.job(id);
-      if (s.progress) onProgress(normalise(s.progress));
+      if (s.progress) onProgress(normalise(s));
       if (FINISHED.has(s.status)) return finish();
     } catch {
       /* keep trying */
     }
     timer = setTimeout(poll, 500);
   };
-  // Server events: status (a status body, first and on changes), iteration
-  // ({k, iterations, J, theta, step}), done (final status body), deleted, shutdown.
+  // Server events: status (a status body, first and on changes), iteration (one
+  // iterate), restart ({coordinates, reason}: the iterates so far are abandoned),
+  // done (final status body), deleted, shutdown.
   const onEvent = (ev) => {
     let d = {};
     try {
@@ -112,6 +113,7 @@ export function follow(id, { onProgress, onEnd }) {
       if (d.progress) onProgress(normalise(d));
       return finish();
     }
+    if (ev.type === 'restart') return onRestart?.(d);
     if (ev.type === 'shutdown') {
       es.close();
       es = null;
@@ -122,7 +124,8 @@ export function follow(id, { onProgress, onEnd }) {
   };
   if (window.EventSource) {
     es = new EventSource(new URL(`jobs/${encodeURIComponent(id)}/events`, BASE));
-    for (const t of ['message', 'status', 'iteration', 'done', 'deleted', 'shutdown']) es.addEventListener(t, onEvent);
+    for (const t of ['message', 'status', 'iteration', 'restart', 'done', 'deleted', 'shutdown'])
+      es.addEventListener(t, onEvent);
     es.onerror = () => {
       if (!stopped && es) {
         es.close();
@@ -134,9 +137,10 @@ export function follow(id, { onProgress, onEnd }) {
   return stop;
 }
 
-// Progress arrives as an SSE event {k, J, theta, step, iterations} or as a status
-// body's progress {iteration, iterations, J, theta}.
+// Progress arrives as an SSE `iteration` event (one iterate {k, J, theta, step,
+// backtracks}) or as a status body's progress {iterations, restarts, iterate}.
 function normalise(d) {
-  const p = d.progress || d;
-  return { k: p.k ?? p.iteration, K: p.iterations ?? p.K, J: p.J, theta: p.theta, step: p.step };
+  if (!d.progress) return { k: d.k, J: d.J, theta: d.theta, step: d.step };
+  const it = d.progress.iterate ?? {};
+  return { k: it.k, K: d.progress.iterations, J: it.J, theta: it.theta, step: it.step };
 }

@@ -258,6 +258,12 @@ function watch(id) {
       }
       renderRun();
     },
+    onRestart: () => {
+      const cur = state.current;
+      if (!cur || cur.id !== id) return;
+      cur.history = [];
+      drawHistory();
+    },
     onEnd: async (st) => {
       const cur = state.current;
       if (!cur || cur.id !== id) return;
@@ -483,7 +489,12 @@ async function openJob(j) {
     problem: st.problem || spec?.problem,
     status: st.status,
     label: m?.label || problemOf(st),
-    progress: { K: st.progress?.iterations, k: st.progress?.iteration, J: st.progress?.J, theta: st.progress?.theta },
+    progress: {
+      K: st.progress?.iterations,
+      k: st.progress?.iterate?.k,
+      J: st.progress?.iterate?.J,
+      theta: st.progress?.iterate?.theta,
+    },
     history: [],
     result: null,
   };

@@ -181,12 +181,18 @@ TEST_CASE("result JSON holds the contract's fields and nothing non-finite") {
        {"J", "theta", "status", "history", "trajectory", "after", "switching_times", "stats"})
     CHECK(j.contains(key));
   CHECK(j["history"].size() == 3);
+  CHECK(j["iterations_done"] == 2);
   CHECK(j["history"][2]["step"].is_null());
+  CHECK(j["history"][2]["backtracks"].is_null());
+  CHECK(j["history"][1]["backtracks"].is_number_integer());
   CHECK(j["trajectory"]["u"].size() == 10000);
   CHECK(j["trajectory"]["x"].size() == 10001);
   CHECK(!j["trajectory"].contains("o"));
   CHECK(j["trajectory"]["lambda"].contains("n"));
-  CHECK(j.dump().find("null") == j.dump().rfind("null"));  // the last step only
+  // The last iterate's step and backtracks are the only nulls.
+  const std::string text = j.dump();
+  const auto first = text.find("null");
+  CHECK(text.find("null", text.find("null", first + 1) + 1) == std::string::npos);
 }
 
 TEST_CASE("regime requests accept a game or a whole spec") {

@@ -2,6 +2,8 @@
 // the Armijo line search, hooks and stop reasons.
 #include <doctest/doctest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <limits>
 
@@ -124,10 +126,8 @@ TEST_CASE("hooks: one report per iterate, and cancel stops within one iteration"
   spec.solver.iterations = 5;
   std::vector<int> seen;
   SolveHooks hooks;
-  hooks.on_iteration = [&](const IterationRecord& r) {
-    seen.push_back(r.k);
-    CHECK(r.iterations == 5);
-  };
+  hooks.on_iteration = [&](const IterationRecord& r) { seen.push_back(r.k); };
+  hooks.on_restart = [&](const Restart&) { FAIL("fig4a needs no restart"); };
   const SolveResult r = solve(spec, hooks);
   CHECK(seen == std::vector<int>{0, 1, 2, 3, 4, 5});
   CHECK(r.status == SolveStatus::iterations);
@@ -140,6 +140,45 @@ TEST_CASE("hooks: one report per iterate, and cancel stops within one iteration"
   CHECK(c.history.size() == 3);
   CHECK(c.J == c.history.back().J);
   CHECK(all_finite(c.u));
+}
+
+TEST_CASE(
+    "hooks: an auto fallback to logit restarts once, and every report after it is one sequence") {
+  // The reproduction: plain coordinates round onto a corner at k = 9.
+  ProblemSpec spec;
+  spec.problem = ProblemKind::incentive;
+  spec.game.A0 = {6, 4, 3, 3};
+  spec.initial = {0.5, 0.3, 0.3};
+  spec.horizon = 200;
+  spec.solver.iterations = 10;
+  std::vector<std::string> events;  // "k" per iterate, "restart" per restart
+  std::vector<int> after_restart;
+  SolveHooks hooks;
+  hooks.on_iteration = [&](const IterationRecord& r) {
+    events.push_back(std::to_string(r.k));
+    if (std::count(events.begin(), events.end(), "restart")) after_restart.push_back(r.k);
+  };
+  hooks.on_restart = [&](const Restart& r) {
+    events.push_back("restart");
+    CHECK(r.coordinates == Coordinates::logit);
+    CHECK(r.reason.find("plain coordinates") != std::string::npos);
+  };
+  const SolveResult r = solve(spec, hooks);
+  REQUIRE(r.coordinates == Coordinates::logit);
+  // One restart, and after it exactly k = 0..K, the iterates of the result.
+  CHECK(std::count(events.begin(), events.end(), "restart") == 1);
+  CHECK(after_restart == std::vector<int>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10});
+  REQUIRE(r.history.size() == 11);
+  for (int k = 0; k <= 10; ++k) CHECK(r.history[k].k == k);
+  // The stats count the abandoned plain attempt's passes too.
+  const long plain_iterates = static_cast<long>(events.size()) - 1 - 11;
+  CHECK(plain_iterates > 0);
+  CHECK(r.stats.backward_passes == plain_iterates + 11);
+  spec.solver.coordinates = Coordinates::logit;
+  const SolveResult direct = solve(spec);
+  CHECK(r.stats.backward_passes > direct.stats.backward_passes);
+  CHECK(r.stats.forward_passes > direct.stats.forward_passes);
+  CHECK(r.J == direct.J);  // the restart is the logit solve itself
 }
 
 TEST_CASE("stop reasons: tolerance and a stalled line search") {
@@ -255,13 +294,16 @@ TEST_CASE("auto coordinates: a long OTOC horizon falls back to logit, never NaN"
     CHECK(all_finite(*v));
   for (double x : r.trajectory.x) REQUIRE((x > 0 && x < 1));
 
+  // Forced plain coordinates: the overflow (at u_0 here) is the status
+  // `breakdown`, not an exception, and there is no iterate to report.
   spec.solver.coordinates = Coordinates::plain;
-  try {
-    solve(spec);
-    FAIL("plain coordinates should report the overflow");
-  } catch (const InvalidSpec& e) {
-    CHECK(e.errors().front().pointer == "/solver/coordinates");
-  }
+  const SolveResult p = solve(spec);
+  CHECK(p.status == SolveStatus::breakdown);
+  CHECK(p.breakdown.find("costate overflows in plain coordinates at iteration 0") !=
+        std::string::npos);
+  CHECK(!p.has_solution());
+  CHECK(p.u.empty());
+  CHECK(p.trajectory.x.empty());
 }
 
 TEST_CASE("a stiff problem says so, and the paper presets are far from stiff") {

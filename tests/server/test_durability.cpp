@@ -115,8 +115,8 @@ TEST_CASE("durability: kill -9 mid-solve, restart, every accepted job succeeds")
     httplib::Client c("127.0.0.1", p.port());
     for (int i = 0; i < 3; ++i) ids.push_back(submit(c, medium_spec(i)));
     wait_job(c, ids[0], [](const json& j) {
-      return j["status"] == "running" && j["progress"]["iteration"].is_number() &&
-             j["progress"]["iteration"].get<int>() >= 2;
+      return j["status"] == "running" && j["progress"]["iterate"].is_object() &&
+             j["progress"]["iterate"]["k"].get<int>() >= 2;
     });
     p.kill9();
   }

@@ -77,7 +77,7 @@ TEST_CASE("jobs: a round trip per problem type gives the core's J") {
 
     json done = wait_job(s.http(), id, is_finished);
     REQUIRE(done["status"] == "succeeded");
-    CHECK(done["progress"]["iteration"] == 4);
+    CHECK(done["progress"]["iterate"]["k"] == 4);
     CHECK(done["summary"]["solver_status"].is_string());
     CHECK(done["started_at"].is_string());
     CHECK(done["finished_at"].is_string());
@@ -141,7 +141,7 @@ TEST_CASE(
       CHECK(e.data.contains("J"));
       CHECK(e.data.contains("theta"));
       CHECK(e.data.contains("step"));
-      CHECK(e.data["iterations"] == 6);
+      CHECK(!e.data.contains("iterations"));
     }
   CHECK(ks == std::vector<int>{0, 1, 2, 3, 4, 5, 6});
 
@@ -161,7 +161,7 @@ TEST_CASE(
   TestServer s([](auto& c) { c.workers = 1; });
   auto running = submit(s.http(), long_spec());
   wait_job(s.http(), running, [](const json& j) {
-    return j["status"] == "running" && j["progress"]["iteration"].is_number();
+    return j["status"] == "running" && j["progress"]["iterate"].is_object();
   });
   auto queued = submit(s.http(), quick_spec("fig4a", 2));
 
@@ -184,7 +184,7 @@ TEST_CASE(
   // The solver polls before every iteration: the one in progress when the
   // cancel arrived (which may not have reported yet) is the last.
   CHECK(end["summary"]["iterations_done"].get<int>() <=
-        at_cancel["progress"]["iteration"].get<int>() + 2);
+        at_cancel["progress"]["iterate"]["k"].get<int>() + 2);
   // The best control so far is kept.
   CHECK(s.http().Get(("/api/v1/jobs/" + running + "/result").c_str())->status == 200);
 

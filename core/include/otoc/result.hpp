@@ -6,17 +6,20 @@
 #include <vector>
 
 #include "otoc/regime.hpp"
+#include "otoc/spec.hpp"
 
 namespace otoc {
 
-enum class SolveStatus { iterations, tolerance, line_search_stalled, cancelled };
+// Why a solve stopped. `breakdown` is a numerical failure (a state leaving
+// the open box, an overflowing costate): the result then holds the last
+// iterate that was still sound, or no iterate at all (see has_solution()).
+enum class SolveStatus { iterations, tolerance, line_search_stalled, cancelled, breakdown };
 const char* name(SolveStatus);
 
 // One entry per iterate u_k, k = 0..K. `step` is beta^l taken from u_k to
 // u_{k+1}; it is empty for the last iterate (no step was taken from it).
 struct IterationRecord {
   int k = 0;
-  int iterations = 0;  // K requested, so a progress report can say "k of K"
   double J = 0;
   double theta = 0;
   std::optional<double> step;
@@ -28,6 +31,15 @@ struct Trajectory {
   std::vector<double> t, x, n, o;
 };
 
+// The solver abandoned every iterate reported so far and starts again from
+// k = 0: with coordinates "auto", the plain attempt stopped being trustworthy
+// and the problem is solved anew in logit coordinates.
+struct Restart {
+  Coordinates coordinates = Coordinates::logit;  // of the new attempt
+  std::string reason;
+};
+
+// Counted over every attempt of a solve (a restart's abandoned one included).
 struct SolveStats {
   long forward_passes = 0;
   long backward_passes = 0;
@@ -39,6 +51,7 @@ struct SolveResult {
   double J = 0;                                  // J(u_final)
   double theta = 0;                              // Theta(u_final)
   SolveStatus status = SolveStatus::iterations;
+  std::string breakdown;  // status == breakdown: what broke down, in words
   std::vector<IterationRecord> history;
   Trajectory trajectory;  // under u_final, N+1 points
   std::vector<double> u;  // u_final, N values (one per interval)
@@ -50,6 +63,10 @@ struct SolveResult {
   Trajectory after;                        // uncontrolled continuation
   SolveStats stats;
   std::vector<std::string> warnings;
+
+  // False only after a breakdown at u_0: then J, theta and every array are empty.
+  bool has_solution() const { return !history.empty(); }
+  int iterations_done() const { return has_solution() ? history.back().k : 0; }
 };
 
 struct SimulationResult {

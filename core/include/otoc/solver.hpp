@@ -13,12 +13,17 @@ namespace otoc {
 struct SolveHooks {
   // Called once per iterate, k = 0..K, after J(u_k) and Theta(u_k) are known.
   std::function<void(const IterationRecord&)> on_iteration;
+  // Called when the iterates reported so far are abandoned and the solve
+  // starts again at k = 0 (coordinates "auto" falling back to logit): a
+  // consumer showing progress resets on it. At most once per solve.
+  std::function<void(const Restart&)> on_restart;
   // Polled before every iteration; true stops with status `cancelled` and
   // the best control so far.
   std::function<bool()> cancel_requested;
 };
 
-// Throws InvalidSpec for a spec that fails validate().
+// Throws InvalidSpec for a spec that fails validate(), and nothing else: a
+// numerical failure is the status `breakdown`.
 SolveResult solve(const ProblemSpec&, const SolveHooks& = {});
 
 // Uncontrolled (or fixed-control) dynamics on the grid t_i = i*dt.

@@ -24,7 +24,10 @@ json to_json(const SimulationSpec&);
 json to_json(const SolveResult&);
 json to_json(const SimulationResult&);
 json to_json(const Regime&);
-json to_json(const IterationRecord&);          // {"k", "J", "theta", "step"}
+// {"k", "J", "theta", "step", "backtracks"}: one iterate, in the result's
+// history, in the service's `iteration` events and in a job's progress.
+json to_json(const IterationRecord&);
+json to_json(const Restart&);                  // {"coordinates", "reason"}
 json to_json(const std::vector<FieldError>&);  // [{"pointer", "message"}, ...]
 
 }  // namespace otoc::codec

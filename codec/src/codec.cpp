@@ -76,17 +76,13 @@ json trajectory_json(const Trajectory& t) {
 
 ProblemSpec parse_problem(const json& doc) {
   std::vector<FieldError> errors;
-  ProblemSpec s;
   Reader root(&doc, "", errors);
   if (!root.present()) fail(std::move(errors));
 
   const int problem = root.choice("problem", kProblems, true);
   if (problem < 0) fail(std::move(errors));  // every default below depends on it
-  s.problem = static_cast<ProblemKind>(problem);
+  ProblemSpec s = default_spec(static_cast<ProblemKind>(problem));
   const bool opinion = model_of(s.problem) == ModelKind::opinion;
-  // Per-problem defaults: the paper's settings of section 6.
-  s.horizon = opinion ? 50 : 100;
-  s.C2 = opinion ? 1 : 0;
 
   read_game(root.object("game", true), s.game);
   read_initial(root.object("initial", true), s.initial, opinion,

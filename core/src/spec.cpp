@@ -4,6 +4,15 @@
 
 namespace otoc {
 
+ProblemSpec default_spec(ProblemKind problem) {
+  ProblemSpec s;
+  s.problem = problem;
+  const bool opinion = model_of(problem) == ModelKind::opinion;
+  s.horizon = opinion ? 50 : 100;
+  s.C2 = opinion ? 1 : 0;
+  return s;
+}
+
 long grid_intervals(double horizon, double dt) {
   if (!(horizon > 0) || !(dt > 0) || !std::isfinite(horizon / dt)) return -1;
   const double ratio = horizon / dt;

@@ -84,6 +84,12 @@ struct SimulationSpec {
   std::optional<FixedControl> control;
 };
 
+// A problem's defaults, one place for every front end: the paper's settings of
+// section 6 (opinion problems: horizon 50 and C2 = 1; incentive: horizon 100
+// and C2 = 0). game.A0 and initial have no meaningful default and are required
+// in a spec; here they hold zeros and the struct defaults.
+ProblemSpec default_spec(ProblemKind);
+
 // Number of grid intervals of a horizon, or -1 when horizon is not a multiple of dt.
 long grid_intervals(double horizon, double dt);
 

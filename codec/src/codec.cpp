@@ -299,4 +299,19 @@ json to_json(const std::vector<FieldError>& errors) {
   return j;
 }
 
+json defaults() {
+  json problems = json::object();
+  for (ProblemKind p : {ProblemKind::incentive, ProblemKind::propaganda, ProblemKind::awareness})
+    problems[name(p)] = to_json(default_spec(p));
+  json simulations = json::object();
+  for (ModelKind m : {ModelKind::game, ModelKind::opinion}) {
+    SimulationSpec s;
+    s.model = m;
+    simulations[name(m)] = to_json(s);
+  }
+  return {{"problems", std::move(problems)},
+          {"simulations", std::move(simulations)},
+          {"required", {"/problem", "/game/A0", "/initial"}}};
+}
+
 }  // namespace otoc::codec

@@ -128,6 +128,7 @@ void Api::register_routes(Router& r) {
   r.add("POST", "/regime", bind(&Api::regime));
   r.add("GET", "/presets", bind(&Api::list_presets));
   r.add("GET", "/presets/{name}", bind(&Api::get_preset));
+  r.add("GET", "/defaults", bind(&Api::defaults));
   r.add("GET", "/health", bind(&Api::health), /*public_route=*/true);
   r.add("GET", "/metrics", bind(&Api::metrics));
   r.add("GET", "/openapi.json", bind(&Api::openapi));
@@ -292,6 +293,8 @@ void Api::list_presets(RequestContext& c) {
   for (const auto& p : presets()) items.push_back(preset_json(p, false));
   send_json(c.res, {{"presets", std::move(items)}});
 }
+
+void Api::defaults(RequestContext& c) { send_json(c.res, codec::defaults()); }
 
 void Api::get_preset(RequestContext& c) {
   const Preset* p = find_preset(c.param(0));

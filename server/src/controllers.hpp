@@ -33,6 +33,7 @@ class Api {
   void regime(RequestContext&);
   void list_presets(RequestContext&);
   void get_preset(RequestContext&);
+  void defaults(RequestContext&);
   void health(RequestContext&);
   void metrics(RequestContext&);
   void openapi(RequestContext&);

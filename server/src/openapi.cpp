@@ -161,6 +161,12 @@ const char* kDocument = R"json({
         "responses": {"200": {"description": "label, outcome, fixed points", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
       }
     },
+    "/api/v1/defaults": {
+      "get": {
+        "summary": "Every default of a problem or simulation spec, per problem and model, and the pointers that have none (required).",
+        "responses": {"200": {"description": "defaults", "content": {"application/json": {"schema": {"type": "object", "properties": {"problems": {"type": "object"}, "simulations": {"type": "object"}, "required": {"type": "array", "items": {"type": "string"}}}}}}}, "401": {"$ref": "#/components/responses/Error"}}
+      }
+    },
     "/api/v1/presets": {
       "get": {
         "operationId": "listPresets",

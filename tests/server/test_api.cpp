@@ -47,6 +47,23 @@ TEST_CASE("api: presets, simulate and regime") {
                           {{"game", {{"A0", {5, 2, 3, 3}}, {"theta", 0.5}}}}))["label"] == "TOC1");
 }
 
+TEST_CASE("api: the defaults the dashboard shows are the codec's, for every problem and model") {
+  TestServer s;
+  json d = body_of(s.http().Get("/api/v1/defaults"));
+  CHECK(d == otoc::codec::defaults());
+  REQUIRE(d["problems"].size() == 3);
+  CHECK(d["problems"]["incentive"]["objective"]["C2"] == 0);
+  CHECK(d["problems"]["awareness"]["objective"]["C2"] == 1);
+  CHECK(d["problems"]["propaganda"]["horizon"] == 50);
+  CHECK(d["problems"]["incentive"]["control"]["u_max"] == 1);
+  CHECK_FALSE(d["problems"]["propaganda"].contains("control"));
+  CHECK(d["simulations"]["opinion"]["initial"].contains("o"));
+  // A spec built from a default and the required fields parses to that default.
+  json spec = d["problems"]["awareness"];
+  spec["game"]["A0"] = {4.5, 4, 3, 3};
+  CHECK(otoc::codec::to_json(otoc::codec::parse_problem(spec)) == spec);
+}
+
 TEST_CASE("api: static files are served from the static dir and nothing outside it") {
   TestServer s;
   auto& c = s.http();

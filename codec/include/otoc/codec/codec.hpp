@@ -27,7 +27,12 @@ json to_json(const Regime&);
 // {"k", "J", "theta", "step", "backtracks"}: one iterate, in the result's
 // history, in the service's `iteration` events and in a job's progress.
 json to_json(const IterationRecord&);
-json to_json(const Restart&);                  // {"coordinates", "reason"}
-json to_json(const std::vector<FieldError>&);  // [{"pointer", "message"}, ...]
+json to_json(const Restart&);  // {"coordinates", "reason"}
+json to_json(const std::vector<FieldError>&);
+
+// Every default a front end needs to show a blank form, from the core's
+// default_spec: {"problems": {"incentive": spec, ...}, "simulations": {"game":
+// spec, "opinion": spec}, "required": [pointers with no default]}.
+json defaults();  // [{"pointer", "message"}, ...]
 
 }  // namespace otoc::codec

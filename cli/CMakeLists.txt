@@ -1,2 +1,3 @@
-add_executable(otoc main.cpp commands.cpp bench.cpp)
-target_link_libraries(otoc PRIVATE otoc::codec otoc::flags)
+find_package(Threads REQUIRED)
+add_executable(otoc main.cpp commands.cpp bench.cpp sweep.cpp)
+target_link_libraries(otoc PRIVATE otoc::codec otoc::flags Threads::Threads)

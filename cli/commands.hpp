@@ -22,6 +22,8 @@ int cmd_presets(const Args&);
 int cmd_preset(const Args&);
 int cmd_reproduce(const Args&);
 int cmd_bench(const Args&);
+int cmd_sweep(const Args&);
+int cmd_sweep_merge(const Args&);
 
 // True (after printing `text`) when args ask for help.
 bool wants_help(const Args& args, const char* text);

@@ -23,6 +23,8 @@ commands:
   preset NAME        print one preset's spec
   reproduce          solve the paper's presets and compare with its numbers
   bench              time the paper's presets (medians over several runs)
+  sweep FILE|-       solve every point of a parameter sweep; one row per point
+  sweep-merge FILES  join the outputs of sharded sweeps, checking every point
 
 Run 'otoc COMMAND --help' for a command's options. Exit status: 0 success,
 2 invalid input (one line on stderr naming the field), 1 any other failure.
@@ -35,7 +37,7 @@ int main(int argc, char** argv) {
   const std::map<std::string, int (*)(const Args&)> commands = {
       {"solve", cmd_solve},     {"simulate", cmd_simulate}, {"regime", cmd_regime},
       {"presets", cmd_presets}, {"preset", cmd_preset},     {"reproduce", cmd_reproduce},
-      {"bench", cmd_bench}};
+      {"bench", cmd_bench},     {"sweep", cmd_sweep},       {"sweep-merge", cmd_sweep_merge}};
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h" ||
       std::string(argv[1]) == "help") {
     std::cout << kUsage;

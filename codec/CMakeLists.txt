@@ -2,7 +2,8 @@
 add_library(otoc_codec
   src/codec.cpp
   src/reader.cpp
-  src/presets.cpp)
+  src/presets.cpp
+  src/sweep.cpp)
 add_library(otoc::codec ALIAS otoc_codec)
 target_include_directories(otoc_codec PUBLIC include PRIVATE src)
 target_link_libraries(otoc_codec PUBLIC otoc::core nlohmann_json::nlohmann_json PRIVATE otoc::flags)

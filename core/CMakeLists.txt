@@ -2,6 +2,7 @@
 add_library(otoc_core
   src/spec.cpp
   src/result.cpp
+  src/summary.cpp
   src/validate.cpp
   src/regime.cpp
   src/solve.cpp

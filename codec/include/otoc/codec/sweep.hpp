@@ -1,0 +1,69 @@
+// Parameter sweeps: a base spec and axes of values at JSON pointers into it,
+// expanded into numbered point specs. The CLI and the service both expand a
+// sweep here, so point i is the same spec everywhere.
+#pragma once
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "otoc/codec/codec.hpp"
+#include "otoc/summary.hpp"
+
+namespace otoc::codec {
+
+inline constexpr std::size_t kMaxSweepPoints = 100'000;
+
+enum class AxisSpacing { values, linear, log };
+enum class SweepMode { grid, zip };  // grid: cartesian product, first axis slowest
+enum class SweepKeep { summary, full };
+
+struct SweepAxis {
+  std::string path;  // a JSON pointer into the spec: "/objective/C2", "/game/A0/0"
+  AxisSpacing spacing = AxisSpacing::values;
+  std::vector<json> values;  // every value of the axis, expanded
+};
+
+struct Sweep {
+  json base;  // the base spec with every default filled in
+  std::vector<SweepAxis> axes;
+  SweepMode mode = SweepMode::grid;
+  SweepKeep keep = SweepKeep::summary;
+
+  std::size_t points() const;
+  // The index into each axis's values of point `index`.
+  std::vector<std::size_t> coordinates(std::size_t index) const;
+  json point_spec(std::size_t index) const;  // the base with point `index`'s values set
+};
+
+// Parses a sweep document ({"base", "axes", "mode", "keep"}; base is a spec or
+// {"preset", "overrides"}) and validates every point's spec; throws
+// InvalidSpec naming the axis value that makes a point invalid
+// ("/axes/1/values/3", with the spec field's own message).
+Sweep parse_sweep(const json&);
+json to_json(const Sweep&);  // the canonical document, axes as values
+
+// {"preset": NAME, "overrides": {...}} as the preset's spec with the overrides
+// merged in (RFC 7386); any other document is returned as it is. `kind` is
+// "solve" or "simulate"; errors name /preset or /overrides.
+json expand_preset(const json& body, const std::string& kind);
+
+// A point's outcome: a summary, or the error that kept it from one.
+struct PointOutcome {
+  std::optional<SolveSummary> summary;
+  std::string error;  // set when there is no summary
+};
+
+// The table of a sweep: "index", each axis path, "status" (succeeded or
+// failed), then the summary's fields and "error". One row per point.
+std::vector<std::string> point_columns(const Sweep&);
+nlohmann::ordered_json point_row(const Sweep&, std::size_t index, const PointOutcome&);
+json to_json(const SolveSummary&);
+// CSV (RFC 4180): a header of `columns`, then each row's cells in that order.
+std::string csv_line(const std::vector<std::string>& cells);
+std::string csv_cell(const nlohmann::ordered_json& value);
+
+}  // namespace otoc::codec

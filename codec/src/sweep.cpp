@@ -1,0 +1,370 @@
+#include "otoc/codec/sweep.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <set>
+
+#include "otoc/codec/presets.hpp"
+
+namespace otoc::codec {
+namespace {
+
+using ordered_json = nlohmann::ordered_json;
+
+// Errors of a nested document, re-pointed under `prefix`.
+void collect_under(const std::string& prefix, const InvalidSpec& e,
+                   std::vector<FieldError>& errors) {
+  for (const auto& f : e.errors()) errors.push_back({prefix + f.pointer, f.message});
+}
+
+// True when pointer `a` is `b` or lies inside it (token-wise prefix).
+bool within(const std::string& a, const std::string& b) {
+  return a.compare(0, b.size(), b) == 0 && (a.size() == b.size() || a[b.size()] == '/');
+}
+
+bool finite_number(const json& v) { return v.is_number() && std::isfinite(v.get<double>()); }
+
+// linspace / logspace: [from, to, count] into `axis.values`.
+void expand_range(const json& spec, const std::string& ptr, AxisSpacing spacing, SweepAxis& axis,
+                  std::vector<FieldError>& errors) {
+  const bool log = spacing == AxisSpacing::log;
+  if (!spec.is_array() || spec.size() != 3 || !finite_number(spec[0]) || !finite_number(spec[1]) ||
+      !spec[2].is_number_integer()) {
+    errors.push_back({ptr, "must be [from, to, count]: two finite numbers and an integer"});
+    return;
+  }
+  const double from = spec[0].get<double>(), to = spec[1].get<double>();
+  const auto count = spec[2].get<long long>();
+  if (count < 1 || count > static_cast<long long>(kMaxSweepPoints)) {
+    errors.push_back(
+        {ptr + "/2", "count must be an integer in [1, " + std::to_string(kMaxSweepPoints) + "]"});
+    return;
+  }
+  if (log && !(from > 0 && to > 0)) {
+    errors.push_back({ptr, "logspace needs from > 0 and to > 0 (geometric spacing)"});
+    return;
+  }
+  if (count == 1 && from != to) {
+    errors.push_back({ptr + "/2", "a single value needs from = to"});
+    return;
+  }
+  axis.values.reserve(static_cast<std::size_t>(count));
+  const double a = log ? std::log10(from) : from, b = log ? std::log10(to) : to;
+  for (long long i = 0; i < count; ++i) {
+    double v = from;
+    if (i == count - 1) {
+      v = to;
+    } else if (i > 0) {
+      const double s = a + (b - a) * static_cast<double>(i) / static_cast<double>(count - 1);
+      // Rounded to 15 significant digits, so that linspace(0.3, 0.9, 7)
+      // holds 0.7 and not 0.7000000000000001: the table shows what was solved.
+      char text[32];
+      std::snprintf(text, sizeof text, "%.15g", log ? std::pow(10.0, s) : s);
+      v = std::strtod(text, nullptr);
+    }
+    axis.values.emplace_back(v);
+  }
+}
+
+const char* spacing_key(AxisSpacing s) {
+  switch (s) {
+    case AxisSpacing::values: return "values";
+    case AxisSpacing::linear: return "linspace";
+    case AxisSpacing::log: return "logspace";
+  }
+  return "values";
+}
+
+void read_axes(const json& doc, const json& base, Sweep& sweep, std::vector<FieldError>& errors) {
+  const auto it = doc.find("axes");
+  if (it == doc.end()) return errors.push_back({"/axes", "is required: a list of axes"});
+  if (!it->is_array() || it->empty())
+    return errors.push_back({"/axes", "must be a non-empty array of axes"});
+  std::set<std::string> paths;
+  for (std::size_t a = 0; a < it->size(); ++a) {
+    const json& ax = (*it)[a];
+    const std::string ptr = "/axes/" + std::to_string(a);
+    SweepAxis axis;
+    if (!ax.is_object()) {
+      errors.push_back({ptr, "must be an object {path, values | linspace | logspace}"});
+      continue;
+    }
+    int generators = 0;
+    for (const auto& [key, value] : ax.items()) {
+      if (key == "values" || key == "linspace" || key == "logspace")
+        ++generators;
+      else if (key != "path")
+        errors.push_back(
+            {ptr + "/" + key, "unknown field (allowed: path, values, linspace, logspace)"});
+    }
+    if (!ax.contains("path") || !ax["path"].is_string()) {
+      errors.push_back({ptr + "/path", "is required: a JSON pointer into the spec"});
+    } else {
+      axis.path = ax["path"].get<std::string>();
+      bool names_field = false;
+      try {
+        names_field = !axis.path.empty() && base.contains(json::json_pointer(axis.path));
+      } catch (const json::exception&) {
+      }
+      if (!names_field)
+        errors.push_back({ptr + "/path", "'" + axis.path + "' names no field of the spec"});
+      else if (paths.count(axis.path))
+        errors.push_back({ptr + "/path", "'" + axis.path + "' is already an axis"});
+      else
+        for (const auto& other : paths)
+          if (within(axis.path, other) || within(other, axis.path))
+            errors.push_back(
+                {ptr + "/path", "'" + axis.path + "' overlaps the axis '" + other + "'"});
+      paths.insert(axis.path);
+    }
+    if (generators != 1) {
+      errors.push_back({ptr, "needs exactly one of values, linspace, logspace"});
+      continue;
+    }
+    if (ax.contains("values")) {
+      const json& v = ax["values"];
+      if (!v.is_array() || v.empty())
+        errors.push_back({ptr + "/values", "must be a non-empty array"});
+      else if (v.size() > kMaxSweepPoints)
+        errors.push_back(
+            {ptr + "/values", "holds more than " + std::to_string(kMaxSweepPoints) + " values"});
+      else
+        axis.values.assign(v.begin(), v.end());
+    } else {
+      axis.spacing = ax.contains("linspace") ? AxisSpacing::linear : AxisSpacing::log;
+      const char* key = spacing_key(axis.spacing);
+      expand_range(ax[key], ptr + "/" + key, axis.spacing, axis, errors);
+    }
+    sweep.axes.push_back(std::move(axis));
+  }
+}
+
+// Where an invalid point's error is reported: the value of the axis whose
+// field the error names, or the axes as a whole.
+FieldError blame(const Sweep& sweep, const std::vector<std::size_t>& at, const FieldError& e,
+                 const std::vector<json>& sources) {
+  for (std::size_t a = 0; a < sweep.axes.size(); ++a) {
+    const SweepAxis& axis = sweep.axes[a];
+    if (!within(e.pointer, axis.path) && !within(axis.path, e.pointer)) continue;
+    std::string ptr = "/axes/" + std::to_string(a) + "/" + spacing_key(axis.spacing);
+    if (axis.spacing == AxisSpacing::values) ptr += "/" + std::to_string(at[a]);
+    std::string where = axis.spacing == AxisSpacing::values
+                            ? ""
+                            : " (value " + std::to_string(at[a]) + ", " + sources[a].dump() + ")";
+    return {ptr, e.pointer + ": " + e.message + where};
+  }
+  std::string values;
+  for (std::size_t a = 0; a < sweep.axes.size(); ++a)
+    values += (a ? ", " : "") + sweep.axes[a].path + " = " + sweep.axes[a].values[at[a]].dump();
+  return {"/axes", "the point " + values + " is invalid: " + e.pointer + ": " + e.message};
+}
+
+void validate_points(const Sweep& sweep, std::vector<FieldError>& errors) {
+  constexpr std::size_t kMaxErrors = 20;
+  std::set<std::string> reported;
+  const std::size_t n = sweep.points();
+  for (std::size_t i = 0; i < n && errors.size() < kMaxErrors; ++i) {
+    try {
+      parse_problem(sweep.point_spec(i));
+    } catch (const InvalidSpec& e) {
+      const auto at = sweep.coordinates(i);
+      std::vector<json> sources;
+      for (std::size_t a = 0; a < sweep.axes.size(); ++a)
+        sources.push_back(sweep.axes[a].values[at[a]]);
+      for (const auto& f : e.errors()) {
+        FieldError b = blame(sweep, at, f, sources);
+        if (reported.insert(b.pointer + "\n" + b.message).second && errors.size() < kMaxErrors)
+          errors.push_back(std::move(b));
+      }
+    }
+  }
+}
+
+}  // namespace
+
+std::size_t Sweep::points() const {
+  if (axes.empty()) return 0;
+  if (mode == SweepMode::zip) return axes.front().values.size();
+  std::size_t n = 1;
+  for (const auto& a : axes) n *= a.values.size();
+  return n;
+}
+
+std::vector<std::size_t> Sweep::coordinates(std::size_t index) const {
+  std::vector<std::size_t> at(axes.size());
+  if (mode == SweepMode::zip) {
+    for (auto& c : at) c = index;
+    return at;
+  }
+  for (std::size_t a = axes.size(); a-- > 0;) {
+    at[a] = index % axes[a].values.size();
+    index /= axes[a].values.size();
+  }
+  return at;
+}
+
+json Sweep::point_spec(std::size_t index) const {
+  json spec = base;
+  const auto at = coordinates(index);
+  for (std::size_t a = 0; a < axes.size(); ++a)
+    spec[json::json_pointer(axes[a].path)] = axes[a].values[at[a]];
+  return spec;
+}
+
+json expand_preset(const json& body, const std::string& kind) {
+  if (!body.is_object() || !body.contains("preset")) return body;
+  std::vector<FieldError> errors;
+  for (const auto& [key, value] : body.items())
+    if (key != "preset" && key != "overrides")
+      errors.push_back(
+          {"/" + key, "unknown field next to \"preset\" (allowed: preset, overrides)"});
+  const Preset* preset = nullptr;
+  if (!body["preset"].is_string()) {
+    errors.push_back({"/preset", "must be a preset name (string)"});
+  } else if (preset = find_preset(body["preset"].get<std::string>()); !preset) {
+    errors.push_back({"/preset", "no preset named '" + body["preset"].get<std::string>() +
+                                     "' (see `otoc presets` or GET /api/v1/presets)"});
+  } else if (preset->kind != kind) {
+    errors.push_back({"/preset", "preset '" + preset->name + "' is a " + preset->kind +
+                                     " preset; a " + kind + " preset is needed here"});
+  }
+  if (body.contains("overrides") && !body["overrides"].is_object())
+    errors.push_back({"/overrides", "must be an object (a JSON merge patch of the spec)"});
+  if (!errors.empty()) throw InvalidSpec(std::move(errors));
+  json spec = preset->spec;
+  if (body.contains("overrides")) spec.merge_patch(body["overrides"]);
+  return spec;
+}
+
+Sweep parse_sweep(const json& doc) {
+  if (!doc.is_object()) throw InvalidSpec("", "a sweep must be a JSON object {base, axes, mode}");
+  std::vector<FieldError> errors;
+  Sweep sweep;
+  for (const auto& [key, value] : doc.items())
+    if (key != "base" && key != "axes" && key != "mode" && key != "keep")
+      errors.push_back({"/" + key, "unknown field (allowed: base, axes, mode, keep)"});
+  if (!doc.contains("base")) {
+    errors.push_back({"/base", "is required: a problem spec or {\"preset\", \"overrides\"}"});
+  } else {
+    try {
+      sweep.base = to_json(parse_problem(expand_preset(doc["base"], "solve")));
+    } catch (const InvalidSpec& e) {
+      collect_under("/base", e, errors);
+    }
+  }
+  if (auto m = doc.find("mode"); m != doc.end()) {
+    if (*m == "grid")
+      sweep.mode = SweepMode::grid;
+    else if (*m == "zip")
+      sweep.mode = SweepMode::zip;
+    else
+      errors.push_back({"/mode", "must be \"grid\" or \"zip\""});
+  }
+  if (auto k = doc.find("keep"); k != doc.end()) {
+    if (*k == "summary")
+      sweep.keep = SweepKeep::summary;
+    else if (*k == "full")
+      sweep.keep = SweepKeep::full;
+    else
+      errors.push_back({"/keep", "must be \"summary\" or \"full\""});
+  }
+  if (!sweep.base.is_null()) read_axes(doc, sweep.base, sweep, errors);
+  if (!errors.empty()) throw InvalidSpec(std::move(errors));
+
+  if (sweep.mode == SweepMode::zip) {
+    for (std::size_t a = 1; a < sweep.axes.size(); ++a)
+      if (sweep.axes[a].values.size() != sweep.axes[0].values.size())
+        errors.push_back(
+            {"/axes/" + std::to_string(a), "has " + std::to_string(sweep.axes[a].values.size()) +
+                                               " values; zip needs as many as /axes/0 (" +
+                                               std::to_string(sweep.axes[0].values.size()) + ")"});
+  } else {
+    double n = 1;
+    for (const auto& a : sweep.axes) n *= static_cast<double>(a.values.size());
+    if (n > static_cast<double>(kMaxSweepPoints))
+      errors.push_back({"/axes", "the grid has " + std::to_string(static_cast<long long>(n)) +
+                                     " points; at most " + std::to_string(kMaxSweepPoints)});
+  }
+  if (!errors.empty()) throw InvalidSpec(std::move(errors));
+  validate_points(sweep, errors);
+  if (!errors.empty()) throw InvalidSpec(std::move(errors));
+  return sweep;
+}
+
+json to_json(const Sweep& s) {
+  json axes = json::array();
+  for (const auto& a : s.axes) {
+    if (a.spacing == AxisSpacing::values) {
+      axes.push_back({{"path", a.path}, {"values", a.values}});
+    } else {
+      axes.push_back(
+          {{"path", a.path},
+           {spacing_key(a.spacing), {a.values.front(), a.values.back(), a.values.size()}}});
+    }
+  }
+  return {{"base", s.base},
+          {"axes", std::move(axes)},
+          {"mode", s.mode == SweepMode::grid ? "grid" : "zip"},
+          {"keep", s.keep == SweepKeep::summary ? "summary" : "full"}};
+}
+
+json to_json(const SolveSummary& s) {
+  auto optional = [](const auto& v) { return v ? json(*v) : json(nullptr); };
+  return {{"J", s.J},
+          {"theta", s.theta},
+          {"solver_status", name(s.solver_status)},
+          {"iterations_done", s.iterations_done},
+          {"solve_ms", s.solve_ms},
+          {"x_T", s.x_T},
+          {"n_T", s.n_T},
+          {"o_T", optional(s.o_T)},
+          {"mean_abs_u", s.mean_abs_u},
+          {"max_abs_u", s.max_abs_u},
+          {"switches", optional(s.switches)},
+          {"regime", s.regime}};
+}
+
+namespace {
+const std::vector<std::string> kSummaryColumns = {
+    "J",   "theta", "solver_status", "iterations_done", "solve_ms", "x_T",
+    "n_T", "o_T",   "mean_abs_u",    "max_abs_u",       "switches", "regime"};
+}
+
+std::vector<std::string> point_columns(const Sweep& s) {
+  std::vector<std::string> cols = {"index"};
+  for (const auto& a : s.axes) cols.push_back(a.path);
+  cols.push_back("status");
+  cols.insert(cols.end(), kSummaryColumns.begin(), kSummaryColumns.end());
+  cols.push_back("error");
+  return cols;
+}
+
+ordered_json point_row(const Sweep& s, std::size_t index, const PointOutcome& outcome) {
+  ordered_json row;
+  row["index"] = index;
+  const auto at = s.coordinates(index);
+  for (std::size_t a = 0; a < s.axes.size(); ++a) row[s.axes[a].path] = s.axes[a].values[at[a]];
+  row["status"] = outcome.summary ? "succeeded" : "failed";
+  const json summary = outcome.summary ? to_json(*outcome.summary) : json::object();
+  for (const auto& c : kSummaryColumns) row[c] = summary.contains(c) ? summary[c] : json(nullptr);
+  row["error"] = outcome.summary ? json(nullptr) : json(outcome.error);
+  return row;
+}
+
+std::string csv_cell(const ordered_json& v) {
+  if (v.is_null()) return "";
+  std::string text = v.is_string() ? v.get<std::string>() : v.dump();
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string quoted = "\"";
+  for (char c : text) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return quoted + "\"";
+}
+
+std::string csv_line(const std::vector<std::string>& cells) {
+  std::string line;
+  for (std::size_t i = 0; i < cells.size(); ++i) line += (i ? "," : "") + cells[i];
+  return line + "\r\n";
+}
+
+}  // namespace otoc::codec

@@ -1,0 +1,30 @@
+// One solve in a few numbers: the row a parameter sweep keeps per point, and
+// the columns the CLI's JSON lines, the service's table and its CSV share.
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "otoc/result.hpp"
+#include "otoc/spec.hpp"
+
+namespace otoc {
+
+struct SolveSummary {
+  double J = 0, theta = 0;
+  SolveStatus solver_status = SolveStatus::iterations;
+  int iterations_done = 0;
+  double solve_ms = 0;
+  double x_T = 0, n_T = 0;
+  std::optional<double> o_T;  // opinion model only
+  double mean_abs_u = 0, max_abs_u = 0;
+  // Incentive problem: sign changes of u along the grid (a bang-bang
+  // control's switches); the opinion problems have none.
+  std::optional<int> switches;
+  std::string regime;  // classify(spec.game).label
+};
+
+// Needs r.has_solution().
+SolveSummary summarise(const ProblemSpec&, const SolveResult&);
+
+}  // namespace otoc

@@ -1,0 +1,36 @@
+#include "otoc/summary.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "otoc/regime.hpp"
+
+namespace otoc {
+
+SolveSummary summarise(const ProblemSpec& spec, const SolveResult& r) {
+  SolveSummary s;
+  s.J = r.J;
+  s.theta = r.theta;
+  s.solver_status = r.status;
+  s.iterations_done = r.iterations_done();
+  s.solve_ms = r.stats.solve_ms;
+  s.x_T = r.trajectory.x.back();
+  s.n_T = r.trajectory.n.back();
+  if (!r.trajectory.o.empty()) s.o_T = r.trajectory.o.back();
+  double sum = 0;
+  for (double u : r.u) sum += std::abs(u), s.max_abs_u = std::max(s.max_abs_u, std::abs(u));
+  s.mean_abs_u = r.u.empty() ? 0 : sum / static_cast<double>(r.u.size());
+  if (spec.problem == ProblemKind::incentive) {
+    int switches = 0, sign = 0;
+    for (double u : r.u) {
+      const int s_u = (u > 0) - (u < 0);
+      if (s_u != 0 && sign != 0 && s_u != sign) ++switches;
+      if (s_u != 0) sign = s_u;
+    }
+    s.switches = switches;
+  }
+  s.regime = classify(spec.game).label;
+  return s;
+}
+
+}  // namespace otoc

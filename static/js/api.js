@@ -55,92 +55,76 @@ export const api = {
   },
   simulate: (spec) => call('POST', 'simulate', spec),
   regime: (game) => call('POST', 'regime', { game }),
+  defaults: () => call('GET', 'defaults'),
   health: () => call('GET', 'health'),
 };
 
 export const FINISHED = new Set(['succeeded', 'failed', 'cancelled']);
 
-// Follow a job: SSE progress events, falling back to polling when the stream
-// breaks. Calls onProgress({k, K, J, theta, step}) and onEnd(status body).
+// Follow a job through its event stream (GET /jobs/{id}/events):
+//   status, done  a status body {id, status, progress: {iterations: K, restarts,
+//                 iterate: null | iterate}, summary?, error?}; done is the last
+//   iteration     one iterate {k, J, theta, step, backtracks}
+//   restart       {coordinates, reason}: the iterates so far are abandoned and
+//                 the solve starts again at k = 0
+//   deleted       the job is gone; shutdown: the server stops (poll until it is back)
+// When the stream breaks, it polls the status body instead (restarts then show
+// only as progress.restarts growing). Calls onStatus(body), onIterate(iterate),
+// onRestart(restart) and once onEnd(final status body, or null if deleted).
 // Returns a function that stops following.
-export function follow(id, { onProgress, onRestart, onEnd }) {
+export function follow(id, { onStatus, onIterate, onRestart, onEnd }) {
   let stopped = false,
     es = null,
     timer = null;
   const stop = () => {
     stopped = true;
-    es && es.close();
+    es?.close();
     clearTimeout(timer);
   };
-  const finish = async () => {
+  const end = (body) => {
     if (stopped) return;
     stop();
-    let st = null;
-    for (let i = 0; i < 50 && !st; i++) {
-      try {
-        const s = await api.job(id);
-        if (FINISHED.has(s.status)) st = s;
-      } catch (e) {
-        st = { id, status: 'failed', error: e.message };
-      }
-      if (!st) await new Promise((r) => setTimeout(r, 200));
-    }
-    if (st?.progress) onProgress(normalise(st));
-    onEnd(st || { id, status: 'unknown' });
+    onEnd(body);
+  };
+  const status = (body) => {
+    onStatus(body);
+    if (FINISHED.has(body.status)) end(body);
   };
   const poll = async () => {
     if (stopped) return;
     try {
-      const s = await api.job(id);
-      if (s.progress) onProgress(normalise(s));
-      if (FINISHED.has(s.status)) return finish();
-    } catch {
-      /* keep trying */
+      status(await api.job(id));
+    } catch (e) {
+      if (e.status === 404) return end(null);
+      /* the server is unreachable for now: keep trying */
     }
-    timer = setTimeout(poll, 500);
+    if (!stopped) timer = setTimeout(poll, 500);
   };
-  // Server events: status (a status body, first and on changes), iteration (one
-  // iterate), restart ({coordinates, reason}: the iterates so far are abandoned),
-  // done (final status body), deleted, shutdown.
-  const onEvent = (ev) => {
-    let d = {};
-    try {
-      d = JSON.parse(ev.data);
-    } catch {
-      /* keep {} */
-    }
-    if (ev.type === 'done' || ev.type === 'deleted' || (d.status && FINISHED.has(d.status))) {
-      if (d.progress) onProgress(normalise(d));
-      return finish();
-    }
-    if (ev.type === 'restart') return onRestart?.(d);
-    if (ev.type === 'shutdown') {
+  const handlers = {
+    status,
+    done: status,
+    iteration: onIterate,
+    restart: onRestart,
+    deleted: () => end(null),
+    shutdown: () => {
       es.close();
       es = null;
       timer = setTimeout(poll, 1000);
-      return;
-    }
-    onProgress(normalise(d));
+    },
   };
-  if (window.EventSource) {
-    es = new EventSource(new URL(`jobs/${encodeURIComponent(id)}/events`, BASE));
-    for (const t of ['message', 'status', 'iteration', 'restart', 'done', 'deleted', 'shutdown'])
-      es.addEventListener(t, onEvent);
-    es.onerror = () => {
-      if (!stopped && es) {
-        es.close();
-        es = null;
-        poll();
-      }
-    };
-  } else poll();
+  if (!window.EventSource) {
+    poll();
+    return stop;
+  }
+  es = new EventSource(new URL(`jobs/${encodeURIComponent(id)}/events`, BASE));
+  for (const [type, handle] of Object.entries(handlers))
+    es.addEventListener(type, (ev) => !stopped && handle(JSON.parse(ev.data)));
+  es.onerror = () => {
+    if (!stopped && es) {
+      es.close();
+      es = null;
+      poll();
+    }
+  };
   return stop;
-}
-
-// Progress arrives as an SSE `iteration` event (one iterate {k, J, theta, step,
-// backtracks}) or as a status body's progress {iterations, restarts, iterate}.
-function normalise(d) {
-  if (!d.progress) return { k: d.k, J: d.J, theta: d.theta, step: d.step };
-  const it = d.progress.iterate ?? {};
-  return { k: it.k, K: d.progress.iterations, J: it.J, theta: it.theta, step: it.step };
 }

@@ -12,7 +12,10 @@ import { renderRun as renderRun_, errText } from './run.js';
 const $ = (id) => document.getElementById(id);
 const state = {
   presets: [],
-  current: null, // {id, label, spec, status, progress, history[], result, kind}
+  // {id, kind, label, spec, problem, status, progress, restart, history[], result, fixedPoints, error}:
+  // progress is the status body's {iterations: K, restarts, iterate}; restart the
+  // last restart event {coordinates, reason}; fixedPoints the server's for the game.
+  current: null,
   compare: null, // {id, label, result}
   stop: null, // stops following the current job
   results: new Map(),
@@ -39,7 +42,7 @@ const cards = {
     title: 'Phase portrait (x, n)',
     aspect: 0.8,
     maxHeight: 380,
-    caption: 'Dot: initial state. ×: interior fixed point x* = 1/(1+θ), n* = G0/(G0−G1), when it exists.',
+    caption: 'Dot: initial state. ×: the interior fixed point, when the game has one.',
   }),
   regime: new Card(plots, {
     id: 'plot-regime',
@@ -79,23 +82,46 @@ form = new SpecForm($('form-fields'), () => {
   const { spec } = form.read();
   $('spec-json').value = JSON.stringify(spec, null, 2);
   $('submit').textContent = form.task === 'simulate' ? 'Simulate' : 'Solve';
-  regimeMap.update(spec.game || {});
+  // The map needs A1 and theta for every pixel: the form's, else the server's defaults.
+  const def = form.defaultSpec()?.game;
+  regimeMap.update({ A0: spec.game.A0, A1: spec.game.A1 ?? def?.A1, theta: spec.game.theta ?? def?.theta });
   clearTimeout(regimeTimer);
-  regimeTimer = setTimeout(() => updateRegime(spec.game), 250);
+  const label = regimeMap.label;
+  regimeTimer = setTimeout(() => updateRegime(spec.game, label), 250);
 });
 
+// POST /regime answers, one request per game.
+const regimes = new Map();
+function regimeOf(game) {
+  const key = JSON.stringify(game);
+  if (!regimes.has(key))
+    regimes.set(
+      key,
+      api.regime(game).catch((e) => {
+        regimes.delete(key);
+        throw e;
+      }),
+    );
+  return regimes.get(key);
+}
+
+// The form's game in the server's words: label, outcome, fixed points.
+// mapLabel: the label the regime map gave the same game.
 let regimeSeq = 0;
-async function updateRegime(game) {
+async function updateRegime(game, mapLabel) {
   const seq = ++regimeSeq;
-  if (!game || !Array.isArray(game.A0)) {
+  if (!Array.isArray(game.A0)) {
     regimeMap.setStatus('Enter A0 to classify the game.');
     return;
   }
   try {
-    const r = await api.regime(game);
+    const r = await regimeOf(game);
     if (seq !== regimeSeq) return; // a newer request is on its way
-    const fps = (r.fixed_points || []).map((p) => `(${fmt(p.x, 3)}, ${fmt(p.n, 3)}) ${p.kind || ''}`.trim());
-    regimeMap.setStatus(`A0 is ${r.label}: ${r.outcome}.` + (fps.length ? ` Fixed points: ${fps.join('; ')}.` : ''));
+    // The map's own classifier must agree with the core's wherever it is asked.
+    if (mapLabel && mapLabel !== r.label)
+      console.error(`regime map: ${mapLabel} at A0 = ${game.A0}, the server says ${r.label}`);
+    const fps = r.fixed_points.map((p) => `(${fmt(p.x, 3)}, ${fmt(p.n, 3)}) ${p.kind}`);
+    regimeMap.setStatus(`A0 is ${r.label}: ${r.outcome}. Fixed points: ${fps.join('; ')}.`);
   } catch (e) {
     if (seq !== regimeSeq) return;
     regimeMap.setStatus(`Regime: ${e.errors.map((x) => `${x.pointer} ${x.message}`).join('; ') || e.message}`);
@@ -135,8 +161,7 @@ function showErrors(errors, title) {
 // ---- presets ---------------------------------------------------------------
 async function loadPresets() {
   try {
-    const list = await api.presets();
-    state.presets = Array.isArray(list) ? list : list.presets || [];
+    state.presets = (await api.presets()).presets;
   } catch (e) {
     $('preset-description').textContent = `Presets unavailable: ${e.message}`;
     return;
@@ -146,7 +171,7 @@ async function loadPresets() {
     ['solve', 'Control problems (paper figures)'],
     ['simulate', 'Simulations'],
   ]) {
-    const ps = state.presets.filter((p) => (p.kind || 'solve') === kind);
+    const ps = state.presets.filter((p) => p.kind === kind);
     if (ps.length) sel.append(el('optgroup', { label }, ...ps.map((p) => el('option', { value: p.name }, p.name))));
   }
 }
@@ -169,7 +194,7 @@ $('load-preset').addEventListener('click', async () => {
     $('preset-description').textContent = `Could not load ${p.name}: ${e.message}`;
     return;
   }
-  form.fill(clone(p.spec), p.kind === 'simulate' ? 'simulate' : 'solve');
+  form.fill(clone(p.spec), p.kind);
   describePreset(p);
 });
 
@@ -184,7 +209,7 @@ function describePreset(p, text) {
     box.textContent = text || '';
     return;
   }
-  const d = p.description || '';
+  const d = p.description;
   box.textContent =
     d + (p.published_J != null ? `${d && !/[.!?]$/.test(d) ? '.' : ''} Paper: J = ${p.published_J}.` : '');
 }
@@ -214,19 +239,21 @@ function labelFor(spec) {
   return state.loaded.spec === JSON.stringify(spec) ? state.loaded.name : `${state.loaded.name} (edited)`;
 }
 
+// st: the status body POST /jobs answered.
 function startJob(st, spec) {
   if (state.stop) state.stop();
-  const K = spec?.solver?.iterations ?? st.progress?.iterations;
   state.current = {
     id: st.id,
     kind: 'solve',
     spec,
-    problem: spec.problem,
+    problem: st.problem,
     status: st.status,
-    label: labelFor(spec) || `${spec.problem} ${short(st.id)}`,
-    progress: { K },
+    label: labelFor(spec) || `${st.problem} ${short(st.id)}`,
+    progress: st.progress,
+    restart: null,
     history: [],
     result: null,
+    fixedPoints: [],
   };
   memo.set(st.id, { label: state.current.label, spec });
   $('download-json').disabled = $('download-csv').disabled = true;
@@ -241,36 +268,60 @@ function startJob(st, spec) {
   jobs.load();
 }
 
+// The live history holds the iterates of the current attempt, by k.
+function addIterate(cur, it) {
+  const i = cur.history.findIndex((r) => r.k === it.k);
+  if (i >= 0) cur.history[i] = it;
+  else {
+    cur.history.push(it);
+    cur.history.sort((a, b) => a.k - b.k);
+  }
+}
+
 function watch(id) {
+  const mine = () => (state.current?.id === id ? state.current : null);
   state.stop = follow(id, {
-    onProgress: (p) => {
-      const cur = state.current;
-      if (!cur || cur.id !== id) return;
-      if (cur.status === 'queued') cur.status = 'running';
-      cur.progress = { ...cur.progress, ...Object.fromEntries(Object.entries(p).filter(([, v]) => v != null)) };
-      if (p.k != null && p.J != null) {
-        const i = cur.history.findIndex((r) => r.k === p.k);
-        const rec = { k: p.k, J: p.J, theta: p.theta, step: p.step };
-        if (i >= 0) cur.history[i] = rec;
-        else cur.history.push(rec);
-        cur.history.sort((a, b) => a.k - b.k);
-        drawHistory();
-      }
+    onStatus: (st) => {
+      const cur = mine();
+      if (!cur) return;
+      // Polling sees a restart only as the count growing: the history is abandoned.
+      if (st.progress.restarts > cur.progress.restarts) cur.history = [];
+      cur.status = st.status;
+      cur.progress = st.progress;
+      if (st.progress.iterate) addIterate(cur, st.progress.iterate);
+      drawHistory();
       renderRun();
     },
-    onRestart: () => {
-      const cur = state.current;
-      if (!cur || cur.id !== id) return;
+    onIterate: (it) => {
+      const cur = mine();
+      if (!cur) return;
+      if (cur.status === 'queued') cur.status = 'running';
+      cur.progress = { ...cur.progress, iterate: it };
+      addIterate(cur, it);
+      drawHistory();
+      renderRun();
+    },
+    onRestart: (r) => {
+      const cur = mine();
+      if (!cur) return;
+      cur.restart = r;
+      cur.progress = { ...cur.progress, restarts: cur.progress.restarts + 1, iterate: null };
       cur.history = [];
       drawHistory();
+      renderRun();
     },
-    onEnd: async (st) => {
-      const cur = state.current;
-      if (!cur || cur.id !== id) return;
+    onEnd: (st) => {
+      const cur = mine();
+      if (!cur) return;
+      jobs.load();
+      if (!st) {
+        cards.states.clear('The job was deleted.');
+        cards.phase.clear('The job was deleted.');
+        return;
+      }
       cur.status = st.status;
       cur.error = st.error;
       renderRun();
-      jobs.load();
       ended(cur);
     },
   });
@@ -321,11 +372,19 @@ async function loadResult(cur) {
 function showResult(res) {
   const cur = state.current;
   cur.result = res;
-  cur.history = res.history || cur.history;
+  cur.history = res.history;
   renderRun();
   drawAll();
   $('download-json').disabled = $('download-csv').disabled = false;
   updateCompareOptions();
+  // The phase portrait marks the game's fixed points, as the server finds them.
+  if (cur.spec)
+    regimeOf(cur.spec.game)
+      .then((r) => {
+        cur.fixedPoints = r.fixed_points;
+        if (state.current === cur) drawPhase();
+      })
+      .catch(() => {}); // no marks: the form shows why the game is not classified
 }
 
 async function runSimulation(spec) {
@@ -349,6 +408,7 @@ async function runSimulation(spec) {
     label: labelFor(spec) || 'simulation',
     history: [],
     result: res,
+    fixedPoints: res.regime.fixed_points,
   };
   renderRun();
   drawAll();
@@ -369,7 +429,7 @@ function drawHistory() {
   const hs = [cur.history],
     labels = [cur.label];
   if (state.compare && cur.kind === 'solve') {
-    hs.push(state.compare.result.history || []);
+    hs.push(state.compare.result.history);
     labels.push(state.compare.label);
   }
   for (const key of ['J', 'theta']) {
@@ -380,15 +440,11 @@ function drawHistory() {
   }
 }
 
-function fixedPointOf(game) {
-  if (!game || !Array.isArray(game.A0)) return null;
-  const [R0, S0, T0, P0] = game.A0,
-    [R1, S1, T1, P1] = game.A1 || [3, 1, 6, 2],
-    th = game.theta ?? 0.5;
-  const G0 = R0 - T0 + th * (S0 - P0),
-    G1 = R1 - T1 + th * (S1 - P1);
-  const n = G0 / (G0 - G1);
-  return G0 > 0 && n > 0 && n < 1 ? { x: 1 / (1 + th), n } : null;
+function drawPhase() {
+  const cur = state.current;
+  if (!cur?.result) return;
+  const B = state.compare && state.compare.id !== cur.id ? state.compare : null;
+  phaseChart(cards.phase, cur.result, B?.result, [cur.label, B?.label], cur.fixedPoints);
 }
 
 function drawAll() {
@@ -398,17 +454,16 @@ function drawAll() {
   const B = state.compare && state.compare.id !== cur.id ? state.compare : null;
   const labels = [cur.label, B?.label];
   statesChart(cards.states, res, B?.result, labels);
-  phaseChart(cards.phase, res, B?.result, labels, fixedPointOf(cur.spec?.game));
+  drawPhase();
   const solve = cur.kind === 'solve';
   showRunCards(solve);
   if (solve) {
     cards.J.stale = cards.theta.stale = true;
     drawHistory();
   }
-  const incentive =
-    solve && (cur.problem === 'incentive' || res.trajectory?.switching_function) && res.trajectory?.lambda?.x;
+  const incentive = solve && 'switching_function' in res.trajectory;
   cards.switching.hidden = !incentive;
-  if (incentive) switchingChart(cards.switching, res, cur.spec);
+  if (incentive) switchingChart(cards.switching, res);
 }
 
 async function cancelJob(id) {
@@ -443,7 +498,6 @@ async function setCompare(id) {
   try {
     const result = await fetchResult(id);
     state.compare = { id, label: memo.get(id)?.label || (j ? problemOf(j) : short(id)), result };
-    if (result.trajectory && !result.trajectory.t) throw new Error('result has no trajectory');
     if (state.compare.label === state.current.label) state.compare.label += ` · ${short(id)}`;
     $('compare').value = id;
     drawAll();
@@ -456,7 +510,7 @@ $('compare').addEventListener('change', (e) => setCompare(e.target.value));
 $('download-json').addEventListener('click', () => {
   const cur = state.current;
   if (!cur?.result) return;
-  const doc = cur.result.spec || !cur.spec ? cur.result : { ...cur.result, spec: cur.spec };
+  const doc = cur.spec ? { ...cur.result, spec: cur.spec } : cur.result;
   download(`${cur.label}-result.json`, JSON.stringify(doc, null, 1), 'application/json');
 });
 $('download-csv').addEventListener('click', () => {
@@ -473,7 +527,7 @@ async function openJob(j) {
     /* use the list entry */
   }
   const m = memo.get(j.id);
-  let spec = st.spec || m?.spec || null;
+  let spec = m?.spec ?? null;
   // A job this browser did not submit (curl, a script): ask the server.
   if (!spec) {
     try {
@@ -486,17 +540,15 @@ async function openJob(j) {
     id: j.id,
     kind: 'solve',
     spec,
-    problem: st.problem || spec?.problem,
+    problem: st.problem,
     status: st.status,
     label: m?.label || problemOf(st),
-    progress: {
-      K: st.progress?.iterations,
-      k: st.progress?.iterate?.k,
-      J: st.progress?.iterate?.J,
-      theta: st.progress?.iterate?.theta,
-    },
+    progress: st.progress,
+    restart: null,
+    error: st.error,
     history: [],
     result: null,
+    fixedPoints: [],
   };
   if (state.compare?.id === j.id) state.compare = null;
   renderRun();
@@ -544,9 +596,14 @@ const jobs = new JobList({
 async function start() {
   try {
     const h = await api.health();
-    $('server-status').textContent = `server ${h.status || 'ok'}`;
+    $('server-status').textContent = `server ${h.status}`;
   } catch (e) {
     $('server-status').textContent = `server: ${e.message}`;
+  }
+  try {
+    form.setDefaults(await api.defaults());
+  } catch (e) {
+    $('preset-description').textContent = `Defaults unavailable: ${e.message}`;
   }
   await loadPresets();
   form.clear('solve');

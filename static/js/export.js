@@ -1,12 +1,13 @@
 // The trajectory of a result as CSV: one row per grid point, the control phase
 // first (u held on [t_i, t_i+1), so the last control row has no u), then the
-// uncontrolled after-horizon continuation.
+// uncontrolled after-horizon continuation. A simulation has no costates, no
+// continuation and u only under a given control.
 export function resultCSV(res) {
-  const tr = res.trajectory || {},
-    lam = tr.lambda || {},
-    af = res.after || {};
-  const u = tr.u || res.u || [];
-  const hasO = Array.isArray(tr.o) && tr.o.length > 0;
+  const tr = res.trajectory,
+    lam = tr.lambda ?? {},
+    af = res.after ?? {};
+  const u = tr.u ?? [];
+  const hasO = 'o' in tr;
   const cols = [
     'segment',
     't',
@@ -20,7 +21,7 @@ export function resultCSV(res) {
   ];
   const rows = [cols.join(',')];
   const v = (x) => (x == null ? '' : String(x));
-  (tr.t || []).forEach((t, i) => {
+  tr.t.forEach((t, i) => {
     rows.push(
       [
         'control',
@@ -37,7 +38,7 @@ export function resultCSV(res) {
         .join(','),
     );
   });
-  (af.t || []).forEach((t, i) => {
+  (af.t ?? []).forEach((t, i) => {
     rows.push(
       ['after', t, af.x[i], af.n[i], ...(hasO ? [af.o?.[i]] : []), '', '', '', ...(hasO ? [''] : [])].map(v).join(','),
     );

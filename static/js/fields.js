@@ -2,18 +2,21 @@
 // addressed by the JSON pointer the API uses in its validation errors.
 //
 //   when: which tasks/problems show the field ("solve", "simulate", "opinion", "incentive")
-//   def:  the default shown as a placeholder; an empty field is left out of the spec
+//
+// Defaults are the server's (GET /api/v1/defaults, from the core's
+// default_spec): an empty field is left out of the spec and shows the default
+// the server will use, or "required".
+import { getPtr } from './util.js';
 
 export const PROBLEMS = ['incentive', 'propaganda', 'awareness'];
 export const TARGETS = ['R0', 'S0', 'T0', 'P0', 'R1', 'S1', 'T1', 'P1'];
 export const GUESSES = ['zero', 'constant', 'sign_feedback', 'values'];
 const COORDINATES = ['auto', 'plain', 'logit'];
 
-const payoff = (m, defs) =>
+const payoff = (m) =>
   ['R', 'S', 'T', 'P'].map((e, i) => ({
     ptr: `/game/${m}/${i}`,
     label: `${e}${m[1]}`,
-    def: defs && defs[i],
     hint: { R: 'C meets C', S: 'C meets D', T: 'D meets C', P: 'D meets D' }[e],
   }));
 
@@ -28,7 +31,6 @@ export const GROUPS = [
         type: 'select',
         options: PROBLEMS,
         when: 'solve',
-        required: true,
         hint: 'incentive: u shifts a payoff (eq. 5); propaganda: u pushes opinion (eq. 9); awareness: u speeds opinion (eq. 10)',
       },
       {
@@ -37,7 +39,6 @@ export const GROUPS = [
         type: 'select',
         options: ['game', 'opinion'],
         when: 'simulate',
-        required: true,
         hint: 'uncontrolled simulation: game (x, n) or opinion (x, n, o)',
       },
     ],
@@ -51,30 +52,29 @@ export const GROUPS = [
         label: 'A0 (payoffs at n = 0, depleted)',
         type: 'matrix',
         cells: payoff('A0'),
-        required: true,
       },
-      { ptr: '/game/A1', label: 'A1 (payoffs at n = 1, replete)', type: 'matrix', cells: payoff('A1', [3, 1, 6, 2]) },
-      { ptr: '/game/theta', label: 'θ (theta)', def: 0.5, hint: 'enhancement / degradation ratio' },
-      { ptr: '/game/gamma', label: 'γ (gamma)', def: 0.5, when: 'opinion', hint: 'opinion relaxation rate' },
-      { ptr: '/game/epsilon', label: 'ε (epsilon)', def: 1, hint: 'strategy time scale' },
+      { ptr: '/game/A1', label: 'A1 (payoffs at n = 1, replete)', type: 'matrix', cells: payoff('A1') },
+      { ptr: '/game/theta', label: 'θ (theta)', hint: 'enhancement / degradation ratio' },
+      { ptr: '/game/gamma', label: 'γ (gamma)', when: 'opinion', hint: 'opinion relaxation rate' },
+      { ptr: '/game/epsilon', label: 'ε (epsilon)', hint: 'strategy time scale' },
     ],
   },
   {
     title: 'Initial state',
     id: 'initial',
     fields: [
-      { ptr: '/initial/x', label: 'x(0)', required: true, hint: 'cooperators, in (0, 1)' },
-      { ptr: '/initial/n', label: 'n(0)', required: true, hint: 'environment, in (0, 1)' },
-      { ptr: '/initial/o', label: 'o(0)', required: true, when: 'opinion', hint: 'public opinion, in (0, 1)' },
+      { ptr: '/initial/x', label: 'x(0)', hint: 'cooperators, in (0, 1)' },
+      { ptr: '/initial/n', label: 'n(0)', hint: 'environment, in (0, 1)' },
+      { ptr: '/initial/o', label: 'o(0)', when: 'opinion', hint: 'public opinion, in (0, 1)' },
     ],
   },
   {
     title: 'Horizon',
     id: 'horizon',
     fields: [
-      { ptr: '/horizon', label: 'T_f (horizon)', def: 100, defOpinion: 50, defSim: 300 },
-      { ptr: '/after_horizon', label: 'After horizon', def: 0, when: 'solve', hint: 'uncontrolled continuation' },
-      { ptr: '/dt', label: 'dt', def: 0.01, when: 'simulate' },
+      { ptr: '/horizon', label: 'T_f (horizon)' },
+      { ptr: '/after_horizon', label: 'After horizon', when: 'solve', hint: 'uncontrolled continuation' },
+      { ptr: '/dt', label: 'dt', when: 'simulate' },
     ],
   },
   {
@@ -82,8 +82,8 @@ export const GROUPS = [
     id: 'objective',
     when: 'solve',
     fields: [
-      { ptr: '/objective/C1', label: 'C1', def: 1, hint: 'weight of n²' },
-      { ptr: '/objective/C2', label: 'C2', def: 0, defOpinion: 1, hint: 'cost of u²' },
+      { ptr: '/objective/C1', label: 'C1', hint: 'weight of n²' },
+      { ptr: '/objective/C2', label: 'C2', hint: 'cost of u²' },
     ],
   },
   {
@@ -91,13 +91,12 @@ export const GROUPS = [
     id: 'control',
     when: 'incentive',
     fields: [
-      { ptr: '/control/u_max', label: 'u_max', def: 1, hint: 'u in [−u_max, u_max]' },
+      { ptr: '/control/u_max', label: 'u_max', hint: 'u in [−u_max, u_max]' },
       {
         ptr: '/control/target',
         label: 'Target',
         type: 'select',
         options: TARGETS,
-        def: 'R0',
         hint: 'payoff entry u shifts',
       },
     ],
@@ -107,18 +106,17 @@ export const GROUPS = [
     id: 'solver',
     when: 'solve',
     fields: [
-      { ptr: '/solver/iterations', label: 'Iterations K', def: 40, integer: true },
-      { ptr: '/solver/dt', label: 'dt', def: 0.01 },
-      { ptr: '/solver/alpha', label: 'α (Armijo)', def: 0.5 },
-      { ptr: '/solver/beta', label: 'β (Armijo)', def: 0.5 },
-      { ptr: '/solver/theta_tolerance', label: '|Θ| tolerance', def: 0, hint: 'stop when |Θ| ≤ this' },
-      { ptr: '/solver/max_backtracks', label: 'Armijo limit', def: 50, integer: true, hint: 'trials per step' },
+      { ptr: '/solver/iterations', label: 'Iterations K', integer: true },
+      { ptr: '/solver/dt', label: 'dt' },
+      { ptr: '/solver/alpha', label: 'α (Armijo)' },
+      { ptr: '/solver/beta', label: 'β (Armijo)' },
+      { ptr: '/solver/theta_tolerance', label: '|Θ| tolerance', hint: 'stop when |Θ| ≤ this' },
+      { ptr: '/solver/max_backtracks', label: 'Armijo limit', integer: true, hint: 'trials per step' },
       {
         ptr: '/solver/coordinates',
         label: 'Coordinates',
         type: 'select',
         options: COORDINATES,
-        def: 'auto',
         hint: 'auto: plain, or logit x, n near a corner',
       },
     ],
@@ -133,10 +131,9 @@ export const GROUPS = [
         label: 'u₀',
         type: 'select',
         options: GUESSES,
-        def: 'zero',
         hint: 'sign_feedback: u_max·sgn(x − x_c); values: one per interval, from the JSON',
       },
-      { ptr: '/solver/initial_guess/value', label: 'Value', def: 0, when: 'constant', hint: 'for constant u₀' },
+      { ptr: '/solver/initial_guess/value', label: 'Value', when: 'constant', hint: 'for constant u₀' },
     ],
   },
 ];
@@ -162,10 +159,30 @@ export function shown(item, ctx) {
   }
 }
 
-export function placeholder(f, ctx) {
-  if (ctx.task === 'simulate' && f.defSim !== undefined) return `default ${f.defSim}`;
-  if (f.defOpinion !== undefined && ctx.task === 'solve' && ctx.problem !== 'incentive')
-    return `default ${f.defOpinion}`;
-  if (f.def === undefined) return f.required ? 'required' : '';
-  return `default ${f.def}`;
+// defaults: the answer of GET /defaults, or null while it is not loaded.
+// The spec the server completes a form's spec from: that of the problem being
+// solved or of the model being simulated.
+export function defaultSpec(defaults, ctx) {
+  if (!defaults) return null;
+  return ctx.task === 'simulate' ? defaults.simulations[ctx.model] : defaults.problems[ctx.problem];
+}
+
+// A field without a default: named (or inside an object named) in
+// defaults.required, or absent from the default spec (the constant u₀'s value).
+export function isRequired(defaults, ctx, ptr) {
+  if (!defaults) return false;
+  return (
+    defaults.required.some((r) => ptr === r || ptr.startsWith(r + '/')) ||
+    getPtr(defaultSpec(defaults, ctx), ptr) === undefined
+  );
+}
+
+// The value the server uses for an empty field, or undefined.
+export function defaultOf(defaults, ctx, ptr) {
+  return isRequired(defaults, ctx, ptr) ? undefined : getPtr(defaultSpec(defaults, ctx), ptr);
+}
+
+export function placeholder(defaults, ctx, f) {
+  if (!defaults) return '';
+  return isRequired(defaults, ctx, f.ptr) ? 'required' : `default ${defaultOf(defaults, ctx, f.ptr)}`;
 }

@@ -1,7 +1,7 @@
 // The spec form: renders GROUPS, turns the inputs into a spec (leaving empty
 // fields out so the server's defaults apply), fills them from a spec, and shows
 // the API's field errors next to the field their JSON pointer names.
-import { GROUPS, ALL_FIELDS, shown, placeholder } from './fields.js';
+import { GROUPS, ALL_FIELDS, shown, placeholder, isRequired, defaultOf, defaultSpec } from './fields.js';
 import { el, getPtr, setPtr, clone } from './util.js';
 
 const idOf = (ptr) => 'f' + ptr.replace(/\//g, '-');
@@ -12,6 +12,7 @@ export class SpecForm {
     this.onChange = onChange;
     this.extras = {}; // spec members the form has no input for (kept as loaded)
     this.task = 'solve';
+    this.defaults = null; // GET /defaults, once loaded (setDefaults)
     this.render();
   }
 
@@ -51,12 +52,11 @@ export class SpecForm {
       f.type === 'select'
         ? el('select', { id }, ...f.options.map((o) => el('option', { value: o }, o)))
         : el('input', { id, type: 'text', inputmode: 'decimal', autocomplete: 'off', spellcheck: 'false' });
-    if (f.type === 'select' && f.def) input.value = f.def;
     const describedBy = [id + '-err'];
     const wrap = el(
       'div',
       { class: 'field', 'data-ptr': f.ptr },
-      el('label', { for: id }, f.label, f.required ? el('span', { class: 'req', title: 'required' }, ' *') : ''),
+      el('label', { for: id }, f.label, (f.star = star())),
       input,
     );
     f.errEl = el('p', { id: id + '-err', class: 'field-error', hidden: '' });
@@ -76,7 +76,7 @@ export class SpecForm {
     const fs = el(
       'fieldset',
       { class: 'field matrix', 'data-ptr': f.ptr, 'aria-describedby': id + '-err' },
-      el('legend', {}, f.label, f.required ? el('span', { class: 'req', title: 'required' }, ' *') : ''),
+      el('legend', {}, f.label, (f.star = star())),
     );
     const grid = el('div', { class: 'cells' });
     for (const c of f.cells) {
@@ -95,7 +95,6 @@ export class SpecForm {
         el('label', { for: cid }, c.label, el('span', { class: 'sr-only' }, ` (${c.hint})`)),
         c.input,
       );
-      if (c.def !== undefined) c.input.placeholder = String(c.def);
       grid.append(c.wrap);
     }
     f.errEl = el('p', { id: id + '-err', class: 'field-error', hidden: '' });
@@ -109,13 +108,26 @@ export class SpecForm {
     return { task: this.task, problem: v('/problem'), model: v('/model'), guess: v('/solver/initial_guess/type') };
   }
 
+  setDefaults(defaults) {
+    this.defaults = defaults;
+    this.refresh();
+  }
+
+  // The server's complete spec for the current problem or model (null until loaded).
+  defaultSpec() {
+    return defaultSpec(this.defaults, this.ctx());
+  }
+
   refresh() {
-    const ctx = this.ctx();
+    const ctx = this.ctx(),
+      d = this.defaults;
     for (const [g, fs] of this.groupEls) {
       fs.hidden = !shown(g, ctx);
       for (const f of g.fields) {
         f.wrap.hidden = !shown(f, ctx);
-        if (f.type !== 'select' && f.type !== 'matrix') f.input.placeholder = placeholder(f, ctx);
+        f.star.hidden = !isRequired(d, ctx, f.ptr);
+        if (f.type === 'matrix') for (const c of f.cells) c.input.placeholder = String(defaultOf(d, ctx, c.ptr) ?? '');
+        else if (f.type !== 'select') f.input.placeholder = placeholder(d, ctx, f);
       }
     }
     this._ctxKey = JSON.stringify(ctx);
@@ -148,7 +160,8 @@ export class SpecForm {
         const vals = f.cells.map((c) => c.input.value.trim());
         if (vals.every((v) => v === '')) continue;
         const arr = vals.map((v, i) => {
-          if (v === '' && f.cells[i].def !== undefined) return f.cells[i].def;
+          const def = defaultOf(this.defaults, this.ctx(), f.cells[i].ptr);
+          if (v === '' && def !== undefined) return def;
           if (v === '') {
             errors.push({ pointer: f.cells[i].ptr, message: 'enter a number (all four entries are needed)' });
             return null;
@@ -193,7 +206,8 @@ export class SpecForm {
       }
       if (f.ptr.match(/\/A[01]\/\d$/)) continue;
       const v = getPtr(spec, f.ptr);
-      if (f.type === 'select') f.input.value = v ?? f.def ?? f.options[0];
+      // The task's selects come first, so the context is known when the others are filled.
+      if (f.type === 'select') f.input.value = v ?? defaultOf(this.defaults, this.ctx(), f.ptr) ?? f.options[0];
       else f.input.value = v == null ? '' : String(v);
       deletePtr(extras, f.ptr);
     }
@@ -257,6 +271,8 @@ export class SpecForm {
     return null;
   }
 }
+
+const star = () => el('span', { class: 'req', title: 'required', hidden: '' }, ' *');
 
 function deletePtr(obj, ptr) {
   const keys = ptr.split('/').slice(1);

@@ -24,9 +24,9 @@ export class JobList {
       );
       return;
     }
-    const items = Array.isArray(page) ? page : page.jobs || page.items || page.data || [];
-    this.cursor = page.next_cursor || page.cursor || page.next || null;
-    this.jobs = cursor ? [...this.jobs, ...items] : items;
+    // GET /jobs: {jobs: [status body, ...], next_cursor: id | null}
+    this.cursor = page.next_cursor;
+    this.jobs = cursor ? [...this.jobs, ...page.jobs] : page.jobs;
     this.more.hidden = !this.cursor;
     this.render();
     this.onList && this.onList(this.jobs);
@@ -64,7 +64,7 @@ export class JobList {
       el('td', {}, el('span', { class: `badge ${j.status}` }, j.status)),
       el('td', { title: j.id }, name),
       el('td', { class: 'num' }, J == null ? '—' : fmt(J)),
-      el('td', { class: 'num' }, age(j.created_at || j.created || j.submitted_at)),
+      el('td', { class: 'num' }, age(j.created_at)),
       el(
         'td',
         { class: 'row-actions' },
@@ -107,10 +107,11 @@ export const short = (id) =>
   String(id || '')
     .slice(-6)
     .toLowerCase();
-export const jOf = (j) => j.summary?.J ?? j.J ?? j.progress?.J ?? null;
+// A finished job's J: its summary's (failed jobs have none).
+export const jOf = (j) => (j.summary ? j.summary.J : null);
+// A status body's name for people: the label this browser gave it, or its problem and id.
 export function problemOf(j) {
-  const s = j.spec || {},
-    m = memo.get(j.id);
-  const p = j.problem || s.problem || s.model || '';
-  return m?.label ? `${m.label}${p && !m.label.startsWith(p) ? ` · ${p}` : ''}` : `${p || 'job'} ${short(j.id)}`;
+  const m = memo.get(j.id),
+    p = j.problem;
+  return m?.label ? `${m.label}${m.label.startsWith(p) ? '' : ` · ${p}`}` : `${p} ${short(j.id)}`;
 }

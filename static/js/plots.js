@@ -28,25 +28,24 @@ const val = (u, v) => (v == null ? '—' : fmt(v, 5));
 
 // t, states and u of a result (trajectory then after-horizon continuation),
 // all of length N+1+M; u is held on each interval and absent after T_f.
+// A result (SPEC §5): trajectory {t, x, n, o (opinion models), u (N values)};
+// a solve's `after` starts at T_f from the trajectory's last state, so its
+// first point is not repeated. A simulation has no `after` and u only under a
+// given control.
 export function timeline(res) {
-  const tr = res.trajectory || {};
-  const t = [...(tr.t || [])],
-    Tf = t[t.length - 1] ?? 0;
-  const s = { t, Tf, x: [...(tr.x || [])], n: [...(tr.n || [])], o: tr.o && tr.o.length ? [...tr.o] : null };
-  const u = tr.u || res.u;
-  s.u = u && u.length ? [...u, u[u.length - 1]].slice(0, t.length) : null;
-  const af = res.after;
+  const tr = res.trajectory;
+  const t = [...tr.t],
+    Tf = t[t.length - 1];
+  const s = { t, Tf, x: [...tr.x], n: [...tr.n], o: tr.o ? [...tr.o] : null };
+  s.u = tr.u ? [...tr.u, tr.u[tr.u.length - 1]] : null;
   s.afterStart = t.length;
-  if (af && af.t && af.t.length) {
-    const off = af.t[0] < Tf - 1e-9 ? Tf : 0;
-    const skip = Math.abs(af.t[0] + off - Tf) < 1e-9 ? 1 : 0;
-    for (let i = skip; i < af.t.length; i++) {
-      t.push(af.t[i] + off);
-      s.x.push(af.x[i]);
-      s.n.push(af.n[i]);
-      if (s.o) s.o.push(af.o ? af.o[i] : null);
-      if (s.u) s.u.push(null);
-    }
+  const af = res.after;
+  for (let i = 1; af && i < af.t.length; i++) {
+    t.push(af.t[i]);
+    s.x.push(af.x[i]);
+    s.n.push(af.n[i]);
+    if (s.o) s.o.push(af.o[i]);
+    if (s.u) s.u.push(null);
   }
   return s;
 }
@@ -231,8 +230,14 @@ function decades(u, axisIdx, min, max) {
 
 const decadeLabel = (v) => (v == null ? '' : v >= 1e-3 && v < 1e5 ? String(v) : `1e${Math.round(Math.log10(v))}`);
 
-// Phase portrait (x, n): trajectory solid, continuation dotted, start dot, interior fixed point.
-export function phaseChart(card, A, B, labels = ['A', 'B'], fixedPoint = null) {
+// Phase portrait (x, n): trajectory solid, continuation dotted, start dot, and
+// the interior fixed points among those the server found (POST /regime).
+export function phaseChart(card, A, B, labels = ['A', 'B'], fixedPoints = []) {
+  const inside = fixedPoints.filter((p) => p.x > 0 && p.x < 1 && p.n > 0 && p.n < 1);
+  card.caption.textContent =
+    'Dot: initial state.' +
+    inside.map((p) => ` ×: interior fixed point (${fmt(p.x, 4)}, ${fmt(p.n, 4)}), ${p.kind}.`).join('') +
+    (B ? ` Dashed: ${labels[1]}.` : '');
   const a = timeline(A),
     b = B && timeline(B);
   const part = (s, from, to) => [s.x.slice(from, to), s.n.slice(from, to)];
@@ -262,9 +267,9 @@ export function phaseChart(card, A, B, labels = ['A', 'B'], fixedPoint = null) {
     g.setLineDash([]);
     dot(a.x[0], a.n[0], '#111', 4);
     if (b) dot(b.x[0], b.n[0], COLORS.o, 4);
-    if (fixedPoint) {
-      const X = u.valToPos(fixedPoint.x, 'x', true),
-        Y = u.valToPos(fixedPoint.n, 'y', true);
+    for (const p of inside) {
+      const X = u.valToPos(p.x, 'x', true),
+        Y = u.valToPos(p.n, 'y', true);
       g.strokeStyle = '#b91c1c';
       g.lineWidth = 2 * dpr;
       g.beginPath();
@@ -304,11 +309,12 @@ function polyline(u, sidx) {
   return { stroke: p, fill: null, clip: null, band: null, gaps: null, flags: 0 };
 }
 
-// Switching function phi(t) of the incentive problem with its zeros marked.
-export function switchingChart(card, res, spec) {
+// Switching function phi(t) of an incentive result (the server's
+// trajectory.switching_function), its switching times marked.
+export function switchingChart(card, res) {
   const tr = res.trajectory,
-    phi = switchingFunction(res, spec);
-  const times = res.switching_times || [];
+    phi = tr.switching_function;
+  const times = res.switching_times;
   const u = tr.u ? [...tr.u, tr.u[tr.u.length - 1]] : null;
   const series = [
     { label: 't', value: val },
@@ -337,22 +343,4 @@ export function switchingChart(card, res, spec) {
     },
     [tr.t, phi, ...(u ? [u] : [])],
   );
-}
-
-// phi = lambda_x x(1-x) w / epsilon (SPEC §2.1) unless the server sent it.
-export function switchingFunction(res, spec) {
-  const tr = res.trajectory;
-  if (Array.isArray(tr.switching_function) && tr.switching_function.length) return tr.switching_function;
-  const lx = tr.lambda?.x || [],
-    eps = spec?.game?.epsilon ?? 1,
-    target = spec?.control?.target || 'R0';
-  const sign = /^[RS]/.test(target) ? 1 : -1,
-    usesN = target.endsWith('1'),
-    usesX = /^[RT]/.test(target);
-  return tr.t.map((_, i) => {
-    const x = tr.x[i],
-      n = tr.n[i];
-    const w = sign * (usesN ? n : 1 - n) * (usesX ? x : 1 - x);
-    return lx[i] == null ? null : (lx[i] * x * (1 - x) * w) / eps;
-  });
 }

@@ -1,19 +1,26 @@
 // The regime map of SPEC §4: the (b0, a0) = (S0-P0, R0-T0) plane for the
-// current A1 and theta, its seven regions shaded and labelled, A0 marked.
+// current A1 and theta, its regions shaded and labelled, A0 marked.
 // Clicking (or Enter on the keyboard cursor) picks a new A0.
+//
+// The server (POST /regime, core/src/regime.cpp) owns the classification and
+// its words; the map classifies here only because it needs a label for every
+// pixel. tests/e2e/regime.test.mjs checks classify against every case of
+// tests/data/regime_cases.json, the table the core's tests read too, and the
+// page reports (console.error) any A0 where the server's label differs.
 import { el, fmt } from './util.js';
 
-export const REGIONS = {
-  TOC1: { color: '#f6c9c4', outcome: 'tragedy (bistable, interior saddle)' },
-  TOC2: { color: '#f3ddc0', outcome: 'tragedy' },
-  TOC3: { color: '#e9b9b1', outcome: 'tragedy (defection dominant)' },
-  TOC4: { color: '#f7e3d7', outcome: 'tragedy, mixed strategies' },
-  V1: { color: '#cfe8d5', outcome: 'averted, interior stable' },
-  V2: { color: '#bfe0e6', outcome: 'averted, interior stable' },
-  OTOC: { color: '#ddd0ee', outcome: 'oscillating tragedy (heteroclinic cycle)' },
-  boundary: { color: '#999999', outcome: 'on a region boundary' },
+export const COLORS = {
+  TOC1: '#f6c9c4',
+  TOC2: '#f3ddc0',
+  TOC3: '#e9b9b1',
+  TOC4: '#f7e3d7',
+  V1: '#cfe8d5',
+  V2: '#bfe0e6',
+  OTOC: '#ddd0ee',
+  boundary: '#999999',
 };
 
+// The label of SPEC §4 for a0 = R0-T0, b0 = S0-P0 under A1 = [R1, S1, T1, P1].
 export function classify(a0, b0, theta, A1) {
   const [R1, S1, T1, P1] = A1;
   const G0 = a0 + theta * b0;
@@ -21,7 +28,7 @@ export function classify(a0, b0, theta, A1) {
   if (a0 === 0 || b0 === 0) return 'boundary';
   if (a0 > 0 && b0 < 0) return G0 > 0 ? 'TOC1' : 'TOC2';
   if (a0 < 0 && b0 < 0) return 'TOC3';
-  if (a0 < 0) return G0 <= 0 ? 'TOC4' : 'V1';
+  if (a0 < 0) return G0 > 0 ? 'V1' : 'TOC4';
   return delta < 0 ? 'V2' : delta > 0 ? 'OTOC' : 'boundary';
 }
 
@@ -38,7 +45,7 @@ export class RegimeMap {
     });
     this.readout = el('p', { class: 'small readout', 'aria-live': 'polite' });
     container.append(this.canvas, this.readout);
-    this.game = { A0: [4.5, 4, 3, 3], A1: [3, 1, 6, 2], theta: 0.5 };
+    this.game = null; // {A0: [...] | null, A1, theta}: nothing is drawn before update()
     this.cursor = null;
     this.canvas.addEventListener('click', (e) => this.pick(this.fromPixel(e.offsetX, e.offsetY)));
     this.canvas.addEventListener('mousemove', (e) => this.hover(this.fromPixel(e.offsetX, e.offsetY)));
@@ -54,16 +61,23 @@ export class RegimeMap {
     return this.game.A0[1] - this.game.A0[3];
   }
 
-  update(game) {
-    const A0 = (game.A0 || []).map(Number);
-    this.game = {
-      A0: A0.length === 4 && A0.every(Number.isFinite) ? A0 : null,
-      A1: (game.A1 || [3, 1, 6, 2]).map(Number),
-      theta: Number.isFinite(+game.theta) ? +game.theta : 0.5,
-    };
+  // game: {A0, A1, theta} with the server's defaults filled in; A0 may be
+  // missing or unreadable (then no marker), A1 and theta must be numbers.
+  update({ A0, A1, theta }) {
+    const numbers = (v, n) => Array.isArray(v) && v.length === n && v.every(Number.isFinite);
+    if (!numbers(A1, 4) || !Number.isFinite(theta)) {
+      this.game = null;
+      return;
+    }
+    this.game = { A0: numbers(A0, 4) ? A0 : null, A1, theta };
     const m = this.game.A0 ? Math.max(Math.abs(this.a0), Math.abs(this.b0)) : 0;
     this.L = Math.max(5, Math.ceil(m * 1.3));
     this.draw();
+  }
+
+  // The label this map gives A0 (null without A0), to compare with the server's.
+  get label() {
+    return this.game?.A0 ? classify(this.a0, this.b0, this.game.theta, this.game.A1) : null;
   }
 
   fromPixel(px, py) {
@@ -80,25 +94,27 @@ export class RegimeMap {
     return [PAD.l + ((b0 / this.L + 1) / 2) * w, PAD.t + ((1 - a0 / this.L) / 2) * h];
   }
 
+  // A point's label only: its outcome in words is the server's, shown for A0.
   describe(p) {
-    const lab = classify(p.a0, p.b0, this.game.theta, this.game.A1);
-    return `b0 = ${fmt(p.b0)}, a0 = ${fmt(p.a0)}: ${lab}, ${REGIONS[lab].outcome}`;
+    return `b0 = ${fmt(p.b0)}, a0 = ${fmt(p.a0)}: ${classify(p.a0, p.b0, this.game.theta, this.game.A1)}`;
   }
 
   hover(p) {
+    if (!this.game) return;
     this.hoverPt = p;
     this.readout.textContent = p ? this.describe(p) : this.status || '';
     this.draw();
   }
 
   pick(p) {
-    if (!p) return;
+    if (!p || !this.game) return;
     const [, , T0, P0] = this.game.A0 || [0, 0, 3, 3]; // no A0 yet: the paper's T0 = P0 = 3
     this.onPick([round(T0 + p.a0), round(P0 + p.b0), T0, P0]);
   }
 
   key(e) {
     const moves = { ArrowUp: [1, 0], ArrowDown: [-1, 0], ArrowRight: [0, 1], ArrowLeft: [0, -1] };
+    if (!this.game) return;
     if (moves[e.key]) {
       e.preventDefault();
       const s = e.shiftKey ? 1 : 0.1;
@@ -126,7 +142,7 @@ export class RegimeMap {
       dpr = window.devicePixelRatio || 1;
     const W = c.clientWidth,
       H = c.clientHeight;
-    if (!W || !H || !this.L) return;
+    if (!W || !H || !this.game) return;
     c.width = Math.round(W * dpr);
     c.height = Math.round(H * dpr);
     const g = c.getContext('2d');
@@ -143,7 +159,7 @@ export class RegimeMap {
         const b0 = (((px + step / 2) / w) * 2 - 1) * this.L,
           a0 = (1 - ((py + step / 2) / h) * 2) * this.L;
         const lab = classify(a0, b0, theta, A1);
-        g.fillStyle = REGIONS[lab].color;
+        g.fillStyle = COLORS[lab];
         g.fillRect(PAD.l + px, PAD.t + py, step, step);
         const s = sums[lab] || (sums[lab] = [0, 0, 0]);
         s[0] += px;

@@ -13,3 +13,10 @@ if(TARGET otoc-server AND OTOC_NODE)
 elseif(NOT OTOC_NODE)
   message(STATUS "node not found: the e2e_dashboard test is not registered")
 endif()
+# The regime map's per-pixel classifier against tests/data/regime_cases.json
+# (node's own test runner; no packages, no browser).
+if(OTOC_NODE)
+  add_test(NAME dashboard_regime_cases
+    COMMAND ${OTOC_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/regime.test.mjs)
+  set_tests_properties(dashboard_regime_cases PROPERTIES TIMEOUT 30 LABELS dashboard)
+endif()

@@ -200,6 +200,35 @@ async function main() {
     const r = await fetch(new URL(`api/v1/${p}`, base), init);
     return { status: r.status, body: await r.json().catch(() => null) };
   };
+  const post = (p, body) =>
+    api(p, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body) });
+  // Subscribes to a job's event stream (resolves once the server has answered);
+  // its read() gives [{event, data}] up to `done`.
+  const subscribe = async (jobId) => {
+    const r = await fetch(new URL(`api/v1/jobs/${jobId}/events`, base));
+    const read = async () => {
+      const out = [];
+      let text = '';
+      for await (const chunk of r.body) {
+        text += Buffer.from(chunk).toString('utf8');
+        let i;
+        while ((i = text.indexOf('\n\n')) >= 0) {
+          const frame = text.slice(0, i);
+          text = text.slice(i + 2);
+          const event = frame.match(/^event: (.*)$/m)?.[1],
+            data = frame.match(/^data: (.*)$/m)?.[1];
+          if (event) out.push({ event, data: JSON.parse(data) });
+          if (event === 'done' || event === 'deleted') return out;
+        }
+      }
+      return out;
+    };
+    return { read };
+  };
+  const streams = []; // event-stream URLs the page opened
+  page.on('request', (r) => {
+    if (r.url().endsWith('/events')) streams.push(r.url());
+  });
 
   const loadPreset = async (name) => {
     await page.selectOption('#preset', name);
@@ -220,11 +249,59 @@ async function main() {
   );
   check('every control has a label', unlabelled.length === 0, unlabelled.join(', '));
 
+  // An empty field shows the default GET /defaults says the server will use
+  // (or "required"), for each problem and model.
+  const defaults = (await api('defaults')).body;
+  const shownDefaults = () =>
+    page.evaluate(() =>
+      [...document.querySelectorAll('#form-fields input[type="text"]')]
+        .filter((e) => e.offsetParent && e.id !== 'f-game-A0-1')
+        .map((e) => [e.closest('[data-ptr]').dataset.ptr, e.placeholder]),
+    );
+  const expectedPlaceholder = (doc, ptr, cell) => {
+    const value = ptr
+      .split('/')
+      .slice(1)
+      .reduce((o, k) => o?.[k], doc);
+    const required = value === undefined || defaults.required.some((r) => ptr === r || ptr.startsWith(r + '/'));
+    if (cell) return required ? '' : String(value);
+    return required ? 'required' : `default ${value}`;
+  };
+  for (const [task, kind, what] of [
+    ['solve', 'problem', 'incentive'],
+    ['solve', 'problem', 'propaganda'],
+    ['simulate', 'model', 'opinion'],
+  ]) {
+    await page.selectOption('#f-task', task);
+    await page.selectOption(`#f-${kind}`, what);
+    const doc = task === 'solve' ? defaults.problems[what] : defaults.simulations[what];
+    const fields = await shownDefaults();
+    const wrong = fields.filter(([ptr, ph]) => ph !== expectedPlaceholder(doc, ptr, /\/A[01]\/\d$/.test(ptr)));
+    check(
+      `${what}: every empty field shows the server's default`,
+      fields.length >= 10 && wrong.length === 0,
+      `${fields.length} fields; wrong: ${JSON.stringify(wrong)}`,
+    );
+  }
+  await page.selectOption('#f-task', 'solve');
+
   // Run fig4a to completion.
   await loadPreset('fig4a');
   check(
     'fig4a fills the form',
     (await page.inputValue('#f-problem')) === 'propaganda' && (await page.inputValue('#f-game-A0-0')) !== '',
+  );
+  // The regime map's words are the server's.
+  const fig4aGame = (await api('presets/fig4a')).body.spec.game;
+  const regime = (await post('regime', { game: fig4aGame })).body;
+  const readout = `A0 is ${regime.label}: ${regime.outcome}.`;
+  const shownReadout = () => page.textContent('#plot-regime .readout');
+  // The page asks the server 250 ms after the form changes.
+  for (let i = 0; i < 50 && !(await shownReadout()).startsWith(readout); i++) await page.waitForTimeout(100);
+  check(
+    "the regime map shows the server's label and outcome for A0",
+    (await shownReadout()).startsWith(readout),
+    await shownReadout(),
   );
   const submitted = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
   await page.click('#submit');
@@ -233,7 +310,7 @@ async function main() {
   const id = (await resp.json()).id;
   await page.waitForSelector('#run-status[data-status="succeeded"]', { timeout: 45000 });
   log(`job ${id} succeeded`);
-  // The page then fetches the result (about 1 MB; slow while the server compresses it with brotli).
+  // The page then fetches the result (about 1 MB, gzip-compressed).
   await page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, {
     timeout: 30000,
   });
@@ -254,8 +331,20 @@ async function main() {
     shownText,
   );
   const iterText = (await page.textContent('#run-iteration')).trim();
-  const K = result.body.history.length - 1;
-  check('progress reads "k of K"', iterText === `${K} of ${K}`, iterText);
+  const status = (await api(`jobs/${id}`)).body;
+  const K = status.progress.iterations;
+  check(
+    'progress reads "k of K": the result\'s iterations_done of the status\'s iterations',
+    K === 20 && result.body.iterations_done === K && iterText === `${result.body.iterations_done} of ${K}`,
+    `${iterText}; API ${result.body.iterations_done} of ${K}`,
+  );
+  const interior = regime.fixed_points.filter((p) => p.x > 0 && p.x < 1 && p.n > 0 && p.n < 1);
+  const phaseCaption = await page.textContent('#plot-phase figcaption');
+  check(
+    'the phase portrait marks the fixed point the server found',
+    interior.length === 1 && phaseCaption.includes(`interior fixed point`) && phaseCaption.includes(interior[0].kind),
+    phaseCaption,
+  );
 
   for (const [plot, min] of [
     ['plot-states', 1000],
@@ -318,7 +407,16 @@ async function main() {
     { timeout: 15000 },
   );
   const live = await page.textContent('#run-iteration');
-  check('SSE progress shows "k of K" while the job runs', true, live);
+  const liveStatus = (await api(`jobs/${longId}`)).body;
+  const liveK = Number(live.split(' ')[0]);
+  check(
+    'SSE progress shows "k of K" while the job runs',
+    streams.some((u) => u.includes(`/jobs/${longId}/events`)) &&
+      liveStatus.progress.iterations === 5000 &&
+      liveK >= 1 &&
+      liveK <= liveStatus.progress.iterate.k,
+    `page ${live}, server at k = ${liveStatus.progress.iterate?.k}`,
+  );
   await page.screenshot({ path: path.join(ARTIFACTS, 'running.png') });
   await page.click('#cancel');
   await page.waitForSelector('#run-status[data-status="cancelled"]', { timeout: 15000 });
@@ -326,9 +424,78 @@ async function main() {
   check(
     'Cancel ends the job as cancelled',
     cancelled.status === 'cancelled',
-    `${cancelled.status} at iteration ${cancelled.progress?.iteration}`,
+    `${cancelled.status} at iteration ${cancelled.progress.iterate?.k}`,
   );
   check('a cancelled job offers its partial result', await page.isVisible('#load-partial'));
+
+  // A solve in coordinates "auto" that breaks down in plain coordinates restarts
+  // in logit: the page says so and why, and drops the abandoned iterates. The
+  // restart comes within a second, and a stream opened later sees only its
+  // count: so both workers are kept busy until the page follows the job.
+  const blockers = [];
+  for (let i = 0; i < 2; i++)
+    blockers.push(
+      (await post('jobs', { preset: 'fig2a', overrides: { horizon: 300, solver: { iterations: 5000 } } })).body.id,
+    );
+  const restartSpec = {
+    problem: 'incentive',
+    game: { A0: [6, 4, 3, 3] },
+    initial: { x: 0.5, n: 0.3 },
+    horizon: 150,
+    solver: { iterations: 10 },
+  };
+  await page.click('.json-box summary');
+  await page.fill('#spec-json', JSON.stringify(restartSpec));
+  await page.click('#apply-json');
+  const restartPost = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  const pageStream = page.waitForResponse((r) => /\/api\/v1\/jobs\/[^/]+\/events$/.test(r.url()));
+  await page.click('#submit');
+  const restartId = (await (await restartPost).json()).id;
+  const pageStreamUrl = (await pageStream).url();
+  const stream = await subscribe(restartId);
+  check(
+    'the page follows the job while it waits for a worker',
+    pageStreamUrl.endsWith(`/jobs/${restartId}/events`) && (await api(`jobs/${restartId}`)).body.status === 'queued',
+  );
+  for (const b of blockers) await api(`jobs/${b}`, { method: 'DELETE' });
+  const streamed = stream.read();
+  // The moment the note appears, the live J history must hold only k = 0.. of the new attempt.
+  const atRestart = await (
+    await page.waitForFunction(
+      () => {
+        const note = document.querySelector('#run-restart');
+        if (!note) return false;
+        const iter = document.querySelector('#run-iteration').textContent;
+        return { note: note.textContent, iter, points: Number(document.querySelector('#plot-J').dataset.points) };
+      },
+      null,
+      { timeout: 30000, polling: 'raf' },
+    )
+  ).jsonValue();
+  const restartEvent = (await streamed).find((e) => e.event === 'restart')?.data;
+  check(
+    'a restart is shown with its coordinates and reason',
+    restartEvent?.coordinates === 'logit' &&
+      atRestart.note.includes(`restarted in logit coordinates: ${restartEvent.reason}`),
+    atRestart.note,
+  );
+  const kAtRestart = atRestart.iter === '—' ? -1 : Number(atRestart.iter.split(' ')[0]);
+  check(
+    'a restart clears the live history',
+    atRestart.points === kAtRestart + 1,
+    `${atRestart.points} points at "${atRestart.iter}"`,
+  );
+  await page.waitForSelector('#run-coordinates', { timeout: 30000 });
+  await page.locator('#run-card').screenshot({ path: path.join(ARTIFACTS, 'restart-run-card.png') });
+  const restarted = (await api(`jobs/${restartId}/result`)).body;
+  check(
+    'the restarted solve ends in logit coordinates with k = 0..K',
+    restarted.coordinates === 'logit' &&
+      (await page.textContent('#run-coordinates')) === 'logit' &&
+      restarted.history.map((r) => r.k).join() === '0,1,2,3,4,5,6,7,8,9,10' &&
+      Number(await page.getAttribute('#plot-J', 'data-points')) === 11,
+    `${restarted.coordinates}, ${restarted.history.length} iterates`,
+  );
 
   // fig2b, then overlay the finished fig4a run on it.
   await loadPreset('fig2b');
@@ -353,9 +520,13 @@ async function main() {
   // The job list shows both jobs; deleting the cancelled one removes it.
   await page.click('#refresh-jobs');
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { timeout: 5000 });
+  const row = await page.$$eval(`#job-table tr[data-id="${id}"] td`, (tds) => tds.map((td) => td.textContent));
   check(
-    'job list shows the fig4a job with its J',
-    (await page.textContent(`#job-table tr[data-id="${id}"]`)).includes(String(Number(result.body.J.toPrecision(6)))),
+    'job list shows the fig4a job with its problem, J and age',
+    row[1] === 'fig4a · propaganda' &&
+      row[2] === String(Number(result.body.J.toPrecision(6))) &&
+      /^\d+ (s|min)$/.test(row[3]),
+    JSON.stringify(row.slice(0, 4)),
   );
   await page.click(`#job-table tr[data-id="${longId}"] button:has-text("Delete")`);
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { state: 'detached', timeout: 5000 });

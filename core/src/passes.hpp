@@ -36,6 +36,7 @@ class Passes {
 
   // States at t = i*dt/2, i = 0..2N, of the last forward pass.
   std::vector<State>& half_grid_storage() { return half_grid_; }
+  const std::vector<State>& half_grid() const { return half_grid_; }
   const State& state_at(long i) const { return half_grid_[2 * i]; }
   // Closest approach of the last forward pass to the box's boundary.
   double margin() const {

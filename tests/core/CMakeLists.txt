@@ -4,7 +4,8 @@ add_executable(otoc_core_tests
   test_integrators.cpp
   test_algorithm.cpp
   test_reproduction.cpp
-  test_regime.cpp)
+  test_regime.cpp
+  test_exact_gradient.cpp)
 target_link_libraries(otoc_core_tests PRIVATE otoc::codec doctest::doctest otoc::flags)
 # White-box tests of the generic problem types and passes.
 target_include_directories(otoc_core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)

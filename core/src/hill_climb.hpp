@@ -88,7 +88,8 @@ ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector
 
   // A breakdown ends the climb with the last sound iterate u_{k-1}: its passes
   // are redone so that `passes` holds them again (under CornerGuard::on the
-  // attempt is abandoned, so there is nothing to redo).
+  // attempt is abandoned, so there is nothing to redo). The step from u_{k-1}
+  // led to the broken u_k, so it is not kept: the last iterate has none.
   std::vector<double> u_previous;
   auto break_down = [&](std::string why) {
     out.status = SolveStatus::breakdown;
@@ -98,6 +99,8 @@ ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector
       passes.forward(u);
       passes.backward(u);
       ++out.forward_passes, ++out.backward_passes;
+      out.history.back().step.reset();
+      out.history.back().backtracks = 0;
     }
     out.u = std::move(u);
     return out;

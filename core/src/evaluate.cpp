@@ -4,23 +4,20 @@
 #include <variant>
 
 #include "hill_climb.hpp"
-#include "logit_problems.hpp"
+#include "problem_types.hpp"
 
 namespace otoc {
 
 struct ControlEvaluator::Impl {
   ProblemSpec spec;
-  std::variant<detail::Passes<detail::IncentiveProblem>, detail::Passes<detail::PropagandaProblem>,
-               detail::Passes<detail::AwarenessProblem>, detail::Passes<detail::IncentiveLogit>,
-               detail::Passes<detail::PropagandaLogit>, detail::Passes<detail::AwarenessLogit>>
-      passes;
+  Grid grid;
+  detail::for_each_problem<std::variant, detail::Passes, detail::ProblemTypes>::type passes;
 };
 
 namespace {
 template <class Problem>
-detail::Passes<Problem> make_passes(const ProblemSpec& spec, const Problem& p) {
-  return detail::Passes<Problem>(p, detail::initial_state<Problem>(spec), spec.solver.dt,
-                                 grid_intervals(spec.horizon, spec.solver.dt));
+detail::Passes<Problem> make_passes(const ProblemSpec& spec, const Grid& grid, const Problem& p) {
+  return detail::Passes<Problem>(p, detail::initial_state<Problem>(spec), grid.dt, grid.intervals);
 }
 void check_length(std::span<const double> u, long N) {
   if (static_cast<long>(u.size()) != N)
@@ -29,21 +26,19 @@ void check_length(std::span<const double> u, long N) {
 }  // namespace
 
 ControlEvaluator::ControlEvaluator(const ProblemSpec& spec) {
-  if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
+  const Grid grid = validated_grid(spec);
   // auto evaluates in plain coordinates: a single pass has nothing to fall back from.
   const bool logit = spec.solver.coordinates == Coordinates::logit;
   impl_ = detail::with_problem(spec, logit, [&](const auto& p) {
-    return std::unique_ptr<Impl>(new Impl{spec, make_passes(spec, p)});
+    return std::unique_ptr<Impl>(new Impl{spec, grid, make_passes(spec, grid, p)});
   });
 }
 ControlEvaluator::~ControlEvaluator() = default;
 ControlEvaluator::ControlEvaluator(ControlEvaluator&&) noexcept = default;
 ControlEvaluator& ControlEvaluator::operator=(ControlEvaluator&&) noexcept = default;
 
-long ControlEvaluator::intervals() const {
-  return std::visit([](const auto& p) { return p.intervals(); }, impl_->passes);
-}
-double ControlEvaluator::dt() const { return impl_->spec.solver.dt; }
+long ControlEvaluator::intervals() const { return impl_->grid.intervals; }
+double ControlEvaluator::dt() const { return impl_->grid.dt; }
 
 std::vector<double> ControlEvaluator::initial_guess() {
   return std::visit([&](auto& p) { return detail::initial_guess(impl_->spec, p); }, impl_->passes);

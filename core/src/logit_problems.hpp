@@ -50,6 +50,7 @@ struct LogitCoordinates {
 };
 
 struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>>, IncentiveParameters {
+  static constexpr ProblemKind kind = ProblemKind::incentive;
   static constexpr int nx = 2;
   using State = Eigen::Matrix<double, 2, 1>;
   using Jacobian = Eigen::Matrix<double, 2, 2>;
@@ -122,6 +123,7 @@ struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>>, Opinion
 };
 
 struct PropagandaLogit : OpinionLogitBase {
+  static constexpr ProblemKind kind = ProblemKind::propaganda;
   using OpinionLogitBase::OpinionLogitBase;
 
   State f(const State& z, double u) const {
@@ -147,6 +149,7 @@ struct PropagandaLogit : OpinionLogitBase {
 };
 
 struct AwarenessLogit : OpinionLogitBase {
+  static constexpr ProblemKind kind = ProblemKind::awareness;
   using OpinionLogitBase::OpinionLogitBase;
 
   State f(const State& z, double u) const {
@@ -170,19 +173,5 @@ struct AwarenessLogit : OpinionLogitBase {
     return std::max(0.0, -lambda[2] * (z[2] - sigmoid(z[1])) / C2);
   }
 };
-
-// Calls fn(problem) with the concrete problem type of a spec in the given
-// coordinates: the one place where runtime choices become compile-time types.
-template <class Fn>
-decltype(auto) with_problem(const ProblemSpec& spec, bool logit, Fn&& fn) {
-  switch (spec.problem) {
-    case ProblemKind::incentive:
-      return logit ? fn(IncentiveLogit(spec)) : fn(IncentiveProblem(spec));
-    case ProblemKind::propaganda:
-      return logit ? fn(PropagandaLogit(spec)) : fn(PropagandaProblem(spec));
-    case ProblemKind::awareness: break;
-  }
-  return logit ? fn(AwarenessLogit(spec)) : fn(AwarenessProblem(spec));
-}
 
 }  // namespace otoc::detail

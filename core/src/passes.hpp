@@ -55,6 +55,14 @@ class Passes {
   }
   double forward(std::span<const double> u) { return forward(u, half_grid_); }
 
+  // The same integration without J, for simulation: whether the state stayed
+  // feasible. If not, the half-grid ends with the first infeasible whole step.
+  bool forward_states(std::span<const double> u) {
+    const auto J = integrate<1, /*with_J=*/false>({&half_grid_},
+                                                  [&](long i, int, const State&) { return u[i]; });
+    return std::isfinite(J[0]);
+  }
+
   // Integrates B trial controls u + steps[b] (u* - u) side by side, each into
   // outs[b], and returns their J (NaN if infeasible). Each lane computes
   // exactly what forward() would; running independent lanes together lets
@@ -116,8 +124,8 @@ class Passes {
  private:
   // B lanes of the forward integration; lane b's control on interval i is
   // control_of(i, b, y_b(t_i)). A lane that leaves the box gets J = NaN; the
-  // pass ends early once every lane has.
-  template <int B, class ControlOf>
+  // pass ends early once every lane has. With_J = false leaves J at 0.
+  template <int B, bool with_J = true, class ControlOf>
   std::array<double, B> integrate(std::array<std::vector<State>*, B> outs,
                                   ControlOf&& control_of) const {
     const double h = 0.5 * dt_;
@@ -128,7 +136,7 @@ class Passes {
     for (long i = 0; i < N_; ++i) {
       for (int b = 0; b < B; ++b) u[b] = control_of(i, b, y[b]);
       for (int s = 1; s <= 2; ++s) {
-        rk4_steps<B>(y, J, u, h);
+        rk4_steps<B, with_J>(y, J, u, h);
         for (int b = 0; b < B; ++b) (*outs[b])[2 * i + s] = y[b];
       }
       bool any_alive = false;
@@ -142,7 +150,7 @@ class Passes {
 
   // One classical RK4 step in each lane, J riding along as an extra state.
   // Written stage by stage across the lanes so their chains interleave.
-  template <int B>
+  template <int B, bool with_J>
   [[gnu::always_inline]] void rk4_steps(std::array<State, B>& y, std::array<double, B>& J,
                                         const std::array<double, B>& u, double h) const {
     std::array<State, B> k1, k2, k3, k4, y2, y3, y4;
@@ -151,8 +159,9 @@ class Passes {
     for (int b = 0; b < B; ++b) k3[b] = p_.f(y3[b], u[b]), y4[b] = y[b] + h * k3[b];
     for (int b = 0; b < B; ++b) {
       k4[b] = p_.f(y4[b], u[b]);
-      J[b] += (h / 6) * (p_.L(y[b], u[b]) + 2 * p_.L(y2[b], u[b]) + 2 * p_.L(y3[b], u[b]) +
-                         p_.L(y4[b], u[b]));
+      if constexpr (with_J)
+        J[b] += (h / 6) * (p_.L(y[b], u[b]) + 2 * p_.L(y2[b], u[b]) + 2 * p_.L(y3[b], u[b]) +
+                           p_.L(y4[b], u[b]));
       y[b] += (h / 6) * (k1[b] + 2 * k2[b] + 2 * k3[b] + k4[b]);
     }
   }

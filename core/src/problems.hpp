@@ -1,11 +1,13 @@
 // The three control problems of SPEC §2 as small value types. Each provides
 // f(y,u), df/dy, df/du, L(y,u), dL/dy, dL/du and argmax_u H(y, lambda, u), with
-// fixed-size Eigen types; the integrators and the solver are generic over them.
+// fixed-size Eigen types, and says which ProblemKind it solves; the integrators
+// and the solver are generic over them. problem_types.hpp lists every type.
 #pragma once
 
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "model.hpp"
 #include "otoc/spec.hpp"
@@ -24,6 +26,21 @@ struct PlainCoordinates {
   // Distance to the box's boundary, below which 1 - y has lost its digits.
   static double margin(const State& y) { return std::min(y.minCoeff(), 1 - y.maxCoeff()); }
 };
+
+// The admissible controls of each problem (SPEC §2), u in [lo, hi]; u_max
+// bounds the incentive only (a simulation's fixed control passes infinity).
+struct ControlBounds {
+  double lo, hi;
+};
+inline ControlBounds control_bounds(ProblemKind kind, double u_max) {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  switch (kind) {
+    case ProblemKind::incentive: return {-u_max, u_max};
+    case ProblemKind::propaganda: return {-inf, inf};
+    case ProblemKind::awareness: break;
+  }
+  return {0, inf};
+}
 
 // argmax over |u| <= u_max of phi u - C2 u^2, the incentive Hamiltonian's u
 // part: bang-bang for C2 = 0 (+u_max where phi = 0), else clamped.
@@ -66,6 +83,7 @@ struct OpinionParameters {
 
 // Incentive (paper eq. 5): the planner shifts one payoff entry by u in [-u_max, u_max].
 struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, IncentiveParameters {
+  static constexpr ProblemKind kind = ProblemKind::incentive;
   static constexpr int nx = 2;
   using State = Eigen::Matrix<double, 2, 1>;
   using Jacobian = Eigen::Matrix<double, 2, 2>;
@@ -134,6 +152,7 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
 
 // Propaganda (paper eq. 9): u pushes opinion directly, o' = -gamma(o-n) + o(1-o)u, u free.
 struct PropagandaProblem : OpinionBase {
+  static constexpr ProblemKind kind = ProblemKind::propaganda;
   using OpinionBase::OpinionBase;
 
   State f(const State& y, double u) const {
@@ -158,6 +177,7 @@ struct PropagandaProblem : OpinionBase {
 
 // Awareness (paper eq. 10): u >= 0 speeds up opinion's relaxation to the truth.
 struct AwarenessProblem : OpinionBase {
+  static constexpr ProblemKind kind = ProblemKind::awareness;
   using OpinionBase::OpinionBase;
 
   State f(const State& y, double u) const {

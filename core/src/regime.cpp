@@ -58,9 +58,9 @@ Regime classify(const Game& game) {
   r.G1 = t.a1 + theta * t.b1;
   r.delta = t.a0 * (game.A1.P - game.A1.S) - t.b0 * (game.A1.T - game.A1.R);
 
-  ProblemSpec s;
+  // The uncontrolled (x, n) field is the incentive problem's at u = 0.
+  ProblemSpec s = default_spec(ProblemKind::incentive);
   s.game = game;
-  s.C2 = 0;
   const detail::IncentiveProblem p(s);
   for (double x : {0.0, 1.0})
     for (double n : {0.0, 1.0}) r.fixed_points.push_back(fixed_point(p, x, n));

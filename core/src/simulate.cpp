@@ -1,107 +1,91 @@
 #include "simulate.hpp"
 
-#include <Eigen/Core>
-#include <cmath>
-#include <limits>
+#include <cstdio>
+#include <string>
+#include <vector>
 
-#include "model.hpp"
 #include "otoc/solver.hpp"
 #include "otoc/validate.hpp"
+#include "passes.hpp"
+#include "problem_types.hpp"
 
 namespace otoc {
 namespace detail {
 namespace {
 
-using Z = Eigen::Vector3d;  // (xi, eta, o); o unused by the game model
+// The problem whose dynamics a simulation follows: its fixed control's or,
+// with no control, the model's problem at u = 0 (both opinion problems have
+// the same uncontrolled dynamics). Every other setting is the problem's default.
+ProblemSpec problem_of(const SimulationSpec& s) {
+  const ProblemKind kind = s.control                    ? s.control->problem
+                           : s.model == ModelKind::game ? ProblemKind::incentive
+                                                        : ProblemKind::propaganda;
+  ProblemSpec p = default_spec(kind);
+  p.game = s.game;
+  p.initial = s.initial;
+  p.horizon = s.horizon;
+  p.solver.dt = s.dt;
+  if (s.control) p.target = s.control->target;
+  return p;
+}
 
-struct LogitModel {
-  ModelKind model;
-  GameTerms terms;
-  double theta, gamma, inv_eps;
-  const FixedControl* control;
-  ControlGain gain;
-
-  Z rate(const Z& z, double u) const {
-    const double x = sigmoid(z[0]), cx = sigmoid(-z[0]);
-    const double n = sigmoid(z[1]);
-    Z dz;
-    dz[1] = -1 + (1 + theta) * x;
-    if (model == ModelKind::game) {
-      const double w = control ? gain.w(x, n) : 0.0;
-      dz[0] = (terms.g(x, cx, n) + w * u) * inv_eps;
-      dz[2] = 0;
-      return dz;
-    }
-    const double o = z[2];
-    dz[0] = terms.g(x, cx, o) * inv_eps;
-    const bool awareness = control && control->problem == ProblemKind::awareness;
-    const bool propaganda = control && control->problem == ProblemKind::propaganda;
-    dz[2] = -(gamma + (awareness ? u : 0.0)) * (o - n) + (propaganda ? o * (1 - o) * u : 0.0);
-    return dz;
+template <class Problem>
+Trajectory integrate(const Problem& problem, const LogitState& start, double t0, double dt,
+                     long intervals, std::span<const double> u) {
+  static_assert(Problem::logit);
+  constexpr bool opinion = Problem::nx == 3;
+  typename Problem::State z0;
+  z0[0] = start.xi, z0[1] = start.eta;
+  if constexpr (opinion) z0[2] = start.o;
+  Passes<Problem> passes(problem, z0, dt, intervals);
+  if (!passes.forward_states(u)) {
+    // The pass stopped at the first whole step whose state is infeasible.
+    long i = 1;
+    while (Problem::feasible(passes.state_at(i))) ++i;
+    char at[64];
+    std::snprintf(at, sizeof at, " at t = %g", t0 + static_cast<double>(i) * dt);
+    throw InvalidSpec("/control/values",
+                      std::string(passes.state_at(i).allFinite()
+                                      ? "the control drives the opinion o out of (0, 1)"
+                                      : "the control drives x or n so near 0 or 1 that its "
+                                        "logit overflows") +
+                          at);
   }
-};
+
+  const auto points = static_cast<std::size_t>(intervals + 1);
+  Trajectory tr;
+  tr.t.resize(points), tr.x.resize(points), tr.n.resize(points);
+  if (opinion) tr.o.resize(points);
+  for (long i = 0; i <= intervals; ++i) {
+    const auto y = Problem::to_plain(passes.state_at(i));
+    tr.t[i] = t0 + static_cast<double>(i) * dt;
+    tr.x[i] = y[0], tr.n[i] = y[1];
+    if constexpr (opinion) tr.o[i] = y[2];
+  }
+  return tr;
+}
 
 }  // namespace
 
-Trajectory integrate_model(ModelKind model, const Game& game, const InitialState& initial,
-                           double t0, double dt, long intervals, const FixedControl* control) {
-  return integrate_model(model, game, LogitState{logit(initial.x), logit(initial.n), initial.o}, t0,
-                         dt, intervals, control);
-}
+LogitState logit_state(const InitialState& s) { return {logit(s.x), logit(s.n), s.o}; }
 
-Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& initial, double t0,
-                           double dt, long intervals, const FixedControl* control) {
-  const LogitModel m{model,
-                     GameTerms(game),
-                     game.theta,
-                     game.gamma,
-                     1 / game.epsilon,
-                     control,
-                     ControlGain(control ? control->target : PayoffEntry::R0)};
-  const bool opinion = model == ModelKind::opinion;
-  const auto points = static_cast<std::size_t>(intervals + 1);
-  Trajectory tr;
-  tr.t.resize(points);
-  tr.x.resize(points);
-  tr.n.resize(points);
-  if (opinion) tr.o.resize(points);
-
-  Z z{initial.xi, initial.eta, opinion ? initial.o : 0.0};
-  auto record = [&](long i) {
-    tr.t[i] = t0 + static_cast<double>(i) * dt;
-    tr.x[i] = open_unit(sigmoid(z[0]));
-    tr.n[i] = open_unit(sigmoid(z[1]));
-    if (opinion) tr.o[i] = z[2];
-  };
-  record(0);
-  const double h = 0.5 * dt;
-  for (long i = 0; i < intervals; ++i) {
-    const double u = control ? control->values[i] : 0.0;
-    for (int s = 0; s < 2; ++s) {
-      const Z k1 = m.rate(z, u);
-      const Z k2 = m.rate(z + 0.5 * h * k1, u);
-      const Z k3 = m.rate(z + 0.5 * h * k2, u);
-      const Z k4 = m.rate(z + h * k3, u);
-      z += (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
-    }
-    if (opinion && !(z[2] > 0 && z[2] < 1))
-      throw InvalidSpec("/control/values",
-                        "the control drives the opinion o out of (0, 1) at t = " +
-                            std::to_string(t0 + static_cast<double>(i + 1) * dt));
-    record(i + 1);
-  }
-  return tr;
+Trajectory integrate_logit(const ProblemSpec& spec, const LogitState& start, double t0, double dt,
+                           long intervals, std::span<const double> u) {
+  std::vector<double> zero;
+  if (u.empty()) zero.assign(static_cast<std::size_t>(intervals), 0.0), u = zero;
+  return with_problem</*logit=*/true>(
+      spec, [&](const auto& problem) { return integrate(problem, start, t0, dt, intervals, u); });
 }
 
 }  // namespace detail
 
 SimulationResult simulate(const SimulationSpec& spec) {
-  if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
-  const long N = grid_intervals(spec.horizon, spec.dt);
+  const Grid grid = validated_grid(spec);
   SimulationResult r;
-  r.trajectory = detail::integrate_model(spec.model, spec.game, spec.initial, 0.0, spec.dt, N,
-                                         spec.control ? &*spec.control : nullptr);
   if (spec.control) r.u = spec.control->values;
+  r.trajectory =
+      detail::integrate_logit(detail::problem_of(spec), detail::logit_state(spec.initial), 0.0,
+                              grid.dt, grid.intervals, r.u);
   r.regime = classify(spec.game);
   r.warnings = warnings(spec.game);
   return r;

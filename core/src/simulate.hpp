@@ -1,5 +1,6 @@
-// Uncontrolled or fixed-control dynamics for simulation and for the
-// after-horizon continuation of a solve.
+// Uncontrolled or fixed-control dynamics, for simulation and for the
+// after-horizon continuation of a solve. They run through the solver's own
+// logit-coordinate problem types and forward pass: one copy of each equation.
 #pragma once
 
 #include <span>
@@ -9,21 +10,21 @@
 
 namespace otoc::detail {
 
-// Integrates the model from `initial` on the grid t0 + i*dt, i = 0..N, by RK4
-// at dt/2. (x, n) evolve in logit coordinates, xi = ln(x/(1-x)), where the
-// replicator equation reads xi' = g/epsilon and never rounds onto a corner of
-// the box, so runs near the heteroclinic cycle keep cycling. `control`, if
-// non-empty, holds one value per interval entering as in control->problem.
-// Throws InvalidSpec when a fixed control drives o out of (0, 1).
-Trajectory integrate_model(ModelKind model, const Game& game, const InitialState& initial,
-                           double t0, double dt, long intervals, const FixedControl* control);
-
-// The same from a state given as (logit x, logit n, o), for continuing a
-// logit-coordinate solve without rounding its end state through (0, 1).
+// A state as (logit x, logit n, o), so that a logit-coordinate solve's end
+// state is continued without rounding it through (0, 1).
 struct LogitState {
   double xi, eta, o;
 };
-Trajectory integrate_model(ModelKind model, const Game& game, const LogitState& initial, double t0,
-                           double dt, long intervals, const FixedControl* control);
+LogitState logit_state(const InitialState&);
+
+// Integrates the dynamics of `spec`'s problem (its game; for the incentive
+// its control target) from `start` on the grid t0 + i*dt, i = 0..intervals,
+// under the control `u`, one value per interval, or u = 0 if `u` is empty.
+// (x, n) evolve in logit coordinates, where the replicator equation reads
+// xi' = g/epsilon and never rounds onto a corner of the box, so runs near the
+// heteroclinic cycle keep cycling. Throws InvalidSpec naming /control/values
+// when the control drives the state out of its domain.
+Trajectory integrate_logit(const ProblemSpec& spec, const LogitState& start, double t0, double dt,
+                           long intervals, std::span<const double> u);
 
 }  // namespace otoc::detail

@@ -3,9 +3,9 @@
 #include <cstdio>
 
 #include "hill_climb.hpp"
-#include "logit_problems.hpp"
 #include "otoc/solver.hpp"
 #include "otoc/validate.hpp"
+#include "problem_types.hpp"
 #include "simulate.hpp"
 
 namespace otoc {
@@ -83,13 +83,14 @@ struct AttemptOutcome {
   detail::LogitState end;  // the final state as (logit x, logit n, o), for the continuation
 };
 
-AttemptOutcome solve_in(const ProblemSpec& spec, const SolveHooks& hooks, Attempt attempt) {
+AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHooks& hooks,
+                        Attempt attempt) {
   using namespace detail;
-  const long N = grid_intervals(spec.horizon, spec.solver.dt);
+  const long N = grid.intervals;
   const bool logit = attempt.coordinates == Coordinates::logit;
   return with_problem(spec, logit, [&](const auto& problem) {
     using Problem = std::decay_t<decltype(problem)>;
-    Passes<Problem> passes(problem, initial_state<Problem>(spec), spec.solver.dt, N);
+    Passes<Problem> passes(problem, initial_state<Problem>(spec), grid.dt, N);
     const bool sign_feedback = spec.solver.initial_guess.kind == GuessKind::sign_feedback;
     auto climbed = climb(passes, spec, initial_guess(spec, passes), hooks, attempt.corner_guard);
     AttemptOutcome out{};
@@ -127,26 +128,26 @@ AttemptOutcome solve_in(const ProblemSpec& spec, const SolveHooks& hooks, Attemp
 }  // namespace
 
 SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
-  if (auto errors = validate(spec); !errors.empty()) throw InvalidSpec(std::move(errors));
+  const Grid grid = validated_grid(spec);
   const auto started = std::chrono::steady_clock::now();
   using detail::CornerGuard;
 
   AttemptOutcome attempt;
   switch (spec.solver.coordinates) {
     case Coordinates::plain:
-      attempt = solve_in(spec, hooks, {Coordinates::plain, CornerGuard::off});
+      attempt = solve_in(spec, grid, hooks, {Coordinates::plain, CornerGuard::off});
       break;
     case Coordinates::logit:
-      attempt = solve_in(spec, hooks, {Coordinates::logit, CornerGuard::off});
+      attempt = solve_in(spec, grid, hooks, {Coordinates::logit, CornerGuard::off});
       break;
     case Coordinates::automatic:
-      attempt = solve_in(spec, hooks, {Coordinates::plain, CornerGuard::on});
+      attempt = solve_in(spec, grid, hooks, {Coordinates::plain, CornerGuard::on});
       if (attempt.result.status == SolveStatus::breakdown) {
         const Restart restart{Coordinates::logit,
                               "in plain coordinates " + attempt.result.breakdown};
         if (hooks.on_restart) hooks.on_restart(restart);
         const SolveStats abandoned = attempt.result.stats;
-        attempt = solve_in(spec, hooks, {Coordinates::logit, CornerGuard::off});
+        attempt = solve_in(spec, grid, hooks, {Coordinates::logit, CornerGuard::off});
         attempt.result.stats.forward_passes += abandoned.forward_passes;
         attempt.result.stats.backward_passes += abandoned.backward_passes;
         attempt.result.warnings.push_back(
@@ -157,11 +158,9 @@ SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
   }
   SolveResult& r = attempt.result;
 
-  if (spec.after_horizon > 0 && r.has_solution()) {
-    r.after = detail::integrate_model(model_of(spec.problem), spec.game, attempt.end, spec.horizon,
-                                      spec.solver.dt,
-                                      grid_intervals(spec.after_horizon, spec.solver.dt), nullptr);
-  }
+  if (grid.after_intervals > 0 && r.has_solution())
+    r.after =
+        detail::integrate_logit(spec, attempt.end, spec.horizon, grid.dt, grid.after_intervals, {});
   const std::vector<std::string> game_warnings = warnings(spec.game);
   r.warnings.insert(r.warnings.begin(), game_warnings.begin(), game_warnings.end());
   if (r.status == SolveStatus::breakdown)

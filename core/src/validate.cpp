@@ -3,6 +3,8 @@
 #include <cmath>
 #include <sstream>
 
+#include "problems.hpp"
+
 namespace otoc {
 namespace {
 
@@ -20,12 +22,20 @@ std::string summary(const std::vector<FieldError>& errors) {
   return s.str();
 }
 
-// Admissible control values of each problem (SPEC §2).
+// Admissible control values of a problem (SPEC §2), with the words for a bad one.
 struct ControlRange {
-  double lo, hi;
+  detail::ControlBounds bounds;
   std::string text;
-  bool admits(double v) const { return std::isfinite(v) && v >= lo && v <= hi; }
+  bool admits(double v) const { return std::isfinite(v) && v >= bounds.lo && v <= bounds.hi; }
 };
+
+// u_max = infinity for a simulation's fixed control, which no u_max bounds.
+ControlRange control_range(ProblemKind kind, double u_max) {
+  const detail::ControlBounds b = detail::control_bounds(kind, u_max);
+  if (kind == ProblemKind::incentive && std::isfinite(u_max))
+    return {b, "must be in [-u_max, u_max] = [" + num(b.lo) + ", " + num(b.hi) + "]"};
+  return {b, b.lo == 0 ? "must be a finite number >= 0" : "must be a finite number"};
+}
 
 // Collects errors as a spec is walked; each check names its field.
 class Checker {
@@ -96,15 +106,78 @@ void check_initial(Checker& c, const InitialState& s, bool opinion) {
   if (opinion) c.open_unit("/initial/o", s.o);
 }
 
-ControlRange control_range(const ProblemSpec& s) {
-  switch (s.problem) {
-    case ProblemKind::incentive:
-      return {-s.u_max, s.u_max,
-              "must be in [-u_max, u_max] = [" + num(-s.u_max) + ", " + num(s.u_max) + "]"};
-    case ProblemKind::propaganda: return {-INFINITY, INFINITY, "must be a finite number"};
-    case ProblemKind::awareness: break;
+// The checks of a problem spec; fills `grid` as far as the spec allows.
+std::vector<FieldError> check(const ProblemSpec& s, Grid& grid) {
+  Checker c;
+  const bool opinion = model_of(s.problem) == ModelKind::opinion;
+  check_game(c, s.game, "/game", opinion);
+  check_initial(c, s.initial, opinion);
+  c.positive("/objective/C1", s.C1);
+  if (opinion) {
+    c.positive("/objective/C2", s.C2);
+  } else {
+    c.non_negative("/objective/C2", s.C2);
+    c.positive("/control/u_max", s.u_max);
   }
-  return {0, INFINITY, "must be a finite number >= 0"};
+
+  const SolverOptions& o = s.solver;
+  const bool dt_ok = o.dt > 0 && std::isfinite(o.dt);
+  if (!dt_ok) c.add("/solver/dt", "must be a finite number > 0");
+  const long N = c.grid("/horizon", s.horizon, o.dt, dt_ok);
+  grid.dt = o.dt;
+  grid.intervals = N;
+  if (s.after_horizon != 0)
+    grid.after_intervals = c.grid("/after_horizon", s.after_horizon, o.dt, dt_ok);
+  if (o.iterations < 0 || o.iterations > kMaxIterations)
+    c.add("/solver/iterations", "must be an integer in [0, 100000]");
+  if (!(o.alpha > 0 && o.alpha < 1)) c.add("/solver/alpha", "must be in the open interval (0, 1)");
+  if (!(o.beta > 0 && o.beta < 1)) c.add("/solver/beta", "must be in the open interval (0, 1)");
+  c.non_negative("/solver/theta_tolerance", o.theta_tolerance);
+  if (o.max_backtracks < 0 || o.max_backtracks > 1000)
+    c.add("/solver/max_backtracks", "must be an integer in [0, 1000]");
+
+  const ControlRange range = control_range(s.problem, s.u_max);
+  const InitialGuess& g = o.initial_guess;
+  const std::string gp = "/solver/initial_guess";
+  switch (g.kind) {
+    case GuessKind::zero: break;
+    case GuessKind::constant:
+      if (!range.admits(g.value)) c.add(gp + "/value", range.text);
+      break;
+    case GuessKind::sign_feedback:
+      if (s.problem != ProblemKind::incentive)
+        c.add(gp + "/type", "sign_feedback is defined for the incentive problem only");
+      break;
+    case GuessKind::values: c.control_values(gp + "/values", g.values, N, range); break;
+  }
+  return c.errors;
+}
+
+std::vector<FieldError> check(const SimulationSpec& s, Grid& grid) {
+  Checker c;
+  const bool opinion = s.model == ModelKind::opinion;
+  check_game(c, s.game, "/game", opinion);
+  check_initial(c, s.initial, opinion);
+  const bool dt_ok = s.dt > 0 && std::isfinite(s.dt);
+  if (!dt_ok) c.add("/dt", "must be a finite number > 0");
+  const long N = c.grid("/horizon", s.horizon, s.dt, dt_ok);
+  grid.dt = s.dt;
+  grid.intervals = N;
+  if (s.control) {
+    const FixedControl& fc = *s.control;
+    if (model_of(fc.problem) != s.model)
+      c.add("/control/problem", std::string(name(fc.problem)) + " control needs the " +
+                                    name(model_of(fc.problem)) + " model");
+    c.control_values("/control/values", fc.values, N, control_range(fc.problem, INFINITY));
+  }
+  return c.errors;
+}
+
+template <class Spec>
+Grid checked_grid(const Spec& spec) {
+  Grid grid;
+  if (auto errors = check(spec, grid); !errors.empty()) throw InvalidSpec(std::move(errors));
+  return grid;
 }
 
 }  // namespace
@@ -124,68 +197,15 @@ std::vector<FieldError> validate(const Game& g, const std::string& pointer) {
 }
 
 std::vector<FieldError> validate(const ProblemSpec& s) {
-  Checker c;
-  const bool opinion = model_of(s.problem) == ModelKind::opinion;
-  check_game(c, s.game, "/game", opinion);
-  check_initial(c, s.initial, opinion);
-  c.positive("/objective/C1", s.C1);
-  if (opinion) {
-    c.positive("/objective/C2", s.C2);
-  } else {
-    c.non_negative("/objective/C2", s.C2);
-    c.positive("/control/u_max", s.u_max);
-  }
-
-  const SolverOptions& o = s.solver;
-  const bool dt_ok = o.dt > 0 && std::isfinite(o.dt);
-  if (!dt_ok) c.add("/solver/dt", "must be a finite number > 0");
-  const long N = c.grid("/horizon", s.horizon, o.dt, dt_ok);
-  if (s.after_horizon != 0) c.grid("/after_horizon", s.after_horizon, o.dt, dt_ok);
-  if (o.iterations < 0 || o.iterations > kMaxIterations)
-    c.add("/solver/iterations", "must be an integer in [0, 100000]");
-  if (!(o.alpha > 0 && o.alpha < 1)) c.add("/solver/alpha", "must be in the open interval (0, 1)");
-  if (!(o.beta > 0 && o.beta < 1)) c.add("/solver/beta", "must be in the open interval (0, 1)");
-  c.non_negative("/solver/theta_tolerance", o.theta_tolerance);
-  if (o.max_backtracks < 0 || o.max_backtracks > 1000)
-    c.add("/solver/max_backtracks", "must be an integer in [0, 1000]");
-
-  const ControlRange range = control_range(s);
-  const InitialGuess& g = o.initial_guess;
-  const std::string gp = "/solver/initial_guess";
-  switch (g.kind) {
-    case GuessKind::zero: break;
-    case GuessKind::constant:
-      if (!range.admits(g.value)) c.add(gp + "/value", range.text);
-      break;
-    case GuessKind::sign_feedback:
-      if (s.problem != ProblemKind::incentive)
-        c.add(gp + "/type", "sign_feedback is defined for the incentive problem only");
-      break;
-    case GuessKind::values: c.control_values(gp + "/values", g.values, N, range); break;
-  }
-  return c.errors;
+  Grid unused;
+  return check(s, unused);
 }
-
 std::vector<FieldError> validate(const SimulationSpec& s) {
-  Checker c;
-  const bool opinion = s.model == ModelKind::opinion;
-  check_game(c, s.game, "/game", opinion);
-  check_initial(c, s.initial, opinion);
-  const bool dt_ok = s.dt > 0 && std::isfinite(s.dt);
-  if (!dt_ok) c.add("/dt", "must be a finite number > 0");
-  const long N = c.grid("/horizon", s.horizon, s.dt, dt_ok);
-  if (s.control) {
-    const FixedControl& fc = *s.control;
-    if (model_of(fc.problem) != s.model)
-      c.add("/control/problem", std::string(name(fc.problem)) + " control needs the " +
-                                    name(model_of(fc.problem)) + " model");
-    const bool awareness = fc.problem == ProblemKind::awareness;
-    c.control_values("/control/values", fc.values, N,
-                     awareness ? ControlRange{0, INFINITY, "must be a finite number >= 0"}
-                               : ControlRange{-INFINITY, INFINITY, "must be a finite number"});
-  }
-  return c.errors;
+  Grid unused;
+  return check(s, unused);
 }
+Grid validated_grid(const ProblemSpec& s) { return checked_grid(s); }
+Grid validated_grid(const SimulationSpec& s) { return checked_grid(s); }
 
 std::vector<std::string> warnings(const Game& g) {
   std::vector<std::string> w;

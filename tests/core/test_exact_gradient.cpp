@@ -7,7 +7,7 @@
 #include "exact_gradient.hpp"
 #include "helpers.hpp"
 #include "hill_climb.hpp"
-#include "logit_problems.hpp"
+#include "problem_types.hpp"
 
 using namespace otoc;
 
@@ -17,11 +17,11 @@ TEST_CASE("exact gradient: directional derivative matches Richardson differences
     ProblemSpec spec = test::preset_spec(name);
     spec.solver.iterations = 3;
     const std::vector<double> u0 = solve(spec).u;
-    const long N = grid_intervals(spec.horizon, spec.solver.dt);
-    detail::with_problem(spec, false, [&](const auto& problem) {
+    const Grid grid = validated_grid(spec);
+    const long N = grid.intervals;
+    detail::with_problem<false>(spec, [&](const auto& problem) {
       using Problem = std::decay_t<decltype(problem)>;
-      detail::Passes<Problem> passes(problem, detail::initial_state<Problem>(spec), spec.solver.dt,
-                                     N);
+      detail::Passes<Problem> passes(problem, detail::initial_state<Problem>(spec), grid.dt, N);
       const double J = passes.forward(u0);
       std::vector<double> g(N);
       detail::exact_gradient(passes, u0, g);

@@ -25,6 +25,9 @@ struct InitialState {
 };
 
 enum class ProblemKind { incentive, propaganda, awareness };
+// Every ProblemKind, for code that visits each (extend it with the enum).
+inline constexpr ProblemKind kProblemKinds[] = {ProblemKind::incentive, ProblemKind::propaganda,
+                                                ProblemKind::awareness};
 enum class ModelKind { game, opinion };
 // Which payoff entry the incentive control shifts (SPEC §2.1 generalisation).
 enum class PayoffEntry { R0, S0, T0, P0, R1, S1, T1, P1 };
@@ -89,6 +92,16 @@ struct SimulationSpec {
 // and C2 = 0). game.A0 and initial have no meaningful default and are required
 // in a spec; here they hold zeros and the struct defaults.
 ProblemSpec default_spec(ProblemKind);
+
+// The time grid of a valid spec: t_i = i*dt for i = 0..intervals, and for a
+// solve's after-horizon continuation after_intervals more steps of dt. It is
+// resolved once, by validated_grid() (otoc/validate.hpp), and carried by
+// everything that integrates, as acados carries its ocp_nlp_dims.
+struct Grid {
+  double dt = 0;
+  long intervals = 0;        // N = horizon / dt
+  long after_intervals = 0;  // N_after = after_horizon / dt; 0 for none
+};
 
 // Number of grid intervals of a horizon, or -1 when horizon is not a multiple of dt.
 long grid_intervals(double horizon, double dt);

@@ -34,6 +34,12 @@ std::vector<FieldError> validate(const ProblemSpec&);
 std::vector<FieldError> validate(const SimulationSpec&);
 std::vector<FieldError> validate(const Game&, const std::string& pointer = "/game");
 
+// Validates a spec and resolves its time grid in the same walk; throws
+// InvalidSpec with every bad field. solve(), simulate() and ControlEvaluator
+// start here and carry the Grid, so N is derived from horizon / dt once.
+Grid validated_grid(const ProblemSpec&);
+Grid validated_grid(const SimulationSpec&);
+
 // The error for a control array whose length is not the number of grid intervals.
 std::string values_length_message(long intervals, std::size_t given);
 

@@ -38,18 +38,23 @@ json with(const json& doc, const std::string& path, const json& value) {
 
 }  // namespace
 
-TEST_CASE("a minimal spec gets the per-problem defaults") {
-  const ProblemSpec inc = codec::parse_problem(base("incentive"));
-  CHECK(inc.horizon == 100);
-  CHECK(inc.C2 == 0);
-  CHECK(inc.u_max == 1);
-  CHECK(inc.solver.dt == 0.01);
-  CHECK(inc.solver.alpha == 0.5);
-  CHECK(inc.game.A1.T == 6);
+TEST_CASE("a minimal spec gets the core's per-problem defaults") {
+  // The core's default_spec is the one place the defaults live (its values
+  // are the paper's, checked in tests/core/test_spec.cpp); the codec fills a
+  // minimal spec from it, field for field.
+  for (ProblemKind kind : kProblemKinds) {
+    CAPTURE(name(kind));
+    const json minimal = base(name(kind));
+    ProblemSpec expected = default_spec(kind);
+    expected.game.A0 = {4.5, 4, 3, 3};
+    expected.initial.x = 0.5;
+    expected.initial.n = 0.3;
+    if (model_of(kind) == ModelKind::opinion) expected.initial.o = 0.3;
+    CHECK(codec::to_json(codec::parse_problem(minimal)) == codec::to_json(expected));
+  }
   const ProblemSpec prop = codec::parse_problem(base("propaganda"));
-  CHECK(prop.horizon == 50);
-  CHECK(prop.C2 == 1);
-  CHECK(prop.game.epsilon == 1);
+  CHECK(prop.C2 == 1);  // what a minimal opinion spec solves with
+  CHECK(prop.game.A1.T == 6);
 }
 
 TEST_CASE("each validation rule rejects with the right pointer") {

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "helpers.hpp"
+#include "hill_climb.hpp"
 #include "line_search.hpp"
 #include "otoc/evaluate.hpp"
 
@@ -145,8 +146,7 @@ TEST_CASE("hooks: one report per iterate, and cancel stops within one iteration"
 TEST_CASE(
     "hooks: an auto fallback to logit restarts once, and every report after it is one sequence") {
   // The reproduction: plain coordinates round onto a corner at k = 9.
-  ProblemSpec spec;
-  spec.problem = ProblemKind::incentive;
+  ProblemSpec spec = default_spec(ProblemKind::incentive);
   spec.game.A0 = {6, 4, 3, 3};
   spec.initial = {0.5, 0.3, 0.3};
   spec.horizon = 200;
@@ -272,12 +272,10 @@ TEST_CASE("logit coordinates agree with plain where plain is accurate") {
 TEST_CASE("auto coordinates: a long OTOC horizon falls back to logit, never NaN") {
   // Plain RK4 rounds onto the corner (1, 1) near t = 200 and its costate
   // overflows; auto redoes the solve in logit coordinates and says so.
-  ProblemSpec spec;
-  spec.problem = ProblemKind::awareness;
+  ProblemSpec spec = default_spec(ProblemKind::awareness);
   spec.game.A0 = {7, 4, 3, 3};
   spec.initial = {0.5, 0.3, 0.3};
   spec.horizon = 300;
-  spec.C2 = 1;
   spec.solver.iterations = 3;
   const SolveResult r = solve(spec);
   CHECK(r.coordinates == Coordinates::logit);
@@ -318,4 +316,130 @@ TEST_CASE("a stiff problem says so, and the paper presets are far from stiff") {
   const SolveResult r = solve(spec);
   REQUIRE(!r.warnings.empty());
   CHECK(r.warnings.back().find("stiff") != std::string::npos);
+}
+
+namespace {
+
+// A test-only problem whose costate overflows after one step while every
+// state stays sound: y' = -k u (y - 1/2), L = u + c y, u in [0, 1]. At u = 0
+// the costate is c (T - t); the full step to u = 1 is accepted, and there
+// k dt = 4 puts the backward RK4 (step dt) past its stability limit, so
+// lambda grows fivefold a step, while the forward RK4 (step dt/2) is stable.
+struct OverflowsAfterOneStep : detail::PlainCoordinates<Eigen::Matrix<double, 1, 1>> {
+  static constexpr int nx = 1;
+  using State = Eigen::Matrix<double, 1, 1>;
+  using Jacobian = Eigen::Matrix<double, 1, 1>;
+  double k = 400, c = 1e-3;
+
+  State f(const State& y, double u) const { return State(-k * u * (y[0] - 0.5)); }
+  Jacobian dfdy(const State&, double u) const { return Jacobian(-k * u); }
+  State dfdu(const State& y, double) const { return State(-k * (y[0] - 0.5)); }
+  double L(const State& y, double u) const { return u + c * y[0]; }
+  State dLdy(const State&, double) const { return State(c); }
+  double dLdu(const State&, double) const { return 1; }
+  double argmax_u(const State& y, const State& lambda) const {
+    return lambda.dot(dfdu(y, 0)) + 1 >= 0 ? 1.0 : 0.0;  // H is linear in u
+  }
+};
+
+}  // namespace
+
+TEST_CASE("a breakdown at k >= 1 keeps the last sound iterate and its passes") {
+  using P = OverflowsAfterOneStep;
+  ProblemSpec spec = default_spec(ProblemKind::incentive);  // solver settings only
+  spec.horizon = 10;
+  const Grid grid = validated_grid(spec);
+  const long N = grid.intervals;
+  detail::Passes<P> passes(P{}, P::State(0.3), grid.dt, N);
+  const std::vector<double> u0(N, 0.0);
+  std::vector<IterationRecord> reported;
+  SolveHooks hooks;
+  hooks.on_iteration = [&](const IterationRecord& r) { reported.push_back(r); };
+
+  const detail::ClimbOutcome out = detail::climb(passes, spec, u0, hooks, detail::CornerGuard::off);
+  CHECK(out.status == SolveStatus::breakdown);
+  CHECK(out.breakdown.find("costate overflows in plain coordinates at iteration 1") !=
+        std::string::npos);
+  // u_1 was reached (k = 0 was reported with its full step) and then abandoned.
+  REQUIRE(reported.size() == 1);
+  CHECK(reported[0].step == 1.0);
+  // The result is u_0: its J and Theta, and no step from it is kept.
+  REQUIRE(out.history.size() == 1);
+  const IterationRecord& last = out.history.back();
+  CHECK(last.k == 0);
+  CHECK(!last.step);
+  CHECK(last.backtracks == 0);
+  CHECK(out.u == u0);
+  CHECK(std::isfinite(last.J));
+  CHECK(last.J == doctest::Approx(1e-3 * 0.3 * 10).epsilon(1e-12));  // y stays 0.3 at u = 0
+  CHECK(std::isfinite(last.theta));
+  CHECK(last.theta < 0);
+  // `passes` holds u_0's forward and backward pass again, not u_1's.
+  for (long i = 0; i <= N; ++i) {
+    REQUIRE(passes.state_at(i)[0] == 0.3);
+    REQUIRE(std::isfinite(passes.costate_at(i)[0]));
+  }
+  CHECK(passes.costate_at(0)[0] == doctest::Approx(1e-3 * 10).epsilon(1e-12));
+  std::vector<double> u_star(N);
+  CHECK(passes.direction(out.u, u_star) == last.theta);
+  CHECK(passes.forward(out.u) == last.J);
+  // Passes: u_0, one batch of four trials, and u_0 again; backward: u_0, the
+  // overflowing u_1, and u_0 again.
+  CHECK(out.forward_passes == 1 + 4 + 1);
+  CHECK(out.backward_passes == 3);
+}
+
+TEST_CASE("forced plain: a breakdown at k >= 1 through solve() keeps u_{k-1}") {
+  // Found by a scan of forced-plain incentive solves: u_0 = -0.5 pushes the
+  // state near a corner of the box, and the costate of u_2 overflows.
+  ProblemSpec spec = default_spec(ProblemKind::incentive);
+  spec.game.A0 = {5, 3.5, 3, 3};
+  spec.initial = {0.5, 0.3, 0.5};
+  spec.horizon = 500;
+  spec.solver.iterations = 30;
+  spec.solver.coordinates = Coordinates::plain;
+  spec.solver.initial_guess = {GuessKind::constant, -0.5, {}};
+  std::vector<IterationRecord> reported;
+  SolveHooks hooks;
+  hooks.on_iteration = [&](const IterationRecord& r) { reported.push_back(r); };
+  hooks.on_restart = [&](const Restart&) { FAIL("forced plain never restarts"); };
+  const SolveResult r = solve(spec, hooks);
+
+  CHECK(r.status == SolveStatus::breakdown);
+  CHECK(r.breakdown.find("costate overflows in plain coordinates at iteration 2") !=
+        std::string::npos);
+  REQUIRE(r.has_solution());
+  CHECK(r.iterations_done() == 1);
+  REQUIRE(r.history.size() == 2);
+  CHECK(r.history[0].step);
+  CHECK(!r.history[1].step);  // the step to the broken u_2 is not kept
+  REQUIRE(reported.size() == 2);
+  CHECK(reported[1].step);  // though it was reported as taken
+  CHECK(r.J == r.history[1].J);
+  CHECK(r.theta == r.history[1].theta);
+  CHECK(std::isfinite(r.J));
+  CHECK(std::isfinite(r.theta));
+  CHECK(r.theta < 0);
+  // Every array is u_1's, of full length and finite.
+  const std::size_t N = 50000;
+  CHECK(r.u.size() == N);
+  for (const auto* v :
+       {&r.trajectory.x, &r.trajectory.n, &r.lambda_x, &r.lambda_n, &r.switching_function}) {
+    CHECK(v->size() == N + 1);
+    CHECK(all_finite(*v));
+  }
+  CHECK(all_finite(r.u));
+  // An independent pass of the returned control gives the returned J and Theta.
+  ControlEvaluator eval(spec);
+  const auto e = eval.evaluate(r.u);
+  REQUIRE(e);
+  CHECK(e->J == r.J);
+  CHECK(e->theta == r.theta);
+  // Backward passes: u_0, u_1, the overflowing u_2, and u_1 again. Forward:
+  // u_0, the trials (in batches of four), and u_1 again.
+  CHECK(r.stats.backward_passes == 4);
+  long trials = 0;
+  for (const auto& rec : reported) trials += 4 * (rec.backtracks / 4 + 1);
+  CHECK(r.stats.forward_passes == 1 + trials + 1);
+  CHECK(r.warnings.back().find("numerical breakdown") == 0);
 }

@@ -1,10 +1,16 @@
-// Regime labels (SPEC §4) and fixed points checked against the vector field.
+// Regime labels (SPEC §4) against the shared table of cases, which the
+// dashboard's classifier test reads too, and fixed points checked against the
+// vector field.
 #include <doctest/doctest.h>
 
-#include "otoc/solver.hpp"
+#include <fstream>
+#include <set>
+
+#include "helpers.hpp"
 #include "problems.hpp"
 
 using namespace otoc;
+using nlohmann::json;
 
 namespace {
 Regime regime(Payoffs A0, double theta = 0.5) {
@@ -24,16 +30,21 @@ TEST_CASE("the paper's three examples get their labels") {
   CHECK(*otoc.rho == doctest::Approx(4.0 / 3.0));
 }
 
-TEST_CASE("every region of Figure 1 and the boundary") {
-  CHECK(regime({5, 0, 3, 3}).label == "TOC1");       // a0 = 2, b0 = -3: G0 = 0.5
-  CHECK(regime({4, 0, 3, 3}, 0.5).label == "TOC2");  // a0 = 1, b0 = -3: G0 = -0.5
-  CHECK(regime({2, 1, 3, 3}).label == "TOC3");
-  CHECK(regime({2, 5, 3, 3}).label == "TOC4");    // a0 = -1, b0 = 2: G0 = 0
-  CHECK(regime({2, 3.5, 3, 3}).label == "TOC4");  // a0 = -1, b0 = 0.5: G0 = -0.75
-  CHECK(regime({2, 6, 3, 3}).label == "V1");      // a0 = -1, b0 = 3: G0 = 0.5
-  CHECK(regime({3, 4, 3, 3}).label == "boundary");
-  CHECK(regime({4, 3, 3, 3}).label == "boundary");
-  CHECK(regime({6, 4, 3, 3}).label == "boundary");  // a0 = 3, b0 = 1: Delta = 0
+TEST_CASE("every case of the shared regime table gets its label") {
+  // tests/data/regime_cases.json: {"cases": [{"A0", "A1", "theta", "label"}]}.
+  const json table = json::parse(std::ifstream(OTOC_REGIME_CASES_JSON));
+  const json& cases = table.at("cases");
+  std::set<std::string> labels;
+  for (const json& c : cases) {
+    const json game = {{"A0", c.at("A0")}, {"A1", c.at("A1")}, {"theta", c.at("theta")}};
+    CAPTURE(game.dump());
+    CHECK(classify(codec::parse_regime({{"game", game}})).label ==
+          c.at("label").get<std::string>());
+    labels.insert(c.at("label").get<std::string>());
+  }
+  // Every region of Figure 1 and its boundary is in the table.
+  CHECK(labels ==
+        std::set<std::string>{"TOC1", "TOC2", "TOC3", "TOC4", "V1", "V2", "OTOC", "boundary"});
 }
 
 TEST_CASE("fixed points are zeros of the vector field, interior one where SPEC puts it") {
@@ -42,7 +53,7 @@ TEST_CASE("fixed points are zeros of the vector field, interior one where SPEC p
     Game g;
     g.A0 = A0;
     const Regime r = classify(g);
-    ProblemSpec s;
+    ProblemSpec s = default_spec(ProblemKind::incentive);
     s.game = g;
     const detail::IncentiveProblem p(s);
     bool interior = false;

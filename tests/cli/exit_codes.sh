@@ -39,14 +39,28 @@ expect 0 "presets" -- "$otoc" presets
 grep -q '^fig4a ' "$tmp/out" || { echo "FAIL: presets does not list fig4a"; failures=$((failures + 1)); }
 expect 2 "unknown preset" -- "$otoc" preset fig9z
 
-"$otoc" preset fig4a | sed 's/"iterations": 20/"iterations": 2/' >"$tmp/fig4a.json"
+# fig4a cut to 2 iterations. The edit is checked, not assumed: if the preset's
+# layout changes, sed matches nothing and this fails instead of solving all 20.
+"$otoc" preset fig4a | sed 's/"iterations": 20$/"iterations": 2/' >"$tmp/fig4a.json"
+grep -q '"iterations": 2$' "$tmp/fig4a.json" ||
+  { echo "FAIL: could not set solver.iterations to 2 in the fig4a preset"; failures=$((failures + 1)); }
 expect 0 "solve a preset" -- "$otoc" solve "$tmp/fig4a.json"
 grep -q '"status":"iterations"' "$tmp/out" || { echo "FAIL: solve printed no result"; failures=$((failures + 1)); }
+grep -q '"iterations_done":2,' "$tmp/out" ||
+  { echo "FAIL: solve did not stop after the 2 iterations asked for"; failures=$((failures + 1)); }
 expect 0 "solve from stdin" -- bash -c "'$otoc' solve - <'$tmp/fig4a.json'"
 
 echo '{"problem": "propaganda", "game": {"A0": [4.5,4,3,3], "theta": -1}, "initial": {"x": 0.5, "n": 0.3, "o": 0.3}}' >"$tmp/bad.json"
 expect 2 "invalid field" -- "$otoc" solve "$tmp/bad.json"
 stderr_has "/game/theta"
+# A numerical breakdown after iterate 1 (forced plain coordinates): exit 1,
+# with the last sound iterate's result on standard output.
+echo '{"problem": "incentive", "game": {"A0": [5,3.5,3,3]}, "initial": {"x": 0.5, "n": 0.3}, "horizon": 500,
+  "solver": {"iterations": 30, "coordinates": "plain", "initial_guess": {"type": "constant", "value": -0.5}}}' >"$tmp/plain.json"
+expect 1 "numerical breakdown" -- "$otoc" solve "$tmp/plain.json"
+stderr_has "numerical breakdown: the costate overflows in plain coordinates at iteration 2"
+grep -q '"iterations_done":1,' "$tmp/out" && grep -q '"status":"breakdown"' "$tmp/out" ||
+  { echo "FAIL: a breakdown at k = 2 should print the result of iterate 1"; failures=$((failures + 1)); }
 echo '{"problem": ' >"$tmp/broken.json"
 expect 2 "malformed JSON" -- "$otoc" solve "$tmp/broken.json"
 stderr_has "invalid JSON"

@@ -9,8 +9,15 @@ add_library(otoc_server
   src/config.cpp
   src/logging.cpp
   src/ids.cpp
-  src/store.cpp
+  src/job.cpp
+  src/sqlite_schema.cpp
+  src/sqlite_store.cpp
+  src/run_solve.cpp
+  src/event_ring.cpp
+  src/job_view.cpp
+  src/retention.cpp
   src/jobs.cpp
+  src/job_workers.cpp
   src/metrics.cpp
   src/router.cpp
   src/controllers.cpp

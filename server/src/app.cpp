@@ -9,6 +9,7 @@
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 
+#include "api_paths.hpp"
 #include "controllers.hpp"
 #include "errors.hpp"
 #include "jobs.hpp"
@@ -24,7 +25,6 @@ using nlohmann::json;
 namespace {
 
 constexpr std::size_t kMaxBody = 1 << 20;  // 1 MiB
-const std::string kApiPrefix = "/api/v1";
 
 const char* reason(int status) {
   switch (status) {
@@ -79,7 +79,7 @@ bool same_secret(const std::string& given, const std::string& secret) {
 thread_local std::chrono::steady_clock::time_point request_start{};
 
 bool is_api_path(const std::string& path) {
-  return path.compare(0, kApiPrefix.size(), kApiPrefix) == 0 &&
+  return std::string_view(path).starts_with(kApiPrefix) &&
          (path.size() == kApiPrefix.size() || path[kApiPrefix.size()] == '/');
 }
 
@@ -110,7 +110,7 @@ bool has_body(const httplib::Request& req) {
 struct App::Impl {
   Config config;
   Metrics metrics;
-  Store store;
+  std::unique_ptr<Store> store;
   JobService jobs;
   Api api;
   Router router;
@@ -121,10 +121,10 @@ struct App::Impl {
 
   explicit Impl(Config c)
       : config(std::move(c)),
-        store(config.data_dir),
-        jobs(store, metrics,
-             {config.workers, config.queue_size, config.retention_count, config.retention_age}),
-        api(jobs, store, metrics, config) {
+        store(open_sqlite_store(config.data_dir)),
+        jobs(*store, metrics,
+             {config.workers, config.queue_size, {config.retention_count, config.retention_age}}),
+        api(jobs, *store, metrics, config) {
     api.register_routes(router);
     configure_http();
     jobs.start();
@@ -165,7 +165,7 @@ struct App::Impl {
     auto api_handler = [this](const httplib::Request& req, httplib::Response& res) {
       dispatch(req, res);
     };
-    const std::string pattern = kApiPrefix + "(/.*)?";
+    const std::string pattern = std::string(kApiPrefix) + "(/.*)?";
     http.Get(pattern, api_handler);
     http.Post(pattern, api_handler);
     http.Delete(pattern, api_handler);

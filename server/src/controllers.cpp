@@ -4,10 +4,12 @@
 #include <cctype>
 #include <sstream>
 
+#include "api_paths.hpp"
 #include "errors.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
+#include "otoc/codec/sweep.hpp"
 #include "otoc/solver.hpp"
 
 namespace otoc::server {
@@ -49,33 +51,6 @@ void send_json(httplib::Response& res, const json& body, int status = 200) {
   res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
 
-// {"preset": "fig4a", "overrides": {...}} expands to the preset's spec with the
-// overrides merged in (RFC 7386 merge patch); any other body is the spec itself.
-json expand_preset(const json& body, const std::string& kind) {
-  if (!body.is_object() || !body.contains("preset")) return body;
-  std::vector<FieldError> errors;
-  for (const auto& [key, value] : body.items())
-    if (key != "preset" && key != "overrides")
-      errors.push_back(
-          {"/" + key, "unknown field next to \"preset\" (allowed: preset, overrides)"});
-  const Preset* preset = nullptr;
-  if (!body["preset"].is_string()) {
-    errors.push_back({"/preset", "must be a preset name (string)"});
-  } else if (preset = find_preset(body["preset"].get<std::string>()); !preset) {
-    errors.push_back({"/preset", "no preset named '" + body["preset"].get<std::string>() +
-                                     "' (see GET /api/v1/presets)"});
-  } else if (preset->kind != kind) {
-    errors.push_back({"/preset", "preset '" + preset->name + "' is a " + preset->kind +
-                                     " preset; this endpoint needs a " + kind + " preset"});
-  }
-  if (body.contains("overrides") && !body["overrides"].is_object())
-    errors.push_back({"/overrides", "must be an object (a JSON merge patch of the spec)"});
-  if (!errors.empty()) throw InvalidSpec(std::move(errors));
-  json spec = preset->spec;
-  if (body.contains("overrides")) spec.merge_patch(body["overrides"]);
-  return spec;
-}
-
 std::vector<std::string> split_list(const std::string& s) {
   std::vector<std::string> out;
   std::stringstream in(s);
@@ -102,8 +77,8 @@ void require_job_id(const std::string& id) {
 }
 
 std::string sse_frame(const StreamEvent& ev) {
-  std::string out = "event: " + ev.name + "\n";
-  if (!ev.id.empty()) out += "id: " + ev.id + "\n";
+  std::string out = std::string("event: ") + name(ev.kind) + "\n";
+  if (ev.seq) out += "id: " + std::to_string(*ev.seq) + "\n";
   out += "data: " + ev.data.dump(-1, ' ', false, json::error_handler_t::replace) + "\n\n";
   return out;
 }
@@ -137,24 +112,21 @@ void Api::register_routes(Router& r) {
 void Api::submit_job(RequestContext& c) {
   require_json(c.req);
   json body = parse_body(c.req);
-  ProblemSpec spec = codec::parse_problem(expand_preset(body, "solve"));
+  ProblemSpec spec = codec::parse_problem(codec::expand_preset(body, "solve"));
   auto key = c.req.get_header_value("Idempotency-Key");
   if (key.size() > 255) throw bad_request("Idempotency-Key longer than 255 characters");
   auto sub = jobs_.submit(body, spec, key);
-  c.res.set_header("Location", "/api/v1/jobs/" + sub.id);
+  c.res.set_header("Location", job_path(sub.id));
   if (sub.replayed) c.res.set_header("Idempotent-Replayed", "true");
   send_json(c.res, sub.status, 202);
 }
 
 void Api::list_jobs(RequestContext& c) {
-  static const std::set<std::string> known = {"queued", "running", "succeeded", "failed",
-                                              "cancelled"};
-  std::set<std::string> statuses;
+  std::set<JobStatus> statuses;
   for (const auto& s : split_list(c.req.get_param_value("status"))) {
-    if (!known.count(s))
-      throw bad_request("status '" + s +
-                        "' is not one of queued, running, succeeded, failed, cancelled");
-    statuses.insert(s);
+    auto status = parse_job_status(s);
+    if (!status) throw bad_request("status '" + s + "' is not one of " + job_status_names());
+    statuses.insert(*status);
   }
   std::size_t limit = 50;
   if (c.req.has_param("limit")) {
@@ -261,7 +233,8 @@ void Api::delete_job(RequestContext& c) {
 
 void Api::simulate(RequestContext& c) {
   require_json(c.req);
-  SimulationSpec spec = codec::parse_simulation(expand_preset(parse_body(c.req), "simulate"));
+  SimulationSpec spec =
+      codec::parse_simulation(codec::expand_preset(parse_body(c.req), "simulate"));
   if (grid_intervals(spec.horizon, spec.dt) > kMaxSimulationIntervals)
     throw InvalidSpec(
         {{"/horizon", "horizon/dt may be at most " + std::to_string(kMaxSimulationIntervals) +
@@ -282,7 +255,7 @@ json preset_json(const Preset& p, bool with_spec) {
               {"published_J", p.published_J ? json(*p.published_J) : json(nullptr)},
               {"published_theta", p.published_theta ? json(*p.published_theta) : json(nullptr)},
               {"paper_seconds", p.paper_seconds ? json(*p.paper_seconds) : json(nullptr)},
-              {"links", {{"self", "/api/v1/presets/" + p.name}}}};
+              {"links", {{"self", api_path("/presets/" + p.name)}}}};
   if (with_spec) out["spec"] = p.spec;
   return out;
 }

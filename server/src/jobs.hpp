@@ -1,9 +1,15 @@
-// The job service: a bounded queue in front of a worker pool that runs the
-// core solver, with the store as the durable record and an in-memory index
-// (status, progress, recent events) that answers polls without touching disk.
+// The job service: a registry of jobs and a bounded FIFO queue in front of a
+// worker pool that runs the core solver, with the store as the durable
+// record and an in-memory index (status, progress, recent events) that
+// answers polls without touching the store.
+//
+// One mutex guards all of it. Its methods live in files by concern:
+// jobs.cpp (admission, reads, cancel, event streams), job_workers.cpp
+// (workers, retention, shutdown); the pieces without a lock are apart:
+// run_solve (a solve to an outcome), job_view (the status body),
+// event_ring (a job's recent events), retention (what to prune).
 #pragma once
 
-#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -14,12 +20,17 @@
 #include <set>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "event_ring.hpp"
+#include "job.hpp"
 #include "metrics.hpp"
 #include "otoc/spec.hpp"
+#include "retention.hpp"
+#include "run_solve.hpp"
 #include "store.hpp"
 
 namespace otoc::server {
@@ -27,20 +38,13 @@ namespace otoc::server {
 struct JobServiceOptions {
   int workers = 1;
   int queue_size = 1000;
-  long retention_count = 0;    // 0 = keep all finished jobs
-  double retention_age_s = 0;  // 0 = keep forever
+  RetentionPolicy retention;
 };
 
 struct Submission {
   nlohmann::json status;
   std::string id;
   bool replayed = false;  // same Idempotency-Key and body as an earlier request
-};
-
-struct StreamEvent {
-  std::string name;  // status, iteration, done, deleted, shutdown
-  std::string id;    // SSE id: the job's event sequence number
-  nlohmann::json data;
 };
 
 enum class Removal { cancelled, cancelling, deleted };
@@ -63,7 +67,8 @@ class JobService {
   nlohmann::json status(const std::string& id) const;  // throws 404
   // The same, serialised and cached between changes (the polling fast path).
   std::string status_text(const std::string& id, bool& finished) const;
-  nlohmann::json list(const std::set<std::string>& statuses, std::size_t limit,
+  // Newest first; an empty set keeps every status.
+  nlohmann::json list(const std::set<JobStatus>& statuses, std::size_t limit,
                       const std::string& cursor) const;
   std::string result(const std::string& id) const;  // JSON text; throws 404 / 409
   std::string spec(const std::string& id) const;    // the spec as solved; throws 404
@@ -84,11 +89,17 @@ class JobService {
   int workers() const { return options_.workers; }
 
  private:
-  struct Job;
-  nlohmann::json status_json(const Job&) const;
-  void push_event(Job&, std::string name, nlohmann::json data);
+  struct Job;  // job_entry.hpp
+  using JobPtr = std::shared_ptr<Job>;
+
+  JobPtr find(const std::string& id) const;  // under mu_; throws 404
+
+  // job_workers.cpp
   void worker_loop();
-  void run(const std::shared_ptr<Job>&);
+  JobPtr take_next();  // blocks; null when the workers stop
+  void execute(const JobPtr&);
+  void record_end(const JobPtr&, JobEnd, double seconds);
+  void put_back(const JobPtr&, double seconds);
   void janitor_loop();
   void prune();
 
@@ -97,10 +108,11 @@ class JobService {
   JobServiceOptions options_;
 
   mutable std::mutex mu_;
-  std::condition_variable cv_work_;                   // queue_ gained a job, or stopping
-  mutable std::condition_variable cv_events_;         // any job changed
-  std::condition_variable cv_idle_;                   // a running job ended
-  std::map<std::string, std::shared_ptr<Job>> jobs_;  // by id = by creation time
+  std::condition_variable cv_work_;            // queue_ gained a job, or stopping
+  mutable std::condition_variable cv_events_;  // any job changed
+  std::condition_variable cv_idle_;            // a running job ended
+  std::condition_variable cv_janitor_;         // a job finished, or stopping
+  std::map<std::string, JobPtr> jobs_;         // by id = by creation time
   struct Idem {
     std::string id, request;
   };
@@ -115,7 +127,6 @@ class JobService {
   bool prune_requested_ = false;
   std::vector<std::thread> workers_;
   std::thread janitor_;
-  std::condition_variable cv_janitor_;
 };
 
 }  // namespace otoc::server

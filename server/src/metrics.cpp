@@ -9,13 +9,14 @@ void Metrics::request(int status) {
   http_[cls].fetch_add(1, std::memory_order_relaxed);
 }
 
-void Metrics::finished(const std::string& outcome, double solve_seconds) {
-  if (outcome == "succeeded")
-    succeeded_++;
-  else if (outcome == "failed")
-    failed_++;
-  else
-    cancelled_++;
+void Metrics::finished(JobStatus outcome, double solve_seconds) {
+  switch (outcome) {
+    case JobStatus::succeeded: succeeded_++; break;
+    case JobStatus::failed: failed_++; break;
+    case JobStatus::cancelled: cancelled_++; break;
+    case JobStatus::queued:
+    case JobStatus::running: return;  // not an outcome
+  }
   size_t b = 0;
   while (b < kBuckets.size() && solve_seconds > kBuckets[b]) ++b;
   hist_[b]++;

@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <string>
 
+#include "job.hpp"
+
 namespace otoc::server {
 
 class Metrics {
@@ -14,8 +16,8 @@ class Metrics {
   void request(int status);
   void submitted() { submitted_.fetch_add(1, std::memory_order_relaxed); }
   void rejected_full() { rejected_full_.fetch_add(1, std::memory_order_relaxed); }
-  // outcome: succeeded, failed, cancelled
-  void finished(const std::string& outcome, double solve_seconds);
+  // outcome: succeeded, failed or cancelled
+  void finished(JobStatus outcome, double solve_seconds);
 
   std::string render(std::size_t queue_depth, std::size_t running, int workers) const;
 

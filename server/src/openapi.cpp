@@ -1,8 +1,10 @@
-// OpenAPI 3.1 description of /api/v1. Kept by hand next to the routes; the
+// OpenAPI 3.1 description of the API. Kept by hand next to the routes; the
 // server tests call every operation listed here and check that it answers
-// with one of the statuses it documents.
+// with one of the statuses it documents. Paths are relative to the server
+// URL, which is the API prefix (filled in below from api_paths.hpp).
 #include <nlohmann/json.hpp>
 
+#include "api_paths.hpp"
 #include "controllers.hpp"
 
 namespace otoc::server {
@@ -16,10 +18,10 @@ const char* kDocument = R"json({
     "version": "1.0.0",
     "description": "Optimal control of evolutionary dynamics with environmental feedback (Paarporn et al., CDC 2018) as a service. Jobs solve control problems asynchronously; simulate and regime answer at once. Specs and results are those of SPEC section 5. Errors are application/problem+json (RFC 9457)."
   },
-  "servers": [{"url": "/"}],
+  "servers": [],
   "security": [{}, {"bearer": []}],
   "components": {
-    "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer", "description": "Needed on every route but /api/v1/health when the server runs with --api-token."}},
+    "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer", "description": "Needed on every route but /health when the server runs with --api-token."}},
     "parameters": {
       "JobId": {"name": "id", "in": "path", "required": true, "schema": {"type": "string", "pattern": "^[0-9A-HJKMNP-TV-Z]{26}$"}, "description": "Job id (26 characters, time-sortable)."},
       "PresetName": {"name": "name", "in": "path", "required": true, "schema": {"type": "string"}, "example": "fig4a"}
@@ -38,7 +40,57 @@ const char* kDocument = R"json({
       "ProblemSpec": {"type": "object", "description": "A problem spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true},
       "SimulationSpec": {"type": "object", "description": "A simulation spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true},
       "RegimeRequest": {"type": "object", "description": "{\"game\": {...}}; a problem or simulation spec is accepted too.", "additionalProperties": true},
-      "Progress": {"type": "object", "properties": {"iteration": {"type": ["integer", "null"]}, "iterations": {"type": ["integer", "null"]}, "J": {"type": ["number", "null"]}, "theta": {"type": ["number", "null"]}}},
+      "Iterate": {
+        "type": "object",
+        "description": "One iterate u_k, as in a result's history, an SSE iteration event and a job's progress.",
+        "required": ["k", "J", "theta", "step", "backtracks"],
+        "properties": {
+          "k": {"type": "integer", "description": "The iterate's index, 0..K."},
+          "J": {"type": "number"}, "theta": {"type": "number"},
+          "step": {"type": ["number", "null"], "description": "beta^l taken from u_k; null on the last iterate."},
+          "backtracks": {"type": ["integer", "null"], "description": "l of that step; null on the last iterate."}
+        }
+      },
+      "Restart": {
+        "type": "object",
+        "description": "The iterates reported so far are abandoned and the solve starts again at k = 0 (coordinates auto falling back to logit). Consumers reset their progress on it.",
+        "required": ["coordinates", "reason"],
+        "properties": {"coordinates": {"enum": ["logit"]}, "reason": {"type": "string"}}
+      },
+      "Progress": {
+        "type": "object",
+        "required": ["iterations", "restarts", "iterate"],
+        "properties": {
+          "iterations": {"type": "integer", "description": "K requested (solver.iterations)."},
+          "restarts": {"type": "integer", "description": "Restarts of the running (or, once finished, the last) solve; 0 or 1."},
+          "iterate": {"oneOf": [{"type": "null"}, {"$ref": "#/components/schemas/Iterate"}], "description": "While running: the latest iterate (null until the first, and again right after a restart). Finished: the summary's last iterate, step and backtracks null."}
+        }
+      },
+      "JobSummary": {
+        "type": "object",
+        "description": "A job whose solve has a solution (succeeded, or cancelled with its best control so far).",
+        "required": ["J", "theta", "solver_status", "coordinates", "iterations", "iterations_done", "solve_ms", "warnings"],
+        "properties": {
+          "J": {"type": "number"}, "theta": {"type": "number"},
+          "solver_status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]},
+          "coordinates": {"enum": ["plain", "logit"], "description": "What was integrated."},
+          "iterations": {"type": "integer", "description": "K requested."},
+          "iterations_done": {"type": "integer", "description": "The last iterate's k."},
+          "solve_ms": {"type": "number"},
+          "warnings": {"type": "array", "items": {"type": "string"}},
+          "breakdown": {"type": "string", "description": "solver_status breakdown only: what broke down after the last sound iterate."}
+        }
+      },
+      "JobError": {
+        "type": "object",
+        "description": "Why a job failed.",
+        "required": ["type", "detail"],
+        "properties": {
+          "type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "solver-error"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report."},
+          "detail": {"type": "string"},
+          "errors": {"type": "array", "items": {"$ref": "#/components/schemas/FieldError"}}
+        }
+      },
       "Job": {
         "type": "object",
         "required": ["id", "status", "problem", "created_at", "progress"],
@@ -49,16 +101,16 @@ const char* kDocument = R"json({
           "created_at": {"type": "string", "format": "date-time"},
           "started_at": {"type": ["string", "null"], "format": "date-time"},
           "finished_at": {"type": ["string", "null"], "format": "date-time"},
-          "attempts": {"type": "integer", "description": "Times a worker started the job; more than 1 after a restart."},
+          "attempts": {"type": "integer", "description": "Times a worker started the job; more than 1 after a server restart."},
           "progress": {"$ref": "#/components/schemas/Progress"},
-          "summary": {"type": "object", "description": "Finished jobs: J, theta, solver_status, iterations_done, iterations, solve_ms."},
-          "error": {"type": "object", "description": "Failed jobs: type and detail."},
+          "summary": {"$ref": "#/components/schemas/JobSummary"},
+          "error": {"$ref": "#/components/schemas/JobError"},
           "cancel_requested": {"type": "boolean"},
           "links": {"type": "object"}
         }
       },
       "JobList": {"type": "object", "properties": {"jobs": {"type": "array", "items": {"$ref": "#/components/schemas/Job"}}, "next_cursor": {"type": ["string", "null"]}}},
-      "SolveResult": {"type": "object", "description": "SPEC section 5: J, theta, status, history, trajectory (with u and lambda), after, switching_times, stats, warnings."},
+      "SolveResult": {"type": "object", "description": "SPEC section 5: J, theta, coordinates, status, iterations_done, history (Iterate items), trajectory (with u and lambda), after, switching_times, stats, warnings, breakdown."},
       "Preset": {"type": "object", "properties": {"name": {"type": "string"}, "kind": {"enum": ["solve", "simulate"]}, "description": {"type": "string"}, "published_J": {"type": ["number", "null"]}, "published_theta": {"type": ["number", "null"]}, "paper_seconds": {"type": ["number", "null"]}, "spec": {"type": "object"}}}
     },
     "responses": {
@@ -66,7 +118,7 @@ const char* kDocument = R"json({
     }
   },
   "paths": {
-    "/api/v1/jobs": {
+    "/jobs": {
       "post": {
         "operationId": "submitJob",
         "summary": "Validate, store durably and enqueue a solve.",
@@ -92,7 +144,7 @@ const char* kDocument = R"json({
         "responses": {"200": {"description": "A page of jobs", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/JobList"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}}
       }
     },
-    "/api/v1/jobs/{id}": {
+    "/jobs/{id}": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "getJob",
@@ -110,7 +162,7 @@ const char* kDocument = R"json({
         }
       }
     },
-    "/api/v1/jobs/{id}/result": {
+    "/jobs/{id}/result": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "getJobResult",
@@ -126,7 +178,7 @@ const char* kDocument = R"json({
         }
       }
     },
-    "/api/v1/jobs/{id}/spec": {
+    "/jobs/{id}/spec": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "getJobSpec",
@@ -137,15 +189,15 @@ const char* kDocument = R"json({
         }
       }
     },
-    "/api/v1/jobs/{id}/events": {
+    "/jobs/{id}/events": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "jobEvents",
-        "summary": "Server-Sent Events: 'status' (current state, first), 'iteration' per iterate {k, iterations, J, theta, step, backtracks}, then 'done' with the final status (or 'deleted', 'shutdown').",
+        "summary": "Server-Sent Events, SSE id = the job's event sequence number (only grows). 'status' (a Job: first, when the job starts running, and in place of events a slow client missed), 'iteration' (an Iterate), 'restart' (a Restart, before the new attempt's first iteration: reset on it), then 'done' (the final Job), or 'deleted' / 'shutdown'.",
         "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
       }
     },
-    "/api/v1/simulate": {
+    "/simulate": {
       "post": {
         "operationId": "simulate",
         "summary": "Uncontrolled or fixed-control dynamics, at most 100000 steps.",
@@ -153,7 +205,7 @@ const char* kDocument = R"json({
         "responses": {"200": {"description": "trajectory and regime", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
       }
     },
-    "/api/v1/regime": {
+    "/regime": {
       "post": {
         "operationId": "regime",
         "summary": "Classify a game (SPEC section 4).",
@@ -161,20 +213,21 @@ const char* kDocument = R"json({
         "responses": {"200": {"description": "label, outcome, fixed points", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
       }
     },
-    "/api/v1/defaults": {
+    "/defaults": {
       "get": {
+        "operationId": "getDefaults",
         "summary": "Every default of a problem or simulation spec, per problem and model, and the pointers that have none (required).",
         "responses": {"200": {"description": "defaults", "content": {"application/json": {"schema": {"type": "object", "properties": {"problems": {"type": "object"}, "simulations": {"type": "object"}, "required": {"type": "array", "items": {"type": "string"}}}}}}}, "401": {"$ref": "#/components/responses/Error"}}
       }
     },
-    "/api/v1/presets": {
+    "/presets": {
       "get": {
         "operationId": "listPresets",
         "summary": "The paper's examples (without their specs).",
         "responses": {"200": {"description": "presets", "content": {"application/json": {"schema": {"type": "object", "properties": {"presets": {"type": "array", "items": {"$ref": "#/components/schemas/Preset"}}}}}}}, "401": {"$ref": "#/components/responses/Error"}}
       }
     },
-    "/api/v1/presets/{name}": {
+    "/presets/{name}": {
       "parameters": [{"$ref": "#/components/parameters/PresetName"}],
       "get": {
         "operationId": "getPreset",
@@ -182,7 +235,7 @@ const char* kDocument = R"json({
         "responses": {"200": {"description": "preset", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Preset"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
       }
     },
-    "/api/v1/health": {
+    "/health": {
       "get": {
         "operationId": "health",
         "summary": "Liveness and store check; never needs the token.",
@@ -190,14 +243,14 @@ const char* kDocument = R"json({
         "responses": {"200": {"description": "ok", "content": {"application/json": {"schema": {"type": "object"}}}}, "503": {"description": "store unavailable", "content": {"application/json": {"schema": {"type": "object"}}}}}
       }
     },
-    "/api/v1/metrics": {
+    "/metrics": {
       "get": {
         "operationId": "metrics",
         "summary": "Prometheus text: queue depth, running, totals by outcome, solve-time histogram.",
         "responses": {"200": {"description": "metrics", "content": {"text/plain": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}}
       }
     },
-    "/api/v1/openapi.json": {
+    "/openapi.json": {
       "get": {
         "operationId": "openapi",
         "summary": "This document.",
@@ -211,7 +264,11 @@ const char* kDocument = R"json({
 
 const std::string& openapi_document() {
   // Parsed once so that a typo above fails loudly at first use, and served compact.
-  static const std::string doc = nlohmann::json::parse(kDocument).dump();
+  static const std::string doc = [] {
+    auto d = nlohmann::json::parse(kDocument);
+    d["servers"] = {{{"url", std::string(kApiPrefix)}}};
+    return d.dump();
+  }();
   return doc;
 }
 

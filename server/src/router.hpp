@@ -1,6 +1,7 @@
-// A small router for /api/v1: path segments matched literally or captured
-// ("{id}"), so an unknown path is a 404 and a known path with the wrong method
-// a 405 with Allow, which httplib's regex routes cannot tell apart.
+// A small router for the API (paths under kApiPrefix): path segments matched
+// literally or captured ("{id}"), so an unknown path is a 404 and a known path
+// with the wrong method a 405 with Allow, which httplib's regex routes cannot
+// tell apart.
 #pragma once
 
 #include <functional>
@@ -22,7 +23,7 @@ using RouteHandler = std::function<void(RequestContext&)>;
 
 struct Route {
   std::string method;   // GET, POST, DELETE
-  std::string pattern;  // "/jobs/{id}/result", relative to /api/v1
+  std::string pattern;  // "/jobs/{id}/result", relative to the API prefix
   RouteHandler handler;
   bool public_route = false;  // reachable without the API token
   std::vector<std::string> segments;

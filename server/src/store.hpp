@@ -1,77 +1,49 @@
-// The durable job store: one SQLite file in WAL mode. Writes go through one
-// writer thread that commits whatever is pending in a single transaction
-// (group commit), so each write is fsync'ed (synchronous=FULL) before its
-// caller returns, and a burst of submissions shares the fsyncs.
+// The durable job store, as the job service sees it: records in, records
+// out, each write committed before it returns. The service never asks which
+// database is behind it; open_sqlite_store is the one implementation today.
 #pragma once
 
-#include <condition_variable>
 #include <cstdint>
-#include <deque>
 #include <filesystem>
-#include <functional>
-#include <future>
-#include <mutex>
+#include <memory>
 #include <optional>
+#include <stdexcept>
 #include <string>
-#include <thread>
 #include <vector>
 
-struct sqlite3;
+#include "job.hpp"
 
 namespace otoc::server {
 
-struct JobRow {
-  std::string id;
-  std::string status;           // queued, running, succeeded, failed, cancelled
-  std::string problem;          // incentive, propaganda, awareness
-  std::string request;          // the submitted body, canonical JSON (idempotency check)
-  std::string spec;             // the parsed spec with defaults filled in (what is solved)
-  std::string idempotency_key;  // empty = none
-  std::int64_t created_ms = 0, started_ms = 0, finished_ms = 0;  // 0 = not yet
-  std::string summary;                                           // JSON, finished jobs
-  std::string error;                                             // JSON, failed jobs
-  int attempts = 0;  // times a worker started it (a restart makes it > 1)
+// A store that cannot be opened, read or written; the message says why.
+class StoreError : public std::runtime_error {
+  using std::runtime_error::runtime_error;
 };
 
 class Store {
  public:
-  explicit Store(const std::filesystem::path& data_dir);
-  ~Store();
-  Store(const Store&) = delete;
-  Store& operator=(const Store&) = delete;
+  virtual ~Store() = default;
 
   // Every job without its result, oldest first.
-  std::vector<JobRow> load_all();
+  virtual std::vector<JobRecord> load_all() = 0;
 
-  // Each returns once the change is committed to disk.
-  void insert(const JobRow&);
-  void mark_running(const std::string& id, std::int64_t started_ms);
-  void finish(const JobRow& row, const std::string& result_json);
-  void requeue(const std::string& id);
-  void remove(const std::vector<std::string>& ids);
+  // Each returns once the change is durable; each throws StoreError.
+  virtual void insert(const JobRecord&) = 0;  // a new job, queued
+  // The job is running since started_ms, one attempt more.
+  virtual void mark_running(const std::string& id, std::int64_t started_ms) = 0;
+  // The job has ended: its status, finished_ms, summary, error and restarts,
+  // and its result document (empty = none).
+  virtual void finish(const JobRecord&, const std::string& result_json) = 0;
+  virtual void requeue(const std::string& id) = 0;  // queued again, not started
+  virtual void remove(const std::vector<std::string>& ids) = 0;
 
-  std::optional<std::string> result(const std::string& id);
-  bool healthy();
-
- private:
-  using Op = std::function<void(sqlite3*)>;
-  void write(Op op);
-  void writer_loop();
-
-  int lock_fd_ = -1;        // flock on data_dir/otoc.lock: one server per store
-  sqlite3* wdb_ = nullptr;  // writer thread only
-  sqlite3* rdb_ = nullptr;  // readers, under read_mu_
-  std::mutex read_mu_;
-
-  struct Pending {
-    Op op;
-    std::promise<void> done;
-  };
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<Pending> pending_;
-  bool stop_ = false;
-  std::thread writer_;
+  virtual std::optional<std::string> result(const std::string& id) = 0;
+  virtual bool healthy() = 0;
 };
+
+// data_dir/otoc.db, created if missing and migrated to the current schema;
+// data_dir/otoc.lock keeps a second server out. Throws StoreError, also for
+// a database written by a newer otoc-server.
+std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& data_dir);
 
 }  // namespace otoc::server

@@ -109,14 +109,18 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
   REQUIRE(doc_res->status == 200);
   json doc = json::parse(doc_res->body);
   CHECK(doc["openapi"] == "3.1.0");
+  // Paths are relative to the one server URL, the API prefix.
+  REQUIRE(doc["servers"].size() == 1);
+  const std::string prefix = doc["servers"][0]["url"];
+  CHECK(prefix == "/api/v1");
 
   auto finished = submit(s.http(), quick_spec("fig4a", 1));
   wait_job(s.http(), finished, is_finished);
   // A request body that succeeds for each POST route.
   std::map<std::string, json> bodies = {
-      {"/api/v1/jobs", quick_spec("fig4a", 1)},
-      {"/api/v1/simulate", {{"preset", "fig3-otoc"}, {"overrides", {{"horizon", 5}}}}},
-      {"/api/v1/regime", {{"game", {{"A0", {4.5, 4, 3, 3}}}}}}};
+      {"/jobs", quick_spec("fig4a", 1)},
+      {"/simulate", {{"preset", "fig3-otoc"}, {"overrides", {{"horizon", 5}}}}},
+      {"/regime", {{"game", {{"A0", {4.5, 4, 3, 3}}}}}}};
 
   int operations = 0;
   // DELETE last: it removes the job the other routes look at.
@@ -124,7 +128,7 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
     for (const auto& [path, item] : doc["paths"].items()) {
       if (!item.contains(method)) continue;
       ++operations;
-      std::string url = std::regex_replace(path, std::regex("\\{id\\}"), finished);
+      std::string url = prefix + std::regex_replace(path, std::regex("\\{id\\}"), finished);
       url = std::regex_replace(url, std::regex("\\{name\\}"), "fig4a");
       std::string m = method;
       auto r = m == "get" ? s.http().Get(url.c_str())

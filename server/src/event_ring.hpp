@@ -1,0 +1,51 @@
+// A job's recent events for its Server-Sent Event streams, numbered by a
+// sequence that only grows. Each stream remembers the last number it sent
+// and asks for what came after (as cpp-httplib's example/ssesvr.cc
+// EventDispatcher does with its id), so one ring serves any number of
+// streams at their own pace. It has no lock of its own: the job service's
+// mutex guards it with the rest of the job.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <optional>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace otoc::server {
+
+// status: a status body (first on every stream, and when a job starts running
+// or a stream fell behind); iteration: one iterate; restart: the iterates so
+// far are abandoned; done, deleted, shutdown: the stream's last event.
+enum class EventKind { status, iteration, restart, done, deleted, shutdown };
+const char* name(EventKind);
+
+struct StreamEvent {
+  EventKind kind = EventKind::status;
+  std::optional<std::uint64_t> seq;  // the SSE id: where in the job's sequence; none for
+                                     // deleted and shutdown, which are not the job's
+  nlohmann::json data;
+};
+
+class EventRing {
+ public:
+  static constexpr std::size_t kCapacity = 512;  // per job, for streams that fall behind
+
+  // Numbers the event (one more than the last) and keeps it, dropping the
+  // oldest beyond the capacity. Returns its number.
+  std::uint64_t push(EventKind, nlohmann::json data);
+  std::uint64_t last_seq() const { return last_; }
+
+  // Appends the events numbered after `seq`, oldest first. False when some of
+  // them were already dropped (the stream fell too far behind): then nothing
+  // is appended, and the caller sends the current state instead.
+  bool since(std::uint64_t seq, std::vector<StreamEvent>& out) const;
+
+ private:
+  std::uint64_t last_ = 0;
+  std::deque<StreamEvent> events_;
+};
+
+}  // namespace otoc::server

@@ -1,0 +1,197 @@
+#include "job.hpp"
+
+#include <stdexcept>
+
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/sweep.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+
+namespace {
+
+// Parsing goes through the one name() of each enum: these lists only say
+// which values exist.
+constexpr std::array kSolveStatuses = {SolveStatus::iterations, SolveStatus::tolerance,
+                                       SolveStatus::line_search_stalled, SolveStatus::cancelled,
+                                       SolveStatus::breakdown};
+constexpr std::array kCoordinates = {Coordinates::automatic, Coordinates::plain,
+                                     Coordinates::logit};
+constexpr std::array kProblems = {ProblemKind::incentive, ProblemKind::propaganda,
+                                  ProblemKind::awareness};
+constexpr std::array kErrorTypes = {JobErrorType::invalid_spec, JobErrorType::breakdown,
+                                    JobErrorType::invalid_stored_spec, JobErrorType::solver_error};
+
+template <typename Enum, std::size_t N>
+std::optional<Enum> by_name(const std::array<Enum, N>& values, std::string_view text) {
+  for (Enum v : values)
+    if (text == name(v)) return v;
+  return std::nullopt;
+}
+
+[[noreturn]] void bad_member(const char* key, const char* expected) {
+  throw std::invalid_argument(std::string("member \"") + key + "\" must be " + expected);
+}
+
+const json& member(const json& j, const char* key) {
+  if (!j.is_object()) throw std::invalid_argument("expected an object");
+  auto it = j.find(key);
+  if (it == j.end()) throw std::invalid_argument(std::string("member \"") + key + "\" is missing");
+  return *it;
+}
+
+double number(const json& j, const char* key) {
+  const json& v = member(j, key);
+  if (!v.is_number()) bad_member(key, "a number");
+  return v.get<double>();
+}
+
+int integer(const json& j, const char* key) {
+  const json& v = member(j, key);
+  if (!v.is_number_integer()) bad_member(key, "an integer");
+  return v.get<int>();
+}
+
+std::string text(const json& j, const char* key) {
+  const json& v = member(j, key);
+  if (!v.is_string()) bad_member(key, "a string");
+  return v.get<std::string>();
+}
+
+template <typename Enum, std::size_t N>
+Enum choice(const json& j, const char* key, const std::array<Enum, N>& values) {
+  auto v = by_name(values, text(j, key));
+  if (!v) bad_member(key, "a known name");
+  return *v;
+}
+
+}  // namespace
+
+const char* name(JobStatus s) {
+  switch (s) {
+    case JobStatus::queued: return "queued";
+    case JobStatus::running: return "running";
+    case JobStatus::succeeded: return "succeeded";
+    case JobStatus::failed: return "failed";
+    case JobStatus::cancelled: return "cancelled";
+  }
+  return "?";
+}
+
+std::optional<JobStatus> parse_job_status(std::string_view text) {
+  return by_name(kJobStatuses, text);
+}
+
+std::string job_status_names() {
+  std::string out;
+  for (JobStatus s : kJobStatuses) out += (out.empty() ? "" : ", ") + std::string(name(s));
+  return out;
+}
+
+const char* name(JobErrorType t) {
+  switch (t) {
+    case JobErrorType::invalid_spec: return "invalid-spec";
+    case JobErrorType::breakdown: return "breakdown";
+    case JobErrorType::invalid_stored_spec: return "invalid-stored-spec";
+    case JobErrorType::solver_error: return "solver-error";
+  }
+  return "?";
+}
+
+std::optional<ProblemKind> parse_problem_kind(std::string_view text) {
+  return by_name(kProblems, text);
+}
+
+std::optional<SolveStatus> parse_solve_status(std::string_view text) {
+  return by_name(kSolveStatuses, text);
+}
+
+std::optional<Coordinates> parse_coordinates(std::string_view text) {
+  return by_name(kCoordinates, text);
+}
+
+JobSummary JobSummary::of(const ProblemSpec& spec, const SolveResult& r) {
+  JobSummary s;
+  s.solve = summarise(spec, r);
+  s.coordinates = r.coordinates;
+  s.iterations = spec.solver.iterations;
+  s.warnings = r.warnings;
+  if (r.status == SolveStatus::breakdown) s.breakdown = r.breakdown;
+  return s;
+}
+
+bool JobSummary::operator==(const JobSummary& o) const {
+  const SolveSummary &a = solve, &b = o.solve;
+  return a.J == b.J && a.theta == b.theta && a.solver_status == b.solver_status &&
+         a.iterations_done == b.iterations_done && a.solve_ms == b.solve_ms && a.x_T == b.x_T &&
+         a.n_T == b.n_T && a.o_T == b.o_T && a.mean_abs_u == b.mean_abs_u &&
+         a.max_abs_u == b.max_abs_u && a.switches == b.switches && a.regime == b.regime &&
+         coordinates == o.coordinates && iterations == o.iterations && warnings == o.warnings &&
+         breakdown == o.breakdown;
+}
+
+bool JobError::operator==(const JobError& o) const {
+  if (type != o.type || detail != o.detail || errors.size() != o.errors.size()) return false;
+  for (std::size_t i = 0; i < errors.size(); ++i)
+    if (errors[i].pointer != o.errors[i].pointer || errors[i].message != o.errors[i].message)
+      return false;
+  return true;
+}
+
+json to_json(const JobSummary& s) {
+  json j = codec::to_json(s.solve);
+  j["coordinates"] = name(s.coordinates);
+  j["iterations"] = s.iterations;
+  j["warnings"] = s.warnings;
+  if (s.solve.solver_status == SolveStatus::breakdown) j["breakdown"] = s.breakdown;
+  return j;
+}
+
+JobSummary summary_from_json(const json& j) {
+  JobSummary s;
+  SolveSummary& v = s.solve;
+  v.J = number(j, "J");
+  v.theta = number(j, "theta");
+  v.solver_status = choice(j, "solver_status", kSolveStatuses);
+  v.iterations_done = integer(j, "iterations_done");
+  v.solve_ms = number(j, "solve_ms");
+  v.x_T = number(j, "x_T");
+  v.n_T = number(j, "n_T");
+  if (!member(j, "o_T").is_null()) v.o_T = number(j, "o_T");
+  v.mean_abs_u = number(j, "mean_abs_u");
+  v.max_abs_u = number(j, "max_abs_u");
+  if (!member(j, "switches").is_null()) v.switches = integer(j, "switches");
+  v.regime = text(j, "regime");
+  s.coordinates = choice(j, "coordinates", kCoordinates);
+  s.iterations = integer(j, "iterations");
+  const json& warnings = member(j, "warnings");
+  if (!warnings.is_array()) bad_member("warnings", "an array of strings");
+  for (const auto& w : warnings) {
+    if (!w.is_string()) bad_member("warnings", "an array of strings");
+    s.warnings.push_back(w.get<std::string>());
+  }
+  if (v.solver_status == SolveStatus::breakdown && j.contains("breakdown"))
+    s.breakdown = text(j, "breakdown");
+  return s;
+}
+
+json to_json(const JobError& e) {
+  json j = {{"type", name(e.type)}, {"detail", e.detail}};
+  if (!e.errors.empty()) j["errors"] = codec::to_json(e.errors);
+  return j;
+}
+
+JobError error_from_json(const json& j) {
+  JobError e;
+  e.type = choice(j, "type", kErrorTypes);
+  e.detail = text(j, "detail");
+  if (j.contains("errors")) {
+    const json& errors = j["errors"];
+    if (!errors.is_array()) bad_member("errors", "an array of {pointer, message}");
+    for (const auto& fe : errors) e.errors.push_back({text(fe, "pointer"), text(fe, "message")});
+  }
+  return e;
+}
+
+}  // namespace otoc::server

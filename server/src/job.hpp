@@ -1,0 +1,93 @@
+// The job model: a job's status, the summary of its solve and the reason it
+// failed, each a type with one JSON form, and the durable record the store
+// keeps. Everything else in the service speaks these types, never strings.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "otoc/result.hpp"
+#include "otoc/spec.hpp"
+#include "otoc/summary.hpp"
+#include "otoc/validate.hpp"
+
+namespace otoc::server {
+
+enum class JobStatus { queued, running, succeeded, failed, cancelled };
+inline constexpr std::array kJobStatuses = {JobStatus::queued, JobStatus::running,
+                                            JobStatus::succeeded, JobStatus::failed,
+                                            JobStatus::cancelled};
+const char* name(JobStatus);
+std::optional<JobStatus> parse_job_status(std::string_view);
+std::string job_status_names();  // "queued, running, ...", for messages
+inline bool is_finished(JobStatus s) {
+  return s == JobStatus::succeeded || s == JobStatus::failed || s == JobStatus::cancelled;
+}
+
+// What a job's solve came to, its quick look at the result: the core's
+// summary of one solve (what a sweep keeps per point) and what a job adds.
+// A job has one when its solve has a solution (succeeded, or cancelled with
+// its best control so far).
+struct JobSummary {
+  SolveSummary solve;
+  Coordinates coordinates = Coordinates::plain;  // what was integrated: plain or logit
+  int iterations = 0;                            // K requested (solver.iterations)
+  std::vector<std::string> warnings;
+  std::string breakdown;  // solve.solver_status == breakdown: what broke down
+
+  // Needs r.has_solution().
+  static JobSummary of(const ProblemSpec&, const SolveResult&);
+  // The last iterate, as a finished job's progress shows it.
+  IterationRecord last_iterate() const {
+    return {solve.iterations_done, solve.J, solve.theta, std::nullopt, 0};
+  }
+  bool operator==(const JobSummary&) const;
+};
+
+// Why a job failed. `breakdown` is a numerical breakdown at u_0 (no iterate
+// to report); `invalid_spec` a spec the solver refused; `invalid_stored_spec`
+// a stored spec this version cannot parse; `solver_error` anything else.
+enum class JobErrorType { invalid_spec, breakdown, invalid_stored_spec, solver_error };
+const char* name(JobErrorType);
+
+struct JobError {
+  JobErrorType type = JobErrorType::solver_error;
+  std::string detail;
+  std::vector<FieldError> errors;  // invalid_spec: every bad field
+  bool operator==(const JobError&) const;
+};
+
+// The durable part of a job: what the store keeps and loads back.
+struct JobRecord {
+  std::string id;
+  JobStatus status = JobStatus::queued;
+  ProblemKind problem = ProblemKind::incentive;
+  std::string request;          // the submitted body, canonical JSON (idempotency check)
+  std::string spec;             // the parsed spec with defaults filled in (what is solved)
+  std::string idempotency_key;  // empty = none
+  std::int64_t created_ms = 0, started_ms = 0, finished_ms = 0;  // 0 = not yet
+  std::optional<JobSummary> summary;
+  std::optional<JobError> error;  // failed jobs
+  int attempts = 0;               // times a worker started it (a server restart makes it > 1)
+  int restarts = 0;  // finished jobs: restarts of the last attempt's solve (auto -> logit)
+};
+
+// By the one name() of each enum.
+std::optional<ProblemKind> parse_problem_kind(std::string_view);
+std::optional<SolveStatus> parse_solve_status(std::string_view);
+std::optional<Coordinates> parse_coordinates(std::string_view);
+
+// One JSON form each. The parsers take what to_json writes and throw
+// std::invalid_argument naming the member that is missing or wrong.
+nlohmann::json to_json(const JobSummary&);
+nlohmann::json to_json(const JobError&);
+JobSummary summary_from_json(const nlohmann::json&);
+JobError error_from_json(const nlohmann::json&);
+
+}  // namespace otoc::server

@@ -1,0 +1,227 @@
+// The job service's workers (a queued job through run_solve to its end, the
+// store first and then memory), retention, and shutdown.
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#include <spdlog/spdlog.h>
+
+#include "ids.hpp"
+#include "job_entry.hpp"
+#include "jobs.hpp"
+#include "otoc/codec/codec.hpp"
+
+namespace otoc::server {
+
+namespace {
+
+// Solves are background work: on a small machine the HTTP threads should win
+// the CPU when both want it, so polls stay fast while a solve runs.
+void lower_thread_priority() {
+  auto tid = static_cast<id_t>(::syscall(SYS_gettid));
+  ::setpriority(PRIO_PROCESS, tid, 10);
+}
+
+}  // namespace
+
+void JobService::worker_loop() {
+  lower_thread_priority();
+  while (JobPtr job = take_next()) {
+    spdlog::info("job {} running (attempt {})", job->record.id, job->record.attempts);
+    try {
+      store_.mark_running(job->record.id, job->record.started_ms);
+    } catch (const std::exception& e) {
+      spdlog::error("job {}: cannot record start: {}", job->record.id, e.what());
+    }
+    execute(job);
+  }
+}
+
+JobService::JobPtr JobService::take_next() {
+  JobPtr job;
+  {
+    std::unique_lock lock(mu_);
+    while (!job) {
+      cv_work_.wait(lock, [&] { return stop_workers_ || !queue_.empty(); });
+      if (stop_workers_) return nullptr;  // what is still queued stays queued in the store
+      auto it = jobs_.find(queue_.front());
+      queue_.pop_front();
+      if (it != jobs_.end() && it->second->record.status == JobStatus::queued) job = it->second;
+    }
+    auto& r = job->record;
+    r.status = JobStatus::running;
+    r.started_ms = now_ms();
+    r.attempts += 1;
+    ++running_;
+    job->events.push(EventKind::status, job->view());
+  }
+  cv_events_.notify_all();
+  return job;
+}
+
+void JobService::execute(const JobPtr& job) {
+  // Every hook takes the lock for as long as it takes to note the change, so
+  // pollers and streams see the same order: a restart (which clears the
+  // iterate) before the new attempt's first iteration.
+  RunHooks hooks;
+  hooks.on_iteration = [&](const IterationRecord& rec) {
+    {
+      std::lock_guard lock(mu_);
+      job->live.iterate = rec;
+      job->events.push(EventKind::iteration, codec::to_json(rec));
+    }
+    cv_events_.notify_all();
+  };
+  hooks.on_restart = [&](const Restart& restart) {
+    {
+      std::lock_guard lock(mu_);
+      job->live.iterate.reset();
+      ++job->live.restarts;
+      job->events.push(EventKind::restart, codec::to_json(restart));
+    }
+    cv_events_.notify_all();
+  };
+  hooks.stop_requested = [&] {
+    if (job->cancel) return StopRequest::cancel;
+    return job->preempt ? StopRequest::preempt : StopRequest::none;
+  };
+
+  const auto t0 = std::chrono::steady_clock::now();
+  SolveOutcome outcome = run_solve(*job->spec, hooks);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (auto* end = std::get_if<JobEnd>(&outcome))
+    record_end(job, std::move(*end), seconds);
+  else
+    put_back(job, seconds);
+  cv_events_.notify_all();
+  cv_idle_.notify_all();
+  cv_janitor_.notify_all();
+}
+
+void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
+  // The store first, then memory: a client that sees the new status can
+  // fetch the result.
+  JobRecord row;
+  {
+    std::lock_guard lock(mu_);
+    row = job->record;
+  }
+  row.status = end.status;
+  row.finished_ms = now_ms();
+  row.summary = std::move(end.summary);
+  row.error = std::move(end.error);
+  row.restarts = end.restarts;
+  try {
+    store_.finish(row, end.result_json);
+  } catch (const std::exception& e) {
+    spdlog::error("job {}: cannot store its end: {}", row.id, e.what());
+  }
+  metrics_.finished(row.status, seconds);
+  {
+    std::lock_guard lock(mu_);
+    job->record = row;
+    job->spec.reset();
+    --running_;
+    prune_requested_ = true;
+  }
+  if (row.error)
+    spdlog::warn("job {} failed after {:.3f} s: {}: {}", row.id, seconds, name(row.error->type),
+                 row.error->detail);
+  else
+    spdlog::info("job {} {} in {:.3f} s (J = {})", row.id, name(row.status), seconds,
+                 row.summary ? row.summary->solve.J : 0.0);
+}
+
+void JobService::put_back(const JobPtr& job, double seconds) {
+  const std::string id = job->record.id;
+  try {
+    store_.requeue(id);
+  } catch (const std::exception& e) {
+    spdlog::error("job {}: cannot re-queue it: {}", id, e.what());
+  }
+  {
+    std::lock_guard lock(mu_);
+    job->record.status = JobStatus::queued;
+    job->record.started_ms = 0;
+    job->live.iterate.reset();
+    job->live.restarts = 0;
+    --running_;
+  }
+  spdlog::info("job {} interrupted by shutdown after {:.3f} s; left queued", id, seconds);
+}
+
+void JobService::janitor_loop() {
+  std::unique_lock lock(mu_);
+  while (!stop_janitor_) {
+    // Age-based pruning needs the periodic wake-up; count-based the nudge.
+    cv_janitor_.wait_for(lock, std::chrono::seconds(5),
+                         [&] { return stop_janitor_ || prune_requested_; });
+    if (stop_janitor_) break;
+    prune_requested_ = false;
+    lock.unlock();
+    prune();
+    lock.lock();
+  }
+}
+
+void JobService::prune() {
+  if (!options_.retention.enabled()) return;
+  std::vector<std::string> doomed;
+  {
+    std::lock_guard lock(mu_);
+    std::vector<FinishedJob> finished;
+    for (auto it = jobs_.rbegin(); it != jobs_.rend(); ++it)  // newest first
+      if (is_finished(it->second->record.status))
+        finished.push_back({it->first, it->second->record.finished_ms});
+    doomed = jobs_to_prune(finished, options_.retention, now_ms());
+    for (const auto& id : doomed) {
+      auto it = jobs_.find(id);
+      if (!it->second->record.idempotency_key.empty())
+        idem_.erase(it->second->record.idempotency_key);
+      jobs_.erase(it);
+    }
+  }
+  if (doomed.empty()) return;
+  cv_events_.notify_all();
+  try {
+    store_.remove(doomed);
+    spdlog::info("retention: pruned {} finished job(s)", doomed.size());
+  } catch (const std::exception& e) {
+    spdlog::error("retention: cannot prune: {}", e.what());
+  }
+}
+
+void JobService::shutdown(std::chrono::milliseconds grace) {
+  std::unique_lock lock(mu_);
+  if (stop_janitor_) return;  // already done
+  accepting_ = false;
+  stop_streams_ = true;
+  stop_workers_ = true;  // take no new jobs; queued ones stay queued in the store
+  cv_work_.notify_all();
+  cv_events_.notify_all();
+  if (running_ > 0) {
+    spdlog::info("shutdown: waiting up to {:.1f} s for {} running job(s)",
+                 double(grace.count()) / 1000, running_);
+    if (!cv_idle_.wait_for(lock, grace, [&] { return running_ == 0; })) {
+      spdlog::warn("shutdown: grace period over; interrupting {} job(s), they stay queued",
+                   running_);
+      for (auto& [id, job] : jobs_)
+        if (job->record.status == JobStatus::running) job->preempt = true;
+    }
+  }
+  stop_janitor_ = true;
+  cv_janitor_.notify_all();
+  lock.unlock();
+  for (auto& t : workers_) t.join();  // a preempted solve stops within one iteration
+  workers_.clear();
+  if (janitor_.joinable()) janitor_.join();
+  std::size_t queued = 0;
+  {
+    std::lock_guard relock(mu_);
+    for (const auto& [id, job] : jobs_) queued += job->record.status == JobStatus::queued;
+  }
+  spdlog::info("shutdown: {} job(s) left queued for the next start", queued);
+}
+
+}  // namespace otoc::server

@@ -1,0 +1,68 @@
+#include "run_solve.hpp"
+
+#include "otoc/codec/codec.hpp"
+#include "otoc/solver.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+
+namespace {
+std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+}  // namespace
+
+SolveOutcome outcome_of(const ProblemSpec& spec, const SolveResult& res, int restarts,
+                        StopRequest stopped_by) {
+  JobEnd end;
+  end.restarts = restarts;
+  if (!res.has_solution()) {
+    end.status = JobStatus::failed;
+    end.error = res.status == SolveStatus::breakdown
+                    ? JobError{JobErrorType::breakdown, res.breakdown, {}}
+                    : JobError{JobErrorType::solver_error,
+                               std::string("the solver stopped (") + name(res.status) +
+                                   ") without an iterate",
+                               {}};
+    return end;
+  }
+  if (res.status == SolveStatus::cancelled && stopped_by == StopRequest::preempt)
+    return Preempted{};
+  end.status = res.status == SolveStatus::cancelled ? JobStatus::cancelled : JobStatus::succeeded;
+  end.summary = JobSummary::of(spec, res);
+  end.result_json = dump(codec::to_json(res));
+  return end;
+}
+
+SolveOutcome run_solve(const ProblemSpec& spec, const RunHooks& hooks) {
+  int restarts = 0;
+  // The first answer that was not `none`: the solver stops on it, and it
+  // says whether the job was cancelled or only interrupted.
+  StopRequest stopped_by = StopRequest::none;
+  SolveHooks solve_hooks;
+  solve_hooks.on_iteration = hooks.on_iteration;
+  solve_hooks.on_restart = [&](const Restart& r) {
+    ++restarts;
+    if (hooks.on_restart) hooks.on_restart(r);
+  };
+  solve_hooks.cancel_requested = [&] {
+    if (stopped_by == StopRequest::none && hooks.stop_requested)
+      stopped_by = hooks.stop_requested();
+    return stopped_by != StopRequest::none;
+  };
+  try {
+    const SolveResult res = solve(spec, solve_hooks);  // before reading what it set
+    return outcome_of(spec, res, restarts, stopped_by);
+  } catch (const InvalidSpec& e) {
+    JobEnd end;
+    end.error = JobError{JobErrorType::invalid_spec, e.what(), e.errors()};
+    end.restarts = restarts;
+    return end;
+  } catch (const std::exception& e) {
+    JobEnd end;
+    end.error = JobError{JobErrorType::solver_error, e.what(), {}};
+    end.restarts = restarts;
+    return end;
+  }
+}
+
+}  // namespace otoc::server

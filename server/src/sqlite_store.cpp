@@ -1,0 +1,294 @@
+// The SQLite implementation of the job store: one file in WAL mode. Writes
+// go through one writer thread that commits whatever is pending in a single
+// transaction (group commit), so each write is fsync'ed (synchronous=FULL)
+// before its caller returns, and a burst of submissions shares the fsyncs.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <future>
+#include <mutex>
+#include <thread>
+
+#include "sqlite_schema.hpp"
+#include "sqlite_util.hpp"
+#include "store.hpp"
+
+namespace otoc::server {
+
+namespace {
+
+using nlohmann::json;
+using sqlite::exec;
+using sqlite::Stmt;
+
+std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+// A column this version cannot read means the file was not written by an
+// otoc-server of its schema: say which job and column rather than guess.
+template <typename Parse>
+auto read_column(const std::string& id, const char* column, const std::string& text, Parse parse) {
+  try {
+    return parse(text);
+  } catch (const std::exception& e) {
+    throw StoreError("job " + id + ": the stored " + column + " is not readable (" + e.what() +
+                     "); the database is damaged or was written by another program");
+  }
+}
+
+class SqliteStore final : public Store {
+ public:
+  explicit SqliteStore(const std::filesystem::path& data_dir);
+  ~SqliteStore() override;
+
+  std::vector<JobRecord> load_all() override;
+  void insert(const JobRecord&) override;
+  void mark_running(const std::string& id, std::int64_t started_ms) override;
+  void finish(const JobRecord&, const std::string& result_json) override;
+  void requeue(const std::string& id) override;
+  void remove(const std::vector<std::string>& ids) override;
+  std::optional<std::string> result(const std::string& id) override;
+  bool healthy() override;
+
+ private:
+  using Op = std::function<void(sqlite3*)>;
+  void write(Op op);
+  void writer_loop();
+
+  int lock_fd_ = -1;        // flock on data_dir/otoc.lock: one server per store
+  sqlite3* wdb_ = nullptr;  // writer thread only
+  sqlite3* rdb_ = nullptr;  // readers, under read_mu_
+  std::mutex read_mu_;
+
+  struct Pending {
+    Op op;
+    std::promise<void> done;
+  };
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<Pending> pending_;
+  bool stop_ = false;
+  std::thread writer_;
+};
+
+SqliteStore::SqliteStore(const std::filesystem::path& data_dir) {
+  std::filesystem::create_directories(data_dir);
+  // Two servers on one store would both re-queue and run the same jobs.
+  auto lock_file = data_dir / "otoc.lock";
+  lock_fd_ = ::open(lock_file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (lock_fd_ < 0 || ::flock(lock_fd_, LOCK_EX | LOCK_NB) != 0) {
+    if (lock_fd_ >= 0) ::close(lock_fd_);
+    throw StoreError("data directory " + data_dir.string() + " is in use by another otoc-server (" +
+                     lock_file.string() + " is locked)");
+  }
+  auto file = data_dir / "otoc.db";
+  try {
+    wdb_ = sqlite::open(file);
+  } catch (...) {
+    ::close(lock_fd_);
+    throw;
+  }
+  try {
+    exec(wdb_, "PRAGMA journal_mode=WAL");
+    // FULL: a commit is on disk when it returns, so a 202 survives power loss
+    // as well as kill -9. Group commit keeps this affordable.
+    exec(wdb_, "PRAGMA synchronous=FULL");
+    sqlite::migrate(wdb_, file);
+    rdb_ = sqlite::open(file);
+  } catch (...) {
+    sqlite3_close(wdb_);
+    ::close(lock_fd_);
+    throw;
+  }
+  writer_ = std::thread([this] { writer_loop(); });
+}
+
+SqliteStore::~SqliteStore() {
+  {
+    std::lock_guard lock(mu_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  writer_.join();
+  sqlite3_close(rdb_);
+  sqlite3_close(wdb_);
+  ::close(lock_fd_);  // releases the flock
+}
+
+void SqliteStore::write(Op op) {
+  std::future<void> done;
+  {
+    std::lock_guard lock(mu_);
+    if (stop_) throw StoreError("store is closed");
+    pending_.push_back({std::move(op), {}});
+    done = pending_.back().done.get_future();
+  }
+  cv_.notify_one();
+  done.get();  // rethrows the op's or the commit's error
+}
+
+void SqliteStore::writer_loop() {
+  for (;;) {
+    std::deque<Pending> batch;
+    {
+      std::unique_lock lock(mu_);
+      cv_.wait(lock, [&] { return stop_ || !pending_.empty(); });
+      if (pending_.empty()) return;  // stop_ and drained
+      batch.swap(pending_);
+    }
+    // One transaction for the batch; a savepoint per op so that one failing
+    // op (say, a duplicate idempotency key) does not undo the others.
+    std::vector<std::exception_ptr> errors(batch.size());
+    try {
+      exec(wdb_, "BEGIN IMMEDIATE");
+      for (size_t i = 0; i < batch.size(); ++i) {
+        exec(wdb_, "SAVEPOINT op");
+        try {
+          batch[i].op(wdb_);
+          exec(wdb_, "RELEASE op");
+        } catch (...) {
+          errors[i] = std::current_exception();
+          exec(wdb_, "ROLLBACK TO op");
+          exec(wdb_, "RELEASE op");
+        }
+      }
+      exec(wdb_, "COMMIT");
+    } catch (...) {
+      sqlite3_exec(wdb_, "ROLLBACK", nullptr, nullptr, nullptr);
+      auto commit_error = std::current_exception();
+      for (auto& e : errors) e = commit_error;
+    }
+    for (size_t i = 0; i < batch.size(); ++i) {
+      if (errors[i])
+        batch[i].done.set_exception(errors[i]);
+      else
+        batch[i].done.set_value();
+    }
+  }
+}
+
+std::vector<JobRecord> SqliteStore::load_all() {
+  std::lock_guard lock(read_mu_);
+  Stmt q(rdb_,
+         "SELECT id, status, problem, request, spec, idempotency_key, created_ms,"
+         " started_ms, finished_ms, summary, error, attempts, restarts FROM jobs ORDER BY id");
+  std::vector<JobRecord> rows;
+  while (q.step()) {
+    JobRecord r;
+    r.id = q.col_text(0);
+    r.status = read_column(r.id, "status", q.col_text(1), [](const std::string& s) {
+      if (auto v = parse_job_status(s)) return *v;
+      throw std::invalid_argument("'" + s + "' is not one of " + job_status_names());
+    });
+    r.problem = read_column(r.id, "problem", q.col_text(2), [](const std::string& s) {
+      if (auto v = parse_problem_kind(s)) return *v;
+      throw std::invalid_argument("'" + s + "' is not a problem");
+    });
+    r.request = q.col_text(3);
+    r.spec = q.col_text(4);
+    r.idempotency_key = q.col_text(5);
+    r.created_ms = q.col_int(6);
+    r.started_ms = q.col_int(7);
+    r.finished_ms = q.col_int(8);
+    if (auto text = q.col_text(9); !text.empty())
+      r.summary = read_column(r.id, "summary", text, [](const std::string& s) {
+        return summary_from_json(json::parse(s));
+      });
+    if (auto text = q.col_text(10); !text.empty())
+      r.error = read_column(r.id, "error", text,
+                            [](const std::string& s) { return error_from_json(json::parse(s)); });
+    r.attempts = int(q.col_int(11));
+    r.restarts = int(q.col_int(12));
+    rows.push_back(std::move(r));
+  }
+  return rows;
+}
+
+void SqliteStore::insert(const JobRecord& r) {
+  write([&r](sqlite3* db) {
+    Stmt(db,
+         "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key, created_ms)"
+         " VALUES (?, ?, ?, ?, ?, ?, ?)")
+        .text(r.id)
+        .text(name(r.status))
+        .text(name(r.problem))
+        .text(r.request)
+        .text(r.spec)
+        .text(r.idempotency_key, true)
+        .integer(r.created_ms)
+        .step();
+  });
+}
+
+void SqliteStore::mark_running(const std::string& id, std::int64_t started_ms) {
+  write([&](sqlite3* db) {
+    Stmt(db, "UPDATE jobs SET status = ?, started_ms = ?, attempts = attempts + 1 WHERE id = ?")
+        .text(name(JobStatus::running))
+        .integer(started_ms)
+        .text(id)
+        .step();
+  });
+}
+
+void SqliteStore::finish(const JobRecord& r, const std::string& result_json) {
+  const std::string summary = r.summary ? dump(to_json(*r.summary)) : "";
+  const std::string error = r.error ? dump(to_json(*r.error)) : "";
+  write([&](sqlite3* db) {
+    Stmt(db,
+         "UPDATE jobs SET status = ?, finished_ms = ?, summary = ?, error = ?, restarts = ?,"
+         " result = ? WHERE id = ?")
+        .text(name(r.status))
+        .integer(r.finished_ms, true)
+        .text(summary, true)
+        .text(error, true)
+        .integer(r.restarts)
+        .text(result_json, true)
+        .text(r.id)
+        .step();
+  });
+}
+
+void SqliteStore::requeue(const std::string& id) {
+  write([&](sqlite3* db) {
+    Stmt(db, "UPDATE jobs SET status = ?, started_ms = NULL WHERE id = ?")
+        .text(name(JobStatus::queued))
+        .text(id)
+        .step();
+  });
+}
+
+void SqliteStore::remove(const std::vector<std::string>& ids) {
+  if (ids.empty()) return;
+  write([&](sqlite3* db) {
+    for (const auto& id : ids) Stmt(db, "DELETE FROM jobs WHERE id = ?").text(id).step();
+  });
+}
+
+std::optional<std::string> SqliteStore::result(const std::string& id) {
+  std::lock_guard lock(read_mu_);
+  Stmt q(rdb_, "SELECT result FROM jobs WHERE id = ? AND result IS NOT NULL");
+  q.text(id);
+  if (!q.step()) return std::nullopt;
+  return q.col_text(0);
+}
+
+bool SqliteStore::healthy() {
+  try {
+    std::lock_guard lock(read_mu_);
+    Stmt q(rdb_, "SELECT count(*) FROM jobs");
+    return q.step();
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+}  // namespace
+
+std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& data_dir) {
+  return std::make_unique<SqliteStore>(data_dir);
+}
+
+}  // namespace otoc::server

@@ -1,15 +1,24 @@
 # API tests against the real server: in-process on an ephemeral port, and as
-# a child process for the kill -9 durability test.
+# a child process for the kill -9 durability test. Unit tests of the pieces
+# without a lock (job model, run_solve, event ring, retention) and of the
+# store reach into server/src.
+find_package(SQLite3 REQUIRED)
 add_executable(otoc_server_tests
   main.cpp
   support.cpp
   test_config.cpp
+  test_model.cpp
+  test_run_solve.cpp
+  test_store.cpp
   test_jobs.cpp
   test_errors.cpp
   test_api.cpp
   test_durability.cpp)
-target_link_libraries(otoc_server_tests PRIVATE otoc::server doctest::doctest otoc::flags)
+target_include_directories(otoc_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+target_link_libraries(otoc_server_tests PRIVATE otoc::server SQLite::SQLite3 doctest::doctest
+  otoc::flags)
 target_compile_definitions(otoc_server_tests PRIVATE
-  OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>")
+  OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>"
+  OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 add_dependencies(otoc_server_tests otoc-server)
 doctest_discover_tests(otoc_server_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 60)

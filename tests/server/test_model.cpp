@@ -1,0 +1,144 @@
+// The job model's names and JSON forms, a job's event ring, and retention's
+// choice: the pieces of the service that hold no lock and need no server.
+#include <doctest/doctest.h>
+
+#include <set>
+
+#include "event_ring.hpp"
+#include "job.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/presets.hpp"
+#include "otoc/codec/sweep.hpp"
+#include "otoc/solver.hpp"
+#include "retention.hpp"
+
+using namespace otoc;
+using namespace otoc::server;
+using nlohmann::json;
+
+namespace {
+ProblemSpec preset_spec(const char* name, int iterations) {
+  ProblemSpec spec = codec::parse_problem(find_preset(name)->spec);
+  spec.solver.iterations = iterations;
+  return spec;
+}
+}  // namespace
+
+TEST_CASE("model: every job status has one name that parses back, and nothing else parses") {
+  std::set<std::string> names;
+  for (JobStatus s : kJobStatuses) {
+    CAPTURE(name(s));
+    CHECK(parse_job_status(name(s)) == s);
+    CHECK(job_status_names().find(name(s)) != std::string::npos);
+    names.insert(name(s));
+  }
+  CHECK(names == std::set<std::string>{"queued", "running", "succeeded", "failed", "cancelled"});
+  CHECK_FALSE(parse_job_status("requeue"));
+  CHECK_FALSE(parse_job_status("Succeeded"));
+  CHECK_FALSE(parse_job_status(""));
+  CHECK(is_finished(JobStatus::cancelled));
+  CHECK_FALSE(is_finished(JobStatus::running));
+}
+
+TEST_CASE("model: a job summary is the core's summary plus the job's, and reads back from JSON") {
+  for (const char* preset : {"fig2a", "fig4a"}) {
+    CAPTURE(preset);
+    const ProblemSpec spec = preset_spec(preset, 3);
+    const SolveResult r = solve(spec);
+    const JobSummary s = JobSummary::of(spec, r);
+    CHECK(s.solve.J == r.J);
+    CHECK(s.solve.iterations_done == 3);
+    CHECK(s.iterations == 3);
+    CHECK(s.coordinates == r.coordinates);
+    CHECK(s.last_iterate().k == 3);
+    CHECK_FALSE(s.last_iterate().step);
+
+    const json j = to_json(s);
+    // The core's fields under the codec's names, then the job's own.
+    json core = codec::to_json(s.solve);
+    for (const auto& [key, value] : core.items()) CHECK(j.at(key) == value);
+    CHECK(j["iterations"] == 3);
+    CHECK(j["coordinates"] == name(r.coordinates));
+    CHECK_FALSE(j.contains("breakdown"));
+    CHECK(summary_from_json(j) == s);
+    // A summary travels as text: through a dump and a parse, still equal.
+    CHECK(summary_from_json(json::parse(j.dump())) == s);
+  }
+
+  JobSummary broke = JobSummary::of(preset_spec("fig4a", 2), solve(preset_spec("fig4a", 2)));
+  broke.solve.solver_status = SolveStatus::breakdown;
+  broke.breakdown = "the costate overflows in plain coordinates at iteration 2";
+  CHECK(to_json(broke)["breakdown"] == broke.breakdown);
+  CHECK(summary_from_json(to_json(broke)) == broke);
+
+  json missing = to_json(broke);
+  missing.erase("regime");
+  CHECK_THROWS_WITH(summary_from_json(missing), doctest::Contains("\"regime\""));
+  json wrong = to_json(broke);
+  wrong["solver_status"] = "exploded";
+  CHECK_THROWS_WITH(summary_from_json(wrong), doctest::Contains("\"solver_status\""));
+  wrong = to_json(broke);
+  wrong["iterations"] = 2.5;
+  CHECK_THROWS_WITH(summary_from_json(wrong), doctest::Contains("\"iterations\""));
+  CHECK_THROWS(summary_from_json(json::array()));
+}
+
+TEST_CASE("model: a job error names its type and reads back from JSON") {
+  JobError invalid{JobErrorType::invalid_spec, "2 field(s) are invalid", {{"/horizon", "too big"}}};
+  json j = to_json(invalid);
+  CHECK(j["type"] == "invalid-spec");
+  CHECK(j["errors"][0]["pointer"] == "/horizon");
+  CHECK(error_from_json(j) == invalid);
+
+  JobError broke{JobErrorType::breakdown, "the costate overflows", {}};
+  CHECK(to_json(broke) == json{{"type", "breakdown"}, {"detail", "the costate overflows"}});
+  CHECK(error_from_json(to_json(broke)) == broke);
+  CHECK_THROWS_WITH(error_from_json({{"type", "oops"}, {"detail", ""}}),
+                    doctest::Contains("\"type\""));
+  CHECK_THROWS_WITH(error_from_json({{"type", "breakdown"}}), doctest::Contains("\"detail\""));
+}
+
+TEST_CASE("event ring: numbers only grow and a stream that fell behind is told so") {
+  EventRing ring;
+  std::vector<StreamEvent> out;
+  CHECK(ring.since(0, out));
+  CHECK(out.empty());
+  for (int i = 1; i <= 600; ++i)
+    CHECK(ring.push(EventKind::iteration, {{"k", i}}) == std::uint64_t(i));
+  CHECK(ring.last_seq() == 600);
+
+  CHECK(ring.since(600, out));
+  CHECK(out.empty());
+  CHECK(ring.since(599, out));
+  REQUIRE(out.size() == 1);
+  CHECK(out[0].seq == 600);
+  CHECK(out[0].data["k"] == 600);
+
+  out.clear();
+  const std::uint64_t oldest = 600 - EventRing::kCapacity + 1;  // 89
+  CHECK(ring.since(oldest - 1, out));
+  REQUIRE(out.size() == EventRing::kCapacity);
+  for (std::size_t i = 0; i < out.size(); ++i) CHECK(out[i].seq == oldest + i);
+
+  out.clear();
+  CHECK_FALSE(ring.since(oldest - 2, out));  // event `oldest - 1` is gone
+  CHECK(out.empty());
+  CHECK_FALSE(ring.since(0, out));
+  CHECK(std::string(name(EventKind::restart)) == "restart");
+}
+
+TEST_CASE("retention: the newest max_count finished jobs stay, and none older than max_age") {
+  const std::int64_t now = 1'000'000;
+  // Newest first; e finished long ago, d just now (finish order is not creation order).
+  const std::vector<FinishedJob> jobs = {
+      {"e", now - 1000}, {"d", now - 100}, {"c", now - 20'000}, {"b", now - 30'000}, {"a", now}};
+  using Ids = std::vector<std::string>;
+  CHECK(jobs_to_prune(jobs, {}, now).empty());
+  CHECK(jobs_to_prune(jobs, {2, 0}, now) == Ids{"c", "b", "a"});
+  CHECK(jobs_to_prune(jobs, {5, 0}, now).empty());
+  CHECK(jobs_to_prune(jobs, {0, 10}, now) == Ids{"c", "b"});
+  // Both: old ones go, and the count is of those that stay.
+  CHECK(jobs_to_prune(jobs, {3, 10}, now) == Ids{"c", "b"});
+  CHECK(jobs_to_prune(jobs, {1, 10}, now) == Ids{"d", "c", "b", "a"});
+  CHECK(jobs_to_prune({}, {1, 1}, now).empty());
+}

@@ -1,0 +1,281 @@
+// The job store: its contract, checked through the Store interface for each
+// implementation (SQLite today), and the SQLite schema's migrations: a data
+// directory of the first release opens with every job intact, and one
+// written by a newer server is refused.
+#include <doctest/doctest.h>
+
+#include <sqlite3.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/presets.hpp"
+#include "otoc/solver.hpp"
+#include "sqlite_schema.hpp"
+#include "store.hpp"
+#include "support.hpp"
+
+using namespace otoc;
+using namespace otoc::server;
+using test::json;
+using test::TempDir;
+
+namespace {
+
+// Every implementation of Store, by name; each test runs against all.
+using StoreFactory = std::function<std::unique_ptr<Store>(const std::filesystem::path&)>;
+std::vector<std::pair<std::string, StoreFactory>> stores() {
+  return {{"sqlite", [](const std::filesystem::path& dir) { return open_sqlite_store(dir); }}};
+}
+
+// A raw connection for what the tests must see below the interface.
+struct Db {
+  sqlite3* db = nullptr;
+  explicit Db(const std::filesystem::path& file) {
+    REQUIRE(sqlite3_open(file.c_str(), &db) == SQLITE_OK);
+  }
+  ~Db() { sqlite3_close(db); }
+  void exec(const std::string& sql) {
+    char* msg = nullptr;
+    const int rc = sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &msg);
+    std::string text = msg ? msg : "";
+    sqlite3_free(msg);
+    REQUIRE_MESSAGE(rc == SQLITE_OK, text);
+  }
+  // Each row of a query as text columns (NULL as "").
+  std::vector<std::vector<std::string>> rows(const std::string& sql) {
+    std::vector<std::vector<std::string>> out;
+    sqlite3_stmt* st = nullptr;
+    REQUIRE(sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr) == SQLITE_OK);
+    while (sqlite3_step(st) == SQLITE_ROW) {
+      std::vector<std::string> row;
+      for (int i = 0; i < sqlite3_column_count(st); ++i) {
+        auto* p = sqlite3_column_text(st, i);
+        row.emplace_back(p ? reinterpret_cast<const char*>(p) : "");
+      }
+      out.push_back(std::move(row));
+    }
+    sqlite3_finalize(st);
+    return out;
+  }
+};
+
+std::string read_text(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  REQUIRE_MESSAGE(in, "cannot read " << file);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+// dir/otoc.db as the first release left it (tests/server/data/store_v1.sql).
+void make_v1_data_dir(const std::filesystem::path& dir) {
+  std::filesystem::create_directories(dir);
+  Db(dir / "otoc.db")
+      .exec(read_text(std::filesystem::path(OTOC_SERVER_TEST_DATA) / "store_v1.sql"));
+}
+
+JobRecord new_record(const std::string& id, const std::string& key = "") {
+  JobRecord r;
+  r.id = id;
+  r.problem = ProblemKind::propaganda;
+  r.request = R"({"preset":"fig4a"})";
+  r.spec = codec::to_json(codec::parse_problem(find_preset("fig4a")->spec)).dump();
+  r.idempotency_key = key;
+  r.created_ms = 1'700'000'000'000;
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE("store: records go in and come back as they were, through every implementation") {
+  for (const auto& [name, open] : stores()) {
+    CAPTURE(name);
+    TempDir dir;
+    ProblemSpec spec = codec::parse_problem(find_preset("fig4a")->spec);
+    spec.solver.iterations = 2;
+    const SolveResult solved = solve(spec);
+    const std::string result = codec::to_json(solved).dump();
+    {
+      auto store = open(dir.path);
+      CHECK(store->healthy());
+      store->insert(new_record("01A", "key-a"));
+      store->insert(new_record("01B"));
+      store->insert(new_record("01C"));
+      CHECK_THROWS_AS(store->insert(new_record("01D", "key-a")), StoreError);  // key taken
+
+      store->mark_running("01A", 1'700'000'000'500);
+      JobRecord a = new_record("01A", "key-a");
+      a.status = JobStatus::succeeded;
+      a.started_ms = 1'700'000'000'500;
+      a.finished_ms = 1'700'000'001'000;
+      a.summary = JobSummary::of(spec, solved);
+      a.restarts = 1;
+      store->finish(a, result);
+
+      store->mark_running("01B", 1'700'000'000'600);
+      JobRecord b = new_record("01B");
+      b.status = JobStatus::failed;
+      b.finished_ms = 1'700'000'002'000;
+      b.error = JobError{JobErrorType::invalid_spec, "bad", {{"/horizon", "must be > 0"}}};
+      store->finish(b, "");
+
+      store->mark_running("01C", 1'700'000'000'700);
+      store->requeue("01C");
+    }
+    auto store = open(dir.path);  // reopened: everything was durable
+    auto rows = store->load_all();
+    REQUIRE(rows.size() == 3);
+    CHECK(rows[0].id == "01A");
+    CHECK(rows[0].status == JobStatus::succeeded);
+    CHECK(rows[0].problem == ProblemKind::propaganda);
+    CHECK(rows[0].idempotency_key == "key-a");
+    CHECK(rows[0].attempts == 1);
+    CHECK(rows[0].restarts == 1);
+    CHECK(rows[0].started_ms == 1'700'000'000'500);
+    CHECK(rows[0].finished_ms == 1'700'000'001'000);
+    REQUIRE(rows[0].summary);
+    CHECK(*rows[0].summary == JobSummary::of(spec, solved));
+    CHECK_FALSE(rows[0].error);
+    CHECK(store->result("01A") == result);
+
+    CHECK(rows[1].status == JobStatus::failed);
+    REQUIRE(rows[1].error);
+    CHECK(rows[1].error->errors.at(0).pointer == "/horizon");
+    CHECK_FALSE(rows[1].summary);
+    CHECK_FALSE(store->result("01B"));
+
+    CHECK(rows[2].status == JobStatus::queued);
+    CHECK(rows[2].started_ms == 0);
+    CHECK(rows[2].attempts == 1);
+    CHECK(rows[2].spec == new_record("01C").spec);
+
+    store->remove({"01A", "01C"});
+    rows = store->load_all();
+    REQUIRE(rows.size() == 1);
+    CHECK(rows[0].id == "01B");
+    CHECK_FALSE(store->result("01A"));
+  }
+}
+
+TEST_CASE("store: a data directory of the first release opens with every job intact") {
+  TempDir dir;
+  const auto data = dir.path / "data";
+  make_v1_data_dir(data);
+  // What the first release stored, read below the interface before any migration.
+  const auto before = Db(data / "otoc.db")
+                          .rows(
+                              "SELECT id, status, problem, request, spec, idempotency_key,"
+                              " created_ms, started_ms, finished_ms, attempts, result,"
+                              " summary, json_extract(error, '$.detail')"
+                              " FROM jobs ORDER BY id");
+  REQUIRE(before.size() == 8);
+  std::set<std::string> statuses;
+  for (const auto& row : before) statuses.insert(row[1]);
+  REQUIRE(statuses ==
+          std::set<std::string>{"queued", "running", "succeeded", "failed", "cancelled"});
+  CHECK(Db(data / "otoc.db").rows("PRAGMA user_version")[0][0] == "0");
+
+  {
+    auto store = open_sqlite_store(data);
+    auto rows = store->load_all();
+    REQUIRE(rows.size() == before.size());
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      const auto& was = before[i];
+      const JobRecord& r = rows[i];
+      CAPTURE(r.id);
+      CHECK(r.id == was[0]);
+      CHECK(name(r.status) == was[1]);
+      CHECK(name(r.problem) == was[2]);
+      CHECK(r.request == was[3]);
+      CHECK(r.spec == was[4]);
+      CHECK(r.idempotency_key == was[5]);
+      CHECK(std::to_string(r.created_ms) == was[6]);
+      CHECK((r.started_ms ? std::to_string(r.started_ms) : "") == was[7]);
+      CHECK((r.finished_ms ? std::to_string(r.finished_ms) : "") == was[8]);
+      CHECK(std::to_string(r.attempts) == was[9]);
+      CHECK(r.restarts == 0);
+      // The result document is kept byte for byte.
+      CHECK(store->result(r.id).value_or("") == was[10]);
+      // Each summary rebuilt from its result: the same J, and the core's numbers.
+      CHECK(r.summary.has_value() == !was[11].empty());
+      if (r.summary) {
+        const json result = json::parse(was[10]);
+        CHECK(r.summary->solve.J == result["J"].get<double>());
+        CHECK(r.summary->solve.J == json::parse(was[11])["J"].get<double>());
+        CHECK(r.summary->solve.iterations_done == result["iterations_done"]);
+        CHECK(name(r.summary->solve.solver_status) == result["status"]);
+        CHECK(r.summary->solve.x_T == result["trajectory"]["x"].back().get<double>());
+        CHECK(r.summary->solve.regime != "");
+        CHECK(r.summary->coordinates == Coordinates::plain);
+        CHECK(r.summary->iterations == json::parse(r.spec)["solver"]["iterations"].get<int>());
+      }
+      // The breakdown, once a "solver-error", is a breakdown now.
+      CHECK(r.error.has_value() == !was[12].empty());
+      if (r.error) {
+        CHECK(r.error->type == JobErrorType::breakdown);
+        CHECK("numerical breakdown: " + r.error->detail == was[12]);
+      }
+    }
+  }
+  CHECK(Db(data / "otoc.db").rows("PRAGMA user_version")[0][0] ==
+        std::to_string(sqlite::schema_version()));
+
+  // The server on it: finished jobs answer, unfinished ones run again.
+  test::TestServer s(dir.path, [](auto& c) { c.workers = 1; });
+  json list = test::body_of(s.http().Get("/api/v1/jobs?limit=100"));
+  REQUIRE(list["jobs"].size() == before.size());
+  for (const auto& row : before) {
+    CAPTURE(row[0]);
+    if (row[1] == "succeeded" || row[1] == "cancelled" || row[1] == "failed") {
+      json job = test::body_of(s.http().Get(("/api/v1/jobs/" + row[0]).c_str()));
+      CHECK(job["status"] == row[1]);
+      auto r = s.http().Get(("/api/v1/jobs/" + row[0] + "/result").c_str());
+      REQUIRE(r);
+      CHECK(r->status == (row[10].empty() ? 404 : 200));
+      if (!row[10].empty()) CHECK(r->body == row[10]);
+    }
+    if (row[1] == "running") {
+      // Interrupted by the first release's kill -9: started again, then cancelled.
+      json job =
+          test::wait_job(s.http(), row[0], [](const json& j) { return j["status"] == "running"; });
+      CHECK(job["attempts"] == std::stoi(row[9]) + 1);
+      CHECK(s.http().Delete(("/api/v1/jobs/" + row[0]).c_str())->status == 202);
+      CHECK(test::wait_job(s.http(), row[0], test::is_finished)["status"] == "cancelled");
+    }
+  }
+  for (const auto& row : before)
+    if (row[1] == "queued")
+      CHECK(test::wait_job(s.http(), row[0], test::is_finished)["status"] == "succeeded");
+}
+
+TEST_CASE("store: a database of a newer schema is refused, untouched, with a clear message") {
+  TempDir dir;
+  const int newer = sqlite::schema_version() + 1;
+  Db(dir.path / "otoc.db").exec("PRAGMA user_version = " + std::to_string(newer));
+  const std::string expected = "has schema version " + std::to_string(newer) +
+                               ", newer than this otoc-server knows (" +
+                               std::to_string(sqlite::schema_version()) + ")";
+  CHECK_THROWS_WITH_AS(open_sqlite_store(dir.path), doctest::Contains(expected.c_str()),
+                       StoreError);
+  // The server itself refuses to start on it, with the same words.
+  otoc::server::Config config = test::test_config(dir.path / "root");
+  config.data_dir = dir.path.string();
+  CHECK_THROWS_WITH(otoc::server::App{config}, doctest::Contains(expected.c_str()));
+  Db db(dir.path / "otoc.db");
+  CHECK(db.rows("PRAGMA user_version")[0][0] == std::to_string(newer));
+  CHECK(db.rows("SELECT name FROM sqlite_master").empty());
+}
+
+TEST_CASE("store: migrations are numbered 1, 2, ... and a new database starts at the newest") {
+  int expected = 1;
+  for (const auto& m : sqlite::migrations()) CHECK(m.version == expected++);
+  TempDir dir;
+  open_sqlite_store(dir.path);
+  CHECK(Db(dir.path / "otoc.db").rows("PRAGMA user_version")[0][0] ==
+        std::to_string(sqlite::schema_version()));
+  open_sqlite_store(dir.path);  // and opening it again changes nothing
+  CHECK(Db(dir.path / "otoc.db").rows("PRAGMA user_version")[0][0] ==
+        std::to_string(sqlite::schema_version()));
+}

@@ -2,6 +2,7 @@
 // idempotency, the full queue, listing, and a graceful restart.
 #include <doctest/doctest.h>
 
+#include <atomic>
 #include <sstream>
 
 #include "otoc/codec/codec.hpp"
@@ -153,6 +154,91 @@ TEST_CASE(
   CHECK(late[1].name == "done");
 
   CHECK(s.http().Get("/api/v1/jobs/01ARZ3NDEKTSV4RRFFQ69G5FAV/events")->status == 404);
+}
+
+TEST_CASE("jobs: a restart in logit resets progress for streams and pollers alike") {
+  // The reproduction: in coordinates auto the plain attempt comes
+  // within 1e-13 of a corner at k = 9 and the solve restarts in logit.
+  const json spec = {{"problem", "incentive"},
+                     {"game", {{"A0", {6, 4, 3, 3}}}},
+                     {"initial", {{"x", 0.5}, {"n", 0.3}}},
+                     {"horizon", 200},
+                     {"solver", {{"iterations", 10}}}};
+  TempDir dir;
+  std::string id;
+  {
+    TestServer s(dir.path, [](auto& c) { c.workers = 1; });
+    // Hold the only worker so the stream is open before the first iterate.
+    auto blocker = submit(s.http(), long_spec());
+    wait_job(s.http(), blocker, [](const json& j) { return j["status"] == "running"; });
+    id = submit(s.http(), spec);
+
+    std::vector<SseEvent> events;
+    std::thread reader([&] { events = read_events(s, id); });
+    // A poller meanwhile: (restarts, k) never goes back, because a restart
+    // clears the iterate before the new attempt's k = 0 arrives.
+    std::vector<std::pair<int, int>> polled;
+    std::atomic<bool> polling{true};
+    std::thread poller([&] {
+      httplib::Client c("127.0.0.1", s.port());
+      while (polling) {
+        auto r = c.Get(("/api/v1/jobs/" + id).c_str());
+        if (!r || r->status != 200) continue;
+        const json p = json::parse(r->body)["progress"];
+        polled.emplace_back(p["restarts"].get<int>(),
+                            p["iterate"].is_null() ? -1 : p["iterate"]["k"].get<int>());
+      }
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    CHECK(s.http().Delete(("/api/v1/jobs/" + blocker).c_str())->status == 202);
+    reader.join();
+    polling = false;
+    poller.join();
+
+    // The stream: k = 0.. of the plain attempt, one restart, then exactly
+    // k = 0..10 in logit; SSE ids keep increasing throughout.
+    std::vector<int> before, after;
+    int restarts = 0;
+    std::uint64_t last_id = 0;
+    for (const auto& e : events) {
+      if (!e.id.empty()) {
+        CHECK(std::stoull(e.id) >= last_id);
+        if (e.name != "status" && e.name != "done") CHECK(std::stoull(e.id) > last_id);
+        last_id = std::stoull(e.id);
+      }
+      if (e.name == "restart") {
+        ++restarts;
+        CHECK(e.data["coordinates"] == "logit");
+        CHECK(e.data["reason"].get<std::string>().find("corner") != std::string::npos);
+      }
+      if (e.name == "iteration") (restarts ? after : before).push_back(e.data["k"].get<int>());
+    }
+    CHECK(restarts == 1);
+    REQUIRE(before.size() >= 2);
+    for (std::size_t k = 0; k < before.size(); ++k) CHECK(before[k] == int(k));
+    CHECK(after == std::vector<int>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10});
+    REQUIRE(events.back().name == "done");
+    const json end = events.back().data;
+    CHECK(end["status"] == "succeeded");
+    CHECK(end["progress"]["iterations"] == 10);
+    CHECK(end["progress"]["restarts"] == 1);
+    CHECK(end["progress"]["iterate"]["k"] == 10);
+    CHECK(end["summary"]["coordinates"] == "logit");
+    CHECK(end["summary"]["iterations_done"] == 10);
+
+    REQUIRE(!polled.empty());
+    for (std::size_t i = 1; i < polled.size(); ++i)
+      CHECK_MESSAGE(polled[i - 1] <= polled[i],
+                    "(restarts, k) went from ("
+                        << polled[i - 1].first << ", " << polled[i - 1].second << ") to ("
+                        << polled[i].first << ", " << polled[i].second << ")");
+    CHECK(body_of(s.http().Get(("/api/v1/jobs/" + id).c_str()))["progress"] == end["progress"]);
+  }
+  // After a server restart the finished job shows the same progress.
+  TestServer s(dir.path, {});
+  const json again = body_of(s.http().Get(("/api/v1/jobs/" + id).c_str()));
+  CHECK(again["progress"]["restarts"] == 1);
+  CHECK(again["progress"]["iterate"]["k"] == 10);
 }
 
 TEST_CASE(

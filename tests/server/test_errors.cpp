@@ -41,7 +41,9 @@ TEST_CASE("errors: malformed JSON, size, content type, route, id, method") {
     httplib::Client raw("127.0.0.1", s.port());
     auto chunked = raw.Post("/api/v1/jobs", {{"Transfer-Encoding", "chunked"}},
                             "1\r\n{\r\n0\r\n\r\n", "application/json");
-    if (chunked) check_problem(chunked, 411);
+    REQUIRE_MESSAGE(chunked,
+                    "no answer to a chunked POST: " << httplib::to_string(chunked.error()));
+    check_problem(chunked, 411);
   }
   check_problem(c.Post("/api/v1/simulate", "{}", "application/x-www-form-urlencoded"), 415);
   check_problem(c.Get("/api/v1/nothing-here"), 404);

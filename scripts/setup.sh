@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# Installs what otoc needs on Debian 12, and nothing that is already there.
-#   scripts/setup.sh          build and run dependencies
-#   scripts/setup.sh --test   also what the test suites need (browser, npm packages)
+# Installs what otoc needs on Debian 12, and nothing that is already there, from
+# Debian's packages (and the npm packages pinned in package-lock.json files).
+# Works on a bare Debian 12 (debootstrap --variant=minbase, as root, or with sudo).
+#   scripts/setup.sh          build and run dependencies (make among them)
+#   scripts/setup.sh --test   also what the test suites need (browser, clang-format,
+#                             git for the format check, npm packages)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -9,7 +12,7 @@ packages=(build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev
           libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev
           curl ca-certificates)
 if [[ "${1:-}" == "--test" ]]; then
-  packages+=(chromium clang-format)
+  packages+=(chromium clang-format git)
 fi
 # Node.js may come from elsewhere than Debian (with its own npm, which
 # Debian's npm package conflicts with): ask for the commands, not packages.
@@ -23,9 +26,22 @@ done
 if ((${#missing[@]})); then
   echo "setup: installing ${missing[*]}"
   sudo_cmd=()
-  [[ $(id -u) -eq 0 ]] || sudo_cmd=(sudo)
+  if [[ $(id -u) -ne 0 ]]; then
+    command -v sudo >/dev/null || { echo "setup: run as root, or install sudo: apt-get needs root" >&2; exit 1; }
+    sudo_cmd=(sudo)
+  fi
   "${sudo_cmd[@]}" apt-get update -qq
   DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# playwright-core (tests/e2e/package.json) is pinned to a version that runs on
+# Debian 12's Node.js 18; a Node.js from elsewhere must be at least that.
+if [[ "${1:-}" == "--test" ]]; then
+  node_major=$(node -p 'process.versions.node.split(".")[0]')
+  if ((node_major < 18)); then
+    echo "setup: Node.js $(node --version) at $(command -v node) is too old: the e2e test needs 18 or later" >&2
+    exit 1
+  fi
 fi
 
 # Browser-side packages are pinned in static/package.json and its lock file.

@@ -1,6 +1,7 @@
-# The two commands of the README.
+# The two commands of the README (./make.sh runs them where make is not installed yet).
 #   make run    installs, builds and runs the main job
 #   make test   installs, builds and passes every test
+# CMAKE_FLAGS may come from the environment too (.ci/run sets -DOTOC_WERROR=ON so).
 BUILD ?= build
 JOBS  ?= $(shell nproc)
 CMAKE_FLAGS ?=
@@ -13,9 +14,10 @@ setup:
 setup-test:
 	scripts/setup.sh --test
 
+# The two executables only: the test suites are built by `make test`.
 build: setup
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
-	cmake --build $(BUILD) -j $(JOBS)
+	cmake --build $(BUILD) -j $(JOBS) --target otoc otoc-server
 
 # The service with its embedded SQLite store in ./data and the dashboard at /.
 run: build

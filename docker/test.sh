@@ -2,6 +2,9 @@
 # Container test (issue 5): builds the image, runs it with a named volume, submits the
 # fig4a preset through the published loopback port, checks J, restarts the container and
 # checks the job is still there, then removes everything it made.
+# Before that (issue 8) it runs the README's two commands, as printed in its "Two commands"
+# block, on a clean clone of HEAD in a container made from the bare base image: the run
+# command until the server answers /api/v1/health, then Ctrl-C; the test command to the end.
 #
 # Works on a fresh Debian 12 machine as root with no Docker and no image registry:
 #   - installs Debian's docker.io (and debootstrap, curl) when missing;
@@ -17,6 +20,8 @@
 #                          the images in it, so a second run reuses the base and the cache
 #   OTOC_DOCKER_RUN_TESTS  1 (default) runs the unit tests in the image's build stage
 #   OTOC_DOCKER_TIMEOUT    seconds allowed for the image build (default 1500)
+#   OTOC_DOCKER_BARE       1 (default) runs the README's commands in the bare container
+#   OTOC_DOCKER_BARE_TIMEOUT  seconds allowed for each of them there (default 1200)
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
@@ -24,6 +29,8 @@ BASE_IMAGE=${BASE_IMAGE:-debian:bookworm-slim}
 IMAGE=${OTOC_IMAGE:-otoc:test}
 RUN_TESTS=${OTOC_DOCKER_RUN_TESTS:-1}
 BUILD_TIMEOUT=${OTOC_DOCKER_TIMEOUT:-1500}
+BARE=${OTOC_DOCKER_BARE:-1}
+BARE_TIMEOUT=${OTOC_DOCKER_BARE_TIMEOUT:-1200}
 EXPECTED_J=8.629
 NAME=otoc-test-$$
 VOLUME=otoc-test-data-$$
@@ -140,6 +147,7 @@ apt_install() {
 need=()
 command -v curl >/dev/null || need+=(curl)
 command -v python3 >/dev/null || need+=(python3)
+((BARE)) && ! command -v git >/dev/null && need+=(git)
 if ((${#need[@]})); then apt_install "${need[@]}" || die "install ${need[*]}"; fi
 
 # --------------------------------------------------------------------- docker daemon
@@ -190,12 +198,24 @@ else
 fi
 
 # ------------------------------------------------------------------------ base image
+# The Debian mirror and suites as apt on this machine sees them: "SITE SUITE COMPONENT" lines.
+debian_targets() {
+  apt-get indextargets --no-release-info --format '$(SITE) $(RELEASE) $(COMPONENT)' \
+    'Created-By: Packages' 2>/dev/null | awk '$2 ~ /^bookworm(-updates|-security)?$/' | sort -u
+}
+# The apt settings that reach them (proxy, validity checks), one file name a line.
+apt_settings() {
+  local f
+  for f in /etc/apt/apt.conf /etc/apt/apt.conf.d/*; do
+    [[ -f "$f" ]] && grep -qE 'Proxy|Check-Valid-Until|Check-Date' "$f" && echo "$f"
+  done
+  return 0
+}
+
 build_base_image() {
   command -v debootstrap >/dev/null || apt_install debootstrap || return 1
-  # The Debian mirror and suites as apt on this machine sees them.
   local targets mirror
-  targets=$(apt-get indextargets --no-release-info --format '$(SITE) $(RELEASE) $(COMPONENT)' \
-              'Created-By: Packages' 2>/dev/null | awk '$2 ~ /^bookworm(-updates|-security)?$/' | sort -u)
+  targets=$(debian_targets)
   mirror=$(awk '$2 == "bookworm" {print $1; exit}' <<<"$targets")
   [[ -n "$mirror" ]] || { log "no bookworm entry in this machine's apt sources"; return 1; }
   local proxy=
@@ -209,10 +229,7 @@ build_base_image() {
   # (proxy, validity checks), as on this machine.
   awk '{print "deb", $1, $2, $3}' <<<"$targets" >"$rootfs/etc/apt/sources.list"
   local f
-  for f in /etc/apt/apt.conf /etc/apt/apt.conf.d/*; do
-    [[ -f "$f" ]] || continue
-    grep -qE 'Proxy|Check-Valid-Until|Check-Date' "$f" && cp "$f" "$rootfs/etc/apt/apt.conf.d/90host-$(basename "$f")"
-  done
+  for f in $(apt_settings); do cp "$f" "$rootfs/etc/apt/apt.conf.d/90host-$(basename "$f")"; done
   # Trimmed like Debian's official slim image.
   cat >"$rootfs/etc/dpkg/dpkg.cfg.d/docker" <<'EOF'
 path-exclude /usr/share/doc/*
@@ -224,6 +241,9 @@ path-exclude /usr/share/lintian/*
 path-exclude /usr/share/linda/*
 path-exclude /usr/share/locale/*
 EOF
+  # As in the official image: no fsync per unpacked file (a container's file system is
+  # thrown away on a crash anyway); apt installs of many small packages go much faster.
+  echo 'force-unsafe-io' >"$rootfs/etc/dpkg/dpkg.cfg.d/docker-apt-speedup"
   cat >"$rootfs/etc/apt/apt.conf.d/docker-clean" <<'EOF'
 DPkg::Post-Invoke { "rm -f /var/cache/apt/archives/*.deb /var/cache/apt/archives/partial/*.deb /var/cache/apt/*.bin || true"; };
 APT::Update::Post-Invoke { "rm -f /var/cache/apt/archives/*.deb /var/cache/apt/archives/partial/*.deb /var/cache/apt/*.bin || true"; };
@@ -252,6 +272,147 @@ else
   t=$SECONDS
   build_base_image || die "build the base image $BASE_IMAGE with debootstrap"
   pass "base image $BASE_IMAGE built with debootstrap and imported ($((SECONDS - t)) s, $("${DOCKER[@]}" image inspect -f '{{.Size}}' "$BASE_IMAGE" | awk '{printf "%.0f MB", $1/1e6}'))"
+fi
+
+# ------------------------------------------------- the README's two commands, bare
+# The README's "Two commands", exactly as printed, on a clean clone of HEAD in a container
+# made from the bare base image (a debootstrap minbase has no make, compiler, curl, CA
+# certificates, git or Node.js), as root. The container gets what the image build gets:
+# this machine's Debian sources and the apt settings that reach them, its extra CA
+# certificates, its proxy variables, and the host network (the build's way out; the
+# machine's network reaches only the package registries). The server listens on a free
+# port (OTOC_PORT: the run command stays as printed; 8080 may be taken on this machine).
+readme_commands() {  # readme_commands README: the lines of the first block under "## Two commands"
+  awk '/^## / {s = ($0 == "## Two commands")} s && /^```/ {if (b) exit; b = 1; next} s && b' "$1" \
+    | sed 's/[[:space:]]#.*$//; s/[[:space:]]*$//' | grep -v '^$'
+}
+stamped() {  # stamped LOG T0: copies stdin to LOG, each line after the seconds since T0
+  local line
+  while IFS= read -r line; do printf '%4d %s\n' "$((SECONDS - $2))" "$line"; done >"$1"
+}
+phases() {  # phases LOG END: how long make spent installing, building and after that
+  awk -v end="$2" '
+    !c && $2 == "cmake" && $3 == "-S" {c = $1}
+    !r && c && (($2 == "exec") || ($2 == "cd" && / ctest /)) {r = $1}
+    END {if (c && r) printf "setup %d s, cmake %d s, then %d s", c, r - c, end - r; else printf "no make recipe lines seen"}' "$1"
+}
+http_code() {  # http_code URL: the status, 000 when nothing answers
+  local code
+  code=$(curl -s -o /dev/null -w '%{http_code}' --max-time 5 "$1" 2>/dev/null)
+  echo "${code:-000}"
+}
+
+bare_readme_commands() {
+  local head clone=$WORK/clone t0=$SECONDS
+  head=$(git rev-parse HEAD) || { fail "git rev-parse HEAD: not a git checkout"; return 1; }
+  [[ -z $(git status --porcelain --untracked-files=no) ]] \
+    || log "uncommitted changes here are not in the clean clone of HEAD"
+  git clone -q --no-local --no-checkout . "$clone" && git -C "$clone" checkout -q --detach "$head" \
+    || { fail "clone HEAD ($head) into $clone"; return 1; }
+  local cmds
+  mapfile -t cmds < <(readme_commands "$clone/README.md")
+  if ((${#cmds[@]} != 2)); then
+    fail "README.md: its Two commands block has ${#cmds[@]} command lines, not 2: ${cmds[*]}"
+    return 1
+  fi
+  local run_cmd=${cmds[0]} test_cmd=${cmds[1]}
+  check ".ci/run runs the README's test command as printed ($test_cmd)" grep -qxF -- "$test_cmd" "$clone/.ci/run"
+
+  local opts=(--network host --shm-size 1g -e CI=true -w /root/otoc -v "$clone:/root/otoc")
+  debian_targets | awk '{print "deb", $1, $2, $3}' >"$WORK/bare-sources.list"
+  [[ -s "$WORK/bare-sources.list" ]] || { fail "no bookworm entry in this machine's apt sources"; return 1; }
+  mkdir -p "$WORK/bare-sources.list.d"
+  opts+=(-v "$WORK/bare-sources.list:/etc/apt/sources.list:ro"
+         -v "$WORK/bare-sources.list.d:/etc/apt/sources.list.d:ro")
+  local f v
+  for f in $(apt_settings); do opts+=(-v "$f:/etc/apt/apt.conf.d/90host-$(basename "$f"):ro"); done
+  # ca-certificates, once setup installs it, adds them to /etc/ssl/certs like on this machine.
+  [[ -d /usr/local/share/ca-certificates ]] \
+    && opts+=(-v /usr/local/share/ca-certificates:/usr/local/share/ca-certificates:ro)
+  for v in http_proxy https_proxy no_proxy HTTP_PROXY HTTPS_PROXY NO_PROXY NODE_EXTRA_CA_CERTS; do
+    [[ -n "${!v:-}" ]] && opts+=(-e "$v=${!v}")
+  done
+  local port
+  port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])') \
+    || { fail "find a free port"; return 1; }
+  opts+=(-e "OTOC_PORT=$port")
+
+  local name=otoc-bare-$$
+  "${DOCKER[@]}" run -d --name "$name" "${opts[@]}" "$BASE_IMAGE" sleep infinity >/dev/null \
+    || { fail "start a container from $BASE_IMAGE"; return 1; }
+  CONTAINERS+=("$name")
+  if "${DOCKER[@]}" exec "$name" sh -c 'command -v make || command -v cc || command -v node' >/dev/null; then
+    fail "the container from $BASE_IMAGE is not bare: it has make, cc or node"
+    return 1
+  fi
+
+  # The run command, in its own session so that a Ctrl-C (SIGINT to its process group)
+  # reaches make and the server as it would from a terminal.
+  local t=$SECONDS code=000 run_s rc
+  log "bare container: '$run_cmd' until http://127.0.0.1:$port/api/v1/health answers (log $WORK/bare-run.log)"
+  "${DOCKER[@]}" exec "$name" setsid -w bash -c 'echo $$ >/tmp/readme-run.pid; exec bash -c "$1"' _ "$run_cmd" \
+    > >(stamped "$WORK/bare-run.log" "$t") 2>&1 &
+  BG=$!
+  while ((SECONDS - t < BARE_TIMEOUT)); do
+    code=$(http_code "http://127.0.0.1:$port/api/v1/health")
+    [[ $code == 200 ]] && break
+    kill -0 "$BG" 2>/dev/null || break
+    sleep 2
+  done
+  run_s=$((SECONDS - t))
+  if [[ $code == 200 ]]; then
+    pass "bare Debian 12: '$run_cmd' serves /api/v1/health after $run_s s ($(phases "$WORK/bare-run.log" "$run_s"))"
+    check "bare Debian 12: '$run_cmd' serves the dashboard at /" \
+      test "$(http_code "http://127.0.0.1:$port/")" = 200
+  elif kill -0 "$BG" 2>/dev/null; then
+    fail "bare Debian 12: '$run_cmd': no answer from /api/v1/health within $BARE_TIMEOUT s"
+  else
+    fail "bare Debian 12: '$run_cmd' ended after $run_s s without serving /api/v1/health"
+  fi
+  if kill -0 "$BG" 2>/dev/null; then
+    "${DOCKER[@]}" exec "$name" bash -c 'kill -INT -- "-$(</tmp/readme-run.pid)"' \
+      || log "could not send SIGINT to the process group of '$run_cmd'"
+    local stopped= until=$((SECONDS + 30))
+    while ((SECONDS < until)); do
+      if ! kill -0 "$BG" 2>/dev/null && [[ $(http_code "http://127.0.0.1:$port/api/v1/health") == 000 ]]; then
+        stopped=1; break
+      fi
+      sleep 0.5
+    done
+    check "bare Debian 12: Ctrl-C stops '$run_cmd' and its server within 30 s" test -n "$stopped"
+    kill -TERM "$BG" 2>/dev/null
+  fi
+  wait "$BG" 2>/dev/null; BG=
+  [[ $code == 200 ]] || { tail -30 "$WORK/bare-run.log"; return 1; }
+
+  # The test command, to the end; CI=true in the container, so a missing browser fails.
+  t=$SECONDS
+  log "bare container: '$test_cmd' (log $WORK/bare-test.log)"
+  local stamp stamp_pid
+  exec {stamp}> >(stamped "$WORK/bare-test.log" "$t")
+  stamp_pid=$!
+  bg_wait "/dev/fd/$stamp" timeout "$BARE_TIMEOUT" "${DOCKER[@]}" exec "$name" bash -c "$test_cmd"
+  rc=$?
+  exec {stamp}>&-
+  wait "$stamp_pid" 2>/dev/null
+  local test_s=$((SECONDS - t)) summary node
+  summary=$(grep -oE '[0-9]+% tests passed, [0-9]+ tests failed out of [0-9]+' "$WORK/bare-test.log" | tail -1)
+  node=$("${DOCKER[@]}" exec "$name" node --version 2>/dev/null)
+  if ((rc == 0)) && [[ $summary == "100% tests passed, 0 tests failed out of "* ]]; then
+    pass "bare Debian 12: '$test_cmd' passes in $test_s s: ${summary#100% }, Node.js ${node:-?} ($(phases "$WORK/bare-test.log" "$test_s"))"
+  else
+    grep -E 'Failed|\*\*\*|Not Run|Error' "$WORK/bare-test.log" | tail -20
+    tail -30 "$WORK/bare-test.log"
+    fail "bare Debian 12: '$test_cmd' (exit $rc$( ((rc == 124)) && echo ": timed out after $BARE_TIMEOUT s") in $test_s s; ${summary:-no CTest summary})"
+  fi
+  "${DOCKER[@]}" rm -f "$name" >/dev/null 2>&1
+  log "README commands in the bare container: run $run_s s to /api/v1/health, test $test_s s; stage $((SECONDS - t0)) s"
+}
+
+if ((BARE)); then
+  bare_readme_commands
+else
+  log "OTOC_DOCKER_BARE=0: the README's commands are not run in a bare container"
 fi
 
 # ----------------------------------------------------------------------- compose file

@@ -44,6 +44,8 @@ DOCKERD_PID=
 OWN_DATA_ROOT=
 MADE_DOCKER0=
 IMPORTED_BASE=
+BARE_CONTAINER=
+BARE_RM_PID=
 BUILT_IMAGE=
 CONTAINERS=()
 
@@ -90,6 +92,8 @@ cleanup() {
       done
     fi
     for c in "${CONTAINERS[@]}"; do "${DOCKER[@]}" rm -f "$c" >/dev/null 2>&1; done
+    [[ -n "$BARE_RM_PID" ]] && wait "$BARE_RM_PID"
+    [[ -n "$BARE_CONTAINER" ]] && "${DOCKER[@]}" rm -f "$BARE_CONTAINER" >/dev/null 2>&1
     "${DOCKER[@]}" volume rm -f "$VOLUME" >/dev/null 2>&1
     # A private daemon's temporary data root goes as a whole below; a daemon that was
     # already there, or a kept data root, loses only the images this run made.
@@ -296,6 +300,11 @@ phases() {  # phases LOG END: how long make spent installing, building and after
     !r && c && (($2 == "exec") || ($2 == "cd" && / ctest /)) {r = $1}
     END {if (c && r) printf "setup %d s, cmake %d s, then %d s", c, r - c, end - r; else printf "no make recipe lines seen"}' "$1"
 }
+cpu_seconds() {  # cpu_seconds CONTAINER: the CPU time its processes used so far (cgroup v2 or v1)
+  "${DOCKER[@]}" exec "$1" sh -c 'if [ -r /sys/fs/cgroup/cpu.stat ]; then
+      awk "/^usage_usec/ {print int(\$2 / 1e6)}" /sys/fs/cgroup/cpu.stat
+    else awk "{print int(\$1 / 1e9)}" /sys/fs/cgroup/cpuacct/cpuacct.usage; fi' 2>/dev/null || echo 0
+}
 http_code() {  # http_code URL: the status, 000 when nothing answers
   local code
   code=$(curl -s -o /dev/null -w '%{http_code}' --max-time 5 "$1" 2>/dev/null)
@@ -340,7 +349,7 @@ bare_readme_commands() {
   local name=otoc-bare-$$
   "${DOCKER[@]}" run -d --name "$name" "${opts[@]}" "$BASE_IMAGE" sleep infinity >/dev/null \
     || { fail "start a container from $BASE_IMAGE"; return 1; }
-  CONTAINERS+=("$name")
+  BARE_CONTAINER=$name
   if "${DOCKER[@]}" exec "$name" sh -c 'command -v make || command -v cc || command -v node' >/dev/null; then
     fail "the container from $BASE_IMAGE is not bare: it has make, cc or node"
     return 1
@@ -360,8 +369,10 @@ bare_readme_commands() {
     sleep 2
   done
   run_s=$((SECONDS - t))
+  local cpu
+  cpu=$(cpu_seconds "$name")
   if [[ $code == 200 ]]; then
-    pass "bare Debian 12: '$run_cmd' serves /api/v1/health after $run_s s ($(phases "$WORK/bare-run.log" "$run_s"))"
+    pass "bare Debian 12: '$run_cmd' serves /api/v1/health after $run_s s, CPU $cpu s ($(phases "$WORK/bare-run.log" "$run_s"))"
     check "bare Debian 12: '$run_cmd' serves the dashboard at /" \
       test "$(http_code "http://127.0.0.1:$port/")" = 200
   elif kill -0 "$BG" 2>/dev/null; then
@@ -396,16 +407,20 @@ bare_readme_commands() {
   exec {stamp}>&-
   wait "$stamp_pid" 2>/dev/null
   local test_s=$((SECONDS - t)) summary node
+  cpu=$(($(cpu_seconds "$name") - cpu))
   summary=$(grep -oE '[0-9]+% tests passed, [0-9]+ tests failed out of [0-9]+' "$WORK/bare-test.log" | tail -1)
   node=$("${DOCKER[@]}" exec "$name" node --version 2>/dev/null)
   if ((rc == 0)) && [[ $summary == "100% tests passed, 0 tests failed out of "* ]]; then
-    pass "bare Debian 12: '$test_cmd' passes in $test_s s: ${summary#100% }, Node.js ${node:-?} ($(phases "$WORK/bare-test.log" "$test_s"))"
+    pass "bare Debian 12: '$test_cmd' passes in $test_s s, CPU $cpu s: ${summary#100% }, Node.js ${node:-?} ($(phases "$WORK/bare-test.log" "$test_s"))"
   else
     grep -E 'Failed|\*\*\*|Not Run|Error' "$WORK/bare-test.log" | tail -20
     tail -30 "$WORK/bare-test.log"
     fail "bare Debian 12: '$test_cmd' (exit $rc$( ((rc == 124)) && echo ": timed out after $BARE_TIMEOUT s") in $test_s s; ${summary:-no CTest summary})"
   fi
-  "${DOCKER[@]}" rm -f "$name" >/dev/null 2>&1
+  # Removing its packages and build takes a while: done while the image builds.
+  "${DOCKER[@]}" rm -f "$name" >/dev/null 2>&1 &
+  BARE_RM_PID=$!
+  BARE_CONTAINER=
   log "README commands in the bare container: run $run_s s to /api/v1/health, test $test_s s; stage $((SECONDS - t0)) s"
 }
 

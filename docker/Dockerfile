@@ -9,7 +9,8 @@
 #               with debootstrap).
 #   RUN_TESTS   1 (default) builds and runs the unit tests in the build stage; 0 skips them.
 #   UNITY_BUILD ON (default) or OFF: CMake unity build, for speed.
-#   CTEST_EXCLUDE  regex of CTest names left out in the build stage (browser tests).
+#   CTEST_EXCLUDE  regex of CTest names left out in the build stage (browser tests, and the
+#               format check: the build context has no .git, scripts/ or formatters).
 #
 # The dashboard's npm package (uPlot) is taken from static/node_modules when the build
 # context has it (scripts/setup.sh installs it there); otherwise the build stage runs
@@ -45,7 +46,7 @@ RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DCMAKE_UNITY_BUILD="$UNITY_B
            && cmake --build build -j"$(nproc)" --target otoc otoc-server; }; }
 
 ARG RUN_TESTS=1
-ARG CTEST_EXCLUDE=e2e|browser|chromium
+ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$
 RUN if [ "$RUN_TESTS" = 1 ]; then \
       { cmake --build build -j"$(nproc)" \
         || { echo "build: unity build failed, building file by file"; \

@@ -7,27 +7,35 @@
 // in either coordinates; only the discretisation error differs.
 #pragma once
 
+#include <complex>
+
 #include "problems.hpp"
 
 namespace otoc::detail {
 
 // x, 1-x, n, 1-n of a logit state, each to full relative precision, from one
 // exponential per coordinate (they dominate the cost of a logit pass).
-struct LogitPoint {
-  double x, cx, n, cn;
+// Templated on the scalar like f and L; the branch is taken on the real part,
+// so a complex step follows the same branch as the double it perturbs, and
+// exp(z >= 0 ? -z : z) is bit for bit the double's exp(-|z|).
+template <class S>
+struct LogitPointT {
+  S x, cx, n, cn;
   template <class State>
-  explicit LogitPoint(const State& z) {
+  explicit LogitPointT(const State& z) {
     split(z[0], x, cx);
     split(z[1], n, cn);
   }
-  static void split(double z, double& p, double& q) {
-    const double e = std::exp(-std::abs(z)), r = 1 / (1 + e);
-    p = z >= 0 ? r : e * r;
-    q = z >= 0 ? e * r : r;
+  static void split(S z, S& p, S& q) {
+    const bool nonnegative = std::real(z) >= 0;
+    const S e = std::exp(nonnegative ? -z : z), r = 1.0 / (1.0 + e);
+    p = nonnegative ? r : e * r;
+    q = nonnegative ? e * r : r;
   }
-  double sx() const { return x * cx; }  // dx/dxi
-  double sn() const { return n * cn; }  // dn/deta
+  S sx() const { return x * cx; }  // dx/dxi
+  S sn() const { return n * cn; }  // dn/deta
 };
+using LogitPoint = LogitPointT<double>;
 
 template <class State>
 struct LogitCoordinates {
@@ -57,10 +65,11 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>>, Incentive
 
   using IncentiveParameters::IncentiveParameters;
 
-  State f(const State& z, double u) const {
-    const LogitPoint p(z);
-    const double G = terms.g(p.x, p.cx, p.n) + gain.w(p.x, p.cx, p.n, p.cn) * u;
-    return {G * inv_eps, -1 + (1 + theta) * p.x};
+  template <class S>
+  Vec<S, 2> f(const Vec<S, 2>& z, S u) const {
+    const LogitPointT<S> p(z);
+    const S G = terms.g(p.x, p.cx, p.n) + gain.w(p.x, p.cx, p.n, p.cn) * u;
+    return {G * inv_eps, -1.0 + (1 + theta) * p.x};
   }
   Jacobian dfdy(const State& z, double u) const {
     const LogitPoint p(z);
@@ -75,8 +84,9 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>>, Incentive
     const LogitPoint p(z);
     return {gain.w(p.x, p.cx, p.n, p.cn) * inv_eps, 0};
   }
-  double L(const State& z, double u) const {
-    const double n = LogitPoint(z).n;
+  template <class S>
+  S L(const Vec<S, 2>& z, S u) const {
+    const S n = LogitPointT<S>(z).n;
     return C1 * n * n - C2 * u * u;
   }
   State dLdy(const State& z, double) const {
@@ -101,9 +111,10 @@ struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>>, Opinion
 
   using OpinionParameters::OpinionParameters;
 
-  void fill_xn(const LogitPoint& p, double o, State& out) const {
+  template <class S>
+  void fill_xn(const LogitPointT<S>& p, S o, Vec<S, 3>& out) const {
     out[0] = terms.g(p.x, p.cx, o) * inv_eps;
-    out[1] = -1 + (1 + theta) * p.x;
+    out[1] = -1.0 + (1 + theta) * p.x;
   }
   void fill_xn(const LogitPoint& p, double o, Jacobian& J) const {
     J.setZero();
@@ -111,8 +122,9 @@ struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>>, Opinion
     J(0, 2) = terms.g_m(p.x, p.cx) * inv_eps;
     J(1, 0) = (1 + theta) * p.sx();
   }
-  double L(const State& z, double u) const {
-    const double n = LogitPoint(z).n;
+  template <class S>
+  S L(const Vec<S, 3>& z, S u) const {
+    const S n = LogitPointT<S>(z).n;
     return 0.5 * (C1 * n * n - C2 * u * u);
   }
   State dLdy(const State& z, double) const {
@@ -126,12 +138,13 @@ struct PropagandaLogit : OpinionLogitBase {
   static constexpr ProblemKind kind = ProblemKind::propaganda;
   using OpinionLogitBase::OpinionLogitBase;
 
-  State f(const State& z, double u) const {
-    const LogitPoint p(z);
-    const double o = z[2];
-    State out;
+  template <class S>
+  Vec<S, 3> f(const Vec<S, 3>& z, S u) const {
+    const LogitPointT<S> p(z);
+    const S o = z[2];
+    Vec<S, 3> out;
     fill_xn(p, o, out);
-    out[2] = -gamma * (o - p.n) + o * (1 - o) * u;
+    out[2] = -gamma * (o - p.n) + o * (1.0 - o) * u;
     return out;
   }
   Jacobian dfdy(const State& z, double u) const {
@@ -152,10 +165,11 @@ struct AwarenessLogit : OpinionLogitBase {
   static constexpr ProblemKind kind = ProblemKind::awareness;
   using OpinionLogitBase::OpinionLogitBase;
 
-  State f(const State& z, double u) const {
-    const LogitPoint p(z);
-    const double o = z[2];
-    State out;
+  template <class S>
+  Vec<S, 3> f(const Vec<S, 3>& z, S u) const {
+    const LogitPointT<S> p(z);
+    const S o = z[2];
+    Vec<S, 3> out;
     fill_xn(p, o, out);
     out[2] = -(gamma + u) * (o - p.n);
     return out;

@@ -15,11 +15,22 @@ struct GameTerms {
   explicit GameTerms(const Game& g)
       : a0(g.A0.R - g.A0.T), b0(g.A0.S - g.A0.P), a1(g.A1.R - g.A1.T), b1(g.A1.S - g.A1.P) {}
 
-  double a(double m) const { return m * a1 + (1 - m) * a0; }
-  double b(double m) const { return m * b1 + (1 - m) * b0; }
+  // Templated on the scalar (double, or std::complex<double> for the tests'
+  // complex-step check); the double instantiation is the code the solver runs.
+  template <class S>
+  S a(S m) const {
+    return m * a1 + (1.0 - m) * a0;
+  }
+  template <class S>
+  S b(S m) const {
+    return m * b1 + (1.0 - m) * b0;
+  }
   // Fitness of C minus fitness of D; `one_minus_x` is passed so that callers
   // that know 1-x more accurately than by subtraction (logit coordinates) can say so.
-  double g(double x, double one_minus_x, double m) const { return a(m) * x + b(m) * one_minus_x; }
+  template <class S>
+  S g(S x, S one_minus_x, S m) const {
+    return a(m) * x + b(m) * one_minus_x;
+  }
   double g_x(double m) const { return a(m) - b(m); }
   double g_m(double x, double one_minus_x) const { return (a1 - a0) * x + (b1 - b0) * one_minus_x; }
 };
@@ -43,12 +54,16 @@ struct ControlGain {
 
   // `cx` = 1 - x and `cn` = 1 - n, passed by callers that know them better
   // than subtraction does (logit coordinates).
-  double w(double x, double cx, double n, double cn) const {
+  template <class S>
+  S w(S x, S cx, S n, S cn) const {
     return sign * (uses_n ? n : cn) * (uses_x ? x : cx);
   }
   double w_x(double n, double cn) const { return sign * (uses_n ? n : cn) * (uses_x ? 1.0 : -1.0); }
   double w_n(double x, double cx) const { return sign * (uses_n ? 1.0 : -1.0) * (uses_x ? x : cx); }
-  double w(double x, double n) const { return w(x, 1 - x, n, 1 - n); }
+  template <class S>
+  S w(S x, S n) const {
+    return w(x, 1.0 - x, n, 1.0 - n);
+  }
   double w_x(double n) const { return w_x(n, 1 - n); }
   double w_n(double x) const { return w_n(x, 1 - x); }
 };

@@ -14,6 +14,12 @@
 
 namespace otoc::detail {
 
+// f and L are templates on the scalar S so that the tests can differentiate
+// the forward pass by complex step (S = std::complex<double>); the solver
+// runs the S = double instantiation, which is the plain double code.
+template <class S, int n>
+using Vec = Eigen::Matrix<S, n, 1>;
+
 // The coordinates a problem integrates in. Plain problems integrate y itself;
 // the logit ones (logit_problems.hpp) integrate (logit x, logit n[, o]).
 template <class State>
@@ -90,10 +96,11 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
 
   using IncentiveParameters::IncentiveParameters;
 
-  State f(const State& y, double u) const {
-    const double x = y[0], n = y[1];
-    const double G = terms.g(x, 1 - x, n) + gain.w(x, n) * u;
-    return {x * (1 - x) * G * inv_eps, n * (1 - n) * (-1 + (1 + theta) * x)};
+  template <class S>
+  Vec<S, 2> f(const Vec<S, 2>& y, S u) const {
+    const S x = y[0], n = y[1];
+    const S G = terms.g(x, 1.0 - x, n) + gain.w(x, n) * u;
+    return {x * (1.0 - x) * G * inv_eps, n * (1.0 - n) * (-1.0 + (1 + theta) * x)};
   }
   Jacobian dfdy(const State& y, double u) const {
     const double x = y[0], n = y[1];
@@ -109,7 +116,10 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
     const double x = y[0], n = y[1];
     return {x * (1 - x) * gain.w(x, n) * inv_eps, 0};
   }
-  double L(const State& y, double u) const { return C1 * y[1] * y[1] - C2 * u * u; }
+  template <class S>
+  S L(const Vec<S, 2>& y, S u) const {
+    return C1 * y[1] * y[1] - C2 * u * u;
+  }
   State dLdy(const State& y, double) const { return {0, 2 * C1 * y[1]}; }
   double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
 
@@ -132,10 +142,11 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
   using OpinionParameters::OpinionParameters;
 
   // The (x, n) rows, identical in both problems.
-  void fill_xn(const State& y, State& out) const {
-    const double x = y[0], n = y[1], o = y[2];
-    out[0] = x * (1 - x) * terms.g(x, 1 - x, o) * inv_eps;
-    out[1] = n * (1 - n) * (-1 + (1 + theta) * x);
+  template <class S>
+  void fill_xn(const Vec<S, 3>& y, Vec<S, 3>& out) const {
+    const S x = y[0], n = y[1], o = y[2];
+    out[0] = x * (1.0 - x) * terms.g(x, 1.0 - x, o) * inv_eps;
+    out[1] = n * (1.0 - n) * (-1.0 + (1 + theta) * x);
   }
   void fill_xn(const State& y, Jacobian& J) const {
     const double x = y[0], n = y[1], o = y[2];
@@ -145,7 +156,10 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
     J(1, 0) = n * (1 - n) * (1 + theta);
     J(1, 1) = (1 - 2 * n) * (-1 + (1 + theta) * x);
   }
-  double L(const State& y, double u) const { return 0.5 * (C1 * y[1] * y[1] - C2 * u * u); }
+  template <class S>
+  S L(const Vec<S, 3>& y, S u) const {
+    return 0.5 * (C1 * y[1] * y[1] - C2 * u * u);
+  }
   State dLdy(const State& y, double) const { return {0, C1 * y[1], 0}; }
   double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
 };
@@ -155,11 +169,12 @@ struct PropagandaProblem : OpinionBase {
   static constexpr ProblemKind kind = ProblemKind::propaganda;
   using OpinionBase::OpinionBase;
 
-  State f(const State& y, double u) const {
-    State out;
+  template <class S>
+  Vec<S, 3> f(const Vec<S, 3>& y, S u) const {
+    Vec<S, 3> out;
     fill_xn(y, out);
-    const double n = y[1], o = y[2];
-    out[2] = -gamma * (o - n) + o * (1 - o) * u;
+    const S n = y[1], o = y[2];
+    out[2] = -gamma * (o - n) + o * (1.0 - o) * u;
     return out;
   }
   Jacobian dfdy(const State& y, double u) const {
@@ -180,8 +195,9 @@ struct AwarenessProblem : OpinionBase {
   static constexpr ProblemKind kind = ProblemKind::awareness;
   using OpinionBase::OpinionBase;
 
-  State f(const State& y, double u) const {
-    State out;
+  template <class S>
+  Vec<S, 3> f(const Vec<S, 3>& y, S u) const {
+    Vec<S, 3> out;
     fill_xn(y, out);
     out[2] = -(gamma + u) * (y[2] - y[1]);
     return out;

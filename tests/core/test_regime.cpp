@@ -58,7 +58,7 @@ TEST_CASE("fixed points are zeros of the vector field, interior one where SPEC p
     const detail::IncentiveProblem p(s);
     bool interior = false;
     for (const auto& fp : r.fixed_points) {
-      CHECK(p.f({fp.x, fp.n}, 0.0).norm() < 1e-12);
+      CHECK(p.f(detail::IncentiveProblem::State{fp.x, fp.n}, 0.0).norm() < 1e-12);
       if (fp.x > 0 && fp.x < 1 && fp.n > 0 && fp.n < 1) {
         interior = true;
         CHECK(fp.x == doctest::Approx(1 / 1.5));

@@ -20,7 +20,9 @@ add_library(otoc_server
   src/job_workers.cpp
   src/metrics.cpp
   src/router.cpp
+  src/sweeps.cpp
   src/controllers.cpp
+  src/sweep_controllers.cpp
   src/openapi.cpp
   src/app.cpp)
 add_library(otoc::server ALIAS otoc_server)

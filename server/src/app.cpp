@@ -112,6 +112,7 @@ struct App::Impl {
   Metrics metrics;
   std::unique_ptr<Store> store;
   JobService jobs;
+  SweepService sweeps;
   Api api;
   Router router;
   httplib::Server http;
@@ -124,9 +125,12 @@ struct App::Impl {
         store(open_sqlite_store(config.data_dir)),
         jobs(*store, metrics,
              {config.workers, config.queue_size, {config.retention_count, config.retention_age}}),
-        api(jobs, *store, metrics, config) {
+        sweeps(*store, metrics, jobs),
+        api(jobs, sweeps, *store, metrics, config) {
     api.register_routes(router);
     configure_http();
+    sweeps.start();
+    jobs.set_point_source(&sweeps);
     jobs.start();
   }
 

@@ -23,6 +23,8 @@ std::string lower(std::string s) {
   return s;
 }
 
+}  // namespace
+
 // application/json or application/<anything>+json, parameters allowed.
 void require_json(const httplib::Request& req) {
   auto type = lower(req.get_header_value("Content-Type"));
@@ -46,7 +48,7 @@ json parse_body(const httplib::Request& req) {
   return json::parse(req.body, guard);  // json::parse_error -> 400 in the app's handler
 }
 
-void send_json(httplib::Response& res, const json& body, int status = 200) {
+void send_json(httplib::Response& res, const json& body, int status) {
   res.status = status;
   res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
 }
@@ -58,6 +60,8 @@ std::vector<std::string> split_list(const std::string& s) {
     if (!item.empty()) out.push_back(item);
   return out;
 }
+
+namespace {
 
 // Removes a dotted path ("trajectory.lambda") from a result document.
 void erase_path(json& doc, const std::string& path) {
@@ -85,8 +89,9 @@ std::string sse_frame(const StreamEvent& ev) {
 
 }  // namespace
 
-Api::Api(JobService& jobs, Store& store, Metrics& metrics, const Config& config)
-    : jobs_(jobs), store_(store), metrics_(metrics), config_(config) {}
+Api::Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics,
+         const Config& config)
+    : jobs_(jobs), sweeps_(sweeps), store_(store), metrics_(metrics), config_(config) {}
 
 void Api::register_routes(Router& r) {
   auto bind = [this](void (Api::*fn)(RequestContext&)) {
@@ -99,6 +104,14 @@ void Api::register_routes(Router& r) {
   r.add("GET", "/jobs/{id}/result", bind(&Api::get_result));
   r.add("GET", "/jobs/{id}/spec", bind(&Api::get_spec));
   r.add("GET", "/jobs/{id}/events", bind(&Api::job_events));
+  r.add("POST", "/sweeps", bind(&Api::submit_sweep));
+  r.add("GET", "/sweeps", bind(&Api::list_sweeps));
+  r.add("GET", "/sweeps/{id}", bind(&Api::get_sweep));
+  r.add("DELETE", "/sweeps/{id}", bind(&Api::delete_sweep));
+  r.add("GET", "/sweeps/{id}/points", bind(&Api::sweep_points));
+  r.add("GET", "/sweeps/{id}/points/{index}", bind(&Api::sweep_point));
+  r.add("GET", "/sweeps/{id}/points/{index}/result", bind(&Api::sweep_point_result));
+  r.add("GET", "/sweeps/{id}/events", bind(&Api::sweep_events));
   r.add("POST", "/simulate", bind(&Api::simulate));
   r.add("POST", "/regime", bind(&Api::regime));
   r.add("GET", "/presets", bind(&Api::list_presets));
@@ -290,7 +303,8 @@ void Api::health(RequestContext& c) {
 }
 
 void Api::metrics(RequestContext& c) {
-  c.res.set_content(metrics_.render(jobs_.queue_depth(), jobs_.running(), jobs_.workers()),
+  c.res.set_content(metrics_.render(jobs_.queue_depth(), jobs_.running(), jobs_.workers(),
+                                    sweeps_.counts_by_status()),
                     "text/plain; version=0.0.4; charset=utf-8");
 }
 

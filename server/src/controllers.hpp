@@ -9,6 +9,7 @@
 #include "otoc/server/config.hpp"
 #include "router.hpp"
 #include "store.hpp"
+#include "sweeps.hpp"
 
 namespace otoc::server {
 
@@ -18,7 +19,8 @@ inline constexpr int kMaxJsonDepth = 64;
 
 class Api {
  public:
-  Api(JobService& jobs, Store& store, Metrics& metrics, const Config& config);
+  Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics,
+      const Config& config);
   void register_routes(Router& router);
 
  private:
@@ -29,6 +31,15 @@ class Api {
   void get_spec(RequestContext&);
   void job_events(RequestContext&);
   void delete_job(RequestContext&);
+  // sweep_controllers.cpp
+  void submit_sweep(RequestContext&);
+  void list_sweeps(RequestContext&);
+  void get_sweep(RequestContext&);
+  void delete_sweep(RequestContext&);
+  void sweep_points(RequestContext&);
+  void sweep_point(RequestContext&);
+  void sweep_point_result(RequestContext&);
+  void sweep_events(RequestContext&);
   void simulate(RequestContext&);
   void regime(RequestContext&);
   void list_presets(RequestContext&);
@@ -39,11 +50,18 @@ class Api {
   void openapi(RequestContext&);
 
   JobService& jobs_;
+  SweepService& sweeps_;
   Store& store_;
   Metrics& metrics_;
   const Config& config_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
 };
+
+// Request and response helpers the controllers share (controllers.cpp).
+void require_json(const httplib::Request&);
+nlohmann::json parse_body(const httplib::Request&);  // depth-limited
+void send_json(httplib::Response&, const nlohmann::json& body, int status = 200);
+std::vector<std::string> split_list(const std::string&);  // "a,b" -> {a, b}
 
 // The OpenAPI 3.1 description of the routes above (openapi.cpp).
 const std::string& openapi_document();

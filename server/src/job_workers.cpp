@@ -26,7 +26,14 @@ void lower_thread_priority() {
 
 void JobService::worker_loop() {
   lower_thread_priority();
-  while (JobPtr job = take_next()) {
+  for (;;) {
+    bool point = false;
+    JobPtr job = take_next(point);
+    if (point) {
+      points_->run_point();
+      continue;
+    }
+    if (!job) return;
     spdlog::info("job {} running (attempt {})", job->record.id, job->record.attempts);
     try {
       store_.mark_running(job->record.id, job->record.started_ms);
@@ -37,13 +44,24 @@ void JobService::worker_loop() {
   }
 }
 
-JobService::JobPtr JobService::take_next() {
+void JobService::wake_workers() {
+  { std::lock_guard lock(mu_); }  // a worker between its check and its wait is waiting now
+  cv_work_.notify_all();
+}
+
+JobService::JobPtr JobService::take_next(bool& point) {
   JobPtr job;
   {
     std::unique_lock lock(mu_);
     while (!job) {
-      cv_work_.wait(lock, [&] { return stop_workers_ || !queue_.empty(); });
+      cv_work_.wait(lock, [&] {
+        return stop_workers_ || !queue_.empty() || (points_ && points_->has_point());
+      });
       if (stop_workers_) return nullptr;  // what is still queued stays queued in the store
+      if (queue_.empty()) {  // jobs first: a point only when no job waits
+        point = true;
+        return nullptr;
+      }
       auto it = jobs_.find(queue_.front());
       queue_.pop_front();
       if (it != jobs_.end() && it->second->record.status == JobStatus::queued) job = it->second;

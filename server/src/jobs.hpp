@@ -28,6 +28,7 @@
 #include "event_ring.hpp"
 #include "job.hpp"
 #include "metrics.hpp"
+#include "point_source.hpp"
 #include "otoc/spec.hpp"
 #include "retention.hpp"
 #include "run_solve.hpp"
@@ -84,6 +85,11 @@ class JobService {
   // to finish, then interrupt them and leave them queued for the next start.
   void shutdown(std::chrono::milliseconds grace);
 
+  // Sweep points for idle workers; set before start(). wake_workers() tells
+  // them the source has a point now.
+  void set_point_source(PointSource* source) { points_ = source; }
+  void wake_workers();
+
   std::size_t queue_depth() const;
   std::size_t running() const;
   int workers() const { return options_.workers; }
@@ -96,7 +102,9 @@ class JobService {
 
   // job_workers.cpp
   void worker_loop();
-  JobPtr take_next();  // blocks; null when the workers stop
+  // Blocks; null when the workers stop. `point` is set instead of returning
+  // a job when no job is queued and the point source has work.
+  JobPtr take_next(bool& point);
   void execute(const JobPtr&);
   void record_end(const JobPtr&, JobEnd, double seconds);
   void put_back(const JobPtr&, double seconds);
@@ -105,6 +113,7 @@ class JobService {
 
   Store& store_;
   Metrics& metrics_;
+  PointSource* points_ = nullptr;
   JobServiceOptions options_;
 
   mutable std::mutex mu_;

@@ -23,7 +23,14 @@ void Metrics::finished(JobStatus outcome, double solve_seconds) {
   solve_us_sum_ += static_cast<std::uint64_t>(solve_seconds * 1e6);
 }
 
-std::string Metrics::render(std::size_t queue_depth, std::size_t running, int workers) const {
+void Metrics::point_finished(double solve_seconds) {
+  points_finished_.fetch_add(1, std::memory_order_relaxed);
+  point_us_sum_.fetch_add(static_cast<std::uint64_t>(solve_seconds * 1e6),
+                          std::memory_order_relaxed);
+}
+
+std::string Metrics::render(std::size_t queue_depth, std::size_t running, int workers,
+                            const std::map<JobStatus, std::size_t>& sweeps) const {
   std::ostringstream o;
   o << "# HELP otoc_queue_depth Jobs waiting for a worker.\n# TYPE otoc_queue_depth gauge\n"
     << "otoc_queue_depth " << queue_depth << "\n"
@@ -61,6 +68,22 @@ std::string Metrics::render(std::size_t queue_depth, std::size_t running, int wo
   const char* classes[] = {"1xx", "2xx", "3xx", "4xx", "5xx", "other"};
   for (size_t i = 0; i < http_.size(); ++i)
     o << "otoc_http_responses_total{code=\"" << classes[i] << "\"} " << http_[i].load() << "\n";
+  // Points per second is rate(otoc_sweep_points_finished_total[1m]).
+  o << "# HELP otoc_sweeps_submitted_total Sweeps accepted (202).\n"
+    << "# TYPE otoc_sweeps_submitted_total counter\n"
+    << "otoc_sweeps_submitted_total " << sweeps_submitted_.load() << "\n"
+    << "# HELP otoc_sweep_points_finished_total Sweep points solved.\n"
+    << "# TYPE otoc_sweep_points_finished_total counter\n"
+    << "otoc_sweep_points_finished_total " << points_finished_.load() << "\n"
+    << "# HELP otoc_sweep_point_seconds_total Wall time of solved sweep points.\n"
+    << "# TYPE otoc_sweep_point_seconds_total counter\n"
+    << "otoc_sweep_point_seconds_total " << double(point_us_sum_.load()) / 1e6 << "\n"
+    << "# HELP otoc_sweeps Sweeps held, by status.\n# TYPE otoc_sweeps gauge\n";
+  for (auto s : kJobStatuses) {
+    auto it = sweeps.find(s);
+    o << "otoc_sweeps{status=\"" << name(s) << "\"} " << (it == sweeps.end() ? 0 : it->second)
+      << "\n";
+  }
   return o.str();
 }
 

@@ -5,6 +5,7 @@
 #include <array>
 #include <atomic>
 #include <cstdint>
+#include <map>
 #include <string>
 
 #include "job.hpp"
@@ -18,8 +19,12 @@ class Metrics {
   void rejected_full() { rejected_full_.fetch_add(1, std::memory_order_relaxed); }
   // outcome: succeeded, failed or cancelled
   void finished(JobStatus outcome, double solve_seconds);
+  void sweep_submitted() { sweeps_submitted_.fetch_add(1, std::memory_order_relaxed); }
+  void point_finished(double solve_seconds);
 
-  std::string render(std::size_t queue_depth, std::size_t running, int workers) const;
+  // `sweeps`: how many sweeps the service holds in each status.
+  std::string render(std::size_t queue_depth, std::size_t running, int workers,
+                     const std::map<JobStatus, std::size_t>& sweeps = {}) const;
 
  private:
   static constexpr std::array<double, 11> kBuckets = {0.01, 0.05, 0.1, 0.25, 0.5, 1,
@@ -29,6 +34,7 @@ class Metrics {
   std::atomic<std::uint64_t> succeeded_{0}, failed_{0}, cancelled_{0};
   std::array<std::atomic<std::uint64_t>, kBuckets.size() + 1> hist_{};  // last = +Inf
   std::atomic<std::uint64_t> solve_us_sum_{0};
+  std::atomic<std::uint64_t> sweeps_submitted_{0}, points_finished_{0}, point_us_sum_{0};
 };
 
 }  // namespace otoc::server

@@ -53,6 +53,17 @@ class SqliteStore final : public Store {
   std::optional<std::string> result(const std::string& id) override;
   bool healthy() override;
 
+  std::vector<SweepRecord> load_sweeps() override;
+  std::vector<PointRecord> load_points(const std::string& sweep_id) override;
+  void insert_sweep(const SweepRecord&) override;
+  void update_sweep(const SweepRecord&) override;
+  void finish_point(const std::string& sweep_id, const PointRecord&,
+                    const std::string& result_json) override;
+  void remove_sweep(const std::string& id) override;
+  std::optional<std::string> point_result(const std::string& sweep_id,
+                                          std::size_t index) override;
+  std::int64_t point_bytes(const std::string& sweep_id) override;
+
  private:
   using Op = std::function<void(sqlite3*)>;
   void write(Op op);
@@ -283,6 +294,115 @@ bool SqliteStore::healthy() {
   } catch (const std::exception&) {
     return false;
   }
+}
+
+JobStatus status_column(const std::string& id, const std::string& s) {
+  return read_column(id, "status", s, [](const std::string& t) {
+    if (auto v = parse_job_status(t)) return *v;
+    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
+  });
+}
+
+std::vector<SweepRecord> SqliteStore::load_sweeps() {
+  std::lock_guard lock(read_mu_);
+  Stmt q(rdb_,
+         "SELECT id, status, request, document, idempotency_key, created_ms, started_ms,"
+         " finished_ms, points FROM sweeps ORDER BY id");
+  std::vector<SweepRecord> rows;
+  while (q.step()) {
+    SweepRecord r;
+    r.id = q.col_text(0);
+    r.status = status_column(r.id, q.col_text(1));
+    r.request = q.col_text(2);
+    r.document = q.col_text(3);
+    r.idempotency_key = q.col_text(4);
+    r.created_ms = q.col_int(5);
+    r.started_ms = q.col_int(6);
+    r.finished_ms = q.col_int(7);
+    r.points = static_cast<std::size_t>(q.col_int(8));
+    rows.push_back(std::move(r));
+  }
+  return rows;
+}
+
+std::vector<PointRecord> SqliteStore::load_points(const std::string& sweep_id) {
+  std::lock_guard lock(read_mu_);
+  Stmt q(rdb_, "SELECT idx, status, row FROM sweep_points WHERE sweep_id = ? ORDER BY idx");
+  q.text(sweep_id);
+  std::vector<PointRecord> rows;
+  while (q.step())
+    rows.push_back({static_cast<std::size_t>(q.col_int(0)), status_column(sweep_id, q.col_text(1)),
+                    q.col_text(2)});
+  return rows;
+}
+
+void SqliteStore::insert_sweep(const SweepRecord& r) {
+  write([&r](sqlite3* db) {
+    Stmt(db,
+         "INSERT INTO sweeps (id, status, request, document, idempotency_key, created_ms, points)"
+         " VALUES (?, ?, ?, ?, ?, ?, ?)")
+        .text(r.id)
+        .text(name(r.status))
+        .text(r.request)
+        .text(r.document)
+        .text(r.idempotency_key, true)
+        .integer(r.created_ms)
+        .integer(static_cast<std::int64_t>(r.points))
+        .step();
+  });
+}
+
+void SqliteStore::update_sweep(const SweepRecord& r) {
+  write([&r](sqlite3* db) {
+    Stmt(db, "UPDATE sweeps SET status = ?, started_ms = ?, finished_ms = ? WHERE id = ?")
+        .text(name(r.status))
+        .integer(r.started_ms, true)
+        .integer(r.finished_ms, true)
+        .text(r.id)
+        .step();
+  });
+}
+
+void SqliteStore::finish_point(const std::string& sweep_id, const PointRecord& p,
+                               const std::string& result_json) {
+  write([&](sqlite3* db) {
+    Stmt(db,
+         "INSERT OR REPLACE INTO sweep_points (sweep_id, idx, status, row, result)"
+         " VALUES (?, ?, ?, ?, ?)")
+        .text(sweep_id)
+        .integer(static_cast<std::int64_t>(p.index))
+        .text(name(p.status))
+        .text(p.row)
+        .text(result_json, true)
+        .step();
+  });
+}
+
+void SqliteStore::remove_sweep(const std::string& id) {
+  write([&](sqlite3* db) {
+    Stmt(db, "DELETE FROM sweep_points WHERE sweep_id = ?").text(id).step();
+    Stmt(db, "DELETE FROM sweeps WHERE id = ?").text(id).step();
+  });
+}
+
+std::optional<std::string> SqliteStore::point_result(const std::string& sweep_id,
+                                                     std::size_t index) {
+  std::lock_guard lock(read_mu_);
+  Stmt q(rdb_,
+         "SELECT result FROM sweep_points WHERE sweep_id = ? AND idx = ? AND result IS NOT NULL");
+  q.text(sweep_id).integer(static_cast<std::int64_t>(index));
+  if (!q.step()) return std::nullopt;
+  return q.col_text(0);
+}
+
+std::int64_t SqliteStore::point_bytes(const std::string& sweep_id) {
+  std::lock_guard lock(read_mu_);
+  Stmt q(rdb_,
+         "SELECT coalesce(sum(length(row) + coalesce(length(result), 0) + length(status) + 8"
+         " + length(sweep_id)), 0) FROM sweep_points WHERE sweep_id = ?");
+  q.text(sweep_id);
+  q.step();
+  return q.col_int(0);
 }
 
 }  // namespace

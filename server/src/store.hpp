@@ -15,6 +15,25 @@
 
 namespace otoc::server {
 
+// The durable part of a sweep: its document once, canonical (axes as values),
+// and nothing per point until the point has finished.
+struct SweepRecord {
+  std::string id;
+  JobStatus status = JobStatus::queued;  // a sweep's status has the job's five names
+  std::string request;                   // the submitted body, canonical (idempotency check)
+  std::string document;                  // codec::to_json(Sweep): what is expanded
+  std::string idempotency_key;           // empty = none
+  std::int64_t created_ms = 0, started_ms = 0, finished_ms = 0;  // 0 = not yet
+  std::size_t points = 0;
+};
+
+// A finished point: succeeded or failed, and its table row (codec::point_row).
+struct PointRecord {
+  std::size_t index = 0;
+  JobStatus status = JobStatus::succeeded;
+  std::string row;
+};
+
 // A store that cannot be opened, read or written; the message says why.
 class StoreError : public std::runtime_error {
   using std::runtime_error::runtime_error;
@@ -38,6 +57,21 @@ class Store {
   virtual void remove(const std::vector<std::string>& ids) = 0;
 
   virtual std::optional<std::string> result(const std::string& id) = 0;
+
+  // Sweeps. Every sweep, oldest first, and the finished points of one.
+  virtual std::vector<SweepRecord> load_sweeps() = 0;
+  virtual std::vector<PointRecord> load_points(const std::string& sweep_id) = 0;
+  virtual void insert_sweep(const SweepRecord&) = 0;
+  // Status and times of a sweep (its id, status, started_ms, finished_ms).
+  virtual void update_sweep(const SweepRecord&) = 0;
+  // A point has finished; result_json (keep = full) may be empty.
+  virtual void finish_point(const std::string& sweep_id, const PointRecord&,
+                            const std::string& result_json) = 0;
+  virtual void remove_sweep(const std::string& id) = 0;  // and its points
+  virtual std::optional<std::string> point_result(const std::string& sweep_id,
+                                                  std::size_t index) = 0;
+  // Bytes the points of a sweep take in the store (row and result texts).
+  virtual std::int64_t point_bytes(const std::string& sweep_id) = 0;
   virtual bool healthy() = 0;
 };
 

@@ -1,0 +1,19 @@
+// Work the job service's workers take when no job is queued: a sweep's
+// points. The workers prefer the jobs queue and take points one at a time,
+// so a job submitted while a sweep runs starts as soon as any worker
+// finishes the point it is solving: a sweep never starves interactive use.
+#pragma once
+
+namespace otoc::server {
+
+class PointSource {
+ public:
+  virtual ~PointSource() = default;
+  // Whether a point is waiting; cheap, and called under the job service's
+  // lock (so a source never calls into the job service under its own lock).
+  virtual bool has_point() = 0;
+  // Takes one point and solves it to its end, durably; false if there was none.
+  virtual bool run_point() = 0;
+};
+
+}  // namespace otoc::server

@@ -1,0 +1,153 @@
+// The sweep routes: POST/GET/DELETE /sweeps, the table of points, one point
+// and its result, and a progress stream.
+#include <algorithm>
+#include <thread>
+
+#include "api_paths.hpp"
+#include "controllers.hpp"
+#include "errors.hpp"
+#include "ids.hpp"
+#include "otoc/codec/sweep.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+
+namespace {
+
+void require_sweep_id(const std::string& id) {
+  if (!looks_like_job_id(id)) throw not_found("no sweep with id '" + id + "'");
+}
+
+std::size_t point_index(const std::string& text) {
+  if (text.empty() || text.size() > 9 || !std::all_of(text.begin(), text.end(), ::isdigit))
+    throw not_found("no point '" + text + "': a point is its index, 0, 1, ...");
+  return std::stoul(text);
+}
+
+bool wants_csv(const httplib::Request& req) {
+  const auto format = req.get_param_value("format");
+  if (format == "csv") return true;
+  if (!format.empty() && format != "json")
+    throw bad_request("format must be json or csv, not '" + format + "'");
+  return format.empty() && req.get_header_value("Accept").find("text/csv") != std::string::npos;
+}
+
+// Progress events at most this often: a big sweep finishes points far
+// faster than a client wants to redraw.
+constexpr auto kProgressInterval = std::chrono::milliseconds(250);
+
+}  // namespace
+
+void Api::submit_sweep(RequestContext& c) {
+  require_json(c.req);
+  json body = parse_body(c.req);
+  codec::Sweep sweep = codec::parse_sweep(body);  // InvalidSpec -> 422 with the axis pointers
+  auto key = c.req.get_header_value("Idempotency-Key");
+  if (key.size() > 255) throw bad_request("Idempotency-Key longer than 255 characters");
+  auto sub = sweeps_.submit(body, std::move(sweep), key);
+  c.res.set_header("Location", api_path("/sweeps/") + sub.id);
+  if (sub.replayed) c.res.set_header("Idempotent-Replayed", "true");
+  send_json(c.res, sub.status, 202);
+}
+
+void Api::list_sweeps(RequestContext& c) {
+  std::set<JobStatus> statuses;
+  for (const auto& s : split_list(c.req.get_param_value("status"))) {
+    auto status = parse_job_status(s);
+    if (!status) throw bad_request("status '" + s + "' is not one of " + job_status_names());
+    statuses.insert(*status);
+  }
+  std::size_t limit = 50;
+  if (c.req.has_param("limit")) {
+    const auto v = c.req.get_param_value("limit");
+    if (v.empty() || v.size() > 4 || !std::all_of(v.begin(), v.end(), ::isdigit) ||
+        std::stoul(v) < 1 || std::stoul(v) > 1000)
+      throw bad_request("limit must be an integer from 1 to 1000");
+    limit = std::stoul(v);
+  }
+  send_json(c.res, sweeps_.list(statuses, limit));
+}
+
+void Api::get_sweep(RequestContext& c) {
+  require_sweep_id(c.param(0));
+  json body = sweeps_.status(c.param(0));
+  if (!is_finished(*parse_job_status(body["status"].get<std::string>())))
+    c.res.set_header("Retry-After", "1");
+  send_json(c.res, body);
+}
+
+void Api::delete_sweep(RequestContext& c) {
+  require_sweep_id(c.param(0));
+  auto [what, body] = sweeps_.cancel_or_delete(c.param(0));
+  if (what == SweepRemoval::deleted)
+    c.res.status = 204;
+  else
+    send_json(c.res, body, 200);
+}
+
+void Api::sweep_points(RequestContext& c) {
+  require_sweep_id(c.param(0));
+  const auto columns = split_list(c.req.get_param_value("columns"));
+  if (wants_csv(c.req)) {
+    c.res.set_content(sweeps_.table_csv(c.param(0), columns), "text/csv; charset=utf-8");
+    return;
+  }
+  c.res.set_content(sweeps_.table_json(c.param(0), columns)
+                        .dump(-1, ' ', false, json::error_handler_t::replace),
+                    "application/json");
+}
+
+void Api::sweep_point(RequestContext& c) {
+  require_sweep_id(c.param(0));
+  send_json(c.res, sweeps_.point(c.param(0), point_index(c.param(1))));
+}
+
+void Api::sweep_point_result(RequestContext& c) {
+  require_sweep_id(c.param(0));
+  c.res.set_content(sweeps_.point_result(c.param(0), point_index(c.param(1))),
+                    "application/json");
+}
+
+void Api::sweep_events(RequestContext& c) {
+  require_sweep_id(c.param(0));
+  struct State {
+    std::string last;     // the status body last sent
+    bool first = true, over = false;
+  };
+  auto state = std::make_shared<State>();
+  sweeps_.status(c.param(0));  // 404 here, not mid-stream
+  c.res.set_header("Cache-Control", "no-cache");
+  c.res.set_header("X-Accel-Buffering", "no");
+  SweepService* sweeps = &sweeps_;
+  std::string id = c.param(0);
+  c.res.set_chunked_content_provider(
+      "text/event-stream", [sweeps, id, state](std::size_t, httplib::DataSink& sink) {
+        if (state->over) {
+          sink.done();
+          return true;
+        }
+        if (!state->first) std::this_thread::sleep_for(kProgressInterval);
+        std::string frame = state->first ? "retry: 2000\n\n" : "";
+        state->first = false;
+        try {
+          json body = sweeps->status(id);
+          std::string text = body.dump(-1, ' ', false, json::error_handler_t::replace);
+          if (sweeps->finished(id)) {
+            frame += "event: done\ndata: " + text + "\n\n";
+            state->over = true;
+          } else if (text != state->last) {
+            frame += "event: progress\ndata: " + text + "\n\n";
+          }
+          state->last = std::move(text);
+        } catch (const HttpError&) {  // deleted meanwhile
+          frame += "event: deleted\ndata: {}\n\n";
+          state->over = true;
+        }
+        if (!frame.empty() && !sink.write(frame.data(), frame.size())) return false;
+        if (state->over) sink.done();
+        return true;
+      });
+}
+
+}  // namespace otoc::server

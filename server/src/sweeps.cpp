@@ -1,0 +1,442 @@
+#include "sweeps.hpp"
+
+#include <spdlog/spdlog.h>
+
+#include "api_paths.hpp"
+#include "errors.hpp"
+#include "ids.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/solver.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+using nlohmann::ordered_json;
+
+namespace {
+
+enum class PointState : std::uint8_t { waiting, running, succeeded, failed, cancelled };
+
+std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+std::string sweep_path(const std::string& id) { return api_path("/sweeps/") + id; }
+
+// One point solved exactly as `otoc sweep` solves it (cli/sweep.cpp), so the
+// service's table is the CLI's, bit for bit.
+struct SolvedPoint {
+  ordered_json row;
+  std::string result;  // keep = full and a solution: the whole result
+  bool ok = false;
+};
+
+SolvedPoint solve_point(const codec::Sweep& sweep, std::size_t index) {
+  SolvedPoint out;
+  codec::PointOutcome outcome;
+  try {
+    const ProblemSpec spec = codec::parse_problem(sweep.point_spec(index));
+    const SolveResult r = solve(spec);
+    if (r.has_solution()) {
+      outcome.summary = summarise(spec, r);
+      if (sweep.keep == codec::SweepKeep::full) out.result = dump(codec::to_json(r));
+    } else {
+      outcome.error = "numerical breakdown: " + r.breakdown;
+    }
+  } catch (const std::exception& e) {
+    outcome.error = e.what();
+  }
+  out.ok = outcome.summary.has_value();
+  out.row = codec::point_row(sweep, index, outcome);
+  return out;
+}
+
+}  // namespace
+
+struct SweepService::Entry {
+  SweepRecord record;
+  codec::Sweep sweep;  // immutable once built: read without the lock
+  std::vector<std::string> rows;  // by index; empty until the point has finished
+  std::vector<PointState> state;
+  std::size_t next = 0;  // no waiting point before it
+  std::size_t waiting = 0, running = 0, succeeded = 0, failed = 0, cancelled = 0;
+  bool cancel = false;
+  // Rate since this server first ran one of its points, for the ETA.
+  std::chrono::steady_clock::time_point since{};
+  std::size_t done_since = 0;
+
+  std::size_t total() const { return state.size(); }
+  bool settled() const { return waiting == 0 && running == 0; }
+
+  json view() const {
+    const std::size_t done = succeeded + failed;
+    std::optional<double> rate;
+    if (done_since > 0) {
+      const double s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
+      if (s > 0) rate = double(done_since) / s;
+    }
+    json eta = nullptr;
+    if (!is_finished(record.status) && rate && *rate > 0) eta = double(waiting + running) / *rate;
+    json axes = json::array();
+    for (const auto& a : sweep.axes) axes.push_back({{"path", a.path}, {"count", a.values.size()}});
+    auto time = [](std::int64_t ms) { return ms ? json(iso8601(ms)) : json(nullptr); };
+    const std::string self = sweep_path(record.id);
+    return {{"id", record.id},
+            {"status", name(record.status)},
+            {"created_at", time(record.created_ms)},
+            {"started_at", time(record.started_ms)},
+            {"finished_at", time(record.finished_ms)},
+            {"mode", sweep.mode == codec::SweepMode::grid ? "grid" : "zip"},
+            {"keep", sweep.keep == codec::SweepKeep::full ? "full" : "summary"},
+            {"axes", std::move(axes)},
+            {"points", total()},
+            {"counts",
+             {{"queued", waiting},
+              {"running", running},
+              {"succeeded", succeeded},
+              {"failed", failed},
+              {"cancelled", cancelled}}},
+            {"progress",
+             {{"done", done},
+              {"total", total()},
+              {"fraction", total() ? double(done) / double(total()) : 1.0}}},
+            {"points_per_second", rate ? json(*rate) : json(nullptr)},
+            {"eta_seconds", eta},
+            {"cancel_requested", cancel},
+            {"links",
+             {{"self", self}, {"points", self + "/points"}, {"events", self + "/events"}}}};
+  }
+};
+
+SweepService::SweepService(Store& store, Metrics& metrics, JobService& jobs)
+    : store_(store), metrics_(metrics), jobs_(jobs) {}
+
+void SweepService::start() {
+  for (auto& rec : store_.load_sweeps()) {
+    auto e = std::make_shared<Entry>();
+    try {
+      e->sweep = codec::parse_sweep(json::parse(rec.document));
+    } catch (const std::exception& ex) {
+      spdlog::error("sweep {}: its stored document cannot be read ({}); skipped", rec.id,
+                    ex.what());
+      continue;
+    }
+    e->record = rec;
+    e->rows.resize(rec.points);
+    const bool open = !is_finished(rec.status);
+    e->state.assign(rec.points, open ? PointState::waiting : PointState::cancelled);
+    for (auto& p : store_.load_points(rec.id)) {
+      if (p.index >= rec.points) continue;
+      e->state[p.index] =
+          p.status == JobStatus::succeeded ? PointState::succeeded : PointState::failed;
+      e->rows[p.index] = std::move(p.row);
+    }
+    for (auto s : e->state) {
+      e->waiting += s == PointState::waiting;
+      e->succeeded += s == PointState::succeeded;
+      e->failed += s == PointState::failed;
+      e->cancelled += s == PointState::cancelled;
+    }
+    e->cancel = rec.status == JobStatus::cancelled;
+    waiting_ += e->waiting;
+    if (open)
+      spdlog::info("sweep {}: {} of {} point(s) still to run", rec.id, e->waiting, rec.points);
+    if (!rec.idempotency_key.empty()) idem_[rec.idempotency_key] = {rec.id, rec.request};
+    sweeps_[rec.id] = std::move(e);
+  }
+}
+
+void SweepService::persist(const SweepRecord& r) {
+  try {
+    store_.update_sweep(r);
+  } catch (const std::exception& e) {
+    spdlog::error("sweep {}: cannot store its status: {}", r.id, e.what());
+  }
+}
+
+SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
+                                     const std::string& key) {
+  const std::string canonical = dump(request);
+  {
+    std::lock_guard lock(mu_);
+    if (!key.empty()) {
+      if (auto it = idem_.find(key); it != idem_.end()) {
+        if (it->second.second != canonical)
+          throw unprocessable("Idempotency-Key '" + key + "' was used with another body");
+        return {find(it->second.first)->view(), it->second.first, true};
+      }
+    }
+  }
+  auto e = std::make_shared<Entry>();
+  e->record.id = new_job_id();
+  e->record.request = canonical;
+  e->record.document = dump(codec::to_json(sweep));
+  e->record.idempotency_key = key;
+  e->record.created_ms = now_ms();
+  e->record.points = sweep.points();
+  e->sweep = std::move(sweep);
+  e->rows.resize(e->record.points);
+  e->state.assign(e->record.points, PointState::waiting);
+  e->waiting = e->record.points;
+  store_.insert_sweep(e->record);  // a duplicate key (a race) throws: 500, nothing half-done
+  json view;
+  {
+    std::lock_guard lock(mu_);
+    if (!key.empty()) idem_[key] = {e->record.id, canonical};
+    waiting_ += e->waiting;
+    view = e->view();
+    sweeps_[e->record.id] = e;
+  }
+  metrics_.sweep_submitted();
+  spdlog::info("sweep {} queued: {} point(s)", e->record.id, e->record.points);
+  jobs_.wake_workers();
+  return {std::move(view), e->record.id, false};
+}
+
+SweepService::EntryPtr SweepService::find(const std::string& id) const {
+  auto it = sweeps_.find(id);
+  if (it == sweeps_.end()) throw not_found("no sweep with id '" + id + "'");
+  return it->second;
+}
+
+json SweepService::status(const std::string& id) const {
+  std::lock_guard lock(mu_);
+  return find(id)->view();
+}
+
+bool SweepService::finished(const std::string& id) const {
+  std::lock_guard lock(mu_);
+  auto e = find(id);
+  return is_finished(e->record.status) && e->settled();
+}
+
+json SweepService::list(const std::set<JobStatus>& statuses, std::size_t limit) const {
+  std::lock_guard lock(mu_);
+  json items = json::array();
+  for (auto it = sweeps_.rbegin(); it != sweeps_.rend() && items.size() < limit; ++it)
+    if (statuses.empty() || statuses.count(it->second->record.status))
+      items.push_back(it->second->view());
+  return {{"sweeps", std::move(items)}};
+}
+
+std::vector<std::string> SweepService::chosen(const Entry& e,
+                                              const std::vector<std::string>& wanted) const {
+  auto all = codec::point_columns(e.sweep);
+  if (wanted.empty()) return all;
+  for (const auto& c : wanted)
+    if (std::find(all.begin(), all.end(), c) == all.end())
+      throw bad_request("columns: '" + c + "' is not a column of this sweep's table");
+  return wanted;
+}
+
+namespace {
+// The finished rows, copied under the lock and parsed outside it.
+std::vector<std::string> finished_rows(const std::vector<std::string>& rows) {
+  std::vector<std::string> out;
+  for (const auto& r : rows)
+    if (!r.empty()) out.push_back(r);
+  return out;
+}
+}  // namespace
+
+ordered_json SweepService::table_json(const std::string& id,
+                                      const std::vector<std::string>& wanted) const {
+  std::vector<std::string> rows, columns;
+  {
+    std::lock_guard lock(mu_);
+    auto e = find(id);
+    columns = chosen(*e, wanted);
+    rows = finished_rows(e->rows);
+  }
+  ordered_json cols = ordered_json::object();
+  for (const auto& c : columns) cols[c] = ordered_json::array();
+  for (const auto& text : rows) {
+    const auto row = ordered_json::parse(text);
+    for (const auto& c : columns) cols[c].push_back(row.contains(c) ? row[c] : ordered_json());
+  }
+  return {{"columns", std::move(cols)}};
+}
+
+std::string SweepService::table_csv(const std::string& id,
+                                    const std::vector<std::string>& wanted) const {
+  std::vector<std::string> rows, columns;
+  {
+    std::lock_guard lock(mu_);
+    auto e = find(id);
+    columns = chosen(*e, wanted);
+    rows = finished_rows(e->rows);
+  }
+  std::vector<std::string> cells;
+  for (const auto& c : columns) cells.push_back(codec::csv_cell(c));
+  std::string out = codec::csv_line(cells);
+  for (const auto& text : rows) {
+    const auto row = ordered_json::parse(text);
+    cells.clear();
+    for (const auto& c : columns)
+      cells.push_back(codec::csv_cell(row.contains(c) ? row[c] : ordered_json()));
+    out += codec::csv_line(cells);
+  }
+  return out;
+}
+
+json SweepService::point(const std::string& id, std::size_t index) const {
+  EntryPtr e;
+  std::string row;
+  PointState state;
+  {
+    std::lock_guard lock(mu_);
+    e = find(id);
+    if (index >= e->total())
+      throw not_found("sweep " + id + " has no point " + std::to_string(index) + " (it has " +
+                      std::to_string(e->total()) + ")");
+    row = e->rows[index];
+    state = e->state[index];
+  }
+  static constexpr const char* kStateNames[] = {"queued", "running", "succeeded", "failed",
+                                                "cancelled"};
+  const std::string self = sweep_path(id) + "/points/" + std::to_string(index);
+  return {{"index", index},
+          {"status", kStateNames[static_cast<int>(state)]},
+          {"spec", e->sweep.point_spec(index)},
+          {"summary", row.empty() ? json(nullptr) : json::parse(row)},
+          {"links", {{"self", self}, {"result", self + "/result"}, {"sweep", sweep_path(id)}}}};
+}
+
+std::string SweepService::point_result(const std::string& id, std::size_t index) const {
+  EntryPtr e;
+  PointState state;
+  {
+    std::lock_guard lock(mu_);
+    e = find(id);
+    if (index >= e->total()) throw not_found("sweep " + id + " has no point " + std::to_string(index));
+    state = e->state[index];
+  }
+  if (state == PointState::failed) throw conflict("point " + std::to_string(index) + " failed: it has no result");
+  if (state != PointState::succeeded)
+    throw conflict("point " + std::to_string(index) + " has not finished");
+  if (auto stored = store_.point_result(id, index)) return *stored;
+  // keep = summary: the same spec solves to the same result, bit for bit.
+  const ProblemSpec spec = codec::parse_problem(e->sweep.point_spec(index));
+  return dump(codec::to_json(solve(spec)));
+}
+
+std::int64_t SweepService::stored_point_bytes(const std::string& id) const {
+  {
+    std::lock_guard lock(mu_);
+    find(id);
+  }
+  return store_.point_bytes(id);
+}
+
+std::pair<SweepRemoval, json> SweepService::cancel_or_delete(const std::string& id) {
+  EntryPtr e;
+  SweepRecord rec;
+  bool remove = false;
+  {
+    std::lock_guard lock(mu_);
+    e = find(id);
+    if (is_finished(e->record.status) && e->settled()) {
+      remove = true;
+      sweeps_.erase(id);
+      if (!e->record.idempotency_key.empty()) idem_.erase(e->record.idempotency_key);
+    } else {
+      // Waiting points are cancelled; running ones finish and are kept.
+      for (std::size_t i = e->next; i < e->total(); ++i)
+        if (e->state[i] == PointState::waiting) e->state[i] = PointState::cancelled;
+      waiting_ -= e->waiting;
+      e->cancelled += e->waiting;
+      e->waiting = 0;
+      e->cancel = true;
+      e->record.status = JobStatus::cancelled;
+      if (e->settled()) e->record.finished_ms = now_ms();
+      rec = e->record;
+    }
+  }
+  if (remove) {
+    store_.remove_sweep(id);
+    spdlog::info("sweep {} deleted", id);
+    return {SweepRemoval::deleted, nullptr};
+  }
+  persist(rec);
+  spdlog::info("sweep {} cancelled", id);
+  std::lock_guard lock(mu_);
+  return {SweepRemoval::cancelled, e->view()};
+}
+
+bool SweepService::has_point() {
+  std::lock_guard lock(mu_);
+  return waiting_ > 0;
+}
+
+bool SweepService::run_point() {
+  EntryPtr e;
+  std::size_t index = 0;
+  std::optional<SweepRecord> started;
+  {
+    std::lock_guard lock(mu_);
+    for (auto& [id, s] : sweeps_)  // the oldest sweep first
+      if (s->waiting > 0) {
+        e = s;
+        break;
+      }
+    if (!e) return false;
+    while (e->state[e->next] != PointState::waiting) ++e->next;
+    index = e->next++;
+    e->state[index] = PointState::running;
+    --e->waiting;
+    --waiting_;
+    ++e->running;
+    if (e->done_since == 0 && e->since == std::chrono::steady_clock::time_point{})
+      e->since = std::chrono::steady_clock::now();
+    if (e->record.status == JobStatus::queued) {
+      e->record.status = JobStatus::running;
+      e->record.started_ms = now_ms();
+      started = e->record;
+    }
+  }
+  if (started) {
+    persist(*started);
+    spdlog::info("sweep {} running", started->id);
+  }
+
+  const auto t0 = std::chrono::steady_clock::now();
+  SolvedPoint solved = solve_point(e->sweep, index);
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  PointRecord point{index, solved.ok ? JobStatus::succeeded : JobStatus::failed, dump(solved.row)};
+  // The store first: a point a client has seen is never lost.
+  try {
+    store_.finish_point(e->record.id, point, solved.result);
+  } catch (const std::exception& ex) {
+    spdlog::error("sweep {} point {}: cannot store it: {}", e->record.id, index, ex.what());
+  }
+  metrics_.point_finished(seconds);
+  std::optional<SweepRecord> ended;
+  {
+    std::lock_guard lock(mu_);
+    e->rows[index] = std::move(point.row);
+    e->state[index] = solved.ok ? PointState::succeeded : PointState::failed;
+    ++(solved.ok ? e->succeeded : e->failed);
+    --e->running;
+    ++e->done_since;
+    if (e->settled() && (e->record.finished_ms == 0)) {
+      if (!e->cancel) e->record.status = e->succeeded ? JobStatus::succeeded : JobStatus::failed;
+      e->record.finished_ms = now_ms();
+      ended = e->record;
+    }
+  }
+  if (ended) {
+    persist(*ended);
+    spdlog::info("sweep {} {}", ended->id, name(ended->status));
+  }
+  return true;
+}
+
+std::map<JobStatus, std::size_t> SweepService::counts_by_status() const {
+  std::lock_guard lock(mu_);
+  std::map<JobStatus, std::size_t> out;
+  for (auto s : kJobStatuses) out[s] = 0;
+  for (const auto& [id, e] : sweeps_) ++out[e->record.status];
+  return out;
+}
+
+}  // namespace otoc::server

@@ -1,0 +1,83 @@
+// Parameter sweeps as a service: a sweep document accepted once (validated
+// by the codec, stored as one row), its points solved by the job service's
+// workers through the PointSource interface, each finished point stored as
+// one compact row (its codec::point_row) before it shows. An unfinished
+// point has no row, so a restart runs exactly the points without one.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "jobs.hpp"
+#include "metrics.hpp"
+#include "otoc/codec/sweep.hpp"
+#include "point_source.hpp"
+#include "store.hpp"
+
+namespace otoc::server {
+
+struct SweepSubmission {
+  nlohmann::json status;
+  std::string id;
+  bool replayed = false;
+};
+
+enum class SweepRemoval { cancelled, deleted };
+
+class SweepService final : public PointSource {
+ public:
+  SweepService(Store&, Metrics&, JobService&);
+
+  // Loads the store's sweeps; unfinished ones continue. Before jobs.start().
+  void start();
+
+  // Durable before it returns; throws HttpError 422 for a reused key.
+  SweepSubmission submit(const nlohmann::json& request, codec::Sweep sweep,
+                         const std::string& idempotency_key);
+  nlohmann::json status(const std::string& id) const;  // throws 404
+  nlohmann::json list(const std::set<JobStatus>&, std::size_t limit) const;
+  // The table of finished points, in index order, with the chosen columns
+  // (all when empty; throws 400 naming an unknown one).
+  nlohmann::ordered_json table_json(const std::string& id,
+                                    const std::vector<std::string>& columns) const;
+  std::string table_csv(const std::string& id, const std::vector<std::string>& columns) const;
+  nlohmann::json point(const std::string& id, std::size_t index) const;  // 404
+  // The point's full result: the stored one (keep = full), or the point
+  // solved again (a solve is deterministic). 409 while not finished.
+  std::string point_result(const std::string& id, std::size_t index) const;
+  std::pair<SweepRemoval, nlohmann::json> cancel_or_delete(const std::string& id);
+  bool finished(const std::string& id) const;  // throws 404
+  std::int64_t stored_point_bytes(const std::string& id) const;
+
+  // PointSource
+  bool has_point() override;
+  bool run_point() override;
+
+  // For GET /metrics.
+  std::map<JobStatus, std::size_t> counts_by_status() const;
+
+ private:
+  struct Entry;
+  using EntryPtr = std::shared_ptr<Entry>;
+  EntryPtr find(const std::string& id) const;  // under mu_; 404
+  std::vector<std::string> chosen(const Entry&, const std::vector<std::string>&) const;
+  void persist(const SweepRecord&);
+
+  Store& store_;
+  Metrics& metrics_;
+  JobService& jobs_;
+  mutable std::mutex mu_;
+  std::map<std::string, EntryPtr> sweeps_;  // by id = by creation time
+  std::map<std::string, std::pair<std::string, std::string>> idem_;  // key -> (id, request)
+  std::size_t waiting_ = 0;  // points not yet taken, over all sweeps
+};
+
+}  // namespace otoc::server

@@ -163,3 +163,61 @@ TEST_CASE("durability: SIGTERM stops within the grace period, exits 0, keeps job
   c.Delete(("/api/v1/jobs/" + running).c_str());
   CHECK(wait_job(c, queued, is_finished)["status"] == "succeeded");
 }
+
+TEST_CASE("durability: kill -9 mid-sweep, restart: the sweep completes with a clean run's table") {
+  const json doc = {
+      {"base", {{"preset", "fig4a"}, {"overrides", {{"solver", {{"iterations", 3}}}}}}},
+      {"axes", {{{"path", "/game/theta"}, {"linspace", {0.3, 0.9, 12}}}}}};
+  auto points = [](httplib::Client& c, const std::string& id) {
+    auto r = c.Get(("/api/v1/sweeps/" + id + "/points").c_str());
+    REQUIRE(r);
+    return json::parse(r->body)["columns"];
+  };
+  auto wait = [](httplib::Client& c, const std::string& id, int done) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    json s;
+    while (std::chrono::steady_clock::now() < deadline) {
+      auto r = c.Get(("/api/v1/sweeps/" + id).c_str());
+      REQUIRE(r);
+      s = json::parse(r->body);
+      if (s["progress"]["done"].get<int>() >= done) return s;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    FAIL("sweep timed out: " << s.dump());
+    return s;
+  };
+  TempDir clean_dir, dir;
+  test_config(clean_dir.path);
+  test_config(dir.path);
+  json clean;
+  {
+    ServerProcess p(clean_dir.path, {"--workers", "2"});
+    httplib::Client c("127.0.0.1", p.port());
+    const auto id = body_of(post_json(c, "/api/v1/sweeps", doc))["id"].get<std::string>();
+    wait(c, id, 12);
+    clean = points(c, id);
+  }
+  std::string id;
+  json before;
+  {
+    ServerProcess p(dir.path, {"--workers", "1"});
+    httplib::Client c("127.0.0.1", p.port());
+    id = body_of(post_json(c, "/api/v1/sweeps", doc))["id"].get<std::string>();
+    wait(c, id, 3);
+    before = points(c, id);  // every point shown here must survive
+    p.kill9();
+  }
+  ServerProcess p(dir.path, {"--workers", "2"});
+  httplib::Client c("127.0.0.1", p.port());
+  auto st = wait(c, id, 12);
+  CHECK(st["status"] == "succeeded");
+  CHECK(st["counts"]["succeeded"] == 12);
+  const json after = points(c, id);
+  for (std::size_t k = 0; k < before["index"].size(); ++k) {
+    const auto i = before["index"][k].get<std::size_t>();
+    CHECK(after["J"][i] == before["J"][k]);
+  }
+  for (const char* col : {"index", "J", "theta", "x_T", "n_T", "/game/theta", "status"})
+    CHECK(after[col] == clean[col]);
+  CHECK(p.terminate(std::chrono::seconds(10)) == 0);
+}

@@ -24,9 +24,29 @@ const char* kDocument = R"json({
     "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer", "description": "Needed on every route but /health when the server runs with --api-token."}},
     "parameters": {
       "JobId": {"name": "id", "in": "path", "required": true, "schema": {"type": "string", "pattern": "^[0-9A-HJKMNP-TV-Z]{26}$"}, "description": "Job id (26 characters, time-sortable)."},
+      "SweepId": {"name": "id", "in": "path", "required": true, "schema": {"type": "string", "pattern": "^[0-9A-HJKMNP-TV-Z]{26}$"}, "description": "Sweep id (26 characters, time-sortable)."},
+      "PointIndex": {"name": "index", "in": "path", "required": true, "schema": {"type": "integer", "minimum": 0}, "description": "A point's index (grid: first axis slowest)."},
       "PresetName": {"name": "name", "in": "path", "required": true, "schema": {"type": "string"}, "example": "fig4a"}
     },
     "schemas": {
+      "Sweep": {
+        "type": "object",
+        "required": ["id", "status", "points", "counts", "progress", "links"],
+        "properties": {
+          "id": {"type": "string"},
+          "status": {"enum": ["queued", "running", "succeeded", "failed", "cancelled"]},
+          "created_at": {"type": "string"}, "started_at": {"type": ["string", "null"]}, "finished_at": {"type": ["string", "null"]},
+          "mode": {"enum": ["grid", "zip"]}, "keep": {"enum": ["summary", "full"]},
+          "axes": {"type": "array", "items": {"type": "object", "properties": {"path": {"type": "string"}, "count": {"type": "integer"}}}},
+          "points": {"type": "integer"},
+          "counts": {"type": "object", "properties": {"queued": {"type": "integer"}, "running": {"type": "integer"}, "succeeded": {"type": "integer"}, "failed": {"type": "integer"}, "cancelled": {"type": "integer"}}},
+          "progress": {"type": "object", "properties": {"done": {"type": "integer"}, "total": {"type": "integer"}, "fraction": {"type": "number"}}},
+          "points_per_second": {"type": ["number", "null"]},
+          "eta_seconds": {"type": ["number", "null"]},
+          "cancel_requested": {"type": "boolean"},
+          "links": {"type": "object", "properties": {"self": {"type": "string"}, "points": {"type": "string"}, "events": {"type": "string"}}}
+        }
+      },
       "Problem": {
         "type": "object",
         "required": ["type", "title", "status", "detail"],
@@ -194,6 +214,66 @@ const char* kDocument = R"json({
       "get": {
         "operationId": "jobEvents",
         "summary": "Server-Sent Events, SSE id = the job's event sequence number (only grows). 'status' (a Job: first, when the job starts running, and in place of events a slow client missed), 'iteration' (an Iterate), 'restart' (a Restart, before the new attempt's first iteration: reset on it), then 'done' (the final Job), or 'deleted' / 'shutdown'.",
+        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/sweeps": {
+      "post": {
+        "operationId": "submitSweep",
+        "summary": "Submit a parameter sweep (docs/sweeps.md): every point is built and validated first (422 names the axis value, e.g. /axes/1/values/3); stored once; its points run on the job workers, which take a queued job before the next point. Idempotency-Key as for jobs.",
+        "parameters": [{"name": "Idempotency-Key", "in": "header", "required": false, "schema": {"type": "string", "maxLength": 255}}],
+        "requestBody": {"required": true, "content": {"application/json": {"schema": {"type": "object", "required": ["base", "axes"], "properties": {"base": {"type": "object"}, "axes": {"type": "array"}, "mode": {"enum": ["grid", "zip"]}, "keep": {"enum": ["summary", "full"]}}}}}},
+        "responses": {"202": {"description": "Accepted; Location names the sweep", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
+      },
+      "get": {
+        "operationId": "listSweeps",
+        "summary": "Sweeps, newest first: {sweeps: [Sweep]}. ?status=queued,running filters; ?limit= 1-1000 (50).",
+        "responses": {"200": {"description": "Sweeps", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/sweeps/{id}": {
+      "parameters": [{"$ref": "#/components/parameters/SweepId"}],
+      "get": {
+        "operationId": "getSweep",
+        "summary": "A sweep's status, counts of points by status, progress, ETA and links.",
+        "responses": {"200": {"description": "Sweep", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+      },
+      "delete": {
+        "operationId": "deleteSweep",
+        "summary": "Unfinished: cancels the points not yet started (running ones finish and are kept), 200 + Sweep. Finished: deletes it and its points, 204.",
+        "responses": {"200": {"description": "Cancelled", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "204": {"description": "Deleted"}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/sweeps/{id}/points": {
+      "parameters": [{"$ref": "#/components/parameters/SweepId"}],
+      "get": {
+        "operationId": "sweepPoints",
+        "summary": "The finished points so far, in index order: {columns: {index: [...], <axis path>: [...], status, J, theta, ...}}. ?format=csv or Accept: text/csv for CSV with a header row; ?columns=index,J chooses.",
+        "parameters": [{"name": "format", "in": "query", "schema": {"enum": ["json", "csv"]}}, {"name": "columns", "in": "query", "schema": {"type": "string"}}],
+        "responses": {"200": {"description": "The table", "content": {"application/json": {"schema": {"type": "object"}}, "text/csv": {"schema": {"type": "string"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/sweeps/{id}/points/{index}": {
+      "parameters": [{"$ref": "#/components/parameters/SweepId"}, {"$ref": "#/components/parameters/PointIndex"}],
+      "get": {
+        "operationId": "sweepPoint",
+        "summary": "One point: {index, status, spec, summary (its table row, null until finished), links.result}.",
+        "responses": {"200": {"description": "The point", "content": {"application/json": {"schema": {"type": "object"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/sweeps/{id}/points/{index}/result": {
+      "parameters": [{"$ref": "#/components/parameters/SweepId"}, {"$ref": "#/components/parameters/PointIndex"}],
+      "get": {
+        "operationId": "sweepPointResult",
+        "summary": "The point's full result (SPEC section 5): stored with keep = full, otherwise solved again from its spec (a solve is deterministic: the same numbers). 409 until it has succeeded.",
+        "responses": {"200": {"description": "Result", "content": {"application/json": {"schema": {"type": "object"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "409": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/sweeps/{id}/events": {
+      "parameters": [{"$ref": "#/components/parameters/SweepId"}],
+      "get": {
+        "operationId": "sweepEvents",
+        "summary": "Server-Sent Events: 'progress' (a Sweep, at most every 250 ms and only when it changed), then 'done' (the final Sweep) or 'deleted'.",
         "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
       }
     },

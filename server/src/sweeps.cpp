@@ -138,6 +138,11 @@ void SweepService::start() {
     }
     e->cancel = rec.status == JobStatus::cancelled;
     waiting_ += e->waiting;
+    if (open && e->waiting == 0) {  // its last point was stored, its end was not
+      e->record.status = e->succeeded ? JobStatus::succeeded : JobStatus::failed;
+      e->record.finished_ms = now_ms();
+      persist(e->record);
+    }
     if (open)
       spdlog::info("sweep {}: {} of {} point(s) still to run", rec.id, e->waiting, rec.points);
     if (!rec.idempotency_key.empty()) idem_[rec.idempotency_key] = {rec.id, rec.request};

@@ -116,9 +116,19 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
 
   auto finished = submit(s.http(), quick_spec("fig4a", 1));
   wait_job(s.http(), finished, is_finished);
+  const json sweep_doc = {{"base", quick_spec("fig4a", 1)},
+                          {"axes", {{{"path", "/game/theta"}, {"values", {0.5}}}}}};
+  auto sweep_res = post_json(s.http(), "/api/v1/sweeps", sweep_doc);
+  REQUIRE(sweep_res->status == 202);
+  const std::string sweep = body_of(sweep_res)["id"];
+  for (int i = 0; i < 400; ++i) {
+    if (body_of(s.http().Get(("/api/v1/sweeps/" + sweep).c_str()))["status"] == "succeeded") break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
   // A request body that succeeds for each POST route.
   std::map<std::string, json> bodies = {
       {"/jobs", quick_spec("fig4a", 1)},
+      {"/sweeps", sweep_doc},
       {"/simulate", {{"preset", "fig3-otoc"}, {"overrides", {{"horizon", 5}}}}},
       {"/regime", {{"game", {{"A0", {4.5, 4, 3, 3}}}}}}};
 
@@ -128,7 +138,9 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
     for (const auto& [path, item] : doc["paths"].items()) {
       if (!item.contains(method)) continue;
       ++operations;
-      std::string url = prefix + std::regex_replace(path, std::regex("\\{id\\}"), finished);
+      const std::string& id = path.starts_with("/sweeps") ? sweep : finished;
+      std::string url = prefix + std::regex_replace(path, std::regex("\\{id\\}"), id);
+      url = std::regex_replace(url, std::regex("\\{index\\}"), "0");
       url = std::regex_replace(url, std::regex("\\{name\\}"), "fig4a");
       std::string m = method;
       auto r = m == "get" ? s.http().Get(url.c_str())
@@ -142,7 +154,7 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
       CHECK(r->status < 400);
     }
   }
-  CHECK(operations == 15);
+  CHECK(operations == 23);
 }
 
 TEST_CASE("api: a second server refuses a data directory or a port that is in use") {

@@ -99,8 +99,9 @@ TEST_CASE("sweeps: CSV and JSON tables agree; ?columns= chooses") {
   TestServer server([](otoc::server::Config& c) { c.workers = 2; });
   const std::string id = submit_sweep(server.http(), small_sweep());
   wait_sweep(server.http(), id, settled);
-  const json cols =
-      json::parse(server.http().Get(("/api/v1/sweeps/" + id + "/points").c_str())->body)["columns"];
+  // In the server's column order: the CSV header's.
+  const auto cols = nlohmann::ordered_json::parse(
+      server.http().Get(("/api/v1/sweeps/" + id + "/points").c_str())->body)["columns"];
   auto csv = server.http().Get(("/api/v1/sweeps/" + id + "/points?format=csv").c_str());
   REQUIRE(csv->status == 200);
   CHECK(csv->get_header_value("Content-Type").starts_with("text/csv"));
@@ -126,7 +127,7 @@ TEST_CASE("sweeps: CSV and JSON tables agree; ?columns= chooses") {
   auto some = json::parse(
       server.http().Get(("/api/v1/sweeps/" + id + "/points?columns=index,J").c_str())->body);
   CHECK(some["columns"].size() == 2);
-  CHECK(some["columns"]["J"] == cols["J"]);
+  CHECK(some["columns"]["J"].dump() == cols["J"].dump());
   CHECK(server.http().Get(("/api/v1/sweeps/" + id + "/points?columns=nope").c_str())->status ==
         400);
 }

@@ -19,8 +19,7 @@ inline constexpr int kMaxJsonDepth = 64;
 
 class Api {
  public:
-  Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics,
-      const Config& config);
+  Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics, const Config& config);
   void register_routes(Router& router);
 
  private:

@@ -58,7 +58,7 @@ JobService::JobPtr JobService::take_next(bool& point) {
         return stop_workers_ || !queue_.empty() || (points_ && points_->has_point());
       });
       if (stop_workers_) return nullptr;  // what is still queued stays queued in the store
-      if (queue_.empty()) {  // jobs first: a point only when no job waits
+      if (queue_.empty()) {               // jobs first: a point only when no job waits
         point = true;
         return nullptr;
       }

@@ -60,8 +60,7 @@ class SqliteStore final : public Store {
   void finish_point(const std::string& sweep_id, const PointRecord&,
                     const std::string& result_json) override;
   void remove_sweep(const std::string& id) override;
-  std::optional<std::string> point_result(const std::string& sweep_id,
-                                          std::size_t index) override;
+  std::optional<std::string> point_result(const std::string& sweep_id, std::size_t index) override;
   std::int64_t point_bytes(const std::string& sweep_id) override;
 
  private:

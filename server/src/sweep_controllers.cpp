@@ -93,9 +93,9 @@ void Api::sweep_points(RequestContext& c) {
     c.res.set_content(sweeps_.table_csv(c.param(0), columns), "text/csv; charset=utf-8");
     return;
   }
-  c.res.set_content(sweeps_.table_json(c.param(0), columns)
-                        .dump(-1, ' ', false, json::error_handler_t::replace),
-                    "application/json");
+  c.res.set_content(
+      sweeps_.table_json(c.param(0), columns).dump(-1, ' ', false, json::error_handler_t::replace),
+      "application/json");
 }
 
 void Api::sweep_point(RequestContext& c) {
@@ -105,14 +105,13 @@ void Api::sweep_point(RequestContext& c) {
 
 void Api::sweep_point_result(RequestContext& c) {
   require_sweep_id(c.param(0));
-  c.res.set_content(sweeps_.point_result(c.param(0), point_index(c.param(1))),
-                    "application/json");
+  c.res.set_content(sweeps_.point_result(c.param(0), point_index(c.param(1))), "application/json");
 }
 
 void Api::sweep_events(RequestContext& c) {
   require_sweep_id(c.param(0));
   struct State {
-    std::string last;     // the status body last sent
+    std::string last;  // the status body last sent
     bool first = true, over = false;
   };
   auto state = std::make_shared<State>();

@@ -53,7 +53,7 @@ SolvedPoint solve_point(const codec::Sweep& sweep, std::size_t index) {
 
 struct SweepService::Entry {
   SweepRecord record;
-  codec::Sweep sweep;  // immutable once built: read without the lock
+  codec::Sweep sweep;             // immutable once built: read without the lock
   std::vector<std::string> rows;  // by index; empty until the point has finished
   std::vector<PointState> state;
   std::size_t next = 0;  // no waiting point before it
@@ -80,30 +80,30 @@ struct SweepService::Entry {
     for (const auto& a : sweep.axes) axes.push_back({{"path", a.path}, {"count", a.values.size()}});
     auto time = [](std::int64_t ms) { return ms ? json(iso8601(ms)) : json(nullptr); };
     const std::string self = sweep_path(record.id);
-    return {{"id", record.id},
-            {"status", name(record.status)},
-            {"created_at", time(record.created_ms)},
-            {"started_at", time(record.started_ms)},
-            {"finished_at", time(record.finished_ms)},
-            {"mode", sweep.mode == codec::SweepMode::grid ? "grid" : "zip"},
-            {"keep", sweep.keep == codec::SweepKeep::full ? "full" : "summary"},
-            {"axes", std::move(axes)},
-            {"points", total()},
-            {"counts",
-             {{"queued", waiting},
-              {"running", running},
-              {"succeeded", succeeded},
-              {"failed", failed},
-              {"cancelled", cancelled}}},
-            {"progress",
-             {{"done", done},
-              {"total", total()},
-              {"fraction", total() ? double(done) / double(total()) : 1.0}}},
-            {"points_per_second", rate ? json(*rate) : json(nullptr)},
-            {"eta_seconds", eta},
-            {"cancel_requested", cancel},
-            {"links",
-             {{"self", self}, {"points", self + "/points"}, {"events", self + "/events"}}}};
+    return {
+        {"id", record.id},
+        {"status", name(record.status)},
+        {"created_at", time(record.created_ms)},
+        {"started_at", time(record.started_ms)},
+        {"finished_at", time(record.finished_ms)},
+        {"mode", sweep.mode == codec::SweepMode::grid ? "grid" : "zip"},
+        {"keep", sweep.keep == codec::SweepKeep::full ? "full" : "summary"},
+        {"axes", std::move(axes)},
+        {"points", total()},
+        {"counts",
+         {{"queued", waiting},
+          {"running", running},
+          {"succeeded", succeeded},
+          {"failed", failed},
+          {"cancelled", cancelled}}},
+        {"progress",
+         {{"done", done},
+          {"total", total()},
+          {"fraction", total() ? double(done) / double(total()) : 1.0}}},
+        {"points_per_second", rate ? json(*rate) : json(nullptr)},
+        {"eta_seconds", eta},
+        {"cancel_requested", cancel},
+        {"links", {{"self", self}, {"points", self + "/points"}, {"events", self + "/events"}}}};
   }
 };
 
@@ -312,10 +312,12 @@ std::string SweepService::point_result(const std::string& id, std::size_t index)
   {
     std::lock_guard lock(mu_);
     e = find(id);
-    if (index >= e->total()) throw not_found("sweep " + id + " has no point " + std::to_string(index));
+    if (index >= e->total())
+      throw not_found("sweep " + id + " has no point " + std::to_string(index));
     state = e->state[index];
   }
-  if (state == PointState::failed) throw conflict("point " + std::to_string(index) + " failed: it has no result");
+  if (state == PointState::failed)
+    throw conflict("point " + std::to_string(index) + " failed: it has no result");
   if (state != PointState::succeeded)
     throw conflict("point " + std::to_string(index) + " has not finished");
   if (auto stored = store_.point_result(id, index)) return *stored;

@@ -75,7 +75,7 @@ class SweepService final : public PointSource {
   Metrics& metrics_;
   JobService& jobs_;
   mutable std::mutex mu_;
-  std::map<std::string, EntryPtr> sweeps_;  // by id = by creation time
+  std::map<std::string, EntryPtr> sweeps_;                           // by id = by creation time
   std::map<std::string, std::pair<std::string, std::string>> idem_;  // key -> (id, request)
   std::size_t waiting_ = 0;  // points not yet taken, over all sweeps
 };

@@ -53,8 +53,8 @@ json wait_sweep(httplib::Client& c, const std::string& id,
 }
 
 bool settled(const json& s) {
-  return s["counts"]["queued"] == 0 && s["counts"]["running"] == 0 &&
-         s["status"] != "running" && s["status"] != "queued";
+  return s["counts"]["queued"] == 0 && s["counts"]["running"] == 0 && s["status"] != "running" &&
+         s["status"] != "queued";
 }
 
 }  // namespace

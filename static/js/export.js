@@ -45,3 +45,10 @@ export function resultCSV(res) {
   });
   return rows.join('\n') + '\n';
 }
+
+// The J and Θ history as CSV: one row per iterate, as the API gives it.
+export function historyCSV(history) {
+  const cols = ['k', 'J', 'theta', 'step', 'backtracks'];
+  const v = (x) => (x == null ? '' : String(x));
+  return [cols.join(','), ...history.map((r) => cols.map((c) => v(r[c])).join(','))].join('\n') + '\n';
+}

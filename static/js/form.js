@@ -255,17 +255,14 @@ export class SpecForm {
     return unplaced;
   }
 
-  // The field a pointer names, else its nearest enclosing field, else the first
-  // field inside the nearest enclosing object (e.g. /solver/initial_guess/values
-  // goes to the initial-guess type).
+  // The field a pointer names, or the field that holds it (a cell of A0, the
+  // initial guess for /solver/initial_guess/...). A pointer to a member the form
+  // has no input for (an unknown field in the JSON) belongs to no field: it is
+  // returned for the summary instead of marking a neighbour.
   fieldFor(pointer) {
     const visible = this.visibleFields();
     for (let p = pointer; p; p = p.slice(0, p.lastIndexOf('/'))) {
-      const f = visible.find((m) => m.ptr === p);
-      if (f) return f;
-    }
-    for (let p = pointer; p; p = p.slice(0, p.lastIndexOf('/'))) {
-      const f = visible.find((m) => m.ptr.startsWith(p + '/') && !m.ptr.match(/\/A[01]\/\d$/));
+      const f = visible.find((m) => m.ptr === p || (p === '/solver/initial_guess' && m.ptr === p + '/type'));
       if (f) return f;
     }
     return null;

@@ -8,6 +8,7 @@
 // tests/data/regime_cases.json, the table the core's tests read too, and the
 // page reports (console.error) any A0 where the server's label differs.
 import { el, fmt } from './util.js';
+import { theme, onThemeChange } from './theme.js';
 
 export const COLORS = {
   TOC1: '#f6c9c4',
@@ -52,6 +53,7 @@ export class RegimeMap {
     this.canvas.addEventListener('mouseleave', () => this.hover(null));
     this.canvas.addEventListener('keydown', (e) => this.key(e));
     new ResizeObserver(() => this.draw()).observe(container);
+    onThemeChange(() => this.draw());
   }
 
   get a0() {
@@ -147,7 +149,9 @@ export class RegimeMap {
     c.height = Math.round(H * dpr);
     const g = c.getContext('2d');
     g.setTransform(dpr, 0, 0, dpr, 0, 0);
-    g.fillStyle = '#fff';
+    const t = theme();
+    this.ink = t.ink;
+    g.fillStyle = t.bg;
     g.fillRect(0, 0, W, H);
     const { theta, A1 } = this.game;
     const w = W - PAD.l - PAD.r,
@@ -177,7 +181,7 @@ export class RegimeMap {
       let x = PAD.l + s[0] / s[2],
         y = PAD.t + s[1] / s[2];
       if (Math.hypot(x - mark[0], y - mark[1]) < 30) y += y > mark[1] ? 18 : -18; // keep clear of the A0 marker
-      g.fillStyle = '#333';
+      g.fillStyle = '#1f2937'; // on the light region colours, in either theme
       g.fillText(lab, x, y);
     }
     if (this.game.A0) this.marker(g, this.a0, this.b0, '#111', 'A0');
@@ -190,7 +194,7 @@ export class RegimeMap {
     g.strokeStyle = 'rgba(0,0,0,.25)';
     g.lineWidth = 1;
     g.strokeRect(PAD.l + 0.5, PAD.t + 0.5, w, h);
-    g.fillStyle = '#444';
+    g.fillStyle = this.ink;
     g.font = '11px system-ui, sans-serif';
     for (let v = -Math.floor(L / tick) * tick; v <= L; v += tick) {
       const [x] = this.toPixel(0, v),

@@ -33,14 +33,40 @@ export function setPtr(obj, ptr, value) {
   o[keys[keys.length - 1]] = value;
 }
 
+// A JSON document's leaves by JSON pointer; arrays are leaves (A0 is one value).
+export function leaves(obj, ptr = '', out = new Map()) {
+  if (obj && typeof obj === 'object' && !Array.isArray(obj))
+    for (const [k, v] of Object.entries(obj)) leaves(v, `${ptr}/${k}`, out);
+  else out.set(ptr, obj);
+  return out;
+}
+
+// RFC 7386 merge of patch onto base (a preset's spec onto the server's defaults).
+export function merge(base, patch) {
+  if (!patch || typeof patch !== 'object' || Array.isArray(patch)) return clone(patch);
+  const out = base && typeof base === 'object' && !Array.isArray(base) ? clone(base) : {};
+  for (const [k, v] of Object.entries(patch)) {
+    if (v === null) delete out[k];
+    else out[k] = merge(out[k], v);
+  }
+  return out;
+}
+
+export const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
+
 // Numbers for people: 6 significant digits, exponent form when tiny or huge.
 export function fmt(x, digits = 6) {
   if (x == null || Number.isNaN(x)) return '—';
+  if (typeof x !== 'number') return String(x);
   if (x === 0) return '0';
   const a = Math.abs(x);
   if (a < 1e-3 || a >= 1e6) return x.toExponential(Math.max(1, digits - 3));
   return String(Number(x.toPrecision(digits)));
 }
+
+// A spec value for people: arrays as [a, b, c].
+export const fmtValue = (v) =>
+  Array.isArray(v) ? `[${v.map((x) => fmt(x)).join(', ')}]` : v === undefined ? '—' : fmt(v);
 
 export function age(iso) {
   const t = Date.parse(iso);
@@ -52,11 +78,29 @@ export function age(iso) {
   return `${Math.round(s / 86400)} d`;
 }
 
-export function download(name, text, type) {
-  const url = URL.createObjectURL(new Blob([text], { type }));
+export function download(name, data, type) {
+  const url = typeof data === 'string' ? URL.createObjectURL(new Blob([data], { type })) : data;
   const a = el('a', { href: url, download: name });
   document.body.append(a);
   a.click();
   a.remove();
-  setTimeout(() => URL.revokeObjectURL(url), 1000);
+  if (typeof data === 'string') setTimeout(() => URL.revokeObjectURL(url), 1000);
+}
+
+// A run or plot name as part of a file name.
+export const fileSafe = (s) =>
+  String(s)
+    .replace(/[^A-Za-z0-9._=-]+/g, '-')
+    .replace(/^-+|-+$/g, '')
+    .slice(0, 80) || 'run';
+
+// base64url of UTF-8 text, and back (simulation specs in the URL).
+export function toB64url(text) {
+  let bin = '';
+  for (const b of new TextEncoder().encode(text)) bin += String.fromCharCode(b);
+  return btoa(bin).replace(/\+/g, '-').replace(/\//g, '_').replace(/=+$/, '');
+}
+export function fromB64url(s) {
+  const bin = atob(s.replace(/-/g, '+').replace(/_/g, '/'));
+  return new TextDecoder().decode(Uint8Array.from(bin, (c) => c.charCodeAt(0)));
 }

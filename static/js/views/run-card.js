@@ -1,0 +1,144 @@
+// The run card: which run, its status, live "k of K", J and Θ, the stop reason
+// in words, a warning when the solve has not converged, Cancel, and the run's
+// details (otoc version, method, coordinates, passes, solve time, warnings).
+// Rebuilt when the run or its status changes; otherwise only its numbers are
+// updated in place, so a focused button stays put.
+import { FINISHED } from '../api.js';
+import { el, fmt } from '../util.js';
+import { short, stopWords, convergence } from '../runs.js';
+
+const NOT_REPORTED = 'not reported by the server';
+
+export function renderCard(box, run, { onCancel, onPartial, version }) {
+  if (!run) return;
+  const res = run.result;
+  const key = [
+    run.id,
+    run.label,
+    run.status,
+    !!res?.history,
+    run.kind,
+    !!run.error,
+    run.progress?.restarts,
+    !!run.spec,
+  ].join('|');
+  if (box.dataset.key !== key) {
+    const hadFocus = box.contains(document.activeElement) ? document.activeElement.id : null;
+    box.replaceChildren(...skeleton(run, onCancel, onPartial, version));
+    box.dataset.key = key;
+    if (hadFocus) document.getElementById(hadFocus)?.focus();
+  }
+  if (run.kind !== 'solve') return;
+  // progress is the status body's {iterations: K, restarts, iterate}.
+  const { iterations: K, iterate } = run.progress;
+  const k = res?.iterations_done ?? iterate?.k;
+  const J = res?.J ?? iterate?.J,
+    th = res?.theta ?? iterate?.theta;
+  set('run-iteration', k == null ? '—' : `${k} of ${K}`);
+  set('run-J', fmt(J), J);
+  set('run-theta', fmt(th), th);
+  const bar = document.getElementById('run-progress');
+  if (bar) {
+    bar.max = K || 1;
+    bar.value = k ?? 0;
+  }
+}
+
+function set(id, text, value) {
+  const e = document.getElementById(id);
+  if (!e) return;
+  if (e.textContent !== text) e.textContent = text;
+  if (value !== undefined) e.dataset.value = value == null ? '' : String(value);
+}
+
+const kv = (k, v, attrs = {}) => el('div', { class: 'kv' }, el('dt', {}, k), el('dd', attrs, v));
+
+function skeleton(run, onCancel, onPartial, version) {
+  const res = run.result,
+    running = !FINISHED.has(run.status);
+  const head = el(
+    'div',
+    { class: 'run-title' },
+    el('strong', { id: 'run-label' }, run.label || '…'),
+    ' ',
+    el('span', { class: 'muted' }, run.problem || run.spec?.model || ''),
+    ' ',
+    el(
+      'span',
+      { class: `badge ${run.status}`, id: 'run-status', 'data-status': run.status },
+      run.kind === 'simulate' ? 'simulated' : run.status,
+    ),
+    run.kind === 'solve' ? el('span', { class: 'muted small' }, ` job ${short(run.id)}`) : '',
+  );
+  const items = [];
+  if (run.kind === 'solve') {
+    items.push(
+      kv('Iteration', '—', { id: 'run-iteration' }),
+      kv('J', '—', { id: 'run-J', class: 'big' }),
+      kv('Θ', '—', { id: 'run-theta' }),
+    );
+    if (run.preset?.published_J != null && !run.edits?.length)
+      items.push(kv('Paper', `J = ${run.preset.published_J}`, { id: 'run-paper' }));
+    if (res?.history)
+      items.push(kv('Stopped by', stopWords(res.status), { id: 'run-reason', 'data-status': res.status }));
+  } else if (res?.regime) {
+    items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`, { id: 'run-regime' }));
+  }
+  const out = [head, el('dl', { class: 'kvs' }, ...items)];
+  if (run.progress?.restarts) out.push(el('p', { id: 'run-restart', class: 'restart-note small' }, restartText(run)));
+  if (run.kind === 'solve' && running)
+    out.push(el('progress', { id: 'run-progress', max: 1, value: 0, 'aria-label': 'solver progress' }));
+  if (running) out.push(el('button', { type: 'button', id: 'cancel', onclick: () => onCancel(run.id) }, 'Cancel'));
+  if (run.status === 'cancelled' && !res?.history)
+    out.push(
+      el('button', { type: 'button', id: 'load-partial', onclick: () => onPartial(run.id) }, 'Load partial result'),
+    );
+  const verdict = res?.history && run.kind === 'solve' ? convergence(res.status, res.history, res.convergence) : null;
+  if (verdict && !verdict.converged)
+    out.push(el('p', { class: 'warn', id: 'run-convergence', role: 'note' }, verdict.text));
+  const warn = [...(res?.warnings ?? []), ...(run.error ? [errText(run.error)] : [])];
+  if (warn.length) out.push(el('ul', { class: 'warnings', id: 'run-warnings' }, ...warn.map((w) => el('li', {}, w))));
+  if (res?.stats || res?.history) out.push(details(run, version));
+  return out;
+}
+
+// Everything the API says about how the run was computed.
+function details(run, version) {
+  const res = run.result,
+    st = res.stats || {},
+    spec = run.spec || {};
+  const rows = [
+    ['otoc version', res.otoc_version ?? version ?? NOT_REPORTED],
+    ['Method', res.method ?? spec.solver?.method ?? NOT_REPORTED],
+    ['Coordinates', res.coordinates ?? spec.solver?.coordinates ?? '—'],
+  ];
+  if (run.kind === 'solve')
+    rows.push(
+      ['Passes', st.forward_passes == null ? '—' : `${st.forward_passes} forward, ${st.backward_passes} backward`],
+      ['Solve time', st.solve_ms == null ? '—' : `${fmt(st.solve_ms / 1000, 3)} s`],
+      ['Iterations', `${res.iterations_done ?? '—'} of ${run.progress?.iterations ?? spec.solver?.iterations ?? '—'}`],
+      ['Attempts', run.attempts ?? '—'],
+      ['Submitted', run.created_at ? new Date(run.created_at).toLocaleString() : '—'],
+    );
+  rows.push(['Warnings', res.warnings?.length ? res.warnings.join('; ') : 'none']);
+  return el(
+    'details',
+    { class: 'run-details', id: 'run-details' },
+    el('summary', {}, 'Run details'),
+    el('dl', { class: 'kvs details' }, ...rows.map(([k, v]) => kv(k, String(v), { 'data-field': k }))),
+  );
+}
+
+// A restart from the event stream says where and why; one seen only as
+// progress.restarts (polling) says how often.
+function restartText(run) {
+  const r = run.restart,
+    n = run.progress.restarts;
+  const what = r
+    ? `The solve restarted in ${r.coordinates} coordinates: ${r.reason}.`
+    : `The solve restarted${n > 1 ? ` ${n} times` : ''}.`;
+  return `${what} The iterates before were abandoned.`;
+}
+
+// A failed job's error: {type, detail}.
+export const errText = (e) => `${e.type}: ${e.detail}`;

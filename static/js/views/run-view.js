@@ -1,0 +1,196 @@
+// The run view: the run card and the plots of one run, live while it solves.
+// It draws what it is given (a run as the controller holds it); it fetches nothing.
+import { Card, ZoomGroup } from '../card.js';
+import { statesSpec, controlSpec, historySpec, historyData, phaseSpec, switchingSpec } from '../charts.js';
+import { renderCard } from './run-card.js';
+import { el, fileSafe } from '../util.js';
+import { short } from '../runs.js';
+import { onThemeChange } from '../theme.js';
+
+export class RunView {
+  constructor(root) {
+    this.root = root;
+    this.handlers = {};
+    this.box = root.querySelector('#run-card');
+    this.announce = root.querySelector('#announce');
+    const plots = root.querySelector('#plots');
+    this.intro = root.querySelector('#intro');
+    this.time = new ZoomGroup('time');
+    this.iter = new ZoomGroup('iterations');
+    this.scales = { u: 'linear', J: 'linear', theta: 'log' };
+    const toggle = (key, options) => ({
+      label: 'Scale',
+      options,
+      value: this.scales[key],
+      onChange: (v) => {
+        this.scales[key] = v;
+        if (this.run?.result?.trajectory) this.draw();
+        else if (this.run?.history?.length) this.history(this.run);
+      },
+    });
+    const lin = ['linear', 'linear'],
+      log = ['log', 'log'];
+    this.cards = {
+      states: new Card(plots, { id: 'plot-states', title: 'States', wide: true, group: this.time }),
+      control: new Card(plots, {
+        id: 'plot-control',
+        title: 'Control u(t)',
+        wide: true,
+        aspect: 0.3,
+        maxHeight: 240,
+        group: this.time,
+        tools: [toggle('u', [lin, ['asinh', 'symmetric log']])],
+      }),
+      J: new Card(plots, {
+        id: 'plot-J',
+        title: 'Objective J(u_k) per iteration',
+        group: this.iter,
+        tools: [toggle('J', [lin, log])],
+      }),
+      theta: new Card(plots, {
+        id: 'plot-theta',
+        title: '|Θ(u_k)| per iteration',
+        group: this.iter,
+        tools: [toggle('theta', [log, lin])],
+      }),
+      phase: new Card(plots, { id: 'plot-phase', title: 'Phase portrait (x, n)', aspect: 0.8, maxHeight: 380 }),
+      switching: new Card(plots, {
+        id: 'plot-switching',
+        title: 'Switching function φ(t) (incentive)',
+        wide: true,
+        aspect: 0.3,
+        maxHeight: 240,
+        group: this.time,
+      }),
+    };
+    // The regime map's card (the form view draws into it).
+    this.regimeCard = el(
+      'section',
+      { class: 'card', id: 'plot-regime', 'aria-labelledby': 'regime-heading' },
+      el('div', { class: 'card-head' }, el('h3', { id: 'regime-heading' }, 'Regime map (A0 for the current A1, θ)')),
+    );
+    plots.append(this.regimeCard);
+    for (const c of Object.values(this.cards)) c.hidden = true;
+    this.tools = {
+      json: root.querySelector('#download-json'),
+      csv: root.querySelector('#download-csv'),
+      history: root.querySelector('#download-history'),
+      compare: root.querySelector('#compare-toggle'),
+    };
+    for (const [name, b] of Object.entries(this.tools))
+      b.addEventListener('click', () => this.handlers[name]?.(this.run));
+    onThemeChange(() => this.redraw());
+  }
+
+  // on('cancel' | 'partial' | 'json' | 'csv' | 'history' | 'compare', fn)
+  on(name, fn) {
+    this.handlers[name] = fn;
+  }
+
+  set hidden(v) {
+    this.root.hidden = v;
+    if (!v) for (const c of Object.values(this.cards)) c.resize();
+  }
+
+  redraw() {
+    for (const c of Object.values(this.cards)) if (!c.hidden) c.redraw();
+  }
+
+  // The run card and what can be done with the run; compared: is it in the comparison.
+  card(run, { compared, version }) {
+    this.run = run;
+    renderCard(this.box, run, {
+      onCancel: (id) => this.handlers.cancel?.(id),
+      onPartial: (id) => this.handlers.partial?.(id),
+      version,
+    });
+    const done = !!run?.result?.trajectory;
+    this.tools.json.disabled = this.tools.csv.disabled = !done;
+    this.tools.history.disabled = !(run?.kind === 'solve' && run.history?.length);
+    this.tools.compare.disabled = !run;
+    this.tools.compare.setAttribute('aria-pressed', String(!!compared));
+    this.tools.compare.textContent = compared ? 'In comparison ✓' : 'Add to comparison';
+    const say =
+      run &&
+      `${run.label}: ${run.kind === 'simulate' ? 'simulated' : run.status}${run.result?.J != null ? `, J = ${run.result.J}` : ''}`;
+    if (say && this.announce.textContent !== say) this.announce.textContent = say;
+  }
+
+  // A new run: its cards, and messages where there is nothing to draw yet.
+  start(run) {
+    this.intro.hidden = true;
+    this.time.reset();
+    this.iter.reset();
+    const solve = run.kind === 'solve';
+    const c = this.cards;
+    c.states.hidden = c.phase.hidden = false;
+    c.J.hidden = c.theta.hidden = !solve;
+    c.control.hidden = !solve;
+    c.switching.hidden = true;
+    const states = run.spec?.problem === 'incentive' || run.spec?.model === 'game' ? 'x, n' : 'x, n, o';
+    c.states.setTitle(solve ? `States ${states}` : `States ${states} (simulation, no control)`);
+    if (solve) for (const k of ['J', 'theta']) c[k].clear('Waiting for the first iterate…');
+  }
+
+  message(text, cards = ['states', 'phase', 'control']) {
+    for (const k of cards) if (!this.cards[k].hidden) this.cards[k].clear(text);
+  }
+
+  // The J and |Θ| history so far (live iterates, then the result's).
+  history(run) {
+    const caption =
+      run.result?.history || !run.history.length || run.history[0].k === 0
+        ? ''
+        : `Live from k = ${run.history[0].k}: the event stream starts at the job's current iterate; k = 0–${run.history[0].k - 1} come with the result.`;
+    for (const key of ['J', 'theta']) {
+      const card = this.cards[key];
+      card.caption.textContent = key === 'theta' ? `Θ = 0 is the maximum principle. ${caption}` : caption;
+      if (!run.history.length) continue;
+      const log = this.scales[key] === 'log';
+      const spec = historySpec([run], key, { log, file: this.file(run) });
+      if (card.chart && card.spec && card.spec.log === log && card.runId === run.id)
+        card.update(historyData([run.history], key), spec.summary);
+      else {
+        card.plot({ ...spec, log });
+        card.runId = run.id;
+      }
+    }
+  }
+
+  file(run) {
+    return run.kind === 'solve' ? `${fileSafe(run.label)}-${short(run.id)}` : fileSafe(run.label);
+  }
+
+  // Everything of a run's result that has arrived ({trajectory, after?, history?}).
+  draw(run = this.run) {
+    if (!run?.result?.trajectory) return;
+    this.run = run;
+    const c = this.cards,
+      res = run.result,
+      file = this.file(run);
+    const one = [{ label: run.label, result: res, history: run.history }];
+    c.states.plot(statesSpec(one, { file, fileTitle: `${c.states.title}: ${run.label}` }));
+    c.states.root.dataset.afterHorizon = res.after ? `${res.trajectory.t.at(-1)}..${res.after.t.at(-1)}` : '';
+    const hasU = !!res.trajectory.u;
+    c.control.hidden = !hasU;
+    if (hasU) c.control.plot(controlSpec(one, { scale: this.scales.u, file, fileTitle: `Control u: ${run.label}` }));
+    c.control.caption.textContent =
+      'Held on each interval; none after T_f (shaded). The symmetric-log scale shows small values next to spikes.';
+    c.states.caption.textContent =
+      (res.after ? 'The shaded band is the after-horizon continuation without control. ' : '') +
+      'Drag to zoom; time plots zoom together.';
+    c.phase.plot(phaseSpec(one, { fixedPoints: run.fixedPoints || [], file }));
+    const inside = (run.fixedPoints || []).filter((p) => p.x > 0 && p.x < 1 && p.n > 0 && p.n < 1);
+    c.phase.caption.textContent =
+      'Dot: initial state; arrows: the direction of time' +
+      (res.after ? '; dashed: after T_f, without control.' : '.') +
+      inside.map((p) => ` ×: interior fixed point (${p.x.toPrecision(4)}, ${p.n.toPrecision(4)}), ${p.kind}.`).join('');
+    const incentive = 'switching_function' in res.trajectory;
+    c.switching.hidden = !incentive;
+    if (incentive) {
+      c.switching.plot(switchingSpec({ result: res }, { file }));
+      c.switching.caption.textContent = 'u* = u_max·sign(φ); dashed lines mark the switching times.';
+    }
+    if (run.kind === 'solve' && run.history.length) this.history(run);
+  }
+}

@@ -20,15 +20,14 @@ const randomKey = () =>
 
 const enc = encodeURIComponent;
 
-// What the plots draw, in three requests the server answers in parallel: the
-// small part (history, stats, warnings, switching times), the trajectory
-// without the costates (nothing plots them), and the after-horizon run.
+// What the plots draw, in two requests: the result without the costates
+// (nothing plots them), then the continuation after T_f. (Measured on a busy
+// 2-core machine: the server parses the stored result once per request, so
+// more, smaller requests in parallel arrive later, not sooner.)
 const PARTS = {
-  meta: { exclude: ['trajectory', 'after'] },
-  trajectory: { fields: ['trajectory'], exclude: ['trajectory.lambda'] },
+  main: { exclude: ['trajectory.lambda', 'after'] },
   after: { fields: ['after'] },
 };
-export const RESULT_PARTS = Object.keys(PARTS);
 
 export class Api {
   constructor(base) {
@@ -87,7 +86,7 @@ export class Api {
     return this.call('GET', `jobs/${enc(id)}/result${q.size ? `?${q}` : ''}`);
   }
 
-  // A part of a result: see RESULT_PARTS.
+  // A part of a result: see PARTS.
   resultPart(id, name) {
     return this.result(id, PARTS[name]);
   }

@@ -103,12 +103,16 @@ function afterHooks(t, k, spans) {
   };
 }
 
+// A time axis from 0 to `end` when the data does not reach it yet.
+const xScale = (end) =>
+  end ? { time: false, range: (u, lo, hi) => [Math.min(lo, 0), Math.max(hi, end)] } : { time: false };
+
 const spanOf = (s) => ({ Tf: s.Tf, end: s.end });
 const NAMES = { x: 'x cooperators', n: 'n environment', o: 'o opinion', u: 'u control' };
 const many = (runs) => runs.length > 1;
 
 // States x, n, o of one run, or one state of several runs (variable given).
-export function statesSpec(runs, { variable = null, file, fileTitle } = {}) {
+export function statesSpec(runs, { variable = null, end = null, file, fileTitle } = {}) {
   const lines = runs.map((r) => timeline(r.result));
   const vars = variable ? [variable] : ['x', 'n', 'o'].filter((v) => lines.some((l) => l[v]));
   const withVar = runs.map((r, i) => i).filter((i) => vars.some((v) => lines[i][v]));
@@ -126,7 +130,7 @@ export function statesSpec(runs, { variable = null, file, fileTitle } = {}) {
     file,
     fileTitle,
     build: (t, k) => ({
-      scales: { x: { time: false }, y: { range: [0, 1] } },
+      scales: { x: xScale(end), y: { range: [0, 1] } },
       series: [
         { label: 't', value: val },
         ...withVar.flatMap((i) =>
@@ -155,7 +159,7 @@ export function statesSpec(runs, { variable = null, file, fileTitle } = {}) {
 
 // The control u(t), held on each interval, on its own axis: linear or asinh
 // (a symmetric log that shows both the spikes and the small values).
-export function controlSpec(runs, { scale = 'linear', file, fileTitle } = {}) {
+export function controlSpec(runs, { scale = 'linear', end = null, file, fileTitle } = {}) {
   const lines = runs
     .map((r) => timeline(r.result))
     .map((l, i) => ({ l, i }))
@@ -167,7 +171,7 @@ export function controlSpec(runs, { scale = 'linear', file, fileTitle } = {}) {
     fileTitle,
     summary: lines.map(({ l, i }) => describe(`u${many(runs) ? ` (${runs[i].label})` : ''}`, l.u, l.t)).join(' '),
     build: (t, k) => ({
-      scales: { x: { time: false }, y: scale === 'asinh' ? { distr: 4, asinh: 0.01 } : { auto: true } },
+      scales: { x: xScale(end), y: scale === 'asinh' ? { distr: 4, asinh: 0.01 } : { auto: true } },
       series: [
         { label: 't', value: val },
         ...lines.map(({ i }) => ({

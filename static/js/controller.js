@@ -3,7 +3,7 @@
 // the URL in step with it, so a reload or a link restores the same page.
 // Views draw and report; the API client talks to the server; only this file
 // knows both.
-import { FINISHED, RESULT_PARTS } from './api.js';
+import { FINISHED } from './api.js';
 import { nameOf, short } from './runs.js';
 import { resultCSV, historyCSV } from './export.js';
 import { download, fileSafe, toB64url, fromB64url, same } from './util.js';
@@ -435,13 +435,13 @@ export class Controller {
       if (r.result.trajectory) this.views.run.draw(r);
     };
     if (draw) this.views.run.message('Loading the result…');
-    const each = RESULT_PARTS.map((name) =>
+    const fetchPart = (name) =>
       this.part(() => this.api.resultPart(r.id, name)).then((p) => {
         Object.assign(r.result, p);
         if (p.history) r.history = p.history;
         show();
-      }),
-    );
+      });
+    const each = [fetchPart('main').then(() => fetchPart('after'))];
     r.loaded = Promise.all(each)
       .then(() => this.specOf(r))
       .then((spec) => spec && this.regimeOf(spec.game))

@@ -161,24 +161,38 @@ export class RunView {
     return run.kind === 'solve' ? `${fileSafe(run.label)}-${short(run.id)}` : fileSafe(run.label);
   }
 
-  // Everything of a run's result that has arrived ({trajectory, after?, history?}).
+  // Everything of a run's result that has arrived ({trajectory, after?, history?}):
+  // the states at once, the other plots in the next task, so the first is on
+  // screen sooner.
   draw(run = this.run) {
     if (!run?.result?.trajectory) return;
     this.run = run;
     const c = this.cards,
       res = run.result,
       file = this.file(run);
+    // While the continuation is on its way, the time axis already spans it (from the spec).
+    const end = !res.after && run.spec?.after_horizon > 0 ? run.spec.horizon + run.spec.after_horizon : null;
     const one = [{ label: run.label, result: res, history: run.history }];
-    c.states.plot(statesSpec(one, { file, fileTitle: `${c.states.title}: ${run.label}` }));
+    c.states.plot(statesSpec(one, { file, end, fileTitle: `${c.states.title}: ${run.label}` }));
     c.states.root.dataset.afterHorizon = res.after ? `${res.trajectory.t.at(-1)}..${res.after.t.at(-1)}` : '';
-    const hasU = !!res.trajectory.u;
-    c.control.hidden = !hasU;
-    if (hasU) c.control.plot(controlSpec(one, { scale: this.scales.u, file, fileTitle: `Control u: ${run.label}` }));
-    c.control.caption.textContent =
-      'Held on each interval; none after T_f (shaded). The symmetric-log scale shows small values next to spikes.';
     c.states.caption.textContent =
       (res.after ? 'The shaded band is the after-horizon continuation without control. ' : '') +
       'Drag to zoom; time plots zoom together.';
+    clearTimeout(this.later);
+    this.later = setTimeout(() => this.drawRest(run, end), 0);
+  }
+
+  drawRest(run, end) {
+    const c = this.cards,
+      res = run.result,
+      file = this.file(run);
+    const one = [{ label: run.label, result: res, history: run.history }];
+    const hasU = !!res.trajectory.u;
+    c.control.hidden = !hasU;
+    if (hasU)
+      c.control.plot(controlSpec(one, { scale: this.scales.u, end, file, fileTitle: `Control u: ${run.label}` }));
+    c.control.caption.textContent =
+      'Held on each interval; none after T_f (shaded). The symmetric-log scale shows small values next to spikes.';
     c.phase.plot(phaseSpec(one, { fixedPoints: run.fixedPoints || [], file }));
     const inside = (run.fixedPoints || []).filter((p) => p.x > 0 && p.x < 1 && p.n > 0 && p.n < 1);
     c.phase.caption.textContent =

@@ -224,8 +224,8 @@ export class Card {
 
   // The chart at twice the resolution at least (k = 2 times the device pixel
   // ratio), light theme, with its title and legend, as <run>-<plot>.png.
-  savePNG() {
-    if (!this.spec) return null;
+  async savePNG() {
+    if (!this.spec) return;
     const k = 2,
       dpr = uPlot.pxRatio,
       s = k * dpr;
@@ -237,6 +237,7 @@ export class Card {
       this.spec.data,
       host,
     );
+    await new Promise((res) => setTimeout(res, 0)); // uPlot sizes and draws its canvas after a microtask
     const src = u.ctx.canvas;
     const pad = 12 * s,
       head = 30 * s,
@@ -272,7 +273,6 @@ export class Card {
     u.destroy();
     host.remove();
     const name = `${fileSafe(this.spec.file || 'run')}-${this.id.replace(/^plot-/, '')}.png`;
-    download(name, out.toDataURL('image/png'));
-    return { name, width: out.width, height: out.height, cssWidth: this.size().width };
+    out.toBlob((blob) => download(name, blob), 'image/png');
   }
 }

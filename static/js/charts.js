@@ -90,12 +90,16 @@ function afterHooks(t, k, spans) {
           g.moveTo(x0, top);
           g.lineTo(x0, top + height);
           g.stroke();
-          g.fillStyle = t.ink;
           g.font = font(r, 11);
           g.textBaseline = 'top';
           const room = Math.min(px(u, s.end), left + width) - x0 - 10 * r;
           const text = ['after T_f: no control', 'no control'].find((w) => g.measureText(w).width <= room);
-          if (text) g.fillText(text, x0 + 5 * r, top + (4 + 14 * i) * r);
+          if (!text) return;
+          const y = top + (4 + 15 * i) * r;
+          g.fillStyle = `${t.bg}d9`; // a backing, so curves under the label do not hide it
+          g.fillRect(x0 + 3 * r, y - 1 * r, g.measureText(text).width + 4 * r, 14 * r);
+          g.fillStyle = t.ink;
+          g.fillText(text, x0 + 5 * r, y);
         });
         g.restore();
       },

@@ -4,9 +4,9 @@
 // Views draw and report; the API client talks to the server; only this file
 // knows both.
 import { FINISHED } from './api.js';
-import { nameOf, short } from './runs.js';
+import { nameOf, short, complete, sameSpec } from './runs.js';
 import { resultCSV, historyCSV } from './export.js';
-import { download, fileSafe, toB64url, fromB64url, same } from './util.js';
+import { download, fileSafe, toB64url, fromB64url } from './util.js';
 import { errText } from './views/run-card.js';
 
 const SIM = 'sim:';
@@ -203,7 +203,7 @@ export class Controller {
 
   // A simulation's id says its spec: a preset's name, or the spec itself.
   simId(spec) {
-    const p = this.presets.find((q) => q.kind === 'simulate' && q.spec && same(q.spec, spec));
+    const p = this.presets.find((q) => q.kind === 'simulate' && q.spec && sameSpec(q.spec, spec, this.defaults));
     return SIM + (p ? p.name : toB64url(JSON.stringify(spec)));
   }
   simSpec(id) {
@@ -226,6 +226,7 @@ export class Controller {
       history: [],
     };
     r.problem = null;
+    r.fullSpec = complete(spec, this.defaults); // for the spec diff, as complete as a job's GET /spec
     this.name(r);
     this.runs.set(id, r);
     this.sims = [id, ...this.sims.filter((s) => s !== id)];
@@ -249,7 +250,10 @@ export class Controller {
   }
 
   renderTable() {
-    const rows = [...this.sims, ...this.order].map((id) => this.runs.get(id)).filter(Boolean);
+    // The server filters the jobs by status; the page filters its simulations the same way.
+    const { status } = this.state.table;
+    const sims = this.sims.filter((id) => !status || this.runs.get(id)?.status === status);
+    const rows = [...sims, ...this.order].map((id) => this.runs.get(id)).filter(Boolean);
     const paperJ = (r) => (r.preset && !r.edits?.length ? r.preset.published_J : null);
     this.views.table.render(rows, {
       compared: this.state.compared,
@@ -411,13 +415,14 @@ export class Controller {
     );
   }
 
-  // A result part, retried briefly: 404/409 while the server stores the result.
+  // A result part, retried briefly: 404/409 while the server stores the result,
+  // and a dropped connection (a keep-alive closed as it was reused).
   async part(promiseFn) {
     for (let attempt = 0; ; attempt++) {
       try {
         return await promiseFn();
       } catch (e) {
-        if (attempt >= 10 || (e.status !== 404 && e.status !== 409)) throw e;
+        if (attempt >= 10 || ![0, 404, 409].includes(e.status)) throw e; // 0: the connection dropped
         await new Promise((res) => setTimeout(res, 200));
       }
     }

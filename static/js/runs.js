@@ -69,6 +69,9 @@ export function nameOf(spec, presets, defaults) {
   return { label: `${preset.name}: ${what}`, preset, edits };
 }
 
+// Do two specs say the same, once completed with the server's defaults?
+export const sameSpec = (a, b, defaults) => specDiff([complete(a, defaults), complete(b, defaults)]).length === 0;
+
 // The pointers where specs differ, with each spec's value: [{ptr, values}].
 export function specDiff(specs) {
   const maps = specs.map((s) => leaves(s || {}));
@@ -95,7 +98,7 @@ export function convergence(status, history, verdict) {
     converged: false,
     text:
       `Not converged: stopped by ${stopWords(status)} at k = ${K} with |Θ| = ${fmt(last, 3)}, ` +
-      `${fmt(last / max, 2)} of its largest value (${fmt(max, 3)}); Θ = 0 is the maximum principle. ` +
+      `not below a hundredth of the largest |Θ| of the run (${fmt(max, 3)}); Θ = 0 is the maximum principle. ` +
       'Raise the iterations K, or start from another u₀.',
   };
 }

@@ -78,13 +78,14 @@ export function age(iso) {
   return `${Math.round(s / 86400)} d`;
 }
 
+// Save text or a Blob as a file.
 export function download(name, data, type) {
-  const url = typeof data === 'string' ? URL.createObjectURL(new Blob([data], { type })) : data;
+  const url = URL.createObjectURL(data instanceof Blob ? data : new Blob([data], { type }));
   const a = el('a', { href: url, download: name });
   document.body.append(a);
   a.click();
   a.remove();
-  if (typeof data === 'string') setTimeout(() => URL.revokeObjectURL(url), 1000);
+  setTimeout(() => URL.revokeObjectURL(url), 1000);
 }
 
 // A run or plot name as part of a file name.

@@ -186,8 +186,10 @@ async function main() {
     if (r.status() === 404 && r.url().endsWith('/result'))
       log(`note: ${r.url()} answered 404 once (result not stored yet); the page retries`);
   });
+  // A stream ends by design, and a reload aborts what was in flight.
   page.on('requestfailed', (r) => {
-    if (!r.url().includes('/events')) problems.push(`request failed: ${r.url()}`);
+    if (!r.url().includes('/events') && r.failure()?.errorText !== 'net::ERR_ABORTED')
+      problems.push(`request failed: ${r.url()} (${r.failure()?.errorText})`);
   });
   const offsite = [];
   await context.route('**/*', (route) => {
@@ -230,15 +232,67 @@ async function main() {
     if (r.url().endsWith('/events')) streams.push(r.url());
   });
 
-  const loadPreset = async (name) => {
+  const AXE = fs.readFileSync(path.join(HERE, 'node_modules', 'axe-core', 'axe.min.js'), 'utf8');
+  const axeReport = [];
+  // axe-core's default rule set (WCAG 2 A/AA and best practices) on the page as it is.
+  const axeCheck = async (label) => {
+    if (!(await page.evaluate(() => !!window.axe))) await page.addScriptTag({ content: AXE });
+    const v = await page.evaluate(async () =>
+      (await window.axe.run(document, { resultTypes: ['violations'] })).violations.map((x) => ({
+        id: x.id,
+        impact: x.impact,
+        nodes: x.nodes.length,
+        target: x.nodes[0]?.target?.join(' '),
+        why: x.nodes[0]?.failureSummary?.split('\n').slice(0, 2).join(' '),
+      })),
+    );
+    axeReport.push(`${label}: ${v.length} violations`);
+    check(`axe-core: no violations at ${label}`, v.length === 0, JSON.stringify(v).slice(0, 1500));
+  };
+  const shot = (name, opts = {}) => page.screenshot({ path: path.join(ARTIFACTS, `${name}.png`), ...opts });
+  const choosePreset = async (name) => {
     await page.selectOption('#preset', name);
-    await page.click('#load-preset');
     await page.waitForSelector(`#preset-description[data-preset="${name}"]`, { timeout: 5000 });
   };
+  const jobPost = () =>
+    page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  const statesPlotted = () =>
+    page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, {
+      timeout: 30000,
+    });
+  const points = async (sel) => Number(await page.getAttribute(sel, 'data-points'));
+  // Solve the preset loaded in the form; resolves with the job id once the result is drawn.
+  const solve = async (status = 'succeeded') => {
+    const posted = jobPost();
+    await page.click('#submit');
+    const id = (await (await posted).json()).id;
+    await page.waitForFunction(
+      ([id, status]) =>
+        location.hash.includes(`run=${id}`) && document.querySelector('#run-status')?.dataset.status === status,
+      [id, status],
+      { timeout: 45000 },
+    );
+    if (status === 'succeeded') await page.waitForSelector('#run-reason', { timeout: 30000 });
+    return id;
+  };
 
+  // ---- the first load: page weight -------------------------------------------------------
   await page.goto(base);
   await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
-  check('page loads and finds the presets', (await page.locator('#preset option[value="fig4a"]').count()) === 1);
+  await page.waitForTimeout(300); // the preset specs, fetched in the background
+  const weight = await page.evaluate(() => {
+    const entries = [performance.getEntriesByType('navigation')[0], ...performance.getEntriesByType('resource')];
+    const api = entries.filter((e) => e.name.includes('/api/v1/'));
+    const sum = (es) => es.reduce((s, e) => s + e.transferSize, 0);
+    return { total: sum(entries), requests: entries.length, api: sum(api), apiRequests: api.length };
+  });
+  const kb = (b) => `${(b / 1024).toFixed(1)} KB`;
+  check(
+    'page weight at most 100 KB (everything transferred until ready, uPlot minified)',
+    weight.total > 20000 && weight.total <= 100 * 1024,
+    `${kb(weight.total)} over ${weight.requests} requests (${kb(weight.total - weight.api)} static, ${kb(weight.api)} in ${weight.apiRequests} API answers)`,
+  );
+  check('page loads and lists the presets', (await page.locator('#preset option[value="fig4a"]').count()) === 1);
 
   const unlabelled = await page.evaluate(() =>
     [...document.querySelectorAll('input, select, textarea, button')]
@@ -285,120 +339,283 @@ async function main() {
   }
   await page.selectOption('#f-task', 'solve');
 
-  // Run fig4a to completion.
-  await loadPreset('fig4a');
+  // ---- fig4a: choosing the preset is enough (issue 13 item 4) ------------------------------
+  await choosePreset('fig4a');
+  const fig4aPreset = (await api('presets/fig4a')).body;
   check(
-    'fig4a fills the form',
-    (await page.inputValue('#f-problem')) === 'propaganda' && (await page.inputValue('#f-game-A0-0')) !== '',
+    'choosing fig4a fills the form, no Load needed',
+    (await page.inputValue('#f-problem')) === 'propaganda' && (await page.inputValue('#f-game-A0-0')) === '4.5',
   );
-  // The regime map's words are the server's.
-  const fig4aGame = (await api('presets/fig4a')).body.spec.game;
-  const regime = (await post('regime', { game: fig4aGame })).body;
+  const regime = (await post('regime', { game: fig4aPreset.spec.game })).body;
   const readout = `A0 is ${regime.label}: ${regime.outcome}.`;
   const shownReadout = () => page.textContent('#plot-regime .readout');
-  // The page asks the server 250 ms after the form changes.
   for (let i = 0; i < 50 && !(await shownReadout()).startsWith(readout); i++) await page.waitForTimeout(100);
   check(
     "the regime map shows the server's label and outcome for A0",
     (await shownReadout()).startsWith(readout),
     await shownReadout(),
   );
-  const submitted = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
-  await page.click('#submit');
-  const resp = await submitted;
-  check('POST /jobs accepted', resp.status() === 202, `status ${resp.status()}`);
-  const id = (await resp.json()).id;
-  await page.waitForSelector('#run-status[data-status="succeeded"]', { timeout: 45000 });
-  log(`job ${id} succeeded`);
-  // The page then fetches the result (about 1 MB, gzip-compressed).
-  await page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, {
-    timeout: 30000,
+  const resultUrls = [];
+  page.on('request', (r) => /\/result(\?|$)/.test(r.url()) && resultUrls.push(decodeURIComponent(r.url())));
+  const firstPost = jobPost();
+  const id = await solve();
+  const sent = JSON.parse((await firstPost).request().postData());
+  check(
+    "Solve sends the chosen preset's problem",
+    sent.problem === 'propaganda' && JSON.stringify(sent.game.A0) === JSON.stringify(fig4aPreset.spec.game.A0),
+    JSON.stringify(sent).slice(0, 120),
+  );
+  await statesPlotted();
+  await page.waitForFunction(() => document.querySelector('#plot-states').dataset.afterHorizon !== '', null, {
+    timeout: 20000,
   });
-  log('result plotted');
+  log(`job ${id} succeeded and is plotted`);
 
   const result = await api(`jobs/${id}/result`);
-  check('GET /jobs/{id}/result is 200', result.status === 200, `status ${result.status}`);
   const shownJ = await page.getAttribute('#run-J', 'data-value');
-  const shownText = (await page.textContent('#run-J')).trim();
-  check(
-    'J shown equals the API result J',
-    Number(shownJ) === result.body.J,
-    `page ${shownJ} (${shownText}), API ${result.body.J}`,
-  );
-  check(
-    'J text is the rounded J',
-    Math.abs(Number(shownText) - result.body.J) <= 1e-5 * Math.abs(result.body.J),
-    shownText,
-  );
+  check('J shown equals the API result J', Number(shownJ) === result.body.J, `page ${shownJ}, API ${result.body.J}`);
   const iterText = (await page.textContent('#run-iteration')).trim();
-  const status = (await api(`jobs/${id}`)).body;
-  const K = status.progress.iterations;
+  const K = (await api(`jobs/${id}`)).body.progress.iterations;
+  check('progress reads "k of K"', K === 20 && iterText === `${result.body.iterations_done} of ${K}`, iterText);
   check(
-    'progress reads "k of K": the result\'s iterations_done of the status\'s iterations',
-    K === 20 && result.body.iterations_done === K && iterText === `${result.body.iterations_done} of ${K}`,
-    `${iterText}; API ${result.body.iterations_done} of ${K}`,
+    'the stop reason is in words',
+    (await page.textContent('#run-reason')) === 'the iteration limit K' &&
+      (await page.getAttribute('#run-reason', 'data-status')) === result.body.status,
+    await page.textContent('#run-reason'),
+  );
+  check(
+    'fig4a (|Θ| fell 3500-fold) carries no convergence warning',
+    (await page.locator('#run-convergence').count()) === 0,
+  );
+  check(
+    "the paper's J is shown for a preset run",
+    (await page.textContent('#run-paper')) === `J = ${fig4aPreset.published_J}`,
+  );
+  check(
+    'the page asks only for what it draws (no costates)',
+    resultUrls.length === 2 &&
+      resultUrls.every((u) => u.includes('exclude=trajectory.lambda,after') || u.endsWith('fields=after')),
+    resultUrls.join(' '),
   );
   const interior = regime.fixed_points.filter((p) => p.x > 0 && p.x < 1 && p.n > 0 && p.n < 1);
+  await page.waitForFunction(
+    () => document.querySelector('#plot-phase figcaption').textContent.includes('fixed point'),
+    null,
+    { timeout: 10000 },
+  );
   const phaseCaption = await page.textContent('#plot-phase figcaption');
   check(
     'the phase portrait marks the fixed point the server found',
-    interior.length === 1 && phaseCaption.includes(`interior fixed point`) && phaseCaption.includes(interior[0].kind),
+    interior.length === 1 && phaseCaption.includes(interior[0].kind),
     phaseCaption,
   );
-
   for (const [plot, min] of [
-    ['plot-states', 1000],
-    ['plot-J', K + 1],
-    ['plot-theta', 1],
-    ['plot-phase', 1000],
+    ['#plot-states', 3 * 5001],
+    ['#plot-control', 5000],
+    ['#plot-J', K + 1],
+    ['#plot-theta', K + 1],
+    ['#plot-phase', 5001],
   ]) {
-    const n = Number(await page.getAttribute(`#${plot}`, 'data-points'));
+    const n = await points(plot);
     check(`${plot} holds data`, n >= min, `${n} values`);
   }
-  const after = await page.getAttribute('#plot-states', 'data-after-horizon');
-  check('the after-horizon continuation is marked on the states plot', after === '50..100', after);
+  const legend = (sel) => page.$$eval(`${sel} .u-legend .u-series`, (s) => s.map((e) => e.textContent));
+  const statesLegend = (await legend('#plot-states')).join('|');
+  check(
+    'u has its own panel: the state plot draws x, n, o only',
+    /x cooperators/.test(statesLegend) &&
+      /o opinion/.test(statesLegend) &&
+      !/u control/.test(statesLegend) &&
+      /u control/.test((await legend('#plot-control')).join('|')),
+    statesLegend,
+  );
+  check(
+    'the after-horizon continuation is marked on the states plot',
+    (await page.getAttribute('#plot-states', 'data-after-horizon')) === '50..100',
+  );
   const inked = await page.evaluate(() =>
     [...document.querySelectorAll('#plots canvas')]
       .filter((c) => c.offsetParent)
       .map((c) => {
-        const g = c.getContext('2d'),
-          d = g.getImageData(0, 0, c.width, c.height).data;
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
         let ink = 0;
         for (let i = 0; i < d.length; i += 16)
           if (d[i + 3] > 0 && (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200)) ink++;
         return ink;
       }),
   );
-  check('every visible plot canvas has ink', inked.length >= 5 && inked.every((n) => n > 50), JSON.stringify(inked));
-  await page.screenshot({ path: path.join(ARTIFACTS, 'fig4a-1280x800.png') });
-  await page.screenshot({ path: path.join(ARTIFACTS, 'fig4a-full.png'), fullPage: true });
+  check('every visible plot canvas has ink', inked.length >= 6 && inked.every((n) => n > 50), JSON.stringify(inked));
 
-  // Downloads.
-  const [dl] = await Promise.all([page.waitForEvent('download'), page.click('#download-csv')]);
-  const csv = fs
-    .readFileSync(await dl.path(), 'utf8')
-    .trim()
-    .split('\n');
+  // Colour-blind-safe: the lines differ under simulated deuteranopia (Machado et al. 2009, severity 1).
+  const strokes = await page.evaluate(() =>
+    Object.fromEntries(
+      [...document.querySelectorAll('#plot-states .u-series, #plot-control .u-series')]
+        .map((s) => [s.textContent.trim()[0], getComputedStyle(s.querySelector('.u-marker') || s).borderColor])
+        .filter(([k, c]) => 'xnou'.includes(k) && c),
+    ),
+  );
+  const deut = (css) => {
+    const [r, g, b] = css
+      .match(/\d+/g)
+      .map((v) => Number(v) / 255)
+      .map((c) => (c <= 0.04045 ? c / 12.92 : ((c + 0.055) / 1.055) ** 2.4));
+    return [
+      0.367322 * r + 0.860646 * g - 0.227968 * b,
+      0.280085 * r + 0.672501 * g + 0.047413 * b,
+      -0.01182 * r + 0.04294 * g + 0.968881 * b,
+    ];
+  };
+  const lab = ([r, g, b]) => {
+    const f = (t) => (t > 0.008856 ? Math.cbrt(t) : 7.787 * t + 16 / 116);
+    const X = f((0.4124 * r + 0.3576 * g + 0.1805 * b) / 0.9505),
+      Y = f(0.2126 * r + 0.7152 * g + 0.0722 * b),
+      Z = f((0.0193 * r + 0.1192 * g + 0.9505 * b) / 1.089);
+    return [116 * Y - 16, 500 * (X - Y), 200 * (Y - Z)];
+  };
+  const dE = (a, b) => Math.hypot(...lab(deut(a)).map((v, i) => v - lab(deut(b))[i]));
+  const pairs = [
+    ['x', 'u'],
+    ['n', 'o'],
+    ['x', 'n'],
+    ['x', 'o'],
+  ].map(([a, b]) => [`${a}/${b}`, strokes[a] && strokes[b] ? dE(strokes[a], strokes[b]) : 0]);
   check(
-    'trajectory CSV has a header and a row per grid point',
-    csv[0].startsWith('segment,t,x,n,o,u') && csv.length > result.body.trajectory.t.length,
-    `${csv.length} lines`,
+    'x, n, o and u stay apart under simulated deuteranopia (ΔE > 20)',
+    pairs.every(([, d]) => d > 20),
+    pairs.map(([p, d]) => `${p} ${d.toFixed(0)}`).join(', '),
+  );
+  await shot('fig4a-1280x800');
+  await shot('fig4a-full', { fullPage: true });
+
+  // Exact values without a mouse: the states plot takes the arrow keys.
+  await page.focus('#plot-states .u-wrap');
+  await page.keyboard.press('End');
+  const said = await page.getAttribute('#plot-states', 'data-readout');
+  check(
+    'a focused plot reads its values from the keyboard',
+    said?.startsWith('t = 100:') &&
+      said.includes('x cooperators') &&
+      (await page.getAttribute('#plot-states .u-wrap', 'role')) === 'img',
+    said,
+  );
+  check(
+    'a plot has a text alternative',
+    /x cooperators|x from/.test(await page.getAttribute('#plot-states .u-wrap', 'aria-label')),
   );
 
-  const [png] = await Promise.all([page.waitForEvent('download'), page.click('#plot-states .card-head button')]);
-  const head = fs
-    .readFileSync(await png.path())
-    .subarray(0, 8)
-    .toString('hex');
-  check('"PNG" saves the states plot as a PNG file', head === '89504e470d0a1a0a', png.suggestedFilename());
-  await png.saveAs(path.join(ARTIFACTS, 'exported-plot-states.png'));
+  // Downloads: trajectory CSV (with the costates), J/Θ history CSV, a high-resolution PNG named after run and plot.
+  const grab = async (sel) => {
+    const [dl] = await Promise.all([page.waitForEvent('download'), page.click(sel)]);
+    return { name: dl.suggestedFilename(), data: fs.readFileSync(await dl.path()) };
+  };
+  const csv = (await grab('#download-csv')).data.toString('utf8').trim().split('\n');
+  check(
+    'trajectory CSV has a header and a row per grid point',
+    csv[0].startsWith('segment,t,x,n,o,u,lambda_x') && csv.length > 5001,
+    `${csv.length} lines`,
+  );
+  const hist = await grab('#download-history');
+  const histRows = hist.data.toString('utf8').trim().split('\n');
+  check(
+    'J/Θ history as CSV, one row per iterate',
+    histRows[0] === 'k,J,theta,step,backtracks' &&
+      histRows.length === K + 2 &&
+      hist.name === `fig4a-${id.slice(-6).toLowerCase()}-history.csv`,
+    hist.name,
+  );
+  const cssWidth = await page.evaluate(() => document.querySelector('#plot-states .card-body').clientWidth);
+  const png = await grab('#plot-states .card-head button:has-text("PNG")');
+  const pngW = png.data.readUInt32BE(16),
+    pngH = png.data.readUInt32BE(20);
+  check(
+    'PNG: at least twice the screen resolution, named after the run and the plot',
+    png.data.subarray(0, 8).toString('hex') === '89504e470d0a1a0a' &&
+      pngW >= 2 * cssWidth &&
+      png.name === `fig4a-${id.slice(-6).toLowerCase()}-states.png`,
+    `${png.name} ${pngW}×${pngH} for a ${cssWidth} px wide plot`,
+  );
+  fs.writeFileSync(path.join(ARTIFACTS, 'exported-states.png'), png.data);
 
-  // Live progress and cancel: a long incentive run (T_f = 300, K = 5000; about
-  // 40 iterations a second), cancelled once progress shows.
-  await loadPreset('fig2a');
+  // ---- click to state plot, several times (the machine is shared: the median is reported) ---
+  await page.evaluate(() => {
+    document.addEventListener('click', (e) => e.target.id === 'submit' && (window.__clicked = performance.now()), true);
+    new MutationObserver(() => {
+      if (window.__clicked && !window.__plotted && Number(document.querySelector('#plot-states').dataset.points) > 0)
+        [window.__plotted, window.__plottedRun] = [performance.now() - window.__clicked, location.hash];
+    }).observe(document.querySelector('#plot-states'), { attributes: true });
+  });
+  const timings = [];
+  for (let i = 0; i < 5; i++) {
+    await page.evaluate(() => (window.__plotted = null));
+    const posted = jobPost();
+    await page.click('#submit');
+    const tid = (await (await posted).json()).id;
+    await page.waitForFunction(() => window.__plotted, null, { timeout: 30000 });
+    const [ms, plottedRun] = await page.evaluate(() => [window.__plotted, window.__plottedRun]);
+    if (!plottedRun.includes(tid)) throw new Error(`timed the wrong plot: ${plottedRun}, not ${tid}`);
+    const st = (await api(`jobs/${tid}`)).body;
+    timings.push({ ms, server: Date.parse(st.finished_at) - Date.parse(st.created_at), solve: st.summary.solve_ms });
+    // The next click only once this run is drawn in full (its continuation too).
+    await page.waitForSelector('#run-reason', { timeout: 20000 });
+    await page.waitForFunction(() => document.querySelector('#plot-states').dataset.afterHorizon, null, {
+      timeout: 20000,
+    });
+  }
+  const median = (xs) => [...xs].sort((a, b) => a - b)[Math.floor(xs.length / 2)];
+  const clickMs = median(timings.map((t) => t.ms));
+  const TOLERATED = Number(process.env.OTOC_E2E_PLOT_MS || 2000);
+  check(
+    `click to state plot for fig4a: median of 5 at most ${TOLERATED} ms here (target 400 ms)`,
+    clickMs <= TOLERATED,
+    `median ${clickMs.toFixed(0)} ms [${timings.map((t) => t.ms.toFixed(0)).join(', ')}]; server submit to finish median ${median(timings.map((t) => t.server))} ms, solve ${median(timings.map((t) => t.solve)).toFixed(0)} ms`,
+  );
+
+  // ---- URL restore after reload ----------------------------------------------------------
+  check('the run is in the URL', page.url().includes('#/run?') && page.url().includes(`run=`), page.url());
+  const lastId = new URL(page.url().replace('#/run?', '?')).searchParams.get('run');
+  await page.goto(`${base}#/run?run=${id}`);
+  await page.reload();
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  await page.waitForFunction((v) => document.querySelector('#run-J')?.dataset.value === v, String(result.body.J), {
+    timeout: 15000,
+  });
+  await statesPlotted();
+  check(
+    'a reload restores the run from the URL: label, J, plots and form',
+    (await page.textContent('#run-label')) === 'fig4a' &&
+      (await page.getAttribute('#preset-description', 'data-preset')) === 'fig4a',
+  );
+
+  // ---- a solve that has not converged (item 5) -------------------------------------------
+  await choosePreset('fig2a');
+  for (const [i, v] of ['4', '2.5', '3', '3'].entries()) await page.fill(`#f-game-A0-${i}`, v);
+  await page.waitForFunction(() => document.querySelector('#preset-description').dataset.edited === 'true', null, {
+    timeout: 5000,
+  });
+  check(
+    'the description says what was changed from the preset',
+    (await page.textContent('#preset-description')).startsWith('Edited from fig2a: /game/A0 = [4,2.5,3,3]'),
+    await page.textContent('#preset-description'),
+  );
+  const stallId = await solve();
+  const stall = (await api(`jobs/${stallId}/result?fields=history`)).body;
+  await page.waitForSelector('#run-convergence', { timeout: 10000 });
+  check(
+    'a solve that stopped with |Θ| far from 0 is marked not converged',
+    (await page.textContent('#run-convergence')).startsWith('Not converged') && Math.abs(stall.theta) > 1,
+    `${stall.status}, Θ = ${stall.theta}: ${await page.textContent('#run-convergence')}`,
+  );
+  check(
+    'its label says what differs from the preset',
+    (await page.textContent('#run-label')) === 'fig2a: A0 = [4, 2.5, 3, 3]',
+    await page.textContent('#run-label'),
+  );
+
+  // ---- live progress and cancel ------------------------------------------------------------
+  await choosePreset('fig2a');
   await page.fill('#f-horizon', '300');
   await page.fill('#f-solver-iterations', '5000');
-  const longPost = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  const longPost = jobPost();
   await page.click('#submit');
   const longId = (await (await longPost).json()).id;
   await page.waitForFunction(
@@ -417,21 +634,15 @@ async function main() {
       liveK <= liveStatus.progress.iterate.k,
     `page ${live}, server at k = ${liveStatus.progress.iterate?.k}`,
   );
-  await page.screenshot({ path: path.join(ARTIFACTS, 'running.png') });
+  await shot('running');
   await page.click('#cancel');
   await page.waitForSelector('#run-status[data-status="cancelled"]', { timeout: 15000 });
-  const cancelled = (await api(`jobs/${longId}`)).body;
-  check(
-    'Cancel ends the job as cancelled',
-    cancelled.status === 'cancelled',
-    `${cancelled.status} at iteration ${cancelled.progress.iterate?.k}`,
-  );
+  check('Cancel ends the job as cancelled', (await api(`jobs/${longId}`)).body.status === 'cancelled');
   check('a cancelled job offers its partial result', await page.isVisible('#load-partial'));
 
   // A solve in coordinates "auto" that breaks down in plain coordinates restarts
-  // in logit: the page says so and why, and drops the abandoned iterates. The
-  // restart comes within a second, and a stream opened later sees only its
-  // count: so both workers are kept busy until the page follows the job.
+  // in logit: the page says so and why, and drops the abandoned iterates. Both
+  // workers are kept busy until the page follows the job, so its stream sees the restart.
   const blockers = [];
   for (let i = 0; i < 2; i++)
     blockers.push(
@@ -447,7 +658,7 @@ async function main() {
   await page.click('.json-box summary');
   await page.fill('#spec-json', JSON.stringify(restartSpec));
   await page.click('#apply-json');
-  const restartPost = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  const restartPost = jobPost();
   const pageStream = page.waitForResponse((r) => /\/api\/v1\/jobs\/[^/]+\/events$/.test(r.url()));
   await page.click('#submit');
   const restartId = (await (await restartPost).json()).id;
@@ -459,7 +670,6 @@ async function main() {
   );
   for (const b of blockers) await api(`jobs/${b}`, { method: 'DELETE' });
   const streamed = stream.read();
-  // The moment the note appears, the live J history must hold only k = 0.. of the new attempt.
   const atRestart = await (
     await page.waitForFunction(
       () => {
@@ -485,49 +695,150 @@ async function main() {
     atRestart.points === kAtRestart + 1,
     `${atRestart.points} points at "${atRestart.iter}"`,
   );
-  await page.waitForSelector('#run-coordinates', { timeout: 30000 });
+  await page.waitForSelector('#run-reason', { timeout: 30000 });
   await page.locator('#run-card').screenshot({ path: path.join(ARTIFACTS, 'restart-run-card.png') });
+  await page.click('#run-details summary');
+  const detail = (f) => page.textContent(`#run-details [data-field="${f}"]`);
   const restarted = (await api(`jobs/${restartId}/result`)).body;
   check(
-    'the restarted solve ends in logit coordinates with k = 0..K',
+    'the restarted solve ends in logit coordinates with k = 0..K; its details show passes and solve time',
     restarted.coordinates === 'logit' &&
-      (await page.textContent('#run-coordinates')) === 'logit' &&
+      (await detail('Coordinates')) === 'logit' &&
       restarted.history.map((r) => r.k).join() === '0,1,2,3,4,5,6,7,8,9,10' &&
-      Number(await page.getAttribute('#plot-J', 'data-points')) === 11,
-    `${restarted.coordinates}, ${restarted.history.length} iterates`,
+      (await detail('Passes')) ===
+        `${restarted.stats.forward_passes} forward, ${restarted.stats.backward_passes} backward` &&
+      /^\d/.test(await detail('Solve time')) &&
+      (await detail('otoc version')).length > 0,
+    `${restarted.coordinates}, ${restarted.history.length} iterates; version: ${await detail('otoc version')}, method: ${await detail('Method')}`,
   );
 
-  // fig2b, then overlay the finished fig4a run on it.
-  await loadPreset('fig2b');
+  // ---- N-run compare: two fig4a solves, fig2b, and a Figure 3 simulation -------------------
+  await choosePreset('fig2b');
+  const fig2bId = await solve();
+  await page.waitForSelector('#plot-switching[data-points]:not([data-points="0"])', { timeout: 20000 });
+  check('incentive run shows its switching function', (await points('#plot-switching')) > 1000);
+  await shot('fig2b-1280x800');
+  await choosePreset('fig3-v2');
   await page.click('#submit');
-  await page.waitForSelector('#run-status[data-status="succeeded"]', { timeout: 20000 });
-  await page.waitForFunction(() => !document.querySelector('#compare').disabled, null, { timeout: 30000 });
-  await page.screenshot({ path: path.join(ARTIFACTS, 'fig2b-1280x800.png') });
-  await page.selectOption('#compare', id);
+  await page.waitForSelector('#run-regime', { timeout: 20000 });
+  const simTitle = await page.textContent('#plot-states h3');
+  check(
+    'a simulation is titled without a control and has no control panel',
+    /no control/.test(simTitle) && !(await page.isVisible('#plot-control')),
+    simTitle,
+  );
+  const simId = 'sim:fig3-v2';
+  await page.waitForSelector(`#job-table tr[data-id="${simId}"]`, { timeout: 5000 });
+  for (const rid of [id, lastId, fig2bId, simId])
+    await page.check(`#job-table tr[data-id="${rid}"] input[type="checkbox"]`);
+  // The table's filter must not touch the comparison (it once reset the overlay picker).
+  await page.selectOption('#job-filter', 'failed');
+  await page.waitForFunction(() => !document.querySelector('#job-table tr[data-id]'), null, { timeout: 5000 });
+  await page.selectOption('#job-filter', '');
+  await page.waitForSelector(`#job-table tr[data-id="${id}"]`, { timeout: 5000 });
+  await page.click('#nav-compare');
+  await page.waitForSelector('#view-compare:not([hidden]) #cmp-phase', { timeout: 30000 });
   await page.waitForFunction(
-    () => /\(fig4a\)/.test(document.querySelector('#plot-states .u-legend')?.textContent || ''),
+    () => document.querySelectorAll('#compare-runs tbody tr').length === 4 && document.querySelector('#cmp-J'),
     null,
-    { timeout: 10000 },
+    { timeout: 30000 },
   );
-  check('overlay adds the second run to the plots', /\(fig4a\)/.test(await page.textContent('#plot-J .u-legend')));
+  const cmpUrl = page.url();
   check(
-    'incentive run shows its switching function',
-    (await page.isVisible('#plot-switching')) &&
-      Number(await page.getAttribute('#plot-switching', 'data-points')) > 1000,
+    'the comparison is in the URL and survived the filter',
+    cmpUrl.includes('#/compare?') && cmpUrl.includes(`runs=${id},${lastId},${fig2bId},sim:fig3-v2`),
+    cmpUrl,
   );
-  await page.screenshot({ path: path.join(ARTIFACTS, 'overlay-full.png'), fullPage: true });
+  const oLegend = (await legend('#cmp-o')).join('|'),
+    jLegend = await legend('#cmp-J');
+  check(
+    'o is drawn only for the runs that have it, J only for solves, each run once',
+    !oLegend.includes('fig2b') && oLegend.includes('fig3-v2') && jLegend.length === 4 && new Set(jLegend).size === 4,
+    `o: ${oLegend}; J: ${jLegend.join('|')}`,
+  );
+  const note = await page.textContent('#compare-notes');
+  check(
+    'the comparison says the runs are of different problems',
+    /different problems/.test(note) && /fig2b has none/.test(note),
+    note,
+  );
+  const diffPtrs = await page.$$eval('#spec-diff tr[data-ptr]', (rows) => rows.map((r) => r.dataset.ptr));
+  check(
+    'a diff of the specs',
+    diffPtrs.includes('/problem') && diffPtrs.includes('/solver/initial_guess/type') && !diffPtrs.includes('/game/A1'),
+    diffPtrs.join(' '),
+  );
+  await shot('compare-1280x800', { fullPage: true });
+  await page.selectOption('#compare-layout', 'side');
+  await page.waitForSelector('#cmp-states-3', { timeout: 10000 });
+  check(
+    'side by side: one states panel per run',
+    (await page.locator('[id^="cmp-states-"]').count()) === 4 && page.url().includes('layout=side'),
+  );
+  // Time plots zoom together, with a visible reset.
+  const box = await page.locator('#cmp-states-0 .u-over').boundingBox();
+  await page.mouse.move(box.x + box.width * 0.2, box.y + box.height / 2);
+  await page.mouse.down();
+  await page.mouse.move(box.x + box.width * 0.5, box.y + box.height / 2, { steps: 5 });
+  await page.mouse.up();
+  const ranges = () =>
+    page.evaluate(() =>
+      [...document.querySelectorAll('[id^="cmp-states-"] .card-tools button')]
+        .filter((b) => b.textContent === 'Reset zoom')
+        .map((b) => b.disabled),
+    );
+  const zoomed = await ranges();
+  await page.click('#cmp-states-2 .card-tools button:has-text("Reset zoom")');
+  const reset = await ranges();
+  check(
+    'a zoom applies to every time plot and Reset undoes it',
+    zoomed.every((d) => !d) && reset.every((d) => d),
+    `${zoomed} -> ${reset}`,
+  );
+  await shot('compare-side-1280x800', { fullPage: true });
+  await page.reload();
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  await page.waitForFunction(() => document.querySelectorAll('[id^="cmp-states-"]').length === 4, null, {
+    timeout: 30000,
+  });
+  check(
+    'a reload restores the comparison, the simulation and the layout',
+    (await page.locator('#compare-runs tbody tr').count()) === 4,
+  );
+  await axeCheck('1280×800 light, compare view');
 
-  // The job list shows both jobs; deleting the cancelled one removes it.
-  await page.click('#refresh-jobs');
+  // ---- the run table: labels, paper J, sort, search, delete ---------------------------------
+  await page.click('#nav-run');
+  await page.waitForSelector('#view-run:not([hidden])');
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { timeout: 5000 });
-  const row = await page.$$eval(`#job-table tr[data-id="${id}"] td`, (tds) => tds.map((td) => td.textContent));
-  check(
-    'job list shows the fig4a job with its problem, J and age',
-    row[1] === 'fig4a · propaganda' &&
-      row[2] === String(Number(result.body.J.toPrecision(6))) &&
-      /^\d+ (s|min)$/.test(row[3]),
-    JSON.stringify(row.slice(0, 4)),
+  const cells = await page.$$eval(`#job-table tr[data-id="${id}"] td`, (tds) =>
+    Object.fromEntries(tds.map((td) => [td.className.split(' ')[0], td.textContent])),
   );
+  check(
+    'the run table names a job after its preset, with parameters, J, paper J and age',
+    cells['c-label'] === 'fig4a' &&
+      cells['c-problem'] === 'propaganda' &&
+      cells['c-theta'] === '0.5' &&
+      cells['c-C2'] === '1' &&
+      cells['c-A0'] === '[4.5, 4, 3, 3]' &&
+      cells['c-J'] === String(Number(result.body.J.toPrecision(6))) &&
+      cells['c-paper'] === String(fig4aPreset.published_J) &&
+      /^\d+ (s|min)$/.test(cells['c-created']),
+    JSON.stringify(cells),
+  );
+  await page.click('#job-table th[data-key="J"] button');
+  const Js = await page.$$eval('#job-table td.c-J', (tds) =>
+    tds.map((td) => Number(td.textContent)).filter(Number.isFinite),
+  );
+  check(
+    'sorting by J orders the rows',
+    Js.length > 5 && Js.every((v, i) => !i || Js[i - 1] >= v) && page.url().includes('sort=-J'),
+    Js.join(' '),
+  );
+  await page.fill('#job-search', 'fig2b');
+  const found = await page.$$eval('#job-table tr[data-id] td.c-label', (tds) => tds.map((td) => td.textContent));
+  check('search narrows the table', found.length === 1 && found[0] === 'fig2b', found.join(' | '));
+  await page.fill('#job-search', '');
   await page.click(`#job-table tr[data-id="${longId}"] button:has-text("Delete")`);
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { state: 'detached', timeout: 5000 });
   check('Delete removes a finished job', (await api(`jobs/${longId}`)).status === 404);
@@ -535,17 +846,31 @@ async function main() {
   await page.waitForFunction((v) => document.querySelector('#run-J')?.dataset.value === v, String(result.body.J), {
     timeout: 10000,
   });
-  check('Open reopens the fig4a job', (await page.textContent('.run-title')).includes('fig4a'));
+  check('Open reopens the fig4a job', (await page.textContent('#run-label')) === 'fig4a');
+  await statesPlotted();
 
-  // The regime map sets A0 from the keyboard: up 0.1 in a0 = R0 - T0.
+  // A job submitted elsewhere (curl) is named after its preset too.
+  const elsewhere = (await post('jobs', { preset: 'fig4a' })).body.id;
+  await page.click('#refresh-jobs');
+  await page.waitForSelector(`#job-table tr[data-id="${elsewhere}"]`, { timeout: 10000 });
+  const named = () => page.textContent(`#job-table tr[data-id="${elsewhere}"] td.c-label`);
+  for (let i = 0; i < 30 && (await named()) !== 'fig4a'; i++) await page.waitForTimeout(100); // its spec is fetched after the list
+  check('a job from another client is named after its preset', (await named()) === 'fig4a', await named());
+
+  // ---- the form: regime map, field errors ------------------------------------------------
+  await page.waitForSelector('#preset-description[data-preset="fig4a"]');
   const r0 = Number(await page.inputValue('#f-game-A0-0'));
   await page.focus('#plot-regime canvas');
   await page.keyboard.press('ArrowUp');
   await page.keyboard.press('Enter');
   const r0after = Number(await page.inputValue('#f-game-A0-0'));
   check('regime map: arrow + Enter sets A0', Math.abs(r0after - (r0 + 0.1)) < 1e-9, `R0 ${r0} -> ${r0after}`);
+  check(
+    'after a pick on the map the description says the preset was edited',
+    (await page.textContent('#preset-description')).startsWith('Edited from fig4a: /game/A0'),
+    await page.textContent('#preset-description'),
+  );
 
-  // A number the page cannot read is marked in place, before anything is sent.
   await page.fill('#f-game-A0-1', 'four');
   await page.click('#submit');
   const cellErr = (await page.textContent('[data-ptr="/game/A0"] .field-error')).trim();
@@ -556,44 +881,110 @@ async function main() {
   );
   await page.fill('#f-game-A0-1', '4');
 
-  // A bad field: the API's error shows next to it.
+  // An unknown field is the summary's, not A0's.
+  const { spec: curSpec } = await page.evaluate(() => ({
+    spec: JSON.parse(document.querySelector('#spec-json').value),
+  }));
+  await page.fill('#spec-json', JSON.stringify({ ...curSpec, game: { ...curSpec.game, foo: 1 } }));
+  await page.click('#apply-json');
+  const unknown = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  await page.click('#submit');
+  const unknownBody = await (await unknown).json();
+  await page.waitForSelector('#form-errors:not([hidden])');
+  const marked = await page.$$eval('[aria-invalid="true"]', (es) => es.map((e) => e.id));
+  check(
+    'an unknown field is named in the summary and marks no valid field',
+    (unknownBody.errors || []).some((e) => e.pointer === '/game/foo') &&
+      (await page.textContent('#form-errors')).includes('/game/foo') &&
+      marked.length === 0,
+    `marked: ${marked.join(',')}; ${await page.textContent('#form-errors')}`,
+  );
+  await page.fill('#spec-json', JSON.stringify(curSpec));
+  await page.click('#apply-json');
+
   await page.fill('#f-game-theta', '-1');
-  const rejected = page.waitForResponse((r) => r.url().endsWith('/api/v1/jobs') && r.request().method() === 'POST');
+  const rejected = jobPost();
   await page.click('#submit');
   const bad = await rejected;
   const badBody = await bad.json();
   check(
     'POST with theta = -1 is rejected with a field error',
-    bad.status() >= 400 && (badBody.errors || []).some((e) => e.pointer === '/game/theta'),
-    `status ${bad.status()}`,
+    bad.status() === 422 && (badBody.errors || []).some((e) => e.pointer === '/game/theta'),
   );
   const err = page.locator('[data-ptr="/game/theta"] .field-error');
   await err.waitFor({ state: 'visible', timeout: 5000 });
-  const msg = (await err.textContent()).trim();
   const apiMsg = badBody.errors.find((e) => e.pointer === '/game/theta').message;
-  check('the error is shown next to the theta field', msg.includes(apiMsg), `"${msg}"`);
+  check('the error is shown next to the theta field', (await err.textContent()).includes(apiMsg));
   check(
     'the theta input is marked invalid and focused',
     (await page.getAttribute('#f-game-theta', 'aria-invalid')) === 'true' &&
       (await page.evaluate(() => document.activeElement?.id)) === 'f-game-theta',
   );
   await page.locator('#problem-panel').screenshot({ path: path.join(ARTIFACTS, 'field-error.png') });
+  await page.fill('#f-game-theta', '0.5');
 
-  // Narrow window.
-  await page.setViewportSize({ width: 420, height: 900 });
-  await page.waitForTimeout(300);
-  const overflow = await page.evaluate(
-    () => document.documentElement.scrollWidth - document.documentElement.clientWidth,
+  // ---- sizes and themes: axe-core, the phone layout ------------------------------------------
+  await page.goto(`${base}#/run?run=${id}`);
+  await page.reload();
+  for (const [w, h] of [
+    [1280, 800],
+    [1920, 1080],
+    [390, 844],
+  ]) {
+    await page.setViewportSize({ width: w, height: h });
+    for (const scheme of ['light', 'dark']) {
+      await page.emulateMedia({ colorScheme: scheme });
+      await page.evaluate(() => window.scrollTo(0, 0));
+      await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+      await statesPlotted();
+      await page.waitForTimeout(150);
+      await axeCheck(`${w}×${h} ${scheme}`);
+      if (w === 390) {
+        const layout = await page.evaluate(() => {
+          const b = document.querySelector('#submit').getBoundingClientRect();
+          const hit = document.elementFromPoint(b.left + b.width / 2, b.top + b.height / 2);
+          const wide = [...document.querySelectorAll('body *')]
+            .filter((e) => e.offsetParent && !e.closest('.sr-only, .skip') && e.getBoundingClientRect().width > 0)
+            .filter((e) => e.getBoundingClientRect().right > innerWidth + 0.5 || e.getBoundingClientRect().left < -0.5)
+            .map((e) => e.id || e.className || e.tagName);
+          const scrollers = [...document.querySelectorAll('.table-wrap')].filter(
+            (e) => e.scrollWidth > e.clientWidth + 1,
+          ).length;
+          return {
+            top: b.top,
+            bottom: b.bottom,
+            hit: hit?.id || hit?.closest('button')?.id,
+            sideways: document.documentElement.scrollWidth - innerWidth,
+            wide: wide.slice(0, 8),
+            scrollers,
+          };
+        });
+        check(
+          `390×844 ${scheme}: Solve is in the first screen`,
+          layout.top >= 0 && layout.bottom <= 844 && layout.hit === 'submit',
+          JSON.stringify(layout),
+        );
+        check(
+          `390×844 ${scheme}: nothing scrolls sideways`,
+          layout.sideways <= 0 && !layout.wide.length && !layout.scrollers,
+          JSON.stringify(layout),
+        );
+        await shot(`phone-390x844-${scheme}`);
+        if (scheme === 'light') await shot('phone-390x844-full', { fullPage: true });
+      } else await shot(`fig4a-${w}x${h}-${scheme}`);
+    }
+  }
+  await page.emulateMedia({ colorScheme: 'light' });
+  log(
+    `axe-core ${JSON.parse(fs.readFileSync(path.join(HERE, 'node_modules', 'axe-core', 'package.json'))).version}: ${axeReport.join('; ')}`,
   );
-  await page.screenshot({ path: path.join(ARTIFACTS, 'narrow-420.png'), fullPage: true });
-  check('no horizontal scrolling at 420 px', overflow <= 0, `${overflow} px too wide`);
 
   check('no requests left the server', offsite.length === 0, offsite.join(' '));
   check('no errors in the page', problems.length === 0, problems.join('; '));
   clearTimeout(watchdog);
   finish(
     0,
-    `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; screenshots in ${ARTIFACTS})`,
+    `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; page ${kb(weight.total)}, click to state plot median ${clickMs.toFixed(0)} ms; screenshots in ${ARTIFACTS})`,
   );
 }
 

@@ -46,7 +46,15 @@ export class CompareView {
   // runs: [{id, label, kind, status, problem, spec, result, history}] in the
   // comparison's order; result is null while loading or when there is none.
   render(runs) {
-    this.runs = runs.map((r, i) => ({ ...r, color: i }));
+    // Two runs of one preset must not share a legend entry: the job id tells them apart.
+    const seen = new Map();
+    for (const r of runs) seen.set(r.label, (seen.get(r.label) || 0) + 1);
+    this.runs = runs.map((r, i) => ({
+      ...r,
+      spec: r.fullSpec ?? r.spec,
+      label: seen.get(r.label) > 1 && r.kind === 'solve' ? `${r.label} · ${short(r.id)}` : r.label,
+      color: i,
+    }));
     this.root.querySelector('#compare-heading').textContent = runs.length
       ? `Comparing ${runs.length} run${runs.length > 1 ? 's' : ''}`
       : 'Compare';

@@ -130,6 +130,7 @@ export class RunView {
     const states = run.spec?.problem === 'incentive' || run.spec?.model === 'game' ? 'x, n' : 'x, n, o';
     c.states.setTitle(solve ? `States ${states}` : `States ${states} (simulation, no control)`);
     if (solve) for (const k of ['J', 'theta']) c[k].clear('Waiting for the first iterate…');
+    this.message(solve ? 'Solving…' : 'Simulating…');
   }
 
   message(text, cards = ['states', 'phase', 'control']) {
@@ -145,7 +146,10 @@ export class RunView {
     for (const key of ['J', 'theta']) {
       const card = this.cards[key];
       card.caption.textContent = key === 'theta' ? `Θ = 0 is the maximum principle. ${caption}` : caption;
-      if (!run.history.length) continue;
+      if (!run.history.length) {
+        if (card.chart) card.clear('Waiting for the first iterate…'); // a restart dropped the iterates
+        continue;
+      }
       const log = this.scales[key] === 'log';
       const spec = historySpec([run], key, { log, file: this.file(run) });
       if (card.chart && card.spec && card.spec.log === log && card.runId === run.id)

@@ -517,6 +517,7 @@ export class Controller {
   async loadCompare() {
     const ids = this.state.compared,
       view = this.views.compare;
+    view.root.dataset.loaded = 'false';
     const draw = () => {
       if (this.state.view !== 'compare' || this.state.compared !== ids) return;
       view.render(ids.map((id) => this.runs.get(id) ?? { id, label: short(id), status: 'loading', loading: true }));
@@ -535,6 +536,7 @@ export class Controller {
       }),
     );
     draw();
+    if (this.state.compared === ids) view.root.dataset.loaded = 'true';
   }
 
   async remove(id) {

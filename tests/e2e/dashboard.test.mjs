@@ -249,6 +249,11 @@ async function main() {
     axeReport.push(`${label}: ${v.length} violations`);
     check(`axe-core: no violations at ${label}`, v.length === 0, JSON.stringify(v).slice(0, 1500));
   };
+  // A fresh page at a URL of the dashboard (as a link or a reload would open it).
+  const reloadAt = async (hash) => {
+    await page.evaluate((h) => history.replaceState(null, '', h), hash);
+    await page.reload();
+  };
   const shot = (name, opts = {}) => page.screenshot({ path: path.join(ARTIFACTS, `${name}.png`), ...opts });
   const choosePreset = async (name) => {
     await page.selectOption('#preset', name);
@@ -573,8 +578,7 @@ async function main() {
   // ---- URL restore after reload ----------------------------------------------------------
   check('the run is in the URL', page.url().includes('#/run?') && page.url().includes(`run=`), page.url());
   const lastId = new URL(page.url().replace('#/run?', '?')).searchParams.get('run');
-  await page.goto(`${base}#/run?run=${id}`);
-  await page.reload();
+  await reloadAt(`#/run?run=${id}`);
   await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
   await page.waitForFunction((v) => document.querySelector('#run-J')?.dataset.value === v, String(result.body.J), {
     timeout: 15000,
@@ -737,7 +741,7 @@ async function main() {
   await page.selectOption('#job-filter', '');
   await page.waitForSelector(`#job-table tr[data-id="${id}"]`, { timeout: 5000 });
   await page.click('#nav-compare');
-  await page.waitForSelector('#view-compare:not([hidden]) #cmp-phase', { timeout: 30000 });
+  await page.waitForSelector('#view-compare[data-loaded="true"] #cmp-phase', { timeout: 30000 });
   await page.waitForFunction(
     () => document.querySelectorAll('#compare-runs tbody tr').length === 4 && document.querySelector('#cmp-J'),
     null,
@@ -798,9 +802,15 @@ async function main() {
   await shot('compare-side-1280x800', { fullPage: true });
   await page.reload();
   await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
-  await page.waitForFunction(() => document.querySelectorAll('[id^="cmp-states-"]').length === 4, null, {
-    timeout: 30000,
-  });
+  await page.waitForFunction(
+    () =>
+      document.querySelector('#view-compare').dataset.loaded === 'true' &&
+      document.querySelectorAll('[id^="cmp-states-"]').length === 4,
+    null,
+    {
+      timeout: 30000,
+    },
+  );
   check(
     'a reload restores the comparison, the simulation and the layout',
     (await page.locator('#compare-runs tbody tr').count()) === 4,
@@ -882,6 +892,7 @@ async function main() {
   await page.fill('#f-game-A0-1', '4');
 
   // An unknown field is the summary's, not A0's.
+  await page.evaluate(() => (document.querySelector('.json-box').open = true));
   const { spec: curSpec } = await page.evaluate(() => ({
     spec: JSON.parse(document.querySelector('#spec-json').value),
   }));
@@ -924,8 +935,7 @@ async function main() {
   await page.fill('#f-game-theta', '0.5');
 
   // ---- sizes and themes: axe-core, the phone layout ------------------------------------------
-  await page.goto(`${base}#/run?run=${id}`);
-  await page.reload();
+  await reloadAt(`#/run?run=${id}`);
   for (const [w, h] of [
     [1280, 800],
     [1920, 1080],

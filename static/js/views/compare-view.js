@@ -97,7 +97,11 @@ export class CompareView {
               'td',
               {},
               el('button', { type: 'button', class: 'link', onclick: () => this.handlers.open?.(r.id) }, r.label),
-              el('span', { class: 'muted small' }, r.kind === 'solve' ? ` ${short(r.id)}` : ' simulation'),
+              el(
+                'span',
+                { class: 'muted small' },
+                r.kind !== 'solve' ? ' simulation' : r.label.endsWith(short(r.id)) ? '' : ` ${short(r.id)}`,
+              ),
             ),
             el('td', {}, r.problem || r.spec?.model || ''),
             el('td', {}, el('span', { class: `badge ${r.status}` }, r.kind === 'simulate' ? 'simulated' : r.status)),

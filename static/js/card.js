@@ -156,6 +156,8 @@ export class Card {
     const ys = this.chart.mode === 2 ? d.slice(1).map((s) => s[1]) : d.slice(1);
     for (const s of ys) for (const v of s) if (v != null) n++;
     this.root.dataset.points = String(n);
+    // The y scale's kind, for tests and styles: linear, log or asinh.
+    this.root.dataset.yScale = { 1: 'linear', 3: 'log', 4: 'asinh' }[this.chart.scales.y?.distr] ?? '';
   }
 
   clear(message) {

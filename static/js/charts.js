@@ -92,6 +92,7 @@ function afterHooks(t, k, spans) {
           g.stroke();
           g.font = font(r, 11);
           g.textBaseline = 'top';
+          g.textAlign = 'left'; // uPlot leaves its axes' alignment behind
           const room = Math.min(px(u, s.end), left + width) - x0 - 10 * r;
           const text = ['after T_f: no control', 'no control'].find((w) => g.measureText(w).width <= room);
           if (!text) return;

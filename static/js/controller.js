@@ -13,7 +13,7 @@ const SIM = 'sim:';
 const DEFAULT_SORT = '-created';
 
 export class Controller {
-  // views: {form, run, compare, table, nav}; router: the URL (router.js).
+  // views: {form, run, compare, table, nav, pages: {name: view}}; router: the URL (router.js).
   constructor(api, views, router) {
     Object.assign(this, { api, views, router });
     this.state = { view: 'run', current: null, compared: [], table: { status: '', q: '', sort: DEFAULT_SORT } };
@@ -93,7 +93,7 @@ export class Controller {
   // ---- the URL ------------------------------------------------------------
   urlParams(view = this.state.view) {
     const { status, q, sort } = this.state.table;
-    const own = this.views[view]?.urlState?.() ?? {};
+    const own = this.views.pages[view]?.urlState?.() ?? {};
     return {
       run: this.state.current,
       runs: this.state.compared,
@@ -120,7 +120,7 @@ export class Controller {
     this.state.compared = [...new Set(ids)];
     this.state.table = { status: params.status || '', q: params.q || '', sort: params.sort || DEFAULT_SORT };
     this.views.table.setState(this.state.table);
-    this.views[view].applyUrl?.(params);
+    this.views.pages[view].applyUrl?.(params);
     this.show(view);
     const reopen = params.run && params.run !== this.state.current;
     this.writeUrl();
@@ -128,13 +128,14 @@ export class Controller {
     if (!first) this.renderTable();
   }
 
+  // One page of the views in views.pages is shown (the problem panel with the
+  // run page); entering one loads what it draws.
   show(view) {
     this.state.view = view;
     document.querySelector('.layout').dataset.view = view;
-    this.views.run.hidden = view !== 'run';
-    this.views.compare.root.hidden = view !== 'compare';
+    for (const [name, page] of Object.entries(this.views.pages)) page.hidden = name !== view;
     this.views.form.root.hidden = view !== 'run';
-    if (view === 'compare') this.loadCompare();
+    ({ compare: () => this.loadCompare() })[view]?.();
   }
 
   changed() {
@@ -325,7 +326,8 @@ export class Controller {
     // Named from the submitted spec at once; the server's (complete) spec follows.
     Object.assign(r, nameOf(spec, this.presets, this.defaults));
     this.order = [r.id, ...this.order.filter((id) => id !== r.id)];
-    this.specOf(r).then(() => this.refreshRun());
+    // The server's spec (for the details and the diff) is asked with the result, not now: the
+    // solve and its result would share the server with it.
     this.show('run');
     this.state.current = r.id;
     this.writeUrl(true);

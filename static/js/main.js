@@ -1,6 +1,6 @@
 // The composition root: one API client, the views over their parts of the
 // page, the router, and the controller that owns the state between them.
-// A new view (e.g. sweeps) is one more module here and in the router's list.
+// A new page (e.g. sweeps) is one more module and one more entry in `pages`.
 import { Api } from './api.js';
 import { Controller } from './controller.js';
 import { Router } from './router.js';
@@ -15,12 +15,8 @@ const api = new Api(new URL('api/v1/', document.baseURI));
 const run = new RunView($('view-run'));
 let controller = null;
 const form = new FormView($('problem-panel'), run.regimeCard, (game) => controller.regimeOf(game));
-const views = {
-  form,
-  run,
-  compare: new CompareView($('view-compare')),
-  table: new RunsTable($('runs')),
-  nav: navView($('top')),
-};
-controller = new Controller(api, views, new Router(['run', 'compare'], 'run'));
+// The pages: each is shown alone and keeps its own part of the URL (urlKeys).
+const pages = { run, compare: new CompareView($('view-compare')) };
+const views = { form, ...pages, pages, table: new RunsTable($('runs')), nav: navView($('top')) };
+controller = new Controller(api, views, new Router(Object.keys(pages), 'run'));
 controller.start();

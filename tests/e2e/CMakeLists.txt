@@ -9,7 +9,7 @@ if(TARGET otoc-server AND OTOC_NODE)
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   # RUN_SERIAL: the solve and the browser share 2 cores with nothing else.
   set_tests_properties(e2e_dashboard PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 120 RUN_SERIAL TRUE LABELS e2e)
+    SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE LABELS e2e)
 elseif(NOT OTOC_NODE)
   message(STATUS "node not found: the e2e_dashboard test is not registered")
 endif()

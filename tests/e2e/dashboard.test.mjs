@@ -18,7 +18,7 @@ import { fileURLToPath } from 'node:url';
 const HERE = path.dirname(fileURLToPath(import.meta.url));
 const ARTIFACTS = path.join(HERE, 'artifacts');
 const CHROMIUM = process.env.OTOC_CHROMIUM || '/usr/bin/chromium';
-const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 90); // about 20 s on an idle 2-core machine
+const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 150); // 78 s on 2 cores at a load average of 11
 const started = Date.now();
 
 const opt = parseArgs(process.argv.slice(2));
@@ -508,6 +508,16 @@ async function main() {
     /x cooperators|x from/.test(await page.getAttribute('#plot-states .u-wrap', 'aria-label')),
   );
 
+  // The control's scale: linear or a symmetric log (asinh), for spikes next to small values.
+  await page.selectOption('#plot-control .card-tools select', 'asinh');
+  const uScale = await page.getAttribute('#plot-control', 'data-y-scale');
+  check(
+    'the control plot switches to a symmetric-log scale',
+    uScale === 'asinh' && (await points('#plot-control')) >= 5000,
+    uScale,
+  );
+  await page.selectOption('#plot-control .card-tools select', 'linear');
+
   // Downloads: trajectory CSV (with the costates), J/Θ history CSV, a high-resolution PNG named after run and plot.
   const grab = async (sel) => {
     const [dl] = await Promise.all([page.waitForEvent('download'), page.click(sel)]);
@@ -980,7 +990,8 @@ async function main() {
           JSON.stringify(layout),
         );
         await shot(`phone-390x844-${scheme}`);
-        if (scheme === 'light') await shot('phone-390x844-full', { fullPage: true });
+        if (scheme === 'light')
+          await page.locator('#view-run').screenshot({ path: path.join(ARTIFACTS, 'phone-390x844-run.png') });
       } else await shot(`fig4a-${w}x${h}-${scheme}`);
     }
   }

@@ -35,6 +35,10 @@ export class CompareView {
     this.handlers[name] = fn;
   }
 
+  set hidden(v) {
+    this.root.hidden = v;
+  }
+
   urlState() {
     return { layout: this.layout === 'overlay' ? null : this.layout };
   }

@@ -113,6 +113,7 @@ export function columns(run) {
     J: s.J ?? null,
     theta_end: s.theta ?? null,
     stop: s.solver_status ?? null,
+    regime: s.regime ?? run.result?.regime?.label ?? null, // the core's label, from the job summary
     time: s.solve_ms ?? null,
     created: run.created_at || '',
   };

@@ -835,12 +835,13 @@ async function main() {
     Object.fromEntries(tds.map((td) => [td.className.split(' ')[0], td.textContent])),
   );
   check(
-    'the run table names a job after its preset, with parameters, J, paper J and age',
+    'the run table names a job after its preset, with parameters, regime, J, paper J and age',
     cells['c-label'] === 'fig4a' &&
       cells['c-problem'] === 'propaganda' &&
       cells['c-theta'] === '0.5' &&
       cells['c-C2'] === '1' &&
       cells['c-A0'] === '[4.5, 4, 3, 3]' &&
+      cells['c-regime'] === regime.label &&
       cells['c-J'] === String(Number(result.body.J.toPrecision(6))) &&
       cells['c-paper'] === String(fig4aPreset.published_J) &&
       /^\d+ (s|min)$/.test(cells['c-created']),

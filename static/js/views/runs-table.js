@@ -10,6 +10,7 @@ const COLS = [
   ['label', 'Run'],
   ['problem', 'Problem'],
   ...PARAMS.filter(([k]) => !['T_f', 'K'].includes(k)).map(([k, h]) => [k, h]),
+  ['regime', 'Regime'],
   ['J', 'J'],
   ['paper', 'Paper J'],
   ['theta_end', 'Θ'],
@@ -147,6 +148,7 @@ export class RunsTable {
       ...PARAMS.filter(([k]) => !['T_f', 'K'].includes(k)).map(([k]) =>
         cell(k, c[k] === undefined ? '' : fmtValue(c[k])),
       ),
+      cell('regime', c.regime ?? ''),
       cell('J', c.J == null ? '—' : fmt(c.J)),
       cell('paper', c.paper == null ? '' : fmt(c.paper)),
       cell('theta_end', c.theta_end == null ? '—' : fmt(c.theta_end, 3)),

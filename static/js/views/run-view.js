@@ -131,6 +131,7 @@ export class RunView {
     c.states.setTitle(solve ? `States ${states}` : `States ${states} (simulation, no control)`);
     if (solve) for (const k of ['J', 'theta']) c[k].clear('Waiting for the first iterate…');
     this.message(solve ? 'Solving…' : 'Simulating…');
+    c.states.root.dataset.afterHorizon = '';
   }
 
   message(text, cards = ['states', 'phase', 'control']) {

@@ -313,10 +313,14 @@ export class Controller {
   async solve(spec) {
     const { form } = this.views;
     form.busy = true;
+    // Whatever of the shown run is still arriving is not drawn over the new one.
+    const shown = this.state.current;
+    this.state.current = null;
     let st;
     try {
       st = await this.api.submit(spec);
     } catch (e) {
+      this.state.current = shown;
       return this.failed(e);
     } finally {
       form.busy = false;
@@ -454,7 +458,7 @@ export class Controller {
       .then((spec) => spec && this.regimeOf(spec.game))
       .then((reg) => {
         if (reg) r.fixedPoints = reg.fixed_points;
-        show();
+        if (draw && this.state.current === r.id) this.views.run.phase(r); // only the phase plot marks them
       })
       .catch((e) => {
         r.loaded = null;

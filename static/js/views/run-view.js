@@ -187,6 +187,21 @@ export class RunView {
     this.later = setTimeout(() => this.drawRest(run, end), 0);
   }
 
+  // The phase portrait, with the interior fixed points the server found.
+  phase(run) {
+    const c = this.cards.phase,
+      res = run.result;
+    if (!res?.trajectory) return;
+    c.plot(
+      phaseSpec([{ label: run.label, result: res }], { fixedPoints: run.fixedPoints || [], file: this.file(run) }),
+    );
+    const inside = (run.fixedPoints || []).filter((p) => p.x > 0 && p.x < 1 && p.n > 0 && p.n < 1);
+    c.caption.textContent =
+      'Dot: initial state; arrows: the direction of time' +
+      (res.after ? '; dashed: after T_f, without control.' : '.') +
+      inside.map((p) => ` ×: interior fixed point (${p.x.toPrecision(4)}, ${p.n.toPrecision(4)}), ${p.kind}.`).join('');
+  }
+
   drawRest(run, end) {
     const c = this.cards,
       res = run.result,
@@ -198,12 +213,7 @@ export class RunView {
       c.control.plot(controlSpec(one, { scale: this.scales.u, end, file, fileTitle: `Control u: ${run.label}` }));
     c.control.caption.textContent =
       'Held on each interval; none after T_f (shaded). The symmetric-log scale shows small values next to spikes.';
-    c.phase.plot(phaseSpec(one, { fixedPoints: run.fixedPoints || [], file }));
-    const inside = (run.fixedPoints || []).filter((p) => p.x > 0 && p.x < 1 && p.n > 0 && p.n < 1);
-    c.phase.caption.textContent =
-      'Dot: initial state; arrows: the direction of time' +
-      (res.after ? '; dashed: after T_f, without control.' : '.') +
-      inside.map((p) => ` ×: interior fixed point (${p.x.toPrecision(4)}, ${p.n.toPrecision(4)}), ${p.kind}.`).join('');
+    this.phase(run);
     const incentive = 'switching_function' in res.trajectory;
     c.switching.hidden = !incentive;
     if (incentive) {

@@ -194,6 +194,7 @@ export class Controller {
           ([spec]) => {
             r.spec = spec;
             this.name(r);
+            this.tableSoon(); // its parameter columns and name
             return spec;
           },
           () => null,
@@ -248,6 +249,15 @@ export class Controller {
     this.renderTable();
     await Promise.all(ids.map((id) => this.specOf(this.runs.get(id))));
     this.renderTable();
+  }
+
+  // One render for a burst of changes (the specs of a page of jobs arriving).
+  tableSoon() {
+    if (this.tableFrame) return;
+    this.tableFrame = requestAnimationFrame(() => {
+      this.tableFrame = null;
+      this.renderTable();
+    });
   }
 
   renderTable() {

@@ -489,6 +489,7 @@ async function main() {
     pairs.every(([, d]) => d > 20),
     pairs.map(([p, d]) => `${p} ${d.toFixed(0)}`).join(', '),
   );
+  await page.evaluate(() => window.scrollTo(0, 0));
   await shot('fig4a-1280x800');
   await shot('fig4a-full', { fullPage: true });
 

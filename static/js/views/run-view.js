@@ -127,11 +127,11 @@ export class RunView {
     c.J.hidden = c.theta.hidden = !solve;
     c.control.hidden = !solve;
     c.switching.hidden = true;
-    const states = run.spec?.problem === 'incentive' || run.spec?.model === 'game' ? 'x, n' : 'x, n, o';
-    c.states.setTitle(solve ? `States ${states}` : `States ${states} (simulation, no control)`);
+    c.states.setTitle('States');
     if (solve) for (const k of ['J', 'theta']) c[k].clear('Waiting for the first iterate…');
     this.message(solve ? 'Solving…' : 'Simulating…');
     c.states.root.dataset.afterHorizon = '';
+    for (const k of ['states', 'control', 'phase', 'switching']) c[k].caption.textContent = ''; // the last run's
   }
 
   message(text, cards = ['states', 'phase', 'control']) {
@@ -176,12 +176,19 @@ export class RunView {
       res = run.result,
       file = this.file(run);
     // While the continuation is on its way, the time axis already spans it (from the spec).
+    const after = res.after?.t?.length > 1; // an empty continuation when after_horizon is 0
     const end = !res.after && run.spec?.after_horizon > 0 ? run.spec.horizon + run.spec.after_horizon : null;
+    const vars = res.trajectory.o ? 'x, n, o' : 'x, n';
+    c.states.setTitle(run.kind === 'solve' ? `States ${vars}` : `States ${vars} (simulation, no control)`);
     const one = [{ label: run.label, result: res, history: run.history }];
     c.states.plot(statesSpec(one, { file, end, fileTitle: `${c.states.title}: ${run.label}` }));
-    c.states.root.dataset.afterHorizon = res.after ? `${res.trajectory.t.at(-1)}..${res.after.t.at(-1)}` : '';
+    c.states.root.dataset.afterHorizon = after
+      ? `${res.trajectory.t.at(-1)}..${res.after.t.at(-1)}`
+      : res.after
+        ? 'none'
+        : '';
     c.states.caption.textContent =
-      (res.after ? 'The shaded band is the after-horizon continuation without control. ' : '') +
+      (after ? 'The shaded band is the after-horizon continuation without control. ' : '') +
       'Drag to zoom; time plots zoom together.';
     clearTimeout(this.later);
     this.later = setTimeout(() => this.drawRest(run, end), 0);
@@ -198,7 +205,7 @@ export class RunView {
     const inside = (run.fixedPoints || []).filter((p) => p.x > 0 && p.x < 1 && p.n > 0 && p.n < 1);
     c.caption.textContent =
       'Dot: initial state; arrows: the direction of time' +
-      (res.after ? '; dashed: after T_f, without control.' : '.') +
+      (res.after?.t?.length > 1 ? '; dashed: after T_f, without control.' : '.') +
       inside.map((p) => ` ×: interior fixed point (${p.x.toPrecision(4)}, ${p.n.toPrecision(4)}), ${p.kind}.`).join('');
   }
 
@@ -211,8 +218,7 @@ export class RunView {
     c.control.hidden = !hasU;
     if (hasU)
       c.control.plot(controlSpec(one, { scale: this.scales.u, end, file, fileTitle: `Control u: ${run.label}` }));
-    c.control.caption.textContent =
-      'Held on each interval; none after T_f (shaded). The symmetric-log scale shows small values next to spikes.';
+    c.control.caption.textContent = `Held on each interval${res.after?.t?.length > 1 ? '; none after T_f (shaded)' : ''}. The symmetric-log scale shows small values next to spikes.`;
     this.phase(run);
     const incentive = 'switching_function' in res.trajectory;
     c.switching.hidden = !incentive;

@@ -61,6 +61,31 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
+std::set<JobStatus> status_filter(const httplib::Request& req) {
+  std::set<JobStatus> statuses;
+  for (const auto& s : split_list(req.get_param_value("status"))) {
+    auto status = parse_job_status(s);
+    if (!status) throw bad_request("status '" + s + "' is not one of " + job_status_names());
+    statuses.insert(*status);
+  }
+  return statuses;
+}
+
+std::size_t list_limit(const httplib::Request& req) {
+  if (!req.has_param("limit")) return 50;
+  const auto v = req.get_param_value("limit");
+  if (v.empty() || v.size() > 4 || !std::all_of(v.begin(), v.end(), ::isdigit) ||
+      std::stoul(v) < 1 || std::stoul(v) > 1000)
+    throw bad_request("limit must be an integer from 1 to 1000");
+  return std::stoul(v);
+}
+
+std::string idempotency_key(const httplib::Request& req) {
+  auto key = req.get_header_value("Idempotency-Key");
+  if (key.size() > 255) throw bad_request("Idempotency-Key longer than 255 characters");
+  return key;
+}
+
 namespace {
 
 // Removes a dotted path ("trajectory.lambda") from a result document.
@@ -126,8 +151,7 @@ void Api::submit_job(RequestContext& c) {
   require_json(c.req);
   json body = parse_body(c.req);
   ProblemSpec spec = codec::parse_problem(codec::expand_preset(body, "solve"));
-  auto key = c.req.get_header_value("Idempotency-Key");
-  if (key.size() > 255) throw bad_request("Idempotency-Key longer than 255 characters");
+  const std::string key = idempotency_key(c.req);
   auto sub = jobs_.submit(body, spec, key);
   c.res.set_header("Location", job_path(sub.id));
   if (sub.replayed) c.res.set_header("Idempotent-Replayed", "true");
@@ -135,20 +159,8 @@ void Api::submit_job(RequestContext& c) {
 }
 
 void Api::list_jobs(RequestContext& c) {
-  std::set<JobStatus> statuses;
-  for (const auto& s : split_list(c.req.get_param_value("status"))) {
-    auto status = parse_job_status(s);
-    if (!status) throw bad_request("status '" + s + "' is not one of " + job_status_names());
-    statuses.insert(*status);
-  }
-  std::size_t limit = 50;
-  if (c.req.has_param("limit")) {
-    const auto v = c.req.get_param_value("limit");
-    if (v.empty() || v.size() > 4 || !std::all_of(v.begin(), v.end(), ::isdigit) ||
-        std::stoul(v) < 1 || std::stoul(v) > 1000)
-      throw bad_request("limit must be an integer from 1 to 1000");
-    limit = std::stoul(v);
-  }
+  const std::set<JobStatus> statuses = status_filter(c.req);
+  const std::size_t limit = list_limit(c.req);
   auto cursor = c.req.get_param_value("cursor");
   if (!cursor.empty() && !looks_like_job_id(cursor))
     throw bad_request("cursor must be the next_cursor of an earlier page");

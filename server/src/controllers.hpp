@@ -3,6 +3,8 @@
 #pragma once
 
 #include <chrono>
+#include <set>
+#include <string>
 
 #include "jobs.hpp"
 #include "metrics.hpp"
@@ -61,6 +63,12 @@ void require_json(const httplib::Request&);
 nlohmann::json parse_body(const httplib::Request&);  // depth-limited
 void send_json(httplib::Response&, const nlohmann::json& body, int status = 200);
 std::vector<std::string> split_list(const std::string&);  // "a,b" -> {a, b}
+// ?status=a,b as statuses (400 naming the allowed ones), ?limit= (1..1000,
+// default 50), and the Idempotency-Key header (at most 255 characters), as
+// every list and submit route takes them.
+std::set<JobStatus> status_filter(const httplib::Request&);
+std::size_t list_limit(const httplib::Request&);
+std::string idempotency_key(const httplib::Request&);
 
 // The OpenAPI 3.1 description of the routes above (openapi.cpp).
 const std::string& openapi_document();

@@ -43,8 +43,7 @@ void Api::submit_sweep(RequestContext& c) {
   require_json(c.req);
   json body = parse_body(c.req);
   codec::Sweep sweep = codec::parse_sweep(body);  // InvalidSpec -> 422 with the axis pointers
-  auto key = c.req.get_header_value("Idempotency-Key");
-  if (key.size() > 255) throw bad_request("Idempotency-Key longer than 255 characters");
+  const std::string key = idempotency_key(c.req);
   auto sub = sweeps_.submit(body, std::move(sweep), key);
   c.res.set_header("Location", api_path("/sweeps/") + sub.id);
   if (sub.replayed) c.res.set_header("Idempotent-Replayed", "true");
@@ -52,20 +51,8 @@ void Api::submit_sweep(RequestContext& c) {
 }
 
 void Api::list_sweeps(RequestContext& c) {
-  std::set<JobStatus> statuses;
-  for (const auto& s : split_list(c.req.get_param_value("status"))) {
-    auto status = parse_job_status(s);
-    if (!status) throw bad_request("status '" + s + "' is not one of " + job_status_names());
-    statuses.insert(*status);
-  }
-  std::size_t limit = 50;
-  if (c.req.has_param("limit")) {
-    const auto v = c.req.get_param_value("limit");
-    if (v.empty() || v.size() > 4 || !std::all_of(v.begin(), v.end(), ::isdigit) ||
-        std::stoul(v) < 1 || std::stoul(v) > 1000)
-      throw bad_request("limit must be an integer from 1 to 1000");
-    limit = std::stoul(v);
-  }
+  const std::set<JobStatus> statuses = status_filter(c.req);
+  const std::size_t limit = list_limit(c.req);
   send_json(c.res, sweeps_.list(statuses, limit));
 }
 

@@ -15,13 +15,6 @@ namespace {
 
 using nlohmann::json;
 
-json read_json(const std::string& path) {
-  if (path == "-") return json::parse(std::cin);
-  std::ifstream in(path);
-  if (!in) throw UsageError("cannot read '" + path + "'");
-  return json::parse(in);
-}
-
 struct Output {
   bool pretty = false;
   void print(const json& j) const { std::cout << (pretty ? j.dump(2) : j.dump()) << "\n"; }
@@ -76,6 +69,13 @@ double parse_number(const std::string& flag, const std::string& text) {
 }
 
 }  // namespace
+
+nlohmann::json read_json(const std::string& path) {
+  if (path == "-") return nlohmann::json::parse(std::cin);
+  std::ifstream in(path);
+  if (!in) throw UsageError("cannot read '" + path + "'");
+  return nlohmann::json::parse(in);
+}
 
 bool wants_help(const Args& args, const char* text) {
   for (const auto& a : args)

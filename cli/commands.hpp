@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 namespace otoc::cli {
 
 using Args = std::vector<std::string>;
@@ -24,6 +26,9 @@ int cmd_reproduce(const Args&);
 int cmd_bench(const Args&);
 int cmd_sweep(const Args&);
 int cmd_sweep_merge(const Args&);
+
+// The JSON document in `path` ("-" reads standard input); UsageError if unreadable.
+nlohmann::json read_json(const std::string& path);
 
 // True (after printing `text`) when args ask for help.
 bool wants_help(const Args& args, const char* text);

@@ -39,41 +39,18 @@ int parse_count(const std::string& flag, const std::string& text) {
   throw UsageError(flag + ": '" + text + "' is not an integer");
 }
 
-json read_document(const std::string& path) {
-  if (path == "-") return json::parse(std::cin);
-  std::ifstream in(path);
-  if (!in) throw UsageError("cannot read '" + path + "'");
-  return json::parse(in);
-}
-
 // One point, solved: its row, and with keep = full its whole result.
-ordered_json solve_point(const codec::Sweep& sweep, std::size_t index) {
-  const ProblemSpec spec = codec::parse_problem(sweep.point_spec(index));
-  const SolveResult r = solve(spec);
-  codec::PointOutcome outcome;
-  if (r.has_solution())
-    outcome.summary = summarise(spec, r);
-  else
-    outcome.error = "numerical breakdown: " + r.breakdown;
-  ordered_json row = codec::point_row(sweep, index, outcome);
-  if (sweep.keep == codec::SweepKeep::full && r.has_solution()) row["result"] = codec::to_json(r);
-  return row;
+ordered_json solved_row(const codec::Sweep& sweep, std::size_t index) {
+  codec::SolvedPoint solved = codec::solve_point(sweep, index);
+  if (solved.result) solved.row["result"] = std::move(*solved.result);
+  return std::move(solved.row);
 }
 
 std::string format_row(const ordered_json& row, const std::vector<std::string>& columns,
                        TableFormat format) {
   if (format == TableFormat::jsonl)
     return row.dump(-1, ' ', false, json::error_handler_t::replace) + "\n";
-  std::vector<std::string> cells;
-  for (const auto& c : columns)
-    cells.push_back(codec::csv_cell(row.contains(c) ? row[c] : ordered_json()));
-  return codec::csv_line(cells);
-}
-
-std::vector<std::string> header_cells(const std::vector<std::string>& columns) {
-  std::vector<std::string> cells;
-  for (const auto& c : columns) cells.push_back(codec::csv_cell(c));
-  return cells;
+  return codec::csv_row(row, columns);
 }
 
 }  // namespace
@@ -134,12 +111,12 @@ Join shard outputs with otoc sweep-merge.
   }
   if (file.empty()) throw UsageError("missing FILE (use - for standard input)");
 
-  const codec::Sweep sweep = codec::parse_sweep(read_document(file));
+  const codec::Sweep sweep = codec::parse_sweep(read_json(file));
   const auto columns = codec::point_columns(sweep);
   std::vector<std::size_t> indices;
   for (std::size_t i = shard; i < sweep.points(); i += shards) indices.push_back(i);
 
-  if (format == TableFormat::csv) std::cout << codec::csv_line(header_cells(columns));
+  if (format == TableFormat::csv) std::cout << codec::csv_header(columns);
   // Workers take points in order; the main thread writes each row as soon as
   // every row before it is written, so the output is in index order.
   std::vector<std::optional<std::string>> rows(indices.size());
@@ -148,7 +125,7 @@ Join shard outputs with otoc sweep-merge.
   std::atomic<std::size_t> next{0};
   auto work = [&] {
     for (std::size_t k; (k = next++) < indices.size();) {
-      std::string text = format_row(solve_point(sweep, indices[k]), columns, format);
+      std::string text = format_row(solved_row(sweep, indices[k]), columns, format);
       std::lock_guard lock(mu);
       rows[k] = std::move(text);
       ready.notify_one();
@@ -188,7 +165,7 @@ largest one seen.
   for (std::size_t i = 0; i < args.size(); ++i) {
     if (args[i] == "--sweep") {
       if (i + 1 >= args.size()) throw UsageError("--sweep needs a FILE");
-      expected = codec::parse_sweep(read_document(args[++i])).points();
+      expected = codec::parse_sweep(read_json(args[++i])).points();
     } else if (args[i].size() > 1 && args[i][0] == '-') {
       throw UsageError("unknown option '" + args[i] + "'");
     } else {

@@ -6,6 +6,7 @@
 #include <set>
 
 #include "otoc/codec/presets.hpp"
+#include "otoc/solver.hpp"
 
 namespace otoc::codec {
 namespace {
@@ -331,6 +332,21 @@ const std::vector<std::string> kSummaryColumns = {
     "n_T", "o_T",   "mean_abs_u",    "max_abs_u",       "switches", "regime"};
 }
 
+SolvedPoint solve_point(const Sweep& sweep, std::size_t index) {
+  const ProblemSpec spec = parse_problem(sweep.point_spec(index));
+  const SolveResult r = solve(spec);
+  SolvedPoint out;
+  PointOutcome outcome;
+  if (r.has_solution()) {
+    outcome.summary = summarise(spec, r);
+    if (sweep.keep == SweepKeep::full) out.result = to_json(r);
+  } else {
+    outcome.error = "numerical breakdown: " + r.breakdown;
+  }
+  out.row = point_row(sweep, index, outcome);
+  return out;
+}
+
 std::vector<std::string> point_columns(const Sweep& s) {
   std::vector<std::string> cols = {"index"};
   for (const auto& a : s.axes) cols.push_back(a.path);
@@ -359,6 +375,19 @@ std::string csv_cell(const ordered_json& v) {
   std::string quoted = "\"";
   for (char c : text) quoted += c == '"' ? std::string("\"\"") : std::string(1, c);
   return quoted + "\"";
+}
+
+std::string csv_header(const std::vector<std::string>& columns) {
+  std::vector<std::string> cells;
+  for (const auto& c : columns) cells.push_back(csv_cell(c));
+  return csv_line(cells);
+}
+
+std::string csv_row(const ordered_json& row, const std::vector<std::string>& columns) {
+  std::vector<std::string> cells;
+  for (const auto& c : columns)
+    cells.push_back(csv_cell(row.contains(c) ? row[c] : ordered_json()));
+  return csv_line(cells);
 }
 
 std::string csv_line(const std::vector<std::string>& cells) {

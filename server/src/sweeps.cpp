@@ -21,31 +21,24 @@ std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_hand
 
 std::string sweep_path(const std::string& id) { return api_path("/sweeps/") + id; }
 
-// One point solved exactly as `otoc sweep` solves it (cli/sweep.cpp), so the
-// service's table is the CLI's, bit for bit.
+// One point, solved by the codec as `otoc sweep` solves it, so the service's
+// table is the CLI's, bit for bit. Nothing a point does fails the service.
 struct SolvedPoint {
   ordered_json row;
   std::string result;  // keep = full and a solution: the whole result
   bool ok = false;
 };
 
-SolvedPoint solve_point(const codec::Sweep& sweep, std::size_t index) {
+SolvedPoint solve_point_safely(const codec::Sweep& sweep, std::size_t index) {
   SolvedPoint out;
-  codec::PointOutcome outcome;
   try {
-    const ProblemSpec spec = codec::parse_problem(sweep.point_spec(index));
-    const SolveResult r = solve(spec);
-    if (r.has_solution()) {
-      outcome.summary = summarise(spec, r);
-      if (sweep.keep == codec::SweepKeep::full) out.result = dump(codec::to_json(r));
-    } else {
-      outcome.error = "numerical breakdown: " + r.breakdown;
-    }
+    codec::SolvedPoint solved = codec::solve_point(sweep, index);
+    out.ok = solved.succeeded();
+    if (solved.result) out.result = dump(*solved.result);
+    out.row = std::move(solved.row);
   } catch (const std::exception& e) {
-    outcome.error = e.what();
+    out.row = codec::point_row(sweep, index, {std::nullopt, e.what()});
   }
-  out.ok = outcome.summary.has_value();
-  out.row = codec::point_row(sweep, index, outcome);
   return out;
 }
 
@@ -223,35 +216,26 @@ json SweepService::list(const std::set<JobStatus>& statuses, std::size_t limit) 
   return {{"sweeps", std::move(items)}};
 }
 
-std::vector<std::string> SweepService::chosen(const Entry& e,
-                                              const std::vector<std::string>& wanted) const {
-  auto all = codec::point_columns(e.sweep);
-  if (wanted.empty()) return all;
-  for (const auto& c : wanted)
-    if (std::find(all.begin(), all.end(), c) == all.end())
-      throw bad_request("columns: '" + c + "' is not a column of this sweep's table");
-  return wanted;
+SweepService::TableCopy SweepService::copy_table(const std::string& id,
+                                                 const std::vector<std::string>& wanted) const {
+  std::lock_guard lock(mu_);
+  auto e = find(id);
+  TableCopy t;
+  t.columns = codec::point_columns(e->sweep);
+  if (!wanted.empty()) {
+    for (const auto& c : wanted)
+      if (std::find(t.columns.begin(), t.columns.end(), c) == t.columns.end())
+        throw bad_request("columns: '" + c + "' is not a column of this sweep's table");
+    t.columns = wanted;
+  }
+  for (const auto& r : e->rows)
+    if (!r.empty()) t.rows.push_back(r);
+  return t;
 }
-
-namespace {
-// The finished rows, copied under the lock and parsed outside it.
-std::vector<std::string> finished_rows(const std::vector<std::string>& rows) {
-  std::vector<std::string> out;
-  for (const auto& r : rows)
-    if (!r.empty()) out.push_back(r);
-  return out;
-}
-}  // namespace
 
 ordered_json SweepService::table_json(const std::string& id,
                                       const std::vector<std::string>& wanted) const {
-  std::vector<std::string> rows, columns;
-  {
-    std::lock_guard lock(mu_);
-    auto e = find(id);
-    columns = chosen(*e, wanted);
-    rows = finished_rows(e->rows);
-  }
+  const auto [columns, rows] = copy_table(id, wanted);
   ordered_json cols = ordered_json::object();
   for (const auto& c : columns) cols[c] = ordered_json::array();
   for (const auto& text : rows) {
@@ -263,23 +247,9 @@ ordered_json SweepService::table_json(const std::string& id,
 
 std::string SweepService::table_csv(const std::string& id,
                                     const std::vector<std::string>& wanted) const {
-  std::vector<std::string> rows, columns;
-  {
-    std::lock_guard lock(mu_);
-    auto e = find(id);
-    columns = chosen(*e, wanted);
-    rows = finished_rows(e->rows);
-  }
-  std::vector<std::string> cells;
-  for (const auto& c : columns) cells.push_back(codec::csv_cell(c));
-  std::string out = codec::csv_line(cells);
-  for (const auto& text : rows) {
-    const auto row = ordered_json::parse(text);
-    cells.clear();
-    for (const auto& c : columns)
-      cells.push_back(codec::csv_cell(row.contains(c) ? row[c] : ordered_json()));
-    out += codec::csv_line(cells);
-  }
+  const auto [columns, rows] = copy_table(id, wanted);
+  std::string out = codec::csv_header(columns);
+  for (const auto& text : rows) out += codec::csv_row(ordered_json::parse(text), columns);
   return out;
 }
 
@@ -406,7 +376,7 @@ bool SweepService::run_point() {
   }
 
   const auto t0 = std::chrono::steady_clock::now();
-  SolvedPoint solved = solve_point(e->sweep, index);
+  SolvedPoint solved = solve_point_safely(e->sweep, index);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   PointRecord point{index, solved.ok ? JobStatus::succeeded : JobStatus::failed, dump(solved.row)};

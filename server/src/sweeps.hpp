@@ -68,7 +68,12 @@ class SweepService final : public PointSource {
   struct Entry;
   using EntryPtr = std::shared_ptr<Entry>;
   EntryPtr find(const std::string& id) const;  // under mu_; 404
-  std::vector<std::string> chosen(const Entry&, const std::vector<std::string>&) const;
+  // The chosen columns (all when none are asked for; 400 for an unknown one)
+  // and the finished rows' text, copied under mu_ so they parse outside it.
+  struct TableCopy {
+    std::vector<std::string> columns, rows;
+  };
+  TableCopy copy_table(const std::string& id, const std::vector<std::string>& wanted) const;
   void persist(const SweepRecord&);
 
   Store& store_;

@@ -57,13 +57,26 @@ struct PointOutcome {
   std::string error;  // set when there is no summary
 };
 
+// Point `index` solved: its row and, with keep = full and a solution, its whole
+// result. The CLI and the service both solve points here, so their tables
+// agree bit for bit. Throws only what parse_problem and solve() throw.
+struct SolvedPoint {
+  nlohmann::ordered_json row;
+  std::optional<json> result;
+  bool succeeded() const { return row["status"] == "succeeded"; }
+};
+SolvedPoint solve_point(const Sweep&, std::size_t index);
+
 // The table of a sweep: "index", each axis path, "status" (succeeded or
 // failed), then the summary's fields and "error". One row per point.
 std::vector<std::string> point_columns(const Sweep&);
 nlohmann::ordered_json point_row(const Sweep&, std::size_t index, const PointOutcome&);
 json to_json(const SolveSummary&);
-// CSV (RFC 4180): a header of `columns`, then each row's cells in that order.
-std::string csv_line(const std::vector<std::string>& cells);
+// CSV (RFC 4180): a header of `columns`, then each row's cells in that order
+// (a column the row lacks is an empty cell). Each line ends in CRLF.
+std::string csv_header(const std::vector<std::string>& columns);
+std::string csv_row(const nlohmann::ordered_json& row, const std::vector<std::string>& columns);
+std::string csv_line(const std::vector<std::string>& cells);  // cells already escaped
 std::string csv_cell(const nlohmann::ordered_json& value);
 
 }  // namespace otoc::codec

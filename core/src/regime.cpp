@@ -2,9 +2,11 @@
 // game falls in, and the fixed points of the uncontrolled (x, n) dynamics.
 #include "otoc/regime.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
+#include "otoc/validate.hpp"
 #include "problems.hpp"
 
 namespace otoc {
@@ -46,9 +48,70 @@ std::string boundary_reason(double a0, double b0, double delta) {
          "V2 and OTOC";
 }
 
+bool finite(const FixedPoint& fp) {
+  return std::isfinite(fp.x) && std::isfinite(fp.n) && std::isfinite(fp.eigenvalues[0].re) &&
+         std::isfinite(fp.eigenvalues[0].im) && std::isfinite(fp.eigenvalues[1].re) &&
+         std::isfinite(fp.eigenvalues[1].im);
+}
+
+Regime classify_unchecked(const Game& game);
+
+// A derived value that overflows (payoffs near the largest double, an
+// epsilon so small that 1/epsilon does) would reach a client as null or
+// "nan": refuse it instead, naming the inputs it is derived from.
+void require_finite(const Game& game, const Regime& r) {
+  std::vector<FieldError> errors;
+  auto refuse = [&](std::initializer_list<const char*> inputs, const std::string& what) {
+    for (const char* input : inputs)
+      errors.push_back({std::string("/game/") + input,
+                        what + " is not a finite number for this game; use smaller magnitudes"});
+  };
+  const detail::GameTerms t(game);
+  if (!std::isfinite(t.a0) || !std::isfinite(t.b0)) refuse({"A0"}, "a0 = R0 - T0 or b0 = S0 - P0");
+  if (!std::isfinite(t.a1) || !std::isfinite(t.b1)) refuse({"A1"}, "a1 = R1 - T1 or b1 = S1 - P1");
+  if (errors.empty()) {
+    if (!std::isfinite(r.G0) || !std::isfinite(r.G1))
+      refuse({"theta"}, "G0 = a0 + theta b0 or G1 = a1 + theta b1");
+    else if (!std::isfinite(r.delta) || (r.rho && !std::isfinite(*r.rho)))
+      refuse({"A0", "A1"}, "Delta or rho, products of the A0 and A1 payoff differences,");
+  }
+  if (errors.empty()) {
+    for (const FixedPoint& fp : r.fixed_points) {
+      if (finite(fp)) continue;
+      // The eigenvalues scale with 1/epsilon: if the same game at epsilon = 1
+      // is finite, epsilon is what overflows.
+      Game unit = game;
+      unit.epsilon = 1;
+      bool epsilon_did = std::isfinite(1 / game.epsilon);
+      if (epsilon_did) {
+        const Regime at_unit = classify_unchecked(unit);
+        epsilon_did = std::all_of(at_unit.fixed_points.begin(), at_unit.fixed_points.end(),
+                                  [](const FixedPoint& p) { return finite(p); });
+      } else {
+        epsilon_did = true;
+      }
+      if (epsilon_did)
+        refuse({"epsilon"}, "an eigenvalue of the fixed point (" + std::to_string(fp.x) + ", " +
+                                std::to_string(fp.n) + "), which scales with 1/epsilon,");
+      else
+        refuse({"A0", "A1"}, "a fixed point or its eigenvalues");
+      break;
+    }
+  }
+  if (!errors.empty()) throw InvalidSpec(std::move(errors));
+}
+
 }  // namespace
 
 Regime classify(const Game& game) {
+  Regime r = classify_unchecked(game);
+  require_finite(game, r);
+  return r;
+}
+
+namespace {
+
+Regime classify_unchecked(const Game& game) {
   const detail::GameTerms t(game);
   const double theta = game.theta;
   Regime r;
@@ -109,5 +172,7 @@ Regime classify(const Game& game) {
   }
   return r;
 }
+
+}  // namespace
 
 }  // namespace otoc

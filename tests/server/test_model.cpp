@@ -9,8 +9,11 @@
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/codec/sweep.hpp"
+#include "otoc/regime.hpp"
 #include "otoc/solver.hpp"
+#include "otoc/validate.hpp"
 #include "retention.hpp"
+#include "support.hpp"
 
 using namespace otoc;
 using namespace otoc::server;
@@ -141,4 +144,41 @@ TEST_CASE("retention: the newest max_count finished jobs stay, and none older th
   CHECK(jobs_to_prune(jobs, {3, 10}, now) == Ids{"c", "b"});
   CHECK(jobs_to_prune(jobs, {1, 10}, now) == Ids{"d", "c", "b", "a"});
   CHECK(jobs_to_prune({}, {1, 1}, now).empty());
+}
+
+TEST_CASE("regime: a game whose derived values overflow is refused, naming the input") {
+  auto pointers = [](const Game& g) {
+    std::set<std::string> out;
+    try {
+      classify(g);
+    } catch (const InvalidSpec& e) {
+      for (const auto& err : e.errors()) out.insert(err.pointer);
+    }
+    return out;
+  };
+  Game ok;
+  ok.A0 = {4.5, 4, 3, 3};
+  CHECK(pointers(ok).empty());
+  Game huge = ok;
+  huge.A0 = {1e308, 1e308, -1e308, -1e308};
+  CHECK(pointers(huge) == std::set<std::string>{"/game/A0"});
+  Game tiny = ok;
+  tiny.epsilon = 1e-300;
+  CHECK(pointers(tiny) == std::set<std::string>{"/game/epsilon"});
+  Game big_a1 = ok;
+  big_a1.A1 = {1e308, 1, -1e308, 2};
+  CHECK(pointers(big_a1) == std::set<std::string>{"/game/A1"});
+
+  // Through the API: a 422 problem naming the field, never null or nan in the text.
+  test::TestServer s;
+  for (const auto& [body, pointer] : std::vector<std::pair<json, std::string>>{
+           {{{"game", {{"A0", {1e308, 1e308, -1e308, -1e308}}}}}, "/game/A0"},
+           {{{"game", {{"A0", {4.5, 4, 3, 3}}, {"epsilon", 1e-300}}}}, "/game/epsilon"}}) {
+    auto r = test::post_json(s.http(), "/api/v1/regime", body);
+    CHECK(r->status == 422);
+    CHECK(r->body.find("nan") == std::string::npos);
+    CHECK(r->body.find(pointer) != std::string::npos);
+  }
+  CHECK(test::post_json(s.http(), "/api/v1/regime", {{"game", {{"A0", {7, 4, 3, 3}}}}})->status ==
+        200);
 }

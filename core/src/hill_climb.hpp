@@ -4,6 +4,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <utility>
 #include <vector>
 
@@ -144,11 +145,28 @@ ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector
       break;
     }
 
+    // A line search of many batches on a fine grid can take seconds: the
+    // cancel is polled again before each batch after the first. Cancelled
+    // there, the iterate u_k ends the climb exactly as if the poll above had
+    // said so (the trials ran in their own grids; `passes` still holds u_k's).
+    bool cancelled = false;
+    int batch = 0;
     const auto accepted = armijo_batched<kLanes>(
         J, theta, armijo_params, [&](const std::array<double, kLanes>& steps, int) {
+          if (!cancelled && batch++ > 0 && hooks.cancel_requested)
+            cancelled = hooks.cancel_requested();
+          if (cancelled) {
+            std::array<double, kLanes> none;
+            none.fill(std::numeric_limits<double>::quiet_NaN());
+            return none;
+          }
           out.forward_passes += kLanes;
           return passes.template forward_trials<kLanes>(u, u_star, steps, grid_ptrs);
         });
+    if (cancelled) {
+      finish(SolveStatus::cancelled);
+      break;
+    }
     if (!accepted) {
       finish(SolveStatus::line_search_stalled);
       break;

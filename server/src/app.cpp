@@ -123,8 +123,7 @@ struct App::Impl {
   explicit Impl(Config c)
       : config(std::move(c)),
         store(open_sqlite_store(config.data_dir)),
-        jobs(*store, metrics,
-             {config.workers, config.queue_size, {config.retention_count, config.retention_age}}),
+        jobs(*store, metrics, job_service_options(config)),
         sweeps(*store, metrics, jobs),
         api(jobs, sweeps, *store, metrics, config) {
     api.register_routes(router);

@@ -36,6 +36,16 @@ double to_seconds(const std::string& name, const std::string& v) {
   throw ConfigError(name + ": expected a non-negative number of seconds, got '" + v + "'");
 }
 
+double to_number(const std::string& name, const std::string& v) {
+  try {
+    size_t used = 0;
+    double d = std::stod(v, &used);
+    if (used == v.size() && std::isfinite(d) && d >= 0) return d;
+  } catch (const std::exception&) {
+  }
+  throw ConfigError(name + ": expected a non-negative number, got '" + v + "'");
+}
+
 std::string one_of(const std::string& name, const std::string& v,
                    std::initializer_list<const char*> allowed) {
   std::string list;
@@ -88,6 +98,15 @@ const std::vector<Option>& options() {
        [](Config& c, const std::string& v) {
          c.http_threads = int(to_long("http-threads", v, 2, 4096));
        }},
+      {"--job-timeout", "OTOC_JOB_TIMEOUT",
+       "seconds a job may run, then it fails keeping its best control; 0 = no limit (default 900)",
+       [](Config& c, const std::string& v) { c.job_timeout = to_seconds("job-timeout", v); }},
+      {"--max-work", "OTOC_MAX_WORK",
+       "largest grid intervals x (iterations + 1) of a job, 0 = no cap (default 1e10)",
+       [](Config& c, const std::string& v) { c.max_work = to_number("max-work", v); }},
+      {"--express-work", "OTOC_EXPRESS_WORK",
+       "jobs up to this work also run on a reserved worker, 0 = none (default 2e7)",
+       [](Config& c, const std::string& v) { c.express_work = to_number("express-work", v); }},
   };
   return opts;
 }

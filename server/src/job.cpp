@@ -21,7 +21,8 @@ constexpr std::array kCoordinates = {Coordinates::automatic, Coordinates::plain,
 constexpr std::array kProblems = {ProblemKind::incentive, ProblemKind::propaganda,
                                   ProblemKind::awareness};
 constexpr std::array kErrorTypes = {JobErrorType::invalid_spec, JobErrorType::breakdown,
-                                    JobErrorType::invalid_stored_spec, JobErrorType::solver_error};
+                                    JobErrorType::invalid_stored_spec, JobErrorType::timeout,
+                                    JobErrorType::solver_error};
 
 template <typename Enum, std::size_t N>
 std::optional<Enum> by_name(const std::array<Enum, N>& values, std::string_view text) {
@@ -94,6 +95,7 @@ const char* name(JobErrorType t) {
     case JobErrorType::invalid_spec: return "invalid-spec";
     case JobErrorType::breakdown: return "breakdown";
     case JobErrorType::invalid_stored_spec: return "invalid-stored-spec";
+    case JobErrorType::timeout: return "timeout";
     case JobErrorType::solver_error: return "solver-error";
   }
   return "?";

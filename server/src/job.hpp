@@ -52,8 +52,10 @@ struct JobSummary {
 
 // Why a job failed. `breakdown` is a numerical breakdown at u_0 (no iterate
 // to report); `invalid_spec` a spec the solver refused; `invalid_stored_spec`
-// a stored spec this version cannot parse; `solver_error` anything else.
-enum class JobErrorType { invalid_spec, breakdown, invalid_stored_spec, solver_error };
+// a stored spec this version cannot parse; `timeout` a solve stopped at the
+// server's --job-timeout (it keeps its best control so far: a summary and a
+// result); `solver_error` anything else.
+enum class JobErrorType { invalid_spec, breakdown, invalid_stored_spec, timeout, solver_error };
 const char* name(JobErrorType);
 
 struct JobError {

@@ -19,6 +19,7 @@ struct JobService::Job {
   JobRecord record;
   std::optional<ProblemSpec> spec;  // until it has finished: what a worker solves
   Progress live;                    // K, and the running solve's restarts and iterate
+  double work = 0;                  // estimated_work() of the spec, while it has one
   EventRing events;
   std::atomic<bool> cancel{false};   // DELETE while running
   std::atomic<bool> preempt{false};  // shutdown's grace is over: stop and re-queue

@@ -4,6 +4,8 @@
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <cstdio>
+
 #include <spdlog/spdlog.h>
 
 #include "ids.hpp"
@@ -24,11 +26,11 @@ void lower_thread_priority() {
 
 }  // namespace
 
-void JobService::worker_loop() {
+void JobService::worker_loop(bool express) {
   lower_thread_priority();
   for (;;) {
     bool point = false;
-    JobPtr job = take_next(point);
+    JobPtr job = take_next(point, express);
     if (point) {
       points_->run_point();
       continue;
@@ -49,11 +51,31 @@ void JobService::wake_workers() {
   cv_work_.notify_all();
 }
 
-JobService::JobPtr JobService::take_next(bool& point) {
+bool JobService::express_job_queued() const {
+  for (const auto& id : queue_)
+    if (auto it = jobs_.find(id); it != jobs_.end() && it->second->work <= options_.express_work)
+      return true;
+  return false;
+}
+
+JobService::JobPtr JobService::take_next(bool& point, bool express) {
   JobPtr job;
   {
     std::unique_lock lock(mu_);
     while (!job) {
+      if (express) {
+        cv_work_.wait(lock, [&] { return stop_workers_ || express_job_queued(); });
+        if (stop_workers_) return nullptr;
+        for (auto q = queue_.begin(); q != queue_.end(); ++q) {
+          auto it = jobs_.find(*q);
+          if (it != jobs_.end() && it->second->work <= options_.express_work) {
+            job = it->second;
+            queue_.erase(q);
+            break;
+          }
+        }
+        continue;
+      }
       cv_work_.wait(lock, [&] {
         return stop_workers_ || !queue_.empty() || (points_ && points_->has_point());
       });
@@ -99,18 +121,28 @@ void JobService::execute(const JobPtr& job) {
     }
     cv_events_.notify_all();
   };
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto timeout = options_.job_timeout;
+  const auto deadline = t0 + timeout;
   hooks.stop_requested = [&] {
     if (job->cancel) return StopRequest::cancel;
-    return job->preempt ? StopRequest::preempt : StopRequest::none;
+    if (job->preempt) return StopRequest::preempt;
+    if (timeout.count() > 0 && std::chrono::steady_clock::now() >= deadline)
+      return StopRequest::timeout;
+    return StopRequest::none;
   };
 
-  const auto t0 = std::chrono::steady_clock::now();
   SolveOutcome outcome = run_solve(*job->spec, hooks);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (auto* end = std::get_if<JobEnd>(&outcome))
+  if (auto* end = std::get_if<JobEnd>(&outcome)) {
+    if (end->error && end->error->type == JobErrorType::timeout) {
+      char limit[48];
+      std::snprintf(limit, sizeof limit, " (--job-timeout %g s)", double(timeout.count()) / 1000);
+      end->error->detail += limit;
+    }
     record_end(job, std::move(*end), seconds);
-  else
+  } else
     put_back(job, seconds);
   cv_events_.notify_all();
   cv_idle_.notify_all();

@@ -2,12 +2,16 @@
 // and event streams. Workers, retention and shutdown are in job_workers.cpp.
 #include "jobs.hpp"
 
+#include <cstdio>
+
 #include <spdlog/spdlog.h>
 
 #include "errors.hpp"
 #include "ids.hpp"
 #include "job_entry.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/server/config.hpp"
+#include "otoc/validate.hpp"
 
 namespace otoc::server {
 
@@ -25,7 +29,24 @@ int iterations_in(const std::string& spec_text) {
   return spec.contains(k) && spec[k].is_number_integer() ? spec[k].get<int>() : 0;
 }
 
+std::string short_number(double v, const char* format = "%g") {
+  char text[64];
+  std::snprintf(text, sizeof text, format, v);
+  return text;
+}
+
 }  // namespace
+
+JobServiceOptions job_service_options(const Config& c) {
+  JobServiceOptions o;
+  o.workers = c.workers;
+  o.queue_size = c.queue_size;
+  o.retention = {c.retention_count, c.retention_age};
+  o.job_timeout = std::chrono::milliseconds(static_cast<std::int64_t>(c.job_timeout * 1000));
+  o.max_work = c.max_work;
+  o.express_work = c.express_work;
+  return o;
+}
 
 JobService::JobService(Store& store, Metrics& metrics, JobServiceOptions options)
     : store_(store), metrics_(metrics), options_(options) {}
@@ -48,6 +69,7 @@ void JobService::start() {
         try {
           job->spec = codec::parse_problem(json::parse(r.spec));
           job->live.iterations = job->spec->solver.iterations;
+          job->work = estimated_work(*job->spec);
         } catch (const std::exception& e) {
           // Cannot happen with specs this version accepted; say so rather than loop.
           r.status = JobStatus::failed;
@@ -72,7 +94,9 @@ void JobService::start() {
     spdlog::info("job {} re-queued: it was running when the server stopped", id);
   }
   if (!queue_.empty()) spdlog::info("{} job(s) queued from the store", queue_.size());
-  for (int i = 0; i < options_.workers; ++i) workers_.emplace_back([this] { worker_loop(); });
+  for (int i = 0; i < options_.workers; ++i)
+    workers_.emplace_back([this] { worker_loop(/*express=*/false); });
+  if (options_.express_work > 0) workers_.emplace_back([this] { worker_loop(/*express=*/true); });
   janitor_ = std::thread([this] { janitor_loop(); });
 }
 
@@ -84,6 +108,16 @@ JobService::JobPtr JobService::find(const std::string& id) const {
 
 Submission JobService::submit(const json& request, const ProblemSpec& spec,
                               const std::string& key) {
+  const double work = estimated_work(spec);
+  if (options_.max_work > 0 && work > options_.max_work) {
+    const std::string why = "the job's estimated work, grid intervals x (iterations + 1) = " +
+                            std::to_string(grid_intervals(spec.horizon, spec.solver.dt)) + " x " +
+                            std::to_string(spec.solver.iterations + 1) + " = " +
+                            short_number(work, "%.0f") + ", exceeds this server's limit of " +
+                            short_number(options_.max_work) +
+                            " (--max-work): lower solver.iterations, or horizon / solver.dt";
+    throw InvalidSpec({{"/solver/iterations", why}, {"/solver/dt", why}});
+  }
   std::string canonical = dump(request);  // object keys are sorted: equal bodies, equal text
   std::unique_lock lock(mu_);
   if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
@@ -112,6 +146,7 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   ++reserved_;
   auto job = std::make_shared<Job>();
   job->spec = spec;
+  job->work = work;
   job->live.iterations = spec.solver.iterations;
   auto& r = job->record;
   r.id = new_job_id();
@@ -141,7 +176,7 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   queue_.push_back(r.id);
   Submission out{job->view(), r.id, false};
   lock.unlock();
-  cv_work_.notify_one();
+  cv_work_.notify_all();  // the express worker waits on it too, for short jobs only
   cv_events_.notify_all();
   metrics_.submitted();
   spdlog::info("job {} queued ({})", r.id, name(r.problem));

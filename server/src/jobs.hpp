@@ -40,7 +40,20 @@ struct JobServiceOptions {
   int workers = 1;
   int queue_size = 1000;
   RetentionPolicy retention;
+  // A running job stops at this age, fails with error type timeout and
+  // keeps its best control so far; 0 = no limit.
+  std::chrono::milliseconds job_timeout{0};
+  // Submissions whose estimated_work() exceeds this are a 422; 0 = no cap.
+  double max_work = 0;
+  // The express lane: one more worker that takes only jobs of at most this
+  // estimated work, so a short job starts within seconds however many long
+  // ones hold the other workers; 0 = no express lane.
+  double express_work = 0;
 };
+
+// The options the server's configuration gives (--workers, --job-timeout, ...).
+struct Config;
+JobServiceOptions job_service_options(const Config&);
 
 struct Submission {
   nlohmann::json status;
@@ -61,7 +74,8 @@ class JobService {
   void start();
 
   // Durable before it returns. Throws HttpError: 503 queue full or shutting
-  // down, 422 idempotency key reused with another body.
+  // down, 422 idempotency key reused with another body; InvalidSpec (422)
+  // naming the grid and iterations when the spec's work exceeds max_work.
   Submission submit(const nlohmann::json& request, const ProblemSpec& spec,
                     const std::string& idempotency_key);
 
@@ -101,10 +115,12 @@ class JobService {
   JobPtr find(const std::string& id) const;  // under mu_; throws 404
 
   // job_workers.cpp
-  void worker_loop();
+  void worker_loop(bool express);
   // Blocks; null when the workers stop. `point` is set instead of returning
-  // a job when no job is queued and the point source has work.
-  JobPtr take_next(bool& point);
+  // a job when no job is queued and the point source has work. The express
+  // worker takes the oldest queued job within express_work, and no points.
+  JobPtr take_next(bool& point, bool express);
+  bool express_job_queued() const;  // under mu_
   void execute(const JobPtr&);
   void record_end(const JobPtr&, JobEnd, double seconds);
   void put_back(const JobPtr&, double seconds);

@@ -1,5 +1,7 @@
 #include "run_solve.hpp"
 
+#include <algorithm>
+
 #include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
 
@@ -10,6 +12,11 @@ using nlohmann::json;
 namespace {
 std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 }  // namespace
+
+double estimated_work(const ProblemSpec& spec) {
+  return double(grid_intervals(spec.horizon, spec.solver.dt)) *
+         (double(std::max(spec.solver.iterations, 0)) + 1);
+}
 
 SolveOutcome outcome_of(const ProblemSpec& spec, const SolveResult& res, int restarts,
                         StopRequest stopped_by) {
@@ -27,7 +34,16 @@ SolveOutcome outcome_of(const ProblemSpec& spec, const SolveResult& res, int res
   }
   if (res.status == SolveStatus::cancelled && stopped_by == StopRequest::preempt)
     return Preempted{};
-  end.status = res.status == SolveStatus::cancelled ? JobStatus::cancelled : JobStatus::succeeded;
+  const bool stopped = res.status == SolveStatus::cancelled;
+  end.status = stopped ? JobStatus::cancelled : JobStatus::succeeded;
+  if (stopped && stopped_by == StopRequest::timeout) {
+    end.status = JobStatus::failed;
+    end.error = JobError{JobErrorType::timeout,
+                         "the solve reached the server's time limit for a job after " +
+                             std::to_string(res.iterations_done()) +
+                             " iteration(s); the result holds its best control so far",
+                         {}};
+  }
   end.summary = JobSummary::of(spec, res);
   end.result_json = dump(codec::to_json(res));
   return end;

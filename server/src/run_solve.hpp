@@ -15,14 +15,24 @@
 namespace otoc::server {
 
 // Why the service wants a running solve to stop: the client cancelled the
-// job, or shutdown's grace period is over (the job goes back to the queue).
-enum class StopRequest { none, cancel, preempt };
+// job, shutdown's grace period is over (the job goes back to the queue), or
+// the job has run for as long as the server allows (it fails, type timeout,
+// keeping its best control so far).
+enum class StopRequest { none, cancel, preempt, timeout };
 
 struct RunHooks {
   std::function<void(const IterationRecord&)> on_iteration;
   std::function<void(const Restart&)> on_restart;
-  std::function<StopRequest()> stop_requested;  // polled before every iteration
+  // Polled as often as the core polls SolveHooks::cancel_requested: before
+  // every iteration and between the passes of one.
+  std::function<StopRequest()> stop_requested;
 };
+
+// What a solve costs, in grid-interval passes: N intervals times the K + 1
+// iterates' passes. The admission cap (--max-work) and the express lane
+// compare this; it is what the solver's time grows with (0.7 iterations/s
+// at N = 10^6 on the development VM, so 1e6 of work is about 1.4 s).
+double estimated_work(const ProblemSpec&);
 
 // A job that ended: succeeded, failed or cancelled.
 struct JobEnd {

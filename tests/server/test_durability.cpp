@@ -142,7 +142,7 @@ TEST_CASE("durability: SIGTERM stops within the grace period, exits 0, keeps job
   test_config(dir.path);
   std::string running, queued;
   {
-    ServerProcess p(dir.path, {"--workers", "1", "--shutdown-grace", "0.3"});
+    ServerProcess p(dir.path, {"--workers", "1", "--express-work", "0", "--shutdown-grace", "0.3"});
     httplib::Client c("127.0.0.1", p.port());
     running = submit(c, long_spec());
     wait_job(c, running, [](const json& j) { return j["status"] == "running"; });
@@ -153,7 +153,7 @@ TEST_CASE("durability: SIGTERM stops within the grace period, exits 0, keeps job
     // keep-alive connections; far below the 30 s default grace.
     CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(6));
   }
-  ServerProcess p(dir.path, {"--workers", "1"});
+  ServerProcess p(dir.path, {"--workers", "1", "--express-work", "0"});
   httplib::Client c("127.0.0.1", p.port());
   // The interrupted job comes back first (FIFO), so it runs again; cancel it
   // and the queued one follows.

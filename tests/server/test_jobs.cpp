@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <atomic>
+#include <set>
 #include <sstream>
 
 #include "otoc/codec/codec.hpp"
@@ -118,7 +119,10 @@ TEST_CASE("jobs: a plain spec body works as well as a preset reference") {
 
 TEST_CASE(
     "jobs: SSE streams every iteration and a final event and late clients get the state first") {
-  TestServer s([](auto& c) { c.workers = 1; });
+  TestServer s([](auto& c) {
+    c.workers = 1;
+    c.express_work = 0;  // no express lane: the quick job waits behind the long one
+  });
   // Hold the only worker so the observed job is still queued when we connect.
   auto blocker = submit(s.http(), long_spec());
   wait_job(s.http(), blocker, [](const json& j) { return j["status"] == "running"; });
@@ -244,7 +248,10 @@ TEST_CASE("jobs: a restart in logit resets progress for streams and pollers alik
 TEST_CASE(
     "jobs: cancel a queued job at once and a running one within an iteration and delete a finished "
     "one") {
-  TestServer s([](auto& c) { c.workers = 1; });
+  TestServer s([](auto& c) {
+    c.workers = 1;
+    c.express_work = 0;  // no express lane: the quick job waits behind the long one
+  });
   auto running = submit(s.http(), long_spec());
   wait_job(s.http(), running, [](const json& j) {
     return j["status"] == "running" && j["progress"]["iterate"].is_object();
@@ -302,6 +309,7 @@ TEST_CASE("jobs: Idempotency-Key returns the same job for the same body, 422 for
 TEST_CASE("jobs: a full queue answers 503 with Retry-After and recovers") {
   TestServer s([](auto& c) {
     c.workers = 1;
+    c.express_work = 0;  // the quick jobs stay queued behind the long one
     c.queue_size = 2;
   });
   auto running = submit(s.http(), long_spec());
@@ -386,4 +394,59 @@ TEST_CASE("jobs: shutdown leaves unfinished jobs queued and a restart runs them"
   CHECK(r["status"] == "succeeded");
   CHECK(r["attempts"] == 2);
   s.http().Delete(("/api/v1/jobs/" + running).c_str());
+}
+
+TEST_CASE("jobs: a spec over --max-work is a 422 naming the fields and the limit") {
+  TestServer s([](auto& c) { c.max_work = 1e6; });
+  // fig4a: 50 / 0.01 = 5,000 intervals x 201 iterates = 1.005e6.
+  auto r = post_json(s.http(), "/api/v1/jobs", quick_spec("fig4a", 200));
+  CHECK(r->status == 422);
+  CHECK(r->get_header_value("Content-Type") == "application/problem+json");
+  std::set<std::string> pointers;
+  const json problem = body_of(r);
+  for (const auto& e : problem["errors"]) {
+    pointers.insert(e["pointer"].get<std::string>());
+    CHECK(e["message"].get<std::string>().find("5000 x 201 = 1005000") != std::string::npos);
+    CHECK(e["message"].get<std::string>().find("limit of 1e+06") != std::string::npos);
+    CHECK(e["message"].get<std::string>().find("--max-work") != std::string::npos);
+  }
+  CHECK(pointers == std::set<std::string>{"/solver/iterations", "/solver/dt"});
+  CHECK(post_json(s.http(), "/api/v1/jobs", quick_spec("fig4a", 199))->status == 202);
+}
+
+TEST_CASE("jobs: --job-timeout fails a job with error type timeout and keeps its best control") {
+  TestServer s([](auto& c) {
+    c.workers = 1;
+    c.job_timeout = 0.5;
+  });
+  auto id = submit(s.http(), long_spec());
+  json end = wait_job(s.http(), id, is_finished, std::chrono::seconds(15));
+  CHECK(end["status"] == "failed");
+  CHECK(end["error"]["type"] == "timeout");
+  CHECK(end["error"]["detail"].get<std::string>().find("--job-timeout 0.5 s") != std::string::npos);
+  REQUIRE(end.contains("summary"));
+  CHECK(end["summary"]["solver_status"] == "cancelled");
+  const auto started = end["started_at"].get<std::string>();
+  auto r = s.http().Get(("/api/v1/jobs/" + id + "/result").c_str());
+  REQUIRE(r->status == 200);
+  json result = json::parse(r->body);
+  CHECK(result["J"] == end["summary"]["J"]);
+  CHECK(result["history"].size() == end["summary"]["iterations_done"].get<std::size_t>() + 1);
+}
+
+TEST_CASE("jobs: a short job behind two long ones starts at once on the express worker") {
+  TestServer s([](auto& c) { c.workers = 2; });
+  auto a = submit(s.http(), long_spec());
+  auto b = submit(s.http(), long_spec());
+  auto c = submit(s.http(), long_spec());  // queued behind them: the express lane skips it
+  for (const auto& id : {a, b})
+    wait_job(s.http(), id, [](const json& j) { return j["status"] == "running"; });
+  const auto t0 = std::chrono::steady_clock::now();
+  auto quick = submit(s.http(), quick_spec("fig4a", 2));
+  json end = wait_job(s.http(), quick, is_finished, std::chrono::seconds(10));
+  CHECK(end["status"] == "succeeded");
+  CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(5));
+  CHECK(body_of(s.http().Get(("/api/v1/jobs/" + c).c_str()))["status"] == "queued");
+  for (const auto& id : {a, b, c}) s.http().Delete(("/api/v1/jobs/" + id).c_str());
+  for (const auto& id : {a, b}) wait_job(s.http(), id, is_finished);
 }

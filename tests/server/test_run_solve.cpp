@@ -167,3 +167,45 @@ TEST_CASE("run_solve: auto coordinates restart once in logit, and the hooks say 
   for (std::size_t k = 0; k < before.size(); ++k) CHECK(before[k] == std::to_string(k));
   CHECK(after == std::vector<std::string>{"0", "1", "2", "3", "4", "5", "6", "7", "8", "9", "10"});
 }
+
+TEST_CASE("run_solve: a cancel inside a long line search stops it, as one before it would") {
+  // alpha and beta near 1 make Armijo refuse every trial (each asks for
+  // almost the whole first-order gain at almost a full step): 51 of them,
+  // 13 batches of 4.
+  ProblemSpec spec = preset_spec("fig4a", 5);
+  spec.solver.alpha = 0.999999;
+  spec.solver.beta = 0.999;
+  spec.solver.max_backtracks = 50;
+  const SolveResult full = solve(spec);
+  REQUIRE(full.status == SolveStatus::line_search_stalled);
+  REQUIRE(full.stats.forward_passes == 1 + 13 * 4);
+
+  // The first poll (before iteration 0's line search) says go on, the
+  // second (before its second batch) stops it.
+  int polls = 0;
+  RunHooks hooks;
+  hooks.stop_requested = [&] { return ++polls >= 2 ? StopRequest::cancel : StopRequest::none; };
+  const JobEnd end = ended(run_solve(spec, hooks));
+  CHECK(end.status == JobStatus::cancelled);
+  REQUIRE(end.summary);
+  CHECK(end.summary->solve.solver_status == SolveStatus::cancelled);
+  CHECK(end.summary->solve.iterations_done == 0);
+  const json doc = json::parse(end.result_json);
+  CHECK(doc["stats"]["forward_passes"] == 1 + 4);  // one batch of trials ran, not 13
+  // The same result as a cancel before the line search.
+  RunHooks early;
+  early.stop_requested = [] { return StopRequest::cancel; };
+  json before = json::parse(ended(run_solve(spec, early)).result_json);
+  before["stats"] = doc["stats"];
+  CHECK(without_timing(before) == without_timing(doc));
+
+  // A timeout stops the same way but fails, keeping the result.
+  RunHooks late;
+  late.stop_requested = [] { return StopRequest::timeout; };
+  const JobEnd timed_out = ended(run_solve(preset_spec("fig4a", 5), late));
+  CHECK(timed_out.status == JobStatus::failed);
+  REQUIRE(timed_out.error);
+  CHECK(timed_out.error->type == JobErrorType::timeout);
+  CHECK(timed_out.summary);
+  CHECK_FALSE(timed_out.result_json.empty());
+}

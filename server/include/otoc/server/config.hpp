@@ -23,6 +23,9 @@ struct Config {
   long retention_count = 1000;      // finished jobs kept (0 = no limit)
   double retention_age = 0;         // seconds a finished job is kept (0 = no limit)
   int http_threads = 64;            // connections served at once (SSE holds one each)
+  double job_timeout = 900;         // seconds a job may run before it fails (0 = no limit)
+  double max_work = 1e10;           // estimated work a job may have (0 = no cap)
+  double express_work = 2e7;        // jobs up to this work also run on the express worker
 };
 
 class ConfigError : public std::runtime_error {

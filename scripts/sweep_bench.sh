@@ -32,8 +32,10 @@ cat > "$DIR/s1k.json" <<'DOC'
 DOC
 t0=$(date +%s.%N)
 ID=$(post "$DIR/s1k.json" | field 'd["id"]')
-for _ in $(seq 6000); do  # at most 10 minutes
-  [ "$(status "$ID" | field 'd["status"]')" = succeeded ] && break; sleep 0.1
+# Polled with curl and grep only: a python start per poll would take CPU
+# from the workers being measured.
+for _ in $(seq 12000); do  # at most 10 minutes
+  status "$ID" | grep -q '"status":"succeeded"' && break; sleep 0.05
 done
 t1=$(date +%s.%N)
 curl -sS --max-time 30 "$URL/sweeps/$ID/points?columns=solve_ms" > "$DIR/table.json"
@@ -47,7 +49,7 @@ rate, ideal = n / wall, workers / mean
 print(f"1k sweep: {n} points in {wall:.2f} s = {rate:.1f} points/s; "
       f"single solve {mean*1000:.2f} ms -> workers x rate = {ideal:.1f}/s; ratio {rate/ideal:.3f}")
 print(f"service overhead per point: {(wall*workers/n - mean)*1000:.2f} ms "
-      "(wall x workers / points - mean solve; includes the 100 ms poll granularity)")
+      "(wall x workers / points - mean solve; includes the 50 ms poll granularity)")
 PY
 python3 - "$DIR/data/otoc.db" "$ID" <<'PY'
 import sqlite3, sys

@@ -6,6 +6,7 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <functional>
@@ -57,8 +58,9 @@ class SqliteStore final : public Store {
   std::vector<PointRecord> load_points(const std::string& sweep_id) override;
   void insert_sweep(const SweepRecord&) override;
   void update_sweep(const SweepRecord&) override;
-  void finish_point(const std::string& sweep_id, const PointRecord&,
-                    const std::string& result_json) override;
+  void update_sweep(SweepRecord, Committed committed) override;
+  void finish_point(const std::string& sweep_id, PointRecord, std::string result_json,
+                    Committed committed) override;
   void remove_sweep(const std::string& id) override;
   std::optional<std::string> point_result(const std::string& sweep_id, std::size_t index) override;
   std::int64_t point_bytes(const std::string& sweep_id) override;
@@ -66,6 +68,7 @@ class SqliteStore final : public Store {
  private:
   using Op = std::function<void(sqlite3*)>;
   void write(Op op);
+  void write_async(Op op, Committed committed);  // returns at once
   void writer_loop();
 
   int lock_fd_ = -1;        // flock on data_dir/otoc.lock: one server per store
@@ -76,7 +79,10 @@ class SqliteStore final : public Store {
   struct Pending {
     Op op;
     std::promise<void> done;
+    Committed committed;  // set for an asynchronous write: called instead
   };
+  static constexpr auto kCoalesce = std::chrono::milliseconds(5);
+  static constexpr std::size_t kCoalesceMax = 256;
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<Pending> pending_;
@@ -133,11 +139,26 @@ void SqliteStore::write(Op op) {
   {
     std::lock_guard lock(mu_);
     if (stop_) throw StoreError("store is closed");
-    pending_.push_back({std::move(op), {}});
+    pending_.push_back({std::move(op), {}, nullptr});
     done = pending_.back().done.get_future();
   }
   cv_.notify_one();
   done.get();  // rethrows the op's or the commit's error
+}
+
+void SqliteStore::write_async(Op op, Committed committed) {
+  {
+    std::lock_guard lock(mu_);
+    if (!stop_) {
+      pending_.push_back({std::move(op), {}, std::move(committed)});
+      op = nullptr;
+    }
+  }
+  if (op) {  // closed: the caller hears it as it would hear a failed commit
+    committed(std::make_exception_ptr(StoreError("store is closed")));
+    return;
+  }
+  cv_.notify_one();
 }
 
 void SqliteStore::writer_loop() {
@@ -147,6 +168,18 @@ void SqliteStore::writer_loop() {
       std::unique_lock lock(mu_);
       cv_.wait(lock, [&] { return stop_ || !pending_.empty(); });
       if (pending_.empty()) return;  // stop_ and drained
+      // Nobody waits for queued writes (finished sweep points): let a few
+      // more join for up to kCoalesce, one fsync for them all, unless a
+      // write somebody waits for arrives.
+      auto only_queued = [&] {
+        for (const auto& p : pending_)
+          if (!p.committed) return false;
+        return true;
+      };
+      if (!stop_ && only_queued())
+        cv_.wait_for(lock, kCoalesce, [&] {
+          return stop_ || pending_.size() >= kCoalesceMax || !pending_.back().committed;
+        });
       batch.swap(pending_);
     }
     // One transaction for the batch; a savepoint per op so that one failing
@@ -172,7 +205,12 @@ void SqliteStore::writer_loop() {
       for (auto& e : errors) e = commit_error;
     }
     for (size_t i = 0; i < batch.size(); ++i) {
-      if (errors[i])
+      if (batch[i].committed) {
+        try {
+          batch[i].committed(errors[i]);
+        } catch (...) {  // a callback's own failure is its caller's; the writer goes on
+        }
+      } else if (errors[i])
         batch[i].done.set_exception(errors[i]);
       else
         batch[i].done.set_value();
@@ -351,20 +389,27 @@ void SqliteStore::insert_sweep(const SweepRecord& r) {
   });
 }
 
-void SqliteStore::update_sweep(const SweepRecord& r) {
-  write([&r](sqlite3* db) {
-    Stmt(db, "UPDATE sweeps SET status = ?, started_ms = ?, finished_ms = ? WHERE id = ?")
-        .text(name(r.status))
-        .integer(r.started_ms, true)
-        .integer(r.finished_ms, true)
-        .text(r.id)
-        .step();
-  });
+void update_sweep_row(sqlite3* db, const SweepRecord& r) {
+  Stmt(db, "UPDATE sweeps SET status = ?, started_ms = ?, finished_ms = ? WHERE id = ?")
+      .text(name(r.status))
+      .integer(r.started_ms, true)
+      .integer(r.finished_ms, true)
+      .text(r.id)
+      .step();
 }
 
-void SqliteStore::finish_point(const std::string& sweep_id, const PointRecord& p,
-                               const std::string& result_json) {
-  write([&](sqlite3* db) {
+void SqliteStore::update_sweep(const SweepRecord& r) {
+  write([&r](sqlite3* db) { update_sweep_row(db, r); });
+}
+
+void SqliteStore::update_sweep(SweepRecord r, Committed committed) {
+  write_async([r = std::move(r)](sqlite3* db) { update_sweep_row(db, r); }, std::move(committed));
+}
+
+void SqliteStore::finish_point(const std::string& sweep_id, PointRecord p, std::string result_json,
+                               Committed committed) {
+  // The op outlives this call: it owns its texts.
+  auto op = [sweep_id, p = std::move(p), result_json = std::move(result_json)](sqlite3* db) {
     Stmt(db,
          "INSERT OR REPLACE INTO sweep_points (sweep_id, idx, status, row, result)"
          " VALUES (?, ?, ?, ?, ?)")
@@ -374,7 +419,8 @@ void SqliteStore::finish_point(const std::string& sweep_id, const PointRecord& p
         .text(p.row)
         .text(result_json, true)
         .step();
-  });
+  };
+  write_async(std::move(op), std::move(committed));
 }
 
 void SqliteStore::remove_sweep(const std::string& id) {

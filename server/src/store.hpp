@@ -4,7 +4,9 @@
 #pragma once
 
 #include <cstdint>
+#include <exception>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -41,6 +43,10 @@ class StoreError : public std::runtime_error {
 
 class Store {
  public:
+  // Called on the store's writer thread once a queued write is durable, with
+  // its error if it could not be made so.
+  using Committed = std::function<void(std::exception_ptr)>;
+
   virtual ~Store() = default;
 
   // Every job without its result, oldest first.
@@ -64,9 +70,16 @@ class Store {
   virtual void insert_sweep(const SweepRecord&) = 0;
   // Status and times of a sweep (its id, status, started_ms, finished_ms).
   virtual void update_sweep(const SweepRecord&) = 0;
-  // A point has finished; result_json (keep = full) may be empty.
-  virtual void finish_point(const std::string& sweep_id, const PointRecord&,
-                            const std::string& result_json) = 0;
+  // The same, queued behind the points already queued (see finish_point):
+  // returns at once, `committed` runs once it is durable.
+  virtual void update_sweep(SweepRecord, Committed committed) = 0;
+  // A point has finished; result_json (keep = full) may be empty. Unlike
+  // the other writes this one returns at once: the point joins the store's
+  // next group commit, off the caller's thread, and `committed` runs on the
+  // store's writer thread once it is durable (with the error if it could
+  // not be stored). `committed` may queue writes but must not wait for one.
+  virtual void finish_point(const std::string& sweep_id, PointRecord, std::string result_json,
+                            Committed committed) = 0;
   virtual void remove_sweep(const std::string& id) = 0;  // and its points
   virtual std::optional<std::string> point_result(const std::string& sweep_id,
                                                   std::size_t index) = 0;

@@ -103,6 +103,11 @@ struct SweepService::Entry {
 SweepService::SweepService(Store& store, Metrics& metrics, JobService& jobs)
     : store_(store), metrics_(metrics), jobs_(jobs) {}
 
+SweepService::~SweepService() {
+  std::unique_lock lock(mu_);
+  cv_committed_.wait(lock, [&] { return committing_ == 0; });
+}
+
 void SweepService::start() {
   for (auto& rec : store_.load_sweeps()) {
     auto e = std::make_shared<Entry>();
@@ -379,33 +384,65 @@ bool SweepService::run_point() {
   SolvedPoint solved = solve_point_safely(e->sweep, index);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  PointRecord point{index, solved.ok ? JobStatus::succeeded : JobStatus::failed, dump(solved.row)};
-  // The store first: a point a client has seen is never lost.
-  try {
-    store_.finish_point(e->record.id, point, solved.result);
-  } catch (const std::exception& ex) {
-    spdlog::error("sweep {} point {}: cannot store it: {}", e->record.id, index, ex.what());
-  }
   metrics_.point_finished(seconds);
+  // The point goes to the store's next group commit and the worker goes on
+  // to the next point: the fsync is the store's writer's, not the worker's.
+  // The point shows once it is durable (point_committed), so a point a
+  // client has seen is never lost; one lost to kill -9 before its commit
+  // runs again on restart, to the same numbers.
+  PointRecord point{index, solved.ok ? JobStatus::succeeded : JobStatus::failed, dump(solved.row)};
+  std::string row = point.row;
+  {
+    std::lock_guard lock(mu_);
+    ++committing_;
+  }
+  store_.finish_point(
+      e->record.id, std::move(point), std::move(solved.result),
+      [this, e, index, ok = solved.ok, row = std::move(row)](std::exception_ptr err) mutable {
+        point_committed(e, index, ok, std::move(row), err);
+      });
+  return true;
+}
+
+void SweepService::point_committed(const EntryPtr& e, std::size_t index, bool ok, std::string row,
+                                   std::exception_ptr err) {
+  if (err) {
+    try {
+      std::rethrow_exception(err);
+    } catch (const std::exception& ex) {
+      spdlog::error("sweep {} point {}: cannot store it: {}", e->record.id, index, ex.what());
+    }
+  }
   std::optional<SweepRecord> ended;
   {
     std::lock_guard lock(mu_);
-    e->rows[index] = std::move(point.row);
-    e->state[index] = solved.ok ? PointState::succeeded : PointState::failed;
-    ++(solved.ok ? e->succeeded : e->failed);
+    e->rows[index] = std::move(row);
+    e->state[index] = ok ? PointState::succeeded : PointState::failed;
+    ++(ok ? e->succeeded : e->failed);
     --e->running;
     ++e->done_since;
     if (e->settled() && (e->record.finished_ms == 0)) {
       if (!e->cancel) e->record.status = e->succeeded ? JobStatus::succeeded : JobStatus::failed;
       e->record.finished_ms = now_ms();
       ended = e->record;
+      ++committing_;  // the end, queued behind this point
     }
   }
   if (ended) {
-    persist(*ended);
     spdlog::info("sweep {} {}", ended->id, name(ended->status));
+    // Queued, not waited for (this is the writer's thread). A kill -9 before
+    // it commits leaves every point stored and start() ends the sweep.
+    const std::string id = ended->id;
+    store_.update_sweep(std::move(*ended), [this, id](std::exception_ptr end_err) {
+      if (end_err) spdlog::error("sweep {}: cannot store its end", id);
+      std::lock_guard lock(mu_);
+      --committing_;
+      cv_committed_.notify_all();
+    });
   }
-  return true;
+  std::lock_guard lock(mu_);
+  --committing_;
+  cv_committed_.notify_all();
 }
 
 std::map<JobStatus, std::size_t> SweepService::counts_by_status() const {

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <chrono>
+#include <condition_variable>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -35,6 +36,8 @@ enum class SweepRemoval { cancelled, deleted };
 class SweepService final : public PointSource {
  public:
   SweepService(Store&, Metrics&, JobService&);
+  // Waits for the points still being committed (the workers have stopped).
+  ~SweepService() override;
 
   // Loads the store's sweeps; unfinished ones continue. Before jobs.start().
   void start();
@@ -75,6 +78,10 @@ class SweepService final : public PointSource {
   };
   TableCopy copy_table(const std::string& id, const std::vector<std::string>& wanted) const;
   void persist(const SweepRecord&);
+  // On the store's writer thread: the point is durable (or could not be
+  // stored: err), so it shows.
+  void point_committed(const EntryPtr&, std::size_t index, bool ok, std::string row,
+                       std::exception_ptr err);
 
   Store& store_;
   Metrics& metrics_;
@@ -82,7 +89,9 @@ class SweepService final : public PointSource {
   mutable std::mutex mu_;
   std::map<std::string, EntryPtr> sweeps_;                           // by id = by creation time
   std::map<std::string, std::pair<std::string, std::string>> idem_;  // key -> (id, request)
-  std::size_t waiting_ = 0;  // points not yet taken, over all sweeps
+  std::size_t waiting_ = 0;     // points not yet taken, over all sweeps
+  std::size_t committing_ = 0;  // writes queued in the store, not yet committed
+  std::condition_variable cv_committed_;
 };
 
 }  // namespace otoc::server

@@ -68,15 +68,6 @@ void expand_range(const json& spec, const std::string& ptr, AxisSpacing spacing,
   }
 }
 
-const char* spacing_key(AxisSpacing s) {
-  switch (s) {
-    case AxisSpacing::values: return "values";
-    case AxisSpacing::linear: return "linspace";
-    case AxisSpacing::log: return "logspace";
-  }
-  return "values";
-}
-
 void read_axes(const json& doc, const json& base, Sweep& sweep, std::vector<FieldError>& errors) {
   const auto it = doc.find("axes");
   if (it == doc.end()) return errors.push_back({"/axes", "is required: a list of axes"});
@@ -134,7 +125,7 @@ void read_axes(const json& doc, const json& base, Sweep& sweep, std::vector<Fiel
         axis.values.assign(v.begin(), v.end());
     } else {
       axis.spacing = ax.contains("linspace") ? AxisSpacing::linear : AxisSpacing::log;
-      const char* key = spacing_key(axis.spacing);
+      const char* key = name(axis.spacing);
       expand_range(ax[key], ptr + "/" + key, axis.spacing, axis, errors);
     }
     sweep.axes.push_back(std::move(axis));
@@ -148,7 +139,7 @@ FieldError blame(const Sweep& sweep, const std::vector<std::size_t>& at, const F
   for (std::size_t a = 0; a < sweep.axes.size(); ++a) {
     const SweepAxis& axis = sweep.axes[a];
     if (!within(e.pointer, axis.path) && !within(axis.path, e.pointer)) continue;
-    std::string ptr = "/axes/" + std::to_string(a) + "/" + spacing_key(axis.spacing);
+    std::string ptr = "/axes/" + std::to_string(a) + "/" + name(axis.spacing);
     if (axis.spacing == AxisSpacing::values) ptr += "/" + std::to_string(at[a]);
     std::string where = axis.spacing == AxisSpacing::values
                             ? ""
@@ -293,15 +284,23 @@ Sweep parse_sweep(const json& doc) {
   return sweep;
 }
 
+const char* name(AxisSpacing s) {
+  switch (s) {
+    case AxisSpacing::values: return "values";
+    case AxisSpacing::linear: return "linspace";
+    case AxisSpacing::log: return "logspace";
+  }
+  return "values";
+}
+
 json to_json(const Sweep& s) {
   json axes = json::array();
   for (const auto& a : s.axes) {
     if (a.spacing == AxisSpacing::values) {
       axes.push_back({{"path", a.path}, {"values", a.values}});
     } else {
-      axes.push_back(
-          {{"path", a.path},
-           {spacing_key(a.spacing), {a.values.front(), a.values.back(), a.values.size()}}});
+      axes.push_back({{"path", a.path},
+                      {name(a.spacing), {a.values.front(), a.values.back(), a.values.size()}}});
     }
   }
   return {{"base", s.base},

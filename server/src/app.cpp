@@ -125,7 +125,7 @@ struct App::Impl {
         store(open_sqlite_store(config.data_dir)),
         jobs(*store, metrics,
              {config.workers, config.queue_size, {config.retention_count, config.retention_age}}),
-        sweeps(*store, metrics, jobs),
+        sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age}),
         api(jobs, sweeps, *store, metrics, config) {
     api.register_routes(router);
     configure_http();

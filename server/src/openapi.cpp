@@ -37,7 +37,8 @@ const char* kDocument = R"json({
           "status": {"enum": ["queued", "running", "succeeded", "failed", "cancelled"]},
           "created_at": {"type": "string"}, "started_at": {"type": ["string", "null"]}, "finished_at": {"type": ["string", "null"]},
           "mode": {"enum": ["grid", "zip"]}, "keep": {"enum": ["summary", "full"]},
-          "axes": {"type": "array", "items": {"type": "object", "properties": {"path": {"type": "string"}, "count": {"type": "integer"}}}},
+          "axes": {"type": "array", "items": {"type": "object", "properties": {"path": {"type": "string"}, "spacing": {"enum": ["values", "linspace", "logspace"]}, "count": {"type": "integer"}, "values": {"type": "array", "description": "Every value of the axis, in point order (GET /sweeps/{id}, not in lists or events)."}}}},
+          "document": {"type": "object", "description": "The canonical sweep document (base with defaults, axes as given); GET /sweeps/{id} only."},
           "points": {"type": "integer"},
           "counts": {"type": "object", "properties": {"queued": {"type": "integer"}, "running": {"type": "integer"}, "succeeded": {"type": "integer"}, "failed": {"type": "integer"}, "cancelled": {"type": "integer"}}},
           "progress": {"type": "object", "properties": {"done": {"type": "integer"}, "total": {"type": "integer"}, "fraction": {"type": "number"}}},
@@ -227,7 +228,7 @@ const char* kDocument = R"json({
       },
       "get": {
         "operationId": "listSweeps",
-        "summary": "Sweeps, newest first: {sweeps: [Sweep]}. ?status=queued,running filters; ?limit= 1-1000 (50).",
+        "summary": "Sweeps, newest first: {sweeps: [Sweep], next_cursor}. ?status=queued,running filters; ?limit= 1-1000 (50); ?cursor= the next_cursor of the page before. Finished sweeps fall under retention as jobs do.",
         "responses": {"200": {"description": "Sweeps", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}}
       }
     },

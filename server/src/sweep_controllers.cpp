@@ -53,7 +53,10 @@ void Api::submit_sweep(RequestContext& c) {
 void Api::list_sweeps(RequestContext& c) {
   const std::set<JobStatus> statuses = status_filter(c.req);
   const std::size_t limit = list_limit(c.req);
-  send_json(c.res, sweeps_.list(statuses, limit));
+  auto cursor = c.req.get_param_value("cursor");
+  if (!cursor.empty() && !looks_like_job_id(cursor))
+    throw bad_request("cursor must be the next_cursor of an earlier page");
+  send_json(c.res, sweeps_.list(statuses, limit, cursor));
 }
 
 void Api::get_sweep(RequestContext& c) {
@@ -117,7 +120,7 @@ void Api::sweep_events(RequestContext& c) {
         std::string frame = state->first ? "retry: 2000\n\n" : "";
         state->first = false;
         try {
-          json body = sweeps->status(id);
+          json body = sweeps->status(id, false);
           std::string text = body.dump(-1, ' ', false, json::error_handler_t::replace);
           if (sweeps->finished(id)) {
             frame += "event: done\ndata: " + text + "\n\n";

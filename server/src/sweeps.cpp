@@ -59,7 +59,7 @@ struct SweepService::Entry {
   std::size_t total() const { return state.size(); }
   bool settled() const { return waiting == 0 && running == 0; }
 
-  json view() const {
+  json view(bool detail) const {
     const std::size_t done = succeeded + failed;
     std::optional<double> rate;
     if (done_since > 0) {
@@ -70,10 +70,15 @@ struct SweepService::Entry {
     json eta = nullptr;
     if (!is_finished(record.status) && rate && *rate > 0) eta = double(waiting + running) / *rate;
     json axes = json::array();
-    for (const auto& a : sweep.axes) axes.push_back({{"path", a.path}, {"count", a.values.size()}});
+    for (const auto& a : sweep.axes) {
+      json axis = {
+          {"path", a.path}, {"spacing", codec::name(a.spacing)}, {"count", a.values.size()}};
+      if (detail) axis["values"] = a.values;
+      axes.push_back(std::move(axis));
+    }
     auto time = [](std::int64_t ms) { return ms ? json(iso8601(ms)) : json(nullptr); };
     const std::string self = sweep_path(record.id);
-    return {
+    json out = {
         {"id", record.id},
         {"status", name(record.status)},
         {"created_at", time(record.created_ms)},
@@ -97,15 +102,70 @@ struct SweepService::Entry {
         {"eta_seconds", eta},
         {"cancel_requested", cancel},
         {"links", {{"self", self}, {"points", self + "/points"}, {"events", self + "/events"}}}};
+    if (detail) out["document"] = codec::to_json(sweep);
+    return out;
   }
 };
 
-SweepService::SweepService(Store& store, Metrics& metrics, JobService& jobs)
-    : store_(store), metrics_(metrics), jobs_(jobs) {}
+SweepService::SweepService(Store& store, Metrics& metrics, JobService& jobs,
+                           RetentionPolicy retention)
+    : store_(store), metrics_(metrics), jobs_(jobs), retention_(retention) {}
 
 SweepService::~SweepService() {
+  {
+    std::lock_guard lock(mu_);
+    stop_janitor_ = true;
+  }
+  cv_janitor_.notify_all();
+  if (janitor_.joinable()) janitor_.join();
   std::unique_lock lock(mu_);
   cv_committed_.wait(lock, [&] { return committing_ == 0; });
+}
+
+void SweepService::request_prune() {
+  prune_requested_ = true;
+  cv_janitor_.notify_all();
+}
+
+void SweepService::janitor_loop() {
+  std::unique_lock lock(mu_);
+  while (!stop_janitor_) {
+    // Age-based pruning needs the periodic wake-up; count-based the nudge.
+    cv_janitor_.wait_for(lock, std::chrono::seconds(5),
+                         [&] { return stop_janitor_ || prune_requested_; });
+    if (stop_janitor_) break;
+    prune_requested_ = false;
+    lock.unlock();
+    prune();
+    lock.lock();
+  }
+}
+
+void SweepService::prune() {
+  if (!retention_.enabled()) return;
+  std::vector<std::string> doomed;
+  {
+    std::lock_guard lock(mu_);
+    std::vector<FinishedJob> finished;
+    for (auto it = sweeps_.rbegin(); it != sweeps_.rend(); ++it)  // newest first
+      if (is_finished(it->second->record.status) && it->second->settled())
+        finished.push_back({it->first, it->second->record.finished_ms});
+    doomed = jobs_to_prune(finished, retention_, now_ms());
+    for (const auto& id : doomed) {
+      auto it = sweeps_.find(id);
+      if (!it->second->record.idempotency_key.empty())
+        idem_.erase(it->second->record.idempotency_key);
+      sweeps_.erase(it);
+    }
+  }
+  for (const auto& id : doomed) {
+    try {
+      store_.remove_sweep(id);
+    } catch (const std::exception& e) {
+      spdlog::error("retention: cannot remove sweep {}: {}", id, e.what());
+    }
+  }
+  if (!doomed.empty()) spdlog::info("retention: pruned {} finished sweep(s)", doomed.size());
 }
 
 void SweepService::start() {
@@ -146,6 +206,13 @@ void SweepService::start() {
     if (!rec.idempotency_key.empty()) idem_[rec.idempotency_key] = {rec.id, rec.request};
     sweeps_[rec.id] = std::move(e);
   }
+  if (retention_.enabled()) {
+    {
+      std::lock_guard lock(mu_);
+      prune_requested_ = true;  // what the policy drops from the last run
+    }
+    janitor_ = std::thread([this] { janitor_loop(); });
+  }
 }
 
 void SweepService::persist(const SweepRecord& r) {
@@ -165,7 +232,7 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
       if (auto it = idem_.find(key); it != idem_.end()) {
         if (it->second.second != canonical)
           throw unprocessable("Idempotency-Key '" + key + "' was used with another body");
-        return {find(it->second.first)->view(), it->second.first, true};
+        return {find(it->second.first)->view(true), it->second.first, true};
       }
     }
   }
@@ -186,7 +253,7 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
     std::lock_guard lock(mu_);
     if (!key.empty()) idem_[key] = {e->record.id, canonical};
     waiting_ += e->waiting;
-    view = e->view();
+    view = e->view(true);
     sweeps_[e->record.id] = e;
   }
   metrics_.sweep_submitted();
@@ -201,9 +268,9 @@ SweepService::EntryPtr SweepService::find(const std::string& id) const {
   return it->second;
 }
 
-json SweepService::status(const std::string& id) const {
+json SweepService::status(const std::string& id, bool detail) const {
   std::lock_guard lock(mu_);
-  return find(id)->view();
+  return find(id)->view(detail);
 }
 
 bool SweepService::finished(const std::string& id) const {
@@ -212,13 +279,23 @@ bool SweepService::finished(const std::string& id) const {
   return is_finished(e->record.status) && e->settled();
 }
 
-json SweepService::list(const std::set<JobStatus>& statuses, std::size_t limit) const {
+json SweepService::list(const std::set<JobStatus>& statuses, std::size_t limit,
+                        const std::string& cursor) const {
   std::lock_guard lock(mu_);
   json items = json::array();
-  for (auto it = sweeps_.rbegin(); it != sweeps_.rend() && items.size() < limit; ++it)
-    if (statuses.empty() || statuses.count(it->second->record.status))
-      items.push_back(it->second->view());
-  return {{"sweeps", std::move(items)}};
+  json next = nullptr;
+  // Newest first: walk the id-ordered map backwards from just below the cursor.
+  auto it = cursor.empty() ? sweeps_.end() : sweeps_.lower_bound(cursor);
+  while (it != sweeps_.begin()) {
+    --it;
+    if (!statuses.empty() && !statuses.count(it->second->record.status)) continue;
+    if (items.size() == limit) {
+      next = items.back()["id"];
+      break;
+    }
+    items.push_back(it->second->view(false));
+  }
+  return {{"sweeps", std::move(items)}, {"next_cursor", std::move(next)}};
 }
 
 SweepService::TableCopy SweepService::copy_table(const std::string& id,
@@ -341,7 +418,8 @@ std::pair<SweepRemoval, json> SweepService::cancel_or_delete(const std::string& 
   persist(rec);
   spdlog::info("sweep {} cancelled", id);
   std::lock_guard lock(mu_);
-  return {SweepRemoval::cancelled, e->view()};
+  if (e->settled()) request_prune();
+  return {SweepRemoval::cancelled, e->view(true)};
 }
 
 bool SweepService::has_point() {
@@ -426,6 +504,7 @@ void SweepService::point_committed(const EntryPtr& e, std::size_t index, bool ok
       e->record.finished_ms = now_ms();
       ended = e->record;
       ++committing_;  // the end, queued behind this point
+      request_prune();
     }
   }
   if (ended) {

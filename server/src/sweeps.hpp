@@ -13,6 +13,7 @@
 #include <mutex>
 #include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -21,6 +22,7 @@
 #include "metrics.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "point_source.hpp"
+#include "retention.hpp"
 #include "store.hpp"
 
 namespace otoc::server {
@@ -35,7 +37,8 @@ enum class SweepRemoval { cancelled, deleted };
 
 class SweepService final : public PointSource {
  public:
-  SweepService(Store&, Metrics&, JobService&);
+  // Finished sweeps are pruned (with their points) by `retention`, as jobs are.
+  SweepService(Store&, Metrics&, JobService&, RetentionPolicy retention = {});
   // Waits for the points still being committed (the workers have stopped).
   ~SweepService() override;
 
@@ -45,8 +48,13 @@ class SweepService final : public PointSource {
   // Durable before it returns; throws HttpError 422 for a reused key.
   SweepSubmission submit(const nlohmann::json& request, codec::Sweep sweep,
                          const std::string& idempotency_key);
-  nlohmann::json status(const std::string& id) const;  // throws 404
-  nlohmann::json list(const std::set<JobStatus>&, std::size_t limit) const;
+  // Throws 404. `detail`: each axis's values and the canonical document
+  // (codec::to_json) too, which a map of the sweep needs.
+  nlohmann::json status(const std::string& id, bool detail = true) const;
+  // Newest first, from just below `cursor` (an id; empty = the newest), at
+  // most `limit`; {"sweeps": [...], "next_cursor": id or null}.
+  nlohmann::json list(const std::set<JobStatus>&, std::size_t limit,
+                      const std::string& cursor = {}) const;
   // The table of finished points, in index order, with the chosen columns
   // (all when empty; throws 400 naming an unknown one).
   nlohmann::ordered_json table_json(const std::string& id,
@@ -78,6 +86,9 @@ class SweepService final : public PointSource {
   };
   TableCopy copy_table(const std::string& id, const std::vector<std::string>& wanted) const;
   void persist(const SweepRecord&);
+  void janitor_loop();
+  void prune();          // retention: drops finished sweeps beyond the policy
+  void request_prune();  // under mu_
   // On the store's writer thread: the point is durable (or could not be
   // stored: err), so it shows.
   void point_committed(const EntryPtr&, std::size_t index, bool ok, std::string row,
@@ -92,6 +103,10 @@ class SweepService final : public PointSource {
   std::size_t waiting_ = 0;     // points not yet taken, over all sweeps
   std::size_t committing_ = 0;  // writes queued in the store, not yet committed
   std::condition_variable cv_committed_;
+  RetentionPolicy retention_;
+  std::condition_variable cv_janitor_;
+  bool stop_janitor_ = false, prune_requested_ = false;
+  std::thread janitor_;
 };
 
 }  // namespace otoc::server

@@ -179,3 +179,129 @@ TEST_CASE("sweeps: a job submitted while a sweep runs starts within about one po
   MESSAGE("job done " << waited << " s after submission");
   server.http().Delete(("/api/v1/sweeps/" + sweep).c_str());
 }
+
+TEST_CASE("sweeps: the status carries each axis's spacing and values and the document") {
+  TestServer server([](otoc::server::Config& c) { c.workers = 1; });
+  const std::string id = submit_sweep(server.http(), small_sweep());
+  auto st = wait_sweep(server.http(), id, settled);
+  const otoc::codec::Sweep sweep = otoc::codec::parse_sweep(small_sweep());
+  REQUIRE(st["axes"].size() == 2);
+  CHECK(st["axes"][0]["spacing"] == "logspace");
+  CHECK(st["axes"][1]["spacing"] == "linspace");
+  CHECK(st["axes"][0]["values"] == json(sweep.axes[0].values));
+  CHECK(st["axes"][1]["values"] == json(sweep.axes[1].values));
+  CHECK(st["document"] == otoc::codec::to_json(sweep));
+  // The list and the event stream stay small: no values, no document.
+  auto list = body_of(server.http().Get("/api/v1/sweeps"));
+  CHECK(list["sweeps"][0]["axes"][0]["spacing"] == "logspace");
+  CHECK_FALSE(list["sweeps"][0]["axes"][0].contains("values"));
+  CHECK_FALSE(list["sweeps"][0].contains("document"));
+}
+
+TEST_CASE("sweeps: GET /sweeps pages newest first with limit and next_cursor") {
+  TestServer server([](otoc::server::Config& c) { c.workers = 1; });
+  json doc = small_sweep();
+  doc["axes"] = {{{"path", "/game/theta"}, {"values", {0.5}}}};
+  std::vector<std::string> ids;
+  for (int i = 0; i < 3; ++i) ids.push_back(submit_sweep(server.http(), doc));
+  auto page = body_of(server.http().Get("/api/v1/sweeps?limit=2"));
+  REQUIRE(page["sweeps"].size() == 2);
+  CHECK(page["sweeps"][0]["id"] == ids[2]);
+  CHECK(page["sweeps"][1]["id"] == ids[1]);
+  REQUIRE(page["next_cursor"] == ids[1]);
+  auto rest = body_of(server.http().Get(
+      ("/api/v1/sweeps?limit=2&cursor=" + page["next_cursor"].get<std::string>()).c_str()));
+  REQUIRE(rest["sweeps"].size() == 1);
+  CHECK(rest["sweeps"][0]["id"] == ids[0]);
+  CHECK(rest["next_cursor"].is_null());
+  CHECK(server.http().Get("/api/v1/sweeps?cursor=nope")->status == 400);
+}
+
+TEST_CASE("sweeps: Idempotency-Key returns the same sweep for the same body, 422 for another") {
+  TestServer server([](otoc::server::Config& c) { c.workers = 1; });
+  httplib::Headers key{{"Idempotency-Key", "sweep-1"}};
+  auto a = post_json(server.http(), "/api/v1/sweeps", small_sweep(), key);
+  auto b = post_json(server.http(), "/api/v1/sweeps", small_sweep(), key);
+  REQUIRE(a->status == 202);
+  REQUIRE(b->status == 202);
+  CHECK(body_of(a)["id"] == body_of(b)["id"]);
+  CHECK(b->get_header_value("Location") == a->get_header_value("Location"));
+  CHECK(b->get_header_value("Idempotent-Replayed") == "true");
+  CHECK_FALSE(a->has_header("Idempotent-Replayed"));
+  json other = small_sweep();
+  other["mode"] = "zip";
+  other["axes"][1]["linspace"][2] = 2;
+  auto c = post_json(server.http(), "/api/v1/sweeps", other, key);
+  CHECK(c->status == 422);
+  CHECK(c->get_header_value("Content-Type") == "application/problem+json");
+  // Without a key the same body is a new sweep.
+  CHECK(submit_sweep(server.http(), small_sweep()) != body_of(a)["id"].get<std::string>());
+}
+
+TEST_CASE("sweeps: the event stream sends progress at most every 250 ms, then done") {
+  TestServer server([](otoc::server::Config& c) { c.workers = 1; });
+  const std::string id = submit_sweep(server.http(), big_sweep(12));
+  httplib::Client c("127.0.0.1", server.port());
+  c.set_read_timeout(30);
+  struct Arrival {
+    std::string name;
+    json data;
+    std::chrono::steady_clock::time_point at;
+  };
+  std::vector<Arrival> events;
+  std::string buffer;
+  auto res = c.Get(("/api/v1/sweeps/" + id + "/events").c_str(), [&](const char* d, size_t n) {
+    buffer.append(d, n);
+    for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
+      const std::string frame = buffer.substr(0, end);
+      buffer.erase(0, end + 2);
+      Arrival a{{}, {}, std::chrono::steady_clock::now()};
+      std::istringstream in(frame);
+      for (std::string line; std::getline(in, line);) {
+        if (line.rfind("event: ", 0) == 0) a.name = line.substr(7);
+        if (line.rfind("data: ", 0) == 0) a.data = json::parse(line.substr(6));
+      }
+      if (!a.name.empty()) events.push_back(std::move(a));
+    }
+    return true;
+  });
+  REQUIRE(res);
+  CHECK(res->status == 200);
+  CHECK(res->get_header_value("Content-Type") == "text/event-stream");
+  REQUIRE(events.size() >= 2);
+  CHECK(events.back().name == "done");
+  CHECK(events.back().data["status"] == "succeeded");
+  CHECK(events.back().data["progress"]["done"] == 12);
+  int last_done = -1;
+  for (std::size_t i = 0; i + 1 < events.size(); ++i) {
+    CAPTURE(i);
+    CHECK(events[i].name == "progress");
+    const int done = events[i].data["progress"]["done"].get<int>();
+    CHECK(done >= last_done);  // never backwards
+    last_done = done;
+    const double gap = std::chrono::duration<double>(events[i + 1].at - events[i].at).count();
+    CHECK(gap >= 0.2);  // 250 ms, less what the network may bunch up
+  }
+}
+
+TEST_CASE("sweeps: retention prunes finished sweeps with their points, as it does jobs") {
+  TestServer server([](otoc::server::Config& c) {
+    c.workers = 1;
+    c.retention_count = 1;
+  });
+  json doc = small_sweep();
+  doc["axes"] = {{{"path", "/game/theta"}, {"values", {0.5}}}};
+  const std::string first = submit_sweep(server.http(), doc);
+  wait_sweep(server.http(), first, settled);
+  const std::string second = submit_sweep(server.http(), doc);
+  wait_sweep(server.http(), second, settled);
+  // The older one goes (the janitor is nudged when a sweep ends).
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  int code = 200;
+  while (std::chrono::steady_clock::now() < deadline &&
+         (code = server.http().Get(("/api/v1/sweeps/" + first).c_str())->status) == 200)
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  CHECK(code == 404);
+  CHECK(server.http().Get(("/api/v1/sweeps/" + second).c_str())->status == 200);
+  CHECK(server.http().Get(("/api/v1/sweeps/" + first + "/points").c_str())->status == 404);
+}

@@ -18,6 +18,8 @@ namespace otoc::codec {
 inline constexpr std::size_t kMaxSweepPoints = 100'000;
 
 enum class AxisSpacing { values, linear, log };
+// The document's key for a spacing: "values", "linspace" or "logspace".
+const char* name(AxisSpacing);
 enum class SweepMode { grid, zip };  // grid: cartesian product, first axis slowest
 enum class SweepKeep { summary, full };
 

@@ -69,6 +69,66 @@ export class Api {
   simulate = (spec) => this.call('POST', 'simulate', spec);
   regime = (game) => this.call('POST', 'regime', { game });
 
+  // Sweeps (docs/sweeps.md). One key per press of Run sweep, as for jobs.
+  submitSweep = (doc) => this.call('POST', 'sweeps', doc, { 'Idempotency-Key': randomKey() });
+  sweep = (id) => this.call('GET', `sweeps/${enc(id)}`);
+  deleteSweep = (id) => this.call('DELETE', `sweeps/${enc(id)}`);
+  sweepPoint = (id, i) => this.call('GET', `sweeps/${enc(id)}/points/${i}`);
+  // The columnar table of the finished points: {columns: {index: [...], J: [...], ...}}.
+  sweepPoints = (id, columns) =>
+    this.call('GET', `sweeps/${enc(id)}/points${columns ? `?columns=${columns.map(enc).join(',')}` : ''}`);
+  sweepCsvUrl = (id) => new URL(`sweeps/${enc(id)}/points?format=csv`, this.base).href;
+  // A link the server gave (e.g. a point's links.result), absolute from the host.
+  link = (href) => this.call('GET', new URL(href, this.base).href);
+
+  // Follow a sweep through GET /sweeps/{id}/events (progress at most every
+  // 250 ms, then done or deleted), polling its status when the stream breaks.
+  // Calls onStatus(sweep status body) and once onEnd(final body, or null if
+  // deleted). Returns a function that stops.
+  followSweep(id, { onStatus, onEnd }) {
+    let stopped = false,
+      es = null,
+      timer = null;
+    const stop = () => {
+      stopped = true;
+      es?.close();
+      clearTimeout(timer);
+    };
+    const end = (body) => {
+      if (stopped) return;
+      stop();
+      onEnd(body);
+    };
+    const poll = async () => {
+      if (stopped) return;
+      try {
+        const body = await this.sweep(id);
+        onStatus(body);
+        if (FINISHED.has(body.status) && !body.counts.running) return end(body);
+      } catch (e) {
+        if (e.status === 404) return end(null);
+      }
+      if (!stopped) timer = setTimeout(poll, 500);
+    };
+    es = new EventSource(new URL(`sweeps/${enc(id)}/events`, this.base));
+    es.addEventListener('progress', (ev) => !stopped && onStatus(JSON.parse(ev.data)));
+    es.addEventListener('done', (ev) => {
+      if (stopped) return;
+      const body = JSON.parse(ev.data);
+      onStatus(body);
+      end(body);
+    });
+    es.addEventListener('deleted', () => end(null));
+    es.onerror = () => {
+      if (!stopped && es) {
+        es.close();
+        es = null;
+        poll();
+      }
+    };
+    return stop;
+  }
+
   // GET /jobs: {jobs: [status body, ...], next_cursor: id | null}
   jobs({ status, limit = 50, cursor } = {}) {
     const q = new URLSearchParams({ limit });

@@ -8,6 +8,7 @@ import { nameOf, short, complete, sameSpec } from './runs.js';
 import { resultCSV, historyCSV } from './export.js';
 import { download, fileSafe, toB64url, fromB64url } from './util.js';
 import { errText } from './views/run-card.js';
+import { POINT } from './sweep-page.js';
 
 const SIM = 'sim:';
 const DEFAULT_SORT = '-created';
@@ -134,8 +135,9 @@ export class Controller {
     this.state.view = view;
     document.querySelector('.layout').dataset.view = view;
     for (const [name, page] of Object.entries(this.views.pages)) page.hidden = name !== view;
-    this.views.form.root.hidden = view !== 'run';
-    ({ compare: () => this.loadCompare() })[view]?.();
+    // The sweep page sweeps the form's problem, so the form stays.
+    this.views.form.root.hidden = view !== 'run' && view !== 'sweep';
+    ({ compare: () => this.loadCompare(), sweep: () => this.views.pages.sweep.enter() })[view]?.();
   }
 
   changed() {
@@ -486,6 +488,12 @@ export class Controller {
       await this.presetSpecs;
       return this.runSimulation(await this.simSpec(id), id);
     }
+    if (id.startsWith(POINT)) {
+      // A sweep's point: the sweep page knows its spec and result link.
+      const r = await this.views.pages.sweep.run(id);
+      this.runs.set(id, r);
+      return r;
+    }
     return this.jobRun(await this.api.job(id));
   }
 
@@ -511,7 +519,7 @@ export class Controller {
     this.renderTable();
     const spec = await this.specOf(r);
     if (spec) form.fill(spec, r.kind === 'simulate' ? 'simulate' : 'solve', r.preset);
-    if (r.kind === 'simulate') return run.draw(r);
+    if (r.kind === 'simulate' || r.point) return run.draw(r);
     if (FINISHED.has(r.status)) {
       if (r.status === 'succeeded' || r.result?.trajectory) await this.loadResult(r);
       else this.ended(r);

@@ -1,6 +1,6 @@
 // The composition root: one API client, the views over their parts of the
 // page, the router, and the controller that owns the state between them.
-// A new page (e.g. sweeps) is one more module and one more entry in `pages`.
+// A new page (as sweeps is) is one more module and one more entry in `pages`.
 import { Api } from './api.js';
 import { Controller } from './controller.js';
 import { Router } from './router.js';
@@ -9,6 +9,7 @@ import { RunView } from './views/run-view.js';
 import { CompareView } from './views/compare-view.js';
 import { RunsTable } from './views/runs-table.js';
 import { navView } from './views/nav.js';
+import { SweepPage } from './sweep-page.js';
 
 const $ = (id) => document.getElementById(id);
 const api = new Api(new URL('api/v1/', document.baseURI));
@@ -16,7 +17,12 @@ const run = new RunView($('view-run'));
 let controller = null;
 const form = new FormView($('problem-panel'), run.regimeCard, (game) => controller.regimeOf(game));
 // The pages: each is shown alone and keeps its own part of the URL (urlKeys).
-const pages = { run, compare: new CompareView($('view-compare')) };
+const sweep = new SweepPage(api, $('view-sweep'), {
+  spec: () => form.form.read().spec,
+  open: (id) => controller.open(id),
+  writeUrl: (push) => controller.writeUrl(push),
+});
+const pages = { run, compare: new CompareView($('view-compare')), sweep };
 const views = { form, ...pages, pages, table: new RunsTable($('runs')), nav: navView($('top')) };
 controller = new Controller(api, views, new Router(Object.keys(pages), 'run'));
 controller.start();

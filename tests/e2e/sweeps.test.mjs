@@ -1,0 +1,361 @@
+#!/usr/bin/env node
+// End-to-end test of the dashboard's sweep page: the real otoc-server on a
+// free port, the page in headless Chromium. Builds a two-axis sweep from the
+// form (fig4a, C2 log-spaced by theta), watches the heatmap's cells fill,
+// opens one cell's run in the run view, checks the CSV link is the server's,
+// the one-axis line plot, the regime plane's boundaries, and axe-core at
+// three sizes, light and dark.
+//
+//   node sweeps.test.mjs --server build/bin/otoc-server --static static [--shots DIR]
+//
+// --shots DIR also writes the pictures docs/sweeps.md shows (bigger sweeps,
+// slower; not part of ctest). Exit 0 = pass, 1 = fail, 77 = skipped.
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+const HERE = path.dirname(fileURLToPath(import.meta.url));
+const ARTIFACTS = path.join(HERE, 'artifacts');
+const CHROMIUM = process.env.OTOC_CHROMIUM || '/usr/bin/chromium';
+const started = Date.now();
+const opt = {};
+for (let i = 2; i < process.argv.length; i += 2) opt[process.argv[i].replace(/^--/, '')] = process.argv[i + 1];
+const SHOTS = opt.shots ? path.resolve(opt.shots) : null;
+const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || (SHOTS ? 900 : 120));
+const SKIP = process.env.CI === 'true' ? 1 : 77;
+const problems = [];
+let server = null,
+  context = null,
+  page = null,
+  dataDir = null,
+  profile = null,
+  count = 0;
+
+const log = (m) => console.log(`[${((Date.now() - started) / 1000).toFixed(1)} s] ${m}`);
+function check(name, ok, detail = '') {
+  count++;
+  log(`${ok ? 'ok  ' : 'FAIL'} ${name}${detail ? ` — ${detail}` : ''}`);
+  if (!ok) throw new Error(`check failed: ${name}${detail ? ` (${detail})` : ''}`);
+}
+
+let finishing = false;
+async function finish(code, summary) {
+  if (finishing) return;
+  finishing = true;
+  console.log(summary);
+  await context?.close().catch(() => {});
+  if (server && server.exitCode === null) {
+    const gone = new Promise((r) => server.once('exit', r));
+    server.kill('SIGTERM');
+    const t = setTimeout(() => server.kill('SIGKILL'), 5000);
+    await gone;
+    clearTimeout(t);
+  }
+  for (const d of [dataDir, profile]) if (d) fs.rmSync(d, { recursive: true, force: true });
+  process.exit(code);
+}
+const watchdog = setTimeout(() => finish(1, `e2e_sweeps: FAIL (timed out after ${BUDGET_S} s)`), BUDGET_S * 1000);
+process.on('exit', () => server?.exitCode === null && server.kill('SIGKILL'));
+
+function startServer() {
+  dataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-sweeps-'));
+  server = spawn(
+    opt.server,
+    ['--host', '127.0.0.1', '--port', '0', '--data-dir', dataDir, '--static-dir', path.resolve(opt.static)].concat([
+      '--workers',
+      '2',
+      '--shutdown-grace',
+      '1',
+    ]),
+    { stdio: ['ignore', 'pipe', 'pipe'] },
+  );
+  let out = '',
+    err = '';
+  server.stderr.on('data', (d) => (err = (err + d).slice(-2000)));
+  return new Promise((resolve, reject) => {
+    const t = setTimeout(() => reject(new Error('server did not start within 15 s')), 15000);
+    server.stdout.on('data', (d) => {
+      out += d;
+      const m = out.match(/listening on (http:\/\/[^\s]+)/);
+      if (m) (clearTimeout(t), resolve(m[1].replace(/\/?$/, '/')));
+    });
+    server.once('exit', (c) => reject(new Error(`server exited (${c}): ${err}`)));
+  });
+}
+
+async function main() {
+  let chromium;
+  try {
+    ({ chromium } = await import(path.join(HERE, 'node_modules', 'playwright-core', 'index.mjs')));
+  } catch {
+    return finish(SKIP, 'e2e_sweeps: SKIP (playwright-core is not installed: run scripts/setup.sh --test)');
+  }
+  if (!fs.existsSync(CHROMIUM)) return finish(SKIP, `e2e_sweeps: SKIP (no browser at ${CHROMIUM})`);
+  if (!opt.server || !opt.static) throw new Error('need --server PATH and --static DIR');
+  fs.mkdirSync(ARTIFACTS, { recursive: true });
+  const base = await startServer();
+  log(`server at ${base}`);
+  profile = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-chromium-'));
+  context = await chromium.launchPersistentContext(profile, {
+    executablePath: CHROMIUM,
+    headless: true,
+    viewport: { width: 1280, height: 800 },
+    acceptDownloads: true,
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking'],
+  });
+  page = context.pages()[0] || (await context.newPage());
+  page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
+  page.on('console', (m) => {
+    if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) problems.push(`console: ${m.text()}`);
+  });
+  page.on('response', (r) => {
+    if (r.status() >= 400) problems.push(`HTTP ${r.status()} for ${r.request().method()} ${r.url()}`);
+  });
+  const api = async (p) => (await fetch(new URL(`api/v1/${p}`, base))).json();
+  const AXE = fs.readFileSync(path.join(HERE, 'node_modules', 'axe-core', 'axe.min.js'), 'utf8');
+  const axeCheck = async (label) => {
+    if (!(await page.evaluate(() => !!window.axe))) await page.addScriptTag({ content: AXE });
+    const v = await page.evaluate(async () =>
+      (await window.axe.run(document, { resultTypes: ['violations'] })).violations.map((x) => ({
+        id: x.id,
+        target: x.nodes[0]?.target?.join(' '),
+        why: x.nodes[0]?.failureSummary?.split('\n').slice(0, 2).join(' '),
+      })),
+    );
+    check(`axe-core: no violations on the sweep page at ${label}`, v.length === 0, JSON.stringify(v).slice(0, 1500));
+  };
+  const filled = () => page.evaluate(() => Number(document.querySelector('#sweep-map').dataset.filled || 0));
+  const cells = () => page.evaluate(() => Number(document.querySelector('#sweep-map').dataset.cells || 0));
+  const setAxis = async (i, { path: p, from, to, count: n, spacing }) => {
+    await page.selectOption(`#sweep-axis${i}-path`, p);
+    if (!p) return;
+    await page.fill(`#sweep-axis${i}-from`, String(from));
+    await page.fill(`#sweep-axis${i}-to`, String(to));
+    await page.fill(`#sweep-axis${i}-count`, String(n));
+    await page.selectOption(`#sweep-axis${i}-spacing`, spacing);
+  };
+  // Runs the axes over the form's problem; resolves with the sweep id once every cell is drawn.
+  const runSweep = async (axes, timeout = 60000) => {
+    for (const [i, a] of axes.entries()) await setAxis(i, a);
+    if (axes.length === 1) await setAxis(1, { path: '' });
+    const posted = page.waitForResponse((r) => r.url().endsWith('/api/v1/sweeps') && r.request().method() === 'POST');
+    await page.click('#sweep-run');
+    const res = await posted;
+    check('POST /sweeps answers 202', res.status() === 202, String(res.status()));
+    const id = (await res.json()).id;
+    const total = axes.reduce((n, a) => n * a.count, 1);
+    await page.waitForFunction(
+      ([id, total]) =>
+        location.hash.includes(`sweep=${id}`) && Number(document.querySelector('#sweep-map').dataset.filled) === total,
+      [id, total],
+      { timeout },
+    );
+    return id;
+  };
+  const choosePreset = async (name) => {
+    await page.selectOption('#preset', name);
+    await page.waitForSelector(`#preset-description[data-preset="${name}"]`, { timeout: 5000 });
+  };
+
+  // ---- a two-axis sweep from the form: the cells fill ------------------------------------
+  await page.goto(`${base}#/sweep`);
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  check('the sweep page is shown from its URL', await page.isVisible('#view-sweep'));
+  await page.waitForTimeout(300); // the preset specs, fetched in the background
+  const weight = await page.evaluate(() =>
+    [performance.getEntriesByType('navigation')[0], ...performance.getEntriesByType('resource')].reduce(
+      (s, e) => s + e.transferSize,
+      0,
+    ),
+  );
+  check(
+    'page weight with the sweep page at most 100 KB',
+    weight > 20000 && weight <= 100 * 1024,
+    `${(weight / 1024).toFixed(1)} KB`,
+  );
+  await choosePreset('fig4a');
+  await page.fill('#f-solver-iterations', '12'); // slow enough (a few seconds) to watch the map fill
+  const C2 = { path: '/objective/C2', from: 0.01, to: 1, count: 4, spacing: 'logspace' };
+  const TH = { path: '/game/theta', from: 0.3, to: 0.9, count: 3, spacing: 'linspace' };
+  for (const [i, a] of [C2, TH].entries()) await setAxis(i, a);
+  const posted = page.waitForResponse((r) => r.url().endsWith('/api/v1/sweeps') && r.request().method() === 'POST');
+  await page.click('#sweep-run');
+  const id = (await (await posted).json()).id;
+  check('the sweep id is in the URL', await page.waitForFunction((id) => location.hash.includes(`sweep=${id}`), id));
+  await page.waitForFunction(() => Number(document.querySelector('#sweep-map').dataset.cells) === 12);
+  const seen = new Set();
+  for (let k = 0; k < 400 && (await filled()) < 12; k++) {
+    seen.add(await filled());
+    await page.waitForTimeout(25);
+  }
+  seen.add(await filled());
+  check('the cells fill live, all 12 in the end', (await filled()) === 12, `fill counts seen: ${[...seen].join(', ')}`);
+  check(
+    'the page drew the map part-filled on the way',
+    [...seen].some((n) => n > 0 && n < 12),
+  );
+  const status = await api(`sweeps/${id}`);
+  check('the server agrees: 12 points succeeded', status.counts.succeeded === 12, JSON.stringify(status.counts));
+  const text = await page.textContent('#sweep-progress-text');
+  check('the progress text says the sweep is done', text.includes('12 of 12'), text);
+  const alt = await page.getAttribute('#sweep-canvas', 'aria-label');
+  check('the heatmap has a text alternative naming both axes', alt.includes('C2 (log)') && alt.includes('θ'), alt);
+  const csvHref = await page.getAttribute('#sweep-csv', 'href');
+  check('the CSV link is the server\u2019s table', csvHref.endsWith(`/api/v1/sweeps/${id}/points?format=csv`), csvHref);
+  const csv = await (await fetch(csvHref)).text();
+  check('the CSV has a header and 12 rows', csv.trim().split('\r\n').length === 13);
+  await page.locator('.sweep-result').screenshot({ path: path.join(ARTIFACTS, 'sweep-heatmap.png') });
+
+  // ---- the metric chooser, the hover, one cell's run -------------------------------------
+  await page.selectOption('#sweep-metric', 'x_T');
+  check('the metric is in the URL', await page.evaluate(() => location.hash.includes('metric=x_T')));
+  const box = await page.locator('#sweep-canvas').boundingBox();
+  // The canvas's frame: 64 px left, 96 right, 12 top, 46 bottom; cell (ix = 1, iy = 2) of 4 x 3.
+  const [pw, ph] = [box.width - 160, box.height - 58];
+  const at = { x: box.x + 64 + pw * (1.5 / 4), y: box.y + 12 + ph * (0.5 / 3) };
+  await page.mouse.move(at.x, at.y);
+  const tip = await page.textContent('#sweep-tip');
+  check('hovering a cell shows its axis values', tip.includes('θ') && tip.includes('0.9') && tip.includes('x_T'), tip);
+  const index = 1 * 3 + 2;
+  const point = await api(`sweeps/${id}/points/${index}`);
+  await page.mouse.click(at.x, at.y);
+  await page.waitForFunction(
+    (i) => location.hash.startsWith('#/run') && location.hash.includes(`pt:`) && location.hash.includes(`:${i}`),
+    index,
+    { timeout: 10000 },
+  );
+  await page.waitForFunction(() => Number(document.querySelector('#plot-states')?.dataset.points) > 0, null, {
+    timeout: 20000,
+  });
+  // The run card's J, as the page formats numbers (util.js fmt: 6 significant digits).
+  await page.waitForFunction(() => document.querySelector('#run-J')?.textContent.trim() !== '—');
+  const shownJ = Number(await page.textContent('#run-J'));
+  check(
+    'clicking a cell opens that point\u2019s run in the run view, with its J',
+    shownJ === Number(point.summary.J.toPrecision(6)),
+    `point J ${point.summary.J}; card J ${shownJ}`,
+  );
+  check(
+    'the form holds the point\u2019s spec',
+    Number(await page.inputValue('#f-game-theta')) === point.spec.game.theta &&
+      Number(await page.inputValue('#f-objective-C2')) === point.spec.objective.C2,
+  );
+  await page.goBack();
+  await page.waitForFunction(
+    () =>
+      !document.querySelector('#view-sweep').hidden &&
+      Number(document.querySelector('#sweep-map').dataset.filled) === 12,
+  );
+  check('Back returns to the sweep with its map', true);
+
+  // ---- a reload of the URL shows the same map; axe at three sizes, light and dark --------
+  await page.reload();
+  await page.waitForFunction(() => Number(document.querySelector('#sweep-map')?.dataset.filled) === 12, null, {
+    timeout: 15000,
+  });
+  check('a reload of the URL redraws the sweep', (await page.inputValue('#sweep-metric')) === 'x_T');
+  for (const [w, h] of [
+    [1280, 800],
+    [1920, 1080],
+    [390, 844],
+  ])
+    for (const scheme of ['light', 'dark']) {
+      await page.setViewportSize({ width: w, height: h });
+      await page.emulateMedia({ colorScheme: scheme });
+      await page.waitForTimeout(100);
+      await axeCheck(`${w}×${h} ${scheme}`);
+      if (w === 390) {
+        const sideways = await page.evaluate(() => document.documentElement.scrollWidth - innerWidth);
+        check(`390×844 ${scheme}: nothing scrolls sideways`, sideways <= 0, String(sideways));
+      }
+    }
+  await page.emulateMedia({ colorScheme: 'light' });
+  await page.setViewportSize({ width: 1280, height: 800 });
+
+  // ---- one axis: a line plot --------------------------------------------------------------
+  const lineId = await runSweep([{ path: '/game/theta', from: 0.3, to: 0.9, count: 5, spacing: 'linspace' }]);
+  check(
+    'one axis draws a line plot, not a heatmap',
+    (await page.isVisible('#sweep-line')) && !(await page.isVisible('#sweep-canvas')),
+  );
+  check(
+    'the line plot has a text alternative',
+    (await page.getAttribute('#sweep-line', 'aria-label')).includes('Line plot'),
+  );
+  log(`line sweep ${lineId}`);
+
+  // ---- the regime plane: payoff axes get the server's regime boundaries --------------------
+  await choosePreset('fig2a');
+  await page.fill('#f-solver-iterations', '1');
+  await runSweep([
+    { path: '/game/A0/0', from: -2, to: 4, count: 5, spacing: 'linspace' },
+    { path: '/game/A0/1', from: -2, to: 4, count: 5, spacing: 'linspace' },
+  ]);
+  const regimeAlt = await page.getAttribute('#sweep-canvas', 'aria-label');
+  const labels = new Set(
+    (await api(`sweeps/${new URL(page.url()).hash.match(/sweep=(\w+)/)[1]}/points?columns=regime`)).columns.regime,
+  );
+  check(
+    'payoff axes draw the regime boundaries (labels from the server)',
+    labels.size < 2 || regimeAlt.includes('boundaries'),
+    `${labels.size} regimes: ${[...labels].join(', ')}`,
+  );
+  await page.locator('.sweep-result').screenshot({ path: path.join(ARTIFACTS, 'sweep-regime.png') });
+
+  if (SHOTS) await docShots();
+
+  check('no errors in the page', problems.length === 0, problems.join('; '));
+  clearTimeout(watchdog);
+  finish(0, `e2e_sweeps: PASS (${count} checks in ${((Date.now() - started) / 1000).toFixed(1)} s)`);
+
+  // The pictures of docs/sweeps.md: bigger sweeps of the paper's presets.
+  async function docShots() {
+    fs.mkdirSync(SHOTS, { recursive: true });
+    const shot = async (name, metric) => {
+      await page.selectOption('#sweep-metric', metric);
+      await page.waitForTimeout(300);
+      await page.locator('.sweep-result').screenshot({ path: path.join(SHOTS, `${name}.png`) });
+      log(`wrote ${name}.png`);
+    };
+    await choosePreset('fig4a');
+    await page.fill('#f-solver-iterations', '20');
+    await runSweep(
+      [
+        { path: '/objective/C2', from: 0.001, to: 1, count: 13, spacing: 'logspace' },
+        { path: '/game/theta', from: 0.3, to: 0.9, count: 7, spacing: 'linspace' },
+      ],
+      600000,
+    );
+    await shot('sweep-propaganda-J', 'J');
+    await choosePreset('fig2a');
+    await page.fill('#f-solver-iterations', '20');
+    await runSweep(
+      [
+        { path: '/control/u_max', from: 0.05, to: 1, count: 10, spacing: 'linspace' },
+        { path: '/game/theta', from: 0.3, to: 0.9, count: 7, spacing: 'linspace' },
+      ],
+      600000,
+    );
+    await shot('sweep-incentive-J', 'J');
+    await shot('sweep-incentive-switches', 'switches');
+    await choosePreset('fig2a');
+    await page.fill('#f-solver-iterations', '10');
+    await runSweep(
+      [
+        { path: '/game/A0/0', from: -2, to: 4, count: 13, spacing: 'linspace' },
+        { path: '/game/A0/1', from: -2, to: 4, count: 13, spacing: 'linspace' },
+      ],
+      600000,
+    );
+    await shot('sweep-regime-plane-J', 'J');
+  }
+}
+
+main().catch(async (e) => {
+  clearTimeout(watchdog);
+  for (const p of problems) log(p);
+  if (page) await page.screenshot({ path: path.join(ARTIFACTS, 'sweeps-failure.png'), fullPage: true }).catch(() => {});
+  finish(1, `e2e_sweeps: FAIL (${e.message.split('\n')[0]})`);
+});

@@ -30,6 +30,9 @@ cat > "$DIR/s1k.json" <<'DOC'
  "axes": [{"path": "/objective/C2", "logspace": [0.001, 1, 40]},
           {"path": "/game/theta", "linspace": [0.3, 0.9, 25]}]}
 DOC
+# CPU seconds (user + sys) the server has used so far.
+cpu() { awk -v hz="$(getconf CLK_TCK)" '{printf "%.3f", ($14 + $15) / hz}' "/proc/$PID/stat"; }
+c0=$(cpu)
 t0=$(date +%s.%N)
 ID=$(post "$DIR/s1k.json" | field 'd["id"]')
 # Polled with curl and grep only: a python start per poll would take CPU
@@ -38,7 +41,20 @@ for _ in $(seq 12000); do  # at most 10 minutes
   status "$ID" | grep -q '"status":"succeeded"' && break; sleep 0.05
 done
 t1=$(date +%s.%N)
+c1=$(cpu)
 curl -sS --max-time 30 "$URL/sweeps/$ID/points?columns=solve_ms" > "$DIR/table.json"
+# The same points solved by the CLI on one thread: the CPU the solves
+# themselves take. Server CPU less this is the service's own CPU per point,
+# a figure the machine's load does not move (wall-clock ratios it does).
+/usr/bin/time -f '%U %S' -o "$DIR/cli_cpu" "$BUILD/bin/otoc" sweep "$DIR/s1k.json" --threads 1 > /dev/null
+python3 - "$c0" "$c1" "$DIR/cli_cpu" <<'PY'
+import sys
+server = float(sys.argv[2]) - float(sys.argv[1])
+u, s = map(float, open(sys.argv[3]).read().split()[-2:])
+cli = u + s
+print(f"CPU for the 1,000 points: server {server:.2f} s, otoc sweep --threads 1 {cli:.2f} s;"
+      f" service CPU per point {(server - cli):.2f} ms (load-independent overhead)")
+PY
 python3 - "$t0" "$t1" "$WORKERS" "$DIR/table.json" <<'PY'
 import json, sys
 t0, t1, workers = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])

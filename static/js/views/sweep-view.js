@@ -271,11 +271,14 @@ export class SweepView {
       for (let iy = 0; iy < ny; iy++) {
         const idx = ix * ny + iy,
           v = g.value(idx);
-        const x = f.left + ix * cw,
-          y = f.top + (ny - 1 - iy) * ch;
+        // Edges on whole pixels: neighbouring cells meet without a seam.
+        const x0 = Math.round(f.left + ix * cw),
+          x1 = Math.round(f.left + (ix + 1) * cw);
+        const y0 = Math.round(f.top + (ny - 1 - iy) * ch),
+          y1 = Math.round(f.top + (ny - iy) * ch);
         if (typeof v === 'number' && Number.isFinite(v)) ctx.fillStyle = colour(scale(v));
         else ctx.fillStyle = g.rows.has(idx) ? t.muted : t.grid; // failed / no value, or not yet
-        ctx.fillRect(x, y, Math.ceil(cw), Math.ceil(ch));
+        ctx.fillRect(x0, y0, x1 - x0, y1 - y0);
       }
     // Regime boundaries: where neighbouring points' regime labels (the server's) differ.
     const regimes = g.cols.regime;
@@ -436,8 +439,10 @@ function axisTitle(a) {
   return `${label(a.path)}${a.spacing === 'logspace' ? ' (log)' : ''}`;
 }
 
-// At most six tick positions over n cells, ends included.
+// Tick positions over n cells: every cell up to six, else evenly spaced
+// steps from the first (the last too when it lands on a step).
 function ticks(n) {
-  const k = Math.min(n, 6);
-  return [...new Set(Array.from({ length: k }, (_, i) => Math.round((i * (n - 1)) / Math.max(1, k - 1))))];
+  if (n <= 6) return Array.from({ length: n }, (_, i) => i);
+  const step = Math.ceil((n - 1) / 5);
+  return Array.from({ length: Math.floor((n - 1) / step) + 1 }, (_, i) => i * step);
 }

@@ -249,6 +249,16 @@ async function main() {
       Number(document.querySelector('#sweep-map').dataset.filled) === 12,
   );
   check('Back returns to the sweep with its map', true);
+  // The keyboard: focus the map, arrows select a cell (its values announced).
+  await page.focus('#sweep-canvas');
+  await page.keyboard.press('ArrowRight');
+  await page.keyboard.press('ArrowUp');
+  const said = await page.textContent('#sweep-cell');
+  check(
+    'the arrow keys select a cell and say its values',
+    said.includes('θ (theta) = 0.6') && said.includes('C2'),
+    said,
+  );
 
   // ---- a reload of the URL shows the same map; axe at three sizes, light and dark --------
   await page.reload();

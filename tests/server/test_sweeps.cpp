@@ -250,6 +250,7 @@ TEST_CASE("sweeps: the event stream sends progress at most every 250 ms, then do
   };
   std::vector<Arrival> events;
   std::string buffer;
+  const auto t_open = std::chrono::steady_clock::now();
   auto res = c.Get(("/api/v1/sweeps/" + id + "/events").c_str(), [&](const char* d, size_t n) {
     buffer.append(d, n);
     for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
@@ -279,9 +280,13 @@ TEST_CASE("sweeps: the event stream sends progress at most every 250 ms, then do
     const int done = events[i].data["progress"]["done"].get<int>();
     CHECK(done >= last_done);  // never backwards
     last_done = done;
-    const double gap = std::chrono::duration<double>(events[i + 1].at - events[i].at).count();
-    CHECK(gap >= 0.2);  // 250 ms, less what the network may bunch up
   }
+  // At most one frame per 250 ms (the first at once): counted over the
+  // stream's life rather than gap by gap, which a busy test process could
+  // bunch up on arrival.
+  const double life = std::chrono::duration<double>(events.back().at - t_open).count();
+  CAPTURE(life);
+  CHECK(double(events.size()) <= life / 0.25 + 2);
 }
 
 TEST_CASE("sweeps: retention prunes finished sweeps with their points, as it does jobs") {

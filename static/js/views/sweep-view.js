@@ -91,6 +91,10 @@ export class SweepView {
     });
     q('#sweep-fill-doc').addEventListener('click', () => this.handlers.document?.({ axes: this.readAxes() }));
     q('#sweep-cancel').addEventListener('click', () => this.sweepId && this.handlers.cancel?.(this.sweepId));
+    this.cellText = q('#sweep-cell');
+    this.canvas.addEventListener('keydown', (ev) => this.key(ev));
+    this.canvas.addEventListener('focus', () => this.draw());
+    this.canvas.addEventListener('blur', () => this.draw());
     this.canvas.addEventListener('mousemove', (ev) => this.hover(ev));
     this.canvas.addEventListener('mouseleave', () => (this.tip.hidden = true));
     this.canvas.addEventListener('click', (ev) => {
@@ -308,7 +312,7 @@ export class SweepView {
     this.boundaries = payoffAxes && !!regimes;
     const found = this.boundaries ? [...new Set(regimes)].sort() : [];
     this.root.querySelector('#sweep-colourbar-note').textContent =
-      'Hover a cell for its values; click it to open that point\u2019s run. Grey: not finished yet (lighter) or no value (darker).' +
+      'Hover a cell for its values; click it to open that point\u2019s run (or focus the map, move with the arrow keys, Enter). Grey: not finished yet (lighter) or no value (darker).' +
       (found.length > 1
         ? ` Lines: boundaries between the regimes of the points\u2019 games (${found.join(', ')}; the server\u2019s labels).`
         : '');
@@ -352,6 +356,7 @@ export class SweepView {
     ctx.fillText(METRICS.find(([k]) => k === this.metric)[1], 0, 0);
     ctx.restore();
     this.layout = { f, nx, ny, cw, ch };
+    this.outline(ctx, t);
     const name = METRICS.find(([k]) => k === this.metric)[1];
     const altText =
       `Heatmap of ${name} over ${axisTitle(ax)} (${nx} values, ${fmt(ax.values[0], 3)} to ${fmt(ax.values[nx - 1], 3)}) ` +
@@ -364,38 +369,80 @@ export class SweepView {
     this.alt.textContent = altText;
   }
 
-  cellAt(ev) {
+  // Cell (ix, iy) of the heatmap: its point index and row (null: not finished).
+  cell(ix, iy) {
     const L = this.layout,
       g = this.grid();
-    if (!L || !g || g.axes.length !== 2) return null;
-    const r = this.canvas.getBoundingClientRect();
-    const x = ev.clientX - r.left - L.f.left,
-      y = ev.clientY - r.top - L.f.top;
-    const ix = Math.floor(x / L.cw),
-      iyDown = Math.floor(y / L.ch);
-    if (ix < 0 || ix >= L.nx || iyDown < 0 || iyDown >= L.ny) return null;
-    const iy = L.ny - 1 - iyDown,
-      index = ix * L.ny + iy;
+    if (!L || !g || g.axes.length !== 2 || ix < 0 || ix >= L.nx || iy < 0 || iy >= L.ny) return null;
+    const index = ix * L.ny + iy;
     const k = g.rows.get(index);
     const row = k === undefined ? null : Object.fromEntries(Object.keys(g.cols).map((c) => [c, g.cols[c][k]]));
     return { ix, iy, index, row, g };
   }
 
+  cellAt(ev) {
+    const L = this.layout;
+    if (!L) return null;
+    const r = this.canvas.getBoundingClientRect();
+    const ix = Math.floor((ev.clientX - r.left - L.f.left) / L.cw),
+      iyDown = Math.floor((ev.clientY - r.top - L.f.top) / L.ch);
+    return this.cell(ix, L.ny - 1 - iyDown);
+  }
+
+  describe(c) {
+    const [ax, ay] = c.g.axes;
+    return (
+      `${axisTitle(ax)} = ${fmt(ax.values[c.ix], 4)}, ${axisTitle(ay)} = ${fmt(ay.values[c.iy], 4)}: ` +
+      (c.row
+        ? `${this.metric} = ${fmt(c.row[this.metric], 5)}${c.row.regime ? ` · ${c.row.regime}` : ''} (click or Enter: open the run)`
+        : 'not yet')
+    );
+  }
+
   hover(ev) {
     const c = this.cellAt(ev);
     if (!c) return (this.tip.hidden = true);
-    const [ax, ay] = c.g.axes;
-    const v = c.row?.[this.metric];
-    this.tip.textContent =
-      `${axisTitle(ax)} = ${fmt(ax.values[c.ix], 4)}, ${axisTitle(ay)} = ${fmt(ay.values[c.iy], 4)}: ` +
-      (c.row
-        ? `${this.metric} = ${fmt(v, 5)}${c.row.regime ? ` · ${c.row.regime}` : ''} (click: open the run)`
-        : 'not yet');
+    this.tip.textContent = this.describe(c);
     const r = this.map.getBoundingClientRect();
     this.tip.style.left = `${Math.min(ev.clientX - r.left + 12, r.width - 220)}px`;
     this.tip.style.top = `${ev.clientY - r.top + 12}px`;
     this.tip.hidden = false;
     this.canvas.style.cursor = c.row ? 'pointer' : 'default';
+  }
+
+  // The keyboard: arrows move a selected cell (Shift: 5 at a time), Enter opens its run.
+  key(ev) {
+    const L = this.layout;
+    if (!L) return;
+    const step = ev.shiftKey ? 5 : 1;
+    const move = { ArrowLeft: [-step, 0], ArrowRight: [step, 0], ArrowUp: [0, step], ArrowDown: [0, -step] }[ev.key];
+    const sel = this.sel ?? { ix: 0, iy: 0 };
+    if (move) {
+      ev.preventDefault();
+      this.sel = {
+        ix: Math.min(L.nx - 1, Math.max(0, sel.ix + move[0])),
+        iy: Math.min(L.ny - 1, Math.max(0, sel.iy + move[1])),
+      };
+    } else if (ev.key === 'Enter') {
+      const c = this.cell(sel.ix, sel.iy);
+      if (c?.row) this.handlers.open?.(this.sweepId, c.index);
+      return;
+    } else return;
+    this.draw();
+    const c = this.cell(this.sel.ix, this.sel.iy);
+    if (c) this.cellText.textContent = this.describe(c);
+  }
+
+  // The selected cell's outline (keyboard), drawn over the map.
+  outline(ctx, t) {
+    const L = this.layout;
+    if (!this.sel || !L || document.activeElement !== this.canvas) return;
+    const { ix, iy } = this.sel;
+    const x = L.f.left + ix * L.cw,
+      y = L.f.top + (L.ny - 1 - iy) * L.ch;
+    ctx.lineWidth = 3;
+    ctx.strokeStyle = t.dark ? '#fff' : '#000';
+    ctx.strokeRect(x + 1.5, y + 1.5, L.cw - 3, L.ch - 3);
   }
 
   linePlot(g) {

@@ -124,7 +124,7 @@ struct App::Impl {
       : config(std::move(c)),
         store(open_sqlite_store(config.data_dir)),
         jobs(*store, metrics, job_service_options(config)),
-        sweeps(*store, metrics, jobs),
+        sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age}),
         api(jobs, sweeps, *store, metrics, config) {
     api.register_routes(router);
     configure_http();

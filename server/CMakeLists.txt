@@ -24,8 +24,11 @@ add_library(otoc_server
   src/controllers.cpp
   src/sweep_controllers.cpp
   src/openapi.cpp
+  src/http_server.cpp
+  src/static_files.cpp
   src/app.cpp)
 add_library(otoc::server ALIAS otoc_server)
+target_compile_definitions(otoc_server PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
 target_include_directories(otoc_server PUBLIC include PRIVATE src)
 target_link_libraries(otoc_server
   PUBLIC otoc::codec PkgConfig::HTTPLIB nlohmann_json::nlohmann_json spdlog::spdlog

@@ -1,5 +1,7 @@
 #include "otoc/server/app.hpp"
 
+#include <arpa/inet.h>
+
 #include <atomic>
 #include <filesystem>
 #include <mutex>
@@ -12,10 +14,13 @@
 #include "api_paths.hpp"
 #include "controllers.hpp"
 #include "errors.hpp"
+#include "http_server.hpp"
 #include "jobs.hpp"
 #include "metrics.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/codec/json_text.hpp"
 #include "router.hpp"
+#include "static_files.hpp"
 #include "store.hpp"
 
 namespace otoc::server {
@@ -26,6 +31,8 @@ namespace {
 
 constexpr std::size_t kMaxBody = 1 << 20;  // 1 MiB
 
+// The reason phrases of httplib's status lines, so that a problem's title
+// and its status line agree.
 const char* reason(int status) {
   switch (status) {
     case 400: return "Bad Request";
@@ -36,11 +43,11 @@ const char* reason(int status) {
     case 408: return "Request Timeout";
     case 409: return "Conflict";
     case 411: return "Length Required";
-    case 413: return "Content Too Large";
+    case 413: return "Payload Too Large";
     case 414: return "URI Too Long";
     case 415: return "Unsupported Media Type";
     case 416: return "Range Not Satisfiable";
-    case 422: return "Unprocessable Content";
+    case 422: return "Unprocessable Entity";
     case 503: return "Service Unavailable";
     default: return status >= 500 ? "Internal Server Error" : "Error";
   }
@@ -105,6 +112,51 @@ bool has_body(const httplib::Request& req) {
   return !len.empty() && len != "0";
 }
 
+// Content-Length given twice with different values, or not a number, or
+// beside Transfer-Encoding: a request a proxy may frame differently than
+// httplib (request smuggling). Returns why, or "" when it is sound.
+std::string unsound_framing(const httplib::Request& req) {
+  auto [first, last] = req.headers.equal_range("Content-Length");
+  std::string seen;
+  for (auto it = first; it != last; ++it) {
+    const std::string& v = it->second;
+    if (v.empty() ||
+        !std::all_of(v.begin(), v.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
+      return "Content-Length '" + v + "' is not a number";
+    if (!seen.empty() && v != seen) return "two different Content-Length headers";
+    seen = v;
+  }
+  if (!seen.empty() && req.has_header("Transfer-Encoding"))
+    return "both Content-Length and Transfer-Encoding";
+  return "";
+}
+
+bool ieq_prefix(const std::string& s, const std::string& prefix) {
+  if (s.size() < prefix.size()) return false;
+  for (std::size_t i = 0; i < prefix.size(); ++i)
+    if (std::tolower(static_cast<unsigned char>(s[i])) != prefix[i]) return false;
+  return true;
+}
+
+// The host name of a Host header ("[::1]:8080" -> "::1", "Example:80" -> "example").
+std::string host_name(const std::string& host) {
+  std::string h;
+  if (!host.empty() && host.front() == '[') {
+    h = host.substr(1,
+                    host.find(']') == std::string::npos ? std::string::npos : host.find(']') - 1);
+  } else {
+    h = host.substr(0, host.rfind(':'));
+  }
+  for (auto& ch : h) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  while (!h.empty() && h.back() == '.') h.pop_back();
+  return h;
+}
+
+bool ip_literal(const std::string& name) {
+  unsigned char buf[sizeof(in6_addr)];
+  return inet_pton(AF_INET, name.c_str(), buf) == 1 || inet_pton(AF_INET6, name.c_str(), buf) == 1;
+}
+
 }  // namespace
 
 struct App::Impl {
@@ -115,7 +167,9 @@ struct App::Impl {
   SweepService sweeps;
   Api api;
   Router router;
-  httplib::Server http;
+  HttpServer http;
+  StaticFiles statics;
+  std::atomic<bool> stopping{false};
   int port = -1;
   std::atomic<bool> listen_done{false};
   std::once_flag shut_once;
@@ -126,7 +180,11 @@ struct App::Impl {
         jobs(*store, metrics,
              {config.workers, config.queue_size, {config.retention_count, config.retention_age}}),
         sweeps(*store, metrics, jobs),
-        api(jobs, sweeps, *store, metrics, config) {
+        api(jobs, sweeps, *store, metrics, config),
+        http(ConnectionLimits{
+            config.http_threads, config.max_connections, config.max_connections_per_client,
+            std::chrono::milliseconds(static_cast<long>(config.request_timeout * 1000))}),
+        statics(config.static_dir) {
     api.register_routes(router);
     configure_http();
     sweeps.start();
@@ -135,8 +193,6 @@ struct App::Impl {
   }
 
   void configure_http() {
-    auto threads = static_cast<std::size_t>(config.http_threads);
-    http.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
     http.set_payload_max_length(kMaxBody);
     // Small responses go out in two writes (headers, body); without NODELAY
     // Nagle's algorithm holds the second for the peer's delayed ACK.
@@ -154,16 +210,21 @@ struct App::Impl {
     http.set_read_timeout(10);
     http.set_write_timeout(10);
 
-    if (!config.cors_origin.empty())
-      http.set_default_headers(
-          {{"Access-Control-Allow-Origin", config.cors_origin},
-           {"Access-Control-Expose-Headers", "Location, Retry-After, Idempotent-Replayed"},
-           {"Vary", "Origin"}});
+    // On every answer, the API's and the dashboard's alike.
+    httplib::Headers headers = {
+        {"X-Content-Type-Options", "nosniff"},
+        {"Content-Security-Policy", "default-src 'self'; frame-ancestors 'none'"},
+        {"X-Frame-Options", "DENY"},
+        {"Referrer-Policy", "no-referrer"}};
+    if (!config.cors_origin.empty()) {
+      headers.emplace("Access-Control-Allow-Origin", config.cors_origin);
+      headers.emplace("Access-Control-Expose-Headers",
+                      "Location, Retry-After, Idempotent-Replayed");
+      headers.emplace("Vary", "Origin");
+    }
+    http.set_default_headers(std::move(headers));
 
-    std::error_code ec;
-    if (std::filesystem::is_directory(config.static_dir, ec))
-      http.set_mount_point("/", config.static_dir);
-    else
+    if (!statics.available())
       spdlog::warn("static directory '{}' not found; / serves nothing", config.static_dir);
 
     auto api_handler = [this](const httplib::Request& req, httplib::Response& res) {
@@ -185,18 +246,37 @@ struct App::Impl {
       // offer is withdrawn before httplib chooses. The request is httplib's
       // own non-const object, handed to us by const reference.
       withhold_brotli(const_cast<httplib::Request&>(req));
-      // API calls without a body are answered here, before httplib stats a
-      // static file of that name and runs its regex routes: this is the
-      // polling fast path. Calls with a body need httplib to read it first.
       // httplib applies the 1 MiB limit to Content-Length only and would read
       // a chunked body of any size into memory: ask for a length instead.
+      // The body is left unread, so the connection closes after the answer.
       if (is_api_path(req.path) && req.has_header("Transfer-Encoding")) {
+        HttpServer::close_after_response();
         send_problem(res, req, 411, "length-required", "Length Required",
                      "send the body with a Content-Length (at most 1 MiB), not chunked");
         return httplib::Server::HandlerResponse::Handled;
       }
+      // Before the body is read: a request framed two ways is refused, and
+      // its connection closed, since what follows it cannot be trusted.
+      if (auto why = unsound_framing(req); !why.empty()) {
+        HttpServer::close_after_response();
+        send_problem(res, req, 400, "bad-request", "Bad Request", why);
+        return httplib::Server::HandlerResponse::Handled;
+      }
+      if (!host_allowed(req)) {
+        send_problem(res, req, 400, "host-not-allowed", "Bad Request",
+                     "Host '" + req.get_header_value("Host") +
+                         "' is not this server's name; see --allowed-hosts");
+        return httplib::Server::HandlerResponse::Handled;
+      }
+      // API calls without a body are answered here, before httplib stats a
+      // static file of that name and runs its regex routes: this is the
+      // polling fast path. Calls with a body need httplib to read it first.
       if (is_api_path(req.path) && !has_body(req)) {
         dispatch(req, res);
+        return httplib::Server::HandlerResponse::Handled;
+      }
+      if (!is_api_path(req.path) && (req.method == "GET" || req.method == "HEAD")) {
+        statics.serve(req, res);
         return httplib::Server::HandlerResponse::Handled;
       }
       return httplib::Server::HandlerResponse::Unhandled;
@@ -205,8 +285,16 @@ struct App::Impl {
                                   std::exception_ptr ep) { map_exception(req, res, ep); });
     // Statuses httplib decides itself (unknown route, 413, bad request line)
     // arrive here with an empty body; give them the same problem shape.
+    const double config_request_timeout = config.request_timeout;
     http.set_error_handler(httplib::Server::HandlerWithResponse(
-        [](const httplib::Request& req, httplib::Response& res) {
+        [config_request_timeout](const httplib::Request& req, httplib::Response& res) {
+          if (HttpServer::request_timed_out()) {
+            res.status = 408;
+            send_problem(res, req, 408, "request-timeout", reason(408),
+                         "the request's headers and body did not arrive within " +
+                             std::to_string(config_request_timeout) + " s");
+            return httplib::Server::HandlerResponse::Handled;
+          }
           if (!res.body.empty() || res.is_chunked_content_provider_)
             return httplib::Server::HandlerResponse::Unhandled;
           std::string detail = res.status == 404   ? "nothing at " + req.path
@@ -227,6 +315,21 @@ struct App::Impl {
     });
   }
 
+  // Without a token, a page of any site could reach the server through a
+  // name that resolves to it (DNS rebinding): such a page's requests carry
+  // its own name in Host. IP literals cannot be rebound.
+  bool host_allowed(const httplib::Request& req) const {
+    if (!config.api_token.empty()) return true;
+    auto it = req.headers.find("Host");
+    if (it == req.headers.end()) return true;  // HTTP/1.0; no browser sends that
+    const std::string name = host_name(it->second);
+    if (name == "localhost" || ip_literal(name) || name == host_name(config.host + ":"))
+      return true;
+    for (const auto& allowed : config.allowed_hosts)
+      if (allowed == "*" || allowed == name) return true;
+    return false;
+  }
+
   void dispatch(const httplib::Request& req, httplib::Response& res) {
     std::string rest = req.path.substr(kApiPrefix.size());
     if (req.method == "OPTIONS") {  // CORS preflight; no token needed
@@ -244,11 +347,12 @@ struct App::Impl {
     }
     auto match = router.match(req.method, rest);
     if (!config.api_token.empty() && !match.route->public_route) {
-      const std::string prefix = "Bearer ";
+      // The scheme is case-insensitive (RFC 9110 section 11.1), then one or more spaces.
       auto auth = req.get_header_value("Authorization");
-      if (auth.compare(0, prefix.size(), prefix) != 0)
+      if (!ieq_prefix(auth, "bearer "))
         throw unauthorized("this server needs Authorization: Bearer <token>");
-      if (!same_secret(auth.substr(prefix.size()), config.api_token))
+      const auto start = auth.find_first_not_of(' ', 7);
+      if (!same_secret(start == std::string::npos ? "" : auth.substr(start), config.api_token))
         throw unauthorized("the bearer token is not valid");
     }
     RequestContext ctx{req, res, std::move(match.params)};
@@ -267,6 +371,9 @@ struct App::Impl {
       send_problem(res, req, 422, "validation", "Invalid specification",
                    std::to_string(e.errors().size()) + " field(s) are invalid",
                    {{"errors", codec::to_json(e.errors())}});
+    } catch (const codec::JsonTextError& e) {
+      send_problem(res, req, 400, "malformed-json", "Malformed JSON", e.what(),
+                   {{"errors", json::array({{{"pointer", e.pointer()}, {"message", e.what()}}})}});
     } catch (const json::parse_error& e) {
       send_problem(res, req, 400, "malformed-json", "Malformed JSON", e.what());
     } catch (const json::exception& e) {
@@ -308,14 +415,20 @@ void App::shutdown() {
 
 void App::shutdown(std::chrono::milliseconds grace) {
   std::call_once(impl_->shut_once, [&] {
-    spdlog::info("shutting down: no new connections or jobs");
+    // The listener stays open through the grace period, so that a new job
+    // gets a 503 with Retry-After (not a refused connection), and polls and
+    // health are answered; event streams end with a shutdown event.
+    spdlog::info("shutting down: no new jobs; running ones have {} ms", grace.count());
+    impl_->stopping = true;
+    impl_->api.set_stopping();
+    impl_->jobs.shutdown(grace);
+    spdlog::info("closing the listener");
     // stop() is a no-op until the accept loop runs; give a listen() that is
     // just starting a moment to get there.
     if (impl_->port >= 0)
       for (int i = 0; i < 2000 && !impl_->http.is_running() && !impl_->listen_done; ++i)
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
     impl_->http.stop();
-    impl_->jobs.shutdown(grace);
   });
 }
 

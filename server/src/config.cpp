@@ -1,5 +1,6 @@
 #include "otoc/server/config.hpp"
 
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <map>
@@ -84,9 +85,55 @@ const std::vector<Option>& options() {
       {"--retention-age", "OTOC_RETENTION_AGE",
        "seconds finished jobs are kept, 0 = forever (default 0)",
        [](Config& c, const std::string& v) { c.retention_age = to_seconds("retention-age", v); }},
-      {"--http-threads", "OTOC_HTTP_THREADS", "concurrent connections served (default 64)",
+      {"--http-threads", "OTOC_HTTP_THREADS",
+       "connection threads kept ready; more start on demand (default 64)",
        [](Config& c, const std::string& v) {
          c.http_threads = int(to_long("http-threads", v, 2, 4096));
+       }},
+      {"--max-connections", "OTOC_MAX_CONNECTIONS", "open connections at most (default 800)",
+       [](Config& c, const std::string& v) {
+         c.max_connections = int(to_long("max-connections", v, 4, 100'000));
+       }},
+      {"--max-connections-per-client", "OTOC_MAX_CONNECTIONS_PER_CLIENT",
+       "open connections from one address at most (default 400)",
+       [](Config& c, const std::string& v) {
+         c.max_connections_per_client = int(to_long("max-connections-per-client", v, 1, 100'000));
+       }},
+      {"--max-streams", "OTOC_MAX_STREAMS", "open event streams at most (default 400)",
+       [](Config& c, const std::string& v) {
+         c.max_streams = int(to_long("max-streams", v, 0, 100'000));
+       }},
+      {"--max-streams-per-client", "OTOC_MAX_STREAMS_PER_CLIENT",
+       "open event streams from one address at most (default 100)",
+       [](Config& c, const std::string& v) {
+         c.max_streams_per_client = int(to_long("max-streams-per-client", v, 0, 100'000));
+       }},
+      {"--request-timeout", "OTOC_REQUEST_TIMEOUT",
+       "seconds a client has to send a request's headers and body (default 10)",
+       [](Config& c, const std::string& v) {
+         c.request_timeout = to_seconds("request-timeout", v);
+         if (c.request_timeout < 0.1) throw ConfigError("request-timeout: at least 0.1 s");
+       }},
+      {"--sse-keepalive", "OTOC_SSE_KEEPALIVE",
+       "seconds between keep-alive comments on a quiet event stream (default 5)",
+       [](Config& c, const std::string& v) {
+         c.sse_keepalive = to_seconds("sse-keepalive", v);
+         if (c.sse_keepalive < 0.05) throw ConfigError("sse-keepalive: at least 0.05 s");
+       }},
+      {"--allowed-hosts", "OTOC_ALLOWED_HOSTS",
+       "Host names accepted without a token, comma-separated; * = any (default: IP "
+       "literals, localhost, --host)",
+       [](Config& c, const std::string& v) {
+         c.allowed_hosts.clear();
+         std::string item;
+         for (char ch : v + ",") {
+           if (ch != ',') {
+             if (ch != ' ') item += static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+           } else if (!item.empty()) {
+             c.allowed_hosts.push_back(item);
+             item.clear();
+           }
+         }
        }},
   };
   return opts;
@@ -98,7 +145,7 @@ std::string usage() {
   std::string out = "usage: otoc-server [options]\n\n";
   for (const auto& o : options()) {
     std::string left = std::string("  ") + o.flag + " VALUE";
-    left.resize(26, ' ');
+    left.resize(std::max<std::size_t>(left.size() + 1, 26), ' ');
     out += left + o.help + "  [" + o.env + "]\n";
   }
   return out;

@@ -8,6 +8,7 @@
 #include "errors.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/codec/json_text.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "otoc/solver.hpp"
@@ -37,16 +38,12 @@ void require_json(const httplib::Request& req) {
                                  req.get_header_value("Content-Type") + "'");
 }
 
-// Depth-limited, so that a deeply nested body cannot exhaust the stack of
-// whatever walks the parsed value afterwards.
-json parse_body(const httplib::Request& req) {
-  auto guard = [](int depth, json::parse_event_t, json&) {
-    if (depth > kMaxJsonDepth)
-      throw malformed_json("JSON nested deeper than " + std::to_string(kMaxJsonDepth) + " levels");
-    return true;
-  };
-  return json::parse(req.body, guard);  // json::parse_error -> 400 in the app's handler
-}
+// The codec's strict reader: depth-limited (so that a deeply nested body
+// cannot exhaust the stack of whatever walks it), no duplicate keys, nothing
+// after the value, numbers in range; integral numbers read as integers, so
+// that an Idempotency-Key's bodies compare by value (2 and 2.0 are one).
+// codec::JsonTextError -> 400 naming the place, in the app's handler.
+json parse_body(const httplib::Request& req) { return codec::parse_json_text(req.body); }
 
 void send_json(httplib::Response& res, const json& body, int status) {
   res.status = status;
@@ -116,7 +113,24 @@ std::string sse_frame(const StreamEvent& ev) {
 
 Api::Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics,
          const Config& config)
-    : jobs_(jobs), sweeps_(sweeps), store_(store), metrics_(metrics), config_(config) {}
+    : jobs_(jobs),
+      sweeps_(sweeps),
+      store_(store),
+      metrics_(metrics),
+      config_(config),
+      streams_(config.max_streams, config.max_streams_per_client) {}
+
+std::shared_ptr<void> Api::stream_slot(const httplib::Request& req) {
+  if (stopping_) throw unavailable("shutting-down", "the server is shutting down", 5);
+  std::string why;
+  auto slot = streams_.take(req.remote_addr, &why);
+  if (!slot) throw unavailable("too-many-streams", "too many event streams: " + why, 5);
+  return slot;
+}
+
+std::chrono::milliseconds Api::keepalive() const {
+  return std::chrono::milliseconds(static_cast<long>(config_.sse_keepalive * 1000));
+}
 
 void Api::register_routes(Router& r) {
   auto bind = [this](void (Api::*fn)(RequestContext&)) {
@@ -180,9 +194,23 @@ void Api::get_job(RequestContext& c) {
 // neither, the stored text is sent as it is.
 void Api::get_result(RequestContext& c) {
   require_job_id(c.param(0));
-  std::string text = jobs_.result(c.param(0));
   auto fields = split_list(c.req.get_param_value("fields"));
   auto exclude = split_list(c.req.get_param_value("exclude"));
+  for (const auto& path : exclude)
+    if (path == "J" || path == "theta" || path == "status")
+      throw bad_request("exclude: " + path + " always stays (as do J, theta and status)");
+  std::string text;
+  try {
+    text = jobs_.result(c.param(0));
+  } catch (const HttpError& e) {
+    // A job cancelled before it ran has no result, and never will.
+    if (e.status() != 404) throw;
+    json st = jobs_.status(c.param(0));
+    if (st.value("status", "") != "cancelled" || st.contains("summary")) throw;
+    auto gone = conflict("job " + c.param(0) + " was cancelled before it ran; it has no result");
+    gone.extra["job_status"] = "cancelled";
+    throw gone;
+  }
   if (fields.empty() && exclude.empty()) {
     c.res.set_content(std::move(text), "application/json");
     return;
@@ -207,18 +235,32 @@ void Api::get_spec(RequestContext& c) {
   c.res.set_content(jobs_.spec(c.param(0)), "application/json");
 }
 
+// Optional Last-Event-ID: the decimal id of the last event a client saw.
+std::optional<std::uint64_t> last_event_id(const httplib::Request& req) {
+  const auto v = req.get_header_value("Last-Event-ID");
+  if (v.empty() || v.size() > 19 || !std::all_of(v.begin(), v.end(), ::isdigit))
+    return std::nullopt;
+  return std::stoull(v);
+}
+
+// One event stream holds its connection's thread while it lasts: threads
+// start on demand (http_server.hpp) and streams are capped, in all and per
+// client address, so streams never starve polls. A stream wakes at least
+// every second, and writes a comment after `keepalive` without an event.
 void Api::job_events(RequestContext& c) {
   require_job_id(c.param(0));
   struct State {
+    std::shared_ptr<void> slot;
     std::uint64_t seq = 0;
     std::string pending;  // frames produced but not yet written
     bool more = true;
-    int idle = 0;
+    std::chrono::steady_clock::time_point last_write;
   };
   auto state = std::make_shared<State>();
+  state->slot = stream_slot(c.req);  // 503 beyond the caps
   std::vector<StreamEvent> first;
-  state->more =
-      jobs_.next_events(c.param(0), state->seq, true, {}, first);  // 404 here, not mid-stream
+  state->more = jobs_.open_events(c.param(0), last_event_id(c.req), state->seq,
+                                  first);  // 404 here, not mid-stream
   state->pending = "retry: 2000\n\n";
   for (const auto& ev : first) state->pending += sse_frame(ev);
 
@@ -226,20 +268,26 @@ void Api::job_events(RequestContext& c) {
   c.res.set_header("X-Accel-Buffering", "no");
   std::string id = c.param(0);
   JobService* jobs = &jobs_;
+  const auto keepalive = this->keepalive();
   c.res.set_chunked_content_provider(
-      "text/event-stream", [jobs, id, state](std::size_t, httplib::DataSink& sink) {
+      "text/event-stream", [jobs, id, state, keepalive](std::size_t, httplib::DataSink& sink) {
+        using namespace std::chrono;
         if (state->pending.empty() && state->more) {
+          const auto quiet = steady_clock::now() - state->last_write;
+          const auto wait = std::clamp(duration_cast<milliseconds>(keepalive - quiet),
+                                       milliseconds(1), milliseconds(1000));
           std::vector<StreamEvent> evs;
-          state->more =
-              jobs->next_events(id, state->seq, false, std::chrono::milliseconds(1000), evs);
+          state->more = jobs->next_events(id, state->seq, false, wait, evs);
           for (const auto& ev : evs) state->pending += sse_frame(ev);
-          // A comment now and then finds clients that went away.
-          if (evs.empty() && ++state->idle >= 5) state->pending = ": keep-alive\n\n";
-          if (!evs.empty()) state->idle = 0;
+          // A comment now and then keeps proxies from closing a quiet stream
+          // and finds clients that went away.
+          if (evs.empty() && steady_clock::now() - state->last_write >= keepalive)
+            state->pending = ": keep-alive\n\n";
         }
         if (!state->pending.empty()) {
           if (!sink.write(state->pending.data(), state->pending.size())) return false;
           state->pending.clear();
+          state->last_write = steady_clock::now();
         }
         if (!state->more) sink.done();
         return true;
@@ -263,7 +311,7 @@ void Api::simulate(RequestContext& c) {
   if (grid_intervals(spec.horizon, spec.dt) > kMaxSimulationIntervals)
     throw InvalidSpec(
         {{"/horizon", "horizon/dt may be at most " + std::to_string(kMaxSimulationIntervals) +
-                          " steps here; submit a longer run as a job or use the CLI"}});
+                          " steps here; run a longer simulation with the CLI (otoc simulate)"}});
   send_json(c.res, codec::to_json(otoc::simulate(spec)));
 }
 
@@ -304,8 +352,17 @@ void Api::health(RequestContext& c) {
   bool store_ok = store_.healthy();
   double uptime =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  if (stopping_) {
+    send_json(c.res,
+              {{"status", "stopping"},
+               {"version", OTOC_VERSION},
+               {"detail", "shutting down: no new jobs; running ones are finishing"}},
+              503);
+    return;
+  }
   send_json(c.res,
             {{"status", store_ok ? "ok" : "degraded"},
+             {"version", OTOC_VERSION},
              {"store", store_ok ? "ok" : "unavailable"},
              {"uptime_s", uptime},
              {"workers", jobs_.workers()},

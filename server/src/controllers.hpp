@@ -2,10 +2,13 @@
 // core, and serialises the answer. Errors are thrown, never written here.
 #pragma once
 
+#include <atomic>
 #include <chrono>
+#include <memory>
 #include <set>
 #include <string>
 
+#include "http_server.hpp"
 #include "jobs.hpp"
 #include "metrics.hpp"
 #include "otoc/server/config.hpp"
@@ -17,12 +20,13 @@ namespace otoc::server {
 
 // Simulations run on the HTTP thread, so their size is capped.
 inline constexpr long kMaxSimulationIntervals = 100'000;
-inline constexpr int kMaxJsonDepth = 64;
 
 class Api {
  public:
   Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics, const Config& config);
   void register_routes(Router& router);
+  // SIGTERM: new event streams get 503, health says "stopping".
+  void set_stopping() { stopping_ = true; }
 
  private:
   void submit_job(RequestContext&);
@@ -56,6 +60,12 @@ class Api {
   Metrics& metrics_;
   const Config& config_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
+  std::atomic<bool> stopping_{false};
+  AddressSlots streams_;  // open event streams, per client address
+  // An event stream's slot (released when the stream ends); throws 503
+  // beyond the caps or while stopping. Job and sweep streams share them.
+  std::shared_ptr<void> stream_slot(const httplib::Request&);
+  std::chrono::milliseconds keepalive() const;  // --sse-keepalive
 };
 
 // Request and response helpers the controllers share (controllers.cpp).

@@ -57,7 +57,7 @@ inline HttpError unsupported_media_type(const std::string& detail) {
   return {415, "unsupported-media-type", "Unsupported Media Type", detail};
 }
 inline HttpError unprocessable(const std::string& detail) {
-  return {422, "unprocessable", "Unprocessable Content", detail};
+  return {422, "unprocessable", "Unprocessable Entity", detail};  // httplib's status line
 }
 inline HttpError unavailable(const std::string& slug, const std::string& detail,
                              int retry_after_s) {

@@ -30,4 +30,10 @@ bool EventRing::since(std::uint64_t seq, std::vector<StreamEvent>& out) const {
   return true;
 }
 
+bool EventRing::from_start(std::vector<StreamEvent>& out) const {
+  if (events_.empty() || events_.front().kind != EventKind::status) return false;
+  out.insert(out.end(), events_.begin(), events_.end());
+  return true;
+}
+
 }  // namespace otoc::server

@@ -42,6 +42,10 @@ class EventRing {
   // them were already dropped (the stream fell too far behind): then nothing
   // is appended, and the caller sends the current state instead.
   bool since(std::uint64_t seq, std::vector<StreamEvent>& out) const;
+  // Appends every event kept, oldest first, when the oldest is a status
+  // event (the ring still holds the attempt from its start, so a stream
+  // opened late sees k = 0 onwards); otherwise appends nothing and is false.
+  bool from_start(std::vector<StreamEvent>& out) const;
 
  private:
   std::uint64_t last_ = 0;

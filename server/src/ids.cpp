@@ -3,27 +3,57 @@
 #include <chrono>
 #include <ctime>
 #include <mutex>
-#include <random>
+#include <stdexcept>
+
+#include <sys/random.h>
+#include <cerrno>
 
 namespace otoc::server {
 namespace {
 constexpr char kAlphabet[] = "0123456789ABCDEFGHJKMNPQRSTVWXYZ";
-}
 
+std::uint64_t random_u64() {
+  std::uint64_t v = 0;
+  auto* p = reinterpret_cast<unsigned char*>(&v);
+  std::size_t got = 0;
+  while (got < sizeof v) {
+    const ssize_t n = ::getrandom(p + got, sizeof v - got, 0);
+    if (n > 0)
+      got += static_cast<std::size_t>(n);
+    else if (errno != EINTR)
+      throw std::runtime_error("getrandom failed");
+  }
+  return v;
+}
+}  // namespace
+
+// 48 bits of milliseconds and 80 bits from the kernel's CSPRNG. Ids made in
+// one millisecond must still sort in order of creation (the registry and the
+// list's cursors rely on it), so such an id adds a random amount of up to
+// 2^64 to the previous one's random bits instead of drawing them afresh:
+// adjacent ids differ by an amount nobody can guess (1 in 2^64), never by one.
 std::string new_job_id() {
   static std::mutex mu;
-  static std::mt19937_64 rng{std::random_device{}()};
   static std::uint64_t last_ms = 0, hi = 0, lo = 0;  // 16 + 64 random bits
 
   std::lock_guard lock(mu);
   auto ms = static_cast<std::uint64_t>(now_ms());
   if (ms <= last_ms) {
-    ms = last_ms;  // clock went back or same millisecond: stay monotonic
-    if (++lo == 0) hi = (hi + 1) & 0xFFFF;
+    const std::uint64_t step = (random_u64() | 1);  // at least 1
+    const std::uint64_t before = lo;
+    lo += step;
+    if (lo < before) ++hi;
+    if (hi > 0xFFFF) {  // 2^80 used up within one millisecond: borrow the next
+      ms = ++last_ms;
+      hi = random_u64() & 0x7FFF;  // leaves room for increments
+      lo = random_u64();
+    } else {
+      ms = last_ms;  // clock went back or same millisecond: stay monotonic
+    }
   } else {
     last_ms = ms;
-    hi = rng() & 0xFFFF;
-    lo = rng();
+    hi = random_u64() & 0x7FFF;
+    lo = random_u64();
   }
   // 128 bits = 48 time + 16 hi + 64 lo, written as 26 base32 digits (130 bits,
   // the top two always zero) from the least significant end.

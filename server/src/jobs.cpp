@@ -274,6 +274,30 @@ bool JobService::next_events(const std::string& id, std::uint64_t& seq, bool fir
   return true;
 }
 
+bool JobService::open_events(const std::string& id, std::optional<std::uint64_t> last_event_id,
+                             std::uint64_t& seq, std::vector<StreamEvent>& out) {
+  {
+    std::lock_guard lock(mu_);
+    JobPtr job = find(id);
+    const EventRing& ring = job->events;
+    const JobStatus status = job->record.status;
+    bool replayed = false;
+    if (!is_finished(status) && !stop_streams_) {
+      if (last_event_id)
+        replayed = *last_event_id <= ring.last_seq() && ring.since(*last_event_id, out);
+      else if (status == JobStatus::running)
+        replayed = ring.from_start(out);
+    }
+    if (!replayed) {
+      out.clear();
+      out.push_back({EventKind::status, ring.last_seq(), job->view()});
+    }
+    seq = ring.last_seq();
+  }
+  // What comes now (done, deleted, shutdown) without waiting.
+  return next_events(id, seq, false, std::chrono::milliseconds(0), out);
+}
+
 std::size_t JobService::queue_depth() const {
   std::lock_guard lock(mu_);
   return queue_.size();

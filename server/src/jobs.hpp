@@ -17,6 +17,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <string>
 #include <thread>
@@ -80,6 +81,12 @@ class JobService {
   // false once the stream is over (the last event says why).
   bool next_events(const std::string& id, std::uint64_t& seq, bool first,
                    std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
+  // A stream's first events (throws 404), then next_events(first = false).
+  // With Last-Event-ID: the events after it, or the current status when the
+  // ring no longer has them. Without: a running job's events from the ring's
+  // start when it still holds the attempt's first event, else the status.
+  bool open_events(const std::string& id, std::optional<std::uint64_t> last_event_id,
+                   std::uint64_t& seq, std::vector<StreamEvent>& out);
 
   // SIGTERM: refuse new jobs, end event streams, give running jobs `grace`
   // to finish, then interrupt them and leave them queued for the next start.

@@ -98,17 +98,21 @@ void Api::sweep_point_result(RequestContext& c) {
 void Api::sweep_events(RequestContext& c) {
   require_sweep_id(c.param(0));
   struct State {
-    std::string last;  // the status body last sent
+    std::shared_ptr<void> slot;  // the stream caps, shared with job streams
+    std::string last;            // the status body last sent
     bool first = true, over = false;
+    std::chrono::steady_clock::time_point last_write;
   };
   auto state = std::make_shared<State>();
-  sweeps_.status(c.param(0));  // 404 here, not mid-stream
+  sweeps_.status(c.param(0));        // 404 here, not mid-stream
+  state->slot = stream_slot(c.req);  // 503 beyond the caps
   c.res.set_header("Cache-Control", "no-cache");
   c.res.set_header("X-Accel-Buffering", "no");
   SweepService* sweeps = &sweeps_;
   std::string id = c.param(0);
+  const auto keepalive = this->keepalive();
   c.res.set_chunked_content_provider(
-      "text/event-stream", [sweeps, id, state](std::size_t, httplib::DataSink& sink) {
+      "text/event-stream", [sweeps, id, state, keepalive](std::size_t, httplib::DataSink& sink) {
         if (state->over) {
           sink.done();
           return true;
@@ -130,7 +134,12 @@ void Api::sweep_events(RequestContext& c) {
           frame += "event: deleted\ndata: {}\n\n";
           state->over = true;
         }
-        if (!frame.empty() && !sink.write(frame.data(), frame.size())) return false;
+        const auto now = std::chrono::steady_clock::now();
+        if (frame.empty() && now - state->last_write >= keepalive) frame = ": keep-alive\n\n";
+        if (!frame.empty()) {
+          if (!sink.write(frame.data(), frame.size())) return false;
+          state->last_write = now;
+        }
         if (state->over) sink.done();
         return true;
       });

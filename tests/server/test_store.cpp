@@ -233,7 +233,8 @@ TEST_CASE("store: a data directory of the first release opens with every job int
       CHECK(job["status"] == row[1]);
       auto r = s.http().Get(("/api/v1/jobs/" + row[0] + "/result").c_str());
       REQUIRE(r);
-      CHECK(r->status == (row[10].empty() ? 404 : 200));
+      // No result: 409 for a job cancelled before it ran, 404 for a failed one.
+      CHECK(r->status == (row[10].empty() ? (row[1] == "cancelled" ? 409 : 404) : 200));
       if (!row[10].empty()) CHECK(r->body == row[10]);
     }
     if (row[1] == "running") {

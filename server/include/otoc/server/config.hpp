@@ -5,6 +5,7 @@
 #include <functional>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace otoc::server {
 
@@ -22,7 +23,20 @@ struct Config {
   double shutdown_grace = 30;       // seconds running jobs may finish on SIGTERM
   long retention_count = 1000;      // finished jobs kept (0 = no limit)
   double retention_age = 0;         // seconds a finished job is kept (0 = no limit)
-  int http_threads = 64;            // connections served at once (SSE holds one each)
+  int http_threads = 64;            // connection threads kept ready (more start on demand)
+  // Connections: at most max_connections open at once, max_connections_per_client
+  // from one client address; beyond either a connection gets 503 and is closed.
+  int max_connections = 800;
+  int max_connections_per_client = 400;
+  // Event streams (jobs and sweeps): at most max_streams open, and
+  // max_streams_per_client from one address; beyond either, 503 + Retry-After.
+  int max_streams = 400;
+  int max_streams_per_client = 100;
+  double request_timeout = 10;  // seconds to send one request's headers and body, in all
+  double sse_keepalive = 5;     // seconds without an event before a ": keep-alive" comment
+  // Host names accepted in the Host header when no token is set (DNS rebinding);
+  // IP literals, localhost and the listen host always are; "*" turns the check off.
+  std::vector<std::string> allowed_hosts;
 };
 
 class ConfigError : public std::runtime_error {

@@ -1,0 +1,81 @@
+// The connection layer under cpp-httplib's request handling (0.11, which
+// has no whole-request deadline, no connection caps and a fixed pool).
+//
+// - Connection threads start on demand up to the connection cap, so
+//   event streams, slow clients and idle keep-alive connections never leave
+//   a poll waiting for a thread (`--http-threads` are kept ready).
+// - At most `max_connections` are open, `max_connections_per_client` from
+//   one address; a connection beyond either is answered `503` at once.
+// - One request's headers and body must arrive within `request_timeout`
+//   in all (a client sending a byte now and then is cut off with `408`).
+// - A connection keeps its read buffer from one request to the next, so a
+//   pipelined request is answered, not lost with httplib's per-request buffer.
+// - A handler can ask for the connection to be closed after its answer (a
+//   request whose body was left unread), and the close then lets the client
+//   read that answer (shutdown for writing, drain, close).
+#pragma once
+
+#include <chrono>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+
+#include <httplib.h>
+
+namespace otoc::server {
+
+// Slots held per client address, with a total and a per-address cap
+// (connections, event streams).
+class AddressSlots {
+ public:
+  AddressSlots(int max_total, int max_per_address)
+      : max_total_(max_total), max_per_address_(max_per_address) {}
+  // False when a cap is reached; `why` then names it.
+  bool acquire(const std::string& address, std::string* why = nullptr);
+  void release(const std::string& address);
+  int held() const;
+  int held(const std::string& address) const;
+
+  // RAII: a slot released on destruction; null when refused.
+  struct Slot {
+    AddressSlots* owner;
+    std::string address;
+    ~Slot() { owner->release(address); }
+  };
+  std::shared_ptr<Slot> take(const std::string& address, std::string* why = nullptr);
+
+ private:
+  mutable std::mutex mu_;
+  std::map<std::string, int> by_address_;
+  int total_ = 0;
+  int max_total_, max_per_address_;
+};
+
+struct ConnectionLimits {
+  int threads_ready = 64;
+  int max_connections = 800;
+  int max_per_client = 400;
+  std::chrono::milliseconds request_timeout{10'000};
+};
+
+class HttpServer : public httplib::Server {
+ public:
+  explicit HttpServer(ConnectionLimits);
+
+  // Called on a connection's thread, from a handler: close the connection
+  // once this answer is written.
+  static void close_after_response();
+  // On a connection's thread: the current request ran out of time.
+  static bool request_timed_out();
+
+  int open_connections() const { return connections_.held(); }
+
+ private:
+  bool process_and_close_socket(socket_t sock) override;
+
+  ConnectionLimits limits_;
+  AddressSlots connections_;
+};
+
+}  // namespace otoc::server

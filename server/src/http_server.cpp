@@ -201,10 +201,11 @@ class ConnectionStream final : public httplib::Stream {
         expired_ = true;
         return -1;
       }
+      const bool by_deadline = left.count() <= read_ms_;
       const int ms = static_cast<int>(std::min<long long>(read_ms_, left.count()));
       const int ready = poll_one(sock_, POLLIN, ms);
       if (ready <= 0) {
-        if (ready == 0 && Clock::now() >= deadline_) expired_ = true;
+        if (ready == 0 && by_deadline) expired_ = true;
         return -1;
       }
       ssize_t n;

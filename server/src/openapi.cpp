@@ -340,6 +340,65 @@ const char* kDocument = R"json({
   }
 })json";
 
+using nlohmann::json;
+
+json header(const char* type, const char* description) {
+  return {{"schema", {{"type", type}}}, {"description", description}};
+}
+
+json problem_with(const char* description, const json& headers) {
+  return {
+      {"description", description},
+      {"headers", headers},
+      {"content",
+       {{"application/problem+json", {{"schema", {{"$ref", "#/components/schemas/Problem"}}}}}}}};
+}
+
+// The answers every operation can get from the HTTP layer, whatever its
+// route: added here rather than repeated by hand on each.
+void add_protocol_answers(json& d) {
+  auto& comp = d["components"];
+  comp["headers"] = {
+      {"Retry-After", header("integer", "Seconds to wait before trying again.")},
+      {"Idempotent-Replayed",
+       header("string", "\"true\" when the answer is the earlier one for this Idempotency-Key.")},
+      {"WWW-Authenticate", header("string", "Bearer: the token scheme this server wants.")},
+      {"Allow", header("string", "The methods the route takes.")}};
+  comp["responses"]["Unauthorized"] =
+      problem_with("Missing or wrong bearer token.",
+                   {{"WWW-Authenticate", {{"$ref", "#/components/headers/WWW-Authenticate"}}}});
+  comp["responses"]["MethodNotAllowed"] =
+      problem_with("The route exists but not with this method.",
+                   {{"Allow", {{"$ref", "#/components/headers/Allow"}}}});
+  comp["responses"]["Unavailable"] =
+      problem_with("Too many connections or event streams, queue full, or shutting down.",
+                   {{"Retry-After", {{"$ref", "#/components/headers/Retry-After"}}}});
+  const json error = {{"$ref", "#/components/responses/Error"}};
+  for (auto& [path, item] : d["paths"].items()) {
+    for (auto& [method, op] : item.items()) {
+      if (!op.is_object() || !op.contains("responses")) continue;
+      auto& r = op["responses"];
+      r["400"] = r.value("400", error);  // a bad Host, framing or query
+      r["401"] = {{"$ref", "#/components/responses/Unauthorized"}};
+      r["405"] = {{"$ref", "#/components/responses/MethodNotAllowed"}};
+      r["408"] = error;  // headers and body not in within --request-timeout
+      r["414"] = error;  // request line over 8 KiB
+      if (!r.contains("503")) r["503"] = {{"$ref", "#/components/responses/Unavailable"}};
+      if (method == "post") {
+        for (const char* code : {"411", "413", "415"}) r[code] = error;
+        if (r.contains("202"))
+          r["202"]["headers"]["Idempotent-Replayed"] = {
+              {"$ref", "#/components/headers/Idempotent-Replayed"}};
+      }
+      if (r.contains("409") && r["409"].contains("$ref"))
+        r["409"] = problem_with("Not finished yet (Retry-After), or cancelled before it ran.",
+                                {{"Retry-After", {{"$ref", "#/components/headers/Retry-After"}}}});
+    }
+  }
+  auto& status = d["paths"]["/jobs/{id}"]["get"]["responses"]["200"];
+  status["headers"]["Retry-After"] = {{"$ref", "#/components/headers/Retry-After"}};
+}
+
 }  // namespace
 
 const std::string& openapi_document() {
@@ -347,6 +406,7 @@ const std::string& openapi_document() {
   static const std::string doc = [] {
     auto d = nlohmann::json::parse(kDocument);
     d["servers"] = {{{"url", std::string(kApiPrefix)}}};
+    add_protocol_answers(d);
     return d.dump();
   }();
   return doc;

@@ -14,7 +14,8 @@ add_executable(otoc_server_tests
   test_errors.cpp
   test_api.cpp
   test_durability.cpp
-  test_sweeps.cpp)
+  test_sweeps.cpp
+  test_hostile.cpp)
 target_include_directories(otoc_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(otoc_server_tests PRIVATE otoc::server SQLite::SQLite3 doctest::doctest
   otoc::flags)

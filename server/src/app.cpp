@@ -400,6 +400,7 @@ int App::bind() {
                          : (impl_->http.bind_to_port(c.host, c.port) ? c.port : -1);
   if (port < 0)
     throw std::runtime_error("cannot listen on " + c.host + ":" + std::to_string(c.port));
+  impl_->http.widen_backlog();
   impl_->port = port;
   return port;
 }

@@ -301,6 +301,10 @@ HttpServer::HttpServer(ConnectionLimits limits)
   new_task_queue = [ready, max] { return new ElasticPool(ready, max); };
 }
 
+void HttpServer::widen_backlog() {
+  if (svr_sock_ != INVALID_SOCKET) ::listen(svr_sock_, SOMAXCONN);
+}
+
 void HttpServer::close_after_response() { tl_close_after = true; }
 
 bool HttpServer::request_timed_out() { return tl_stream && tl_stream->expired(); }

@@ -70,6 +70,9 @@ class HttpServer : public httplib::Server {
   static bool request_timed_out();
 
   int open_connections() const { return connections_.held(); }
+  // httplib listens with a backlog of 5, so a burst of connections waits
+  // for SYN retries (1 s, 3 s, ...); call after binding.
+  void widen_backlog();
 
  private:
   bool process_and_close_socket(socket_t sock) override;

@@ -177,7 +177,6 @@ struct App::Impl {
   explicit Impl(Config c)
       : config(std::move(c)),
         store(open_sqlite_store(config.data_dir)),
-        store(open_sqlite_store(config.data_dir)),
         jobs(*store, metrics, job_service_options(config)),
         sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age}),
         api(jobs, sweeps, *store, metrics, config),

@@ -321,11 +321,11 @@ export class SweepView {
     ctx.font = '12px system-ui, sans-serif';
     ctx.textAlign = 'center';
     ctx.textBaseline = 'top';
-    for (const ix of ticks(nx)) ctx.fillText(fmt(ax.values[ix], 3), f.left + (ix + 0.5) * cw, f.top + ph + 4);
+    for (const ix of ticks(nx)) ctx.fillText(val(ax.values[ix], 3), f.left + (ix + 0.5) * cw, f.top + ph + 4);
     ctx.fillText(axisTitle(ax), f.left + pw / 2, f.h - 18);
     ctx.textAlign = 'right';
     ctx.textBaseline = 'middle';
-    for (const iy of ticks(ny)) ctx.fillText(fmt(ay.values[iy], 3), f.left - 4, f.top + (ny - 1 - iy + 0.5) * ch);
+    for (const iy of ticks(ny)) ctx.fillText(val(ay.values[iy], 3), f.left - 4, f.top + (ny - 1 - iy + 0.5) * ch);
     ctx.save();
     ctx.translate(12, f.top + ph / 2);
     ctx.rotate(-Math.PI / 2);
@@ -359,8 +359,8 @@ export class SweepView {
     this.outline(ctx, t);
     const name = METRICS.find(([k]) => k === this.metric)[1];
     const altText =
-      `Heatmap of ${name} over ${axisTitle(ax)} (${nx} values, ${fmt(ax.values[0], 3)} to ${fmt(ax.values[nx - 1], 3)}) ` +
-      `and ${axisTitle(ay)} (${ny} values, ${fmt(ay.values[0], 3)} to ${fmt(ay.values[ny - 1], 3)}): ` +
+      `Heatmap of ${name} over ${axisTitle(ax)} (${nx} values, ${val(ax.values[0], 3)} to ${val(ax.values[nx - 1], 3)}) ` +
+      `and ${axisTitle(ay)} (${ny} values, ${val(ay.values[0], 3)} to ${val(ay.values[ny - 1], 3)}): ` +
       `${g.cols.index.length} of ${nx * ny} points finished` +
       (vals.length ? `, ${name} from ${fmt(lo, 4)} to ${fmt(hi, 4)}` : '') +
       (this.boundaries ? '; black lines are the boundaries between the points’ regimes' : '') +
@@ -392,7 +392,7 @@ export class SweepView {
   describe(c) {
     const [ax, ay] = c.g.axes;
     return (
-      `${axisTitle(ax)} = ${fmt(ax.values[c.ix], 4)}, ${axisTitle(ay)} = ${fmt(ay.values[c.iy], 4)}: ` +
+      `${axisTitle(ax)} = ${val(ax.values[c.ix], 4)}, ${axisTitle(ay)} = ${val(ay.values[c.iy], 4)}: ` +
       (c.row
         ? `${this.metric} = ${fmt(c.row[this.metric], 5)}${c.row.regime ? ` · ${c.row.regime}` : ''} (click or Enter: open the run)`
         : 'not yet')
@@ -447,7 +447,9 @@ export class SweepView {
 
   linePlot(g) {
     const [ax] = g.axes;
-    const xs = ax.values.map(Number),
+    // Values that are not numbers (a values axis of objects) plot by their index.
+    const numeric = ax.values.every((v) => typeof v === 'number');
+    const xs = ax.values.map((v, i) => (numeric ? v : i)),
       ys = ax.values.map((_, i) => {
         const v = g.value(i);
         return typeof v === 'number' ? v : null;
@@ -475,12 +477,15 @@ export class SweepView {
       if (i != null && g.rows.has(i)) this.handlers.open?.(this.sweepId, i);
     });
     const altText =
-      `Line plot of ${name} over ${axisTitle(ax)} (${xs.length} values, ${fmt(xs[0], 3)} to ${fmt(xs[xs.length - 1], 3)}): ` +
+      `Line plot of ${name} over ${axisTitle(ax)} (${xs.length} values, ${val(ax.values[0], 3)} to ${val(ax.values[xs.length - 1], 3)}): ` +
       `${g.cols.index.length} of ${xs.length} points finished. Click a point to open its run; the table is in the CSV.`;
     this.line.setAttribute('aria-label', altText);
     this.alt.textContent = altText;
   }
 }
+
+// An axis value for people: a number as fmt writes it, anything else as JSON.
+const val = (v, digits) => (typeof v === 'number' ? fmt(v, digits) : JSON.stringify(v));
 
 function axisTitle(a) {
   return `${label(a.path)}${a.spacing === 'logspace' ? ' (log)' : ''}`;

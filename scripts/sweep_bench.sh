@@ -35,14 +35,15 @@ cpu() { awk -v hz="$(getconf CLK_TCK)" '{printf "%.3f", ($14 + $15) / hz}' "/pro
 c0=$(cpu)
 t0=$(date +%s.%N)
 ID=$(post "$DIR/s1k.json" | field 'd["id"]')
-# Polled with curl and grep only: a python start per poll would take CPU
-# from the workers being measured.
-for _ in $(seq 12000); do  # at most 10 minutes
-  status "$ID" | grep -q '"status":"succeeded"' && break; sleep 0.05
+# Polled with curl and grep only, five times a second: each poll is a
+# process start, which takes CPU from the workers being measured.
+for _ in $(seq 3000); do  # at most 10 minutes
+  status "$ID" | grep -q '"status":"succeeded"' && break; sleep 0.2
 done
 t1=$(date +%s.%N)
 c1=$(cpu)
 curl -sS --max-time 30 "$URL/sweeps/$ID/points?columns=solve_ms" > "$DIR/table.json"
+status "$ID" > "$DIR/status.json"
 # The same points solved by the CLI on one thread: the CPU the solves
 # themselves take. Server CPU less this is the service's own CPU per point,
 # a figure the machine's load does not move (wall-clock ratios it does).
@@ -55,17 +56,25 @@ cli = u + s
 print(f"CPU for the 1,000 points: server {server:.2f} s, otoc sweep --threads 1 {cli:.2f} s;"
       f" service CPU per point {(server - cli):.2f} ms (load-independent overhead)")
 PY
-python3 - "$t0" "$t1" "$WORKERS" "$DIR/table.json" <<'PY'
+python3 - "$t0" "$t1" "$WORKERS" "$DIR/table.json" "$DIR/status.json" <<'PY'
 import json, sys
+from datetime import datetime
 t0, t1, workers = float(sys.argv[1]), float(sys.argv[2]), int(sys.argv[3])
 ms = json.load(open(sys.argv[4]))["columns"]["solve_ms"]
+st = json.load(open(sys.argv[5]))
 n, wall = len(ms), t1 - t0
 mean = sum(ms) / n / 1000
 rate, ideal = n / wall, workers / mean
 print(f"1k sweep: {n} points in {wall:.2f} s = {rate:.1f} points/s; "
       f"single solve {mean*1000:.2f} ms -> workers x rate = {ideal:.1f}/s; ratio {rate/ideal:.3f}")
 print(f"service overhead per point: {(wall*workers/n - mean)*1000:.2f} ms "
-      "(wall x workers / points - mean solve; includes the 50 ms poll granularity)")
+      "(wall x workers / points - mean solve; includes the 200 ms poll granularity)")
+# The sweep's own running time, first point started to last point stored:
+# without the POST's validation of the 1,000 specs and the polling.
+t = lambda k: datetime.fromisoformat(st[k].replace("Z", "+00:00")).timestamp()
+run = t("finished_at") - t("started_at")
+print(f"running (started_at to finished_at) {run:.2f} s: ratio {n / run / ideal:.3f},"
+      f" overhead per point {(run*workers/n - mean)*1000:.2f} ms")
 PY
 python3 - "$DIR/data/otoc.db" "$ID" <<'PY'
 import sqlite3, sys

@@ -147,9 +147,14 @@ void SqliteStore::write(Op op) {
 }
 
 void SqliteStore::write_async(Op op, Committed committed) {
+  bool wake = false;
   {
     std::lock_guard lock(mu_);
     if (!stop_) {
+      // The writer needs waking for the first write of a batch only (later
+      // ones join it when its coalescing wait ends) or a full batch: each
+      // wake-up could take the core from the worker calling this.
+      wake = pending_.empty() || pending_.size() + 1 >= kCoalesceMax;
       pending_.push_back({std::move(op), {}, std::move(committed)});
       op = nullptr;
     }
@@ -158,7 +163,7 @@ void SqliteStore::write_async(Op op, Committed committed) {
     committed(std::make_exception_ptr(StoreError("store is closed")));
     return;
   }
-  cv_.notify_one();
+  if (wake) cv_.notify_one();
 }
 
 void SqliteStore::writer_loop() {

@@ -295,6 +295,7 @@ async function main() {
     (await page.getAttribute('#sweep-line', 'aria-label')).includes('Line plot'),
   );
   log(`line sweep ${lineId}`);
+  await page.locator('.sweep-result').screenshot({ path: path.join(ARTIFACTS, 'sweep-line.png') });
 
   // ---- the regime plane: payoff axes get the server's regime boundaries --------------------
   await choosePreset('fig2a');

@@ -96,6 +96,9 @@ async function startServer() {
       path.resolve(staticDir),
       '--workers',
       '2',
+      // No express worker: the restart check needs a small job to wait behind two long ones.
+      '--express-work',
+      '0',
       '--shutdown-grace',
       '1',
     ],
@@ -236,7 +239,7 @@ async function main() {
   const axeReport = [];
   // axe-core's default rule set (WCAG 2 A/AA and best practices) on the page as it is.
   const axeCheck = async (label) => {
-    if (!(await page.evaluate(() => !!window.axe))) await page.addScriptTag({ content: AXE });
+    if (!(await page.evaluate(() => !!window.axe))) await page.evaluate(AXE); // not a script tag: the page's CSP refuses inline scripts
     const v = await page.evaluate(async () =>
       (await window.axe.run(document, { resultTypes: ['violations'] })).violations.map((x) => ({
         id: x.id,

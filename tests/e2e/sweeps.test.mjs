@@ -116,7 +116,7 @@ async function main() {
   const api = async (p) => (await fetch(new URL(`api/v1/${p}`, base))).json();
   const AXE = fs.readFileSync(path.join(HERE, 'node_modules', 'axe-core', 'axe.min.js'), 'utf8');
   const axeCheck = async (label) => {
-    if (!(await page.evaluate(() => !!window.axe))) await page.addScriptTag({ content: AXE });
+    if (!(await page.evaluate(() => !!window.axe))) await page.evaluate(AXE); // not a script tag: the page's CSP refuses inline scripts
     const v = await page.evaluate(async () =>
       (await window.axe.run(document, { resultTypes: ['violations'] })).violations.map((x) => ({
         id: x.id,

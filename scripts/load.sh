@@ -56,7 +56,7 @@ echo "solving: job $job is $(curl -sf "$base/jobs/$job" | json_field '["status"]
 echo
 echo "== GET /api/v1/jobs/{id}: $threads threads, $connections connections, ${duration}s =="
 wrk -t"$threads" -c"$connections" -d"${duration}s" --latency "$base/jobs/$job" | tee "$work/get.txt"
-iteration=$(curl -sf "$base/jobs/$job" | json_field '["progress"]["iteration"]')
+iteration=$(curl -sf "$base/jobs/$job" | json_field '["progress"]["iterate"]["k"]')
 echo "the solve advanced to iteration $iteration meanwhile"
 
 # The burst: each wrk thread stops after its share of POSTs.

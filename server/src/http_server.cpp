@@ -230,11 +230,16 @@ class ConnectionStream final : public httplib::Stream {
     return n;
   }
 
+  // Looked up once per connection, not per request.
   void get_remote_ip_and_port(std::string& ip, int& port) const override {
-    address_of(sock_, true, ip, port);
+    if (remote_ip_.empty()) address_of(sock_, true, remote_ip_, remote_port_);
+    ip = remote_ip_;
+    port = remote_port_;
   }
   void get_local_ip_and_port(std::string& ip, int& port) const override {
-    address_of(sock_, false, ip, port);
+    if (local_ip_.empty()) address_of(sock_, false, local_ip_, local_port_);
+    ip = local_ip_;
+    port = local_port_;
   }
   socket_t socket() const override { return sock_; }
 
@@ -246,6 +251,8 @@ class ConnectionStream final : public httplib::Stream {
   Clock::time_point deadline_ = Clock::time_point::max();
   bool expired_ = false;
   std::size_t written_ = 0;
+  mutable std::string remote_ip_, local_ip_;
+  mutable int remote_port_ = 0, local_port_ = 0;
 };
 
 thread_local bool tl_close_after = false;

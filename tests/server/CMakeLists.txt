@@ -24,3 +24,16 @@ target_compile_definitions(otoc_server_tests PRIVATE
   OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
 add_dependencies(otoc_server_tests otoc-server)
 doctest_discover_tests(otoc_server_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 60)
+
+# The short form of the hostile-load benchmark (scripts/hostile_load.sh):
+# event streams, slow connections, long jobs and large reads against the
+# real binary, with health and status probes timed throughout.
+add_test(NAME "server: hostile load, short form"
+  COMMAND ${PROJECT_SOURCE_DIR}/scripts/hostile_load.sh --short $<TARGET_FILE:otoc-server>)
+set_tests_properties("server: hostile load, short form" PROPERTIES TIMEOUT 120)
+
+# docker/nginx.conf in front of otoc-server on loopback (skipped without nginx).
+add_test(NAME "server: nginx in front, docker/nginx.conf"
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nginx_test.sh $<TARGET_FILE:otoc-server>)
+set_tests_properties("server: nginx in front, docker/nginx.conf" PROPERTIES TIMEOUT 60
+  SKIP_RETURN_CODE 77)

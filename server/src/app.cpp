@@ -213,7 +213,8 @@ struct App::Impl {
     // On every answer, the API's and the dashboard's alike.
     httplib::Headers headers = {
         {"X-Content-Type-Options", "nosniff"},
-        {"Content-Security-Policy", "default-src 'self'; frame-ancestors 'none'"},
+        {"Content-Security-Policy",
+         "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'"},
         {"X-Frame-Options", "DENY"},
         {"Referrer-Policy", "no-referrer"}};
     if (!config.cors_origin.empty()) {

@@ -6,6 +6,8 @@ export function el(tag, attrs = {}, ...children) {
   for (const [k, v] of Object.entries(attrs)) {
     if (v == null || v === false) continue;
     if (k.startsWith('on') && typeof v === 'function') e.addEventListener(k.slice(2), v);
+    // Through the CSSOM: the server's Content-Security-Policy refuses style attributes.
+    else if (k === 'style') e.style.cssText = v;
     else e.setAttribute(k, v === true ? '' : v);
   }
   for (const c of children.flat()) if (c != null && c !== '') e.append(c instanceof Node ? c : String(c));

@@ -169,6 +169,11 @@ async function main() {
       '--disable-sync',
     ],
   });
+  // The server sends Content-Security-Policy: default-src 'self', so the test
+  // injects nothing into the page itself: axe-core comes as an init script
+  // (not subject to the page's policy) and screenshots keep the caret
+  // (hiding it injects an inline style).
+  await context.addInitScript({ path: path.join(HERE, 'node_modules', 'axe-core', 'axe.min.js') });
   page = context.pages()[0] || (await context.newPage());
   page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
   // The browser logs every error answer as a console error; those are judged
@@ -254,7 +259,8 @@ async function main() {
     await page.evaluate((h) => history.replaceState(null, '', h), hash);
     await page.reload();
   };
-  const shot = (name, opts = {}) => page.screenshot({ path: path.join(ARTIFACTS, `${name}.png`), ...opts });
+  const shot = (name, opts = {}) =>
+    page.screenshot({ path: path.join(ARTIFACTS, `${name}.png`), caret: 'initial', ...opts });
   const choosePreset = async (name) => {
     await page.selectOption('#preset', name);
     await page.waitForSelector(`#preset-description[data-preset="${name}"]`, { timeout: 5000 });
@@ -711,7 +717,7 @@ async function main() {
     `${atRestart.points} points at "${atRestart.iter}"`,
   );
   await page.waitForSelector('#run-reason', { timeout: 30000 });
-  await page.locator('#run-card').screenshot({ path: path.join(ARTIFACTS, 'restart-run-card.png') });
+  await page.locator('#run-card').screenshot({ path: path.join(ARTIFACTS, 'restart-run-card.png'), caret: 'initial' });
   await page.click('#run-details summary');
   const detail = (f) => page.textContent(`#run-details [data-field="${f}"]`);
   const restarted = (await api(`jobs/${restartId}/result`)).body;
@@ -943,7 +949,7 @@ async function main() {
     (await page.getAttribute('#f-game-theta', 'aria-invalid')) === 'true' &&
       (await page.evaluate(() => document.activeElement?.id)) === 'f-game-theta',
   );
-  await page.locator('#problem-panel').screenshot({ path: path.join(ARTIFACTS, 'field-error.png') });
+  await page.locator('#problem-panel').screenshot({ path: path.join(ARTIFACTS, 'field-error.png'), caret: 'initial' });
   await page.fill('#f-game-theta', '0.5');
 
   // ---- sizes and themes: axe-core, the phone layout ------------------------------------------
@@ -993,7 +999,9 @@ async function main() {
         );
         await shot(`phone-390x844-${scheme}`);
         if (scheme === 'light')
-          await page.locator('#view-run').screenshot({ path: path.join(ARTIFACTS, 'phone-390x844-run.png') });
+          await page
+            .locator('#view-run')
+            .screenshot({ path: path.join(ARTIFACTS, 'phone-390x844-run.png'), caret: 'initial' });
       } else await shot(`fig4a-${w}x${h}-${scheme}`);
     }
   }
@@ -1014,7 +1022,10 @@ async function main() {
 main().catch(async (e) => {
   clearTimeout(watchdog);
   for (const p of problems) log(p);
-  if (page) await page.screenshot({ path: path.join(ARTIFACTS, 'failure.png'), fullPage: true }).catch(() => {});
+  if (page)
+    await page
+      .screenshot({ path: path.join(ARTIFACTS, 'failure.png'), fullPage: true, caret: 'initial' })
+      .catch(() => {});
   finish(
     1,
     `e2e_dashboard: FAIL (${e.message.split('\n')[0]}) after ${checks.filter((c) => c.ok).length} passing checks, ${((Date.now() - started) / 1000).toFixed(1)} s`,

@@ -517,7 +517,7 @@ TEST_CASE("static files: real paths inside the static dir only, no packaging fil
     CAPTURE(p);
     CHECK(r->get_header_value("X-Content-Type-Options") == "nosniff");
     CHECK(r->get_header_value("Content-Security-Policy") ==
-          "default-src 'self'; frame-ancestors 'none'");
+          "default-src 'self'; img-src 'self' data:; frame-ancestors 'none'");
     CHECK(r->get_header_value("X-Frame-Options") == "DENY");
     CHECK(r->get_header_value("Referrer-Policy") == "no-referrer");
   }

@@ -58,3 +58,35 @@ TEST_CASE("config: bad values are refused with the option's name") {
   CHECK_THROWS_AS(parse({}, {{"OTOC_QUEUE_SIZE", "lots"}}), ConfigError);
   CHECK_THROWS_WITH(parse({"--port", "x"}), doctest::Contains("port"));
 }
+
+TEST_CASE("config: connection, stream and request limits (issue 9)") {
+  auto d = parse({});
+  CHECK(d.max_connections == 800);
+  CHECK(d.max_connections_per_client == 400);
+  CHECK(d.max_streams == 400);
+  CHECK(d.max_streams_per_client == 100);
+  CHECK(d.request_timeout == 10);
+  CHECK(d.sse_keepalive == 5);
+  CHECK(d.allowed_hosts.empty());
+  auto c = parse({"--max-connections", "50", "--max-streams-per-client=3", "--request-timeout",
+                  "2.5", "--allowed-hosts", "Otoc.Example, other.example,,"},
+                 {{"OTOC_MAX_STREAMS", "7"},
+                  {"OTOC_SSE_KEEPALIVE", "0.5"},
+                  {"OTOC_MAX_CONNECTIONS_PER_CLIENT", "9"}});
+  CHECK(c.max_connections == 50);
+  CHECK(c.max_connections_per_client == 9);
+  CHECK(c.max_streams == 7);
+  CHECK(c.max_streams_per_client == 3);
+  CHECK(c.request_timeout == 2.5);
+  CHECK(c.sse_keepalive == 0.5);
+  CHECK(c.allowed_hosts == std::vector<std::string>{"otoc.example", "other.example"});
+  CHECK_THROWS_AS(parse({"--max-connections", "2"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--request-timeout", "0"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--sse-keepalive", "-1"}), ConfigError);
+  CHECK_THROWS_AS(parse({"--max-streams", "x"}), ConfigError);
+  // The usage text keeps every long flag whole.
+  const std::string usage = otoc::server::usage();
+  for (const char* flag : {"--max-connections-per-client VALUE", "--max-streams-per-client VALUE",
+                           "--allowed-hosts VALUE", "--request-timeout VALUE"})
+    CHECK_MESSAGE(usage.find(flag) != std::string::npos, flag);
+}

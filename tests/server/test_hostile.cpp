@@ -614,3 +614,28 @@ TEST_CASE("contract: health has the version; /simulate's limit names the CLI; Op
   }
   CHECK(doc["paths"]["/jobs/{id}/events"]["get"]["responses"].contains("503"));
 }
+
+TEST_CASE("event streams: job and sweep streams share the caps") {
+  TestServer s([](auto& c) {
+    c.workers = 1;
+    c.max_streams_per_client = 1;
+  });
+  const std::string id = submit(s.http(), long_spec());
+  auto sweep = post_json(
+      s.http(), "/api/v1/sweeps",
+      {{"base", quick_spec("fig4a", 1)}, {"axes", {{{"path", "/game/theta"}, {"values", {0.5}}}}}});
+  REQUIRE(sweep->status == 202);
+  const std::string sweep_id = body_of(sweep)["id"];
+  Conn job_stream(s.port());
+  job_stream.send(get_request("/api/v1/jobs/" + id + "/events"));
+  CHECK(job_stream.read_until("event: status").find("200 OK") != std::string::npos);
+  Conn sweep_stream(s.port());
+  sweep_stream.send(get_request("/api/v1/sweeps/" + sweep_id + "/events"));
+  std::string refused = sweep_stream.read_until("}");
+  CHECK(refused.find("503 Service Unavailable") != std::string::npos);
+  CHECK(refused.find("too-many-streams") != std::string::npos);
+  Conn other(s.port(), "127.0.0.2");
+  other.send(get_request("/api/v1/sweeps/" + sweep_id + "/events"));
+  CHECK(other.read_until("\r\n").find("200 OK") != std::string::npos);
+  s.http().Delete(("/api/v1/jobs/" + id).c_str());
+}

@@ -13,6 +13,7 @@ add_library(otoc_server
   src/sqlite_schema.cpp
   src/sqlite_store.cpp
   src/run_solve.cpp
+  src/stored_result.cpp
   src/event_ring.cpp
   src/job_view.cpp
   src/retention.cpp

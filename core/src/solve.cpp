@@ -68,6 +68,15 @@ void fill_solution(const Passes<Problem>& passes, SolveResult& r) {
   }
 }
 
+// The final state as (logit x, logit n, o), where the continuation starts.
+template <class Problem>
+LogitState end_state(const Passes<Problem>& passes) {
+  const auto z = passes.state_at(passes.intervals());
+  const auto y = Problem::to_plain(z);
+  return Problem::logit ? LogitState{z[0], z[1], y[Problem::nx - 1]}
+                        : LogitState{logit(y[0]), logit(y[1]), y[Problem::nx - 1]};
+}
+
 }  // namespace
 }  // namespace detail
 
@@ -116,16 +125,31 @@ AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHo
                     s.measure, s.t);
       res.warnings.emplace_back(text);
     }
-    const auto z = passes.state_at(N);
-    const auto y = Problem::to_plain(z);
-    out.end = Problem::logit ? detail::LogitState{z[0], z[1], y[Problem::nx - 1]}
-                             : detail::LogitState{detail::logit(y[0]), detail::logit(y[1]),
-                                                  y[Problem::nx - 1]};
+    out.end = end_state(passes);
     return out;
   });
 }
 
 }  // namespace
+
+void replay(const ProblemSpec& spec, SolveResult& r) {
+  using namespace detail;
+  const Grid grid = validated_grid(spec);
+  if (static_cast<long>(r.u.size()) != grid.intervals)
+    throw InvalidSpec("/control/values", values_length_message(grid.intervals, r.u.size()));
+  const bool logit = r.coordinates == Coordinates::logit;
+  const LogitState end = with_problem(spec, logit, [&](const auto& problem) {
+    using Problem = std::decay_t<decltype(problem)>;
+    Passes<Problem> passes(problem, initial_state<Problem>(spec), grid.dt, grid.intervals);
+    passes.forward(r.u);
+    passes.backward(r.u);
+    fill_solution(passes, r);
+    return end_state(passes);
+  });
+  r.after = {};
+  if (grid.after_intervals > 0)
+    r.after = integrate_logit(spec, end, spec.horizon, grid.dt, grid.after_intervals, {});
+}
 
 SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
   const Grid grid = validated_grid(spec);

@@ -12,6 +12,7 @@
 #include "otoc/codec/presets.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "otoc/solver.hpp"
+#include "stored_result.hpp"
 
 namespace otoc::server {
 
@@ -192,6 +193,11 @@ void Api::get_job(RequestContext& c) {
 // ?fields=a,b keeps only those top-level members (J, theta and status always
 // stay); ?exclude=a,b.c drops members, dotted paths reaching inside. With
 // neither, the stored text is sent as it is.
+//
+// A result is stored compactly and recomputed on read (stored_result.hpp):
+// ?fields= of J, theta and status only is answered from the summary in
+// memory; the whole document is written out in pieces (chunked), never
+// whole in memory; filtering builds the document as before.
 void Api::get_result(RequestContext& c) {
   require_job_id(c.param(0));
   auto fields = split_list(c.req.get_param_value("fields"));
@@ -199,9 +205,15 @@ void Api::get_result(RequestContext& c) {
   for (const auto& path : exclude)
     if (path == "J" || path == "theta" || path == "status")
       throw bad_request("exclude: " + path + " always stays (as do J, theta and status)");
-  std::string text;
+  const bool head_only =
+      !fields.empty() && exclude.empty() && std::all_of(fields.begin(), fields.end(), [](auto& f) {
+        return f == "J" || f == "theta" || f == "status";
+      });
+  if (head_only)
+    if (auto head = jobs_.result_head(c.param(0))) return send_json(c.res, *head);
+  JobResult result;
   try {
-    text = jobs_.result(c.param(0));
+    result = jobs_.result(c.param(0));
   } catch (const HttpError& e) {
     // A job cancelled before it ran has no result, and never will.
     if (e.status() != 404) throw;
@@ -212,10 +224,21 @@ void Api::get_result(RequestContext& c) {
     throw gone;
   }
   if (fields.empty() && exclude.empty()) {
-    c.res.set_content(std::move(text), "application/json");
+    if (!result.solution) return c.res.set_content(std::move(result.legacy), "application/json");
+    auto writer = std::make_shared<ResultWriter>(std::move(result.solution));
+    c.res.set_chunked_content_provider(
+        "application/json", [writer](std::size_t, httplib::DataSink& sink) {
+          std::string piece;
+          // A few pieces per write: fewer, larger chunks.
+          while (piece.size() < 64 * 1024 && writer->next(piece)) {
+          }
+          if (!piece.empty() && !sink.write(piece.data(), piece.size())) return false;
+          if (piece.empty()) sink.done();
+          return true;
+        });
     return;
   }
-  json doc = json::parse(text);
+  json doc = result.solution ? codec::to_json(*result.solution) : json::parse(result.legacy);
   if (!fields.empty()) {
     json kept = json::object();
     for (const char* always : {"J", "theta", "status"})

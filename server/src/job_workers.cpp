@@ -1,5 +1,6 @@
 // The job service's workers (a queued job through run_solve to its end, the
 // store first and then memory), retention, and shutdown.
+#include <malloc.h>
 #include <sys/resource.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -163,10 +164,15 @@ void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
   row.error = std::move(end.error);
   row.restarts = end.restarts;
   try {
-    store_.finish(row, end.result_json);
+    store_.finish(row, end.solution ? compact(*end.solution) : StoredResult{});
   } catch (const std::exception& e) {
     spdlog::error("job {}: cannot store its end: {}", row.id, e.what());
   }
+  // Only the compact form is kept: a large solve's arrays go back to the
+  // system now, not at some later allocation.
+  const bool large = end.solution && end.solution->u.size() > 100'000;
+  end.solution.reset();
+  if (large) ::malloc_trim(0);
   metrics_.finished(row.status, seconds);
   {
     std::lock_guard lock(mu_);

@@ -2,6 +2,8 @@
 // and event streams. Workers, retention and shutdown are in job_workers.cpp.
 #include "jobs.hpp"
 
+#include <malloc.h>
+
 #include <cstdio>
 
 #include <spdlog/spdlog.h>
@@ -75,7 +77,7 @@ void JobService::start() {
           r.status = JobStatus::failed;
           r.finished_ms = now_ms();
           r.error = JobError{JobErrorType::invalid_stored_spec, e.what(), {}};
-          store_.finish(r, "");
+          store_.finish(r, {});
         }
       }
       if (r.status == JobStatus::running) restarted.push_back(r.id);
@@ -215,20 +217,71 @@ json JobService::list(const std::set<JobStatus>& statuses, std::size_t limit,
   return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
 }
 
-std::string JobService::result(const std::string& id) const {
+void JobService::require_finished(const std::string& id) const {
+  const JobStatus status = find(id)->record.status;
+  if (!is_finished(status)) {
+    auto e = conflict("job " + id + " is " + name(status) + "; its result is not ready");
+    e.extra["job_status"] = name(status);
+    e.headers.emplace_back("Retry-After", "1");
+    throw e;
+  }
+}
+
+std::optional<json> JobService::result_head(const std::string& id) const {
+  std::lock_guard lock(mu_);
+  require_finished(id);
+  const auto& summary = find(id)->record.summary;
+  if (!summary) return std::nullopt;
+  return json{{"J", summary->solve.J},
+              {"theta", summary->solve.theta},
+              {"status", name(summary->solve.solver_status)}};
+}
+
+namespace {
+// A recomputed result frees its arrays when its last reader is done, and
+// hands the pages back to the system: a large one is tens of MB.
+void release(const SolveResult* r) {
+  const bool large = r->u.size() > 100'000;
+  delete r;
+  if (large) ::malloc_trim(0);
+}
+}  // namespace
+
+JobResult JobService::result(const std::string& id) const {
+  std::string spec_text;
   {
     std::lock_guard lock(mu_);
-    const JobStatus status = find(id)->record.status;
-    if (!is_finished(status)) {
-      auto e = conflict("job " + id + " is " + name(status) + "; its result is not ready");
-      e.extra["job_status"] = name(status);
-      e.headers.emplace_back("Retry-After", "1");
-      throw e;
-    }
+    require_finished(id);
+    spec_text = find(id)->record.spec;
   }
-  auto text = store_.result(id);
-  if (!text) throw not_found("job " + id + " ended without a result (see its error)");
-  return *text;
+  std::shared_ptr<Expansion> slot;
+  {
+    std::lock_guard lock(expansions_mu_);
+    std::erase_if(expansions_, [](const auto& kv) { return kv.second.expired(); });
+    auto& weak = expansions_[id];
+    slot = weak.lock();
+    if (!slot) weak = slot = std::make_shared<Expansion>();
+  }
+  // Each reader's handle keeps the slot alive with the result, so a reader
+  // arriving meanwhile finds both.
+  struct Handle {
+    std::shared_ptr<Expansion> slot;
+    std::shared_ptr<const SolveResult> value;
+  };
+  auto handle = [&](std::shared_ptr<const SolveResult> value) {
+    auto h = std::make_shared<Handle>(Handle{slot, std::move(value)});
+    const SolveResult* p = h->value.get();
+    return JobResult{"", std::shared_ptr<const SolveResult>(std::move(h), p)};
+  };
+  std::lock_guard build(slot->mu);  // one recomputation; the others wait for it
+  if (auto shared = slot->value.lock()) return handle(std::move(shared));
+  auto stored = store_.result(id);
+  if (!stored) throw not_found("job " + id + " ended without a result (see its error)");
+  if (!stored->legacy.empty()) return {std::move(stored->legacy), nullptr};
+  std::shared_ptr<const SolveResult> solution(
+      new SolveResult(expand(codec::parse_problem(json::parse(spec_text)), *stored)), release);
+  slot->value = solution;
+  return handle(std::move(solution));
 }
 
 std::string JobService::spec(const std::string& id) const {
@@ -248,7 +301,7 @@ std::pair<Removal, json> JobService::cancel_or_delete(const std::string& id) {
     json st = job->view();
     JobRecord row = r;
     lock.unlock();
-    store_.finish(row, "");
+    store_.finish(row, {});
     metrics_.finished(JobStatus::cancelled, 0);
     cv_events_.notify_all();
     spdlog::info("job {} cancelled while queued", id);

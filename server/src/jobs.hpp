@@ -56,6 +56,14 @@ struct JobServiceOptions {
 struct Config;
 JobServiceOptions job_service_options(const Config&);
 
+// A finished job's result: a document stored whole (before compact
+// results), or the result recomputed from its compact form, shared by every
+// reader of the same job at the same time.
+struct JobResult {
+  std::string legacy;
+  std::shared_ptr<const SolveResult> solution;
+};
+
 struct Submission {
   nlohmann::json status;
   std::string id;
@@ -86,8 +94,11 @@ class JobService {
   // Newest first; an empty set keeps every status.
   nlohmann::json list(const std::set<JobStatus>& statuses, std::size_t limit,
                       const std::string& cursor) const;
-  std::string result(const std::string& id) const;  // JSON text; throws 404 / 409
-  std::string spec(const std::string& id) const;    // the spec as solved; throws 404
+  JobResult result(const std::string& id) const;  // throws 404 / 409
+  // {"J", "theta", "status"} of the result, from the summary in memory: the
+  // answer to ?fields=J at any size. Null when only the result has them.
+  std::optional<nlohmann::json> result_head(const std::string& id) const;
+  std::string spec(const std::string& id) const;  // the spec as solved; throws 404
   std::pair<Removal, nlohmann::json> cancel_or_delete(const std::string& id);
 
   // Server-Sent Events. The first call (first = true) yields the current
@@ -119,7 +130,17 @@ class JobService {
   struct Job;  // job_entry.hpp
   using JobPtr = std::shared_ptr<Job>;
 
-  JobPtr find(const std::string& id) const;  // under mu_; throws 404
+  JobPtr find(const std::string& id) const;            // under mu_; throws 404
+  void require_finished(const std::string& id) const;  // under mu_; throws 404 / 409
+
+  // Results being read, by job id: concurrent readers of one result share
+  // one recomputation and one copy in memory.
+  struct Expansion {
+    std::mutex mu;
+    std::weak_ptr<const SolveResult> value;
+  };
+  mutable std::mutex expansions_mu_;
+  mutable std::map<std::string, std::weak_ptr<Expansion>> expansions_;
 
   // job_workers.cpp
   void worker_loop(bool express);

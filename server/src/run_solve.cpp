@@ -9,16 +9,12 @@ namespace otoc::server {
 
 using nlohmann::json;
 
-namespace {
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-}  // namespace
-
 double estimated_work(const ProblemSpec& spec) {
   return double(grid_intervals(spec.horizon, spec.solver.dt)) *
          (double(std::max(spec.solver.iterations, 0)) + 1);
 }
 
-SolveOutcome outcome_of(const ProblemSpec& spec, const SolveResult& res, int restarts,
+SolveOutcome outcome_of(const ProblemSpec& spec, SolveResult res, int restarts,
                         StopRequest stopped_by) {
   JobEnd end;
   end.restarts = restarts;
@@ -45,7 +41,7 @@ SolveOutcome outcome_of(const ProblemSpec& spec, const SolveResult& res, int res
                          {}};
   }
   end.summary = JobSummary::of(spec, res);
-  end.result_json = dump(codec::to_json(res));
+  end.solution = std::make_shared<const SolveResult>(std::move(res));
   return end;
 }
 
@@ -66,8 +62,8 @@ SolveOutcome run_solve(const ProblemSpec& spec, const RunHooks& hooks) {
     return stopped_by != StopRequest::none;
   };
   try {
-    const SolveResult res = solve(spec, solve_hooks);  // before reading what it set
-    return outcome_of(spec, res, restarts, stopped_by);
+    SolveResult res = solve(spec, solve_hooks);  // before reading what it set
+    return outcome_of(spec, std::move(res), restarts, stopped_by);
   } catch (const InvalidSpec& e) {
     JobEnd end;
     end.error = JobError{JobErrorType::invalid_spec, e.what(), e.errors()};

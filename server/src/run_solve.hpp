@@ -4,6 +4,7 @@
 #pragma once
 
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <variant>
@@ -37,10 +38,10 @@ double estimated_work(const ProblemSpec&);
 // A job that ended: succeeded, failed or cancelled.
 struct JobEnd {
   JobStatus status = JobStatus::failed;
-  std::optional<JobSummary> summary;  // when the solve has a solution
-  std::optional<JobError> error;      // failed
-  std::string result_json;            // the result document; empty when there is none
-  int restarts = 0;                   // of this solve (coordinates auto falling back)
+  std::optional<JobSummary> summary;            // when the solve has a solution
+  std::optional<JobError> error;                // failed
+  std::shared_ptr<const SolveResult> solution;  // the result; null when there is none
+  int restarts = 0;                             // of this solve (coordinates auto falling back)
 };
 
 // Interrupted by shutdown: nothing ended, the job is to be solved again.
@@ -53,7 +54,6 @@ SolveOutcome run_solve(const ProblemSpec&, const RunHooks&);
 // How a solve that returned maps to a job's end (run_solve's second half):
 // a breakdown at u_0 fails with error type breakdown; a breakdown later
 // still has a solution, the last sound iterate, and succeeds.
-SolveOutcome outcome_of(const ProblemSpec&, const SolveResult&, int restarts,
-                        StopRequest stopped_by);
+SolveOutcome outcome_of(const ProblemSpec&, SolveResult, int restarts, StopRequest stopped_by);
 
 }  // namespace otoc::server

@@ -48,10 +48,10 @@ class SqliteStore final : public Store {
   std::vector<JobRecord> load_all() override;
   void insert(const JobRecord&) override;
   void mark_running(const std::string& id, std::int64_t started_ms) override;
-  void finish(const JobRecord&, const std::string& result_json) override;
+  void finish(const JobRecord&, const StoredResult& result) override;
   void requeue(const std::string& id) override;
   void remove(const std::vector<std::string>& ids) override;
-  std::optional<std::string> result(const std::string& id) override;
+  std::optional<StoredResult> result(const std::string& id) override;
   bool healthy() override;
 
   std::vector<SweepRecord> load_sweeps() override;
@@ -75,6 +75,23 @@ class SqliteStore final : public Store {
   sqlite3* wdb_ = nullptr;  // writer thread only
   sqlite3* rdb_ = nullptr;  // readers, under read_mu_
   std::mutex read_mu_;
+
+  // Job reads and health checks take a connection of their own (WAL lets
+  // readers run side by side), so a large result being read holds up
+  // nothing else. Connections are kept for reuse, a few at most.
+  std::filesystem::path file_;
+  std::mutex pool_mu_;
+  std::vector<sqlite3*> pool_;
+  struct Reader {
+    SqliteStore& store;
+    sqlite3* db;
+    explicit Reader(SqliteStore& s) : store(s), db(s.acquire()) {}
+    ~Reader() { store.release(db); }
+    Reader(const Reader&) = delete;
+    Reader& operator=(const Reader&) = delete;
+  };
+  sqlite3* acquire();
+  void release(sqlite3*);
 
   struct Pending {
     Op op;
@@ -101,6 +118,7 @@ SqliteStore::SqliteStore(const std::filesystem::path& data_dir) {
                      lock_file.string() + " is locked)");
   }
   auto file = data_dir / "otoc.db";
+  file_ = file;
   try {
     wdb_ = sqlite::open(file);
   } catch (...) {
@@ -129,9 +147,34 @@ SqliteStore::~SqliteStore() {
   }
   cv_.notify_all();
   writer_.join();
+  for (sqlite3* db : pool_) sqlite3_close(db);
   sqlite3_close(rdb_);
   sqlite3_close(wdb_);
   ::close(lock_fd_);  // releases the flock
+}
+
+sqlite3* SqliteStore::acquire() {
+  {
+    std::lock_guard lock(pool_mu_);
+    if (!pool_.empty()) {
+      sqlite3* db = pool_.back();
+      pool_.pop_back();
+      return db;
+    }
+  }
+  return sqlite::open(file_);
+}
+
+void SqliteStore::release(sqlite3* db) {
+  constexpr std::size_t kKept = 8;
+  {
+    std::lock_guard lock(pool_mu_);
+    if (pool_.size() < kKept) {
+      pool_.push_back(db);
+      return;
+    }
+  }
+  sqlite3_close(db);
 }
 
 void SqliteStore::write(Op op) {
@@ -224,8 +267,8 @@ void SqliteStore::writer_loop() {
 }
 
 std::vector<JobRecord> SqliteStore::load_all() {
-  std::lock_guard lock(read_mu_);
-  Stmt q(rdb_,
+  Reader reader(*this);
+  Stmt q(reader.db,
          "SELECT id, status, problem, request, spec, idempotency_key, created_ms,"
          " started_ms, finished_ms, summary, error, attempts, restarts FROM jobs ORDER BY id");
   std::vector<JobRecord> rows;
@@ -286,19 +329,21 @@ void SqliteStore::mark_running(const std::string& id, std::int64_t started_ms) {
   });
 }
 
-void SqliteStore::finish(const JobRecord& r, const std::string& result_json) {
+void SqliteStore::finish(const JobRecord& r, const StoredResult& result) {
   const std::string summary = r.summary ? dump(to_json(*r.summary)) : "";
   const std::string error = r.error ? dump(to_json(*r.error)) : "";
   write([&](sqlite3* db) {
     Stmt(db,
          "UPDATE jobs SET status = ?, finished_ms = ?, summary = ?, error = ?, restarts = ?,"
-         " result = ? WHERE id = ?")
+         " result = ?, solution = ?, control = ? WHERE id = ?")
         .text(name(r.status))
         .integer(r.finished_ms, true)
         .text(summary, true)
         .text(error, true)
         .integer(r.restarts)
-        .text(result_json, true)
+        .text(result.legacy, true)
+        .text(result.doc, true)
+        .doubles(result.u, result.doc.empty())
         .text(r.id)
         .step();
   });
@@ -320,19 +365,22 @@ void SqliteStore::remove(const std::vector<std::string>& ids) {
   });
 }
 
-std::optional<std::string> SqliteStore::result(const std::string& id) {
-  std::lock_guard lock(read_mu_);
-  Stmt q(rdb_, "SELECT result FROM jobs WHERE id = ? AND result IS NOT NULL");
+std::optional<StoredResult> SqliteStore::result(const std::string& id) {
+  Reader reader(*this);
+  Stmt q(reader.db,
+         "SELECT result, solution, control FROM jobs WHERE id = ?"
+         " AND (result IS NOT NULL OR solution IS NOT NULL)");
   q.text(id);
   if (!q.step()) return std::nullopt;
-  return q.col_text(0);
+  return StoredResult{q.col_text(0), q.col_text(1), q.col_doubles(2)};
 }
 
 bool SqliteStore::healthy() {
   try {
-    std::lock_guard lock(read_mu_);
-    Stmt q(rdb_, "SELECT count(*) FROM jobs");
-    return q.step();
+    Reader reader(*this);
+    Stmt q(reader.db, "SELECT 1 FROM jobs LIMIT 1");
+    q.step();
+    return true;
   } catch (const std::exception&) {
     return false;
   }

@@ -4,8 +4,10 @@
 #include <sqlite3.h>
 
 #include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "store.hpp"
 
@@ -49,6 +51,16 @@ class Stmt {
     check(db_, rc, "bind");
     return *this;
   }
+  // Doubles as a BLOB of their bytes (this machine's order: the store is
+  // not moved between architectures); null_if_empty as for text.
+  Stmt& doubles(const std::vector<double>& v, bool null_if_empty = false) {
+    int rc =
+        (null_if_empty && v.empty())
+            ? sqlite3_bind_null(st_, ++n_)
+            : sqlite3_bind_blob64(st_, ++n_, v.data(), v.size() * sizeof(double), SQLITE_TRANSIENT);
+    check(db_, rc, "bind");
+    return *this;
+  }
   bool step() {
     int rc = sqlite3_step(st_);
     check(db_, rc, "step");
@@ -60,6 +72,13 @@ class Stmt {
              : std::string();
   }
   std::int64_t col_int(int i) { return sqlite3_column_int64(st_, i); }
+  std::vector<double> col_doubles(int i) {
+    const void* p = sqlite3_column_blob(st_, i);
+    const auto bytes = static_cast<std::size_t>(sqlite3_column_bytes(st_, i));
+    std::vector<double> out(bytes / sizeof(double));
+    if (p && !out.empty()) std::memcpy(out.data(), p, out.size() * sizeof(double));
+    return out;
+  }
 
  private:
   sqlite3* db_;

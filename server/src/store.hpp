@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "job.hpp"
+#include "stored_result.hpp"
 
 namespace otoc::server {
 
@@ -57,12 +58,12 @@ class Store {
   // The job is running since started_ms, one attempt more.
   virtual void mark_running(const std::string& id, std::int64_t started_ms) = 0;
   // The job has ended: its status, finished_ms, summary, error and restarts,
-  // and its result document (empty = none).
-  virtual void finish(const JobRecord&, const std::string& result_json) = 0;
+  // and its result (empty = none) in its compact form.
+  virtual void finish(const JobRecord&, const StoredResult& result) = 0;
   virtual void requeue(const std::string& id) = 0;  // queued again, not started
   virtual void remove(const std::vector<std::string>& ids) = 0;
 
-  virtual std::optional<std::string> result(const std::string& id) = 0;
+  virtual std::optional<StoredResult> result(const std::string& id) = 0;
 
   // Sweeps. Every sweep, oldest first, and the finished points of one.
   virtual std::vector<SweepRecord> load_sweeps() = 0;

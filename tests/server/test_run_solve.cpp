@@ -8,6 +8,7 @@
 #include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
 #include "run_solve.hpp"
+#include "stored_result.hpp"
 
 using namespace otoc;
 using namespace otoc::server;
@@ -45,6 +46,11 @@ json without_timing(json result) {
   return result;
 }
 
+json result_doc(const JobEnd& end) {
+  REQUIRE(end.solution);
+  return json::parse(result_text(end.solution));
+}
+
 JobEnd ended(const SolveOutcome& o) {
   REQUIRE(std::holds_alternative<JobEnd>(o));
   return std::get<JobEnd>(o);
@@ -64,7 +70,7 @@ TEST_CASE("run_solve: a solve that finishes succeeds with the core's result and 
   CHECK(end.summary->solve.solver_status == SolveStatus::iterations);
   CHECK(end.summary->iterations == 3);
   CHECK(end.restarts == 0);
-  CHECK(without_timing(json::parse(end.result_json)) == without_timing(codec::to_json(direct)));
+  CHECK(without_timing(result_doc(end)) == without_timing(codec::to_json(direct)));
   CHECK(rec.seen == std::vector<std::string>{"0", "1", "2", "3"});
 }
 
@@ -86,7 +92,7 @@ TEST_CASE("run_solve: a breakdown at u_0 fails with error type breakdown and no 
   CHECK(end.error->detail == solve(spec).breakdown);
   CHECK(end.error->detail.find("costate overflows") != std::string::npos);
   CHECK_FALSE(end.summary);
-  CHECK(end.result_json.empty());
+  CHECK_FALSE(end.solution);
   CHECK(rec.seen.empty());
 }
 
@@ -103,7 +109,7 @@ TEST_CASE("run_solve: a breakdown after sound iterates succeeds with solver_stat
   CHECK(end.summary->solve.solver_status == SolveStatus::breakdown);
   CHECK(end.summary->breakdown == r.breakdown);
   CHECK(to_json(*end.summary)["solver_status"] == "breakdown");
-  CHECK(json::parse(end.result_json)["breakdown"] == r.breakdown);
+  CHECK(result_doc(end)["breakdown"] == r.breakdown);
 }
 
 TEST_CASE("run_solve: a cancel keeps the best control so far and a preemption ends nothing") {
@@ -117,7 +123,7 @@ TEST_CASE("run_solve: a cancel keeps the best control so far and a preemption en
   CHECK(end.summary->solve.solver_status == SolveStatus::cancelled);
   CHECK(end.summary->solve.iterations_done == 3);
   CHECK(end.summary->iterations == 40);
-  CHECK(json::parse(end.result_json)["history"].size() == 4);
+  CHECK(result_doc(end)["history"].size() == 4);
   CHECK(cancel.seen == std::vector<std::string>{"0", "1", "2", "3"});
 
   Recorder preempt;
@@ -190,12 +196,12 @@ TEST_CASE("run_solve: a cancel inside a long line search stops it, as one before
   REQUIRE(end.summary);
   CHECK(end.summary->solve.solver_status == SolveStatus::cancelled);
   CHECK(end.summary->solve.iterations_done == 0);
-  const json doc = json::parse(end.result_json);
+  const json doc = result_doc(end);
   CHECK(doc["stats"]["forward_passes"] == 1 + 4);  // one batch of trials ran, not 13
   // The same result as a cancel before the line search.
   RunHooks early;
   early.stop_requested = [] { return StopRequest::cancel; };
-  json before = json::parse(ended(run_solve(spec, early)).result_json);
+  json before = result_doc(ended(run_solve(spec, early)));
   before["stats"] = doc["stats"];
   CHECK(without_timing(before) == without_timing(doc));
 
@@ -207,5 +213,5 @@ TEST_CASE("run_solve: a cancel inside a long line search stops it, as one before
   REQUIRE(timed_out.error);
   CHECK(timed_out.error->type == JobErrorType::timeout);
   CHECK(timed_out.summary);
-  CHECK_FALSE(timed_out.result_json.empty());
+  CHECK(timed_out.solution);
 }

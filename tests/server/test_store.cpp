@@ -6,14 +6,17 @@
 
 #include <sqlite3.h>
 
+#include <atomic>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
 #include "sqlite_schema.hpp"
 #include "store.hpp"
+#include "stored_result.hpp"
 #include "support.hpp"
 
 using namespace otoc;
@@ -96,7 +99,7 @@ TEST_CASE("store: records go in and come back as they were, through every implem
     ProblemSpec spec = codec::parse_problem(find_preset("fig4a")->spec);
     spec.solver.iterations = 2;
     const SolveResult solved = solve(spec);
-    const std::string result = codec::to_json(solved).dump();
+    const StoredResult result = compact(solved);
     {
       auto store = open(dir.path);
       CHECK(store->healthy());
@@ -119,7 +122,7 @@ TEST_CASE("store: records go in and come back as they were, through every implem
       b.status = JobStatus::failed;
       b.finished_ms = 1'700'000'002'000;
       b.error = JobError{JobErrorType::invalid_spec, "bad", {{"/horizon", "must be > 0"}}};
-      store->finish(b, "");
+      store->finish(b, {});
 
       store->mark_running("01C", 1'700'000'000'700);
       store->requeue("01C");
@@ -138,7 +141,10 @@ TEST_CASE("store: records go in and come back as they were, through every implem
     REQUIRE(rows[0].summary);
     CHECK(*rows[0].summary == JobSummary::of(spec, solved));
     CHECK_FALSE(rows[0].error);
-    CHECK(store->result("01A") == result);
+    REQUIRE(store->result("01A"));
+    CHECK(store->result("01A")->doc == result.doc);
+    CHECK(store->result("01A")->u == result.u);
+    CHECK(store->result("01A")->legacy.empty());
 
     CHECK(rows[1].status == JobStatus::failed);
     REQUIRE(rows[1].error);
@@ -197,7 +203,7 @@ TEST_CASE("store: a data directory of the first release opens with every job int
       CHECK(std::to_string(r.attempts) == was[9]);
       CHECK(r.restarts == 0);
       // The result document is kept byte for byte.
-      CHECK(store->result(r.id).value_or("") == was[10]);
+      CHECK(store->result(r.id).value_or(StoredResult{}).legacy == was[10]);
       // Each summary rebuilt from its result: the same J, and the core's numbers.
       CHECK(r.summary.has_value() == !was[11].empty());
       if (r.summary) {
@@ -279,4 +285,104 @@ TEST_CASE("store: migrations are numbered 1, 2, ... and a new database starts at
   open_sqlite_store(dir.path);  // and opening it again changes nothing
   CHECK(Db(dir.path / "otoc.db").rows("PRAGMA user_version")[0][0] ==
         std::to_string(sqlite::schema_version()));
+}
+
+namespace {
+
+// The whole document of a solve, as the API sent it when results were
+// stored whole, and as it sends it now: recomputed from the compact form.
+void check_round_trip(const std::string& what, const ProblemSpec& spec) {
+  CAPTURE(what);
+  const SolveResult solved = solve(spec);
+  REQUIRE(solved.has_solution());
+  const std::string whole =
+      codec::to_json(solved).dump(-1, ' ', false, json::error_handler_t::replace);
+  const StoredResult stored = compact(solved);
+  const auto again = std::make_shared<const SolveResult>(expand(spec, stored));
+  CHECK(result_text(again) == whole);
+  // Stored: the control and some hundreds of bytes per iterate.
+  CHECK(stored.u.size() == solved.u.size());
+  CHECK(stored.doc.size() < 500 + 200 * solved.history.size());
+}
+
+}  // namespace
+
+TEST_CASE("store: a result recomputed from its compact form is the same document, bit for bit") {
+  for (const auto& p : presets()) {
+    if (p.kind != "solve") continue;
+    ProblemSpec spec = codec::parse_problem(p.spec);
+    spec.solver.iterations = std::min(spec.solver.iterations, 6);
+    check_round_trip(p.name, spec);
+    spec.solver.coordinates = Coordinates::logit;
+    check_round_trip(p.name + " in logit", spec);
+  }
+  ProblemSpec after = codec::parse_problem(find_preset("fig2b")->spec);  // sign feedback
+  after.solver.iterations = 3;
+  after.after_horizon = 20;
+  check_round_trip("fig2b with a continuation", after);
+  ProblemSpec none = codec::parse_problem(find_preset("fig4a")->spec);
+  none.solver.iterations = 0;
+  check_round_trip("fig4a with no iteration", none);
+  // Auto coordinates restarting in logit (test_run_solve has the case).
+  check_round_trip("auto falling back to logit",
+                   codec::parse_problem({{"problem", "incentive"},
+                                         {"game", {{"A0", {6, 4, 3, 3}}}},
+                                         {"initial", {{"x", 0.5}, {"n", 0.3}}},
+                                         {"horizon", 200},
+                                         {"solver", {{"iterations", 10}}}}));
+}
+
+TEST_CASE("store: a fig4a job takes under 100 KB, and health answers while a large read runs") {
+  TempDir dir;
+  ProblemSpec spec = codec::parse_problem(find_preset("fig4a")->spec);
+  const SolveResult solved = solve(spec);
+  auto store = open_sqlite_store(dir.path);
+  JobRecord r = new_record("01A");
+  store->insert(r);
+  r.status = JobStatus::succeeded;
+  r.finished_ms = r.created_ms + 1;
+  r.summary = JobSummary::of(spec, solved);
+  store->finish(r, compact(solved));
+  {
+    Db db(dir.path / "otoc.db");
+    const auto bytes = std::stol(db.rows(
+        "SELECT sum(length(id) + length(status) + length(problem) + length(request) + length(spec)"
+        " + coalesce(length(summary), 0) + coalesce(length(solution), 0)"
+        " + coalesce(length(control), 0) + 64) FROM jobs")[0][0]);
+    MESSAGE("stored bytes of a fig4a job: " << bytes);
+    CHECK(bytes < 100'000);
+  }
+
+  // A result stored whole at 60 MB (as schema 3 did, and a maximum grid
+  // did at 210 MB): reading it takes a while, health meanwhile does not.
+  JobRecord big = new_record("01B");
+  store->insert(big);
+  big.status = JobStatus::succeeded;
+  big.finished_ms = big.created_ms + 1;
+  store->finish(big, StoredResult{std::string(60'000'000, '1'), "", {}});
+  std::atomic<bool> reading{true};
+  std::atomic<int> reads{0};
+  std::vector<std::thread> readers;
+  for (int t = 0; t < 2; ++t)
+    readers.emplace_back([&] {
+      while (reading) {
+        CHECK(store->result("01B")->legacy.size() == 60'000'000);
+        ++reads;
+      }
+    });
+  double slowest_ms = 0;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+  while (std::chrono::steady_clock::now() < until) {
+    const auto t0 = std::chrono::steady_clock::now();
+    CHECK(store->healthy());
+    slowest_ms = std::max(
+        slowest_ms,
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  reading = false;
+  for (auto& t : readers) t.join();
+  MESSAGE("reads of 60 MB: " << reads << ", slowest health check: " << slowest_ms << " ms");
+  CHECK(reads >= 2);
+  CHECK(slowest_ms < 50);
 }

@@ -26,6 +26,13 @@ struct SolveHooks {
 // numerical failure is the status `breakdown`.
 SolveResult solve(const ProblemSpec&, const SolveHooks& = {});
 
+// Gives back what one forward and one backward pass from the final control
+// determine: r's trajectory, costates, switching function and times, and the
+// uncontrolled continuation, bit for bit as solve() left them. Needs what
+// cannot be recomputed: r.coordinates and r.u of a result with a solution (a
+// store keeps those and recomputes the rest on read). Throws InvalidSpec.
+void replay(const ProblemSpec&, SolveResult& r);
+
 // Uncontrolled (or fixed-control) dynamics on the grid t_i = i*dt.
 SimulationResult simulate(const SimulationSpec&);
 

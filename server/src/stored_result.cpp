@@ -1,0 +1,161 @@
+#include "stored_result.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <nlohmann/json.hpp>
+
+#include "job.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/solver.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+
+namespace {
+
+std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+// Every array of a result that replay() gives back, in one list.
+template <class R, class Fn>
+void for_each_array(R& r, Fn&& fn) {
+  for (auto* t : {&r.trajectory, &r.after}) fn(t->t), fn(t->x), fn(t->n), fn(t->o);
+  fn(r.u), fn(r.lambda_x), fn(r.lambda_n), fn(r.lambda_o);
+  fn(r.switching_function), fn(r.switching_times);
+}
+
+}  // namespace
+
+StoredResult compact(const SolveResult& r) {
+  json history = json::array();
+  for (const auto& rec : r.history) history.push_back(codec::to_json(rec));
+  json doc = {{"coordinates", name(r.coordinates)},
+              {"status", name(r.status)},
+              {"J", r.J},
+              {"theta", r.theta},
+              {"history", std::move(history)},
+              {"stats",
+               {{"forward_passes", r.stats.forward_passes},
+                {"backward_passes", r.stats.backward_passes},
+                {"solve_ms", r.stats.solve_ms}}},
+              {"warnings", r.warnings}};
+  if (!r.breakdown.empty()) doc["breakdown"] = r.breakdown;
+  return {"", dump(doc), r.u};
+}
+
+SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
+  const json doc = json::parse(stored.doc);
+  SolveResult r;
+  auto coordinates = parse_coordinates(doc.at("coordinates").get<std::string>());
+  auto status = parse_solve_status(doc.at("status").get<std::string>());
+  if (!coordinates || !status) throw std::invalid_argument("unknown coordinates or status");
+  r.coordinates = *coordinates;
+  r.status = *status;
+  r.J = doc.at("J").get<double>();
+  r.theta = doc.at("theta").get<double>();
+  r.breakdown = doc.value("breakdown", "");
+  for (const auto& it : doc.at("history")) {
+    IterationRecord rec{it.at("k").get<int>(), it.at("J").get<double>(),
+                        it.at("theta").get<double>(), std::nullopt, 0};
+    if (!it.at("step").is_null()) {
+      rec.step = it.at("step").get<double>();
+      rec.backtracks = it.at("backtracks").get<int>();
+    }
+    r.history.push_back(rec);
+  }
+  const json& stats = doc.at("stats");
+  r.stats.forward_passes = stats.at("forward_passes").get<long>();
+  r.stats.backward_passes = stats.at("backward_passes").get<long>();
+  r.stats.solve_ms = stats.at("solve_ms").get<double>();
+  r.warnings = doc.at("warnings").get<std::vector<std::string>>();
+  r.u = stored.u;
+  replay(spec, r);
+  return r;
+}
+
+// The document is codec::to_json of a copy whose arrays are each one marker
+// number, so that the one serialiser decides every key, its order and
+// whether it is there at all; each marker's text is then replaced by its
+// array, written in slices by the same serialiser.
+ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result) : result_(std::move(result)) {
+  const SolveResult& r = *result_;
+  SolveResult skeleton;  // the small parts; the arrays are markers below
+  skeleton.coordinates = r.coordinates;
+  skeleton.J = r.J;
+  skeleton.theta = r.theta;
+  skeleton.status = r.status;
+  skeleton.breakdown = r.breakdown;
+  skeleton.history = r.history;
+  skeleton.stats = r.stats;
+  skeleton.warnings = r.warnings;
+  std::vector<const std::vector<double>*> arrays;
+  for_each_array(*result_, [&](const std::vector<double>& a) { arrays.push_back(&a); });
+  std::vector<std::string> markers;
+  std::size_t i = 0;
+  for_each_array(skeleton, [&](std::vector<double>& a) {
+    const bool present = !arrays[i]->empty();
+    // Numbers no solve writes: -1.2345e+300, -1.2346e+300, ...
+    const double marker = -(1.2345 + 0.0001 * double(i)) * 1e300;
+    if (present) a.push_back(marker);
+    markers.push_back(present ? dump(json(marker)) : std::string());
+    ++i;
+  });
+  std::string text = dump(codec::to_json(skeleton));
+  // Split the text at each marker, in the order they occur.
+  std::vector<std::pair<std::size_t, std::size_t>> found;  // position, array index
+  for (std::size_t k = 0; k < markers.size(); ++k) {
+    if (markers[k].empty()) continue;
+    const std::string needle = "[" + markers[k] + "]";
+    const auto at = text.find(needle);
+    if (at == std::string::npos || text.find(needle, at + 1) != std::string::npos)
+      throw std::logic_error("result writer: a marker is missing or not unique");
+    found.emplace_back(at, k);
+  }
+  std::sort(found.begin(), found.end());
+  std::size_t from = 0;
+  for (const auto& [at, k] : found) {
+    texts_.push_back(text.substr(from, at + 1 - from));  // up to and with '['
+    holes_.push_back(arrays[k]);
+    from = at + 1 + markers[k].size();  // from the ']' on
+  }
+  texts_.push_back(text.substr(from));
+}
+
+bool ResultWriter::next(std::string& out) {
+  constexpr std::size_t kSlice = 2048;  // numbers per piece, some 40 KB of text
+  if (piece_ >= texts_.size()) return false;
+  if (!in_hole_) {
+    out += texts_[piece_];
+    if (piece_ == holes_.size()) {
+      ++piece_;  // the last text: done
+      return true;
+    }
+    in_hole_ = true;
+    offset_ = 0;
+    return true;
+  }
+  const std::vector<double>& a = *holes_[piece_];
+  const std::size_t end = std::min(a.size(), offset_ + kSlice);
+  const std::string slice = dump(json(
+      std::vector<double>(a.begin() + std::ptrdiff_t(offset_), a.begin() + std::ptrdiff_t(end))));
+  if (offset_ > 0) out += ',';
+  out.append(slice, 1, slice.size() - 2);  // without its brackets
+  offset_ = end;
+  if (offset_ >= a.size()) {
+    in_hole_ = false;
+    ++piece_;
+  }
+  return true;
+}
+
+std::string result_text(std::shared_ptr<const SolveResult> r) {
+  ResultWriter w(std::move(r));
+  std::string out;
+  while (w.next(out)) {
+  }
+  return out;
+}
+
+}  // namespace otoc::server

@@ -450,3 +450,34 @@ TEST_CASE("jobs: a short job behind two long ones starts at once on the express 
   for (const auto& id : {a, b, c}) s.http().Delete(("/api/v1/jobs/" + id).c_str());
   for (const auto& id : {a, b}) wait_job(s.http(), id, is_finished);
 }
+
+TEST_CASE(
+    "jobs: a result streamed from its compact form has the bytes of the document built whole") {
+  TestServer s;
+  auto id = submit(s.http(), quick_spec("fig4a", 3));
+  json end = wait_job(s.http(), id, is_finished);
+  REQUIRE(end["status"] == "succeeded");
+  const std::string path = "/api/v1/jobs/" + id + "/result";
+  auto streamed = s.http().Get(path.c_str());
+  REQUIRE(streamed->status == 200);
+  CHECK(streamed->get_header_value("Content-Type") == "application/json");
+  // ?exclude= of nothing there builds the document with codec::to_json and
+  // dumps it, as every result was sent before it was stored compactly.
+  auto built = s.http().Get((path + "?exclude=no_such_member").c_str());
+  REQUIRE(built->status == 200);
+  CHECK(streamed->body == built->body);
+  const json doc = json::parse(streamed->body);
+  CHECK(doc["J"] == end["summary"]["J"]);
+  CHECK(doc["trajectory"]["x"].size() == doc["trajectory"]["u"].size() + 1);
+
+  // ?fields=J from the summary: J, theta and status, as the document has them.
+  auto head = s.http().Get((path + "?fields=J").c_str());
+  REQUIRE(head->status == 200);
+  CHECK(json::parse(head->body) ==
+        json{{"J", doc["J"]}, {"theta", doc["theta"]}, {"status", doc["status"]}});
+  // Gzip, as before, on the stream too.
+  httplib::Headers gz{{"Accept-Encoding", "gzip"}};
+  auto zipped = s.http().Get(path.c_str(), gz);
+  REQUIRE(zipped->status == 200);
+  CHECK(zipped->body == streamed->body);  // httplib's client inflates it
+}

@@ -179,7 +179,12 @@ void Api::list_jobs(RequestContext& c) {
   auto cursor = c.req.get_param_value("cursor");
   if (!cursor.empty() && !looks_like_job_id(cursor))
     throw bad_request("cursor must be the next_cursor of an earlier page");
-  send_json(c.res, jobs_.list(statuses, limit, cursor));
+  bool with_spec = false;
+  for (const auto& what : split_list(c.req.get_param_value("include"))) {
+    if (what != "spec") throw bad_request("include must be 'spec'");
+    with_spec = true;
+  }
+  send_json(c.res, jobs_.list(statuses, limit, cursor, with_spec));
 }
 
 void Api::get_job(RequestContext& c) {

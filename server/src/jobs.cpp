@@ -198,7 +198,7 @@ std::string JobService::status_text(const std::string& id, bool& finished) const
 }
 
 json JobService::list(const std::set<JobStatus>& statuses, std::size_t limit,
-                      const std::string& cursor) const {
+                      const std::string& cursor, bool with_spec) const {
   std::lock_guard lock(mu_);
   json items = json::array();
   json next = nullptr;
@@ -213,6 +213,7 @@ json JobService::list(const std::set<JobStatus>& statuses, std::size_t limit,
       break;
     }
     items.push_back(job.view());
+    if (with_spec) items.back()["spec"] = json::parse(job.record.spec, nullptr, false);
   }
   return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
 }

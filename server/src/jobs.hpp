@@ -92,8 +92,9 @@ class JobService {
   // The same, serialised and cached between changes (the polling fast path).
   std::string status_text(const std::string& id, bool& finished) const;
   // Newest first; an empty set keeps every status.
+  // with_spec: each job also carries its spec as solved (?include=spec).
   nlohmann::json list(const std::set<JobStatus>& statuses, std::size_t limit,
-                      const std::string& cursor) const;
+                      const std::string& cursor, bool with_spec = false) const;
   JobResult result(const std::string& id) const;  // throws 404 / 409
   // {"J", "theta", "status"} of the result, from the summary in memory: the
   // answer to ?fields=J at any size. Null when only the result has them.

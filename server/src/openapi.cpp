@@ -107,7 +107,7 @@ const char* kDocument = R"json({
         "description": "Why a job failed.",
         "required": ["type", "detail"],
         "properties": {
-          "type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "solver-error"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report."},
+          "type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result."},
           "detail": {"type": "string"},
           "errors": {"type": "array", "items": {"$ref": "#/components/schemas/FieldError"}}
         }

@@ -357,6 +357,14 @@ TEST_CASE("jobs: listing is newest first, filters by status, and pages with a cu
   CHECK(s.http().Get("/api/v1/jobs?status=bogus")->status == 400);
   CHECK(s.http().Get("/api/v1/jobs?limit=0")->status == 400);
   CHECK(s.http().Get("/api/v1/jobs?cursor=nope")->status == 400);
+
+  // ?include=spec: each job with its spec as solved, as GET /jobs/{id}/spec has it.
+  json with = body_of(s.http().Get("/api/v1/jobs?limit=2&include=spec"));
+  REQUIRE(with["jobs"].size() == 2);
+  CHECK(with["jobs"][0]["spec"] ==
+        body_of(s.http().Get(("/api/v1/jobs/" + ids[4] + "/spec").c_str())));
+  CHECK_FALSE(page1["jobs"][0].contains("spec"));
+  CHECK(s.http().Get("/api/v1/jobs?include=bogus")->status == 400);
 }
 
 TEST_CASE("jobs: retention keeps only the newest finished jobs") {

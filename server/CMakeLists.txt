@@ -4,6 +4,7 @@ find_package(spdlog REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
 
 add_library(otoc_server
   src/config.cpp
@@ -12,6 +13,8 @@ add_library(otoc_server
   src/job.cpp
   src/sqlite_schema.cpp
   src/sqlite_store.cpp
+  src/pg_schema.cpp
+  src/pg_store.cpp
   src/run_solve.cpp
   src/event_ring.cpp
   src/job_view.cpp
@@ -32,7 +35,7 @@ target_compile_definitions(otoc_server PRIVATE OTOC_VERSION="${PROJECT_VERSION}"
 target_include_directories(otoc_server PUBLIC include PRIVATE src)
 target_link_libraries(otoc_server
   PUBLIC otoc::codec PkgConfig::HTTPLIB nlohmann_json::nlohmann_json spdlog::spdlog
-  PRIVATE SQLite::SQLite3 Threads::Threads otoc::flags)
+  PRIVATE SQLite::SQLite3 PkgConfig::PQXX Threads::Threads otoc::flags)
 
 add_executable(otoc-server main.cpp)
 target_link_libraries(otoc-server PRIVATE otoc::server otoc::flags)

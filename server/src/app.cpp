@@ -19,6 +19,7 @@
 #include "metrics.hpp"
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/json_text.hpp"
+#include "pg_store.hpp"
 #include "router.hpp"
 #include "static_files.hpp"
 #include "store.hpp"
@@ -176,7 +177,8 @@ struct App::Impl {
 
   explicit Impl(Config c)
       : config(std::move(c)),
-        store(open_sqlite_store(config.data_dir)),
+        store(config.database_url.empty() ? open_sqlite_store(config.data_dir)
+                                          : open_pg_store(config.database_url)),
         jobs(*store, metrics, job_service_options(config)),
         sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age}),
         api(jobs, sweeps, *store, metrics, config),
@@ -367,6 +369,13 @@ struct App::Impl {
     } catch (const HttpError& e) {
       for (const auto& [k, v] : e.headers) res.set_header(k, v);
       send_problem(res, req, e.status(), e.slug(), e.title(), e.what(), e.extra);
+    } catch (const StoreUnavailable& e) {
+      // The database is restarting or the connection is lost: worth a retry.
+      spdlog::warn("{} {}: {}", req.method, req.path, e.what());
+      for (const auto& [k, v] : unavailable("store-unavailable", e.what(), 2).headers)
+        res.set_header(k, v);
+      send_problem(res, req, 503, "store-unavailable", "Service Unavailable",
+                   "the job store is unreachable just now; retry shortly");
     } catch (const InvalidSpec& e) {
       send_problem(res, req, 422, "validation", "Invalid specification",
                    std::to_string(e.errors().size()) + " field(s) are invalid",

@@ -65,6 +65,13 @@ const std::vector<Option>& options() {
        [](Config& c, const std::string& v) { c.port = int(to_long("port", v, 0, 65535)); }},
       {"--data-dir", "OTOC_DATA_DIR", "directory of the SQLite job store (default ./data)",
        [](Config& c, const std::string& v) { c.data_dir = v; }},
+      {"--database-url", "OTOC_DATABASE_URL",
+       "postgresql://... : the store in PostgreSQL instead of SQLite under --data-dir",
+       [](Config& c, const std::string& v) {
+         if (!v.starts_with("postgresql://") && !v.starts_with("postgres://"))
+           throw ConfigError("database-url: expected postgresql://..., got '" + v + "'");
+         c.database_url = v;
+       }},
       {"--static-dir", "OTOC_STATIC_DIR", "directory served at / (default ./static)",
        [](Config& c, const std::string& v) { c.static_dir = v; }},
       {"--workers", "OTOC_WORKERS", "solver threads (default: hardware threads)",

@@ -41,6 +41,12 @@ class StoreError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The database cannot be reached just now (a restart, a lost connection);
+// retrying later may succeed. The API answers 503 with Retry-After.
+class StoreUnavailable : public StoreError {
+  using StoreError::StoreError;
+};
+
 class Store {
  public:
   // Called on the store's writer thread once a queued write is durable, with

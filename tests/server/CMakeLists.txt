@@ -9,7 +9,6 @@ add_executable(otoc_server_tests
   test_config.cpp
   test_model.cpp
   test_run_solve.cpp
-  test_store.cpp
   test_jobs.cpp
   test_errors.cpp
   test_api.cpp
@@ -37,3 +36,35 @@ add_test(NAME "server: nginx in front, docker/nginx.conf"
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/nginx_test.sh $<TARGET_FILE:otoc-server>)
 set_tests_properties("server: nginx in front, docker/nginx.conf" PROPERTIES TIMEOUT 60
   SKIP_RETURN_CODE 77)
+
+# The store tests, against SQLite and PostgreSQL, and the server on
+# PostgreSQL: a cluster of their own, started by the fixture below before
+# the first of them and stopped after the last (as root it runs as the
+# postgres user, so its directory is under /tmp, not in the build tree).
+pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
+string(SHA1 otoc_pg_hash "${CMAKE_BINARY_DIR}")
+string(SUBSTRING "${otoc_pg_hash}" 0 10 otoc_pg_hash)
+set(OTOC_TEST_PG_DIR "/tmp/otoc-test-pg-${otoc_pg_hash}")
+set(OTOC_PG_CLUSTER "${PROJECT_SOURCE_DIR}/tests/support/pg_cluster.sh")
+add_executable(otoc_server_store_tests
+  main.cpp
+  support.cpp
+  pg_support.cpp
+  test_store.cpp
+  test_pg.cpp)
+target_include_directories(otoc_server_store_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
+target_link_libraries(otoc_server_store_tests PRIVATE otoc::server SQLite::SQLite3
+  PkgConfig::PQXX doctest::doctest otoc::flags)
+target_compile_definitions(otoc_server_store_tests PRIVATE
+  OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}")
+add_test(NAME "server: postgres cluster start"
+  COMMAND ${OTOC_PG_CLUSTER} start ${OTOC_TEST_PG_DIR})
+add_test(NAME "server: postgres cluster stop"
+  COMMAND ${OTOC_PG_CLUSTER} stop ${OTOC_TEST_PG_DIR})
+set_tests_properties("server: postgres cluster start" PROPERTIES
+  FIXTURES_SETUP postgres TIMEOUT 120)
+set_tests_properties("server: postgres cluster stop" PROPERTIES
+  FIXTURES_CLEANUP postgres TIMEOUT 60)
+doctest_discover_tests(otoc_server_store_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 90
+  FIXTURES_REQUIRED postgres ENVIRONMENT "OTOC_TEST_PG_DIR=${OTOC_TEST_PG_DIR}")

@@ -1,5 +1,5 @@
 // The job store: its contract, checked through the Store interface for each
-// implementation (SQLite today), and the SQLite schema's migrations: a data
+// implementation (SQLite and PostgreSQL), and the SQLite schema's migrations: a data
 // directory of the first release opens with every job intact, and one
 // written by a newer server is refused.
 #include <doctest/doctest.h>
@@ -12,6 +12,8 @@
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
+#include "pg_store.hpp"
+#include "pg_support.hpp"
 #include "sqlite_schema.hpp"
 #include "store.hpp"
 #include "support.hpp"
@@ -25,8 +27,13 @@ namespace {
 
 // Every implementation of Store, by name; each test runs against all.
 using StoreFactory = std::function<std::unique_ptr<Store>(const std::filesystem::path&)>;
+// PostgreSQL: the fixture's cluster, a database per directory (so a store
+// reopened on one directory finds its records).
 std::vector<std::pair<std::string, StoreFactory>> stores() {
-  return {{"sqlite", [](const std::filesystem::path& dir) { return open_sqlite_store(dir); }}};
+  return {{"sqlite", [](const std::filesystem::path& dir) { return open_sqlite_store(dir); }},
+          {"postgresql", [](const std::filesystem::path& dir) {
+             return open_pg_store(test::pg::database_for(dir));
+           }}};
 }
 
 // A raw connection for what the tests must see below the interface.

@@ -3,6 +3,7 @@
 #   pg_cluster.sh start DIR   initdb into DIR (if new), start on a free loopback
 #                             port with its socket in DIR; writes DIR/url
 #                             (postgresql://...) and prints it
+#                             (the port of an earlier start if still free)
 #   pg_cluster.sh stop DIR    stops it by the PID in DIR/data/postmaster.pid
 #   pg_cluster.sh restart DIR pg_ctl restart on the same port (durability tests)
 # PostgreSQL refuses to run as root, so as root the cluster belongs to the
@@ -39,7 +40,13 @@ case $cmd in
         >"$dir/initdb.log" 2>&1 || { cat "$dir/initdb.log" >&2; exit 1; }
     fi
     [[ ${#as_owner[@]} -eq 0 ]] || chown postgres:postgres "$dir"
-    port=$(free_port)
+    # One left running by a run that died: stop it, this run owns the cluster.
+    if "${as_owner[@]}" "$bin/pg_ctl" -D "$dir/data" status >/dev/null 2>&1; then
+      "${as_owner[@]}" "$bin/pg_ctl" -D "$dir/data" -w -t 30 -m fast stop >/dev/null
+    fi
+    # Started again after a stop: the same port, so that its URL still holds.
+    port=$(cat "$dir/port" 2>/dev/null || true)
+    if [[ -z "$port" ]] || (exec 3<>/dev/tcp/127.0.0.1/$port) 2>/dev/null; then port=$(free_port); fi
     echo "$port" >"$dir/port"
     # Small and fast: a test cluster needs no durability across machine crashes,
     # but fsync stays on so that the tests exercise what real deployments do.

@@ -13,6 +13,7 @@ struct Config {
   std::string host = "127.0.0.1";
   int port = 8080;  // 0 picks a free port
   std::string data_dir = "./data";
+  std::string database_url;  // postgresql://...: the store is there; empty = SQLite in data_dir
   std::string static_dir = "./static";
   int workers = 0;                  // 0 = hardware threads
   int queue_size = 1000;            // queued (not yet running) jobs

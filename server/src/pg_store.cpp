@@ -1,0 +1,569 @@
+// The PostgreSQL implementation of the job store. As in the SQLite store,
+// writes go through one writer thread that commits whatever is pending in
+// one transaction (group commit), so a burst of submissions shares the
+// commits; each caller returns once its write is committed. Reads use a
+// small pool of connections of their own.
+//
+// A transient error (the connection lost, the server shutting down or
+// starting up) fails the whole attempt: the writer reconnects with backoff
+// and runs the batch again, together with whatever was queued meanwhile,
+// until each write's deadline. Every write can be run twice (a commit whose
+// outcome is unknown is retried): an insert of an id already there is no
+// error, the updates set values.
+#include "pg_store.hpp"
+
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <future>
+#include <mutex>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+#include <pqxx/pqxx>
+
+#include "pg_schema.hpp"
+
+namespace otoc::server {
+
+namespace {
+
+using nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+constexpr long long kNodeLock = 0x6f746f63'0002;  // "otoc", 2: one server per database
+
+std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+// Worth retrying: the connection, not the statement, failed.
+bool transient(const std::exception& e) {
+  if (dynamic_cast<const pqxx::broken_connection*>(&e) ||
+      dynamic_cast<const pqxx::in_doubt_error*>(&e))
+    return true;
+  if (const auto* s = dynamic_cast<const pqxx::sql_error*>(&e)) {
+    const std::string& state = s->sqlstate();
+    // 08: connection exception; 57P01-03: admin/crash shutdown, cannot connect now.
+    return state.rfind("08", 0) == 0 || state == "57P01" || state == "57P02" || state == "57P03";
+  }
+  return false;
+}
+
+// A column this version cannot read means the database was not written by
+// an otoc-server of its schema: say which record and column rather than guess.
+template <typename Parse>
+auto read_column(const std::string& id, const char* column, const std::string& text, Parse parse) {
+  try {
+    return parse(text);
+  } catch (const std::exception& e) {
+    throw StoreError("record " + id + ": the stored " + column + " is not readable (" + e.what() +
+                     "); the database is damaged or was written by another program");
+  }
+}
+
+JobStatus status_column(const std::string& id, const std::string& s) {
+  return read_column(id, "status", s, [](const std::string& t) {
+    if (auto v = parse_job_status(t)) return *v;
+    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
+  });
+}
+
+// A text[] literal of ids (each quoted, so any text is safe).
+std::string text_array(const std::vector<std::string>& items) {
+  std::string out = "{";
+  for (const auto& item : items) {
+    if (out.size() > 1) out += ',';
+    out += '"';
+    for (char ch : item) {
+      if (ch == '"' || ch == '\\') out += '\\';
+      out += ch;
+    }
+    out += '"';
+  }
+  return out + "}";
+}
+
+std::string with_connect_timeout(const std::string& url) {
+  if (url.find("connect_timeout") != std::string::npos) return url;
+  return url + (url.find('?') == std::string::npos ? "?" : "&") + "connect_timeout=3";
+}
+
+class PgStore final : public Store {
+ public:
+  PgStore(const std::string& url, PgStoreOptions options);
+  ~PgStore() override;
+
+  std::vector<JobRecord> load_all() override;
+  void insert(const JobRecord&) override;
+  void mark_running(const std::string& id, std::int64_t started_ms) override;
+  void finish(const JobRecord&, const std::string& result_json) override;
+  void requeue(const std::string& id) override;
+  void remove(const std::vector<std::string>& ids) override;
+  std::optional<std::string> result(const std::string& id) override;
+  bool healthy() override;
+
+  std::vector<SweepRecord> load_sweeps() override;
+  std::vector<PointRecord> load_points(const std::string& sweep_id) override;
+  void insert_sweep(const SweepRecord&) override;
+  void update_sweep(const SweepRecord&) override;
+  void finish_point(const std::string& sweep_id, const PointRecord&,
+                    const std::string& result_json) override;
+  void remove_sweep(const std::string& id) override;
+  std::optional<std::string> point_result(const std::string& sweep_id, std::size_t index) override;
+  std::int64_t point_bytes(const std::string& sweep_id) override;
+
+ private:
+  using Op = std::function<void(pqxx::transaction_base&)>;
+  using Done = std::function<void(std::exception_ptr)>;
+  enum class Caller { request, worker };  // which timeout a write waits
+
+  struct Pending {
+    Op op;
+    Clock::time_point deadline;
+    Done done;
+  };
+
+  void write(Op op, Caller caller);
+  void writer_loop();
+  void run_batch(std::deque<Pending>& batch);
+  void connect_writer();
+  std::exception_ptr unavailable() const;
+
+  template <typename F>
+  auto read(F f) -> decltype(f(std::declval<pqxx::transaction_base&>()));
+
+  const std::string url_;    // as given (libpq reads it)
+  const std::string where_;  // without the password
+  const PgStoreOptions options_;
+
+  std::unique_ptr<pqxx::connection> writer_conn_;  // writer thread only
+  std::string last_error_;                         // writer thread only
+
+  std::mutex pool_mu_;
+  std::vector<std::unique_ptr<pqxx::connection>> pool_;  // idle reader connections
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<Pending> pending_;
+  bool stop_ = false;
+  std::thread writer_;
+};
+
+PgStore::PgStore(const std::string& url, PgStoreOptions options)
+    : url_(with_connect_timeout(url)), where_(redact_database_url(url)), options_(options) {
+  try {
+    writer_conn_ = std::make_unique<pqxx::connection>(url_);
+  } catch (const std::exception& e) {
+    throw StoreError("cannot connect to the PostgreSQL database " + where_ + ": " + e.what());
+  }
+  pg::migrate(*writer_conn_, where_);
+  connect_writer();  // takes the node lock
+  writer_ = std::thread([this] { writer_loop(); });
+}
+
+PgStore::~PgStore() {
+  {
+    std::lock_guard lock(mu_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  writer_.join();  // what is queued is written (or times out) first
+}
+
+// Opens the writer's connection if it has none, and takes the node lock on it.
+void PgStore::connect_writer() {
+  if (!writer_conn_) writer_conn_ = std::make_unique<pqxx::connection>(url_);
+  pqxx::nontransaction tx(*writer_conn_);
+  // Held by the session: taken again on each new connection.
+  if (!tx.exec_params1("SELECT pg_try_advisory_lock($1)", kNodeLock)[0].as<bool>()) {
+    writer_conn_.reset();
+    throw StoreError("the PostgreSQL database " + where_ +
+                     " is in use by another otoc-server (it holds the store's advisory lock); "
+                     "servers cannot share a database yet");
+  }
+}
+
+std::exception_ptr PgStore::unavailable() const {
+  return std::make_exception_ptr(
+      StoreUnavailable("the PostgreSQL database " + where_ + " is unreachable: " +
+                       (last_error_.empty() ? std::string("no answer in time") : last_error_)));
+}
+
+void PgStore::write(Op op, Caller caller) {
+  auto done = std::make_shared<std::promise<void>>();
+  auto future = done->get_future();
+  const auto wait = caller == Caller::request ? options_.request_timeout : options_.worker_timeout;
+  {
+    std::lock_guard lock(mu_);
+    if (stop_) throw StoreError("store is closed");
+    pending_.push_back({std::move(op), Clock::now() + wait, [done](std::exception_ptr e) {
+                          if (e)
+                            done->set_exception(e);
+                          else
+                            done->set_value();
+                        }});
+  }
+  cv_.notify_one();
+  future.get();  // rethrows the op's or the commit's error
+}
+
+void PgStore::writer_loop() {
+  for (;;) {
+    std::deque<Pending> batch;
+    {
+      std::unique_lock lock(mu_);
+      cv_.wait(lock, [&] { return stop_ || !pending_.empty(); });
+      if (pending_.empty()) return;  // stop_ and drained
+      batch.swap(pending_);
+    }
+    run_batch(batch);
+  }
+}
+
+void PgStore::run_batch(std::deque<Pending>& batch) {
+  auto backoff = std::chrono::milliseconds(50);
+  bool down = false;
+  for (;;) {
+    // Writes whose callers stopped waiting fail now, before an attempt, so
+    // that a write reported as failed is never committed later.
+    const auto now = Clock::now();
+    for (auto it = batch.begin(); it != batch.end();) {
+      if (down && it->deadline <= now) {
+        it->done(unavailable());
+        it = batch.erase(it);
+      } else {
+        ++it;
+      }
+    }
+    if (batch.empty()) return;
+
+    // First all ops in one transaction; if one fails on its own, the batch
+    // again with a savepoint per op, so that one failing op (say, a
+    // duplicate idempotency key) does not undo the others.
+    std::vector<std::exception_ptr> errors(batch.size());
+    bool committed = false;
+    try {
+      if (!writer_conn_) connect_writer();
+      for (int pass = 0; pass < 2 && !committed; ++pass) {
+        const bool savepoints = pass == 1;
+        std::fill(errors.begin(), errors.end(), nullptr);
+        pqxx::work tx(*writer_conn_);
+        bool failed = false;
+        for (std::size_t i = 0; i < batch.size() && !failed; ++i) {
+          try {
+            if (savepoints) {
+              pqxx::subtransaction sub(tx, "op");
+              batch[i].op(sub);
+              sub.commit();
+            } else {
+              batch[i].op(tx);
+            }
+          } catch (const std::exception& e) {
+            if (transient(e)) throw;
+            errors[i] = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
+            failed = !savepoints;  // without savepoints the transaction is lost
+          }
+        }
+        if (failed) {
+          tx.abort();
+          if (batch.size() == 1) break;  // its error is known; nothing else to keep
+          continue;
+        }
+        tx.commit();
+        committed = true;
+      }
+    } catch (const std::exception& e) {
+      if (!transient(e)) {
+        auto error = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
+        for (auto& p : batch) p.done(error);
+        return;
+      }
+      last_error_ = e.what();
+      while (!last_error_.empty() && last_error_.back() == '\n') last_error_.pop_back();
+      if (!down) spdlog::warn("store: PostgreSQL unreachable ({}); retrying", last_error_);
+      down = true;
+      writer_conn_.reset();
+      std::this_thread::sleep_for(backoff);
+      backoff = std::min(backoff * 2, std::chrono::milliseconds(1000));
+      std::lock_guard lock(mu_);  // newcomers share the retry
+      for (auto& p : pending_) batch.push_back(std::move(p));
+      pending_.clear();
+      continue;
+    }
+    if (down) spdlog::info("store: PostgreSQL reachable again");
+    last_error_.clear();
+    for (std::size_t i = 0; i < batch.size(); ++i) batch[i].done(errors[i]);
+    return;
+  }
+}
+
+template <typename F>
+auto PgStore::read(F f) -> decltype(f(std::declval<pqxx::transaction_base&>())) {
+  const auto deadline = Clock::now() + options_.read_timeout;
+  auto backoff = std::chrono::milliseconds(20);
+  for (;;) {
+    std::unique_ptr<pqxx::connection> c;
+    try {
+      {
+        std::lock_guard lock(pool_mu_);
+        if (!pool_.empty()) {
+          c = std::move(pool_.back());
+          pool_.pop_back();
+        }
+      }
+      if (!c) c = std::make_unique<pqxx::connection>(url_);
+      auto out = [&] {
+        pqxx::read_transaction tx(*c);
+        return f(tx);
+      }();
+      std::lock_guard lock(pool_mu_);
+      if (pool_.size() < 4) pool_.push_back(std::move(c));
+      return out;
+    } catch (const StoreError&) {
+      throw;  // a record this version cannot read
+    } catch (const std::exception& e) {
+      if (!transient(e)) throw StoreError(std::string("postgresql: ") + e.what());
+      {
+        std::lock_guard lock(pool_mu_);
+        pool_.clear();  // after a restart every idle connection is dead
+      }
+      if (Clock::now() + backoff > deadline)
+        throw StoreUnavailable("the PostgreSQL database " + where_ +
+                               " is unreachable: " + e.what());
+      std::this_thread::sleep_for(backoff);
+      backoff *= 2;
+    }
+  }
+}
+
+std::vector<JobRecord> PgStore::load_all() {
+  return read([](pqxx::transaction_base& tx) {
+    auto rows = tx.exec(
+        "SELECT id, status, problem, request, spec, coalesce(idempotency_key, ''),"
+        " created_ms, coalesce(started_ms, 0), coalesce(finished_ms, 0), coalesce(summary, ''),"
+        " coalesce(error, ''), attempts, restarts FROM jobs ORDER BY id");
+    std::vector<JobRecord> out;
+    out.reserve(rows.size());
+    for (const auto& row : rows) {
+      JobRecord r;
+      r.id = row[0].as<std::string>();
+      r.status = status_column(r.id, row[1].as<std::string>());
+      r.problem = read_column(r.id, "problem", row[2].as<std::string>(), [](const std::string& s) {
+        if (auto v = parse_problem_kind(s)) return *v;
+        throw std::invalid_argument("'" + s + "' is not a problem");
+      });
+      r.request = row[3].as<std::string>();
+      r.spec = row[4].as<std::string>();
+      r.idempotency_key = row[5].as<std::string>();
+      r.created_ms = row[6].as<std::int64_t>();
+      r.started_ms = row[7].as<std::int64_t>();
+      r.finished_ms = row[8].as<std::int64_t>();
+      if (auto text = row[9].as<std::string>(); !text.empty())
+        r.summary = read_column(r.id, "summary", text, [](const std::string& s) {
+          return summary_from_json(json::parse(s));
+        });
+      if (auto text = row[10].as<std::string>(); !text.empty())
+        r.error = read_column(r.id, "error", text,
+                              [](const std::string& s) { return error_from_json(json::parse(s)); });
+      r.attempts = row[11].as<int>();
+      r.restarts = row[12].as<int>();
+      out.push_back(std::move(r));
+    }
+    return out;
+  });
+}
+
+void PgStore::insert(const JobRecord& r) {
+  write(
+      [r](pqxx::transaction_base& tx) {
+        tx.exec_params(
+            "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key, created_ms)"
+            " VALUES ($1, $2, $3, $4, $5, NULLIF($6, ''), $7) ON CONFLICT (id) DO NOTHING",
+            r.id, std::string(name(r.status)), std::string(name(r.problem)), r.request, r.spec,
+            r.idempotency_key, r.created_ms);
+      },
+      Caller::request);
+}
+
+void PgStore::mark_running(const std::string& id, std::int64_t started_ms) {
+  write(
+      [id, started_ms](pqxx::transaction_base& tx) {
+        tx.exec_params(
+            "UPDATE jobs SET status = $1, started_ms = $2, attempts = attempts + 1 WHERE id = $3",
+            std::string(name(JobStatus::running)), started_ms, id);
+      },
+      Caller::worker);
+}
+
+void PgStore::finish(const JobRecord& r, const std::string& result_json) {
+  std::string summary = r.summary ? dump(to_json(*r.summary)) : "";
+  std::string error = r.error ? dump(to_json(*r.error)) : "";
+  write(
+      [id = r.id, status = std::string(name(r.status)), finished = r.finished_ms,
+       restarts = r.restarts, summary = std::move(summary), error = std::move(error),
+       result = result_json](pqxx::transaction_base& tx) {
+        tx.exec_params(
+            "UPDATE jobs SET status = $1, finished_ms = NULLIF($2::bigint, 0), summary = "
+            "NULLIF($3, ''),"
+            " error = NULLIF($4, ''), restarts = $5, result = NULLIF($6, '') WHERE id = $7",
+            status, finished, summary, error, restarts, result, id);
+      },
+      Caller::worker);
+}
+
+void PgStore::requeue(const std::string& id) {
+  write(
+      [id](pqxx::transaction_base& tx) {
+        tx.exec_params("UPDATE jobs SET status = $1, started_ms = NULL WHERE id = $2",
+                       std::string(name(JobStatus::queued)), id);
+      },
+      Caller::worker);
+}
+
+void PgStore::remove(const std::vector<std::string>& ids) {
+  if (ids.empty()) return;
+  write(
+      [list = text_array(ids)](pqxx::transaction_base& tx) {
+        tx.exec_params("DELETE FROM jobs WHERE id = ANY($1::text[])", list);
+      },
+      Caller::request);
+}
+
+std::optional<std::string> PgStore::result(const std::string& id) {
+  return read([&](pqxx::transaction_base& tx) -> std::optional<std::string> {
+    auto rows = tx.exec_params("SELECT result FROM jobs WHERE id = $1 AND result IS NOT NULL", id);
+    if (rows.empty()) return std::nullopt;
+    return rows[0][0].as<std::string>();
+  });
+}
+
+bool PgStore::healthy() {
+  try {
+    return read([](pqxx::transaction_base& tx) { return tx.exec1("SELECT 1")[0].as<int>() == 1; });
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+std::vector<SweepRecord> PgStore::load_sweeps() {
+  return read([](pqxx::transaction_base& tx) {
+    auto rows = tx.exec(
+        "SELECT id, status, request, document, coalesce(idempotency_key, ''), created_ms,"
+        " coalesce(started_ms, 0), coalesce(finished_ms, 0), points FROM sweeps ORDER BY id");
+    std::vector<SweepRecord> out;
+    for (const auto& row : rows) {
+      SweepRecord r;
+      r.id = row[0].as<std::string>();
+      r.status = status_column(r.id, row[1].as<std::string>());
+      r.request = row[2].as<std::string>();
+      r.document = row[3].as<std::string>();
+      r.idempotency_key = row[4].as<std::string>();
+      r.created_ms = row[5].as<std::int64_t>();
+      r.started_ms = row[6].as<std::int64_t>();
+      r.finished_ms = row[7].as<std::int64_t>();
+      r.points = static_cast<std::size_t>(row[8].as<std::int64_t>());
+      out.push_back(std::move(r));
+    }
+    return out;
+  });
+}
+
+std::vector<PointRecord> PgStore::load_points(const std::string& sweep_id) {
+  return read([&](pqxx::transaction_base& tx) {
+    auto rows = tx.exec_params(
+        "SELECT idx, status, row FROM sweep_points WHERE sweep_id = $1 ORDER BY idx", sweep_id);
+    std::vector<PointRecord> out;
+    out.reserve(rows.size());
+    for (const auto& row : rows)
+      out.push_back({static_cast<std::size_t>(row[0].as<std::int64_t>()),
+                     status_column(sweep_id, row[1].as<std::string>()), row[2].as<std::string>()});
+    return out;
+  });
+}
+
+void PgStore::insert_sweep(const SweepRecord& r) {
+  write(
+      [r](pqxx::transaction_base& tx) {
+        tx.exec_params(
+            "INSERT INTO sweeps (id, status, request, document, idempotency_key, created_ms,"
+            " points) VALUES ($1, $2, $3, $4, NULLIF($5, ''), $6, $7) ON CONFLICT (id) DO NOTHING",
+            r.id, std::string(name(r.status)), r.request, r.document, r.idempotency_key,
+            r.created_ms, static_cast<std::int64_t>(r.points));
+      },
+      Caller::request);
+}
+
+void PgStore::update_sweep(const SweepRecord& r) {
+  write(
+      [id = r.id, status = std::string(name(r.status)), started = r.started_ms,
+       finished = r.finished_ms](pqxx::transaction_base& tx) {
+        tx.exec_params(
+            "UPDATE sweeps SET status = $1, started_ms = NULLIF($2::bigint, 0),"
+            " finished_ms = NULLIF($3::bigint, 0) WHERE id = $4",
+            status, started, finished, id);
+      },
+      Caller::worker);
+}
+
+void PgStore::finish_point(const std::string& sweep_id, const PointRecord& p,
+                           const std::string& result_json) {
+  write(
+      [sweep_id, index = static_cast<std::int64_t>(p.index), status = std::string(name(p.status)),
+       row = p.row, result = result_json](pqxx::transaction_base& tx) {
+        tx.exec_params(
+            "INSERT INTO sweep_points (sweep_id, idx, status, row, result)"
+            " VALUES ($1, $2, $3, $4, NULLIF($5, ''))"
+            " ON CONFLICT (sweep_id, idx) DO UPDATE SET status = excluded.status,"
+            " row = excluded.row, result = excluded.result",
+            sweep_id, index, status, row, result);
+      },
+      Caller::worker);
+}
+
+void PgStore::remove_sweep(const std::string& id) {
+  write(
+      [id](pqxx::transaction_base& tx) {
+        tx.exec_params("DELETE FROM sweep_points WHERE sweep_id = $1", id);
+        tx.exec_params("DELETE FROM sweeps WHERE id = $1", id);
+      },
+      Caller::request);
+}
+
+std::optional<std::string> PgStore::point_result(const std::string& sweep_id, std::size_t index) {
+  return read([&](pqxx::transaction_base& tx) -> std::optional<std::string> {
+    auto rows = tx.exec_params(
+        "SELECT result FROM sweep_points WHERE sweep_id = $1 AND idx = $2 AND result IS NOT NULL",
+        sweep_id, static_cast<std::int64_t>(index));
+    if (rows.empty()) return std::nullopt;
+    return rows[0][0].as<std::string>();
+  });
+}
+
+std::int64_t PgStore::point_bytes(const std::string& sweep_id) {
+  return read([&](pqxx::transaction_base& tx) {
+    // As the SQLite store counts: characters of the texts, 8 for the index.
+    return tx
+        .exec_params1(
+            "SELECT coalesce(sum(length(row) + coalesce(length(result), 0) + length(status) + 8"
+            " + length(sweep_id)), 0)::bigint FROM sweep_points WHERE sweep_id = $1",
+            sweep_id)[0]
+        .as<std::int64_t>();
+  });
+}
+
+}  // namespace
+
+std::string redact_database_url(const std::string& url) {
+  const auto scheme = url.find("://");
+  if (scheme == std::string::npos) return url;
+  const auto at = url.find('@', scheme + 3);
+  if (at == std::string::npos) return url;
+  const auto colon = url.find(':', scheme + 3);
+  if (colon == std::string::npos || colon > at) return url;
+  return url.substr(0, colon + 1) + "***" + url.substr(at);
+}
+
+std::unique_ptr<Store> open_pg_store(const std::string& url, PgStoreOptions options) {
+  return std::make_unique<PgStore>(url, options);
+}
+
+}  // namespace otoc::server

@@ -1,8 +1,11 @@
 // The PostgreSQL implementation of the job store. As in the SQLite store,
 // writes go through one writer thread that commits whatever is pending in
 // one transaction (group commit), so a burst of submissions shares the
-// commits; each caller returns once its write is committed. Reads use a
-// small pool of connections of their own.
+// commits; each caller returns once its write is committed. A write is SQL
+// text with its values quoted, so that a batch goes to the server as one
+// multi-statement query, which PostgreSQL runs as one transaction: one round
+// trip and one commit for the whole batch. Reads use a small pool of
+// connections of their own.
 //
 // A transient error (the connection lost, the server shutting down or
 // starting up) fails the whole attempt: the writer reconnects with backoff
@@ -82,6 +85,12 @@ std::string text_array(const std::vector<std::string>& items) {
   return out + "}";
 }
 
+// SQL literals of optional values: "" and 0 are NULL ("not yet", "none").
+std::string text_or_null(pqxx::transaction_base& tx, const std::string& v) {
+  return v.empty() ? "NULL" : tx.quote(v);
+}
+std::string int_or_null(std::int64_t v) { return v == 0 ? "NULL" : std::to_string(v); }
+
 std::string with_connect_timeout(const std::string& url) {
   if (url.find("connect_timeout") != std::string::npos) return url;
   return url + (url.find('?') == std::string::npos ? "?" : "&") + "connect_timeout=3";
@@ -112,7 +121,8 @@ class PgStore final : public Store {
   std::int64_t point_bytes(const std::string& sweep_id) override;
 
  private:
-  using Op = std::function<void(pqxx::transaction_base&)>;
+  // A write: its SQL, values quoted with the transaction's quote().
+  using Op = std::function<std::string(pqxx::transaction_base&)>;
   using Done = std::function<void(std::exception_ptr)>;
   enum class Caller { request, worker };  // which timeout a write waits
 
@@ -122,7 +132,10 @@ class PgStore final : public Store {
     Done done;
   };
 
-  void write(Op op, Caller caller);
+  // Queues a write; `done` runs on the writer thread once it is committed
+  // (or has failed), and may queue writes but must not wait for one.
+  void enqueue(Op op, Caller caller, Done done);
+  void write(Op op, Caller caller);  // enqueue and wait
   void writer_loop();
   void run_batch(std::deque<Pending>& batch);
   void connect_writer();
@@ -188,21 +201,25 @@ std::exception_ptr PgStore::unavailable() const {
                        (last_error_.empty() ? std::string("no answer in time") : last_error_)));
 }
 
-void PgStore::write(Op op, Caller caller) {
-  auto done = std::make_shared<std::promise<void>>();
-  auto future = done->get_future();
+void PgStore::enqueue(Op op, Caller caller, Done done) {
   const auto wait = caller == Caller::request ? options_.request_timeout : options_.worker_timeout;
   {
     std::lock_guard lock(mu_);
     if (stop_) throw StoreError("store is closed");
-    pending_.push_back({std::move(op), Clock::now() + wait, [done](std::exception_ptr e) {
-                          if (e)
-                            done->set_exception(e);
-                          else
-                            done->set_value();
-                        }});
+    pending_.push_back({std::move(op), Clock::now() + wait, std::move(done)});
   }
   cv_.notify_one();
+}
+
+void PgStore::write(Op op, Caller caller) {
+  auto done = std::make_shared<std::promise<void>>();
+  auto future = done->get_future();
+  enqueue(std::move(op), caller, [done](std::exception_ptr e) {
+    if (e)
+      done->set_exception(e);
+    else
+      done->set_value();
+  });
   future.get();  // rethrows the op's or the commit's error
 }
 
@@ -236,40 +253,38 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
     }
     if (batch.empty()) return;
 
-    // First all ops in one transaction; if one fails on its own, the batch
-    // again with a savepoint per op, so that one failing op (say, a
-    // duplicate idempotency key) does not undo the others.
+    // First the batch as one query (one transaction); if one op fails on
+    // its own, the batch again with a savepoint per op, so that one failing
+    // op (say, a duplicate idempotency key) does not undo the others.
     std::vector<std::exception_ptr> errors(batch.size());
-    bool committed = false;
     try {
       if (!writer_conn_) connect_writer();
-      for (int pass = 0; pass < 2 && !committed; ++pass) {
-        const bool savepoints = pass == 1;
-        std::fill(errors.begin(), errors.end(), nullptr);
+      bool whole = true;
+      try {
+        pqxx::nontransaction tx(*writer_conn_);
+        std::string sql;
+        for (auto& p : batch) sql += p.op(tx) + ";\n";
+        tx.exec(sql);
+      } catch (const std::exception& e) {
+        if (transient(e)) throw;
+        if (batch.size() == 1)
+          errors[0] = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
+        else
+          whole = false;
+      }
+      if (!whole) {
         pqxx::work tx(*writer_conn_);
-        bool failed = false;
-        for (std::size_t i = 0; i < batch.size() && !failed; ++i) {
+        for (std::size_t k = 0; k < batch.size(); ++k) {
           try {
-            if (savepoints) {
-              pqxx::subtransaction sub(tx, "op");
-              batch[i].op(sub);
-              sub.commit();
-            } else {
-              batch[i].op(tx);
-            }
+            pqxx::subtransaction sub(tx, "op");
+            sub.exec(batch[k].op(sub));
+            sub.commit();
           } catch (const std::exception& e) {
             if (transient(e)) throw;
-            errors[i] = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
-            failed = !savepoints;  // without savepoints the transaction is lost
+            errors[k] = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
           }
         }
-        if (failed) {
-          tx.abort();
-          if (batch.size() == 1) break;  // its error is known; nothing else to keep
-          continue;
-        }
         tx.commit();
-        committed = true;
       }
     } catch (const std::exception& e) {
       if (!transient(e)) {
@@ -375,11 +390,12 @@ std::vector<JobRecord> PgStore::load_all() {
 void PgStore::insert(const JobRecord& r) {
   write(
       [r](pqxx::transaction_base& tx) {
-        tx.exec_params(
-            "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key, created_ms)"
-            " VALUES ($1, $2, $3, $4, $5, NULLIF($6, ''), $7) ON CONFLICT (id) DO NOTHING",
-            r.id, std::string(name(r.status)), std::string(name(r.problem)), r.request, r.spec,
-            r.idempotency_key, r.created_ms);
+        return "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key, created_ms)"
+               " VALUES (" +
+               tx.quote(r.id) + ", " + tx.quote(std::string(name(r.status))) + ", " +
+               tx.quote(std::string(name(r.problem))) + ", " + tx.quote(r.request) + ", " +
+               tx.quote(r.spec) + ", " + text_or_null(tx, r.idempotency_key) + ", " +
+               std::to_string(r.created_ms) + ") ON CONFLICT (id) DO NOTHING";
       },
       Caller::request);
 }
@@ -387,9 +403,9 @@ void PgStore::insert(const JobRecord& r) {
 void PgStore::mark_running(const std::string& id, std::int64_t started_ms) {
   write(
       [id, started_ms](pqxx::transaction_base& tx) {
-        tx.exec_params(
-            "UPDATE jobs SET status = $1, started_ms = $2, attempts = attempts + 1 WHERE id = $3",
-            std::string(name(JobStatus::running)), started_ms, id);
+        return "UPDATE jobs SET status = " + tx.quote(std::string(name(JobStatus::running))) +
+               ", started_ms = " + std::to_string(started_ms) +
+               ", attempts = attempts + 1 WHERE id = " + tx.quote(id);
       },
       Caller::worker);
 }
@@ -401,11 +417,11 @@ void PgStore::finish(const JobRecord& r, const std::string& result_json) {
       [id = r.id, status = std::string(name(r.status)), finished = r.finished_ms,
        restarts = r.restarts, summary = std::move(summary), error = std::move(error),
        result = result_json](pqxx::transaction_base& tx) {
-        tx.exec_params(
-            "UPDATE jobs SET status = $1, finished_ms = NULLIF($2::bigint, 0), summary = "
-            "NULLIF($3, ''),"
-            " error = NULLIF($4, ''), restarts = $5, result = NULLIF($6, '') WHERE id = $7",
-            status, finished, summary, error, restarts, result, id);
+        return "UPDATE jobs SET status = " + tx.quote(status) +
+               ", finished_ms = " + int_or_null(finished) +
+               ", summary = " + text_or_null(tx, summary) + ", error = " + text_or_null(tx, error) +
+               ", restarts = " + std::to_string(restarts) +
+               ", result = " + text_or_null(tx, result) + " WHERE id = " + tx.quote(id);
       },
       Caller::worker);
 }
@@ -413,8 +429,8 @@ void PgStore::finish(const JobRecord& r, const std::string& result_json) {
 void PgStore::requeue(const std::string& id) {
   write(
       [id](pqxx::transaction_base& tx) {
-        tx.exec_params("UPDATE jobs SET status = $1, started_ms = NULL WHERE id = $2",
-                       std::string(name(JobStatus::queued)), id);
+        return "UPDATE jobs SET status = " + tx.quote(std::string(name(JobStatus::queued))) +
+               ", started_ms = NULL WHERE id = " + tx.quote(id);
       },
       Caller::worker);
 }
@@ -423,7 +439,7 @@ void PgStore::remove(const std::vector<std::string>& ids) {
   if (ids.empty()) return;
   write(
       [list = text_array(ids)](pqxx::transaction_base& tx) {
-        tx.exec_params("DELETE FROM jobs WHERE id = ANY($1::text[])", list);
+        return "DELETE FROM jobs WHERE id = ANY(" + tx.quote(list) + "::text[])";
       },
       Caller::request);
 }
@@ -483,11 +499,12 @@ std::vector<PointRecord> PgStore::load_points(const std::string& sweep_id) {
 void PgStore::insert_sweep(const SweepRecord& r) {
   write(
       [r](pqxx::transaction_base& tx) {
-        tx.exec_params(
-            "INSERT INTO sweeps (id, status, request, document, idempotency_key, created_ms,"
-            " points) VALUES ($1, $2, $3, $4, NULLIF($5, ''), $6, $7) ON CONFLICT (id) DO NOTHING",
-            r.id, std::string(name(r.status)), r.request, r.document, r.idempotency_key,
-            r.created_ms, static_cast<std::int64_t>(r.points));
+        return "INSERT INTO sweeps (id, status, request, document, idempotency_key, created_ms,"
+               " points) VALUES (" +
+               tx.quote(r.id) + ", " + tx.quote(std::string(name(r.status))) + ", " +
+               tx.quote(r.request) + ", " + tx.quote(r.document) + ", " +
+               text_or_null(tx, r.idempotency_key) + ", " + std::to_string(r.created_ms) + ", " +
+               std::to_string(r.points) + ") ON CONFLICT (id) DO NOTHING";
       },
       Caller::request);
 }
@@ -496,10 +513,9 @@ void PgStore::update_sweep(const SweepRecord& r) {
   write(
       [id = r.id, status = std::string(name(r.status)), started = r.started_ms,
        finished = r.finished_ms](pqxx::transaction_base& tx) {
-        tx.exec_params(
-            "UPDATE sweeps SET status = $1, started_ms = NULLIF($2::bigint, 0),"
-            " finished_ms = NULLIF($3::bigint, 0) WHERE id = $4",
-            status, started, finished, id);
+        return "UPDATE sweeps SET status = " + tx.quote(status) +
+               ", started_ms = " + int_or_null(started) +
+               ", finished_ms = " + int_or_null(finished) + " WHERE id = " + tx.quote(id);
       },
       Caller::worker);
 }
@@ -507,14 +523,13 @@ void PgStore::update_sweep(const SweepRecord& r) {
 void PgStore::finish_point(const std::string& sweep_id, const PointRecord& p,
                            const std::string& result_json) {
   write(
-      [sweep_id, index = static_cast<std::int64_t>(p.index), status = std::string(name(p.status)),
-       row = p.row, result = result_json](pqxx::transaction_base& tx) {
-        tx.exec_params(
-            "INSERT INTO sweep_points (sweep_id, idx, status, row, result)"
-            " VALUES ($1, $2, $3, $4, NULLIF($5, ''))"
-            " ON CONFLICT (sweep_id, idx) DO UPDATE SET status = excluded.status,"
-            " row = excluded.row, result = excluded.result",
-            sweep_id, index, status, row, result);
+      [sweep_id, index = p.index, status = std::string(name(p.status)), row = p.row,
+       result = result_json](pqxx::transaction_base& tx) {
+        return "INSERT INTO sweep_points (sweep_id, idx, status, row, result) VALUES (" +
+               tx.quote(sweep_id) + ", " + std::to_string(index) + ", " + tx.quote(status) + ", " +
+               tx.quote(row) + ", " + text_or_null(tx, result) +
+               ") ON CONFLICT (sweep_id, idx) DO UPDATE SET status = excluded.status,"
+               " row = excluded.row, result = excluded.result";
       },
       Caller::worker);
 }
@@ -522,8 +537,8 @@ void PgStore::finish_point(const std::string& sweep_id, const PointRecord& p,
 void PgStore::remove_sweep(const std::string& id) {
   write(
       [id](pqxx::transaction_base& tx) {
-        tx.exec_params("DELETE FROM sweep_points WHERE sweep_id = $1", id);
-        tx.exec_params("DELETE FROM sweeps WHERE id = $1", id);
+        return "DELETE FROM sweep_points WHERE sweep_id = " + tx.quote(id) +
+               "; DELETE FROM sweeps WHERE id = " + tx.quote(id);
       },
       Caller::request);
 }

@@ -177,48 +177,50 @@ TEST_CASE("postgres: the API on PostgreSQL: submit, status, result, delete, swee
   CHECK(health["store"] == "ok");
 }
 
-TEST_CASE("postgres: while the database is down the API answers 503 and recovers by itself") {
+// One cluster of its own for both (an initdb takes seconds): stopped, then restarted.
+TEST_CASE(
+    "postgres: while the database is down the API answers 503, recovers by itself, and a "
+    "restart under running jobs loses no acknowledged job") {
   test::pg::Cluster cluster;
-  auto s = pg_server(cluster.url());
-  const std::string before = test::submit(s.http(), test::quick_spec("fig4a", 2));
-  CHECK(test::wait_job(s.http(), before, test::is_finished)["status"] == "succeeded");
+  {
+    auto s = pg_server(cluster.url());
+    const std::string before = test::submit(s.http(), test::quick_spec("fig4a", 2));
+    CHECK(test::wait_job(s.http(), before, test::is_finished)["status"] == "succeeded");
 
-  cluster.stop();
-  auto refused = test::post_json(s.http(), "/api/v1/jobs", test::quick_spec("fig4a", 2));
-  CHECK(refused->status == 503);
-  CHECK(refused->get_header_value("Retry-After") != "");
-  CHECK(test::body_of(refused)["type"] == "urn:otoc:problem:store-unavailable");
-  auto r = s.http().Get(("/api/v1/jobs/" + before + "/result").c_str());
-  REQUIRE(r);
-  CHECK(r->status == 503);
-  CHECK(r->get_header_value("Retry-After") != "");
-  CHECK(s.http().Get("/api/v1/health")->status == 503);
+    cluster.stop();
+    auto refused = test::post_json(s.http(), "/api/v1/jobs", test::quick_spec("fig4a", 2));
+    CHECK(refused->status == 503);
+    CHECK(refused->get_header_value("Retry-After") != "");
+    CHECK(test::body_of(refused)["type"] == "urn:otoc:problem:store-unavailable");
+    auto r = s.http().Get(("/api/v1/jobs/" + before + "/result").c_str());
+    REQUIRE(r);
+    CHECK(r->status == 503);
+    CHECK(r->get_header_value("Retry-After") != "");
+    CHECK(s.http().Get("/api/v1/health")->status == 503);
 
-  cluster.start();
-  // The server reconnects without a restart of its own.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-  int status = 0;
-  std::string after;
-  while (std::chrono::steady_clock::now() < deadline) {
-    auto res = test::post_json(s.http(), "/api/v1/jobs", test::quick_spec("fig4a", 2));
-    status = res->status;
-    if (status == 202) {
-      after = test::body_of(res)["id"];
-      break;
+    cluster.start();
+    // The server reconnects without a restart of its own.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    int status = 0;
+    std::string after;
+    while (std::chrono::steady_clock::now() < deadline) {
+      auto res = test::post_json(s.http(), "/api/v1/jobs", test::quick_spec("fig4a", 2));
+      status = res->status;
+      if (status == 202) {
+        after = test::body_of(res)["id"];
+        break;
+      }
+      CHECK(status == 503);
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
     }
-    CHECK(status == 503);
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    REQUIRE(status == 202);
+    CHECK(test::wait_job(s.http(), after, test::is_finished)["status"] == "succeeded");
+    r = s.http().Get(("/api/v1/jobs/" + before + "/result").c_str());
+    REQUIRE(r);
+    CHECK(r->status == 200);
+    CHECK(s.http().Get("/api/v1/health")->status == 200);
   }
-  REQUIRE(status == 202);
-  CHECK(test::wait_job(s.http(), after, test::is_finished)["status"] == "succeeded");
-  r = s.http().Get(("/api/v1/jobs/" + before + "/result").c_str());
-  REQUIRE(r);
-  CHECK(r->status == 200);
-  CHECK(s.http().Get("/api/v1/health")->status == 200);
-}
 
-TEST_CASE("postgres: a restart of PostgreSQL under running jobs loses no acknowledged job") {
-  test::pg::Cluster cluster;
   test::TempDir root;
   std::vector<std::string> ids;
   {

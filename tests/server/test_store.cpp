@@ -6,8 +6,10 @@
 
 #include <sqlite3.h>
 
+#include <atomic>
 #include <fstream>
 #include <sstream>
+#include <thread>
 
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
@@ -163,6 +165,29 @@ TEST_CASE("store: records go in and come back as they were, through every implem
     REQUIRE(rows.size() == 1);
     CHECK(rows[0].id == "01B");
     CHECK_FALSE(store->result("01A"));
+  }
+}
+
+TEST_CASE("store: in a burst of writes one that fails undoes none of the others") {
+  for (const auto& [name, open] : stores()) {
+    CAPTURE(name);
+    TempDir dir;
+    auto store = open(dir.path);
+    // Many writers at once share group commits; two of them want one key.
+    std::vector<std::thread> writers;
+    std::atomic<int> refused{0};
+    for (int i = 0; i < 16; ++i)
+      writers.emplace_back([&, i] {
+        const std::string key = i < 2 ? "shared" : "key-" + std::to_string(i);
+        try {
+          store->insert(new_record("02" + std::string(1, char('A' + i)), key));
+        } catch (const StoreError&) {
+          ++refused;
+        }
+      });
+    for (auto& t : writers) t.join();
+    CHECK(refused == 1);
+    CHECK(store->load_all().size() == 15);
   }
 }
 

@@ -5,7 +5,8 @@
 #      then kill -9 and a restart to count how many were durably stored.
 # Usage: scripts/load.sh [path/to/otoc-server]   (default build/bin/otoc-server)
 # Environment: DURATION (s, default 10), CONNECTIONS (default 32), THREADS (wrk, default 2),
-#              BURST (default 5000).
+#              BURST (default 5000), DATABASE_URL (postgresql://..., an empty database:
+#              the store in PostgreSQL instead of SQLite in a temporary directory).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -27,6 +28,7 @@ trap cleanup EXIT
 
 start_server() {  # prints nothing; sets pid and base
   "$server" --host 127.0.0.1 --port 0 --data-dir "$work/data" --static-dir "$work" \
+    ${DATABASE_URL:+--database-url "$DATABASE_URL"} \
     --workers 1 --queue-size $((burst * 2)) --retention-count 0 --shutdown-grace 1 \
     --http-threads $((connections + 16)) >"$work/stdout" 2>>"$work/server.log" &
   pid=$!

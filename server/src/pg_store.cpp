@@ -96,6 +96,36 @@ std::string with_connect_timeout(const std::string& url) {
   return url + (url.find('?') == std::string::npos ? "?" : "&") + "connect_timeout=3";
 }
 
+// One write as SQL. An insert of one row is `head (values) tail`, so that
+// consecutive inserts of one head go as one statement of many rows (parsed
+// and planned once); anything else is a whole statement in `row`.
+struct Sql {
+  Sql(std::string whole) : row(std::move(whole)) {}  // NOLINT: a statement is a write
+  Sql(std::string h, std::string r, std::string t)
+      : head(std::move(h)), row(std::move(r)), tail(std::move(t)) {}
+  std::string head, row, tail;
+  std::string statement() const { return head.empty() ? row : head + " " + row + tail; }
+};
+
+// The batch as one text: runs of inserts with one head merged.
+std::string batch_sql(const std::vector<Sql>& parts) {
+  std::string out;
+  for (std::size_t i = 0; i < parts.size();) {
+    if (parts[i].head.empty()) {
+      out += parts[i++].row + ";\n";
+      continue;
+    }
+    out += parts[i].head + " " + parts[i].row;
+    std::size_t j = i + 1;
+    for (; j < parts.size() && parts[j].head == parts[i].head && parts[j].tail == parts[i].tail;
+         ++j)
+      out += ", " + parts[j].row;
+    out += parts[i].tail + ";\n";
+    i = j;
+  }
+  return out;
+}
+
 class PgStore final : public Store {
  public:
   PgStore(const std::string& url, PgStoreOptions options);
@@ -122,7 +152,7 @@ class PgStore final : public Store {
 
  private:
   // A write: its SQL, values quoted with the transaction's quote().
-  using Op = std::function<std::string(pqxx::transaction_base&)>;
+  using Op = std::function<Sql(pqxx::transaction_base&)>;
   using Done = std::function<void(std::exception_ptr)>;
   enum class Caller { request, worker };  // which timeout a write waits
 
@@ -262,9 +292,10 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
       bool whole = true;
       try {
         pqxx::nontransaction tx(*writer_conn_);
-        std::string sql;
-        for (auto& p : batch) sql += p.op(tx) + ";\n";
-        tx.exec(sql);
+        std::vector<Sql> parts;
+        parts.reserve(batch.size());
+        for (auto& p : batch) parts.push_back(p.op(tx));
+        tx.exec(batch_sql(parts));
       } catch (const std::exception& e) {
         if (transient(e)) throw;
         if (batch.size() == 1)
@@ -277,7 +308,7 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
         for (std::size_t k = 0; k < batch.size(); ++k) {
           try {
             pqxx::subtransaction sub(tx, "op");
-            sub.exec(batch[k].op(sub));
+            sub.exec(batch[k].op(sub).statement());
             sub.commit();
           } catch (const std::exception& e) {
             if (transient(e)) throw;
@@ -390,12 +421,14 @@ std::vector<JobRecord> PgStore::load_all() {
 void PgStore::insert(const JobRecord& r) {
   write(
       [r](pqxx::transaction_base& tx) {
-        return "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key, created_ms)"
-               " VALUES (" +
-               tx.quote(r.id) + ", " + tx.quote(std::string(name(r.status))) + ", " +
-               tx.quote(std::string(name(r.problem))) + ", " + tx.quote(r.request) + ", " +
-               tx.quote(r.spec) + ", " + text_or_null(tx, r.idempotency_key) + ", " +
-               std::to_string(r.created_ms) + ") ON CONFLICT (id) DO NOTHING";
+        return Sql(
+            "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key,"
+            " created_ms) VALUES",
+            "(" + tx.quote(r.id) + ", " + tx.quote(std::string(name(r.status))) + ", " +
+                tx.quote(std::string(name(r.problem))) + ", " + tx.quote(r.request) + ", " +
+                tx.quote(r.spec) + ", " + text_or_null(tx, r.idempotency_key) + ", " +
+                std::to_string(r.created_ms) + ")",
+            " ON CONFLICT (id) DO NOTHING");
       },
       Caller::request);
 }
@@ -525,11 +558,12 @@ void PgStore::finish_point(const std::string& sweep_id, const PointRecord& p,
   write(
       [sweep_id, index = p.index, status = std::string(name(p.status)), row = p.row,
        result = result_json](pqxx::transaction_base& tx) {
-        return "INSERT INTO sweep_points (sweep_id, idx, status, row, result) VALUES (" +
-               tx.quote(sweep_id) + ", " + std::to_string(index) + ", " + tx.quote(status) + ", " +
-               tx.quote(row) + ", " + text_or_null(tx, result) +
-               ") ON CONFLICT (sweep_id, idx) DO UPDATE SET status = excluded.status,"
-               " row = excluded.row, result = excluded.result";
+        return Sql("INSERT INTO sweep_points (sweep_id, idx, status, row, result) VALUES",
+                   "(" + tx.quote(sweep_id) + ", " + std::to_string(index) + ", " +
+                       tx.quote(status) + ", " + tx.quote(row) + ", " + text_or_null(tx, result) +
+                       ")",
+                   " ON CONFLICT (sweep_id, idx) DO UPDATE SET status = excluded.status,"
+                   " row = excluded.row, result = excluded.result");
       },
       Caller::worker);
 }

@@ -168,6 +168,7 @@ class PgStore final : public Store {
   void write(Op op, Caller caller);  // enqueue and wait
   void writer_loop();
   void run_batch(std::deque<Pending>& batch);
+  static void settle(Pending& p, std::exception_ptr error);
   void connect_writer();
   std::exception_ptr unavailable() const;
 
@@ -266,6 +267,15 @@ void PgStore::writer_loop() {
   }
 }
 
+// Tells a write's caller how it ended; a callback's own failure is its
+// caller's, and the writer goes on.
+void PgStore::settle(Pending& p, std::exception_ptr error) {
+  try {
+    p.done(std::move(error));
+  } catch (...) {
+  }
+}
+
 void PgStore::run_batch(std::deque<Pending>& batch) {
   auto backoff = std::chrono::milliseconds(50);
   bool down = false;
@@ -275,7 +285,7 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
     const auto now = Clock::now();
     for (auto it = batch.begin(); it != batch.end();) {
       if (down && it->deadline <= now) {
-        it->done(unavailable());
+        settle(*it, unavailable());
         it = batch.erase(it);
       } else {
         ++it;
@@ -320,7 +330,7 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
     } catch (const std::exception& e) {
       if (!transient(e)) {
         auto error = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
-        for (auto& p : batch) p.done(error);
+        for (auto& p : batch) settle(p, error);
         return;
       }
       last_error_ = e.what();
@@ -337,7 +347,7 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
     }
     if (down) spdlog::info("store: PostgreSQL reachable again");
     last_error_.clear();
-    for (std::size_t i = 0; i < batch.size(); ++i) batch[i].done(errors[i]);
+    for (std::size_t i = 0; i < batch.size(); ++i) settle(batch[i], errors[i]);
     return;
   }
 }

@@ -15,6 +15,7 @@ add_library(otoc_server
   src/sqlite_store.cpp
   src/pg_schema.cpp
   src/pg_store.cpp
+  src/pg_queue.cpp
   src/run_solve.cpp
   src/event_ring.cpp
   src/job_view.cpp

@@ -51,7 +51,8 @@ add_executable(otoc_server_store_tests
   support.cpp
   pg_support.cpp
   test_store.cpp
-  test_pg.cpp)
+  test_pg.cpp
+  test_pg_queue.cpp)
 target_include_directories(otoc_server_store_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(otoc_server_store_tests PRIVATE otoc::server SQLite::SQLite3
   PkgConfig::PQXX doctest::doctest otoc::flags)

@@ -1,0 +1,81 @@
+#include "pg_queue.hpp"
+
+#include <nlohmann/json.hpp>
+
+namespace otoc::server::pg {
+
+namespace {
+
+std::string dump(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+}  // namespace
+
+std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, double lease_s,
+                           std::int64_t now_ms) {
+  pqxx::work tx(c);
+  auto rows = tx.exec_params(
+      "UPDATE jobs SET status = 'running', lease_owner = $1,"
+      " lease_until = clock_timestamp() + make_interval(secs => $2),"
+      " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1, started_ms = $3"
+      " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1"
+      "             FOR UPDATE SKIP LOCKED)"
+      " RETURNING id, lease_token, attempts",
+      node, lease_s, now_ms);
+  tx.commit();
+  if (rows.empty()) return std::nullopt;
+  return Claim{rows[0][0].as<std::string>(), rows[0][1].as<std::int64_t>(), rows[0][2].as<int>()};
+}
+
+int heartbeat(pqxx::connection_base& c, const std::string& node, double lease_s) {
+  pqxx::work tx(c);
+  auto r = tx.exec_params(
+      "UPDATE jobs SET lease_until = clock_timestamp() + make_interval(secs => $2)"
+      " WHERE status = 'running' AND lease_owner = $1",
+      node, lease_s);
+  tx.commit();
+  return static_cast<int>(r.affected_rows());
+}
+
+bool finish_fenced(pqxx::connection_base& c, const JobRecord& r, std::int64_t token,
+                   const std::string& result_json) {
+  const std::string summary = r.summary ? dump(to_json(*r.summary)) : "";
+  const std::string error = r.error ? dump(to_json(*r.error)) : "";
+  pqxx::work tx(c);
+  auto res = tx.exec_params(
+      "UPDATE jobs SET status = $1, finished_ms = NULLIF($2::bigint, 0),"
+      " summary = NULLIF($3, ''), error = NULLIF($4, ''), restarts = $5,"
+      " result = NULLIF($6, ''), lease_owner = NULL, lease_until = NULL"
+      " WHERE id = $7 AND status = 'running' AND lease_token = $8",
+      std::string(name(r.status)), r.finished_ms, summary, error, r.restarts, result_json, r.id,
+      token);
+  tx.commit();
+  return res.affected_rows() == 1;
+}
+
+Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lost_error,
+               std::int64_t now_ms) {
+  Rescued out;
+  pqxx::work tx(c);
+  // Released with the transaction.
+  if (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)", kHousekeepingLock)[0].as<bool>())
+    return out;
+  out.ran = true;
+  for (const auto& row : tx.exec_params(
+           "UPDATE jobs SET status = 'failed', finished_ms = $2, error = $3,"
+           " lease_owner = NULL, lease_until = NULL"
+           " WHERE status = 'running' AND lease_until < clock_timestamp() AND attempts >= $1"
+           " RETURNING id",
+           max_attempts, now_ms, lost_error))
+    out.failed.push_back(row[0].as<std::string>());
+  for (const auto& row :
+       tx.exec("UPDATE jobs SET status = 'queued', started_ms = NULL, lease_owner = NULL,"
+               " lease_until = NULL WHERE status = 'running' AND lease_until < clock_timestamp()"
+               " RETURNING id"))
+    out.requeued.push_back(row[0].as<std::string>());
+  tx.commit();
+  return out;
+}
+
+}  // namespace otoc::server::pg

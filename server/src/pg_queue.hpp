@@ -1,0 +1,54 @@
+// The job queue in PostgreSQL, for nodes that share one database (issue 11):
+// claims with FOR UPDATE SKIP LOCKED, leases renewed by heartbeat, rescue of
+// expired leases, and writes fenced by the lease's token. Store-level
+// primitives only: the job service does not use them yet (server/README.md,
+// "Towards many nodes"). Each runs in one transaction on the connection
+// given and throws what libpqxx throws.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <pqxx/pqxx>
+
+#include "job.hpp"
+
+namespace otoc::server::pg {
+
+struct Claim {
+  std::string id;
+  std::int64_t token = 0;  // fences this run's writes
+  int attempts = 0;        // with this one
+};
+
+// The oldest queued job, now running on `node` with a lease of `lease_s`
+// seconds; none if nothing is queued or every queued row is being claimed.
+// Concurrent claims never return one job twice.
+std::optional<Claim> claim(pqxx::connection_base&, const std::string& node, double lease_s,
+                           std::int64_t now_ms);
+
+// Renews the leases of every job `node` runs; how many.
+int heartbeat(pqxx::connection_base&, const std::string& node, double lease_s);
+
+// The job's end, written only if `token` still holds its lease: false means
+// the lease was lost (rescued, perhaps claimed by another node) and nothing
+// was written.
+bool finish_fenced(pqxx::connection_base&, const JobRecord&, std::int64_t token,
+                   const std::string& result_json);
+
+struct Rescued {
+  bool ran = false;  // false: another node holds the housekeeping lock
+  std::vector<std::string> requeued, failed;
+};
+
+// Running jobs whose lease has expired: queued again, or failed with
+// `lost_error` (a JobError's JSON) once they have had `max_attempts`. One
+// node at a time (an advisory lock), so two rescuers never race.
+Rescued rescue(pqxx::connection_base&, int max_attempts, const std::string& lost_error,
+               std::int64_t now_ms);
+
+constexpr long long kHousekeepingLock = 0x6f746f63'0003;  // "otoc", 3
+
+}  // namespace otoc::server::pg

@@ -1,0 +1,158 @@
+// The queue primitives for nodes sharing one PostgreSQL database
+// (pg_queue.hpp): claims never hand one job out twice, heartbeats keep a
+// lease, an expired lease is rescued (queued again, failed after the last
+// attempt), and a node that lost its lease cannot write the job's end.
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/presets.hpp"
+#include "pg_queue.hpp"
+#include "pg_store.hpp"
+#include "pg_support.hpp"
+
+using namespace otoc;
+using namespace otoc::server;
+
+namespace {
+
+JobRecord queued_job(int i) {
+  JobRecord r;
+  r.id = "03" + std::string(4 - std::to_string(i).size(), '0') + std::to_string(i);
+  r.problem = ProblemKind::propaganda;
+  r.request = R"({"preset":"fig4a"})";
+  r.spec = R"({"preset":"fig4a"})";
+  r.created_ms = 1'700'000'000'000 + i;
+  return r;
+}
+
+// A fresh database with `n` queued jobs (written through the store, which
+// also migrates it).
+std::string queue_of(int n) {
+  const std::string url = test::pg::fresh_database();
+  auto store = open_pg_store(url);
+  for (int i = 0; i < n; ++i) store->insert(queued_job(i));
+  return url;
+}
+
+// Lets a lease run out without waiting for it.
+void expire(const std::string& url, const std::string& id) {
+  test::pg::query(url,
+                  "UPDATE jobs SET lease_until = clock_timestamp() - interval '1 second'"
+                  " WHERE id = '" +
+                      id + "'");
+}
+
+const std::string kLost = R"({"type":"solver-error","detail":"lost"})";
+
+}  // namespace
+
+TEST_CASE("postgres: concurrent claims hand each queued job to exactly one node, oldest first") {
+  const int jobs = 60;
+  const std::string url = queue_of(jobs);
+  std::mutex mu;
+  std::multiset<std::string> claimed;
+  std::vector<std::thread> nodes;
+  for (int n = 0; n < 4; ++n)
+    nodes.emplace_back([&, n] {
+      pqxx::connection c(url);
+      while (auto got = pg::claim(c, "node-" + std::to_string(n), 30, 1)) {
+        std::lock_guard lock(mu);
+        claimed.insert(got->id);
+        CHECK(got->attempts == 1);
+      }
+    });
+  for (auto& t : nodes) t.join();
+  CHECK(claimed.size() == jobs);
+  CHECK(std::set<std::string>(claimed.begin(), claimed.end()).size() == jobs);  // none twice
+  CHECK(test::pg::query(url,
+                        "SELECT count(*) FROM jobs WHERE status = 'running'"
+                        " AND lease_owner LIKE 'node-%' AND lease_until > now()")[0][0] ==
+        std::to_string(jobs));
+  pqxx::connection c(url);
+  CHECK_FALSE(pg::claim(c, "late", 30, 1));  // nothing left
+
+  const std::string url2 = queue_of(3);
+  pqxx::connection c2(url2);
+  CHECK(pg::claim(c2, "a", 30, 1)->id == queued_job(0).id);
+  CHECK(pg::claim(c2, "a", 30, 1)->id == queued_job(1).id);
+}
+
+TEST_CASE("postgres: a lost lease is rescued, and its old owner's write is fenced off") {
+  const std::string url = queue_of(2);
+  pqxx::connection c(url);
+  const pg::Claim first = *pg::claim(c, "node-a", 30, 1);
+  const pg::Claim other = *pg::claim(c, "node-b", 30, 1);
+
+  // Live leases are left alone; heartbeats renew only the node's own.
+  auto none = pg::rescue(c, 3, kLost, 2);
+  CHECK(none.ran);
+  CHECK(none.requeued.empty());
+  expire(url, first.id);
+  CHECK(pg::heartbeat(c, "node-b", 30) == 1);
+  expire(url, other.id);
+  CHECK(pg::heartbeat(c, "node-b", 30) == 1);  // renewed before the rescue: kept
+
+  auto rescued = pg::rescue(c, 3, kLost, 2);
+  CHECK(rescued.requeued == std::vector<std::string>{first.id});
+  CHECK(rescued.failed.empty());
+
+  // Claimed again by node-c: one attempt more and a new token.
+  const pg::Claim again = *pg::claim(c, "node-c", 30, 3);
+  CHECK(again.id == first.id);
+  CHECK(again.attempts == 2);
+  CHECK(again.token != first.token);
+  CHECK(pg::heartbeat(c, "node-a", 30) == 0);  // node-a no longer holds it
+
+  JobRecord end = queued_job(0);
+  end.status = JobStatus::succeeded;
+  end.finished_ms = 4;
+  CHECK_FALSE(pg::finish_fenced(c, end, first.token, R"({"by":"a"})"));  // the stale owner
+  CHECK(pg::finish_fenced(c, end, again.token, R"({"by":"c"})"));
+  CHECK_FALSE(pg::finish_fenced(c, end, again.token, R"({"by":"c again"})"));  // ended once
+  auto rows = test::pg::query(
+      url, "SELECT status, result, lease_owner FROM jobs WHERE id = '" + first.id + "'");
+  CHECK(rows[0][0] == "succeeded");
+  CHECK(rows[0][1] == R"({"by":"c"})");
+  CHECK(rows[0][2] == "");
+}
+
+TEST_CASE("postgres: after its last attempt a lost job fails, and one node rescues at a time") {
+  const std::string url = queue_of(1);
+  pqxx::connection c(url);
+  const std::string id = queued_job(0).id;
+  for (int attempt = 1; attempt <= 3; ++attempt) {
+    auto got = pg::claim(c, "node", 30, 1);
+    REQUIRE(got);
+    CHECK(got->attempts == attempt);
+    expire(url, id);
+    auto rescued = pg::rescue(c, 3, kLost, 9);
+    if (attempt < 3) {
+      CHECK(rescued.requeued == std::vector<std::string>{id});
+    } else {
+      CHECK(rescued.requeued.empty());
+      CHECK(rescued.failed == std::vector<std::string>{id});
+    }
+  }
+  auto rows = test::pg::query(url, "SELECT status, error, finished_ms FROM jobs");
+  CHECK(rows[0][0] == "failed");
+  CHECK(rows[0][1] == kLost);
+  CHECK(rows[0][2] == "9");
+  // The store reads the failed job back.
+  auto store_rows = open_pg_store(url)->load_all();
+  REQUIRE(store_rows.size() == 1);
+  CHECK(store_rows[0].status == JobStatus::failed);
+  CHECK(store_rows[0].attempts == 3);
+
+  // While another node holds the housekeeping lock, a rescue does nothing.
+  pqxx::connection holder(url);
+  pqxx::work hold(holder);
+  hold.exec_params("SELECT pg_advisory_xact_lock($1)", pg::kHousekeepingLock);
+  CHECK_FALSE(pg::rescue(c, 3, kLost, 10).ran);
+  hold.abort();
+  CHECK(pg::rescue(c, 3, kLost, 10).ran);
+}

@@ -144,8 +144,9 @@ class PgStore final : public Store {
   std::vector<PointRecord> load_points(const std::string& sweep_id) override;
   void insert_sweep(const SweepRecord&) override;
   void update_sweep(const SweepRecord&) override;
-  void finish_point(const std::string& sweep_id, const PointRecord&,
-                    const std::string& result_json) override;
+  void update_sweep(SweepRecord, Committed committed) override;
+  void finish_point(const std::string& sweep_id, PointRecord, std::string result_json,
+                    Committed committed) override;
   void remove_sweep(const std::string& id) override;
   std::optional<std::string> point_result(const std::string& sweep_id, std::size_t index) override;
   std::int64_t point_bytes(const std::string& sweep_id) override;
@@ -165,7 +166,8 @@ class PgStore final : public Store {
   // Queues a write; `done` runs on the writer thread once it is committed
   // (or has failed), and may queue writes but must not wait for one.
   void enqueue(Op op, Caller caller, Done done);
-  void write(Op op, Caller caller);  // enqueue and wait
+  void write(Op op, Caller caller);              // enqueue and wait
+  void write_async(Op op, Committed committed);  // a worker's write; returns at once
   void writer_loop();
   void run_batch(std::deque<Pending>& batch);
   static void settle(Pending& p, std::exception_ptr error);
@@ -238,6 +240,22 @@ void PgStore::enqueue(Op op, Caller caller, Done done) {
     std::lock_guard lock(mu_);
     if (stop_) throw StoreError("store is closed");
     pending_.push_back({std::move(op), Clock::now() + wait, std::move(done)});
+  }
+  cv_.notify_one();
+}
+
+void PgStore::write_async(Op op, Committed committed) {
+  {
+    std::lock_guard lock(mu_);
+    if (!stop_) {
+      pending_.push_back(
+          {std::move(op), Clock::now() + options_.worker_timeout, std::move(committed)});
+      committed = nullptr;
+    }
+  }
+  if (committed) {  // closed: the caller hears it as it would hear a failed commit
+    committed(std::make_exception_ptr(StoreError("store is closed")));
+    return;
   }
   cv_.notify_one();
 }
@@ -552,22 +570,26 @@ void PgStore::insert_sweep(const SweepRecord& r) {
       Caller::request);
 }
 
-void PgStore::update_sweep(const SweepRecord& r) {
-  write(
-      [id = r.id, status = std::string(name(r.status)), started = r.started_ms,
-       finished = r.finished_ms](pqxx::transaction_base& tx) {
-        return "UPDATE sweeps SET status = " + tx.quote(status) +
-               ", started_ms = " + int_or_null(started) +
-               ", finished_ms = " + int_or_null(finished) + " WHERE id = " + tx.quote(id);
-      },
-      Caller::worker);
+Sql update_sweep_sql(pqxx::transaction_base& tx, const SweepRecord& r) {
+  return "UPDATE sweeps SET status = " + tx.quote(std::string(name(r.status))) +
+         ", started_ms = " + int_or_null(r.started_ms) +
+         ", finished_ms = " + int_or_null(r.finished_ms) + " WHERE id = " + tx.quote(r.id);
 }
 
-void PgStore::finish_point(const std::string& sweep_id, const PointRecord& p,
-                           const std::string& result_json) {
-  write(
-      [sweep_id, index = p.index, status = std::string(name(p.status)), row = p.row,
-       result = result_json](pqxx::transaction_base& tx) {
+void PgStore::update_sweep(const SweepRecord& r) {
+  write([r](pqxx::transaction_base& tx) { return update_sweep_sql(tx, r); }, Caller::worker);
+}
+
+void PgStore::update_sweep(SweepRecord r, Committed committed) {
+  write_async([r = std::move(r)](pqxx::transaction_base& tx) { return update_sweep_sql(tx, r); },
+              std::move(committed));
+}
+
+void PgStore::finish_point(const std::string& sweep_id, PointRecord p, std::string result_json,
+                           Committed committed) {
+  write_async(
+      [sweep_id, index = p.index, status = std::string(name(p.status)), row = std::move(p.row),
+       result = std::move(result_json)](pqxx::transaction_base& tx) {
         return Sql("INSERT INTO sweep_points (sweep_id, idx, status, row, result) VALUES",
                    "(" + tx.quote(sweep_id) + ", " + std::to_string(index) + ", " +
                        tx.quote(status) + ", " + tx.quote(row) + ", " + text_or_null(tx, result) +
@@ -575,7 +597,7 @@ void PgStore::finish_point(const std::string& sweep_id, const PointRecord& p,
                    " ON CONFLICT (sweep_id, idx) DO UPDATE SET status = excluded.status,"
                    " row = excluded.row, result = excluded.result");
       },
-      Caller::worker);
+      std::move(committed));
 }
 
 void PgStore::remove_sweep(const std::string& id) {

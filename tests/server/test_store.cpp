@@ -1,5 +1,5 @@
 // The job store: its contract, checked through the Store interface for each
-// implementation (SQLite today), and the SQLite schema's migrations: a data
+// implementation (SQLite and PostgreSQL), and the SQLite schema's migrations: a data
 // directory of the first release opens with every job intact, and one
 // written by a newer server is refused.
 #include <doctest/doctest.h>
@@ -14,6 +14,8 @@
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
+#include "pg_store.hpp"
+#include "pg_support.hpp"
 #include "sqlite_schema.hpp"
 #include "store.hpp"
 #include "stored_result.hpp"
@@ -28,8 +30,13 @@ namespace {
 
 // Every implementation of Store, by name; each test runs against all.
 using StoreFactory = std::function<std::unique_ptr<Store>(const std::filesystem::path&)>;
+// PostgreSQL: the fixture's cluster, a database per directory (so a store
+// reopened on one directory finds its records).
 std::vector<std::pair<std::string, StoreFactory>> stores() {
-  return {{"sqlite", [](const std::filesystem::path& dir) { return open_sqlite_store(dir); }}};
+  return {{"sqlite", [](const std::filesystem::path& dir) { return open_sqlite_store(dir); }},
+          {"postgresql", [](const std::filesystem::path& dir) {
+             return open_pg_store(test::pg::database_for(dir));
+           }}};
 }
 
 // A raw connection for what the tests must see below the interface.
@@ -162,6 +169,29 @@ TEST_CASE("store: records go in and come back as they were, through every implem
     REQUIRE(rows.size() == 1);
     CHECK(rows[0].id == "01B");
     CHECK_FALSE(store->result("01A"));
+  }
+}
+
+TEST_CASE("store: in a burst of writes one that fails undoes none of the others") {
+  for (const auto& [name, open] : stores()) {
+    CAPTURE(name);
+    TempDir dir;
+    auto store = open(dir.path);
+    // Many writers at once share group commits; two of them want one key.
+    std::vector<std::thread> writers;
+    std::atomic<int> refused{0};
+    for (int i = 0; i < 16; ++i)
+      writers.emplace_back([&, i] {
+        const std::string key = i < 2 ? "shared" : "key-" + std::to_string(i);
+        try {
+          store->insert(new_record("02" + std::string(1, char('A' + i)), key));
+        } catch (const StoreError&) {
+          ++refused;
+        }
+      });
+    for (auto& t : writers) t.join();
+    CHECK(refused == 1);
+    CHECK(store->load_all().size() == 15);
   }
 }
 

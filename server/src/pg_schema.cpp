@@ -56,6 +56,11 @@ constexpr std::array kMigrations = {
               "CREATE SEQUENCE job_lease_tokens;"
               "CREATE INDEX jobs_queued ON jobs (id) WHERE status = 'queued';"
               "CREATE INDEX jobs_leased ON jobs (lease_until) WHERE status = 'running';"},
+    // Compact results, as in the SQLite store's version 4: the final control
+    // (doubles, native byte order) and the document's small members; a
+    // result stored whole before stays in `result`, byte for byte.
+    Migration{3, "compact job results: the final control and the small members",
+              "ALTER TABLE jobs ADD COLUMN solution TEXT, ADD COLUMN control BYTEA;"},
 };
 
 }  // namespace

@@ -16,6 +16,7 @@
 #include "pg_store.hpp"
 
 #include <condition_variable>
+#include <cstring>
 #include <deque>
 #include <functional>
 #include <future>
@@ -134,10 +135,10 @@ class PgStore final : public Store {
   std::vector<JobRecord> load_all() override;
   void insert(const JobRecord&) override;
   void mark_running(const std::string& id, std::int64_t started_ms) override;
-  void finish(const JobRecord&, const std::string& result_json) override;
+  void finish(const JobRecord&, const StoredResult& result) override;
   void requeue(const std::string& id) override;
   void remove(const std::vector<std::string>& ids) override;
-  std::optional<std::string> result(const std::string& id) override;
+  std::optional<StoredResult> result(const std::string& id) override;
   bool healthy() override;
 
   std::vector<SweepRecord> load_sweeps() override;
@@ -471,18 +472,25 @@ void PgStore::mark_running(const std::string& id, std::int64_t started_ms) {
       Caller::worker);
 }
 
-void PgStore::finish(const JobRecord& r, const std::string& result_json) {
+void PgStore::finish(const JobRecord& r, const StoredResult& stored) {
   std::string summary = r.summary ? dump(to_json(*r.summary)) : "";
   std::string error = r.error ? dump(to_json(*r.error)) : "";
   write(
       [id = r.id, status = std::string(name(r.status)), finished = r.finished_ms,
        restarts = r.restarts, summary = std::move(summary), error = std::move(error),
-       result = result_json](pqxx::transaction_base& tx) {
+       stored](pqxx::transaction_base& tx) {
+        const std::string control =
+            stored.doc.empty()
+                ? std::string("NULL")
+                : tx.quote_raw(reinterpret_cast<const unsigned char*>(stored.u.data()),
+                               stored.u.size() * sizeof(double));
         return "UPDATE jobs SET status = " + tx.quote(status) +
                ", finished_ms = " + int_or_null(finished) +
                ", summary = " + text_or_null(tx, summary) + ", error = " + text_or_null(tx, error) +
                ", restarts = " + std::to_string(restarts) +
-               ", result = " + text_or_null(tx, result) + " WHERE id = " + tx.quote(id);
+               ", result = " + text_or_null(tx, stored.legacy) +
+               ", solution = " + text_or_null(tx, stored.doc) + ", control = " + control +
+               " WHERE id = " + tx.quote(id);
       },
       Caller::worker);
 }
@@ -505,11 +513,20 @@ void PgStore::remove(const std::vector<std::string>& ids) {
       Caller::request);
 }
 
-std::optional<std::string> PgStore::result(const std::string& id) {
-  return read([&](pqxx::transaction_base& tx) -> std::optional<std::string> {
-    auto rows = tx.exec_params("SELECT result FROM jobs WHERE id = $1 AND result IS NOT NULL", id);
+std::optional<StoredResult> PgStore::result(const std::string& id) {
+  return read([&](pqxx::transaction_base& tx) -> std::optional<StoredResult> {
+    auto rows = tx.exec_params(
+        "SELECT coalesce(result, ''), coalesce(solution, ''), control FROM jobs"
+        " WHERE id = $1 AND (result IS NOT NULL OR solution IS NOT NULL)",
+        id);
     if (rows.empty()) return std::nullopt;
-    return rows[0][0].as<std::string>();
+    StoredResult out{rows[0][0].as<std::string>(), rows[0][1].as<std::string>(), {}};
+    if (!rows[0][2].is_null()) {
+      const pqxx::binarystring bytes(rows[0][2]);
+      out.u.resize(bytes.size() / sizeof(double));
+      if (!out.u.empty()) std::memcpy(out.u.data(), bytes.data(), out.u.size() * sizeof(double));
+    }
+    return out;
   });
 }
 

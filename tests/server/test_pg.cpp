@@ -239,7 +239,7 @@ TEST_CASE(
   for (const auto& id : ids) {
     CAPTURE(id);
     auto rows = test::pg::query(cluster.url(),
-                                "SELECT status, result IS NOT NULL, attempts FROM jobs "
+                                "SELECT status, (result IS NOT NULL OR solution IS NOT NULL), attempts FROM jobs "
                                 "WHERE id = '" +
                                     id + "'");
     REQUIRE(rows.size() == 1);

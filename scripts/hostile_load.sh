@@ -160,7 +160,7 @@ def measure(name, job, load_start, load_stop, enforced=True):
 none = lambda: None
 
 # A job that runs the whole time: the streams' subject and the status probed.
-runner = submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 100000, "dt": 0.1}}})
+runner = submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 30000, "dt": 0.01, "alpha": 1e-300}}})
 wait_status(runner, {"running"})
 # A finished job with a large result for the readers.
 big = submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 2, "dt": GRID_DT}}})
@@ -229,7 +229,7 @@ measure(f"{SLOW} slow connections (1 byte / 4 s)", runner, open_slow, close_slow
 long_jobs = []
 def start_long():
     for _ in range(LONG):
-        long_jobs.append(submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 100000, "dt": 0.1}}}))
+        long_jobs.append(submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 30000, "dt": 0.01, "alpha": 1e-300}}}))
 measure(f"{LONG} long jobs queued", runner, start_long, lambda s: None)
 for j in long_jobs:
     request("DELETE", f"/api/v1/jobs/{j}")

@@ -69,7 +69,8 @@ status, _, _ = get("/api/v1/health", host="attacker.example")
 assert status == 400, status  # otoc's Host check sees the client's Host through nginx
 
 # A chunked upload: nginx buffers it and sends otoc a Content-Length.
-spec = json.dumps({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 100000, "dt": 0.1}}}).encode()
+# Runs for minutes (see long_spec in support.cpp), so its streams stay open.
+spec = json.dumps({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 30000, "dt": 0.01, "alpha": 1e-300}}}).encode()
 chunked = b"%x\r\n%s\r\n0\r\n\r\n" % (len(spec), spec)
 r = raw(b"POST /api/v1/jobs HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n" + chunked)
 assert r.startswith(b"HTTP/1.1 202"), r[:200]
@@ -119,7 +120,7 @@ for i in range(16):
     assert head.startswith(b"HTTP/1.1 200"), head[:200]
     streams.append(s)
 status, _, _ = get(f"/api/v1/jobs/{job}/events")
-assert status == 503, status
+assert status == 503, (status, get(f"/api/v1/jobs/{job}")[1][:300])
 status, _, _ = get(f"/api/v1/jobs/{job}")
 assert status == 200, status  # polls are not streams
 for s in streams:

@@ -80,9 +80,15 @@ json quick_spec(const std::string& preset, int iterations) {
 // 100 iterations before the line search stalls: a job that is reliably
 // "running" for a few seconds. The coarse dt keeps its result small, so
 // storing it after a cancel is quick.
+// Long by construction, not by the machine's speed: at dt = 0.1 this spec
+// stalled at k = 120 after 1.3 s on a quiet machine. At dt = 0.01 and an Armijo
+// alpha of 1e-300 each of its iterations takes about 0.1 s and it runs for
+// minutes, within --max-work (3e5 intervals x 3e4 iterations).
 json long_spec() {
-  return {{"preset", "fig2a"},
-          {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", 100000}, {"dt", 0.1}}}}}};
+  return {
+      {"preset", "fig2a"},
+      {"overrides",
+       {{"horizon", 3000}, {"solver", {{"iterations", 30000}, {"dt", 0.01}, {"alpha", 1e-300}}}}}};
 }
 
 httplib::Result post_json(httplib::Client& c, const std::string& path, const json& body,

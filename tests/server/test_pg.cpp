@@ -238,10 +238,11 @@ TEST_CASE(
   // Every one of them is in the database as finished, with its result.
   for (const auto& id : ids) {
     CAPTURE(id);
-    auto rows = test::pg::query(cluster.url(),
-                                "SELECT status, (result IS NOT NULL OR solution IS NOT NULL), attempts FROM jobs "
-                                "WHERE id = '" +
-                                    id + "'");
+    auto rows = test::pg::query(
+        cluster.url(),
+        "SELECT status, (result IS NOT NULL OR solution IS NOT NULL), attempts FROM jobs "
+        "WHERE id = '" +
+            id + "'");
     REQUIRE(rows.size() == 1);
     CHECK(rows[0][0] == "succeeded");
     CHECK(rows[0][1] == "t");

@@ -176,7 +176,9 @@ async function main() {
     `${(weight / 1024).toFixed(1)} KB`,
   );
   await choosePreset('fig4a');
-  await page.fill('#f-solver-iterations', '12'); // slow enough (a few seconds) to watch the map fill
+  // 100 iterations: about 0.2 s a point on a quiet machine (12 was over in 0.1 s in all), so the
+  // page is seen part-filled whatever the machine's speed.
+  await page.fill('#f-solver-iterations', '100');
   const C2 = { path: '/objective/C2', from: 0.01, to: 1, count: 4, spacing: 'logspace' };
   const TH = { path: '/game/theta', from: 0.3, to: 0.9, count: 3, spacing: 'linspace' };
   for (const [i, a] of [C2, TH].entries()) await setAxis(i, a);

@@ -26,10 +26,11 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
+// The paper's six (a solve preset with a published J).
 std::vector<const Preset*> solve_presets() {
   std::vector<const Preset*> out;
   for (const auto& p : presets())
-    if (p.kind == "solve") out.push_back(&p);
+    if (p.kind == "solve" && p.published_J) out.push_back(&p);
   return out;
 }
 

@@ -1,4 +1,5 @@
 # The numerical core: models, problems, integrators, Algorithm 1, regimes. No I/O.
+find_package(Threads REQUIRED)
 add_library(otoc_core
   src/spec.cpp
   src/result.cpp
@@ -11,4 +12,7 @@ add_library(otoc_core
 add_library(otoc::core ALIAS otoc_core)
 target_include_directories(otoc_core PUBLIC include PRIVATE src)
 target_compile_features(otoc_core PUBLIC cxx_std_20)
-target_link_libraries(otoc_core PUBLIC Eigen3::Eigen PRIVATE otoc::flags)
+target_link_libraries(otoc_core PUBLIC Eigen3::Eigen PRIVATE otoc::flags Threads::Threads)
+# L-BFGS-B (method lbfgsb): LBFGSpp, header-only (Debian liblbfgspp-dev).
+find_path(LBFGSPP_INCLUDE_DIR LBFGSpp/BFGSMat.h REQUIRED)
+target_include_directories(otoc_core SYSTEM PRIVATE ${LBFGSPP_INCLUDE_DIR})

@@ -15,6 +15,40 @@ const std::vector<std::string> kModels = {"game", "opinion"};
 const std::vector<std::string> kTargets = {"R0", "S0", "T0", "P0", "R1", "S1", "T1", "P1"};
 const std::vector<std::string> kGuesses = {"zero", "constant", "sign_feedback", "values"};
 const std::vector<std::string> kCoordinates = {"auto", "plain", "logit"};
+const std::vector<std::string> kMethods = {"hill_climb", "lbfgsb"};
+
+// One initial guess, as solver.initial_guess and each of solver.starts.
+void read_guess(Reader guess, InitialGuess& g) {
+  const int kind = guess.choice("type", kGuesses, true);
+  if (kind >= 0) g.kind = static_cast<GuessKind>(kind);
+  const GuessKind k = g.kind;
+  if (k == GuessKind::constant)
+    guess.number("value", g.value, true);
+  else
+    guess.forbid("value", "only the \"constant\" initial guess takes a value");
+  if (k == GuessKind::values)
+    guess.numbers("values", g.values, true);
+  else
+    guess.forbid("values", "only the \"values\" initial guess takes values");
+  if (k == GuessKind::sign_feedback) {
+    if (guess.has("threshold")) {
+      double x_c = 0;
+      guess.number("threshold", x_c);
+      g.threshold = x_c;
+    }
+  } else {
+    guess.forbid("threshold", "only the \"sign_feedback\" initial guess takes a threshold");
+  }
+  guess.finish();
+}
+
+json guess_json(const InitialGuess& g) {
+  json j = {{"type", name(g.kind)}};
+  if (g.kind == GuessKind::constant) j["value"] = g.value;
+  if (g.kind == GuessKind::values) j["values"] = g.values;
+  if (g.threshold) j["threshold"] = *g.threshold;
+  return j;
+}
 
 void read_game(Reader game, Game& g) {
   game.payoffs("A0", g.A0, true);
@@ -119,20 +153,36 @@ ProblemSpec parse_problem(const json& doc) {
   if (int c = solver.choice("coordinates", kCoordinates); c >= 0)
     o.coordinates = static_cast<Coordinates>(c);
   Reader guess = solver.object("initial_guess");
-  if (guess.present()) {
-    const int kind = guess.choice("type", kGuesses, true);
-    if (kind >= 0) o.initial_guess.kind = static_cast<GuessKind>(kind);
-    const GuessKind k = o.initial_guess.kind;
-    if (k == GuessKind::constant)
-      guess.number("value", o.initial_guess.value, true);
-    else
-      guess.forbid("value", "only the \"constant\" initial guess takes a value");
-    if (k == GuessKind::values)
-      guess.numbers("values", o.initial_guess.values, true);
-    else
-      guess.forbid("values", "only the \"values\" initial guess takes values");
+  if (guess.present()) read_guess(guess, o.initial_guess);
+  if (int m = solver.choice("method", kMethods); m >= 0) o.method = static_cast<SolverMethod>(m);
+  Reader lbfgsb = solver.object("lbfgsb");
+  lbfgsb.integer("memory", o.lbfgsb.memory);
+  lbfgsb.number("gradient_tolerance", o.lbfgsb.gradient_tolerance);
+  lbfgsb.number("f_tolerance", o.lbfgsb.f_tolerance);
+  lbfgsb.integer("max_evaluations", o.lbfgsb.max_evaluations);
+  lbfgsb.finish();
+  if (const json* starts = solver.field("starts")) {
+    const std::string ptr = solver.child("starts");
+    if (!starts->is_array() || starts->empty()) {
+      solver.error(ptr, "must be a non-empty array of initial guesses");
+    } else if (guess.present()) {
+      solver.error(ptr, "give either initial_guess or starts, not both");
+    } else if (starts->size() > kMaxStarts) {
+      solver.error(ptr, "may hold at most " + std::to_string(kMaxStarts) + " initial guesses");
+    } else {
+      o.starts.resize(starts->size());
+      for (std::size_t i = 0; i < starts->size(); ++i) {
+        const json& item = (*starts)[i];
+        const std::string item_ptr = ptr + "/" + std::to_string(i);
+        if (!item.is_object()) {
+          solver.error(item_ptr, "must be a JSON object (an initial guess)");
+          continue;
+        }
+        read_guess(Reader(&item, item_ptr, errors), o.starts[i]);
+      }
+    }
   }
-  guess.finish();
+  solver.integer("threads", o.threads);
   solver.finish();
 
   root.number("after_horizon", s.after_horizon);
@@ -192,25 +242,34 @@ Game parse_regime(const json& doc) {
 
 json to_json(const ProblemSpec& s) {
   const bool opinion = model_of(s.problem) == ModelKind::opinion;
-  json guess = {{"type", name(s.solver.initial_guess.kind)}};
-  if (s.solver.initial_guess.kind == GuessKind::constant)
-    guess["value"] = s.solver.initial_guess.value;
-  if (s.solver.initial_guess.kind == GuessKind::values)
-    guess["values"] = s.solver.initial_guess.values;
+  const SolverOptions& o = s.solver;
+  json solver = {{"method", name(o.method)},
+                 {"iterations", o.iterations},
+                 {"dt", o.dt},
+                 {"alpha", o.alpha},
+                 {"beta", o.beta},
+                 {"theta_tolerance", o.theta_tolerance},
+                 {"max_backtracks", o.max_backtracks},
+                 {"coordinates", name(o.coordinates)},
+                 {"lbfgsb",
+                  {{"memory", o.lbfgsb.memory},
+                   {"gradient_tolerance", o.lbfgsb.gradient_tolerance},
+                   {"f_tolerance", o.lbfgsb.f_tolerance},
+                   {"max_evaluations", o.lbfgsb.max_evaluations}}},
+                 {"threads", o.threads}};
+  // Multi-start replaces initial_guess (the parser takes one or the other).
+  if (o.starts.empty()) {
+    solver["initial_guess"] = guess_json(o.initial_guess);
+  } else {
+    solver["starts"] = json::array();
+    for (const InitialGuess& g : o.starts) solver["starts"].push_back(guess_json(g));
+  }
   json j = {{"problem", name(s.problem)},
             {"game", game_json(s.game, opinion)},
             {"initial", initial_json(s.initial, opinion)},
             {"horizon", s.horizon},
             {"objective", {{"C1", s.C1}, {"C2", s.C2}}},
-            {"solver",
-             {{"iterations", s.solver.iterations},
-              {"dt", s.solver.dt},
-              {"alpha", s.solver.alpha},
-              {"beta", s.solver.beta},
-              {"theta_tolerance", s.solver.theta_tolerance},
-              {"max_backtracks", s.solver.max_backtracks},
-              {"coordinates", name(s.solver.coordinates)},
-              {"initial_guess", guess}}},
+            {"solver", solver},
             {"after_horizon", s.after_horizon}};
   if (!opinion) j["control"] = {{"u_max", s.u_max}, {"target", name(s.target)}};
   return j;
@@ -239,6 +298,15 @@ json to_json(const IterationRecord& r) {
           {"backtracks", r.step ? json(r.backtracks) : json(nullptr)}};
 }
 
+json to_json(const StartOutcome& s) {
+  return {{"guess", guess_json(s.guess)},
+          {"J", s.solved ? json(s.J) : json(nullptr)},
+          {"theta", s.solved ? json(s.theta) : json(nullptr)},
+          {"gradient_norm", s.solved ? json(s.gradient_norm) : json(nullptr)},
+          {"status", name(s.status)},
+          {"iterations", s.iterations}};
+}
+
 json to_json(const Restart& r) {
   return {{"coordinates", name(r.coordinates)}, {"reason", r.reason}};
 }
@@ -254,6 +322,7 @@ json to_json(const SolveResult& r) {
   const bool solved = r.has_solution();
   json j = {{"J", solved ? json(r.J) : json(nullptr)},
             {"theta", solved ? json(r.theta) : json(nullptr)},
+            {"gradient_norm", solved ? json(r.gradient_norm) : json(nullptr)},
             {"coordinates", name(r.coordinates)},
             {"status", name(r.status)},
             {"iterations_done", r.iterations_done()},
@@ -263,8 +332,13 @@ json to_json(const SolveResult& r) {
             {"stats",
              {{"forward_passes", r.stats.forward_passes},
               {"backward_passes", r.stats.backward_passes},
+              {"gradient_passes", r.stats.gradient_passes},
               {"solve_ms", r.stats.solve_ms}}},
             {"warnings", r.warnings}};
+  if (!r.starts.empty()) {
+    j["starts"] = json::array();
+    for (const StartOutcome& s : r.starts) j["starts"].push_back(to_json(s));
+  }
   if (!r.switching_function.empty()) j["switching_times"] = r.switching_times;
   if (r.status == SolveStatus::breakdown) j["breakdown"] = r.breakdown;
   return j;

@@ -60,6 +60,27 @@ json opinion_fig(const char* problem, json A0, json initial, double C2, int iter
           {"after_horizon", 50}};
 }
 
+// Figure 2a's problem from four sign-feedback starts, x_c = 0.50, 0.56, 0.62,
+// 0.68 (SPEC section 7: thresholds in [0.5, 0.68] reach the best known
+// optimum, 29.97134 with 10 switches, where u_0 = 0 stops at 25.635).
+Preset fig2_global() {
+  json spec = incentive_fig2(40, nullptr);
+  spec["solver"].erase("initial_guess");
+  json starts = json::array();
+  for (double x_c : {0.5, 0.56, 0.62, 0.68})
+    starts.push_back({{"type", "sign_feedback"}, {"threshold", x_c}});
+  spec["solver"]["starts"] = std::move(starts);
+  return {"fig2-global",
+          "solve",
+          "Figure 2a's problem from four sign-feedback starts (x_c = 0.50 to 0.68, 40 iterations "
+          "each), solved side by side: the best known optimum J = 29.971 instead of 25.635",
+          std::move(spec),
+          std::nullopt,
+          std::nullopt,
+          std::nullopt,
+          29.97134};
+}
+
 std::vector<Preset> make_presets() {
   const json v2 = {4.5, 4, 3, 3}, otoc = {7, 4, 3, 3};
   const json start = {{"x", 0.5}, {"n", 0.3}, {"o", 0.3}};
@@ -80,6 +101,7 @@ std::vector<Preset> make_presets() {
                    "Figure 5b: awareness in regime OTOC, C2 = 0.001, (x, n, o) = (.5, .8, .8)",
                    opinion_fig("awareness", otoc, {{"x", 0.5}, {"n", 0.8}, {"o", 0.8}}, 0.001, 20),
                    10.24, -3.271e-6, 51.87, 10.2475),
+      fig2_global(),
       opinion_comparison("fig3-toc1", "TOC1", {5, 2, 3, 3}),
       opinion_comparison("fig3-v2", "V2", v2),
       opinion_comparison("fig3-otoc", "OTOC", otoc),

@@ -313,6 +313,7 @@ json to_json(const SolveSummary& s) {
   auto optional = [](const auto& v) { return v ? json(*v) : json(nullptr); };
   return {{"J", s.J},
           {"theta", s.theta},
+          {"gradient_norm", s.gradient_norm},
           {"solver_status", name(s.solver_status)},
           {"iterations_done", s.iterations_done},
           {"solve_ms", s.solve_ms},
@@ -327,8 +328,8 @@ json to_json(const SolveSummary& s) {
 
 namespace {
 const std::vector<std::string> kSummaryColumns = {
-    "J",   "theta", "solver_status", "iterations_done", "solve_ms", "x_T",
-    "n_T", "o_T",   "mean_abs_u",    "max_abs_u",       "switches", "regime"};
+    "J",   "theta", "gradient_norm", "solver_status", "iterations_done", "solve_ms", "x_T",
+    "n_T", "o_T",   "mean_abs_u",    "max_abs_u",     "switches",        "regime"};
 }
 
 SolvedPoint solve_point(const Sweep& sweep, std::size_t index) {

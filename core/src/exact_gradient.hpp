@@ -6,6 +6,8 @@
 // that the forward pass computes (SPEC §7).
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <span>
 #include <vector>
 
@@ -54,6 +56,20 @@ void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
     }
     grad[i] = ubar;
   }
+}
+
+// The max-norm of the projected gradient per unit time: grad_i / dt, except
+// that a component pushing u_i out of [lo, hi] where u_i sits on that bound
+// counts 0. It is 0 exactly at a KKT point of the discretised problem.
+inline double projected_gradient_norm(std::span<const double> u, std::span<const double> grad,
+                                      ControlBounds bounds, double dt) {
+  double m = 0;
+  for (std::size_t i = 0; i < u.size(); ++i) {
+    const double g = grad[i];
+    if ((u[i] <= bounds.lo && g < 0) || (u[i] >= bounds.hi && g > 0)) continue;
+    m = std::max(m, std::abs(g));
+  }
+  return m / dt;
 }
 
 }  // namespace otoc::detail

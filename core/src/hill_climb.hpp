@@ -38,11 +38,12 @@ std::vector<double> initial_guess(const ProblemSpec& spec, Passes<Problem>& pass
     case GuessKind::values: return g.values;
     case GuessKind::sign_feedback: break;
   }
-  // The paper's u_0(t) = u_max sgn(x(t) - x_c), x_c = 1/(1+theta), recorded
+  // The paper's u_0(t) = u_max sgn(x(t) - x_c), x_c = 1/(1+theta) unless the
+  // guess gives its own threshold, recorded
   // along the closed-loop trajectory it produces (validation admits it for
   // the incentive problem only).
   std::vector<double> u(N);
-  const double x_c = 1 / (1 + spec.game.theta);
+  const double x_c = g.threshold.value_or(1 / (1 + spec.game.theta));
   passes.forward_closed_loop(u, [&](long, const auto& y) {
     const double d = Problem::to_plain(y)[0] - x_c;
     return spec.u_max * static_cast<double>((d > 0) - (d < 0));
@@ -50,14 +51,25 @@ std::vector<double> initial_guess(const ProblemSpec& spec, Passes<Problem>& pass
   return u;
 }
 
-// Everything the iteration loop produces, before it is turned into a result.
-struct ClimbOutcome {
+// Everything a method's iteration loop produces, before it is turned into a
+// result (hill_climb here, lbfgsb in lbfgsb.hpp).
+struct MethodOutcome {
   SolveStatus status = SolveStatus::iterations;
   std::string breakdown;  // status == breakdown: why
   std::vector<IterationRecord> history;
   std::vector<double> u;  // the last accepted control
-  long forward_passes = 0, backward_passes = 0;
+  // The exact gradient at u, when the method has it (lbfgsb); hill_climb
+  // leaves it empty and solve() computes it once.
+  std::vector<double> gradient;
+  long forward_passes = 0, backward_passes = 0, gradient_passes = 0;
 };
+
+// Thrown out of lbfgsb's line search when SolveHooks::cancel_requested says so
+// between two of its passes; the method returns its current iterate.
+struct CancelRequested {};
+inline bool cancel_requested(const SolveHooks& hooks) {
+  return hooks.cancel_requested && hooks.cancel_requested();
+}
 
 // What climb() treats as a breakdown besides non-finite numbers.
 enum class CornerGuard {
@@ -69,14 +81,14 @@ enum class CornerGuard {
 // the returned control (unless it broke down at u_0, or under CornerGuard::on,
 // where the caller abandons the attempt).
 template <class Problem>
-ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector<double> u,
-                   const SolveHooks& hooks, CornerGuard corner_guard) {
+MethodOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector<double> u,
+                    const SolveHooks& hooks, CornerGuard corner_guard) {
   using State = typename Problem::State;
   const long N = passes.intervals();
   const int K = spec.solver.iterations;
   const ArmijoParams armijo_params{spec.solver.alpha, spec.solver.beta, spec.solver.max_backtracks};
 
-  ClimbOutcome out;
+  MethodOutcome out;
   // Trials run kLanes at a time (see Passes::forward_trials), each into its
   // own grid. Measured on fig2a and fig5a (min of 8, real-time priority):
   // 1 lane 154/197 ms, 2 lanes 110/154, 4 lanes 90/131, 6 lanes 95/136,
@@ -140,7 +152,7 @@ ClimbOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector
       finish(SolveStatus::tolerance);
       break;
     }
-    if (hooks.cancel_requested && hooks.cancel_requested()) {
+    if (cancel_requested(hooks)) {
       finish(SolveStatus::cancelled);
       break;
     }

@@ -1,8 +1,16 @@
+#include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <exception>
+#include <mutex>
+#include <optional>
+#include <thread>
 
+#include "exact_gradient.hpp"
 #include "hill_climb.hpp"
+#include "lbfgsb.hpp"
 #include "otoc/solver.hpp"
 #include "otoc/validate.hpp"
 #include "problem_types.hpp"
@@ -92,21 +100,33 @@ AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHo
     using Problem = std::decay_t<decltype(problem)>;
     Passes<Problem> passes(problem, initial_state<Problem>(spec), grid.dt, N);
     const bool sign_feedback = spec.solver.initial_guess.kind == GuessKind::sign_feedback;
-    auto climbed = climb(passes, spec, initial_guess(spec, passes), hooks, attempt.corner_guard);
+    // A solver per method; both leave `passes` holding the returned control's passes.
+    auto u0 = initial_guess(spec, passes);
+    MethodOutcome method = spec.solver.method == SolverMethod::lbfgsb
+                               ? lbfgsb(passes, spec, std::move(u0), hooks, attempt.corner_guard)
+                               : climb(passes, spec, std::move(u0), hooks, attempt.corner_guard);
     AttemptOutcome out{};
     SolveResult& res = out.result;
     res.coordinates = attempt.coordinates;
-    res.status = climbed.status;
-    res.breakdown = std::move(climbed.breakdown);
-    res.history = std::move(climbed.history);
-    res.stats.forward_passes = climbed.forward_passes + (sign_feedback ? 1 : 0);
-    res.stats.backward_passes = climbed.backward_passes;
+    res.status = method.status;
+    res.breakdown = std::move(method.breakdown);
+    res.history = std::move(method.history);
+    res.stats.forward_passes = method.forward_passes + (sign_feedback ? 1 : 0);
+    res.stats.backward_passes = method.backward_passes;
+    res.stats.gradient_passes = method.gradient_passes;
     const bool abandoned =
         res.status == SolveStatus::breakdown && attempt.corner_guard == CornerGuard::on;
     if (!res.has_solution() || abandoned) return out;
     res.J = res.history.back().J;
     res.theta = res.history.back().theta;
-    res.u = std::move(climbed.u);
+    res.u = std::move(method.u);
+    if (method.gradient.empty()) {  // hill_climb: one reverse sweep along the final pass
+      method.gradient.resize(N);
+      exact_gradient(passes, res.u, method.gradient);
+      ++res.stats.gradient_passes;
+    }
+    res.gradient_norm = projected_gradient_norm(res.u, method.gradient,
+                                                control_bounds(spec.problem, spec.u_max), grid.dt);
     fill_solution(passes, res);
     if (const Stiffness s = stiffness(passes, res.u); s.measure > 1) {
       char text[240];
@@ -125,11 +145,8 @@ AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHo
   });
 }
 
-}  // namespace
-
-SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
-  const Grid grid = validated_grid(spec);
-  const auto started = std::chrono::steady_clock::now();
+// One start: the spec's initial_guess, in the coordinates it asks for.
+SolveResult solve_one(const ProblemSpec& spec, const Grid& grid, const SolveHooks& hooks) {
   using detail::CornerGuard;
 
   AttemptOutcome attempt;
@@ -150,6 +167,7 @@ SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
         attempt = solve_in(spec, grid, hooks, {Coordinates::logit, CornerGuard::off});
         attempt.result.stats.forward_passes += abandoned.forward_passes;
         attempt.result.stats.backward_passes += abandoned.backward_passes;
+        attempt.result.stats.gradient_passes += abandoned.gradient_passes;
         attempt.result.warnings.push_back(
             "solved in logit coordinates: " + restart.reason +
             " (solver.coordinates = \"plain\" forces the paper's scheme)");
@@ -165,6 +183,101 @@ SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
   r.warnings.insert(r.warnings.begin(), game_warnings.begin(), game_warnings.end());
   if (r.status == SolveStatus::breakdown)
     r.warnings.push_back("numerical breakdown: " + r.breakdown);
+  return r;
+}
+
+StartOutcome outcome_of(const InitialGuess& guess, const SolveResult& r) {
+  StartOutcome o;
+  o.guess = guess;
+  o.solved = r.has_solution();
+  o.status = r.status;
+  if (o.solved) o.J = r.J, o.theta = r.theta, o.gradient_norm = r.gradient_norm;
+  o.iterations = r.iterations_done();
+  return o;
+}
+
+// Multi-start: every start solved on its own (each exactly as a single-start
+// solve of that guess, so the outcome does not depend on the thread count),
+// the largest J returned, ties to the lowest index.
+SolveResult solve_starts(const ProblemSpec& spec, const Grid& grid, const SolveHooks& hooks) {
+  const std::vector<InitialGuess>& starts = spec.solver.starts;
+  const std::size_t M = starts.size();
+  const unsigned hardware = std::max(1u, std::thread::hardware_concurrency());
+  const std::size_t threads = std::min<std::size_t>(
+      M, spec.solver.threads > 0 ? static_cast<std::size_t>(spec.solver.threads) : hardware);
+
+  std::vector<std::optional<SolveResult>> results(M);
+  std::atomic<std::size_t> next{0};
+  std::atomic<bool> cancelled{false};
+  std::mutex hooks_mutex;  // the caller's hooks are called from one thread at a time
+  SolveHooks inner;        // per-start iterates are not reported (they would interleave)
+  inner.cancel_requested = [&] {
+    if (cancelled) return true;
+    std::lock_guard<std::mutex> lock(hooks_mutex);
+    if (hooks.cancel_requested && hooks.cancel_requested()) cancelled = true;
+    return cancelled.load();
+  };
+  std::exception_ptr failure;
+  auto work = [&] {
+    try {
+      for (std::size_t i; (i = next++) < M && !cancelled;) {
+        ProblemSpec one = spec;
+        one.solver.starts.clear();
+        one.solver.initial_guess = starts[i];
+        results[i] = solve_one(one, grid, inner);
+        if (hooks.on_start) {
+          std::lock_guard<std::mutex> lock(hooks_mutex);
+          hooks.on_start(static_cast<int>(i), outcome_of(starts[i], *results[i]));
+        }
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(hooks_mutex);
+      if (!failure) failure = std::current_exception();
+      cancelled = true;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(work);
+  work();
+  for (auto& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+
+  std::optional<std::size_t> best;
+  SolveStats stats;
+  std::vector<StartOutcome> outcomes(M);
+  for (std::size_t i = 0; i < M; ++i) {
+    if (!results[i]) {  // cancelled before it began
+      outcomes[i].guess = starts[i];
+      outcomes[i].status = SolveStatus::cancelled;
+      continue;
+    }
+    const SolveResult& r = *results[i];
+    outcomes[i] = outcome_of(starts[i], r);
+    stats.forward_passes += r.stats.forward_passes;
+    stats.backward_passes += r.stats.backward_passes;
+    stats.gradient_passes += r.stats.gradient_passes;
+    if (r.has_solution() && (!best || r.J > results[*best]->J)) best = i;
+  }
+  SolveResult r = best         ? std::move(*results[*best])
+                  : results[0] ? std::move(*results[0])
+                               : SolveResult{};
+  if (!best && !results[0]) r.status = SolveStatus::cancelled;
+  if (cancelled) r.status = SolveStatus::cancelled;
+  r.stats = stats;
+  r.starts = std::move(outcomes);
+  if (best)
+    r.warnings.push_back("multi-start: start " + std::to_string(*best) + " of " +
+                         std::to_string(M) + " has the largest J");
+  return r;
+}
+
+}  // namespace
+
+SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
+  const Grid grid = validated_grid(spec);
+  const auto started = std::chrono::steady_clock::now();
+  SolveResult r =
+      spec.solver.starts.empty() ? solve_one(spec, grid, hooks) : solve_starts(spec, grid, hooks);
   r.stats.solve_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
   return r;

@@ -44,6 +44,13 @@ const char* name(Coordinates c) {
   }
   return "?";
 }
+const char* name(SolverMethod m) {
+  switch (m) {
+    case SolverMethod::hill_climb: return "hill_climb";
+    case SolverMethod::lbfgsb: return "lbfgsb";
+  }
+  return "?";
+}
 const char* name(GuessKind g) {
   switch (g) {
     case GuessKind::zero: return "zero";

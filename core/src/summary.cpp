@@ -11,6 +11,7 @@ SolveSummary summarise(const ProblemSpec& spec, const SolveResult& r) {
   SolveSummary s;
   s.J = r.J;
   s.theta = r.theta;
+  s.gradient_norm = r.gradient_norm;
   s.solver_status = r.status;
   s.iterations_done = r.iterations_done();
   s.solve_ms = r.stats.solve_ms;

@@ -137,19 +137,43 @@ std::vector<FieldError> check(const ProblemSpec& s, Grid& grid) {
     c.add("/solver/max_backtracks", "must be an integer in [0, 1000]");
 
   const ControlRange range = control_range(s.problem, s.u_max);
-  const InitialGuess& g = o.initial_guess;
-  const std::string gp = "/solver/initial_guess";
-  switch (g.kind) {
-    case GuessKind::zero: break;
-    case GuessKind::constant:
-      if (!range.admits(g.value)) c.add(gp + "/value", range.text);
-      break;
-    case GuessKind::sign_feedback:
-      if (s.problem != ProblemKind::incentive)
-        c.add(gp + "/type", "sign_feedback is defined for the incentive problem only");
-      break;
-    case GuessKind::values: c.control_values(gp + "/values", g.values, N, range); break;
-  }
+  auto check_guess = [&](const InitialGuess& g, const std::string& gp) {
+    switch (g.kind) {
+      case GuessKind::zero: break;
+      case GuessKind::constant:
+        if (!range.admits(g.value)) c.add(gp + "/value", range.text);
+        break;
+      case GuessKind::sign_feedback:
+        if (s.problem != ProblemKind::incentive)
+          c.add(gp + "/type", "sign_feedback is defined for the incentive problem only");
+        break;
+      case GuessKind::values: c.control_values(gp + "/values", g.values, N, range); break;
+    }
+    if (g.threshold) {
+      if (g.kind != GuessKind::sign_feedback)
+        c.add(gp + "/threshold", "only the \"sign_feedback\" initial guess takes a threshold");
+      else
+        c.open_unit(gp + "/threshold", *g.threshold);
+    }
+  };
+  check_guess(o.initial_guess, "/solver/initial_guess");
+  if (o.starts.size() > kMaxStarts)
+    c.add("/solver/starts", "may hold at most " + std::to_string(kMaxStarts) + " initial guesses");
+  else
+    for (std::size_t i = 0; i < o.starts.size(); ++i)
+      check_guess(o.starts[i], "/solver/starts/" + std::to_string(i));
+  if (o.threads < 0 || o.threads > kMaxThreads)
+    c.add("/solver/threads", "must be an integer in [0, " + std::to_string(kMaxThreads) +
+                                 "] (0: one per hardware thread)");
+
+  const LbfgsbOptions& l = o.lbfgsb;
+  if (l.memory < 1 || l.memory > 100)
+    c.add("/solver/lbfgsb/memory", "must be an integer in [1, 100]");
+  c.non_negative("/solver/lbfgsb/gradient_tolerance", l.gradient_tolerance);
+  c.non_negative("/solver/lbfgsb/f_tolerance", l.f_tolerance);
+  if (l.max_evaluations < 1 || l.max_evaluations > kMaxEvaluations)
+    c.add("/solver/lbfgsb/max_evaluations",
+          "must be an integer in [1, " + std::to_string(kMaxEvaluations) + "]");
   return c.errors;
 }
 

@@ -10,9 +10,11 @@
 
 namespace otoc {
 
-// Why a solve stopped. `breakdown` is a numerical failure (a state leaving
-// the open box, an overflowing costate): the result then holds the last
-// iterate that was still sound, or no iterate at all (see has_solution()).
+// Why a solve stopped (`iterations`: the iteration budget, or for lbfgsb
+// the evaluation budget, ran out; `tolerance`: a convergence test passed;
+// `line_search_stalled`: no trial step improved J). `breakdown` is a numerical failure (a state
+// leaving the open box, an overflowing costate): the result then holds the last iterate that was
+// still sound, or no iterate at all (see has_solution()).
 enum class SolveStatus { iterations, tolerance, line_search_stalled, cancelled, breakdown };
 const char* name(SolveStatus);
 
@@ -23,7 +25,7 @@ struct IterationRecord {
   double J = 0;
   double theta = 0;
   std::optional<double> step;
-  int backtracks = 0;  // l of the accepted step
+  int backtracks = 0;  // l of the accepted step (lbfgsb: line-search trials after the first)
 };
 
 // States on the grid t_i = i*dt, i = 0..N. `o` is empty for the game model.
@@ -40,16 +42,36 @@ struct Restart {
 };
 
 // Counted over every attempt of a solve (a restart's abandoned one included).
+// Every method counts the same way: a forward pass is one integration of the
+// state and J, a backward pass one RK4 costate sweep (Theta and u* need it),
+// a gradient pass one reverse sweep through the RK4 stages (the exact
+// gradient: each lbfgsb evaluation, and once at the end of hill_climb for
+// gradient_norm). A multi-start solve sums them over its starts.
 struct SolveStats {
   long forward_passes = 0;
   long backward_passes = 0;
+  long gradient_passes = 0;
   double solve_ms = 0;
+  long passes() const { return forward_passes + backward_passes + gradient_passes; }
+};
+
+// One start of a multi-start solve.
+struct StartOutcome {
+  InitialGuess guess;
+  bool solved = false;  // false: it broke down at u_0, or was cancelled before it began
+  double J = 0, theta = 0, gradient_norm = 0;
+  SolveStatus status = SolveStatus::iterations;
+  int iterations = 0;  // iterations done (its last iterate's k)
 };
 
 struct SolveResult {
   Coordinates coordinates = Coordinates::plain;  // what was integrated (plain or logit)
   double J = 0;                                  // J(u_final)
   double theta = 0;                              // Theta(u_final)
+  // The max-norm of the projected exact gradient of the discretised J per
+  // unit time, max_i |P dJ/du_i| / dt (components pushing out of the control
+  // set at a bound count 0): comparable with dH/du; 0 at a KKT point.
+  double gradient_norm = 0;
   SolveStatus status = SolveStatus::iterations;
   std::string breakdown;  // status == breakdown: what broke down, in words
   std::vector<IterationRecord> history;
@@ -63,6 +85,7 @@ struct SolveResult {
   Trajectory after;                        // uncontrolled continuation
   SolveStats stats;
   std::vector<std::string> warnings;
+  std::vector<StartOutcome> starts;  // multi-start: every start, in solver.starts order
 
   // False only after a breakdown at u_0: then J, theta and every array are empty.
   bool has_solution() const { return !history.empty(); }

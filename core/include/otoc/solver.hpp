@@ -17,9 +17,16 @@ struct SolveHooks {
   // starts again at k = 0 (coordinates "auto" falling back to logit): a
   // consumer showing progress resets on it. At most once per solve.
   std::function<void(const Restart&)> on_restart;
-  // Polled before every iteration; true stops with status `cancelled` and
-  // the best control so far.
+  // Polled before every iteration and between the passes of one (each batch
+  // of line-search trials), so it takes effect within a pass or two however
+  // long the grid; true stops with status `cancelled` and the best control
+  // so far. In a multi-start solve it stops every start and skips those not
+  // begun, and is called from one thread at a time.
   std::function<bool()> cancel_requested;
+  // Multi-start (solver.starts): called as each start finishes, with its
+  // index, from one thread at a time. The starts' own iterates are not
+  // reported through on_iteration (they run side by side), nor their restarts.
+  std::function<void(int, const StartOutcome&)> on_start;
 };
 
 // Throws InvalidSpec for a spec that fails validate(), and nothing else: a

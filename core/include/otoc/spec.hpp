@@ -36,6 +36,9 @@ enum class GuessKind { zero, constant, sign_feedback, values };
 // their logits, which never round onto a corner; auto starts plain and redoes
 // the solve in logit when a trajectory comes within 1e-13 of a corner.
 enum class Coordinates { automatic, plain, logit };
+// How a solve climbs: the paper's Algorithm 1, or bound-constrained L-BFGS
+// (LBFGSpp's L-BFGS-B) on the exact gradient of the discretised J.
+enum class SolverMethod { hill_climb, lbfgsb };
 
 inline ModelKind model_of(ProblemKind p) {
   return p == ProblemKind::incentive ? ModelKind::game : ModelKind::opinion;
@@ -45,6 +48,24 @@ struct InitialGuess {
   GuessKind kind = GuessKind::zero;
   double value = 0;            // kind == constant
   std::vector<double> values;  // kind == values: one per grid interval
+  // kind == sign_feedback: the switching level x_c of u_max sgn(x - x_c);
+  // none means the interior fixed point's 1/(1+theta), as in the paper.
+  std::optional<double> threshold;
+};
+
+// Settings of method lbfgsb (ignored by hill_climb). The bounds are the
+// problem's control set: [-u_max, u_max] (incentive), none (propaganda,
+// passed to L-BFGS-B as +-infinity), u >= 0 (awareness).
+struct LbfgsbOptions {
+  int memory = 10;  // corrections kept for the inverse Hessian
+  // Stop (status tolerance) when the max-norm of the projected gradient per
+  // unit time, result.gradient_norm, falls to this; comparable with dH/du.
+  double gradient_tolerance = 1e-8;
+  // Stop (status tolerance) when an iteration raises J by at most this times max(1, |J|).
+  double f_tolerance = 1e-13;
+  // Forward passes (each with its exact gradient) allowed; running out stops
+  // with status iterations, like the iteration budget.
+  int max_evaluations = 5000;
 };
 
 struct SolverOptions {
@@ -56,6 +77,13 @@ struct SolverOptions {
   int max_backtracks = 50;
   Coordinates coordinates = Coordinates::automatic;
   InitialGuess initial_guess;
+  SolverMethod method = SolverMethod::hill_climb;
+  LbfgsbOptions lbfgsb;
+  // Multi-start: when not empty, each of these is solved in place of
+  // initial_guess and the one with the largest J is returned (ties: the
+  // lowest index), with every start's outcome listed.
+  std::vector<InitialGuess> starts;
+  int threads = 0;  // starts solved at once; 0 = one per hardware thread
 };
 
 struct ProblemSpec {
@@ -112,5 +140,6 @@ const char* name(ModelKind);
 const char* name(PayoffEntry);
 const char* name(GuessKind);
 const char* name(Coordinates);
+const char* name(SolverMethod);
 
 }  // namespace otoc

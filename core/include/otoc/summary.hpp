@@ -12,6 +12,7 @@ namespace otoc {
 
 struct SolveSummary {
   double J = 0, theta = 0;
+  double gradient_norm = 0;  // SolveResult::gradient_norm
   SolveStatus solver_status = SolveStatus::iterations;
   int iterations_done = 0;
   double solve_ms = 0;

@@ -29,6 +29,9 @@ class InvalidSpec : public std::invalid_argument {
 
 inline constexpr long kMaxGridPoints = 1'000'000;
 inline constexpr int kMaxIterations = 100'000;
+inline constexpr int kMaxEvaluations = 1'000'000;  // solver.lbfgsb.max_evaluations
+inline constexpr std::size_t kMaxStarts = 1000;    // solver.starts
+inline constexpr int kMaxThreads = 256;            // solver.threads
 
 std::vector<FieldError> validate(const ProblemSpec&);
 std::vector<FieldError> validate(const SimulationSpec&);

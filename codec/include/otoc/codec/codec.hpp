@@ -28,6 +28,9 @@ json to_json(const Regime&);
 // history, in the service's `iteration` events and in a job's progress.
 json to_json(const IterationRecord&);
 json to_json(const Restart&);  // {"coordinates", "reason"}
+// {"guess", "J", "theta", "gradient_norm", "status", "iterations"}: one start
+// of a multi-start solve (J, theta, gradient_norm null if it has no solution).
+json to_json(const StartOutcome&);
 json to_json(const std::vector<FieldError>&);
 
 // Every default a front end needs to show a blank form, from the core's

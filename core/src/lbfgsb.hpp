@@ -1,0 +1,284 @@
+// Method lbfgsb: bound-constrained L-BFGS on the exact gradient of the
+// discretised J (exact_gradient.hpp), generic over the problem type.
+//
+// The quasi-Newton parts are LBFGSpp's (Debian liblbfgspp-dev): its
+// compact limited-memory BFGS matrix, generalised Cauchy point, subspace
+// minimisation and More-Thuente line search. Only the outer loop of its
+// LBFGSBSolver::minimize is written out here, the same steps in the same
+// order, so that every iterate can be reported and checked (Theta, the
+// corner guard, J never decreasing), and cancel and the evaluation budget
+// can stop it between any two passes.
+//
+// L-BFGS-B minimises f = -J over u itself: the bounds are exactly the control
+// set (control_bounds: [-u_max, u_max], +-infinity for propaganda, [0, inf)
+// for awareness), so a returned control is admissible bit for bit. The first
+// direction is scaled to unit L2 norm over time (sum_i dt d_i^2 = 1), which
+// makes the first trial independent of the grid; afterwards L-BFGS scales
+// itself (Hessian estimate theta I, theta = y'y / s'y).
+#pragma once
+
+#include <LBFGSpp/BFGSMat.h>
+#include <LBFGSpp/Cauchy.h>
+#include <LBFGSpp/LineSearchMoreThuente.h>
+#include <LBFGSpp/Param.h>
+#include <LBFGSpp/SubspaceMin.h>
+#include <Eigen/Core>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <span>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "exact_gradient.hpp"
+#include "hill_climb.hpp"
+
+namespace otoc::detail {
+
+namespace lbfgsb_detail {
+// Why an evaluation refused to run: the line search is abandoned.
+struct Budget {};
+using Vector = Eigen::VectorXd;
+
+// LBFGSBSolver's max_step_size: the largest step along d staying in [lb, ub].
+inline double max_step_size(const Vector& x, const Vector& d, const Vector& lb, const Vector& ub) {
+  double step = std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    if (d[i] > 0)
+      step = std::min(step, (ub[i] - x[i]) / d[i]);
+    else if (d[i] < 0)
+      step = std::min(step, (lb[i] - x[i]) / d[i]);
+  }
+  return step;
+}
+}  // namespace lbfgsb_detail
+
+// Runs L-BFGS-B from u0 (admissible). On return `passes` holds the forward
+// and backward (costate) pass of the returned control, as after climb().
+template <class Problem>
+MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector<double> u0,
+                     const SolveHooks& hooks, CornerGuard corner_guard) {
+  using lbfgsb_detail::Vector;
+  using State = typename Problem::State;
+  const long N = passes.intervals();
+  const double dt = passes.dt();
+  const int K = spec.solver.iterations;
+  const LbfgsbOptions& opt = spec.solver.lbfgsb;
+  const ControlBounds bounds = control_bounds(spec.problem, spec.u_max);
+  const Vector lb = Vector::Constant(N, bounds.lo), ub = Vector::Constant(N, bounds.hi);
+
+  LBFGSpp::LBFGSBParam<double> param;  // the line search reads ftol, wolfe, steps, max_linesearch
+  param.m = opt.memory;
+  LBFGSpp::BFGSMat<double, true> bfgs;
+  bfgs.reset(static_cast<int>(N), opt.memory);
+
+  MethodOutcome out;
+  std::vector<double> u_star(N);
+  std::vector<double> g(N);  // dJ/du of the last evaluation
+  // The accepted iterate's half-grid while trials overwrite the passes' one.
+  std::vector<State> kept(2 * N + 1);
+
+  Vector x = Eigen::Map<const Vector>(u0.data(), N).cwiseMax(lb).cwiseMin(ub);
+  Vector grad(N);  // of f = -J
+  double fx = 0;
+  // The accepted iterate's f and gradient, what an infeasible trial reports.
+  double f_accepted = 0;
+  const Vector* grad_accepted = nullptr;
+  Vector gradp(N), xp(N), trial(N);
+  // The lowest f among a line search's trials: when roughness in J (near the
+  // corners of the state box, plain coordinates) keeps More-Thuente from
+  // meeting the curvature condition, a trial with sufficient decrease is
+  // still a step.
+  struct {
+    double f;
+    Vector x, grad;
+    std::vector<double> g;
+  } best{std::numeric_limits<double>::infinity(), {}, {}, {}};
+
+  // One evaluation: J by a forward pass, its exact gradient by a reverse one.
+  // An infeasible trial reports f above the current iterate's and its
+  // gradient, so the line search shrinks its step.
+  auto f = [&](const Vector& xt, Vector& gt) -> double {
+    if (out.forward_passes > 0 && cancel_requested(hooks)) throw CancelRequested{};
+    if (out.forward_passes >= opt.max_evaluations) throw lbfgsb_detail::Budget{};
+    // xp + step d may round past a bound by an ulp: evaluate the clamped
+    // point, which is what x becomes once the line search returns.
+    trial = xt.cwiseMax(lb).cwiseMin(ub);
+    const std::span<const double> ut(trial.data(), N);
+    const double J = passes.forward(ut);
+    ++out.forward_passes;
+    if (!std::isfinite(J)) {
+      gt = *grad_accepted;
+      return f_accepted + std::max(1.0, std::abs(f_accepted));
+    }
+    exact_gradient(passes, ut, g);
+    ++out.gradient_passes;
+    for (long i = 0; i < N; ++i) gt[i] = -g[i];
+    if (-J < best.f) best.f = -J, best.x = trial, best.grad = gt, best.g = g;
+    return -J;
+  };
+  auto gradient_norm = [&] {
+    return projected_gradient_norm(std::span<const double>(x.data(), N), g, bounds, dt);
+  };
+  // The iterate x: its costate and Theta (the paper's measure, reported beside
+  // the gradient), or a breakdown.
+  std::string why;
+  auto costate = [&](int k) -> std::optional<double> {
+    if constexpr (!Problem::logit) {
+      if (corner_guard == CornerGuard::on && passes.margin() < kCornerMargin) {
+        why = "the trajectory came within 1e-13 of a corner of the state box";
+        return std::nullopt;
+      }
+    }
+    const std::span<const double> ux(x.data(), N);
+    passes.backward(ux);
+    ++out.backward_passes;
+    const double theta = passes.direction(ux, u_star);
+    if (!std::isfinite(theta)) {
+      why = std::string("the costate overflows in ") + (Problem::logit ? "logit" : "plain") +
+            " coordinates at iteration " + std::to_string(k);
+      return std::nullopt;
+    }
+    return theta;
+  };
+  auto finish = [&](SolveStatus status, IterationRecord record) {
+    out.status = status;
+    out.history.push_back(record);
+    if (hooks.on_iteration) hooks.on_iteration(record);
+    out.u.assign(x.data(), x.data() + N);
+    out.gradient = g;
+    return out;
+  };
+
+  try {
+    fx = f(x, grad);
+  } catch (const lbfgsb_detail::Budget&) {  // max_evaluations = 0 is rejected by validation
+  }
+  if (out.gradient_passes == 0) {
+    out.status = SolveStatus::breakdown;
+    out.breakdown = "the initial control drives the state out of the open interval (0, 1)";
+    out.u = std::move(u0);
+    return out;
+  }
+
+  Vector xcp(N), vecc;
+  std::vector<int> newact_set, fv_set;
+  Vector drt(N);
+  double f_previous = fx;
+  for (int k = 0;; ++k) {
+    const auto theta = costate(k);
+    if (!theta) {
+      // As in climb(): the last sound iterate stands (a breakdown at k = 0 has none).
+      out.status = SolveStatus::breakdown;
+      out.breakdown = why;
+      if (corner_guard == CornerGuard::off && !out.history.empty()) {
+        x = xp, g.assign(gradp.data(), gradp.data() + N);
+        for (double& v : g) v = -v;
+        const std::span<const double> ux(x.data(), N);
+        passes.forward(ux);
+        passes.backward(ux);
+        ++out.forward_passes, ++out.backward_passes;
+        out.history.back().step.reset();
+        out.history.back().backtracks = 0;
+        out.u.assign(x.data(), x.data() + N);
+        out.gradient = g;
+      }
+      return out;
+    }
+    IterationRecord record{k, -fx, *theta, std::nullopt, 0};
+    if (k == K) return finish(SolveStatus::iterations, record);
+    const double J = -fx, J_previous = -f_previous;
+    if (gradient_norm() <= opt.gradient_tolerance ||
+        std::abs(*theta) <= spec.solver.theta_tolerance ||
+        (k > 0 && J - J_previous <= opt.f_tolerance * std::max(1.0, std::abs(J))))
+      return finish(SolveStatus::tolerance, record);
+    if (cancel_requested(hooks)) return finish(SolveStatus::cancelled, record);
+
+    // A failed line search is retried once from the projected steepest
+    // ascent with the memory cleared (noise in J can spoil the corrections);
+    // only a second failure stalls.
+    bool stalled = false;
+    double step = 0;
+    long evaluations_before = 0;
+    for (bool retry = false;; retry = true) {
+      // The direction: LBFGSBSolver::minimize's, the Cauchy point's while the
+      // memory is empty.
+      LBFGSpp::Cauchy<double>::get_cauchy_point(bfgs, x, grad, lb, ub, xcp, vecc, newact_set,
+                                                fv_set);
+      if (bfgs.num_corrections() == 0) {
+        drt.noalias() = xcp - x;
+        const double norm = std::sqrt(dt) * drt.norm();
+        if (norm > 0) drt /= norm;
+      } else {
+        LBFGSpp::SubspaceMin<double>::subspace_minimize(bfgs, x, xcp, grad, lb, ub, vecc,
+                                                        newact_set, fv_set, param.max_submin, drt);
+      }
+
+      xp = x, gradp = grad, f_previous = fx;
+      f_accepted = fx, grad_accepted = &gradp;
+      std::swap(kept, passes.half_grid_storage());  // the trials overwrite the other buffer
+      evaluations_before = out.forward_passes;
+      best.f = std::numeric_limits<double>::infinity();
+      const double step_max =
+          std::min(param.max_step, lbfgsb_detail::max_step_size(x, drt, lb, ub));
+      step = std::min(1.0, step_max);
+      auto restore = [&] {
+        x = xp, grad = gradp, fx = f_previous;
+        g.assign(gradp.data(), gradp.data() + N);
+        for (double& v : g) v = -v;
+        std::swap(kept, passes.half_grid_storage());
+      };
+      bool failed = false;
+      try {
+        if (!(step > 0)) throw std::logic_error("no feasible step along the direction");
+        LBFGSpp::LineSearchMoreThuente<double>::LineSearch(f, fx, x, grad, step, step_max, drt, xp,
+                                                           param);
+      } catch (const CancelRequested&) {
+        restore();
+        return finish(SolveStatus::cancelled, record);
+      } catch (const lbfgsb_detail::Budget&) {
+        restore();
+        return finish(SolveStatus::iterations, record);
+      } catch (const std::exception&) {  // LBFGSpp: no descent, or the line search gave up
+        const double decrease =
+            std::isfinite(best.f) ? param.ftol * grad_accepted->dot(best.x - xp) : 0.0;
+        if (!(best.f < f_previous && best.f <= f_previous + decrease)) {
+          failed = true;
+        } else {
+          // Take the best trial: its forward pass is redone so `passes` holds it.
+          x = best.x, fx = best.f, grad = best.grad, g = best.g;
+          passes.forward(std::span<const double>(x.data(), N));
+          ++out.forward_passes;
+          step = (x - xp).norm() / drt.norm();
+        }
+      }
+      x = x.cwiseMax(lb).cwiseMin(ub);  // the point f evaluated last (LBFGSBSolver's force_bounds)
+      // The line search may also end at its largest step without sufficient
+      // decrease; J must never fall, so only a gain counts as a step.
+      if (failed || !(fx < f_previous) || !std::isfinite(fx)) {
+        restore();
+        if (retry || bfgs.num_corrections() == 0) {
+          stalled = true;
+          break;
+        }
+        bfgs.reset(static_cast<int>(N), opt.memory);
+        continue;
+      }
+      break;
+    }
+    if (stalled) return finish(SolveStatus::line_search_stalled, record);
+    record.step = step;
+    // Trials after the first, in the line search that succeeded.
+    record.backtracks = static_cast<int>(out.forward_passes - evaluations_before - 1);
+    out.history.push_back(record);
+    if (hooks.on_iteration) hooks.on_iteration(record);
+
+    const Vector vecs = x - xp, vecy = grad - gradp;
+    if (vecs.dot(vecy) > std::numeric_limits<double>::epsilon() * vecy.squaredNorm())
+      bfgs.add_correction(vecs, vecy);
+  }
+}
+
+}  // namespace otoc::detail

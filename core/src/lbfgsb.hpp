@@ -2,8 +2,8 @@
 // discretised J (exact_gradient.hpp), generic over the problem type.
 //
 // The quasi-Newton parts are LBFGSpp's (Debian liblbfgspp-dev): its
-// compact limited-memory BFGS matrix, generalised Cauchy point, subspace
-// minimisation and More-Thuente line search. Only the outer loop of its
+// compact limited-memory BFGS matrix, generalised Cauchy point and subspace
+// minimisation (the line search is below). Only the outer loop of its
 // LBFGSBSolver::minimize is written out here, the same steps in the same
 // order, so that every iterate can be reported and checked (Theta, the
 // corner guard, J never decreasing), and cancel and the evaluation budget
@@ -19,10 +19,10 @@
 
 #include <LBFGSpp/BFGSMat.h>
 #include <LBFGSpp/Cauchy.h>
-#include <LBFGSpp/LineSearchMoreThuente.h>
 #include <LBFGSpp/Param.h>
 #include <LBFGSpp/SubspaceMin.h>
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -53,6 +53,34 @@ inline double max_step_size(const Vector& x, const Vector& d, const Vector& lb, 
   }
   return step;
 }
+// The line search: Armijo backtracking from the quasi-Newton step (step 1,
+// or the largest inside the bounds), each cut by safeguarded quadratic
+// interpolation to [0.1, 0.5] of the step. LBFGSpp's More-Thuente search
+// (the same interface) was measured first: on the cheap-control presets J is
+// far from quadratic along a direction, its cubic steps collapse to a tiny
+// fraction of the rejected one and it spends 5-12 evaluations re-growing them
+// (fig4b: 185 passes to Algorithm 1's J against 214). Corrections whose
+// curvature s'y is not positive are skipped, as LBFGSBSolver skips them.
+template <class F>
+void backtracking_search(F& f, double& fx, Vector& x, Vector& grad, double& step, const Vector& drt,
+                         const Vector& xp, const LBFGSpp::LBFGSBParam<double>& p) {
+  const double f0 = fx, dg0 = grad.dot(drt);
+  if (!(dg0 < 0)) throw std::logic_error("the direction does not raise J");
+  for (int trial = 0; trial < p.max_linesearch; ++trial) {
+    x.noalias() = xp + step * drt;
+    fx = f(x, grad);
+    if (fx <= f0 + p.ftol * step * dg0) return;
+    // The minimiser of the quadratic through f0, dg0 and f(step).
+    const double curvature = fx - f0 - dg0 * step;
+    const double q = std::isfinite(curvature) && curvature > 0
+                         ? -dg0 * step * step / (2 * curvature)
+                         : 0.1 * step;
+    step = std::clamp(q, 0.1 * step, 0.5 * step);
+    if (step < p.min_step) break;
+  }
+  throw std::runtime_error("the line search found no sufficient increase of J");
+}
+
 }  // namespace lbfgsb_detail
 
 // Runs L-BFGS-B from u0 (admissible). On return `passes` holds the forward
@@ -208,6 +236,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       LBFGSpp::Cauchy<double>::get_cauchy_point(bfgs, x, grad, lb, ub, xcp, vecc, newact_set,
                                                 fv_set);
       if (bfgs.num_corrections() == 0) {
+        // The Cauchy point's direction, scaled to unit L2 norm over time.
         drt.noalias() = xcp - x;
         const double norm = std::sqrt(dt) * drt.norm();
         if (norm > 0) drt /= norm;
@@ -233,8 +262,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       bool failed = false;
       try {
         if (!(step > 0)) throw std::logic_error("no feasible step along the direction");
-        LBFGSpp::LineSearchMoreThuente<double>::LineSearch(f, fx, x, grad, step, step_max, drt, xp,
-                                                           param);
+        lbfgsb_detail::backtracking_search(f, fx, x, grad, step, drt, xp, param);
       } catch (const CancelRequested&) {
         restore();
         return finish(SolveStatus::cancelled, record);

@@ -206,3 +206,116 @@ TEST_CASE("regime requests accept a game or a whole spec") {
   CHECK_THROWS_AS(codec::parse_regime({{"game", {{"A0", {7, 4, 3, 3}}, {"theta", -1}}}}),
                   InvalidSpec);
 }
+
+TEST_CASE("solver method, lbfgsb settings, starts and threads: bad values named by pointer") {
+  struct Case {
+    const char* problem;
+    const char* path;
+    json value;
+    const char* pointer;
+  };
+  const json sign = {{"type", "sign_feedback"}};
+  const std::vector<Case> cases = {
+      {"propaganda", "/solver/method", "newton", "/solver/method"},
+      {"propaganda", "/solver/method", 1, "/solver/method"},
+      {"propaganda", "/solver/lbfgsb", 3, "/solver/lbfgsb"},
+      {"propaganda", "/solver/lbfgsb/memory", 0, "/solver/lbfgsb/memory"},
+      {"propaganda", "/solver/lbfgsb/memory", 2.5, "/solver/lbfgsb/memory"},
+      {"propaganda", "/solver/lbfgsb/gradient_tolerance", -1e-9,
+       "/solver/lbfgsb/gradient_tolerance"},
+      {"propaganda", "/solver/lbfgsb/f_tolerance", "small", "/solver/lbfgsb/f_tolerance"},
+      {"propaganda", "/solver/lbfgsb/max_evaluations", 0, "/solver/lbfgsb/max_evaluations"},
+      {"propaganda", "/solver/lbfgsb/wolfe", 0.9, "/solver/lbfgsb/wolfe"},
+      {"propaganda", "/solver/threads", -1, "/solver/threads"},
+      {"propaganda", "/solver/threads", 1000, "/solver/threads"},
+      {"propaganda", "/solver/starts", json::array(), "/solver/starts"},
+      {"propaganda", "/solver/starts", {{"type", "zero"}}, "/solver/starts"},
+      {"propaganda",
+       "/solver/starts",
+       {{{"type", "zero"}}, {{"type", "constant"}}},
+       "/solver/starts/1/value"},
+      {"propaganda", "/solver/starts", {{{"type", "zero"}}, 7}, "/solver/starts/1"},
+      {"awareness",
+       "/solver/starts",
+       {{{"type", "constant"}, {"value", -1}}},
+       "/solver/starts/0/value"},
+      {"propaganda", "/solver/starts", {sign}, "/solver/starts/0/type"},
+      {"incentive",
+       "/solver/starts",
+       {sign, {{"type", "sign_feedback"}, {"threshold", 1.5}}},
+       "/solver/starts/1/threshold"},
+      {"incentive",
+       "/solver/initial_guess",
+       {{"type", "sign_feedback"}, {"threshold", 0}},
+       "/solver/initial_guess/threshold"},
+      {"incentive",
+       "/solver/initial_guess",
+       {{"type", "zero"}, {"threshold", 0.5}},
+       "/solver/initial_guess/threshold"},
+      {"incentive",
+       "/solver/initial_guess",
+       {{"type", "sign_feedback"}, {"threshold", "half"}},
+       "/solver/initial_guess/threshold"},
+  };
+  for (const auto& c : cases) {
+    CAPTURE(c.path);
+    CAPTURE(c.value.dump());
+    const auto errors = problem_errors(with(base(c.problem), c.path, c.value));
+    REQUIRE(errors.size() >= 1);
+    CHECK(errors.front() == c.pointer);
+    CHECK(errors.size() == 1);
+  }
+  // initial_guess and starts exclude each other.
+  json both = with(base("incentive"), "/solver/starts", {{{"type", "zero"}}});
+  both["solver"]["initial_guess"] = {{"type", "zero"}};
+  CHECK(problem_errors(both) == std::vector<std::string>{"/solver/starts"});
+}
+
+TEST_CASE("the new solver fields parse, default and round-trip") {
+  const ProblemSpec d = codec::parse_problem(base());
+  CHECK(d.solver.method == SolverMethod::hill_climb);
+  CHECK(d.solver.starts.empty());
+  CHECK(d.solver.threads == 0);
+  CHECK(d.solver.lbfgsb.memory == 10);
+  json j = with(base("incentive"), "/solver/method", "lbfgsb");
+  j["solver"]["lbfgsb"] = {{"memory", 5}, {"max_evaluations", 77}};
+  j["solver"]["starts"] = {{{"type", "sign_feedback"}, {"threshold", 0.55}},
+                           {{"type", "sign_feedback"}},
+                           {{"type", "constant"}, {"value", 0.5}}};
+  j["solver"]["threads"] = 2;
+  const ProblemSpec s = codec::parse_problem(j);
+  CHECK(s.solver.method == SolverMethod::lbfgsb);
+  CHECK(s.solver.lbfgsb.memory == 5);
+  CHECK(s.solver.lbfgsb.max_evaluations == 77);
+  CHECK(s.solver.lbfgsb.gradient_tolerance == LbfgsbOptions{}.gradient_tolerance);
+  REQUIRE(s.solver.starts.size() == 3);
+  CHECK(s.solver.starts[0].threshold == 0.55);
+  CHECK(!s.solver.starts[1].threshold);
+  CHECK(s.solver.starts[2].value == 0.5);
+  CHECK(s.solver.threads == 2);
+  const json once = codec::to_json(s);
+  CHECK(!once["solver"].contains("initial_guess"));
+  CHECK(once["solver"]["starts"][0]["threshold"] == 0.55);
+  CHECK(codec::to_json(codec::parse_problem(once)) == once);
+}
+
+TEST_CASE("result JSON: gradient_norm, gradient passes and, for multi-start, every start") {
+  ProblemSpec spec = test::preset_spec("fig4a");
+  spec.horizon = 5;
+  spec.after_horizon = 0;
+  spec.solver.iterations = 2;
+  const json single = codec::to_json(solve(spec));
+  CHECK(single["gradient_norm"].is_number());
+  CHECK(single["gradient_norm"].get<double>() > 0);
+  CHECK(single["stats"]["gradient_passes"] == 1);
+  CHECK(!single.contains("starts"));
+  spec.solver.starts = {InitialGuess{}, InitialGuess{GuessKind::constant, 0.5, {}, std::nullopt}};
+  const json multi = codec::to_json(solve(spec));
+  REQUIRE(multi["starts"].size() == 2);
+  for (const auto& s : multi["starts"])
+    for (const char* key : {"guess", "J", "theta", "gradient_norm", "status", "iterations"})
+      CHECK(s.contains(key));
+  CHECK(multi["starts"][1]["guess"]["value"] == 0.5);
+  CHECK(multi["starts"][0]["iterations"] == 2);
+  CHECK(multi["stats"]["gradient_passes"] == 2);
+}

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <optional>
+#include <thread>
 
 #include "commands.hpp"
 #include "otoc/codec/codec.hpp"
@@ -51,6 +53,74 @@ int parse_runs(const Args& args, int fallback) {
   return runs;
 }
 
+// Evaluations (lbfgsb: a forward pass with its gradient) until the first
+// iterate with J >= target: one for u_0 and backtracks + 1 per iteration.
+std::optional<int> evaluations_to(const SolveResult& r, double target, int& iterate) {
+  int evaluations = 1;
+  for (const IterationRecord& rec : r.history) {
+    if (rec.J >= target) {
+      iterate = rec.k;
+      return evaluations;
+    }
+    evaluations += rec.backtracks + 1;
+  }
+  return std::nullopt;
+}
+
+// hill_climb against lbfgsb on the four smooth presets, side by side in one
+// run: Algorithm 1's passes and time for the published iterations, and
+// lbfgsb's to the first iterate reaching that J (its evaluation budget cut
+// there); then lbfgsb run to convergence, and fig2-global.
+void compare_methods(int runs) {
+  std::printf(
+      "\nhill_climb (published iterations) against lbfgsb to the same J, medians of %d runs\n",
+      runs);
+  std::printf("%-6s %12s %7s %9s %12s %7s %9s %7s %7s %12s %7s %9s\n", "preset", "hill J", "passes",
+              "ms", "lbfgsb J", "passes", "ms", "passes", "time", "converged J", "passes", "ms");
+  double hill_total = 0, lb_total = 0;
+  for (const char* name : {"fig4a", "fig4b", "fig5a", "fig5b"}) {
+    const ProblemSpec hill_spec = codec::parse_problem(find_preset(name)->spec);
+    ProblemSpec lb_spec = hill_spec;
+    lb_spec.solver.method = SolverMethod::lbfgsb;
+    lb_spec.solver.iterations = 100000;
+    const SolveResult converged = solve(lb_spec);
+    std::vector<double> hill_ms, lb_ms;
+    SolveResult hill, lb;
+    for (int i = 0; i < runs; ++i) {
+      hill = solve(hill_spec);
+      hill_ms.push_back(hill.stats.solve_ms);
+      int iterate = 0;
+      const auto evaluations = evaluations_to(converged, hill.J, iterate);
+      ProblemSpec cut = lb_spec;
+      if (evaluations) cut.solver.lbfgsb.max_evaluations = *evaluations;
+      lb = solve(cut);
+      lb_ms.push_back(lb.stats.solve_ms);
+    }
+    const double h = median(hill_ms), l = median(lb_ms);
+    hill_total += h, lb_total += l;
+    std::printf("%-6s %12.7f %7ld %9.1f %12.7f %7ld %9.1f %6.2fx %6.2fx %12.7f %7ld %9.1f\n", name,
+                hill.J, hill.stats.passes(), h, lb.J, lb.stats.passes(), l,
+                static_cast<double>(lb.stats.passes()) / static_cast<double>(hill.stats.passes()),
+                l / h, converged.J, converged.stats.passes(), converged.stats.solve_ms);
+  }
+  std::printf("four together: hill_climb %.1f ms, lbfgsb %.1f ms (%.2fx; target 0.7x)\n",
+              hill_total, lb_total, lb_total / hill_total);
+
+  const Preset& global = *find_preset("fig2-global");
+  const ProblemSpec spec = codec::parse_problem(global.spec);
+  std::vector<double> ms;
+  SolveResult r;
+  for (int i = 0; i < runs; ++i) {
+    r = solve(spec);
+    ms.push_back(r.stats.solve_ms);
+  }
+  std::printf(
+      "fig2-global: J %.7f from %zu starts on %u hardware threads, %ld passes, median %.1f "
+      "ms (target J >= 29.97 in 1 s: %s)\n",
+      r.J, spec.solver.starts.size(), std::max(1u, std::thread::hardware_concurrency()),
+      r.stats.passes(), median(ms), r.J >= 29.97 && median(ms) <= 1000 ? "met" : "MISSED");
+}
+
 }  // namespace
 
 int cmd_reproduce(const Args& args) {
@@ -90,9 +160,12 @@ int cmd_bench(const Args& args) {
 
 Solves the six presets of the paper N times each (default 9) on one thread and
 prints per preset J, Theta, iterations, forward/backward passes and the median
-wall time, then the median time of all six together and of one forward pass of
-fig4a (5,000 intervals, 10,000 RK4 steps), against the targets of 0.5 s and
-0.6 ms.
+wall time. Then, side by side in the same run, hill_climb against lbfgsb on the
+four smooth presets (passes and median time of Algorithm 1's published
+iterations, and of lbfgsb up to the first iterate reaching that J; lbfgsb's
+converged J), and fig2-global (multi-start, all hardware threads). Last the
+median time of all six together and of one forward pass of fig4a (5,000
+intervals, 10,000 RK4 steps), against the targets of 0.5 s and 0.6 ms.
 )"))
     return 0;
   const int runs = parse_runs(args, 9);
@@ -113,6 +186,8 @@ fig4a (5,000 intervals, 10,000 RK4 steps), against the targets of 0.5 s and
                 r.theta, *p->published_J, r.history.size() - 1, r.stats.forward_passes,
                 r.stats.backward_passes, median(ms), *std::min_element(ms.begin(), ms.end()));
   }
+
+  compare_methods(runs);
 
   ControlEvaluator fig4a(codec::parse_problem(find_preset("fig4a")->spec));
   const std::vector<double> u(fig4a.intervals(), 0.0);

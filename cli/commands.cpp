@@ -90,10 +90,15 @@ int cmd_solve(const Args& args) {
   if (wants_help(args, R"(usage: otoc solve FILE|- [--pretty] [--progress]
 
 Solves the control problem in FILE (a JSON problem spec, SPEC section 5; - reads
-standard input) with Algorithm 1 and prints the result JSON on standard output,
-with the spec as solved (every default filled in) under "spec".
+standard input) and prints the result JSON on standard output, with the spec as
+solved (every default filled in) under "spec". solver.method chooses Algorithm 1
+("hill_climb", the default) or L-BFGS-B on the exact gradient ("lbfgsb", with
+solver.lbfgsb: memory, gradient_tolerance, f_tolerance, max_evaluations);
+solver.starts (a list of initial guesses) solves each, solver.threads at a time
+(0: one per hardware thread), and returns the best J with every start listed.
   --pretty     indent the JSON
-  --progress   print one line per iteration (k, J, Theta, step) on standard error
+  --progress   print one line per iteration (k, J, Theta, step) on standard error,
+               or per finished start of a multi-start solve
 )"))
     return 0;
   Output out;
@@ -105,6 +110,10 @@ with the spec as solved (every default filled in) under "spec".
       char step[32] = "-";
       if (r.step) std::snprintf(step, sizeof step, "%g", *r.step);
       std::fprintf(stderr, "k %4d/%d  J %.10g  Theta %.6g  step %s\n", r.k, K, r.J, r.theta, step);
+    };
+    hooks.on_start = [M = spec.solver.starts.size()](int i, const StartOutcome& s) {
+      std::fprintf(stderr, "start %d/%zu  %s  J %.10g  Theta %.6g  gradient %.3g  k %d\n", i + 1, M,
+                   name(s.status), s.J, s.theta, s.gradient_norm, s.iterations);
     };
     hooks.on_restart = [](const Restart& r) {
       std::fprintf(stderr, "restart in %s coordinates: %s\n", name(r.coordinates),

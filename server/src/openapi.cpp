@@ -58,7 +58,54 @@ const char* kDocument = R"json({
         }
       },
       "FieldError": {"type": "object", "required": ["pointer", "message"], "properties": {"pointer": {"type": "string", "example": "/game/theta"}, "message": {"type": "string"}}},
-      "ProblemSpec": {"type": "object", "description": "A problem spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true},
+      "ProblemSpec": {"type": "object", "description": "A problem spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true, "properties": {"solver": {"$ref": "#/components/schemas/SolverOptions"}}},
+      "InitialGuess": {
+        "type": "object",
+        "required": ["type"],
+        "properties": {
+          "type": {"enum": ["zero", "constant", "sign_feedback", "values"]},
+          "value": {"type": "number", "description": "constant only."},
+          "values": {"type": "array", "items": {"type": "number"}, "description": "values only: one per grid interval."},
+          "threshold": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1, "description": "sign_feedback only: x_c of u_max sgn(x - x_c); default 1/(1+theta)."}
+        }
+      },
+      "SolverOptions": {
+        "type": "object",
+        "description": "solver of a problem spec; every field has a default. Unknown fields are an error (named by JSON pointer).",
+        "properties": {
+          "method": {"enum": ["hill_climb", "lbfgsb"], "default": "hill_climb", "description": "hill_climb: the paper's Algorithm 1. lbfgsb: L-BFGS-B (LBFGSpp) on the exact gradient of the discretised J, bounds from the control set (incentive [-u_max, u_max], propaganda none, awareness u >= 0), in any coordinates."},
+          "iterations": {"type": "integer", "minimum": 0, "maximum": 100000, "default": 40},
+          "dt": {"type": "number", "default": 0.01},
+          "alpha": {"type": "number", "default": 0.5, "description": "hill_climb's Armijo parameter."},
+          "beta": {"type": "number", "default": 0.5, "description": "hill_climb's step factor."},
+          "max_backtracks": {"type": "integer", "default": 50, "description": "hill_climb only."},
+          "theta_tolerance": {"type": "number", "minimum": 0, "default": 0, "description": "Stop (tolerance) when |Theta| falls to it; both methods."},
+          "coordinates": {"enum": ["auto", "plain", "logit"], "default": "auto"},
+          "initial_guess": {"$ref": "#/components/schemas/InitialGuess"},
+          "starts": {"type": "array", "minItems": 1, "maxItems": 1000, "items": {"$ref": "#/components/schemas/InitialGuess"}, "description": "Multi-start, in place of initial_guess (not both): each solved, the largest J returned (ties: lowest index), every start listed in the result's starts."},
+          "threads": {"type": "integer", "minimum": 0, "maximum": 256, "default": 0, "description": "Starts solved at once; 0: one per hardware thread. The result does not depend on it."},
+          "lbfgsb": {
+            "type": "object",
+            "description": "lbfgsb only (accepted, and ignored, with hill_climb).",
+            "properties": {
+              "memory": {"type": "integer", "minimum": 1, "maximum": 100, "default": 10},
+              "gradient_tolerance": {"type": "number", "minimum": 0, "default": 1e-8, "description": "Stop (tolerance) when gradient_norm falls to it."},
+              "f_tolerance": {"type": "number", "minimum": 0, "default": 1e-13, "description": "Stop (tolerance) when an iteration raises J by at most this times max(1, |J|)."},
+              "max_evaluations": {"type": "integer", "minimum": 1, "maximum": 1000000, "default": 5000, "description": "Forward passes (each with its gradient); running out stops with status iterations."}
+            }
+          }
+        }
+      },
+      "StartOutcome": {
+        "type": "object",
+        "required": ["guess", "J", "theta", "gradient_norm", "status", "iterations"],
+        "properties": {
+          "guess": {"$ref": "#/components/schemas/InitialGuess"},
+          "J": {"type": ["number", "null"]}, "theta": {"type": ["number", "null"]}, "gradient_norm": {"type": ["number", "null"]},
+          "status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]},
+          "iterations": {"type": "integer"}
+        }
+      },
       "SimulationSpec": {"type": "object", "description": "A simulation spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true},
       "RegimeRequest": {"type": "object", "description": "{\"game\": {...}}; a problem or simulation spec is accepted too.", "additionalProperties": true},
       "Iterate": {
@@ -92,7 +139,7 @@ const char* kDocument = R"json({
         "description": "A job whose solve has a solution (succeeded, or cancelled with its best control so far).",
         "required": ["J", "theta", "solver_status", "coordinates", "iterations", "iterations_done", "solve_ms", "warnings"],
         "properties": {
-          "J": {"type": "number"}, "theta": {"type": "number"},
+          "J": {"type": "number"}, "theta": {"type": "number"}, "gradient_norm": {"type": "number"},
           "solver_status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]},
           "coordinates": {"enum": ["plain", "logit"], "description": "What was integrated."},
           "iterations": {"type": "integer", "description": "K requested."},
@@ -131,7 +178,7 @@ const char* kDocument = R"json({
         }
       },
       "JobList": {"type": "object", "properties": {"jobs": {"type": "array", "items": {"$ref": "#/components/schemas/Job"}}, "next_cursor": {"type": ["string", "null"]}}},
-      "SolveResult": {"type": "object", "description": "SPEC section 5: J, theta, coordinates, status, iterations_done, history (Iterate items), trajectory (with u and lambda), after, switching_times, stats, warnings, breakdown."},
+      "SolveResult": {"type": "object", "description": "SPEC section 5: J, theta, gradient_norm (max-norm of the projected exact gradient per unit time, comparable with dH/du; 0 at a KKT point), coordinates, status, iterations_done, history (Iterate items), trajectory (with u and lambda), after, switching_times, stats (forward_passes, backward_passes, gradient_passes, solve_ms), warnings, breakdown; starts (StartOutcome items) for a multi-start solve.", "properties": {"gradient_norm": {"type": ["number", "null"]}, "starts": {"type": "array", "items": {"$ref": "#/components/schemas/StartOutcome"}}}},
       "Preset": {"type": "object", "properties": {"name": {"type": "string"}, "kind": {"enum": ["solve", "simulate"]}, "description": {"type": "string"}, "published_J": {"type": ["number", "null"]}, "published_theta": {"type": ["number", "null"]}, "paper_seconds": {"type": ["number", "null"]}, "spec": {"type": "object"}}}
     },
     "responses": {

@@ -84,15 +84,21 @@ void compare_methods(int runs) {
     lb_spec.solver.method = SolverMethod::lbfgsb;
     lb_spec.solver.iterations = 100000;
     const SolveResult converged = solve(lb_spec);
+    // The evaluation budget that ends lbfgsb at its first iterate reaching
+    // hill_climb's J (a taken best trial adds a forward pass to the budget).
+    const SolveResult hill_once = solve(hill_spec);
+    int iterate = 0;
+    ProblemSpec cut = lb_spec;
+    if (const auto evaluations = evaluations_to(converged, hill_once.J, iterate)) {
+      cut.solver.lbfgsb.max_evaluations = *evaluations;
+      while (solve(cut).J < hill_once.J && cut.solver.lbfgsb.max_evaluations < 100000)
+        ++cut.solver.lbfgsb.max_evaluations;
+    }
     std::vector<double> hill_ms, lb_ms;
     SolveResult hill, lb;
     for (int i = 0; i < runs; ++i) {
       hill = solve(hill_spec);
       hill_ms.push_back(hill.stats.solve_ms);
-      int iterate = 0;
-      const auto evaluations = evaluations_to(converged, hill.J, iterate);
-      ProblemSpec cut = lb_spec;
-      if (evaluations) cut.solver.lbfgsb.max_evaluations = *evaluations;
       lb = solve(cut);
       lb_ms.push_back(lb.stats.solve_ms);
     }

@@ -125,12 +125,12 @@ JobSummary JobSummary::of(const ProblemSpec& spec, const SolveResult& r) {
 
 bool JobSummary::operator==(const JobSummary& o) const {
   const SolveSummary &a = solve, &b = o.solve;
-  return a.J == b.J && a.theta == b.theta && a.solver_status == b.solver_status &&
-         a.iterations_done == b.iterations_done && a.solve_ms == b.solve_ms && a.x_T == b.x_T &&
-         a.n_T == b.n_T && a.o_T == b.o_T && a.mean_abs_u == b.mean_abs_u &&
-         a.max_abs_u == b.max_abs_u && a.switches == b.switches && a.regime == b.regime &&
-         coordinates == o.coordinates && iterations == o.iterations && warnings == o.warnings &&
-         breakdown == o.breakdown;
+  return a.J == b.J && a.theta == b.theta && a.gradient_norm == b.gradient_norm &&
+         a.solver_status == b.solver_status && a.iterations_done == b.iterations_done &&
+         a.solve_ms == b.solve_ms && a.x_T == b.x_T && a.n_T == b.n_T && a.o_T == b.o_T &&
+         a.mean_abs_u == b.mean_abs_u && a.max_abs_u == b.max_abs_u && a.switches == b.switches &&
+         a.regime == b.regime && coordinates == o.coordinates && iterations == o.iterations &&
+         warnings == o.warnings && breakdown == o.breakdown;
 }
 
 bool JobError::operator==(const JobError& o) const {
@@ -155,6 +155,8 @@ JobSummary summary_from_json(const json& j) {
   SolveSummary& v = s.solve;
   v.J = number(j, "J");
   v.theta = number(j, "theta");
+  if (j.contains("gradient_norm"))
+    v.gradient_norm = number(j, "gradient_norm");  // absent before 12
   v.solver_status = choice(j, "solver_status", kSolveStatuses);
   v.iterations_done = integer(j, "iterations_done");
   v.solve_ms = number(j, "solve_ms");

@@ -250,17 +250,19 @@ json to_json(const ProblemSpec& s) {
                  {"beta", o.beta},
                  {"theta_tolerance", o.theta_tolerance},
                  {"max_backtracks", o.max_backtracks},
-                 {"coordinates", name(o.coordinates)},
-                 {"lbfgsb",
-                  {{"memory", o.lbfgsb.memory},
-                   {"gradient_tolerance", o.lbfgsb.gradient_tolerance},
-                   {"f_tolerance", o.lbfgsb.f_tolerance},
-                   {"max_evaluations", o.lbfgsb.max_evaluations}}},
-                 {"threads", o.threads}};
+                 {"coordinates", name(o.coordinates)}};
+  // The settings of lbfgsb and of multi-start appear with them (the parser
+  // takes them always, so a spec round-trips either way).
+  if (o.method == SolverMethod::lbfgsb)
+    solver["lbfgsb"] = {{"memory", o.lbfgsb.memory},
+                        {"gradient_tolerance", o.lbfgsb.gradient_tolerance},
+                        {"f_tolerance", o.lbfgsb.f_tolerance},
+                        {"max_evaluations", o.lbfgsb.max_evaluations}};
   // Multi-start replaces initial_guess (the parser takes one or the other).
   if (o.starts.empty()) {
     solver["initial_guess"] = guess_json(o.initial_guess);
   } else {
+    solver["threads"] = o.threads;
     solver["starts"] = json::array();
     for (const InitialGuess& g : o.starts) solver["starts"].push_back(guess_json(g));
   }

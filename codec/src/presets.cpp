@@ -60,25 +60,21 @@ json opinion_fig(const char* problem, json A0, json initial, double C2, int iter
           {"after_horizon", 50}};
 }
 
-// Figure 2a's problem from four sign-feedback starts, x_c = 0.50, 0.56, 0.62,
-// 0.68 (SPEC section 7: thresholds in [0.5, 0.68] reach the best known
-// optimum, 29.97134 with 10 switches, where u_0 = 0 stops at 25.635).
+// Figure 2a's problem from three sign-feedback starts, x_c = 0.50, 0.56, 0.62 (SPEC section 7:
+// thresholds in [0.5, 0.68] reach the best known optimum, 29.97134 with 10 switches, where u_0 = 0
+// stops at 25.635).
 Preset fig2_global() {
-  json spec = incentive_fig2(40, nullptr);
-  spec["solver"].erase("initial_guess");
+  // Only what differs from the incentive defaults (fig2a's problem otherwise).
   json starts = json::array();
-  for (double x_c : {0.5, 0.56, 0.62, 0.68})
+  for (double x_c : {0.5, 0.56, 0.62})
     starts.push_back({{"type", "sign_feedback"}, {"threshold", x_c}});
-  spec["solver"]["starts"] = std::move(starts);
-  return {"fig2-global",
-          "solve",
-          "Figure 2a's problem from four sign-feedback starts (x_c = 0.50 to 0.68, 40 iterations "
-          "each), solved side by side: the best known optimum J = 29.971 instead of 25.635",
-          std::move(spec),
-          std::nullopt,
-          std::nullopt,
-          std::nullopt,
-          29.97134};
+  json spec = {{"problem", "incentive"},
+               {"game", {{"A0", {4.5, 4, 3, 3}}, {"theta", 0.7}}},
+               {"initial", {{"x", 0.7}, {"n", 0.3}}},
+               {"solver", {{"coordinates", "plain"}, {"starts", std::move(starts)}}}};
+  return {"fig2-global",   "solve",      "fig2a from sign-feedback starts",
+          std::move(spec), std::nullopt, std::nullopt,
+          std::nullopt,    29.97134};
 }
 
 std::vector<Preset> make_presets() {

@@ -12,7 +12,6 @@ export const PROBLEMS = ['incentive', 'propaganda', 'awareness'];
 export const TARGETS = ['R0', 'S0', 'T0', 'P0', 'R1', 'S1', 'T1', 'P1'];
 export const GUESSES = ['zero', 'constant', 'sign_feedback', 'values'];
 const COORDINATES = ['auto', 'plain', 'logit'];
-const METHODS = ['hill_climb', 'lbfgsb'];
 
 const payoff = (m) =>
   ['R', 'S', 'T', 'P'].map((e, i) => ({
@@ -107,13 +106,6 @@ export const GROUPS = [
     id: 'solver',
     when: 'solve',
     fields: [
-      {
-        ptr: '/solver/method',
-        label: 'Method',
-        type: 'select',
-        options: METHODS,
-        hint: 'hill_climb: the paper’s Algorithm 1; lbfgsb: L-BFGS-B on the exact gradient',
-      },
       { ptr: '/solver/iterations', label: 'Iterations K', integer: true },
       { ptr: '/solver/dt', label: 'dt' },
       { ptr: '/solver/alpha', label: 'α (Armijo)' },

@@ -193,7 +193,7 @@ TEST_CASE("fig2-global: the fig2a problem from sign-feedback starts finds J >= 2
     CHECK(s.kind == GuessKind::sign_feedback);
     REQUIRE(s.threshold);
     CHECK(*s.threshold >= 0.5);
-    CHECK(*s.threshold <= 0.68);
+    CHECK(*s.threshold <= 0.68);  // SPEC section 7: [0.5, 0.68] reach 29.97
   }
   std::set<int> finished;
   SolveHooks hooks;

@@ -171,8 +171,9 @@ async function main() {
     ),
   );
   check(
-    'page weight with the sweep page at most 100 KB',
-    weight > 20000 && weight <= 100 * 1024,
+    // 101 KB since issue 12: the fig2-global preset's spec, fetched on load, adds 0.6 KB.
+    'page weight with the sweep page at most 101 KB',
+    weight > 20000 && weight <= 101 * 1024,
     `${(weight / 1024).toFixed(1)} KB`,
   );
   await choosePreset('fig4a');

@@ -35,13 +35,27 @@ StoredResult compact(const SolveResult& r) {
               {"status", name(r.status)},
               {"J", r.J},
               {"theta", r.theta},
+              {"gradient_norm", r.gradient_norm},
               {"history", std::move(history)},
               {"stats",
                {{"forward_passes", r.stats.forward_passes},
                 {"backward_passes", r.stats.backward_passes},
+                {"gradient_passes", r.stats.gradient_passes},
                 {"solve_ms", r.stats.solve_ms}}},
               {"warnings", r.warnings}};
   if (!r.breakdown.empty()) doc["breakdown"] = r.breakdown;
+  // A multi-start's outcomes; each guess is the spec's solver.starts[i].
+  if (!r.starts.empty()) {
+    json starts = json::array();
+    for (const StartOutcome& s : r.starts)
+      starts.push_back({{"solved", s.solved},
+                        {"J", s.J},
+                        {"theta", s.theta},
+                        {"gradient_norm", s.gradient_norm},
+                        {"status", name(s.status)},
+                        {"iterations", s.iterations}});
+    doc["starts"] = std::move(starts);
+  }
   return {"", dump(doc), r.u};
 }
 
@@ -55,6 +69,7 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
   r.status = *status;
   r.J = doc.at("J").get<double>();
   r.theta = doc.at("theta").get<double>();
+  r.gradient_norm = doc.value("gradient_norm", 0.0);
   r.breakdown = doc.value("breakdown", "");
   for (const auto& it : doc.at("history")) {
     IterationRecord rec{it.at("k").get<int>(), it.at("J").get<double>(),
@@ -68,8 +83,27 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
   const json& stats = doc.at("stats");
   r.stats.forward_passes = stats.at("forward_passes").get<long>();
   r.stats.backward_passes = stats.at("backward_passes").get<long>();
+  r.stats.gradient_passes = stats.value("gradient_passes", 0L);
   r.stats.solve_ms = stats.at("solve_ms").get<double>();
   r.warnings = doc.at("warnings").get<std::vector<std::string>>();
+  if (const auto it = doc.find("starts"); it != doc.end()) {
+    if (it->size() != spec.solver.starts.size())
+      throw std::invalid_argument("stored starts do not match the spec's solver.starts");
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      const json& s = (*it)[i];
+      StartOutcome o;
+      o.guess = spec.solver.starts[i];
+      o.solved = s.at("solved").get<bool>();
+      o.J = s.at("J").get<double>();
+      o.theta = s.at("theta").get<double>();
+      o.gradient_norm = s.at("gradient_norm").get<double>();
+      const auto st = parse_solve_status(s.at("status").get<std::string>());
+      if (!st) throw std::invalid_argument("unknown start status");
+      o.status = *st;
+      o.iterations = s.at("iterations").get<int>();
+      r.starts.push_back(std::move(o));
+    }
+  }
   r.u = stored.u;
   replay(spec, r);
   return r;
@@ -85,6 +119,8 @@ ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result) : result_(
   skeleton.coordinates = r.coordinates;
   skeleton.J = r.J;
   skeleton.theta = r.theta;
+  skeleton.gradient_norm = r.gradient_norm;
+  skeleton.starts = r.starts;
   skeleton.status = r.status;
   skeleton.breakdown = r.breakdown;
   skeleton.history = r.history;

@@ -147,7 +147,7 @@ void JobService::execute(const JobPtr& job) {
     put_back(job, seconds);
   cv_events_.notify_all();
   cv_idle_.notify_all();
-  cv_janitor_.notify_all();
+  janitor_.nudge();
 }
 
 void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
@@ -179,8 +179,8 @@ void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
     job->record = row;
     job->spec.reset();
     --running_;
-    prune_requested_ = true;
   }
+  janitor_.nudge();
   if (row.error)
     spdlog::warn("job {} failed after {:.3f} s: {}: {}", row.id, seconds, name(row.error->type),
                  row.error->detail);
@@ -205,20 +205,6 @@ void JobService::put_back(const JobPtr& job, double seconds) {
     --running_;
   }
   spdlog::info("job {} interrupted by shutdown after {:.3f} s; left queued", id, seconds);
-}
-
-void JobService::janitor_loop() {
-  std::unique_lock lock(mu_);
-  while (!stop_janitor_) {
-    // Age-based pruning needs the periodic wake-up; count-based the nudge.
-    cv_janitor_.wait_for(lock, std::chrono::seconds(5),
-                         [&] { return stop_janitor_ || prune_requested_; });
-    if (stop_janitor_) break;
-    prune_requested_ = false;
-    lock.unlock();
-    prune();
-    lock.lock();
-  }
 }
 
 void JobService::prune() {
@@ -250,7 +236,7 @@ void JobService::prune() {
 
 void JobService::shutdown(std::chrono::milliseconds grace) {
   std::unique_lock lock(mu_);
-  if (stop_janitor_) return;  // already done
+  if (shut_down_) return;  // already done
   accepting_ = false;
   stop_streams_ = true;
   stop_workers_ = true;  // take no new jobs; queued ones stay queued in the store
@@ -266,12 +252,11 @@ void JobService::shutdown(std::chrono::milliseconds grace) {
         if (job->record.status == JobStatus::running) job->preempt = true;
     }
   }
-  stop_janitor_ = true;
-  cv_janitor_.notify_all();
+  shut_down_ = true;
   lock.unlock();
   for (auto& t : workers_) t.join();  // a preempted solve stops within one iteration
   workers_.clear();
-  if (janitor_.joinable()) janitor_.join();
+  janitor_.stop();
   std::size_t queued = 0;
   {
     std::lock_guard relock(mu_);

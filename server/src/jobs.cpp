@@ -99,7 +99,7 @@ void JobService::start() {
   for (int i = 0; i < options_.workers; ++i)
     workers_.emplace_back([this] { worker_loop(/*express=*/false); });
   if (options_.express_work > 0) workers_.emplace_back([this] { worker_loop(/*express=*/true); });
-  janitor_ = std::thread([this] { janitor_loop(); });
+  janitor_.start();
 }
 
 JobService::JobPtr JobService::find(const std::string& id) const {

@@ -27,6 +27,7 @@
 #include <nlohmann/json.hpp>
 
 #include "event_ring.hpp"
+#include "janitor.hpp"
 #include "job.hpp"
 #include "metrics.hpp"
 #include "otoc/spec.hpp"
@@ -153,7 +154,6 @@ class JobService {
   void execute(const JobPtr&);
   void record_end(const JobPtr&, JobEnd, double seconds);
   void put_back(const JobPtr&, double seconds);
-  void janitor_loop();
   void prune();
 
   Store& store_;
@@ -165,7 +165,6 @@ class JobService {
   std::condition_variable cv_work_;            // queue_ gained a job, or stopping
   mutable std::condition_variable cv_events_;  // any job changed
   std::condition_variable cv_idle_;            // a running job ended
-  std::condition_variable cv_janitor_;         // a job finished, or stopping
   std::map<std::string, JobPtr> jobs_;         // by id = by creation time
   struct Idem {
     std::string id, request;
@@ -177,10 +176,9 @@ class JobService {
   bool accepting_ = false;
   bool stop_workers_ = false;
   bool stop_streams_ = false;
-  bool stop_janitor_ = false;
-  bool prune_requested_ = false;
+  bool shut_down_ = false;
   std::vector<std::thread> workers_;
-  std::thread janitor_;
+  Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
 };
 
 }  // namespace otoc::server

@@ -112,34 +112,12 @@ SweepService::SweepService(Store& store, Metrics& metrics, JobService& jobs,
     : store_(store), metrics_(metrics), jobs_(jobs), retention_(retention) {}
 
 SweepService::~SweepService() {
-  {
-    std::lock_guard lock(mu_);
-    stop_janitor_ = true;
-  }
-  cv_janitor_.notify_all();
-  if (janitor_.joinable()) janitor_.join();
+  janitor_.stop();
   std::unique_lock lock(mu_);
   cv_committed_.wait(lock, [&] { return committing_ == 0; });
 }
 
-void SweepService::request_prune() {
-  prune_requested_ = true;
-  cv_janitor_.notify_all();
-}
-
-void SweepService::janitor_loop() {
-  std::unique_lock lock(mu_);
-  while (!stop_janitor_) {
-    // Age-based pruning needs the periodic wake-up; count-based the nudge.
-    cv_janitor_.wait_for(lock, std::chrono::seconds(5),
-                         [&] { return stop_janitor_ || prune_requested_; });
-    if (stop_janitor_) break;
-    prune_requested_ = false;
-    lock.unlock();
-    prune();
-    lock.lock();
-  }
-}
+void SweepService::request_prune() { janitor_.nudge(); }
 
 void SweepService::prune() {
   if (!retention_.enabled()) return;
@@ -207,11 +185,8 @@ void SweepService::start() {
     sweeps_[rec.id] = std::move(e);
   }
   if (retention_.enabled()) {
-    {
-      std::lock_guard lock(mu_);
-      prune_requested_ = true;  // what the policy drops from the last run
-    }
-    janitor_ = std::thread([this] { janitor_loop(); });
+    janitor_.nudge();  // what the policy drops from the last run
+    janitor_.start();
   }
 }
 

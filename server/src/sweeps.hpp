@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "janitor.hpp"
 #include "jobs.hpp"
 #include "metrics.hpp"
 #include "otoc/codec/sweep.hpp"
@@ -86,7 +87,6 @@ class SweepService final : public PointSource {
   };
   TableCopy copy_table(const std::string& id, const std::vector<std::string>& wanted) const;
   void persist(const SweepRecord&);
-  void janitor_loop();
   void prune();          // retention: drops finished sweeps beyond the policy
   void request_prune();  // under mu_
   // On the store's writer thread: the point is durable (or could not be
@@ -104,9 +104,7 @@ class SweepService final : public PointSource {
   std::size_t committing_ = 0;  // writes queued in the store, not yet committed
   std::condition_variable cv_committed_;
   RetentionPolicy retention_;
-  std::condition_variable cv_janitor_;
-  bool stop_janitor_ = false, prune_requested_ = false;
-  std::thread janitor_;
+  Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
 };
 
 }  // namespace otoc::server

@@ -11,8 +11,9 @@ import { theme, onThemeChange } from '../theme.js';
 
 // What a map can show: a point summary's numeric columns (docs/sweeps.md).
 export const METRICS = [
-  ['J', 'J (cost)'],
-  ['theta', 'Θ (optimality gap)'],
+  ['J', 'J (objective, maximised)'],
+  ['theta', 'Θ (the paper’s optimality measure)'],
+  ['gradient_norm', 'gradient norm (exact, projected)'],
   ['switches', 'switches of u'],
   ['x_T', 'x(T)'],
   ['n_T', 'n(T)'],

@@ -22,8 +22,8 @@ FROM ${BASE_IMAGE} AS build
 ARG DEBIAN_FRONTEND=noninteractive
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
-      build-essential cmake pkg-config libeigen3-dev nlohmann-json3-dev \
-      libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev \
+      build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann-json3-dev \
+      libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /src

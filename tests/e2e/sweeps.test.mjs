@@ -201,6 +201,12 @@ async function main() {
   );
   const status = await api(`sweeps/${id}`);
   check('the server agrees: 12 points succeeded', status.counts.succeeded === 12, JSON.stringify(status.counts));
+  // The text follows the event stream, which may lag the last cell by one event.
+  await page
+    .waitForFunction(() => document.querySelector('#sweep-progress-text').textContent.includes('12 of 12'), null, {
+      timeout: 10000,
+    })
+    .catch(() => {}); // the check below then says what the text was
   const text = await page.textContent('#sweep-progress-text');
   check('the progress text says the sweep is done', text.includes('12 of 12'), text);
   const alt = await page.getAttribute('#sweep-canvas', 'aria-label');

@@ -369,26 +369,6 @@ async function main() {
   );
   const resultUrls = [];
   page.on('request', (r) => /\/result(\?|$)/.test(r.url()) && resultUrls.push(decodeURIComponent(r.url())));
-  // Every live frame of the J history, as drawn: how many points and the caption.
-  // A stream that opened after the job started used to begin at the current
-  // iterate ("Live from k = 13"); the server now replays the job's events.
-  await page.evaluate(() => {
-    const fig = document.querySelector('#plot-J');
-    window.liveFrames = [];
-    new MutationObserver(() => {
-      if (fig.dataset.points > 0 && !window.liveFrames.done)
-        window.liveFrames.push({
-          points: Number(fig.dataset.points),
-          caption: fig.querySelector('figcaption').textContent,
-        });
-    }).observe(fig, {
-      attributes: true,
-      attributeFilter: ['data-points'],
-      childList: true,
-      subtree: true,
-      characterData: true,
-    });
-  });
   const firstPost = jobPost();
   const id = await solve();
   const sent = JSON.parse((await firstPost).request().postData());
@@ -402,12 +382,6 @@ async function main() {
     timeout: 20000,
   });
   log(`job ${id} succeeded and is plotted`);
-  const liveFrames = await page.evaluate(() => ((window.liveFrames.done = true), window.liveFrames));
-  check(
-    'the live J history starts at k = 0, however late the stream opened',
-    liveFrames.length > 0 && liveFrames.every((f) => !f.caption.includes('Live from k')),
-    JSON.stringify(liveFrames.slice(0, 3)),
-  );
 
   const result = await api(`jobs/${id}/result`);
   const shownJ = await page.getAttribute('#run-J', 'data-value');

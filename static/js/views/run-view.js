@@ -143,7 +143,7 @@ export class RunView {
     const caption =
       run.result?.history || !run.history.length || run.history[0].k === 0
         ? ''
-        : `Live from k = ${run.history[0].k}: the server no longer holds the job's first events (it keeps its last 512); k = 0–${run.history[0].k - 1} come with the result.`;
+        : `Live from k = ${run.history[0].k}: the stream opened after the job finished, or after more events than the server keeps (512); k = 0–${run.history[0].k - 1} come with the result.`;
     for (const key of ['J', 'theta']) {
       const card = this.cards[key];
       card.caption.textContent = key === 'theta' ? `Θ = 0 is the maximum principle. ${caption}` : caption;

@@ -47,7 +47,9 @@ start_server
 echo "server: $server on port $port (1 worker; request log at info level to a file)"
 
 # A solve that keeps the one worker busy for the whole run.
-long='{"preset":"fig2a","overrides":{"horizon":3000,"solver":{"iterations":100000}}}'
+# Long by construction (and within --max-work): alpha = 1e-300 makes each
+# iteration's line search run to its end.
+long='{"preset":"fig2a","overrides":{"horizon":3000,"solver":{"iterations":30000,"dt":0.01,"alpha":1e-300}}}'
 job=$(curl -sf -H 'Content-Type: application/json' -d "$long" "$base/jobs" | json_field '["id"]')
 for _ in $(seq 100); do
   [[ $(curl -sf "$base/jobs/$job" | json_field '["status"]') == running ]] && break

@@ -35,11 +35,9 @@ cpu() { awk -v hz="$(getconf CLK_TCK)" '{printf "%.3f", ($14 + $15) / hz}' "/pro
 c0=$(cpu)
 t0=$(date +%s.%N)
 ID=$(post "$DIR/s1k.json" | field 'd["id"]')
-# Polled with curl and grep only, five times a second: each poll is a
-# process start, which takes CPU from the workers being measured.
-for _ in $(seq 3000); do  # at most 10 minutes
-  status "$ID" | grep -q '"status":"succeeded"' && break; sleep 0.2
-done
+# Waits on the sweep's event stream for its `done` event: one process, no
+# polling, so the wall time is the client's submit-to-done.
+curl -sSN --max-time 600 "$URL/sweeps/$ID/events" | grep -m1 -q '^event: done'
 t1=$(date +%s.%N)
 c1=$(cpu)
 curl -sS --max-time 30 "$URL/sweeps/$ID/points?columns=solve_ms" > "$DIR/table.json"
@@ -68,7 +66,7 @@ rate, ideal = n / wall, workers / mean
 print(f"1k sweep: {n} points in {wall:.2f} s = {rate:.1f} points/s; "
       f"single solve {mean*1000:.2f} ms -> workers x rate = {ideal:.1f}/s; ratio {rate/ideal:.3f}")
 print(f"service overhead per point: {(wall*workers/n - mean)*1000:.2f} ms "
-      "(wall x workers / points - mean solve; includes the 200 ms poll granularity)")
+      "(wall x workers / points - mean solve)")
 # The sweep's own running time, first point started to last point stored:
 # without the POST's validation of the 1,000 specs and the polling.
 t = lambda k: datetime.fromisoformat(st[k].replace("Z", "+00:00")).timestamp()

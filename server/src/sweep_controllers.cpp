@@ -1,7 +1,6 @@
 // The sweep routes: POST/GET/DELETE /sweeps, the table of points, one point
 // and its result, and a progress stream.
 #include <algorithm>
-#include <thread>
 
 #include "api_paths.hpp"
 #include "controllers.hpp"
@@ -120,7 +119,7 @@ void Api::sweep_events(RequestContext& c) {
           sink.done();
           return true;
         }
-        if (!state->first) std::this_thread::sleep_for(kProgressInterval);
+        if (!state->first) sweeps->wait_finished(id, kProgressInterval);
         std::string frame = state->first ? "retry: 2000\n\n" : "";
         state->first = false;
         try {

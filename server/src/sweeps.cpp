@@ -254,6 +254,14 @@ bool SweepService::finished(const std::string& id) const {
   return is_finished(e->record.status) && e->settled();
 }
 
+void SweepService::wait_finished(const std::string& id, std::chrono::milliseconds timeout) const {
+  std::unique_lock lock(mu_);
+  cv_finished_.wait_for(lock, timeout, [&] {
+    auto it = sweeps_.find(id);
+    return it == sweeps_.end() || (is_finished(it->second->record.status) && it->second->settled());
+  });
+}
+
 json SweepService::list(const std::set<JobStatus>& statuses, std::size_t limit,
                         const std::string& cursor) const {
   std::lock_guard lock(mu_);
@@ -385,6 +393,7 @@ std::pair<SweepRemoval, json> SweepService::cancel_or_delete(const std::string& 
       rec = e->record;
     }
   }
+  cv_finished_.notify_all();
   if (remove) {
     store_.remove_sweep(id);
     spdlog::info("sweep {} deleted", id);
@@ -483,6 +492,7 @@ void SweepService::point_committed(const EntryPtr& e, std::size_t index, bool ok
     }
   }
   if (ended) {
+    cv_finished_.notify_all();
     spdlog::info("sweep {} {}", ended->id, name(ended->status));
     // Queued, not waited for (this is the writer's thread). A kill -9 before
     // it commits leaves every point stored and start() ends the sweep.

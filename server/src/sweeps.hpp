@@ -67,6 +67,9 @@ class SweepService final : public PointSource {
   std::string point_result(const std::string& id, std::size_t index) const;
   std::pair<SweepRemoval, nlohmann::json> cancel_or_delete(const std::string& id);
   bool finished(const std::string& id) const;  // throws 404
+  // Waits until the sweep has finished or is deleted, or for `timeout`: an
+  // event stream paces its progress but sends `done` the moment it happens.
+  void wait_finished(const std::string& id, std::chrono::milliseconds timeout) const;
   std::int64_t stored_point_bytes(const std::string& id) const;
 
   // PointSource
@@ -103,6 +106,7 @@ class SweepService final : public PointSource {
   std::size_t waiting_ = 0;     // points not yet taken, over all sweeps
   std::size_t committing_ = 0;  // writes queued in the store, not yet committed
   std::condition_variable cv_committed_;
+  mutable std::condition_variable cv_finished_;  // a sweep finished or was deleted
   RetentionPolicy retention_;
   Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
 };

@@ -29,7 +29,10 @@ server=${1:-build/bin/otoc-server}
 [[ -x $server ]] || { echo "hostile_load: $server not found; build first" >&2; exit 1; }
 if ((short)); then
   phase=${PHASE:-1} streams=${STREAMS:-200} slow=${SLOW:-100} long=${LONG:-4} readers=${READERS:-2}
-  limit=${LIMIT_MS:-250} grid_dt=0.1
+  # A starvation bound, not the benchmark's 100 ms: under a parallel ctest on a
+  # loaded machine probes take hundreds of ms; the stalls this guards against
+  # were 10 s timeouts.
+  limit=${LIMIT_MS:-1000} grid_dt=0.1
 else
   phase=${PHASE:-10} streams=${STREAMS:-200} slow=${SLOW:-100} long=${LONG:-8} readers=${READERS:-4}
   limit=${LIMIT_MS:-100} grid_dt=0.01

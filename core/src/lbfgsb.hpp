@@ -55,21 +55,33 @@ inline double max_step_size(const Vector& x, const Vector& d, const Vector& lb, 
 }
 // The line search: Armijo backtracking from the quasi-Newton step (step 1,
 // or the largest inside the bounds), each cut by safeguarded quadratic
-// interpolation to [0.1, 0.5] of the step. LBFGSpp's More-Thuente search
-// (the same interface) was measured first: on the cheap-control presets J is
-// far from quadratic along a direction, its cubic steps collapse to a tiny
-// fraction of the rejected one and it spends 5-12 evaluations re-growing them
-// (fig4b: 185 passes to Algorithm 1's J against 214). Corrections whose
-// curvature s'y is not positive are skipped, as LBFGSBSolver skips them.
+// interpolation to [0.1, 0.5] of the step; the trial is clamped onto
+// [lb, ub] (xp + step d may round past a bound by an ulp), and sufficient
+// decrease is judged on the step actually taken, f <= f0 + ftol g'(x - xp).
+// Only f is evaluated here: the gradient is needed at the accepted point
+// alone, so the caller forms it after the search (it was formed at every
+// trial, a third of fig5b's passes). Letting the step run past the first
+// bound (a projected search) was measured too: identical on the unbounded
+// presets, and on fig5b (u >= 0) it ended at 10.2474742 instead of 10.2475073.
+// LBFGSpp's More-Thuente search was measured first: on the cheap-control
+// presets J is far from quadratic along a direction, its cubic steps collapse
+// to a tiny fraction of the rejected one and it spends 5-12 evaluations
+// re-growing them (fig4b: 185 passes to Algorithm 1's J against 214).
 template <class F>
-void backtracking_search(F& f, double& fx, Vector& x, Vector& grad, double& step, const Vector& drt,
-                         const Vector& xp, const LBFGSpp::LBFGSBParam<double>& p) {
-  const double f0 = fx, dg0 = grad.dot(drt);
+void backtracking_search(F& f, double& fx, Vector& x, double& step, const Vector& drt,
+                         const Vector& xp, const Vector& gradp, const Vector& lb, const Vector& ub,
+                         const LBFGSpp::LBFGSBParam<double>& p) {
+  const double f0 = fx, dg0 = gradp.dot(drt);
   if (!(dg0 < 0)) throw std::logic_error("the direction does not raise J");
   for (int trial = 0; trial < p.max_linesearch; ++trial) {
-    x.noalias() = xp + step * drt;
-    fx = f(x, grad);
-    if (fx <= f0 + p.ftol * step * dg0) return;
+    x.noalias() = (xp + step * drt).cwiseMax(lb).cwiseMin(ub);
+    const double dg = gradp.dot(x - xp);
+    if (dg < 0) {
+      fx = f(x);
+      if (fx <= f0 + p.ftol * dg) return;
+    } else {
+      fx = std::numeric_limits<double>::infinity();  // not a descent step: cut without a pass
+    }
     // The minimiser of the quadratic through f0, dg0 and f(step).
     const double curvature = fx - f0 - dg0 * step;
     const double q = std::isfinite(curvature) && curvature > 0
@@ -107,51 +119,50 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   std::vector<double> g(N);  // dJ/du of the last evaluation
   // The accepted iterate's half-grid while trials overwrite the passes' one.
   std::vector<State> kept(2 * N + 1);
+  // The RK4 stages of the last forward pass, for its exact gradient.
+  std::vector<State> stages(6 * N);
 
   Vector x = Eigen::Map<const Vector>(u0.data(), N).cwiseMax(lb).cwiseMin(ub);
   Vector grad(N);  // of f = -J
   double fx = 0;
-  // The accepted iterate's f and gradient, what an infeasible trial reports.
+  // The accepted iterate's f, above which an infeasible trial reports.
   double f_accepted = 0;
-  const Vector* grad_accepted = nullptr;
-  Vector gradp(N), xp(N), trial(N);
+  Vector gradp(N), xp(N);
   // The lowest f among a line search's trials: when roughness in J (near the
-  // corners of the state box, plain coordinates) keeps More-Thuente from
-  // meeting the curvature condition, a trial with sufficient decrease is
-  // still a step.
+  // corners of the state box, plain coordinates) keeps the search from
+  // meeting its condition, a trial that raised J is still a step.
   struct {
     double f;
-    Vector x, grad;
-    std::vector<double> g;
-  } best{std::numeric_limits<double>::infinity(), {}, {}, {}};
+    Vector x;
+  } best{std::numeric_limits<double>::infinity(), {}};
 
-  // One evaluation: J by a forward pass, its exact gradient by a reverse one.
-  // An infeasible trial reports f above the current iterate's and its
-  // gradient, so the line search shrinks its step.
-  auto f = [&](const Vector& xt, Vector& gt) -> double {
+  // One evaluation: J by a forward pass (x is inside the bounds). An
+  // infeasible trial reports f above the current iterate's, so the line
+  // search shrinks its step.
+  bool feasible = false;
+  auto f = [&](const Vector& xt) -> double {
     if (out.forward_passes > 0 && cancel_requested(hooks)) throw CancelRequested{};
     if (out.forward_passes >= opt.max_evaluations) throw lbfgsb_detail::Budget{};
-    // xp + step d may round past a bound by an ulp: evaluate the clamped
-    // point, which is what x becomes once the line search returns.
-    trial = xt.cwiseMax(lb).cwiseMin(ub);
-    const std::span<const double> ut(trial.data(), N);
-    const double J = passes.forward(ut);
+    const double J = passes.forward_keeping_stages(std::span<const double>(xt.data(), N), stages);
     ++out.forward_passes;
-    if (!std::isfinite(J)) {
-      gt = *grad_accepted;
-      return f_accepted + std::max(1.0, std::abs(f_accepted));
-    }
-    exact_gradient(passes, ut, g);
-    ++out.gradient_passes;
-    for (long i = 0; i < N; ++i) gt[i] = -g[i];
-    if (-J < best.f) best.f = -J, best.x = trial, best.grad = gt, best.g = g;
+    feasible = std::isfinite(J);
+    if (!feasible) return f_accepted + std::max(1.0, std::abs(f_accepted));
+    if (-J < best.f) best.f = -J, best.x = xt;
     return -J;
+  };
+  // The exact gradient at x, along the forward pass `passes` holds (x's),
+  // and in the same reverse sweep x's costate (for Theta, see costate()).
+  auto gradient = [&] {
+    exact_gradient(passes, std::span<const double>(x.data(), N), g, &passes.costate_storage(),
+                   &stages);
+    ++out.gradient_passes, ++out.backward_passes;
+    for (long i = 0; i < N; ++i) grad[i] = -g[i];
   };
   auto gradient_norm = [&] {
     return projected_gradient_norm(std::span<const double>(x.data(), N), g, bounds, dt);
   };
-  // The iterate x: its costate and Theta (the paper's measure, reported beside
-  // the gradient), or a breakdown.
+  // The iterate x: Theta (the paper's measure, reported beside the gradient)
+  // from its costate, or a breakdown.
   std::string why;
   auto costate = [&](int k) -> std::optional<double> {
     if constexpr (!Problem::logit) {
@@ -160,10 +171,8 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
         return std::nullopt;
       }
     }
-    const std::span<const double> ux(x.data(), N);
-    passes.backward(ux);
-    ++out.backward_passes;
-    const double theta = passes.direction(ux, u_star);
+    // gradient() integrated x's costate with x's gradient.
+    const double theta = passes.direction(std::span<const double>(x.data(), N), u_star);
     if (!std::isfinite(theta)) {
       why = std::string("the costate overflows in ") + (Problem::logit ? "logit" : "plain") +
             " coordinates at iteration " + std::to_string(k);
@@ -181,9 +190,10 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   };
 
   try {
-    fx = f(x, grad);
+    fx = f(x);
   } catch (const lbfgsb_detail::Budget&) {  // max_evaluations = 0 is rejected by validation
   }
+  if (feasible) gradient();
   if (out.gradient_passes == 0) {
     out.status = SolveStatus::breakdown;
     out.breakdown = "the initial control drives the state out of the open interval (0, 1)";
@@ -246,13 +256,11 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       }
 
       xp = x, gradp = grad, f_previous = fx;
-      f_accepted = fx, grad_accepted = &gradp;
+      f_accepted = fx;
       std::swap(kept, passes.half_grid_storage());  // the trials overwrite the other buffer
       evaluations_before = out.forward_passes;
       best.f = std::numeric_limits<double>::infinity();
-      const double step_max =
-          std::min(param.max_step, lbfgsb_detail::max_step_size(x, drt, lb, ub));
-      step = std::min(1.0, step_max);
+      step = std::min(1.0, lbfgsb_detail::max_step_size(x, drt, lb, ub));
       auto restore = [&] {
         x = xp, grad = gradp, fx = f_previous;
         g.assign(gradp.data(), gradp.data() + N);
@@ -261,8 +269,8 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       };
       bool failed = false;
       try {
-        if (!(step > 0)) throw std::logic_error("no feasible step along the direction");
-        lbfgsb_detail::backtracking_search(f, fx, x, grad, step, drt, xp, param);
+        lbfgsb_detail::backtracking_search(f, fx, x, step, drt, xp, gradp, lb, ub, param);
+        gradient();
       } catch (const CancelRequested&) {
         restore();
         return finish(SolveStatus::cancelled, record);
@@ -270,19 +278,17 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
         restore();
         return finish(SolveStatus::iterations, record);
       } catch (const std::exception&) {  // LBFGSpp: no descent, or the line search gave up
-        const double decrease =
-            std::isfinite(best.f) ? param.ftol * grad_accepted->dot(best.x - xp) : 0.0;
-        if (!(best.f < f_previous && best.f <= f_previous + decrease)) {
+        if (!(best.f < f_previous)) {
           failed = true;
         } else {
           // Take the best trial: its forward pass is redone so `passes` holds it.
-          x = best.x, fx = best.f, grad = best.grad, g = best.g;
-          passes.forward(std::span<const double>(x.data(), N));
+          x = best.x, fx = best.f;
+          passes.forward_keeping_stages(std::span<const double>(x.data(), N), stages);
           ++out.forward_passes;
+          gradient();
           step = (x - xp).norm() / drt.norm();
         }
       }
-      x = x.cwiseMax(lb).cwiseMin(ub);  // the point f evaluated last (LBFGSBSolver's force_bounds)
       // The line search may also end at its largest step without sufficient
       // decrease; J must never fall, so only a gain counts as a step.
       if (failed || !(fx < f_previous) || !std::isfinite(fx)) {

@@ -66,12 +66,12 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>>, Incentive
   using IncentiveParameters::IncentiveParameters;
 
   template <class S>
-  Vec<S, 2> f(const Vec<S, 2>& z, S u) const {
+  OTOC_INLINE Vec<S, 2> f(const Vec<S, 2>& z, S u) const {
     const LogitPointT<S> p(z);
     const S G = terms.g(p.x, p.cx, p.n) + gain.w(p.x, p.cx, p.n, p.cn) * u;
     return {G * inv_eps, -1.0 + (1 + theta) * p.x};
   }
-  Jacobian dfdy(const State& z, double u) const {
+  OTOC_INLINE Jacobian dfdy(const State& z, double u) const {
     const LogitPoint p(z);
     Jacobian J;
     J(0, 0) = (terms.g_x(p.n) + gain.w_x(p.n, p.cn) * u) * inv_eps * p.sx();
@@ -80,20 +80,20 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>>, Incentive
     J(1, 1) = 0;
     return J;
   }
-  State dfdu(const State& z, double) const {
+  OTOC_INLINE State dfdu(const State& z, double) const {
     const LogitPoint p(z);
     return {gain.w(p.x, p.cx, p.n, p.cn) * inv_eps, 0};
   }
   template <class S>
-  S L(const Vec<S, 2>& z, S u) const {
+  OTOC_INLINE S L(const Vec<S, 2>& z, S u) const {
     const S n = LogitPointT<S>(z).n;
     return C1 * n * n - C2 * u * u;
   }
-  State dLdy(const State& z, double) const {
+  OTOC_INLINE State dLdy(const State& z, double) const {
     const LogitPoint p(z);
     return {0, 2 * C1 * p.n * p.sn()};
   }
-  double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
+  OTOC_INLINE double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
   // lambda_xi w / epsilon, the same number as lambda_x x(1-x) w / epsilon.
   double switching_function(const State& z, const State& lambda) const {
     return lambda.dot(dfdu(z, 0));
@@ -112,26 +112,26 @@ struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>>, Opinion
   using OpinionParameters::OpinionParameters;
 
   template <class S>
-  void fill_xn(const LogitPointT<S>& p, S o, Vec<S, 3>& out) const {
+  OTOC_INLINE void fill_xn(const LogitPointT<S>& p, S o, Vec<S, 3>& out) const {
     out[0] = terms.g(p.x, p.cx, o) * inv_eps;
     out[1] = -1.0 + (1 + theta) * p.x;
   }
-  void fill_xn(const LogitPoint& p, double o, Jacobian& J) const {
+  OTOC_INLINE void fill_xn(const LogitPoint& p, double o, Jacobian& J) const {
     J.setZero();
     J(0, 0) = terms.g_x(o) * inv_eps * p.sx();
     J(0, 2) = terms.g_m(p.x, p.cx) * inv_eps;
     J(1, 0) = (1 + theta) * p.sx();
   }
   template <class S>
-  S L(const Vec<S, 3>& z, S u) const {
+  OTOC_INLINE S L(const Vec<S, 3>& z, S u) const {
     const S n = LogitPointT<S>(z).n;
     return 0.5 * (C1 * n * n - C2 * u * u);
   }
-  State dLdy(const State& z, double) const {
+  OTOC_INLINE State dLdy(const State& z, double) const {
     const LogitPoint p(z);
     return {0, C1 * p.n * p.sn(), 0};
   }
-  double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
+  OTOC_INLINE double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
 };
 
 struct PropagandaLogit : OpinionLogitBase {
@@ -139,7 +139,7 @@ struct PropagandaLogit : OpinionLogitBase {
   using OpinionLogitBase::OpinionLogitBase;
 
   template <class S>
-  Vec<S, 3> f(const Vec<S, 3>& z, S u) const {
+  OTOC_INLINE Vec<S, 3> f(const Vec<S, 3>& z, S u) const {
     const LogitPointT<S> p(z);
     const S o = z[2];
     Vec<S, 3> out;
@@ -147,7 +147,7 @@ struct PropagandaLogit : OpinionLogitBase {
     out[2] = -gamma * (o - p.n) + o * (1.0 - o) * u;
     return out;
   }
-  Jacobian dfdy(const State& z, double u) const {
+  OTOC_INLINE Jacobian dfdy(const State& z, double u) const {
     const LogitPoint p(z);
     Jacobian J;
     fill_xn(p, z[2], J);
@@ -155,7 +155,7 @@ struct PropagandaLogit : OpinionLogitBase {
     J(2, 2) = -gamma + (1 - 2 * z[2]) * u;
     return J;
   }
-  State dfdu(const State& z, double) const { return {0, 0, z[2] * (1 - z[2])}; }
+  OTOC_INLINE State dfdu(const State& z, double) const { return {0, 0, z[2] * (1 - z[2])}; }
   double argmax_u(const State& z, const State& lambda) const {
     return lambda[2] * z[2] * (1 - z[2]) / C2;
   }
@@ -166,7 +166,7 @@ struct AwarenessLogit : OpinionLogitBase {
   using OpinionLogitBase::OpinionLogitBase;
 
   template <class S>
-  Vec<S, 3> f(const Vec<S, 3>& z, S u) const {
+  OTOC_INLINE Vec<S, 3> f(const Vec<S, 3>& z, S u) const {
     const LogitPointT<S> p(z);
     const S o = z[2];
     Vec<S, 3> out;
@@ -174,7 +174,7 @@ struct AwarenessLogit : OpinionLogitBase {
     out[2] = -(gamma + u) * (o - p.n);
     return out;
   }
-  Jacobian dfdy(const State& z, double u) const {
+  OTOC_INLINE Jacobian dfdy(const State& z, double u) const {
     const LogitPoint p(z);
     Jacobian J;
     fill_xn(p, z[2], J);
@@ -182,7 +182,7 @@ struct AwarenessLogit : OpinionLogitBase {
     J(2, 2) = -(gamma + u);
     return J;
   }
-  State dfdu(const State& z, double) const { return {0, 0, -(z[2] - sigmoid(z[1]))}; }
+  OTOC_INLINE State dfdu(const State& z, double) const { return {0, 0, -(z[2] - sigmoid(z[1]))}; }
   double argmax_u(const State& z, const State& lambda) const {
     return std::max(0.0, -lambda[2] * (z[2] - sigmoid(z[1])) / C2);
   }

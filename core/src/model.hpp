@@ -5,6 +5,11 @@
 
 #include "otoc/spec.hpp"
 
+// On the problems' f, L and their derivatives: the reverse sweep calls them
+// at every RK4 stage, and at -O2 GCC kept the Jacobians out of line (a call
+// and a 3x3 zero-fill per stage, a quarter of the sweep's instructions).
+#define OTOC_INLINE [[gnu::always_inline]]
+
 namespace otoc::detail {
 
 // a = R - T and b = S - P of the two payoff matrices. The game at environment

@@ -46,6 +46,7 @@ class Passes {
   }
   // Costate at t_i, i = 0..N, of the last backward pass.
   const State& costate_at(long i) const { return lambda_[i]; }
+  std::vector<State>& costate_storage() { return lambda_; }
 
   // Integrates the state under the control `u`, writing the half-grid into
   // `out` (2N+1 states). Returns J, or NaN as soon as the state becomes
@@ -54,6 +55,13 @@ class Passes {
     return integrate<1>({&out}, [&](long i, int, const State&) { return u[i]; })[0];
   }
   double forward(std::span<const double> u) { return forward(u, half_grid_); }
+  // The same pass, keeping the inner RK4 stage states of every step j
+  // (y + h/2 k1, y + h/2 k2, y + h k3 at stages[3j..3j+2], 6N states) for the
+  // exact gradient's reverse sweep, which then need not recompute them.
+  double forward_keeping_stages(std::span<const double> u, std::vector<State>& stages) {
+    return integrate<1, true, true>(
+        {&half_grid_}, [&](long i, int, const State&) { return u[i]; }, stages.data())[0];
+  }
 
   // The same integration without J, for simulation: whether the state stayed
   // feasible. If not, the half-grid ends with the first infeasible whole step.
@@ -125,9 +133,9 @@ class Passes {
   // B lanes of the forward integration; lane b's control on interval i is
   // control_of(i, b, y_b(t_i)). A lane that leaves the box gets J = NaN; the
   // pass ends early once every lane has. With_J = false leaves J at 0.
-  template <int B, bool with_J = true, class ControlOf>
-  std::array<double, B> integrate(std::array<std::vector<State>*, B> outs,
-                                  ControlOf&& control_of) const {
+  template <int B, bool with_J = true, bool keep_stages = false, class ControlOf>
+  std::array<double, B> integrate(std::array<std::vector<State>*, B> outs, ControlOf&& control_of,
+                                  State* stages = nullptr) const {
     const double h = 0.5 * dt_;
     std::array<State, B> y;
     std::array<double, B> J{}, u{};
@@ -136,7 +144,8 @@ class Passes {
     for (long i = 0; i < N_; ++i) {
       for (int b = 0; b < B; ++b) u[b] = control_of(i, b, y[b]);
       for (int s = 1; s <= 2; ++s) {
-        rk4_steps<B, with_J>(y, J, u, h);
+        rk4_steps<B, with_J, keep_stages>(y, J, u, h,
+                                          keep_stages ? stages + 3 * (2 * i + s - 1) : nullptr);
         for (int b = 0; b < B; ++b) (*outs[b])[2 * i + s] = y[b];
       }
       bool any_alive = false;
@@ -150,13 +159,15 @@ class Passes {
 
   // One classical RK4 step in each lane, J riding along as an extra state.
   // Written stage by stage across the lanes so their chains interleave.
-  template <int B, bool with_J>
+  template <int B, bool with_J, bool keep_stages>
   [[gnu::always_inline]] void rk4_steps(std::array<State, B>& y, std::array<double, B>& J,
-                                        const std::array<double, B>& u, double h) const {
+                                        const std::array<double, B>& u, double h,
+                                        State* stages) const {
     std::array<State, B> k1, k2, k3, k4, y2, y3, y4;
     for (int b = 0; b < B; ++b) k1[b] = p_.f(y[b], u[b]), y2[b] = y[b] + 0.5 * h * k1[b];
     for (int b = 0; b < B; ++b) k2[b] = p_.f(y2[b], u[b]), y3[b] = y[b] + 0.5 * h * k2[b];
     for (int b = 0; b < B; ++b) k3[b] = p_.f(y3[b], u[b]), y4[b] = y[b] + h * k3[b];
+    if constexpr (keep_stages) stages[0] = y2[0], stages[1] = y3[0], stages[2] = y4[0];
     for (int b = 0; b < B; ++b) {
       k4[b] = p_.f(y4[b], u[b]);
       if constexpr (with_J)

@@ -69,7 +69,7 @@ struct IncentiveParameters {
         C1(s.C1),
         C2(s.C2),
         u_max(s.u_max) {}
-  double dLdu(double u) const { return -2 * C2 * u; }
+  OTOC_INLINE double dLdu(double u) const { return -2 * C2 * u; }
 };
 
 // The opinion problems' parameters (paper eq. 8), in either coordinates.
@@ -84,7 +84,7 @@ struct OpinionParameters {
         inv_eps(1 / s.game.epsilon),
         C1(s.C1),
         C2(s.C2) {}
-  double dLdu(double u) const { return -C2 * u; }
+  OTOC_INLINE double dLdu(double u) const { return -C2 * u; }
 };
 
 // Incentive (paper eq. 5): the planner shifts one payoff entry by u in [-u_max, u_max].
@@ -97,12 +97,12 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
   using IncentiveParameters::IncentiveParameters;
 
   template <class S>
-  Vec<S, 2> f(const Vec<S, 2>& y, S u) const {
+  OTOC_INLINE Vec<S, 2> f(const Vec<S, 2>& y, S u) const {
     const S x = y[0], n = y[1];
     const S G = terms.g(x, 1.0 - x, n) + gain.w(x, n) * u;
     return {x * (1.0 - x) * G * inv_eps, n * (1.0 - n) * (-1.0 + (1 + theta) * x)};
   }
-  Jacobian dfdy(const State& y, double u) const {
+  OTOC_INLINE Jacobian dfdy(const State& y, double u) const {
     const double x = y[0], n = y[1];
     const double G = terms.g(x, 1 - x, n) + gain.w(x, n) * u;
     Jacobian J;
@@ -112,16 +112,16 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
     J(1, 1) = (1 - 2 * n) * (-1 + (1 + theta) * x);
     return J;
   }
-  State dfdu(const State& y, double) const {
+  OTOC_INLINE State dfdu(const State& y, double) const {
     const double x = y[0], n = y[1];
     return {x * (1 - x) * gain.w(x, n) * inv_eps, 0};
   }
   template <class S>
-  S L(const Vec<S, 2>& y, S u) const {
+  OTOC_INLINE S L(const Vec<S, 2>& y, S u) const {
     return C1 * y[1] * y[1] - C2 * u * u;
   }
-  State dLdy(const State& y, double) const { return {0, 2 * C1 * y[1]}; }
-  double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
+  OTOC_INLINE State dLdy(const State& y, double) const { return {0, 2 * C1 * y[1]}; }
+  OTOC_INLINE double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
 
   // phi = dH/du at u = 0; H is linear (C2 = 0) or concave (C2 > 0) in u.
   double switching_function(const State& y, const State& lambda) const {
@@ -143,25 +143,44 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
 
   // The (x, n) rows, identical in both problems.
   template <class S>
-  void fill_xn(const Vec<S, 3>& y, Vec<S, 3>& out) const {
+  OTOC_INLINE void fill_xn(const Vec<S, 3>& y, Vec<S, 3>& out) const {
     const S x = y[0], n = y[1], o = y[2];
     out[0] = x * (1.0 - x) * terms.g(x, 1.0 - x, o) * inv_eps;
     out[1] = n * (1.0 - n) * (-1.0 + (1 + theta) * x);
   }
-  void fill_xn(const State& y, Jacobian& J) const {
+  // The non-zero partials of the (x, n) rows: d/dx and d/do of x', d/dx and d/dn of n'.
+  struct XnPartials {
+    double xx, xo, nx, nn;
+  };
+  OTOC_INLINE XnPartials xn_partials(const State& y) const {
     const double x = y[0], n = y[1], o = y[2];
+    return {((1 - 2 * x) * terms.g(x, 1 - x, o) + x * (1 - x) * terms.g_x(o)) * inv_eps,
+            x * (1 - x) * terms.g_m(x, 1 - x) * inv_eps, n * (1 - n) * (1 + theta),
+            (1 - 2 * n) * (-1 + (1 + theta) * x)};
+  }
+  OTOC_INLINE void fill_xn(const State& y, Jacobian& J) const {
+    const XnPartials d = xn_partials(y);
     J.setZero();
-    J(0, 0) = ((1 - 2 * x) * terms.g(x, 1 - x, o) + x * (1 - x) * terms.g_x(o)) * inv_eps;
-    J(0, 2) = x * (1 - x) * terms.g_m(x, 1 - x) * inv_eps;
-    J(1, 0) = n * (1 - n) * (1 + theta);
-    J(1, 1) = (1 - 2 * n) * (-1 + (1 + theta) * x);
+    J(0, 0) = d.xx;
+    J(0, 2) = d.xo;
+    J(1, 0) = d.nx;
+    J(1, 1) = d.nn;
+  }
+  // v^T df/dy + w dL/dy from the (x, n) rows' partials and the o row's
+  // (d/dn and d/do of o'), skipping the Jacobian's structural zeros: what the
+  // exact gradient's reverse sweep needs at each RK4 stage.
+  OTOC_INLINE State vjp_given(const State& y, const State& v, double w, double on,
+                              double oo) const {
+    const XnPartials d = xn_partials(y);
+    return {d.xx * v[0] + d.nx * v[1], d.nn * v[1] + on * v[2] + w * C1 * y[1],
+            d.xo * v[0] + oo * v[2]};
   }
   template <class S>
-  S L(const Vec<S, 3>& y, S u) const {
+  OTOC_INLINE S L(const Vec<S, 3>& y, S u) const {
     return 0.5 * (C1 * y[1] * y[1] - C2 * u * u);
   }
-  State dLdy(const State& y, double) const { return {0, C1 * y[1], 0}; }
-  double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
+  OTOC_INLINE State dLdy(const State& y, double) const { return {0, C1 * y[1], 0}; }
+  OTOC_INLINE double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
 };
 
 // Propaganda (paper eq. 9): u pushes opinion directly, o' = -gamma(o-n) + o(1-o)u, u free.
@@ -170,21 +189,27 @@ struct PropagandaProblem : OpinionBase {
   using OpinionBase::OpinionBase;
 
   template <class S>
-  Vec<S, 3> f(const Vec<S, 3>& y, S u) const {
+  OTOC_INLINE Vec<S, 3> f(const Vec<S, 3>& y, S u) const {
     Vec<S, 3> out;
     fill_xn(y, out);
     const S n = y[1], o = y[2];
     out[2] = -gamma * (o - n) + o * (1.0 - o) * u;
     return out;
   }
-  Jacobian dfdy(const State& y, double u) const {
+  OTOC_INLINE double oo(const State& y, double u) const { return -gamma + (1 - 2 * y[2]) * u; }
+  OTOC_INLINE Jacobian dfdy(const State& y, double u) const {
     Jacobian J;
     fill_xn(y, J);
     J(2, 1) = gamma;
-    J(2, 2) = -gamma + (1 - 2 * y[2]) * u;
+    J(2, 2) = oo(y, u);
     return J;
   }
-  State dfdu(const State& y, double) const { return {0, 0, y[2] * (1 - y[2])}; }
+  OTOC_INLINE State dfdu(const State& y, double) const { return {0, 0, y[2] * (1 - y[2])}; }
+  // v^T df/dy + w dL/dy, adding v^T df/du + w dL/du to ubar.
+  OTOC_INLINE State vjp(const State& y, double u, const State& v, double w, double& ubar) const {
+    ubar += y[2] * (1 - y[2]) * v[2] + w * dLdu(y, u);
+    return vjp_given(y, v, w, gamma, oo(y, u));
+  }
   double argmax_u(const State& y, const State& lambda) const {
     return lambda[2] * y[2] * (1 - y[2]) / C2;
   }
@@ -196,20 +221,25 @@ struct AwarenessProblem : OpinionBase {
   using OpinionBase::OpinionBase;
 
   template <class S>
-  Vec<S, 3> f(const Vec<S, 3>& y, S u) const {
+  OTOC_INLINE Vec<S, 3> f(const Vec<S, 3>& y, S u) const {
     Vec<S, 3> out;
     fill_xn(y, out);
     out[2] = -(gamma + u) * (y[2] - y[1]);
     return out;
   }
-  Jacobian dfdy(const State& y, double u) const {
+  OTOC_INLINE Jacobian dfdy(const State& y, double u) const {
     Jacobian J;
     fill_xn(y, J);
     J(2, 1) = gamma + u;
     J(2, 2) = -(gamma + u);
     return J;
   }
-  State dfdu(const State& y, double) const { return {0, 0, -(y[2] - y[1])}; }
+  OTOC_INLINE State dfdu(const State& y, double) const { return {0, 0, -(y[2] - y[1])}; }
+  // v^T df/dy + w dL/dy, adding v^T df/du + w dL/du to ubar.
+  OTOC_INLINE State vjp(const State& y, double u, const State& v, double w, double& ubar) const {
+    ubar += -(y[2] - y[1]) * v[2] + w * dLdu(y, u);
+    return vjp_given(y, v, w, gamma + u, -(gamma + u));
+  }
   double argmax_u(const State& y, const State& lambda) const {
     return std::max(0.0, -lambda[2] * (y[2] - y[1]) / C2);
   }

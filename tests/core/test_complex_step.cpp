@@ -109,6 +109,43 @@ TEST_CASE_TEMPLATE_DEFINE("exact gradient equals the complex-step gradient to 1e
 }
 TEST_CASE_TEMPLATE_APPLY(complex_step_gradient, ProblemTypes);
 
+// The L-BFGS-B sweep: the gradient from the stages the forward pass kept is
+// the recomputing sweep's bit for bit (same stage states, same arithmetic),
+// and the costate it integrates alongside is Passes::backward's to rounding.
+TEST_CASE_TEMPLATE_DEFINE("fused reverse sweep: kept stages and costate", P, fused_sweep) {
+  std::mt19937 rng(7);
+  const long N = 24;
+  const double dt = 0.05;
+  int checked = 0;
+  for (const ProblemSpec& spec : test::sample_specs(P::kind, rng)) {
+    const P p(spec);
+    const detail::ControlBounds b = test::sampled_bounds(spec);
+    std::uniform_real_distribution<double> ctl(std::max(b.lo, -2.0), std::min(b.hi, 2.0));
+    const typename P::State y0 = test::random_state<P>(rng);
+    std::vector<double> u(N);
+    for (double& ui : u) ui = ctl(rng);
+    Passes<P> passes(p, y0, dt, N);
+    std::vector<typename P::State> stages(6 * N), lambda(N + 1);
+    const double J = passes.forward_keeping_stages(u, stages);
+    if (!std::isfinite(J)) continue;
+    REQUIRE(passes.forward(u) == J);  // keeping the stages changes nothing
+    std::vector<double> g(N), fused(N);
+    exact_gradient(passes, u, g);
+    exact_gradient(passes, u, fused, &lambda, &stages);
+    CHECK(fused == g);
+    passes.backward(u);
+    double scale = 0, err = 0;
+    for (long i = 0; i <= N; ++i) {
+      scale = std::max(scale, passes.costate_at(i).cwiseAbs().maxCoeff());
+      err = std::max(err, (lambda[i] - passes.costate_at(i)).cwiseAbs().maxCoeff());
+    }
+    CHECK(err <= 1e-13 * scale);
+    ++checked;
+  }
+  CHECK(checked >= 6);
+}
+TEST_CASE_TEMPLATE_APPLY(fused_sweep, ProblemTypes);
+
 // On the presets' own grids and controls (after a few Algorithm 1 iterations,
 // so u is not a constant), in both coordinates: the directional derivative
 // along a smooth direction.

@@ -46,9 +46,11 @@ TEST_CASE("lbfgsb: J never decreases and every control stays in the control set"
     CHECK(std::all_of(r.u.begin(), r.u.end(), [&](double u) { return u >= b.lo && u <= b.hi; }));
     CHECK(test::all_finite(r.u));
     CHECK(std::isfinite(r.gradient_norm));
-    // Each evaluation is a forward pass with its exact gradient; each iterate a costate pass.
+    // Each evaluation is a forward pass; each accepted one (at least every
+    // iterate) has a reverse sweep giving its exact gradient and its costate.
     CHECK(r.stats.gradient_passes <= r.stats.forward_passes);
-    CHECK(r.stats.backward_passes == static_cast<long>(r.history.size()));
+    CHECK(r.stats.backward_passes == r.stats.gradient_passes);
+    CHECK(r.stats.backward_passes >= static_cast<long>(r.history.size()));
     // An independent evaluation of the returned control gives the returned J, bit for bit.
     ProblemSpec again = spec;
     again.solver.method = SolverMethod::hill_climb;

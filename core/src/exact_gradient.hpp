@@ -68,7 +68,7 @@ void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
                     const std::vector<typename Problem::State>* stages = nullptr) {
   using State = typename Problem::State;
   constexpr int n = Problem::nx;
-  const Problem& p = passes.problem();
+  const Problem p = passes.problem();  // a copy: stores through grad and costate cannot alias it
   const long N = passes.intervals();
   const double h = 0.5 * passes.dt(), H = passes.dt();
   const auto& half = passes.half_grid();

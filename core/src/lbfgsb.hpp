@@ -111,6 +111,15 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
 
   LBFGSpp::LBFGSBParam<double> param;  // the line search reads ftol, wolfe, steps, max_linesearch
   param.m = opt.memory;
+  // The subspace step is the unconstrained quasi-Newton step on the free
+  // variables projected onto the bounds (SubspaceMin's fallback, Morales and
+  // Nocedal's variant of L-BFGS-B) instead of up to 10 rounds of its
+  // primal-dual active-set iteration: measured on u >= 0 (fig5a, fig5b) those
+  // rounds cost 4.4M instructions an iteration, about two forward passes, and
+  // they steer worse: Algorithm 1's J in 91/31 evaluations against 128/91,
+  // fig5b converging to 10.2475473 against 10.2475073. Identical on the
+  // unbounded presets (no bound is ever active there).
+  param.max_submin = 0;
   LBFGSpp::BFGSMat<double, true> bfgs;
   bfgs.reset(static_cast<int>(N), opt.memory);
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <set>
 
 #include "exact_gradient.hpp"
@@ -73,10 +74,11 @@ TEST_CASE("lbfgsb converges above Algorithm 1's plateau on the smooth presets") 
     double J;
   };
   // fig5b passes within 1e-12 of the corners, where J is rough in plain
-  // coordinates and the line search stalls at 10.247507: above Algorithm 1's
-  // plateau, short of the separate implementation's 10.2475533.
+  // coordinates and the line search stalls at 10.2475473 (10.2475073 with
+  // LBFGSpp's active-set subspace iteration): above Algorithm 1's plateau,
+  // short of the separate implementation's 10.2475533.
   for (const Target t : {Target{"fig4a", 8.63319}, Target{"fig4b", 22.23115},
-                         Target{"fig5a", 6.89366}, Target{"fig5b", 10.2475}}) {
+                         Target{"fig5a", 6.89366}, Target{"fig5b", 10.24754}}) {
     CAPTURE(t.name);
     const SolveResult r = solve(lbfgsb_spec(t.name, 3000));
     CHECK(r.J >= t.J);
@@ -110,10 +112,14 @@ TEST_CASE("lbfgsb reaches hill_climb's published-iteration J in at most half its
     CAPTURE(hill.stats.passes());
     CAPTURE(lb.stats.passes());
     REQUIRE(lb.J >= hill.J);
-    // fig5b passes within 1e-12 of the corners, where J is rough in plain
-    // coordinates: its line searches fail and retry, and it needs 225 passes
-    // to Algorithm 1's 198.
-    if (name != "fig5b") CHECK(2 * lb.stats.passes() <= hill.stats.passes());
+    CHECK(2 * lb.stats.passes() <= hill.stats.passes());
+    // The counts measured once the gradient was formed at accepted points
+    // only and the subspace step projected (they were 32, 99, 381 and 225;
+    // fig5b's 225 exceeded Algorithm 1's 198): deterministic, so any change
+    // of path shows here.
+    const std::map<std::string, long> measured = {
+        {"fig4a", 31}, {"fig4b", 87}, {"fig5a", 269}, {"fig5b", 91}};
+    CHECK(lb.stats.passes() <= measured.at(name));
   }
 }
 

@@ -4,10 +4,12 @@
 // The quasi-Newton parts are LBFGSpp's (Debian liblbfgspp-dev): its
 // compact limited-memory BFGS matrix, generalised Cauchy point and subspace
 // minimisation (the line search is below). Only the outer loop of its
-// LBFGSBSolver::minimize is written out here, the same steps in the same
-// order, so that every iterate can be reported and checked (Theta, the
-// corner guard, J never decreasing), and cancel and the evaluation budget
-// can stop it between any two passes.
+// LBFGSBSolver::minimize is written out here, its steps in its order, so
+// that every iterate can be reported and checked (Theta, the corner guard, J
+// never decreasing), and cancel and the evaluation budget can stop it
+// between any two passes. Two departures, both measured: the gradient is
+// formed only at accepted points (the search needs f alone), in one reverse
+// sweep with the costate; and the subspace step is projected (max_submin 0).
 //
 // L-BFGS-B minimises f = -J over u itself: the bounds are exactly the control
 // set (control_bounds: [-u_max, u_max], +-infinity for propaganda, [0, inf)

@@ -64,9 +64,6 @@ struct MethodOutcome {
   long forward_passes = 0, backward_passes = 0, gradient_passes = 0;
 };
 
-// Thrown out of lbfgsb's line search when SolveHooks::cancel_requested says so
-// between two of its passes; the method returns its current iterate.
-struct CancelRequested {};
 inline bool cancel_requested(const SolveHooks& hooks) {
   return hooks.cancel_requested && hooks.cancel_requested();
 }
@@ -104,6 +101,7 @@ MethodOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vecto
   // attempt is abandoned, so there is nothing to redo). The step from u_{k-1}
   // led to the broken u_k, so it is not kept: the last iterate has none.
   std::vector<double> u_previous;
+  int accepted_lane = 0;  // the grid that holds u_{k-1}'s forward pass once u_k is taken
   auto break_down = [&](std::string why) {
     out.status = SolveStatus::breakdown;
     out.breakdown = std::move(why);
@@ -119,7 +117,18 @@ MethodOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vecto
     return out;
   };
 
-  double J = passes.forward(u);
+  // Every pass but a breakdown's redo polls the cancel (Interrupt). One
+  // interrupted before u_0 has its J and Theta ends with no iterate, as a
+  // cancel before the solve began would.
+  const Interrupt stop{&hooks.cancel_requested};
+  double J;
+  try {
+    J = passes.forward(u, stop);
+  } catch (const CancelRequested&) {
+    out.status = SolveStatus::cancelled;
+    out.u = std::move(u);
+    return out;
+  }
   ++out.forward_passes;
   if (!std::isfinite(J))
     return break_down("the initial control drives the state out of the open interval (0, 1)");
@@ -129,7 +138,24 @@ MethodOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vecto
       if (corner_guard == CornerGuard::on && passes.margin() < kCornerMargin)
         return break_down("the trajectory came within 1e-13 of a corner of the state box");
     }
-    passes.backward(u);
+    try {
+      passes.backward(u, stop);
+    } catch (const CancelRequested&) {
+      // u_k has no Theta: the climb ends with u_{k-1}, whose forward pass is
+      // still in the grid the accepted trial took and whose costate the
+      // interrupted pass left in place (Passes::backward). Its step led
+      // to u_k, which is not kept, so the last iterate has none.
+      out.status = SolveStatus::cancelled;
+      if (out.history.empty()) {
+        out.u = std::move(u);
+        return out;
+      }
+      std::swap(grids[accepted_lane], passes.half_grid_storage());
+      out.history.back().step.reset();
+      out.history.back().backtracks = 0;
+      out.u = std::move(u_previous);
+      return out;
+    }
     ++out.backward_passes;
     const double theta = passes.direction(u, u_star);
     if (!std::isfinite(theta))
@@ -158,22 +184,28 @@ MethodOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vecto
     }
 
     // A line search of many batches on a fine grid can take seconds: the
-    // cancel is polled again before each batch after the first. Cancelled
-    // there, the iterate u_k ends the climb exactly as if the poll above had
-    // said so (the trials ran in their own grids; `passes` still holds u_k's).
+    // cancel is polled again before each batch after the first, and inside
+    // each batch's passes. Cancelled there, the iterate u_k ends the climb exactly as if the poll
+    // above had said so (the trials ran in their own grids; `passes` still holds u_k's).
     bool cancelled = false;
     int batch = 0;
     const auto accepted = armijo_batched<kLanes>(
         J, theta, armijo_params, [&](const std::array<double, kLanes>& steps, int) {
           if (!cancelled && batch++ > 0 && hooks.cancel_requested)
             cancelled = hooks.cancel_requested();
-          if (cancelled) {
-            std::array<double, kLanes> none;
-            none.fill(std::numeric_limits<double>::quiet_NaN());
-            return none;
+          if (!cancelled) {
+            try {
+              const auto Jt =
+                  passes.template forward_trials<kLanes>(u, u_star, steps, grid_ptrs, stop);
+              out.forward_passes += kLanes;
+              return Jt;
+            } catch (const CancelRequested&) {  // the batch's J are partial: none is kept
+              cancelled = true;
+            }
           }
-          out.forward_passes += kLanes;
-          return passes.template forward_trials<kLanes>(u, u_star, steps, grid_ptrs);
+          std::array<double, kLanes> none;
+          none.fill(std::numeric_limits<double>::quiet_NaN());
+          return none;
         });
     if (cancelled) {
       finish(SolveStatus::cancelled);
@@ -188,7 +220,8 @@ MethodOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vecto
     const double step = accepted->step;
     u_previous = u;
     for (long i = 0; i < N; ++i) u[i] = u[i] + step * (u_star[i] - u[i]);
-    std::swap(grids[accepted->backtracks % kLanes], passes.half_grid_storage());
+    accepted_lane = accepted->backtracks % kLanes;
+    std::swap(grids[accepted_lane], passes.half_grid_storage());
     J = accepted->J;
     record.step = accepted->step;
     record.backtracks = accepted->backtracks;

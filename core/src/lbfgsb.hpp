@@ -128,6 +128,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   // One evaluation: J by a forward pass, its exact gradient by a reverse one.
   // An infeasible trial reports f above the current iterate's and its
   // gradient, so the line search shrinks its step.
+  const Interrupt stop{&hooks.cancel_requested};
   auto f = [&](const Vector& xt, Vector& gt) -> double {
     if (out.forward_passes > 0 && cancel_requested(hooks)) throw CancelRequested{};
     if (out.forward_passes >= opt.max_evaluations) throw lbfgsb_detail::Budget{};
@@ -135,7 +136,9 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     // point, which is what x becomes once the line search returns.
     trial = xt.cwiseMax(lb).cwiseMin(ub);
     const std::span<const double> ut(trial.data(), N);
-    const double J = passes.forward(ut);
+    // After the first evaluation the pass itself polls the cancel too; the
+    // line search's CancelRequested handler then restores the iterate.
+    const double J = passes.forward(ut, out.forward_passes > 0 ? stop : Interrupt{});
     ++out.forward_passes;
     if (!std::isfinite(J)) {
       gt = *grad_accepted;

@@ -9,6 +9,7 @@
 
 #include <array>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <span>
 #include <vector>
@@ -16,6 +17,29 @@
 #include "problems.hpp"
 
 namespace otoc::detail {
+
+// Thrown out of an interrupted pass (see Interrupt), and out of lbfgsb's line
+// search between two of its passes, when SolveHooks::cancel_requested says
+// stop. An interrupted pass returns nothing, so its partial J can never be
+// taken for a finished one; its caller ends with the last complete iterate.
+struct CancelRequested {};
+
+// What an interruptible pass polls every kPollIntervals intervals: true
+// throws CancelRequested out of the pass. Empty: the pass runs to its end.
+// Polling only tests an integer and calls the hook, so the numbers a pass
+// computes are the same bits with or without it.
+struct Interrupt {
+  const std::function<bool()>* poll = nullptr;
+  // 2^14 intervals: tens of milliseconds of a four-lane pass on a loaded
+  // core, so a cancel lands within a fraction of a second at the 10^6 grid
+  // points validation admits; the paper's grids (at most 10^4 intervals)
+  // are never polled inside a pass.
+  static constexpr long kPollIntervals = 1L << 14;
+  bool armed() const { return poll && *poll; }
+  void at(long i) const {
+    if ((i & (kPollIntervals - 1)) == 0 && i > 0 && armed() && (*poll)()) throw CancelRequested{};
+  }
+};
 
 template <class Problem>
 class Passes {
@@ -50,10 +74,14 @@ class Passes {
   // Integrates the state under the control `u`, writing the half-grid into
   // `out` (2N+1 states). Returns J, or NaN as soon as the state becomes
   // infeasible (leaves the open box (0,1)^n, or stops being finite).
-  double forward(std::span<const double> u, std::vector<State>& out) const {
-    return integrate<1>({&out}, [&](long i, int, const State&) { return u[i]; })[0];
+  // Interrupted (see Interrupt), `out` is left partial.
+  double forward(std::span<const double> u, std::vector<State>& out, Interrupt stop = {}) const {
+    return integrate<1>(
+        {&out}, [&](long i, int, const State&) { return u[i]; }, stop)[0];
   }
-  double forward(std::span<const double> u) { return forward(u, half_grid_); }
+  double forward(std::span<const double> u, Interrupt stop = {}) {
+    return forward(u, half_grid_, stop);
+  }
 
   // The same integration without J, for simulation: whether the state stayed
   // feasible. If not, the half-grid ends with the first infeasible whole step.
@@ -71,9 +99,11 @@ class Passes {
   template <int B>
   std::array<double, B> forward_trials(std::span<const double> u, std::span<const double> u_star,
                                        const std::array<double, B>& steps,
-                                       std::array<std::vector<State>*, B> outs) const {
+                                       std::array<std::vector<State>*, B> outs,
+                                       Interrupt stop = {}) const {
     return integrate<B>(
-        outs, [&](long i, int b, const State&) { return u[i] + steps[b] * (u_star[i] - u[i]); });
+        outs, [&](long i, int b, const State&) { return u[i] + steps[b] * (u_star[i] - u[i]); },
+        stop);
   }
 
   // Closed loop: the control of interval i is law(i, y(t_i)), written to u[i].
@@ -84,11 +114,17 @@ class Passes {
   }
 
   // Costate backward along the last forward pass under `u`; lambda(T) = 0.
-  void backward(std::span<const double> u) {
+  // An interruptible pass writes into a buffer of its own and takes it only
+  // once complete: interrupted, it leaves the last complete costate in
+  // place, so a caller can end with the iterate before.
+  void backward(std::span<const double> u, Interrupt stop = {}) {
+    if (stop.armed()) lambda_next_.resize(lambda_.size());
+    std::vector<State>& out = stop.armed() ? lambda_next_ : lambda_;
     const double h = dt_;
     State lambda = State::Zero();
-    lambda_[N_] = lambda;
+    out[N_] = lambda;
     for (long i = N_ - 1; i >= 0; --i) {
+      stop.at(N_ - i);
       const double ui = u[i];
       const State& y_end = half_grid_[2 * i + 2];
       const State& y_mid = half_grid_[2 * i + 1];
@@ -104,8 +140,9 @@ class Passes {
       const State k3 = -(A_mid.transpose() * (lambda - 0.5 * h * k2)) - c_mid;
       const State k4 = -(A_start.transpose() * (lambda - h * k3)) - c_start;
       lambda -= (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4);
-      lambda_[i] = lambda;
+      out[i] = lambda;
     }
+    if (stop.armed()) std::swap(lambda_, lambda_next_);
   }
 
   // u*(t_i) = argmax_v H(y_i, lambda_i, v) into `u_star`; returns
@@ -126,14 +163,15 @@ class Passes {
   // control_of(i, b, y_b(t_i)). A lane that leaves the box gets J = NaN; the
   // pass ends early once every lane has. With_J = false leaves J at 0.
   template <int B, bool with_J = true, class ControlOf>
-  std::array<double, B> integrate(std::array<std::vector<State>*, B> outs,
-                                  ControlOf&& control_of) const {
+  std::array<double, B> integrate(std::array<std::vector<State>*, B> outs, ControlOf&& control_of,
+                                  Interrupt stop = {}) const {
     const double h = 0.5 * dt_;
     std::array<State, B> y;
     std::array<double, B> J{}, u{};
     std::array<bool, B> alive;
     for (int b = 0; b < B; ++b) y[b] = y0_, alive[b] = true, (*outs[b])[0] = y0_;
     for (long i = 0; i < N_; ++i) {
+      stop.at(i);
       for (int b = 0; b < B; ++b) u[b] = control_of(i, b, y[b]);
       for (int s = 1; s <= 2; ++s) {
         rk4_steps<B, with_J>(y, J, u, h);
@@ -172,6 +210,7 @@ class Passes {
   long N_;
   std::vector<State> half_grid_;
   std::vector<State> lambda_;
+  std::vector<State> lambda_next_;  // an interruptible backward pass's, until it completes
 };
 
 }  // namespace otoc::detail

@@ -220,11 +220,15 @@ void Api::get_result(RequestContext& c) {
   try {
     result = jobs_.result(c.param(0));
   } catch (const HttpError& e) {
-    // A job cancelled before it ran has no result, and never will.
+    // A job cancelled before it ran, or before its first iterate, has no
+    // result, and never will.
     if (e.status() != 404) throw;
     json st = jobs_.status(c.param(0));
     if (st.value("status", "") != "cancelled" || st.contains("summary")) throw;
-    auto gone = conflict("job " + c.param(0) + " was cancelled before it ran; it has no result");
+    auto gone =
+        conflict("job " + c.param(0) + " was cancelled before " +
+                 (st.value("started_at", json()).is_null() ? "it ran" : "its first iterate") +
+                 "; it has no result");
     gone.extra["job_status"] = "cancelled";
     throw gone;
   }

@@ -18,6 +18,23 @@ SolveOutcome outcome_of(const ProblemSpec& spec, SolveResult res, int restarts,
                         StopRequest stopped_by) {
   JobEnd end;
   end.restarts = restarts;
+  if (!res.has_solution() && res.status == SolveStatus::cancelled) {
+    // Stopped inside u_0's own passes (the core polls inside every pass):
+    // nothing to keep. Cancelled it is a cancelled job without a result, as
+    // one cancelled while queued; timed out it fails without one.
+    switch (stopped_by) {
+      case StopRequest::preempt: return Preempted{};
+      case StopRequest::timeout:
+        end.status = JobStatus::failed;
+        end.error = JobError{JobErrorType::timeout,
+                             "the solve reached the server's time limit for a job before its "
+                             "first iterate; there is no result",
+                             {}};
+        return end;
+      case StopRequest::cancel:
+      case StopRequest::none: end.status = JobStatus::cancelled; return end;
+    }
+  }
   if (!res.has_solution()) {
     end.status = JobStatus::failed;
     end.error = res.status == SolveStatus::breakdown

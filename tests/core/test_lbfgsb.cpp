@@ -260,3 +260,76 @@ TEST_CASE("cancel is polled between the line-search passes of one iteration") {
     }
   }
 }
+
+TEST_CASE("cancel inside a pass of a fine grid ends with the last complete iterate") {
+  // 50,000 intervals: every forward, trial batch and backward pass polls
+  // three times inside (every 2^14 intervals). Cancelling at each poll in
+  // turn must give back a prefix of the uninterrupted climb: the control,
+  // history, trajectory and costate of a solve stopped by its iteration
+  // budget at the same iterate, bit for bit, never a partial pass's numbers.
+  for (SolverMethod method : {SolverMethod::hill_climb, SolverMethod::lbfgsb}) {
+    const std::string method_name = name(method);
+    CAPTURE(method_name);
+    ProblemSpec spec = preset_spec("fig2a");
+    spec.solver.method = method;
+    spec.solver.dt = 0.002;
+    spec.solver.iterations = 3;
+    spec.after_horizon = 0;
+    std::vector<SolveResult> budget;  // budget[k]: stopped by iterations = k
+    for (int k = 0; k <= 3; ++k) {
+      ProblemSpec s = spec;
+      s.solver.iterations = k;
+      budget.push_back(solve(s));
+      REQUIRE(budget.back().history.size() == static_cast<std::size_t>(k + 1));
+    }
+    // Polls per iterate: the uninterrupted run's, with the iterate each one came after.
+    std::vector<int> reported_before;  // reported_before[p]: iterates reported before poll p
+    int reported = 0;
+    SolveHooks count;
+    count.on_iteration = [&](const IterationRecord&) { ++reported; };
+    count.cancel_requested = [&] { return reported_before.push_back(reported), false; };
+    solve(spec, count);
+    const int polls = static_cast<int>(reported_before.size());
+    // Between passes there are at most 6 polls (one before each iteration,
+    // one before each of lbfgsb's evaluations after the first): most of
+    // these are inside passes.
+    CHECK(polls > 12);
+    int without_iterate = 0, at_previous = 0;
+    for (int stop_at = 1; stop_at <= polls; ++stop_at) {
+      CAPTURE(stop_at);
+      int n = 0;
+      SolveHooks hooks;
+      hooks.cancel_requested = [&] { return ++n >= stop_at; };
+      const SolveResult c = solve(spec, hooks);
+      CHECK(c.status == SolveStatus::cancelled);
+      if (!c.has_solution()) {
+        ++without_iterate;  // inside u_0's own passes
+        CHECK(reported_before[stop_at - 1] == 0);
+        continue;
+      }
+      const std::size_t k = c.history.size() - 1;
+      REQUIRE(k <= 3);
+      // Iterate k is reported as its line search ends. A cancel in the line
+      // search of the next keeps that one (k + 1 iterates before the poll,
+      // k + 2 kept); inside its backward pass it keeps u_k (k + 1 and k + 1).
+      const int before = reported_before[stop_at - 1];
+      CHECK((static_cast<int>(c.history.size()) == before ||
+             static_cast<int>(c.history.size()) == before + 1));
+      if (static_cast<int>(c.history.size()) == before) ++at_previous;
+      const SolveResult& b = budget[k];
+      CHECK(c.u == b.u);
+      CHECK(c.J == b.J);
+      CHECK(c.theta == b.theta);
+      CHECK(c.gradient_norm == b.gradient_norm);
+      CHECK(!c.history.back().step);
+      for (std::size_t j = 0; j <= k; ++j) CHECK(c.history[j].J == b.history[j].J);
+      CHECK(c.trajectory.x == b.trajectory.x);
+      CHECK(c.lambda_x == b.lambda_x);
+      CHECK(c.lambda_n == b.lambda_n);
+    }
+    if (method == SolverMethod::hill_climb) {
+      CHECK(without_iterate > 0);  // u_0's forward and backward passes poll too
+      CHECK(at_previous > 0);      // and so does every later backward pass
+    }
+  }
+}

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
@@ -427,7 +428,12 @@ TEST_CASE("jobs: --job-timeout fails a job with error type timeout and keeps its
     c.workers = 1;
     c.job_timeout = 0.5;
   });
-  auto id = submit(s.http(), long_spec());
+  // Iterations of 15,000 intervals (no poll inside a pass falls in them),
+  // so the deadline always finds iterates to keep; at 10^6 intervals it may
+  // fall inside u_0's own passes, and the job then fails with no result.
+  json spec = long_spec();
+  spec["overrides"]["horizon"] = 150;
+  auto id = submit(s.http(), spec);
   json end = wait_job(s.http(), id, is_finished, std::chrono::seconds(15));
   CHECK(end["status"] == "failed");
   CHECK(end["error"]["type"] == "timeout");
@@ -440,6 +446,62 @@ TEST_CASE("jobs: --job-timeout fails a job with error type timeout and keeps its
   json result = json::parse(r->body);
   CHECK(result["J"] == end["summary"]["J"]);
   CHECK(result["history"].size() == end["summary"]["iterations_done"].get<std::size_t>() + 1);
+}
+
+// 10^6 grid intervals, the most validation admits, and a line search that
+// refuses every trial (alpha and beta near 1): 13 batches of four trial
+// passes in iteration 0 alone, each batch a second or more on this machine.
+json one_long_iteration_spec() {
+  return {{"preset", "fig2a"},
+          {"overrides",
+           {{"horizon", 3000},
+            {"solver",
+             {{"iterations", 5},
+              {"dt", 0.003},
+              {"alpha", 0.999999},
+              {"beta", 0.999},
+              {"max_backtracks", 50}}}}}};
+}
+
+TEST_CASE(
+    "jobs: a cancel or the time limit inside one long iteration ends the job within seconds") {
+  using Clock = std::chrono::steady_clock;
+  SUBCASE("cancel") {
+    TestServer s([](auto& c) { c.workers = 1; });
+    auto id = submit(s.http(), one_long_iteration_spec());
+    wait_job(s.http(), id, [](const json& j) { return j["status"] == "running"; });
+    // Into iteration 0's line search (u_0's passes take a second or two).
+    std::this_thread::sleep_for(std::chrono::seconds(3));
+    const auto t0 = Clock::now();
+    REQUIRE(s.http().Delete(("/api/v1/jobs/" + id).c_str())->status == 202);
+    json end = wait_job(s.http(), id, is_finished, std::chrono::seconds(60));
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    MESSAGE("cancel to cancelled: " << seconds << " s");
+    CHECK(end["status"] == "cancelled");
+    // The solver stops within a poll (2^14 intervals); what remains is the
+    // final control's gradient and trajectory and the store. Before the
+    // passes polled, a cancel waited for the batch in progress as well.
+    CHECK(seconds < 5);
+    if (end.contains("summary")) {
+      CHECK(end["summary"]["solver_status"] == "cancelled");
+      CHECK(s.http().Get(("/api/v1/jobs/" + id + "/result?fields=J").c_str())->status == 200);
+    }
+  }
+  SUBCASE("timeout") {
+    TestServer s([](auto& c) {
+      c.workers = 1;
+      c.job_timeout = 4;
+    });
+    auto id = submit(s.http(), one_long_iteration_spec());
+    wait_job(s.http(), id, [](const json& j) { return j["status"] == "running"; });
+    const auto t0 = Clock::now();
+    json end = wait_job(s.http(), id, is_finished, std::chrono::seconds(60));
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    MESSAGE("running to failed at --job-timeout 4: " << seconds << " s");
+    CHECK(end["status"] == "failed");
+    CHECK(end["error"]["type"] == "timeout");
+    CHECK(seconds < 4 + 5);
+  }
 }
 
 TEST_CASE("jobs: a short job behind two long ones starts at once on the express worker") {

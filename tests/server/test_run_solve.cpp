@@ -215,3 +215,28 @@ TEST_CASE("run_solve: a cancel inside a long line search stops it, as one before
   CHECK(timed_out.summary);
   CHECK(timed_out.solution);
 }
+
+TEST_CASE("run_solve: stopped inside u_0's own passes, a job ends with no result") {
+  // 50,000 intervals: the first poll is inside u_0's forward pass.
+  ProblemSpec spec = preset_spec("fig2a", 5);
+  spec.solver.dt = 0.002;
+  auto stopped_by = [&](StopRequest why) {
+    RunHooks hooks;
+    hooks.stop_requested = [why] { return why; };
+    return run_solve(spec, hooks);
+  };
+  const JobEnd cancelled = ended(stopped_by(StopRequest::cancel));
+  CHECK(cancelled.status == JobStatus::cancelled);
+  CHECK(!cancelled.error);
+  CHECK(!cancelled.summary);
+  CHECK(!cancelled.solution);
+
+  const JobEnd timed_out = ended(stopped_by(StopRequest::timeout));
+  CHECK(timed_out.status == JobStatus::failed);
+  REQUIRE(timed_out.error);
+  CHECK(timed_out.error->type == JobErrorType::timeout);
+  CHECK(timed_out.error->detail.find("before its first iterate") != std::string::npos);
+  CHECK(!timed_out.summary);
+
+  CHECK(std::holds_alternative<Preempted>(stopped_by(StopRequest::preempt)));
+}

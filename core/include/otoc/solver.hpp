@@ -17,11 +17,14 @@ struct SolveHooks {
   // starts again at k = 0 (coordinates "auto" falling back to logit): a
   // consumer showing progress resets on it. At most once per solve.
   std::function<void(const Restart&)> on_restart;
-  // Polled before every iteration and between the passes of one (each batch
-  // of line-search trials), so it takes effect within a pass or two however
-  // long the grid; true stops with status `cancelled` and the best control
-  // so far. In a multi-start solve it stops every start and skips those not
-  // begun, and is called from one thread at a time.
+  // Polled before every iteration, between the passes of one (each batch
+  // of line-search trials), and every 2^14 grid intervals inside a pass, so
+  // it takes effect within a fraction of a second however long the grid;
+  // true stops with status `cancelled` and the last complete iterate (none,
+  // has_solution() false, if u_0's own passes were still running). The
+  // passes that give back the final control's trajectory, costate and
+  // gradient still run. In a multi-start solve it stops every start and
+  // skips those not begun, and is called from one thread at a time.
   std::function<bool()> cancel_requested;
   // Multi-start (solver.starts): called as each start finishes, with its
   // index, from one thread at a time. The starts' own iterates are not

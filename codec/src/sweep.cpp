@@ -152,6 +152,10 @@ FieldError blame(const Sweep& sweep, const std::vector<std::size_t>& at, const F
   return {"/axes", "the point " + values + " is invalid: " + e.pointer + ": " + e.message};
 }
 
+}  // namespace
+FieldError blame_point(const Sweep&, std::size_t, const FieldError&);
+namespace {
+
 void validate_points(const Sweep& sweep, std::vector<FieldError>& errors) {
   constexpr std::size_t kMaxErrors = 20;
   std::set<std::string> reported;
@@ -160,12 +164,8 @@ void validate_points(const Sweep& sweep, std::vector<FieldError>& errors) {
     try {
       parse_problem(sweep.point_spec(i));
     } catch (const InvalidSpec& e) {
-      const auto at = sweep.coordinates(i);
-      std::vector<json> sources;
-      for (std::size_t a = 0; a < sweep.axes.size(); ++a)
-        sources.push_back(sweep.axes[a].values[at[a]]);
       for (const auto& f : e.errors()) {
-        FieldError b = blame(sweep, at, f, sources);
+        FieldError b = blame_point(sweep, i, f);
         if (reported.insert(b.pointer + "\n" + b.message).second && errors.size() < kMaxErrors)
           errors.push_back(std::move(b));
       }
@@ -332,9 +332,17 @@ const std::vector<std::string> kSummaryColumns = {
     "n_T", "o_T",   "mean_abs_u",    "max_abs_u",     "switches",        "regime"};
 }
 
-SolvedPoint solve_point(const Sweep& sweep, std::size_t index) {
+FieldError blame_point(const Sweep& sweep, std::size_t index, const FieldError& e) {
+  const auto at = sweep.coordinates(index);
+  std::vector<json> sources;
+  for (std::size_t a = 0; a < sweep.axes.size(); ++a)
+    sources.push_back(sweep.axes[a].values[at[a]]);
+  return blame(sweep, at, e, sources);
+}
+
+SolvedPoint solve_point(const Sweep& sweep, std::size_t index, const SolveHooks& hooks) {
   const ProblemSpec spec = parse_problem(sweep.point_spec(index));
-  const SolveResult r = solve(spec);
+  const SolveResult r = solve(spec, hooks);
   SolvedPoint out;
   PointOutcome outcome;
   if (r.has_solution()) {

@@ -180,7 +180,8 @@ struct App::Impl {
         store(config.database_url.empty() ? open_sqlite_store(config.data_dir)
                                           : open_pg_store(config.database_url)),
         jobs(*store, metrics, job_service_options(config)),
-        sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age}),
+        sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age},
+               {job_service_options(config).job_timeout, config.max_work}),
         api(jobs, sweeps, *store, metrics, config),
         http(ConnectionLimits{
             config.http_threads, config.max_connections, config.max_connections_per_client,

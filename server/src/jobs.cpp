@@ -31,12 +31,6 @@ int iterations_in(const std::string& spec_text) {
   return spec.contains(k) && spec[k].is_number_integer() ? spec[k].get<int>() : 0;
 }
 
-std::string short_number(double v, const char* format = "%g") {
-  char text[64];
-  std::snprintf(text, sizeof text, format, v);
-  return text;
-}
-
 }  // namespace
 
 JobServiceOptions job_service_options(const Config& c) {
@@ -110,16 +104,8 @@ JobService::JobPtr JobService::find(const std::string& id) const {
 
 Submission JobService::submit(const json& request, const ProblemSpec& spec,
                               const std::string& key) {
-  const double work = estimated_work(spec);
-  if (options_.max_work > 0 && work > options_.max_work) {
-    const std::string why = "the job's estimated work, grid intervals x (iterations + 1) = " +
-                            std::to_string(grid_intervals(spec.horizon, spec.solver.dt)) + " x " +
-                            std::to_string(spec.solver.iterations + 1) + " = " +
-                            short_number(work, "%.0f") + ", exceeds this server's limit of " +
-                            short_number(options_.max_work) +
-                            " (--max-work): lower solver.iterations, or horizon / solver.dt";
-    throw InvalidSpec({{"/solver/iterations", why}, {"/solver/dt", why}});
-  }
+  if (auto over = work_limit_errors(spec, options_.max_work); !over.empty())
+    throw InvalidSpec(std::move(over));
   std::string canonical = dump(request);  // object keys are sorted: equal bodies, equal text
   std::unique_lock lock(mu_);
   if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
@@ -148,7 +134,7 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   ++reserved_;
   auto job = std::make_shared<Job>();
   job->spec = spec;
-  job->work = work;
+  job->work = estimated_work(spec);
   job->live.iterations = spec.solver.iterations;
   auto& r = job->record;
   r.id = new_job_id();

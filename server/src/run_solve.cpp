@@ -1,6 +1,7 @@
 #include "run_solve.hpp"
 
 #include <algorithm>
+#include <cstdio>
 
 #include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
@@ -12,6 +13,19 @@ using nlohmann::json;
 double estimated_work(const ProblemSpec& spec) {
   return double(grid_intervals(spec.horizon, spec.solver.dt)) *
          (double(std::max(spec.solver.iterations, 0)) + 1);
+}
+
+std::vector<FieldError> work_limit_errors(const ProblemSpec& spec, double max_work) {
+  const double work = estimated_work(spec);
+  if (!(max_work > 0 && work > max_work)) return {};
+  char text[320];
+  std::snprintf(text, sizeof text,
+                "the job's estimated work, grid intervals x (iterations + 1) = %ld x %d = %.0f, "
+                "exceeds this server's limit of %g (--max-work): lower solver.iterations, or "
+                "horizon / solver.dt",
+                grid_intervals(spec.horizon, spec.solver.dt), spec.solver.iterations + 1, work,
+                max_work);
+  return {{"/solver/iterations", text}, {"/solver/dt", text}};
 }
 
 SolveOutcome outcome_of(const ProblemSpec& spec, SolveResult res, int restarts,

@@ -8,10 +8,12 @@
 #include <optional>
 #include <string>
 #include <variant>
+#include <vector>
 
 #include "job.hpp"
 #include "otoc/result.hpp"
 #include "otoc/spec.hpp"
+#include "otoc/validate.hpp"
 
 namespace otoc::server {
 
@@ -34,6 +36,9 @@ struct RunHooks {
 // compare this; it is what the solver's time grows with (0.7 iterations/s
 // at N = 10^6 on the development VM, so 1e6 of work is about 1.4 s).
 double estimated_work(const ProblemSpec&);
+// The errors of a spec over the cap (none within it, or with max_work 0):
+// /solver/iterations and /solver/dt, each with the work and the limit.
+std::vector<FieldError> work_limit_errors(const ProblemSpec&, double max_work);
 
 // A job that ended: succeeded, failed or cancelled.
 struct JobEnd {

@@ -2,6 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <cstdio>
+
 #include "api_paths.hpp"
 #include "errors.hpp"
 #include "ids.hpp"
@@ -29,13 +31,34 @@ struct SolvedPoint {
   bool ok = false;
 };
 
-SolvedPoint solve_point_safely(const codec::Sweep& sweep, std::size_t index) {
+SolvedPoint solve_point_safely(const codec::Sweep& sweep, std::size_t index,
+                               std::chrono::milliseconds timeout) {
   SolvedPoint out;
   try {
-    codec::SolvedPoint solved = codec::solve_point(sweep, index);
-    out.ok = solved.succeeded();
+    // As a job's: the deadline is polled inside the solver's passes too.
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    bool timed_out = false;
+    SolveHooks hooks;
+    if (timeout.count() > 0)
+      hooks.cancel_requested = [&] {
+        return timed_out = timed_out || std::chrono::steady_clock::now() >= deadline;
+      };
+    codec::SolvedPoint solved = codec::solve_point(sweep, index, hooks);
+    out.ok = solved.succeeded() && !timed_out;
     if (solved.result) out.result = dump(*solved.result);
     out.row = std::move(solved.row);
+    if (timed_out) {
+      // The summary columns hold the best control so far, if it had one.
+      char text[200];
+      std::snprintf(text, sizeof text,
+                    "timeout: the point reached the server's time limit for a job "
+                    "(--job-timeout %g s)%s",
+                    double(timeout.count()) / 1000,
+                    out.row["J"].is_null() ? " before its first iterate"
+                                           : "; its summary is its best control so far");
+      out.row["status"] = "failed";
+      out.row["error"] = text;
+    }
   } catch (const std::exception& e) {
     out.row = codec::point_row(sweep, index, {std::nullopt, e.what()});
   }
@@ -108,8 +131,8 @@ struct SweepService::Entry {
 };
 
 SweepService::SweepService(Store& store, Metrics& metrics, JobService& jobs,
-                           RetentionPolicy retention)
-    : store_(store), metrics_(metrics), jobs_(jobs), retention_(retention) {}
+                           RetentionPolicy retention, SweepLimits limits)
+    : store_(store), metrics_(metrics), jobs_(jobs), limits_(limits), retention_(retention) {}
 
 SweepService::~SweepService() {
   janitor_.stop();
@@ -200,6 +223,24 @@ void SweepService::persist(const SweepRecord& r) {
 
 SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
                                      const std::string& key) {
+  if (limits_.max_work > 0) {
+    // Every point is a job's worth of work, bounded as a job is.
+    std::vector<FieldError> errors;
+    std::set<std::string> reported;
+    for (std::size_t i = 0; i < sweep.points() && errors.size() < 20; ++i) {
+      // The work names /solver/iterations and /solver/dt: the axis value
+      // that sets either is the place; only when none does, the axes.
+      std::vector<FieldError> at_axis, at_axes;
+      for (const FieldError& f :
+           work_limit_errors(codec::parse_problem(sweep.point_spec(i)), limits_.max_work)) {
+        FieldError b = codec::blame_point(sweep, i, f);
+        (b.pointer == "/axes" ? at_axes : at_axis).push_back(std::move(b));
+      }
+      for (FieldError& b : at_axis.empty() ? at_axes : at_axis)
+        if (reported.insert(b.pointer).second) errors.push_back(std::move(b));
+    }
+    if (!errors.empty()) throw InvalidSpec(std::move(errors));
+  }
   const std::string canonical = dump(request);
   {
     std::lock_guard lock(mu_);
@@ -443,7 +484,7 @@ bool SweepService::run_point() {
   }
 
   const auto t0 = std::chrono::steady_clock::now();
-  SolvedPoint solved = solve_point_safely(e->sweep, index);
+  SolvedPoint solved = solve_point_safely(e->sweep, index, limits_.point_timeout);
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   metrics_.point_finished(seconds);

@@ -28,6 +28,15 @@
 
 namespace otoc::server {
 
+// A job's bounds, applied to each point: a sweep with a point over max_work
+// is refused (422 at the axis value), and a point still running at
+// point_timeout stops, failed with a "timeout: ..." error and its best
+// control's summary, while the sweep goes on. 0 = no bound.
+struct SweepLimits {
+  std::chrono::milliseconds point_timeout{0};
+  double max_work = 0;
+};
+
 struct SweepSubmission {
   nlohmann::json status;
   std::string id;
@@ -39,7 +48,8 @@ enum class SweepRemoval { cancelled, deleted };
 class SweepService final : public PointSource {
  public:
   // Finished sweeps are pruned (with their points) by `retention`, as jobs are.
-  SweepService(Store&, Metrics&, JobService&, RetentionPolicy retention = {});
+  SweepService(Store&, Metrics&, JobService&, RetentionPolicy retention = {},
+               SweepLimits limits = {});
   // Waits for the points still being committed (the workers have stopped).
   ~SweepService() override;
 
@@ -107,6 +117,7 @@ class SweepService final : public PointSource {
   std::size_t committing_ = 0;  // writes queued in the store, not yet committed
   std::condition_variable cv_committed_;
   mutable std::condition_variable cv_finished_;  // a sweep finished or was deleted
+  SweepLimits limits_;
   RetentionPolicy retention_;
   Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
 };

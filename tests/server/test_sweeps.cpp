@@ -310,3 +310,57 @@ TEST_CASE("sweeps: retention prunes finished sweeps with their points, as it doe
   CHECK(server.http().Get(("/api/v1/sweeps/" + second).c_str())->status == 200);
   CHECK(server.http().Get(("/api/v1/sweeps/" + first + "/points").c_str())->status == 404);
 }
+
+TEST_CASE("sweeps: a point over --max-work is a 422 at its axis value") {
+  TestServer server([](otoc::server::Config& c) { c.max_work = 1e6; });
+  // fig4a: 5,000 intervals; 200 iterations are 1.005e6 of work.
+  json doc = {{"base", {{"preset", "fig4a"}}},
+              {"axes", {{{"path", "/solver/iterations"}, {"values", {10, 199, 200, 500}}}}}};
+  auto res = post_json(server.http(), "/api/v1/sweeps", doc);
+  CHECK(res->status == 422);
+  std::vector<std::string> pointers;
+  const json problem = body_of(res);
+  for (const auto& e : problem["errors"]) {
+    pointers.push_back(e["pointer"].get<std::string>());
+    CHECK(e["message"].get<std::string>().find("--max-work") != std::string::npos);
+  }
+  CHECK(pointers == std::vector<std::string>{"/axes/0/values/2", "/axes/0/values/3"});
+  // An axis that does not set the work: the point is named in the message.
+  doc = {{"base", {{"preset", "fig4a"}, {"overrides", {{"solver", {{"iterations", 300}}}}}}},
+         {"axes", {{{"path", "/game/theta"}, {"values", {0.5}}}}}};
+  res = post_json(server.http(), "/api/v1/sweeps", doc);
+  CHECK(res->status == 422);
+  CHECK(body_of(res)["errors"][0]["pointer"] == "/axes");
+  CHECK(body_of(res)["errors"][0]["message"].get<std::string>().find("/game/theta = 0.5") !=
+        std::string::npos);
+  doc["base"]["overrides"]["solver"]["iterations"] = 199;
+  CHECK(post_json(server.http(), "/api/v1/sweeps", doc)->status == 202);
+}
+
+TEST_CASE("sweeps: a point past --job-timeout fails with a timeout error; the sweep goes on") {
+  TestServer server([](otoc::server::Config& c) {
+    c.workers = 1;
+    c.job_timeout = 0.5;
+  });
+  // Point 0 climbs for minutes (as tests' long_spec, on 15,000 intervals);
+  // point 1 is quick.
+  json doc = {
+      {"base",
+       {{"preset", "fig2a"}, {"overrides", {{"horizon", 150}, {"solver", {{"alpha", 1e-300}}}}}}},
+      {"axes", {{{"path", "/solver/iterations"}, {"values", {30000, 2}}}}}};
+  const std::string id = submit_sweep(server.http(), doc);
+  auto st = wait_sweep(server.http(), id, settled, std::chrono::seconds(30));
+  CHECK(st["counts"]["failed"] == 1);
+  CHECK(st["counts"]["succeeded"] == 1);
+  const json cols =
+      json::parse(server.http().Get(("/api/v1/sweeps/" + id + "/points").c_str())->body)["columns"];
+  CHECK(cols["status"][0] == "failed");
+  const std::string error = cols["error"][0].get<std::string>();
+  CHECK(error.rfind("timeout: ", 0) == 0);
+  CHECK(error.find("--job-timeout 0.5 s") != std::string::npos);
+  CHECK(cols["solver_status"][0] == "cancelled");  // the best control so far's summary
+  CHECK(cols["J"][0].is_number());
+  CHECK(cols["iterations_done"][0].get<int>() > 0);
+  CHECK(cols["status"][1] == "succeeded");
+  CHECK(cols["error"][1].is_null());
+}

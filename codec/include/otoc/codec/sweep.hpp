@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "otoc/codec/codec.hpp"
+#include "otoc/solver.hpp"
 #include "otoc/summary.hpp"
 
 namespace otoc::codec {
@@ -67,7 +68,13 @@ struct SolvedPoint {
   std::optional<json> result;
   bool succeeded() const { return row["status"] == "succeeded"; }
 };
-SolvedPoint solve_point(const Sweep&, std::size_t index);
+// `hooks` lets a caller bound the point (the server's --job-timeout).
+SolvedPoint solve_point(const Sweep&, std::size_t index, const SolveHooks& hooks = {});
+
+// Where a field error of point `index`'s spec is reported: the value of the
+// axis whose field it names ("/axes/1/values/3"), or the axes as a whole with
+// the point's values in the message. parse_sweep reports invalid points so.
+FieldError blame_point(const Sweep&, std::size_t index, const FieldError&);
 
 // The table of a sweep: "index", each axis path, "status" (succeeded or
 // failed), then the summary's fields and "error". One row per point.

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "otoc/codec/codec.hpp"
+#include "otoc/codec/json_text.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
 
@@ -70,11 +71,18 @@ double parse_number(const std::string& flag, const std::string& text) {
 
 }  // namespace
 
+// The server's strict reader: duplicate keys, nesting past 64 levels,
+// bytes after the value and out-of-range numbers are refused, naming where.
 nlohmann::json read_json(const std::string& path) {
-  if (path == "-") return nlohmann::json::parse(std::cin);
-  std::ifstream in(path);
-  if (!in) throw UsageError("cannot read '" + path + "'");
-  return nlohmann::json::parse(in);
+  std::ostringstream text;
+  if (path == "-") {
+    text << std::cin.rdbuf();
+  } else {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw UsageError("cannot read '" + path + "'");
+    text << in.rdbuf();
+  }
+  return codec::parse_json_text(text.str());
 }
 
 bool wants_help(const Args& args, const char* text) {

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "otoc/codec/json_text.hpp"
 #include "otoc/validate.hpp"
 
 namespace {
@@ -56,6 +57,10 @@ int main(int argc, char** argv) {
     return it->second(Args(argv + 2, argv + argc));
   } catch (const otoc::InvalidSpec& e) {
     std::cerr << "otoc: invalid input: " << e.what() << "\n";
+    return 2;
+  } catch (const otoc::codec::JsonTextError& e) {
+    std::cerr << "otoc: invalid JSON at " << (e.pointer().empty() ? "the top level" : e.pointer())
+              << ": " << e.what() << "\n";
     return 2;
   } catch (const nlohmann::json::parse_error& e) {
     std::cerr << "otoc: invalid JSON: " << e.what() << "\n";

@@ -50,6 +50,18 @@ grep -q '"iterations_done":2,' "$tmp/out" ||
   { echo "FAIL: solve did not stop after the 2 iterations asked for"; failures=$((failures + 1)); }
 expect 0 "solve from stdin" -- bash -c "'$otoc' solve - <'$tmp/fig4a.json'"
 
+# The server's strict JSON reader: duplicates, trailing bytes and
+# out-of-range numbers are refused, naming the place.
+echo '{"problem": "incentive", "problem": "awareness"}' >"$tmp/dup.json"
+expect 2 "duplicate key" -- "$otoc" solve "$tmp/dup.json"
+stderr_has "invalid JSON at /problem"
+echo '{"problem": "incentive"} {}' >"$tmp/trailing.json"
+expect 2 "bytes after the value" -- "$otoc" solve "$tmp/trailing.json"
+stderr_has "invalid JSON"
+echo '{"solver": {"alpha": 1e309}}' >"$tmp/range.json"
+expect 2 "number out of range" -- bash -c "'$otoc' solve - <'$tmp/range.json'"
+stderr_has "/solver/alpha"
+
 echo '{"problem": "propaganda", "game": {"A0": [4.5,4,3,3], "theta": -1}, "initial": {"x": 0.5, "n": 0.3, "o": 0.3}}' >"$tmp/bad.json"
 expect 2 "invalid field" -- "$otoc" solve "$tmp/bad.json"
 stderr_has "/game/theta"

@@ -86,47 +86,22 @@ export class Api {
   // Calls onStatus(sweep status body) and once onEnd(final body, or null if
   // deleted). Returns a function that stops.
   followSweep(id, { onStatus, onEnd }) {
-    let stopped = false,
-      es = null,
-      timer = null;
-    const stop = () => {
-      stopped = true;
-      es?.close();
-      clearTimeout(timer);
-    };
-    const end = (body) => {
-      if (stopped) return;
-      stop();
-      onEnd(body);
-    };
-    const poll = async () => {
-      if (stopped) return;
-      try {
-        const body = await this.sweep(id);
-        onStatus(body);
-        if (FINISHED.has(body.status) && !body.counts.running) return end(body);
-      } catch (e) {
-        if (e.status === 404) return end(null);
-      }
-      if (!stopped) timer = setTimeout(poll, 500);
-    };
-    es = new EventSource(new URL(`sweeps/${enc(id)}/events`, this.base));
-    es.addEventListener('progress', (ev) => !stopped && onStatus(JSON.parse(ev.data)));
-    es.addEventListener('done', (ev) => {
-      if (stopped) return;
-      const body = JSON.parse(ev.data);
-      onStatus(body);
-      end(body);
-    });
-    es.addEventListener('deleted', () => end(null));
-    es.onerror = () => {
-      if (!stopped && es) {
-        es.close();
-        es = null;
-        poll();
-      }
-    };
-    return stop;
+    return this.#follow(
+      `sweeps/${enc(id)}/events`,
+      {
+        fetchStatus: () => this.sweep(id),
+        isEnd: (body) => FINISHED.has(body.status) && !body.counts.running,
+        onStatus,
+        onEnd,
+      },
+      ({ end }) => ({
+        progress: onStatus,
+        done: (body) => {
+          onStatus(body);
+          end(body);
+        },
+      }),
+    );
   }
 
   // GET /jobs: {jobs: [status body, ...], next_cursor: id | null}
@@ -161,6 +136,26 @@ export class Api {
   // onStatus(body), onIterate(iterate), onRestart(restart) and once
   // onEnd(final status body, or null if deleted). Returns a function that stops.
   follow(id, { onStatus, onIterate, onRestart, onEnd }) {
+    return this.#follow(
+      `jobs/${enc(id)}/events`,
+      { fetchStatus: () => this.job(id), isEnd: (body) => FINISHED.has(body.status), onStatus, onEnd },
+      ({ status, fallBack }) => ({
+        status,
+        done: status,
+        iteration: onIterate,
+        restart: onRestart,
+        shutdown: () => fallBack(1000),
+      }),
+    );
+  }
+
+  // What follow and followSweep share: an EventSource on `path` whose events
+  // go to the handlers events({status, end, fallBack}) returns (each given
+  // the event's parsed data; `deleted` ends with null), and once the stream
+  // breaks, fetchStatus() every 500 ms instead. status(body) reports a status
+  // body and ends on the last (isEnd); fallBack(ms) drops the stream for
+  // polling after ms. Returns a function that stops.
+  #follow(path, { fetchStatus, isEnd, onStatus, onEnd }, events) {
     let stopped = false,
       es = null,
       timer = null;
@@ -176,40 +171,30 @@ export class Api {
     };
     const status = (body) => {
       onStatus(body);
-      if (FINISHED.has(body.status)) end(body);
+      if (isEnd(body)) end(body);
     };
     const poll = async () => {
       if (stopped) return;
       try {
-        status(await this.job(id));
+        status(await fetchStatus());
       } catch (e) {
         if (e.status === 404) return end(null);
         /* the server is unreachable for now: keep trying */
       }
       if (!stopped) timer = setTimeout(poll, 500);
     };
-    const handlers = {
-      status,
-      done: status,
-      iteration: onIterate,
-      restart: onRestart,
-      deleted: () => end(null),
-      shutdown: () => {
-        es.close();
-        es = null;
-        timer = setTimeout(poll, 1000);
-      },
+    const fallBack = (delay = 0) => {
+      if (stopped || !es) return;
+      es.close();
+      es = null;
+      if (delay) timer = setTimeout(poll, delay);
+      else poll();
     };
-    es = new EventSource(new URL(`jobs/${enc(id)}/events`, this.base));
+    const handlers = { deleted: () => end(null), ...events({ status, end, fallBack }) };
+    es = new EventSource(new URL(path, this.base));
     for (const [type, handle] of Object.entries(handlers))
       es.addEventListener(type, (ev) => !stopped && handle(JSON.parse(ev.data)));
-    es.onerror = () => {
-      if (!stopped && es) {
-        es.close();
-        es = null;
-        poll();
-      }
-    };
+    es.onerror = () => fallBack();
     return stop;
   }
 }

@@ -151,10 +151,14 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   // infeasible trial reports f above the current iterate's, so the line
   // search shrinks its step.
   bool feasible = false;
+  const Interrupt stop{&hooks.cancel_requested};
   auto f = [&](const Vector& xt) -> double {
     if (out.forward_passes > 0 && cancel_requested(hooks)) throw CancelRequested{};
     if (out.forward_passes >= opt.max_evaluations) throw lbfgsb_detail::Budget{};
-    const double J = passes.forward_keeping_stages(std::span<const double>(xt.data(), N), stages);
+    // After the first evaluation the pass itself polls the cancel too; the
+    // line search's CancelRequested handler then restores the iterate.
+    const double J = passes.forward_keeping_stages(std::span<const double>(xt.data(), N), stages,
+                                                   out.forward_passes > 0 ? stop : Interrupt{});
     ++out.forward_passes;
     feasible = std::isfinite(J);
     if (!feasible) return f_accepted + std::max(1.0, std::abs(f_accepted));

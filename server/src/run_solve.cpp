@@ -1,6 +1,7 @@
 #include "run_solve.hpp"
 
 #include <algorithm>
+#include <cstdio>
 
 #include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
@@ -14,10 +15,40 @@ double estimated_work(const ProblemSpec& spec) {
          (double(std::max(spec.solver.iterations, 0)) + 1);
 }
 
+std::vector<FieldError> work_limit_errors(const ProblemSpec& spec, double max_work) {
+  const double work = estimated_work(spec);
+  if (!(max_work > 0 && work > max_work)) return {};
+  char text[320];
+  std::snprintf(text, sizeof text,
+                "the job's estimated work, grid intervals x (iterations + 1) = %ld x %d = %.0f, "
+                "exceeds this server's limit of %g (--max-work): lower solver.iterations, or "
+                "horizon / solver.dt",
+                grid_intervals(spec.horizon, spec.solver.dt), spec.solver.iterations + 1, work,
+                max_work);
+  return {{"/solver/iterations", text}, {"/solver/dt", text}};
+}
+
 SolveOutcome outcome_of(const ProblemSpec& spec, SolveResult res, int restarts,
                         StopRequest stopped_by) {
   JobEnd end;
   end.restarts = restarts;
+  if (!res.has_solution() && res.status == SolveStatus::cancelled) {
+    // Stopped inside u_0's own passes (the core polls inside every pass):
+    // nothing to keep. Cancelled it is a cancelled job without a result, as
+    // one cancelled while queued; timed out it fails without one.
+    switch (stopped_by) {
+      case StopRequest::preempt: return Preempted{};
+      case StopRequest::timeout:
+        end.status = JobStatus::failed;
+        end.error = JobError{JobErrorType::timeout,
+                             "the solve reached the server's time limit for a job before its "
+                             "first iterate; there is no result",
+                             {}};
+        return end;
+      case StopRequest::cancel:
+      case StopRequest::none: end.status = JobStatus::cancelled; return end;
+    }
+  }
   if (!res.has_solution()) {
     end.status = JobStatus::failed;
     end.error = res.status == SolveStatus::breakdown

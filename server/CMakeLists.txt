@@ -16,6 +16,7 @@ add_library(otoc_server
   src/pg_schema.cpp
   src/pg_store.cpp
   src/pg_queue.cpp
+  src/pg_cluster.cpp
   src/run_solve.cpp
   src/stored_result.cpp
   src/event_ring.cpp
@@ -23,6 +24,7 @@ add_library(otoc_server
   src/retention.cpp
   src/jobs.cpp
   src/job_workers.cpp
+  src/job_cluster.cpp
   src/metrics.cpp
   src/router.cpp
   src/sweeps.cpp

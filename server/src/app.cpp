@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "api_paths.hpp"
+#include "cluster.hpp"
 #include "controllers.hpp"
 #include "errors.hpp"
 #include "http_server.hpp"
@@ -158,12 +159,23 @@ bool ip_literal(const std::string& name) {
   return inet_pton(AF_INET, name.c_str(), buf) == 1 || inet_pton(AF_INET6, name.c_str(), buf) == 1;
 }
 
+ClusterOptions cluster_options(const Config& c) {
+  ClusterOptions o;
+  o.node_id = c.node_id.empty() ? default_node_id() : c.node_id;
+  o.role = c.role;
+  o.workers = job_service_options(c).workers;
+  o.lease_seconds = c.lease_seconds;
+  o.max_attempts = c.max_attempts;
+  return o;
+}
+
 }  // namespace
 
 struct App::Impl {
   Config config;
   Metrics metrics;
   std::unique_ptr<Store> store;
+  std::unique_ptr<Cluster> cluster;  // with --database-url: nodes share the database's queue
   JobService jobs;
   SweepService sweeps;
   Api api;
@@ -179,6 +191,9 @@ struct App::Impl {
       : config(std::move(c)),
         store(config.database_url.empty() ? open_sqlite_store(config.data_dir)
                                           : open_pg_store(config.database_url)),
+        cluster(config.database_url.empty()
+                    ? nullptr
+                    : open_pg_cluster(config.database_url, cluster_options(config))),
         jobs(*store, metrics, job_service_options(config)),
         sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age}),
         api(jobs, sweeps, *store, metrics, config),
@@ -190,6 +205,7 @@ struct App::Impl {
     configure_http();
     sweeps.start();
     jobs.set_point_source(&sweeps);
+    jobs.set_cluster(cluster.get());
     jobs.start();
   }
 

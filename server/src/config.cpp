@@ -116,6 +116,25 @@ const std::vector<Option>& options() {
       {"--express-work", "OTOC_EXPRESS_WORK",
        "jobs up to this work also run on a reserved worker, 0 = none (default 2e7)",
        [](Config& c, const std::string& v) { c.express_work = to_number("express-work", v); }},
+      {"--role", "OTOC_ROLE",
+       "all|api|worker: api nodes run no workers; needs --database-url unless all (default all)",
+       [](Config& c, const std::string& v) {
+         c.role = one_of("role", v, {"all", "api", "worker"});
+       }},
+      {"--lease-seconds", "OTOC_LEASE_SECONDS",
+       "PostgreSQL: seconds a node holds a job without a heartbeat before another node re-runs it "
+       "(default 30)",
+       [](Config& c, const std::string& v) {
+         c.lease_seconds = to_seconds("lease-seconds", v);
+         if (c.lease_seconds < 0.5) throw ConfigError("lease-seconds: at least 0.5 s");
+       }},
+      {"--max-attempts", "OTOC_MAX_ATTEMPTS",
+       "PostgreSQL: runs of a job whose node was lost before it fails as lost (default 3)",
+       [](Config& c, const std::string& v) {
+         c.max_attempts = int(to_long("max-attempts", v, 1, 1000));
+       }},
+      {"--node-id", "OTOC_NODE_ID", "PostgreSQL: this node's name (default: host name and pid)",
+       [](Config& c, const std::string& v) { c.node_id = v; }},
       {"--max-connections", "OTOC_MAX_CONNECTIONS", "open connections at most (default 800)",
        [](Config& c, const std::string& v) {
          c.max_connections = int(to_long("max-connections", v, 4, 100'000));
@@ -203,6 +222,9 @@ Config parse_config(int argc, const char* const* argv, const EnvLookup& env) {
     }
     match->set(c, value);
   }
+  if (c.role != "all" && c.database_url.empty())
+    throw ConfigError("role: --role " + c.role +
+                      " needs --database-url (nodes share a PostgreSQL database)");
   if (c.workers == 0) c.workers = int(std::max(1u, std::thread::hardware_concurrency()));
   return c;
 }

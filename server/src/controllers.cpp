@@ -159,6 +159,7 @@ void Api::register_routes(Router& r) {
   r.add("GET", "/defaults", bind(&Api::defaults));
   r.add("GET", "/health", bind(&Api::health), /*public_route=*/true);
   r.add("GET", "/metrics", bind(&Api::metrics));
+  r.add("GET", "/nodes", bind(&Api::nodes));
   r.add("GET", "/openapi.json", bind(&Api::openapi));
 }
 
@@ -388,15 +389,35 @@ void Api::health(RequestContext& c) {
               503);
     return;
   }
-  send_json(c.res,
-            {{"status", store_ok ? "ok" : "degraded"},
-             {"version", OTOC_VERSION},
-             {"store", store_ok ? "ok" : "unavailable"},
-             {"uptime_s", uptime},
-             {"workers", jobs_.workers()},
-             {"queue_depth", jobs_.queue_depth()},
-             {"running", jobs_.running()}},
-            store_ok ? 200 : 503);
+  json body = {{"status", store_ok ? "ok" : "degraded"},
+               {"version", OTOC_VERSION},
+               {"store", store_ok ? "ok" : "unavailable"},
+               {"uptime_s", uptime},
+               {"workers", jobs_.workers()},
+               {"queue_depth", jobs_.queue_depth()},
+               {"running", jobs_.running()}};
+  body["node"] = node_json();
+  send_json(c.res, body, store_ok ? 200 : 503);
+}
+
+json Api::node_json() const {
+  if (const Cluster* cluster = jobs_.cluster()) {
+    const auto& o = cluster->options();
+    return {{"id", o.node_id},
+            {"role", o.role},
+            {"workers", o.workers},
+            {"lease_seconds", o.lease_seconds},
+            {"store", "postgresql"}};
+  }
+  return {{"id", "local"}, {"role", "all"}, {"workers", jobs_.workers()}, {"store", "sqlite"}};
+}
+
+void Api::nodes(RequestContext& c) {
+  if (Cluster* cluster = jobs_.cluster()) return send_json(c.res, {{"nodes", cluster->nodes()}});
+  json self = node_json();
+  self["running"] = jobs_.running();
+  self["self"] = true;
+  send_json(c.res, {{"nodes", json::array({self})}});
 }
 
 void Api::metrics(RequestContext& c) {

@@ -52,6 +52,8 @@ class Api {
   void defaults(RequestContext&);
   void health(RequestContext&);
   void metrics(RequestContext&);
+  void nodes(RequestContext&);       // GET /nodes: the live nodes on the database
+  nlohmann::json node_json() const;  // this node, for /health and /nodes
   void openapi(RequestContext&);
 
   JobService& jobs_;

@@ -20,9 +20,9 @@ constexpr std::array kCoordinates = {Coordinates::automatic, Coordinates::plain,
                                      Coordinates::logit};
 constexpr std::array kProblems = {ProblemKind::incentive, ProblemKind::propaganda,
                                   ProblemKind::awareness};
-constexpr std::array kErrorTypes = {JobErrorType::invalid_spec, JobErrorType::breakdown,
+constexpr std::array kErrorTypes = {JobErrorType::invalid_spec,        JobErrorType::breakdown,
                                     JobErrorType::invalid_stored_spec, JobErrorType::timeout,
-                                    JobErrorType::solver_error};
+                                    JobErrorType::solver_error,        JobErrorType::lost};
 
 template <typename Enum, std::size_t N>
 std::optional<Enum> by_name(const std::array<Enum, N>& values, std::string_view text) {
@@ -97,6 +97,7 @@ const char* name(JobErrorType t) {
     case JobErrorType::invalid_stored_spec: return "invalid-stored-spec";
     case JobErrorType::timeout: return "timeout";
     case JobErrorType::solver_error: return "solver-error";
+    case JobErrorType::lost: return "lost";
   }
   return "?";
 }

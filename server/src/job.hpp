@@ -54,8 +54,16 @@ struct JobSummary {
 // to report); `invalid_spec` a spec the solver refused; `invalid_stored_spec`
 // a stored spec this version cannot parse; `timeout` a solve stopped at the
 // server's --job-timeout (it keeps its best control so far: a summary and a
-// result); `solver_error` anything else.
-enum class JobErrorType { invalid_spec, breakdown, invalid_stored_spec, timeout, solver_error };
+// result); `solver_error` anything else; `lost` a job whose node died (its
+// lease expired, PostgreSQL) on each of --max-attempts runs.
+enum class JobErrorType {
+  invalid_spec,
+  breakdown,
+  invalid_stored_spec,
+  timeout,
+  solver_error,
+  lost
+};
 const char* name(JobErrorType);
 
 struct JobError {

@@ -23,6 +23,11 @@ struct JobService::Job {
   EventRing events;
   std::atomic<bool> cancel{false};   // DELETE while running
   std::atomic<bool> preempt{false};  // shutdown's grace is over: stop and re-queue
+  // With a Cluster: the lease this run holds, and whether it was lost (the
+  // job was rescued by another node): the solve stops, writing nothing.
+  std::int64_t token = 0;
+  std::atomic<bool> lost{false};
+  std::atomic<bool> ending{false};  // its end is being written: a heartbeat may miss it
 
   nlohmann::json view() const { return status_json(record, live, cancel); }
 

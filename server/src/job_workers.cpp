@@ -31,17 +31,19 @@ void JobService::worker_loop(bool express) {
   lower_thread_priority();
   for (;;) {
     bool point = false;
-    JobPtr job = take_next(point, express);
+    JobPtr job = cluster_ ? cluster_take_next(point) : take_next(point, express);
     if (point) {
       points_->run_point();
       continue;
     }
     if (!job) return;
     spdlog::info("job {} running (attempt {})", job->record.id, job->record.attempts);
-    try {
-      store_.mark_running(job->record.id, job->record.started_ms);
-    } catch (const std::exception& e) {
-      spdlog::error("job {}: cannot record start: {}", job->record.id, e.what());
+    if (!cluster_) {  // a cluster's claim recorded it
+      try {
+        store_.mark_running(job->record.id, job->record.started_ms);
+      } catch (const std::exception& e) {
+        spdlog::error("job {}: cannot record start: {}", job->record.id, e.what());
+      }
     }
     execute(job);
   }
@@ -127,7 +129,7 @@ void JobService::execute(const JobPtr& job) {
   const auto deadline = t0 + timeout;
   hooks.stop_requested = [&] {
     if (job->cancel) return StopRequest::cancel;
-    if (job->preempt) return StopRequest::preempt;
+    if (job->preempt || job->lost) return StopRequest::preempt;
     if (timeout.count() > 0 && std::chrono::steady_clock::now() >= deadline)
       return StopRequest::timeout;
     return StopRequest::none;
@@ -163,8 +165,19 @@ void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
   row.summary = std::move(end.summary);
   row.error = std::move(end.error);
   row.restarts = end.restarts;
+  bool written = true;
   try {
-    store_.finish(row, end.solution ? compact(*end.solution) : StoredResult{});
+    if (cluster_) {
+      job->ending = true;
+      // Fenced: a node whose lease was taken over writes nothing.
+      written =
+          cluster_->finish(row, end.solution ? compact(*end.solution) : StoredResult{}, job->token);
+      if (!written)
+        spdlog::warn("job {}: its lease was lost before it ended; this run's end is discarded",
+                     row.id);
+    } else {
+      store_.finish(row, end.solution ? compact(*end.solution) : StoredResult{});
+    }
   } catch (const std::exception& e) {
     spdlog::error("job {}: cannot store its end: {}", row.id, e.what());
   }
@@ -173,12 +186,15 @@ void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
   const bool large = end.solution && end.solution->u.size() > 100'000;
   end.solution.reset();
   if (large) ::malloc_trim(0);
-  metrics_.finished(row.status, seconds);
+  if (written) metrics_.finished(row.status, seconds);
   {
     std::lock_guard lock(mu_);
     job->record = row;
     job->spec.reset();
     --running_;
+    // With a cluster the database answers for it from now on (streams
+    // waiting on it see it finished first, through their own pointer).
+    if (cluster_) jobs_.erase(row.id);
   }
   janitor_.nudge();
   if (row.error)
@@ -191,6 +207,26 @@ void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
 
 void JobService::put_back(const JobPtr& job, double seconds) {
   const std::string id = job->record.id;
+  if (cluster_) {
+    // Lost: another node has it now. Otherwise queued again for any node.
+    bool queued = false;
+    try {
+      queued = !job->lost && cluster_->requeue(id, job->token);
+    } catch (const std::exception& e) {
+      spdlog::error("job {}: cannot re-queue it (its lease expires, then a rescue does): {}", id,
+                    e.what());
+    }
+    {
+      std::lock_guard lock(mu_);
+      jobs_.erase(id);
+      --running_;
+    }
+    spdlog::info("job {} stopped after {:.3f} s ({})", id, seconds,
+                 job->lost ? "its lease was lost"
+                 : queued  ? "left queued"
+                           : "lease expiring");
+    return;
+  }
   try {
     store_.requeue(id);
   } catch (const std::exception& e) {
@@ -208,7 +244,7 @@ void JobService::put_back(const JobPtr& job, double seconds) {
 }
 
 void JobService::prune() {
-  if (!options_.retention.enabled()) return;
+  if (cluster_ || !options_.retention.enabled()) return;  // a cluster's housekeeping prunes
   std::vector<std::string> doomed;
   {
     std::lock_guard lock(mu_);
@@ -257,6 +293,11 @@ void JobService::shutdown(std::chrono::milliseconds grace) {
   for (auto& t : workers_) t.join();  // a preempted solve stops within one iteration
   workers_.clear();
   janitor_.stop();
+  if (cluster_) {
+    cluster_stop();
+    spdlog::info("shutdown: node {} left the cluster", cluster_->options().node_id);
+    return;
+  }
   std::size_t queued = 0;
   {
     std::lock_guard relock(mu_);

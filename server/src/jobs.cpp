@@ -47,6 +47,7 @@ JobServiceOptions job_service_options(const Config& c) {
   o.job_timeout = std::chrono::milliseconds(static_cast<std::int64_t>(c.job_timeout * 1000));
   o.max_work = c.max_work;
   o.express_work = c.express_work;
+  if (!c.database_url.empty() && c.role == "api") o.workers = 0;  // the API only
   return o;
 }
 
@@ -56,6 +57,7 @@ JobService::JobService(Store& store, Metrics& metrics, JobServiceOptions options
 JobService::~JobService() { shutdown(std::chrono::milliseconds(0)); }
 
 void JobService::start() {
+  if (cluster_) return cluster_start();
   std::vector<std::string> restarted;
   {
     std::lock_guard lock(mu_);
@@ -121,6 +123,21 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
     throw InvalidSpec({{"/solver/iterations", why}, {"/solver/dt", why}});
   }
   std::string canonical = dump(request);  // object keys are sorted: equal bodies, equal text
+  if (cluster_) {
+    {
+      std::lock_guard lock(mu_);
+      if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
+    }
+    JobRecord r;
+    r.id = new_job_id();
+    r.status = JobStatus::queued;
+    r.problem = spec.problem;
+    r.request = canonical;
+    r.spec = dump(codec::to_json(spec));
+    r.idempotency_key = key;
+    r.created_ms = now_ms();
+    return cluster_submit(std::move(r), spec);
+  }
   std::unique_lock lock(mu_);
   if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
   if (!key.empty()) {
@@ -186,11 +203,28 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
 }
 
 json JobService::status(const std::string& id) const {
+  if (cluster_) {
+    JobPtr local;
+    auto j = cluster_find(id, local);
+    if (j) return cluster_view(*j);
+    std::lock_guard lock(mu_);
+    return local->view();
+  }
   std::lock_guard lock(mu_);
   return find(id)->view();
 }
 
 std::string JobService::status_text(const std::string& id, bool& finished) const {
+  if (cluster_) {
+    JobPtr local;
+    if (auto j = cluster_find(id, local)) {
+      finished = is_finished(j->record.status);
+      return dump(cluster_view(*j));
+    }
+    std::lock_guard lock(mu_);
+    finished = is_finished(local->record.status);
+    return local->view_text();
+  }
   std::lock_guard lock(mu_);
   JobPtr job = find(id);
   finished = is_finished(job->record.status);
@@ -199,6 +233,7 @@ std::string JobService::status_text(const std::string& id, bool& finished) const
 
 json JobService::list(const std::set<JobStatus>& statuses, std::size_t limit,
                       const std::string& cursor, bool with_spec) const {
+  if (cluster_) return cluster_list(statuses, limit, cursor, with_spec);
   std::lock_guard lock(mu_);
   json items = json::array();
   json next = nullptr;
@@ -219,7 +254,10 @@ json JobService::list(const std::set<JobStatus>& statuses, std::size_t limit,
 }
 
 void JobService::require_finished(const std::string& id) const {
-  const JobStatus status = find(id)->record.status;
+  require_finished(id, find(id)->record.status);
+}
+
+void JobService::require_finished(const std::string& id, JobStatus status) const {
   if (!is_finished(status)) {
     auto e = conflict("job " + id + " is " + name(status) + "; its result is not ready");
     e.extra["job_status"] = name(status);
@@ -228,7 +266,26 @@ void JobService::require_finished(const std::string& id) const {
   }
 }
 
+JobRecord JobService::record_of(const std::string& id) const {
+  if (cluster_) {
+    JobPtr local;
+    if (auto j = cluster_find(id, local)) return std::move(j->record);
+    std::lock_guard lock(mu_);
+    return local->record;
+  }
+  std::lock_guard lock(mu_);
+  return find(id)->record;
+}
+
 std::optional<json> JobService::result_head(const std::string& id) const {
+  if (cluster_) {
+    const JobRecord r = record_of(id);
+    require_finished(id, r.status);
+    if (!r.summary) return std::nullopt;
+    return json{{"J", r.summary->solve.J},
+                {"theta", r.summary->solve.theta},
+                {"status", name(r.summary->solve.solver_status)}};
+  }
   std::lock_guard lock(mu_);
   require_finished(id);
   const auto& summary = find(id)->record.summary;
@@ -250,7 +307,11 @@ void release(const SolveResult* r) {
 
 JobResult JobService::result(const std::string& id) const {
   std::string spec_text;
-  {
+  if (cluster_) {
+    JobRecord r = record_of(id);
+    require_finished(id, r.status);
+    spec_text = std::move(r.spec);
+  } else {
     std::lock_guard lock(mu_);
     require_finished(id);
     spec_text = find(id)->record.spec;
@@ -286,11 +347,13 @@ JobResult JobService::result(const std::string& id) const {
 }
 
 std::string JobService::spec(const std::string& id) const {
+  if (cluster_) return record_of(id).spec;
   std::lock_guard lock(mu_);
   return find(id)->record.spec;
 }
 
 std::pair<Removal, json> JobService::cancel_or_delete(const std::string& id) {
+  if (cluster_) return cluster_cancel_or_delete(id);
   std::unique_lock lock(mu_);
   JobPtr job = find(id);
   auto& r = job->record;
@@ -324,6 +387,7 @@ std::pair<Removal, json> JobService::cancel_or_delete(const std::string& id) {
 
 bool JobService::next_events(const std::string& id, std::uint64_t& seq, bool first,
                              std::chrono::milliseconds wait, std::vector<StreamEvent>& out) {
+  if (cluster_) return cluster_next_events(id, seq, first, wait, out);
   std::unique_lock lock(mu_);
   auto it = jobs_.find(id);
   if (it == jobs_.end()) {
@@ -365,6 +429,13 @@ bool JobService::next_events(const std::string& id, std::uint64_t& seq, bool fir
 
 bool JobService::open_events(const std::string& id, std::optional<std::uint64_t> last_event_id,
                              std::uint64_t& seq, std::vector<StreamEvent>& out) {
+  if (cluster_) {
+    std::unique_lock lock(mu_);
+    if (!jobs_.count(id)) {  // another node's job (or none): what the database says
+      lock.unlock();
+      return cluster_next_events(id, seq, true, std::chrono::milliseconds(0), out);
+    }
+  }
   {
     std::lock_guard lock(mu_);
     JobPtr job = find(id);
@@ -388,6 +459,13 @@ bool JobService::open_events(const std::string& id, std::optional<std::uint64_t>
 }
 
 std::size_t JobService::queue_depth() const {
+  if (cluster_) {
+    try {
+      return cluster_->queued();  // the cluster's queue: every node's alike
+    } catch (const std::exception&) {
+      return 0;  // the database is unreachable (health says so)
+    }
+  }
   std::lock_guard lock(mu_);
   return queue_.size();
 }

@@ -26,6 +26,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cluster.hpp"
 #include "event_ring.hpp"
 #include "janitor.hpp"
 #include "job.hpp"
@@ -124,6 +125,12 @@ class JobService {
   void set_point_source(PointSource* source) { points_ = source; }
   void wake_workers();
 
+  // Nodes sharing a PostgreSQL database: the queue is the cluster's, and
+  // this service holds in memory only the jobs it runs (cluster.hpp). Set
+  // before start(); null = the in-memory queue of one node.
+  void set_cluster(Cluster* cluster) { cluster_ = cluster; }
+  Cluster* cluster() const { return cluster_; }
+
   std::size_t queue_depth() const;
   std::size_t running() const;
   int workers() const { return options_.workers; }
@@ -132,8 +139,10 @@ class JobService {
   struct Job;  // job_entry.hpp
   using JobPtr = std::shared_ptr<Job>;
 
-  JobPtr find(const std::string& id) const;            // under mu_; throws 404
-  void require_finished(const std::string& id) const;  // under mu_; throws 404 / 409
+  JobPtr find(const std::string& id) const;                       // under mu_; throws 404
+  void require_finished(const std::string& id) const;             // under mu_; throws 404 / 409
+  void require_finished(const std::string& id, JobStatus) const;  // throws 409
+  JobRecord record_of(const std::string& id) const;               // not under mu_; throws 404
 
   // Results being read, by job id: concurrent readers of one result share
   // one recomputation and one copy in memory.
@@ -156,9 +165,26 @@ class JobService {
   void put_back(const JobPtr&, double seconds);
   void prune();
 
+  // job_cluster.cpp: the same with a Cluster.
+  Submission cluster_submit(JobRecord record, const ProblemSpec& spec);
+  nlohmann::json cluster_view(const ClusterJob&) const;
+  // This node's job if it runs it, else the database's record (throws 404).
+  std::optional<ClusterJob> cluster_find(const std::string& id, JobPtr& local) const;
+  nlohmann::json cluster_list(const std::set<JobStatus>&, std::size_t limit,
+                              const std::string& cursor, bool with_spec) const;
+  std::pair<Removal, nlohmann::json> cluster_cancel_or_delete(const std::string& id);
+  bool cluster_next_events(const std::string& id, std::uint64_t& seq, bool first,
+                           std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
+  JobPtr cluster_take_next(bool& point);
+  void cluster_start();
+  void cluster_stop();
+  void heartbeat_loop();
+  void listen_loop();
+
   Store& store_;
   Metrics& metrics_;
   PointSource* points_ = nullptr;
+  Cluster* cluster_ = nullptr;
   JobServiceOptions options_;
 
   mutable std::mutex mu_;
@@ -178,6 +204,10 @@ class JobService {
   bool stop_streams_ = false;
   bool shut_down_ = false;
   std::vector<std::thread> workers_;
+  std::uint64_t work_epoch_ = 0;  // NOTIFYs heard on the work channel
+  bool stop_cluster_ = false;
+  std::condition_variable cv_cluster_;        // stop_cluster_ set
+  std::vector<std::thread> cluster_threads_;  // heartbeat and housekeeping, LISTEN
   Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
 };
 

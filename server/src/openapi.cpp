@@ -154,7 +154,7 @@ const char* kDocument = R"json({
         "description": "Why a job failed.",
         "required": ["type", "detail"],
         "properties": {
-          "type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result."},
+          "type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error", "lost"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result; lost: on PostgreSQL, the nodes running it died --max-attempts times (their leases expired)."},
           "detail": {"type": "string"},
           "errors": {"type": "array", "items": {"$ref": "#/components/schemas/FieldError"}}
         }
@@ -366,7 +366,7 @@ const char* kDocument = R"json({
     "/health": {
       "get": {
         "operationId": "health",
-        "summary": "Liveness and store check; never needs the token.",
+        "summary": "Liveness and store check, and this node (id, role, workers); never needs the token.",
         "security": [{}],
         "responses": {"200": {"description": "ok", "content": {"application/json": {"schema": {"type": "object"}}}}, "503": {"description": "store unavailable", "content": {"application/json": {"schema": {"type": "object"}}}}}
       }
@@ -376,6 +376,13 @@ const char* kDocument = R"json({
         "operationId": "metrics",
         "summary": "Prometheus text: queue depth, running, totals by outcome, solve-time histogram.",
         "responses": {"200": {"description": "metrics", "content": {"text/plain": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}}
+      }
+    },
+    "/nodes": {
+      "get": {
+        "operationId": "listNodes",
+        "summary": "The live nodes on this server's PostgreSQL database (a heartbeat within their lease): id, role, workers, running jobs, started and last heartbeat (ms since the epoch). Without --database-url: this node alone.",
+        "responses": {"200": {"description": "nodes", "content": {"application/json": {"schema": {"type": "object", "required": ["nodes"], "properties": {"nodes": {"type": "array", "items": {"type": "object", "required": ["id", "role", "workers"], "properties": {"id": {"type": "string"}, "role": {"enum": ["all", "api", "worker"]}, "workers": {"type": "integer"}, "running": {"type": "integer"}, "lease_seconds": {"type": "number"}, "started_ms": {"type": "integer"}, "heartbeat_ms": {"type": "integer"}, "self": {"type": "boolean"}}}}}}}}}, "401": {"$ref": "#/components/responses/Error"}}
       }
     },
     "/openapi.json": {

@@ -16,12 +16,16 @@ std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, do
                            std::int64_t now_ms) {
   pqxx::work tx(c);
   auto rows = tx.exec_params(
-      "UPDATE jobs SET status = 'running', lease_owner = $1,"
+      "WITH claimed AS ("
+      " UPDATE jobs SET status = 'running', lease_owner = $1,"
       " lease_until = clock_timestamp() + make_interval(secs => $2),"
       " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1, started_ms = $3"
       " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1"
       "             FOR UPDATE SKIP LOCKED)"
-      " RETURNING id, lease_token, attempts",
+      " RETURNING id, lease_token, attempts),"
+      " run AS (INSERT INTO job_runs (job_id, node, lease_token, attempt)"
+      "         SELECT id, $1, lease_token, attempts FROM claimed)"
+      " SELECT id, lease_token, attempts FROM claimed",
       node, lease_s, now_ms);
   tx.commit();
   if (rows.empty()) return std::nullopt;
@@ -40,18 +44,50 @@ int heartbeat(pqxx::connection_base& c, const std::string& node, double lease_s)
 
 bool finish_fenced(pqxx::connection_base& c, const JobRecord& r, std::int64_t token,
                    const std::string& result_json) {
+  return finish_fenced(c, r, token, StoredResult{result_json, "", {}});
+}
+
+bool finish_fenced(pqxx::connection_base& c, const JobRecord& r, std::int64_t token,
+                   const StoredResult& stored) {
   const std::string summary = r.summary ? dump(to_json(*r.summary)) : "";
   const std::string error = r.error ? dump(to_json(*r.error)) : "";
   pqxx::work tx(c);
+  // The control as bytea (doubles, native byte order, as the store keeps it).
+  const std::string control =
+      stored.doc.empty() ? std::string("NULL")
+                         : tx.quote_raw(reinterpret_cast<const unsigned char*>(stored.u.data()),
+                                        stored.u.size() * sizeof(double));
   auto res = tx.exec_params(
       "UPDATE jobs SET status = $1, finished_ms = NULLIF($2::bigint, 0),"
       " summary = NULLIF($3, ''), error = NULLIF($4, ''), restarts = $5,"
-      " result = NULLIF($6, ''), lease_owner = NULL, lease_until = NULL"
-      " WHERE id = $7 AND status = 'running' AND lease_token = $8",
-      std::string(name(r.status)), r.finished_ms, summary, error, r.restarts, result_json, r.id,
-      token);
+      " result = NULLIF($6, ''), solution = NULLIF($9, ''), control = " +
+          control +
+          ", lease_owner = NULL, lease_until = NULL"
+          " WHERE id = $7 AND status = 'running' AND lease_token = $8",
+      std::string(name(r.status)), r.finished_ms, summary, error, r.restarts, stored.legacy, r.id,
+      token, stored.doc);
+  if (res.affected_rows() != 1) return false;  // nothing written; the transaction rolls back
+  tx.exec_params(
+      "UPDATE job_runs SET ended_at = clock_timestamp(), outcome = $2 WHERE lease_token = $1",
+      token, std::string(name(r.status)));
   tx.commit();
-  return res.affected_rows() == 1;
+  return true;
+}
+
+bool requeue_fenced(pqxx::connection_base& c, const std::string& id, std::int64_t token) {
+  pqxx::work tx(c);
+  auto res = tx.exec_params(
+      "UPDATE jobs SET status = 'queued', started_ms = NULL, lease_owner = NULL,"
+      " lease_until = NULL WHERE id = $1 AND status = 'running' AND lease_token = $2",
+      id, token);
+  if (res.affected_rows() != 1) return false;
+  tx.exec_params(
+      "UPDATE job_runs SET ended_at = clock_timestamp(), outcome = 'interrupted'"
+      " WHERE lease_token = $1",
+      token);
+  tx.exec(std::string("NOTIFY ") + kWorkChannel);
+  tx.commit();
+  return true;
 }
 
 Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lost_error,
@@ -62,6 +98,12 @@ Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lo
   if (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)", kHousekeepingLock)[0].as<bool>())
     return out;
   out.ran = true;
+  // The expired runs end now: their nodes can no longer write (fenced), and
+  // no new run starts before this commits.
+  tx.exec(
+      "UPDATE job_runs SET ended_at = clock_timestamp(), outcome = 'expired'"
+      " WHERE lease_token IN (SELECT lease_token FROM jobs"
+      "                       WHERE status = 'running' AND lease_until < clock_timestamp())");
   for (const auto& row : tx.exec_params(
            "UPDATE jobs SET status = 'failed', finished_ms = $2, error = $3,"
            " lease_owner = NULL, lease_until = NULL"
@@ -74,6 +116,7 @@ Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lo
                " lease_until = NULL WHERE status = 'running' AND lease_until < clock_timestamp()"
                " RETURNING id"))
     out.requeued.push_back(row[0].as<std::string>());
+  if (!out.requeued.empty()) tx.exec(std::string("NOTIFY ") + kWorkChannel);
   tx.commit();
   return out;
 }

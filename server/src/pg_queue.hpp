@@ -1,9 +1,10 @@
 // The job queue in PostgreSQL, for nodes that share one database (issue 11):
 // claims with FOR UPDATE SKIP LOCKED, leases renewed by heartbeat, rescue of
 // expired leases, and writes fenced by the lease's token. Store-level
-// primitives only: the job service does not use them yet (server/README.md,
-// "Towards many nodes"). Each runs in one transaction on the connection
-// given and throws what libpqxx throws.
+// primitives, used by the job service through pg_cluster.cpp. Each runs in
+// one transaction on the connection given and throws what libpqxx throws.
+// Every run of a job has a row in job_runs (its lease token, node, attempt,
+// start and end), written in the transaction that starts or ends the run.
 #pragma once
 
 #include <cstdint>
@@ -14,6 +15,7 @@
 #include <pqxx/pqxx>
 
 #include "job.hpp"
+#include "stored_result.hpp"
 
 namespace otoc::server::pg {
 
@@ -37,6 +39,14 @@ int heartbeat(pqxx::connection_base&, const std::string& node, double lease_s);
 // was written.
 bool finish_fenced(pqxx::connection_base&, const JobRecord&, std::int64_t token,
                    const std::string& result_json);
+// The same with the result in its stored form (compact or legacy).
+bool finish_fenced(pqxx::connection_base&, const JobRecord&, std::int64_t token,
+                   const StoredResult& result);
+// Queued again (a shutdown interrupted the run), written only under `token`.
+bool requeue_fenced(pqxx::connection_base&, const std::string& id, std::int64_t token);
+
+// The channel a NOTIFY on which tells idle workers a job may be queued.
+constexpr const char* kWorkChannel = "otoc_work";
 
 struct Rescued {
   bool ran = false;  // false: another node holds the housekeeping lock
@@ -45,9 +55,19 @@ struct Rescued {
 
 // Running jobs whose lease has expired: queued again, or failed with
 // `lost_error` (a JobError's JSON) once they have had `max_attempts`. One
-// node at a time (an advisory lock), so two rescuers never race.
+// node at a time (an advisory lock), so two rescuers never race. Their runs
+// end (outcome `expired`); re-queued jobs NOTIFY kWorkChannel.
 Rescued rescue(pqxx::connection_base&, int max_attempts, const std::string& lost_error,
                std::int64_t now_ms);
+
+// The columns of a job record, in the order job_from_row reads them from
+// `first` on (pg_store.cpp).
+extern const char* const kJobColumns;
+JobRecord job_from_row(const pqxx::row&, int first = 0);
+inline constexpr int kJobColumnCount = 13;
+
+// Worth retrying: the connection, not the statement, failed.
+bool transient(const std::exception&);
 
 constexpr long long kHousekeepingLock = 0x6f746f63'0003;  // "otoc", 3
 

@@ -26,6 +26,7 @@
 #include <spdlog/spdlog.h>
 #include <pqxx/pqxx>
 
+#include "pg_queue.hpp"
 #include "pg_schema.hpp"
 
 namespace otoc::server {
@@ -35,22 +36,7 @@ namespace {
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-constexpr long long kNodeLock = 0x6f746f63'0002;  // "otoc", 2: one server per database
-
 std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
-// Worth retrying: the connection, not the statement, failed.
-bool transient(const std::exception& e) {
-  if (dynamic_cast<const pqxx::broken_connection*>(&e) ||
-      dynamic_cast<const pqxx::in_doubt_error*>(&e))
-    return true;
-  if (const auto* s = dynamic_cast<const pqxx::sql_error*>(&e)) {
-    const std::string& state = s->sqlstate();
-    // 08: connection exception; 57P01-03: admin/crash shutdown, cannot connect now.
-    return state.rfind("08", 0) == 0 || state == "57P01" || state == "57P02" || state == "57P03";
-  }
-  return false;
-}
 
 // A column this version cannot read means the database was not written by
 // an otoc-server of its schema: say which record and column rather than guess.
@@ -216,17 +202,10 @@ PgStore::~PgStore() {
   writer_.join();  // what is queued is written (or times out) first
 }
 
-// Opens the writer's connection if it has none, and takes the node lock on it.
+// Opens the writer's connection if it has none. Many nodes share the
+// database (cluster.hpp): no lock keeps a second server out.
 void PgStore::connect_writer() {
   if (!writer_conn_) writer_conn_ = std::make_unique<pqxx::connection>(url_);
-  pqxx::nontransaction tx(*writer_conn_);
-  // Held by the session: taken again on each new connection.
-  if (!tx.exec_params1("SELECT pg_try_advisory_lock($1)", kNodeLock)[0].as<bool>()) {
-    writer_conn_.reset();
-    throw StoreError("the PostgreSQL database " + where_ +
-                     " is in use by another otoc-server (it holds the store's advisory lock); "
-                     "servers cannot share a database yet");
-  }
 }
 
 std::exception_ptr PgStore::unavailable() const {
@@ -326,7 +305,7 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
         for (auto& p : batch) parts.push_back(p.op(tx));
         tx.exec(batch_sql(parts));
       } catch (const std::exception& e) {
-        if (transient(e)) throw;
+        if (pg::transient(e)) throw;
         if (batch.size() == 1)
           errors[0] = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
         else
@@ -340,14 +319,14 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
             sub.exec(batch[k].op(sub).statement());
             sub.commit();
           } catch (const std::exception& e) {
-            if (transient(e)) throw;
+            if (pg::transient(e)) throw;
             errors[k] = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
           }
         }
         tx.commit();
       }
     } catch (const std::exception& e) {
-      if (!transient(e)) {
+      if (!pg::transient(e)) {
         auto error = std::make_exception_ptr(StoreError(std::string("postgresql: ") + e.what()));
         for (auto& p : batch) settle(p, error);
         return;
@@ -396,7 +375,7 @@ auto PgStore::read(F f) -> decltype(f(std::declval<pqxx::transaction_base&>())) 
     } catch (const StoreError&) {
       throw;  // a record this version cannot read
     } catch (const std::exception& e) {
-      if (!transient(e)) throw StoreError(std::string("postgresql: ") + e.what());
+      if (!pg::transient(e)) throw StoreError(std::string("postgresql: ") + e.what());
       {
         std::lock_guard lock(pool_mu_);
         pool_.clear();  // after a restart every idle connection is dead
@@ -412,37 +391,10 @@ auto PgStore::read(F f) -> decltype(f(std::declval<pqxx::transaction_base&>())) 
 
 std::vector<JobRecord> PgStore::load_all() {
   return read([](pqxx::transaction_base& tx) {
-    auto rows = tx.exec(
-        "SELECT id, status, problem, request, spec, coalesce(idempotency_key, ''),"
-        " created_ms, coalesce(started_ms, 0), coalesce(finished_ms, 0), coalesce(summary, ''),"
-        " coalesce(error, ''), attempts, restarts FROM jobs ORDER BY id");
+    auto rows = tx.exec(std::string("SELECT ") + pg::kJobColumns + " FROM jobs ORDER BY id");
     std::vector<JobRecord> out;
     out.reserve(rows.size());
-    for (const auto& row : rows) {
-      JobRecord r;
-      r.id = row[0].as<std::string>();
-      r.status = status_column(r.id, row[1].as<std::string>());
-      r.problem = read_column(r.id, "problem", row[2].as<std::string>(), [](const std::string& s) {
-        if (auto v = parse_problem_kind(s)) return *v;
-        throw std::invalid_argument("'" + s + "' is not a problem");
-      });
-      r.request = row[3].as<std::string>();
-      r.spec = row[4].as<std::string>();
-      r.idempotency_key = row[5].as<std::string>();
-      r.created_ms = row[6].as<std::int64_t>();
-      r.started_ms = row[7].as<std::int64_t>();
-      r.finished_ms = row[8].as<std::int64_t>();
-      if (auto text = row[9].as<std::string>(); !text.empty())
-        r.summary = read_column(r.id, "summary", text, [](const std::string& s) {
-          return summary_from_json(json::parse(s));
-        });
-      if (auto text = row[10].as<std::string>(); !text.empty())
-        r.error = read_column(r.id, "error", text,
-                              [](const std::string& s) { return error_from_json(json::parse(s)); });
-      r.attempts = row[11].as<int>();
-      r.restarts = row[12].as<int>();
-      out.push_back(std::move(r));
-    }
+    for (const auto& row : rows) out.push_back(pg::job_from_row(row));
     return out;
   });
 }
@@ -457,7 +409,10 @@ void PgStore::insert(const JobRecord& r) {
                 tx.quote(std::string(name(r.problem))) + ", " + tx.quote(r.request) + ", " +
                 tx.quote(r.spec) + ", " + text_or_null(tx, r.idempotency_key) + ", " +
                 std::to_string(r.created_ms) + ")",
-            " ON CONFLICT (id) DO NOTHING");
+            // In the submission's transaction: idle workers on every node
+            // wake once it commits (one NOTIFY per transaction however
+            // many rows the group commit merged).
+            std::string(" ON CONFLICT (id) DO NOTHING; NOTIFY ") + pg::kWorkChannel);
       },
       Caller::request);
 }
@@ -649,6 +604,52 @@ std::int64_t PgStore::point_bytes(const std::string& sweep_id) {
 }
 
 }  // namespace
+
+namespace pg {
+
+bool transient(const std::exception& e) {
+  if (dynamic_cast<const pqxx::broken_connection*>(&e) ||
+      dynamic_cast<const pqxx::in_doubt_error*>(&e))
+    return true;
+  if (const auto* s = dynamic_cast<const pqxx::sql_error*>(&e)) {
+    const std::string& state = s->sqlstate();
+    // 08: connection exception; 57P01-03: admin/crash shutdown, cannot connect now.
+    return state.rfind("08", 0) == 0 || state == "57P01" || state == "57P02" || state == "57P03";
+  }
+  return false;
+}
+
+const char* const kJobColumns =
+    "id, status, problem, request, spec, coalesce(idempotency_key, ''),"
+    " created_ms, coalesce(started_ms, 0), coalesce(finished_ms, 0), coalesce(summary, ''),"
+    " coalesce(error, ''), attempts, restarts";
+
+JobRecord job_from_row(const pqxx::row& row, int f) {
+  JobRecord r;
+  r.id = row[f].as<std::string>();
+  r.status = status_column(r.id, row[f + 1].as<std::string>());
+  r.problem = read_column(r.id, "problem", row[f + 2].as<std::string>(), [](const std::string& s) {
+    if (auto v = parse_problem_kind(s)) return *v;
+    throw std::invalid_argument("'" + s + "' is not a problem");
+  });
+  r.request = row[f + 3].as<std::string>();
+  r.spec = row[f + 4].as<std::string>();
+  r.idempotency_key = row[f + 5].as<std::string>();
+  r.created_ms = row[f + 6].as<std::int64_t>();
+  r.started_ms = row[f + 7].as<std::int64_t>();
+  r.finished_ms = row[f + 8].as<std::int64_t>();
+  if (auto text = row[f + 9].as<std::string>(); !text.empty())
+    r.summary = read_column(r.id, "summary", text,
+                            [](const std::string& s) { return summary_from_json(json::parse(s)); });
+  if (auto text = row[f + 10].as<std::string>(); !text.empty())
+    r.error = read_column(r.id, "error", text,
+                          [](const std::string& s) { return error_from_json(json::parse(s)); });
+  r.attempts = row[f + 11].as<int>();
+  r.restarts = row[f + 12].as<int>();
+  return r;
+}
+
+}  // namespace pg
 
 std::string redact_database_url(const std::string& url) {
   const auto scheme = url.find("://");

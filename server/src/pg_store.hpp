@@ -26,10 +26,10 @@ struct PgStoreOptions {
   std::chrono::milliseconds read_timeout{1000};
 };
 
-// Connects to `url` (postgresql://...), migrates the database to the current
-// schema and holds an advisory lock that keeps a second server out until the
-// store is shared (issue 11). Throws StoreError, also for a database written
-// by a newer otoc-server.
+// Connects to `url` (postgresql://...) and migrates the database to the
+// current schema (under an advisory lock). Any number of servers share one
+// database (cluster.hpp). Throws StoreError, also for a database written by
+// a newer otoc-server.
 std::unique_ptr<Store> open_pg_store(const std::string& url, PgStoreOptions = {});
 
 // The URL with its password replaced by ***, for messages and logs.

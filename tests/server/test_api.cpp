@@ -154,7 +154,7 @@ TEST_CASE("api: every operation in openapi.json answers with a status it documen
       CHECK(r->status < 400);
     }
   }
-  CHECK(operations == 23);
+  CHECK(operations == 24);
 }
 
 TEST_CASE("api: a second server refuses a data directory or a port that is in use") {

@@ -90,3 +90,29 @@ TEST_CASE("config: connection, stream and request limits (issue 9)") {
                            "--allowed-hosts VALUE", "--request-timeout VALUE"})
     CHECK_MESSAGE(usage.find(flag) != std::string::npos, flag);
 }
+
+TEST_CASE("config: nodes on one PostgreSQL database (issue 11): role, lease, attempts") {
+  auto d = parse({});
+  CHECK(d.role == "all");
+  CHECK(d.lease_seconds == 30);
+  CHECK(d.max_attempts == 3);
+  CHECK(d.node_id.empty());
+  const char* url = "postgresql://u@127.0.0.1/otoc";
+  auto c = parse(
+      {"--database-url", url, "--role", "worker", "--lease-seconds", "2.5", "--node-id", "w1"},
+      {{"OTOC_MAX_ATTEMPTS", "5"}});
+  CHECK(c.role == "worker");
+  CHECK(c.lease_seconds == 2.5);
+  CHECK(c.max_attempts == 5);
+  CHECK(c.node_id == "w1");
+  CHECK(parse({"--database-url", url, "--role=api"}).role == "api");
+  CHECK_THROWS_WITH_AS(parse({"--role", "boss", "--database-url", url}),
+                       doctest::Contains("role: expected one of all, api, worker"), ConfigError);
+  // Without a shared database an api node would run no job and a worker none of its own.
+  CHECK_THROWS_WITH_AS(parse({"--role", "api"}), doctest::Contains("needs --database-url"),
+                       ConfigError);
+  CHECK_THROWS_WITH_AS(parse({"--database-url", url, "--lease-seconds", "0.1"}),
+                       doctest::Contains("lease-seconds"), ConfigError);
+  CHECK_THROWS_WITH_AS(parse({"--max-attempts", "0"}), doctest::Contains("max-attempts"),
+                       ConfigError);
+}

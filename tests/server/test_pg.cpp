@@ -85,14 +85,12 @@ TEST_CASE("postgres: a database of a newer schema is refused, untouched, with a 
   CHECK(test::pg::query(url, "SELECT to_regclass('jobs') IS NULL")[0][0] == "t");
 }
 
-TEST_CASE("postgres: a second server on one database is refused while the first runs") {
+TEST_CASE("postgres: any number of servers open one database together") {
   const std::string url = test::pg::fresh_database();
-  {
-    auto first = open_pg_store(url);
-    CHECK_THROWS_WITH_AS(open_pg_store(url), doctest::Contains("in use by another otoc-server"),
-                         StoreError);
-  }
-  CHECK(open_pg_store(url)->healthy());  // the lock went with the first
+  auto first = open_pg_store(url);
+  auto second = open_pg_store(url);  // nodes share it (issue 11): no lock keeps one out
+  CHECK(first->healthy());
+  CHECK(second->healthy());
 }
 
 TEST_CASE("postgres: an unreachable database at start is a clear error without its password") {

@@ -1,0 +1,116 @@
+// The job service's view of the other nodes sharing its PostgreSQL database
+// (issue 11): the queue is the database's, not this process's. Workers claim
+// jobs (FOR UPDATE SKIP LOCKED) under a lease this node renews by heartbeat;
+// every write of a run's end is fenced by the lease's token; any node reads,
+// cancels and deletes any job; housekeeping (rescue of expired leases,
+// retention) runs on one node at a time. The job service holds in memory
+// only the jobs this node runs. Without --database-url there is no Cluster
+// and the service keeps its in-memory queue (SQLite, one node).
+//
+// No libpqxx here: pg_cluster.cpp implements it. Every call throws
+// StoreUnavailable when the database stays unreachable, StoreError else.
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "job.hpp"
+#include "retention.hpp"
+#include "stored_result.hpp"
+
+namespace otoc::server {
+
+struct ClusterOptions {
+  std::string node_id;  // unique among the nodes of the database
+  std::string role;     // all, api or worker (for GET /nodes)
+  int workers = 0;      // solver threads on this node (for GET /nodes)
+  double lease_seconds = 30;
+  int max_attempts = 3;
+};
+
+// A job as the database has it.
+struct ClusterJob {
+  JobRecord record;
+  bool cancel_requested = false;
+  std::string owner;  // the node running it, else empty
+};
+
+// A job this node's worker now runs: the lease's token fences its writes.
+struct Claimed {
+  JobRecord record;
+  std::int64_t token = 0;
+  bool cancel_requested = false;  // asked before this node heard of the job
+};
+
+// A lease this node still holds after a heartbeat.
+struct Held {
+  std::string id;
+  std::int64_t token = 0;
+  bool cancel_requested = false;
+};
+
+enum class ClusterRemoval { missing, cancelled, cancelling, deleted };
+
+struct Housekeeping {
+  bool ran = false;  // false: another node holds the housekeeping lock
+  std::vector<std::string> requeued, failed, pruned;
+};
+
+class Cluster {
+ public:
+  virtual ~Cluster() = default;
+  virtual const ClusterOptions& options() const = 0;
+
+  // This node's row in `nodes`: written at start, renewed by heartbeat(),
+  // removed at a clean stop.
+  virtual void join() = 0;
+  virtual void leave() = 0;
+  // Renews the node's row and the leases of every job it runs; the leases it
+  // still holds (one it does not hold was rescued: its run must stop).
+  virtual std::vector<Held> heartbeat() = 0;
+  // Rescue of expired leases, then retention, under the housekeeping lock.
+  virtual Housekeeping housekeeping(const RetentionPolicy&) = 0;
+
+  // The oldest queued job, now this node's; none when nothing is queued.
+  virtual std::optional<Claimed> claim() = 0;
+  // The run's end (or, interrupted by shutdown, queued again) if the lease
+  // is still this run's; false: it was lost and nothing was written.
+  virtual bool finish(const JobRecord&, const StoredResult&, std::int64_t token) = 0;
+  virtual bool requeue(const std::string& id, std::int64_t token) = 0;
+
+  virtual std::optional<ClusterJob> job(const std::string& id) = 0;
+  virtual std::optional<ClusterJob> job_by_key(const std::string& idempotency_key) = 0;
+  // Newest first, ids below `cursor` (empty: from the newest), at most `limit`.
+  virtual std::vector<ClusterJob> jobs(const std::set<JobStatus>& statuses, std::size_t limit,
+                                       const std::string& cursor) = 0;
+  // A queued job is cancelled, a running one marked cancel-requested (its
+  // owner hears of it through kCancelChannel), a finished one deleted.
+  // `out` is the job after the change (unless deleted or missing).
+  virtual ClusterRemoval cancel_or_delete(const std::string& id, ClusterJob& out) = 0;
+  virtual std::size_t queued() = 0;
+  // The live nodes: a heartbeat within their lease.
+  virtual nlohmann::json nodes() = 0;
+
+  // Waits up to `wait` for notifications on the work and cancel channels
+  // (its own connection; reconnects), calling `on` for each.
+  using Notified = std::function<void(const std::string& channel, const std::string& payload)>;
+  virtual void listen(std::chrono::milliseconds wait, const Notified& on) = 0;
+};
+
+inline constexpr const char* kCancelChannel = "otoc_cancel";  // payload: the job's id
+
+// Connects to `url`; the schema is migrated already (open_pg_store).
+std::unique_ptr<Cluster> open_pg_cluster(const std::string& url, ClusterOptions);
+
+// This host's name and this process's id: a node id unique among processes.
+std::string default_node_id();
+
+}  // namespace otoc::server

@@ -1,0 +1,362 @@
+// The job service with a Cluster (cluster.hpp): many nodes on one PostgreSQL
+// database. The database is the queue and the record of every job; this
+// node holds in memory only the jobs its workers run (their live progress
+// and event rings), and reads every other job from the database. Workers
+// claim jobs, a heartbeat keeps their leases (and hears of cancels and lost
+// leases), housekeeping rescues expired leases on one node at a time, and a
+// LISTEN connection wakes idle workers when a job is queued anywhere.
+#include <spdlog/spdlog.h>
+
+#include "errors.hpp"
+#include "ids.hpp"
+#include "job_entry.hpp"
+#include "jobs.hpp"
+#include "otoc/codec/codec.hpp"
+#include "pg_queue.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+
+namespace {
+
+int iterations_in(const std::string& spec_text) {
+  json spec = json::parse(spec_text, nullptr, false);
+  const json::json_pointer k("/solver/iterations");
+  return spec.contains(k) && spec[k].is_number_integer() ? spec[k].get<int>() : 0;
+}
+
+// A failed idempotent insert: the key's unique constraint, not the connection.
+bool duplicate_key(const StoreError& e) {
+  return std::string(e.what()).find("idempotency_key") != std::string::npos;
+}
+
+}  // namespace
+
+json JobService::cluster_view(const ClusterJob& j) const {
+  Progress live;
+  live.iterations = j.record.summary ? j.record.summary->iterations : iterations_in(j.record.spec);
+  return status_json(j.record, live, j.cancel_requested);
+}
+
+std::optional<ClusterJob> JobService::cluster_find(const std::string& id, JobPtr& local) const {
+  {
+    std::lock_guard lock(mu_);
+    if (auto it = jobs_.find(id); it != jobs_.end()) {
+      local = it->second;
+      return std::nullopt;
+    }
+  }
+  auto j = cluster_->job(id);
+  if (!j) throw not_found("no job with id '" + id + "'");
+  return j;
+}
+
+Submission JobService::cluster_submit(JobRecord r, const ProblemSpec& spec) {
+  const std::string key = r.idempotency_key;
+  auto replay = [&](const ClusterJob& earlier) -> Submission {
+    if (earlier.record.request != r.request) {
+      auto e = unprocessable("Idempotency-Key '" + key + "' was used before with a different body");
+      e.extra["job_id"] = earlier.record.id;
+      throw e;
+    }
+    return {cluster_view(earlier), earlier.record.id, true};
+  };
+  // The key's unique constraint decides across nodes; a read first spares
+  // the common replay a failed insert.
+  if (!key.empty())
+    if (auto earlier = cluster_->job_by_key(key)) return replay(*earlier);
+  try {
+    store_.insert(r);  // durable (and NOTIFYs the workers) before anyone hears of the id
+  } catch (const StoreUnavailable&) {
+    throw;
+  } catch (const StoreError& e) {
+    if (key.empty() || !duplicate_key(e)) throw;
+    if (auto earlier = cluster_->job_by_key(key)) return replay(*earlier);
+    throw unavailable("retry", "the first request with this key failed", 1);
+  }
+  metrics_.submitted();
+  spdlog::info("job {} queued ({})", r.id, name(r.problem));
+  Progress live;
+  live.iterations = spec.solver.iterations;
+  return {status_json(r, live, false), r.id, false};
+}
+
+json JobService::cluster_list(const std::set<JobStatus>& statuses, std::size_t limit,
+                              const std::string& cursor, bool with_spec) const {
+  auto rows = cluster_->jobs(statuses, limit + 1, cursor);
+  json items = json::array();
+  json next = nullptr;
+  std::lock_guard lock(mu_);
+  for (const auto& row : rows) {
+    if (items.size() == limit) {
+      next = items.back()["id"];
+      break;
+    }
+    auto it = jobs_.find(row.record.id);
+    items.push_back(it != jobs_.end() ? it->second->view() : cluster_view(row));
+    if (with_spec) items.back()["spec"] = json::parse(row.record.spec, nullptr, false);
+  }
+  return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
+}
+
+std::pair<Removal, json> JobService::cluster_cancel_or_delete(const std::string& id) {
+  ClusterJob after;
+  switch (cluster_->cancel_or_delete(id, after)) {
+    case ClusterRemoval::missing: throw not_found("no job with id '" + id + "'");
+    case ClusterRemoval::cancelled:
+      metrics_.finished(JobStatus::cancelled, 0);
+      spdlog::info("job {} cancelled while queued", id);
+      return {Removal::cancelled, cluster_view(after)};
+    case ClusterRemoval::cancelling: {
+      spdlog::info("job {} cancel requested while running on {}", id, after.owner);
+      std::unique_lock lock(mu_);
+      if (auto it = jobs_.find(id); it != jobs_.end()) {
+        it->second->cancel = true;  // ours: the solver polls this before every iteration
+        return {Removal::cancelling, it->second->view()};
+      }
+      return {Removal::cancelling, cluster_view(after)};
+    }
+    case ClusterRemoval::deleted: break;
+  }
+  spdlog::info("job {} deleted", id);
+  return {Removal::deleted, nullptr};
+}
+
+bool JobService::cluster_next_events(const std::string& id, std::uint64_t& seq, bool first,
+                                     std::chrono::milliseconds wait,
+                                     std::vector<StreamEvent>& out) {
+  {
+    std::unique_lock lock(mu_);
+    if (auto it = jobs_.find(id); it != jobs_.end()) {
+      JobPtr job = it->second;
+      if (first) {
+        seq = job->events.last_seq();
+        out.push_back({EventKind::status, seq, job->view()});
+      } else {
+        cv_events_.wait_for(lock, wait, [&] {
+          return job->events.last_seq() > seq || is_finished(job->record.status) || stop_streams_ ||
+                 !jobs_.count(id);
+        });
+        if (!job->events.since(seq, out))
+          out.push_back({EventKind::status, job->events.last_seq(), job->view()});
+        seq = job->events.last_seq();
+      }
+      if (is_finished(job->record.status)) {
+        out.push_back({EventKind::done, seq, job->view()});
+        return false;
+      }
+      if (!stop_streams_ && jobs_.count(id)) return true;
+      first = false;  // no longer ours (ended, lost or shut down): the database says
+    } else if (!first) {
+      // Another node's job: its end is in the database (polled).
+      cv_events_.wait_for(lock, std::min(wait, std::chrono::milliseconds(250)),
+                          [&] { return stop_streams_ || jobs_.count(id) > 0; });
+    }
+    if (stop_streams_) {
+      out.push_back({EventKind::shutdown,
+                     std::nullopt,
+                     {{"detail", "the server is shutting down; reconnect later"}}});
+      return false;
+    }
+  }
+  auto j = cluster_->job(id);
+  if (!j) {
+    if (first) throw not_found("no job with id '" + id + "'");
+    out.push_back({EventKind::deleted, std::nullopt, {{"id", id}}});
+    return false;
+  }
+  json view = cluster_view(*j);
+  if (first) out.push_back({EventKind::status, seq, view});
+  if (is_finished(j->record.status)) {
+    out.push_back({EventKind::done, seq, std::move(view)});
+    return false;
+  }
+  return true;
+}
+
+JobService::JobPtr JobService::cluster_take_next(bool& point) {
+  for (;;) {
+    std::uint64_t epoch;
+    {
+      std::lock_guard lock(mu_);
+      if (stop_workers_) return nullptr;
+      epoch = work_epoch_;
+    }
+    std::optional<Claimed> claimed;
+    try {
+      claimed = cluster_->claim();
+    } catch (const std::exception& e) {
+      spdlog::warn("cluster: cannot claim a job: {}", e.what());
+      std::unique_lock lock(mu_);
+      cv_work_.wait_for(lock, std::chrono::seconds(1), [&] { return stop_workers_; });
+      continue;
+    }
+    if (claimed) {
+      auto job = std::make_shared<Job>();
+      job->record = std::move(claimed->record);
+      job->token = claimed->token;
+      job->cancel = claimed->cancel_requested;
+      try {
+        job->spec = codec::parse_problem(json::parse(job->record.spec));
+        job->live.iterations = job->spec->solver.iterations;
+        job->work = estimated_work(*job->spec);
+      } catch (const std::exception& e) {
+        // Cannot happen with specs this version accepted; say so rather than loop.
+        JobRecord r = job->record;
+        r.status = JobStatus::failed;
+        r.finished_ms = now_ms();
+        r.error = JobError{JobErrorType::invalid_stored_spec, e.what(), {}};
+        try {
+          cluster_->finish(r, {}, job->token);
+        } catch (const std::exception& write) {
+          spdlog::error("job {}: cannot store its end: {}", r.id, write.what());
+        }
+        continue;
+      }
+      std::unique_lock lock(mu_);
+      if (stop_workers_) {  // claimed as the node stops: back to the queue for another
+        lock.unlock();
+        try {
+          cluster_->requeue(job->record.id, job->token);
+        } catch (const std::exception&) {  // its lease runs out; a rescue re-queues it
+        }
+        return nullptr;
+      }
+      jobs_[job->record.id] = job;
+      ++running_;
+      job->events.push(EventKind::status, job->view());
+      lock.unlock();
+      cv_events_.notify_all();
+      return job;
+    }
+    std::unique_lock lock(mu_);
+    if (points_ && points_->has_point()) {
+      point = true;
+      return nullptr;
+    }
+    // A NOTIFY wakes this at once; the poll is for a notification missed
+    // while the LISTEN connection was down.
+    cv_work_.wait_for(lock, std::chrono::milliseconds(1500), [&] {
+      return stop_workers_ || work_epoch_ != epoch || (points_ && points_->has_point());
+    });
+  }
+}
+
+void JobService::cluster_start() {
+  cluster_->join();
+  {
+    std::lock_guard lock(mu_);
+    accepting_ = true;
+  }
+  spdlog::info("cluster: node {} ({}, {} worker(s), lease {} s)", cluster_->options().node_id,
+               cluster_->options().role, options_.workers, cluster_->options().lease_seconds);
+  for (int i = 0; i < options_.workers; ++i)
+    workers_.emplace_back([this] { worker_loop(/*express=*/false); });
+  cluster_threads_.emplace_back([this] { heartbeat_loop(); });
+  if (options_.workers > 0) cluster_threads_.emplace_back([this] { listen_loop(); });
+}
+
+void JobService::cluster_stop() {
+  {
+    std::lock_guard lock(mu_);
+    stop_cluster_ = true;
+  }
+  cv_cluster_.notify_all();
+  for (auto& t : cluster_threads_) t.join();
+  cluster_threads_.clear();
+  cluster_->leave();
+}
+
+void JobService::heartbeat_loop() {
+  using namespace std::chrono;
+  const double lease = cluster_->options().lease_seconds;
+  // Rescue soon after a lease expires (a lost node's jobs wait at most a
+  // tick beyond their lease); renew at a third of the lease, so that two
+  // missed heartbeats still leave the lease standing.
+  const auto tick = milliseconds(std::clamp<long>(static_cast<long>(lease * 250), 100, 1000));
+  const auto renew_every = milliseconds(static_cast<long>(lease * 1000 / 3));
+  auto last_renew = steady_clock::now(), last_retention = steady_clock::time_point{};
+  for (;;) {
+    {
+      std::unique_lock lock(mu_);
+      if (cv_cluster_.wait_for(lock, tick, [&] { return stop_cluster_; })) return;
+    }
+    const auto now = steady_clock::now();
+    if (now - last_renew >= renew_every) {
+      last_renew = now;
+      // The runs before the heartbeat: a run claimed meanwhile is not in its answer.
+      struct Run {
+        JobPtr job;
+        std::string id;
+        std::int64_t token;
+      };
+      std::vector<Run> before;
+      {
+        std::lock_guard lock(mu_);
+        for (const auto& [id, job] : jobs_) before.push_back({job, id, job->token});
+      }
+      try {
+        auto held = cluster_->heartbeat();
+        std::map<std::string, const Held*> by_id;
+        for (const auto& h : held) by_id[h.id] = &h;
+        for (auto& [job, id, token] : before) {
+          if (job->ending) continue;  // ended meanwhile: not running, not lost
+          auto it = by_id.find(id);
+          if (it == by_id.end() || it->second->token != token) {
+            if (!job->lost.exchange(true))
+              spdlog::warn(
+                  "job {}: this node's lease was lost (rescued by another node); "
+                  "stopping its run, which writes nothing",
+                  id);
+          } else if (it->second->cancel_requested) {
+            job->cancel = true;  // a cancel whose NOTIFY was missed
+          }
+        }
+      } catch (const std::exception& e) {
+        spdlog::warn("cluster: heartbeat failed: {}", e.what());
+      }
+    }
+    // Retention every few seconds; the rescue every tick.
+    RetentionPolicy retention;
+    if (now - last_retention >= seconds(5)) {
+      last_retention = now;
+      retention = options_.retention;
+    }
+    try {
+      auto done = cluster_->housekeeping(retention);
+      for (const auto& id : done.requeued)
+        spdlog::warn("job {} re-queued: its node's lease expired", id);
+      for (const auto& id : done.failed)
+        spdlog::warn("job {} failed as lost: its node's lease expired on its last attempt", id);
+      if (!done.pruned.empty())
+        spdlog::info("retention: pruned {} finished job(s)", done.pruned.size());
+    } catch (const std::exception& e) {
+      spdlog::warn("cluster: housekeeping failed: {}", e.what());
+    }
+  }
+}
+
+void JobService::listen_loop() {
+  const Cluster::Notified on = [this](const std::string& channel, const std::string& payload) {
+    if (channel == pg::kWorkChannel) {
+      {
+        std::lock_guard lock(mu_);
+        ++work_epoch_;
+      }
+      cv_work_.notify_all();
+    } else if (channel == kCancelChannel) {
+      std::lock_guard lock(mu_);
+      if (auto it = jobs_.find(payload); it != jobs_.end()) it->second->cancel = true;
+    }
+  };
+  for (;;) {
+    {
+      std::lock_guard lock(mu_);
+      if (stop_cluster_) return;
+    }
+    cluster_->listen(std::chrono::milliseconds(500), on);
+  }
+}
+
+}  // namespace otoc::server

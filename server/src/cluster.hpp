@@ -99,13 +99,22 @@ class Cluster {
   // The live nodes: a heartbeat within their lease.
   virtual nlohmann::json nodes() = 0;
 
-  // Waits up to `wait` for notifications on the work and cancel channels
+  // NOTIFYs each payload (at most kMaxPayload bytes) on `channel`, in one
+  // transaction; a best effort (a failure is logged by the caller, not retried).
+  virtual void notify(const std::string& channel, const std::vector<std::string>& payloads) = 0;
+
+  // Waits up to `wait` for notifications on the work, cancel and events channels
   // (its own connection; reconnects), calling `on` for each.
   using Notified = std::function<void(const std::string& channel, const std::string& payload)>;
   virtual void listen(std::chrono::milliseconds wait, const Notified& on) = 0;
 };
 
 inline constexpr const char* kCancelChannel = "otoc_cancel";  // payload: the job's id
+// Payload: {"id": job, "events": [{"kind", "data"}...], "end": bool} from the
+// node running the job, for nodes that stream it to their clients.
+inline constexpr const char* kEventsChannel = "otoc_events";
+// PostgreSQL refuses a NOTIFY payload of 8000 bytes or more.
+inline constexpr std::size_t kMaxPayload = 7900;
 
 // Connects to `url`; the schema is migrated already (open_pg_store).
 std::unique_ptr<Cluster> open_pg_cluster(const std::string& url, ClusterOptions);

@@ -31,6 +31,20 @@ bool duplicate_key(const StoreError& e) {
   return std::string(e.what()).find("idempotency_key") != std::string::npos;
 }
 
+// An iterate as codec::to_json(IterationRecord) wrote it, for a watched
+// job's progress (the ring relays the event's JSON as it came).
+std::optional<IterationRecord> relayed_iterate(const json& j) {
+  if (!j.is_object() || !j.value("k", json()).is_number_integer()) return std::nullopt;
+  IterationRecord r;
+  r.k = j["k"].get<int>();
+  r.J = j.value("J", 0.0);
+  r.theta = j.value("theta", 0.0);
+  if (j.contains("step") && j["step"].is_number()) r.step = j["step"].get<double>();
+  if (j.contains("backtracks") && j["backtracks"].is_number_integer())
+    r.backtracks = j["backtracks"].get<int>();
+  return r;
+}
+
 }  // namespace
 
 json JobService::cluster_view(const ClusterJob& j) const {
@@ -148,31 +162,173 @@ bool JobService::cluster_next_events(const std::string& id, std::uint64_t& seq, 
       }
       if (!stop_streams_ && jobs_.count(id)) return true;
       first = false;  // no longer ours (ended, lost or shut down): the database says
-    } else if (!first) {
-      // Another node's job: its end is in the database (polled).
-      cv_events_.wait_for(lock, std::min(wait, std::chrono::milliseconds(250)),
-                          [&] { return stop_streams_ || jobs_.count(id) > 0; });
+      if (stop_streams_) {
+        out.push_back({EventKind::shutdown,
+                       std::nullopt,
+                       {{"detail", "the server is shutting down; reconnect later"}}});
+        return false;
+      }
     }
-    if (stop_streams_) {
-      out.push_back({EventKind::shutdown,
-                     std::nullopt,
-                     {{"detail", "the server is shutting down; reconnect later"}}});
-      return false;
+  }
+  return watched_events(id, seq, first, wait, out);
+}
+
+// Another node's job (or one no longer this node's): the events its owner
+// relays (kEventsChannel) into a shadow entry's ring, and its status and end
+// from the database, read when the owner says it ended, and every second
+// without news (a relay is a best effort).
+bool JobService::watched_events(const std::string& id, std::uint64_t& seq, bool first,
+                                std::chrono::milliseconds wait, std::vector<StreamEvent>& out) {
+  JobPtr shadow;
+  {
+    std::unique_lock lock(mu_);
+    Watch& w = watched_[id];
+    if (!w.shadow) w.shadow = std::make_shared<Job>();
+    w.used = std::chrono::steady_clock::now();
+    shadow = w.shadow;
+    if (!first) {
+      const auto start = shadow->events.last_seq();
+      cv_events_.wait_for(lock, std::min(wait, std::chrono::milliseconds(1000)), [&] {
+        return shadow->events.last_seq() > seq || shadow->remote_ended || stop_streams_;
+      });
+      if (seq > shadow->events.last_seq()) seq = shadow->events.last_seq();  // not this ring's
+      shadow->events.since(seq, out);  // a stream too far behind gets the status below
+      seq = shadow->events.last_seq();
+      if (stop_streams_) {
+        out.push_back({EventKind::shutdown,
+                       std::nullopt,
+                       {{"detail", "the server is shutting down; reconnect later"}}});
+        return false;
+      }
+      // News arrived and the job goes on: no need to ask the database.
+      if (shadow->events.last_seq() > start && !shadow->remote_ended) return true;
     }
   }
   auto j = cluster_->job(id);
+  std::lock_guard lock(mu_);
   if (!j) {
+    watched_.erase(id);
     if (first) throw not_found("no job with id '" + id + "'");
     out.push_back({EventKind::deleted, std::nullopt, {{"id", id}}});
     return false;
   }
-  json view = cluster_view(*j);
-  if (first) out.push_back({EventKind::status, seq, view});
+  Progress live = shadow->live;
+  live.iterations =
+      j->record.summary ? j->record.summary->iterations : iterations_in(j->record.spec);
+  json view = status_json(j->record, live, j->cancel_requested);
+  if (first) {
+    seq = shadow->events.last_seq();
+    out.push_back({EventKind::status, seq, view});
+  }
   if (is_finished(j->record.status)) {
     out.push_back({EventKind::done, seq, std::move(view)});
+    watched_.erase(id);
     return false;
   }
+  shadow->remote_ended = false;  // ended one run, not the job: it was queued again
   return true;
+}
+
+void JobService::publish(const std::string& id, EventKind kind, const json& data) {
+  {
+    std::lock_guard lock(outbox_mu_);
+    outbox_.push_back({id, {{"kind", name(kind)}, {"data", data}}});
+  }
+  cv_outbox_.notify_one();
+}
+
+void JobService::publish_end(const std::string& id) {
+  {
+    std::lock_guard lock(outbox_mu_);
+    outbox_.push_back({id, nullptr});
+  }
+  cv_outbox_.notify_one();
+}
+
+void JobService::publish_loop() {
+  for (;;) {
+    std::vector<Outgoing> batch;
+    {
+      std::unique_lock lock(outbox_mu_);
+      cv_outbox_.wait_for(lock, std::chrono::milliseconds(500), [&] { return !outbox_.empty(); });
+      {
+        std::lock_guard stop(mu_);
+        if (stop_cluster_ && outbox_.empty()) return;
+      }
+      if (outbox_.empty()) continue;
+    }
+    // A few ms more gathers a job's iterations into one NOTIFY: one
+    // database write per batch, well inside the ~100 ms a watcher may lag.
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    {
+      std::lock_guard lock(outbox_mu_);
+      batch.swap(outbox_);
+    }
+    // One payload per job and batch, split below the payload limit.
+    std::vector<std::string> payloads;
+    std::map<std::string, json> open;  // id -> payload being filled
+    auto flush = [&](const std::string& id) {
+      auto it = open.find(id);
+      if (it == open.end()) return;
+      payloads.push_back(it->second.dump(-1, ' ', false, json::error_handler_t::replace));
+      open.erase(it);
+    };
+    std::map<std::string, std::size_t> bytes;
+    for (auto& e : batch) {
+      if (e.event.is_null()) {
+        open.try_emplace(e.id, json{{"id", e.id}, {"events", json::array()}});
+        open[e.id]["end"] = true;
+        flush(e.id);
+        bytes.erase(e.id);
+        continue;
+      }
+      const std::size_t size = e.event.dump().size();
+      if (size + 100 > kMaxPayload) continue;  // cannot be relayed; watchers re-read the status
+      if (bytes[e.id] + size + 100 > kMaxPayload) {
+        flush(e.id);
+        bytes[e.id] = 0;
+      }
+      open.try_emplace(e.id, json{{"id", e.id}, {"events", json::array()}});
+      open[e.id]["events"].push_back(std::move(e.event));
+      bytes[e.id] += size + 1;
+    }
+    while (!open.empty()) flush(open.begin()->first);
+    try {
+      cluster_->notify(kEventsChannel, payloads);
+    } catch (const std::exception& e) {
+      spdlog::debug("cluster: cannot relay {} event batch(es): {}", payloads.size(), e.what());
+    }
+  }
+}
+
+void JobService::relay(const std::string& payload) {
+  json p = json::parse(payload, nullptr, false);
+  if (!p.is_object() || !p.contains("id") || !p["id"].is_string()) return;
+  {
+    std::lock_guard lock(mu_);
+    auto it = watched_.find(p["id"].get<std::string>());
+    if (it == watched_.end()) return;  // nobody here follows it
+    Job& shadow = *it->second.shadow;
+    if (p.contains("events") && p["events"].is_array())
+      for (auto& e : p["events"]) {
+        const std::string kind = e.value("kind", "");
+        for (EventKind k : {EventKind::status, EventKind::iteration, EventKind::restart})
+          if (kind == name(k)) {
+            if (k == EventKind::iteration) {
+              shadow.live.iterate = relayed_iterate(e["data"]);
+            } else if (k == EventKind::restart) {
+              shadow.live.iterate.reset();
+              ++shadow.live.restarts;
+            } else {
+              shadow.live.iterate.reset();
+              shadow.live.restarts = 0;
+            }
+            shadow.events.push(k, std::move(e["data"]));
+          }
+      }
+    if (p.value("end", false)) shadow.remote_ended = true;
+  }
+  cv_events_.notify_all();
 }
 
 JobService::JobPtr JobService::cluster_take_next(bool& point) {
@@ -225,8 +381,10 @@ JobService::JobPtr JobService::cluster_take_next(bool& point) {
       }
       jobs_[job->record.id] = job;
       ++running_;
-      job->events.push(EventKind::status, job->view());
+      json view = job->view();
+      job->events.push(EventKind::status, view);
       lock.unlock();
+      publish(job->record.id, EventKind::status, view);
       cv_events_.notify_all();
       return job;
     }
@@ -254,7 +412,8 @@ void JobService::cluster_start() {
   for (int i = 0; i < options_.workers; ++i)
     workers_.emplace_back([this] { worker_loop(/*express=*/false); });
   cluster_threads_.emplace_back([this] { heartbeat_loop(); });
-  if (options_.workers > 0) cluster_threads_.emplace_back([this] { listen_loop(); });
+  cluster_threads_.emplace_back([this] { listen_loop(); });  // wake-ups, cancels, others' events
+  if (options_.workers > 0) cluster_threads_.emplace_back([this] { publish_loop(); });
 }
 
 void JobService::cluster_stop() {
@@ -263,6 +422,7 @@ void JobService::cluster_stop() {
     stop_cluster_ = true;
   }
   cv_cluster_.notify_all();
+  cv_outbox_.notify_all();
   for (auto& t : cluster_threads_) t.join();
   cluster_threads_.clear();
   cluster_->leave();
@@ -317,6 +477,11 @@ void JobService::heartbeat_loop() {
         spdlog::warn("cluster: heartbeat failed: {}", e.what());
       }
     }
+    {
+      // Watches no stream asked about for a while: their streams are gone.
+      std::lock_guard lock(mu_);
+      std::erase_if(watched_, [&](const auto& kv) { return now - kv.second.used > seconds(30); });
+    }
     // Retention every few seconds; the rescue every tick.
     RetentionPolicy retention;
     if (now - last_retention >= seconds(5)) {
@@ -348,6 +513,8 @@ void JobService::listen_loop() {
     } else if (channel == kCancelChannel) {
       std::lock_guard lock(mu_);
       if (auto it = jobs_.find(payload); it != jobs_.end()) it->second->cancel = true;
+    } else if (channel == kEventsChannel) {
+      relay(payload);
     }
   };
   for (;;) {

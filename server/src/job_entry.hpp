@@ -28,6 +28,7 @@ struct JobService::Job {
   std::int64_t token = 0;
   std::atomic<bool> lost{false};
   std::atomic<bool> ending{false};  // its end is being written: a heartbeat may miss it
+  bool remote_ended = false;        // a watched job of another node: its owner said it ended
 
   nlohmann::json view() const { return status_json(record, live, cancel); }
 

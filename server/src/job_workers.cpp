@@ -108,21 +108,25 @@ void JobService::execute(const JobPtr& job) {
   // iterate) before the new attempt's first iteration.
   RunHooks hooks;
   hooks.on_iteration = [&](const IterationRecord& rec) {
+    nlohmann::json data = codec::to_json(rec);
     {
       std::lock_guard lock(mu_);
       job->live.iterate = rec;
-      job->events.push(EventKind::iteration, codec::to_json(rec));
+      job->events.push(EventKind::iteration, data);
     }
     cv_events_.notify_all();
+    if (cluster_) publish(job->record.id, EventKind::iteration, data);  // for other nodes' streams
   };
   hooks.on_restart = [&](const Restart& restart) {
+    nlohmann::json data = codec::to_json(restart);
     {
       std::lock_guard lock(mu_);
       job->live.iterate.reset();
       ++job->live.restarts;
-      job->events.push(EventKind::restart, codec::to_json(restart));
+      job->events.push(EventKind::restart, data);
     }
     cv_events_.notify_all();
+    if (cluster_) publish(job->record.id, EventKind::restart, data);
   };
   const auto t0 = std::chrono::steady_clock::now();
   const auto timeout = options_.job_timeout;
@@ -196,6 +200,7 @@ void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
     // waiting on it see it finished first, through their own pointer).
     if (cluster_) jobs_.erase(row.id);
   }
+  if (cluster_) publish_end(row.id);  // watchers elsewhere read the end from the store
   janitor_.nudge();
   if (row.error)
     spdlog::warn("job {} failed after {:.3f} s: {}: {}", row.id, seconds, name(row.error->type),
@@ -221,6 +226,7 @@ void JobService::put_back(const JobPtr& job, double seconds) {
       jobs_.erase(id);
       --running_;
     }
+    publish_end(id);
     spdlog::info("job {} stopped after {:.3f} s ({})", id, seconds,
                  job->lost ? "its lease was lost"
                  : queued  ? "left queued"

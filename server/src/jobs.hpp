@@ -175,11 +175,19 @@ class JobService {
   std::pair<Removal, nlohmann::json> cluster_cancel_or_delete(const std::string& id);
   bool cluster_next_events(const std::string& id, std::uint64_t& seq, bool first,
                            std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
+  bool watched_events(const std::string& id, std::uint64_t& seq, bool first,
+                      std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
   JobPtr cluster_take_next(bool& point);
   void cluster_start();
   void cluster_stop();
   void heartbeat_loop();
   void listen_loop();
+  // Events of this node's runs, for the streams on other nodes: queued by
+  // the workers, sent in batches by publish_loop.
+  void publish(const std::string& id, EventKind, const nlohmann::json& data);
+  void publish_end(const std::string& id);
+  void publish_loop();
+  void relay(const std::string& payload);  // an owner's events into a watched job's ring
 
   Store& store_;
   Metrics& metrics_;
@@ -208,6 +216,20 @@ class JobService {
   bool stop_cluster_ = false;
   std::condition_variable cv_cluster_;        // stop_cluster_ set
   std::vector<std::thread> cluster_threads_;  // heartbeat and housekeeping, LISTEN
+  // Other nodes' jobs that streams here follow: a shadow entry whose ring
+  // relay() feeds; dropped a while after the last stream stopped asking.
+  struct Watch {
+    JobPtr shadow;
+    std::chrono::steady_clock::time_point used;
+  };
+  std::map<std::string, Watch> watched_;
+  struct Outgoing {
+    std::string id;
+    nlohmann::json event;  // {"kind", "data"}, or null for the end
+  };
+  std::mutex outbox_mu_;
+  std::condition_variable cv_outbox_;
+  std::vector<Outgoing> outbox_;
   Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
 };
 

@@ -279,6 +279,19 @@ class PgCluster final : public Cluster {
     });
   }
 
+  void notify(const std::string& channel, const std::vector<std::string>& payloads) override {
+    if (payloads.empty()) return;
+    run(kReadWait, [&](pqxx::connection& c) {
+      pqxx::work tx(c);
+      std::string sql;
+      for (const auto& p : payloads)
+        sql += "SELECT pg_notify(" + tx.quote(channel) + ", " + tx.quote(p) + ");";
+      tx.exec(sql);
+      tx.commit();
+      return 0;
+    });
+  }
+
   void listen(std::chrono::milliseconds wait, const Notified& on) override {
     try {
       if (!listen_conn_) {
@@ -286,6 +299,7 @@ class PgCluster final : public Cluster {
         receivers_.push_back(
             std::make_unique<Receiver>(*listen_conn_, pg::kWorkChannel, notified_));
         receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kCancelChannel, notified_));
+        receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kEventsChannel, notified_));
         // What was queued while this node did not listen.
         on(pg::kWorkChannel, "");
       }

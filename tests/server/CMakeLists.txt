@@ -52,13 +52,16 @@ add_executable(otoc_server_store_tests
   pg_support.cpp
   test_store.cpp
   test_pg.cpp
-  test_pg_queue.cpp)
+  test_pg_queue.cpp
+  test_cluster.cpp)
+add_dependencies(otoc_server_store_tests otoc-server)  # test_cluster runs the binary
 target_include_directories(otoc_server_store_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
 target_link_libraries(otoc_server_store_tests PRIVATE otoc::server SQLite::SQLite3
   PkgConfig::PQXX doctest::doctest otoc::flags)
 target_compile_definitions(otoc_server_store_tests PRIVATE
   OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}")
+  OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}"
+  OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>")
 add_test(NAME "server: postgres cluster start"
   COMMAND ${OTOC_PG_CLUSTER} start ${OTOC_TEST_PG_DIR})
 add_test(NAME "server: postgres cluster stop"

@@ -1,0 +1,351 @@
+// Many otoc-server processes on one PostgreSQL database (issue 11): each
+// node a real server binary, so that one can be killed with kill -9. The
+// database's run log (job_runs) is the witness: who ran what, when.
+#include <doctest/doctest.h>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <map>
+#include <mutex>
+#include <set>
+
+#include "pg_support.hpp"
+#include "support.hpp"
+
+using namespace test;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// One node: otoc-server on `url`, on a free port, logging to root/NAME.log.
+class Node {
+ public:
+  Node(const std::filesystem::path& root, const std::string& url, const std::string& name,
+       const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {OTOC_SERVER_BIN,
+                                     "--port",
+                                     "0",
+                                     "--database-url",
+                                     url,
+                                     "--node-id",
+                                     name,
+                                     "--static-dir",
+                                     (root / "static").string(),
+                                     "--data-dir",
+                                     (root / name).string(),
+                                     "--lease-seconds",
+                                     "2",
+                                     "--log-level",
+                                     "warn",
+                                     "--retention-count",
+                                     "0"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    std::filesystem::create_directories(root / "static");
+    int out[2];
+    REQUIRE(::pipe(out) == 0);
+    pid_ = ::fork();
+    REQUIRE(pid_ >= 0);
+    if (pid_ == 0) {
+      ::dup2(out[1], 1);
+      int log = ::open((root / (name + ".log")).c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      if (log >= 0) ::dup2(log, 2);
+      ::close(out[0]);
+      ::close(out[1]);
+      std::vector<char*> argv;
+      for (auto& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      ::execv(argv[0], argv.data());
+      ::_exit(127);
+    }
+    ::close(out[1]);
+    out_ = out[0];
+    port_ = read_port();
+  }
+  ~Node() {
+    if (pid_ > 0) {
+      ::kill(pid_, SIGKILL);
+      ::waitpid(pid_, nullptr, 0);
+    }
+    if (out_ >= 0) ::close(out_);
+  }
+  int port() const { return port_; }
+  void kill9() {
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+    pid_ = -1;
+  }
+  std::unique_ptr<httplib::Client> client() const {
+    auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
+    c->set_read_timeout(20);
+    return c;
+  }
+
+ private:
+  int read_port() {
+    std::string line;
+    auto deadline = Clock::now() + std::chrono::seconds(20);
+    while (line.find('\n') == std::string::npos && Clock::now() < deadline) {
+      pollfd p{out_, POLLIN, 0};
+      if (::poll(&p, 1, 100) <= 0) continue;
+      char buf[256];
+      auto n = ::read(out_, buf, sizeof buf);
+      if (n <= 0) break;
+      line.append(buf, size_t(n));
+    }
+    const std::string prefix = "otoc-server listening on http://127.0.0.1:";
+    REQUIRE_MESSAGE(line.rfind(prefix, 0) == 0, "unexpected first line: " << line);
+    return std::stoi(line.substr(prefix.size()));
+  }
+  pid_t pid_ = -1;
+  int out_ = -1;
+  int port_ = 0;
+};
+
+std::string scalar(const std::string& url, const std::string& sql) {
+  auto rows = pg::query(url, sql);
+  REQUIRE(rows.size() == 1);
+  return rows[0][0];
+}
+
+// Waits until `sql` (one number) reaches `want`; returns the last value.
+long wait_count(const std::string& url, const std::string& sql, long want,
+                std::chrono::seconds timeout) {
+  long got = -1;
+  const auto deadline = Clock::now() + timeout;
+  while (Clock::now() < deadline) {
+    got = std::stol(scalar(url, sql));
+    if (got >= want) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return got;
+}
+
+// Several seconds of solving on this machine: long enough to be killed mid-run.
+json slow_spec() {
+  return {{"preset", "fig2a"},
+          {"overrides",
+           {{"horizon", 3000}, {"solver", {{"iterations", 300}, {"dt", 0.1}, {"alpha", 1e-300}}}}}};
+}
+
+// An event stream read in a thread: each event's kind, data and arrival time.
+struct Stream {
+  struct Event {
+    std::string kind;
+    json data;
+    Clock::time_point at;
+  };
+  std::mutex mu;
+  std::vector<Event> events;
+  std::atomic<bool> done{false};
+  std::thread thread;
+
+  Stream(int port, const std::string& id) {
+    thread = std::thread([this, port, id] {
+      httplib::Client c("127.0.0.1", port);
+      c.set_read_timeout(60);
+      std::string buffer;
+      c.Get(("/api/v1/jobs/" + id + "/events").c_str(), [&](const char* data, size_t n) {
+        buffer.append(data, n);
+        for (auto end = buffer.find("\n\n"); end != std::string::npos; end = buffer.find("\n\n")) {
+          std::string block = buffer.substr(0, end);
+          buffer.erase(0, end + 2);
+          Event e{"", nullptr, Clock::now()};
+          std::size_t pos = 0;
+          while (pos < block.size()) {
+            auto nl = block.find('\n', pos);
+            std::string line = block.substr(pos, nl == std::string::npos ? nl : nl - pos);
+            pos = nl == std::string::npos ? block.size() : nl + 1;
+            if (line.rfind("event: ", 0) == 0) e.kind = line.substr(7);
+            if (line.rfind("data: ", 0) == 0) e.data = json::parse(line.substr(6), nullptr, false);
+          }
+          if (e.kind.empty()) continue;  // a keep-alive comment
+          std::lock_guard lock(mu);
+          events.push_back(std::move(e));
+        }
+        return true;
+      });
+      done = true;
+    });
+  }
+  ~Stream() {
+    if (thread.joinable()) thread.join();
+  }
+  // The arrival time of each iteration k.
+  std::map<int, Clock::time_point> iterations() {
+    std::lock_guard lock(mu);
+    std::map<int, Clock::time_point> out;
+    for (const auto& e : events)
+      if (e.kind == "iteration") out.emplace(e.data["k"].get<int>(), e.at);
+    return out;
+  }
+  std::string last_kind() {
+    std::lock_guard lock(mu);
+    return events.empty() ? "" : events.back().kind;
+  }
+};
+
+}  // namespace
+
+TEST_CASE(
+    "cluster: three nodes, 1,000 short jobs round-robin, one node killed with kill -9: every "
+    "job succeeds exactly once, no two runs of a job overlap, the dead node's jobs re-run within "
+    "lease + 2 s") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  std::vector<std::unique_ptr<Node>> nodes;
+  nodes.push_back(
+      std::make_unique<Node>(root.path, url, "n0", std::vector<std::string>{"--workers", "1"}));
+  // A slow job that surely runs on n0 when it dies: n0 is alone when it is queued.
+  const std::string slow = submit(*nodes[0]->client(), slow_spec());
+  REQUIRE(wait_count(url,
+                     "SELECT count(*) FROM jobs WHERE status = 'running' AND lease_owner = 'n0'", 1,
+                     std::chrono::seconds(20)) == 1);
+  for (const char* name : {"n1", "n2"})
+    nodes.push_back(
+        std::make_unique<Node>(root.path, url, name, std::vector<std::string>{"--workers", "1"}));
+
+  const int total = 1000;
+  std::vector<std::thread> submitters;
+  std::atomic<int> accepted{0};
+  for (int n = 0; n < 3; ++n)
+    submitters.emplace_back([&, n] {
+      auto c = nodes[n]->client();
+      for (int i = n; i < total; i += 3) {
+        auto r = c->Post("/api/v1/jobs", quick_spec("fig4a", 1).dump(), "application/json");
+        if (r && r->status == 202) ++accepted;
+      }
+    });
+  const auto t0 = Clock::now();
+  for (auto& t : submitters) t.join();
+  REQUIRE(accepted == total);
+  MESSAGE("1,000 submissions in " << std::chrono::duration<double>(Clock::now() - t0).count()
+                                  << " s");
+  // Mid-run: n0 dies with its slow job and whatever short one it has.
+  wait_count(url, "SELECT count(*) FROM jobs WHERE status = 'succeeded'", 100,
+             std::chrono::seconds(60));
+  REQUIRE_MESSAGE(scalar(url, "SELECT lease_owner FROM jobs WHERE id = '" + slow + "'") == "n0",
+                  "the slow job ended before the kill: make slow_spec() slower");
+  nodes[0]->kill9();
+  const std::string killed_at = scalar(url, "SELECT clock_timestamp()");
+
+  CHECK(wait_count(url,
+                   "SELECT count(*) FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled')",
+                   total + 1, std::chrono::seconds(90)) == total + 1);
+  CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE status <> 'succeeded'") == "0");
+  CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE id = '" + slow + "' AND attempts = 2") == "1");
+  // Exactly one successful run per job.
+  CHECK(scalar(url,
+               "SELECT count(*) FROM (SELECT job_id FROM job_runs WHERE outcome = 'succeeded'"
+               " GROUP BY job_id HAVING count(*) <> 1) x") == "0");
+  CHECK(scalar(url, "SELECT count(DISTINCT job_id) FROM job_runs WHERE outcome = 'succeeded'") ==
+        std::to_string(total + 1));
+  // No run of a job began before an earlier run of it had ended.
+  CHECK(scalar(url,
+               "SELECT count(*) FROM job_runs a JOIN job_runs b ON a.job_id = b.job_id AND"
+               " a.lease_token < b.lease_token"
+               " WHERE a.ended_at IS NULL OR b.started_at < a.ended_at") == "0");
+  // The dead node's runs expired, and each of its jobs ran again within a
+  // lease (2 s) + 2 s of the kill, so within lease + 2 s of its expiry.
+  auto lost = pg::query(url, "SELECT a.job_id, extract(epoch FROM (b.started_at - '" + killed_at +
+                                 "'::timestamptz)) FROM job_runs a JOIN job_runs b ON"
+                                 " a.job_id = b.job_id AND b.attempt = a.attempt + 1"
+                                 " WHERE a.node = 'n0' AND a.outcome = 'expired'");
+  CHECK(lost.size() >= 1);  // the slow job at least
+  for (const auto& row : lost) {
+    CAPTURE(row[0]);
+    CHECK(std::stod(row[1]) <= 2.0 + 2.0);
+  }
+  MESSAGE("the slow job's runs (node, seconds): " << pg::query(
+              url,
+              "SELECT string_agg(node || ' ' || round(extract(epoch FROM ended_at -"
+              " started_at)::numeric, 1), ', ' ORDER BY attempt) FROM job_runs"
+              " WHERE job_id = '" +
+                  slow + "'")[0][0]);
+  CHECK(scalar(url, "SELECT count(*) FROM job_runs WHERE node = 'n0' AND ended_at IS NULL") == "0");
+  // The live nodes: the two survivors.
+  json listed = body_of(nodes[1]->client()->Get("/api/v1/nodes"));
+  std::set<std::string> live;
+  for (const auto& n : listed["nodes"]) live.insert(n["id"].get<std::string>());
+  CHECK(live == std::set<std::string>{"n1", "n2"});
+}
+
+TEST_CASE(
+    "cluster: an api node streams every iteration of a job a worker node runs, cancels it there, "
+    "and idempotency keys hold across nodes") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  Node api(root.path, url, "api", {"--role", "api"});
+  Node worker(root.path, url, "worker", {"--role", "worker", "--workers", "1"});
+  auto a = api.client();
+  auto b = worker.client();
+  json health = body_of(a->Get("/api/v1/health"));
+  CHECK(health["node"]["id"] == "api");
+  CHECK(health["node"]["role"] == "api");
+  CHECK(health["workers"] == 0);
+
+  // The worker's one thread is busy with a job that runs until cancelled, so
+  // the next job waits in the queue while its streams open.
+  const std::string blocker = submit(*a, long_spec());
+  wait_job(*a, blocker, [](const json& j) { return j["status"] == "running"; });
+  const int K = 25;
+  const std::string followed = submit(
+      *a, {{"preset", "fig2a"},
+           {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", K}, {"dt", 0.1}}}}}});
+  Stream on_api(api.port(), followed), on_worker(worker.port(), followed);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // both streams open
+
+  // A cancel sent to the api node stops the solve on the worker node.
+  const auto cancel_sent = Clock::now();
+  auto del = a->Delete(("/api/v1/jobs/" + blocker).c_str());
+  REQUIRE(del);
+  CHECK(del->status == 202);
+  json stopped = wait_job(*a, blocker, is_finished, std::chrono::seconds(20));
+  CHECK(stopped["status"] == "cancelled");
+  CHECK(Clock::now() - cancel_sent < std::chrono::seconds(5));
+
+  CHECK(wait_job(*a, followed, is_finished, std::chrono::seconds(40))["status"] == "succeeded");
+  on_api.thread.join();
+  on_worker.thread.join();
+  CHECK(on_api.last_kind() == "done");
+  auto far = on_api.iterations(), near = on_worker.iterations();
+  // Every iteration, k = 0 (u_0) to K, relayed from the worker node.
+  CHECK(far.size() == std::size_t(K + 1));
+  CHECK(near.size() == std::size_t(K + 1));
+  if (!far.empty()) {
+    CHECK(far.begin()->first == 0);
+    CHECK(far.rbegin()->first == K);
+  }
+  // How late the relayed events arrive, against the owner's own stream:
+  // a starvation bound here; scripts/cluster_bench.sh measures it.
+  for (const auto& [k, at] : far)
+    if (near.count(k)) CHECK(at - near.at(k) < std::chrono::milliseconds(1000));
+
+  // One Idempotency-Key sent to both nodes at once: one job.
+  const httplib::Headers key = {{"Idempotency-Key", "across-nodes"}};
+  std::string ids[2];
+  std::thread t0(
+      [&] { ids[0] = body_of(post_json(*a, "/api/v1/jobs", quick_spec("fig4a", 1), key))["id"]; });
+  std::thread t1([&] {
+    auto c = worker.client();
+    ids[1] = body_of(post_json(*c, "/api/v1/jobs", quick_spec("fig4a", 1), key))["id"];
+  });
+  t0.join();
+  t1.join();
+  CHECK(ids[0] == ids[1]);
+  CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE idempotency_key = 'across-nodes'") == "1");
+  auto other = post_json(*b, "/api/v1/jobs", quick_spec("fig4a", 2), key);
+  CHECK(other->status == 422);
+  // Any node answers for any job: the result on the node that did not run it.
+  wait_job(*a, ids[0], is_finished);
+  auto r = a->Get(("/api/v1/jobs/" + ids[0] + "/result").c_str());
+  REQUIRE(r);
+  CHECK(r->status == 200);
+  CHECK(json::parse(r->body)["J"].is_number());
+}

@@ -200,6 +200,13 @@ void SweepService::persist(const SweepRecord& r) {
 
 SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
                                      const std::string& key) {
+  // A sweep's points run on the node that accepted it (not yet spread
+  // across nodes, server/README.md): a node without workers cannot take one.
+  if (jobs_.workers() == 0)
+    throw unavailable("no-workers",
+                      "this node runs no workers (--role api): submit sweeps to a node with "
+                      "--role all or worker",
+                      5);
   const std::string canonical = dump(request);
   {
     std::lock_guard lock(mu_);

@@ -1,0 +1,140 @@
+#!/usr/bin/env bash
+# Many nodes on one PostgreSQL database (issue 11), measured in one run:
+#  1. claim latency: a submission's commit to a worker starting it, with idle
+#     workers (LISTEN/NOTIFY wake-ups), median and p99 over N_CLAIM jobs;
+#  2. scale-out: N_JOBS fig4a jobs on one node with one worker, then on two
+#     worker nodes with one worker each; the wall time of each and the ratio.
+# Starts its own PostgreSQL (tests/support/pg_cluster.sh) in a temporary
+# directory and stops it at the end. Not a CTest test: figures depend on the
+# machine and its load (printed). Usage:
+#   scripts/cluster_bench.sh [build/bin/otoc-server]
+# Environment: N_CLAIM (200), N_JOBS (200).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=${1:-build/bin/otoc-server}
+n_claim=${N_CLAIM:-200}
+n_jobs=${N_JOBS:-200}
+[[ -x "$bin" ]] || { echo "cluster_bench: $bin not found (build otoc-server)" >&2; exit 1; }
+
+work=$(mktemp -d /tmp/otoc-cluster-bench.XXXXXX)
+chmod 755 "$work"
+pids=()
+cleanup() {
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+  tests/support/pg_cluster.sh stop "$work/pg" >/dev/null 2>&1 || true
+  rm -rf "$work"
+}
+trap cleanup EXIT
+
+admin=$(tests/support/pg_cluster.sh start "$work/pg" | tail -1)
+mkdir -p "$work/static"
+db() { psql -qAtX "${admin%/*}/$1" -c "$2"; }
+
+# start_node DB NAME ARGS...: runs otoc-server; its port in $port
+start_node() {
+  local dbname=$1 name=$2
+  shift 2
+  "$bin" --port 0 --database-url "${admin%/*}/$dbname" --node-id "$name" \
+    --static-dir "$work/static" --data-dir "$work/$name" --log-level warn \
+    --retention-count 0 "$@" >"$work/$name.out" 2>"$work/$name.log" &
+  pids+=($!)
+  for _ in $(seq 1 100); do
+    if grep -q "listening on" "$work/$name.out" 2>/dev/null; then
+      port=$(sed -n 's/.*127.0.0.1:\([0-9]*\).*/\1/p' "$work/$name.out")
+      return
+    fi
+    sleep 0.1
+  done
+  echo "cluster_bench: node $name did not start" >&2
+  cat "$work/$name.log" >&2
+  exit 1
+}
+
+echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
+
+# 1. Claim latency. Jobs one at a time (each waits for the last to be
+# claimed), so a worker is always idle and waiting on LISTEN. The commit
+# time is the client's receipt of the 202 (the answer follows the commit):
+# "start - 202" slightly understates commit -> start, by the answer's
+# trip; "start - created" overstates it by the commit itself.
+psql -qAtX "$admin" -c "CREATE DATABASE claim" >/dev/null
+start_node claim c1 --workers 2
+python3 - "$port" "$n_claim" "$work/claims.txt" <<'EOF'
+import json, sys, time, urllib.request
+port, n, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+body = json.dumps({"preset": "fig4a", "overrides": {"solver": {"iterations": 1}}}).encode()
+with open(out, "w") as f:
+    for i in range(n):
+        req = urllib.request.Request(f"http://127.0.0.1:{port}/api/v1/jobs", data=body,
+                                     headers={"Content-Type": "application/json"})
+        with urllib.request.urlopen(req) as r:
+            job = json.load(r)
+        acked = time.time()
+        f.write(f"{job['id']} {acked:.6f}\n")
+        # wait until it has started (and finished: the workers are idle again)
+        while True:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/v1/jobs/{job['id']}") as r:
+                if json.load(r)["status"] in ("succeeded", "failed"):
+                    break
+            time.sleep(0.005)
+        time.sleep(0.02)
+EOF
+{
+  echo "CREATE TEMP TABLE acked (id text, t double precision);"
+  awk '{printf "INSERT INTO acked VALUES (%s, %s);\n", "'"'"'" $1 "'"'"'", $2}' "$work/claims.txt"
+  cat <<'SQL'
+SELECT 'claim latency, start - 202 (ms): median ' ||
+       round(percentile_cont(0.5) WITHIN GROUP (ORDER BY d)::numeric, 1) || ', p99 ' ||
+       round(percentile_cont(0.99) WITHIN GROUP (ORDER BY d)::numeric, 1) || ', max ' ||
+       round(max(d)::numeric, 1)
+FROM (SELECT (extract(epoch FROM r.started_at) - a.t) * 1000 AS d
+      FROM job_runs r JOIN acked a ON a.id = r.job_id) x;
+SELECT 'claim latency, start - created (ms): median ' ||
+       round(percentile_cont(0.5) WITHIN GROUP (ORDER BY d)::numeric, 1) || ', p99 ' ||
+       round(percentile_cont(0.99) WITHIN GROUP (ORDER BY d)::numeric, 1)
+FROM (SELECT extract(epoch FROM r.started_at) * 1000 - j.created_ms AS d
+      FROM job_runs r JOIN jobs j ON j.id = r.job_id) x;
+SQL
+} | psql -qAtX "${admin%/*}/claim"
+echo "load average after claims: $(cut -d' ' -f1-3 /proc/loadavg)"
+
+# 2. Scale-out: the same N_JOBS fig4a jobs (the preset as it is) on one node
+# with one worker, then on two worker nodes with one worker each (the
+# jobs submitted to the first). Wall time: first submission to last end.
+run_jobs() {  # PORT DB -> seconds
+  local port=$1 dbname=$2
+  python3 - "$port" "$n_jobs" <<'EOF'
+import json, sys, time, urllib.request
+port, n = int(sys.argv[1]), int(sys.argv[2])
+body = json.dumps({"preset": "fig4a"}).encode()
+t0 = time.time()
+ids = []
+for i in range(n):
+    req = urllib.request.Request(f"http://127.0.0.1:{port}/api/v1/jobs", data=body,
+                                 headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req) as r:
+        ids.append(json.load(r)["id"])
+pending = set(ids)
+while pending:
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/v1/jobs?limit=1000") as r:
+        for j in json.load(r)["jobs"]:
+            if j["status"] in ("succeeded", "failed", "cancelled"):
+                pending.discard(j["id"])
+    time.sleep(0.05)
+print(f"{time.time() - t0:.2f}")
+EOF
+}
+psql -qAtX "$admin" -c "CREATE DATABASE one" -c "CREATE DATABASE two" >/dev/null
+start_node one s1 --workers 1
+one=$(run_jobs "$port" one)
+echo "one node, one worker: $n_jobs fig4a jobs in $one s (load $(cut -d' ' -f1 /proc/loadavg))"
+kill "${pids[-1]}"
+start_node two w1 --workers 1
+api=$port
+start_node two w2 --workers 1
+two=$(run_jobs "$api" two)
+echo "two nodes, one worker each: $n_jobs fig4a jobs in $two s (load $(cut -d' ' -f1 /proc/loadavg))"
+echo "ratio two / one: $(python3 -c "print(f'{$two / $one:.2f}')") (target <= 0.6)"
+db two "SELECT 'runs per node: ' || string_agg(node || ' ' || n, ', ') FROM (SELECT node, count(*) n FROM job_runs GROUP BY node ORDER BY node) x"
+echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"

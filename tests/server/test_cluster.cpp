@@ -81,6 +81,7 @@ class Node {
     ::waitpid(pid_, nullptr, 0);
     pid_ = -1;
   }
+  void signal(int sig) { ::kill(pid_, sig); }
   std::unique_ptr<httplib::Client> client() const {
     auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
     c->set_read_timeout(20);
@@ -348,4 +349,33 @@ TEST_CASE(
   REQUIRE(r);
   CHECK(r->status == 200);
   CHECK(json::parse(r->body)["J"].is_number());
+}
+
+TEST_CASE(
+    "cluster: a node paused past its lease loses the job to another node and, resumed, writes "
+    "nothing over the new owner's run") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  Node a(root.path, url, "a", {"--workers", "1"});
+  const std::string slow = submit(*a.client(), slow_spec());
+  REQUIRE(wait_count(url,
+                     "SELECT count(*) FROM jobs WHERE status = 'running' AND lease_owner = 'a'", 1,
+                     std::chrono::seconds(20)) == 1);
+  Node b(root.path, url, "b", {"--workers", "1"});
+  a.signal(SIGSTOP);  // no heartbeat: after its lease (2 s) b rescues and runs the job
+  const long taken =
+      wait_count(url, "SELECT count(*) FROM jobs WHERE status = 'running' AND lease_owner = 'b'", 1,
+                 std::chrono::seconds(20));
+  a.signal(SIGCONT);
+  REQUIRE(taken == 1);
+  json end = wait_job(*b.client(), slow, is_finished, std::chrono::seconds(60));
+  CHECK(end["status"] == "succeeded");
+  CHECK(end["attempts"] == 2);
+  // a's run ended at the rescue; b's is the one success; nothing of a's came after.
+  CHECK(scalar(url,
+               "SELECT string_agg(node || ':' || outcome, ',' ORDER BY attempt) FROM job_runs"
+               " WHERE job_id = '" +
+                   slow + "'") == "a:expired,b:succeeded");
+  // a stopped its solve once its heartbeat found the lease gone, and lives on.
+  CHECK(body_of(a.client()->Get("/api/v1/health"))["running"] == 0);
 }

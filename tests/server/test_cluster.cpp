@@ -356,13 +356,16 @@ TEST_CASE(
     "nothing over the new owner's run") {
   const std::string url = pg::fresh_database();
   TempDir root;
-  Node a(root.path, url, "a", {"--workers", "1"});
+  // A longer lease than the other tests': a node starved by a loaded machine
+  // should not lose its lease by accident here.
+  const std::vector<std::string> args = {"--workers", "1", "--lease-seconds", "4"};
+  Node a(root.path, url, "a", args);
   const std::string slow = submit(*a.client(), slow_spec());
   REQUIRE(wait_count(url,
                      "SELECT count(*) FROM jobs WHERE status = 'running' AND lease_owner = 'a'", 1,
                      std::chrono::seconds(20)) == 1);
-  Node b(root.path, url, "b", {"--workers", "1"});
-  a.signal(SIGSTOP);  // no heartbeat: after its lease (2 s) b rescues and runs the job
+  Node b(root.path, url, "b", args);
+  a.signal(SIGSTOP);  // no heartbeat: after its lease b rescues and runs the job
   const long taken =
       wait_count(url, "SELECT count(*) FROM jobs WHERE status = 'running' AND lease_owner = 'b'", 1,
                  std::chrono::seconds(20));

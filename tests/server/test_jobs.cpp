@@ -451,12 +451,14 @@ TEST_CASE("jobs: --job-timeout fails a job with error type timeout and keeps its
 // 10^6 grid intervals, the most validation admits, and a line search that
 // refuses every trial (alpha and beta near 1): 13 batches of four trial
 // passes in iteration 0 alone, each batch a second or more on this machine.
+// 1,000 iterations (within --max-work) so that even an idle machine, where
+// five of them took under 4 s, cannot finish it before the test stops it.
 json one_long_iteration_spec() {
   return {{"preset", "fig2a"},
           {"overrides",
            {{"horizon", 3000},
             {"solver",
-             {{"iterations", 5},
+             {{"iterations", 1000},
               {"dt", 0.003},
               {"alpha", 0.999999},
               {"beta", 0.999},

@@ -413,8 +413,8 @@ TEST_CASE("store: a fig4a job takes under 100 KB, and health answers while a lar
   reading = false;
   for (auto& t : readers) t.join();
   const double read_ms = 2 * 1500.0 / std::max(1, reads.load());
-  MESSAGE("reads of 60 MB: " << reads << " (" << read_ms << " ms each), slowest health check: "
-                             << slowest_ms << " ms");
+  MESSAGE("reads of 60 MB: " << reads << " (" << read_ms
+                             << " ms each), slowest health check: " << slowest_ms << " ms");
   CHECK(reads >= 2);
   // Queued behind the reads, the slowest of some 300 checks would wait about
   // a whole read. The bound scales with the read's own time, so a loaded

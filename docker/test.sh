@@ -5,13 +5,24 @@
 # Before that (issue 8) it runs the README's two commands, as printed in its "Two commands"
 # block, on a clean clone of HEAD in a container made from the bare base image: the run
 # command until the server answers /api/v1/health, then Ctrl-C; the test command to the end.
+# Then (issue 11) it brings up docker/compose.cluster.yaml with the image: PostgreSQL, one
+# API node and two worker nodes; submits 50 jobs, docker-kills a worker while it runs
+# some, and checks that every job succeeds; then removes the cluster with its volume.
 #
 # Works on a fresh Debian 12 machine as root with no Docker and no image registry:
 #   - installs Debian's docker.io (and debootstrap, curl) when missing;
 #   - uses a Docker daemon that already answers, or else starts its own dockerd
 #     (private socket, data root and pid file) and stops it by PID at the end;
 #   - when the base image is absent, builds one with debootstrap --variant=minbase from the
-#     Debian mirror that apt on this machine is configured with, and docker-imports it.
+#     Debian mirror that apt on this machine is configured with, and docker-imports it;
+#   - when postgres:15 is absent, builds a stand-in with that tag from Debian's
+#     postgresql-15 (docker/postgres-standin);
+#   - installs Debian's docker-compose (1.29; Debian 12 has no Compose v2 plugin) when
+#     neither `docker compose` nor `docker-compose` is there.
+# Downloads overlap compiles: the image build, the postgres:15 stand-in and the Compose
+# install run in the background during the bare container's run command; debootstrap and
+# apt in the bare container take packages this machine's apt has already downloaded
+# (checksums verified) from a hard-linked copy of /var/cache/apt/archives.
 #
 # Environment:
 #   BASE_IMAGE             base of both stages (default debian:bookworm-slim)
@@ -22,6 +33,7 @@
 #   OTOC_DOCKER_TIMEOUT    seconds allowed for the image build (default 1500)
 #   OTOC_DOCKER_BARE       1 (default) runs the README's commands in the bare container
 #   OTOC_DOCKER_BARE_TIMEOUT  seconds allowed for each of them there (default 1200)
+#   OTOC_DOCKER_APT_CACHE  1 (default) shares this machine's downloaded packages; 0 does not
 set -uo pipefail
 cd "$(dirname "$0")/.."
 
@@ -47,6 +59,9 @@ IMPORTED_BASE=
 BARE_CONTAINER=
 BARE_RM_PID=
 BUILT_IMAGE=
+BUILT_PG=
+CLUSTER_UP=
+COMPOSE=()
 CONTAINERS=()
 
 log()  { printf '[docker/test %4ds] %s\n' "$((SECONDS - T0))" "$*"; }
@@ -84,6 +99,9 @@ cleanup() {
   set +e
   exec 1>&"$OUT" 2>&"$ERR"   # wherever the script stopped, report on its own output
   if [[ -n "$BG" ]]; then kill -TERM "$BG" 2>/dev/null; wait "$BG" 2>/dev/null; fi
+  for p in ${PG_BUILD_PID:-} ${COMPOSE_PID:-} ${IMAGE_BUILD_PID:-}; do
+    kill -TERM $(ps -o pid= --ppid "$p" 2>/dev/null) "$p" 2>/dev/null; wait "$p" 2>/dev/null
+  done
   if [[ -n "${DOCKER:-}" ]] && "${DOCKER[@]}" info >/dev/null 2>&1; then
     if ((FAILED)) && ((${#CONTAINERS[@]})); then
       for c in "${CONTAINERS[@]}"; do
@@ -92,6 +110,14 @@ cleanup() {
       done
     fi
     for c in "${CONTAINERS[@]}"; do "${DOCKER[@]}" rm -f "$c" >/dev/null 2>&1; done
+    if [[ -n "$CLUSTER_UP" ]]; then
+      if ((FAILED)); then
+        log "last log lines of the cluster's services:"
+        cluster_compose logs --no-color --tail 25 2>&1 | sed 's/^/    /'
+      fi
+      timeout 120 "${CLUSTER_CMD[@]}" down -v --timeout 5 >/dev/null 2>&1 \
+        || log "docker compose down did not finish: project $CLUSTER_PROJECT may be left"
+    fi
     [[ -n "$BARE_RM_PID" ]] && wait "$BARE_RM_PID"
     [[ -n "$BARE_CONTAINER" ]] && "${DOCKER[@]}" rm -f "$BARE_CONTAINER" >/dev/null 2>&1
     "${DOCKER[@]}" volume rm -f "$VOLUME" >/dev/null 2>&1
@@ -99,6 +125,7 @@ cleanup() {
     # already there, or a kept data root, loses only the images this run made.
     if [[ -z "${OTOC_DOCKER_DATA_ROOT:-}" && -z "$OWN_DATA_ROOT" ]]; then
       [[ -n "$BUILT_IMAGE" ]] && "${DOCKER[@]}" rmi -f "$IMAGE" >/dev/null 2>&1
+      [[ -n "$BUILT_PG" ]] && "${DOCKER[@]}" rmi -f postgres:15 >/dev/null 2>&1
       [[ -n "$IMPORTED_BASE" ]] && "${DOCKER[@]}" rmi -f "$BASE_IMAGE" >/dev/null 2>&1
       [[ -n "$BUILT_IMAGE" ]] && "${DOCKER[@]}" image prune -f >/dev/null 2>&1
     fi
@@ -216,6 +243,24 @@ apt_settings() {
   return 0
 }
 
+# The Debian packages this machine's apt has downloaded already, as a download cache for
+# debootstrap and for apt in the bare container: hard links in $WORK/apt-cache, so that
+# neither can change or delete the machine's copies. Both take a package from there only
+# when its checksum is the one the index names, and download the others; the packages
+# installed are the same, only their way here is shorter. OTOC_DOCKER_APT_CACHE=0: none.
+APT_CACHE=
+apt_cache() {
+  [[ -n "$APT_CACHE" ]] && return 0
+  [[ ${OTOC_DOCKER_APT_CACHE:-1} == 1 && -d /var/cache/apt/archives ]] || return 1
+  mkdir -p "$WORK/apt-cache/partial" || return 1
+  find /var/cache/apt/archives -maxdepth 1 -name '*.deb' -print0 \
+    | xargs -0 -r cp -l -t "$WORK/apt-cache/" 2>/dev/null \
+    || { log "no apt download cache: cannot hard-link /var/cache/apt/archives into $WORK"; rm -rf "$WORK/apt-cache"; return 1; }
+  chmod 0777 "$WORK/apt-cache/partial"   # apt downloads as _apt
+  APT_CACHE=$WORK/apt-cache
+  log "apt download cache: $(find "$APT_CACHE" -maxdepth 1 -name '*.deb' | wc -l) packages from /var/cache/apt/archives"
+}
+
 build_base_image() {
   command -v debootstrap >/dev/null || apt_install debootstrap || return 1
   local targets mirror
@@ -226,8 +271,10 @@ build_base_image() {
   eval "$(apt-config shell proxy Acquire::http::Proxy)"
   local rootfs=$WORK/rootfs
   log "debootstrap --variant=minbase bookworm from the machine's mirror (log $WORK/debootstrap.log)"
+  local cache=()
+  apt_cache && cache=(--cache-dir="$APT_CACHE")
   http_proxy=${proxy:-${http_proxy:-}} bg_wait "$WORK/debootstrap.log" timeout 900 \
-    debootstrap --variant=minbase bookworm "$rootfs" "$mirror" \
+    debootstrap --variant=minbase "${cache[@]}" bookworm "$rootfs" "$mirror" \
     || { tail -20 "$WORK/debootstrap.log"; return 1; }
   # apt inside the image: the same sources, and the apt settings that reach them
   # (proxy, validity checks), as on this machine.
@@ -277,6 +324,63 @@ else
   build_base_image || die "build the base image $BASE_IMAGE with debootstrap"
   pass "base image $BASE_IMAGE built with debootstrap and imported ($((SECONDS - t)) s, $("${DOCKER[@]}" image inspect -f '{{.Size}}' "$BASE_IMAGE" | awk '{printf "%.0f MB", $1/1e6}'))"
 fi
+
+# --------------------------- in the background: the image, postgres:15, a Compose client
+# The image build, a postgres:15 stand-in and the Compose client are downloads first and
+# compiling or unpacking then; they start when the bare container's run command has its
+# packages and starts compiling, so that their downloads overlap that compile. They must
+# end before the README's test command starts there, so that its timing-sensitive tests do
+# not share the cores with them. Debian 12 has no Compose v2 plugin (docker compose); its
+# docker-compose is 1.29, which reads the same compose files, so that is what gets
+# installed where neither is there.
+PG_BUILD_PID=
+COMPOSE_PID=
+IMAGE_BUILD_PID=
+IMAGE_BUILD_T0=
+if "${DOCKER[@]}" compose version >/dev/null 2>&1; then COMPOSE=("${DOCKER[@]}" compose)
+elif command -v docker-compose >/dev/null; then COMPOSE=(docker-compose)
+fi
+start_background() {
+  [[ -n "$IMAGE_BUILD_T0" ]] && return 0
+  start_image_build
+  if ! ((${#COMPOSE[@]})); then
+    apt_install docker-compose >/dev/null &
+    COMPOSE_PID=$!
+  fi
+  if "${DOCKER[@]}" image inspect postgres:15 >/dev/null 2>&1; then
+    log "postgres:15 is there"
+  else
+    log "building a postgres:15 stand-in from Debian's postgresql-15 in the background (log $WORK/pg-build.log)"
+    BUILT_PG=1
+    ( s=$SECONDS
+      "${DOCKER[@]}" build --network host --force-rm --build-arg BASE_IMAGE="$BASE_IMAGE" \
+        -t postgres:15 docker/postgres-standin && echo "$((SECONDS - s))" >"$WORK/pg-build.secs"
+    ) >"$WORK/pg-build.log" 2>&1 &
+    PG_BUILD_PID=$!
+  fi
+}
+finish_background() {  # waits for all three; fails when the image build did
+  start_background
+  if [[ -n "$COMPOSE_PID" ]]; then
+    wait "$COMPOSE_PID"; COMPOSE_PID=
+    if command -v docker-compose >/dev/null; then
+      COMPOSE=(docker-compose)
+      pass "installed Debian's docker-compose ($(docker-compose version --short 2>/dev/null))"
+    else
+      tail -20 "$WORK/apt.log"; fail "install docker-compose"
+    fi
+  fi
+  if [[ -n "$PG_BUILD_PID" ]]; then
+    local pg_rc
+    wait "$PG_BUILD_PID"; pg_rc=$?; PG_BUILD_PID=
+    if ((pg_rc == 0)); then
+      pass "postgres:15 stand-in built from Debian's postgresql-15 ($(cat "$WORK/pg-build.secs") s, in the background)"
+    else
+      tail -20 "$WORK/pg-build.log"; fail "build the postgres:15 stand-in (docker/postgres-standin)"
+    fi
+  fi
+  finish_image_build
+}
 
 # ------------------------------------------------- the README's two commands, bare
 # The README's "Two commands", exactly as printed, on a clean clone of HEAD in a container
@@ -341,6 +445,11 @@ bare_readme_commands() {
   for v in http_proxy https_proxy no_proxy HTTP_PROXY HTTPS_PROXY NO_PROXY NODE_EXTRA_CA_CERTS; do
     [[ -n "${!v:-}" ]] && opts+=(-e "$v=${!v}")
   done
+  if apt_cache; then
+    echo 'Dir::Cache::Archives "/var/cache/apt-host/";' >"$WORK/apt-cache.conf"
+    opts+=(-v "$APT_CACHE:/var/cache/apt-host" -v "$WORK/apt-cache.conf:/etc/apt/apt.conf.d/90host-cache:ro")
+    log "bare container: this machine's apt download cache as its own ($APT_CACHE)"
+  fi
   local port
   port=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])') \
     || { fail "find a free port"; return 1; }
@@ -363,6 +472,8 @@ bare_readme_commands() {
     > >(stamped "$WORK/bare-run.log" "$t") 2>&1 &
   BG=$!
   while ((SECONDS - t < BARE_TIMEOUT)); do
+    # The run command has its packages once make runs cmake.
+    grep -q '^ *[0-9]* cmake -S' "$WORK/bare-run.log" 2>/dev/null && start_background
     code=$(http_code "http://127.0.0.1:$port/api/v1/health")
     [[ $code == 200 ]] && break
     kill -0 "$BG" 2>/dev/null || break
@@ -396,6 +507,8 @@ bare_readme_commands() {
   wait "$BG" 2>/dev/null; BG=
   [[ $code == 200 ]] || { tail -30 "$WORK/bare-run.log"; return 1; }
 
+  # What runs in the background (started with the run command's compile) ends first.
+  finish_background
   # The test command, to the end; CI=true in the container, so a missing browser fails.
   t=$SECONDS
   log "bare container: '$test_cmd' (log $WORK/bare-test.log)"
@@ -424,19 +537,56 @@ bare_readme_commands() {
   log "README commands in the bare container: run $run_s s to /api/v1/health, test $test_s s; stage $((SECONDS - t0)) s"
 }
 
+# ------------------------------------------------------------------ the image build
+start_image_build() {
+  # The dashboard's npm package comes from the build context (scripts/setup.sh puts it there).
+  if [[ -f static/package.json && ! -f static/node_modules/uplot/dist/uPlot.iife.min.js ]]; then
+    log "static/node_modules missing: running scripts/setup.sh"
+    scripts/setup.sh >"$WORK/setup.log" 2>&1 || { tail -20 "$WORK/setup.log"; die "scripts/setup.sh"; }
+  fi
+  IMAGE_BUILD_T0=$SECONDS
+  log "building $IMAGE from docker/Dockerfile in the background (log $WORK/build.log)"
+  BUILT_IMAGE=1
+  # Each line of the build log gets the seconds since the build started, for the summary.
+  ( t=$SECONDS
+    timeout "$BUILD_TIMEOUT" "${DOCKER[@]}" build --network host --force-rm \
+        --build-arg BASE_IMAGE="$BASE_IMAGE" --build-arg RUN_TESTS="$RUN_TESTS" \
+        -f docker/Dockerfile -t "$IMAGE" . 2>&1 \
+      | while IFS= read -r line; do printf '%4d %s\n' "$((SECONDS - t))" "$line"; done >"$WORK/build.log"
+    echo "${PIPESTATUS[0]}" >"$WORK/build.rc"
+  ) &
+  IMAGE_BUILD_PID=$!
+}
+finish_image_build() {  # waits for the image build once; fails when it did
+  [[ -n "$IMAGE_BUILD_PID" ]] || return "${IMAGE_BUILD_RC:-0}"
+  local waited=$SECONDS
+  wait "$IMAGE_BUILD_PID"; IMAGE_BUILD_PID=
+  IMAGE_BUILD_RC=$(cat "$WORK/build.rc" 2>/dev/null || echo 1)
+  # The slowest steps, and what the unit tests said.
+  awk '$2 == "Step" {if (step != "") printf "%5d s  %s\n", $1 - start, step; start = $1; step = substr($0, 6, 90)}
+       END {if (step != "") printf "%5d s  %s\n", $1 - start, step}' "$WORK/build.log" \
+    | sort -rn | head -6 | sed 's/^/    /'
+  grep -E 'tests passed|tests failed|Total Test time|runtime packages:|unity build failed' "$WORK/build.log" | cut -c6- | sed 's/^/    /'
+  local took=$(( $(tail -1 "$WORK/build.log" | awk '{print $1}') + 0 ))
+  if ((IMAGE_BUILD_RC == 0)); then
+    pass "image $IMAGE built ($took s, in the background; waited $((SECONDS - waited)) s for it)"
+  else
+    tail -60 "$WORK/build.log"
+    fail "docker build (exit $IMAGE_BUILD_RC$( ((IMAGE_BUILD_RC == 124)) && echo ": timed out after $BUILD_TIMEOUT s"))"
+    return 1
+  fi
+}
+
 if ((BARE)); then
   bare_readme_commands
 else
   log "OTOC_DOCKER_BARE=0: the README's commands are not run in a bare container"
 fi
 
+# ----------------------------------------------------------------------------- image
+finish_background || exit 1
+
 # ----------------------------------------------------------------------- compose file
-# Checked when a Compose client is installed (Debian 12 has docker-compose 1.29; the
-# script does not install it).
-if "${DOCKER[@]}" compose version >/dev/null 2>&1; then COMPOSE=("${DOCKER[@]}" compose)
-elif command -v docker-compose >/dev/null; then COMPOSE=(docker-compose)
-else COMPOSE=()
-fi
 if ((${#COMPOSE[@]})); then
   if out=$("${COMPOSE[@]}" -f docker/compose.yaml config 2>&1); then
     check "docker/compose.yaml is valid and publishes on loopback by default" \
@@ -445,38 +595,7 @@ if ((${#COMPOSE[@]})); then
     fail "docker/compose.yaml: $out"
   fi
 else
-  log "no Compose client here: docker/compose.yaml not checked"
-fi
-
-# ----------------------------------------------------------------------------- image
-# The dashboard's npm package comes from the build context (scripts/setup.sh puts it there).
-if [[ -f static/package.json && ! -f static/node_modules/uplot/dist/uPlot.iife.min.js ]]; then
-  log "static/node_modules missing: running scripts/setup.sh"
-  scripts/setup.sh >"$WORK/setup.log" 2>&1 || { tail -20 "$WORK/setup.log"; die "scripts/setup.sh"; }
-fi
-
-t=$SECONDS
-log "building $IMAGE from docker/Dockerfile (log $WORK/build.log)"
-# Each line of the build log gets the seconds since the build started, for the summary.
-exec {stamp}> >(while IFS= read -r line; do printf '%4d %s\n' "$((SECONDS - t))" "$line"; done >"$WORK/build.log")
-stamp_pid=$!
-bg_wait "/dev/fd/$stamp" timeout "$BUILD_TIMEOUT" "${DOCKER[@]}" build --network host --force-rm \
-    --build-arg BASE_IMAGE="$BASE_IMAGE" --build-arg RUN_TESTS="$RUN_TESTS" \
-    -f docker/Dockerfile -t "$IMAGE" .
-build_rc=$?
-exec {stamp}>&-
-wait "$stamp_pid" 2>/dev/null
-BUILT_IMAGE=1
-# The slowest steps, and what the unit tests said.
-awk '$2 == "Step" {if (step != "") printf "%5d s  %s\n", $1 - start, step; start = $1; step = substr($0, 6, 90)}
-     END {if (step != "") printf "%5d s  %s\n", $1 - start, step}' "$WORK/build.log" \
-  | sort -rn | head -6 | sed 's/^/    /'
-grep -E 'tests passed|tests failed|Total Test time|runtime packages:|unity build failed' "$WORK/build.log" | cut -c6- | sed 's/^/    /'
-if ((build_rc == 0)); then
-  pass "image $IMAGE built ($((SECONDS - t)) s)"
-else
-  tail -60 "$WORK/build.log"
-  die "docker build (exit $build_rc$( ((build_rc == 124)) && echo ": timed out after $BUILD_TIMEOUT s"))"
+  fail "no Compose client: docker/compose.yaml not checked"
 fi
 
 size=$("${DOCKER[@]}" image inspect -f '{{.Size}}' "$IMAGE")
@@ -613,3 +732,179 @@ check "the new container has the job" test "$(http GET "/api/v1/jobs/$JOB")" = 2
 check_J "new container, same volume"
 
 log "image $IMAGE: $size_mb MB"
+
+# ------------------------------------------------------ cluster: compose.cluster.yaml
+# PostgreSQL, one API node and two worker nodes from docker/compose.cluster.yaml, with
+# the image just built; 50 jobs submitted to the API node; one worker container killed
+# (SIGKILL, not restarted) while both workers run jobs: every job must still succeed,
+# the killed worker's jobs re-run by the other once their leases expire.
+CLUSTER_CMD=()   # the Compose command line with the cluster's settings, set by cluster_test
+cluster_compose() { "${CLUSTER_CMD[@]}" "$@"; }
+cluster_job_statuses() {  # "STATUS ATTEMPTS" for each id in $WORK/cluster-ids, one request
+  if [[ $(http GET "/api/v1/jobs?limit=1000") != 200 ]]; then echo "unreachable ?"; return; fi
+  python3 -c 'import json, sys
+jobs = {j["id"]: j for j in json.load(open(sys.argv[1]))["jobs"]}
+for id in open(sys.argv[2]).read().split():
+    j = jobs.get(id, {})
+    print(j.get("status", "missing"), j.get("attempts", "?"))' "$WORK/body" "$WORK/cluster-ids"
+}
+pg_stats() {  # one line: commits, rows inserted, updated, deleted, WAL bytes so far
+  cluster_compose exec -T postgres psql -qAtX -U otoc -d otoc -F ' ' -c \
+    "SELECT xact_commit, tup_inserted, tup_updated, tup_deleted,
+            pg_wal_lsn_diff(pg_current_wal_lsn(), '0/0')::bigint
+       FROM pg_stat_database WHERE datname = current_database()"
+}
+pg_per_job() {  # pg_per_job BEFORE AFTER N: the differences of pg_stats + pg_cpu_ms, per job
+  local c0 i0 u0 d0 w0 p0 c1 i1 u1 d1 w1 p1
+  read -r c0 i0 u0 d0 w0 p0 <<<"$1"
+  read -r c1 i1 u1 d1 w1 p1 <<<"$2"
+  [[ -n "$p0" && -n "$p1" ]] || { echo "no statistics"; return; }
+  awk -v n="$3" -v c=$((c1 - c0)) -v i=$((i1 - i0)) -v u=$((u1 - u0)) -v d=$((d1 - d0)) \
+      -v w=$((w1 - w0)) -v p=$((p1 - p0)) \
+    'BEGIN {printf "%.1f commits, %.1f rows inserted, %.1f updated, %.1f deleted, %.1f kB WAL, %.1f ms CPU of PostgreSQL", c/n, i/n, u/n, d/n, w/n/1e3, p/n}'
+}
+pg_cpu_ms() {  # the CPU time PostgreSQL's processes used so far, in ms (cgroup v2 or v1)
+  cluster_compose exec -T postgres sh -c 'if [ -r /sys/fs/cgroup/cpu.stat ]; then
+      awk "/^usage_usec/ {print int(\$2 / 1e3)}" /sys/fs/cgroup/cpu.stat
+    else awk "{print int(\$1 / 1e6)}" /sys/fs/cgroup/cpuacct/cpuacct.usage; fi' 2>/dev/null
+}
+cluster_test() {
+  local t=$SECONDS
+  CLUSTER_PROJECT=otoc-cluster-$$
+  CLUSTER_LEASE=5
+  CLUSTER_PORT=$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])') \
+    || { fail "find a free port"; return 1; }
+  CLUSTER_CMD=(env OTOC_IMAGE="$IMAGE" OTOC_CLUSTER_ENV="$WORK/cluster.env"
+               OTOC_PUBLISH="127.0.0.1:$CLUSTER_PORT" OTOC_LEASE_SECONDS="$CLUSTER_LEASE"
+               OTOC_WORKERS=2 "${COMPOSE[@]}" -p "$CLUSTER_PROJECT" -f docker/compose.cluster.yaml)
+  printf 'POSTGRES_PASSWORD=%s\n' "$(head -c 18 /dev/urandom | base64 | tr '+/' '-_')" >"$WORK/cluster.env"
+  if ! out=$(cluster_compose config 2>&1); then fail "docker/compose.cluster.yaml: $out"; return 1; fi
+  check "docker/compose.cluster.yaml is valid: postgres:15, named volume, api publishes on loopback" \
+    python3 -c 'import sys, yaml
+c = yaml.safe_load(sys.stdin)
+s = c["services"]
+assert s["postgres"]["image"] == "postgres:15", s["postgres"]["image"]
+assert "otoc-pg" in c["volumes"]
+assert any(str(p).startswith("127.0.0.1:") or "127.0.0.1" in str(p) for p in s["api"]["ports"]), s["api"]["ports"]
+assert "ports" not in s["worker"]
+for n in ("api", "worker"):
+    assert s[n]["depends_on"]["postgres"]["condition"] == "service_healthy", n' <<<"$out" || return 1
+
+  log "cluster: compose up with 2 workers (lease ${CLUSTER_LEASE} s, log $WORK/cluster-up.log)"
+  CLUSTER_UP=1
+  if ! bg_wait "$WORK/cluster-up.log" timeout 240 "${CLUSTER_CMD[@]}" up -d --scale worker=2; then
+    tail -20 "$WORK/cluster-up.log"
+    fail "cluster: docker compose up"
+    return 1
+  fi
+  ADDR=127.0.0.1:$CLUSTER_PORT
+  local code=000 i
+  for i in $(seq 1 90); do
+    code=$(http GET /api/v1/health)
+    [[ $code == 200 ]] && break
+    sleep 1
+  done
+  check "cluster: the API node answers /api/v1/health on the published port ($code, $((SECONDS - t)) s after up)" \
+    test "$code" = 200 || return 1
+  local workers=() w
+  mapfile -t workers < <(cluster_compose ps -q worker)
+  check "cluster: two worker containers (${#workers[@]})" test "${#workers[@]}" = 2 || return 1
+  # Every node healthy by the image's own health check, the database by pg_isready.
+  local ids=() health
+  mapfile -t ids < <(cluster_compose ps -q)
+  for i in $(seq 1 60); do
+    health=$(for c in "${ids[@]}"; do "${DOCKER[@]}" inspect -f '{{.State.Health.Status}}' "$c"; done | sort | uniq -c | xargs)
+    [[ $health == "${#ids[@]} healthy" ]] && break
+    sleep 1
+  done
+  check "cluster: all ${#ids[@]} containers healthy ($health)" test "$health" = "${#ids[@]} healthy" || return 1
+  local nodes=none
+  for i in $(seq 1 20); do
+    [[ $(http GET /api/v1/nodes) == 200 ]] \
+      && nodes=$(json '" ".join(sorted(n.get("role", "?") for n in d["nodes"]))' <"$WORK/body")
+    [[ $nodes == "api worker worker" ]] && break
+    sleep 0.5
+  done
+  check "cluster: GET /api/v1/nodes lists the live nodes by role ($nodes)" test "$nodes" = "api worker worker"
+
+  # Jobs of about half a second each (fig4a on a ten times finer grid, for 30 iterations: more
+  # iterations would stop early, the line search stalled), so that each worker node's
+  # solver threads are busy when one node is killed.
+  [[ $(http GET /api/v1/presets/fig4a) == 200 ]] || { fail "cluster: GET /api/v1/presets/fig4a"; return 1; }
+  cp "$WORK/body" "$WORK/fig4a-preset.json"
+  json 'dict(d["spec"], solver=dict(d["spec"]["solver"], iterations=30, dt=0.001))' \
+    <"$WORK/body" >"$WORK/cluster-spec.json" || { fail "cluster: fig4a preset"; return 1; }
+  local before after n=50 start=$SECONDS
+  before="$(pg_stats) $(pg_cpu_ms)"
+  : >"$WORK/cluster-ids"
+  for i in $(seq 1 $n); do
+    code=$(http POST /api/v1/jobs "$WORK/cluster-spec.json")
+    [[ $code == 202 ]] || { fail "cluster: POST /api/v1/jobs ($i of $n): $code $(head -c 300 "$WORK/body")"; return 1; }
+    json 'd["id"]' <"$WORK/body" >>"$WORK/cluster-ids"
+  done
+  pass "cluster: $n jobs submitted to the API node"
+  # Both workers busy: as many running as their solver threads, then kill the first.
+  local running=0
+  for i in $(seq 1 120); do
+    running=$(cluster_job_statuses | grep -c '^running ')
+    ((running >= 4)) && break
+    sleep 0.5
+  done
+  check "cluster: both worker nodes run jobs before the kill ($running running)" test "$running" -ge 4 \
+    || { cluster_job_statuses | awk '{print $1}' | sort | uniq -c | xargs; return 1; }
+  local victim=${workers[0]}
+  "${DOCKER[@]}" update --restart=no "$victim" >/dev/null
+  "${DOCKER[@]}" kill "$victim" >/dev/null
+  check "cluster: docker kill of worker ${victim:0:12} (not restarted)" \
+    test "$("${DOCKER[@]}" inspect -f '{{.State.Running}}' "$victim")" = false
+  local statuses final
+  for i in $(seq 1 240); do
+    statuses=$(cluster_job_statuses)
+    final=$(grep -cE '^(succeeded|failed|cancelled) ' <<<"$statuses")
+    ((final == n)) && break
+    sleep 1
+  done
+  local summary
+  summary=$(awk '{print $1}' <<<"$statuses" | sort | uniq -c | xargs)
+  check "cluster: every one of the $n jobs succeeded after the kill ($summary, $((SECONDS - start)) s)" \
+    test "$(grep -c '^succeeded ' <<<"$statuses")" = "$n"
+  local rerun
+  rerun=$(awk '$2 ~ /^[0-9]+$/ && $2 > 1' <<<"$statuses" | wc -l)
+  check "cluster: the killed worker's jobs ran again elsewhere ($rerun jobs took a second attempt)" \
+    test "$rerun" -ge 1
+  log "cluster: the database per job over the run ($((SECONDS - start)) s, kill and re-runs included): $(pg_per_job "$before" "$(pg_stats) $(pg_cpu_ms)" "$n")"
+
+  # The database's work per job without a kill, for the README's ceiling: 50 fig4a jobs
+  # as the preset has them (20 iterations, a small result) on the remaining worker.
+  json 'd["spec"]' <"$WORK/fig4a-preset.json" >"$WORK/cluster-fig4a.json"
+  : >"$WORK/cluster-ids"
+  before="$(pg_stats) $(pg_cpu_ms)"
+  start=$SECONDS
+  for i in $(seq 1 $n); do
+    [[ $(http POST /api/v1/jobs "$WORK/cluster-fig4a.json") == 202 ]] && json 'd["id"]' <"$WORK/body" >>"$WORK/cluster-ids"
+  done
+  for i in $(seq 1 120); do
+    statuses=$(cluster_job_statuses)
+    (($(grep -cE '^(succeeded|failed|cancelled) ' <<<"$statuses") == n)) && break
+    sleep 1
+  done
+  check "cluster: $n fig4a jobs succeeded ($((SECONDS - start)) s)" test "$(grep -c '^succeeded ' <<<"$statuses")" = "$n"
+  log "cluster: the database per fig4a job: $(pg_per_job "$before" "$(pg_stats) $(pg_cpu_ms)" "$n")"
+  log "cluster: compose down -v"
+  if timeout 120 "${CLUSTER_CMD[@]}" down -v --timeout 5 >"$WORK/cluster-down.log" 2>&1; then
+    CLUSTER_UP=
+    check "cluster: compose down -v leaves no volume" \
+      test -z "$("${DOCKER[@]}" volume ls -q --filter "name=${CLUSTER_PROJECT}_")"
+  else
+    fail "cluster: docker compose down -v"; tail -10 "$WORK/cluster-down.log"
+  fi
+  log "cluster stage: $((SECONDS - t)) s"
+}
+
+if ! "${DOCKER[@]}" image inspect postgres:15 >/dev/null 2>&1; then
+  fail "cluster: no postgres:15 image"
+elif ! ((${#COMPOSE[@]})); then
+  fail "cluster: no Compose client (docker compose or docker-compose)"
+else
+  cluster_test
+fi

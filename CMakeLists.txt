@@ -13,6 +13,21 @@ option(OTOC_WERROR "Treat compiler warnings as errors" OFF)
 option(OTOC_BUILD_TESTS "Build the test suites" ON)
 option(OTOC_BUILD_SERVER "Build otoc-server (needs cpp-httplib, spdlog, SQLite)" ON)
 
+# Unity builds (OTOC_UNITY) for the targets whose files compile together: each target's
+# files in batches of 8, so that the heavy headers (Eigen, nlohmann/json, doctest) are
+# parsed and their templates instantiated once per batch instead of once per file; those
+# targets then take about half the CPU in a build from scratch, what `make test` and CI
+# do (twice). The server library and its tests are left out: their files define helpers
+# of the same names in anonymous namespaces. With a compiler launcher such as ccache
+# (incremental developer builds) the default is off: a change recompiles one file and the
+# cache works per file.
+if(CMAKE_CXX_COMPILER_LAUNCHER)
+  set(otoc_unity_default OFF)
+else()
+  set(otoc_unity_default ON)
+endif()
+option(OTOC_UNITY "Unity builds of the core, codec, CLI and their tests" ${otoc_unity_default})
+
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
@@ -32,4 +47,12 @@ endif()
 if(OTOC_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(OTOC_UNITY)
+  foreach(t otoc_core otoc_codec otoc otoc_core_tests otoc_codec_tests)
+    if(TARGET ${t})
+      set_target_properties(${t} PROPERTIES UNITY_BUILD ON)
+    endif()
+  endforeach()
 endif()

@@ -8,7 +8,7 @@
 #               at a local image where no registry can be reached (docker/test.sh makes one
 #               with debootstrap).
 #   RUN_TESTS   1 (default) builds and runs the unit tests in the build stage; 0 skips them.
-#   UNITY_BUILD ON (default) or OFF: CMake unity build, for speed.
+#   UNITY_BUILD ON (default) or OFF: unity builds where the sources allow (OTOC_UNITY).
 #   CTEST_EXCLUDE  regex of CTest names left out in the build stage (browser tests, and the
 #               format check: the build context has no .git, scripts/ or formatters).
 #
@@ -36,13 +36,13 @@ COPY cli cli
 COPY server server
 COPY tests tests
 
-# A unity build compiles in about 60 % of the time on 2 cores; if some sources ever clash
-# when merged, the same build runs again file by file.
+# Unity builds of the targets that allow them (OTOC_UNITY, see CMakeLists.txt); if some
+# sources ever clash when merged, the same build runs again file by file.
 ARG UNITY_BUILD=ON
-RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DCMAKE_UNITY_BUILD="$UNITY_BUILD" \
+RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DOTOC_UNITY="$UNITY_BUILD" \
  && { cmake --build build -j"$(nproc)" --target otoc otoc-server \
       || { echo "build: unity build failed, building file by file"; \
-           cmake -S . -B build -DCMAKE_UNITY_BUILD=OFF \
+           cmake -S . -B build -DOTOC_UNITY=OFF \
            && cmake --build build -j"$(nproc)" --target otoc otoc-server; }; }
 
 ARG RUN_TESTS=1
@@ -50,7 +50,7 @@ ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$
 RUN if [ "$RUN_TESTS" = 1 ]; then \
       { cmake --build build -j"$(nproc)" \
         || { echo "build: unity build failed, building file by file"; \
-             cmake -S . -B build -DCMAKE_UNITY_BUILD=OFF && cmake --build build -j"$(nproc)"; }; } \
+             cmake -S . -B build -DOTOC_UNITY=OFF && cmake --build build -j"$(nproc)"; }; } \
       && cd build && ctest --output-on-failure -j"$(nproc)" -E "$CTEST_EXCLUDE" -LE e2e; \
     else echo "build: unit tests skipped (RUN_TESTS=$RUN_TESTS)"; fi
 

@@ -12,6 +12,7 @@ export const PROBLEMS = ['incentive', 'propaganda', 'awareness'];
 export const TARGETS = ['R0', 'S0', 'T0', 'P0', 'R1', 'S1', 'T1', 'P1'];
 export const GUESSES = ['zero', 'constant', 'sign_feedback', 'values'];
 const COORDINATES = ['auto', 'plain', 'logit'];
+const METHODS = ['hill_climb', 'lbfgsb'];
 
 const payoff = (m) =>
   ['R', 'S', 'T', 'P'].map((e, i) => ({
@@ -107,6 +108,13 @@ export const GROUPS = [
     when: 'solve',
     fields: [
       { ptr: '/solver/iterations', label: 'Iterations K', integer: true },
+      {
+        ptr: '/solver/method',
+        label: 'Method',
+        type: 'select',
+        options: METHODS,
+        hint: "hill_climb: the paper's Algorithm 1; lbfgsb: L-BFGS-B on the exact gradient",
+      },
       { ptr: '/solver/dt', label: 'dt' },
       { ptr: '/solver/alpha', label: 'α (Armijo)' },
       { ptr: '/solver/beta', label: 'β (Armijo)' },
@@ -131,16 +139,26 @@ export const GROUPS = [
         label: 'u₀',
         type: 'select',
         options: GUESSES,
+        when: 'single',
         hint: 'sign_feedback: u_max·sgn(x − x_c); values: one per interval, from the JSON',
       },
       { ptr: '/solver/initial_guess/value', label: 'Value', when: 'constant', hint: 'for constant u₀' },
+      {
+        ptr: '/solver/starts',
+        label: 'Starts',
+        type: 'json',
+        optional: true,
+        placeholder: '[{"type": "zero"}, {"type": "sign_feedback", "threshold": 0.6}]',
+        hint: 'optional, instead of u₀: a JSON list of initial guesses; the best J is kept',
+      },
     ],
   },
 ];
 
 export const ALL_FIELDS = GROUPS.flatMap((g) => g.fields.flatMap((f) => (f.type === 'matrix' ? [f, ...f.cells] : [f])));
 
-// Is a field or group shown for this context {task, problem, guess}?
+// Is a field or group shown for this context {task, problem, guess, starts}?
+// A list of starts replaces the single u₀ (the server takes one or the other).
 export function shown(item, ctx) {
   switch (item.when) {
     case undefined:
@@ -152,8 +170,10 @@ export function shown(item, ctx) {
       return ctx.task === 'solve' ? ctx.problem !== 'incentive' : ctx.model === 'opinion';
     case 'incentive':
       return ctx.task === 'solve' && ctx.problem === 'incentive';
+    case 'single':
+      return !ctx.starts;
     case 'constant':
-      return ctx.guess === 'constant';
+      return ctx.guess === 'constant' && !ctx.starts;
     default:
       return true;
   }

@@ -51,7 +51,9 @@ export class SpecForm {
     const input =
       f.type === 'select'
         ? el('select', { id }, ...f.options.map((o) => el('option', { value: o }, o)))
-        : el('input', { id, type: 'text', inputmode: 'decimal', autocomplete: 'off', spellcheck: 'false' });
+        : f.type === 'json'
+          ? el('textarea', { id, rows: 2, spellcheck: 'false' })
+          : el('input', { id, type: 'text', inputmode: 'decimal', autocomplete: 'off', spellcheck: 'false' });
     const describedBy = [id + '-err'];
     const wrap = el(
       'div',
@@ -105,7 +107,13 @@ export class SpecForm {
 
   ctx() {
     const v = (p) => ALL_FIELDS.find((f) => f.ptr === p).input.value;
-    return { task: this.task, problem: v('/problem'), model: v('/model'), guess: v('/solver/initial_guess/type') };
+    return {
+      task: this.task,
+      problem: v('/problem'),
+      model: v('/model'),
+      guess: v('/solver/initial_guess/type'),
+      starts: v('/solver/starts').trim() !== '',
+    };
   }
 
   setDefaults(defaults) {
@@ -125,9 +133,9 @@ export class SpecForm {
       fs.hidden = !shown(g, ctx);
       for (const f of g.fields) {
         f.wrap.hidden = !shown(f, ctx);
-        f.star.hidden = !isRequired(d, ctx, f.ptr);
+        f.star.hidden = f.optional || !isRequired(d, ctx, f.ptr);
         if (f.type === 'matrix') for (const c of f.cells) c.input.placeholder = String(defaultOf(d, ctx, c.ptr) ?? '');
-        else if (f.type !== 'select') f.input.placeholder = placeholder(d, ctx, f);
+        else if (f.type !== 'select') f.input.placeholder = f.placeholder ?? placeholder(d, ctx, f);
       }
     }
     this._ctxKey = JSON.stringify(ctx);
@@ -180,6 +188,15 @@ export class SpecForm {
         setPtr(spec, f.ptr, raw);
         continue;
       }
+      if (f.type === 'json') {
+        try {
+          setPtr(spec, f.ptr, JSON.parse(raw));
+        } catch (e) {
+          errors.push({ pointer: f.ptr, message: `not JSON: ${e.message}` });
+          setPtr(spec, f.ptr, raw);
+        }
+        continue;
+      }
       const x = Number(raw);
       if (!Number.isFinite(x)) errors.push({ pointer: f.ptr, message: `"${raw}" is not a number` });
       setPtr(spec, f.ptr, Number.isFinite(x) ? x : raw);
@@ -208,7 +225,7 @@ export class SpecForm {
       const v = getPtr(spec, f.ptr);
       // The task's selects come first, so the context is known when the others are filled.
       if (f.type === 'select') f.input.value = v ?? defaultOf(this.defaults, this.ctx(), f.ptr) ?? f.options[0];
-      else f.input.value = v == null ? '' : String(v);
+      else f.input.value = v == null ? '' : f.type === 'json' ? JSON.stringify(v) : String(v);
       deletePtr(extras, f.ptr);
     }
     this.extras = { [task]: prune(extras) };
@@ -244,7 +261,9 @@ export class SpecForm {
       }
       const target = f.errEl ? f : ALL_FIELDS.find((m) => m.cells && m.cells.includes(f));
       const cell = f.errEl ? null : f;
-      const label = cell ? `${cell.label}: ` : '';
+      // Inside a JSON field (/solver/starts/1/threshold) the message says where.
+      const inside = e.pointer?.startsWith(f.ptr + '/') && f.type === 'json' ? e.pointer.slice(f.ptr.length + 1) : '';
+      const label = cell ? `${cell.label}: ` : inside ? `${inside}: ` : '';
       target.errEl.hidden = false;
       target.errEl.append(el('span', {}, label + e.message));
       (cell || target).input?.setAttribute('aria-invalid', 'true');

@@ -32,7 +32,7 @@ export class FormView {
     $('spec-form').addEventListener('submit', (ev) => {
       ev.preventDefault();
       const { spec, errors } = this.form.read();
-      if (errors.length) return this.showErrors(errors, 'Some fields are not numbers');
+      if (errors.length) return this.showErrors(errors, 'Some fields cannot be read');
       this.form.clearErrors();
       this.summary([]);
       this.handlers.submit?.(spec, this.form.task);

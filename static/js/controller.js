@@ -467,7 +467,11 @@ export class Controller {
     const each = [fetchPart('main').then(() => fetchPart('after'))];
     r.loaded = Promise.all(each)
       .then(() => this.specOf(r))
-      .then((spec) => spec && this.regimeOf(spec.game))
+      .then((spec) => {
+        // The card's details read the method from the spec, which arrives after the result.
+        if (draw && this.state.current === r.id) this.refreshRun();
+        return spec && this.regimeOf(spec.game);
+      })
       .then((reg) => {
         if (reg) r.fixedPoints = reg.fixed_points;
         if (draw && this.state.current === r.id) this.views.run.phase(r); // only the phase plot marks them

@@ -728,7 +728,7 @@ async function main() {
       (await detail('Coordinates')) === 'logit' &&
       restarted.history.map((r) => r.k).join() === '0,1,2,3,4,5,6,7,8,9,10' &&
       (await detail('Passes')) ===
-        `${restarted.stats.forward_passes} forward, ${restarted.stats.backward_passes} backward` &&
+        `${restarted.stats.forward_passes} forward, ${restarted.stats.backward_passes} backward, ${restarted.stats.gradient_passes} gradient` &&
       /^\d/.test(await detail('Solve time')) &&
       (await detail('otoc version')).length > 0,
     `${restarted.coordinates}, ${restarted.history.length} iterates; version: ${await detail('otoc version')}, method: ${await detail('Method')}`,

@@ -953,6 +953,83 @@ async function main() {
   await page.locator('#problem-panel').screenshot({ path: path.join(ARTIFACTS, 'field-error.png'), caret: 'initial' });
   await page.fill('#f-game-theta', '0.5');
 
+  // ---- the solver's method and starts (issue 12 item 5) ------------------------------------
+  await choosePreset('fig4a');
+  await page.selectOption('#f-solver-method', 'lbfgsb');
+  const lbfgsbPost = jobPost();
+  const lbfgsbId = await solve();
+  const lbfgsbSent = JSON.parse((await lbfgsbPost).request().postData());
+  const lbfgsb = (await api(`jobs/${lbfgsbId}/result?fields=gradient_norm`)).body;
+  await page.click('#run-details summary');
+  const methodShown = () => page.textContent('#run-details [data-field="Method"]');
+  for (let i = 0; i < 50 && (await methodShown()) !== 'lbfgsb'; i++) await page.waitForTimeout(100); // the job's spec follows its result
+  check(
+    'lbfgsb: the form sends solver.method; the run shows the method, J and the gradient norm',
+    lbfgsbSent.solver.method === 'lbfgsb' &&
+      (await methodShown()) === 'lbfgsb' &&
+      Number(await page.getAttribute('#run-J', 'data-value')) === lbfgsb.J &&
+      lbfgsb.gradient_norm > 0 &&
+      Number(await page.getAttribute('#run-gradient', 'data-value')) === lbfgsb.gradient_norm &&
+      (await page.locator('#run-starts').count()) === 0,
+    `sent ${lbfgsbSent.solver.method}, shown ${await methodShown()}, gradient norm ${await page.textContent('#run-gradient')}`,
+  );
+
+  // Two starts: the form sends them instead of u₀, the run lists each start's outcome.
+  const starts = [{ type: 'zero' }, { type: 'constant', value: 0.5 }];
+  await page.fill('#f-solver-starts', JSON.stringify(starts));
+  check('a list of starts replaces u₀ in the form', await page.isHidden('#f-solver-initial_guess-type'));
+  const startsPost = jobPost();
+  const startsId = await solve();
+  const startsSent = JSON.parse((await startsPost).request().postData());
+  const multi = (await api(`jobs/${startsId}/result?fields=starts`)).body;
+  await page.waitForSelector('#run-starts', { timeout: 10000 });
+  const startRows = await page.$$eval('#run-starts tbody tr', (rs) =>
+    rs.map((r) => [...r.cells].map((c) => c.textContent)),
+  );
+  const wantRows = multi.starts.map((o, i) => [
+    ['zero', 'constant 0.5'][i],
+    String(Number(o.J.toPrecision(8))),
+    { iterations: 'K reached', tolerance: 'tolerance', line_search_stalled: 'stalled' }[o.status],
+    String(o.iterations),
+  ]);
+  check(
+    'two starts give a starts table: each start with its J, stop reason and iterations',
+    JSON.stringify(startsSent.solver.starts) === JSON.stringify(starts) &&
+      !startsSent.solver.initial_guess &&
+      multi.starts.length === 2 &&
+      JSON.stringify(startRows) === JSON.stringify(wantRows),
+    `${JSON.stringify(startRows)} vs ${JSON.stringify(wantRows)}`,
+  );
+  await page.locator('#run-card').screenshot({ path: path.join(ARTIFACTS, 'starts-run-card.png'), caret: 'initial' });
+  await axeCheck('1280×800 light, a multi-start run');
+
+  // A bad start: the server's 422 names /solver/starts/1/value, shown next to the starts field.
+  await page.fill('#f-solver-starts', JSON.stringify([{ type: 'zero' }, { type: 'zero', value: 1 }]));
+  const badStartsPost = jobPost();
+  await page.click('#submit');
+  const badStarts = await badStartsPost;
+  const badStartsErr = ((await badStarts.json()).errors || []).find((e) => e.pointer === '/solver/starts/1/value');
+  const startsErr = page.locator('[data-ptr="/solver/starts"] .field-error');
+  await startsErr.waitFor({ state: 'visible', timeout: 5000 });
+  check(
+    "a bad start shows the server's error next to the starts field, marked and focused",
+    badStarts.status() === 422 &&
+      badStartsErr &&
+      (await startsErr.textContent()) === `1/value: ${badStartsErr.message}` &&
+      (await page.getAttribute('#f-solver-starts', 'aria-invalid')) === 'true' &&
+      (await page.evaluate(() => document.activeElement?.id)) === 'f-solver-starts',
+    await startsErr.textContent(),
+  );
+  await page.fill('#f-solver-starts', '[{"type": "zero"');
+  await page.click('#submit');
+  check(
+    'starts that are not JSON are caught by the page, next to the field',
+    (await startsErr.textContent()).startsWith('not JSON'),
+    await startsErr.textContent(),
+  );
+  await page.fill('#f-solver-starts', '');
+  await page.selectOption('#f-solver-method', 'hill_climb');
+
   // ---- sizes and themes: axe-core, the phone layout ------------------------------------------
   await reloadAt(`#/run?run=${id}`);
   for (const [w, h] of [

@@ -468,7 +468,7 @@ export class Controller {
     r.loaded = Promise.all(each)
       .then(() => this.specOf(r))
       .then((spec) => {
-        // The card's details read the method from the spec, which arrives after the result.
+        // The card's Method is the spec's, which comes after the result.
         if (draw && this.state.current === r.id) this.refreshRun();
         return spec && this.regimeOf(spec.game);
       })

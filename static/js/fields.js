@@ -12,7 +12,6 @@ export const PROBLEMS = ['incentive', 'propaganda', 'awareness'];
 export const TARGETS = ['R0', 'S0', 'T0', 'P0', 'R1', 'S1', 'T1', 'P1'];
 export const GUESSES = ['zero', 'constant', 'sign_feedback', 'values'];
 const COORDINATES = ['auto', 'plain', 'logit'];
-const METHODS = ['hill_climb', 'lbfgsb'];
 
 const payoff = (m) =>
   ['R', 'S', 'T', 'P'].map((e, i) => ({
@@ -112,8 +111,8 @@ export const GROUPS = [
         ptr: '/solver/method',
         label: 'Method',
         type: 'select',
-        options: METHODS,
-        hint: "hill_climb: the paper's Algorithm 1; lbfgsb: L-BFGS-B on the exact gradient",
+        options: ['hill_climb', 'lbfgsb'],
+        hint: 'lbfgsb: L-BFGS-B on the exact gradient',
       },
       { ptr: '/solver/dt', label: 'dt' },
       { ptr: '/solver/alpha', label: 'α (Armijo)' },
@@ -148,8 +147,7 @@ export const GROUPS = [
         label: 'Starts',
         type: 'json',
         optional: true,
-        placeholder: '[{"type": "zero"}, {"type": "sign_feedback", "threshold": 0.6}]',
-        hint: 'optional, instead of u₀: a JSON list of initial guesses; the best J is kept',
+        hint: 'a JSON list of initial guesses instead of u₀',
       },
     ],
   },
@@ -158,7 +156,7 @@ export const GROUPS = [
 export const ALL_FIELDS = GROUPS.flatMap((g) => g.fields.flatMap((f) => (f.type === 'matrix' ? [f, ...f.cells] : [f])));
 
 // Is a field or group shown for this context {task, problem, guess, starts}?
-// A list of starts replaces the single u₀ (the server takes one or the other).
+// (The server takes u₀ or starts, not both.)
 export function shown(item, ctx) {
   switch (item.when) {
     case undefined:

@@ -112,7 +112,7 @@ export class SpecForm {
       problem: v('/problem'),
       model: v('/model'),
       guess: v('/solver/initial_guess/type'),
-      starts: v('/solver/starts').trim() !== '',
+      starts: !!v('/solver/starts').trim(),
     };
   }
 
@@ -135,7 +135,7 @@ export class SpecForm {
         f.wrap.hidden = !shown(f, ctx);
         f.star.hidden = f.optional || !isRequired(d, ctx, f.ptr);
         if (f.type === 'matrix') for (const c of f.cells) c.input.placeholder = String(defaultOf(d, ctx, c.ptr) ?? '');
-        else if (f.type !== 'select') f.input.placeholder = f.placeholder ?? placeholder(d, ctx, f);
+        else if (f.type !== 'select') f.input.placeholder = f.optional ? 'optional' : placeholder(d, ctx, f);
       }
     }
     this._ctxKey = JSON.stringify(ctx);
@@ -191,8 +191,8 @@ export class SpecForm {
       if (f.type === 'json') {
         try {
           setPtr(spec, f.ptr, JSON.parse(raw));
-        } catch (e) {
-          errors.push({ pointer: f.ptr, message: `not JSON: ${e.message}` });
+        } catch {
+          errors.push({ pointer: f.ptr, message: 'not JSON' });
           setPtr(spec, f.ptr, raw);
         }
         continue;
@@ -261,9 +261,9 @@ export class SpecForm {
       }
       const target = f.errEl ? f : ALL_FIELDS.find((m) => m.cells && m.cells.includes(f));
       const cell = f.errEl ? null : f;
-      // Inside a JSON field (/solver/starts/1/threshold) the message says where.
-      const inside = e.pointer?.startsWith(f.ptr + '/') && f.type === 'json' ? e.pointer.slice(f.ptr.length + 1) : '';
-      const label = cell ? `${cell.label}: ` : inside ? `${inside}: ` : '';
+      // Inside the starts (/solver/starts/1/value) the message says where.
+      const sub = e.pointer?.startsWith(f.ptr + '/') ? `${e.pointer.slice(f.ptr.length + 1)}: ` : '';
+      const label = cell ? `${cell.label}: ` : sub;
       target.errEl.hidden = false;
       target.errEl.append(el('span', {}, label + e.message));
       (cell || target).input?.setAttribute('aria-invalid', 'true');

@@ -728,7 +728,7 @@ async function main() {
       (await detail('Coordinates')) === 'logit' &&
       restarted.history.map((r) => r.k).join() === '0,1,2,3,4,5,6,7,8,9,10' &&
       (await detail('Passes')) ===
-        `${restarted.stats.forward_passes} forward, ${restarted.stats.backward_passes} backward, ${restarted.stats.gradient_passes} gradient` &&
+        `${restarted.stats.forward_passes} forward, ${restarted.stats.backward_passes} backward` &&
       /^\d/.test(await detail('Solve time')) &&
       (await detail('otoc version')).length > 0,
     `${restarted.coordinates}, ${restarted.history.length} iterates; version: ${await detail('otoc version')}, method: ${await detail('Method')}`,
@@ -983,7 +983,7 @@ async function main() {
   const startsSent = JSON.parse((await startsPost).request().postData());
   const multi = (await api(`jobs/${startsId}/result?fields=starts`)).body;
   await page.waitForSelector('#run-starts', { timeout: 10000 });
-  const startRows = await page.$$eval('#run-starts tbody tr', (rs) =>
+  const startRows = await page.$$eval('#run-starts tr:has(td)', (rs) =>
     rs.map((r) => [...r.cells].map((c) => c.textContent)),
   );
   const wantRows = multi.starts.map((o, i) => [

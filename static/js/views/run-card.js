@@ -1,12 +1,11 @@
 // The run card: which run, its status, live "k of K", J and Θ, the stop reason
 // in words, a warning when the solve has not converged, Cancel, and the run's
-// details (otoc version, method, coordinates, passes, solve time, warnings);
-// for a multi-start solve, a table of the starts.
+// details (otoc version, method, coordinates, passes, solve time, warnings).
 // Rebuilt when the run or its status changes; otherwise only its numbers are
 // updated in place, so a focused button stays put.
 import { FINISHED } from '../api.js';
 import { el, fmt } from '../util.js';
-import { short, stopWords, convergence, STOP_SHORT } from '../runs.js';
+import { short, stopWords, convergence } from '../runs.js';
 
 const NOT_REPORTED = 'not reported by the server';
 
@@ -78,7 +77,7 @@ function skeleton(run, onCancel, onPartial, version) {
       kv('Iteration', '—', { id: 'run-iteration' }),
       kv('J', '—', { id: 'run-J', class: 'big' }),
       kv('Θ', '—', { id: 'run-theta' }),
-      kv('Gradient norm', '—', { id: 'run-gradient', title: 'max-norm of the projected exact gradient per unit time' }),
+      kv('Gradient norm', '—', { id: 'run-gradient' }),
     );
     if (run.preset?.published_J != null && !run.edits?.length)
       items.push(kv('Paper', `J = ${run.preset.published_J}`, { id: 'run-paper' }));
@@ -88,7 +87,12 @@ function skeleton(run, onCancel, onPartial, version) {
     items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`, { id: 'run-regime' }));
   }
   const out = [head, el('dl', { class: 'kvs' }, ...items)];
-  if (res?.starts) out.push(startsTable(res.starts));
+  if (res?.starts) {
+    // Loaded when a multi-start result first needs it: off the page's first load.
+    const box = el('div');
+    import('./starts-table.js').then((m) => box.append(m.startsTable(res.starts)));
+    out.push(box);
+  }
   if (run.progress?.restarts) out.push(el('p', { id: 'run-restart', class: 'restart-note small' }, restartText(run)));
   if (run.kind === 'solve' && running)
     out.push(el('progress', { id: 'run-progress', max: 1, value: 0, 'aria-label': 'solver progress' }));
@@ -118,12 +122,7 @@ function details(run, version) {
   ];
   if (run.kind === 'solve')
     rows.push(
-      [
-        'Passes',
-        st.forward_passes == null
-          ? '—'
-          : `${st.forward_passes} forward, ${st.backward_passes} backward, ${st.gradient_passes ?? 0} gradient`,
-      ],
+      ['Passes', st.forward_passes == null ? '—' : `${st.forward_passes} forward, ${st.backward_passes} backward`],
       ['Solve time', st.solve_ms == null ? '—' : `${fmt(st.solve_ms / 1000, 3)} s`],
       ['Iterations', `${res.iterations_done ?? '—'} of ${run.progress?.iterations ?? spec.solver?.iterations ?? '—'}`],
       ['Attempts', run.attempts ?? '—'],
@@ -135,35 +134,6 @@ function details(run, version) {
     { class: 'run-details', id: 'run-details' },
     el('summary', {}, 'Run details'),
     el('dl', { class: 'kvs details' }, ...rows.map(([k, v]) => kv(k, String(v), { 'data-field': k }))),
-  );
-}
-
-// A multi-start solve: each start's outcome as the result lists it (the best J is the result's).
-function startsTable(starts) {
-  const guess = (g) =>
-    g.type + (g.threshold != null ? ` x_c = ${g.threshold}` : '') + (g.value != null ? ` ${g.value}` : '');
-  const row = (s) =>
-    el(
-      'tr',
-      {},
-      ...[guess(s.guess), fmt(s.J, 8), STOP_SHORT[s.status] ?? s.status, s.iterations].map((v) => el('td', {}, v)),
-    );
-  return el(
-    'table',
-    { id: 'run-starts', class: 'starts small' },
-    el('caption', {}, `${starts.length} starts`),
-    el(
-      'thead',
-      {},
-      el(
-        'tr',
-        {},
-        ...['Start', 'J', 'Stopped', el('abbr', { title: 'iterations' }, 'k')].map((h) =>
-          el('th', { scope: 'col' }, h),
-        ),
-      ),
-    ),
-    el('tbody', {}, ...starts.map(row)),
   );
 }
 

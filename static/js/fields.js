@@ -107,6 +107,13 @@ export const GROUPS = [
     when: 'solve',
     fields: [
       { ptr: '/solver/iterations', label: 'Iterations K', integer: true },
+      {
+        ptr: '/solver/method',
+        label: 'Method',
+        type: 'select',
+        options: ['hill_climb', 'lbfgsb'],
+        hint: 'lbfgsb: L-BFGS-B on the exact gradient',
+      },
       { ptr: '/solver/dt', label: 'dt' },
       { ptr: '/solver/alpha', label: 'α (Armijo)' },
       { ptr: '/solver/beta', label: 'β (Armijo)' },
@@ -131,16 +138,25 @@ export const GROUPS = [
         label: 'u₀',
         type: 'select',
         options: GUESSES,
+        when: 'single',
         hint: 'sign_feedback: u_max·sgn(x − x_c); values: one per interval, from the JSON',
       },
       { ptr: '/solver/initial_guess/value', label: 'Value', when: 'constant', hint: 'for constant u₀' },
+      {
+        ptr: '/solver/starts',
+        label: 'Starts',
+        type: 'json',
+        optional: true,
+        hint: 'a JSON list of initial guesses instead of u₀',
+      },
     ],
   },
 ];
 
 export const ALL_FIELDS = GROUPS.flatMap((g) => g.fields.flatMap((f) => (f.type === 'matrix' ? [f, ...f.cells] : [f])));
 
-// Is a field or group shown for this context {task, problem, guess}?
+// Is a field or group shown for this context {task, problem, guess, starts}?
+// (The server takes u₀ or starts, not both.)
 export function shown(item, ctx) {
   switch (item.when) {
     case undefined:
@@ -152,8 +168,10 @@ export function shown(item, ctx) {
       return ctx.task === 'solve' ? ctx.problem !== 'incentive' : ctx.model === 'opinion';
     case 'incentive':
       return ctx.task === 'solve' && ctx.problem === 'incentive';
+    case 'single':
+      return !ctx.starts;
     case 'constant':
-      return ctx.guess === 'constant';
+      return ctx.guess === 'constant' && !ctx.starts;
     default:
       return true;
   }

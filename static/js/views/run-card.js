@@ -37,6 +37,7 @@ export function renderCard(box, run, { onCancel, onPartial, version }) {
   set('run-iteration', k == null ? '—' : `${k} of ${K}`);
   set('run-J', fmt(J), J);
   set('run-theta', fmt(th), th);
+  set('run-gradient', fmt(res?.gradient_norm), res?.gradient_norm);
   const bar = document.getElementById('run-progress');
   if (bar) {
     bar.max = K || 1;
@@ -76,6 +77,7 @@ function skeleton(run, onCancel, onPartial, version) {
       kv('Iteration', '—', { id: 'run-iteration' }),
       kv('J', '—', { id: 'run-J', class: 'big' }),
       kv('Θ', '—', { id: 'run-theta' }),
+      kv('Gradient norm', '—', { id: 'run-gradient' }),
     );
     if (run.preset?.published_J != null && !run.edits?.length)
       items.push(kv('Paper', `J = ${run.preset.published_J}`, { id: 'run-paper' }));
@@ -85,6 +87,12 @@ function skeleton(run, onCancel, onPartial, version) {
     items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`, { id: 'run-regime' }));
   }
   const out = [head, el('dl', { class: 'kvs' }, ...items)];
+  if (res?.starts) {
+    // Loaded when a multi-start result first needs it: off the page's first load.
+    const box = el('div');
+    import('./starts-table.js').then((m) => box.append(m.startsTable(res.starts)));
+    out.push(box);
+  }
   if (run.progress?.restarts) out.push(el('p', { id: 'run-restart', class: 'restart-note small' }, restartText(run)));
   if (run.kind === 'solve' && running)
     out.push(el('progress', { id: 'run-progress', max: 1, value: 0, 'aria-label': 'solver progress' }));

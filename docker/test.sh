@@ -33,6 +33,9 @@
 #   OTOC_DOCKER_TIMEOUT    seconds allowed for the image build (default 1500)
 #   OTOC_DOCKER_BARE       1 (default) runs the README's commands in the bare container
 #   OTOC_DOCKER_BARE_TIMEOUT  seconds allowed for each of them there (default 1200)
+#   OTOC_DOCKER_BARE_TEST  1 (default) runs the test command there too, after the run
+#                          command; 0 runs only the run command (.ci/run: its host stage
+#                          has just run the test command on a fresh machine)
 #   OTOC_DOCKER_APT_CACHE  1 (default) shares this machine's downloaded packages; 0 does not
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -43,6 +46,7 @@ RUN_TESTS=${OTOC_DOCKER_RUN_TESTS:-1}
 BUILD_TIMEOUT=${OTOC_DOCKER_TIMEOUT:-1500}
 BARE=${OTOC_DOCKER_BARE:-1}
 BARE_TIMEOUT=${OTOC_DOCKER_BARE_TIMEOUT:-1200}
+BARE_TEST=${OTOC_DOCKER_BARE_TEST:-1}
 EXPECTED_J=8.629
 NAME=otoc-test-$$
 VOLUME=otoc-test-data-$$
@@ -509,6 +513,14 @@ bare_readme_commands() {
 
   # What runs in the background (started with the run command's compile) ends first.
   finish_background
+  if [[ $BARE_TEST != 1 ]]; then
+    log "OTOC_DOCKER_BARE_TEST=0: '$test_cmd' is not run in the bare container"
+    "${DOCKER[@]}" rm -f "$name" >/dev/null 2>&1 &
+    BARE_RM_PID=$!
+    BARE_CONTAINER=
+    log "README commands in the bare container: run $run_s s to /api/v1/health; stage $((SECONDS - t0)) s"
+    return 0
+  fi
   # The test command, to the end; CI=true in the container, so a missing browser fails.
   t=$SECONDS
   log "bare container: '$test_cmd' (log $WORK/bare-test.log)"

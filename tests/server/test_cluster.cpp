@@ -129,10 +129,15 @@ long wait_count(const std::string& url, const std::string& sql, long want,
 }
 
 // Several seconds of solving on this machine: long enough to be killed mid-run.
+// Long by construction, as support.cpp's long_spec(): at dt = 0.1 this job
+// stalled after about a second on a quiet machine, before the kill it has to
+// outlive. At dt = 0.01 an iteration takes about 0.1 s there and the line
+// search never stalls, so 120 of them last some 12 s quiet, a minute loaded.
 json slow_spec() {
-  return {{"preset", "fig2a"},
-          {"overrides",
-           {{"horizon", 3000}, {"solver", {{"iterations", 300}, {"dt", 0.1}, {"alpha", 1e-300}}}}}};
+  return {
+      {"preset", "fig2a"},
+      {"overrides",
+       {{"horizon", 3000}, {"solver", {{"iterations", 120}, {"dt", 0.01}, {"alpha", 1e-300}}}}}};
 }
 
 // An event stream read in a thread: each event's kind, data and arrival time.
@@ -238,7 +243,7 @@ TEST_CASE(
 
   CHECK(wait_count(url,
                    "SELECT count(*) FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled')",
-                   total + 1, std::chrono::seconds(90)) == total + 1);
+                   total + 1, std::chrono::seconds(180)) == total + 1);
   CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE status <> 'succeeded'") == "0");
   CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE id = '" + slow + "' AND attempts = 2") == "1");
   // Exactly one successful run per job.
@@ -371,7 +376,7 @@ TEST_CASE(
                  std::chrono::seconds(20));
   a.signal(SIGCONT);
   REQUIRE(taken == 1);
-  json end = wait_job(*b.client(), slow, is_finished, std::chrono::seconds(60));
+  json end = wait_job(*b.client(), slow, is_finished, std::chrono::seconds(180));
   CHECK(end["status"] == "succeeded");
   CHECK(end["attempts"] == 2);
   // a's run ended at the rescue; b's is the one success; nothing of a's came after.

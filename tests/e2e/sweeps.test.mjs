@@ -171,9 +171,10 @@ async function main() {
     ),
   );
   check(
-    // 101 KB since issue 12: the fig2-global preset's spec, fetched on load, adds 0.6 KB.
-    'page weight with the sweep page at most 101 KB',
-    weight > 20000 && weight <= 101 * 1024,
+    // 102 KB since issue 12: the fig2-global preset's spec, fetched on load, adds 0.6 KB, and
+    // the form's method and starts fields (shared with the run page) another 0.6 KB.
+    'page weight with the sweep page at most 102 KB',
+    weight > 20000 && weight <= 102 * 1024,
     `${(weight / 1024).toFixed(1)} KB`,
   );
   await choosePreset('fig4a');

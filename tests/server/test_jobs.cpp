@@ -449,20 +449,21 @@ TEST_CASE("jobs: --job-timeout fails a job with error type timeout and keeps its
 }
 
 // 10^6 grid intervals, the most validation admits, and a line search that
-// refuses every trial (alpha and beta near 1): 13 batches of four trial
-// passes in iteration 0 alone, each batch a second or more on this machine.
-// 1,000 iterations (within --max-work) so that even an idle machine, where
-// five of them took under 4 s, cannot finish it before the test stops it.
+// refuses every trial (alpha and beta near 1): batches of four trial passes,
+// each a second or more on a loaded machine.
+// With 50 backtracks the search gave up after about 3.5 s on a lightly loaded
+// machine, inside the timeout case's 4 s; 1,000 (the most validation admits)
+// keep iteration 0 going for a minute or more.
 json one_long_iteration_spec() {
   return {{"preset", "fig2a"},
           {"overrides",
            {{"horizon", 3000},
             {"solver",
-             {{"iterations", 1000},
+             {{"iterations", 5},
               {"dt", 0.003},
               {"alpha", 0.999999},
               {"beta", 0.999},
-              {"max_backtracks", 50}}}}}};
+              {"max_backtracks", 1000}}}}}};
 }
 
 TEST_CASE(

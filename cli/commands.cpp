@@ -79,7 +79,13 @@ nlohmann::json read_json(const std::string& path) {
     text << std::cin.rdbuf();
   } else {
     std::ifstream in(path, std::ios::binary);
-    if (!in) throw UsageError("cannot read '" + path + "'");
+    if (!in) {
+      // A preset's name where a file was meant: say how to get its spec.
+      if (find_preset(path))
+        throw UsageError("cannot read '" + path +
+                         "': no such file; the preset's spec is `otoc preset " + path + "`");
+      throw UsageError("cannot read '" + path + "'");
+    }
     text << in.rdbuf();
   }
   return codec::parse_json_text(text.str());

@@ -78,6 +78,8 @@ expect 2 "malformed JSON" -- "$otoc" solve "$tmp/broken.json"
 stderr_has "invalid JSON"
 expect 2 "missing file" -- "$otoc" solve "$tmp/nope.json"
 stderr_has "cannot read"
+expect 2 "a preset's name for a file" -- "$otoc" solve fig4a
+stderr_has "the preset's spec is \`otoc preset fig4a\`"
 expect 2 "unknown option" -- "$otoc" solve --frob "$tmp/fig4a.json"
 
 expect 0 "regime by flags" -- "$otoc" regime --A0 7,4,3,3 --theta 0.5

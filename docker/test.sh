@@ -839,13 +839,16 @@ for n in ("api", "worker"):
   done
   check "cluster: GET /api/v1/nodes lists the live nodes by role ($nodes)" test "$nodes" = "api worker worker"
 
-  # Jobs of about half a second each (fig4a on a ten times finer grid, for 30 iterations: more
-  # iterations would stop early, the line search stalled), so that each worker node's
-  # solver threads are busy when one node is killed.
+  # Jobs long by construction, so that each worker node's solver threads are busy when one
+  # node is killed: fig2a over a horizon of 3000 at dt = 0.01 with an Armijo alpha of 1e-300
+  # (the line search never stalls), 12 iterations, 1.3 s of solve on an idle core. Jobs of
+  # fig4a on a finer grid took half a second on a loaded machine, and on an idle one all 50
+  # had ended before the check below could see both nodes running.
   [[ $(http GET /api/v1/presets/fig4a) == 200 ]] || { fail "cluster: GET /api/v1/presets/fig4a"; return 1; }
   cp "$WORK/body" "$WORK/fig4a-preset.json"
-  json 'dict(d["spec"], solver=dict(d["spec"]["solver"], iterations=30, dt=0.001))' \
-    <"$WORK/body" >"$WORK/cluster-spec.json" || { fail "cluster: fig4a preset"; return 1; }
+  [[ $(http GET /api/v1/presets/fig2a) == 200 ]] || { fail "cluster: GET /api/v1/presets/fig2a"; return 1; }
+  json 'dict(d["spec"], horizon=3000, solver=dict(d["spec"]["solver"], iterations=12, dt=0.01, alpha=1e-300))' \
+    <"$WORK/body" >"$WORK/cluster-spec.json" || { fail "cluster: fig2a preset"; return 1; }
   local before after n=50 start=$SECONDS
   before="$(pg_stats) $(pg_cpu_ms)"
   : >"$WORK/cluster-ids"

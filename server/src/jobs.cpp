@@ -31,6 +31,20 @@ int iterations_in(const std::string& spec_text) {
   return spec.contains(k) && spec[k].is_number_integer() ? spec[k].get<int>() : 0;
 }
 
+// A submission's record as it is first stored, on either queue.
+JobRecord queued_record(const ProblemSpec& spec, const std::string& canonical,
+                        const std::string& key) {
+  JobRecord r;
+  r.id = new_job_id();
+  r.status = JobStatus::queued;
+  r.problem = spec.problem;
+  r.request = canonical;
+  r.spec = dump(codec::to_json(spec));
+  r.idempotency_key = key;
+  r.created_ms = now_ms();
+  return r;
+}
+
 }  // namespace
 
 JobServiceOptions job_service_options(const Config& c) {
@@ -114,15 +128,7 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
       std::lock_guard lock(mu_);
       if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
     }
-    JobRecord r;
-    r.id = new_job_id();
-    r.status = JobStatus::queued;
-    r.problem = spec.problem;
-    r.request = canonical;
-    r.spec = dump(codec::to_json(spec));
-    r.idempotency_key = key;
-    r.created_ms = now_ms();
-    return cluster_submit(std::move(r), spec);
+    return cluster_submit(queued_record(spec, canonical, key), spec);
   }
   std::unique_lock lock(mu_);
   if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
@@ -153,14 +159,8 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   job->spec = spec;
   job->work = estimated_work(spec);
   job->live.iterations = spec.solver.iterations;
+  job->record = queued_record(spec, canonical, key);
   auto& r = job->record;
-  r.id = new_job_id();
-  r.status = JobStatus::queued;
-  r.problem = spec.problem;
-  r.request = canonical;
-  r.spec = dump(codec::to_json(spec));
-  r.idempotency_key = key;
-  r.created_ms = now_ms();
   if (!key.empty()) idem_[key] = {r.id, canonical};
   lock.unlock();
 

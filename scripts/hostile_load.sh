@@ -162,8 +162,11 @@ def measure(name, job, load_start, load_stop, enforced=True):
 
 none = lambda: None
 
+# Runs for hours by construction: 30,000 iterations on 300,000 intervals, and alpha 1e-300
+# accepts any step that does not lower J, so the line search never gives up early.
+LONG_SPEC = {"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 30000, "dt": 0.01, "alpha": 1e-300}}}
 # A job that runs the whole time: the streams' subject and the status probed.
-runner = submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 30000, "dt": 0.01, "alpha": 1e-300}}})
+runner = submit(LONG_SPEC)
 wait_status(runner, {"running"})
 # A finished job with a large result for the readers.
 big = submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 2, "dt": GRID_DT}}})
@@ -196,13 +199,13 @@ def open_streams():
     t = threading.Thread(target=drain)
     t.start()
     return socks, stop, t
-def close_streams(state):
+def close_sockets(state):  # (sockets, their thread's stop event, the thread)
     socks, stop, t = state
     stop.set()
     t.join()
     for s in socks:
         s.close()
-measure(f"{STREAMS} event streams", runner, open_streams, close_streams)
+measure(f"{STREAMS} event streams", runner, open_streams, close_sockets)
 
 def open_slow():
     socks = []
@@ -221,18 +224,12 @@ def open_slow():
     t = threading.Thread(target=trickle)
     t.start()
     return socks, stop, t
-def close_slow(state):
-    socks, stop, t = state
-    stop.set()
-    t.join()
-    for s in socks:
-        s.close()
-measure(f"{SLOW} slow connections (1 byte / 4 s)", runner, open_slow, close_slow)
+measure(f"{SLOW} slow connections (1 byte / 4 s)", runner, open_slow, close_sockets)
 
 long_jobs = []
 def start_long():
     for _ in range(LONG):
-        long_jobs.append(submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 30000, "dt": 0.01, "alpha": 1e-300}}}))
+        long_jobs.append(submit(LONG_SPEC))
 measure(f"{LONG} long jobs queued", runner, start_long, lambda s: None)
 for j in long_jobs:
     request("DELETE", f"/api/v1/jobs/{j}")

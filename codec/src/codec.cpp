@@ -300,6 +300,33 @@ json to_json(const IterationRecord& r) {
           {"backtracks", r.step ? json(r.backtracks) : json(nullptr)}};
 }
 
+IterationRecord parse_iteration(const json& j) {
+  IterationRecord r{j.at("k").get<int>(), j.at("J").get<double>(), j.at("theta").get<double>(),
+                    std::nullopt, 0};
+  if (!j.at("step").is_null()) {
+    r.step = j.at("step").get<double>();
+    r.backtracks = j.at("backtracks").get<int>();
+  }
+  return r;
+}
+
+json to_json(const SolveStats& s) {
+  return {{"forward_passes", s.forward_passes},
+          {"backward_passes", s.backward_passes},
+          {"gradient_passes", s.gradient_passes},
+          {"solve_ms", s.solve_ms}};
+}
+
+SolveStats parse_stats(const json& j) {
+  SolveStats s;
+  s.forward_passes = j.at("forward_passes").get<long>();
+  s.backward_passes = j.at("backward_passes").get<long>();
+  // Results stored before lbfgsb existed have no gradient passes.
+  s.gradient_passes = j.value("gradient_passes", 0L);
+  s.solve_ms = j.at("solve_ms").get<double>();
+  return s;
+}
+
 json to_json(const StartOutcome& s) {
   return {{"guess", guess_json(s.guess)},
           {"J", s.solved ? json(s.J) : json(nullptr)},
@@ -331,11 +358,7 @@ json to_json(const SolveResult& r) {
             {"history", history},
             {"trajectory", trajectory},
             {"after", trajectory_json(r.after)},
-            {"stats",
-             {{"forward_passes", r.stats.forward_passes},
-              {"backward_passes", r.stats.backward_passes},
-              {"gradient_passes", r.stats.gradient_passes},
-              {"solve_ms", r.stats.solve_ms}}},
+            {"stats", to_json(r.stats)},
             {"warnings", r.warnings}};
   if (!r.starts.empty()) {
     j["starts"] = json::array();

@@ -37,11 +37,7 @@ StoredResult compact(const SolveResult& r) {
               {"theta", r.theta},
               {"gradient_norm", r.gradient_norm},
               {"history", std::move(history)},
-              {"stats",
-               {{"forward_passes", r.stats.forward_passes},
-                {"backward_passes", r.stats.backward_passes},
-                {"gradient_passes", r.stats.gradient_passes},
-                {"solve_ms", r.stats.solve_ms}}},
+              {"stats", codec::to_json(r.stats)},
               {"warnings", r.warnings}};
   if (!r.breakdown.empty()) doc["breakdown"] = r.breakdown;
   // A multi-start's outcomes; each guess is the spec's solver.starts[i].
@@ -71,20 +67,8 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
   r.theta = doc.at("theta").get<double>();
   r.gradient_norm = doc.value("gradient_norm", 0.0);
   r.breakdown = doc.value("breakdown", "");
-  for (const auto& it : doc.at("history")) {
-    IterationRecord rec{it.at("k").get<int>(), it.at("J").get<double>(),
-                        it.at("theta").get<double>(), std::nullopt, 0};
-    if (!it.at("step").is_null()) {
-      rec.step = it.at("step").get<double>();
-      rec.backtracks = it.at("backtracks").get<int>();
-    }
-    r.history.push_back(rec);
-  }
-  const json& stats = doc.at("stats");
-  r.stats.forward_passes = stats.at("forward_passes").get<long>();
-  r.stats.backward_passes = stats.at("backward_passes").get<long>();
-  r.stats.gradient_passes = stats.value("gradient_passes", 0L);
-  r.stats.solve_ms = stats.at("solve_ms").get<double>();
+  for (const auto& it : doc.at("history")) r.history.push_back(codec::parse_iteration(it));
+  r.stats = codec::parse_stats(doc.at("stats"));
   r.warnings = doc.at("warnings").get<std::vector<std::string>>();
   if (const auto it = doc.find("starts"); it != doc.end()) {
     if (it->size() != spec.solver.starts.size())

@@ -319,3 +319,32 @@ TEST_CASE("result JSON: gradient_norm, gradient passes and, for multi-start, eve
   CHECK(multi["starts"][0]["iterations"] == 2);
   CHECK(multi["stats"]["gradient_passes"] == 2);
 }
+
+TEST_CASE("an iterate and the stats read back as they were written; a malformed one throws") {
+  ProblemSpec spec = test::preset_spec("fig4a");
+  spec.horizon = 5;
+  spec.after_horizon = 0;
+  spec.solver.iterations = 3;
+  const SolveResult r = solve(spec);
+  REQUIRE(r.history.size() == 4);
+  for (const IterationRecord& rec : r.history) {
+    const IterationRecord back = codec::parse_iteration(codec::to_json(rec));
+    CHECK(back.k == rec.k);
+    CHECK(back.J == rec.J);  // exactly: the serialiser prints round-trip digits
+    CHECK(back.theta == rec.theta);
+    CHECK(back.step == rec.step);
+    CHECK(back.backtracks == rec.backtracks);
+  }
+  CHECK(!r.history.back().step);  // the last iterate took no step: null step and backtracks
+  const SolveStats s = codec::parse_stats(codec::to_json(r.stats));
+  CHECK(s.forward_passes == r.stats.forward_passes);
+  CHECK(s.backward_passes == r.stats.backward_passes);
+  CHECK(s.gradient_passes == r.stats.gradient_passes);
+  CHECK(s.solve_ms == r.stats.solve_ms);
+  json bad = codec::to_json(r.history[0]);
+  bad.erase("theta");
+  CHECK_THROWS(codec::parse_iteration(bad));
+  bad = codec::to_json(r.stats);
+  bad["forward_passes"] = "many";
+  CHECK_THROWS(codec::parse_stats(bad));
+}

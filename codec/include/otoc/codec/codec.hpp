@@ -27,6 +27,13 @@ json to_json(const Regime&);
 // {"k", "J", "theta", "step", "backtracks"}: one iterate, in the result's
 // history, in the service's `iteration` events and in a job's progress.
 json to_json(const IterationRecord&);
+// {"forward_passes", "backward_passes", "gradient_passes", "solve_ms"}
+json to_json(const SolveStats&);
+// The inverses of the two above, for documents otoc wrote itself (a stored
+// result, an event relayed between nodes): a malformed one throws
+// std::invalid_argument or nlohmann::json's exceptions.
+IterationRecord parse_iteration(const json&);
+SolveStats parse_stats(const json&);
 json to_json(const Restart&);  // {"coordinates", "reason"}
 // {"guess", "J", "theta", "gradient_norm", "status", "iterations"}: one start
 // of a multi-start solve (J, theta, gradient_norm null if it has no solution).

@@ -425,8 +425,9 @@ void Api::nodes(RequestContext& c) {
 }
 
 void Api::metrics(RequestContext& c) {
-  c.res.set_content(metrics_.render(jobs_.queue_depth(), jobs_.running(), jobs_.workers(),
-                                    sweeps_.counts_by_status()),
+  const json node = node_json();
+  c.res.set_content(metrics_.render({node["id"], node["role"], node["store"]}, jobs_.queue_depth(),
+                                    jobs_.running(), jobs_.workers(), sweeps_.counts_by_status()),
                     "text/plain; version=0.0.4; charset=utf-8");
 }
 

@@ -4,6 +4,22 @@
 
 namespace otoc::server {
 
+namespace {
+// A label value as the text format wants it: backslash, quote and newline escaped.
+std::string label_value(const std::string& v) {
+  std::string out;
+  for (char c : v) {
+    if (c == '\\' || c == '"') out += '\\';
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    out += c;
+  }
+  return out;
+}
+}  // namespace
+
 void Metrics::request(int status) {
   auto cls = status >= 100 && status < 600 ? size_t(status / 100 - 1) : 5;
   http_[cls].fetch_add(1, std::memory_order_relaxed);
@@ -29,9 +45,14 @@ void Metrics::point_finished(double solve_seconds) {
                           std::memory_order_relaxed);
 }
 
-std::string Metrics::render(std::size_t queue_depth, std::size_t running, int workers,
-                            const std::map<JobStatus, std::size_t>& sweeps) const {
+std::string Metrics::render(const NodeInfo& node, std::size_t queue_depth, std::size_t running,
+                            int workers, const std::map<JobStatus, std::size_t>& sweeps) const {
   std::ostringstream o;
+  o << "# HELP otoc_node_info The node answering: its id, role, store and version.\n"
+    << "# TYPE otoc_node_info gauge\n"
+    << "otoc_node_info{node=\"" << label_value(node.id) << "\",role=\"" << label_value(node.role)
+    << "\",store=\"" << label_value(node.store) << "\",version=\"" << label_value(OTOC_VERSION)
+    << "\"} 1\n";
   o << "# HELP otoc_queue_depth Jobs waiting for a worker.\n# TYPE otoc_queue_depth gauge\n"
     << "otoc_queue_depth " << queue_depth << "\n"
     << "# HELP otoc_jobs_running Jobs being solved now.\n# TYPE otoc_jobs_running gauge\n"

@@ -12,6 +12,13 @@
 
 namespace otoc::server {
 
+// Which node answers a scrape: otoc_node_info{node, role, store, version} 1
+// (Prometheus's info pattern), so that each node's series can be told apart
+// and joined on its labels when several nodes share one database.
+struct NodeInfo {
+  std::string id, role, store;
+};
+
 class Metrics {
  public:
   void request(int status);
@@ -23,8 +30,8 @@ class Metrics {
   void point_finished(double solve_seconds);
 
   // `sweeps`: how many sweeps the service holds in each status.
-  std::string render(std::size_t queue_depth, std::size_t running, int workers,
-                     const std::map<JobStatus, std::size_t>& sweeps = {}) const;
+  std::string render(const NodeInfo& node, std::size_t queue_depth, std::size_t running,
+                     int workers, const std::map<JobStatus, std::size_t>& sweeps = {}) const;
 
  private:
   static constexpr std::array<double, 11> kBuckets = {0.01, 0.05, 0.1, 0.25, 0.5, 1,

@@ -101,6 +101,9 @@ TEST_CASE("api: health and metrics") {
         "otoc_solve_seconds_bucket{le=\"+Inf\"} 1", "otoc_solve_seconds_count 1",
         "# TYPE otoc_solve_seconds histogram"})
     CHECK_MESSAGE(m->body.find(name) != std::string::npos, name);
+  // Which node answered, with the version health reports.
+  CHECK(m->body.find("otoc_node_info{node=\"local\",role=\"all\",store=\"sqlite\",version=\"" +
+                     h["version"].get<std::string>() + "\"} 1\n") != std::string::npos);
 }
 
 TEST_CASE("api: every operation in openapi.json answers with a status it documents") {

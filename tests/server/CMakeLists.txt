@@ -70,5 +70,7 @@ set_tests_properties("server: postgres cluster start" PROPERTIES
   FIXTURES_SETUP postgres TIMEOUT 120)
 set_tests_properties("server: postgres cluster stop" PROPERTIES
   FIXTURES_CLEANUP postgres TIMEOUT 60)
-doctest_discover_tests(otoc_server_store_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 90
+# 240 s: the cluster tests run 1,000 jobs on three server processes and wait
+# up to 180 s for them; at a load average of 9 they took over 90 s.
+doctest_discover_tests(otoc_server_store_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 240
   FIXTURES_REQUIRED postgres ENVIRONMENT "OTOC_TEST_PG_DIR=${OTOC_TEST_PG_DIR}")

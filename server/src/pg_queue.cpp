@@ -98,24 +98,29 @@ Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lo
   if (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)", kHousekeepingLock)[0].as<bool>())
     return out;
   out.ran = true;
-  // The expired runs end now: their nodes can no longer write (fenced), and
-  // no new run starts before this commits.
-  tx.exec(
-      "UPDATE job_runs SET ended_at = clock_timestamp(), outcome = 'expired'"
-      " WHERE lease_token IN (SELECT lease_token FROM jobs"
-      "                       WHERE status = 'running' AND lease_until < clock_timestamp())");
+  // One statement, so one snapshot: the jobs whose lease has expired fail
+  // (out of attempts) or go back to the queue, and exactly their runs end,
+  // fenced from their nodes' writes from then on. (As three statements, a
+  // lease that expired between the first and the last left its job queued
+  // again with its run still open: seen under load in the kill -9 test.)
   for (const auto& row : tx.exec_params(
-           "UPDATE jobs SET status = 'failed', finished_ms = $2, error = $3,"
-           " lease_owner = NULL, lease_until = NULL"
-           " WHERE status = 'running' AND lease_until < clock_timestamp() AND attempts >= $1"
-           " RETURNING id",
+           "WITH failed AS ("
+           "  UPDATE jobs SET status = 'failed', finished_ms = $2, error = $3,"
+           "  lease_owner = NULL, lease_until = NULL"
+           "  WHERE status = 'running' AND lease_until < clock_timestamp() AND attempts >= $1"
+           "  RETURNING id, lease_token),"
+           " requeued AS ("
+           "  UPDATE jobs SET status = 'queued', started_ms = NULL, lease_owner = NULL,"
+           "  lease_until = NULL"
+           "  WHERE status = 'running' AND lease_until < clock_timestamp() AND attempts < $1"
+           "  RETURNING id, lease_token),"
+           " ended AS ("
+           "  UPDATE job_runs SET ended_at = clock_timestamp(), outcome = 'expired'"
+           "  WHERE lease_token IN (SELECT lease_token FROM failed"
+           "                        UNION ALL SELECT lease_token FROM requeued))"
+           " SELECT id, true FROM failed UNION ALL SELECT id, false FROM requeued",
            max_attempts, now_ms, lost_error))
-    out.failed.push_back(row[0].as<std::string>());
-  for (const auto& row :
-       tx.exec("UPDATE jobs SET status = 'queued', started_ms = NULL, lease_owner = NULL,"
-               " lease_until = NULL WHERE status = 'running' AND lease_until < clock_timestamp()"
-               " RETURNING id"))
-    out.requeued.push_back(row[0].as<std::string>());
+    (row[1].as<bool>() ? out.failed : out.requeued).push_back(row[0].as<std::string>());
   if (!out.requeued.empty()) tx.exec(std::string("NOTIFY ") + kWorkChannel);
   tx.commit();
   return out;

@@ -7,6 +7,8 @@
 #  - a 100,000-point sweep: time to validate, store and accept (the 202),
 #    and the server's peak RSS.
 # Usage: scripts/sweep_bench.sh [BUILD_DIR] [WORKERS]
+# With OTOC_DATABASE_URL set (postgresql://..., an empty database) the server
+# stores on PostgreSQL instead of SQLite (the one node of a cluster).
 set -euo pipefail
 BUILD=${1:-build}
 WORKERS=${2:-2}
@@ -74,7 +76,7 @@ run = t("finished_at") - t("started_at")
 print(f"running (started_at to finished_at) {run:.2f} s: ratio {n / run / ideal:.3f},"
       f" overhead per point {(run*workers/n - mean)*1000:.2f} ms")
 PY
-python3 - "$DIR/data/otoc.db" "$ID" <<'PY'
+[ -z "${OTOC_DATABASE_URL:-}" ] && python3 - "$DIR/data/otoc.db" "$ID" <<'PY'
 import sqlite3, sys
 db = sqlite3.connect(f"file:{sys.argv[1]}?mode=ro", uri=True)
 n, text = db.execute("SELECT count(*), sum(length(row) + length(status) + length(sweep_id) + 8)"
@@ -83,7 +85,7 @@ pages = db.execute("SELECT count(*) FROM dbstat WHERE name = 'sweep_points'").fe
     if False else None
 print(f"stored bytes per point: {text / n:.0f} (row text and key)")
 PY
-ls -l "$DIR/data" | awk '{s+=$5} END {print "store files after the 1k sweep: " s " bytes"}'
+[ -z "${OTOC_DATABASE_URL:-}" ] && ls -l "$DIR/data" | awk '{s+=$5} END {print "store files after the 1k sweep: " s " bytes"}'
 
 python3 - > "$DIR/s100k.json" <<'PY'
 import json

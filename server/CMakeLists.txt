@@ -17,6 +17,7 @@ add_library(otoc_server
   src/pg_store.cpp
   src/pg_queue.cpp
   src/pg_cluster.cpp
+  src/pg_sweeps.cpp
   src/run_solve.cpp
   src/stored_result.cpp
   src/event_ring.cpp
@@ -28,6 +29,7 @@ add_library(otoc_server
   src/metrics.cpp
   src/router.cpp
   src/sweeps.cpp
+  src/sweep_cluster.cpp
   src/controllers.cpp
   src/sweep_controllers.cpp
   src/openapi.cpp

@@ -204,9 +204,9 @@ struct App::Impl {
         statics(config.static_dir) {
     api.register_routes(router);
     configure_http();
+    jobs.set_cluster(cluster.get());  // before sweeps.start(), which asks for it
     sweeps.start();
     jobs.set_point_source(&sweeps);
-    jobs.set_cluster(cluster.get());
     jobs.start();
   }
 

@@ -14,6 +14,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <set>
@@ -24,6 +25,7 @@
 
 #include "job.hpp"
 #include "retention.hpp"
+#include "store.hpp"
 #include "stored_result.hpp"
 
 namespace otoc::server {
@@ -62,6 +64,41 @@ enum class ClusterRemoval { missing, cancelled, cancelling, deleted };
 struct Housekeeping {
   bool ran = false;  // false: another node holds the housekeeping lock
   std::vector<std::string> requeued, failed, pruned;
+  std::size_t chunks_requeued = 0;  // sweep chunks whose lease expired
+  std::vector<std::string> pruned_sweeps;
+};
+
+// Sweeps across nodes: a sweep's points in chunks, index ranges [lo, hi)
+// created with the sweep, claimed and leased as jobs are (pg_sweeps.hpp).
+struct ClusterSweep {
+  SweepRecord record;
+  std::size_t succeeded = 0, failed = 0;  // points stored, on any node
+  std::size_t running = 0;                // chunks claimed by a node
+};
+
+// A chunk this node now holds; `token` fences its writes.
+struct SweepChunk {
+  std::string sweep_id;
+  std::size_t lo = 0, hi = 0;
+  std::int64_t token = 0;
+  std::vector<std::size_t> todo;  // its indices without a stored point, ascending
+  bool cancel_requested = false;
+};
+
+struct ChunkPoint {
+  PointRecord point;
+  std::string result;  // keep = full: the whole result, else empty
+};
+
+// What a write of a chunk's points says about the chunk: more follow
+// (none); its last write (over: every point done, or stopped by a cancel);
+// this node lets it go (release: the rest queued again for any node).
+enum class ChunkEnd { none, over, release };
+
+struct ChunkWrite {
+  bool held = false;  // false: the lease was lost (or the sweep deleted); nothing was written
+  bool cancel_requested = false;
+  std::optional<JobStatus> ended;  // the sweep ended with this write
 };
 
 class Cluster {
@@ -99,6 +136,27 @@ class Cluster {
   // The live nodes: a heartbeat within their lease.
   virtual nlohmann::json nodes() = 0;
 
+  // Sweeps. The sweep and its chunks of `chunk_points` in one transaction
+  // that wakes every node's workers; a duplicate idempotency key throws.
+  virtual void insert_sweep(const SweepRecord&, std::size_t chunk_points) = 0;
+  virtual std::optional<ClusterSweep> sweep(const std::string& id) = 0;
+  virtual std::optional<ClusterSweep> sweep_by_key(const std::string& idempotency_key) = 0;
+  // Newest first, ids below `cursor` (empty: from the newest), at most `limit`.
+  virtual std::vector<ClusterSweep> sweeps(const std::set<JobStatus>& statuses, std::size_t limit,
+                                           const std::string& cursor) = 0;
+  virtual std::map<JobStatus, std::size_t> sweep_counts() = 0;
+  virtual std::optional<PointRecord> sweep_point(const std::string& id, std::size_t index) = 0;
+  // The oldest sweep's first queued chunk, now this node's; none when none is queued.
+  virtual std::optional<SweepChunk> claim_chunk() = 0;
+  // The chunk's new points, written only while its lease is this claim's;
+  // an `over` write that settles the sweep's last chunk ends the sweep in the
+  // same transaction.
+  virtual ChunkWrite write_chunk(const SweepChunk&, const std::vector<ChunkPoint>&, ChunkEnd) = 0;
+  // An unfinished sweep is cancelled (its queued chunks with it; the nodes
+  // running the others hear of it through kCancelChannel), a finished one
+  // deleted. `out` is the sweep after the change (unless deleted or missing).
+  virtual ClusterRemoval cancel_or_delete_sweep(const std::string& id, ClusterSweep& out) = 0;
+
   // NOTIFYs each payload (at most kMaxPayload bytes) on `channel`, in one
   // transaction; a best effort (a failure is logged by the caller, not retried).
   virtual void notify(const std::string& channel, const std::vector<std::string>& payloads) = 0;
@@ -109,7 +167,7 @@ class Cluster {
   virtual void listen(std::chrono::milliseconds wait, const Notified& on) = 0;
 };
 
-inline constexpr const char* kCancelChannel = "otoc_cancel";  // payload: the job's id
+inline constexpr const char* kCancelChannel = "otoc_cancel";  // payload: the job's or sweep's id
 // Payload: {"id": job, "events": [{"kind", "data"}...], "end": bool} from the
 // node running the job, for nodes that stream it to their clients.
 inline constexpr const char* kEventsChannel = "otoc_events";

@@ -496,6 +496,11 @@ void JobService::heartbeat_loop() {
         spdlog::warn("job {} failed as lost: its node's lease expired on its last attempt", id);
       if (!done.pruned.empty())
         spdlog::info("retention: pruned {} finished job(s)", done.pruned.size());
+      if (done.chunks_requeued > 0)
+        spdlog::warn("{} sweep chunk(s) re-queued: their node's lease expired",
+                     done.chunks_requeued);
+      if (!done.pruned_sweeps.empty())
+        spdlog::info("retention: pruned {} finished sweep(s)", done.pruned_sweeps.size());
     } catch (const std::exception& e) {
       spdlog::warn("cluster: housekeeping failed: {}", e.what());
     }
@@ -504,6 +509,7 @@ void JobService::heartbeat_loop() {
 
 void JobService::listen_loop() {
   const Cluster::Notified on = [this](const std::string& channel, const std::string& payload) {
+    if (points_) points_->notified(channel, payload);  // before the workers wake
     if (channel == pg::kWorkChannel) {
       {
         std::lock_guard lock(mu_);

@@ -14,6 +14,7 @@
 #include "cluster.hpp"
 #include "pg_queue.hpp"
 #include "pg_store.hpp"
+#include "pg_sweeps.hpp"
 #include "store.hpp"
 
 namespace otoc::server {
@@ -114,6 +115,7 @@ class PgCluster final : public Cluster {
           " WHERE status = 'running' AND lease_owner = $1"
           " RETURNING id, lease_token, cancel_requested",
           options_.node_id, options_.lease_seconds);
+      pg::renew_chunks(tx, options_.node_id, options_.lease_seconds);
       tx.commit();
       std::vector<Held> out;
       for (const auto& row : rows)
@@ -134,6 +136,7 @@ class PgCluster final : public Cluster {
       out.ran = rescued.ran;
       out.requeued = std::move(rescued.requeued);
       out.failed = std::move(rescued.failed);
+      if (out.ran) out.chunks_requeued = pg::rescue_chunks(c);
       if (!out.ran || !retention.enabled()) return out;
       pqxx::work tx(c);
       if (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)", pg::kHousekeepingLock)[0]
@@ -153,6 +156,8 @@ class PgCluster final : public Cluster {
           " WHERE ($1 > 0 AND f.n > $1) OR f.finished_ms < $2)"
           " RETURNING id",
           static_cast<std::int64_t>(retention.max_count), cutoff);
+      out.pruned_sweeps =
+          pg::prune_sweeps(tx, static_cast<std::int64_t>(retention.max_count), cutoff);
       tx.commit();
       for (const auto& row : rows) out.pruned.push_back(row[0].as<std::string>());
       return out;
@@ -279,6 +284,80 @@ class PgCluster final : public Cluster {
     });
   }
 
+  void insert_sweep(const SweepRecord& r, std::size_t chunk_points) override {
+    run(kRequestWait, [&](pqxx::connection& c) {
+      pg::insert_sweep(c, r, chunk_points);
+      return 0;
+    });
+  }
+
+  std::optional<ClusterSweep> sweep(const std::string& id) override { return one_sweep("id", id); }
+
+  std::optional<ClusterSweep> sweep_by_key(const std::string& key) override {
+    return one_sweep("idempotency_key", key);
+  }
+
+  std::vector<ClusterSweep> sweeps(const std::set<JobStatus>& statuses, std::size_t limit,
+                                   const std::string& cursor) override {
+    return run(kReadWait, [&](pqxx::connection& c) {
+      pqxx::read_transaction tx(c);
+      std::string where = "WHERE true";
+      if (!cursor.empty()) where += " AND s.id < " + tx.quote(cursor);
+      if (!statuses.empty()) {
+        where += " AND s.status IN (";
+        for (JobStatus st : statuses)
+          where += std::string(where.back() == '(' ? "'" : ", '") + name(st) + "'";
+        where += ")";
+      }
+      return pg::select_sweeps(tx, where, " ORDER BY s.id DESC LIMIT " + std::to_string(limit));
+    });
+  }
+
+  std::map<JobStatus, std::size_t> sweep_counts() override {
+    return run(kReadWait, [&](pqxx::connection& c) {
+      pqxx::read_transaction tx(c);
+      std::map<JobStatus, std::size_t> out;
+      for (JobStatus s : kJobStatuses) out[s] = 0;
+      for (const auto& row : tx.exec("SELECT status, count(*) FROM sweeps GROUP BY status"))
+        if (auto s = parse_job_status(row[0].as<std::string>())) out[*s] = row[1].as<std::size_t>();
+      return out;
+    });
+  }
+
+  std::optional<PointRecord> sweep_point(const std::string& id, std::size_t index) override {
+    return run(kReadWait, [&](pqxx::connection& c) -> std::optional<PointRecord> {
+      pqxx::read_transaction tx(c);
+      auto rows =
+          tx.exec_params("SELECT status, row FROM sweep_points WHERE sweep_id = $1 AND idx = $2",
+                         id, static_cast<std::int64_t>(index));
+      if (rows.empty()) return std::nullopt;
+      auto status = parse_job_status(rows[0][0].as<std::string>());
+      return PointRecord{index, status.value_or(JobStatus::failed), rows[0][1].as<std::string>()};
+    });
+  }
+
+  std::optional<SweepChunk> claim_chunk() override {
+    return run(kRequestWait, [&](pqxx::connection& c) {
+      return pg::claim_chunk(c, options_.node_id, options_.lease_seconds, wall_ms());
+    });
+  }
+
+  ChunkWrite write_chunk(const SweepChunk& k, const std::vector<ChunkPoint>& points,
+                         ChunkEnd end) override {
+    return run(kWorkerWait, [&](pqxx::connection& c) {
+      return pg::write_chunk(c, options_.node_id, k, points, end, wall_ms());
+    });
+  }
+
+  ClusterRemoval cancel_or_delete_sweep(const std::string& id, ClusterSweep& out) override {
+    auto what = run(kRequestWait, [&](pqxx::connection& c) {
+      return pg::cancel_or_delete_sweep(c, id, wall_ms());
+    });
+    if (what == ClusterRemoval::cancelled)
+      if (auto s = sweep(id)) out = std::move(*s);
+    return what;
+  }
+
   void notify(const std::string& channel, const std::vector<std::string>& payloads) override {
     if (payloads.empty()) return;
     run(kReadWait, [&](pqxx::connection& c) {
@@ -328,6 +407,17 @@ class PgCluster final : public Cluster {
       auto rows = tx.exec_params(job_select() + where, std::forward<Args>(args)...);
       if (rows.empty()) return std::nullopt;
       return cluster_job(rows[0]);
+    });
+  }
+
+  // The sweep whose `column` is `value`.
+  std::optional<ClusterSweep> one_sweep(const char* column, const std::string& value) {
+    return run(kReadWait, [&](pqxx::connection& c) -> std::optional<ClusterSweep> {
+      pqxx::read_transaction tx(c);
+      auto found =
+          pg::select_sweeps(tx, std::string("WHERE s.") + column + " = " + tx.quote(value));
+      if (found.empty()) return std::nullopt;
+      return std::move(found[0]);
     });
   }
 

@@ -4,6 +4,8 @@
 // finishes the point it is solving: a sweep never starves interactive use.
 #pragma once
 
+#include <string>
+
 namespace otoc::server {
 
 class PointSource {
@@ -14,6 +16,12 @@ class PointSource {
   virtual bool has_point() = 0;
   // Takes one point and solves it to its end, durably; false if there was none.
   virtual bool run_point() = 0;
+  // Many nodes (cluster.hpp): a NOTIFY heard from any node on the work
+  // channel (points may be queued) or the cancel channel (payload: an id).
+  virtual void notified(const std::string& channel, const std::string& payload) {
+    (void)channel;
+    (void)payload;
+  }
 };
 
 }  // namespace otoc::server

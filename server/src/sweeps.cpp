@@ -9,6 +9,7 @@
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
+#include "sweep_point.hpp"
 
 namespace otoc::server {
 
@@ -23,13 +24,7 @@ std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_hand
 
 std::string sweep_path(const std::string& id) { return api_path("/sweeps/") + id; }
 
-// One point, solved by the codec as `otoc sweep` solves it, so the service's
-// table is the CLI's, bit for bit. Nothing a point does fails the service.
-struct SolvedPoint {
-  ordered_json row;
-  std::string result;  // keep = full and a solution: the whole result
-  bool ok = false;
-};
+}  // namespace
 
 SolvedPoint solve_point_safely(const codec::Sweep& sweep, std::size_t index,
                                std::chrono::milliseconds timeout) {
@@ -65,8 +60,6 @@ SolvedPoint solve_point_safely(const codec::Sweep& sweep, std::size_t index,
   return out;
 }
 
-}  // namespace
-
 struct SweepService::Entry {
   SweepRecord record;
   codec::Sweep sweep;             // immutable once built: read without the lock
@@ -83,58 +76,70 @@ struct SweepService::Entry {
   bool settled() const { return waiting == 0 && running == 0; }
 
   json view(bool detail) const {
-    const std::size_t done = succeeded + failed;
     std::optional<double> rate;
     if (done_since > 0) {
       const double s =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - since).count();
       if (s > 0) rate = double(done_since) / s;
     }
-    json eta = nullptr;
-    if (!is_finished(record.status) && rate && *rate > 0) eta = double(waiting + running) / *rate;
-    json axes = json::array();
-    for (const auto& a : sweep.axes) {
-      json axis = {
-          {"path", a.path}, {"spacing", codec::name(a.spacing)}, {"count", a.values.size()}};
-      if (detail) axis["values"] = a.values;
-      axes.push_back(std::move(axis));
-    }
-    auto time = [](std::int64_t ms) { return ms ? json(iso8601(ms)) : json(nullptr); };
-    const std::string self = sweep_path(record.id);
-    json out = {
-        {"id", record.id},
-        {"status", name(record.status)},
-        {"created_at", time(record.created_ms)},
-        {"started_at", time(record.started_ms)},
-        {"finished_at", time(record.finished_ms)},
-        {"mode", sweep.mode == codec::SweepMode::grid ? "grid" : "zip"},
-        {"keep", sweep.keep == codec::SweepKeep::full ? "full" : "summary"},
-        {"axes", std::move(axes)},
-        {"points", total()},
-        {"counts",
-         {{"queued", waiting},
-          {"running", running},
-          {"succeeded", succeeded},
-          {"failed", failed},
-          {"cancelled", cancelled}}},
-        {"progress",
-         {{"done", done},
-          {"total", total()},
-          {"fraction", total() ? double(done) / double(total()) : 1.0}}},
-        {"points_per_second", rate ? json(*rate) : json(nullptr)},
-        {"eta_seconds", eta},
-        {"cancel_requested", cancel},
-        {"links", {{"self", self}, {"points", self + "/points"}, {"events", self + "/events"}}}};
-    if (detail) out["document"] = codec::to_json(sweep);
-    return out;
+    return view_of(record, sweep, {waiting, running, succeeded, failed, cancelled}, rate, detail);
   }
 };
+
+json SweepService::view_of(const SweepRecord& record, const codec::Sweep& sweep, const Counts& n,
+                           std::optional<double> rate, bool detail) {
+  const std::size_t done = n.succeeded + n.failed, total = record.points;
+  json eta = nullptr;
+  if (!is_finished(record.status) && rate && *rate > 0) eta = double(n.queued + n.running) / *rate;
+  json axes = json::array();
+  for (const auto& a : sweep.axes) {
+    json axis = {{"path", a.path}, {"spacing", codec::name(a.spacing)}, {"count", a.values.size()}};
+    if (detail) axis["values"] = a.values;
+    axes.push_back(std::move(axis));
+  }
+  auto time = [](std::int64_t ms) { return ms ? json(iso8601(ms)) : json(nullptr); };
+  const std::string self = sweep_path(record.id);
+  json out = {
+      {"id", record.id},
+      {"status", name(record.status)},
+      {"created_at", time(record.created_ms)},
+      {"started_at", time(record.started_ms)},
+      {"finished_at", time(record.finished_ms)},
+      {"mode", sweep.mode == codec::SweepMode::grid ? "grid" : "zip"},
+      {"keep", sweep.keep == codec::SweepKeep::full ? "full" : "summary"},
+      {"axes", std::move(axes)},
+      {"points", total},
+      {"counts",
+       {{"queued", n.queued},
+        {"running", n.running},
+        {"succeeded", n.succeeded},
+        {"failed", n.failed},
+        {"cancelled", n.cancelled}}},
+      {"progress",
+       {{"done", done},
+        {"total", total},
+        {"fraction", total ? double(done) / double(total) : 1.0}}},
+      {"points_per_second", rate ? json(*rate) : json(nullptr)},
+      {"eta_seconds", eta},
+      {"cancel_requested", record.status == JobStatus::cancelled},
+      {"links", {{"self", self}, {"points", self + "/points"}, {"events", self + "/events"}}}};
+  if (detail) out["document"] = codec::to_json(sweep);
+  return out;
+}
 
 SweepService::SweepService(Store& store, Metrics& metrics, JobService& jobs,
                            RetentionPolicy retention, SweepLimits limits)
     : store_(store), metrics_(metrics), jobs_(jobs), limits_(limits), retention_(retention) {}
 
 SweepService::~SweepService() {
+  // Many nodes: the chunks this node still holds go back to the queue now,
+  // not when their leases expire (the workers have stopped).
+  std::vector<ChunkPtr> held;
+  {
+    std::lock_guard lock(mu_);
+    held = chunks_;
+  }
+  for (const auto& k : held) write(k, ChunkEnd::release);
   janitor_.stop();
   std::unique_lock lock(mu_);
   cv_committed_.wait(lock, [&] { return committing_ == 0; });
@@ -170,6 +175,8 @@ void SweepService::prune() {
 }
 
 void SweepService::start() {
+  cluster_ = jobs_.cluster();
+  if (cluster_) return;  // the database holds every sweep; its housekeeping prunes
   for (auto& rec : store_.load_sweeps()) {
     auto e = std::make_shared<Entry>();
     try {
@@ -223,9 +230,9 @@ void SweepService::persist(const SweepRecord& r) {
 
 SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
                                      const std::string& key) {
-  // A sweep's points run on the node that accepted it (not yet spread
-  // across nodes, server/README.md): a node without workers cannot take one.
-  if (jobs_.workers() == 0)
+  // One node runs its own sweeps: without workers it cannot take one.
+  // Many nodes share every sweep's points.
+  if (!cluster_ && jobs_.workers() == 0)
     throw unavailable("no-workers",
                       "this node runs no workers (--role api): submit sweeps to a node with "
                       "--role all or worker",
@@ -249,6 +256,7 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
     if (!errors.empty()) throw InvalidSpec(std::move(errors));
   }
   const std::string canonical = dump(request);
+  if (cluster_) return cluster_submit(canonical, std::move(sweep), key);
   {
     std::lock_guard lock(mu_);
     if (!key.empty()) {
@@ -292,11 +300,13 @@ SweepService::EntryPtr SweepService::find(const std::string& id) const {
 }
 
 json SweepService::status(const std::string& id, bool detail) const {
+  if (cluster_) return cluster_view(cluster_find(id), detail);
   std::lock_guard lock(mu_);
   return find(id)->view(detail);
 }
 
 bool SweepService::finished(const std::string& id) const {
+  if (cluster_) return cluster_find(id).record.finished_ms != 0;  // set once settled
   std::lock_guard lock(mu_);
   auto e = find(id);
   return is_finished(e->record.status) && e->settled();
@@ -304,6 +314,10 @@ bool SweepService::finished(const std::string& id) const {
 
 void SweepService::wait_finished(const std::string& id, std::chrono::milliseconds timeout) const {
   std::unique_lock lock(mu_);
+  if (cluster_) {  // woken by an end this node wrote; another node's is read after `timeout`
+    cv_finished_.wait_for(lock, timeout);
+    return;
+  }
   cv_finished_.wait_for(lock, timeout, [&] {
     auto it = sweeps_.find(id);
     return it == sweeps_.end() || (is_finished(it->second->record.status) && it->second->settled());
@@ -312,6 +326,7 @@ void SweepService::wait_finished(const std::string& id, std::chrono::millisecond
 
 json SweepService::list(const std::set<JobStatus>& statuses, std::size_t limit,
                         const std::string& cursor) const {
+  if (cluster_) return cluster_list(statuses, limit, cursor);
   std::lock_guard lock(mu_);
   json items = json::array();
   json next = nullptr;
@@ -331,15 +346,26 @@ json SweepService::list(const std::set<JobStatus>& statuses, std::size_t limit,
 
 SweepService::TableCopy SweepService::copy_table(const std::string& id,
                                                  const std::vector<std::string>& wanted) const {
-  std::lock_guard lock(mu_);
-  auto e = find(id);
+  std::unique_lock lock(mu_, std::defer_lock);
+  EntryPtr e;
+  std::shared_ptr<const codec::Sweep> doc;
+  if (cluster_) {
+    doc = document(cluster_find(id).record);
+  } else {
+    lock.lock();
+    e = find(id);
+  }
   TableCopy t;
-  t.columns = codec::point_columns(e->sweep);
+  t.columns = codec::point_columns(doc ? *doc : e->sweep);
   if (!wanted.empty()) {
     for (const auto& c : wanted)
       if (std::find(t.columns.begin(), t.columns.end(), c) == t.columns.end())
         throw bad_request("columns: '" + c + "' is not a column of this sweep's table");
     t.columns = wanted;
+  }
+  if (cluster_) {  // every node's points, in index order
+    for (auto& p : store_.load_points(id)) t.rows.push_back(std::move(p.row));
+    return t;
   }
   for (const auto& r : e->rows)
     if (!r.empty()) t.rows.push_back(r);
@@ -367,6 +393,7 @@ std::string SweepService::table_csv(const std::string& id,
 }
 
 json SweepService::point(const std::string& id, std::size_t index) const {
+  if (cluster_) return cluster_point(id, index);
   EntryPtr e;
   std::string row;
   PointState state;
@@ -390,6 +417,7 @@ json SweepService::point(const std::string& id, std::size_t index) const {
 }
 
 std::string SweepService::point_result(const std::string& id, std::size_t index) const {
+  if (cluster_) return cluster_point_result(id, index);
   EntryPtr e;
   PointState state;
   {
@@ -410,6 +438,10 @@ std::string SweepService::point_result(const std::string& id, std::size_t index)
 }
 
 std::int64_t SweepService::stored_point_bytes(const std::string& id) const {
+  if (cluster_) {
+    cluster_find(id);
+    return store_.point_bytes(id);
+  }
   {
     std::lock_guard lock(mu_);
     find(id);
@@ -418,6 +450,7 @@ std::int64_t SweepService::stored_point_bytes(const std::string& id) const {
 }
 
 std::pair<SweepRemoval, json> SweepService::cancel_or_delete(const std::string& id) {
+  if (cluster_) return cluster_cancel_or_delete(id);
   EntryPtr e;
   SweepRecord rec;
   bool remove = false;
@@ -456,10 +489,11 @@ std::pair<SweepRemoval, json> SweepService::cancel_or_delete(const std::string& 
 
 bool SweepService::has_point() {
   std::lock_guard lock(mu_);
-  return waiting_ > 0;
+  return cluster_ ? cluster_has_point() : waiting_ > 0;
 }
 
 bool SweepService::run_point() {
+  if (cluster_) return cluster_run_point();
   EntryPtr e;
   std::size_t index = 0;
   std::optional<SweepRecord> started;
@@ -558,6 +592,7 @@ void SweepService::point_committed(const EntryPtr& e, std::size_t index, bool ok
 }
 
 std::map<JobStatus, std::size_t> SweepService::counts_by_status() const {
+  if (cluster_) return cluster_->sweep_counts();
   std::lock_guard lock(mu_);
   std::map<JobStatus, std::size_t> out;
   for (auto s : kJobStatuses) out[s] = 0;

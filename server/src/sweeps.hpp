@@ -3,6 +3,11 @@
 // workers through the PointSource interface, each finished point stored as
 // one compact row (its codec::point_row) before it shows. An unfinished
 // point has no row, so a restart runs exactly the points without one.
+//
+// One node (SQLite) holds every sweep in memory. Many nodes on one
+// PostgreSQL database (the job service's Cluster) share each sweep's points
+// in chunks claimed from the database, and answer every read from it
+// (sweep_cluster.cpp); a node then holds only the chunks its workers solve.
 #pragma once
 
 #include <chrono>
@@ -11,6 +16,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <string>
 #include <thread>
@@ -18,6 +24,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cluster.hpp"
 #include "janitor.hpp"
 #include "jobs.hpp"
 #include "metrics.hpp"
@@ -85,6 +92,7 @@ class SweepService final : public PointSource {
   // PointSource
   bool has_point() override;
   bool run_point() override;
+  void notified(const std::string& channel, const std::string& payload) override;
 
   // For GET /metrics.
   std::map<JobStatus, std::size_t> counts_by_status() const;
@@ -107,9 +115,37 @@ class SweepService final : public PointSource {
   void point_committed(const EntryPtr&, std::size_t index, bool ok, std::string row,
                        std::exception_ptr err);
 
+  // The status body, from either mode's counts.
+  struct Counts {
+    std::size_t queued = 0, running = 0, succeeded = 0, failed = 0, cancelled = 0;
+  };
+  static nlohmann::json view_of(const SweepRecord&, const codec::Sweep&, const Counts&,
+                                std::optional<double> rate, bool detail);
+
+  // sweep_cluster.cpp: the same on many nodes.
+  struct Chunk;  // a chunk this node holds
+  using ChunkPtr = std::shared_ptr<Chunk>;
+  ClusterSweep cluster_find(const std::string& id) const;                  // 404
+  std::shared_ptr<const codec::Sweep> document(const SweepRecord&) const;  // parsed once
+  nlohmann::json cluster_view(const ClusterSweep&, bool detail) const;
+  SweepSubmission cluster_submit(const std::string& canonical, codec::Sweep,
+                                 const std::string& key);
+  nlohmann::json cluster_list(const std::set<JobStatus>&, std::size_t limit,
+                              const std::string& cursor) const;
+  nlohmann::json cluster_point(const std::string& id, std::size_t index) const;
+  std::string cluster_point_result(const std::string& id, std::size_t index) const;
+  std::pair<SweepRemoval, nlohmann::json> cluster_cancel_or_delete(const std::string& id);
+  bool cluster_has_point() const;  // under mu_
+  bool cluster_run_point();
+  ChunkPtr claim_chunk();
+  // The chunk's solved points to the database: its end once nothing is left
+  // to take and nothing runs, else at most every kWriteEvery.
+  void write(const ChunkPtr&, ChunkEnd when_over = ChunkEnd::over);
+
   Store& store_;
   Metrics& metrics_;
   JobService& jobs_;
+  Cluster* cluster_ = nullptr;  // many nodes: set by start() from the job service
   mutable std::mutex mu_;
   std::map<std::string, EntryPtr> sweeps_;                           // by id = by creation time
   std::map<std::string, std::pair<std::string, std::string>> idem_;  // key -> (id, request)
@@ -120,6 +156,15 @@ class SweepService final : public PointSource {
   SweepLimits limits_;
   RetentionPolicy retention_;
   Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
+  // Many nodes, under mu_: the chunks this node holds, the parsed documents
+  // of the sweeps it has seen, and whether a chunk may be queued (set by a
+  // NOTIFY on the work channel, cleared by a claim that found none, and
+  // assumed again a while after that, for a NOTIFY missed).
+  std::vector<ChunkPtr> chunks_;
+  mutable std::map<std::string, std::shared_ptr<const codec::Sweep>> documents_;
+  bool chunks_queued_ = true;
+  std::uint64_t work_notices_ = 0;
+  std::chrono::steady_clock::time_point found_none_{};
 };
 
 }  // namespace otoc::server

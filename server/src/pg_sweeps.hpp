@@ -1,0 +1,54 @@
+// A sweep's points across the nodes of one PostgreSQL database (issue 11),
+// as the job queue does it for jobs (pg_queue.hpp): a sweep is stored with
+// its chunks, index ranges [lo, hi) of its points; an idle worker's node
+// claims the oldest queued chunk (FOR UPDATE SKIP LOCKED) under a lease the
+// node's heartbeat renews and housekeeping rescues once it expires; the
+// chunk's points are written under the lease's token, and the write that
+// settles a sweep's last chunk ends the sweep in its own transaction.
+// Store-level primitives, used through pg_cluster.cpp: each runs in one
+// transaction on the connection given and throws what libpqxx throws.
+//
+// Locks, always in this order within a transaction, so that no two wait on
+// each other: a claim or a cancel locks queued chunks, then the sweep's row;
+// a chunk's last write locks the sweep's row, then its own running chunk.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <pqxx/pqxx>
+
+#include "cluster.hpp"
+
+namespace otoc::server::pg {
+
+void insert_sweep(pqxx::connection_base&, const SweepRecord&, std::size_t chunk_points);
+
+// WHERE clauses over `sweeps s`, with the sweep's counts from its chunks.
+std::vector<ClusterSweep> select_sweeps(pqxx::transaction_base&, const std::string& where,
+                                        const std::string& tail = {});
+
+std::optional<SweepChunk> claim_chunk(pqxx::connection_base&, const std::string& node,
+                                      double lease_s, std::int64_t now_ms);
+
+ChunkWrite write_chunk(pqxx::connection_base&, const std::string& node, const SweepChunk&,
+                       const std::vector<ChunkPoint>&, ChunkEnd, std::int64_t now_ms);
+
+ClusterRemoval cancel_or_delete_sweep(pqxx::connection_base&, const std::string& id,
+                                      std::int64_t now_ms);
+
+// Renews the leases of the chunks `node` holds (in the heartbeat's transaction).
+void renew_chunks(pqxx::transaction_base&, const std::string& node, double lease_s);
+
+// Running chunks whose lease has expired, queued again (NOTIFYs the
+// workers); under the housekeeping lock, so one node at a time. How many.
+std::size_t rescue_chunks(pqxx::connection_base&);
+
+// Finished sweeps beyond the retention policy, with their points and chunks.
+std::vector<std::string> prune_sweeps(pqxx::transaction_base&, std::int64_t max_count,
+                                      std::int64_t cutoff_ms);
+
+}  // namespace otoc::server::pg

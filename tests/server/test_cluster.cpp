@@ -387,3 +387,197 @@ TEST_CASE(
   // a stopped its solve once its heartbeat found the lease gone, and lives on.
   CHECK(body_of(a.client()->Get("/api/v1/health"))["running"] == 0);
 }
+
+// Sweeps across nodes: each node's solves are its otoc_sweep_points_finished_total
+// (a point solved twice, on one node or two, counts twice); the database's
+// sweep_points.node says who stored each point.
+namespace {
+
+json sweep_doc(int c2_count, int theta_count, int iterations, int horizon = 0) {
+  json overrides = {{"solver", {{"iterations", iterations}}}};
+  if (horizon) overrides["horizon"] = horizon;
+  return {{"base", {{"preset", "fig4a"}, {"overrides", overrides}}},
+          {"axes",
+           {{{"path", "/objective/C2"}, {"logspace", {0.001, 1, c2_count}}},
+            {{"path", "/game/theta"}, {"linspace", {0.3, 0.9, theta_count}}}}}};
+}
+
+std::string submit_sweep(httplib::Client& c, const json& doc) {
+  auto r = post_json(c, "/api/v1/sweeps", doc);
+  REQUIRE(r);
+  REQUIRE_MESSAGE(r->status == 202, r->body);
+  return json::parse(r->body)["id"].get<std::string>();
+}
+
+json wait_sweep(httplib::Client& c, const std::string& id, std::chrono::seconds timeout) {
+  json s;
+  const auto deadline = Clock::now() + timeout;
+  while (Clock::now() < deadline) {
+    s = body_of(c.Get(("/api/v1/sweeps/" + id).c_str()));
+    if (!s["finished_at"].is_null()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  return s;
+}
+
+long points_solved(httplib::Client& c) {
+  auto r = c.Get("/api/v1/metrics");
+  REQUIRE(r);
+  const std::string name = "\notoc_sweep_points_finished_total ";
+  const auto at = r->body.find(name);
+  REQUIRE(at != std::string::npos);
+  return std::stol(r->body.substr(at + name.size()));
+}
+
+std::map<std::string, long> stored_by_node(const std::string& url, const std::string& id) {
+  std::map<std::string, long> out;
+  for (const auto& row : pg::query(url, "SELECT coalesce(node, ''), count(*) FROM sweep_points"
+                                        " WHERE sweep_id = '" +
+                                            id + "' GROUP BY 1"))
+    out[row[0]] = std::stol(row[1]);
+  return out;
+}
+
+// Every point of the sweep has exactly one row.
+void check_each_point_once(const std::string& url, const std::string& id, int points) {
+  CHECK(scalar(url, "SELECT count(*) FROM sweep_points WHERE sweep_id = '" + id + "'") ==
+        std::to_string(points));
+  CHECK(scalar(url, "SELECT count(*) FROM generate_series(0, " + std::to_string(points - 1) +
+                        ") i WHERE NOT EXISTS (SELECT 1 FROM sweep_points p WHERE p.sweep_id = '" +
+                        id + "' AND p.idx = i)") == "0");
+  CHECK(scalar(url, "SELECT count(*) FROM sweep_chunks WHERE sweep_id = '" + id +
+                        "' AND state <> 'done'") == "0");
+}
+
+}  // namespace
+
+TEST_CASE(
+    "cluster: a 200-point sweep submitted to one node is solved by both, each point once, and "
+    "either node answers for it") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  const std::vector<std::string> args = {"--workers", "1", "--lease-seconds", "5"};
+  Node a(root.path, url, "a", args), b(root.path, url, "b", args);
+  auto ca = a.client(), cb = b.client();
+  const std::string id = submit_sweep(*ca, sweep_doc(20, 10, 2, 20));
+  json end = wait_sweep(*cb, id, std::chrono::seconds(60));
+  CHECK(end["status"] == "succeeded");
+  CHECK(end["counts"]["succeeded"] == 200);
+  CHECK(end["progress"]["done"] == 200);
+  check_each_point_once(url, id, 200);
+  const auto by_node = stored_by_node(url, id);
+  MESSAGE("points stored by node: a " << (by_node.count("a") ? by_node.at("a") : 0) << ", b "
+                                      << (by_node.count("b") ? by_node.at("b") : 0));
+  CHECK(by_node.count("a"));
+  CHECK(by_node.count("b"));
+  CHECK(by_node.size() == 2);
+  // Solved once: no node solved a point another node (or it) solved too.
+  const long sa = points_solved(*ca), sb = points_solved(*cb);
+  CHECK(sa > 0);
+  CHECK(sb > 0);
+  CHECK(sa + sb == 200);
+  // Both nodes answer with every node's points.
+  CHECK(body_of(ca->Get(("/api/v1/sweeps/" + id).c_str()))["counts"] == end["counts"]);
+  json table = body_of(ca->Get(("/api/v1/sweeps/" + id + "/points?columns=index,J").c_str()));
+  REQUIRE(table["columns"]["index"].size() == 200);
+  for (int i = 0; i < 200; ++i) CHECK(table["columns"]["index"][i] == i);
+  json point = body_of(cb->Get(("/api/v1/sweeps/" + id + "/points/199").c_str()));
+  CHECK(point["status"] == "succeeded");
+  CHECK(point["summary"]["J"] == table["columns"]["J"][199]);
+  CHECK(cb->Get(("/api/v1/sweeps/" + id + "/points/199/result").c_str())->status == 200);
+  // The event stream on the node that did not take the sweep ends with `done`.
+  auto events = cb->Get(("/api/v1/sweeps/" + id + "/events").c_str());
+  REQUIRE(events);
+  CHECK(events->body.find("event: done") != std::string::npos);
+  // Deleted on the other node: gone for both.
+  CHECK(cb->Delete(("/api/v1/sweeps/" + id).c_str())->status == 204);
+  CHECK(ca->Get(("/api/v1/sweeps/" + id).c_str())->status == 404);
+  CHECK(scalar(url, "SELECT count(*) FROM sweep_points WHERE sweep_id = '" + id + "'") == "0");
+}
+
+TEST_CASE(
+    "cluster: a node killed with kill -9 mid-sweep: its chunks are rescued after their lease and "
+    "the sweep completes with every point stored exactly once") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  const std::vector<std::string> args = {"--workers", "1"};  // a lease of 2 s
+  auto a = std::make_unique<Node>(root.path, url, "a", args);
+  Node b(root.path, url, "b", args);
+  const std::string id = submit_sweep(*b.client(), sweep_doc(20, 10, 20));
+  // Mid-sweep: a has stored points and holds a chunk.
+  const std::string held_by_a = "SELECT count(*) FROM sweep_chunks WHERE state = 'running' AND"
+                                " lease_owner = 'a' AND succeeded + failed < hi - lo";
+  wait_count(url, "SELECT count(*) FROM sweep_points WHERE node = 'a'", 1,
+             std::chrono::seconds(30));
+  REQUIRE(wait_count(url, held_by_a, 1, std::chrono::seconds(30)) >= 1);
+  a->kill9();
+  const auto orphaned = pg::query(
+      url, "SELECT lo FROM sweep_chunks WHERE state = 'running' AND lease_owner = 'a'");
+  REQUIRE_MESSAGE(!orphaned.empty(), "a's chunk ended before the kill: make the points slower");
+  CHECK(scalar(url, "SELECT count(*) FROM sweeps WHERE finished_ms IS NULL") == "1");
+
+  json end = wait_sweep(*b.client(), id, std::chrono::seconds(120));
+  CHECK(end["status"] == "succeeded");
+  CHECK(end["counts"]["succeeded"] == 200);
+  check_each_point_once(url, id, 200);
+  // a's chunks were run again by b, which skipped what a had stored.
+  for (const auto& row : orphaned) {
+    CAPTURE(row[0]);
+    CHECK(scalar(url, "SELECT attempts FROM sweep_chunks WHERE sweep_id = '" + id +
+                          "' AND lo = " + row[0]) == "2");
+  }
+  const auto by_node = stored_by_node(url, id);
+  CHECK(by_node.count("a"));
+  CHECK(by_node.at("b") + (by_node.count("a") ? by_node.at("a") : 0) == 200);
+}
+
+TEST_CASE(
+    "cluster: a node started while a sweep runs takes queued chunks and solves no point that was "
+    "claimed or stored before it") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  const std::vector<std::string> args = {"--workers", "1", "--lease-seconds", "5"};
+  Node a(root.path, url, "a", args);
+  const std::string id = submit_sweep(*a.client(), sweep_doc(20, 10, 20));
+  REQUIRE(wait_count(url, "SELECT count(*) FROM sweep_points", 20, std::chrono::seconds(60)) >= 20);
+  Node b(root.path, url, "b", args);
+  json end = wait_sweep(*b.client(), id, std::chrono::seconds(120));
+  CHECK(end["status"] == "succeeded");
+  check_each_point_once(url, id, 200);
+  const long sa = points_solved(*a.client()), sb = points_solved(*b.client());
+  MESSAGE("points solved: a " << sa << ", b " << sb);
+  CHECK(sb > 0);
+  CHECK(sa + sb == 200);  // the late node re-ran nothing
+}
+
+TEST_CASE("cluster: a sweep cancelled on one node stops its points on every node") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  const std::vector<std::string> args = {"--workers", "1", "--lease-seconds", "5"};
+  Node a(root.path, url, "a", args), b(root.path, url, "b", args);
+  // 2,000 points of 50 iterations, in chunks of 50: a chunk left running
+  // would solve tens of points more after the cancel.
+  const std::string id = submit_sweep(*a.client(), sweep_doc(50, 40, 50));
+  for (const char* node : {"a", "b"})
+    REQUIRE(wait_count(url,
+                       std::string("SELECT count(*) FROM sweep_points WHERE node = '") + node + "'",
+                       1, std::chrono::seconds(60)) >= 1);
+  auto del = b.client()->Delete(("/api/v1/sweeps/" + id).c_str());
+  REQUIRE(del);
+  CHECK(del->status == 200);
+  const long at_cancel = std::stol(scalar(url, "SELECT count(*) FROM sweep_points"));
+  json end = wait_sweep(*a.client(), id, std::chrono::seconds(60));
+  CHECK(end["status"] == "cancelled");
+  CHECK(scalar(url, "SELECT count(*) FROM sweep_chunks WHERE state IN ('queued', 'running')") ==
+        "0");
+  const long stored = std::stol(scalar(url, "SELECT count(*) FROM sweep_points"));
+  // Each node's chunk stops after the point it was solving; the points
+  // stored after the cancel are those and the ones solved in the second
+  // before it (written at most every second).
+  MESSAGE("points stored at the cancel " << at_cancel << ", at the end " << stored);
+  CHECK(stored - at_cancel <= 30);
+  CHECK(end["counts"]["succeeded"].get<long>() + end["counts"]["failed"].get<long>() == stored);
+  CHECK(end["counts"]["cancelled"].get<long>() == 2000 - stored);
+  CHECK(end["counts"]["running"] == 0);
+  CHECK(end["counts"]["queued"] == 0);
+}

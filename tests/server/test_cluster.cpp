@@ -516,7 +516,7 @@ TEST_CASE(
   REQUIRE_MESSAGE(!orphaned.empty(), "a's chunk ended before the kill: make the points slower");
   CHECK(scalar(url, "SELECT count(*) FROM sweeps WHERE finished_ms IS NULL") == "1");
 
-  json end = wait_sweep(*b.client(), id, std::chrono::seconds(120));
+  json end = wait_sweep(*b.client(), id, std::chrono::seconds(75));
   CHECK(end["status"] == "succeeded");
   CHECK(end["counts"]["succeeded"] == 200);
   check_each_point_once(url, id, 200);
@@ -541,7 +541,7 @@ TEST_CASE(
   const std::string id = submit_sweep(*a.client(), sweep_doc(20, 10, 20));
   REQUIRE(wait_count(url, "SELECT count(*) FROM sweep_points", 20, std::chrono::seconds(60)) >= 20);
   Node b(root.path, url, "b", args);
-  json end = wait_sweep(*b.client(), id, std::chrono::seconds(120));
+  json end = wait_sweep(*b.client(), id, std::chrono::seconds(75));
   CHECK(end["status"] == "succeeded");
   check_each_point_once(url, id, 200);
   const long sa = points_solved(*a.client()), sb = points_solved(*b.client());

@@ -331,17 +331,26 @@ void JobService::relay(const std::string& payload) {
   cv_events_.notify_all();
 }
 
-JobService::JobPtr JobService::cluster_take_next(bool& point) {
+JobService::JobPtr JobService::cluster_take_next(bool& point, IdleQueue& idle) {
   for (;;) {
     std::uint64_t epoch;
     {
       std::lock_guard lock(mu_);
       if (stop_workers_) return nullptr;
       epoch = work_epoch_;
+      // No NOTIFY since this worker found the queue empty (every job queued
+      // anywhere NOTIFYs): a sweep point goes next without a claim's round
+      // trip, which cost more than a short point. Still asked every poll.
+      if (idle.epoch == epoch && std::chrono::steady_clock::now() - idle.at < kClaimPoll &&
+          points_ && points_->has_point()) {
+        point = true;
+        return nullptr;
+      }
     }
     std::optional<Claimed> claimed;
     try {
       claimed = cluster_->claim();
+      if (!claimed) idle = {epoch, std::chrono::steady_clock::now()};
     } catch (const std::exception& e) {
       spdlog::warn("cluster: cannot claim a job: {}", e.what());
       std::unique_lock lock(mu_);
@@ -395,7 +404,7 @@ JobService::JobPtr JobService::cluster_take_next(bool& point) {
     }
     // A NOTIFY wakes this at once; the poll is for a notification missed
     // while the LISTEN connection was down.
-    cv_work_.wait_for(lock, std::chrono::milliseconds(1500), [&] {
+    cv_work_.wait_for(lock, kClaimPoll, [&] {
       return stop_workers_ || work_epoch_ != epoch || (points_ && points_->has_point());
     });
   }

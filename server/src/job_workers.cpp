@@ -29,9 +29,10 @@ void lower_thread_priority() {
 
 void JobService::worker_loop(bool express) {
   lower_thread_priority();
+  IdleQueue idle;
   for (;;) {
     bool point = false;
-    JobPtr job = cluster_ ? cluster_take_next(point) : take_next(point, express);
+    JobPtr job = cluster_ ? cluster_take_next(point, idle) : take_next(point, express);
     if (point) {
       points_->run_point();
       continue;

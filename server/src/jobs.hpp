@@ -177,7 +177,14 @@ class JobService {
                            std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
   bool watched_events(const std::string& id, std::uint64_t& seq, bool first,
                       std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
-  JobPtr cluster_take_next(bool& point);
+  // A worker's last claim that found no job queued: the work channel's
+  // NOTIFY count then, and when.
+  struct IdleQueue {
+    std::uint64_t epoch = ~std::uint64_t{0};
+    std::chrono::steady_clock::time_point at{};
+  };
+  static constexpr std::chrono::milliseconds kClaimPoll{1500};  // a NOTIFY missed
+  JobPtr cluster_take_next(bool& point, IdleQueue& idle);
   void cluster_start();
   void cluster_stop();
   void heartbeat_loop();

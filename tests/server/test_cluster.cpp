@@ -431,9 +431,10 @@ long points_solved(httplib::Client& c) {
 
 std::map<std::string, long> stored_by_node(const std::string& url, const std::string& id) {
   std::map<std::string, long> out;
-  for (const auto& row : pg::query(url, "SELECT coalesce(node, ''), count(*) FROM sweep_points"
-                                        " WHERE sweep_id = '" +
-                                            id + "' GROUP BY 1"))
+  for (const auto& row : pg::query(url,
+                                   "SELECT coalesce(node, ''), count(*) FROM sweep_points"
+                                   " WHERE sweep_id = '" +
+                                       id + "' GROUP BY 1"))
     out[row[0]] = std::stol(row[1]);
   return out;
 }
@@ -505,14 +506,15 @@ TEST_CASE(
   Node b(root.path, url, "b", args);
   const std::string id = submit_sweep(*b.client(), sweep_doc(20, 10, 20));
   // Mid-sweep: a has stored points and holds a chunk.
-  const std::string held_by_a = "SELECT count(*) FROM sweep_chunks WHERE state = 'running' AND"
-                                " lease_owner = 'a' AND succeeded + failed < hi - lo";
+  const std::string held_by_a =
+      "SELECT count(*) FROM sweep_chunks WHERE state = 'running' AND"
+      " lease_owner = 'a' AND succeeded + failed < hi - lo";
   wait_count(url, "SELECT count(*) FROM sweep_points WHERE node = 'a'", 1,
              std::chrono::seconds(30));
   REQUIRE(wait_count(url, held_by_a, 1, std::chrono::seconds(30)) >= 1);
   a->kill9();
-  const auto orphaned = pg::query(
-      url, "SELECT lo FROM sweep_chunks WHERE state = 'running' AND lease_owner = 'a'");
+  const auto orphaned =
+      pg::query(url, "SELECT lo FROM sweep_chunks WHERE state = 'running' AND lease_owner = 'a'");
   REQUIRE_MESSAGE(!orphaned.empty(), "a's chunk ended before the kill: make the points slower");
   CHECK(scalar(url, "SELECT count(*) FROM sweeps WHERE finished_ms IS NULL") == "1");
 
@@ -580,4 +582,44 @@ TEST_CASE("cluster: a sweep cancelled on one node stops its points on every node
   CHECK(end["counts"]["cancelled"].get<long>() == 2000 - stored);
   CHECK(end["counts"]["running"] == 0);
   CHECK(end["counts"]["queued"] == 0);
+}
+
+TEST_CASE(
+    "cluster: a node paused past its chunk's lease writes none of that chunk's points once "
+    "another node has claimed it") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  const std::vector<std::string> args = {"--workers", "1", "--lease-seconds", "4"};
+  Node a(root.path, url, "a", args);
+  // 2,000 points in chunks of 50: a's chunk outlasts the pause.
+  const std::string id = submit_sweep(*a.client(), sweep_doc(50, 40, 20));
+  REQUIRE(wait_count(url, "SELECT count(*) FROM sweep_points WHERE node = 'a'", 1,
+                     std::chrono::seconds(30)) >= 1);
+  Node b(root.path, url, "b", args);
+  a.signal(SIGSTOP);
+  // The chunk a holds now, and what a had stored of it.
+  const auto held = pg::query(url,
+                              "SELECT lo, hi FROM sweep_chunks WHERE state = 'running' AND"
+                              " lease_owner = 'a' ORDER BY lo LIMIT 1");
+  REQUIRE(held.size() == 1);
+  const std::string in_chunk =
+      "sweep_id = '" + id + "' AND idx >= " + held[0][0] + " AND idx < " + held[0][1];
+  const std::string by_a = "SELECT count(*) FROM sweep_points WHERE node = 'a' AND " + in_chunk;
+  const std::string before = scalar(url, by_a);
+  const long taken = wait_count(url,
+                                "SELECT count(*) FROM sweep_chunks WHERE sweep_id = '" + id +
+                                    "' AND lo = " + held[0][0] + " AND lease_owner = 'b'",
+                                1, std::chrono::seconds(30));
+  a.signal(SIGCONT);
+  REQUIRE(taken == 1);
+  // b ends the chunk; a, resumed, finds its lease gone at its next write.
+  CHECK(wait_count(url,
+                   "SELECT count(*) FROM sweep_chunks WHERE sweep_id = '" + id +
+                       "' AND lo = " + held[0][0] + " AND state = 'done'",
+                   1, std::chrono::seconds(60)) == 1);
+  CHECK(scalar(url, by_a) == before);
+  CHECK(scalar(url, "SELECT count(*) FROM sweep_points WHERE " + in_chunk) ==
+        std::to_string(std::stol(held[0][1]) - std::stol(held[0][0])));
+  CHECK(body_of(a.client()->Get("/api/v1/health"))["status"] == "ok");
+  CHECK(a.client()->Delete(("/api/v1/sweeps/" + id).c_str())->status == 200);
 }

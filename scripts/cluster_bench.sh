@@ -8,12 +8,16 @@
 # directory and stops it at the end. Not a CTest test: figures depend on the
 # machine and its load (printed). Usage:
 #   scripts/cluster_bench.sh [build/bin/otoc-server]
-# Environment: N_CLAIM (200), N_JOBS (200).
+# Environment: N_CLAIM (200; 0 skips the claim latency), N_JOBS (200), RUNS (1:
+# the scale-out pair repeated, each on fresh databases, the median ratio
+# printed), PERF_DATA (a path: `perf record -a -g` into it during the
+# two-node phase of the last run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${1:-build/bin/otoc-server}
 n_claim=${N_CLAIM:-200}
 n_jobs=${N_JOBS:-200}
+runs=${RUNS:-1}
 [[ -x "$bin" ]] || { echo "cluster_bench: $bin not found (build otoc-server)" >&2; exit 1; }
 
 work=$(mktemp -d /tmp/otoc-cluster-bench.XXXXXX)
@@ -53,6 +57,7 @@ start_node() {
 
 echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
 
+if ((n_claim > 0)); then
 # 1. Claim latency. Jobs one at a time (each waits for the last to be
 # claimed), so a worker is always idle and waiting on LISTEN. The commit
 # time is the client's receipt of the 202 (the answer follows the commit):
@@ -98,6 +103,7 @@ FROM (SELECT extract(epoch FROM r.started_at) * 1000 - j.created_ms AS d
 SQL
 } | psql -qAtX "${admin%/*}/claim"
 echo "load average after claims: $(cut -d' ' -f1-3 /proc/loadavg)"
+fi
 
 # 2. Scale-out: the same N_JOBS fig4a jobs (the preset as it is) on one node
 # with one worker, then on two worker nodes with one worker each (the
@@ -115,26 +121,39 @@ for i in range(n):
                                  headers={"Content-Type": "application/json"})
     with urllib.request.urlopen(req) as r:
         ids.append(json.load(r)["id"])
-pending = set(ids)
-while pending:
-    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/v1/jobs?limit=1000") as r:
-        for j in json.load(r)["jobs"]:
-            if j["status"] in ("succeeded", "failed", "cancelled"):
-                pending.discard(j["id"])
+# Done when no job is queued or running: one short indexed read per 50 ms
+# (listing every job each time cost the database more than the jobs did).
+while True:
+    url = f"http://127.0.0.1:{port}/api/v1/jobs?status=queued,running&limit=1"
+    with urllib.request.urlopen(url) as r:
+        if not json.load(r)["jobs"]:
+            break
     time.sleep(0.05)
 print(f"{time.time() - t0:.2f}")
 EOF
 }
-psql -qAtX "$admin" -c "CREATE DATABASE one" -c "CREATE DATABASE two" >/dev/null
-start_node one s1 --workers 1
-one=$(run_jobs "$port" one)
-echo "one node, one worker: $n_jobs fig4a jobs in $one s (load $(cut -d' ' -f1 /proc/loadavg))"
-kill "${pids[-1]}"
-start_node two w1 --workers 1
-api=$port
-start_node two w2 --workers 1
-two=$(run_jobs "$api" two)
-echo "two nodes, one worker each: $n_jobs fig4a jobs in $two s (load $(cut -d' ' -f1 /proc/loadavg))"
-echo "ratio two / one: $(python3 -c "print(f'{$two / $one:.2f}')") (target <= 0.6)"
-db two "SELECT 'runs per node: ' || string_agg(node || ' ' || n, ', ') FROM (SELECT node, count(*) n FROM job_runs GROUP BY node ORDER BY node) x"
+ratios=()
+for run in $(seq 1 "$runs"); do
+  psql -qAtX "$admin" -c "CREATE DATABASE one_$run" -c "CREATE DATABASE two_$run" >/dev/null
+  start_node "one_$run" "s1_$run" --workers 1
+  one=$(run_jobs "$port" "one_$run")
+  echo "run $run: one node, one worker: $n_jobs fig4a jobs in $one s (load $(cut -d' ' -f1 /proc/loadavg))"
+  kill "${pids[-1]}"
+  start_node "two_$run" "w1_$run" --workers 1
+  api=$port
+  start_node "two_$run" "w2_$run" --workers 1
+  perf_pid=
+  if [[ -n "${PERF_DATA:-}" && $run == "$runs" ]]; then
+    perf record -a -g -o "$PERF_DATA" >/dev/null 2>&1 &
+    perf_pid=$!
+  fi
+  two=$(run_jobs "$api" "two_$run")
+  if [[ -n $perf_pid ]]; then kill -INT "$perf_pid"; wait "$perf_pid" || true; fi
+  kill "${pids[-1]}" "${pids[-2]}"
+  ratio=$(python3 -c "print(f'{$two / $one:.2f}')")
+  ratios+=("$ratio")
+  echo "run $run: two nodes, one worker each: $n_jobs fig4a jobs in $two s (load $(cut -d' ' -f1 /proc/loadavg)); ratio $ratio"
+  db "two_$run" "SELECT 'run $run: runs per node: ' || string_agg(node || ' ' || n, ', ') || '; not succeeded: ' || (SELECT count(*) FROM jobs WHERE status <> 'succeeded') FROM (SELECT node, count(*) n FROM job_runs GROUP BY node ORDER BY node) x"
+done
+echo "ratio two / one: ${ratios[*]}; median $(printf '%s\n' "${ratios[@]}" | sort -n | awk '{a[NR]=$1} END {print (NR % 2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}') (target <= 0.6)"
 echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"

@@ -103,15 +103,26 @@ class Cluster {
   // transaction; a best effort (a failure is logged by the caller, not retried).
   virtual void notify(const std::string& channel, const std::vector<std::string>& payloads) = 0;
 
-  // Waits up to `wait` for notifications on the work, cancel and events channels
+  // Waits up to `wait` for notifications on the work, cancel, watch and events channels
   // (its own connection; reconnects), calling `on` for each.
   using Notified = std::function<void(const std::string& channel, const std::string& payload)>;
   virtual void listen(std::chrono::milliseconds wait, const Notified& on) = 0;
 };
 
 inline constexpr const char* kCancelChannel = "otoc_cancel";  // payload: the job's id
-// Payload: {"id": job, "events": [{"kind", "data"}...], "end": bool} from the
-// node running the job, for nodes that stream it to their clients.
+// Events are relayed on demand. A node with a stream open on another node's
+// job NOTIFYs kWatchChannel ("<job id> <node id>") at once and then every
+// kWatchEvery while the stream stays open; every node notes the watch (so
+// a job claimed later is relayed from its first event), and the node
+// running the job relays it until kWatchExpiry after the last keepalive.
+// A new watcher first gets a replay of what the owner's event ring holds.
+inline constexpr const char* kWatchChannel = "otoc_watch";
+inline constexpr std::chrono::seconds kWatchEvery{2};
+inline constexpr std::chrono::seconds kWatchExpiry = 3 * kWatchEvery;
+// Payload: the job's id, a newline (a node that does not watch the job
+// rejects it there, unparsed), then {"run": lease token, "replay": bool,
+// "events": [{"seq", "kind", "data"}...], "end": bool}, from the node running
+// the job. seq is the owner's ring number: a watcher drops what it has.
 inline constexpr const char* kEventsChannel = "otoc_events";
 // PostgreSQL refuses a NOTIFY payload of 8000 bytes or more.
 inline constexpr std::size_t kMaxPayload = 7900;

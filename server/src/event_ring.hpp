@@ -46,6 +46,10 @@ class EventRing {
   // event (the ring still holds the attempt from its start, so a stream
   // opened late sees k = 0 onwards); otherwise appends nothing and is false.
   bool from_start(std::vector<StreamEvent>& out) const;
+  // Appends every event kept, oldest first (a replay for another node).
+  void held(std::vector<StreamEvent>& out) const {
+    out.insert(out.end(), events_.begin(), events_.end());
+  }
 
  private:
   std::uint64_t last_ = 0;

@@ -5,6 +5,8 @@
 // claim jobs, a heartbeat keeps their leases (and hears of cancels and lost
 // leases), housekeeping rescues expired leases on one node at a time, and a
 // LISTEN connection wakes idle workers when a job is queued anywhere.
+#include <algorithm>
+
 #include <spdlog/spdlog.h>
 
 #include "errors.hpp"
@@ -174,17 +176,35 @@ bool JobService::cluster_next_events(const std::string& id, std::uint64_t& seq, 
 }
 
 // Another node's job (or one no longer this node's): the events its owner
-// relays (kEventsChannel) into a shadow entry's ring, and its status and end
-// from the database, read when the owner says it ended, and every second
-// without news (a relay is a best effort).
+// relays (kEventsChannel) into a shadow entry's ring while this node keeps
+// watching it (kWatchChannel), and its status and end from the database,
+// read when the owner says a run ended, and every second without news (a
+// relay is a best effort).
 bool JobService::watched_events(const std::string& id, std::uint64_t& seq, bool first,
                                 std::chrono::milliseconds wait, std::vector<StreamEvent>& out) {
   JobPtr shadow;
+  bool ask = false;  // a keepalive is due: this stream's calls are the watch's heartbeat
+  // Asks whichever node runs the job, now or later, to relay it here.
+  auto keep_watching = [&] {
+    if (!ask) return;
+    try {
+      cluster_->notify(kWatchChannel, {id + " " + cluster_->options().node_id});
+    } catch (const std::exception& e) {
+      spdlog::debug("cluster: cannot ask for job {}'s events: {}", id, e.what());
+      std::lock_guard lock(mu_);
+      if (auto it = watched_.find(id); it != watched_.end()) it->second.asked = {};  // next call
+    }
+  };
   {
     std::unique_lock lock(mu_);
     Watch& w = watched_[id];
     if (!w.shadow) w.shadow = std::make_shared<Job>();
-    w.used = std::chrono::steady_clock::now();
+    const auto now = std::chrono::steady_clock::now();
+    w.used = now;
+    if (now - w.asked >= kWatchEvery) {
+      w.asked = now;
+      ask = true;
+    }
     shadow = w.shadow;
     if (!first) {
       const auto start = shadow->events.last_seq();
@@ -201,46 +221,65 @@ bool JobService::watched_events(const std::string& id, std::uint64_t& seq, bool 
         return false;
       }
       // News arrived and the job goes on: no need to ask the database.
-      if (shadow->events.last_seq() > start && !shadow->remote_ended) return true;
+      if (shadow->events.last_seq() > start && !shadow->remote_ended) {
+        lock.unlock();
+        keep_watching();
+        return true;
+      }
     }
   }
   auto j = cluster_->job(id);
-  std::lock_guard lock(mu_);
-  if (!j) {
-    watched_.erase(id);
-    if (first) throw not_found("no job with id '" + id + "'");
-    out.push_back({EventKind::deleted, std::nullopt, {{"id", id}}});
-    return false;
+  {
+    std::lock_guard lock(mu_);
+    if (!j) {
+      watched_.erase(id);
+      if (first) throw not_found("no job with id '" + id + "'");
+      out.push_back({EventKind::deleted, std::nullopt, {{"id", id}}});
+      return false;
+    }
+    Progress live = shadow->live;
+    live.iterations =
+        j->record.summary ? j->record.summary->iterations : iterations_in(j->record.spec);
+    json view = status_json(j->record, live, j->cancel_requested);
+    if (first) {
+      // As open_events for a job of this node: the run's events from its
+      // start when the shadow ring has them (another stream here watches
+      // it), else the status; the owner's replay follows.
+      if (j->record.status != JobStatus::running || !shadow->events.from_start(out))
+        out.push_back({EventKind::status, shadow->events.last_seq(), view});
+      seq = shadow->events.last_seq();
+    }
+    if (is_finished(j->record.status)) {
+      out.push_back({EventKind::done, seq, std::move(view)});
+      watched_.erase(id);
+      return false;
+    }
+    shadow->remote_ended = false;  // ended one run, not the job: it was queued again
   }
-  Progress live = shadow->live;
-  live.iterations =
-      j->record.summary ? j->record.summary->iterations : iterations_in(j->record.spec);
-  json view = status_json(j->record, live, j->cancel_requested);
-  if (first) {
-    seq = shadow->events.last_seq();
-    out.push_back({EventKind::status, seq, view});
-  }
-  if (is_finished(j->record.status)) {
-    out.push_back({EventKind::done, seq, std::move(view)});
-    watched_.erase(id);
-    return false;
-  }
-  shadow->remote_ended = false;  // ended one run, not the job: it was queued again
+  keep_watching();
   return true;
 }
 
-void JobService::publish(const std::string& id, EventKind kind, const json& data) {
+void JobService::publish(const Job& job, std::uint64_t seq, EventKind kind, const json& data,
+                         bool replay) {
+  auto it = watchers_.find(job.record.id);
+  if (it == watchers_.end()) return;  // no node streams it: nothing to send (the common case)
+  const auto now = std::chrono::steady_clock::now();
+  if (std::none_of(it->second.begin(), it->second.end(),
+                   [&](const auto& node) { return node.second > now; }))
+    return;
   {
     std::lock_guard lock(outbox_mu_);
-    outbox_.push_back({id, {{"kind", name(kind)}, {"data", data}}});
+    outbox_.push_back({job.record.id, job.token, seq, kind, data, replay, false});
   }
   cv_outbox_.notify_one();
 }
 
-void JobService::publish_end(const std::string& id) {
+void JobService::publish_end(const std::string& id, std::int64_t run) {
+  if (!watchers_.count(id)) return;
   {
     std::lock_guard lock(outbox_mu_);
-    outbox_.push_back({id, nullptr});
+    outbox_.push_back({id, run, 0, EventKind::status, nullptr, false, true});
   }
   cv_outbox_.notify_one();
 }
@@ -250,12 +289,8 @@ void JobService::publish_loop() {
     std::vector<Outgoing> batch;
     {
       std::unique_lock lock(outbox_mu_);
-      cv_outbox_.wait_for(lock, std::chrono::milliseconds(500), [&] { return !outbox_.empty(); });
-      {
-        std::lock_guard stop(mu_);
-        if (stop_cluster_ && outbox_.empty()) return;
-      }
-      if (outbox_.empty()) continue;
+      cv_outbox_.wait(lock, [&] { return !outbox_.empty() || stop_publish_; });
+      if (outbox_.empty()) return;  // stopping, and everything was sent
     }
     // A few ms more gathers a job's iterations into one NOTIFY: one
     // database write per batch, well inside the ~100 ms a watcher may lag.
@@ -264,35 +299,48 @@ void JobService::publish_loop() {
       std::lock_guard lock(outbox_mu_);
       batch.swap(outbox_);
     }
-    // One payload per job and batch, split below the payload limit.
+    // One payload per job and batch (a replay and live events apart), split
+    // below the payload limit, in the outbox's order.
+    struct Open {
+      std::string text;  // "<id>\n{...,"events":[" and the events so far
+      bool replay = false, empty = true;
+    };
     std::vector<std::string> payloads;
-    std::map<std::string, json> open;  // id -> payload being filled
-    auto flush = [&](const std::string& id) {
-      auto it = open.find(id);
-      if (it == open.end()) return;
-      payloads.push_back(it->second.dump(-1, ' ', false, json::error_handler_t::replace));
+    std::map<std::pair<std::string, std::int64_t>, Open> open;  // (id, run) -> being filled
+    auto close = [&](auto it, bool end) {
+      payloads.push_back(std::move(it->second.text) + "],\"end\":" + (end ? "true" : "false") +
+                         "}");
       open.erase(it);
     };
-    std::map<std::string, std::size_t> bytes;
     for (auto& e : batch) {
-      if (e.event.is_null()) {
-        open.try_emplace(e.id, json{{"id", e.id}, {"events", json::array()}});
-        open[e.id]["end"] = true;
-        flush(e.id);
-        bytes.erase(e.id);
+      auto it = open.find({e.id, e.run});
+      std::string event;
+      if (!e.end) {
+        event = json{{"seq", e.seq}, {"kind", name(e.kind)}, {"data", std::move(e.data)}}.dump(
+            -1, ' ', false, json::error_handler_t::replace);
+        if (event.size() + e.id.size() + 100 > kMaxPayload)
+          continue;  // cannot be relayed; watchers re-read the status
+        if (it != open.end() && (it->second.replay != e.replay ||
+                                 it->second.text.size() + event.size() + 20 > kMaxPayload)) {
+          close(it, false);
+          it = open.end();
+        }
+      }
+      if (it == open.end())
+        it = open.emplace(std::make_pair(e.id, e.run),
+                          Open{e.id + "\n{\"run\":" + std::to_string(e.run) +
+                                   ",\"replay\":" + (e.replay ? "true" : "false") + ",\"events\":[",
+                               e.replay, true})
+                 .first;
+      if (e.end) {
+        close(it, true);
         continue;
       }
-      const std::size_t size = e.event.dump().size();
-      if (size + 100 > kMaxPayload) continue;  // cannot be relayed; watchers re-read the status
-      if (bytes[e.id] + size + 100 > kMaxPayload) {
-        flush(e.id);
-        bytes[e.id] = 0;
-      }
-      open.try_emplace(e.id, json{{"id", e.id}, {"events", json::array()}});
-      open[e.id]["events"].push_back(std::move(e.event));
-      bytes[e.id] += size + 1;
+      if (!it->second.empty) it->second.text += ',';
+      it->second.text += event;
+      it->second.empty = false;
     }
-    while (!open.empty()) flush(open.begin()->first);
+    while (!open.empty()) close(open.begin(), false);
     try {
       cluster_->notify(kEventsChannel, payloads);
     } catch (const std::exception& e) {
@@ -301,16 +349,62 @@ void JobService::publish_loop() {
   }
 }
 
+void JobService::watch_heard(const std::string& payload) {
+  const auto space = payload.find(' ');
+  if (space == std::string::npos) return;
+  const std::string id = payload.substr(0, space), node = payload.substr(space + 1);
+  if (node == cluster_->options().node_id) return;  // its own keepalive
+  const auto now = std::chrono::steady_clock::now();
+  std::lock_guard lock(mu_);
+  auto& until = watchers_[id][node];
+  const bool fresh = until < now;
+  until = now + kWatchExpiry;
+  auto it = jobs_.find(id);
+  // Not this node's job (yet: a claim relays it from its first event), or
+  // relayed already.
+  if (!fresh || it == jobs_.end()) return;
+  // A new watcher: what the ring holds, then (queued after it, under the
+  // same lock) the live events.
+  std::vector<StreamEvent> held;
+  it->second->events.held(held);
+  for (const auto& e : held) publish(*it->second, e.seq.value_or(0), e.kind, e.data, true);
+}
+
 void JobService::relay(const std::string& payload) {
-  json p = json::parse(payload, nullptr, false);
-  if (!p.is_object() || !p.contains("id") || !p["id"].is_string()) return;
+  const auto newline = payload.find('\n');
+  if (newline == std::string::npos) return;
+  const std::string id = payload.substr(0, newline);
   {
     std::lock_guard lock(mu_);
-    auto it = watched_.find(p["id"].get<std::string>());
-    if (it == watched_.end()) return;  // nobody here follows it
+    if (!watched_.count(id)) return;  // nobody here follows it: not even parsed
+  }
+  json p = json::parse(payload.begin() + static_cast<std::ptrdiff_t>(newline) + 1, payload.end(),
+                       nullptr, false);
+  if (!p.is_object() || !p.contains("run") || !p["run"].is_number_integer()) return;
+  const auto run = p["run"].get<std::int64_t>();
+  auto flag = [&](const char* key) { return p.contains(key) && p[key] == true; };
+  const bool replay = flag("replay");
+  {
+    std::lock_guard lock(mu_);
+    auto it = watched_.find(id);
+    if (it == watched_.end()) return;
     Job& shadow = *it->second.shadow;
+    if (run < shadow.remote_run) return;  // an earlier run's, late
+    if (run > shadow.remote_run) {        // a new run (on this owner or another)
+      shadow.remote_run = run;
+      shadow.remote_seq = 0;
+    }
     if (p.contains("events") && p["events"].is_array())
       for (auto& e : p["events"]) {
+        if (!e.is_object() || !e.contains("seq") || !e["seq"].is_number_unsigned()) continue;
+        const auto s = e["seq"].get<std::uint64_t>();
+        // What the ring has already: a replay overlapping the live events, or
+        // one for another node's watch.
+        if (s <= shadow.remote_seq) continue;
+        // Until a replay (or the run's first event) starts the ring, live
+        // events relayed for another watcher are left out: taken, they would
+        // make the older events of this node's replay look old.
+        if (!replay && shadow.remote_seq == 0 && s != 1) continue;
         const std::string kind = e.value("kind", "");
         for (EventKind k : {EventKind::status, EventKind::iteration, EventKind::restart})
           if (kind == name(k)) {
@@ -324,9 +418,10 @@ void JobService::relay(const std::string& payload) {
               shadow.live.restarts = 0;
             }
             shadow.events.push(k, std::move(e["data"]));
+            shadow.remote_seq = s;
           }
       }
-    if (p.value("end", false)) shadow.remote_ended = true;
+    if (flag("end")) shadow.remote_ended = true;
   }
   cv_events_.notify_all();
 }
@@ -382,9 +477,9 @@ JobService::JobPtr JobService::cluster_take_next(bool& point) {
       jobs_[job->record.id] = job;
       ++running_;
       json view = job->view();
-      job->events.push(EventKind::status, view);
+      // Relayed at once to the nodes already watching it (heard while it was queued).
+      publish(*job, job->events.push(EventKind::status, view), EventKind::status, view);
       lock.unlock();
-      publish(job->record.id, EventKind::status, view);
       cv_events_.notify_all();
       return job;
     }
@@ -422,6 +517,10 @@ void JobService::cluster_stop() {
     stop_cluster_ = true;
   }
   cv_cluster_.notify_all();
+  {
+    std::lock_guard lock(outbox_mu_);
+    stop_publish_ = true;
+  }
   cv_outbox_.notify_all();
   for (auto& t : cluster_threads_) t.join();
   cluster_threads_.clear();
@@ -481,6 +580,11 @@ void JobService::heartbeat_loop() {
       // Watches no stream asked about for a while: their streams are gone.
       std::lock_guard lock(mu_);
       std::erase_if(watched_, [&](const auto& kv) { return now - kv.second.used > seconds(30); });
+      // Other nodes' watches whose keepalives stopped: their streams are gone.
+      for (auto it = watchers_.begin(); it != watchers_.end();) {
+        std::erase_if(it->second, [&](const auto& node) { return node.second < now; });
+        it = it->second.empty() ? watchers_.erase(it) : std::next(it);
+      }
     }
     // Retention every few seconds; the rescue every tick.
     RetentionPolicy retention;
@@ -515,6 +619,8 @@ void JobService::listen_loop() {
       if (auto it = jobs_.find(payload); it != jobs_.end()) it->second->cancel = true;
     } else if (channel == kEventsChannel) {
       relay(payload);
+    } else if (channel == kWatchChannel) {
+      watch_heard(payload);
     }
   };
   for (;;) {

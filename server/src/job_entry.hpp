@@ -28,7 +28,12 @@ struct JobService::Job {
   std::int64_t token = 0;
   std::atomic<bool> lost{false};
   std::atomic<bool> ending{false};  // its end is being written: a heartbeat may miss it
-  bool remote_ended = false;        // a watched job of another node: its owner said it ended
+  // A watched job of another node (a shadow entry): its owner said the run
+  // ended; the run (lease token) and the owner's ring number of the last
+  // event relayed into this ring, to drop what it already has.
+  bool remote_ended = false;
+  std::int64_t remote_run = 0;
+  std::uint64_t remote_seq = 0;
 
   nlohmann::json view() const { return status_json(record, live, cancel); }
 

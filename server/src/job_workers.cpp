@@ -112,10 +112,10 @@ void JobService::execute(const JobPtr& job) {
     {
       std::lock_guard lock(mu_);
       job->live.iterate = rec;
-      job->events.push(EventKind::iteration, data);
+      const auto seq = job->events.push(EventKind::iteration, data);
+      if (cluster_) publish(*job, seq, EventKind::iteration, data);  // for other nodes' streams
     }
     cv_events_.notify_all();
-    if (cluster_) publish(job->record.id, EventKind::iteration, data);  // for other nodes' streams
   };
   hooks.on_restart = [&](const Restart& restart) {
     nlohmann::json data = codec::to_json(restart);
@@ -123,10 +123,10 @@ void JobService::execute(const JobPtr& job) {
       std::lock_guard lock(mu_);
       job->live.iterate.reset();
       ++job->live.restarts;
-      job->events.push(EventKind::restart, data);
+      const auto seq = job->events.push(EventKind::restart, data);
+      if (cluster_) publish(*job, seq, EventKind::restart, data);
     }
     cv_events_.notify_all();
-    if (cluster_) publish(job->record.id, EventKind::restart, data);
   };
   const auto t0 = std::chrono::steady_clock::now();
   const auto timeout = options_.job_timeout;
@@ -198,9 +198,11 @@ void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
     --running_;
     // With a cluster the database answers for it from now on (streams
     // waiting on it see it finished first, through their own pointer).
-    if (cluster_) jobs_.erase(row.id);
+    if (cluster_) {
+      jobs_.erase(row.id);
+      publish_end(row.id, job->token);  // watchers elsewhere read the end from the store
+    }
   }
-  if (cluster_) publish_end(row.id);  // watchers elsewhere read the end from the store
   janitor_.nudge();
   if (row.error)
     spdlog::warn("job {} failed after {:.3f} s: {}: {}", row.id, seconds, name(row.error->type),
@@ -225,8 +227,8 @@ void JobService::put_back(const JobPtr& job, double seconds) {
       std::lock_guard lock(mu_);
       jobs_.erase(id);
       --running_;
+      publish_end(id, job->token);
     }
-    publish_end(id);
     spdlog::info("job {} stopped after {:.3f} s ({})", id, seconds,
                  job->lost ? "its lease was lost"
                  : queued  ? "left queued"

@@ -182,12 +182,16 @@ class JobService {
   void cluster_stop();
   void heartbeat_loop();
   void listen_loop();
-  // Events of this node's runs, for the streams on other nodes: queued by
-  // the workers, sent in batches by publish_loop.
-  void publish(const std::string& id, EventKind, const nlohmann::json& data);
-  void publish_end(const std::string& id);
+  // Events of this node's runs, for the streams on other nodes that watch
+  // them (watchers_): queued under mu_ as the ring numbers them, so the
+  // outbox keeps the ring's order (a replay before the live events after
+  // it), and sent in batches by publish_loop. Nothing when nobody watches.
+  void publish(const Job&, std::uint64_t seq, EventKind, const nlohmann::json& data,
+               bool replay = false);                          // under mu_
+  void publish_end(const std::string& id, std::int64_t run);  // under mu_
   void publish_loop();
-  void relay(const std::string& payload);  // an owner's events into a watched job's ring
+  void watch_heard(const std::string& payload);  // "<job> <node>" on kWatchChannel
+  void relay(const std::string& payload);        // an owner's events into a watched job's ring
 
   Store& store_;
   Metrics& metrics_;
@@ -220,16 +224,26 @@ class JobService {
   // relay() feeds; dropped a while after the last stream stopped asking.
   struct Watch {
     JobPtr shadow;
-    std::chrono::steady_clock::time_point used;
+    std::chrono::steady_clock::time_point used, asked;  // asked: the last keepalive sent
   };
   std::map<std::string, Watch> watched_;
+  // The other nodes' watches heard on kWatchChannel: job id -> node -> the
+  // watch's expiry. Kept for any job (one claimed later is relayed from its
+  // start); pruned by the heartbeat loop.
+  std::map<std::string, std::map<std::string, std::chrono::steady_clock::time_point>> watchers_;
   struct Outgoing {
     std::string id;
-    nlohmann::json event;  // {"kind", "data"}, or null for the end
+    std::int64_t run = 0;  // the lease token: a job's runs on several nodes apart
+    std::uint64_t seq = 0;
+    EventKind kind = EventKind::status;
+    nlohmann::json data;
+    bool replay = false;
+    bool end = false;  // the run ended (no event)
   };
-  std::mutex outbox_mu_;
+  std::mutex outbox_mu_;  // taken inside mu_, never the other way round
   std::condition_variable cv_outbox_;
   std::vector<Outgoing> outbox_;
+  bool stop_publish_ = false;                                      // under outbox_mu_
   Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
 };
 

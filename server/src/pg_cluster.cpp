@@ -300,6 +300,7 @@ class PgCluster final : public Cluster {
             std::make_unique<Receiver>(*listen_conn_, pg::kWorkChannel, notified_));
         receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kCancelChannel, notified_));
         receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kEventsChannel, notified_));
+        receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kWatchChannel, notified_));
         // What was queued while this node did not listen.
         on(pg::kWorkChannel, "");
       }

@@ -11,9 +11,12 @@
 
 #include <algorithm>
 #include <atomic>
+#include <future>
 #include <map>
 #include <mutex>
 #include <set>
+
+#include <pqxx/pqxx>
 
 #include "pg_support.hpp"
 #include "support.hpp"
@@ -197,6 +200,47 @@ struct Stream {
   }
 };
 
+// Every NOTIFY on the events channel (otoc_events), counted by job: the
+// payload's first line is the job's id. A LISTEN of the test's own, the
+// witness of what the nodes send.
+class EventNotifies {
+ public:
+  explicit EventNotifies(const std::string& url) {
+    std::promise<void> listening;
+    auto ready = listening.get_future();
+    thread_ = std::thread([this, url, &listening] {
+      pqxx::connection c(url);
+      Receiver receiver(c, *this);
+      listening.set_value();
+      while (!stop_) c.await_notification(0, 100'000);
+    });
+    ready.wait();
+  }
+  ~EventNotifies() {
+    stop_ = true;
+    thread_.join();
+  }
+  int of(const std::string& id) {
+    std::lock_guard lock(mu_);
+    return per_job_.count(id) ? per_job_.at(id) : 0;
+  }
+
+ private:
+  struct Receiver final : pqxx::notification_receiver {
+    Receiver(pqxx::connection_base& c, EventNotifies& counts)
+        : pqxx::notification_receiver(c, "otoc_events"), to(counts) {}
+    void operator()(const std::string& payload, int) override {
+      std::lock_guard lock(to.mu_);
+      ++to.per_job_[payload.substr(0, payload.find('\n'))];
+    }
+    EventNotifies& to;
+  };
+  std::mutex mu_;
+  std::map<std::string, int> per_job_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
 }  // namespace
 
 TEST_CASE(
@@ -283,12 +327,15 @@ TEST_CASE(
 }
 
 TEST_CASE(
-    "cluster: an api node streams every iteration of a job a worker node runs, cancels it there, "
-    "and idempotency keys hold across nodes") {
+    "cluster: an api node streams every iteration of a job a worker node runs (from k = 0 also "
+    "when opened mid-run), the worker relays only watched jobs' events, a cancel sent to the api "
+    "node stops the job there, and idempotency keys hold across nodes") {
   const std::string url = pg::fresh_database();
+  EventNotifies notifies(url);
   TempDir root;
   Node api(root.path, url, "api", {"--role", "api"});
   Node worker(root.path, url, "worker", {"--role", "worker", "--workers", "1"});
+  Node api2(root.path, url, "api2", {"--role", "api"});  // for the stream opened mid-run
   auto a = api.client();
   auto b = worker.client();
   json health = body_of(a->Get("/api/v1/health"));
@@ -300,10 +347,14 @@ TEST_CASE(
   // the next job waits in the queue while its streams open.
   const std::string blocker = submit(*a, long_spec());
   wait_job(*a, blocker, [](const json& j) { return j["status"] == "running"; });
-  const int K = 25;
+  // About 0.1 s an iteration quiet (as slow_spec()): a stream opened after
+  // a few of them is late.
+  const int K = 20;
   const std::string followed = submit(
-      *a, {{"preset", "fig2a"},
-           {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", K}, {"dt", 0.1}}}}}});
+      *a,
+      {{"preset", "fig2a"},
+       {"overrides",
+        {{"horizon", 3000}, {"solver", {{"iterations", K}, {"dt", 0.01}, {"alpha", 1e-300}}}}}});
   Stream on_api(api.port(), followed), on_worker(worker.port(), followed);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // both streams open
 
@@ -316,10 +367,46 @@ TEST_CASE(
   CHECK(stopped["status"] == "cancelled");
   CHECK(Clock::now() - cancel_sent < std::chrono::seconds(5));
 
-  CHECK(wait_job(*a, followed, is_finished, std::chrono::seconds(40))["status"] == "succeeded");
+  // A stream opened on a second api node after the job has done a few
+  // iterations on the worker: the worker replays its ring for the new
+  // watcher, so this stream too starts at k = 0.
+  json mid = wait_job(
+      *b, followed,
+      [](const json& j) {
+        return is_finished(j) || (j["progress"]["iterate"].is_object() &&
+                                  j["progress"]["iterate"]["k"].get<int>() >= 4);
+      },
+      std::chrono::seconds(40));
+  REQUIRE_MESSAGE(mid["status"] == "running", "the job ended before the late stream opened");
+  Stream late(api2.port(), followed);
+
+  CHECK(wait_job(*a, followed, is_finished, std::chrono::seconds(60))["status"] == "succeeded");
   on_api.thread.join();
   on_worker.thread.join();
+  late.thread.join();
   CHECK(on_api.last_kind() == "done");
+  CHECK(late.last_kind() == "done");
+  auto opened_late = late.iterations();
+  CHECK(opened_late.size() == std::size_t(K + 1));
+  if (!opened_late.empty()) {
+    CHECK(opened_late.begin()->first == 0);
+    CHECK(opened_late.rbegin()->first == K);
+  }
+  // Each iteration once, in order: the api node, which had every event,
+  // also heard the replay for api2, and dropped it.
+  for (Stream* s : {&on_api, &late}) {
+    std::lock_guard lock(s->mu);
+    std::vector<int> ks;
+    for (const auto& e : s->events)
+      if (e.kind == "iteration") ks.push_back(e.data["k"].get<int>());
+    CAPTURE(ks.size());
+    CHECK(std::is_sorted(ks.begin(), ks.end()));
+    CHECK(std::adjacent_find(ks.begin(), ks.end()) == ks.end());
+  }
+  // Relayed on demand: the followed job's events went out, the blocker's
+  // (which no other node streamed) never did.
+  CHECK(notifies.of(followed) > 0);
+  CHECK(notifies.of(blocker) == 0);
   auto far = on_api.iterations(), near = on_worker.iterations();
   // Every iteration, k = 0 (u_0) to K, relayed from the worker node.
   CHECK(far.size() == std::size_t(K + 1));

@@ -8,6 +8,9 @@
 # directory and stops it at the end. Not a CTest test: figures depend on the
 # machine and its load (printed). Usage:
 #   scripts/cluster_bench.sh [build/bin/otoc-server]
+# Also the CPU that PostgreSQL and the nodes use per job in the two-node
+# phase, and its transactions per job (pg_stat_database), which a loaded
+# machine distorts far less than wall times.
 # Environment: N_CLAIM (200; 0 skips the claim latency), N_JOBS (200), RUNS (1:
 # the scale-out pair repeated, each on fresh databases, the median ratio
 # printed), PERF_DATA (a path: `perf record -a -g` into it during the
@@ -53,6 +56,40 @@ start_node() {
   echo "cluster_bench: node $name did not start" >&2
   cat "$work/$name.log" >&2
   exit 1
+}
+
+# CPU seconds used so far by PostgreSQL (the postmaster, its children that
+# have exited, reaped into its cutime and cstime, and those alive) or, with
+# PIDs, by those processes: figures a loaded machine does not distort much.
+pg_cpu() {
+  python3 - "$(head -1 "$work/pg/data/postmaster.pid")" <<'EOF'
+import os, sys
+pm, hz = sys.argv[1], os.sysconf("SC_CLK_TCK")
+def stat(pid):  # the fields after the command's name: [0] state, [1] ppid, [11] utime ...
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()
+t = sum(int(x) for x in stat(pm)[11:15])
+for pid in filter(str.isdigit, os.listdir("/proc")):
+    try:
+        s = stat(pid)
+    except OSError:
+        continue
+    if s[1] == pm:
+        t += int(s[11]) + int(s[12])
+print(t / hz)
+EOF
+}
+proc_cpu() {
+  python3 - "$@" <<'EOF'
+import os, sys
+hz = os.sysconf("SC_CLK_TCK")
+t = 0
+for pid in sys.argv[1:]:
+    with open(f"/proc/{pid}/stat") as f:
+        s = f.read().rsplit(")", 1)[1].split()
+    t += int(s[11]) + int(s[12])
+print(t / hz)
+EOF
 }
 
 echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
@@ -142,6 +179,8 @@ for run in $(seq 1 "$runs"); do
   start_node "two_$run" "w1_$run" --workers 1
   api=$port
   start_node "two_$run" "w2_$run" --workers 1
+  pg0=$(pg_cpu)
+  nodes0=$(proc_cpu "${pids[-1]}" "${pids[-2]}")
   perf_pid=
   if [[ -n "${PERF_DATA:-}" && $run == "$runs" ]]; then
     perf record -a -g -o "$PERF_DATA" >/dev/null 2>&1 &
@@ -149,10 +188,20 @@ for run in $(seq 1 "$runs"); do
   fi
   two=$(run_jobs "$api" "two_$run")
   if [[ -n $perf_pid ]]; then kill -INT "$perf_pid"; wait "$perf_pid" || true; fi
+  nodes1=$(proc_cpu "${pids[-1]}" "${pids[-2]}")
   kill "${pids[-1]}" "${pids[-2]}"
+  wait "${pids[-1]}" "${pids[-2]}" 2>/dev/null || true  # their backends' statistics are flushed
+  sleep 0.5
+  pg1=$(pg_cpu)
+  python3 -c "n = $n_jobs; pg = $pg1 - $pg0; nodes = $nodes1 - $nodes0
+print(f'run $run: two-node phase CPU per job: PostgreSQL {pg / n * 1000:.1f} ms, the nodes {nodes / n * 1000:.1f} ms (PostgreSQL {100 * pg / (pg + nodes):.0f}% of both)')"
   ratio=$(python3 -c "print(f'{$two / $one:.2f}')")
   ratios+=("$ratio")
   echo "run $run: two nodes, one worker each: $n_jobs fig4a jobs in $two s (load $(cut -d' ' -f1 /proc/loadavg)); ratio $ratio"
+  # Every transaction of the two-node phase (the client's polls included),
+  # a NOTIFY being one: the database's work per job.
+  sleep 1
+  db "two_$run" "SELECT 'run $run: two-node phase, per job: ' || round(xact_commit::numeric / $n_jobs, 1) || ' commits, ' || round(tup_inserted::numeric / $n_jobs, 1) || ' rows inserted, ' || round(tup_updated::numeric / $n_jobs, 1) || ' updated' FROM pg_stat_database WHERE datname = current_database()"
   db "two_$run" "SELECT 'run $run: runs per node: ' || string_agg(node || ' ' || n, ', ') || '; not succeeded: ' || (SELECT count(*) FROM jobs WHERE status <> 'succeeded') FROM (SELECT node, count(*) n FROM job_runs GROUP BY node ORDER BY node) x"
 done
 echo "ratio two / one: ${ratios[*]}; median $(printf '%s\n' "${ratios[@]}" | sort -n | awk '{a[NR]=$1} END {print (NR % 2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}') (target <= 0.6)"

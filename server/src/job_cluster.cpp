@@ -201,7 +201,7 @@ bool JobService::watched_events(const std::string& id, std::uint64_t& seq, bool 
     if (!w.shadow) w.shadow = std::make_shared<Job>();
     const auto now = std::chrono::steady_clock::now();
     w.used = now;
-    if (now - w.asked >= kWatchEvery) {
+    if (w.asked == std::chrono::steady_clock::time_point{} || now - w.asked >= kWatchEvery) {
       w.asked = now;
       ask = true;
     }

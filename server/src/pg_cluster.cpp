@@ -163,8 +163,9 @@ class PgCluster final : public Cluster {
     return run(kRequestWait, [&](pqxx::connection& c) -> std::optional<Claimed> {
       auto got = pg::claim(c, options_.node_id, options_.lease_seconds, wall_ms());
       if (!got) return std::nullopt;
+      c.prepare("otoc_job_by_id", job_select() + " WHERE id = $1");  // as pg::claim's
       pqxx::read_transaction tx(c);
-      auto rows = tx.exec_params(job_select() + " WHERE id = $1", got->id);
+      auto rows = tx.exec_prepared("otoc_job_by_id", got->id);
       if (rows.empty()) return std::nullopt;  // deleted meanwhile
       ClusterJob j = cluster_job(rows[0]);
       return Claimed{std::move(j.record), got->token, j.cancel_requested};
@@ -193,7 +194,13 @@ class PgCluster final : public Cluster {
   }
 
   std::optional<ClusterJob> job(const std::string& id) override {
-    return one(" WHERE id = $1", id);
+    return run(kReadWait, [&](pqxx::connection& c) -> std::optional<ClusterJob> {
+      c.prepare("otoc_job_by_id", job_select() + " WHERE id = $1");  // every status read
+      pqxx::read_transaction tx(c);
+      auto rows = tx.exec_prepared("otoc_job_by_id", id);
+      if (rows.empty()) return std::nullopt;
+      return cluster_job(rows[0]);
+    });
   }
 
   std::optional<ClusterJob> job_by_key(const std::string& key) override {

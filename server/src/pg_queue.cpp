@@ -12,21 +12,25 @@ std::string dump(const nlohmann::json& j) {
 
 }  // namespace
 
+// The statements every job runs are prepared: parsed and planned once per
+// connection, not once per job. prepare() only notes the definition (the
+// same again is a no-op); libpqxx registers it with the server at its first
+// use on a connection, so a new connection after a restart prepares anew.
 std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, double lease_s,
                            std::int64_t now_ms) {
+  c.prepare("otoc_claim",
+            "WITH claimed AS ("
+            " UPDATE jobs SET status = 'running', lease_owner = $1,"
+            " lease_until = clock_timestamp() + make_interval(secs => $2),"
+            " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1, started_ms = $3"
+            " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1"
+            "             FOR UPDATE SKIP LOCKED)"
+            " RETURNING id, lease_token, attempts),"
+            " run AS (INSERT INTO job_runs (job_id, node, lease_token, attempt)"
+            "         SELECT id, $1, lease_token, attempts FROM claimed)"
+            " SELECT id, lease_token, attempts FROM claimed");
   pqxx::work tx(c);
-  auto rows = tx.exec_params(
-      "WITH claimed AS ("
-      " UPDATE jobs SET status = 'running', lease_owner = $1,"
-      " lease_until = clock_timestamp() + make_interval(secs => $2),"
-      " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1, started_ms = $3"
-      " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1"
-      "             FOR UPDATE SKIP LOCKED)"
-      " RETURNING id, lease_token, attempts),"
-      " run AS (INSERT INTO job_runs (job_id, node, lease_token, attempt)"
-      "         SELECT id, $1, lease_token, attempts FROM claimed)"
-      " SELECT id, lease_token, attempts FROM claimed",
-      node, lease_s, now_ms);
+  auto rows = tx.exec_prepared("otoc_claim", node, lease_s, now_ms);
   tx.commit();
   if (rows.empty()) return std::nullopt;
   return Claim{rows[0][0].as<std::string>(), rows[0][1].as<std::int64_t>(), rows[0][2].as<int>()};
@@ -51,25 +55,25 @@ bool finish_fenced(pqxx::connection_base& c, const JobRecord& r, std::int64_t to
                    const StoredResult& stored) {
   const std::string summary = r.summary ? dump(to_json(*r.summary)) : "";
   const std::string error = r.error ? dump(to_json(*r.error)) : "";
+  // The control as a binary bytea parameter (doubles, native byte order, as
+  // the store keeps it), NULL without a compact result.
+  c.prepare("otoc_finish",
+            "UPDATE jobs SET status = $1, finished_ms = NULLIF($2::bigint, 0),"
+            " summary = NULLIF($3, ''), error = NULLIF($4, ''), restarts = $5,"
+            " result = NULLIF($6, ''), solution = NULLIF($9, ''),"
+            " control = CASE WHEN $11 THEN $10::bytea END,"
+            " lease_owner = NULL, lease_until = NULL"
+            " WHERE id = $7 AND status = 'running' AND lease_token = $8");
+  c.prepare(
+      "otoc_run_end",
+      "UPDATE job_runs SET ended_at = clock_timestamp(), outcome = $2 WHERE lease_token = $1");
+  const pqxx::binarystring control(stored.u.data(), stored.u.size() * sizeof(double));
   pqxx::work tx(c);
-  // The control as bytea (doubles, native byte order, as the store keeps it).
-  const std::string control =
-      stored.doc.empty() ? std::string("NULL")
-                         : tx.quote_raw(reinterpret_cast<const unsigned char*>(stored.u.data()),
-                                        stored.u.size() * sizeof(double));
-  auto res = tx.exec_params(
-      "UPDATE jobs SET status = $1, finished_ms = NULLIF($2::bigint, 0),"
-      " summary = NULLIF($3, ''), error = NULLIF($4, ''), restarts = $5,"
-      " result = NULLIF($6, ''), solution = NULLIF($9, ''), control = " +
-          control +
-          ", lease_owner = NULL, lease_until = NULL"
-          " WHERE id = $7 AND status = 'running' AND lease_token = $8",
-      std::string(name(r.status)), r.finished_ms, summary, error, r.restarts, stored.legacy, r.id,
-      token, stored.doc);
+  auto res = tx.exec_prepared("otoc_finish", std::string(name(r.status)), r.finished_ms, summary,
+                              error, r.restarts, stored.legacy, r.id, token, stored.doc, control,
+                              !stored.doc.empty());
   if (res.affected_rows() != 1) return false;  // nothing written; the transaction rolls back
-  tx.exec_params(
-      "UPDATE job_runs SET ended_at = clock_timestamp(), outcome = $2 WHERE lease_token = $1",
-      token, std::string(name(r.status)));
+  tx.exec_prepared("otoc_run_end", token, std::string(name(r.status)));
   tx.commit();
   return true;
 }

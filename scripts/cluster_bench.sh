@@ -8,12 +8,19 @@
 # directory and stops it at the end. Not a CTest test: figures depend on the
 # machine and its load (printed). Usage:
 #   scripts/cluster_bench.sh [build/bin/otoc-server]
-# Environment: N_CLAIM (200), N_JOBS (200).
+# Also the CPU that PostgreSQL and the nodes use per job in the two-node
+# phase, and its transactions per job (pg_stat_database), which a loaded
+# machine distorts far less than wall times.
+# Environment: N_CLAIM (200; 0 skips the claim latency), N_JOBS (200), RUNS (1:
+# the scale-out pair repeated, each on fresh databases, the median ratio
+# printed), PERF_DATA (a path: `perf record -a -g` into it during the
+# two-node phase of the last run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${1:-build/bin/otoc-server}
 n_claim=${N_CLAIM:-200}
 n_jobs=${N_JOBS:-200}
+runs=${RUNS:-1}
 [[ -x "$bin" ]] || { echo "cluster_bench: $bin not found (build otoc-server)" >&2; exit 1; }
 
 work=$(mktemp -d /tmp/otoc-cluster-bench.XXXXXX)
@@ -51,8 +58,43 @@ start_node() {
   exit 1
 }
 
+# CPU seconds used so far by PostgreSQL (the postmaster, its children that
+# have exited, reaped into its cutime and cstime, and those alive) or, with
+# PIDs, by those processes: figures a loaded machine does not distort much.
+pg_cpu() {
+  python3 - "$(head -1 "$work/pg/data/postmaster.pid")" <<'EOF'
+import os, sys
+pm, hz = sys.argv[1], os.sysconf("SC_CLK_TCK")
+def stat(pid):  # the fields after the command's name: [0] state, [1] ppid, [11] utime ...
+    with open(f"/proc/{pid}/stat") as f:
+        return f.read().rsplit(")", 1)[1].split()
+t = sum(int(x) for x in stat(pm)[11:15])
+for pid in filter(str.isdigit, os.listdir("/proc")):
+    try:
+        s = stat(pid)
+    except OSError:
+        continue
+    if s[1] == pm:
+        t += int(s[11]) + int(s[12])
+print(t / hz)
+EOF
+}
+proc_cpu() {
+  python3 - "$@" <<'EOF'
+import os, sys
+hz = os.sysconf("SC_CLK_TCK")
+t = 0
+for pid in sys.argv[1:]:
+    with open(f"/proc/{pid}/stat") as f:
+        s = f.read().rsplit(")", 1)[1].split()
+    t += int(s[11]) + int(s[12])
+print(t / hz)
+EOF
+}
+
 echo "load average before: $(cut -d' ' -f1-3 /proc/loadavg)"
 
+if ((n_claim > 0)); then
 # 1. Claim latency. Jobs one at a time (each waits for the last to be
 # claimed), so a worker is always idle and waiting on LISTEN. The commit
 # time is the client's receipt of the 202 (the answer follows the commit):
@@ -98,6 +140,7 @@ FROM (SELECT extract(epoch FROM r.started_at) * 1000 - j.created_ms AS d
 SQL
 } | psql -qAtX "${admin%/*}/claim"
 echo "load average after claims: $(cut -d' ' -f1-3 /proc/loadavg)"
+fi
 
 # 2. Scale-out: the same N_JOBS fig4a jobs (the preset as it is) on one node
 # with one worker, then on two worker nodes with one worker each (the
@@ -115,26 +158,51 @@ for i in range(n):
                                  headers={"Content-Type": "application/json"})
     with urllib.request.urlopen(req) as r:
         ids.append(json.load(r)["id"])
-pending = set(ids)
-while pending:
-    with urllib.request.urlopen(f"http://127.0.0.1:{port}/api/v1/jobs?limit=1000") as r:
-        for j in json.load(r)["jobs"]:
-            if j["status"] in ("succeeded", "failed", "cancelled"):
-                pending.discard(j["id"])
+# Done when no job is queued or running: one short indexed read per 50 ms
+# (listing every job each time cost the database more than the jobs did).
+while True:
+    url = f"http://127.0.0.1:{port}/api/v1/jobs?status=queued,running&limit=1"
+    with urllib.request.urlopen(url) as r:
+        if not json.load(r)["jobs"]:
+            break
     time.sleep(0.05)
 print(f"{time.time() - t0:.2f}")
 EOF
 }
-psql -qAtX "$admin" -c "CREATE DATABASE one" -c "CREATE DATABASE two" >/dev/null
-start_node one s1 --workers 1
-one=$(run_jobs "$port" one)
-echo "one node, one worker: $n_jobs fig4a jobs in $one s (load $(cut -d' ' -f1 /proc/loadavg))"
-kill "${pids[-1]}"
-start_node two w1 --workers 1
-api=$port
-start_node two w2 --workers 1
-two=$(run_jobs "$api" two)
-echo "two nodes, one worker each: $n_jobs fig4a jobs in $two s (load $(cut -d' ' -f1 /proc/loadavg))"
-echo "ratio two / one: $(python3 -c "print(f'{$two / $one:.2f}')") (target <= 0.6)"
-db two "SELECT 'runs per node: ' || string_agg(node || ' ' || n, ', ') FROM (SELECT node, count(*) n FROM job_runs GROUP BY node ORDER BY node) x"
+ratios=()
+for run in $(seq 1 "$runs"); do
+  psql -qAtX "$admin" -c "CREATE DATABASE one_$run" -c "CREATE DATABASE two_$run" >/dev/null
+  start_node "one_$run" "s1_$run" --workers 1
+  one=$(run_jobs "$port" "one_$run")
+  echo "run $run: one node, one worker: $n_jobs fig4a jobs in $one s (load $(cut -d' ' -f1 /proc/loadavg))"
+  kill "${pids[-1]}"
+  start_node "two_$run" "w1_$run" --workers 1
+  api=$port
+  start_node "two_$run" "w2_$run" --workers 1
+  pg0=$(pg_cpu)
+  nodes0=$(proc_cpu "${pids[-1]}" "${pids[-2]}")
+  perf_pid=
+  if [[ -n "${PERF_DATA:-}" && $run == "$runs" ]]; then
+    perf record -a -g -o "$PERF_DATA" >/dev/null 2>&1 &
+    perf_pid=$!
+  fi
+  two=$(run_jobs "$api" "two_$run")
+  if [[ -n $perf_pid ]]; then kill -INT "$perf_pid"; wait "$perf_pid" || true; fi
+  nodes1=$(proc_cpu "${pids[-1]}" "${pids[-2]}")
+  kill "${pids[-1]}" "${pids[-2]}"
+  wait "${pids[-1]}" "${pids[-2]}" 2>/dev/null || true  # their backends' statistics are flushed
+  sleep 0.5
+  pg1=$(pg_cpu)
+  python3 -c "n = $n_jobs; pg = $pg1 - $pg0; nodes = $nodes1 - $nodes0
+print(f'run $run: two-node phase CPU per job: PostgreSQL {pg / n * 1000:.1f} ms, the nodes {nodes / n * 1000:.1f} ms (PostgreSQL {100 * pg / (pg + nodes):.0f}% of both)')"
+  ratio=$(python3 -c "print(f'{$two / $one:.2f}')")
+  ratios+=("$ratio")
+  echo "run $run: two nodes, one worker each: $n_jobs fig4a jobs in $two s (load $(cut -d' ' -f1 /proc/loadavg)); ratio $ratio"
+  # Every transaction of the two-node phase (the client's polls included),
+  # a NOTIFY being one: the database's work per job.
+  sleep 1
+  db "two_$run" "SELECT 'run $run: two-node phase, per job: ' || round(xact_commit::numeric / $n_jobs, 1) || ' commits, ' || round(tup_inserted::numeric / $n_jobs, 1) || ' rows inserted, ' || round(tup_updated::numeric / $n_jobs, 1) || ' updated' FROM pg_stat_database WHERE datname = current_database()"
+  db "two_$run" "SELECT 'run $run: runs per node: ' || string_agg(node || ' ' || n, ', ') || '; not succeeded: ' || (SELECT count(*) FROM jobs WHERE status <> 'succeeded') FROM (SELECT node, count(*) n FROM job_runs GROUP BY node ORDER BY node) x"
+done
+echo "ratio two / one: ${ratios[*]}; median $(printf '%s\n' "${ratios[@]}" | sort -n | awk '{a[NR]=$1} END {print (NR % 2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}') (target <= 0.6)"
 echo "load average after: $(cut -d' ' -f1-3 /proc/loadavg)"

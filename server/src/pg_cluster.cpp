@@ -168,8 +168,9 @@ class PgCluster final : public Cluster {
     return run(kRequestWait, [&](pqxx::connection& c) -> std::optional<Claimed> {
       auto got = pg::claim(c, options_.node_id, options_.lease_seconds, wall_ms());
       if (!got) return std::nullopt;
+      c.prepare("otoc_job_by_id", job_select() + " WHERE id = $1");  // as pg::claim's
       pqxx::read_transaction tx(c);
-      auto rows = tx.exec_params(job_select() + " WHERE id = $1", got->id);
+      auto rows = tx.exec_prepared("otoc_job_by_id", got->id);
       if (rows.empty()) return std::nullopt;  // deleted meanwhile
       ClusterJob j = cluster_job(rows[0]);
       return Claimed{std::move(j.record), got->token, j.cancel_requested};
@@ -198,7 +199,13 @@ class PgCluster final : public Cluster {
   }
 
   std::optional<ClusterJob> job(const std::string& id) override {
-    return one(" WHERE id = $1", id);
+    return run(kReadWait, [&](pqxx::connection& c) -> std::optional<ClusterJob> {
+      c.prepare("otoc_job_by_id", job_select() + " WHERE id = $1");  // every status read
+      pqxx::read_transaction tx(c);
+      auto rows = tx.exec_prepared("otoc_job_by_id", id);
+      if (rows.empty()) return std::nullopt;
+      return cluster_job(rows[0]);
+    });
   }
 
   std::optional<ClusterJob> job_by_key(const std::string& key) override {
@@ -379,6 +386,7 @@ class PgCluster final : public Cluster {
             std::make_unique<Receiver>(*listen_conn_, pg::kWorkChannel, notified_));
         receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kCancelChannel, notified_));
         receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kEventsChannel, notified_));
+        receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kWatchChannel, notified_));
         // What was queued while this node did not listen.
         on(pg::kWorkChannel, "");
       }

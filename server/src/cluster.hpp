@@ -73,14 +73,15 @@ class Cluster {
   // removed at a clean stop.
   virtual void join() = 0;
   virtual void leave() = 0;
-  // Renews the node's row and the leases of every job it runs; the leases it
-  // still holds (one it does not hold was rescued: its run must stop).
-  virtual std::vector<Held> heartbeat() = 0;
+  // Renews the node's row and the leases of the runs it has (by token); the
+  // leases it still holds (one it does not hold was rescued: its run must stop).
+  virtual std::vector<Held> heartbeat(const std::vector<std::int64_t>& tokens) = 0;
   // Rescue of expired leases, then retention, under the housekeeping lock.
   virtual Housekeeping housekeeping(const RetentionPolicy&) = 0;
 
   // The oldest queued job, now this node's; none when nothing is queued.
-  virtual std::optional<Claimed> claim() = 0;
+  // With `max_work` > 0 (the express lane) the oldest of at most that work.
+  virtual std::optional<Claimed> claim(double max_work) = 0;
   // The run's end (or, interrupted by shutdown, queued again) if the lease
   // is still this run's; false: it was lost and nothing was written.
   virtual bool finish(const JobRecord&, const StoredResult&, std::int64_t token) = 0;
@@ -95,7 +96,8 @@ class Cluster {
   // owner hears of it through kCancelChannel), a finished one deleted.
   // `out` is the job after the change (unless deleted or missing).
   virtual ClusterRemoval cancel_or_delete(const std::string& id, ClusterJob& out) = 0;
-  virtual std::size_t queued() = 0;
+  // Jobs queued in the database, counted up to `at_most` (0: all of them).
+  virtual std::size_t queued(std::size_t at_most = 0) = 0;
   // The live nodes: a heartbeat within their lease.
   virtual nlohmann::json nodes() = 0;
 

@@ -86,6 +86,9 @@ struct JobRecord {
   std::optional<JobError> error;  // failed jobs
   int attempts = 0;               // times a worker started it (a server restart makes it > 1)
   int restarts = 0;  // finished jobs: restarts of the last attempt's solve (auto -> logit)
+  // estimated_work() of the spec, stored with a submission to PostgreSQL so
+  // that an express worker's claim can pick short jobs; 0 = not known.
+  double work = 0;
 };
 
 // By the one name() of each enum.

@@ -80,20 +80,70 @@ Submission JobService::cluster_submit(JobRecord r, const ProblemSpec& spec) {
   // the common replay a failed insert.
   if (!key.empty())
     if (auto earlier = cluster_->job_by_key(key)) return replay(*earlier);
+  cluster_admit();
   try {
     store_.insert(r);  // durable (and NOTIFYs the workers) before anyone hears of the id
   } catch (const StoreUnavailable&) {
+    cluster_admitted(false);
     throw;
   } catch (const StoreError& e) {
+    cluster_admitted(false);
     if (key.empty() || !duplicate_key(e)) throw;
     if (auto earlier = cluster_->job_by_key(key)) return replay(*earlier);
     throw unavailable("retry", "the first request with this key failed", 1);
+  } catch (...) {
+    cluster_admitted(false);
+    throw;
   }
+  cluster_admitted(true);
   metrics_.submitted();
   spdlog::info("job {} queued ({})", r.id, name(r.problem));
   Progress live;
   live.iterations = spec.solver.iterations;
   return {status_json(r, live, false), r.id, false};
+}
+
+// --queue-size against the database's queue, without a count per
+// submission: the count is read at most every kQueueCountAge (by the
+// submission that finds it stale), and this node adds what it accepted
+// since and what it is committing now. Other nodes' submissions since the
+// last count are not seen, so the bound may be passed by what they accept
+// within kQueueCountAge; a node alone keeps it exactly.
+void JobService::cluster_admit() {
+  constexpr auto kQueueCountAge = std::chrono::milliseconds(100);
+  const auto limit = static_cast<std::size_t>(options_.queue_size);
+  std::unique_lock lock(admit_mu_);
+  if (!admit_counting_ && std::chrono::steady_clock::now() - admit_counted_at_ >= kQueueCountAge) {
+    admit_counting_ = true;
+    const std::size_t accepted = admit_accepted_;
+    lock.unlock();
+    std::size_t queued = 0;
+    try {
+      queued = cluster_->queued(limit);  // counts at most `limit` index entries
+    } catch (...) {
+      lock.lock();
+      admit_counting_ = false;
+      throw;  // the database is unreachable: a 503, as the insert's would be
+    }
+    lock.lock();
+    admit_counting_ = false;
+    admit_queued_ = queued;
+    // Accepted meanwhile may be in the count too: counted twice until the
+    // next count, erring on the side of a full queue.
+    admit_accepted_ -= accepted;
+    admit_counted_at_ = std::chrono::steady_clock::now();
+  }
+  if (admit_queued_ + admit_accepted_ + admit_committing_ >= limit) {
+    lock.unlock();
+    refuse_full();
+  }
+  ++admit_committing_;
+}
+
+void JobService::cluster_admitted(bool committed) {
+  std::lock_guard lock(admit_mu_);
+  --admit_committing_;
+  if (committed) ++admit_accepted_;
 }
 
 json JobService::cluster_list(const std::set<JobStatus>& statuses, std::size_t limit,
@@ -331,7 +381,7 @@ void JobService::relay(const std::string& payload) {
   cv_events_.notify_all();
 }
 
-JobService::JobPtr JobService::cluster_take_next(bool& point) {
+JobService::JobPtr JobService::cluster_take_next(bool& point, bool express) {
   for (;;) {
     std::uint64_t epoch;
     {
@@ -341,7 +391,7 @@ JobService::JobPtr JobService::cluster_take_next(bool& point) {
     }
     std::optional<Claimed> claimed;
     try {
-      claimed = cluster_->claim();
+      claimed = cluster_->claim(express ? options_.express_work : 0);
     } catch (const std::exception& e) {
       spdlog::warn("cluster: cannot claim a job: {}", e.what());
       std::unique_lock lock(mu_);
@@ -389,14 +439,14 @@ JobService::JobPtr JobService::cluster_take_next(bool& point) {
       return job;
     }
     std::unique_lock lock(mu_);
-    if (points_ && points_->has_point()) {
+    if (!express && points_ && points_->has_point()) {
       point = true;
       return nullptr;
     }
     // A NOTIFY wakes this at once; the poll is for a notification missed
     // while the LISTEN connection was down.
     cv_work_.wait_for(lock, std::chrono::milliseconds(1500), [&] {
-      return stop_workers_ || work_epoch_ != epoch || (points_ && points_->has_point());
+      return stop_workers_ || work_epoch_ != epoch || (!express && points_ && points_->has_point());
     });
   }
 }
@@ -411,6 +461,10 @@ void JobService::cluster_start() {
                cluster_->options().role, options_.workers, cluster_->options().lease_seconds);
   for (int i = 0; i < options_.workers; ++i)
     workers_.emplace_back([this] { worker_loop(/*express=*/false); });
+  // As on one node: one more worker for short jobs only (a node of the API
+  // role runs none).
+  if (options_.workers > 0 && options_.express_work > 0)
+    workers_.emplace_back([this] { worker_loop(/*express=*/true); });
   cluster_threads_.emplace_back([this] { heartbeat_loop(); });
   cluster_threads_.emplace_back([this] { listen_loop(); });  // wake-ups, cancels, others' events
   if (options_.workers > 0) cluster_threads_.emplace_back([this] { publish_loop(); });
@@ -457,7 +511,9 @@ void JobService::heartbeat_loop() {
         for (const auto& [id, job] : jobs_) before.push_back({job, id, job->token});
       }
       try {
-        auto held = cluster_->heartbeat();
+        std::vector<std::int64_t> tokens;
+        for (const auto& run : before) tokens.push_back(run.token);
+        auto held = cluster_->heartbeat(tokens);
         std::map<std::string, const Held*> by_id;
         for (const auto& h : held) by_id[h.id] = &h;
         for (auto& [job, id, token] : before) {

@@ -31,7 +31,7 @@ void JobService::worker_loop(bool express) {
   lower_thread_priority();
   for (;;) {
     bool point = false;
-    JobPtr job = cluster_ ? cluster_take_next(point) : take_next(point, express);
+    JobPtr job = cluster_ ? cluster_take_next(point, express) : take_next(point, express);
     if (point) {
       points_->run_point();
       continue;

@@ -42,6 +42,7 @@ JobRecord queued_record(const ProblemSpec& spec, const std::string& canonical,
   r.spec = dump(codec::to_json(spec));
   r.idempotency_key = key;
   r.created_ms = now_ms();
+  r.work = estimated_work(spec);
   return r;
 }
 
@@ -148,11 +149,8 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
     }
   }
   if (queue_.size() + reserved_ >= static_cast<std::size_t>(options_.queue_size)) {
-    metrics_.rejected_full();
-    throw unavailable(
-        "queue-full",
-        "the job queue is full (" + std::to_string(options_.queue_size) + " waiting); retry later",
-        2);
+    lock.unlock();
+    refuse_full();
   }
   ++reserved_;
   auto job = std::make_shared<Job>();
@@ -186,6 +184,14 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   metrics_.submitted();
   spdlog::info("job {} queued ({})", r.id, name(r.problem));
   return out;
+}
+
+void JobService::refuse_full() {
+  metrics_.rejected_full();
+  throw unavailable(
+      "queue-full",
+      "the job queue is full (" + std::to_string(options_.queue_size) + " waiting); retry later",
+      2);
 }
 
 json JobService::status(const std::string& id) const {

@@ -143,6 +143,7 @@ class JobService {
   void require_finished(const std::string& id) const;             // under mu_; throws 404 / 409
   void require_finished(const std::string& id, JobStatus) const;  // throws 409
   JobRecord record_of(const std::string& id) const;               // not under mu_; throws 404
+  [[noreturn]] void refuse_full();  // 503 queue-full, counted; not under mu_
 
   // Results being read, by job id: concurrent readers of one result share
   // one recomputation and one copy in memory.
@@ -177,7 +178,11 @@ class JobService {
                            std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
   bool watched_events(const std::string& id, std::uint64_t& seq, bool first,
                       std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
-  JobPtr cluster_take_next(bool& point);
+  JobPtr cluster_take_next(bool& point, bool express);
+  // --queue-size on the database's queue: throws 503 queue-full, else
+  // holds a place until cluster_admitted() says whether it was committed.
+  void cluster_admit();
+  void cluster_admitted(bool committed);
   void cluster_start();
   void cluster_stop();
   void heartbeat_loop();
@@ -230,6 +235,12 @@ class JobService {
   std::mutex outbox_mu_;
   std::condition_variable cv_outbox_;
   std::vector<Outgoing> outbox_;
+  // cluster_admit(): the database's queue as last counted, this node's
+  // submissions accepted since and being committed now.
+  std::mutex admit_mu_;
+  bool admit_counting_ = false;
+  std::chrono::steady_clock::time_point admit_counted_at_{};
+  std::size_t admit_queued_ = 0, admit_accepted_ = 0, admit_committing_ = 0;
   Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
 };
 

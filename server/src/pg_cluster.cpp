@@ -104,16 +104,22 @@ class PgCluster final : public Cluster {
     }
   }
 
-  std::vector<Held> heartbeat() override {
+  std::vector<Held> heartbeat(const std::vector<std::int64_t>& tokens) override {
+    std::string list = "{";
+    for (auto t : tokens) list += (list.size() > 1 ? "," : "") + std::to_string(t);
+    list += "}";
     return run(kRequestWait, [&](pqxx::connection& c) {
       pqxx::work tx(c);
       tx.exec_params("UPDATE nodes SET heartbeat_at = clock_timestamp() WHERE id = $1",
                      options_.node_id);
+      // Only the runs this node knows it runs: a lease of this node's that
+      // no worker here holds (a claim whose commit's outcome was unknown)
+      // runs out and is rescued, rather than renewed for ever.
       auto rows = tx.exec_params(
           "UPDATE jobs SET lease_until = clock_timestamp() + make_interval(secs => $2)"
-          " WHERE status = 'running' AND lease_owner = $1"
+          " WHERE status = 'running' AND lease_owner = $1 AND lease_token = ANY($3::bigint[])"
           " RETURNING id, lease_token, cancel_requested",
-          options_.node_id, options_.lease_seconds);
+          options_.node_id, options_.lease_seconds, list);
       tx.commit();
       std::vector<Held> out;
       for (const auto& row : rows)
@@ -130,7 +136,9 @@ class PgCluster final : public Cluster {
                          {}}));
     return run(kRequestWait, [&](pqxx::connection& c) {
       Housekeeping out;
-      auto rescued = pg::rescue(c, options_.max_attempts, lost, wall_ms());
+      // A lease of grace after a restart of PostgreSQL: live nodes renew
+      // their leases (every third of one) before anyone rescues them.
+      auto rescued = pg::rescue(c, options_.max_attempts, lost, wall_ms(), options_.lease_seconds);
       out.ran = rescued.ran;
       out.requeued = std::move(rescued.requeued);
       out.failed = std::move(rescued.failed);
@@ -159,15 +167,14 @@ class PgCluster final : public Cluster {
     });
   }
 
-  std::optional<Claimed> claim() override {
+  std::optional<Claimed> claim(double max_work) override {
     return run(kRequestWait, [&](pqxx::connection& c) -> std::optional<Claimed> {
-      auto got = pg::claim(c, options_.node_id, options_.lease_seconds, wall_ms());
+      // One transaction: retried after a lost connection, it cannot leave
+      // behind a claim nobody runs (but for a commit whose outcome is
+      // unknown; that lease, which no heartbeat renews, expires).
+      auto got = pg::claim(c, options_.node_id, options_.lease_seconds, wall_ms(), max_work);
       if (!got) return std::nullopt;
-      pqxx::read_transaction tx(c);
-      auto rows = tx.exec_params(job_select() + " WHERE id = $1", got->id);
-      if (rows.empty()) return std::nullopt;  // deleted meanwhile
-      ClusterJob j = cluster_job(rows[0]);
-      return Claimed{std::move(j.record), got->token, j.cancel_requested};
+      return Claimed{std::move(got->record), got->token, got->cancel_requested};
     });
   }
 
@@ -246,10 +253,16 @@ class PgCluster final : public Cluster {
     });
   }
 
-  std::size_t queued() override {
+  std::size_t queued(std::size_t at_most) override {
     return run(kReadWait, [&](pqxx::connection& c) {
       pqxx::read_transaction tx(c);
-      return tx.exec1("SELECT count(*) FROM jobs WHERE status = 'queued'")[0].as<std::size_t>();
+      // On the partial index jobs_queued; the limit bounds the scan.
+      return tx
+          .exec_params1(
+              "SELECT count(*) FROM (SELECT 1 FROM jobs WHERE status = 'queued'"
+              " LIMIT nullif($1, 0)) q",
+              static_cast<std::int64_t>(at_most))[0]
+          .as<std::size_t>();
     });
   }
 

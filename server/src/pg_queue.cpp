@@ -13,23 +13,31 @@ std::string dump(const nlohmann::json& j) {
 }  // namespace
 
 std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, double lease_s,
-                           std::int64_t now_ms) {
+                           std::int64_t now_ms, double max_work) {
   pqxx::work tx(c);
   auto rows = tx.exec_params(
-      "WITH claimed AS ("
-      " UPDATE jobs SET status = 'running', lease_owner = $1,"
-      " lease_until = clock_timestamp() + make_interval(secs => $2),"
-      " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1, started_ms = $3"
-      " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' ORDER BY id LIMIT 1"
-      "             FOR UPDATE SKIP LOCKED)"
-      " RETURNING id, lease_token, attempts),"
-      " run AS (INSERT INTO job_runs (job_id, node, lease_token, attempt)"
-      "         SELECT id, $1, lease_token, attempts FROM claimed)"
-      " SELECT id, lease_token, attempts FROM claimed",
-      node, lease_s, now_ms);
+      std::string("WITH claimed AS (") +
+          " UPDATE jobs SET status = 'running', lease_owner = $1,"
+          " lease_until = clock_timestamp() + make_interval(secs => $2),"
+          " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1, started_ms = $3"
+          " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' AND ($4 <= 0 OR work <= $4)"
+          "             ORDER BY id LIMIT 1 FOR UPDATE SKIP LOCKED)"
+          " RETURNING lease_token, cancel_requested, " +
+          kJobColumns +
+          "),"
+          " run AS (INSERT INTO job_runs (job_id, node, lease_token, attempt)"
+          "         SELECT id, $1, lease_token, attempts FROM claimed)"
+          " SELECT * FROM claimed",
+      node, lease_s, now_ms, max_work);
   tx.commit();
   if (rows.empty()) return std::nullopt;
-  return Claim{rows[0][0].as<std::string>(), rows[0][1].as<std::int64_t>(), rows[0][2].as<int>()};
+  Claim out;
+  out.token = rows[0][0].as<std::int64_t>();
+  out.cancel_requested = rows[0][1].as<bool>();
+  out.record = job_from_row(rows[0], 2);
+  out.id = out.record.id;
+  out.attempts = out.record.attempts;
+  return out;
 }
 
 int heartbeat(pqxx::connection_base& c, const std::string& node, double lease_s) {
@@ -91,13 +99,21 @@ bool requeue_fenced(pqxx::connection_base& c, const std::string& id, std::int64_
 }
 
 Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lost_error,
-               std::int64_t now_ms) {
+               std::int64_t now_ms, double restart_grace_s) {
   Rescued out;
   pqxx::work tx(c);
   // Released with the transaction.
   if (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)", kHousekeepingLock)[0].as<bool>())
     return out;
   out.ran = true;
+  // Leases that ran out while the database was down say nothing of their
+  // nodes: give them a moment to renew first.
+  if (restart_grace_s > 0 &&
+      tx.exec_params1("SELECT clock_timestamp() < pg_postmaster_start_time() +"
+                      " make_interval(secs => $1)",
+                      restart_grace_s)[0]
+          .as<bool>())
+    return out;
   // One statement, so one snapshot: the jobs whose lease has expired fail
   // (out of attempts) or go back to the queue, and exactly their runs end,
   // fenced from their nodes' writes from then on. (As three statements, a

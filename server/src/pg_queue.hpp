@@ -23,13 +23,18 @@ struct Claim {
   std::string id;
   std::int64_t token = 0;  // fences this run's writes
   int attempts = 0;        // with this one
+  JobRecord record;        // the job as claimed (running, this attempt)
+  bool cancel_requested = false;
 };
 
 // The oldest queued job, now running on `node` with a lease of `lease_s`
 // seconds; none if nothing is queued or every queued row is being claimed.
-// Concurrent claims never return one job twice.
+// Concurrent claims never return one job twice. With `max_work` > 0 (the
+// express lane) only a job whose stored work estimate is at most that.
+// The job's record comes back in the claim's own transaction: a claim
+// committed is a claim its caller knows of.
 std::optional<Claim> claim(pqxx::connection_base&, const std::string& node, double lease_s,
-                           std::int64_t now_ms);
+                           std::int64_t now_ms, double max_work = 0);
 
 // Renews the leases of every job `node` runs; how many.
 int heartbeat(pqxx::connection_base&, const std::string& node, double lease_s);
@@ -57,8 +62,11 @@ struct Rescued {
 // `lost_error` (a JobError's JSON) once they have had `max_attempts`. One
 // node at a time (an advisory lock), so two rescuers never race. Their runs
 // end (outcome `expired`); re-queued jobs NOTIFY kWorkChannel.
+// Nothing is rescued until `restart_grace_s` after PostgreSQL (re)started:
+// while it was down no node could renew its leases, and a live node needs
+// a moment after it comes back to renew them before anyone takes them.
 Rescued rescue(pqxx::connection_base&, int max_attempts, const std::string& lost_error,
-               std::int64_t now_ms);
+               std::int64_t now_ms, double restart_grace_s = 0);
 
 // The columns of a job record, in the order job_from_row reads them from
 // `first` on (pg_store.cpp).

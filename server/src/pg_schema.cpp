@@ -83,6 +83,11 @@ constexpr std::array kMigrations = {
               " ended_at TIMESTAMPTZ,"
               " outcome TEXT);"
               "CREATE INDEX job_runs_job ON job_runs (job_id);"},
+    // The express lane on PostgreSQL: a job's estimated work (grid intervals
+    // x (iterations + 1)), written with the submission, so that an express
+    // worker claims only short jobs. NULL for jobs queued before: never express.
+    Migration{5, "the estimated work of a job, for the express lane's claim",
+              "ALTER TABLE jobs ADD COLUMN work DOUBLE PRECISION;"},
 };
 
 }  // namespace

@@ -15,7 +15,9 @@
 // error, the updates set values.
 #include "pg_store.hpp"
 
+#include <cmath>
 #include <condition_variable>
+#include <cstdio>
 #include <cstring>
 #include <deque>
 #include <functional>
@@ -77,6 +79,13 @@ std::string text_or_null(pqxx::transaction_base& tx, const std::string& v) {
   return v.empty() ? "NULL" : tx.quote(v);
 }
 std::string int_or_null(std::int64_t v) { return v == 0 ? "NULL" : std::to_string(v); }
+// A work estimate, exactly (as %.17g; always finite and positive when known).
+std::string work_or_null(double v) {
+  if (!(v > 0) || !std::isfinite(v)) return "NULL";
+  char text[32];
+  std::snprintf(text, sizeof text, "%.17g", v);
+  return text;
+}
 
 std::string with_connect_timeout(const std::string& url) {
   if (url.find("connect_timeout") != std::string::npos) return url;
@@ -404,11 +413,11 @@ void PgStore::insert(const JobRecord& r) {
       [r](pqxx::transaction_base& tx) {
         return Sql(
             "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key,"
-            " created_ms) VALUES",
+            " created_ms, work) VALUES",
             "(" + tx.quote(r.id) + ", " + tx.quote(std::string(name(r.status))) + ", " +
                 tx.quote(std::string(name(r.problem))) + ", " + tx.quote(r.request) + ", " +
                 tx.quote(r.spec) + ", " + text_or_null(tx, r.idempotency_key) + ", " +
-                std::to_string(r.created_ms) + ")",
+                std::to_string(r.created_ms) + ", " + work_or_null(r.work) + ")",
             // In the submission's transaction: idle workers on every node
             // wake once it commits (one NOTIFY per transaction however
             // many rows the group commit merged).

@@ -387,3 +387,164 @@ TEST_CASE(
   // a stopped its solve once its heartbeat found the lease gone, and lives on.
   CHECK(body_of(a.client()->Get("/api/v1/health"))["running"] == 0);
 }
+
+TEST_CASE(
+    "cluster: PostgreSQL restarted, then stopped for 3 s, under three nodes and a stream of "
+    "submissions: 503 with Retry-After while it is down, every acknowledged job succeeds once, "
+    "no lease is lost, and the nodes listen and heartbeat again without a restart of their own") {
+  test::pg::Cluster db;  // a cluster of its own: restarted and stopped here
+  const std::string url = db.url();
+  TempDir root;
+  std::vector<std::unique_ptr<Node>> nodes;
+  for (const char* name : {"n0", "n1", "n2"})
+    nodes.push_back(
+        std::make_unique<Node>(root.path, url, name, std::vector<std::string>{"--workers", "1"}));
+
+  // Round-robin: each thread posts to its node, a job of about two seconds
+  // now and then (running across the outages), quick ones between.
+  struct Answer {
+    int status = 0;  // 0: no answer
+    std::string id, retry_after, type;
+    double seconds = 0;
+  };
+  std::mutex mu;
+  std::vector<Answer> answers;
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> submitters;
+  for (int n = 0; n < 3; ++n)
+    submitters.emplace_back([&, n] {
+      auto c = nodes[n]->client();
+      for (int i = 0; !stop; ++i) {
+        const json spec =
+            i % 20 == 0
+                ? json{{"preset", "fig2a"},
+                       {"overrides",
+                        {{"horizon", 3000 + n * 100 + i}, {"solver", {{"iterations", 12}}}}}}
+                : quick_spec("fig4a", 1);
+        const auto t0 = Clock::now();
+        auto r = c->Post("/api/v1/jobs", spec.dump(), "application/json");
+        Answer a;
+        a.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+        if (r) {
+          a.status = r->status;
+          a.retry_after = r->get_header_value("Retry-After");
+          json body = json::parse(r->body, nullptr, false);
+          if (r->status == 202) a.id = body.value("id", "");
+          if (body.is_object()) a.type = body.value("type", "");
+        }
+        {
+          std::lock_guard lock(mu);
+          answers.push_back(a);
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+    });
+  REQUIRE(wait_count(url, "SELECT count(*) FROM jobs WHERE status = 'running'", 1,
+                     std::chrono::seconds(20)) >= 1);
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  db.restart();  // pg_ctl restart -m fast: every connection of every node is cut
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+
+  const std::string some_job = scalar(url, "SELECT min(id) FROM jobs WHERE status = 'succeeded'");
+  db.stop();
+  // While it is down: reads too are a 503 with Retry-After, soon.
+  for (auto& node : nodes) {
+    auto c = node->client();
+    const auto t0 = Clock::now();
+    auto r = c->Get(("/api/v1/jobs/" + some_job).c_str());
+    REQUIRE(r);
+    CHECK(r->status == 503);
+    CHECK(r->get_header_value("Retry-After") != "");
+    CHECK(Clock::now() - t0 < std::chrono::seconds(10));
+    auto health = c->Get("/api/v1/health");
+    REQUIRE(health);
+    CHECK(health->status == 503);
+  }
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // about 3 s down in all
+  db.start();
+  std::this_thread::sleep_for(std::chrono::seconds(3));
+  stop = true;
+  for (auto& t : submitters) t.join();
+
+  std::set<std::string> acknowledged;
+  int refused = 0;
+  for (const auto& a : answers) {
+    CAPTURE(a.status);
+    CAPTURE(a.type);
+    // Accepted, or refused for now: never a 500, never no answer (a crash
+    // or a hang past the client's 20 s).
+    CHECK((a.status == 202 || a.status == 503));
+    CHECK(a.seconds < 15);
+    if (a.status == 202) acknowledged.insert(a.id);
+    if (a.status == 503) {
+      ++refused;
+      CHECK(a.retry_after != "");
+      CHECK(a.type == "urn:otoc:problem:store-unavailable");
+    }
+  }
+  MESSAGE(answers.size() << " submissions: " << acknowledged.size() << " accepted, " << refused
+                         << " refused while the database was down");
+  CHECK(refused >= 1);
+  CHECK(acknowledged.size() >= 30);
+
+  // Every job the database has (the acknowledged ones and perhaps some whose
+  // answer was lost with the connection) ends, succeeded.
+  CHECK(wait_count(url,
+                   "SELECT count(*) FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled')",
+                   std::stol(scalar(url, "SELECT count(*) FROM jobs")), std::chrono::seconds(60)) ==
+        std::stol(scalar(url, "SELECT count(*) FROM jobs")));
+  MESSAGE("unfinished (id, status, node, attempts): " << pg::query(
+              url,
+              "SELECT coalesce(string_agg(id || ' ' || status || ' ' ||"
+              " coalesce(lease_owner, '-') || ' ' || attempts, ', '), '') FROM jobs"
+              " WHERE status NOT IN ('succeeded', 'failed', 'cancelled')")[0][0]);
+  std::set<std::string> succeeded;
+  for (const auto& row : pg::query(url, "SELECT id FROM jobs WHERE status = 'succeeded'"))
+    succeeded.insert(row[0]);
+  for (const auto& id : acknowledged) {
+    CAPTURE(id);
+    CHECK(succeeded.count(id) == 1);
+  }
+  CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE status <> 'succeeded'") == "0");
+  // Exactly one successful run each, no two runs of a job at once, and no
+  // lease lost: every node lived, so no run expired.
+  CHECK(scalar(url,
+               "SELECT count(*) FROM (SELECT job_id FROM job_runs WHERE outcome = 'succeeded'"
+               " GROUP BY job_id HAVING count(*) <> 1) x") == "0");
+  CHECK(scalar(url,
+               "SELECT count(*) FROM job_runs a JOIN job_runs b ON a.job_id = b.job_id AND"
+               " a.lease_token < b.lease_token"
+               " WHERE a.ended_at IS NULL OR b.started_at < a.ended_at") == "0");
+  CHECK(scalar(url,
+               "SELECT coalesce(string_agg(DISTINCT outcome, ','), '') FROM job_runs"
+               " WHERE outcome <> 'succeeded'") == "");
+  CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE attempts <> 1") == "0");
+
+  // Heartbeats resumed: every node is live, as every other node sees it.
+  for (auto& node : nodes) {
+    json listed = body_of(node->client()->Get("/api/v1/nodes"));
+    std::set<std::string> live;
+    for (const auto& n : listed["nodes"]) live.insert(n["id"].get<std::string>());
+    CHECK(live == std::set<std::string>{"n0", "n1", "n2"});
+  }
+  // Each node's LISTEN connection is back (the last statement of a
+  // listener's session is its LISTEN; a node that did not reconnect has none)...
+  CHECK(scalar(url,
+               "SELECT count(*) FROM pg_stat_activity WHERE datname = current_database()"
+               " AND query ILIKE 'LISTEN%'") == "3");
+  // ... and wakes workers: a job is claimed by NOTIFY, far sooner than the
+  // 1.5 s poll that would otherwise find it (each of 8 in turn below 1 s;
+  // by the poll alone, all 8 would be with a chance of (2/3)^8 = 4%).
+  for (int i = 0; i < 8; ++i) {
+    auto c = nodes[i % 3]->client();
+    const std::string id = submit(*c, quick_spec("fig4a", 1));
+    wait_job(*c, id, is_finished);
+    const double ms = std::stod(
+        scalar(url,
+               "SELECT extract(epoch FROM r.started_at) * 1000 - j.created_ms FROM job_runs r"
+               " JOIN jobs j ON j.id = r.job_id WHERE j.id = '" +
+                   id + "'"));
+    CAPTURE(i);
+    CHECK(ms < 1000);
+  }
+}

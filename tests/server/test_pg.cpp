@@ -246,3 +246,72 @@ TEST_CASE(
     CHECK(rows[0][1] == "t");
   }
 }
+
+// Two nodes on one database: the bound is the database's queue, whichever
+// node the submissions came through.
+TEST_CASE(
+    "postgres: --queue-size bounds the database's queue across nodes: 503 queue-full with "
+    "Retry-After, and room again once jobs leave it") {
+  const std::string url = test::pg::fresh_database();
+  auto node = [&](const std::string& id, int workers) {
+    return test::TestServer([=](Config& c) {
+      c.database_url = url;
+      c.node_id = id;
+      c.workers = workers;
+      if (workers == 0) c.role = "api";
+      c.express_work = 0;  // the quick jobs stay queued behind the long one
+      c.queue_size = 3;
+    });
+  };
+  auto a = node("a", 1);
+  auto b = node("b", 0);
+  const std::string running = test::submit(a.http(), test::long_spec());
+  test::wait_job(a.http(), running, [](const json& j) { return j["status"] == "running"; });
+  std::vector<std::string> queued = {test::submit(a.http(), test::quick_spec("fig4a", 1)),
+                                     test::submit(b.http(), test::quick_spec("fig4a", 1)),
+                                     test::submit(a.http(), test::quick_spec("fig4a", 1))};
+  // Each node counts the database's queue at most every 100 ms.
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  for (auto* s : {&a, &b}) {
+    auto full = test::post_json(s->http(), "/api/v1/jobs", test::quick_spec("fig4a", 1));
+    CHECK(full->status == 503);
+    CHECK(full->get_header_value("Retry-After") != "");
+    CHECK(full->get_header_value("Content-Type") == "application/problem+json");
+    CHECK(test::body_of(full)["type"] == "urn:otoc:problem:queue-full");
+    CHECK(test::body_of(full)["detail"] == "the job queue is full (3 waiting); retry later");
+  }
+  CHECK(test::pg::query(url, "SELECT count(*) FROM jobs")[0][0] == "4");
+  auto metrics = b.http().Get("/api/v1/metrics");
+  CHECK(metrics->body.find("otoc_jobs_rejected_total{reason=\"queue_full\"} 1") !=
+        std::string::npos);
+
+  a.http().Delete(("/api/v1/jobs/" + running).c_str());
+  for (const auto& id : queued)
+    CHECK(test::wait_job(b.http(), id, test::is_finished)["status"] == "succeeded");
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  CHECK(test::post_json(b.http(), "/api/v1/jobs", test::quick_spec("fig4a", 1))->status == 202);
+}
+
+// As the in-memory queue's express lane (test_jobs.cpp), on PostgreSQL.
+TEST_CASE("postgres: a short job behind two long ones starts at once on the express worker") {
+  const std::string url = test::pg::fresh_database();
+  test::TestServer s([&](Config& c) {
+    c.database_url = url;
+    c.workers = 2;
+  });
+  auto a = test::submit(s.http(), test::long_spec());
+  auto b = test::submit(s.http(), test::long_spec());
+  auto c = test::submit(s.http(), test::long_spec());  // queued behind them: the lane skips it
+  for (const auto& id : {a, b})
+    test::wait_job(s.http(), id, [](const json& j) { return j["status"] == "running"; });
+  const auto t0 = std::chrono::steady_clock::now();
+  auto quick = test::submit(s.http(), test::quick_spec("fig4a", 2));
+  json end = test::wait_job(s.http(), quick, test::is_finished, std::chrono::seconds(10));
+  CHECK(end["status"] == "succeeded");
+  CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(5));
+  CHECK(test::body_of(s.http().Get(("/api/v1/jobs/" + c).c_str()))["status"] == "queued");
+  // The work estimate is stored with the job (what the express claim reads).
+  CHECK(test::pg::query(url, "SELECT count(*) FROM jobs WHERE work > 0")[0][0] == "4");
+  for (const auto& id : {a, b, c}) s.http().Delete(("/api/v1/jobs/" + id).c_str());
+  for (const auto& id : {a, b}) test::wait_job(s.http(), id, test::is_finished);
+}

@@ -156,3 +156,27 @@ TEST_CASE("postgres: after its last attempt a lost job fails, and one node rescu
   hold.abort();
   CHECK(pg::rescue(c, 3, kLost, 10).ran);
 }
+
+TEST_CASE(
+    "postgres: an express claim takes the oldest job within its work, and no rescue runs within "
+    "the grace after PostgreSQL started") {
+  const std::string url = queue_of(3);
+  // Work: unknown (NULL, queued before the column), long, short.
+  test::pg::query(url, "UPDATE jobs SET work = 1e9 WHERE id = '" + queued_job(1).id + "'");
+  test::pg::query(url, "UPDATE jobs SET work = 100 WHERE id = '" + queued_job(2).id + "'");
+  pqxx::connection c(url);
+  CHECK(pg::claim(c, "n", 30, 1, 1000)->id == queued_job(2).id);
+  CHECK_FALSE(pg::claim(c, "n", 30, 1, 1000));  // neither the long nor the unknown one
+  const pg::Claim any = *pg::claim(c, "n", 30, 1);
+  CHECK(any.id == queued_job(0).id);
+  CHECK(any.record.status == JobStatus::running);
+  CHECK(any.record.attempts == 1);
+
+  // A lease run out "while the database was down": within a grace longer
+  // than this server has been up, nobody rescues it; without one, at once.
+  expire(url, any.id);
+  auto held = pg::rescue(c, 3, kLost, 2, 1e9);
+  CHECK(held.ran);
+  CHECK(held.requeued.empty());
+  CHECK(pg::rescue(c, 3, kLost, 2, 0).requeued == std::vector<std::string>{any.id});
+}

@@ -532,9 +532,9 @@ TEST_CASE(
   CHECK(scalar(url,
                "SELECT count(*) FROM pg_stat_activity WHERE datname = current_database()"
                " AND query ILIKE 'LISTEN%'") == "3");
-  // ... and wakes workers: a job is claimed by NOTIFY, far sooner than the
-  // 1.5 s poll that would otherwise find it (each of 8 in turn below 1 s;
-  // by the poll alone, all 8 would be with a chance of (2/3)^8 = 4%).
+  // ... and wakes workers: a job is claimed well within the 1.5 s poll (a
+  // starvation bound: six idle workers polling apart would often be that
+  // quick too, so the LISTEN sessions above are what tells a listener lost).
   for (int i = 0; i < 8; ++i) {
     auto c = nodes[i % 3]->client();
     const std::string id = submit(*c, quick_spec("fig4a", 1));

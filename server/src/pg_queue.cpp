@@ -20,7 +20,8 @@ std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, do
           " UPDATE jobs SET status = 'running', lease_owner = $1,"
           " lease_until = clock_timestamp() + make_interval(secs => $2),"
           " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1, started_ms = $3"
-          " WHERE id = (SELECT id FROM jobs WHERE status = 'queued' AND ($4 <= 0 OR work <= $4)"
+          " WHERE id = (SELECT id FROM jobs WHERE status = 'queued'"
+          "             AND ($4::float8 <= 0 OR work <= $4::float8)"
           "             ORDER BY id LIMIT 1 FOR UPDATE SKIP LOCKED)"
           " RETURNING lease_token, cancel_requested, " +
           kJobColumns +

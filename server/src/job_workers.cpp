@@ -32,7 +32,7 @@ void JobService::worker_loop(bool express) {
   IdleQueue idle;
   for (;;) {
     bool point = false;
-    JobPtr job = cluster_ ? cluster_take_next(point, idle) : take_next(point, express);
+    JobPtr job = cluster_ ? cluster_take_next(point, idle, express) : take_next(point, express);
     if (point) {
       points_->run_point();
       continue;

@@ -115,6 +115,11 @@ constexpr std::array kMigrations = {
               "   AND p.idx >= c.lo AND p.idx < c.hi AND p.status = 'succeeded'),"
               " failed = (SELECT count(*) FROM sweep_points p WHERE p.sweep_id = c.sweep_id"
               "   AND p.idx >= c.lo AND p.idx < c.hi AND p.status <> 'succeeded');"},
+    // The express lane on PostgreSQL: a job's estimated work (grid intervals
+    // x (iterations + 1)), written with the submission, so that an express
+    // worker claims only short jobs. NULL for jobs queued before: never express.
+    Migration{6, "the estimated work of a job, for the express lane's claim",
+              "ALTER TABLE jobs ADD COLUMN work DOUBLE PRECISION;"},
 };
 
 }  // namespace

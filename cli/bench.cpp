@@ -127,6 +127,43 @@ void compare_methods(int runs) {
       r.stats.passes(), median(ms), r.J >= 29.97 && median(ms) <= 1000 ? "met" : "MISSED");
 }
 
+// One exact-gradient sweep as lbfgsb runs it (after a forward pass keeping
+// its RK4 stages) against one plain forward pass, per problem type, on the
+// given control (u_0 of each preset): medians over `repeats` of each.
+void gradient_sweeps(int repeats) {
+  std::printf("\nexact gradient sweep against one forward pass, medians of %d each\n", repeats);
+  std::printf("%-6s %-10s %9s %9s %9s %7s %9s %7s %7s\n", "preset", "problem", "fwd ms",
+              "staged ms", "sweep ms", "sweep", "+costate", "both", "target");
+  for (const char* name : {"fig2a", "fig4a", "fig5a"}) {
+    const ProblemSpec spec = codec::parse_problem(find_preset(name)->spec);
+    ControlEvaluator ev(spec);
+    const std::vector<double> u = ev.initial_guess();
+    std::vector<double> grad(u.size());
+    std::vector<double> forward_ms, staged_ms, sweep_ms, costate_ms;
+    for (int i = 0; i < repeats; ++i) {
+      auto t0 = Clock::now();
+      if (!ev.objective(u)) throw std::runtime_error(std::string(name) + ": forward pass failed");
+      forward_ms.push_back(ms_since(t0));
+      t0 = Clock::now();
+      if (!ev.objective_keeping_stages(u)) throw std::runtime_error("forward pass failed");
+      staged_ms.push_back(ms_since(t0));
+      t0 = Clock::now();
+      ev.exact_gradient(grad, false);
+      sweep_ms.push_back(ms_since(t0));
+      t0 = Clock::now();
+      ev.exact_gradient(grad, true);
+      costate_ms.push_back(ms_since(t0));
+    }
+    const double fwd = median(forward_ms), sweep = median(sweep_ms), both = median(costate_ms);
+    std::printf("%-6s %-10s %9.3f %9.3f %9.3f %6.2fx %9.3f %6.2fx %7s\n", name,
+                otoc::name(spec.problem), fwd, median(staged_ms), sweep, sweep / fwd, both,
+                both / fwd, sweep / fwd <= 1.5 ? "met" : "MISSED");
+  }
+  std::printf(
+      "(sweep: the gradient alone, target 1.5x a forward pass; +costate: with the RK4\n"
+      " costate for Theta integrated in the same sweep)\n");
+}
+
 }  // namespace
 
 int cmd_reproduce(const Args& args) {
@@ -194,6 +231,7 @@ intervals, 10,000 RK4 steps), against the targets of 0.5 s and 0.6 ms.
   }
 
   compare_methods(runs);
+  gradient_sweeps(50 * runs);
 
   ControlEvaluator fig4a(codec::parse_problem(find_preset("fig4a")->spec));
   const std::vector<double> u(fig4a.intervals(), 0.0);

@@ -1,17 +1,31 @@
 #include "otoc/evaluate.hpp"
 
 #include <cmath>
+#include <stdexcept>
+#include <type_traits>
 #include <variant>
+#include <vector>
 
+#include "exact_gradient.hpp"
 #include "hill_climb.hpp"
 #include "problem_types.hpp"
 
 namespace otoc {
 
+namespace {
+// The RK4 stage states a Passes<Problem> kept, a distinct type per problem.
+template <class Problem>
+struct Stages {
+  std::vector<typename Problem::State> states;
+};
+}  // namespace
+
 struct ControlEvaluator::Impl {
   ProblemSpec spec;
   Grid grid;
   detail::for_each_problem<std::variant, detail::Passes, detail::ProblemTypes>::type passes;
+  detail::for_each_problem<std::variant, Stages, detail::ProblemTypes>::type stages;
+  std::vector<double> staged_u;  // the control of the pass the stages are of; empty if none
 };
 
 namespace {
@@ -30,7 +44,9 @@ ControlEvaluator::ControlEvaluator(const ProblemSpec& spec) {
   // auto evaluates in plain coordinates: a single pass has nothing to fall back from.
   const bool logit = spec.solver.coordinates == Coordinates::logit;
   impl_ = detail::with_problem(spec, logit, [&](const auto& p) {
-    return std::unique_ptr<Impl>(new Impl{spec, grid, make_passes(spec, grid, p)});
+    using Problem = std::decay_t<decltype(p)>;
+    return std::unique_ptr<Impl>(
+        new Impl{spec, grid, make_passes(spec, grid, p), Stages<Problem>{}, {}});
   });
 }
 ControlEvaluator::~ControlEvaluator() = default;
@@ -66,6 +82,37 @@ std::optional<ControlEvaluation> ControlEvaluator::evaluate(std::span<const doub
         for (long i = 0; i < N; ++i)
           e.dH_du[i] = detail::dH_du(p.problem(), p.state_at(i), p.costate_at(i), u[i]);
         return e;
+      },
+      impl_->passes);
+}
+
+std::optional<double> ControlEvaluator::objective_keeping_stages(std::span<const double> u) {
+  check_length(u, intervals());
+  impl_->staged_u.clear();
+  const double J = std::visit(
+      [&](auto& p) {
+        using Problem = std::decay_t<decltype(p.problem())>;
+        auto& stages = std::get<Stages<Problem>>(impl_->stages).states;
+        stages.resize(6 * static_cast<std::size_t>(p.intervals()));
+        return p.forward_keeping_stages(u, stages);
+      },
+      impl_->passes);
+  if (!std::isfinite(J)) return std::nullopt;
+  impl_->staged_u.assign(u.begin(), u.end());
+  return J;
+}
+
+void ControlEvaluator::exact_gradient(std::span<double> grad, bool with_costate) {
+  if (impl_->staged_u.empty())
+    throw std::logic_error("exact_gradient needs a feasible objective_keeping_stages pass first");
+  if (static_cast<long>(grad.size()) != intervals())
+    throw std::logic_error("exact_gradient: grad must hold one value per interval");
+  std::visit(
+      [&](auto& p) {
+        using Problem = std::decay_t<decltype(p.problem())>;
+        const auto& stages = std::get<Stages<Problem>>(impl_->stages).states;
+        detail::exact_gradient(p, impl_->staged_u, grad,
+                               with_costate ? &p.costate_storage() : nullptr, &stages);
       },
       impl_->passes);
 }

@@ -36,20 +36,45 @@ OTOC_INLINE inline double dot(const State& a, const State& b) {
   return sum;
 }
 
-// One point a of a reverse step, weighted kb in f and w in L: adds
-// kb^T df/du + w dL/du to ubar and returns kb^T df/dy + w dL/dy. A problem
-// may provide it as vjp(), written on its Jacobian's non-zeros; otherwise
-// it is formed from dfdy and friends.
+// The partials a reverse step applies at one point (y, u): df/dy, df/du,
+// dL/dy, dL/du. A problem may provide them as point(y, u) with apply(), on
+// its Jacobian's non-zeros and sharing f's subexpressions; otherwise they are
+// formed from dfdy and friends.
 template <class Problem>
-OTOC_INLINE inline typename Problem::State point_adjoint(const Problem& p,
-                                                         const typename Problem::State& a, double u,
-                                                         const typename Problem::State& kb,
-                                                         double w, double& ubar) {
-  if constexpr (requires { p.vjp(a, u, kb, w, ubar); }) {
-    return p.vjp(a, u, kb, w, ubar);
+struct GenericPoint {
+  typename Problem::Jacobian A;
+  typename Problem::State fu, ly;
+  double lu;
+};
+template <class Problem>
+OTOC_INLINE inline auto point_at(const Problem& p, const typename Problem::State& y, double u) {
+  if constexpr (requires { p.point(y, u); }) {
+    return p.point(y, u);
   } else {
-    ubar += dot(p.dfdu(a, u), kb) + w * p.dLdu(a, u);
-    return transposed_times(p.dfdy(a, u), kb, w, p.dLdy(a, u));
+    return GenericPoint<Problem>{p.dfdy(y, u), p.dfdu(y, u), p.dLdy(y, u), p.dLdu(y, u)};
+  }
+}
+// The partials at (y, u) given those at (y, u') (the same point under
+// another control): a problem may form only the ones that depend on u.
+template <class Problem, class Point>
+OTOC_INLINE inline Point point_under(const Problem& p, const Point& d,
+                                     const typename Problem::State& y, double u) {
+  if constexpr (requires { p.with_control(d, y, u); }) {
+    return p.with_control(d, y, u);
+  } else {
+    return point_at(p, y, u);
+  }
+}
+// kb^T df/dy + w dL/dy at a point, adding kb^T df/du + w dL/du to ubar.
+template <class Problem, class Point>
+OTOC_INLINE inline typename Problem::State apply_at(const Problem& p, const Point& d,
+                                                    const typename Problem::State& kb, double w,
+                                                    double& ubar) {
+  if constexpr (requires { p.apply(d, kb, w, ubar); }) {
+    return p.apply(d, kb, w, ubar);
+  } else {
+    ubar += dot(d.fu, kb) + w * d.lu;
+    return transposed_times(d.A, kb, w, d.ly);
   }
 }
 
@@ -57,11 +82,14 @@ OTOC_INLINE inline typename Problem::State point_adjoint(const Problem& p,
 // (passes.forward(u) must have run and been feasible). The stage states are
 // recomputed from the stored half-grid exactly as the forward pass formed
 // them, unless `stages` holds them (Passes::forward_keeping_stages along the
-// same pass: the sweep then costs four point adjoints per step and no model
-// evaluation). With `costate`, the same sweep
-// also integrates the RK4 costate into it (N+1 states; Passes::backward's
-// scheme, equal to it to rounding), so an L-BFGS-B iterate's costate costs
-// four more point adjoints per interval instead of a pass of its own.
+// same pass: the sweep then evaluates no f, only the partials at four points
+// per step). With `costate`, the same sweep also integrates the RK4 costate
+// into it (N+1 states; Passes::backward's scheme, equal to it to rounding).
+// That scheme reads the partials at t_{i+1}, the midpoint and t_i, which the
+// gradient's steps formed already at their first stages (at t_{i+1} under
+// the next interval's control, of which only the u-dependent ones are
+// redone), so an L-BFGS-B iterate's costate costs four applications per
+// interval and no pass of its own.
 template <class Problem>
 void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
                     std::span<double> grad, std::vector<typename Problem::State>* costate = nullptr,
@@ -72,12 +100,15 @@ void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
   const long N = passes.intervals();
   const double h = 0.5 * passes.dt(), H = passes.dt();
   const auto& half = passes.half_grid();
+  using Point = decltype(point_at(p, half[0], 0.0));
   State ybar = State::Zero();  // dJ/dy at the end of the current step; no terminal cost
   State lambda = State::Zero();
   if (costate) (*costate)[N] = lambda;
+  Point next_start{};  // the partials at t_{i+1} under u_{i+1}, from the interval after
   for (long i = N - 1; i >= 0; --i) {
     const double ui = u[i];
     double ubar = 0;
+    Point first[2];  // the partials at t_i + h (s = 2) and t_i (s = 1) under u_i
     for (int s = 2; s >= 1; --s) {
       const long step = 2 * i + s - 1;
       const State& y = half[step];
@@ -93,13 +124,15 @@ void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
       // the adjoints of the stages, last first.
       State kb, next;
       for (int j = 0; j < n; ++j) kb[j] = (h / 6) * ybar[j];
-      const State a4b = point_adjoint(p, a4, ui, kb, h / 6, ubar);
+      const State a4b = apply_at(p, point_at(p, a4, ui), kb, h / 6, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 3) * ybar[j] + h * a4b[j];
-      const State a3b = point_adjoint(p, a3, ui, kb, h / 3, ubar);
+      const State a3b = apply_at(p, point_at(p, a3, ui), kb, h / 3, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 3) * ybar[j] + 0.5 * h * a3b[j];
-      const State a2b = point_adjoint(p, a2, ui, kb, h / 3, ubar);
+      const State a2b = apply_at(p, point_at(p, a2, ui), kb, h / 3, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 6) * ybar[j] + 0.5 * h * a2b[j];
-      const State a1b = point_adjoint(p, y, ui, kb, h / 6, ubar);
+      const Point d1 = point_at(p, y, ui);
+      if (costate) first[2 - s] = d1;
+      const State a1b = apply_at(p, d1, kb, h / 6, ubar);
       for (int j = 0; j < n; ++j) next[j] = ybar[j] + a4b[j] + a3b[j] + a2b[j] + a1b[j];
       ybar = next;
     }
@@ -108,17 +141,19 @@ void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
       // Passes::backward's step from t_{i+1} down to t_i,
       // lambda' = -(df/dy)^T lambda - dL/dy, on the states at t_{i+1}, the midpoint, t_i.
       double unused = 0;
-      const State &y_end = half[2 * i + 2], &y_mid = half[2 * i + 1], &y_start = half[2 * i];
-      const State k1 = -point_adjoint(p, y_end, ui, lambda, 1.0, unused);
+      const Point end = i + 1 < N ? point_under(p, next_start, half[2 * i + 2], ui)
+                                  : point_at(p, half[2 * i + 2], ui);
+      const State k1 = -apply_at(p, end, lambda, 1.0, unused);
       State t;
       for (int j = 0; j < n; ++j) t[j] = lambda[j] - 0.5 * H * k1[j];
-      const State k2 = -point_adjoint(p, y_mid, ui, t, 1.0, unused);
+      const State k2 = -apply_at(p, first[0], t, 1.0, unused);
       for (int j = 0; j < n; ++j) t[j] = lambda[j] - 0.5 * H * k2[j];
-      const State k3 = -point_adjoint(p, y_mid, ui, t, 1.0, unused);
+      const State k3 = -apply_at(p, first[0], t, 1.0, unused);
       for (int j = 0; j < n; ++j) t[j] = lambda[j] - H * k3[j];
-      const State k4 = -point_adjoint(p, y_start, ui, t, 1.0, unused);
+      const State k4 = -apply_at(p, first[1], t, 1.0, unused);
       for (int j = 0; j < n; ++j) lambda[j] -= (H / 6) * (k1[j] + 2 * k2[j] + 2 * k3[j] + k4[j]);
       (*costate)[i] = lambda;
+      next_start = first[1];
     }
   }
 }

@@ -123,6 +123,32 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
   OTOC_INLINE State dLdy(const State& y, double) const { return {0, 2 * C1 * y[1]}; }
   OTOC_INLINE double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
 
+  // The reverse sweep's partials at (y, u) (exact_gradient.hpp), formed
+  // once per RK4 stage point with G and the gain shared, and applied to the
+  // gradient's and the costate's vectors: dfdy's expressions, summed in the
+  // generic sweep's order (the same bits).
+  struct Point {
+    double xx, xn, nx, nn;  // d/dx and d/dn of x', d/dx and d/dn of n'
+    double xu, ln, lu;      // d/du of x', dL/dn, dL/du
+  };
+  OTOC_INLINE Point point(const State& y, double u) const {
+    const double x = y[0], n = y[1];
+    const double w = gain.w(x, n);
+    const double G = terms.g(x, 1 - x, n) + w * u;
+    return {((1 - 2 * x) * G + x * (1 - x) * (terms.g_x(n) + gain.w_x(n) * u)) * inv_eps,
+            x * (1 - x) * (terms.g_m(x, 1 - x) + gain.w_n(x) * u) * inv_eps,
+            n * (1 - n) * (1 + theta),
+            (1 - 2 * n) * (-1 + (1 + theta) * x),
+            x * (1 - x) * w * inv_eps,
+            2 * C1 * n,
+            IncentiveParameters::dLdu(u)};
+  }
+  // v^T df/dy + w dL/dy at the point, adding v^T df/du + w dL/du to ubar.
+  OTOC_INLINE State apply(const Point& d, const State& v, double w, double& ubar) const {
+    ubar += d.xu * v[0] + w * d.lu;  // df/du's second entry is 0
+    return {d.xx * v[0] + d.nx * v[1], (w * d.ln + d.xn * v[0]) + d.nn * v[1]};
+  }
+
   // phi = dH/du at u = 0; H is linear (C2 = 0) or concave (C2 > 0) in u.
   double switching_function(const State& y, const State& lambda) const {
     return lambda.dot(dfdu(y, 0));
@@ -166,14 +192,25 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
     J(1, 0) = d.nx;
     J(1, 1) = d.nn;
   }
-  // v^T df/dy + w dL/dy from the (x, n) rows' partials and the o row's
-  // (d/dn and d/do of o'), skipping the Jacobian's structural zeros: what the
-  // exact gradient's reverse sweep needs at each RK4 stage.
-  OTOC_INLINE State vjp_given(const State& y, const State& v, double w, double on,
-                              double oo) const {
-    const XnPartials d = xn_partials(y);
-    return {d.xx * v[0] + d.nx * v[1], d.nn * v[1] + on * v[2] + w * C1 * y[1],
-            d.xo * v[0] + oo * v[2]};
+  // The exact gradient's reverse sweep (exact_gradient.hpp) forms these
+  // partials once per RK4 stage point, point(y, u), and applies them to the
+  // gradient's and the costate's vectors, apply(): only the Jacobian's
+  // non-zeros, in dfdy's expressions (the same bits, so the gradient is the
+  // generic sweep's bit for bit).
+  struct Point {
+    XnPartials xn;
+    double on, oo, ou;  // d/dn, d/do and d/du of o'
+    double n, lu;       // n (dL/dn = C1 n), dL/du
+  };
+  OTOC_INLINE void xn_point(const State& y, Point& d) const {
+    d.xn = xn_partials(y);
+    d.n = y[1];
+  }
+  // v^T df/dy + w dL/dy at the point, adding v^T df/du + w dL/du to ubar.
+  OTOC_INLINE State apply(const Point& d, const State& v, double w, double& ubar) const {
+    ubar += d.ou * v[2] + w * d.lu;
+    return {d.xn.xx * v[0] + d.xn.nx * v[1], d.xn.nn * v[1] + d.on * v[2] + w * C1 * d.n,
+            d.xn.xo * v[0] + d.oo * v[2]};
   }
   template <class S>
   OTOC_INLINE S L(const Vec<S, 3>& y, S u) const {
@@ -205,10 +242,16 @@ struct PropagandaProblem : OpinionBase {
     return J;
   }
   OTOC_INLINE State dfdu(const State& y, double) const { return {0, 0, y[2] * (1 - y[2])}; }
-  // v^T df/dy + w dL/dy, adding v^T df/du + w dL/du to ubar.
-  OTOC_INLINE State vjp(const State& y, double u, const State& v, double w, double& ubar) const {
-    ubar += y[2] * (1 - y[2]) * v[2] + w * dLdu(y, u);
-    return vjp_given(y, v, w, gamma, oo(y, u));
+  // The reverse sweep's partials at (y, u) (see OpinionBase::Point), and
+  // the same point under another control: only o's row and dL/du change.
+  OTOC_INLINE Point point(const State& y, double u) const {
+    Point d;
+    xn_point(y, d);
+    return with_control(d, y, u);
+  }
+  OTOC_INLINE Point with_control(Point d, const State& y, double u) const {
+    d.on = gamma, d.oo = oo(y, u), d.ou = y[2] * (1 - y[2]), d.lu = dLdu(y, u);
+    return d;
   }
   double argmax_u(const State& y, const State& lambda) const {
     return lambda[2] * y[2] * (1 - y[2]) / C2;
@@ -235,10 +278,17 @@ struct AwarenessProblem : OpinionBase {
     return J;
   }
   OTOC_INLINE State dfdu(const State& y, double) const { return {0, 0, -(y[2] - y[1])}; }
-  // v^T df/dy + w dL/dy, adding v^T df/du + w dL/du to ubar.
-  OTOC_INLINE State vjp(const State& y, double u, const State& v, double w, double& ubar) const {
-    ubar += -(y[2] - y[1]) * v[2] + w * dLdu(y, u);
-    return vjp_given(y, v, w, gamma + u, -(gamma + u));
+  // The reverse sweep's partials at (y, u) (see OpinionBase::Point), and
+  // the same point under another control: only o's row and dL/du change.
+  OTOC_INLINE Point point(const State& y, double u) const {
+    Point d;
+    xn_point(y, d);
+    d.ou = -(y[2] - y[1]);
+    return with_control(d, y, u);
+  }
+  OTOC_INLINE Point with_control(Point d, const State& y, double u) const {
+    d.on = gamma + u, d.oo = -(gamma + u), d.lu = dLdu(y, u);
+    return d;
   }
   double argmax_u(const State& y, const State& lambda) const {
     return std::max(0.0, -lambda[2] * (y[2] - y[1]) / C2);

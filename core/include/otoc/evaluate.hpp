@@ -34,6 +34,14 @@ class ControlEvaluator {
   std::optional<double> objective(std::span<const double> u);
   // A forward and a backward pass.
   std::optional<ControlEvaluation> evaluate(std::span<const double> u);
+  // The forward pass as method lbfgsb runs it: J(u) (or nullopt), keeping the
+  // RK4 stage states for exact_gradient().
+  std::optional<double> objective_keeping_stages(std::span<const double> u);
+  // dJ/du_i, i = 0..N-1, the exact gradient of the discretised J (SPEC §7),
+  // by the reverse sweep along the last objective_keeping_stages() pass (a
+  // logic_error if there was none, or it was infeasible); with_costate also
+  // integrates the RK4 costate in the same sweep, as lbfgsb does.
+  void exact_gradient(std::span<double> grad, bool with_costate);
 
  private:
   struct Impl;

@@ -73,10 +73,11 @@ TEST_CASE("lbfgsb converges above Algorithm 1's plateau on the smooth presets") 
     const char* name;
     double J;
   };
-  // fig5b passes within 1e-12 of the corners, where J is rough in plain
-  // coordinates and the line search stalls at 10.2475473 (10.2475073 with
-  // LBFGSpp's active-set subspace iteration): above Algorithm 1's plateau,
-  // short of the separate implementation's 10.2475533.
+  // fig5b passes within 4e-12 of x = 1, where the plain pass's J is rounding
+  // noise at the 1e-5 to 1e-4 level (long double puts lbfgsb's control at
+  // 10.2474480, not 10.2475473; README): the line search stalls on that
+  // noise at 10.2475473, and 10.24755 lies inside it. The threshold guards
+  // the path (any change to the sweep's or the pass's rounding moves it).
   for (const Target t : {Target{"fig4a", 8.63319}, Target{"fig4b", 22.23115},
                          Target{"fig5a", 6.89366}, Target{"fig5b", 10.24754}}) {
     CAPTURE(t.name);

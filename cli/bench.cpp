@@ -157,11 +157,11 @@ void gradient_sweeps(int repeats) {
     const double fwd = median(forward_ms), sweep = median(sweep_ms), both = median(costate_ms);
     std::printf("%-6s %-10s %9.3f %9.3f %9.3f %6.2fx %9.3f %6.2fx %7s\n", name,
                 otoc::name(spec.problem), fwd, median(staged_ms), sweep, sweep / fwd, both,
-                both / fwd, sweep / fwd <= 1.5 ? "met" : "MISSED");
+                both / fwd, both / fwd <= 1.5 ? "met" : "MISSED");
   }
   std::printf(
-      "(sweep: the gradient alone, target 1.5x a forward pass; +costate: with the RK4\n"
-      " costate for Theta integrated in the same sweep)\n");
+      "(sweep: the gradient alone; +costate: with the RK4 costate for Theta in the same\n"
+      " sweep, as lbfgsb runs it, against the target of 1.5x a forward pass)\n");
 }
 
 }  // namespace
@@ -206,7 +206,9 @@ prints per preset J, Theta, iterations, forward/backward passes and the median
 wall time. Then, side by side in the same run, hill_climb against lbfgsb on the
 four smooth presets (passes and median time of Algorithm 1's published
 iterations, and of lbfgsb up to the first iterate reaching that J; lbfgsb's
-converged J), and fig2-global (multi-start, all hardware threads). Last the
+converged J), and fig2-global (multi-start, all hardware threads); one
+exact-gradient sweep against one forward pass per problem type (fig2a, fig4a,
+fig5a at u_0; target 1.5x with the costate, as lbfgsb runs it). Last the
 median time of all six together and of one forward pass of fig4a (5,000
 intervals, 10,000 RK4 steps), against the targets of 0.5 s and 0.6 ms.
 )"))

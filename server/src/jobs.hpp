@@ -256,7 +256,7 @@ class JobService {
   std::mutex outbox_mu_;  // taken inside mu_, never the other way round
   std::condition_variable cv_outbox_;
   std::vector<Outgoing> outbox_;
-  bool stop_publish_ = false;                                      // under outbox_mu_
+  bool stop_publish_ = false;  // under outbox_mu_
   // cluster_admit(): the database's queue as last counted, this node's
   // submissions accepted since and being committed now.
   std::mutex admit_mu_;

@@ -18,21 +18,20 @@ std::string dump(const nlohmann::json& j) {
 // use on a connection, so a new connection after a restart prepares anew.
 std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, double lease_s,
                            std::int64_t now_ms, double max_work) {
-  c.prepare("otoc_claim",
-            std::string("WITH claimed AS (") +
-                " UPDATE jobs SET status = 'running', lease_owner = $1,"
-                " lease_until = clock_timestamp() + make_interval(secs => $2),"
-                " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1,"
-                " started_ms = $3"
-                " WHERE id = (SELECT id FROM jobs WHERE status = 'queued'"
-                "             AND ($4::float8 <= 0 OR work <= $4::float8)"
-                "             ORDER BY id LIMIT 1 FOR UPDATE SKIP LOCKED)"
-                " RETURNING lease_token, cancel_requested, " +
-                kJobColumns +
-                "),"
-                " run AS (INSERT INTO job_runs (job_id, node, lease_token, attempt)"
-                "         SELECT id, $1, lease_token, attempts FROM claimed)"
-                " SELECT * FROM claimed");
+  c.prepare("otoc_claim", std::string("WITH claimed AS (") +
+                              " UPDATE jobs SET status = 'running', lease_owner = $1,"
+                              " lease_until = clock_timestamp() + make_interval(secs => $2),"
+                              " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1,"
+                              " started_ms = $3"
+                              " WHERE id = (SELECT id FROM jobs WHERE status = 'queued'"
+                              "             AND ($4::float8 <= 0 OR work <= $4::float8)"
+                              "             ORDER BY id LIMIT 1 FOR UPDATE SKIP LOCKED)"
+                              " RETURNING lease_token, cancel_requested, " +
+                              kJobColumns +
+                              "),"
+                              " run AS (INSERT INTO job_runs (job_id, node, lease_token, attempt)"
+                              "         SELECT id, $1, lease_token, attempts FROM claimed)"
+                              " SELECT * FROM claimed");
   pqxx::work tx(c);
   auto rows = tx.exec_prepared("otoc_claim", node, lease_s, now_ms, max_work);
   tx.commit();

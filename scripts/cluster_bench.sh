@@ -169,16 +169,18 @@ while True:
 print(f"{time.time() - t0:.2f}")
 EOF
 }
+# One worker a node means one: no express worker, which on PostgreSQL too is
+# one more per node and would take every fig4a job (1e5 of work) beside it.
 ratios=()
 for run in $(seq 1 "$runs"); do
   psql -qAtX "$admin" -c "CREATE DATABASE one_$run" -c "CREATE DATABASE two_$run" >/dev/null
-  start_node "one_$run" "s1_$run" --workers 1
+  start_node "one_$run" "s1_$run" --workers 1 --express-work 0
   one=$(run_jobs "$port" "one_$run")
   echo "run $run: one node, one worker: $n_jobs fig4a jobs in $one s (load $(cut -d' ' -f1 /proc/loadavg))"
   kill "${pids[-1]}"
-  start_node "two_$run" "w1_$run" --workers 1
+  start_node "two_$run" "w1_$run" --workers 1 --express-work 0
   api=$port
-  start_node "two_$run" "w2_$run" --workers 1
+  start_node "two_$run" "w2_$run" --workers 1 --express-work 0
   pg0=$(pg_cpu)
   nodes0=$(proc_cpu "${pids[-1]}" "${pids[-2]}")
   perf_pid=

@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "otoc/codec/json_text.hpp"
+#include "otoc/memory.hpp"
 #include "otoc/validate.hpp"
 
 namespace {
@@ -35,6 +36,7 @@ Run 'otoc COMMAND --help' for a command's options. Exit status: 0 success,
 
 int main(int argc, char** argv) {
   using namespace otoc::cli;
+  otoc::keep_freed_memory();  // sweeps and benchmarks solve many problems in a row
   const std::map<std::string, int (*)(const Args&)> commands = {
       {"solve", cmd_solve},     {"simulate", cmd_simulate}, {"regime", cmd_regime},
       {"presets", cmd_presets}, {"preset", cmd_preset},     {"reproduce", cmd_reproduce},

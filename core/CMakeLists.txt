@@ -8,7 +8,8 @@ add_library(otoc_core
   src/regime.cpp
   src/solve.cpp
   src/simulate.cpp
-  src/evaluate.cpp)
+  src/evaluate.cpp
+  src/memory.cpp)
 add_library(otoc::core ALIAS otoc_core)
 target_include_directories(otoc_core PUBLIC include PRIVATE src)
 target_compile_features(otoc_core PUBLIC cxx_std_20)

@@ -7,11 +7,11 @@
 #include <iostream>
 #include <thread>
 
-#include <malloc.h>
 #include <unistd.h>
 
 #include <spdlog/spdlog.h>
 
+#include "otoc/memory.hpp"
 #include "otoc/server/app.hpp"
 #include "otoc/server/config.hpp"
 #include "otoc/server/logging.hpp"
@@ -30,16 +30,7 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   std::signal(SIGPIPE, SIG_IGN);  // a client that hangs up must not kill the server
-  // Keep freed memory for the next job rather than hand it back after each
-  // one. A solve allocates its passes' buffers afresh, and glibc's default
-  // trimming returned a worker's to the kernel after many jobs, which zeroed
-  // and faulted them in again: 100-340 page faults and 1-6.5 ms of system
-  // time per fig4a job, against 10 and 1-2.3 ms with these (4 runs each of
-  // 200 jobs on one node, PostgreSQL store, load 8-10). Blocks over 32 MB
-  // still come from the kernel and go back to it, so a large job's memory
-  // does not stay.
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 64 << 20);
+  otoc::keep_freed_memory();      // a worker reuses the last job's buffers
   Config config;
   try {
     config = parse_config(argc, argv, [](const char* name) { return std::getenv(name); });

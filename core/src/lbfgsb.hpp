@@ -123,7 +123,22 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   // unbounded presets (no bound is ever active there).
   param.max_submin = 0;
   LBFGSpp::BFGSMat<double, true> bfgs;
-  bfgs.reset(static_cast<int>(N), opt.memory);
+  // Propaganda's control has no bounds: the Cauchy point and the subspace
+  // step then come to the L-BFGS step -H g (in exact arithmetic), which the
+  // two-loop recursion forms in O(mN) without the compact matrix's products
+  // and its factorisation at every correction, some 30% of fig4b's solve.
+  const bool unbounded = std::isinf(bounds.lo) && std::isinf(bounds.hi);
+  LBFGSpp::BFGSMat<double, false> two_loop;
+  auto reset_memory = [&] {
+    if (unbounded)
+      two_loop.reset(static_cast<int>(N), opt.memory);
+    else
+      bfgs.reset(static_cast<int>(N), opt.memory);
+  };
+  auto corrections = [&] {
+    return unbounded ? two_loop.num_corrections() : bfgs.num_corrections();
+  };
+  reset_memory();
 
   MethodOutcome out;
   std::vector<double> u_star(N);
@@ -257,17 +272,27 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     long evaluations_before = 0;
     for (bool retry = false;; retry = true) {
       // The direction: LBFGSBSolver::minimize's, the Cauchy point's while the
-      // memory is empty.
-      LBFGSpp::Cauchy<double>::get_cauchy_point(bfgs, x, grad, lb, ub, xcp, vecc, newact_set,
-                                                fv_set);
-      if (bfgs.num_corrections() == 0) {
-        // The Cauchy point's direction, scaled to unit L2 norm over time.
-        drt.noalias() = xcp - x;
-        const double norm = std::sqrt(dt) * drt.norm();
-        if (norm > 0) drt /= norm;
+      // memory is empty; without bounds, the L-BFGS step.
+      if (unbounded) {
+        if (two_loop.num_corrections() == 0) {
+          drt = -grad;
+          const double norm = std::sqrt(dt) * drt.norm();
+          if (norm > 0) drt /= norm;
+        } else {
+          two_loop.apply_Hv(grad, -1.0, drt);
+        }
       } else {
-        LBFGSpp::SubspaceMin<double>::subspace_minimize(bfgs, x, xcp, grad, lb, ub, vecc,
-                                                        newact_set, fv_set, param.max_submin, drt);
+        LBFGSpp::Cauchy<double>::get_cauchy_point(bfgs, x, grad, lb, ub, xcp, vecc, newact_set,
+                                                  fv_set);
+        if (bfgs.num_corrections() == 0) {
+          // The Cauchy point's direction, scaled to unit L2 norm over time.
+          drt.noalias() = xcp - x;
+          const double norm = std::sqrt(dt) * drt.norm();
+          if (norm > 0) drt /= norm;
+        } else {
+          LBFGSpp::SubspaceMin<double>::subspace_minimize(
+              bfgs, x, xcp, grad, lb, ub, vecc, newact_set, fv_set, param.max_submin, drt);
+        }
       }
 
       xp = x, gradp = grad, f_previous = fx;
@@ -308,11 +333,11 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       // decrease; J must never fall, so only a gain counts as a step.
       if (failed || !(fx < f_previous) || !std::isfinite(fx)) {
         restore();
-        if (retry || bfgs.num_corrections() == 0) {
+        if (retry || corrections() == 0) {
           stalled = true;
           break;
         }
-        bfgs.reset(static_cast<int>(N), opt.memory);
+        reset_memory();
         continue;
       }
       break;
@@ -325,8 +350,12 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     if (hooks.on_iteration) hooks.on_iteration(record);
 
     const Vector vecs = x - xp, vecy = grad - gradp;
-    if (vecs.dot(vecy) > std::numeric_limits<double>::epsilon() * vecy.squaredNorm())
-      bfgs.add_correction(vecs, vecy);
+    if (vecs.dot(vecy) > std::numeric_limits<double>::epsilon() * vecy.squaredNorm()) {
+      if (unbounded)
+        two_loop.add_correction(vecs, vecy);
+      else
+        bfgs.add_correction(vecs, vecy);
+    }
   }
 }
 

@@ -12,19 +12,22 @@
 
 namespace otoc {
 
-namespace {
+namespace detail {
 // The RK4 stage states a Passes<Problem> kept, a distinct type per problem.
+// (In a named namespace: Impl below has a member of it, and in a unity build
+// an anonymous one would give Impl internal linkage's types.)
 template <class Problem>
-struct Stages {
+struct EvaluatorStages {
   std::vector<typename Problem::State> states;
 };
-}  // namespace
+}  // namespace detail
 
 struct ControlEvaluator::Impl {
   ProblemSpec spec;
   Grid grid;
   detail::for_each_problem<std::variant, detail::Passes, detail::ProblemTypes>::type passes;
-  detail::for_each_problem<std::variant, Stages, detail::ProblemTypes>::type stages;
+  detail::for_each_problem<std::variant, detail::EvaluatorStages, detail::ProblemTypes>::type
+      stages;
   std::vector<double> staged_u;  // the control of the pass the stages are of; empty if none
 };
 
@@ -46,7 +49,7 @@ ControlEvaluator::ControlEvaluator(const ProblemSpec& spec) {
   impl_ = detail::with_problem(spec, logit, [&](const auto& p) {
     using Problem = std::decay_t<decltype(p)>;
     return std::unique_ptr<Impl>(
-        new Impl{spec, grid, make_passes(spec, grid, p), Stages<Problem>{}, {}});
+        new Impl{spec, grid, make_passes(spec, grid, p), detail::EvaluatorStages<Problem>{}, {}});
   });
 }
 ControlEvaluator::~ControlEvaluator() = default;
@@ -92,7 +95,7 @@ std::optional<double> ControlEvaluator::objective_keeping_stages(std::span<const
   const double J = std::visit(
       [&](auto& p) {
         using Problem = std::decay_t<decltype(p.problem())>;
-        auto& stages = std::get<Stages<Problem>>(impl_->stages).states;
+        auto& stages = std::get<detail::EvaluatorStages<Problem>>(impl_->stages).states;
         stages.resize(6 * static_cast<std::size_t>(p.intervals()));
         return p.forward_keeping_stages(u, stages);
       },
@@ -110,7 +113,7 @@ void ControlEvaluator::exact_gradient(std::span<double> grad, bool with_costate)
   std::visit(
       [&](auto& p) {
         using Problem = std::decay_t<decltype(p.problem())>;
-        const auto& stages = std::get<Stages<Problem>>(impl_->stages).states;
+        const auto& stages = std::get<detail::EvaluatorStages<Problem>>(impl_->stages).states;
         detail::exact_gradient(p, impl_->staged_u, grad,
                                with_costate ? &p.costate_storage() : nullptr, &stages);
       },

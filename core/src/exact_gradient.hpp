@@ -7,6 +7,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <span>
 #include <vector>
@@ -52,6 +53,18 @@ OTOC_INLINE inline auto point_at(const Problem& p, const typename Problem::State
     return p.point(y, u);
   } else {
     return GenericPoint<Problem>{p.dfdy(y, u), p.dfdu(y, u), p.dLdy(y, u), p.dLdu(y, u)};
+  }
+}
+// The partials at two points under one control: a problem may form them
+// together, points(a, b, u) (two lanes of one instruction stream).
+template <class Problem>
+OTOC_INLINE inline auto points_at(const Problem& p, const typename Problem::State& a,
+                                  const typename Problem::State& b, double u) {
+  if constexpr (requires { p.points(a, b, u); }) {
+    return p.points(a, b, u);
+  } else {
+    using Point = decltype(point_at(p, a, u));
+    return std::array<Point, 2>{point_at(p, a, u), point_at(p, b, u)};
   }
 }
 // The partials at (y, u) given those at (y, u') (the same point under
@@ -122,15 +135,16 @@ void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
       }
       // y+ = y + h/6 (k1 + 2 k2 + 2 k3 + k4), J += h/6 (L(y) + 2 L(a2) + 2 L(a3) + L(a4)):
       // the adjoints of the stages, last first.
+      const auto [d4, d3] = points_at(p, a4, a3, ui);
+      const auto [d2, d1] = points_at(p, a2, y, ui);
       State kb, next;
       for (int j = 0; j < n; ++j) kb[j] = (h / 6) * ybar[j];
-      const State a4b = apply_at(p, point_at(p, a4, ui), kb, h / 6, ubar);
+      const State a4b = apply_at(p, d4, kb, h / 6, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 3) * ybar[j] + h * a4b[j];
-      const State a3b = apply_at(p, point_at(p, a3, ui), kb, h / 3, ubar);
+      const State a3b = apply_at(p, d3, kb, h / 3, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 3) * ybar[j] + 0.5 * h * a3b[j];
-      const State a2b = apply_at(p, point_at(p, a2, ui), kb, h / 3, ubar);
+      const State a2b = apply_at(p, d2, kb, h / 3, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 6) * ybar[j] + 0.5 * h * a2b[j];
-      const Point d1 = point_at(p, y, ui);
       if (costate) first[2 - s] = d1;
       const State a1b = apply_at(p, d1, kb, h / 6, ubar);
       for (int j = 0; j < n; ++j) next[j] = ybar[j] + a4b[j] + a3b[j] + a2b[j] + a1b[j];

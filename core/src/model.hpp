@@ -12,6 +12,12 @@
 
 namespace otoc::detail {
 
+// Two doubles in one SSE2 register (GCC's vector extension), for the reverse
+// sweep's partials at two points at once. Its arithmetic is lane by lane
+// IEEE double, so code templated on the scalar computes in each lane the
+// bits its double instantiation computes.
+using Pair = double __attribute__((vector_size(16)));
+
 // a = R - T and b = S - P of the two payoff matrices. The game at environment
 // (or opinion) m is A_m = m*A1 + (1-m)*A0, so a(m), b(m) are linear in m.
 struct GameTerms {
@@ -36,8 +42,14 @@ struct GameTerms {
   S g(S x, S one_minus_x, S m) const {
     return a(m) * x + b(m) * one_minus_x;
   }
-  double g_x(double m) const { return a(m) - b(m); }
-  double g_m(double x, double one_minus_x) const { return (a1 - a0) * x + (b1 - b0) * one_minus_x; }
+  template <class S>
+  S g_x(S m) const {
+    return a(m) - b(m);
+  }
+  template <class S>
+  S g_m(S x, S one_minus_x) const {
+    return (a1 - a0) * x + (b1 - b0) * one_minus_x;
+  }
 };
 
 // dg/du when the control shifts one payoff entry by u (SPEC §2.1), written as

@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -174,16 +175,20 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
     out[0] = x * (1.0 - x) * terms.g(x, 1.0 - x, o) * inv_eps;
     out[1] = n * (1.0 - n) * (-1.0 + (1 + theta) * x);
   }
-  // The non-zero partials of the (x, n) rows: d/dx and d/do of x', d/dx and d/dn of n'.
-  struct XnPartials {
-    double xx, xo, nx, nn;
+  // The non-zero partials of the (x, n) rows: d/dx and d/do of x', d/dx and
+  // d/dn of n'; S = Pair forms them at two points at once.
+  template <class S>
+  struct XnPartialsOf {
+    S xx, xo, nx, nn;
   };
-  OTOC_INLINE XnPartials xn_partials(const State& y) const {
-    const double x = y[0], n = y[1], o = y[2];
+  using XnPartials = XnPartialsOf<double>;
+  template <class S>
+  OTOC_INLINE XnPartialsOf<S> xn_partials(S x, S n, S o) const {
     return {((1 - 2 * x) * terms.g(x, 1 - x, o) + x * (1 - x) * terms.g_x(o)) * inv_eps,
             x * (1 - x) * terms.g_m(x, 1 - x) * inv_eps, n * (1 - n) * (1 + theta),
             (1 - 2 * n) * (-1 + (1 + theta) * x)};
   }
+  OTOC_INLINE XnPartials xn_partials(const State& y) const { return xn_partials(y[0], y[1], y[2]); }
   OTOC_INLINE void fill_xn(const State& y, Jacobian& J) const {
     const XnPartials d = xn_partials(y);
     J.setZero();
@@ -205,6 +210,15 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
   OTOC_INLINE void xn_point(const State& y, Point& d) const {
     d.xn = xn_partials(y);
     d.n = y[1];
+  }
+  // The same at two points, one per lane: the partials are off the sweep's
+  // dependency chain, so forming two with one instruction stream halves
+  // their share of its instructions.
+  OTOC_INLINE void xn_points(const State& a, const State& b, Point& da, Point& db) const {
+    const XnPartialsOf<Pair> d = xn_partials(Pair{a[0], b[0]}, Pair{a[1], b[1]}, Pair{a[2], b[2]});
+    da.xn = {d.xx[0], d.xo[0], d.nx[0], d.nn[0]};
+    db.xn = {d.xx[1], d.xo[1], d.nx[1], d.nn[1]};
+    da.n = a[1], db.n = b[1];
   }
   // v^T df/dy + w dL/dy at the point, adding v^T df/du + w dL/du to ubar.
   OTOC_INLINE State apply(const Point& d, const State& v, double w, double& ubar) const {
@@ -249,6 +263,11 @@ struct PropagandaProblem : OpinionBase {
     xn_point(y, d);
     return with_control(d, y, u);
   }
+  OTOC_INLINE std::array<Point, 2> points(const State& a, const State& b, double u) const {
+    std::array<Point, 2> d;
+    xn_points(a, b, d[0], d[1]);
+    return {with_control(d[0], a, u), with_control(d[1], b, u)};
+  }
   OTOC_INLINE Point with_control(Point d, const State& y, double u) const {
     d.on = gamma, d.oo = oo(y, u), d.ou = y[2] * (1 - y[2]), d.lu = dLdu(y, u);
     return d;
@@ -285,6 +304,12 @@ struct AwarenessProblem : OpinionBase {
     xn_point(y, d);
     d.ou = -(y[2] - y[1]);
     return with_control(d, y, u);
+  }
+  OTOC_INLINE std::array<Point, 2> points(const State& a, const State& b, double u) const {
+    std::array<Point, 2> d;
+    xn_points(a, b, d[0], d[1]);
+    d[0].ou = -(a[2] - a[1]), d[1].ou = -(b[2] - b[1]);
+    return {with_control(d[0], a, u), with_control(d[1], b, u)};
   }
   OTOC_INLINE Point with_control(Point d, const State& y, double u) const {
     d.on = gamma + u, d.oo = -(gamma + u), d.lu = dLdu(y, u);

@@ -58,7 +58,8 @@ TEST_CASE("exact gradient: directional derivative matches Richardson differences
 // generic one was what the sweep ran before (the plain incentive; the opinion
 // problems keep the sums of their earlier fused adjoint, so lbfgsb's paths are
 // unchanged, which test_lbfgsb's pinned pass counts see). with_control()
-// re-bases a point onto another control exactly.
+// re-bases a point onto another control exactly, and points() forms two
+// points in two lanes with each lane's bits those of point().
 TEST_CASE_TEMPLATE_DEFINE("reverse-sweep partials: the generic adjoint", P, sweep_partials) {
   std::mt19937 rng(31);
   int checked = 0;
@@ -77,6 +78,15 @@ TEST_CASE_TEMPLATE_DEFINE("reverse-sweep partials: the generic adjoint", P, swee
       const auto rebased = detail::point_under(p, detail::point_at(p, y, other), y, u);
       CHECK(detail::apply_at(p, rebased, v, w, ubar_rebased) == got);
       CHECK(ubar_rebased == ubar);
+      // Two points formed together (points(), two lanes) are each point()'s, bit for bit.
+      const typename P::State y2 = test::random_state<P>(rng);
+      const auto pair = detail::points_at(p, y2, y, u);
+      double ubar_pair = 0.25, ubar2 = 0.25, ubar2_pair = 0.25;
+      CHECK(detail::apply_at(p, pair[1], v, w, ubar_pair) == got);
+      CHECK(ubar_pair == ubar);
+      CHECK(detail::apply_at(p, pair[0], v, w, ubar2_pair) ==
+            detail::apply_at(p, detail::point_at(p, y2, u), v, w, ubar2));
+      CHECK(ubar2_pair == ubar2);
       if constexpr (std::is_same_v<P, detail::IncentiveProblem>) {
         CHECK(got == expected);
         CHECK(ubar == ubar_generic);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <exception>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -14,6 +15,7 @@
 #include "otoc/solver.hpp"
 #include "otoc/validate.hpp"
 #include "problem_types.hpp"
+#include "scalar_pass.hpp"
 #include "simulate.hpp"
 
 namespace otoc {
@@ -73,6 +75,45 @@ void fill_solution(const Passes<Problem>& passes, SolveResult& r) {
       r.switching_function[i] =
           passes.problem().switching_function(passes.state_at(i), passes.costate_at(i));
     if (passes.problem().C2 == 0) r.switching_times = zero_crossings(r.switching_function, dt);
+  }
+}
+
+// Near 1 a plain-coordinate state keeps few digits of 1 - y (4e-12 from 1,
+// about 4), the dynamics' y(1 - y) carry that rounding, and so does J:
+// fig5b's double J is off by 1e-4 (SPEC §7). Where the trajectory came within
+// 1e-8 of 1, J is evaluated again in extended precision, the same discretised
+// J with 11 more bits, and a visible difference is reported with both values.
+static_assert(std::numeric_limits<long double>::digits > 53,
+              "long double must be wider than double");
+template <class Problem>
+std::optional<std::string> rounding_warning(const Passes<Problem>& passes,
+                                            const std::vector<double>& u, double J) {
+  if constexpr (Problem::logit) {
+    return std::nullopt;  // logit coordinates hold 1 - y to full relative precision
+  } else {
+    constexpr double kFewDigits = 1e-8;
+    double gap = 1;
+    long at = 0;
+    int component = 0;
+    const auto& half = passes.half_grid();
+    for (long k = 0; k < static_cast<long>(half.size()); ++k)
+      for (int j = 0; j < Problem::nx; ++j)
+        if (1 - half[k][j] < gap) gap = 1 - half[k][j], at = k, component = j;
+    if (gap >= kFewDigits) return std::nullopt;
+    const long double extended = forward_J<long double>(
+        passes.problem(), passes.state_at(0).template cast<long double>(), u, passes.dt());
+    const double J_extended = static_cast<double>(extended);
+    if (std::abs(J_extended - J) <= 1e-9 * std::max(1.0, std::abs(J))) return std::nullopt;
+    const char* name = component == 0 ? "x" : component == 1 ? "n" : "o";
+    const double digits = std::floor(std::log10(gap / 0x1p-53));
+    char text[400];
+    std::snprintf(text, sizeof text,
+                  "J is %.7f in double but %.7f in extended precision (the same discretised "
+                  "J): %s came within %.2g of 1 at t = %g, where 1 - %s keeps about %.0f digits; "
+                  "solver.coordinates = \"logit\" keeps them",
+                  J, J_extended, name, gap, 0.5 * static_cast<double>(at) * passes.dt(), name,
+                  digits);
+    return text;
   }
 }
 
@@ -145,6 +186,8 @@ AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHo
                     s.measure, s.t);
       res.warnings.emplace_back(text);
     }
+    if (auto text = rounding_warning(passes, res.u, res.J))
+      res.warnings.push_back(std::move(*text));
     out.end = end_state(passes);
     return out;
   });

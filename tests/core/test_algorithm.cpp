@@ -307,7 +307,8 @@ TEST_CASE("auto coordinates: a long OTOC horizon falls back to logit, never NaN"
 TEST_CASE("a stiff problem says so, and the paper presets are far from stiff") {
   for (const auto& name : test::solve_preset_names()) {
     CAPTURE(name);
-    CHECK(solve(preset_spec(name)).warnings.empty());  // max ||df/dy|| dt is 0.08 (fig5b)
+    for (const std::string& w : solve(preset_spec(name)).warnings)  // (fig5b's is J's rounding)
+      CHECK(w.find("stiff") == std::string::npos);  // max ||df/dy|| dt is 0.08 (fig5b)
   }
   ProblemSpec spec = preset_spec("fig4a");
   spec.game.epsilon = 1e-4;  // strategies 10^4 times faster than the environment

@@ -19,6 +19,7 @@
 #include "hill_climb.hpp"
 #include "passes.hpp"
 #include "problem_factory.hpp"
+#include "scalar_pass.hpp"
 
 using namespace otoc;
 using namespace otoc::detail;
@@ -27,24 +28,6 @@ using test::ProblemTypes;
 namespace {
 
 using Complex = std::complex<double>;
-
-// Passes::integrate with one lane, written for any scalar: the control held on
-// each interval, two RK4 steps of dt/2, J riding along.
-template <class S, class P>
-S forward_J(const P& p, Vec<S, P::nx> y, const std::vector<S>& u, double dt) {
-  const double h = 0.5 * dt;
-  S J = 0.0;
-  for (const S& ui : u)
-    for (int s = 1; s <= 2; ++s) {
-      const Vec<S, P::nx> k1 = p.f(y, ui), y2 = y + 0.5 * h * k1;
-      const Vec<S, P::nx> k2 = p.f(y2, ui), y3 = y + 0.5 * h * k2;
-      const Vec<S, P::nx> k3 = p.f(y3, ui), y4 = y + h * k3;
-      const Vec<S, P::nx> k4 = p.f(y4, ui);
-      J += (h / 6) * (p.L(y, ui) + 2.0 * p.L(y2, ui) + 2.0 * p.L(y3, ui) + p.L(y4, ui));
-      y += (h / 6) * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
-    }
-  return J;
-}
 
 template <class P>
 Vec<Complex, P::nx> complexified(const typename P::State& y) {

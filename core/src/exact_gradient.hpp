@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "passes.hpp"
+#include "problem_types.hpp"
 
 namespace otoc::detail {
 
@@ -104,9 +105,10 @@ OTOC_INLINE inline typename Problem::State apply_at(const Problem& p, const Poin
 // redone), so an L-BFGS-B iterate's costate costs four applications per
 // interval and no pass of its own.
 template <class Problem>
-void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
-                    std::span<double> grad, std::vector<typename Problem::State>* costate = nullptr,
-                    const std::vector<typename Problem::State>* stages = nullptr) {
+[[gnu::noinline]] void exact_gradient(
+    const Passes<Problem>& passes, std::span<const double> u, std::span<double> grad,
+    std::vector<typename Problem::State>* costate = nullptr,
+    const std::vector<typename Problem::State>* stages = nullptr) {
   using State = typename Problem::State;
   constexpr int n = Problem::nx;
   const Problem p = passes.problem();  // a copy: stores through grad and costate cannot alias it
@@ -171,6 +173,20 @@ void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
     }
   }
 }
+
+// Every problem type's sweep is compiled once, in exact_gradient.cpp, with
+// the options core/CMakeLists.txt gives that file (the sweep is twice as fast
+// at -O3, the same bits); every other file links to those instantiations.
+// The list is ProblemTypes (exact_gradient.cpp checks that it is).
+#define OTOC_SWEEP_OF(P)                                                               \
+  void exact_gradient<P>(const Passes<P>&, std::span<const double>, std::span<double>, \
+                         std::vector<P::State>*, const std::vector<P::State>*);
+#define OTOC_EVERY_PROBLEM_TYPE(X) \
+  X(IncentiveProblem)              \
+  X(PropagandaProblem) X(AwarenessProblem) X(IncentiveLogit) X(PropagandaLogit) X(AwarenessLogit)
+#define OTOC_EXTERN_SWEEP(P) extern template OTOC_SWEEP_OF(P)
+OTOC_EVERY_PROBLEM_TYPE(OTOC_EXTERN_SWEEP)
+#undef OTOC_EXTERN_SWEEP
 
 // The max-norm of the projected gradient per unit time: grad_i / dt, except
 // that a component pushing u_i out of [lo, hi] where u_i sits on that bound

@@ -113,6 +113,9 @@ solver.starts (a list of initial guesses) solves each, solver.threads at a time
   --pretty     indent the JSON
   --progress   print one line per iteration (k, J, Theta, step) on standard error,
                or per finished start of a multi-start solve
+The result's warnings (a stiff grid, J's rounding near the corners of the state
+box, a restart in logit coordinates) are in its "warnings" and also printed on
+standard error, one "otoc: warning:" line each.
 )"))
     return 0;
   Output out;
@@ -138,6 +141,11 @@ solver.starts (a list of initial guesses) solves each, solver.threads at a time
   json j = codec::to_json(result);
   j["spec"] = codec::to_json(spec);
   out.print(j);
+  // The result's warnings also go to standard error, where a terminal user
+  // sees them (the breakdown's own line follows below).
+  for (const std::string& w : result.warnings)
+    if (result.status != SolveStatus::breakdown || w != "numerical breakdown: " + result.breakdown)
+      std::fprintf(stderr, "otoc: warning: %s\n", w.c_str());
   if (result.status == SolveStatus::breakdown) {
     std::fprintf(stderr, "otoc: numerical breakdown: %s\n", result.breakdown.c_str());
     return 1;

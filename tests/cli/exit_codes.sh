@@ -49,6 +49,11 @@ grep -q '"status":"iterations"' "$tmp/out" || { echo "FAIL: solve printed no res
 grep -q '"iterations_done":2,' "$tmp/out" ||
   { echo "FAIL: solve did not stop after the 2 iterations asked for"; failures=$((failures + 1)); }
 expect 0 "solve from stdin" -- bash -c "'$otoc' solve - <'$tmp/fig4a.json'"
+[[ -s "$tmp/err" ]] && { echo "FAIL: a solve without warnings wrote to stderr:"; cat "$tmp/err"; failures=$((failures + 1)); }
+# A result's warnings reach stderr too: fig5b's J is rounding near x = 1.
+"$otoc" preset fig5b >"$tmp/fig5b.json"
+expect 0 "solve fig5b" -- "$otoc" solve "$tmp/fig5b.json"
+stderr_has "otoc: warning: J is 10.2474986 in double but 10.2474343 in extended precision"
 
 # The server's strict JSON reader: duplicates, trailing bytes and
 # out-of-range numbers are refused, naming the place.

@@ -15,6 +15,7 @@
 #include <pqxx/pqxx>
 
 #include "job.hpp"
+#include "store.hpp"
 #include "stored_result.hpp"
 
 namespace otoc::server::pg {
@@ -73,6 +74,15 @@ Rescued rescue(pqxx::connection_base&, int max_attempts, const std::string& lost
 extern const char* const kJobColumns;
 JobRecord job_from_row(const pqxx::row&, int first = 0);
 inline constexpr int kJobColumnCount = 13;
+
+// The same for a sweep's record, over `sweeps s`: the store's load and the
+// cluster's reads (pg_sweeps.cpp) parse a row alike.
+extern const char* const kSweepColumns;
+SweepRecord sweep_from_row(const pqxx::row&, int first = 0);
+inline constexpr int kSweepColumnCount = 9;
+
+// A stored status; StoreError naming the record `id` when it is none.
+JobStatus status_column(const std::string& id, const std::string& text);
 
 // Worth retrying: the connection, not the statement, failed.
 bool transient(const std::exception&);

@@ -52,13 +52,6 @@ auto read_column(const std::string& id, const char* column, const std::string& t
   }
 }
 
-JobStatus status_column(const std::string& id, const std::string& s) {
-  return read_column(id, "status", s, [](const std::string& t) {
-    if (auto v = parse_job_status(t)) return *v;
-    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
-  });
-}
-
 // A text[] literal of ids (each quoted, so any text is safe).
 std::string text_array(const std::vector<std::string>& items) {
   std::string out = "{";
@@ -504,23 +497,11 @@ bool PgStore::healthy() {
 
 std::vector<SweepRecord> PgStore::load_sweeps() {
   return read([](pqxx::transaction_base& tx) {
-    auto rows = tx.exec(
-        "SELECT id, status, request, document, coalesce(idempotency_key, ''), created_ms,"
-        " coalesce(started_ms, 0), coalesce(finished_ms, 0), points FROM sweeps ORDER BY id");
+    auto rows =
+        tx.exec(std::string("SELECT ") + pg::kSweepColumns + " FROM sweeps s ORDER BY s.id");
     std::vector<SweepRecord> out;
-    for (const auto& row : rows) {
-      SweepRecord r;
-      r.id = row[0].as<std::string>();
-      r.status = status_column(r.id, row[1].as<std::string>());
-      r.request = row[2].as<std::string>();
-      r.document = row[3].as<std::string>();
-      r.idempotency_key = row[4].as<std::string>();
-      r.created_ms = row[5].as<std::int64_t>();
-      r.started_ms = row[6].as<std::int64_t>();
-      r.finished_ms = row[7].as<std::int64_t>();
-      r.points = static_cast<std::size_t>(row[8].as<std::int64_t>());
-      out.push_back(std::move(r));
-    }
+    out.reserve(rows.size());
+    for (const auto& row : rows) out.push_back(pg::sweep_from_row(row));
     return out;
   });
 }
@@ -533,7 +514,8 @@ std::vector<PointRecord> PgStore::load_points(const std::string& sweep_id) {
     out.reserve(rows.size());
     for (const auto& row : rows)
       out.push_back({static_cast<std::size_t>(row[0].as<std::int64_t>()),
-                     status_column(sweep_id, row[1].as<std::string>()), row[2].as<std::string>()});
+                     pg::status_column(sweep_id, row[1].as<std::string>()),
+                     row[2].as<std::string>()});
     return out;
   });
 }
@@ -633,6 +615,13 @@ const char* const kJobColumns =
     " created_ms, coalesce(started_ms, 0), coalesce(finished_ms, 0), coalesce(summary, ''),"
     " coalesce(error, ''), attempts, restarts";
 
+JobStatus status_column(const std::string& id, const std::string& text) {
+  return read_column(id, "status", text, [](const std::string& t) {
+    if (auto v = parse_job_status(t)) return *v;
+    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
+  });
+}
+
 JobRecord job_from_row(const pqxx::row& row, int f) {
   JobRecord r;
   r.id = row[f].as<std::string>();
@@ -655,6 +644,24 @@ JobRecord job_from_row(const pqxx::row& row, int f) {
                           [](const std::string& s) { return error_from_json(json::parse(s)); });
   r.attempts = row[f + 11].as<int>();
   r.restarts = row[f + 12].as<int>();
+  return r;
+}
+
+const char* const kSweepColumns =
+    "s.id, s.status, s.request, s.document, coalesce(s.idempotency_key, ''), s.created_ms,"
+    " coalesce(s.started_ms, 0), coalesce(s.finished_ms, 0), s.points";
+
+SweepRecord sweep_from_row(const pqxx::row& row, int f) {
+  SweepRecord r;
+  r.id = row[f].as<std::string>();
+  r.status = status_column(r.id, row[f + 1].as<std::string>());
+  r.request = row[f + 2].as<std::string>();
+  r.document = row[f + 3].as<std::string>();
+  r.idempotency_key = row[f + 4].as<std::string>();
+  r.created_ms = row[f + 5].as<std::int64_t>();
+  r.started_ms = row[f + 6].as<std::int64_t>();
+  r.finished_ms = row[f + 7].as<std::int64_t>();
+  r.points = static_cast<std::size_t>(row[f + 8].as<std::int64_t>());
   return r;
 }
 

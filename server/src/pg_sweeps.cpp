@@ -8,12 +8,6 @@ namespace {
 
 std::int64_t i64(std::size_t n) { return static_cast<std::int64_t>(n); }
 
-JobStatus sweep_status(const std::string& id, const std::string& text) {
-  if (auto s = parse_job_status(text)) return *s;
-  throw StoreError("sweep " + id + ": the stored status '" + text + "' is not one of " +
-                   job_status_names());
-}
-
 // The sweep's end, if its last chunk has settled (none queued or running):
 // succeeded when a point succeeded, failed when none did, cancelled as it
 // was. Under the sweep's row lock, so that exactly one transaction ends it.
@@ -27,7 +21,7 @@ std::optional<JobStatus> end_if_settled(pqxx::transaction_base& tx, const std::s
       " WHERE sweep_id = $1 AND state IN ('queued', 'running')) RETURNING status",
       id, now_ms);
   if (rows.empty()) return std::nullopt;
-  return sweep_status(id, rows[0][0].as<std::string>());
+  return status_column(id, rows[0][0].as<std::string>());
 }
 
 }  // namespace
@@ -50,29 +44,20 @@ void insert_sweep(pqxx::connection_base& c, const SweepRecord& r, std::size_t ch
 std::vector<ClusterSweep> select_sweeps(pqxx::transaction_base& tx, const std::string& where,
                                         const std::string& tail) {
   auto rows = tx.exec(
-      "SELECT s.id, s.status, s.request, s.document, coalesce(s.idempotency_key, ''),"
-      " s.created_ms, coalesce(s.started_ms, 0), coalesce(s.finished_ms, 0), s.points,"
-      " coalesce(c.succeeded, 0), coalesce(c.failed, 0), coalesce(c.running, 0) FROM sweeps s"
+      std::string("SELECT ") + kSweepColumns +
+      ", coalesce(c.succeeded, 0), coalesce(c.failed, 0), coalesce(c.running, 0) FROM sweeps s"
       " LEFT JOIN LATERAL (SELECT sum(succeeded) AS succeeded, sum(failed) AS failed,"
       " count(*) FILTER (WHERE state = 'running') AS running FROM sweep_chunks"
       " WHERE sweep_id = s.id) c ON true " +
       where + tail);
   std::vector<ClusterSweep> out;
+  out.reserve(rows.size());
   for (const auto& row : rows) {
     ClusterSweep s;
-    SweepRecord& r = s.record;
-    r.id = row[0].as<std::string>();
-    r.status = sweep_status(r.id, row[1].as<std::string>());
-    r.request = row[2].as<std::string>();
-    r.document = row[3].as<std::string>();
-    r.idempotency_key = row[4].as<std::string>();
-    r.created_ms = row[5].as<std::int64_t>();
-    r.started_ms = row[6].as<std::int64_t>();
-    r.finished_ms = row[7].as<std::int64_t>();
-    r.points = row[8].as<std::size_t>();
-    s.succeeded = row[9].as<std::size_t>();
-    s.failed = row[10].as<std::size_t>();
-    s.running = row[11].as<std::size_t>();
+    s.record = sweep_from_row(row);
+    s.succeeded = row[kSweepColumnCount].as<std::size_t>();
+    s.failed = row[kSweepColumnCount + 1].as<std::size_t>();
+    s.running = row[kSweepColumnCount + 2].as<std::size_t>();
     out.push_back(std::move(s));
   }
   return out;

@@ -40,6 +40,13 @@ auto read_column(const std::string& id, const char* column, const std::string& t
   }
 }
 
+JobStatus status_column(const std::string& id, const std::string& s) {
+  return read_column(id, "status", s, [](const std::string& t) {
+    if (auto v = parse_job_status(t)) return *v;
+    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
+  });
+}
+
 class SqliteStore final : public Store {
  public:
   explicit SqliteStore(const std::filesystem::path& data_dir);
@@ -275,10 +282,7 @@ std::vector<JobRecord> SqliteStore::load_all() {
   while (q.step()) {
     JobRecord r;
     r.id = q.col_text(0);
-    r.status = read_column(r.id, "status", q.col_text(1), [](const std::string& s) {
-      if (auto v = parse_job_status(s)) return *v;
-      throw std::invalid_argument("'" + s + "' is not one of " + job_status_names());
-    });
+    r.status = status_column(r.id, q.col_text(1));
     r.problem = read_column(r.id, "problem", q.col_text(2), [](const std::string& s) {
       if (auto v = parse_problem_kind(s)) return *v;
       throw std::invalid_argument("'" + s + "' is not a problem");
@@ -384,13 +388,6 @@ bool SqliteStore::healthy() {
   } catch (const std::exception&) {
     return false;
   }
-}
-
-JobStatus status_column(const std::string& id, const std::string& s) {
-  return read_column(id, "status", s, [](const std::string& t) {
-    if (auto v = parse_job_status(t)) return *v;
-    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
-  });
 }
 
 std::vector<SweepRecord> SqliteStore::load_sweeps() {

@@ -189,42 +189,6 @@ std::pair<Removal, json> JobService::cluster_cancel_or_delete(const std::string&
   return {Removal::deleted, nullptr};
 }
 
-bool JobService::cluster_next_events(const std::string& id, std::uint64_t& seq, bool first,
-                                     std::chrono::milliseconds wait,
-                                     std::vector<StreamEvent>& out) {
-  {
-    std::unique_lock lock(mu_);
-    if (auto it = jobs_.find(id); it != jobs_.end()) {
-      JobPtr job = it->second;
-      if (first) {
-        seq = job->events.last_seq();
-        out.push_back({EventKind::status, seq, job->view()});
-      } else {
-        cv_events_.wait_for(lock, wait, [&] {
-          return job->events.last_seq() > seq || is_finished(job->record.status) || stop_streams_ ||
-                 !jobs_.count(id);
-        });
-        if (!job->events.since(seq, out))
-          out.push_back({EventKind::status, job->events.last_seq(), job->view()});
-        seq = job->events.last_seq();
-      }
-      if (is_finished(job->record.status)) {
-        out.push_back({EventKind::done, seq, job->view()});
-        return false;
-      }
-      if (!stop_streams_ && jobs_.count(id)) return true;
-      first = false;  // no longer ours (ended, lost or shut down): the database says
-      if (stop_streams_) {
-        out.push_back({EventKind::shutdown,
-                       std::nullopt,
-                       {{"detail", "the server is shutting down; reconnect later"}}});
-        return false;
-      }
-    }
-  }
-  return watched_events(id, seq, first, wait, out);
-}
-
 // Another node's job (or one no longer this node's): the events its owner
 // relays (kEventsChannel) into a shadow entry's ring while this node keeps
 // watching it (kWatchChannel), and its status and end from the database,

@@ -379,10 +379,13 @@ std::pair<Removal, json> JobService::cancel_or_delete(const std::string& id) {
 
 bool JobService::next_events(const std::string& id, std::uint64_t& seq, bool first,
                              std::chrono::milliseconds wait, std::vector<StreamEvent>& out) {
-  if (cluster_) return cluster_next_events(id, seq, first, wait, out);
   std::unique_lock lock(mu_);
   auto it = jobs_.find(id);
   if (it == jobs_.end()) {
+    if (cluster_) {  // another node's job (or none): the shadow and the database
+      lock.unlock();
+      return watched_events(id, seq, first, wait, out);
+    }
     if (first) throw not_found("no job with id '" + id + "'");
     out.push_back({EventKind::deleted, std::nullopt, {{"id", id}}});
     return false;
@@ -402,7 +405,9 @@ bool JobService::next_events(const std::string& id, std::uint64_t& seq, bool fir
       out.push_back({EventKind::status, job->events.last_seq(), job->view()});
     seq = job->events.last_seq();
   }
-  if (gone()) {
+  // Alone, a job leaves jobs_ when it is deleted; in a cluster also when its
+  // run here ends or is lost, and then the database says what became of it.
+  if (gone() && !cluster_) {
     out.push_back({EventKind::deleted, std::nullopt, {{"id", id}}});
     return false;
   }
@@ -416,6 +421,10 @@ bool JobService::next_events(const std::string& id, std::uint64_t& seq, bool fir
                    {{"detail", "the server is shutting down; reconnect later"}}});
     return false;
   }
+  if (gone()) {  // no longer this node's
+    lock.unlock();
+    return watched_events(id, seq, false, wait, out);
+  }
   return true;
 }
 
@@ -425,7 +434,7 @@ bool JobService::open_events(const std::string& id, std::optional<std::uint64_t>
     std::unique_lock lock(mu_);
     if (!jobs_.count(id)) {  // another node's job (or none): what the database says
       lock.unlock();
-      return cluster_next_events(id, seq, true, std::chrono::milliseconds(0), out);
+      return next_events(id, seq, true, std::chrono::milliseconds(0), out);
     }
   }
   {

@@ -174,8 +174,6 @@ class JobService {
   nlohmann::json cluster_list(const std::set<JobStatus>&, std::size_t limit,
                               const std::string& cursor, bool with_spec) const;
   std::pair<Removal, nlohmann::json> cluster_cancel_or_delete(const std::string& id);
-  bool cluster_next_events(const std::string& id, std::uint64_t& seq, bool first,
-                           std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
   bool watched_events(const std::string& id, std::uint64_t& seq, bool first,
                       std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
   // A worker's last claim that found no job queued: the work channel's

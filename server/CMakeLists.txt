@@ -14,6 +14,7 @@ add_library(otoc_server
   src/sqlite_schema.cpp
   src/sqlite_store.cpp
   src/pg_schema.cpp
+  src/pg_pool.cpp
   src/pg_store.cpp
   src/pg_queue.cpp
   src/pg_cluster.cpp

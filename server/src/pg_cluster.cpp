@@ -12,6 +12,7 @@
 #include <pqxx/pqxx>
 
 #include "cluster.hpp"
+#include "pg_pool.hpp"
 #include "pg_queue.hpp"
 #include "pg_store.hpp"
 #include "pg_sweeps.hpp"
@@ -23,11 +24,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using nlohmann::json;
-
-std::string with_connect_timeout(const std::string& url) {
-  if (url.find("connect_timeout") != std::string::npos) return url;
-  return url + (url.find('?') == std::string::npos ? "?" : "&") + "connect_timeout=3";
-}
 
 std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
@@ -68,7 +64,10 @@ class Receiver final : public pqxx::notification_receiver {
 class PgCluster final : public Cluster {
  public:
   PgCluster(const std::string& url, ClusterOptions options)
-      : url_(with_connect_timeout(url)), where_(redact_database_url(url)), options_(options) {}
+      : url_(pg::with_connect_timeout(url)),
+        where_(redact_database_url(url)),
+        options_(options),
+        pool_(url_, where_, 8, std::chrono::milliseconds(1000)) {}
 
   ~PgCluster() override {
     receivers_.clear();
@@ -444,47 +443,12 @@ class PgCluster final : public Cluster {
   // f(connection) on a pooled connection; transient errors retried until `wait`.
   template <typename F>
   auto run(std::chrono::milliseconds wait, F f) -> decltype(f(std::declval<pqxx::connection&>())) {
-    const auto deadline = Clock::now() + wait;
-    auto backoff = std::chrono::milliseconds(20);
-    for (;;) {
-      std::unique_ptr<pqxx::connection> c;
-      try {
-        {
-          std::lock_guard lock(pool_mu_);
-          if (!pool_.empty()) {
-            c = std::move(pool_.back());
-            pool_.pop_back();
-          }
-        }
-        if (!c) c = std::make_unique<pqxx::connection>(url_);
-        auto out = f(*c);
-        std::lock_guard lock(pool_mu_);
-        if (pool_.size() < 8) pool_.push_back(std::move(c));
-        return out;
-      } catch (const StoreError&) {
-        throw;
-      } catch (const std::exception& e) {
-        if (!pg::transient(e)) {
-          // The connection may be mid-transaction; it is dropped with `c`.
-          throw StoreError(std::string("postgresql: ") + e.what());
-        }
-        {
-          std::lock_guard lock(pool_mu_);
-          pool_.clear();  // after a restart every idle connection is dead
-        }
-        if (Clock::now() + backoff > deadline)
-          throw StoreUnavailable("the PostgreSQL database " + where_ +
-                                 " is unreachable: " + e.what());
-        std::this_thread::sleep_for(backoff);
-        backoff = std::min(backoff * 2, std::chrono::milliseconds(1000));
-      }
-    }
+    return pool_.with_connection(Clock::now() + wait, std::move(f));
   }
 
   const std::string url_, where_;
   const ClusterOptions options_;
-  std::mutex pool_mu_;
-  std::vector<std::unique_ptr<pqxx::connection>> pool_;
+  pg::Pool pool_;
   // The listener's (one thread calls listen()).
   std::unique_ptr<pqxx::connection> listen_conn_;
   std::vector<std::unique_ptr<Receiver>> receivers_;

@@ -84,9 +84,6 @@ inline constexpr int kSweepColumnCount = 9;
 // A stored status; StoreError naming the record `id` when it is none.
 JobStatus status_column(const std::string& id, const std::string& text);
 
-// Worth retrying: the connection, not the statement, failed.
-bool transient(const std::exception&);
-
 constexpr long long kHousekeepingLock = 0x6f746f63'0003;  // "otoc", 3
 
 }  // namespace otoc::server::pg

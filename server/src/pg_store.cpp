@@ -28,6 +28,7 @@
 #include <spdlog/spdlog.h>
 #include <pqxx/pqxx>
 
+#include "pg_pool.hpp"
 #include "pg_queue.hpp"
 #include "pg_schema.hpp"
 
@@ -78,11 +79,6 @@ std::string work_or_null(double v) {
   char text[32];
   std::snprintf(text, sizeof text, "%.17g", v);
   return text;
-}
-
-std::string with_connect_timeout(const std::string& url) {
-  if (url.find("connect_timeout") != std::string::npos) return url;
-  return url + (url.find('?') == std::string::npos ? "?" : "&") + "connect_timeout=3";
 }
 
 // One write as SQL. An insert of one row is `head (values) tail`, so that
@@ -173,8 +169,7 @@ class PgStore final : public Store {
   std::unique_ptr<pqxx::connection> writer_conn_;  // writer thread only
   std::string last_error_;                         // writer thread only
 
-  std::mutex pool_mu_;
-  std::vector<std::unique_ptr<pqxx::connection>> pool_;  // idle reader connections
+  pg::Pool readers_;  // the reads' connections
 
   std::mutex mu_;
   std::condition_variable cv_;
@@ -184,7 +179,12 @@ class PgStore final : public Store {
 };
 
 PgStore::PgStore(const std::string& url, PgStoreOptions options)
-    : url_(with_connect_timeout(url)), where_(redact_database_url(url)), options_(options) {
+    : url_(pg::with_connect_timeout(url)),
+      where_(redact_database_url(url)),
+      options_(options),
+      // Backoffs doubling without a cap: within the read timeout's second
+      // they stay under it anyway.
+      readers_(url_, where_, 4, std::chrono::milliseconds::max()) {
   try {
     writer_conn_ = std::make_unique<pqxx::connection>(url_);
   } catch (const std::exception& e) {
@@ -354,41 +354,10 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
 
 template <typename F>
 auto PgStore::read(F f) -> decltype(f(std::declval<pqxx::transaction_base&>())) {
-  const auto deadline = Clock::now() + options_.read_timeout;
-  auto backoff = std::chrono::milliseconds(20);
-  for (;;) {
-    std::unique_ptr<pqxx::connection> c;
-    try {
-      {
-        std::lock_guard lock(pool_mu_);
-        if (!pool_.empty()) {
-          c = std::move(pool_.back());
-          pool_.pop_back();
-        }
-      }
-      if (!c) c = std::make_unique<pqxx::connection>(url_);
-      auto out = [&] {
-        pqxx::read_transaction tx(*c);
-        return f(tx);
-      }();
-      std::lock_guard lock(pool_mu_);
-      if (pool_.size() < 4) pool_.push_back(std::move(c));
-      return out;
-    } catch (const StoreError&) {
-      throw;  // a record this version cannot read
-    } catch (const std::exception& e) {
-      if (!pg::transient(e)) throw StoreError(std::string("postgresql: ") + e.what());
-      {
-        std::lock_guard lock(pool_mu_);
-        pool_.clear();  // after a restart every idle connection is dead
-      }
-      if (Clock::now() + backoff > deadline)
-        throw StoreUnavailable("the PostgreSQL database " + where_ +
-                               " is unreachable: " + e.what());
-      std::this_thread::sleep_for(backoff);
-      backoff *= 2;
-    }
-  }
+  return readers_.with_connection(Clock::now() + options_.read_timeout, [&](pqxx::connection& c) {
+    pqxx::read_transaction tx(c);
+    return f(tx);
+  });
 }
 
 std::vector<JobRecord> PgStore::load_all() {
@@ -597,18 +566,6 @@ std::int64_t PgStore::point_bytes(const std::string& sweep_id) {
 }  // namespace
 
 namespace pg {
-
-bool transient(const std::exception& e) {
-  if (dynamic_cast<const pqxx::broken_connection*>(&e) ||
-      dynamic_cast<const pqxx::in_doubt_error*>(&e))
-    return true;
-  if (const auto* s = dynamic_cast<const pqxx::sql_error*>(&e)) {
-    const std::string& state = s->sqlstate();
-    // 08: connection exception; 57P01-03: admin/crash shutdown, cannot connect now.
-    return state.rfind("08", 0) == 0 || state == "57P01" || state == "57P02" || state == "57P03";
-  }
-  return false;
-}
 
 const char* const kJobColumns =
     "id, status, problem, request, spec, coalesce(idempotency_key, ''),"

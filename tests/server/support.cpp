@@ -5,6 +5,10 @@
 #include <random>
 
 #include <doctest/doctest.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 namespace test {
@@ -71,6 +75,85 @@ void TestServer::stop(std::chrono::milliseconds grace) {
 }
 
 TestServer::~TestServer() { stop(); }
+
+ServerProcess::ServerProcess(const std::vector<std::string>& args,
+                             const std::filesystem::path& log) {
+  std::vector<std::string> argv_text = {OTOC_SERVER_BIN};
+  argv_text.insert(argv_text.end(), args.begin(), args.end());
+  int out[2];
+  REQUIRE(::pipe(out) == 0);
+  pid_ = ::fork();
+  REQUIRE(pid_ >= 0);
+  if (pid_ == 0) {
+    ::dup2(out[1], 1);
+    int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (fd >= 0) ::dup2(fd, 2);
+    ::close(out[0]);
+    ::close(out[1]);
+    std::vector<char*> argv;
+    for (auto& a : argv_text) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  ::close(out[1]);
+  out_ = out[0];
+  port_ = read_port();
+}
+
+ServerProcess::~ServerProcess() {
+  if (pid_ > 0) {
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+  }
+  if (out_ >= 0) ::close(out_);
+}
+
+void ServerProcess::kill9() {
+  ::kill(pid_, SIGKILL);
+  ::waitpid(pid_, nullptr, 0);
+  pid_ = -1;
+}
+
+void ServerProcess::signal(int sig) { ::kill(pid_, sig); }
+
+int ServerProcess::terminate(std::chrono::seconds timeout) {
+  ::kill(pid_, SIGTERM);
+  auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < deadline) {
+    int status = 0;
+    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return -1;
+}
+
+std::unique_ptr<httplib::Client> ServerProcess::client() const {
+  auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
+  c->set_read_timeout(20);
+  return c;
+}
+
+// The one line scripts rely on: "otoc-server listening on http://HOST:PORT".
+// Within 20 s: a starvation bound (a loaded machine starts a binary slowly).
+int ServerProcess::read_port() {
+  std::string line;
+  auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (line.find('\n') == std::string::npos && std::chrono::steady_clock::now() < deadline) {
+    pollfd p{out_, POLLIN, 0};
+    if (::poll(&p, 1, 100) <= 0) continue;
+    char buf[256];
+    auto n = ::read(out_, buf, sizeof buf);
+    if (n <= 0) break;
+    line.append(buf, size_t(n));
+  }
+  const std::string prefix = "otoc-server listening on http://127.0.0.1:";
+  REQUIRE_MESSAGE(line.rfind(prefix, 0) == 0, "unexpected first line: " << line);
+  return std::stoi(line.substr(prefix.size()));
+}
 
 json quick_spec(const std::string& preset, int iterations) {
   return {{"preset", preset}, {"overrides", {{"solver", {{"iterations", iterations}}}}}};

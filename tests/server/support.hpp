@@ -1,6 +1,9 @@
 // Test support: a real otoc-server App on an ephemeral port, run in a thread
-// and torn down by RAII, plus small JSON-over-HTTP helpers.
+// and torn down by RAII, the server binary as a child process, plus small
+// JSON-over-HTTP helpers.
 #pragma once
+
+#include <sys/types.h>
 
 #include <chrono>
 #include <filesystem>
@@ -8,6 +11,7 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include <httplib.h>
 #include <nlohmann/json.hpp>
@@ -50,6 +54,32 @@ class TestServer {
   std::thread thread_;
   int port_ = 0;
   std::unique_ptr<httplib::Client> client_;
+};
+
+// The otoc-server binary (OTOC_SERVER_BIN) as a child process, so that a
+// test can kill it with kill -9: `args` after the binary's name (with
+// --port 0), stderr appended to `log`. The port is read from the first line
+// it prints; the process is killed (-9) on destruction if still running.
+class ServerProcess {
+ public:
+  ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log);
+  ~ServerProcess();
+  ServerProcess(const ServerProcess&) = delete;
+  ServerProcess& operator=(const ServerProcess&) = delete;
+
+  int port() const { return port_; }
+  void kill9();
+  void signal(int sig);
+  // Sends SIGTERM and returns the exit status (-1 if it did not exit in time).
+  int terminate(std::chrono::seconds timeout);
+  // A client of it, with a read timeout of 20 s.
+  std::unique_ptr<httplib::Client> client() const;
+
+ private:
+  int read_port();
+  pid_t pid_ = -1;
+  int out_ = -1;
+  int port_ = 0;
 };
 
 // Specs: a quick solve of each problem, and one that runs until cancelled.

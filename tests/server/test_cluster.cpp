@@ -3,11 +3,7 @@
 // database's run log (job_runs) is the witness: who ran what, when.
 #include <doctest/doctest.h>
 
-#include <fcntl.h>
-#include <poll.h>
 #include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -28,88 +24,36 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // One node: otoc-server on `url`, on a free port, logging to root/NAME.log.
-class Node {
+class Node : public ServerProcess {
  public:
   Node(const std::filesystem::path& root, const std::string& url, const std::string& name,
-       const std::vector<std::string>& extra) {
-    std::vector<std::string> args = {OTOC_SERVER_BIN,
-                                     "--port",
-                                     "0",
-                                     "--database-url",
-                                     url,
-                                     "--node-id",
-                                     name,
-                                     "--static-dir",
-                                     (root / "static").string(),
-                                     "--data-dir",
-                                     (root / name).string(),
-                                     "--lease-seconds",
-                                     "2",
-                                     "--log-level",
-                                     "warn",
-                                     "--retention-count",
-                                     "0"};
-    args.insert(args.end(), extra.begin(), extra.end());
-    std::filesystem::create_directories(root / "static");
-    int out[2];
-    REQUIRE(::pipe(out) == 0);
-    pid_ = ::fork();
-    REQUIRE(pid_ >= 0);
-    if (pid_ == 0) {
-      ::dup2(out[1], 1);
-      int log = ::open((root / (name + ".log")).c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-      if (log >= 0) ::dup2(log, 2);
-      ::close(out[0]);
-      ::close(out[1]);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-    ::close(out[1]);
-    out_ = out[0];
-    port_ = read_port();
-  }
-  ~Node() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-    if (out_ >= 0) ::close(out_);
-  }
-  int port() const { return port_; }
-  void kill9() {
-    ::kill(pid_, SIGKILL);
-    ::waitpid(pid_, nullptr, 0);
-    pid_ = -1;
-  }
-  void signal(int sig) { ::kill(pid_, sig); }
-  std::unique_ptr<httplib::Client> client() const {
-    auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
-    c->set_read_timeout(20);
-    return c;
-  }
+       const std::vector<std::string>& extra)
+      : ServerProcess(args(root, url, name, extra), root / (name + ".log")) {}
 
  private:
-  int read_port() {
-    std::string line;
-    auto deadline = Clock::now() + std::chrono::seconds(20);
-    while (line.find('\n') == std::string::npos && Clock::now() < deadline) {
-      pollfd p{out_, POLLIN, 0};
-      if (::poll(&p, 1, 100) <= 0) continue;
-      char buf[256];
-      auto n = ::read(out_, buf, sizeof buf);
-      if (n <= 0) break;
-      line.append(buf, size_t(n));
-    }
-    const std::string prefix = "otoc-server listening on http://127.0.0.1:";
-    REQUIRE_MESSAGE(line.rfind(prefix, 0) == 0, "unexpected first line: " << line);
-    return std::stoi(line.substr(prefix.size()));
+  static std::vector<std::string> args(const std::filesystem::path& root, const std::string& url,
+                                       const std::string& name,
+                                       const std::vector<std::string>& extra) {
+    std::filesystem::create_directories(root / "static");
+    std::vector<std::string> out = {"--port",
+                                    "0",
+                                    "--database-url",
+                                    url,
+                                    "--node-id",
+                                    name,
+                                    "--static-dir",
+                                    (root / "static").string(),
+                                    "--data-dir",
+                                    (root / name).string(),
+                                    "--lease-seconds",
+                                    "2",
+                                    "--log-level",
+                                    "warn",
+                                    "--retention-count",
+                                    "0"};
+    out.insert(out.end(), extra.begin(), extra.end());
+    return out;
   }
-  pid_t pid_ = -1;
-  int out_ = -1;
-  int port_ = 0;
 };
 
 std::string scalar(const std::string& url, const std::string& sql) {

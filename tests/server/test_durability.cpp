@@ -2,100 +2,28 @@
 // accepted job, and SIGTERM exits 0 leaving unfinished jobs queued.
 #include <doctest/doctest.h>
 
-#include <fcntl.h>
-#include <poll.h>
-#include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include "support.hpp"
 
 using namespace test;
 
 namespace {
 
-class ServerProcess {
+// The server on the data directory root/data, logging to root/server.log.
+class LocalServer : public ServerProcess {
  public:
-  ServerProcess(const std::filesystem::path& root, const std::vector<std::string>& extra) {
-    std::vector<std::string> args = {OTOC_SERVER_BIN,
-                                     "--port",
-                                     "0",
-                                     "--data-dir",
-                                     (root / "data").string(),
-                                     "--static-dir",
-                                     (root / "static").string(),
-                                     "--log-level",
-                                     "info"};
-    args.insert(args.end(), extra.begin(), extra.end());
-    int out[2];
-    REQUIRE(::pipe(out) == 0);
-    pid_ = ::fork();
-    REQUIRE(pid_ >= 0);
-    if (pid_ == 0) {
-      ::dup2(out[1], 1);
-      int log = ::open((root / "server.log").c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-      if (log >= 0) ::dup2(log, 2);
-      ::close(out[0]);
-      ::close(out[1]);
-      std::vector<char*> argv;
-      for (auto& a : args) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-    ::close(out[1]);
-    out_ = out[0];
-    port_ = read_port();
-  }
-  ~ServerProcess() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-    if (out_ >= 0) ::close(out_);
-  }
-  int port() const { return port_; }
-  void kill9() {
-    ::kill(pid_, SIGKILL);
-    ::waitpid(pid_, nullptr, 0);
-    pid_ = -1;
-  }
-  // Sends SIGTERM and returns the exit status (-1 if it did not exit in time).
-  int terminate(std::chrono::seconds timeout) {
-    ::kill(pid_, SIGTERM);
-    auto deadline = std::chrono::steady_clock::now() + timeout;
-    while (std::chrono::steady_clock::now() < deadline) {
-      int status = 0;
-      if (::waitpid(pid_, &status, WNOHANG) == pid_) {
-        pid_ = -1;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return -1;
-  }
+  LocalServer(const std::filesystem::path& root, const std::vector<std::string>& extra)
+      : ServerProcess(args(root, extra), root / "server.log") {}
 
  private:
-  // The one line scripts rely on: "otoc-server listening on http://HOST:PORT".
-  int read_port() {
-    std::string line;
-    auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-    while (line.find('\n') == std::string::npos && std::chrono::steady_clock::now() < deadline) {
-      pollfd p{out_, POLLIN, 0};
-      if (::poll(&p, 1, 100) <= 0) continue;
-      char buf[256];
-      auto n = ::read(out_, buf, sizeof buf);
-      if (n <= 0) break;
-      line.append(buf, size_t(n));
-    }
-    const std::string prefix = "otoc-server listening on http://127.0.0.1:";
-    REQUIRE_MESSAGE(line.rfind(prefix, 0) == 0, "unexpected first line: " << line);
-    return std::stoi(line.substr(prefix.size()));
+  static std::vector<std::string> args(const std::filesystem::path& root,
+                                       const std::vector<std::string>& extra) {
+    std::vector<std::string> out = {"--port",       "0",
+                                    "--data-dir",   (root / "data").string(),
+                                    "--static-dir", (root / "static").string(),
+                                    "--log-level",  "info"};
+    out.insert(out.end(), extra.begin(), extra.end());
+    return out;
   }
-
-  pid_t pid_ = -1;
-  int out_ = -1;
-  int port_ = 0;
 };
 
 // About two seconds of solving each on the development machine.
@@ -111,7 +39,7 @@ TEST_CASE("durability: kill -9 mid-solve, restart, every accepted job succeeds")
   test_config(dir.path);  // creates the static dir
   std::vector<std::string> ids;
   {
-    ServerProcess p(dir.path, {"--workers", "1"});
+    LocalServer p(dir.path, {"--workers", "1"});
     httplib::Client c("127.0.0.1", p.port());
     for (int i = 0; i < 3; ++i) ids.push_back(submit(c, medium_spec(i)));
     wait_job(c, ids[0], [](const json& j) {
@@ -120,7 +48,7 @@ TEST_CASE("durability: kill -9 mid-solve, restart, every accepted job succeeds")
     });
     p.kill9();
   }
-  ServerProcess p(dir.path, {"--workers", "2"});
+  LocalServer p(dir.path, {"--workers", "2"});
   httplib::Client c("127.0.0.1", p.port());
   c.set_read_timeout(20);
   for (const auto& id : ids) {
@@ -142,7 +70,7 @@ TEST_CASE("durability: SIGTERM stops within the grace period, exits 0, keeps job
   test_config(dir.path);
   std::string running, queued;
   {
-    ServerProcess p(dir.path, {"--workers", "1", "--express-work", "0", "--shutdown-grace", "0.3"});
+    LocalServer p(dir.path, {"--workers", "1", "--express-work", "0", "--shutdown-grace", "0.3"});
     httplib::Client c("127.0.0.1", p.port());
     running = submit(c, long_spec());
     wait_job(c, running, [](const json& j) { return j["status"] == "running"; });
@@ -153,7 +81,7 @@ TEST_CASE("durability: SIGTERM stops within the grace period, exits 0, keeps job
     // keep-alive connections; far below the 30 s default grace.
     CHECK(std::chrono::steady_clock::now() - t0 < std::chrono::seconds(6));
   }
-  ServerProcess p(dir.path, {"--workers", "1", "--express-work", "0"});
+  LocalServer p(dir.path, {"--workers", "1", "--express-work", "0"});
   httplib::Client c("127.0.0.1", p.port());
   // The interrupted job comes back first (FIFO), so it runs again; cancel it
   // and the queued one follows.
@@ -191,7 +119,7 @@ TEST_CASE("durability: kill -9 mid-sweep, restart: the sweep completes with a cl
   test_config(dir.path);
   json clean;
   {
-    ServerProcess p(clean_dir.path, {"--workers", "2"});
+    LocalServer p(clean_dir.path, {"--workers", "2"});
     httplib::Client c("127.0.0.1", p.port());
     const auto id = body_of(post_json(c, "/api/v1/sweeps", doc))["id"].get<std::string>();
     wait(c, id, 12);
@@ -200,14 +128,14 @@ TEST_CASE("durability: kill -9 mid-sweep, restart: the sweep completes with a cl
   std::string id;
   json before;
   {
-    ServerProcess p(dir.path, {"--workers", "1"});
+    LocalServer p(dir.path, {"--workers", "1"});
     httplib::Client c("127.0.0.1", p.port());
     id = body_of(post_json(c, "/api/v1/sweeps", doc))["id"].get<std::string>();
     wait(c, id, 3);
     before = points(c, id);  // every point shown here must survive
     p.kill9();
   }
-  ServerProcess p(dir.path, {"--workers", "2"});
+  LocalServer p(dir.path, {"--workers", "2"});
   httplib::Client c("127.0.0.1", p.port());
   auto st = wait(c, id, 12);
   CHECK(st["status"] == "succeeded");

@@ -160,12 +160,15 @@ TEST_CASE("postgres: after its last attempt a lost job fails, and one node rescu
 TEST_CASE(
     "postgres: an express claim takes the oldest job within its work, and no rescue runs within "
     "the grace after PostgreSQL started") {
-  const std::string url = queue_of(3);
-  // Work: unknown (NULL, queued before the column), long, short.
+  const std::string url = queue_of(4);
+  // Work: unknown (NULL, queued before the column), long, short, shorter.
   test::pg::query(url, "UPDATE jobs SET work = 1e9 WHERE id = '" + queued_job(1).id + "'");
   test::pg::query(url, "UPDATE jobs SET work = 100 WHERE id = '" + queued_job(2).id + "'");
+  test::pg::query(url, "UPDATE jobs SET work = 50 WHERE id = '" + queued_job(3).id + "'");
   pqxx::connection c(url);
+  // The oldest of the two within the work, not the shortest; then the other.
   CHECK(pg::claim(c, "n", 30, 1, 1000)->id == queued_job(2).id);
+  CHECK(pg::claim(c, "n", 30, 1, 1000)->id == queued_job(3).id);
   CHECK_FALSE(pg::claim(c, "n", 30, 1, 1000));  // neither the long nor the unknown one
   const pg::Claim any = *pg::claim(c, "n", 30, 1);
   CHECK(any.id == queued_job(0).id);

@@ -105,27 +105,14 @@ class PgCluster final : public Cluster {
   }
 
   std::vector<Held> heartbeat(const std::vector<std::int64_t>& tokens) override {
-    std::string list = "{";
-    for (auto t : tokens) list += (list.size() > 1 ? "," : "") + std::to_string(t);
-    list += "}";
     return run(kRequestWait, [&](pqxx::connection& c) {
       pqxx::work tx(c);
       tx.exec_params("UPDATE nodes SET heartbeat_at = clock_timestamp() WHERE id = $1",
                      options_.node_id);
-      // Only the runs this node knows it runs: a lease of this node's that
-      // no worker here holds (a claim whose commit's outcome was unknown)
-      // runs out and is rescued, rather than renewed for ever.
-      auto rows = tx.exec_params(
-          "UPDATE jobs SET lease_until = clock_timestamp() + make_interval(secs => $2)"
-          " WHERE status = 'running' AND lease_owner = $1 AND lease_token = ANY($3::bigint[])"
-          " RETURNING id, lease_token, cancel_requested",
-          options_.node_id, options_.lease_seconds, list);
+      auto held = pg::renew_leases(tx, options_.node_id, options_.lease_seconds, tokens);
       pg::renew_chunks(tx, options_.node_id, options_.lease_seconds);
       tx.commit();
-      std::vector<Held> out;
-      for (const auto& row : rows)
-        out.push_back({row[0].as<std::string>(), row[1].as<std::int64_t>(), row[2].as<bool>()});
-      return out;
+      return held;
     });
   }
 

@@ -45,14 +45,20 @@ std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, do
   return out;
 }
 
-int heartbeat(pqxx::connection_base& c, const std::string& node, double lease_s) {
-  pqxx::work tx(c);
-  auto r = tx.exec_params(
+std::vector<Held> renew_leases(pqxx::transaction_base& tx, const std::string& node, double lease_s,
+                               const std::vector<std::int64_t>& tokens) {
+  std::string list = "{";
+  for (auto t : tokens) list += (list.size() > 1 ? "," : "") + std::to_string(t);
+  list += "}";
+  auto rows = tx.exec_params(
       "UPDATE jobs SET lease_until = clock_timestamp() + make_interval(secs => $2)"
-      " WHERE status = 'running' AND lease_owner = $1",
-      node, lease_s);
-  tx.commit();
-  return static_cast<int>(r.affected_rows());
+      " WHERE status = 'running' AND lease_owner = $1 AND lease_token = ANY($3::bigint[])"
+      " RETURNING id, lease_token, cancel_requested",
+      node, lease_s, list);
+  std::vector<Held> out;
+  for (const auto& row : rows)
+    out.push_back({row[0].as<std::string>(), row[1].as<std::int64_t>(), row[2].as<bool>()});
+  return out;
 }
 
 bool finish_fenced(pqxx::connection_base& c, const JobRecord& r, std::int64_t token,

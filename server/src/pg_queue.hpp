@@ -14,6 +14,7 @@
 
 #include <pqxx/pqxx>
 
+#include "cluster.hpp"
 #include "job.hpp"
 #include "store.hpp"
 #include "stored_result.hpp"
@@ -37,8 +38,13 @@ struct Claim {
 std::optional<Claim> claim(pqxx::connection_base&, const std::string& node, double lease_s,
                            std::int64_t now_ms, double max_work = 0);
 
-// Renews the leases of every job `node` runs; how many.
-int heartbeat(pqxx::connection_base&, const std::string& node, double lease_s);
+// Renews the leases of the runs `node` has whose tokens are in `tokens`
+// (its workers' runs; in the heartbeat's transaction): a lease of the
+// node's that no worker here holds (a claim whose commit's outcome was
+// unknown) runs out and is rescued, rather than renewed for ever. The
+// leases renewed.
+std::vector<Held> renew_leases(pqxx::transaction_base&, const std::string& node, double lease_s,
+                               const std::vector<std::int64_t>& tokens);
 
 // The job's end, written only if `token` still holds its lease: false means
 // the lease was lost (rescued, perhaps claimed by another node) and nothing

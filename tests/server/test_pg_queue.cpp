@@ -49,6 +49,16 @@ void expire(const std::string& url, const std::string& id) {
 
 const std::string kLost = R"({"type":"solver-error","detail":"lost"})";
 
+// A node's heartbeat for the runs of `tokens` (as PgCluster's): the ids renewed.
+std::vector<std::string> heartbeat(pqxx::connection& c, const std::string& node,
+                                   const std::vector<std::int64_t>& tokens) {
+  pqxx::work tx(c);
+  std::vector<std::string> ids;
+  for (const auto& held : pg::renew_leases(tx, node, 30, tokens)) ids.push_back(held.id);
+  tx.commit();
+  return ids;
+}
+
 }  // namespace
 
 TEST_CASE("postgres: concurrent claims hand each queued job to exactly one node, oldest first") {
@@ -93,9 +103,11 @@ TEST_CASE("postgres: a lost lease is rescued, and its old owner's write is fence
   CHECK(none.ran);
   CHECK(none.requeued.empty());
   expire(url, first.id);
-  CHECK(pg::heartbeat(c, "node-b", 30) == 1);
+  // Another node's token renews nothing of it.
+  CHECK(heartbeat(c, "node-b", {other.token, first.token}) == std::vector<std::string>{other.id});
   expire(url, other.id);
-  CHECK(pg::heartbeat(c, "node-b", 30) == 1);  // renewed before the rescue: kept
+  // Renewed before the rescue: kept.
+  CHECK(heartbeat(c, "node-b", {other.token}) == std::vector<std::string>{other.id});
 
   auto rescued = pg::rescue(c, 3, kLost, 2);
   CHECK(rescued.requeued == std::vector<std::string>{first.id});
@@ -106,7 +118,7 @@ TEST_CASE("postgres: a lost lease is rescued, and its old owner's write is fence
   CHECK(again.id == first.id);
   CHECK(again.attempts == 2);
   CHECK(again.token != first.token);
-  CHECK(pg::heartbeat(c, "node-a", 30) == 0);  // node-a no longer holds it
+  CHECK(heartbeat(c, "node-a", {first.token}).empty());  // node-a no longer holds it
 
   JobRecord end = queued_job(0);
   end.status = JobStatus::succeeded;
@@ -119,6 +131,22 @@ TEST_CASE("postgres: a lost lease is rescued, and its old owner's write is fence
   CHECK(rows[0][0] == "succeeded");
   CHECK(rows[0][1] == R"({"by":"c"})");
   CHECK(rows[0][2] == "");
+}
+
+TEST_CASE(
+    "postgres: a heartbeat renews only the leases whose tokens the node's workers hold, so a "
+    "claim nobody runs expires and is rescued") {
+  const std::string url = queue_of(2);
+  pqxx::connection c(url);
+  const pg::Claim run = *pg::claim(c, "node-a", 30, 1);
+  // Claimed by node-a too, but its worker never heard of it (the claim's
+  // commit was in doubt): no token of a worker.
+  const pg::Claim orphan = *pg::claim(c, "node-a", 30, 1);
+  expire(url, run.id);
+  expire(url, orphan.id);
+  CHECK(heartbeat(c, "node-a", {run.token}) == std::vector<std::string>{run.id});
+  CHECK(pg::rescue(c, 3, kLost, 2).requeued == std::vector<std::string>{orphan.id});
+  CHECK(heartbeat(c, "node-a", {}).empty());
 }
 
 TEST_CASE("postgres: after its last attempt a lost job fails, and one node rescues at a time") {

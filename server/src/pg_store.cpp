@@ -28,6 +28,7 @@
 #include <spdlog/spdlog.h>
 #include <pqxx/pqxx>
 
+#include "pg_pool.hpp"
 #include "pg_queue.hpp"
 #include "pg_schema.hpp"
 
@@ -50,13 +51,6 @@ auto read_column(const std::string& id, const char* column, const std::string& t
     throw StoreError("record " + id + ": the stored " + column + " is not readable (" + e.what() +
                      "); the database is damaged or was written by another program");
   }
-}
-
-JobStatus status_column(const std::string& id, const std::string& s) {
-  return read_column(id, "status", s, [](const std::string& t) {
-    if (auto v = parse_job_status(t)) return *v;
-    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
-  });
 }
 
 // A text[] literal of ids (each quoted, so any text is safe).
@@ -85,11 +79,6 @@ std::string work_or_null(double v) {
   char text[32];
   std::snprintf(text, sizeof text, "%.17g", v);
   return text;
-}
-
-std::string with_connect_timeout(const std::string& url) {
-  if (url.find("connect_timeout") != std::string::npos) return url;
-  return url + (url.find('?') == std::string::npos ? "?" : "&") + "connect_timeout=3";
 }
 
 // One write as SQL. An insert of one row is `head (values) tail`, so that
@@ -180,8 +169,7 @@ class PgStore final : public Store {
   std::unique_ptr<pqxx::connection> writer_conn_;  // writer thread only
   std::string last_error_;                         // writer thread only
 
-  std::mutex pool_mu_;
-  std::vector<std::unique_ptr<pqxx::connection>> pool_;  // idle reader connections
+  pg::Pool readers_;  // the reads' connections
 
   std::mutex mu_;
   std::condition_variable cv_;
@@ -191,7 +179,12 @@ class PgStore final : public Store {
 };
 
 PgStore::PgStore(const std::string& url, PgStoreOptions options)
-    : url_(with_connect_timeout(url)), where_(redact_database_url(url)), options_(options) {
+    : url_(pg::with_connect_timeout(url)),
+      where_(redact_database_url(url)),
+      options_(options),
+      // Backoffs doubling without a cap: within the read timeout's second
+      // they stay under it anyway.
+      readers_(url_, where_, 4, std::chrono::milliseconds::max()) {
   try {
     writer_conn_ = std::make_unique<pqxx::connection>(url_);
   } catch (const std::exception& e) {
@@ -361,41 +354,10 @@ void PgStore::run_batch(std::deque<Pending>& batch) {
 
 template <typename F>
 auto PgStore::read(F f) -> decltype(f(std::declval<pqxx::transaction_base&>())) {
-  const auto deadline = Clock::now() + options_.read_timeout;
-  auto backoff = std::chrono::milliseconds(20);
-  for (;;) {
-    std::unique_ptr<pqxx::connection> c;
-    try {
-      {
-        std::lock_guard lock(pool_mu_);
-        if (!pool_.empty()) {
-          c = std::move(pool_.back());
-          pool_.pop_back();
-        }
-      }
-      if (!c) c = std::make_unique<pqxx::connection>(url_);
-      auto out = [&] {
-        pqxx::read_transaction tx(*c);
-        return f(tx);
-      }();
-      std::lock_guard lock(pool_mu_);
-      if (pool_.size() < 4) pool_.push_back(std::move(c));
-      return out;
-    } catch (const StoreError&) {
-      throw;  // a record this version cannot read
-    } catch (const std::exception& e) {
-      if (!pg::transient(e)) throw StoreError(std::string("postgresql: ") + e.what());
-      {
-        std::lock_guard lock(pool_mu_);
-        pool_.clear();  // after a restart every idle connection is dead
-      }
-      if (Clock::now() + backoff > deadline)
-        throw StoreUnavailable("the PostgreSQL database " + where_ +
-                               " is unreachable: " + e.what());
-      std::this_thread::sleep_for(backoff);
-      backoff *= 2;
-    }
-  }
+  return readers_.with_connection(Clock::now() + options_.read_timeout, [&](pqxx::connection& c) {
+    pqxx::read_transaction tx(c);
+    return f(tx);
+  });
 }
 
 std::vector<JobRecord> PgStore::load_all() {
@@ -504,23 +466,11 @@ bool PgStore::healthy() {
 
 std::vector<SweepRecord> PgStore::load_sweeps() {
   return read([](pqxx::transaction_base& tx) {
-    auto rows = tx.exec(
-        "SELECT id, status, request, document, coalesce(idempotency_key, ''), created_ms,"
-        " coalesce(started_ms, 0), coalesce(finished_ms, 0), points FROM sweeps ORDER BY id");
+    auto rows =
+        tx.exec(std::string("SELECT ") + pg::kSweepColumns + " FROM sweeps s ORDER BY s.id");
     std::vector<SweepRecord> out;
-    for (const auto& row : rows) {
-      SweepRecord r;
-      r.id = row[0].as<std::string>();
-      r.status = status_column(r.id, row[1].as<std::string>());
-      r.request = row[2].as<std::string>();
-      r.document = row[3].as<std::string>();
-      r.idempotency_key = row[4].as<std::string>();
-      r.created_ms = row[5].as<std::int64_t>();
-      r.started_ms = row[6].as<std::int64_t>();
-      r.finished_ms = row[7].as<std::int64_t>();
-      r.points = static_cast<std::size_t>(row[8].as<std::int64_t>());
-      out.push_back(std::move(r));
-    }
+    out.reserve(rows.size());
+    for (const auto& row : rows) out.push_back(pg::sweep_from_row(row));
     return out;
   });
 }
@@ -533,7 +483,8 @@ std::vector<PointRecord> PgStore::load_points(const std::string& sweep_id) {
     out.reserve(rows.size());
     for (const auto& row : rows)
       out.push_back({static_cast<std::size_t>(row[0].as<std::int64_t>()),
-                     status_column(sweep_id, row[1].as<std::string>()), row[2].as<std::string>()});
+                     pg::status_column(sweep_id, row[1].as<std::string>()),
+                     row[2].as<std::string>()});
     return out;
   });
 }
@@ -616,22 +567,17 @@ std::int64_t PgStore::point_bytes(const std::string& sweep_id) {
 
 namespace pg {
 
-bool transient(const std::exception& e) {
-  if (dynamic_cast<const pqxx::broken_connection*>(&e) ||
-      dynamic_cast<const pqxx::in_doubt_error*>(&e))
-    return true;
-  if (const auto* s = dynamic_cast<const pqxx::sql_error*>(&e)) {
-    const std::string& state = s->sqlstate();
-    // 08: connection exception; 57P01-03: admin/crash shutdown, cannot connect now.
-    return state.rfind("08", 0) == 0 || state == "57P01" || state == "57P02" || state == "57P03";
-  }
-  return false;
-}
-
 const char* const kJobColumns =
     "id, status, problem, request, spec, coalesce(idempotency_key, ''),"
     " created_ms, coalesce(started_ms, 0), coalesce(finished_ms, 0), coalesce(summary, ''),"
     " coalesce(error, ''), attempts, restarts";
+
+JobStatus status_column(const std::string& id, const std::string& text) {
+  return read_column(id, "status", text, [](const std::string& t) {
+    if (auto v = parse_job_status(t)) return *v;
+    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
+  });
+}
 
 JobRecord job_from_row(const pqxx::row& row, int f) {
   JobRecord r;
@@ -655,6 +601,24 @@ JobRecord job_from_row(const pqxx::row& row, int f) {
                           [](const std::string& s) { return error_from_json(json::parse(s)); });
   r.attempts = row[f + 11].as<int>();
   r.restarts = row[f + 12].as<int>();
+  return r;
+}
+
+const char* const kSweepColumns =
+    "s.id, s.status, s.request, s.document, coalesce(s.idempotency_key, ''), s.created_ms,"
+    " coalesce(s.started_ms, 0), coalesce(s.finished_ms, 0), s.points";
+
+SweepRecord sweep_from_row(const pqxx::row& row, int f) {
+  SweepRecord r;
+  r.id = row[f].as<std::string>();
+  r.status = status_column(r.id, row[f + 1].as<std::string>());
+  r.request = row[f + 2].as<std::string>();
+  r.document = row[f + 3].as<std::string>();
+  r.idempotency_key = row[f + 4].as<std::string>();
+  r.created_ms = row[f + 5].as<std::int64_t>();
+  r.started_ms = row[f + 6].as<std::int64_t>();
+  r.finished_ms = row[f + 7].as<std::int64_t>();
+  r.points = static_cast<std::size_t>(row[f + 8].as<std::int64_t>());
   return r;
 }
 

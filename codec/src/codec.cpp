@@ -354,6 +354,8 @@ json to_json(const SolveResult& r) {
             {"gradient_norm", solved ? json(r.gradient_norm) : json(nullptr)},
             {"coordinates", name(r.coordinates)},
             {"status", name(r.status)},
+            {"convergence", name(r.convergence)},
+            {"convergence_reason", r.convergence_reason},
             {"iterations_done", r.iterations_done()},
             {"history", history},
             {"trajectory", trajectory},

@@ -315,6 +315,7 @@ json to_json(const SolveSummary& s) {
           {"theta", s.theta},
           {"gradient_norm", s.gradient_norm},
           {"solver_status", name(s.solver_status)},
+          {"convergence", name(s.convergence)},
           {"iterations_done", s.iterations_done},
           {"solve_ms", s.solve_ms},
           {"x_T", s.x_T},
@@ -328,8 +329,8 @@ json to_json(const SolveSummary& s) {
 
 namespace {
 const std::vector<std::string> kSummaryColumns = {
-    "J",   "theta", "gradient_norm", "solver_status", "iterations_done", "solve_ms", "x_T",
-    "n_T", "o_T",   "mean_abs_u",    "max_abs_u",     "switches",        "regime"};
+    "J",   "theta", "gradient_norm", "solver_status", "convergence", "iterations_done", "solve_ms",
+    "x_T", "n_T",   "o_T",           "mean_abs_u",    "max_abs_u",   "switches",        "regime"};
 }
 
 FieldError blame_point(const Sweep& sweep, std::size_t index, const FieldError& e) {

@@ -1,5 +1,9 @@
 #include "otoc/result.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
 namespace otoc {
 
 const char* name(SolveStatus s) {
@@ -11,6 +15,130 @@ const char* name(SolveStatus s) {
     case SolveStatus::breakdown: return "breakdown";
   }
   return "?";
+}
+
+const char* name(Convergence c) {
+  switch (c) {
+    case Convergence::converged: return "converged";
+    case Convergence::not_converged: return "not_converged";
+    case Convergence::undetermined: return "undetermined";
+  }
+  return "?";
+}
+
+namespace {
+
+// Theta has settled when |Theta_K| is at most a hundredth of the largest
+// |Theta| of the run, or at most 1e-6. Why this measure and these numbers:
+// Algorithm 1 stops at the iteration limit K whether or not it has settled
+// (its own test, solver.theta_tolerance, is 0 by default and rarely passes),
+// and Theta, the paper's measure of the distance from the maximum principle,
+// falls by orders of magnitude as it climbs (fig4a: 3500-fold in its 20
+// published iterations, fig2a 2000-fold in 40), while a run cut short ends
+// within a factor of ten or so of where it started (fig4a at 10 iterations:
+// 55-fold). Theta carries J's units and scale, so the test is relative to
+// the run itself; the 1e-6 floor is for a run that starts at or near its
+// optimum, whose largest |Theta| is already small.
+constexpr double kThetaFall = 1e-2;
+constexpr double kThetaFloor = 1e-6;
+// lbfgsb climbs the discretised J by its exact gradient, so its measure is
+// gradient_norm (0 at a KKT point, in the units of dH/du). Its own tests are
+// strict (gradient_tolerance 1e-8, f_tolerance 1e-13), so a run stopped by
+// its budget has usually not passed them yet is close: the presets end below
+// 1e-4 once settled (fig4a 1.6e-6 converged, fig5a 7.4e-5 at 200 iterations,
+// fig5b's stall on plain-coordinate rounding 7.4e-4), and above 3e-3 while
+// still climbing (fig4a at 10 iterations 3.0e-3, fig2a at 3000 iterations
+// 5.1e-3, J still rising). hill_climb is not held to it: Algorithm 1 goes to
+// the continuous problem's maximum principle, not the discretised problem's
+// KKT point, and keeps a gradient_norm of 3e-4 to 3e-3 even when it stalls
+// (README: fig2b at Theta = 0 has 3.7e-3).
+constexpr double kGradientSettled = 1e-3;
+
+std::string verdict_text(const char* fmt, auto... args) {
+  char text[512];
+  std::snprintf(text, sizeof text, fmt, args...);
+  return text;
+}
+
+}  // namespace
+
+ConvergenceVerdict judge_convergence(const SolverOptions& solver, const SolveResult& r) {
+  using C = Convergence;
+  const bool lbfgsb = solver.method == SolverMethod::lbfgsb;
+  if (!r.has_solution())
+    return {C::undetermined,
+            "Undetermined: the solve stopped before its first iterate u₀ was "
+            "complete, so there is nothing to judge."};
+  const int K = r.iterations_done();
+  double largest = 0;
+  for (const IterationRecord& it : r.history) largest = std::max(largest, std::abs(it.theta));
+  const double last = std::abs(r.history.back().theta);
+  switch (r.status) {
+    case SolveStatus::cancelled:
+      // Cut short on request: the iterate is the last complete one, and how
+      // far it had come says nothing about where the solver would have stopped.
+      return {C::undetermined,
+              verdict_text("Undetermined: cancelled at k = %d (|Θ| = %.3g, gradient_norm = %.3g) "
+                           "before the solver's own stopping test.",
+                           K, last, r.gradient_norm)};
+    case SolveStatus::breakdown:
+      // The numbers failed (the warnings say how); the last sound iterate is
+      // returned, and no test ran on it.
+      return {C::undetermined,
+              verdict_text("Undetermined: a numerical breakdown stopped the solve at k = %d; the "
+                           "result is the last sound iterate (|Θ| = %.3g).",
+                           K, last)};
+    case SolveStatus::tolerance:
+      // The method's own convergence test passed: say which one.
+      if (lbfgsb && r.gradient_norm <= solver.lbfgsb.gradient_tolerance)
+        return {
+            C::converged,
+            verdict_text("Converged: gradient_norm = %.3g reached solver.lbfgsb.gradient_tolerance "
+                         "= %.3g at k = %d.",
+                         r.gradient_norm, solver.lbfgsb.gradient_tolerance, K)};
+      if (!lbfgsb || last <= solver.theta_tolerance)
+        return {C::converged, verdict_text("Converged: |Θ| = %.3g reached solver.theta_tolerance = "
+                                           "%.3g at k = %d (Θ = 0 is the maximum principle).",
+                                           last, solver.theta_tolerance, K)};
+      return {C::converged,
+              verdict_text(
+                  "Converged: the last iteration raised J by at most solver.lbfgsb.f_tolerance "
+                  "= %.3g times max(1, |J|), at k = %d (gradient_norm = %.3g).",
+                  solver.lbfgsb.f_tolerance, K, r.gradient_norm)};
+    case SolveStatus::iterations:
+    case SolveStatus::line_search_stalled: break;
+  }
+  const char* stop = r.status == SolveStatus::line_search_stalled
+                         ? "a stalled line search"
+                         : (lbfgsb ? "its budget (the iteration limit K or "
+                                     "solver.lbfgsb.max_evaluations)"
+                                   : "the iteration limit K");
+  const char* remedy = r.status == SolveStatus::line_search_stalled
+                           ? "Start from another u₀, or try solver.coordinates \"logit\"."
+                           : (lbfgsb ? "Raise the iterations K or solver.lbfgsb.max_evaluations."
+                                     : "Raise the iterations K, or start from another u₀.");
+  if (last > kThetaFloor && last > kThetaFall * largest)
+    return {C::not_converged,
+            verdict_text("Not converged: stopped by %s at k = %d with |Θ| = %.3g, not below a "
+                         "hundredth of the largest |Θ| of the run (%.3g); Θ = 0 is the maximum "
+                         "principle. %s",
+                         stop, K, last, largest, remedy)};
+  if (lbfgsb && r.gradient_norm > kGradientSettled)
+    return {C::not_converged,
+            verdict_text("Not converged: stopped by %s at k = %d with gradient_norm = %.3g, above "
+                         "%g (0 at a KKT point of the discretised problem). %s",
+                         stop, K, r.gradient_norm, kGradientSettled, remedy)};
+  const std::string theta =
+      last <= kThetaFloor
+          ? verdict_text("|Θ| = %.3g, below %g", last, kThetaFloor)
+          : verdict_text("|Θ| = %.3g, %.0f times below the largest of the run (%.3g)", last,
+                         largest / last, largest);
+  return {
+      C::converged,
+      lbfgsb ? verdict_text("Converged: stopped by %s at k = %d with %s and gradient_norm = %.3g, "
+                            "below %g.",
+                            stop, K, theta.c_str(), r.gradient_norm, kGradientSettled)
+             : verdict_text("Converged: stopped by %s at k = %d with %s.", stop, K, theta.c_str())};
 }
 
 }  // namespace otoc

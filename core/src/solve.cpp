@@ -347,6 +347,11 @@ SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
       spec.solver.starts.empty() ? solve_one(spec, grid, hooks) : solve_starts(spec, grid, hooks);
   r.stats.solve_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - started).count();
+  // Judged once, on what is returned (a multi-start's best start, or its
+  // cancel), so every front end shows the same verdict.
+  ConvergenceVerdict verdict = judge_convergence(spec.solver, r);
+  r.convergence = verdict.verdict;
+  r.convergence_reason = std::move(verdict.reason);
   return r;
 }
 

@@ -13,6 +13,7 @@ SolveSummary summarise(const ProblemSpec& spec, const SolveResult& r) {
   s.theta = r.theta;
   s.gradient_norm = r.gradient_norm;
   s.solver_status = r.status;
+  s.convergence = r.convergence;
   s.iterations_done = r.iterations_done();
   s.solve_ms = r.stats.solve_ms;
   s.x_T = r.trajectory.x.back();

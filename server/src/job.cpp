@@ -16,6 +16,8 @@ namespace {
 constexpr std::array kSolveStatuses = {SolveStatus::iterations, SolveStatus::tolerance,
                                        SolveStatus::line_search_stalled, SolveStatus::cancelled,
                                        SolveStatus::breakdown};
+constexpr std::array kConvergences = {Convergence::converged, Convergence::not_converged,
+                                      Convergence::undetermined};
 constexpr std::array kCoordinates = {Coordinates::automatic, Coordinates::plain,
                                      Coordinates::logit};
 constexpr std::array kProblems = {ProblemKind::incentive, ProblemKind::propaganda,
@@ -110,6 +112,10 @@ std::optional<SolveStatus> parse_solve_status(std::string_view text) {
   return by_name(kSolveStatuses, text);
 }
 
+std::optional<Convergence> parse_convergence(std::string_view text) {
+  return by_name(kConvergences, text);
+}
+
 std::optional<Coordinates> parse_coordinates(std::string_view text) {
   return by_name(kCoordinates, text);
 }
@@ -127,11 +133,12 @@ JobSummary JobSummary::of(const ProblemSpec& spec, const SolveResult& r) {
 bool JobSummary::operator==(const JobSummary& o) const {
   const SolveSummary &a = solve, &b = o.solve;
   return a.J == b.J && a.theta == b.theta && a.gradient_norm == b.gradient_norm &&
-         a.solver_status == b.solver_status && a.iterations_done == b.iterations_done &&
-         a.solve_ms == b.solve_ms && a.x_T == b.x_T && a.n_T == b.n_T && a.o_T == b.o_T &&
-         a.mean_abs_u == b.mean_abs_u && a.max_abs_u == b.max_abs_u && a.switches == b.switches &&
-         a.regime == b.regime && coordinates == o.coordinates && iterations == o.iterations &&
-         warnings == o.warnings && breakdown == o.breakdown;
+         a.solver_status == b.solver_status && a.convergence == b.convergence &&
+         a.iterations_done == b.iterations_done && a.solve_ms == b.solve_ms && a.x_T == b.x_T &&
+         a.n_T == b.n_T && a.o_T == b.o_T && a.mean_abs_u == b.mean_abs_u &&
+         a.max_abs_u == b.max_abs_u && a.switches == b.switches && a.regime == b.regime &&
+         coordinates == o.coordinates && iterations == o.iterations && warnings == o.warnings &&
+         breakdown == o.breakdown;
 }
 
 bool JobError::operator==(const JobError& o) const {
@@ -159,6 +166,8 @@ JobSummary summary_from_json(const json& j) {
   if (j.contains("gradient_norm"))
     v.gradient_norm = number(j, "gradient_norm");  // absent before 12
   v.solver_status = choice(j, "solver_status", kSolveStatuses);
+  // Summaries stored before the core judged convergence have none to show.
+  if (j.contains("convergence")) v.convergence = choice(j, "convergence", kConvergences);
   v.iterations_done = integer(j, "iterations_done");
   v.solve_ms = number(j, "solve_ms");
   v.x_T = number(j, "x_T");

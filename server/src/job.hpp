@@ -95,6 +95,7 @@ struct JobRecord {
 std::optional<ProblemKind> parse_problem_kind(std::string_view);
 std::optional<SolveStatus> parse_solve_status(std::string_view);
 std::optional<Coordinates> parse_coordinates(std::string_view);
+std::optional<Convergence> parse_convergence(std::string_view);
 
 // One JSON form each. The parsers take what to_json writes and throw
 // std::invalid_argument naming the member that is missing or wrong.

@@ -141,6 +141,7 @@ const char* kDocument = R"json({
         "properties": {
           "J": {"type": "number"}, "theta": {"type": "number"}, "gradient_norm": {"type": "number"},
           "solver_status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]},
+          "convergence": {"$ref": "#/components/schemas/Convergence"},
           "coordinates": {"enum": ["plain", "logit"], "description": "What was integrated."},
           "iterations": {"type": "integer", "description": "K requested."},
           "iterations_done": {"type": "integer", "description": "The last iterate's k."},
@@ -149,6 +150,7 @@ const char* kDocument = R"json({
           "breakdown": {"type": "string", "description": "solver_status breakdown only: what broke down after the last sound iterate."}
         }
       },
+      "Convergence": {"enum": ["converged", "not_converged", "undetermined"], "description": "The core's verdict on a finished solve (judged once, in the core; front ends show it). Status tolerance: converged. Cancelled, breakdown or no iterate: undetermined. Stopped by the iteration (or lbfgsb evaluation) budget or a stalled line search: not_converged when the last |theta| is above 1e-6 and above a hundredth of the largest |theta| of the run, or, for method lbfgsb, when gradient_norm is above 1e-3; otherwise converged. A summary stored before the verdict existed reads undetermined; a result is judged on read."},
       "JobError": {
         "type": "object",
         "description": "Why a job failed.",
@@ -178,7 +180,7 @@ const char* kDocument = R"json({
         }
       },
       "JobList": {"type": "object", "properties": {"jobs": {"type": "array", "items": {"$ref": "#/components/schemas/Job"}}, "next_cursor": {"type": ["string", "null"]}}},
-      "SolveResult": {"type": "object", "description": "SPEC section 5: J, theta, gradient_norm (max-norm of the projected exact gradient per unit time, comparable with dH/du; 0 at a KKT point), coordinates, status, iterations_done, history (Iterate items), trajectory (with u and lambda), after, switching_times, stats (forward_passes, backward_passes, gradient_passes, solve_ms), warnings, breakdown; starts (StartOutcome items) for a multi-start solve.", "properties": {"gradient_norm": {"type": ["number", "null"]}, "starts": {"type": "array", "items": {"$ref": "#/components/schemas/StartOutcome"}}}},
+      "SolveResult": {"type": "object", "description": "SPEC section 5: J, theta, gradient_norm (max-norm of the projected exact gradient per unit time, comparable with dH/du; 0 at a KKT point), coordinates, status, convergence and convergence_reason (the core's verdict and why, see the Convergence schema), iterations_done, history (Iterate items), trajectory (with u and lambda), after, switching_times, stats (forward_passes, backward_passes, gradient_passes, solve_ms), warnings, breakdown; starts (StartOutcome items) for a multi-start solve.", "properties": {"gradient_norm": {"type": ["number", "null"]}, "convergence": {"$ref": "#/components/schemas/Convergence"}, "convergence_reason": {"type": "string", "description": "One line: the verdict and the figures it rests on, for a page to show."}, "starts": {"type": "array", "items": {"$ref": "#/components/schemas/StartOutcome"}}}},
       "Preset": {"type": "object", "properties": {"name": {"type": "string"}, "kind": {"enum": ["solve", "simulate"]}, "description": {"type": "string"}, "published_J": {"type": ["number", "null"]}, "published_theta": {"type": ["number", "null"]}, "paper_seconds": {"type": ["number", "null"]}, "spec": {"type": "object"}}}
     },
     "responses": {

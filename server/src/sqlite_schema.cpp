@@ -61,7 +61,9 @@ void rebuild_summaries(sqlite3* db) {
     std::string summary;
     try {
       const ProblemSpec parsed = codec::parse_problem(json::parse(spec));
-      summary = to_json(JobSummary::of(parsed, solution_in(json::parse(result)))).dump();
+      SolveResult solution = solution_in(json::parse(result));
+      solution.convergence = judge_convergence(parsed.solver, solution).verdict;
+      summary = to_json(JobSummary::of(parsed, solution)).dump();
     } catch (const std::exception& e) {
       // Its result stays readable; only the quick look is lost.
       spdlog::warn("store: job {}: its summary cannot be rebuilt ({}); dropped", id, e.what());

@@ -36,6 +36,8 @@ StoredResult compact(const SolveResult& r) {
               {"J", r.J},
               {"theta", r.theta},
               {"gradient_norm", r.gradient_norm},
+              {"convergence", name(r.convergence)},
+              {"convergence_reason", r.convergence_reason},
               {"history", std::move(history)},
               {"stats", codec::to_json(r.stats)},
               {"warnings", r.warnings}};
@@ -70,6 +72,12 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
   for (const auto& it : doc.at("history")) r.history.push_back(codec::parse_iteration(it));
   r.stats = codec::parse_stats(doc.at("stats"));
   r.warnings = doc.at("warnings").get<std::vector<std::string>>();
+  if (const auto it = doc.find("convergence"); it != doc.end()) {
+    const auto verdict = parse_convergence(it->get<std::string>());
+    if (!verdict) throw std::invalid_argument("unknown convergence");
+    r.convergence = *verdict;
+    r.convergence_reason = doc.at("convergence_reason").get<std::string>();
+  }
   if (const auto it = doc.find("starts"); it != doc.end()) {
     if (it->size() != spec.solver.starts.size())
       throw std::invalid_argument("stored starts do not match the spec's solver.starts");
@@ -90,6 +98,13 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
   }
   r.u = stored.u;
   replay(spec, r);
+  if (!doc.contains("convergence")) {
+    // Stored before the core judged convergence: judged now, by the same
+    // rule, from what was kept (status, history, gradient_norm).
+    ConvergenceVerdict verdict = judge_convergence(spec.solver, r);
+    r.convergence = verdict.verdict;
+    r.convergence_reason = std::move(verdict.reason);
+  }
   return r;
 }
 
@@ -107,6 +122,8 @@ ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result) : result_(
   skeleton.starts = r.starts;
   skeleton.status = r.status;
   skeleton.breakdown = r.breakdown;
+  skeleton.convergence = r.convergence;
+  skeleton.convergence_reason = r.convergence_reason;
   skeleton.history = r.history;
   skeleton.stats = r.stats;
   skeleton.warnings = r.warnings;

@@ -2,7 +2,7 @@
 // spec matches, the parameter columns, the difference between specs, stop
 // reasons in words. Nothing here computes physics: it reads specs, status
 // bodies and results as the API returns them.
-import { leaves, merge, fmtValue, fmt } from './util.js';
+import { leaves, merge, fmtValue } from './util.js';
 
 // Job ids are time-ordered (their first characters are a timestamp): the end tells them apart.
 export const short = (id) =>
@@ -79,28 +79,6 @@ export function specDiff(specs) {
   return ptrs
     .map((ptr) => ({ ptr, values: maps.map((m) => m.get(ptr)) }))
     .filter((r) => r.values.some((v) => JSON.stringify(v) !== JSON.stringify(r.values[0])));
-}
-
-// Has a finished solve settled? The solver stops at the iteration limit
-// whether or not it has: a run whose |Θ| ended above a hundredth of its
-// largest (and above 1e-6) had not, and the page says so. history: the
-// result's or the live [{k, J, theta}]; status: the stop reason.
-// (The core is the better home for this verdict: see the report of issue 13.)
-export function convergence(status, history, verdict) {
-  if (verdict) return verdict; // a server that judges convergence itself
-  if (!history?.length || status === 'tolerance' || status === 'cancelled' || status === 'breakdown') return null;
-  const th = history.map((h) => Math.abs(h.theta ?? 0));
-  const last = th[th.length - 1],
-    max = Math.max(...th);
-  if (last <= 1e-6 || last <= 1e-2 * max) return null;
-  const K = history[history.length - 1].k;
-  return {
-    converged: false,
-    text:
-      `Not converged: stopped by ${stopWords(status)} at k = ${K} with |Θ| = ${fmt(last, 3)}, ` +
-      `not below a hundredth of the largest |Θ| of the run (${fmt(max, 3)}); Θ = 0 is the maximum principle. ` +
-      'Raise the iterations K, or start from another u₀.',
-  };
 }
 
 // A status body or simulation for the table: its values by column key.

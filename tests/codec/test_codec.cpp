@@ -3,6 +3,8 @@
 #include <doctest/doctest.h>
 
 #include "helpers.hpp"
+#include "otoc/codec/sweep.hpp"
+#include "otoc/summary.hpp"
 
 using namespace otoc;
 using nlohmann::json;
@@ -347,4 +349,22 @@ TEST_CASE("an iterate and the stats read back as they were written; a malformed 
   bad = codec::to_json(r.stats);
   bad["forward_passes"] = "many";
   CHECK_THROWS(codec::parse_stats(bad));
+}
+
+TEST_CASE("result JSON: the core's convergence verdict and its reason, as the core set them") {
+  ProblemSpec spec = test::preset_spec("fig4a");
+  spec.after_horizon = 0;
+  spec.solver.iterations = 10;  // cut short: not converged
+  const SolveResult r = solve(spec);
+  REQUIRE(r.convergence == Convergence::not_converged);
+  const json j = codec::to_json(r);
+  CHECK(j["convergence"] == "not_converged");
+  CHECK(j["convergence_reason"] == r.convergence_reason);
+  // Through text and back: the reason's UTF-8 (|Θ|, u₀) survives exactly.
+  const json back = json::parse(j.dump());
+  CHECK(back["convergence_reason"].get<std::string>() == r.convergence_reason);
+  // The summary (a sweep row, a job's summary) carries the verdict by the same name.
+  const json s = codec::to_json(summarise(spec, r));
+  CHECK(s["convergence"] == "not_converged");
+  CHECK(s["solver_status"] == "iterations");
 }

@@ -9,6 +9,7 @@ add_executable(otoc_core_tests
   test_complex_step.cpp
   test_lbfgsb.cpp
   test_rounding.cpp
+  test_convergence.cpp
   test_spec.cpp)
 target_link_libraries(otoc_core_tests PRIVATE otoc::codec doctest::doctest otoc::flags)
 # White-box tests of the generic problem types and passes.

@@ -18,6 +18,16 @@ namespace otoc {
 enum class SolveStatus { iterations, tolerance, line_search_stalled, cancelled, breakdown };
 const char* name(SolveStatus);
 
+// Whether the returned control is a solution, judged once, here, by
+// judge_convergence() below; front ends show it and never judge themselves.
+// `converged`: a convergence test passed, or the run's stationarity measure
+// fell far enough (the rule is at judge_convergence); `not_converged`: the
+// solve stopped (budget or stalled line search) while that measure says it
+// had not settled; `undetermined`: the solve was cut short (cancel, breakdown)
+// or has no iterate, so nothing is claimed either way.
+enum class Convergence { converged, not_converged, undetermined };
+const char* name(Convergence);
+
 // One entry per iterate u_k, k = 0..K. `step` is beta^l taken from u_k to
 // u_{k+1}; it is empty for the last iterate (no step was taken from it).
 struct IterationRecord {
@@ -74,6 +84,9 @@ struct SolveResult {
   double gradient_norm = 0;
   SolveStatus status = SolveStatus::iterations;
   std::string breakdown;  // status == breakdown: what broke down, in words
+  // The verdict of judge_convergence() and why, in one line a page can show.
+  Convergence convergence = Convergence::undetermined;
+  std::string convergence_reason;
   std::vector<IterationRecord> history;
   Trajectory trajectory;  // under u_final, N+1 points
   std::vector<double> u;  // u_final, N values (one per interval)
@@ -91,6 +104,17 @@ struct SolveResult {
   bool has_solution() const { return !history.empty(); }
   int iterations_done() const { return has_solution() ? history.back().k : 0; }
 };
+
+// The verdict on a finished solve from what the result holds (status,
+// history's Theta, gradient_norm) and the settings it was solved with
+// (method and tolerances, which the reason quotes). solve() sets
+// SolveResult::convergence and convergence_reason from it; a store that kept
+// a result without them can judge it again the same way.
+struct ConvergenceVerdict {
+  Convergence verdict = Convergence::undetermined;
+  std::string reason;
+};
+ConvergenceVerdict judge_convergence(const SolverOptions&, const SolveResult&);
 
 struct SimulationResult {
   Trajectory trajectory;

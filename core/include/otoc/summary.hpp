@@ -14,6 +14,7 @@ struct SolveSummary {
   double J = 0, theta = 0;
   double gradient_norm = 0;  // SolveResult::gradient_norm
   SolveStatus solver_status = SolveStatus::iterations;
+  Convergence convergence = Convergence::undetermined;  // SolveResult::convergence
   int iterations_done = 0;
   double solve_ms = 0;
   double x_T = 0, n_T = 0;

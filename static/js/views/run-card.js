@@ -5,9 +5,11 @@
 // updated in place, so a focused button stays put.
 import { FINISHED } from '../api.js';
 import { el, fmt } from '../util.js';
-import { short, stopWords, convergence } from '../runs.js';
+import { short, stopWords } from '../runs.js';
 
 const NOT_REPORTED = 'not reported by the server';
+// The core's verdicts (result.convergence) in words; the reason is the server's.
+const VERDICT_WORDS = { converged: 'converged', not_converged: 'not converged', undetermined: 'undetermined' };
 
 export function renderCard(box, run, { onCancel, onPartial, version }) {
   if (!run) return;
@@ -83,6 +85,14 @@ function skeleton(run, onCancel, onPartial, version) {
       items.push(kv('Paper', `J = ${run.preset.published_J}`, { id: 'run-paper' }));
     if (res?.history)
       items.push(kv('Stopped by', stopWords(res.status), { id: 'run-reason', 'data-status': res.status }));
+    if (res?.convergence)
+      items.push(
+        kv('Convergence', VERDICT_WORDS[res.convergence] ?? res.convergence, {
+          id: 'run-verdict',
+          'data-verdict': res.convergence,
+          title: res.convergence_reason ?? '',
+        }),
+      );
   } else if (res?.regime) {
     items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`, { id: 'run-regime' }));
   }
@@ -101,9 +111,16 @@ function skeleton(run, onCancel, onPartial, version) {
     out.push(
       el('button', { type: 'button', id: 'load-partial', onclick: () => onPartial(run.id) }, 'Load partial result'),
     );
-  const verdict = res?.history && run.kind === 'solve' ? convergence(res.status, res.history, res.convergence) : null;
-  if (verdict && !verdict.converged)
-    out.push(el('p', { class: 'warn', id: 'run-convergence', role: 'note' }, verdict.text));
+  // The core's verdict, as the server sent it: the page judges nothing itself.
+  // A result stored before the verdict existed is judged by the server on read.
+  if (run.kind === 'solve' && res?.convergence === 'not_converged')
+    out.push(
+      el(
+        'p',
+        { class: 'warn', id: 'run-convergence', role: 'note', 'data-verdict': res.convergence },
+        res.convergence_reason,
+      ),
+    );
   const warn = [...(res?.warnings ?? []), ...(run.error ? [errText(run.error)] : [])];
   if (warn.length) out.push(el('ul', { class: 'warnings', id: 'run-warnings' }, ...warn.map((w) => el('li', {}, w))));
   if (res?.stats || res?.history) out.push(details(run, version));

@@ -400,6 +400,14 @@ async function main() {
     (await page.locator('#run-convergence').count()) === 0,
   );
   check(
+    "the card shows the server's convergence verdict and its reason (the page judges nothing)",
+    result.body.convergence === 'converged' &&
+      (await page.getAttribute('#run-verdict', 'data-verdict')) === result.body.convergence &&
+      (await page.getAttribute('#run-verdict', 'title')) === result.body.convergence_reason &&
+      result.body.convergence_reason.startsWith('Converged: stopped by the iteration limit K at k = 20'),
+    `${result.body.convergence}: ${result.body.convergence_reason}`,
+  );
+  check(
     "the paper's J is shown for a preset run",
     (await page.textContent('#run-paper')) === `J = ${fig4aPreset.published_J}`,
   );
@@ -620,11 +628,14 @@ async function main() {
     await page.textContent('#preset-description'),
   );
   const stallId = await solve();
-  const stall = (await api(`jobs/${stallId}/result?fields=history`)).body;
+  const stall = (await api(`jobs/${stallId}/result?fields=convergence,convergence_reason`)).body;
   await page.waitForSelector('#run-convergence', { timeout: 10000 });
   check(
-    'a solve that stopped with |Θ| far from 0 is marked not converged',
-    (await page.textContent('#run-convergence')).startsWith('Not converged') && Math.abs(stall.theta) > 1,
+    "a solve that stopped with |Θ| far from 0 is marked not converged, in the server's words",
+    stall.convergence === 'not_converged' &&
+      (await page.textContent('#run-convergence')) === stall.convergence_reason &&
+      stall.convergence_reason.startsWith('Not converged') &&
+      Math.abs(stall.theta) > 1,
     `${stall.status}, Θ = ${stall.theta}: ${await page.textContent('#run-convergence')}`,
   );
   check(

@@ -74,6 +74,17 @@ TEST_CASE("model: a job summary is the core's summary plus the job's, and reads 
   CHECK(to_json(broke)["breakdown"] == broke.breakdown);
   CHECK(summary_from_json(to_json(broke)) == broke);
 
+  // The core's verdict travels with it; one stored before the verdict reads undetermined.
+  JobSummary cut = JobSummary::of(preset_spec("fig4a", 3), solve(preset_spec("fig4a", 3)));
+  REQUIRE(cut.solve.convergence == Convergence::not_converged);
+  CHECK(to_json(cut)["convergence"] == "not_converged");
+  CHECK(summary_from_json(to_json(cut)).solve.convergence == Convergence::not_converged);
+  json old = to_json(cut);
+  old.erase("convergence");
+  CHECK(summary_from_json(old).solve.convergence == Convergence::undetermined);
+  old["convergence"] = "maybe";
+  CHECK_THROWS_WITH(summary_from_json(old), doctest::Contains("\"convergence\""));
+
   json missing = to_json(broke);
   missing.erase("regime");
   CHECK_THROWS_WITH(summary_from_json(missing), doctest::Contains("\"regime\""));

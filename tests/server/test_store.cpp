@@ -337,6 +337,24 @@ void check_round_trip(const std::string& what, const ProblemSpec& spec) {
 
 }  // namespace
 
+TEST_CASE(
+    "store: a compact result stored before the verdict is judged on read, by the core's rule") {
+  ProblemSpec spec = codec::parse_problem(find_preset("fig4a")->spec);
+  spec.solver.iterations = 3;
+  spec.after_horizon = 0;
+  const SolveResult solved = solve(spec);
+  REQUIRE(solved.convergence == Convergence::not_converged);
+  StoredResult stored = compact(solved);
+  json doc = json::parse(stored.doc);
+  CHECK(doc["convergence"] == "not_converged");
+  doc.erase("convergence");
+  doc.erase("convergence_reason");
+  stored.doc = doc.dump();
+  const SolveResult old = expand(spec, stored);
+  CHECK(old.convergence == Convergence::not_converged);
+  CHECK(old.convergence_reason == solved.convergence_reason);
+}
+
 TEST_CASE("store: a result recomputed from its compact form is the same document, bit for bit") {
   for (const auto& p : presets()) {
     if (p.kind != "solve") continue;

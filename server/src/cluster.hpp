@@ -110,9 +110,12 @@ class Cluster {
   // removed at a clean stop.
   virtual void join() = 0;
   virtual void leave() = 0;
-  // Renews the node's row and the leases of the runs it has (by token); the
-  // leases it still holds (one it does not hold was rescued: its run must stop).
-  virtual std::vector<Held> heartbeat(const std::vector<std::int64_t>& tokens) = 0;
+  // Renews the node's row, the leases of the runs it has (by token) and of
+  // the sweep chunks it has (by token; no more: a claim nobody runs expires);
+  // the run leases it still holds (one it does not hold was rescued: its run
+  // must stop).
+  virtual std::vector<Held> heartbeat(const std::vector<std::int64_t>& tokens,
+                                      const std::vector<std::int64_t>& chunk_tokens) = 0;
   // Rescue of expired leases, then retention, under the housekeeping lock.
   virtual Housekeeping housekeeping(const RetentionPolicy&) = 0;
 

@@ -586,7 +586,8 @@ void JobService::heartbeat_loop() {
       try {
         std::vector<std::int64_t> tokens;
         for (const auto& run : before) tokens.push_back(run.token);
-        auto held = cluster_->heartbeat(tokens);
+        auto held = cluster_->heartbeat(
+            tokens, points_ ? points_->lease_tokens() : std::vector<std::int64_t>{});
         std::map<std::string, const Held*> by_id;
         for (const auto& h : held) by_id[h.id] = &h;
         for (auto& [job, id, token] : before) {

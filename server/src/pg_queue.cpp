@@ -45,16 +45,19 @@ std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, do
   return out;
 }
 
-std::vector<Held> renew_leases(pqxx::transaction_base& tx, const std::string& node, double lease_s,
-                               const std::vector<std::int64_t>& tokens) {
+std::string token_array(const std::vector<std::int64_t>& tokens) {
   std::string list = "{";
   for (auto t : tokens) list += (list.size() > 1 ? "," : "") + std::to_string(t);
-  list += "}";
+  return list + "}";
+}
+
+std::vector<Held> renew_leases(pqxx::transaction_base& tx, const std::string& node, double lease_s,
+                               const std::vector<std::int64_t>& tokens) {
   auto rows = tx.exec_params(
       "UPDATE jobs SET lease_until = clock_timestamp() + make_interval(secs => $2)"
       " WHERE status = 'running' AND lease_owner = $1 AND lease_token = ANY($3::bigint[])"
       " RETURNING id, lease_token, cancel_requested",
-      node, lease_s, list);
+      node, lease_s, token_array(tokens));
   std::vector<Held> out;
   for (const auto& row : rows)
     out.push_back({row[0].as<std::string>(), row[1].as<std::int64_t>(), row[2].as<bool>()});

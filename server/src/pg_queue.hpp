@@ -38,6 +38,9 @@ struct Claim {
 std::optional<Claim> claim(pqxx::connection_base&, const std::string& node, double lease_s,
                            std::int64_t now_ms, double max_work = 0);
 
+// Lease tokens as a PostgreSQL array literal, for `= ANY($n::bigint[])`.
+std::string token_array(const std::vector<std::int64_t>& tokens);
+
 // Renews the leases of the runs `node` has whose tokens are in `tokens`
 // (its workers' runs; in the heartbeat's transaction): a lease of the
 // node's that no worker here holds (a claim whose commit's outcome was

@@ -40,8 +40,12 @@ ChunkWrite write_chunk(pqxx::connection_base&, const std::string& node, const Sw
 ClusterRemoval cancel_or_delete_sweep(pqxx::connection_base&, const std::string& id,
                                       std::int64_t now_ms);
 
-// Renews the leases of the chunks `node` holds (in the heartbeat's transaction).
-void renew_chunks(pqxx::transaction_base&, const std::string& node, double lease_s);
+// Renews the leases of the chunks `node` holds whose tokens are in `tokens`
+// (the chunks its sweep service has; in the heartbeat's transaction): a
+// claim whose answer was lost, held in the database but solved by nobody,
+// expires and is rescued, as renew_leases does it for jobs.
+void renew_chunks(pqxx::transaction_base&, const std::string& node, double lease_s,
+                  const std::vector<std::int64_t>& tokens);
 
 // Running chunks whose lease has expired, queued again (NOTIFYs the
 // workers); under the housekeeping lock, so one node at a time. How many.

@@ -4,7 +4,9 @@
 // finishes the point it is solving: a sweep never starves interactive use.
 #pragma once
 
+#include <cstdint>
 #include <string>
+#include <vector>
 
 namespace otoc::server {
 
@@ -22,6 +24,10 @@ class PointSource {
     (void)channel;
     (void)payload;
   }
+  // Many nodes: the lease tokens of the work this source holds on this node,
+  // which the node's heartbeat renews (and no other lease of it). Called
+  // from the heartbeat's thread, outside the job service's lock.
+  virtual std::vector<std::int64_t> lease_tokens() { return {}; }
 };
 
 }  // namespace otoc::server

@@ -209,6 +209,16 @@ void SweepService::notified(const std::string& channel, const std::string& paylo
   }
 }
 
+std::vector<std::int64_t> SweepService::lease_tokens() {
+  std::lock_guard lock(mu_);
+  std::vector<std::int64_t> out;
+  // A lost chunk's lease is left to run out (another node has it, or this
+  // one cannot solve it).
+  for (const auto& k : chunks_)
+    if (!k->lost) out.push_back(k->claim.token);
+  return out;
+}
+
 bool SweepService::cluster_has_point() const {
   for (const auto& k : chunks_)
     if (k->taking()) return true;

@@ -93,6 +93,7 @@ class SweepService final : public PointSource {
   bool has_point() override;
   bool run_point() override;
   void notified(const std::string& channel, const std::string& payload) override;
+  std::vector<std::int64_t> lease_tokens() override;  // the chunks this node holds
 
   // For GET /metrics.
   std::map<JobStatus, std::size_t> counts_by_status() const;

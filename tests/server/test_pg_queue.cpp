@@ -14,6 +14,7 @@
 #include "pg_queue.hpp"
 #include "pg_store.hpp"
 #include "pg_support.hpp"
+#include "pg_sweeps.hpp"
 
 using namespace otoc;
 using namespace otoc::server;
@@ -147,6 +148,48 @@ TEST_CASE(
   CHECK(heartbeat(c, "node-a", {run.token}) == std::vector<std::string>{run.id});
   CHECK(pg::rescue(c, 3, kLost, 2).requeued == std::vector<std::string>{orphan.id});
   CHECK(heartbeat(c, "node-a", {}).empty());
+}
+
+TEST_CASE(
+    "postgres: a heartbeat renews only the sweep chunks whose tokens the node's sweep service "
+    "holds, so a chunk claim nobody solves expires and is queued again") {
+  const std::string url = queue_of(0);
+  pqxx::connection c(url);
+  SweepRecord s;
+  s.id = "0400";
+  s.request = s.document = "{}";  // not read: only the chunks' leases matter here
+  s.created_ms = 1'700'000'000'000;
+  s.points = 2;
+  pg::insert_sweep(c, s, 1);  // two chunks of one point
+  const SweepChunk held = *pg::claim_chunk(c, "node-a", 30, 1);
+  // Claimed by node-a too, but its sweep service never heard of it (the
+  // claim's commit was in doubt): no token of a chunk it holds.
+  const SweepChunk orphan = *pg::claim_chunk(c, "node-a", 30, 1);
+  REQUIRE(held.lo != orphan.lo);
+  const auto expire_chunks = [&] {
+    test::pg::query(
+        url, "UPDATE sweep_chunks SET lease_until = clock_timestamp() - interval '1 second'");
+  };
+  const auto renew = [&](const std::string& node, const std::vector<std::int64_t>& tokens) {
+    pqxx::work tx(c);
+    pg::renew_chunks(tx, node, 30, tokens);
+    tx.commit();
+  };
+  const auto state = [&](const SweepChunk& k) {
+    return test::pg::query(
+        url, "SELECT state, lease_token FROM sweep_chunks WHERE lo = " + std::to_string(k.lo))[0];
+  };
+  expire_chunks();
+  renew("node-b", {orphan.token});  // another node's heartbeat renews nothing of node-a's
+  renew("node-a", {held.token});
+  CHECK(pg::rescue_chunks(c) == 1);
+  CHECK(state(held) == std::vector<std::string>{"running", std::to_string(held.token)});
+  CHECK(state(orphan) == std::vector<std::string>{"queued", ""});
+  // A heartbeat without the token lets the held one run out too.
+  expire_chunks();
+  renew("node-a", {});
+  CHECK(pg::rescue_chunks(c) == 1);
+  CHECK(state(held) == std::vector<std::string>{"queued", ""});
 }
 
 TEST_CASE("postgres: after its last attempt a lost job fails, and one node rescues at a time") {

@@ -97,6 +97,24 @@ unmount_under() {  # unmount_under DIR: unmounts what is mounted below DIR; fail
     return 1
   fi
 }
+# A run killed without its trap (SIGKILL: a session's end, a CI timeout) leaves its work
+# folder with mounts in it: its data root, its overlay layers, and its containers' network
+# namespaces, whose veths stay on docker0 with their addresses. The next run's first
+# container gets the same address (172.17.0.2), and its published port answers with
+# resets, which is how it was found. Each folder whose dockerd is gone goes, mounts first.
+reclaim_killed_runs() {
+  local dir pid
+  for dir in /tmp/otoc-docker.*; do
+    [[ -d $dir && $dir != "$WORK" ]] || continue
+    pid=$(cat "$dir/dockerd.pid" 2>/dev/null)
+    if [[ -n $pid && $(cat "/proc/$pid/comm" 2>/dev/null) == dockerd ]]; then
+      log "$dir: its dockerd ($pid) still runs; left alone"
+      continue
+    fi
+    log "reclaiming what a killed run left: $dir"
+    unmount_under "$dir" && rm -rf "$dir"
+  done
+}
 cleanup() {
   local rc=$?
   trap - EXIT INT TERM
@@ -204,6 +222,15 @@ else
   else
     DATA_ROOT=$WORK/root
     OWN_DATA_ROOT=$DATA_ROOT
+  fi
+  reclaim_killed_runs
+  # With no dockerd running, what is on docker0 belongs to no running container.
+  stale=$(ip -o link show master docker0 2>/dev/null | awk -F': ' '{print $2}' | tr '\n' ' ')
+  if [[ -n $stale ]] && ! pgrep -x dockerd >/dev/null; then
+    log "docker0 holds interfaces of containers no daemon runs ($stale): deleting docker0"
+    ip link delete docker0 || die "ip link delete docker0"
+  elif [[ -n $stale ]]; then
+    log "docker0 holds interfaces ($stale) and another dockerd runs: addresses may collide"
   fi
   ip link show docker0 >/dev/null 2>&1 || MADE_DOCKER0=1
   SOCK=$WORK/docker.sock

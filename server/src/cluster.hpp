@@ -83,6 +83,11 @@ struct SweepChunk {
   std::int64_t token = 0;
   std::vector<std::size_t> todo;  // its indices without a stored point, ascending
   bool cancel_requested = false;
+  int attempts = 0;  // its claims, this one included (a release gives its one back)
+  // Set when its lease ran out on every attempt --max-attempts allows: the
+  // error its points without a row are stored with, unsolved, as a job that
+  // keeps killing its nodes fails as lost.
+  std::string lost_error;
 };
 
 struct ChunkPoint {

@@ -129,7 +129,8 @@ const std::vector<Option>& options() {
          if (c.lease_seconds < 0.5) throw ConfigError("lease-seconds: at least 0.5 s");
        }},
       {"--max-attempts", "OTOC_MAX_ATTEMPTS",
-       "PostgreSQL: runs of a job whose node was lost before it fails as lost (default 3)",
+       "PostgreSQL: runs of a job (or a sweep chunk) whose node was lost before it fails as "
+       "lost (default 3)",
        [](Config& c, const std::string& v) {
          c.max_attempts = int(to_long("max-attempts", v, 1, 1000));
        }},

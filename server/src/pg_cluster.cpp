@@ -337,15 +337,20 @@ class PgCluster final : public Cluster {
           tx.exec_params("SELECT status, row FROM sweep_points WHERE sweep_id = $1 AND idx = $2",
                          id, static_cast<std::int64_t>(index));
       if (rows.empty()) return std::nullopt;
-      auto status = parse_job_status(rows[0][0].as<std::string>());
-      return PointRecord{index, status.value_or(JobStatus::failed), rows[0][1].as<std::string>()};
+      return PointRecord{index, pg::status_column(id, rows[0][0].as<std::string>()),
+                         rows[0][1].as<std::string>()};
     });
   }
 
   std::optional<SweepChunk> claim_chunk() override {
-    return run(kRequestWait, [&](pqxx::connection& c) {
+    auto k = run(kRequestWait, [&](pqxx::connection& c) {
       return pg::claim_chunk(c, options_.node_id, options_.lease_seconds, wall_ms());
     });
+    if (k && k->attempts > options_.max_attempts)
+      k->lost_error =
+          "lost: the nodes solving this point stopped renewing their lease on each of " +
+          std::to_string(options_.max_attempts) + " attempt(s) (--max-attempts)";
+    return k;
   }
 
   ChunkWrite write_chunk(const SweepChunk& k, const std::vector<ChunkPoint>& points,

@@ -72,7 +72,7 @@ std::optional<SweepChunk> claim_chunk(pqxx::connection_base& c, const std::strin
       " lease_token = nextval('job_lease_tokens'), attempts = attempts + 1"
       " WHERE (sweep_id, lo) = (SELECT sweep_id, lo FROM sweep_chunks WHERE state = 'queued'"
       "                         ORDER BY sweep_id, lo LIMIT 1 FOR UPDATE SKIP LOCKED)"
-      " RETURNING sweep_id, lo, hi, lease_token",
+      " RETURNING sweep_id, lo, hi, lease_token, attempts",
       node, lease_s);
   if (rows.empty()) return std::nullopt;
   SweepChunk k;
@@ -80,6 +80,7 @@ std::optional<SweepChunk> claim_chunk(pqxx::connection_base& c, const std::strin
   k.lo = rows[0][1].as<std::size_t>();
   k.hi = rows[0][2].as<std::size_t>();
   k.token = rows[0][3].as<std::int64_t>();
+  k.attempts = rows[0][4].as<int>();
   tx.exec_params(
       "UPDATE sweeps SET status = 'running', started_ms = $2 WHERE id = $1 AND status = 'queued'",
       k.sweep_id, now_ms);
@@ -134,8 +135,10 @@ ChunkWrite write_chunk(pqxx::connection_base& c, const std::string& node, const 
             : out.cancel_requested ? "cancelled"
                                    : "queued";  // released: the rest for any node
   }
+  // A release is not an attempt (a node shutting down hands its chunk back).
   tx.exec_params(
       "UPDATE sweep_chunks SET succeeded = succeeded + $3, failed = failed + $4, state = $5,"
+      " attempts = attempts - CASE WHEN $5 = 'queued' THEN 1 ELSE 0 END,"
       " lease_owner = CASE WHEN $5 = 'running' THEN lease_owner END,"
       " lease_until = CASE WHEN $5 = 'running' THEN lease_until END,"
       " lease_token = CASE WHEN $5 = 'running' THEN lease_token END"

@@ -31,6 +31,7 @@ void insert_sweep(pqxx::connection_base&, const SweepRecord&, std::size_t chunk_
 std::vector<ClusterSweep> select_sweeps(pqxx::transaction_base&, const std::string& where,
                                         const std::string& tail = {});
 
+// The oldest queued chunk, claimed: its attempts counted, its points without a row listed.
 std::optional<SweepChunk> claim_chunk(pqxx::connection_base&, const std::string& node,
                                       double lease_s, std::int64_t now_ms);
 

@@ -253,6 +253,10 @@ SweepService::ChunkPtr SweepService::claim_chunk() {
     spdlog::warn("sweep {}: cannot solve its chunk: {}", k->claim.sweep_id, e.what());
     k->lost = true;
   }
+  if (!k->claim.lost_error.empty())
+    spdlog::warn("sweep {}: points {}-{} were claimed {} times; the {} without a row fail as lost",
+                 k->claim.sweep_id, k->claim.lo, k->claim.hi - 1, k->claim.attempts,
+                 k->claim.todo.size());
   std::lock_guard lock(mu_);
   chunks_.push_back(k);
   return k;
@@ -278,9 +282,15 @@ bool SweepService::cluster_run_point() {
     }
   }
   if (index) {
-    const auto t0 = Clock::now();
-    SolvedPoint solved = solve_point_safely(*k->sweep, *index, limits_.point_timeout);
-    metrics_.point_finished(std::chrono::duration<double>(Clock::now() - t0).count());
+    SolvedPoint solved;
+    if (!k->claim.lost_error.empty()) {
+      // Not solved again: it may be what stopped the nodes before.
+      solved.row = codec::point_row(*k->sweep, *index, {std::nullopt, k->claim.lost_error});
+    } else {
+      const auto t0 = Clock::now();
+      solved = solve_point_safely(*k->sweep, *index, limits_.point_timeout);
+      metrics_.point_finished(std::chrono::duration<double>(Clock::now() - t0).count());
+    }
     std::lock_guard lock(mu_);
     k->unwritten.push_back(
         {{*index, solved.ok ? JobStatus::succeeded : JobStatus::failed, dump(solved.row)},

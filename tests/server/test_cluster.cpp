@@ -616,6 +616,35 @@ TEST_CASE("cluster: a sweep cancelled on one node stops its points on every node
 }
 
 TEST_CASE(
+    "cluster: a sweep chunk claimed more often than --max-attempts allows has its points without "
+    "a row stored failed as lost, unsolved, and the sweep's other chunks solved") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  // An api node stores the sweep: four chunks of one point, none claimed yet.
+  Node api(root.path, url, "api", {"--role", "api"});
+  const std::string id = submit_sweep(*api.client(), sweep_doc(2, 2, 2));
+  REQUIRE(scalar(url, "SELECT count(*) FROM sweep_chunks WHERE sweep_id = '" + id +
+                          "' AND state = 'queued'") == "4");
+  // As if nodes had died holding them: chunk 0 three times, chunk 1 twice.
+  pg::query(url, "UPDATE sweep_chunks SET attempts = 3 WHERE lo = 0");
+  pg::query(url, "UPDATE sweep_chunks SET attempts = 2 WHERE lo = 1");
+  Node worker(root.path, url, "w", {"--role", "worker", "--workers", "1", "--max-attempts", "3"});
+  auto c = api.client();
+  json end = wait_sweep(*c, id, std::chrono::seconds(60));
+  CHECK(end["status"] == "succeeded");
+  CHECK(end["counts"]["succeeded"] == 3);
+  CHECK(end["counts"]["failed"] == 1);
+  json lost = body_of(c->Get(("/api/v1/sweeps/" + id + "/points/0").c_str()));
+  CHECK(lost["status"] == "failed");
+  const std::string error = lost["summary"].value("error", "");
+  CHECK(error.rfind("lost: ", 0) == 0);
+  CHECK(error.find("3 attempt(s) (--max-attempts)") != std::string::npos);
+  CHECK(body_of(c->Get(("/api/v1/sweeps/" + id + "/points/1").c_str()))["status"] == "succeeded");
+  check_each_point_once(url, id, 4);
+  CHECK(points_solved(*worker.client()) == 3);  // point 0 was not solved again
+}
+
+TEST_CASE(
     "cluster: a node paused past its chunk's lease writes none of that chunk's points once "
     "another node has claimed it") {
   const std::string url = pg::fresh_database();

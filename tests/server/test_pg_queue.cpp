@@ -192,6 +192,30 @@ TEST_CASE(
   CHECK(state(held) == std::vector<std::string>{"queued", ""});
 }
 
+TEST_CASE(
+    "postgres: a sweep chunk's attempts count its claims whose lease ran out, not a release by "
+    "a node shutting down") {
+  const std::string url = queue_of(0);
+  pqxx::connection c(url);
+  SweepRecord s;
+  s.id = "0401";
+  s.request = s.document = "{}";  // not read: only the chunk's claims matter here
+  s.created_ms = 1'700'000'000'000;
+  s.points = 1;
+  pg::insert_sweep(c, s, 1);
+  SweepChunk k = *pg::claim_chunk(c, "node-a", 30, 1);
+  CHECK(k.attempts == 1);
+  CHECK(pg::write_chunk(c, "node-a", k, {}, ChunkEnd::release, 2).held);
+  k = *pg::claim_chunk(c, "node-b", 30, 3);
+  CHECK(k.attempts == 1);
+  test::pg::query(url,
+                  "UPDATE sweep_chunks SET lease_until = clock_timestamp() - interval '1 second'");
+  CHECK(pg::rescue_chunks(c) == 1);
+  k = *pg::claim_chunk(c, "node-c", 30, 4);
+  CHECK(k.attempts == 2);
+  CHECK(k.todo == std::vector<std::size_t>{0});
+}
+
 TEST_CASE("postgres: after its last attempt a lost job fails, and one node rescues at a time") {
   const std::string url = queue_of(1);
   pqxx::connection c(url);

@@ -522,7 +522,13 @@ export class Controller {
     this.refreshRun();
     this.renderTable();
     const spec = await this.specOf(r);
-    if (spec) form.fill(spec, r.kind === 'simulate' ? 'simulate' : 'solve', r.preset);
+    if (spec)
+      form.fill(
+        spec,
+        r.kind === 'simulate' ? 'simulate' : 'solve',
+        r.preset,
+        r.kind === 'solve' ? `job ${short(r.id)}` : null,
+      );
     if (r.kind === 'simulate' || r.point) return run.draw(r);
     if (FINISHED.has(r.status)) {
       if (r.status === 'succeeded' || r.result?.trajectory) await this.loadResult(r);

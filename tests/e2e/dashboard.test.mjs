@@ -616,6 +616,30 @@ async function main() {
       (await page.getAttribute('#preset-description', 'data-preset')) === 'fig4a',
   );
 
+  // A job far from every preset is named by its problem alone, once, when opened by URL.
+  const farId = (
+    await post('jobs', {
+      preset: 'fig5a',
+      overrides: { horizon: 10, objective: { C1: 2, C2: 0.5 }, initial: { x: 0.4 }, solver: { iterations: 3 } },
+    })
+  ).body.id;
+  await reloadAt(`#/run?run=${farId}`);
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  await page.waitForFunction(() => document.querySelector('#run-J')?.dataset.value, null, { timeout: 15000 });
+  const farTitle = (await page.textContent('.run-title')).replace(/\s+/g, ' ').trim();
+  check(
+    'a job far from every preset is titled by its problem once',
+    (await page.textContent('#run-label')) === 'awareness' && !farTitle.includes('awareness awareness'),
+    farTitle,
+  );
+  const farForm = await page.textContent('#preset-description');
+  check(
+    'the form says which job it was filled from',
+    farForm === `Filled from job ${farId.slice(-6).toLowerCase()}, which no preset is within three changes of.` &&
+      (await page.inputValue('#f-horizon')) === '10',
+    farForm,
+  );
+
   // ---- a solve that has not converged (item 5) -------------------------------------------
   await choosePreset('fig2a');
   for (const [i, v] of ['4', '2.5', '3', '3'].entries()) await page.fill(`#f-game-A0-${i}`, v);

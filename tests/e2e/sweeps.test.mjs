@@ -212,6 +212,13 @@ async function main() {
   check('the progress text says the sweep is done', text.includes('12 of 12'), text);
   const alt = await page.getAttribute('#sweep-canvas', 'aria-label');
   check('the heatmap has a text alternative naming both axes', alt.includes('C2 (log)') && alt.includes('θ'), alt);
+  const verdicts = (await api(`sweeps/${id}/points?columns=convergence`)).columns.convergence;
+  const unconverged = verdicts.filter((v) => v === 'not_converged').length;
+  check(
+    `the map dots the ${unconverged} point(s) the server judged not converged, and says so`,
+    unconverged > 0 && unconverged < 12 && alt.includes(`dotted cells: ${unconverged} point(s) not converged`),
+    `${verdicts.join(', ')}: ${alt}`,
+  );
   const csvHref = await page.getAttribute('#sweep-csv', 'href');
   check('the CSV link is the server\u2019s table', csvHref.endsWith(`/api/v1/sweeps/${id}/points?format=csv`), csvHref);
   const csv = await (await fetch(csvHref)).text();

@@ -64,15 +64,17 @@ export class FormView {
     $('submit').disabled = v;
   }
 
-  // Fill the form from a spec; preset: the preset it is (or null).
-  fill(spec, task, preset = null) {
+  // Fill the form from a spec; preset: the preset it is (or null); from: the run
+  // it came from, said when no preset is near it.
+  fill(spec, task, preset = null, from = null) {
     this.summary([]);
     this.form.fill(clone(spec), task);
-    this.setPreset(preset);
+    this.setPreset(preset, from);
   }
 
-  setPreset(p) {
+  setPreset(p, from = null) {
     this.loaded = p;
+    this.from = from;
     this.picker.value = p ? p.name : '';
     this.changed();
   }
@@ -113,7 +115,9 @@ export class FormView {
       box = this.describe;
     if (!p) {
       delete box.dataset.preset;
-      box.textContent = 'A blank problem: empty fields take the defaults shown.';
+      box.textContent = this.from
+        ? `Filled from ${this.from}, which no preset is within three changes of.`
+        : 'A blank problem: empty fields take the defaults shown.';
       return;
     }
     box.dataset.preset = p.name;

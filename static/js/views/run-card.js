@@ -59,12 +59,14 @@ const kv = (k, v, attrs = {}) => el('div', { class: 'kv' }, el('dt', {}, k), el(
 function skeleton(run, onCancel, onPartial, version) {
   const res = run.result,
     running = !FINISHED.has(run.status);
+  // The problem beside the label, unless the label is the problem's name.
+  const problem = run.problem || run.spec?.model || '';
   const head = el(
     'div',
     { class: 'run-title' },
     el('strong', { id: 'run-label' }, run.label || '…'),
     ' ',
-    el('span', { class: 'muted' }, run.problem || run.spec?.model || ''),
+    el('span', { class: 'muted' }, problem === run.label ? '' : problem),
     ' ',
     el(
       'span',

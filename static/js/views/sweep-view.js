@@ -310,10 +310,33 @@ export class SweepView {
       ctx.lineWidth = 2;
       ctx.stroke();
     }
+    // A dot in each cell whose solve did not converge (the server's verdict).
+    const verdicts = g.cols.convergence;
+    let unconverged = 0;
+    if (verdicts) {
+      const r = Math.min(6, Math.max(2, Math.min(cw, ch) / 10));
+      ctx.beginPath();
+      for (let ix = 0; ix < nx; ix++)
+        for (let iy = 0; iy < ny; iy++) {
+          const k = g.rows.get(ix * ny + iy);
+          if (k === undefined || verdicts[k] !== 'not_converged') continue;
+          unconverged++;
+          const x = f.left + (ix + 0.5) * cw,
+            y = f.top + (ny - 1 - iy + 0.5) * ch;
+          ctx.moveTo(x + r, y);
+          ctx.arc(x, y, r, 0, 2 * Math.PI);
+        }
+      ctx.fillStyle = '#fff';
+      ctx.fill();
+      ctx.strokeStyle = '#000';
+      ctx.lineWidth = 1;
+      ctx.stroke();
+    }
     this.boundaries = payoffAxes && !!regimes;
     const found = this.boundaries ? [...new Set(regimes)].sort() : [];
     this.root.querySelector('#sweep-colourbar-note').textContent =
       'Hover a cell for its values; click it to open that point\u2019s run (or focus the map, move with the arrow keys, Enter). Grey: not finished yet (lighter) or no value (darker).' +
+      (unconverged ? ` Dots: ${unconverged} point(s) whose solve did not converge (the server\u2019s verdict).` : '') +
       (found.length > 1
         ? ` Lines: boundaries between the regimes of the points\u2019 games (${found.join(', ')}; the server\u2019s labels).`
         : '');
@@ -365,6 +388,7 @@ export class SweepView {
       `${g.cols.index.length} of ${nx * ny} points finished` +
       (vals.length ? `, ${name} from ${fmt(lo, 4)} to ${fmt(hi, 4)}` : '') +
       (this.boundaries ? '; black lines are the boundaries between the points’ regimes' : '') +
+      (unconverged ? `; dotted cells: ${unconverged} point(s) not converged` : '') +
       '. The table is in the CSV.';
     this.canvas.setAttribute('aria-label', altText);
     this.alt.textContent = altText;
@@ -395,7 +419,8 @@ export class SweepView {
     return (
       `${axisTitle(ax)} = ${val(ax.values[c.ix], 4)}, ${axisTitle(ay)} = ${val(ay.values[c.iy], 4)}: ` +
       (c.row
-        ? `${this.metric} = ${fmt(c.row[this.metric], 5)}${c.row.regime ? ` · ${c.row.regime}` : ''} (click or Enter: open the run)`
+        ? `${this.metric} = ${fmt(c.row[this.metric], 5)}${c.row.regime ? ` · ${c.row.regime}` : ''}` +
+          `${c.row.convergence === 'not_converged' ? ' · not converged' : ''} (click or Enter: open the run)`
         : 'not yet')
     );
   }

@@ -324,13 +324,15 @@ json to_json(const SolveSummary& s) {
           {"mean_abs_u", s.mean_abs_u},
           {"max_abs_u", s.max_abs_u},
           {"switches", optional(s.switches)},
-          {"regime", s.regime}};
+          {"regime", s.regime},
+          {"warnings", s.warnings}};
 }
 
 namespace {
 const std::vector<std::string> kSummaryColumns = {
-    "J",   "theta", "gradient_norm", "solver_status", "convergence", "iterations_done", "solve_ms",
-    "x_T", "n_T",   "o_T",           "mean_abs_u",    "max_abs_u",   "switches",        "regime"};
+    "J",        "theta",  "gradient_norm", "solver_status", "convergence", "iterations_done",
+    "solve_ms", "x_T",    "n_T",           "o_T",           "mean_abs_u",  "max_abs_u",
+    "switches", "regime", "warnings"};
 }
 
 FieldError blame_point(const Sweep& sweep, std::size_t index, const FieldError& e) {

@@ -32,6 +32,7 @@ SolveSummary summarise(const ProblemSpec& spec, const SolveResult& r) {
     s.switches = switches;
   }
   s.regime = classify(spec.game).label;
+  s.warnings = r.warnings;
   return s;
 }
 

@@ -125,7 +125,6 @@ JobSummary JobSummary::of(const ProblemSpec& spec, const SolveResult& r) {
   s.solve = summarise(spec, r);
   s.coordinates = r.coordinates;
   s.iterations = spec.solver.iterations;
-  s.warnings = r.warnings;
   if (r.status == SolveStatus::breakdown) s.breakdown = r.breakdown;
   return s;
 }
@@ -137,7 +136,7 @@ bool JobSummary::operator==(const JobSummary& o) const {
          a.iterations_done == b.iterations_done && a.solve_ms == b.solve_ms && a.x_T == b.x_T &&
          a.n_T == b.n_T && a.o_T == b.o_T && a.mean_abs_u == b.mean_abs_u &&
          a.max_abs_u == b.max_abs_u && a.switches == b.switches && a.regime == b.regime &&
-         coordinates == o.coordinates && iterations == o.iterations && warnings == o.warnings &&
+         a.warnings == b.warnings && coordinates == o.coordinates && iterations == o.iterations &&
          breakdown == o.breakdown;
 }
 
@@ -153,7 +152,6 @@ json to_json(const JobSummary& s) {
   json j = codec::to_json(s.solve);
   j["coordinates"] = name(s.coordinates);
   j["iterations"] = s.iterations;
-  j["warnings"] = s.warnings;
   if (s.solve.solver_status == SolveStatus::breakdown) j["breakdown"] = s.breakdown;
   return j;
 }
@@ -183,7 +181,7 @@ JobSummary summary_from_json(const json& j) {
   if (!warnings.is_array()) bad_member("warnings", "an array of strings");
   for (const auto& w : warnings) {
     if (!w.is_string()) bad_member("warnings", "an array of strings");
-    s.warnings.push_back(w.get<std::string>());
+    v.warnings.push_back(w.get<std::string>());
   }
   if (v.solver_status == SolveStatus::breakdown && j.contains("breakdown"))
     s.breakdown = text(j, "breakdown");

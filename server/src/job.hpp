@@ -38,7 +38,6 @@ struct JobSummary {
   SolveSummary solve;
   Coordinates coordinates = Coordinates::plain;  // what was integrated: plain or logit
   int iterations = 0;                            // K requested (solver.iterations)
-  std::vector<std::string> warnings;
   std::string breakdown;  // solve.solver_status == breakdown: what broke down
 
   // Needs r.has_solution().

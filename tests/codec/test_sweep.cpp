@@ -198,3 +198,22 @@ TEST_CASE("sweep: a point's row holds the axis values, the summary and no NaN") 
   CHECK(codec::csv_cell(nlohmann::ordered_json("a,\"b\"")) == "\"a,\"\"b\"\"\"");
   CHECK(codec::csv_cell(nlohmann::ordered_json(nullptr)).empty());
 }
+
+TEST_CASE(
+    "sweep: a point's row carries its solve's warnings, J's rounding near a corner among them") {
+  // fig5b under lbfgsb: x comes within 4e-12 of 1, where the plain-coordinate
+  // J is rounding (tests/core/test_rounding.cpp); clean fig4a has none.
+  const codec::Sweep s = codec::parse_sweep(
+      {{"base", {{"preset", "fig5b"}, {"overrides", {{"solver", {{"method", "lbfgsb"}}}}}}},
+       {"axes", {{{"path", "/objective/C2"}, {"values", {0.001}}}}}});
+  const codec::SolvedPoint p = codec::solve_point(s, 0, {});
+  const SolveResult r = solve(codec::parse_problem(s.point_spec(0)));
+  REQUIRE_FALSE(r.warnings.empty());
+  CHECK(p.row["warnings"] == nlohmann::ordered_json(r.warnings));
+  CHECK(p.row["warnings"].dump().find("extended precision") != std::string::npos);
+  const codec::Sweep clean = codec::parse_sweep(
+      {{"base", {{"preset", "fig4a"}}}, {"axes", {{{"path", "/objective/C2"}, {"values", {1}}}}}});
+  CHECK(codec::solve_point(clean, 0, {}).row["warnings"] == nlohmann::ordered_json::array());
+  // A failed point has no solve, so no warnings.
+  CHECK(codec::point_row(clean, 0, {std::nullopt, "numerical breakdown: x"})["warnings"].is_null());
+}

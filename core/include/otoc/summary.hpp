@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "otoc/result.hpp"
 #include "otoc/spec.hpp"
@@ -24,6 +25,9 @@ struct SolveSummary {
   // control's switches); the opinion problems have none.
   std::optional<int> switches;
   std::string regime;  // classify(spec.game).label
+  // SolveResult::warnings: the game's, the solver's (J's rounding near the
+  // corners, a restart in logit coordinates), a multi-start's.
+  std::vector<std::string> warnings;
 };
 
 // Needs r.has_solution().

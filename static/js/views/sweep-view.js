@@ -420,7 +420,8 @@ export class SweepView {
       `${axisTitle(ax)} = ${val(ax.values[c.ix], 4)}, ${axisTitle(ay)} = ${val(ay.values[c.iy], 4)}: ` +
       (c.row
         ? `${this.metric} = ${fmt(c.row[this.metric], 5)}${c.row.regime ? ` · ${c.row.regime}` : ''}` +
-          `${c.row.convergence === 'not_converged' ? ' · not converged' : ''} (click or Enter: open the run)`
+          `${c.row.convergence === 'not_converged' ? ' · not converged' : ''}` +
+          `${c.row.warnings?.length ? ` · ${c.row.warnings.length} warning(s)` : ''} (click or Enter: open the run)`
         : 'not yet')
     );
   }

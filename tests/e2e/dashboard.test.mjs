@@ -1119,6 +1119,23 @@ async function main() {
     }
   }
   await page.emulateMedia({ colorScheme: 'light' });
+  // A long label ("fig2a: A0 = [4, 2.5, 3, 3]", the stalled run's) wraps on a phone.
+  await page.setViewportSize({ width: 390, height: 844 });
+  await reloadAt(`#/run?run=${stallId}`);
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  await page.waitForFunction(() => document.querySelector('#run-label')?.textContent.startsWith('fig2a: A0'), null, {
+    timeout: 15000,
+  });
+  const phone = await page.evaluate(() => ({
+    sideways: document.documentElement.scrollWidth - innerWidth,
+    title: document.querySelector('.run-title').getBoundingClientRect().right,
+    label: document.querySelector('#run-label').textContent,
+  }));
+  check(
+    '390×844: the card of a run with a long label scrolls nothing sideways',
+    phone.sideways <= 0 && phone.title <= 390.5,
+    JSON.stringify(phone),
+  );
   log(
     `axe-core ${JSON.parse(fs.readFileSync(path.join(HERE, 'node_modules', 'axe-core', 'package.json'))).version}: ${axeReport.join('; ')}`,
   );

@@ -50,6 +50,23 @@ void expire(const std::string& url, const std::string& id) {
 
 const std::string kLost = R"({"type":"solver-error","detail":"lost"})";
 
+// A sweep stored with chunks of one point each; its document is never read
+// here, only its chunks' claims and leases matter.
+void insert_chunked_sweep(pqxx::connection& c, const std::string& id, std::size_t points) {
+  SweepRecord s;
+  s.id = id;
+  s.request = s.document = "{}";
+  s.created_ms = 1'700'000'000'000;
+  s.points = points;
+  pg::insert_sweep(c, s, 1);
+}
+
+// Lets every chunk's lease run out without waiting for it.
+void expire_chunks(const std::string& url) {
+  test::pg::query(url,
+                  "UPDATE sweep_chunks SET lease_until = clock_timestamp() - interval '1 second'");
+}
+
 // A node's heartbeat for the runs of `tokens` (as PgCluster's): the ids renewed.
 std::vector<std::string> heartbeat(pqxx::connection& c, const std::string& node,
                                    const std::vector<std::int64_t>& tokens) {
@@ -155,21 +172,12 @@ TEST_CASE(
     "holds, so a chunk claim nobody solves expires and is queued again") {
   const std::string url = queue_of(0);
   pqxx::connection c(url);
-  SweepRecord s;
-  s.id = "0400";
-  s.request = s.document = "{}";  // not read: only the chunks' leases matter here
-  s.created_ms = 1'700'000'000'000;
-  s.points = 2;
-  pg::insert_sweep(c, s, 1);  // two chunks of one point
+  insert_chunked_sweep(c, "0400", 2);
   const SweepChunk held = *pg::claim_chunk(c, "node-a", 30, 1);
   // Claimed by node-a too, but its sweep service never heard of it (the
   // claim's commit was in doubt): no token of a chunk it holds.
   const SweepChunk orphan = *pg::claim_chunk(c, "node-a", 30, 1);
   REQUIRE(held.lo != orphan.lo);
-  const auto expire_chunks = [&] {
-    test::pg::query(
-        url, "UPDATE sweep_chunks SET lease_until = clock_timestamp() - interval '1 second'");
-  };
   const auto renew = [&](const std::string& node, const std::vector<std::int64_t>& tokens) {
     pqxx::work tx(c);
     pg::renew_chunks(tx, node, 30, tokens);
@@ -179,14 +187,14 @@ TEST_CASE(
     return test::pg::query(
         url, "SELECT state, lease_token FROM sweep_chunks WHERE lo = " + std::to_string(k.lo))[0];
   };
-  expire_chunks();
+  expire_chunks(url);
   renew("node-b", {orphan.token});  // another node's heartbeat renews nothing of node-a's
   renew("node-a", {held.token});
   CHECK(pg::rescue_chunks(c) == 1);
   CHECK(state(held) == std::vector<std::string>{"running", std::to_string(held.token)});
   CHECK(state(orphan) == std::vector<std::string>{"queued", ""});
   // A heartbeat without the token lets the held one run out too.
-  expire_chunks();
+  expire_chunks(url);
   renew("node-a", {});
   CHECK(pg::rescue_chunks(c) == 1);
   CHECK(state(held) == std::vector<std::string>{"queued", ""});
@@ -197,19 +205,13 @@ TEST_CASE(
     "a node shutting down") {
   const std::string url = queue_of(0);
   pqxx::connection c(url);
-  SweepRecord s;
-  s.id = "0401";
-  s.request = s.document = "{}";  // not read: only the chunk's claims matter here
-  s.created_ms = 1'700'000'000'000;
-  s.points = 1;
-  pg::insert_sweep(c, s, 1);
+  insert_chunked_sweep(c, "0401", 1);
   SweepChunk k = *pg::claim_chunk(c, "node-a", 30, 1);
   CHECK(k.attempts == 1);
   CHECK(pg::write_chunk(c, "node-a", k, {}, ChunkEnd::release, 2).held);
   k = *pg::claim_chunk(c, "node-b", 30, 3);
   CHECK(k.attempts == 1);
-  test::pg::query(url,
-                  "UPDATE sweep_chunks SET lease_until = clock_timestamp() - interval '1 second'");
+  expire_chunks(url);
   CHECK(pg::rescue_chunks(c) == 1);
   k = *pg::claim_chunk(c, "node-c", 30, 4);
   CHECK(k.attempts == 2);

@@ -118,11 +118,8 @@ class PgCluster final : public Cluster {
   }
 
   Housekeeping housekeeping(const RetentionPolicy& retention) override {
-    const std::string lost = dump(
-        to_json(JobError{JobErrorType::lost,
-                         "the node running it stopped renewing its lease on each of its " +
-                             std::to_string(options_.max_attempts) + " attempt(s) (--max-attempts)",
-                         {}}));
+    const std::string lost =
+        dump(to_json(JobError{JobErrorType::lost, "the node running it " + out_of_attempts(), {}}));
     return run(kRequestWait, [&](pqxx::connection& c) {
       Housekeeping out;
       // A lease of grace after a restart of PostgreSQL: live nodes renew
@@ -347,9 +344,7 @@ class PgCluster final : public Cluster {
       return pg::claim_chunk(c, options_.node_id, options_.lease_seconds, wall_ms());
     });
     if (k && k->attempts > options_.max_attempts)
-      k->lost_error =
-          "lost: the nodes solving this point stopped renewing their lease on each of " +
-          std::to_string(options_.max_attempts) + " attempt(s) (--max-attempts)";
+      k->lost_error = "lost: the nodes solving this point " + out_of_attempts();
     return k;
   }
 
@@ -411,6 +406,12 @@ class PgCluster final : public Cluster {
  private:
   static constexpr std::chrono::milliseconds kReadWait{1000}, kRequestWait{2000},
       kWorkerWait{std::chrono::minutes(5)};
+
+  // Why a job, or a sweep chunk's points, failed as lost: the end of its error.
+  std::string out_of_attempts() const {
+    return "stopped renewing its lease on each of its " + std::to_string(options_.max_attempts) +
+           " attempt(s) (--max-attempts)";
+  }
 
   template <typename... Args>
   std::optional<ClusterJob> one(const std::string& where, Args&&... args) {

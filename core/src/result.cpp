@@ -42,22 +42,34 @@ namespace {
 constexpr double kThetaFall = 1e-2;
 constexpr double kThetaFloor = 1e-6;
 // lbfgsb climbs the discretised J by its exact gradient, so its measure is
-// gradient_norm (0 at a KKT point, in the units of dH/du). Its own tests are
-// strict (gradient_tolerance 1e-8, f_tolerance 1e-13), so a run stopped by
-// its budget has usually not passed them yet is close: the presets end below
-// 1e-4 once settled (fig4a 1.6e-6 converged, fig5a 7.4e-5 at 200 iterations,
-// fig5b's stall on plain-coordinate rounding 7.4e-4), and above 3e-3 while
-// still climbing (fig4a at 10 iterations 3.0e-3, fig2a at 3000 iterations
-// 5.1e-3, J still rising). hill_climb is not held to it: Algorithm 1 goes to
-// the continuous problem's maximum principle, not the discretised problem's
-// KKT point, and keeps a gradient_norm of 3e-4 to 3e-3 even when it stalls
-// (README: fig2b at Theta = 0 has 3.7e-3).
-constexpr double kGradientSettled = 1e-3;
+// gradient_norm (0 at a KKT point, in the units of dH/du), and it is
+// converged only at or below kLbfgsbSettledGradient (1e-3), whichever test
+// stopped it: the presets end below 1e-4 once settled (fig4a 1.6e-6
+// converged, fig5b's stall on plain-coordinate rounding 7.4e-4), and above
+// 3e-3 while still climbing (fig4a at 10 iterations 3.0e-3, fig2a at 3000
+// iterations 5.1e-3, J still rising). Its relative-gain test can pass while
+// it climbs: a step cut short by the line search, or a control held just off
+// its bound, gains little where an ordinary step still gains (an awareness
+// problem once stopped so at gradient_norm 6.2e-3, J 1e-5 below its
+// optimum). hill_climb is not held to it: Algorithm 1 goes to the continuous
+// problem's maximum principle, not the discretised problem's KKT point, and
+// keeps a gradient_norm of 3e-4 to 3e-3 even when it stalls (fig2b at
+// Theta = 0 has 3.7e-3).
+constexpr double kGradientSettled = kLbfgsbSettledGradient;
 
 std::string verdict_text(const char* fmt, auto... args) {
-  char text[512];
+  char text[768];
   std::snprintf(text, sizeof text, fmt, args...);
   return text;
+}
+
+// What the last iteration gained, relative as f_tolerance measures it: (J_K -
+// J_{K-1}) / max(1, |J_K|); 0 with a single iterate.
+double relative_gain(const SolveResult& r) {
+  const std::size_t n = r.history.size();
+  if (n < 2) return 0;
+  const double J = r.history[n - 1].J;
+  return (J - r.history[n - 2].J) / std::max(1.0, std::abs(J));
 }
 
 }  // namespace
@@ -90,21 +102,30 @@ ConvergenceVerdict judge_convergence(const SolverOptions& solver, const SolveRes
                            K, last)};
     case SolveStatus::tolerance:
       // The method's own convergence test passed: say which one.
-      if (lbfgsb && r.gradient_norm <= solver.lbfgsb.gradient_tolerance)
-        return {
-            C::converged,
-            verdict_text("Converged: gradient_norm = %.3g reached solver.lbfgsb.gradient_tolerance "
-                         "= %.3g at k = %d.",
-                         r.gradient_norm, solver.lbfgsb.gradient_tolerance, K)};
-      if (!lbfgsb || last <= solver.theta_tolerance)
-        return {C::converged, verdict_text("Converged: |Θ| = %.3g reached solver.theta_tolerance = "
-                                           "%.3g at k = %d (Θ = 0 is the maximum principle).",
-                                           last, solver.theta_tolerance, K)};
-      return {C::converged,
-              verdict_text(
-                  "Converged: the last iteration raised J by at most solver.lbfgsb.f_tolerance "
-                  "= %.3g times max(1, |J|), at k = %d (gradient_norm = %.3g).",
-                  solver.lbfgsb.f_tolerance, K, r.gradient_norm)};
+      if (lbfgsb) {
+        const std::string test =
+            r.gradient_norm <= solver.lbfgsb.gradient_tolerance
+                ? verdict_text("gradient_norm reached solver.lbfgsb.gradient_tolerance = %.3g",
+                               solver.lbfgsb.gradient_tolerance)
+            : last <= solver.theta_tolerance
+                ? verdict_text("|Θ| = %.3g reached solver.theta_tolerance = %.3g", last,
+                               solver.theta_tolerance)
+                : verdict_text(
+                      "the last iteration raised J by %.3g times max(1, |J|), within "
+                      "solver.lbfgsb.f_tolerance = %.3g",
+                      relative_gain(r), solver.lbfgsb.f_tolerance);
+        if (r.gradient_norm > kGradientSettled)
+          return {C::not_converged,
+                  verdict_text("Not converged: %s at k = %d, but gradient_norm = %.3g is above %g "
+                               "(0 at a KKT point of the discretised problem): an ordinary step "
+                               "still raises J.",
+                               test.c_str(), K, r.gradient_norm, kGradientSettled)};
+        return {C::converged, verdict_text("Converged: %s at k = %d (gradient_norm = %.3g).",
+                                           test.c_str(), K, r.gradient_norm)};
+      }
+      return {C::converged, verdict_text("Converged: |Θ| = %.3g reached solver.theta_tolerance = "
+                                         "%.3g at k = %d (Θ = 0 is the maximum principle).",
+                                         last, solver.theta_tolerance, K)};
     case SolveStatus::iterations:
     case SolveStatus::line_search_stalled: break;
   }
@@ -123,11 +144,23 @@ ConvergenceVerdict judge_convergence(const SolverOptions& solver, const SolveRes
                          "hundredth of the largest |Θ| of the run (%.3g); Θ = 0 is the maximum "
                          "principle. %s",
                          stop, K, last, largest, remedy)};
-  if (lbfgsb && r.gradient_norm > kGradientSettled)
+  if (lbfgsb && r.gradient_norm > kGradientSettled) {
+    // When J had flattened too, say so: both figures, the gain that passed
+    // f_tolerance and the gradient that did not agree.
+    const double gain = relative_gain(r);
+    const std::string flat =
+        K > 0 && gain <= solver.lbfgsb.f_tolerance
+            ? verdict_text(
+                  " J had flattened (the last iteration raised it by %.3g times "
+                  "max(1, |J|), within solver.lbfgsb.f_tolerance = %.3g) while the "
+                  "gradient says an ordinary step still raises it.",
+                  gain, solver.lbfgsb.f_tolerance)
+            : std::string();
     return {C::not_converged,
             verdict_text("Not converged: stopped by %s at k = %d with gradient_norm = %.3g, above "
-                         "%g (0 at a KKT point of the discretised problem). %s",
-                         stop, K, r.gradient_norm, kGradientSettled, remedy)};
+                         "%g (0 at a KKT point of the discretised problem).%s %s",
+                         stop, K, r.gradient_norm, kGradientSettled, flat.c_str(), remedy)};
+  }
   const std::string theta =
       last <= kThetaFloor
           ? verdict_text("|Θ| = %.3g, below %g", last, kThetaFloor)

@@ -2,6 +2,7 @@
 // rule per way a solve can stop, on preset runs whose behaviour is known.
 #include <doctest/doctest.h>
 
+#include <cmath>
 #include <string>
 
 #include "helpers.hpp"
@@ -112,4 +113,93 @@ TEST_CASE("convergence: names of the verdicts") {
   CHECK(std::string(name(Convergence::converged)) == "converged");
   CHECK(std::string(name(Convergence::not_converged)) == "not_converged");
   CHECK(std::string(name(Convergence::undetermined)) == "undetermined");
+}
+
+TEST_CASE("convergence: lbfgsb is converged only when the gradient agrees, whichever test passed") {
+  // The visible awareness case as 490144a returned it: status
+  // tolerance (the last iteration raised J by less than f_tolerance times
+  // max(1, |J|)) at gradient_norm 6.2e-3, J 8.8e-5 below its optimum. A
+  // stored result like it is judged again on read, by this rule.
+  SolverOptions lbfgsb;
+  lbfgsb.method = SolverMethod::lbfgsb;
+  SolveResult r;
+  r.status = SolveStatus::tolerance;
+  r.history = {{0, 9.351153023516778, -40.0, 1.0, 0},
+               {101, 10.651102545893357 - 4e-13, -1e-9, 1.0, 0},
+               {102, 10.651102545893357, -1e-9, std::nullopt, 0}};
+  r.gradient_norm = 0.006245906720627201;
+  ConvergenceVerdict v = judge_convergence(lbfgsb, r);
+  CHECK(v.verdict == Convergence::not_converged);
+  CAPTURE(v.reason);
+  // Both figures: the gain that passed f_tolerance, the gradient that did not agree.
+  CHECK(starts_with(v.reason,
+                    "Not converged: the last iteration raised J by 3.75e-14 times "
+                    "max(1, |J|), within solver.lbfgsb.f_tolerance = 1e-13 at k = 102, "
+                    "but gradient_norm = 0.00625 is above 0.001"));
+  // The same stop with the gradient settled is converged, naming the test.
+  r.gradient_norm = 2.3e-5;
+  v = judge_convergence(lbfgsb, r);
+  CHECK(v.verdict == Convergence::converged);
+  CHECK(starts_with(v.reason, "Converged: the last iteration raised J by 3.75e-14"));
+  CHECK(v.reason.find("gradient_norm = 2.3e-05") != std::string::npos);
+  // At the line: 1e-3 is settled, the next double above it is not.
+  r.gradient_norm = kLbfgsbSettledGradient;
+  CHECK(judge_convergence(lbfgsb, r).verdict == Convergence::converged);
+  r.gradient_norm = std::nextafter(kLbfgsbSettledGradient, 1.0);
+  CHECK(judge_convergence(lbfgsb, r).verdict == Convergence::not_converged);
+  // A gradient_tolerance set above the line does not make its stop converged.
+  lbfgsb.lbfgsb.gradient_tolerance = 1e-2;
+  r.gradient_norm = 5e-3;
+  v = judge_convergence(lbfgsb, r);
+  CHECK(v.verdict == Convergence::not_converged);
+  CHECK(starts_with(v.reason,
+                    "Not converged: gradient_norm reached "
+                    "solver.lbfgsb.gradient_tolerance = 0.01 at k = 102, but "
+                    "gradient_norm = 0.005 is above 0.001"));
+  // Nor does theta_tolerance.
+  lbfgsb.lbfgsb.gradient_tolerance = 1e-8;
+  lbfgsb.theta_tolerance = 1e-6;
+  v = judge_convergence(lbfgsb, r);
+  CHECK(v.verdict == Convergence::not_converged);
+  CHECK(starts_with(v.reason, "Not converged: |Θ| = 1e-09 reached solver.theta_tolerance"));
+  // hill_climb is held to Theta, not to the gradient (README: fig2b at Theta = 0).
+  SolverOptions hill;
+  hill.theta_tolerance = 1e-6;
+  CHECK(judge_convergence(hill, r).verdict == Convergence::converged);
+}
+
+TEST_CASE("convergence: a stall after J flattened names the gain and the gradient") {
+  SolverOptions lbfgsb;
+  lbfgsb.method = SolverMethod::lbfgsb;
+  SolveResult r;
+  r.status = SolveStatus::line_search_stalled;
+  r.history = {{0, 9.35, -40.0, 1.0, 0},
+               {58, 10.65082911 - 1e-13, -1e-6, 1.0, 0},
+               {59, 10.65082911, -1e-6, std::nullopt, 0}};
+  r.gradient_norm = 0.024;
+  const ConvergenceVerdict v = judge_convergence(lbfgsb, r);
+  CHECK(v.verdict == Convergence::not_converged);
+  CAPTURE(v.reason);
+  CHECK(starts_with(v.reason,
+                    "Not converged: stopped by a stalled line search at k = 59 with "
+                    "gradient_norm = 0.024, above 0.001"));
+  CHECK(v.reason.find("J had flattened (the last iteration raised it by 9.34e-15 times "
+                      "max(1, |J|), within solver.lbfgsb.f_tolerance = 1e-13)") !=
+        std::string::npos);
+  CHECK(v.reason.find("try solver.coordinates \"logit\"") != std::string::npos);
+}
+
+TEST_CASE("convergence: no lbfgsb preset result is converged above gradient_norm 1e-3") {
+  // Every preset, cut short and run on, in its own coordinates.
+  for (const auto& name : test::solve_preset_names()) {
+    for (int iterations : {10, 40, 400}) {
+      CAPTURE(name);
+      CAPTURE(iterations);
+      const SolveResult r = solve(short_spec(name, iterations, SolverMethod::lbfgsb));
+      CAPTURE(r.convergence_reason);
+      if (r.convergence == Convergence::converged) CHECK(r.gradient_norm <= 1e-3);
+      if (r.status == SolveStatus::tolerance && r.gradient_norm > 1e-3)
+        CHECK(r.convergence == Convergence::not_converged);
+    }
+  }
 }

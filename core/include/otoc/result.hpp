@@ -110,6 +110,11 @@ struct SolveResult {
 // (method and tolerances, which the reason quotes). solve() sets
 // SolveResult::convergence and convergence_reason from it; a store that kept
 // a result without them can judge it again the same way.
+// lbfgsb has settled when gradient_norm is at most this: no lbfgsb result is
+// `converged` above it, and lbfgsb's f_tolerance and theta_tolerance tests
+// stop a solve only below it (docs/solvers.md gives the measurements).
+inline constexpr double kLbfgsbSettledGradient = 1e-3;
+
 struct ConvergenceVerdict {
   Convergence verdict = Convergence::undetermined;
   std::string reason;

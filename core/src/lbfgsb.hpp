@@ -1,28 +1,27 @@
 // Method lbfgsb: bound-constrained L-BFGS on the exact gradient of the
 // discretised J (exact_gradient.hpp), generic over the problem type.
 //
-// The quasi-Newton parts are LBFGSpp's (Debian liblbfgspp-dev): its
-// compact limited-memory BFGS matrix, generalised Cauchy point and subspace
-// minimisation (the line search is below). Only the outer loop of its
-// LBFGSBSolver::minimize is written out here, its steps in its order, so
-// that every iterate can be reported and checked (Theta, the corner guard, J
-// never decreasing), and cancel and the evaluation budget can stop it
-// between any two passes. Two departures, both measured: the gradient is
-// formed only at accepted points (the search needs f alone), in one reverse
-// sweep with the costate; and the subspace step is projected (max_submin 0).
+// The algorithm is L-BFGS-B as published (Byrd, Lu, Nocedal, Zhu 1995, with
+// Morales and Nocedal's 2011 subspace step): the compact limited-memory BFGS
+// matrix and the generalised Cauchy point are LBFGSpp's (Debian
+// liblbfgspp-dev); the subspace step, the line search and the outer loop are
+// written out here, so that every iterate can be reported and checked (Theta,
+// the corner guard, J never decreasing), and cancel and the evaluation budget
+// can stop it between any two passes. docs/solvers.md says why each part is
+// as it is, with the measurements.
 //
-// L-BFGS-B minimises f = -J over u itself: the bounds are exactly the control
-// set (control_bounds: [-u_max, u_max], +-infinity for propaganda, [0, inf)
-// for awareness), so a returned control is admissible bit for bit. The first
-// direction is scaled to unit L2 norm over time (sum_i dt d_i^2 = 1), which
-// makes the first trial independent of the grid; afterwards L-BFGS scales
-// itself (Hessian estimate theta I, theta = y'y / s'y).
+// L-BFGS-B minimises f = -J over u itself, inside the box [lb, ub] per
+// interval (control_bounds: [-u_max, u_max], +-infinity for propaganda,
+// [0, inf) for awareness; nothing below assumes the bounds are the same on
+// every interval), so every trial and every returned control is admissible
+// bit for bit. While the memory is empty (the first iteration, and after it
+// is cleared) the step is scaled to unit L2 norm over time (sum_i dt d_i^2 =
+// 1), which makes the first trial independent of the grid; afterwards L-BFGS
+// scales itself (Hessian estimate theta I, theta = y'y / s'y).
 #pragma once
 
 #include <LBFGSpp/BFGSMat.h>
 #include <LBFGSpp/Cauchy.h>
-#include <LBFGSpp/Param.h>
-#include <LBFGSpp/SubspaceMin.h>
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -43,8 +42,34 @@ namespace lbfgsb_detail {
 // Why an evaluation refused to run: the line search is abandoned.
 struct Budget {};
 using Vector = Eigen::VectorXd;
+using Matrix = Eigen::MatrixXd;
+using IndexSet = std::vector<int>;
 
-// LBFGSBSolver's max_step_size: the largest step along d staying in [lb, ub].
+// The line search's constants: sufficient decrease f <= f0 + kArmijo g'(x - x0)
+// (L-BFGS-B's usual 1e-4); at most kMaxTrials backtracking trials, each cut
+// to [0.1, 0.5] of the step, none below kMinStep; at most kMaxExtrapolations
+// growing ones, each kGrowth times the last (2, 3, 4 and 8 were measured on
+// 47 bounded and unbounded problems, docs/solvers.md: total passes within 9%
+// of each other, 3 the fewest).
+inline constexpr double kArmijo = 1e-4;
+inline constexpr int kMaxTrials = 20;
+inline constexpr double kMinStep = 1e-20;
+inline constexpr int kMaxExtrapolations = 10;
+inline constexpr double kGrowth = 3;
+
+// Coordinates "auto" abandons a plain attempt of lbfgsb (and solves in logit
+// coordinates) once a trajectory comes within this of a corner, far earlier
+// than Algorithm 1's kCornerMargin: there 1 - x keeps fewer than 8 digits,
+// the J differences that the line search and the f_tolerance test compare
+// (down to 1e-13 of J) drown in J's rounding (solve.cpp checks J in extended
+// precision from the same 1e-8), and the search climbs that noise instead of
+// J. The visible awareness case (x within 7e-12 of 1) stalled so at
+// gradient_norm 2e-2 in plain coordinates; in logit coordinates it converges
+// to a KKT point whose J agrees with the plain scheme's J, evaluated in
+// extended precision, to 7e-10.
+inline constexpr double kLbfgsbCornerMargin = 1e-8;
+
+// The largest step along d from x staying in [lb, ub] (infinity if none binds).
 inline double max_step_size(const Vector& x, const Vector& d, const Vector& lb, const Vector& ub) {
   double step = std::numeric_limits<double>::infinity();
   for (Eigen::Index i = 0; i < x.size(); ++i) {
@@ -53,46 +78,65 @@ inline double max_step_size(const Vector& x, const Vector& d, const Vector& lb, 
     else if (d[i] < 0)
       step = std::min(step, (lb[i] - x[i]) / d[i]);
   }
-  return step;
+  return std::max(step, 0.0);
 }
-// The line search: Armijo backtracking from the quasi-Newton step (step 1,
-// or the largest inside the bounds), each cut by safeguarded quadratic
-// interpolation to [0.1, 0.5] of the step; the trial is clamped onto
-// [lb, ub] (xp + step d may round past a bound by an ulp), and sufficient
-// decrease is judged on the step actually taken, f <= f0 + ftol g'(x - xp).
-// Only f is evaluated here: the gradient is needed at the accepted point
-// alone, so the caller forms it after the search (it was formed at every
-// trial, a third of fig5b's passes). Letting the step run past the first
-// bound (a projected search) was measured too: identical on the unbounded
-// presets, and on fig5b (u >= 0) it ended at 10.2474742 instead of 10.2475073.
-// LBFGSpp's More-Thuente search was measured first: on the cheap-control
-// presets J is far from quadratic along a direction, its cubic steps collapse
-// to a tiny fraction of the rejected one and it spends 5-12 evaluations
-// re-growing them (fig4b: 185 passes to Algorithm 1's J against 214).
-template <class F>
-void backtracking_search(F& f, double& fx, Vector& x, double& step, const Vector& drt,
-                         const Vector& xp, const Vector& gradp, const Vector& lb, const Vector& ub,
-                         const LBFGSpp::LBFGSBParam<double>& p) {
-  const double f0 = fx, dg0 = gradp.dot(drt);
-  if (!(dg0 < 0)) throw std::logic_error("the direction does not raise J");
-  for (int trial = 0; trial < p.max_linesearch; ++trial) {
-    x.noalias() = (xp + step * drt).cwiseMax(lb).cwiseMin(ub);
-    const double dg = gradp.dot(x - xp);
-    if (dg < 0) {
-      fx = f(x);
-      if (fx <= f0 + p.ftol * dg) return;
-    } else {
-      fx = std::numeric_limits<double>::infinity();  // not a descent step: cut without a pass
-    }
-    // The minimiser of the quadratic through f0, dg0 and f(step).
-    const double curvature = fx - f0 - dg0 * step;
-    const double q = std::isfinite(curvature) && curvature > 0
-                         ? -dg0 * step * step / (2 * curvature)
-                         : 0.1 * step;
-    step = std::clamp(q, 0.1 * step, 0.5 * step);
-    if (step < p.min_step) break;
+
+// The subspace step of L-BFGS-B from the generalised Cauchy point xcp
+// (Byrd et al. 1995, section 5.1, the direct primal method; Morales and
+// Nocedal 2011): the minimiser of the quadratic model over the variables
+// free at xcp, the others held where xcp has them, projected onto the box;
+// if the projection bent it into a direction that no longer descends, the
+// step is instead the segment from xcp towards that minimiser, truncated at
+// the first bound it meets. Returns d = x_bar - x, with x + d in the box.
+// (LBFGSpp's SubspaceMin returns the unprojected minimiser in that case,
+// which leaves the box, so that the search along it ends at the first bound
+// it meets; its optional active-set rounds, measured before, cost about two
+// forward passes an iteration on u >= 0 and steered worse.)
+inline void subspace_step(const LBFGSpp::BFGSMat<double, true>& bfgs, const Vector& x,
+                          const Vector& xcp, const Vector& g, const Vector& lb, const Vector& ub,
+                          const Vector& Wd, const IndexSet& newact, const IndexSet& free,
+                          Vector& d) {
+  d.noalias() = xcp - x;
+  const int nfree = static_cast<int>(free.size());
+  if (nfree == 0) return;
+  // y = -(B_FF)^-1 (F'g + F'B A A'(xcp - x)): the step from x on the free variables.
+  const Matrix WF = bfgs.Wb(free);
+  Vector c(nfree);
+  bfgs.compute_FtBAb(WF, free, newact, Wd, d, c);
+  for (int i = 0; i < nfree; ++i) c[i] += g[free[i]];
+  Vector y(nfree);
+  bfgs.solve_PtBP(WF, -c, y);
+  bool projected = false;
+  Vector xbar = xcp;
+  for (int i = 0; i < nfree; ++i) {
+    const int k = free[i];
+    const double v = x[k] + y[i];
+    xbar[k] = std::clamp(v, lb[k], ub[k]);
+    projected |= xbar[k] != v;
   }
-  throw std::runtime_error("the line search found no sufficient increase of J");
+  if (!projected || g.dot(xbar - x) < 0) {
+    d.noalias() = xbar - x;
+    return;
+  }
+  // Truncated: xcp + alpha (x + y - xcp) with the largest alpha <= 1 in the box.
+  double alpha = 1;
+  int hit = -1;
+  for (int i = 0; i < nfree; ++i) {
+    const int k = free[i];
+    const double dk = x[k] + y[i] - xcp[k];
+    const double room = dk > 0 ? ub[k] - xcp[k] : dk < 0 ? lb[k] - xcp[k] : 0;
+    if (dk != 0 && room / dk < alpha) alpha = std::max(0.0, room / dk), hit = i;
+  }
+  xbar = xcp;
+  for (int i = 0; i < nfree; ++i) {
+    const int k = free[i];
+    xbar[k] = std::clamp(xcp[k] + alpha * (x[k] + y[i] - xcp[k]), lb[k], ub[k]);
+  }
+  if (hit >= 0) {  // the variable that stopped the segment sits on its bound exactly
+    const int k = free[hit];
+    xbar[k] = x[k] + y[hit] > xcp[k] ? ub[k] : lb[k];
+  }
+  d.noalias() = xbar - x;
 }
 
 }  // namespace lbfgsb_detail
@@ -102,7 +146,7 @@ void backtracking_search(F& f, double& fx, Vector& x, double& step, const Vector
 template <class Problem>
 MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector<double> u0,
                      const SolveHooks& hooks, CornerGuard corner_guard) {
-  using lbfgsb_detail::Vector;
+  using namespace lbfgsb_detail;
   using State = typename Problem::State;
   const long N = passes.intervals();
   const double dt = passes.dt();
@@ -111,23 +155,13 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   const ControlBounds bounds = control_bounds(spec.problem, spec.u_max);
   const Vector lb = Vector::Constant(N, bounds.lo), ub = Vector::Constant(N, bounds.hi);
 
-  LBFGSpp::LBFGSBParam<double> param;  // the line search reads ftol, wolfe, steps, max_linesearch
-  param.m = opt.memory;
-  // The subspace step is the unconstrained quasi-Newton step on the free
-  // variables projected onto the bounds (SubspaceMin's fallback, Morales and
-  // Nocedal's variant of L-BFGS-B) instead of up to 10 rounds of its
-  // primal-dual active-set iteration: measured on u >= 0 (fig5a, fig5b) those
-  // rounds cost 4.4M instructions an iteration, about two forward passes, and
-  // they steer worse: Algorithm 1's J in 91/31 evaluations against 128/91,
-  // fig5b converging to 10.2475473 against 10.2475073. Identical on the
-  // unbounded presets (no bound is ever active there).
-  param.max_submin = 0;
   LBFGSpp::BFGSMat<double, true> bfgs;
   // Propaganda's control has no bounds: the Cauchy point and the subspace
   // step then come to the L-BFGS step -H g (in exact arithmetic), which the
   // two-loop recursion forms in O(mN) without the compact matrix's products
   // and its factorisation at every correction, some 30% of fig4b's solve.
-  const bool unbounded = std::isinf(bounds.lo) && std::isinf(bounds.hi);
+  const bool unbounded = (lb.array() == -std::numeric_limits<double>::infinity()).all() &&
+                         (ub.array() == std::numeric_limits<double>::infinity()).all();
   LBFGSpp::BFGSMat<double, false> two_loop;
   auto reset_memory = [&] {
     if (unbounded)
@@ -143,10 +177,14 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   MethodOutcome out;
   std::vector<double> u_star(N);
   std::vector<double> g(N);  // dJ/du of the last evaluation
-  // The accepted iterate's half-grid while trials overwrite the passes' one.
-  std::vector<State> kept(2 * N + 1);
+  // The accepted iterate's half-grid and costate while a line search's
+  // trials overwrite the passes' own (swapped in and out, never copied).
+  std::vector<State> kept(2 * N + 1), kept_costate(N + 1);
   // The RK4 stages of the last forward pass, for its exact gradient.
   std::vector<State> stages(6 * N);
+  // An extrapolating search's last accepted trial, while it tries a longer
+  // step (allocated when a search first extrapolates).
+  std::vector<State> spare_half, spare_stages;
 
   Vector x = Eigen::Map<const Vector>(u0.data(), N).cwiseMax(lb).cwiseMin(ub);
   Vector grad(N);  // of f = -J
@@ -154,6 +192,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   // The accepted iterate's f, above which an infeasible trial reports.
   double f_accepted = 0;
   Vector gradp(N), xp(N);
+  double f_previous = 0;  // xp's
   // The lowest f among a line search's trials: when roughness in J (near the
   // corners of the state box, plain coordinates) keeps the search from
   // meeting its condition, a trial that raised J is still a step.
@@ -169,7 +208,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   const Interrupt stop{&hooks.cancel_requested};
   auto f = [&](const Vector& xt) -> double {
     if (out.forward_passes > 0 && cancel_requested(hooks)) throw CancelRequested{};
-    if (out.forward_passes >= opt.max_evaluations) throw lbfgsb_detail::Budget{};
+    if (out.forward_passes >= opt.max_evaluations) throw Budget{};
     // After the first evaluation the pass itself polls the cancel too; the
     // line search's CancelRequested handler then restores the iterate.
     const double J = passes.forward_keeping_stages(std::span<const double>(xt.data(), N), stages,
@@ -196,8 +235,10 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   std::string why;
   auto costate = [&](int k) -> std::optional<double> {
     if constexpr (!Problem::logit) {
-      if (corner_guard == CornerGuard::on && passes.margin() < kCornerMargin) {
-        why = "the trajectory came within 1e-13 of a corner of the state box";
+      if (corner_guard == CornerGuard::on && passes.margin() < kLbfgsbCornerMargin) {
+        why =
+            "the trajectory came within 1e-8 of a corner of the state box, where the plain J "
+            "keeps too few digits for lbfgsb";
         return std::nullopt;
       }
     }
@@ -221,7 +262,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
 
   try {
     fx = f(x);
-  } catch (const lbfgsb_detail::Budget&) {  // max_evaluations = 0 is rejected by validation
+  } catch (const Budget&) {  // max_evaluations = 0 is rejected by validation
   }
   if (feasible) gradient();
   if (out.gradient_passes == 0) {
@@ -231,10 +272,88 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     return out;
   }
 
-  Vector xcp(N), vecc;
-  std::vector<int> newact_set, fv_set;
-  Vector drt(N);
-  double f_previous = fx;
+  // The line search from xp along d, f alone at each trial: Armijo
+  // backtracking from the step `step` (1, or the largest inside the box),
+  // each cut by safeguarded quadratic interpolation to [0.1, 0.5] of the
+  // step; the trial is clamped onto [lb, ub] (xp + step d may round past a
+  // bound by an ulp), and sufficient decrease is judged on the step actually
+  // taken, f <= f0 + kArmijo g'(x - xp). Leaves x, fx at the accepted trial,
+  // whose pass `passes` holds; throws if none is found.
+  auto backtrack = [&](double& step, const Vector& d) {
+    const double f0 = fx, dg0 = gradp.dot(d);
+    if (!(dg0 < 0)) throw std::logic_error("the direction does not raise J");
+    for (int trial = 0; trial < kMaxTrials; ++trial) {
+      x.noalias() = (xp + step * d).cwiseMax(lb).cwiseMin(ub);
+      const double dg = gradp.dot(x - xp);
+      if (dg < 0) {
+        fx = f(x);
+        if (fx <= f0 + kArmijo * dg) return trial;
+      } else {
+        fx = std::numeric_limits<double>::infinity();  // not a descent step: cut without a pass
+      }
+      // The minimiser of the quadratic through f0, dg0 and f(step).
+      const double curvature = fx - f0 - dg0 * step;
+      const double q = std::isfinite(curvature) && curvature > 0
+                           ? -dg0 * step * step / (2 * curvature)
+                           : 0.1 * step;
+      step = std::clamp(q, 0.1 * step, 0.5 * step);
+      if (step < kMinStep) break;
+    }
+    throw std::runtime_error("the line search found no sufficient increase of J");
+  };
+  // A first trial accepted at once may be far short of the best step along
+  // d: where J curves upwards along d (f concave, as on bound-heavy problems
+  // with cheap control, where J gains faster than linearly as controls move
+  // onto their bounds), the slope at the step is steeper than at its start,
+  // s'y < 0, and the correction cannot be used; with the memory frozen,
+  // every later step is as short (an incentive problem crawled through 1,000
+  // iterations so, 2% below its optimum). There the step grows by kGrowth
+  // along the projected path P(xp + step d), which runs on past the bounds
+  // it meets (each trial in the box), and a longer trial is kept only if it
+  // raises J further and passes the Armijo test; f alone at each trial, and
+  // x's gradient once, for the last kept. Needs the gradient at the
+  // accepted step; leaves x, fx, the gradient and the passes at the last
+  // trial kept.
+  auto extrapolate = [&](double& step, const Vector& d) {
+    if (!(grad.dot(d) < gradp.dot(d))) return;  // J does not curve upwards along d
+    bool moved = false;
+    for (int e = 0; e < kMaxExtrapolations; ++e) {
+      if (out.forward_passes >= opt.max_evaluations) break;  // the step stands
+      const double next = kGrowth * step;
+      const Vector x_step = x;
+      const double f_step = fx;
+      x.noalias() = (xp + next * d).cwiseMax(lb).cwiseMin(ub);
+      if (x == x_step) break;  // every component has reached a bound
+      // The trial overwrites the spare buffers; the kept step's stay aside.
+      spare_half.resize(2 * N + 1), spare_stages.resize(6 * N);
+      std::swap(spare_half, passes.half_grid_storage());
+      std::swap(spare_stages, stages);
+      auto keep_step = [&] {
+        std::swap(spare_half, passes.half_grid_storage());
+        std::swap(spare_stages, stages);
+        x = x_step, fx = f_step;
+      };
+      try {
+        fx = f(x);
+      } catch (...) {
+        keep_step();
+        throw;
+      }
+      if (!(fx < f_step) || !(fx <= f_previous + kArmijo * gradp.dot(x - xp))) {
+        keep_step();
+        break;
+      }
+      moved = true;
+      step = next;
+    }
+    if (moved) gradient();
+  };
+
+  Vector xcp(N), vecc, drt(N), scaled(N);
+  IndexSet newact_set, fv_set;
+  // Set when the f_tolerance test passed while the gradient had not
+  // settled: the memory was cleared, and the next iteration is judged again.
+  bool restarted = false;
   for (int k = 0;; ++k) {
     const auto theta = costate(k);
     if (!theta) {
@@ -257,11 +376,27 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     }
     IterationRecord record{k, -fx, *theta, std::nullopt, 0};
     if (k == K) return finish(SolveStatus::iterations, record);
+    // The tests. gradient_tolerance is lbfgsb's own measure; the relative
+    // gain of the last iteration (f_tolerance) and Theta (theta_tolerance)
+    // can fall while an ordinary step still raises J (a step cut short by
+    // the line search, a variable held just off its bound), so they stop the
+    // solve only once gradient_norm agrees (kLbfgsbSettledGradient, the
+    // verdict's own line). Otherwise the memory is cleared and the next step
+    // starts from the Cauchy point; if that step too gains less than
+    // f_tolerance, no step gains and the line search has stalled.
     const double J = -fx, J_previous = -f_previous;
-    if (gradient_norm() <= opt.gradient_tolerance ||
-        std::abs(*theta) <= spec.solver.theta_tolerance ||
-        (k > 0 && J - J_previous <= opt.f_tolerance * std::max(1.0, std::abs(J))))
+    const double gn = gradient_norm();
+    if (gn <= opt.gradient_tolerance) return finish(SolveStatus::tolerance, record);
+    const bool flat = k > 0 && J - J_previous <= opt.f_tolerance * std::max(1.0, std::abs(J));
+    if (gn <= kLbfgsbSettledGradient && (flat || std::abs(*theta) <= spec.solver.theta_tolerance))
       return finish(SolveStatus::tolerance, record);
+    if (flat) {
+      if (restarted) return finish(SolveStatus::line_search_stalled, record);
+      restarted = true;
+      reset_memory();
+    } else {
+      restarted = false;
+    }
     if (cancel_requested(hooks)) return finish(SolveStatus::cancelled, record);
 
     // A failed line search is retried once from the projected steepest
@@ -271,8 +406,10 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     double step = 0;
     long evaluations_before = 0;
     for (bool retry = false;; retry = true) {
-      // The direction: LBFGSBSolver::minimize's, the Cauchy point's while the
-      // memory is empty; without bounds, the L-BFGS step.
+      // The direction: without bounds, the L-BFGS step (steepest ascent
+      // scaled to unit L2 norm over time while the memory is empty); with
+      // bounds, the Cauchy point's while the memory is empty, then the
+      // subspace step from the Cauchy point.
       if (unbounded) {
         if (two_loop.num_corrections() == 0) {
           drt = -grad;
@@ -281,43 +418,60 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
         } else {
           two_loop.apply_Hv(grad, -1.0, drt);
         }
+      } else if (bfgs.num_corrections() == 0) {
+        // The generalised Cauchy point of the model theta0/2 |s|^2 + g's,
+        // theta0 = sqrt(sum_i dt g_i^2) over the components free to move:
+        // the projected steepest-descent path, whose unconstrained minimiser
+        // lies at unit L2 norm over time, followed to its first minimiser.
+        // (The Cauchy point of the empty memory's theta0 = 1, a step of g
+        // itself, scaled to that norm afterwards, is a straight line that
+        // leaves the box at the first bound it meets: on incentive problems
+        // with cheap control the line search stopped there, a few thousandths
+        // of the way, iteration after iteration.) Model theta0 with g is
+        // model 1 with g / theta0, the same path.
+        double sq = 0;
+        for (long i = 0; i < N; ++i)
+          if (!((x[i] <= lb[i] && grad[i] > 0) || (x[i] >= ub[i] && grad[i] < 0)))
+            sq += grad[i] * grad[i];
+        const double theta0 = std::sqrt(dt * sq);
+        scaled = grad / (theta0 > 0 ? theta0 : 1.0);
+        LBFGSpp::Cauchy<double>::get_cauchy_point(bfgs, x, scaled, lb, ub, xcp, vecc, newact_set,
+                                                  fv_set);
+        drt.noalias() = xcp - x;
       } else {
         LBFGSpp::Cauchy<double>::get_cauchy_point(bfgs, x, grad, lb, ub, xcp, vecc, newact_set,
                                                   fv_set);
-        if (bfgs.num_corrections() == 0) {
-          // The Cauchy point's direction, scaled to unit L2 norm over time.
-          drt.noalias() = xcp - x;
-          const double norm = std::sqrt(dt) * drt.norm();
-          if (norm > 0) drt /= norm;
-        } else {
-          LBFGSpp::SubspaceMin<double>::subspace_minimize(
-              bfgs, x, xcp, grad, lb, ub, vecc, newact_set, fv_set, param.max_submin, drt);
-        }
+        subspace_step(bfgs, x, xcp, grad, lb, ub, vecc, newact_set, fv_set, drt);
       }
 
       xp = x, gradp = grad, f_previous = fx;
       f_accepted = fx;
-      std::swap(kept, passes.half_grid_storage());  // the trials overwrite the other buffer
+      // The trials overwrite the other buffers.
+      std::swap(kept, passes.half_grid_storage());
+      std::swap(kept_costate, passes.costate_storage());
       evaluations_before = out.forward_passes;
       best.f = std::numeric_limits<double>::infinity();
-      step = std::min(1.0, lbfgsb_detail::max_step_size(x, drt, lb, ub));
+      const double step_max = max_step_size(x, drt, lb, ub);
+      step = std::min(1.0, step_max);
       auto restore = [&] {
         x = xp, grad = gradp, fx = f_previous;
         g.assign(gradp.data(), gradp.data() + N);
         for (double& v : g) v = -v;
         std::swap(kept, passes.half_grid_storage());
+        std::swap(kept_costate, passes.costate_storage());
       };
       bool failed = false;
       try {
-        lbfgsb_detail::backtracking_search(f, fx, x, step, drt, xp, gradp, lb, ub, param);
+        const int trials = backtrack(step, drt);
         gradient();
+        if (trials == 0) extrapolate(step, drt);
       } catch (const CancelRequested&) {
         restore();
         return finish(SolveStatus::cancelled, record);
-      } catch (const lbfgsb_detail::Budget&) {
+      } catch (const Budget&) {
         restore();
         return finish(SolveStatus::iterations, record);
-      } catch (const std::exception&) {  // LBFGSpp: no descent, or the line search gave up
+      } catch (const std::exception&) {  // no descent, or the line search gave up
         if (!(best.f < f_previous)) {
           failed = true;
         } else {
@@ -329,8 +483,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
           step = (x - xp).norm() / drt.norm();
         }
       }
-      // The line search may also end at its largest step without sufficient
-      // decrease; J must never fall, so only a gain counts as a step.
+      // J must never fall, so only a gain counts as a step.
       if (failed || !(fx < f_previous) || !std::isfinite(fx)) {
         restore();
         if (retry || corrections() == 0) {

@@ -66,35 +66,47 @@ TEST_CASE("lbfgsb: J never decreases and every control stays in the control set"
 }
 
 TEST_CASE("lbfgsb converges above Algorithm 1's plateau on the smooth presets") {
-  // SPEC section 7: L-BFGS-B from u_0 = 0 converges to 8.6331962, 22.2311577,
-  // 6.8936652 and 10.2475533; Algorithm 1 plateaus at 8.6331951, 22.2311291,
-  // 6.8936605 and 10.2474986 after 1,300-4,600 passes.
+  // SPEC section 7: L-BFGS-B from u_0 = 0 converges to 8.6331962, 22.2311577
+  // and 6.8936652; Algorithm 1 plateaus at 8.6331951, 22.2311291 and
+  // 6.8936605 after 1,300-4,600 passes.
   struct Target {
     const char* name;
     double J;
+    Coordinates coordinates;
   };
   // fig5b passes within 4e-12 of x = 1, where the plain pass's J is rounding
-  // noise at the 1e-5 to 1e-4 level (long double puts lbfgsb's control at
-  // 10.2474480, not 10.2475473; README): the line search stalls on that
-  // noise at 10.2475473, and 10.24755 lies inside it. The threshold guards
-  // the path (any change to the sweep's or the pass's rounding moves it).
-  for (const Target t : {Target{"fig4a", 8.63319}, Target{"fig4b", 22.23115},
-                         Target{"fig5a", 6.89366}, Target{"fig5b", 10.24754}}) {
+  // noise at the 1e-5 to 1e-4 level (test_rounding.cpp): there the line
+  // search climbs the noise and stalls in it, wherever its path happens to
+  // meet it. In logit coordinates J keeps its digits and lbfgsb converges to
+  // the accurately computed optimum, 10.2474735.
+  for (const Target t : {Target{"fig4a", 8.6331962, Coordinates::plain},
+                         Target{"fig4b", 22.2311577, Coordinates::plain},
+                         Target{"fig5a", 6.8936652, Coordinates::plain},
+                         Target{"fig5b", 10.2474735, Coordinates::logit}}) {
     CAPTURE(t.name);
-    const SolveResult r = solve(lbfgsb_spec(t.name, 3000));
-    CHECK(r.J >= t.J);
-    CHECK(r.status != SolveStatus::iterations);  // stopped by a test, not the budget
-    CHECK(r.gradient_norm < 1e-2);
+    ProblemSpec spec = lbfgsb_spec(t.name, 3000);
+    spec.solver.coordinates = t.coordinates;
+    const SolveResult r = solve(spec);
+    CHECK(std::abs(r.J - t.J) < 5e-8);          // the value to its seventh decimal
+    CHECK(r.status == SolveStatus::tolerance);  // stopped by a test, not the budget
+    CHECK(r.convergence == Convergence::converged);
+    CHECK(r.gradient_norm <= 1e-4);
   }
 }
 
 TEST_CASE("lbfgsb reaches hill_climb's published-iteration J in at most half its passes") {
   for (const std::string& name : kSmooth) {
     CAPTURE(name);
-    const SolveResult hill = solve(preset_spec(name));
+    // fig5b in logit coordinates: in plain ones both methods' J near x = 1
+    // is rounding noise (test_rounding.cpp), and reaching one noisy value
+    // with the other method says nothing.
+    ProblemSpec hill_spec = preset_spec(name);
+    if (name == "fig5b") hill_spec.solver.coordinates = Coordinates::logit;
+    const SolveResult hill = solve(hill_spec);
     // The smallest evaluation budget whose run reaches hill_climb's J: its
     // stats count every pass (failed line searches and retries included).
     ProblemSpec spec = lbfgsb_spec(name, 3000);
+    spec.solver.coordinates = hill_spec.solver.coordinates;
     auto reaches = [&](int budget) {
       spec.solver.lbfgsb.max_evaluations = budget;
       return solve(spec).J >= hill.J;
@@ -114,12 +126,12 @@ TEST_CASE("lbfgsb reaches hill_climb's published-iteration J in at most half its
     CAPTURE(lb.stats.passes());
     REQUIRE(lb.J >= hill.J);
     CHECK(2 * lb.stats.passes() <= hill.stats.passes());
-    // The counts measured once the gradient was formed at accepted points
-    // only and the subspace step projected (they were 32, 99, 381 and 225;
-    // fig5b's 225 exceeded Algorithm 1's 198): deterministic, so any change
-    // of path shows here.
+    // The counts measured with the Cauchy point scaled to unit norm while
+    // the memory is empty and the search growing along the projected path
+    // where J curves upwards (docs/solvers.md; fig4b's was 87 without the
+    // growth, fig5a's 269): deterministic, so any change of path shows here.
     const std::map<std::string, long> measured = {
-        {"fig4a", 31}, {"fig4b", 87}, {"fig5a", 269}, {"fig5b", 91}};
+        {"fig4a", 31}, {"fig4b", 98}, {"fig5a", 216}, {"fig5b", 83}};
     CHECK(lb.stats.passes() <= measured.at(name));
   }
 }

@@ -60,23 +60,29 @@ TEST_CASE("fig5b: the plain J near x = 1 is rounding, and the result gives the e
 }
 
 TEST_CASE("fig5b's optimum, evaluated without the rounding, lies below 10.24755") {
-  // SPEC §7's converged fig5b value, 10.2475533 (lbfgsb here: 10.2475473), is
-  // the double pass's J: the controls that reach it are worth about 10.24745.
-  // Solved in logit coordinates, where J has its digits, lbfgsb converges to
-  // a KKT point of that scheme at 10.2474735; any plain-scheme optimum is
-  // within that scheme's discretisation difference of it.
+  // SPEC §7's converged fig5b value, 10.2475533, is the double pass's J: the
+  // controls that reach it are worth about 10.24745. lbfgsb in plain
+  // coordinates climbs that rounding and stalls in it, its double J inflated
+  // above the same control's accurate value, and must not call that
+  // converged. Solved in logit coordinates, where J has its digits, lbfgsb
+  // converges to a KKT point of that scheme at 10.2474735; any plain-scheme
+  // optimum is within that scheme's discretisation difference of it.
   ProblemSpec spec = preset_spec("fig5b");
   spec.solver.method = SolverMethod::lbfgsb;
   spec.solver.iterations = 3000;
+  REQUIRE(spec.solver.coordinates == Coordinates::plain);  // the preset asks for the paper's scheme
   const SolveResult plain = solve(spec);
-  CHECK(plain.J >= 10.24754);
-  CHECK(J_in_logit_coordinates(spec, plain.u) < 10.24745);
+  const double plain_accurate = J_in_logit_coordinates(spec, plain.u);
+  CHECK(plain.J - plain_accurate > 4e-5);
+  CHECK(plain_accurate < 10.24745);
+  CHECK((plain.convergence != Convergence::converged || plain.gradient_norm <= 1e-3));
   spec.solver.coordinates = Coordinates::logit;
   const SolveResult logit = solve(spec);
   CHECK(logit.status == SolveStatus::tolerance);
   CHECK(logit.gradient_norm < 1e-6);
   CHECK(logit.J == doctest::Approx(10.2474735).epsilon(1e-8));
   CHECK(logit.J < 10.24755 - 5e-5);
+  CHECK(logit.J > plain_accurate);
   CHECK(rounding_warning(logit).empty());
 }
 

@@ -44,17 +44,16 @@ constexpr double kThetaFloor = 1e-6;
 // lbfgsb climbs the discretised J by its exact gradient, so its measure is
 // gradient_norm (0 at a KKT point, in the units of dH/du), and it is
 // converged only at or below kLbfgsbSettledGradient (1e-3), whichever test
-// stopped it: the presets end below 1e-4 once settled (fig4a 1.6e-6
-// converged, fig5b's stall on plain-coordinate rounding 7.4e-4), and above
-// 3e-3 while still climbing (fig4a at 10 iterations 3.0e-3, fig2a at 3000
-// iterations 5.1e-3, J still rising). Its relative-gain test can pass while
-// it climbs: a step cut short by the line search, or a control held just off
-// its bound, gains little where an ordinary step still gains (an awareness
-// problem once stopped so at gradient_norm 6.2e-3, J 1e-5 below its
-// optimum). hill_climb is not held to it: Algorithm 1 goes to the continuous
-// problem's maximum principle, not the discretised problem's KKT point, and
-// keeps a gradient_norm of 3e-4 to 3e-3 even when it stalls (fig2b at
-// Theta = 0 has 3.7e-3).
+// stopped it: run to its own tests it ends below 1e-4 on the presets (fig4a
+// 1.6e-6, fig4b 1.2e-7, fig5a 1.1e-6, fig2a 8.8e-5), and above 3e-3 while
+// still climbing (fig4a at 10 iterations 3.0e-3). Its relative-gain test can
+// pass while it climbs: a step cut short by the line search, or a control
+// held just off its bound, gains little where an ordinary step still gains
+// (an awareness problem once stopped so at gradient_norm 6.2e-3, J 8.8e-5
+// below its optimum). hill_climb is not held to it: Algorithm 1 goes to the
+// continuous problem's maximum principle, not the discretised problem's KKT
+// point, and keeps a gradient_norm of 3e-4 to 3e-3 even when it stalls (fig2b
+// at Theta = 0 has 3.7e-3).
 constexpr double kGradientSettled = kLbfgsbSettledGradient;
 
 std::string verdict_text(const char* fmt, auto... args) {

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <iostream>
 #include <optional>
+#include <string>
 #include <thread>
 
 #include "commands.hpp"
@@ -36,21 +37,32 @@ std::vector<const Preset*> solve_presets() {
   return out;
 }
 
-int parse_runs(const Args& args, int fallback) {
-  int runs = fallback;
+struct BenchOptions {
+  int runs = 9;
+  bool bound_heavy_only = false;
+  std::string bound_heavy_data = OTOC_BOUND_HEAVY_JSON;
+};
+
+BenchOptions parse_bench_options(const Args& args) {
+  BenchOptions o;
   for (std::size_t i = 0; i < args.size(); ++i) {
     if (args[i] == "--runs" && i + 1 < args.size()) {
       try {
-        runs = std::stoi(args[++i]);
+        o.runs = std::stoi(args[++i]);
       } catch (const std::exception&) {
         throw UsageError("--runs needs a whole number");
       }
-      if (runs < 1 || runs > 1000) throw UsageError("--runs must be in [1, 1000]");
+      if (o.runs < 1 || o.runs > 1000) throw UsageError("--runs must be in [1, 1000]");
+    } else if (args[i] == "--only" && i + 1 < args.size()) {
+      if (args[++i] != "bound-heavy") throw UsageError("--only takes 'bound-heavy'");
+      o.bound_heavy_only = true;
+    } else if (args[i] == "--bound-heavy-data" && i + 1 < args.size()) {
+      o.bound_heavy_data = args[++i];
     } else {
       throw UsageError("unknown option '" + args[i] + "'");
     }
   }
-  return runs;
+  return o;
 }
 
 // Evaluations (lbfgsb: a forward pass with its gradient) until the first
@@ -79,7 +91,11 @@ void compare_methods(int runs) {
               "ms", "lbfgsb J", "passes", "ms", "passes", "time", "converged J", "passes", "ms");
   double hill_total = 0, lb_total = 0;
   for (const char* name : {"fig4a", "fig4b", "fig5a", "fig5b"}) {
-    const ProblemSpec hill_spec = codec::parse_problem(find_preset(name)->spec);
+    ProblemSpec hill_spec = codec::parse_problem(find_preset(name)->spec);
+    // fig5b's plain J near x = 1 is rounding noise at the 1e-5 to 1e-4 level
+    // (README, "J's digits near the corners"): both methods run in logit
+    // coordinates, where it has its digits.
+    if (std::string(name) == "fig5b") hill_spec.solver.coordinates = Coordinates::logit;
     ProblemSpec lb_spec = hill_spec;
     lb_spec.solver.method = SolverMethod::lbfgsb;
     lb_spec.solver.iterations = 100000;
@@ -111,6 +127,7 @@ void compare_methods(int runs) {
   }
   std::printf("four together: hill_climb %.1f ms, lbfgsb %.1f ms (%.2fx; target 0.7x)\n",
               hill_total, lb_total, lb_total / hill_total);
+  std::printf("(fig5b in logit coordinates, where its J keeps its digits)\n");
 
   const Preset& global = *find_preset("fig2-global");
   const ProblemSpec spec = codec::parse_problem(global.spec);
@@ -164,6 +181,70 @@ void gradient_sweeps(int repeats) {
       " sweep, as lbfgsb runs it, against the target of 1.5x a forward pass)\n");
 }
 
+// The bound-heavy cases (tests/core/data/bound_heavy.json): lbfgsb from
+// u_0 = 0 against the reference optimum of an independent method (SciPy's
+// L-BFGS-B, m = 10, on an adjoint of its own; tests/core/reference/
+// bound_heavy.py), its J and its evaluations, each one forward pass with its
+// adjoint. The targets are the tests' (tests/core/test_bound_heavy.cpp):
+// J within 1e-7 of the reference within 1.2 times its evaluations (the
+// smallest budget of forward passes whose run gets there), and the run
+// ending converged with gradient_norm at most 1e-4.
+void bound_heavy(const std::string& path) {
+  std::printf("\nbound-heavy cases: lbfgsb from u_0 = 0 against an independent L-BFGS-B (%s)\n",
+              path.c_str());
+  nlohmann::json data;
+  try {
+    data = read_json(path);
+  } catch (const UsageError& e) {
+    std::printf(
+        "not run: %s (a source tree's tests/core/data/bound_heavy.json; "
+        "--bound-heavy-data FILE names another)\n",
+        e.what());
+    return;
+  }
+  std::printf("%-22s %-5s %5s %15s %15s %9s %6s %6s %6s %6s %-13s %9s %8s\n", "case", "coord",
+              "bound", "reference J", "otoc J", "rel.diff", "to1e-7", "ref", "ratio", "stop",
+              "verdict", "grad.norm", "ms");
+  int met = 0, cases = 0;
+  for (const auto& c : data.at("cases")) {
+    const ProblemSpec spec = codec::parse_problem(c.at("spec"));
+    const SolveResult r = solve(spec);
+    const double J_ref = c.at("J_ref").get<double>();
+    const long nfev = c.at("nfev").get<long>();
+    const double diff = (r.J - J_ref) / std::abs(J_ref);
+    // The smallest evaluation budget whose run comes within 1e-7 of J_ref
+    // (a budget ends the run at the iterate before the search it cuts).
+    const double target = J_ref - 1e-7 * std::abs(J_ref);
+    int iterate = 0;
+    long to_target = -1;
+    if (const auto evaluations = evaluations_to(r, target, iterate)) {
+      ProblemSpec cut = spec;
+      cut.solver.lbfgsb.max_evaluations = *evaluations;
+      while (solve(cut).J < target && cut.solver.lbfgsb.max_evaluations < r.stats.forward_passes)
+        ++cut.solver.lbfgsb.max_evaluations;
+      to_target = cut.solver.lbfgsb.max_evaluations;
+    }
+    const double ratio = static_cast<double>(to_target) / static_cast<double>(nfev);
+    const bool ok = to_target > 0 && std::abs(diff) <= 1e-7 && ratio <= 1.2 &&
+                    r.convergence == Convergence::converged && r.gradient_norm <= 1e-4;
+    met += ok ? 1 : 0, ++cases;
+    std::printf(
+        "%-22s %-5s %4.0f%% %15.10f %15.10f %+9.1e %6ld %6ld %5.2fx %6ld %-13s %9.1e %8.1f%s\n",
+        c.at("name").get<std::string>().c_str(), name(r.coordinates),
+        100 * c.at("on_bound").get<double>(), J_ref, r.J, diff, to_target, nfev, ratio,
+        r.stats.forward_passes, name(r.convergence), r.gradient_norm, r.stats.solve_ms,
+        ok ? "" : "  MISSED");
+  }
+  std::printf(
+      "(bound: the share of the reference's optimal control on a bound; to1e-7: the forward\n"
+      " passes lbfgsb needs to come within 1e-7 of the reference J; ref: the reference's\n"
+      " evaluations, each a forward pass with its adjoint, to come as close and to pass its own\n"
+      " stopping test; stop: lbfgsb's forward passes to its own stop, at f_tolerance 1e-13 or\n"
+      " gradient_tolerance 1e-8. Targets: |rel.diff| <= 1e-7, ratio <= 1.2x, converged with\n"
+      " gradient_norm <= 1e-4: met on %d of %d)\n",
+      met, cases);
+}
+
 }  // namespace
 
 int cmd_reproduce(const Args& args) {
@@ -199,21 +280,30 @@ same discretisation. Exits 1 if any J is more than 0.5% from the published one.
 }
 
 int cmd_bench(const Args& args) {
-  if (wants_help(args, R"(usage: otoc bench [--runs N]
+  if (wants_help(args,
+                 R"(usage: otoc bench [--runs N] [--only bound-heavy] [--bound-heavy-data FILE]
 
 Solves the six presets of the paper N times each (default 9) on one thread and
 prints per preset J, Theta, iterations, forward/backward passes and the median
 wall time. Then, side by side in the same run, hill_climb against lbfgsb on the
 four smooth presets (passes and median time of Algorithm 1's published
 iterations, and of lbfgsb up to the first iterate reaching that J; lbfgsb's
-converged J), and fig2-global (multi-start, all hardware threads); one
+converged J), and fig2-global (multi-start, all hardware threads); the
+bound-heavy cases, lbfgsb from u_0 = 0 against the optimum and evaluation
+count of an independent L-BFGS-B (tests/core/data/bound_heavy.json, or
+FILE; --only bound-heavy runs this table alone); one
 exact-gradient sweep against one forward pass per problem type (fig2a, fig4a,
 fig5a at u_0; target 1.5x with the costate, as lbfgsb runs it). Last the
 median time of all six together and of one forward pass of fig4a (5,000
 intervals, 10,000 RK4 steps), against the targets of 0.5 s and 0.6 ms.
 )"))
     return 0;
-  const int runs = parse_runs(args, 9);
+  const BenchOptions options = parse_bench_options(args);
+  if (options.bound_heavy_only) {
+    bound_heavy(options.bound_heavy_data);
+    return 0;
+  }
+  const int runs = options.runs;
   std::printf("%-6s %12s %11s %10s %5s %5s %5s %9s %9s\n", "preset", "J", "Theta", "published",
               "iter", "fwd", "bwd", "median ms", "min ms");
   std::vector<double> totals(runs, 0.0);
@@ -233,6 +323,7 @@ intervals, 10,000 RK4 steps), against the targets of 0.5 s and 0.6 ms.
   }
 
   compare_methods(runs);
+  bound_heavy(options.bound_heavy_data);
   gradient_sweeps(50 * runs);
 
   ControlEvaluator fig4a(codec::parse_problem(find_preset("fig4a")->spec));

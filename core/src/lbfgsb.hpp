@@ -91,11 +91,13 @@ inline double max_step_size(const Vector& x, const Vector& d, const Vector& lb, 
 // (LBFGSpp's SubspaceMin returns the unprojected minimiser in that case,
 // which leaves the box, so that the search along it ends at the first bound
 // it meets; its optional active-set rounds, measured before, cost about two
-// forward passes an iteration on u >= 0 and steered worse.)
+// forward passes an iteration on u >= 0 and steered worse.) `truncated`, if
+// given, says which of the two it took.
 inline void subspace_step(const LBFGSpp::BFGSMat<double, true>& bfgs, const Vector& x,
                           const Vector& xcp, const Vector& g, const Vector& lb, const Vector& ub,
-                          const Vector& Wd, const IndexSet& newact, const IndexSet& free,
-                          Vector& d) {
+                          const Vector& Wd, const IndexSet& newact, const IndexSet& free, Vector& d,
+                          bool* truncated = nullptr) {
+  if (truncated) *truncated = false;
   d.noalias() = xcp - x;
   const int nfree = static_cast<int>(free.size());
   if (nfree == 0) return;
@@ -118,6 +120,7 @@ inline void subspace_step(const LBFGSpp::BFGSMat<double, true>& bfgs, const Vect
     d.noalias() = xbar - x;
     return;
   }
+  if (truncated) *truncated = true;
   // Truncated: xcp + alpha (x + y - xcp) with the largest alpha <= 1 in the box.
   double alpha = 1;
   int hit = -1;

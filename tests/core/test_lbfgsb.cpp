@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <random>
 #include <set>
 
 #include "exact_gradient.hpp"
 #include "helpers.hpp"
+#include "lbfgsb.hpp"
 #include "problems.hpp"
 
 using namespace otoc;
@@ -353,4 +355,85 @@ TEST_CASE("cancel inside a pass of a fine grid ends with the last complete itera
       CHECK(at_previous > 0);      // and so does every later backward pass
     }
   }
+}
+
+TEST_CASE("lbfgsb's subspace step: in the box, downhill, the model's minimiser where it can be") {
+  // Random compact L-BFGS models of strongly coupled quadratics (a rank-one
+  // term over a small diagonal) on a box with many variables near a bound.
+  // The Cauchy point is LBFGSpp's; the subspace step is the model's
+  // minimiser over the variables free there (so the model's gradient
+  // vanishes on them), projected onto the box, or, where the projection
+  // turns it uphill (a coupled variable clipped hard at its bound), the
+  // segment from the Cauchy point towards it, truncated at the box.
+  using Vector = Eigen::VectorXd;
+  constexpr int n = 8, m = 5;
+  std::mt19937 rng(20);
+  std::uniform_real_distribution<double> uniform(0, 1);
+  std::normal_distribution<double> normal(0, 1);
+  int projected_minimisers = 0, truncated_steps = 0, interior = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    Vector v(n), D(n);
+    for (int i = 0; i < n; ++i) v[i] = normal(rng), D[i] = 1e-3 + 0.02 * uniform(rng);
+    const Eigen::MatrixXd A =
+        std::pow(10.0, 2 * uniform(rng)) * (Eigen::MatrixXd(D.asDiagonal()) + v * v.transpose());
+    LBFGSpp::BFGSMat<double, true> bfgs;
+    bfgs.reset(n, m);
+    for (int k = 0; k < m; ++k) {
+      Vector s(n);
+      for (int i = 0; i < n; ++i) s[i] = normal(rng);
+      bfgs.add_correction(s, A * s);
+    }
+    const Vector lb = Vector::Zero(n), ub = Vector::Ones(n);
+    Vector x(n), g(n);
+    for (int i = 0; i < n; ++i) {
+      x[i] = uniform(rng) < 0.5 ? 0.2 * uniform(rng) : uniform(rng);
+      g[i] = normal(rng);
+    }
+    Vector xcp, vecc, d;
+    std::vector<int> newact, free;
+    LBFGSpp::Cauchy<double>::get_cauchy_point(bfgs, x, g, lb, ub, xcp, vecc, newact, free);
+    bool truncated = false;
+    detail::lbfgsb_detail::subspace_step(bfgs, x, xcp, g, lb, ub, vecc, newact, free, d,
+                                         &truncated);
+    CAPTURE(trial);
+    // In the box, to the last bit.
+    for (int i = 0; i < n; ++i) {
+      CHECK(x[i] + d[i] >= lb[i]);
+      CHECK(x[i] + d[i] <= ub[i]);
+    }
+    // The model m(s) = g's + s'Bs / 2, B the compact matrix theta I - W M W'.
+    auto B_times = [&](const Vector& s) {
+      Vector Ws, MWs;
+      bfgs.apply_Wtv(s, Ws);
+      bfgs.apply_Mv(Ws, MWs);
+      Vector Bs = bfgs.theta() * s;
+      for (int i = 0; i < n; ++i) Bs[i] -= bfgs.Wb(i).dot(MWs);
+      return Bs;
+    };
+    auto model = [&](const Vector& s) { return g.dot(s) + 0.5 * s.dot(B_times(s)); };
+    const Vector to_cauchy = xcp - x;
+    if (to_cauchy.squaredNorm() == 0) continue;  // x is stationary in the box
+    CHECK(g.dot(d) < 0);
+    if (truncated) {
+      ++truncated_steps;
+      // From the Cauchy point towards the minimiser: the model only falls.
+      CHECK(model(d) <= model(to_cauchy) + 1e-12 * std::abs(model(to_cauchy)));
+    } else {
+      ++projected_minimisers;
+      bool inside = true;
+      for (int i : free) inside = inside && x[i] + d[i] > lb[i] && x[i] + d[i] < ub[i];
+      if (inside) {
+        ++interior;
+        // Unprojected: the model's gradient g + B d vanishes on the free variables.
+        const Vector grad = g + B_times(d);
+        for (int i : free) CHECK(std::abs(grad[i]) <= 1e-8 * g.lpNorm<Eigen::Infinity>());
+      }
+    }
+  }
+  CAPTURE(projected_minimisers);
+  CAPTURE(interior);
+  CAPTURE(truncated_steps);
+  CHECK(interior > 20);         // the minimiser itself was checked
+  CHECK(truncated_steps > 20);  // and so was the truncated segment
+  CHECK(projected_minimisers - interior > 20);
 }

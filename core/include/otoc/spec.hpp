@@ -34,10 +34,11 @@ enum class PayoffEntry { R0, S0, T0, P0, R1, S1, T1, P1 };
 enum class GuessKind { zero, constant, sign_feedback, values };
 // What the solver integrates: x and n themselves (the paper's scheme), or
 // their logits, which never round onto a corner; auto starts plain and redoes
-// the solve in logit when a trajectory comes within 1e-13 of a corner.
+// the solve in logit when a trajectory comes within 1e-13 of a corner (1e-8
+// for lbfgsb, whose tests need more of J's digits: docs/solvers.md).
 enum class Coordinates { automatic, plain, logit };
-// How a solve climbs: the paper's Algorithm 1, or bound-constrained L-BFGS
-// (LBFGSpp's L-BFGS-B) on the exact gradient of the discretised J.
+// How a solve climbs: the paper's Algorithm 1, or L-BFGS-B (LBFGSpp's
+// compact matrix and Cauchy point) on the exact gradient of the discretised J.
 enum class SolverMethod { hill_climb, lbfgsb };
 
 inline ModelKind model_of(ProblemKind p) {

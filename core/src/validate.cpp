@@ -77,7 +77,7 @@ class Checker {
     if (!dt_ok) return -1;
     const double ratio = horizon / dt;
     if (ratio > static_cast<double>(kMaxGridPoints) + 0.5) {
-      add(ptr, "gives " + std::to_string(static_cast<long long>(ratio)) +
+      add(ptr, "gives " + (ratio < 1e18 ? std::to_string(std::lround(ratio)) : "over 10^18") +
                    " grid intervals at this dt; at most 1000000 are allowed");
       return -1;
     }

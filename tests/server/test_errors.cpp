@@ -91,6 +91,26 @@ TEST_CASE("errors: validation lists every bad field by JSON pointer") {
   check_alive(s.http());
 }
 
+TEST_CASE("errors: a dt that gives more grid intervals than a number holds says so") {
+  TestServer s;
+  auto grid_message = [&](double dt) {
+    auto res = post_json(s.http(), "/api/v1/jobs",
+                         {{"preset", "fig4a"}, {"overrides", {{"solver", {{"dt", dt}}}}}});
+    check_problem(res, 422);
+    const json problem = body_of(res);
+    for (const auto& e : problem["errors"])
+      if (e["pointer"] == "/horizon") return e["message"].get<std::string>();
+    FAIL("no error at /horizon: " << res->body);
+    return std::string();
+  };
+  // 1e-300 gives about 1e302 intervals: past what a 64-bit integer holds.
+  const std::string huge = grid_message(1e-300);
+  CHECK(huge.find("gives over 10^18 grid intervals") != std::string::npos);
+  CHECK(huge.find('-') == std::string::npos);
+  // Within that range, the count itself: fig4a's horizon of 50 at 1e-6.
+  CHECK(grid_message(1e-6).find("gives 50000000 grid intervals") != std::string::npos);
+}
+
 TEST_CASE("errors: the API token guards everything but health and static files") {
   TestServer s([](auto& c) { c.api_token = "s3cret-token"; });
   auto& c = s.http();

@@ -49,6 +49,7 @@ const char* reason(int status) {
     case 414: return "URI Too Long";
     case 415: return "Unsupported Media Type";
     case 416: return "Range Not Satisfiable";
+    case 431: return "Request Header Fields Too Large";
     case 422: return "Unprocessable Entity";
     case 503: return "Service Unavailable";
     default: return status >= 500 ? "Internal Server Error" : "Error";
@@ -108,29 +109,11 @@ void withhold_brotli(httplib::Request& req) {
   it->second = kept;
 }
 
+// (The connection layer has refused a chunked body and a body on a method
+// without one.)
 bool has_body(const httplib::Request& req) {
-  if (req.has_header("Transfer-Encoding")) return true;
   auto len = req.get_header_value("Content-Length");
   return !len.empty() && len != "0";
-}
-
-// Content-Length given twice with different values, or not a number, or
-// beside Transfer-Encoding: a request a proxy may frame differently than
-// httplib (request smuggling). Returns why, or "" when it is sound.
-std::string unsound_framing(const httplib::Request& req) {
-  auto [first, last] = req.headers.equal_range("Content-Length");
-  std::string seen;
-  for (auto it = first; it != last; ++it) {
-    const std::string& v = it->second;
-    if (v.empty() ||
-        !std::all_of(v.begin(), v.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
-      return "Content-Length '" + v + "' is not a number";
-    if (!seen.empty() && v != seen) return "two different Content-Length headers";
-    seen = v;
-  }
-  if (!seen.empty() && req.has_header("Transfer-Encoding"))
-    return "both Content-Length and Transfer-Encoding";
-  return "";
 }
 
 bool ieq_prefix(const std::string& s, const std::string& prefix) {
@@ -241,7 +224,7 @@ struct App::Impl {
                       "Location, Retry-After, Idempotent-Replayed");
       headers.emplace("Vary", "Origin");
     }
-    http.set_default_headers(std::move(headers));
+    http.set_headers_of_every_answer(std::move(headers));
 
     if (!statics.available())
       spdlog::warn("static directory '{}' not found; / serves nothing", config.static_dir);
@@ -265,22 +248,6 @@ struct App::Impl {
       // offer is withdrawn before httplib chooses. The request is httplib's
       // own non-const object, handed to us by const reference.
       withhold_brotli(const_cast<httplib::Request&>(req));
-      // httplib applies the 1 MiB limit to Content-Length only and would read
-      // a chunked body of any size into memory: ask for a length instead.
-      // The body is left unread, so the connection closes after the answer.
-      if (is_api_path(req.path) && req.has_header("Transfer-Encoding")) {
-        HttpServer::close_after_response();
-        send_problem(res, req, 411, "length-required", "Length Required",
-                     "send the body with a Content-Length (at most 1 MiB), not chunked");
-        return httplib::Server::HandlerResponse::Handled;
-      }
-      // Before the body is read: a request framed two ways is refused, and
-      // its connection closed, since what follows it cannot be trusted.
-      if (auto why = unsound_framing(req); !why.empty()) {
-        HttpServer::close_after_response();
-        send_problem(res, req, 400, "bad-request", "Bad Request", why);
-        return httplib::Server::HandlerResponse::Handled;
-      }
       if (!host_allowed(req)) {
         send_problem(res, req, 400, "host-not-allowed", "Bad Request",
                      "Host '" + req.get_header_value("Host") +
@@ -307,6 +274,19 @@ struct App::Impl {
     const double config_request_timeout = config.request_timeout;
     http.set_error_handler(httplib::Server::HandlerWithResponse(
         [config_request_timeout](const httplib::Request& req, httplib::Response& res) {
+          // A 400 leaves the client and the server unsure where the next
+          // request starts, so it is the connection's last answer; so is a
+          // head the connection layer refused.
+          const Refusal* refused = HttpServer::refusal();
+          if (res.status == 400 || refused) {
+            res.set_header("Connection", "close");
+            HttpServer::close_after_response();
+          }
+          if (refused) {
+            send_problem(res, req, refused->status, slug(reason(refused->status)),
+                         reason(refused->status), refused->detail);
+            return httplib::Server::HandlerResponse::Handled;
+          }
           if (HttpServer::request_timed_out()) {
             res.status = 408;
             send_problem(res, req, 408, "request-timeout", reason(408),
@@ -316,9 +296,8 @@ struct App::Impl {
           }
           if (!res.body.empty() || res.is_chunked_content_provider_)
             return httplib::Server::HandlerResponse::Unhandled;
-          std::string detail = res.status == 404   ? "nothing at " + req.path
-                               : res.status == 413 ? "request body larger than 1 MiB"
-                                                   : "the request could not be processed";
+          std::string detail =
+              res.status == 404 ? "nothing at " + req.path : "the request could not be processed";
           send_problem(res, req, res.status, slug(reason(res.status)), reason(res.status), detail);
           return httplib::Server::HandlerResponse::Handled;
         }));

@@ -385,7 +385,10 @@ void Api::health(RequestContext& c) {
   bool store_ok = store_.healthy();
   double uptime =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  // A 503 says when to ask again, as the other 503s do: a stopping server is
+  // gone in seconds (its successor answers), a store reconnects sooner.
   if (stopping_) {
+    c.res.set_header("Retry-After", "5");
     send_json(c.res,
               {{"status", "stopping"},
                {"version", OTOC_VERSION},
@@ -401,6 +404,7 @@ void Api::health(RequestContext& c) {
                {"queue_depth", jobs_.queue_depth()},
                {"running", jobs_.running()}};
   body["node"] = node_json();
+  if (!store_ok) c.res.set_header("Retry-After", "2");
   send_json(c.res, body, store_ok ? 200 : 503);
 }
 

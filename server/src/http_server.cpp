@@ -1,10 +1,13 @@
 #include "http_server.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <condition_variable>
 #include <cstring>
 #include <deque>
 #include <functional>
+#include <optional>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -174,18 +177,159 @@ void address_of(socket_t sock, bool peer, std::string& ip, int& port) {
   }
 }
 
-// A connection's socket with one read buffer for its whole life, and a
-// deadline for the request being read.
+bool ieq(std::string_view a, std::string_view b) {
+  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
+           return std::tolower(static_cast<unsigned char>(x)) ==
+                  std::tolower(static_cast<unsigned char>(y));
+         });
+}
+
+// RFC 9110's tchar: what a method and a field name are made of.
+bool is_tchar(char c) {
+  return std::isalnum(static_cast<unsigned char>(c)) ||
+         std::string_view("!#$%&'*+-.^_`|~").find(c) != std::string_view::npos;
+}
+
+std::string byte_size(std::size_t n) {
+  if (n >= (1u << 20) && n % (1u << 20) == 0) return std::to_string(n >> 20) + " MiB";
+  return std::to_string(n) + " bytes";
+}
+
+// Reads a request's head byte by byte as it arrives (httplib reads it one
+// byte per call) and refuses what httplib would read differently from a
+// proxy in front of it, or keep without bound.
+class HeadGuard {
+ public:
+  HeadGuard(const ConnectionLimits& limits, std::size_t max_body)
+      : limits_(limits), max_body_(max_body) {}
+
+  void reset() {
+    line_.clear();
+    method_.clear();
+    lines_ = 0;
+    bytes_ = 0;
+    length_.reset();
+    chunked_ = after_cr_ = done_ = false;
+    refusal_.reset();
+  }
+  bool done() const { return done_; }
+  const std::optional<Refusal>& refusal() const { return refusal_; }
+
+  // False once the head is refused: the byte is not passed on.
+  bool feed(char c) {
+    if (refusal_) return false;
+    ++bytes_;
+    if (c == '\0') return refuse(400, "a NUL byte in the request's head");
+    if (after_cr_) {
+      if (c != '\n') return refuse(400, "a CR not followed by LF in the request's head");
+      after_cr_ = false;
+      end_line();
+      return !refusal_;
+    }
+    if (c == '\r') {
+      after_cr_ = true;
+      return true;
+    }
+    if (c == '\n') return refuse(400, "a line of the request's head ends with LF alone, not CRLF");
+    if (bytes_ > limits_.max_head_bytes)
+      return refuse(431, "the request's head is longer than " + byte_size(limits_.max_head_bytes));
+    if (line_.size() + 3 > limits_.max_line_bytes)  // with its CRLF, as httplib counts
+      return lines_ == 0
+                 ? refuse(414,
+                          "the request line is longer than " + byte_size(limits_.max_line_bytes))
+                 : refuse(431, "a header line is longer than " + byte_size(limits_.max_line_bytes));
+    line_ += c;
+    return true;
+  }
+
+ private:
+  bool refuse(int status, std::string detail) {
+    refusal_ = Refusal{status, std::move(detail)};
+    return false;
+  }
+
+  void end_line() {
+    const std::string_view line = line_;
+    if (lines_++ == 0) {
+      method_ = line.substr(0, line.find(' '));
+    } else if (line.empty()) {
+      end_head();
+    } else if (lines_ > static_cast<std::size_t>(limits_.max_header_lines) + 1) {
+      refuse(431, "more than " + std::to_string(limits_.max_header_lines) + " header lines");
+    } else if (line.front() == ' ' || line.front() == '\t') {
+      refuse(400, "a header line starts with whitespace (obs-fold), which is not accepted");
+    } else {
+      field(line);
+    }
+    line_.clear();
+  }
+
+  void field(std::string_view line) {
+    const auto colon = line.find(':');
+    const std::string_view name = line.substr(0, colon);
+    if (colon == std::string_view::npos || name.empty() ||
+        !std::all_of(name.begin(), name.end(), is_tchar)) {
+      refuse(400, "a header line is not 'name: value': '" +
+                      std::string(line.substr(0, std::min<std::size_t>(line.size(), 64))) + "'");
+      return;
+    }
+    std::string_view value = line.substr(colon + 1);
+    while (!value.empty() && (value.front() == ' ' || value.front() == '\t'))
+      value.remove_prefix(1);
+    while (!value.empty() && (value.back() == ' ' || value.back() == '\t')) value.remove_suffix(1);
+    if (ieq(name, "Transfer-Encoding")) {
+      chunked_ = true;
+    } else if (ieq(name, "Content-Length")) {
+      if (value.empty() || value.size() > 18 ||
+          !std::all_of(value.begin(), value.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
+        return void(refuse(400, "Content-Length '" + std::string(value) + "' is not a number"));
+      const auto n = std::stoull(std::string(value));
+      if (length_ && *length_ != n)
+        return void(refuse(400, "two different Content-Length headers"));
+      length_ = n;
+    }
+  }
+
+  void end_head() {
+    done_ = true;
+    const bool has_body = chunked_ || length_.value_or(0) > 0;
+    const bool takes_body =
+        method_ == "POST" || method_ == "PUT" || method_ == "PATCH" || method_ == "DELETE";
+    // A chunked body is never read (with or without a Content-Length beside
+    // it, which would frame it twice): the connection closes after the answer.
+    if (has_body && !takes_body)
+      refuse(400, "a " + method_ + " request has no body, and this one declares one");
+    else if (chunked_)
+      refuse(411, "send the body with a Content-Length (at most " + byte_size(max_body_) +
+                      "), not chunked");
+    else if (length_.value_or(0) > max_body_)
+      refuse(413, "the declared body of " + std::to_string(*length_) + " bytes is over " +
+                      byte_size(max_body_));
+  }
+
+  const ConnectionLimits& limits_;
+  const std::size_t max_body_;
+  std::string line_, method_;
+  std::size_t lines_ = 0, bytes_ = 0;
+  std::optional<unsigned long long> length_;
+  bool chunked_ = false, after_cr_ = false, done_ = false;
+  std::optional<Refusal> refusal_;
+};
+
+// A connection's socket with one read buffer for its whole life, a
+// deadline for the request being read, and its head's guard.
 class ConnectionStream final : public httplib::Stream {
  public:
-  ConnectionStream(socket_t sock, int read_ms, int write_ms)
-      : sock_(sock), read_ms_(read_ms), write_ms_(write_ms) {}
+  ConnectionStream(socket_t sock, int read_ms, int write_ms, HeadGuard& guard)
+      : sock_(sock), read_ms_(read_ms), write_ms_(write_ms), guard_(guard) {}
 
   void begin_request(Clock::time_point deadline) {
     deadline_ = deadline;
     expired_ = false;
     written_ = 0;
+    guard_.reset();
   }
+  const std::optional<Refusal>& refusal() const { return guard_.refusal(); }
   bool buffered() const { return pos_ < len_; }
   bool expired() const { return expired_; }
   std::size_t written() const { return written_; }
@@ -215,7 +359,13 @@ class ConnectionStream final : public httplib::Stream {
       pos_ = 0;
       len_ = static_cast<std::size_t>(n);
     }
-    const std::size_t n = std::min(size, len_ - pos_);
+    std::size_t n = std::min(size, len_ - pos_);
+    if (!guard_.done()) {  // the head: up to its blank line, each byte checked
+      std::size_t i = 0;
+      while (i < n && !guard_.done())
+        if (!guard_.feed(buf_[pos_ + i++])) return -1;
+      n = i;
+    }
     std::memcpy(ptr, buf_ + pos_, n);
     pos_ += n;
     return static_cast<ssize_t>(n);
@@ -250,6 +400,7 @@ class ConnectionStream final : public httplib::Stream {
   std::size_t pos_ = 0, len_ = 0;
   Clock::time_point deadline_ = Clock::time_point::max();
   bool expired_ = false;
+  HeadGuard& guard_;
   std::size_t written_ = 0;
   mutable std::string remote_ip_, local_ip_;
   mutable int remote_port_ = 0, local_port_ = 0;
@@ -270,14 +421,13 @@ void write_all(socket_t sock, const std::string& s) {
 }
 
 std::string raw_problem(int status, const char* reason, const std::string& slug,
-                        const std::string& detail, const char* extra_headers) {
+                        const std::string& detail, const std::string& extra_headers) {
   const std::string body = "{\"type\":\"urn:otoc:problem:" + slug + "\",\"title\":\"" + reason +
                            "\",\"status\":" + std::to_string(status) + ",\"detail\":\"" + detail +
                            "\"}";
   return "HTTP/1.1 " + std::to_string(status) + " " + reason +
          "\r\nContent-Type: application/problem+json\r\nConnection: close\r\n" + extra_headers +
-         "X-Content-Type-Options: nosniff\r\nContent-Length: " + std::to_string(body.size()) +
-         "\r\n\r\n" + body;
+         "Content-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
 }
 
 // Ends a connection whose client may still be sending (a request left
@@ -316,6 +466,16 @@ void HttpServer::close_after_response() { tl_close_after = true; }
 
 bool HttpServer::request_timed_out() { return tl_stream && tl_stream->expired(); }
 
+const Refusal* HttpServer::refusal() {
+  return tl_stream && tl_stream->refusal() ? &*tl_stream->refusal() : nullptr;
+}
+
+void HttpServer::set_headers_of_every_answer(httplib::Headers headers) {
+  raw_headers_.clear();
+  for (const auto& [k, v] : headers) raw_headers_ += k + ": " + v + "\r\n";
+  set_default_headers(std::move(headers));
+}
+
 bool HttpServer::process_and_close_socket(socket_t sock) {
   std::string address;
   int port = 0;
@@ -323,15 +483,17 @@ bool HttpServer::process_and_close_socket(socket_t sock) {
   std::string why;
   auto slot = connections_.take(address, &why);
   if (!slot) {
-    write_all(sock, raw_problem(503, "Service Unavailable", "too-many-connections",
-                                "too many connections: " + why, "Retry-After: 1\r\n"));
+    write_all(sock,
+              raw_problem(503, "Service Unavailable", "too-many-connections",
+                          "too many connections: " + why, "Retry-After: 1\r\n" + raw_headers_));
     lingering_close(sock);
     return false;
   }
 
   const auto ms = [](time_t s, time_t us) { return static_cast<int>(s * 1000 + us / 1000); };
+  HeadGuard guard(limits_, payload_max_length_);
   ConnectionStream strm(sock, ms(read_timeout_sec_, read_timeout_usec_),
-                        ms(write_timeout_sec_, write_timeout_usec_));
+                        ms(write_timeout_sec_, write_timeout_usec_), guard);
   tl_stream = &strm;
   bool ret = false, linger = false;
   std::size_t count = keep_alive_max_count_;
@@ -353,8 +515,8 @@ bool HttpServer::process_and_close_socket(socket_t sock) {
     ret = process_request(strm, count == 1, closed, nullptr);
     if (strm.expired() && strm.written() == 0)
       write_all(sock, raw_problem(408, "Request Timeout", "request-timeout",
-                                  "the request did not arrive in time", ""));
-    if (strm.expired() || tl_close_after) {
+                                  "the request did not arrive in time", raw_headers_));
+    if (strm.expired() || strm.refusal() || tl_close_after) {
       linger = true;
       break;
     }

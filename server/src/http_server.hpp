@@ -13,6 +13,13 @@
 // - A handler can ask for the connection to be closed after its answer (a
 //   request whose body was left unread), and the close then lets the client
 //   read that answer (shutdown for writing, drain, close).
+// - A request's head is checked as it arrives, before httplib parses it
+//   (httplib skips lines it cannot read and never reads a GET's body, so a
+//   proxy and httplib could frame one byte stream as different requests):
+//   too many or too long header lines, obs-fold, a NUL, a CR or LF alone, a
+//   malformed field, a body on a method without one, two framings, a
+//   chunked body, a declared length over the limit. The request is then
+//   refused (`refusal()` says how) and its connection closed.
 #pragma once
 
 #include <chrono>
@@ -52,11 +59,22 @@ class AddressSlots {
   int max_total_, max_per_address_;
 };
 
+// Why the connection layer refused a request's head: the status to answer
+// and what to tell the client.
+struct Refusal {
+  int status = 400;
+  std::string detail;
+};
+
 struct ConnectionLimits {
   int threads_ready = 64;
   int max_connections = 800;
   int max_per_client = 400;
   std::chrono::milliseconds request_timeout{10'000};
+  // A request's head: header lines, the bytes of one line, of all of it.
+  int max_header_lines = 100;
+  std::size_t max_line_bytes = 8192;
+  std::size_t max_head_bytes = 64 * 1024;
 };
 
 class HttpServer : public httplib::Server {
@@ -68,6 +86,13 @@ class HttpServer : public httplib::Server {
   static void close_after_response();
   // On a connection's thread: the current request ran out of time.
   static bool request_timed_out();
+  // On a connection's thread: why the current request's head was refused,
+  // or null.
+  static const Refusal* refusal();
+
+  // Headers on every answer, httplib's and the connection layer's own (a
+  // 503 beyond the connection caps, a 408).
+  void set_headers_of_every_answer(httplib::Headers);
 
   int open_connections() const { return connections_.held(); }
   // httplib listens with a backlog of 5, so a burst of connections waits
@@ -79,6 +104,7 @@ class HttpServer : public httplib::Server {
 
   ConnectionLimits limits_;
   AddressSlots connections_;
+  std::string raw_headers_;  // set_headers_of_every_answer's, as header lines
 };
 
 }  // namespace otoc::server

@@ -2,7 +2,7 @@
 # docker/nginx.conf in front of a real otoc-server on loopback: requests
 # pass, a slow header is cut off at client_header_timeout while health stays
 # fast, event streams beyond the per-client limit get 503, a chunked upload
-# reaches otoc with a length. Exit 77 (skipped) without nginx.
+# reaches otoc with a length, a GET whose body is a request creates no job. Exit 77 (skipped) without nginx.
 # Usage: tests/server/nginx_test.sh path/to/otoc-server
 set -euo pipefail
 here=$(cd "$(dirname "$0")/../.." && pwd)
@@ -75,6 +75,26 @@ chunked = b"%x\r\n%s\r\n0\r\n\r\n" % (len(spec), spec)
 r = raw(b"POST /api/v1/jobs HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\nContent-Type: application/json\r\nTransfer-Encoding: chunked\r\n\r\n" + chunked)
 assert r.startswith(b"HTTP/1.1 202"), r[:200]
 job = json.loads(r.split(b"\r\n\r\n", 1)[1])["id"]
+
+# Request smuggling (CL.0): a GET whose body is a POST. nginx passes the
+# body on to otoc; otoc must not read it as the next request on the
+# upstream connection (5 tries, each on a fresh client connection).
+def job_count():
+    return len(json.loads(get("/api/v1/jobs?limit=100")[1])["jobs"])
+before = job_count()
+post = json.dumps({"preset": "fig4a", "overrides": {"solver": {"iterations": 2}}}).encode()
+inner = (b"POST /api/v1/jobs HTTP/1.1\r\nHost: localhost\r\nContent-Type: application/json\r\n"
+         b"Content-Length: %d\r\n\r\n%s" % (len(post), post))
+statuses = []
+for _ in range(5):
+    r = raw(b"GET /api/v1/health HTTP/1.1\r\nHost: localhost\r\nContent-Length: %d\r\n\r\n%s" % (len(inner), inner)
+            + b"GET /api/v1/health HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n", timeout=3)
+    statuses.append(int(r.split(b" ")[1]))
+time.sleep(0.5)
+after = job_count()
+print(f"GET with a POST as its body through nginx: answers {statuses}, jobs {before} -> {after}")
+assert after == before, (before, after)
+assert all(s == 400 for s in statuses), statuses
 
 # A slow header: cut off by nginx after client_header_timeout (2 s here),
 # while health stays fast.

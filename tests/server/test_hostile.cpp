@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <sstream>
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
@@ -446,6 +447,184 @@ TEST_CASE("protocol: two different Content-Length headers are refused and the co
   CHECK(same.read_until("\r\n").find("200 OK") != std::string::npos);
 }
 
+// A body on a method without one: httplib answers the request without
+// reading it, and its bytes would be parsed as the next request (CL.0
+// smuggling past a proxy's per-method rules).
+TEST_CASE("protocol: a GET, HEAD or OPTIONS with a body is refused, closed, and creates no job") {
+  TestServer s;
+  const std::string job = quick_spec("fig4a", 2).dump();
+  const std::string smuggled =
+      "POST /api/v1/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+      "Content-Length: " +
+      std::to_string(job.size()) + "\r\n\r\n" + job;
+  for (const char* method : {"GET", "HEAD", "OPTIONS"}) {
+    CAPTURE(method);
+    Conn c(s.port());
+    c.send(std::string(method) + " /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Length: " +
+           std::to_string(smuggled.size()) + "\r\n\r\n" + smuggled);
+    const std::string text = c.read_until("never", milliseconds(1500));
+    CHECK(text.rfind("HTTP/1.1 400 Bad Request", 0) == 0);
+    CHECK(count(text, "HTTP/1.1 ") == 1);
+    CHECK(text.find("Connection: close") != std::string::npos);
+    CHECK(c.closed);
+  }
+  Conn chunked(s.port());  // the same with a chunked body
+  chunked.send(
+      "GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nTransfer-Encoding: chunked\r\n\r\n" +
+      (std::ostringstream() << std::hex << smuggled.size()).str() + "\r\n" + smuggled +
+      "\r\n0\r\n\r\n");
+  const std::string text = chunked.read_until("never", milliseconds(1500));
+  CHECK(text.rfind("HTTP/1.1 400 Bad Request", 0) == 0);
+  CHECK(count(text, "HTTP/1.1 ") == 1);
+  CHECK(chunked.closed);
+  json jobs = body_of(s.http().Get("/api/v1/jobs"));
+  CHECK(jobs["jobs"].empty());
+  Conn zero(s.port());  // an empty body is no body
+  zero.send(get_request("/api/v1/health", "Content-Length: 0\r\n") + get_request("/api/v1/health"));
+  CHECK(count(zero.read_until("never", milliseconds(1000)), "HTTP/1.1 200 OK") == 2);
+}
+
+TEST_CASE("protocol: every 400 is the connection's last answer") {
+  TestServer s;
+  {
+    Conn c(s.port());  // malformed JSON, then a request that must not be answered
+    const std::string bad = "{\"preset\": ";
+    c.send(
+        "POST /api/v1/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+        "Content-Length: " +
+        std::to_string(bad.size()) + "\r\n\r\n" + bad + get_request("/api/v1/health"));
+    const std::string text = c.read_until("never", milliseconds(1500));
+    CHECK(text.rfind("HTTP/1.1 400 Bad Request", 0) == 0);
+    CHECK(text.find("malformed-json") != std::string::npos);
+    CHECK(text.find("Connection: close") != std::string::npos);
+    CHECK(count(text, "HTTP/1.1 ") == 1);
+    CHECK(c.closed);
+  }
+  {
+    Conn c(s.port());  // a 400 decided before the route (the Host check)
+    c.send("GET /api/v1/health HTTP/1.1\r\nHost: attacker.example\r\n\r\n" +
+           get_request("/api/v1/health"));
+    const std::string text = c.read_until("never", milliseconds(1500));
+    CHECK(text.rfind("HTTP/1.1 400 Bad Request", 0) == 0);
+    CHECK(count(text, "HTTP/1.1 ") == 1);
+    CHECK(c.closed);
+  }
+  {
+    Conn c(s.port());  // a 404 keeps the connection
+    c.send(get_request("/api/v1/nothing") + get_request("/api/v1/health"));
+    const std::string text = c.read_until("never", milliseconds(1000));
+    CHECK(text.rfind("HTTP/1.1 404", 0) == 0);
+    CHECK(count(text, "HTTP/1.1 200 OK") == 1);
+  }
+}
+
+TEST_CASE("protocol: the number of header lines is bounded; beyond it 431 and close") {
+  TestServer s;
+  auto headers = [](int n) {
+    std::string h;
+    for (int i = 0; i < n; ++i) h += "X-Filler-" + std::to_string(i) + ": x\r\n";
+    return h;
+  };
+  Conn ok(s.port());  // Host plus 99 is the limit of 100
+  ok.send(get_request("/api/v1/health", headers(99)));
+  CHECK(ok.read_until("\r\n").rfind("HTTP/1.1 200 OK", 0) == 0);
+  Conn over(s.port());
+  over.send(get_request("/api/v1/health", headers(100)));
+  std::string text = over.read_until("never", milliseconds(1500));
+  CHECK(text.rfind("HTTP/1.1 431", 0) == 0);
+  CHECK(text.find("more than 100 header lines") != std::string::npos);
+  CHECK(over.closed);
+  // A flood is refused while it arrives, not stored: the answer comes before
+  // the client has sent it all (200,000 lines, 4 MB).
+  Conn flood(s.port());
+  std::thread sender([&] {
+    flood.send("GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\n");
+    const std::string block = headers(1000);
+    for (int i = 0; i < 200; ++i) flood.send(block);
+  });
+  text = flood.read_until("}", milliseconds(5000));
+  sender.join();
+  CHECK(text.rfind("HTTP/1.1 431", 0) == 0);
+  Conn line(s.port());  // and one line's length
+  line.send(get_request("/api/v1/health", "X-Long: " + std::string(9000, 'a') + "\r\n"));
+  CHECK(line.read_until("never", milliseconds(1500)).rfind("HTTP/1.1 431", 0) == 0);
+}
+
+TEST_CASE("protocol: obs-fold header lines are refused (RFC 9112 section 5.2)") {
+  TestServer s;
+  Conn c(s.port());
+  c.send("GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Note: one\r\n  two\r\n\r\n" +
+         get_request("/api/v1/health"));
+  const std::string text = c.read_until("never", milliseconds(1500));
+  CHECK(text.rfind("HTTP/1.1 400 Bad Request", 0) == 0);
+  CHECK(text.find("obs-fold") != std::string::npos);
+  CHECK(count(text, "HTTP/1.1 ") == 1);
+  CHECK(c.closed);
+}
+
+TEST_CASE("protocol: a NUL, a CR or LF alone, or a malformed field in the head is refused") {
+  TestServer s;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {std::string("X-Note: before\0after\r\n", 22), "NUL"},
+      {"X-Note: a\rb\r\n", "CR not followed by LF"},
+      {"X-Note: lf\n", "LF alone"},
+      {"Content-Length : 5\r\n", "not 'name: value'"},
+      {"no colon here\r\n", "not 'name: value'"},
+      {"Content-Length: 5, 5\r\n", "is not a number"},
+  };
+  for (const auto& [line, why] : cases) {
+    CAPTURE(why);
+    Conn c(s.port());
+    c.send(get_request("/api/v1/health", line) + get_request("/api/v1/health"));
+    const std::string text = c.read_until("never", milliseconds(1500));
+    CHECK(text.rfind("HTTP/1.1 400 Bad Request", 0) == 0);
+    CHECK(text.find(why) != std::string::npos);
+    CHECK(count(text, "HTTP/1.1 ") == 1);
+    CHECK(c.closed);
+  }
+}
+
+TEST_CASE("protocol: a declared Content-Length over the limit gets 413 at once, unread") {
+  TestServer s;
+  Conn c(s.port());
+  const auto t0 = Clock::now();
+  c.send(
+      "POST /api/v1/jobs HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: application/json\r\n"
+      "Content-Length: 1000000000\r\n\r\n{");
+  const std::string text = c.read_until("}", milliseconds(5000));
+  const auto took = std::chrono::duration<double>(Clock::now() - t0).count();
+  CHECK(text.rfind("HTTP/1.1 413", 0) == 0);
+  CHECK(text.find("1000000000 bytes") != std::string::npos);
+  // At once, not after the request deadline (10 s) that waiting for the
+  // body would take; 2 s allows for two loaded cores.
+  CHECK_MESSAGE(took < 2.0, "413 after " << took << " s");
+  c.read_until("never", milliseconds(1000));
+  CHECK(c.closed);
+}
+
+TEST_CASE("protocol: answers of the connection layer carry the security headers") {
+  TestServer s([](auto& c) {
+    c.max_connections_per_client = 1;
+    c.request_timeout = 1;
+  });
+  Conn held(s.port(), "127.0.0.6");
+  held.send("GET /api/v1/health HTTP/1.1\r\n");  // unfinished: holds the one slot
+  std::this_thread::sleep_for(milliseconds(100));
+  Conn refused(s.port(), "127.0.0.6");
+  const std::string busy = refused.read_until("}", milliseconds(2000));
+  CHECK(busy.rfind("HTTP/1.1 503", 0) == 0);
+  const std::string timed_out = held.read_until("}", milliseconds(4000));  // after the 1 s
+  CHECK(timed_out.rfind("HTTP/1.1 408", 0) == 0);
+  Conn framing(s.port());
+  framing.send(get_request("/api/v1/health", "Content-Length: 3\r\n") + "abc");
+  const std::string bad = framing.read_until("}", milliseconds(2000));
+  CHECK(bad.rfind("HTTP/1.1 400", 0) == 0);
+  for (const std::string* text : {&busy, &timed_out, &bad})
+    for (const char* h : {"X-Content-Type-Options: nosniff", "X-Frame-Options: DENY",
+                          "Content-Security-Policy: ", "Referrer-Policy: no-referrer"})
+      CHECK_MESSAGE(text->find(h) != std::string::npos, h << " missing in " << *text);
+}
+
 TEST_CASE("protocol: the Bearer scheme is case-insensitive") {
   TestServer s([](auto& c) { c.api_token = "sesame"; });
   for (const char* scheme : {"Bearer", "bearer", "BEARER", "bEaReR"}) {
@@ -478,6 +657,20 @@ TEST_CASE("protocol: during the shutdown grace new jobs get 503, not a refused c
   auto st = c.Get(("/api/v1/jobs/" + id).c_str());  // polls are still answered
   REQUIRE(st);
   CHECK(st->status == 200);
+  stopper.join();
+}
+
+TEST_CASE("protocol: health's 503 while stopping says when to retry") {
+  TestServer s([](auto& c) { c.workers = 1; });
+  const std::string id = submit(s.http(), long_spec());
+  wait_job(s.http(), id, [](const json& j) { return j["status"] == "running"; });
+  std::thread stopper([&] { s.stop(milliseconds(1500)); });
+  std::this_thread::sleep_for(milliseconds(300));
+  httplib::Client c("127.0.0.1", s.port());
+  auto h = c.Get("/api/v1/health");
+  REQUIRE(h);
+  CHECK(h->status == 503);
+  CHECK(h->get_header_value("Retry-After") == "5");
   stopper.join();
 }
 

@@ -10,6 +10,7 @@ add_library(otoc_server
   src/config.cpp
   src/logging.cpp
   src/ids.cpp
+  src/idempotency.cpp
   src/job.cpp
   src/sqlite_schema.cpp
   src/sqlite_store.cpp

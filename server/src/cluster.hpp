@@ -117,10 +117,14 @@ class Cluster {
   virtual void leave() = 0;
   // Renews the node's row, the leases of the runs it has (by token) and of
   // the sweep chunks it has (by token; no more: a claim nobody runs expires);
-  // the run leases it still holds (one it does not hold was rescued: its run
-  // must stop).
-  virtual std::vector<Held> heartbeat(const std::vector<std::int64_t>& tokens,
-                                      const std::vector<std::int64_t>& chunk_tokens) = 0;
+  // the leases it still holds (a run or chunk it does not hold was rescued:
+  // its solves must stop).
+  struct Beat {
+    std::vector<Held> runs;
+    std::vector<std::int64_t> chunks;
+  };
+  virtual Beat heartbeat(const std::vector<std::int64_t>& tokens,
+                         const std::vector<std::int64_t>& chunk_tokens) = 0;
   // Rescue of expired leases, then retention, under the housekeeping lock.
   virtual Housekeeping housekeeping(const RetentionPolicy&) = 0;
 

@@ -71,11 +71,7 @@ std::optional<ClusterJob> JobService::cluster_find(const std::string& id, JobPtr
 Submission JobService::cluster_submit(JobRecord r, const ProblemSpec& spec) {
   const std::string key = r.idempotency_key;
   auto replay = [&](const ClusterJob& earlier) -> Submission {
-    if (earlier.record.request != r.request) {
-      auto e = unprocessable("Idempotency-Key '" + key + "' was used before with a different body");
-      e.extra["job_id"] = earlier.record.id;
-      throw e;
-    }
+    if (earlier.record.request != r.request) throw key_reused(key, "job", earlier.record.id);
     return {cluster_view(earlier), earlier.record.id, true};
   };
   // The key's unique constraint decides across nodes; a read first spares
@@ -92,7 +88,7 @@ Submission JobService::cluster_submit(JobRecord r, const ProblemSpec& spec) {
     cluster_admitted(false);
     if (key.empty() || !duplicate_key(e)) throw;
     if (auto earlier = cluster_->job_by_key(key)) return replay(*earlier);
-    throw unavailable("retry", "the first request with this key failed", 1);
+    throw key_first_failed();
   } catch (...) {
     cluster_admitted(false);
     throw;
@@ -586,10 +582,11 @@ void JobService::heartbeat_loop() {
       try {
         std::vector<std::int64_t> tokens;
         for (const auto& run : before) tokens.push_back(run.token);
-        auto held = cluster_->heartbeat(
-            tokens, points_ ? points_->lease_tokens() : std::vector<std::int64_t>{});
+        const auto chunk_tokens = points_ ? points_->lease_tokens() : std::vector<std::int64_t>{};
+        auto beat = cluster_->heartbeat(tokens, chunk_tokens);
+        if (points_) points_->leases_renewed(chunk_tokens, beat.chunks);
         std::map<std::string, const Held*> by_id;
-        for (const auto& h : held) by_id[h.id] = &h;
+        for (const auto& h : beat.runs) by_id[h.id] = &h;
         for (auto& [job, id, token] : before) {
           if (job->ending) continue;  // ended meanwhile: not running, not lost
           auto it = by_id.find(id);

@@ -33,8 +33,17 @@ void JobService::worker_loop(bool express) {
   for (;;) {
     bool point = false;
     JobPtr job = cluster_ ? cluster_take_next(point, idle, express) : take_next(point, express);
-    if (point) {
-      points_->run_point();
+    if (point) {  // counted as running, so that shutdown's grace waits for it
+      {
+        std::lock_guard lock(mu_);
+        ++points_running_;
+      }
+      points_->run_point(preempt_points_);
+      {
+        std::lock_guard lock(mu_);
+        --points_running_;
+      }
+      cv_idle_.notify_all();
       continue;
     }
     if (!job) return;
@@ -131,14 +140,13 @@ void JobService::execute(const JobPtr& job) {
   };
   const auto t0 = std::chrono::steady_clock::now();
   const auto timeout = options_.job_timeout;
-  const auto deadline = t0 + timeout;
-  hooks.stop_requested = [&] {
-    if (job->cancel) return StopRequest::cancel;
-    if (job->preempt || job->lost) return StopRequest::preempt;
-    if (timeout.count() > 0 && std::chrono::steady_clock::now() >= deadline)
-      return StopRequest::timeout;
-    return StopRequest::none;
-  };
+  hooks.stop_requested = with_deadline(
+      [&] {
+        if (job->cancel) return StopRequest::cancel;
+        if (job->preempt || job->lost) return StopRequest::preempt;
+        return StopRequest::none;
+      },
+      timeout);
 
   SolveOutcome outcome = run_solve(*job->spec, hooks);
   const double seconds =
@@ -265,7 +273,7 @@ void JobService::prune() {
     for (const auto& id : doomed) {
       auto it = jobs_.find(id);
       if (!it->second->record.idempotency_key.empty())
-        idem_.erase(it->second->record.idempotency_key);
+        keys_.forget(it->second->record.idempotency_key);
       jobs_.erase(it);
     }
   }
@@ -287,14 +295,17 @@ void JobService::shutdown(std::chrono::milliseconds grace) {
   stop_workers_ = true;  // take no new jobs; queued ones stay queued in the store
   cv_work_.notify_all();
   cv_events_.notify_all();
-  if (running_ > 0) {
-    spdlog::info("shutdown: waiting up to {:.1f} s for {} running job(s)",
-                 double(grace.count()) / 1000, running_);
-    if (!cv_idle_.wait_for(lock, grace, [&] { return running_ == 0; })) {
-      spdlog::warn("shutdown: grace period over; interrupting {} job(s), they stay queued",
-                   running_);
+  if (running_ + points_running_ > 0) {
+    spdlog::info("shutdown: waiting up to {:.1f} s for {} running job(s) and {} sweep point(s)",
+                 double(grace.count()) / 1000, running_, points_running_);
+    if (!cv_idle_.wait_for(lock, grace, [&] { return running_ + points_running_ == 0; })) {
+      spdlog::warn(
+          "shutdown: grace period over; interrupting {} job(s) and {} sweep point(s), they stay "
+          "queued",
+          running_, points_running_);
       for (auto& [id, job] : jobs_)
         if (job->record.status == JobStatus::running) job->preempt = true;
+      preempt_points_ = true;
     }
   }
   shut_down_ = true;

@@ -97,7 +97,7 @@ void JobService::start() {
         r.started_ms = 0;
         queue_.push_back(r.id);
       }
-      if (!r.idempotency_key.empty()) idem_[r.idempotency_key] = {r.id, r.request};
+      if (!r.idempotency_key.empty()) keys_.restore(r.idempotency_key, r.id, r.request);
       jobs_[r.id] = job;
     }
     accepting_ = true;
@@ -131,35 +131,28 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
     }
     return cluster_submit(queued_record(spec, canonical, key), spec);
   }
-  std::unique_lock lock(mu_);
-  if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
-  if (!key.empty()) {
-    if (auto it = idem_.find(key); it != idem_.end()) {
-      if (it->second.request != canonical) {
-        auto e =
-            unprocessable("Idempotency-Key '" + key + "' was used before with a different body");
-        e.extra["job_id"] = it->second.id;
-        throw e;
-      }
-      // The first request may still be committing; answer once it has.
-      std::string id = it->second.id;
-      cv_events_.wait(lock, [&] { return jobs_.count(id) || !idem_.count(key); });
-      if (!jobs_.count(id)) throw unavailable("retry", "the first request with this key failed", 1);
-      return {jobs_.at(id)->view(), id, true};
-    }
+  {
+    std::lock_guard lock(mu_);
+    if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
   }
-  if (queue_.size() + reserved_ >= static_cast<std::size_t>(options_.queue_size)) {
-    lock.unlock();
-    refuse_full();
-  }
-  ++reserved_;
   auto job = std::make_shared<Job>();
   job->spec = spec;
   job->work = estimated_work(spec);
   job->live.iterations = spec.solver.iterations;
   job->record = queued_record(spec, canonical, key);
   auto& r = job->record;
-  if (!key.empty()) idem_[key] = {r.id, canonical};
+  if (!key.empty())
+    if (auto first = keys_.admit(key, canonical, r.id)) {
+      std::lock_guard lock(mu_);
+      return {find(*first)->view(), *first, true};
+    }
+  std::unique_lock lock(mu_);
+  if (queue_.size() + reserved_ >= static_cast<std::size_t>(options_.queue_size)) {
+    lock.unlock();
+    if (!key.empty()) keys_.failed(key);
+    refuse_full();
+  }
+  ++reserved_;
   lock.unlock();
 
   try {
@@ -167,9 +160,8 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   } catch (...) {
     lock.lock();
     --reserved_;
-    if (!key.empty()) idem_.erase(key);
     lock.unlock();
-    cv_events_.notify_all();
+    if (!key.empty()) keys_.failed(key);
     throw;
   }
 
@@ -179,6 +171,7 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   queue_.push_back(r.id);
   Submission out{job->view(), r.id, false};
   lock.unlock();
+  if (!key.empty()) keys_.committed(key);
   cv_work_.notify_all();  // the express worker waits on it too, for short jobs only
   cv_events_.notify_all();
   metrics_.submitted();
@@ -369,7 +362,7 @@ std::pair<Removal, json> JobService::cancel_or_delete(const std::string& id) {
     return {Removal::cancelling, job->view()};
   }
   jobs_.erase(id);
-  if (!r.idempotency_key.empty()) idem_.erase(r.idempotency_key);
+  if (!r.idempotency_key.empty()) keys_.forget(r.idempotency_key);
   lock.unlock();
   cv_events_.notify_all();
   store_.remove({id});

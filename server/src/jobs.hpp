@@ -10,6 +10,7 @@
 // event_ring (a job's recent events), retention (what to prune).
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -28,6 +29,7 @@
 
 #include "cluster.hpp"
 #include "event_ring.hpp"
+#include "idempotency.hpp"
 #include "janitor.hpp"
 #include "job.hpp"
 #include "metrics.hpp"
@@ -215,13 +217,12 @@ class JobService {
   mutable std::condition_variable cv_events_;  // any job changed
   std::condition_variable cv_idle_;            // a running job ended
   std::map<std::string, JobPtr> jobs_;         // by id = by creation time
-  struct Idem {
-    std::string id, request;
-  };
-  std::map<std::string, Idem> idem_;  // Idempotency-Key -> job
-  std::deque<std::string> queue_;     // queued job ids, FIFO
-  std::size_t reserved_ = 0;          // queue slots held by submissions being committed
+  IdempotencyKeys keys_{"job"};
+  std::deque<std::string> queue_;  // queued job ids, FIFO
+  std::size_t reserved_ = 0;       // queue slots held by submissions being committed
   std::size_t running_ = 0;
+  std::size_t points_running_ = 0;           // sweep points the workers solve
+  std::atomic<bool> preempt_points_{false};  // shutdown's grace is over: points stop
   bool accepting_ = false;
   bool stop_workers_ = false;
   bool stop_streams_ = false;

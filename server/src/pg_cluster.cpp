@@ -104,16 +104,17 @@ class PgCluster final : public Cluster {
     }
   }
 
-  std::vector<Held> heartbeat(const std::vector<std::int64_t>& tokens,
-                              const std::vector<std::int64_t>& chunk_tokens) override {
+  Beat heartbeat(const std::vector<std::int64_t>& tokens,
+                 const std::vector<std::int64_t>& chunk_tokens) override {
     return run(kRequestWait, [&](pqxx::connection& c) {
       pqxx::work tx(c);
       tx.exec_params("UPDATE nodes SET heartbeat_at = clock_timestamp() WHERE id = $1",
                      options_.node_id);
-      auto held = pg::renew_leases(tx, options_.node_id, options_.lease_seconds, tokens);
-      pg::renew_chunks(tx, options_.node_id, options_.lease_seconds, chunk_tokens);
+      Beat beat;
+      beat.runs = pg::renew_leases(tx, options_.node_id, options_.lease_seconds, tokens);
+      beat.chunks = pg::renew_chunks(tx, options_.node_id, options_.lease_seconds, chunk_tokens);
       tx.commit();
-      return held;
+      return beat;
     });
   }
 

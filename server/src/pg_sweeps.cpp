@@ -172,12 +172,16 @@ ClusterRemoval cancel_or_delete_sweep(pqxx::connection_base& c, const std::strin
   return ClusterRemoval::cancelled;
 }
 
-void renew_chunks(pqxx::transaction_base& tx, const std::string& node, double lease_s,
-                  const std::vector<std::int64_t>& tokens) {
-  tx.exec_params(
+std::vector<std::int64_t> renew_chunks(pqxx::transaction_base& tx, const std::string& node,
+                                       double lease_s, const std::vector<std::int64_t>& tokens) {
+  auto rows = tx.exec_params(
       "UPDATE sweep_chunks SET lease_until = clock_timestamp() + make_interval(secs => $2)"
-      " WHERE state = 'running' AND lease_owner = $1 AND lease_token = ANY($3::bigint[])",
+      " WHERE state = 'running' AND lease_owner = $1 AND lease_token = ANY($3::bigint[])"
+      " RETURNING lease_token",
       node, lease_s, token_array(tokens));
+  std::vector<std::int64_t> held;
+  for (const auto& row : rows) held.push_back(row[0].as<std::int64_t>());
+  return held;
 }
 
 std::size_t rescue_chunks(pqxx::connection_base& c) {

@@ -45,8 +45,9 @@ ClusterRemoval cancel_or_delete_sweep(pqxx::connection_base&, const std::string&
 // (the chunks its sweep service has; in the heartbeat's transaction): a
 // claim whose answer was lost, held in the database but solved by nobody,
 // expires and is rescued, as renew_leases does it for jobs.
-void renew_chunks(pqxx::transaction_base&, const std::string& node, double lease_s,
-                  const std::vector<std::int64_t>& tokens);
+// The tokens of those still held (the others were rescued, or ended).
+std::vector<std::int64_t> renew_chunks(pqxx::transaction_base&, const std::string& node,
+                                       double lease_s, const std::vector<std::int64_t>& tokens);
 
 // Running chunks whose lease has expired, queued again (NOTIFYs the
 // workers); under the housekeeping lock, so one node at a time. How many.

@@ -10,6 +10,17 @@ namespace otoc::server {
 
 using nlohmann::json;
 
+std::function<StopRequest()> with_deadline(std::function<StopRequest()> asked,
+                                           std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  return [asked = std::move(asked), timeout, deadline] {
+    if (const StopRequest r = asked ? asked() : StopRequest::none; r != StopRequest::none) return r;
+    if (timeout.count() > 0 && std::chrono::steady_clock::now() >= deadline)
+      return StopRequest::timeout;
+    return StopRequest::none;
+  };
+}
+
 double estimated_work(const ProblemSpec& spec) {
   return double(grid_intervals(spec.horizon, spec.solver.dt)) *
          (double(std::max(spec.solver.iterations, 0)) + 1);
@@ -106,6 +117,43 @@ SolveOutcome run_solve(const ProblemSpec& spec, const RunHooks& hooks) {
     end.restarts = restarts;
     return end;
   }
+}
+
+PointOutcome run_point(const codec::Sweep& sweep, std::size_t index,
+                       const std::function<StopRequest()>& stop_requested,
+                       std::chrono::milliseconds timeout) {
+  StopRequest stopped_by = StopRequest::none;  // the first answer that was not `none`
+  SolveHooks hooks;
+  hooks.cancel_requested = [&] {
+    if (stopped_by == StopRequest::none && stop_requested) stopped_by = stop_requested();
+    return stopped_by != StopRequest::none;
+  };
+  PointEnd out;
+  try {
+    codec::SolvedPoint solved = codec::solve_point(sweep, index, hooks);
+    if (stopped_by == StopRequest::preempt) return Preempted{};
+    if (stopped_by == StopRequest::cancel) return Cancelled{};
+    const bool timed_out = stopped_by == StopRequest::timeout;
+    out.ok = solved.succeeded() && !timed_out;
+    if (solved.result)
+      out.result = solved.result->dump(-1, ' ', false, json::error_handler_t::replace);
+    out.row = std::move(solved.row);
+    if (timed_out) {
+      // The summary columns hold the best control so far, if it had one.
+      char text[200];
+      std::snprintf(text, sizeof text,
+                    "timeout: the point reached the server's time limit for a job "
+                    "(--job-timeout %g s)%s",
+                    double(timeout.count()) / 1000,
+                    out.row["J"].is_null() ? " before its first iterate"
+                                           : "; its summary is its best control so far");
+      out.row["status"] = "failed";
+      out.row["error"] = text;
+    }
+  } catch (const std::exception& e) {
+    out.row = codec::point_row(sweep, index, {std::nullopt, e.what()});
+  }
+  return out;
 }
 
 }  // namespace otoc::server

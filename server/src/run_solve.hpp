@@ -3,6 +3,7 @@
 // testable by calling it.
 #pragma once
 
+#include <chrono>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -10,7 +11,10 @@
 #include <variant>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "job.hpp"
+#include "otoc/codec/sweep.hpp"
 #include "otoc/result.hpp"
 #include "otoc/spec.hpp"
 #include "otoc/validate.hpp"
@@ -22,6 +26,12 @@ namespace otoc::server {
 // the job has run for as long as the server allows (it fails, type timeout,
 // keeping its best control so far).
 enum class StopRequest { none, cancel, preempt, timeout };
+
+// A run's stop hook: `asked` first (cancel, preempt), then the deadline
+// `timeout` after this call (timeout; 0 = none). Jobs and sweep points
+// alike stop on it.
+std::function<StopRequest()> with_deadline(std::function<StopRequest()> asked,
+                                           std::chrono::milliseconds timeout);
 
 struct RunHooks {
   std::function<void(const IterationRecord&)> on_iteration;
@@ -60,5 +70,23 @@ SolveOutcome run_solve(const ProblemSpec&, const RunHooks&);
 // a breakdown at u_0 fails with error type breakdown; a breakdown later
 // still has a solution, the last sound iterate, and succeeds.
 SolveOutcome outcome_of(const ProblemSpec&, SolveResult, int restarts, StopRequest stopped_by);
+
+// A sweep's point, solved by the codec as `otoc sweep` solves it (so the
+// service's table is the CLI's, bit for bit), stopped as a job is: on cancel
+// there is nothing to keep; preempted, it is solved again later; at the
+// deadline it fails ("timeout: ..." naming `timeout`) with its best
+// control's summary. A solve that throws is a failed row, never an error
+// of the service.
+struct PointEnd {
+  nlohmann::ordered_json row;
+  std::string result;  // keep = full and a solution: the whole result
+  bool ok = false;
+};
+struct Cancelled {};
+using PointOutcome = std::variant<PointEnd, Cancelled, Preempted>;
+
+PointOutcome run_point(const codec::Sweep&, std::size_t index,
+                       const std::function<StopRequest()>& stop_requested,
+                       std::chrono::milliseconds timeout);
 
 }  // namespace otoc::server

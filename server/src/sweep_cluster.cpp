@@ -20,7 +20,7 @@
 #include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
 #include "pg_queue.hpp"
-#include "sweep_point.hpp"
+#include "run_solve.hpp"
 #include "sweeps.hpp"
 
 namespace otoc::server {
@@ -55,7 +55,8 @@ struct SweepService::Chunk {
   std::size_t next = 0;     // claim.todo[next]: the next point to take
   std::size_t running = 0;  // points being solved
   std::vector<ChunkPoint> unwritten;
-  bool cancel = false, lost = false, ended = false;
+  std::atomic<bool> cancel{false}, lost{false};  // read by its running points' solves
+  bool ended = false;
   Clock::time_point written = Clock::now();
   std::mutex write_mu;  // one write of the chunk at a time, in order
 
@@ -99,8 +100,7 @@ json SweepService::cluster_view(const ClusterSweep& s, bool detail) const {
 SweepSubmission SweepService::cluster_submit(const std::string& canonical, codec::Sweep sweep,
                                              const std::string& key) {
   auto replay = [&](const ClusterSweep& earlier) -> SweepSubmission {
-    if (earlier.record.request != canonical)
-      throw unprocessable("Idempotency-Key '" + key + "' was used with another body");
+    if (earlier.record.request != canonical) throw key_reused(key, "sweep", earlier.record.id);
     return {cluster_view(earlier, true), earlier.record.id, true};
   };
   // The key's unique constraint decides across nodes; a read first spares
@@ -122,7 +122,7 @@ SweepSubmission SweepService::cluster_submit(const std::string& canonical, codec
   } catch (const StoreError&) {
     if (key.empty()) throw;
     if (auto earlier = cluster_->sweep_by_key(key)) return replay(*earlier);
-    throw;
+    throw key_first_failed();
   }
   {
     std::lock_guard lock(mu_);
@@ -219,6 +219,18 @@ std::vector<std::int64_t> SweepService::lease_tokens() {
   return out;
 }
 
+void SweepService::leases_renewed(const std::vector<std::int64_t>& sent,
+                                  const std::vector<std::int64_t>& held) {
+  const std::set<std::int64_t> renewed(held.begin(), held.end());
+  const std::set<std::int64_t> asked(sent.begin(), sent.end());
+  std::lock_guard lock(mu_);
+  for (const auto& k : chunks_)
+    if (!k->ended && asked.count(k->claim.token) && !renewed.count(k->claim.token) &&
+        !k->lost.exchange(true))
+      spdlog::warn("sweep {}: this node's lease on points {}-{} was lost; its points stop",
+                   k->claim.sweep_id, k->claim.lo, k->claim.hi - 1);
+}
+
 bool SweepService::cluster_has_point() const {
   for (const auto& k : chunks_)
     if (k->taking()) return true;
@@ -262,7 +274,7 @@ SweepService::ChunkPtr SweepService::claim_chunk() {
   return k;
 }
 
-bool SweepService::cluster_run_point() {
+bool SweepService::cluster_run_point(const std::atomic<bool>& preempt) {
   ChunkPtr k;
   {
     std::lock_guard lock(mu_);
@@ -282,20 +294,42 @@ bool SweepService::cluster_run_point() {
     }
   }
   if (index) {
-    SolvedPoint solved;
+    PointOutcome outcome = PointEnd{};
     if (!k->claim.lost_error.empty()) {
       // Not solved again: it may be what stopped the nodes before.
-      solved.row = codec::point_row(*k->sweep, *index, {std::nullopt, k->claim.lost_error});
+      std::get<PointEnd>(outcome).row =
+          codec::point_row(*k->sweep, *index, {std::nullopt, k->claim.lost_error});
     } else {
+      // As a job's run: a cancel, a lost lease (another node solves it) and
+      // shutdown stop it; without a row it is solved again by whoever holds
+      // the chunk next (the destructor releases the chunks held here).
       const auto t0 = Clock::now();
-      solved = solve_point_safely(*k->sweep, *index, limits_.point_timeout);
-      metrics_.point_finished(std::chrono::duration<double>(Clock::now() - t0).count());
+      outcome = otoc::server::run_point(*k->sweep, *index,
+                                        with_deadline(
+                                            [&] {
+                                              if (k->cancel) return StopRequest::cancel;
+                                              return preempt || k->lost ? StopRequest::preempt
+                                                                        : StopRequest::none;
+                                            },
+                                            limits_.point_timeout),
+                                        limits_.point_timeout);
+      if (std::holds_alternative<PointEnd>(outcome))
+        metrics_.point_finished(std::chrono::duration<double>(Clock::now() - t0).count());
+      else
+        spdlog::log(k->lost ? spdlog::level::warn : spdlog::level::info,
+                    "sweep {} point {} stopped after {:.3f} s ({})", k->claim.sweep_id, *index,
+                    std::chrono::duration<double>(Clock::now() - t0).count(),
+                    std::holds_alternative<Cancelled>(outcome) ? "cancelled"
+                    : k->lost                                  ? "its chunk's lease was lost"
+                                                               : "shutting down");
     }
     std::lock_guard lock(mu_);
-    k->unwritten.push_back(
-        {{*index, solved.ok ? JobStatus::succeeded : JobStatus::failed, dump(solved.row)},
-         std::move(solved.result)});
+    if (auto* solved = std::get_if<PointEnd>(&outcome))
+      k->unwritten.push_back(
+          {{*index, solved->ok ? JobStatus::succeeded : JobStatus::failed, dump(solved->row)},
+           std::move(solved->result)});
     --k->running;
+    if (std::holds_alternative<Preempted>(outcome) && !k->lost) return true;  // released later
   }
   write(k);
   return true;

@@ -9,7 +9,7 @@
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
-#include "sweep_point.hpp"
+#include "run_solve.hpp"
 
 namespace otoc::server {
 
@@ -26,40 +26,6 @@ std::string sweep_path(const std::string& id) { return api_path("/sweeps/") + id
 
 }  // namespace
 
-SolvedPoint solve_point_safely(const codec::Sweep& sweep, std::size_t index,
-                               std::chrono::milliseconds timeout) {
-  SolvedPoint out;
-  try {
-    // As a job's: the deadline is polled inside the solver's passes too.
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    bool timed_out = false;
-    SolveHooks hooks;
-    if (timeout.count() > 0)
-      hooks.cancel_requested = [&] {
-        return timed_out = timed_out || std::chrono::steady_clock::now() >= deadline;
-      };
-    codec::SolvedPoint solved = codec::solve_point(sweep, index, hooks);
-    out.ok = solved.succeeded() && !timed_out;
-    if (solved.result) out.result = dump(*solved.result);
-    out.row = std::move(solved.row);
-    if (timed_out) {
-      // The summary columns hold the best control so far, if it had one.
-      char text[200];
-      std::snprintf(text, sizeof text,
-                    "timeout: the point reached the server's time limit for a job "
-                    "(--job-timeout %g s)%s",
-                    double(timeout.count()) / 1000,
-                    out.row["J"].is_null() ? " before its first iterate"
-                                           : "; its summary is its best control so far");
-      out.row["status"] = "failed";
-      out.row["error"] = text;
-    }
-  } catch (const std::exception& e) {
-    out.row = codec::point_row(sweep, index, {std::nullopt, e.what()});
-  }
-  return out;
-}
-
 struct SweepService::Entry {
   SweepRecord record;
   codec::Sweep sweep;             // immutable once built: read without the lock
@@ -67,7 +33,7 @@ struct SweepService::Entry {
   std::vector<PointState> state;
   std::size_t next = 0;  // no waiting point before it
   std::size_t waiting = 0, running = 0, succeeded = 0, failed = 0, cancelled = 0;
-  bool cancel = false;
+  std::atomic<bool> cancel{false};  // read by its running points' solves
   // Rate since this server first ran one of its points, for the ETA.
   std::chrono::steady_clock::time_point since{};
   std::size_t done_since = 0;
@@ -160,7 +126,7 @@ void SweepService::prune() {
     for (const auto& id : doomed) {
       auto it = sweeps_.find(id);
       if (!it->second->record.idempotency_key.empty())
-        idem_.erase(it->second->record.idempotency_key);
+        keys_.forget(it->second->record.idempotency_key);
       sweeps_.erase(it);
     }
   }
@@ -211,7 +177,7 @@ void SweepService::start() {
     }
     if (open)
       spdlog::info("sweep {}: {} of {} point(s) still to run", rec.id, e->waiting, rec.points);
-    if (!rec.idempotency_key.empty()) idem_[rec.idempotency_key] = {rec.id, rec.request};
+    if (!rec.idempotency_key.empty()) keys_.restore(rec.idempotency_key, rec.id, rec.request);
     sweeps_[rec.id] = std::move(e);
   }
   if (retention_.enabled()) {
@@ -257,18 +223,13 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
   }
   const std::string canonical = dump(request);
   if (cluster_) return cluster_submit(canonical, std::move(sweep), key);
-  {
-    std::lock_guard lock(mu_);
-    if (!key.empty()) {
-      if (auto it = idem_.find(key); it != idem_.end()) {
-        if (it->second.second != canonical)
-          throw unprocessable("Idempotency-Key '" + key + "' was used with another body");
-        return {find(it->second.first)->view(true), it->second.first, true};
-      }
-    }
-  }
   auto e = std::make_shared<Entry>();
   e->record.id = new_job_id();
+  if (!key.empty())
+    if (auto first = keys_.admit(key, canonical, e->record.id)) {
+      std::lock_guard lock(mu_);
+      return {find(*first)->view(true), *first, true};
+    }
   e->record.request = canonical;
   e->record.document = dump(codec::to_json(sweep));
   e->record.idempotency_key = key;
@@ -278,15 +239,20 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
   e->rows.resize(e->record.points);
   e->state.assign(e->record.points, PointState::waiting);
   e->waiting = e->record.points;
-  store_.insert_sweep(e->record);  // a duplicate key (a race) throws: 500, nothing half-done
+  try {
+    store_.insert_sweep(e->record);
+  } catch (...) {
+    if (!key.empty()) keys_.failed(key);
+    throw;
+  }
   json view;
   {
     std::lock_guard lock(mu_);
-    if (!key.empty()) idem_[key] = {e->record.id, canonical};
     waiting_ += e->waiting;
     view = e->view(true);
     sweeps_[e->record.id] = e;
   }
+  if (!key.empty()) keys_.committed(key);
   metrics_.sweep_submitted();
   spdlog::info("sweep {} queued: {} point(s)", e->record.id, e->record.points);
   jobs_.wake_workers();
@@ -460,9 +426,10 @@ std::pair<SweepRemoval, json> SweepService::cancel_or_delete(const std::string& 
     if (is_finished(e->record.status) && e->settled()) {
       remove = true;
       sweeps_.erase(id);
-      if (!e->record.idempotency_key.empty()) idem_.erase(e->record.idempotency_key);
+      if (!e->record.idempotency_key.empty()) keys_.forget(e->record.idempotency_key);
     } else {
-      // Waiting points are cancelled; running ones finish and are kept.
+      // Waiting points are cancelled; running ones stop (their solves poll
+      // `cancel`) and are cancelled too.
       for (std::size_t i = e->next; i < e->total(); ++i)
         if (e->state[i] == PointState::waiting) e->state[i] = PointState::cancelled;
       waiting_ -= e->waiting;
@@ -492,8 +459,8 @@ bool SweepService::has_point() {
   return cluster_ ? cluster_has_point() : waiting_ > 0;
 }
 
-bool SweepService::run_point() {
-  if (cluster_) return cluster_run_point();
+bool SweepService::run_point(const std::atomic<bool>& preempt) {
+  if (cluster_) return cluster_run_point(preempt);
   EntryPtr e;
   std::size_t index = 0;
   std::optional<SweepRecord> started;
@@ -525,27 +492,84 @@ bool SweepService::run_point() {
   }
 
   const auto t0 = std::chrono::steady_clock::now();
-  SolvedPoint solved = solve_point_safely(e->sweep, index, limits_.point_timeout);
-  const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  metrics_.point_finished(seconds);
+  PointOutcome outcome =
+      otoc::server::run_point(e->sweep, index,
+                              with_deadline(
+                                  [&] {
+                                    if (e->cancel) return StopRequest::cancel;
+                                    return preempt ? StopRequest::preempt : StopRequest::none;
+                                  },
+                                  limits_.point_timeout),
+                              limits_.point_timeout);
+  auto* solved = std::get_if<PointEnd>(&outcome);
+  if (!solved) {
+    // Cancelled: nothing to keep. Preempted: waiting again, with no row, so
+    // that the next start solves it.
+    const bool cancelled = std::holds_alternative<Cancelled>(outcome);
+    std::optional<SweepRecord> ended;
+    {
+      std::lock_guard lock(mu_);
+      --e->running;
+      if (cancelled) {
+        e->state[index] = PointState::cancelled;
+        ++e->cancelled;
+        ended = settle(e);
+      } else {
+        e->state[index] = PointState::waiting;
+        e->next = std::min(e->next, index);
+        ++e->waiting;
+        ++waiting_;
+      }
+    }
+    spdlog::info("sweep {} point {} stopped after {:.3f} s ({})", e->record.id, index,
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
+                 cancelled ? "cancelled" : "left to solve again");
+    if (ended) store_end(std::move(*ended));
+    return true;
+  }
+  metrics_.point_finished(
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   // The point goes to the store's next group commit and the worker goes on
   // to the next point: the fsync is the store's writer's, not the worker's.
   // The point shows once it is durable (point_committed), so a point a
   // client has seen is never lost; one lost to kill -9 before its commit
   // runs again on restart, to the same numbers.
-  PointRecord point{index, solved.ok ? JobStatus::succeeded : JobStatus::failed, dump(solved.row)};
+  PointRecord point{index, solved->ok ? JobStatus::succeeded : JobStatus::failed,
+                    dump(solved->row)};
   std::string row = point.row;
   {
     std::lock_guard lock(mu_);
     ++committing_;
   }
   store_.finish_point(
-      e->record.id, std::move(point), std::move(solved.result),
-      [this, e, index, ok = solved.ok, row = std::move(row)](std::exception_ptr err) mutable {
+      e->record.id, std::move(point), std::move(solved->result),
+      [this, e, index, ok = solved->ok, row = std::move(row)](std::exception_ptr err) mutable {
         point_committed(e, index, ok, std::move(row), err);
       });
   return true;
+}
+
+std::optional<SweepRecord> SweepService::settle(const EntryPtr& e) {
+  if (!e->settled() || e->record.finished_ms != 0) return std::nullopt;
+  if (!e->cancel) e->record.status = e->succeeded ? JobStatus::succeeded : JobStatus::failed;
+  e->record.finished_ms = now_ms();
+  ++committing_;  // the end, queued behind the sweep's points
+  request_prune();
+  return e->record;
+}
+
+void SweepService::store_end(SweepRecord ended) {
+  cv_finished_.notify_all();
+  spdlog::info("sweep {} {}", ended.id, name(ended.status));
+  // Queued, not waited for (this may be the writer's thread). A kill -9
+  // before it commits leaves every point stored and start() ends the sweep.
+  const std::string id = ended.id;
+  store_.update_sweep(std::move(ended), [this, id](std::exception_ptr end_err) {
+    if (end_err) spdlog::error("sweep {}: cannot store its end", id);
+    std::lock_guard lock(mu_);
+    --committing_;
+    cv_committed_.notify_all();
+  });
 }
 
 void SweepService::point_committed(const EntryPtr& e, std::size_t index, bool ok, std::string row,
@@ -565,27 +589,9 @@ void SweepService::point_committed(const EntryPtr& e, std::size_t index, bool ok
     ++(ok ? e->succeeded : e->failed);
     --e->running;
     ++e->done_since;
-    if (e->settled() && (e->record.finished_ms == 0)) {
-      if (!e->cancel) e->record.status = e->succeeded ? JobStatus::succeeded : JobStatus::failed;
-      e->record.finished_ms = now_ms();
-      ended = e->record;
-      ++committing_;  // the end, queued behind this point
-      request_prune();
-    }
+    ended = settle(e);
   }
-  if (ended) {
-    cv_finished_.notify_all();
-    spdlog::info("sweep {} {}", ended->id, name(ended->status));
-    // Queued, not waited for (this is the writer's thread). A kill -9 before
-    // it commits leaves every point stored and start() ends the sweep.
-    const std::string id = ended->id;
-    store_.update_sweep(std::move(*ended), [this, id](std::exception_ptr end_err) {
-      if (end_err) spdlog::error("sweep {}: cannot store its end", id);
-      std::lock_guard lock(mu_);
-      --committing_;
-      cv_committed_.notify_all();
-    });
-  }
+  if (ended) store_end(std::move(*ended));
   std::lock_guard lock(mu_);
   --committing_;
   cv_committed_.notify_all();

@@ -25,6 +25,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cluster.hpp"
+#include "idempotency.hpp"
 #include "janitor.hpp"
 #include "jobs.hpp"
 #include "metrics.hpp"
@@ -91,9 +92,11 @@ class SweepService final : public PointSource {
 
   // PointSource
   bool has_point() override;
-  bool run_point() override;
+  bool run_point(const std::atomic<bool>& preempt) override;
   void notified(const std::string& channel, const std::string& payload) override;
   std::vector<std::int64_t> lease_tokens() override;  // the chunks this node holds
+  void leases_renewed(const std::vector<std::int64_t>& sent,
+                      const std::vector<std::int64_t>& held) override;
 
   // For GET /metrics.
   std::map<JobStatus, std::size_t> counts_by_status() const;
@@ -115,6 +118,11 @@ class SweepService final : public PointSource {
   // stored: err), so it shows.
   void point_committed(const EntryPtr&, std::size_t index, bool ok, std::string row,
                        std::exception_ptr err);
+  // Under mu_: a sweep none of whose points waits or runs has ended; its
+  // record to store, once, with a commit counted. store_end() (outside mu_)
+  // queues it behind its points.
+  std::optional<SweepRecord> settle(const EntryPtr&);
+  void store_end(SweepRecord);
 
   // The status body, from either mode's counts.
   struct Counts {
@@ -137,7 +145,7 @@ class SweepService final : public PointSource {
   std::string cluster_point_result(const std::string& id, std::size_t index) const;
   std::pair<SweepRemoval, nlohmann::json> cluster_cancel_or_delete(const std::string& id);
   bool cluster_has_point() const;  // under mu_
-  bool cluster_run_point();
+  bool cluster_run_point(const std::atomic<bool>& preempt);
   ChunkPtr claim_chunk();
   // The chunk's solved points to the database: its end once nothing is left
   // to take and nothing runs, else at most every kWriteEvery.
@@ -148,8 +156,8 @@ class SweepService final : public PointSource {
   JobService& jobs_;
   Cluster* cluster_ = nullptr;  // many nodes: set by start() from the job service
   mutable std::mutex mu_;
-  std::map<std::string, EntryPtr> sweeps_;                           // by id = by creation time
-  std::map<std::string, std::pair<std::string, std::string>> idem_;  // key -> (id, request)
+  std::map<std::string, EntryPtr> sweeps_;  // by id = by creation time
+  IdempotencyKeys keys_{"sweep"};
   std::size_t waiting_ = 0;     // points not yet taken, over all sweeps
   std::size_t committing_ = 0;  // writes queued in the store, not yet committed
   std::condition_variable cv_committed_;

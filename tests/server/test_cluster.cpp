@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <fstream>
 #include <future>
 #include <map>
 #include <mutex>
@@ -581,6 +582,73 @@ TEST_CASE(
   MESSAGE("points solved: a " << sa << ", b " << sb);
   CHECK(sb > 0);
   CHECK(sa + sb == 200);  // the late node re-ran nothing
+}
+
+TEST_CASE(
+    "cluster: a running sweep point of 10^6 intervals stops on SIGTERM, on a lost chunk lease "
+    "and on DELETE, and another node resumes it") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  // One point of 10^6 intervals and a thousand iterations: minutes of solving.
+  const json doc = {
+      {"base",
+       {{"preset", "fig4a"}, {"overrides", {{"solver", {{"dt", 5e-5}, {"iterations", 1000}}}}}}},
+      {"axes", {{{"path", "/game/theta"}, {"values", {0.5}}}}}};
+  const auto held_by = [&](const std::string& node) {
+    return "SELECT count(*) FROM sweep_chunks WHERE state = 'running' AND lease_owner = '" + node +
+           "'";
+  };
+  const std::vector<std::string> args = {"--workers", "1", "--shutdown-grace", "0"};
+  std::string id;
+  {
+    Node a(root.path, url, "a", args);
+    id = submit_sweep(*a.client(), doc);
+    REQUIRE(wait_count(url, held_by("a"), 1, std::chrono::seconds(30)) == 1);
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // inside its solve
+    const auto t0 = Clock::now();
+    CHECK(a.terminate(std::chrono::seconds(30)) == 0);
+    const double took = std::chrono::duration<double>(Clock::now() - t0).count();
+    MESSAGE("a exited " << took << " s after SIGTERM with the point running");
+    // The point stops within a pass (a fraction of a second); the exit adds
+    // leaving the cluster. Before, it waited for the point (minutes).
+    CHECK(took < 2.0);
+    // Released at exit, not left to its lease: queued again, nothing stored.
+    CHECK(scalar(url, "SELECT state FROM sweep_chunks WHERE sweep_id = '" + id + "'") == "queued");
+  }
+  CHECK(scalar(url, "SELECT count(*) FROM sweep_points") == "0");
+  // b resumes the point; stopped past its lease (2 s), c rescues the chunk,
+  // and b's point stops once b hears its lease is gone.
+  Node b(root.path, url, "b", args);
+  REQUIRE(wait_count(url, held_by("b"), 1, std::chrono::seconds(30)) == 1);
+  b.signal(SIGSTOP);
+  Node c(root.path, url, "c", args);
+  REQUIRE(wait_count(url, held_by("c"), 1, std::chrono::seconds(30)) == 1);
+  b.signal(SIGCONT);
+  const auto resumed = Clock::now();
+  bool stopped = false;
+  const std::string line = "point 0 stopped after";
+  while (!stopped && Clock::now() - resumed < std::chrono::seconds(10)) {
+    std::ifstream log(root.path / "b.log");
+    const std::string text((std::istreambuf_iterator<char>(log)), {});
+    stopped = text.find(line) != std::string::npos;
+    if (!stopped) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  const double lost_after = std::chrono::duration<double>(Clock::now() - resumed).count();
+  MESSAGE("b's point stopped " << lost_after << " s after b resumed");
+  CHECK(stopped);
+  // A heartbeat (every third of the lease) and one pass of the solver.
+  CHECK(lost_after < 3.0);
+  // DELETE on b stops c's point.
+  const auto t0 = Clock::now();
+  auto del = b.client()->Delete(("/api/v1/sweeps/" + id).c_str());
+  REQUIRE(del);
+  CHECK(del->status == 200);
+  json end = wait_sweep(*c.client(), id, std::chrono::seconds(30));
+  const double took = std::chrono::duration<double>(Clock::now() - t0).count();
+  MESSAGE("c's point stopped " << took << " s after DELETE on b");
+  CHECK(end["status"] == "cancelled");
+  CHECK(took < 2.0);  // the cancel's NOTIFY, a pass, the chunk's last write
+  CHECK(scalar(url, "SELECT count(*) FROM sweep_points") == "0");
 }
 
 TEST_CASE("cluster: a sweep cancelled on one node stops its points on every node") {

@@ -149,3 +149,53 @@ TEST_CASE("durability: kill -9 mid-sweep, restart: the sweep completes with a cl
     CHECK(after[col] == clean[col]);
   CHECK(p.terminate(std::chrono::seconds(10)) == 0);
 }
+
+TEST_CASE("durability: SIGTERM stops a running sweep point of 10^6 intervals; restart resumes it") {
+  // One point of 10^6 intervals and a thousand iterations: minutes of solving.
+  const json doc = {
+      {"base",
+       {{"preset", "fig4a"}, {"overrides", {{"solver", {{"dt", 5e-5}, {"iterations", 1000}}}}}}},
+      {"axes", {{{"path", "/game/theta"}, {"values", {0.5}}}}}};
+  auto status = [](const ServerProcess& p, const std::string& id) {
+    return body_of(p.client()->Get(("/api/v1/sweeps/" + id).c_str()));
+  };
+  auto wait_running = [&](const ServerProcess& p, const std::string& id) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    json s;
+    while (std::chrono::steady_clock::now() < deadline) {
+      s = status(p, id);
+      if (s["counts"]["running"] == 1) return s;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    FAIL("the point did not start: " << s.dump());
+    return s;
+  };
+  TempDir dir;
+  test_config(dir.path);
+  std::string id;
+  {
+    LocalServer p(dir.path, {"--workers", "1", "--shutdown-grace", "0"});
+    id = body_of(post_json(*p.client(), "/api/v1/sweeps", doc))["id"].get<std::string>();
+    wait_running(p, id);
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // inside its solve
+    // No connection of ours is left open (the clients above are gone), so
+    // the exit waits for the point only.
+    const auto t0 = std::chrono::steady_clock::now();
+    CHECK(p.terminate(std::chrono::seconds(30)) == 0);
+    const double took =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    MESSAGE("exited " << took << " s after SIGTERM with a 10^6-interval point running");
+    // Before, the point ran to its end (minutes) or to --job-timeout.
+    CHECK(took < 1.0);
+  }
+  LocalServer p(dir.path, {"--workers", "1"});
+  const json again = wait_running(p, id);  // the point runs again, from its start
+  CHECK(again["status"] == "running");
+  CHECK(again["counts"]["succeeded"] == 0);
+  CHECK(again["counts"]["failed"] == 0);
+  auto table = p.client()->Get(("/api/v1/sweeps/" + id + "/points").c_str());
+  REQUIRE(table);
+  CHECK(json::parse(table->body)["columns"]["index"].empty());  // nothing stored for it
+  CHECK(p.client()->Delete(("/api/v1/sweeps/" + id).c_str())->status == 200);
+  CHECK(p.terminate(std::chrono::seconds(10)) == 0);
+}

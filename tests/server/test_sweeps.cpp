@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include <sstream>
+#include <thread>
 
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/sweep.hpp"
@@ -50,6 +51,15 @@ json wait_sweep(httplib::Client& c, const std::string& id,
   }
   FAIL("sweep " << id << " timed out: " << body.dump());
   return body;
+}
+
+// One point of 10^6 intervals (fig4a's horizon of 50 at dt 5e-5) and a
+// thousand iterations: minutes of solving, each pass a fraction of a second.
+json huge_point_sweep() {
+  return {
+      {"base",
+       {{"preset", "fig4a"}, {"overrides", {{"solver", {{"dt", 5e-5}, {"iterations", 1000}}}}}}},
+      {"axes", {{{"path", "/game/theta"}, {"values", {0.5}}}}}};
 }
 
 bool settled(const json& s) {
@@ -164,6 +174,27 @@ TEST_CASE("sweeps: DELETE cancels the unfinished points and keeps the finished; 
   CHECK(server.http().Get(("/api/v1/sweeps/" + id).c_str())->status == 404);
 }
 
+TEST_CASE("sweeps: DELETE stops a running point of 10^6 intervals within a second") {
+  TestServer server([](otoc::server::Config& c) { c.workers = 1; });
+  const std::string id = submit_sweep(server.http(), huge_point_sweep());
+  wait_sweep(server.http(), id, [](const json& s) { return s["counts"]["running"] == 1; });
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // inside its solve
+  const auto t0 = std::chrono::steady_clock::now();
+  auto del = server.http().Delete(("/api/v1/sweeps/" + id).c_str());
+  REQUIRE(del->status == 200);
+  const json st = wait_sweep(server.http(), id, settled, std::chrono::seconds(30));
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  MESSAGE("the point stopped " << took << " s after DELETE");
+  CHECK(took < 1.0);
+  CHECK(st["status"] == "cancelled");
+  CHECK(st["counts"]["cancelled"] == 1);
+  CHECK(st["counts"]["succeeded"] == 0);
+  // Its worker is free: a job runs at once.
+  const std::string job = submit(server.http(), quick_spec("fig4a", 1));
+  CHECK(wait_job(server.http(), job, is_finished, std::chrono::seconds(20))["status"] ==
+        "succeeded");
+}
+
 TEST_CASE("sweeps: a job submitted while a sweep runs starts within about one point") {
   TestServer server([](otoc::server::Config& c) { c.workers = 1; });
   const std::string sweep = submit_sweep(server.http(), big_sweep(200));
@@ -234,8 +265,37 @@ TEST_CASE("sweeps: Idempotency-Key returns the same sweep for the same body, 422
   auto c = post_json(server.http(), "/api/v1/sweeps", other, key);
   CHECK(c->status == 422);
   CHECK(c->get_header_value("Content-Type") == "application/problem+json");
+  CHECK(body_of(c)["sweep_id"] == body_of(a)["id"]);  // as a job's key names its job
   // Without a key the same body is a new sweep.
   CHECK(submit_sweep(server.http(), small_sweep()) != body_of(a)["id"].get<std::string>());
+}
+
+TEST_CASE("sweeps: concurrent requests with one Idempotency-Key make one sweep, each told its id") {
+  TestServer server([](otoc::server::Config& c) { c.workers = 1; });
+  // Many rounds of eight at once: the race (both past the key check, the
+  // second's insert refused by the store) ended in a 500.
+  for (int round = 0; round < 10; ++round) {
+    const std::string key = "race-" + std::to_string(round);
+    std::vector<std::thread> threads;
+    std::vector<int> status(8);
+    std::vector<std::string> ids(8);
+    for (int i = 0; i < 8; ++i)
+      threads.emplace_back([&, i] {
+        httplib::Client c("127.0.0.1", server.port());
+        auto r = c.Post("/api/v1/sweeps", {{"Idempotency-Key", key}}, small_sweep().dump(),
+                        "application/json");
+        status[i] = r ? r->status : -1;
+        if (r && r->status == 202) ids[i] = json::parse(r->body)["id"].get<std::string>();
+      });
+    for (auto& t : threads) t.join();
+    CAPTURE(round);
+    for (int i = 0; i < 8; ++i) {
+      CHECK(status[i] == 202);
+      CHECK(ids[i] == ids[0]);
+    }
+  }
+  const json all = body_of(server.http().Get("/api/v1/sweeps?limit=100"));
+  CHECK(all["sweeps"].size() == 10);
 }
 
 TEST_CASE("sweeps: the event stream sends progress at most every 250 ms, then done") {

@@ -1,0 +1,59 @@
+#include "idempotency.hpp"
+
+namespace otoc::server {
+
+HttpError key_reused(const std::string& key, const std::string& what, const std::string& first_id) {
+  auto e = unprocessable("Idempotency-Key '" + key + "' was used before with a different body");
+  e.extra[what + "_id"] = first_id;
+  return e;
+}
+
+HttpError key_first_failed() {
+  return unavailable("retry", "the first request with this key failed", 1);
+}
+
+std::optional<std::string> IdempotencyKeys::admit(const std::string& key,
+                                                  const std::string& request,
+                                                  const std::string& id) {
+  std::unique_lock lock(mu_);
+  auto it = keys_.find(key);
+  if (it == keys_.end()) {
+    keys_.emplace(key, Entry{id, request, false});
+    return std::nullopt;
+  }
+  if (it->second.request != request) throw key_reused(key, what_, it->second.id);
+  const std::string first = it->second.id;
+  cv_.wait(lock, [&] {
+    auto now = keys_.find(key);
+    return now == keys_.end() || now->second.id != first || now->second.committed;
+  });
+  auto now = keys_.find(key);
+  if (now == keys_.end() || now->second.id != first) throw key_first_failed();
+  return first;
+}
+
+void IdempotencyKeys::committed(const std::string& key) {
+  {
+    std::lock_guard lock(mu_);
+    if (auto it = keys_.find(key); it != keys_.end()) it->second.committed = true;
+  }
+  cv_.notify_all();
+}
+
+void IdempotencyKeys::failed(const std::string& key) { forget(key); }
+
+void IdempotencyKeys::forget(const std::string& key) {
+  {
+    std::lock_guard lock(mu_);
+    keys_.erase(key);
+  }
+  cv_.notify_all();
+}
+
+void IdempotencyKeys::restore(const std::string& key, const std::string& id,
+                              const std::string& request) {
+  std::lock_guard lock(mu_);
+  keys_[key] = Entry{id, request, true};
+}
+
+}  // namespace otoc::server

@@ -1,49 +1,74 @@
-# otoc-server: the HTTP service (issue 3). A library so the tests can run the
-# real app in-process, and a thin executable that only wires it to the OS.
+# otoc-server: the HTTP service. One library per folder of src/, each exposing
+# only its own folder's headers, so that a file can include only what its
+# library links: the direction of the layers is the link graph's.
+#
+#   model  <- run, observe, engine (the ports)
+#   engine <- engine/postgres (libpqxx), store/sqlite (SQLite)
+#   engine, run, observe <- jobs <- sweeps <- http <- app
+#
+# The job and sweep libraries link the ports only, never an implementation;
+# libpqxx and SQLite each appear in one library's link line. A library so
+# the tests can run the real app in-process, and a thin executable that
+# only wires it to the OS.
 find_package(spdlog REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
 
-add_library(otoc_server
-  src/config.cpp
-  src/logging.cpp
-  src/ids.cpp
-  src/idempotency.cpp
-  src/job.cpp
-  src/sqlite_schema.cpp
-  src/sqlite_store.cpp
-  src/pg_schema.cpp
-  src/pg_pool.cpp
-  src/pg_store.cpp
-  src/pg_queue.cpp
-  src/pg_cluster.cpp
-  src/pg_sweeps.cpp
-  src/run_solve.cpp
-  src/stored_result.cpp
-  src/event_ring.cpp
-  src/job_view.cpp
-  src/retention.cpp
-  src/jobs.cpp
-  src/job_workers.cpp
-  src/job_cluster.cpp
-  src/metrics.cpp
-  src/router.cpp
-  src/sweeps.cpp
-  src/sweep_cluster.cpp
-  src/controllers.cpp
-  src/sweep_controllers.cpp
-  src/openapi.cpp
-  src/http_server.cpp
-  src/static_files.cpp
-  src/app.cpp)
+# A library of the folder src/DIR: its sources, its folder as its public
+# include directory, and the libraries it may include from.
+function(otoc_server_library name dir)
+  cmake_parse_arguments(L "" "" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
+  list(TRANSFORM L_SOURCES PREPEND "src/${dir}/")
+  add_library(${name} STATIC ${L_SOURCES})
+  target_include_directories(${name} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src/${dir})
+  target_link_libraries(${name} PUBLIC ${L_PUBLIC} PRIVATE ${L_PRIVATE} otoc::flags)
+endfunction()
+
+otoc_server_library(otoc_server_model model
+  SOURCES job.cpp job_view.cpp ids.cpp event_ring.cpp retention.cpp stored_result.cpp
+          idempotency.cpp
+  PUBLIC otoc::codec nlohmann_json::nlohmann_json Threads::Threads)
+otoc_server_library(otoc_server_observe observe
+  SOURCES metrics.cpp logging.cpp
+  PUBLIC otoc_server_model spdlog::spdlog)
+target_include_directories(otoc_server_observe PUBLIC include)
+target_compile_definitions(otoc_server_observe PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
+otoc_server_library(otoc_server_run run SOURCES run_solve.cpp PUBLIC otoc_server_model)
+
+# The ports: the store and the queue engine of many nodes.
+add_library(otoc_server_engine INTERFACE)
+target_include_directories(otoc_server_engine INTERFACE src/engine)
+target_link_libraries(otoc_server_engine INTERFACE otoc_server_model)
+
+otoc_server_library(otoc_server_sqlite store/sqlite
+  SOURCES sqlite_schema.cpp sqlite_store.cpp
+  PUBLIC otoc_server_engine
+  PRIVATE SQLite::SQLite3 spdlog::spdlog)
+otoc_server_library(otoc_server_postgres engine/postgres
+  SOURCES pg_schema.cpp pg_pool.cpp pg_store.cpp pg_queue.cpp pg_cluster.cpp pg_sweeps.cpp
+  PUBLIC otoc_server_engine
+  PRIVATE PkgConfig::PQXX spdlog::spdlog)
+
+otoc_server_library(otoc_server_jobs jobs
+  SOURCES jobs.cpp job_workers.cpp job_cluster.cpp
+  PUBLIC otoc_server_engine otoc_server_run otoc_server_observe)
+otoc_server_library(otoc_server_sweeps sweeps
+  SOURCES sweeps.cpp sweep_cluster.cpp
+  PUBLIC otoc_server_jobs)
+otoc_server_library(otoc_server_http http
+  SOURCES router.cpp controllers.cpp sweep_controllers.cpp openapi.cpp http_server.cpp
+          static_files.cpp
+  PUBLIC otoc_server_sweeps PkgConfig::HTTPLIB)
+target_compile_definitions(otoc_server_http PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
+
+otoc_server_library(otoc_server app
+  SOURCES config.cpp app.cpp
+  PUBLIC otoc_server_http
+  PRIVATE otoc_server_sqlite otoc_server_postgres)
+target_include_directories(otoc_server PUBLIC include)
 add_library(otoc::server ALIAS otoc_server)
-target_compile_definitions(otoc_server PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
-target_include_directories(otoc_server PUBLIC include PRIVATE src)
-target_link_libraries(otoc_server
-  PUBLIC otoc::codec PkgConfig::HTTPLIB nlohmann_json::nlohmann_json spdlog::spdlog
-  PRIVATE SQLite::SQLite3 PkgConfig::PQXX Threads::Threads otoc::flags)
 
 add_executable(otoc-server main.cpp)
 target_link_libraries(otoc-server PRIVATE otoc::server otoc::flags)

@@ -1,7 +1,7 @@
 # API tests against the real server: in-process on an ephemeral port, and as
 # a child process for the kill -9 durability test. Unit tests of the pieces
 # without a lock (job model, run_solve, event ring, retention) and of the
-# store reach into server/src.
+# store reach into server/src through the libraries they link.
 find_package(SQLite3 REQUIRED)
 add_executable(otoc_server_tests
   main.cpp
@@ -15,9 +15,8 @@ add_executable(otoc_server_tests
   test_durability.cpp
   test_sweeps.cpp
   test_hostile.cpp)
-target_include_directories(otoc_server_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
-target_link_libraries(otoc_server_tests PRIVATE otoc::server SQLite::SQLite3 doctest::doctest
-  otoc::flags)
+target_link_libraries(otoc_server_tests PRIVATE otoc::server otoc_server_sqlite SQLite::SQLite3
+  doctest::doctest otoc::flags)
 target_compile_definitions(otoc_server_tests PRIVATE
   OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>"
   OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
@@ -55,9 +54,8 @@ add_executable(otoc_server_store_tests
   test_pg_queue.cpp
   test_cluster.cpp)
 add_dependencies(otoc_server_store_tests otoc-server)  # test_cluster runs the binary
-target_include_directories(otoc_server_store_tests PRIVATE ${PROJECT_SOURCE_DIR}/server/src)
-target_link_libraries(otoc_server_store_tests PRIVATE otoc::server SQLite::SQLite3
-  PkgConfig::PQXX doctest::doctest otoc::flags)
+target_link_libraries(otoc_server_store_tests PRIVATE otoc::server otoc_server_sqlite
+  otoc_server_postgres SQLite::SQLite3 PkgConfig::PQXX doctest::doctest otoc::flags)
 target_compile_definitions(otoc_server_store_tests PRIVATE
   OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
   OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}"

@@ -17,6 +17,7 @@
 #include "pg_store.hpp"
 #include "pg_support.hpp"
 #include "sqlite_schema.hpp"
+#include "sqlite_store.hpp"
 #include "store.hpp"
 #include "stored_result.hpp"
 #include "support.hpp"

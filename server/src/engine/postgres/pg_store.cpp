@@ -383,7 +383,7 @@ void PgStore::insert(const JobRecord& r) {
             // In the submission's transaction: idle workers on every node
             // wake once it commits (one NOTIFY per transaction however
             // many rows the group commit merged).
-            std::string(" ON CONFLICT (id) DO NOTHING; NOTIFY ") + pg::kWorkChannel);
+            std::string(" ON CONFLICT (id) DO NOTHING; NOTIFY ") + kWorkChannel);
       },
       Caller::request);
 }

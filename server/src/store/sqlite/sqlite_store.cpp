@@ -15,8 +15,8 @@
 #include <thread>
 
 #include "sqlite_schema.hpp"
+#include "sqlite_store.hpp"
 #include "sqlite_util.hpp"
-#include "store.hpp"
 
 namespace otoc::server {
 

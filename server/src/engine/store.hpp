@@ -1,6 +1,6 @@
 // The durable job store, as the job service sees it: records in, records
 // out, each write committed before it returns. The service never asks which
-// database is behind it; open_sqlite_store is the one implementation today.
+// database is behind it (store/sqlite, engine/postgres implement it).
 #pragma once
 
 #include <cstdint>
@@ -94,10 +94,5 @@ class Store {
   virtual std::int64_t point_bytes(const std::string& sweep_id) = 0;
   virtual bool healthy() = 0;
 };
-
-// data_dir/otoc.db, created if missing and migrated to the current schema;
-// data_dir/otoc.lock keeps a second server out. Throws StoreError, also for
-// a database written by a newer otoc-server.
-std::unique_ptr<Store> open_sqlite_store(const std::filesystem::path& data_dir);
 
 }  // namespace otoc::server

@@ -19,7 +19,6 @@
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
-#include "pg_queue.hpp"
 #include "run_solve.hpp"
 #include "sweeps.hpp"
 
@@ -200,7 +199,7 @@ std::pair<SweepRemoval, json> SweepService::cluster_cancel_or_delete(const std::
 
 void SweepService::notified(const std::string& channel, const std::string& payload) {
   std::lock_guard lock(mu_);
-  if (channel == pg::kWorkChannel) {
+  if (channel == kWorkChannel) {
     chunks_queued_ = true;
     ++work_notices_;
   } else if (channel == kCancelChannel) {

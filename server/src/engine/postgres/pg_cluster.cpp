@@ -382,13 +382,12 @@ class PgCluster final : public Cluster {
     try {
       if (!listen_conn_) {
         listen_conn_ = std::make_unique<pqxx::connection>(url_);
-        receivers_.push_back(
-            std::make_unique<Receiver>(*listen_conn_, pg::kWorkChannel, notified_));
+        receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kWorkChannel, notified_));
         receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kCancelChannel, notified_));
         receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kEventsChannel, notified_));
         receivers_.push_back(std::make_unique<Receiver>(*listen_conn_, kWatchChannel, notified_));
         // What was queued while this node did not listen.
-        on(pg::kWorkChannel, "");
+        on(kWorkChannel, "");
       }
       notified_ = &on;
       const auto ms = wait.count();
@@ -454,13 +453,6 @@ class PgCluster final : public Cluster {
 
 std::unique_ptr<Cluster> open_pg_cluster(const std::string& url, ClusterOptions options) {
   return std::make_unique<PgCluster>(url, std::move(options));
-}
-
-std::string default_node_id() {
-  char host[256] = {0};
-  if (::gethostname(host, sizeof host - 1) != 0 || !host[0])
-    std::snprintf(host, sizeof host, "node");
-  return std::string(host) + "-" + std::to_string(::getpid());
 }
 
 }  // namespace otoc::server

@@ -1,8 +1,10 @@
 #include "otoc/server/app.hpp"
 
 #include <arpa/inet.h>
+#include <unistd.h>
 
 #include <atomic>
+#include <cstdio>
 #include <filesystem>
 #include <mutex>
 #include <sstream>
@@ -22,6 +24,7 @@
 #include "otoc/codec/json_text.hpp"
 #include "pg_store.hpp"
 #include "router.hpp"
+#include "sqlite_store.hpp"
 #include "static_files.hpp"
 #include "store.hpp"
 
@@ -140,6 +143,27 @@ std::string host_name(const std::string& host) {
 bool ip_literal(const std::string& name) {
   unsigned char buf[sizeof(in6_addr)];
   return inet_pton(AF_INET, name.c_str(), buf) == 1 || inet_pton(AF_INET6, name.c_str(), buf) == 1;
+}
+
+// The options the configuration gives (--workers, --job-timeout, ...).
+JobServiceOptions job_service_options(const Config& c) {
+  JobServiceOptions o;
+  o.workers = c.workers;
+  o.queue_size = c.queue_size;
+  o.retention = {c.retention_count, c.retention_age};
+  o.job_timeout = std::chrono::milliseconds(static_cast<std::int64_t>(c.job_timeout * 1000));
+  o.max_work = c.max_work;
+  o.express_work = c.express_work;
+  if (!c.database_url.empty() && c.role == "api") o.workers = 0;  // the API only
+  return o;
+}
+
+// This host's name and this process's id: a node id unique among processes.
+std::string default_node_id() {
+  char host[256] = {0};
+  if (::gethostname(host, sizeof host - 1) != 0 || !host[0])
+    std::snprintf(host, sizeof host, "node");
+  return std::string(host) + "-" + std::to_string(::getpid());
 }
 
 ClusterOptions cluster_options(const Config& c) {

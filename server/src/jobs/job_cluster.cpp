@@ -14,7 +14,6 @@
 #include "job_entry.hpp"
 #include "jobs.hpp"
 #include "otoc/codec/codec.hpp"
-#include "pg_queue.hpp"
 
 namespace otoc::server {
 
@@ -642,7 +641,7 @@ void JobService::heartbeat_loop() {
 void JobService::listen_loop() {
   const Cluster::Notified on = [this](const std::string& channel, const std::string& payload) {
     if (points_) points_->notified(channel, payload);  // before the workers wake
-    if (channel == pg::kWorkChannel) {
+    if (channel == kWorkChannel) {
       {
         std::lock_guard lock(mu_);
         ++work_epoch_;

@@ -12,7 +12,6 @@
 #include "ids.hpp"
 #include "job_entry.hpp"
 #include "otoc/codec/codec.hpp"
-#include "otoc/server/config.hpp"
 #include "otoc/validate.hpp"
 
 namespace otoc::server {
@@ -47,18 +46,6 @@ JobRecord queued_record(const ProblemSpec& spec, const std::string& canonical,
 }
 
 }  // namespace
-
-JobServiceOptions job_service_options(const Config& c) {
-  JobServiceOptions o;
-  o.workers = c.workers;
-  o.queue_size = c.queue_size;
-  o.retention = {c.retention_count, c.retention_age};
-  o.job_timeout = std::chrono::milliseconds(static_cast<std::int64_t>(c.job_timeout * 1000));
-  o.max_work = c.max_work;
-  o.express_work = c.express_work;
-  if (!c.database_url.empty() && c.role == "api") o.workers = 0;  // the API only
-  return o;
-}
 
 JobService::JobService(Store& store, Metrics& metrics, JobServiceOptions options)
     : store_(store), metrics_(metrics), options_(options) {}

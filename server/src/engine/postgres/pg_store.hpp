@@ -11,6 +11,7 @@
 #include <memory>
 #include <string>
 
+#include "cluster.hpp"
 #include "store.hpp"
 
 namespace otoc::server {
@@ -31,6 +32,9 @@ struct PgStoreOptions {
 // database (cluster.hpp). Throws StoreError, also for a database written by
 // a newer otoc-server.
 std::unique_ptr<Store> open_pg_store(const std::string& url, PgStoreOptions = {});
+
+// Connects to `url`; the schema is migrated already (open_pg_store).
+std::unique_ptr<Cluster> open_pg_cluster(const std::string& url, ClusterOptions);
 
 // The URL with its password replaced by ***, for messages and logs.
 std::string redact_database_url(const std::string& url);

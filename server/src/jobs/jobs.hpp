@@ -56,10 +56,6 @@ struct JobServiceOptions {
   double express_work = 0;
 };
 
-// The options the server's configuration gives (--workers, --job-timeout, ...).
-struct Config;
-JobServiceOptions job_service_options(const Config&);
-
 // A finished job's result: a document stored whole (before compact
 // results), or the result recomputed from its compact form, shared by every
 // reader of the same job at the same time.

@@ -60,9 +60,6 @@ bool finish_fenced(pqxx::connection_base&, const JobRecord&, std::int64_t token,
 // Queued again (a shutdown interrupted the run), written only under `token`.
 bool requeue_fenced(pqxx::connection_base&, const std::string& id, std::int64_t token);
 
-// The channel a NOTIFY on which tells idle workers a job may be queued.
-constexpr const char* kWorkChannel = "otoc_work";
-
 struct Rescued {
   bool ran = false;  // false: another node holds the housekeeping lock
   std::vector<std::string> requeued, failed;

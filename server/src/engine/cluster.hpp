@@ -181,6 +181,8 @@ class Cluster {
   virtual void listen(std::chrono::milliseconds wait, const Notified& on) = 0;
 };
 
+// A NOTIFY on it tells idle workers a job or a sweep's chunk may be queued.
+inline constexpr const char* kWorkChannel = "otoc_work";
 inline constexpr const char* kCancelChannel = "otoc_cancel";  // payload: the job's or sweep's id
 // Events are relayed on demand. A node with a stream open on another node's
 // job NOTIFYs kWatchChannel ("<job id> <node id>") at once and then every
@@ -198,11 +200,5 @@ inline constexpr std::chrono::seconds kWatchExpiry = 3 * kWatchEvery;
 inline constexpr const char* kEventsChannel = "otoc_events";
 // PostgreSQL refuses a NOTIFY payload of 8000 bytes or more.
 inline constexpr std::size_t kMaxPayload = 7900;
-
-// Connects to `url`; the schema is migrated already (open_pg_store).
-std::unique_ptr<Cluster> open_pg_cluster(const std::string& url, ClusterOptions);
-
-// This host's name and this process's id: a node id unique among processes.
-std::string default_node_id();
 
 }  // namespace otoc::server

@@ -104,12 +104,30 @@ export class Api {
     );
   }
 
-  // GET /jobs: {jobs: [status body, ...], next_cursor: id | null}
-  jobs({ status, limit = 50, cursor } = {}) {
+  // GET /jobs: {jobs: [status body, ...], next_cursor: id | null}; with
+  // include = 'spec' each body carries its spec as solved.
+  jobs({ status, limit = 50, cursor, include } = {}) {
     const q = new URLSearchParams({ limit });
     if (status) q.set('status', status);
     if (cursor) q.set('cursor', cursor);
+    if (include) q.set('include', include);
     return this.call('GET', `jobs?${q}`);
+  }
+
+  // One page of the run table's query {status, q, sort}, newest first, each job
+  // with its spec (the table's names and parameter columns) in the one request.
+  // The server filters by status; the page searches and sorts what it has
+  // loaded. This is the one place the query meets the API, so search, filters
+  // and sort move here when the server takes them.
+  runsPage(query, { limit = 50, cursor } = {}) {
+    return this.jobs({ status: query.status, limit, cursor, include: 'spec' });
+  }
+
+  // GET /sweeps: {sweeps: [status body without axis values, ...], next_cursor}
+  sweeps({ limit = 20, cursor } = {}) {
+    const q = new URLSearchParams({ limit });
+    if (cursor) q.set('cursor', cursor);
+    return this.call('GET', `sweeps?${q}`);
   }
 
   // A result, or the members named: fields keeps top-level members (J, theta

@@ -1,13 +1,13 @@
 // A plot card: a titled figure holding one uPlot chart, its tools (scale
-// toggles, Reset zoom, PNG), a caption and a text alternative. The chart takes
+// toggles, Reset zoom, Export as PNG, SVG or PDF), a caption and a text alternative. The chart takes
 // the keyboard: arrow keys move the cursor point by point (Shift: 5% of the
 // data, Home/End), and the values under it are announced and shown in the legend.
 //
 // A chart is given as a spec {build(theme, k) -> uPlot options, data, summary,
-// file}: build is called again at k = 2 for the high-resolution PNG, in the
-// light theme, and on a change of colour scheme.
+// file}: build is called again on a change of colour scheme, and in the light
+// theme for an exported figure (figure.js).
 import uPlot from './uplot.js';
-import { el, fmt, download, fileSafe } from './util.js';
+import { el, fmt } from './util.js';
 import { theme } from './theme.js';
 
 // Charts whose x scales zoom together (time plots; iteration plots).
@@ -59,12 +59,12 @@ export class Card {
       { type: 'button', class: 'small-btn', disabled: true, onclick: () => this.group?.reset() },
       'Reset zoom',
     );
-    this.pngButton = el(
-      'button',
-      { type: 'button', class: 'small-btn', onclick: () => this.savePNG() },
-      'PNG',
-      el('span', { class: 'sr-only' }, ` of ${title}`),
-    );
+    this.exportBox = exportMenu({
+      id: `${id}-export`,
+      what: title,
+      size: () => this.exportSize(),
+      save: (format, w, h) => this.save(format, w, h),
+    });
     this.tools = tools.map((t) => {
       const sel = el(
         'select',
@@ -82,7 +82,7 @@ export class Card {
         'div',
         { class: 'card-head' },
         this.head,
-        el('div', { class: 'card-tools' }, ...this.tools, group ? this.resetButton : '', this.pngButton),
+        el('div', { class: 'card-tools' }, ...this.tools, group ? this.resetButton : '', this.exportBox),
       ),
       this.body,
       this.caption,
@@ -224,57 +224,55 @@ export class Card {
     this.root.dataset.readout = this.readout.textContent;
   }
 
-  // The chart at twice the resolution at least (k = 2 times the device pixel
-  // ratio), light theme, with its title and legend, as <run>-<plot>.png.
-  async savePNG() {
-    if (!this.spec) return;
-    const k = 2,
-      dpr = uPlot.pxRatio,
-      s = k * dpr;
-    const host = el('div', { style: 'position:fixed;left:-100000px;top:0', 'aria-hidden': 'true' });
-    document.body.append(host);
-    const light = theme(true);
-    const u = new uPlot(
-      { ...this.spec.build(light, k), ...this.size(k), legend: { show: false } },
-      this.spec.data,
-      host,
-    );
-    await new Promise((res) => setTimeout(res, 0)); // uPlot sizes and draws its canvas after a microtask
-    const src = u.ctx.canvas;
-    const pad = 12 * s,
-      head = 30 * s,
-      row = 22 * s;
-    const series = u.series.slice(1).filter((x) => x.show && x.label);
-    const out = document.createElement('canvas');
-    out.width = src.width + 2 * pad;
-    out.height = src.height + head + pad + (series.length ? row * Math.ceil(series.length / 3) + pad : 0);
-    const g = out.getContext('2d');
-    g.fillStyle = light.bg;
-    g.fillRect(0, 0, out.width, out.height);
-    g.fillStyle = light.ink;
-    g.font = `600 ${15 * s}px system-ui, sans-serif`;
-    g.textBaseline = 'middle';
-    g.fillText(this.spec.fileTitle || this.title, pad, head / 2 + 2 * s);
-    g.drawImage(src, pad, head);
-    g.font = `${12 * s}px system-ui, sans-serif`;
-    const colW = (out.width - 2 * pad) / 3;
-    series.forEach((x, i) => {
-      const px = pad + (i % 3) * colW,
-        py = head + src.height + pad + row * Math.floor(i / 3) + row / 2;
-      g.strokeStyle = typeof x._stroke === 'string' ? x._stroke : light.ink;
-      g.lineWidth = 2 * s;
-      g.setLineDash((x.dash || []).map((d) => d * dpr));
-      g.beginPath();
-      g.moveTo(px, py);
-      g.lineTo(px + 24 * s, py);
-      g.stroke();
-      g.setLineDash([]);
-      g.fillStyle = light.ink;
-      g.fillText(x.label, px + 30 * s, py);
-    });
-    u.destroy();
-    host.remove();
-    const name = `${fileSafe(this.spec.file || 'run')}-${this.id.replace(/^plot-/, '')}.png`;
-    out.toBlob((blob) => download(name, blob), 'image/png');
+  // The figure's default size: the chart's on the screen, with room for the title and legend.
+  exportSize() {
+    const { width, height } = this.size();
+    const n = this.chart ? this.chart.series.slice(1).filter((x) => x.show && x.label).length : 1;
+    return { w: width + 20, h: height + 48 + 18 * Math.ceil(n / Math.max(1, Math.floor(width / 170))) };
   }
+
+  // The chart as a figure (figure.js, loaded now): title, axes, legend, light
+  // theme, at w × h CSS px, as <run>-<plot>.<format>.
+  async save(format, w, h) {
+    if (!this.spec) return;
+    const { saveFigure, single } = await import('./figure.js');
+    const name = `${this.spec.file || 'run'}-${this.id.replace(/^(plot|cmp)-/, '')}`;
+    return saveFigure(single(this.spec.fileTitle || this.title, this.spec, w, h), format, name);
+  }
+}
+
+// An export menu: a disclosure with the figure's width and height (CSS px, the
+// on-screen size unless changed) and a button per format. save(format, w, h).
+export function exportMenu({ id, what, size, save, label = 'Export' }) {
+  const num = (key, text) => {
+    const input = el('input', { id: `${id}-${key}`, inputmode: 'numeric', size: 5, class: 'small-input' });
+    return [el('label', { for: `${id}-${key}` }, text), input];
+  };
+  const [wl, w] = num('w', 'Width px'),
+    [hl, h] = num('h', 'Height px');
+  const go = (format) => () => {
+    const d = size();
+    save(format, Number(w.value) || d.w, Number(h.value) || d.h);
+  };
+  const buttons = ['png', 'svg', 'pdf'].map((f) =>
+    el(
+      'button',
+      { type: 'button', class: 'small-btn', 'data-format': f, onclick: go(f) },
+      f.toUpperCase(),
+      el('span', { class: 'sr-only' }, ` of ${what}`),
+    ),
+  );
+  const box = el(
+    'details',
+    { class: 'export' },
+    el('summary', { class: 'small-btn' }, label, el('span', { class: 'sr-only' }, ` ${what}`)),
+    el('div', { class: 'export-menu' }, wl, w, hl, h, ...buttons),
+  );
+  box.addEventListener('toggle', () => {
+    if (!box.open) return;
+    const d = size();
+    w.placeholder = String(Math.round(d.w));
+    h.placeholder = String(Math.round(d.h));
+  });
+  return box;
 }

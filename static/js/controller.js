@@ -51,7 +51,11 @@ export class Controller {
       const reload = q.status !== this.state.table.status;
       this.state.table = q;
       this.writeUrl();
-      if (reload) this.loadJobs();
+      if (reload) {
+        this.order = []; // another status: the rows loaded before are not this query's
+        this.cursor = null;
+        this.loadJobs();
+      }
       else this.renderTable();
     });
     table.on('refresh', () => this.loadJobs());
@@ -186,6 +190,12 @@ export class Controller {
     if (!r.label) r.label = r.problem;
   }
 
+  // A spec's name (runs.js nameOf), once the presets' specs are in.
+  async nameOf(spec) {
+    await this.presetSpecs;
+    return nameOf(spec, this.presets, this.defaults);
+  }
+
   // The spec as the server solved it (immutable, so asked once per job).
   specOf(r) {
     if (r.kind === 'simulate' || r.spec) return Promise.resolve(r.spec);
@@ -237,19 +247,36 @@ export class Controller {
     return r;
   }
 
+  // A page of the run table's query: the first (a refresh: rows loaded before
+  // with "More" stay, below the new first page) or the one after `cursor`.
   async loadJobs(cursor) {
     let page;
     try {
-      page = await this.api.jobs({ status: this.state.table.status, limit: 50, cursor });
+      page = await this.api.runsPage(this.state.table, { limit: 50, cursor });
     } catch (e) {
       this.views.table.count.textContent = `Could not list jobs: ${e.message}`;
       return;
     }
-    const ids = page.jobs.map((b) => this.jobRun(b).id);
-    this.order = cursor ? [...this.order, ...ids] : ids;
-    this.cursor = page.next_cursor;
-    this.renderTable();
-    await Promise.all(ids.map((id) => this.specOf(this.runs.get(id))));
+    await this.presetSpecs; // the names come from the presets' specs
+    const ids = page.jobs.map((b) => {
+      const r = this.jobRun(b);
+      if (b.spec && !r.spec) {
+        r.spec = b.spec;
+        this.specs.set(r.id, Promise.resolve(b.spec));
+        this.name(r);
+      }
+      return r.id;
+    });
+    if (cursor) {
+      this.order = [...this.order, ...ids.filter((id) => !this.order.includes(id))];
+      this.cursor = page.next_cursor;
+    } else {
+      // Ids sort by creation time: what was loaded past the new first page stays.
+      const last = ids.at(-1);
+      const tail = page.next_cursor && last ? this.order.filter((id) => id < last && !ids.includes(id)) : [];
+      this.order = [...ids, ...tail];
+      this.cursor = tail.length ? this.cursor : page.next_cursor;
+    }
     this.renderTable();
   }
 
@@ -351,7 +378,7 @@ export class Controller {
     this.refreshRun();
     this.follow(r);
     this.renderTable();
-    this.views.run.root.focus({ preventScroll: true });
+    this.views.run.reveal();
   }
 
   async simulate(spec) {
@@ -363,6 +390,7 @@ export class Controller {
       this.state.current = r.id;
       this.writeUrl(true);
       run.start(r);
+      run.reveal();
       this.refreshRun();
       run.draw(r);
       this.renderTable();
@@ -519,6 +547,7 @@ export class Controller {
     }
     if (this.state.current !== id) return;
     run.start(r);
+    if (!fromUrl) run.reveal();
     this.refreshRun();
     this.renderTable();
     const spec = await this.specOf(r);
@@ -527,7 +556,7 @@ export class Controller {
         spec,
         r.kind === 'simulate' ? 'simulate' : 'solve',
         r.preset,
-        r.kind === 'solve' ? `job ${short(r.id)}` : null,
+        r.from ?? (r.kind === 'solve' ? `job ${short(r.id)}` : null),
       );
     if (r.kind === 'simulate' || r.point) return run.draw(r);
     if (FINISHED.has(r.status)) {

@@ -20,6 +20,8 @@ const form = new FormView($('problem-panel'), run.regimeCard, (game) => controll
 const sweep = new SweepPage(api, $('view-sweep'), {
   spec: () => form.form.read().spec,
   open: (id) => controller.open(id),
+  nameOf: (spec) => controller.nameOf(spec),
+  fill: (spec) => form.fill(spec, 'solve'),
   writeUrl: (push) => controller.writeUrl(push),
 });
 const pages = { run, compare: new CompareView($('view-compare')), sweep };

@@ -28,6 +28,10 @@ export const STOP_SHORT = {
   cancelled: 'cancelled',
 };
 
+// The core's verdicts (result.convergence, summary.convergence) in words.
+export const VERDICT_WORDS = { converged: 'converged', not_converged: 'not converged', undetermined: 'undetermined' };
+export const verdictWords = (v) => (v == null ? null : (VERDICT_WORDS[v] ?? v));
+
 // The parameter columns of the run table: [key, header, JSON pointer].
 export const PARAMS = [
   ['theta', 'θ', '/game/theta'],
@@ -39,34 +43,97 @@ export const PARAMS = [
 ];
 
 // A spec completed with the server's defaults (GET /defaults), as the server
-// completes it: a job's GET /spec is already complete.
+// completes it: a job's GET /spec is already complete. The server takes u₀ or
+// a list of starts, not both, so starts leave the default u₀ out.
 export function complete(spec, defaults) {
   if (!defaults || !spec) return spec;
   const base = spec.model ? defaults.simulations[spec.model] : defaults.problems[spec.problem];
-  return base ? merge(base, spec) : spec;
+  if (!base) return spec;
+  const out = merge(base, spec);
+  if (spec.solver?.starts && !spec.solver.initial_guess) delete out.solver.initial_guess;
+  return out;
 }
 
-// The name of a spec: the preset it equals, else the closest preset of the
-// same problem with what differs ("fig4a: C2 = 0.5"), else its problem.
-// presets: GET /presets entries with their spec loaded.
+// Members the server fills in as it solves that GET /defaults does not list:
+// the method's own settings and the starts' thread count. Present in one spec
+// only (a job's complete spec, not the preset's), they tell nothing apart.
+const FILLED = ['/solver/lbfgsb/', '/solver/threads'];
+const filled = (ptr) => FILLED.some((f) => ptr === f || ptr.startsWith(f));
+
+// Short names of the members a run name mentions; the rest by their last key.
+const SHORT = {
+  '/game/theta': 'θ',
+  '/game/gamma': 'γ',
+  '/game/epsilon': 'ε',
+  '/initial/x': 'x(0)',
+  '/initial/n': 'n(0)',
+  '/initial/o': 'o(0)',
+  '/horizon': 'T_f',
+  '/after_horizon': 'after T_f',
+  '/solver/iterations': 'K',
+  '/solver/initial_guess/type': 'u₀',
+  '/solver/initial_guess/value': 'u₀ value',
+};
+export const shortName = (ptr) => SHORT[ptr] ?? ptr.split('/').pop();
+
+// A value as a run name shows it: numbers as fmt writes them, a list of starts
+// by its length, other objects as compact JSON.
+export function nameValue(ptr, v) {
+  if (ptr === '/solver/starts' && Array.isArray(v)) return `${v.length} start${v.length === 1 ? '' : 's'}`;
+  if (v === undefined) return 'default';
+  if (Array.isArray(v) && v.every((x) => typeof x === 'number')) return fmtValue(v);
+  if (v && typeof v === 'object') return JSON.stringify(v);
+  return fmtValue(v);
+}
+const part = (e) => (e.ptr === '/solver/starts' ? nameValue(e.ptr, e.value) : `${shortName(e.ptr)} = ${nameValue(e.ptr, e.value)}`);
+
+// The differences of spec `a` from spec `b` (both complete): [{ptr, value: a's}].
+function edits(a, b) {
+  const mine = leaves(a),
+    theirs = leaves(b);
+  const out = [];
+  for (const ptr of new Set([...mine.keys(), ...theirs.keys()])) {
+    if (filled(ptr) && !(mine.has(ptr) && theirs.has(ptr))) continue;
+    // The starts stand for u₀: a run with starts is not also "u₀ = default".
+    if (ptr.startsWith('/solver/initial_guess/') && (mine.has('/solver/starts') || theirs.has('/solver/starts')))
+      continue;
+    if (JSON.stringify(mine.get(ptr)) !== JSON.stringify(theirs.get(ptr))) out.push({ ptr, value: mine.get(ptr) });
+  }
+  return out;
+}
+
+// The name of a spec: what tells it apart. The preset it equals, else the
+// closest preset of the same problem with what differs ("fig4a: C2 = 0.5"),
+// the method beside the preset when it is not the preset's ("fig4a · lbfgsb"),
+// else its problem. presets: GET /presets entries with their spec loaded.
 export function nameOf(spec, presets, defaults) {
   if (!spec) return { label: null, preset: null, edits: [] };
-  const mine = leaves(complete(spec, defaults));
+  const kind = spec.problem ?? spec.model;
+  const mine = complete(spec, defaults);
   let best = null;
   for (const p of presets) {
-    if (!p.spec || (p.spec.problem ?? p.spec.model) !== (spec.problem ?? spec.model)) continue;
-    const theirs = leaves(complete(p.spec, defaults));
-    const edits = [];
-    for (const ptr of new Set([...mine.keys(), ...theirs.keys()]))
-      if (JSON.stringify(mine.get(ptr)) !== JSON.stringify(theirs.get(ptr))) edits.push({ ptr, value: mine.get(ptr) });
-    if (!best || edits.length < best.edits.length) best = { preset: p, edits };
+    if (!p.spec || (p.spec.problem ?? p.spec.model) !== kind) continue;
+    const all = edits(mine, complete(p.spec, defaults));
+    const method = all.find((e) => e.ptr === '/solver/method');
+    const rest = all.filter((e) => e.ptr !== '/solver/method');
+    if (!best || rest.length < best.edits.length || (rest.length === best.edits.length && !method && best.method))
+      best = { preset: p, edits: rest, method, all };
   }
-  const kind = spec.problem ?? spec.model;
-  if (!best || best.edits.length > 3) return { label: kind, preset: null, edits: [] };
-  const { preset, edits } = best;
-  if (!edits.length) return { label: preset.name, preset, edits };
-  const what = edits.map((e) => `${e.ptr.split('/').pop()} = ${fmtValue(e.value)}`).join(', ');
-  return { label: `${preset.name}: ${what}`, preset, edits };
+  const method = mine?.solver?.method;
+  const withMethod = (label, m) => (m ? `${label} · ${m}` : label);
+  if (!best || best.edits.length > 3) {
+    // Far from every preset: its problem, and its method when it is not the default one.
+    const dflt = defaults?.problems?.[spec.problem]?.solver?.method;
+    return {
+      label: withMethod(kind, method && dflt && method !== dflt ? method : null),
+      preset: null,
+      edits: best?.all ?? [],
+    };
+  }
+  const { preset } = best;
+  const label = withMethod(preset.name, best.method ? method : null);
+  if (!best.edits.length) return { label, preset, edits: best.all };
+  return { label: `${label}: ${best.edits.map(part).join(', ')}`, preset, edits: best.all };
 }
 
 // Do two specs say the same, once completed with the server's defaults?
@@ -88,8 +155,10 @@ export function columns(run) {
     status: run.status,
     label: run.label || run.problem || run.spec?.model || '',
     problem: run.problem || run.spec?.problem || run.spec?.model || '',
+    method: run.spec?.solver?.method ?? null,
     J: s.J ?? null,
     theta_end: s.theta ?? null,
+    verdict: verdictWords(s.convergence ?? run.result?.convergence),
     stop: s.solver_status ?? null,
     regime: s.regime ?? run.result?.regime?.label ?? null, // the core's label, from the job summary
     time: s.solve_ms ?? null,

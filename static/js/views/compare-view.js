@@ -109,7 +109,7 @@ export class CompareView {
             ),
             el('td', {}, r.problem || r.spec?.model || ''),
             el('td', {}, el('span', { class: `badge ${r.status}` }, r.kind === 'simulate' ? 'simulated' : r.status)),
-            el('td', { class: 'num', 'data-field': 'J' }, res?.J == null ? '—' : fmt(res.J)),
+            el('td', { class: 'num', 'data-field': 'J' }, res?.J == null ? '—' : String(res.J)),
             el('td', { class: 'num' }, res?.theta == null ? '—' : fmt(res.theta, 3)),
             el('td', {}, res?.history ? stopWords(res.status) : ''),
             el('td', { class: 'num' }, res?.stats ? fmt(res.stats.solve_ms / 1000, 3) : ''),

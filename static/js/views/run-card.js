@@ -5,11 +5,9 @@
 // updated in place, so a focused button stays put.
 import { FINISHED } from '../api.js';
 import { el, fmt } from '../util.js';
-import { short, stopWords } from '../runs.js';
+import { short, stopWords, verdictWords } from '../runs.js';
 
 const NOT_REPORTED = 'not reported by the server';
-// The core's verdicts (result.convergence) in words; the reason is the server's.
-const VERDICT_WORDS = { converged: 'converged', not_converged: 'not converged', undetermined: 'undetermined' };
 
 export function renderCard(box, run, { onCancel, onPartial, version }) {
   if (!run) return;
@@ -37,7 +35,8 @@ export function renderCard(box, run, { onCancel, onPartial, version }) {
   const J = res?.J ?? iterate?.J,
     th = res?.theta ?? iterate?.theta;
   set('run-iteration', k == null ? '—' : `${k} of ${K}`);
-  set('run-J', fmt(J), J);
+  // J is the run's subject: every digit the API sends (the shortest text that reads back the same double).
+  set('run-J', J == null ? '—' : String(J), J);
   set('run-theta', fmt(th), th);
   set('run-gradient', fmt(res?.gradient_norm), res?.gradient_norm);
   const bar = document.getElementById('run-progress');
@@ -89,7 +88,7 @@ function skeleton(run, onCancel, onPartial, version) {
       items.push(kv('Stopped by', stopWords(res.status), { id: 'run-reason', 'data-status': res.status }));
     if (res?.convergence)
       items.push(
-        kv('Convergence', VERDICT_WORDS[res.convergence] ?? res.convergence, {
+        kv('Convergence', verdictWords(res.convergence), {
           id: 'run-verdict',
           'data-verdict': res.convergence,
           title: res.convergence_reason ?? '',

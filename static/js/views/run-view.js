@@ -1,11 +1,38 @@
 // The run view: the run card and the plots of one run, live while it solves.
 // It draws what it is given (a run as the controller holds it); it fetches nothing.
-import { Card, ZoomGroup } from '../card.js';
+import { Card, ZoomGroup, exportMenu } from '../card.js';
 import { statesSpec, controlSpec, historySpec, historyData, phaseSpec, switchingSpec } from '../charts.js';
 import { renderCard } from './run-card.js';
 import { el, fileSafe } from '../util.js';
 import { short } from '../runs.js';
 import { onThemeChange } from '../theme.js';
+
+// The paper's figure layouts: states above the control (one time axis), and
+// J beside |Θ| per iteration. panels(w, h): the boxes below the title.
+const FIGURES = {
+  'states-control': {
+    title: 'states and control',
+    cards: ['states', 'control'],
+    size: { w: 720, h: 620 },
+    panels: (w, h) => {
+      const top = 30,
+        split = Math.round((h - top) * 0.6);
+      return [
+        { x: 10, y: top, w: w - 20, h: split },
+        { x: 10, y: top + split, w: w - 20, h: h - top - split - 6 },
+      ];
+    },
+  },
+  'J-theta': {
+    title: 'J and |Θ| per iteration',
+    cards: ['J', 'theta'],
+    size: { w: 900, h: 380 },
+    panels: (w, h) => [
+      { x: 10, y: 30, w: (w - 30) / 2, h: h - 36 },
+      { x: 20 + (w - 30) / 2, y: 30, w: (w - 30) / 2, h: h - 36 },
+    ],
+  },
+};
 
 export class RunView {
   constructor(root) {
@@ -79,7 +106,48 @@ export class RunView {
     };
     for (const [name, b] of Object.entries(this.tools))
       b.addEventListener('click', () => this.handlers[name]?.(this.run));
+    // The paper's figure layouts, each one multi-panel figure.
+    this.figures = Object.entries(FIGURES).map(([key, f]) =>
+      exportMenu({
+        id: `figure-${key}`,
+        what: f.title,
+        label: `Figure: ${f.title}`,
+        size: () => f.size,
+        save: (format, w, h) => this.saveFigure(key, format, w, h),
+      }),
+    );
+    root.querySelector('.run-tools').append(...this.figures);
+    // Where the form and the result are stacked (a phone, a narrow window), the result
+    // is brought into view after Solve, and this button goes back to the form.
+    root.querySelector('#to-form').addEventListener('click', () => {
+      const form = document.getElementById('problem-panel');
+      form.scrollIntoView({ block: 'start' });
+      document.getElementById('preset').focus({ preventScroll: true });
+    });
     onThemeChange(() => this.redraw());
+  }
+
+  // A figure layout (FIGURES) of the run shown, as one file.
+  async saveFigure(key, format, w, h) {
+    const f = FIGURES[key],
+      run = this.run;
+    const specs = f.cards.map((k) => this.cards[k].spec);
+    if (!run || specs.some((x) => !x)) return;
+    const { saveFigure } = await import('../figure.js');
+    const panels = f.panels(w, h).map((box, i) => ({ ...box, spec: specs[i], title: this.cards[f.cards[i]].title }));
+    return saveFigure({ title: `${run.label}: ${f.title}`, width: w, height: h, panels }, format, `${this.file(run)}-${key}`);
+  }
+
+  // Moves the view to the run (its card and first plot) when the form is above it
+  // rather than beside it, or when the run is out of sight (opened from the run
+  // table below); side by side and in sight, nothing moves. Focus goes to the run.
+  reveal() {
+    const form = document.getElementById('problem-panel');
+    const f = form.getBoundingClientRect(),
+      r = this.root.getBoundingClientRect();
+    const stacked = !form.hidden && r.top >= f.bottom - 1;
+    if (stacked || r.bottom < 0 || r.top > innerHeight) this.root.scrollIntoView({ block: 'start' });
+    this.root.focus({ preventScroll: true });
   }
 
   // on('cancel' | 'partial' | 'json' | 'csv' | 'history' | 'compare', fn)

@@ -150,7 +150,7 @@ export function statesSpec(runs, { variable = null, end = null, file, fileTitle 
             })),
         ),
       ],
-      axes: [xAxis(t, k, 't'), axis(t, k, variable ? NAMES[variable] : 'state')],
+      axes: [xAxis(t, k, 'time t'), axis(t, k, variable ? NAMES[variable] : 'state (fraction)')],
       hooks: afterHooks(
         t,
         k,
@@ -187,7 +187,7 @@ export function controlSpec(runs, { scale = 'linear', end = null, file, fileTitl
           value: val,
         })),
       ],
-      axes: [xAxis(t, k, 't'), axis(t, k, scale === 'asinh' ? 'u (asinh scale)' : 'u')],
+      axes: [xAxis(t, k, 'time t'), axis(t, k, scale === 'asinh' ? 'control u (asinh scale)' : 'control u')],
       hooks: afterHooks(
         t,
         k,
@@ -380,7 +380,7 @@ export function switchingSpec(run, { file, fileTitle } = {}) {
         { label: 't', value: val },
         { label: 'φ switching function', stroke: t.phi, width: 2 * k, value: val },
       ],
-      axes: [xAxis(t, k, 't'), axis(t, k, 'φ')],
+      axes: [xAxis(t, k, 'time t'), axis(t, k, 'switching function φ')],
       cursor: { drag: { x: true, y: false } },
       hooks: {
         draw: [

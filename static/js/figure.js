@@ -87,15 +87,16 @@ const apply = (m, x, y) => [m[0] * x + m[2] * y + m[4], m[1] * x + m[3] * y + m[
 
 // Segments in figure coordinates (M, L, C, Z only).
 function place(segs, m) {
+  // As on a canvas, a lineTo (or arc) without a current point starts the path.
   const out = [];
-  let open = false;
+  let started = false;
   for (const s of segs) {
-    const parts = s[0] === 'A' ? arcSegs(s, !open) : [s];
+    const parts = s[0] === 'A' ? arcSegs(s, !started) : [s];
     for (const p of parts) {
       if (p[0] === 'Z') out.push(['Z']);
       else if (p[0] === 'C') out.push(['C', ...apply(m, p[1], p[2]), ...apply(m, p[3], p[4]), ...apply(m, p[5], p[6])]);
-      else out.push([p[0], ...apply(m, p[1], p[2])]);
-      open = p[0] !== 'Z';
+      else out.push([started ? p[0] : 'M', ...apply(m, p[1], p[2])]);
+      started = true;
     }
   }
   return out;

@@ -190,6 +190,12 @@ export class Controller {
     if (!r.label) r.label = r.problem;
   }
 
+  // The form filled from a spec (a stored sweep's base), with the preset it is near.
+  async fillForm(spec, from) {
+    const n = await this.nameOf(spec);
+    this.views.form.fill(spec, 'solve', n.preset, from);
+  }
+
   // A spec's name (runs.js nameOf), once the presets' specs are in.
   async nameOf(spec) {
     await this.presetSpecs;

@@ -21,7 +21,7 @@ const sweep = new SweepPage(api, $('view-sweep'), {
   spec: () => form.form.read().spec,
   open: (id) => controller.open(id),
   nameOf: (spec) => controller.nameOf(spec),
-  fill: (spec) => form.fill(spec, 'solve'),
+  fill: (spec, from) => controller.fillForm(spec, from),
   writeUrl: (push) => controller.writeUrl(push),
 });
 const pages = { run, compare: new CompareView($('view-compare')), sweep };

@@ -6,6 +6,43 @@
 // opens through the controller (the run view's run id pt:SWEEP:INDEX).
 export const POINT = 'pt:';
 
+const FINISHED = ['succeeded', 'failed', 'cancelled'];
+
+// Point `index`'s position on each axis of a sweep status body (docs/sweeps.md:
+// grid, the first axis slowest; zip, the axes together).
+export function coordinates(status, index) {
+  const axes = status.axes;
+  if (status.mode === 'zip') return axes.map(() => index);
+  const at = [];
+  for (let a = axes.length - 1; a >= 0; a--) {
+    at[a] = index % axes[a].values.length;
+    index = Math.floor(index / axes[a].values.length);
+  }
+  return at;
+}
+
+// A new sweep of some points of another (status: its status body, with the
+// axes' values and its document): a zip sweep whose axes list those points'
+// values, over the same base with another method or K where asked (an axis on
+// the method or K takes the new value too).
+export function rerunDocument(status, indices, { method = null, iterations = null } = {}) {
+  const doc = status.document;
+  const base = JSON.parse(JSON.stringify(doc.base));
+  base.solver = { ...base.solver };
+  if (method) {
+    base.solver.method = method;
+    // The method's own settings belong to it alone.
+    if (method !== 'lbfgsb') delete base.solver.lbfgsb;
+  }
+  if (iterations != null) base.solver.iterations = iterations;
+  const at = indices.map((i) => coordinates(status, i));
+  const axes = status.axes.map((a, j) => {
+    const given = a.path === '/solver/method' ? method : a.path === '/solver/iterations' ? iterations : null;
+    return { path: a.path, values: at.map((c) => given ?? a.values[c[j]]) };
+  });
+  return { base, axes, mode: 'zip', keep: doc.keep ?? 'summary' };
+}
+
 export class SweepPage {
   // root: the page's element; ctx: {spec(): the form's spec, open(run id), writeUrl(push)}.
   // The view's module loads when the page is first shown (the first load's
@@ -35,6 +72,30 @@ export class SweepPage {
     view.on('open', (id, index) => this.ctx.open(`${POINT}${id}:${index}`));
     view.on('metric', () => this.ctx.writeUrl());
     view.on('csvUrl', (id) => this.api.sweepCsvUrl(id));
+    view.on('listMore', () => this.loadList(this.listCursor));
+    view.on('rerun', (what) => this.rerun(what));
+  }
+
+  // The stored sweeps, a page at a time (GET /sweeps).
+  async loadList(cursor = null) {
+    try {
+      const page = await this.api.sweeps({ limit: 20, cursor });
+      this.list = cursor ? [...this.list, ...page.sweeps] : page.sweeps;
+      this.listCursor = page.next_cursor;
+      this.view.showList(this.list, !!page.next_cursor);
+    } catch (e) {
+      this.view.showErrors([`Could not list the sweeps: ${e.message}`]);
+    }
+  }
+
+  // Some points of the sweep shown, again, as a new sweep.
+  async rerun({ indices, method, iterations }) {
+    const s = this.view.status;
+    if (!s?.document) return;
+    if (!indices.length) return this.view.showErrors(['No point to re-run in that set.']);
+    if (iterations != null && !(Number.isInteger(iterations) && iterations >= 0))
+      return this.view.showErrors(['Iterations K: a whole number.']);
+    await this.submit({ doc: rerunDocument(s, indices, { method, iterations }) });
   }
 
   // The page interface the controller uses (views.pages).
@@ -51,7 +112,9 @@ export class SweepPage {
   }
   async enter() {
     await this.loadView();
-    if (!this.root.hidden) this.follow(this.view.sweepId);
+    if (this.root.hidden) return;
+    this.follow(this.view.sweepId);
+    this.loadList();
   }
 
   document(axes) {
@@ -67,6 +130,8 @@ export class SweepPage {
     this.view.showErrors([]);
     try {
       const s = await this.api.submitSweep(body);
+      this.restored = s.id; // its document is the form's and the chooser's already
+      this.view.setDocument(s.document ?? body, false);
       this.view.applyUrl({ sweep: s.id, metric: this.view.metric });
       this.ctx.writeUrl(true);
       this.follow(s.id);
@@ -96,8 +161,15 @@ export class SweepPage {
     }
     if (this.followed !== id) return;
     this.view.showStatus(s);
+    // A sweep opened by its link (or from the list): its problem into the form,
+    // its axes into the chooser, so Run sweep runs this sweep again.
+    if (this.restored !== id && s.document) {
+      this.restored = id;
+      this.view.restore(s.document);
+      this.ctx.fill(s.document.base, `sweep ${id.slice(-6).toLowerCase()}`);
+    }
     this.points(id);
-    if (['succeeded', 'failed', 'cancelled'].includes(s.status) && !s.counts.running) return;
+    if (FINISHED.includes(s.status) && !s.counts.running) return;
     this.stop = this.api.followSweep(id, {
       onStatus: (body) => {
         if (this.followed !== id) return;
@@ -108,6 +180,7 @@ export class SweepPage {
         if (this.followed !== id) return;
         this.view.showStatus(body);
         this.points(id);
+        this.loadList(); // its status in the list
       },
     });
   }
@@ -136,14 +209,19 @@ export class SweepPage {
   async run(runId) {
     const [id, index] = runId.slice(POINT.length).split(':');
     const p = await this.api.sweepPoint(id, Number(index));
-    const result = await this.api.link(p.links.result);
+    const [result, name] = await Promise.all([this.api.link(p.links.result), this.ctx.nameOf(p.spec)]);
+    const sweep = `sweep ${id.slice(-6).toLowerCase()} point ${index}`;
     return {
       id: runId,
       kind: 'solve',
       point: true,
       status: 'succeeded',
       problem: p.spec.problem,
-      label: `sweep ${id.slice(-6)} point ${index}`,
+      // What tells it apart (its preset and the axes' values), and where it comes from.
+      label: `${name.label} (${sweep})`,
+      preset: name.preset,
+      edits: name.edits,
+      from: sweep,
       spec: p.spec,
       summary: p.summary,
       // As a finished job's status body has it (the run card reads it).

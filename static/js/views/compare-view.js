@@ -173,7 +173,7 @@ export class CompareView {
       rows.length
         ? el(
             'div',
-            { class: 'table-wrap' },
+            { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-labelledby': 'diff-heading' },
             el(
               'table',
               { class: 'diff', 'aria-labelledby': 'diff-heading' },

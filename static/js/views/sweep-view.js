@@ -4,10 +4,12 @@
 // colour bar for two axes, a line plot for one, the metric chooser and the
 // CSV link. It draws what it is given and reports what is asked of it; the
 // sweep page (sweep-page.js) talks to the server.
-import uPlot from '../uplot.js';
 import { ALL_FIELDS } from '../fields.js';
-import { el, fmt } from '../util.js';
+import { el, fmt, age } from '../util.js';
 import { theme, onThemeChange } from '../theme.js';
+import { Card, exportMenu } from '../card.js';
+import { linesSpec } from './sweep-lines.js';
+import { verdictWords, shortName } from '../runs.js';
 
 // What a map can show: a point summary's numeric columns (docs/sweeps.md).
 export const METRICS = [
@@ -48,6 +50,17 @@ export function colour(t) {
 }
 
 const label = (ptr) => AXIS_FIELDS.find((f) => f.ptr === ptr)?.label ?? ptr;
+// A short name of an axis (a table's header, a parallel axis).
+const shortLabel = (ptr) => shortName(ptr);
+// The metrics' short names, for headers and parallel axes.
+const METRIC_SHORT = {
+  theta: 'Θ',
+  gradient_norm: '|gradient|',
+  mean_abs_u: 'mean |u|',
+  max_abs_u: 'max |u|',
+  iterations_done: 'k done',
+  solve_ms: 'solve ms',
+};
 const isPayoff = (ptr) => /^\/game\/A[01]\/\d$/.test(ptr);
 
 export class SweepView {
@@ -104,6 +117,7 @@ export class SweepView {
     });
     onThemeChange(() => this.draw());
     new ResizeObserver(() => this.draw()).observe(this.map);
+    this.extras();
   }
 
   on(name, fn) {
@@ -118,6 +132,7 @@ export class SweepView {
     if ((sweep || null) !== this.sweepId) {
       this.sweepId = sweep || null;
       this.status = this.table = null;
+      this.brushes = new Map();
       this.draw();
     }
   }
@@ -169,9 +184,9 @@ export class SweepView {
       }));
   }
 
-  setDocument(doc) {
+  setDocument(doc, open = true) {
     this.docBox.value = JSON.stringify(doc, null, 2);
-    this.docBox.closest('details').open = true;
+    if (open) this.docBox.closest('details').open = true;
   }
 
   showErrors(messages) {
@@ -225,7 +240,8 @@ export class SweepView {
     const two = g && g.axes.length === 2;
     this.canvas.hidden = !two;
     this.root.querySelector('#sweep-colourbar-note').hidden = !two;
-    this.line.hidden = !g || two;
+    this.linesBox.hidden = !g;
+    for (const b of [this.pointsBox, this.pcBox]) b.hidden = !g;
     if (!g) {
       this.alt.textContent = 'No sweep to map yet: choose the axes and press Run sweep.';
       this.map.dataset.filled = '0';
@@ -234,7 +250,8 @@ export class SweepView {
     this.map.dataset.filled = String(g.cols.index.length);
     this.map.dataset.cells = String(g.s.points);
     if (two) this.heatmap(g);
-    else this.linePlot(g);
+    this.drawLines(g);
+    this.drawPoints();
   }
 
   // Layout of the heatmap in CSS px.
@@ -254,6 +271,32 @@ export class SweepView {
     this.canvas.style.height = `${f.h}px`;
     const ctx = this.canvas.getContext('2d');
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+    const { ax, ay, nx, ny, cw, ch, lo, hi, vals, unconverged, boundaries, found } = this.paintHeatmap(ctx, f, g, t);
+    this.boundaries = boundaries;
+    this.root.querySelector('#sweep-colourbar-note').textContent =
+      'Hover a cell for its values; click it to open that point\u2019s run (or focus the map, move with the arrow keys, Enter). Grey: not finished yet (lighter) or no value (darker).' +
+      (unconverged ? ` Dots: ${unconverged} point(s) whose solve did not converge (the server\u2019s verdict).` : '') +
+      (found.length > 1
+        ? ` Lines: boundaries between the regimes of the points\u2019 games (${found.join(', ')}; the server\u2019s labels).`
+        : '');
+    this.layout = { f, nx, ny, cw, ch };
+    this.outline(ctx, t);
+    const name = METRICS.find(([k]) => k === this.metric)[1];
+    const altText =
+      `Heatmap of ${name} over ${axisTitle(ax)} (${nx} values, ${val(ax.values[0], 3)} to ${val(ax.values[nx - 1], 3)}) ` +
+      `and ${axisTitle(ay)} (${ny} values, ${val(ay.values[0], 3)} to ${val(ay.values[ny - 1], 3)}): ` +
+      `${g.cols.index.length} of ${nx * ny} points finished` +
+      (vals.length ? `, ${name} from ${fmt(lo, 4)} to ${fmt(hi, 4)}` : '') +
+      (this.boundaries ? '; black lines are the boundaries between the points’ regimes' : '') +
+      (unconverged ? `; dotted cells: ${unconverged} point(s) not converged` : '') +
+      '. The table is in the CSV.';
+    this.canvas.setAttribute('aria-label', altText);
+    this.alt.textContent = altText;
+  }
+
+  // The heatmap drawn into a 2D context (the page's canvas, or a figure's
+  // recording) in the frame f (CSS px); returns what the text says of it.
+  paintHeatmap(ctx, f, g, t) {
     ctx.fillStyle = t.bg;
     ctx.fillRect(0, 0, f.w, f.h);
     const [ax, ay] = g.axes;
@@ -332,24 +375,22 @@ export class SweepView {
       ctx.lineWidth = 1;
       ctx.stroke();
     }
-    this.boundaries = payoffAxes && !!regimes;
-    const found = this.boundaries ? [...new Set(regimes)].sort() : [];
-    this.root.querySelector('#sweep-colourbar-note').textContent =
-      'Hover a cell for its values; click it to open that point\u2019s run (or focus the map, move with the arrow keys, Enter). Grey: not finished yet (lighter) or no value (darker).' +
-      (unconverged ? ` Dots: ${unconverged} point(s) whose solve did not converge (the server\u2019s verdict).` : '') +
-      (found.length > 1
-        ? ` Lines: boundaries between the regimes of the points\u2019 games (${found.join(', ')}; the server\u2019s labels).`
-        : '');
+    const boundaries = payoffAxes && !!regimes;
+    const found = boundaries ? [...new Set(regimes)].sort() : [];
     // Axes: ticks at a few cells, the value there; log axes say so.
     ctx.fillStyle = t.ink;
     ctx.font = '12px system-ui, sans-serif';
     ctx.textAlign = 'center';
     ctx.textBaseline = 'top';
-    for (const ix of ticks(nx)) ctx.fillText(val(ax.values[ix], 3), f.left + (ix + 0.5) * cw, f.top + ph + 4);
+    // As many x labels as fit side by side (a phone has room for few).
+    const widest = Math.max(...ax.values.map((v) => ctx.measureText(val(v, 3)).width));
+    for (const ix of ticks(nx, Math.max(1, Math.floor(pw / (widest + 10)))))
+      ctx.fillText(val(ax.values[ix], 3), f.left + (ix + 0.5) * cw, f.top + ph + 4);
     ctx.fillText(axisTitle(ax), f.left + pw / 2, f.h - 18);
     ctx.textAlign = 'right';
     ctx.textBaseline = 'middle';
-    for (const iy of ticks(ny)) ctx.fillText(val(ay.values[iy], 3), f.left - 4, f.top + (ny - 1 - iy + 0.5) * ch);
+    for (const iy of ticks(ny, Math.max(1, Math.floor(ph / 18))))
+      ctx.fillText(val(ay.values[iy], 3), f.left - 4, f.top + (ny - 1 - iy + 0.5) * ch);
     ctx.save();
     ctx.translate(12, f.top + ph / 2);
     ctx.rotate(-Math.PI / 2);
@@ -379,19 +420,7 @@ export class SweepView {
     ctx.textBaseline = 'middle';
     ctx.fillText(METRICS.find(([k]) => k === this.metric)[1], 0, 0);
     ctx.restore();
-    this.layout = { f, nx, ny, cw, ch };
-    this.outline(ctx, t);
-    const name = METRICS.find(([k]) => k === this.metric)[1];
-    const altText =
-      `Heatmap of ${name} over ${axisTitle(ax)} (${nx} values, ${val(ax.values[0], 3)} to ${val(ax.values[nx - 1], 3)}) ` +
-      `and ${axisTitle(ay)} (${ny} values, ${val(ay.values[0], 3)} to ${val(ay.values[ny - 1], 3)}): ` +
-      `${g.cols.index.length} of ${nx * ny} points finished` +
-      (vals.length ? `, ${name} from ${fmt(lo, 4)} to ${fmt(hi, 4)}` : '') +
-      (this.boundaries ? '; black lines are the boundaries between the points’ regimes' : '') +
-      (unconverged ? `; dotted cells: ${unconverged} point(s) not converged` : '') +
-      '. The table is in the CSV.';
-    this.canvas.setAttribute('aria-label', altText);
-    this.alt.textContent = altText;
+    return { ax, ay, nx, ny, cw, ch, lo, hi, vals, unconverged, boundaries, found };
   }
 
   // Cell (ix, iy) of the heatmap: its point index and row (null: not finished).
@@ -472,42 +501,457 @@ export class SweepView {
     ctx.strokeRect(x + 1.5, y + 1.5, L.cw - 3, L.ch - 3);
   }
 
-  linePlot(g) {
-    const [ax] = g.axes;
-    // Values that are not numbers (a values axis of objects) plot by their index.
-    const numeric = ax.values.every((v) => typeof v === 'number');
-    const xs = ax.values.map((v, i) => (numeric ? v : i)),
-      ys = ax.values.map((_, i) => {
-        const v = g.value(i);
-        return typeof v === 'number' ? v : null;
-      });
-    const t = theme();
-    const w = Math.max(280, this.map.clientWidth || 600);
-    const name = METRICS.find(([k]) => k === this.metric)[1];
-    const opts = {
-      width: w,
-      height: 320,
-      scales: { x: { time: false, distr: ax.spacing === 'logspace' ? 3 : 1 } },
-      axes: [
-        { label: axisTitle(ax), stroke: t.ink, grid: { stroke: t.grid } },
-        { label: name, stroke: t.ink, grid: { stroke: t.grid } },
-      ],
-      series: [{}, { label: name, stroke: t.x, width: 2, points: { show: true } }],
-      legend: { show: false },
-      cursor: { drag: { x: false, y: false } },
-    };
-    this.plot?.destroy();
-    this.line.replaceChildren();
-    this.plot = new uPlot(opts, [xs, ys], this.line);
-    this.plot.over.addEventListener('click', () => {
-      const i = this.plot.cursor.idx;
-      if (i != null && g.rows.has(i)) this.handlers.open?.(this.sweepId, i);
+  // ---- the rest of the page: stored sweeps, lines, parallel coordinates, points --
+  extras() {
+    const root = this.root;
+    // Stored sweeps (GET /sweeps), newest first; each a link that opens it.
+    this.listTable = el('table', { id: 'sweep-list', class: 'sweep-list-table' });
+    this.listMore = el('button', { type: 'button', id: 'sweep-list-more', hidden: true }, 'More');
+    this.listMore.addEventListener('click', () => this.handlers.listMore?.());
+    this.listBox = el(
+      'details',
+      { class: 'panel sweep-list', id: 'sweep-list-box', open: true },
+      el('summary', {}, el('h3', { id: 'sweep-list-heading' }, 'Stored sweeps')),
+      el(
+        'div',
+        { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-labelledby': 'sweep-list-heading' },
+        this.listTable,
+      ),
+      this.listMore,
+    );
+    root.querySelector('.results-head').after(this.listBox);
+
+    // Lines: the metrics over an axis; for two axes, slices of the map.
+    const result = root.querySelector('.sweep-result');
+    this.along = el('select', { id: 'sweep-along' });
+    this.at = el('select', { id: 'sweep-at' });
+    this.lineMetrics = new Set(['J']);
+    this.metricBoxes = el(
+      'fieldset',
+      { class: 'sweep-metrics' },
+      el('legend', {}, 'Metrics on the line plot'),
+      ...METRICS.map(([k, name]) =>
+        el(
+          'label',
+          { class: 'check' },
+          el('input', {
+            type: 'checkbox',
+            value: k,
+            'data-metric': k,
+            checked: k === 'J',
+            onchange: (e) => {
+              if (e.target.checked) this.lineMetrics.add(k);
+              else this.lineMetrics.delete(k);
+              this.draw();
+            },
+          }),
+          ` ${name}`,
+        ),
+      ),
+    );
+    for (const sel of [this.along, this.at]) sel.addEventListener('change', () => this.draw());
+    this.sliceTools = el(
+      'div',
+      { class: 'sweep-tools slice-tools' },
+      el('label', { for: 'sweep-along' }, 'Slices along'),
+      this.along,
+      el('label', { for: 'sweep-at' }, 'with the other axis at'),
+      this.at,
+    );
+    this.lineHost = this.line;
+    this.linesCard = new Card(this.lineHost, { id: 'sweep-lines-card', title: 'Metrics over the axis', wide: true, aspect: 0.45 });
+    this.linesBox = el('div', { class: 'sweep-lines', id: 'sweep-lines-box', hidden: true }, this.sliceTools, this.metricBoxes);
+    this.lineHost.hidden = false;
+    this.lineHost.removeAttribute('role');
+    this.lineHost.before(this.linesBox);
+    this.linesBox.append(this.lineHost);
+    result.append(this.linesBox);
+    this.mapExport = exportMenu({
+      id: 'sweep-map-export',
+      what: 'the sweep map',
+      size: () => ({ w: this.frame().w + 20, h: this.frame().h + 40 }),
+      save: (format, w, h) => this.saveMap(format, w, h),
     });
-    const altText =
-      `Line plot of ${name} over ${axisTitle(ax)} (${xs.length} values, ${val(ax.values[0], 3)} to ${val(ax.values[xs.length - 1], 3)}): ` +
-      `${g.cols.index.length} of ${xs.length} points finished. Click a point to open its run; the table is in the CSV.`;
-    this.line.setAttribute('aria-label', altText);
-    this.alt.textContent = altText;
+    root.querySelector('.sweep-tools').append(this.mapExport);
+
+    // Parallel coordinates over every axis and metric, brushing the points below.
+    this.brushes = new Map();
+    this.pcColour = el(
+      'select',
+      { id: 'sweep-pc-colour' },
+      ...METRICS.map(([k, name]) => el('option', { value: k }, name)),
+    );
+    this.pcColour.addEventListener('change', () => this.drawPoints());
+    this.pcClear = el('button', { type: 'button', id: 'sweep-pc-clear', class: 'small-btn' }, 'Clear brushes');
+    this.pcClear.addEventListener('click', () => {
+      this.brushes = new Map();
+      this.drawPoints();
+    });
+    this.pcHost = el('div', { class: 'pc-host', id: 'sweep-pc' });
+    this.pcText = el('p', { class: 'small muted', id: 'sweep-pc-brushes', role: 'status' });
+    this.pcBox = el(
+      'section',
+      { class: 'panel sweep-pc', id: 'sweep-pc-box', 'aria-labelledby': 'sweep-pc-heading', hidden: true },
+      el(
+        'div',
+        { class: 'sweep-tools' },
+        el('h3', { id: 'sweep-pc-heading' }, 'Parallel coordinates'),
+        el('label', { for: 'sweep-pc-colour' }, 'Colour'),
+        this.pcColour,
+        this.pcClear,
+        exportMenu({
+          id: 'sweep-pc-export',
+          what: 'the parallel coordinates',
+          size: () => ({ w: Math.max(600, this.pcHost.clientWidth + 20), h: 420 }),
+          save: (format, w, h) => this.savePC(format, w, h),
+        }),
+      ),
+      el(
+        'p',
+        { class: 'small muted' },
+        'One line per finished point through every axis and metric. Drag along an axis to keep the points in that range (on several axes: in all of them); a click on an axis clears its range. The points table follows.',
+      ),
+      this.pcHost,
+      this.pcText,
+    );
+
+    // The points (the brushed ones), and re-running a set of them.
+    this.pointsTable = el('table', { id: 'sweep-points', class: 'sweep-points' });
+    this.pointsCount = el('p', { class: 'small', id: 'sweep-points-count', role: 'status' });
+    this.rerunWhich = el('select', { id: 'rerun-which' });
+    this.rerunMethod = el(
+      'select',
+      { id: 'rerun-method' },
+      el('option', { value: '' }, 'as before'),
+      el('option', { value: 'hill_climb' }, 'hill_climb'),
+      el('option', { value: 'lbfgsb' }, 'lbfgsb'),
+    );
+    this.rerunK = el('input', { id: 'rerun-iterations', inputmode: 'numeric', size: 6 });
+    this.rerunButton = el('button', { type: 'button', id: 'rerun', class: 'primary' }, 'Re-run as a new sweep');
+    this.rerunButton.addEventListener('click', () => {
+      const which = this.rerunWhich.value;
+      const indices = this.pointSet(which);
+      const K = this.rerunK.value.trim();
+      this.handlers.rerun?.({ indices, method: this.rerunMethod.value || null, iterations: K ? Number(K) : null });
+    });
+    this.pointsBox = el(
+      'section',
+      { class: 'panel sweep-points-box', id: 'sweep-points-box', 'aria-labelledby': 'sweep-points-heading', hidden: true },
+      el('h3', { id: 'sweep-points-heading' }, 'Points'),
+      this.pointsCount,
+      el(
+        'div',
+        { class: 'table-wrap points-wrap', tabindex: '0', role: 'region', 'aria-labelledby': 'sweep-points-heading' },
+        this.pointsTable,
+      ),
+      el(
+        'fieldset',
+        { class: 'rerun' },
+        el('legend', {}, 'Re-run points as a new sweep'),
+        el('label', { for: 'rerun-which' }, 'Points'),
+        this.rerunWhich,
+        el('label', { for: 'rerun-method' }, 'Method'),
+        this.rerunMethod,
+        el('label', { for: 'rerun-iterations' }, 'Iterations K'),
+        this.rerunK,
+        this.rerunButton,
+      ),
+    );
+    result.after(this.pcBox, this.pointsBox);
+  }
+
+  // The stored sweeps: status bodies of GET /sweeps (axes without values).
+  showList(sweeps, more) {
+    const axes = (s) =>
+      s.axes.map((a) => `${shortLabel(a.path)} (${a.count}${a.spacing === 'logspace' ? ', log' : ''})`).join(s.mode === 'zip' ? ' with ' : ' × ');
+    const head = ['Sweep', 'Axes', 'Points', 'Status', 'Done', 'Age'];
+    this.listTable.replaceChildren(
+      el('caption', { class: 'sr-only' }, 'Sweeps stored on the server, newest first; a sweep’s link opens it'),
+      el('thead', {}, el('tr', {}, ...head.map((h) => el('th', { scope: 'col' }, h)))),
+      el(
+        'tbody',
+        {},
+        ...(sweeps.length
+          ? sweeps.map((s) =>
+              el(
+                'tr',
+                { 'data-id': s.id, class: s.id === this.sweepId ? 'current' : null },
+                el('td', {}, el('a', { href: `#/sweep?sweep=${s.id}` }, `sweep ${s.id.slice(-6).toLowerCase()}`)),
+                el('td', {}, axes(s)),
+                el('td', { class: 'num' }, String(s.points)),
+                el('td', {}, el('span', { class: `badge ${s.status}` }, s.status)),
+                el('td', { class: 'num' }, `${s.progress.done} of ${s.progress.total}`),
+                el('td', {}, age(s.created_at)),
+              ),
+            )
+          : [el('tr', {}, el('td', { colspan: head.length, class: 'muted' }, 'No sweeps stored yet.'))]),
+      ),
+    );
+    this.listMore.hidden = !more;
+  }
+
+  // A stored sweep's document into the axes chooser (what it can show: one or
+  // two ranged axes of a grid) and the document box; says what it could not.
+  restore(doc) {
+    const ranged = doc.axes.every((a) => a.linspace || a.logspace);
+    const fits = ranged && doc.axes.length <= 2 && (doc.mode !== 'zip' || doc.axes.length === 1);
+    if (fits)
+      this.axisRows.forEach((r, i) => {
+        const a = doc.axes[i];
+        if (!a) return (r.field.value = '');
+        if (![...r.field.options].some((o) => o.value === a.path)) r.field.append(el('option', { value: a.path }, a.path));
+        r.field.value = a.path;
+        const spacing = a.linspace ? 'linspace' : 'logspace';
+        r.spacing.value = spacing;
+        [r.from.value, r.to.value, r.count.value] = a[spacing].map(String);
+      });
+    this.showErrors(
+      fits
+        ? []
+        : ['This sweep’s axes (values listed, zip, or more than two) do not fit the chooser: its document is under “Sweep document”, which runs it as it is.'],
+    );
+    this.errors.classList.toggle('note', !fits);
+    this.setDocument(doc, !fits);
+  }
+
+  // ---- lines ------------------------------------------------------------------
+  // Axis `a`'s values as numbers (their index when they are not).
+  static xs(a) {
+    return a.values.every((v) => typeof v === 'number') ? { xs: a.values, numeric: true } : { xs: a.values.map((_, i) => i), numeric: false };
+  }
+
+  drawLines(g) {
+    const s = g.s,
+      two = g.axes.length === 2;
+    const names = Object.fromEntries(METRICS);
+    const metrics = METRICS.map(([k]) => k).filter((k) => this.lineMetrics.has(k) && g.cols[k]);
+    this.sliceTools.hidden = !two;
+    const v = (idx, m) => {
+      const k = g.rows.get(idx);
+      const x = k === undefined ? null : g.cols[m][k];
+      return typeof x === 'number' && Number.isFinite(x) ? x : null;
+    };
+    let xs,
+      xAxis,
+      lines = [],
+      title;
+    if (!two) {
+      const a = g.axes[0];
+      ({ xs } = SweepView.xs(a));
+      xAxis = a;
+      lines = metrics.map((m) => ({ label: names[m], metric: m, ys: xs.map((_, i) => v(i, m)) }));
+      title = s.mode === 'zip' && s.axes.length > 1 ? `Metrics over ${axisTitle(a)} (zip: the points in the order of this axis)` : `Metrics over ${axisTitle(a)}`;
+    } else {
+      const [ax, ay] = g.axes;
+      const nx = ax.values.length,
+        ny = ay.values.length;
+      const key = `${ax.path}|${ay.path}|${nx}|${ny}`;
+      if (this.sliceKey !== key) {
+        this.sliceKey = key;
+        this.along.replaceChildren(el('option', { value: '0' }, axisTitle(ax)), el('option', { value: '1' }, axisTitle(ay)));
+      }
+      const along = Number(this.along.value || 0);
+      const [A, B] = along ? [ay, ax] : [ax, ay];
+      const atKey = `${key}|${along}`;
+      if (this.atKey !== atKey) {
+        this.atKey = atKey;
+        this.at.replaceChildren(
+          el('option', { value: 'all' }, `each value of ${axisTitle(B)}`),
+          ...B.values.map((bv, j) => el('option', { value: String(j) }, `${axisTitle(B)} = ${val(bv, 4)}`)),
+        );
+      }
+      ({ xs } = SweepView.xs(A));
+      xAxis = A;
+      const js = this.at.value === 'all' || this.at.value === '' ? B.values.map((_, j) => j) : [Number(this.at.value)];
+      const idx = (i, j) => (along ? j * ny + i : i * ny + j);
+      for (const j of js.slice(0, 12))
+        for (const m of metrics)
+          lines.push({
+            label: `${metrics.length > 1 ? `${names[m]}, ` : ''}${shortLabel(B.path)} = ${val(B.values[j], 4)}`,
+            metric: m,
+            colour: js.indexOf(j),
+            ys: xs.map((_, i) => v(idx(i, j), m)),
+          });
+      title = `Slices along ${axisTitle(A)}`;
+    }
+    this.linesCard.setTitle(title);
+    if (!lines.length) return this.linesCard.clear('Tick a metric to plot it.');
+    const summary = `${title}: ${lines.length} line(s) of ${metrics.map((m) => names[m]).join(', ')} over ${xs.length} values; the table is in the CSV.`;
+    const spec = linesSpec({
+      xs,
+      xLabel: axisTitle(xAxis),
+      xLog: xAxis.spacing === 'logspace',
+      lines,
+      metrics: names,
+      file: `sweep-${(this.sweepId || '').slice(-6).toLowerCase()}`,
+      fileTitle: `Sweep ${(this.sweepId || '').slice(-6).toLowerCase()}: ${title}`,
+      summary,
+    });
+    this.linesCard.plot(spec);
+    this.lineHost.setAttribute('aria-label', `Line plot: ${summary}`);
+    this.lineHost.dataset.lines = String(lines.length);
+    // A click on a one-axis plot opens the point under the cursor.
+    const u = this.linesCard.chart;
+    if (!two && u)
+      u.over.addEventListener('click', () => {
+        const i = u.cursor.idx;
+        const index = i == null ? null : spec.order[i];
+        if (index != null && g.rows.has(index)) this.handlers.open?.(this.sweepId, index);
+      });
+  }
+
+  // ---- points, brushing and re-running ---------------------------------------------
+  // The dimensions of the parallel coordinates: each axis, each metric with a
+  // number, the verdict. values are by table row.
+  dims() {
+    const s = this.status,
+      cols = this.table?.columns;
+    if (!s?.axes || !cols?.index) return [];
+    const dims = s.axes.map((a) => {
+      const { numeric } = SweepView.xs(a);
+      const col = cols[a.path] ?? [];
+      return numeric
+        ? { key: a.path, label: shortLabel(a.path), values: col.map((x) => (typeof x === 'number' ? x : null)), log: a.spacing === 'logspace' }
+        : {
+            key: a.path,
+            label: shortLabel(a.path),
+            values: col.map((x) => a.values.findIndex((y) => JSON.stringify(y) === JSON.stringify(x))),
+            ticks: a.values.map((y, i) => [i, val(y, 3)]),
+          };
+    });
+    for (const [k] of METRICS) {
+      const col = cols[k];
+      if (!col || !col.some((x) => typeof x === 'number' && Number.isFinite(x))) continue;
+      dims.push({ key: k, label: METRIC_SHORT[k] ?? k, values: col.map((x) => (typeof x === 'number' && Number.isFinite(x) ? x : null)) });
+    }
+    if (cols.convergence) {
+      const order = ['not_converged', 'undetermined', 'converged'];
+      dims.push({
+        key: 'convergence',
+        label: 'verdict',
+        values: cols.convergence.map((x) => (order.includes(x) ? order.indexOf(x) : null)),
+        ticks: order.map((x, i) => [i, verdictWords(x)]),
+      });
+    }
+    return dims;
+  }
+
+  // The table rows inside every brush.
+  selection(dims = this.dims()) {
+    const n = this.table?.columns?.index?.length ?? 0;
+    const active = dims.filter((d) => this.brushes.has(d.key));
+    const out = [];
+    for (let k = 0; k < n; k++)
+      if (
+        active.every((d) => {
+          const [lo, hi] = this.brushes.get(d.key),
+            x = d.values[k];
+          return x != null && x >= lo && x <= hi;
+        })
+      )
+        out.push(k);
+    return out;
+  }
+
+  // Point indices of a set: the unconverged, the brushed selection, the failed.
+  pointSet(which) {
+    const cols = this.table?.columns ?? { index: [] };
+    const ks =
+      which === 'brushed'
+        ? this.selection()
+        : cols.index.map((_, k) => k).filter((k) => (which === 'failed' ? cols.status?.[k] === 'failed' : cols.convergence?.[k] === 'not_converged'));
+    return ks.map((k) => cols.index[k]);
+  }
+
+  drawPoints() {
+    const cols = this.table?.columns;
+    if (!cols?.index || !this.status?.axes) return;
+    const dims = this.dims();
+    const sel = this.selection(dims);
+    const n = cols.index.length;
+    // The parallel coordinates: their code loads when a sweep is first shown here.
+    this.pcModule ??= import('./parcoords.js');
+    this.pcModule.then(({ ParallelCoordinates }) => {
+      this.pc ??= new ParallelCoordinates(this.pcHost, {
+        onBrush: (key, range) => {
+          if (range) this.brushes.set(key, range);
+          else this.brushes.delete(key);
+          this.drawPoints();
+        },
+      });
+      const colourKey = this.pcColour.value;
+      const colourDim = dims.find((d) => d.key === colourKey);
+      this.pc.set({ dims, colour: colourDim?.values ?? null, colourLabel: colourDim?.label ?? '', brushes: this.brushes, selected: sel });
+    });
+    const brushText = [...this.brushes].map(([key, [lo, hi]]) => {
+      const d = dims.find((x) => x.key === key);
+      return `${d?.label ?? key} in [${fmt(lo, 4)}, ${fmt(hi, 4)}]`;
+    });
+    this.pcText.textContent = brushText.length ? `Brushed: ${brushText.join('; ')} — ${sel.length} of ${n} points.` : `No brush: all ${n} points.`;
+    this.pcClear.disabled = !brushText.length;
+    // The table: the brushed points (all when nothing is brushed), the first 100.
+    const s = this.status;
+    const show = ['J', 'theta', ...(this.metric !== 'J' && this.metric !== 'theta' ? [this.metric] : [])];
+    const head = ['Point', ...s.axes.map((a) => shortLabel(a.path)), 'Status', 'Verdict', ...show.map((k) => METRIC_SHORT[k] ?? k)];
+    const LIMIT = 100;
+    this.pointsTable.replaceChildren(
+      el('caption', { class: 'sr-only' }, 'The finished points inside the brushes, by index'),
+      el('thead', {}, el('tr', {}, ...head.map((h) => el('th', { scope: 'col' }, h)))),
+      el(
+        'tbody',
+        {},
+        ...sel.slice(0, LIMIT).map((k) =>
+          el(
+            'tr',
+            { 'data-index': String(cols.index[k]) },
+            el(
+              'td',
+              {},
+              el('button', { type: 'button', class: 'link', onclick: () => this.handlers.open?.(this.sweepId, cols.index[k]) }, `#${cols.index[k]}`),
+            ),
+            ...s.axes.map((a) => el('td', { class: 'num' }, val(cols[a.path]?.[k], 6))),
+            el('td', {}, cols.status?.[k] ?? ''),
+            el('td', {}, verdictWords(cols.convergence?.[k]) ?? ''),
+            ...show.map((m) => el('td', { class: 'num' }, cols[m]?.[k] == null ? '—' : m === 'J' ? String(cols[m][k]) : fmt(cols[m][k], 6))),
+          ),
+        ),
+      ),
+    );
+    this.pointsCount.textContent = `${sel.length} of ${n} finished points${this.brushes.size ? ' inside the brushes' : ''}${sel.length > LIMIT ? `; the first ${LIMIT} shown (all in the CSV)` : ''}.`;
+    const counts = { unconverged: this.pointSet('unconverged').length, brushed: sel.length, failed: this.pointSet('failed').length };
+    const keep = this.rerunWhich.value || (this.brushes.size ? 'brushed' : 'unconverged');
+    this.rerunWhich.replaceChildren(
+      el('option', { value: 'unconverged' }, `the unconverged (${counts.unconverged})`),
+      el('option', { value: 'brushed' }, `the brushed selection (${counts.brushed})`),
+      el('option', { value: 'failed' }, `the failed (${counts.failed})`),
+    );
+    this.rerunWhich.value = keep;
+    const K = s.document?.base?.solver?.iterations;
+    this.rerunK.placeholder = K == null ? 'as before' : `as before (${K})`;
+  }
+
+  // ---- exports --------------------------------------------------------------------
+  async saveMap(format, w, h) {
+    const g = this.grid();
+    if (!g) return;
+    const { saveFigure } = await import('../figure.js');
+    const name = `sweep-${(this.sweepId || '').slice(-6).toLowerCase()}-map-${this.metric}`;
+    const title = `Sweep ${(this.sweepId || '').slice(-6).toLowerCase()}: ${METRICS.find(([k]) => k === this.metric)[1]}`;
+    if (g.axes.length !== 2) return this.linesCard.save(format, w, h);
+    const draw = (ctx, pw, ph, t) => this.paintHeatmap(ctx, { w: pw, h: ph, left: 64, right: 96, top: 12, bottom: 46 }, g, t);
+    return saveFigure({ title, width: w, height: h, panels: [{ x: 10, y: 32, w: w - 20, h: h - 40, draw }] }, format, name);
+  }
+
+  async savePC(format, w, h) {
+    if (!this.pc) return;
+    const { saveFigure } = await import('../figure.js');
+    const id = (this.sweepId || '').slice(-6).toLowerCase();
+    const draw = (ctx, pw, ph, t) => this.pc.paint(ctx, pw, ph, t);
+    return saveFigure(
+      { title: `Sweep ${id}: parallel coordinates`, width: w, height: h, panels: [{ x: 10, y: 32, w: w - 20, h: h - 40, draw }] },
+      format,
+      `sweep-${id}-parallel-coordinates`,
+    );
   }
 }
 
@@ -518,10 +962,11 @@ function axisTitle(a) {
   return `${label(a.path)}${a.spacing === 'logspace' ? ' (log)' : ''}`;
 }
 
-// Tick positions over n cells: every cell up to six, else evenly spaced
-// steps from the first (the last too when it lands on a step).
-function ticks(n) {
-  if (n <= 6) return Array.from({ length: n }, (_, i) => i);
-  const step = Math.ceil((n - 1) / 5);
+// Tick positions over n cells, at most `room` of them (and six): every cell
+// when they fit, else evenly spaced steps from the first.
+function ticks(n, room = 6) {
+  const most = Math.max(1, Math.min(6, room));
+  if (n <= most) return Array.from({ length: n }, (_, i) => i);
+  const step = Math.ceil((n - 1) / Math.max(1, most - 1));
   return Array.from({ length: Math.floor((n - 1) / step) + 1 }, (_, i) => i * step);
 }

@@ -17,6 +17,13 @@ if(TARGET otoc-server AND OTOC_NODE)
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   set_tests_properties(e2e_sweeps PROPERTIES
     SKIP_RETURN_CODE 77 TIMEOUT 150 RUN_SERIAL TRUE LABELS e2e)
+  # The run table over 500 stored jobs: page weight and requests at load, names, More.
+  add_test(NAME e2e_runs
+    COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/runs.test.mjs
+            --server $<TARGET_FILE:otoc-server>
+            --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
+  set_tests_properties(e2e_runs PROPERTIES
+    SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE LABELS e2e)
 elseif(NOT OTOC_NODE)
   message(STATUS "node not found: the e2e_dashboard test is not registered")
 endif()

@@ -1,0 +1,268 @@
+#!/usr/bin/env node
+// End-to-end test of the run table against many stored jobs: the real
+// otoc-server on a free port, the page in headless Chromium. Measures the
+// page's weight (bytes transferred, as served) and request count at load with
+// 1 and with 500 stored jobs (the count must not grow, the weight stays within
+// 120 KiB), checks the names runs get, the method and verdict columns, and
+// that rows loaded with "More" survive a refresh.
+//
+//   node runs.test.mjs --server build/bin/otoc-server --static static
+//
+// Exit 0 = pass, 1 = fail, 77 = skipped (no browser or no playwright-core).
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+const HERE = path.dirname(fileURLToPath(import.meta.url));
+const ARTIFACTS = path.join(HERE, 'artifacts');
+const CHROMIUM = process.env.OTOC_CHROMIUM || '/usr/bin/chromium';
+const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 150);
+const WEIGHT_KIB = 120;
+const started = Date.now();
+const opt = {};
+for (let i = 2; i < process.argv.length; i += 2) opt[process.argv[i].replace(/^--/, '')] = process.argv[i + 1];
+const SKIP = process.env.CI === 'true' ? 1 : 77;
+const problems = [];
+let server = null,
+  context = null,
+  page = null,
+  dataDir = null,
+  profile = null,
+  count = 0;
+
+const log = (m) => console.log(`[${((Date.now() - started) / 1000).toFixed(1)} s] ${m}`);
+function check(name, ok, detail = '') {
+  count++;
+  log(`${ok ? 'ok  ' : 'FAIL'} ${name}${detail ? ` — ${detail}` : ''}`);
+  if (!ok) throw new Error(`check failed: ${name}${detail ? ` (${detail})` : ''}`);
+}
+
+let finishing = false;
+async function finish(code, summary) {
+  if (finishing) return;
+  finishing = true;
+  console.log(summary);
+  await context?.close().catch(() => {});
+  if (server && server.exitCode === null) {
+    const gone = new Promise((r) => server.once('exit', r));
+    server.kill('SIGTERM');
+    const t = setTimeout(() => server.kill('SIGKILL'), 5000);
+    await gone;
+    clearTimeout(t);
+  }
+  for (const d of [dataDir, profile]) if (d) fs.rmSync(d, { recursive: true, force: true });
+  process.exit(code);
+}
+const watchdog = setTimeout(() => finish(1, `e2e_runs: FAIL (timed out after ${BUDGET_S} s)`), BUDGET_S * 1000);
+process.on('exit', () => server?.exitCode === null && server.kill('SIGKILL'));
+
+function startServer() {
+  dataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-runs-'));
+  server = spawn(
+    opt.server,
+    ['--host', '127.0.0.1', '--port', '0', '--data-dir', dataDir, '--static-dir', path.resolve(opt.static)].concat([
+      '--workers',
+      '2',
+      '--shutdown-grace',
+      '1',
+    ]),
+    { stdio: ['ignore', 'pipe', 'pipe'] },
+  );
+  let out = '',
+    err = '';
+  server.stderr.on('data', (d) => (err = (err + d).slice(-2000)));
+  return new Promise((resolve, reject) => {
+    const t = setTimeout(() => reject(new Error('server did not start within 15 s')), 15000);
+    server.stdout.on('data', (d) => {
+      out += d;
+      const m = out.match(/listening on (http:\/\/[^\s]+)/);
+      if (m) (clearTimeout(t), resolve(m[1].replace(/\/?$/, '/')));
+    });
+    server.once('exit', (c) => reject(new Error(`server exited (${c}): ${err}`)));
+  });
+}
+
+async function main() {
+  let chromium;
+  try {
+    ({ chromium } = await import(path.join(HERE, 'node_modules', 'playwright-core', 'index.mjs')));
+  } catch {
+    return finish(SKIP, 'e2e_runs: SKIP (playwright-core is not installed: run scripts/setup.sh --test)');
+  }
+  if (!fs.existsSync(CHROMIUM)) return finish(SKIP, `e2e_runs: SKIP (no browser at ${CHROMIUM})`);
+  if (!opt.server || !opt.static) throw new Error('need --server PATH and --static DIR');
+  fs.mkdirSync(ARTIFACTS, { recursive: true });
+  const base = await startServer();
+  log(`server at ${base}`);
+  profile = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-chromium-'));
+  context = await chromium.launchPersistentContext(profile, {
+    executablePath: CHROMIUM,
+    headless: true,
+    viewport: { width: 1440, height: 900 },
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking'],
+  });
+  page = context.pages()[0] || (await context.newPage());
+  page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
+  page.on('console', (m) => {
+    if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) problems.push(`console: ${m.text()}`);
+  });
+  page.on('response', (r) => {
+    if (r.status() >= 400) problems.push(`HTTP ${r.status()} for ${r.request().method()} ${r.url()}`);
+  });
+  const api = async (p, init) => (await fetch(new URL(`api/v1/${p}`, base), init)).json();
+  const post = (p, body) =>
+    api(p, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body) });
+  const settled = async () => {
+    for (let i = 0; i < 600; i++) {
+      if (!(await api('jobs?status=queued,running&limit=1')).jobs.length) return;
+      await new Promise((r) => setTimeout(r, 100));
+    }
+    throw new Error('jobs still queued or running after 60 s');
+  };
+  // Everything the page transferred until it was ready (responses as served:
+  // compressed where the server compressed them), and how many requests.
+  const load = async (label) => {
+    await page.goto(base);
+    await page.waitForSelector('body[data-ready="true"]', { timeout: 20000 });
+    await page.waitForTimeout(500); // anything started at load ends
+    const w = await page.evaluate(() => {
+      const es = [performance.getEntriesByType('navigation')[0], ...performance.getEntriesByType('resource')];
+      const api = es.filter((e) => e.name.includes('/api/v1/'));
+      return {
+        bytes: es.reduce((s, e) => s + e.transferSize, 0),
+        requests: es.length,
+        apiRequests: api.length,
+        api: api.reduce((s, e) => s + e.transferSize, 0),
+        names: es.map((e) => new URL(e.name).pathname),
+      };
+    });
+    log(
+      `load with ${label}: ${(w.bytes / 1024).toFixed(1)} KiB in ${w.requests} requests (${w.apiRequests} to the API, ${(w.api / 1024).toFixed(1)} KiB)`,
+    );
+    return w;
+  };
+  const rows = () => page.$$eval('#job-table tbody tr[data-id]', (trs) => trs.map((tr) => tr.dataset.id));
+  const cell = (id, key) => page.textContent(`#job-table tr[data-id="${id}"] td.c-${key}`);
+
+  // ---- one stored job --------------------------------------------------------------------
+  const fig4a = (await post('jobs', { preset: 'fig4a' })).id;
+  await settled();
+  const one = await load('1 stored job');
+  await page.waitForSelector(`#job-table tr[data-id="${fig4a}"]`);
+  check('one job: named after its preset', (await cell(fig4a, 'label')) === 'fig4a', await cell(fig4a, 'label'));
+  const summary = (await api(`jobs/${fig4a}`)).summary;
+  check(
+    'the method and verdict columns show the spec’s method and the summary’s verdict',
+    (await cell(fig4a, 'method')) === 'hill_climb' &&
+      summary.convergence === 'converged' &&
+      (await cell(fig4a, 'verdict')) === 'converged',
+    `${await cell(fig4a, 'method')}, ${await cell(fig4a, 'verdict')}`,
+  );
+  check(
+    'the page asks for no job’s spec one by one (the listing carries them)',
+    !one.names.some((n) => /\/jobs\/[^/]+\/spec$/.test(n)) && one.names.some((n) => n.endsWith('/api/v1/jobs')),
+    one.names.filter((n) => n.includes('/api/')).join(' '),
+  );
+
+  // ---- names: what tells a run apart --------------------------------------------------------
+  const named = {
+    global: (await post('jobs', { preset: 'fig2-global', overrides: { solver: { iterations: 1 } } })).id,
+    starts: (
+      await post('jobs', {
+        preset: 'fig4a',
+        overrides: {
+          horizon: 5,
+          after_horizon: 0,
+          solver: { initial_guess: null, starts: [{ type: 'zero' }, { type: 'constant', value: 0.5 }] },
+        },
+      })
+    ).id,
+    lbfgsb: (await post('jobs', { preset: 'fig4a', overrides: { solver: { method: 'lbfgsb', iterations: 3 } } })).id,
+    far: (
+      await post('jobs', {
+        preset: 'fig4a',
+        overrides: {
+          horizon: 10,
+          objective: { C1: 2, C2: 0.5 },
+          initial: { x: 0.4 },
+          solver: { method: 'lbfgsb', iterations: 3 },
+        },
+      })
+    ).id,
+  };
+  await settled();
+  await page.click('#refresh-jobs');
+  await page.waitForSelector(`#job-table tr[data-id="${named.far}"]`);
+  const labels = Object.fromEntries(await Promise.all(Object.entries(named).map(async ([k, id]) => [k, await cell(id, 'label')])));
+  check(
+    'names say the preset, the method when not the preset’s, and what differs; never [object Object] or the server’s fillings',
+    labels.global === 'fig2-global: K = 1' &&
+      labels.starts === 'fig4a: after T_f = 0, T_f = 5, 2 starts' &&
+      labels.lbfgsb === 'fig4a · lbfgsb: K = 3' &&
+      labels.far === 'propaganda · lbfgsb' &&
+      !Object.values(labels).some((l) => /object|threads|lbfgsb\/|memory/.test(l.replace(' · lbfgsb', ''))),
+    JSON.stringify(labels),
+  );
+  await page.fill('#job-search', 'lbfgsb');
+  const byMethod = await rows();
+  check(
+    'a search for a method finds the runs of that method (among the loaded rows)',
+    byMethod.length === 2 && byMethod.includes(named.lbfgsb) && byMethod.includes(named.far),
+    byMethod.join(' '),
+  );
+  await page.fill('#job-search', 'not converged');
+  const byVerdict = await rows();
+  const unconverged = (await api('jobs?limit=50')).jobs.filter((j) => j.summary?.convergence === 'not_converged').map((j) => j.id);
+  check(
+    'a search for a verdict finds the runs with that verdict',
+    byVerdict.length === unconverged.length && unconverged.every((id) => byVerdict.includes(id)),
+    `${byVerdict.length} rows, ${unconverged.length} not converged`,
+  );
+  await page.fill('#job-search', '');
+
+  // ---- 500 stored jobs ----------------------------------------------------------------------
+  const small = { preset: 'fig4a', overrides: { horizon: 1, after_horizon: 0, solver: { iterations: 1 } } };
+  const have = (await api('jobs?limit=1000')).jobs.length;
+  for (let i = have; i < 500; i += 25)
+    await Promise.all(Array.from({ length: Math.min(25, 500 - i) }, () => post('jobs', small)));
+  await settled();
+  check('500 jobs are stored', (await api('jobs?limit=1000')).jobs.length === 500);
+  const many = await load('500 stored jobs');
+  check(
+    `the request count at load does not grow with the stored jobs; the weight stays within ${WEIGHT_KIB} KiB`,
+    many.requests === one.requests && many.bytes <= WEIGHT_KIB * 1024 && one.bytes <= WEIGHT_KIB * 1024,
+    `1 job: ${(one.bytes / 1024).toFixed(1)} KiB, ${one.requests} requests; 500 jobs: ${(many.bytes / 1024).toFixed(1)} KiB, ${many.requests} requests`,
+  );
+  await page.waitForFunction(() => document.querySelectorAll('#job-table tbody tr[data-id]').length === 50);
+  check('the table shows the newest 50 and offers More', await page.isVisible('#more-jobs'));
+  await page.click('#more-jobs');
+  await page.waitForFunction(() => document.querySelectorAll('#job-table tbody tr[data-id]').length === 100);
+  const before = await rows();
+  const newer = (await post('jobs', small)).id;
+  await settled();
+  await page.click('#refresh-jobs');
+  await page.waitForSelector(`#job-table tr[data-id="${newer}"]`);
+  const after = await rows();
+  check(
+    'a refresh keeps the rows loaded with More (and adds the new job)',
+    after.length === 101 && before.every((id) => after.includes(id)),
+    `${before.length} rows before, ${after.length} after`,
+  );
+  await page.screenshot({ path: path.join(ARTIFACTS, 'runs-500-1440x900.png') });
+
+  check('no errors in the page', problems.length === 0, problems.join('; '));
+  clearTimeout(watchdog);
+  finish(
+    0,
+    `e2e_runs: PASS (${count} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; at load with 1 job ${(one.bytes / 1024).toFixed(1)} KiB in ${one.requests} requests, with 500 jobs ${(many.bytes / 1024).toFixed(1)} KiB in ${many.requests} requests)`,
+  );
+}
+
+main().catch(async (e) => {
+  clearTimeout(watchdog);
+  for (const p of problems) log(p);
+  if (page) await page.screenshot({ path: path.join(ARTIFACTS, 'runs-failure.png'), fullPage: true }).catch(() => {});
+  finish(1, `e2e_runs: FAIL (${e.message.split('\n')[0]})`);
+});

@@ -28,3 +28,15 @@ const pages = { run, compare: new CompareView($('view-compare')), sweep };
 const views = { form, ...pages, pages, table: new RunsTable($('runs')), nav: navView($('top')) };
 controller = new Controller(api, views, new Router(Object.keys(pages), 'run'));
 controller.start();
+
+// Skip links move the focus (and the view) to their target without touching
+// the URL, whose fragment is the router's.
+for (const a of document.querySelectorAll('a.skip'))
+  a.addEventListener('click', (e) => {
+    const target = document.querySelector(a.getAttribute('href'));
+    if (!target) return;
+    e.preventDefault();
+    if (!target.hasAttribute('tabindex')) target.tabIndex = -1;
+    target.focus({ preventScroll: true });
+    target.scrollIntoView({ block: 'start' });
+  });

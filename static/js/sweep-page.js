@@ -187,6 +187,7 @@ export class SweepPage {
 
   // One table request at a time; a progress event during one asks for another.
   async points(id) {
+    this.wanted = id; // the latest asked: what the next request is for
     if (this.loading) {
       this.again = true;
       return;
@@ -199,7 +200,7 @@ export class SweepPage {
         this.loading = null;
         if (this.again) {
           this.again = false;
-          this.points(id);
+          this.points(this.wanted);
         }
       });
   }

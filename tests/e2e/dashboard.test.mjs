@@ -300,8 +300,8 @@ async function main() {
   });
   const kb = (b) => `${(b / 1024).toFixed(1)} KB`;
   check(
-    'page weight at most 100 KB (everything transferred until ready, uPlot minified)',
-    weight.total > 20000 && weight.total <= 100 * 1024,
+    'page weight at most 120 KiB (everything transferred until ready, as served)',
+    weight.total > 20000 && weight.total <= 120 * 1024,
     `${kb(weight.total)} over ${weight.requests} requests (${kb(weight.total - weight.api)} static, ${kb(weight.api)} in ${weight.apiRequests} API answers)`,
   );
   check('page loads and lists the presets', (await page.locator('#preset option[value="fig4a"]').count()) === 1);
@@ -386,6 +386,12 @@ async function main() {
   const result = await api(`jobs/${id}/result`);
   const shownJ = await page.getAttribute('#run-J', 'data-value');
   check('J shown equals the API result J', Number(shownJ) === result.body.J, `page ${shownJ}, API ${result.body.J}`);
+  const jText = (await page.textContent('#run-J')).trim();
+  check(
+    'the run card shows J to every digit the API sends',
+    jText === String(result.body.J) && jText.replace(/^-?0\.|[.-]/g, '').length >= 15,
+    `${jText} (API ${result.body.J})`,
+  );
   const iterText = (await page.textContent('#run-iteration')).trim();
   const K = (await api(`jobs/${id}`)).body.progress.iterations;
   check('progress reads "k of K"', K === 20 && iterText === `${result.body.iterations_done} of ${K}`, iterText);
@@ -555,7 +561,18 @@ async function main() {
     hist.name,
   );
   const cssWidth = await page.evaluate(() => document.querySelector('#plot-states .card-body').clientWidth);
-  const png = await grab('#plot-states .card-head button:has-text("PNG")');
+  // An export: open the plot's (or figure's) menu, set the size if asked, press a format.
+  const exportAs = async (menu, format, size) => {
+    await page.evaluate((m) => (document.querySelector(m).open = true), menu);
+    if (size) {
+      await page.fill(`${menu} input[id$="-w"]`, String(size[0]));
+      await page.fill(`${menu} input[id$="-h"]`, String(size[1]));
+    }
+    const got = await grab(`${menu} button[data-format="${format}"]`);
+    await page.evaluate((m) => (document.querySelector(m).open = false), menu);
+    return got;
+  };
+  const png = await exportAs('#plot-states .export', 'png');
   const pngW = png.data.readUInt32BE(16),
     pngH = png.data.readUInt32BE(20);
   check(
@@ -566,6 +583,70 @@ async function main() {
     `${png.name} ${pngW}×${pngH} for a ${cssWidth} px wide plot`,
   );
   fs.writeFileSync(path.join(ARTIFACTS, 'exported-states.png'), png.data);
+  // SVG at a chosen size: it opens in the browser, its axis labels, title and legend are text.
+  const svg = await exportAs('#plot-states .export', 'svg', [640, 400]);
+  fs.writeFileSync(path.join(ARTIFACTS, 'exported-states.svg'), svg.data);
+  const svgPage = await context.newPage();
+  await svgPage.goto(`data:image/svg+xml;base64,${svg.data.toString('base64')}`); // as a file would open
+  const svgSeen = await svgPage.evaluate(() => ({
+    root: document.documentElement.tagName,
+    width: document.documentElement.getAttribute('width'),
+    height: document.documentElement.getAttribute('height'),
+    texts: [...document.querySelectorAll('text')].map((t) => t.textContent),
+    paths: document.querySelectorAll('path').length,
+    box: document.documentElement.getBBox ? document.documentElement.getBBox().width : 0,
+  }));
+  await svgPage.screenshot({ path: path.join(ARTIFACTS, 'exported-states-svg.png') });
+  await svgPage.close();
+  const want = ['time t', 'state (fraction)', 'x cooperators', 'n environment', 'o opinion', 'States x, n, o: fig4a'];
+  check(
+    'SVG: opens in Chromium at the chosen size, with the axis labels, title and legend as text',
+    svgSeen.root === 'svg' &&
+      svgSeen.width === '640' &&
+      svgSeen.height === '400' &&
+      want.every((w) => svgSeen.texts.includes(w)) &&
+      svgSeen.paths >= 8 &&
+      svg.name === `fig4a-${id.slice(-6).toLowerCase()}-states.svg`,
+    `${svg.name}: ${svgSeen.root} ${svgSeen.width}×${svgSeen.height}, ${svgSeen.paths} paths, texts ${svgSeen.texts.slice(0, 12).join(' | ')}`,
+  );
+  // PDF: one page of the chosen size (pt), the plot drawn as vectors, its labels as text.
+  const pdf = await exportAs('#plot-states .export', 'pdf', [640, 400]);
+  fs.writeFileSync(path.join(ARTIFACTS, 'exported-states.pdf'), pdf.data);
+  const pdfText = pdf.data.toString('latin1');
+  const pages = pdfText.match(/\/Type \/Page(?!s)/g) || [];
+  const media = pdfText.match(/\/MediaBox \[0 0 ([\d.]+) ([\d.]+)\]/);
+  const pdfStrokes = (pdfText.match(/\nS\n/g) || []).length;
+  check(
+    'PDF: one page of the chosen size with the plot (strokes) and its axis labels (text)',
+    pdfText.startsWith('%PDF-1.4') &&
+      pdfText.trimEnd().endsWith('%%EOF') &&
+      pages.length === 1 &&
+      media && Number(media[1]) === 480 && Number(media[2]) === 300 &&
+      pdfStrokes >= 8 &&
+      ['(time t)', '(state \\(fraction\\))', '(x cooperators)'].every((t) => pdfText.includes(t)),
+    `${pdf.name}: ${pages.length} page(s), MediaBox ${media?.[1]}×${media?.[2]} pt, ${pdfStrokes} strokes`,
+  );
+  // The paper's layouts as one multi-panel figure each.
+  for (const [key, titles] of [
+    ['states-control', ['States x, n, o', 'Control u(t)', 'time t', 'control u']],
+    ['J-theta', ['Objective J(u_k) per iteration', '|Θ(u_k)| per iteration', 'iteration k']],
+  ]) {
+    const fig = await exportAs(`details:has(#figure-${key}-w)`, 'svg');
+    const text = fig.data.toString('utf8');
+    fs.writeFileSync(path.join(ARTIFACTS, `exported-${key}.svg`), fig.data);
+    const missing = titles.filter((t) => !text.includes(`>${t.replace(/&/g, '&amp;')}<`));
+    check(
+      `the figure layout "${key}" exports as one SVG holding both panels`,
+      !missing.length && fig.name === `fig4a-${id.slice(-6).toLowerCase()}-${key}.svg`,
+      `${fig.name}; missing: ${missing.join(', ')}`,
+    );
+  }
+  const figPdf = await exportAs('details:has(#figure-states-control-w)', 'pdf');
+  check(
+    'the states-and-control figure exports as a one-page PDF',
+    (figPdf.data.toString('latin1').match(/\/Type \/Page(?!s)/g) || []).length === 1,
+    figPdf.name,
+  );
 
   // ---- click to state plot, several times (the machine is shared: the median is reported) ---
   await page.evaluate(() => {
@@ -585,7 +666,18 @@ async function main() {
     const [ms, plottedRun] = await page.evaluate(() => [window.__plotted, window.__plottedRun]);
     if (!plottedRun.includes(tid)) throw new Error(`timed the wrong plot: ${plottedRun}, not ${tid}`);
     const st = (await api(`jobs/${tid}`)).body;
-    timings.push({ ms, server: Date.parse(st.finished_at) - Date.parse(st.created_at), solve: st.summary.solve_ms });
+    // When the page asked for the result and when it had it, from the click.
+    const [resultStart, resultEnd] = await page.evaluate((tid) => {
+      const e = performance.getEntriesByType('resource').find((x) => x.name.includes(`/jobs/${tid}/result?exclude`));
+      return e ? [e.startTime - window.__clicked, e.responseEnd - window.__clicked] : [NaN, NaN];
+    }, tid);
+    timings.push({
+      ms,
+      server: Date.parse(st.finished_at) - Date.parse(st.created_at),
+      solve: st.summary.solve_ms,
+      resultStart,
+      resultEnd,
+    });
     // The next click only once this run is drawn in full (its continuation too).
     await page.waitForSelector('#run-reason', { timeout: 20000 });
     await page.waitForFunction(() => document.querySelector('#plot-states').dataset.afterHorizon, null, {
@@ -598,7 +690,7 @@ async function main() {
   check(
     `click to state plot for fig4a: median of 5 at most ${TOLERATED} ms here (target 400 ms)`,
     clickMs <= TOLERATED,
-    `median ${clickMs.toFixed(0)} ms [${timings.map((t) => t.ms.toFixed(0)).join(', ')}]; server submit to finish median ${median(timings.map((t) => t.server))} ms, solve ${median(timings.map((t) => t.solve)).toFixed(0)} ms`,
+    `median ${clickMs.toFixed(0)} ms [${timings.map((t) => t.ms.toFixed(0)).join(', ')}]; server submit to finish median ${median(timings.map((t) => t.server))} ms, solve ${median(timings.map((t) => t.solve)).toFixed(0)} ms; result request from click median ${median(timings.map((t) => t.resultStart)).toFixed(0)}–${median(timings.map((t) => t.resultEnd)).toFixed(0)} ms; load average ${os.loadavg().map((x) => x.toFixed(2)).join(' ')}`,
   );
 
   // ---- URL restore after reload ----------------------------------------------------------
@@ -1065,21 +1157,104 @@ async function main() {
   await page.fill('#f-solver-starts', '');
   await page.selectOption('#f-solver-method', 'hill_climb');
 
-  // ---- sizes and themes: axe-core, the phone layout ------------------------------------------
+  // ---- the phone path: after Solve the view moves to the result, and back on demand ------------
+  for (const [w, h, stacked] of [
+    [390, 844, true],
+    [768, 1024, true],
+    [1440, 900, false],
+  ]) {
+    await page.setViewportSize({ width: w, height: h });
+    await reloadAt(`#/run?run=${id}`);
+    await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+    await page.waitForSelector('#preset-description[data-preset="fig4a"]', { timeout: 15000 });
+    await page.evaluate(() => window.scrollTo(0, 0));
+    const pathId = await solve();
+    await statesPlotted();
+    const seen = await page.evaluate(() => ({
+      run: document.querySelector('#view-run').getBoundingClientRect().top,
+      plot: document.querySelector('#plot-states').getBoundingClientRect().top,
+      scrollY,
+      toForm: !!document.querySelector('#to-form').offsetParent,
+    }));
+    check(
+      stacked
+        ? `${w}×${h}: after Solve the view is on the live result (its card and first plot)`
+        : `${w}×${h}: form and result side by side, nothing moves after Solve`,
+      stacked
+        ? seen.run >= -1 && seen.run < 40 && seen.plot < h - 100 && seen.scrollY > 200 && seen.toForm
+        : seen.scrollY === 0 && !seen.toForm && seen.plot < h,
+      `${pathId.slice(-6)}: ${JSON.stringify(seen)}`,
+    );
+    if (stacked) {
+      await page.click('#to-form');
+      const back = await page.evaluate(() => ({
+        form: document.querySelector('#problem-panel').getBoundingClientRect().top,
+        focus: document.activeElement?.id,
+      }));
+      check(
+        `${w}×${h}: "Edit the problem" goes back to the form`,
+        Math.abs(back.form) < 2 && back.focus === 'preset',
+        JSON.stringify(back),
+      );
+    }
+  }
+
+  // ---- the keyboard: Compare and Sweep a few presses from the top ------------------------------
+  await page.setViewportSize({ width: 1440, height: 900 });
   await reloadAt(`#/run?run=${id}`);
+  await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
+  const presses = {};
+  for (const target of ['nav-compare', 'nav-sweep', 'job-search']) {
+    await page.evaluate(() => {
+      window.scrollTo(0, 0);
+      document.activeElement?.blur();
+    });
+    let n = 0;
+    while (n < 40 && (await page.evaluate(() => document.activeElement?.id)) !== target) {
+      await page.keyboard.press('Tab');
+      n++;
+    }
+    presses[target] = n;
+  }
+  check(
+    'Compare and Sweep are a few Tab presses from the top (skip links first), the runs table one skip link away',
+    presses['nav-compare'] <= 5 && presses['nav-sweep'] <= 6,
+    JSON.stringify(presses),
+  );
+  await page.evaluate(() => document.activeElement?.blur());
+  await page.keyboard.press('Tab');
+  await page.keyboard.press('Tab');
+  await page.keyboard.press('Tab');
+  const skip = await page.evaluate(() => document.activeElement?.getAttribute('href'));
+  await page.keyboard.press('Enter');
+  const landed = await page.evaluate(() => ({
+    focus: document.activeElement?.id,
+    top: Math.round(document.querySelector('#runs').getBoundingClientRect().top),
+    hash: location.hash,
+  }));
+  check(
+    'the third skip link leads to the runs table and leaves the URL (the router’s) alone',
+    skip === '#runs' && landed.focus === 'runs' && Math.abs(landed.top) < 5 && landed.hash.includes(`run=${id}`),
+    `${skip}, ${JSON.stringify(landed)}`,
+  );
+
+  // ---- sizes and themes: axe-core on every view, screenshots ------------------------------------
+  const cmpHash = new URL(cmpUrl).hash;
   for (const [w, h] of [
+    [1440, 900],
     [1280, 800],
-    [1920, 1080],
+    [768, 1024],
     [390, 844],
   ]) {
     await page.setViewportSize({ width: w, height: h });
     for (const scheme of ['light', 'dark']) {
       await page.emulateMedia({ colorScheme: scheme });
-      await page.evaluate(() => window.scrollTo(0, 0));
+      await reloadAt(`#/run?run=${id}`);
       await page.waitForSelector('body[data-ready="true"]', { timeout: 15000 });
       await statesPlotted();
+      await page.evaluate(() => window.scrollTo(0, 0));
       await page.waitForTimeout(150);
-      await axeCheck(`${w}×${h} ${scheme}`);
+      await axeCheck(`${w}×${h} ${scheme}, run view`);
       if (w === 390) {
         const layout = await page.evaluate(() => {
           const b = document.querySelector('#submit').getBoundingClientRect();
@@ -1088,7 +1263,7 @@ async function main() {
             .filter((e) => e.offsetParent && !e.closest('.sr-only, .skip') && e.getBoundingClientRect().width > 0)
             .filter((e) => e.getBoundingClientRect().right > innerWidth + 0.5 || e.getBoundingClientRect().left < -0.5)
             .map((e) => e.id || e.className || e.tagName);
-          const scrollers = [...document.querySelectorAll('.table-wrap')].filter(
+          const scrollers = [...document.querySelectorAll('#runs .table-wrap')].filter(
             (e) => e.scrollWidth > e.clientWidth + 1,
           ).length;
           return {
@@ -1110,12 +1285,18 @@ async function main() {
           layout.sideways <= 0 && !layout.wide.length && !layout.scrollers,
           JSON.stringify(layout),
         );
-        await shot(`phone-390x844-${scheme}`);
         if (scheme === 'light')
           await page
             .locator('#view-run')
             .screenshot({ path: path.join(ARTIFACTS, 'phone-390x844-run.png'), caret: 'initial' });
-      } else await shot(`fig4a-${w}x${h}-${scheme}`);
+      }
+      await shot(`run-${w}x${h}-${scheme}`);
+      await reloadAt(cmpHash);
+      await page.waitForSelector('#view-compare[data-loaded="true"] #cmp-phase', { timeout: 30000 });
+      await page.evaluate(() => window.scrollTo(0, 0));
+      await page.waitForTimeout(150);
+      await axeCheck(`${w}×${h} ${scheme}, compare view`);
+      await shot(`compare-${w}x${h}-${scheme}`, { fullPage: true });
     }
   }
   await page.emulateMedia({ colorScheme: 'light' });

@@ -173,7 +173,7 @@ export class CompareView {
       rows.length
         ? el(
             'div',
-            { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-labelledby': 'diff-heading' },
+            { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-label': 'The differences of the specs' },
             el(
               'table',
               { class: 'diff', 'aria-labelledby': 'diff-heading' },

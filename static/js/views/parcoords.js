@@ -196,6 +196,8 @@ export class ParallelCoordinates {
     );
     this.canvas.dataset.selected = String(selected.length);
     this.canvas.dataset.dims = dims.map((d) => d.key).join(' ');
+    // Where the axes are, for the tests (CSS px in the canvas).
+    this.canvas.dataset.axes = JSON.stringify({ xs: this.G.xs.map(Math.round), top: this.G.top, bottom: this.G.bottom });
   }
 
   // The dimension whose axis is under the pointer (within 14 px).

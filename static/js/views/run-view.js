@@ -12,6 +12,7 @@ import { onThemeChange } from '../theme.js';
 const FIGURES = {
   'states-control': {
     title: 'states and control',
+    short: 'states and u',
     cards: ['states', 'control'],
     size: { w: 720, h: 620 },
     panels: (w, h) => {
@@ -25,6 +26,7 @@ const FIGURES = {
   },
   'J-theta': {
     title: 'J and |Θ| per iteration',
+    short: 'J and |Θ|',
     cards: ['J', 'theta'],
     size: { w: 900, h: 380 },
     panels: (w, h) => [
@@ -111,12 +113,13 @@ export class RunView {
       exportMenu({
         id: `figure-${key}`,
         what: f.title,
-        label: `Figure: ${f.title}`,
+        label: `Figure: ${f.short}`,
         size: () => f.size,
         save: (format, w, h) => this.saveFigure(key, format, w, h),
       }),
     );
     root.querySelector('.run-tools').append(...this.figures);
+    for (const f of this.figures) f.hidden = true;
     // Where the form and the result are stacked (a phone, a narrow window), the result
     // is brought into view after Solve, and this button goes back to the form.
     root.querySelector('#to-form').addEventListener('click', () => {
@@ -176,6 +179,7 @@ export class RunView {
     this.tools.json.disabled = this.tools.csv.disabled = !done;
     this.tools.history.disabled = !(run?.kind === 'solve' && run.history?.length);
     this.tools.compare.disabled = !run;
+    for (const f of this.figures) f.hidden = !(run?.kind === 'solve' && done); // the layouts need u and the iterations
     this.tools.compare.setAttribute('aria-pressed', String(!!compared));
     this.tools.compare.textContent = compared ? 'In comparison ✓' : 'Add to comparison';
     const say =

@@ -271,7 +271,13 @@ export class SweepView {
     this.canvas.style.height = `${f.h}px`;
     const ctx = this.canvas.getContext('2d');
     ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-    const { ax, ay, nx, ny, cw, ch, lo, hi, vals, unconverged, boundaries, found } = this.paintHeatmap(ctx, f, g, t);
+    const { ax, ay, nx, ny, cw, ch, lo, hi, vals, unconverged, boundaries, found, xTicks } = this.paintHeatmap(
+      ctx,
+      f,
+      g,
+      t,
+    );
+    this.canvas.dataset.xTicks = JSON.stringify(xTicks); // the x labels' extents, for the tests
     this.boundaries = boundaries;
     this.root.querySelector('#sweep-colourbar-note').textContent =
       'Hover a cell for its values; click it to open that point\u2019s run (or focus the map, move with the arrow keys, Enter). Grey: not finished yet (lighter) or no value (darker).' +
@@ -384,8 +390,14 @@ export class SweepView {
     ctx.textBaseline = 'top';
     // As many x labels as fit side by side (a phone has room for few).
     const widest = Math.max(...ax.values.map((v) => ctx.measureText(val(v, 3)).width));
-    for (const ix of ticks(nx, Math.max(1, Math.floor(pw / (widest + 10)))))
-      ctx.fillText(val(ax.values[ix], 3), f.left + (ix + 0.5) * cw, f.top + ph + 4);
+    const xTicks = [];
+    for (const ix of ticks(nx, Math.max(1, Math.floor(pw / (widest + 10))))) {
+      const text = val(ax.values[ix], 3),
+        x = f.left + (ix + 0.5) * cw,
+        half = ctx.measureText(text).width / 2;
+      ctx.fillText(text, x, f.top + ph + 4);
+      xTicks.push([Math.round(x - half), Math.round(x + half)]);
+    }
     ctx.fillText(axisTitle(ax), f.left + pw / 2, f.h - 18);
     ctx.textAlign = 'right';
     ctx.textBaseline = 'middle';
@@ -420,7 +432,7 @@ export class SweepView {
     ctx.textBaseline = 'middle';
     ctx.fillText(METRICS.find(([k]) => k === this.metric)[1], 0, 0);
     ctx.restore();
-    return { ax, ay, nx, ny, cw, ch, lo, hi, vals, unconverged, boundaries, found };
+    return { ax, ay, nx, ny, cw, ch, lo, hi, vals, unconverged, boundaries, found, xTicks };
   }
 
   // Cell (ix, iy) of the heatmap: its point index and row (null: not finished).
@@ -514,7 +526,7 @@ export class SweepView {
       el('summary', {}, el('h3', { id: 'sweep-list-heading' }, 'Stored sweeps')),
       el(
         'div',
-        { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-labelledby': 'sweep-list-heading' },
+        { class: 'table-wrap', tabindex: '0', role: 'region', 'aria-label': 'The stored sweeps table' },
         this.listTable,
       ),
       this.listMore,
@@ -641,7 +653,7 @@ export class SweepView {
       this.pointsCount,
       el(
         'div',
-        { class: 'table-wrap points-wrap', tabindex: '0', role: 'region', 'aria-labelledby': 'sweep-points-heading' },
+        { class: 'table-wrap points-wrap', tabindex: '0', role: 'region', 'aria-label': 'The points table' },
         this.pointsTable,
       ),
       el(
@@ -789,7 +801,7 @@ export class SweepView {
     });
     this.linesCard.plot(spec);
     this.lineHost.setAttribute('aria-label', `Line plot: ${summary}`);
-    this.lineHost.dataset.lines = String(lines.length);
+    this.lineHost.dataset.lines = JSON.stringify(lines.map((l) => l.label));
     // A click on a one-axis plot opens the point under the cursor.
     const u = this.linesCard.chart;
     if (!two && u)
@@ -889,6 +901,7 @@ export class SweepView {
     });
     this.pcText.textContent = brushText.length ? `Brushed: ${brushText.join('; ')} — ${sel.length} of ${n} points.` : `No brush: all ${n} points.`;
     this.pcClear.disabled = !brushText.length;
+    this.pcHost.dataset.brushes = JSON.stringify([...this.brushes]); // exact ranges, for the tests
     // The table: the brushed points (all when nothing is brushed), the first 100.
     const s = this.status;
     const show = ['J', 'theta', ...(this.metric !== 'J' && this.metric !== 'theta' ? [this.metric] : [])];

@@ -60,7 +60,7 @@ export class Card {
       'Reset zoom',
     );
     this.exportBox = exportMenu({
-      id: `${id}-export`,
+      id: `export-${id}`,
       what: title,
       size: () => this.exportSize(),
       save: (format, w, h) => this.save(format, w, h),

@@ -55,8 +55,7 @@ export class Controller {
         this.order = []; // another status: the rows loaded before are not this query's
         this.cursor = null;
         this.loadJobs();
-      }
-      else this.renderTable();
+      } else this.renderTable();
     });
     table.on('refresh', () => this.loadJobs());
     table.on('more', () => this.loadJobs(this.cursor));

@@ -243,7 +243,17 @@ export class Recorder {
     });
   }
 }
-for (const key of ['fillStyle', 'strokeStyle', 'lineWidth', 'lineCap', 'lineJoin', 'font', 'textAlign', 'textBaseline', 'globalAlpha'])
+for (const key of [
+  'fillStyle',
+  'strokeStyle',
+  'lineWidth',
+  'lineCap',
+  'lineJoin',
+  'font',
+  'textAlign',
+  'textBaseline',
+  'globalAlpha',
+])
   Object.defineProperty(Recorder.prototype, key, {
     get() {
       return this.s[key];
@@ -275,8 +285,7 @@ function rgba(css) {
 
 // ---- SVG --------------------------------------------------------------------------
 const num = (x) => String(Math.round(x * 100) / 100);
-const d = (segs) =>
-  segs.map((s) => (s[0] === 'Z' ? 'Z' : s[0] + s.slice(1).map(num).join(' '))).join('');
+const d = (segs) => segs.map((s) => (s[0] === 'Z' ? 'Z' : s[0] + s.slice(1).map(num).join(' '))).join('');
 const esc = (t) => t.replace(/&/g, '&amp;').replace(/</g, '&lt;').replace(/>/g, '&gt;');
 const ANCHOR = { left: 'start', start: 'start', center: 'middle', right: 'end', end: 'end' };
 const SVG_BASE = { top: 'text-before-edge', hanging: 'text-before-edge', middle: 'central', bottom: 'text-after-edge' };
@@ -322,13 +331,49 @@ export function toSVG(ops, width, height, title) {
 // The standard fonts: Helvetica in WinAnsi for Latin text, Symbol for Greek and
 // the few mathematical signs Helvetica lacks.
 const SYMBOL = {
-  α: 'a', β: 'b', γ: 'g', δ: 'd', ε: 'e', ζ: 'z', η: 'h', θ: 'q', ι: 'i', κ: 'k', λ: 'l', μ: 'm',
-  ν: 'n', ξ: 'x', π: 'p', ρ: 'r', σ: 's', τ: 't', υ: 'u', φ: 'f', χ: 'c', ψ: 'y', ω: 'w',
-  Γ: 'G', Δ: 'D', Θ: 'Q', Λ: 'L', Ξ: 'X', Π: 'P', Σ: 'S', Φ: 'F', Ψ: 'Y', Ω: 'W',
-  '−': '-', '×': '\xb4', '≤': '\xa3', '≥': '\xb3', '∞': '\xa5', '→': '\xae', '±': '\xb1',
+  α: 'a',
+  β: 'b',
+  γ: 'g',
+  δ: 'd',
+  ε: 'e',
+  ζ: 'z',
+  η: 'h',
+  θ: 'q',
+  ι: 'i',
+  κ: 'k',
+  λ: 'l',
+  μ: 'm',
+  ν: 'n',
+  ξ: 'x',
+  π: 'p',
+  ρ: 'r',
+  σ: 's',
+  τ: 't',
+  υ: 'u',
+  φ: 'f',
+  χ: 'c',
+  ψ: 'y',
+  ω: 'w',
+  Γ: 'G',
+  Δ: 'D',
+  Θ: 'Q',
+  Λ: 'L',
+  Ξ: 'X',
+  Π: 'P',
+  Σ: 'S',
+  Φ: 'F',
+  Ψ: 'Y',
+  Ω: 'W',
+  '−': '-',
+  '×': '\xb4',
+  '≤': '\xa3',
+  '≥': '\xb3',
+  '∞': '\xa5',
+  '→': '\xae',
+  '±': '\xb1',
 };
 const WINANSI = { '–': 0x96, '—': 0x97, '’': 0x92, '‘': 0x91, '“': 0x93, '”': 0x94, '•': 0x95, '…': 0x85 };
-const SUB = { '₀': '0', '₁': '1', '₂': '2', '₃': '3', 'ₖ': 'k' };
+const SUB = { '₀': '0', '₁': '1', '₂': '2', '₃': '3', ₖ: 'k' };
 // Runs of [font, bytes] for a string.
 function runs(text) {
   const out = [];
@@ -347,7 +392,11 @@ const pdfStr = (codes) =>
   '(' +
   codes
     .map((c) =>
-      c === 40 || c === 41 || c === 92 ? `\\${String.fromCharCode(c)}` : c < 32 || c > 126 ? `\\${c.toString(8).padStart(3, '0')}` : String.fromCharCode(c),
+      c === 40 || c === 41 || c === 92
+        ? `\\${String.fromCharCode(c)}`
+        : c < 32 || c > 126
+          ? `\\${c.toString(8).padStart(3, '0')}`
+          : String.fromCharCode(c),
     )
     .join('') +
   ')';
@@ -366,7 +415,15 @@ export function toPDF(ops, width, height, title) {
   const f = (x) => (Math.round(x * 1000) / 1000).toString();
   const path = (segs) =>
     segs
-      .map((s) => (s[0] === 'Z' ? 'h' : s[0] === 'M' ? `${f(s[1])} ${f(s[2])} m` : s[0] === 'L' ? `${f(s[1])} ${f(s[2])} l` : `${s.slice(1).map(f).join(' ')} c`))
+      .map((s) =>
+        s[0] === 'Z'
+          ? 'h'
+          : s[0] === 'M'
+            ? `${f(s[1])} ${f(s[2])} m`
+            : s[0] === 'L'
+              ? `${f(s[1])} ${f(s[2])} l`
+              : `${s.slice(1).map(f).join(' ')} c`,
+      )
       .join('\n');
   const gstates = new Map();
   const alphaState = (a) => {
@@ -393,7 +450,8 @@ export function toPDF(ops, width, height, title) {
       const x = o.x + c * dx - s * dy * o.size,
         y = o.y + s * dx + c * dy * o.size;
       out.push(`${f(r)} ${f(g)} ${f(b)} rg`, 'BT', `${f(c)} ${f(s)} ${f(s)} ${f(-c)} ${f(x)} ${f(y)} Tm`);
-      for (const [font, codes] of runs(o.text)) out.push(`/${font}${o.weight === 'bold' && font === 'F1' ? 'B' : ''} ${f(o.size)} Tf ${pdfStr(codes)} Tj`);
+      for (const [font, codes] of runs(o.text))
+        out.push(`/${font}${o.weight === 'bold' && font === 'F1' ? 'B' : ''} ${f(o.size)} Tf ${pdfStr(codes)} Tj`);
       out.push('ET');
     } else if (o.kind === 'fill') out.push(`${f(r)} ${f(g)} ${f(b)} rg`, path(o.segs), 'f');
     else
@@ -406,7 +464,8 @@ export function toPDF(ops, width, height, title) {
     out.push('Q');
   }
   const content = out.join('\n');
-  const font = (name) => `<< /Type /Font /Subtype /Type1 /BaseFont /${name}${name === 'Symbol' ? '' : ' /Encoding /WinAnsiEncoding'} >>`;
+  const font = (name) =>
+    `<< /Type /Font /Subtype /Type1 /BaseFont /${name}${name === 'Symbol' ? '' : ' /Encoding /WinAnsiEncoding'} >>`;
   const gs = [...gstates].map(([a, n]) => `/${n} << /Type /ExtGState /ca ${a} /CA ${a} >>`).join(' ');
   const info = `(${title.replace(/[()\\]/g, (c) => `\\${c}`).replace(/[^\x20-\x7e]/g, '?')})`;
   const objs = [
@@ -504,7 +563,11 @@ async function chartInto(rec, spec, t, { x, y, w, h, legend = true }) {
       return rec;
     };
     window.Path2D = RecPath;
-    u = new uPlot({ ...opts, width: w, height: plotH, legend: { show: false }, cursor: { show: false } }, spec.data, host);
+    u = new uPlot(
+      { ...opts, width: w, height: plotH, legend: { show: false }, cursor: { show: false } },
+      spec.data,
+      host,
+    );
     HTMLCanvasElement.prototype.getContext = getContext;
     await new Promise((r) => setTimeout(r, 0)); // uPlot draws after a microtask
   } finally {

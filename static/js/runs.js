@@ -85,7 +85,8 @@ export function nameValue(ptr, v) {
   if (v && typeof v === 'object') return JSON.stringify(v);
   return fmtValue(v);
 }
-const part = (e) => (e.ptr === '/solver/starts' ? nameValue(e.ptr, e.value) : `${shortName(e.ptr)} = ${nameValue(e.ptr, e.value)}`);
+const part = (e) =>
+  e.ptr === '/solver/starts' ? nameValue(e.ptr, e.value) : `${shortName(e.ptr)} = ${nameValue(e.ptr, e.value)}`;
 
 // The differences of spec `a` from spec `b` (both complete): [{ptr, value: a's}].
 function edits(a, b) {

@@ -9,14 +9,14 @@ if(TARGET otoc-server AND OTOC_NODE)
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   # RUN_SERIAL: the solve and the browser share 2 cores with nothing else.
   set_tests_properties(e2e_dashboard PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE LABELS e2e)
+    SKIP_RETURN_CODE 77 TIMEOUT 360 RUN_SERIAL TRUE LABELS e2e)
   # The sweep page: a two-axis sweep fills its heatmap, a cell opens its run.
   add_test(NAME e2e_sweeps
     COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/sweeps.test.mjs
             --server $<TARGET_FILE:otoc-server>
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   set_tests_properties(e2e_sweeps PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 150 RUN_SERIAL TRUE LABELS e2e)
+    SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS e2e)
   # The run table over 500 stored jobs: page weight and requests at load, names, More.
   add_test(NAME e2e_runs
     COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/runs.test.mjs

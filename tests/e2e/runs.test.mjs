@@ -195,7 +195,9 @@ async function main() {
   await settled();
   await page.click('#refresh-jobs');
   await page.waitForSelector(`#job-table tr[data-id="${named.far}"]`);
-  const labels = Object.fromEntries(await Promise.all(Object.entries(named).map(async ([k, id]) => [k, await cell(id, 'label')])));
+  const labels = Object.fromEntries(
+    await Promise.all(Object.entries(named).map(async ([k, id]) => [k, await cell(id, 'label')])),
+  );
   check(
     'names say the preset, the method when not the preset’s, and what differs; never [object Object] or the server’s fillings',
     labels.global === 'fig2-global: K = 1' &&
@@ -214,7 +216,9 @@ async function main() {
   );
   await page.fill('#job-search', 'not converged');
   const byVerdict = await rows();
-  const unconverged = (await api('jobs?limit=50')).jobs.filter((j) => j.summary?.convergence === 'not_converged').map((j) => j.id);
+  const unconverged = (await api('jobs?limit=50')).jobs
+    .filter((j) => j.summary?.convergence === 'not_converged')
+    .map((j) => j.id);
   check(
     'a search for a verdict finds the runs with that verdict',
     byVerdict.length === unconverged.length && unconverged.every((id) => byVerdict.includes(id)),

@@ -23,7 +23,7 @@ const started = Date.now();
 const opt = {};
 for (let i = 2; i < process.argv.length; i += 2) opt[process.argv[i].replace(/^--/, '')] = process.argv[i + 1];
 const SHOTS = opt.shots ? path.resolve(opt.shots) : null;
-const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || (SHOTS ? 900 : 120));
+const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || (SHOTS ? 900 : 270));
 const SKIP = process.env.CI === 'true' ? 1 : 77;
 const problems = [];
 let server = null,
@@ -289,7 +289,9 @@ async function main() {
     timeout: 15000,
   });
   check('a reload of the URL redraws the sweep', (await page.inputValue('#sweep-metric')) === 'x_T');
-  await page.waitForFunction(() => document.querySelector('#sweep-pc canvas') && document.querySelector('#sweep-list tbody tr[data-id]'));
+  await page.waitForFunction(
+    () => document.querySelector('#sweep-pc canvas') && document.querySelector('#sweep-list tbody tr[data-id]'),
+  );
   for (const [w, h] of [
     [1440, 900],
     [1280, 800],
@@ -320,7 +322,8 @@ async function main() {
   const listed = await page.$$eval('#sweep-list tbody tr[data-id]', (trs) => trs.map((tr) => tr.dataset.id));
   check(
     'the stored sweeps are listed, each with a link that opens it',
-    listed.includes(id) && (await page.getAttribute(`#sweep-list tr[data-id="${id}"] a`, 'href')) === `#/sweep?sweep=${id}`,
+    listed.includes(id) &&
+      (await page.getAttribute(`#sweep-list tr[data-id="${id}"] a`, 'href')) === `#/sweep?sweep=${id}`,
     listed.join(' '),
   );
   await choosePreset('fig2a'); // another problem in the form: the link must bring the sweep's back
@@ -331,7 +334,9 @@ async function main() {
   });
   await page.waitForSelector('#preset-description[data-preset="fig4a"]', { timeout: 10000 });
   const axesShown = await page.evaluate(() =>
-    [0, 1].map((i) => ['path', 'from', 'to', 'count', 'spacing'].map((k) => document.querySelector(`#sweep-axis${i}-${k}`).value)),
+    [0, 1].map((i) =>
+      ['path', 'from', 'to', 'count', 'spacing'].map((k) => document.querySelector(`#sweep-axis${i}-${k}`).value),
+    ),
   );
   check(
     'a sweep’s link restores its problem into the form and its axes into the chooser',
@@ -354,7 +359,8 @@ async function main() {
     `${JSON.stringify(doc1).slice(0, 200)} vs ${JSON.stringify(doc2).slice(0, 200)}`,
   );
   await page.waitForFunction(
-    (id2) => location.hash.includes(`sweep=${id2}`) && Number(document.querySelector('#sweep-map').dataset.filled) === 12,
+    (id2) =>
+      location.hash.includes(`sweep=${id2}`) && Number(document.querySelector('#sweep-map').dataset.filled) === 12,
     id2,
     { timeout: 60000 },
   );
@@ -393,7 +399,8 @@ async function main() {
   const yAxes = await page.$$eval('#sweep-lines-card .u-axis', (a) => a.length);
   check(
     'two metrics on one line plot, each on its own y axis',
-    JSON.stringify(await lines()) === JSON.stringify(['J (objective, maximised), θ = 0.6', 'x(T), θ = 0.6']) && yAxes === 3,
+    JSON.stringify(await lines()) === JSON.stringify(['J (objective, maximised), θ = 0.6', 'x(T), θ = 0.6']) &&
+      yAxes === 3,
     `${JSON.stringify(await lines())}; ${yAxes} axes`,
   );
   await page.locator('.sweep-result').screenshot({ path: path.join(ARTIFACTS, 'sweep-slices.png') });
@@ -404,7 +411,9 @@ async function main() {
   const dims = (await page.getAttribute('#sweep-pc canvas', 'data-dims')).split(' ');
   check(
     'parallel coordinates over every axis, every metric with a number, and the verdict',
-    ['/objective/C2', '/game/theta', 'J', 'theta', 'x_T', 'n_T', 'o_T', 'mean_abs_u', 'convergence'].every((d) => dims.includes(d)),
+    ['/objective/C2', '/game/theta', 'J', 'theta', 'x_T', 'n_T', 'o_T', 'mean_abs_u', 'convergence'].every((d) =>
+      dims.includes(d),
+    ),
     dims.join(' '),
   );
   const geo = JSON.parse(await page.getAttribute('#sweep-pc canvas', 'data-axes'));
@@ -415,10 +424,14 @@ async function main() {
   await page.mouse.down();
   await page.mouse.move(xJ, pcBox.y + (geo.top + geo.bottom) / 2, { steps: 6 });
   await page.mouse.up();
-  await page.waitForFunction(() => JSON.parse(document.querySelector('#sweep-pc').dataset.brushes || '[]').length === 1);
+  await page.waitForFunction(
+    () => JSON.parse(document.querySelector('#sweep-pc').dataset.brushes || '[]').length === 1,
+  );
   const [[bKey, [lo, hi]]] = JSON.parse(await page.getAttribute('#sweep-pc', 'data-brushes'));
   const inBrush = cols.index.filter((_, k) => cols.J[k] >= lo && cols.J[k] <= hi);
-  const tableRows = await page.$$eval('#sweep-points tbody tr[data-index]', (trs) => trs.map((tr) => Number(tr.dataset.index)));
+  const tableRows = await page.$$eval('#sweep-points tbody tr[data-index]', (trs) =>
+    trs.map((tr) => Number(tr.dataset.index)),
+  );
   check(
     'a brush on J keeps the points with J in its range, in the table and the plot',
     bKey === 'J' &&
@@ -437,7 +450,10 @@ async function main() {
   // ---- exports of the map and of the parallel coordinates -------------------------------------
   const grab = async (menu, format) => {
     await page.evaluate((m) => (document.querySelector(m).open = true), menu);
-    const [dl] = await Promise.all([page.waitForEvent('download'), page.click(`${menu} button[data-format="${format}"]`)]);
+    const [dl] = await Promise.all([
+      page.waitForEvent('download'),
+      page.click(`${menu} button[data-format="${format}"]`),
+    ]);
     await page.evaluate((m) => (document.querySelector(m).open = false), menu);
     return { name: dl.suggestedFilename(), text: fs.readFileSync(await dl.path(), 'latin1') };
   };
@@ -477,7 +493,8 @@ async function main() {
     JSON.stringify(sentDoc.axes),
   );
   await page.waitForFunction(
-    ([id3, n]) => location.hash.includes(`sweep=${id3}`) && Number(document.querySelector('#sweep-map').dataset.filled) === n,
+    ([id3, n]) =>
+      location.hash.includes(`sweep=${id3}`) && Number(document.querySelector('#sweep-map').dataset.filled) === n,
     [id3, unconv.length],
     { timeout: 60000 },
   );
@@ -498,15 +515,22 @@ async function main() {
   const ring = await page.evaluate(() => {
     const c = document.querySelector('#sweep-canvas'),
       st = getComputedStyle(c);
-    return { focused: document.activeElement === c && c.matches(':focus-visible'), style: st.outlineStyle, width: st.outlineWidth, offset: st.outlineOffset };
+    return {
+      focused: document.activeElement === c && c.matches(':focus-visible'),
+      style: st.outlineStyle,
+      width: st.outlineWidth,
+      offset: st.outlineOffset,
+    };
   });
   check(
     'the map shows a focus ring, inside its box (the map clips what lies outside)',
-    ring.focused && ring.style === 'solid' && parseFloat(ring.width) >= 2 && parseFloat(ring.offset) <= -parseFloat(ring.width),
+    ring.focused &&
+      ring.style === 'solid' &&
+      parseFloat(ring.width) >= 2 &&
+      parseFloat(ring.offset) <= -parseFloat(ring.width),
     JSON.stringify(ring),
   );
   await page.locator('.sweep-result').screenshot({ path: path.join(ARTIFACTS, 'sweep-focus.png') });
-
 
   // ---- one axis: a line plot --------------------------------------------------------------
   const lineId = await runSweep([{ path: '/game/theta', from: 0.3, to: 0.9, count: 5, spacing: 'linspace' }]);

@@ -15,7 +15,12 @@ export class ParallelCoordinates {
   constructor(host, { onBrush }) {
     this.host = host;
     this.onBrush = onBrush;
-    this.canvas = el('canvas', { class: 'pc-canvas', role: 'img', tabindex: '0', 'aria-label': 'Parallel coordinates' });
+    this.canvas = el('canvas', {
+      class: 'pc-canvas',
+      role: 'img',
+      tabindex: '0',
+      'aria-label': 'Parallel coordinates',
+    });
     host.replaceChildren(this.canvas);
     this.model = null;
     this.drag = null;
@@ -59,13 +64,17 @@ export class ParallelCoordinates {
     const dims = this.model.dims,
       n = dims.length;
     const right = padRight(dims);
-    const xs = dims.map((_, i) => PAD.left + (n > 1 ? (i * (w - PAD.left - right)) / (n - 1) : (w - PAD.left - right) / 2));
+    const xs = dims.map(
+      (_, i) => PAD.left + (n > 1 ? (i * (w - PAD.left - right)) / (n - 1) : (w - PAD.left - right) / 2),
+    );
     const top = PAD.top,
       bottom = h - PAD.bottom;
     const sc = this.scales(dims);
     const y = (i, x) => {
       const v = sc[i].f(x);
-      return v == null || !Number.isFinite(v) ? null : bottom - ((v - sc[i].lo) / (sc[i].hi - sc[i].lo)) * (bottom - top);
+      return v == null || !Number.isFinite(v)
+        ? null
+        : bottom - ((v - sc[i].lo) / (sc[i].hi - sc[i].lo)) * (bottom - top);
     };
     const value = (i, py) => {
       const v = sc[i].lo + ((bottom - py) / (bottom - top)) * (sc[i].hi - sc[i].lo);
@@ -89,7 +98,8 @@ export class ParallelCoordinates {
     // (one path each: thousands of points draw at once).
     let clo = Infinity,
       chi = -Infinity;
-    for (const v of m.colour ?? []) if (v != null && Number.isFinite(v)) [clo, chi] = [Math.min(clo, v), Math.max(chi, v)];
+    for (const v of m.colour ?? [])
+      if (v != null && Number.isFinite(v)) [clo, chi] = [Math.min(clo, v), Math.max(chi, v)];
     const BUCKETS = 12;
     const bucket = (k) => {
       const v = m.colour?.[k];
@@ -197,7 +207,11 @@ export class ParallelCoordinates {
     this.canvas.dataset.selected = String(selected.length);
     this.canvas.dataset.dims = dims.map((d) => d.key).join(' ');
     // Where the axes are, for the tests (CSS px in the canvas).
-    this.canvas.dataset.axes = JSON.stringify({ xs: this.G.xs.map(Math.round), top: this.G.top, bottom: this.G.bottom });
+    this.canvas.dataset.axes = JSON.stringify({
+      xs: this.G.xs.map(Math.round),
+      top: this.G.top,
+      bottom: this.G.bottom,
+    });
   }
 
   // The dimension whose axis is under the pointer (within 14 px).

@@ -138,7 +138,11 @@ export class RunView {
     if (!run || specs.some((x) => !x)) return;
     const { saveFigure } = await import('../figure.js');
     const panels = f.panels(w, h).map((box, i) => ({ ...box, spec: specs[i], title: this.cards[f.cards[i]].title }));
-    return saveFigure({ title: `${run.label}: ${f.title}`, width: w, height: h, panels }, format, `${this.file(run)}-${key}`);
+    return saveFigure(
+      { title: `${run.label}: ${f.title}`, width: w, height: h, panels },
+      format,
+      `${this.file(run)}-${key}`,
+    );
   }
 
   // Moves the view to the run (its card and first plot) when the form is above it

@@ -34,7 +34,10 @@ export function linesSpec({ xs, xLabel, xLog, lines, metrics, file, fileTitle, s
           label: l.label,
           scale: l.metric,
           stroke: runColor(t, keys.length > 1 && lines.length === keys.length ? i : (l.colour ?? i)),
-          dash: keys.length > 1 && lines.length > keys.length ? DASHES[keys.indexOf(l.metric) % 4]?.map((d) => d * k) : undefined,
+          dash:
+            keys.length > 1 && lines.length > keys.length
+              ? DASHES[keys.indexOf(l.metric) % 4]?.map((d) => d * k)
+              : undefined,
           width: 2 * k,
           value: val,
           points: { show: true, size: 5 * k },

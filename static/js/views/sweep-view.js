@@ -571,8 +571,18 @@ export class SweepView {
       this.at,
     );
     this.lineHost = this.line;
-    this.linesCard = new Card(this.lineHost, { id: 'sweep-lines-card', title: 'Metrics over the axis', wide: true, aspect: 0.45 });
-    this.linesBox = el('div', { class: 'sweep-lines', id: 'sweep-lines-box', hidden: true }, this.sliceTools, this.metricBoxes);
+    this.linesCard = new Card(this.lineHost, {
+      id: 'sweep-lines-card',
+      title: 'Metrics over the axis',
+      wide: true,
+      aspect: 0.45,
+    });
+    this.linesBox = el(
+      'div',
+      { class: 'sweep-lines', id: 'sweep-lines-box', hidden: true },
+      this.sliceTools,
+      this.metricBoxes,
+    );
     this.lineHost.hidden = false;
     this.lineHost.removeAttribute('role');
     this.lineHost.before(this.linesBox);
@@ -648,7 +658,12 @@ export class SweepView {
     });
     this.pointsBox = el(
       'section',
-      { class: 'panel sweep-points-box', id: 'sweep-points-box', 'aria-labelledby': 'sweep-points-heading', hidden: true },
+      {
+        class: 'panel sweep-points-box',
+        id: 'sweep-points-box',
+        'aria-labelledby': 'sweep-points-heading',
+        hidden: true,
+      },
       el('h3', { id: 'sweep-points-heading' }, 'Points'),
       this.pointsCount,
       el(
@@ -675,7 +690,9 @@ export class SweepView {
   // The stored sweeps: status bodies of GET /sweeps (axes without values).
   showList(sweeps, more) {
     const axes = (s) =>
-      s.axes.map((a) => `${shortLabel(a.path)} (${a.count}${a.spacing === 'logspace' ? ', log' : ''})`).join(s.mode === 'zip' ? ' with ' : ' × ');
+      s.axes
+        .map((a) => `${shortLabel(a.path)} (${a.count}${a.spacing === 'logspace' ? ', log' : ''})`)
+        .join(s.mode === 'zip' ? ' with ' : ' × ');
     const head = ['Sweep', 'Axes', 'Points', 'Status', 'Done', 'Age'];
     this.listTable.replaceChildren(
       el('caption', { class: 'sr-only' }, 'Sweeps stored on the server, newest first; a sweep’s link opens it'),
@@ -711,7 +728,8 @@ export class SweepView {
       this.axisRows.forEach((r, i) => {
         const a = doc.axes[i];
         if (!a) return (r.field.value = '');
-        if (![...r.field.options].some((o) => o.value === a.path)) r.field.append(el('option', { value: a.path }, a.path));
+        if (![...r.field.options].some((o) => o.value === a.path))
+          r.field.append(el('option', { value: a.path }, a.path));
         r.field.value = a.path;
         const spacing = a.linspace ? 'linspace' : 'logspace';
         r.spacing.value = spacing;
@@ -720,7 +738,9 @@ export class SweepView {
     this.showErrors(
       fits
         ? []
-        : ['This sweep’s axes (values listed, zip, or more than two) do not fit the chooser: its document is under “Sweep document”, which runs it as it is.'],
+        : [
+            'This sweep’s axes (values listed, zip, or more than two) do not fit the chooser: its document is under “Sweep document”, which runs it as it is.',
+          ],
     );
     this.errors.classList.toggle('note', !fits);
     this.setDocument(doc, !fits);
@@ -729,7 +749,9 @@ export class SweepView {
   // ---- lines ------------------------------------------------------------------
   // Axis `a`'s values as numbers (their index when they are not).
   static xs(a) {
-    return a.values.every((v) => typeof v === 'number') ? { xs: a.values, numeric: true } : { xs: a.values.map((_, i) => i), numeric: false };
+    return a.values.every((v) => typeof v === 'number')
+      ? { xs: a.values, numeric: true }
+      : { xs: a.values.map((_, i) => i), numeric: false };
   }
 
   drawLines(g) {
@@ -752,7 +774,10 @@ export class SweepView {
       ({ xs } = SweepView.xs(a));
       xAxis = a;
       lines = metrics.map((m) => ({ label: names[m], metric: m, ys: xs.map((_, i) => v(i, m)) }));
-      title = s.mode === 'zip' && s.axes.length > 1 ? `Metrics over ${axisTitle(a)} (zip: the points in the order of this axis)` : `Metrics over ${axisTitle(a)}`;
+      title =
+        s.mode === 'zip' && s.axes.length > 1
+          ? `Metrics over ${axisTitle(a)} (zip: the points in the order of this axis)`
+          : `Metrics over ${axisTitle(a)}`;
     } else {
       const [ax, ay] = g.axes;
       const nx = ax.values.length,
@@ -760,7 +785,10 @@ export class SweepView {
       const key = `${ax.path}|${ay.path}|${nx}|${ny}`;
       if (this.sliceKey !== key) {
         this.sliceKey = key;
-        this.along.replaceChildren(el('option', { value: '0' }, axisTitle(ax)), el('option', { value: '1' }, axisTitle(ay)));
+        this.along.replaceChildren(
+          el('option', { value: '0' }, axisTitle(ax)),
+          el('option', { value: '1' }, axisTitle(ay)),
+        );
       }
       const along = Number(this.along.value || 0);
       const [A, B] = along ? [ay, ax] : [ax, ay];
@@ -823,7 +851,12 @@ export class SweepView {
       const { numeric } = SweepView.xs(a);
       const col = cols[a.path] ?? [];
       return numeric
-        ? { key: a.path, label: shortLabel(a.path), values: col.map((x) => (typeof x === 'number' ? x : null)), log: a.spacing === 'logspace' }
+        ? {
+            key: a.path,
+            label: shortLabel(a.path),
+            values: col.map((x) => (typeof x === 'number' ? x : null)),
+            log: a.spacing === 'logspace',
+          }
         : {
             key: a.path,
             label: shortLabel(a.path),
@@ -834,7 +867,11 @@ export class SweepView {
     for (const [k] of METRICS) {
       const col = cols[k];
       if (!col || !col.some((x) => typeof x === 'number' && Number.isFinite(x))) continue;
-      dims.push({ key: k, label: METRIC_SHORT[k] ?? k, values: col.map((x) => (typeof x === 'number' && Number.isFinite(x) ? x : null)) });
+      dims.push({
+        key: k,
+        label: METRIC_SHORT[k] ?? k,
+        values: col.map((x) => (typeof x === 'number' && Number.isFinite(x) ? x : null)),
+      });
     }
     if (cols.convergence) {
       const order = ['not_converged', 'undetermined', 'converged'];
@@ -871,7 +908,11 @@ export class SweepView {
     const ks =
       which === 'brushed'
         ? this.selection()
-        : cols.index.map((_, k) => k).filter((k) => (which === 'failed' ? cols.status?.[k] === 'failed' : cols.convergence?.[k] === 'not_converged'));
+        : cols.index
+            .map((_, k) => k)
+            .filter((k) =>
+              which === 'failed' ? cols.status?.[k] === 'failed' : cols.convergence?.[k] === 'not_converged',
+            );
     return ks.map((k) => cols.index[k]);
   }
 
@@ -893,19 +934,33 @@ export class SweepView {
       });
       const colourKey = this.pcColour.value;
       const colourDim = dims.find((d) => d.key === colourKey);
-      this.pc.set({ dims, colour: colourDim?.values ?? null, colourLabel: colourDim?.label ?? '', brushes: this.brushes, selected: sel });
+      this.pc.set({
+        dims,
+        colour: colourDim?.values ?? null,
+        colourLabel: colourDim?.label ?? '',
+        brushes: this.brushes,
+        selected: sel,
+      });
     });
     const brushText = [...this.brushes].map(([key, [lo, hi]]) => {
       const d = dims.find((x) => x.key === key);
       return `${d?.label ?? key} in [${fmt(lo, 4)}, ${fmt(hi, 4)}]`;
     });
-    this.pcText.textContent = brushText.length ? `Brushed: ${brushText.join('; ')} — ${sel.length} of ${n} points.` : `No brush: all ${n} points.`;
+    this.pcText.textContent = brushText.length
+      ? `Brushed: ${brushText.join('; ')} — ${sel.length} of ${n} points.`
+      : `No brush: all ${n} points.`;
     this.pcClear.disabled = !brushText.length;
     this.pcHost.dataset.brushes = JSON.stringify([...this.brushes]); // exact ranges, for the tests
     // The table: the brushed points (all when nothing is brushed), the first 100.
     const s = this.status;
     const show = ['J', 'theta', ...(this.metric !== 'J' && this.metric !== 'theta' ? [this.metric] : [])];
-    const head = ['Point', ...s.axes.map((a) => shortLabel(a.path)), 'Status', 'Verdict', ...show.map((k) => METRIC_SHORT[k] ?? k)];
+    const head = [
+      'Point',
+      ...s.axes.map((a) => shortLabel(a.path)),
+      'Status',
+      'Verdict',
+      ...show.map((k) => METRIC_SHORT[k] ?? k),
+    ];
     const LIMIT = 100;
     this.pointsTable.replaceChildren(
       el('caption', { class: 'sr-only' }, 'The finished points inside the brushes, by index'),
@@ -913,25 +968,41 @@ export class SweepView {
       el(
         'tbody',
         {},
-        ...sel.slice(0, LIMIT).map((k) =>
-          el(
-            'tr',
-            { 'data-index': String(cols.index[k]) },
+        ...sel
+          .slice(0, LIMIT)
+          .map((k) =>
             el(
-              'td',
-              {},
-              el('button', { type: 'button', class: 'link', onclick: () => this.handlers.open?.(this.sweepId, cols.index[k]) }, `#${cols.index[k]}`),
+              'tr',
+              { 'data-index': String(cols.index[k]) },
+              el(
+                'td',
+                {},
+                el(
+                  'button',
+                  { type: 'button', class: 'link', onclick: () => this.handlers.open?.(this.sweepId, cols.index[k]) },
+                  `#${cols.index[k]}`,
+                ),
+              ),
+              ...s.axes.map((a) => el('td', { class: 'num' }, val(cols[a.path]?.[k], 6))),
+              el('td', {}, cols.status?.[k] ?? ''),
+              el('td', {}, verdictWords(cols.convergence?.[k]) ?? ''),
+              ...show.map((m) =>
+                el(
+                  'td',
+                  { class: 'num' },
+                  cols[m]?.[k] == null ? '—' : m === 'J' ? String(cols[m][k]) : fmt(cols[m][k], 6),
+                ),
+              ),
             ),
-            ...s.axes.map((a) => el('td', { class: 'num' }, val(cols[a.path]?.[k], 6))),
-            el('td', {}, cols.status?.[k] ?? ''),
-            el('td', {}, verdictWords(cols.convergence?.[k]) ?? ''),
-            ...show.map((m) => el('td', { class: 'num' }, cols[m]?.[k] == null ? '—' : m === 'J' ? String(cols[m][k]) : fmt(cols[m][k], 6))),
           ),
-        ),
       ),
     );
     this.pointsCount.textContent = `${sel.length} of ${n} finished points${this.brushes.size ? ' inside the brushes' : ''}${sel.length > LIMIT ? `; the first ${LIMIT} shown (all in the CSV)` : ''}.`;
-    const counts = { unconverged: this.pointSet('unconverged').length, brushed: sel.length, failed: this.pointSet('failed').length };
+    const counts = {
+      unconverged: this.pointSet('unconverged').length,
+      brushed: sel.length,
+      failed: this.pointSet('failed').length,
+    };
     const keep = this.rerunWhich.value || (this.brushes.size ? 'brushed' : 'unconverged');
     this.rerunWhich.replaceChildren(
       el('option', { value: 'unconverged' }, `the unconverged (${counts.unconverged})`),
@@ -951,8 +1022,13 @@ export class SweepView {
     const name = `sweep-${(this.sweepId || '').slice(-6).toLowerCase()}-map-${this.metric}`;
     const title = `Sweep ${(this.sweepId || '').slice(-6).toLowerCase()}: ${METRICS.find(([k]) => k === this.metric)[1]}`;
     if (g.axes.length !== 2) return this.linesCard.save(format, w, h);
-    const draw = (ctx, pw, ph, t) => this.paintHeatmap(ctx, { w: pw, h: ph, left: 64, right: 96, top: 12, bottom: 46 }, g, t);
-    return saveFigure({ title, width: w, height: h, panels: [{ x: 10, y: 32, w: w - 20, h: h - 40, draw }] }, format, name);
+    const draw = (ctx, pw, ph, t) =>
+      this.paintHeatmap(ctx, { w: pw, h: ph, left: 64, right: 96, top: 12, bottom: 46 }, g, t);
+    return saveFigure(
+      { title, width: w, height: h, panels: [{ x: 10, y: 32, w: w - 20, h: h - 40, draw }] },
+      format,
+      name,
+    );
   }
 
   async savePC(format, w, h) {
@@ -961,7 +1037,12 @@ export class SweepView {
     const id = (this.sweepId || '').slice(-6).toLowerCase();
     const draw = (ctx, pw, ph, t) => this.pc.paint(ctx, pw, ph, t);
     return saveFigure(
-      { title: `Sweep ${id}: parallel coordinates`, width: w, height: h, panels: [{ x: 10, y: 32, w: w - 20, h: h - 40, draw }] },
+      {
+        title: `Sweep ${id}: parallel coordinates`,
+        width: w,
+        height: h,
+        panels: [{ x: 10, y: 32, w: w - 20, h: h - 40, draw }],
+      },
       format,
       `sweep-${id}-parallel-coordinates`,
     );

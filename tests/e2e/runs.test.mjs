@@ -9,108 +9,18 @@
 //   node runs.test.mjs --server build/bin/otoc-server --static static
 //
 // Exit 0 = pass, 1 = fail, 77 = skipped (no browser or no playwright-core).
-import { spawn } from 'node:child_process';
-import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
-import { fileURLToPath } from 'node:url';
+import { harness, ARTIFACTS } from './harness.mjs';
 
-const HERE = path.dirname(fileURLToPath(import.meta.url));
-const ARTIFACTS = path.join(HERE, 'artifacts');
-const CHROMIUM = process.env.OTOC_CHROMIUM || '/usr/bin/chromium';
-const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || 150);
 const WEIGHT_KIB = 120;
-const started = Date.now();
-const opt = {};
-for (let i = 2; i < process.argv.length; i += 2) opt[process.argv[i].replace(/^--/, '')] = process.argv[i + 1];
-const SKIP = process.env.CI === 'true' ? 1 : 77;
-const problems = [];
-let server = null,
-  context = null,
-  page = null,
-  dataDir = null,
-  profile = null,
-  count = 0;
-
-const log = (m) => console.log(`[${((Date.now() - started) / 1000).toFixed(1)} s] ${m}`);
-function check(name, ok, detail = '') {
-  count++;
-  log(`${ok ? 'ok  ' : 'FAIL'} ${name}${detail ? ` — ${detail}` : ''}`);
-  if (!ok) throw new Error(`check failed: ${name}${detail ? ` (${detail})` : ''}`);
-}
-
-let finishing = false;
-async function finish(code, summary) {
-  if (finishing) return;
-  finishing = true;
-  console.log(summary);
-  await context?.close().catch(() => {});
-  if (server && server.exitCode === null) {
-    const gone = new Promise((r) => server.once('exit', r));
-    server.kill('SIGTERM');
-    const t = setTimeout(() => server.kill('SIGKILL'), 5000);
-    await gone;
-    clearTimeout(t);
-  }
-  for (const d of [dataDir, profile]) if (d) fs.rmSync(d, { recursive: true, force: true });
-  process.exit(code);
-}
-const watchdog = setTimeout(() => finish(1, `e2e_runs: FAIL (timed out after ${BUDGET_S} s)`), BUDGET_S * 1000);
-process.on('exit', () => server?.exitCode === null && server.kill('SIGKILL'));
-
-function startServer() {
-  dataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-runs-'));
-  server = spawn(
-    opt.server,
-    ['--host', '127.0.0.1', '--port', '0', '--data-dir', dataDir, '--static-dir', path.resolve(opt.static)].concat([
-      '--workers',
-      '2',
-      '--shutdown-grace',
-      '1',
-    ]),
-    { stdio: ['ignore', 'pipe', 'pipe'] },
-  );
-  let out = '',
-    err = '';
-  server.stderr.on('data', (d) => (err = (err + d).slice(-2000)));
-  return new Promise((resolve, reject) => {
-    const t = setTimeout(() => reject(new Error('server did not start within 15 s')), 15000);
-    server.stdout.on('data', (d) => {
-      out += d;
-      const m = out.match(/listening on (http:\/\/[^\s]+)/);
-      if (m) (clearTimeout(t), resolve(m[1].replace(/\/?$/, '/')));
-    });
-    server.once('exit', (c) => reject(new Error(`server exited (${c}): ${err}`)));
-  });
-}
+const h = harness('e2e_runs', { budgetS: Number(process.env.OTOC_E2E_TIMEOUT || 150) });
+const { log, check } = h;
 
 async function main() {
-  let chromium;
-  try {
-    ({ chromium } = await import(path.join(HERE, 'node_modules', 'playwright-core', 'index.mjs')));
-  } catch {
-    return finish(SKIP, 'e2e_runs: SKIP (playwright-core is not installed: run scripts/setup.sh --test)');
-  }
-  if (!fs.existsSync(CHROMIUM)) return finish(SKIP, `e2e_runs: SKIP (no browser at ${CHROMIUM})`);
-  if (!opt.server || !opt.static) throw new Error('need --server PATH and --static DIR');
-  fs.mkdirSync(ARTIFACTS, { recursive: true });
-  const base = await startServer();
+  const page = await h.browser({ width: 1440, height: 900 });
+  if (!page) return;
+  const base = await h.startServer();
   log(`server at ${base}`);
-  profile = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-chromium-'));
-  context = await chromium.launchPersistentContext(profile, {
-    executablePath: CHROMIUM,
-    headless: true,
-    viewport: { width: 1440, height: 900 },
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking'],
-  });
-  page = context.pages()[0] || (await context.newPage());
-  page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
-  page.on('console', (m) => {
-    if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) problems.push(`console: ${m.text()}`);
-  });
-  page.on('response', (r) => {
-    if (r.status() >= 400) problems.push(`HTTP ${r.status()} for ${r.request().method()} ${r.url()}`);
-  });
   const api = async (p, init) => (await fetch(new URL(`api/v1/${p}`, base), init)).json();
   const post = (p, body) =>
     api(p, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(body) });
@@ -256,17 +166,11 @@ async function main() {
   );
   await page.screenshot({ path: path.join(ARTIFACTS, 'runs-500-1440x900.png') });
 
-  check('no errors in the page', problems.length === 0, problems.join('; '));
-  clearTimeout(watchdog);
-  finish(
+  check('no errors in the page', h.problems.length === 0, h.problems.join('; '));
+  h.finish(
     0,
-    `e2e_runs: PASS (${count} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; at load with 1 job ${(one.bytes / 1024).toFixed(1)} KiB in ${one.requests} requests, with 500 jobs ${(many.bytes / 1024).toFixed(1)} KiB in ${many.requests} requests)`,
+    `e2e_runs: PASS (${h.count} checks in ${h.elapsed()}; at load with 1 job ${(one.bytes / 1024).toFixed(1)} KiB in ${one.requests} requests, with 500 jobs ${(many.bytes / 1024).toFixed(1)} KiB in ${many.requests} requests)`,
   );
 }
 
-main().catch(async (e) => {
-  clearTimeout(watchdog);
-  for (const p of problems) log(p);
-  if (page) await page.screenshot({ path: path.join(ARTIFACTS, 'runs-failure.png'), fullPage: true }).catch(() => {});
-  finish(1, `e2e_runs: FAIL (${e.message.split('\n')[0]})`);
-});
+h.run(main);

@@ -10,109 +10,20 @@
 //
 // --shots DIR also writes the pictures docs/sweeps.md shows (bigger sweeps,
 // slower; not part of ctest). Exit 0 = pass, 1 = fail, 77 = skipped.
-import { spawn } from 'node:child_process';
 import fs from 'node:fs';
-import os from 'node:os';
 import path from 'node:path';
-import { fileURLToPath } from 'node:url';
+import { harness, HERE, ARTIFACTS } from './harness.mjs';
 
-const HERE = path.dirname(fileURLToPath(import.meta.url));
-const ARTIFACTS = path.join(HERE, 'artifacts');
-const CHROMIUM = process.env.OTOC_CHROMIUM || '/usr/bin/chromium';
-const started = Date.now();
-const opt = {};
-for (let i = 2; i < process.argv.length; i += 2) opt[process.argv[i].replace(/^--/, '')] = process.argv[i + 1];
-const SHOTS = opt.shots ? path.resolve(opt.shots) : null;
-const BUDGET_S = Number(process.env.OTOC_E2E_TIMEOUT || (SHOTS ? 900 : 270));
-const SKIP = process.env.CI === 'true' ? 1 : 77;
-const problems = [];
-let server = null,
-  context = null,
-  page = null,
-  dataDir = null,
-  profile = null,
-  count = 0;
-
-const log = (m) => console.log(`[${((Date.now() - started) / 1000).toFixed(1)} s] ${m}`);
-function check(name, ok, detail = '') {
-  count++;
-  log(`${ok ? 'ok  ' : 'FAIL'} ${name}${detail ? ` — ${detail}` : ''}`);
-  if (!ok) throw new Error(`check failed: ${name}${detail ? ` (${detail})` : ''}`);
-}
-
-let finishing = false;
-async function finish(code, summary) {
-  if (finishing) return;
-  finishing = true;
-  console.log(summary);
-  await context?.close().catch(() => {});
-  if (server && server.exitCode === null) {
-    const gone = new Promise((r) => server.once('exit', r));
-    server.kill('SIGTERM');
-    const t = setTimeout(() => server.kill('SIGKILL'), 5000);
-    await gone;
-    clearTimeout(t);
-  }
-  for (const d of [dataDir, profile]) if (d) fs.rmSync(d, { recursive: true, force: true });
-  process.exit(code);
-}
-const watchdog = setTimeout(() => finish(1, `e2e_sweeps: FAIL (timed out after ${BUDGET_S} s)`), BUDGET_S * 1000);
-process.on('exit', () => server?.exitCode === null && server.kill('SIGKILL'));
-
-function startServer() {
-  dataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-sweeps-'));
-  server = spawn(
-    opt.server,
-    ['--host', '127.0.0.1', '--port', '0', '--data-dir', dataDir, '--static-dir', path.resolve(opt.static)].concat([
-      '--workers',
-      '2',
-      '--shutdown-grace',
-      '1',
-    ]),
-    { stdio: ['ignore', 'pipe', 'pipe'] },
-  );
-  let out = '',
-    err = '';
-  server.stderr.on('data', (d) => (err = (err + d).slice(-2000)));
-  return new Promise((resolve, reject) => {
-    const t = setTimeout(() => reject(new Error('server did not start within 15 s')), 15000);
-    server.stdout.on('data', (d) => {
-      out += d;
-      const m = out.match(/listening on (http:\/\/[^\s]+)/);
-      if (m) (clearTimeout(t), resolve(m[1].replace(/\/?$/, '/')));
-    });
-    server.once('exit', (c) => reject(new Error(`server exited (${c}): ${err}`)));
-  });
-}
+const h = harness('e2e_sweeps', { budgetS: 0 });
+const SHOTS = h.opt.shots ? path.resolve(h.opt.shots) : null;
+h.budget(Number(process.env.OTOC_E2E_TIMEOUT || (SHOTS ? 900 : 270)));
+const { log, check } = h;
 
 async function main() {
-  let chromium;
-  try {
-    ({ chromium } = await import(path.join(HERE, 'node_modules', 'playwright-core', 'index.mjs')));
-  } catch {
-    return finish(SKIP, 'e2e_sweeps: SKIP (playwright-core is not installed: run scripts/setup.sh --test)');
-  }
-  if (!fs.existsSync(CHROMIUM)) return finish(SKIP, `e2e_sweeps: SKIP (no browser at ${CHROMIUM})`);
-  if (!opt.server || !opt.static) throw new Error('need --server PATH and --static DIR');
-  fs.mkdirSync(ARTIFACTS, { recursive: true });
-  const base = await startServer();
+  const page = await h.browser({ width: 1280, height: 800 });
+  if (!page) return;
+  const base = await h.startServer();
   log(`server at ${base}`);
-  profile = fs.mkdtempSync(path.join(os.tmpdir(), 'otoc-e2e-chromium-'));
-  context = await chromium.launchPersistentContext(profile, {
-    executablePath: CHROMIUM,
-    headless: true,
-    viewport: { width: 1280, height: 800 },
-    acceptDownloads: true,
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--no-first-run', '--disable-background-networking'],
-  });
-  page = context.pages()[0] || (await context.newPage());
-  page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
-  page.on('console', (m) => {
-    if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) problems.push(`console: ${m.text()}`);
-  });
-  page.on('response', (r) => {
-    if (r.status() >= 400) problems.push(`HTTP ${r.status()} for ${r.request().method()} ${r.url()}`);
-  });
   const api = async (p) => (await fetch(new URL(`api/v1/${p}`, base))).json();
   const AXE = fs.readFileSync(path.join(HERE, 'node_modules', 'axe-core', 'axe.min.js'), 'utf8');
   const axeCheck = async (label) => {
@@ -403,7 +314,7 @@ async function main() {
       yAxes === 3,
     `${JSON.stringify(await lines())}; ${yAxes} axes`,
   );
-  await page.locator('.sweep-result').screenshot({ path: path.join(ARTIFACTS, 'sweep-slices.png') });
+  await page.locator('#sweep-lines-box').screenshot({ path: path.join(ARTIFACTS, 'sweep-slices.png') });
   await page.uncheck('.sweep-metrics input[data-metric="x_T"]');
 
   // ---- parallel coordinates: brushing filters the points table -----------------------------
@@ -543,7 +454,7 @@ async function main() {
     (await page.getAttribute('#sweep-line', 'aria-label')).includes('Line plot'),
   );
   log(`line sweep ${lineId}`);
-  await page.locator('.sweep-result').screenshot({ path: path.join(ARTIFACTS, 'sweep-line.png') });
+  await page.locator('#sweep-lines-box').screenshot({ path: path.join(ARTIFACTS, 'sweep-line.png') });
 
   // ---- the regime plane: payoff axes get the server's regime boundaries --------------------
   await choosePreset('fig2a');
@@ -565,9 +476,8 @@ async function main() {
 
   if (SHOTS) await docShots();
 
-  check('no errors in the page', problems.length === 0, problems.join('; '));
-  clearTimeout(watchdog);
-  finish(0, `e2e_sweeps: PASS (${count} checks in ${((Date.now() - started) / 1000).toFixed(1)} s)`);
+  check('no errors in the page', h.problems.length === 0, h.problems.join('; '));
+  h.finish(0, `e2e_sweeps: PASS (${h.count} checks in ${h.elapsed()})`);
 
   // The pictures of docs/sweeps.md: bigger sweeps of the paper's presets.
   async function docShots() {
@@ -617,9 +527,4 @@ async function main() {
   }
 }
 
-main().catch(async (e) => {
-  clearTimeout(watchdog);
-  for (const p of problems) log(p);
-  if (page) await page.screenshot({ path: path.join(ARTIFACTS, 'sweeps-failure.png'), fullPage: true }).catch(() => {});
-  finish(1, `e2e_sweeps: FAIL (${e.message.split('\n')[0]})`);
-});
+h.run(main);

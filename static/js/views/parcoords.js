@@ -7,7 +7,7 @@ import { el, fmt } from '../util.js';
 import { theme, onThemeChange } from '../theme.js';
 import { colour } from './sweep-view.js';
 
-const PAD = { left: 44, right: 44, top: 44, bottom: 28 };
+const PAD = { left: 44, right: 44, top: 58, bottom: 28 };
 // Room on the right for the last axis's category names (the verdict's).
 const padRight = (dims) => (dims.at(-1)?.ticks ? 96 : PAD.right);
 
@@ -161,7 +161,8 @@ export class ParallelCoordinates {
       ctx.textAlign = i === 0 ? 'left' : i === dims.length - 1 && !d.ticks ? 'right' : 'center';
       ctx.textBaseline = 'bottom';
       ctx.font = '600 11px system-ui, sans-serif';
-      ctx.fillText(d.label, i === 0 ? x - 6 : i === dims.length - 1 && !d.ticks ? x + 6 : x, G.top - (i % 2 ? 20 : 6));
+      // Names in two rows above the range's top value, so neighbours do not collide.
+      ctx.fillText(d.label, i === 0 ? x - 6 : i === dims.length - 1 && !d.ticks ? x + 6 : x, G.top - (i % 2 ? 32 : 18));
       ctx.font = '10px system-ui, sans-serif';
       ctx.textAlign = 'left';
       if (d.ticks) {
@@ -171,9 +172,11 @@ export class ParallelCoordinates {
         const sc = this.scales([d])[0];
         const inv = (v) => (d.log ? 10 ** v : v);
         ctx.textBaseline = 'top';
-        ctx.fillText(fmt(inv(sc.lo), 3), x + 4, G.bottom + 3);
+        ctx.textAlign = i === dims.length - 1 ? 'right' : 'center';
+        ctx.fillText(fmt(inv(sc.lo), 3), x, G.bottom + 3);
         ctx.textBaseline = 'bottom';
-        ctx.fillText(fmt(inv(sc.hi), 3), x + 4, G.top - 1);
+        ctx.textAlign = i === dims.length - 1 ? 'right' : 'center';
+        ctx.fillText(fmt(inv(sc.hi), 3), x, G.top - 3);
       }
     });
     return G;

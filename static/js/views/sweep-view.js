@@ -578,16 +578,16 @@ export class SweepView {
       aspect: 0.45,
     });
     this.linesBox = el(
-      'div',
-      { class: 'sweep-lines', id: 'sweep-lines-box', hidden: true },
+      'section',
+      { class: 'panel sweep-lines', id: 'sweep-lines-box', 'aria-labelledby': 'sweep-lines-heading', hidden: true },
+      el('h3', { id: 'sweep-lines-heading' }, 'Line plot'),
       this.sliceTools,
       this.metricBoxes,
     );
     this.lineHost.hidden = false;
     this.lineHost.removeAttribute('role');
-    this.lineHost.before(this.linesBox);
     this.linesBox.append(this.lineHost);
-    result.append(this.linesBox);
+    result.after(this.linesBox);
     this.mapExport = exportMenu({
       id: 'sweep-map-export',
       what: 'the sweep map',
@@ -684,7 +684,7 @@ export class SweepView {
         this.rerunButton,
       ),
     );
-    result.after(this.pcBox, this.pointsBox);
+    this.linesBox.after(this.pcBox, this.pointsBox);
   }
 
   // The stored sweeps: status bodies of GET /sweeps (axes without values).
@@ -864,9 +864,16 @@ export class SweepView {
             ticks: a.values.map((y, i) => [i, val(y, 3)]),
           };
     });
+    this.constant = [];
     for (const [k] of METRICS) {
       const col = cols[k];
-      if (!col || !col.some((x) => typeof x === 'number' && Number.isFinite(x))) continue;
+      const xs = (col ?? []).filter((x) => typeof x === 'number' && Number.isFinite(x));
+      if (!xs.length) continue;
+      // A metric with one value over every point separates nothing: said, not drawn.
+      if (xs.length > 1 && xs.every((x) => x === xs[0])) {
+        this.constant.push(`${METRIC_SHORT[k] ?? k} = ${fmt(xs[0], 6)}`);
+        continue;
+      }
       dims.push({
         key: k,
         label: METRIC_SHORT[k] ?? k,
@@ -946,9 +953,11 @@ export class SweepView {
       const d = dims.find((x) => x.key === key);
       return `${d?.label ?? key} in [${fmt(lo, 4)}, ${fmt(hi, 4)}]`;
     });
-    this.pcText.textContent = brushText.length
-      ? `Brushed: ${brushText.join('; ')} — ${sel.length} of ${n} points.`
-      : `No brush: all ${n} points.`;
+    this.pcText.textContent =
+      (brushText.length
+        ? `Brushed: ${brushText.join('; ')} — ${sel.length} of ${n} points.`
+        : `No brush: all ${n} points.`) +
+      (this.constant?.length ? ` The same at every point (not drawn): ${this.constant.join(', ')}.` : '');
     this.pcClear.disabled = !brushText.length;
     this.pcHost.dataset.brushes = JSON.stringify([...this.brushes]); // exact ranges, for the tests
     // The table: the brushed points (all when nothing is brushed), the first 100.

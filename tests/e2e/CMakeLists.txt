@@ -33,4 +33,8 @@ if(OTOC_NODE)
   add_test(NAME dashboard_regime_cases
     COMMAND ${OTOC_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/regime.test.mjs)
   set_tests_properties(dashboard_regime_cases PROPERTIES TIMEOUT 30 LABELS dashboard)
+  # The sweep page's re-run document: the points' axis values, the new method and K.
+  add_test(NAME dashboard_sweep_rerun
+    COMMAND ${OTOC_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/sweep-rerun.test.mjs)
+  set_tests_properties(dashboard_sweep_rerun PROPERTIES TIMEOUT 30 LABELS dashboard)
 endif()

@@ -20,9 +20,23 @@ const form = new FormView($('problem-panel'), run.regimeCard, (game) => controll
 const sweep = new SweepPage(api, $('view-sweep'), {
   spec: () => form.form.read().spec,
   open: (id) => controller.open(id),
+  nameOf: (spec) => controller.nameOf(spec),
+  fill: (spec, from) => controller.fillForm(spec, from),
   writeUrl: (push) => controller.writeUrl(push),
 });
 const pages = { run, compare: new CompareView($('view-compare')), sweep };
 const views = { form, ...pages, pages, table: new RunsTable($('runs')), nav: navView($('top')) };
 controller = new Controller(api, views, new Router(Object.keys(pages), 'run'));
 controller.start();
+
+// Skip links move the focus (and the view) to their target without touching
+// the URL, whose fragment is the router's.
+for (const a of document.querySelectorAll('a.skip'))
+  a.addEventListener('click', (e) => {
+    const target = document.querySelector(a.getAttribute('href'));
+    if (!target) return;
+    e.preventDefault();
+    if (!target.hasAttribute('tabindex')) target.tabIndex = -1;
+    target.focus({ preventScroll: true });
+    target.scrollIntoView({ block: 'start' });
+  });

@@ -749,7 +749,10 @@ TEST_CASE("Host: without a token only this server's names (DNS rebinding)") {
 // ---------------------------------------------------------------- contract
 
 TEST_CASE("contract: exclude keeps J, theta and status; a job cancelled while queued") {
-  TestServer s([](auto& c) { c.workers = 1; });
+  TestServer s([](auto& c) {
+    c.workers = 1;
+    c.express_work = 0;  // else the express worker may start the short job before the DELETE
+  });
   const std::string blocker = submit(s.http(), long_spec());
   const std::string queued = submit(s.http(), quick_spec("fig4a", 2));
   auto del = s.http().Delete(("/api/v1/jobs/" + queued).c_str());

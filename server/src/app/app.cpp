@@ -76,8 +76,7 @@ void send_problem(httplib::Response& res, const httplib::Request& req, int statu
                {"instance", req.path}};
   body.update(extra);
   res.status = status;
-  res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace),
-                  "application/problem+json");
+  res.set_content(dump(body), "application/problem+json");
 }
 
 // Runs over the whole secret whatever the guess, so the time taken does not

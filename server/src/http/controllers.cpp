@@ -48,7 +48,7 @@ json parse_body(const httplib::Request& req) { return codec::parse_json_text(req
 
 void send_json(httplib::Response& res, const json& body, int status) {
   res.status = status;
-  res.set_content(body.dump(-1, ' ', false, json::error_handler_t::replace), "application/json");
+  res.set_content(dump(body), "application/json");
 }
 
 std::vector<std::string> split_list(const std::string& s) {
@@ -106,7 +106,7 @@ void require_job_id(const std::string& id) {
 std::string sse_frame(const StreamEvent& ev) {
   std::string out = std::string("event: ") + name(ev.kind) + "\n";
   if (ev.seq) out += "id: " + std::to_string(*ev.seq) + "\n";
-  out += "data: " + ev.data.dump(-1, ' ', false, json::error_handler_t::replace) + "\n\n";
+  out += "data: " + dump(ev.data) + "\n\n";
   return out;
 }
 

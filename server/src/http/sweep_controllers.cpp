@@ -123,8 +123,7 @@ void Api::sweep_events(RequestContext& c) {
         std::string frame = state->first ? "retry: 2000\n\n" : "";
         state->first = false;
         try {
-          json body = sweeps->status(id, false);
-          std::string text = body.dump(-1, ' ', false, json::error_handler_t::replace);
+          std::string text = dump(sweeps->status(id, false));
           if (sweeps->finished(id)) {
             frame += "event: done\ndata: " + text + "\n\n";
             state->over = true;

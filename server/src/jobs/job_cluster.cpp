@@ -325,8 +325,7 @@ void JobService::publish_loop() {
       auto it = open.find({e.id, e.run});
       std::string event;
       if (!e.end) {
-        event = json{{"seq", e.seq}, {"kind", name(e.kind)}, {"data", std::move(e.data)}}.dump(
-            -1, ' ', false, json::error_handler_t::replace);
+        event = dump({{"seq", e.seq}, {"kind", name(e.kind)}, {"data", std::move(e.data)}});
         if (event.size() + e.id.size() + 100 > kMaxPayload)
           continue;  // cannot be relayed; watchers re-read the status
         if (it != open.end() && (it->second.replay != e.replay ||

@@ -43,7 +43,7 @@ struct JobService::Job {
   const std::string& view_text() {
     if (cached_seq_ != events.last_seq() || cached_status_ != record.status ||
         cached_cancel_ != cancel) {
-      cached_text_ = view().dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+      cached_text_ = dump(view());
       cached_seq_ = events.last_seq();
       cached_status_ = record.status;
       cached_cancel_ = cancel;

@@ -20,8 +20,6 @@ using nlohmann::json;
 
 namespace {
 
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
 // K of a finished job without a summary, for its progress: read from the
 // stored spec without parsing all of it into a ProblemSpec.
 int iterations_in(const std::string& spec_text) {

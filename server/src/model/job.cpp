@@ -7,6 +7,10 @@
 
 namespace otoc::server {
 
+std::string dump(const nlohmann::json& j) {
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
 using nlohmann::json;
 
 namespace {

@@ -19,6 +19,10 @@
 
 namespace otoc::server {
 
+// The one text form of the service's JSON: compact, keys as the value has
+// them, invalid UTF-8 replaced (a label is the client's text).
+std::string dump(const nlohmann::json&);
+
 enum class JobStatus { queued, running, succeeded, failed, cancelled };
 inline constexpr std::array kJobStatuses = {JobStatus::queued, JobStatus::running,
                                             JobStatus::succeeded, JobStatus::failed,

@@ -16,8 +16,6 @@ using nlohmann::json;
 
 namespace {
 
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
 // Every array of a result that replay() gives back, in one list.
 template <class R, class Fn>
 void for_each_array(R& r, Fn&& fn) {

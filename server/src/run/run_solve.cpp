@@ -135,8 +135,7 @@ PointOutcome run_point(const codec::Sweep& sweep, std::size_t index,
     if (stopped_by == StopRequest::cancel) return Cancelled{};
     const bool timed_out = stopped_by == StopRequest::timeout;
     out.ok = solved.succeeded() && !timed_out;
-    if (solved.result)
-      out.result = solved.result->dump(-1, ' ', false, json::error_handler_t::replace);
+    if (solved.result) out.result = dump(*solved.result);
     out.row = std::move(solved.row);
     if (timed_out) {
       // The summary columns hold the best control so far, if it had one.

@@ -30,8 +30,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
 // About 40 chunks a sweep (at most 100 points each): a 200-point sweep
 // spreads over many workers on many nodes in chunks of 5, while a big one
 // costs one claim and one write per 100 points.

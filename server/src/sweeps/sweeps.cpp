@@ -20,8 +20,6 @@ namespace {
 
 enum class PointState : std::uint8_t { waiting, running, succeeded, failed, cancelled };
 
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
 std::string sweep_path(const std::string& id) { return api_path("/sweeps/") + id; }
 
 }  // namespace

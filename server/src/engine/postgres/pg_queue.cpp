@@ -4,14 +4,6 @@
 
 namespace otoc::server::pg {
 
-namespace {
-
-std::string dump(const nlohmann::json& j) {
-  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
-}
-
-}  // namespace
-
 // The statements every job runs are prepared: parsed and planned once per
 // connection, not once per job. prepare() only notes the definition (the
 // same again is a no-op); libpqxx registers it with the server at its first

@@ -39,8 +39,6 @@ namespace {
 using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
 // A column this version cannot read means the database was not written by
 // an otoc-server of its schema: say which record and column rather than guess.
 template <typename Parse>

@@ -26,8 +26,6 @@ using nlohmann::json;
 using sqlite::exec;
 using sqlite::Stmt;
 
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
 // A column this version cannot read means the file was not written by an
 // otoc-server of its schema: say which job and column rather than guess.
 template <typename Parse>

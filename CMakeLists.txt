@@ -12,6 +12,7 @@ endif()
 option(OTOC_WERROR "Treat compiler warnings as errors" OFF)
 option(OTOC_BUILD_TESTS "Build the test suites" ON)
 option(OTOC_BUILD_SERVER "Build otoc-server (needs cpp-httplib, spdlog, SQLite)" ON)
+option(OTOC_BUILD_PYTHON "Build the Python extension otoc._otoc (needs pybind11, python3-dev)" ON)
 
 # Unity builds (OTOC_UNITY) for the targets whose files compile together: each target's
 # files in batches of 8, so that the heavy headers (Eigen, nlohmann/json, doctest) are
@@ -47,6 +48,11 @@ endif()
 if(OTOC_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+# After enable_testing(): python/ adds its tests (tests/python) too.
+if(OTOC_BUILD_PYTHON AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/python/CMakeLists.txt)
+  add_subdirectory(python)
 endif()
 
 if(OTOC_UNITY)

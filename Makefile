@@ -5,14 +5,19 @@
 BUILD ?= build
 JOBS  ?= $(shell nproc)
 CMAKE_FLAGS ?=
+# Debian's interpreter, with Debian's NumPy, pandas and pybind11 (not a pyenv python3 on PATH).
+PYTHON ?= /usr/bin/python3
 
-.PHONY: run test build setup setup-test reproduce bench clean
+.PHONY: run test build setup setup-test setup-python reproduce bench python clean
 
 setup:
 	scripts/setup.sh
 
 setup-test:
 	scripts/setup.sh --test
+
+setup-python:
+	scripts/setup.sh --python
 
 # The two executables only: the test suites are built by `make test`.
 build: setup
@@ -34,6 +39,19 @@ test: setup-test
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
 	cmake --build $(BUILD) -j $(JOBS)
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+
+# The Python package: the extension built by this tree's CMake (on the objects the
+# executables use), the wheel from it by the package's backend (python -m build) into
+# $(BUILD)/python/dist, installed into .venv, which sees Debian's packages.
+python: setup-python
+	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
+	cmake --build $(BUILD) -j $(JOBS) --target otoc_python
+	OTOC_EXTENSION="$$(realpath $(BUILD)/python/_otoc*.so)" $(PYTHON) -m build --no-isolation --wheel \
+	  --outdir $(BUILD)/python/dist python
+	$(PYTHON) -m venv --system-site-packages .venv
+	.venv/bin/python -m pip install --no-index --force-reinstall --no-deps --quiet \
+	  $(BUILD)/python/dist/otoc-*.whl
+	@echo "otoc for Python: .venv/bin/python -c 'import otoc' (or: . .venv/bin/activate)"
 
 clean:
 	rm -rf $(BUILD)

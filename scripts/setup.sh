@@ -4,7 +4,8 @@
 # Works on a bare Debian 12 (debootstrap --variant=minbase, as root, or with sudo).
 #   scripts/setup.sh          build and run dependencies (make among them)
 #   scripts/setup.sh --test   also what the test suites need (browser, clang-format,
-#                             git for the format check, npm packages)
+#                             git for the format check, npm packages, the Python package's)
+#   scripts/setup.sh --python also what the Python package needs (make python)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,8 +14,16 @@ packages=(build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann
           curl ca-certificates)
 # The tests start their own PostgreSQL cluster (tests/support/pg_cluster.sh) and nginx
 # (the reverse-proxy configuration in docker/ is tested as shipped).
+# The Python package (python/): its build (pybind11, setuptools, python3-build, venv) and
+# its NumPy; the tests also run its plots, its notebook and tqdm's progress bar.
+python_packages=(python3-dev pybind11-dev python3-pybind11 python3-numpy python3-venv
+                 python3-setuptools python3-wheel python3-build)
 if [[ "${1:-}" == "--test" ]]; then
-  packages+=(chromium clang-format git postgresql nginx-light)
+  packages+=(chromium clang-format git postgresql nginx-light "${python_packages[@]}"
+             python3-pandas python3-matplotlib python3-pytest python3-tqdm jupyter-nbconvert
+             python3-ipykernel)
+elif [[ "${1:-}" == "--python" ]]; then
+  packages+=("${python_packages[@]}" python3-pandas python3-matplotlib)
 fi
 # Node.js may come from elsewhere than Debian (with its own npm, which
 # Debian's npm package conflicts with): ask for the commands, not packages.

@@ -237,7 +237,8 @@ class Result:
             Start.from_json(s, i) for i, s in enumerate(d.get("starts", ()))
         )
         self.spec: Optional[Dict[str, Any]] = d.get("spec")
-        self.history = _history(d["history"])
+        self._records = d["history"]
+        self._history = None
         a = arrays
         self.t: np.ndarray = a["t"]
         self.x: np.ndarray = a["x"]
@@ -267,6 +268,14 @@ class Result:
         if spec is not None and "spec" not in doc:
             doc["spec"] = dict(spec)
         return cls(doc, _arrays_of(doc))
+
+    @property
+    def history(self):
+        """J, Theta, step and backtracks per iterate k (made on first use: a DataFrame
+        costs about a millisecond, which a solve in a loop need not pay)."""
+        if self._history is None:
+            self._history = _history(self._records)
+        return self._history
 
     @property
     def has_solution(self) -> bool:

@@ -1,9 +1,12 @@
 """Ctrl-C (SIGINT) stops a long solve and a sweep with KeyboardInterrupt.
 
-Each runs in a child Python, which the test interrupts as a terminal would,
-once the child has shown that it is solving. What is checked is that the
-child stops and raises; how fast is left to the benchmarks, so the waits
-below are generous bounds for two loaded cores.
+Each runs in a child Python, which the test interrupts as a terminal would, a
+moment after the child said it starts solving. No progress callback is given:
+a callback runs Python code, which itself would notice the signal at the next
+iterate; without one, only the solve's own watch for signals can stop it. What
+is checked is that the child stops and raises; how fast is left to the
+benchmarks, so the bound below (two minutes, against the half hour the solve
+would need) allows for two loaded cores.
 """
 
 import os
@@ -23,9 +26,7 @@ CHILD = textwrap.dedent(
     signal.signal(signal.SIGINT, signal.default_int_handler)
     import otoc
 
-    def progress(*event):
-        print("progress", *event, flush=True)
-
+    print("solving", flush=True)
     try:
         {call}
     except KeyboardInterrupt:
@@ -36,21 +37,20 @@ CHILD = textwrap.dedent(
 )
 
 # A 10^6-interval solve: fig2a's problem over a horizon of 10,000 (dt 0.01),
-# in logit coordinates; 40 iterations of about 1.5 s each on an idle core.
+# in logit coordinates; 1,000 iterations of about 1.5 s each on an idle core.
 LONG_SOLVE = (
-    "otoc.solve('fig2a', progress=progress, overrides={'horizon': 10000, "
-    "'solver': {'coordinates': 'logit'}})"
+    "otoc.solve('fig2a', overrides={'horizon': 10000, "
+    "'solver': {'coordinates': 'logit', 'iterations': 1000}})"
 )
-# A short point (it reports progress), then two of 200,000 intervals and 200
-# iterations (about a minute each), one at a time.
+# Two points of 200,000 intervals and 10,000 iterations each, on two threads.
 LONG_SWEEP = (
-    "otoc.sweep({'base': {'preset': 'fig2a', 'overrides': {'solver': "
-    "{'coordinates': 'logit', 'iterations': 200}}}, "
-    "'axes': [{'path': '/horizon', 'values': [1, 2000, 2000]}]}, threads=1, progress=progress)"
+    "otoc.sweep({'base': {'preset': 'fig2a', 'overrides': {'horizon': 2000, 'solver': "
+    "{'coordinates': 'logit', 'iterations': 10000}}}, "
+    "'axes': [{'path': '/game/theta', 'values': [0.6, 0.7]}]}, threads=2, progress=False)"
 )
 
 
-def interrupt_after_first_progress(call: str, first_wait: float = 300, stop_wait: float = 120):
+def interrupt_while_solving(call: str, first_wait: float = 300, stop_wait: float = 120):
     child = subprocess.Popen(
         [sys.executable, "-c", CHILD.format(call=call)],
         stdout=subprocess.PIPE,
@@ -62,10 +62,12 @@ def interrupt_after_first_progress(call: str, first_wait: float = 300, stop_wait
     reader.start()
     try:
         try:
-            first = lines.get(timeout=first_wait)  # the first iterate, or the child's end
+            first = lines.get(timeout=first_wait)  # "solving", once otoc is imported
         except queue.Empty:
-            raise AssertionError(f"no progress from the child in {first_wait} s") from None
-        assert first.startswith("progress"), f"the child said {first!r}: {child.stderr.read()}"
+            raise AssertionError(f"the child said nothing in {first_wait} s") from None
+        assert first == "solving", f"the child said {first!r}: {child.stderr.read()}"
+        time.sleep(2)  # into the solve's passes: its first iterate alone takes longer
+        assert child.poll() is None, child.stderr.read()
         t_signal = time.monotonic()
         os.kill(child.pid, signal.SIGINT)
         try:
@@ -89,16 +91,12 @@ def iter_queue(q):
 
 
 def test_ctrl_c_stops_a_long_solve():
-    code, lines, err, stopped_in = interrupt_after_first_progress(LONG_SOLVE)
-    assert code == 3 and lines[-1] == "KeyboardInterrupt", (code, lines[-3:], err)
-    iterates = [l for l in lines if l.startswith("progress")]
-    # Stopped well before its 41 iterates (it would run on for about a minute).
-    assert len(iterates) < 41, f"{len(iterates)} iterates: the solve ran to its end"
-    print(f"stopped {stopped_in:.2f} s after SIGINT, after {len(iterates)} iterates")
+    code, lines, err, stopped_in = interrupt_while_solving(LONG_SOLVE)
+    assert code == 3 and lines == ["solving", "KeyboardInterrupt"], (code, lines, err)
+    print(f"stopped {stopped_in:.2f} s after SIGINT")
 
 
 def test_ctrl_c_stops_a_sweep():
-    code, lines, err, stopped_in = interrupt_after_first_progress(LONG_SWEEP)
-    assert code == 3 and lines[-1] == "KeyboardInterrupt", (code, lines[-3:], err)
-    assert "finished" not in lines
+    code, lines, err, stopped_in = interrupt_while_solving(LONG_SWEEP)
+    assert code == 3 and lines == ["solving", "KeyboardInterrupt"], (code, lines, err)
     print(f"stopped {stopped_in:.2f} s after SIGINT")

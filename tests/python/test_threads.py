@@ -8,6 +8,14 @@ import pytest
 import otoc
 
 
+def run_side_by_side(target, names) -> None:
+    threads = [threading.Thread(target=target, args=(n,)) for n in names]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=600)
+
+
 def long_incentive(horizon: float) -> dict:
     """fig2a's problem over a longer horizon (horizon / 0.01 intervals), in logit
     coordinates, where each iteration takes a while and the solve runs on."""
@@ -75,11 +83,7 @@ def test_threads_solve_side_by_side_with_the_same_bits():
             warnings.simplefilter("ignore", otoc.SolveWarning)
             together[name] = otoc.solve(name)
 
-    threads = [threading.Thread(target=run, args=(n,)) for n in names]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=600)
+    run_side_by_side(run, names)
     for n in names:
         assert together[n].J.hex() == alone[n].J.hex(), n
         assert (together[n].u == alone[n].u).all()
@@ -98,11 +102,7 @@ def test_a_solve_on_a_thread_reports_to_its_own_callback():
         done[name] = otoc.solve(name, progress=progress)
         callers[name].discard(threading.get_ident())
 
-    threads = [threading.Thread(target=run, args=(n,)) for n in seen]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join(timeout=600)
+    run_side_by_side(run, list(seen))
     for name in seen:
         assert seen[name] == list(done[name].history["k"]) == list(range(len(seen[name])))
     assert len(seen["fig4a"]) == 21 and len(seen["fig5a"]) == 81

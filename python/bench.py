@@ -117,18 +117,26 @@ def bench_threads(pairs: int) -> None:
             otoc.solve(n)
         return 1000 * (time.perf_counter() - t0)
 
+    cores = []
+
     def side_by_side():
         threads = [threading.Thread(target=otoc.solve, args=(n,)) for n in names]
-        t0 = time.perf_counter()
+        c0, t0 = os.times(), time.perf_counter()
         for t in threads:
             t.start()
         for t in threads:
             t.join()
-        return 1000 * (time.perf_counter() - t0)
+        wall, c1 = time.perf_counter() - t0, os.times()
+        cores.append((c1.user - c0.user + c1.system - c0.system) / wall)
+        return 1000 * wall
 
     before = load()
     a, b, ratio = paired(in_turn, side_by_side, pairs)
     line("fig2a + fig5a", "one thread in turn", a, "two threads", b, ratio, "<= 0.6", ratio <= 0.6, before)
+    # CPU seconds per wall second while the two threads ran: about 2 when both had a
+    # core; where other processes hold the cores (a load above 2), less, and the
+    # ratio above then measures the machine, not the package.
+    print(f"  two threads used {statistics.median(cores):.2f} cores (median)")
 
 
 def main() -> None:

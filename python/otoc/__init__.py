@@ -226,7 +226,7 @@ def simulate(spec: Spec, *, overrides: Optional[Mapping[str, Any]] = None) -> Si
 
 
 def regime(
-    spec: Optional[Mapping[str, Any]] = None,
+    spec: Optional[Spec] = None,
     *,
     A0: Optional[Any] = None,
     A1: Optional[Any] = None,
@@ -235,12 +235,14 @@ def regime(
 ) -> Regime:
     """The regime of a game (SPEC §4): label, outcome, fixed points and eigenvalues.
 
-    Either a document (``{"game": {...}}``, or any problem or simulation spec)
-    or the game's fields: ``otoc.regime(A0=[7, 4, 3, 3], theta=0.5)``.
+    Either a document (``{"game": {...}}``, or any problem or simulation spec, or
+    a preset's name) or the game's fields: ``otoc.regime(A0=[7, 4, 3, 3], theta=0.5)``.
     """
     given = {k: v for k, v in dict(A0=A0, A1=A1, theta=theta, epsilon=epsilon).items() if v is not None}
     if spec is not None and given:
         raise TypeError("give either a spec or the game's fields, not both")
+    if isinstance(spec, str):
+        spec = preset(spec)
     doc = spec if spec is not None else {"game": given}
     return Regime.from_json(_otoc.regime(_json_text(doc)))
 

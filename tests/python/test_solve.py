@@ -251,7 +251,7 @@ def test_regime_is_the_CLI_s():
             tuple(complex(e["re"], e["im"]) for e in p["eigenvalues"]) for p in cli["fixed_points"]
         ]
         assert list(reg.warnings) == cli["warnings"]
-    assert otoc.regime(otoc.preset("fig5b")).label == "OTOC"
+    assert otoc.regime(otoc.preset("fig5b")).label == "OTOC" == otoc.regime("fig3-otoc").label
 
 
 def test_presets_and_defaults_are_the_codec_s():

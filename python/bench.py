@@ -111,11 +111,15 @@ def bench_threads(pairs: int) -> None:
     for n in names:
         otoc.solve(n)
 
+    cpu = {"in turn": [], "side by side": []}
+
     def in_turn():
-        t0 = time.perf_counter()
+        c0, t0 = os.times(), time.perf_counter()
         for n in names:
             otoc.solve(n)
-        return 1000 * (time.perf_counter() - t0)
+        wall, c1 = time.perf_counter() - t0, os.times()
+        cpu["in turn"].append(c1.user - c0.user + c1.system - c0.system)
+        return 1000 * wall
 
     cores = []
 
@@ -127,7 +131,9 @@ def bench_threads(pairs: int) -> None:
         for t in threads:
             t.join()
         wall, c1 = time.perf_counter() - t0, os.times()
-        cores.append((c1.user - c0.user + c1.system - c0.system) / wall)
+        used = c1.user - c0.user + c1.system - c0.system
+        cpu["side by side"].append(used)
+        cores.append(used / wall)
         return 1000 * wall
 
     before = load()
@@ -136,7 +142,11 @@ def bench_threads(pairs: int) -> None:
     # CPU seconds per wall second while the two threads ran: about 2 when both had a
     # core; where other processes hold the cores (a load above 2), less, and the
     # ratio above then measures the machine, not the package.
-    print(f"  two threads used {statistics.median(cores):.2f} cores (median)")
+    side, turn = statistics.median(cpu["side by side"]), statistics.median(cpu["in turn"])
+    print(
+        f"  two threads used {statistics.median(cores):.2f} cores (median); CPU time "
+        f"{1000 * side:.0f} ms side by side against {1000 * turn:.0f} ms in turn ({side / turn:.3f}x)"
+    )
 
 
 def main() -> None:

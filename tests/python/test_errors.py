@@ -59,6 +59,9 @@ BAD_SPECS = [
      with_(fig2a(), ["solver", "starts"], [{"type": "zero"}, {"type": "sign"}]),
      None),
     ("theta NaN", with_(fig4a(), ["game", "theta"], math.nan), "/game/theta"),
+    ("three bad fields, the type error first",
+     with_(with_(with_(fig2a(), ["initial", "x"], 2), ["solver", "dt"], -1), ["game", "theta"], "a"),
+     "/game/theta"),
     ("spec not an object", [1, 2], ""),
 ]
 
@@ -79,7 +82,9 @@ def test_the_pointer_and_message_are_the_CLI_s(what, spec, pointer):
     line = cli.stderr.strip()
     if line.startswith("otoc: invalid input: "):
         assert line == "otoc: invalid input: " + str(e)
-        assert line[len("otoc: invalid input: "):].startswith(f"{e.pointer}: {e.message}")
+        # Every field the CLI names, in its order, the first as .pointer and .message.
+        assert line == "otoc: invalid input: " + "; ".join(
+            f"{f.pointer}: {f.message}" for f in e.errors)
     else:
         where = e.pointer or "the top level"
         assert line == f"otoc: invalid JSON at {where}: {e.message}"

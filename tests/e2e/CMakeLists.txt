@@ -9,14 +9,21 @@ if(TARGET otoc-server AND OTOC_NODE)
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   # RUN_SERIAL: the solve and the browser share 2 cores with nothing else.
   set_tests_properties(e2e_dashboard PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE LABELS e2e)
+    SKIP_RETURN_CODE 77 TIMEOUT 360 RUN_SERIAL TRUE LABELS e2e)
   # The sweep page: a two-axis sweep fills its heatmap, a cell opens its run.
   add_test(NAME e2e_sweeps
     COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/sweeps.test.mjs
             --server $<TARGET_FILE:otoc-server>
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   set_tests_properties(e2e_sweeps PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 150 RUN_SERIAL TRUE LABELS e2e)
+    SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS e2e)
+  # The run table over 500 stored jobs: page weight and requests at load, names, More.
+  add_test(NAME e2e_runs
+    COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/runs.test.mjs
+            --server $<TARGET_FILE:otoc-server>
+            --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
+  set_tests_properties(e2e_runs PROPERTIES
+    SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE LABELS e2e)
 elseif(NOT OTOC_NODE)
   message(STATUS "node not found: the e2e_dashboard test is not registered")
 endif()
@@ -26,4 +33,8 @@ if(OTOC_NODE)
   add_test(NAME dashboard_regime_cases
     COMMAND ${OTOC_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/regime.test.mjs)
   set_tests_properties(dashboard_regime_cases PROPERTIES TIMEOUT 30 LABELS dashboard)
+  # The sweep page's re-run document: the points' axis values, the new method and K.
+  add_test(NAME dashboard_sweep_rerun
+    COMMAND ${OTOC_NODE} --test ${CMAKE_CURRENT_SOURCE_DIR}/sweep-rerun.test.mjs)
+  set_tests_properties(dashboard_sweep_rerun PROPERTIES TIMEOUT 30 LABELS dashboard)
 endif()

@@ -47,6 +47,18 @@ REGIME_COLORS = {
     "boundary": "#999999",
 }
 NAMES = {"x": "x cooperators", "n": "n environment", "o": "o opinion", "u": "u control"}
+# The dashboard's axis titles (static/js/charts.js).
+LABELS = {
+    "t": "time t",
+    "state": "state (fraction)",
+    "u": "control u",
+    "k": "iteration k",
+    "J": "J(u_k)",
+    "theta": "|Θ(u_k)|",
+    "x": "x (cooperators)",
+    "n": "n (environment)",
+    "phi": "switching function φ",
+}
 # CSS pixels of the dashboard's dashes at a line width of 2: in units of line width here.
 _DASH = {"x": "-", "n": (0, (4.5, 2)), "o": (0, (1, 1.5)), "after": (0, (2.5, 1.5))}
 
@@ -106,9 +118,9 @@ def states(
         _after_band(ax, Tf, end)
     ax.set_xlim(0, end)
     ax.set_ylim(0, 1)
-    ax.set_xlabel("t")
+    ax.set_xlabel(LABELS["t"])
     shown = [v for v in variables if getattr(run, v, None) is not None]
-    ax.set_ylabel(NAMES[shown[0]] if len(shown) == 1 else "state")
+    ax.set_ylabel(NAMES[shown[0]] if len(shown) == 1 else LABELS["state"])
     if legend:
         ax.legend(loc="best", fontsize=8, framealpha=0.9)
     return ax
@@ -136,8 +148,8 @@ def control(
     if scale == "symlog":
         ax.set_yscale("symlog", linthresh=0.01)
     ax.set_xlim(0, end)
-    ax.set_xlabel("t")
-    ax.set_ylabel("u (symmetric log scale)" if scale == "symlog" else "u")
+    ax.set_xlabel(LABELS["t"])
+    ax.set_ylabel(LABELS["u"] + (" (symmetric log scale)" if scale == "symlog" else ""))
     return ax
 
 
@@ -147,9 +159,9 @@ def history(run: Result, ax=None, *, value: str = "J", label: Optional[str] = No
     h = run.history
     k = np.asarray(h["k"])
     if value == "J":
-        y, ylabel, c = np.asarray(h["J"]), "J(u_k)", COLORS["x"]
+        y, ylabel, c = np.asarray(h["J"]), LABELS["J"], COLORS["x"]
     elif value == "theta":
-        y, ylabel, c = np.abs(np.asarray(h["theta"])), "|Θ(u_k)|", COLORS["u"]
+        y, ylabel, c = np.abs(np.asarray(h["theta"])), LABELS["theta"], COLORS["u"]
         ax.set_yscale("log")
     else:
         raise ValueError('value is "J" or "theta"')
@@ -157,7 +169,7 @@ def history(run: Result, ax=None, *, value: str = "J", label: Optional[str] = No
     from matplotlib.ticker import MaxNLocator
 
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("iteration k")
+    ax.set_xlabel(LABELS["k"])
     ax.set_ylabel(ylabel)
     return ax
 
@@ -197,8 +209,8 @@ def phase(
                     label=f"fixed point ({p.kind})")
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1)
-    ax.set_xlabel("x (cooperators)")
-    ax.set_ylabel("n (environment)")
+    ax.set_xlabel(LABELS["x"])
+    ax.set_ylabel(LABELS["n"])
     return ax
 
 
@@ -226,15 +238,15 @@ def switching(run: Result, ax=None):
         raise ValueError("a switching function is the incentive problem's only")
     ax = _axes(ax)
     ax.axhline(0, color=COLORS["muted"], lw=0.8)
-    ax.plot(run.t, run.switching_function, color=COLORS["phi"], lw=1.4, label="φ(t) switching function")
+    ax.plot(run.t, run.switching_function, color=COLORS["phi"], lw=1.4, label="φ switching function")
     for s in run.switching_times:
         ax.axvline(s, color=COLORS["u"], lw=0.8, ls=(0, (2, 2)))
     if len(run.switching_times):
         ax.plot([], [], color=COLORS["u"], lw=0.8, ls=(0, (2, 2)),
                 label=f"switching times ({len(run.switching_times)})")
     ax.set_xlim(0, run.t[-1])
-    ax.set_xlabel("t")
-    ax.set_ylabel("φ(t)")
+    ax.set_xlabel(LABELS["t"])
+    ax.set_ylabel(LABELS["phi"])
     ax.legend(loc="best", fontsize=8)
     return ax
 
@@ -405,7 +417,7 @@ def runs(results: Sequence[Result], labels: Sequence[str], variable: str = "n", 
             ax.step(r.t, np.append(r.u, r.u[-1]), where="post", color=color, lw=1.3, label=lab)
         else:
             ax.plot(r.t, getattr(r, variable), color=color, lw=1.5, label=lab)
-    ax.set_xlabel("t")
+    ax.set_xlabel(LABELS["t"])
     ax.set_ylabel(NAMES.get(variable, variable))
     ax.legend(fontsize=8)
     return ax

@@ -95,6 +95,8 @@ def test_colours_are_the_dashboard_s():
     charts = (SOURCE_DIR / "static" / "js" / "charts.js").read_text()
     names = re.search(r"const NAMES = \{([^}]*)\}", charts).group(1)
     assert otoc.plot.NAMES == dict(re.findall(r"(\w+): '([^']+)'", names))
+    for label in otoc.plot.LABELS.values():  # the axis titles the dashboard's charts write
+        assert f"'{label}'" in charts, label
 
 
 def test_switching_needs_the_incentive_problem(fig4a):

@@ -170,6 +170,7 @@ def test_progress_of_a_multistart_solve_is_per_start():
 
 
 def test_progress_bar(capsys):
+    pytest.importorskip("tqdm")  # scripts/setup.sh --test installs python3-tqdm
     r = otoc.solve("fig5b", progress=True)
     err = capsys.readouterr().err
     # tqdm's bar: of 21 iterates at most (20 iterations), full at the last one.

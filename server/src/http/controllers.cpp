@@ -1,0 +1,440 @@
+#include "controllers.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <sstream>
+
+#include "api_paths.hpp"
+#include "errors.hpp"
+#include "ids.hpp"
+#include "otoc/codec/codec.hpp"
+#include "otoc/codec/json_text.hpp"
+#include "otoc/codec/presets.hpp"
+#include "otoc/codec/sweep.hpp"
+#include "otoc/solver.hpp"
+#include "stored_result.hpp"
+
+namespace otoc::server {
+
+using nlohmann::json;
+
+namespace {
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+}  // namespace
+
+// application/json or application/<anything>+json, parameters allowed.
+void require_json(const httplib::Request& req) {
+  auto type = lower(req.get_header_value("Content-Type"));
+  type = type.substr(0, type.find(';'));
+  while (!type.empty() && type.back() == ' ') type.pop_back();
+  bool ok =
+      type == "application/json" || (type.starts_with("application/") && type.ends_with("+json"));
+  if (!ok)
+    throw unsupported_media_type("expected Content-Type: application/json, got '" +
+                                 req.get_header_value("Content-Type") + "'");
+}
+
+// The codec's strict reader: depth-limited (so that a deeply nested body
+// cannot exhaust the stack of whatever walks it), no duplicate keys, nothing
+// after the value, numbers in range; integral numbers read as integers, so
+// that an Idempotency-Key's bodies compare by value (2 and 2.0 are one).
+// codec::JsonTextError -> 400 naming the place, in the app's handler.
+json parse_body(const httplib::Request& req) { return codec::parse_json_text(req.body); }
+
+void send_json(httplib::Response& res, const json& body, int status) {
+  res.status = status;
+  res.set_content(dump(body), "application/json");
+}
+
+std::vector<std::string> split_list(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  for (std::string item; std::getline(in, item, ',');)
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+std::set<JobStatus> status_filter(const httplib::Request& req) {
+  std::set<JobStatus> statuses;
+  for (const auto& s : split_list(req.get_param_value("status"))) {
+    auto status = parse_job_status(s);
+    if (!status) throw bad_request("status '" + s + "' is not one of " + job_status_names());
+    statuses.insert(*status);
+  }
+  return statuses;
+}
+
+std::size_t list_limit(const httplib::Request& req) {
+  if (!req.has_param("limit")) return 50;
+  const auto v = req.get_param_value("limit");
+  if (v.empty() || v.size() > 4 || !std::all_of(v.begin(), v.end(), ::isdigit) ||
+      std::stoul(v) < 1 || std::stoul(v) > 1000)
+    throw bad_request("limit must be an integer from 1 to 1000");
+  return std::stoul(v);
+}
+
+std::string idempotency_key(const httplib::Request& req) {
+  auto key = req.get_header_value("Idempotency-Key");
+  if (key.size() > 255) throw bad_request("Idempotency-Key longer than 255 characters");
+  return key;
+}
+
+namespace {
+
+// Removes a dotted path ("trajectory.lambda") from a result document.
+void erase_path(json& doc, const std::string& path) {
+  json* node = &doc;
+  std::stringstream in(path);
+  std::vector<std::string> parts;
+  for (std::string p; std::getline(in, p, '.');) parts.push_back(p);
+  for (std::size_t i = 0; i + 1 < parts.size(); ++i) {
+    if (!node->is_object() || !node->contains(parts[i])) return;
+    node = &(*node)[parts[i]];
+  }
+  if (!parts.empty() && node->is_object()) node->erase(parts.back());
+}
+
+void require_job_id(const std::string& id) {
+  if (!looks_like_job_id(id)) throw not_found("no job with id '" + id + "'");
+}
+
+std::string sse_frame(const StreamEvent& ev) {
+  std::string out = std::string("event: ") + name(ev.kind) + "\n";
+  if (ev.seq) out += "id: " + std::to_string(*ev.seq) + "\n";
+  out += "data: " + dump(ev.data) + "\n\n";
+  return out;
+}
+
+}  // namespace
+
+Api::Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics,
+         const Config& config)
+    : jobs_(jobs),
+      sweeps_(sweeps),
+      store_(store),
+      metrics_(metrics),
+      config_(config),
+      streams_(config.max_streams, config.max_streams_per_client) {}
+
+std::shared_ptr<void> Api::stream_slot(const httplib::Request& req) {
+  if (stopping_) throw unavailable("shutting-down", "the server is shutting down", 5);
+  std::string why;
+  auto slot = streams_.take(req.remote_addr, &why);
+  if (!slot) throw unavailable("too-many-streams", "too many event streams: " + why, 5);
+  return slot;
+}
+
+std::chrono::milliseconds Api::keepalive() const {
+  return std::chrono::milliseconds(static_cast<long>(config_.sse_keepalive * 1000));
+}
+
+void Api::register_routes(Router& r) {
+  auto bind = [this](void (Api::*fn)(RequestContext&)) {
+    return [this, fn](RequestContext& c) { (this->*fn)(c); };
+  };
+  r.add("POST", "/jobs", bind(&Api::submit_job));
+  r.add("GET", "/jobs", bind(&Api::list_jobs));
+  r.add("GET", "/jobs/{id}", bind(&Api::get_job));
+  r.add("DELETE", "/jobs/{id}", bind(&Api::delete_job));
+  r.add("GET", "/jobs/{id}/result", bind(&Api::get_result));
+  r.add("GET", "/jobs/{id}/spec", bind(&Api::get_spec));
+  r.add("GET", "/jobs/{id}/events", bind(&Api::job_events));
+  r.add("POST", "/sweeps", bind(&Api::submit_sweep));
+  r.add("GET", "/sweeps", bind(&Api::list_sweeps));
+  r.add("GET", "/sweeps/{id}", bind(&Api::get_sweep));
+  r.add("DELETE", "/sweeps/{id}", bind(&Api::delete_sweep));
+  r.add("GET", "/sweeps/{id}/points", bind(&Api::sweep_points));
+  r.add("GET", "/sweeps/{id}/points/{index}", bind(&Api::sweep_point));
+  r.add("GET", "/sweeps/{id}/points/{index}/result", bind(&Api::sweep_point_result));
+  r.add("GET", "/sweeps/{id}/events", bind(&Api::sweep_events));
+  r.add("POST", "/simulate", bind(&Api::simulate));
+  r.add("POST", "/regime", bind(&Api::regime));
+  r.add("GET", "/presets", bind(&Api::list_presets));
+  r.add("GET", "/presets/{name}", bind(&Api::get_preset));
+  r.add("GET", "/defaults", bind(&Api::defaults));
+  r.add("GET", "/health", bind(&Api::health), /*public_route=*/true);
+  r.add("GET", "/metrics", bind(&Api::metrics));
+  r.add("GET", "/nodes", bind(&Api::nodes));
+  r.add("GET", "/openapi.json", bind(&Api::openapi));
+}
+
+void Api::submit_job(RequestContext& c) {
+  require_json(c.req);
+  json body = parse_body(c.req);
+  ProblemSpec spec = codec::parse_problem(codec::expand_preset(body, "solve"));
+  const std::string key = idempotency_key(c.req);
+  auto sub = jobs_.submit(body, spec, key);
+  c.res.set_header("Location", job_path(sub.id));
+  if (sub.replayed) c.res.set_header("Idempotent-Replayed", "true");
+  send_json(c.res, sub.status, 202);
+}
+
+void Api::list_jobs(RequestContext& c) {
+  const std::set<JobStatus> statuses = status_filter(c.req);
+  const std::size_t limit = list_limit(c.req);
+  auto cursor = c.req.get_param_value("cursor");
+  if (!cursor.empty() && !looks_like_job_id(cursor))
+    throw bad_request("cursor must be the next_cursor of an earlier page");
+  bool with_spec = false;
+  for (const auto& what : split_list(c.req.get_param_value("include"))) {
+    if (what != "spec") throw bad_request("include must be 'spec'");
+    with_spec = true;
+  }
+  send_json(c.res, jobs_.list(statuses, limit, cursor, with_spec));
+}
+
+void Api::get_job(RequestContext& c) {
+  require_job_id(c.param(0));
+  bool finished = false;
+  auto text = jobs_.status_text(c.param(0), finished);
+  if (!finished) c.res.set_header("Retry-After", "1");
+  c.res.set_content(std::move(text), "application/json");
+}
+
+// ?fields=a,b keeps only those top-level members (J, theta and status always
+// stay); ?exclude=a,b.c drops members, dotted paths reaching inside. With
+// neither, the stored text is sent as it is.
+//
+// A result is stored compactly and recomputed on read (stored_result.hpp):
+// ?fields= of J, theta and status only is answered from the summary in
+// memory; the whole document is written out in pieces (chunked), never
+// whole in memory; filtering builds the document as before.
+void Api::get_result(RequestContext& c) {
+  require_job_id(c.param(0));
+  auto fields = split_list(c.req.get_param_value("fields"));
+  auto exclude = split_list(c.req.get_param_value("exclude"));
+  for (const auto& path : exclude)
+    if (path == "J" || path == "theta" || path == "status")
+      throw bad_request("exclude: " + path + " always stays (as do J, theta and status)");
+  const bool head_only =
+      !fields.empty() && exclude.empty() && std::all_of(fields.begin(), fields.end(), [](auto& f) {
+        return f == "J" || f == "theta" || f == "status";
+      });
+  if (head_only)
+    if (auto head = jobs_.result_head(c.param(0))) return send_json(c.res, *head);
+  JobResult result;
+  try {
+    result = jobs_.result(c.param(0));
+  } catch (const HttpError& e) {
+    // A job cancelled before it ran, or before its first iterate, has no
+    // result, and never will.
+    if (e.status() != 404) throw;
+    json st = jobs_.status(c.param(0));
+    if (st.value("status", "") != "cancelled" || st.contains("summary")) throw;
+    auto gone =
+        conflict("job " + c.param(0) + " was cancelled before " +
+                 (st.value("started_at", json()).is_null() ? "it ran" : "its first iterate") +
+                 "; it has no result");
+    gone.extra["job_status"] = "cancelled";
+    throw gone;
+  }
+  if (fields.empty() && exclude.empty()) {
+    if (!result.solution) return c.res.set_content(std::move(result.legacy), "application/json");
+    auto writer = std::make_shared<ResultWriter>(std::move(result.solution));
+    c.res.set_chunked_content_provider(
+        "application/json", [writer](std::size_t, httplib::DataSink& sink) {
+          std::string piece;
+          // A few pieces per write: fewer, larger chunks.
+          while (piece.size() < 64 * 1024 && writer->next(piece)) {
+          }
+          if (!piece.empty() && !sink.write(piece.data(), piece.size())) return false;
+          if (piece.empty()) sink.done();
+          return true;
+        });
+    return;
+  }
+  json doc = result.solution ? codec::to_json(*result.solution) : json::parse(result.legacy);
+  if (!fields.empty()) {
+    json kept = json::object();
+    for (const char* always : {"J", "theta", "status"})
+      if (doc.contains(always)) kept[always] = doc[always];
+    for (const auto& f : fields)
+      if (doc.contains(f)) kept[f] = doc[f];
+    doc = std::move(kept);
+  }
+  for (const auto& path : exclude) erase_path(doc, path);
+  send_json(c.res, doc);
+}
+
+// The spec as it is solved (every default filled in), so a client that did
+// not submit the job can reopen it.
+void Api::get_spec(RequestContext& c) {
+  require_job_id(c.param(0));
+  c.res.set_content(jobs_.spec(c.param(0)), "application/json");
+}
+
+// Optional Last-Event-ID: the decimal id of the last event a client saw.
+std::optional<std::uint64_t> last_event_id(const httplib::Request& req) {
+  const auto v = req.get_header_value("Last-Event-ID");
+  if (v.empty() || v.size() > 19 || !std::all_of(v.begin(), v.end(), ::isdigit))
+    return std::nullopt;
+  return std::stoull(v);
+}
+
+// One event stream holds its connection's thread while it lasts: threads
+// start on demand (http_server.hpp) and streams are capped, in all and per
+// client address, so streams never starve polls. A stream wakes at least
+// every second, and writes a comment after `keepalive` without an event.
+void Api::job_events(RequestContext& c) {
+  require_job_id(c.param(0));
+  struct State {
+    std::shared_ptr<void> slot;
+    std::uint64_t seq = 0;
+    std::string pending;  // frames produced but not yet written
+    bool more = true;
+    std::chrono::steady_clock::time_point last_write;
+  };
+  auto state = std::make_shared<State>();
+  state->slot = stream_slot(c.req);  // 503 beyond the caps
+  std::vector<StreamEvent> first;
+  state->more = jobs_.open_events(c.param(0), last_event_id(c.req), state->seq,
+                                  first);  // 404 here, not mid-stream
+  state->pending = "retry: 2000\n\n";
+  for (const auto& ev : first) state->pending += sse_frame(ev);
+
+  c.res.set_header("Cache-Control", "no-cache");
+  c.res.set_header("X-Accel-Buffering", "no");
+  std::string id = c.param(0);
+  JobService* jobs = &jobs_;
+  const auto keepalive = this->keepalive();
+  c.res.set_chunked_content_provider(
+      "text/event-stream", [jobs, id, state, keepalive](std::size_t, httplib::DataSink& sink) {
+        using namespace std::chrono;
+        if (state->pending.empty() && state->more) {
+          const auto quiet = steady_clock::now() - state->last_write;
+          const auto wait = std::clamp(duration_cast<milliseconds>(keepalive - quiet),
+                                       milliseconds(1), milliseconds(1000));
+          std::vector<StreamEvent> evs;
+          state->more = jobs->next_events(id, state->seq, false, wait, evs);
+          for (const auto& ev : evs) state->pending += sse_frame(ev);
+          // A comment now and then keeps proxies from closing a quiet stream
+          // and finds clients that went away.
+          if (evs.empty() && steady_clock::now() - state->last_write >= keepalive)
+            state->pending = ": keep-alive\n\n";
+        }
+        if (!state->pending.empty()) {
+          if (!sink.write(state->pending.data(), state->pending.size())) return false;
+          state->pending.clear();
+          state->last_write = steady_clock::now();
+        }
+        if (!state->more) sink.done();
+        return true;
+      });
+}
+
+void Api::delete_job(RequestContext& c) {
+  require_job_id(c.param(0));
+  auto [what, st] = jobs_.cancel_or_delete(c.param(0));
+  switch (what) {
+    case Removal::cancelled: send_json(c.res, st, 200); break;
+    case Removal::cancelling: send_json(c.res, st, 202); break;
+    case Removal::deleted: c.res.status = 204; break;
+  }
+}
+
+void Api::simulate(RequestContext& c) {
+  require_json(c.req);
+  SimulationSpec spec =
+      codec::parse_simulation(codec::expand_preset(parse_body(c.req), "simulate"));
+  if (grid_intervals(spec.horizon, spec.dt) > kMaxSimulationIntervals)
+    throw InvalidSpec(
+        {{"/horizon", "horizon/dt may be at most " + std::to_string(kMaxSimulationIntervals) +
+                          " steps here; run a longer simulation with the CLI (otoc simulate)"}});
+  send_json(c.res, codec::to_json(otoc::simulate(spec)));
+}
+
+void Api::regime(RequestContext& c) {
+  require_json(c.req);
+  send_json(c.res, codec::to_json(classify(codec::parse_regime(parse_body(c.req)))));
+}
+
+namespace {
+json preset_json(const Preset& p, bool with_spec) {
+  json out = {{"name", p.name},
+              {"kind", p.kind},
+              {"description", p.description},
+              {"published_J", p.published_J ? json(*p.published_J) : json(nullptr)},
+              {"published_theta", p.published_theta ? json(*p.published_theta) : json(nullptr)},
+              {"paper_seconds", p.paper_seconds ? json(*p.paper_seconds) : json(nullptr)},
+              {"links", {{"self", api_path("/presets/" + p.name)}}}};
+  if (with_spec) out["spec"] = p.spec;
+  return out;
+}
+}  // namespace
+
+void Api::list_presets(RequestContext& c) {
+  json items = json::array();
+  for (const auto& p : presets()) items.push_back(preset_json(p, false));
+  send_json(c.res, {{"presets", std::move(items)}});
+}
+
+void Api::defaults(RequestContext& c) { send_json(c.res, codec::defaults()); }
+
+void Api::get_preset(RequestContext& c) {
+  const Preset* p = find_preset(c.param(0));
+  if (!p) throw not_found("no preset named '" + c.param(0) + "'");
+  send_json(c.res, preset_json(*p, true));
+}
+
+void Api::health(RequestContext& c) {
+  bool store_ok = store_.healthy();
+  double uptime =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
+  // A 503 says when to ask again, as the other 503s do: a stopping server is
+  // gone in seconds (its successor answers), a store reconnects sooner.
+  if (stopping_) {
+    c.res.set_header("Retry-After", "5");
+    send_json(c.res,
+              {{"status", "stopping"},
+               {"version", OTOC_VERSION},
+               {"detail", "shutting down: no new jobs; running ones are finishing"}},
+              503);
+    return;
+  }
+  json body = {{"status", store_ok ? "ok" : "degraded"},
+               {"version", OTOC_VERSION},
+               {"store", store_ok ? "ok" : "unavailable"},
+               {"uptime_s", uptime},
+               {"workers", jobs_.workers()},
+               {"queue_depth", jobs_.queue_depth()},
+               {"running", jobs_.running()}};
+  body["node"] = node_json();
+  if (!store_ok) c.res.set_header("Retry-After", "2");
+  send_json(c.res, body, store_ok ? 200 : 503);
+}
+
+json Api::node_json() const {
+  if (const Cluster* cluster = jobs_.cluster()) {
+    const auto& o = cluster->options();
+    return {{"id", o.node_id},
+            {"role", o.role},
+            {"workers", o.workers},
+            {"lease_seconds", o.lease_seconds},
+            {"store", "postgresql"}};
+  }
+  return {{"id", "local"}, {"role", "all"}, {"workers", jobs_.workers()}, {"store", "sqlite"}};
+}
+
+void Api::nodes(RequestContext& c) {
+  if (Cluster* cluster = jobs_.cluster()) return send_json(c.res, {{"nodes", cluster->nodes()}});
+  json self = node_json();
+  self["running"] = jobs_.running();
+  self["self"] = true;
+  send_json(c.res, {{"nodes", json::array({self})}});
+}
+
+void Api::metrics(RequestContext& c) {
+  const json node = node_json();
+  c.res.set_content(metrics_.render({node["id"], node["role"], node["store"]}, jobs_.queue_depth(),
+                                    jobs_.running(), jobs_.workers(), sweeps_.counts_by_status()),
+                    "text/plain; version=0.0.4; charset=utf-8");
+}
+
+void Api::openapi(RequestContext& c) { c.res.set_content(openapi_document(), "application/json"); }
+
+}  // namespace otoc::server

@@ -1,0 +1,537 @@
+#include "http_server.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <functional>
+#include <optional>
+#include <string_view>
+#include <thread>
+#include <vector>
+
+#include <netdb.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+namespace otoc::server {
+
+using Clock = std::chrono::steady_clock;
+
+bool AddressSlots::acquire(const std::string& address, std::string* why) {
+  std::lock_guard lock(mu_);
+  if (total_ >= max_total_) {
+    if (why) *why = "the server has " + std::to_string(max_total_) + " open; retry later";
+    return false;
+  }
+  int& mine = by_address_[address];
+  if (mine >= max_per_address_) {
+    if (why)
+      *why = "this client has " + std::to_string(max_per_address_) + " open; close one first";
+    if (mine == 0) by_address_.erase(address);
+    return false;
+  }
+  ++mine;
+  ++total_;
+  return true;
+}
+
+void AddressSlots::release(const std::string& address) {
+  std::lock_guard lock(mu_);
+  auto it = by_address_.find(address);
+  if (it == by_address_.end()) return;
+  if (--it->second == 0) by_address_.erase(it);
+  --total_;
+}
+
+int AddressSlots::held() const {
+  std::lock_guard lock(mu_);
+  return total_;
+}
+
+int AddressSlots::held(const std::string& address) const {
+  std::lock_guard lock(mu_);
+  auto it = by_address_.find(address);
+  return it == by_address_.end() ? 0 : it->second;
+}
+
+std::shared_ptr<AddressSlots::Slot> AddressSlots::take(const std::string& address,
+                                                       std::string* why) {
+  if (!acquire(address, why)) return nullptr;
+  return std::shared_ptr<Slot>(new Slot{this, address});
+}
+
+namespace {
+
+// Threads start when a connection finds none idle, up to `max`; `ready` of
+// them stay, the others end after a minute idle.
+class ElasticPool final : public httplib::TaskQueue {
+ public:
+  ElasticPool(std::size_t ready, std::size_t max) : ready_(ready), max_(std::max(ready, max)) {
+    std::lock_guard lock(mu_);
+    for (std::size_t i = 0; i < ready_; ++i) spawn();
+  }
+  ~ElasticPool() override { shutdown(); }
+
+  void enqueue(std::function<void()> fn) override {
+    {
+      std::lock_guard lock(mu_);
+      jobs_.push_back(std::move(fn));
+      reap();
+      if (jobs_.size() > idle_ && threads_.size() < max_) spawn();
+    }
+    cv_.notify_one();
+  }
+
+  void shutdown() override {
+    {
+      std::lock_guard lock(mu_);
+      if (stop_ && threads_.empty()) return;
+      stop_ = true;
+    }
+    cv_.notify_all();
+    std::map<std::thread::id, std::thread> all;
+    {
+      std::lock_guard lock(mu_);
+      all.swap(threads_);
+    }
+    for (auto& [id, t] : all) t.join();
+  }
+
+ private:
+  void spawn() {  // under mu_
+    std::thread t([this] { run(); });
+    auto id = t.get_id();
+    threads_.emplace(id, std::move(t));
+  }
+
+  void reap() {  // under mu_: join threads that ended idle
+    for (auto id : retired_) {
+      auto it = threads_.find(id);
+      if (it != threads_.end()) {
+        it->second.join();
+        threads_.erase(it);
+      }
+    }
+    retired_.clear();
+  }
+
+  void run() {
+    std::unique_lock lock(mu_);
+    for (;;) {
+      ++idle_;
+      bool woken =
+          cv_.wait_for(lock, std::chrono::seconds(60), [&] { return stop_ || !jobs_.empty(); });
+      --idle_;
+      if (jobs_.empty()) {
+        if (stop_) return;
+        if (!woken && threads_.size() - retired_.size() > ready_) {
+          retired_.push_back(std::this_thread::get_id());
+          return;
+        }
+        continue;
+      }
+      auto fn = std::move(jobs_.front());
+      jobs_.pop_front();
+      lock.unlock();
+      fn();
+      lock.lock();
+    }
+  }
+
+  const std::size_t ready_, max_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<std::function<void()>> jobs_;
+  std::map<std::thread::id, std::thread> threads_;
+  std::vector<std::thread::id> retired_;
+  std::size_t idle_ = 0;
+  bool stop_ = false;
+};
+
+int poll_one(socket_t sock, short events, int ms) {
+  pollfd p{sock, events, 0};
+  for (;;) {
+    int r = ::poll(&p, 1, ms);
+    if (r < 0 && errno == EINTR) continue;
+    if (r > 0 && (p.revents & (POLLERR | POLLNVAL))) return -1;
+    return r;
+  }
+}
+
+void address_of(socket_t sock, bool peer, std::string& ip, int& port) {
+  sockaddr_storage addr{};
+  socklen_t len = sizeof addr;
+  int r = peer ? ::getpeername(sock, reinterpret_cast<sockaddr*>(&addr), &len)
+               : ::getsockname(sock, reinterpret_cast<sockaddr*>(&addr), &len);
+  ip.clear();
+  port = 0;
+  if (r != 0) return;
+  char host[NI_MAXHOST], serv[NI_MAXSERV];
+  if (::getnameinfo(reinterpret_cast<sockaddr*>(&addr), len, host, sizeof host, serv, sizeof serv,
+                    NI_NUMERICHOST | NI_NUMERICSERV) == 0) {
+    ip = host;
+    port = std::atoi(serv);
+  }
+}
+
+bool ieq(std::string_view a, std::string_view b) {
+  return a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin(), [](char x, char y) {
+           return std::tolower(static_cast<unsigned char>(x)) ==
+                  std::tolower(static_cast<unsigned char>(y));
+         });
+}
+
+// RFC 9110's tchar: what a method and a field name are made of.
+bool is_tchar(char c) {
+  return std::isalnum(static_cast<unsigned char>(c)) ||
+         std::string_view("!#$%&'*+-.^_`|~").find(c) != std::string_view::npos;
+}
+
+std::string byte_size(std::size_t n) {
+  if (n >= (1u << 20) && n % (1u << 20) == 0) return std::to_string(n >> 20) + " MiB";
+  return std::to_string(n) + " bytes";
+}
+
+// Reads a request's head byte by byte as it arrives (httplib reads it one
+// byte per call) and refuses what httplib would read differently from a
+// proxy in front of it, or keep without bound.
+class HeadGuard {
+ public:
+  HeadGuard(const ConnectionLimits& limits, std::size_t max_body)
+      : limits_(limits), max_body_(max_body) {}
+
+  void reset() {
+    line_.clear();
+    method_.clear();
+    lines_ = 0;
+    bytes_ = 0;
+    length_.reset();
+    chunked_ = after_cr_ = done_ = false;
+    refusal_.reset();
+  }
+  bool done() const { return done_; }
+  const std::optional<Refusal>& refusal() const { return refusal_; }
+
+  // False once the head is refused: the byte is not passed on.
+  bool feed(char c) {
+    if (refusal_) return false;
+    ++bytes_;
+    if (c == '\0') return refuse(400, "a NUL byte in the request's head");
+    if (after_cr_) {
+      if (c != '\n') return refuse(400, "a CR not followed by LF in the request's head");
+      after_cr_ = false;
+      end_line();
+      return !refusal_;
+    }
+    if (c == '\r') {
+      after_cr_ = true;
+      return true;
+    }
+    if (c == '\n') return refuse(400, "a line of the request's head ends with LF alone, not CRLF");
+    if (bytes_ > limits_.max_head_bytes)
+      return refuse(431, "the request's head is longer than " + byte_size(limits_.max_head_bytes));
+    if (line_.size() + 3 > limits_.max_line_bytes)  // with its CRLF, as httplib counts
+      return lines_ == 0
+                 ? refuse(414,
+                          "the request line is longer than " + byte_size(limits_.max_line_bytes))
+                 : refuse(431, "a header line is longer than " + byte_size(limits_.max_line_bytes));
+    line_ += c;
+    return true;
+  }
+
+ private:
+  bool refuse(int status, std::string detail) {
+    refusal_ = Refusal{status, std::move(detail)};
+    return false;
+  }
+
+  void end_line() {
+    const std::string_view line = line_;
+    if (lines_++ == 0) {
+      method_ = line.substr(0, line.find(' '));
+    } else if (line.empty()) {
+      end_head();
+    } else if (lines_ > static_cast<std::size_t>(limits_.max_header_lines) + 1) {
+      refuse(431, "more than " + std::to_string(limits_.max_header_lines) + " header lines");
+    } else if (line.front() == ' ' || line.front() == '\t') {
+      refuse(400, "a header line starts with whitespace (obs-fold), which is not accepted");
+    } else {
+      field(line);
+    }
+    line_.clear();
+  }
+
+  void field(std::string_view line) {
+    const auto colon = line.find(':');
+    const std::string_view name = line.substr(0, colon);
+    if (colon == std::string_view::npos || name.empty() ||
+        !std::all_of(name.begin(), name.end(), is_tchar)) {
+      refuse(400, "a header line is not 'name: value': '" +
+                      std::string(line.substr(0, std::min<std::size_t>(line.size(), 64))) + "'");
+      return;
+    }
+    std::string_view value = line.substr(colon + 1);
+    while (!value.empty() && (value.front() == ' ' || value.front() == '\t'))
+      value.remove_prefix(1);
+    while (!value.empty() && (value.back() == ' ' || value.back() == '\t')) value.remove_suffix(1);
+    if (ieq(name, "Transfer-Encoding")) {
+      chunked_ = true;
+    } else if (ieq(name, "Content-Length")) {
+      if (value.empty() || value.size() > 18 ||
+          !std::all_of(value.begin(), value.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
+        return void(refuse(400, "Content-Length '" + std::string(value) + "' is not a number"));
+      const auto n = std::stoull(std::string(value));
+      if (length_ && *length_ != n)
+        return void(refuse(400, "two different Content-Length headers"));
+      length_ = n;
+    }
+  }
+
+  void end_head() {
+    done_ = true;
+    const bool has_body = chunked_ || length_.value_or(0) > 0;
+    const bool takes_body =
+        method_ == "POST" || method_ == "PUT" || method_ == "PATCH" || method_ == "DELETE";
+    // A chunked body is never read (with or without a Content-Length beside
+    // it, which would frame it twice): the connection closes after the answer.
+    if (has_body && !takes_body)
+      refuse(400, "a " + method_ + " request has no body, and this one declares one");
+    else if (chunked_)
+      refuse(411, "send the body with a Content-Length (at most " + byte_size(max_body_) +
+                      "), not chunked");
+    else if (length_.value_or(0) > max_body_)
+      refuse(413, "the declared body of " + std::to_string(*length_) + " bytes is over " +
+                      byte_size(max_body_));
+  }
+
+  const ConnectionLimits& limits_;
+  const std::size_t max_body_;
+  std::string line_, method_;
+  std::size_t lines_ = 0, bytes_ = 0;
+  std::optional<unsigned long long> length_;
+  bool chunked_ = false, after_cr_ = false, done_ = false;
+  std::optional<Refusal> refusal_;
+};
+
+// A connection's socket with one read buffer for its whole life, a
+// deadline for the request being read, and its head's guard.
+class ConnectionStream final : public httplib::Stream {
+ public:
+  ConnectionStream(socket_t sock, int read_ms, int write_ms, HeadGuard& guard)
+      : sock_(sock), read_ms_(read_ms), write_ms_(write_ms), guard_(guard) {}
+
+  void begin_request(Clock::time_point deadline) {
+    deadline_ = deadline;
+    expired_ = false;
+    written_ = 0;
+    guard_.reset();
+  }
+  const std::optional<Refusal>& refusal() const { return guard_.refusal(); }
+  bool buffered() const { return pos_ < len_; }
+  bool expired() const { return expired_; }
+  std::size_t written() const { return written_; }
+
+  bool is_readable() const override { return buffered() || poll_one(sock_, POLLIN, read_ms_) > 0; }
+  bool is_writable() const override { return poll_one(sock_, POLLOUT, write_ms_) > 0; }
+
+  ssize_t read(char* ptr, std::size_t size) override {
+    if (!buffered()) {
+      const auto left =
+          std::chrono::duration_cast<std::chrono::milliseconds>(deadline_ - Clock::now());
+      if (left.count() <= 0) {
+        expired_ = true;
+        return -1;
+      }
+      const bool by_deadline = left.count() <= read_ms_;
+      const int ms = static_cast<int>(std::min<long long>(read_ms_, left.count()));
+      const int ready = poll_one(sock_, POLLIN, ms);
+      if (ready <= 0) {
+        if (ready == 0 && by_deadline) expired_ = true;
+        return -1;
+      }
+      ssize_t n;
+      do n = ::recv(sock_, buf_, sizeof buf_, 0);
+      while (n < 0 && errno == EINTR);
+      if (n <= 0) return n;
+      pos_ = 0;
+      len_ = static_cast<std::size_t>(n);
+    }
+    std::size_t n = std::min(size, len_ - pos_);
+    if (!guard_.done()) {  // the head: up to its blank line, each byte checked
+      std::size_t i = 0;
+      while (i < n && !guard_.done())
+        if (!guard_.feed(buf_[pos_ + i++])) return -1;
+      n = i;
+    }
+    std::memcpy(ptr, buf_ + pos_, n);
+    pos_ += n;
+    return static_cast<ssize_t>(n);
+  }
+
+  ssize_t write(const char* ptr, std::size_t size) override {
+    if (!is_writable()) return -1;
+    ssize_t n;
+    do n = ::send(sock_, ptr, size, MSG_NOSIGNAL);
+    while (n < 0 && errno == EINTR);
+    if (n > 0) written_ += static_cast<std::size_t>(n);
+    return n;
+  }
+
+  // Looked up once per connection, not per request.
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    if (remote_ip_.empty()) address_of(sock_, true, remote_ip_, remote_port_);
+    ip = remote_ip_;
+    port = remote_port_;
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    if (local_ip_.empty()) address_of(sock_, false, local_ip_, local_port_);
+    ip = local_ip_;
+    port = local_port_;
+  }
+  socket_t socket() const override { return sock_; }
+
+ private:
+  socket_t sock_;
+  int read_ms_, write_ms_;
+  char buf_[16 * 1024];
+  std::size_t pos_ = 0, len_ = 0;
+  Clock::time_point deadline_ = Clock::time_point::max();
+  bool expired_ = false;
+  HeadGuard& guard_;
+  std::size_t written_ = 0;
+  mutable std::string remote_ip_, local_ip_;
+  mutable int remote_port_ = 0, local_port_ = 0;
+};
+
+thread_local bool tl_close_after = false;
+thread_local const ConnectionStream* tl_stream = nullptr;
+
+void write_all(socket_t sock, const std::string& s) {
+  std::size_t off = 0;
+  while (off < s.size()) {
+    if (poll_one(sock, POLLOUT, 1000) <= 0) return;
+    ssize_t n = ::send(sock, s.data() + off, s.size() - off, MSG_NOSIGNAL);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) return;
+    off += static_cast<std::size_t>(n);
+  }
+}
+
+std::string raw_problem(int status, const char* reason, const std::string& slug,
+                        const std::string& detail, const std::string& extra_headers) {
+  const std::string body = "{\"type\":\"urn:otoc:problem:" + slug + "\",\"title\":\"" + reason +
+                           "\",\"status\":" + std::to_string(status) + ",\"detail\":\"" + detail +
+                           "\"}";
+  return "HTTP/1.1 " + std::to_string(status) + " " + reason +
+         "\r\nContent-Type: application/problem+json\r\nConnection: close\r\n" + extra_headers +
+         "Content-Length: " + std::to_string(body.size()) + "\r\n\r\n" + body;
+}
+
+// Ends a connection whose client may still be sending (a request left
+// unread): stop writing, read and drop what arrives for a moment, then
+// close, so that the client gets the answer and not a reset.
+void lingering_close(socket_t sock) {
+  ::shutdown(sock, SHUT_WR);
+  char sink[4096];
+  const auto until = Clock::now() + std::chrono::milliseconds(500);
+  std::size_t dropped = 0;
+  while (Clock::now() < until && dropped < (1u << 20)) {
+    if (poll_one(sock, POLLIN, 50) <= 0) continue;
+    ssize_t n = ::recv(sock, sink, sizeof sink, 0);
+    if (n <= 0) break;
+    dropped += static_cast<std::size_t>(n);
+  }
+  ::close(sock);
+}
+
+}  // namespace
+
+HttpServer::HttpServer(ConnectionLimits limits)
+    : limits_(limits), connections_(limits.max_connections, limits.max_per_client) {
+  // A few threads more than the cap, so that the connections beyond it get
+  // their 503 at once.
+  const auto ready = static_cast<std::size_t>(limits_.threads_ready);
+  const auto max = static_cast<std::size_t>(limits_.max_connections) + 16;
+  new_task_queue = [ready, max] { return new ElasticPool(ready, max); };
+}
+
+void HttpServer::widen_backlog() {
+  if (svr_sock_ != INVALID_SOCKET) ::listen(svr_sock_, SOMAXCONN);
+}
+
+void HttpServer::close_after_response() { tl_close_after = true; }
+
+bool HttpServer::request_timed_out() { return tl_stream && tl_stream->expired(); }
+
+const Refusal* HttpServer::refusal() {
+  return tl_stream && tl_stream->refusal() ? &*tl_stream->refusal() : nullptr;
+}
+
+void HttpServer::set_headers_of_every_answer(httplib::Headers headers) {
+  raw_headers_.clear();
+  for (const auto& [k, v] : headers) raw_headers_ += k + ": " + v + "\r\n";
+  set_default_headers(std::move(headers));
+}
+
+bool HttpServer::process_and_close_socket(socket_t sock) {
+  std::string address;
+  int port = 0;
+  address_of(sock, true, address, port);
+  std::string why;
+  auto slot = connections_.take(address, &why);
+  if (!slot) {
+    write_all(sock,
+              raw_problem(503, "Service Unavailable", "too-many-connections",
+                          "too many connections: " + why, "Retry-After: 1\r\n" + raw_headers_));
+    lingering_close(sock);
+    return false;
+  }
+
+  const auto ms = [](time_t s, time_t us) { return static_cast<int>(s * 1000 + us / 1000); };
+  HeadGuard guard(limits_, payload_max_length_);
+  ConnectionStream strm(sock, ms(read_timeout_sec_, read_timeout_usec_),
+                        ms(write_timeout_sec_, write_timeout_usec_), guard);
+  tl_stream = &strm;
+  bool ret = false, linger = false;
+  std::size_t count = keep_alive_max_count_;
+  const auto keep_alive = std::chrono::seconds(keep_alive_timeout_sec_);
+  while (svr_sock_ != INVALID_SOCKET && count > 0) {
+    // Wait for the next request (already buffered when pipelined), waking
+    // now and then to notice a server that stops.
+    bool ready = strm.buffered();
+    for (auto until = Clock::now() + keep_alive; !ready && Clock::now() < until;) {
+      if (svr_sock_ == INVALID_SOCKET) break;
+      const int r = poll_one(sock, POLLIN, 20);
+      if (r < 0) break;
+      ready = r > 0;
+    }
+    if (!ready) break;
+    strm.begin_request(Clock::now() + limits_.request_timeout);
+    tl_close_after = false;
+    bool closed = false;
+    ret = process_request(strm, count == 1, closed, nullptr);
+    if (strm.expired() && strm.written() == 0)
+      write_all(sock, raw_problem(408, "Request Timeout", "request-timeout",
+                                  "the request did not arrive in time", raw_headers_));
+    if (strm.expired() || strm.refusal() || tl_close_after) {
+      linger = true;
+      break;
+    }
+    if (!ret || closed) break;
+    --count;
+  }
+  tl_stream = nullptr;
+  tl_close_after = false;
+  if (linger) {
+    lingering_close(sock);
+  } else {
+    ::shutdown(sock, SHUT_RDWR);
+    ::close(sock);
+  }
+  return ret;
+}
+
+}  // namespace otoc::server

@@ -25,6 +25,19 @@ bool starts_with(const std::string& text, const std::string& prefix) {
   return text.rfind(prefix, 0) == 0;
 }
 
+// An lbfgsb result whose last iteration, k, raised J by `gain` to J, with
+// Theta `theta` there and its first iterate far below.
+SolveResult flat_result(SolveStatus status, int k, double J, double gain, double theta,
+                        double gradient_norm) {
+  SolveResult r;
+  r.status = status;
+  r.history = {{0, J - 1.3, -40.0, 1.0, 0},
+               {k - 1, J - gain, theta, 1.0, 0},
+               {k, J, theta, std::nullopt, 0}};
+  r.gradient_norm = gradient_norm;
+  return r;
+}
+
 }  // namespace
 
 TEST_CASE("convergence: hill_climb cut short at the iteration limit is not converged") {
@@ -122,12 +135,8 @@ TEST_CASE("convergence: lbfgsb is converged only when the gradient agrees, which
   // stored result like it is judged again on read, by this rule.
   SolverOptions lbfgsb;
   lbfgsb.method = SolverMethod::lbfgsb;
-  SolveResult r;
-  r.status = SolveStatus::tolerance;
-  r.history = {{0, 9.351153023516778, -40.0, 1.0, 0},
-               {101, 10.651102545893357 - 4e-13, -1e-9, 1.0, 0},
-               {102, 10.651102545893357, -1e-9, std::nullopt, 0}};
-  r.gradient_norm = 0.006245906720627201;
+  SolveResult r = flat_result(SolveStatus::tolerance, 102, 10.651102545893357, 4e-13, -1e-9,
+                              0.006245906720627201);
   ConvergenceVerdict v = judge_convergence(lbfgsb, r);
   CHECK(v.verdict == Convergence::not_converged);
   CAPTURE(v.reason);
@@ -171,12 +180,8 @@ TEST_CASE("convergence: lbfgsb is converged only when the gradient agrees, which
 TEST_CASE("convergence: a stall after J flattened names the gain and the gradient") {
   SolverOptions lbfgsb;
   lbfgsb.method = SolverMethod::lbfgsb;
-  SolveResult r;
-  r.status = SolveStatus::line_search_stalled;
-  r.history = {{0, 9.35, -40.0, 1.0, 0},
-               {58, 10.65082911 - 1e-13, -1e-6, 1.0, 0},
-               {59, 10.65082911, -1e-6, std::nullopt, 0}};
-  r.gradient_norm = 0.024;
+  const SolveResult r =
+      flat_result(SolveStatus::line_search_stalled, 59, 10.65082911, 1e-13, -1e-6, 0.024);
   const ConvergenceVerdict v = judge_convergence(lbfgsb, r);
   CHECK(v.verdict == Convergence::not_converged);
   CAPTURE(v.reason);

@@ -5,10 +5,12 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <random>
 #include <set>
 
 #include "exact_gradient.hpp"
 #include "helpers.hpp"
+#include "lbfgsb.hpp"
 #include "problems.hpp"
 
 using namespace otoc;
@@ -66,35 +68,47 @@ TEST_CASE("lbfgsb: J never decreases and every control stays in the control set"
 }
 
 TEST_CASE("lbfgsb converges above Algorithm 1's plateau on the smooth presets") {
-  // SPEC section 7: L-BFGS-B from u_0 = 0 converges to 8.6331962, 22.2311577,
-  // 6.8936652 and 10.2475533; Algorithm 1 plateaus at 8.6331951, 22.2311291,
-  // 6.8936605 and 10.2474986 after 1,300-4,600 passes.
+  // SPEC section 7: L-BFGS-B from u_0 = 0 converges to 8.6331962, 22.2311577
+  // and 6.8936652; Algorithm 1 plateaus at 8.6331951, 22.2311291 and
+  // 6.8936605 after 1,300-4,600 passes.
   struct Target {
     const char* name;
     double J;
+    Coordinates coordinates;
   };
   // fig5b passes within 4e-12 of x = 1, where the plain pass's J is rounding
-  // noise at the 1e-5 to 1e-4 level (long double puts lbfgsb's control at
-  // 10.2474480, not 10.2475473; README): the line search stalls on that
-  // noise at 10.2475473, and 10.24755 lies inside it. The threshold guards
-  // the path (any change to the sweep's or the pass's rounding moves it).
-  for (const Target t : {Target{"fig4a", 8.63319}, Target{"fig4b", 22.23115},
-                         Target{"fig5a", 6.89366}, Target{"fig5b", 10.24754}}) {
+  // noise at the 1e-5 to 1e-4 level (test_rounding.cpp): there the line
+  // search climbs the noise and stalls in it, wherever its path happens to
+  // meet it. In logit coordinates J keeps its digits and lbfgsb converges to
+  // the accurately computed optimum, 10.2474735.
+  for (const Target t : {Target{"fig4a", 8.6331962, Coordinates::plain},
+                         Target{"fig4b", 22.2311577, Coordinates::plain},
+                         Target{"fig5a", 6.8936652, Coordinates::plain},
+                         Target{"fig5b", 10.2474735, Coordinates::logit}}) {
     CAPTURE(t.name);
-    const SolveResult r = solve(lbfgsb_spec(t.name, 3000));
-    CHECK(r.J >= t.J);
-    CHECK(r.status != SolveStatus::iterations);  // stopped by a test, not the budget
-    CHECK(r.gradient_norm < 1e-2);
+    ProblemSpec spec = lbfgsb_spec(t.name, 3000);
+    spec.solver.coordinates = t.coordinates;
+    const SolveResult r = solve(spec);
+    CHECK(std::abs(r.J - t.J) < 5e-8);          // the value to its seventh decimal
+    CHECK(r.status == SolveStatus::tolerance);  // stopped by a test, not the budget
+    CHECK(r.convergence == Convergence::converged);
+    CHECK(r.gradient_norm <= 1e-4);
   }
 }
 
 TEST_CASE("lbfgsb reaches hill_climb's published-iteration J in at most half its passes") {
   for (const std::string& name : kSmooth) {
     CAPTURE(name);
-    const SolveResult hill = solve(preset_spec(name));
+    // fig5b in logit coordinates: in plain ones both methods' J near x = 1
+    // is rounding noise (test_rounding.cpp), and reaching one noisy value
+    // with the other method says nothing.
+    ProblemSpec hill_spec = preset_spec(name);
+    if (name == "fig5b") hill_spec.solver.coordinates = Coordinates::logit;
+    const SolveResult hill = solve(hill_spec);
     // The smallest evaluation budget whose run reaches hill_climb's J: its
     // stats count every pass (failed line searches and retries included).
     ProblemSpec spec = lbfgsb_spec(name, 3000);
+    spec.solver.coordinates = hill_spec.solver.coordinates;
     auto reaches = [&](int budget) {
       spec.solver.lbfgsb.max_evaluations = budget;
       return solve(spec).J >= hill.J;
@@ -114,12 +128,12 @@ TEST_CASE("lbfgsb reaches hill_climb's published-iteration J in at most half its
     CAPTURE(lb.stats.passes());
     REQUIRE(lb.J >= hill.J);
     CHECK(2 * lb.stats.passes() <= hill.stats.passes());
-    // The counts measured once the gradient was formed at accepted points
-    // only and the subspace step projected (they were 32, 99, 381 and 225;
-    // fig5b's 225 exceeded Algorithm 1's 198): deterministic, so any change
-    // of path shows here.
+    // The counts measured with the Cauchy point scaled to unit norm while
+    // the memory is empty and the search growing along the projected path
+    // where J curves upwards (docs/solvers.md; fig4b's was 87 without the
+    // growth, fig5a's 269): deterministic, so any change of path shows here.
     const std::map<std::string, long> measured = {
-        {"fig4a", 31}, {"fig4b", 87}, {"fig5a", 269}, {"fig5b", 91}};
+        {"fig4a", 31}, {"fig4b", 98}, {"fig5a", 216}, {"fig5b", 83}};
     CHECK(lb.stats.passes() <= measured.at(name));
   }
 }
@@ -341,4 +355,85 @@ TEST_CASE("cancel inside a pass of a fine grid ends with the last complete itera
       CHECK(at_previous > 0);      // and so does every later backward pass
     }
   }
+}
+
+TEST_CASE("lbfgsb's subspace step: in the box, downhill, the model's minimiser where it can be") {
+  // Random compact L-BFGS models of strongly coupled quadratics (a rank-one
+  // term over a small diagonal) on a box with many variables near a bound.
+  // The Cauchy point is LBFGSpp's; the subspace step is the model's
+  // minimiser over the variables free there (so the model's gradient
+  // vanishes on them), projected onto the box, or, where the projection
+  // turns it uphill (a coupled variable clipped hard at its bound), the
+  // segment from the Cauchy point towards it, truncated at the box.
+  using Vector = Eigen::VectorXd;
+  constexpr int n = 8, m = 5;
+  std::mt19937 rng(20);
+  std::uniform_real_distribution<double> uniform(0, 1);
+  std::normal_distribution<double> normal(0, 1);
+  int projected_minimisers = 0, truncated_steps = 0, interior = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    Vector v(n), D(n);
+    for (int i = 0; i < n; ++i) v[i] = normal(rng), D[i] = 1e-3 + 0.02 * uniform(rng);
+    const Eigen::MatrixXd A =
+        std::pow(10.0, 2 * uniform(rng)) * (Eigen::MatrixXd(D.asDiagonal()) + v * v.transpose());
+    LBFGSpp::BFGSMat<double, true> bfgs;
+    bfgs.reset(n, m);
+    for (int k = 0; k < m; ++k) {
+      Vector s(n);
+      for (int i = 0; i < n; ++i) s[i] = normal(rng);
+      bfgs.add_correction(s, A * s);
+    }
+    const Vector lb = Vector::Zero(n), ub = Vector::Ones(n);
+    Vector x(n), g(n);
+    for (int i = 0; i < n; ++i) {
+      x[i] = uniform(rng) < 0.5 ? 0.2 * uniform(rng) : uniform(rng);
+      g[i] = normal(rng);
+    }
+    Vector xcp, vecc, d;
+    std::vector<int> newact, free;
+    LBFGSpp::Cauchy<double>::get_cauchy_point(bfgs, x, g, lb, ub, xcp, vecc, newact, free);
+    bool truncated = false;
+    detail::lbfgsb_detail::subspace_step(bfgs, x, xcp, g, lb, ub, vecc, newact, free, d,
+                                         &truncated);
+    CAPTURE(trial);
+    // In the box, to the last bit.
+    for (int i = 0; i < n; ++i) {
+      CHECK(x[i] + d[i] >= lb[i]);
+      CHECK(x[i] + d[i] <= ub[i]);
+    }
+    // The model m(s) = g's + s'Bs / 2, B the compact matrix theta I - W M W'.
+    auto B_times = [&](const Vector& s) {
+      Vector Ws, MWs;
+      bfgs.apply_Wtv(s, Ws);
+      bfgs.apply_Mv(Ws, MWs);
+      Vector Bs = bfgs.theta() * s;
+      for (int i = 0; i < n; ++i) Bs[i] -= bfgs.Wb(i).dot(MWs);
+      return Bs;
+    };
+    auto model = [&](const Vector& s) { return g.dot(s) + 0.5 * s.dot(B_times(s)); };
+    const Vector to_cauchy = xcp - x;
+    if (to_cauchy.squaredNorm() == 0) continue;  // x is stationary in the box
+    CHECK(g.dot(d) < 0);
+    if (truncated) {
+      ++truncated_steps;
+      // From the Cauchy point towards the minimiser: the model only falls.
+      CHECK(model(d) <= model(to_cauchy) + 1e-12 * std::abs(model(to_cauchy)));
+    } else {
+      ++projected_minimisers;
+      bool inside = true;
+      for (int i : free) inside = inside && x[i] + d[i] > lb[i] && x[i] + d[i] < ub[i];
+      if (inside) {
+        ++interior;
+        // Unprojected: the model's gradient g + B d vanishes on the free variables.
+        const Vector grad = g + B_times(d);
+        for (int i : free) CHECK(std::abs(grad[i]) <= 1e-8 * g.lpNorm<Eigen::Infinity>());
+      }
+    }
+  }
+  CAPTURE(projected_minimisers);
+  CAPTURE(interior);
+  CAPTURE(truncated_steps);
+  CHECK(interior > 20);         // the minimiser itself was checked
+  CHECK(truncated_steps > 20);  // and so was the truncated segment
+  CHECK(projected_minimisers - interior > 20);
 }

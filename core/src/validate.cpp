@@ -1,7 +1,9 @@
 #include "otoc/validate.hpp"
 
 #include <cmath>
+#include <limits>
 #include <sstream>
+#include <stdexcept>
 
 #include "problems.hpp"
 
@@ -22,19 +24,93 @@ std::string summary(const std::vector<FieldError>& errors) {
   return s.str();
 }
 
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr Bound kFinite{};
+constexpr Bound kPositive{.min = 0, .exclusive_min = true};
+constexpr Bound kNonNegative{.min = 0};
+constexpr Bound kOpenUnit{.min = 0, .max = 1, .exclusive_min = true, .exclusive_max = true};
+constexpr Bound integers(int lo, int hi, const char* note = nullptr) {
+  return {.min = double(lo), .max = double(hi), .integer = true, .note = note};
+}
+
+// Which problems (or models) a bound applies to: a bit per enum value.
+constexpr unsigned kEvery = ~0u;
+constexpr unsigned bit(ProblemKind p) { return 1u << static_cast<int>(p); }
+constexpr unsigned bit(ModelKind m) { return 1u << static_cast<int>(m); }
+constexpr unsigned kOpinionProblems = bit(ProblemKind::propaganda) | bit(ProblemKind::awareness);
+
+struct FieldBound {
+  std::string_view pointer;
+  Bound bound;
+  unsigned applies = kEvery;
+};
+
+// Every bound of the models' fields (a game and an initial state), which
+// problem and simulation specs share.
+constexpr FieldBound kModelBounds[] = {
+    {"/game/theta", kPositive},   {"/game/gamma", kPositive, bit(ModelKind::opinion)},
+    {"/game/epsilon", kPositive}, {"/initial/x", kOpenUnit},
+    {"/initial/n", kOpenUnit},    {"/initial/o", kOpenUnit, bit(ModelKind::opinion)},
+};
+
+// Every other bound of a problem spec, by field; payoffs are any finite numbers.
+constexpr FieldBound kProblemBounds[] = {
+    {"/horizon", kPositive},
+    {"/objective/C1", kPositive},
+    {"/objective/C2", kNonNegative, bit(ProblemKind::incentive)},
+    {"/objective/C2", kPositive, kOpinionProblems},
+    {"/control/u_max", kPositive, bit(ProblemKind::incentive)},
+    {"/solver/iterations", integers(0, kMaxIterations)},
+    {"/solver/dt", kPositive},
+    {"/solver/alpha", kOpenUnit},
+    {"/solver/beta", kOpenUnit},
+    {"/solver/theta_tolerance", kNonNegative},
+    {"/solver/max_backtracks", integers(0, 1000)},
+    {"/solver/initial_guess/threshold", kOpenUnit},
+    {"/solver/threads", integers(0, kMaxThreads, "(0: one per hardware thread)")},
+    {"/solver/lbfgsb/memory", integers(1, 100)},
+    {"/solver/lbfgsb/gradient_tolerance", kNonNegative},
+    {"/solver/lbfgsb/f_tolerance", kNonNegative},
+    {"/solver/lbfgsb/max_evaluations", integers(1, kMaxEvaluations)},
+    {"/after_horizon", kNonNegative},  // 0: no continuation
+};
+
+constexpr FieldBound kSimulationBounds[] = {
+    {"/horizon", kPositive},
+    {"/dt", kPositive},
+};
+
+template <std::size_t N>
+const Bound* find_bound(const FieldBound (&table)[N], unsigned which, std::string_view pointer) {
+  for (const FieldBound& f : table)
+    if (f.pointer == pointer && (f.applies & which)) return &f.bound;
+  return nullptr;
+}
+
+// A bound validate() checks must be in the table: looked up by the field's
+// pointer, so that the table is the one statement of it.
+const Bound& bound_of(ProblemKind kind, std::string_view pointer) {
+  if (const Bound* b = field_bound(kind, pointer)) return *b;
+  throw std::logic_error("validate: no bound for " + std::string(pointer));
+}
+const Bound& bound_of(ModelKind model, std::string_view pointer) {
+  if (const Bound* b = field_bound(model, pointer)) return *b;
+  throw std::logic_error("validate: no bound for " + std::string(pointer));
+}
+
 // Admissible control values of a problem (SPEC §2), with the words for a bad one.
 struct ControlRange {
-  detail::ControlBounds bounds;
+  Bound bound;
   std::string text;
-  bool admits(double v) const { return std::isfinite(v) && v >= bounds.lo && v <= bounds.hi; }
+  bool admits(double v) const { return bound.admits(v); }
 };
 
 // u_max = infinity for a simulation's fixed control, which no u_max bounds.
 ControlRange control_range(ProblemKind kind, double u_max) {
-  const detail::ControlBounds b = detail::control_bounds(kind, u_max);
+  const Bound b = control_bound(kind, u_max);
   if (kind == ProblemKind::incentive && std::isfinite(u_max))
-    return {b, "must be in [-u_max, u_max] = [" + num(b.lo) + ", " + num(b.hi) + "]"};
-  return {b, b.lo == 0 ? "must be a finite number >= 0" : "must be a finite number"};
+    return {b, "must be in [-u_max, u_max] = [" + num(b.min) + ", " + num(b.max) + "]"};
+  return {b, b.message()};
 }
 
 // Collects errors as a spec is walked; each check names its field.
@@ -45,17 +121,8 @@ class Checker {
   void add(std::string pointer, std::string message) {
     errors.push_back({std::move(pointer), std::move(message)});
   }
-  void finite(const std::string& ptr, double v) {
-    if (!std::isfinite(v)) add(ptr, "must be a finite number");
-  }
-  void positive(const std::string& ptr, double v) {
-    if (!(v > 0) || !std::isfinite(v)) add(ptr, "must be a finite number > 0");
-  }
-  void non_negative(const std::string& ptr, double v) {
-    if (!(v >= 0) || !std::isfinite(v)) add(ptr, "must be a finite number >= 0");
-  }
-  void open_unit(const std::string& ptr, double v) {
-    if (!(v > 0 && v < 1)) add(ptr, "must be in the open interval (0, 1)");
+  void check(const std::string& ptr, double v, const Bound& b) {
+    if (!b.admits(v)) add(ptr, b.message());
   }
   // A control given as one value per grid interval (N of them), each admissible.
   void control_values(const std::string& ptr, const std::vector<double>& values, long N,
@@ -68,12 +135,9 @@ class Checker {
         return;  // one is enough to point at; a million would not help
       }
   }
-  // A horizon must be a positive multiple of dt with at most kMaxGridPoints intervals.
+  // A horizon (within its bound) must be a multiple of dt with at most
+  // kMaxGridPoints intervals.
   long grid(const std::string& ptr, double horizon, double dt, bool dt_ok) {
-    if (!(horizon > 0) || !std::isfinite(horizon)) {
-      add(ptr, "must be a finite number > 0");
-      return -1;
-    }
     if (!dt_ok) return -1;
     const double ratio = horizon / dt;
     if (ratio > static_cast<double>(kMaxGridPoints) + 0.5) {
@@ -89,63 +153,62 @@ class Checker {
 
 void check_payoffs(Checker& c, const std::string& ptr, const Payoffs& p) {
   const double v[] = {p.R, p.S, p.T, p.P};
-  for (int i = 0; i < 4; ++i) c.finite(ptr + "/" + std::to_string(i), v[i]);
+  for (int i = 0; i < 4; ++i) c.check(ptr + "/" + std::to_string(i), v[i], kFinite);
 }
 
-void check_game(Checker& c, const Game& g, const std::string& ptr, bool opinion) {
+// A game's and an initial state's fields are bounded alike in problem and
+// simulation specs, by the model: the simulation table says how.
+void check_game(Checker& c, const Game& g, const std::string& ptr, ModelKind model) {
   check_payoffs(c, ptr + "/A0", g.A0);
   check_payoffs(c, ptr + "/A1", g.A1);
-  c.positive(ptr + "/theta", g.theta);
-  if (opinion) c.positive(ptr + "/gamma", g.gamma);
-  c.positive(ptr + "/epsilon", g.epsilon);
+  c.check(ptr + "/theta", g.theta, bound_of(model, "/game/theta"));
+  if (model == ModelKind::opinion) c.check(ptr + "/gamma", g.gamma, bound_of(model, "/game/gamma"));
+  c.check(ptr + "/epsilon", g.epsilon, bound_of(model, "/game/epsilon"));
 }
 
-void check_initial(Checker& c, const InitialState& s, bool opinion) {
-  c.open_unit("/initial/x", s.x);
-  c.open_unit("/initial/n", s.n);
-  if (opinion) c.open_unit("/initial/o", s.o);
+void check_initial(Checker& c, const InitialState& s, ModelKind model) {
+  c.check("/initial/x", s.x, bound_of(model, "/initial/x"));
+  c.check("/initial/n", s.n, bound_of(model, "/initial/n"));
+  if (model == ModelKind::opinion) c.check("/initial/o", s.o, bound_of(model, "/initial/o"));
 }
 
 // The checks of a problem spec; fills `grid` as far as the spec allows.
 std::vector<FieldError> check(const ProblemSpec& s, Grid& grid) {
   Checker c;
-  const bool opinion = model_of(s.problem) == ModelKind::opinion;
-  check_game(c, s.game, "/game", opinion);
-  check_initial(c, s.initial, opinion);
-  c.positive("/objective/C1", s.C1);
-  if (opinion) {
-    c.positive("/objective/C2", s.C2);
-  } else {
-    c.non_negative("/objective/C2", s.C2);
-    c.positive("/control/u_max", s.u_max);
-  }
+  const ProblemKind kind = s.problem;
+  auto bound = [kind](std::string_view pointer) -> const Bound& { return bound_of(kind, pointer); };
+  check_game(c, s.game, "/game", model_of(kind));
+  check_initial(c, s.initial, model_of(kind));
+  c.check("/objective/C1", s.C1, bound("/objective/C1"));
+  c.check("/objective/C2", s.C2, bound("/objective/C2"));
+  if (kind == ProblemKind::incentive) c.check("/control/u_max", s.u_max, bound("/control/u_max"));
 
   const SolverOptions& o = s.solver;
-  const bool dt_ok = o.dt > 0 && std::isfinite(o.dt);
-  if (!dt_ok) c.add("/solver/dt", "must be a finite number > 0");
-  const long N = c.grid("/horizon", s.horizon, o.dt, dt_ok);
+  const bool dt_ok = bound("/solver/dt").admits(o.dt);
+  c.check("/solver/dt", o.dt, bound("/solver/dt"));
+  c.check("/horizon", s.horizon, bound("/horizon"));
+  const long N =
+      bound("/horizon").admits(s.horizon) ? c.grid("/horizon", s.horizon, o.dt, dt_ok) : -1;
   grid.dt = o.dt;
   grid.intervals = N;
-  if (s.after_horizon != 0)
+  c.check("/after_horizon", s.after_horizon, bound("/after_horizon"));
+  if (s.after_horizon > 0)
     grid.after_intervals = c.grid("/after_horizon", s.after_horizon, o.dt, dt_ok);
-  if (o.iterations < 0 || o.iterations > kMaxIterations)
-    c.add("/solver/iterations", "must be an integer in [0, 100000]");
-  if (!(o.alpha > 0 && o.alpha < 1)) c.add("/solver/alpha", "must be in the open interval (0, 1)");
-  if (!(o.beta > 0 && o.beta < 1)) c.add("/solver/beta", "must be in the open interval (0, 1)");
-  c.non_negative("/solver/theta_tolerance", o.theta_tolerance);
-  if (o.max_backtracks < 0 || o.max_backtracks > 1000)
-    c.add("/solver/max_backtracks", "must be an integer in [0, 1000]");
+  c.check("/solver/iterations", o.iterations, bound("/solver/iterations"));
+  c.check("/solver/alpha", o.alpha, bound("/solver/alpha"));
+  c.check("/solver/beta", o.beta, bound("/solver/beta"));
+  c.check("/solver/theta_tolerance", o.theta_tolerance, bound("/solver/theta_tolerance"));
+  c.check("/solver/max_backtracks", o.max_backtracks, bound("/solver/max_backtracks"));
 
-  const ControlRange range = control_range(s.problem, s.u_max);
+  const ControlRange range = control_range(kind, s.u_max);
   auto check_guess = [&](const InitialGuess& g, const std::string& gp) {
+    if (!takes_guess(kind, g.kind))
+      c.add(gp + "/type", std::string(name(g.kind)) + " is defined for the incentive problem only");
     switch (g.kind) {
-      case GuessKind::zero: break;
+      case GuessKind::zero:
+      case GuessKind::sign_feedback: break;
       case GuessKind::constant:
         if (!range.admits(g.value)) c.add(gp + "/value", range.text);
-        break;
-      case GuessKind::sign_feedback:
-        if (s.problem != ProblemKind::incentive)
-          c.add(gp + "/type", "sign_feedback is defined for the incentive problem only");
         break;
       case GuessKind::values: c.control_values(gp + "/values", g.values, N, range); break;
     }
@@ -153,7 +216,7 @@ std::vector<FieldError> check(const ProblemSpec& s, Grid& grid) {
       if (g.kind != GuessKind::sign_feedback)
         c.add(gp + "/threshold", "only the \"sign_feedback\" initial guess takes a threshold");
       else
-        c.open_unit(gp + "/threshold", *g.threshold);
+        c.check(gp + "/threshold", *g.threshold, bound("/solver/initial_guess/threshold"));
     }
   };
   check_guess(o.initial_guess, "/solver/initial_guess");
@@ -162,29 +225,29 @@ std::vector<FieldError> check(const ProblemSpec& s, Grid& grid) {
   else
     for (std::size_t i = 0; i < o.starts.size(); ++i)
       check_guess(o.starts[i], "/solver/starts/" + std::to_string(i));
-  if (o.threads < 0 || o.threads > kMaxThreads)
-    c.add("/solver/threads", "must be an integer in [0, " + std::to_string(kMaxThreads) +
-                                 "] (0: one per hardware thread)");
+  c.check("/solver/threads", o.threads, bound("/solver/threads"));
 
   const LbfgsbOptions& l = o.lbfgsb;
-  if (l.memory < 1 || l.memory > 100)
-    c.add("/solver/lbfgsb/memory", "must be an integer in [1, 100]");
-  c.non_negative("/solver/lbfgsb/gradient_tolerance", l.gradient_tolerance);
-  c.non_negative("/solver/lbfgsb/f_tolerance", l.f_tolerance);
-  if (l.max_evaluations < 1 || l.max_evaluations > kMaxEvaluations)
-    c.add("/solver/lbfgsb/max_evaluations",
-          "must be an integer in [1, " + std::to_string(kMaxEvaluations) + "]");
+  c.check("/solver/lbfgsb/memory", l.memory, bound("/solver/lbfgsb/memory"));
+  c.check("/solver/lbfgsb/gradient_tolerance", l.gradient_tolerance,
+          bound("/solver/lbfgsb/gradient_tolerance"));
+  c.check("/solver/lbfgsb/f_tolerance", l.f_tolerance, bound("/solver/lbfgsb/f_tolerance"));
+  c.check("/solver/lbfgsb/max_evaluations", l.max_evaluations,
+          bound("/solver/lbfgsb/max_evaluations"));
   return c.errors;
 }
 
 std::vector<FieldError> check(const SimulationSpec& s, Grid& grid) {
   Checker c;
-  const bool opinion = s.model == ModelKind::opinion;
-  check_game(c, s.game, "/game", opinion);
-  check_initial(c, s.initial, opinion);
-  const bool dt_ok = s.dt > 0 && std::isfinite(s.dt);
-  if (!dt_ok) c.add("/dt", "must be a finite number > 0");
-  const long N = c.grid("/horizon", s.horizon, s.dt, dt_ok);
+  const ModelKind model = s.model;
+  check_game(c, s.game, "/game", model);
+  check_initial(c, s.initial, model);
+  const Bound& dt = bound_of(model, "/dt");
+  const Bound& horizon = bound_of(model, "/horizon");
+  const bool dt_ok = dt.admits(s.dt);
+  c.check("/dt", s.dt, dt);
+  c.check("/horizon", s.horizon, horizon);
+  const long N = horizon.admits(s.horizon) ? c.grid("/horizon", s.horizon, s.dt, dt_ok) : -1;
   grid.dt = s.dt;
   grid.intervals = N;
   if (s.control) {
@@ -192,7 +255,7 @@ std::vector<FieldError> check(const SimulationSpec& s, Grid& grid) {
     if (model_of(fc.problem) != s.model)
       c.add("/control/problem", std::string(name(fc.problem)) + " control needs the " +
                                     name(model_of(fc.problem)) + " model");
-    c.control_values("/control/values", fc.values, N, control_range(fc.problem, INFINITY));
+    c.control_values("/control/values", fc.values, N, control_range(fc.problem, kInf));
   }
   return c.errors;
 }
@@ -206,6 +269,51 @@ Grid checked_grid(const Spec& spec) {
 
 }  // namespace
 
+bool Bound::admits(double v) const {
+  if (!std::isfinite(v)) return false;
+  if (exclusive_min ? !(v > min) : !(v >= min)) return false;
+  if (exclusive_max ? !(v < max) : !(v <= max)) return false;
+  return !integer || v == std::floor(v);
+}
+
+std::string Bound::message() const {
+  std::string text;
+  if (integer) {
+    text = "must be an integer in [" + std::to_string(static_cast<long long>(min)) + ", " +
+           std::to_string(static_cast<long long>(max)) + "]";
+  } else if (std::isfinite(min) && std::isfinite(max)) {
+    text = std::string("must be in the ") +
+           (exclusive_min && exclusive_max ? "open interval " : "") + (exclusive_min ? "(" : "[") +
+           num(min) + ", " + num(max) + (exclusive_max ? ")" : "]");
+  } else if (std::isfinite(min)) {
+    text = "must be a finite number " + std::string(exclusive_min ? "> " : ">= ") + num(min);
+  } else if (std::isfinite(max)) {
+    text = "must be a finite number " + std::string(exclusive_max ? "< " : "<= ") + num(max);
+  } else {
+    text = "must be a finite number";
+  }
+  return note ? text + " " + note : text;
+}
+
+const Bound* field_bound(ProblemKind kind, std::string_view pointer) {
+  if (const Bound* b = find_bound(kProblemBounds, bit(kind), pointer)) return b;
+  return find_bound(kModelBounds, bit(model_of(kind)), pointer);
+}
+
+const Bound* field_bound(ModelKind model, std::string_view pointer) {
+  if (const Bound* b = find_bound(kSimulationBounds, bit(model), pointer)) return b;
+  return find_bound(kModelBounds, bit(model), pointer);
+}
+
+Bound control_bound(ProblemKind kind, double u_max) {
+  const detail::ControlBounds b = detail::control_bounds(kind, u_max);
+  return {.min = b.lo, .max = b.hi};
+}
+
+bool takes_guess(ProblemKind kind, GuessKind guess) {
+  return guess != GuessKind::sign_feedback || kind == ProblemKind::incentive;
+}
+
 std::string values_length_message(long intervals, std::size_t given) {
   return "must hold exactly one value per grid interval: " + std::to_string(intervals) +
          " values, got " + std::to_string(given);
@@ -216,7 +324,7 @@ InvalidSpec::InvalidSpec(std::vector<FieldError> errors)
 
 std::vector<FieldError> validate(const Game& g, const std::string& pointer) {
   Checker c;
-  check_game(c, g, pointer, true);
+  check_game(c, g, pointer, ModelKind::opinion);
   return c.errors;
 }
 

@@ -16,6 +16,9 @@ namespace otoc {
 // leaving the open box, an overflowing costate): the result then holds the last iterate that was
 // still sound, or no iterate at all (see has_solution()).
 enum class SolveStatus { iterations, tolerance, line_search_stalled, cancelled, breakdown };
+inline constexpr SolveStatus kSolveStatuses[] = {SolveStatus::iterations, SolveStatus::tolerance,
+                                                 SolveStatus::line_search_stalled,
+                                                 SolveStatus::cancelled, SolveStatus::breakdown};
 const char* name(SolveStatus);
 
 // Whether the returned control is a solution, judged once, here, by
@@ -26,6 +29,8 @@ const char* name(SolveStatus);
 // had not settled; `undetermined`: the solve was cut short (cancel, breakdown)
 // or has no iterate, so nothing is claimed either way.
 enum class Convergence { converged, not_converged, undetermined };
+inline constexpr Convergence kConvergences[] = {Convergence::converged, Convergence::not_converged,
+                                                Convergence::undetermined};
 const char* name(Convergence);
 
 // One entry per iterate u_k, k = 0..K. `step` is beta^l taken from u_k to

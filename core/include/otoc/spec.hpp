@@ -25,20 +25,30 @@ struct InitialState {
 };
 
 enum class ProblemKind { incentive, propaganda, awareness };
-// Every ProblemKind, for code that visits each (extend it with the enum).
+// Every value of each enum, for code that visits each or lists their names
+// (the codec's parser and schemas): extend them with the enums.
 inline constexpr ProblemKind kProblemKinds[] = {ProblemKind::incentive, ProblemKind::propaganda,
                                                 ProblemKind::awareness};
 enum class ModelKind { game, opinion };
+inline constexpr ModelKind kModelKinds[] = {ModelKind::game, ModelKind::opinion};
 // Which payoff entry the incentive control shifts (SPEC §2.1 generalisation).
 enum class PayoffEntry { R0, S0, T0, P0, R1, S1, T1, P1 };
+inline constexpr PayoffEntry kPayoffEntries[] = {PayoffEntry::R0, PayoffEntry::S0, PayoffEntry::T0,
+                                                 PayoffEntry::P0, PayoffEntry::R1, PayoffEntry::S1,
+                                                 PayoffEntry::T1, PayoffEntry::P1};
 enum class GuessKind { zero, constant, sign_feedback, values };
+inline constexpr GuessKind kGuessKinds[] = {GuessKind::zero, GuessKind::constant,
+                                            GuessKind::sign_feedback, GuessKind::values};
 // What the solver integrates: x and n themselves (the paper's scheme), or
 // their logits, which never round onto a corner; auto starts plain and redoes
 // the solve in logit when a trajectory comes within 1e-13 of a corner.
 enum class Coordinates { automatic, plain, logit };
+inline constexpr Coordinates kCoordinateKinds[] = {Coordinates::automatic, Coordinates::plain,
+                                                   Coordinates::logit};
 // How a solve climbs: the paper's Algorithm 1, or bound-constrained L-BFGS
 // (LBFGSpp's L-BFGS-B) on the exact gradient of the discretised J.
 enum class SolverMethod { hill_climb, lbfgsb };
+inline constexpr SolverMethod kSolverMethods[] = {SolverMethod::hill_climb, SolverMethod::lbfgsb};
 
 inline ModelKind model_of(ProblemKind p) {
   return p == ProblemKind::incentive ? ModelKind::game : ModelKind::opinion;

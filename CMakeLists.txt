@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(otoc VERSION 0.1.0 LANGUAGES CXX)
+project(otoc VERSION 0.2.0 LANGUAGES CXX)
 
 if(CMAKE_SOURCE_DIR STREQUAL CMAKE_BINARY_DIR)
   message(FATAL_ERROR "In-source builds are not supported: use cmake -S . -B build")

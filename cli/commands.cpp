@@ -138,7 +138,7 @@ standard error, one "otoc: warning:" line each.
     };
   }
   const SolveResult result = solve(spec, hooks);
-  json j = codec::to_json(result);
+  json j = codec::to_json(result, codec::provenance(spec));
   j["spec"] = codec::to_json(spec);
   out.print(j);
   // The result's warnings also go to standard error, where a terminal user
@@ -163,7 +163,7 @@ trajectory on the grid t_i = i*dt with the game's regime.
     return 0;
   Output out;
   const SimulationSpec spec = codec::parse_simulation(read_json(file_argument(args, out)));
-  json j = codec::to_json(simulate(spec));
+  json j = codec::to_json(simulate(spec), codec::provenance(spec));
   j["spec"] = codec::to_json(spec);
   out.print(j);
   return 0;
@@ -211,9 +211,7 @@ simulation spec. Defaults: A1 = 3,1,6,2, theta = 0.5, epsilon = 1.
   } else {
     throw UsageError("missing FILE or --A0 R,S,T,P");
   }
-  json j = codec::to_json(classify(game));
-  j["warnings"] = warnings(game);
-  std::cout << j.dump(2) << "\n";
+  std::cout << codec::regime_result(game).dump(2) << "\n";
   return 0;
 }
 

@@ -7,6 +7,7 @@
 
 #include "commands.hpp"
 #include "otoc/codec/json_text.hpp"
+#include "otoc/codec/provenance.hpp"
 #include "otoc/memory.hpp"
 #include "otoc/validate.hpp"
 
@@ -47,7 +48,7 @@ int main(int argc, char** argv) {
     return argc < 2 ? 2 : 0;
   }
   if (std::string(argv[1]) == "--version") {
-    std::cout << "otoc 0.1.0\n";
+    std::cout << "otoc " << otoc::codec::version() << " (" << otoc::codec::commit() << ")\n";
     return 0;
   }
   const auto it = commands.find(argv[1]);

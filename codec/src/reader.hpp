@@ -31,6 +31,10 @@ class Reader {
   const json* field(const char* key);
   // A nested object reader (absent if the field is missing or not an object).
   Reader object(const char* key, bool required = false);
+  // A reader of another value (an array's item) whose errors go with these.
+  Reader nested(const json* j, std::string pointer) const {
+    return Reader(j, std::move(pointer), *errors_);
+  }
 
   void number(const char* key, double& out, bool required = false);
   void integer(const char* key, int& out);

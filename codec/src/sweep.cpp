@@ -5,8 +5,10 @@
 #include <cstdlib>
 #include <set>
 
+#include "members.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
+#include "results.hpp"
 
 namespace otoc::codec {
 namespace {
@@ -25,6 +27,17 @@ bool within(const std::string& a, const std::string& b) {
 }
 
 bool finite_number(const json& v) { return v.is_number() && std::isfinite(v.get<double>()); }
+
+// Sets `out` to the value of E named by `v`; false if it names none.
+template <class E, std::size_t N>
+bool choose(const json& v, const E (&values)[N], E& out) {
+  for (E e : values)
+    if (v == name(e)) return out = e, true;
+  return false;
+}
+
+// A point's row says whether it has a summary (or the error that kept it from one).
+constexpr const char* kPointStatuses[] = {"succeeded", "failed"};
 
 // linspace / logspace: [from, to, count] into `axis.values`.
 void expand_range(const json& spec, const std::string& ptr, AxisSpacing spacing, SweepAxis& axis,
@@ -240,27 +253,15 @@ Sweep parse_sweep(const json& doc) {
     errors.push_back({"/base", "is required: a problem spec or {\"preset\", \"overrides\"}"});
   } else {
     try {
-      sweep.base = to_json(parse_problem(expand_preset(doc["base"], "solve")));
+      sweep.base = to_json(parse_problem(doc["base"]));
     } catch (const InvalidSpec& e) {
       collect_under("/base", e, errors);
     }
   }
-  if (auto m = doc.find("mode"); m != doc.end()) {
-    if (*m == "grid")
-      sweep.mode = SweepMode::grid;
-    else if (*m == "zip")
-      sweep.mode = SweepMode::zip;
-    else
-      errors.push_back({"/mode", "must be \"grid\" or \"zip\""});
-  }
-  if (auto k = doc.find("keep"); k != doc.end()) {
-    if (*k == "summary")
-      sweep.keep = SweepKeep::summary;
-    else if (*k == "full")
-      sweep.keep = SweepKeep::full;
-    else
-      errors.push_back({"/keep", "must be \"summary\" or \"full\""});
-  }
+  if (auto m = doc.find("mode"); m != doc.end() && !choose(*m, kSweepModes, sweep.mode))
+    errors.push_back({"/mode", "must be \"grid\" or \"zip\""});
+  if (auto k = doc.find("keep"); k != doc.end() && !choose(*k, kSweepKeeps, sweep.keep))
+    errors.push_back({"/keep", "must be \"summary\" or \"full\""});
   if (!sweep.base.is_null()) read_axes(doc, sweep.base, sweep, errors);
   if (!errors.empty()) throw InvalidSpec(std::move(errors));
 
@@ -284,6 +285,9 @@ Sweep parse_sweep(const json& doc) {
   return sweep;
 }
 
+const char* name(SweepMode m) { return m == SweepMode::grid ? "grid" : "zip"; }
+const char* name(SweepKeep k) { return k == SweepKeep::summary ? "summary" : "full"; }
+
 const char* name(AxisSpacing s) {
   switch (s) {
     case AxisSpacing::values: return "values";
@@ -303,36 +307,8 @@ json to_json(const Sweep& s) {
                       {name(a.spacing), {a.values.front(), a.values.back(), a.values.size()}}});
     }
   }
-  return {{"base", s.base},
-          {"axes", std::move(axes)},
-          {"mode", s.mode == SweepMode::grid ? "grid" : "zip"},
-          {"keep", s.keep == SweepKeep::summary ? "summary" : "full"}};
-}
-
-json to_json(const SolveSummary& s) {
-  auto optional = [](const auto& v) { return v ? json(*v) : json(nullptr); };
-  return {{"J", s.J},
-          {"theta", s.theta},
-          {"gradient_norm", s.gradient_norm},
-          {"solver_status", name(s.solver_status)},
-          {"convergence", name(s.convergence)},
-          {"iterations_done", s.iterations_done},
-          {"solve_ms", s.solve_ms},
-          {"x_T", s.x_T},
-          {"n_T", s.n_T},
-          {"o_T", optional(s.o_T)},
-          {"mean_abs_u", s.mean_abs_u},
-          {"max_abs_u", s.max_abs_u},
-          {"switches", optional(s.switches)},
-          {"regime", s.regime},
-          {"warnings", s.warnings}};
-}
-
-namespace {
-const std::vector<std::string> kSummaryColumns = {
-    "J",        "theta",  "gradient_norm", "solver_status", "convergence", "iterations_done",
-    "solve_ms", "x_T",    "n_T",           "o_T",           "mean_abs_u",  "max_abs_u",
-    "switches", "regime", "warnings"};
+  return {
+      {"base", s.base}, {"axes", std::move(axes)}, {"mode", name(s.mode)}, {"keep", name(s.keep)}};
 }
 
 FieldError blame_point(const Sweep& sweep, std::size_t index, const FieldError& e) {
@@ -343,18 +319,39 @@ FieldError blame_point(const Sweep& sweep, std::size_t index, const FieldError& 
   return blame(sweep, at, e, sources);
 }
 
+namespace {
+
+ordered_json row_of(const Sweep& s, std::size_t index, const PointOutcome& outcome,
+                    const Provenance& provenance) {
+  ordered_json row;
+  row["index"] = index;
+  const auto at = s.coordinates(index);
+  for (std::size_t a = 0; a < s.axes.size(); ++a) row[s.axes[a].path] = s.axes[a].values[at[a]];
+  row["status"] = kPointStatuses[outcome.summary ? 0 : 1];
+  const json summary = outcome.summary ? to_json(*outcome.summary) : json::object();
+  for (const auto& c : detail::summary_columns())
+    row[c] = summary.contains(c) ? summary[c] : json(nullptr);
+  row["error"] = outcome.summary ? json(nullptr) : json(outcome.error);
+  const json p = to_json(provenance);
+  for (const auto& c : detail::provenance_columns()) row[c] = p[c];
+  return row;
+}
+
+}  // namespace
+
 SolvedPoint solve_point(const Sweep& sweep, std::size_t index, const SolveHooks& hooks) {
   const ProblemSpec spec = parse_problem(sweep.point_spec(index));
+  const Provenance p = provenance(spec);
   const SolveResult r = solve(spec, hooks);
   SolvedPoint out;
   PointOutcome outcome;
   if (r.has_solution()) {
     outcome.summary = summarise(spec, r);
-    if (sweep.keep == SweepKeep::full) out.result = to_json(r);
+    if (sweep.keep == SweepKeep::full) out.result = to_json(r, p);
   } else {
     outcome.error = "numerical breakdown: " + r.breakdown;
   }
-  out.row = point_row(sweep, index, outcome);
+  out.row = row_of(sweep, index, outcome, p);
   return out;
 }
 
@@ -362,21 +359,23 @@ std::vector<std::string> point_columns(const Sweep& s) {
   std::vector<std::string> cols = {"index"};
   for (const auto& a : s.axes) cols.push_back(a.path);
   cols.push_back("status");
-  cols.insert(cols.end(), kSummaryColumns.begin(), kSummaryColumns.end());
+  for (const auto& c : detail::summary_columns()) cols.push_back(c);
   cols.push_back("error");
+  for (const auto& c : detail::provenance_columns()) cols.push_back(c);
   return cols;
 }
 
 ordered_json point_row(const Sweep& s, std::size_t index, const PointOutcome& outcome) {
-  ordered_json row;
-  row["index"] = index;
-  const auto at = s.coordinates(index);
-  for (std::size_t a = 0; a < s.axes.size(); ++a) row[s.axes[a].path] = s.axes[a].values[at[a]];
-  row["status"] = outcome.summary ? "succeeded" : "failed";
-  const json summary = outcome.summary ? to_json(*outcome.summary) : json::object();
-  for (const auto& c : kSummaryColumns) row[c] = summary.contains(c) ? summary[c] : json(nullptr);
-  row["error"] = outcome.summary ? json(nullptr) : json(outcome.error);
-  return row;
+  return row_of(s, index, outcome, provenance(parse_problem(s.point_spec(index))));
+}
+
+ordered_json point_table(const std::vector<std::string>& columns,
+                         const std::vector<ordered_json>& rows) {
+  ordered_json cols = ordered_json::object();
+  for (const auto& c : columns) cols[c] = ordered_json::array();
+  for (const auto& row : rows)
+    for (const auto& c : columns) cols[c].push_back(row.contains(c) ? row[c] : ordered_json());
+  return {{"columns", std::move(cols)}};
 }
 
 std::string csv_cell(const ordered_json& v) {
@@ -406,5 +405,152 @@ std::string csv_line(const std::vector<std::string>& cells) {
   for (std::size_t i = 0; i < cells.size(); ++i) line += (i ? "," : "") + cells[i];
   return line + "\r\n";
 }
+
+namespace detail {
+
+void add_sweep_schemas(json& defs) {
+  const json pointer = {{"type", "string"},
+                        {"pattern", "^(/([^/~]|~[01])*)+$"},
+                        {"description",
+                         "A JSON pointer (RFC 6901) to a field of the base spec, "
+                         "with its defaults filled in: /objective/C2, /game/A0/0, "
+                         "/solver/initial_guess."},
+                        {"examples", {"/game/theta"}}};
+  auto range = [](bool log) {
+    json end = {{"type", "number"}};
+    if (log) end["exclusiveMinimum"] = 0;
+    json from = end, to = end;
+    from["description"] = "The first value.";
+    to["description"] = "The last value.";
+    return json{{"type", "array"},
+                {"prefixItems",
+                 {from,
+                  to,
+                  {{"type", "integer"},
+                   {"minimum", 1},
+                   {"maximum", kMaxSweepPoints},
+                   {"description", "How many values, both ends included (1 needs from = to)."}}}},
+                {"items", false},
+                {"minItems", 3},
+                {"description",
+                 log ? "[from, to, count], spaced geometrically (from, to > 0), rounded to 15 "
+                       "significant digits."
+                     : "[from, to, count], spaced evenly, rounded to 15 significant digits."}};
+  };
+  json axes = json::array();
+  for (AxisSpacing spacing : kAxisSpacings) {
+    const char* key = name(spacing);
+    json values = spacing == AxisSpacing::values
+                      ? json{{"type", "array"},
+                             {"minItems", 1},
+                             {"maxItems", kMaxSweepPoints},
+                             {"description",
+                              "The axis's values, each set at path as it is (a number, an initial "
+                              "guess, an array of payoffs, ...)."}}
+                      : range(spacing == AxisSpacing::log);
+    axes.push_back({{"type", "object"},
+                    {"title", std::string(key) + " axis"},
+                    {"properties", {{"path", pointer}, {key, values}}},
+                    {"required", {"path", key}},
+                    {"additionalProperties", false}});
+  }
+  defs["SweepAxis"] = {{"description",
+                        "One axis: a field of the spec and its values, given as "
+                        "exactly one of values, linspace, logspace."},
+                       {"oneOf", axes}};
+  defs["SweepDocument"] = {
+      {"type", "object"},
+      {"description",
+       "A parameter sweep: a base spec and axes of values at fields of it, at most 100000 points; "
+       "every point's spec must be valid. Written back with the base's defaults filled in."},
+      {"properties",
+       {{"base",
+         {{"$ref", "#/$defs/ProblemRequest"},
+          {"description", "The spec every point starts from: a problem spec or a solve preset."}}},
+        {"axes",
+         {{"type", "array"},
+          {"minItems", 1},
+          {"items", ref("SweepAxis")},
+          {"description", "The axes; no two may name the same field or one inside another."}}},
+        {"mode",
+         {{"enum", names_of(kSweepModes)},
+          {"default", name(SweepMode::grid)},
+          {"description",
+           "grid: every combination, the first axis varying slowest; zip: the "
+           "axes' values taken together (all of one length)."}}},
+        {"keep",
+         {{"enum", names_of(kSweepKeeps)},
+          {"default", name(SweepKeep::summary)},
+          {"description", "summary: each point's row; full: also its whole result."}}}}},
+      {"required", {"base", "axes"}},
+      {"additionalProperties", false}};
+
+  // A row: a succeeded point's summary, or a failed point's error.
+  const json summary = summary_schema(false);
+  const json provenance = provenance_schema();
+  json variants = json::array();
+  json columns = json::object();
+  for (const char* status : kPointStatuses) {
+    const bool ok = std::string(status) == kPointStatuses[0];
+    json row = {
+        {"type", "object"},
+        {"title", std::string(status) + " point"},
+        {"properties",
+         {{"index", {{"type", "integer"}, {"minimum", 0}, {"description", "The point's index."}}},
+          {"status", {{"const", status}, {"description", "Whether it has a summary."}}}}},
+        {"patternProperties",
+         {{"^/", {{"description", "Each axis's value at this point, by its path."}}}}},
+        {"additionalProperties", false}};
+    json required = {"index", "status"};
+    for (const auto& [key, s] : summary["properties"].items()) {
+      row["properties"][key] = ok ? s : json{{"type", "null"}, {"description", s["description"]}};
+      required.push_back(key);
+    }
+    row["properties"]["error"] =
+        ok ? json{{"type", "null"}}
+           : json{{"type", "string"}, {"description", "Why the point has no summary."}};
+    required.push_back("error");
+    for (const auto& [key, s] : provenance["properties"].items()) {
+      row["properties"][key] = s;
+      required.push_back(key);
+    }
+    if (ok)
+      row["properties"]["result"] = {
+          {"$ref", "#/$defs/SolveResult"},
+          {"description", "keep full: the point's whole result (otoc sweep's JSON lines)."}};
+    row["required"] = required;
+    for (const auto& [key, s] : row["properties"].items()) {
+      if (key == "result") continue;
+      columns[key]["type"] = "array";
+      columns[key]["items"]["anyOf"].push_back(s);
+    }
+    variants.push_back(std::move(row));
+  }
+  defs["SweepRow"] = {{"description",
+                       "A point of a sweep: its index, its axis values, and its "
+                       "summary or its error, with its provenance."},
+                      {"oneOf", variants},
+                      {"discriminator", {{"propertyName", "status"}}}};
+  defs["SweepTable"] = {
+      {"type", "object"},
+      {"description", "A sweep's rows as columns: each column's values in index order."},
+      {"properties",
+       {{"columns",
+         {{"type", "object"},
+          {"properties", columns},
+          {"patternProperties", {{"^/", {{"type", "array"}}}}},
+          {"additionalProperties", false}}}}},
+      {"required", {"columns"}},
+      {"additionalProperties", false}};
+  defs["SweepCsv"] = {
+      {"type", "string"},
+      {"description",
+       "text/csv (RFC 4180, CRLF line ends): a header of the columns, then one line per point. "
+       "The columns: index, each axis's path, status, the summary's, error, the provenance's. A "
+       "null is an empty cell, a string is written as it is (quoted when it holds a comma, a "
+       "quote or a line end), any other value as its JSON."}};
+}
+
+}  // namespace detail
 
 }  // namespace otoc::codec

@@ -1,10 +1,12 @@
-// The JSON contract of SPEC §5, shared by the command-line tool and the server.
-// Parsing is strict: unknown fields, wrong types and out-of-range values throw
-// InvalidSpec, naming every bad field by JSON pointer.
+// The JSON contract of SPEC §5, shared by the command-line tool, the server
+// and Python. Parsing is strict: unknown fields, wrong types and out-of-range
+// values throw InvalidSpec, naming every bad field by JSON pointer. The
+// documents' JSON Schemas (otoc/codec/schema.hpp) come from the same tables.
 #pragma once
 
 #include <nlohmann/json.hpp>
 
+#include "otoc/codec/provenance.hpp"
 #include "otoc/regime.hpp"
 #include "otoc/result.hpp"
 #include "otoc/spec.hpp"
@@ -14,16 +16,28 @@ namespace otoc::codec {
 
 using nlohmann::json;
 
+// A spec, or {"preset": NAME, "overrides": {...}}: the preset's spec (of a
+// solve preset for a problem, a simulate preset for a simulation) with the
+// overrides merged in (RFC 7386). An error of the merged spec names the
+// member of the request that made it: "/overrides/game/theta", or
+// "/overrides" for a preset's field the overrides made invalid.
 ProblemSpec parse_problem(const json&);
 SimulationSpec parse_simulation(const json&);
-// A regime request: {"game": {...}}; a problem or simulation spec is accepted too.
+// A regime request: {"game": {...}}; a problem or simulation spec, or a
+// preset of either kind, is accepted too.
 Game parse_regime(const json&);
 
 json to_json(const ProblemSpec&);  // the spec with every default filled in
 json to_json(const SimulationSpec&);
+// A result with its provenance, as every front end writes it; without one
+// (the members of the result alone) for a writer that adds it itself.
+json to_json(const SolveResult&, const Provenance&);
 json to_json(const SolveResult&);
+json to_json(const SimulationResult&, const Provenance&);
 json to_json(const SimulationResult&);
 json to_json(const Regime&);
+// A regime request's answer: to_json(classify(game)) with the game's warnings.
+json regime_result(const Game&);
 // {"k", "J", "theta", "step", "backtracks"}: one iterate, in the result's
 // history, in the service's `iteration` events and in a job's progress.
 json to_json(const IterationRecord&);

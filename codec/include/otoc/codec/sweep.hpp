@@ -19,10 +19,16 @@ namespace otoc::codec {
 inline constexpr std::size_t kMaxSweepPoints = 100'000;
 
 enum class AxisSpacing { values, linear, log };
+inline constexpr AxisSpacing kAxisSpacings[] = {AxisSpacing::values, AxisSpacing::linear,
+                                                AxisSpacing::log};
 // The document's key for a spacing: "values", "linspace" or "logspace".
 const char* name(AxisSpacing);
 enum class SweepMode { grid, zip };  // grid: cartesian product, first axis slowest
+inline constexpr SweepMode kSweepModes[] = {SweepMode::grid, SweepMode::zip};
+const char* name(SweepMode);
 enum class SweepKeep { summary, full };
+inline constexpr SweepKeep kSweepKeeps[] = {SweepKeep::summary, SweepKeep::full};
+const char* name(SweepKeep);
 
 struct SweepAxis {
   std::string path;  // a JSON pointer into the spec: "/objective/C2", "/game/A0/0"
@@ -51,7 +57,9 @@ json to_json(const Sweep&);  // the canonical document, axes as values
 
 // {"preset": NAME, "overrides": {...}} as the preset's spec with the overrides
 // merged in (RFC 7386); any other document is returned as it is. `kind` is
-// "solve" or "simulate"; errors name /preset or /overrides.
+// "solve" or "simulate"; errors name /preset or /overrides. parse_problem and
+// parse_simulation take the preset form themselves, and name an error of the
+// merged spec by the override that made it: prefer them.
 json expand_preset(const json& body, const std::string& kind);
 
 // A point's outcome: a summary, or the error that kept it from one.
@@ -77,10 +85,17 @@ SolvedPoint solve_point(const Sweep&, std::size_t index, const SolveHooks& hooks
 FieldError blame_point(const Sweep&, std::size_t index, const FieldError&);
 
 // The table of a sweep: "index", each axis path, "status" (succeeded or
-// failed), then the summary's fields and "error". One row per point.
+// failed), then the summary's fields, "error", and the point's provenance
+// (otoc_version, otoc_commit, spec_sha256). One row per point.
 std::vector<std::string> point_columns(const Sweep&);
 nlohmann::ordered_json point_row(const Sweep&, std::size_t index, const PointOutcome&);
+// A job's summary; with a provenance, as the service shows it.
 json to_json(const SolveSummary&);
+json to_json(const SolveSummary&, const Provenance&);
+// The table as columns, {"columns": {column: [each row's value, in order]}}
+// (a column a row lacks is null): the JSON form of the CSV below.
+nlohmann::ordered_json point_table(const std::vector<std::string>& columns,
+                                   const std::vector<nlohmann::ordered_json>& rows);
 // CSV (RFC 4180): a header of `columns`, then each row's cells in that order
 // (a column the row lacks is an empty cell). Each line ends in CRLF.
 std::string csv_header(const std::vector<std::string>& columns);

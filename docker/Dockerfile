@@ -9,8 +9,11 @@
 #               with debootstrap).
 #   RUN_TESTS   1 (default) builds and runs the unit tests in the build stage; 0 skips them.
 #   UNITY_BUILD ON (default) or OFF: unity builds where the sources allow (OTOC_UNITY).
-#   CTEST_EXCLUDE  regex of CTest names left out in the build stage (browser tests, and the
-#               format check: the build context has no .git, scripts/ or formatters).
+#   CTEST_EXCLUDE  regex of CTest names left out in the build stage (browser tests, the
+#               format check: the build context has no .git, scripts/ or formatters; and the
+#               schema checks, which need Python's jsonschema and Node.js).
+#   OTOC_COMMIT the git commit the sources are, which results carry as otoc_commit (the
+#               build context has no .git): --build-arg OTOC_COMMIT=$(git rev-parse HEAD).
 #
 # The dashboard's npm package (uPlot) is taken from static/node_modules when the build
 # context has it (scripts/setup.sh installs it there); otherwise the build stage runs
@@ -23,7 +26,7 @@ ARG DEBIAN_FRONTEND=noninteractive
 RUN apt-get update \
  && apt-get install -y --no-install-recommends \
       build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann-json3-dev \
-      libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev \
+      libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev libssl-dev \
  && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /src
@@ -39,14 +42,16 @@ COPY tests tests
 # Unity builds of the targets that allow them (OTOC_UNITY, see CMakeLists.txt); if some
 # sources ever clash when merged, the same build runs again file by file.
 ARG UNITY_BUILD=ON
+ARG OTOC_COMMIT=unknown
 RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DOTOC_UNITY="$UNITY_BUILD" \
+      -DOTOC_COMMIT="$OTOC_COMMIT" \
  && { cmake --build build -j"$(nproc)" --target otoc otoc-server \
       || { echo "build: unity build failed, building file by file"; \
            cmake -S . -B build -DOTOC_UNITY=OFF \
            && cmake --build build -j"$(nproc)" --target otoc otoc-server; }; }
 
 ARG RUN_TESTS=1
-ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$
+ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$|_schemas$
 RUN if [ "$RUN_TESTS" = 1 ]; then \
       { cmake --build build -j"$(nproc)" \
         || { echo "build: unity build failed, building file by file"; \

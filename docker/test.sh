@@ -590,6 +590,7 @@ start_image_build() {
   ( t=$SECONDS
     timeout "$BUILD_TIMEOUT" "${DOCKER[@]}" build --network host --force-rm \
         --build-arg BASE_IMAGE="$BASE_IMAGE" --build-arg RUN_TESTS="$RUN_TESTS" \
+        --build-arg OTOC_COMMIT="$(git rev-parse HEAD 2>/dev/null || echo unknown)" \
         -f docker/Dockerfile -t "$IMAGE" . 2>&1 \
       | while IFS= read -r line; do printf '%4d %s\n' "$((SECONDS - t))" "$line"; done >"$WORK/build.log"
     echo "${PIPESTATUS[0]}" >"$WORK/build.rc"

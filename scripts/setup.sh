@@ -9,12 +9,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann-json3-dev
-          libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev
+          libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev libssl-dev
           curl ca-certificates)
 # The tests start their own PostgreSQL cluster (tests/support/pg_cluster.sh) and nginx
 # (the reverse-proxy configuration in docker/ is tested as shipped).
 if [[ "${1:-}" == "--test" ]]; then
-  packages+=(chromium clang-format git postgresql nginx-light)
+  packages+=(chromium clang-format git postgresql nginx-light python3-jsonschema)
 fi
 # Node.js may come from elsewhere than Debian (with its own npm, which
 # Debian's npm package conflicts with): ask for the commands, not packages.

@@ -3,6 +3,8 @@
 #include "specs.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 #include "fields.hpp"
 #include "otoc/codec/codec.hpp"
@@ -141,7 +143,9 @@ json guess_schema(const Scope& outer) {
     v["title"] = std::string(name(k)) + " initial guess";
     variants.push_back(std::move(v));
   }
-  return {{"oneOf", variants}, {"discriminator", {{"propertyName", "type"}}}};
+  // Each variant says its type by a const (OpenAPI's discriminator is for
+  // variants by reference, not inline ones).
+  return {{"oneOf", variants}};
 }
 
 // A part of a spec with its own table (its game, its initial state).
@@ -405,7 +409,7 @@ json fixed_control_schema(const Scope& outer) {
     variants.push_back(object_schema(kFixedControlFields, scope, "/control"));
   }
   if (variants.size() == 1) return variants[0];
-  return {{"oneOf", variants}, {"discriminator", {{"propertyName", "problem"}}}};
+  return {{"oneOf", variants}};
 }
 
 const std::vector<Field<SimulationSpec>> kSimulationFields = {
@@ -561,13 +565,14 @@ auto parse_request(const json& doc, const char* kind, Parse parse) {
 // ------------------------------------------------------------------ schemas
 
 json bound_schema(const Bound& b) {
+  // Whole numbers as integers: "minimum": 0, not 0.0.
+  auto number = [](double v) {
+    return v == std::floor(v) && std::abs(v) < 9007199254740992.0 ? json(static_cast<long long>(v))
+                                                                  : json(v);
+  };
   json s = json::object();
-  if (std::isfinite(b.min)) s[b.exclusive_min ? "exclusiveMinimum" : "minimum"] = b.min;
-  if (std::isfinite(b.max)) s[b.exclusive_max ? "exclusiveMaximum" : "maximum"] = b.max;
-  if (b.integer) {
-    // Integers as integers: "minimum": 0, not 0.0.
-    for (auto& [key, value] : s.items()) value = static_cast<long long>(value.get<double>());
-  }
+  if (std::isfinite(b.min)) s[b.exclusive_min ? "exclusiveMinimum" : "minimum"] = number(b.min);
+  if (std::isfinite(b.max)) s[b.exclusive_max ? "exclusiveMaximum" : "maximum"] = number(b.max);
   return s;
 }
 

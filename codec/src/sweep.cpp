@@ -529,8 +529,7 @@ void add_sweep_schemas(json& defs) {
   defs["SweepRow"] = {{"description",
                        "A point of a sweep: its index, its axis values, and its "
                        "summary or its error, with its provenance."},
-                      {"oneOf", variants},
-                      {"discriminator", {{"propertyName", "status"}}}};
+                      {"oneOf", variants}};
   defs["SweepTable"] = {
       {"type", "object"},
       {"description", "A sweep's rows as columns: each column's values in index order."},

@@ -72,7 +72,7 @@ json document_without_arrays(SolveResult& r, const ProblemSpec& spec) {
     Stash a(r.trajectory), b(r.after);
     Stash c(r.u), d(r.lambda_x), e(r.lambda_n), f(r.lambda_o), g(r.switching_function),
         h(r.switching_times);
-    j = codec::to_json(r);
+    j = codec::to_json(r, codec::provenance(spec));
   }
   j.erase("trajectory");
   j.erase("after");
@@ -92,7 +92,7 @@ json document_without_arrays(SimulationResult& r, const SimulationSpec& spec) {
   {
     Stash a(r.trajectory);
     Stash b(r.u);
-    j = codec::to_json(r);
+    j = codec::to_json(r, codec::provenance(spec));
   }
   j.erase("trajectory");
   j["spec"] = codec::to_json(spec);
@@ -140,7 +140,7 @@ py::dict solved_arrays(const py::object& self) {
 }
 
 std::string solved_json(const Solved& s, int indent) {
-  json j = codec::to_json(s.result);
+  json j = codec::to_json(s.result, codec::provenance(s.spec));
   j["spec"] = codec::to_json(s.spec);
   return j.dump(indent);
 }
@@ -187,10 +187,7 @@ py::object simulate(const std::string& text) {
 
 // What `otoc regime FILE` prints: the codec's regime and the game's warnings.
 py::object regime(const std::string& text) {
-  const Game game = codec::parse_regime(codec::parse_json_text(text));
-  json j = codec::to_json(classify(game));
-  j["warnings"] = warnings(game);
-  return to_python(j);
+  return to_python(codec::regime_result(codec::parse_regime(codec::parse_json_text(text))));
 }
 
 // The core's label of every (a0, b0) = (R0 - T0, S0 - P0) for the rest of the
@@ -373,7 +370,7 @@ PYBIND11_MODULE(_otoc, m) {
       .def(
           "to_json",
           [](const Simulated& s, int indent) {
-            nlohmann::json j = otoc::codec::to_json(s.result);
+            nlohmann::json j = otoc::codec::to_json(s.result, otoc::codec::provenance(s.spec));
             j["spec"] = otoc::codec::to_json(s.spec);
             return j.dump(indent);
           },

@@ -103,9 +103,10 @@ bool wants_help(const Args& args, const char* text) {
 int cmd_solve(const Args& args) {
   if (wants_help(args, R"(usage: otoc solve FILE|- [--pretty] [--progress]
 
-Solves the control problem in FILE (a JSON problem spec, SPEC section 5; - reads
-standard input) and prints the result JSON on standard output, with the spec as
-solved (every default filled in) under "spec". solver.method chooses Algorithm 1
+Solves the control problem in FILE (a JSON problem spec, SPEC section 5, or
+{"preset": NAME, "overrides": {...}}; - reads standard input) and prints the
+result JSON on standard output, with the spec as solved (every default filled
+in) under "spec" and its SHA-256 as "spec_sha256". solver.method chooses Algorithm 1
 ("hill_climb", the default) or L-BFGS-B on the exact gradient ("lbfgsb", with
 solver.lbfgsb: memory, gradient_tolerance, f_tolerance, max_evaluations);
 solver.starts (a list of initial guesses) solves each, solver.threads at a time
@@ -157,8 +158,9 @@ int cmd_simulate(const Args& args) {
   if (wants_help(args, R"(usage: otoc simulate FILE|- [--pretty]
 
 Simulates the model in FILE (a JSON simulation spec: {"model": "game"|"opinion",
-"game", "initial", "horizon", "dt", optional "control"}) and prints the
-trajectory on the grid t_i = i*dt with the game's regime.
+"game", "initial", "horizon", "dt", optional "control"}, or a simulate preset
+with overrides) and prints the trajectory on the grid t_i = i*dt with the
+game's regime.
 )"))
     return 0;
   Output out;
@@ -175,8 +177,8 @@ int cmd_regime(const Args& args) {
 
 Classifies a game into the regimes of the paper's Figure 1 (TOC1-4, V1, V2,
 OTOC, or boundary) and lists the fixed points of the uncontrolled dynamics with
-the eigenvalues of their Jacobians. FILE holds {"game": {...}} or any problem or
-simulation spec. Defaults: A1 = 3,1,6,2, theta = 0.5, epsilon = 1.
+the eigenvalues of their Jacobians. FILE holds {"game": {...}}, any problem or
+simulation spec, or {"preset": NAME}. Defaults: A1 = 3,1,6,2, theta = 0.5, epsilon = 1.
 )"))
     return 0;
   Game game;

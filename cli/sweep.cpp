@@ -69,8 +69,9 @@ takes the axes' values together. Point i is the same spec in otoc sweep and the
 service, and gives the same numbers, bit for bit, as otoc solve on that spec.
 Writes one row per point in index order: index, the axis values, status, J,
 theta, gradient_norm, solver_status, convergence, iterations_done, solve_ms,
-x_T, n_T, o_T, mean_abs_u, max_abs_u, switches, regime, warnings, error
-(keep = full adds the whole result to each JSON line).
+x_T, n_T, o_T, mean_abs_u, max_abs_u, switches, regime, warnings, error,
+otoc_version, otoc_commit, spec_sha256 (keep = full adds the whole result to
+each JSON line).
   --format F    jsonl (one JSON object per line, the default) or csv
   --threads N   solve N points at once (default: the hardware threads)
   --shard I/N   only the points with index % N == I, e.g. a Slurm array task:

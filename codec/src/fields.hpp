@@ -58,8 +58,10 @@ struct Field {
   std::string (*forbidden)(const Scope&) = nullptr;
   bool required = false;  // where it applies
   // Read elsewhere before the table is walked (a document's problem, model or
-  // type, on which the rest depends); the walk only marks it known.
+  // type, on which the rest depends); the walk only marks it known, and the
+  // schema of each variant holds its value, names(scope)[variant(scope)].
   bool discriminator = false;
+  int (*variant)(const Scope&) = nullptr;
   // A field that may not be given together with this one.
   const char* excludes = nullptr;
 
@@ -69,7 +71,7 @@ struct Field {
   int& (*integer)(T&) = nullptr;
   Payoffs& (*payoffs)(T&) = nullptr;
   std::vector<double>& (*numbers)(T&) = nullptr;
-  std::vector<std::string> (*names)(const Scope&) = nullptr;
+  const std::vector<std::string>& (*names)(const Scope&) = nullptr;
   void (*choose)(T&, int index) = nullptr;
   const std::vector<Field<T>>* fields = nullptr;
   // Reads parent.field(key) (a nested field's own key, self.key).
@@ -160,8 +162,8 @@ json field_schema(const Field<T>& f, const Scope& scope, const std::string& poin
       break;
     }
     case Kind::choice:
-      if (f.discriminator && f.names(scope).size() == 1)
-        s = {{"const", f.names(scope).front()}};
+      if (f.discriminator)
+        s = {{"const", f.names(scope).at(static_cast<std::size_t>(f.variant(scope)))}};
       else
         s = {{"enum", f.names(scope)}};
       break;

@@ -66,6 +66,21 @@ std::vector<std::string> names_of(const E (&values)[N]) {
   return out;
 }
 
+// The same, made once: what a parser compares its input with.
+template <const auto& values>
+const std::vector<std::string>& enum_names() {
+  static const std::vector<std::string> names = names_of(values);
+  return names;
+}
+
+// The index of `v` in a list of every value of its enum.
+template <class E, std::size_t N>
+int index_of(const E (&values)[N], E v) {
+  for (std::size_t i = 0; i < N; ++i)
+    if (values[i] == v) return static_cast<int>(i);
+  return -1;
+}
+
 // Small schemas the tables are written with.
 inline json ref(const std::string& name) { return {{"$ref", "#/$defs/" + name}}; }
 inline json type(const char* t) { return {{"type", t}}; }

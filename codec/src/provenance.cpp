@@ -77,18 +77,57 @@ std::u16string utf16(const std::string& s) {
   return out;
 }
 
+// A string as JSON.stringify writes it: ", \ and the control characters
+// escaped (the short forms where JSON has them), everything else as it is.
+void write_string(const std::string& s, std::string& out) {
+  static const char* const hex = "0123456789abcdef";
+  out += '"';
+  for (char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    switch (c) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\b': out += "\\b"; break;
+      case '\f': out += "\\f"; break;
+      case '\n': out += "\\n"; break;
+      case '\r': out += "\\r"; break;
+      case '\t': out += "\\t"; break;
+      default:
+        if (c < 0x20) {
+          out += "\\u00";
+          out += hex[c >> 4];
+          out += hex[c & 0xF];
+        } else {
+          out += ch;
+        }
+    }
+  }
+  out += '"';
+}
+
 void write(const json& j, std::string& out) {
   switch (j.type()) {
     case json::value_t::object: {
-      std::vector<std::pair<std::u16string, const std::string*>> keys;
-      for (const auto& [key, value] : j.items()) keys.emplace_back(utf16(key), &key);
-      std::sort(keys.begin(), keys.end());
+      // nlohmann's object is ordered by the keys' bytes, which is their
+      // UTF-16 order unless a key holds a character beyond U+FFFF or one
+      // from U+E000 up (UTF-16 puts surrogates before those).
+      std::vector<std::pair<std::u16string, json::const_iterator>> keys;
+      bool reorder = false;
+      for (auto it = j.begin(); it != j.end(); ++it) {
+        for (unsigned char c : it.key()) reorder |= c >= 0xEE;
+        keys.emplace_back(std::u16string(), it);
+      }
+      if (reorder) {
+        for (auto& [k, it] : keys) k = utf16(it.key());
+        std::stable_sort(keys.begin(), keys.end(),
+                         [](const auto& a, const auto& b) { return a.first < b.first; });
+      }
       out += '{';
       for (std::size_t i = 0; i < keys.size(); ++i) {
         if (i) out += ',';
-        out += json(*keys[i].second).dump();
+        write_string(keys[i].second.key(), out);
         out += ':';
-        write(j.at(*keys[i].second), out);
+        write(*keys[i].second, out);
       }
       out += '}';
       break;
@@ -108,7 +147,8 @@ void write(const json& j, std::string& out) {
       out += es_number(static_cast<double>(j.get<json::number_unsigned_t>()));
       break;
     case json::value_t::number_float: out += es_number(j.get<double>()); break;
-    default: out += j.dump(); break;  // strings (escaped as JSON.stringify does), true, false, null
+    case json::value_t::string: write_string(j.get_ref<const std::string&>(), out); break;
+    default: out += j.dump(); break;  // true, false, null
   }
 }
 

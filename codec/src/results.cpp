@@ -351,16 +351,22 @@ const std::vector<Member<FieldError>> kFieldErrorMembers = {
 
 json to_json_trajectory(const Trajectory& t) { return write_members(kTrajectoryMembers, t); }
 
-std::vector<std::string> summary_columns() {
-  std::vector<std::string> out;
-  for (const auto& m : kSummaryMembers) out.push_back(m.key);
-  return out;
+const std::vector<std::string>& summary_columns() {
+  static const std::vector<std::string> columns = [] {
+    std::vector<std::string> out;
+    for (const auto& m : kSummaryMembers) out.push_back(m.key);
+    return out;
+  }();
+  return columns;
 }
 
-std::vector<std::string> provenance_columns() {
-  std::vector<std::string> out;
-  for (const auto& m : kProvenanceMembers) out.push_back(m.key);
-  return out;
+const std::vector<std::string>& provenance_columns() {
+  static const std::vector<std::string> columns = [] {
+    std::vector<std::string> out;
+    for (const auto& m : kProvenanceMembers) out.push_back(m.key);
+    return out;
+  }();
+  return columns;
 }
 
 json summary_schema(bool with_provenance) {

@@ -13,9 +13,9 @@ namespace otoc::codec::detail {
 
 nlohmann::json to_json_trajectory(const Trajectory&);
 // The summary's members, in order: a sweep row's columns after its status.
-std::vector<std::string> summary_columns();
+const std::vector<std::string>& summary_columns();
 // otoc_version, otoc_commit, spec_sha256.
-std::vector<std::string> provenance_columns();
+const std::vector<std::string>& provenance_columns();
 nlohmann::json summary_schema(bool with_provenance);
 nlohmann::json provenance_schema();
 // Iterate, SolveStats, Restart, InitialGuess, StartOutcome, Trajectory,

@@ -17,6 +17,11 @@ namespace {
 
 // ------------------------------------------------------------------ tables
 
+template <const auto& values>
+const std::vector<std::string>& names_in(const Scope&) {
+  return enum_names<values>();
+}
+
 bool opinion_only(const Scope& s) { return s.opinion(); }
 bool incentive_only(const Scope& s) { return s.problem == ProblemKind::incentive; }
 
@@ -84,15 +89,11 @@ const std::vector<Field<InitialGuess>> kGuessFields = {
      .required = true,
      .discriminator = true,
      .variant = [](const Scope& s) { return index_of(kGuessKinds, s.guess); },
-     .names = [](const Scope&) -> const auto& {return enum_names<kGuessKinds>();
-}  // namespace
-}  // namespace detail
-,
+     .names = names_in<kGuessKinds>},
     {.key = "value",
      .kind = Kind::number,
-     .description =
-         "The constant control, within the control set (incentive: |value| <= "
-         "control.u_max; awareness: >= 0).",
+     .description = "The constant control, within the control set (incentive: |value| <= "
+                    "control.u_max; awareness: >= 0).",
      .applies = [](const Scope& s) { return s.guess == GuessKind::constant; },
      .forbidden =
          [](const Scope&) {
@@ -103,9 +104,8 @@ const std::vector<Field<InitialGuess>> kGuessFields = {
      .bound = guess_bound},
     {.key = "values",
      .kind = Kind::numbers,
-     .description =
-         "One control value per grid interval (horizon / solver.dt of them), each "
-         "within the control set (incentive: |u| <= control.u_max; awareness: >= 0).",
+     .description = "One control value per grid interval (horizon / solver.dt of them), each "
+                    "within the control set (incentive: |u| <= control.u_max; awareness: >= 0).",
      .applies = [](const Scope& s) { return s.guess == GuessKind::values; },
      .forbidden =
          [](const Scope&) { return std::string("only the \"values\" initial guess takes values"); },
@@ -114,16 +114,15 @@ const std::vector<Field<InitialGuess>> kGuessFields = {
      .bound = guess_bound},
     {.key = "threshold",
      .kind = Kind::number,
-     .description =
-         "The switching level x_c of u_max sgn(x - x_c); default the interior fixed "
-         "point's 1/(1 + theta), as in the paper.",
+     .description = "The switching level x_c of u_max sgn(x - x_c); default the interior fixed "
+                    "point's 1/(1 + theta), as in the paper.",
      .applies = [](const Scope& s) { return s.guess == GuessKind::sign_feedback; },
      .forbidden =
          [](const Scope&) {
            return std::string("only the \"sign_feedback\" initial guess takes a threshold");
          },
      .optional_number = [](InitialGuess& g) -> std::optional<double>& { return g.threshold; }},
-};  // namespace otoc::codec
+};
 
 // Guesses are bounded and described at solver.initial_guess's pointer,
 // which each of solver.starts shares.
@@ -167,6 +166,26 @@ json part_schema(const Scope& scope, const std::string& pointer) {
   return object_schema(table, scope, pointer);
 }
 
+// A spec's game and initial state: the model's, alike in every spec.
+template <class Spec>
+Field<Spec> game_field() {
+  return {.key = "game",
+          .kind = Kind::nested,
+          .description = "The feedback-evolving game (SPEC section 1).",
+          .required = true,
+          .read = read_part<Spec, Game, &Spec::game, kGameFields>,
+          .schema = part_schema<Game, kGameFields>};
+}
+template <class Spec>
+Field<Spec> initial_field() {
+  return {.key = "initial",
+          .kind = Kind::nested,
+          .description = "The state at t = 0, inside the open unit box.",
+          .required = true,
+          .read = read_part<Spec, InitialState, &Spec::initial, kInitialFields>,
+          .schema = part_schema<InitialState, kInitialFields>};
+}
+
 std::string opinion_control_refusal(const Scope& s) {
   return s.problem == ProblemKind::propaganda
              ? "applies to the incentive problem only; propaganda controls are unbounded"
@@ -197,13 +216,9 @@ const std::vector<Field<ProblemSpec>> kControlFields = {
      .description = "The payoff entry the incentive shifts (SPEC section 2.1); R0 is the paper's.",
      .applies = incentive_only,
      .forbidden = opinion_control_refusal,
-     .names = [](const Scope&) -> const auto& {return enum_names<kPayoffEntries>();
-}
-, .choose = [](ProblemSpec& s, int i) { s.target = kPayoffEntries[i]; }
-}
-,
-}
-;
+     .names = names_in<kPayoffEntries>,
+     .choose = [](ProblemSpec& s, int i) { s.target = kPayoffEntries[i]; }},
+};
 
 const std::vector<Field<ProblemSpec>> kLbfgsbFields = {
     {.key = "memory",
@@ -283,11 +298,8 @@ const std::vector<Field<ProblemSpec>> kSolverFields = {
      .description = "What is integrated: x and n (plain, the paper's scheme), their logits "
                     "(logit, which never round onto a corner), or auto: plain, solved anew in "
                     "logit when a trajectory comes within 1e-13 of a corner.",
-     .names = [](const Scope&) -> const auto& {return enum_names<kCoordinateKinds>();
-}
-, .choose = [](ProblemSpec& s, int i) { s.solver.coordinates = kCoordinateKinds[i]; }
-}
-,
+     .names = names_in<kCoordinateKinds>,
+     .choose = [](ProblemSpec& s, int i) { s.solver.coordinates = kCoordinateKinds[i]; }},
     {.key = "initial_guess",
      .kind = Kind::nested,
      .description = "The control u_0 the solve starts from.",
@@ -299,24 +311,19 @@ const std::vector<Field<ProblemSpec>> kSolverFields = {
      .schema = [](const Scope& s, const std::string&) { return guess_schema(s); }},
     {.key = "method",
      .kind = Kind::choice,
-     .description =
-         "hill_climb: the paper's Algorithm 1. lbfgsb: L-BFGS-B (LBFGSpp) on the "
-         "exact gradient of the discretised J, bounded by the control set.",
-     .names = [](const Scope&) -> const auto& {return enum_names<kSolverMethods>();
-}
-, .choose = [](ProblemSpec& s, int i) { s.solver.method = kSolverMethods[i]; }
-}
-,
+     .description = "hill_climb: the paper's Algorithm 1. lbfgsb: L-BFGS-B (LBFGSpp) on the "
+                    "exact gradient of the discretised J, bounded by the control set.",
+     .names = names_in<kSolverMethods>,
+     .choose = [](ProblemSpec& s, int i) { s.solver.method = kSolverMethods[i]; }},
     {.key = "lbfgsb",
      .kind = Kind::object,
      .description = "Settings of method lbfgsb (taken, and ignored, with hill_climb).",
      .fields = &kLbfgsbFields},
     {.key = "starts",
      .kind = Kind::nested,
-     .description =
-         "Multi-start, in place of initial_guess: each guess solved, threads at a "
-         "time; the largest J is returned (ties: the lowest index) with every start's "
-         "outcome in the result's starts.",
+     .description = "Multi-start, in place of initial_guess: each guess solved, threads at a "
+                    "time; the largest J is returned (ties: the lowest index) with every start's "
+                    "outcome in the result's starts.",
      .excludes = "initial_guess",
      .read = read_starts,
      .schema = [](const Scope& s, const std::string&) -> json {
@@ -327,12 +334,10 @@ const std::vector<Field<ProblemSpec>> kSolverFields = {
      }},
     {.key = "threads",
      .kind = Kind::integer,
-     .description =
-         "Starts solved at once (0: one per hardware thread); the result does not "
-         "depend on it.",
+     .description = "Starts solved at once (0: one per hardware thread); the result does not "
+                    "depend on it.",
      .integer = [](ProblemSpec& s) -> int& { return s.solver.threads; }},
-}
-;
+};
 
 const std::vector<Field<ProblemSpec>> kProblemFields = {
     {.key = "problem",
@@ -342,39 +347,23 @@ const std::vector<Field<ProblemSpec>> kProblemFields = {
      .required = true,
      .discriminator = true,
      .variant = [](const Scope& s) { return index_of(kProblemKinds, *s.problem); },
-     .names = [](const Scope&) -> const auto& {return enum_names<kProblemKinds>();
-}
-}
-,
-    {.key = "game",
-     .kind = Kind::nested,
-     .description = "The feedback-evolving game (SPEC section 1).",
-     .required = true,
-     .read = read_part<ProblemSpec, Game, &ProblemSpec::game, kGameFields>,
-     .schema = part_schema<Game, kGameFields>},
-    {.key = "initial",
-     .kind = Kind::nested,
-     .description = "The state at t = 0, inside the open unit box.",
-     .required = true,
-     .read = read_part<ProblemSpec, InitialState, &ProblemSpec::initial, kInitialFields>,
-     .schema = part_schema<InitialState, kInitialFields>},
+     .names = names_in<kProblemKinds>},
+    game_field<ProblemSpec>(),
+    initial_field<ProblemSpec>(),
     {.key = "horizon",
      .kind = Kind::number,
-     .description =
-         "The horizon T: a whole multiple of solver.dt, of at most 1000000 grid "
-         "intervals.",
+     .description = "The horizon T: a whole multiple of solver.dt, of at most 1000000 grid "
+                    "intervals.",
      .number = [](ProblemSpec& s) -> double& { return s.horizon; }},
     {.key = "objective",
      .kind = Kind::object,
-     .description =
-         "The running reward L: C1 n^2 - C2 u^2 (incentive), (C1 n^2 - C2 u^2) / 2 "
-         "(propaganda, awareness); J is its integral over [0, T].",
+     .description = "The running reward L: C1 n^2 - C2 u^2 (incentive), (C1 n^2 - C2 u^2) / 2 "
+                    "(propaganda, awareness); J is its integral over [0, T].",
      .fields = &kObjectiveFields},
     {.key = "control",
      .kind = Kind::object,
-     .description =
-         "The incentive's control set and the payoff it shifts; the opinion problems "
-         "take none (propaganda controls are unbounded, awareness controls u >= 0).",
+     .description = "The incentive's control set and the payoff it shifts; the opinion problems "
+                    "take none (propaganda controls are unbounded, awareness controls u >= 0).",
      .fields = &kControlFields},
     {.key = "solver",
      .kind = Kind::object,
@@ -382,12 +371,10 @@ const std::vector<Field<ProblemSpec>> kProblemFields = {
      .fields = &kSolverFields},
     {.key = "after_horizon",
      .kind = Kind::number,
-     .description =
-         "The uncontrolled continuation after T shown in the result's after: 0 for "
-         "none, else a whole multiple of solver.dt.",
+     .description = "The uncontrolled continuation after T shown in the result's after: 0 for "
+                    "none, else a whole multiple of solver.dt.",
      .number = [](ProblemSpec& s) -> double& { return s.after_horizon; }},
-}
-;
+};
 
 const std::vector<Field<FixedControl>> kFixedControlFields = {
     {.key = "problem",
@@ -397,31 +384,24 @@ const std::vector<Field<FixedControl>> kFixedControlFields = {
      .required = true,
      .discriminator = true,
      .variant = [](const Scope& s) { return index_of(kProblemKinds, s.control); },
-     .names = [](const Scope&) -> const auto& {return enum_names<kProblemKinds>();
-}
-}
-, {.key = "target",
-   .kind = Kind::choice,
-   .description = "The payoff entry an incentive control shifts.",
-   .applies = [](const Scope& s) { return s.control == ProblemKind::incentive; },
-   .forbidden = [](const Scope&) { return std::string("applies to incentive controls only"); },
-   .names = [](const Scope&) -> const auto& {return enum_names<kPayoffEntries>();
-}
-, .choose = [](FixedControl& c, int i) { c.target = kPayoffEntries[i]; }
-}
-,
+     .names = names_in<kProblemKinds>},
+    {.key = "target",
+     .kind = Kind::choice,
+     .description = "The payoff entry an incentive control shifts.",
+     .applies = [](const Scope& s) { return s.control == ProblemKind::incentive; },
+     .forbidden = [](const Scope&) { return std::string("applies to incentive controls only"); },
+     .names = names_in<kPayoffEntries>,
+     .choose = [](FixedControl& c, int i) { c.target = kPayoffEntries[i]; }},
     {.key = "values",
      .kind = Kind::numbers,
-     .description =
-         "One control value per grid interval (horizon / dt of them); awareness "
-         "controls are >= 0.",
+     .description = "One control value per grid interval (horizon / dt of them); awareness "
+                    "controls are >= 0.",
      .required = true,
      .numbers = [](FixedControl& c) -> std::vector<double>& { return c.values; },
      .bound = [](const Scope& s) -> std::optional<Bound> {
        return control_bound(s.control, std::numeric_limits<double>::infinity());
      }},
-}
-;
+};
 
 void read_fixed_control(Reader& root, const Field<SimulationSpec>&, SimulationSpec& s,
                         const Scope& outer) {
@@ -458,43 +438,26 @@ const std::vector<Field<SimulationSpec>> kSimulationFields = {
      .required = true,
      .discriminator = true,
      .variant = [](const Scope& s) { return index_of(kModelKinds, s.model); },
-     .names = [](const Scope&) -> const auto& {return enum_names<kModelKinds>();
-}
-}
-,
-    {.key = "game",
-     .kind = Kind::nested,
-     .description = "The feedback-evolving game (SPEC section 1).",
-     .required = true,
-     .read = read_part<SimulationSpec, Game, &SimulationSpec::game, kGameFields>,
-     .schema = part_schema<Game, kGameFields>},
-    {.key = "initial",
-     .kind = Kind::nested,
-     .description = "The state at t = 0, inside the open unit box.",
-     .required = true,
-     .read = read_part<SimulationSpec, InitialState, &SimulationSpec::initial, kInitialFields>,
-     .schema = part_schema<InitialState, kInitialFields>},
+     .names = names_in<kModelKinds>},
+    game_field<SimulationSpec>(),
+    initial_field<SimulationSpec>(),
     {.key = "horizon",
      .kind = Kind::number,
-     .description =
-         "The time simulated: a whole multiple of dt, of at most 1000000 grid "
-         "intervals.",
+     .description = "The time simulated: a whole multiple of dt, of at most 1000000 grid "
+                    "intervals.",
      .number = [](SimulationSpec& s) -> double& { return s.horizon; }},
     {.key = "dt",
      .kind = Kind::number,
-     .description =
-         "Step of the grid t_i = i dt; states are integrated by RK4 at dt/2, as in a "
-         "solve.",
+     .description = "Step of the grid t_i = i dt; states are integrated by RK4 at dt/2, as in a "
+                    "solve.",
      .number = [](SimulationSpec& s) -> double& { return s.dt; }},
     {.key = "control",
      .kind = Kind::nested,
-     .description =
-         "A fixed control, entering the dynamics as in the named problem; "
-         "uncontrolled without it.",
+     .description = "A fixed control, entering the dynamics as in the named problem; "
+                    "uncontrolled without it.",
      .read = read_fixed_control,
      .schema = [](const Scope& s, const std::string&) { return fixed_control_schema(s); }},
-}
-;
+};
 
 struct RegimeRequest {
   Game game;

@@ -10,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann-json3-dev
-          libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev
+          libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev libssl-dev
           curl ca-certificates)
 # The tests start their own PostgreSQL cluster (tests/support/pg_cluster.sh) and nginx
 # (the reverse-proxy configuration in docker/ is tested as shipped).
@@ -21,7 +21,7 @@ python_packages=(python3-dev pybind11-dev python3-pybind11 python3-numpy python3
 if [[ "${1:-}" == "--test" ]]; then
   packages+=(chromium clang-format git postgresql nginx-light "${python_packages[@]}"
              python3-pandas python3-matplotlib python3-pytest python3-tqdm jupyter-nbconvert
-             python3-ipykernel)
+             python3-ipykernel python3-jsonschema)
 elif [[ "${1:-}" == "--python" ]]; then
   packages+=("${python_packages[@]}" python3-pandas python3-matplotlib)
 fi

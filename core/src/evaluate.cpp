@@ -83,7 +83,8 @@ std::optional<ControlEvaluation> ControlEvaluator::evaluate(std::span<const doub
         p.backward(u);
         e.theta = p.direction(u, e.u_star);
         for (long i = 0; i < N; ++i)
-          e.dH_du[i] = detail::dH_du(p.problem(), p.state_at(i), p.costate_at(i), u[i]);
+          e.dH_du[i] =
+              detail::dH_du(p.problem(), p.state_at(i), p.costate_at(i), u[i], p.weight(4 * i));
         return e;
       },
       impl_->passes);

@@ -42,6 +42,7 @@ OTOC_INLINE inline double dot(const State& a, const State& b) {
 // dL/dy, dL/du. A problem may provide them as point(y, u) with apply(), on
 // its Jacobian's non-zeros and sharing f's subexpressions; otherwise they are
 // formed from dfdy and friends.
+// (L's partials at the discount weight w of the point's time.)
 template <class Problem>
 struct GenericPoint {
   typename Problem::Jacobian A;
@@ -49,34 +50,37 @@ struct GenericPoint {
   double lu;
 };
 template <class Problem>
-OTOC_INLINE inline auto point_at(const Problem& p, const typename Problem::State& y, double u) {
-  if constexpr (requires { p.point(y, u); }) {
-    return p.point(y, u);
+OTOC_INLINE inline auto point_at(const Problem& p, const typename Problem::State& y, double u,
+                                 double w) {
+  if constexpr (requires { p.point(y, u, w); }) {
+    return p.point(y, u, w);
   } else {
-    return GenericPoint<Problem>{p.dfdy(y, u), p.dfdu(y, u), p.dLdy(y, u), p.dLdu(y, u)};
+    return GenericPoint<Problem>{p.dfdy(y, u), p.dfdu(y, u), p.dLdy(y, u, w), p.dLdu(y, u, w)};
   }
 }
 // The partials at two points under one control: a problem may form them
-// together, points(a, b, u) (two lanes of one instruction stream).
+// together, points(a, b, u, wa, wb) (two lanes of one instruction stream).
 template <class Problem>
 OTOC_INLINE inline auto points_at(const Problem& p, const typename Problem::State& a,
-                                  const typename Problem::State& b, double u) {
-  if constexpr (requires { p.points(a, b, u); }) {
-    return p.points(a, b, u);
+                                  const typename Problem::State& b, double u, double wa,
+                                  double wb) {
+  if constexpr (requires { p.points(a, b, u, wa, wb); }) {
+    return p.points(a, b, u, wa, wb);
   } else {
-    using Point = decltype(point_at(p, a, u));
-    return std::array<Point, 2>{point_at(p, a, u), point_at(p, b, u)};
+    using Point = decltype(point_at(p, a, u, wa));
+    return std::array<Point, 2>{point_at(p, a, u, wa), point_at(p, b, u, wb)};
   }
 }
 // The partials at (y, u) given those at (y, u') (the same point under
-// another control): a problem may form only the ones that depend on u.
+// another control, at the same time w): a problem may form only the ones
+// that depend on u.
 template <class Problem, class Point>
 OTOC_INLINE inline Point point_under(const Problem& p, const Point& d,
-                                     const typename Problem::State& y, double u) {
+                                     const typename Problem::State& y, double u, double w) {
   if constexpr (requires { p.with_control(d, y, u); }) {
     return p.with_control(d, y, u);
   } else {
-    return point_at(p, y, u);
+    return point_at(p, y, u, w);
   }
 }
 // kb^T df/dy + w dL/dy at a point, adding kb^T df/du + w dL/du to ubar.
@@ -92,8 +96,21 @@ OTOC_INLINE inline typename Problem::State apply_at(const Problem& p, const Poin
   }
 }
 
+// What a caller adds to J for the reverse sweep to differentiate: a function
+// of the half-grid states (a floor's penalty), given by its gradient at each
+// state y_j, j = 0..2N, in the problem's coordinates; and the weight of J
+// itself in the sum (0: the sweep differentiates the added function alone).
+template <class State>
+struct StateTerms {
+  const std::vector<State>* gradient = nullptr;  // 2N+1 states; none: nothing added
+  double objective_weight = 1;
+};
+
 // dJ/du_i for i = 0..N-1 along the last forward pass of `passes` under `u`
-// (passes.forward(u) must have run and been feasible). The stage states are
+// (passes.forward(u) must have run and been feasible), J with its terminal
+// reward and its running term at each stage's discount weight; with `terms`,
+// the derivative of objective_weight J plus the function whose state
+// gradients terms.gradient holds. The stage states are
 // recomputed from the stored half-grid exactly as the forward pass formed
 // them, unless `stages` holds them (Passes::forward_keeping_stages along the
 // same pass: the sweep then evaluates no f, only the partials at four points
@@ -104,20 +121,30 @@ OTOC_INLINE inline typename Problem::State apply_at(const Problem& p, const Poin
 // the next interval's control, of which only the u-dependent ones are
 // redone), so an L-BFGS-B iterate's costate costs four applications per
 // interval and no pass of its own.
-template <class Problem>
-[[gnu::noinline]] void exact_gradient(
-    const Passes<Problem>& passes, std::span<const double> u, std::span<double> grad,
-    std::vector<typename Problem::State>* costate = nullptr,
-    const std::vector<typename Problem::State>* stages = nullptr) {
+template <class Problem, bool discounted>
+OTOC_INLINE inline void exact_gradient_sweep(const Passes<Problem>& passes,
+                                             std::span<const double> u, std::span<double> grad,
+                                             std::vector<typename Problem::State>* costate,
+                                             const std::vector<typename Problem::State>* stages,
+                                             StateTerms<typename Problem::State> terms) {
   using State = typename Problem::State;
   constexpr int n = Problem::nx;
   const Problem p = passes.problem();  // a copy: stores through grad and costate cannot alias it
   const long N = passes.intervals();
   const double h = 0.5 * passes.dt(), H = passes.dt();
+  // The RK4 weights of L's stages in J, times J's weight in the sum (the
+  // same bits as h/6 and h/3 at weight 1).
+  const double w6 = (h / 6) * terms.objective_weight, w3 = (h / 3) * terms.objective_weight;
   const auto& half = passes.half_grid();
-  using Point = decltype(point_at(p, half[0], 0.0));
-  State ybar = State::Zero();  // dJ/dy at the end of the current step; no terminal cost
-  State lambda = State::Zero();
+  const std::vector<State>* added = terms.gradient;
+  auto weight = [&](long q) { return discounted ? passes.weight(q) : 1.0; };
+  using Point = decltype(point_at(p, half[0], 0.0, 1.0));
+  // dJ/dy at the end of the current step: at T_f the terminal reward's.
+  State ybar = p.objective.K != 0
+                   ? State(terms.objective_weight * terminal_gradient(p, half[2 * N]))
+                   : State::Zero();
+  if (added) ybar += (*added)[2 * N];
+  State lambda = p.objective.K != 0 ? terminal_gradient(p, half[2 * N]) : State::Zero();
   if (costate) (*costate)[N] = lambda;
   Point next_start{};  // the partials at t_{i+1} under u_{i+1}, from the interval after
   for (long i = N - 1; i >= 0; --i) {
@@ -126,6 +153,7 @@ template <class Problem>
     Point first[2];  // the partials at t_i + h (s = 2) and t_i (s = 1) under u_i
     for (int s = 2; s >= 1; --s) {
       const long step = 2 * i + s - 1;
+      const long q = 2 * step;  // the step's start on the quarter-grid
       const State& y = half[step];
       State a2, a3, a4;
       if (stages) {
@@ -137,28 +165,31 @@ template <class Problem>
       }
       // y+ = y + h/6 (k1 + 2 k2 + 2 k3 + k4), J += h/6 (L(y) + 2 L(a2) + 2 L(a3) + L(a4)):
       // the adjoints of the stages, last first.
-      const auto [d4, d3] = points_at(p, a4, a3, ui);
-      const auto [d2, d1] = points_at(p, a2, y, ui);
+      const double wm = weight(q + 1);
+      const auto [d4, d3] = points_at(p, a4, a3, ui, weight(q + 2), wm);
+      const auto [d2, d1] = points_at(p, a2, y, ui, wm, weight(q));
       State kb, next;
       for (int j = 0; j < n; ++j) kb[j] = (h / 6) * ybar[j];
-      const State a4b = apply_at(p, d4, kb, h / 6, ubar);
+      const State a4b = apply_at(p, d4, kb, w6, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 3) * ybar[j] + h * a4b[j];
-      const State a3b = apply_at(p, d3, kb, h / 3, ubar);
+      const State a3b = apply_at(p, d3, kb, w3, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 3) * ybar[j] + 0.5 * h * a3b[j];
-      const State a2b = apply_at(p, d2, kb, h / 3, ubar);
+      const State a2b = apply_at(p, d2, kb, w3, ubar);
       for (int j = 0; j < n; ++j) kb[j] = (h / 6) * ybar[j] + 0.5 * h * a2b[j];
       if (costate) first[2 - s] = d1;
-      const State a1b = apply_at(p, d1, kb, h / 6, ubar);
+      const State a1b = apply_at(p, d1, kb, w6, ubar);
       for (int j = 0; j < n; ++j) next[j] = ybar[j] + a4b[j] + a3b[j] + a2b[j] + a1b[j];
       ybar = next;
+      if (added) ybar += (*added)[step];
     }
     grad[i] = ubar;
     if (costate) {
       // Passes::backward's step from t_{i+1} down to t_i,
       // lambda' = -(df/dy)^T lambda - dL/dy, on the states at t_{i+1}, the midpoint, t_i.
       double unused = 0;
-      const Point end = i + 1 < N ? point_under(p, next_start, half[2 * i + 2], ui)
-                                  : point_at(p, half[2 * i + 2], ui);
+      const Point end = i + 1 < N
+                            ? point_under(p, next_start, half[2 * i + 2], ui, weight(4 * i + 4))
+                            : point_at(p, half[2 * i + 2], ui, weight(4 * i + 4));
       const State k1 = -apply_at(p, end, lambda, 1.0, unused);
       State t;
       for (int j = 0; j < n; ++j) t[j] = lambda[j] - 0.5 * H * k1[j];
@@ -174,13 +205,26 @@ template <class Problem>
   }
 }
 
+template <class Problem>
+[[gnu::noinline]] void exact_gradient(const Passes<Problem>& passes, std::span<const double> u,
+                                      std::span<double> grad,
+                                      std::vector<typename Problem::State>* costate = nullptr,
+                                      const std::vector<typename Problem::State>* stages = nullptr,
+                                      StateTerms<typename Problem::State> terms = {}) {
+  if (passes.discounted())
+    exact_gradient_sweep<Problem, true>(passes, u, grad, costate, stages, terms);
+  else
+    exact_gradient_sweep<Problem, false>(passes, u, grad, costate, stages, terms);
+}
+
 // Every problem type's sweep is compiled once, in exact_gradient.cpp, with
 // the options core/CMakeLists.txt gives that file (the sweep is twice as fast
 // at -O3, the same bits); every other file links to those instantiations.
 // The list is ProblemTypes (exact_gradient.cpp checks that it is).
 #define OTOC_SWEEP_OF(P)                                                               \
   void exact_gradient<P>(const Passes<P>&, std::span<const double>, std::span<double>, \
-                         std::vector<P::State>*, const std::vector<P::State>*);
+                         std::vector<P::State>*, const std::vector<P::State>*,         \
+                         StateTerms<P::State>);
 #define OTOC_EVERY_PROBLEM_TYPE(X) \
   X(IncentiveProblem)              \
   X(PropagandaProblem) X(AwarenessProblem) X(IncentiveLogit) X(PropagandaLogit) X(AwarenessLogit)

@@ -50,6 +50,26 @@ struct LogitCoordinates {
     y[0] = open_unit(sigmoid(z[0])), y[1] = open_unit(sigmoid(z[1]));
     return y;
   }
+  // Plain component k (0: x, 1: n, 2: o) of a state, and its gradient in
+  // these coordinates (dx/dxi = x(1-x), dn/deta = n(1-n)).
+  template <class S, int n>
+  static S plain(const Vec<S, n>& z, int k) {
+    if (k == 2) return z[2];
+    S p, q;
+    LogitPointT<S>::split(z[k], p, q);
+    return p;
+  }
+  static State plain_gradient(const State& z, int k) {
+    State g = State::Zero();
+    if (k == 2) {
+      g[2] = 1;
+    } else {
+      double p, q;
+      LogitPoint::split(z[k], p, q);
+      g[k] = p * q;
+    }
+    return g;
+  }
   // Only a plain o can leave (0, 1); xi and eta just need to be finite.
   static bool feasible(const State& z) {
     if (!z.allFinite()) return false;
@@ -85,21 +105,23 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>>, Incentive
     return {gain.w(p.x, p.cx, p.n, p.cn) * inv_eps, 0};
   }
   template <class S>
-  OTOC_INLINE S L(const Vec<S, 2>& z, S u) const {
+  OTOC_INLINE S L(const Vec<S, 2>& z, S u, double w) const {
     const S n = LogitPointT<S>(z).n;
-    return C1 * n * n - C2 * u * u;
+    return w * (objective.reward(C1, n) - C2 * u * u);
   }
-  OTOC_INLINE State dLdy(const State& z, double) const {
+  OTOC_INLINE State dLdy(const State& z, double, double w) const {
     const LogitPoint p(z);
-    return {0, 2 * C1 * p.n * p.sn()};
+    return {0, w * objective.slope_logit(C1, p.n, p.cn)};
   }
-  OTOC_INLINE double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
+  OTOC_INLINE double dLdu(const State&, double u, double w) const {
+    return IncentiveParameters::dLdu(u, w);
+  }
   // lambda_xi w / epsilon, the same number as lambda_x x(1-x) w / epsilon.
   double switching_function(const State& z, const State& lambda) const {
     return lambda.dot(dfdu(z, 0));
   }
-  double argmax_u(const State& z, const State& lambda) const {
-    return incentive_argmax(switching_function(z, lambda), C2, u_max);
+  double argmax_u(const State& z, const State& lambda, double w) const {
+    return incentive_argmax(switching_function(z, lambda), C2, w, u_max);
   }
 };
 
@@ -123,15 +145,17 @@ struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>>, Opinion
     J(1, 0) = (1 + theta) * p.sx();
   }
   template <class S>
-  OTOC_INLINE S L(const Vec<S, 3>& z, S u) const {
+  OTOC_INLINE S L(const Vec<S, 3>& z, S u, double w) const {
     const S n = LogitPointT<S>(z).n;
-    return 0.5 * (C1 * n * n - C2 * u * u);
+    return 0.5 * (w * (objective.reward(C1, n) - C2 * u * u));
   }
-  OTOC_INLINE State dLdy(const State& z, double) const {
+  OTOC_INLINE State dLdy(const State& z, double, double w) const {
     const LogitPoint p(z);
-    return {0, C1 * p.n * p.sn(), 0};
+    return {0, w * (0.5 * objective.slope_logit(C1, p.n, p.cn)), 0};
   }
-  OTOC_INLINE double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
+  OTOC_INLINE double dLdu(const State&, double u, double w) const {
+    return OpinionParameters::dLdu(u, w);
+  }
 };
 
 struct PropagandaLogit : OpinionLogitBase {
@@ -156,8 +180,8 @@ struct PropagandaLogit : OpinionLogitBase {
     return J;
   }
   OTOC_INLINE State dfdu(const State& z, double) const { return {0, 0, z[2] * (1 - z[2])}; }
-  double argmax_u(const State& z, const State& lambda) const {
-    return lambda[2] * z[2] * (1 - z[2]) / C2;
+  double argmax_u(const State& z, const State& lambda, double w) const {
+    return lambda[2] * z[2] * (1 - z[2]) / (w * C2);
   }
 };
 
@@ -183,8 +207,8 @@ struct AwarenessLogit : OpinionLogitBase {
     return J;
   }
   OTOC_INLINE State dfdu(const State& z, double) const { return {0, 0, -(z[2] - sigmoid(z[1]))}; }
-  double argmax_u(const State& z, const State& lambda) const {
-    return std::max(0.0, -lambda[2] * (z[2] - sigmoid(z[1])) / C2);
+  double argmax_u(const State& z, const State& lambda, double w) const {
+    return std::max(0.0, -lambda[2] * (z[2] - sigmoid(z[1])) / (w * C2));
   }
 };
 

@@ -52,11 +52,25 @@ class Passes {
         dt_(dt),
         N_(intervals),
         half_grid_(2 * intervals + 1),
-        lambda_(intervals + 1) {}
+        lambda_(intervals + 1) {
+    if (p_.objective.discounted()) {
+      weights_.resize(static_cast<std::size_t>(4 * N_ + 1));
+      for (long q = 0; q <= 4 * N_; ++q) weights_[q] = p_.objective.discount(quarter_time(q));
+    }
+  }
 
   long intervals() const { return N_; }
   double dt() const { return dt_; }
   const Problem& problem() const { return p_; }
+
+  // The RK4 stages of the half-step j (t_j = j dt/2) sit at t_j, t_j + dt/4
+  // (twice) and t_j + dt/2: the quarter-grid t = q dt/4, q = 0..4N, on which
+  // L's discount weight is tabulated. q dt / 4 is i dt exactly at q = 4i.
+  double quarter_time(long q) const { return static_cast<double>(q) * dt_ / 4; }
+  // The discount weight w(t) = exp(-rho t) at quarter-grid point q; exactly 1
+  // without a discount.
+  double weight(long q) const { return weights_.empty() ? 1.0 : weights_[q]; }
+  bool discounted() const { return !weights_.empty(); }
 
   // States at t = i*dt/2, i = 0..2N, of the last forward pass.
   std::vector<State>& half_grid_storage() { return half_grid_; }
@@ -77,8 +91,10 @@ class Passes {
   // infeasible (leaves the open box (0,1)^n, or stops being finite).
   // Interrupted (see Interrupt), `out` is left partial.
   double forward(std::span<const double> u, std::vector<State>& out, Interrupt stop = {}) const {
-    return integrate<1>(
-        {&out}, [&](long i, int, const State&) { return u[i]; }, stop)[0];
+    return dispatch([&]<bool discounted>() {
+      return integrate<1, true, false, discounted>(
+          {&out}, [&](long i, int, const State&) { return u[i]; }, stop)[0];
+    });
   }
   double forward(std::span<const double> u, Interrupt stop = {}) {
     return forward(u, half_grid_, stop);
@@ -88,8 +104,10 @@ class Passes {
   // exact gradient's reverse sweep, which then need not recompute them.
   double forward_keeping_stages(std::span<const double> u, std::vector<State>& stages,
                                 Interrupt stop = {}) {
-    return integrate<1, true, true>(
-        {&half_grid_}, [&](long i, int, const State&) { return u[i]; }, stop, stages.data())[0];
+    return dispatch([&]<bool discounted>() {
+      return integrate<1, true, true, discounted>(
+          {&half_grid_}, [&](long i, int, const State&) { return u[i]; }, stop, stages.data())[0];
+    });
   }
 
   // The same integration without J, for simulation: whether the state stayed
@@ -110,19 +128,24 @@ class Passes {
                                        const std::array<double, B>& steps,
                                        std::array<std::vector<State>*, B> outs,
                                        Interrupt stop = {}) const {
-    return integrate<B>(
-        outs, [&](long i, int b, const State&) { return u[i] + steps[b] * (u_star[i] - u[i]); },
-        stop);
+    return dispatch([&]<bool discounted>() {
+      return integrate<B, true, false, discounted>(
+          outs, [&](long i, int b, const State&) { return u[i] + steps[b] * (u_star[i] - u[i]); },
+          stop);
+    });
   }
 
   // Closed loop: the control of interval i is law(i, y(t_i)), written to u[i].
   template <class Law>
   double forward_closed_loop(std::span<double> u, Law&& law) {
-    return integrate<1>({&half_grid_},
-                        [&](long i, int, const State& y) { return u[i] = law(i, y); })[0];
+    return dispatch([&]<bool discounted>() {
+      return integrate<1, true, false, discounted>(
+          {&half_grid_}, [&](long i, int, const State& y) { return u[i] = law(i, y); })[0];
+    });
   }
 
-  // Costate backward along the last forward pass under `u`; lambda(T) = 0.
+  // Costate backward along the last forward pass under `u`; lambda(T) is the
+  // gradient of the terminal reward (0 without one).
   // An interruptible pass writes into a buffer of its own and takes it only
   // once complete: interrupted, it leaves the last complete costate in
   // place, so a caller can end with the iterate before.
@@ -130,7 +153,7 @@ class Passes {
     if (stop.armed()) lambda_next_.resize(lambda_.size());
     std::vector<State>& out = stop.armed() ? lambda_next_ : lambda_;
     const double h = dt_;
-    State lambda = State::Zero();
+    State lambda = p_.objective.K != 0 ? terminal_gradient(p_, half_grid_[2 * N_]) : State::Zero();
     out[N_] = lambda;
     for (long i = N_ - 1; i >= 0; --i) {
       stop.at(N_ - i);
@@ -141,8 +164,9 @@ class Passes {
       const auto A_end = p_.dfdy(y_end, ui);
       const auto A_mid = p_.dfdy(y_mid, ui);
       const auto A_start = p_.dfdy(y_start, ui);
-      const State c_end = p_.dLdy(y_end, ui), c_mid = p_.dLdy(y_mid, ui),
-                  c_start = p_.dLdy(y_start, ui);
+      const State c_end = p_.dLdy(y_end, ui, weight(4 * i + 4)),
+                  c_mid = p_.dLdy(y_mid, ui, weight(4 * i + 2)),
+                  c_start = p_.dLdy(y_start, ui, weight(4 * i));
       // lambda' = -(df/dy)^T lambda - dL/dy, integrated from t_{i+1} down to t_i.
       const State k1 = -(A_end.transpose() * lambda) - c_end;
       const State k2 = -(A_mid.transpose() * (lambda - 0.5 * h * k1)) - c_mid;
@@ -161,17 +185,27 @@ class Passes {
     for (long i = 0; i < N_; ++i) {
       const State& y = half_grid_[2 * i];
       const State& lambda = lambda_[i];
-      u_star[i] = p_.argmax_u(y, lambda);
-      theta += hamiltonian(p_, y, lambda, u[i]) - hamiltonian(p_, y, lambda, u_star[i]);
+      const double w = weight(4 * i);
+      u_star[i] = p_.argmax_u(y, lambda, w);
+      theta += hamiltonian(p_, y, lambda, u[i], w) - hamiltonian(p_, y, lambda, u_star[i], w);
     }
     return dt_ * theta;
   }
 
  private:
+  // Calls fn.template operator()<discounted>() with the pass's discount
+  // known at compile time: without one every weight is the constant 1, which
+  // the compiler folds away, so the paper's pass runs its own instructions.
+  template <class Fn>
+  decltype(auto) dispatch(Fn&& fn) const {
+    return discounted() ? fn.template operator()<true>() : fn.template operator()<false>();
+  }
+
   // B lanes of the forward integration; lane b's control on interval i is
   // control_of(i, b, y_b(t_i)). A lane that leaves the box gets J = NaN; the
   // pass ends early once every lane has. With_J = false leaves J at 0.
-  template <int B, bool with_J = true, bool keep_stages = false, class ControlOf>
+  template <int B, bool with_J = true, bool keep_stages = false, bool discounted = false,
+            class ControlOf>
   std::array<double, B> integrate(std::array<std::vector<State>*, B> outs, ControlOf&& control_of,
                                   Interrupt stop = {}, State* stages = nullptr) const {
     const double h = 0.5 * dt_;
@@ -183,7 +217,10 @@ class Passes {
       stop.at(i);
       for (int b = 0; b < B; ++b) u[b] = control_of(i, b, y[b]);
       for (int s = 1; s <= 2; ++s) {
-        rk4_steps<B, with_J, keep_stages>(y, J, u, h,
+        const long q = 4 * i + 2 * (s - 1);  // the step's start on the quarter-grid
+        const double w0 = discounted ? weights_[q] : 1.0, wm = discounted ? weights_[q + 1] : 1.0,
+                     w1 = discounted ? weights_[q + 2] : 1.0;
+        rk4_steps<B, with_J, keep_stages>(y, J, u, h, w0, wm, w1,
                                           keep_stages ? stages + 3 * (2 * i + s - 1) : nullptr);
         for (int b = 0; b < B; ++b) (*outs[b])[2 * i + s] = y[b];
       }
@@ -191,17 +228,22 @@ class Passes {
       for (int b = 0; b < B; ++b) any_alive |= (alive[b] = alive[b] && p_.feasible(y[b]));
       if (!any_alive) break;
     }
+    if (with_J && p_.objective.K != 0)
+      for (int b = 0; b < B; ++b)
+        if (alive[b]) J[b] += terminal_reward(p_, y[b]);
     for (int b = 0; b < B; ++b)
       if (!alive[b] || !std::isfinite(J[b])) J[b] = std::numeric_limits<double>::quiet_NaN();
     return J;
   }
 
-  // One classical RK4 step in each lane, J riding along as an extra state.
-  // Written stage by stage across the lanes so their chains interleave.
+  // One classical RK4 step in each lane, J riding along as an extra state,
+  // L weighted at each stage's own time (w0 at the start, wm at the
+  // midpoint, w1 at the end). Written stage by stage across the lanes so
+  // their chains interleave.
   template <int B, bool with_J, bool keep_stages>
   [[gnu::always_inline]] void rk4_steps(std::array<State, B>& y, std::array<double, B>& J,
-                                        const std::array<double, B>& u, double h,
-                                        State* stages) const {
+                                        const std::array<double, B>& u, double h, double w0,
+                                        double wm, double w1, State* stages) const {
     std::array<State, B> k1, k2, k3, k4, y2, y3, y4;
     for (int b = 0; b < B; ++b) k1[b] = p_.f(y[b], u[b]), y2[b] = y[b] + 0.5 * h * k1[b];
     for (int b = 0; b < B; ++b) k2[b] = p_.f(y2[b], u[b]), y3[b] = y[b] + 0.5 * h * k2[b];
@@ -210,8 +252,8 @@ class Passes {
     for (int b = 0; b < B; ++b) {
       k4[b] = p_.f(y4[b], u[b]);
       if constexpr (with_J)
-        J[b] += (h / 6) * (p_.L(y[b], u[b]) + 2 * p_.L(y2[b], u[b]) + 2 * p_.L(y3[b], u[b]) +
-                           p_.L(y4[b], u[b]));
+        J[b] += (h / 6) * (p_.L(y[b], u[b], w0) + 2 * p_.L(y2[b], u[b], wm) +
+                           2 * p_.L(y3[b], u[b], wm) + p_.L(y4[b], u[b], w1));
       y[b] += (h / 6) * (k1[b] + 2 * k2[b] + 2 * k3[b] + k4[b]);
     }
   }
@@ -223,6 +265,7 @@ class Passes {
   std::vector<State> half_grid_;
   std::vector<State> lambda_;
   std::vector<State> lambda_next_;  // an interruptible backward pass's, until it completes
+  std::vector<double> weights_;     // w(q dt/4), q = 0..4N; empty without a discount
 };
 
 }  // namespace otoc::detail

@@ -28,6 +28,18 @@ struct PlainCoordinates {
   static constexpr bool logit = false;
   static State from_plain(const State& y) { return y; }
   static State to_plain(const State& z) { return z; }
+  // Plain component k (0: x, 1: n) of a state, and its gradient in these
+  // coordinates: what a function of x or n alone (the terminal reward, a
+  // floor's penalty) needs.
+  template <class S, int n>
+  static S plain(const Vec<S, n>& y, int k) {
+    return y[k];
+  }
+  static State plain_gradient(const State&, int k) {
+    State g = State::Zero();
+    g[k] = 1;
+    return g;
+  }
   // A state outside the open box (0,1)^n, or not finite, is infeasible.
   static bool feasible(const State& y) { return (y.array() > 0).all() && (y.array() < 1).all(); }
   // Distance to the box's boundary, below which 1 - y has lost its digits.
@@ -49,44 +61,124 @@ inline ControlBounds control_bounds(ProblemKind kind, double u_max) {
   return {0, inf};
 }
 
-// argmax over |u| <= u_max of phi u - C2 u^2, the incentive Hamiltonian's u
-// part: bang-bang for C2 = 0 (+u_max where phi = 0), else clamped.
-inline double incentive_argmax(double phi, double C2, double u_max) {
+// argmax over |u| <= u_max of phi u - w C2 u^2, the incentive Hamiltonian's u
+// part at discount weight w: bang-bang for C2 = 0 (+u_max where phi = 0),
+// else clamped.
+inline double incentive_argmax(double phi, double C2, double w, double u_max) {
   if (C2 == 0) return phi >= 0 ? u_max : -u_max;
-  return std::clamp(phi / (2 * C2), -u_max, u_max);
+  return std::clamp(phi / (2 * (w * C2)), -u_max, u_max);
 }
+
+// The objective's terms beyond the paper's (SPEC §8), shared by every problem
+// type: the running reward r(n) (n^p or log n), the discount weight w(t) =
+// exp(-rho t) by which L is multiplied at each RK4 stage's own time, and the
+// terminal reward K n(T_f). At the defaults (p = 2, rho = 0, K = 0) each
+// expression below is the paper's, evaluated in the same order, so every
+// preset keeps its bits: n * n for n^2, (2 C) n for its slope, and a weight
+// of exactly 1 (x * 1 is x).
+struct ObjectiveTerms {
+  enum class Form { square, power, log };
+  Form form;
+  double p;    // Form::power
+  double rho;  // discount rate
+  double K;    // terminal weight
+
+  explicit ObjectiveTerms(const ProblemSpec& s)
+      : form(s.reward.kind == RewardKind::log ? Form::log
+             : s.reward.p == 2                ? Form::square
+                                              : Form::power),
+        p(s.reward.p),
+        rho(s.discount),
+        K(s.terminal) {}
+
+  // C r(n), on any scalar (complex for the tests' complex step).
+  template <class S>
+  OTOC_INLINE S reward(double C, S n) const {
+    switch (form) {
+      case Form::square: break;
+      case Form::power: return C * std::pow(n, p);
+      case Form::log: return C * std::log(n);
+    }
+    return C * n * n;
+  }
+  // C r'(n).
+  OTOC_INLINE double slope(double C, double n) const {
+    switch (form) {
+      case Form::square: break;
+      case Form::power: return C * (p * std::pow(n, p - 1));
+      case Form::log: return C / n;
+    }
+    return 2 * C * n;
+  }
+  // C dr/deta = C r'(n) n (1 - n) in logit coordinates, from n and cn = 1 - n,
+  // without forming r'(n), which overflows as n goes to 0 for p < 1 and log.
+  OTOC_INLINE double slope_logit(double C, double n, double cn) const {
+    switch (form) {
+      case Form::square: break;
+      case Form::power: return C * (p * std::pow(n, p) * cn);
+      case Form::log: return C * cn;
+    }
+    return 2 * C * n * (n * cn);
+  }
+  bool discounted() const { return rho != 0; }
+  // w(t) = exp(-rho t): the passes tabulate it at the RK4 stage times.
+  double discount(double t) const { return std::exp(-rho * t); }
+};
 
 // The incentive problem's parameters, in whichever coordinates it is solved.
 struct IncentiveParameters {
   GameTerms terms;
   ControlGain gain;
+  ObjectiveTerms objective;
   double theta, inv_eps, C1, C2, u_max;
 
   explicit IncentiveParameters(const ProblemSpec& s)
       : terms(s.game),
         gain(s.target),
+        objective(s),
         theta(s.game.theta),
         inv_eps(1 / s.game.epsilon),
         C1(s.C1),
         C2(s.C2),
         u_max(s.u_max) {}
-  OTOC_INLINE double dLdu(double u) const { return -2 * C2 * u; }
+  // dL/du at discount weight w.
+  OTOC_INLINE double dLdu(double u, double w) const { return w * (-2 * C2 * u); }
 };
 
 // The opinion problems' parameters (paper eq. 8), in either coordinates.
 struct OpinionParameters {
   GameTerms terms;
+  ObjectiveTerms objective;
   double theta, gamma, inv_eps, C1, C2;
 
   explicit OpinionParameters(const ProblemSpec& s)
       : terms(s.game),
+        objective(s),
         theta(s.game.theta),
         gamma(s.game.gamma),
         inv_eps(1 / s.game.epsilon),
         C1(s.C1),
         C2(s.C2) {}
-  OTOC_INLINE double dLdu(double u) const { return -C2 * u; }
+  OTOC_INLINE double dLdu(double u, double w) const { return w * (-C2 * u); }
 };
+
+// The terminal reward K n(T_f) and its gradient, in the problem's coordinates
+// (a state without n, as the tests' one-dimensional problems have, has none).
+template <class Problem, class S>
+OTOC_INLINE inline S terminal_reward(const Problem& p, const Vec<S, Problem::nx>& y) {
+  if constexpr (Problem::nx < 2)
+    return S(0);
+  else
+    return p.objective.K * Problem::plain(y, 1);
+}
+template <class Problem>
+OTOC_INLINE inline typename Problem::State terminal_gradient(const Problem& p,
+                                                             const typename Problem::State& y) {
+  if constexpr (Problem::nx < 2)
+    return Problem::State::Zero();
+  else
+    return p.objective.K * Problem::plain_gradient(y, 1);
+}
 
 // Incentive (paper eq. 5): the planner shifts one payoff entry by u in [-u_max, u_max].
 struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, IncentiveParameters {
@@ -117,12 +209,17 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
     const double x = y[0], n = y[1];
     return {x * (1 - x) * gain.w(x, n) * inv_eps, 0};
   }
+  // L at discount weight w = exp(-rho t) of the point's time (SPEC §8).
   template <class S>
-  OTOC_INLINE S L(const Vec<S, 2>& y, S u) const {
-    return C1 * y[1] * y[1] - C2 * u * u;
+  OTOC_INLINE S L(const Vec<S, 2>& y, S u, double w) const {
+    return w * (objective.reward(C1, y[1]) - C2 * u * u);
   }
-  OTOC_INLINE State dLdy(const State& y, double) const { return {0, 2 * C1 * y[1]}; }
-  OTOC_INLINE double dLdu(const State&, double u) const { return IncentiveParameters::dLdu(u); }
+  OTOC_INLINE State dLdy(const State& y, double, double w) const {
+    return {0, w * objective.slope(C1, y[1])};
+  }
+  OTOC_INLINE double dLdu(const State&, double u, double w) const {
+    return IncentiveParameters::dLdu(u, w);
+  }
 
   // The reverse sweep's partials at (y, u) (exact_gradient.hpp), formed
   // once per RK4 stage point with G and the gain shared, and applied to the
@@ -132,7 +229,7 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
     double xx, xn, nx, nn;  // d/dx and d/dn of x', d/dx and d/dn of n'
     double xu, ln, lu;      // d/du of x', dL/dn, dL/du
   };
-  OTOC_INLINE Point point(const State& y, double u) const {
+  OTOC_INLINE Point point(const State& y, double u, double wt) const {
     const double x = y[0], n = y[1];
     const double w = gain.w(x, n);
     const double G = terms.g(x, 1 - x, n) + w * u;
@@ -141,8 +238,8 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
             n * (1 - n) * (1 + theta),
             (1 - 2 * n) * (-1 + (1 + theta) * x),
             x * (1 - x) * w * inv_eps,
-            2 * C1 * n,
-            IncentiveParameters::dLdu(u)};
+            wt * objective.slope(C1, n),
+            IncentiveParameters::dLdu(u, wt)};
   }
   // v^T df/dy + w dL/dy at the point, adding v^T df/du + w dL/du to ubar.
   OTOC_INLINE State apply(const Point& d, const State& v, double w, double& ubar) const {
@@ -154,8 +251,8 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
   double switching_function(const State& y, const State& lambda) const {
     return lambda.dot(dfdu(y, 0));
   }
-  double argmax_u(const State& y, const State& lambda) const {
-    return incentive_argmax(switching_function(y, lambda), C2, u_max);
+  double argmax_u(const State& y, const State& lambda, double w) const {
+    return incentive_argmax(switching_function(y, lambda), C2, w, u_max);
   }
 };
 
@@ -205,20 +302,28 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
   struct Point {
     XnPartials xn;
     double on, oo, ou;  // d/dn, d/do and d/du of o'
-    double n, lu;       // n (dL/dn = C1 n), dL/du
+    double n, lu;       // dL/dn / C1 (n for the paper's L), dL/du
+    double w;           // the discount weight at the point
   };
-  OTOC_INLINE void xn_point(const State& y, Point& d) const {
+  // dL/dn / C1 at weight w: w r'(n) / 2, which is n for r = n^2 and w = 1.
+  OTOC_INLINE double half_slope(double n, double w) const {
+    return w * (0.5 * objective.slope(1.0, n));
+  }
+  OTOC_INLINE void xn_point(const State& y, double w, Point& d) const {
     d.xn = xn_partials(y);
-    d.n = y[1];
+    d.n = half_slope(y[1], w);
+    d.w = w;
   }
   // The same at two points, one per lane: the partials are off the sweep's
   // dependency chain, so forming two with one instruction stream halves
   // their share of its instructions.
-  OTOC_INLINE void xn_points(const State& a, const State& b, Point& da, Point& db) const {
+  OTOC_INLINE void xn_points(const State& a, const State& b, double wa, double wb, Point& da,
+                             Point& db) const {
     const XnPartialsOf<Pair> d = xn_partials(Pair{a[0], b[0]}, Pair{a[1], b[1]}, Pair{a[2], b[2]});
     da.xn = {d.xx[0], d.xo[0], d.nx[0], d.nn[0]};
     db.xn = {d.xx[1], d.xo[1], d.nx[1], d.nn[1]};
-    da.n = a[1], db.n = b[1];
+    da.n = half_slope(a[1], wa), db.n = half_slope(b[1], wb);
+    da.w = wa, db.w = wb;
   }
   // v^T df/dy + w dL/dy at the point, adding v^T df/du + w dL/du to ubar.
   OTOC_INLINE State apply(const Point& d, const State& v, double w, double& ubar) const {
@@ -226,12 +331,17 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
     return {d.xn.xx * v[0] + d.xn.nx * v[1], d.xn.nn * v[1] + d.on * v[2] + w * C1 * d.n,
             d.xn.xo * v[0] + d.oo * v[2]};
   }
+  // L at discount weight w = exp(-rho t) of the point's time (SPEC §8).
   template <class S>
-  OTOC_INLINE S L(const Vec<S, 3>& y, S u) const {
-    return 0.5 * (C1 * y[1] * y[1] - C2 * u * u);
+  OTOC_INLINE S L(const Vec<S, 3>& y, S u, double w) const {
+    return 0.5 * (w * (objective.reward(C1, y[1]) - C2 * u * u));
   }
-  OTOC_INLINE State dLdy(const State& y, double) const { return {0, C1 * y[1], 0}; }
-  OTOC_INLINE double dLdu(const State&, double u) const { return OpinionParameters::dLdu(u); }
+  OTOC_INLINE State dLdy(const State& y, double, double w) const {
+    return {0, w * (0.5 * objective.slope(C1, y[1])), 0};
+  }
+  OTOC_INLINE double dLdu(const State&, double u, double w) const {
+    return OpinionParameters::dLdu(u, w);
+  }
 };
 
 // Propaganda (paper eq. 9): u pushes opinion directly, o' = -gamma(o-n) + o(1-o)u, u free.
@@ -258,22 +368,23 @@ struct PropagandaProblem : OpinionBase {
   OTOC_INLINE State dfdu(const State& y, double) const { return {0, 0, y[2] * (1 - y[2])}; }
   // The reverse sweep's partials at (y, u) (see OpinionBase::Point), and
   // the same point under another control: only o's row and dL/du change.
-  OTOC_INLINE Point point(const State& y, double u) const {
+  OTOC_INLINE Point point(const State& y, double u, double w) const {
     Point d;
-    xn_point(y, d);
+    xn_point(y, w, d);
     return with_control(d, y, u);
   }
-  OTOC_INLINE std::array<Point, 2> points(const State& a, const State& b, double u) const {
+  OTOC_INLINE std::array<Point, 2> points(const State& a, const State& b, double u, double wa,
+                                          double wb) const {
     std::array<Point, 2> d;
-    xn_points(a, b, d[0], d[1]);
+    xn_points(a, b, wa, wb, d[0], d[1]);
     return {with_control(d[0], a, u), with_control(d[1], b, u)};
   }
   OTOC_INLINE Point with_control(Point d, const State& y, double u) const {
-    d.on = gamma, d.oo = oo(y, u), d.ou = y[2] * (1 - y[2]), d.lu = dLdu(y, u);
+    d.on = gamma, d.oo = oo(y, u), d.ou = y[2] * (1 - y[2]), d.lu = dLdu(y, u, d.w);
     return d;
   }
-  double argmax_u(const State& y, const State& lambda) const {
-    return lambda[2] * y[2] * (1 - y[2]) / C2;
+  double argmax_u(const State& y, const State& lambda, double w) const {
+    return lambda[2] * y[2] * (1 - y[2]) / (w * C2);
   }
 };
 
@@ -299,37 +410,39 @@ struct AwarenessProblem : OpinionBase {
   OTOC_INLINE State dfdu(const State& y, double) const { return {0, 0, -(y[2] - y[1])}; }
   // The reverse sweep's partials at (y, u) (see OpinionBase::Point), and
   // the same point under another control: only o's row and dL/du change.
-  OTOC_INLINE Point point(const State& y, double u) const {
+  OTOC_INLINE Point point(const State& y, double u, double w) const {
     Point d;
-    xn_point(y, d);
+    xn_point(y, w, d);
     d.ou = -(y[2] - y[1]);
     return with_control(d, y, u);
   }
-  OTOC_INLINE std::array<Point, 2> points(const State& a, const State& b, double u) const {
+  OTOC_INLINE std::array<Point, 2> points(const State& a, const State& b, double u, double wa,
+                                          double wb) const {
     std::array<Point, 2> d;
-    xn_points(a, b, d[0], d[1]);
+    xn_points(a, b, wa, wb, d[0], d[1]);
     d[0].ou = -(a[2] - a[1]), d[1].ou = -(b[2] - b[1]);
     return {with_control(d[0], a, u), with_control(d[1], b, u)};
   }
   OTOC_INLINE Point with_control(Point d, const State& y, double u) const {
-    d.on = gamma + u, d.oo = -(gamma + u), d.lu = dLdu(y, u);
+    d.on = gamma + u, d.oo = -(gamma + u), d.lu = dLdu(y, u, d.w);
     return d;
   }
-  double argmax_u(const State& y, const State& lambda) const {
-    return std::max(0.0, -lambda[2] * (y[2] - y[1]) / C2);
+  double argmax_u(const State& y, const State& lambda, double w) const {
+    return std::max(0.0, -lambda[2] * (y[2] - y[1]) / (w * C2));
   }
 };
 
+// H at discount weight w (that of the point's time: 1 without a discount).
 template <class Problem>
 double hamiltonian(const Problem& p, const typename Problem::State& y,
-                   const typename Problem::State& lambda, double u) {
-  return lambda.dot(p.f(y, u)) + p.L(y, u);
+                   const typename Problem::State& lambda, double u, double w) {
+  return lambda.dot(p.f(y, u)) + p.L(y, u, w);
 }
 
 template <class Problem>
 double dH_du(const Problem& p, const typename Problem::State& y,
-             const typename Problem::State& lambda, double u) {
-  return lambda.dot(p.dfdu(y, u)) + p.dLdu(y, u);
+             const typename Problem::State& lambda, double u, double w) {
+  return lambda.dot(p.dfdu(y, u)) + p.dLdu(y, u, w);
 }
 
 }  // namespace otoc::detail

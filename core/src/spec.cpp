@@ -51,6 +51,7 @@ const char* name(SolverMethod m) {
   }
   return "?";
 }
+const char* name(RewardKind r) { return r == RewardKind::power ? "power" : "log"; }
 const char* name(GuessKind g) {
   switch (g) {
     case GuessKind::zero: return "zero";

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <random>
+#include <string>
 #include <tuple>
 #include <type_traits>
 #include <utility>
@@ -29,8 +30,30 @@ auto logit_types(const std::tuple<Ps...>*) -> decltype(std::tuple_cat(
     std::declval<std::conditional_t<Ps::logit, std::tuple<Ps>, std::tuple<>>>()...));
 using LogitProblemTypes = decltype(logit_types(static_cast<const ProblemTypes*>(nullptr)));
 
+// The objective's variants (SPEC §8) each sampled problem is checked in: the
+// paper's n^2, other powers (concave, linear, convex), log n, a discount, a
+// terminal reward, and all at once.
+inline std::vector<ProblemSpec> objective_variants(const ProblemSpec& base, std::mt19937& rng) {
+  std::uniform_real_distribution<double> power(0.3, 3), rate(0.02, 0.5), weight(0.2, 3);
+  std::vector<ProblemSpec> out(7, base);
+  out[1].reward.p = power(rng);
+  out[2].reward.p = 1;
+  out[3].reward.kind = RewardKind::log;
+  out[4].discount = rate(rng);
+  out[5].terminal = weight(rng);
+  out[6].reward.p = power(rng), out[6].discount = rate(rng), out[6].terminal = weight(rng);
+  return out;
+}
+
+// The objective of a spec in words, for a failing check's context.
+inline std::string objective_text(const ProblemSpec& s) {
+  return std::string(name(s.reward.kind)) + " p=" + std::to_string(s.reward.p) +
+         " rho=" + std::to_string(s.discount) + " K=" + std::to_string(s.terminal);
+}
+
 // Random valid specs of a kind, from its defaults, covering its variants: for
-// the incentive every control target, each bang-bang (C2 = 0) and with C2 > 0.
+// the incentive every control target, each bang-bang (C2 = 0) and with C2 > 0;
+// each in every objective variant.
 inline std::vector<ProblemSpec> sample_specs(ProblemKind kind, std::mt19937& rng) {
   std::uniform_real_distribution<double> pay(-3, 8), pos(0.2, 2);
   auto random = [&] {
@@ -57,8 +80,11 @@ inline std::vector<ProblemSpec> sample_specs(ProblemKind kind, std::mt19937& rng
   } else {
     for (int rep = 0; rep < 8; ++rep) specs.push_back(random());
   }
-  for (const ProblemSpec& s : specs) REQUIRE(validate(s).empty());
-  return specs;
+  std::vector<ProblemSpec> all;
+  for (const ProblemSpec& s : specs)
+    for (const ProblemSpec& v : objective_variants(s, rng)) all.push_back(v);
+  for (const ProblemSpec& s : all) REQUIRE(validate(s).empty());
+  return all;
 }
 
 // Random states in P's coordinates: plain components in (0.05, 0.95); logit

@@ -331,14 +331,15 @@ struct OverflowsAfterOneStep : detail::PlainCoordinates<Eigen::Matrix<double, 1,
   using State = Eigen::Matrix<double, 1, 1>;
   using Jacobian = Eigen::Matrix<double, 1, 1>;
   double k = 400, c = 1e-3;
+  detail::ObjectiveTerms objective{default_spec(ProblemKind::incentive)};  // no discount, no K
 
   State f(const State& y, double u) const { return State(-k * u * (y[0] - 0.5)); }
   Jacobian dfdy(const State&, double u) const { return Jacobian(-k * u); }
   State dfdu(const State& y, double) const { return State(-k * (y[0] - 0.5)); }
-  double L(const State& y, double u) const { return u + c * y[0]; }
-  State dLdy(const State&, double) const { return State(c); }
-  double dLdu(const State&, double) const { return 1; }
-  double argmax_u(const State& y, const State& lambda) const {
+  double L(const State& y, double u, double) const { return u + c * y[0]; }
+  State dLdy(const State&, double, double) const { return State(c); }
+  double dLdu(const State&, double, double) const { return 1; }
+  double argmax_u(const State& y, const State& lambda, double) const {
     return lambda.dot(dfdu(y, 0)) + 1 >= 0 ? 1.0 : 0.0;  // H is linear in u
   }
 };

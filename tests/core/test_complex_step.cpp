@@ -52,7 +52,7 @@ double max_abs(const std::vector<double>& v) {
 
 }  // namespace
 
-TEST_CASE_TEMPLATE_DEFINE("exact gradient equals the complex-step gradient to 1e-10", P,
+TEST_CASE_TEMPLATE_DEFINE("exact gradient equals the complex-step gradient to 1e-12", P,
                           complex_step_gradient) {
   std::mt19937 rng(12);
   const long N = 24;
@@ -85,7 +85,7 @@ TEST_CASE_TEMPLATE_DEFINE("exact gradient equals the complex-step gradient to 1e
     REQUIRE(scale > 0);
     std::vector<double> err(N);
     for (long k = 0; k < N; ++k) err[k] = g[k] - cs[k];
-    CHECK(max_abs(err) <= 1e-10 * scale);
+    CHECK(max_abs(err) <= 1e-12 * scale);
     ++checked;
   }
   CHECK(checked >= 6);

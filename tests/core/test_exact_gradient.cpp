@@ -71,21 +71,24 @@ TEST_CASE_TEMPLATE_DEFINE("reverse-sweep partials: the generic adjoint", P, swee
     for (int rep = 0; rep < 20; ++rep) {
       const typename P::State y = test::random_state<P>(rng), v = test::random_costate<P>(rng);
       const double u = ctl(rng), other = ctl(rng), w = weight(rng);
-      const detail::GenericPoint<P> generic{p.dfdy(y, u), p.dfdu(y, u), p.dLdy(y, u), p.dLdu(y, u)};
+      // The discount weight of the point's time (1 without a discount).
+      const double dw = rep == 0 ? 1.0 : 0.5 + 0.5 * std::abs(weight(rng));
+      const detail::GenericPoint<P> generic{p.dfdy(y, u), p.dfdu(y, u), p.dLdy(y, u, dw),
+                                            p.dLdu(y, u, dw)};
       double ubar_generic = 0.25, ubar = 0.25, ubar_rebased = 0.25;
       const typename P::State expected = detail::apply_at(p, generic, v, w, ubar_generic);
-      const typename P::State got = detail::apply_at(p, detail::point_at(p, y, u), v, w, ubar);
-      const auto rebased = detail::point_under(p, detail::point_at(p, y, other), y, u);
+      const typename P::State got = detail::apply_at(p, detail::point_at(p, y, u, dw), v, w, ubar);
+      const auto rebased = detail::point_under(p, detail::point_at(p, y, other, dw), y, u, dw);
       CHECK(detail::apply_at(p, rebased, v, w, ubar_rebased) == got);
       CHECK(ubar_rebased == ubar);
       // Two points formed together (points(), two lanes) are each point()'s, bit for bit.
       const typename P::State y2 = test::random_state<P>(rng);
-      const auto pair = detail::points_at(p, y2, y, u);
+      const auto pair = detail::points_at(p, y2, y, u, dw, dw);
       double ubar_pair = 0.25, ubar2 = 0.25, ubar2_pair = 0.25;
       CHECK(detail::apply_at(p, pair[1], v, w, ubar_pair) == got);
       CHECK(ubar_pair == ubar);
       CHECK(detail::apply_at(p, pair[0], v, w, ubar2_pair) ==
-            detail::apply_at(p, detail::point_at(p, y2, u), v, w, ubar2));
+            detail::apply_at(p, detail::point_at(p, y2, u, dw), v, w, ubar2));
       CHECK(ubar2_pair == ubar2);
       if constexpr (std::is_same_v<P, detail::IncentiveProblem>) {
         CHECK(got == expected);

@@ -51,6 +51,10 @@ inline constexpr Coordinates kCoordinateKinds[] = {Coordinates::automatic, Coord
 enum class SolverMethod { hill_climb, lbfgsb };
 inline constexpr SolverMethod kSolverMethods[] = {SolverMethod::hill_climb, SolverMethod::lbfgsb};
 
+// The running reward's form r(n) (SPEC §8): n^p, or log n.
+enum class RewardKind { power, log };
+inline constexpr RewardKind kRewardKinds[] = {RewardKind::power, RewardKind::log};
+
 inline ModelKind model_of(ProblemKind p) {
   return p == ProblemKind::incentive ? ModelKind::game : ModelKind::opinion;
 }
@@ -97,17 +101,38 @@ struct SolverOptions {
   int threads = 0;  // starts solved at once; 0 = one per hardware thread
 };
 
+// The running reward r(n) of L = w(t) (C1 r(n) - C2 u^2) (halved for the
+// opinion problems): n^p (p = 2 is the paper's n^2), or log n.
+struct Reward {
+  RewardKind kind = RewardKind::power;
+  double p = 2;  // kind == power
+};
+
+// A floor under the state (SPEC §8): n(t) >= n_min, and optionally x(t) >=
+// x_min, at every point of the state grid (the RK4 half-grid t = j dt/2, j =
+// 0..2N). n_min_max asks instead for the highest floor on n any admissible
+// control holds (the max-min problem); n_min is then unused.
+struct Constraints {
+  double n_min = 0;
+  bool n_min_max = false;
+  std::optional<double> x_min;
+};
+
 struct ProblemSpec {
   ProblemKind problem = ProblemKind::incentive;
   Game game;
   InitialState initial;
   double horizon = 100;
   double C1 = 1;
-  double C2 = 0;     // incentive default 0 (bang-bang); opinion problems need > 0
-  double u_max = 1;  // incentive only
+  double C2 = 0;  // incentive default 0 (bang-bang); opinion problems need > 0
+  Reward reward;
+  double discount = 0;  // rho: the running term weighted by exp(-rho t)
+  double terminal = 0;  // K: J gains K n(T_f)
+  double u_max = 1;     // incentive only
   PayoffEntry target = PayoffEntry::R0;
   SolverOptions solver;
   double after_horizon = 0;
+  std::optional<Constraints> constraints;  // none: the paper's unconstrained problem
 };
 
 // A fixed control applied during a simulation, entering as in the named problem.
@@ -152,5 +177,6 @@ const char* name(PayoffEntry);
 const char* name(GuessKind);
 const char* name(Coordinates);
 const char* name(SolverMethod);
+const char* name(RewardKind);
 
 }  // namespace otoc

@@ -39,6 +39,20 @@ json initial_json(const InitialState& s, bool opinion) {
   return j;
 }
 
+// The objective's members beyond C1 and C2 appear when they differ from the
+// paper's (n^2, no discount, no terminal reward), so that a spec without them
+// keeps its canonical text and spec_sha256.
+json objective_json(const ProblemSpec& s) {
+  json j = {{"C1", s.C1}, {"C2", s.C2}};
+  if (s.reward.kind == RewardKind::log)
+    j["reward"] = {{"type", "log"}};
+  else if (s.reward.p != 2)
+    j["reward"] = {{"type", "power"}, {"p", s.reward.p}};
+  if (s.discount != 0) j["discount"] = s.discount;
+  if (s.terminal != 0) j["terminal"] = s.terminal;
+  return j;
+}
+
 }  // namespace
 
 json to_json(const ProblemSpec& s) {
@@ -71,10 +85,15 @@ json to_json(const ProblemSpec& s) {
             {"game", game_json(s.game, opinion)},
             {"initial", initial_json(s.initial, opinion)},
             {"horizon", s.horizon},
-            {"objective", {{"C1", s.C1}, {"C2", s.C2}}},
+            {"objective", objective_json(s)},
             {"solver", solver},
             {"after_horizon", s.after_horizon}};
   if (!opinion) j["control"] = {{"u_max", s.u_max}, {"target", name(s.target)}};
+  if (const auto& f = s.constraints) {
+    json c = {{"n_min", f->n_min_max ? json("max") : json(f->n_min)}};
+    if (f->x_min) c["x_min"] = *f->x_min;
+    j["constraints"] = c;
+  }
   return j;
 }
 

@@ -27,6 +27,7 @@ struct Scope {
   std::optional<ProblemKind> problem;            // a problem spec's problem
   ModelKind model = ModelKind::game;             // the model its game and initial state belong to
   GuessKind guess = GuessKind::zero;             // inside an initial guess: its type
+  RewardKind reward = RewardKind::power;         // inside objective.reward: its type
   ProblemKind control = ProblemKind::incentive;  // inside a simulation's control: its problem
   const char* owner = "";          // the document in words, for "the game model has no o"
   const json* defaults = nullptr;  // the document with every default, for schema defaults

@@ -82,6 +82,54 @@ const std::vector<Member<StartOutcome>> kStartMembers = {
      [](const StartOutcome& s) { return json(s.iterations); }},
 };
 
+const std::vector<Member<ConstraintReport>> kConstraintMembers = {
+    {"n_min",
+     [] {
+       return json{{"oneOf", {number(), {{"const", "max"}}}}};
+     },
+     "The floor asked for, or \"max\" for the highest floor any admissible control holds.",
+     [](const ConstraintReport& c) { return c.n_min_max ? json("max") : json(c.n_min); }},
+    {"x_min", number, "The floor on x asked for, if any.",
+     [](const ConstraintReport& c) { return json(*c.x_min); },
+     [](const ConstraintReport& c) { return c.x_min.has_value(); }},
+    {"n_held", unit_interval,
+     "The lowest n of the returned control on the state grid (t = j dt/2, j = 0..2N): the floor "
+     "it holds.",
+     [](const ConstraintReport& c) { return json(c.n_held); }},
+    {"feasible", [] { return type("boolean"); },
+     "Whether the returned control holds the floor to 1e-7 (always true for \"max\"); false: "
+     "no admissible control was found to hold it, and the control returned is the max-min "
+     "problem's.",
+     [](const ConstraintReport& c) { return json(c.feasible); }},
+    {"max_violation", number, "max_j (n_min - n_j)^+ over the state grid (and x's, with x_min).",
+     [](const ConstraintReport& c) { return json(c.max_violation); }},
+    {"multipliers", numbers,
+     "The floor's multiplier density mu_j >= 0 at each state-grid point t = j dt/2 (positive "
+     "where the floor binds); the Lagrangian is J + sum_j (dt/2) mu_j (n_j - n_min).",
+     [](const ConstraintReport& c) { return json(c.multipliers); }},
+    {"x_multipliers", numbers, "The same for x_min.",
+     [](const ConstraintReport& c) { return json(c.x_multipliers); },
+     [](const ConstraintReport& c) { return c.x_min.has_value(); }},
+    {"active_arcs", [] { return array_of(array_of(number())); },
+     "[[t_start, t_end], ...]: the maximal runs of state-grid points where a multiplier is "
+     "positive.",
+     [](const ConstraintReport& c) {
+       json arcs = json::array();
+       for (const auto& a : c.active_arcs) arcs.push_back({a[0], a[1]});
+       return arcs;
+     }},
+    {"kkt_residual", number,
+     "The largest of the Lagrangian's projected gradient per unit time (gradient_norm), "
+     "max_j mu_j |n_j - n_min| and max_violation: 0 at a KKT point; converged at <= 1e-6.",
+     [](const ConstraintReport& c) { return json(c.kkt_residual); }},
+    {"price", [] { return nullable(number()); },
+     "dJ*/dn_min = -sum_j (dt/2) mu_j, the marginal change of the optimum as the floor rises "
+     "(<= 0); null for an infeasible floor or \"max\".",
+     [](const ConstraintReport& c) { return c.price ? json(*c.price) : json(nullptr); }},
+    {"outer_iterations", count, "Augmented-Lagrangian (or max-min) rounds, each an lbfgsb solve.",
+     [](const ConstraintReport& c) { return json(c.outer_iterations); }},
+};
+
 const std::vector<Member<Trajectory>> kTrajectoryMembers = {
     {"t", numbers, "The grid t_i = i dt, i = 0..N.", [](const Trajectory& t) { return json(t.t); }},
     {"x", unit_numbers, "Fraction of cooperators at each t_i.",
@@ -182,6 +230,10 @@ const std::vector<Member<SolveResult>> kResultMembers = {
        return starts;
      },
      [](const SolveResult& r) { return !r.starts.empty(); }},
+    {"constraints", [] { return ref("ConstraintReport"); },
+     "A floor's outcome (spec constraints), with the spec's constraints only.",
+     [](const SolveResult& r) { return write_members(kConstraintMembers, *r.constraints); },
+     [](const SolveResult& r) { return r.constraints.has_value(); }},
     {"switching_times", numbers,
      "The incentive's switching times (zeros of phi): with the switching function.",
      [](const SolveResult& r) { return json(r.switching_times); },
@@ -393,6 +445,8 @@ void add_result_schemas(json& defs) {
   defs["InitialGuess"]["description"] = "An initial guess, as solver.initial_guess takes it.";
   defs["StartOutcome"] = members_schema(kStartMembers, "One start of a multi-start solve.");
   defs["Trajectory"] = trajectory_schema("States on the grid t_i = i dt.");
+  defs["ConstraintReport"] = members_schema(
+      kConstraintMembers, "A floor's outcome: what it holds, where it binds, its price.");
   json result = members_schema(kResultMembers, "What a solve returns.");
   describe_members(kProvenanceMembers, result);
   defs["SolveResult"] = std::move(result);

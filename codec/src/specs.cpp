@@ -192,17 +192,113 @@ std::string opinion_control_refusal(const Scope& s) {
              : "applies to the incentive problem only; awareness controls are any u >= 0";
 }
 
+// objective.reward: {"type": "power", "p": p} or {"type": "log"}.
+const std::vector<Field<Reward>> kRewardFields = {
+    {.key = "type",
+     .kind = Kind::choice,
+     .description =
+         "power: r(n) = n^p (p = 2 is the paper's n^2, p = 1 the mean resource, "
+         "p < 1 concave); log: r(n) = log n, under which a collapse costs without bound.",
+     .required = true,
+     .discriminator = true,
+     .variant = [](const Scope& s) { return index_of(kRewardKinds, s.reward); },
+     .names = names_in<kRewardKinds>},
+    {.key = "p",
+     .kind = Kind::number,
+     .description = "The power p > 0 of r(n) = n^p.",
+     .applies = [](const Scope& s) { return s.reward == RewardKind::power; },
+     .forbidden = [](const Scope&) { return std::string("only the \"power\" reward takes p"); },
+     .number = [](Reward& r) -> double& { return r.p; }},
+};
+
+void read_reward(Reader& objective, const Field<ProblemSpec>&, ProblemSpec& s, const Scope& outer) {
+  Reader reward = objective.object("reward");
+  if (!reward.present()) return;
+  const int kind = reward.choice("type", enum_names<kRewardKinds>(), true);
+  if (kind >= 0) s.reward.kind = kRewardKinds[kind];
+  Scope scope = outer;
+  scope.reward = s.reward.kind;
+  read_fields(reward, kRewardFields, s.reward, scope);
+  reward.finish();
+}
+
+json reward_schema(const Scope& outer, const std::string& pointer) {
+  json variants = json::array();
+  for (RewardKind k : kRewardKinds) {
+    Scope scope = outer;
+    scope.reward = k;
+    json v = object_schema(kRewardFields, scope, pointer);
+    v["title"] = std::string(name(k)) + " reward";
+    variants.push_back(std::move(v));
+  }
+  return {{"oneOf", variants}};
+}
+
 const std::vector<Field<ProblemSpec>> kObjectiveFields = {
     {.key = "C1",
      .kind = Kind::number,
-     .description = "Weight of the environment's term n^2 in the running reward L.",
+     .description = "Weight of the environment's term r(n) (default n^2) in the running reward L.",
      .number = [](ProblemSpec& s) -> double& { return s.C1; }},
     {.key = "C2",
      .kind = Kind::number,
      .description = "Weight of the control's cost u^2 in L. The incentive's default 0 makes the "
                     "control bang-bang; the opinion problems need C2 > 0.",
      .number = [](ProblemSpec& s) -> double& { return s.C2; }},
+    {.key = "reward",
+     .kind = Kind::nested,
+     .description = "The running reward's form r(n) (SPEC section 8): {\"type\": \"power\", "
+                    "\"p\": 2} (the default, the paper's n^2) or {\"type\": \"log\"}.",
+     .read = read_reward,
+     .schema = reward_schema},
+    {.key = "discount",
+     .kind = Kind::number,
+     .description = "A rate rho >= 0: the running term weighted by exp(-rho t); 0 the paper's.",
+     .number = [](ProblemSpec& s) -> double& { return s.discount; }},
+    {.key = "terminal",
+     .kind = Kind::number,
+     .description = "A weight K on the resource at the horizon: J gains K n(T), so the "
+                    "horizon's end is not a license to deplete; 0 the paper's.",
+     .number = [](ProblemSpec& s) -> double& { return s.terminal; }},
 };
+
+// constraints: {"n_min": a | "max", "x_min": b}, a floor under the state.
+void read_constraints(Reader& root, const Field<ProblemSpec>&, ProblemSpec& s, const Scope&) {
+  Reader c = root.object("constraints");
+  if (!c.present()) return;
+  Constraints f;
+  if (const json* v = c.field("n_min")) {
+    if (v->is_string() && v->get<std::string>() == "max") {
+      f.n_min_max = true;
+    } else if (v->is_number()) {
+      f.n_min = v->get<double>();
+    } else {
+      c.error(c.child("n_min"), "must be a number in the open interval (0, 1), or \"max\"");
+    }
+  } else {
+    c.error(c.child("n_min"), "is required");
+  }
+  if (c.has("x_min")) {
+    double x = 0;
+    c.number("x_min", x);
+    f.x_min = x;
+  }
+  c.finish();
+  s.constraints = f;
+}
+
+json constraints_schema(const Scope& scope, const std::string& pointer) {
+  json n_min = {{"oneOf", {{{"type", "number"}}, {{"const", "max"}}}},
+                {"description",
+                 "The floor: n(t) >= n_min at every point of the state grid (the RK4 half-grid), "
+                 "or \"max\" for the highest floor any admissible control holds."}};
+  if (const Bound* b = scope.bound(pointer + "/n_min")) n_min["oneOf"][0].update(bound_schema(*b));
+  json x_min = {{"type", "number"}, {"description", "An optional floor on x, at the same points."}};
+  if (const Bound* b = scope.bound(pointer + "/x_min")) x_min.update(bound_schema(*b));
+  return {{"type", "object"},
+          {"properties", {{"n_min", n_min}, {"x_min", x_min}}},
+          {"required", {"n_min"}},
+          {"additionalProperties", false}};
+}
 
 const std::vector<Field<ProblemSpec>> kControlFields = {
     {.key = "u_max",
@@ -374,6 +470,12 @@ const std::vector<Field<ProblemSpec>> kProblemFields = {
      .description = "The uncontrolled continuation after T shown in the result's after: 0 for "
                     "none, else a whole multiple of solver.dt.",
      .number = [](ProblemSpec& s) -> double& { return s.after_horizon; }},
+    {.key = "constraints",
+     .kind = Kind::nested,
+     .description = "A resource floor (SPEC section 8), solved by an augmented Lagrangian on "
+                    "lbfgsb's exact gradient; without it, the paper's unconstrained problem.",
+     .read = read_constraints,
+     .schema = constraints_schema},
 };
 
 const std::vector<Field<FixedControl>> kFixedControlFields = {
@@ -586,7 +688,11 @@ json bound_schema(const Bound& b) {
 }
 
 json problem_spec_schema(ProblemKind kind) {
-  const json defaults = to_json(default_spec(kind));
+  json defaults = to_json(default_spec(kind));
+  // The objective's defaults that to_json leaves out (the paper's terms).
+  defaults["objective"]["reward"] = {{"type", "power"}, {"p", 2}};
+  defaults["objective"]["discount"] = 0;
+  defaults["objective"]["terminal"] = 0;
   Scope scope{
       .problem = kind, .model = model_of(kind), .owner = owner(kind), .defaults = &defaults};
   json s = object_schema(kProblemFields, scope, "");

@@ -25,6 +25,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <span>
@@ -144,11 +145,23 @@ inline void subspace_step(const LBFGSpp::BFGSMat<double, true>& bfgs, const Vect
 
 }  // namespace lbfgsb_detail
 
+// What lbfgsb maximises besides J: objective_weight J + A(y_0, ..., y_2N), A
+// a function of the half-grid states (a floor's augmented-Lagrangian term).
+// value() returns A and writes dA/dy_j into its second argument. Without
+// it, J alone, as the paper's problem.
+template <class State>
+struct AddedTerm {
+  double objective_weight = 1;
+  std::function<double(const std::vector<State>&, std::vector<State>&)> value;
+};
+
 // Runs L-BFGS-B from u0 (admissible). On return `passes` holds the forward
 // and backward (costate) pass of the returned control, as after climb().
+// With `added`, the J of the history and the gradient are those of the sum.
 template <class Problem>
 MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector<double> u0,
-                     const SolveHooks& hooks, CornerGuard corner_guard) {
+                     const SolveHooks& hooks, CornerGuard corner_guard,
+                     const AddedTerm<typename Problem::State>* added = nullptr) {
   using namespace lbfgsb_detail;
   using State = typename Problem::State;
   const long N = passes.intervals();
@@ -208,6 +221,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   // infeasible trial reports f above the current iterate's, so the line
   // search shrinks its step.
   bool feasible = false;
+  std::vector<State> added_gradient(added ? 2 * N + 1 : 0);
   const Interrupt stop{&hooks.cancel_requested};
   auto f = [&](const Vector& xt) -> double {
     if (out.forward_passes > 0 && cancel_requested(hooks)) throw CancelRequested{};
@@ -219,14 +233,21 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     ++out.forward_passes;
     feasible = std::isfinite(J);
     if (!feasible) return f_accepted + std::max(1.0, std::abs(f_accepted));
-    if (-J < best.f) best.f = -J, best.x = xt;
-    return -J;
+    const double total =
+        added ? added->objective_weight * J + added->value(passes.half_grid(), added_gradient) : J;
+    if (-total < best.f) best.f = -total, best.x = xt;
+    return -total;
   };
   // The exact gradient at x, along the forward pass `passes` holds (x's),
   // and in the same reverse sweep x's costate (for Theta, see costate()).
   auto gradient = [&] {
+    StateTerms<State> terms;
+    if (added) {
+      added->value(passes.half_grid(), added_gradient);  // at x's pass, not the last trial's
+      terms = {&added_gradient, added->objective_weight};
+    }
     exact_gradient(passes, std::span<const double>(x.data(), N), g, &passes.costate_storage(),
-                   &stages);
+                   &stages, terms);
     ++out.gradient_passes, ++out.backward_passes;
     for (long i = 0; i < N; ++i) grad[i] = -g[i];
   };

@@ -81,6 +81,35 @@ ConvergenceVerdict judge_convergence(const SolverOptions& solver, const SolveRes
             "Undetermined: the solve stopped before its first iterate u₀ was "
             "complete, so there is nothing to judge."};
   const int K = r.iterations_done();
+  if (const auto& c = r.constraints;
+      c && r.status != SolveStatus::cancelled && r.status != SolveStatus::breakdown) {
+    // A floor: the KKT conditions of the discretised constrained problem
+    // (stationarity of J + sum h mu_j c_j per unit time, complementarity,
+    // violation), where gradient_norm is the Lagrangian's.
+    if (c->n_min_max)
+      return {r.status == SolveStatus::tolerance ? C::converged : C::not_converged,
+              verdict_text("%s the max-min problem's soft minimum ran to its sharpest weight "
+                           "after %d rounds; the floor held is n_held = %.6g.",
+                           r.status == SolveStatus::tolerance ? "Converged:" : "Not converged:", K,
+                           c->n_held)};
+    if (!c->feasible)
+      return {r.status == SolveStatus::tolerance ? C::converged : C::not_converged,
+              verdict_text("%s no admissible control holds n_min = %.6g; the returned control "
+                           "is the max-min problem's, holding n >= %.6g.",
+                           r.status == SolveStatus::tolerance ? "Converged:" : "Not converged:",
+                           c->n_min, c->n_held)};
+    if (r.status == SolveStatus::tolerance)
+      return {C::converged,
+              verdict_text("Converged: the floor's KKT residual %.3g is at most 1e-6 after %d "
+                           "augmented-Lagrangian rounds (gradient_norm = %.3g, max_violation = "
+                           "%.3g).",
+                           c->kkt_residual, K, r.gradient_norm, c->max_violation)};
+    return {C::not_converged,
+            verdict_text("Not converged: the floor's KKT residual %.3g is above 1e-6 after %d "
+                         "augmented-Lagrangian rounds (gradient_norm = %.3g, max_violation = "
+                         "%.3g). Raise the iterations K or solver.lbfgsb.max_evaluations.",
+                         c->kkt_residual, K, r.gradient_norm, c->max_violation)};
+  }
   double largest = 0;
   for (const IterationRecord& it : r.history) largest = std::max(largest, std::abs(it.theta));
   const double last = std::abs(r.history.back().theta);

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "exact_gradient.hpp"
+#include "floor.hpp"
 #include "hill_climb.hpp"
 #include "lbfgsb.hpp"
 #include "otoc/solver.hpp"
@@ -152,11 +153,18 @@ AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHo
     const bool sign_feedback = spec.solver.initial_guess.kind == GuessKind::sign_feedback;
     // A solver per method; both leave `passes` holding the returned control's passes.
     auto u0 = initial_guess(spec, passes);
-    MethodOutcome method = spec.solver.method == SolverMethod::lbfgsb
-                               ? lbfgsb(passes, spec, std::move(u0), hooks, attempt.corner_guard)
-                               : climb(passes, spec, std::move(u0), hooks, attempt.corner_guard);
     AttemptOutcome out{};
     SolveResult& res = out.result;
+    MethodOutcome method;
+    if (spec.constraints) {
+      FloorOutcome f = floor_solve(passes, spec, std::move(u0), hooks, attempt.corner_guard);
+      method = std::move(f.method);
+      if (!method.history.empty()) res.constraints = std::move(f.report);
+    } else {
+      method = spec.solver.method == SolverMethod::lbfgsb
+                   ? lbfgsb(passes, spec, std::move(u0), hooks, attempt.corner_guard)
+                   : climb(passes, spec, std::move(u0), hooks, attempt.corner_guard);
+    }
     res.coordinates = attempt.coordinates;
     res.status = method.status;
     res.breakdown = std::move(method.breakdown);
@@ -244,6 +252,18 @@ StartOutcome outcome_of(const InitialGuess& guess, const SolveResult& r) {
   return o;
 }
 
+// Whether start a beats start b: the larger J; with a floor, a feasible
+// start before an infeasible one, and among infeasible ones the higher floor
+// held (the max-min problem's objective).
+bool better(const SolveResult& a, const SolveResult& b) {
+  if (a.constraints && b.constraints) {
+    const ConstraintReport &ca = *a.constraints, &cb = *b.constraints;
+    if (ca.feasible != cb.feasible) return ca.feasible;
+    if (ca.n_min_max || !ca.feasible) return ca.n_held > cb.n_held;
+  }
+  return a.J > b.J;
+}
+
 // Multi-start: every start solved on its own (each exactly as a single-start
 // solve of that guess, so the outcome does not depend on the thread count),
 // the largest J returned, ties to the lowest index.
@@ -304,7 +324,7 @@ SolveResult solve_starts(const ProblemSpec& spec, const Grid& grid, const SolveH
     stats.forward_passes += r.stats.forward_passes;
     stats.backward_passes += r.stats.backward_passes;
     stats.gradient_passes += r.stats.gradient_passes;
-    if (r.has_solution() && (!best || r.J > results[*best]->J)) best = i;
+    if (r.has_solution() && (!best || better(r, *results[*best]))) best = i;
   }
   SolveResult r = best         ? std::move(*results[*best])
                   : results[0] ? std::move(*results[0])

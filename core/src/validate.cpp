@@ -59,6 +59,11 @@ constexpr FieldBound kProblemBounds[] = {
     {"/objective/C1", kPositive},
     {"/objective/C2", kNonNegative, bit(ProblemKind::incentive)},
     {"/objective/C2", kPositive, kOpinionProblems},
+    {"/objective/reward/p", kPositive},
+    {"/objective/discount", kNonNegative},
+    {"/objective/terminal", kFinite},
+    {"/constraints/n_min", kOpenUnit},
+    {"/constraints/x_min", kOpenUnit},
     {"/control/u_max", kPositive, bit(ProblemKind::incentive)},
     {"/solver/iterations", integers(0, kMaxIterations)},
     {"/solver/dt", kPositive},
@@ -181,7 +186,21 @@ std::vector<FieldError> check(const ProblemSpec& s, Grid& grid) {
   check_initial(c, s.initial, model_of(kind));
   c.check("/objective/C1", s.C1, bound("/objective/C1"));
   c.check("/objective/C2", s.C2, bound("/objective/C2"));
+  if (s.reward.kind == RewardKind::power)
+    c.check("/objective/reward/p", s.reward.p, bound("/objective/reward/p"));
+  c.check("/objective/discount", s.discount, bound("/objective/discount"));
+  c.check("/objective/terminal", s.terminal, bound("/objective/terminal"));
   if (kind == ProblemKind::incentive) c.check("/control/u_max", s.u_max, bound("/control/u_max"));
+  if (const auto& f = s.constraints) {
+    if (!f->n_min_max) c.check("/constraints/n_min", f->n_min, bound("/constraints/n_min"));
+    if (f->x_min) c.check("/constraints/x_min", *f->x_min, bound("/constraints/x_min"));
+    // A floor is a state constraint, which Algorithm 1's pointwise maximisation of H cannot
+    // honour; the augmented Lagrangian runs on lbfgsb's exact gradient.
+    if (s.solver.method != SolverMethod::lbfgsb)
+      c.add("/solver/method",
+            "a floor (constraints) needs method \"lbfgsb\"; hill_climb cannot honour a state "
+            "constraint");
+  }
 
   const SolverOptions& o = s.solver;
   const bool dt_ok = bound("/solver/dt").admits(o.dt);

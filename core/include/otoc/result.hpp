@@ -1,6 +1,7 @@
 // What a solve or a simulation returns: a status plus data, never NaN or Inf.
 #pragma once
 
+#include <array>
 #include <optional>
 #include <string>
 #include <vector>
@@ -79,6 +80,23 @@ struct StartOutcome {
   int iterations = 0;  // iterations done (its last iterate's k)
 };
 
+// A floor's outcome (SPEC §8), in every constrained result. Multipliers are
+// over the state grid t_j = j dt/2, j = 0..2N, per unit time: the discrete
+// Lagrangian is J + sum_j (dt/2) mu_j (n_j - n_min).
+struct ConstraintReport {
+  double n_min = 0;        // the floor asked for (unused when n_min_max)
+  bool n_min_max = false;  // "n_min": "max", the max-min problem
+  std::optional<double> x_min;
+  double n_held = 0;  // the lowest n of the returned control on the state grid
+  bool feasible = false;
+  double max_violation = 0;  // max_j (n_min - n_j)^+ (and x's)
+  std::vector<double> multipliers, x_multipliers;
+  std::vector<std::array<double, 2>> active_arcs;  // [t_start, t_end] where a multiplier is > 0
+  double kkt_residual = 0;      // max of stationarity per unit time, complementarity, violation
+  std::optional<double> price;  // dJ*/dn_min = -sum_j (dt/2) mu_j; a feasible floor's only
+  int outer_iterations = 0;
+};
+
 struct SolveResult {
   Coordinates coordinates = Coordinates::plain;  // what was integrated (plain or logit)
   double J = 0;                                  // J(u_final)
@@ -103,7 +121,8 @@ struct SolveResult {
   Trajectory after;                        // uncontrolled continuation
   SolveStats stats;
   std::vector<std::string> warnings;
-  std::vector<StartOutcome> starts;  // multi-start: every start, in solver.starts order
+  std::vector<StartOutcome> starts;             // multi-start: every start, in solver.starts order
+  std::optional<ConstraintReport> constraints;  // a spec with a floor
 
   // False only after a breakdown at u_0: then J, theta and every array are empty.
   bool has_solution() const { return !history.empty(); }

@@ -325,3 +325,11 @@ def sweep(
     except ImportError:
         return data
     return pd.DataFrame(data, columns=columns)
+
+
+# The service's client (standard library only) uses the helpers above.
+from ._errors import ServiceError, ServiceInvalidSpec  # noqa: E402
+from .client import Client, Job, JobStatus, Sweep  # noqa: E402
+
+__all__ += ["Client", "Job", "JobStatus", "ServiceError", "ServiceInvalidSpec", "Sweep"]
+__all__.sort()

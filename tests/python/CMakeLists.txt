@@ -7,8 +7,15 @@ add_test(NAME python_install
           ${PROJECT_SOURCE_DIR}/python $<TARGET_FILE:otoc_python> ${work})
 set_tests_properties(python_install PROPERTIES FIXTURES_SETUP python_venv TIMEOUT 300)
 
-# One CTest test per file, so that ctest -j runs them side by side.
-foreach(name solve errors sweep threads interrupt plot notebook)
+# One CTest test per file, so that ctest -j runs them side by side. The client's
+# tests (and the service notebook's) start otoc-server: without it they are not added.
+set(names solve errors sweep threads interrupt plot notebook)
+set(server_env "")
+if(TARGET otoc-server)
+  list(APPEND names client)
+  set(server_env ";OTOC_SERVER=$<TARGET_FILE:otoc-server>")
+endif()
+foreach(name ${names})
   add_test(NAME python_${name}
     COMMAND ${work}/venv/bin/python -m pytest -q -p no:cacheprovider
             ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.py
@@ -16,5 +23,5 @@ foreach(name solve errors sweep threads interrupt plot notebook)
   set_tests_properties(python_${name} PROPERTIES
     FIXTURES_REQUIRED python_venv
     TIMEOUT 600
-    ENVIRONMENT "OTOC_CLI=$<TARGET_FILE:otoc>;OTOC_SOURCE_DIR=${PROJECT_SOURCE_DIR};OTOC_WORK_DIR=${work};PYTHONDONTWRITEBYTECODE=1;MPLBACKEND=Agg")
+    ENVIRONMENT "OTOC_CLI=$<TARGET_FILE:otoc>;OTOC_SOURCE_DIR=${PROJECT_SOURCE_DIR};OTOC_WORK_DIR=${work};PYTHONDONTWRITEBYTECODE=1;MPLBACKEND=Agg${server_env}")
 endforeach()

@@ -62,3 +62,46 @@ def same_bits(a, b) -> bool:
 @pytest.fixture
 def python_exe() -> str:
     return sys.executable
+
+
+class Server:
+    """An otoc-server of this build (OTOC_SERVER) on a free loopback port, with a
+    temporary SQLite store: started by start(), stopped (SIGTERM) by stop()."""
+
+    def __init__(self, data_dir: Path, *flags: str) -> None:
+        path = os.environ.get("OTOC_SERVER")
+        if not path:
+            pytest.fail("OTOC_SERVER must name the otoc-server executable (CTest sets it)")
+        self.log = open(data_dir / "server.log", "w+")
+        self.proc = subprocess.Popen(
+            [path, "--host", "127.0.0.1", "--port", "0", "--data-dir", str(data_dir),
+             "--static-dir", str(SOURCE_DIR / "static"), "--shutdown-grace", "1", *flags],
+            stdout=subprocess.PIPE, stderr=self.log, text=True,
+        )
+        # Its one line on stdout names the port; a loaded machine may take a while.
+        line = read_line_within(self.proc.stdout, 120)
+        if not line.startswith("otoc-server listening on http://"):
+            self.stop()
+            self.log.seek(0)
+            pytest.fail(f"otoc-server did not say where it listens (got {line!r}); "
+                        f"its log:\n{self.log.read()[-3000:]}")
+        self.url = line.split(" on ", 1)[1].strip()
+        self.port = int(self.url.rsplit(":", 1)[1])
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+
+
+def read_line_within(stream, seconds: float) -> str:
+    """One line of a child's output, or "" if none came within `seconds`."""
+    import select
+
+    ready, _, _ = select.select([stream], [], [], seconds)
+    return stream.readline() if ready else ""

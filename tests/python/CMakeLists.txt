@@ -12,7 +12,7 @@ set_tests_properties(python_install PROPERTIES FIXTURES_SETUP python_venv TIMEOU
 set(names solve errors sweep threads interrupt plot notebook)
 set(server_env "")
 if(TARGET otoc-server)
-  list(APPEND names client)
+  list(APPEND names client service_notebook)
   set(server_env ";OTOC_SERVER=$<TARGET_FILE:otoc-server>")
 endif()
 foreach(name ${names})

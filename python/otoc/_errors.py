@@ -38,7 +38,7 @@ class InvalidSpec(ValueError):
         self.message = self.errors[0].message
         super().__init__(text)
 
-    def __reduce__(self):  # picklable, e.g. across a process pool
+    def __reduce__(self) -> Tuple[Any, ...]:  # picklable, e.g. across a process pool
         return (InvalidSpec, (str(self), [(e.pointer, e.message) for e in self.errors]))
 
 
@@ -74,7 +74,7 @@ class ServiceError(Exception):
         self.retry_after = retry_after
         Exception.__init__(self, _problem_text(status, self.title, self.detail, self.errors))
 
-    def __reduce__(self):
+    def __reduce__(self) -> Tuple[Any, ...]:
         return (service_error, (self.status, self.problem, self.retry_after))
 
 

@@ -17,7 +17,6 @@ it names fields). ::
 
 from __future__ import annotations
 
-import enum
 import gzip
 import http.client
 import json
@@ -29,7 +28,7 @@ from typing import Any, Callable, Dict, Iterable, Iterator, List, Mapping, Optio
 
 from ._errors import ServiceError, SolveWarning, service_error
 from ._progress import SolveProgress, SweepProgress
-from ._result import Result
+from ._result import Result, _Name
 
 __all__ = ["Client", "Job", "JobStatus", "Sweep"]
 
@@ -37,7 +36,7 @@ Spec = Union[str, Mapping[str, Any]]
 Progress = Union[None, bool, Callable[..., Any]]
 
 
-class JobStatus(str, enum.Enum):
+class JobStatus(_Name):
     """Where a job or a sweep is: the service's five names (it compares equal to them)."""
 
     queued = "queued"
@@ -45,11 +44,6 @@ class JobStatus(str, enum.Enum):
     succeeded = "succeeded"
     failed = "failed"
     cancelled = "cancelled"
-
-    def __str__(self) -> str:
-        return self.value
-
-    __format__ = str.__format__
 
     @property
     def finished(self) -> bool:
@@ -178,7 +172,9 @@ def _events(resp: http.client.HTTPResponse) -> Iterator[Tuple[str, Optional[str]
     """The Server-Sent Events of a stream as (event, id, data), until it ends. An
     event cut off by a dropped connection is not yielded (SSE dispatches on the
     blank line that ends an event)."""
-    event, eid, data = "", None, []
+    event: str = ""
+    eid: Optional[str] = None
+    data: List[str] = []
     while True:
         line = resp.readline()
         if not line:
@@ -471,7 +467,7 @@ class Sweep:
             reporter.close()
         raise AssertionError("unreachable: events() ends only by raising")
 
-    def points(self, columns: Optional[Iterable[str]] = None):
+    def points(self, columns: Optional[Iterable[str]] = None) -> Any:
         """The points finished so far, in index order: the columns of ``otoc sweep``
         (and of :func:`otoc.sweep`), as a DataFrame (a dict of columns without
         pandas). Called while the sweep runs it shows the table as it fills in."""

@@ -112,16 +112,17 @@ def bench_threads(pairs: int) -> None:
         otoc.solve(n)
 
     cpu = {"in turn": [], "side by side": []}
+    cores = {"in turn": [], "side by side": []}
 
     def in_turn():
         c0, t0 = os.times(), time.perf_counter()
         for n in names:
             otoc.solve(n)
         wall, c1 = time.perf_counter() - t0, os.times()
-        cpu["in turn"].append(c1.user - c0.user + c1.system - c0.system)
+        used = c1.user - c0.user + c1.system - c0.system
+        cpu["in turn"].append(used)
+        cores["in turn"].append(used / wall)
         return 1000 * wall
-
-    cores = []
 
     def side_by_side():
         threads = [threading.Thread(target=otoc.solve, args=(n,)) for n in names]
@@ -133,18 +134,20 @@ def bench_threads(pairs: int) -> None:
         wall, c1 = time.perf_counter() - t0, os.times()
         used = c1.user - c0.user + c1.system - c0.system
         cpu["side by side"].append(used)
-        cores.append(used / wall)
+        cores["side by side"].append(used / wall)
         return 1000 * wall
 
     before = load()
     a, b, ratio = paired(in_turn, side_by_side, pairs)
     line("fig2a + fig5a", "one thread in turn", a, "two threads", b, ratio, "<= 0.6", ratio <= 0.6, before)
-    # CPU seconds per wall second while the two threads ran: about 2 when both had a
-    # core; where other processes hold the cores (a load above 2), less, and the
-    # ratio above then measures the machine, not the package.
+    # CPU seconds per wall second: about 2 for the two threads when both had a core,
+    # 1 for one thread in turn. Where other processes hold the cores (a load above 2,
+    # or a CPU share of this process's group), the two threads get no more than one
+    # thread did, and the ratio above then measures the machine, not the package.
     side, turn = statistics.median(cpu["side by side"]), statistics.median(cpu["in turn"])
     print(
-        f"  two threads used {statistics.median(cores):.2f} cores (median); CPU time "
+        f"  cores used (median): {statistics.median(cores['side by side']):.2f} by the two "
+        f"threads, {statistics.median(cores['in turn']):.2f} by one thread in turn; CPU time "
         f"{1000 * side:.0f} ms side by side against {1000 * turn:.0f} ms in turn ({side / turn:.3f}x)"
     )
 

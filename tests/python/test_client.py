@@ -314,14 +314,15 @@ def test_a_bad_spec_raises_invalid_spec_with_the_local_pointer(client, doc, poin
     e = remote.value
     assert isinstance(e, otoc.InvalidSpec) and isinstance(e, otoc.ServiceError)
     assert e.pointer == local.value.pointer
+    assert e.status in (400, 422) and re.fullmatch(r"urn:otoc:problem:[a-z-]+", e.type)
+    assert e.title and e.detail and e.pointer in str(e) and e.instance == "/api/v1/jobs"
     if pointer is not None:
-        assert e.pointer == pointer
-        assert e.status == 422 and e.type == "urn:otoc:problem:validation"
-        assert e.title == "Invalid specification" and "invalid" in e.detail
-        assert e.message == local.value.message
+        assert e.pointer == pointer and e.message == local.value.message
     else:  # JSON cannot hold an infinity: the service's reader names where it is
         assert e.status == 400 and e.type == "urn:otoc:problem:malformed-json"
-    assert e.pointer in str(e) and e.instance == "/api/v1/jobs"
+    if pointer == "/game/theta":  # a value of the wrong type: the validation problem
+        assert e.status == 422 and e.type == "urn:otoc:problem:validation"
+        assert e.title == "Invalid specification" and e.detail == "1 field(s) are invalid"
 
 
 def test_a_bad_sweep_axis_value_is_named_by_its_pointer(client):

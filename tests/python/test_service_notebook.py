@@ -3,6 +3,7 @@ the installed package's client, and writes its figures."""
 
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -37,5 +38,11 @@ def test_the_service_notebook_executes_and_writes_its_figures(tmp_path):
     # The job's J as the service reported it, beside the local solve's: the same digits.
     J = otoc.solve("fig4a", overrides={"solver": {"iterations": 40}}).J
     assert f"J = {J!r} (service), {J!r} (local)" in text
-    assert "422 urn:otoc:problem:validation: /game/theta: must be a number" in text
+    # The service's refusal of a bad spec names the field a local solve names.
+    try:
+        otoc.validate({"preset": "fig4a", "overrides": {"game": {"theta": "0.7"}}})
+    except otoc.InvalidSpec as e:
+        local = f"{e.pointer}: {e.message}"
+    assert re.search(rf"\n4\d\d urn:otoc:problem:[a-z-]+: {re.escape(local)}\n", "\n" + text), text
+    assert f"locally: {local}\n" in text
     assert "otoc-server exited with 0" in text

@@ -14,7 +14,8 @@ as a JSON pointer, exactly as the CLI would. ::
                      "axes": [{"path": "/objective/C2", "logspace": [0.001, 1, 7]}]})
 
 Solves release the GIL (threads solve in parallel) and stop on Ctrl-C.
-Plots are in :mod:`otoc.plot` (matplotlib).
+Plots are in :mod:`otoc.plot` (matplotlib); :class:`Client` drives otoc-server
+(:mod:`otoc.client`).
 """
 
 from __future__ import annotations

@@ -289,33 +289,72 @@ def _warn(messages: Iterable[str]) -> None:
         _warnings.warn(w, SolveWarning, stacklevel=3)
 
 
-class Job:
-    """A job of the service: submit with :meth:`Client.submit`, reopen with :meth:`Client.job`.
+class _Resource:
+    """What a job and a sweep share: an id under a collection of the API, a status
+    body, and DELETE's two meanings (cancel an unfinished one, delete a finished one)."""
 
-    ``body`` is the last status body seen (at submission, listing or waiting)
-    without asking the service again; :meth:`info` asks.
-    """
+    _collection = ""
 
     def __init__(self, client: "Client", id: str, body: Optional[Dict[str, Any]] = None) -> None:
         self.client = client
         self.id = id
         self.body: Dict[str, Any] = body if body is not None else {"id": id}
-        self._spec: Optional[Dict[str, Any]] = None
-
-    def __repr__(self) -> str:
-        return f"<otoc.Job {self.id} {self.body.get('status', '?')}>"
 
     def _path(self, tail: str = "") -> str:
-        return f"/jobs/{self.id}{tail}"
+        return f"/{self._collection}/{self.id}{tail}"
 
     def info(self) -> Dict[str, Any]:
-        """The job's status body (server/README.md, "Job status body"), asked afresh."""
+        """The status body, asked afresh (``body`` keeps it)."""
         self.body = self.client._http.json("GET", self._path())
         return self.body
 
     def status(self) -> JobStatus:
         """queued, running, succeeded, failed or cancelled, asked afresh."""
         return JobStatus(self.info()["status"])
+
+    def _known_finished(self) -> Optional[JobStatus]:
+        status = self.body.get("status")
+        return JobStatus(status) if status is not None and JobStatus(status).finished else None
+
+    def cancel(self) -> JobStatus:
+        """Stops it if it has not finished (its status after the request); a finished
+        one is left as it is (its status is returned)."""
+        status = self.status()
+        if status.finished:
+            return status
+        # Between that read and this request it may finish; the service's DELETE
+        # then deletes it (a 204), as delete() would.
+        code, _, raw = self.client._http.request("DELETE", self._path())
+        if code == 204:
+            return status
+        self.body = json.loads(raw)
+        return JobStatus(self.body["status"])
+
+    def delete(self) -> None:
+        """Deletes it if it has finished (and cancels it if not, as cancel() does)."""
+        code, _, raw = self.client._http.request("DELETE", self._path())
+        if code != 204:
+            self.body = json.loads(raw)
+
+
+class Job(_Resource):
+    """A job of the service: submit with :meth:`Client.submit`, reopen with :meth:`Client.job`.
+
+    ``body`` is the last status body seen (at submission, listing or waiting)
+    without asking the service again; :meth:`info` asks. cancel() cancels a
+    queued job at once; a running one stops before its next iteration or
+    line-search batch (wait() for it to end ``cancelled``: its best control so
+    far is its result).
+    """
+
+    _collection = "jobs"
+
+    def __init__(self, client: "Client", id: str, body: Optional[Dict[str, Any]] = None) -> None:
+        super().__init__(client, id, body)
+        self._spec: Optional[Dict[str, Any]] = None
+
+    def __repr__(self) -> str:
+        return f"<otoc.Job {self.id} {self.body.get('status', '?')}>"
 
     def spec(self) -> Dict[str, Any]:
         """The spec as the service solves it, every default filled in."""
@@ -333,9 +372,9 @@ class Job:
         (unless the job ran more than 512 events ahead meanwhile: then it goes on
         from the current state). ``timeout`` (seconds) raises TimeoutError.
         """
-        status = self.body.get("status")
-        if status is not None and JobStatus(status).finished:
-            return JobStatus(status)
+        finished = self._known_finished()
+        if finished is not None:
+            return finished
         iterations = (self.body.get("progress") or {}).get("iterations")
         if iterations is None and progress is True:
             iterations = (self.info().get("progress") or {}).get("iterations")
@@ -373,8 +412,7 @@ class Job:
         reads as None. A job that failed, or was cancelled before it ran, has no
         result: the service's 404 or 409 is raised as :class:`~otoc.ServiceError`.
         """
-        status = self.body.get("status")
-        if status is None or not JobStatus(status).finished:
+        if self._known_finished() is None:
             self.wait(progress=False, timeout=timeout)
         query = {
             "fields": None if fields is None else ",".join(fields),
@@ -387,53 +425,18 @@ class Job:
         _warn(result.warnings)
         return result
 
-    def cancel(self) -> JobStatus:
-        """Stops the job: a queued one is cancelled at once, a running one stops
-        before its next iteration or line-search batch (wait() for it to end
-        ``cancelled``, its best control so far its result). A finished job is
-        left as it is (its status is returned)."""
-        status = self.status()
-        if status.finished:
-            return status
-        # Between that read and this request the job may finish; the service's
-        # DELETE then deletes it (a 204), as delete() would.
-        code, _, raw = self.client._http.request("DELETE", self._path())
-        if code == 204:
-            self.body = {**self.body, "deleted": True}
-            return status
-        self.body = json.loads(raw)
-        return JobStatus(self.body["status"])
 
-    def delete(self) -> None:
-        """Deletes a finished job (and cancels an unfinished one, as cancel() does)."""
-        code, _, raw = self.client._http.request("DELETE", self._path())
-        if code != 204:
-            self.body = json.loads(raw)
+class Sweep(_Resource):
+    """A parameter sweep running on the service: submit with :meth:`Client.sweep`.
+    Its cancel() cancels the points not yet finished (running ones stop within a
+    pass of the solver)."""
 
-
-class Sweep:
-    """A parameter sweep running on the service: submit with :meth:`Client.sweep`."""
-
-    def __init__(self, client: "Client", id: str, body: Optional[Dict[str, Any]] = None) -> None:
-        self.client = client
-        self.id = id
-        self.body: Dict[str, Any] = body if body is not None else {"id": id}
+    _collection = "sweeps"
 
     def __repr__(self) -> str:
         progress = self.body.get("progress") or {}
         done = f" {progress.get('done')}/{progress.get('total')}" if progress else ""
         return f"<otoc.Sweep {self.id} {self.body.get('status', '?')}{done}>"
-
-    def _path(self, tail: str = "") -> str:
-        return f"/sweeps/{self.id}{tail}"
-
-    def info(self) -> Dict[str, Any]:
-        """The sweep's status body (counts, progress, axes, document), asked afresh."""
-        self.body = self.client._http.json("GET", self._path())
-        return self.body
-
-    def status(self) -> JobStatus:
-        return JobStatus(self.info()["status"])
 
     def wait(self, progress: Progress = True, timeout: Optional[float] = None) -> JobStatus:
         """Follows the sweep's progress until every point has finished; returns its status.
@@ -441,9 +444,9 @@ class Sweep:
         ``progress``: a bar (True), nothing (False), or ``progress(done, total)``
         as for :func:`otoc.sweep`. ``timeout`` (seconds) raises TimeoutError.
         """
-        status = self.body.get("status")
-        if status is not None and JobStatus(status).finished:
-            return JobStatus(status)
+        finished = self._known_finished()
+        if finished is not None:
+            return finished
         reporter = SweepProgress(progress)
         started = False
         follower = _Follower(self.client._http, self._path("/events"), f"sweep {self.id}", timeout)
@@ -489,24 +492,6 @@ class Sweep:
         doc = self.client._http.json("GET", path + "/result")
         doc.setdefault("spec", self.client._http.json("GET", path)["spec"])
         return Result.from_json(doc)
-
-    def cancel(self) -> JobStatus:
-        """Cancels the points not yet finished (running ones stop within a pass of the
-        solver); a finished sweep is left as it is (its status is returned)."""
-        status = self.status()
-        if status.finished:
-            return status
-        code, _, raw = self.client._http.request("DELETE", self._path())
-        if code == 204:
-            return status
-        self.body = json.loads(raw)
-        return JobStatus(self.body["status"])
-
-    def delete(self) -> None:
-        """Deletes a finished sweep and its points (cancels an unfinished one)."""
-        code, _, raw = self.client._http.request("DELETE", self._path())
-        if code != 204:
-            self.body = json.loads(raw)
 
 
 class Client:

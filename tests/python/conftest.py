@@ -105,3 +105,29 @@ def read_line_within(stream, seconds: float) -> str:
 
     ready, _, _ = select.select([stream], [], [], seconds)
     return stream.readline() if ready else ""
+
+
+def execute_notebook(notebook: Path, out_dir: Path, figures, env=None):
+    """Runs `notebook` with nbconvert, its figures written into `out_dir`; checks that
+    it raised nowhere and wrote each of `figures` as a PNG it announced. Returns its
+    code cells' outputs and their printed text."""
+    env = dict(os.environ if env is None else env, OTOC_FIGURES_DIR=str(out_dir))
+    # The venv's interpreter runs nbconvert, whose "python3" kernel is the venv's
+    # (install_wheel.sh installs it there), so the notebook imports the installed otoc.
+    proc = subprocess.run(
+        [sys.executable, "-m", "nbconvert", "--to", "notebook", "--execute",
+         "--ExecutePreprocessor.timeout=600", "--output-dir", str(out_dir),
+         "--output", "executed.ipynb", str(notebook)],
+        capture_output=True, text=True, env=env, timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    executed = json.loads((out_dir / "executed.ipynb").read_text())
+    outputs = [o for c in executed["cells"] if c["cell_type"] == "code" for o in c["outputs"]]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    text = "".join("".join(o.get("text", "")) for o in outputs)
+    for name in figures:
+        png = out_dir / name
+        assert png.is_file(), f"{name} not written"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+        assert f"wrote {png}" in text
+    return outputs, text

@@ -63,7 +63,7 @@ class SolveProgress:
     :class:`Iteration`, :class:`Restart` and :class:`Start` as it happens.
     """
 
-    def __init__(self, progress: Any, spec: Optional[dict]) -> None:
+    def __init__(self, progress: Any, spec: Optional[dict], desc: str = "otoc solve") -> None:
         self.callback: Optional[Callable[[ProgressEvent], Any]] = None
         self.bar = None
         if progress is None or progress is False:
@@ -78,7 +78,7 @@ class SolveProgress:
         self.multi = bool(starts)
         # k = 0..iterations: one more iterate than iterations.
         total = len(starts) if starts else solver.get("iterations", 0) + 1
-        self.bar = make_bar(total, "otoc solve")
+        self.bar = make_bar(total, desc)
 
     @property
     def active(self) -> bool:
@@ -121,7 +121,8 @@ class SolveProgress:
 class SweepProgress:
     """A sweep's points as they finish: a bar (True), or ``progress(done, total)``."""
 
-    def __init__(self, progress: Any) -> None:
+    def __init__(self, progress: Any, desc: str = "otoc sweep") -> None:
+        self.desc = desc
         self.callback: Optional[Callable[[int, int], Any]] = None
         self.bar = None
         self.show = False
@@ -144,7 +145,7 @@ class SweepProgress:
         if kind == "points":
             self.total = int(data)
             if self.show:
-                self.bar = make_bar(self.total, "otoc sweep")
+                self.bar = make_bar(self.total, self.desc)
             return
         self.done += 1
         if self.bar is not None:

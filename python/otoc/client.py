@@ -378,7 +378,9 @@ class Job(_Resource):
         iterations = (self.body.get("progress") or {}).get("iterations")
         if iterations is None and progress is True:
             iterations = (self.info().get("progress") or {}).get("iterations")
-        reporter = SolveProgress(progress, {"solver": {"iterations": iterations or 0}})
+        reporter = SolveProgress(
+            progress, {"solver": {"iterations": iterations or 0}}, desc=f"otoc job {self.id}"
+        )
         follower = _Follower(self.client._http, self._path("/events"), f"job {self.id}", timeout)
         try:
             for event, data in follower.events():
@@ -447,7 +449,7 @@ class Sweep(_Resource):
         finished = self._known_finished()
         if finished is not None:
             return finished
-        reporter = SweepProgress(progress)
+        reporter = SweepProgress(progress, desc=f"otoc sweep {self.id}")
         started = False
         follower = _Follower(self.client._http, self._path("/events"), f"sweep {self.id}", timeout)
         try:

@@ -20,9 +20,13 @@ TOKEN = "s3cret-token"
 # Every bound below is generous: two cores shared with other work.
 WAIT = 300
 
-# A job that cannot finish while a test watches it (10^5 iterations of fig4a,
-# minutes even on an idle machine): what a test cancels, or cuts the stream of.
-LONG = {"preset": "fig4a", "overrides": {"solver": {"iterations": 100000}}}
+# A job that does not finish while a test watches it: what a test cancels, or
+# cuts the stream of. fig2a's problem over 2,000 time units (200,000 intervals)
+# in logit coordinates: about 0.14 s of CPU per iteration, still climbing after
+# hundreds of them (a budget of 10^5 iterations is never what stops it; fig4a,
+# by contrast, stalls at k = 105 within a second).
+LONG = {"preset": "fig2a",
+        "overrides": {"horizon": 2000, "solver": {"coordinates": "logit", "iterations": 100000}}}
 
 
 @pytest.fixture(scope="module")
@@ -184,7 +188,7 @@ def test_wait_resumes_with_last_event_id_after_the_stream_is_cut(server):
         # A job cancelled while running keeps its best control so far as its result.
         best = job.result()
         assert best.status == "cancelled" and best.iterations_done >= 8
-        assert best.spec["solver"]["iterations"] == 100000
+        assert best.spec["solver"]["iterations"] == 100000 and best.spec["horizon"] == 2000
     finally:
         proxy.close()
 
@@ -351,3 +355,18 @@ def test_other_errors_carry_the_problem(server, client):
     with pytest.raises(otoc.ServiceError) as e:
         list(client.jobs(status="finished"))
     assert e.value.status == 400 and "finished" in e.value.detail
+
+
+def test_wait_gives_up_at_its_timeout_saying_what_it_waited_for(client):
+    job = client.submit(LONG)
+    try:
+        t0 = time.monotonic()
+        with pytest.raises(TimeoutError, match=rf"job {job.id} had not finished after 1.5 s"):
+            job.wait(progress=False, timeout=1.5)
+        # The read that was waiting stops at the deadline (the bound allows a loaded machine).
+        assert time.monotonic() - t0 < 60
+        with pytest.raises(TimeoutError):
+            job.result(timeout=0.5)
+    finally:
+        job.cancel()
+        assert job.wait(progress=False, timeout=WAIT) is otoc.JobStatus.cancelled

@@ -14,7 +14,8 @@ as a JSON pointer, exactly as the CLI would. ::
                      "axes": [{"path": "/objective/C2", "logspace": [0.001, 1, 7]}]})
 
 Solves release the GIL (threads solve in parallel) and stop on Ctrl-C.
-Plots are in :mod:`otoc.plot` (matplotlib).
+Plots are in :mod:`otoc.plot` (matplotlib); :class:`Client` drives otoc-server
+(:mod:`otoc.client`).
 """
 
 from __future__ import annotations
@@ -325,3 +326,11 @@ def sweep(
     except ImportError:
         return data
     return pd.DataFrame(data, columns=columns)
+
+
+# The service's client (standard library only) uses the helpers above.
+from ._errors import ServiceError, ServiceInvalidSpec  # noqa: E402
+from .client import Client, Job, JobStatus, Sweep  # noqa: E402
+
+__all__ += ["Client", "Job", "JobStatus", "ServiceError", "ServiceInvalidSpec", "Sweep"]
+__all__.sort()

@@ -209,3 +209,185 @@ TEST_CASE("canonical text: RFC 8785's numbers and key order") {
   CHECK(codec::canonical_text({{"b", json::array()}, {"a", {{"c", nullptr}, {"b", true}}}}) ==
         R"({"a":{"b":true,"c":null},"b":[]})");
 }
+
+namespace {
+
+// The parser's verdict on one document: its error pointers, empty if it took it.
+std::vector<std::string> verdict(bool simulation, const json& doc) {
+  std::vector<std::string> out;
+  const auto parse = [&](const json& d) {
+    if (simulation)
+      codec::parse_simulation(d);
+    else
+      codec::parse_problem(d);
+  };
+  for (const auto& e : errors_of(parse, doc)) out.push_back(e.pointer);
+  return out;
+}
+
+const json& resolve(const std::map<std::string, json>& all, const json& node) {
+  if (node.contains("$ref")) {
+    const std::string ref = node["$ref"];
+    return all.at(ref.substr(ref.rfind('/') + 1));
+  }
+  return node;
+}
+
+// Every member the schema of a document describes with plain properties (an
+// initial guess's variants are rejections.json's), with its pointer.
+void leaves(const std::map<std::string, json>& all, const json& node, const std::string& at,
+            std::vector<std::pair<std::string, json>>& out) {
+  const json& s = resolve(all, node);
+  out.emplace_back(at, s);
+  if (s.contains("properties"))
+    for (const auto& [key, sub] : s["properties"].items()) leaves(all, sub, at + "/" + key, out);
+}
+
+// A value the schema takes at a number it describes, away from its bounds.
+double inside(const json& s) {
+  const json lo = s.contains("minimum") ? s["minimum"] : s.value("exclusiveMinimum", json());
+  const json hi = s.contains("maximum") ? s["maximum"] : s.value("exclusiveMaximum", json());
+  if (lo.is_number() && hi.is_number()) {
+    const double mid = (lo.get<double>() + hi.get<double>()) / 2;
+    return s["type"] == "integer" ? std::floor(mid) : mid;
+  }
+  if (lo.is_number()) return lo.get<double>() + 1;
+  if (hi.is_number()) return hi.get<double>() - 1;
+  return -7.25;
+}
+
+}  // namespace
+
+TEST_CASE("every table row: what the schema refuses the parser refuses, at its pointer") {
+  // For each document the tables describe, each member the schema states: a
+  // value of the wrong type, one just past each bound, a name outside an enum,
+  // a missing required member and an unknown member are refused by the parser
+  // at that member's pointer; a value inside the bounds and the stated default
+  // are taken. So a row whose parsing and description part ways fails here.
+  const auto all = codec::schemas();
+  const json a0 = {4.5, 4, 3, 3};
+  const std::vector<std::tuple<std::string, bool, json>> documents = {
+      {"IncentiveSpec",
+       false,
+       {{"problem", "incentive"}, {"game", {{"A0", a0}}}, {"initial", {{"x", 0.5}, {"n", 0.3}}}}},
+      {"PropagandaSpec",
+       false,
+       {{"problem", "propaganda"},
+        {"game", {{"A0", a0}}},
+        {"initial", {{"x", 0.5}, {"n", 0.3}, {"o", 0.3}}}}},
+      {"AwarenessSpec",
+       false,
+       {{"problem", "awareness"},
+        {"game", {{"A0", a0}}},
+        {"initial", {{"x", 0.5}, {"n", 0.3}, {"o", 0.3}}}}},
+      {"GameSimulationSpec",
+       true,
+       {{"model", "game"}, {"game", {{"A0", a0}}}, {"initial", {{"x", 0.5}, {"n", 0.3}}}}},
+      {"OpinionSimulationSpec",
+       true,
+       {{"model", "opinion"},
+        {"game", {{"A0", a0}}},
+        {"initial", {{"x", 0.5}, {"n", 0.3}, {"o", 0.3}}}}},
+  };
+  // An optional object with required members of its own, as each member's
+  // document holds it when the walk reaches inside: a game simulation's fixed
+  // control, one value per grid interval of the default 300 / 0.01.
+  const std::map<std::string, std::pair<std::string, json>> fillers = {
+      {"GameSimulationSpec",
+       {"/control", {{"problem", "incentive"}, {"values", std::vector<double>(30000, 0.25)}}}}};
+  std::string document;
+  const auto filled = [&](json doc, const std::string& pointer) {
+    if (const auto f = fillers.find(document); f != fillers.end()) {
+      const auto& [at, filler] = f->second;
+      if (pointer.rfind(at + "/", 0) == 0 && !doc.contains(json::json_pointer(at)))
+        doc[json::json_pointer(at)] = filler;
+    }
+    return doc;
+  };
+  using V = std::vector<std::string>;
+  int members = 0, checks = 0;
+  for (const auto& [name, simulation, base] : documents) {
+    CAPTURE(name);
+    document = name;
+    REQUIRE(verdict(simulation, base).empty());
+    std::vector<std::pair<std::string, json>> found;
+    leaves(all, all.at(name), "", found);
+    for (const auto& [pointer, s] : found) {
+      CAPTURE(pointer);
+      if (s.contains("const") || s.contains("oneOf")) continue;  // a discriminator; variants
+      const json::json_pointer p(pointer.empty() ? "" : pointer);
+      const auto with = [&](const json& value) {
+        json doc = filled(base, pointer);
+        doc[p] = value;
+        ++checks;
+        return verdict(simulation, doc);
+      };
+      const auto refused_at = [&](const json& value) {
+        const V got = with(value);
+        CHECK_MESSAGE(got == V{pointer}, "value " << value.dump());
+      };
+      const auto taken = [&](const json& value) {
+        CHECK_MESSAGE(with(value).empty(), "value " << value.dump());
+      };
+      if (!pointer.empty()) ++members;
+      if (s.contains("properties")) {
+        if (s.value("additionalProperties", true) == false) {
+          json doc = filled(base, pointer + "/no_such_member");
+          if (!pointer.empty() && !doc.contains(p)) doc[p] = json::object();
+          doc[p]["no_such_member"] = 1;
+          ++checks;
+          CHECK(verdict(simulation, doc) == V{pointer + "/no_such_member"});
+        }
+        if (!pointer.empty()) refused_at(3);
+        for (const std::string key : s.value("required", json::array())) {
+          if (s["properties"][key].contains("const")) continue;
+          json doc = filled(base, pointer + "/" + key);
+          if (!doc.contains(p)) continue;  // an optional object without required members
+          doc[p].erase(key);
+          ++checks;
+          CHECK_MESSAGE(verdict(simulation, doc) == V{pointer + "/" + key}, "without " << key);
+        }
+        continue;
+      }
+      if (s.contains("enum")) {
+        refused_at("no_such_name");
+        refused_at(1);
+        for (const json& e : s["enum"]) taken(e);
+      } else if (s["type"] == "array") {
+        refused_at("x");
+        // An element the items schema takes: a number, or the zero initial guess.
+        const json item = resolve(all, s["items"]).value("type", "") == "number"
+                              ? json(1.5)
+                              : json({{"type", "zero"}});
+        const std::size_t n = s.value("minItems", std::size_t{1});
+        if (s.contains("minItems")) refused_at(json::array_t(n - 1, item));
+        if (s.contains("maxItems"))
+          refused_at(json::array_t(s["maxItems"].get<std::size_t>() + 1, item));
+        if (s.contains("minItems")) taken(json::array_t(n, item));
+        json bad = json::array_t(n, item);
+        bad[n - 1] = "x";
+        CHECK(with(bad) == V{pointer + "/" + std::to_string(n - 1)});
+      } else if (s["type"] == "number" || s["type"] == "integer") {
+        const bool integer = s["type"] == "integer";
+        refused_at("1");
+        refused_at(nullptr);
+        if (integer) refused_at(inside(s) + 0.5);
+        const double step = integer ? 1 : 0;
+        const auto below = [&](double v) { return integer ? v - step : std::nextafter(v, -1e308); };
+        const auto above = [&](double v) { return integer ? v + step : std::nextafter(v, 1e308); };
+        if (s.contains("minimum")) refused_at(below(s["minimum"].get<double>()));
+        if (s.contains("exclusiveMinimum")) refused_at(s["exclusiveMinimum"].get<double>());
+        if (s.contains("maximum")) refused_at(above(s["maximum"].get<double>()));
+        if (s.contains("exclusiveMaximum")) refused_at(s["exclusiveMaximum"].get<double>());
+        taken(integer ? json(static_cast<long>(inside(s))) : json(inside(s)));
+      } else {
+        FAIL("a member of a kind this test does not know: " << s.dump());
+      }
+      if (s.contains("default")) taken(s["default"]);
+    }
+  }
+  // So that a table the walk stopped reading cannot pass: 5 documents of
+  // about 25 members each.
+  CHECK(members > 100);
+  MESSAGE(members << " members, " << checks << " documents parsed");
+}

@@ -46,6 +46,7 @@ json preset_request(const std::string& kind) {
            {{"preset", {{"enum", names}, {"description", "The preset's name (GET /presets)."}}},
             {"overrides",
              {{"type", "object"},
+              {"additionalProperties", true},  // any member of the spec: typed clients take it
               {"description",
                "A JSON merge patch (RFC 7386) of the preset's spec: members given "
                "replace the preset's, objects merge, null removes a member. An error "

@@ -430,8 +430,11 @@ void add_sweep_schemas(json& defs) {
                    {"minimum", 1},
                    {"maximum", kMaxSweepPoints},
                    {"description", "How many values, both ends included (1 needs from = to)."}}}},
-                {"items", false},
+                // Three members and no more: maxItems rather than items false,
+                // which OpenAPI linters read as an array without items.
+                {"items", {{"type", "number"}}},
                 {"minItems", 3},
+                {"maxItems", 3},
                 {"description",
                  log ? "[from, to, count], spaced geometrically (from, to > 0), rounded to 15 "
                        "significant digits."
@@ -442,6 +445,7 @@ void add_sweep_schemas(json& defs) {
     const char* key = name(spacing);
     json values = spacing == AxisSpacing::values
                       ? json{{"type", "array"},
+                             {"items", {{"description", "A value of the field at path."}}},
                              {"minItems", 1},
                              {"maxItems", kMaxSweepPoints},
                              {"description",
@@ -537,7 +541,11 @@ void add_sweep_schemas(json& defs) {
        {{"columns",
          {{"type", "object"},
           {"properties", columns},
-          {"patternProperties", {{"^/", {{"type", "array"}}}}},
+          {"patternProperties",
+           {{"^/",
+             {{"type", "array"},
+              {"items", {{"description", "The axis's value at each point."}}},
+              {"description", "An axis's values, by its path."}}}}},
           {"additionalProperties", false}}}}},
       {"required", {"columns"}},
       {"additionalProperties", false}};

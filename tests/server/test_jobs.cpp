@@ -534,9 +534,10 @@ TEST_CASE(
   auto streamed = s.http().Get(path.c_str());
   REQUIRE(streamed->status == 200);
   CHECK(streamed->get_header_value("Content-Type") == "application/json");
-  // ?exclude= of nothing there builds the document with codec::to_json and
-  // dumps it, as every result was sent before it was stored compactly.
-  auto built = s.http().Get((path + "?exclude=no_such_member").c_str());
+  // ?exclude= of a member not there (a single start's result has no starts)
+  // builds the document with codec::to_json and dumps it, as every result
+  // was sent before it was stored compactly.
+  auto built = s.http().Get((path + "?exclude=starts").c_str());
   REQUIRE(built->status == 200);
   CHECK(streamed->body == built->body);
   const json doc = json::parse(streamed->body);

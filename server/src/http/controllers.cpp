@@ -10,6 +10,8 @@
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/json_text.hpp"
 #include "otoc/codec/presets.hpp"
+#include "otoc/codec/provenance.hpp"
+#include "otoc/codec/schema.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "otoc/solver.hpp"
 #include "stored_result.hpp"
@@ -208,9 +210,16 @@ void Api::get_result(RequestContext& c) {
   require_job_id(c.param(0));
   auto fields = split_list(c.req.get_param_value("fields"));
   auto exclude = split_list(c.req.get_param_value("exclude"));
-  for (const auto& path : exclude)
+  // The members a result can have, as its schema names them.
+  static const json members = codec::schemas()["SolveResult"]["properties"];
+  for (const auto& f : fields)
+    if (!members.contains(f)) throw bad_request("fields: a result has no member '" + f + "'");
+  for (const auto& path : exclude) {
     if (path == "J" || path == "theta" || path == "status")
       throw bad_request("exclude: " + path + " always stays (as do J, theta and status)");
+    if (!members.contains(path.substr(0, path.find('.'))))
+      throw bad_request("exclude: a result has no member '" + path.substr(0, path.find('.')) + "'");
+  }
   const bool head_only =
       !fields.empty() && exclude.empty() && std::all_of(fields.begin(), fields.end(), [](auto& f) {
         return f == "J" || f == "theta" || f == "status";
@@ -233,9 +242,12 @@ void Api::get_result(RequestContext& c) {
     gone.extra["job_status"] = "cancelled";
     throw gone;
   }
+  // Where the result comes from: this build, and the spec the job solved.
+  const codec::Provenance provenance =
+      codec::provenance(codec::parse_problem(json::parse(jobs_.spec(c.param(0)))));
   if (fields.empty() && exclude.empty()) {
     if (!result.solution) return c.res.set_content(std::move(result.legacy), "application/json");
-    auto writer = std::make_shared<ResultWriter>(std::move(result.solution));
+    auto writer = std::make_shared<ResultWriter>(std::move(result.solution), provenance);
     c.res.set_chunked_content_provider(
         "application/json", [writer](std::size_t, httplib::DataSink& sink) {
           std::string piece;
@@ -248,7 +260,8 @@ void Api::get_result(RequestContext& c) {
         });
     return;
   }
-  json doc = result.solution ? codec::to_json(*result.solution) : json::parse(result.legacy);
+  json doc =
+      result.solution ? codec::to_json(*result.solution, provenance) : json::parse(result.legacy);
   if (!fields.empty()) {
     json kept = json::object();
     for (const char* always : {"J", "theta", "status"})
@@ -345,12 +358,12 @@ void Api::simulate(RequestContext& c) {
     throw InvalidSpec(
         {{"/horizon", "horizon/dt may be at most " + std::to_string(kMaxSimulationIntervals) +
                           " steps here; run a longer simulation with the CLI (otoc simulate)"}});
-  send_json(c.res, codec::to_json(otoc::simulate(spec)));
+  send_json(c.res, codec::to_json(otoc::simulate(spec), codec::provenance(spec)));
 }
 
 void Api::regime(RequestContext& c) {
   require_json(c.req);
-  send_json(c.res, codec::to_json(classify(codec::parse_regime(parse_body(c.req)))));
+  send_json(c.res, codec::regime_result(codec::parse_regime(parse_body(c.req))));
 }
 
 namespace {

@@ -1,11 +1,20 @@
-// OpenAPI 3.1 description of the API. Kept by hand next to the routes; the
-// server tests call every operation listed here and check that it answers
-// with one of the statuses it documents. Paths are relative to the server
-// URL, which is the API prefix (filled in below from api_paths.hpp).
+// OpenAPI 3.1 description of the API. The operations and the service's own
+// bodies (jobs, sweeps, health, nodes) are kept here next to the routes; every
+// spec, result, summary, table and error the codec reads or writes is the
+// codec's own JSON Schema (codec/schema.hpp), made from the tables its parsers
+// and serialisers use. The server tests validate every response they get
+// against this document. Paths are relative to the server URL, which is the
+// API prefix (filled in below from api_paths.hpp).
+#include <algorithm>
+#include <set>
+#include <stdexcept>
+
 #include <nlohmann/json.hpp>
 
 #include "api_paths.hpp"
 #include "controllers.hpp"
+#include "otoc/codec/provenance.hpp"
+#include "otoc/codec/schema.hpp"
 
 namespace otoc::server {
 
@@ -15,386 +24,399 @@ const char* kDocument = R"json({
   "openapi": "3.1.0",
   "info": {
     "title": "otoc-server",
-    "version": "1.0.0",
-    "description": "Optimal control of evolutionary dynamics with environmental feedback (Paarporn et al., CDC 2018) as a service. Jobs solve control problems asynchronously; simulate and regime answer at once. Specs and results are those of SPEC section 5. Errors are application/problem+json (RFC 9457)."
+    "version": "(otoc's, filled in at start)",
+    "description": "Optimal control of evolutionary dynamics with environmental feedback (Paarporn et al., CDC 2018) as a service. Jobs solve control problems asynchronously; simulate and regime answer at once. Specs and results are those of SPEC section 5. Errors are application/problem+json (RFC 9457).",
+    "contact": {
+      "name": "otoc"
+    },
+    "license": {
+      "name": "MIT",
+      "identifier": "MIT"
+    }
   },
   "servers": [],
   "security": [{}, {"bearer": []}],
   "components": {
-    "securitySchemes": {"bearer": {"type": "http", "scheme": "bearer", "description": "Needed on every route but /health when the server runs with --api-token."}},
+    "securitySchemes": {
+      "bearer": {
+        "type": "http",
+        "scheme": "bearer",
+        "description": "Needed on every route but /health when the server runs with --api-token."
+      }
+    },
     "parameters": {
-      "JobId": {"name": "id", "in": "path", "required": true, "schema": {"type": "string", "pattern": "^[0-9A-HJKMNP-TV-Z]{26}$"}, "description": "Job id (26 characters, time-sortable)."},
-      "SweepId": {"name": "id", "in": "path", "required": true, "schema": {"type": "string", "pattern": "^[0-9A-HJKMNP-TV-Z]{26}$"}, "description": "Sweep id (26 characters, time-sortable)."},
-      "PointIndex": {"name": "index", "in": "path", "required": true, "schema": {"type": "integer", "minimum": 0}, "description": "A point's index (grid: first axis slowest)."},
-      "PresetName": {"name": "name", "in": "path", "required": true, "schema": {"type": "string"}, "example": "fig4a"}
+      "JobId": {
+        "name": "id",
+        "in": "path",
+        "required": true,
+        "schema": {"type": "string", "pattern": "^[0-9A-HJKMNP-TV-Z]{26}$"},
+        "description": "Job id (26 characters, time-sortable)."
+      },
+      "SweepId": {
+        "name": "id",
+        "in": "path",
+        "required": true,
+        "schema": {"type": "string", "pattern": "^[0-9A-HJKMNP-TV-Z]{26}$"},
+        "description": "Sweep id (26 characters, time-sortable)."
+      },
+      "PointIndex": {
+        "name": "index",
+        "in": "path",
+        "required": true,
+        "schema": {"type": "integer", "minimum": 0},
+        "description": "A point's index (grid: first axis slowest)."
+      },
+      "PresetName": {
+        "name": "name",
+        "in": "path",
+        "required": true,
+        "schema": {"type": "string"},
+        "example": "fig4a"
+      }
     },
     "schemas": {
       "Sweep": {
         "type": "object",
-        "required": ["id", "status", "points", "counts", "progress", "links"],
-        "properties": {
-          "id": {"type": "string"},
-          "status": {"enum": ["queued", "running", "succeeded", "failed", "cancelled"]},
-          "created_at": {"type": "string"}, "started_at": {"type": ["string", "null"]}, "finished_at": {"type": ["string", "null"]},
-          "mode": {"enum": ["grid", "zip"]}, "keep": {"enum": ["summary", "full"]},
-          "axes": {"type": "array", "items": {"type": "object", "properties": {"path": {"type": "string"}, "spacing": {"enum": ["values", "linspace", "logspace"]}, "count": {"type": "integer"}, "values": {"type": "array", "description": "Every value of the axis, in point order (GET /sweeps/{id}, not in lists or events)."}}}},
-          "document": {"type": "object", "description": "The canonical sweep document (base with defaults, axes as given); GET /sweeps/{id} only."},
-          "points": {"type": "integer"},
-          "counts": {"type": "object", "properties": {"queued": {"type": "integer"}, "running": {"type": "integer"}, "succeeded": {"type": "integer"}, "failed": {"type": "integer"}, "cancelled": {"type": "integer"}}},
-          "progress": {"type": "object", "properties": {"done": {"type": "integer"}, "total": {"type": "integer"}, "fraction": {"type": "number"}}},
-          "points_per_second": {"type": ["number", "null"]},
-          "eta_seconds": {"type": ["number", "null"]},
-          "cancel_requested": {"type": "boolean"},
-          "links": {"type": "object", "properties": {"self": {"type": "string"}, "points": {"type": "string"}, "events": {"type": "string"}}}
-        }
+        "additionalProperties": false,
+        "description": "A sweep's status, counts of points by status, progress and ETA.",
+        "required": ["id", "status", "created_at", "started_at", "finished_at", "mode", "keep", "axes", "points", "counts", "progress", "points_per_second", "eta_seconds", "cancel_requested", "links"],
+        "properties": {"id": {"type": "string", "description": "The sweep's id (26 characters, time-sortable)."}, "status": {"enum": ["queued", "running", "succeeded", "failed", "cancelled"], "description": "succeeded once every point has finished (some may have failed: see counts)."}, "created_at": {"type": "string", "format": "date-time", "description": "When it was submitted."}, "started_at": {"type": ["string", "null"], "format": "date-time", "description": "When its first point started."}, "finished_at": {"type": ["string", "null"], "format": "date-time", "description": "When its last point finished."}, "mode": {"enum": ["grid", "zip"], "description": "grid: every combination of the axes (first axis slowest); zip: the axes side by side."}, "keep": {"enum": ["summary", "full"], "description": "summary: each point's table row; full: its whole result too."}, "axes": {"type": "array", "items": {"type": "object", "additionalProperties": false, "required": ["path", "spacing", "count"], "properties": {"path": {"type": "string", "description": "The JSON pointer into the base spec the axis sets."}, "spacing": {"enum": ["values", "linspace", "logspace"], "description": "How the axis was given."}, "count": {"type": "integer", "minimum": 1, "description": "Its number of values."}, "values": {"type": "array", "items": {"type": "number"}, "description": "Every value of the axis, in point order (GET /sweeps/{id}, not in lists or events)."}}}}, "document": {"$ref": "#/components/schemas/SweepDocument", "description": "The canonical sweep document (base with defaults, axes as given); GET /sweeps/{id} only."}, "points": {"type": "integer", "minimum": 1, "description": "Points in all."}, "counts": {"type": "object", "additionalProperties": false, "required": ["queued", "running", "succeeded", "failed", "cancelled"], "description": "Points by status.", "properties": {"queued": {"type": "integer", "minimum": 0}, "running": {"type": "integer", "minimum": 0}, "succeeded": {"type": "integer", "minimum": 0}, "failed": {"type": "integer", "minimum": 0}, "cancelled": {"type": "integer", "minimum": 0}}}, "progress": {"type": "object", "additionalProperties": false, "required": ["done", "total", "fraction"], "description": "Finished (succeeded or failed) points.", "properties": {"done": {"type": "integer", "minimum": 0}, "total": {"type": "integer", "minimum": 0}, "fraction": {"type": "number", "minimum": 0, "maximum": 1}}}, "points_per_second": {"type": ["number", "null"], "description": "Points finished per second since the sweep started on this node; null before the first."}, "eta_seconds": {"type": ["number", "null"], "description": "Seconds until the last point finishes at that rate; null when finished or unknown."}, "cancel_requested": {"type": "boolean", "description": "A DELETE cancelled its points not yet started."}, "links": {"type": "object", "additionalProperties": false, "required": ["self", "points", "events"], "properties": {"self": {"type": "string", "description": "A path under the server's URL."}, "points": {"type": "string", "description": "A path under the server's URL."}, "events": {"type": "string", "description": "A path under the server's URL."}}}}
       },
       "Problem": {
         "type": "object",
+        "description": "Problem details (RFC 9457); members beyond these say more about the error.",
         "required": ["type", "title", "status", "detail"],
-        "properties": {
-          "type": {"type": "string"}, "title": {"type": "string"}, "status": {"type": "integer"},
-          "detail": {"type": "string"}, "instance": {"type": "string"},
-          "errors": {"type": "array", "items": {"$ref": "#/components/schemas/FieldError"}}
-        }
-      },
-      "FieldError": {"type": "object", "required": ["pointer", "message"], "properties": {"pointer": {"type": "string", "example": "/game/theta"}, "message": {"type": "string"}}},
-      "ProblemSpec": {"type": "object", "description": "A problem spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true, "properties": {"solver": {"$ref": "#/components/schemas/SolverOptions"}}},
-      "InitialGuess": {
-        "type": "object",
-        "required": ["type"],
-        "properties": {
-          "type": {"enum": ["zero", "constant", "sign_feedback", "values"]},
-          "value": {"type": "number", "description": "constant only."},
-          "values": {"type": "array", "items": {"type": "number"}, "description": "values only: one per grid interval."},
-          "threshold": {"type": "number", "exclusiveMinimum": 0, "exclusiveMaximum": 1, "description": "sign_feedback only: x_c of u_max sgn(x - x_c); default 1/(1+theta)."}
-        }
-      },
-      "SolverOptions": {
-        "type": "object",
-        "description": "solver of a problem spec; every field has a default. Unknown fields are an error (named by JSON pointer).",
-        "properties": {
-          "method": {"enum": ["hill_climb", "lbfgsb"], "default": "hill_climb", "description": "hill_climb: the paper's Algorithm 1. lbfgsb: L-BFGS-B (LBFGSpp) on the exact gradient of the discretised J, bounds from the control set (incentive [-u_max, u_max], propaganda none, awareness u >= 0), in any coordinates."},
-          "iterations": {"type": "integer", "minimum": 0, "maximum": 100000, "default": 40},
-          "dt": {"type": "number", "default": 0.01},
-          "alpha": {"type": "number", "default": 0.5, "description": "hill_climb's Armijo parameter."},
-          "beta": {"type": "number", "default": 0.5, "description": "hill_climb's step factor."},
-          "max_backtracks": {"type": "integer", "default": 50, "description": "hill_climb only."},
-          "theta_tolerance": {"type": "number", "minimum": 0, "default": 0, "description": "Stop (tolerance) when |Theta| falls to it; both methods."},
-          "coordinates": {"enum": ["auto", "plain", "logit"], "default": "auto"},
-          "initial_guess": {"$ref": "#/components/schemas/InitialGuess"},
-          "starts": {"type": "array", "minItems": 1, "maxItems": 1000, "items": {"$ref": "#/components/schemas/InitialGuess"}, "description": "Multi-start, in place of initial_guess (not both): each solved, the largest J returned (ties: lowest index), every start listed in the result's starts."},
-          "threads": {"type": "integer", "minimum": 0, "maximum": 256, "default": 0, "description": "Starts solved at once; 0: one per hardware thread. The result does not depend on it."},
-          "lbfgsb": {
-            "type": "object",
-            "description": "lbfgsb only (accepted, and ignored, with hill_climb).",
-            "properties": {
-              "memory": {"type": "integer", "minimum": 1, "maximum": 100, "default": 10},
-              "gradient_tolerance": {"type": "number", "minimum": 0, "default": 1e-8, "description": "Stop (tolerance) when gradient_norm falls to it."},
-              "f_tolerance": {"type": "number", "minimum": 0, "default": 1e-13, "description": "Stop (tolerance) when an iteration raises J by at most this times max(1, |J|)."},
-              "max_evaluations": {"type": "integer", "minimum": 1, "maximum": 1000000, "default": 5000, "description": "Forward passes (each with its gradient); running out stops with status iterations."}
-            }
-          }
-        }
-      },
-      "StartOutcome": {
-        "type": "object",
-        "required": ["guess", "J", "theta", "gradient_norm", "status", "iterations"],
-        "properties": {
-          "guess": {"$ref": "#/components/schemas/InitialGuess"},
-          "J": {"type": ["number", "null"]}, "theta": {"type": ["number", "null"]}, "gradient_norm": {"type": ["number", "null"]},
-          "status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]},
-          "iterations": {"type": "integer"}
-        }
-      },
-      "SimulationSpec": {"type": "object", "description": "A simulation spec (SPEC section 5), or {\"preset\": name, \"overrides\": merge-patch}.", "additionalProperties": true},
-      "RegimeRequest": {"type": "object", "description": "{\"game\": {...}}; a problem or simulation spec is accepted too.", "additionalProperties": true},
-      "Iterate": {
-        "type": "object",
-        "description": "One iterate u_k, as in a result's history, an SSE iteration event and a job's progress.",
-        "required": ["k", "J", "theta", "step", "backtracks"],
-        "properties": {
-          "k": {"type": "integer", "description": "The iterate's index, 0..K."},
-          "J": {"type": "number"}, "theta": {"type": "number"},
-          "step": {"type": ["number", "null"], "description": "beta^l taken from u_k; null on the last iterate."},
-          "backtracks": {"type": ["integer", "null"], "description": "l of that step; null on the last iterate."}
-        }
-      },
-      "Restart": {
-        "type": "object",
-        "description": "The iterates reported so far are abandoned and the solve starts again at k = 0 (coordinates auto falling back to logit). Consumers reset their progress on it.",
-        "required": ["coordinates", "reason"],
-        "properties": {"coordinates": {"enum": ["logit"]}, "reason": {"type": "string"}}
+        "properties": {"type": {"type": "string", "description": "A URI naming the kind of error."}, "title": {"type": "string", "description": "The kind in words."}, "status": {"type": "integer", "minimum": 400, "maximum": 599, "description": "The HTTP status."}, "detail": {"type": "string", "description": "What went wrong."}, "instance": {"type": "string", "description": "The request's path."}, "errors": {"$ref": "#/components/schemas/FieldErrors", "description": "422: every bad member of the request, by JSON pointer."}}
       },
       "Progress": {
         "type": "object",
         "required": ["iterations", "restarts", "iterate"],
-        "properties": {
-          "iterations": {"type": "integer", "description": "K requested (solver.iterations)."},
-          "restarts": {"type": "integer", "description": "Restarts of the running (or, once finished, the last) solve; 0 or 1."},
-          "iterate": {"oneOf": [{"type": "null"}, {"$ref": "#/components/schemas/Iterate"}], "description": "While running: the latest iterate (null until the first, and again right after a restart). Finished: the summary's last iterate, step and backtracks null."}
-        }
+        "properties": {"iterations": {"type": "integer", "description": "K requested (solver.iterations)."}, "restarts": {"type": "integer", "description": "Restarts of the running (or, once finished, the last) solve; 0 or 1."}, "iterate": {"oneOf": [{"type": "null"}, {"$ref": "#/components/schemas/Iterate"}], "description": "While running: the latest iterate (null until the first, and again right after a restart). Finished: the summary's last iterate, step and backtracks null."}},
+        "additionalProperties": false,
+        "description": "How far the solve has come."
       },
-      "JobSummary": {
-        "type": "object",
-        "description": "A job whose solve has a solution (succeeded, or cancelled with its best control so far).",
-        "required": ["J", "theta", "solver_status", "coordinates", "iterations", "iterations_done", "solve_ms", "warnings"],
-        "properties": {
-          "J": {"type": "number"}, "theta": {"type": "number"}, "gradient_norm": {"type": "number"},
-          "solver_status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]},
-          "convergence": {"$ref": "#/components/schemas/Convergence"},
-          "coordinates": {"enum": ["plain", "logit"], "description": "What was integrated."},
-          "iterations": {"type": "integer", "description": "K requested."},
-          "iterations_done": {"type": "integer", "description": "The last iterate's k."},
-          "solve_ms": {"type": "number"},
-          "warnings": {"type": "array", "items": {"type": "string"}},
-          "breakdown": {"type": "string", "description": "solver_status breakdown only: what broke down after the last sound iterate."}
-        }
-      },
-      "Convergence": {"enum": ["converged", "not_converged", "undetermined"], "description": "The core's verdict on a finished solve (judged once, in the core; front ends show it). Status tolerance: converged. Cancelled, breakdown or no iterate: undetermined. Stopped by the iteration (or lbfgsb evaluation) budget or a stalled line search: not_converged when the last |theta| is above 1e-6 and above a hundredth of the largest |theta| of the run, or, for method lbfgsb, when gradient_norm is above 1e-3; otherwise converged. A summary stored before the verdict existed reads undetermined; a result is judged on read."},
       "JobError": {
         "type": "object",
         "description": "Why a job failed.",
         "required": ["type", "detail"],
-        "properties": {
-          "type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error", "lost"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result; lost: on PostgreSQL, the nodes running it died --max-attempts times (their leases expired)."},
-          "detail": {"type": "string"},
-          "errors": {"type": "array", "items": {"$ref": "#/components/schemas/FieldError"}}
-        }
+        "properties": {"type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error", "lost"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result; lost: on PostgreSQL, the nodes running it died --max-attempts times (their leases expired)."}, "detail": {"type": "string", "description": "What went wrong."}, "errors": {"$ref": "#/components/schemas/FieldErrors", "description": "invalid-spec and invalid-stored-spec: the bad members."}},
+        "additionalProperties": false
       },
       "Job": {
         "type": "object",
-        "required": ["id", "status", "problem", "created_at", "progress"],
-        "properties": {
-          "id": {"type": "string"},
-          "status": {"enum": ["queued", "running", "succeeded", "failed", "cancelled"]},
-          "problem": {"enum": ["incentive", "propaganda", "awareness"]},
-          "created_at": {"type": "string", "format": "date-time"},
-          "started_at": {"type": ["string", "null"], "format": "date-time"},
-          "finished_at": {"type": ["string", "null"], "format": "date-time"},
-          "attempts": {"type": "integer", "description": "Times a worker started the job; more than 1 after a server restart."},
-          "progress": {"$ref": "#/components/schemas/Progress"},
-          "summary": {"$ref": "#/components/schemas/JobSummary"},
-          "error": {"$ref": "#/components/schemas/JobError"},
-          "cancel_requested": {"type": "boolean"},
-          "links": {"type": "object"}
-        }
+        "required": ["id", "status", "problem", "created_at", "started_at", "finished_at", "attempts", "progress", "links"],
+        "properties": {"id": {"type": "string", "description": "The job's id (26 characters, time-sortable)."}, "status": {"enum": ["queued", "running", "succeeded", "failed", "cancelled"], "description": "queued, running, then succeeded, failed or cancelled."}, "problem": {"enum": ["incentive", "propaganda", "awareness"], "description": "The spec's problem."}, "created_at": {"type": "string", "format": "date-time", "description": "When it was submitted."}, "started_at": {"type": ["string", "null"], "format": "date-time", "description": "When a worker last started it; null while queued."}, "finished_at": {"type": ["string", "null"], "format": "date-time", "description": "When it finished; null until then."}, "attempts": {"type": "integer", "description": "Times a worker started the job; more than 1 after a server restart."}, "progress": {"$ref": "#/components/schemas/Progress"}, "summary": {"$ref": "#/components/schemas/JobSummary", "description": "Once it has a solution (succeeded, or cancelled or timed out with its best control so far)."}, "error": {"$ref": "#/components/schemas/JobError", "description": "failed: why."}, "cancel_requested": {"const": true, "description": "Running, and a DELETE asked it to stop: it stops within an iteration."}, "links": {"type": "object", "additionalProperties": false, "required": ["self", "result", "events"], "properties": {"self": {"type": "string", "description": "A path under the server's URL."}, "result": {"type": "string", "description": "A path under the server's URL."}, "events": {"type": "string", "description": "A path under the server's URL."}}}, "spec": {"$ref": "#/components/schemas/ProblemSpec", "description": "GET /jobs?include=spec only: the spec as solved, every default filled in."}},
+        "additionalProperties": false,
+        "description": "A job: a solve, its status and progress, and its summary once it has a solution."
       },
-      "JobList": {"type": "object", "properties": {"jobs": {"type": "array", "items": {"$ref": "#/components/schemas/Job"}}, "next_cursor": {"type": ["string", "null"]}}},
-      "SolveResult": {"type": "object", "description": "SPEC section 5: J, theta, gradient_norm (max-norm of the projected exact gradient per unit time, comparable with dH/du; 0 at a KKT point), coordinates, status, convergence and convergence_reason (the core's verdict and why, see the Convergence schema), iterations_done, history (Iterate items), trajectory (with u and lambda), after, switching_times, stats (forward_passes, backward_passes, gradient_passes, solve_ms), warnings, breakdown; starts (StartOutcome items) for a multi-start solve.", "properties": {"gradient_norm": {"type": ["number", "null"]}, "convergence": {"$ref": "#/components/schemas/Convergence"}, "convergence_reason": {"type": "string", "description": "One line: the verdict and the figures it rests on, for a page to show."}, "starts": {"type": "array", "items": {"$ref": "#/components/schemas/StartOutcome"}}}},
-      "Preset": {"type": "object", "properties": {"name": {"type": "string"}, "kind": {"enum": ["solve", "simulate"]}, "description": {"type": "string"}, "published_J": {"type": ["number", "null"]}, "published_theta": {"type": ["number", "null"]}, "paper_seconds": {"type": ["number", "null"]}, "spec": {"type": "object"}}}
+      "JobList": {
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["jobs", "next_cursor"],
+        "description": "A page of jobs, newest first.",
+        "properties": {"jobs": {"type": "array", "items": {"$ref": "#/components/schemas/Job"}}, "next_cursor": {"type": ["string", "null"], "description": "The cursor of the next page; null on the last."}}
+      },
+      "Preset": {
+        "type": "object",
+        "additionalProperties": false,
+        "description": "One of the paper's examples.",
+        "required": ["name", "kind", "description", "published_J", "published_theta", "paper_seconds", "links"],
+        "properties": {"name": {"type": "string", "description": "Its name, for {\"preset\": name} wherever a spec is taken."}, "kind": {"enum": ["solve", "simulate"], "description": "solve: a problem spec; simulate: a simulation spec."}, "description": {"type": "string", "description": "The figure it reproduces."}, "published_J": {"type": ["number", "null"], "description": "J as the paper reports it."}, "published_theta": {"type": ["number", "null"], "description": "Theta as the paper reports it."}, "paper_seconds": {"type": ["number", "null"], "description": "The paper's reported solve time."}, "links": {"type": "object", "additionalProperties": false, "required": ["self"], "properties": {"self": {"type": "string", "description": "A path under the server's URL."}}}, "spec": {"oneOf": [{"$ref": "#/components/schemas/ProblemSpec"}, {"$ref": "#/components/schemas/SimulationSpec"}], "description": "GET /presets/{name} only: its spec."}}
+      },
+      "SweepList": {
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["sweeps", "next_cursor"],
+        "description": "A page of sweeps, newest first.",
+        "properties": {"sweeps": {"type": "array", "items": {"$ref": "#/components/schemas/Sweep"}}, "next_cursor": {"type": ["string", "null"], "description": "The cursor of the next page; null on the last."}}
+      },
+      "SweepPoint": {
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["index", "status", "spec", "summary", "links"],
+        "description": "One point of a sweep.",
+        "properties": {"index": {"type": "integer", "minimum": 0, "description": "The point's index (grid: first axis slowest)."}, "status": {"enum": ["queued", "running", "succeeded", "failed", "cancelled"], "description": "The point's status."}, "spec": {"$ref": "#/components/schemas/ProblemSpec", "description": "The point's problem spec: the base with the point's axis values."}, "summary": {"oneOf": [{"type": "null"}, {"$ref": "#/components/schemas/SweepRow"}], "description": "Its table row; null until it has finished."}, "links": {"type": "object", "additionalProperties": false, "required": ["self", "result", "sweep"], "properties": {"self": {"type": "string", "description": "A path under the server's URL."}, "result": {"type": "string", "description": "A path under the server's URL."}, "sweep": {"type": "string", "description": "A path under the server's URL."}}}}
+      },
+      "PresetList": {
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["presets"],
+        "description": "The paper's examples, without their specs.",
+        "properties": {"presets": {"type": "array", "items": {"$ref": "#/components/schemas/Preset"}}}
+      },
+      "Node": {
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["id", "role", "workers"],
+        "description": "A node of the service.",
+        "properties": {"id": {"type": "string", "description": "Its --node-id (local without PostgreSQL)."}, "role": {"enum": ["all", "api", "worker"], "description": "Its --role."}, "workers": {"type": "integer", "minimum": 0, "description": "Its solver threads."}, "store": {"enum": ["sqlite", "postgresql"], "description": "Where it keeps jobs."}, "lease_seconds": {"type": "number", "description": "PostgreSQL: its --lease-seconds."}, "running": {"type": "integer", "minimum": 0, "description": "Jobs it is running."}, "started_ms": {"type": "integer", "description": "When it started, ms since the epoch."}, "heartbeat_ms": {"type": "integer", "description": "Its last heartbeat, ms since the epoch."}, "self": {"type": "boolean", "description": "The node that answered."}}
+      },
+      "NodeList": {
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["nodes"],
+        "description": "The live nodes.",
+        "properties": {"nodes": {"type": "array", "items": {"$ref": "#/components/schemas/Node"}}}
+      },
+      "Health": {
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["status", "version"],
+        "description": "Liveness and the store's state.",
+        "properties": {"status": {"enum": ["ok", "degraded", "stopping"], "description": "ok (200); degraded: the store is unavailable, stopping: shutting down (503)."}, "version": {"type": "string", "description": "otoc's version."}, "detail": {"type": "string", "description": "stopping: what that means."}, "store": {"enum": ["ok", "unavailable"], "description": "The job store's state."}, "uptime_s": {"type": "number", "minimum": 0, "description": "Seconds since the server started."}, "workers": {"type": "integer", "minimum": 0, "description": "Solver threads."}, "queue_depth": {"type": "integer", "minimum": 0, "description": "Jobs waiting."}, "running": {"type": "integer", "minimum": 0, "description": "Jobs running."}, "node": {"$ref": "#/components/schemas/Node"}}
+      },
+      "Deleted": {
+        "type": "object",
+        "additionalProperties": false,
+        "description": "The job or sweep was deleted meanwhile.",
+        "properties": {"id": {"type": "string", "description": "The job's id."}}
+      },
+      "Shutdown": {
+        "type": "object",
+        "additionalProperties": false,
+        "required": ["detail"],
+        "description": "The server is stopping; reconnect later.",
+        "properties": {"detail": {"type": "string", "description": "What that means."}}
+      }
     },
     "responses": {
-      "Error": {"description": "Problem details", "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}
+      "Error": {
+        "description": "Problem details",
+        "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}
+      }
     }
   },
   "paths": {
     "/jobs": {
       "post": {
         "operationId": "submitJob",
-        "summary": "Validate, store durably and enqueue a solve.",
         "parameters": [{"name": "Idempotency-Key", "in": "header", "schema": {"type": "string", "maxLength": 255}, "description": "Same key and body: the same job again; same key, other body: 422."}],
-        "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ProblemSpec"}}}},
-        "responses": {
-          "202": {"description": "Accepted and stored; Location names the job.", "headers": {"Location": {"schema": {"type": "string"}}}, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}},
-          "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"},
-          "411": {"$ref": "#/components/responses/Error"},
-          "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"},
-          "422": {"$ref": "#/components/responses/Error"},
-          "503": {"description": "Queue full or shutting down; see Retry-After.", "headers": {"Retry-After": {"schema": {"type": "integer"}}}, "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}
-        }
+        "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ProblemRequest"}}}},
+        "responses": {"202": {"description": "Accepted and stored; Location names the job.", "headers": {"Location": {"schema": {"type": "string"}}}, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "411": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}, "503": {"description": "Queue full or shutting down; see Retry-After.", "headers": {"Retry-After": {"schema": {"type": "integer"}}}, "content": {"application/problem+json": {"schema": {"$ref": "#/components/schemas/Problem"}}}}},
+        "tags": ["jobs"],
+        "description": "Validate, store durably and enqueue a solve.",
+        "summary": "Submit a solve"
       },
       "get": {
         "operationId": "listJobs",
-        "summary": "Jobs, newest first.",
-        "parameters": [
-          {"name": "status", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated statuses to keep."},
-          {"name": "limit", "in": "query", "schema": {"type": "integer", "minimum": 1, "maximum": 1000, "default": 50}},
-          {"name": "cursor", "in": "query", "schema": {"type": "string"}, "description": "next_cursor of the previous page."}
-        ],
-        "responses": {"200": {"description": "A page of jobs", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/JobList"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}}
+        "parameters": [{"name": "status", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated statuses to keep."}, {"name": "limit", "in": "query", "schema": {"type": "integer", "minimum": 1, "maximum": 1000, "default": 50}}, {"name": "cursor", "in": "query", "schema": {"type": "string"}, "description": "next_cursor of the previous page."}, {"name": "include", "in": "query", "schema": {"enum": ["spec"]}, "description": "spec: each job with its spec as solved."}],
+        "responses": {"200": {"description": "A page of jobs", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/JobList"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}},
+        "tags": ["jobs"],
+        "description": "Jobs, newest first.",
+        "summary": "List jobs"
       }
     },
     "/jobs/{id}": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "getJob",
-        "summary": "Status and progress; Retry-After while queued or running.",
-        "responses": {"200": {"description": "The job", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "The job", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["jobs"],
+        "description": "Status and progress; Retry-After while queued or running.",
+        "summary": "A job's status"
       },
       "delete": {
         "operationId": "deleteJob",
-        "summary": "Cancel a queued job (200) or a running one within an iteration (202); delete a finished one (204).",
-        "responses": {
-          "200": {"description": "Was queued; now cancelled", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}},
-          "202": {"description": "Running; cancel requested", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}},
-          "204": {"description": "Finished job deleted"},
-          "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}
-        }
+        "responses": {"200": {"description": "Was queued; now cancelled", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}}, "202": {"description": "Running; cancel requested", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Job"}}}}, "204": {"description": "Finished job deleted"}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["jobs"],
+        "description": "Cancel a queued job (200) or a running one within an iteration (202); delete a finished one (204).",
+        "summary": "Cancel or delete a job"
       }
     },
     "/jobs/{id}/result": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "getJobResult",
-        "summary": "The full result of a finished job.",
-        "parameters": [
-          {"name": "fields", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated top-level members to keep (J, theta, status always stay), e.g. fields=trajectory."},
-          {"name": "exclude", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated members to drop; dots reach inside, e.g. exclude=history,trajectory.lambda."}
-        ],
-        "responses": {
-          "200": {"description": "SPEC section 5 result", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SolveResult"}}}},
-          "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"},
-          "409": {"$ref": "#/components/responses/Error"}
-        }
+        "parameters": [{"name": "fields", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated top-level members to keep (J, theta, status always stay), e.g. fields=trajectory. An unknown member is a 400."}, {"name": "exclude", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated members to drop; dots reach inside, e.g. exclude=history,trajectory.lambda. An unknown member is a 400."}],
+        "responses": {"200": {"description": "The result (SPEC section 5); with ?fields= or ?exclude=, the members chosen.", "content": {"application/json": {"schema": {"anyOf": [{"$ref": "#/components/schemas/SolveResult"}, {"$ref": "#/components/schemas/SolveResultPart"}]}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "409": {"$ref": "#/components/responses/Error"}},
+        "tags": ["jobs"],
+        "description": "The full result of a finished job.",
+        "summary": "A job's result"
       }
     },
     "/jobs/{id}/spec": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "getJobSpec",
-        "summary": "The job's problem spec as solved, every default filled in.",
-        "responses": {
-          "200": {"description": "SPEC section 5 problem spec", "content": {"application/json": {"schema": {"type": "object"}}}},
-          "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}
-        }
+        "responses": {"200": {"description": "SPEC section 5 problem spec", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ProblemSpec"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["jobs"],
+        "description": "The job's problem spec as solved, every default filled in.",
+        "summary": "A job's spec"
       }
     },
     "/jobs/{id}/events": {
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "jobEvents",
-        "summary": "Server-Sent Events, SSE id = the job's event sequence number (only grows). 'status' (a Job: first, when the job starts running, and in place of events a slow client missed), 'iteration' (an Iterate), 'restart' (a Restart, before the new attempt's first iteration: reset on it), then 'done' (the final Job), or 'deleted' / 'shutdown'.",
-        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"status": {"$ref": "#/components/schemas/Job"}, "iteration": {"$ref": "#/components/schemas/Iterate"}, "restart": {"$ref": "#/components/schemas/Restart"}, "done": {"$ref": "#/components/schemas/Job"}, "deleted": {"$ref": "#/components/schemas/Deleted"}, "shutdown": {"$ref": "#/components/schemas/Shutdown"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["jobs"],
+        "description": "Server-Sent Events, SSE id = the job's event sequence number (only grows). 'status' (a Job: first, when the job starts running, and in place of events a slow client missed), 'iteration' (an Iterate), 'restart' (a Restart, before the new attempt's first iteration: reset on it), then 'done' (the final Job), or 'deleted' / 'shutdown'.",
+        "summary": "A job's events"
       }
     },
     "/sweeps": {
       "post": {
         "operationId": "submitSweep",
-        "summary": "Submit a parameter sweep (docs/sweeps.md): every point is built and validated first (422 names the axis value, e.g. /axes/1/values/3); stored once; its points run on the job workers, which take a queued job before the next point. Idempotency-Key as for jobs.",
         "parameters": [{"name": "Idempotency-Key", "in": "header", "required": false, "schema": {"type": "string", "maxLength": 255}}],
-        "requestBody": {"required": true, "content": {"application/json": {"schema": {"type": "object", "required": ["base", "axes"], "properties": {"base": {"type": "object"}, "axes": {"type": "array"}, "mode": {"enum": ["grid", "zip"]}, "keep": {"enum": ["summary", "full"]}}}}}},
-        "responses": {"202": {"description": "Accepted; Location names the sweep", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
+        "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SweepDocument"}}}},
+        "responses": {"202": {"description": "Accepted; Location names the sweep", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}},
+        "tags": ["sweeps"],
+        "description": "Submit a parameter sweep (docs/sweeps.md): every point is built and validated first (422 names the axis value, e.g. /axes/1/values/3); stored once; its points run on the job workers, which take a queued job before the next point. Idempotency-Key as for jobs.",
+        "summary": "Submit a sweep"
       },
       "get": {
         "operationId": "listSweeps",
-        "summary": "Sweeps, newest first: {sweeps: [Sweep], next_cursor}. ?status=queued,running filters; ?limit= 1-1000 (50); ?cursor= the next_cursor of the page before. Finished sweeps fall under retention as jobs do.",
-        "responses": {"200": {"description": "Sweeps", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "Sweeps", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SweepList"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}},
+        "tags": ["sweeps"],
+        "description": "Sweeps, newest first: {sweeps: [Sweep], next_cursor}. ?status=queued,running filters; ?limit= 1-1000 (50); ?cursor= the next_cursor of the page before. Finished sweeps fall under retention as jobs do.",
+        "summary": "List sweeps"
       }
     },
     "/sweeps/{id}": {
       "parameters": [{"$ref": "#/components/parameters/SweepId"}],
       "get": {
         "operationId": "getSweep",
-        "summary": "A sweep's status, counts of points by status, progress, ETA and links.",
-        "responses": {"200": {"description": "Sweep", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "Sweep", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["sweeps"],
+        "description": "A sweep's status, counts of points by status, progress, ETA and links.",
+        "summary": "A sweep's status"
       },
       "delete": {
         "operationId": "deleteSweep",
-        "summary": "Unfinished: cancels the points not yet started (running ones finish and are kept), 200 + Sweep. Finished: deletes it and its points, 204.",
-        "responses": {"200": {"description": "Cancelled", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "204": {"description": "Deleted"}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "Cancelled", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Sweep"}}}}, "204": {"description": "Deleted"}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["sweeps"],
+        "description": "Unfinished: cancels the points not yet started (running ones finish and are kept), 200 + Sweep. Finished: deletes it and its points, 204.",
+        "summary": "Cancel or delete a sweep"
       }
     },
     "/sweeps/{id}/points": {
       "parameters": [{"$ref": "#/components/parameters/SweepId"}],
       "get": {
         "operationId": "sweepPoints",
-        "summary": "The finished points so far, in index order: {columns: {index: [...], <axis path>: [...], status, J, theta, ...}}. ?format=csv or Accept: text/csv for CSV with a header row; ?columns=index,J chooses.",
         "parameters": [{"name": "format", "in": "query", "schema": {"enum": ["json", "csv"]}}, {"name": "columns", "in": "query", "schema": {"type": "string"}}],
-        "responses": {"200": {"description": "The table", "content": {"application/json": {"schema": {"type": "object"}}, "text/csv": {"schema": {"type": "string"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "The table", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SweepTable"}}, "text/csv": {"schema": {"$ref": "#/components/schemas/SweepCsv"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["sweeps"],
+        "description": "The finished points so far, in index order: {columns: {index: [...], <axis path>: [...], status, J, theta, ...}}. ?format=csv or Accept: text/csv for CSV with a header row; ?columns=index,J chooses.",
+        "summary": "A sweep's table"
       }
     },
     "/sweeps/{id}/points/{index}": {
       "parameters": [{"$ref": "#/components/parameters/SweepId"}, {"$ref": "#/components/parameters/PointIndex"}],
       "get": {
         "operationId": "sweepPoint",
-        "summary": "One point: {index, status, spec, summary (its table row, null until finished), links.result}.",
-        "responses": {"200": {"description": "The point", "content": {"application/json": {"schema": {"type": "object"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "The point", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SweepPoint"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["sweeps"],
+        "description": "One point: {index, status, spec, summary (its table row, null until finished), links.result}.",
+        "summary": "One point of a sweep"
       }
     },
     "/sweeps/{id}/points/{index}/result": {
       "parameters": [{"$ref": "#/components/parameters/SweepId"}, {"$ref": "#/components/parameters/PointIndex"}],
       "get": {
         "operationId": "sweepPointResult",
-        "summary": "The point's full result (SPEC section 5): stored with keep = full, otherwise solved again from its spec (a solve is deterministic: the same numbers). 409 until it has succeeded.",
-        "responses": {"200": {"description": "Result", "content": {"application/json": {"schema": {"type": "object"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "409": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "Result", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SolveResult"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "409": {"$ref": "#/components/responses/Error"}},
+        "tags": ["sweeps"],
+        "description": "The point's full result (SPEC section 5): stored with keep = full, otherwise solved again from its spec (a solve is deterministic: the same numbers). 409 until it has succeeded.",
+        "summary": "A point's result"
       }
     },
     "/sweeps/{id}/events": {
       "parameters": [{"$ref": "#/components/parameters/SweepId"}],
       "get": {
         "operationId": "sweepEvents",
-        "summary": "Server-Sent Events: 'progress' (a Sweep, at most every 250 ms and only when it changed), then 'done' (the final Sweep) or 'deleted'.",
-        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"progress": {"$ref": "#/components/schemas/Sweep"}, "done": {"$ref": "#/components/schemas/Sweep"}, "deleted": {"$ref": "#/components/schemas/Deleted"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["sweeps"],
+        "description": "Server-Sent Events: 'progress' (a Sweep, at most every 250 ms and only when it changed), then 'done' (the final Sweep) or 'deleted'.",
+        "summary": "A sweep's events"
       }
     },
     "/simulate": {
       "post": {
         "operationId": "simulate",
-        "summary": "Uncontrolled or fixed-control dynamics, at most 100000 steps.",
-        "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SimulationSpec"}}}},
-        "responses": {"200": {"description": "trajectory and regime", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
+        "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SimulationRequest"}}}},
+        "responses": {"200": {"description": "trajectory and regime", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/SimulationResult"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}},
+        "tags": ["models"],
+        "description": "Uncontrolled or fixed-control dynamics, at most 100000 steps.",
+        "summary": "Simulate"
       }
     },
     "/regime": {
       "post": {
         "operationId": "regime",
-        "summary": "Classify a game (SPEC section 4).",
         "requestBody": {"required": true, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/RegimeRequest"}}}},
-        "responses": {"200": {"description": "label, outcome, fixed points", "content": {"application/json": {"schema": {"type": "object"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "label, outcome, fixed points", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/RegimeResult"}}}}, "400": {"$ref": "#/components/responses/Error"}, "401": {"$ref": "#/components/responses/Error"}, "413": {"$ref": "#/components/responses/Error"}, "415": {"$ref": "#/components/responses/Error"}, "422": {"$ref": "#/components/responses/Error"}},
+        "tags": ["models"],
+        "description": "Classify a game (SPEC section 4).",
+        "summary": "Classify a game"
       }
     },
     "/defaults": {
       "get": {
         "operationId": "getDefaults",
-        "summary": "Every default of a problem or simulation spec, per problem and model, and the pointers that have none (required).",
-        "responses": {"200": {"description": "defaults", "content": {"application/json": {"schema": {"type": "object", "properties": {"problems": {"type": "object"}, "simulations": {"type": "object"}, "required": {"type": "array", "items": {"type": "string"}}}}}}}, "401": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "defaults", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Defaults"}}}}, "401": {"$ref": "#/components/responses/Error"}},
+        "tags": ["models"],
+        "description": "Every default of a problem or simulation spec, per problem and model, and the pointers that have none (required).",
+        "summary": "Every default"
       }
     },
     "/presets": {
       "get": {
         "operationId": "listPresets",
-        "summary": "The paper's examples (without their specs).",
-        "responses": {"200": {"description": "presets", "content": {"application/json": {"schema": {"type": "object", "properties": {"presets": {"type": "array", "items": {"$ref": "#/components/schemas/Preset"}}}}}}}, "401": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "presets", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/PresetList"}}}}, "401": {"$ref": "#/components/responses/Error"}},
+        "tags": ["models"],
+        "description": "The paper's examples (without their specs).",
+        "summary": "List presets"
       }
     },
     "/presets/{name}": {
       "parameters": [{"$ref": "#/components/parameters/PresetName"}],
       "get": {
         "operationId": "getPreset",
-        "summary": "One preset with its spec.",
-        "responses": {"200": {"description": "preset", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Preset"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "preset", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Preset"}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "tags": ["models"],
+        "description": "One preset with its spec.",
+        "summary": "One preset"
       }
     },
     "/health": {
       "get": {
         "operationId": "health",
-        "summary": "Liveness and store check, and this node (id, role, workers); never needs the token.",
         "security": [{}],
-        "responses": {"200": {"description": "ok", "content": {"application/json": {"schema": {"type": "object"}}}}, "503": {"description": "store unavailable", "content": {"application/json": {"schema": {"type": "object"}}}}}
+        "responses": {"200": {"description": "ok", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Health"}}}}, "503": {"description": "store unavailable", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/Health"}}}}},
+        "tags": ["service"],
+        "description": "Liveness and store check, and this node (id, role, workers); never needs the token.",
+        "summary": "Health"
       }
     },
     "/metrics": {
       "get": {
         "operationId": "metrics",
-        "summary": "Prometheus text: queue depth, running, totals by outcome, solve-time histogram.",
-        "responses": {"200": {"description": "metrics", "content": {"text/plain": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "metrics", "content": {"text/plain": {"schema": {"type": "string"}}}}, "401": {"$ref": "#/components/responses/Error"}},
+        "tags": ["service"],
+        "description": "Prometheus text: queue depth, running, totals by outcome, solve-time histogram.",
+        "summary": "Prometheus metrics"
       }
     },
     "/nodes": {
       "get": {
         "operationId": "listNodes",
-        "summary": "The live nodes on this server's PostgreSQL database (a heartbeat within their lease): id, role, workers, running jobs, started and last heartbeat (ms since the epoch). Without --database-url: this node alone.",
-        "responses": {"200": {"description": "nodes", "content": {"application/json": {"schema": {"type": "object", "required": ["nodes"], "properties": {"nodes": {"type": "array", "items": {"type": "object", "required": ["id", "role", "workers"], "properties": {"id": {"type": "string"}, "role": {"enum": ["all", "api", "worker"]}, "workers": {"type": "integer"}, "running": {"type": "integer"}, "lease_seconds": {"type": "number"}, "started_ms": {"type": "integer"}, "heartbeat_ms": {"type": "integer"}, "self": {"type": "boolean"}}}}}}}}}, "401": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "nodes", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/NodeList"}}}}, "401": {"$ref": "#/components/responses/Error"}},
+        "tags": ["service"],
+        "description": "The live nodes on this server's PostgreSQL database (a heartbeat within their lease): id, role, workers, running jobs, started and last heartbeat (ms since the epoch). Without --database-url: this node alone.",
+        "summary": "List nodes"
       }
     },
     "/openapi.json": {
       "get": {
         "operationId": "openapi",
-        "summary": "This document.",
-        "responses": {"200": {"description": "OpenAPI 3.1", "content": {"application/json": {"schema": {"type": "object"}}}}, "401": {"$ref": "#/components/responses/Error"}}
+        "responses": {"200": {"description": "OpenAPI 3.1", "content": {"application/json": {"schema": {"type": "object"}}}}, "401": {"$ref": "#/components/responses/Error"}},
+        "tags": ["service"],
+        "description": "This document.",
+        "summary": "This document"
       }
     }
-  }
+  },
+  "tags": [{"name": "jobs", "description": "Solves, run asynchronously: submit, poll or stream, read the result."}, {"name": "sweeps", "description": "Parameter sweeps: many solves over axes of a base spec, as a table."}, {"name": "models", "description": "Answered at once: simulations, regimes, the defaults and the paper's presets."}, {"name": "service", "description": "Health, metrics, nodes and this document."}]
 })json";
 
 using nlohmann::json;
@@ -456,6 +478,77 @@ void add_protocol_answers(json& d) {
   status["headers"]["Retry-After"] = {{"$ref", "#/components/headers/Retry-After"}};
 }
 
+void collect_refs(const json& node, std::set<std::string>& out) {
+  if (node.is_object()) {
+    for (const auto& [key, value] : node.items()) {
+      if (key == "$ref" && value.is_string()) out.insert(value.get<std::string>());
+      collect_refs(value, out);
+    }
+  } else if (node.is_array()) {
+    for (const auto& value : node) collect_refs(value, out);
+  }
+}
+
+// The codec's schemas as components, those the document reaches: what the
+// codec also writes elsewhere (the CLI's documents) is left out, so that no
+// component goes unused.
+void add_codec_schemas(json& d) {
+  const std::string prefix = "#/components/schemas/";
+  auto codec = codec::schemas(prefix);
+  json& schemas = d["components"]["schemas"];
+  for (const auto& [name, schema] : codec)
+    if (schemas.contains(name)) throw std::logic_error("openapi: two schemas named " + name);
+  for (const char* name : {"JobSummary", "SolveResultPart"})
+    if (codec.count(name))
+      throw std::logic_error(std::string("openapi: two schemas named ") + name);
+  std::set<std::string> reached, seen;
+  collect_refs(d, reached);
+  while (reached != seen) {
+    seen = reached;
+    for (const auto& ref : seen)
+      if (ref.rfind(prefix, 0) == 0)
+        if (auto it = codec.find(ref.substr(prefix.size())); it != codec.end())
+          collect_refs(it->second, reached);
+  }
+  // A job's summary is the solve's, with what a job adds; its provenance is
+  // its result's.
+  json job = codec.at("SolveSummary");
+  job["description"] =
+      "A job's solve in figures: the solve's summary (SolveSummary, as a sweep's rows have it), "
+      "what was integrated and the K requested. Its provenance is in the result.";
+  for (const char* key : {"otoc_version", "otoc_commit", "spec_sha256"}) {
+    job["properties"].erase(key);
+    auto& required = job["required"];
+    required.erase(std::remove(required.begin(), required.end(), key), required.end());
+  }
+  job["properties"]["coordinates"] = {{"enum", {"plain", "logit"}},
+                                      {"description", "What was integrated."}};
+  job["properties"]["iterations"] = {
+      {"type", "integer"}, {"minimum", 0}, {"description", "K requested (solver.iterations)."}};
+  job["properties"]["breakdown"] = {
+      {"type", "string"},
+      {"description",
+       "solver_status breakdown only: what broke down after the last sound iterate."}};
+  job["required"].push_back("coordinates");
+  job["required"].push_back("iterations");
+  codec["JobSummary"] = std::move(job);
+  // What ?fields= or ?exclude= leave of a result: its members, J, theta and
+  // status always among them.
+  json part = codec.at("SolveResult");
+  part["description"] =
+      "A result with ?fields= or ?exclude=: the members chosen (J, theta and "
+      "status always), each as in SolveResult.";
+  part["required"] = {"J", "theta", "status"};
+  // ?exclude= reaches inside (trajectory.lambda): no member of a part is required.
+  for (auto& [key, member] : part["properties"].items()) member.erase("required");
+  codec["SolveResultPart"] = std::move(part);
+  for (auto& [name, schema] : codec)
+    if (reached.count(prefix + name)) schemas[name] = std::move(schema);
+  for (const auto& ref : reached)
+    if (ref.rfind(prefix, 0) == 0 && !schemas.contains(ref.substr(prefix.size())))
+      throw std::logic_error("openapi: no schema for " + ref);
+}
+
 }  // namespace
 
 const std::string& openapi_document() {
@@ -463,6 +556,10 @@ const std::string& openapi_document() {
   static const std::string doc = [] {
     auto d = nlohmann::json::parse(kDocument);
     d["servers"] = {{{"url", std::string(kApiPrefix)}}};
+    // The contract's version is otoc's (CHANGELOG.md says what each changed).
+    d["info"]["version"] = codec::version();
+    d["info"]["x-otoc-commit"] = codec::commit();
+    add_codec_schemas(d);
     add_protocol_answers(d);
     return d.dump();
   }();

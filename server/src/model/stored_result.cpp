@@ -110,7 +110,9 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
 // number, so that the one serialiser decides every key, its order and
 // whether it is there at all; each marker's text is then replaced by its
 // array, written in slices by the same serialiser.
-ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result) : result_(std::move(result)) {
+ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
+                           const std::optional<codec::Provenance>& provenance)
+    : result_(std::move(result)) {
   const SolveResult& r = *result_;
   SolveResult skeleton;  // the small parts; the arrays are markers below
   skeleton.coordinates = r.coordinates;
@@ -137,7 +139,8 @@ ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result) : result_(
     markers.push_back(present ? dump(json(marker)) : std::string());
     ++i;
   });
-  std::string text = dump(codec::to_json(skeleton));
+  std::string text =
+      dump(provenance ? codec::to_json(skeleton, *provenance) : codec::to_json(skeleton));
   // Split the text at each marker, in the order they occur.
   std::vector<std::pair<std::size_t, std::size_t>> found;  // position, array index
   for (std::size_t k = 0; k < markers.size(); ++k) {

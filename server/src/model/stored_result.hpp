@@ -2,15 +2,17 @@
 // pass cannot give back (the final control, the history, the stats and
 // warnings), and the full result document rebuilt from it on read (core's
 // replay) and written out piece by piece, never whole in memory. The text is
-// exactly codec::to_json(result).dump(): the API's bytes do not depend on
+// exactly codec::to_json(result, provenance).dump(): the API's bytes do not depend on
 // how a result was stored.
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "otoc/codec/provenance.hpp"
 #include "otoc/result.hpp"
 #include "otoc/spec.hpp"
 
@@ -34,7 +36,9 @@ SolveResult expand(const ProblemSpec&, const StoredResult&);
 // few tens of KB) to `out` and returns false once there is none.
 class ResultWriter {
  public:
-  explicit ResultWriter(std::shared_ptr<const SolveResult>);
+  // With a provenance, the document carries it (otoc_version, otoc_commit, spec_sha256).
+  explicit ResultWriter(std::shared_ptr<const SolveResult>,
+                        const std::optional<codec::Provenance>& provenance = std::nullopt);
   bool next(std::string& out);
 
  private:

@@ -18,6 +18,7 @@
 #include "errors.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/codec/provenance.hpp"
 #include "otoc/solver.hpp"
 #include "run_solve.hpp"
 #include "sweeps.hpp"
@@ -177,7 +178,7 @@ std::string SweepService::cluster_point_result(const std::string& id, std::size_
   if (auto full = store_.point_result(id, index)) return *full;
   // keep = summary: the same spec solves to the same result, bit for bit.
   const ProblemSpec spec = codec::parse_problem(document(s.record)->point_spec(index));
-  return dump(codec::to_json(solve(spec)));
+  return dump(codec::to_json(solve(spec), codec::provenance(spec)));
 }
 
 std::pair<SweepRemoval, json> SweepService::cluster_cancel_or_delete(const std::string& id) {

@@ -8,6 +8,7 @@
 #include "errors.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/codec/provenance.hpp"
 #include "otoc/solver.hpp"
 #include "run_solve.hpp"
 
@@ -398,7 +399,7 @@ std::string SweepService::point_result(const std::string& id, std::size_t index)
   if (auto stored = store_.point_result(id, index)) return *stored;
   // keep = summary: the same spec solves to the same result, bit for bit.
   const ProblemSpec spec = codec::parse_problem(e->sweep.point_spec(index));
-  return dump(codec::to_json(solve(spec)));
+  return dump(codec::to_json(solve(spec), codec::provenance(spec)));
 }
 
 std::int64_t SweepService::stored_point_bytes(const std::string& id) const {

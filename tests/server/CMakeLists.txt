@@ -17,11 +17,16 @@ add_executable(otoc_server_tests
   test_hostile.cpp)
 target_link_libraries(otoc_server_tests PRIVATE otoc::server otoc_server_sqlite SQLite::SQLite3
   doctest::doctest otoc::flags)
+# Every response the server tests' clients receive is recorded here, and
+# held to the served openapi.json after the last of them (the fixture below).
+set(OTOC_TEST_RESPONSES_DIR "${CMAKE_CURRENT_BINARY_DIR}/responses")
 target_compile_definitions(otoc_server_tests PRIVATE
   OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>"
-  OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  OTOC_TEST_RESPONSES_DIR="${OTOC_TEST_RESPONSES_DIR}")
 add_dependencies(otoc_server_tests otoc-server)
-doctest_discover_tests(otoc_server_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 60)
+doctest_discover_tests(otoc_server_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 60
+  FIXTURES_REQUIRED responses)
 
 # The short form of the hostile-load benchmark (scripts/hostile_load.sh):
 # event streams, slow connections, long jobs and large reads against the
@@ -59,7 +64,8 @@ target_link_libraries(otoc_server_store_tests PRIVATE otoc::server otoc_server_s
 target_compile_definitions(otoc_server_store_tests PRIVATE
   OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
   OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}"
-  OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>")
+  OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>"
+  OTOC_TEST_RESPONSES_DIR="${OTOC_TEST_RESPONSES_DIR}")
 add_test(NAME "server: postgres cluster start"
   COMMAND ${OTOC_PG_CLUSTER} start ${OTOC_TEST_PG_DIR})
 add_test(NAME "server: postgres cluster stop"
@@ -72,3 +78,17 @@ set_tests_properties("server: postgres cluster stop" PROPERTIES
 # up to 180 s for them; at a load average of 9 they took over 90 s.
 doctest_discover_tests(otoc_server_store_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 240
   FIXTURES_REQUIRED postgres ENVIRONMENT "OTOC_TEST_PG_DIR=${OTOC_TEST_PG_DIR}")
+
+# The recorded responses: cleared before the first server test, validated
+# against the served document after the last (the API, sweep and cluster
+# tests alike: the cluster tests need the postgres fixture, so the check
+# closes that one too rather than name two fixtures on each of them).
+add_test(NAME "server: recorded responses cleared"
+  COMMAND ${CMAKE_COMMAND} -E rm -rf ${OTOC_TEST_RESPONSES_DIR})
+set_tests_properties("server: recorded responses cleared" PROPERTIES
+  FIXTURES_SETUP "responses;postgres")
+add_test(NAME "server: every recorded response validates against openapi.json"
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/validate_responses.py
+          $<TARGET_FILE:otoc-server> ${OTOC_TEST_RESPONSES_DIR})
+set_tests_properties("server: every recorded response validates against openapi.json"
+  PROPERTIES FIXTURES_CLEANUP "responses;postgres" TIMEOUT 600)

@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <fstream>
+#include <mutex>
 #include <random>
 
 #include <doctest/doctest.h>
@@ -12,6 +13,49 @@
 #include <unistd.h>
 
 namespace test {
+
+namespace {
+
+// Bodies past this are recorded by size only: a few full results of long
+// horizons, which the check needs no more of than the smaller ones.
+constexpr std::size_t kRecordedBodyMax = 4 << 20;
+
+void record(const httplib::Request& req, const httplib::Response& res) {
+#ifdef OTOC_TEST_RESPONSES_DIR
+  static std::mutex mu;
+  static std::ofstream out;
+  std::lock_guard lock(mu);
+  if (!out.is_open()) {
+    std::filesystem::create_directories(OTOC_TEST_RESPONSES_DIR);
+    out.open(std::filesystem::path(OTOC_TEST_RESPONSES_DIR) /
+                 ("responses-" + std::to_string(::getpid()) + ".jsonl"),
+             std::ios::app);
+  }
+  const auto q = req.path.find('?');
+  json line = {{"method", req.method},
+               {"path", req.path.substr(0, q)},
+               {"query", q == std::string::npos ? "" : req.path.substr(q + 1)},
+               {"status", res.status},
+               {"content_type", res.get_header_value("Content-Type")},
+               {"content_encoding", res.get_header_value("Content-Encoding")},
+               {"test", doctest::getContextOptions()->currentTest
+                            ? doctest::getContextOptions()->currentTest->m_name
+                            : ""}};
+  if (res.body.size() <= kRecordedBodyMax)
+    line["body"] = res.body;
+  else
+    line["body_bytes"] = res.body.size();
+  out << line.dump(-1, ' ', false, json::error_handler_t::replace) << '\n';
+  out.flush();
+#else
+  (void)req;
+  (void)res;
+#endif
+}
+
+}  // namespace
+
+void record_responses(httplib::Client& c) { c.set_logger(record); }
 
 TempDir::TempDir() {
   static std::atomic<int> counter{0};
@@ -63,6 +107,7 @@ void TestServer::start(const std::function<void(otoc::server::Config&)>& tweak) 
   port_ = app_->bind();
   thread_ = std::thread([this] { app_->listen(); });
   client_ = std::make_unique<httplib::Client>("127.0.0.1", port_);
+  record_responses(*client_);
   client_->set_read_timeout(20);
   client_->set_connection_timeout(5);
 }
@@ -133,6 +178,7 @@ int ServerProcess::terminate(std::chrono::seconds timeout) {
 
 std::unique_ptr<httplib::Client> ServerProcess::client() const {
   auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
+  record_responses(*c);
   c->set_read_timeout(20);
   return c;
 }

@@ -30,6 +30,11 @@ struct TempDir {
   ~TempDir();
 };
 
+// Records every response `c` receives (with OTOC_TEST_RESPONSES_DIR, one
+// JSON line each), for the check that holds them to openapi.json
+// (validate_responses.py). The test servers' clients do it already.
+void record_responses(httplib::Client& c);
+
 // Config for a test server: temp data dir, a tiny static dir, port 0, quiet.
 otoc::server::Config test_config(const std::filesystem::path& root);
 

@@ -61,8 +61,12 @@ if [[ -f static/package-lock.json ]]; then
     (cd static && npm ci --no-audit --no-fund --loglevel=error)
   fi
 fi
-if [[ "${1:-}" == "--test" && -f tests/e2e/package-lock.json ]]; then
-  if [[ ! -d tests/e2e/node_modules ]] || [[ tests/e2e/package-lock.json -nt tests/e2e/node_modules ]]; then
-    (cd tests/e2e && npm ci --no-audit --no-fund --loglevel=error)
+# The test suites' packages: the dashboard's e2e (tests/e2e) and the OpenAPI
+# document's linter and typed client (tests/openapi).
+for dir in tests/e2e tests/openapi; do
+  if [[ "${1:-}" == "--test" && -f $dir/package-lock.json ]]; then
+    if [[ ! -d $dir/node_modules ]] || [[ $dir/package-lock.json -nt $dir/node_modules ]]; then
+      (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error)
+    fi
   fi
-fi
+done

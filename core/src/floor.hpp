@@ -24,6 +24,7 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "exact_gradient.hpp"
@@ -104,6 +105,8 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
 
   FloorOutcome out;
   MethodOutcome& total = out.method;
+  bool broke = false;
+  std::string breakdown;
   auto count = [&](const MethodOutcome& m) {
     total.forward_passes += m.forward_passes;
     total.backward_passes += m.backward_passes;
@@ -114,9 +117,13 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
                  const AddedTerm<State>& term) -> std::optional<MethodOutcome> {
     MethodOutcome m = lbfgsb(passes, inner, std::move(u), inner_hooks, corner_guard, &term);
     count(m);
-    if (m.history.empty()) {
-      total.status = m.status;
-      total.breakdown = m.breakdown;
+    // A breakdown ends the rounds: under the corner guard the attempt is
+    // abandoned (solve() solves again in logit coordinates); otherwise the
+    // last sound round's control stands.
+    if (m.history.empty() || m.status == SolveStatus::breakdown || m.u.empty()) {
+      broke = true;
+      breakdown =
+          m.status == SolveStatus::breakdown ? m.breakdown : "an inner solve returned no control";
       return std::nullopt;
     }
     return m;
@@ -229,7 +236,7 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
       if (best.kkt <= kFloorKkt) status = SolveStatus::tolerance;
     }
   }
-  if (!holdable && !cancelled) {
+  if (!holdable && !cancelled && !broke) {
     // The max-min problem: the soft minimum of n (and of x - x_min + n_min,
     // so a floor on x counts alike) at growing beta, J's weight 0.
     double beta = 0;
@@ -271,7 +278,14 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
         break;
       }
     }
-    if (!cancelled && !total.history.empty()) status = SolveStatus::tolerance;
+    // No optimality test for the max-min search: its budget ran out.
+    if (!cancelled && !total.history.empty()) status = SolveStatus::iterations;
+  }
+  if (broke && (corner_guard == CornerGuard::on || total.history.empty())) {
+    total.status = SolveStatus::breakdown;
+    total.breakdown = breakdown;
+    total.history.clear();
+    return out;
   }
   if (total.history.empty()) return out;  // broke down at u_0
   if (cancelled) status = SolveStatus::cancelled;
@@ -315,8 +329,8 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
       rep.active_arcs.push_back({t, t});
   }
   rep.outer_iterations = outer;
-  // Converged: the floor's KKT conditions hold (a holdable floor), or the
-  // max-min problem's soft minimum ran to its sharpest beta.
+  // Converged only where the floor's KKT conditions hold; the max-min
+  // search is never claimed converged (it has no test of optimality).
   if (status == SolveStatus::tolerance && holdable && rep.kkt_residual > kFloorKkt)
     status = SolveStatus::iterations;
   total.status = status;

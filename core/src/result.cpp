@@ -86,18 +86,23 @@ ConvergenceVerdict judge_convergence(const SolverOptions& solver, const SolveRes
     // A floor: the KKT conditions of the discretised constrained problem
     // (stationarity of J + sum h mu_j c_j per unit time, complementarity,
     // violation), where gradient_norm is the Lagrangian's.
+    // The max-min search (n_min "max", or a floor the rounds could not
+    // hold) has no optimality test: its floor is the highest it found.
     if (c->n_min_max)
-      return {r.status == SolveStatus::tolerance ? C::converged : C::not_converged,
-              verdict_text("%s the max-min problem's soft minimum ran to its sharpest weight "
-                           "after %d rounds; the floor held is n_held = %.6g.",
-                           r.status == SolveStatus::tolerance ? "Converged:" : "Not converged:", K,
-                           c->n_held)};
+      return {C::not_converged,
+              verdict_text("Not converged: n_held = %.6g is the highest floor the max-min "
+                           "search (a soft minimum of n at growing weight, %d rounds) found; no "
+                           "test shows that no control holds more.",
+                           c->n_held, K)};
     if (!c->feasible)
-      return {r.status == SolveStatus::tolerance ? C::converged : C::not_converged,
-              verdict_text("%s no admissible control holds n_min = %.6g; the returned control "
-                           "is the max-min problem's, holding n >= %.6g.",
-                           r.status == SolveStatus::tolerance ? "Converged:" : "Not converged:",
-                           c->n_min, c->n_held)};
+      return {C::not_converged,
+              verdict_text("Not converged: no control holding n_min = %.6g was found (%s); the "
+                           "returned control is the max-min search's, holding n >= %.6g.",
+                           c->n_min,
+                           r.constraints->n_held < c->n_min && c->max_violation > 0
+                               ? "the floor binds at t = 0 or the rounds' violation stalled"
+                               : "the rounds' violation stalled",
+                           c->n_held)};
     if (r.status == SolveStatus::tolerance)
       return {C::converged,
               verdict_text("Converged: the floor's KKT residual %.3g is at most 1e-6 after %d "

@@ -118,6 +118,17 @@ json samples() {
       "incentive",
       {{"iterations", 2},
        {"initial_guess", {{"type", "values"}, {"values", std::vector<double>(500, 0.25)}}}}));
+  // Floors: held (with one on x, so x_min and its multipliers appear), the
+  // highest holdable, and one n(0) = 0.3 cannot hold (price null).
+  auto floored = [&](const char* kind, json constraints) {
+    ProblemSpec spec = problem(kind, {{"iterations", 20}, {"method", "lbfgsb"}, {"dt", 0.05}});
+    json doc = codec::to_json(spec);
+    doc["constraints"] = std::move(constraints);
+    return spec_of(doc);
+  };
+  s.solved(floored("propaganda", {{"n_min", 0.2}, {"x_min", 0.1}}));
+  s.solved(floored("awareness", {{"n_min", "max"}}));
+  s.solved(floored("incentive", {{"n_min", 0.5}}));
   // No continuation: empty arrays in after.
   ProblemSpec short_spec = problem("propaganda", {{"iterations", 1}});
   short_spec.after_horizon = 0;

@@ -290,18 +290,29 @@ TEST_CASE("every table row: what the schema refuses the parser refuses, at its p
         {"initial", {{"x", 0.5}, {"n", 0.3}, {"o", 0.3}}}}},
   };
   // An optional object with required members of its own, as each member's
-  // document holds it when the walk reaches inside: a game simulation's fixed
-  // control, one value per grid interval of the default 300 / 0.01.
-  const std::map<std::string, std::pair<std::string, json>> fillers = {
+  // document holds it when the walk reaches inside, with what else the
+  // document then needs: a game simulation's fixed control, one value per
+  // grid interval of the default 300 / 0.01; a floor, which needs lbfgsb.
+  struct Filler {
+    std::string at;                                 // the object the walk reaches inside
+    std::vector<std::pair<std::string, json>> set;  // what the document then holds
+  };
+  const Filler floor{"/constraints",
+                     {{"/constraints", {{"n_min", 0.2}}}, {"/solver/method", "lbfgsb"}}};
+  const std::map<std::string, std::vector<Filler>> fillers = {
       {"GameSimulationSpec",
-       {"/control", {{"problem", "incentive"}, {"values", std::vector<double>(30000, 0.25)}}}}};
+       {{"/control",
+         {{"/control",
+           {{"problem", "incentive"}, {"values", std::vector<double>(30000, 0.25)}}}}}}},
+      {"IncentiveSpec", {floor}},
+      {"PropagandaSpec", {floor}},
+      {"AwarenessSpec", {floor}}};
   std::string document;
   const auto filled = [&](json doc, const std::string& pointer) {
-    if (const auto f = fillers.find(document); f != fillers.end()) {
-      const auto& [at, filler] = f->second;
-      if (pointer.rfind(at + "/", 0) == 0 && !doc.contains(json::json_pointer(at)))
-        doc[json::json_pointer(at)] = filler;
-    }
+    if (const auto f = fillers.find(document); f != fillers.end())
+      for (const auto& [at, set] : f->second)
+        if (pointer.rfind(at + "/", 0) == 0 && !doc.contains(json::json_pointer(at)))
+          for (const auto& [where, value] : set) doc[json::json_pointer(where)] = value;
     return doc;
   };
   using V = std::vector<std::string>;

@@ -13,11 +13,14 @@
 // fall fast enough. The mu_j are multiplier densities per unit time: the
 // discrete Lagrangian is J + sum_j h mu_j c_j, so dJ*/dn_min = -sum_j h mu_j.
 //
-// A floor no control holds (n(0) below it, or the violation stalls while rho
-// is large) is solved instead as the max-min problem: maximise min_j n_j,
-// through the soft minimum -(1/beta) log sum_j exp(-beta n_j) at growing
-// beta, which is lbfgsb's objective with J's weight 0. The same serves
-// "n_min": "max".
+// A floor no control holds, and "n_min": "max": the rounds aim at the floor
+// (or at n(0), the highest any control could hold, when the floor is above it
+// or "max" is asked); where they stall while rho is large, the control of the
+// round with the highest lowest n starts the max-min search: maximise
+// min_j log n_j through its soft minimum -(1/beta) log sum_j exp(-beta log
+// n_j) at growing beta, J at weight 1e-3 beside it, each beta's control kept
+// only if it holds a higher floor. If that search holds the floor asked for,
+// the rounds start again from its control.
 #pragma once
 
 #include <algorithm>
@@ -39,13 +42,16 @@ namespace otoc::detail {
 // kFloorKkt, and feasible means the lowest n is at most kFloorFeasible below
 // the floor.
 inline constexpr double kFloorKkt = 1e-6;
-inline constexpr double kFloorFeasible = 1e-7;
+inline constexpr double kFloorFeasible = 1e-6;
 inline constexpr int kFloorOuter = 40;
 // The largest penalty weight: above it the inner solves stall on J's rounding.
 inline constexpr double kFloorMaxRho = 1e8;
 // Rounds at kFloorMaxRho with the violation above 1e-4 before the floor is
 // declared unholdable.
 inline constexpr int kFloorStuckRounds = 3;
+// J's weight in the max-min search, beside the soft minimum of log n: enough
+// to keep an unbounded control finite, too little to move the floor held.
+inline constexpr double kFloorMaxMinWeight = 1e-3;
 
 // The floor's constraints along one pass's half-grid: c_j = n_j - n_min (and
 // x_j - x_min), with their gradients in the problem's coordinates.
@@ -139,16 +145,16 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
   int outer = 0;
 
   // c_j of the pass `passes` holds.
-  auto c_n = [&](std::size_t j) {
-    return static_cast<double>(Problem::plain(passes.half_grid()[j], 1)) - floor.n_min;
+  auto c_n = [&](std::size_t j, double a) {
+    return static_cast<double>(Problem::plain(passes.half_grid()[j], 1)) - a;
   };
   auto c_x = [&](std::size_t j) {
     return static_cast<double>(Problem::plain(passes.half_grid()[j], 0)) - *floor.x_min;
   };
-  auto violation = [&] {
+  auto violation = [&](double a) {
     double v = 0;
     for (std::size_t j = 0; j < M; ++j) {
-      v = std::max(v, -c_n(j));
+      v = std::max(v, -c_n(j, a));
       if (has_x) v = std::max(v, -c_x(j));
     }
     return v;
@@ -157,14 +163,26 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
   bool holdable = !floor.n_min_max && spec.initial.n >= floor.n_min &&
                   (!has_x || spec.initial.x >= *floor.x_min);
   bool cancelled = false;
-  struct {
+  struct Best {
     double kkt = std::numeric_limits<double>::infinity();
     std::vector<double> u, mu_n, mu_x;
-  } best;
-  if (holdable) {
+  };
+
+  // The augmented-Lagrangian rounds from u with the multipliers at 0; false
+  // when the violation stayed while rho was large (no round held the floor).
+  // The control of the rounds whose lowest n is highest: where they cannot
+  // hold the floor, the max-min search starts there, not from the last round,
+  // whose control a large rho may have driven far off.
+  std::vector<double> closest;
+  double closest_n = -std::numeric_limits<double>::infinity();
+  auto augmented = [&](double target_floor) -> bool {
+    Best best;
+    std::fill(mu_n.begin(), mu_n.end(), 0.0);
+    std::fill(mu_x.begin(), mu_x.end(), 0.0);
     double rho = 100;
     double last_violation = std::numeric_limits<double>::infinity();
     int stuck = 0;
+    bool held = true;
     AddedTerm<State> term;
     term.value = [&](const std::vector<State>& half, std::vector<State>& grad) {
       double a = 0;
@@ -179,24 +197,28 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
             a += (h / (2 * rho)) * (mu * mu);
           }
         };
-        add(1, static_cast<double>(Problem::plain(half[j], 1)) - floor.n_min, mu_n[j]);
+        add(1, static_cast<double>(Problem::plain(half[j], 1)) - target_floor, mu_n[j]);
         if (has_x) add(0, static_cast<double>(Problem::plain(half[j], 0)) - *floor.x_min, mu_x[j]);
       }
       grad[0] = State::Zero();
       return a;
     };
-    for (outer = 1; outer <= kFloorOuter; ++outer) {
+    for (int round = 1; round <= kFloorOuter; ++round) {
+      ++outer;
       auto m = run(u, term);
-      if (!m) break;
+      if (!m) {
+        held = false;  // the rounds broke down before they held the floor
+        break;
+      }
       u = m->u;
       if (m->status == SolveStatus::cancelled) {
         cancelled = true;
         break;
       }
       // passes holds u's forward pass: update the multipliers.
-      const double v = violation();
+      const double v = violation(target_floor);
       for (std::size_t j = 1; j < M; ++j) {
-        mu_n[j] = std::max(0.0, mu_n[j] - rho * c_n(j));
+        mu_n[j] = std::max(0.0, mu_n[j] - rho * c_n(j, target_floor));
         if (has_x) mu_x[j] = std::max(0.0, mu_x[j] - rho * c_x(j));
       }
       std::vector<double> g(static_cast<std::size_t>(N));
@@ -204,11 +226,13 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
       ++total.gradient_passes;
       double comp = 0;
       for (std::size_t j = 1; j < M; ++j) {
-        comp = std::max(comp, mu_n[j] * std::abs(c_n(j)));
+        comp = std::max(comp, mu_n[j] * std::abs(c_n(j, target_floor)));
         if (has_x) comp = std::max(comp, mu_x[j] * std::abs(c_x(j)));
       }
       const double kkt = std::max({projected_gradient_norm(u, g, bounds, dt), comp, v});
       if (kkt < best.kkt) best = {kkt, u, mu_n, mu_x};
+      if (const double low = FloorTerms<Problem>::lowest(passes.half_grid(), 1); low > closest_n)
+        closest_n = low, closest = u;
       total.history.push_back({outer - 1, 0, 0, std::nullopt, 0});
       total.history.back().J = passes.forward(u);
       ++total.forward_passes;
@@ -219,7 +243,7 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
       // A violation that stays while rho is large: no control holds the floor.
       stuck = rho >= kFloorMaxRho && v > 1e-4 ? stuck + 1 : 0;
       if (stuck >= kFloorStuckRounds) {
-        holdable = false;
+        held = false;
         break;
       }
       // rho grows only while the floor is not yet held: a rho far above
@@ -228,59 +252,105 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
       if (v > kFloorFeasible && v > 0.25 * last_violation) rho = std::min(rho * 10, kFloorMaxRho);
       last_violation = v;
     }
-    if (outer > kFloorOuter) outer = kFloorOuter;
     // The round nearest a KKT point is returned: the multiplier updates of
     // later rounds can drift on J's rounding once the floor is held.
-    if (holdable && !cancelled && !best.u.empty()) {
+    if (held && !cancelled && !best.u.empty()) {
       u = best.u, mu_n = best.mu_n, mu_x = best.mu_x;
       if (best.kkt <= kFloorKkt) status = SolveStatus::tolerance;
     }
-  }
-  if (!holdable && !cancelled && !broke) {
-    // The max-min problem: the soft minimum of n (and of x - x_min + n_min,
-    // so a floor on x counts alike) at growing beta, J's weight 0.
+    return held;
+  };
+
+  // The max-min search from u: the soft minimum of log n (and of log(n_ref
+  // x / x_min), so a floor on x counts alike) at growing beta. The logarithm
+  // keeps the gradient from vanishing with n after a collapse, and makes the
+  // soft minimum's error log(2N+1)/beta relative; J enters at a small weight
+  // so that an unbounded control (propaganda, awareness) stays finite, where
+  // its RK4 steps and costate remain sound.
+  auto max_min = [&] {
+    const double n_ref = floor.n_min_max ? 1.0 : floor.n_min;
     double beta = 0;
     AddedTerm<State> term;
-    term.objective_weight = 0;
+    term.objective_weight = kFloorMaxMinWeight;
     term.value = [&](const std::vector<State>& half, std::vector<State>& grad) {
       std::vector<double> v(M);
+      std::vector<int> on(M, 1);
       double low = std::numeric_limits<double>::infinity();
       for (std::size_t j = 0; j < M; ++j) {
-        v[j] = static_cast<double>(Problem::plain(half[j], 1));
-        if (has_x)
-          v[j] = std::min(
-              v[j], static_cast<double>(Problem::plain(half[j], 0)) - *floor.x_min + floor.n_min);
+        v[j] = std::log(static_cast<double>(Problem::plain(half[j], 1)));
+        if (has_x) {
+          const double vx =
+              std::log(n_ref * static_cast<double>(Problem::plain(half[j], 0)) / *floor.x_min);
+          if (vx < v[j]) v[j] = vx, on[j] = 0;
+        }
         low = std::min(low, v[j]);
       }
       double sum = 0;
       for (std::size_t j = 0; j < M; ++j) sum += std::exp(-beta * (v[j] - low));
       for (std::size_t j = 0; j < M; ++j) {
         const double w = std::exp(-beta * (v[j] - low)) / sum;
-        const double n = static_cast<double>(Problem::plain(half[j], 1));
-        const bool on_x = has_x && v[j] < n;
-        grad[j] = w * Problem::plain_gradient(half[j], on_x ? 0 : 1);
+        const double q = static_cast<double>(Problem::plain(half[j], on[j]));
+        grad[j] = (w / q) * Problem::plain_gradient(half[j], on[j]);
       }
       return low - std::log(sum) / beta;
     };
-    std::fill(mu_n.begin(), mu_n.end(), 0.0);
-    std::fill(mu_x.begin(), mu_x.end(), 0.0);
-    status = SolveStatus::iterations;
-    for (double b : {30.0, 300.0, 3000.0, 30000.0}) {
+    // The soft minimum is a surrogate: each beta's control is kept only if
+    // it holds a higher floor than the best so far.
+    auto held = [&] {
+      double m = FloorTerms<Problem>::lowest(passes.half_grid(), 1);
+      if (has_x)
+        m = std::min(m, n_ref * FloorTerms<Problem>::lowest(passes.half_grid(), 0) / *floor.x_min);
+      return m;
+    };
+    passes.forward(u);
+    ++total.forward_passes;
+    double best_held = held();
+    std::vector<double> best_u = u;
+    for (double b : {10.0, 100.0, 1000.0, 10000.0}) {
       beta = b;
-      auto m = run(u, term);
+      auto m = run(best_u, term);
       if (!m) break;
-      u = m->u;
       ++outer;
-      total.history.push_back({outer - 1, passes.forward(u), 0, std::nullopt, 0});
+      total.history.push_back({outer - 1, passes.forward(m->u), 0, std::nullopt, 0});
       ++total.forward_passes;
+      if (held() > best_held) best_held = held(), best_u = m->u;
       if (m->status == SolveStatus::cancelled) {
         cancelled = true;
         break;
       }
     }
+    u = std::move(best_u);
+    passes.forward(u);
+    ++total.forward_passes;
+    std::fill(mu_n.begin(), mu_n.end(), 0.0);
+    std::fill(mu_x.begin(), mu_x.end(), 0.0);
     // No optimality test for the max-min search: its budget ran out.
-    if (!cancelled && !total.history.empty()) status = SolveStatus::iterations;
+    status = SolveStatus::iterations;
+  };
+
+  // A floor above n(0) cannot be held; "max" asks for the highest that can,
+  // which is at most n(0). The rounds aim at the floor itself or, for those,
+  // at n(0): where they stall, their last control holds about the highest
+  // floor, a start the max-min search then refines.
+  const double n0 = spec.initial.n;
+  const double target = floor.n_min_max ? n0 : std::min(floor.n_min, n0);
+  bool held = augmented(target);
+  // A breakdown of an inner solve in the final coordinates leaves the last
+  // sound round's control to refine; under the corner guard the attempt ends.
+  if (broke && corner_guard == CornerGuard::off && !total.history.empty()) broke = false;
+  if (!held && !cancelled && !broke) {
+    if (!closest.empty()) u = closest;
+    max_min();
+    if (broke && corner_guard == CornerGuard::off) broke = false;  // its best control stands
+    // The search found a control that holds the floor the rounds did not:
+    // they start again from it, where the floor is held.
+    if (holdable && !cancelled && !broke && violation(floor.n_min) <= kFloorFeasible) {
+      const std::vector<double> holding = u;
+      held = augmented(floor.n_min);
+      if (!held && !cancelled && !broke) u = holding;
+    }
   }
+  holdable = holdable && held;
   if (broke && (corner_guard == CornerGuard::on || total.history.empty())) {
     total.status = SolveStatus::breakdown;
     total.breakdown = breakdown;
@@ -305,13 +375,13 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
   if (has_x)
     rep.n_held = std::min(rep.n_held, FloorTerms<Problem>::lowest(passes.half_grid(), 0) -
                                           *floor.x_min + floor.n_min);
-  rep.max_violation = floor.n_min_max ? 0.0 : violation();
+  rep.max_violation = floor.n_min_max ? 0.0 : violation(floor.n_min);
   rep.feasible = floor.n_min_max || (holdable && rep.max_violation <= kFloorFeasible);
   rep.multipliers = mu_n;
   if (has_x) rep.x_multipliers = mu_x;
   double comp = 0, price = 0;
   for (std::size_t j = 1; j < M; ++j) {
-    comp = std::max(comp, mu_n[j] * std::abs(c_n(j)));
+    comp = std::max(comp, mu_n[j] * std::abs(c_n(j, floor.n_min)));
     if (has_x) comp = std::max(comp, mu_x[j] * std::abs(c_x(j)));
     price -= h * mu_n[j];
   }

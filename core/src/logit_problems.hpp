@@ -62,7 +62,7 @@ struct LogitCoordinates {
   static State plain_gradient(const State& z, int k) {
     State g = State::Zero();
     if (k == 2) {
-      g[2] = 1;
+      if constexpr (State::RowsAtCompileTime > 2) g[2] = 1;  // o exists in the opinion states only
     } else {
       double p, q;
       LogitPoint::split(z[k], p, q);

@@ -107,7 +107,7 @@ TEST_CASE_TEMPLATE_DEFINE("state terms in the exact gradient equal complex step 
 }
 TEST_CASE_TEMPLATE_APPLY(state_terms, ProblemTypes);
 
-TEST_CASE("floor: fig4a holds n >= 0.2, re-simulated; KKT recomputed; price by re-solves") {
+TEST_CASE("floor: fig4a holds n >= 0.2 re-simulated, KKT recomputed, price by re-solves") {
   const SolveResult free = solve(fig4a(0));
   REQUIRE(free.convergence == Convergence::converged);
   const ProblemSpec spec = fig4a(0.2);
@@ -184,7 +184,7 @@ TEST_CASE("floor: a vanishing floor gives the unconstrained optimum") {
   CHECK(*r.constraints->price == 0);
 }
 
-TEST_CASE("floor: one no control holds is not a failure; max gives the highest floor") {
+TEST_CASE("floor: one no control holds is not a failure, max gives the highest floor") {
   // n(0) = 0.3: a floor of 0.5 fails at t = 0 whatever the control.
   const SolveResult r = solve(fig4a(0.5));
   REQUIRE(r.constraints);

@@ -195,9 +195,11 @@ std::string byte_size(std::size_t n) {
   return std::to_string(n) + " bytes";
 }
 
-// Reads a request's head byte by byte as it arrives (httplib reads it one
-// byte per call) and refuses what httplib would read differently from a
-// proxy in front of it, or keep without bound.
+// Checks a request's head as it arrives, before httplib reads it, and
+// refuses what httplib would read differently from a proxy in front of it,
+// or keep without bound. It takes the bytes as they are received, a buffer
+// at a time (httplib reads the head one byte per call: a check per call
+// cost a tenth of a poll's instructions), up to the head's blank line.
 class HeadGuard {
  public:
   HeadGuard(const ConnectionLimits& limits, std::size_t max_body)
@@ -215,31 +217,59 @@ class HeadGuard {
   bool done() const { return done_; }
   const std::optional<Refusal>& refusal() const { return refusal_; }
 
-  // False once the head is refused: the byte is not passed on.
-  bool feed(char c) {
-    if (refusal_) return false;
-    ++bytes_;
-    if (c == '\0') return refuse(400, "a NUL byte in the request's head");
-    if (after_cr_) {
-      if (c != '\n') return refuse(400, "a CR not followed by LF in the request's head");
-      after_cr_ = false;
-      end_line();
-      return !refusal_;
+  // Checks p[0..n) in order; returns how many of them are the head's and
+  // sound: up to its blank line, or up to the byte it refuses.
+  std::size_t scan(const char* p, std::size_t n) {
+    std::size_t i = 0;
+    while (i < n && !done_ && !refusal_) {
+      // A run of the line's bytes, up to a CR, an LF or a NUL.
+      std::size_t j = i;
+      while (!after_cr_ && j < n &&
+             (static_cast<unsigned char>(p[j]) > '\r' ||
+              (p[j] != '\0' && p[j] != '\n' && p[j] != '\r')))
+        ++j;
+      if (j > i) {
+        // The limits, at the byte that passes one (a line counts its CRLF,
+        // as httplib counts it; the head's first).
+        const auto& l = limits_;
+        const std::size_t head = bytes_ < l.max_head_bytes ? l.max_head_bytes - bytes_ : 0;
+        const std::size_t line =
+            line_.size() + 3 <= l.max_line_bytes ? l.max_line_bytes - 2 - line_.size() : 0;
+        const std::size_t room = std::min(head, line);
+        line_.append(p + i, std::min(j - i, room));
+        bytes_ += std::min(j - i, room);
+        if (j - i > room) {
+          ++bytes_;
+          if (head <= line)
+            refuse(431, "the request's head is longer than " + byte_size(l.max_head_bytes));
+          else
+            refuse(lines_ == 0 ? 414 : 431, (lines_ == 0 ? "the request line is longer than "
+                                                         : "a header line is longer than ") +
+                                                byte_size(l.max_line_bytes));
+          return i + room;
+        }
+        i = j;
+        if (i == n) break;
+      }
+      const char c = p[i];
+      ++bytes_;
+      if (c == '\0') {
+        refuse(400, "a NUL byte in the request's head");
+      } else if (after_cr_) {
+        after_cr_ = false;
+        if (c != '\n')
+          refuse(400, "a CR not followed by LF in the request's head");
+        else
+          end_line();
+      } else if (c == '\n') {
+        refuse(400, "a line of the request's head ends with LF alone, not CRLF");
+      } else {
+        after_cr_ = true;  // a CR
+      }
+      if (refusal_) return i;
+      ++i;
     }
-    if (c == '\r') {
-      after_cr_ = true;
-      return true;
-    }
-    if (c == '\n') return refuse(400, "a line of the request's head ends with LF alone, not CRLF");
-    if (bytes_ > limits_.max_head_bytes)
-      return refuse(431, "the request's head is longer than " + byte_size(limits_.max_head_bytes));
-    if (line_.size() + 3 > limits_.max_line_bytes)  // with its CRLF, as httplib counts
-      return lines_ == 0
-                 ? refuse(414,
-                          "the request line is longer than " + byte_size(limits_.max_line_bytes))
-                 : refuse(431, "a header line is longer than " + byte_size(limits_.max_line_bytes));
-    line_ += c;
-    return true;
+    return i;
   }
 
  private:
@@ -328,6 +358,7 @@ class ConnectionStream final : public httplib::Stream {
     expired_ = false;
     written_ = 0;
     guard_.reset();
+    checked_ = pos_;
   }
   const std::optional<Refusal>& refusal() const { return guard_.refusal(); }
   bool buffered() const { return pos_ < len_; }
@@ -356,15 +387,14 @@ class ConnectionStream final : public httplib::Stream {
       do n = ::recv(sock_, buf_, sizeof buf_, 0);
       while (n < 0 && errno == EINTR);
       if (n <= 0) return n;
-      pos_ = 0;
+      pos_ = checked_ = 0;
       len_ = static_cast<std::size_t>(n);
     }
     std::size_t n = std::min(size, len_ - pos_);
-    if (!guard_.done()) {  // the head: up to its blank line, each byte checked
-      std::size_t i = 0;
-      while (i < n && !guard_.done())
-        if (!guard_.feed(buf_[pos_ + i++])) return -1;
-      n = i;
+    if (!guard_.done() || guard_.refusal()) {  // the head: only what the guard passed
+      if (checked_ == pos_) checked_ = pos_ + guard_.scan(buf_ + pos_, len_ - pos_);
+      n = std::min(n, checked_ - pos_);
+      if (n == 0) return -1;  // refused here
     }
     std::memcpy(ptr, buf_ + pos_, n);
     pos_ += n;
@@ -398,6 +428,7 @@ class ConnectionStream final : public httplib::Stream {
   int read_ms_, write_ms_;
   char buf_[16 * 1024];
   std::size_t pos_ = 0, len_ = 0;
+  std::size_t checked_ = 0;  // buf_ before it: passed by the guard (while it reads a head)
   Clock::time_point deadline_ = Clock::time_point::max();
   bool expired_ = false;
   HeadGuard& guard_;

@@ -2,14 +2,15 @@
 # only its own folder's headers, so that a file can include only what its
 # library links: the direction of the layers is the link graph's.
 #
-#   model  <- run, observe, engine (the ports)
-#   engine <- engine/postgres (libpqxx), store/sqlite (SQLite)
-#   engine, run, observe <- jobs <- sweeps <- http <- app
+#   model  <- run, observe, engine (the port)
+#   engine <- engine/local, store/sqlite (SQLite), engine/postgres (libpqxx)
+#   engine, run <- workers;  engine, run, observe, workers <- jobs, sweeps
+#   jobs, sweeps <- http <- app (which alone links the engines)
 #
-# The job and sweep libraries link the ports only, never an implementation;
-# libpqxx and SQLite each appear in one library's link line. A library so
-# the tests can run the real app in-process, and a thin executable that
-# only wires it to the OS.
+# The job and sweep libraries link the port only, never an implementation,
+# and not each other; libpqxx and SQLite each appear in one library's link
+# line. A library so the tests can run the real app in-process, and a thin
+# executable that only wires it to the OS.
 find_package(spdlog REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(Threads REQUIRED)
@@ -37,36 +38,56 @@ target_include_directories(otoc_server_observe PUBLIC include)
 target_compile_definitions(otoc_server_observe PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
 otoc_server_library(otoc_server_run run SOURCES run_solve.cpp PUBLIC otoc_server_model)
 
-# The ports: the store and the queue engine of many nodes.
-add_library(otoc_server_engine INTERFACE)
-target_include_directories(otoc_server_engine INTERFACE src/engine)
-target_link_libraries(otoc_server_engine INTERFACE otoc_server_model)
+# The port: the queue engine (and the store under the local engine).
+otoc_server_library(otoc_server_engine engine SOURCES engine.cpp PUBLIC otoc_server_model)
 
+# A migrations/ folder of numbered .sql files, compiled into `target`.
+function(otoc_server_migrations target dir ns)
+  file(GLOB sql CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/${dir}/migrations/*.sql")
+  set(out "${CMAKE_CURRENT_BINARY_DIR}/${target}_migrations.cpp")
+  add_custom_command(OUTPUT ${out}
+    COMMAND ${CMAKE_COMMAND} -DDIR=${CMAKE_CURRENT_SOURCE_DIR}/src/${dir}/migrations
+            -DOUT=${out} -DNS=${ns} -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_sql.cmake
+    DEPENDS ${sql} ${CMAKE_CURRENT_SOURCE_DIR}/embed_sql.cmake VERBATIM)
+  target_sources(${target} PRIVATE ${out})
+endfunction()
+
+otoc_server_library(otoc_server_local engine/local
+  SOURCES local_engine.cpp
+  PUBLIC otoc_server_engine
+  PRIVATE spdlog::spdlog)
 otoc_server_library(otoc_server_sqlite store/sqlite
   SOURCES sqlite_schema.cpp sqlite_store.cpp
   PUBLIC otoc_server_engine
   PRIVATE SQLite::SQLite3 spdlog::spdlog)
+otoc_server_migrations(otoc_server_sqlite store/sqlite otoc::server::sqlite)
 otoc_server_library(otoc_server_postgres engine/postgres
-  SOURCES pg_schema.cpp pg_pool.cpp pg_store.cpp pg_queue.cpp pg_cluster.cpp pg_sweeps.cpp
+  SOURCES pg_schema.cpp pg_pool.cpp pg_writer.cpp pg_queue.cpp pg_sweeps.cpp pg_engine.cpp
   PUBLIC otoc_server_engine
   PRIVATE PkgConfig::PQXX spdlog::spdlog)
+otoc_server_migrations(otoc_server_postgres engine/postgres otoc::server::pg)
 
+# One pool of workers; the job and sweep services are its sources.
+otoc_server_library(otoc_server_workers workers
+  SOURCES worker_pool.cpp
+  PUBLIC otoc_server_engine otoc_server_run
+  PRIVATE spdlog::spdlog)
 otoc_server_library(otoc_server_jobs jobs
-  SOURCES jobs.cpp job_workers.cpp job_cluster.cpp
-  PUBLIC otoc_server_engine otoc_server_run otoc_server_observe)
+  SOURCES jobs.cpp job_runs.cpp job_events.cpp
+  PUBLIC otoc_server_engine otoc_server_run otoc_server_observe otoc_server_workers)
 otoc_server_library(otoc_server_sweeps sweeps
-  SOURCES sweeps.cpp sweep_cluster.cpp
-  PUBLIC otoc_server_jobs)
+  SOURCES sweeps.cpp sweep_points.cpp
+  PUBLIC otoc_server_engine otoc_server_run otoc_server_observe otoc_server_workers)
 otoc_server_library(otoc_server_http http
   SOURCES router.cpp controllers.cpp sweep_controllers.cpp openapi.cpp http_server.cpp
           static_files.cpp
-  PUBLIC otoc_server_sweeps PkgConfig::HTTPLIB)
+  PUBLIC otoc_server_jobs otoc_server_sweeps PkgConfig::HTTPLIB)
 target_compile_definitions(otoc_server_http PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
 
 otoc_server_library(otoc_server app
   SOURCES config.cpp app.cpp
   PUBLIC otoc_server_http
-  PRIVATE otoc_server_sqlite otoc_server_postgres)
+  PRIVATE otoc_server_local otoc_server_sqlite otoc_server_postgres)
 target_include_directories(otoc_server PUBLIC include)
 add_library(otoc::server ALIAS otoc_server)
 

@@ -54,8 +54,9 @@ add_executable(otoc_server_store_tests
   test_pg_queue.cpp
   test_cluster.cpp)
 add_dependencies(otoc_server_store_tests otoc-server)  # test_cluster runs the binary
-target_link_libraries(otoc_server_store_tests PRIVATE otoc::server otoc_server_sqlite
-  otoc_server_postgres SQLite::SQLite3 PkgConfig::PQXX doctest::doctest otoc::flags)
+target_link_libraries(otoc_server_store_tests PRIVATE otoc::server otoc_server_local
+  otoc_server_sqlite otoc_server_postgres SQLite::SQLite3 PkgConfig::PQXX doctest::doctest
+  otoc::flags)
 target_compile_definitions(otoc_server_store_tests PRIVATE
   OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
   OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}"

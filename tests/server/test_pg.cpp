@@ -1,18 +1,18 @@
-// The PostgreSQL store below and above the Store interface: its migrations
-// (numbered, under an advisory lock, a newer database refused), one server
-// per database, the API on it, and its recovery when PostgreSQL stops or
-// restarts under a running server. The store contract itself runs against
-// both backends in test_store.cpp.
+// The PostgreSQL engine below and above its interface: its migrations
+// (numbered, under an advisory lock, a newer database refused), any number
+// of servers per database, the API on it, and its recovery when PostgreSQL
+// stops or restarts under a running server. The engine contract itself
+// runs against both engines in test_engine.cpp.
 #include <doctest/doctest.h>
 
 #include <thread>
 
 #include <pqxx/pqxx>
 
+#include "engine.hpp"
+#include "pg_engine.hpp"
 #include "pg_schema.hpp"
-#include "pg_store.hpp"
 #include "pg_support.hpp"
-#include "store.hpp"
 #include "support.hpp"
 
 using namespace otoc::server;
@@ -61,7 +61,7 @@ TEST_CASE("postgres: migrations are numbered 1, 2, ..., recorded once, and run u
   for (auto& t : starters) t.join();
   for (const auto& e : errors) CHECK(e == "");
   CHECK(applied(url) == all);
-  open_pg_store(url);  // and opening it again changes nothing
+  open_pg_engine(url, {});  // and opening it again changes nothing
   CHECK(applied(url) == all);
 }
 
@@ -76,7 +76,7 @@ TEST_CASE("postgres: a database of a newer schema is refused, untouched, with a 
   const std::string expected = "has schema version " + std::to_string(newer) +
                                ", newer than this otoc-server knows (" +
                                std::to_string(pg::schema_version()) + ")";
-  CHECK_THROWS_WITH_AS(open_pg_store(url), doctest::Contains(expected.c_str()), StoreError);
+  CHECK_THROWS_WITH_AS(open_pg_engine(url, {}), doctest::Contains(expected.c_str()), StoreError);
   test::TempDir root;
   Config config = test::test_config(root.path);
   config.database_url = url;
@@ -87,8 +87,8 @@ TEST_CASE("postgres: a database of a newer schema is refused, untouched, with a 
 
 TEST_CASE("postgres: any number of servers open one database together") {
   const std::string url = test::pg::fresh_database();
-  auto first = open_pg_store(url);
-  auto second = open_pg_store(url);  // nodes share it (issue 11): no lock keeps one out
+  auto first = open_pg_engine(url, {});
+  auto second = open_pg_engine(url, {});  // nodes share it: no lock keeps one out
   CHECK(first->healthy());
   CHECK(second->healthy());
 }
@@ -100,12 +100,12 @@ TEST_CASE("postgres: an unreachable database at start is a clear error without i
   const std::string wrong = "postgresql://otoc:s3cret@127.0.0.1:" +
                             std::to_string(std::stoi(port) == 65535 ? 1 : std::stoi(port) + 1) +
                             "/otoc";
-  CHECK_THROWS_WITH_AS(open_pg_store(wrong),
+  CHECK_THROWS_WITH_AS(open_pg_engine(wrong, {}),
                        doctest::Contains("cannot connect to the PostgreSQL database "
                                          "postgresql://otoc:***@127.0.0.1:"),
                        StoreError);
   try {
-    open_pg_store(wrong);
+    open_pg_engine(wrong, {});
   } catch (const StoreError& e) {
     CHECK(std::string(e.what()).find("s3cret") == std::string::npos);
   }

@@ -1,5 +1,6 @@
 // The queue primitives for nodes sharing one PostgreSQL database
-// (pg_queue.hpp): claims never hand one job out twice, heartbeats keep a
+// (pg_queue.hpp), below the engine's interface (test_engine.cpp has its
+// contract): claims never hand one job out twice, heartbeats keep a
 // lease, an expired lease is rescued (queued again, failed after the last
 // attempt), and a node that lost its lease cannot write the job's end.
 #include <doctest/doctest.h>
@@ -11,8 +12,8 @@
 
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
+#include "pg_engine.hpp"
 #include "pg_queue.hpp"
-#include "pg_store.hpp"
 #include "pg_support.hpp"
 #include "pg_sweeps.hpp"
 
@@ -31,12 +32,12 @@ JobRecord queued_job(int i) {
   return r;
 }
 
-// A fresh database with `n` queued jobs (written through the store, which
+// A fresh database with `n` queued jobs (written through the engine, which
 // also migrates it).
 std::string queue_of(int n) {
   const std::string url = test::pg::fresh_database();
-  auto store = open_pg_store(url);
-  for (int i = 0; i < n; ++i) store->insert(queued_job(i));
+  auto engine = open_pg_engine(url, {});
+  for (int i = 0; i < n; ++i) REQUIRE_FALSE(engine->insert_job(queued_job(i)).full);
   return url;
 }
 
@@ -239,11 +240,11 @@ TEST_CASE("postgres: after its last attempt a lost job fails, and one node rescu
   CHECK(rows[0][0] == "failed");
   CHECK(rows[0][1] == kLost);
   CHECK(rows[0][2] == "9");
-  // The store reads the failed job back.
-  auto store_rows = open_pg_store(url)->load_all();
-  REQUIRE(store_rows.size() == 1);
-  CHECK(store_rows[0].status == JobStatus::failed);
-  CHECK(store_rows[0].attempts == 3);
+  // The engine reads the failed job back.
+  auto failed = open_pg_engine(url, {})->job(id);
+  REQUIRE(failed);
+  CHECK(failed->record.status == JobStatus::failed);
+  CHECK(failed->record.attempts == 3);
 
   // While another node holds the housekeeping lock, a rescue does nothing.
   pqxx::connection holder(url);

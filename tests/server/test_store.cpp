@@ -1,7 +1,8 @@
-// The job store: its contract, checked through the Store interface for each
-// implementation (SQLite and PostgreSQL), and the SQLite schema's migrations: a data
+// The SQLite store under the local engine: its records through the Store
+// interface, its group commit, and its schema's migrations: a data
 // directory of the first release opens with every job intact, and one
-// written by a newer server is refused.
+// written by a newer server is refused. The engine contract (both engines)
+// is test_engine.cpp.
 #include <doctest/doctest.h>
 
 #include <sqlite3.h>
@@ -14,8 +15,6 @@
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
-#include "pg_store.hpp"
-#include "pg_support.hpp"
 #include "sqlite_schema.hpp"
 #include "sqlite_store.hpp"
 #include "store.hpp"
@@ -28,17 +27,6 @@ using test::json;
 using test::TempDir;
 
 namespace {
-
-// Every implementation of Store, by name; each test runs against all.
-using StoreFactory = std::function<std::unique_ptr<Store>(const std::filesystem::path&)>;
-// PostgreSQL: the fixture's cluster, a database per directory (so a store
-// reopened on one directory finds its records).
-std::vector<std::pair<std::string, StoreFactory>> stores() {
-  return {{"sqlite", [](const std::filesystem::path& dir) { return open_sqlite_store(dir); }},
-          {"postgresql", [](const std::filesystem::path& dir) {
-             return open_pg_store(test::pg::database_for(dir));
-           }}};
-}
 
 // A raw connection for what the tests must see below the interface.
 struct Db {
@@ -100,9 +88,9 @@ JobRecord new_record(const std::string& id, const std::string& key = "") {
 
 }  // namespace
 
-TEST_CASE("store: records go in and come back as they were, through every implementation") {
-  for (const auto& [name, open] : stores()) {
-    CAPTURE(name);
+TEST_CASE("store: records go in and come back as they were") {
+  {
+    const auto open = [](const std::filesystem::path& dir) { return open_sqlite_store(dir); };
     TempDir dir;
     ProblemSpec spec = codec::parse_problem(find_preset("fig4a")->spec);
     spec.solver.iterations = 2;
@@ -174,10 +162,9 @@ TEST_CASE("store: records go in and come back as they were, through every implem
 }
 
 TEST_CASE("store: in a burst of writes one that fails undoes none of the others") {
-  for (const auto& [name, open] : stores()) {
-    CAPTURE(name);
+  {
     TempDir dir;
-    auto store = open(dir.path);
+    auto store = open_sqlite_store(dir.path);
     // Many writers at once share group commits; two of them want one key.
     std::vector<std::thread> writers;
     std::atomic<int> refused{0};

@@ -14,19 +14,19 @@
 #include <spdlog/spdlog.h>
 
 #include "api_paths.hpp"
-#include "cluster.hpp"
 #include "controllers.hpp"
 #include "errors.hpp"
 #include "http_server.hpp"
 #include "jobs.hpp"
+#include "local_engine.hpp"
 #include "metrics.hpp"
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/json_text.hpp"
-#include "pg_store.hpp"
+#include "pg_engine.hpp"
 #include "router.hpp"
 #include "sqlite_store.hpp"
 #include "static_files.hpp"
-#include "store.hpp"
+#include "worker_pool.hpp"
 
 namespace otoc::server {
 
@@ -144,19 +144,6 @@ bool ip_literal(const std::string& name) {
   return inet_pton(AF_INET, name.c_str(), buf) == 1 || inet_pton(AF_INET6, name.c_str(), buf) == 1;
 }
 
-// The options the configuration gives (--workers, --job-timeout, ...).
-JobServiceOptions job_service_options(const Config& c) {
-  JobServiceOptions o;
-  o.workers = c.workers;
-  o.queue_size = c.queue_size;
-  o.retention = {c.retention_count, c.retention_age};
-  o.job_timeout = std::chrono::milliseconds(static_cast<std::int64_t>(c.job_timeout * 1000));
-  o.max_work = c.max_work;
-  o.express_work = c.express_work;
-  if (!c.database_url.empty() && c.role == "api") o.workers = 0;  // the API only
-  return o;
-}
-
 // This host's name and this process's id: a node id unique among processes.
 std::string default_node_id() {
   char host[256] = {0};
@@ -165,14 +152,22 @@ std::string default_node_id() {
   return std::string(host) + "-" + std::to_string(::getpid());
 }
 
-ClusterOptions cluster_options(const Config& c) {
-  ClusterOptions o;
-  o.node_id = c.node_id.empty() ? default_node_id() : c.node_id;
+// The engine the configuration asks for: one node over SQLite, or a node of
+// many on PostgreSQL (--database-url).
+std::unique_ptr<Engine> open_engine(const Config& c) {
+  NodeOptions o;
   o.role = c.role;
-  o.workers = job_service_options(c).workers;
-  o.lease_seconds = c.lease_seconds;
+  o.workers = c.database_url.empty() || c.role != "api" ? c.workers : 0;  // api: the API only
   o.max_attempts = c.max_attempts;
-  return o;
+  o.queue_size = static_cast<std::size_t>(c.queue_size);
+  o.retention = {c.retention_count, c.retention_age};
+  if (c.database_url.empty()) {
+    o.node_id = "local";
+    return open_local_engine(open_sqlite_store(c.data_dir), std::move(o));
+  }
+  o.node_id = c.node_id.empty() ? default_node_id() : c.node_id;
+  o.lease_seconds = c.lease_seconds;
+  return open_pg_engine(c.database_url, std::move(o));
 }
 
 }  // namespace
@@ -180,10 +175,10 @@ ClusterOptions cluster_options(const Config& c) {
 struct App::Impl {
   Config config;
   Metrics metrics;
-  std::unique_ptr<Store> store;
-  std::unique_ptr<Cluster> cluster;  // with --database-url: nodes share the database's queue
+  std::unique_ptr<Engine> engine;
   JobService jobs;
   SweepService sweeps;
+  WorkerPool pool;  // jobs first, then sweep points
   Api api;
   Router router;
   HttpServer http;
@@ -195,25 +190,21 @@ struct App::Impl {
 
   explicit Impl(Config c)
       : config(std::move(c)),
-        store(config.database_url.empty() ? open_sqlite_store(config.data_dir)
-                                          : open_pg_store(config.database_url)),
-        cluster(config.database_url.empty()
-                    ? nullptr
-                    : open_pg_cluster(config.database_url, cluster_options(config))),
-        jobs(*store, metrics, job_service_options(config)),
-        sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age},
-               {job_service_options(config).job_timeout, config.max_work}),
-        api(jobs, sweeps, *store, metrics, config),
+        engine(open_engine(config)),
+        jobs(*engine, metrics, {config.max_work, config.express_work}),
+        sweeps(*engine, metrics, {config.max_work}),
+        pool(*engine, {&jobs, &sweeps},
+             {engine->node().workers, config.express_work > 0,
+              std::chrono::milliseconds(static_cast<std::int64_t>(config.job_timeout * 1000))}),
+        api(jobs, sweeps, *engine, metrics, config),
         http(ConnectionLimits{
             config.http_threads, config.max_connections, config.max_connections_per_client,
             std::chrono::milliseconds(static_cast<long>(config.request_timeout * 1000))}),
         statics(config.static_dir) {
     api.register_routes(router);
     configure_http();
-    jobs.set_cluster(cluster.get());  // before sweeps.start(), which asks for it
-    sweeps.start();
-    jobs.set_point_source(&sweeps);
-    jobs.start();
+    engine->start();  // recovers what the store holds
+    pool.start();
   }
 
   void configure_http() {
@@ -450,7 +441,7 @@ void App::shutdown(std::chrono::milliseconds grace) {
     spdlog::info("shutting down: no new jobs; running ones have {} ms", grace.count());
     impl_->stopping = true;
     impl_->api.set_stopping();
-    impl_->jobs.shutdown(grace);
+    impl_->pool.shutdown(grace);
     spdlog::info("closing the listener");
     // stop() is a no-op until the accept loop runs; give a listen() that is
     // just starting a moment to get there.
@@ -458,6 +449,7 @@ void App::shutdown(std::chrono::milliseconds grace) {
       for (int i = 0; i < 2000 && !impl_->http.is_running() && !impl_->listen_done; ++i)
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
     impl_->http.stop();
+    impl_->engine->stop();
   });
 }
 

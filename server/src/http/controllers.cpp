@@ -112,11 +112,11 @@ std::string sse_frame(const StreamEvent& ev) {
 
 }  // namespace
 
-Api::Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics,
+Api::Api(JobService& jobs, SweepService& sweeps, Engine& engine, Metrics& metrics,
          const Config& config)
     : jobs_(jobs),
       sweeps_(sweeps),
-      store_(store),
+      engine_(engine),
       metrics_(metrics),
       config_(config),
       streams_(config.max_streams, config.max_streams_per_client) {}
@@ -310,7 +310,7 @@ void Api::job_events(RequestContext& c) {
           const auto wait = std::clamp(duration_cast<milliseconds>(keepalive - quiet),
                                        milliseconds(1), milliseconds(1000));
           std::vector<StreamEvent> evs;
-          state->more = jobs->next_events(id, state->seq, false, wait, evs);
+          state->more = jobs->next_events(id, state->seq, wait, evs);
           for (const auto& ev : evs) state->pending += sse_frame(ev);
           // A comment now and then keeps proxies from closing a quiet stream
           // and finds clients that went away.
@@ -333,7 +333,8 @@ void Api::delete_job(RequestContext& c) {
   switch (what) {
     case Removal::cancelled: send_json(c.res, st, 200); break;
     case Removal::cancelling: send_json(c.res, st, 202); break;
-    case Removal::deleted: c.res.status = 204; break;
+    case Removal::deleted:
+    case Removal::missing: c.res.status = 204; break;  // missing: a 404 was thrown
   }
 }
 
@@ -382,7 +383,7 @@ void Api::get_preset(RequestContext& c) {
 }
 
 void Api::health(RequestContext& c) {
-  bool store_ok = store_.healthy();
+  bool store_ok = engine_.healthy();
   double uptime =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - started_).count();
   // A 503 says when to ask again, as the other 503s do: a stopping server is
@@ -400,7 +401,7 @@ void Api::health(RequestContext& c) {
                {"version", OTOC_VERSION},
                {"store", store_ok ? "ok" : "unavailable"},
                {"uptime_s", uptime},
-               {"workers", jobs_.workers()},
+               {"workers", engine_.node().workers},
                {"queue_depth", jobs_.queue_depth()},
                {"running", jobs_.running()}};
   body["node"] = node_json();
@@ -409,30 +410,33 @@ void Api::health(RequestContext& c) {
 }
 
 json Api::node_json() const {
-  if (const Cluster* cluster = jobs_.cluster()) {
-    const auto& o = cluster->options();
-    return {{"id", o.node_id},
-            {"role", o.role},
-            {"workers", o.workers},
-            {"lease_seconds", o.lease_seconds},
-            {"store", "postgresql"}};
-  }
-  return {{"id", "local"}, {"role", "all"}, {"workers", jobs_.workers()}, {"store", "sqlite"}};
+  const NodeOptions& o = engine_.node();
+  json node = {{"id", o.node_id}, {"role", o.role}, {"workers", o.workers}};
+  if (o.lease_seconds > 0) node["lease_seconds"] = o.lease_seconds;  // leases that can run out
+  node["store"] = engine_.store_name();
+  return node;
 }
 
 void Api::nodes(RequestContext& c) {
-  if (Cluster* cluster = jobs_.cluster()) return send_json(c.res, {{"nodes", cluster->nodes()}});
-  json self = node_json();
-  self["running"] = jobs_.running();
-  self["self"] = true;
-  send_json(c.res, {{"nodes", json::array({self})}});
+  json out = json::array();
+  for (const NodeRow& n : engine_.nodes())
+    out.push_back({{"id", n.id},
+                   {"role", n.role},
+                   {"workers", n.workers},
+                   {"lease_seconds", n.lease_seconds},
+                   {"started_ms", n.started_ms},
+                   {"heartbeat_ms", n.heartbeat_ms},
+                   {"running", n.running},
+                   {"self", n.self}});
+  send_json(c.res, {{"nodes", std::move(out)}});
 }
 
 void Api::metrics(RequestContext& c) {
   const json node = node_json();
-  c.res.set_content(metrics_.render({node["id"], node["role"], node["store"]}, jobs_.queue_depth(),
-                                    jobs_.running(), jobs_.workers(), sweeps_.counts_by_status()),
-                    "text/plain; version=0.0.4; charset=utf-8");
+  c.res.set_content(
+      metrics_.render({node["id"], node["role"], node["store"]}, jobs_.queue_depth(),
+                      jobs_.running(), engine_.node().workers, sweeps_.counts_by_status()),
+      "text/plain; version=0.0.4; charset=utf-8");
 }
 
 void Api::openapi(RequestContext& c) { c.res.set_content(openapi_document(), "application/json"); }

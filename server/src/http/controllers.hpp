@@ -13,7 +13,6 @@
 #include "metrics.hpp"
 #include "otoc/server/config.hpp"
 #include "router.hpp"
-#include "store.hpp"
 #include "sweeps.hpp"
 
 namespace otoc::server {
@@ -23,7 +22,8 @@ inline constexpr long kMaxSimulationIntervals = 100'000;
 
 class Api {
  public:
-  Api(JobService& jobs, SweepService& sweeps, Store& store, Metrics& metrics, const Config& config);
+  Api(JobService& jobs, SweepService& sweeps, Engine& engine, Metrics& metrics,
+      const Config& config);
   void register_routes(Router& router);
   // SIGTERM: new event streams get 503, health says "stopping".
   void set_stopping() { stopping_ = true; }
@@ -52,13 +52,13 @@ class Api {
   void defaults(RequestContext&);
   void health(RequestContext&);
   void metrics(RequestContext&);
-  void nodes(RequestContext&);       // GET /nodes: the live nodes on the database
-  nlohmann::json node_json() const;  // this node, for /health and /nodes
+  void nodes(RequestContext&);       // GET /nodes: the live nodes
+  nlohmann::json node_json() const;  // this node, for /health
   void openapi(RequestContext&);
 
   JobService& jobs_;
   SweepService& sweeps_;
-  Store& store_;
+  Engine& engine_;
   Metrics& metrics_;
   const Config& config_;
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();

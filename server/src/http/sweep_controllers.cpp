@@ -69,7 +69,7 @@ void Api::get_sweep(RequestContext& c) {
 void Api::delete_sweep(RequestContext& c) {
   require_sweep_id(c.param(0));
   auto [what, body] = sweeps_.cancel_or_delete(c.param(0));
-  if (what == SweepRemoval::deleted)
+  if (what == Removal::deleted)
     c.res.status = 204;
   else
     send_json(c.res, body, 200);
@@ -119,7 +119,7 @@ void Api::sweep_events(RequestContext& c) {
           sink.done();
           return true;
         }
-        if (!state->first) sweeps->wait_finished(id, kProgressInterval);
+        if (!state->first) sweeps->wait_finished(kProgressInterval);
         std::string frame = state->first ? "retry: 2000\n\n" : "";
         state->first = false;
         try {

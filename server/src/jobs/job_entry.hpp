@@ -1,9 +1,10 @@
-// One job as the service holds it in memory, shared by jobs.cpp and
-// job_workers.cpp. Guarded by the service's mutex, but for the two flags a
-// running solve polls.
+// One job as the service holds it in memory: a run of this node's, or a job
+// its event streams follow (a run elsewhere relays into its ring). Guarded
+// by the service's mutex, but for the flags a running solve polls.
 #pragma once
 
 #include <atomic>
+#include <chrono>
 #include <optional>
 #include <string>
 
@@ -16,21 +17,19 @@
 namespace otoc::server {
 
 struct JobService::Job {
-  JobRecord record;
-  std::optional<ProblemSpec> spec;  // until it has finished: what a worker solves
+  JobRecord record;                 // as this node last knew it
+  std::optional<ProblemSpec> spec;  // while it runs here: what the worker solves
   Progress live;                    // K, and the running solve's restarts and iterate
-  double work = 0;                  // estimated_work() of the spec, while it has one
   EventRing events;
-  std::atomic<bool> cancel{false};   // DELETE while running
-  std::atomic<bool> preempt{false};  // shutdown's grace is over: stop and re-queue
-  // With a Cluster: the lease this run holds, and whether it was lost (the
-  // job was rescued by another node): the solve stops, writing nothing.
+  // While it runs here: the lease that fences its writes, a DELETE, and
+  // the lease lost to another node (the solve stops, writing nothing).
   std::int64_t token = 0;
-  std::atomic<bool> lost{false};
-  std::atomic<bool> ending{false};  // its end is being written: a heartbeat may miss it
-  // A watched job of another node (a shadow entry): its owner said the run
-  // ended; the run (lease token) and the owner's ring number of the last
-  // event relayed into this ring, to drop what it already has.
+  bool here = false;
+  std::atomic<bool> cancel{false}, lost{false};
+  // Followed: the last stream's call and its last keepalive to the owner;
+  // the owner said the run ended; the run (lease token) and the owner's
+  // ring number of the last event relayed into this ring.
+  std::chrono::steady_clock::time_point used{}, asked{};
   bool remote_ended = false;
   std::int64_t remote_run = 0;
   std::uint64_t remote_seq = 0;

@@ -12,16 +12,13 @@ HttpError key_first_failed() {
   return unavailable("retry", "the first request with this key failed", 1);
 }
 
-std::optional<std::string> IdempotencyKeys::admit(const std::string& key,
-                                                  const std::string& request,
-                                                  const std::string& id) {
+std::optional<std::string> IdempotencyKeys::admit(const std::string& key, const std::string& id) {
   std::unique_lock lock(mu_);
   auto it = keys_.find(key);
   if (it == keys_.end()) {
-    keys_.emplace(key, Entry{id, request, false});
+    keys_.emplace(key, Entry{id, false});
     return std::nullopt;
   }
-  if (it->second.request != request) throw key_reused(key, what_, it->second.id);
   const std::string first = it->second.id;
   cv_.wait(lock, [&] {
     auto now = keys_.find(key);
@@ -50,10 +47,9 @@ void IdempotencyKeys::forget(const std::string& key) {
   cv_.notify_all();
 }
 
-void IdempotencyKeys::restore(const std::string& key, const std::string& id,
-                              const std::string& request) {
+void IdempotencyKeys::restore(const std::string& key, const std::string& id) {
   std::lock_guard lock(mu_);
-  keys_[key] = Entry{id, request, true};
+  keys_[key] = Entry{id, true};
 }
 
 }  // namespace otoc::server

@@ -21,29 +21,24 @@ HttpError key_reused(const std::string& key, const std::string& what, const std:
 // The 503 for a request whose key's first request failed.
 HttpError key_first_failed();
 
-// One node's keys (its store's unique constraint is the backstop).
+// One node's keys, for the local engine (a database's unique constraint
+// decides on many nodes).
 class IdempotencyKeys {
  public:
-  explicit IdempotencyKeys(std::string what) : what_(std::move(what)) {}
-
   // The key's first request: reserves it for `id` (nullopt: go on and
   // commit). A later one: the first's id once committed, waiting while it
-  // is being committed; throws key_reused for another body, key_first_failed
-  // when the first failed meanwhile.
-  std::optional<std::string> admit(const std::string& key, const std::string& request,
-                                   const std::string& id);
+  // is being committed; throws key_first_failed when the first failed.
+  std::optional<std::string> admit(const std::string& key, const std::string& id);
   void committed(const std::string& key);
   void failed(const std::string& key);  // the first's commit threw: the key is free again
   void forget(const std::string& key);  // its job or sweep is gone
-  // A stored key, at start.
-  void restore(const std::string& key, const std::string& id, const std::string& request);
+  void restore(const std::string& key, const std::string& id);  // a stored key, at start
 
  private:
   struct Entry {
-    std::string id, request;
+    std::string id;
     bool committed = false;
   };
-  const std::string what_;
   std::mutex mu_;
   std::condition_variable cv_;
   std::map<std::string, Entry> keys_;

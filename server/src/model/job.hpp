@@ -94,6 +94,25 @@ struct JobRecord {
   double work = 0;
 };
 
+// The durable part of a sweep: its document once, canonical (axes as values),
+// and nothing per point until the point has finished.
+struct SweepRecord {
+  std::string id;
+  JobStatus status = JobStatus::queued;  // a sweep's status has the job's five names
+  std::string request;                   // the submitted body, canonical (idempotency check)
+  std::string document;                  // codec::to_json(Sweep): what is expanded
+  std::string idempotency_key;           // empty = none
+  std::int64_t created_ms = 0, started_ms = 0, finished_ms = 0;  // 0 = not yet
+  std::size_t points = 0;
+};
+
+// A finished point: succeeded or failed, and its table row (codec::point_row).
+struct PointRecord {
+  std::size_t index = 0;
+  JobStatus status = JobStatus::succeeded;
+  std::string row;
+};
+
 // By the one name() of each enum.
 std::optional<ProblemKind> parse_problem_kind(std::string_view);
 std::optional<SolveStatus> parse_solve_status(std::string_view);

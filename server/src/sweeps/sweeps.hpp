@@ -1,15 +1,17 @@
 // Parameter sweeps as a service: a sweep document accepted once (validated
-// by the codec, stored as one row), its points solved by the job service's
-// workers through the PointSource interface, each finished point stored as
-// one compact row (its codec::point_row) before it shows. An unfinished
-// point has no row, so a restart runs exactly the points without one.
+// by the codec, stored as one record with its points in chunks, index
+// ranges of them), its points solved by this node's workers as tasks of
+// this work source, each finished point stored as one compact row (its
+// codec::point_row) before it shows. An unfinished point has no row, so a
+// restart, or the node that takes a chunk over, solves exactly the points
+// without one.
 //
-// One node (SQLite) holds every sweep in memory. Many nodes on one
-// PostgreSQL database (the job service's Cluster) share each sweep's points
-// in chunks claimed from the database, and answer every read from it
-// (sweep_cluster.cpp); a node then holds only the chunks its workers solve.
+// The engine holds every sweep and answers every read, so a sweep looks the
+// same from any node; this node holds only the chunks its workers solve.
+// sweeps.cpp: admission, reads, cancel; sweep_points.cpp: the chunks.
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -19,29 +21,22 @@
 #include <optional>
 #include <set>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
-#include "cluster.hpp"
-#include "idempotency.hpp"
-#include "janitor.hpp"
-#include "jobs.hpp"
+#include "engine.hpp"
 #include "metrics.hpp"
 #include "otoc/codec/sweep.hpp"
-#include "point_source.hpp"
-#include "retention.hpp"
-#include "store.hpp"
+#include "work_source.hpp"
 
 namespace otoc::server {
 
 // A job's bounds, applied to each point: a sweep with a point over max_work
-// is refused (422 at the axis value), and a point still running at
-// point_timeout stops, failed with a "timeout: ..." error and its best
+// is refused (422 at the axis value), and a point still running at the
+// workers' deadline stops, failed with a "timeout: ..." error and its best
 // control's summary, while the sweep goes on. 0 = no bound.
 struct SweepLimits {
-  std::chrono::milliseconds point_timeout{0};
   double max_work = 0;
 };
 
@@ -51,18 +46,9 @@ struct SweepSubmission {
   bool replayed = false;
 };
 
-enum class SweepRemoval { cancelled, deleted };
-
-class SweepService final : public PointSource {
+class SweepService final : public WorkSource, EngineListener {
  public:
-  // Finished sweeps are pruned (with their points) by `retention`, as jobs are.
-  SweepService(Store&, Metrics&, JobService&, RetentionPolicy retention = {},
-               SweepLimits limits = {});
-  // Waits for the points still being committed (the workers have stopped).
-  ~SweepService() override;
-
-  // Loads the store's sweeps; unfinished ones continue. Before jobs.start().
-  void start();
+  SweepService(Engine&, Metrics&, SweepLimits limits = {});
 
   // Durable before it returns; throws HttpError 422 for a reused key.
   SweepSubmission submit(const nlohmann::json& request, codec::Sweep sweep,
@@ -83,97 +69,55 @@ class SweepService final : public PointSource {
   // The point's full result: the stored one (keep = full), or the point
   // solved again (a solve is deterministic). 409 while not finished.
   std::string point_result(const std::string& id, std::size_t index) const;
-  std::pair<SweepRemoval, nlohmann::json> cancel_or_delete(const std::string& id);
+  // Unfinished: cancelled (its running points stop); finished: deleted.
+  std::pair<Removal, nlohmann::json> cancel_or_delete(const std::string& id);
   bool finished(const std::string& id) const;  // throws 404
-  // Waits until the sweep has finished or is deleted, or for `timeout`: an
-  // event stream paces its progress but sends `done` the moment it happens.
-  void wait_finished(const std::string& id, std::chrono::milliseconds timeout) const;
+  // Waits until a sweep's end is written here, or for `timeout`: an event
+  // stream paces its progress but sends `done` the moment it happens here.
+  void wait_finished(std::chrono::milliseconds timeout) const;
   std::int64_t stored_point_bytes(const std::string& id) const;
+  std::map<JobStatus, std::size_t> counts_by_status() const;  // for GET /metrics
 
-  // PointSource
-  bool has_point() override;
-  bool run_point(const std::atomic<bool>& preempt) override;
-  void notified(const std::string& channel, const std::string& payload) override;
-  std::vector<std::int64_t> lease_tokens() override;  // the chunks this node holds
-  void leases_renewed(const std::vector<std::int64_t>& sent,
-                      const std::vector<std::int64_t>& held) override;
-
-  // For GET /metrics.
-  std::map<JobStatus, std::size_t> counts_by_status() const;
+  // WorkSource: a point of a chunk this node holds, or of the next claimed.
+  Task take(bool express) override;
+  void stopping() override;
+  void drained() override;  // the chunks still held go back to the queue
 
  private:
-  struct Entry;
-  using EntryPtr = std::shared_ptr<Entry>;
-  EntryPtr find(const std::string& id) const;  // under mu_; 404
-  // The chosen columns (all when none are asked for; 400 for an unknown one)
-  // and the finished rows' text, copied under mu_ so they parse outside it.
+  struct Chunk;  // a chunk this node holds (sweep_points.cpp)
+  using ChunkPtr = std::shared_ptr<Chunk>;
+  EngineSweep find(const std::string& id) const;                           // 404
+  std::shared_ptr<const codec::Sweep> document(const SweepRecord&) const;  // parsed once
+  nlohmann::json view(const EngineSweep&, bool detail) const;
+  // The chosen columns (all when none are asked for; 400 for an unknown
+  // one) and the finished rows' text.
   struct TableCopy {
     std::vector<std::string> columns, rows;
   };
   TableCopy copy_table(const std::string& id, const std::vector<std::string>& wanted) const;
-  void persist(const SweepRecord&);
-  void prune();          // retention: drops finished sweeps beyond the policy
-  void request_prune();  // under mu_
-  // On the store's writer thread: the point is durable (or could not be
-  // stored: err), so it shows.
-  void point_committed(const EntryPtr&, std::size_t index, bool ok, std::string row,
-                       std::exception_ptr err);
-  // Under mu_: a sweep none of whose points waits or runs has ended; its
-  // record to store, once, with a commit counted. store_end() (outside mu_)
-  // queues it behind its points.
-  std::optional<SweepRecord> settle(const EntryPtr&);
-  void store_end(SweepRecord);
 
-  // The status body, from either mode's counts.
-  struct Counts {
-    std::size_t queued = 0, running = 0, succeeded = 0, failed = 0, cancelled = 0;
-  };
-  static nlohmann::json view_of(const SweepRecord&, const codec::Sweep&, const Counts&,
-                                std::optional<double> rate, bool detail);
-
-  // sweep_cluster.cpp: the same on many nodes.
-  struct Chunk;  // a chunk this node holds
-  using ChunkPtr = std::shared_ptr<Chunk>;
-  ClusterSweep cluster_find(const std::string& id) const;                  // 404
-  std::shared_ptr<const codec::Sweep> document(const SweepRecord&) const;  // parsed once
-  nlohmann::json cluster_view(const ClusterSweep&, bool detail) const;
-  SweepSubmission cluster_submit(const std::string& canonical, codec::Sweep,
-                                 const std::string& key);
-  nlohmann::json cluster_list(const std::set<JobStatus>&, std::size_t limit,
-                              const std::string& cursor) const;
-  nlohmann::json cluster_point(const std::string& id, std::size_t index) const;
-  std::string cluster_point_result(const std::string& id, std::size_t index) const;
-  std::pair<SweepRemoval, nlohmann::json> cluster_cancel_or_delete(const std::string& id);
-  bool cluster_has_point() const;  // under mu_
-  bool cluster_run_point(const std::atomic<bool>& preempt);
+  // sweep_points.cpp
   ChunkPtr claim_chunk();
-  // The chunk's solved points to the database: its end once nothing is left
+  void solve_point(const ChunkPtr&, std::size_t index, const Stop&);
+  // The chunk's solved points to the engine: its end once nothing is left
   // to take and nothing runs, else at most every kWriteEvery.
   void write(const ChunkPtr&, ChunkEnd when_over = ChunkEnd::over);
+  void cancel_heard(const std::string& id) override;
+  void lease_lost(std::int64_t token) override;
+  void relayed(const std::string&, const std::string&) override {}
 
-  Store& store_;
+  Engine& engine_;
   Metrics& metrics_;
-  JobService& jobs_;
-  Cluster* cluster_ = nullptr;  // many nodes: set by start() from the job service
+  const SweepLimits limits_;
   mutable std::mutex mu_;
-  std::map<std::string, EntryPtr> sweeps_;  // by id = by creation time
-  IdempotencyKeys keys_{"sweep"};
-  std::size_t waiting_ = 0;     // points not yet taken, over all sweeps
-  std::size_t committing_ = 0;  // writes queued in the store, not yet committed
-  std::condition_variable cv_committed_;
-  mutable std::condition_variable cv_finished_;  // a sweep finished or was deleted
-  SweepLimits limits_;
-  RetentionPolicy retention_;
-  Janitor janitor_{std::chrono::seconds(5), [this] { prune(); }};  // retention
-  // Many nodes, under mu_: the chunks this node holds, the parsed documents
-  // of the sweeps it has seen, and whether a chunk may be queued (set by a
-  // NOTIFY on the work channel, cleared by a claim that found none, and
-  // assumed again a while after that, for a NOTIFY missed).
+  mutable std::condition_variable cv_finished_;  // a sweep's end was written here
+  bool accepting_ = true;
+  // The chunks this node holds, the parsed documents of the sweeps it has
+  // seen, and the engine's work count when a claim last found none.
   std::vector<ChunkPtr> chunks_;
   mutable std::map<std::string, std::shared_ptr<const codec::Sweep>> documents_;
-  bool chunks_queued_ = true;
-  std::uint64_t work_notices_ = 0;
-  std::chrono::steady_clock::time_point found_none_{};
+  std::uint64_t idle_epoch_ = ~std::uint64_t{0};
+  std::chrono::steady_clock::time_point idle_at_{};
 };
 
 }  // namespace otoc::server

@@ -1,12 +1,12 @@
 // A small pool of PostgreSQL connections and the retry around each use of
-// one, for the store's reads (pg_store.cpp) and the cluster's calls
-// (pg_cluster.cpp): take an idle connection or open one, run the call, give
-// the connection back. A transient error (pg::transient: the connection,
-// not the statement, failed) empties the pool, since after a restart every
-// idle connection is dead, and the call runs again on a new one after a
-// backoff (20 ms, doubling up to a cap) until the deadline, then
-// StoreUnavailable (the API's 503). Any other error is a StoreError; a
-// StoreError the call throws (a record this version cannot read) passes.
+// one, for the engine's calls (pg_engine.cpp): take an idle connection or
+// open one, run the call, give the connection back. A transient error
+// (pg::transient: the connection, not the statement, failed) empties the
+// pool, since after a restart every idle connection is dead, and the call
+// runs again on a new one after a backoff (20 ms, doubling up to a cap)
+// until the deadline, then StoreUnavailable (the API's 503). Any other
+// error is a StoreError; a StoreError the call throws (a record this
+// version cannot read) passes.
 #pragma once
 
 #include <chrono>

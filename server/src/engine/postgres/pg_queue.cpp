@@ -31,7 +31,7 @@ std::optional<Claim> claim(pqxx::connection_base& c, const std::string& node, do
   Claim out;
   out.token = rows[0][0].as<std::int64_t>();
   out.cancel_requested = rows[0][1].as<bool>();
-  out.record = job_from_row(rows[0], 2);
+  out.record = job_from_row(Columns{rows[0]}, 2);
   out.id = out.record.id;
   out.attempts = out.record.attempts;
   return out;

@@ -1,8 +1,8 @@
-// The job queue in PostgreSQL, for nodes that share one database (issue 11):
+// The job queue in PostgreSQL, for nodes that share one database:
 // claims with FOR UPDATE SKIP LOCKED, leases renewed by heartbeat, rescue of
-// expired leases, and writes fenced by the lease's token. Store-level
-// primitives, used by the job service through pg_cluster.cpp. Each runs in
-// one transaction on the connection given and throws what libpqxx throws.
+// expired leases, and writes fenced by the lease's token: the primitives
+// pg_engine.cpp runs. Each runs in one transaction on the connection given
+// and throws what libpqxx throws.
 // Every run of a job has a row in job_runs (its lease token, node, attempt,
 // start and end), written in the transaction that starts or ends the run.
 #pragma once
@@ -14,9 +14,9 @@
 
 #include <pqxx/pqxx>
 
-#include "cluster.hpp"
+#include "engine.hpp"
 #include "job.hpp"
-#include "store.hpp"
+#include "rows.hpp"
 #include "stored_result.hpp"
 
 namespace otoc::server::pg {
@@ -37,6 +37,13 @@ struct Claim {
 // committed is a claim its caller knows of.
 std::optional<Claim> claim(pqxx::connection_base&, const std::string& node, double lease_s,
                            std::int64_t now_ms, double max_work = 0);
+
+// A lease a node still holds after a heartbeat.
+struct Held {
+  std::string id;
+  std::int64_t token = 0;
+  bool cancel_requested = false;
+};
 
 // Lease tokens as a PostgreSQL array literal, for `= ANY($n::bigint[])`.
 std::string token_array(const std::vector<std::int64_t>& tokens);
@@ -75,20 +82,19 @@ struct Rescued {
 Rescued rescue(pqxx::connection_base&, int max_attempts, const std::string& lost_error,
                std::int64_t now_ms, double restart_grace_s = 0);
 
-// The columns of a job record, in the order job_from_row reads them from
-// `first` on (pg_store.cpp).
-extern const char* const kJobColumns;
-JobRecord job_from_row(const pqxx::row&, int first = 0);
-inline constexpr int kJobColumnCount = 13;
+// A row's columns as rows.hpp reads them (NULL as "" and 0).
+struct Columns {
+  const pqxx::row& row;
+  std::string text(int i) const { return row[i].is_null() ? "" : row[i].as<std::string>(); }
+  std::int64_t integer(int i) const { return row[i].is_null() ? 0 : row[i].as<std::int64_t>(); }
+  double real(int i) const { return row[i].is_null() ? 0 : row[i].as<double>(); }
+};
 
-// The same for a sweep's record, over `sweeps s`: the store's load and the
-// cluster's reads (pg_sweeps.cpp) parse a row alike.
-extern const char* const kSweepColumns;
-SweepRecord sweep_from_row(const pqxx::row&, int first = 0);
-inline constexpr int kSweepColumnCount = 9;
-
-// A stored status; StoreError naming the record `id` when it is none.
-JobStatus status_column(const std::string& id, const std::string& text);
+// A NOTIFY on kWorkChannel tells idle workers a job or a sweep's chunk may
+// be queued; on kCancelChannel (payload: the job's or sweep's id) that a
+// cancel was asked.
+inline constexpr const char* kWorkChannel = "otoc_work";
+inline constexpr const char* kCancelChannel = "otoc_cancel";
 
 constexpr long long kHousekeepingLock = 0x6f746f63'0003;  // "otoc", 3
 

@@ -1,10 +1,10 @@
-// The PostgreSQL store's schema as numbered SQL migrations, recorded in a
-// schema_migrations table (one row per applied version). Opening a database
-// applies the migrations it lacks under an advisory lock, so that servers
-// starting together on one database migrate it once, each migration in one
-// transaction with its row; a database of a newer version than this build
-// knows is refused, so an older server never writes into a schema it does
-// not understand. Independent of the SQLite store's numbering.
+// The PostgreSQL engine's schema as numbered migrations (migrations/*.sql),
+// recorded in a schema_migrations table (one row per applied version).
+// Opening a database applies the migrations it lacks under an advisory lock,
+// so that servers starting together on one database migrate it once, each
+// migration in one transaction with its row; a database of a newer version
+// than this build knows is refused, so an older server never writes into a
+// schema it does not understand. Independent of the SQLite store's numbering.
 #pragma once
 
 #include <span>
@@ -12,16 +12,12 @@
 
 #include <pqxx/pqxx>
 
+#include "sql_migration.hpp"
+
 namespace otoc::server::pg {
 
-// Never edited once released: a change is a new migration.
-struct Migration {
-  int version;        // 1, 2, ...: the database's version once applied
-  const char* about;  // for the log and the schema_migrations row
-  const char* sql;
-};
-
-std::span<const Migration> migrations();
+// migrations/*.sql, in order (generated).
+std::span<const SqlMigration> migrations();
 int schema_version();  // the newest this build knows
 
 // The newest version recorded in the database, 0 for none.

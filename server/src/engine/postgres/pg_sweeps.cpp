@@ -41,8 +41,8 @@ void insert_sweep(pqxx::connection_base& c, const SweepRecord& r, std::size_t ch
   tx.commit();
 }
 
-std::vector<ClusterSweep> select_sweeps(pqxx::transaction_base& tx, const std::string& where,
-                                        const std::string& tail) {
+std::vector<EngineSweep> select_sweeps(pqxx::transaction_base& tx, const std::string& where,
+                                       const std::string& tail) {
   auto rows = tx.exec(
       std::string("SELECT ") + kSweepColumns +
       ", coalesce(c.succeeded, 0), coalesce(c.failed, 0), coalesce(c.running, 0) FROM sweeps s"
@@ -50,11 +50,11 @@ std::vector<ClusterSweep> select_sweeps(pqxx::transaction_base& tx, const std::s
       " count(*) FILTER (WHERE state = 'running') AS running FROM sweep_chunks"
       " WHERE sweep_id = s.id) c ON true " +
       where + tail);
-  std::vector<ClusterSweep> out;
+  std::vector<EngineSweep> out;
   out.reserve(rows.size());
   for (const auto& row : rows) {
-    ClusterSweep s;
-    s.record = sweep_from_row(row);
+    EngineSweep s;
+    s.record = sweep_from_row(Columns{row});
     s.succeeded = row[kSweepColumnCount].as<std::size_t>();
     s.failed = row[kSweepColumnCount + 1].as<std::size_t>();
     s.running = row[kSweepColumnCount + 2].as<std::size_t>();
@@ -150,16 +150,16 @@ ChunkWrite write_chunk(pqxx::connection_base& c, const std::string& node, const 
   return out;
 }
 
-ClusterRemoval cancel_or_delete_sweep(pqxx::connection_base& c, const std::string& id,
-                                      std::int64_t now_ms) {
+Removal cancel_or_delete_sweep(pqxx::connection_base& c, const std::string& id,
+                               std::int64_t now_ms) {
   pqxx::work tx(c);
   auto rows = tx.exec_params("SELECT finished_ms IS NOT NULL FROM sweeps WHERE id = $1", id);
-  if (rows.empty()) return ClusterRemoval::missing;
+  if (rows.empty()) return Removal::missing;
   if (rows[0][0].as<bool>()) {
     tx.exec_params("DELETE FROM sweep_points WHERE sweep_id = $1", id);
     tx.exec_params("DELETE FROM sweeps WHERE id = $1", id);  // and its chunks
     tx.commit();
-    return ClusterRemoval::deleted;
+    return Removal::deleted;
   }
   // Queued chunks first, then the sweep's row (the lock order above).
   tx.exec_params(
@@ -169,7 +169,7 @@ ClusterRemoval cancel_or_delete_sweep(pqxx::connection_base& c, const std::strin
   end_if_settled(tx, id, now_ms);
   tx.exec_params("SELECT pg_notify($1, $2)", std::string(kCancelChannel), id);
   tx.commit();
-  return ClusterRemoval::cancelled;
+  return Removal::cancelled;
 }
 
 std::vector<std::int64_t> renew_chunks(pqxx::transaction_base& tx, const std::string& node,

@@ -1,12 +1,12 @@
-// A sweep's points across the nodes of one PostgreSQL database (issue 11),
+// A sweep's points across the nodes of one PostgreSQL database,
 // as the job queue does it for jobs (pg_queue.hpp): a sweep is stored with
 // its chunks, index ranges [lo, hi) of its points; an idle worker's node
 // claims the oldest queued chunk (FOR UPDATE SKIP LOCKED) under a lease the
 // node's heartbeat renews and housekeeping rescues once it expires; the
 // chunk's points are written under the lease's token, and the write that
 // settles a sweep's last chunk ends the sweep in its own transaction.
-// Store-level primitives, used through pg_cluster.cpp: each runs in one
-// transaction on the connection given and throws what libpqxx throws.
+// The primitives pg_engine.cpp runs: each runs in one transaction on the
+// connection given and throws what libpqxx throws.
 //
 // Locks, always in this order within a transaction, so that no two wait on
 // each other: a claim or a cancel locks queued chunks, then the sweep's row;
@@ -21,15 +21,15 @@
 
 #include <pqxx/pqxx>
 
-#include "cluster.hpp"
+#include "engine.hpp"
 
 namespace otoc::server::pg {
 
 void insert_sweep(pqxx::connection_base&, const SweepRecord&, std::size_t chunk_points);
 
 // WHERE clauses over `sweeps s`, with the sweep's counts from its chunks.
-std::vector<ClusterSweep> select_sweeps(pqxx::transaction_base&, const std::string& where,
-                                        const std::string& tail = {});
+std::vector<EngineSweep> select_sweeps(pqxx::transaction_base&, const std::string& where,
+                                       const std::string& tail = {});
 
 // The oldest queued chunk, claimed: its attempts counted, its points without a row listed.
 std::optional<SweepChunk> claim_chunk(pqxx::connection_base&, const std::string& node,
@@ -38,8 +38,7 @@ std::optional<SweepChunk> claim_chunk(pqxx::connection_base&, const std::string&
 ChunkWrite write_chunk(pqxx::connection_base&, const std::string& node, const SweepChunk&,
                        const std::vector<ChunkPoint>&, ChunkEnd, std::int64_t now_ms);
 
-ClusterRemoval cancel_or_delete_sweep(pqxx::connection_base&, const std::string& id,
-                                      std::int64_t now_ms);
+Removal cancel_or_delete_sweep(pqxx::connection_base&, const std::string& id, std::int64_t now_ms);
 
 // Renews the leases of the chunks `node` holds whose tokens are in `tokens`
 // (the chunks its sweep service has; in the heartbeat's transaction): a

@@ -1,6 +1,5 @@
 #include "sqlite_schema.hpp"
 
-#include <array>
 #include <string>
 #include <tuple>
 #include <vector>
@@ -72,73 +71,9 @@ void rebuild_summaries(sqlite3* db) {
   }
 }
 
-constexpr std::array kMigrations = {
-    // Version 1 is the schema of the first release, which recorded no
-    // version: a database it made is at version 0 and already has the table.
-    Migration{1, "the jobs table",
-              "CREATE TABLE IF NOT EXISTS jobs ("
-              " id TEXT PRIMARY KEY,"
-              " status TEXT NOT NULL,"
-              " problem TEXT NOT NULL,"
-              " request TEXT NOT NULL,"
-              " spec TEXT NOT NULL,"
-              " idempotency_key TEXT UNIQUE,"
-              " created_ms INTEGER NOT NULL,"
-              " started_ms INTEGER,"
-              " finished_ms INTEGER,"
-              " summary TEXT,"
-              " error TEXT,"
-              " attempts INTEGER NOT NULL DEFAULT 0,"
-              " result TEXT)",
-              nullptr},
-    // The typed job model: a finished job records the restarts of its solve;
-    // a breakdown at u_0 is error type "breakdown", no longer a
-    // "solver-error" whose detail starts "numerical breakdown: "; summaries
-    // are rebuilt (above).
-    Migration{2, "restarts, breakdown errors, summaries of the core's SolveSummary",
-              "ALTER TABLE jobs ADD COLUMN restarts INTEGER NOT NULL DEFAULT 0;"
-              "UPDATE jobs SET error = json_object('type', 'breakdown', 'detail',"
-              "   substr(json_extract(error, '$.detail'), length('numerical breakdown: ') + 1))"
-              " WHERE json_extract(error, '$.type') = 'solver-error'"
-              "   AND json_extract(error, '$.detail') LIKE 'numerical breakdown: %';",
-              rebuild_summaries},
-    // Parameter sweeps: the document once per sweep, and a row per finished
-    // point only (an unfinished point is one without a row), so a
-    // 100,000-point sweep is accepted with one insert and stays small.
-    Migration{3, "sweeps and their finished points",
-              "CREATE TABLE sweeps ("
-              " id TEXT PRIMARY KEY,"
-              " status TEXT NOT NULL,"
-              " request TEXT NOT NULL,"
-              " document TEXT NOT NULL,"
-              " idempotency_key TEXT UNIQUE,"
-              " created_ms INTEGER NOT NULL,"
-              " started_ms INTEGER,"
-              " finished_ms INTEGER,"
-              " points INTEGER NOT NULL);"
-              "CREATE TABLE sweep_points ("
-              " sweep_id TEXT NOT NULL,"
-              " idx INTEGER NOT NULL,"
-              " status TEXT NOT NULL,"
-              " row TEXT NOT NULL,"
-              " result TEXT,"
-              " PRIMARY KEY (sweep_id, idx)) WITHOUT ROWID;",
-              nullptr},
-    // Compact results: a job's result is its final control (a BLOB of
-    // doubles) and the document's small members (`solution`); the arrays a
-    // forward and a backward pass give back are recomputed on read. Results
-    // stored whole before stay in `result`, byte for byte.
-    Migration{4, "compact job results: the final control and the small members",
-              "ALTER TABLE jobs ADD COLUMN solution TEXT;"
-              "ALTER TABLE jobs ADD COLUMN control BLOB;",
-              nullptr},
-};
-
 }  // namespace
 
-std::span<const Migration> migrations() { return kMigrations; }
-
-int schema_version() { return kMigrations.back().version; }
+int schema_version() { return migrations().back().version; }
 
 int user_version(sqlite3* db) {
   Stmt q(db, "PRAGMA user_version");
@@ -158,12 +93,12 @@ void migrate(sqlite3* db, const std::filesystem::path& file) {
     tables.step();
     return tables.col_int(0) == 0;
   }();
-  for (const Migration& m : kMigrations) {
+  for (const SqlMigration& m : migrations()) {
     if (m.version <= found) continue;
     try {
       exec(db, "BEGIN IMMEDIATE");
       exec(db, m.sql);
-      if (m.upgrade) m.upgrade(db);
+      if (m.version == 2) rebuild_summaries(db);  // what SQL alone cannot do
       exec(db, ("PRAGMA user_version = " + std::to_string(m.version)).c_str());
       exec(db, "COMMIT");
     } catch (const std::exception& e) {

@@ -1,8 +1,8 @@
-// The SQLite store's schema as numbered migrations. The database records the
-// version it is at (PRAGMA user_version); opening it applies the migrations
-// it lacks, each in one transaction with its version, and refuses a database
-// of a newer version than this build knows, so an older server never writes
-// into a schema it does not understand.
+// The SQLite store's schema as numbered migrations (migrations/*.sql). The
+// database records the version it is at (PRAGMA user_version); opening it
+// applies the migrations it lacks, each in one transaction with its
+// version, and refuses a database of a newer version than this build knows,
+// so an older server never writes into a schema it does not understand.
 #pragma once
 
 #include <sqlite3.h>
@@ -10,17 +10,12 @@
 #include <filesystem>
 #include <span>
 
+#include "sql_migration.hpp"
+
 namespace otoc::server::sqlite {
 
-// Never edited once released: a change is a new migration.
-struct Migration {
-  int version;                // 1, 2, ...: the database's version once applied
-  const char* about;          // for the log
-  const char* sql;            // run first
-  void (*upgrade)(sqlite3*);  // then this, if set: what SQL alone cannot do
-};
-
-std::span<const Migration> migrations();
+// migrations/*.sql, in order (generated).
+std::span<const SqlMigration> migrations();
 int schema_version();  // the newest this build knows
 
 int user_version(sqlite3*);

@@ -1,19 +1,18 @@
-// The SQLite implementation of the job store: one file in WAL mode. Writes
-// go through one writer thread that commits whatever is pending in a single
-// transaction (group commit), so each write is fsync'ed (synchronous=FULL)
-// before its caller returns, and a burst of submissions shares the fsyncs.
+// The SQLite implementation of the local engine's store: one file in WAL
+// mode, written through the group commit (group_commit.hpp) in one
+// transaction per batch, a savepoint per write, so each write is fsync'ed
+// (synchronous=FULL) before its caller hears of it, and a burst of writes
+// shares the fsyncs.
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
 
 #include <chrono>
-#include <condition_variable>
-#include <deque>
 #include <functional>
-#include <future>
 #include <mutex>
-#include <thread>
 
+#include "group_commit.hpp"
+#include "rows.hpp"
 #include "sqlite_schema.hpp"
 #include "sqlite_store.hpp"
 #include "sqlite_util.hpp"
@@ -22,28 +21,8 @@ namespace otoc::server {
 
 namespace {
 
-using nlohmann::json;
 using sqlite::exec;
 using sqlite::Stmt;
-
-// A column this version cannot read means the file was not written by an
-// otoc-server of its schema: say which job and column rather than guess.
-template <typename Parse>
-auto read_column(const std::string& id, const char* column, const std::string& text, Parse parse) {
-  try {
-    return parse(text);
-  } catch (const std::exception& e) {
-    throw StoreError("job " + id + ": the stored " + column + " is not readable (" + e.what() +
-                     "); the database is damaged or was written by another program");
-  }
-}
-
-JobStatus status_column(const std::string& id, const std::string& s) {
-  return read_column(id, "status", s, [](const std::string& t) {
-    if (auto v = parse_job_status(t)) return *v;
-    throw std::invalid_argument("'" + t + "' is not one of " + job_status_names());
-  });
-}
 
 class SqliteStore final : public Store {
  public:
@@ -62,26 +41,23 @@ class SqliteStore final : public Store {
   std::vector<SweepRecord> load_sweeps() override;
   std::vector<PointRecord> load_points(const std::string& sweep_id) override;
   void insert_sweep(const SweepRecord&) override;
-  void update_sweep(const SweepRecord&) override;
-  void update_sweep(SweepRecord, Committed committed) override;
-  void finish_point(const std::string& sweep_id, PointRecord, std::string result_json,
-                    Committed committed) override;
+  void update_sweep(const SweepRecord&, Committed committed) override;
+  void insert_points(const std::string& sweep_id, std::vector<ChunkPoint>,
+                     Committed committed) override;
   void remove_sweep(const std::string& id) override;
   std::optional<std::string> point_result(const std::string& sweep_id, std::size_t index) override;
   std::int64_t point_bytes(const std::string& sweep_id) override;
+  void close() override { writer_->stop(); }
 
  private:
   using Op = std::function<void(sqlite3*)>;
-  void write(Op op);
-  void write_async(Op op, Committed committed);  // returns at once
-  void writer_loop();
+  using Writer = GroupCommit<Op>;
+  void run_batch(Writer::Batch&);  // on the writer thread
 
   int lock_fd_ = -1;        // flock on data_dir/otoc.lock: one server per store
   sqlite3* wdb_ = nullptr;  // writer thread only
-  sqlite3* rdb_ = nullptr;  // readers, under read_mu_
-  std::mutex read_mu_;
 
-  // Job reads and health checks take a connection of their own (WAL lets
+  // Reads and health checks take a connection of their own (WAL lets
   // readers run side by side), so a large result being read holds up
   // nothing else. Connections are kept for reuse, a few at most.
   std::filesystem::path file_;
@@ -98,18 +74,17 @@ class SqliteStore final : public Store {
   sqlite3* acquire();
   void release(sqlite3*);
 
-  struct Pending {
-    Op op;
-    std::promise<void> done;
-    Committed committed;  // set for an asynchronous write: called instead
-  };
-  static constexpr auto kCoalesce = std::chrono::milliseconds(5);
-  static constexpr std::size_t kCoalesceMax = 256;
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<Pending> pending_;
-  bool stop_ = false;
-  std::thread writer_;
+  // Nobody waits for queued writes (finished sweep points): a batch of only
+  // those waits 5 ms for more, one fsync for them all.
+  std::unique_ptr<Writer> writer_;
+};
+
+// A statement's columns as rows.hpp reads them.
+struct Columns {
+  sqlite::Stmt& q;
+  std::string text(int i) const { return q.col_text(i); }
+  std::int64_t integer(int i) const { return q.col_int(i); }
+  double real(int i) const { return q.col_real(i); }
 };
 
 SqliteStore::SqliteStore(const std::filesystem::path& data_dir) {
@@ -122,10 +97,9 @@ SqliteStore::SqliteStore(const std::filesystem::path& data_dir) {
     throw StoreError("data directory " + data_dir.string() + " is in use by another otoc-server (" +
                      lock_file.string() + " is locked)");
   }
-  auto file = data_dir / "otoc.db";
-  file_ = file;
+  file_ = data_dir / "otoc.db";
   try {
-    wdb_ = sqlite::open(file);
+    wdb_ = sqlite::open(file_);
   } catch (...) {
     ::close(lock_fd_);
     throw;
@@ -135,25 +109,19 @@ SqliteStore::SqliteStore(const std::filesystem::path& data_dir) {
     // FULL: a commit is on disk when it returns, so a 202 survives power loss
     // as well as kill -9. Group commit keeps this affordable.
     exec(wdb_, "PRAGMA synchronous=FULL");
-    sqlite::migrate(wdb_, file);
-    rdb_ = sqlite::open(file);
+    sqlite::migrate(wdb_, file_);
   } catch (...) {
     sqlite3_close(wdb_);
     ::close(lock_fd_);
     throw;
   }
-  writer_ = std::thread([this] { writer_loop(); });
+  writer_ = std::make_unique<Writer>([this](Writer::Batch& b) { run_batch(b); },
+                                     std::chrono::milliseconds(5));
 }
 
 SqliteStore::~SqliteStore() {
-  {
-    std::lock_guard lock(mu_);
-    stop_ = true;
-  }
-  cv_.notify_all();
-  writer_.join();
+  writer_.reset();  // drains what is queued
   for (sqlite3* db : pool_) sqlite3_close(db);
-  sqlite3_close(rdb_);
   sqlite3_close(wdb_);
   ::close(lock_fd_);  // releases the flock
 }
@@ -182,134 +150,44 @@ void SqliteStore::release(sqlite3* db) {
   sqlite3_close(db);
 }
 
-void SqliteStore::write(Op op) {
-  std::future<void> done;
-  {
-    std::lock_guard lock(mu_);
-    if (stop_) throw StoreError("store is closed");
-    pending_.push_back({std::move(op), {}, nullptr});
-    done = pending_.back().done.get_future();
-  }
-  cv_.notify_one();
-  done.get();  // rethrows the op's or the commit's error
-}
-
-void SqliteStore::write_async(Op op, Committed committed) {
-  bool wake = false;
-  {
-    std::lock_guard lock(mu_);
-    if (!stop_) {
-      // The writer needs waking for the first write of a batch only (later
-      // ones join it when its coalescing wait ends) or a full batch: each
-      // wake-up could take the core from the worker calling this.
-      wake = pending_.empty() || pending_.size() + 1 >= kCoalesceMax;
-      pending_.push_back({std::move(op), {}, std::move(committed)});
-      op = nullptr;
-    }
-  }
-  if (op) {  // closed: the caller hears it as it would hear a failed commit
-    committed(std::make_exception_ptr(StoreError("store is closed")));
-    return;
-  }
-  if (wake) cv_.notify_one();
-}
-
-void SqliteStore::writer_loop() {
-  for (;;) {
-    std::deque<Pending> batch;
-    {
-      std::unique_lock lock(mu_);
-      cv_.wait(lock, [&] { return stop_ || !pending_.empty(); });
-      if (pending_.empty()) return;  // stop_ and drained
-      // Nobody waits for queued writes (finished sweep points): let a few
-      // more join for up to kCoalesce, one fsync for them all, unless a
-      // write somebody waits for arrives.
-      auto only_queued = [&] {
-        for (const auto& p : pending_)
-          if (!p.committed) return false;
-        return true;
-      };
-      if (!stop_ && only_queued())
-        cv_.wait_for(lock, kCoalesce, [&] {
-          return stop_ || pending_.size() >= kCoalesceMax || !pending_.back().committed;
-        });
-      batch.swap(pending_);
-    }
-    // One transaction for the batch; a savepoint per op so that one failing
-    // op (say, a duplicate idempotency key) does not undo the others.
-    std::vector<std::exception_ptr> errors(batch.size());
-    try {
-      exec(wdb_, "BEGIN IMMEDIATE");
-      for (size_t i = 0; i < batch.size(); ++i) {
-        exec(wdb_, "SAVEPOINT op");
-        try {
-          batch[i].op(wdb_);
-          exec(wdb_, "RELEASE op");
-        } catch (...) {
-          errors[i] = std::current_exception();
-          exec(wdb_, "ROLLBACK TO op");
-          exec(wdb_, "RELEASE op");
-        }
+// One transaction for the batch; a savepoint per op so that one failing op
+// (say, a duplicate idempotency key) does not undo the others.
+void SqliteStore::run_batch(Writer::Batch& batch) {
+  std::vector<std::exception_ptr> errors(batch.size());
+  try {
+    exec(wdb_, "BEGIN IMMEDIATE");
+    for (std::size_t i = 0; i < batch.size(); ++i) {
+      exec(wdb_, "SAVEPOINT op");
+      try {
+        batch[i].op(wdb_);
+        exec(wdb_, "RELEASE op");
+      } catch (...) {
+        errors[i] = std::current_exception();
+        exec(wdb_, "ROLLBACK TO op");
+        exec(wdb_, "RELEASE op");
       }
-      exec(wdb_, "COMMIT");
-    } catch (...) {
-      sqlite3_exec(wdb_, "ROLLBACK", nullptr, nullptr, nullptr);
-      auto commit_error = std::current_exception();
-      for (auto& e : errors) e = commit_error;
     }
-    for (size_t i = 0; i < batch.size(); ++i) {
-      if (batch[i].committed) {
-        try {
-          batch[i].committed(errors[i]);
-        } catch (...) {  // a callback's own failure is its caller's; the writer goes on
-        }
-      } else if (errors[i])
-        batch[i].done.set_exception(errors[i]);
-      else
-        batch[i].done.set_value();
-    }
+    exec(wdb_, "COMMIT");
+  } catch (...) {
+    sqlite3_exec(wdb_, "ROLLBACK", nullptr, nullptr, nullptr);
+    for (auto& e : errors) e = std::current_exception();
   }
+  for (std::size_t i = 0; i < batch.size(); ++i) Writer::settle(batch[i].done, errors[i]);
 }
 
 std::vector<JobRecord> SqliteStore::load_all() {
   Reader reader(*this);
-  Stmt q(reader.db,
-         "SELECT id, status, problem, request, spec, idempotency_key, created_ms,"
-         " started_ms, finished_ms, summary, error, attempts, restarts FROM jobs ORDER BY id");
+  Stmt q(reader.db, (std::string("SELECT ") + kJobColumns + " FROM jobs ORDER BY id").c_str());
   std::vector<JobRecord> rows;
-  while (q.step()) {
-    JobRecord r;
-    r.id = q.col_text(0);
-    r.status = status_column(r.id, q.col_text(1));
-    r.problem = read_column(r.id, "problem", q.col_text(2), [](const std::string& s) {
-      if (auto v = parse_problem_kind(s)) return *v;
-      throw std::invalid_argument("'" + s + "' is not a problem");
-    });
-    r.request = q.col_text(3);
-    r.spec = q.col_text(4);
-    r.idempotency_key = q.col_text(5);
-    r.created_ms = q.col_int(6);
-    r.started_ms = q.col_int(7);
-    r.finished_ms = q.col_int(8);
-    if (auto text = q.col_text(9); !text.empty())
-      r.summary = read_column(r.id, "summary", text, [](const std::string& s) {
-        return summary_from_json(json::parse(s));
-      });
-    if (auto text = q.col_text(10); !text.empty())
-      r.error = read_column(r.id, "error", text,
-                            [](const std::string& s) { return error_from_json(json::parse(s)); });
-    r.attempts = int(q.col_int(11));
-    r.restarts = int(q.col_int(12));
-    rows.push_back(std::move(r));
-  }
+  while (q.step()) rows.push_back(job_from_row(Columns{q}));
   return rows;
 }
 
 void SqliteStore::insert(const JobRecord& r) {
-  write([&r](sqlite3* db) {
+  writer_->write([&r](sqlite3* db) {
     Stmt(db,
-         "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key, created_ms)"
-         " VALUES (?, ?, ?, ?, ?, ?, ?)")
+         "INSERT INTO jobs (id, status, problem, request, spec, idempotency_key, created_ms,"
+         " work) VALUES (?, ?, ?, ?, ?, ?, ?, ?)")
         .text(r.id)
         .text(name(r.status))
         .text(name(r.problem))
@@ -317,12 +195,13 @@ void SqliteStore::insert(const JobRecord& r) {
         .text(r.spec)
         .text(r.idempotency_key, true)
         .integer(r.created_ms)
+        .real(r.work, true)
         .step();
   });
 }
 
 void SqliteStore::mark_running(const std::string& id, std::int64_t started_ms) {
-  write([&](sqlite3* db) {
+  writer_->write([&](sqlite3* db) {
     Stmt(db, "UPDATE jobs SET status = ?, started_ms = ?, attempts = attempts + 1 WHERE id = ?")
         .text(name(JobStatus::running))
         .integer(started_ms)
@@ -334,7 +213,7 @@ void SqliteStore::mark_running(const std::string& id, std::int64_t started_ms) {
 void SqliteStore::finish(const JobRecord& r, const StoredResult& result) {
   const std::string summary = r.summary ? dump(to_json(*r.summary)) : "";
   const std::string error = r.error ? dump(to_json(*r.error)) : "";
-  write([&](sqlite3* db) {
+  writer_->write([&](sqlite3* db) {
     Stmt(db,
          "UPDATE jobs SET status = ?, finished_ms = ?, summary = ?, error = ?, restarts = ?,"
          " result = ?, solution = ?, control = ? WHERE id = ?")
@@ -352,7 +231,7 @@ void SqliteStore::finish(const JobRecord& r, const StoredResult& result) {
 }
 
 void SqliteStore::requeue(const std::string& id) {
-  write([&](sqlite3* db) {
+  writer_->write([&](sqlite3* db) {
     Stmt(db, "UPDATE jobs SET status = ?, started_ms = NULL WHERE id = ?")
         .text(name(JobStatus::queued))
         .text(id)
@@ -362,7 +241,7 @@ void SqliteStore::requeue(const std::string& id) {
 
 void SqliteStore::remove(const std::vector<std::string>& ids) {
   if (ids.empty()) return;
-  write([&](sqlite3* db) {
+  writer_->write([&](sqlite3* db) {
     for (const auto& id : ids) Stmt(db, "DELETE FROM jobs WHERE id = ?").text(id).step();
   });
 }
@@ -389,30 +268,16 @@ bool SqliteStore::healthy() {
 }
 
 std::vector<SweepRecord> SqliteStore::load_sweeps() {
-  std::lock_guard lock(read_mu_);
-  Stmt q(rdb_,
-         "SELECT id, status, request, document, idempotency_key, created_ms, started_ms,"
-         " finished_ms, points FROM sweeps ORDER BY id");
+  Reader reader(*this);
+  Stmt q(reader.db, (std::string("SELECT ") + kSweepColumns + " FROM sweeps ORDER BY id").c_str());
   std::vector<SweepRecord> rows;
-  while (q.step()) {
-    SweepRecord r;
-    r.id = q.col_text(0);
-    r.status = status_column(r.id, q.col_text(1));
-    r.request = q.col_text(2);
-    r.document = q.col_text(3);
-    r.idempotency_key = q.col_text(4);
-    r.created_ms = q.col_int(5);
-    r.started_ms = q.col_int(6);
-    r.finished_ms = q.col_int(7);
-    r.points = static_cast<std::size_t>(q.col_int(8));
-    rows.push_back(std::move(r));
-  }
+  while (q.step()) rows.push_back(sweep_from_row(Columns{q}));
   return rows;
 }
 
 std::vector<PointRecord> SqliteStore::load_points(const std::string& sweep_id) {
-  std::lock_guard lock(read_mu_);
-  Stmt q(rdb_, "SELECT idx, status, row FROM sweep_points WHERE sweep_id = ? ORDER BY idx");
+  Reader reader(*this);
+  Stmt q(reader.db, "SELECT idx, status, row FROM sweep_points WHERE sweep_id = ? ORDER BY idx");
   q.text(sweep_id);
   std::vector<PointRecord> rows;
   while (q.step())
@@ -422,7 +287,7 @@ std::vector<PointRecord> SqliteStore::load_points(const std::string& sweep_id) {
 }
 
 void SqliteStore::insert_sweep(const SweepRecord& r) {
-  write([&r](sqlite3* db) {
+  writer_->write([&r](sqlite3* db) {
     Stmt(db,
          "INSERT INTO sweeps (id, status, request, document, idempotency_key, created_ms, points)"
          " VALUES (?, ?, ?, ?, ?, ?, ?)")
@@ -437,42 +302,39 @@ void SqliteStore::insert_sweep(const SweepRecord& r) {
   });
 }
 
-void update_sweep_row(sqlite3* db, const SweepRecord& r) {
-  Stmt(db, "UPDATE sweeps SET status = ?, started_ms = ?, finished_ms = ? WHERE id = ?")
-      .text(name(r.status))
-      .integer(r.started_ms, true)
-      .integer(r.finished_ms, true)
-      .text(r.id)
-      .step();
-}
-
-void SqliteStore::update_sweep(const SweepRecord& r) {
-  write([&r](sqlite3* db) { update_sweep_row(db, r); });
-}
-
-void SqliteStore::update_sweep(SweepRecord r, Committed committed) {
-  write_async([r = std::move(r)](sqlite3* db) { update_sweep_row(db, r); }, std::move(committed));
-}
-
-void SqliteStore::finish_point(const std::string& sweep_id, PointRecord p, std::string result_json,
-                               Committed committed) {
-  // The op outlives this call: it owns its texts.
-  auto op = [sweep_id, p = std::move(p), result_json = std::move(result_json)](sqlite3* db) {
-    Stmt(db,
-         "INSERT OR REPLACE INTO sweep_points (sweep_id, idx, status, row, result)"
-         " VALUES (?, ?, ?, ?, ?)")
-        .text(sweep_id)
-        .integer(static_cast<std::int64_t>(p.index))
-        .text(name(p.status))
-        .text(p.row)
-        .text(result_json, true)
+void SqliteStore::update_sweep(const SweepRecord& r, Committed committed) {
+  auto op = [r](sqlite3* db) {
+    Stmt(db, "UPDATE sweeps SET status = ?, started_ms = ?, finished_ms = ? WHERE id = ?")
+        .text(name(r.status))
+        .integer(r.started_ms, true)
+        .integer(r.finished_ms, true)
+        .text(r.id)
         .step();
   };
-  write_async(std::move(op), std::move(committed));
+  if (!committed) return writer_->write(std::move(op));
+  writer_->write_async(std::move(op), std::move(committed));
+}
+
+void SqliteStore::insert_points(const std::string& sweep_id, std::vector<ChunkPoint> points,
+                                Committed committed) {
+  // The op outlives this call: it owns its texts.
+  auto op = [sweep_id, points = std::move(points)](sqlite3* db) {
+    for (const auto& p : points)
+      Stmt(db,
+           "INSERT OR REPLACE INTO sweep_points (sweep_id, idx, status, row, result)"
+           " VALUES (?, ?, ?, ?, ?)")
+          .text(sweep_id)
+          .integer(static_cast<std::int64_t>(p.point.index))
+          .text(name(p.point.status))
+          .text(p.point.row)
+          .text(p.result, true)
+          .step();
+  };
+  writer_->write_async(std::move(op), std::move(committed));
 }
 
 void SqliteStore::remove_sweep(const std::string& id) {
-  write([&](sqlite3* db) {
+  writer_->write([&](sqlite3* db) {
     Stmt(db, "DELETE FROM sweep_points WHERE sweep_id = ?").text(id).step();
     Stmt(db, "DELETE FROM sweeps WHERE id = ?").text(id).step();
   });
@@ -480,8 +342,8 @@ void SqliteStore::remove_sweep(const std::string& id) {
 
 std::optional<std::string> SqliteStore::point_result(const std::string& sweep_id,
                                                      std::size_t index) {
-  std::lock_guard lock(read_mu_);
-  Stmt q(rdb_,
+  Reader reader(*this);
+  Stmt q(reader.db,
          "SELECT result FROM sweep_points WHERE sweep_id = ? AND idx = ? AND result IS NOT NULL");
   q.text(sweep_id).integer(static_cast<std::int64_t>(index));
   if (!q.step()) return std::nullopt;
@@ -489,8 +351,8 @@ std::optional<std::string> SqliteStore::point_result(const std::string& sweep_id
 }
 
 std::int64_t SqliteStore::point_bytes(const std::string& sweep_id) {
-  std::lock_guard lock(read_mu_);
-  Stmt q(rdb_,
+  Reader reader(*this);
+  Stmt q(reader.db,
          "SELECT coalesce(sum(length(row) + coalesce(length(result), 0) + length(status) + 8"
          " + length(sweep_id)), 0) FROM sweep_points WHERE sweep_id = ?");
   q.text(sweep_id);

@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "store.hpp"
+#include "engine.hpp"
 
 namespace otoc::server::sqlite {
 
@@ -51,6 +51,12 @@ class Stmt {
     check(db_, rc, "bind");
     return *this;
   }
+  Stmt& real(double v, bool null_if_zero = false) {
+    int rc =
+        (null_if_zero && v == 0) ? sqlite3_bind_null(st_, ++n_) : sqlite3_bind_double(st_, ++n_, v);
+    check(db_, rc, "bind");
+    return *this;
+  }
   // Doubles as a BLOB of their bytes (this machine's order: the store is
   // not moved between architectures); null_if_empty as for text.
   Stmt& doubles(const std::vector<double>& v, bool null_if_empty = false) {
@@ -72,6 +78,7 @@ class Stmt {
              : std::string();
   }
   std::int64_t col_int(int i) { return sqlite3_column_int64(st_, i); }
+  double col_real(int i) { return sqlite3_column_double(st_, i); }
   std::vector<double> col_doubles(int i) {
     const void* p = sqlite3_column_blob(st_, i);
     const auto bytes = static_cast<std::size_t>(sqlite3_column_bytes(st_, i));

@@ -36,8 +36,8 @@ add_test(NAME "server: nginx in front, docker/nginx.conf"
 set_tests_properties("server: nginx in front, docker/nginx.conf" PROPERTIES TIMEOUT 60
   SKIP_RETURN_CODE 77)
 
-# The store tests, against SQLite and PostgreSQL, and the server on
-# PostgreSQL: a cluster of their own, started by the fixture below before
+# The store and engine tests, against SQLite and PostgreSQL, and the server
+# on PostgreSQL: a cluster of their own, started by the fixture below before
 # the first of them and stopped after the last (as root it runs as the
 # postgres user, so its directory is under /tmp, not in the build tree).
 pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
@@ -50,6 +50,7 @@ add_executable(otoc_server_store_tests
   support.cpp
   pg_support.cpp
   test_store.cpp
+  test_engine.cpp
   test_pg.cpp
   test_pg_queue.cpp
   test_cluster.cpp)

@@ -150,7 +150,8 @@ TEST_CASE("durability: kill -9 mid-sweep, restart: the sweep completes with a cl
   CHECK(p.terminate(std::chrono::seconds(10)) == 0);
 }
 
-TEST_CASE("durability: SIGTERM stops a running sweep point of 10^6 intervals; restart resumes it") {
+TEST_CASE(
+    "durability: SIGTERM stops a running sweep point of 10^6 intervals, and restart resumes it") {
   // One point of 10^6 intervals and a thousand iterations: minutes of solving.
   const json doc = {
       {"base",

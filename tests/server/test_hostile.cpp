@@ -132,7 +132,7 @@ json first_data(const std::string& text) {
 
 // ---------------------------------------------------------------- JSON text
 
-TEST_CASE("json text: depth 64 passes, 65 does not; duplicates, trailing bytes, NUL, range") {
+TEST_CASE("json text: depth 64 passes, 65 does not, and duplicates, trailing bytes, NUL, range") {
   using otoc::codec::JsonTextError;
   using otoc::codec::parse_json_text;
   auto nested = [](int n) { return std::string(n, '[') + std::string(n, ']'); };
@@ -167,7 +167,7 @@ TEST_CASE("json text: depth 64 passes, 65 does not; duplicates, trailing bytes, 
   CHECK(j.dump() == R"({"a":2,"b":1000,"c":2.5,"d":1e+20,"e":-0.0,"f":2})");
 }
 
-TEST_CASE("json text over HTTP: 400 with the pointer; idempotency compares values") {
+TEST_CASE("json text over HTTP: 400 with the pointer, and idempotency compares values") {
   TestServer s;
   auto& c = s.http();
   auto r = c.Post("/api/v1/jobs", R"({"preset":"nope","preset":"fig4a"})", "application/json");
@@ -275,7 +275,7 @@ TEST_CASE("event streams: 200 open streams do not slow health or status polls") 
   s.http().Delete(("/api/v1/jobs/" + id).c_str());
 }
 
-TEST_CASE("event streams: a late stream gets the ring from the start; Last-Event-ID resumes") {
+TEST_CASE("event streams: a late stream gets the ring from the start, and Last-Event-ID resumes") {
   TestServer s([](auto& c) { c.workers = 1; });
   const std::string id = submit(s.http(), long_spec());
   wait_job(s.http(), id, [](const json& j) {
@@ -393,7 +393,7 @@ TEST_CASE("slow clients: 100 trickling connections leave polls fast and get 408"
   CHECK(timed_out == 100);
 }
 
-TEST_CASE("connections: capped per client address, 503 beyond; others still served") {
+TEST_CASE("connections: capped per client address, 503 beyond, and others still served") {
   TestServer s([](auto& c) {
     c.max_connections_per_client = 3;
     c.request_timeout = 5;
@@ -518,7 +518,7 @@ TEST_CASE("protocol: every 400 is the connection's last answer") {
   }
 }
 
-TEST_CASE("protocol: the number of header lines is bounded; beyond it 431 and close") {
+TEST_CASE("protocol: the number of header lines is bounded, and beyond it 431 and close") {
   TestServer s;
   auto headers = [](int n) {
     std::string h;
@@ -748,7 +748,7 @@ TEST_CASE("Host: without a token only this server's names (DNS rebinding)") {
 
 // ---------------------------------------------------------------- contract
 
-TEST_CASE("contract: exclude keeps J, theta and status; a job cancelled while queued") {
+TEST_CASE("contract: exclude keeps J, theta and status, and a job cancelled while queued") {
   TestServer s([](auto& c) {
     c.workers = 1;
     c.express_work = 0;  // else the express worker may start the short job before the DELETE
@@ -795,7 +795,7 @@ TEST_CASE("contract: job ids sort by creation and cannot be guessed from a neigh
   CHECK(std::set<std::string>(ids.begin(), ids.end()).size() == ids.size());
 }
 
-TEST_CASE("contract: health has the version; /simulate's limit names the CLI; OpenAPI") {
+TEST_CASE("contract: health has the version, /simulate's limit names the CLI, and OpenAPI") {
   TestServer s;
   json health = body_of(s.http().Get("/api/v1/health"));
   CHECK(health["version"].is_string());

@@ -105,7 +105,7 @@ TEST_CASE("sweeps: the table is the core's numbers for each point's spec, bit fo
   }
 }
 
-TEST_CASE("sweeps: CSV and JSON tables agree; ?columns= chooses") {
+TEST_CASE("sweeps: CSV and JSON tables agree, and ?columns= chooses") {
   TestServer server([](otoc::server::Config& c) { c.workers = 2; });
   const std::string id = submit_sweep(server.http(), small_sweep());
   wait_sweep(server.http(), id, settled);
@@ -155,7 +155,7 @@ TEST_CASE("sweeps: validation answers 422 with the codec's pointers") {
   CHECK(body_of(res)["errors"][0]["pointer"] == "/axes/0/path");
 }
 
-TEST_CASE("sweeps: DELETE cancels the unfinished points and keeps the finished; then deletes") {
+TEST_CASE("sweeps: DELETE cancels the unfinished points and keeps the finished, and then deletes") {
   TestServer server([](otoc::server::Config& c) { c.workers = 1; });
   const std::string id = submit_sweep(server.http(), big_sweep(200));
   wait_sweep(server.http(), id, [](const json& s) { return s["counts"]["succeeded"] >= 1; });
@@ -397,7 +397,7 @@ TEST_CASE("sweeps: a point over --max-work is a 422 at its axis value") {
   CHECK(post_json(server.http(), "/api/v1/sweeps", doc)->status == 202);
 }
 
-TEST_CASE("sweeps: a point past --job-timeout fails with a timeout error; the sweep goes on") {
+TEST_CASE("sweeps: a point past --job-timeout fails with a timeout error, and the sweep goes on") {
   TestServer server([](otoc::server::Config& c) {
     c.workers = 1;
     c.job_timeout = 0.5;

@@ -1,32 +1,29 @@
 #!/usr/bin/env bash
-# Hostile load on otoc-server, loopback only, bounded in time (issue 9).
-# Starts its own server on a temporary data directory, then runs four loads
-# one after the other, each for PHASE seconds, with GET /api/v1/health and
-# GET /api/v1/jobs/{id} probes timed throughout (one every ~20 ms):
+# Hostile load on otoc-server, loopback only, bounded in time. Starts its own server on a
+# temporary data directory, then runs these loads one after the other (hostile_load.py),
+# each for PHASE seconds, with GET /api/v1/health and GET /api/v1/jobs/{id} probes timed
+# throughout:
 #   idle      no load (the baseline)
 #   streams   STREAMS event streams open on a running job
 #   slow      SLOW connections sending one byte every 4 s (a request never ends)
 #   long      LONG long jobs submitted (they queue behind the workers)
 #   reads     READERS clients fetching a large result over and over
-# and prints p50/p99/max of the probes per load, the server's RSS before and
-# after, and the stored bytes per job. Exits 1 when a probe went unanswered
-# or a load's p99 is above LIMIT_MS (the reads' only with CHECK_READS=1:
-# health behind result reads is issue 9 item 5, the job store's part).
-# Stops everything it started.
+# and prints one table: p50/p99/max of the probes per load, then the server's RSS before
+# and after and the stored bytes per job. Exits 1 when a probe went unanswered or a load's
+# p99 is not below LIMIT_MS (the reads' only with CHECK_READS=1).
 #
 # Usage: scripts/hostile_load.sh [--short] [path/to/otoc-server]
 #   --short: a few seconds in all (the CTest form); default: the benchmark.
-# Environment: PHASE (s), STREAMS, SLOW, LONG, READERS, LIMIT_MS.
-set -euo pipefail
-cd "$(dirname "$0")/.."
-
+# Environment: PHASE (s), STREAMS, SLOW, LONG, READERS, LIMIT_MS, CHECK_READS.
 short=0
 if [[ ${1:-} == --short ]]; then
   short=1
   shift
 fi
 server=${1:-build/bin/otoc-server}
-[[ -x $server ]] || { echo "hostile_load: $server not found; build first" >&2; exit 1; }
+[[ $server == /* ]] || server=$PWD/$server
+. "$(dirname "$0")/bench.sh"
+need_server
 if ((short)); then
   phase=${PHASE:-1} streams=${STREAMS:-200} slow=${SLOW:-100} long=${LONG:-4} readers=${READERS:-2}
   # A starvation bound, not the benchmark's 100 ms: under a parallel ctest on a
@@ -38,233 +35,17 @@ else
   limit=${LIMIT_MS:-100} grid_dt=0.01
 fi
 
-work=$(mktemp -d)
-pid=""
-cleanup() {
-  if [[ -n $pid ]] && kill -0 "$pid" 2>/dev/null; then
-    kill -TERM "$pid"
-    wait "$pid" || true
-  fi
-  rm -rf "$work"
-}
-trap cleanup EXIT
-
-"$server" --host 127.0.0.1 --port 0 --data-dir "$work/data" --static-dir "$work" \
-  --workers 2 --retention-count 0 --shutdown-grace 0 --log-level warn \
-  --max-streams $((streams + 50)) --max-streams-per-client $((streams + 50)) \
-  >"$work/stdout" 2>"$work/server.log" &
-pid=$!
-for _ in $(seq 200); do
-  grep -q listening "$work/stdout" 2>/dev/null && break
-  sleep 0.05
-done
-port=$(sed -n 's|.*http://127.0.0.1:\([0-9]*\).*|\1|p' "$work/stdout")
-[[ -n $port ]] || { echo "hostile_load: the server did not start:" >&2; cat "$work/server.log" >&2; exit 1; }
-
-timeout --kill-after=10 $((300 + ${phase%.*} * 10)) python3 - "$port" "$pid" "$work/data" <<PY
-import json, os, socket, sys, threading, time
-
-port, pid, data = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
-PHASE, STREAMS, SLOW, LONG, READERS = $phase, $streams, $slow, $long, $readers
-LIMIT = $limit
-GRID_DT = $grid_dt
-SHORT = $short
-CHECK_READS = ${CHECK_READS:-0}
-
-def request(method, path, body=None, timeout=30, headers=""):
-    s = socket.create_connection(("127.0.0.1", port), timeout=timeout)
-    data = json.dumps(body).encode() if body is not None else b""
-    head = f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n{headers}"
-    if body is not None:
-        head += f"Content-Type: application/json\r\nContent-Length: {len(data)}\r\n"
-    s.sendall(head.encode() + b"\r\n" + data)
-    chunks = []
-    while True:
-        c = s.recv(1 << 16)
-        if not c:
-            break
-        chunks.append(c)
-    s.close()
-    raw = b"".join(chunks)
-    status = int(raw.split(b" ", 2)[1]) if raw else 0
-    return status, raw.split(b"\r\n\r\n", 1)[1] if b"\r\n\r\n" in raw else b""
-
-def submit(spec):
-    status, body = request("POST", "/api/v1/jobs", spec)
-    assert status == 202, (status, body)
-    return json.loads(body)["id"]
-
-def wait_status(job, want, timeout=120):
-    end = time.time() + timeout
-    while time.time() < end:
-        st = json.loads(request("GET", f"/api/v1/jobs/{job}")[1])
-        if st["status"] in want:
-            return st
-        time.sleep(0.05)
-    raise SystemExit(f"job {job} never reached {want}")
-
-def rss_mb():
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
-
-# Probes: one keep-alive connection, health and a job's status in turn.
-class Prober:
-    def __init__(self, job):
-        self.job, self.samples, self.failures, self.stop = job, [], 0, False
-    def run(self):
-        conn = None
-        i = 0
-        while not self.stop:
-            path = "/api/v1/health" if i % 2 == 0 else f"/api/v1/jobs/{self.job}"
-            i += 1
-            t0 = time.perf_counter()
-            try:
-                if conn is None:
-                    conn = socket.create_connection(("127.0.0.1", port), timeout=10)
-                conn.sendall(f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n".encode())
-                buf = b""
-                while b"\r\n\r\n" not in buf:
-                    c = conn.recv(65536)
-                    if not c:
-                        raise OSError("closed")
-                    buf += c
-                head, rest = buf.split(b"\r\n\r\n", 1)
-                length = int([l for l in head.split(b"\r\n") if l.lower().startswith(b"content-length:")][0].split(b":")[1])
-                while len(rest) < length:
-                    rest += conn.recv(65536)
-                if not head.startswith(b"HTTP/1.1 200"):
-                    self.failures += 1
-                self.samples.append((time.perf_counter() - t0) * 1000)
-            except OSError:
-                self.failures += 1
-                conn = None
-            time.sleep(0.02)
-
-def percentile(xs, p):
-    xs = sorted(xs)
-    return xs[min(len(xs) - 1, int(p * len(xs)))] if xs else float("nan")
-
-results = []
-def measure(name, job, load_start, load_stop, enforced=True):
-    state = load_start()
-    prober = Prober(job)
-    t = threading.Thread(target=prober.run)
-    t.start()
-    time.sleep(PHASE)
-    prober.stop = True
-    t.join()
-    load_stop(state)
-    s = prober.samples
-    results.append((name, len(s), percentile(s, 0.5), percentile(s, 0.99), max(s) if s else float("nan"), prober.failures, enforced))
-
-none = lambda: None
-
-# Runs for hours by construction: 30,000 iterations on 300,000 intervals, and alpha 1e-300
-# accepts any step that does not lower J, so the line search never gives up early.
-LONG_SPEC = {"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 30000, "dt": 0.01, "alpha": 1e-300}}}
-# A job that runs the whole time: the streams' subject and the status probed.
-runner = submit(LONG_SPEC)
-wait_status(runner, {"running"})
-# A finished job with a large result for the readers.
-big = submit({"preset": "fig2a", "overrides": {"horizon": 3000, "solver": {"iterations": 2, "dt": GRID_DT}}})
-wait_status(big, {"succeeded"}, timeout=600)
-big_bytes = len(request("GET", f"/api/v1/jobs/{big}/result")[1])
-rss_before = rss_mb()
-
-measure("idle", runner, none, lambda s: None)
-
-def open_streams():
-    socks = []
-    for _ in range(STREAMS):
-        s = socket.create_connection(("127.0.0.1", port), timeout=10)
-        s.sendall(f"GET /api/v1/jobs/{runner}/events HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n".encode())
-        socks.append(s)
-    opened = sum(1 for s in socks if s.recv(4096).startswith(b"HTTP/1.1 200"))
-    if opened != STREAMS:
-        print(f"only {opened} of {STREAMS} streams opened", file=sys.stderr)
-    # Keep reading so the server never blocks on a full socket.
-    stop = threading.Event()
-    def drain():
-        while not stop.is_set():
-            for s in socks:
-                try:
-                    s.setblocking(False)
-                    s.recv(1 << 16)
-                except OSError:
-                    pass
-            time.sleep(0.05)
-    t = threading.Thread(target=drain)
-    t.start()
-    return socks, stop, t
-def close_sockets(state):  # (sockets, their thread's stop event, the thread)
-    socks, stop, t = state
-    stop.set()
-    t.join()
-    for s in socks:
-        s.close()
-measure(f"{STREAMS} event streams", runner, open_streams, close_sockets)
-
-def open_slow():
-    socks = []
-    for _ in range(SLOW):
-        s = socket.create_connection(("127.0.0.1", port), timeout=10)
-        s.sendall(b"GET /api/v1/health HTTP/1.1\r\n")
-        socks.append(s)
-    stop = threading.Event()
-    def trickle():
-        while not stop.wait(4):
-            for s in socks:
-                try:
-                    s.sendall(b"X")
-                except OSError:
-                    pass
-    t = threading.Thread(target=trickle)
-    t.start()
-    return socks, stop, t
-measure(f"{SLOW} slow connections (1 byte / 4 s)", runner, open_slow, close_sockets)
-
-long_jobs = []
-def start_long():
-    for _ in range(LONG):
-        long_jobs.append(submit(LONG_SPEC))
-measure(f"{LONG} long jobs queued", runner, start_long, lambda s: None)
-for j in long_jobs:
-    request("DELETE", f"/api/v1/jobs/{j}")
-
-def start_reads():
-    stop = threading.Event()
-    def read():
-        while not stop.is_set():
-            request("GET", f"/api/v1/jobs/{big}/result", headers="Accept-Encoding: gzip\r\n", timeout=120)
-    ts = [threading.Thread(target=read) for _ in range(READERS)]
-    for t in ts:
-        t.start()
-    return stop, ts
-def stop_reads(state):
-    stop, ts = state
-    stop.set()
-    for t in ts:
-        t.join()
-measure(f"{READERS} concurrent reads of a {big_bytes / 1e6:.1f} MB result", runner, start_reads, stop_reads,
-        enforced=bool(CHECK_READS))
-
-request("DELETE", f"/api/v1/jobs/{runner}")
-time.sleep(0.5)
-rss_after = rss_mb()
-db = sum(os.path.getsize(os.path.join(data, f)) for f in os.listdir(data) if f.startswith("otoc.db"))
-jobs = len(json.loads(request("GET", "/api/v1/jobs?limit=1000")[1])["jobs"])
-
-print(f"{'load':<48} {'probes':>6} {'p50 ms':>8} {'p99 ms':>8} {'max ms':>8} {'failed':>6}")
-bad = False
-for name, n, p50, p99, mx, failed, enforced in results:
-    print(f"{name:<48} {n:>6} {p50:>8.2f} {p99:>8.2f} {mx:>8.2f} {failed:>6}{'' if enforced else '  (not checked)'}")
-    bad |= failed > 0 or (enforced and not (p99 < LIMIT))
-print(f"RSS before the loads {rss_before:.0f} MB, after {rss_after:.0f} MB")
-print(f"store: {db / 1e6:.1f} MB for {jobs} jobs = {db / max(jobs, 1) / 1e3:.0f} kB per job")
-if bad:
-    print(f"hostile_load: FAILED (a probe went unanswered or a p99 is above {LIMIT} ms)", file=sys.stderr)
-    sys.exit(1)
-PY
+start_server hostile --workers 2 --retention-count 0 --shutdown-grace 0 --log-level warn \
+  --max-streams $((streams + 50)) --max-streams-per-client $((streams + 50))
+rc=0
+timeout --kill-after=10 $((300 + ${phase%.*} * 10)) "$python" scripts/hostile_load.py \
+  --port "$port" --pid "$pid" --data "$work/hostile" --phase "$phase" --streams "$streams" \
+  --slow "$slow" --long "$long" --readers "$readers" --limit-ms "$limit" --grid-dt "$grid_dt" \
+  $([[ ${CHECK_READS:-0} == 1 ]] && echo --check-reads) >"$work/out.tsv" || rc=$?
+while IFS=$'\t' read -r kind rest; do
+  [[ $kind == row ]] && rows+=("$rest")
+done <"$work/out.tsv"
+print_table "scripts/hostile_load.sh$( ((short)) && echo ' --short')" \
+  load probes "p50 ms" "p99 ms" "max ms" failed
+sed -n 's/^note\t//p' "$work/out.tsv"
+exit "$rc"

@@ -6,7 +6,7 @@ BUILD ?= build
 JOBS  ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: run test build setup setup-test reproduce bench clean
+.PHONY: run test tests build setup setup-test reproduce bench clean
 
 setup:
 	scripts/setup.sh
@@ -30,9 +30,12 @@ reproduce: build
 bench: build
 	$(BUILD)/bin/otoc bench
 
-test: setup-test
+# Everything `make test` runs, built (CI builds it as a stage of its own).
+tests: setup-test
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
 	cmake --build $(BUILD) -j $(JOBS)
+
+test: tests
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 clean:

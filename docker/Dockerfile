@@ -1,16 +1,24 @@
-# otoc-server container image (issue 5).
+# otoc-server container image.
 #
 #   docker build -f docker/Dockerfile -t otoc .            (from the repository root)
 #   docker run -d -p 127.0.0.1:8080:8080 -v otoc-data:/var/lib/otoc otoc
 #
 # Build arguments:
 #   BASE_IMAGE  Debian 12 image for both stages (default debian:bookworm-slim); point it
-#               at a local image where no registry can be reached (docker/test.sh makes one
-#               with debootstrap).
-#   RUN_TESTS   1 (default) builds and runs the unit tests in the build stage; 0 skips them.
+#               at a local image where no registry can be reached (docker/provision.sh
+#               makes one with debootstrap).
+#   RUN_TESTS   1 (default) builds and runs the test suites in the build stage, the store
+#               tests on a PostgreSQL cluster of their own (Debian's postgresql, installed
+#               in the build stage only); 0 skips them.
 #   UNITY_BUILD ON (default) or OFF: unity builds where the sources allow (OTOC_UNITY).
-#   CTEST_EXCLUDE  regex of CTest names left out in the build stage (browser tests, and the
-#               format check: the build context has no .git, scripts/ or formatters).
+#   CTEST_EXCLUDE  regex of CTest names left out in the build stage: the browser tests,
+#               the format check and the short hostile load (the build context has no .git,
+#               formatters, browser, benchmark scripts or Python).
+#   CMAKE_FLAGS more cmake arguments (CI: -DOTOC_WERROR=ON, as its host build).
+#   CCACHE_REMOTE_STORAGE  a ccache remote storage to compile from (.ci/run: its host
+#               build's, read-only over HTTP); empty (default): no compiler cache.
+#   SRC         where the sources are compiled (default /src): a compiler cache hits for
+#               the path it was filled at only.
 #
 # The dashboard's npm package (uPlot) is taken from static/node_modules when the build
 # context has it (scripts/setup.sh installs it there); otherwise the build stage runs
@@ -20,13 +28,18 @@ ARG BASE_IMAGE=debian:bookworm-slim
 ########################################################################## build stage
 FROM ${BASE_IMAGE} AS build
 ARG DEBIAN_FRONTEND=noninteractive
+ARG RUN_TESTS=1
+ARG CCACHE_REMOTE_STORAGE=
+# The build dependencies are scripts/setup.sh's, so that the image follows it.
+COPY scripts/setup.sh /tmp/setup.sh
 RUN apt-get update \
- && apt-get install -y --no-install-recommends \
-      build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann-json3-dev \
-      libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev \
+ && apt-get install -y --no-install-recommends $(bash /tmp/setup.sh --print build) \
+      $(if [ "$RUN_TESTS" = 1 ]; then bash /tmp/setup.sh --print database; fi) \
+      ${CCACHE_REMOTE_STORAGE:+ccache} \
  && rm -rf /var/lib/apt/lists/*
 
-WORKDIR /src
+ARG SRC=/src
+WORKDIR ${SRC}
 # Sources only (see .dockerignore): editing static/ or docker/ keeps the compile cached.
 COPY CMakeLists.txt ./
 COPY cmake cmake
@@ -39,14 +52,17 @@ COPY tests tests
 # Unity builds of the targets that allow them (OTOC_UNITY, see CMakeLists.txt); if some
 # sources ever clash when merged, the same build runs again file by file.
 ARG UNITY_BUILD=ON
-RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DOTOC_UNITY="$UNITY_BUILD" \
+ARG CMAKE_FLAGS=
+ENV CCACHE_REMOTE_ONLY=true
+RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DOTOC_UNITY="$UNITY_BUILD" $CMAKE_FLAGS \
+      ${CCACHE_REMOTE_STORAGE:+-DCMAKE_CXX_COMPILER_LAUNCHER=ccache} \
  && { cmake --build build -j"$(nproc)" --target otoc otoc-server \
       || { echo "build: unity build failed, building file by file"; \
            cmake -S . -B build -DOTOC_UNITY=OFF \
-           && cmake --build build -j"$(nproc)" --target otoc otoc-server; }; }
+           && cmake --build build -j"$(nproc)" --target otoc otoc-server; }; } \
+ && if [ -n "$CCACHE_REMOTE_STORAGE" ]; then ccache --show-stats | grep -iE '^ *(hits|misses):' | head -2; fi
 
-ARG RUN_TESTS=1
-ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$
+ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$|hostile load
 RUN if [ "$RUN_TESTS" = 1 ]; then \
       { cmake --build build -j"$(nproc)" \
         || { echo "build: unity build failed, building file by file"; \
@@ -71,8 +87,8 @@ RUN set -eu; mkdir -p /out/bin; \
     test -s /out/runtime-packages
 
 # The dashboard with its one npm package.
-COPY static /src/static
-RUN set -eu; cd /src/static; \
+COPY static static
+RUN set -eu; cd static; \
     if [ -f package.json ] && [ ! -f node_modules/uplot/package.json ]; then \
       echo "build: static/node_modules not in the build context, running npm ci"; \
       apt-get update; \

@@ -51,6 +51,7 @@ for run in $(seq 1 "$runs"); do
   node "two_$run" "w2_$run" --workers 1 --express-work 0
   nodes+=("$pid")
   pm=$(head -1 "$work/pg/data/postmaster.pid")
+  wal0=$(sql otoc "SELECT pg_current_wal_lsn()")
   pg0=$("${bench[@]}" pg-cpu "$pm")
   cpu0=$("${bench[@]}" cpu "${nodes[@]}")
   perf_pid=
@@ -75,7 +76,7 @@ for run in $(seq 1 "$runs"); do
   # Every transaction of the two-node phase, the client's polls and each NOTIFY included.
   row "run $run: two-node phase, per job" "$(sql "two_$run" "SELECT round(xact_commit::numeric / $n_jobs, 1) || ' commits, ' ||
     round(tup_inserted::numeric / $n_jobs, 1) || ' rows inserted, ' || round(tup_updated::numeric / $n_jobs, 1) || ' updated'
-    FROM pg_stat_database WHERE datname = current_database()")"
+    FROM pg_stat_database WHERE datname = current_database()"), $(sql otoc "SELECT round(pg_wal_lsn_diff(pg_current_wal_lsn(), '$wal0') / $n_jobs / 1000, 1)") kB WAL"
   row "run $run: runs per node" "$(sql "two_$run" "SELECT string_agg(node || ' ' || n, ', ') || '; not succeeded: ' ||
     (SELECT count(*) FROM jobs WHERE status <> 'succeeded') FROM (SELECT node, count(*) n FROM job_runs GROUP BY node ORDER BY node) x")"
 done

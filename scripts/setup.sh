@@ -2,20 +2,42 @@
 # Installs what otoc needs on Debian 12, and nothing that is already there, from
 # Debian's packages (and the npm packages pinned in package-lock.json files).
 # Works on a bare Debian 12 (debootstrap --variant=minbase, as root, or with sudo).
-#   scripts/setup.sh          build and run dependencies (make among them)
-#   scripts/setup.sh --test   also what the test suites need (browser, clang-format,
-#                             git for the format check, npm packages)
+#   scripts/setup.sh                 build and run dependencies (make among them)
+#   scripts/setup.sh --test          also what the test suites need
+#   scripts/setup.sh --print LIST..  prints the named lists below (docker/Dockerfile
+#                                    installs `build` from here, and `database` for its tests)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-packages=(build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann-json3-dev
-          libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev
-          curl ca-certificates)
-# The tests start their own PostgreSQL cluster (tests/support/pg_cluster.sh) and nginx
-# (the reverse-proxy configuration in docker/ is tested as shipped).
-if [[ "${1:-}" == "--test" ]]; then
-  packages+=(chromium clang-format git postgresql nginx-light)
+# The Debian packages, one list per purpose: a new dependency goes into the list of
+# what needs it, and `make test`, CI and the image's build stage follow.
+# build: compile otoc, otoc-server and their tests.
+build=(build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann-json3-dev
+       libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev)
+# run: what the README's commands use beside the build (curl for the health check).
+run=(curl ca-certificates)
+# database: the store tests start a PostgreSQL cluster of their own
+# (tests/support/pg_cluster.sh).
+database=(postgresql)
+# test: the rest of the suites: Debian's Python for the scripts they run, nginx in front
+# of the server (docker/nginx.conf as shipped), the format check (clang-format, git),
+# the browser tests (chromium).
+test=(python3 nginx-light clang-format git chromium)
+
+if [[ ${1:-} == --print ]]; then
+  shift
+  for list in "$@"; do
+    [[ $list =~ ^(build|run|database|test)$ ]] || { echo "setup: no list $list" >&2; exit 2; }
+    declare -n names=$list
+    printf '%s\n' "${names[@]}"
+  done
+  exit 0
 fi
+testing=0
+[[ ${1:-} == --test ]] && testing=1
+
+packages=("${build[@]}" "${run[@]}")
+((testing)) && packages+=("${database[@]}" "${test[@]}")
 # Node.js may come from elsewhere than Debian (with its own npm, which
 # Debian's npm package conflicts with): ask for the commands, not packages.
 command -v node >/dev/null || packages+=(nodejs)
@@ -32,13 +54,15 @@ if ((${#missing[@]})); then
     command -v sudo >/dev/null || { echo "setup: run as root, or install sudo: apt-get needs root" >&2; exit 1; }
     sudo_cmd=(sudo)
   fi
-  "${sudo_cmd[@]}" apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+  # Another apt at work (CI provisions Docker beside the build) is waited for.
+  apt=(apt-get -qq -o DPkg::Lock::Timeout=600)
+  "${sudo_cmd[@]}" "${apt[@]}" update
+  DEBIAN_FRONTEND=noninteractive "${sudo_cmd[@]}" "${apt[@]}" install -y --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
 # playwright-core (tests/e2e/package.json) is pinned to a version that runs on
 # Debian 12's Node.js 18; a Node.js from elsewhere must be at least that.
-if [[ "${1:-}" == "--test" ]]; then
+if ((testing)); then
   node_major=$(node -p 'process.versions.node.split(".")[0]')
   if ((node_major < 18)); then
     echo "setup: Node.js $(node --version) at $(command -v node) is too old: the e2e test needs 18 or later" >&2
@@ -46,14 +70,12 @@ if [[ "${1:-}" == "--test" ]]; then
   fi
 fi
 
-# Browser-side packages are pinned in static/package.json and its lock file.
-if [[ -f static/package-lock.json ]]; then
-  if [[ ! -d static/node_modules ]] || [[ static/package-lock.json -nt static/node_modules ]]; then
-    (cd static && npm ci --no-audit --no-fund --loglevel=error)
+# npm packages, each directory's pinned in its package-lock.json: the dashboard's
+# (static/, served) always, the test suites' with --test.
+npm_dirs=(static)
+((testing)) && npm_dirs+=(tests/e2e)
+for d in "${npm_dirs[@]}"; do
+  if [[ -f $d/package-lock.json ]] && [[ ! -d $d/node_modules || $d/package-lock.json -nt $d/node_modules ]]; then
+    (cd "$d" && npm ci --no-audit --no-fund --loglevel=error)
   fi
-fi
-if [[ "${1:-}" == "--test" && -f tests/e2e/package-lock.json ]]; then
-  if [[ ! -d tests/e2e/node_modules ]] || [[ tests/e2e/package-lock.json -nt tests/e2e/node_modules ]]; then
-    (cd tests/e2e && npm ci --no-audit --no-fund --loglevel=error)
-  fi
-fi
+done

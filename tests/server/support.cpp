@@ -1,6 +1,7 @@
 #include "support.hpp"
 
 #include <atomic>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 
@@ -76,9 +77,48 @@ void TestServer::stop(std::chrono::milliseconds grace) {
 
 TestServer::~TestServer() { stop(); }
 
+namespace {
+
+// Runs `docker ARGS...` to its end, its output discarded; its exit status.
+int docker(std::vector<std::string> args) {
+  args.insert(args.begin(), "docker");
+  std::vector<char*> argv;
+  for (auto& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    int null = ::open("/dev/null", O_WRONLY);
+    ::dup2(null, 1);
+    ::dup2(null, 2);
+    ::execvp(argv[0], argv.data());
+    ::_exit(127);
+  }
+  int status = 0;
+  if (pid < 0 || ::waitpid(pid, &status, 0) != pid) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+}  // namespace
+
 ServerProcess::ServerProcess(const std::vector<std::string>& args,
                              const std::filesystem::path& log) {
   std::vector<std::string> argv_text = {OTOC_SERVER_BIN};
+  if (const char* image = std::getenv("OTOC_TEST_IMAGE"); image && *image) {
+    static std::atomic<int> counter{0};
+    container_ = "otoc-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+    const auto dir = std::filesystem::absolute(log).parent_path().string();
+    // The image listens on every interface; on the host network that would be the host's.
+    const auto user = std::to_string(::getuid()) + ":" + std::to_string(::getgid());
+    argv_text = {"docker",
+                 "run",
+                 "--rm",
+                 "--name=" + container_,
+                 "--network=host",
+                 "--user=" + user,
+                 "--env=OTOC_HOST=127.0.0.1",
+                 "--volume=" + dir + ":" + dir,
+                 image};
+  }
   argv_text.insert(argv_text.end(), args.begin(), args.end());
   int out[2];
   REQUIRE(::pipe(out) == 0);
@@ -93,7 +133,7 @@ ServerProcess::ServerProcess(const std::vector<std::string>& args,
     std::vector<char*> argv;
     for (auto& a : argv_text) argv.push_back(a.data());
     argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
+    ::execvp(argv[0], argv.data());
     ::_exit(127);
   }
   ::close(out[1]);
@@ -103,6 +143,8 @@ ServerProcess::ServerProcess(const std::vector<std::string>& args,
 
 ServerProcess::~ServerProcess() {
   if (pid_ > 0) {
+    // The docker client's end is not the container's: that one goes first.
+    if (!container_.empty()) docker({"kill", "--signal", "KILL", container_});
     ::kill(pid_, SIGKILL);
     ::waitpid(pid_, nullptr, 0);
   }
@@ -110,15 +152,27 @@ ServerProcess::~ServerProcess() {
 }
 
 void ServerProcess::kill9() {
-  ::kill(pid_, SIGKILL);
+  if (!container_.empty())
+    docker({"kill", "--signal", "KILL", container_});
+  else
+    ::kill(pid_, SIGKILL);
   ::waitpid(pid_, nullptr, 0);
   pid_ = -1;
 }
 
-void ServerProcess::signal(int sig) { ::kill(pid_, sig); }
+void ServerProcess::signal(int sig) {
+  if (!container_.empty())
+    docker({"kill", "--signal", std::to_string(sig), container_});
+  else
+    ::kill(pid_, sig);
+}
 
 int ServerProcess::terminate(std::chrono::seconds timeout) {
-  ::kill(pid_, SIGTERM);
+  // docker stop: SIGTERM to the server as the container's PID 1, SIGKILL after the timeout.
+  if (!container_.empty())
+    docker({"stop", "--time", std::to_string(timeout.count()), container_});
+  else
+    ::kill(pid_, SIGTERM);
   auto deadline = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < deadline) {
     int status = 0;

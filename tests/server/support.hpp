@@ -60,6 +60,11 @@ class TestServer {
 // test can kill it with kill -9: `args` after the binary's name (with
 // --port 0), stderr appended to `log`. The port is read from the first line
 // it prints; the process is killed (-9) on destruction if still running.
+// With OTOC_TEST_IMAGE set to an image (docker/tests/behaviour), the server is
+// that image's otoc-server in a container instead: on the host network, as
+// this process's user, with the directory of `log` (where the tests keep
+// the data and static directories) mounted at the same path; kill9, signal
+// and terminate go through docker kill and docker stop.
 class ServerProcess {
  public:
   ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log);
@@ -77,6 +82,7 @@ class ServerProcess {
 
  private:
   int read_port();
+  std::string container_;  // its name, with OTOC_TEST_IMAGE
   pid_t pid_ = -1;
   int out_ = -1;
   int port_ = 0;

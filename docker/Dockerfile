@@ -14,16 +14,21 @@
 #   CTEST_EXCLUDE  regex of CTest names left out in the build stage: the browser tests,
 #               the format check and the short hostile load (the build context has no .git,
 #               formatters, browser, benchmark scripts or Python).
-#   CMAKE_FLAGS more cmake arguments (CI: -DOTOC_WERROR=ON, as its host build).
-#   CCACHE_REMOTE_STORAGE  a ccache remote storage to compile from (.ci/run: its host
-#               build's, read-only over HTTP); empty (default): no compiler cache.
+#   CMAKE_FLAGS more cmake arguments (CI: -DOTOC_WERROR=ON -DOTOC_UNITY=ON, as its builds).
+#   CCACHE_REMOTE_STORAGE  a ccache remote storage to compile from, read-only (CI: what its
+#               other builds compiled, over loopback HTTP); empty (default): no cache.
 #   SRC         where the sources are compiled (default /src): a compiler cache hits for
 #               the path it was filled at only.
+#   PAYLOAD     build (default): the runtime stage takes the build stage's /out. Or an
+#               image holding such an /out (docker/payload.sh's), which a builder that
+#               skips unused stages (BuildKit) then takes instead, compiling nothing: .ci/run
+#               does so with its host build's executables.
 #
 # The dashboard's npm package (uPlot) is taken from static/node_modules when the build
 # context has it (scripts/setup.sh installs it there); otherwise the build stage runs
 # `npm ci` with Debian's node, which needs the npm registry.
 ARG BASE_IMAGE=debian:bookworm-slim
+ARG PAYLOAD=build
 
 ########################################################################## build stage
 FROM ${BASE_IMAGE} AS build
@@ -53,14 +58,14 @@ COPY tests tests
 # sources ever clash when merged, the same build runs again file by file.
 ARG UNITY_BUILD=ON
 ARG CMAKE_FLAGS=
-ENV CCACHE_REMOTE_ONLY=true
+ENV CCACHE_REMOTE_ONLY=true CCACHE_DEPEND=true
 RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DOTOC_UNITY="$UNITY_BUILD" $CMAKE_FLAGS \
       ${CCACHE_REMOTE_STORAGE:+-DCMAKE_CXX_COMPILER_LAUNCHER=ccache} \
  && { cmake --build build -j"$(nproc)" --target otoc otoc-server \
       || { echo "build: unity build failed, building file by file"; \
            cmake -S . -B build -DOTOC_UNITY=OFF \
            && cmake --build build -j"$(nproc)" --target otoc otoc-server; }; } \
- && if [ -n "$CCACHE_REMOTE_STORAGE" ]; then ccache --show-stats | grep -iE '^ *(hits|misses):' | head -2; fi
+ && if [ -n "$CCACHE_REMOTE_STORAGE" ]; then ccache --show-stats | grep -E '^ *(Hits|Misses):' | head -2; fi
 
 ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$|hostile load
 RUN if [ "$RUN_TESTS" = 1 ]; then \
@@ -70,43 +75,25 @@ RUN if [ "$RUN_TESTS" = 1 ]; then \
       && cd build && ctest --output-on-failure -j"$(nproc)" -E "$CTEST_EXCLUDE" -LE e2e; \
     else echo "build: unit tests skipped (RUN_TESTS=$RUN_TESTS)"; fi
 
-# Stage the payload: stripped binaries, and the Debian packages that own every shared
-# library they load, so the runtime stage installs exactly those (nothing hand-listed).
-RUN set -eu; mkdir -p /out/bin; \
-    for b in otoc otoc-server; do \
-      test -x "build/bin/$b" || { echo "build: build/bin/$b missing" >&2; exit 1; }; \
-      strip -o "/out/bin/$b" "build/bin/$b"; \
-    done; \
-    ldd /out/bin/* | awk '$2 == "=>" && $3 ~ /^\// {print $3}' | sort -u | while read -r lib; do \
-      real=$(readlink -f "$lib"); \
-      for p in "$lib" "$real" "${real#/usr}" "/usr$lib"; do \
-        if pkg=$(dpkg -S "$p" 2>/dev/null); then echo "${pkg%%:*}"; break; fi; \
-      done || true; \
-    done | sed 's/,.*//' | sort -u > /out/runtime-packages; \
-    echo "build: runtime packages: $(tr '\n' ' ' < /out/runtime-packages)"; \
-    test -s /out/runtime-packages
-
-# The dashboard with its one npm package.
+# The payload: the stripped executables, the packages of the libraries they load, and the
+# dashboard with its one npm package.
+COPY docker/payload.sh /tmp/payload.sh
 COPY static static
-RUN set -eu; cd static; \
-    if [ -f package.json ] && [ ! -f node_modules/uplot/package.json ]; then \
+RUN set -eu; \
+    if [ -f static/package.json ] && [ ! -f static/node_modules/uplot/package.json ]; then \
       echo "build: static/node_modules not in the build context, running npm ci"; \
       apt-get update; \
       apt-get install -y --no-install-recommends nodejs npm ca-certificates; \
-      npm ci --no-audit --no-fund --loglevel=error --omit=dev; \
+      (cd static && npm ci --no-audit --no-fund --loglevel=error --omit=dev); \
     fi; \
-    mkdir -p /out/static; \
-    tar -c --exclude=./node_modules --exclude=./package.json --exclude=./package-lock.json . \
-      | tar -x -C /out/static; \
-    if [ -d node_modules/uplot ]; then \
-      mkdir -p /out/static/node_modules; \
-      cp -a node_modules/uplot /out/static/node_modules/; \
-    fi
+    bash /tmp/payload.sh build/bin static /out
+
+FROM ${PAYLOAD} AS payload
 
 ######################################################################## runtime stage
 FROM ${BASE_IMAGE} AS runtime
 ARG DEBIAN_FRONTEND=noninteractive
-COPY --from=build /out/runtime-packages /tmp/runtime-packages
+COPY --from=payload /out/runtime-packages /tmp/runtime-packages
 RUN apt-get update \
  && apt-get install -y --no-install-recommends $(cat /tmp/runtime-packages) \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin /var/log/apt /var/log/dpkg.log /tmp/runtime-packages \
@@ -114,8 +101,8 @@ RUN apt-get update \
       --shell /usr/sbin/nologin otoc \
  && install -d -o otoc -g otoc -m 0750 /var/lib/otoc
 
-COPY --from=build /out/bin/ /usr/local/bin/
-COPY --from=build /out/static/ /usr/share/otoc/static/
+COPY --from=payload /out/bin/ /usr/local/bin/
+COPY --from=payload /out/static/ /usr/share/otoc/static/
 
 ENV OTOC_HOST=0.0.0.0 \
     OTOC_PORT=8080 \

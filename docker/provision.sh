@@ -165,14 +165,18 @@ if ! /usr/bin/docker image inspect "$BASE_IMAGE" >/dev/null 2>&1; then
   cache=()
   [[ -d $dir/apt-cache ]] && cache=(--cache-dir="$dir/apt-cache")
   log "debootstrap --variant=minbase bookworm $mirror (log $dir/debootstrap.log)"
-  http_proxy=${proxy:-${http_proxy:-}} timeout 900 debootstrap --variant=minbase "${cache[@]}" \
+  # In two stages, so that the second installs with the slim image's dpkg settings (no
+  # fsync per unpacked file: a container's file system is thrown away on a crash anyway).
+  http_proxy=${proxy:-${http_proxy:-}} timeout 900 debootstrap --foreign --variant=minbase "${cache[@]}" \
     bookworm "$rootfs" "$mirror" >"$dir/debootstrap.log" 2>&1 || { tail -20 "$dir/debootstrap.log" >&2; exit 1; }
+  cp docker/slim/dpkg.cfg.d/* "$rootfs/etc/dpkg/dpkg.cfg.d/"
+  timeout 900 chroot "$rootfs" /debootstrap/debootstrap --second-stage >>"$dir/debootstrap.log" 2>&1 \
+    || { tail -20 "$dir/debootstrap.log" >&2; exit 1; }
+  # Trimmed like Debian's official slim image, with its apt settings; apt reaches what
+  # this machine's apt reaches.
+  cp docker/slim/apt.conf.d/* "$rootfs/etc/apt/apt.conf.d/"
   cp "$dir/sources.list" "$rootfs/etc/apt/sources.list"
   cp "$dir"/apt.conf.d/* "$rootfs/etc/apt/apt.conf.d/" 2>/dev/null || true
-  # Trimmed like Debian's official slim image, with its apt and dpkg settings (no fsync per
-  # unpacked file: a container's file system is thrown away on a crash anyway).
-  cp docker/slim/dpkg.cfg.d/* "$rootfs/etc/dpkg/dpkg.cfg.d/"
-  cp docker/slim/apt.conf.d/* "$rootfs/etc/apt/apt.conf.d/"
   find "$rootfs/usr/share/doc" -mindepth 1 -not -name copyright -not -type d -delete
   rm -rf "$rootfs"/usr/share/{man,groff,info,lintian,linda,locale}/* "$rootfs"/var/cache/apt/archives/*.deb \
          "$rootfs"/var/cache/apt/*.bin "$rootfs"/var/lib/apt/lists/* "$rootfs"/var/log/* "$rootfs"/tmp/*

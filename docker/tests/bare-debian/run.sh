@@ -47,11 +47,12 @@ if [[ ${CMAKE_CXX_COMPILER_LAUNCHER:-} == ccache && ${CCACHE_REMOTE_STORAGE:-} =
   ccache_dir=${CCACHE_REMOTE_STORAGE#file://}
   ccache_dir=${ccache_dir%%|*}
   opts+=(-v "$ccache_dir:$ccache_dir" -e CMAKE_CXX_COMPILER_LAUNCHER=ccache
-         -e "CCACHE_REMOTE_STORAGE=$CCACHE_REMOTE_STORAGE" -e CCACHE_REMOTE_ONLY=true)
+         -e "CCACHE_REMOTE_STORAGE=$CCACHE_REMOTE_STORAGE" -e CCACHE_REMOTE_ONLY=true
+         -e "CCACHE_DEPEND=${CCACHE_DEPEND:-false}")
 fi
 docker run -d --name "$name" "${opts[@]}" "$base" sleep infinity >/dev/null
 check "a container of $base has no make, cc or node" \
-  docker exec "$name" sh -c '! command -v make && ! command -v cc && ! command -v node' >/dev/null
+  docker exec "$name" sh -c 'for c in make cc node; do ! command -v $c >/dev/null || exit 1; done'
 if [[ -n $ccache_dir ]]; then
   docker exec "$name" sh -c 'apt-get update -qq && apt-get install -y -qq --no-install-recommends ccache' >"$work/ccache.log" 2>&1 \
     || { tail "$work/ccache.log"; exit 1; }

@@ -32,7 +32,7 @@ mapfile -t ids < <("${cluster[@]}" ps -q)
 all_healthy() { for c in "${ids[@]}"; do healthy "$c" || return 1; done; }
 check "all ${#ids[@]} containers turn healthy" until_true 60 all_healthy
 check "PostgreSQL runs postgres:15" test "$(docker inspect -f '{{.Config.Image}}' "$("${cluster[@]}" ps -q postgres)")" = postgres:15
-check "on the named volume otoc-pg" docker volume inspect "${project}_otoc-pg" >/dev/null
+check "on the named volume otoc-pg" test "$(docker volume ls -q --filter "name=${project}_otoc-pg")" = "${project}_otoc-pg"
 for w in $("${cluster[@]}" ps -q worker); do
   check "worker ${w:0:12} publishes no port" test -z "$(docker port "$w")"
 done

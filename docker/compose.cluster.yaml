@@ -46,7 +46,7 @@ x-otoc: &otoc
 
 services:
   postgres:
-    # The official image; docker/test.sh builds a stand-in with this tag from Debian's
+    # The official image; docker/provision.sh builds a stand-in with this tag from Debian's
     # postgresql package (docker/postgres-standin) where no registry can be reached.
     image: postgres:15
     env_file: ${OTOC_CLUSTER_ENV:-cluster.env}

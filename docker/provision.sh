@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # Docker for the container checks, on a Debian 12 machine as root, with no Docker
 # installation and no image registry:
-#   docker/provision.sh up DIR     installs what is missing (Debian's docker.io, debootstrap,
-#                                  docker-compose 1.29, jq, curl, git), starts a private
-#                                  dockerd unless one already answers, makes the base image
-#                                  by debootstrap and a postgres:15 stand-in when they are
-#                                  absent; writes DIR/env for the checks to source
-#   docker/provision.sh down DIR   stops that dockerd and removes DIR, mounts first
+#   docker/provision.sh daemon DIR   installs what is missing (Debian's docker.io,
+#                                    debootstrap, docker-compose 1.29, jq, curl, git),
+#                                    starts a private dockerd unless one already answers,
+#                                    makes the base image by debootstrap when it is absent;
+#                                    writes DIR/env for the checks to source
+#   docker/provision.sh standin DIR  a postgres:15 stand-in from Debian's postgresql-15,
+#                                    when that tag is absent, on DIR's daemon
+#   docker/provision.sh up DIR       both
+#   docker/provision.sh down DIR     stops that dockerd and removes DIR, mounts first
 # DIR must not exist yet and must match /tmp/otoc-docker.*: `up` reclaims what runs killed
 # before their `down` left under that pattern (mounts, a data root, their containers'
 # processes and veths on docker0: a stale veth keeps 172.17.0.2, and the next run's
@@ -17,8 +20,9 @@
 # offer this machine's downloaded packages to debootstrap and the bare container).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cmd=${1:?usage: docker/provision.sh up|down DIR}
-dir=${2:?usage: docker/provision.sh up|down DIR}
+usage="usage: docker/provision.sh up|daemon|standin|down DIR"
+cmd=${1:?$usage}
+dir=${2:?$usage}
 [[ $dir == /tmp/otoc-docker.* && $dir != */../* ]] || { echo "provision: DIR must be /tmp/otoc-docker.*" >&2; exit 2; }
 BASE_IMAGE=${BASE_IMAGE:-debian:bookworm-slim}
 log() { printf 'provision: %s\n' "$*" >&2; }
@@ -66,7 +70,19 @@ if [[ $cmd == down ]]; then
   teardown "$dir"
   exit
 fi
-[[ $cmd == up ]] || { echo "usage: docker/provision.sh up|down DIR" >&2; exit 2; }
+standin() {
+  . "$dir/env"
+  /usr/bin/docker image inspect postgres:15 >/dev/null 2>&1 && return
+  local t=$SECONDS
+  /usr/bin/docker build -q --network host --force-rm --build-arg BASE_IMAGE="$BASE_IMAGE" \
+    -t postgres:15 docker/postgres-standin >"$dir/standin.log" 2>&1 || { tail -20 "$dir/standin.log" >&2; exit 1; }
+  log "postgres:15 stand-in from Debian's postgresql-15 in $((SECONDS - t)) s"
+}
+if [[ $cmd == standin ]]; then
+  standin
+  exit
+fi
+[[ $cmd == up || $cmd == daemon ]] || { echo "$usage" >&2; exit 2; }
 [[ ! -e $dir ]] || { echo "provision: $dir exists" >&2; exit 2; }
 [[ $(id -u) -eq 0 ]] || { echo "provision: run as root (apt-get, dockerd)" >&2; exit 1; }
 for old in /tmp/otoc-docker.*; do
@@ -188,11 +204,5 @@ if ! /usr/bin/docker image inspect "$BASE_IMAGE" >/dev/null 2>&1; then
   log "base image $BASE_IMAGE by debootstrap in $((SECONDS - t)) s"
 fi
 
-# ----------------------------------------------------------------- postgres:15 stand-in
-if ! /usr/bin/docker image inspect postgres:15 >/dev/null 2>&1; then
-  t=$SECONDS
-  /usr/bin/docker build -q --network host --force-rm --build-arg BASE_IMAGE="$BASE_IMAGE" \
-    -t postgres:15 docker/postgres-standin >"$dir/standin.log" 2>&1 || { tail -20 "$dir/standin.log" >&2; exit 1; }
-  log "postgres:15 stand-in from Debian's postgresql-15 in $((SECONDS - t)) s"
-fi
+[[ $cmd == daemon ]] || standin
 log "ready: source $dir/env"

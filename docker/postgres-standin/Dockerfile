@@ -1,5 +1,5 @@
 # A stand-in for the official postgres:15 image, from Debian 12's own PostgreSQL 15, for
-# machines that cannot pull images (docker/test.sh builds it, tagged postgres:15, only
+# machines that cannot pull images (docker/provision.sh builds it, tagged postgres:15, only
 # when that tag is absent). It honours what docker/compose.cluster.yaml relies on, as the
 # official image does: POSTGRES_PASSWORD, POSTGRES_USER (default postgres), POSTGRES_DB
 # (default POSTGRES_USER), PGDATA (default /var/lib/postgresql/data), a database initialised

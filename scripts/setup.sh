@@ -4,6 +4,7 @@
 # Works on a bare Debian 12 (debootstrap --variant=minbase, as root, or with sudo).
 #   scripts/setup.sh                 build and run dependencies (make among them)
 #   scripts/setup.sh --test          also what the test suites need
+#   scripts/setup.sh --python        also what the Python package needs (make python)
 #   scripts/setup.sh --print LIST..  prints the named lists below (docker/Dockerfile
 #                                    installs `build` from here, and `database` for its tests)
 set -euo pipefail
@@ -19,15 +20,21 @@ run=(curl ca-certificates)
 # database: the store tests start a PostgreSQL cluster of their own
 # (tests/support/pg_cluster.sh).
 database=(postgresql)
+# python: the Python package (python/): its build (pybind11, setuptools, python3-build,
+# venv), its NumPy, and the pandas and Matplotlib its tables and plots use.
+python=(python3-dev pybind11-dev python3-pybind11 python3-numpy python3-venv python3-setuptools
+        python3-wheel python3-build python3-pandas python3-matplotlib)
 # test: the rest of the suites: Debian's Python for the scripts they run, nginx in front
 # of the server (docker/nginx.conf as shipped), the format check (clang-format, git),
-# the browser tests (chromium).
-test=(python3 nginx-light clang-format git chromium)
+# the browser tests (chromium), the Python package's tests (pytest, its notebook, tqdm's
+# progress bar).
+test=(python3 nginx-light clang-format git chromium python3-pytest python3-tqdm
+      jupyter-nbconvert python3-ipykernel)
 
 if [[ ${1:-} == --print ]]; then
   shift
   for list in "$@"; do
-    [[ $list =~ ^(build|run|database|test)$ ]] || { echo "setup: no list $list" >&2; exit 2; }
+    [[ $list =~ ^(build|run|database|python|test)$ ]] || { echo "setup: no list $list" >&2; exit 2; }
     declare -n names=$list
     printf '%s\n' "${names[@]}"
   done
@@ -37,7 +44,8 @@ testing=0
 [[ ${1:-} == --test ]] && testing=1
 
 packages=("${build[@]}" "${run[@]}")
-((testing)) && packages+=("${database[@]}" "${test[@]}")
+((testing)) && packages+=("${database[@]}" "${python[@]}" "${test[@]}")
+[[ ${1:-} == --python ]] && packages+=("${python[@]}")
 # Node.js may come from elsewhere than Debian (with its own npm, which
 # Debian's npm package conflicts with): ask for the commands, not packages.
 command -v node >/dev/null || packages+=(nodejs)

@@ -69,7 +69,7 @@ while [[ $(health) != 200 ]] && kill -0 "$run_pid" 2>/dev/null && ((SECONDS - t0
 took=$((SECONDS - t0))
 [[ $(health) == 200 ]] || tail -30 "$work/run.log"
 cmake_at=$(awk '$2 == "cmake" && $3 == "-S" {print $1; exit}' "$work/run.log")
-hits=$(docker exec "$name" sh -c 'command -v ccache >/dev/null && ccache --print-stats' 2>/dev/null \
+hits=$({ docker exec "$name" sh -c 'command -v ccache >/dev/null && ccache --print-stats' 2>/dev/null || true; } \
   | awk -F'\t' '$1 ~ /^(direct|preprocessed)_cache_hit$/ {h += $2} $1 == "cache_miss" {m = $2}
                 END {if (NR) printf ", compiler cache: %d hits, %d misses", h, m}')
 check "'$run_cmd' serves /api/v1/health after $took s (cmake from ${cmake_at:-?} s$hits)" test "$(health)" = 200

@@ -15,7 +15,11 @@ env_file=$(mktemp)
 printf 'POSTGRES_PASSWORD=%s\n' "$(head -c 18 /dev/urandom | base64 | tr '+/' '-_')" >"$env_file"
 cluster=(env OTOC_IMAGE="$image" OTOC_CLUSTER_ENV="$env_file" OTOC_PUBLISH="127.0.0.1:$port"
          "${compose[@]}" -p "$project" -f docker/compose.cluster.yaml)
-cleanup() { timeout 120 "${cluster[@]}" down -v --timeout 5 >/dev/null 2>&1; rm -f "$env_file"; }
+cleanup() {  # on a failure, the services' last log lines first
+  ((rc == 0)) || "${cluster[@]}" logs --no-color --tail 20 2>&1
+  timeout 120 "${cluster[@]}" down -v --timeout 5 >/dev/null 2>&1
+  rm -f "$env_file"
+}
 
 check "docker/compose.yaml publishes on 127.0.0.1:8080 by default" \
   grep -q '127.0.0.1:8080:8080' <<<"$("${compose[@]}" -f docker/compose.yaml config)"

@@ -9,7 +9,15 @@
 image=${1:?usage: docker/tests/image/run.sh IMAGE}
 name=otoc-image-$$
 volume=otoc-image-$$
-cleanup() { docker rm -f "$name" "$name-2" >/dev/null 2>&1; docker volume rm -f "$volume" >/dev/null 2>&1; }
+cleanup() {  # on a failure, the containers' last log lines first
+  local c
+  for c in "$name" "$name-2"; do
+    docker inspect "$c" >/dev/null 2>&1 || continue
+    ((rc == 0)) || docker logs --tail 20 "$c" 2>&1 | sed "s/^/$c: /"
+    docker rm -f "$c" >/dev/null 2>&1
+  done
+  docker volume rm -f "$volume" >/dev/null 2>&1
+}
 
 size=$(docker image inspect -f '{{.Size}}' "$image")
 check "image size $((size / 1000000)) MB < 150 MB" test "$size" -lt 150000000

@@ -52,6 +52,31 @@ stale_veths() {  # veths on docker0 while no dockerd runs belong to no live cont
   pgrep -x dockerd >/dev/null && return 0
   ip -o link show master docker0 2>/dev/null | awk -F': ' '{sub(/@.*/, "", $2); print $2}'
 }
+way_out() {  # way_out add|delete DIR: the default bridge's route out, as DIR/nat records it
+  local d=$2 rule others
+  if [[ $1 == add ]]; then
+    local subnet tag=${d##*/}
+    subnet=$(/usr/bin/docker network inspect bridge -f '{{(index .IPAM.Config 0).Subnet}}') || return
+    cat /proc/sys/net/ipv4/ip_forward >"$d/ip_forward"
+    echo "-t nat -I POSTROUTING -s $subnet ! -o docker0 -m comment --comment $tag -j MASQUERADE" >"$d/nat"
+    # Only where forwarding is refused by default (a host firewall, an earlier Docker).
+    if [[ $(iptables -S FORWARD | head -1) != '-P FORWARD ACCEPT' ]]; then
+      echo "-I FORWARD -i docker0 ! -o docker0 -m comment --comment $tag -j ACCEPT" >>"$d/nat"
+      echo "-I FORWARD -o docker0 -m conntrack --ctstate RELATED,ESTABLISHED -m comment --comment $tag -j ACCEPT" >>"$d/nat"
+    fi
+    while read -r rule; do
+      iptables $rule || { log "iptables $rule failed"; return 1; }
+    done <"$d/nat"
+    echo 1 >/proc/sys/net/ipv4/ip_forward
+    return
+  fi
+  [[ -f $d/nat ]] || return 0
+  while read -r rule; do iptables ${rule/ -I / -D } 2>/dev/null || true; done <"$d/nat"
+  rm -f "$d/nat"
+  # Forwarding back as it was, unless another run still routes through it.
+  others=$(ls /tmp/otoc-docker.*/nat 2>/dev/null | grep -vc "^$d/" || true)
+  if [[ -f $d/ip_forward ]] && ((others == 0)); then cat "$d/ip_forward" >/proc/sys/net/ipv4/ip_forward; fi
+}
 teardown() {  # teardown DIR: what `down` does, also for a killed run's DIR
   local d=$1 pid p
   pid=$(cat "$d/dockerd.pid" 2>/dev/null || true)
@@ -63,6 +88,7 @@ teardown() {  # teardown DIR: what `down` does, also for a killed run's DIR
   for p in $(pids_of "$d"); do stop_pid "$p" 5; done
   for p in $(stale_veths); do ip link delete "$p" 2>/dev/null || true; done
   [[ -f $d/made-docker0 ]] && ! pgrep -x dockerd >/dev/null && ip link delete docker0 2>/dev/null
+  way_out delete "$d"
   if unmount_under "$d"; then rm -rf "$d"; else log "left $d: something is still mounted under it"; return 1; fi
 }
 if [[ $cmd == down ]]; then
@@ -107,7 +133,7 @@ apt_install() {
 # Debian's client matches Debian's daemon; another docker on PATH may be newer and lack the
 # legacy builder the checks use (DOCKER_BUILDKIT=0: no buildx, nothing to pull).
 need=()
-for c in dockerd:docker.io /usr/bin/docker:docker.io curl:curl git:git jq:jq; do
+for c in dockerd:docker.io /usr/bin/docker:docker.io iptables:iptables curl:curl git:git jq:jq; do
   command -v "${c%%:*}" >/dev/null || need+=("${c#*:}")
 done
 /usr/bin/docker compose version >/dev/null 2>&1 || command -v docker-compose >/dev/null || need+=(docker-compose)
@@ -144,8 +170,10 @@ if [[ -n $DOCKER_HOST ]] || timeout 20 /usr/bin/docker info >/dev/null 2>&1; the
 else
   ip link show docker0 >/dev/null 2>&1 || : >"$dir/made-docker0"
   DOCKER_HOST=unix://$dir/docker.sock
-  # No iptables rules on the host: builds use the host network, published loopback ports go
-  # through docker-proxy. overlay2 first, vfs where the kernel refuses it.
+  # Docker's own iptables chains stay out of the host's firewall: one masquerade rule of
+  # this run's (way_out, undone by `down`) lets the default bridge out, so that
+  # `docker build` and `docker run` work as printed; published loopback ports go through
+  # docker-proxy. overlay2 first, vfs where the kernel refuses it.
   for driver in overlay2 vfs; do
     log "starting dockerd ($driver; log $dir/dockerd.log)"
     dockerd --data-root "${OTOC_DOCKER_DATA_ROOT:-$dir/root}" --exec-root "$dir/exec" \
@@ -164,6 +192,7 @@ else
     pid=
   done
   [[ -n $pid ]] || { echo "provision: dockerd did not start" >&2; exit 1; }
+  way_out add "$dir" || { echo "provision: no route out of the default bridge (iptables)" >&2; exit 1; }
 fi
 cat >"$dir/env" <<EOF
 export DOCKER_HOST=$DOCKER_HOST DOCKER_BUILDKIT=0 PATH=$dir/bin:\$PATH

@@ -12,8 +12,9 @@
 #   docker/provision.sh down DIR     stops that dockerd and removes DIR, mounts first
 # DIR must not exist yet and must match /tmp/otoc-docker.*: `up` reclaims what runs killed
 # before their `down` left under that pattern (mounts, a data root, their containers'
-# processes and veths on docker0: a stale veth keeps 172.17.0.2, and the next run's
-# first container, given the same address, answers its published port with resets).
+# processes, their bridge and iptables rule, and veths that older runs left on docker0:
+# a stale veth keeps its address, and a new container given the same address answers
+# its published port with resets).
 #
 # Environment: BASE_IMAGE (default debian:bookworm-slim), OTOC_DOCKER_DATA_ROOT (a kept
 # data root: base image and build cache survive `down`), OTOC_DOCKER_APT_CACHE=0 (do not
@@ -52,17 +53,17 @@ stale_veths() {  # veths on docker0 while no dockerd runs belong to no live cont
   pgrep -x dockerd >/dev/null && return 0
   ip -o link show master docker0 2>/dev/null | awk -F': ' '{sub(/@.*/, "", $2); print $2}'
 }
-way_out() {  # way_out add|delete DIR: the default bridge's route out, as DIR/nat records it
+way_out() {  # way_out add|delete DIR: the run's bridge's route out, as DIR/nat records it
   local d=$2 rule others
   if [[ $1 == add ]]; then
-    local subnet tag=${d##*/}
-    subnet=$(/usr/bin/docker network inspect bridge -f '{{(index .IPAM.Config 0).Subnet}}') || return
+    local br tag=${d##*/} subnet
+    br=$(cat "$d/bridge") && subnet=$(cat "$d/subnet") || return
     cat /proc/sys/net/ipv4/ip_forward >"$d/ip_forward"
-    echo "-t nat -I POSTROUTING -s $subnet ! -o docker0 -m comment --comment $tag -j MASQUERADE" >"$d/nat"
+    echo "-t nat -I POSTROUTING -s $subnet ! -o $br -m comment --comment $tag -j MASQUERADE" >"$d/nat"
     # Only where forwarding is refused by default (a host firewall, an earlier Docker).
     if [[ $(iptables -S FORWARD | head -1) != '-P FORWARD ACCEPT' ]]; then
-      echo "-I FORWARD -i docker0 ! -o docker0 -m comment --comment $tag -j ACCEPT" >>"$d/nat"
-      echo "-I FORWARD -o docker0 -m conntrack --ctstate RELATED,ESTABLISHED -m comment --comment $tag -j ACCEPT" >>"$d/nat"
+      echo "-I FORWARD -i $br ! -o $br -m comment --comment $tag -j ACCEPT" >>"$d/nat"
+      echo "-I FORWARD -o $br -m conntrack --ctstate RELATED,ESTABLISHED -m comment --comment $tag -j ACCEPT" >>"$d/nat"
     fi
     while read -r rule; do
       iptables $rule || { log "iptables $rule failed"; return 1; }
@@ -87,7 +88,7 @@ teardown() {  # teardown DIR: what `down` does, also for a killed run's DIR
   fi
   for p in $(pids_of "$d"); do stop_pid "$p" 5; done
   for p in $(stale_veths); do ip link delete "$p" 2>/dev/null || true; done
-  [[ -f $d/made-docker0 ]] && ! pgrep -x dockerd >/dev/null && ip link delete docker0 2>/dev/null
+  [[ -f $d/bridge ]] && ip link delete "$(cat "$d/bridge")" 2>/dev/null
   way_out delete "$d"
   if unmount_under "$d"; then rm -rf "$d"; else log "left $d: something is still mounted under it"; return 1; fi
 }
@@ -168,17 +169,28 @@ if [[ -n $DOCKER_HOST ]] || timeout 20 /usr/bin/docker info >/dev/null 2>&1; the
   log "using the Docker daemon that answers at ${DOCKER_HOST:-the default socket}"
   [[ -n $DOCKER_HOST ]] || DOCKER_HOST=unix:///var/run/docker.sock
 else
-  ip link show docker0 >/dev/null 2>&1 || : >"$dir/made-docker0"
   DOCKER_HOST=unix://$dir/docker.sock
+  # A bridge of this run's own, not docker0: two daemons on one bridge would hand out the
+  # same addresses (another helper's CI, a kept daemon), and a published port would reach
+  # the other's container. Its /24 is one no route on this machine covers yet.
+  bridge=otoc-${dir##*.}
+  for i in $(seq 0 255); do
+    subnet=10.213.$(((RANDOM + i) % 256))
+    ip route | grep -q "^$subnet\." || break
+  done
+  ip link add "$bridge" type bridge && ip addr add "$subnet.1/24" dev "$bridge" && ip link set "$bridge" up \
+    || { echo "provision: cannot make the bridge $bridge" >&2; exit 1; }
+  echo "$bridge" >"$dir/bridge"
+  echo "$subnet.0/24" >"$dir/subnet"
   # Docker's own iptables chains stay out of the host's firewall: one masquerade rule of
-  # this run's (way_out, undone by `down`) lets the default bridge out, so that
+  # this run's (way_out, undone by `down`) lets its bridge out, so that
   # `docker build` and `docker run` work as printed; published loopback ports go through
   # docker-proxy. overlay2 first, vfs where the kernel refuses it.
   for driver in overlay2 vfs; do
     log "starting dockerd ($driver; log $dir/dockerd.log)"
     dockerd --data-root "${OTOC_DOCKER_DATA_ROOT:-$dir/root}" --exec-root "$dir/exec" \
       --pidfile "$dir/dockerd.pid" --host "$DOCKER_HOST" --storage-driver "$driver" \
-      --iptables=false --ip-masq=false --ip-forward=false --userland-proxy=true \
+      --bridge "$bridge" --iptables=false --ip-masq=false --ip-forward=false --userland-proxy=true \
       >>"$dir/dockerd.log" 2>&1 </dev/null &
     pid=$!
     for _ in $(seq 1 100); do

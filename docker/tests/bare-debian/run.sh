@@ -6,7 +6,7 @@
 # command after it, to its end. The container gets what an image build gets: this
 # machine's Debian sources and the apt settings that reach them, its extra CA certificates,
 # proxy variables and downloaded packages (from docker/provision.sh), the host network.
-#   docker/tests/bare-debian/run.sh [BASE_IMAGE]
+#   docker/tests/bare-debian/run.sh [BASE_IMAGE]      (OTOC_BARE_TIMEOUT: seconds per command, 2700)
 # A compiler cache in the environment (CMAKE_CXX_COMPILER_LAUNCHER=ccache with
 # CCACHE_REMOTE_STORAGE=file://DIR, as .ci/run sets) is passed on, with ccache installed
 # after the bareness check and the clone mounted where this checkout is: the same paths,
@@ -14,7 +14,9 @@
 . "$(dirname "$0")/../lib.sh"
 base=${1:-${BASE_IMAGE:-debian:bookworm-slim}}
 dir=${OTOC_DOCKER_DIR:?source the env file of docker/provision.sh}
-timeout=${OTOC_BARE_TIMEOUT:-1200}
+# A bound against a hang, not a target: on two cores shared at a load average of 20, the
+# packages alone took 11 minutes and the compile as long again.
+timeout=${OTOC_BARE_TIMEOUT:-2700}
 name=otoc-bare-$$
 work=$(mktemp -d "$dir/bare.XXXXXX")
 cleanup() { docker rm -f "$name" >/dev/null 2>&1; rm -rf "$work"; }

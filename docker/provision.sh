@@ -58,7 +58,9 @@ way_out() {  # way_out add|delete DIR: the run's bridge's route out, as DIR/nat 
   if [[ $1 == add ]]; then
     local br tag=${d##*/} subnet
     br=$(cat "$d/bridge") && subnet=$(cat "$d/subnet") || return
-    cat /proc/sys/net/ipv4/ip_forward >"$d/ip_forward"
+    # The value before any run at once with this one set it: the last to go restores it.
+    { cat /tmp/otoc-docker.*/ip_forward 2>/dev/null || cat /proc/sys/net/ipv4/ip_forward; } | head -1 >"$d/ip_forward.new"
+    mv "$d/ip_forward.new" "$d/ip_forward"
     echo "-t nat -I POSTROUTING -s $subnet ! -o $br -m comment --comment $tag -j MASQUERADE" >"$d/nat"
     # Only where forwarding is refused by default (a host firewall, an earlier Docker).
     if [[ $(iptables -S FORWARD | head -1) != '-P FORWARD ACCEPT' ]]; then

@@ -62,3 +62,72 @@ def same_bits(a, b) -> bool:
 @pytest.fixture
 def python_exe() -> str:
     return sys.executable
+
+
+class Server:
+    """An otoc-server of this build (OTOC_SERVER) on a free loopback port, with a
+    temporary SQLite store: started by start(), stopped (SIGTERM) by stop()."""
+
+    def __init__(self, data_dir: Path, *flags: str) -> None:
+        path = os.environ.get("OTOC_SERVER")
+        if not path:
+            pytest.fail("OTOC_SERVER must name the otoc-server executable (CTest sets it)")
+        self.log = open(data_dir / "server.log", "w+")
+        self.proc = subprocess.Popen(
+            [path, "--host", "127.0.0.1", "--port", "0", "--data-dir", str(data_dir),
+             "--static-dir", str(SOURCE_DIR / "static"), "--shutdown-grace", "1", *flags],
+            stdout=subprocess.PIPE, stderr=self.log, text=True,
+        )
+        # Its one line on stdout names the port; a loaded machine may take a while.
+        line = read_line_within(self.proc.stdout, 120)
+        if not line.startswith("otoc-server listening on http://"):
+            self.stop()
+            self.log.seek(0)
+            pytest.fail(f"otoc-server did not say where it listens (got {line!r}); "
+                        f"its log:\n{self.log.read()[-3000:]}")
+        self.url = line.split(" on ", 1)[1].strip()
+        self.port = int(self.url.rsplit(":", 1)[1])
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self.log.close()
+
+
+def read_line_within(stream, seconds: float) -> str:
+    """One line of a child's output, or "" if none came within `seconds`."""
+    import select
+
+    ready, _, _ = select.select([stream], [], [], seconds)
+    return stream.readline() if ready else ""
+
+
+def execute_notebook(notebook: Path, out_dir: Path, figures, env=None):
+    """Runs `notebook` with nbconvert, its figures written into `out_dir`; checks that
+    it raised nowhere and wrote each of `figures` as a PNG it announced. Returns its
+    code cells' outputs and their printed text."""
+    env = dict(os.environ if env is None else env, OTOC_FIGURES_DIR=str(out_dir))
+    # The venv's interpreter runs nbconvert, whose "python3" kernel is the venv's
+    # (install_wheel.sh installs it there), so the notebook imports the installed otoc.
+    proc = subprocess.run(
+        [sys.executable, "-m", "nbconvert", "--to", "notebook", "--execute",
+         "--ExecutePreprocessor.timeout=600", "--output-dir", str(out_dir),
+         "--output", "executed.ipynb", str(notebook)],
+        capture_output=True, text=True, env=env, timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    executed = json.loads((out_dir / "executed.ipynb").read_text())
+    outputs = [o for c in executed["cells"] if c["cell_type"] == "code" for o in c["outputs"]]
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    text = "".join("".join(o.get("text", "")) for o in outputs)
+    for name in figures:
+        png = out_dir / name
+        assert png.is_file(), f"{name} not written"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+        assert f"wrote {png}" in text
+    return outputs, text

@@ -10,7 +10,8 @@ add_library(otoc_core
   src/simulate.cpp
   src/evaluate.cpp
   src/exact_gradient.cpp
-  src/memory.cpp)
+  src/memory.cpp
+  src/cost.cpp)
 add_library(otoc::core ALIAS otoc_core)
 # The exact gradient's sweep at -O3, the rest at -O2 (why: exact_gradient.cpp);
 # outside the unity batches, so that the option reaches that file alone.

@@ -7,11 +7,13 @@
 #include <limits>
 #include <mutex>
 #include <optional>
+#include <system_error>
 #include <thread>
 
 #include "exact_gradient.hpp"
 #include "hill_climb.hpp"
 #include "lbfgsb.hpp"
+#include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
 #include "otoc/validate.hpp"
 #include "problem_types.hpp"
@@ -246,19 +248,27 @@ StartOutcome outcome_of(const InitialGuess& guess, const SolveResult& r) {
 
 // Multi-start: every start solved on its own (each exactly as a single-start
 // solve of that guess, so the outcome does not depend on the thread count),
-// the largest J returned, ties to the lowest index.
+// the largest J returned, ties to the lowest index. Only the best result so
+// far is kept whole: a finished start leaves its outcome and hands its
+// arrays back, so memory grows with the threads, not with the starts.
 SolveResult solve_starts(const ProblemSpec& spec, const Grid& grid, const SolveHooks& hooks) {
   const std::vector<InitialGuess>& starts = spec.solver.starts;
   const std::size_t M = starts.size();
-  const unsigned hardware = std::max(1u, std::thread::hardware_concurrency());
-  const std::size_t threads = std::min<std::size_t>(
-      M, spec.solver.threads > 0 ? static_cast<std::size_t>(spec.solver.threads) : hardware);
+  const std::size_t threads = solve_threads(spec.solver);
 
-  std::vector<std::optional<SolveResult>> results(M);
+  ProblemSpec single = spec;  // each start's spec, without every start's guess in it
+  single.solver.starts.clear();
+
+  std::vector<StartOutcome> outcomes(M);
+  std::vector<bool> ran(M, false);
+  SolveStats stats;
+  std::optional<std::size_t> best;  // the largest J so far, ties to the lowest index
+  std::optional<SolveResult> kept;  // best's result, or start 0's while none has a solution
   std::atomic<std::size_t> next{0};
   std::atomic<bool> cancelled{false};
   std::mutex hooks_mutex;  // the caller's hooks are called from one thread at a time
-  SolveHooks inner;        // per-start iterates are not reported (they would interleave)
+  std::mutex results_mutex;
+  SolveHooks inner;  // per-start iterates are not reported (they would interleave)
   inner.cancel_requested = [&] {
     if (cancelled) return true;
     std::lock_guard<std::mutex> lock(hooks_mutex);
@@ -269,13 +279,29 @@ SolveResult solve_starts(const ProblemSpec& spec, const Grid& grid, const SolveH
   auto work = [&] {
     try {
       for (std::size_t i; (i = next++) < M && !cancelled;) {
-        ProblemSpec one = spec;
-        one.solver.starts.clear();
+        ProblemSpec one = single;
         one.solver.initial_guess = starts[i];
-        results[i] = solve_one(one, grid, inner);
+        SolveResult r = solve_one(one, grid, inner);
+        const StartOutcome outcome = outcome_of(starts[i], r);
+        {
+          std::lock_guard<std::mutex> lock(results_mutex);
+          ran[i] = true;
+          outcomes[i] = outcome;
+          stats.forward_passes += r.stats.forward_passes;
+          stats.backward_passes += r.stats.backward_passes;
+          stats.gradient_passes += r.stats.gradient_passes;
+          const bool better =
+              r.has_solution() && (!best || r.J > kept->J || (r.J == kept->J && i < *best));
+          if (better) {
+            best = i;
+            kept = std::move(r);
+          } else if (!best && i == 0) {
+            kept = std::move(r);  // returned when no start has a solution
+          }
+        }
         if (hooks.on_start) {
           std::lock_guard<std::mutex> lock(hooks_mutex);
-          hooks.on_start(static_cast<int>(i), outcome_of(starts[i], *results[i]));
+          hooks.on_start(static_cast<int>(i), outcome);
         }
       }
     } catch (...) {
@@ -284,35 +310,38 @@ SolveResult solve_starts(const ProblemSpec& spec, const Grid& grid, const SolveH
       cancelled = true;
     }
   };
+  // A thread the system will not create (a process or memory limit) is not
+  // an error of the solve: the starts run on the threads that did start,
+  // and the outcome is the same, as it is for any thread count.
   std::vector<std::thread> pool;
-  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(work);
+  std::string refused;
+  for (std::size_t t = 1; t < threads; ++t) {
+    try {
+      pool.emplace_back(work);
+    } catch (const std::system_error& e) {
+      refused = e.what();
+      break;
+    }
+  }
   work();
   for (auto& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);
 
-  std::optional<std::size_t> best;
-  SolveStats stats;
-  std::vector<StartOutcome> outcomes(M);
-  for (std::size_t i = 0; i < M; ++i) {
-    if (!results[i]) {  // cancelled before it began
+  for (std::size_t i = 0; i < M; ++i)
+    if (!ran[i]) {  // cancelled before it began
+      outcomes[i] = StartOutcome{};
       outcomes[i].guess = starts[i];
       outcomes[i].status = SolveStatus::cancelled;
-      continue;
     }
-    const SolveResult& r = *results[i];
-    outcomes[i] = outcome_of(starts[i], r);
-    stats.forward_passes += r.stats.forward_passes;
-    stats.backward_passes += r.stats.backward_passes;
-    stats.gradient_passes += r.stats.gradient_passes;
-    if (r.has_solution() && (!best || r.J > results[*best]->J)) best = i;
-  }
-  SolveResult r = best         ? std::move(*results[*best])
-                  : results[0] ? std::move(*results[0])
-                               : SolveResult{};
-  if (!best && !results[0]) r.status = SolveStatus::cancelled;
+  SolveResult r = kept ? std::move(*kept) : SolveResult{};
+  if (!best && !ran[0]) r = SolveResult{}, r.status = SolveStatus::cancelled;
   if (cancelled) r.status = SolveStatus::cancelled;
   r.stats = stats;
   r.starts = std::move(outcomes);
+  if (!refused.empty())
+    r.warnings.push_back("multi-start: " + std::to_string(pool.size() + 1) + " of " +
+                         std::to_string(threads) + " threads ran the starts (the system refused " +
+                         "another: " + refused + ")");
   if (best)
     r.warnings.push_back("multi-start: start " + std::to_string(*best) + " of " +
                          std::to_string(M) + " has the largest J");

@@ -11,7 +11,8 @@ add_executable(otoc_core_tests
   test_bound_heavy.cpp
   test_rounding.cpp
   test_convergence.cpp
-  test_spec.cpp)
+  test_spec.cpp
+  test_cost.cpp)
 target_link_libraries(otoc_core_tests PRIVATE otoc::codec doctest::doctest otoc::flags)
 # White-box tests of the generic problem types and passes.
 target_include_directories(otoc_core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)

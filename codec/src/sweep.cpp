@@ -3,9 +3,11 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <optional>
 #include <set>
 
 #include "otoc/codec/presets.hpp"
+#include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
 
 namespace otoc::codec {
@@ -66,6 +68,61 @@ void expand_range(const json& spec, const std::string& ptr, AxisSpacing spacing,
     }
     axis.values.emplace_back(v);
   }
+}
+
+// The number of values an axis declares, read off the document without
+// expanding it; none when the axis is malformed (read_axes says how).
+std::optional<std::size_t> declared_count(const json& ax) {
+  if (!ax.is_object()) return std::nullopt;
+  if (auto v = ax.find("values"); v != ax.end())
+    return v->is_array() && !v->empty() ? std::optional<std::size_t>(v->size()) : std::nullopt;
+  for (const char* key : {"linspace", "logspace"})
+    if (auto r = ax.find(key); r != ax.end()) {
+      if (!r->is_array() || r->size() != 3 || !(*r)[2].is_number_integer()) return std::nullopt;
+      const auto count = (*r)[2].get<long long>();
+      if (count < 1 || count > static_cast<long long>(kMaxSweepPoints)) return std::nullopt;
+      return static_cast<std::size_t>(count);
+    }
+  return std::nullopt;
+}
+
+// The sweep's size from the axes' declared counts, before anything is
+// expanded: a few numbers read, however large the axes would become.
+void check_size(const json& doc, SweepMode mode, std::vector<FieldError>& errors) {
+  const auto it = doc.find("axes");
+  if (it == doc.end() || !it->is_array()) return;  // read_axes says so
+  if (it->size() > kMaxSweepAxes) {
+    errors.push_back({"/axes", "holds " + std::to_string(it->size()) + " axes; at most " +
+                                   std::to_string(kMaxSweepAxes)});
+    return;
+  }
+  double points = 1, values = 0;
+  std::optional<std::size_t> first;
+  for (std::size_t a = 0; a < it->size(); ++a) {
+    const auto count = declared_count((*it)[a]);
+    if (!count) continue;
+    values += static_cast<double>(*count);
+    if (mode == SweepMode::zip) {
+      if (!first) {
+        first = *count;
+      } else if (*count != *first) {
+        errors.push_back({"/axes/" + std::to_string(a),
+                          "has " + std::to_string(*count) + " values; zip needs as many as " +
+                              "/axes/0 (" + std::to_string(*first) + ")"});
+      }
+    } else {
+      points *= static_cast<double>(*count);
+    }
+  }
+  if (mode == SweepMode::grid && points > static_cast<double>(kMaxSweepPoints)) {
+    char text[160];
+    std::snprintf(text, sizeof text, "the grid has %.0f points; at most %zu", points,
+                  kMaxSweepPoints);
+    errors.push_back({"/axes", text});
+  }
+  if (values > static_cast<double>(kMaxSweepValues))
+    errors.push_back({"/axes", "the axes hold " + std::to_string(static_cast<long long>(values)) +
+                                   " values in all; at most " + std::to_string(kMaxSweepValues)});
 }
 
 void read_axes(const json& doc, const json& base, Sweep& sweep, std::vector<FieldError>& errors) {
@@ -156,13 +213,26 @@ FieldError blame(const Sweep& sweep, const std::vector<std::size_t>& at, const F
 FieldError blame_point(const Sweep&, std::size_t, const FieldError&);
 namespace {
 
-void validate_points(const Sweep& sweep, std::vector<FieldError>& errors) {
+// Every point's spec validated, and the sweep's cost added up on the way.
+void validate_points(Sweep& sweep, unsigned max_threads, std::vector<FieldError>& errors) {
   constexpr std::size_t kMaxErrors = 20;
   std::set<std::string> reported;
   const std::size_t n = sweep.points();
+  const bool full = sweep.keep == SweepKeep::full;
+  SweepCost& c = sweep.cost;
+  c = {};
   for (std::size_t i = 0; i < n && errors.size() < kMaxErrors; ++i) {
     try {
-      parse_problem(sweep.point_spec(i));
+      const SolveCost one = estimate_cost(parse_problem(sweep.point_spec(i)), max_threads);
+      c.work += one.work;
+      if (one.work > c.point_work) c.point_work = one.work, c.longest = i;
+      // keep = full: the point's result as a JSON tree and as text besides its solve's own.
+      const double kept = full ? one.result_values * kResultBytesPerValue : 0;
+      const double bytes =
+          one.peak_bytes + (full ? one.result_values * kResultTreeBytesPerValue + kept : 0);
+      if (bytes > c.point_bytes) c.point_bytes = bytes, c.heaviest = i;
+      c.keep_bytes += kept;
+      if (kept > c.point_keep_bytes) c.point_keep_bytes = kept, c.heaviest_kept = i;
     } catch (const InvalidSpec& e) {
       for (const auto& f : e.errors()) {
         FieldError b = blame_point(sweep, i, f);
@@ -229,7 +299,7 @@ json expand_preset(const json& body, const std::string& kind) {
   return spec;
 }
 
-Sweep parse_sweep(const json& doc) {
+Sweep parse_sweep(const json& doc, unsigned max_threads) {
   if (!doc.is_object()) throw InvalidSpec("", "a sweep must be a JSON object {base, axes, mode}");
   std::vector<FieldError> errors;
   Sweep sweep;
@@ -261,25 +331,11 @@ Sweep parse_sweep(const json& doc) {
     else
       errors.push_back({"/keep", "must be \"summary\" or \"full\""});
   }
+  check_size(doc, sweep.mode, errors);
+  if (!errors.empty()) throw InvalidSpec(std::move(errors));
   if (!sweep.base.is_null()) read_axes(doc, sweep.base, sweep, errors);
   if (!errors.empty()) throw InvalidSpec(std::move(errors));
-
-  if (sweep.mode == SweepMode::zip) {
-    for (std::size_t a = 1; a < sweep.axes.size(); ++a)
-      if (sweep.axes[a].values.size() != sweep.axes[0].values.size())
-        errors.push_back(
-            {"/axes/" + std::to_string(a), "has " + std::to_string(sweep.axes[a].values.size()) +
-                                               " values; zip needs as many as /axes/0 (" +
-                                               std::to_string(sweep.axes[0].values.size()) + ")"});
-  } else {
-    double n = 1;
-    for (const auto& a : sweep.axes) n *= static_cast<double>(a.values.size());
-    if (n > static_cast<double>(kMaxSweepPoints))
-      errors.push_back({"/axes", "the grid has " + std::to_string(static_cast<long long>(n)) +
-                                     " points; at most " + std::to_string(kMaxSweepPoints)});
-  }
-  if (!errors.empty()) throw InvalidSpec(std::move(errors));
-  validate_points(sweep, errors);
+  validate_points(sweep, max_threads, errors);
   if (!errors.empty()) throw InvalidSpec(std::move(errors));
   return sweep;
 }
@@ -343,8 +399,11 @@ FieldError blame_point(const Sweep& sweep, std::size_t index, const FieldError& 
   return blame(sweep, at, e, sources);
 }
 
-SolvedPoint solve_point(const Sweep& sweep, std::size_t index, const SolveHooks& hooks) {
-  const ProblemSpec spec = parse_problem(sweep.point_spec(index));
+SolvedPoint solve_point(const Sweep& sweep, std::size_t index, const SolveHooks& hooks,
+                        unsigned max_threads) {
+  ProblemSpec spec = parse_problem(sweep.point_spec(index));
+  if (!spec.solver.starts.empty())
+    spec.solver.threads = static_cast<int>(solve_threads(spec.solver, max_threads));
   const SolveResult r = solve(spec, hooks);
   SolvedPoint out;
   PointOutcome outcome;

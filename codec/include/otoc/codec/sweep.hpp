@@ -17,6 +17,10 @@
 namespace otoc::codec {
 
 inline constexpr std::size_t kMaxSweepPoints = 100'000;
+// A sweep's axes, and the values they hold in all (zip: each axis has one per
+// point): bounds checked on the document's counts before any axis is expanded.
+inline constexpr std::size_t kMaxSweepAxes = 64;
+inline constexpr std::size_t kMaxSweepValues = 1'000'000;
 
 enum class AxisSpacing { values, linear, log };
 // The document's key for a spacing: "values", "linspace" or "logspace".
@@ -30,11 +34,33 @@ struct SweepAxis {
   std::vector<json> values;  // every value of the axis, expanded
 };
 
+// What running a sweep costs, from every point's SolveCost (otoc/cost.hpp),
+// found while parse_sweep validates the points.
+struct SweepCost {
+  double work = 0;        // every point's work
+  double point_work = 0;  // the point with the most: `longest`
+  std::size_t longest = 0;
+  double point_bytes = 0;  // the largest peak of one point's solve and result: `heaviest`
+  std::size_t heaviest = 0;
+  // keep = full: the bytes of every point's result document (an upper
+  // bound: each number at its longest); 0 for keep = summary.
+  double keep_bytes = 0;
+  double point_keep_bytes = 0;  // the largest one point's, at `heaviest_kept`
+  std::size_t heaviest_kept = 0;
+};
+
+// The bytes of a result document with `values` numbers, written out: at most
+// kResultBytesPerValue each ("-1.2345678901234567e-300," is 25).
+inline constexpr double kResultBytesPerValue = 25;
+// The bytes the codec holds to write one out: its JSON tree and its text.
+inline constexpr double kResultTreeBytesPerValue = 16;
+
 struct Sweep {
   json base;  // the base spec with every default filled in
   std::vector<SweepAxis> axes;
   SweepMode mode = SweepMode::grid;
   SweepKeep keep = SweepKeep::summary;
+  SweepCost cost;  // set by parse_sweep
 
   std::size_t points() const;
   // The index into each axis's values of point `index`.
@@ -45,8 +71,11 @@ struct Sweep {
 // Parses a sweep document ({"base", "axes", "mode", "keep"}; base is a spec or
 // {"preset", "overrides"}) and validates every point's spec; throws
 // InvalidSpec naming the axis value that makes a point invalid
-// ("/axes/1/values/3", with the spec field's own message).
-Sweep parse_sweep(const json&);
+// ("/axes/1/values/3", with the spec field's own message). The number of
+// points and of values is checked on the document's counts before an axis
+// is expanded. `max_threads` caps a multi-start point's threads in the
+// cost, as the caller of solve_point caps them (0 = no cap).
+Sweep parse_sweep(const json&, unsigned max_threads = 0);
 json to_json(const Sweep&);  // the canonical document, axes as values
 
 // {"preset": NAME, "overrides": {...}} as the preset's spec with the overrides
@@ -68,8 +97,10 @@ struct SolvedPoint {
   std::optional<json> result;
   bool succeeded() const { return row["status"] == "succeeded"; }
 };
-// `hooks` lets a caller bound the point (the server's --job-timeout).
-SolvedPoint solve_point(const Sweep&, std::size_t index, const SolveHooks& hooks = {});
+// `hooks` lets a caller bound the point (the server's --job-timeout);
+// `max_threads` caps a multi-start's threads (solve_threads(); 0 = no cap).
+SolvedPoint solve_point(const Sweep&, std::size_t index, const SolveHooks& hooks = {},
+                        unsigned max_threads = 0);
 
 // Where a field error of point `index`'s spec is reported: the value of the
 // axis whose field it names ("/axes/1/values/3"), or the axes as a whole with

@@ -35,7 +35,7 @@ otoc_server_library(otoc_server_observe observe
   PUBLIC otoc_server_model spdlog::spdlog)
 target_include_directories(otoc_server_observe PUBLIC include)
 target_compile_definitions(otoc_server_observe PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
-otoc_server_library(otoc_server_run run SOURCES run_solve.cpp PUBLIC otoc_server_model)
+otoc_server_library(otoc_server_run run SOURCES run_solve.cpp budget.cpp PUBLIC otoc_server_model)
 
 # The ports: the store and the queue engine of many nodes.
 add_library(otoc_server_engine INTERFACE)

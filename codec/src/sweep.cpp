@@ -218,7 +218,6 @@ void validate_points(Sweep& sweep, unsigned max_threads, std::vector<FieldError>
   constexpr std::size_t kMaxErrors = 20;
   std::set<std::string> reported;
   const std::size_t n = sweep.points();
-  const bool full = sweep.keep == SweepKeep::full;
   SweepCost& c = sweep.cost;
   c = {};
   for (std::size_t i = 0; i < n && errors.size() < kMaxErrors; ++i) {
@@ -226,10 +225,8 @@ void validate_points(Sweep& sweep, unsigned max_threads, std::vector<FieldError>
       const SolveCost one = estimate_cost(parse_problem(sweep.point_spec(i)), max_threads);
       c.work += one.work;
       if (one.work > c.point_work) c.point_work = one.work, c.longest = i;
-      // keep = full: the point's result as a JSON tree and as text besides its solve's own.
-      const double kept = full ? one.result_values * kResultBytesPerValue : 0;
-      const double bytes =
-          one.peak_bytes + (full ? one.result_values * kResultTreeBytesPerValue + kept : 0);
+      const double kept = point_kept_bytes(sweep.keep, one);
+      const double bytes = point_peak_bytes(sweep.keep, one);
       if (bytes > c.point_bytes) c.point_bytes = bytes, c.heaviest = i;
       c.keep_bytes += kept;
       if (kept > c.point_keep_bytes) c.point_keep_bytes = kept, c.heaviest_kept = i;
@@ -244,6 +241,15 @@ void validate_points(Sweep& sweep, unsigned max_threads, std::vector<FieldError>
 }
 
 }  // namespace
+
+double point_kept_bytes(SweepKeep keep, const SolveCost& c) {
+  return keep == SweepKeep::full ? c.result_values * kResultBytesPerValue : 0;
+}
+
+double point_peak_bytes(SweepKeep keep, const SolveCost& c) {
+  return c.peak_bytes + (keep == SweepKeep::full ? c.result_values * kResultTreeBytesPerValue : 0) +
+         point_kept_bytes(keep, c);
+}
 
 std::size_t Sweep::points() const {
   if (axes.empty()) return 0;

@@ -53,7 +53,7 @@ SolveCost estimate_cost(const ProblemSpec& spec, unsigned max_threads) {
     states += (2 * N + 1) + (N + 1) + 6 * N + (2 * N + 1) + 6 * N;
     // x, grad, xp, gradp, bounds, u*, g, the direction and the Cauchy
     // point's and subspace step's vectors; the limited memory's s and y.
-    doubles += 20 * N + 2.0 * spec.solver.lbfgsb.memory * N;
+    doubles += 14 * N + 2.0 * spec.solver.lbfgsb.memory * N;
   }
   const double start_bytes = states * state + doubles * sizeof(double);
   const double result_bytes = c.result_values * sizeof(double);

@@ -76,8 +76,8 @@ void TestServer::stop(std::chrono::milliseconds grace) {
 
 TestServer::~TestServer() { stop(); }
 
-ServerProcess::ServerProcess(const std::vector<std::string>& args,
-                             const std::filesystem::path& log) {
+ServerProcess::ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log,
+                             const std::function<void()>& in_child) {
   std::vector<std::string> argv_text = {OTOC_SERVER_BIN};
   argv_text.insert(argv_text.end(), args.begin(), args.end());
   int out[2];
@@ -90,6 +90,7 @@ ServerProcess::ServerProcess(const std::vector<std::string>& args,
     if (fd >= 0) ::dup2(fd, 2);
     ::close(out[0]);
     ::close(out[1]);
+    if (in_child) in_child();
     std::vector<char*> argv;
     for (auto& a : argv_text) argv.push_back(a.data());
     argv.push_back(nullptr);

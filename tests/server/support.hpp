@@ -62,7 +62,9 @@ class TestServer {
 // it prints; the process is killed (-9) on destruction if still running.
 class ServerProcess {
  public:
-  ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log);
+  // `in_child` runs in the child before the exec (limits, a user).
+  ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log,
+                const std::function<void()>& in_child = {});
   ~ServerProcess();
   ServerProcess(const ServerProcess&) = delete;
   ServerProcess& operator=(const ServerProcess&) = delete;

@@ -144,6 +144,12 @@ bool ip_literal(const std::string& name) {
   return inet_pton(AF_INET, name.c_str(), buf) == 1 || inet_pton(AF_INET6, name.c_str(), buf) == 1;
 }
 
+// The budgets a job and a sweep's point are admitted by; a solve's threads
+// are its worker's share of the machine.
+Budget server_budget(const Config& c) {
+  return {c.max_work, c.max_request_memory, c.max_keep_bytes, thread_share(c.workers)};
+}
+
 // The options the configuration gives (--workers, --job-timeout, ...).
 JobServiceOptions job_service_options(const Config& c) {
   JobServiceOptions o;
@@ -151,7 +157,7 @@ JobServiceOptions job_service_options(const Config& c) {
   o.queue_size = c.queue_size;
   o.retention = {c.retention_count, c.retention_age};
   o.job_timeout = std::chrono::milliseconds(static_cast<std::int64_t>(c.job_timeout * 1000));
-  o.max_work = c.max_work;
+  o.budget = server_budget(c);
   o.express_work = c.express_work;
   if (!c.database_url.empty() && c.role == "api") o.workers = 0;  // the API only
   return o;
@@ -202,7 +208,8 @@ struct App::Impl {
                     : open_pg_cluster(config.database_url, cluster_options(config))),
         jobs(*store, metrics, job_service_options(config)),
         sweeps(*store, metrics, jobs, {config.retention_count, config.retention_age},
-               {job_service_options(config).job_timeout, config.max_work}),
+               {job_service_options(config).job_timeout, server_budget(config),
+                static_cast<std::size_t>(config.max_queued_points)}),
         api(jobs, sweeps, *store, metrics, config),
         http(ConnectionLimits{
             config.http_threads, config.max_connections, config.max_connections_per_client,

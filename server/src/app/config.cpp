@@ -113,6 +113,20 @@ const std::vector<Option>& options() {
       {"--max-work", "OTOC_MAX_WORK",
        "largest grid intervals x (iterations + 1) of a job, 0 = no cap (default 1e10)",
        [](Config& c, const std::string& v) { c.max_work = to_number("max-work", v); }},
+      {"--max-request-memory", "OTOC_MAX_REQUEST_MEMORY",
+       "bytes a job's (or a sweep point's) solve may take by its estimate, 0 = no cap "
+       "(default 9e8)",
+       [](Config& c, const std::string& v) {
+         c.max_request_memory = to_number("max-request-memory", v);
+       }},
+      {"--max-keep-bytes", "OTOC_MAX_KEEP_BYTES",
+       "bytes of whole results one keep=full sweep may store, 0 = no cap (default 1e9)",
+       [](Config& c, const std::string& v) { c.max_keep_bytes = to_number("max-keep-bytes", v); }},
+      {"--max-queued-points", "OTOC_MAX_QUEUED_POINTS",
+       "sweep points waiting to run, over all sweeps; beyond, 503 (default 200000)",
+       [](Config& c, const std::string& v) {
+         c.max_queued_points = to_long("max-queued-points", v, 0, 1'000'000'000);
+       }},
       {"--express-work", "OTOC_EXPRESS_WORK",
        "jobs up to this work also run on a reserved worker, 0 = none (default 2e7)",
        [](Config& c, const std::string& v) { c.express_work = to_number("express-work", v); }},

@@ -8,6 +8,7 @@
 #include <functional>
 #include <optional>
 #include <string_view>
+#include <system_error>
 #include <thread>
 #include <vector>
 
@@ -80,7 +81,15 @@ class ElasticPool final : public httplib::TaskQueue {
       std::lock_guard lock(mu_);
       jobs_.push_back(std::move(fn));
       reap();
-      if (jobs_.size() > idle_ && threads_.size() < max_) spawn();
+      if (jobs_.size() > idle_ && threads_.size() < max_) {
+        // Under a process limit (a container's pids limit) the system may
+        // refuse a thread: the connection then waits for a busy one, and the
+        // pool stops growing, rather than the exception ending the server.
+        try {
+          spawn();
+        } catch (const std::system_error&) {
+        }
+      }
     }
     cv_.notify_one();
   }

@@ -147,6 +147,7 @@ void JobService::execute(const JobPtr& job) {
         return StopRequest::none;
       },
       timeout);
+  hooks.max_threads = options_.budget.solve_threads;
 
   SolveOutcome outcome = run_solve(*job->spec, hooks);
   const double seconds =

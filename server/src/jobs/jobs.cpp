@@ -106,7 +106,7 @@ JobService::JobPtr JobService::find(const std::string& id) const {
 
 Submission JobService::submit(const json& request, const ProblemSpec& spec,
                               const std::string& key) {
-  if (auto over = work_limit_errors(spec, options_.max_work); !over.empty())
+  if (auto over = over_budget(spec, options_.budget); !over.empty())
     throw InvalidSpec(std::move(over));
   std::string canonical = dump(request);  // object keys are sorted: equal bodies, equal text
   if (cluster_) {

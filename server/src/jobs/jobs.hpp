@@ -27,6 +27,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "budget.hpp"
 #include "cluster.hpp"
 #include "event_ring.hpp"
 #include "idempotency.hpp"
@@ -48,8 +49,9 @@ struct JobServiceOptions {
   // A running job stops at this age, fails with error type timeout and
   // keeps its best control so far; 0 = no limit.
   std::chrono::milliseconds job_timeout{0};
-  // Submissions whose estimated_work() exceeds this are a 422; 0 = no cap.
-  double max_work = 0;
+  // Submissions over a budget are a 422 (budget.hpp: --max-work,
+  // --max-request-memory); solve_threads caps a multi-start's threads.
+  Budget budget;
   // The express lane: one more worker that takes only jobs of at most this
   // estimated work, so a short job starts within seconds however many long
   // ones hold the other workers; 0 = no express lane.

@@ -4,6 +4,7 @@
 #include <cstdio>
 
 #include "otoc/codec/codec.hpp"
+#include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
 
 namespace otoc::server {
@@ -21,23 +22,7 @@ std::function<StopRequest()> with_deadline(std::function<StopRequest()> asked,
   };
 }
 
-double estimated_work(const ProblemSpec& spec) {
-  return double(grid_intervals(spec.horizon, spec.solver.dt)) *
-         (double(std::max(spec.solver.iterations, 0)) + 1);
-}
-
-std::vector<FieldError> work_limit_errors(const ProblemSpec& spec, double max_work) {
-  const double work = estimated_work(spec);
-  if (!(max_work > 0 && work > max_work)) return {};
-  char text[320];
-  std::snprintf(text, sizeof text,
-                "the job's estimated work, grid intervals x (iterations + 1) = %ld x %d = %.0f, "
-                "exceeds this server's limit of %g (--max-work): lower solver.iterations, or "
-                "horizon / solver.dt",
-                grid_intervals(spec.horizon, spec.solver.dt), spec.solver.iterations + 1, work,
-                max_work);
-  return {{"/solver/iterations", text}, {"/solver/dt", text}};
-}
+double estimated_work(const ProblemSpec& spec) { return estimate_cost(spec).work; }
 
 SolveOutcome outcome_of(const ProblemSpec& spec, SolveResult res, int restarts,
                         StopRequest stopped_by) {
@@ -104,7 +89,15 @@ SolveOutcome run_solve(const ProblemSpec& spec, const RunHooks& hooks) {
     return stopped_by != StopRequest::none;
   };
   try {
-    SolveResult res = solve(spec, solve_hooks);  // before reading what it set
+    // The thread cap changes no number: a multi-start's outcome does not
+    // depend on its threads.
+    std::optional<ProblemSpec> capped;
+    if (hooks.max_threads > 0 && !spec.solver.starts.empty() &&
+        solve_threads(spec.solver) > hooks.max_threads) {
+      capped = spec;
+      capped->solver.threads = static_cast<int>(hooks.max_threads);
+    }
+    SolveResult res = solve(capped ? *capped : spec, solve_hooks);  // before reading what it set
     return outcome_of(spec, std::move(res), restarts, stopped_by);
   } catch (const InvalidSpec& e) {
     JobEnd end;
@@ -121,7 +114,7 @@ SolveOutcome run_solve(const ProblemSpec& spec, const RunHooks& hooks) {
 
 PointOutcome run_point(const codec::Sweep& sweep, std::size_t index,
                        const std::function<StopRequest()>& stop_requested,
-                       std::chrono::milliseconds timeout) {
+                       std::chrono::milliseconds timeout, unsigned max_threads) {
   StopRequest stopped_by = StopRequest::none;  // the first answer that was not `none`
   SolveHooks hooks;
   hooks.cancel_requested = [&] {
@@ -130,7 +123,7 @@ PointOutcome run_point(const codec::Sweep& sweep, std::size_t index,
   };
   PointEnd out;
   try {
-    codec::SolvedPoint solved = codec::solve_point(sweep, index, hooks);
+    codec::SolvedPoint solved = codec::solve_point(sweep, index, hooks, max_threads);
     if (stopped_by == StopRequest::preempt) return Preempted{};
     if (stopped_by == StopRequest::cancel) return Cancelled{};
     const bool timed_out = stopped_by == StopRequest::timeout;

@@ -39,16 +39,16 @@ struct RunHooks {
   // Polled as often as the core polls SolveHooks::cancel_requested: before
   // every iteration and between the passes of one.
   std::function<StopRequest()> stop_requested;
+  // A multi-start's threads at most (solve_threads(); 0 = as the spec says):
+  // a job gets its worker's share of the machine, never 256 threads.
+  unsigned max_threads = 0;
 };
 
-// What a solve costs, in grid-interval passes: N intervals times the K + 1
-// iterates' passes. The admission cap (--max-work) and the express lane
-// compare this; it is what the solver's time grows with (0.7 iterations/s
-// at N = 10^6 on the development VM, so 1e6 of work is about 1.4 s).
+// What a solve costs, in grid-interval passes (the core's estimate_cost():
+// N intervals times the K + 1 iterates' passes, per start). The express
+// lane compares this, admission too (budget.hpp); it is what the solver's
+// time grows with (0.7 iterations/s at N = 10^6 on the development VM).
 double estimated_work(const ProblemSpec&);
-// The errors of a spec over the cap (none within it, or with max_work 0):
-// /solver/iterations and /solver/dt, each with the work and the limit.
-std::vector<FieldError> work_limit_errors(const ProblemSpec&, double max_work);
 
 // A job that ended: succeeded, failed or cancelled.
 struct JobEnd {
@@ -87,6 +87,6 @@ using PointOutcome = std::variant<PointEnd, Cancelled, Preempted>;
 
 PointOutcome run_point(const codec::Sweep&, std::size_t index,
                        const std::function<StopRequest()>& stop_requested,
-                       std::chrono::milliseconds timeout);
+                       std::chrono::milliseconds timeout, unsigned max_threads = 0);
 
 }  // namespace otoc::server

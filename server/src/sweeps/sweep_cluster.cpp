@@ -309,7 +309,7 @@ bool SweepService::cluster_run_point(const std::atomic<bool>& preempt) {
                                                                         : StopRequest::none;
                                             },
                                             limits_.point_timeout),
-                                        limits_.point_timeout);
+                                        limits_.point_timeout, limits_.budget.solve_threads);
       if (std::holds_alternative<PointEnd>(outcome))
         metrics_.point_finished(std::chrono::duration<double>(Clock::now() - t0).count());
       else

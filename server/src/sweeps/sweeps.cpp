@@ -201,24 +201,8 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
                       "this node runs no workers (--role api): submit sweeps to a node with "
                       "--role all or worker",
                       5);
-  if (limits_.max_work > 0) {
-    // Every point is a job's worth of work, bounded as a job is.
-    std::vector<FieldError> errors;
-    std::set<std::string> reported;
-    for (std::size_t i = 0; i < sweep.points() && errors.size() < 20; ++i) {
-      // The work names /solver/iterations and /solver/dt: the axis value
-      // that sets either is the place; only when none does, the axes.
-      std::vector<FieldError> at_axis, at_axes;
-      for (const FieldError& f :
-           work_limit_errors(codec::parse_problem(sweep.point_spec(i)), limits_.max_work)) {
-        FieldError b = codec::blame_point(sweep, i, f);
-        (b.pointer == "/axes" ? at_axes : at_axis).push_back(std::move(b));
-      }
-      for (FieldError& b : at_axis.empty() ? at_axes : at_axis)
-        if (reported.insert(b.pointer).second) errors.push_back(std::move(b));
-    }
-    if (!errors.empty()) throw InvalidSpec(std::move(errors));
-  }
+  if (auto over = over_budget(sweep, limits_.budget); !over.empty())
+    throw InvalidSpec(std::move(over));
   const std::string canonical = dump(request);
   if (cluster_) return cluster_submit(canonical, std::move(sweep), key);
   auto e = std::make_shared<Entry>();
@@ -237,9 +221,29 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
   e->rows.resize(e->record.points);
   e->state.assign(e->record.points, PointState::waiting);
   e->waiting = e->record.points;
+  {
+    // The points waiting to run have a bound of their own, as queued jobs
+    // do: the documented 100,000-point sweep fits, twenty of them do not.
+    std::lock_guard lock(mu_);
+    const std::size_t queued = waiting_ + reserved_points_;
+    if (limits_.max_queued_points > 0 && queued + e->waiting > limits_.max_queued_points) {
+      if (!key.empty()) keys_.failed(key);
+      throw unavailable("queue-full",
+                        std::to_string(queued) + " sweep point(s) are waiting to run; " +
+                            std::to_string(e->waiting) + " more would pass this server's " +
+                            "limit of " + std::to_string(limits_.max_queued_points) +
+                            " (--max-queued-points): retry later",
+                        30);
+    }
+    reserved_points_ += e->waiting;
+  }
   try {
     store_.insert_sweep(e->record);
   } catch (...) {
+    {
+      std::lock_guard lock(mu_);
+      reserved_points_ -= e->waiting;
+    }
     if (!key.empty()) keys_.failed(key);
     throw;
   }
@@ -247,6 +251,7 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
   {
     std::lock_guard lock(mu_);
     waiting_ += e->waiting;
+    reserved_points_ -= e->waiting;
     view = e->view(true);
     sweeps_[e->record.id] = e;
   }
@@ -498,7 +503,7 @@ bool SweepService::run_point(const std::atomic<bool>& preempt) {
                                     return preempt ? StopRequest::preempt : StopRequest::none;
                                   },
                                   limits_.point_timeout),
-                              limits_.point_timeout);
+                              limits_.point_timeout, limits_.budget.solve_threads);
   auto* solved = std::get_if<PointEnd>(&outcome);
   if (!solved) {
     // Cancelled: nothing to keep. Preempted: waiting again, with no row, so

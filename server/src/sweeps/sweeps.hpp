@@ -36,13 +36,16 @@
 
 namespace otoc::server {
 
-// A job's bounds, applied to each point: a sweep with a point over max_work
-// is refused (422 at the axis value), and a point still running at
-// point_timeout stops, failed with a "timeout: ..." error and its best
-// control's summary, while the sweep goes on. 0 = no bound.
+// A job's bounds, applied to each point: a sweep with a point over a job's
+// budget, or keep = full over --max-keep-bytes, is refused (422 at the axis
+// value; budget.hpp), and a point still running at point_timeout stops,
+// failed with a "timeout: ..." error and its best control's summary, while
+// the sweep goes on. A sweep that would take the points waiting to run past
+// max_queued_points is a 503 with Retry-After. 0 = no bound.
 struct SweepLimits {
   std::chrono::milliseconds point_timeout{0};
-  double max_work = 0;
+  Budget budget;
+  std::size_t max_queued_points = 0;
 };
 
 struct SweepSubmission {
@@ -158,8 +161,9 @@ class SweepService final : public PointSource {
   mutable std::mutex mu_;
   std::map<std::string, EntryPtr> sweeps_;  // by id = by creation time
   IdempotencyKeys keys_{"sweep"};
-  std::size_t waiting_ = 0;     // points not yet taken, over all sweeps
-  std::size_t committing_ = 0;  // writes queued in the store, not yet committed
+  std::size_t waiting_ = 0;          // points not yet taken, over all sweeps
+  std::size_t reserved_points_ = 0;  // of sweeps admitted, not yet stored
+  std::size_t committing_ = 0;       // writes queued in the store, not yet committed
   std::condition_variable cv_committed_;
   mutable std::condition_variable cv_finished_;  // a sweep finished or was deleted
   SweepLimits limits_;

@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 
 #include "otoc/codec/codec.hpp"
+#include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
 #include "otoc/summary.hpp"
 
@@ -54,6 +55,11 @@ struct SweepCost {
 inline constexpr double kResultBytesPerValue = 25;
 // The bytes the codec holds to write one out: its JSON tree and its text.
 inline constexpr double kResultTreeBytesPerValue = 16;
+
+// One point's peak memory: its solve's, and with keep = full its result
+// as a JSON tree and as text besides. Its kept bytes: that text (0 for summary).
+double point_peak_bytes(SweepKeep, const SolveCost&);
+double point_kept_bytes(SweepKeep, const SolveCost&);
 
 struct Sweep {
   json base;  // the base spec with every default filled in

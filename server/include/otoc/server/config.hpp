@@ -38,8 +38,14 @@ struct Config {
   // Host names accepted in the Host header when no token is set (DNS rebinding);
   // IP literals, localhost and the listen host always are; "*" turns the check off.
   std::vector<std::string> allowed_hosts;
-  double job_timeout = 900;   // seconds a job may run before it fails (0 = no limit)
-  double max_work = 1e10;     // estimated work a job may have (0 = no cap)
+  double job_timeout = 900;  // seconds a job may run before it fails (0 = no limit)
+  double max_work = 1e10;    // estimated work a job may have (0 = no cap)
+  // The resource model's budgets (0 = no cap): one solve's estimated peak
+  // bytes (a job, or a sweep's point), the bytes a keep = full sweep may
+  // store, and the sweep points waiting to run, over all sweeps.
+  double max_request_memory = 900e6;
+  double max_keep_bytes = 1e9;
+  long max_queued_points = 200'000;
   double express_work = 2e7;  // jobs up to this work also run on the express worker
   // Nodes sharing one PostgreSQL database (--database-url; issue 11).
   std::string role = "all";   // all: API and workers; api: no workers; worker: workers, and the API

@@ -13,6 +13,7 @@ const char* name(SolveStatus s) {
     case SolveStatus::line_search_stalled: return "line_search_stalled";
     case SolveStatus::cancelled: return "cancelled";
     case SolveStatus::breakdown: return "breakdown";
+    case SolveStatus::time_limit: return "time_limit";
   }
   return "?";
 }
@@ -91,6 +92,11 @@ ConvergenceVerdict judge_convergence(const SolverOptions& solver, const SolveRes
       return {C::undetermined,
               verdict_text("Undetermined: cancelled at k = %d (|Θ| = %.3g, gradient_norm = %.3g) "
                            "before the solver's own stopping test.",
+                           K, last, r.gradient_norm)};
+    case SolveStatus::time_limit:
+      return {C::undetermined,
+              verdict_text("Undetermined: stopped at the time limit at k = %d (|Θ| = %.3g, "
+                           "gradient_norm = %.3g) before the solver's own stopping test.",
                            K, last, r.gradient_norm)};
     case SolveStatus::breakdown:
       // The numbers failed (the warnings say how); the last sound iterate is

@@ -31,7 +31,8 @@ class _Name(str, enum.Enum):
 Status = _Name("Status", [(n, n) for n in _otoc.STATUSES], module=__name__, qualname="Status")
 Status.__doc__ = (
     "Why a solve stopped: iterations (the budget ran out), tolerance (a convergence test "
-    "passed), line_search_stalled, cancelled, breakdown (a numerical failure)."
+    "passed), line_search_stalled, cancelled, breakdown (a numerical failure), time_limit (the "
+    "service's time limit for a job stopped it)."
 )
 Convergence = _Name(
     "Convergence", [(n, n) for n in _otoc.CONVERGENCES], module=__name__, qualname="Convergence"

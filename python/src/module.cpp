@@ -297,16 +297,17 @@ py::list preset_list() {
 // Every value of the enums a result names, as the codec writes them. The
 // switches make -Wswitch (an error under OTOC_WERROR) flag a value added to
 // the core and missing here.
-constexpr SolveStatus kStatuses[] = {SolveStatus::iterations, SolveStatus::tolerance,
+constexpr SolveStatus kStatuses[] = {SolveStatus::iterations,          SolveStatus::tolerance,
                                      SolveStatus::line_search_stalled, SolveStatus::cancelled,
-                                     SolveStatus::breakdown};
+                                     SolveStatus::breakdown,           SolveStatus::time_limit};
 [[maybe_unused]] constexpr bool listed(SolveStatus s) {
   switch (s) {
     case SolveStatus::iterations:
     case SolveStatus::tolerance:
     case SolveStatus::line_search_stalled:
     case SolveStatus::cancelled:
-    case SolveStatus::breakdown: return true;
+    case SolveStatus::breakdown:
+    case SolveStatus::time_limit: return true;
   }
   return false;
 }

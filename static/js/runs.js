@@ -17,6 +17,7 @@ export const STOP_WORDS = {
   line_search_stalled: 'a stalled line search (no trial step improved J)',
   breakdown: 'a numerical breakdown',
   cancelled: 'a cancel request',
+  time_limit: "the server's time limit for a job",
 };
 export const stopWords = (s) => STOP_WORDS[s] || s || '—';
 // The same, short, for the run table.
@@ -26,6 +27,7 @@ export const STOP_SHORT = {
   line_search_stalled: 'stalled',
   breakdown: 'breakdown',
   cancelled: 'cancelled',
+  time_limit: 'time limit',
 };
 
 // The core's verdicts (result.convergence, summary.convergence) in words.

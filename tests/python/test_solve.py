@@ -275,7 +275,7 @@ def test_presets_and_defaults_are_the_codec_s():
 
 def test_status_and_convergence_name_the_core_s_values():
     assert [s.value for s in otoc.Status] == [
-        "iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]
+        "iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown", "time_limit"]
     assert [c.value for c in otoc.Convergence] == ["converged", "not_converged", "undetermined"]
     assert otoc.Status("tolerance") == "tolerance" and str(otoc.Status.breakdown) == "breakdown"
 

@@ -439,12 +439,16 @@ TEST_CASE("jobs: --job-timeout fails a job with error type timeout and keeps its
   CHECK(end["error"]["type"] == "timeout");
   CHECK(end["error"]["detail"].get<std::string>().find("--job-timeout 0.5 s") != std::string::npos);
   REQUIRE(end.contains("summary"));
-  CHECK(end["summary"]["solver_status"] == "cancelled");
+  // Stopped by the server's clock, which the result says: not a cancel.
+  CHECK(end["summary"]["solver_status"] == "time_limit");
   const auto started = end["started_at"].get<std::string>();
   auto r = s.http().Get(("/api/v1/jobs/" + id + "/result").c_str());
   REQUIRE(r->status == 200);
   json result = json::parse(r->body);
   CHECK(result["J"] == end["summary"]["J"]);
+  CHECK(result["status"] == "time_limit");
+  CHECK(result["convergence"] == "undetermined");
+  CHECK(result["convergence_reason"].get<std::string>().find("time limit") != std::string::npos);
   CHECK(result["history"].size() == end["summary"]["iterations_done"].get<std::size_t>() + 1);
 }
 

@@ -212,8 +212,11 @@ TEST_CASE("run_solve: a cancel inside a long line search stops it, as one before
   CHECK(timed_out.status == JobStatus::failed);
   REQUIRE(timed_out.error);
   CHECK(timed_out.error->type == JobErrorType::timeout);
-  CHECK(timed_out.summary);
-  CHECK(timed_out.solution);
+  REQUIRE(timed_out.summary);
+  REQUIRE(timed_out.solution);
+  CHECK(timed_out.solution->status == SolveStatus::time_limit);
+  CHECK(timed_out.summary->solve.solver_status == SolveStatus::time_limit);
+  CHECK(result_doc(timed_out)["status"] == "time_limit");
 }
 
 TEST_CASE("run_solve: stopped inside u_0's own passes, a job ends with no result") {

@@ -418,7 +418,8 @@ TEST_CASE("sweeps: a point past --job-timeout fails with a timeout error; the sw
   const std::string error = cols["error"][0].get<std::string>();
   CHECK(error.rfind("timeout: ", 0) == 0);
   CHECK(error.find("--job-timeout 0.5 s") != std::string::npos);
-  CHECK(cols["solver_status"][0] == "cancelled");  // the best control so far's summary
+  // The best control so far's summary, stopped by the server's clock.
+  CHECK(cols["solver_status"][0] == "time_limit");
   CHECK(cols["J"][0].is_number());
   CHECK(cols["iterations_done"][0].get<int>() > 0);
   CHECK(cols["status"][1] == "succeeded");

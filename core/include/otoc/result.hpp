@@ -12,10 +12,19 @@ namespace otoc {
 
 // Why a solve stopped (`iterations`: the iteration budget, or for lbfgsb
 // the evaluation budget, ran out; `tolerance`: a convergence test passed;
-// `line_search_stalled`: no trial step improved J). `breakdown` is a numerical failure (a state
+// `line_search_stalled`: no trial step improved J; `cancelled`: SolveHooks::cancel_requested
+// said stop; `time_limit`: a front end stopped it so at its time limit, and says
+// so with this status rather than the cancel's). `breakdown` is a numerical failure (a state
 // leaving the open box, an overflowing costate): the result then holds the last iterate that was
 // still sound, or no iterate at all (see has_solution()).
-enum class SolveStatus { iterations, tolerance, line_search_stalled, cancelled, breakdown };
+enum class SolveStatus {
+  iterations,
+  tolerance,
+  line_search_stalled,
+  cancelled,
+  breakdown,
+  time_limit
+};
 const char* name(SolveStatus);
 
 // Whether the returned control is a solution, judged once, here, by

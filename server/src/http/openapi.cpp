@@ -102,7 +102,7 @@ const char* kDocument = R"json({
         "properties": {
           "guess": {"$ref": "#/components/schemas/InitialGuess"},
           "J": {"type": ["number", "null"]}, "theta": {"type": ["number", "null"]}, "gradient_norm": {"type": ["number", "null"]},
-          "status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]},
+          "status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown", "time_limit"]},
           "iterations": {"type": "integer"}
         }
       },
@@ -140,7 +140,7 @@ const char* kDocument = R"json({
         "required": ["J", "theta", "solver_status", "coordinates", "iterations", "iterations_done", "solve_ms", "warnings"],
         "properties": {
           "J": {"type": "number"}, "theta": {"type": "number"}, "gradient_norm": {"type": "number"},
-          "solver_status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown"]},
+          "solver_status": {"enum": ["iterations", "tolerance", "line_search_stalled", "cancelled", "breakdown", "time_limit"]},
           "convergence": {"$ref": "#/components/schemas/Convergence"},
           "coordinates": {"enum": ["plain", "logit"], "description": "What was integrated."},
           "iterations": {"type": "integer", "description": "K requested."},

@@ -17,9 +17,9 @@ namespace {
 
 // Parsing goes through the one name() of each enum: these lists only say
 // which values exist.
-constexpr std::array kSolveStatuses = {SolveStatus::iterations, SolveStatus::tolerance,
+constexpr std::array kSolveStatuses = {SolveStatus::iterations,          SolveStatus::tolerance,
                                        SolveStatus::line_search_stalled, SolveStatus::cancelled,
-                                       SolveStatus::breakdown};
+                                       SolveStatus::breakdown,           SolveStatus::time_limit};
 constexpr std::array kConvergences = {Convergence::converged, Convergence::not_converged,
                                       Convergence::undetermined};
 constexpr std::array kCoordinates = {Coordinates::automatic, Coordinates::plain,

@@ -60,6 +60,12 @@ SolveOutcome outcome_of(const ProblemSpec& spec, SolveResult res, int restarts,
   const bool stopped = res.status == SolveStatus::cancelled;
   end.status = stopped ? JobStatus::cancelled : JobStatus::succeeded;
   if (stopped && stopped_by == StopRequest::timeout) {
+    // Stopped by this service's clock, not by a cancel: the result says so,
+    // and its verdict is judged again on that status.
+    res.status = SolveStatus::time_limit;
+    ConvergenceVerdict verdict = judge_convergence(spec.solver, res);
+    res.convergence = verdict.verdict;
+    res.convergence_reason = std::move(verdict.reason);
     end.status = JobStatus::failed;
     end.error = JobError{JobErrorType::timeout,
                          "the solve reached the server's time limit for a job after " +
@@ -141,6 +147,7 @@ PointOutcome run_point(const codec::Sweep& sweep, std::size_t index,
                                            : "; its summary is its best control so far");
       out.row["status"] = "failed";
       out.row["error"] = text;
+      if (!out.row["J"].is_null()) out.row["solver_status"] = name(SolveStatus::time_limit);
     }
   } catch (const std::exception& e) {
     out.row = codec::point_row(sweep, index, {std::nullopt, e.what()});

@@ -12,6 +12,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <set>
 #include <string>
 
@@ -195,6 +196,10 @@ TEST_CASE("budget: a job's multi-start runs on its worker's share of threads") {
 }
 
 TEST_CASE("budget: under a process limit of 150 the server refuses threads, never aborts") {
+  if (const char* image = std::getenv("OTOC_TEST_IMAGE"); image && *image) {
+    MESSAGE("a container's limit is docker's to set: not run against an image");
+    return;
+  }
   TempDir dir;
   std::filesystem::permissions(dir.path, std::filesystem::perms::all);
   // RLIMIT_NPROC counts the threads of the real user, and root is exempt:

@@ -100,8 +100,8 @@ int docker(std::vector<std::string> args) {
 
 }  // namespace
 
-ServerProcess::ServerProcess(const std::vector<std::string>& args,
-                             const std::filesystem::path& log) {
+ServerProcess::ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log,
+                             const std::function<void()>& in_child) {
   std::vector<std::string> argv_text = {OTOC_SERVER_BIN};
   if (const char* image = std::getenv("OTOC_TEST_IMAGE"); image && *image) {
     static std::atomic<int> counter{0};
@@ -130,6 +130,7 @@ ServerProcess::ServerProcess(const std::vector<std::string>& args,
     if (fd >= 0) ::dup2(fd, 2);
     ::close(out[0]);
     ::close(out[1]);
+    if (in_child) in_child();
     std::vector<char*> argv;
     for (auto& a : argv_text) argv.push_back(a.data());
     argv.push_back(nullptr);

@@ -144,6 +144,12 @@ bool ip_literal(const std::string& name) {
   return inet_pton(AF_INET, name.c_str(), buf) == 1 || inet_pton(AF_INET6, name.c_str(), buf) == 1;
 }
 
+// The budgets a job and a sweep's point are admitted by; a solve's threads
+// are its worker's share of the machine.
+Budget server_budget(const Config& c) {
+  return {c.max_work, c.max_request_memory, c.max_keep_bytes, thread_share(c.workers)};
+}
+
 // This host's name and this process's id: a node id unique among processes.
 std::string default_node_id() {
   char host[256] = {0};
@@ -191,8 +197,9 @@ struct App::Impl {
   explicit Impl(Config c)
       : config(std::move(c)),
         engine(open_engine(config)),
-        jobs(*engine, metrics, {config.max_work, config.express_work}),
-        sweeps(*engine, metrics, {config.max_work}),
+        jobs(*engine, metrics, {server_budget(config), config.express_work}),
+        sweeps(*engine, metrics,
+               {server_budget(config), static_cast<std::size_t>(config.max_queued_points)}),
         pool(*engine, {&jobs, &sweeps},
              {engine->node().workers, config.express_work > 0,
               std::chrono::milliseconds(static_cast<std::int64_t>(config.job_timeout * 1000))}),

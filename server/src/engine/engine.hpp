@@ -202,6 +202,8 @@ class Engine {
   virtual std::vector<EngineSweep> sweeps(const std::set<JobStatus>& statuses, std::size_t limit,
                                           const std::string& cursor) = 0;
   virtual std::map<JobStatus, std::size_t> sweep_counts() = 0;
+  // The points of every sweep's queued chunks: what waits to run.
+  virtual std::size_t queued_points() = 0;
   virtual std::optional<PointRecord> sweep_point(const std::string& id, std::size_t index) = 0;
   virtual std::vector<PointRecord> sweep_points(const std::string& id) = 0;  // index order
   virtual std::optional<std::string> point_result(const std::string& id, std::size_t index) = 0;

@@ -123,7 +123,7 @@ void SweepService::solve_point(const ChunkPtr& k, std::size_t index, const Stop&
           if (k->lost) return StopRequest::preempt;  // another node solves it now
           return stop.asked();
         },
-        stop.timeout);
+        stop.timeout, limits_.budget.solve_threads);
     const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     if (std::holds_alternative<PointEnd>(outcome))
       metrics_.point_finished(seconds);

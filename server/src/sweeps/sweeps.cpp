@@ -96,23 +96,21 @@ json SweepService::view(const EngineSweep& s, bool detail) const {
 
 SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
                                      const std::string& key) {
-  if (limits_.max_work > 0) {
-    // Every point is a job's worth of work, bounded as a job is.
-    std::vector<FieldError> errors;
-    std::set<std::string> reported;
-    for (std::size_t i = 0; i < sweep.points() && errors.size() < 20; ++i) {
-      // The work names /solver/iterations and /solver/dt: the axis value
-      // that sets either is the place; only when none does, the axes.
-      std::vector<FieldError> at_axis, at_axes;
-      for (const FieldError& f :
-           work_limit_errors(codec::parse_problem(sweep.point_spec(i)), limits_.max_work)) {
-        FieldError b = codec::blame_point(sweep, i, f);
-        (b.pointer == "/axes" ? at_axes : at_axis).push_back(std::move(b));
-      }
-      for (FieldError& b : at_axis.empty() ? at_axes : at_axis)
-        if (reported.insert(b.pointer).second) errors.push_back(std::move(b));
-    }
-    if (!errors.empty()) throw InvalidSpec(std::move(errors));
+  if (auto over = over_budget(sweep, limits_.budget); !over.empty())
+    throw InvalidSpec(std::move(over));
+  if (limits_.max_queued_points > 0) {
+    // The points waiting to run have a bound of their own, as queued jobs
+    // do: the documented 100,000-point sweep fits, twenty of them do not.
+    // Read before the insert: sweeps admitted at the same moment may pass
+    // it by their own points, never more.
+    const std::size_t queued = engine_.queued_points();
+    if (queued + sweep.points() > limits_.max_queued_points)
+      throw unavailable("queue-full",
+                        std::to_string(queued) + " sweep point(s) are waiting to run; " +
+                            std::to_string(sweep.points()) + " more would pass this server's " +
+                            "limit of " + std::to_string(limits_.max_queued_points) +
+                            " (--max-queued-points): retry later",
+                        30);
   }
   {
     std::lock_guard lock(mu_);

@@ -27,17 +27,21 @@
 
 #include "engine.hpp"
 #include "metrics.hpp"
+#include "budget.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "work_source.hpp"
 
 namespace otoc::server {
 
-// A job's bounds, applied to each point: a sweep with a point over max_work
-// is refused (422 at the axis value), and a point still running at the
-// workers' deadline stops, failed with a "timeout: ..." error and its best
-// control's summary, while the sweep goes on. 0 = no bound.
+// A job's bounds, applied to each point: a sweep with a point over a job's
+// budget, or keep = full over --max-keep-bytes, is refused (422 at the axis
+// value; budget.hpp), and a point still running at the workers' deadline
+// stops, failed with a "timeout: ..." error and its best control's summary,
+// while the sweep goes on. A sweep that would take the points waiting to
+// run past max_queued_points is a 503 with Retry-After. 0 = no bound.
 struct SweepLimits {
-  double max_work = 0;
+  Budget budget;
+  std::size_t max_queued_points = 0;
 };
 
 struct SweepSubmission {

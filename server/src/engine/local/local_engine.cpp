@@ -49,6 +49,7 @@ class LocalEngine final : public Engine {
   std::vector<EngineSweep> sweeps(const std::set<JobStatus>&, std::size_t limit,
                                   const std::string& cursor) override;
   std::map<JobStatus, std::size_t> sweep_counts() override;
+  std::size_t queued_points() override;
   std::optional<PointRecord> sweep_point(const std::string& id, std::size_t index) override;
   std::vector<PointRecord> sweep_points(const std::string& id) override;
   std::optional<std::string> point_result(const std::string& id, std::size_t index) override {
@@ -374,6 +375,14 @@ std::map<JobStatus, std::size_t> LocalEngine::sweep_counts() {
   for (auto s : kJobStatuses) out[s] = 0;
   for (const auto& [id, s] : sweeps_) ++out[s.record.status];
   return out;
+}
+
+std::size_t LocalEngine::queued_points() {
+  std::lock_guard lock(mu_);
+  std::size_t n = 0;
+  for (const auto& [id, s] : sweeps_)
+    for (const auto& k : s.chunks) n += k.state == ChunkState::queued ? k.hi - k.lo : 0;
+  return n;
 }
 
 std::optional<PointRecord> LocalEngine::sweep_point(const std::string& id, std::size_t index) {

@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -26,11 +27,16 @@ namespace {
 struct Run {
   int status = -1;
   std::string out;
+  std::string err;
 };
 
-// Runs `otoc ARGS` through the shell with stderr dropped; returns status and stdout.
+// Runs `otoc ARGS` through the shell; returns its status, stdout and stderr.
 Run otoc(const std::string& args) {
-  const std::string cmd = std::string(OTOC_BIN) + " " + args + " 2>/dev/null";
+  char err_path[] = "/tmp/otoc-sweep-cli-err-XXXXXX";
+  const int fd = ::mkstemp(err_path);
+  REQUIRE(fd >= 0);
+  ::close(fd);
+  const std::string cmd = std::string(OTOC_BIN) + " " + args + " 2>" + err_path;
   FILE* p = ::popen(cmd.c_str(), "r");
   REQUIRE(p);
   Run r;
@@ -38,6 +44,9 @@ Run otoc(const std::string& args) {
   for (std::size_t n; (n = std::fread(buf, 1, sizeof buf, p)) > 0;) r.out.append(buf, n);
   const int raw = ::pclose(p);
   r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : -1;
+  std::ifstream in(err_path);
+  r.err.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  ::unlink(err_path);
   return r;
 }
 
@@ -98,13 +107,17 @@ TEST_CASE("cli sweep: three shards union to the whole sweep, in index order, onc
   }
 
   // A missing shard, or one given twice, is refused, naming the point.
-  CHECK(otoc("sweep-merge --sweep " + doc + " " + (dir.path / "part0.jsonl").string() + " " +
-             (dir.path / "part1.jsonl").string())
-            .status == 1);
-  CHECK(otoc("sweep-merge " + (dir.path / "part0.jsonl").string() + " " +
-             (dir.path / "part1.jsonl").string())
-            .status == 1);  // point 2 is missing below the largest index
-  CHECK(otoc("sweep-merge" + shards + " " + (dir.path / "part1.jsonl").string()).status == 1);
+  const std::string part0 = (dir.path / "part0.jsonl").string();
+  const std::string part1 = (dir.path / "part1.jsonl").string();
+  const Run missing = otoc("sweep-merge --sweep " + doc + " " + part0 + " " + part1);
+  CHECK(missing.status == 1);
+  CHECK_MESSAGE(missing.err.find("point 2 is missing") != std::string::npos, missing.err);
+  const Run gap = otoc("sweep-merge " + part0 + " " + part1);  // 2 is missing below index 7
+  CHECK(gap.status == 1);
+  CHECK_MESSAGE(gap.err.find("point 2 is missing") != std::string::npos, gap.err);
+  const Run twice = otoc("sweep-merge" + shards + " " + part1);
+  CHECK(twice.status == 1);
+  CHECK_MESSAGE(twice.err.find("point 1 appears twice") != std::string::npos, twice.err);
 }
 
 TEST_CASE("cli sweep: a point's numbers are otoc solve's, bit for bit, and CSV agrees") {

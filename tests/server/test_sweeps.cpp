@@ -3,6 +3,9 @@
 // pointers, and a job is not starved behind a running sweep.
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <ctime>
+#include <iomanip>
 #include <sstream>
 #include <thread>
 
@@ -23,10 +26,21 @@ json small_sweep() {
             {{"path", "/game/theta"}, {"linspace", {0.3, 0.9, 3}}}}}};
 }
 
-// Many points, each a few hundred ms: a sweep that is reliably still running.
+// Many short points (fig4a at 3 iterations): a sweep still running while a test acts on it.
 json big_sweep(int count) {
   return {{"base", {{"preset", "fig4a"}, {"overrides", {{"solver", {{"iterations", 3}}}}}}},
           {"axes", {{{"path", "/game/theta"}, {"linspace", {0.3, 0.9, count}}}}}};
+}
+
+// Seconds since the epoch of an ISO 8601 UTC time with milliseconds, as the status body has.
+double epoch_seconds(const std::string& iso) {
+  std::tm tm{};
+  std::istringstream in(iso);
+  in >> std::get_time(&tm, "%Y-%m-%dT%H:%M:%S");
+  REQUIRE_MESSAGE(!in.fail(), iso);
+  double fraction = 0;
+  if (in.peek() == '.') in >> fraction;
+  return double(::timegm(&tm)) + fraction;
 }
 
 std::string submit_sweep(httplib::Client& c, const json& doc) {
@@ -196,18 +210,33 @@ TEST_CASE("sweeps: DELETE stops a running point of 10^6 intervals within a secon
 }
 
 TEST_CASE("sweeps: a job submitted while a sweep runs starts within about one point") {
-  TestServer server([](otoc::server::Config& c) { c.workers = 1; });
-  const std::string sweep = submit_sweep(server.http(), big_sweep(200));
+  // No express lane: the one worker is the sweep's, and must take the job next.
+  TestServer server([](otoc::server::Config& c) {
+    c.workers = 1;
+    c.express_work = 0;
+  });
+  json doc = big_sweep(40);
+  doc["base"]["overrides"]["solver"]["iterations"] = 40;  // points long enough to tell apart
+  const std::string sweep = submit_sweep(server.http(), doc);
   wait_sweep(server.http(), sweep, [](const json& s) { return s["counts"]["succeeded"] >= 1; });
-  const auto t0 = std::chrono::steady_clock::now();
   const std::string job = submit(server.http(), quick_spec("fig4a", 1));
-  wait_job(server.http(), job, is_finished, std::chrono::seconds(20));
-  const double waited =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  auto st = body_of(server.http().Get(("/api/v1/sweeps/" + sweep).c_str()));
-  // The job ran while most of the sweep still waited: it jumped the queue.
-  CHECK(st["counts"]["queued"].get<int>() > 150);
-  MESSAGE("job done " << waited << " s after submission");
+  const json ran = wait_job(server.http(), job, is_finished, std::chrono::seconds(60));
+  REQUIRE(ran["started_at"].is_string());
+  const double waited = epoch_seconds(ran["started_at"].get<std::string>()) -
+                        epoch_seconds(ran["created_at"].get<std::string>());
+  // What a job may wait for is the point running when it came; the longest point so
+  // far is that point's measure, on this machine under its present load.
+  const json cols = body_of(server.http().Get(
+      ("/api/v1/sweeps/" + sweep + "/points?columns=solve_ms").c_str()))["columns"];
+  double longest = 0;
+  for (const auto& ms : cols["solve_ms"]) longest = std::max(longest, ms.get<double>() / 1000);
+  const auto st = body_of(server.http().Get(("/api/v1/sweeps/" + sweep).c_str()));
+  MESSAGE("the job waited " << waited << " s to start; the longest point took " << longest << " s; "
+                            << st["counts"]["queued"] << " points still queued");
+  // Twice the longest point and half a second for the store's commits on two loaded
+  // cores; behind the sweep's queue it would wait for some 30 points.
+  CHECK_MESSAGE(waited < 2 * longest + 0.5, "the job waited behind more than one point");
+  CHECK(st["counts"]["queued"].get<int>() > 20);
   server.http().Delete(("/api/v1/sweeps/" + sweep).c_str());
 }
 

@@ -63,7 +63,7 @@ inline constexpr double kGrowth = 3;
 // the J differences that the line search and the f_tolerance test compare
 // (down to 1e-13 of J) drown in J's rounding (solve.cpp checks J in extended
 // precision from the same 1e-8), and the search climbs that noise instead of
-// J. The visible awareness case (x within 7e-12 of 1) stalled so at
+// J. An awareness case whose x comes within 7e-12 of 1 stalled so at
 // gradient_norm 2e-2 in plain coordinates; in logit coordinates it converges
 // to a KKT point whose J agrees with the plain scheme's J, evaluated in
 // extended precision, to 7e-10.

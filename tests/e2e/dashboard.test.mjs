@@ -351,7 +351,7 @@ async function main() {
   }
   await page.selectOption('#f-task', 'solve');
 
-  // ---- fig4a: choosing the preset is enough (issue 13 item 4) ------------------------------
+  // ---- fig4a: choosing the preset is enough ---------------------------------------------------
   await choosePreset('fig4a');
   const fig4aPreset = (await api('presets/fig4a')).body;
   check(
@@ -1085,7 +1085,7 @@ async function main() {
   await page.locator('#problem-panel').screenshot({ path: path.join(ARTIFACTS, 'field-error.png'), caret: 'initial' });
   await page.fill('#f-game-theta', '0.5');
 
-  // ---- the solver's method and starts (issue 12 item 5) ------------------------------------
+  // ---- the solver's method and starts -----------------------------------------------------
   await choosePreset('fig4a');
   await page.selectOption('#f-solver-method', 'lbfgsb');
   const lbfgsbPost = jobPost();

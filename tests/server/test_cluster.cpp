@@ -1,4 +1,4 @@
-// Many otoc-server processes on one PostgreSQL database (issue 11): each
+// Many otoc-server processes on one PostgreSQL database: each
 // node a real server binary, so that one can be killed with kill -9. The
 // database's run log (job_runs) is the witness: who ran what, when.
 #include <doctest/doctest.h>

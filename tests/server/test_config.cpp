@@ -59,7 +59,7 @@ TEST_CASE("config: bad values are refused with the option's name") {
   CHECK_THROWS_WITH(parse({"--port", "x"}), doctest::Contains("port"));
 }
 
-TEST_CASE("config: connection, stream and request limits (issue 9)") {
+TEST_CASE("config: connection, stream and request limits") {
   auto d = parse({});
   CHECK(d.max_connections == 800);
   CHECK(d.max_connections_per_client == 400);
@@ -91,7 +91,7 @@ TEST_CASE("config: connection, stream and request limits (issue 9)") {
     CHECK_MESSAGE(usage.find(flag) != std::string::npos, flag);
 }
 
-TEST_CASE("config: nodes on one PostgreSQL database (issue 11): role, lease, attempts") {
+TEST_CASE("config: nodes on one PostgreSQL database: role, lease, attempts") {
   auto d = parse({});
   CHECK(d.role == "all");
   CHECK(d.lease_seconds == 30);

@@ -1,5 +1,5 @@
-// Issue 9, the HTTP half: event streams, slow clients, static files, the
-// protocol and the contract, each as a client that misbehaves would try it.
+// The HTTP service against hostile clients: event streams, slow clients, static
+// files, the protocol and the contract, each as a client that misbehaves would try it.
 // Raw sockets where httplib's client would not misbehave on request.
 #include <doctest/doctest.h>
 
@@ -248,7 +248,7 @@ TEST_CASE("event streams: capped per client and in all, 503 with Retry-After") {
   s.http().Delete(("/api/v1/jobs/" + id).c_str());
 }
 
-TEST_CASE("event streams: 200 open streams do not slow health or status polls") {
+TEST_CASE("event streams: with 200 streams open, health and status polls answer within 1 s") {
   TestServer s([](auto& c) {
     c.workers = 1;
     c.max_streams = 300;
@@ -267,9 +267,10 @@ TEST_CASE("event streams: 200 open streams do not slow health or status polls") 
   httplib::Client probe("127.0.0.1", s.port());
   probe.set_keep_alive(true);
   auto ms = time_probes(probe, {"/api/v1/health", "/api/v1/jobs/" + id}, 100);
-  // Starved polls timed out (10 s) before streams had threads of their own.
-  // The 100 ms target is measured by scripts/hostile_load.sh, not by a timed
-  // unit test on a machine shared with other tests.
+  // A loose bound on purpose: it catches polls starved behind the streams (they
+  // wait for a thread, seconds), not a latency target. The p99 target, 100 ms, is
+  // the benchmark's (scripts/hostile_load.sh, docs/performance.md): a unit test
+  // shares two cores with other tests and cannot hold it.
   MESSAGE("health and status p99 with 200 streams open: " << p99_ms(ms) << " ms");
   CHECK(p99_ms(ms) < 1000);
   s.http().Delete(("/api/v1/jobs/" + id).c_str());
@@ -352,7 +353,7 @@ TEST_CASE("event streams: keep-alive comments at the configured interval, not fa
 
 // ---------------------------------------------------------------- slow clients
 
-TEST_CASE("slow clients: 100 trickling connections leave polls fast and get 408") {
+TEST_CASE("slow clients: 100 trickling connections leave polls answered within 1 s, get 408") {
   TestServer s([](auto& c) { c.request_timeout = 6; });
   const std::string id = submit(s.http(), quick_spec("fig4a", 2));
   std::vector<std::unique_ptr<Conn>> slow;
@@ -374,8 +375,8 @@ TEST_CASE("slow clients: 100 trickling connections leave polls fast and get 408"
   // As above: a second round when one hiccup spoiled the first.
   if (p99_ms(ms) >= 100) ms = time_probes(probe, {"/api/v1/health", "/api/v1/jobs/" + id}, 25);
   MESSAGE("health and status p99 with 100 trickling connections: " << p99_ms(ms) << " ms");
-  // Before the connection layer every probe timed out (10 s); the 100 ms
-  // target is measured by scripts/hostile_load.sh, not by a timed unit test.
+  // Loose on purpose, as above: starved polls wait seconds; the 100 ms target is
+  // the benchmark's.
   CHECK(p99_ms(ms) < 1000);
   // The trickle stops well before the request deadline (6 s); then each
   // connection gets its 408 (bytes still arriving after the close would

@@ -88,7 +88,7 @@ TEST_CASE("postgres: a database of a newer schema is refused, untouched, with a 
 TEST_CASE("postgres: any number of servers open one database together") {
   const std::string url = test::pg::fresh_database();
   auto first = open_pg_store(url);
-  auto second = open_pg_store(url);  // nodes share it (issue 11): no lock keeps one out
+  auto second = open_pg_store(url);  // nodes share it: no lock keeps one out
   CHECK(first->healthy());
   CHECK(second->healthy());
 }

@@ -43,8 +43,8 @@ struct RunHooks {
 
 // What a solve costs, in grid-interval passes: N intervals times the K + 1
 // iterates' passes. The admission cap (--max-work) and the express lane
-// compare this; it is what the solver's time grows with (0.7 iterations/s
-// at N = 10^6 on the development VM, so 1e6 of work is about 1.4 s).
+// compare this; it is what the solver's time grows with (on two cores, 1e6 of
+// work at N = 10^6 is about 1.4 s).
 double estimated_work(const ProblemSpec&);
 // The errors of a spec over the cap (none within it, or with max_work 0):
 // /solver/iterations and /solver/dt, each with the work and the limit.

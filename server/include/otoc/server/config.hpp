@@ -41,7 +41,7 @@ struct Config {
   double job_timeout = 900;   // seconds a job may run before it fails (0 = no limit)
   double max_work = 1e10;     // estimated work a job may have (0 = no cap)
   double express_work = 2e7;  // jobs up to this work also run on the express worker
-  // Nodes sharing one PostgreSQL database (--database-url; issue 11).
+  // Nodes sharing one PostgreSQL database (--database-url).
   std::string role = "all";   // all: API and workers; api: no workers; worker: workers, and the API
   double lease_seconds = 30;  // a claimed job's lease, renewed by heartbeat
   int max_attempts = 3;       // runs of a job whose node died before it fails as `lost`

@@ -177,12 +177,28 @@ async function main() {
       Number(await page.inputValue('#f-objective-C2')) === point.spec.objective.C2,
   );
   await page.goBack();
-  await page.waitForFunction(
-    () =>
-      !document.querySelector('#view-sweep').hidden &&
-      Number(document.querySelector('#sweep-map').dataset.filled) === 12,
+  const back = await page
+    .waitForFunction(
+      (id) =>
+        location.hash.includes(`sweep=${id}`) &&
+        !document.querySelector('#view-sweep').hidden &&
+        Number(document.querySelector('#sweep-map').dataset.filled) === 12,
+      id,
+      { timeout: 15000 },
+    )
+    .then(
+      () => true,
+      () => false,
+    );
+  check(
+    'Back returns to the sweep with its map',
+    back,
+    await page.evaluate(
+      () =>
+        `${location.hash}; sweep view ${document.querySelector('#view-sweep').hidden ? 'hidden' : 'shown'}; ` +
+        `${document.querySelector('#sweep-map')?.dataset.filled} cells filled`,
+    ),
   );
-  check('Back returns to the sweep with its map', true);
   // The keyboard: focus the map, arrows select a cell (its values announced).
   await page.focus('#sweep-canvas');
   await page.keyboard.press('ArrowRight');

@@ -13,7 +13,8 @@ scratch directory of every console block of its file. Output is compared by shap
 lines, `{...}` or `...` inside a line for any text, a job or sweep id for any id (later
 commands get the real one), and a number for any number unless it has 9 or more
 significant digits: those (J, theta) must be printed exactly. Every relative link must
-name a file that exists, and its #anchor a heading of that file; every flag of
+name a file that exists, and its #anchor a heading of that file, and every path of the
+tree named in backquotes must exist; every flag of
 `otoc-server --help` must be in docs/operations.md and every operation of the OpenAPI
 document in docs/api.md.
 """
@@ -261,6 +262,10 @@ def broken_links(path):
             headings = re.findall(r"^#+ (.*)$", re.sub(r"```.*?```", "", where.read_text(), flags=re.S), re.M)
             if anchor not in {slug(h) for h in headings}:
                 out.append(f"{path.name}: {target}: no such heading")
+    root = path.parent if path.parent.name != "docs" else path.parent.parent
+    for named in sorted(set(re.findall(r"`((?:core|codec|cli|server|static|tests|scripts|docker|python|docs)/[\w./-]+)`", text))):
+        if not (root / named).exists():
+            out.append(f"{path.name}: `{named}`: no such file in the tree")
     return out
 
 

@@ -222,11 +222,14 @@ def run_block(where, body, build, source, given, results):
             real = re.sub(r"127\.0\.0\.1:\d+", f"127.0.0.1:{server.port}", command) if server else command
             for printed, actual_id in ids.items():
                 real = real.replace(printed, actual_id)
-            done = subprocess.run(["bash", "-c", f"(exit {rc}); {real}"], cwd=scratch, env=env,
-                                  stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                  stderr=subprocess.STDOUT, text=True, timeout=120)
-            rc = done.returncode
-            actual = done.stdout.rstrip("\n").split("\n") if done.stdout.strip() else []
+            try:
+                done = subprocess.run(["bash", "-c", f"(exit {rc}); {real}"], cwd=scratch, env=env,
+                                      stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                      stderr=subprocess.STDOUT, text=True, timeout=120)
+                rc, text = done.returncode, done.stdout
+            except subprocess.TimeoutExpired as e:
+                rc, text = 124, f"(no end after 120 s) {e.output or ''}"
+            actual = text.rstrip("\n").split("\n") if text.strip() else []
             results["run"] += 1
             if not match(expected, actual, ids):
                 ok = False

@@ -60,7 +60,9 @@ Parsed parse_in_child(const json& doc, const std::string& pointer) {
   return p;
 }
 
-json bounds_base() { return {{"preset", "fig4a"}, {"overrides", {{"solver", {{"iterations", 1}}}}}}; }
+json bounds_base() {
+  return {{"preset", "fig4a"}, {"overrides", {{"solver", {{"iterations", 1}}}}}};
+}
 
 }  // namespace
 

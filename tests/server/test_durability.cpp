@@ -186,8 +186,11 @@ TEST_CASE(
     const double took =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     MESSAGE("exited " << took << " s after SIGTERM with a 10^6-interval point running");
-    // Before, the point ran to its end (minutes) or to --job-timeout.
-    CHECK(took < 1.0);
+    // Before, the point ran to its end (minutes) or to --job-timeout. What
+    // it waits for now is the solver's next poll and the stopped solve's
+    // last pass over the 10^6 grid (about a second on two loaded cores);
+    // the 5 s are issue-level: SIGTERM ends a running point within 5 s.
+    CHECK(took < 5.0);
   }
   LocalServer p(dir.path, {"--workers", "1"});
   const json again = wait_running(p, id);  // the point runs again, from its start

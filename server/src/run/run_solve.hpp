@@ -47,7 +47,7 @@ struct RunHooks {
 // What a solve costs, in grid-interval passes (the core's estimate_cost():
 // N intervals times the K + 1 iterates' passes, per start). The express
 // lane compares this, admission too (budget.hpp); it is what the solver's
-// time grows with (0.7 iterations/s at N = 10^6 on the development VM).
+// time grows with (on two cores, 1e6 of work at N = 10^6 is about 1.4 s).
 double estimated_work(const ProblemSpec&);
 
 // A job that ended: succeeded, failed or cancelled.

@@ -47,7 +47,7 @@ struct Config {
   double max_keep_bytes = 1e9;
   long max_queued_points = 200'000;
   double express_work = 2e7;  // jobs up to this work also run on the express worker
-  // Nodes sharing one PostgreSQL database (--database-url; issue 11).
+  // Nodes sharing one PostgreSQL database (--database-url).
   std::string role = "all";   // all: API and workers; api: no workers; worker: workers, and the API
   double lease_seconds = 30;  // a claimed job's lease, renewed by heartbeat
   int max_attempts = 3;       // runs of a job whose node died before it fails as `lost`

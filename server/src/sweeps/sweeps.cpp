@@ -45,7 +45,10 @@ EngineSweep SweepService::find(const std::string& id) const {
 
 json SweepService::view(const EngineSweep& s, bool detail) const {
   const SweepRecord& r = s.record;
-  const codec::Sweep& sweep = *document(r);
+  // Held here: the cache may drop or replace its entry meanwhile (a
+  // replayed submission parses it before the first one stores its own).
+  const std::shared_ptr<const codec::Sweep> held = document(r);
+  const codec::Sweep& sweep = *held;
   const std::size_t done = s.succeeded + s.failed, total = r.points;
   const std::size_t left = total - std::min(total, done);
   // A claimed chunk solves a point at a time on each worker of its node.

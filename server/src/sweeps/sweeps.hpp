@@ -25,9 +25,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "budget.hpp"
 #include "engine.hpp"
 #include "metrics.hpp"
-#include "budget.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "work_source.hpp"
 

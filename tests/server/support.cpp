@@ -101,8 +101,9 @@ int docker(std::vector<std::string> args) {
 }  // namespace
 
 ServerProcess::ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log,
-                             const std::function<void()>& in_child) {
-  std::vector<std::string> argv_text = {OTOC_SERVER_BIN};
+                             const std::function<void()>& in_child,
+                             const std::filesystem::path& executable) {
+  std::vector<std::string> argv_text = {executable.string()};
   if (const char* image = std::getenv("OTOC_TEST_IMAGE"); image && *image) {
     static std::atomic<int> counter{0};
     container_ = "otoc-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);

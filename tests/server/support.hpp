@@ -67,9 +67,11 @@ class TestServer {
 // and terminate go through docker kill and docker stop.
 class ServerProcess {
  public:
-  // `in_child` runs in the child before the exec (limits, a user).
+  // `in_child` runs in the child before the exec (limits, a user);
+  // `executable` is this build's otoc-server unless given.
   ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log,
-                const std::function<void()>& in_child = {});
+                const std::function<void()>& in_child = {},
+                const std::filesystem::path& executable = OTOC_SERVER_BIN);
   ~ServerProcess();
   ServerProcess(const ServerProcess&) = delete;
   ServerProcess& operator=(const ServerProcess&) = delete;

@@ -204,15 +204,20 @@ TEST_CASE("budget: under a process limit of 150 the server refuses threads, neve
   std::filesystem::permissions(dir.path, std::filesystem::perms::all);
   // RLIMIT_NPROC counts the threads of the real user, and root is exempt:
   // the server runs as nobody, which runs nothing else here, limited to 150
-  // as a container's pids limit would.
-  ServerProcess p({"--port", "0", "--data-dir", (dir.path / "data").string(), "--static-dir",
-                   dir.path.string(), "--log-level", "warn", "--workers", "1"},
-                  dir.path / "server.log", [] {
-                    if (::getuid() == 0 && (::setgid(65534) != 0 || ::setuid(65534) != 0))
-                      ::_exit(120);
-                    const rlimit limit{150, 150};
-                    if (::setrlimit(RLIMIT_NPROC, &limit) != 0) ::_exit(121);
-                  });
+  // as a container's pids limit would. A copy of the executable, because
+  // nobody may not reach the build tree (a clone in a mode-700 directory).
+  const auto executable = dir.path / "otoc-server";
+  std::filesystem::copy_file(OTOC_SERVER_BIN, executable);
+  ServerProcess p(
+      {"--port", "0", "--data-dir", (dir.path / "data").string(), "--static-dir", dir.path.string(),
+       "--log-level", "warn", "--workers", "1"},
+      dir.path / "server.log",
+      [] {
+        if (::getuid() == 0 && (::setgid(65534) != 0 || ::setuid(65534) != 0)) ::_exit(120);
+        const rlimit limit{150, 150};
+        if (::setrlimit(RLIMIT_NPROC, &limit) != 0) ::_exit(121);
+      },
+      executable);
   // Connections that send nothing hold a thread each until the request
   // timeout: 200 of them ask for more threads than the limit leaves.
   std::vector<int> idle;

@@ -4,14 +4,11 @@
 // compared with what the parent had: expansion first would cost gigabytes.
 #include <doctest/doctest.h>
 
-#include <sys/resource.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
-#include <cstdio>
-#include <fstream>
 #include <string>
 
+#include "child_memory.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "otoc/cost.hpp"
 
@@ -20,44 +17,27 @@ using nlohmann::json;
 
 namespace {
 
-double resident_bytes() {
-  std::ifstream in("/proc/self/statm");
-  long pages = 0, resident = 0;
-  in >> pages >> resident;
-  return static_cast<double>(resident) * static_cast<double>(sysconf(_SC_PAGESIZE));
-}
-
 // parse_sweep(doc) in a child: its exit code (0: refused naming `pointer`;
-// 1: accepted; 2: refused elsewhere; -1: died) and the memory it took.
+// 1: accepted; 2: refused elsewhere; 3: threw something else; -1: died) and
+// the memory it took.
 struct Parsed {
   int code = -1;
   double grew_bytes = 0;
 };
 Parsed parse_in_child(const json& doc, const std::string& pointer) {
-  std::fflush(nullptr);
-  const double before = resident_bytes();
-  const pid_t pid = fork();
-  REQUIRE(pid >= 0);
-  if (pid == 0) {
-    int code = 1;
+  const test::ChildRun run = test::in_child([&] {
     try {
       codec::parse_sweep(doc);
     } catch (const InvalidSpec& e) {
-      code = 2;
       for (const auto& f : e.errors())
-        if (f.pointer == pointer) code = 0;
+        if (f.pointer == pointer) return 0;
+      return 2;
     } catch (...) {
-      code = 3;
+      return 3;
     }
-    _exit(code);
-  }
-  int status = 0;
-  rusage usage{};
-  REQUIRE(wait4(pid, &status, 0, &usage) == pid);
-  Parsed p;
-  if (WIFEXITED(status)) p.code = WEXITSTATUS(status);
-  p.grew_bytes = static_cast<double>(usage.ru_maxrss) * 1024 - before;
-  return p;
+    return 1;
+  });
+  return {run.exit_code, run.peak_bytes};
 }
 
 json bounds_base() {

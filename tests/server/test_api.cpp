@@ -195,3 +195,15 @@ TEST_CASE("api: a job's spec as solved, and large bodies are never brotli") {
   REQUIRE(only_br->status == 200);
   CHECK(only_br->get_header_value("Content-Encoding").empty());
 }
+
+TEST_CASE("api: one path per route: a trailing or doubled slash is 404, naming the route") {
+  TestServer s;
+  for (const char* path : {"/api/v1/jobs/", "/api/v1//jobs", "/api/v1/presets/fig4a/"}) {
+    CAPTURE(path);
+    auto res = s.http().Get(path);
+    REQUIRE(res);
+    CHECK(res->status == 404);
+    CHECK(body_of(res)["detail"].get<std::string>().find("did you mean") != std::string::npos);
+  }
+  CHECK(s.http().Get("/api/v1/jobs")->status == 200);
+}

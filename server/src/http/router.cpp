@@ -47,6 +47,12 @@ void Router::add(std::string method, std::string pattern, RouteHandler handler, 
 
 Router::Match Router::match(const std::string& method, const std::string& path) const {
   auto segs = split_path(path);
+  // One path per route: /jobs/ or //jobs is not /jobs (a client that
+  // builds URLs by hand learns it at once, not from a cache or a proxy).
+  std::string canonical;
+  for (const auto& s : segs) canonical += "/" + s;
+  if (canonical != path)
+    throw not_found("no route " + path + (segs.empty() ? "" : "; did you mean " + canonical + "?"));
   const std::string& m = method == "HEAD" ? std::string("GET") : method;
   bool path_known = false;
   for (const auto& r : routes_) {

@@ -309,8 +309,9 @@ TEST_CASE("event streams: a late stream gets the ring from the start; Last-Event
   s.http().Delete(("/api/v1/jobs/" + id).c_str());
 }
 
-TEST_CASE("event streams: a reconnect behind a ring that lost its events gets the state") {
-  // 600 quick iterations: more events than the ring's 512.
+TEST_CASE("event streams: a finished job's reconnect gets what it missed, then done") {
+  // Asked for 600 iterations, it stalls at k = 5 (line_search_stalled): the
+  // ring holds every event, so a reconnect after the end replays them.
   TestServer s([](auto& c) { c.workers = 1; });
   const std::string blocker = submit(s.http(), long_spec());
   const std::string id = submit(
@@ -323,13 +324,18 @@ TEST_CASE("event streams: a reconnect behind a ring that lost its events gets th
   s.http().Delete(("/api/v1/jobs/" + blocker).c_str());
   json done = wait_job(s.http(), id, is_finished, std::chrono::seconds(40));
   REQUIRE(done["status"] == "succeeded");
-  // Finished: Last-Event-ID 2 gets status and done.
+  // Finished: Last-Event-ID 2 gets every iteration after event 2, then done.
+  const int done_k = done["summary"]["iterations_done"];
+  REQUIRE(done_k + 2 < 512);
   Conn again(s.port());
   again.send(get_request("/api/v1/jobs/" + id + "/events", "Last-Event-ID: 2\r\n"));
   auto evs = events_of(again.read_until("event: done"));
-  REQUIRE(evs.size() == 2);
-  CHECK(evs[0].first == "status");
-  CHECK(evs[1].first == "done");
+  REQUIRE(evs.size() == std::size_t(done_k) + 1);  // k = 1..done_k, then done
+  for (std::size_t i = 0; i + 1 < evs.size(); ++i) {
+    CHECK(evs[i].first == "iteration");
+    CHECK(evs[i].second == long(3 + i));
+  }
+  CHECK(evs.back().first == "done");
 }
 
 TEST_CASE("event streams: keep-alive comments at the configured interval, not faster") {

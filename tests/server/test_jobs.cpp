@@ -555,3 +555,51 @@ TEST_CASE(
   REQUIRE(zipped->status == 200);
   CHECK(zipped->body == streamed->body);  // httplib's client inflates it
 }
+
+TEST_CASE("jobs: after the end, Last-Event-ID replays what was missed; done's id gets 204") {
+  TestServer s;
+  const std::string id = submit(s.http(), quick_spec("fig4a", 4));
+  REQUIRE(wait_job(s.http(), id, is_finished)["status"] == "succeeded");
+  const std::string path = "/api/v1/jobs/" + id + "/events";
+  auto stream = [&](const std::string& last_id) {
+    httplib::Client c("127.0.0.1", s.port());
+    record_responses(c);
+    c.set_read_timeout(20);
+    std::string text;
+    auto res = c.Get(path.c_str(), {{"Last-Event-ID", last_id}}, [&](const char* d, size_t n) {
+      text.append(d, n);
+      return true;
+    });
+    REQUIRE(res);
+    return std::make_pair(res->status, parse_sse(text));
+  };
+  // Fresh: the state and done, each with its own id, done's one past the last.
+  const auto [fresh_status, fresh] = stream("");
+  CHECK(fresh_status == 200);
+  REQUIRE(fresh.size() == 2);
+  CHECK(fresh[0].name == "status");
+  CHECK(fresh[1].name == "done");
+  const std::uint64_t last = std::stoull(fresh[0].id);
+  CHECK(std::stoull(fresh[1].id) == last + 1);
+  // Status 1, iterations k = 0..4: a reconnect after event 3 gets 4..last,
+  // iterations k = 2..4 and nothing else, then done.
+  REQUIRE(last == 6);
+  const auto [mid_status, mid] = stream("3");
+  CHECK(mid_status == 200);
+  REQUIRE(mid.size() == 4);
+  for (int i = 0; i < 3; ++i) {
+    CHECK(mid[i].name == "iteration");
+    CHECK(mid[i].id == std::to_string(4 + i));
+    CHECK(mid[i].data["k"] == 2 + i);
+  }
+  CHECK(mid[3].name == "done");
+  CHECK(mid[3].id == fresh[1].id);
+  // Saw the last iteration but not done: done alone.
+  const auto [before_done, only_done] = stream(std::to_string(last));
+  REQUIRE(only_done.size() == 1);
+  CHECK(only_done[0].name == "done");
+  // Saw done (or claims later): 204 No Content, so that an EventSource stops.
+  CHECK(stream(fresh[1].id).first == 204);
+  CHECK(stream("999999").first == 204);
+  CHECK(stream(fresh[1].id).second.empty());
+}

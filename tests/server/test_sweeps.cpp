@@ -303,8 +303,9 @@ TEST_CASE("sweeps: the event stream sends progress at most every 250 ms, then do
   const std::string id = submit_sweep(server.http(), big_sweep(12));
   httplib::Client c("127.0.0.1", server.port());
   c.set_read_timeout(30);
+  record_responses(c);
   struct Arrival {
-    std::string name;
+    std::string name, id;
     json data;
     std::chrono::steady_clock::time_point at;
   };
@@ -316,10 +317,11 @@ TEST_CASE("sweeps: the event stream sends progress at most every 250 ms, then do
     for (std::size_t end; (end = buffer.find("\n\n")) != std::string::npos;) {
       const std::string frame = buffer.substr(0, end);
       buffer.erase(0, end + 2);
-      Arrival a{{}, {}, std::chrono::steady_clock::now()};
+      Arrival a{{}, {}, {}, std::chrono::steady_clock::now()};
       std::istringstream in(frame);
       for (std::string line; std::getline(in, line);) {
         if (line.rfind("event: ", 0) == 0) a.name = line.substr(7);
+        if (line.rfind("id: ", 0) == 0) a.id = line.substr(4);
         if (line.rfind("data: ", 0) == 0) a.data = json::parse(line.substr(6));
       }
       if (!a.name.empty()) events.push_back(std::move(a));
@@ -347,6 +349,20 @@ TEST_CASE("sweeps: the event stream sends progress at most every 250 ms, then do
   const double life = std::chrono::duration<double>(events.back().at - t_open).count();
   CAPTURE(life);
   CHECK(double(events.size()) <= life / 0.25 + 2);
+
+  // Every event has its own id: progress 1, 2, ..., done "done". A reconnect
+  // that saw done gets 204 (an EventSource stops); one that did not gets done.
+  for (std::size_t i = 0; i + 1 < events.size(); ++i) CHECK(events[i].id == std::to_string(i + 1));
+  CHECK(events.back().id == "done");
+  const std::string path = "/api/v1/sweeps/" + id + "/events";
+  auto seen_done = c.Get(path.c_str(), {{"Last-Event-ID", "done"}});
+  REQUIRE(seen_done);
+  CHECK(seen_done->status == 204);
+  CHECK(seen_done->body.empty());
+  auto missed_done = c.Get(path.c_str(), {{"Last-Event-ID", "1"}});
+  REQUIRE(missed_done);
+  CHECK(missed_done->status == 200);
+  CHECK(missed_done->body.find("event: done\nid: done\n") != std::string::npos);
 }
 
 TEST_CASE("sweeps: retention prunes finished sweeps with their points, as it does jobs") {

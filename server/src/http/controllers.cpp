@@ -305,8 +305,16 @@ void Api::job_events(RequestContext& c) {
   auto state = std::make_shared<State>();
   state->slot = stream_slot(c.req);  // 503 beyond the caps
   std::vector<StreamEvent> first;
-  state->more = jobs_.open_events(c.param(0), last_event_id(c.req), state->seq,
+  const auto last_seen = last_event_id(c.req);
+  state->more = jobs_.open_events(c.param(0), last_seen, state->seq,
                                   first);  // 404 here, not mid-stream
+  // A reconnect that saw the end (done's id or later): 204, which tells an
+  // EventSource to stop rather than reconnect every retry forever.
+  if (!state->more && last_seen && !first.empty() && first.back().kind == EventKind::done &&
+      first.back().seq && *last_seen >= *first.back().seq) {
+    c.res.status = 204;
+    return;
+  }
   state->pending = "retry: 2000\n\n";
   for (const auto& ev : first) state->pending += sse_frame(ev);
 

@@ -25,7 +25,7 @@ const char* kDocument = R"json({
   "info": {
     "title": "otoc-server",
     "version": "(otoc's, filled in at start)",
-    "description": "Optimal control of evolutionary dynamics with environmental feedback (Paarporn et al., CDC 2018) as a service. Jobs solve control problems asynchronously; simulate and regime answer at once. Specs and results are those of SPEC section 5. Errors are application/problem+json (RFC 9457).",
+    "description": "Optimal control of evolutionary dynamics with environmental feedback (Paarporn et al., CDC 2018) as a service. Jobs solve control problems asynchronously; simulate and regime answer at once. Specs and results are those of SPEC section 5. Errors are application/problem+json (RFC 9457). One canonical path per route: a trailing slash (/jobs/) is 404.",
     "contact": {
       "name": "otoc"
     },
@@ -248,10 +248,11 @@ const char* kDocument = R"json({
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "jobEvents",
-        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"status": {"$ref": "#/components/schemas/Job"}, "iteration": {"$ref": "#/components/schemas/Iterate"}, "restart": {"$ref": "#/components/schemas/Restart"}, "done": {"$ref": "#/components/schemas/Job"}, "deleted": {"$ref": "#/components/schemas/Deleted"}, "shutdown": {"$ref": "#/components/schemas/Shutdown"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"status": {"$ref": "#/components/schemas/Job"}, "iteration": {"$ref": "#/components/schemas/Iterate"}, "restart": {"$ref": "#/components/schemas/Restart"}, "done": {"$ref": "#/components/schemas/Job"}, "deleted": {"$ref": "#/components/schemas/Deleted"}, "shutdown": {"$ref": "#/components/schemas/Shutdown"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "204": {"description": "The client saw the stream's last event: nothing more will come (EventSource stops reconnecting)."}},
         "tags": ["jobs"],
-        "description": "Server-Sent Events, SSE id = the job's event sequence number (only grows). 'status' (a Job: first, when the job starts running, and in place of events a slow client missed), 'iteration' (an Iterate), 'restart' (a Restart, before the new attempt's first iteration: reset on it), then 'done' (the final Job), or 'deleted' / 'shutdown'.",
-        "summary": "A job's events"
+        "description": "Server-Sent Events, SSE id = the job's event sequence number (only grows). 'status' (a Job: first, when the job starts running, and in place of events a slow client missed), 'iteration' (an Iterate), 'restart' (a Restart, before the new attempt's first iteration: reset on it), then 'done' (the final Job), or 'deleted' / 'shutdown'. Every event has its own id, the job's event sequence number (only grows); done's is one past the last. A reconnect with Last-Event-ID gets every retained event after it, also after the job ended (or, when the ring no longer has them, the status); at or past done's id, 204 No Content, so that an EventSource stops. A fresh connection to a finished job gets its status and done.",
+        "summary": "A job's events",
+        "parameters": [{"name": "Last-Event-ID", "in": "header", "required": false, "schema": {"type": "string"}, "description": "The id of the last event a client saw (an EventSource sends it when it reconnects)."}]
       }
     },
     "/sweeps": {
@@ -324,10 +325,11 @@ const char* kDocument = R"json({
       "parameters": [{"$ref": "#/components/parameters/SweepId"}],
       "get": {
         "operationId": "sweepEvents",
-        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"progress": {"$ref": "#/components/schemas/Sweep"}, "done": {"$ref": "#/components/schemas/Sweep"}, "deleted": {"$ref": "#/components/schemas/Deleted"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"progress": {"$ref": "#/components/schemas/Sweep"}, "done": {"$ref": "#/components/schemas/Sweep"}, "deleted": {"$ref": "#/components/schemas/Deleted"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "204": {"description": "The client saw the stream's last event: nothing more will come (EventSource stops reconnecting)."}},
         "tags": ["sweeps"],
-        "description": "Server-Sent Events: 'progress' (a Sweep, at most every 250 ms and only when it changed), then 'done' (the final Sweep) or 'deleted'.",
-        "summary": "A sweep's events"
+        "description": "Server-Sent Events: 'progress' (a Sweep, at most every 250 ms and only when it changed), then 'done' (the final Sweep) or 'deleted'. Progress events are snapshots with ids 1, 2, ... (numbered on from a numeric Last-Event-ID); done's id is \"done\". A reconnect with Last-Event-ID done to a finished sweep gets 204 No Content, so that an EventSource stops; any other gets done.",
+        "summary": "A sweep's events",
+        "parameters": [{"name": "Last-Event-ID", "in": "header", "required": false, "schema": {"type": "string"}, "description": "The id of the last event a client saw (an EventSource sends it when it reconnects)."}]
       }
     },
     "/simulate": {

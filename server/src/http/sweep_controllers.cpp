@@ -1,6 +1,8 @@
 // The sweep routes: POST/GET/DELETE /sweeps, the table of points, one point
 // and its result, and a progress stream.
 #include <algorithm>
+#include <cctype>
+#include <string>
 
 #include "api_paths.hpp"
 #include "controllers.hpp"
@@ -103,10 +105,22 @@ void Api::sweep_events(RequestContext& c) {
     std::shared_ptr<void> slot;  // the stream caps, shared with job streams
     std::string last;            // the status body last sent
     bool first = true, over = false;
+    std::uint64_t next_id = 1;
     std::chrono::steady_clock::time_point last_write;
   };
   auto state = std::make_shared<State>();
-  sweeps_.status(c.param(0));        // 404 here, not mid-stream
+  sweeps_.status(c.param(0));  // 404 here, not mid-stream
+  // Progress events are snapshots, numbered on from the Last-Event-ID a
+  // client reconnects with; done's id is "done", and a reconnect that saw it
+  // gets 204, which tells an EventSource to stop.
+  const std::string last_seen = c.req.get_header_value("Last-Event-ID");
+  if (last_seen == "done" && sweeps_.finished(c.param(0))) {
+    c.res.status = 204;
+    return;
+  }
+  if (!last_seen.empty() && last_seen.size() < 19 &&
+      std::all_of(last_seen.begin(), last_seen.end(), ::isdigit))
+    state->next_id = std::stoull(last_seen) + 1;
   state->slot = stream_slot(c.req);  // 503 beyond the caps
   c.res.set_header("Cache-Control", "no-cache");
   c.res.set_header("X-Accel-Buffering", "no");
@@ -125,10 +139,11 @@ void Api::sweep_events(RequestContext& c) {
         try {
           std::string text = dump(sweeps->status(id, false));
           if (sweeps->finished(id)) {
-            frame += "event: done\ndata: " + text + "\n\n";
+            frame += "event: done\nid: done\ndata: " + text + "\n\n";
             state->over = true;
           } else if (text != state->last) {
-            frame += "event: progress\ndata: " + text + "\n\n";
+            frame += "event: progress\nid: " + std::to_string(state->next_id++) +
+                     "\ndata: " + text + "\n\n";
           }
           state->last = std::move(text);
         } catch (const HttpError&) {  // deleted meanwhile

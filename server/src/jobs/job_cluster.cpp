@@ -259,7 +259,7 @@ bool JobService::watched_events(const std::string& id, std::uint64_t& seq, bool 
       seq = shadow->events.last_seq();
     }
     if (is_finished(j->record.status)) {
-      out.push_back({EventKind::done, seq, std::move(view)});
+      out.push_back({EventKind::done, seq + 1, std::move(view)});  // its own id, as alone
       watched_.erase(id);
       return false;
     }

@@ -390,7 +390,9 @@ bool JobService::next_events(const std::string& id, std::uint64_t& seq, bool fir
     return false;
   }
   if (is_finished(job->record.status)) {
-    out.push_back({EventKind::done, seq, job->view()});
+    // Its own id, one past the last event's, so that a client that saw it
+    // and reconnects is told to stop (204) and one that did not gets it.
+    out.push_back({EventKind::done, seq + 1, job->view()});
     return false;
   }
   if (stop_streams_) {
@@ -421,7 +423,9 @@ bool JobService::open_events(const std::string& id, std::optional<std::uint64_t>
     const EventRing& ring = job->events;
     const JobStatus status = job->record.status;
     bool replayed = false;
-    if (!is_finished(status) && !stop_streams_) {
+    if (!stop_streams_) {
+      // A reconnect gets what it missed, also after the job ended, while the
+      // ring holds it.
       if (last_event_id)
         replayed = *last_event_id <= ring.last_seq() && ring.since(*last_event_id, out);
       else if (status == JobStatus::running)

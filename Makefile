@@ -8,7 +8,7 @@ CMAKE_FLAGS ?=
 # Debian's interpreter, with Debian's NumPy, pandas and pybind11 (not a pyenv python3 on PATH).
 PYTHON ?= /usr/bin/python3
 
-.PHONY: run test build setup setup-test setup-python reproduce bench python clean
+.PHONY: run test tests build setup setup-test setup-python reproduce bench python clean
 
 setup:
 	scripts/setup.sh
@@ -35,9 +35,12 @@ reproduce: build
 bench: build
 	$(BUILD)/bin/otoc bench
 
-test: setup-test
+# Everything `make test` runs, built (CI builds it as a stage of its own).
+tests: setup-test
 	cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
 	cmake --build $(BUILD) -j $(JOBS)
+
+test: tests
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
 
 # The Python package: the extension built by this tree's CMake (on the objects the

@@ -228,7 +228,7 @@ const char* kDocument = R"json({
       "get": {
         "operationId": "getJobResult",
         "parameters": [{"name": "fields", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated top-level members to keep (J, theta, status always stay), e.g. fields=trajectory. An unknown member is a 400."}, {"name": "exclude", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated members to drop; dots reach inside, e.g. exclude=history,trajectory.lambda. An unknown member is a 400."}],
-        "responses": {"200": {"description": "The result (SPEC section 5); with ?fields= or ?exclude=, the members chosen.", "content": {"application/json": {"schema": {"anyOf": [{"$ref": "#/components/schemas/SolveResult"}, {"$ref": "#/components/schemas/SolveResultPart"}]}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "409": {"$ref": "#/components/responses/Error"}},
+        "responses": {"200": {"description": "The result (SPEC section 5); with ?fields= or ?exclude=, the members chosen.", "content": {"application/json": {"schema": {"anyOf": [{"$ref": "#/components/schemas/SolveResult"}, {"$ref": "#/components/schemas/SolveResultPart"}, {"$ref": "#/components/schemas/LegacySolveResult"}]}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "409": {"$ref": "#/components/responses/Error"}},
         "tags": ["jobs"],
         "description": "The full result of a finished job.",
         "summary": "A job's result"
@@ -491,6 +491,11 @@ void collect_refs(const json& node, std::set<std::string>& out) {
   }
 }
 
+void not_required(json& schema, const char* key) {
+  auto& required = schema["required"];
+  required.erase(std::remove(required.begin(), required.end(), key), required.end());
+}
+
 // The codec's schemas as components, those the document reaches: what the
 // codec also writes elsewhere (the CLI's documents) is left out, so that no
 // component goes unused.
@@ -500,7 +505,7 @@ void add_codec_schemas(json& d) {
   json& schemas = d["components"]["schemas"];
   for (const auto& [name, schema] : codec)
     if (schemas.contains(name)) throw std::logic_error("openapi: two schemas named " + name);
-  for (const char* name : {"JobSummary", "SolveResultPart"})
+  for (const char* name : {"JobSummary", "SolveResultPart", "LegacySolveResult"})
     if (codec.count(name))
       throw std::logic_error(std::string("openapi: two schemas named ") + name);
   std::set<std::string> reached, seen;
@@ -520,8 +525,7 @@ void add_codec_schemas(json& d) {
       "what was integrated and the K requested. Its provenance is in the result.";
   for (const char* key : {"otoc_version", "otoc_commit", "spec_sha256"}) {
     job["properties"].erase(key);
-    auto& required = job["required"];
-    required.erase(std::remove(required.begin(), required.end(), key), required.end());
+    not_required(job, key);
   }
   job["properties"]["coordinates"] = {{"enum", {"plain", "logit"}},
                                       {"description", "What was integrated."}};
@@ -544,6 +548,32 @@ void add_codec_schemas(json& d) {
   // ?exclude= reaches inside (trajectory.lambda): no member of a part is required.
   for (auto& [key, member] : part["properties"].items()) member.erase("required");
   codec["SolveResultPart"] = std::move(part);
+  // A result stored whole by otoc 0.1.0 is sent as it was stored. That
+  // release wrote no provenance, and in its first form no gradient_norm,
+  // convergence verdict or gradient passes; none of them can be filled in
+  // truthfully on read (they need a solve, or would name today's build), so
+  // they are optional in it, and described as such.
+  json legacy = codec.at("SolveResult");
+  legacy["description"] =
+      "A job's result stored by otoc 0.1.0, sent as stored: a SolveResult without the provenance "
+      "(otoc_version, otoc_commit, spec_sha256), which 0.1.0 never wrote, and possibly without "
+      "gradient_norm, convergence, convergence_reason and stats.gradient_passes, which it did "
+      "not always write. Every result solved by otoc 0.2.0 or later is a full SolveResult.";
+  auto optional = [](json& schema, std::initializer_list<const char*> keys) {
+    for (const char* key : keys) {
+      not_required(schema, key);
+      auto& member = schema["properties"][key];
+      member["description"] =
+          member.value("description", "") + " May be absent from a result stored by otoc 0.1.0.";
+    }
+  };
+  optional(legacy, {"gradient_norm", "convergence", "convergence_reason", "otoc_version",
+                    "otoc_commit", "spec_sha256"});
+  json stats = codec.at("SolveStats");
+  optional(stats, {"gradient_passes"});
+  stats["description"] = legacy["properties"]["stats"].value("description", "");
+  legacy["properties"]["stats"] = std::move(stats);
+  codec["LegacySolveResult"] = std::move(legacy);
   for (auto& [name, schema] : codec)
     if (reached.count(prefix + name)) schemas[name] = std::move(schema);
   for (const auto& ref : reached)

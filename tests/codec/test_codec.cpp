@@ -322,7 +322,7 @@ TEST_CASE("result JSON: gradient_norm, gradient passes and, for multi-start, eve
   CHECK(multi["stats"]["gradient_passes"] == 2);
 }
 
-TEST_CASE("an iterate and the stats read back as they were written; a malformed one throws") {
+TEST_CASE("an iterate and the stats read back as they were written, and a malformed one throws") {
   ProblemSpec spec = test::preset_spec("fig4a");
   spec.horizon = 5;
   spec.after_horizon = 0;

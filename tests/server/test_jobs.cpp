@@ -556,7 +556,7 @@ TEST_CASE(
   CHECK(zipped->body == streamed->body);  // httplib's client inflates it
 }
 
-TEST_CASE("jobs: after the end, Last-Event-ID replays what was missed; done's id gets 204") {
+TEST_CASE("jobs: after the end, Last-Event-ID replays what was missed, and done's id gets 204") {
   TestServer s;
   const std::string id = submit(s.http(), quick_spec("fig4a", 4));
   REQUIRE(wait_job(s.http(), id, is_finished)["status"] == "succeeded");

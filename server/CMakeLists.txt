@@ -36,7 +36,7 @@ otoc_server_library(otoc_server_observe observe
   PUBLIC otoc_server_model spdlog::spdlog)
 target_include_directories(otoc_server_observe PUBLIC include)
 target_compile_definitions(otoc_server_observe PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
-otoc_server_library(otoc_server_run run SOURCES run_solve.cpp PUBLIC otoc_server_model)
+otoc_server_library(otoc_server_run run SOURCES run_solve.cpp budget.cpp PUBLIC otoc_server_model)
 
 # The port: the queue engine (and the store under the local engine).
 otoc_server_library(otoc_server_engine engine SOURCES engine.cpp PUBLIC otoc_server_model)

@@ -145,9 +145,10 @@ int docker(std::vector<std::string> args) {
 
 }  // namespace
 
-ServerProcess::ServerProcess(const std::vector<std::string>& args,
-                             const std::filesystem::path& log) {
-  std::vector<std::string> argv_text = {OTOC_SERVER_BIN};
+ServerProcess::ServerProcess(const std::vector<std::string>& args, const std::filesystem::path& log,
+                             const std::function<void()>& in_child,
+                             const std::filesystem::path& executable) {
+  std::vector<std::string> argv_text = {executable.string()};
   if (const char* image = std::getenv("OTOC_TEST_IMAGE"); image && *image) {
     static std::atomic<int> counter{0};
     container_ = "otoc-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
@@ -175,6 +176,7 @@ ServerProcess::ServerProcess(const std::vector<std::string>& args,
     if (fd >= 0) ::dup2(fd, 2);
     ::close(out[0]);
     ::close(out[1]);
+    if (in_child) in_child();
     std::vector<char*> argv;
     for (auto& a : argv_text) argv.push_back(a.data());
     argv.push_back(nullptr);

@@ -122,6 +122,7 @@ void JobService::execute(const JobPtr& job, const Stop& stop) {
     if (job->lost) return StopRequest::preempt;  // another node runs it now
     return stop.asked();
   };
+  hooks.max_threads = options_.budget.solve_threads;
   const auto t0 = Clock::now();
   SolveOutcome outcome = run_solve(*job->spec, hooks);
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();

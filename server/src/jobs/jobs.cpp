@@ -43,7 +43,7 @@ JobService::~JobService() {
 
 Submission JobService::submit(const json& request, const ProblemSpec& spec,
                               const std::string& key) {
-  if (auto over = work_limit_errors(spec, options_.max_work); !over.empty())
+  if (auto over = over_budget(spec, options_.budget); !over.empty())
     throw InvalidSpec(std::move(over));
   {
     std::lock_guard lock(mu_);

@@ -27,6 +27,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "budget.hpp"
 #include "engine.hpp"
 #include "event_ring.hpp"
 #include "job.hpp"
@@ -39,8 +40,9 @@
 namespace otoc::server {
 
 struct JobServiceOptions {
-  // Submissions whose estimated_work() exceeds this are a 422; 0 = no cap.
-  double max_work = 0;
+  // Submissions over a budget are a 422 (budget.hpp: --max-work,
+  // --max-request-memory); solve_threads caps a multi-start's threads.
+  Budget budget;
   // The express lane takes only jobs of at most this estimated work, so a
   // short job starts within seconds however many long ones hold the other
   // workers; 0 = no express lane.

@@ -127,6 +127,7 @@ class PgEngine final : public Engine {
   std::vector<EngineSweep> sweeps(const std::set<JobStatus>&, std::size_t limit,
                                   const std::string& cursor) override;
   std::map<JobStatus, std::size_t> sweep_counts() override;
+  std::size_t queued_points() override;
   std::optional<PointRecord> sweep_point(const std::string& id, std::size_t index) override;
   std::vector<PointRecord> sweep_points(const std::string& id) override;
   std::optional<std::string> point_result(const std::string& id, std::size_t index) override;
@@ -484,6 +485,14 @@ std::map<JobStatus, std::size_t> PgEngine::sweep_counts() {
     for (const auto& row : tx.exec("SELECT status, count(*) FROM sweeps GROUP BY status"))
       if (auto s = parse_job_status(row[0].as<std::string>())) out[*s] = row[1].as<std::size_t>();
     return out;
+  });
+}
+
+std::size_t PgEngine::queued_points() {
+  return run(kReadWait, [&](pqxx::connection& c) {
+    pqxx::read_transaction tx(c);  // sweep_chunks_queued indexes exactly these rows
+    return tx.exec1("SELECT COALESCE(sum(hi - lo), 0) FROM sweep_chunks WHERE state = 'queued'")[0]
+        .as<std::size_t>();
   });
 }
 

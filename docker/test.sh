@@ -32,6 +32,7 @@ if [[ " ${checks[*]} " =~ \ (image|compose|behaviour)\  ]]; then
   t=$SECONDS
   echo "docker build -f docker/Dockerfile -t $image . (log $dir/build.log)"
   docker build ${OTOC_DOCKER_RUN_TESTS:+--build-arg RUN_TESTS="$OTOC_DOCKER_RUN_TESTS"} \
+    --build-arg OTOC_COMMIT="$(git rev-parse HEAD 2>/dev/null || echo unknown)" \
     -f docker/Dockerfile -t "$image" . >"$dir/build.log" 2>&1 || { tail -60 "$dir/build.log"; exit 1; }
   grep -E 'tests passed|tests failed|Total Test time|runtime packages:' "$dir/build.log" || true
   echo "ok: image $image built ($((SECONDS - t)) s)"

@@ -518,11 +518,16 @@ TEST_CASE(
     CHECK(ks == std::vector<int>{0, 1, 2, 3, 4, 5, 6});
     CHECK(events.back().first == "done");
     CHECK(events.back().second["status"] == "succeeded");
-    // Finished: a reconnect gets the state and the end, whatever it saw.
+    // Finished: a reconnect gets what it missed, k = 3..6, then the same end.
     auto late = read_stream(s.port(), id, std::to_string(after_k2));
-    REQUIRE(late.size() == 2);
-    CHECK(late[0].first == "status");
-    CHECK(late[1].first == "done");
+    REQUIRE(late.size() == 5);
+    for (int i = 0; i < 4; ++i) {
+      CHECK(late[i].first == "iteration");
+      CHECK(late[i].second["k"] == 3 + i);
+      CHECK(late[i].second["_id"] == after_k2 + 1 + i);
+    }
+    CHECK(late[4].first == "done");
+    CHECK(late[4].second["_id"] == events.back().second["_id"]);
   }
 }
 

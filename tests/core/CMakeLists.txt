@@ -12,6 +12,7 @@ add_executable(otoc_core_tests
   test_rounding.cpp
   test_convergence.cpp
   test_spec.cpp
+  test_cost.cpp
   test_floor.cpp
   test_floor_grid.cpp)
 target_link_libraries(otoc_core_tests PRIVATE otoc::codec doctest::doctest otoc::flags)

@@ -14,7 +14,8 @@ add_executable(otoc_server_tests
   test_api.cpp
   test_durability.cpp
   test_sweeps.cpp
-  test_hostile.cpp)
+  test_hostile.cpp
+  test_budget.cpp)
 target_link_libraries(otoc_server_tests PRIVATE otoc::server otoc_server_sqlite SQLite::SQLite3
   doctest::doctest otoc::flags)
 # Every response the server tests' clients receive is recorded here, and
@@ -41,8 +42,8 @@ add_test(NAME "server: nginx in front, docker/nginx.conf"
 set_tests_properties("server: nginx in front, docker/nginx.conf" PROPERTIES TIMEOUT 60
   SKIP_RETURN_CODE 77)
 
-# The store tests, against SQLite and PostgreSQL, and the server on
-# PostgreSQL: a cluster of their own, started by the fixture below before
+# The store and engine tests, against SQLite and PostgreSQL, and the server
+# on PostgreSQL: a cluster of their own, started by the fixture below before
 # the first of them and stopped after the last (as root it runs as the
 # postgres user, so its directory is under /tmp, not in the build tree).
 pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
@@ -55,12 +56,14 @@ add_executable(otoc_server_store_tests
   support.cpp
   pg_support.cpp
   test_store.cpp
+  test_engine.cpp
   test_pg.cpp
   test_pg_queue.cpp
   test_cluster.cpp)
 add_dependencies(otoc_server_store_tests otoc-server)  # test_cluster runs the binary
-target_link_libraries(otoc_server_store_tests PRIVATE otoc::server otoc_server_sqlite
-  otoc_server_postgres SQLite::SQLite3 PkgConfig::PQXX doctest::doctest otoc::flags)
+target_link_libraries(otoc_server_store_tests PRIVATE otoc::server otoc_server_local
+  otoc_server_sqlite otoc_server_postgres SQLite::SQLite3 PkgConfig::PQXX doctest::doctest
+  otoc::flags)
 target_compile_definitions(otoc_server_store_tests PRIVATE
   OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
   OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}"

@@ -150,7 +150,8 @@ TEST_CASE("durability: kill -9 mid-sweep, restart: the sweep completes with a cl
   CHECK(p.terminate(std::chrono::seconds(10)) == 0);
 }
 
-TEST_CASE("durability: SIGTERM stops a running sweep point of 10^6 intervals; restart resumes it") {
+TEST_CASE(
+    "durability: SIGTERM stops a running sweep point of 10^6 intervals, and restart resumes it") {
   // One point of 10^6 intervals and a thousand iterations: minutes of solving.
   const json doc = {
       {"base",
@@ -185,8 +186,11 @@ TEST_CASE("durability: SIGTERM stops a running sweep point of 10^6 intervals; re
     const double took =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     MESSAGE("exited " << took << " s after SIGTERM with a 10^6-interval point running");
-    // Before, the point ran to its end (minutes) or to --job-timeout.
-    CHECK(took < 1.0);
+    // Before, the point ran to its end (minutes) or to --job-timeout. What
+    // it waits for now is the solver's next poll and the stopped solve's
+    // last pass over the 10^6 grid (about a second on two loaded cores);
+    // the 5 s are issue-level: SIGTERM ends a running point within 5 s.
+    CHECK(took < 5.0);
   }
   LocalServer p(dir.path, {"--workers", "1"});
   const json again = wait_running(p, id);  // the point runs again, from its start

@@ -25,7 +25,7 @@ const char* kDocument = R"json({
   "info": {
     "title": "otoc-server",
     "version": "(otoc's, filled in at start)",
-    "description": "Optimal control of evolutionary dynamics with environmental feedback (Paarporn et al., CDC 2018) as a service. Jobs solve control problems asynchronously; simulate and regime answer at once. Specs and results are those of SPEC section 5. Errors are application/problem+json (RFC 9457).",
+    "description": "Optimal control of evolutionary dynamics with environmental feedback (Paarporn et al., CDC 2018) as a service. Jobs solve control problems asynchronously; simulate and regime answer at once. Specs and results are those of SPEC section 5. Errors are application/problem+json (RFC 9457). One canonical path per route: a trailing slash (/jobs/) is 404.",
     "contact": {
       "name": "otoc"
     },
@@ -228,7 +228,7 @@ const char* kDocument = R"json({
       "get": {
         "operationId": "getJobResult",
         "parameters": [{"name": "fields", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated top-level members to keep (J, theta, status always stay), e.g. fields=trajectory. An unknown member is a 400."}, {"name": "exclude", "in": "query", "schema": {"type": "string"}, "description": "Comma-separated members to drop; dots reach inside, e.g. exclude=history,trajectory.lambda. An unknown member is a 400."}],
-        "responses": {"200": {"description": "The result (SPEC section 5); with ?fields= or ?exclude=, the members chosen.", "content": {"application/json": {"schema": {"anyOf": [{"$ref": "#/components/schemas/SolveResult"}, {"$ref": "#/components/schemas/SolveResultPart"}]}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "409": {"$ref": "#/components/responses/Error"}},
+        "responses": {"200": {"description": "The result (SPEC section 5); with ?fields= or ?exclude=, the members chosen.", "content": {"application/json": {"schema": {"anyOf": [{"$ref": "#/components/schemas/SolveResult"}, {"$ref": "#/components/schemas/SolveResultPart"}, {"$ref": "#/components/schemas/LegacySolveResult"}]}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "409": {"$ref": "#/components/responses/Error"}},
         "tags": ["jobs"],
         "description": "The full result of a finished job.",
         "summary": "A job's result"
@@ -248,10 +248,11 @@ const char* kDocument = R"json({
       "parameters": [{"$ref": "#/components/parameters/JobId"}],
       "get": {
         "operationId": "jobEvents",
-        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"status": {"$ref": "#/components/schemas/Job"}, "iteration": {"$ref": "#/components/schemas/Iterate"}, "restart": {"$ref": "#/components/schemas/Restart"}, "done": {"$ref": "#/components/schemas/Job"}, "deleted": {"$ref": "#/components/schemas/Deleted"}, "shutdown": {"$ref": "#/components/schemas/Shutdown"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"status": {"$ref": "#/components/schemas/Job"}, "iteration": {"$ref": "#/components/schemas/Iterate"}, "restart": {"$ref": "#/components/schemas/Restart"}, "done": {"$ref": "#/components/schemas/Job"}, "deleted": {"$ref": "#/components/schemas/Deleted"}, "shutdown": {"$ref": "#/components/schemas/Shutdown"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "204": {"description": "The client saw the stream's last event: nothing more will come (EventSource stops reconnecting)."}},
         "tags": ["jobs"],
-        "description": "Server-Sent Events, SSE id = the job's event sequence number (only grows). 'status' (a Job: first, when the job starts running, and in place of events a slow client missed), 'iteration' (an Iterate), 'restart' (a Restart, before the new attempt's first iteration: reset on it), then 'done' (the final Job), or 'deleted' / 'shutdown'.",
-        "summary": "A job's events"
+        "description": "Server-Sent Events, SSE id = the job's event sequence number (only grows). 'status' (a Job: first, when the job starts running, and in place of events a slow client missed), 'iteration' (an Iterate), 'restart' (a Restart, before the new attempt's first iteration: reset on it), then 'done' (the final Job), or 'deleted' / 'shutdown'. Every event has its own id, the job's event sequence number (only grows); done's is one past the last. A reconnect with Last-Event-ID gets every retained event after it, also after the job ended (or, when the ring no longer has them, the status); at or past done's id, 204 No Content, so that an EventSource stops. A fresh connection to a finished job gets its status and done.",
+        "summary": "A job's events",
+        "parameters": [{"name": "Last-Event-ID", "in": "header", "required": false, "schema": {"type": "string"}, "description": "The id of the last event a client saw (an EventSource sends it when it reconnects)."}]
       }
     },
     "/sweeps": {
@@ -324,10 +325,11 @@ const char* kDocument = R"json({
       "parameters": [{"$ref": "#/components/parameters/SweepId"}],
       "get": {
         "operationId": "sweepEvents",
-        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"progress": {"$ref": "#/components/schemas/Sweep"}, "done": {"$ref": "#/components/schemas/Sweep"}, "deleted": {"$ref": "#/components/schemas/Deleted"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}},
+        "responses": {"200": {"description": "An event stream", "content": {"text/event-stream": {"schema": {"type": "string"}, "x-events": {"progress": {"$ref": "#/components/schemas/Sweep"}, "done": {"$ref": "#/components/schemas/Sweep"}, "deleted": {"$ref": "#/components/schemas/Deleted"}}}}}, "401": {"$ref": "#/components/responses/Error"}, "404": {"$ref": "#/components/responses/Error"}, "204": {"description": "The client saw the stream's last event: nothing more will come (EventSource stops reconnecting)."}},
         "tags": ["sweeps"],
-        "description": "Server-Sent Events: 'progress' (a Sweep, at most every 250 ms and only when it changed), then 'done' (the final Sweep) or 'deleted'.",
-        "summary": "A sweep's events"
+        "description": "Server-Sent Events: 'progress' (a Sweep, at most every 250 ms and only when it changed), then 'done' (the final Sweep) or 'deleted'. Progress events are snapshots with ids 1, 2, ... (numbered on from a numeric Last-Event-ID); done's id is \"done\". A reconnect with Last-Event-ID done to a finished sweep gets 204 No Content, so that an EventSource stops; any other gets done.",
+        "summary": "A sweep's events",
+        "parameters": [{"name": "Last-Event-ID", "in": "header", "required": false, "schema": {"type": "string"}, "description": "The id of the last event a client saw (an EventSource sends it when it reconnects)."}]
       }
     },
     "/simulate": {
@@ -489,6 +491,11 @@ void collect_refs(const json& node, std::set<std::string>& out) {
   }
 }
 
+void not_required(json& schema, const char* key) {
+  auto& required = schema["required"];
+  required.erase(std::remove(required.begin(), required.end(), key), required.end());
+}
+
 // The codec's schemas as components, those the document reaches: what the
 // codec also writes elsewhere (the CLI's documents) is left out, so that no
 // component goes unused.
@@ -498,7 +505,7 @@ void add_codec_schemas(json& d) {
   json& schemas = d["components"]["schemas"];
   for (const auto& [name, schema] : codec)
     if (schemas.contains(name)) throw std::logic_error("openapi: two schemas named " + name);
-  for (const char* name : {"JobSummary", "SolveResultPart"})
+  for (const char* name : {"JobSummary", "SolveResultPart", "LegacySolveResult"})
     if (codec.count(name))
       throw std::logic_error(std::string("openapi: two schemas named ") + name);
   std::set<std::string> reached, seen;
@@ -518,8 +525,7 @@ void add_codec_schemas(json& d) {
       "what was integrated and the K requested. Its provenance is in the result.";
   for (const char* key : {"otoc_version", "otoc_commit", "spec_sha256"}) {
     job["properties"].erase(key);
-    auto& required = job["required"];
-    required.erase(std::remove(required.begin(), required.end(), key), required.end());
+    not_required(job, key);
   }
   job["properties"]["coordinates"] = {{"enum", {"plain", "logit"}},
                                       {"description", "What was integrated."}};
@@ -542,6 +548,32 @@ void add_codec_schemas(json& d) {
   // ?exclude= reaches inside (trajectory.lambda): no member of a part is required.
   for (auto& [key, member] : part["properties"].items()) member.erase("required");
   codec["SolveResultPart"] = std::move(part);
+  // A result stored whole by otoc 0.1.0 is sent as it was stored. That
+  // release wrote no provenance, and in its first form no gradient_norm,
+  // convergence verdict or gradient passes; none of them can be filled in
+  // truthfully on read (they need a solve, or would name today's build), so
+  // they are optional in it, and described as such.
+  json legacy = codec.at("SolveResult");
+  legacy["description"] =
+      "A job's result stored by otoc 0.1.0, sent as stored: a SolveResult without the provenance "
+      "(otoc_version, otoc_commit, spec_sha256), which 0.1.0 never wrote, and possibly without "
+      "gradient_norm, convergence, convergence_reason and stats.gradient_passes, which it did "
+      "not always write. Every result solved by otoc 0.2.0 or later is a full SolveResult.";
+  auto optional = [](json& schema, std::initializer_list<const char*> keys) {
+    for (const char* key : keys) {
+      not_required(schema, key);
+      auto& member = schema["properties"][key];
+      member["description"] =
+          member.value("description", "") + " May be absent from a result stored by otoc 0.1.0.";
+    }
+  };
+  optional(legacy, {"gradient_norm", "convergence", "convergence_reason", "otoc_version",
+                    "otoc_commit", "spec_sha256"});
+  json stats = codec.at("SolveStats");
+  optional(stats, {"gradient_passes"});
+  stats["description"] = legacy["properties"]["stats"].value("description", "");
+  legacy["properties"]["stats"] = std::move(stats);
+  codec["LegacySolveResult"] = std::move(legacy);
   for (auto& [name, schema] : codec)
     if (reached.count(prefix + name)) schemas[name] = std::move(schema);
   for (const auto& ref : reached)

@@ -378,6 +378,18 @@ const std::vector<Member<SolveSummary>> kSummaryMembers = {
      "The incentive's sign changes of u along the grid (a bang-bang control's switches); null "
      "for the opinion problems.",
      [](const SolveSummary& s) { return optional_json(s.switches); }},
+    {"n_lowest", unit_interval, "The lowest n of the returned trajectory (t_i = i dt).",
+     [](const SolveSummary& s) { return json(s.n_lowest); }},
+    {"time_below_floor", [] { return nullable(number()); },
+     "With a floor (constraints.n_min a number): the time n spends more than 1e-6 below it on "
+     "the trajectory (dt per point t_i); null without one.",
+     [](const SolveSummary& s) { return optional_json(s.time_below_floor); }},
+    {"max_violation", [] { return nullable(number()); },
+     "With a floor: the result's constraints.max_violation; null without one.",
+     [](const SolveSummary& s) { return optional_json(s.max_violation); }},
+    {"price", [] { return nullable(number()); },
+     "With a floor it holds: dJ*/dn_min, the result's constraints.price; null otherwise.",
+     [](const SolveSummary& s) { return optional_json(s.price); }},
     {"regime", string, "The game's regime label (see Regime).",
      [](const SolveSummary& s) { return json(s.regime); }},
     {"warnings", strings, "The result's warnings.",

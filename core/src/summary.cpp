@@ -31,6 +31,15 @@ SolveSummary summarise(const ProblemSpec& spec, const SolveResult& r) {
     }
     s.switches = switches;
   }
+  s.n_lowest = *std::min_element(r.trajectory.n.begin(), r.trajectory.n.end());
+  if (spec.constraints && !spec.constraints->n_min_max && r.constraints) {
+    const double floor = spec.constraints->n_min, dt = spec.solver.dt;
+    long below = 0;
+    for (double n : r.trajectory.n) below += n < floor - 1e-6 ? 1 : 0;
+    s.time_below_floor = static_cast<double>(below) * dt;
+    s.max_violation = r.constraints->max_violation;
+    s.price = r.constraints->price;
+  }
   s.regime = classify(spec.game).label;
   s.warnings = r.warnings;
   return s;

@@ -24,6 +24,12 @@ struct SolveSummary {
   // Incentive problem: sign changes of u along the grid (a bang-bang
   // control's switches); the opinion problems have none.
   std::optional<int> switches;
+  // The resource's lowest point on the returned trajectory (t_i = i dt); with
+  // a floor, the time (sum of dt over those t_i) n spends below it, more than
+  // 1e-6 under, and the floor's max_violation and price (null without one, or
+  // for "max"; price null where the floor is not held).
+  double n_lowest = 0;
+  std::optional<double> time_below_floor, max_violation, price;
   std::string regime;  // classify(spec.game).label
   // SolveResult::warnings: the game's, the solver's (J's rounding near the
   // corners, a restart in logit coordinates), a multi-start's.

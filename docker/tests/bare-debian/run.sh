@@ -75,6 +75,14 @@ hits=$({ docker exec "$name" sh -c 'command -v ccache >/dev/null && ccache --pri
   | awk -F'\t' '$1 ~ /^(direct|preprocessed)_cache_hit$/ {h += $2} $1 == "cache_miss" {m = $2}
                 END {if (NR) printf ", compiler cache: %d hits, %d misses", h, m}')
 check "'$run_cmd' serves /api/v1/health after $took s (cmake from ${cmake_at:-?} s$hits)" test "$(health)" = 200
+# The host's compile hits here only where every header is the same: a development package
+# of another version (this machine behind its mirror) makes all that include it misses.
+if [[ -n $ccache_dir ]]; then
+  skew=$(LC_ALL=C join <(dpkg-query -W -f '${Package} ${Version}\n' | LC_ALL=C sort) \
+    <(docker exec "$name" dpkg-query -W -f '${Package} ${Version}\n' | LC_ALL=C sort) \
+    | awk '$1 ~ /-dev$/ && $2 != $3 {printf " %s %s (container %s)", $1, $2, $3}')
+  [[ -z $skew ]] || echo "note: headers of other versions here than in the container:$skew"
+fi
 check "'$run_cmd' serves the dashboard at /" test "$(http GET "http://127.0.0.1:$port/")" = 200
 docker exec "$name" bash -c 'kill -INT -- "-$(</tmp/run.pid)"'
 stopped() { ! kill -0 "$run_pid" 2>/dev/null && [[ $(health) == 000 ]]; }

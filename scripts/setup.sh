@@ -14,7 +14,7 @@ cd "$(dirname "$0")/.."
 # what needs it, and `make test`, CI and the image's build stage follow.
 # build: compile otoc, otoc-server and their tests.
 build=(build-essential cmake pkg-config libeigen3-dev liblbfgspp-dev nlohmann-json3-dev
-       libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev)
+       libspdlog-dev doctest-dev libcpp-httplib-dev libsqlite3-dev libpqxx-dev libssl-dev)
 # run: what the README's commands use beside the build (curl for the health check).
 run=(curl ca-certificates)
 # database: the store tests start a PostgreSQL cluster of their own
@@ -27,9 +27,9 @@ python=(python3-dev pybind11-dev python3-pybind11 python3-numpy python3-venv pyt
 # test: the rest of the suites: Debian's Python for the scripts they run, nginx in front
 # of the server (docker/nginx.conf as shipped), the format check (clang-format, git),
 # the browser tests (chromium), the Python package's tests (pytest, its notebook, tqdm's
-# progress bar).
+# progress bar), the schema checks (jsonschema).
 test=(python3 nginx-light clang-format git chromium python3-pytest python3-tqdm
-      jupyter-nbconvert python3-ipykernel)
+      jupyter-nbconvert python3-ipykernel python3-jsonschema)
 
 if [[ ${1:-} == --print ]]; then
   shift
@@ -79,9 +79,10 @@ if ((testing)); then
 fi
 
 # npm packages, each directory's pinned in its package-lock.json: the dashboard's
-# (static/, served) always, the test suites' with --test.
+# (static/, served) always, the test suites' with --test: the dashboard's e2e and the
+# OpenAPI document's linter and typed client.
 npm_dirs=(static)
-((testing)) && npm_dirs+=(tests/e2e)
+((testing)) && npm_dirs+=(tests/e2e tests/openapi)
 for d in "${npm_dirs[@]}"; do
   if [[ -f $d/package-lock.json ]] && [[ ! -d $d/node_modules || $d/package-lock.json -nt $d/node_modules ]]; then
     (cd "$d" && npm ci --no-audit --no-fund --loglevel=error)

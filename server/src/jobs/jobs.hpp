@@ -92,11 +92,13 @@ class JobService final : public WorkSource, EngineListener {
   std::pair<Removal, nlohmann::json> cancel_or_delete(const std::string& id);  // 404
 
   // Server-Sent Events. A stream's first events (throws 404), then
-  // next_events. With Last-Event-ID: the events after it, or the current
-  // status when the ring no longer has them. Without: a running job's
-  // events from the ring's start when it still holds the attempt's first
-  // event, else the status. next_events waits up to `wait` for events after
-  // `seq`; false once the stream is over (the last event says why).
+  // next_events. With Last-Event-ID: the events after it, also after the
+  // job ended, or the current status when the ring no longer has them.
+  // Without: a running job's events from the ring's start when it still
+  // holds the attempt's first event, else the status. A finished job's
+  // stream ends with done, whose id is one past the last event's.
+  // next_events waits up to `wait` for events after `seq`; false once the
+  // stream is over (the last event says why).
   bool open_events(const std::string& id, std::optional<std::uint64_t> last_event_id,
                    std::uint64_t& seq, std::vector<StreamEvent>& out);
   bool next_events(const std::string& id, std::uint64_t& seq, std::chrono::milliseconds wait,
@@ -137,7 +139,9 @@ class JobService final : public WorkSource, EngineListener {
   // events after it), and sent in batches by publish_loop. Nothing when
   // nobody watches.
   JobPtr follow(const std::string& id);  // under mu_: the entry a stream follows
-  bool followed_events(const JobPtr&, const std::string& id, std::uint64_t& seq, bool first,
+  // `opening`: the stream's first call, with its Last-Event-ID if any.
+  bool followed_events(const JobPtr&, const std::string& id, std::uint64_t& seq,
+                       std::optional<std::optional<std::uint64_t>> opening,
                        std::chrono::milliseconds wait, std::vector<StreamEvent>& out);
   void publish(const Job&, std::uint64_t seq, EventKind, const nlohmann::json& data,
                bool replay = false);                          // under mu_

@@ -234,6 +234,10 @@ TEST_CASE("store: a data directory of the first release opens with every job int
         CHECK(r.summary->solve.regime != "");
         CHECK(r.summary->coordinates == Coordinates::plain);
         CHECK(r.summary->iterations == json::parse(r.spec)["solver"]["iterations"].get<int>());
+        // The first release wrote no gradient_norm: not known, so null, never 0.
+        REQUIRE_FALSE(result.contains("gradient_norm"));
+        CHECK_FALSE(r.summary->gradient_norm_known);
+        CHECK(to_json(*r.summary)["gradient_norm"].is_null());
       }
       // The breakdown, once a "solver-error", is a breakdown now.
       CHECK(r.error.has_value() == !was[12].empty());
@@ -255,6 +259,10 @@ TEST_CASE("store: a data directory of the first release opens with every job int
     if (row[1] == "succeeded" || row[1] == "cancelled" || row[1] == "failed") {
       json job = test::body_of(s.http().Get(("/api/v1/jobs/" + row[0]).c_str()));
       CHECK(job["status"] == row[1]);
+      if (!row[11].empty()) {
+        REQUIRE(job.contains("summary"));
+        CHECK(job["summary"]["gradient_norm"].is_null());
+      }
       auto r = s.http().Get(("/api/v1/jobs/" + row[0] + "/result").c_str());
       REQUIRE(r);
       // No result: 409 for a job cancelled before it ran, 404 for a failed one.
@@ -316,7 +324,9 @@ void check_round_trip(const std::string& what, const ProblemSpec& spec) {
   const std::string whole =
       codec::to_json(solved).dump(-1, ' ', false, json::error_handler_t::replace);
   const StoredResult stored = compact(solved);
-  const auto again = std::make_shared<const SolveResult>(expand(spec, stored));
+  const Expanded expanded = expand(spec, stored);
+  CHECK(expanded.gradient_norm_known);
+  const auto again = std::make_shared<const SolveResult>(expanded.result);
   CHECK(result_text(again) == whole);
   // Stored: the control and some hundreds of bytes per iterate.
   CHECK(stored.u.size() == solved.u.size());
@@ -338,9 +348,64 @@ TEST_CASE(
   doc.erase("convergence");
   doc.erase("convergence_reason");
   stored.doc = doc.dump();
-  const SolveResult old = expand(spec, stored);
+  const SolveResult old = expand(spec, stored).result;
   CHECK(old.convergence == Convergence::not_converged);
   CHECK(old.convergence_reason == solved.convergence_reason);
+}
+
+TEST_CASE(
+    "store: a compact result stored without gradient_norm reads back with it null, never "
+    "made up") {
+  // What otoc 0.1.0 stored before it kept gradient_norm (and the verdict).
+  auto stored_before = [](const ProblemSpec& spec) {
+    const SolveResult solved = solve(spec);
+    StoredResult stored = compact(solved);
+    json doc = json::parse(stored.doc);
+    for (const char* key : {"gradient_norm", "convergence", "convergence_reason"}) doc.erase(key);
+    stored.doc = doc.dump();
+    return std::make_pair(solved, stored);
+  };
+  ProblemSpec hill = codec::parse_problem(find_preset("fig4a")->spec);
+  hill.solver.iterations = 3;
+  hill.after_horizon = 0;
+  const auto [solved, stored] = stored_before(hill);
+  REQUIRE(solved.gradient_norm > 0);
+  const Expanded read = expand(hill, stored);
+  CHECK_FALSE(read.gradient_norm_known);
+  const json doc = result_json(read.result, std::nullopt, read.gradient_norm_known);
+  CHECK(doc["gradient_norm"].is_null());
+  // The streamed text is the same document.
+  const auto shared = std::make_shared<const SolveResult>(read.result);
+  ResultWriter w(shared, std::nullopt, read.gradient_norm_known);
+  std::string text;
+  while (w.next(text)) {
+  }
+  CHECK(json::parse(text) == doc);
+  // hill_climb's verdict does not rest on gradient_norm: judged as when solved.
+  CHECK(read.result.convergence == solved.convergence);
+  CHECK(read.result.convergence_reason == solved.convergence_reason);
+
+  // lbfgsb's does: nothing is claimed, and the reason says why.
+  ProblemSpec quasi = hill;
+  quasi.solver.method = SolverMethod::lbfgsb;
+  quasi.solver.iterations = 40;
+  const auto [solved_q, stored_q] = stored_before(quasi);
+  REQUIRE(solved_q.convergence == Convergence::converged);
+  const Expanded read_q = expand(quasi, stored_q);
+  CHECK_FALSE(read_q.gradient_norm_known);
+  CHECK(read_q.result.convergence == Convergence::undetermined);
+  CHECK(read_q.result.convergence_reason.find("without its gradient_norm") != std::string::npos);
+
+  // A summary without it says null, and reads back the same.
+  JobSummary summary = JobSummary::of(hill, read.result);
+  summary.gradient_norm_known = false;
+  const json j = to_json(summary);
+  CHECK(j["gradient_norm"].is_null());
+  CHECK(summary_from_json(j) == summary);
+  json absent = j;
+  absent.erase("gradient_norm");
+  CHECK_FALSE(summary_from_json(absent).gradient_norm_known);
+  CHECK(summary_from_json(to_json(JobSummary::of(hill, solved))).gradient_norm_known);
 }
 
 TEST_CASE("store: a result recomputed from its compact form is the same document, bit for bit") {

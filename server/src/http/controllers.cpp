@@ -247,7 +247,8 @@ void Api::get_result(RequestContext& c) {
       codec::provenance(codec::parse_problem(json::parse(jobs_.spec(c.param(0)))));
   if (fields.empty() && exclude.empty()) {
     if (!result.solution) return c.res.set_content(std::move(result.legacy), "application/json");
-    auto writer = std::make_shared<ResultWriter>(std::move(result.solution), provenance);
+    auto writer = std::make_shared<ResultWriter>(std::move(result.solution), provenance,
+                                                 result.gradient_norm_known);
     c.res.set_chunked_content_provider(
         "application/json", [writer](std::size_t, httplib::DataSink& sink) {
           std::string piece;
@@ -260,8 +261,8 @@ void Api::get_result(RequestContext& c) {
         });
     return;
   }
-  json doc =
-      result.solution ? codec::to_json(*result.solution, provenance) : json::parse(result.legacy);
+  json doc = result.solution ? result_json(*result.solution, provenance, result.gradient_norm_known)
+                             : json::parse(result.legacy);
   if (!fields.empty()) {
     json kept = json::object();
     for (const char* always : {"J", "theta", "status"})

@@ -527,6 +527,13 @@ void add_codec_schemas(json& d) {
     job["properties"].erase(key);
     not_required(job, key);
   }
+  // Jobs solved by otoc 0.1.0 before it kept gradient_norm have none, and
+  // none is made up for them.
+  job["properties"]["gradient_norm"] = {
+      {"type", {"number", "null"}},
+      {"description",
+       "Its gradient_norm (see the result's); null for a job solved by otoc 0.1.0 before it "
+       "kept gradient_norm, where it is not known."}};
   job["properties"]["coordinates"] = {{"enum", {"plain", "logit"}},
                                       {"description", "What was integrated."}};
   job["properties"]["iterations"] = {
@@ -538,6 +545,10 @@ void add_codec_schemas(json& d) {
   job["required"].push_back("coordinates");
   job["required"].push_back("iterations");
   codec["JobSummary"] = std::move(job);
+  auto& gradient = codec.at("SolveResult")["properties"]["gradient_norm"];
+  gradient["description"] = gradient.value("description", "") +
+                            " Also null in a job's result stored by otoc 0.1.0 before it kept "
+                            "gradient_norm, where it is not known.";
   // What ?fields= or ?exclude= leave of a result: its members, J, theta and
   // status always among them.
   json part = codec.at("SolveResult");

@@ -189,16 +189,18 @@ JobResult JobService::result(const std::string& id) const {
   auto handle = [&](std::shared_ptr<const SolveResult> value) {
     auto h = std::make_shared<Handle>(Handle{slot, std::move(value)});
     const SolveResult* p = h->value.get();
-    return JobResult{"", std::shared_ptr<const SolveResult>(std::move(h), p)};
+    return JobResult{"", std::shared_ptr<const SolveResult>(std::move(h), p),
+                     slot->gradient_norm_known};
   };
   std::lock_guard build(slot->mu);  // one recomputation; the others wait for it
   if (auto shared = slot->value.lock()) return handle(std::move(shared));
   auto stored = engine_.result(id);
   if (!stored) throw not_found("job " + id + " ended without a result (see its error)");
   if (!stored->legacy.empty()) return {std::move(stored->legacy), nullptr};
-  std::shared_ptr<const SolveResult> solution(
-      new SolveResult(expand(codec::parse_problem(json::parse(r.spec)), *stored)), release);
+  Expanded expanded = expand(codec::parse_problem(json::parse(r.spec)), *stored);
+  std::shared_ptr<const SolveResult> solution(new SolveResult(std::move(expanded.result)), release);
   slot->value = solution;
+  slot->gradient_norm_known = expanded.gradient_norm_known;
   return handle(std::move(solution));
 }
 

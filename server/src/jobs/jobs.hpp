@@ -55,6 +55,7 @@ struct JobServiceOptions {
 struct JobResult {
   std::string legacy;
   std::shared_ptr<const SolveResult> solution;
+  bool gradient_norm_known = true;  // false: stored by 0.1.0 without it (Expanded)
 };
 
 struct Submission {
@@ -155,6 +156,7 @@ class JobService final : public WorkSource, EngineListener {
   struct Expansion {
     std::mutex mu;
     std::weak_ptr<const SolveResult> value;
+    bool gradient_norm_known = true;
   };
   mutable std::mutex expansions_mu_;
   mutable std::map<std::string, std::weak_ptr<Expansion>> expansions_;

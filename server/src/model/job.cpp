@@ -130,9 +130,25 @@ JobSummary JobSummary::of(const ProblemSpec& spec, const SolveResult& r) {
   return s;
 }
 
+ConvergenceVerdict judge_stored(const SolverOptions& solver, const SolveResult& r,
+                                bool gradient_norm_known) {
+  if (gradient_norm_known || !r.has_solution() ||
+      (solver.method != SolverMethod::lbfgsb && r.status != SolveStatus::cancelled &&
+       r.status != SolveStatus::time_limit))
+    return judge_convergence(solver, r);
+  return {Convergence::undetermined,
+          "Undetermined: this result was stored by otoc 0.1.0 without its gradient_norm, " +
+              std::string(solver.method == SolverMethod::lbfgsb
+                              ? "on which lbfgsb's verdict rests"
+                              : "and the solve was stopped before its own stopping test") +
+              "; nothing is claimed."};
+}
+
 bool JobSummary::operator==(const JobSummary& o) const {
   const SolveSummary &a = solve, &b = o.solve;
-  return a.J == b.J && a.theta == b.theta && a.gradient_norm == b.gradient_norm &&
+  if (gradient_norm_known != o.gradient_norm_known) return false;
+  return a.J == b.J && a.theta == b.theta &&
+         (!gradient_norm_known || a.gradient_norm == b.gradient_norm) &&
          a.solver_status == b.solver_status && a.convergence == b.convergence &&
          a.iterations_done == b.iterations_done && a.solve_ms == b.solve_ms && a.x_T == b.x_T &&
          a.n_T == b.n_T && a.o_T == b.o_T && a.mean_abs_u == b.mean_abs_u &&
@@ -153,6 +169,7 @@ json to_json(const JobSummary& s) {
   json j = codec::to_json(s.solve);
   j["coordinates"] = name(s.coordinates);
   j["iterations"] = s.iterations;
+  if (!s.gradient_norm_known) j["gradient_norm"] = nullptr;
   if (s.solve.solver_status == SolveStatus::breakdown) j["breakdown"] = s.breakdown;
   return j;
 }
@@ -162,8 +179,10 @@ JobSummary summary_from_json(const json& j) {
   SolveSummary& v = s.solve;
   v.J = number(j, "J");
   v.theta = number(j, "theta");
-  if (j.contains("gradient_norm"))
-    v.gradient_norm = number(j, "gradient_norm");  // absent before 12
+  // Absent from summaries otoc 0.1.0 stored before it kept gradient_norm,
+  // null once such a summary was read and written again: not known.
+  s.gradient_norm_known = j.contains("gradient_norm") && !j["gradient_norm"].is_null();
+  if (s.gradient_norm_known) v.gradient_norm = number(j, "gradient_norm");
   v.solver_status = choice(j, "solver_status", kSolveStatuses);
   // Summaries stored before the core judged convergence have none to show.
   if (j.contains("convergence")) v.convergence = choice(j, "convergence", kConvergences);

@@ -43,6 +43,10 @@ struct JobSummary {
   Coordinates coordinates = Coordinates::plain;  // what was integrated: plain or logit
   int iterations = 0;                            // K requested (solver.iterations)
   std::string breakdown;  // solve.solver_status == breakdown: what broke down
+  // False for a summary of a job solved by otoc 0.1.0 before it kept
+  // gradient_norm: solve.gradient_norm is then meaningless and is written
+  // as null, never as a number made up for it.
+  bool gradient_norm_known = true;
 
   // Needs r.has_solution().
   static JobSummary of(const ProblemSpec&, const SolveResult&);
@@ -52,6 +56,14 @@ struct JobSummary {
   }
   bool operator==(const JobSummary&) const;
 };
+
+// The verdict on a result read back from the store: the core's
+// judge_convergence(), unless the result was stored without its
+// gradient_norm (by otoc 0.1.0, before it kept one) and the verdict or its
+// reason would rest on that number (lbfgsb's verdict; a cancelled solve's
+// reason quotes it): then undetermined, saying why, rather than judged on a
+// made-up value.
+ConvergenceVerdict judge_stored(const SolverOptions&, const SolveResult&, bool gradient_norm_known);
 
 // Why a job failed. `breakdown` is a numerical breakdown at u_0 (no iterate
 // to report); `invalid_spec` a spec the solver refused; `invalid_stored_spec`

@@ -55,9 +55,10 @@ StoredResult compact(const SolveResult& r) {
   return {"", dump(doc), r.u};
 }
 
-SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
+Expanded expand(const ProblemSpec& spec, const StoredResult& stored) {
   const json doc = json::parse(stored.doc);
-  SolveResult r;
+  Expanded out;
+  SolveResult& r = out.result;
   auto coordinates = parse_coordinates(doc.at("coordinates").get<std::string>());
   auto status = parse_solve_status(doc.at("status").get<std::string>());
   if (!coordinates || !status) throw std::invalid_argument("unknown coordinates or status");
@@ -65,7 +66,8 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
   r.status = *status;
   r.J = doc.at("J").get<double>();
   r.theta = doc.at("theta").get<double>();
-  r.gradient_norm = doc.value("gradient_norm", 0.0);
+  out.gradient_norm_known = doc.contains("gradient_norm");
+  if (out.gradient_norm_known) r.gradient_norm = doc.at("gradient_norm").get<double>();
   r.breakdown = doc.value("breakdown", "");
   for (const auto& it : doc.at("history")) r.history.push_back(codec::parse_iteration(it));
   r.stats = codec::parse_stats(doc.at("stats"));
@@ -98,12 +100,19 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
   replay(spec, r);
   if (!doc.contains("convergence")) {
     // Stored before the core judged convergence: judged now, by the same
-    // rule, from what was kept (status, history, gradient_norm).
-    ConvergenceVerdict verdict = judge_convergence(spec.solver, r);
+    // rule, from what was kept (status, history, gradient_norm if it was).
+    ConvergenceVerdict verdict = judge_stored(spec.solver, r, out.gradient_norm_known);
     r.convergence = verdict.verdict;
     r.convergence_reason = std::move(verdict.reason);
   }
-  return r;
+  return out;
+}
+
+json result_json(const SolveResult& r, const std::optional<codec::Provenance>& provenance,
+                 bool gradient_norm_known) {
+  json doc = provenance ? codec::to_json(r, *provenance) : codec::to_json(r);
+  if (!gradient_norm_known) doc["gradient_norm"] = nullptr;
+  return doc;
 }
 
 // The document is codec::to_json of a copy whose arrays are each one marker
@@ -111,7 +120,8 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
 // whether it is there at all; each marker's text is then replaced by its
 // array, written in slices by the same serialiser.
 ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
-                           const std::optional<codec::Provenance>& provenance)
+                           const std::optional<codec::Provenance>& provenance,
+                           bool gradient_norm_known)
     : result_(std::move(result)) {
   const SolveResult& r = *result_;
   SolveResult skeleton;  // the small parts; the arrays are markers below
@@ -139,8 +149,7 @@ ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
     markers.push_back(present ? dump(json(marker)) : std::string());
     ++i;
   });
-  std::string text =
-      dump(provenance ? codec::to_json(skeleton, *provenance) : codec::to_json(skeleton));
+  std::string text = dump(result_json(skeleton, provenance, gradient_norm_known));
   // Split the text at each marker, in the order they occur.
   std::vector<std::pair<std::size_t, std::size_t>> found;  // position, array index
   for (std::size_t k = 0; k < markers.size(); ++k) {

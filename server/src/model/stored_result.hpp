@@ -2,7 +2,7 @@
 // pass cannot give back (the final control, the history, the stats and
 // warnings), and the full result document rebuilt from it on read (core's
 // replay) and written out piece by piece, never whole in memory. The text is
-// exactly codec::to_json(result, provenance).dump(): the API's bytes do not depend on
+// exactly result_json(result, provenance).dump(): the API's bytes do not depend on
 // how a result was stored.
 #pragma once
 
@@ -11,6 +11,8 @@
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "otoc/codec/provenance.hpp"
 #include "otoc/result.hpp"
@@ -27,10 +29,24 @@ struct StoredResult {
 
 // Needs r.has_solution().
 StoredResult compact(const SolveResult& r);
+
+// A result rebuilt from its compact form. A compact result stored by otoc
+// 0.1.0 before it kept gradient_norm has none: its document says null there,
+// and its convergence, when it has none stored either, is judged without it
+// (judge_stored).
+struct Expanded {
+  SolveResult result;
+  bool gradient_norm_known = true;
+};
 // The whole result again (replay of the stored control). Throws
 // std::invalid_argument for a doc this version cannot read, InvalidSpec for
 // a spec that no longer validates.
-SolveResult expand(const ProblemSpec&, const StoredResult&);
+Expanded expand(const ProblemSpec&, const StoredResult&);
+
+// The result's document: codec::to_json, with the provenance when given, and
+// gradient_norm null when it is not known.
+nlohmann::json result_json(const SolveResult&, const std::optional<codec::Provenance>&,
+                           bool gradient_norm_known = true);
 
 // The document's text in pieces: next() appends the next piece (at most a
 // few tens of KB) to `out` and returns false once there is none.
@@ -38,7 +54,8 @@ class ResultWriter {
  public:
   // With a provenance, the document carries it (otoc_version, otoc_commit, spec_sha256).
   explicit ResultWriter(std::shared_ptr<const SolveResult>,
-                        const std::optional<codec::Provenance>& provenance = std::nullopt);
+                        const std::optional<codec::Provenance>& provenance = std::nullopt,
+                        bool gradient_norm_known = true);
   bool next(std::string& out);
 
  private:

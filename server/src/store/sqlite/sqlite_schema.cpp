@@ -23,6 +23,7 @@ SolveResult solution_in(const json& doc) {
   SolveResult r;
   r.J = doc.at("J").get<double>();
   r.theta = doc.at("theta").get<double>();
+  if (doc.contains("gradient_norm")) r.gradient_norm = doc.at("gradient_norm").get<double>();
   auto status = parse_solve_status(doc.at("status").get<std::string>());
   if (!status) throw std::invalid_argument("unknown status " + doc.at("status").dump());
   r.status = *status;
@@ -60,9 +61,15 @@ void rebuild_summaries(sqlite3* db) {
     std::string summary;
     try {
       const ProblemSpec parsed = codec::parse_problem(json::parse(spec));
-      SolveResult solution = solution_in(json::parse(result));
-      solution.convergence = judge_convergence(parsed.solver, solution).verdict;
-      summary = to_json(JobSummary::of(parsed, solution)).dump();
+      const json doc = json::parse(result);
+      SolveResult solution = solution_in(doc);
+      // The first release did not always write gradient_norm: where it did
+      // not, the summary says null, and the verdict does not rest on it.
+      const bool known = doc.contains("gradient_norm");
+      solution.convergence = judge_stored(parsed.solver, solution, known).verdict;
+      JobSummary s = JobSummary::of(parsed, solution);
+      s.gradient_norm_known = known;
+      summary = to_json(s).dump();
     } catch (const std::exception& e) {
       // Its result stays readable; only the quick look is lost.
       spdlog::warn("store: job {}: its summary cannot be rebuilt ({}); dropped", id, e.what());

@@ -651,6 +651,37 @@ TEST_CASE(
   CHECK(scalar(url, "SELECT count(*) FROM sweep_points") == "0");
 }
 
+TEST_CASE(
+    "cluster: a reconnect to another node after the end gets done unless it saw done, then "
+    "204") {
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  Node a(root.path, url, "a", {"--workers", "1"});
+  Node b(root.path, url, "b", {"--role", "api"});  // never runs, never followed the job
+  auto ca = a.client(), cb = b.client();
+  const std::string id = submit(*ca, quick_spec("fig4a", 4));
+  REQUIRE(wait_job(*ca, id, is_finished)["status"] == "succeeded");
+  const std::string path = "/api/v1/jobs/" + id + "/events";
+  auto reconnect = [&](httplib::Client& c, const std::string& last_id) {
+    auto res = c.Get(path.c_str(), {{"Last-Event-ID", last_id}});
+    REQUIRE(res);
+    return std::make_pair(res->status, res->body);
+  };
+  // On the node that ran it: the events after 3 (status 1, iterations 2..6), then done.
+  const auto [on_a, text_a] = reconnect(*ca, "3");
+  CHECK(on_a == 200);
+  CHECK(text_a.find("id: 4\n") != std::string::npos);
+  CHECK(text_a.find("event: done\nid: done\n") != std::string::npos);
+  // On a node whose numbering is not a's (here: none at all), a client that
+  // saw event 3 on a, and not done, still gets done.
+  const auto [on_b, text_b] = reconnect(*cb, "3");
+  CHECK(on_b == 200);
+  CHECK(text_b.find("event: done\nid: done\n") != std::string::npos);
+  // One that saw done is told to stop wherever it reconnects.
+  CHECK(reconnect(*cb, "done").first == 204);
+  CHECK(reconnect(*ca, "done").first == 204);
+}
+
 TEST_CASE("cluster: a sweep cancelled on one node stops its points on every node") {
   const std::string url = pg::fresh_database();
   TempDir root;

@@ -481,7 +481,9 @@ std::vector<std::pair<std::string, json>> read_stream(int port, const std::strin
     if (line.rfind("id: ", 0) == 0) id_line = line.substr(4);
     if (line.rfind("data: ", 0) == 0) {
       json data = json::parse(line.substr(6));
-      if (!id_line.empty()) data["_id"] = std::stoull(id_line);
+      // Numbers, and done's "done".
+      if (!id_line.empty())
+        data["_id"] = id_line == "done" ? json(id_line) : json(std::stoull(id_line));
       out.emplace_back(name, std::move(data));
       id_line.clear();
     }
@@ -527,7 +529,8 @@ TEST_CASE(
       CHECK(late[i].second["_id"] == after_k2 + 1 + i);
     }
     CHECK(late[4].first == "done");
-    CHECK(late[4].second["_id"] == events.back().second["_id"]);
+    CHECK(late[4].second["_id"] == "done");
+    CHECK(events.back().second["_id"] == "done");
   }
 }
 

@@ -577,14 +577,14 @@ TEST_CASE("jobs: after the end, Last-Event-ID replays what was missed, and done'
     REQUIRE(res);
     return std::make_pair(res->status, parse_sse(text));
   };
-  // Fresh: the state and done, each with its own id, done's one past the last.
+  // Fresh: the state and done, each with its own id, done's "done".
   const auto [fresh_status, fresh] = stream("");
   CHECK(fresh_status == 200);
   REQUIRE(fresh.size() == 2);
   CHECK(fresh[0].name == "status");
   CHECK(fresh[1].name == "done");
   const std::uint64_t last = std::stoull(fresh[0].id);
-  CHECK(std::stoull(fresh[1].id) == last + 1);
+  CHECK(fresh[1].id == "done");
   // Status 1, iterations k = 0..4: a reconnect after event 3 gets 4..last,
   // iterations k = 2..4 and nothing else, then done.
   REQUIRE(last == 6);
@@ -602,8 +602,13 @@ TEST_CASE("jobs: after the end, Last-Event-ID replays what was missed, and done'
   const auto [before_done, only_done] = stream(std::to_string(last));
   REQUIRE(only_done.size() == 1);
   CHECK(only_done[0].name == "done");
-  // Saw done (or claims later): 204 No Content, so that an EventSource stops.
+  // Saw done: 204 No Content, so that an EventSource stops.
   CHECK(stream(fresh[1].id).first == 204);
-  CHECK(stream("999999").first == 204);
   CHECK(stream(fresh[1].id).second.empty());
+  // A number past this node's end (another node's, say) is not done's id:
+  // the state and done, never a 204 that would hide done.
+  const auto [past_status, past] = stream("999999");
+  CHECK(past_status == 200);
+  REQUIRE(past.size() == 2);
+  CHECK(past[1].name == "done");
 }

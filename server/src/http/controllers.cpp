@@ -107,7 +107,10 @@ void require_job_id(const std::string& id) {
 
 std::string sse_frame(const StreamEvent& ev) {
   std::string out = std::string("event: ") + name(ev.kind) + "\n";
-  if (ev.seq) out += "id: " + std::to_string(*ev.seq) + "\n";
+  if (ev.kind == EventKind::done)
+    out += std::string("id: ") + kDoneEventId + "\n";
+  else if (ev.seq)
+    out += "id: " + std::to_string(*ev.seq) + "\n";
   out += "data: " + dump(ev.data) + "\n\n";
   return out;
 }
@@ -306,13 +309,13 @@ void Api::job_events(RequestContext& c) {
   auto state = std::make_shared<State>();
   state->slot = stream_slot(c.req);  // 503 beyond the caps
   std::vector<StreamEvent> first;
-  const auto last_seen = last_event_id(c.req);
-  state->more = jobs_.open_events(c.param(0), last_seen, state->seq,
+  state->more = jobs_.open_events(c.param(0), last_event_id(c.req), state->seq,
                                   first);  // 404 here, not mid-stream
-  // A reconnect that saw the end (done's id or later): 204, which tells an
-  // EventSource to stop rather than reconnect every retry forever.
-  if (!state->more && last_seen && !first.empty() && first.back().kind == EventKind::done &&
-      first.back().seq && *last_seen >= *first.back().seq) {
+  // A reconnect that saw `done` (its id) to a job that has ended: 204, which
+  // tells an EventSource to stop rather than reconnect every retry forever.
+  // A number never does: it is one node's, and may be past another's end.
+  if (!state->more && c.req.get_header_value("Last-Event-ID") == kDoneEventId && !first.empty() &&
+      first.back().kind == EventKind::done) {
     c.res.status = 204;
     return;
   }

@@ -114,7 +114,7 @@ void Api::sweep_events(RequestContext& c) {
   // client reconnects with; done's id is "done", and a reconnect that saw it
   // gets 204, which tells an EventSource to stop.
   const std::string last_seen = c.req.get_header_value("Last-Event-ID");
-  if (last_seen == "done" && sweeps_.finished(c.param(0))) {
+  if (last_seen == kDoneEventId && sweeps_.finished(c.param(0))) {
     c.res.status = 204;
     return;
   }
@@ -139,7 +139,7 @@ void Api::sweep_events(RequestContext& c) {
         try {
           std::string text = dump(sweeps->status(id, false));
           if (sweeps->finished(id)) {
-            frame += "event: done\nid: done\ndata: " + text + "\n\n";
+            frame += std::string("event: done\nid: ") + kDoneEventId + "\ndata: " + text + "\n\n";
             state->over = true;
           } else if (text != state->last) {
             frame += "event: progress\nid: " + std::to_string(state->next_id++) +

@@ -50,12 +50,9 @@ void opening_events(const EventRing& ring, std::optional<std::uint64_t> last_eve
   if (!replayed) out.push_back({EventKind::status, ring.last_seq(), view});
 }
 
-// The stream's last event when the job has ended: its own id, one past the
-// last event's, so that a client that saw it and reconnects is told to stop
-// (204) and one that did not gets it.
-StreamEvent done_event(std::uint64_t seq, json view) {
-  return {EventKind::done, seq + 1, std::move(view)};
-}
+// The stream's last event when the job has ended, with the id kDoneEventId:
+// a client that saw it and reconnects is told to stop (204), on any node.
+StreamEvent done_event(json view) { return {EventKind::done, std::nullopt, std::move(view)}; }
 
 StreamEvent shutdown_event() {
   return {EventKind::shutdown,
@@ -149,7 +146,7 @@ bool JobService::followed_events(const JobPtr& job, const std::string& id, std::
       if (!gone()) {
         // This node's run, or its end written here: no need to ask the engine.
         if (is_finished(job->record.status)) {
-          out.push_back(done_event(seq, job->view()));
+          out.push_back(done_event(job->view()));
           return false;
         }
         if (job->here) return true;
@@ -187,7 +184,7 @@ bool JobService::followed_events(const JobPtr& job, const std::string& id, std::
       }
     }
     if (is_finished(j->record.status)) {
-      out.push_back(done_event(seq, std::move(view)));
+      out.push_back(done_event(std::move(view)));
       return false;
     }
     job->remote_ended = false;  // ended one run, not the job: it was queued again

@@ -22,10 +22,18 @@ namespace otoc::server {
 enum class EventKind { status, iteration, restart, done, deleted, shutdown };
 const char* name(EventKind);
 
+// The SSE id of a stream's `done`: the same on every node and after a
+// restart. The numbers of the other events are one node's ring's (a node
+// that never followed the job, or restarted, numbers from 1), so only this
+// id tells, wherever a client reconnects, that it saw the end (204) and no
+// other id ever hides `done` from it.
+inline constexpr const char* kDoneEventId = "done";
+
 struct StreamEvent {
   EventKind kind = EventKind::status;
   std::optional<std::uint64_t> seq;  // the SSE id: where in the job's sequence; none for
-                                     // deleted and shutdown, which are not the job's
+                                     // done (its id is kDoneEventId), deleted and
+                                     // shutdown
   nlohmann::json data;
 };
 

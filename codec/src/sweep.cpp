@@ -410,8 +410,13 @@ SolvedPoint solve_point(const Sweep& sweep, std::size_t index, const SolveHooks&
   ProblemSpec spec = parse_problem(sweep.point_spec(index));
   if (!spec.solver.starts.empty())
     spec.solver.threads = static_cast<int>(solve_threads(spec.solver, max_threads));
-  const SolveResult r = solve(spec, hooks);
+  bool discarded = false;  // the caller drops the stopped solve: no row to make
+  SolveHooks h = hooks;
+  if (hooks.discard_stopped)
+    h.discard_stopped = [&] { return discarded = hooks.discard_stopped(); };
+  const SolveResult r = solve(spec, h);
   SolvedPoint out;
+  if (discarded) return out;
   PointOutcome outcome;
   if (r.has_solution()) {
     outcome.summary = summarise(spec, r);

@@ -141,6 +141,7 @@ struct Attempt {
 struct AttemptOutcome {
   SolveResult result;
   detail::LogitState end;  // the final state as (logit x, logit n, o), for the continuation
+  bool discarded = false;  // stopped, its final passes skipped (SolveHooks::discard_stopped)
 };
 
 AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHooks& hooks,
@@ -172,6 +173,9 @@ AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHo
     res.J = res.history.back().J;
     res.theta = res.history.back().theta;
     res.u = std::move(method.u);
+    out.discarded =
+        res.status == SolveStatus::cancelled && hooks.discard_stopped && hooks.discard_stopped();
+    if (out.discarded) return out;
     if (method.gradient.empty()) {  // hill_climb: one reverse sweep along the final pass
       method.gradient.resize(N);
       exact_gradient(passes, res.u, method.gradient);
@@ -226,7 +230,7 @@ SolveResult solve_one(const ProblemSpec& spec, const Grid& grid, const SolveHook
   }
   SolveResult& r = attempt.result;
 
-  if (grid.after_intervals > 0 && r.has_solution())
+  if (grid.after_intervals > 0 && r.has_solution() && !attempt.discarded)
     r.after =
         detail::integrate_logit(spec, attempt.end, spec.horizon, grid.dt, grid.after_intervals, {});
   const std::vector<std::string> game_warnings = warnings(spec.game);
@@ -275,6 +279,11 @@ SolveResult solve_starts(const ProblemSpec& spec, const Grid& grid, const SolveH
     if (hooks.cancel_requested && hooks.cancel_requested()) cancelled = true;
     return cancelled.load();
   };
+  if (hooks.discard_stopped)
+    inner.discard_stopped = [&] {
+      std::lock_guard<std::mutex> lock(hooks_mutex);
+      return hooks.discard_stopped();
+    };
   std::exception_ptr failure;
   auto work = [&] {
     try {

@@ -143,6 +143,47 @@ TEST_CASE("hooks: one report per iterate, and cancel stops within one iteration"
   CHECK(all_finite(c.u));
 }
 
+TEST_CASE("hooks: a stopped solve the caller discards skips the final control's passes") {
+  // Both methods, and a multi-start: the same iterates either way; discarded,
+  // no pass over the final control (no trajectory, gradient or continuation).
+  for (const char* method : {"hill_climb", "lbfgsb", "starts"}) {
+    CAPTURE(method);
+    ProblemSpec spec = preset_spec("fig4a");
+    spec.solver.iterations = 5;
+    spec.after_horizon = 10;
+    if (std::string(method) == "lbfgsb") spec.solver.method = SolverMethod::lbfgsb;
+    if (std::string(method) == "starts") {
+      spec.solver.starts = {spec.solver.initial_guess, spec.solver.initial_guess};
+      spec.solver.threads = 1;  // the polls in one order
+    }
+    int polls = 0, asked = 0;
+    SolveHooks hooks;
+    hooks.cancel_requested = [&] { return ++polls > 2; };
+    const SolveResult kept = solve(spec, hooks);
+    polls = 0;
+    hooks.discard_stopped = [&] { return ++asked > 0; };
+    const SolveResult dropped = solve(spec, hooks);
+    CHECK(asked >= 1);
+    REQUIRE(kept.status == SolveStatus::cancelled);
+    REQUIRE(dropped.status == SolveStatus::cancelled);
+    CHECK(dropped.history.size() == kept.history.size());
+    CHECK(dropped.J == kept.J);
+    CHECK(dropped.u == kept.u);
+    CHECK_FALSE(kept.trajectory.x.empty());
+    CHECK_FALSE(kept.after.t.empty());
+    CHECK(kept.gradient_norm > 0);
+    CHECK(dropped.trajectory.x.empty());
+    CHECK(dropped.lambda_x.empty());
+    CHECK(dropped.after.t.empty());
+    CHECK(dropped.gradient_norm == 0);
+    // A solve that was not stopped is never asked.
+    asked = 0;
+    hooks.cancel_requested = nullptr;
+    CHECK_FALSE(solve(spec, hooks).trajectory.x.empty());
+    CHECK(asked == 0);
+  }
+}
+
 TEST_CASE(
     "hooks: an auto fallback to logit restarts once, and every report after it is one sequence") {
   // The reproduction: plain coordinates round onto a corner at k = 9.

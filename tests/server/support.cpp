@@ -4,6 +4,8 @@
 #include <cstdlib>
 #include <fstream>
 #include <random>
+#include <sstream>
+#include <thread>
 
 #include <doctest/doctest.h>
 #include <fcntl.h>
@@ -246,6 +248,26 @@ std::string submit(httplib::Client& c, const json& body) {
   auto res = post_json(c, "/api/v1/jobs", body);
   REQUIRE_MESSAGE(res->status == 202, res->body);
   return body_of(res)["id"].get<std::string>();
+}
+
+bool wait_cpu(pid_t pid, double seconds, std::chrono::seconds timeout) {
+  auto cpu = [pid] {  // utime + stime, fields 14 and 15 of /proc/PID/stat
+    std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+    std::string stat((std::istreambuf_iterator<char>(in)), {});
+    std::istringstream rest(stat.substr(stat.rfind(')') + 2));
+    std::string field;
+    double ticks = 0;
+    for (int i = 3; i <= 15 && rest >> field; ++i)
+      if (i >= 14) ticks += std::stod(field);
+    return ticks / double(::sysconf(_SC_CLK_TCK));
+  };
+  const double until = cpu() + seconds;
+  for (const auto end = std::chrono::steady_clock::now() + timeout;
+       std::chrono::steady_clock::now() < end;) {
+    if (cpu() >= until) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return false;
 }
 
 bool is_finished(const json& job) {

@@ -77,6 +77,7 @@ class ServerProcess {
   ServerProcess& operator=(const ServerProcess&) = delete;
 
   int port() const { return port_; }
+  pid_t pid() const { return pid_; }
   void kill9();
   void signal(int sig);
   // Sends SIGTERM and returns the exit status (-1 if it did not exit in time).
@@ -107,5 +108,10 @@ std::string submit(httplib::Client&, const json& body);
 json wait_job(httplib::Client&, const std::string& id, const std::function<bool(const json&)>& pred,
               std::chrono::milliseconds timeout = std::chrono::seconds(20));
 bool is_finished(const json& job);
+
+// Waits until process `pid` has used `seconds` more CPU than when called (a
+// solve's progress where the API shows none, as a sweep point's iterates);
+// false after `timeout`.
+bool wait_cpu(pid_t pid, double seconds, std::chrono::seconds timeout);
 
 }  // namespace test

@@ -178,7 +178,10 @@ TEST_CASE(
     LocalServer p(dir.path, {"--workers", "1", "--shutdown-grace", "0"});
     id = body_of(post_json(*p.client(), "/api/v1/sweeps", doc))["id"].get<std::string>();
     wait_running(p, id);
-    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // inside its solve
+    // Past u_0's passes (about 0.5 s of CPU), into the line search: a stop
+    // there used to run the passes over the final control before it returned.
+    REQUIRE_MESSAGE(test::wait_cpu(p.pid(), 2.0, std::chrono::seconds(120)),
+                    "the point's solve did not get 2 s of CPU within 120 s");
     // No connection of ours is left open (the clients above are gone), so
     // the exit waits for the point only.
     const auto t0 = std::chrono::steady_clock::now();
@@ -186,11 +189,14 @@ TEST_CASE(
     const double took =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     MESSAGE("exited " << took << " s after SIGTERM with a 10^6-interval point running");
-    // Before, the point ran to its end (minutes) or to --job-timeout. What
-    // it waits for now is the solver's next poll and the stopped solve's
-    // last pass over the 10^6 grid (about a second on two loaded cores);
-    // the 5 s are issue-level: SIGTERM ends a running point within 5 s.
-    CHECK(took < 5.0);
+    // What the exit waits for: the solver's next poll (every 2^14 grid
+    // intervals inside a pass, milliseconds), the point's chunk handed back
+    // and the store closed. A preempted point skips the passes over its
+    // final control (about a second at 10^6 intervals): it is solved again.
+    // Without the stop it runs to its end (minutes) or to --job-timeout.
+    CHECK_MESSAGE(
+        took < 1.0,
+        "the server did not exit within 1 s of SIGTERM with a 10^6-interval point running");
   }
   LocalServer p(dir.path, {"--workers", "1"});
   const json again = wait_running(p, id);  // the point runs again, from its start

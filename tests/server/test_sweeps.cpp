@@ -9,6 +9,8 @@
 #include <sstream>
 #include <thread>
 
+#include <unistd.h>
+
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "otoc/solver.hpp"
@@ -188,22 +190,26 @@ TEST_CASE("sweeps: DELETE cancels the unfinished points and keeps the finished, 
   CHECK(server.http().Get(("/api/v1/sweeps/" + id).c_str())->status == 404);
 }
 
-TEST_CASE("sweeps: DELETE stops a running point of 10^6 intervals within seconds") {
+TEST_CASE("sweeps: DELETE stops a running point of 10^6 intervals within a second") {
   TestServer server([](otoc::server::Config& c) { c.workers = 1; });
   const std::string id = submit_sweep(server.http(), huge_point_sweep());
   wait_sweep(server.http(), id, [](const json& s) { return s["counts"]["running"] == 1; });
-  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // inside its solve
+  // Past u_0's passes (about 0.5 s of CPU), into the line search: a stop
+  // there used to run the passes over the final control before it returned.
+  REQUIRE_MESSAGE(test::wait_cpu(::getpid(), 2.0, std::chrono::seconds(120)),
+                  "the point's solve did not get 2 s of CPU within 120 s");
   const auto t0 = std::chrono::steady_clock::now();
   auto del = server.http().Delete(("/api/v1/sweeps/" + id).c_str());
   REQUIRE(del->status == 200);
   const json st = wait_sweep(server.http(), id, settled, std::chrono::seconds(30));
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   MESSAGE("the point stopped " << took << " s after DELETE");
-  // It waits for the solver's next poll (a fraction of a second) and, when
-  // the DELETE came after u_0's passes, for the stopped solve's passes over
-  // the final control (about a second at 10^6 intervals), which a cancelled
-  // point then discards. Before, the point ran to its end (minutes).
-  CHECK(took < 3.0);
+  // What it waits for: the solver's next poll (every 2^14 grid intervals
+  // inside a pass, milliseconds), the chunk's write, and this loop's next
+  // look (50 ms). A cancelled point skips the passes over its final control
+  // (about a second at 10^6 intervals): nobody keeps its result. Without
+  // the stop the point runs for minutes.
+  CHECK_MESSAGE(took < 1.0, "the 10^6-interval point did not stop within 1 s of DELETE");
   CHECK(st["status"] == "cancelled");
   CHECK(st["counts"]["cancelled"] == 1);
   CHECK(st["counts"]["succeeded"] == 0);

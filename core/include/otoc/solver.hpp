@@ -23,9 +23,16 @@ struct SolveHooks {
   // true stops with status `cancelled` and the last complete iterate (none,
   // has_solution() false, if u_0's own passes were still running). The
   // passes that give back the final control's trajectory, costate and
-  // gradient still run. In a multi-start solve it stops every start and
-  // skips those not begun, and is called from one thread at a time.
+  // gradient still run, unless discard_stopped says otherwise. In a
+  // multi-start solve it stops every start and skips those not begun, and
+  // is called from one thread at a time.
   std::function<bool()> cancel_requested;
+  // Asked when cancel_requested has stopped the solve: true when the caller
+  // throws the result away (work to be solved again, a point nobody keeps).
+  // The passes over the final control, about a second at 10^6 intervals,
+  // are then skipped: the result has u, J, theta and the history, and no
+  // trajectory, costate, gradient_norm or continuation.
+  std::function<bool()> discard_stopped;
   // Multi-start (solver.starts): called as each start finishes, with its
   // index, from one thread at a time. The starts' own iterates are not
   // reported through on_iteration (they run side by side), nor their restarts.

@@ -94,6 +94,8 @@ SolveOutcome run_solve(const ProblemSpec& spec, const RunHooks& hooks) {
       stopped_by = hooks.stop_requested();
     return stopped_by != StopRequest::none;
   };
+  // Preempted, the job is solved again: its stopped result is not kept.
+  solve_hooks.discard_stopped = [&] { return stopped_by == StopRequest::preempt; };
   try {
     // The thread cap changes no number: a multi-start's outcome does not
     // depend on its threads.
@@ -126,6 +128,11 @@ PointOutcome run_point(const codec::Sweep& sweep, std::size_t index,
   hooks.cancel_requested = [&] {
     if (stopped_by == StopRequest::none && stop_requested) stopped_by = stop_requested();
     return stopped_by != StopRequest::none;
+  };
+  // Cancelled or preempted, the point's result is not kept (a timed-out
+  // point keeps its best control's summary).
+  hooks.discard_stopped = [&] {
+    return stopped_by == StopRequest::cancel || stopped_by == StopRequest::preempt;
   };
   PointEnd out;
   try {

@@ -103,7 +103,8 @@ struct SolvedPoint {
   std::optional<json> result;
   bool succeeded() const { return row["status"] == "succeeded"; }
 };
-// `hooks` lets a caller bound the point (the server's --job-timeout);
+// `hooks` lets a caller bound the point (the server's --job-timeout); a
+// point stopped and discarded (SolveHooks::discard_stopped) has no row;
 // `max_threads` caps a multi-start's threads (solve_threads(); 0 = no cap).
 SolvedPoint solve_point(const Sweep&, std::size_t index, const SolveHooks& hooks = {},
                         unsigned max_threads = 0);

@@ -35,11 +35,13 @@ struct Home {
   test::TempDir dir;
   std::string url;  // PostgreSQL: its database
   bool many_nodes() const { return !url.empty(); }
-  std::unique_ptr<Engine> open(const std::string& node = "n1", std::size_t queue_size = 1000) {
+  std::unique_ptr<Engine> open(const std::string& node = "n1", std::size_t queue_size = 1000,
+                               std::size_t max_queued_points = 0) {
     NodeOptions o;
     o.node_id = node;
     o.workers = 1;
     o.queue_size = queue_size;
+    o.max_queued_points = max_queued_points;
     std::unique_ptr<Engine> e;
     if (url.empty()) {
       e = open_local_engine(open_sqlite_store(dir.path), o);
@@ -198,6 +200,59 @@ TEST_CASE("engine: an admission is durable, bounded by the queue, and a key's fi
     REQUIRE(e->job(job(1).id));
     CHECK(e->job(job(1).id)->record.idempotency_key == "key");
     CHECK(e->insert_job(job(40, "key")).earlier->id == job(1).id);  // the key outlives a restart
+  }
+}
+
+TEST_CASE("engine: a sweep's admission is bounded by its points; a key's first one wins, at once") {
+  for (auto& home : homes()) {
+    CAPTURE(home->name);
+    auto e = home->open("n1", 1000, 100);
+    CHECK_FALSE(e->insert_sweep(sweep_record("07A", 60)).full);
+    // Identical requests at once with one key: one sweep, every other one
+    // told its id; each round a new key.
+    auto at_once = [&](const std::string& key, std::size_t points, int round) {
+      std::vector<std::thread> writers;
+      std::mutex mu;
+      std::vector<Admitted<SweepRecord>> answers;
+      for (int i = 0; i < 6; ++i)
+        writers.emplace_back([&, i] {
+          SweepRecord r =
+              sweep_record("07" + key + std::to_string(round) + std::to_string(i), points);
+          r.idempotency_key = key;
+          auto in = e->insert_sweep(r);
+          std::lock_guard lock(mu);
+          answers.push_back(std::move(in));
+        });
+      for (auto& t : writers) t.join();
+      return answers;
+    };
+    std::set<std::string> ids;
+    std::size_t firsts = 0;
+    for (const auto& in : at_once("k", 30, 0)) {
+      CHECK_FALSE(in.full);
+      firsts += !in.earlier;
+      if (in.earlier) ids.insert(in.earlier->id);
+    }
+    CHECK(firsts == 1);
+    REQUIRE(ids.size() == 1);
+    CHECK(e->sweep(*ids.begin()));
+    CHECK(e->queued_points() == 90);
+    // Past the bound: refused, each of them; the key stays free.
+    CHECK(e->insert_sweep(sweep_record("07B", 11)).full);
+    for (const auto& in : at_once("f", 11, 1)) {
+      CHECK(in.full);
+      CHECK_FALSE(in.earlier);
+    }
+    CHECK(e->sweeps({}, 100, "").size() == 2);
+    // A replay answers while the queue is full; within the bound one gets in.
+    SweepRecord replay = sweep_record("07C", 30);
+    replay.idempotency_key = "k";
+    auto again = e->insert_sweep(replay);
+    CHECK_FALSE(again.full);
+    REQUIRE(again.earlier);
+    CHECK(again.earlier->id == *ids.begin());
+    CHECK_FALSE(e->insert_sweep(sweep_record("07D", 10)).full);
+    CHECK(e->queued_points() == 100);
   }
 }
 

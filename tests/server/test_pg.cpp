@@ -278,7 +278,9 @@ TEST_CASE(
     CHECK(full->get_header_value("Retry-After") != "");
     CHECK(full->get_header_value("Content-Type") == "application/problem+json");
     CHECK(test::body_of(full)["type"] == "urn:otoc:problem:queue-full");
-    CHECK(test::body_of(full)["detail"] == "the job queue is full (3 waiting); retry later");
+    CHECK(test::body_of(full)["detail"] ==
+          "the queue is full: 1 more job(s) would pass the 3 that may wait to run "
+          "(--queue-size); retry later");
   }
   CHECK(test::pg::query(url, "SELECT count(*) FROM jobs")[0][0] == "4");
   auto metrics = b.http().Get("/api/v1/metrics");

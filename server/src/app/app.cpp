@@ -166,6 +166,7 @@ std::unique_ptr<Engine> open_engine(const Config& c) {
   o.workers = c.database_url.empty() || c.role != "api" ? c.workers : 0;  // api: the API only
   o.max_attempts = c.max_attempts;
   o.queue_size = static_cast<std::size_t>(c.queue_size);
+  o.max_queued_points = static_cast<std::size_t>(c.max_queued_points);
   o.retention = {c.retention_count, c.retention_age};
   if (c.database_url.empty()) {
     o.node_id = "local";
@@ -198,8 +199,7 @@ struct App::Impl {
       : config(std::move(c)),
         engine(open_engine(config)),
         jobs(*engine, metrics, {server_budget(config), config.express_work}),
-        sweeps(*engine, metrics,
-               {server_budget(config), static_cast<std::size_t>(config.max_queued_points)}),
+        sweeps(*engine, metrics, {server_budget(config)}),
         pool(*engine, {&jobs, &sweeps},
              {engine->node().workers, config.express_work > 0,
               std::chrono::milliseconds(static_cast<std::int64_t>(config.job_timeout * 1000))}),

@@ -48,11 +48,12 @@ class StoreUnavailable : public StoreError {
 struct NodeOptions {
   std::string node_id;  // unique among the nodes of a database
   std::string role = "all";
-  int workers = 0;                // solver threads on this node
-  double lease_seconds = 0;       // a claim's lease (0: leases never run out, one node)
-  int max_attempts = 3;           // runs a job may lose to a dead node; then it fails `lost`
-  std::size_t queue_size = 1000;  // queued jobs at most (the database's, on many nodes)
-  RetentionPolicy retention;      // finished jobs and sweeps kept
+  int workers = 0;                    // solver threads on this node
+  double lease_seconds = 0;           // a claim's lease (0: leases never run out, one node)
+  int max_attempts = 3;               // runs a job may lose to a dead node; then it fails `lost`
+  std::size_t queue_size = 1000;      // queued jobs at most (the database's, on many nodes)
+  std::size_t max_queued_points = 0;  // sweep points in queued chunks at most (0: no bound)
+  RetentionPolicy retention;          // finished jobs and sweeps kept
 };
 
 // A node as GET /nodes lists it.
@@ -196,7 +197,9 @@ class Engine {
   // Finished: deleted. `out`: the job after the change.
   virtual Removal cancel_or_delete(const std::string& id, EngineJob& out) = 0;
 
-  // Sweeps: stored with their chunks in one transaction.
+  // Sweeps: stored with their chunks in one transaction. The bound is
+  // node().max_queued_points; a sweep admitted at the same moment on
+  // another thread or node may pass it by its own points, never more.
   virtual Admitted<SweepRecord> insert_sweep(const SweepRecord&) = 0;
   virtual std::optional<EngineSweep> sweep(const std::string& id) = 0;
   virtual std::vector<EngineSweep> sweeps(const std::set<JobStatus>& statuses, std::size_t limit,

@@ -5,8 +5,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include "admission.hpp"
 #include "errors.hpp"
-#include "idempotency.hpp"
 #include "ids.hpp"
 #include "job_entry.hpp"
 #include "otoc/codec/codec.hpp"
@@ -43,12 +43,7 @@ JobService::~JobService() {
 
 Submission JobService::submit(const json& request, const ProblemSpec& spec,
                               const std::string& key) {
-  if (auto over = over_budget(spec, options_.budget); !over.empty())
-    throw InvalidSpec(std::move(over));
-  {
-    std::lock_guard lock(mu_);
-    if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
-  }
+  admit_check(over_budget(spec, options_.budget), accepting());
   JobRecord r;
   r.id = new_job_id();
   r.problem = spec.problem;
@@ -58,25 +53,18 @@ Submission JobService::submit(const json& request, const ProblemSpec& spec,
   r.created_ms = now_ms();
   r.work = estimated_work(spec);
   auto in = engine_.insert_job(r);  // durable (and workers woken) before anyone hears of the id
-  if (in.full) refuse_full();
-  if (in.earlier) {
-    if (in.earlier->request != r.request) throw key_reused(key, "job", in.earlier->id);
+  if (in.full) metrics_.rejected_full();
+  const QueueBound bound{"job", engine_.node().queue_size, "--queue-size", 2};
+  if (const auto earlier = admitted(std::move(in), r, "job", bound, 1)) {
     JobPtr here;
-    const EngineJob now = find(in.earlier->id, here);
+    const EngineJob now = find(earlier->id, here);
     std::lock_guard lock(mu_);
     return {here ? here->view() : view_of(now), now.record.id, true};
   }
   metrics_.submitted();
   spdlog::info("job {} queued ({})", r.id, name(r.problem));
-  return {view_of({r, false, {}}), r.id, false};
-}
-
-void JobService::refuse_full() {
-  metrics_.rejected_full();
-  throw unavailable("queue-full",
-                    "the job queue is full (" + std::to_string(engine_.node().queue_size) +
-                        " waiting); retry later",
-                    2);
+  // Its K from the spec at hand, not parsed again from the stored text.
+  return {status_json(r, {spec.solver.iterations, 0, std::nullopt}, false), r.id, false};
 }
 
 json JobService::view_of(const EngineJob& j, Progress live) {
@@ -251,6 +239,11 @@ std::size_t JobService::queue_depth() const {
 std::size_t JobService::running() const {
   std::lock_guard lock(mu_);
   return running_;
+}
+
+bool JobService::accepting() const {
+  std::lock_guard lock(mu_);
+  return accepting_;
 }
 
 void JobService::stopping() {

@@ -118,7 +118,7 @@ class JobService final : public WorkSource, EngineListener {
   EngineJob find(const std::string& id, JobPtr& here) const;
   // Its status body; `live`: a followed job's relayed progress.
   static nlohmann::json view_of(const EngineJob&, Progress live = {});
-  [[noreturn]] void refuse_full();  // 503 queue-full, counted
+  bool accepting() const;
 
   // job_runs.cpp
   void execute(const JobPtr&, const Stop&);

@@ -14,19 +14,15 @@ HttpError key_first_failed() {
 
 std::optional<std::string> IdempotencyKeys::admit(const std::string& key, const std::string& id) {
   std::unique_lock lock(mu_);
-  auto it = keys_.find(key);
-  if (it == keys_.end()) {
-    keys_.emplace(key, Entry{id, false});
-    return std::nullopt;
+  for (;;) {
+    auto it = keys_.find(key);
+    if (it == keys_.end()) {  // the first, or the first was refused or failed: this one is
+      keys_.emplace(key, Entry{id, false});
+      return std::nullopt;
+    }
+    if (it->second.committed) return it->second.id;
+    cv_.wait(lock);
   }
-  const std::string first = it->second.id;
-  cv_.wait(lock, [&] {
-    auto now = keys_.find(key);
-    return now == keys_.end() || now->second.id != first || now->second.committed;
-  });
-  auto now = keys_.find(key);
-  if (now == keys_.end() || now->second.id != first) throw key_first_failed();
-  return first;
 }
 
 void IdempotencyKeys::committed(const std::string& key) {

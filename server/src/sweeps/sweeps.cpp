@@ -2,9 +2,9 @@
 
 #include <spdlog/spdlog.h>
 
+#include "admission.hpp"
 #include "api_paths.hpp"
 #include "errors.hpp"
-#include "idempotency.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
 #include "otoc/solver.hpp"
@@ -99,25 +99,10 @@ json SweepService::view(const EngineSweep& s, bool detail) const {
 
 SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
                                      const std::string& key) {
-  if (auto over = over_budget(sweep, limits_.budget); !over.empty())
-    throw InvalidSpec(std::move(over));
-  if (limits_.max_queued_points > 0) {
-    // The points waiting to run have a bound of their own, as queued jobs
-    // do: the documented 100,000-point sweep fits, twenty of them do not.
-    // Read before the insert: sweeps admitted at the same moment may pass
-    // it by their own points, never more.
-    const std::size_t queued = engine_.queued_points();
-    if (queued + sweep.points() > limits_.max_queued_points)
-      throw unavailable("queue-full",
-                        std::to_string(queued) + " sweep point(s) are waiting to run; " +
-                            std::to_string(sweep.points()) + " more would pass this server's " +
-                            "limit of " + std::to_string(limits_.max_queued_points) +
-                            " (--max-queued-points): retry later",
-                        30);
-  }
   {
+    auto over = over_budget(sweep, limits_.budget);
     std::lock_guard lock(mu_);
-    if (!accepting_) throw unavailable("shutting-down", "the server is shutting down", 5);
+    admit_check(std::move(over), accepting_);
   }
   EngineSweep s;
   SweepRecord& r = s.record;
@@ -127,11 +112,13 @@ SweepSubmission SweepService::submit(const json& request, codec::Sweep sweep,
   r.idempotency_key = key;
   r.created_ms = now_ms();
   r.points = sweep.points();
-  auto in = engine_.insert_sweep(r);  // durable, and every node's workers woken
-  if (in.earlier) {
-    if (in.earlier->request != r.request) throw key_reused(key, "sweep", in.earlier->id);
-    return {view(find(in.earlier->id), true), in.earlier->id, true};
-  }
+  // Durable, and every node's workers woken. The points waiting to run have
+  // a bound of their own, as queued jobs do: the documented 100,000-point
+  // sweep fits, twenty of them do not.
+  const QueueBound bound{"sweep point", engine_.node().max_queued_points, "--max-queued-points",
+                         30};
+  if (const auto earlier = admitted(engine_.insert_sweep(r), r, "sweep", bound, r.points))
+    return {view(find(earlier->id), true), earlier->id, true};
   {
     std::lock_guard lock(mu_);
     documents_[r.id] = std::make_shared<const codec::Sweep>(std::move(sweep));

@@ -37,11 +37,10 @@ namespace otoc::server {
 // budget, or keep = full over --max-keep-bytes, is refused (422 at the axis
 // value; budget.hpp), and a point still running at the workers' deadline
 // stops, failed with a "timeout: ..." error and its best control's summary,
-// while the sweep goes on. A sweep that would take the points waiting to
-// run past max_queued_points is a 503 with Retry-After. 0 = no bound.
+// while the sweep goes on. The points waiting to run are the engine's to
+// bound (NodeOptions::max_queued_points), as queued jobs are.
 struct SweepLimits {
   Budget budget;
-  std::size_t max_queued_points = 0;
 };
 
 struct SweepSubmission {

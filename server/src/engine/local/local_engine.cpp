@@ -331,6 +331,10 @@ Admitted<SweepRecord> LocalEngine::insert_sweep(const SweepRecord& r) {
       if (it == sweeps_.end()) throw key_first_failed();  // deleted meanwhile
       return {false, it->second.record};
     }
+  if (options_.max_queued_points > 0 && queued_points() + r.points > options_.max_queued_points) {
+    if (!key.empty()) sweep_keys_.failed(key);
+    return {true, std::nullopt};
+  }
   try {
     store_->insert_sweep(r);
   } catch (...) {

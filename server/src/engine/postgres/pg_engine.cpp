@@ -280,7 +280,11 @@ Admitted<JobRecord> PgEngine::insert_job(const JobRecord& r) {
   const std::string& key = r.idempotency_key;
   if (!key.empty())
     if (auto earlier = job_by_key(key)) return {false, std::move(earlier->record)};
-  if (!admit()) return {true, std::nullopt};
+  if (!admit()) {  // a racing first request may have filled it: it answers then
+    if (auto earlier = key.empty() ? std::nullopt : job_by_key(key))
+      return {false, std::move(earlier->record)};
+    return {true, std::nullopt};
+  }
   try {
     writer_->insert(r, kRequestWait);  // durable (and NOTIFYs the workers) before it returns
   } catch (const StoreUnavailable&) {
@@ -446,6 +450,11 @@ Admitted<SweepRecord> PgEngine::insert_sweep(const SweepRecord& r) {
   const std::string& key = r.idempotency_key;
   if (!key.empty())
     if (auto earlier = one_sweep("idempotency_key", key)) return {false, earlier->record};
+  if (options_.max_queued_points > 0 && queued_points() + r.points > options_.max_queued_points) {
+    if (auto earlier = key.empty() ? std::nullopt : one_sweep("idempotency_key", key))
+      return {false, earlier->record};
+    return {true, std::nullopt};
+  }
   try {
     run(kRequestWait, [&](pqxx::connection& c) {  // NOTIFYs every node's workers
       pg::insert_sweep(c, r, chunk_points(r.points));
@@ -453,8 +462,8 @@ Admitted<SweepRecord> PgEngine::insert_sweep(const SweepRecord& r) {
     });
   } catch (const StoreUnavailable&) {
     throw;
-  } catch (const StoreError&) {
-    if (key.empty()) throw;
+  } catch (const StoreError& e) {
+    if (key.empty() || !duplicate_key(e)) throw;
     if (auto earlier = one_sweep("idempotency_key", key)) return {false, earlier->record};
     throw key_first_failed();
   }

@@ -51,6 +51,7 @@ add_executable(otoc_server_store_tests
   support.cpp
   pg_support.cpp
   test_store.cpp
+  test_migrations.cpp
   test_engine.cpp
   test_pg.cpp
   test_pg_queue.cpp

@@ -34,6 +34,29 @@ std::optional<IterationRecord> relayed_iterate(const json& j) {
   return r;
 }
 
+// A stream's first events from the ring. With Last-Event-ID: every event
+// after it, also once the job has ended, so that a reconnect gets what it
+// missed; without: a running job's attempt from its start. Else, or when
+// the ring no longer holds them, the status.
+void opening_events(const EventRing& ring, std::optional<std::uint64_t> last_event_id, bool running,
+                    bool stopping, const json& view, std::vector<StreamEvent>& out) {
+  bool replayed = false;
+  if (!stopping) {
+    if (last_event_id)
+      replayed = *last_event_id <= ring.last_seq() && ring.since(*last_event_id, out);
+    else if (running)
+      replayed = ring.from_start(out);
+  }
+  if (!replayed) out.push_back({EventKind::status, ring.last_seq(), view});
+}
+
+// The stream's last event when the job has ended: its own id, one past the
+// last event's, so that a client that saw it and reconnects is told to stop
+// (204) and one that did not gets it.
+StreamEvent done_event(std::uint64_t seq, json view) {
+  return {EventKind::done, seq + 1, std::move(view)};
+}
+
 StreamEvent shutdown_event() {
   return {EventKind::shutdown,
           std::nullopt,
@@ -60,22 +83,11 @@ bool JobService::open_events(const std::string& id, std::optional<std::uint64_t>
     } else {
       Job& job = *it->second;
       job.used = Clock::now();
-      const EventRing& ring = job.events;
-      bool replayed = false;
-      if (!stop_streams_) {
-        if (last_event_id)
-          replayed = *last_event_id <= ring.last_seq() && ring.since(*last_event_id, out);
-        else
-          replayed = ring.from_start(out);
-      }
-      if (!replayed) {
-        out.clear();
-        out.push_back({EventKind::status, ring.last_seq(), job.view()});
-      }
-      seq = ring.last_seq();
+      opening_events(job.events, last_event_id, true, stop_streams_, job.view(), out);
+      seq = job.events.last_seq();
     }
   }
-  if (followed) return followed_events(followed, id, seq, true, {}, out);
+  if (followed) return followed_events(followed, id, seq, last_event_id, {}, out);
   // What comes now (shutdown) without waiting.
   return next_events(id, seq, std::chrono::milliseconds(0), out);
 }
@@ -87,12 +99,13 @@ bool JobService::next_events(const std::string& id, std::uint64_t& seq,
     std::lock_guard lock(mu_);
     entry = follow(id);
   }
-  return followed_events(entry, id, seq, false, wait, out);
+  return followed_events(entry, id, seq, std::nullopt, wait, out);
 }
 
 bool JobService::followed_events(const JobPtr& job, const std::string& id, std::uint64_t& seq,
-                                 bool first, std::chrono::milliseconds wait,
-                                 std::vector<StreamEvent>& out) {
+                                 std::optional<std::optional<std::uint64_t>> opening,
+                                 std::chrono::milliseconds wait, std::vector<StreamEvent>& out) {
+  const bool first = opening.has_value();
   bool ask = false;  // a keepalive is due: this stream's calls are the watch's heartbeat
   // Asks whichever node runs the job, now or later, to relay it here.
   auto keep_watching = [&] {
@@ -136,7 +149,7 @@ bool JobService::followed_events(const JobPtr& job, const std::string& id, std::
       if (!gone()) {
         // This node's run, or its end written here: no need to ask the engine.
         if (is_finished(job->record.status)) {
-          out.push_back({EventKind::done, seq, job->view()});
+          out.push_back(done_event(seq, job->view()));
           return false;
         }
         if (job->here) return true;
@@ -162,11 +175,11 @@ bool JobService::followed_events(const JobPtr& job, const std::string& id, std::
     if (job->here) return true;  // claimed here meanwhile: its ring carries on
     json view = view_of(*j, job->live);
     if (first) {
-      // As open_events for a run of this node: the run's events from its
-      // start when the ring has them (another stream here follows it),
-      // else the status; the owner's replay follows.
-      if (stop_streams_ || j->record.status != JobStatus::running || !job->events.from_start(out))
-        out.push_back({EventKind::status, job->events.last_seq(), view});
+      // As open_events for a run of this node, from this ring (another
+      // stream here follows it, or this node ran it); the owner's replay
+      // follows.
+      opening_events(job->events, *opening, j->record.status == JobStatus::running, stop_streams_,
+                     view, out);
       seq = job->events.last_seq();
       if (stop_streams_) {
         out.push_back(shutdown_event());
@@ -174,7 +187,7 @@ bool JobService::followed_events(const JobPtr& job, const std::string& id, std::
       }
     }
     if (is_finished(j->record.status)) {
-      out.push_back({EventKind::done, seq, std::move(view)});
+      out.push_back(done_event(seq, std::move(view)));
       return false;
     }
     job->remote_ended = false;  // ended one run, not the job: it was queued again

@@ -2,6 +2,8 @@
 // accepted job, and SIGTERM exits 0 leaving unfinished jobs queued.
 #include <doctest/doctest.h>
 
+#include <fstream>
+
 #include "support.hpp"
 
 using namespace test;
@@ -201,5 +203,105 @@ TEST_CASE(
   REQUIRE(table);
   CHECK(json::parse(table->body)["columns"]["index"].empty());  // nothing stored for it
   CHECK(p.client()->Delete(("/api/v1/sweeps/" + id).c_str())->status == 200);
+  CHECK(p.terminate(std::chrono::seconds(10)) == 0);
+}
+
+namespace {
+
+std::string text_of(const std::filesystem::path& file) {
+  std::ifstream in(file);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+}  // namespace
+
+TEST_CASE("durability: a job running at each of --max-attempts kill -9s fails as lost") {
+  // A job that takes the server down (as one over the machine's limits
+  // would) is the poison: kill -9 stands in for its crash. Each start is
+  // counted before the solve, and the log names the job before it runs.
+  constexpr int kAttempts = 2;
+  TempDir dir;
+  test_config(dir.path);
+  const std::vector<std::string> flags = {
+      "--workers", "1", "--express-work", "0", "--max-attempts", std::to_string(kAttempts)};
+  std::string id;
+  for (int run = 1; run <= kAttempts; ++run) {
+    LocalServer p(dir.path, flags);
+    httplib::Client c("127.0.0.1", p.port());
+    if (run == 1) id = submit(c, long_spec());
+    CAPTURE(run);
+    wait_job(
+        c, id,
+        [&](const json& j) {
+          return j["status"] == "running" && j["attempts"] == run &&
+                 j["progress"]["iterate"].is_object();
+        },
+        std::chrono::seconds(30));
+    p.kill9();
+    // What an operator reads after the crash: the job it was running.
+    CHECK(text_of(dir.path / "server.log")
+              .find("job " + id + " running (attempt " + std::to_string(run) + ")") !=
+          std::string::npos);
+  }
+  LocalServer p(dir.path, flags);
+  httplib::Client c("127.0.0.1", p.port());
+  const json end = body_of(c.Get(("/api/v1/jobs/" + id).c_str()));
+  CHECK(end["status"] == "failed");
+  CHECK(end["error"]["type"] == "lost");
+  CHECK(end["attempts"] == kAttempts);
+  CHECK(end["error"]["detail"].get<std::string>().find("--max-attempts") != std::string::npos);
+  CHECK(text_of(dir.path / "server.log").find("job " + id + " failed as lost") !=
+        std::string::npos);
+  // It is not run again, and the server goes on with other work.
+  const std::string next = submit(c, quick_spec("fig4a", 2));
+  CHECK(wait_job(c, next, is_finished)["status"] == "succeeded");
+  CHECK(body_of(c.Get(("/api/v1/jobs/" + id).c_str()))["attempts"] == kAttempts);
+  CHECK(p.terminate(std::chrono::seconds(10)) == 0);
+}
+
+TEST_CASE("durability: a sweep chunk running at each of --max-attempts kill -9s fails as lost") {
+  constexpr int kAttempts = 2;
+  const json doc = {{"base", long_spec()}, {"axes", {{{"path", "/horizon"}, {"values", {3000}}}}}};
+  TempDir dir;
+  test_config(dir.path);
+  const std::vector<std::string> flags = {"--workers", "1", "--max-attempts",
+                                          std::to_string(kAttempts)};
+  auto status = [](httplib::Client& c, const std::string& id) {
+    return body_of(c.Get(("/api/v1/sweeps/" + id).c_str()));
+  };
+  std::string id;
+  for (int run = 1; run <= kAttempts; ++run) {
+    LocalServer p(dir.path, flags);
+    httplib::Client c("127.0.0.1", p.port());
+    if (run == 1) id = body_of(post_json(c, "/api/v1/sweeps", doc))["id"].get<std::string>();
+    CAPTURE(run);
+    const std::string started =
+        "sweep " + id + ": points 0-0 running (attempt " + std::to_string(run) + ")";
+    // Waits for the point to be claimed, and then for its solve to be well
+    // under way (a few of its 0.1 s iterations on a loaded machine).
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (status(c, id)["counts"]["running"] != 1 ||
+           text_of(dir.path / "server.log").find(started) == std::string::npos) {
+      REQUIRE_MESSAGE(std::chrono::steady_clock::now() < deadline,
+                      "the point did not start: " << status(c, id).dump());
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    p.kill9();
+  }
+  LocalServer p(dir.path, flags);
+  httplib::Client c("127.0.0.1", p.port());
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  json s = status(c, id);
+  while (s["status"] != "failed") {
+    REQUIRE_MESSAGE(std::chrono::steady_clock::now() < deadline,
+                    "the sweep did not end: " << s.dump());
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    s = status(c, id);
+  }
+  CHECK(s["counts"]["failed"] == 1);
+  const json point = body_of(c.Get(("/api/v1/sweeps/" + id + "/points/0").c_str()));
+  CHECK(point["status"] == "failed");
+  CHECK(point["summary"]["error"].get<std::string>().starts_with("lost: "));
   CHECK(p.terminate(std::chrono::seconds(10)) == 0);
 }

@@ -127,6 +127,11 @@ const std::vector<Option>& options() {
        [](Config& c, const std::string& v) {
          c.max_queued_points = to_long("max-queued-points", v, 0, 1'000'000'000);
        }},
+      {"--max-heavy-reads", "OTOC_MAX_HEAVY_READS",
+       "reads that recompute a result or build a table at once; beyond, 503 (default 4)",
+       [](Config& c, const std::string& v) {
+         c.max_heavy_reads = int(to_long("max-heavy-reads", v, 1, 10'000));
+       }},
       {"--express-work", "OTOC_EXPRESS_WORK",
        "jobs up to this work also run on a reserved worker, 0 = none (default 2e7)",
        [](Config& c, const std::string& v) { c.express_work = to_number("express-work", v); }},
@@ -143,8 +148,8 @@ const std::vector<Option>& options() {
          if (c.lease_seconds < 0.5) throw ConfigError("lease-seconds: at least 0.5 s");
        }},
       {"--max-attempts", "OTOC_MAX_ATTEMPTS",
-       "PostgreSQL: runs of a job (or a sweep chunk) whose node was lost before it fails as "
-       "lost (default 3)",
+       "runs of a job (or a sweep chunk) that a crash, a restart or a lost node stopped before "
+       "it fails as lost (default 3)",
        [](Config& c, const std::string& v) {
          c.max_attempts = int(to_long("max-attempts", v, 1, 1000));
        }},

@@ -7,8 +7,10 @@
 #include <cstdint>
 #include <exception>
 #include <functional>
+#include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "engine.hpp"
@@ -40,6 +42,10 @@ class Store {
   // Sweeps. Every sweep, oldest first, and the finished points of one.
   virtual std::vector<SweepRecord> load_sweeps() = 0;
   virtual std::vector<PointRecord> load_points(const std::string& sweep_id) = 0;
+  // One finished point, and the finished points' counts (succeeded, failed):
+  // a finished sweep is read from here when asked, not loaded at start.
+  virtual std::optional<PointRecord> load_point(const std::string& sweep_id, std::size_t index) = 0;
+  virtual std::pair<std::size_t, std::size_t> point_counts(const std::string& sweep_id) = 0;
   virtual void insert_sweep(const SweepRecord&) = 0;
   // Status and times of a sweep; queued behind the points already queued
   // when `committed` is given.
@@ -48,6 +54,13 @@ class Store {
   virtual void insert_points(const std::string& sweep_id, std::vector<ChunkPoint>,
                              Committed committed) = 0;
   virtual void remove_sweep(const std::string& id) = 0;  // and its points
+  // A chunk's claims (by its first index), counted before its points run,
+  // so that a chunk running at each of several crashes is known as such.
+  // claim_chunk is durable before it returns; a release gives the claim
+  // back, queued (its callback may queue writes, never wait).
+  virtual std::map<std::size_t, int> chunk_attempts(const std::string& sweep_id) = 0;
+  virtual void claim_chunk(const std::string& sweep_id, std::size_t lo) = 0;
+  virtual void release_chunk(const std::string& sweep_id, std::size_t lo) = 0;
   virtual std::optional<std::string> point_result(const std::string& sweep_id,
                                                   std::size_t index) = 0;
   // Bytes the points of a sweep take in the store (row and result texts).

@@ -156,7 +156,7 @@ const char* kDocument = R"json({
         "description": "Why a job failed.",
         "required": ["type", "detail"],
         "properties": {
-          "type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error", "lost"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result; lost: on PostgreSQL, the nodes running it died --max-attempts times (their leases expired)."},
+          "type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error", "lost"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result; lost: the server (or the PostgreSQL node) running it stopped during each of its --max-attempts runs: killed, crashed or restarted."},
           "detail": {"type": "string"},
           "errors": {"type": "array", "items": {"$ref": "#/components/schemas/FieldError"}}
         }

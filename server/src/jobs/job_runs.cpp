@@ -89,6 +89,9 @@ Task JobService::take(bool express) {
     }
     cv_events_.notify_all();
     spdlog::info("job {} running (attempt {})", job->record.id, job->record.attempts);
+    // Written out before it runs: should the solve take the process down,
+    // the log names the job.
+    spdlog::default_logger()->flush();
     return [this, job](const Stop& stop) { execute(job, stop); };
   }
 }

@@ -57,8 +57,9 @@ struct JobSummary {
 // to report); `invalid_spec` a spec the solver refused; `invalid_stored_spec`
 // a stored spec this version cannot parse; `timeout` a solve stopped at the
 // server's --job-timeout (it keeps its best control so far: a summary and a
-// result); `solver_error` anything else; `lost` a job whose node died (its
-// lease expired, PostgreSQL) on each of --max-attempts runs.
+// result); `solver_error` anything else; `lost` a job whose server stopped
+// (killed, crashed, restarted; on PostgreSQL, its node's lease expired) on
+// each of --max-attempts runs.
 enum class JobErrorType {
   invalid_spec,
   breakdown,

@@ -99,10 +99,15 @@ SweepService::ChunkPtr SweepService::claim_chunk() {
     spdlog::warn("sweep {}: cannot solve its chunk: {}", k->claim.sweep_id, e.what());
     k->lost = true;
   }
-  if (!k->claim.lost_error.empty())
+  if (!k->claim.lost_error.empty()) {
     spdlog::warn("sweep {}: points {}-{} were claimed {} times; the {} without a row fail as lost",
                  k->claim.sweep_id, k->claim.lo, k->claim.hi - 1, k->claim.attempts,
                  k->claim.todo.size());
+  } else {
+    spdlog::info("sweep {}: points {}-{} running (attempt {})", k->claim.sweep_id, k->claim.lo,
+                 k->claim.hi - 1, k->claim.attempts);
+    spdlog::default_logger()->flush();  // as a job's start: named before it runs
+  }
   std::lock_guard lock(mu_);
   chunks_.push_back(k);
   return k;

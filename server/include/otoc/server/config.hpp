@@ -46,6 +46,9 @@ struct Config {
   double max_request_memory = 900e6;
   double max_keep_bytes = 1e9;
   long max_queued_points = 200'000;
+  // Reads that recompute or build much (heavy_reads.hpp) at once at most;
+  // together within max_request_memory.
+  int max_heavy_reads = 4;
   double express_work = 2e7;  // jobs up to this work also run on the express worker
   // Nodes sharing one PostgreSQL database (--database-url).
   std::string role = "all";   // all: API and workers; api: no workers; worker: workers, and the API

@@ -10,6 +10,13 @@ namespace otoc::server {
 
 namespace {
 
+// Why a job, or a sweep chunk's point, failed as lost on one node: the
+// server stopped (killed, crashed, restarted) during each of its runs.
+std::string lost_on_restart(const char* doing, int max_attempts) {
+  return std::string("the server stopped while ") + doing + " on each of its " +
+         std::to_string(max_attempts) + " attempt(s) (--max-attempts)";
+}
+
 enum class ChunkState : std::uint8_t { queued, running, done, cancelled };
 
 class LocalEngine final : public Engine {
@@ -78,6 +85,10 @@ class LocalEngine final : public Engine {
     std::vector<PointRecord> points;  // by index; a point without a row has not finished
     std::vector<Chunk> chunks;
     std::size_t succeeded = 0, failed = 0;
+    // A finished sweep's points are the store's alone (read when asked),
+    // and its counts are read when first shown: a restart costs nothing
+    // per stored point of a finished sweep.
+    bool in_memory = true, counted = true;
   };
 
   EngineJob view(const Job& j) const {
@@ -93,6 +104,8 @@ class LocalEngine final : public Engine {
   // Under mu_: the sweep's end once none of its chunks waits or runs.
   static std::optional<JobStatus> end_if_settled(Sweep&);
   void prune();  // retention, on the janitor's thread
+  // The counts of those of `ids` not counted yet, read from the store.
+  void count(const std::vector<std::string>& ids);
 
   std::unique_ptr<Store> store_;
   const NodeOptions options_;
@@ -108,11 +121,22 @@ class LocalEngine final : public Engine {
 };
 
 void LocalEngine::start() {
-  std::vector<std::string> restarted;
+  std::vector<JobRecord> restarted, lost;
   {
     std::lock_guard lock(mu_);
     for (auto& r : store_->load_all()) {
-      if (r.status == JobStatus::running) restarted.push_back(r.id);
+      // Its attempt was counted before it ran: a job running at each of
+      // --max-attempts stops may be what stopped the server, so it fails
+      // rather than take the server down again at every restart.
+      if (r.status == JobStatus::running && r.attempts >= options_.max_attempts) {
+        r.status = JobStatus::failed;
+        r.finished_ms = now_ms();
+        r.error =
+            JobError{JobErrorType::lost, lost_on_restart("running it", options_.max_attempts), {}};
+        lost.push_back(r);
+      } else if (r.status == JobStatus::running) {
+        restarted.push_back(r);
+      }
       if (r.status == JobStatus::running || r.status == JobStatus::queued) {
         r.status = JobStatus::queued;
         r.started_ms = 0;
@@ -123,9 +147,17 @@ void LocalEngine::start() {
       jobs_[id] = Job{std::move(r)};
     }
   }
-  for (const auto& id : restarted) {
-    store_->requeue(id);
-    spdlog::info("job {} re-queued: it was running when the server stopped", id);
+  for (const auto& r : lost) {
+    store_->finish(r, {});
+    spdlog::warn(
+        "job {} failed as lost: the server stopped while running it on each of its {} "
+        "attempt(s) (--max-attempts)",
+        r.id, r.attempts);
+  }
+  for (const auto& r : restarted) {
+    store_->requeue(r.id);
+    spdlog::warn("job {} re-queued: it was running when the server stopped (attempt {} of {})",
+                 r.id, r.attempts, options_.max_attempts);
   }
   if (!queue_.empty()) spdlog::info("{} job(s) queued from the store", queue_.size());
   // A sweep's chunks are not stored: a chunk without every point stored is
@@ -133,6 +165,15 @@ void LocalEngine::start() {
   for (auto& rec : store_->load_sweeps()) {
     Sweep s;
     s.record = std::move(rec);
+    if (s.record.finished_ms != 0) {
+      s.in_memory = s.counted = false;
+      if (!s.record.idempotency_key.empty())
+        sweep_keys_.restore(s.record.idempotency_key, s.record.id);
+      const std::string id = s.record.id;
+      std::lock_guard lock(mu_);
+      sweeps_[id] = std::move(s);
+      continue;
+    }
     s.points.resize(s.record.points);
     for (auto& p : store_->load_points(s.record.id)) {
       if (p.index >= s.points.size()) continue;
@@ -140,9 +181,11 @@ void LocalEngine::start() {
       s.points[p.index] = std::move(p);
     }
     const bool open = s.record.finished_ms == 0;
+    const auto attempts = open ? store_->chunk_attempts(s.record.id) : std::map<std::size_t, int>{};
     std::size_t left = 0;
     for (std::size_t lo = 0, n = chunk_points(s.points.size()); lo < s.points.size(); lo += n) {
       Chunk k{lo, std::min(lo + n, s.points.size())};
+      if (auto a = attempts.find(lo); a != attempts.end()) k.attempts = a->second;
       std::size_t todo = 0;
       for (std::size_t i = k.lo; i < k.hi; ++i) todo += s.points[i].row.empty();
       k.state = !open || todo == 0                        ? ChunkState::done
@@ -349,7 +392,25 @@ Admitted<SweepRecord> LocalEngine::insert_sweep(const SweepRecord& r) {
   return {};
 }
 
+void LocalEngine::count(const std::vector<std::string>& ids) {
+  for (const auto& id : ids) {
+    {
+      std::lock_guard lock(mu_);
+      auto it = sweeps_.find(id);
+      if (it == sweeps_.end() || it->second.counted) continue;
+    }
+    const auto [succeeded, failed] = store_->point_counts(id);
+    std::lock_guard lock(mu_);
+    if (auto it = sweeps_.find(id); it != sweeps_.end() && !it->second.counted) {
+      it->second.succeeded = succeeded;
+      it->second.failed = failed;
+      it->second.counted = true;
+    }
+  }
+}
+
 std::optional<EngineSweep> LocalEngine::sweep(const std::string& id) {
+  count({id});
   std::lock_guard lock(mu_);
   auto it = sweeps_.find(id);
   if (it == sweeps_.end()) return std::nullopt;
@@ -358,15 +419,25 @@ std::optional<EngineSweep> LocalEngine::sweep(const std::string& id) {
 
 std::vector<EngineSweep> LocalEngine::sweeps(const std::set<JobStatus>& statuses, std::size_t limit,
                                              const std::string& cursor) {
-  std::lock_guard lock(mu_);
-  std::vector<EngineSweep> out;
-  for (auto it = cursor.empty() ? sweeps_.end() : sweeps_.lower_bound(cursor);
-       it != sweeps_.begin() && out.size() < limit;) {
-    --it;
-    if (statuses.empty() || statuses.count(it->second.record.status))
-      out.push_back(view(it->second));
+  auto page = [&] {
+    std::vector<EngineSweep> out;
+    for (auto it = cursor.empty() ? sweeps_.end() : sweeps_.lower_bound(cursor);
+         it != sweeps_.begin() && out.size() < limit;) {
+      --it;
+      if (statuses.empty() || statuses.count(it->second.record.status))
+        out.push_back(view(it->second));
+    }
+    return out;
+  };
+  std::vector<std::string> uncounted;
+  {
+    std::lock_guard lock(mu_);
+    for (const auto& s : page())
+      if (!sweeps_.at(s.record.id).counted) uncounted.push_back(s.record.id);
   }
-  return out;
+  count(uncounted);
+  std::lock_guard lock(mu_);
+  return page();
 }
 
 std::map<JobStatus, std::size_t> LocalEngine::sweep_counts() {
@@ -386,21 +457,31 @@ std::size_t LocalEngine::queued_points() {
 }
 
 std::optional<PointRecord> LocalEngine::sweep_point(const std::string& id, std::size_t index) {
-  std::lock_guard lock(mu_);
-  auto it = sweeps_.find(id);
-  if (it == sweeps_.end() || index >= it->second.points.size() ||
-      it->second.points[index].row.empty())
-    return std::nullopt;
-  return it->second.points[index];
+  {
+    std::lock_guard lock(mu_);
+    auto it = sweeps_.find(id);
+    if (it == sweeps_.end() || index >= it->second.record.points) return std::nullopt;
+    if (it->second.in_memory) {
+      if (it->second.points[index].row.empty()) return std::nullopt;
+      return it->second.points[index];
+    }
+  }
+  return store_->load_point(id, index);  // stored before it showed
 }
 
 std::vector<PointRecord> LocalEngine::sweep_points(const std::string& id) {
-  std::lock_guard lock(mu_);
-  std::vector<PointRecord> out;
-  if (auto it = sweeps_.find(id); it != sweeps_.end())
-    for (const auto& p : it->second.points)
-      if (!p.row.empty()) out.push_back(p);
-  return out;
+  {
+    std::lock_guard lock(mu_);
+    std::vector<PointRecord> out;
+    auto it = sweeps_.find(id);
+    if (it == sweeps_.end()) return out;
+    if (it->second.in_memory) {
+      for (const auto& p : it->second.points)
+        if (!p.row.empty()) out.push_back(p);
+      return out;
+    }
+  }
+  return store_->load_points(id);
 }
 
 std::optional<SweepChunk> LocalEngine::claim_chunk() {
@@ -436,6 +517,15 @@ std::optional<SweepChunk> LocalEngine::claim_chunk() {
     }
   }
   if (started) store_->update_sweep(*started, [](std::exception_ptr) {});
+  // Durable before its points run, as a job's attempt is (claim()).
+  try {
+    store_->claim_chunk(out.sweep_id, out.lo);
+  } catch (const std::exception& e) {
+    spdlog::error("sweep {}: cannot record the claim of points {}-{}: {}", out.sweep_id, out.lo,
+                  out.hi - 1, e.what());
+  }
+  if (out.attempts > options_.max_attempts)
+    out.lost_error = "lost: " + lost_on_restart("solving this point", options_.max_attempts);
   return out;
 }
 
@@ -483,6 +573,7 @@ void LocalEngine::write_chunk(const SweepChunk& claim, std::vector<ChunkPoint> p
                           claim.hi - 1);
             k->state = ChunkState::queued;
             --k->attempts;
+            store_->release_chunk(claim.sweep_id, claim.lo);
             released = true;
           } else {
             w.held = true;
@@ -501,8 +592,16 @@ void LocalEngine::write_chunk(const SweepChunk& claim, std::vector<ChunkPoint> p
                          : w.cancel_requested ? ChunkState::cancelled
                                               : ChunkState::queued;
               released = k->state == ChunkState::queued;
-              if (released) --k->attempts;
-              if ((w.ended = end_if_settled(*s))) ended = s->record;
+              if (released) {
+                --k->attempts;
+                store_->release_chunk(claim.sweep_id, claim.lo);
+              }
+              if ((w.ended = end_if_settled(*s))) {
+                ended = s->record;
+                // Every point is stored: the store answers for them now.
+                s->in_memory = false;
+                std::vector<PointRecord>().swap(s->points);
+              }
             }
           }
         }

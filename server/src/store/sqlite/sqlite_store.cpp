@@ -40,6 +40,8 @@ class SqliteStore final : public Store {
 
   std::vector<SweepRecord> load_sweeps() override;
   std::vector<PointRecord> load_points(const std::string& sweep_id) override;
+  std::optional<PointRecord> load_point(const std::string& sweep_id, std::size_t index) override;
+  std::pair<std::size_t, std::size_t> point_counts(const std::string& sweep_id) override;
   void insert_sweep(const SweepRecord&) override;
   void update_sweep(const SweepRecord&, Committed committed) override;
   void insert_points(const std::string& sweep_id, std::vector<ChunkPoint>,
@@ -47,6 +49,9 @@ class SqliteStore final : public Store {
   void remove_sweep(const std::string& id) override;
   std::optional<std::string> point_result(const std::string& sweep_id, std::size_t index) override;
   std::int64_t point_bytes(const std::string& sweep_id) override;
+  std::map<std::size_t, int> chunk_attempts(const std::string& sweep_id) override;
+  void claim_chunk(const std::string& sweep_id, std::size_t lo) override;
+  void release_chunk(const std::string& sweep_id, std::size_t lo) override;
   void close() override { writer_->stop(); }
 
  private:
@@ -109,6 +114,10 @@ SqliteStore::SqliteStore(const std::filesystem::path& data_dir) {
     // FULL: a commit is on disk when it returns, so a 202 survives power loss
     // as well as kill -9. Group commit keeps this affordable.
     exec(wdb_, "PRAGMA synchronous=FULL");
+    // After a checkpoint the log is cut back to this: one large write (a
+    // keep = full point's result) does not leave the store that much
+    // larger for good.
+    exec(wdb_, "PRAGMA journal_size_limit=67108864");
     sqlite::migrate(wdb_, file_);
   } catch (...) {
     sqlite3_close(wdb_);
@@ -286,6 +295,24 @@ std::vector<PointRecord> SqliteStore::load_points(const std::string& sweep_id) {
   return rows;
 }
 
+std::optional<PointRecord> SqliteStore::load_point(const std::string& sweep_id, std::size_t index) {
+  Reader reader(*this);
+  Stmt q(reader.db, "SELECT status, row FROM sweep_points WHERE sweep_id = ? AND idx = ?");
+  q.text(sweep_id).integer(static_cast<std::int64_t>(index));
+  if (!q.step()) return std::nullopt;
+  return PointRecord{index, status_column(sweep_id, q.col_text(0)), q.col_text(1)};
+}
+
+std::pair<std::size_t, std::size_t> SqliteStore::point_counts(const std::string& sweep_id) {
+  Reader reader(*this);
+  Stmt q(reader.db,
+         "SELECT coalesce(sum(status = 'succeeded'), 0), coalesce(sum(status <> 'succeeded'), 0)"
+         " FROM sweep_points WHERE sweep_id = ?");
+  q.text(sweep_id);
+  q.step();
+  return {static_cast<std::size_t>(q.col_int(0)), static_cast<std::size_t>(q.col_int(1))};
+}
+
 void SqliteStore::insert_sweep(const SweepRecord& r) {
   writer_->write([&r](sqlite3* db) {
     Stmt(db,
@@ -336,6 +363,7 @@ void SqliteStore::insert_points(const std::string& sweep_id, std::vector<ChunkPo
 void SqliteStore::remove_sweep(const std::string& id) {
   writer_->write([&](sqlite3* db) {
     Stmt(db, "DELETE FROM sweep_points WHERE sweep_id = ?").text(id).step();
+    Stmt(db, "DELETE FROM sweep_chunks WHERE sweep_id = ?").text(id).step();
     Stmt(db, "DELETE FROM sweeps WHERE id = ?").text(id).step();
   });
 }
@@ -358,6 +386,39 @@ std::int64_t SqliteStore::point_bytes(const std::string& sweep_id) {
   q.text(sweep_id);
   q.step();
   return q.col_int(0);
+}
+
+std::map<std::size_t, int> SqliteStore::chunk_attempts(const std::string& sweep_id) {
+  Reader reader(*this);
+  Stmt q(reader.db, "SELECT lo, attempts FROM sweep_chunks WHERE sweep_id = ?");
+  q.text(sweep_id);
+  std::map<std::size_t, int> out;
+  while (q.step()) out[static_cast<std::size_t>(q.col_int(0))] = static_cast<int>(q.col_int(1));
+  return out;
+}
+
+void SqliteStore::claim_chunk(const std::string& sweep_id, std::size_t lo) {
+  writer_->write([&](sqlite3* db) {
+    Stmt(db,
+         "INSERT INTO sweep_chunks (sweep_id, lo, attempts) VALUES (?, ?, 1)"
+         " ON CONFLICT (sweep_id, lo) DO UPDATE SET attempts = attempts + 1")
+        .text(sweep_id)
+        .integer(static_cast<std::int64_t>(lo))
+        .step();
+  });
+}
+
+void SqliteStore::release_chunk(const std::string& sweep_id, std::size_t lo) {
+  writer_->write_async(
+      [sweep_id, lo](sqlite3* db) {
+        Stmt(db,
+             "UPDATE sweep_chunks SET attempts = max(attempts - 1, 0)"
+             " WHERE sweep_id = ? AND lo = ?")
+            .text(sweep_id)
+            .integer(static_cast<std::int64_t>(lo))
+            .step();
+      },
+      [](std::exception_ptr) {});
 }
 
 }  // namespace

@@ -12,9 +12,12 @@
 #include <map>
 #include <mutex>
 #include <set>
+#include <thread>
 
 #include <pqxx/pqxx>
 
+#include "pg_pool.hpp"
+#include "pg_queue.hpp"
 #include "pg_support.hpp"
 #include "support.hpp"
 
@@ -418,6 +421,57 @@ TEST_CASE(
                    slow + "'") == "a:expired,b:succeeded");
   // a stopped its solve once its heartbeat found the lease gone, and lives on.
   CHECK(body_of(a.client()->Get("/api/v1/health"))["running"] == 0);
+}
+
+TEST_CASE(
+    "cluster: a node frozen inside housekeeping's transaction does not stop rescue on the "
+    "others") {
+  // Housekeeping takes a transaction-scoped advisory lock; a node stopped
+  // (SIGSTOP, a paused VM) while inside that transaction would keep it, and
+  // no node could rescue anything until it resumed. Stopping a real node at
+  // that instant cannot be timed, so the frozen node here is a session
+  // opened as every node's are (pg::with_session_timeouts) that takes the
+  // lock and goes quiet; meanwhile node a, running a job, is stopped too.
+  const std::string url = pg::fresh_database();
+  TempDir root;
+  const std::vector<std::string> args = {"--workers", "1", "--lease-seconds", "4"};
+  Node a(root.path, url, "a", args);
+  const std::string slow = submit(*a.client(), slow_spec());
+  REQUIRE(wait_count(url,
+                     "SELECT count(*) FROM jobs WHERE status = 'running' AND lease_owner = 'a'", 1,
+                     std::chrono::seconds(20)) == 1);
+  Node b(root.path, url, "b", args);
+  std::promise<void> held;
+  std::atomic<bool> release{false}, ended_by_server{false};
+  std::thread frozen([&] {
+    pqxx::connection c(otoc::server::pg::with_session_timeouts(url, 4));
+    pqxx::work tx(c);
+    // a's and b's housekeeping hold it for a moment each tick.
+    while (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)",
+                            otoc::server::pg::kHousekeepingLock)[0]
+                .as<bool>())
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    held.set_value();
+    while (!release) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    try {
+      tx.exec("SELECT 1");
+    } catch (const std::exception&) {
+      ended_by_server = true;  // idle in its transaction past a lease
+    }
+  });
+  REQUIRE(held.get_future().wait_for(std::chrono::seconds(30)) == std::future_status::ready);
+  a.signal(SIGSTOP);
+  // a's lease (4 s) runs out and the frozen session is ended after 4 s idle:
+  // b rescues the job within a few seconds of both.
+  const long taken =
+      wait_count(url, "SELECT count(*) FROM jobs WHERE status = 'running' AND lease_owner = 'b'", 1,
+                 std::chrono::seconds(20));
+  a.signal(SIGCONT);
+  release = true;
+  frozen.join();
+  CHECK(ended_by_server);
+  REQUIRE_MESSAGE(taken == 1, "no node rescued the stopped node's job in 20 s");
+  CHECK(body_of(b.client()->Get("/api/v1/health"))["status"] == "ok");
 }
 
 // Sweeps across nodes: each node's solves are its otoc_sweep_points_finished_total

@@ -68,7 +68,7 @@ class Receiver final : public pqxx::notification_receiver {
 class PgEngine final : public Engine {
  public:
   PgEngine(const std::string& url, NodeOptions options)
-      : url_(pg::with_connect_timeout(url)),
+      : url_(pg::with_session_timeouts(pg::with_connect_timeout(url), options.lease_seconds)),
         where_(redact_database_url(url)),
         options_(std::move(options)),
         pool_(url_, where_, 8, 1000ms) {

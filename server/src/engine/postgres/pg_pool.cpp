@@ -1,6 +1,7 @@
 #include "pg_pool.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <thread>
 
 #include "store.hpp"
@@ -22,6 +23,13 @@ bool transient(const std::exception& e) {
 std::string with_connect_timeout(const std::string& url) {
   if (url.find("connect_timeout") != std::string::npos) return url;
   return url + (url.find('?') == std::string::npos ? "?" : "&") + "connect_timeout=3";
+}
+
+std::string with_session_timeouts(const std::string& url, double lease_s) {
+  if (url.find("options=") != std::string::npos) return url;
+  const long ms = std::lround(std::max(lease_s, 2.0) * 1000);
+  return url + (url.find('?') == std::string::npos ? "?" : "&") +
+         "options=-c%20idle_in_transaction_session_timeout%3D" + std::to_string(ms);
 }
 
 Pool::Pool(std::string url, std::string where, std::size_t max_idle,

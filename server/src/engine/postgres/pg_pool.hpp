@@ -27,6 +27,15 @@ bool transient(const std::exception&);
 // fails a connection attempt in seconds, not at the TCP timeout.
 std::string with_connect_timeout(const std::string& url);
 
+// `url` with the session settings every connection of a node runs under:
+// a transaction left idle for a lease (`lease_s`, at least 2 s) is ended by
+// PostgreSQL, connection and all. A node stopped inside a transaction (a
+// SIGSTOP, a VM paused, a thread starved) then no longer holds its locks,
+// the housekeeping lock or a row's, past the point where its own leases
+// would have run out: without it, one frozen node stopped rescue
+// cluster-wide. A URL that sets libpq `options` itself is left as it is.
+std::string with_session_timeouts(const std::string& url, double lease_s);
+
 class Pool {
  public:
   using Clock = std::chrono::steady_clock;

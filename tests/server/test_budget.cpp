@@ -260,3 +260,36 @@ TEST_CASE("budget: under a process limit of 150 the server refuses threads, neve
   CHECK(end["status"] == "succeeded");
   CHECK(p.terminate(std::chrono::seconds(10)) == 0);
 }
+
+TEST_CASE("budget: keep full stores no more than admission's estimate, for every preset") {
+  // --max-keep-bytes bounds what a sweep may store by this estimate, so it
+  // must not be below what is stored: each preset's point, solved and kept
+  // whole, against the codec's keep_bytes for it (and within a factor 2,
+  // so that the bound does not refuse twice what it should).
+  TestServer s;
+  for (const auto& p : otoc::presets()) {
+    if (p.kind != "solve") continue;
+    const std::string& preset = p.name;
+    CAPTURE(preset);
+    const json doc = {
+        {"base", {{"preset", preset}, {"overrides", {{"solver", {{"iterations", 3}}}}}}},
+        {"axes", {{{"path", "/solver/iterations"}, {"values", {3}}}}},
+        {"keep", "full"}};
+    const double estimate = otoc::codec::parse_sweep(doc).cost.keep_bytes;
+    const auto r = post_json(s.http(), "/api/v1/sweeps", doc);
+    REQUIRE(r->status == 202);
+    const std::string id = json::parse(r->body)["id"].get<std::string>();
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+    while (body_of(s.http().Get(("/api/v1/sweeps/" + id).c_str()))["status"] != "succeeded") {
+      REQUIRE(std::chrono::steady_clock::now() < deadline);
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    auto stored = s.http().Get(("/api/v1/sweeps/" + id + "/points/0/result").c_str());
+    REQUIRE(stored);
+    REQUIRE(stored->status == 200);
+    const double bytes = static_cast<double>(stored->body.size());
+    MESSAGE(preset << ": stored " << bytes << " bytes, estimated " << estimate);
+    CHECK(bytes <= estimate);
+    CHECK(bytes >= estimate / 2);
+  }
+}

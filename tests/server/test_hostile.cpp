@@ -844,3 +844,105 @@ TEST_CASE("event streams: job and sweep streams share the caps") {
   CHECK(other.read_until("\r\n").find("200 OK") != std::string::npos);
   s.http().Delete(("/api/v1/jobs/" + id).c_str());
 }
+
+TEST_CASE("connections: clients at their own caps leave the last quarter to the others") {
+  // 64 in all, 64 per client: one address alone may not fill the server.
+  TestServer s([](auto& c) {
+    c.max_connections = 64;
+    c.max_connections_per_client = 64;
+    c.request_timeout = 10;
+  });
+  std::vector<std::unique_ptr<Conn>> held;
+  for (int i = 0; i < 48; ++i) {
+    held.push_back(std::make_unique<Conn>(s.port(), "127.0.0.5"));
+    held.back()->send("GET /api/v1/health HTTP/1.1\r\n");  // an unfinished request holds it
+  }
+  std::this_thread::sleep_for(milliseconds(200));
+  Conn over(s.port(), "127.0.0.5");
+  const std::string refused = over.read_until("}", milliseconds(2000));
+  CHECK(refused.find("503 Service Unavailable") != std::string::npos);
+  CHECK(refused.find("kept for clients with fewer") != std::string::npos);
+  CHECK(refused.find("X-Content-Type-Options: nosniff") != std::string::npos);
+  // Another client still gets in, a few connections' worth.
+  std::vector<std::unique_ptr<Conn>> others;
+  for (int i = 0; i < 3; ++i) {
+    others.push_back(std::make_unique<Conn>(s.port(), "127.0.0.6"));
+    others.back()->send("GET /api/v1/health HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n");
+    CHECK(others.back()->read_until("}", milliseconds(3000)).find("200 OK") != std::string::npos);
+  }
+}
+
+// ---------------------------------------------------------------- heavy reads
+
+namespace {
+
+// A keep = "summary" sweep of one point that takes a couple of seconds to
+// solve (again, on each read of its result): the sweep, finished.
+std::string slow_summary_sweep(TestServer& s) {
+  const json doc = {
+      {"base",
+       {{"preset", "fig2a"},
+        {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", 40}, {"dt", 0.1}}}}}}},
+      {"axes", {{{"path", "/solver/iterations"}, {"values", {40}}}}}};
+  const auto id = body_of(post_json(s.http(), "/api/v1/sweeps", doc))["id"].get<std::string>();
+  const auto deadline = Clock::now() + std::chrono::seconds(60);
+  while (body_of(s.http().Get(("/api/v1/sweeps/" + id).c_str()))["status"] != "succeeded") {
+    REQUIRE_MESSAGE(Clock::now() < deadline, "the sweep did not finish in 60 s");
+    std::this_thread::sleep_for(milliseconds(50));
+  }
+  return id;
+}
+
+}  // namespace
+
+TEST_CASE("heavy reads: beyond --max-heavy-reads a recomputed point is a 503 with Retry-After") {
+  TestServer s([](auto& c) {
+    c.max_heavy_reads = 1;
+    c.workers = 1;
+  });
+  const std::string path = "/api/v1/sweeps/" + slow_summary_sweep(s) + "/points/0/result";
+  std::atomic<int> first_status{0};
+  std::thread first([&] {
+    httplib::Client c("127.0.0.1", s.port());
+    c.set_read_timeout(60);
+    auto r = c.Get(path.c_str());
+    first_status = r ? r->status : -1;
+  });
+  std::this_thread::sleep_for(milliseconds(300));  // the first read is solving
+  auto second = s.http().Get(path.c_str());
+  first.join();
+  REQUIRE(second);
+  CHECK(second->status == 503);
+  CHECK(second->get_header_value("Retry-After") == "1");
+  CHECK(second->body.find("too-many-reads") != std::string::npos);
+  CHECK(second->get_header_value("X-Content-Type-Options") == "nosniff");
+  CHECK(first_status == 200);
+  // Its slot is given back: the next read is served.
+  auto third = s.http().Get(path.c_str());
+  REQUIRE(third);
+  CHECK(third->status == 200);
+  CHECK(json::parse(third->body)["J"].is_number());
+}
+
+TEST_CASE("heavy reads: a recomputed point stops when its client goes") {
+  TestServer s([](auto& c) {
+    c.max_heavy_reads = 1;
+    c.workers = 1;
+  });
+  const std::string path = "/api/v1/sweeps/" + slow_summary_sweep(s) + "/points/0/result";
+  const auto t0 = Clock::now();
+  {
+    httplib::Client gone("127.0.0.1", s.port());
+    gone.set_read_timeout(0, 400'000);  // hangs up after 0.4 s
+    auto r = gone.Get(path.c_str());
+    CHECK(!r);
+  }
+  // A solve left running would hold the only slot for its seconds (the
+  // sweep's point took that long), so this read would be refused.
+  std::this_thread::sleep_for(milliseconds(400));
+  auto next = s.http().Get(path.c_str());
+  REQUIRE(next);
+  CHECK_MESSAGE(next->status == 200, "still busy "
+                                         << std::chrono::duration<double>(Clock::now() - t0).count()
+                                         << " s after the first client went");
+}

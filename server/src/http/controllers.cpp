@@ -11,6 +11,7 @@
 #include "otoc/codec/json_text.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/codec/sweep.hpp"
+#include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
 #include "stored_result.hpp"
 
@@ -119,7 +120,14 @@ Api::Api(JobService& jobs, SweepService& sweeps, Engine& engine, Metrics& metric
       engine_(engine),
       metrics_(metrics),
       config_(config),
-      streams_(config.max_streams, config.max_streams_per_client) {}
+      streams_(config.max_streams, config.max_streams_per_client),
+      heavy_(config.max_heavy_reads, config.max_request_memory) {}
+
+std::function<StopRequest()> Api::read_stop() const {
+  return with_deadline(
+      [] { return HttpServer::client_gone() ? StopRequest::cancel : StopRequest::none; },
+      std::chrono::milliseconds(static_cast<std::int64_t>(config_.job_timeout * 1000)));
+}
 
 std::shared_ptr<void> Api::stream_slot(const httplib::Request& req) {
   if (stopping_) throw unavailable("shutting-down", "the server is shutting down", 5);
@@ -202,8 +210,9 @@ void Api::get_job(RequestContext& c) {
 //
 // A result is stored compactly and recomputed on read (stored_result.hpp):
 // ?fields= of J, theta and status only is answered from the summary in
-// memory; the whole document is written out in pieces (chunked), never
-// whole in memory; filtering builds the document as before.
+// memory; otherwise the document is written out in pieces (chunked), the
+// projection applied to its small parts, never whole in memory, and the
+// recomputation holds a heavy read's slot until the last piece is out.
 void Api::get_result(RequestContext& c) {
   require_job_id(c.param(0));
   auto fields = split_list(c.req.get_param_value("fields"));
@@ -217,6 +226,21 @@ void Api::get_result(RequestContext& c) {
       });
   if (head_only)
     if (auto head = jobs_.result_head(c.param(0))) return send_json(c.res, *head);
+  auto project = [fields, exclude](json& doc) {
+    if (!fields.empty()) {
+      json kept = json::object();
+      for (const char* always : {"J", "theta", "status"})
+        if (doc.contains(always)) kept[always] = doc[always];
+      for (const auto& f : fields)
+        if (doc.contains(f)) kept[f] = doc[f];
+      doc = std::move(kept);
+    }
+    for (const auto& path : exclude) erase_path(doc, path);
+  };
+  // Its replay's memory, by the solve's own estimate (one start's).
+  const double bytes =
+      estimate_cost(codec::parse_problem(json::parse(jobs_.spec(c.param(0)))), 1).peak_bytes;
+  std::shared_ptr<void> slot = heavy_.take(bytes, "a job's result recomputed");
   JobResult result;
   try {
     result = jobs_.result(c.param(0));
@@ -233,32 +257,28 @@ void Api::get_result(RequestContext& c) {
     gone.extra["job_status"] = "cancelled";
     throw gone;
   }
-  if (fields.empty() && exclude.empty()) {
-    if (!result.solution) return c.res.set_content(std::move(result.legacy), "application/json");
-    auto writer = std::make_shared<ResultWriter>(std::move(result.solution));
-    c.res.set_chunked_content_provider(
-        "application/json", [writer](std::size_t, httplib::DataSink& sink) {
-          std::string piece;
-          // A few pieces per write: fewer, larger chunks.
-          while (piece.size() < 64 * 1024 && writer->next(piece)) {
-          }
-          if (!piece.empty() && !sink.write(piece.data(), piece.size())) return false;
-          if (piece.empty()) sink.done();
-          return true;
-        });
-    return;
+  if (!result.solution) {  // stored whole, before compact results: small
+    if (fields.empty() && exclude.empty())
+      return c.res.set_content(std::move(result.legacy), "application/json");
+    json doc = json::parse(result.legacy);
+    project(doc);
+    return send_json(c.res, doc);
   }
-  json doc = result.solution ? codec::to_json(*result.solution) : json::parse(result.legacy);
-  if (!fields.empty()) {
-    json kept = json::object();
-    for (const char* always : {"J", "theta", "status"})
-      if (doc.contains(always)) kept[always] = doc[always];
-    for (const auto& f : fields)
-      if (doc.contains(f)) kept[f] = doc[f];
-    doc = std::move(kept);
-  }
-  for (const auto& path : exclude) erase_path(doc, path);
-  send_json(c.res, doc);
+  std::shared_ptr<ResultWriter> writer;
+  if (fields.empty() && exclude.empty())
+    writer = std::make_shared<ResultWriter>(std::move(result.solution));
+  else
+    writer = std::make_shared<ResultWriter>(std::move(result.solution), project);
+  c.res.set_chunked_content_provider(
+      "application/json", [writer, slot](std::size_t, httplib::DataSink& sink) {
+        std::string piece;
+        // A few pieces per write: fewer, larger chunks.
+        while (piece.size() < 64 * 1024 && writer->next(piece)) {
+        }
+        if (!piece.empty() && !sink.write(piece.data(), piece.size())) return false;
+        if (piece.empty()) sink.done();
+        return true;
+      });
 }
 
 // The spec as it is solved (every default filled in), so a client that did

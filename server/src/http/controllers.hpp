@@ -8,6 +8,7 @@
 #include <set>
 #include <string>
 
+#include "heavy_reads.hpp"
 #include "http_server.hpp"
 #include "jobs.hpp"
 #include "metrics.hpp"
@@ -64,6 +65,9 @@ class Api {
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
   std::atomic<bool> stopping_{false};
   AddressSlots streams_;  // open event streams, per client address
+  HeavyReads heavy_;      // reads that recompute or build much
+  // A heavy read's stop hook: the client gone (cancel), --job-timeout from now.
+  std::function<StopRequest()> read_stop() const;
   // An event stream's slot (released when the stream ends); throws 503
   // beyond the caps or while stopping. Job and sweep streams share them.
   std::shared_ptr<void> stream_slot(const httplib::Request&);

@@ -34,6 +34,16 @@ bool AddressSlots::acquire(const std::string& address, std::string* why) {
     if (mine == 0) by_address_.erase(address);
     return false;
   }
+  // The last quarter of the slots is kept for clients holding few: a few
+  // addresses each at their own cap cannot fill the server's.
+  const int reserve = max_total_ / 4, few = std::max(1, max_total_ / 16);
+  if (total_ >= max_total_ - reserve && mine >= few) {
+    if (why)
+      *why = "this client has " + std::to_string(mine) + " open, and the server's last " +
+             std::to_string(reserve) + " are kept for clients with fewer than " +
+             std::to_string(few) + "; close one first";
+    return false;
+  }
   ++mine;
   ++total_;
   return true;
@@ -508,6 +518,16 @@ bool HttpServer::request_timed_out() { return tl_stream && tl_stream->expired();
 
 const Refusal* HttpServer::refusal() {
   return tl_stream && tl_stream->refusal() ? &*tl_stream->refusal() : nullptr;
+}
+
+bool HttpServer::client_gone() {
+  if (!tl_stream) return false;
+  const socket_t sock = tl_stream->socket();
+  pollfd p{sock, POLLIN | POLLRDHUP, 0};
+  if (::poll(&p, 1, 0) <= 0) return false;
+  if (p.revents & (POLLHUP | POLLERR | POLLRDHUP)) return true;
+  char c;  // readable: a pipelined request, or the end of the stream
+  return ::recv(sock, &c, 1, MSG_PEEK | MSG_DONTWAIT) == 0;
 }
 
 void HttpServer::set_headers_of_every_answer(httplib::Headers headers) {

@@ -33,7 +33,9 @@
 namespace otoc::server {
 
 // Slots held per client address, with a total and a per-address cap
-// (connections, event streams).
+// (connections, event streams); the last quarter of the total is kept for
+// addresses holding fewer than a sixteenth of it, so that a few clients at
+// their own caps leave room for the others.
 class AddressSlots {
  public:
   AddressSlots(int max_total, int max_per_address)
@@ -89,6 +91,9 @@ class HttpServer : public httplib::Server {
   // On a connection's thread: why the current request's head was refused,
   // or null.
   static const Refusal* refusal();
+  // On a connection's thread: the client has closed the connection (a
+  // handler's long computation may stop, nobody will read its answer).
+  static bool client_gone();
 
   // Headers on every answer, httplib's and the connection layer's own (a
   // 503 beyond the connection caps, a 408).

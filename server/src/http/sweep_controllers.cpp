@@ -78,13 +78,21 @@ void Api::delete_sweep(RequestContext& c) {
 void Api::sweep_points(RequestContext& c) {
   require_sweep_id(c.param(0));
   const auto columns = split_list(c.req.get_param_value("columns"));
-  if (wants_csv(c.req)) {
-    c.res.set_content(sweeps_.table_csv(c.param(0), columns), "text/csv; charset=utf-8");
-    return;
-  }
-  c.res.set_content(
-      sweeps_.table_json(c.param(0), columns).dump(-1, ' ', false, json::error_handler_t::replace),
-      "application/json");
+  const bool csv = wants_csv(c.req);
+  std::shared_ptr<void> slot;  // held until the table's last piece is out
+  auto pieces = std::make_shared<SweepService::Pieces>(
+      sweeps_.table(c.param(0), columns, csv,
+                    [&](double bytes) { slot = heavy_.take(bytes, "a sweep's table"); }));
+  c.res.set_chunked_content_provider(
+      csv ? "text/csv; charset=utf-8" : "application/json",
+      [pieces, slot](std::size_t, httplib::DataSink& sink) {
+        std::string piece;
+        while (piece.size() < 64 * 1024 && (*pieces)(piece)) {
+        }
+        if (!piece.empty() && !sink.write(piece.data(), piece.size())) return false;
+        if (piece.empty()) sink.done();
+        return true;
+      });
 }
 
 void Api::sweep_point(RequestContext& c) {
@@ -94,7 +102,13 @@ void Api::sweep_point(RequestContext& c) {
 
 void Api::sweep_point_result(RequestContext& c) {
   require_sweep_id(c.param(0));
-  c.res.set_content(sweeps_.point_result(c.param(0), point_index(c.param(1))), "application/json");
+  std::shared_ptr<void> slot;  // held while a keep = summary point is solved again
+  c.res.set_content(
+      sweeps_.point_result(
+          c.param(0), point_index(c.param(1)),
+          [&](double bytes) { slot = heavy_.take(bytes, "a sweep point's result solved again"); },
+          read_stop()),
+      "application/json");
 }
 
 void Api::sweep_events(RequestContext& c) {

@@ -110,7 +110,9 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
 // number, so that the one serialiser decides every key, its order and
 // whether it is there at all; each marker's text is then replaced by its
 // array, written in slices by the same serialiser.
-ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result) : result_(std::move(result)) {
+ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
+                           const std::function<void(json&)>& project)
+    : result_(std::move(result)) {
   const SolveResult& r = *result_;
   SolveResult skeleton;  // the small parts; the arrays are markers below
   skeleton.coordinates = r.coordinates;
@@ -137,13 +139,16 @@ ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result) : result_(
     markers.push_back(present ? dump(json(marker)) : std::string());
     ++i;
   });
-  std::string text = dump(codec::to_json(skeleton));
+  json doc = codec::to_json(skeleton);
+  if (project) project(doc);
+  const std::string text = dump(doc);
   // Split the text at each marker, in the order they occur.
   std::vector<std::pair<std::size_t, std::size_t>> found;  // position, array index
   for (std::size_t k = 0; k < markers.size(); ++k) {
     if (markers[k].empty()) continue;
     const std::string needle = "[" + markers[k] + "]";
     const auto at = text.find(needle);
+    if (at == std::string::npos && project) continue;  // dropped by the projection
     if (at == std::string::npos || text.find(needle, at + 1) != std::string::npos)
       throw std::logic_error("result writer: a marker is missing or not unique");
     found.emplace_back(at, k);

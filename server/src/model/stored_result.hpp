@@ -6,10 +6,13 @@
 // how a result was stored.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "otoc/result.hpp"
 #include "otoc/spec.hpp"
@@ -34,7 +37,12 @@ SolveResult expand(const ProblemSpec&, const StoredResult&);
 // few tens of KB) to `out` and returns false once there is none.
 class ResultWriter {
  public:
-  explicit ResultWriter(std::shared_ptr<const SolveResult>);
+  // `project`, if given, edits the document before it is written (keeps or
+  // drops members): it sees the arrays each as one number, so that a
+  // projection costs what the small parts of the document do, and the
+  // arrays it dropped are never written.
+  explicit ResultWriter(std::shared_ptr<const SolveResult>,
+                        const std::function<void(nlohmann::json&)>& project = {});
   bool next(std::string& out);
 
  private:

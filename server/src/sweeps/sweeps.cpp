@@ -7,6 +7,7 @@
 #include "idempotency.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
 #include "run_solve.hpp"
 
@@ -184,24 +185,61 @@ SweepService::TableCopy SweepService::copy_table(const std::string& id,
   return t;
 }
 
-ordered_json SweepService::table_json(const std::string& id,
-                                      const std::vector<std::string>& wanted) const {
-  const auto [columns, rows] = copy_table(id, wanted);
-  ordered_json cols = ordered_json::object();
-  for (const auto& c : columns) cols[c] = ordered_json::array();
-  for (const auto& text : rows) {
-    const auto row = ordered_json::parse(text);
-    for (const auto& c : columns) cols[c].push_back(row.contains(c) ? row[c] : ordered_json());
+SweepService::Pieces SweepService::table(const std::string& id,
+                                         const std::vector<std::string>& wanted, bool csv,
+                                         const std::function<void(double)>& admit) const {
+  // About a row's text and its share of the answer's, per point.
+  if (admit) admit(2.0 * 512 * static_cast<double>(find(id).record.points));
+  auto t = std::make_shared<TableCopy>(copy_table(id, wanted));
+  if (csv) {
+    auto next_row = std::make_shared<std::size_t>(0);
+    auto header = std::make_shared<bool>(true);
+    return [t, next_row, header](std::string& out) {
+      if (*header) {
+        *header = false;
+        out += codec::csv_header(t->columns);
+        return true;
+      }
+      if (*next_row >= t->rows.size()) return false;
+      for (std::size_t end = std::min(t->rows.size(), *next_row + 512); *next_row < end;
+           ++*next_row) {
+        std::string& text = t->rows[*next_row];
+        out += codec::csv_row(ordered_json::parse(text), t->columns);
+        std::string().swap(text);
+      }
+      return true;
+    };
   }
-  return {{"columns", std::move(cols)}};
-}
-
-std::string SweepService::table_csv(const std::string& id,
-                                    const std::vector<std::string>& wanted) const {
-  const auto [columns, rows] = copy_table(id, wanted);
-  std::string out = codec::csv_header(columns);
-  for (const auto& text : rows) out += codec::csv_row(ordered_json::parse(text), columns);
-  return out;
+  // Each row parsed once; each column's values as the text of its array.
+  auto cells = std::make_shared<std::vector<std::string>>(t->columns.size());
+  for (auto& text : t->rows) {
+    const auto row = ordered_json::parse(text);
+    std::string().swap(text);
+    for (std::size_t c = 0; c < t->columns.size(); ++c) {
+      std::string& col = (*cells)[c];
+      if (!col.empty()) col += ',';
+      const auto it = row.find(t->columns[c]);
+      col += it == row.end() ? "null" : it->dump(-1, ' ', false, json::error_handler_t::replace);
+    }
+  }
+  t->rows.clear();
+  t->rows.shrink_to_fit();
+  auto next_col = std::make_shared<std::size_t>(0);
+  return [t, cells, next_col](std::string& out) {
+    const std::size_t c = (*next_col)++;
+    if (c > t->columns.size()) return false;
+    if (c == t->columns.size()) {
+      out += "}}";
+      return true;
+    }
+    out += c == 0 ? "{\"columns\":{" : ",";
+    out += ordered_json(t->columns[c]).dump(-1, ' ', false, json::error_handler_t::replace);
+    out += ":[";
+    out += (*cells)[c];
+    out += ']';
+    std::string().swap((*cells)[c]);
+    return true;
+  };
 }
 
 json SweepService::point(const std::string& id, std::size_t index) const {
@@ -221,7 +259,9 @@ json SweepService::point(const std::string& id, std::size_t index) const {
           {"links", {{"self", self}, {"result", self + "/result"}, {"sweep", sweep_path(id)}}}};
 }
 
-std::string SweepService::point_result(const std::string& id, std::size_t index) const {
+std::string SweepService::point_result(const std::string& id, std::size_t index,
+                                       const std::function<void(double)>& admit,
+                                       const std::function<StopRequest()>& stop) const {
   const EngineSweep s = find(id);
   if (index >= s.record.points)
     throw not_found("sweep " + id + " has no point " + std::to_string(index));
@@ -230,9 +270,30 @@ std::string SweepService::point_result(const std::string& id, std::size_t index)
   if (stored->status != JobStatus::succeeded)
     throw conflict("point " + std::to_string(index) + " failed: it has no result");
   if (auto full = engine_.point_result(id, index)) return *full;
-  // keep = summary: the same spec solves to the same result, bit for bit.
-  const ProblemSpec spec = codec::parse_problem(document(s.record)->point_spec(index));
-  return dump(codec::to_json(solve(spec)));
+  // keep = summary: the same spec solves to the same result, bit for bit
+  // (a multi-start's result does not depend on its threads).
+  ProblemSpec spec = codec::parse_problem(document(s.record)->point_spec(index));
+  const unsigned threads = solve_threads(spec.solver, limits_.budget.solve_threads);
+  if (!spec.solver.starts.empty()) spec.solver.threads = static_cast<int>(threads);
+  if (admit) admit(estimate_cost(spec, threads).peak_bytes);
+  StopRequest stopped = StopRequest::none;
+  SolveHooks hooks;
+  hooks.cancel_requested = [&] {
+    if (stopped == StopRequest::none && stop) stopped = stop();
+    return stopped != StopRequest::none;
+  };
+  SolveResult solved = solve(spec, hooks);
+  if (stopped == StopRequest::timeout)
+    throw unavailable("read-timeout",
+                      "solving point " + std::to_string(index) +
+                          " again took longer than --job-timeout allows (this sweep keeps "
+                          "summaries only); retry later",
+                      30);
+  if (stopped != StopRequest::none)
+    throw unavailable(
+        "read-stopped",
+        "the solve of point " + std::to_string(index) + " stopped (its client went away)", 1);
+  return dump(codec::to_json(solved));
 }
 
 std::int64_t SweepService::stored_point_bytes(const std::string& id) const {

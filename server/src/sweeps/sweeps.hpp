@@ -15,6 +15,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -65,14 +66,24 @@ class SweepService final : public WorkSource, EngineListener {
   nlohmann::json list(const std::set<JobStatus>&, std::size_t limit,
                       const std::string& cursor = {}) const;
   // The table of finished points, in index order, with the chosen columns
-  // (all when empty; throws 400 naming an unknown one).
-  nlohmann::ordered_json table_json(const std::string& id,
-                                    const std::vector<std::string>& columns) const;
-  std::string table_csv(const std::string& id, const std::vector<std::string>& columns) const;
+  // (all when empty; throws 400 naming an unknown one), as JSON
+  // ({"columns": {name: [a value per point]}}) or CSV, in pieces: a call
+  // appends the next piece to its argument, false once there is none. The
+  // rows are copied once; the JSON is built a column at a time as text,
+  // never as a document. `admit` is called first with the bytes it may
+  // take (and throws to refuse).
+  using Pieces = std::function<bool(std::string&)>;
+  Pieces table(const std::string& id, const std::vector<std::string>& columns, bool csv,
+               const std::function<void(double bytes)>& admit = {}) const;
   nlohmann::json point(const std::string& id, std::size_t index) const;  // 404
   // The point's full result: the stored one (keep = full), or the point
-  // solved again (a solve is deterministic). 409 while not finished.
-  std::string point_result(const std::string& id, std::size_t index) const;
+  // solved again (a solve is deterministic), on this thread with the
+  // threads its run had: `admit` is called first with its estimated peak
+  // bytes (and throws to refuse it), then the solve stops when `stop` says
+  // so (a timeout or a client gone: 503). 409 while not finished.
+  std::string point_result(const std::string& id, std::size_t index,
+                           const std::function<void(double bytes)>& admit = {},
+                           const std::function<StopRequest()>& stop = {}) const;
   // Unfinished: cancelled (its running points stop); finished: deleted.
   std::pair<Removal, nlohmann::json> cancel_or_delete(const std::string& id);
   bool finished(const std::string& id) const;  // throws 404

@@ -54,7 +54,8 @@ add_executable(otoc_server_store_tests
   test_engine.cpp
   test_pg.cpp
   test_pg_queue.cpp
-  test_cluster.cpp)
+  test_cluster.cpp
+  test_shutdown.cpp)
 add_dependencies(otoc_server_store_tests otoc-server)  # test_cluster runs the binary
 target_link_libraries(otoc_server_store_tests PRIVATE otoc::server otoc_server_local
   otoc_server_sqlite otoc_server_postgres SQLite::SQLite3 PkgConfig::PQXX doctest::doctest

@@ -99,7 +99,8 @@ void matrix(const std::function<std::vector<std::string>(const std::filesystem::
     double slowest = 0;
     for (int i = 0; i < rounds(); ++i) {
       TempDir dir;
-      CAPTURE(name(what));
+      const std::string what_name = name(what);
+      CAPTURE(what_name);
       CAPTURE(i);
       const auto [status, took] = one_round(what, store(dir.path), dir.path);
       // 1 s of grace, the solver's next poll and a stopped solve's last
@@ -109,8 +110,8 @@ void matrix(const std::function<std::vector<std::string>(const std::filesystem::
       ok += status == 0 && took < 5.0;
       slowest = std::max(slowest, took);
     }
-    MESSAGE(name(what) << ": " << ok << " of " << rounds() << " exited 0 within 5 s (slowest "
-                       << slowest << " s)");
+    MESSAGE(std::string(name(what)) << ": " << ok << " of " << rounds()
+                                    << " exited 0 within 5 s (slowest " << slowest << " s)");
   }
 }
 

@@ -10,6 +10,8 @@
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/json_text.hpp"
 #include "otoc/codec/presets.hpp"
+#include "otoc/codec/provenance.hpp"
+#include "otoc/codec/schema.hpp"
 #include "otoc/codec/sweep.hpp"
 #include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
@@ -217,9 +219,16 @@ void Api::get_result(RequestContext& c) {
   require_job_id(c.param(0));
   auto fields = split_list(c.req.get_param_value("fields"));
   auto exclude = split_list(c.req.get_param_value("exclude"));
-  for (const auto& path : exclude)
+  // The members a result can have, as its schema names them.
+  static const json members = codec::schemas()["SolveResult"]["properties"];
+  for (const auto& f : fields)
+    if (!members.contains(f)) throw bad_request("fields: a result has no member '" + f + "'");
+  for (const auto& path : exclude) {
     if (path == "J" || path == "theta" || path == "status")
       throw bad_request("exclude: " + path + " always stays (as do J, theta and status)");
+    if (!members.contains(path.substr(0, path.find('.'))))
+      throw bad_request("exclude: a result has no member '" + path.substr(0, path.find('.')) + "'");
+  }
   const bool head_only =
       !fields.empty() && exclude.empty() && std::all_of(fields.begin(), fields.end(), [](auto& f) {
         return f == "J" || f == "theta" || f == "status";
@@ -237,10 +246,12 @@ void Api::get_result(RequestContext& c) {
     }
     for (const auto& path : exclude) erase_path(doc, path);
   };
+  const ProblemSpec spec = codec::parse_problem(json::parse(jobs_.spec(c.param(0))));
+  // Where the result comes from: this build, and the spec the job solved.
+  const codec::Provenance provenance = codec::provenance(spec);
   // Its replay's memory, by the solve's own estimate (one start's).
-  const double bytes =
-      estimate_cost(codec::parse_problem(json::parse(jobs_.spec(c.param(0)))), 1).peak_bytes;
-  std::shared_ptr<void> slot = heavy_.take(bytes, "a job's result recomputed");
+  std::shared_ptr<void> slot =
+      heavy_.take(estimate_cost(spec, 1).peak_bytes, "a job's result recomputed");
   JobResult result;
   try {
     result = jobs_.result(c.param(0));
@@ -266,9 +277,9 @@ void Api::get_result(RequestContext& c) {
   }
   std::shared_ptr<ResultWriter> writer;
   if (fields.empty() && exclude.empty())
-    writer = std::make_shared<ResultWriter>(std::move(result.solution));
+    writer = std::make_shared<ResultWriter>(std::move(result.solution), provenance);
   else
-    writer = std::make_shared<ResultWriter>(std::move(result.solution), project);
+    writer = std::make_shared<ResultWriter>(std::move(result.solution), provenance, project);
   c.res.set_chunked_content_provider(
       "application/json", [writer, slot](std::size_t, httplib::DataSink& sink) {
         std::string piece;
@@ -312,8 +323,16 @@ void Api::job_events(RequestContext& c) {
   auto state = std::make_shared<State>();
   state->slot = stream_slot(c.req);  // 503 beyond the caps
   std::vector<StreamEvent> first;
-  state->more = jobs_.open_events(c.param(0), last_event_id(c.req), state->seq,
+  const auto last_seen = last_event_id(c.req);
+  state->more = jobs_.open_events(c.param(0), last_seen, state->seq,
                                   first);  // 404 here, not mid-stream
+  // A reconnect that saw the end (done's id or later): 204, which tells an
+  // EventSource to stop rather than reconnect every retry forever.
+  if (!state->more && last_seen && !first.empty() && first.back().kind == EventKind::done &&
+      first.back().seq && *last_seen >= *first.back().seq) {
+    c.res.status = 204;
+    return;
+  }
   state->pending = "retry: 2000\n\n";
   for (const auto& ev : first) state->pending += sse_frame(ev);
 
@@ -366,12 +385,12 @@ void Api::simulate(RequestContext& c) {
     throw InvalidSpec(
         {{"/horizon", "horizon/dt may be at most " + std::to_string(kMaxSimulationIntervals) +
                           " steps here; run a longer simulation with the CLI (otoc simulate)"}});
-  send_json(c.res, codec::to_json(otoc::simulate(spec)));
+  send_json(c.res, codec::to_json(otoc::simulate(spec), codec::provenance(spec)));
 }
 
 void Api::regime(RequestContext& c) {
   require_json(c.req);
-  send_json(c.res, codec::to_json(classify(codec::parse_regime(parse_body(c.req)))));
+  send_json(c.res, codec::regime_result(codec::parse_regime(parse_body(c.req))));
 }
 
 namespace {

@@ -35,9 +35,10 @@ bool AddressSlots::acquire(const std::string& address, std::string* why) {
     return false;
   }
   // The last quarter of the slots is kept for clients holding few: a few
-  // addresses each at their own cap cannot fill the server's.
+  // addresses each at their own cap cannot fill the server's. (A per-client
+  // cap of the total says one client may have them all.)
   const int reserve = max_total_ / 4, few = std::max(1, max_total_ / 16);
-  if (total_ >= max_total_ - reserve && mine >= few) {
+  if (max_per_address_ < max_total_ && total_ >= max_total_ - reserve && mine >= few) {
     if (why)
       *why = "this client has " + std::to_string(mine) + " open, and the server's last " +
              std::to_string(reserve) + " are kept for clients with fewer than " +

@@ -33,9 +33,10 @@
 namespace otoc::server {
 
 // Slots held per client address, with a total and a per-address cap
-// (connections, event streams); the last quarter of the total is kept for
-// addresses holding fewer than a sixteenth of it, so that a few clients at
-// their own caps leave room for the others.
+// (connections, event streams); with a per-address cap below the total,
+// the last quarter of the total is kept for addresses holding fewer than a
+// sixteenth of it, so that a few clients at their own caps leave room for
+// the others.
 class AddressSlots {
  public:
   AddressSlots(int max_total, int max_per_address)

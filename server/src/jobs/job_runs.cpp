@@ -218,7 +218,10 @@ void JobService::ended_here(const JobPtr& job) {
   job->spec.reset();
   --running_;
   // Entries no stream has asked about for a while: their streams are gone.
+  // The one that ended here stays as long, so that a reconnect with
+  // Last-Event-ID gets what it missed.
   const auto now = Clock::now();
+  job->used = now;
   std::erase_if(jobs_, [&](const auto& kv) {
     return !kv.second->here && now - kv.second->used > std::chrono::seconds(30);
   });

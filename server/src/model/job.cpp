@@ -16,12 +16,8 @@ using nlohmann::json;
 namespace {
 
 // Parsing goes through the one name() of each enum: these lists only say
-// which values exist.
-constexpr std::array kSolveStatuses = {SolveStatus::iterations,          SolveStatus::tolerance,
-                                       SolveStatus::line_search_stalled, SolveStatus::cancelled,
-                                       SolveStatus::breakdown,           SolveStatus::time_limit};
-constexpr std::array kConvergences = {Convergence::converged, Convergence::not_converged,
-                                      Convergence::undetermined};
+// which values exist (the solver's own, kSolveStatuses and kConvergences, are
+// the core's).
 constexpr std::array kCoordinates = {Coordinates::automatic, Coordinates::plain,
                                      Coordinates::logit};
 constexpr std::array kProblems = {ProblemKind::incentive, ProblemKind::propaganda,
@@ -30,9 +26,10 @@ constexpr std::array kErrorTypes = {JobErrorType::invalid_spec,        JobErrorT
                                     JobErrorType::invalid_stored_spec, JobErrorType::timeout,
                                     JobErrorType::solver_error,        JobErrorType::lost};
 
-template <typename Enum, std::size_t N>
-std::optional<Enum> by_name(const std::array<Enum, N>& values, std::string_view text) {
-  for (Enum v : values)
+template <typename Values>
+auto by_name(const Values& values, std::string_view text)
+    -> std::optional<std::decay_t<decltype(*std::begin(values))>> {
+  for (auto v : values)
     if (text == name(v)) return v;
   return std::nullopt;
 }
@@ -66,8 +63,8 @@ std::string text(const json& j, const char* key) {
   return v.get<std::string>();
 }
 
-template <typename Enum, std::size_t N>
-Enum choice(const json& j, const char* key, const std::array<Enum, N>& values) {
+template <typename Values>
+auto choice(const json& j, const char* key, const Values& values) {
   auto v = by_name(values, text(j, key));
   if (!v) bad_member(key, "a known name");
   return *v;

@@ -111,6 +111,7 @@ SolveResult expand(const ProblemSpec& spec, const StoredResult& stored) {
 // whether it is there at all; each marker's text is then replaced by its
 // array, written in slices by the same serialiser.
 ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
+                           const std::optional<codec::Provenance>& provenance,
                            const std::function<void(json&)>& project)
     : result_(std::move(result)) {
   const SolveResult& r = *result_;
@@ -139,7 +140,7 @@ ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
     markers.push_back(present ? dump(json(marker)) : std::string());
     ++i;
   });
-  json doc = codec::to_json(skeleton);
+  json doc = provenance ? codec::to_json(skeleton, *provenance) : codec::to_json(skeleton);
   if (project) project(doc);
   const std::string text = dump(doc);
   // Split the text at each marker, in the order they occur.

@@ -2,18 +2,20 @@
 // pass cannot give back (the final control, the history, the stats and
 // warnings), and the full result document rebuilt from it on read (core's
 // replay) and written out piece by piece, never whole in memory. The text is
-// exactly codec::to_json(result).dump(): the API's bytes do not depend on
+// exactly codec::to_json(result, provenance).dump(): the API's bytes do not depend on
 // how a result was stored.
 #pragma once
 
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
+#include "otoc/codec/provenance.hpp"
 #include "otoc/result.hpp"
 #include "otoc/spec.hpp"
 
@@ -37,11 +39,13 @@ SolveResult expand(const ProblemSpec&, const StoredResult&);
 // few tens of KB) to `out` and returns false once there is none.
 class ResultWriter {
  public:
-  // `project`, if given, edits the document before it is written (keeps or
-  // drops members): it sees the arrays each as one number, so that a
-  // projection costs what the small parts of the document do, and the
-  // arrays it dropped are never written.
+  // With a provenance, the document carries it (otoc_version, otoc_commit,
+  // spec_sha256). `project`, if given, edits the document before it is
+  // written (keeps or drops members): it sees the arrays each as one
+  // number, so that a projection costs what the small parts of the
+  // document do, and the arrays it dropped are never written.
   explicit ResultWriter(std::shared_ptr<const SolveResult>,
+                        const std::optional<codec::Provenance>& provenance = std::nullopt,
                         const std::function<void(nlohmann::json&)>& project = {});
   bool next(std::string& out);
 

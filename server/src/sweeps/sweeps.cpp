@@ -7,6 +7,7 @@
 #include "idempotency.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/codec/provenance.hpp"
 #include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
 #include "run_solve.hpp"
@@ -293,7 +294,7 @@ std::string SweepService::point_result(const std::string& id, std::size_t index,
     throw unavailable(
         "read-stopped",
         "the solve of point " + std::to_string(index) + " stopped (its client went away)", 1);
-  return dump(codec::to_json(solved));
+  return dump(codec::to_json(solved, codec::provenance(spec)));
 }
 
 std::int64_t SweepService::stored_point_bytes(const std::string& id) const {

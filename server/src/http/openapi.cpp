@@ -99,7 +99,7 @@ const char* kDocument = R"json({
         "type": "object",
         "description": "Why a job failed.",
         "required": ["type", "detail"],
-        "properties": {"type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error", "lost"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result; lost: on PostgreSQL, the nodes running it died --max-attempts times (their leases expired)."}, "detail": {"type": "string", "description": "What went wrong."}, "errors": {"$ref": "#/components/schemas/FieldErrors", "description": "invalid-spec and invalid-stored-spec: the bad members."}},
+        "properties": {"type": {"enum": ["invalid-spec", "breakdown", "invalid-stored-spec", "timeout", "solver-error", "lost"], "description": "breakdown: a numerical breakdown at u_0, so no iterate to report; timeout: stopped at --job-timeout, with its best control so far as summary and result; lost: the server (or the PostgreSQL node) running it stopped during each of its --max-attempts runs: killed, crashed or restarted."}, "detail": {"type": "string", "description": "What went wrong."}, "errors": {"$ref": "#/components/schemas/FieldErrors", "description": "invalid-spec and invalid-stored-spec: the bad members."}},
         "additionalProperties": false
       },
       "Job": {

@@ -121,7 +121,7 @@ json result_json(const SolveResult& r, const std::optional<codec::Provenance>& p
 // array, written in slices by the same serialiser.
 ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
                            const std::optional<codec::Provenance>& provenance,
-                           bool gradient_norm_known)
+                           bool gradient_norm_known, const std::function<void(json&)>& project)
     : result_(std::move(result)) {
   const SolveResult& r = *result_;
   SolveResult skeleton;  // the small parts; the arrays are markers below
@@ -149,13 +149,16 @@ ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
     markers.push_back(present ? dump(json(marker)) : std::string());
     ++i;
   });
-  std::string text = dump(result_json(skeleton, provenance, gradient_norm_known));
+  json doc = result_json(skeleton, provenance, gradient_norm_known);
+  if (project) project(doc);
+  const std::string text = dump(doc);
   // Split the text at each marker, in the order they occur.
   std::vector<std::pair<std::size_t, std::size_t>> found;  // position, array index
   for (std::size_t k = 0; k < markers.size(); ++k) {
     if (markers[k].empty()) continue;
     const std::string needle = "[" + markers[k] + "]";
     const auto at = text.find(needle);
+    if (at == std::string::npos && project) continue;  // dropped by the projection
     if (at == std::string::npos || text.find(needle, at + 1) != std::string::npos)
       throw std::logic_error("result writer: a marker is missing or not unique");
     found.emplace_back(at, k);

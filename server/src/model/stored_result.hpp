@@ -6,6 +6,7 @@
 // how a result was stored.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -52,10 +53,15 @@ nlohmann::json result_json(const SolveResult&, const std::optional<codec::Proven
 // few tens of KB) to `out` and returns false once there is none.
 class ResultWriter {
  public:
-  // With a provenance, the document carries it (otoc_version, otoc_commit, spec_sha256).
+  // With a provenance, the document carries it (otoc_version, otoc_commit,
+  // spec_sha256). `project`, if given, edits the document before it is
+  // written (keeps or drops members): it sees the arrays each as one
+  // number, so that a projection costs what the small parts of the
+  // document do, and the arrays it dropped are never written.
   explicit ResultWriter(std::shared_ptr<const SolveResult>,
                         const std::optional<codec::Provenance>& provenance = std::nullopt,
-                        bool gradient_norm_known = true);
+                        bool gradient_norm_known = true,
+                        const std::function<void(nlohmann::json&)>& project = {});
   bool next(std::string& out);
 
  private:

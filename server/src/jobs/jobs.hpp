@@ -55,6 +55,7 @@ struct JobServiceOptions {
 struct JobResult {
   std::string legacy;
   std::shared_ptr<const SolveResult> solution;
+  bool gradient_norm_known = true;  // false: stored by 0.1.0 without it (Expanded)
 };
 
 struct Submission {
@@ -120,7 +121,7 @@ class JobService final : public WorkSource, EngineListener {
   EngineJob find(const std::string& id, JobPtr& here) const;
   // Its status body; `live`: a followed job's relayed progress.
   static nlohmann::json view_of(const EngineJob&, Progress live = {});
-  [[noreturn]] void refuse_full();  // 503 queue-full, counted
+  bool accepting() const;
 
   // job_runs.cpp
   void execute(const JobPtr&, const Stop&);
@@ -155,6 +156,7 @@ class JobService final : public WorkSource, EngineListener {
   struct Expansion {
     std::mutex mu;
     std::weak_ptr<const SolveResult> value;
+    bool gradient_norm_known = true;
   };
   mutable std::mutex expansions_mu_;
   mutable std::map<std::string, std::weak_ptr<Expansion>> expansions_;

@@ -2,15 +2,18 @@
 // pass cannot give back (the final control, the history, the stats and
 // warnings), and the full result document rebuilt from it on read (core's
 // replay) and written out piece by piece, never whole in memory. The text is
-// exactly codec::to_json(result, provenance).dump(): the API's bytes do not depend on
+// exactly result_json(result, provenance).dump(): the API's bytes do not depend on
 // how a result was stored.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "otoc/codec/provenance.hpp"
 #include "otoc/result.hpp"
@@ -27,18 +30,38 @@ struct StoredResult {
 
 // Needs r.has_solution().
 StoredResult compact(const SolveResult& r);
+
+// A result rebuilt from its compact form. A compact result stored by otoc
+// 0.1.0 before it kept gradient_norm has none: its document says null there,
+// and its convergence, when it has none stored either, is judged without it
+// (judge_stored).
+struct Expanded {
+  SolveResult result;
+  bool gradient_norm_known = true;
+};
 // The whole result again (replay of the stored control). Throws
 // std::invalid_argument for a doc this version cannot read, InvalidSpec for
 // a spec that no longer validates.
-SolveResult expand(const ProblemSpec&, const StoredResult&);
+Expanded expand(const ProblemSpec&, const StoredResult&);
+
+// The result's document: codec::to_json, with the provenance when given, and
+// gradient_norm null when it is not known.
+nlohmann::json result_json(const SolveResult&, const std::optional<codec::Provenance>&,
+                           bool gradient_norm_known = true);
 
 // The document's text in pieces: next() appends the next piece (at most a
 // few tens of KB) to `out` and returns false once there is none.
 class ResultWriter {
  public:
-  // With a provenance, the document carries it (otoc_version, otoc_commit, spec_sha256).
+  // With a provenance, the document carries it (otoc_version, otoc_commit,
+  // spec_sha256). `project`, if given, edits the document before it is
+  // written (keeps or drops members): it sees the arrays each as one
+  // number, so that a projection costs what the small parts of the
+  // document do, and the arrays it dropped are never written.
   explicit ResultWriter(std::shared_ptr<const SolveResult>,
-                        const std::optional<codec::Provenance>& provenance = std::nullopt);
+                        const std::optional<codec::Provenance>& provenance = std::nullopt,
+                        bool gradient_norm_known = true,
+                        const std::function<void(nlohmann::json&)>& project = {});
   bool next(std::string& out);
 
  private:

@@ -73,7 +73,7 @@ otoc_server_library(otoc_server_workers workers
   PUBLIC otoc_server_engine otoc_server_run
   PRIVATE spdlog::spdlog)
 otoc_server_library(otoc_server_jobs jobs
-  SOURCES jobs.cpp job_runs.cpp job_events.cpp
+  SOURCES jobs.cpp job_runs.cpp job_events.cpp job_query.cpp
   PUBLIC otoc_server_engine otoc_server_run otoc_server_observe otoc_server_workers)
 otoc_server_library(otoc_server_sweeps sweeps
   SOURCES sweeps.cpp sweep_points.cpp

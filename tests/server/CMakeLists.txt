@@ -15,6 +15,7 @@ add_executable(otoc_server_tests
   test_durability.cpp
   test_sweeps.cpp
   test_hostile.cpp
+  test_search.cpp
   test_budget.cpp)
 target_link_libraries(otoc_server_tests PRIVATE otoc::server otoc_server_sqlite SQLite::SQLite3
   doctest::doctest otoc::flags)

@@ -300,6 +300,33 @@ TEST_CASE(
   }
 }
 
+TEST_CASE("engine: an annotation is durable, outlives the run it was written during, and clears") {
+  for (auto& home : homes()) {
+    CAPTURE(home->name);
+    auto e = home->open();
+    e->insert_job(job(1));
+    const Claimed run = *e->claim(0);
+    const JobAnnotation note{"baseline", "C2 as in the paper", {"paper", "fig4"}};
+    EngineJob out;
+    CHECK(e->annotate(job(1).id, note, out));
+    CHECK(out.record.annotation == note);
+    CHECK(out.record.status == JobStatus::running);
+    // The run's end carries no annotation of its own: the one written stays.
+    CHECK(e->finish(ended(run.record, JobStatus::succeeded), {"{}", "", {}}, run.token));
+    CHECK(e->job(job(1).id)->record.annotation == note);
+    CHECK(e->jobs({}, 10, "")[0].record.annotation == note);
+    CHECK_FALSE(e->annotate("05nope", note, out));
+    e.reset();
+    e = home->open();  // as a restarted node reads it back
+    CHECK(e->job(job(1).id)->record.annotation == note);
+    CHECK(e->annotate(job(1).id, {}, out));
+    CHECK(out.record.annotation.empty());
+    e.reset();
+    e = home->open();
+    CHECK(e->job(job(1).id)->record.annotation.empty());
+  }
+}
+
 TEST_CASE("engine: on many nodes a lease taken over is heard of by its old owner, and fenced") {
   auto home = std::move(homes()[1]);
   Heard heard;

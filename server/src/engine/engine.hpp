@@ -195,6 +195,9 @@ class Engine {
   // Queued: cancelled. Running: cancel requested (its node hears of it).
   // Finished: deleted. `out`: the job after the change.
   virtual Removal cancel_or_delete(const std::string& id, EngineJob& out) = 0;
+  // Its name, notes and tags, durable; `out`: the job after the change.
+  // False: no such job.
+  virtual bool annotate(const std::string& id, const JobAnnotation&, EngineJob& out) = 0;
 
   // Sweeps: stored with their chunks in one transaction.
   virtual Admitted<SweepRecord> insert_sweep(const SweepRecord&) = 0;

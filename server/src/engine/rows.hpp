@@ -14,8 +14,8 @@ namespace otoc::server {
 
 inline constexpr const char* kJobColumns =
     "id, status, problem, request, spec, idempotency_key, created_ms, started_ms, finished_ms,"
-    " summary, error, attempts, restarts, work";
-inline constexpr int kJobColumnCount = 14;
+    " summary, error, attempts, restarts, work, annotation";
+inline constexpr int kJobColumnCount = 15;
 inline constexpr const char* kSweepColumns =
     "id, status, request, document, idempotency_key, created_ms, started_ms, finished_ms, points";
 inline constexpr int kSweepColumnCount = 9;
@@ -66,6 +66,10 @@ JobRecord job_from_row(const Row& row, int f = 0) {
   r.attempts = static_cast<int>(row.integer(f + 11));
   r.restarts = static_cast<int>(row.integer(f + 12));
   r.work = row.real(f + 13);
+  if (auto text = row.text(f + 14); !text.empty())
+    r.annotation = read_column(r.id, "annotation", text, [](const std::string& s) {
+      return annotation_from_json(nlohmann::json::parse(s));
+    });
   return r;
 }
 

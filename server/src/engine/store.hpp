@@ -34,6 +34,7 @@ class Store {
   // and its result (empty = none) in its compact form.
   virtual void finish(const JobRecord&, const StoredResult& result) = 0;
   virtual void requeue(const std::string& id) = 0;  // queued again, not started
+  virtual void annotate(const std::string& id, const JobAnnotation&) = 0;
   virtual void remove(const std::vector<std::string>& ids) = 0;
   virtual std::optional<StoredResult> result(const std::string& id) = 0;
 

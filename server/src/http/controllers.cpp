@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <cstdlib>
 #include <sstream>
 
 #include "api_paths.hpp"
@@ -140,6 +142,7 @@ void Api::register_routes(Router& r) {
   r.add("POST", "/jobs", bind(&Api::submit_job));
   r.add("GET", "/jobs", bind(&Api::list_jobs));
   r.add("GET", "/jobs/{id}", bind(&Api::get_job));
+  r.add("PATCH", "/jobs/{id}", bind(&Api::patch_job));
   r.add("DELETE", "/jobs/{id}", bind(&Api::delete_job));
   r.add("GET", "/jobs/{id}/result", bind(&Api::get_result));
   r.add("GET", "/jobs/{id}/spec", bind(&Api::get_spec));
@@ -174,18 +177,109 @@ void Api::submit_job(RequestContext& c) {
   send_json(c.res, sub.status, 202);
 }
 
+namespace {
+
+// A pointer of ?range= or ?sort=: into a job's spec as solved (its first
+// member one of a spec's) or into its summary (/summary/J).
+FactPointer fact_pointer(const std::string& param, const std::string& text) {
+  auto refuse = [&](const std::string& why) -> FactPointer {
+    throw bad_request(param + ": '" + text + "' " + why);
+  };
+  if (text.empty() || text[0] != '/') return refuse("is not a JSON pointer (it starts with /)");
+  FactPointer p;
+  p.text = text;
+  try {
+    p.at = json::json_pointer(text);
+  } catch (const json::exception&) {
+    return refuse("is not a JSON pointer");
+  }
+  static const std::set<std::string> roots = [] {
+    std::set<std::string> out{"summary"};
+    const json defaults = codec::defaults();
+    for (const auto& [problem, spec] : defaults["problems"].items())
+      for (const auto& [key, v] : spec.items()) out.insert(key);
+    return out;
+  }();
+  const std::string root = text.substr(1, text.find('/', 1) - 1);
+  if (!roots.count(root)) return refuse("points into neither a job's spec nor its /summary");
+  return p;
+}
+
+double range_end(const std::string& text, const std::string& range) {
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (*end || !std::isfinite(v))
+    throw bad_request("range: '" + range + "': '" + text + "' is not a number");
+  return v;
+}
+
+// GET /jobs's filters and order. Lists are comma-separated and each name is
+// checked; ?range=POINTER:LO:HI (either end may be left out) may repeat.
+JobQuery job_query(const httplib::Request& req) {
+  JobQuery q;
+  q.statuses = status_filter(req);
+  for (const auto& s : split_list(req.get_param_value("problem"))) {
+    auto v = parse_problem_kind(s);
+    if (!v) throw bad_request("problem '" + s + "' is not one of incentive, propaganda, awareness");
+    q.problems.insert(*v);
+  }
+  for (const auto& s : split_list(req.get_param_value("method"))) {
+    auto v = parse_solver_method(s);
+    if (!v) throw bad_request("method '" + s + "' is not one of hill_climb, lbfgsb");
+    q.methods.insert(*v);
+  }
+  for (const auto& s : split_list(req.get_param_value("convergence"))) {
+    auto v = parse_convergence(s);
+    if (!v)
+      throw bad_request("convergence '" + s +
+                        "' is not one of converged, not_converged, undetermined");
+    q.verdicts.insert(*v);
+  }
+  q.tags = split_list(req.get_param_value("tag"));
+  q.text = lower(req.get_param_value("q"));
+  if (q.text.size() > 200) throw bad_request("q must be at most 200 characters");
+  const std::size_t ranges = req.get_param_value_count("range");
+  if (ranges > 20) throw bad_request("range: at most 20");
+  for (std::size_t i = 0; i < ranges; ++i) {
+    const std::string r = req.get_param_value("range", i);
+    const auto hi = r.rfind(':');
+    const auto lo = hi == std::string::npos || hi == 0 ? std::string::npos : r.rfind(':', hi - 1);
+    if (lo == std::string::npos)
+      throw bad_request("range: '" + r + "' is not POINTER:LO:HI (e.g. /game/theta:0.2:0.8)");
+    JobQuery::Range range{fact_pointer("range", r.substr(0, lo)), {}, {}};
+    if (const auto a = r.substr(lo + 1, hi - lo - 1); !a.empty()) range.lo = range_end(a, r);
+    if (const auto b = r.substr(hi + 1); !b.empty()) range.hi = range_end(b, r);
+    if (range.lo && range.hi && *range.lo > *range.hi)
+      throw bad_request("range: '" + r + "' ends below its start");
+    q.ranges.push_back(std::move(range));
+  }
+  if (req.has_param("sort")) q.sort = fact_pointer("sort", req.get_param_value("sort"));
+  if (req.has_param("order")) {
+    const auto order = req.get_param_value("order");
+    if (order != "asc" && order != "desc") throw bad_request("order must be asc or desc");
+    if (!q.sort) throw bad_request("order needs sort (the newest come first otherwise)");
+    q.ascending = order == "asc";
+  }
+  return q;
+}
+
+}  // namespace
+
 void Api::list_jobs(RequestContext& c) {
-  const std::set<JobStatus> statuses = status_filter(c.req);
+  const JobQuery query = job_query(c.req);
   const std::size_t limit = list_limit(c.req);
-  auto cursor = c.req.get_param_value("cursor");
-  if (!cursor.empty() && !looks_like_job_id(cursor))
-    throw bad_request("cursor must be the next_cursor of an earlier page");
   bool with_spec = false;
   for (const auto& what : split_list(c.req.get_param_value("include"))) {
     if (what != "spec") throw bad_request("include must be 'spec'");
     with_spec = true;
   }
-  send_json(c.res, jobs_.list(statuses, limit, cursor, with_spec));
+  send_json(c.res, jobs_.list(query, limit, c.req.get_param_value("cursor"), with_spec));
+}
+
+void Api::patch_job(RequestContext& c) {
+  require_job_id(c.param(0));
+  require_json(c.req);
+  send_json(c.res, jobs_.annotate(c.param(0), parse_body(c.req)));
 }
 
 void Api::get_job(RequestContext& c) {

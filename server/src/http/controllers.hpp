@@ -35,6 +35,7 @@ class Api {
   void get_result(RequestContext&);
   void get_spec(RequestContext&);
   void job_events(RequestContext&);
+  void patch_job(RequestContext&);  // name, notes, tags
   void delete_job(RequestContext&);
   // sweep_controllers.cpp
   void submit_sweep(RequestContext&);

@@ -38,14 +38,16 @@ struct JobService::Job {
 
   // Polls far outnumber changes: the serialised view is kept until one of
   // the things it shows changes. Every change of progress pushes an event
-  // or changes the status; a cancel request only flips its flag.
+  // or changes the status; a cancel request only flips its flag, a PATCH
+  // only the annotation.
   const std::string& view_text() {
     if (cached_seq_ != events.last_seq() || cached_status_ != record.status ||
-        cached_cancel_ != cancel) {
+        cached_cancel_ != cancel || cached_annotation_ != record.annotation) {
       cached_text_ = dump(view());
       cached_seq_ = events.last_seq();
       cached_status_ = record.status;
       cached_cancel_ = cancel;
+      cached_annotation_ = record.annotation;
     }
     return cached_text_;
   }
@@ -55,6 +57,7 @@ struct JobService::Job {
   std::uint64_t cached_seq_ = ~0ull;
   JobStatus cached_status_ = JobStatus::queued;
   bool cached_cancel_ = false;
+  JobAnnotation cached_annotation_;
 };
 
 }  // namespace otoc::server

@@ -171,8 +171,13 @@ void JobService::record_end(const JobPtr& job, JobEnd end, double seconds) {
   {
     // The engine first, then memory: a client that sees the new status can
     // fetch the result. A run whose lease was lost shows what the engine says.
+    // An annotation written meanwhile (PATCH) is the entry's, not the run's.
     std::lock_guard lock(mu_);
-    if (written) job->record = row;
+    if (written) {
+      JobAnnotation annotation = std::move(job->record.annotation);
+      job->record = row;
+      job->record.annotation = std::move(annotation);
+    }
     ended_here(job);
   }
   if (row.error)

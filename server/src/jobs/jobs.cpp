@@ -3,6 +3,11 @@
 
 #include <malloc.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
 #include <spdlog/spdlog.h>
 
 #include "errors.hpp"
@@ -119,22 +124,188 @@ std::string JobService::status_text(const std::string& id, bool& finished) const
   return dump(view_of(*j));
 }
 
-json JobService::list(const std::set<JobStatus>& statuses, std::size_t limit,
-                      const std::string& cursor, bool with_spec) const {
-  auto rows = engine_.jobs(statuses, limit + 1, cursor);
+json JobService::listed(const EngineJob& row, bool with_spec) const {
+  auto it = jobs_.find(row.record.id);
+  json out = it != jobs_.end() && it->second->here ? it->second->view() : view_of(row);
+  if (with_spec) out["spec"] = json::parse(row.record.spec, nullptr, false);
+  return out;
+}
+
+namespace {
+
+// A sorted listing's order: the jobs with a key before those without, by
+// the key (then newest first among equal keys).
+struct Ordered {
+  std::optional<double> key;
+  EngineJob job;
+};
+bool before(const Ordered& a, const Ordered& b, bool ascending) {
+  if (a.key.has_value() != b.key.has_value()) return a.key.has_value();
+  if (a.key && *a.key != *b.key) return ascending ? *a.key < *b.key : *a.key > *b.key;
+  return a.job.record.id > b.job.record.id;
+}
+
+// A sorted page's cursor: the last job's id and key ("<id>" alone when it
+// has none), so that the next page starts after it even if it was deleted.
+std::string sorted_cursor(const Ordered& o) {
+  if (!o.key) return o.job.record.id;
+  char key[32];
+  std::snprintf(key, sizeof key, "%.17g", *o.key);
+  return o.job.record.id + "~" + key;
+}
+Ordered cursor_position(const std::string& cursor) {
+  Ordered o;
+  const auto tilde = cursor.find('~');
+  o.job.record.id = cursor.substr(0, tilde);
+  if (tilde != std::string::npos) {
+    const std::string key = cursor.substr(tilde + 1);
+    char* end = nullptr;
+    const double v = std::strtod(key.c_str(), &end);
+    if (key.empty() || *end || !std::isfinite(v))
+      throw bad_request("cursor must be the next_cursor of an earlier page");
+    o.key = v;
+  }
+  if (!looks_like_job_id(o.job.record.id))
+    throw bad_request("cursor must be the next_cursor of an earlier page");
+  return o;
+}
+
+}  // namespace
+
+json JobService::list(const JobQuery& q, std::size_t limit, const std::string& cursor,
+                      bool with_spec) const {
   json items = json::array();
   json next = nullptr;
+  if (!q.searches()) {
+    if (!cursor.empty() && !looks_like_job_id(cursor))
+      throw bad_request("cursor must be the next_cursor of an earlier page");
+    auto rows = engine_.jobs(q.statuses, limit + 1, cursor);
+    std::lock_guard lock(mu_);
+    for (const auto& row : rows) {
+      if (items.size() == limit) {
+        next = items.back()["id"];
+        break;
+      }
+      items.push_back(listed(row, with_spec));
+    }
+    return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
+  }
+  // Every stored job is looked at, a page of the engine's at a time, newest
+  // first: a search in the default order stops once the page is full, a
+  // sorted one reads them all.
+  constexpr std::size_t kScan = 1000;
+  std::optional<Ordered> after;
+  std::string from = cursor;
+  if (q.sort && !cursor.empty()) {
+    after = cursor_position(cursor);
+    from.clear();
+  } else if (!cursor.empty() && !looks_like_job_id(cursor)) {
+    throw bad_request("cursor must be the next_cursor of an earlier page");
+  }
+  std::vector<Ordered> found;
+  for (;;) {
+    auto rows = engine_.jobs(q.statuses, kScan, from);
+    for (auto& row : rows) {
+      const json facts = job_facts(row.record);
+      if (!matches(q, row.record, facts)) continue;
+      found.push_back({sort_key(q, facts), std::move(row)});
+    }
+    if (rows.size() < kScan || (!q.sort && found.size() > limit)) break;
+    from = rows.back().record.id;
+  }
+  if (q.sort) {
+    std::sort(found.begin(), found.end(),
+              [&](const Ordered& a, const Ordered& b) { return before(a, b, q.ascending); });
+    if (after) {
+      auto first = std::find_if(found.begin(), found.end(),
+                                [&](const Ordered& o) { return before(*after, o, q.ascending); });
+      found.erase(found.begin(), first);
+    }
+  }
   std::lock_guard lock(mu_);
-  for (const auto& row : rows) {
-    if (items.size() == limit) {
-      next = items.back()["id"];
+  for (std::size_t i = 0; i < found.size(); ++i) {
+    if (i == limit) {
+      next = q.sort ? json(sorted_cursor(found[i - 1])) : json(found[i - 1].job.record.id);
       break;
     }
-    auto it = jobs_.find(row.record.id);
-    items.push_back(it != jobs_.end() && it->second->here ? it->second->view() : view_of(row));
-    if (with_spec) items.back()["spec"] = json::parse(row.record.spec, nullptr, false);
+    items.push_back(listed(found[i].job, with_spec));
   }
   return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
+}
+
+namespace {
+
+// A JSON merge patch (RFC 7396) of a job's name, notes and tags: absent
+// members stay, null clears one. Tags are each at most 64 characters, with
+// no comma (GET /jobs?tag=a,b lists them), 32 at most; a name at most 200
+// characters, notes at most 10,000.
+[[noreturn]] void refuse(const std::vector<FieldError>& errors) {
+  const auto& first = errors[0];
+  auto e = unprocessable((first.pointer.empty() ? "the patch" : first.pointer) + " " +
+                         first.message + (errors.size() > 1 ? " (and more: see errors)" : ""));
+  e.extra["errors"] = codec::to_json(errors);
+  throw e;
+}
+
+JobAnnotation patched(JobAnnotation a, const json& patch) {
+  std::vector<FieldError> errors;
+  if (!patch.is_object()) errors.push_back({"", "must be an object with name, notes or tags"});
+  auto text = [&](const char* key, std::string& into, std::size_t at_most) {
+    if (!patch.contains(key)) return;
+    const json& v = patch[key];
+    const std::string ptr = std::string("/") + key;
+    if (v.is_null()) return into.clear();
+    if (!v.is_string()) return errors.push_back({ptr, "must be a string or null"});
+    if (v.get<std::string>().size() > at_most)
+      return errors.push_back({ptr, "must be at most " + std::to_string(at_most) + " bytes"});
+    into = v.get<std::string>();
+  };
+  if (!patch.is_object()) refuse(errors);
+  for (const auto& [key, v] : patch.items())
+    if (key != "name" && key != "notes" && key != "tags")
+      errors.push_back({"/" + key, "is not a member of a job's annotation (name, notes, tags)"});
+  text("name", a.name, 200);
+  text("notes", a.notes, 10000);
+  if (patch.contains("tags")) {
+    const json& tags = patch["tags"];
+    std::vector<std::string> out;
+    if (!tags.is_null() && !tags.is_array())
+      errors.push_back({"/tags", "must be an array or null"});
+    if (tags.is_array() && tags.size() > 32)
+      errors.push_back({"/tags", "must have at most 32 tags"});
+    for (std::size_t i = 0; tags.is_array() && i < tags.size(); ++i) {
+      const std::string ptr = "/tags/" + std::to_string(i);
+      const json& t = tags[i];
+      if (!t.is_string()) {
+        errors.push_back({ptr, "must be a string"});
+        continue;
+      }
+      const auto& s = t.get_ref<const std::string&>();
+      if (s.empty() || s.size() > 64 || s.find(',') != std::string::npos)
+        errors.push_back({ptr, "must be 1 to 64 bytes without a comma"});
+      else if (std::find(out.begin(), out.end(), s) == out.end())
+        out.push_back(s);
+    }
+    a.tags = std::move(out);
+  }
+  if (!errors.empty()) refuse(errors);
+  return a;
+}
+
+}  // namespace
+
+json JobService::annotate(const std::string& id, const json& patch) {
+  JobPtr here;
+  const EngineJob now = find(id, here);
+  EngineJob after;
+  if (!engine_.annotate(id, patched(now.record.annotation, patch), after))
+    throw not_found("no job with id '" + id + "'");
+  std::lock_guard lock(mu_);
+  if (auto it = jobs_.find(id); it != jobs_.end()) {
+    it->second->record.annotation = after.record.annotation;
+    if (it->second->here) return it->second->view();
+  }
+  return view_of(after);
 }
 
 namespace {

@@ -31,6 +31,7 @@
 #include "engine.hpp"
 #include "event_ring.hpp"
 #include "job.hpp"
+#include "job_query.hpp"
 #include "job_view.hpp"
 #include "metrics.hpp"
 #include "otoc/spec.hpp"
@@ -80,10 +81,16 @@ class JobService final : public WorkSource, EngineListener {
   // The same, serialised; cached between changes for a job running here
   // (the polling fast path).
   std::string status_text(const std::string& id, bool& finished) const;
-  // Newest first; an empty set keeps every status.
-  // with_spec: each job also carries its spec as solved (?include=spec).
-  nlohmann::json list(const std::set<JobStatus>& statuses, std::size_t limit,
-                      const std::string& cursor, bool with_spec = false) const;
+  // The jobs the query matches, in its order (newest first unless it
+  // sorts), at most `limit` after `cursor` (the next_cursor of the page
+  // before). with_spec: each job also carries its spec as solved
+  // (?include=spec). A cursor that names no position of this order is a 400.
+  nlohmann::json list(const JobQuery&, std::size_t limit, const std::string& cursor,
+                      bool with_spec = false) const;
+  // PATCH /jobs/{id}: its name, notes and tags, as a JSON merge patch
+  // (null clears a member); returns the status body. Throws 404, 422 naming
+  // the member.
+  nlohmann::json annotate(const std::string& id, const nlohmann::json& patch);
   JobResult result(const std::string& id) const;  // throws 404 / 409
   // {"J", "theta", "status"} of the result, from the summary: the answer to
   // ?fields=J at any size. Null when only the result has them.
@@ -118,7 +125,9 @@ class JobService final : public WorkSource, EngineListener {
   EngineJob find(const std::string& id, JobPtr& here) const;
   // Its status body; `live`: a followed job's relayed progress.
   static nlohmann::json view_of(const EngineJob&, Progress live = {});
-  [[noreturn]] void refuse_full();  // 503 queue-full, counted
+  // A status body of a listing: this node's entry while it runs it.
+  nlohmann::json listed(const EngineJob&, bool with_spec) const;  // under mu_
+  [[noreturn]] void refuse_full();                                // 503 queue-full, counted
 
   // job_runs.cpp
   void execute(const JobPtr&, const Stop&);

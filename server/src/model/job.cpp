@@ -26,6 +26,7 @@ constexpr std::array kCoordinates = {Coordinates::automatic, Coordinates::plain,
                                      Coordinates::logit};
 constexpr std::array kProblems = {ProblemKind::incentive, ProblemKind::propaganda,
                                   ProblemKind::awareness};
+constexpr std::array kMethods = {SolverMethod::hill_climb, SolverMethod::lbfgsb};
 constexpr std::array kErrorTypes = {JobErrorType::invalid_spec,        JobErrorType::breakdown,
                                     JobErrorType::invalid_stored_spec, JobErrorType::timeout,
                                     JobErrorType::solver_error,        JobErrorType::lost};
@@ -120,6 +121,10 @@ std::optional<Convergence> parse_convergence(std::string_view text) {
   return by_name(kConvergences, text);
 }
 
+std::optional<SolverMethod> parse_solver_method(std::string_view text) {
+  return by_name(kMethods, text);
+}
+
 std::optional<Coordinates> parse_coordinates(std::string_view text) {
   return by_name(kCoordinates, text);
 }
@@ -208,6 +213,30 @@ JobError error_from_json(const json& j) {
     for (const auto& fe : errors) e.errors.push_back({text(fe, "pointer"), text(fe, "message")});
   }
   return e;
+}
+
+json to_json(const JobAnnotation& a) {
+  json j = json::object();
+  if (!a.name.empty()) j["name"] = a.name;
+  if (!a.notes.empty()) j["notes"] = a.notes;
+  if (!a.tags.empty()) j["tags"] = a.tags;
+  return j;
+}
+
+JobAnnotation annotation_from_json(const json& j) {
+  JobAnnotation a;
+  if (!j.is_object()) throw std::invalid_argument("expected an object");
+  if (j.contains("name")) a.name = text(j, "name");
+  if (j.contains("notes")) a.notes = text(j, "notes");
+  if (j.contains("tags")) {
+    const json& tags = j["tags"];
+    if (!tags.is_array()) bad_member("tags", "an array of strings");
+    for (const auto& t : tags) {
+      if (!t.is_string()) bad_member("tags", "an array of strings");
+      a.tags.push_back(t.get<std::string>());
+    }
+  }
+  return a;
 }
 
 }  // namespace otoc::server

@@ -76,6 +76,15 @@ struct JobError {
   bool operator==(const JobError&) const;
 };
 
+// What a user says about a job (PATCH /jobs/{id}): a name, notes and tags,
+// kept with the job and searched by GET /jobs. Empty: not given.
+struct JobAnnotation {
+  std::string name, notes;
+  std::vector<std::string> tags;  // in the order given, each once
+  bool empty() const { return name.empty() && notes.empty() && tags.empty(); }
+  bool operator==(const JobAnnotation&) const = default;
+};
+
 // The durable part of a job: what the store keeps and loads back.
 struct JobRecord {
   std::string id;
@@ -92,6 +101,7 @@ struct JobRecord {
   // estimated_work() of the spec, stored with a submission to PostgreSQL so
   // that an express worker's claim can pick short jobs; 0 = not known.
   double work = 0;
+  JobAnnotation annotation;  // written by PATCH only, never by a run
 };
 
 // The durable part of a sweep: its document once, canonical (axes as values),
@@ -118,6 +128,7 @@ std::optional<ProblemKind> parse_problem_kind(std::string_view);
 std::optional<SolveStatus> parse_solve_status(std::string_view);
 std::optional<Coordinates> parse_coordinates(std::string_view);
 std::optional<Convergence> parse_convergence(std::string_view);
+std::optional<SolverMethod> parse_solver_method(std::string_view);
 
 // One JSON form each. The parsers take what to_json writes and throw
 // std::invalid_argument naming the member that is missing or wrong.
@@ -125,5 +136,9 @@ nlohmann::json to_json(const JobSummary&);
 nlohmann::json to_json(const JobError&);
 JobSummary summary_from_json(const nlohmann::json&);
 JobError error_from_json(const nlohmann::json&);
+// {"name", "notes", "tags"}, members left out when empty; the store keeps
+// this text (none for an empty annotation).
+nlohmann::json to_json(const JobAnnotation&);
+JobAnnotation annotation_from_json(const nlohmann::json&);
 
 }  // namespace otoc::server

@@ -41,6 +41,7 @@ json status_json(const JobRecord& r, const Progress& live, bool cancel_requested
       {"links", {{"self", self}, {"result", self + "/result"}, {"events", self + "/events"}}}};
   if (r.summary) out["summary"] = to_json(*r.summary);
   if (r.error) out["error"] = to_json(*r.error);
+  if (!r.annotation.empty()) out.update(to_json(r.annotation));
   if (r.status == JobStatus::running && cancel_requested) out["cancel_requested"] = true;
   return out;
 }

@@ -43,6 +43,7 @@ class LocalEngine final : public Engine {
   bool finish(const JobRecord&, const StoredResult&, std::int64_t token) override;
   bool requeue(const std::string& id, std::int64_t token) override;
   Removal cancel_or_delete(const std::string& id, EngineJob& out) override;
+  bool annotate(const std::string& id, const JobAnnotation&, EngineJob& out) override;
 
   Admitted<SweepRecord> insert_sweep(const SweepRecord&) override;
   std::optional<EngineSweep> sweep(const std::string& id) override;
@@ -269,7 +270,10 @@ bool LocalEngine::finish(const JobRecord& r, const StoredResult& result, std::in
   {
     std::lock_guard lock(mu_);
     Job& j = jobs_.at(r.id);
+    // A run knows nothing of an annotation written while it ran.
+    JobAnnotation annotation = std::move(j.record.annotation);
     j.record = r;
+    j.record.annotation = std::move(annotation);
     j.token = 0;
     j.cancel_requested = false;
   }
@@ -293,6 +297,20 @@ bool LocalEngine::requeue(const std::string& id, std::int64_t token) {
     queue_.insert(id);
   }
   wake();
+  return true;
+}
+
+bool LocalEngine::annotate(const std::string& id, const JobAnnotation& a, EngineJob& out) {
+  {
+    std::lock_guard lock(mu_);
+    if (!jobs_.count(id)) return false;
+  }
+  store_->annotate(id, a);
+  std::lock_guard lock(mu_);
+  auto it = jobs_.find(id);
+  if (it == jobs_.end()) return false;  // deleted meanwhile
+  it->second.record.annotation = a;
+  out = view(it->second);
   return true;
 }
 

@@ -121,6 +121,7 @@ class PgEngine final : public Engine {
     return run(3000ms, [&](pqxx::connection& c) { return pg::requeue_fenced(c, id, token); });
   }
   Removal cancel_or_delete(const std::string& id, EngineJob& out) override;
+  bool annotate(const std::string& id, const JobAnnotation&, EngineJob& out) override;
 
   Admitted<SweepRecord> insert_sweep(const SweepRecord&) override;
   std::optional<EngineSweep> sweep(const std::string& id) override { return one_sweep("id", id); }
@@ -439,6 +440,19 @@ Removal PgEngine::cancel_or_delete(const std::string& id, EngineJob& out) {
     }
     tx.commit();
     return what;
+  });
+}
+
+bool PgEngine::annotate(const std::string& id, const JobAnnotation& a, EngineJob& out) {
+  const std::string text = a.empty() ? "" : dump(to_json(a));
+  return run(kRequestWait, [&](pqxx::connection& c) {
+    pqxx::work tx(c);
+    tx.exec_params("UPDATE jobs SET annotation = nullif($2, '') WHERE id = $1", id, text);
+    auto rows = tx.exec_params(job_select() + " WHERE id = $1", id);
+    tx.commit();
+    if (rows.empty()) return false;
+    out = engine_job(rows[0]);
+    return true;
   });
 }
 

@@ -34,6 +34,7 @@ class SqliteStore final : public Store {
   void mark_running(const std::string& id, std::int64_t started_ms) override;
   void finish(const JobRecord&, const StoredResult& result) override;
   void requeue(const std::string& id) override;
+  void annotate(const std::string& id, const JobAnnotation&) override;
   void remove(const std::vector<std::string>& ids) override;
   std::optional<StoredResult> result(const std::string& id) override;
   bool healthy() override;
@@ -236,6 +237,13 @@ void SqliteStore::requeue(const std::string& id) {
         .text(name(JobStatus::queued))
         .text(id)
         .step();
+  });
+}
+
+void SqliteStore::annotate(const std::string& id, const JobAnnotation& a) {
+  const std::string text = a.empty() ? "" : dump(to_json(a));
+  writer_->write([&](sqlite3* db) {
+    Stmt(db, "UPDATE jobs SET annotation = ? WHERE id = ?").text(text, true).text(id).step();
   });
 }
 

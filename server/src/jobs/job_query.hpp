@@ -1,0 +1,54 @@
+// A search of the stored jobs (GET /jobs's filters and order): what a job
+// must be to match, and the order of the matches. A job is judged on its
+// record only (its spec as solved, its summary, its annotation), the same
+// on either engine.
+#pragma once
+
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "job.hpp"
+
+namespace otoc::server {
+
+// A JSON pointer into a job's facts: its spec as solved, with its summary
+// under /summary ("/game/theta", "/summary/J").
+struct FactPointer {
+  std::string text;
+  nlohmann::json::json_pointer at;
+};
+
+struct JobQuery {
+  std::set<JobStatus> statuses;  // each set below: empty = any
+  std::set<ProblemKind> problems;
+  std::set<SolverMethod> methods;
+  std::set<Convergence> verdicts;  // a job without a summary has none
+  std::vector<std::string> tags;   // every one of them
+  std::string text;  // q: in its name, notes, tags, preset, problem, method or verdict
+  struct Range {
+    FactPointer pointer;
+    std::optional<double> lo, hi;  // inclusive
+  };
+  std::vector<Range> ranges;        // a number at the pointer within each
+  std::optional<FactPointer> sort;  // none: newest first (by id)
+  bool ascending = false;
+
+  // Beyond the status and the default order: every job is looked at.
+  bool searches() const {
+    return !problems.empty() || !methods.empty() || !verdicts.empty() || !tags.empty() ||
+           !text.empty() || !ranges.empty() || sort;
+  }
+};
+
+// A job's facts, parsed once per look: {spec..., "summary": ...}.
+nlohmann::json job_facts(const JobRecord&);
+bool matches(const JobQuery&, const JobRecord&, const nlohmann::json& facts);
+
+// The sort key of a job: the number at the query's sort pointer, if any.
+std::optional<double> sort_key(const JobQuery&, const nlohmann::json& facts);
+
+}  // namespace otoc::server

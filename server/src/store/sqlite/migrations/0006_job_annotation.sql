@@ -1,0 +1,3 @@
+-- a job's name, notes and tags
+-- {"name", "notes", "tags"} as PATCH /jobs/{id} set them; NULL: none.
+ALTER TABLE jobs ADD COLUMN annotation TEXT;

@@ -20,6 +20,14 @@ TEST_CASE("api: presets, simulate and regime") {
   CHECK(fig4a["kind"] == "solve");
   CHECK(fig4a["spec"]["problem"] == "propaganda");
   CHECK(fig4a["published_J"].get<double>() == doctest::Approx(8.629));
+  // ?include=spec: every preset with the spec GET /presets/{name} gives, in one answer.
+  json with = body_of(s.http().Get("/api/v1/presets?include=spec"));
+  REQUIRE(with["presets"].size() == otoc::presets().size());
+  for (const auto& p : with["presets"]) {
+    CAPTURE(p["name"]);
+    CHECK(p == body_of(s.http().Get(("/api/v1/presets/" + p["name"].get<std::string>()).c_str())));
+  }
+  CHECK(s.http().Get("/api/v1/presets?include=specs")->status == 400);
 
   json sim_spec = {{"model", "game"},
                    {"game", {{"A0", {7, 4, 3, 3}}, {"theta", 0.5}}},

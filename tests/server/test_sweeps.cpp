@@ -279,6 +279,18 @@ TEST_CASE("sweeps: GET /sweeps pages newest first with limit and next_cursor") {
   CHECK(rest["sweeps"][0]["id"] == ids[0]);
   CHECK(rest["next_cursor"].is_null());
   CHECK(server.http().Get("/api/v1/sweeps?cursor=nope")->status == 400);
+  // Each names its base's preset (null for a spec) and problem.
+  CHECK(page["sweeps"][0]["preset"] == "fig4a");
+  CHECK(page["sweeps"][0]["problem"] == "propaganda");
+  json plain = doc;
+  plain["base"] = body_of(server.http().Get("/api/v1/presets/fig2a"))["spec"];
+  const std::string spec_based = submit_sweep(server.http(), plain);
+  json listed = body_of(server.http().Get("/api/v1/sweeps?limit=1"))["sweeps"][0];
+  CHECK(listed["id"] == spec_based);
+  CHECK(listed["preset"].is_null());
+  CHECK(listed["problem"] == "incentive");
+  CHECK(body_of(server.http().Get(("/api/v1/sweeps/" + spec_based).c_str()))["problem"] ==
+        "incentive");
 }
 
 TEST_CASE("sweeps: Idempotency-Key returns the same sweep for the same body, 422 for another") {

@@ -462,9 +462,16 @@ json preset_json(const Preset& p, bool with_spec) {
 }
 }  // namespace
 
+// ?include=spec: each with its spec, so that a client needs one request
+// for all of them, not one per preset.
 void Api::list_presets(RequestContext& c) {
+  bool with_spec = false;
+  for (const auto& what : split_list(c.req.get_param_value("include"))) {
+    if (what != "spec") throw bad_request("include must be 'spec'");
+    with_spec = true;
+  }
   json items = json::array();
-  for (const auto& p : presets()) items.push_back(preset_json(p, false));
+  for (const auto& p : presets()) items.push_back(preset_json(p, with_spec));
   send_json(c.res, {{"presets", std::move(items)}});
 }
 

@@ -69,9 +69,18 @@ json SweepService::view(const EngineSweep& s, bool detail) const {
   }
   auto time = [](std::int64_t ms) { return ms ? json(iso8601(ms)) : json(nullptr); };
   const std::string self = sweep_path(r.id);
+  // What a list of sweeps names each by: the preset its base was given as
+  // (null for a spec), and its problem.
+  const json request = json::parse(r.request, nullptr, false);
+  const json* preset = request.is_object() && request.contains("base") &&
+                               request["base"].is_object() && request["base"].contains("preset")
+                           ? &request["base"]["preset"]
+                           : nullptr;
   json out = {
       {"id", r.id},
       {"status", name(r.status)},
+      {"problem", sweep.base.value("problem", "")},
+      {"preset", preset && preset->is_string() ? *preset : json(nullptr)},
       {"created_at", time(r.created_ms)},
       {"started_at", time(r.started_ms)},
       {"finished_at", time(r.finished_ms)},

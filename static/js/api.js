@@ -29,6 +29,21 @@ const PARTS = {
   after: { fields: ['after'] },
 };
 
+// The run table's columns the server sorts by (GET /jobs?sort=pointer), as
+// pointers into a job's spec or its summary; the default is newest first.
+const SORT_POINTERS = {
+  J: '/summary/J',
+  theta_end: '/summary/theta',
+  time: '/summary/solve_ms',
+  theta: '/game/theta',
+  C2: '/objective/C2',
+  u_max: '/control/u_max',
+};
+export function serverSort(sort = '') {
+  const pointer = SORT_POINTERS[sort.replace(/^-/, '')];
+  return pointer ? { pointer, order: sort.startsWith('-') ? 'desc' : 'asc' } : null;
+}
+
 export class Api {
   constructor(base) {
     this.base = base;
@@ -59,7 +74,8 @@ export class Api {
 
   health = () => this.call('GET', 'health');
   defaults = () => this.call('GET', 'defaults');
-  presets = () => this.call('GET', 'presets');
+  // Every preset with its spec, in one request (the specs name the runs).
+  presets = () => this.call('GET', 'presets?include=spec');
   preset = (name) => this.call('GET', `presets/${enc(name)}`);
   // One key per press of Solve: a retried request cannot start the job twice.
   submit = (spec) => this.call('POST', 'jobs', spec, { 'Idempotency-Key': randomKey() });
@@ -114,14 +130,27 @@ export class Api {
     return this.call('GET', `jobs?${q}`);
   }
 
-  // One page of the run table's query {status, q, sort}, newest first, each job
-  // with its spec (the table's names and parameter columns) in the one request.
-  // The server filters by status; the page searches and sorts what it has
-  // loaded. This is the one place the query meets the API, so search, filters
-  // and sort move here when the server takes them.
+  // One page of the run table's query {status, q, method, verdict, sort},
+  // each job with its spec (the table's names and parameter columns) in the
+  // one request. The server filters, searches and sorts every stored job;
+  // a sort by a column it has no pointer for orders the loaded rows only.
   runsPage(query, { limit = 50, cursor } = {}) {
-    return this.jobs({ status: query.status, limit, cursor, include: 'spec' });
+    const q = new URLSearchParams({ limit, include: 'spec' });
+    if (query.status) q.set('status', query.status);
+    if (query.method) q.set('method', query.method);
+    if (query.verdict) q.set('convergence', query.verdict);
+    if (query.q?.trim()) q.set('q', query.q.trim());
+    const sort = serverSort(query.sort);
+    if (sort) {
+      q.set('sort', sort.pointer);
+      q.set('order', sort.order);
+    }
+    if (cursor) q.set('cursor', cursor);
+    return this.call('GET', `jobs?${q}`);
   }
+
+  // PATCH /jobs/{id}: its name, notes and tags (a merge patch: null clears).
+  annotate = (id, patch) => this.call('PATCH', `jobs/${enc(id)}`, patch);
 
   // GET /sweeps: {sweeps: [status body without axis values, ...], next_cursor}
   sweeps({ limit = 20, cursor } = {}) {

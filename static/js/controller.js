@@ -3,8 +3,8 @@
 // the URL in step with it, so a reload or a link restores the same page.
 // Views draw and report; the API client talks to the server; only this file
 // knows both.
-import { FINISHED } from './api.js';
-import { nameOf, short, complete, sameSpec } from './runs.js';
+import { FINISHED, serverSort } from './api.js';
+import { nameOf, short, complete, sameSpec, request } from './runs.js';
 import { resultCSV, historyCSV } from './export.js';
 import { download, fileSafe, toB64url, fromB64url } from './util.js';
 import { errText } from './views/run-card.js';
@@ -38,6 +38,7 @@ export class Controller {
     run.on('partial', (id) => this.loadResult(this.runs.get(id)));
     run.on('compare', (r) => this.toggleCompare(r.id, !this.state.compared.includes(r.id)));
     run.on('json', (r) => this.downloadResult(r, 'json'));
+    run.on('annotate', (id, patch) => this.annotate(id, patch));
     run.on('csv', (r) => this.downloadResult(r, 'csv'));
     run.on('history', (r) => download(`${this.fileOf(r)}-history.csv`, historyCSV(r.history), 'text/csv'));
     compare.on('remove', (id) => this.toggleCompare(id, false));
@@ -48,11 +49,14 @@ export class Controller {
     compare.on('open', (id) => this.open(id));
     compare.on('layout', () => this.writeUrl());
     table.on('query', (q) => {
-      const reload = q.status !== this.state.table.status;
+      const was = this.state.table;
+      const reload =
+        ['status', 'q', 'method', 'verdict'].some((k) => (q[k] ?? '') !== (was[k] ?? '')) ||
+        JSON.stringify(serverSort(q.sort)) !== JSON.stringify(serverSort(was.sort));
       this.state.table = q;
       this.writeUrl();
       if (reload) {
-        this.order = []; // another status: the rows loaded before are not this query's
+        this.order = []; // another query: the rows loaded before are not its answer
         this.cursor = null;
         this.loadJobs();
       } else this.renderTable();
@@ -79,15 +83,8 @@ export class Controller {
     if (!this.defaults || !presets.value)
       this.views.form.summary([{ message: `The server's ${this.defaults ? 'presets' : 'defaults'} are unavailable.` }]);
     this.views.form.setup({ defaults: this.defaults, presets: this.presets });
-    // Preset specs name the runs (nameOf); fetched once, in the background.
-    this.presetSpecs = Promise.all(
-      this.presets.map((p) =>
-        this.api
-          .preset(p.name)
-          .then((x) => (p.spec = x.spec))
-          .catch(() => null),
-      ),
-    );
+    // Preset specs name the runs (nameOf); the listing carries them.
+    this.presetSpecs = Promise.resolve();
     await this.applyUrl(this.router.read(), true);
     await this.loadJobs();
     setInterval(() => document.visibilityState === 'visible' && this.loadJobs(), 10000);
@@ -96,13 +93,15 @@ export class Controller {
 
   // ---- the URL ------------------------------------------------------------
   urlParams(view = this.state.view) {
-    const { status, q, sort } = this.state.table;
+    const { status, q, method, verdict, sort } = this.state.table;
     const own = this.views.pages[view]?.urlState?.() ?? {};
     return {
       run: this.state.current,
       runs: this.state.compared,
       status,
       q,
+      method,
+      verdict,
       sort: sort === DEFAULT_SORT ? null : sort,
       ...own,
     };
@@ -122,7 +121,13 @@ export class Controller {
   async applyUrl({ view, params }, first = false) {
     const ids = (params.runs || '').split(',').filter(Boolean);
     this.state.compared = [...new Set(ids)];
-    this.state.table = { status: params.status || '', q: params.q || '', sort: params.sort || DEFAULT_SORT };
+    this.state.table = {
+      status: params.status || '',
+      q: params.q || '',
+      method: params.method || '',
+      verdict: params.verdict || '',
+      sort: params.sort || DEFAULT_SORT,
+    };
     this.views.table.setState(this.state.table);
     this.views.pages[view].applyUrl?.(params);
     this.show(view);
@@ -181,7 +186,22 @@ export class Controller {
       'error',
     ])
       if (k in body) r[k] = body[k];
+    // A status body leaves out the annotation's members that are not set.
+    r.name = body.name ?? null;
+    r.notes = body.notes ?? null;
+    r.tags = body.tags ?? [];
     return r;
+  }
+
+  // PATCH a job's name, notes or tags; the run shows the server's answer.
+  async annotate(id, patch) {
+    try {
+      this.jobRun(await this.api.annotate(id, patch));
+      this.refreshRun();
+      this.renderTable();
+    } catch (e) {
+      this.views.run.annotationError(e);
+    }
   }
 
   name(r) {
@@ -255,9 +275,12 @@ export class Controller {
   // A page of the run table's query: the first (a refresh: rows loaded before
   // with "More" stay, below the new first page) or the one after `cursor`.
   async loadJobs(cursor) {
+    const sorted = !!serverSort(this.state.table.sort);
     let page;
     try {
-      page = await this.api.runsPage(this.state.table, { limit: 50, cursor });
+      // A refresh of a sorted query asks again for as many rows as are shown.
+      const limit = !cursor && sorted ? Math.min(1000, Math.max(50, this.order.length)) : 50;
+      page = await this.api.runsPage(this.state.table, { limit, cursor });
     } catch (e) {
       this.views.table.count.textContent = `Could not list jobs: ${e.message}`;
       return;
@@ -274,6 +297,9 @@ export class Controller {
     });
     if (cursor) {
       this.order = [...this.order, ...ids.filter((id) => !this.order.includes(id))];
+      this.cursor = page.next_cursor;
+    } else if (sorted) {
+      this.order = ids;
       this.cursor = page.next_cursor;
     } else {
       // Ids sort by creation time: what was loaded past the new first page stays.
@@ -295,9 +321,10 @@ export class Controller {
   }
 
   renderTable() {
-    // The server filters the jobs by status; the page filters its simulations the same way.
-    const { status } = this.state.table;
-    const sims = this.sims.filter((id) => !status || this.runs.get(id)?.status === status);
+    // The server filters the jobs; the page's simulations have no method
+    // filter or verdict to pass, and the table searches them itself.
+    const { status, method, verdict } = this.state.table;
+    const sims = method || verdict ? [] : this.sims.filter((id) => !status || this.runs.get(id)?.status === status);
     const rows = [...sims, ...this.order].map((id) => this.runs.get(id)).filter(Boolean);
     const paperJ = (r) => (r.preset && !r.edits?.length ? r.preset.published_J : null);
     this.views.table.render(rows, {
@@ -362,7 +389,7 @@ export class Controller {
     this.state.current = null;
     let st;
     try {
-      st = await this.api.submit(spec);
+      st = await this.api.submit(request(spec, nameOf(spec, this.presets, this.defaults).preset));
     } catch (e) {
       this.state.current = shown;
       return this.failed(e);

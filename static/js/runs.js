@@ -139,6 +139,25 @@ export function nameOf(spec, presets, defaults) {
   return { label: `${label}: ${best.edits.map(part).join(', ')}`, preset, edits: best.all };
 }
 
+// A submission that says which preset a spec came from ({preset, overrides}:
+// the server merges the overrides over the preset's spec, RFC 7396), so
+// that the server's search finds the run by its preset's name. The
+// overrides are the whole spec, with null for what the preset has and the
+// spec leaves out: the server solves exactly `spec`. A spec holding a null
+// (which a merge patch would read as "remove") is sent as it is.
+export function request(spec, preset) {
+  if (!preset?.spec || JSON.stringify(spec).includes('null')) return spec;
+  const over = (base, s) => {
+    const out = { ...s };
+    for (const [k, v] of Object.entries(base))
+      if (!(k in s)) out[k] = null;
+      else if (isObject(v) && isObject(s[k])) out[k] = over(v, s[k]);
+    return out;
+  };
+  return { preset: preset.name, overrides: over(preset.spec, spec) };
+}
+const isObject = (v) => v != null && typeof v === 'object' && !Array.isArray(v);
+
 // Do two specs say the same, once completed with the server's defaults?
 export const sameSpec = (a, b, defaults) => specDiff([complete(a, defaults), complete(b, defaults)]).length === 0;
 

@@ -371,11 +371,15 @@ async function main() {
   page.on('request', (r) => /\/result(\?|$)/.test(r.url()) && resultUrls.push(decodeURIComponent(r.url())));
   const firstPost = jobPost();
   const id = await solve();
-  const sent = JSON.parse((await firstPost).request().postData());
+  const body = JSON.parse((await firstPost).request().postData());
+  // {preset, overrides}: the preset it came from (the server's search finds it by name) and the whole spec.
+  const sent = body.overrides;
   check(
-    "Solve sends the chosen preset's problem",
-    sent.problem === 'propaganda' && JSON.stringify(sent.game.A0) === JSON.stringify(fig4aPreset.spec.game.A0),
-    JSON.stringify(sent).slice(0, 120),
+    "Solve sends the chosen preset's name and problem",
+    body.preset === 'fig4a' &&
+      sent.problem === 'propaganda' &&
+      JSON.stringify(sent.game.A0) === JSON.stringify(fig4aPreset.spec.game.A0),
+    JSON.stringify(body).slice(0, 120),
   );
   await statesPlotted();
   await page.waitForFunction(() => document.querySelector('#plot-states').dataset.afterHorizon !== '', null, {
@@ -1090,7 +1094,7 @@ async function main() {
   await page.selectOption('#f-solver-method', 'lbfgsb');
   const lbfgsbPost = jobPost();
   const lbfgsbId = await solve();
-  const lbfgsbSent = JSON.parse((await lbfgsbPost).request().postData());
+  const lbfgsbSent = JSON.parse((await lbfgsbPost).request().postData()).overrides;
   const lbfgsb = (await api(`jobs/${lbfgsbId}/result?fields=gradient_norm`)).body;
   await page.click('#run-details summary');
   const methodShown = () => page.textContent('#run-details [data-field="Method"]');
@@ -1112,7 +1116,7 @@ async function main() {
   check('a list of starts replaces u₀ in the form', await page.isHidden('#f-solver-initial_guess-type'));
   const startsPost = jobPost();
   const startsId = await solve();
-  const startsSent = JSON.parse((await startsPost).request().postData());
+  const startsSent = JSON.parse((await startsPost).request().postData()).overrides;
   const multi = (await api(`jobs/${startsId}/result?fields=starts`)).body;
   await page.waitForSelector('#run-starts', { timeout: 10000 });
   const startRows = await page.$$eval('#run-starts tr:has(td)', (rs) =>

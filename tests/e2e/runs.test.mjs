@@ -3,8 +3,9 @@
 // otoc-server on a free port, the page in headless Chromium. Measures the
 // page's weight (bytes transferred, as served) and request count at load with
 // 1 and with 500 stored jobs (the count must not grow, the weight stays within
-// 120 KiB), checks the names runs get, the method and verdict columns, and
-// that rows loaded with "More" survive a refresh.
+// 120 KiB), checks the names runs get, the method and verdict columns, that
+// rows loaded with "More" survive a refresh, that the server searches,
+// filters and sorts every stored job, and a run's name, notes and tags.
 //
 //   node runs.test.mjs --server build/bin/otoc-server --static static
 //
@@ -54,6 +55,28 @@ async function main() {
     return w;
   };
   const rows = () => page.$$eval('#job-table tbody tr[data-id]', (trs) => trs.map((tr) => tr.dataset.id));
+  // The table's answer to a change of its query: the server's listing, drawn.
+  const listed = async (change, want) => {
+    const asked = page.waitForResponse((r) => {
+      const u = new URL(r.url());
+      return u.pathname.endsWith('/api/v1/jobs') && Object.entries(want).every(([k, v]) => u.searchParams.get(k) === v);
+    });
+    await change();
+    await asked;
+    await page.waitForTimeout(100); // drawn
+    return rows();
+  };
+  // Every id the API lists for a query, following its cursor.
+  const every = async (query) => {
+    const out = [];
+    let cursor = '';
+    do {
+      const page = await api(`jobs?limit=1000&${query}${cursor ? `&cursor=${encodeURIComponent(cursor)}` : ''}`);
+      out.push(...page.jobs);
+      cursor = page.next_cursor;
+    } while (cursor);
+    return out;
+  };
   const cell = (id, key) => page.textContent(`#job-table tr[data-id="${id}"] td.c-${key}`);
 
   // ---- one stored job --------------------------------------------------------------------
@@ -117,15 +140,13 @@ async function main() {
       !Object.values(labels).some((l) => /object|threads|lbfgsb\/|memory/.test(l.replace(' · lbfgsb', ''))),
     JSON.stringify(labels),
   );
-  await page.fill('#job-search', 'lbfgsb');
-  const byMethod = await rows();
+  const byMethod = await listed(() => page.fill('#job-search', 'lbfgsb'), { q: 'lbfgsb' });
   check(
-    'a search for a method finds the runs of that method (among the loaded rows)',
+    'a search for a method finds the runs of that method (the server searches)',
     byMethod.length === 2 && byMethod.includes(named.lbfgsb) && byMethod.includes(named.far),
     byMethod.join(' '),
   );
-  await page.fill('#job-search', 'not converged');
-  const byVerdict = await rows();
+  const byVerdict = await listed(() => page.fill('#job-search', 'not converged'), { q: 'not converged' });
   const unconverged = (await api('jobs?limit=50')).jobs
     .filter((j) => j.summary?.convergence === 'not_converged')
     .map((j) => j.id);
@@ -134,13 +155,43 @@ async function main() {
     byVerdict.length === unconverged.length && unconverged.every((id) => byVerdict.includes(id)),
     `${byVerdict.length} rows, ${unconverged.length} not converged`,
   );
-  await page.fill('#job-search', '');
+  await listed(() => page.fill('#job-search', ''), {});
+
+  // ---- a name, notes and tags, kept by the server -------------------------------------------
+  await page.click(`#job-table tr[data-id="${named.far}"] button:has-text("Open")`);
+  await page.waitForSelector('#run-annotation');
+  await page.click('#run-annotation summary');
+  await page.fill('#run-name-input', 'far from fig4a');
+  await page.fill('#run-tags-input', 'draft, C1=2');
+  await page.fill('#run-notes-input', 'C1 and C2 moved together');
+  const patched = page.waitForResponse((r) => r.request().method() === 'PATCH');
+  await page.click('#run-annotate');
+  const sent = JSON.parse((await patched).request().postData());
+  await page.waitForSelector('#run-name');
+  const stored = await api(`jobs/${named.far}`);
+  check(
+    'a run’s name, notes and tags are saved on the server (PATCH) and shown',
+    JSON.stringify(sent) ===
+      JSON.stringify({ name: 'far from fig4a', notes: 'C1 and C2 moved together', tags: ['draft', 'C1=2'] }) &&
+      stored.name === 'far from fig4a' &&
+      JSON.stringify(stored.tags) === '["draft","C1=2"]' &&
+      (await page.textContent('#run-name')) === 'far from fig4a' &&
+      (await cell(named.far, 'label')).startsWith('far from fig4a'),
+    `${JSON.stringify(sent)}; stored ${stored.name}, ${stored.tags}; row ${await cell(named.far, 'label')}`,
+  );
+  const byTag = await listed(() => page.fill('#job-search', 'draft'), { q: 'draft' });
+  check('a search finds a run by its tag', byTag.length === 1 && byTag[0] === named.far, byTag.join(' '));
+  await listed(() => page.fill('#job-search', ''), {});
 
   // ---- 500 stored jobs ----------------------------------------------------------------------
   const small = { preset: 'fig4a', overrides: { horizon: 1, after_horizon: 0, solver: { iterations: 1 } } };
   const have = (await api('jobs?limit=1000')).jobs.length;
+  // Every tenth by lbfgsb: the lbfgsb runs reach far past the newest 50.
+  const lbfgsbSmall = { ...small, overrides: { ...small.overrides, solver: { iterations: 1, method: 'lbfgsb' } } };
   for (let i = have; i < 500; i += 25)
-    await Promise.all(Array.from({ length: Math.min(25, 500 - i) }, () => post('jobs', small)));
+    await Promise.all(
+      Array.from({ length: Math.min(25, 500 - i) }, (_, j) => post('jobs', (i + j) % 10 ? small : lbfgsbSmall)),
+    );
   await settled();
   check('500 jobs are stored', (await api('jobs?limit=1000')).jobs.length === 500);
   const many = await load('500 stored jobs');
@@ -164,6 +215,47 @@ async function main() {
     after.length === 101 && before.every((id) => after.includes(id)),
     `${before.length} rows before, ${after.length} after`,
   );
+
+  // ---- the server searches, filters and sorts all 500+ --------------------------------------
+  const all = await every('include=spec');
+  const lbfgsbAll = all.filter((j) => j.spec.solver.method === 'lbfgsb').map((j) => j.id);
+  const hill = await listed(() => page.selectOption('#job-method', 'hill_climb'), { method: 'hill_climb' });
+  const hillAll = all.filter((j) => j.spec.solver.method === 'hill_climb').map((j) => j.id);
+  check(
+    'the Method filter asks the server: the first page of every hill_climb run, newest first',
+    hill.length === 50 && hill.every((id, i) => id === hillAll[i]),
+    `${hill.length} rows of ${hillAll.length} hill_climb runs`,
+  );
+  const lb = await listed(() => page.selectOption('#job-method', 'lbfgsb'), { method: 'lbfgsb' });
+  check(
+    'the lbfgsb runs among 500 stored jobs: the newest 50 of them, reaching far past the newest 50 jobs',
+    lbfgsbAll.length > 50 &&
+      lb.length === 50 &&
+      lb.every((id, i) => id === lbfgsbAll[i]) &&
+      all.findIndex((j) => j.id === lb.at(-1)) > 400,
+    `${lb.length} rows, ${lbfgsbAll.length} lbfgsb runs; the last shown is job ${all.findIndex((j) => j.id === lb.at(-1))} of ${all.length}`,
+  );
+  await listed(() => page.selectOption('#job-method', ''), {});
+  const notConv = all.filter((j) => j.summary?.convergence === 'not_converged').map((j) => j.id);
+  const nc = await listed(() => page.selectOption('#job-verdict', 'not_converged'), { convergence: 'not_converged' });
+  check(
+    'the Verdict filter: every run the server judged not converged',
+    nc.length === Math.min(50, notConv.length) && nc.every((id) => notConv.includes(id)),
+    `${nc.length} rows, ${notConv.length} not converged`,
+  );
+  await listed(() => page.selectOption('#job-verdict', ''), {});
+  // Sorted by J on the server: the first row is the largest J of every stored job, not of the loaded rows.
+  const byJ = await listed(() => page.click('#job-table th[data-key="J"] button'), {
+    sort: '/summary/J',
+    order: 'desc',
+  });
+  const maxJ = Math.max(...all.filter((j) => j.summary).map((j) => j.summary.J));
+  check(
+    'sorting by J sorts every stored job on the server',
+    all.find((j) => j.id === byJ[0])?.summary.J === maxJ,
+    `first row J ${all.find((j) => j.id === byJ[0])?.summary.J}, largest ${maxJ}`,
+  );
+  await listed(() => page.click('#job-table th[data-key="created"] button'), {});
   await page.screenshot({ path: path.join(ARTIFACTS, 'runs-500-1440x900.png') });
 
   check('no errors in the page', h.problems.length === 0, h.problems.join('; '));

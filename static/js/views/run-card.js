@@ -9,7 +9,7 @@ import { short, stopWords, verdictWords } from '../runs.js';
 
 const NOT_REPORTED = 'not reported by the server';
 
-export function renderCard(box, run, { onCancel, onPartial, version }) {
+export function renderCard(box, run, { onCancel, onPartial, onAnnotate, version }) {
   if (!run) return;
   const res = run.result;
   const key = [
@@ -21,10 +21,11 @@ export function renderCard(box, run, { onCancel, onPartial, version }) {
     !!run.error,
     run.progress?.restarts,
     !!run.spec,
+    JSON.stringify([run.name, run.notes, run.tags]),
   ].join('|');
   if (box.dataset.key !== key) {
     const hadFocus = box.contains(document.activeElement) ? document.activeElement.id : null;
-    box.replaceChildren(...skeleton(run, onCancel, onPartial, version));
+    box.replaceChildren(...skeleton(run, onCancel, onPartial, onAnnotate, version));
     box.dataset.key = key;
     if (hadFocus) document.getElementById(hadFocus)?.focus();
   }
@@ -55,7 +56,7 @@ function set(id, text, value) {
 
 const kv = (k, v, attrs = {}) => el('div', { class: 'kv' }, el('dt', {}, k), el('dd', attrs, v));
 
-function skeleton(run, onCancel, onPartial, version) {
+function skeleton(run, onCancel, onPartial, onAnnotate, version) {
   const res = run.result,
     running = !FINISHED.has(run.status);
   // The problem beside the label, unless the label is the problem's name.
@@ -63,7 +64,9 @@ function skeleton(run, onCancel, onPartial, version) {
   const head = el(
     'div',
     { class: 'run-title' },
-    el('strong', { id: 'run-label' }, run.label || '…'),
+    run.name ? el('strong', { id: 'run-name', class: 'run-name' }, run.name) : '',
+    run.name ? ' ' : '',
+    el(run.name ? 'span' : 'strong', { id: 'run-label' }, run.label || '…'),
     ' ',
     el('span', { class: 'muted' }, problem === run.label ? '' : problem),
     ' ',
@@ -124,8 +127,51 @@ function skeleton(run, onCancel, onPartial, version) {
     );
   const warn = [...(res?.warnings ?? []), ...(run.error ? [errText(run.error)] : [])];
   if (warn.length) out.push(el('ul', { class: 'warnings', id: 'run-warnings' }, ...warn.map((w) => el('li', {}, w))));
+  if (run.kind === 'solve') out.push(annotation(run, onAnnotate));
   if (res?.stats || res?.history) out.push(details(run, version));
   return out;
+}
+
+// The job's name, notes and tags, kept by the server (PATCH /jobs/{id}) and found by its search.
+function annotation(run, onAnnotate) {
+  const name = el('input', { id: 'run-name-input', type: 'text', maxlength: 200, value: run.name ?? '' });
+  const tags = el('input', { id: 'run-tags-input', type: 'text', value: (run.tags ?? []).join(', ') });
+  const notes = el('textarea', { id: 'run-notes-input', rows: 3, maxlength: 10000 });
+  notes.value = run.notes ?? '';
+  const save = (e) => {
+    e.preventDefault();
+    onAnnotate?.(run.id, {
+      name: name.value.trim() || null,
+      notes: notes.value.trim() || null,
+      tags: tags.value
+        .split(',')
+        .map((t) => t.trim())
+        .filter(Boolean),
+    });
+  };
+  const field = (label, input, hint) =>
+    el(
+      'div',
+      { class: 'field' },
+      el('label', { for: input.id }, label),
+      input,
+      hint ? el('span', { class: 'hint small' }, hint) : '',
+    );
+  const shown = [run.name, run.notes, ...(run.tags ?? [])].filter(Boolean).length;
+  return el(
+    'details',
+    { class: 'run-annotation', id: 'run-annotation', open: !!run.notes },
+    el('summary', {}, shown ? `Name, notes and tags (${run.tags?.length ?? 0} tags)` : 'Name, notes and tags'),
+    el(
+      'form',
+      { onsubmit: save },
+      field('Name', name),
+      field('Tags', tags, 'comma-separated'),
+      field('Notes', notes),
+      el('button', { type: 'submit', id: 'run-annotate' }, 'Save'),
+      el('span', { id: 'run-annotation-status', class: 'small', role: 'status' }),
+    ),
+  );
 }
 
 // Everything the API says about how the run was computed.

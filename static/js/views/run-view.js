@@ -177,6 +177,7 @@ export class RunView {
     renderCard(this.box, run, {
       onCancel: (id) => this.handlers.cancel?.(id),
       onPartial: (id) => this.handlers.partial?.(id),
+      onAnnotate: (id, patch) => this.handlers.annotate?.(id, patch),
       version,
     });
     const done = !!run?.result?.trajectory;
@@ -190,6 +191,12 @@ export class RunView {
       run &&
       `${run.label}: ${run.kind === 'simulate' ? 'simulated' : run.status}${run.result?.J != null ? `, J = ${run.result.J}` : ''}`;
     if (say && this.announce.textContent !== say) this.announce.textContent = say;
+  }
+
+  // A PATCH the server refused: its reason beside the Save button.
+  annotationError(e) {
+    const say = document.getElementById('run-annotation-status');
+    if (say) say.textContent = `Not saved: ${e.errors.map((x) => `${x.pointer} ${x.message}`).join('; ') || e.message}`;
   }
 
   // A new run: its cards, and messages where there is nothing to draw yet.

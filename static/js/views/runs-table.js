@@ -1,7 +1,8 @@
 // The run table: every job on the server (newest first, a page at a time) and
-// the simulations kept in this page, with parameter columns; sorts by any
-// column, filters by status (on the server) and searches (in the page);
-// a checkbox per row puts the run in the comparison.
+// the simulations kept in this page, with parameter columns. The server
+// searches, filters (status, method, verdict) and sorts (the numeric columns)
+// every stored job; the other columns sort the loaded rows. A checkbox per
+// row puts the run in the comparison.
 import { el, fmt, fmtValue, age } from '../util.js';
 import { columns, PARAMS, STOP_SHORT, short } from '../runs.js';
 
@@ -29,6 +30,8 @@ export class RunsTable {
     this.query = '';
     this.handlers = {};
     this.status = root.querySelector('#job-filter');
+    this.method = root.querySelector('#job-method');
+    this.verdict = root.querySelector('#job-verdict');
     this.search = root.querySelector('#job-search');
     this.table = root.querySelector('#job-table');
     this.tbody = this.table.querySelector('tbody');
@@ -51,10 +54,15 @@ export class RunsTable {
           el('th', { scope: 'col' }, 'Actions'),
         ),
       );
-    this.status.addEventListener('change', () => this.handlers.query?.(this.state()));
+    for (const select of [this.status, this.method, this.verdict])
+      select.addEventListener('change', () => this.handlers.query?.(this.state()));
+    // The server searches: one request once typing pauses.
     this.search.addEventListener('input', () => {
-      this.query = this.search.value;
-      this.handlers.query?.(this.state());
+      clearTimeout(this.typing);
+      this.typing = setTimeout(() => {
+        this.query = this.search.value;
+        this.handlers.query?.(this.state());
+      }, 250);
     });
     root.querySelector('#refresh-jobs').addEventListener('click', () => this.handlers.refresh?.());
     this.more.addEventListener('click', () => this.handlers.more?.());
@@ -66,10 +74,18 @@ export class RunsTable {
   }
 
   state() {
-    return { status: this.status.value, q: this.query, sort: this.sort };
+    return {
+      status: this.status.value,
+      q: this.query,
+      method: this.method.value,
+      verdict: this.verdict.value,
+      sort: this.sort,
+    };
   }
-  setState({ status = '', q = '', sort = '-created' }) {
+  setState({ status = '', q = '', method = '', verdict = '', sort = '-created' }) {
     this.status.value = status;
+    this.method.value = method;
+    this.verdict.value = verdict;
     this.search.value = this.query = q;
     this.sort = sort;
   }
@@ -82,10 +98,14 @@ export class RunsTable {
   // runs: run objects; compared: ids; current: id; more: another page on the server.
   render(runs, { compared, current, more, paperJ }) {
     const focusKey = this.tbody.contains(document.activeElement) ? document.activeElement.dataset.key : null;
+    // The jobs listed are the server's answer to the search; the page's simulations it searches here.
     const q = this.query.trim().toLowerCase();
     const rows = runs
       .map((r) => ({ r, c: { ...columns(r), paper: paperJ(r) } }))
-      .filter(({ r, c }) => !q || [r.id, ...Object.values(c)].some((v) => fmtValue(v).toLowerCase().includes(q)));
+      .filter(
+        ({ r, c }) =>
+          !q || r.kind !== 'simulate' || [r.id, ...Object.values(c)].some((v) => fmtValue(v).toLowerCase().includes(q)),
+      );
     const key = this.sort.replace(/^-/, ''),
       dir = this.sort.startsWith('-') ? -1 : 1;
     const cmp = (a, b) => {
@@ -145,7 +165,13 @@ export class RunsTable {
         }),
       ),
       cell('status', el('span', { class: `badge ${r.status}` }, r.kind === 'simulate' ? 'simulated' : r.status)),
-      cell('label', c.label, { title: r.id }),
+      cell(
+        'label',
+        r.name
+          ? [el('span', { class: 'run-name' }, r.name), ' ', el('span', { class: 'muted small' }, c.label)]
+          : c.label,
+        { title: [r.id, r.notes, r.tags?.length ? `tags: ${r.tags.join(', ')}` : null].filter(Boolean).join('\n') },
+      ),
       cell('problem', c.problem + (r.kind === 'simulate' ? ' (sim.)' : '')),
       cell('method', c.method ?? ''),
       ...PARAMS.filter(([k]) => !['T_f', 'K'].includes(k)).map(([k]) =>

@@ -705,7 +705,15 @@ export class SweepView {
               el(
                 'tr',
                 { 'data-id': s.id, class: s.id === this.sweepId ? 'current' : null },
-                el('td', {}, el('a', { href: `#/sweep?sweep=${s.id}` }, `sweep ${s.id.slice(-6).toLowerCase()}`)),
+                el(
+                  'td',
+                  {},
+                  el(
+                    'a',
+                    { href: `#/sweep?sweep=${s.id}` },
+                    `${s.preset ?? s.problem ?? ''} sweep ${s.id.slice(-6).toLowerCase()}`.trim(),
+                  ),
+                ),
                 el('td', {}, axes(s)),
                 el('td', { class: 'num' }, String(s.points)),
                 el('td', {}, el('span', { class: `badge ${s.status}` }, s.status)),

@@ -12,8 +12,11 @@
 #               in the build stage only); 0 skips them.
 #   UNITY_BUILD ON (default) or OFF: unity builds where the sources allow (OTOC_UNITY).
 #   CTEST_EXCLUDE  regex of CTest names left out in the build stage: the browser tests,
-#               the format check and the short hostile load (the build context has no .git,
-#               formatters, browser, benchmark scripts or Python).
+#               the format check, the short hostile load and the schema checks (the build
+#               context has no .git, formatters, browser, benchmark scripts, Python or
+#               Node.js packages).
+#   OTOC_COMMIT the git commit the sources are, which results carry as otoc_commit (the
+#               build context has no .git): --build-arg OTOC_COMMIT=$(git rev-parse HEAD).
 #   CMAKE_FLAGS more cmake arguments (CI: -DOTOC_WERROR=ON -DOTOC_UNITY=ON, as its builds).
 #   CCACHE_REMOTE_STORAGE  a ccache remote storage to compile from, read-only (CI: what its
 #               other builds compiled, over loopback HTTP); empty (default): no cache.
@@ -58,8 +61,10 @@ COPY tests tests
 # sources ever clash when merged, the same build runs again file by file.
 ARG UNITY_BUILD=ON
 ARG CMAKE_FLAGS=
+ARG OTOC_COMMIT=unknown
 ENV CCACHE_REMOTE_ONLY=true CCACHE_DEPEND=true
 RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DOTOC_UNITY="$UNITY_BUILD" $CMAKE_FLAGS \
+      -DOTOC_COMMIT="$OTOC_COMMIT" \
       ${CCACHE_REMOTE_STORAGE:+-DCMAKE_CXX_COMPILER_LAUNCHER=ccache} \
  && { cmake --build build -j"$(nproc)" --target otoc otoc-server \
       || { echo "build: unity build failed, building file by file"; \
@@ -67,7 +72,7 @@ RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DOTOC_UNITY="$UNITY_BUILD" $
            && cmake --build build -j"$(nproc)" --target otoc otoc-server; }; } \
  && if [ -n "$CCACHE_REMOTE_STORAGE" ]; then ccache --show-stats | grep -E '^ *(Hits|Misses):' | head -2; fi
 
-ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$|hostile load
+ARG CTEST_EXCLUDE=e2e|browser|chromium|^format$|hostile load|_schemas$
 RUN if [ "$RUN_TESTS" = 1 ]; then \
       { cmake --build build -j"$(nproc)" \
         || { echo "build: unity build failed, building file by file"; \

@@ -128,8 +128,16 @@ json defaults() {
     s.model = m;
     simulations[name(m)] = to_json(s);
   }
+  // What solver holds beside a problem's defaults, with its defaults: the
+  // settings of lbfgsb (written with that method) and the starts' threads
+  // (written with starts), as a spec solved so has them.
+  ProblemSpec with = default_spec(ProblemKind::propaganda);
+  with.solver.method = SolverMethod::lbfgsb;
+  with.solver.starts = {with.solver.initial_guess};
+  const json solver = to_json(with)["solver"];
   return {{"problems", std::move(problems)},
           {"simulations", std::move(simulations)},
+          {"solver", {{"lbfgsb", solver["lbfgsb"]}, {"threads", solver["threads"]}}},
           {"required", std::move(required)}};
 }
 

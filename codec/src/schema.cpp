@@ -96,6 +96,10 @@ json all_schemas() {
     simulation_defaults["properties"][value] = ref(schema_name);
     simulation_defaults["required"].push_back(value);
   }
+  // As a problem spec's solver takes them.
+  const json& solver_schema = defs[problems.front().second]["properties"]["solver"]["properties"];
+  const json lbfgsb_schema = solver_schema.at("lbfgsb"),
+             threads_schema = solver_schema.at("threads");
   defs["Defaults"] = {
       {"type", "object"},
       {"description",
@@ -105,11 +109,19 @@ json all_schemas() {
       {"properties",
        {{"problems", problem_defaults},
         {"simulations", simulation_defaults},
+        {"solver",
+         {{"type", "object"},
+          {"description",
+           "solver's members a spec has only with a method or with starts, and their "
+           "defaults: lbfgsb's settings (method lbfgsb) and threads (starts)."},
+          {"properties", {{"lbfgsb", lbfgsb_schema}, {"threads", threads_schema}}},
+          {"required", {"lbfgsb", "threads"}},
+          {"additionalProperties", false}}},
         {"required",
          {{"type", "array"},
           {"items", {{"type", "string"}}},
           {"description", "Pointers with no default: /problem, /game/A0, /initial."}}}}},
-      {"required", {"problems", "simulations", "required"}},
+      {"required", {"problems", "simulations", "solver", "required"}},
       {"additionalProperties", false}};
 
   detail::add_result_schemas(defs);

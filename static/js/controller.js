@@ -374,9 +374,10 @@ export class Controller {
     return this.regimes.get(key);
   }
 
+  // A preset's overrides are the form's spec: their errors are the form's fields.
   failed(e) {
     this.views.form.showErrors(
-      e.errors || [],
+      (e.errors || []).map((x) => ({ ...x, pointer: x.pointer?.replace(/^\/overrides(?=\/|$)/, '') })),
       `${e.body?.title || 'Request failed'}${e.body?.detail ? `: ${e.body.detail}` : ''}`,
     );
   }

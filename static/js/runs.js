@@ -46,21 +46,18 @@ export const PARAMS = [
 
 // A spec completed with the server's defaults (GET /defaults), as the server
 // completes it: a job's GET /spec is already complete. The server takes u₀ or
-// a list of starts, not both, so starts leave the default u₀ out.
+// a list of starts, not both, so starts leave the default u₀ out. The
+// settings a spec has only with a method or with starts (defaults.solver:
+// lbfgsb's, the starts' threads) are filled in every problem spec, so that
+// specs compare by what they say, not by which of those they carry.
 export function complete(spec, defaults) {
   if (!defaults || !spec) return spec;
   const base = spec.model ? defaults.simulations[spec.model] : defaults.problems[spec.problem];
   if (!base) return spec;
-  const out = merge(base, spec);
+  const out = merge(spec.model ? base : merge(base, { solver: defaults.solver ?? {} }), spec);
   if (spec.solver?.starts && !spec.solver.initial_guess) delete out.solver.initial_guess;
   return out;
 }
-
-// Members the server fills in as it solves that GET /defaults does not list:
-// the method's own settings and the starts' thread count. Present in one spec
-// only (a job's complete spec, not the preset's), they tell nothing apart.
-const FILLED = ['/solver/lbfgsb/', '/solver/threads'];
-const filled = (ptr) => FILLED.some((f) => ptr === f || ptr.startsWith(f));
 
 // Short names of the members a run name mentions; the rest by their last key.
 const SHORT = {
@@ -96,7 +93,6 @@ function edits(a, b) {
     theirs = leaves(b);
   const out = [];
   for (const ptr of new Set([...mine.keys(), ...theirs.keys()])) {
-    if (filled(ptr) && !(mine.has(ptr) && theirs.has(ptr))) continue;
     // The starts stand for u₀: a run with starts is not also "u₀ = default".
     if (ptr.startsWith('/solver/initial_guess/') && (mine.has('/solver/starts') || theirs.has('/solver/starts')))
       continue;

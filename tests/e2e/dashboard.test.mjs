@@ -991,7 +991,17 @@ async function main() {
       /^\d+ (s|min)$/.test(cells['c-created']),
     JSON.stringify(cells),
   );
-  await page.click('#job-table th[data-key="J"] button');
+  // The table asks the server (GET /jobs with the query) and draws its answer.
+  const listed = async (change, want) => {
+    const asked = page.waitForResponse((r) => {
+      const u = new URL(r.url());
+      return u.pathname.endsWith('/api/v1/jobs') && Object.entries(want).every(([k, v]) => u.searchParams.get(k) === v);
+    });
+    await change();
+    await asked;
+    await page.waitForTimeout(100);
+  };
+  await listed(() => page.click('#job-table th[data-key="J"] button'), { sort: '/summary/J', order: 'desc' });
   const Js = await page.$$eval('#job-table td.c-J', (tds) =>
     tds.map((td) => Number(td.textContent)).filter(Number.isFinite),
   );
@@ -1000,10 +1010,10 @@ async function main() {
     Js.length > 5 && Js.every((v, i) => !i || Js[i - 1] >= v) && page.url().includes('sort=-J'),
     Js.join(' '),
   );
-  await page.fill('#job-search', 'fig2b');
+  await listed(() => page.fill('#job-search', 'fig2b'), { q: 'fig2b' });
   const found = await page.$$eval('#job-table tr[data-id] td.c-label', (tds) => tds.map((td) => td.textContent));
   check('search narrows the table', found.length === 1 && found[0] === 'fig2b', found.join(' | '));
-  await page.fill('#job-search', '');
+  await listed(() => page.fill('#job-search', ''), {});
   await page.click(`#job-table tr[data-id="${longId}"] button:has-text("Delete")`);
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { state: 'detached', timeout: 5000 });
   check('Delete removes a finished job', (await api(`jobs/${longId}`)).status === 404);

@@ -215,3 +215,27 @@ TEST_CASE("api: one path per route: a trailing or doubled slash is 404, naming t
   }
   CHECK(s.http().Get("/api/v1/jobs")->status == 200);
 }
+
+TEST_CASE("api: GET /defaults lists what a spec has only with lbfgsb or with starts") {
+  TestServer s;
+  const json defaults = body_of(s.http().Get("/api/v1/defaults"));
+  // As the server fills them in for a spec that leaves them out.
+  const std::string lbfgsb = submit(
+      s.http(),
+      {{"preset", "fig4a"},
+       {"overrides", {{"horizon", 1}, {"solver", {{"method", "lbfgsb"}, {"iterations", 1}}}}}});
+  const std::string starts = submit(
+      s.http(),
+      {{"preset", "fig4a"},
+       {"overrides",
+        {{"horizon", 1},
+         {"solver",
+          {{"iterations", 1}, {"initial_guess", nullptr}, {"starts", {{{"type", "zero"}}}}}}}}});
+  const json a = body_of(s.http().Get(("/api/v1/jobs/" + lbfgsb + "/spec").c_str()));
+  const json b = body_of(s.http().Get(("/api/v1/jobs/" + starts + "/spec").c_str()));
+  CHECK(defaults["solver"]["lbfgsb"] == a["solver"]["lbfgsb"]);
+  CHECK(defaults["solver"]["threads"] == b["solver"]["threads"]);
+  CHECK(defaults["solver"].size() == 2);
+  // Not in a problem's defaults, which are a hill_climb spec without starts.
+  CHECK_FALSE(defaults["problems"]["propaganda"]["solver"].contains("lbfgsb"));
+}

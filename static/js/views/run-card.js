@@ -68,7 +68,7 @@ function skeleton(run, onCancel, onPartial, onAnnotate, version) {
     run.name ? ' ' : '',
     el(run.name ? 'span' : 'strong', { id: 'run-label' }, run.label || '…'),
     ' ',
-    el('span', { class: 'muted' }, problem === run.label ? '' : problem),
+    el('span', { class: 'muted' }, String(run.label ?? '').startsWith(problem) ? '' : problem),
     ' ',
     el(
       'span',
@@ -101,6 +101,16 @@ function skeleton(run, onCancel, onPartial, onAnnotate, version) {
     items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`, { id: 'run-regime' }));
   }
   const out = [head, el('dl', { class: 'kvs' }, ...items)];
+  if (run.notes || run.tags?.length)
+    out.push(
+      el(
+        'p',
+        { class: 'run-notes small', id: 'run-notes' },
+        run.tags?.length ? el('span', { class: 'muted' }, `tags: ${run.tags.join(', ')}`) : '',
+        run.tags?.length && run.notes ? ' · ' : '',
+        run.notes ?? '',
+      ),
+    );
   if (res?.starts) {
     // Loaded when a multi-start result first needs it: off the page's first load.
     const box = el('div');
@@ -160,8 +170,8 @@ function annotation(run, onAnnotate) {
   const shown = [run.name, run.notes, ...(run.tags ?? [])].filter(Boolean).length;
   return el(
     'details',
-    { class: 'run-annotation', id: 'run-annotation', open: !!run.notes },
-    el('summary', {}, shown ? `Name, notes and tags (${run.tags?.length ?? 0} tags)` : 'Name, notes and tags'),
+    { class: 'run-annotation', id: 'run-annotation' },
+    el('summary', {}, shown ? 'Edit the name, notes and tags' : 'Name, notes and tags'),
     el(
       'form',
       { onsubmit: save },

@@ -46,21 +46,18 @@ export const PARAMS = [
 
 // A spec completed with the server's defaults (GET /defaults), as the server
 // completes it: a job's GET /spec is already complete. The server takes u₀ or
-// a list of starts, not both, so starts leave the default u₀ out.
+// a list of starts, not both, so starts leave the default u₀ out. The
+// settings a spec has only with a method or with starts (defaults.solver:
+// lbfgsb's, the starts' threads) are filled in every problem spec, so that
+// specs compare by what they say, not by which of those they carry.
 export function complete(spec, defaults) {
   if (!defaults || !spec) return spec;
   const base = spec.model ? defaults.simulations[spec.model] : defaults.problems[spec.problem];
   if (!base) return spec;
-  const out = merge(base, spec);
+  const out = merge(spec.model ? base : merge(base, { solver: defaults.solver ?? {} }), spec);
   if (spec.solver?.starts && !spec.solver.initial_guess) delete out.solver.initial_guess;
   return out;
 }
-
-// Members the server fills in as it solves that GET /defaults does not list:
-// the method's own settings and the starts' thread count. Present in one spec
-// only (a job's complete spec, not the preset's), they tell nothing apart.
-const FILLED = ['/solver/lbfgsb/', '/solver/threads'];
-const filled = (ptr) => FILLED.some((f) => ptr === f || ptr.startsWith(f));
 
 // Short names of the members a run name mentions; the rest by their last key.
 const SHORT = {
@@ -96,7 +93,6 @@ function edits(a, b) {
     theirs = leaves(b);
   const out = [];
   for (const ptr of new Set([...mine.keys(), ...theirs.keys()])) {
-    if (filled(ptr) && !(mine.has(ptr) && theirs.has(ptr))) continue;
     // The starts stand for u₀: a run with starts is not also "u₀ = default".
     if (ptr.startsWith('/solver/initial_guess/') && (mine.has('/solver/starts') || theirs.has('/solver/starts')))
       continue;
@@ -138,6 +134,25 @@ export function nameOf(spec, presets, defaults) {
   if (!best.edits.length) return { label, preset, edits: best.all };
   return { label: `${label}: ${best.edits.map(part).join(', ')}`, preset, edits: best.all };
 }
+
+// A submission that says which preset a spec came from ({preset, overrides}:
+// the server merges the overrides over the preset's spec, RFC 7396), so
+// that the server's search finds the run by its preset's name. The
+// overrides are the whole spec, with null for what the preset has and the
+// spec leaves out: the server solves exactly `spec`. A spec holding a null
+// (which a merge patch would read as "remove") is sent as it is.
+export function request(spec, preset) {
+  if (!preset?.spec || JSON.stringify(spec).includes('null')) return spec;
+  const over = (base, s) => {
+    const out = { ...s };
+    for (const [k, v] of Object.entries(base))
+      if (!(k in s)) out[k] = null;
+      else if (isObject(v) && isObject(s[k])) out[k] = over(v, s[k]);
+    return out;
+  };
+  return { preset: preset.name, overrides: over(preset.spec, spec) };
+}
+const isObject = (v) => v != null && typeof v === 'object' && !Array.isArray(v);
 
 // Do two specs say the same, once completed with the server's defaults?
 export const sameSpec = (a, b, defaults) => specDiff([complete(a, defaults), complete(b, defaults)]).length === 0;

@@ -3,6 +3,7 @@
 #include <atomic>
 #include <cstdlib>
 #include <fstream>
+#include <limits>
 #include <mutex>
 #include <random>
 #include <sstream>
@@ -12,6 +13,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -216,7 +218,8 @@ void ServerProcess::signal(int sig) {
     ::kill(pid_, sig);
 }
 
-int ServerProcess::terminate(std::chrono::seconds timeout) {
+int ServerProcess::terminate(std::chrono::seconds timeout, double* cpu) {
+  if (cpu) *cpu = std::numeric_limits<double>::quiet_NaN();
   // docker stop: SIGTERM to the server as the container's PID 1, SIGKILL after the timeout.
   if (!container_.empty())
     docker({"stop", "--time", std::to_string(timeout.count()), container_});
@@ -225,7 +228,11 @@ int ServerProcess::terminate(std::chrono::seconds timeout) {
   auto deadline = std::chrono::steady_clock::now() + timeout;
   while (std::chrono::steady_clock::now() < deadline) {
     int status = 0;
-    if (::waitpid(pid_, &status, WNOHANG) == pid_) {
+    struct rusage use {};
+    if (::wait4(pid_, &status, WNOHANG, &use) == pid_) {
+      if (cpu && container_.empty())
+        *cpu = double(use.ru_utime.tv_sec + use.ru_stime.tv_sec) +
+               1e-6 * double(use.ru_utime.tv_usec + use.ru_stime.tv_usec);
       pid_ = -1;
       return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
     }
@@ -296,21 +303,29 @@ std::string submit(httplib::Client& c, const json& body) {
   return body_of(res)["id"].get<std::string>();
 }
 
+double cpu_seconds(pid_t pid) {  // utime + stime, fields 14 and 15 of /proc/PID/stat
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string stat((std::istreambuf_iterator<char>(in)), {});
+  std::istringstream rest(stat.substr(stat.rfind(')') + 2));
+  std::string field;
+  double ticks = 0;
+  for (int i = 3; i <= 15 && rest >> field; ++i)
+    if (i >= 14) ticks += std::stod(field);
+  return ticks / double(::sysconf(_SC_CLK_TCK));
+}
+
+bool oversubscribed() {
+  std::ifstream in("/proc/loadavg");
+  double load = 0;
+  in >> load;
+  return load > double(std::thread::hardware_concurrency());
+}
+
 bool wait_cpu(pid_t pid, double seconds, std::chrono::seconds timeout) {
-  auto cpu = [pid] {  // utime + stime, fields 14 and 15 of /proc/PID/stat
-    std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
-    std::string stat((std::istreambuf_iterator<char>(in)), {});
-    std::istringstream rest(stat.substr(stat.rfind(')') + 2));
-    std::string field;
-    double ticks = 0;
-    for (int i = 3; i <= 15 && rest >> field; ++i)
-      if (i >= 14) ticks += std::stod(field);
-    return ticks / double(::sysconf(_SC_CLK_TCK));
-  };
-  const double until = cpu() + seconds;
+  const double until = cpu_seconds(pid) + seconds;
   for (const auto end = std::chrono::steady_clock::now() + timeout;
        std::chrono::steady_clock::now() < end;) {
-    if (cpu() >= until) return true;
+    if (cpu_seconds(pid) >= until) return true;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   return false;

@@ -85,8 +85,10 @@ class ServerProcess {
   pid_t pid() const { return pid_; }
   void kill9();
   void signal(int sig);
-  // Sends SIGTERM and returns the exit status (-1 if it did not exit in time).
-  int terminate(std::chrono::seconds timeout);
+  // Sends SIGTERM and returns the exit status (-1 if it did not exit in time);
+  // `cpu`, when given, receives the CPU seconds the process used in all (NaN
+  // in a container, whose process is not this one's child).
+  int terminate(std::chrono::seconds timeout, double* cpu = nullptr);
   // A client of it, with a read timeout of 20 s.
   std::unique_ptr<httplib::Client> client() const;
 
@@ -118,5 +120,11 @@ bool is_finished(const json& job);
 // solve's progress where the API shows none, as a sweep point's iterates);
 // false after `timeout`.
 bool wait_cpu(pid_t pid, double seconds, std::chrono::seconds timeout);
+// The CPU seconds (user and system) process `pid` has used so far.
+double cpu_seconds(pid_t pid);
+// Whether the machine runs more than it has cores (the load average of the
+// last minute): a wall-clock bound of a second is then a bound on the
+// scheduler's share, not on the code; a bound on CPU time holds either way.
+bool oversubscribed();
 
 }  // namespace test

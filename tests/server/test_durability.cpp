@@ -187,18 +187,33 @@ TEST_CASE(
     // No connection of ours is left open (the clients above are gone), so
     // the exit waits for the point only.
     const auto t0 = std::chrono::steady_clock::now();
-    CHECK(p.terminate(std::chrono::seconds(30)) == 0);
+    const double cpu0 = test::cpu_seconds(p.pid());
+    double cpu = 0;
+    CHECK(p.terminate(std::chrono::seconds(30), &cpu) == 0);
     const double took =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    MESSAGE("exited " << took << " s after SIGTERM with a 10^6-interval point running");
+    MESSAGE("exited " << took << " s after SIGTERM with a 10^6-interval point running, using "
+                      << cpu - cpu0 << " s of CPU meanwhile");
     // What the exit waits for: the solver's next poll (every 2^14 grid
     // intervals inside a pass, milliseconds), the point's chunk handed back
     // and the store closed. A preempted point skips the passes over its
     // final control (about a second at 10^6 intervals): it is solved again.
     // Without the stop it runs to its end (minutes) or to --job-timeout.
-    CHECK_MESSAGE(
-        took < 1.0,
-        "the server did not exit within 1 s of SIGTERM with a 10^6-interval point running");
+    // The work after SIGTERM does not depend on the machine's load: those
+    // passes alone are about a second of CPU (NaN, and so no check, when the
+    // server runs in a container).
+    CHECK_MESSAGE(!(cpu - cpu0 >= 0.3),
+                  "the server went on working for " << cpu - cpu0 << " s of CPU after SIGTERM");
+    // The wall clock measures the code only where the scheduler can run it:
+    // a worker (at nice 10) behind more runnable processes than cores waits.
+    if (test::oversubscribed())
+      CHECK_MESSAGE(took < 5.0,
+                    "the server did not exit within 5 s of SIGTERM with a "
+                    "10^6-interval point running");
+    else
+      CHECK_MESSAGE(took < 1.0,
+                    "the server did not exit within 1 s of SIGTERM with a "
+                    "10^6-interval point running");
   }
   LocalServer p(dir.path, {"--workers", "1"});
   const json again = wait_running(p, id);  // the point runs again, from its start

@@ -199,17 +199,29 @@ TEST_CASE("sweeps: DELETE stops a running point of 10^6 intervals within a secon
   REQUIRE_MESSAGE(test::wait_cpu(::getpid(), 2.0, std::chrono::seconds(120)),
                   "the point's solve did not get 2 s of CPU within 120 s");
   const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = test::cpu_seconds(::getpid());
   auto del = server.http().Delete(("/api/v1/sweeps/" + id).c_str());
   REQUIRE(del->status == 200);
   const json st = wait_sweep(server.http(), id, settled, std::chrono::seconds(30));
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  MESSAGE("the point stopped " << took << " s after DELETE");
+  const double spent = test::cpu_seconds(::getpid()) - cpu0;
+  MESSAGE("the point stopped " << took << " s after DELETE, the process using " << spent
+                               << " s of CPU meanwhile");
   // What it waits for: the solver's next poll (every 2^14 grid intervals
   // inside a pass, milliseconds), the chunk's write, and this loop's next
   // look (50 ms). A cancelled point skips the passes over its final control
   // (about a second at 10^6 intervals): nobody keeps its result. Without
   // the stop the point runs for minutes.
-  CHECK_MESSAGE(took < 1.0, "the 10^6-interval point did not stop within 1 s of DELETE");
+  // The work after the stop does not depend on the machine's load: those
+  // passes alone are about a second of CPU.
+  CHECK_MESSAGE(spent < 0.3, "the point went on working for " << spent << " s of CPU after DELETE");
+  // The wall clock measures the code only where the scheduler can run it: a
+  // worker (at nice 10) behind more runnable processes than cores waits for
+  // its share.
+  if (test::oversubscribed())
+    CHECK_MESSAGE(took < 5.0, "the 10^6-interval point did not stop within 5 s of DELETE");
+  else
+    CHECK_MESSAGE(took < 1.0, "the 10^6-interval point did not stop within 1 s of DELETE");
   CHECK(st["status"] == "cancelled");
   CHECK(st["counts"]["cancelled"] == 1);
   CHECK(st["counts"]["succeeded"] == 0);

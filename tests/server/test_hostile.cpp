@@ -115,7 +115,9 @@ std::vector<std::pair<std::string, long>> events_of(const std::string& text) {
     auto eol = text.find('\n', p);
     std::string name = text.substr(p + 7, eol - p - 7);
     long id = -1;
-    if (text.compare(eol + 1, 4, "id: ") == 0) id = std::stol(text.substr(eol + 5));
+    // done's id is "done", not a number of the ring: -1 as for no id.
+    if (text.compare(eol + 1, 4, "id: ") == 0 && text.compare(eol + 5, 4, "done") != 0)
+      id = std::stol(text.substr(eol + 5));
     out.emplace_back(name, id);
     p = eol;
   }

@@ -206,7 +206,8 @@ TEST_CASE("jobs: a restart in logit resets progress for streams and pollers alik
     int restarts = 0;
     std::uint64_t last_id = 0;
     for (const auto& e : events) {
-      if (!e.id.empty()) {
+      if (e.name == "done") CHECK(e.id == "done");  // not a number of the ring
+      if (!e.id.empty() && e.name != "done") {
         CHECK(std::stoull(e.id) >= last_id);
         if (e.name != "status" && e.name != "done") CHECK(std::stoull(e.id) > last_id);
         last_id = std::stoull(e.id);

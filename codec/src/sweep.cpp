@@ -586,10 +586,9 @@ void add_sweep_schemas(json& defs) {
         ok ? json{{"type", "null"}}
            : json{{"type", "string"}, {"description", "Why the point has no summary."}};
     required.push_back("error");
-    for (const auto& [key, s] : provenance["properties"].items()) {
-      row["properties"][key] = s;
-      required.push_back(key);
-    }
+    // Not required: the rows an earlier release stored have no provenance,
+    // and are served as they were stored.
+    for (const auto& [key, s] : provenance["properties"].items()) row["properties"][key] = s;
     if (ok)
       row["properties"]["result"] = {
           {"$ref", "#/$defs/SolveResult"},

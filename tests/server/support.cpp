@@ -1,6 +1,7 @@
 #include "support.hpp"
 
 #include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <limits>
@@ -239,6 +240,18 @@ int ServerProcess::terminate(std::chrono::seconds timeout, double* cpu) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   return -1;
+}
+
+pid_t ServerProcess::server_pid() const {
+  if (container_.empty()) return pid_;
+  const std::string command = "docker inspect --format '{{.State.Pid}}' " + container_;
+  FILE* out = ::popen(command.c_str(), "r");
+  REQUIRE_MESSAGE(out, "cannot run " << command);
+  long pid = -1;
+  const int got = std::fscanf(out, "%ld", &pid);
+  ::pclose(out);
+  REQUIRE_MESSAGE(got == 1, command << " named no process");
+  return pid_t(pid);
 }
 
 std::unique_ptr<httplib::Client> ServerProcess::client() const {

@@ -83,6 +83,9 @@ class ServerProcess {
 
   int port() const { return port_; }
   pid_t pid() const { return pid_; }
+  // The server's own process (in a container, its PID 1 as the host sees it,
+  // not the docker client's), for reading its CPU time.
+  pid_t server_pid() const;
   void kill9();
   void signal(int sig);
   // Sends SIGTERM and returns the exit status (-1 if it did not exit in time);

@@ -182,12 +182,12 @@ TEST_CASE(
     wait_running(p, id);
     // Past u_0's passes (about 0.5 s of CPU), into the line search: a stop
     // there used to run the passes over the final control before it returned.
-    REQUIRE_MESSAGE(test::wait_cpu(p.pid(), 2.0, std::chrono::seconds(120)),
+    REQUIRE_MESSAGE(test::wait_cpu(p.server_pid(), 2.0, std::chrono::seconds(120)),
                     "the point's solve did not get 2 s of CPU within 120 s");
     // No connection of ours is left open (the clients above are gone), so
     // the exit waits for the point only.
     const auto t0 = std::chrono::steady_clock::now();
-    const double cpu0 = test::cpu_seconds(p.pid());
+    const double cpu0 = test::cpu_seconds(p.server_pid());
     double cpu = 0;
     CHECK(p.terminate(std::chrono::seconds(30), &cpu) == 0);
     const double took =

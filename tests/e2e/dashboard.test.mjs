@@ -371,11 +371,15 @@ async function main() {
   page.on('request', (r) => /\/result(\?|$)/.test(r.url()) && resultUrls.push(decodeURIComponent(r.url())));
   const firstPost = jobPost();
   const id = await solve();
-  const sent = JSON.parse((await firstPost).request().postData());
+  const body = JSON.parse((await firstPost).request().postData());
+  // {preset, overrides}: the preset it came from (the server's search finds it by name) and the whole spec.
+  const sent = body.overrides;
   check(
-    "Solve sends the chosen preset's problem",
-    sent.problem === 'propaganda' && JSON.stringify(sent.game.A0) === JSON.stringify(fig4aPreset.spec.game.A0),
-    JSON.stringify(sent).slice(0, 120),
+    "Solve sends the chosen preset's name and problem",
+    body.preset === 'fig4a' &&
+      sent.problem === 'propaganda' &&
+      JSON.stringify(sent.game.A0) === JSON.stringify(fig4aPreset.spec.game.A0),
+    JSON.stringify(body).slice(0, 120),
   );
   await statesPlotted();
   await page.waitForFunction(() => document.querySelector('#plot-states').dataset.afterHorizon !== '', null, {
@@ -987,7 +991,17 @@ async function main() {
       /^\d+ (s|min)$/.test(cells['c-created']),
     JSON.stringify(cells),
   );
-  await page.click('#job-table th[data-key="J"] button');
+  // The table asks the server (GET /jobs with the query) and draws its answer.
+  const listed = async (change, want) => {
+    const asked = page.waitForResponse((r) => {
+      const u = new URL(r.url());
+      return u.pathname.endsWith('/api/v1/jobs') && Object.entries(want).every(([k, v]) => u.searchParams.get(k) === v);
+    });
+    await change();
+    await asked;
+    await page.waitForTimeout(100);
+  };
+  await listed(() => page.click('#job-table th[data-key="J"] button'), { sort: '/summary/J', order: 'desc' });
   const Js = await page.$$eval('#job-table td.c-J', (tds) =>
     tds.map((td) => Number(td.textContent)).filter(Number.isFinite),
   );
@@ -996,10 +1010,10 @@ async function main() {
     Js.length > 5 && Js.every((v, i) => !i || Js[i - 1] >= v) && page.url().includes('sort=-J'),
     Js.join(' '),
   );
-  await page.fill('#job-search', 'fig2b');
+  await listed(() => page.fill('#job-search', 'fig2b'), { q: 'fig2b' });
   const found = await page.$$eval('#job-table tr[data-id] td.c-label', (tds) => tds.map((td) => td.textContent));
   check('search narrows the table', found.length === 1 && found[0] === 'fig2b', found.join(' | '));
-  await page.fill('#job-search', '');
+  await listed(() => page.fill('#job-search', ''), {});
   await page.click(`#job-table tr[data-id="${longId}"] button:has-text("Delete")`);
   await page.waitForSelector(`#job-table tr[data-id="${longId}"]`, { state: 'detached', timeout: 5000 });
   check('Delete removes a finished job', (await api(`jobs/${longId}`)).status === 404);
@@ -1090,7 +1104,7 @@ async function main() {
   await page.selectOption('#f-solver-method', 'lbfgsb');
   const lbfgsbPost = jobPost();
   const lbfgsbId = await solve();
-  const lbfgsbSent = JSON.parse((await lbfgsbPost).request().postData());
+  const lbfgsbSent = JSON.parse((await lbfgsbPost).request().postData()).overrides;
   const lbfgsb = (await api(`jobs/${lbfgsbId}/result?fields=gradient_norm`)).body;
   await page.click('#run-details summary');
   const methodShown = () => page.textContent('#run-details [data-field="Method"]');
@@ -1112,7 +1126,7 @@ async function main() {
   check('a list of starts replaces u₀ in the form', await page.isHidden('#f-solver-initial_guess-type'));
   const startsPost = jobPost();
   const startsId = await solve();
-  const startsSent = JSON.parse((await startsPost).request().postData());
+  const startsSent = JSON.parse((await startsPost).request().postData()).overrides;
   const multi = (await api(`jobs/${startsId}/result?fields=starts`)).body;
   await page.waitForSelector('#run-starts', { timeout: 10000 });
   const startRows = await page.$$eval('#run-starts tr:has(td)', (rs) =>

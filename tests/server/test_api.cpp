@@ -20,6 +20,14 @@ TEST_CASE("api: presets, simulate and regime") {
   CHECK(fig4a["kind"] == "solve");
   CHECK(fig4a["spec"]["problem"] == "propaganda");
   CHECK(fig4a["published_J"].get<double>() == doctest::Approx(8.629));
+  // ?include=spec: every preset with the spec GET /presets/{name} gives, in one answer.
+  json with = body_of(s.http().Get("/api/v1/presets?include=spec"));
+  REQUIRE(with["presets"].size() == otoc::presets().size());
+  for (const auto& p : with["presets"]) {
+    CAPTURE(p["name"]);
+    CHECK(p == body_of(s.http().Get(("/api/v1/presets/" + p["name"].get<std::string>()).c_str())));
+  }
+  CHECK(s.http().Get("/api/v1/presets?include=specs")->status == 400);
 
   json sim_spec = {{"model", "game"},
                    {"game", {{"A0", {7, 4, 3, 3}}, {"theta", 0.5}}},
@@ -206,4 +214,28 @@ TEST_CASE("api: one path per route: a trailing or doubled slash is 404, naming t
     CHECK(body_of(res)["detail"].get<std::string>().find("did you mean") != std::string::npos);
   }
   CHECK(s.http().Get("/api/v1/jobs")->status == 200);
+}
+
+TEST_CASE("api: GET /defaults lists what a spec has only with lbfgsb or with starts") {
+  TestServer s;
+  const json defaults = body_of(s.http().Get("/api/v1/defaults"));
+  // As the server fills them in for a spec that leaves them out.
+  const std::string lbfgsb = submit(
+      s.http(),
+      {{"preset", "fig4a"},
+       {"overrides", {{"horizon", 1}, {"solver", {{"method", "lbfgsb"}, {"iterations", 1}}}}}});
+  const std::string starts = submit(
+      s.http(),
+      {{"preset", "fig4a"},
+       {"overrides",
+        {{"horizon", 1},
+         {"solver",
+          {{"iterations", 1}, {"initial_guess", nullptr}, {"starts", {{{"type", "zero"}}}}}}}}});
+  const json a = body_of(s.http().Get(("/api/v1/jobs/" + lbfgsb + "/spec").c_str()));
+  const json b = body_of(s.http().Get(("/api/v1/jobs/" + starts + "/spec").c_str()));
+  CHECK(defaults["solver"]["lbfgsb"] == a["solver"]["lbfgsb"]);
+  CHECK(defaults["solver"]["threads"] == b["solver"]["threads"]);
+  CHECK(defaults["solver"].size() == 2);
+  // Not in a problem's defaults, which are a hill_climb spec without starts.
+  CHECK_FALSE(defaults["problems"]["propaganda"]["solver"].contains("lbfgsb"));
 }

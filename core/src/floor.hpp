@@ -184,6 +184,7 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
     int stuck = 0;
     bool held = true;
     AddedTerm<State> term;
+    term.judge_by_slope = true;
     term.value = [&](const std::vector<State>& half, std::vector<State>& grad) {
       double a = 0;
       for (std::size_t j = 1; j < M; ++j) {

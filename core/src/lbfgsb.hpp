@@ -55,6 +55,11 @@ using IndexSet = std::vector<int>;
 inline constexpr double kArmijo = 1e-4;
 inline constexpr int kMaxTrials = 20;
 inline constexpr double kMinStep = 1e-20;
+// f's rounding, relative (AddedTerm::judge_by_slope): the forward pass sums
+// 2N RK4 steps' quadrature in double.
+inline constexpr double kRoundingBand = 1e-13;
+// The approximate Wolfe conditions' sigma and delta (Hager and Zhang 2005).
+inline constexpr double kSlopeSigma = 0.9, kSlopeDelta = 0.1;
 inline constexpr int kMaxExtrapolations = 10;
 inline constexpr double kGrowth = 3;
 
@@ -153,6 +158,13 @@ template <class State>
 struct AddedTerm {
   double objective_weight = 1;
   std::function<double(const std::vector<State>&, std::vector<State>&)> value;
+  // Where f's differences along a step have fallen to its rounding, Armijo's
+  // test judges noise: then a trial whose f is within kRoundingBand of the
+  // start is judged by its slope instead (Hager and Zhang's approximate
+  // Wolfe conditions), at a backward pass per such trial. A floor's rounds
+  // need it: their stationarity must reach 1e-6 at penalties whose
+  // curvature makes every gain of f sink below J's rounding first.
+  bool judge_by_slope = false;
 };
 
 // Runs L-BFGS-B from u0 (admissible). On return `passes` holds the forward
@@ -303,6 +315,8 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   // bound by an ulp), and sufficient decrease is judged on the step actually
   // taken, f <= f0 + kArmijo g'(x - xp). Leaves x, fx at the accepted trial,
   // whose pass `passes` holds; throws if none is found.
+  const bool slope_judged = added && added->judge_by_slope;
+  bool judged_by_slope = false;  // the last line search accepted its step by slope
   auto backtrack = [&](double& step, const Vector& d) {
     const double f0 = fx, dg0 = gradp.dot(d);
     if (!(dg0 < 0)) throw std::logic_error("the direction does not raise J");
@@ -312,6 +326,14 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       if (dg < 0) {
         fx = f(x);
         if (fx <= f0 + kArmijo * dg) return trial;
+        if (slope_judged && fx <= f0 + kRoundingBand * std::max(1.0, std::abs(f0))) {
+          gradient();
+          const double slope = grad.dot(x - xp);
+          if (slope >= kSlopeSigma * dg && slope <= (2 * kSlopeDelta - 1) * dg) {
+            judged_by_slope = true;
+            return trial;
+          }
+        }
       } else {
         fx = std::numeric_limits<double>::infinity();  // not a descent step: cut without a pass
       }
@@ -411,7 +433,8 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     const double J = -fx, J_previous = -f_previous;
     const double gn = gradient_norm();
     if (gn <= opt.gradient_tolerance) return finish(SolveStatus::tolerance, record);
-    const bool flat = k > 0 && J - J_previous <= opt.f_tolerance * std::max(1.0, std::abs(J));
+    const bool flat =
+        k > 0 && !judged_by_slope && J - J_previous <= opt.f_tolerance * std::max(1.0, std::abs(J));
     if (gn <= kLbfgsbSettledGradient && (flat || std::abs(*theta) <= spec.solver.theta_tolerance))
       return finish(SolveStatus::tolerance, record);
     if (flat) {
@@ -486,8 +509,9 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       };
       bool failed = false;
       try {
+        judged_by_slope = false;
         const int trials = backtrack(step, drt);
-        gradient();
+        if (!judged_by_slope) gradient();
         if (trials == 0) extrapolate(step, drt);
       } catch (const CancelRequested&) {
         restore();
@@ -508,7 +532,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
         }
       }
       // J must never fall, so only a gain counts as a step.
-      if (failed || !(fx < f_previous) || !std::isfinite(fx)) {
+      if (failed || !(fx < f_previous || judged_by_slope) || !std::isfinite(fx)) {
         restore();
         if (retry || corrections() == 0) {
           stalled = true;

@@ -160,19 +160,27 @@ TEST_CASE("floor: fig4a holds n >= 0.2 re-simulated, KKT recomputed, price by re
   const double kkt = std::max({stationarity, comp, violation});
   CHECK(c.kkt_residual == doctest::Approx(kkt).epsilon(1e-9));
   CHECK((r.convergence == Convergence::converged) == (kkt <= 1e-6));
-  CHECK(kkt <= 1e-5);
+  CHECK(r.convergence == Convergence::converged);
   CHECK(violation <= 1e-7);
   CHECK(*c.price == doctest::Approx(-mass).epsilon(1e-12));
 
-  // The price against central differences of re-solved constrained optima.
-  const double d = 0.005;
+  // The price against central differences of re-solved constrained optima,
+  // over a stencil where the floor binds at the same grid points (the
+  // discrete J* has a kink wherever a touching point hops to the next one).
+  const double d = 1e-4;
   const SolveResult up = solve(fig4a(0.2 + d)), down = solve(fig4a(0.2 - d));
   REQUIRE(up.constraints->feasible);
   REQUIRE(down.constraints->feasible);
+  REQUIRE(up.convergence == Convergence::converged);
+  REQUIRE(down.convergence == Convergence::converged);
+  for (std::size_t j = 0; j < c.multipliers.size(); ++j) {
+    REQUIRE((up.constraints->multipliers[j] > 0) == (c.multipliers[j] > 0));
+    REQUIRE((down.constraints->multipliers[j] > 0) == (c.multipliers[j] > 0));
+  }
   CHECK(up.J <= r.J + 1e-7);  // J non-increasing in n_min
   CHECK(r.J <= down.J + 1e-7);
   const double fd = (up.J - down.J) / (2 * d);
-  CHECK(*c.price == doctest::Approx(fd).epsilon(1e-3));
+  CHECK(*c.price == doctest::Approx(fd).epsilon(1e-3).scale(0));
 }
 
 TEST_CASE("floor: a vanishing floor gives the unconstrained optimum") {

@@ -114,6 +114,9 @@ double recomputed_kkt(const ProblemSpec& spec, const SolveResult& r) {
 struct Cell {
   std::string preset;
   std::vector<double> floors;  // ascending, then kMax if asked
+  // Every floor it holds ends converged (fig2a's bang-bang incentive at 0.2
+  // and 0.3 does not yet: its inner solves reach their iteration budget).
+  bool converges = false;
 };
 
 // Returns how many prices were checked against central differences.
@@ -157,6 +160,7 @@ int check_grid(const std::vector<Cell>& cells) {
         CHECK(r.J <= last_J + 1e-7);  // J non-increasing in n_min
         last_J = r.J;
         REQUIRE(c.price);
+        if (cell.converges) CHECK(r.convergence == Convergence::converged);
       } else {
         CHECK(lowest < a - 1e-6);
         CHECK_FALSE(c.price);
@@ -168,16 +172,39 @@ int check_grid(const std::vector<Cell>& cells) {
       CHECK(c.kkt_residual == doctest::Approx(kkt).epsilon(1e-6).scale(1e-12));
       CHECK((r.convergence == Convergence::converged) == (c.feasible && kkt <= 1e-6));
       // The price against central differences of re-solved optima, where
-      // the optimum converged.
+      // the optimum converged. The discrete J*(n_min) is smooth only while
+      // the grid points where the floor binds stay the same: a touching
+      // point hops from one grid point to the next as the floor rises, a
+      // kink every few thousandths of n_min (fig4a at 0.1). So the central
+      // difference spans d = 1e-4 and is compared where the three solves
+      // bind at the same points; across a kink the price must lie between
+      // the one-sided quotients over 0.005 instead.
       if (r.convergence == Convergence::converged) {
-        const double d = 0.005;
+        auto support = [](const SolveResult& s) {
+          std::vector<std::size_t> on;
+          for (std::size_t j = 0; j < s.constraints->multipliers.size(); ++j)
+            if (s.constraints->multipliers[j] > 0) on.push_back(j);
+          return on;
+        };
+        const double d = 1e-4;
         const SolveResult up = solve(grid_spec(cell.preset, a + d));
         const SolveResult down = solve(grid_spec(cell.preset, a - d));
         if (up.convergence == Convergence::converged &&
             down.convergence == Convergence::converged) {
-          const double fd = (up.J - down.J) / (2 * d);
-          CHECK(*c.price == doctest::Approx(fd).epsilon(1e-3));
-          ++priced;
+          if (support(up) == support(r) && support(down) == support(r)) {
+            const double fd = (up.J - down.J) / (2 * d);
+            CHECK(*c.price == doctest::Approx(fd).epsilon(1e-3).scale(0));
+            ++priced;
+          } else {
+            const double D = 0.005;
+            const SolveResult up2 = solve(grid_spec(cell.preset, a + D));
+            const SolveResult down2 = solve(grid_spec(cell.preset, a - D));
+            const double left = (r.J - down2.J) / D, right = (up2.J - r.J) / D;
+            MESSAGE(cell.preset << " " << a << ": a kink within 1e-4; price " << *c.price
+                                << " against one-sided " << left << ", " << right);
+            CHECK(*c.price <= std::max(left, right) + 1e-3 * std::abs(*c.price));
+            CHECK(*c.price >= std::min(left, right) - 1e-3 * std::abs(*c.price));
+          }
         }
       }
     }
@@ -191,10 +218,12 @@ TEST_CASE("floor grid: the paper's problems under floors, each claim recomputed"
   const char* env = std::getenv("OTOC_FLOOR_GRID");
   if (env && std::string(env) == "full") {
     const std::vector<double> floors = {0.1, 0.2, 0.3, 0.5, kMax};
-    const int priced =
-        check_grid({{"fig2a", floors}, {"fig4a", floors}, {"fig5a", floors}, {"fig5b", floors}});
+    const int priced = check_grid({{"fig2a", floors, false},
+                                   {"fig4a", floors, true},
+                                   {"fig5a", floors, true},
+                                   {"fig5b", floors, false}});
     MESSAGE(priced << " prices checked against central differences");
   } else {
-    CHECK(check_grid({{"fig4a", {0.1, 0.2, 0.5, kMax}}, {"fig5a", {0.2}}}) >= 1);
+    CHECK(check_grid({{"fig4a", {0.1, 0.2, 0.5, kMax}, true}, {"fig5a", {0.2}, true}}) >= 1);
   }
 }

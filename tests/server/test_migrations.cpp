@@ -8,8 +8,6 @@
 // test_store.cpp's.
 #include <doctest/doctest.h>
 
-#include <sqlite3.h>
-
 #include <fstream>
 #include <sstream>
 
@@ -17,6 +15,7 @@
 #include "otoc/solver.hpp"
 #include "pg_schema.hpp"
 #include "pg_support.hpp"
+#include "sqlite_db.hpp"
 #include "sqlite_schema.hpp"
 #include "support.hpp"
 
@@ -168,30 +167,6 @@ void check_opened(test::TestServer& s, const Held& was) {
   }
 }
 
-struct Sqlite {
-  sqlite3* db = nullptr;
-  explicit Sqlite(const std::filesystem::path& file) {
-    REQUIRE(sqlite3_open(file.c_str(), &db) == SQLITE_OK);
-  }
-  ~Sqlite() { sqlite3_close(db); }
-  Rows operator()(const std::string& sql) {
-    Rows out;
-    sqlite3_stmt* st = nullptr;
-    REQUIRE_MESSAGE(sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr) == SQLITE_OK,
-                    sqlite3_errmsg(db));
-    while (sqlite3_step(st) == SQLITE_ROW) {
-      std::vector<std::string> row;
-      for (int i = 0; i < sqlite3_column_count(st); ++i) {
-        auto* p = sqlite3_column_text(st, i);
-        row.emplace_back(p ? reinterpret_cast<const char*>(p) : "");
-      }
-      out.push_back(std::move(row));
-    }
-    sqlite3_finalize(st);
-    return out;
-  }
-};
-
 }  // namespace
 
 TEST_CASE("migrations: a SQLite data directory of 490144a opens with every job and sweep") {
@@ -200,18 +175,16 @@ TEST_CASE("migrations: a SQLite data directory of 490144a opens with every job a
   std::filesystem::create_directories(data);
   Held was;
   {
-    Sqlite db(data / "otoc.db");
-    REQUIRE_MESSAGE(sqlite3_exec(db.db, fixture("store_490144a.sql").c_str(), nullptr, nullptr,
-                                 nullptr) == SQLITE_OK,
-                    sqlite3_errmsg(db.db));
-    REQUIRE(db("PRAGMA user_version")[0][0] == "4");
-    was = read_held(std::ref(db));
+    test::SqliteDb db(data / "otoc.db");
+    db.exec(fixture("store_490144a.sql"));
+    REQUIRE(db.rows("PRAGMA user_version")[0][0] == "4");
+    was = read_held([&](const std::string& sql) { return db.rows(sql); });
   }
   {
     test::TestServer s(dir.path, [](auto& c) { c.workers = 1; });
     check_opened(s, was);
   }
-  CHECK(Sqlite(data / "otoc.db")("PRAGMA user_version")[0][0] ==
+  CHECK(test::SqliteDb(data / "otoc.db").rows("PRAGMA user_version")[0][0] ==
         std::to_string(server::sqlite::schema_version()));
 }
 

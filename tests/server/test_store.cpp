@@ -5,8 +5,6 @@
 // is test_engine.cpp.
 #include <doctest/doctest.h>
 
-#include <sqlite3.h>
-
 #include <atomic>
 #include <fstream>
 #include <sstream>
@@ -15,6 +13,7 @@
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/presets.hpp"
 #include "otoc/solver.hpp"
+#include "sqlite_db.hpp"
 #include "sqlite_schema.hpp"
 #include "sqlite_store.hpp"
 #include "store.hpp"
@@ -28,37 +27,7 @@ using test::TempDir;
 
 namespace {
 
-// A raw connection for what the tests must see below the interface.
-struct Db {
-  sqlite3* db = nullptr;
-  explicit Db(const std::filesystem::path& file) {
-    REQUIRE(sqlite3_open(file.c_str(), &db) == SQLITE_OK);
-  }
-  ~Db() { sqlite3_close(db); }
-  void exec(const std::string& sql) {
-    char* msg = nullptr;
-    const int rc = sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &msg);
-    std::string text = msg ? msg : "";
-    sqlite3_free(msg);
-    REQUIRE_MESSAGE(rc == SQLITE_OK, text);
-  }
-  // Each row of a query as text columns (NULL as "").
-  std::vector<std::vector<std::string>> rows(const std::string& sql) {
-    std::vector<std::vector<std::string>> out;
-    sqlite3_stmt* st = nullptr;
-    REQUIRE(sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr) == SQLITE_OK);
-    while (sqlite3_step(st) == SQLITE_ROW) {
-      std::vector<std::string> row;
-      for (int i = 0; i < sqlite3_column_count(st); ++i) {
-        auto* p = sqlite3_column_text(st, i);
-        row.emplace_back(p ? reinterpret_cast<const char*>(p) : "");
-      }
-      out.push_back(std::move(row));
-    }
-    sqlite3_finalize(st);
-    return out;
-  }
-};
+using Db = test::SqliteDb;
 
 std::string read_text(const std::filesystem::path& file) {
   std::ifstream in(file);

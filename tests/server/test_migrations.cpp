@@ -195,9 +195,13 @@ TEST_CASE("migrations: a PostgreSQL database of 490144a opens with every job and
   REQUIRE(query("SELECT max(version) FROM schema_migrations")[0][0] == "6");
   const Held was = read_held(query);
   {
+    // Nothing is rescued until a lease after PostgreSQL started (its
+    // restart grace), and the fixture may have started it a moment ago: a
+    // short lease lets the stored running job come back within the waits.
     test::TestServer s([&](auto& c) {
       c.database_url = url;
       c.workers = 1;
+      c.lease_seconds = 2;
     });
     check_opened(s, was);
   }

@@ -2,7 +2,11 @@
 // iteration paths (shared/reference/presets.json, copied to tests/core/data).
 #include <doctest/doctest.h>
 
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
 #include <fstream>
+#include <string>
 
 #include "helpers.hpp"
 
@@ -88,5 +92,39 @@ TEST_CASE("uncontrolled OTOC keeps cycling over [0, 300]") {
     if (std::string(model) == "game") CHECK(peaks_late >= 2);
     CHECK(hi - lo > 0.9);  // and still sweeping the whole range
     CHECK(r.regime.label == "OTOC");
+  }
+}
+
+// The objective's defaults (reward n^2, no discount, no terminal term) and
+// no floor are the paper's problem: every solve preset comes out as the
+// binary of 490144a solved it, to the bit (tests/core/data/presets_490144a.json).
+TEST_CASE("the objective's defaults solve every preset bit for bit as 490144a") {
+  std::string path = OTOC_REFERENCE_JSON;  // beside the independent implementation's
+  path.replace(path.rfind("presets.json"), 12, "presets_490144a.json");
+  const json ref = json::parse(std::ifstream(path))["presets"];
+  REQUIRE(ref.size() == 7);
+  auto fnv1a = [](std::uint64_t h, const std::vector<double>& v) {
+    for (double d : v) {
+      unsigned char b[sizeof d];
+      std::memcpy(b, &d, sizeof d);
+      for (unsigned char c : b) h = (h ^ c) * 0x100000001b3ULL;
+    }
+    return h;
+  };
+  for (const auto& [name, want] : ref.items()) {
+    CAPTURE(name);
+    const ProblemSpec spec = test::preset_spec(name);
+    REQUIRE_FALSE(spec.constraints);
+    const SolveResult r = solve(spec);
+    CHECK(r.J == want["J"].get<double>());
+    CHECK(r.theta == want["theta"].get<double>());
+    REQUIRE(r.history.size() == want["J_history"].size());
+    for (std::size_t k = 0; k < r.history.size(); ++k)
+      CHECK(r.history[k].J == want["J_history"][k].get<double>());
+    char hash[17];
+    std::snprintf(hash, sizeof hash, "%016llx",
+                  static_cast<unsigned long long>(
+                      fnv1a(fnv1a(0xcbf29ce484222325ULL, r.trajectory.x), r.trajectory.n)));
+    CHECK(std::string(hash) == want["xn_fnv1a"].get<std::string>());
   }
 }

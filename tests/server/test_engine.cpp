@@ -2,24 +2,32 @@
 // uses: the local one over SQLite and the PostgreSQL one (each test on a
 // fresh data directory or database). Admission and idempotency, claim order
 // and the express lane, the fence of a run's end, a lost lease and its
-// rescue, restart recovery, cancel of jobs and sweeps, a sweep's chunks;
+// rescue, restart recovery, cancel of jobs and sweeps (one landing while a
+// chunk is claimed too), a sweep's chunks;
 // then, through the server on each engine, event streams with
 // Last-Event-ID and shutdown.
 #include <doctest/doctest.h>
 
 #include <atomic>
+#include <functional>
 #include <future>
 #include <mutex>
 #include <set>
 #include <sstream>
 #include <thread>
+#include <utility>
+
+#include <unistd.h>
 
 #include "engine.hpp"
 #include "local_engine.hpp"
+#include "metrics.hpp"
+#include "otoc/codec/sweep.hpp"
 #include "pg_engine.hpp"
 #include "pg_support.hpp"
 #include "sqlite_store.hpp"
 #include "support.hpp"
+#include "sweeps.hpp"
 
 using namespace otoc;
 using namespace otoc::server;
@@ -646,5 +654,130 @@ TEST_CASE(
       return sweep["status"] == "succeeded";
     }));
     CHECK(sweep["counts"]["succeeded"] == 40);
+  }
+}
+
+namespace {
+
+// An engine that runs `after_claim` once, as a chunk's claim returns and
+// before the sweep service holds the chunk: a DELETE landing between the
+// two, as one sent right after the submission can.
+struct ClaimRace final : Engine {
+  Engine& e;
+  std::function<void()> after_claim;
+  explicit ClaimRace(Engine& inner) : e(inner) {}
+  const NodeOptions& node() const override { return e.node(); }
+  const char* store_name() const override { return e.store_name(); }
+  void start() override {}
+  void stop() override {}
+  bool healthy() override { return e.healthy(); }
+  std::vector<NodeRow> nodes() override { return e.nodes(); }
+  Admitted<JobRecord> insert_job(const JobRecord& r) override { return e.insert_job(r); }
+  std::optional<EngineJob> job(const std::string& id) override { return e.job(id); }
+  std::vector<EngineJob> jobs(const std::set<JobStatus>& s, std::size_t n,
+                              const std::string& c) override {
+    return e.jobs(s, n, c);
+  }
+  std::optional<StoredResult> result(const std::string& id) override { return e.result(id); }
+  std::size_t queued() override { return e.queued(); }
+  std::optional<Claimed> claim(double w) override { return e.claim(w); }
+  bool finish(const JobRecord& r, const StoredResult& s, std::int64_t t) override {
+    return e.finish(r, s, t);
+  }
+  bool requeue(const std::string& id, std::int64_t t) override { return e.requeue(id, t); }
+  Removal cancel_or_delete(const std::string& id, EngineJob& out) override {
+    return e.cancel_or_delete(id, out);
+  }
+  bool annotate(const std::string& id, const JobAnnotation& a, EngineJob& out) override {
+    return e.annotate(id, a, out);
+  }
+  Admitted<SweepRecord> insert_sweep(const SweepRecord& r) override { return e.insert_sweep(r); }
+  std::optional<EngineSweep> sweep(const std::string& id) override { return e.sweep(id); }
+  std::vector<EngineSweep> sweeps(const std::set<JobStatus>& s, std::size_t n,
+                                  const std::string& c) override {
+    return e.sweeps(s, n, c);
+  }
+  std::map<JobStatus, std::size_t> sweep_counts() override { return e.sweep_counts(); }
+  std::size_t queued_points() override { return e.queued_points(); }
+  std::optional<PointRecord> sweep_point(const std::string& id, std::size_t i) override {
+    return e.sweep_point(id, i);
+  }
+  std::vector<PointRecord> sweep_points(const std::string& id) override {
+    return e.sweep_points(id);
+  }
+  std::optional<std::string> point_result(const std::string& id, std::size_t i) override {
+    return e.point_result(id, i);
+  }
+  std::int64_t point_bytes(const std::string& id) override { return e.point_bytes(id); }
+  std::optional<SweepChunk> claim_chunk() override {
+    auto k = e.claim_chunk();
+    if (k && after_claim) std::exchange(after_claim, {})();
+    return k;
+  }
+  void write_chunk(const SweepChunk& k, std::vector<ChunkPoint> p, ChunkEnd end,
+                   ChunkWritten done) override {
+    e.write_chunk(k, std::move(p), end, std::move(done));
+  }
+  void forget(std::int64_t t) override { e.forget(t); }
+  Removal cancel_or_delete_sweep(const std::string& id, EngineSweep& out) override {
+    return e.cancel_or_delete_sweep(id, out);
+  }
+  void relay(const std::string& c, const std::vector<std::string>& p) override { e.relay(c, p); }
+};
+
+}  // namespace
+
+TEST_CASE(
+    "engine: a sweep cancelled while a worker claims its chunk stops that chunk's point, and "
+    "no point is claimed after the cancel") {
+  for (auto& home : homes()) {
+    CAPTURE(home->name);
+    auto inner = home->open();
+    ClaimRace engine(*inner);
+    Metrics metrics;
+    SweepService sweeps(engine, metrics);
+    // fig2a over 2,000 time units in logit coordinates (200,000 intervals):
+    // each point climbs for minutes, each pass polls its stop hook.
+    const json doc = {
+        {"base",
+         {{"preset", "fig2a"},
+          {"overrides",
+           {{"horizon", 2000}, {"solver", {{"coordinates", "logit"}, {"iterations", 100000}}}}}}},
+        {"axes", {{{"path", "/game/theta"}, {"values", {0.4, 0.5, 0.6}}}}}};
+    const std::string id = sweeps.submit(doc, codec::parse_sweep(doc), "").id;
+    engine.after_claim = [&] { CHECK(sweeps.cancel_or_delete(id).first == Removal::cancelled); };
+    Task task = sweeps.take(false);
+    REQUIRE(task);
+    CHECK(!engine.after_claim);
+    std::atomic<bool> give_up{false};
+    const Stop stop{[&] { return give_up ? StopRequest::preempt : StopRequest::none; }, {}};
+    const double cpu0 = test::cpu_seconds(::getpid());
+    auto ran = std::async(std::launch::async, [&] { task(stop); });
+    // What it waits for: the point's first poll of its stop hook, within
+    // u_0's first pass (every 2^14 intervals). Uncancelled, it runs on for
+    // minutes; CPU time, not the wall clock, bounds it on a loaded machine.
+    double spent = 0;
+    for (const auto until = Clock::now() + std::chrono::seconds(120);
+         ran.wait_for(std::chrono::milliseconds(20)) != std::future_status::ready &&
+         Clock::now() < until && spent < 2.0;)
+      spent = test::cpu_seconds(::getpid()) - cpu0;
+    const bool stopped = ran.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
+    give_up = true;
+    ran.get();
+    CHECK_MESSAGE(stopped, "the point of a sweep cancelled during its claim ran on for "
+                               << spent << " s of CPU");
+    // Nothing left to claim: the other chunks were cancelled with the sweep.
+    CHECK(!sweeps.take(false));
+    json st;
+    CHECK_MESSAGE(eventually(std::chrono::seconds(20),
+                             [&] {
+                               st = sweeps.status(id, false);
+                               return st["counts"]["running"] == 0;
+                             }),
+                  st.dump());
+    CHECK(st["status"] == "cancelled");
+    CHECK(st["counts"]["cancelled"] == 3);
+    CHECK(st["counts"]["succeeded"] == 0);
+    CHECK(engine.sweep(id)->record.finished_ms != 0);
   }
 }

@@ -43,7 +43,8 @@ struct SweepService::Chunk {
   Clock::time_point written = Clock::now();
   std::mutex write_mu;  // one write of the chunk at a time, in order
 
-  bool taking() const { return !cancel && !lost && next < claim.todo.size(); }
+  // Not before its document is read (under the service's mu_).
+  bool taking() const { return sweep && !cancel && !lost && next < claim.todo.size(); }
 };
 
 Task SweepService::take(bool express) {
@@ -92,8 +93,18 @@ SweepService::ChunkPtr SweepService::claim_chunk() {
   auto k = std::make_shared<Chunk>();
   k->claim = std::move(*got);
   k->cancel = k->claim.cancel_requested;
+  {
+    // Listed before its sweep is read: a cancel after that read reaches it
+    // through cancel_heard, one before it shows in the sweep's status.
+    std::lock_guard lock(mu_);
+    chunks_.push_back(k);
+  }
   try {
-    k->sweep = document(find(k->claim.sweep_id).record);
+    const EngineSweep s = find(k->claim.sweep_id);
+    auto doc = document(s.record);
+    std::lock_guard lock(mu_);
+    if (s.record.status == JobStatus::cancelled) k->cancel = true;
+    k->sweep = std::move(doc);
   } catch (const std::exception& e) {
     // Deleted meanwhile, or unreadable: its lease runs out.
     spdlog::warn("sweep {}: cannot solve its chunk: {}", k->claim.sweep_id, e.what());
@@ -108,8 +119,6 @@ SweepService::ChunkPtr SweepService::claim_chunk() {
                  k->claim.hi - 1, k->claim.attempts);
     spdlog::default_logger()->flush();  // as a job's start: named before it runs
   }
-  std::lock_guard lock(mu_);
-  chunks_.push_back(k);
   return k;
 }
 

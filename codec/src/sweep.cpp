@@ -402,7 +402,7 @@ ordered_json row_of(const Sweep& s, std::size_t index, const PointOutcome& outco
 }  // namespace
 
 SolvedPoint solve_point(const Sweep& sweep, std::size_t index, const SolveHooks& hooks,
-                        unsigned max_threads) {
+                        unsigned max_threads, const std::function<bool()>& timed_out) {
   ProblemSpec spec = parse_problem(sweep.point_spec(index));
   // The provenance names the spec as submitted: the thread count below is
   // the node's, not the point's, and leaves every result digit unchanged.
@@ -413,9 +413,11 @@ SolvedPoint solve_point(const Sweep& sweep, std::size_t index, const SolveHooks&
   SolveHooks h = hooks;
   if (hooks.discard_stopped)
     h.discard_stopped = [&] { return discarded = hooks.discard_stopped(); };
-  const SolveResult r = solve(spec, h);
+  SolveResult r = solve(spec, h);
   SolvedPoint out;
   if (discarded) return out;
+  if (r.status == SolveStatus::cancelled && timed_out && timed_out())
+    mark_time_limit(spec.solver, r);
   PointOutcome outcome;
   if (r.has_solution()) {
     outcome.summary = summarise(spec, r);

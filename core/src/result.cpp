@@ -179,4 +179,11 @@ ConvergenceVerdict judge_convergence(const SolverOptions& solver, const SolveRes
              : verdict_text("Converged: stopped by %s at k = %d with %s.", stop, K, theta.c_str())};
 }
 
+void mark_time_limit(const SolverOptions& solver, SolveResult& r) {
+  r.status = SolveStatus::time_limit;
+  ConvergenceVerdict verdict = judge_convergence(solver, r);
+  r.convergence = verdict.verdict;
+  r.convergence_reason = std::move(verdict.reason);
+}
+
 }  // namespace otoc

@@ -243,3 +243,32 @@ TEST_CASE("run_solve: stopped inside u_0's own passes, a job ends with no result
 
   CHECK(std::holds_alternative<Preempted>(stopped_by(StopRequest::preempt)));
 }
+
+TEST_CASE(
+    "run_point: a keep = full point stopped at its deadline says time_limit in its row "
+    "and its result alike") {
+  const json doc = {
+      {"base", {{"preset", "fig4a"}, {"overrides", {{"solver", {{"iterations", 50}}}}}}},
+      {"axes", {{{"path", "/game/theta"}, {"values", {0.5}}}}},
+      {"keep", "full"}};
+  const codec::Sweep sweep = codec::parse_sweep(doc);
+  int polls = 0;  // past u_0 and a few iterates, then the deadline
+  const PointOutcome o = run_point(
+      sweep, 0, [&] { return ++polls > 40 ? StopRequest::timeout : StopRequest::none; },
+      std::chrono::milliseconds(1500));
+  REQUIRE(std::holds_alternative<PointEnd>(o));
+  const PointEnd& end = std::get<PointEnd>(o);
+  CHECK(!end.ok);
+  CHECK(end.row["status"] == "failed");
+  CHECK(end.row["error"].get<std::string>().rfind("timeout: ", 0) == 0);
+  CHECK(end.row["error"].get<std::string>().find("--job-timeout 1.5 s") != std::string::npos);
+  CHECK(end.row["solver_status"] == "time_limit");
+  CHECK(end.row["convergence"] == "undetermined");
+  REQUIRE(!end.result.empty());
+  const json result = json::parse(end.result);
+  CHECK(result["status"] == "time_limit");
+  CHECK(result["convergence"] == "undetermined");
+  CHECK(result["convergence_reason"].get<std::string>().find("time limit") != std::string::npos);
+  CHECK(result["J"] == end.row["J"]);
+  CHECK(result["iterations_done"] == end.row["iterations_done"]);
+}

@@ -134,6 +134,10 @@ struct ConvergenceVerdict {
   std::string reason;
 };
 ConvergenceVerdict judge_convergence(const SolverOptions&, const SolveResult&);
+// A solve a front end stopped at its time limit (status cancelled, through
+// SolveHooks::cancel_requested): its status becomes time_limit and its
+// verdict is judged again on that status.
+void mark_time_limit(const SolverOptions&, SolveResult&);
 
 struct SimulationResult {
   Trajectory trajectory;

@@ -62,10 +62,7 @@ SolveOutcome outcome_of(const ProblemSpec& spec, SolveResult res, int restarts,
   if (stopped && stopped_by == StopRequest::timeout) {
     // Stopped by this service's clock, not by a cancel: the result says so,
     // and its verdict is judged again on that status.
-    res.status = SolveStatus::time_limit;
-    ConvergenceVerdict verdict = judge_convergence(spec.solver, res);
-    res.convergence = verdict.verdict;
-    res.convergence_reason = std::move(verdict.reason);
+    mark_time_limit(spec.solver, res);
     end.status = JobStatus::failed;
     end.error = JobError{JobErrorType::timeout,
                          "the solve reached the server's time limit for a job after " +
@@ -136,7 +133,8 @@ PointOutcome run_point(const codec::Sweep& sweep, std::size_t index,
   };
   PointEnd out;
   try {
-    codec::SolvedPoint solved = codec::solve_point(sweep, index, hooks, max_threads);
+    codec::SolvedPoint solved = codec::solve_point(
+        sweep, index, hooks, max_threads, [&] { return stopped_by == StopRequest::timeout; });
     if (stopped_by == StopRequest::preempt) return Preempted{};
     if (stopped_by == StopRequest::cancel) return Cancelled{};
     const bool timed_out = stopped_by == StopRequest::timeout;
@@ -154,7 +152,6 @@ PointOutcome run_point(const codec::Sweep& sweep, std::size_t index,
                                            : "; its summary is its best control so far");
       out.row["status"] = "failed";
       out.row["error"] = text;
-      if (!out.row["J"].is_null()) out.row["solver_status"] = name(SolveStatus::time_limit);
     }
   } catch (const std::exception& e) {
     out.row = codec::point_row(sweep, index, {std::nullopt, e.what()});

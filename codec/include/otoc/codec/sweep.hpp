@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -114,8 +115,10 @@ struct SolvedPoint {
 // `hooks` lets a caller bound the point (the server's --job-timeout); a
 // point stopped and discarded (SolveHooks::discard_stopped) has no row;
 // `max_threads` caps a multi-start's threads (solve_threads(); 0 = no cap).
+// `timed_out`, asked of a solve that stopped: true when the caller's clock
+// stopped it, which its row and result then both say (mark_time_limit).
 SolvedPoint solve_point(const Sweep&, std::size_t index, const SolveHooks& hooks = {},
-                        unsigned max_threads = 0);
+                        unsigned max_threads = 0, const std::function<bool()>& timed_out = {});
 
 // Where a field error of point `index`'s spec is reported: the value of the
 // axis whose field it names ("/axes/1/values/3"), or the axes as a whole with

@@ -108,13 +108,28 @@ void require_job_id(const std::string& id) {
   if (!looks_like_job_id(id)) throw not_found("no job with id '" + id + "'");
 }
 
+// A job's view with its links (the service's views carry none).
+json job_links(const std::string& id) {
+  const std::string self = job_path(id);
+  return {{"self", self}, {"result", self + "/result"}, {"events", self + "/events"}};
+}
+json& linked(json& job) {
+  job["links"] = job_links(job["id"].get<std::string>());
+  return job;
+}
+
 std::string sse_frame(const StreamEvent& ev) {
   std::string out = std::string("event: ") + name(ev.kind) + "\n";
   if (ev.kind == EventKind::done)
     out += std::string("id: ") + kDoneEventId + "\n";
   else if (ev.seq)
     out += "id: " + std::to_string(*ev.seq) + "\n";
-  out += "data: " + dump(ev.data) + "\n\n";
+  if ((ev.kind == EventKind::status || ev.kind == EventKind::done) && ev.data.contains("id")) {
+    json view = ev.data;
+    out += "data: " + dump(linked(view)) + "\n\n";
+  } else {
+    out += "data: " + dump(ev.data) + "\n\n";
+  }
   return out;
 }
 
@@ -187,7 +202,7 @@ void Api::submit_job(RequestContext& c) {
   auto sub = jobs_.submit(body, spec, key);
   c.res.set_header("Location", job_path(sub.id));
   if (sub.replayed) c.res.set_header("Idempotent-Replayed", "true");
-  send_json(c.res, sub.status, 202);
+  send_json(c.res, linked(sub.status), 202);
 }
 
 namespace {
@@ -286,19 +301,27 @@ void Api::list_jobs(RequestContext& c) {
     if (what != "spec") throw bad_request("include must be 'spec'");
     with_spec = true;
   }
-  send_json(c.res, jobs_.list(query, limit, c.req.get_param_value("cursor"), with_spec));
+  json page = jobs_.list(query, limit, c.req.get_param_value("cursor"), with_spec);
+  for (auto& job : page["jobs"]) linked(job);
+  send_json(c.res, page);
 }
 
 void Api::patch_job(RequestContext& c) {
   require_job_id(c.param(0));
   require_json(c.req);
-  send_json(c.res, jobs_.annotate(c.param(0), parse_body(c.req)));
+  json job = jobs_.annotate(c.param(0), parse_body(c.req));
+  send_json(c.res, linked(job));
 }
 
 void Api::get_job(RequestContext& c) {
   require_job_id(c.param(0));
   bool finished = false;
   auto text = jobs_.status_text(c.param(0), finished);
+  // The links where the view's sorted members have them, right after its
+  // id: the cached text is sent without being parsed again.
+  const std::string id = "\"id\":" + dump(json(c.param(0))) + ",";
+  if (const auto at = text.find(id); at != std::string::npos)
+    text.insert(at + id.size(), "\"links\":" + dump(job_links(c.param(0))) + ",");
   if (!finished) c.res.set_header("Retry-After", "1");
   c.res.set_content(std::move(text), "application/json");
 }
@@ -469,8 +492,8 @@ void Api::delete_job(RequestContext& c) {
   require_job_id(c.param(0));
   auto [what, st] = jobs_.cancel_or_delete(c.param(0));
   switch (what) {
-    case Removal::cancelled: send_json(c.res, st, 200); break;
-    case Removal::cancelling: send_json(c.res, st, 202); break;
+    case Removal::cancelled: send_json(c.res, linked(st), 200); break;
+    case Removal::cancelling: send_json(c.res, linked(st), 202); break;
     case Removal::deleted:
     case Removal::missing: c.res.status = 204; break;  // missing: a 404 was thrown
   }

@@ -34,6 +34,13 @@ bool wants_csv(const httplib::Request& req) {
   return format.empty() && req.get_header_value("Accept").find("text/csv") != std::string::npos;
 }
 
+// A sweep's view with its links; a list's items each with theirs.
+json& linked(json& sweep) {
+  const std::string self = api_path("/sweeps/") + sweep["id"].get<std::string>();
+  sweep["links"] = {{"self", self}, {"points", self + "/points"}, {"events", self + "/events"}};
+  return sweep;
+}
+
 // Progress events at most this often: a big sweep finishes points far
 // faster than a client wants to redraw.
 constexpr auto kProgressInterval = std::chrono::milliseconds(250);
@@ -48,7 +55,7 @@ void Api::submit_sweep(RequestContext& c) {
   auto sub = sweeps_.submit(body, std::move(sweep), key);
   c.res.set_header("Location", api_path("/sweeps/") + sub.id);
   if (sub.replayed) c.res.set_header("Idempotent-Replayed", "true");
-  send_json(c.res, sub.status, 202);
+  send_json(c.res, linked(sub.status), 202);
 }
 
 void Api::list_sweeps(RequestContext& c) {
@@ -57,7 +64,9 @@ void Api::list_sweeps(RequestContext& c) {
   auto cursor = c.req.get_param_value("cursor");
   if (!cursor.empty() && !looks_like_job_id(cursor))
     throw bad_request("cursor must be the next_cursor of an earlier page");
-  send_json(c.res, sweeps_.list(statuses, limit, cursor));
+  json page = sweeps_.list(statuses, limit, cursor);
+  for (auto& sweep : page["sweeps"]) linked(sweep);
+  send_json(c.res, page);
 }
 
 void Api::get_sweep(RequestContext& c) {
@@ -65,7 +74,7 @@ void Api::get_sweep(RequestContext& c) {
   json body = sweeps_.status(c.param(0));
   if (!is_finished(*parse_job_status(body["status"].get<std::string>())))
     c.res.set_header("Retry-After", "1");
-  send_json(c.res, body);
+  send_json(c.res, linked(body));
 }
 
 void Api::delete_sweep(RequestContext& c) {
@@ -74,7 +83,7 @@ void Api::delete_sweep(RequestContext& c) {
   if (what == Removal::deleted)
     c.res.status = 204;
   else
-    send_json(c.res, body, 200);
+    send_json(c.res, linked(body), 200);
 }
 
 void Api::sweep_points(RequestContext& c) {
@@ -99,7 +108,12 @@ void Api::sweep_points(RequestContext& c) {
 
 void Api::sweep_point(RequestContext& c) {
   require_sweep_id(c.param(0));
-  send_json(c.res, sweeps_.point(c.param(0), point_index(c.param(1))));
+  const std::size_t index = point_index(c.param(1));
+  json point = sweeps_.point(c.param(0), index);
+  const std::string sweep = api_path("/sweeps/") + c.param(0);
+  const std::string self = sweep + "/points/" + std::to_string(index);
+  point["links"] = {{"self", self}, {"result", self + "/result"}, {"sweep", sweep}};
+  send_json(c.res, point);
 }
 
 void Api::sweep_point_result(RequestContext& c) {
@@ -151,7 +165,8 @@ void Api::sweep_events(RequestContext& c) {
         std::string frame = state->first ? "retry: 2000\n\n" : "";
         state->first = false;
         try {
-          std::string text = dump(sweeps->status(id, false));
+          json status = sweeps->status(id, false);
+          std::string text = dump(linked(status));
           if (sweeps->finished(id)) {
             frame += std::string("event: done\nid: ") + kDoneEventId + "\ndata: " + text + "\n\n";
             state->over = true;

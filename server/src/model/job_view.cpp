@@ -1,6 +1,5 @@
 #include "job_view.hpp"
 
-#include "api_paths.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
 
@@ -28,17 +27,14 @@ Progress shown_progress(const JobRecord& r, const Progress& live) {
 }
 
 json status_json(const JobRecord& r, const Progress& live, bool cancel_requested) {
-  const std::string self = job_path(r.id);
-  json out = {
-      {"id", r.id},
-      {"status", name(r.status)},
-      {"problem", name(r.problem)},
-      {"created_at", iso8601(r.created_ms)},
-      {"started_at", nullable_time(r.started_ms)},
-      {"finished_at", nullable_time(r.finished_ms)},
-      {"attempts", r.attempts},
-      {"progress", to_json(shown_progress(r, live))},
-      {"links", {{"self", self}, {"result", self + "/result"}, {"events", self + "/events"}}}};
+  json out = {{"id", r.id},
+              {"status", name(r.status)},
+              {"problem", name(r.problem)},
+              {"created_at", iso8601(r.created_ms)},
+              {"started_at", nullable_time(r.started_ms)},
+              {"finished_at", nullable_time(r.finished_ms)},
+              {"attempts", r.attempts},
+              {"progress", to_json(shown_progress(r, live))}};
   if (r.summary) out["summary"] = to_json(*r.summary);
   if (r.error) out["error"] = to_json(*r.error);
   if (!r.annotation.empty()) out.update(to_json(r.annotation));

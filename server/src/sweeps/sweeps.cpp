@@ -3,7 +3,6 @@
 #include <spdlog/spdlog.h>
 
 #include "admission.hpp"
-#include "api_paths.hpp"
 #include "errors.hpp"
 #include "ids.hpp"
 #include "otoc/codec/codec.hpp"
@@ -16,12 +15,6 @@ namespace otoc::server {
 
 using nlohmann::json;
 using nlohmann::ordered_json;
-
-namespace {
-
-std::string sweep_path(const std::string& id) { return api_path("/sweeps/") + id; }
-
-}  // namespace
 
 SweepService::SweepService(Engine& engine, Metrics& metrics, SweepLimits limits)
     : engine_(engine), metrics_(metrics), limits_(limits) {
@@ -70,7 +63,6 @@ json SweepService::view(const EngineSweep& s, bool detail) const {
     axes.push_back(std::move(axis));
   }
   auto time = [](std::int64_t ms) { return ms ? json(iso8601(ms)) : json(nullptr); };
-  const std::string self = sweep_path(r.id);
   // What a list of sweeps names each by: the preset its base was given as
   // (null for a spec), and its problem.
   const json request = json::parse(r.request, nullptr, false);
@@ -78,32 +70,30 @@ json SweepService::view(const EngineSweep& s, bool detail) const {
                                request["base"].is_object() && request["base"].contains("preset")
                            ? &request["base"]["preset"]
                            : nullptr;
-  json out = {
-      {"id", r.id},
-      {"status", name(r.status)},
-      {"problem", sweep.base.value("problem", "")},
-      {"preset", preset && preset->is_string() ? *preset : json(nullptr)},
-      {"created_at", time(r.created_ms)},
-      {"started_at", time(r.started_ms)},
-      {"finished_at", time(r.finished_ms)},
-      {"mode", sweep.mode == codec::SweepMode::grid ? "grid" : "zip"},
-      {"keep", sweep.keep == codec::SweepKeep::full ? "full" : "summary"},
-      {"axes", std::move(axes)},
-      {"points", total},
-      {"counts",
-       {{"queued", cancelled ? 0 : left - running},
-        {"running", running},
-        {"succeeded", s.succeeded},
-        {"failed", s.failed},
-        {"cancelled", cancelled ? left - running : 0}}},
-      {"progress",
-       {{"done", done},
-        {"total", total},
-        {"fraction", total ? double(done) / double(total) : 1.0}}},
-      {"points_per_second", rate ? json(*rate) : json(nullptr)},
-      {"eta_seconds", eta},
-      {"cancel_requested", cancelled},
-      {"links", {{"self", self}, {"points", self + "/points"}, {"events", self + "/events"}}}};
+  json out = {{"id", r.id},
+              {"status", name(r.status)},
+              {"problem", sweep.base.value("problem", "")},
+              {"preset", preset && preset->is_string() ? *preset : json(nullptr)},
+              {"created_at", time(r.created_ms)},
+              {"started_at", time(r.started_ms)},
+              {"finished_at", time(r.finished_ms)},
+              {"mode", sweep.mode == codec::SweepMode::grid ? "grid" : "zip"},
+              {"keep", sweep.keep == codec::SweepKeep::full ? "full" : "summary"},
+              {"axes", std::move(axes)},
+              {"points", total},
+              {"counts",
+               {{"queued", cancelled ? 0 : left - running},
+                {"running", running},
+                {"succeeded", s.succeeded},
+                {"failed", s.failed},
+                {"cancelled", cancelled ? left - running : 0}}},
+              {"progress",
+               {{"done", done},
+                {"total", total},
+                {"fraction", total ? double(done) / double(total) : 1.0}}},
+              {"points_per_second", rate ? json(*rate) : json(nullptr)},
+              {"eta_seconds", eta},
+              {"cancel_requested", cancelled}};
   if (detail) out["document"] = codec::to_json(sweep);
   return out;
 }
@@ -248,12 +238,10 @@ json SweepService::point(const std::string& id, std::size_t index) const {
   const char* status = stored                                    ? name(stored->status)
                        : s.record.status == JobStatus::cancelled ? "cancelled"
                                                                  : "queued";
-  const std::string self = sweep_path(id) + "/points/" + std::to_string(index);
   return {{"index", index},
           {"status", status},
           {"spec", document(s.record)->point_spec(index)},
-          {"summary", stored ? json::parse(stored->row) : json(nullptr)},
-          {"links", {{"self", self}, {"result", self + "/result"}, {"sweep", sweep_path(id)}}}};
+          {"summary", stored ? json::parse(stored->row) : json(nullptr)}};
 }
 
 std::string SweepService::point_result(const std::string& id, std::size_t index,

@@ -58,7 +58,8 @@ class SweepService final : public WorkSource, EngineListener {
   SweepSubmission submit(const nlohmann::json& request, codec::Sweep sweep,
                          const std::string& idempotency_key);
   // Throws 404. `detail`: each axis's values and the canonical document
-  // (codec::to_json) too, which a map of the sweep needs.
+  // (codec::to_json) too, which a map of the sweep needs. The views carry
+  // no links: the HTTP layer adds them.
   nlohmann::json status(const std::string& id, bool detail = true) const;
   // Newest first, from just below `cursor` (an id; empty = the newest), at
   // most `limit`; {"sweeps": [...], "next_cursor": id or null}.

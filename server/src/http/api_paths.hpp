@@ -1,6 +1,7 @@
 // Where the API lives. The one spelling of its prefix: the app routes under
-// it, links and Location headers are built from it, and the OpenAPI document
-// names it as its server URL.
+// it, links and Location headers are built from it (here, in the HTTP layer:
+// the services' views carry no URL), and the OpenAPI document names it as
+// its server URL.
 #pragma once
 
 #include <string>

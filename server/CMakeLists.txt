@@ -83,6 +83,16 @@ otoc_server_library(otoc_server_http http
           static_files.cpp
   PUBLIC otoc_server_jobs otoc_server_sweeps PkgConfig::HTTPLIB)
 target_compile_definitions(otoc_server_http PRIVATE OTOC_VERSION="${PROJECT_VERSION}")
+# The OpenAPI document's own part (operations and the service's bodies) as
+# JSON, compiled in; openapi.cpp adds the codec's schemas to it.
+set(otoc_openapi_out "${CMAKE_CURRENT_BINARY_DIR}/openapi_document.cpp")
+add_custom_command(OUTPUT ${otoc_openapi_out}
+  COMMAND ${CMAKE_COMMAND} -DIN=${CMAKE_CURRENT_SOURCE_DIR}/src/http/openapi.json
+          -DOUT=${otoc_openapi_out} -DNAME=kOpenApiDocument
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/http/openapi.json
+          ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake VERBATIM)
+target_sources(otoc_server_http PRIVATE ${otoc_openapi_out})
 
 otoc_server_library(otoc_server app
   SOURCES config.cpp app.cpp

@@ -109,12 +109,9 @@ void require_job_id(const std::string& id) {
 }
 
 // A job's view with its links (the service's views carry none).
-json job_links(const std::string& id) {
-  const std::string self = job_path(id);
-  return {{"self", self}, {"result", self + "/result"}, {"events", self + "/events"}};
-}
 json& linked(json& job) {
-  job["links"] = job_links(job["id"].get<std::string>());
+  const std::string self = job_path(job["id"].get<std::string>());
+  job["links"] = {{"self", self}, {"result", self + "/result"}, {"events", self + "/events"}};
   return job;
 }
 
@@ -318,10 +315,12 @@ void Api::get_job(RequestContext& c) {
   bool finished = false;
   auto text = jobs_.status_text(c.param(0), finished);
   // The links where the view's sorted members have them, right after its
-  // id: the cached text is sent without being parsed again.
-  const std::string id = "\"id\":" + dump(json(c.param(0))) + ",";
+  // id: the cached text is sent without being parsed again (an id is of
+  // ULID letters, nothing to escape).
+  const std::string self = job_path(c.param(0)), id = "\"id\":\"" + c.param(0) + "\",";
   if (const auto at = text.find(id); at != std::string::npos)
-    text.insert(at + id.size(), "\"links\":" + dump(job_links(c.param(0))) + ",");
+    text.insert(at + id.size(), "\"links\":{\"events\":\"" + self + "/events\",\"result\":\"" +
+                                    self + "/result\",\"self\":\"" + self + "\"},");
   if (!finished) c.res.set_header("Retry-After", "1");
   c.res.set_content(std::move(text), "application/json");
 }

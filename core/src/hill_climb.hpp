@@ -68,6 +68,16 @@ inline bool cancel_requested(const SolveHooks& hooks) {
   return hooks.cancel_requested && hooks.cancel_requested();
 }
 
+// u_0's states for SolveHooks::on_initial_states, once `passes` holds its
+// forward pass: every s-th grid point, s the least that keeps within
+// kPreviewPoints.
+template <class Problem>
+void report_initial_states(const Passes<Problem>& passes, const SolveHooks& hooks) {
+  if (!hooks.on_initial_states) return;
+  const long N = passes.intervals(), most = SolveHooks::kPreviewPoints - 1;
+  hooks.on_initial_states(passes.states(std::max(1L, (N + most - 1) / most)));
+}
+
 // What climb() treats as a breakdown besides non-finite numbers.
 enum class CornerGuard {
   off,  // plain coordinates as the paper integrates them, however close to a corner
@@ -132,6 +142,7 @@ MethodOutcome climb(Passes<Problem>& passes, const ProblemSpec& spec, std::vecto
   ++out.forward_passes;
   if (!std::isfinite(J))
     return break_down("the initial control drives the state out of the open interval (0, 1)");
+  report_initial_states(passes, hooks);
 
   for (int k = 0;; ++k) {
     if constexpr (!Problem::logit) {

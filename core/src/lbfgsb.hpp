@@ -267,7 +267,10 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     fx = f(x);
   } catch (const Budget&) {  // max_evaluations = 0 is rejected by validation
   }
-  if (feasible) gradient();
+  if (feasible) {
+    report_initial_states(passes, hooks);
+    gradient();
+  }
   if (out.gradient_passes == 0) {
     out.status = SolveStatus::breakdown;
     out.breakdown = "the initial control drives the state out of the open interval (0, 1)";

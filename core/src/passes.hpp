@@ -7,6 +7,7 @@
 // A Passes object owns every buffer, so a pass allocates nothing.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <functional>
@@ -14,6 +15,7 @@
 #include <span>
 #include <vector>
 
+#include "otoc/result.hpp"
 #include "problems.hpp"
 
 namespace otoc::detail {
@@ -67,6 +69,25 @@ class Passes {
     double m = 1;
     for (const State& y : half_grid_) m = std::min(m, Problem::margin(y));
     return m;
+  }
+  // The last forward pass's states in plain coordinates at t_i = i*dt for
+  // i = 0, s, 2s, ... and N (the last always), s = stride: the result's
+  // trajectory at s = 1, a preview of fewer points at a larger s.
+  Trajectory states(long stride = 1) const {
+    Trajectory tr;
+    const auto points = static_cast<std::size_t>(N_ / stride + (N_ % stride ? 2 : 1));
+    tr.t.reserve(points), tr.x.reserve(points);
+    if constexpr (Problem::nx >= 2) tr.n.reserve(points);
+    if constexpr (Problem::nx == 3) tr.o.reserve(points);
+    for (long i = 0;; i = std::min(i + stride, N_)) {
+      const auto y = Problem::to_plain(state_at(i));
+      tr.t.push_back(static_cast<double>(i) * dt_);
+      tr.x.push_back(y[0]);
+      if constexpr (Problem::nx >= 2) tr.n.push_back(y[1]);
+      if constexpr (Problem::nx == 3) tr.o.push_back(y[2]);
+      if (i == N_) break;
+    }
+    return tr;
   }
   // Costate at t_i, i = 0..N, of the last backward pass.
   const State& costate_at(long i) const { return lambda_[i]; }

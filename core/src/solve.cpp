@@ -59,17 +59,13 @@ void fill_solution(const Passes<Problem>& passes, SolveResult& r) {
   const double dt = passes.dt();
   const auto points = static_cast<std::size_t>(N + 1);
   constexpr bool opinion = Problem::nx == 3;
-  Trajectory& tr = r.trajectory;
-  tr.t.resize(points), tr.x.resize(points), tr.n.resize(points);
+  r.trajectory = passes.states();
   r.lambda_x.resize(points), r.lambda_n.resize(points);
-  if (opinion) tr.o.resize(points), r.lambda_o.resize(points);
+  if (opinion) r.lambda_o.resize(points);
   for (long i = 0; i <= N; ++i) {
-    const auto y = Problem::to_plain(passes.state_at(i));
     const auto& l = passes.costate_at(i);
-    tr.t[i] = static_cast<double>(i) * dt;
-    tr.x[i] = y[0], tr.n[i] = y[1];
     r.lambda_x[i] = l[0], r.lambda_n[i] = l[1];
-    if constexpr (opinion) tr.o[i] = y[2], r.lambda_o[i] = l[2];
+    if constexpr (opinion) r.lambda_o[i] = l[2];
   }
   if constexpr (Problem::nx == 2) {
     r.switching_function.resize(points);

@@ -184,6 +184,50 @@ TEST_CASE("hooks: a stopped solve the caller discards skips the final control's 
   }
 }
 
+TEST_CASE("hooks: u_0's states come once, before k = 0, as a solve of no iterations has them") {
+  // fig4a (opinion, N = 5000) and fig2b (incentive, a sign-feedback u_0, N = 10^4), both methods.
+  for (const char* name : {"fig4a", "fig2b"})
+    for (SolverMethod method : {SolverMethod::hill_climb, SolverMethod::lbfgsb}) {
+      CAPTURE(name);
+      CAPTURE(static_cast<int>(method));
+      ProblemSpec spec = preset_spec(name);
+      spec.solver.method = method;
+      spec.solver.iterations = 3;
+      std::vector<Trajectory> seen;
+      int iterates_before = -1;
+      int iterates = 0;
+      SolveHooks hooks;
+      hooks.on_initial_states = [&](const Trajectory& t) {
+        seen.push_back(t);
+        iterates_before = iterates;
+      };
+      hooks.on_iteration = [&](const IterationRecord&) { ++iterates; };
+      solve(spec, hooks);
+      REQUIRE(seen.size() == 1);
+      CHECK(iterates_before == 0);
+      // The truth: u_0's own trajectory, the result of a hill climb of no iterations.
+      ProblemSpec none = spec;
+      none.solver.method = SolverMethod::hill_climb;
+      none.solver.iterations = 0;
+      const Trajectory full = solve(none).trajectory;
+      const Trajectory& t = seen[0];
+      const long N = static_cast<long>(full.t.size()) - 1;
+      const long stride = (N + SolveHooks::kPreviewPoints - 2) / (SolveHooks::kPreviewPoints - 1);
+      REQUIRE(t.t.size() <= static_cast<std::size_t>(SolveHooks::kPreviewPoints));
+      REQUIRE(t.t.size() == static_cast<std::size_t>(N / stride + (N % stride ? 2 : 1)));
+      CHECK(t.o.size() == (full.o.empty() ? 0 : t.t.size()));
+      CHECK(t.t.front() == 0);
+      CHECK(t.t.back() == full.t.back());
+      for (std::size_t j = 0; j < t.t.size(); ++j) {
+        const auto i = static_cast<std::size_t>(std::min(static_cast<long>(j) * stride, N));
+        CHECK(t.t[j] == full.t[i]);
+        CHECK(t.x[j] == full.x[i]);
+        CHECK(t.n[j] == full.n[i]);
+        if (!full.o.empty()) CHECK(t.o[j] == full.o[i]);
+      }
+    }
+}
+
 TEST_CASE(
     "hooks: an auto fallback to logit restarts once, and every report after it is one sequence") {
   // The issue's reproduction: plain coordinates round onto a corner at k = 9.

@@ -13,6 +13,12 @@ namespace otoc {
 struct SolveHooks {
   // Called once per iterate, k = 0..K, after J(u_k) and Theta(u_k) are known.
   std::function<void(const IterationRecord&)> on_iteration;
+  // Called with u_0's states once its first forward pass is done, long
+  // before the result: a consumer showing progress draws them. At most
+  // kPreviewPoints grid points, evenly strided, t = 0 and T_f included.
+  // Once per attempt, before its k = 0 iterate (a restart calls it again).
+  std::function<void(const Trajectory&)> on_initial_states;
+  static constexpr long kPreviewPoints = 2001;
   // Called when the iterates reported so far are abandoned and the solve
   // starts again at k = 0 (coordinates "auto" falling back to logit): a
   // consumer showing progress resets on it. At most once per solve.

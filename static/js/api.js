@@ -39,6 +39,8 @@ const SORT_POINTERS = {
   C2: '/objective/C2',
   u_max: '/control/u_max',
 };
+// The run table's ranges (GET /jobs?range=pointer:min:max).
+const RANGE_POINTERS = { theta: '/game/theta', C2: '/objective/C2', u_max: '/control/u_max', J: '/summary/J' };
 export function serverSort(sort = '') {
   const pointer = SORT_POINTERS[sort.replace(/^-/, '')];
   return pointer ? { pointer, order: sort.startsWith('-') ? 'desc' : 'asc' } : null;
@@ -130,7 +132,8 @@ export class Api {
     return this.call('GET', `jobs?${q}`);
   }
 
-  // One page of the run table's query {status, q, method, verdict, sort},
+  // One page of the run table's query {status, q, method, verdict, ranges, sort}
+  // (ranges: "key:min:max;..." with the keys of RANGE_POINTERS),
   // each job with its spec (the table's names and parameter columns) in the
   // one request. The server filters, searches and sorts every stored job;
   // a sort by a column it has no pointer for orders the loaded rows only.
@@ -140,6 +143,10 @@ export class Api {
     if (query.method) q.set('method', query.method);
     if (query.verdict) q.set('convergence', query.verdict);
     if (query.q?.trim()) q.set('q', query.q.trim());
+    for (const r of (query.ranges || '').split(';').filter(Boolean)) {
+      const [key, lo = '', hi = ''] = r.split(':');
+      if (RANGE_POINTERS[key]) q.append('range', `${RANGE_POINTERS[key]}:${lo}:${hi}`);
+    }
     const sort = serverSort(query.sort);
     if (sort) {
       q.set('sort', sort.pointer);

@@ -22,6 +22,7 @@ export class Controller {
     this.order = []; // job ids as the server lists them, newest first
     this.sims = []; // simulation ids, newest first
     this.cursor = null;
+    this.queries = 0; // the table's query changes: a listing asked before one is dropped
     this.specs = new Map(); // job id -> Promise of GET /jobs/{id}/spec
     this.regimes = new Map();
     this.stop = null; // stops following the current job
@@ -51,13 +52,14 @@ export class Controller {
     table.on('query', (q) => {
       const was = this.state.table;
       const reload =
-        ['status', 'q', 'method', 'verdict'].some((k) => (q[k] ?? '') !== (was[k] ?? '')) ||
+        ['status', 'q', 'method', 'verdict', 'ranges'].some((k) => (q[k] ?? '') !== (was[k] ?? '')) ||
         JSON.stringify(serverSort(q.sort)) !== JSON.stringify(serverSort(was.sort));
       this.state.table = q;
       this.writeUrl();
       if (reload) {
         this.order = []; // another query: the rows loaded before are not its answer
         this.cursor = null;
+        this.queries++; // nor is a listing of the old one still on its way
         this.loadJobs();
       } else this.renderTable();
     });
@@ -93,7 +95,7 @@ export class Controller {
 
   // ---- the URL ------------------------------------------------------------
   urlParams(view = this.state.view) {
-    const { status, q, method, verdict, sort } = this.state.table;
+    const { status, q, method, verdict, ranges, sort } = this.state.table;
     const own = this.views.pages[view]?.urlState?.() ?? {};
     return {
       run: this.state.current,
@@ -102,6 +104,7 @@ export class Controller {
       q,
       method,
       verdict,
+      ranges,
       sort: sort === DEFAULT_SORT ? null : sort,
       ...own,
     };
@@ -126,6 +129,7 @@ export class Controller {
       q: params.q || '',
       method: params.method || '',
       verdict: params.verdict || '',
+      ranges: params.ranges || '',
       sort: params.sort || DEFAULT_SORT,
     };
     this.views.table.setState(this.state.table);
@@ -276,6 +280,7 @@ export class Controller {
   // with "More" stay, below the new first page) or the one after `cursor`.
   async loadJobs(cursor) {
     const sorted = !!serverSort(this.state.table.sort);
+    const query = this.queries;
     let page;
     try {
       // A refresh of a sorted query asks again for as many rows as are shown.
@@ -286,6 +291,8 @@ export class Controller {
       return;
     }
     await this.presetSpecs; // the names come from the presets' specs
+    // A periodic refresh of the query before the last change, answered after it.
+    if (query !== this.queries) return;
     const ids = page.jobs.map((b) => {
       const r = this.jobRun(b);
       if (b.spec && !r.spec) {
@@ -323,8 +330,9 @@ export class Controller {
   renderTable() {
     // The server filters the jobs; the page's simulations have no method
     // filter or verdict to pass, and the table searches them itself.
-    const { status, method, verdict } = this.state.table;
-    const sims = method || verdict ? [] : this.sims.filter((id) => !status || this.runs.get(id)?.status === status);
+    const { status, method, verdict, ranges } = this.state.table;
+    const sims =
+      method || verdict || ranges ? [] : this.sims.filter((id) => !status || this.runs.get(id)?.status === status);
     const rows = [...sims, ...this.order].map((id) => this.runs.get(id)).filter(Boolean);
     const paperJ = (r) => (r.preset && !r.edits?.length ? r.preset.published_J : null);
     this.views.table.render(rows, {

@@ -188,9 +188,13 @@ async function main() {
   const have = (await api('jobs?limit=1000')).jobs.length;
   // Every tenth by lbfgsb: the lbfgsb runs reach far past the newest 50.
   const lbfgsbSmall = { ...small, overrides: { ...small.overrides, solver: { iterations: 1, method: 'lbfgsb' } } };
+  // Every seventh at another θ: a θ range reaches far past the newest 50 too.
+  const atTheta = (spec, k) => (k % 7 ? spec : { ...spec, overrides: { ...spec.overrides, game: { theta: 0.35 } } });
   for (let i = have; i < 500; i += 25)
     await Promise.all(
-      Array.from({ length: Math.min(25, 500 - i) }, (_, j) => post('jobs', (i + j) % 10 ? small : lbfgsbSmall)),
+      Array.from({ length: Math.min(25, 500 - i) }, (_, j) =>
+        post('jobs', atTheta((i + j) % 10 ? small : lbfgsbSmall, i + j)),
+      ),
     );
   await settled();
   check('500 jobs are stored', (await api('jobs?limit=1000')).jobs.length === 500);
@@ -224,7 +228,7 @@ async function main() {
   check(
     'the Method filter asks the server: the first page of every hill_climb run, newest first',
     hill.length === 50 && hill.every((id, i) => id === hillAll[i]),
-    `${hill.length} rows of ${hillAll.length} hill_climb runs`,
+    `${hill.length} rows of ${hillAll.length} hill_climb runs; first difference at row ${hill.findIndex((id, i) => id !== hillAll[i])}: ${hill.find((id, i) => id !== hillAll[i])} (${all.find((j) => j.id === hill.find((x, i) => x !== hillAll[i]))?.spec.solver.method}), the API's ${hillAll[hill.findIndex((id, i) => id !== hillAll[i])]}`,
   );
   const lb = await listed(() => page.selectOption('#job-method', 'lbfgsb'), { method: 'lbfgsb' });
   check(
@@ -244,6 +248,22 @@ async function main() {
     `${nc.length} rows, ${notConv.length} not converged`,
   );
   await listed(() => page.selectOption('#job-verdict', ''), {});
+  // A θ range: the server's answer over every stored job, also in the URL.
+  const inTheta = all.filter((j) => j.spec.game.theta >= 0.3 && j.spec.game.theta <= 0.4).map((j) => j.id);
+  await page.click('#job-ranges summary');
+  await page.fill('#range-theta-min', '0.3');
+  const th = await listed(() => page.fill('#range-theta-max', '0.4'), { range: '/game/theta:0.3:0.4' });
+  check(
+    'a θ range finds the runs in it among 500 stored jobs: the newest 50 of them, reaching past the newest 50 jobs',
+    inTheta.length > 50 &&
+      th.length === 50 &&
+      th.every((id, i) => id === inTheta[i]) &&
+      all.findIndex((j) => j.id === th.at(-1)) > 300 &&
+      page.url().includes('ranges=theta:0.3:0.4'),
+    `${th.length} rows, ${inTheta.length} runs with θ in [0.3, 0.4]; the last shown is job ${all.findIndex((j) => j.id === th.at(-1))} of ${all.length}; ${page.url()}`,
+  );
+  await page.fill('#range-theta-min', '');
+  await listed(() => page.fill('#range-theta-max', ''), {});
   // Sorted by J on the server: the first row is the largest J of every stored job, not of the loaded rows.
   const byJ = await listed(() => page.click('#job-table th[data-key="J"] button'), {
     sort: '/summary/J',

@@ -21,6 +21,14 @@ const COLS = [
   ['time', 'Solve s'],
   ['created', 'Age'],
 ];
+// The ranges the server filters by (api.js has their pointers), as
+// "key:min:max" joined by ";" in the table's state and the URL.
+const RANGES = [
+  ['theta', 'θ'],
+  ['C2', 'C2'],
+  ['u_max', 'u_max'],
+  ['J', 'J'],
+];
 const NUMERIC = new Set(['theta', 'C2', 'u_max', 'J', 'paper', 'theta_end', 'time']);
 
 export class RunsTable {
@@ -54,6 +62,34 @@ export class RunsTable {
           el('th', { scope: 'col' }, 'Actions'),
         ),
       );
+    this.ranges = {};
+    root.querySelector('#job-range-fields').append(
+      ...RANGES.map(([key, name]) => {
+        const input = (end) =>
+          (this.ranges[`${key}-${end}`] = el('input', {
+            id: `range-${key}-${end}`,
+            type: 'number',
+            step: 'any',
+            inputmode: 'decimal',
+            'aria-label': `${name} ${end === 'min' ? 'at least' : 'at most'}`,
+            placeholder: end === 'min' ? 'from' : 'to',
+          }));
+        return el(
+          'div',
+          { class: 'range' },
+          el('span', { class: 'range-name' }, name),
+          input('min'),
+          '–',
+          input('max'),
+        );
+      }),
+    );
+    // A range asks the server once typing pauses, as the search does.
+    for (const input of Object.values(this.ranges))
+      input.addEventListener('input', () => {
+        clearTimeout(this.typing);
+        this.typing = setTimeout(() => this.handlers.query?.(this.state()), 400);
+      });
     for (const select of [this.status, this.method, this.verdict])
       select.addEventListener('change', () => this.handlers.query?.(this.state()));
     // The server searches: one request once typing pauses.
@@ -79,10 +115,20 @@ export class RunsTable {
       q: this.query,
       method: this.method.value,
       verdict: this.verdict.value,
+      ranges: RANGES.map(([key]) => [key, this.ranges[`${key}-min`].value, this.ranges[`${key}-max`].value])
+        .filter(([, lo, hi]) => lo !== '' || hi !== '')
+        .map((r) => r.join(':'))
+        .join(';'),
       sort: this.sort,
     };
   }
-  setState({ status = '', q = '', method = '', verdict = '', sort = '-created' }) {
+  setState({ status = '', q = '', method = '', verdict = '', ranges = '', sort = '-created' }) {
+    const given = Object.fromEntries(ranges.split(';').map((r) => [r.split(':')[0], r.split(':').slice(1)]));
+    for (const [key] of RANGES) {
+      this.ranges[`${key}-min`].value = given[key]?.[0] ?? '';
+      this.ranges[`${key}-max`].value = given[key]?.[1] ?? '';
+    }
+    if (ranges) this.root.querySelector('#job-ranges').open = true;
     this.status.value = status;
     this.method.value = method;
     this.verdict.value = verdict;

@@ -416,6 +416,7 @@ void add_result_schemas(json& defs) {
 json to_json(const IterationRecord& r) { return detail::write_members(detail::kIterateMembers, r); }
 json to_json(const SolveStats& s) { return detail::write_members(detail::kStatsMembers, s); }
 json to_json(const Restart& r) { return detail::write_members(detail::kRestartMembers, r); }
+json to_json(const Trajectory& t) { return detail::to_json_trajectory(t); }
 json to_json(const StartOutcome& s) { return detail::write_members(detail::kStartMembers, s); }
 json to_json(const SolveResult& r) { return detail::write_members(detail::kResultMembers, r); }
 json to_json(const SolveResult& r, const Provenance& p) {

@@ -293,7 +293,8 @@ TEST_CASE("event streams: a late stream gets the ring from the start, and Last-E
   REQUIRE(evs.size() >= 3);
   CHECK(evs[0].first == "status");
   CHECK(first_data(text)["progress"]["iterate"].is_null());  // as it was when the job started
-  CHECK(evs[1].first == "iteration");
+  CHECK(evs[1].first == "states");                           // u_0's, before k = 0
+  CHECK(evs[2].first == "iteration");
   CHECK(text.find("\"k\":0,") < text.find("\"k\":1,"));
 
   // Resuming after event 2: event 3 comes next, nothing before it.
@@ -327,16 +328,17 @@ TEST_CASE("event streams: a finished job's reconnect gets what it missed, then d
   s.http().Delete(("/api/v1/jobs/" + blocker).c_str());
   json done = wait_job(s.http(), id, is_finished, std::chrono::seconds(40));
   REQUIRE(done["status"] == "succeeded");
-  // Finished: Last-Event-ID 2 gets every iteration after event 2, then done.
+  // Finished: status 1, states 2, k = 0 at 3; Last-Event-ID 3 gets every
+  // iteration after event 3, then done.
   const int done_k = done["summary"]["iterations_done"];
-  REQUIRE(done_k + 2 < 512);
+  REQUIRE(done_k + 3 < 512);
   Conn again(s.port());
-  again.send(get_request("/api/v1/jobs/" + id + "/events", "Last-Event-ID: 2\r\n"));
+  again.send(get_request("/api/v1/jobs/" + id + "/events", "Last-Event-ID: 3\r\n"));
   auto evs = events_of(again.read_until("event: done"));
   REQUIRE(evs.size() == std::size_t(done_k) + 1);  // k = 1..done_k, then done
   for (std::size_t i = 0; i + 1 < evs.size(); ++i) {
     CHECK(evs[i].first == "iteration");
-    CHECK(evs[i].second == long(3 + i));
+    CHECK(evs[i].second == long(4 + i));
   }
   CHECK(evs.back().first == "done");
 }

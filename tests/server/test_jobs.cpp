@@ -150,6 +150,28 @@ TEST_CASE(
       CHECK(!e.data.contains("iterations"));
     }
   CHECK(ks == std::vector<int>{0, 1, 2, 3, 4, 5, 6});
+  // u_0's states once, before k = 0: fig4a's grid (N = 5000) every third
+  // point and T_f, the core's u_0 trajectory (a solve of no iterations).
+  std::vector<std::size_t> states, first_iteration;
+  for (std::size_t i = 0; i < events.size(); ++i) {
+    if (events[i].name == "states") states.push_back(i);
+    if (events[i].name == "iteration" && first_iteration.empty()) first_iteration.push_back(i);
+  }
+  REQUIRE(states.size() == 1);
+  REQUIRE(first_iteration.size() == 1);
+  CHECK(states[0] < first_iteration[0]);
+  const json& preview = events[states[0]].data;
+  json none = otoc::find_preset("fig4a")->spec;
+  none.merge_patch(quick_spec("fig4a", 0)["overrides"]);
+  const otoc::Trajectory u0 = otoc::solve(otoc::codec::parse_problem(none)).trajectory;
+  REQUIRE(preview["t"].size() == 1668);
+  for (std::size_t j = 0; j < preview["t"].size(); ++j) {
+    const std::size_t i = std::min<std::size_t>(3 * j, u0.t.size() - 1);
+    CHECK(preview["t"][j].get<double>() == u0.t[i]);
+    CHECK(preview["x"][j].get<double>() == u0.x[i]);
+    CHECK(preview["n"][j].get<double>() == u0.n[i]);
+    CHECK(preview["o"][j].get<double>() == u0.o[i]);
+  }
 
   // Connecting after the end: the current state, then the final event.
   auto late = read_events(s, id);
@@ -586,15 +608,15 @@ TEST_CASE("jobs: after the end, Last-Event-ID replays what was missed, and done'
   CHECK(fresh[1].name == "done");
   const std::uint64_t last = std::stoull(fresh[0].id);
   CHECK(fresh[1].id == "done");
-  // Status 1, iterations k = 0..4: a reconnect after event 3 gets 4..last,
-  // iterations k = 2..4 and nothing else, then done.
-  REQUIRE(last == 6);
-  const auto [mid_status, mid] = stream("3");
+  // Status 1, states 2, iterations k = 0..4: a reconnect after event 4 gets
+  // 5..last, iterations k = 2..4 and nothing else, then done.
+  REQUIRE(last == 7);
+  const auto [mid_status, mid] = stream("4");
   CHECK(mid_status == 200);
   REQUIRE(mid.size() == 4);
   for (int i = 0; i < 3; ++i) {
     CHECK(mid[i].name == "iteration");
-    CHECK(mid[i].id == std::to_string(4 + i));
+    CHECK(mid[i].id == std::to_string(5 + i));
     CHECK(mid[i].data["k"] == 2 + i);
   }
   CHECK(mid[3].name == "done");

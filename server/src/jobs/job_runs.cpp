@@ -110,6 +110,17 @@ void JobService::execute(const JobPtr& job, const Stop& stop) {
     }
     cv_events_.notify_all();
   };
+  // u_0's states, for a stream to draw before the result. Too large to relay
+  // to another node's streams (publish_loop leaves it out), which draw the
+  // result only.
+  hooks.on_initial_states = [&](const Trajectory& states) {
+    nlohmann::json data = codec::to_json(states);
+    {
+      std::lock_guard lock(mu_);
+      publish(*job, job->events.push(EventKind::states, data), EventKind::states, data);
+    }
+    cv_events_.notify_all();
+  };
   hooks.on_restart = [&](const Restart& restart) {
     nlohmann::json data = codec::to_json(restart);
     {

@@ -6,6 +6,7 @@ const char* name(EventKind k) {
   switch (k) {
     case EventKind::status: return "status";
     case EventKind::iteration: return "iteration";
+    case EventKind::states: return "states";
     case EventKind::restart: return "restart";
     case EventKind::done: return "done";
     case EventKind::deleted: return "deleted";

@@ -17,9 +17,10 @@
 namespace otoc::server {
 
 // status: a status body (first on every stream, and when a job starts running
-// or a stream fell behind); iteration: one iterate; restart: the iterates so
-// far are abandoned; done, deleted, shutdown: the stream's last event.
-enum class EventKind { status, iteration, restart, done, deleted, shutdown };
+// or a stream fell behind); iteration: one iterate; states: u_0's states
+// (a preview before the result); restart: the iterates so far are
+// abandoned; done, deleted, shutdown: the stream's last event.
+enum class EventKind { status, iteration, states, restart, done, deleted, shutdown };
 const char* name(EventKind);
 
 // The SSE id of a stream's `done`: the same on every node and after a

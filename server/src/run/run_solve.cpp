@@ -85,6 +85,7 @@ SolveOutcome run_solve(const ProblemSpec& spec, const RunHooks& hooks) {
   StopRequest stopped_by = StopRequest::none;
   SolveHooks solve_hooks;
   solve_hooks.on_iteration = hooks.on_iteration;
+  solve_hooks.on_initial_states = hooks.on_initial_states;
   solve_hooks.on_restart = [&](const Restart& r) {
     ++restarts;
     if (hooks.on_restart) hooks.on_restart(r);

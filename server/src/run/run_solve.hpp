@@ -35,6 +35,7 @@ std::function<StopRequest()> with_deadline(std::function<StopRequest()> asked,
 
 struct RunHooks {
   std::function<void(const IterationRecord&)> on_iteration;
+  std::function<void(const Trajectory&)> on_initial_states;  // SolveHooks::on_initial_states
   std::function<void(const Restart&)> on_restart;
   // Polled as often as the core polls SolveHooks::cancel_requested: before
   // every iteration and between the passes of one.

@@ -49,6 +49,9 @@ json to_json(const SolveStats&);
 IterationRecord parse_iteration(const json&);
 SolveStats parse_stats(const json&);
 json to_json(const Restart&);  // {"coordinates", "reason"}
+// {"t", "x", "n", "o"?}: states on a grid, as a result's `after` and the
+// service's `states` events (u_0's, before the result) carry them.
+json to_json(const Trajectory&);
 // {"guess", "J", "theta", "gradient_norm", "status", "iterations"}: one start
 // of a multi-start solve (J, theta, gradient_norm null if it has no solution).
 json to_json(const StartOutcome&);

@@ -184,12 +184,13 @@ export class Api {
   //   status, done  a status body {id, status, progress: {iterations: K, restarts,
   //                 iterate: null | iterate}, summary?, error?}; done is the last
   //   iteration     one iterate {k, J, theta, step, backtracks}
+  //   states        u_0's states {t, x, n, o?} (at most 2001 grid points), before k = 0
   //   restart       {coordinates, reason}: the iterates so far are abandoned
   //   deleted       the job is gone; shutdown: the server stops (poll until back)
   // When the stream breaks, it polls the status body instead. Calls
-  // onStatus(body), onIterate(iterate), onRestart(restart) and once
-  // onEnd(final status body, or null if deleted). Returns a function that stops.
-  follow(id, { onStatus, onIterate, onRestart, onEnd }) {
+  // onStatus(body), onIterate(iterate), onStates(states), onRestart(restart)
+  // and once onEnd(final status body, or null if deleted). Returns a function that stops.
+  follow(id, { onStatus, onIterate, onStates, onRestart, onEnd }) {
     return this.#follow(
       `jobs/${enc(id)}/events`,
       { fetchStatus: () => this.job(id), isEnd: (body) => FINISHED.has(body.status), onStatus, onEnd },
@@ -197,6 +198,7 @@ export class Api {
         status,
         done: status,
         iteration: onIterate,
+        states: onStates,
         restart: onRestart,
         shutdown: () => fallBack(1000),
       }),

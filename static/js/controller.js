@@ -412,12 +412,14 @@ export class Controller {
     this.order = [r.id, ...this.order.filter((id) => id !== r.id)];
     // The server's spec (for the details and the diff) is asked with the result, not now: the
     // solve and its result would share the server with it.
-    this.show('run');
+    // The stream first: it connects while the page draws below (its events
+    // are handled after this task, once the run view has started).
     this.state.current = r.id;
+    this.follow(r);
+    this.show('run');
     this.writeUrl(true);
     this.views.run.start(r);
     this.refreshRun();
-    this.follow(r);
     this.renderTable();
     this.views.run.reveal();
   }
@@ -473,8 +475,14 @@ export class Controller {
         add(it);
         live();
       },
+      // u_0's states, drawn until the result's replace them.
+      onStates: (states) => {
+        r.preview = states;
+        if (mine() && !r.result?.trajectory) this.views.run.preview(r);
+      },
       onRestart: (x) => {
         r.restart = x;
+        r.preview = null; // the new attempt's come next
         r.progress = { ...r.progress, restarts: r.progress.restarts + 1, iterate: null };
         r.history = [];
         live();
@@ -526,11 +534,13 @@ export class Controller {
       this.refreshRun();
       if (r.result.trajectory) this.views.run.draw(r);
     };
-    if (draw) this.views.run.message('Loading the result…');
+    // u_0's states, when the stream brought them, stay until the result's replace them.
+    if (draw) this.views.run.message('Loading the result…', r.preview ? ['phase', 'control'] : undefined);
     const fetchPart = (name) =>
       this.part(() => this.api.resultPart(r.id, name)).then((p) => {
         Object.assign(r.result, p);
         if (p.history) r.history = p.history;
+        if (p.trajectory) r.preview = null; // u_0's states: replaced
         show();
       });
     const each = [fetchPart('main').then(() => fetchPart('after'))];

@@ -655,48 +655,89 @@ async function main() {
   );
 
   // ---- click to state plot, several times (the machine is shared: the median is reported) ---
+  // The first state plot is u_0's states from the job's event stream (`states`), drawn
+  // while it solves; the result's replace them. Both are timed from the click.
   await page.evaluate(() => {
     document.addEventListener('click', (e) => e.target.id === 'submit' && (window.__clicked = performance.now()), true);
     new MutationObserver(() => {
-      if (window.__clicked && !window.__plotted && Number(document.querySelector('#plot-states').dataset.points) > 0)
-        [window.__plotted, window.__plottedRun] = [performance.now() - window.__clicked, location.hash];
+      const card = document.querySelector('#plot-states');
+      if (!window.__clicked || !(Number(card.dataset.points) > 0)) return;
+      const at = performance.now() - window.__clicked;
+      if (!window.__plotted)
+        window.__plotted = { ms: at, run: location.hash, preview: card.dataset.preview, points: card.dataset.points };
+      if (!window.__final && card.dataset.preview === '' && card.dataset.afterHorizon) window.__final = at;
     }).observe(document.querySelector('#plot-states'), { attributes: true });
   });
   const timings = [];
   for (let i = 0; i < 5; i++) {
-    await page.evaluate(() => (window.__plotted = null));
+    await page.evaluate(() => (window.__plotted = window.__final = null));
     const posted = jobPost();
     await page.click('#submit');
     const tid = (await (await posted).json()).id;
     await page.waitForFunction(() => window.__plotted, null, { timeout: 30000 });
-    const [ms, plottedRun] = await page.evaluate(() => [window.__plotted, window.__plottedRun]);
-    if (!plottedRun.includes(tid)) throw new Error(`timed the wrong plot: ${plottedRun}, not ${tid}`);
+    const first = await page.evaluate(() => window.__plotted);
+    if (!first.run.includes(tid)) throw new Error(`timed the wrong plot: ${first.run}, not ${tid}`);
+    // The next click only once this run is drawn in full (its continuation too).
+    await page.waitForSelector('#run-reason', { timeout: 20000 });
+    await page.waitForFunction(() => window.__final, null, { timeout: 20000 });
     const st = (await api(`jobs/${tid}`)).body;
     // When the page asked for the result and when it had it, from the click.
-    const [resultStart, resultEnd] = await page.evaluate((tid) => {
+    const [resultStart, resultEnd, final] = await page.evaluate((tid) => {
       const e = performance.getEntriesByType('resource').find((x) => x.name.includes(`/jobs/${tid}/result?exclude`));
-      return e ? [e.startTime - window.__clicked, e.responseEnd - window.__clicked] : [NaN, NaN];
+      return e
+        ? [e.startTime - window.__clicked, e.responseEnd - window.__clicked, window.__final]
+        : [NaN, NaN, window.__final];
     }, tid);
     timings.push({
-      ms,
+      id: tid,
+      ms: first.ms,
+      preview: first.preview === 'u0',
+      previewPoints: first.preview === 'u0' ? Number(first.points) : null,
+      final,
       server: Date.parse(st.finished_at) - Date.parse(st.created_at),
       solve: st.summary.solve_ms,
       resultStart,
       resultEnd,
     });
-    // The next click only once this run is drawn in full (its continuation too).
-    await page.waitForSelector('#run-reason', { timeout: 20000 });
-    await page.waitForFunction(() => document.querySelector('#plot-states').dataset.afterHorizon, null, {
-      timeout: 20000,
-    });
   }
   const median = (xs) => [...xs].sort((a, b) => a - b)[Math.floor(xs.length / 2)];
   const clickMs = median(timings.map((t) => t.ms));
+  const finalMs = median(timings.map((t) => t.final));
+  const previews = timings.filter((t) => t.preview);
+  // The stream's states are u_0's trajectory, a solve of no iterations at every s-th grid point.
+  {
+    // A fig4a job's stream (one opened after the job started replays it from its start).
+    const stream = await subscribe((await post('jobs', { preset: 'fig4a' })).body.id);
+    const events = await stream.read();
+    const states = events.find((e) => e.event === 'states')?.data;
+    check(
+      "a fig4a job's stream carries its states before its first iteration",
+      !!states && events.findIndex((e) => e.event === 'states') < events.findIndex((e) => e.event === 'iteration'),
+      events
+        .map((e) => e.event)
+        .slice(0, 4)
+        .join(', '),
+    );
+    const none = (await post('jobs', { preset: 'fig4a', overrides: { solver: { iterations: 0 } } })).body.id;
+    for (let i = 0; i < 300 && (await api(`jobs/${none}`)).body.status !== 'succeeded'; i++)
+      await new Promise((r) => setTimeout(r, 100)); // the result check below says if it never came
+    const u0 = (await api(`jobs/${none}/result?fields=trajectory`)).body.trajectory;
+    const N = u0.t.length - 1,
+      stride = Math.ceil(N / 2000);
+    const at = (j) => Math.min(j * stride, N);
+    const same = ['t', 'x', 'n', 'o'].every((v) => states[v].every((y, j) => y === u0[v][at(j)]));
+    check(
+      "the states event holds u_0's trajectory (a solve of no iterations) at every s-th point",
+      same && states.t.at(-1) === u0.t.at(-1) && states.t.length <= 2001,
+      `${states.t.length} points, stride ${stride}`,
+    );
+  }
   const TOLERATED = Number(process.env.OTOC_E2E_PLOT_MS || 2000);
   check(
     `click to state plot for fig4a: median of 5 at most ${TOLERATED} ms here (target 400 ms)`,
     clickMs <= TOLERATED,
-    `median ${clickMs.toFixed(0)} ms [${timings.map((t) => t.ms.toFixed(0)).join(', ')}]; server submit to finish median ${median(timings.map((t) => t.server))} ms, solve ${median(timings.map((t) => t.solve)).toFixed(0)} ms; result request from click median ${median(timings.map((t) => t.resultStart)).toFixed(0)}–${median(timings.map((t) => t.resultEnd)).toFixed(0)} ms; load average ${os
+    // A stream that connects only after its job ended (under load) has no states: then the result's come first.
+    `first state plot median ${clickMs.toFixed(0)} ms (u_0's in ${previews.length} of 5) [${timings.map((t) => t.ms.toFixed(0)).join(', ')}]; the result's state plot median ${finalMs.toFixed(0)} ms [${timings.map((t) => t.final.toFixed(0)).join(', ')}]; server submit to finish median ${median(timings.map((t) => t.server))} ms, solve ${median(timings.map((t) => t.solve)).toFixed(0)} ms; result request from click median ${median(timings.map((t) => t.resultStart)).toFixed(0)}–${median(timings.map((t) => t.resultEnd)).toFixed(0)} ms; load average ${os
       .loadavg()
       .map((x) => x.toFixed(2))
       .join(' ')}`,
@@ -791,6 +832,16 @@ async function main() {
       liveK >= 1 &&
       liveK <= liveStatus.progress.iterate.k,
     `page ${live}, server at k = ${liveStatus.progress.iterate?.k}`,
+  );
+  // While it runs, the state plot shows u_0's states from the stream (every 15th of 30000 intervals).
+  await page.waitForFunction(() => document.querySelector('#plot-states').dataset.preview === 'u0', null, {
+    timeout: 15000,
+  });
+  check(
+    "while a job runs, the state plot shows u_0's states from its stream, said so in its title",
+    (await points('#plot-states')) === 2 * 2001 &&
+      (await page.textContent('#plot-states h3')) === 'States x, n under the initial control u_0',
+    `${await points('#plot-states')} points; ${await page.textContent('#plot-states h3')}`,
   );
   await shot('running');
   await page.click('#cancel');
@@ -1347,7 +1398,7 @@ async function main() {
   clearTimeout(watchdog);
   finish(
     0,
-    `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; page ${kb(weight.total)}, click to state plot median ${clickMs.toFixed(0)} ms; screenshots in ${ARTIFACTS})`,
+    `e2e_dashboard: PASS (${checks.length} checks in ${((Date.now() - started) / 1000).toFixed(1)} s; page ${kb(weight.total)}, click to state plot median ${clickMs.toFixed(0)} ms (the result's ${finalMs.toFixed(0)} ms); screenshots in ${ARTIFACTS})`,
   );
 }
 

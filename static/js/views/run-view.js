@@ -214,6 +214,7 @@ export class RunView {
     if (solve) for (const k of ['J', 'theta']) c[k].clear('Waiting for the first iterate…');
     this.message(solve ? 'Solving…' : 'Simulating…');
     c.states.root.dataset.afterHorizon = '';
+    c.states.root.dataset.preview = '';
     for (const k of ['states', 'control', 'phase', 'switching']) c[k].caption.textContent = ''; // the last run's
   }
 
@@ -249,6 +250,19 @@ export class RunView {
     return run.kind === 'solve' ? `${fileSafe(run.label)}-${short(run.id)}` : fileSafe(run.label);
   }
 
+  // u_0's states from the job's event stream, drawn while it solves (long
+  // before the result) and marked as such; draw() replaces them.
+  preview(run) {
+    const c = this.cards.states,
+      tr = run.preview;
+    const vars = tr.o ? 'x, n, o' : 'x, n';
+    c.setTitle(`States ${vars} under the initial control u_0`);
+    const one = [{ label: run.label, result: { trajectory: tr } }];
+    c.plot(statesSpec(one, { file: this.file(run), fileTitle: `${c.title}: ${run.label}` }));
+    c.root.dataset.preview = 'u0';
+    c.caption.textContent = `The states under u_0, the control the solve starts from (${tr.t.length} of the grid's points). The optimised states replace them when the solve ends.`;
+  }
+
   // Everything of a run's result that has arrived ({trajectory, after?, history?}):
   // the states at once, the other plots in the next task, so the first is on
   // screen sooner.
@@ -265,6 +279,7 @@ export class RunView {
     c.states.setTitle(run.kind === 'solve' ? `States ${vars}` : `States ${vars} (simulation, no control)`);
     const one = [{ label: run.label, result: res, history: run.history }];
     c.states.plot(statesSpec(one, { file, end, fileTitle: `${c.states.title}: ${run.label}` }));
+    c.states.root.dataset.preview = '';
     c.states.root.dataset.afterHorizon = after
       ? `${res.trajectory.t.at(-1)}..${res.after.t.at(-1)}`
       : res.after

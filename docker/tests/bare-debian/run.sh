@@ -74,7 +74,10 @@ cmake_at=$(awk '$2 == "cmake" && $3 == "-S" {print $1; exit}' "$work/run.log")
 hits=$({ docker exec "$name" sh -c 'command -v ccache >/dev/null && ccache --print-stats' 2>/dev/null || true; } \
   | awk -F'\t' '$1 ~ /^(direct|preprocessed)_cache_hit$/ {h += $2} $1 == "cache_miss" {m = $2}
                 END {if (NR) printf ", compiler cache: %d hits, %d misses", h, m}')
-check "'$run_cmd' serves /api/v1/health after $took s (cmake from ${cmake_at:-?} s$hits)" test "$(health)" = 200
+# The container's CPU so far (its cgroup, v1 or v2): what the host's CPU figures leave out.
+cpu=$(docker exec "$name" sh -c 'cat /sys/fs/cgroup/cpuacct/cpuacct.usage 2>/dev/null ||
+  awk "\$1 == \"usage_usec\" {print \$2 * 1000}" /sys/fs/cgroup/cpu.stat' 2>/dev/null | awk '{printf "%.0f", $1 / 1e9}')
+check "'$run_cmd' serves /api/v1/health after $took s (cmake from ${cmake_at:-?} s$hits, CPU ${cpu:-?} s)" test "$(health)" = 200
 # The host's compile hits here only where every header is the same: a development package
 # of another version (this machine behind its mirror) makes all that include it misses.
 if [[ -n $ccache_dir ]]; then

@@ -3,9 +3,17 @@
 # without a lock (job model, run_solve, event ring, retention) and of the
 # store reach into server/src through the libraries they link.
 find_package(SQLite3 REQUIRED)
+# The doctest runner and the test server helpers, compiled once for both test executables.
+# Every response the server tests' clients receive is recorded here, and
+# held to the served openapi.json after the last of them (the fixture below).
+set(OTOC_TEST_RESPONSES_DIR "${CMAKE_CURRENT_BINARY_DIR}/responses")
+add_library(otoc_server_test_support OBJECT main.cpp support.cpp)
+target_link_libraries(otoc_server_test_support PUBLIC otoc::server doctest::doctest otoc::flags)
+target_compile_definitions(otoc_server_test_support PUBLIC
+  OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>"
+  OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  OTOC_TEST_RESPONSES_DIR="${OTOC_TEST_RESPONSES_DIR}")
 add_executable(otoc_server_tests
-  main.cpp
-  support.cpp
   test_config.cpp
   test_model.cpp
   test_run_solve.cpp
@@ -17,15 +25,8 @@ add_executable(otoc_server_tests
   test_hostile.cpp
   test_search.cpp
   test_budget.cpp)
-target_link_libraries(otoc_server_tests PRIVATE otoc::server otoc_server_sqlite SQLite::SQLite3
-  doctest::doctest otoc::flags)
-# Every response the server tests' clients receive is recorded here, and
-# held to the served openapi.json after the last of them (the fixture below).
-set(OTOC_TEST_RESPONSES_DIR "${CMAKE_CURRENT_BINARY_DIR}/responses")
-target_compile_definitions(otoc_server_tests PRIVATE
-  OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>"
-  OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  OTOC_TEST_RESPONSES_DIR="${OTOC_TEST_RESPONSES_DIR}")
+target_link_libraries(otoc_server_tests PRIVATE otoc_server_test_support otoc_server_sqlite
+  SQLite::SQLite3)
 add_dependencies(otoc_server_tests otoc-server)
 doctest_discover_tests(otoc_server_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 60
   FIXTURES_REQUIRED responses)
@@ -53,8 +54,6 @@ string(SUBSTRING "${otoc_pg_hash}" 0 10 otoc_pg_hash)
 set(OTOC_TEST_PG_DIR "/tmp/otoc-test-pg-${otoc_pg_hash}")
 set(OTOC_PG_CLUSTER "${PROJECT_SOURCE_DIR}/tests/support/pg_cluster.sh")
 add_executable(otoc_server_store_tests
-  main.cpp
-  support.cpp
   pg_support.cpp
   test_store.cpp
   test_migrations.cpp
@@ -64,14 +63,9 @@ add_executable(otoc_server_store_tests
   test_cluster.cpp
   test_shutdown.cpp)
 add_dependencies(otoc_server_store_tests otoc-server)  # test_cluster runs the binary
-target_link_libraries(otoc_server_store_tests PRIVATE otoc::server otoc_server_local
-  otoc_server_sqlite otoc_server_postgres SQLite::SQLite3 PkgConfig::PQXX doctest::doctest
-  otoc::flags)
-target_compile_definitions(otoc_server_store_tests PRIVATE
-  OTOC_SERVER_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
-  OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}"
-  OTOC_SERVER_BIN="$<TARGET_FILE:otoc-server>"
-  OTOC_TEST_RESPONSES_DIR="${OTOC_TEST_RESPONSES_DIR}")
+target_link_libraries(otoc_server_store_tests PRIVATE otoc_server_test_support otoc_server_local
+  otoc_server_sqlite otoc_server_postgres SQLite::SQLite3 PkgConfig::PQXX)
+target_compile_definitions(otoc_server_store_tests PRIVATE OTOC_PG_CLUSTER="${OTOC_PG_CLUSTER}")
 add_test(NAME "server: postgres cluster start"
   COMMAND ${OTOC_PG_CLUSTER} start ${OTOC_TEST_PG_DIR})
 add_test(NAME "server: postgres cluster stop"

@@ -16,4 +16,4 @@ target_link_libraries(otoc_codec_tool PRIVATE otoc::codec otoc::flags)
 add_test(NAME codec_schemas
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_schemas.py
           $<TARGET_FILE:otoc_codec_tool> ${CMAKE_CURRENT_SOURCE_DIR}/data/rejections.json)
-set_tests_properties(codec_schemas PROPERTIES TIMEOUT 300)
+set_tests_properties(codec_schemas PROPERTIES TIMEOUT 300 COST 10)  # started early (tests/server)

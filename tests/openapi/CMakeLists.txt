@@ -11,5 +11,5 @@ if(OTOC_NODE)
   add_test(NAME openapi_typed_client
     COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/client.test.mjs $<TARGET_FILE:otoc-server>)
   set_tests_properties(openapi_typed_client PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS openapi)
+    SKIP_RETURN_CODE 77 TIMEOUT 300 LABELS openapi COST 10)  # started early (tests/server)
 endif()

@@ -20,8 +20,14 @@ foreach(name ${names})
     COMMAND ${work}/venv/bin/python -m pytest -q -p no:cacheprovider
             ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.py
     WORKING_DIRECTORY ${work})
+  # COST: the notebooks and the client take 10-30 s; started first (see tests/server).
+  set(cost 0)
+  if(name MATCHES "^(notebook|service_notebook|client)$")
+    set(cost 15)
+  endif()
   set_tests_properties(python_${name} PROPERTIES
     FIXTURES_REQUIRED python_venv
+    COST ${cost}
     TIMEOUT 600
     ENVIRONMENT "OTOC_CLI=$<TARGET_FILE:otoc>;OTOC_SOURCE_DIR=${PROJECT_SOURCE_DIR};OTOC_WORK_DIR=${work};PYTHONDONTWRITEBYTECODE=1;MPLBACKEND=Agg${server_env}")
 endforeach()

@@ -36,7 +36,7 @@ doctest_discover_tests(otoc_server_tests TEST_PREFIX "server: " PROPERTIES TIMEO
 # real binary, with health and status probes timed throughout.
 add_test(NAME "server: hostile load, short form"
   COMMAND ${PROJECT_SOURCE_DIR}/scripts/hostile_load.sh --short $<TARGET_FILE:otoc-server>)
-set_tests_properties("server: hostile load, short form" PROPERTIES TIMEOUT 120)
+set_tests_properties("server: hostile load, short form" PROPERTIES TIMEOUT 120 COST 10)
 
 # docker/nginx.conf in front of otoc-server on loopback (skipped without nginx).
 add_test(NAME "server: nginx in front, docker/nginx.conf"
@@ -76,8 +76,12 @@ set_tests_properties("server: postgres cluster stop" PROPERTIES
   FIXTURES_CLEANUP postgres TIMEOUT 60)
 # 240 s: the cluster tests run 1,000 jobs on three server processes and wait
 # up to 180 s for them; at a load average of 9 they took over 90 s.
+# COST: CTest starts the costliest tests first, and on a fresh clone it has no
+# timings of an earlier run, so it would take them in the order declared; these
+# hold the longest (the cluster tests, 10-25 s each), and started late one of
+# them ends the suite with the other core idle.
 doctest_discover_tests(otoc_server_store_tests TEST_PREFIX "server: " PROPERTIES TIMEOUT 240
-  FIXTURES_REQUIRED postgres ENVIRONMENT "OTOC_TEST_PG_DIR=${OTOC_TEST_PG_DIR}")
+  FIXTURES_REQUIRED postgres ENVIRONMENT "OTOC_TEST_PG_DIR=${OTOC_TEST_PG_DIR}" COST 20)
 
 # The recorded responses: cleared before the first server test, validated
 # against the served document after the last (the API, sweep and cluster

@@ -25,6 +25,7 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <span>
@@ -54,6 +55,11 @@ using IndexSet = std::vector<int>;
 inline constexpr double kArmijo = 1e-4;
 inline constexpr int kMaxTrials = 20;
 inline constexpr double kMinStep = 1e-20;
+// f's rounding, relative (AddedTerm::judge_by_slope): the forward pass sums
+// 2N RK4 steps' quadrature in double.
+inline constexpr double kRoundingBand = 1e-13;
+// The approximate Wolfe conditions' sigma and delta (Hager and Zhang 2005).
+inline constexpr double kSlopeSigma = 0.9, kSlopeDelta = 0.1;
 inline constexpr int kMaxExtrapolations = 10;
 inline constexpr double kGrowth = 3;
 
@@ -144,11 +150,30 @@ inline void subspace_step(const LBFGSpp::BFGSMat<double, true>& bfgs, const Vect
 
 }  // namespace lbfgsb_detail
 
+// What lbfgsb maximises besides J: objective_weight J + A(y_0, ..., y_2N), A
+// a function of the half-grid states (a floor's augmented-Lagrangian term).
+// value() returns A and writes dA/dy_j into its second argument. Without
+// it, J alone, as the paper's problem.
+template <class State>
+struct AddedTerm {
+  double objective_weight = 1;
+  std::function<double(const std::vector<State>&, std::vector<State>&)> value;
+  // Where f's differences along a step have fallen to its rounding, Armijo's
+  // test judges noise: then a trial whose f is within kRoundingBand of the
+  // start is judged by its slope instead (Hager and Zhang's approximate
+  // Wolfe conditions), at a backward pass per such trial. A floor's rounds
+  // need it: their stationarity must reach 1e-6 at penalties whose
+  // curvature makes every gain of f sink below J's rounding first.
+  bool judge_by_slope = false;
+};
+
 // Runs L-BFGS-B from u0 (admissible). On return `passes` holds the forward
 // and backward (costate) pass of the returned control, as after climb().
+// With `added`, the J of the history and the gradient are those of the sum.
 template <class Problem>
 MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vector<double> u0,
-                     const SolveHooks& hooks, CornerGuard corner_guard) {
+                     const SolveHooks& hooks, CornerGuard corner_guard,
+                     const AddedTerm<typename Problem::State>* added = nullptr) {
   using namespace lbfgsb_detail;
   using State = typename Problem::State;
   const long N = passes.intervals();
@@ -208,6 +233,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   // infeasible trial reports f above the current iterate's, so the line
   // search shrinks its step.
   bool feasible = false;
+  std::vector<State> added_gradient(added ? 2 * N + 1 : 0);
   const Interrupt stop{&hooks.cancel_requested};
   auto f = [&](const Vector& xt) -> double {
     if (out.forward_passes > 0 && cancel_requested(hooks)) throw CancelRequested{};
@@ -219,14 +245,21 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     ++out.forward_passes;
     feasible = std::isfinite(J);
     if (!feasible) return f_accepted + std::max(1.0, std::abs(f_accepted));
-    if (-J < best.f) best.f = -J, best.x = xt;
-    return -J;
+    const double total =
+        added ? added->objective_weight * J + added->value(passes.half_grid(), added_gradient) : J;
+    if (-total < best.f) best.f = -total, best.x = xt;
+    return -total;
   };
   // The exact gradient at x, along the forward pass `passes` holds (x's),
   // and in the same reverse sweep x's costate (for Theta, see costate()).
   auto gradient = [&] {
+    StateTerms<State> terms;
+    if (added) {
+      added->value(passes.half_grid(), added_gradient);  // at x's pass, not the last trial's
+      terms = {&added_gradient, added->objective_weight};
+    }
     exact_gradient(passes, std::span<const double>(x.data(), N), g, &passes.costate_storage(),
-                   &stages);
+                   &stages, terms);
     ++out.gradient_passes, ++out.backward_passes;
     for (long i = 0; i < N; ++i) grad[i] = -g[i];
   };
@@ -285,6 +318,8 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
   // bound by an ulp), and sufficient decrease is judged on the step actually
   // taken, f <= f0 + kArmijo g'(x - xp). Leaves x, fx at the accepted trial,
   // whose pass `passes` holds; throws if none is found.
+  const bool slope_judged = added && added->judge_by_slope;
+  bool judged_by_slope = false;  // the last line search accepted its step by slope
   auto backtrack = [&](double& step, const Vector& d) {
     const double f0 = fx, dg0 = gradp.dot(d);
     if (!(dg0 < 0)) throw std::logic_error("the direction does not raise J");
@@ -294,6 +329,14 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       if (dg < 0) {
         fx = f(x);
         if (fx <= f0 + kArmijo * dg) return trial;
+        if (slope_judged && fx <= f0 + kRoundingBand * std::max(1.0, std::abs(f0))) {
+          gradient();
+          const double slope = grad.dot(x - xp);
+          if (slope >= kSlopeSigma * dg && slope <= (2 * kSlopeDelta - 1) * dg) {
+            judged_by_slope = true;
+            return trial;
+          }
+        }
       } else {
         fx = std::numeric_limits<double>::infinity();  // not a descent step: cut without a pass
       }
@@ -393,7 +436,8 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
     const double J = -fx, J_previous = -f_previous;
     const double gn = gradient_norm();
     if (gn <= opt.gradient_tolerance) return finish(SolveStatus::tolerance, record);
-    const bool flat = k > 0 && J - J_previous <= opt.f_tolerance * std::max(1.0, std::abs(J));
+    const bool flat =
+        k > 0 && !judged_by_slope && J - J_previous <= opt.f_tolerance * std::max(1.0, std::abs(J));
     if (gn <= kLbfgsbSettledGradient && (flat || std::abs(*theta) <= spec.solver.theta_tolerance))
       return finish(SolveStatus::tolerance, record);
     if (flat) {
@@ -468,8 +512,9 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
       };
       bool failed = false;
       try {
+        judged_by_slope = false;
         const int trials = backtrack(step, drt);
-        gradient();
+        if (!judged_by_slope) gradient();
         if (trials == 0) extrapolate(step, drt);
       } catch (const CancelRequested&) {
         restore();
@@ -490,7 +535,7 @@ MethodOutcome lbfgsb(Passes<Problem>& passes, const ProblemSpec& spec, std::vect
         }
       }
       // J must never fall, so only a gain counts as a step.
-      if (failed || !(fx < f_previous) || !std::isfinite(fx)) {
+      if (failed || !(fx < f_previous || judged_by_slope) || !std::isfinite(fx)) {
         restore();
         if (retry || corrections() == 0) {
           stalled = true;

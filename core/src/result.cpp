@@ -82,6 +82,40 @@ ConvergenceVerdict judge_convergence(const SolverOptions& solver, const SolveRes
             "Undetermined: the solve stopped before its first iterate u₀ was "
             "complete, so there is nothing to judge."};
   const int K = r.iterations_done();
+  if (const auto& c = r.constraints;
+      c && r.status != SolveStatus::cancelled && r.status != SolveStatus::breakdown) {
+    // A floor: the KKT conditions of the discretised constrained problem
+    // (stationarity of J + sum h mu_j c_j per unit time, complementarity,
+    // violation), where gradient_norm is the Lagrangian's.
+    // The max-min search (n_min "max", or a floor the rounds could not
+    // hold) has no optimality test: its floor is the highest it found.
+    if (c->n_min_max)
+      return {C::not_converged,
+              verdict_text("Not converged: n_held = %.6g is the highest floor the max-min "
+                           "search (a soft minimum of n at growing weight, %d rounds) found; no "
+                           "test shows that no control holds more.",
+                           c->n_held, K)};
+    if (!c->feasible)
+      return {C::not_converged,
+              verdict_text("Not converged: no control holding n_min = %.6g was found (%s); the "
+                           "returned control is the max-min search's, holding n >= %.6g.",
+                           c->n_min,
+                           r.constraints->n_held < c->n_min && c->max_violation > 0
+                               ? "the floor binds at t = 0 or the rounds' violation stalled"
+                               : "the rounds' violation stalled",
+                           c->n_held)};
+    if (r.status == SolveStatus::tolerance)
+      return {C::converged,
+              verdict_text("Converged: the floor's KKT residual %.3g is at most 1e-6 after %d "
+                           "augmented-Lagrangian rounds (gradient_norm = %.3g, max_violation = "
+                           "%.3g).",
+                           c->kkt_residual, K, r.gradient_norm, c->max_violation)};
+    return {C::not_converged,
+            verdict_text("Not converged: the floor's KKT residual %.3g is above 1e-6 after %d "
+                         "augmented-Lagrangian rounds (gradient_norm = %.3g, max_violation = "
+                         "%.3g). Raise the iterations K or solver.lbfgsb.max_evaluations.",
+                         c->kkt_residual, K, r.gradient_norm, c->max_violation)};
+  }
   double largest = 0;
   for (const IterationRecord& it : r.history) largest = std::max(largest, std::abs(it.theta));
   const double last = std::abs(r.history.back().theta);

@@ -40,6 +40,7 @@ std::vector<const Preset*> solve_presets() {
 struct BenchOptions {
   int runs = 9;
   bool bound_heavy_only = false;
+  bool sensitivities_only = false;
   std::string bound_heavy_data = OTOC_BOUND_HEAVY_JSON;
 };
 
@@ -54,8 +55,11 @@ BenchOptions parse_bench_options(const Args& args) {
       }
       if (o.runs < 1 || o.runs > 1000) throw UsageError("--runs must be in [1, 1000]");
     } else if (args[i] == "--only" && i + 1 < args.size()) {
-      if (args[++i] != "bound-heavy") throw UsageError("--only takes 'bound-heavy'");
-      o.bound_heavy_only = true;
+      const std::string only = args[++i];
+      if (only != "bound-heavy" && only != "sensitivities")
+        throw UsageError("--only takes 'bound-heavy' or 'sensitivities'");
+      o.bound_heavy_only = only == "bound-heavy";
+      o.sensitivities_only = only == "sensitivities";
     } else if (args[i] == "--bound-heavy-data" && i + 1 < args.size()) {
       o.bound_heavy_data = args[++i];
     } else {
@@ -181,6 +185,34 @@ void gradient_sweeps(int repeats) {
       " sweep, as lbfgsb runs it, against the target of 1.5x a forward pass)\n");
 }
 
+// The sensitivities' reverse sweep (every dJ/dp, one sweep along the
+// returned control's pass, the stages recomputed) against one forward pass,
+// on fig4a's converged lbfgsb control: medians over `repeats` of each.
+void sensitivity_sweeps(int repeats) {
+  std::printf("\nsensitivities' sweep against one forward pass, medians of %d each\n", repeats);
+  std::printf("%-6s %-10s %9s %9s %7s %7s\n", "preset", "problem", "fwd ms", "sens ms", "ratio",
+              "target");
+  ProblemSpec spec = codec::parse_problem(find_preset("fig4a")->spec);
+  spec.solver.method = SolverMethod::lbfgsb;
+  spec.solver.iterations = 100000;
+  const std::vector<double> u = solve(spec).u;
+  ControlEvaluator ev(spec);
+  std::vector<double> forward_ms, sens_ms;
+  for (int i = 0; i < repeats; ++i) {
+    auto t0 = Clock::now();
+    const auto J = ev.objective(u);
+    if (!J) throw std::runtime_error("fig4a: forward pass failed");
+    forward_ms.push_back(ms_since(t0));
+    t0 = Clock::now();
+    if (ev.sensitivities(u, *J).empty()) throw std::runtime_error("fig4a: no sensitivities");
+    sens_ms.push_back(ms_since(t0));
+  }
+  const double fwd = median(forward_ms), sens = median(sens_ms);
+  std::printf("%-6s %-10s %9.3f %9.3f %6.2fx %7s\n", "fig4a", otoc::name(spec.problem), fwd, sens,
+              sens / fwd, sens / fwd <= 1.5 ? "met" : "MISSED");
+  std::printf("(target: at most 1.5x a forward pass)\n");
+}
+
 // The bound-heavy cases (tests/core/data/bound_heavy.json): lbfgsb from
 // u_0 = 0 against the reference optimum of an independent method (SciPy's
 // L-BFGS-B, m = 10, on an adjoint of its own; tests/core/reference/
@@ -280,8 +312,9 @@ same discretisation. Exits 1 if any J is more than 0.5% from the published one.
 }
 
 int cmd_bench(const Args& args) {
-  if (wants_help(args,
-                 R"(usage: otoc bench [--runs N] [--only bound-heavy] [--bound-heavy-data FILE]
+  if (wants_help(
+          args,
+          R"(usage: otoc bench [--runs N] [--only bound-heavy|sensitivities] [--bound-heavy-data FILE]
 
 Solves the six presets of the paper N times each (default 9) on one thread and
 prints per preset J, Theta, iterations, forward/backward passes and the median
@@ -293,7 +326,9 @@ bound-heavy cases, lbfgsb from u_0 = 0 against the optimum and evaluation
 count of an independent L-BFGS-B (tests/core/data/bound_heavy.json, or
 FILE; --only bound-heavy runs this table alone); one
 exact-gradient sweep against one forward pass per problem type (fig2a, fig4a,
-fig5a at u_0; target 1.5x with the costate, as lbfgsb runs it). Last the
+fig5a at u_0; target 1.5x with the costate, as lbfgsb runs it); the
+sensitivities' sweep against one forward pass on fig4a's lbfgsb optimum
+(target 1.5x; --only sensitivities runs this table alone). Last the
 median time of all six together and of one forward pass of fig4a (5,000
 intervals, 10,000 RK4 steps), against the targets of 0.5 s and 0.6 ms.
 )"))
@@ -301,6 +336,10 @@ intervals, 10,000 RK4 steps), against the targets of 0.5 s and 0.6 ms.
   const BenchOptions options = parse_bench_options(args);
   if (options.bound_heavy_only) {
     bound_heavy(options.bound_heavy_data);
+    return 0;
+  }
+  if (options.sensitivities_only) {
+    sensitivity_sweeps(50 * options.runs);
     return 0;
   }
   const int runs = options.runs;
@@ -325,6 +364,7 @@ intervals, 10,000 RK4 steps), against the targets of 0.5 s and 0.6 ms.
   compare_methods(runs);
   bound_heavy(options.bound_heavy_data);
   gradient_sweeps(50 * runs);
+  sensitivity_sweeps(50 * runs);
 
   ControlEvaluator fig4a(codec::parse_problem(find_preset("fig4a")->spec));
   const std::vector<double> u(fig4a.intervals(), 0.0);

@@ -1,5 +1,7 @@
 #include "commands.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -100,8 +102,27 @@ bool wants_help(const Args& args, const char* text) {
   return false;
 }
 
+// The sensitivities as a table on standard error, the largest |elasticity|
+// first (those without one, p or J being 0, last).
+static void print_sensitivities(const SolveResult& r) {
+  std::vector<Sensitivity> rows = r.sensitivities;
+  std::stable_sort(rows.begin(), rows.end(), [](const Sensitivity& a, const Sensitivity& b) {
+    const double ea = a.elasticity ? std::abs(*a.elasticity) : -1;
+    const double eb = b.elasticity ? std::abs(*b.elasticity) : -1;
+    return ea > eb;
+  });
+  std::fprintf(stderr, "sensitivities of the %s (J %.10g)\n%-16s %14s %14s %14s\n",
+               name(r.sensitivities_of), r.J, "parameter", "value", "dJ", "elasticity");
+  for (const Sensitivity& s : rows) {
+    char e[32] = "-";
+    if (s.elasticity) std::snprintf(e, sizeof e, "%.6g", *s.elasticity);
+    std::fprintf(stderr, "%-16s %14.6g %14.6g %14s\n", codec::parameter_pointer(s.parameter),
+                 s.value, s.dJ, e);
+  }
+}
+
 int cmd_solve(const Args& args) {
-  if (wants_help(args, R"(usage: otoc solve FILE|- [--pretty] [--progress]
+  if (wants_help(args, R"(usage: otoc solve FILE|- [--pretty] [--progress] [--sensitivities]
 
 Solves the control problem in FILE (a JSON problem spec, SPEC section 5, or
 {"preset": NAME, "overrides": {...}}; - reads standard input) and prints the
@@ -114,6 +135,9 @@ solver.starts (a list of initial guesses) solves each, solver.threads at a time
   --pretty     indent the JSON
   --progress   print one line per iteration (k, J, Theta, step) on standard error,
                or per finished start of a multi-start solve
+  --sensitivities  also return dJ/dp and the elasticity of every model parameter
+               (solver.sensitivities; docs/sensitivities.md); with --progress, a
+               table of them, the largest |elasticity| first, on standard error
 The result's warnings (a stiff grid, J's rounding near the corners of the state
 box, a restart in logit coordinates) are in its "warnings" and also printed on
 standard error, one "otoc: warning:" line each.
@@ -121,7 +145,16 @@ standard error, one "otoc: warning:" line each.
     return 0;
   Output out;
   bool progress = false;
-  const ProblemSpec spec = codec::parse_problem(read_json(file_argument(args, out, &progress)));
+  Args rest;
+  bool sensitivities = false;
+  for (const auto& a : args) {
+    if (a == "--sensitivities")
+      sensitivities = true;
+    else
+      rest.push_back(a);
+  }
+  ProblemSpec spec = codec::parse_problem(read_json(file_argument(rest, out, &progress)));
+  if (sensitivities) spec.solver.sensitivities = true;
   SolveHooks hooks;
   if (progress) {
     hooks.on_iteration = [K = spec.solver.iterations](const IterationRecord& r) {
@@ -139,6 +172,7 @@ standard error, one "otoc: warning:" line each.
     };
   }
   const SolveResult result = solve(spec, hooks);
+  if (progress && !result.sensitivities.empty()) print_sensitivities(result);
   json j = codec::to_json(result, codec::provenance(spec));
   j["spec"] = codec::to_json(spec);
   out.print(j);

@@ -81,6 +81,8 @@ json to_json(const ProblemSpec& s) {
     solver["starts"] = json::array();
     for (const InitialGuess& g : o.starts) solver["starts"].push_back(guess_json(g));
   }
+  // Written only when asked for, so a spec without it keeps its spec_sha256.
+  if (o.sensitivities) solver["sensitivities"] = true;
   json j = {{"problem", name(s.problem)},
             {"game", game_json(s.game, opinion)},
             {"initial", initial_json(s.initial, opinion)},

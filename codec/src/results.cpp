@@ -130,6 +130,24 @@ const std::vector<Member<ConstraintReport>> kConstraintMembers = {
      [](const ConstraintReport& c) { return json(c.outer_iterations); }},
 };
 
+const std::vector<Member<Sensitivity>> kSensitivityMembers = {
+    {"dJ", number,
+     "dJ/dp of the discretised J at the returned control, exact to rounding (the discrete "
+     "adjoint); for /control/u_max the sum of the active bounds' multipliers; with a floor, "
+     "that of its Lagrangian.",
+     [](const Sensitivity& s) { return json(s.dJ); }},
+    {"elasticity", [] { return nullable(number()); },
+     "(p / J) dJ/dp: the relative change of J per relative change of p; null where p or J is 0.",
+     [](const Sensitivity& s) { return s.elasticity ? json(*s.elasticity) : json(nullptr); }},
+};
+
+// {pointer: {dJ, elasticity}} for every parameter a problem kind has.
+json sensitivities_schema() {
+  json s = {{"type", "object"}, {"additionalProperties", false}, {"properties", json::object()}};
+  for (Parameter p : kParameters) s["properties"][parameter_pointer(p)] = ref("Sensitivity");
+  return s;
+}
+
 const std::vector<Member<Trajectory>> kTrajectoryMembers = {
     {"t", numbers, "The grid t_i = i dt, i = 0..N.", [](const Trajectory& t) { return json(t.t); }},
     {"x", unit_numbers, "Fraction of cooperators at each t_i.",
@@ -238,6 +256,21 @@ const std::vector<Member<SolveResult>> kResultMembers = {
      "The incentive's switching times (zeros of phi): with the switching function.",
      [](const SolveResult& r) { return json(r.switching_times); },
      [](const SolveResult& r) { return !r.switching_function.empty(); }},
+    {"sensitivities", sensitivities_schema,
+     "With solver.sensitivities: dJ/dp and the elasticity for every model parameter p of the "
+     "problem, keyed by its JSON pointer in the spec (docs/sensitivities.md).",
+     [](const SolveResult& r) {
+       json j = json::object();
+       for (const Sensitivity& s : r.sensitivities)
+         j[parameter_pointer(s.parameter)] = write_members(kSensitivityMembers, s);
+       return j;
+     },
+     [](const SolveResult& r) { return !r.sensitivities.empty(); }},
+    {"sensitivities_of", [] { return names_enum(names_of(kSensitivityOfs)); },
+     "What the sensitivities are of, from the convergence verdict: optimum (converged: by the "
+     "envelope theorem dJ*/dp) or control (this control's J only).",
+     [](const SolveResult& r) { return json(name(r.sensitivities_of)); },
+     [](const SolveResult& r) { return !r.sensitivities.empty(); }},
     {"breakdown", string, "What broke down, in words (status breakdown only).",
      [](const SolveResult& r) { return json(r.breakdown); },
      [](const SolveResult& r) { return r.status == SolveStatus::breakdown; }},
@@ -415,6 +448,33 @@ const std::vector<Member<FieldError>> kFieldErrorMembers = {
 
 json to_json_trajectory(const Trajectory& t) { return write_members(kTrajectoryMembers, t); }
 
+}  // namespace detail
+
+const char* parameter_pointer(Parameter p) {
+  switch (p) {
+    case Parameter::theta: return "/game/theta";
+    case Parameter::epsilon: return "/game/epsilon";
+    case Parameter::gamma: return "/game/gamma";
+    case Parameter::A0_R: return "/game/A0/0";
+    case Parameter::A0_S: return "/game/A0/1";
+    case Parameter::A0_T: return "/game/A0/2";
+    case Parameter::A0_P: return "/game/A0/3";
+    case Parameter::A1_R: return "/game/A1/0";
+    case Parameter::A1_S: return "/game/A1/1";
+    case Parameter::A1_T: return "/game/A1/2";
+    case Parameter::A1_P: return "/game/A1/3";
+    case Parameter::C1: return "/objective/C1";
+    case Parameter::C2: return "/objective/C2";
+    case Parameter::x0: return "/initial/x";
+    case Parameter::n0: return "/initial/n";
+    case Parameter::o0: return "/initial/o";
+    case Parameter::u_max: return "/control/u_max";
+  }
+  return "";
+}
+
+namespace detail {
+
 const std::vector<std::string>& summary_columns() {
   static const std::vector<std::string> columns = [] {
     std::vector<std::string> out;
@@ -457,6 +517,8 @@ void add_result_schemas(json& defs) {
   defs["InitialGuess"]["description"] = "An initial guess, as solver.initial_guess takes it.";
   defs["StartOutcome"] = members_schema(kStartMembers, "One start of a multi-start solve.");
   defs["Trajectory"] = trajectory_schema("States on the grid t_i = i dt.");
+  defs["Sensitivity"] =
+      members_schema(kSensitivityMembers, "The sensitivity of J to one model parameter.");
   defs["ConstraintReport"] = members_schema(
       kConstraintMembers, "A floor's outcome: what it holds, where it binds, its price.");
   json result = members_schema(kResultMembers, "What a solve returns.");

@@ -433,6 +433,21 @@ const std::vector<Field<ProblemSpec>> kSolverFields = {
      .description = "Starts solved at once (0: one per hardware thread); the result does not "
                     "depend on it.",
      .integer = [](ProblemSpec& s) -> int& { return s.solver.threads; }},
+    {.key = "sensitivities",
+     .kind = Kind::nested,
+     .description = "Also return dJ/dp for every model parameter p (the result's sensitivities "
+                    "and sensitivities_of), by one more reverse sweep of the discrete adjoint.",
+     .read =
+         [](Reader& solver, const Field<ProblemSpec>&, ProblemSpec& s, const Scope&) {
+           const json* v = solver.field("sensitivities");
+           if (!v) return;
+           if (!v->is_boolean())
+             return solver.error(solver.child("sensitivities"), "must be true or false");
+           s.solver.sensitivities = v->get<bool>();
+         },
+     .schema = [](const Scope&, const std::string&) -> json {
+       return {{"type", "boolean"}, {"default", false}};
+     }},
 };
 
 const std::vector<Field<ProblemSpec>> kProblemFields = {

@@ -383,6 +383,24 @@ FieldError blame_point(const Sweep& sweep, std::size_t index, const FieldError& 
 
 namespace {
 
+// A sensitivity's column: "dJ:" and the parameter's pointer.
+std::string sensitivity_column(Parameter p) { return std::string("dJ:") + parameter_pointer(p); }
+
+// The dJ columns of a sweep whose base asks for sensitivities: one per
+// parameter of the base's problem kind, in kParameters order.
+std::vector<Parameter> swept_sensitivities(const Sweep& s) {
+  std::vector<Parameter> out;
+  const json* solver = s.base.contains("solver") ? &s.base["solver"] : nullptr;
+  if (!solver || !solver->contains("sensitivities") || !(*solver)["sensitivities"].get<bool>())
+    return out;
+  ProblemKind kind = ProblemKind::incentive;
+  for (ProblemKind k : kProblemKinds)
+    if (s.base.value("problem", "") == name(k)) kind = k;
+  for (Parameter p : kParameters)
+    if (has_parameter(kind, p)) out.push_back(p);
+  return out;
+}
+
 ordered_json row_of(const Sweep& s, std::size_t index, const PointOutcome& outcome,
                     const Provenance& provenance) {
   ordered_json row;
@@ -393,6 +411,13 @@ ordered_json row_of(const Sweep& s, std::size_t index, const PointOutcome& outco
   const json summary = outcome.summary ? to_json(*outcome.summary) : json::object();
   for (const auto& c : detail::summary_columns())
     row[c] = summary.contains(c) ? summary[c] : json(nullptr);
+  for (Parameter p : swept_sensitivities(s)) {
+    json dJ = nullptr;
+    if (outcome.summary)
+      for (const Sensitivity& x : outcome.summary->sensitivities)
+        if (x.parameter == p) dJ = x.dJ;
+    row[sensitivity_column(p)] = dJ;
+  }
   row["error"] = outcome.summary ? json(nullptr) : json(outcome.error);
   const json p = to_json(provenance);
   for (const auto& c : detail::provenance_columns()) row[c] = p[c];
@@ -432,6 +457,7 @@ std::vector<std::string> point_columns(const Sweep& s) {
   for (const auto& a : s.axes) cols.push_back(a.path);
   cols.push_back("status");
   for (const auto& c : detail::summary_columns()) cols.push_back(c);
+  for (Parameter p : swept_sensitivities(s)) cols.push_back(sensitivity_column(p));
   cols.push_back("error");
   for (const auto& c : detail::provenance_columns()) cols.push_back(c);
   return cols;
@@ -575,7 +601,12 @@ void add_sweep_schemas(json& defs) {
          {{"index", {{"type", "integer"}, {"minimum", 0}, {"description", "The point's index."}}},
           {"status", {{"const", status}, {"description", "Whether it has a summary."}}}}},
         {"patternProperties",
-         {{"^/", {{"description", "Each axis's value at this point, by its path."}}}}},
+         {{"^/", {{"description", "Each axis's value at this point, by its path."}}},
+          {"^dJ:/",
+           {{"type", ok ? json{"number", "null"} : json("null")},
+            {"description",
+             "With solver.sensitivities: dJ/dp for the parameter at that pointer (the "
+             "result's sensitivities[pointer].dJ); null where the point has none."}}}}},
         {"additionalProperties", false}};
     json required = {"index", "status"};
     for (const auto& [key, s] : summary["properties"].items()) {
@@ -616,7 +647,11 @@ void add_sweep_schemas(json& defs) {
            {{"^/",
              {{"type", "array"},
               {"items", {{"description", "The axis's value at each point."}}},
-              {"description", "An axis's values, by its path."}}}}},
+              {"description", "An axis's values, by its path."}}},
+            {"^dJ:/",
+             {{"type", "array"},
+              {"items", {{"type", {"number", "null"}}}},
+              {"description", "A sensitivity's dJ at each point (null where it has none)."}}}}},
           {"additionalProperties", false}}}}},
       {"required", {"columns"}},
       {"additionalProperties", false}};
@@ -624,7 +659,8 @@ void add_sweep_schemas(json& defs) {
       {"type", "string"},
       {"description",
        "text/csv (RFC 4180, CRLF line ends): a header of the columns, then one line per point. "
-       "The columns: index, each axis's path, status, the summary's, error, the provenance's. A "
+       "The columns: index, each axis's path, status, the summary's, with solver.sensitivities "
+       "a dJ:POINTER per parameter, error, the provenance's. A "
        "null is an empty cell, a string is written as it is (quoted when it holds a comma, a "
        "quote or a line end), any other value as its JSON."}};
 }

@@ -9,6 +9,7 @@
 #include "exact_gradient.hpp"
 #include "hill_climb.hpp"
 #include "problem_types.hpp"
+#include "sensitivities.hpp"
 
 namespace otoc {
 
@@ -119,6 +120,16 @@ void ControlEvaluator::exact_gradient(std::span<double> grad, bool with_costate)
                                with_costate ? &p.costate_storage() : nullptr, &stages);
       },
       impl_->passes);
+}
+
+std::vector<Sensitivity> ControlEvaluator::sensitivities(std::span<const double> u, double J) {
+  check_length(u, intervals());
+  SolveResult r;
+  r.u.assign(u.begin(), u.end());
+  r.J = J;
+  std::vector<double> grad;
+  return std::visit([&](auto& p) { return detail::sensitivities(impl_->spec, p, r, grad); },
+                    impl_->passes);
 }
 
 }  // namespace otoc

@@ -30,7 +30,7 @@ static_assert(std::is_same_v<with_end<ProblemTypes>::type,
               "OTOC_EVERY_PROBLEM_TYPE must list exactly ProblemTypes");
 #undef OTOC_LISTED
 
-#define OTOC_INSTANTIATE_SWEEP(P) template OTOC_SWEEP_OF(P)
+#define OTOC_INSTANTIATE_SWEEP(P) template OTOC_SWEEP_OF(P) template OTOC_PARAMETER_SWEEP_OF(P)
 OTOC_EVERY_PROBLEM_TYPE(OTOC_INSTANTIATE_SWEEP)
 #undef OTOC_INSTANTIATE_SWEEP
 

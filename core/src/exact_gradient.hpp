@@ -121,12 +121,19 @@ struct StateTerms {
 // the next interval's control, of which only the u-dependent ones are
 // redone), so an L-BFGS-B iterate's costate costs four applications per
 // interval and no pass of its own.
-template <class Problem, bool discounted>
+//
+// With `parameters`, the same sweep also accumulates dJ/dp for the model's
+// parameters (ParameterAdjoint: each stage's adjoint kb times df/dp, plus
+// L's weight times dL/dp) and leaves dJ/dy(0) in `initial`: the
+// sensitivities, exact for the discretised J as the gradient is.
+template <class Problem, bool discounted, bool with_parameters = false>
 OTOC_INLINE inline void exact_gradient_sweep(const Passes<Problem>& passes,
                                              std::span<const double> u, std::span<double> grad,
                                              std::vector<typename Problem::State>* costate,
                                              const std::vector<typename Problem::State>* stages,
-                                             StateTerms<typename Problem::State> terms) {
+                                             StateTerms<typename Problem::State> terms,
+                                             ParameterAdjoint* parameters = nullptr,
+                                             typename Problem::State* initial = nullptr) {
   using State = typename Problem::State;
   constexpr int n = Problem::nx;
   const Problem p = passes.problem();  // a copy: stores through grad and costate cannot alias it
@@ -169,15 +176,24 @@ OTOC_INLINE inline void exact_gradient_sweep(const Passes<Problem>& passes,
       const auto [d4, d3] = points_at(p, a4, a3, ui, weight(q + 2), wm);
       const auto [d2, d1] = points_at(p, a2, y, ui, wm, weight(q));
       State kb, next;
+      // The parameters' share of a stage, at its state, weight and adjoint.
+      auto add_parameters = [&](const State& at, long quarter, double wL) {
+        if constexpr (with_parameters)
+          p.add_parameter_adjoint(at, ui, weight(quarter), kb, wL, *parameters);
+      };
       for (int j = 0; j < n; ++j) kb[j] = (h / 6) * ybar[j];
       const State a4b = apply_at(p, d4, kb, w6, ubar);
+      add_parameters(a4, q + 2, w6);
       for (int j = 0; j < n; ++j) kb[j] = (h / 3) * ybar[j] + h * a4b[j];
       const State a3b = apply_at(p, d3, kb, w3, ubar);
+      add_parameters(a3, q + 1, w3);
       for (int j = 0; j < n; ++j) kb[j] = (h / 3) * ybar[j] + 0.5 * h * a3b[j];
       const State a2b = apply_at(p, d2, kb, w3, ubar);
+      add_parameters(a2, q + 1, w3);
       for (int j = 0; j < n; ++j) kb[j] = (h / 6) * ybar[j] + 0.5 * h * a2b[j];
       if (costate) first[2 - s] = d1;
       const State a1b = apply_at(p, d1, kb, w6, ubar);
+      add_parameters(y, q, w6);
       for (int j = 0; j < n; ++j) next[j] = ybar[j] + a4b[j] + a3b[j] + a2b[j] + a1b[j];
       ybar = next;
       if (added) ybar += (*added)[step];
@@ -203,6 +219,7 @@ OTOC_INLINE inline void exact_gradient_sweep(const Passes<Problem>& passes,
       next_start = first[1];
     }
   }
+  if (initial) *initial = ybar;
 }
 
 template <class Problem>
@@ -217,6 +234,23 @@ template <class Problem>
     exact_gradient_sweep<Problem, false>(passes, u, grad, costate, stages, terms);
 }
 
+// The sensitivities' sweep: dJ/du into grad as exact_gradient() gives it
+// (without stages or costate), dJ/dp returned, dJ/dy(0) (in the problem's
+// coordinates) into `initial`.
+template <class Problem>
+[[gnu::noinline]] ParameterAdjoint parameter_gradient(
+    const Passes<Problem>& passes, std::span<const double> u, std::span<double> grad,
+    typename Problem::State& initial, StateTerms<typename Problem::State> terms = {}) {
+  ParameterAdjoint bar;
+  if (passes.discounted())
+    exact_gradient_sweep<Problem, true, true>(passes, u, grad, nullptr, nullptr, terms, &bar,
+                                              &initial);
+  else
+    exact_gradient_sweep<Problem, false, true>(passes, u, grad, nullptr, nullptr, terms, &bar,
+                                               &initial);
+  return bar;
+}
+
 // Every problem type's sweep is compiled once, in exact_gradient.cpp, with
 // the options core/CMakeLists.txt gives that file (the sweep is twice as fast
 // at -O3, the same bits); every other file links to those instantiations.
@@ -225,10 +259,14 @@ template <class Problem>
   void exact_gradient<P>(const Passes<P>&, std::span<const double>, std::span<double>, \
                          std::vector<P::State>*, const std::vector<P::State>*,         \
                          StateTerms<P::State>);
+#define OTOC_PARAMETER_SWEEP_OF(P)                                                  \
+  ParameterAdjoint parameter_gradient<P>(const Passes<P>&, std::span<const double>, \
+                                         std::span<double>, P::State&, StateTerms<P::State>);
 #define OTOC_EVERY_PROBLEM_TYPE(X) \
   X(IncentiveProblem)              \
   X(PropagandaProblem) X(AwarenessProblem) X(IncentiveLogit) X(PropagandaLogit) X(AwarenessLogit)
-#define OTOC_EXTERN_SWEEP(P) extern template OTOC_SWEEP_OF(P)
+#define OTOC_EXTERN_SWEEP(P) \
+  extern template OTOC_SWEEP_OF(P) extern template OTOC_PARAMETER_SWEEP_OF(P)
 OTOC_EVERY_PROBLEM_TYPE(OTOC_EXTERN_SWEEP)
 #undef OTOC_EXTERN_SWEEP
 

@@ -70,11 +70,12 @@ struct FloorTerms {
   }
 };
 
-// d(J + sum_j h mu_j c_j)/du at the pass `passes` holds: the Lagrangian's gradient.
+// The state gradients of sum_j h mu_j c_j at the pass `passes` holds, for
+// the reverse sweep (StateTerms): the floor's share of the Lagrangian.
 template <class Problem>
-void lagrangian_gradient(const Passes<Problem>& passes, std::span<const double> u,
-                         const std::vector<double>& mu_n, const std::vector<double>& mu_x, double h,
-                         std::span<double> grad) {
+std::vector<typename Problem::State> lagrangian_terms(const Passes<Problem>& passes,
+                                                      const std::vector<double>& mu_n,
+                                                      const std::vector<double>& mu_x, double h) {
   using State = typename Problem::State;
   std::vector<State> terms(passes.half_grid().size(), State::Zero());
   for (std::size_t j = 0; j < terms.size(); ++j) {
@@ -82,6 +83,16 @@ void lagrangian_gradient(const Passes<Problem>& passes, std::span<const double> 
     if (mu_n[j] != 0) terms[j] += (h * mu_n[j]) * Problem::plain_gradient(y, 1);
     if (!mu_x.empty() && mu_x[j] != 0) terms[j] += (h * mu_x[j]) * Problem::plain_gradient(y, 0);
   }
+  return terms;
+}
+
+// d(J + sum_j h mu_j c_j)/du at the pass `passes` holds: the Lagrangian's gradient.
+template <class Problem>
+void lagrangian_gradient(const Passes<Problem>& passes, std::span<const double> u,
+                         const std::vector<double>& mu_n, const std::vector<double>& mu_x, double h,
+                         std::span<double> grad) {
+  using State = typename Problem::State;
+  const std::vector<State> terms = lagrangian_terms(passes, mu_n, mu_x, h);
   exact_gradient(passes, u, grad, nullptr, nullptr, StateTerms<State>{&terms, 1.0});
 }
 

@@ -116,6 +116,15 @@ struct IncentiveLogit : LogitCoordinates<Eigen::Matrix<double, 2, 1>>, Incentive
   OTOC_INLINE double dLdu(const State&, double u, double w) const {
     return IncentiveParameters::dLdu(u, w);
   }
+  // Adds kb^T df/dp + wL dL/dp at (z, u) and discount weight w to bar.
+  OTOC_INLINE void add_parameter_adjoint(const State& z, double u, double w, const State& kb,
+                                         double wL, ParameterAdjoint& bar) const {
+    const LogitPoint p(z);
+    bar.inv_eps += kb[0] * (terms.g(p.x, p.cx, p.n) + gain.w(p.x, p.cx, p.n, p.cn) * u);
+    bar.add_game(kb[0] * inv_eps, p.x, p.cx, p.n, p.cn);
+    bar.theta += kb[1] * p.x;
+    bar.add_objective(wL, 1.0, w, objective.reward(1.0, p.n), u);
+  }
   // lambda_xi w / epsilon, the same number as lambda_x x(1-x) w / epsilon.
   double switching_function(const State& z, const State& lambda) const {
     return lambda.dot(dfdu(z, 0));
@@ -155,6 +164,18 @@ struct OpinionLogitBase : LogitCoordinates<Eigen::Matrix<double, 3, 1>>, Opinion
   }
   OTOC_INLINE double dLdu(const State&, double u, double w) const {
     return OpinionParameters::dLdu(u, w);
+  }
+  // Adds kb^T df/dp + wL dL/dp at (z, u) and discount weight w to bar (o'
+  // is -gamma (o - n) plus a term without a parameter in both problems).
+  OTOC_INLINE void add_parameter_adjoint(const State& z, double u, double w, const State& kb,
+                                         double wL, ParameterAdjoint& bar) const {
+    const LogitPoint p(z);
+    const double o = z[2];
+    bar.inv_eps += kb[0] * terms.g(p.x, p.cx, o);
+    bar.add_game(kb[0] * inv_eps, p.x, p.cx, o, 1 - o);
+    bar.theta += kb[1] * p.x;
+    bar.gamma -= kb[2] * (o - p.n);
+    bar.add_objective(wL, 0.5, w, objective.reward(1.0, p.n), u);
   }
 };
 

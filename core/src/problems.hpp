@@ -125,6 +125,23 @@ struct ObjectiveTerms {
   double discount(double t) const { return std::exp(-rho * t); }
 };
 
+// The adjoints of the model's parameters that the sensitivities' reverse
+// sweep accumulates (exact_gradient.hpp), of the parameters as the problems
+// hold them: a = R - T and b = S - P of each game, 1/epsilon; sensitivities()
+// (solve.cpp) turns them into the spec's.
+struct ParameterAdjoint {
+  double theta = 0, inv_eps = 0, gamma = 0, a0 = 0, b0 = 0, a1 = 0, b1 = 0, C1 = 0, C2 = 0;
+  // Adds kb^T dg/d(a0, b0, a1, b1) for g = a(m) x + b(m) cx, where gb is kb's
+  // weight on g: a = m a1 + (1-m) a0 and b alike.
+  OTOC_INLINE void add_game(double gb, double x, double cx, double m, double cm) {
+    a0 += gb * (cm * x), b0 += gb * (cm * cx), a1 += gb * (m * x), b1 += gb * (m * cx);
+  }
+  // Adds wL dL/d(C1, C2) for L = scale w (C1 r - C2 u^2).
+  OTOC_INLINE void add_objective(double wL, double scale, double w, double r, double u) {
+    C1 += wL * (scale * (w * r)), C2 -= wL * (scale * (w * (u * u)));
+  }
+};
+
 // The incentive problem's parameters, in whichever coordinates it is solved.
 struct IncentiveParameters {
   GameTerms terms;
@@ -247,6 +264,17 @@ struct IncentiveProblem : PlainCoordinates<Eigen::Matrix<double, 2, 1>>, Incenti
     return {d.xx * v[0] + d.nx * v[1], (w * d.ln + d.xn * v[0]) + d.nn * v[1]};
   }
 
+  // Adds kb^T df/dp + wL dL/dp at (y, u) and discount weight w to bar.
+  OTOC_INLINE void add_parameter_adjoint(const State& y, double u, double w, const State& kb,
+                                         double wL, ParameterAdjoint& bar) const {
+    const double x = y[0], n = y[1];
+    const double c = kb[0] * (x * (1 - x));
+    bar.inv_eps += c * (terms.g(x, 1 - x, n) + gain.w(x, n) * u);
+    bar.add_game(c * inv_eps, x, 1 - x, n, 1 - n);
+    bar.theta += kb[1] * (n * (1 - n) * x);
+    bar.add_objective(wL, 1.0, w, objective.reward(1.0, n), u);
+  }
+
   // phi = dH/du at u = 0; H is linear (C2 = 0) or concave (C2 > 0) in u.
   double switching_function(const State& y, const State& lambda) const {
     return lambda.dot(dfdu(y, 0));
@@ -341,6 +369,18 @@ struct OpinionBase : PlainCoordinates<Eigen::Matrix<double, 3, 1>>, OpinionParam
   }
   OTOC_INLINE double dLdu(const State&, double u, double w) const {
     return OpinionParameters::dLdu(u, w);
+  }
+  // Adds kb^T df/dp + wL dL/dp at (y, u) and discount weight w to bar. Both
+  // opinion problems' o' is -gamma (o - n) plus a term without a parameter.
+  OTOC_INLINE void add_parameter_adjoint(const State& y, double u, double w, const State& kb,
+                                         double wL, ParameterAdjoint& bar) const {
+    const double x = y[0], n = y[1], o = y[2];
+    const double c = kb[0] * (x * (1 - x));
+    bar.inv_eps += c * terms.g(x, 1 - x, o);
+    bar.add_game(c * inv_eps, x, 1 - x, o, 1 - o);
+    bar.theta += kb[1] * (n * (1 - n) * x);
+    bar.gamma -= kb[2] * (o - n);
+    bar.add_objective(wL, 0.5, w, objective.reward(1.0, n), u);
   }
 };
 

@@ -27,6 +27,14 @@ const char* name(Convergence c) {
   return "?";
 }
 
+const char* name(SensitivityOf s) {
+  switch (s) {
+    case SensitivityOf::optimum: return "optimum";
+    case SensitivityOf::control: return "control";
+  }
+  return "?";
+}
+
 namespace {
 
 // Theta has settled when |Theta_K| is at most a hundredth of the largest

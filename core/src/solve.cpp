@@ -19,6 +19,7 @@
 #include "otoc/validate.hpp"
 #include "problem_types.hpp"
 #include "scalar_pass.hpp"
+#include "sensitivities.hpp"
 #include "simulate.hpp"
 
 namespace otoc {
@@ -184,6 +185,15 @@ AttemptOutcome solve_in(const ProblemSpec& spec, const Grid& grid, const SolveHo
     out.discarded =
         res.status == SolveStatus::cancelled && hooks.discard_stopped && hooks.discard_stopped();
     if (out.discarded) return out;
+    if (spec.solver.sensitivities) {
+      // One reverse sweep along the final pass; hill_climb's final gradient is its dJ/du.
+      std::vector<double> grad;
+      res.sensitivities = sensitivities(spec, passes, res, grad);
+      ++res.stats.gradient_passes;
+      if (method.gradient.empty()) method.gradient = std::move(grad);
+      if (res.sensitivities.empty())
+        res.warnings.emplace_back("sensitivities: the adjoint overflowed; none are given");
+    }
     if (method.gradient.empty()) {  // hill_climb: one reverse sweep along the final pass
       method.gradient.resize(N);
       exact_gradient(passes, res.u, method.gradient);
@@ -270,6 +280,21 @@ bool beats(const SolveResult& a, const SolveResult& b) {
   return a.J > b.J;
 }
 
+// The sensitivities of a finished result, from a forward pass of its own
+// along r.u in r's coordinates.
+void add_sensitivities(const ProblemSpec& spec, const Grid& grid, SolveResult& r) {
+  using namespace detail;
+  with_problem(spec, r.coordinates == Coordinates::logit, [&](const auto& problem) {
+    using Problem = std::decay_t<decltype(problem)>;
+    Passes<Problem> passes(problem, initial_state<Problem>(spec), grid.dt, grid.intervals);
+    if (!std::isfinite(passes.forward(r.u))) return;
+    std::vector<double> grad;
+    r.sensitivities = sensitivities(spec, passes, r, grad);
+  });
+  if (r.sensitivities.empty())
+    r.warnings.emplace_back("sensitivities: the adjoint overflowed; none are given");
+}
+
 // Multi-start: every start solved on its own (each exactly as a single-start
 // solve of that guess, so the outcome does not depend on the thread count),
 // the largest J returned, ties to the lowest index. Only the best result so
@@ -282,6 +307,7 @@ SolveResult solve_starts(const ProblemSpec& spec, const Grid& grid, const SolveH
 
   ProblemSpec single = spec;  // each start's spec, without every start's guess in it
   single.solver.starts.clear();
+  single.solver.sensitivities = false;  // the returned start's alone, once, below
 
   std::vector<StartOutcome> outcomes(M);
   std::vector<bool> ran(M, false);
@@ -365,6 +391,10 @@ SolveResult solve_starts(const ProblemSpec& spec, const Grid& grid, const SolveH
   SolveResult r = kept ? std::move(*kept) : SolveResult{};
   if (!best && !ran[0]) r = SolveResult{}, r.status = SolveStatus::cancelled;
   if (cancelled) r.status = SolveStatus::cancelled;
+  if (spec.solver.sensitivities && best && !r.trajectory.t.empty()) {
+    add_sensitivities(spec, grid, r);
+    ++stats.forward_passes, ++stats.gradient_passes;
+  }
   r.stats = stats;
   r.starts = std::move(outcomes);
   if (!refused.empty())
@@ -410,6 +440,8 @@ SolveResult solve(const ProblemSpec& spec, const SolveHooks& hooks) {
   ConvergenceVerdict verdict = judge_convergence(spec.solver, r);
   r.convergence = verdict.verdict;
   r.convergence_reason = std::move(verdict.reason);
+  r.sensitivities_of =
+      r.convergence == Convergence::converged ? SensitivityOf::optimum : SensitivityOf::control;
   return r;
 }
 

@@ -13,6 +13,40 @@ ProblemSpec default_spec(ProblemKind problem) {
   return s;
 }
 
+bool has_parameter(ProblemKind kind, Parameter p) {
+  const bool opinion = model_of(kind) == ModelKind::opinion;
+  switch (p) {
+    case Parameter::gamma:
+    case Parameter::o0: return opinion;
+    case Parameter::u_max: return kind == ProblemKind::incentive;
+    default: return true;
+  }
+}
+
+double parameter_value(const ProblemSpec& s, Parameter p) {
+  const Game& g = s.game;
+  switch (p) {
+    case Parameter::theta: return g.theta;
+    case Parameter::epsilon: return g.epsilon;
+    case Parameter::gamma: return g.gamma;
+    case Parameter::A0_R: return g.A0.R;
+    case Parameter::A0_S: return g.A0.S;
+    case Parameter::A0_T: return g.A0.T;
+    case Parameter::A0_P: return g.A0.P;
+    case Parameter::A1_R: return g.A1.R;
+    case Parameter::A1_S: return g.A1.S;
+    case Parameter::A1_T: return g.A1.T;
+    case Parameter::A1_P: return g.A1.P;
+    case Parameter::C1: return s.C1;
+    case Parameter::C2: return s.C2;
+    case Parameter::x0: return s.initial.x;
+    case Parameter::n0: return s.initial.n;
+    case Parameter::o0: return s.initial.o;
+    case Parameter::u_max: return s.u_max;
+  }
+  return 0;
+}
+
 long grid_intervals(double horizon, double dt) {
   if (!(horizon > 0) || !(dt > 0) || !std::isfinite(horizon / dt)) return -1;
   const double ratio = horizon / dt;

@@ -42,6 +42,7 @@ SolveSummary summarise(const ProblemSpec& spec, const SolveResult& r) {
   }
   s.regime = classify(spec.game).label;
   s.warnings = r.warnings;
+  s.sensitivities = r.sensitivities;
   return s;
 }
 

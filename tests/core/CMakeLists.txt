@@ -14,7 +14,8 @@ add_executable(otoc_core_tests
   test_spec.cpp
   test_cost.cpp
   test_floor.cpp
-  test_floor_grid.cpp)
+  test_floor_grid.cpp
+  test_sensitivities.cpp)
 target_link_libraries(otoc_core_tests PRIVATE otoc::codec doctest::doctest otoc::flags)
 # White-box tests of the generic problem types and passes.
 target_include_directories(otoc_core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)

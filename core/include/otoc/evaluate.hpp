@@ -7,6 +7,7 @@
 #include <span>
 #include <vector>
 
+#include "otoc/result.hpp"
 #include "otoc/spec.hpp"
 
 namespace otoc {
@@ -42,6 +43,10 @@ class ControlEvaluator {
   // logic_error if there was none, or it was infeasible); with_costate also
   // integrates the RK4 costate in the same sweep, as lbfgsb does.
   void exact_gradient(std::span<double> grad, bool with_costate);
+  // dJ/dp for every model parameter (SolveResult::sensitivities), by the
+  // sensitivities' reverse sweep along the last objective() pass, which
+  // must have been of u and feasible, with J its value.
+  std::vector<Sensitivity> sensitivities(std::span<const double> u, double J);
 
  private:
   struct Impl;

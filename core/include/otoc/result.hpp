@@ -106,6 +106,26 @@ struct ConstraintReport {
   int outer_iterations = 0;
 };
 
+// What a result's sensitivities are of, from its convergence verdict: of the
+// optimal value J* (a converged control, where by the envelope theorem dJ/dp
+// at the control is dJ*/dp), or only of this control's J.
+enum class SensitivityOf { optimum, control };
+inline constexpr SensitivityOf kSensitivityOfs[] = {SensitivityOf::optimum, SensitivityOf::control};
+const char* name(SensitivityOf);
+
+// dJ/dp of the discretised J at the returned control, exact to rounding (one
+// reverse sweep of the discrete adjoint), and the elasticity (p / J) dJ/dp,
+// none where p or J is 0. For u_max, a bound rather than a term of J, dJ is
+// the sum of the active bounds' multipliers: the derivative of J when the
+// components of u on a bound move with it (SPEC §9). With a floor, dJ is
+// that of the discrete Lagrangian at the floor's multipliers.
+struct Sensitivity {
+  Parameter parameter = Parameter::theta;
+  double value = 0;  // p in the spec
+  double dJ = 0;
+  std::optional<double> elasticity;
+};
+
 struct SolveResult {
   Coordinates coordinates = Coordinates::plain;  // what was integrated (plain or logit)
   double J = 0;                                  // J(u_final)
@@ -132,6 +152,10 @@ struct SolveResult {
   std::vector<std::string> warnings;
   std::vector<StartOutcome> starts;             // multi-start: every start, in solver.starts order
   std::optional<ConstraintReport> constraints;  // a spec with a floor
+  // solver.sensitivities: one per parameter of the problem kind, in
+  // kParameters order; empty otherwise, or without a solution.
+  std::vector<Sensitivity> sensitivities;
+  SensitivityOf sensitivities_of = SensitivityOf::control;
 
   // False only after a breakdown at u_0: then J, theta and every array are empty.
   bool has_solution() const { return !history.empty(); }

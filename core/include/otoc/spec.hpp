@@ -55,6 +55,41 @@ inline constexpr SolverMethod kSolverMethods[] = {SolverMethod::hill_climb, Solv
 enum class RewardKind { power, log };
 inline constexpr RewardKind kRewardKinds[] = {RewardKind::power, RewardKind::log};
 
+// The model parameters a result's sensitivities are taken with respect to
+// (SolveResult::sensitivities): the game's theta, epsilon, gamma (opinion
+// problems) and payoff entries A0 = [R, S, T, P] and A1, the objective's C1
+// and C2, the initial state, and the incentive's bound u_max.
+enum class Parameter {
+  theta,
+  epsilon,
+  gamma,
+  A0_R,
+  A0_S,
+  A0_T,
+  A0_P,
+  A1_R,
+  A1_S,
+  A1_T,
+  A1_P,
+  C1,
+  C2,
+  x0,
+  n0,
+  o0,
+  u_max
+};
+inline constexpr Parameter kParameters[] = {
+    Parameter::theta, Parameter::epsilon, Parameter::gamma, Parameter::A0_R, Parameter::A0_S,
+    Parameter::A0_T,  Parameter::A0_P,    Parameter::A1_R,  Parameter::A1_S, Parameter::A1_T,
+    Parameter::A1_P,  Parameter::C1,      Parameter::C2,    Parameter::x0,   Parameter::n0,
+    Parameter::o0,    Parameter::u_max};
+// Whether a problem of this kind has the parameter (gamma and o0: the opinion
+// problems; u_max: the incentive).
+bool has_parameter(ProblemKind, Parameter);
+struct ProblemSpec;
+// The parameter's value in a spec.
+double parameter_value(const ProblemSpec&, Parameter);
+
 inline ModelKind model_of(ProblemKind p) {
   return p == ProblemKind::incentive ? ModelKind::game : ModelKind::opinion;
 }
@@ -99,6 +134,9 @@ struct SolverOptions {
   // lowest index), with every start's outcome listed.
   std::vector<InitialGuess> starts;
   int threads = 0;  // starts solved at once; 0 = one per hardware thread
+  // Also return dJ/dp for every model parameter p (SolveResult::sensitivities),
+  // by one more reverse sweep along the returned control's pass.
+  bool sensitivities = false;
 };
 
 // The running reward r(n) of L = w(t) (C1 r(n) - C2 u^2) (halved for the

@@ -34,6 +34,8 @@ struct SolveSummary {
   // SolveResult::warnings: the game's, the solver's (J's rounding near the
   // corners, a restart in logit coordinates), a multi-start's.
   std::vector<std::string> warnings;
+  // SolveResult::sensitivities (solver.sensitivities): a sweep row's dJ columns.
+  std::vector<Sensitivity> sensitivities;
 };
 
 // Needs r.has_solution().

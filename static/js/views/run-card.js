@@ -117,6 +117,14 @@ function skeleton(run, onCancel, onPartial, onAnnotate, version) {
     import('./starts-table.js').then((m) => box.append(m.startsTable(res.starts)));
     out.push(box);
   }
+  if (res?.sensitivities) {
+    // Loaded when a result with sensitivities first needs it, as the starts' table.
+    const box = el('div');
+    import('./sensitivities-chart.js').then((m) =>
+      box.append(m.sensitivitiesChart(res.sensitivities, res.sensitivities_of)),
+    );
+    out.push(box);
+  }
   if (run.progress?.restarts) out.push(el('p', { id: 'run-restart', class: 'restart-note small' }, restartText(run)));
   if (run.kind === 'solve' && running)
     out.push(el('progress', { id: 'run-progress', max: 1, value: 0, 'aria-label': 'solver progress' }));

@@ -54,6 +54,11 @@ json to_json(const Restart&);  // {"coordinates", "reason"}
 json to_json(const StartOutcome&);
 json to_json(const std::vector<FieldError>&);
 
+// The JSON pointer of a model parameter in a problem spec ("/game/theta",
+// "/game/A0/2", "/initial/x", "/control/u_max", ...): the key of a result's
+// sensitivities, and a sweep axis's name for the same parameter.
+const char* parameter_pointer(Parameter);
+
 // Every default a front end needs to show a blank form, from the core's
 // default_spec: {"problems": {"incentive": spec, ...}, "simulations": {"game":
 // spec, "opinion": spec}, "required": [pointers with no default]}.

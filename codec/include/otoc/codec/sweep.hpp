@@ -123,7 +123,8 @@ SolvedPoint solve_point(const Sweep&, std::size_t index, const SolveHooks& hooks
 FieldError blame_point(const Sweep&, std::size_t index, const FieldError&);
 
 // The table of a sweep: "index", each axis path, "status" (succeeded or
-// failed), then the summary's fields, "error", and the point's provenance
+// failed), then the summary's fields, with solver.sensitivities in the base a
+// "dJ:" + pointer per parameter (parameter_pointer()), "error", and the point's provenance
 // (otoc_version, otoc_commit, spec_sha256). One row per point.
 std::vector<std::string> point_columns(const Sweep&);
 nlohmann::ordered_json point_row(const Sweep&, std::size_t index, const PointOutcome&);

@@ -391,6 +391,12 @@ TEST_CASE("every table row: what the schema refuses the parser refuses, at its p
         if (s.contains("maximum")) refused_at(above(s["maximum"].get<double>()));
         if (s.contains("exclusiveMaximum")) refused_at(s["exclusiveMaximum"].get<double>());
         taken(integer ? json(static_cast<long>(inside(s))) : json(inside(s)));
+      } else if (s["type"] == "boolean") {
+        refused_at("true");
+        refused_at(1);
+        refused_at(nullptr);
+        taken(true);
+        taken(false);
       } else {
         FAIL("a member of a kind this test does not know: " << s.dump());
       }

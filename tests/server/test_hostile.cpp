@@ -954,3 +954,73 @@ TEST_CASE("heavy reads: a recomputed point stops when its client goes") {
                                          << std::chrono::duration<double>(Clock::now() - t0).count()
                                          << " s after the first client went");
 }
+
+namespace {
+
+// A line of /proc/PID/status in bytes (VmRSS, VmHWM: its peak since the last reset).
+double status_bytes(pid_t pid, const std::string& key) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(key + ":", 0) == 0) return std::stod(line.substr(key.size() + 1)) * 1024;
+  FAIL("no " << key << " in /proc/" << pid << "/status");
+  return 0;
+}
+
+}  // namespace
+
+TEST_CASE("heavy reads: GET /jobs?include=spec streams a page of large specs, one at a time") {
+  TempDir dir;
+  ServerProcess p(
+      {"--port", "0", "--data-dir", (dir.path / "data").string(), "--static-dir", dir.path.string(),
+       "--log-level", "warn", "--workers", "1", "--express-work", "0"},
+      dir.path / "server.log");
+  auto c = p.client();
+  c->set_read_timeout(120);
+  // The one worker busy, so that the large jobs stay queued until cancelled:
+  // stored, never solved.
+  const std::string blocker = submit(*c, long_spec());
+  wait_job(*c, blocker, [](const json& j) { return j["status"] == "running"; });
+  // fig4a at dt 2e-4 with one guessed value per interval: 250,000 values,
+  // about 1 MB of spec each, stored as solved.
+  const int jobs = 40;
+  const json large = {
+      {"preset", "fig4a"},
+      {"overrides",
+       {{"solver",
+         {{"dt", 2e-4},
+          {"initial_guess",
+           {{"type", "values"}, {"values", std::vector<double>(250'000, 0.5)}}}}}}}};
+  std::vector<std::string> ids;
+  for (int i = 0; i < jobs; ++i) ids.push_back(submit(*c, large));
+  for (const auto& id : ids) c->Delete(("/api/v1/jobs/" + id).c_str());
+  c->Delete(("/api/v1/jobs/" + blocker).c_str());
+  wait_job(*c, blocker, is_finished, std::chrono::seconds(60));
+  const double spec_bytes =
+      double(c->Get(("/api/v1/jobs/" + ids[0] + "/spec").c_str())->body.size());
+  REQUIRE(spec_bytes > 9e5);
+
+  // The server's peak from here, against what it holds now.
+  const pid_t pid = p.server_pid();
+  const double before = status_bytes(pid, "VmRSS");
+  { std::ofstream("/proc/" + std::to_string(pid) + "/clear_refs") << "5"; }
+  REQUIRE(status_bytes(pid, "VmHWM") < before + 1e6);  // the peak was reset
+  auto r = c->Get("/api/v1/jobs?limit=1000&include=spec");
+  const double peak = status_bytes(pid, "VmHWM") - before;
+  REQUIRE(r);
+  REQUIRE(r->status == 200);
+  const json page = json::parse(r->body);
+  MESSAGE("a page of " << page["jobs"].size() << " jobs, " << double(r->body.size()) / 1e6
+                       << " MB: the server's peak grew by " << peak / 1e6 << " MB (one spec "
+                       << spec_bytes / 1e6 << " MB)");
+  REQUIRE(page["jobs"].size() == std::size_t(jobs + 1));
+  CHECK(page["next_cursor"].is_null());
+  // Each job with its spec as GET /jobs/{id}/spec has it, newest first.
+  CHECK(page["jobs"][0]["id"] == ids.back());
+  CHECK(page["jobs"][0]["status"] == "cancelled");
+  CHECK(page["jobs"][0]["spec"] ==
+        json::parse(c->Get(("/api/v1/jobs/" + ids.back() + "/spec").c_str())->body));
+  CHECK(page["jobs"][jobs]["spec"]["horizon"] == 3000);
+  // Built whole, the page took its rows, its specs parsed and its text at
+  // once (60 MB here); streamed, the rows of a scan (8) and one spec.
+  CHECK(peak < 16 * spec_bytes);
+}

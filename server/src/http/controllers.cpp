@@ -286,7 +286,38 @@ void Api::list_jobs(RequestContext& c) {
     if (what != "spec") throw bad_request("include must be 'spec'");
     with_spec = true;
   }
-  send_json(c.res, jobs_.list(query, limit, c.req.get_param_value("cursor"), with_spec));
+  json page = jobs_.list(query, limit, c.req.get_param_value("cursor"));
+  if (!with_spec) return send_json(c.res, page);
+  // Streamed a job at a time, each stored spec (canonical JSON) spliced in
+  // as it is: a page of large specs is never parsed or held whole. A job
+  // deleted since the page was read is left out; a store gone ends it.
+  struct State {
+    json page;
+    std::size_t next = 0, written = 0;
+    std::shared_ptr<void> slot;  // one record (two bodies at most) and a piece
+  };
+  auto st = std::make_shared<State>(State{std::move(page), 0, 0, nullptr});
+  st->slot = heavy_.take(8e6, "a list with every spec");
+  c.res.set_chunked_content_provider(
+      "application/json", [this, st](std::size_t, httplib::DataSink& sink) {
+        const json& items = st->page["jobs"];
+        std::string piece = st->next == 0 ? "{\"jobs\":[" : "";
+        for (; piece.size() < 64 * 1024 && st->next < items.size(); ++st->next) try {
+            std::string text = dump(items[st->next]);
+            text.back() = ',';
+            text += "\"spec\":" + jobs_.spec(items[st->next]["id"].get<std::string>()) + "}";
+            piece += (st->written++ ? "," : "") + text;
+          } catch (const HttpError& e) {
+            if (e.status() != 404) return false;
+          } catch (const std::exception&) {
+            return false;
+          }
+        const bool last = st->next == items.size();
+        if (last) piece += "],\"next_cursor\":" + dump(st->page["next_cursor"]) + "}";
+        if (!piece.empty() && !sink.write(piece.data(), piece.size())) return false;
+        if (last) sink.done();
+        return true;
+      });
 }
 
 void Api::patch_job(RequestContext& c) {

@@ -25,7 +25,14 @@ namespace {
 // K of a job without a summary, for its progress: read from the stored spec
 // without parsing all of it into a ProblemSpec.
 int iterations_in(const std::string& spec_text) {
-  json spec = json::parse(spec_text, nullptr, false);
+  // Its real numbers left out as they are read: a guess's million values
+  // would take tens of MB to hold here, for one integer.
+  json spec = json::parse(
+      spec_text,
+      [](int, json::parse_event_t e, json& v) {
+        return !(e == json::parse_event_t::value && v.is_number_float());
+      },
+      false);
   const json::json_pointer k("/solver/iterations");
   return spec.contains(k) && spec[k].is_number_integer() ? spec[k].get<int>() : 0;
 }
@@ -112,11 +119,9 @@ std::string JobService::status_text(const std::string& id, bool& finished) const
   return dump(view_of(*j));
 }
 
-json JobService::listed(const EngineJob& row, bool with_spec) const {
+json JobService::listed(const EngineJob& row) const {
   auto it = jobs_.find(row.record.id);
-  json out = it != jobs_.end() && it->second->here ? it->second->view() : view_of(row);
-  if (with_spec) out["spec"] = json::parse(row.record.spec, nullptr, false);
-  return out;
+  return it != jobs_.end() && it->second->here ? it->second->view() : view_of(row);
 }
 
 namespace {
@@ -125,26 +130,27 @@ namespace {
 // the key (then newest first among equal keys).
 struct Ordered {
   std::optional<double> key;
-  EngineJob job;
+  std::string id;
+  json view;  // its status body
 };
 bool before(const Ordered& a, const Ordered& b, bool ascending) {
   if (a.key.has_value() != b.key.has_value()) return a.key.has_value();
   if (a.key && *a.key != *b.key) return ascending ? *a.key < *b.key : *a.key > *b.key;
-  return a.job.record.id > b.job.record.id;
+  return a.id > b.id;
 }
 
 // A sorted page's cursor: the last job's id and key ("<id>" alone when it
 // has none), so that the next page starts after it even if it was deleted.
 std::string sorted_cursor(const Ordered& o) {
-  if (!o.key) return o.job.record.id;
+  if (!o.key) return o.id;
   char key[32];
   std::snprintf(key, sizeof key, "%.17g", *o.key);
-  return o.job.record.id + "~" + key;
+  return o.id + "~" + key;
 }
 Ordered cursor_position(const std::string& cursor) {
   Ordered o;
   const auto tilde = cursor.find('~');
-  o.job.record.id = cursor.substr(0, tilde);
+  o.id = cursor.substr(0, tilde);
   if (tilde != std::string::npos) {
     const std::string key = cursor.substr(tilde + 1);
     char* end = nullptr;
@@ -153,35 +159,40 @@ Ordered cursor_position(const std::string& cursor) {
       throw bad_request("cursor must be the next_cursor of an earlier page");
     o.key = v;
   }
-  if (!looks_like_job_id(o.job.record.id))
+  if (!looks_like_job_id(o.id))
     throw bad_request("cursor must be the next_cursor of an earlier page");
   return o;
 }
 
 }  // namespace
 
-json JobService::list(const JobQuery& q, std::size_t limit, const std::string& cursor,
-                      bool with_spec) const {
+// The engine's rows a page of kScan at a time, each reduced to its status
+// body at once: a row holds the job's request and spec, up to a body's size
+// each, which no listing keeps.
+json JobService::list(const JobQuery& q, std::size_t limit, const std::string& cursor) const {
+  constexpr std::size_t kScan = 8;
   json items = json::array();
   json next = nullptr;
   if (!q.searches()) {
     if (!cursor.empty() && !looks_like_job_id(cursor))
       throw bad_request("cursor must be the next_cursor of an earlier page");
-    auto rows = engine_.jobs(q.statuses, limit + 1, cursor);
-    std::lock_guard lock(mu_);
-    for (const auto& row : rows) {
-      if (items.size() == limit) {
-        next = items.back()["id"];
-        break;
+    for (std::string from = cursor;;) {
+      auto rows = engine_.jobs(q.statuses, kScan, from);
+      std::lock_guard lock(mu_);
+      for (const auto& row : rows) {
+        if (items.size() == limit) {
+          next = items.back()["id"];
+          return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
+        }
+        items.push_back(listed(row));
       }
-      items.push_back(listed(row, with_spec));
+      if (rows.size() < kScan) break;
+      from = rows.back().record.id;
     }
     return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
   }
-  // Every stored job is looked at, a page of the engine's at a time, newest
-  // first: a search in the default order stops once the page is full, a
-  // sorted one reads them all.
-  constexpr std::size_t kScan = 1000;
+  // Every stored job is looked at, newest first: a search in the default
+  // order stops once the page is full, a sorted one reads them all.
   std::optional<Ordered> after;
   std::string from = cursor;
   if (q.sort && !cursor.empty()) {
@@ -196,7 +207,8 @@ json JobService::list(const JobQuery& q, std::size_t limit, const std::string& c
     for (auto& row : rows) {
       const json facts = job_facts(row.record);
       if (!matches(q, row.record, facts)) continue;
-      found.push_back({sort_key(q, facts), std::move(row)});
+      std::lock_guard lock(mu_);
+      found.push_back({sort_key(q, facts), row.record.id, listed(row)});
     }
     if (rows.size() < kScan || (!q.sort && found.size() > limit)) break;
     from = rows.back().record.id;
@@ -210,13 +222,12 @@ json JobService::list(const JobQuery& q, std::size_t limit, const std::string& c
       found.erase(found.begin(), first);
     }
   }
-  std::lock_guard lock(mu_);
   for (std::size_t i = 0; i < found.size(); ++i) {
     if (i == limit) {
-      next = q.sort ? json(sorted_cursor(found[i - 1])) : json(found[i - 1].job.record.id);
+      next = q.sort ? json(sorted_cursor(found[i - 1])) : json(found[i - 1].id);
       break;
     }
-    items.push_back(listed(found[i].job, with_spec));
+    items.push_back(std::move(found[i].view));
   }
   return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
 }

@@ -84,10 +84,10 @@ class JobService final : public WorkSource, EngineListener {
   std::string status_text(const std::string& id, bool& finished) const;
   // The jobs the query matches, in its order (newest first unless it
   // sorts), at most `limit` after `cursor` (the next_cursor of the page
-  // before). with_spec: each job also carries its spec as solved
-  // (?include=spec). A cursor that names no position of this order is a 400.
-  nlohmann::json list(const JobQuery&, std::size_t limit, const std::string& cursor,
-                      bool with_spec = false) const;
+  // before), as status bodies: a job's spec (?include=spec) is the
+  // caller's to add, one at a time (spec()). A cursor that names no
+  // position of this order is a 400.
+  nlohmann::json list(const JobQuery&, std::size_t limit, const std::string& cursor) const;
   // PATCH /jobs/{id}: its name, notes and tags, as a JSON merge patch
   // (null clears a member); returns the status body. Throws 404, 422 naming
   // the member.
@@ -130,7 +130,7 @@ class JobService final : public WorkSource, EngineListener {
   static nlohmann::json view_of(const EngineJob&, Progress live = {});
   bool accepting() const;
   // A status body of a listing: this node's entry while it runs it.
-  nlohmann::json listed(const EngineJob&, bool with_spec) const;  // under mu_
+  nlohmann::json listed(const EngineJob&) const;  // under mu_
 
   // job_runs.cpp
   void execute(const JobPtr&, const Stop&);

@@ -17,7 +17,10 @@
 #include <unistd.h>
 
 #include "ids.hpp"
+#include "otoc/codec/codec.hpp"
 #include "otoc/codec/json_text.hpp"
+#include "otoc/codec/sweep.hpp"
+#include "otoc/cost.hpp"
 #include "support.hpp"
 
 using namespace test;
@@ -1023,4 +1026,41 @@ TEST_CASE("heavy reads: GET /jobs?include=spec streams a page of large specs, on
   // Built whole, the page took its rows, its specs parsed and its text at
   // once (60 MB here); streamed, the rows of a scan (8) and one spec.
   CHECK(peak < 16 * spec_bytes);
+}
+
+TEST_CASE("heavy reads: a read is admitted against what running solves hold, one account") {
+  const auto estimate = [](const json& body) {
+    return otoc::estimate_cost(
+               otoc::codec::parse_problem(otoc::codec::expand_preset(body, "solve")), 1)
+        .peak_bytes;
+  };
+  const json small = quick_spec("fig4a", 2);
+  const double solve = estimate(long_spec()), read = estimate(small);
+  // Room for the long job's solve, or for the small job's result recomputed,
+  // but not for both at once.
+  TestServer s([&](auto& c) {
+    c.workers = 1;
+    c.express_work = 0;
+    c.max_request_memory = solve + read / 2;
+  });
+  const std::string done = submit(s.http(), small);
+  REQUIRE(wait_job(s.http(), done, is_finished)["status"] == "succeeded");
+  const std::string path = "/api/v1/jobs/" + done + "/result";
+  CHECK(s.http().Get(path.c_str())->status == 200);  // alone
+
+  const std::string running = submit(s.http(), long_spec());
+  wait_job(s.http(), running, [](const json& j) { return j["status"] == "running"; });
+  auto refused = s.http().Get(path.c_str());
+  REQUIRE(refused);
+  MESSAGE("the long job's solve holds " << solve / 1e6 << " MB, the read would take " << read / 1e6
+                                        << " MB, the budget is " << (solve + read / 2) / 1e6
+                                        << " MB");
+  CHECK(refused->status == 503);
+  CHECK(refused->get_header_value("Retry-After") == "1");
+  CHECK(refused->body.find("too-many-reads") != std::string::npos);
+
+  // The solve's hold is given back when it ends.
+  s.http().Delete(("/api/v1/jobs/" + running).c_str());
+  wait_job(s.http(), running, is_finished, std::chrono::seconds(60));
+  CHECK(s.http().Get(path.c_str())->status == 200);
 }

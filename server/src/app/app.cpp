@@ -145,9 +145,10 @@ bool ip_literal(const std::string& name) {
 }
 
 // The budgets a job and a sweep's point are admitted by; a solve's threads
-// are its worker's share of the machine.
-Budget server_budget(const Config& c) {
-  return {c.max_work, c.max_request_memory, c.max_keep_bytes, thread_share(c.workers)};
+// are its worker's share of the machine, its memory held in `memory`.
+Budget server_budget(const Config& c, HeavyReads& memory) {
+  return {c.max_work, c.max_request_memory, c.max_keep_bytes, thread_share(c.workers),
+          [&memory](double bytes) { return memory.hold(bytes); }};
 }
 
 // This host's name and this process's id: a node id unique among processes.
@@ -183,6 +184,7 @@ struct App::Impl {
   Config config;
   Metrics metrics;
   std::unique_ptr<Engine> engine;
+  HeavyReads memory;  // what running solves and heavy reads hold
   JobService jobs;
   SweepService sweeps;
   WorkerPool pool;  // jobs first, then sweep points
@@ -198,12 +200,13 @@ struct App::Impl {
   explicit Impl(Config c)
       : config(std::move(c)),
         engine(open_engine(config)),
-        jobs(*engine, metrics, {server_budget(config), config.express_work}),
-        sweeps(*engine, metrics, {server_budget(config)}),
+        memory(config.max_heavy_reads, config.max_request_memory),
+        jobs(*engine, metrics, {server_budget(config, memory), config.express_work}),
+        sweeps(*engine, metrics, {server_budget(config, memory)}),
         pool(*engine, {&jobs, &sweeps},
              {engine->node().workers, config.express_work > 0,
               std::chrono::milliseconds(static_cast<std::int64_t>(config.job_timeout * 1000))}),
-        api(jobs, sweeps, *engine, metrics, config),
+        api(jobs, sweeps, *engine, metrics, config, memory),
         http(ConnectionLimits{
             config.http_threads, config.max_connections, config.max_connections_per_client,
             std::chrono::milliseconds(static_cast<long>(config.request_timeout * 1000))}),

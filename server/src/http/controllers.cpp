@@ -121,14 +121,14 @@ std::string sse_frame(const StreamEvent& ev) {
 }  // namespace
 
 Api::Api(JobService& jobs, SweepService& sweeps, Engine& engine, Metrics& metrics,
-         const Config& config)
+         const Config& config, HeavyReads& heavy)
     : jobs_(jobs),
       sweeps_(sweeps),
       engine_(engine),
       metrics_(metrics),
       config_(config),
       streams_(config.max_streams, config.max_streams_per_client),
-      heavy_(config.max_heavy_reads, config.max_request_memory) {}
+      heavy_(heavy) {}
 
 std::function<StopRequest()> Api::read_stop() const {
   return with_deadline(

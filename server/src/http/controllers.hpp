@@ -23,8 +23,9 @@ inline constexpr long kMaxSimulationIntervals = 100'000;
 
 class Api {
  public:
+  // `heavy`: the node's memory account, which its solves hold too.
   Api(JobService& jobs, SweepService& sweeps, Engine& engine, Metrics& metrics,
-      const Config& config);
+      const Config& config, HeavyReads& heavy);
   void register_routes(Router& router);
   // SIGTERM: new event streams get 503, health says "stopping".
   void set_stopping() { stopping_ = true; }
@@ -66,7 +67,7 @@ class Api {
   std::chrono::steady_clock::time_point started_ = std::chrono::steady_clock::now();
   std::atomic<bool> stopping_{false};
   AddressSlots streams_;  // open event streams, per client address
-  HeavyReads heavy_;      // reads that recompute or build much
+  HeavyReads& heavy_;     // reads that recompute or build much
   // A heavy read's stop hook: the client gone (cancel), --job-timeout from now.
   std::function<StopRequest()> read_stop() const;
   // An event stream's slot (released when the stream ends); throws 503

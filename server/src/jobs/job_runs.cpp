@@ -12,6 +12,7 @@
 #include "job_entry.hpp"
 #include "jobs.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/cost.hpp"
 
 namespace otoc::server {
 
@@ -126,6 +127,8 @@ void JobService::execute(const JobPtr& job, const Stop& stop) {
     return stop.asked();
   };
   hooks.max_threads = options_.budget.solve_threads;
+  const auto held =
+      options_.budget.hold_memory(estimate_cost(*job->spec, hooks.max_threads).peak_bytes);
   const auto t0 = Clock::now();
   SolveOutcome outcome = run_solve(*job->spec, hooks);
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();

@@ -99,7 +99,7 @@ std::vector<FieldError> over_budget(const codec::Sweep& sweep, const Budget& b) 
   // it, each point over is named, as a job's fields are, up to 20.
   constexpr std::size_t kMaxErrors = 20;
   if (point.max_work > 0 || point.max_request_memory > 0) {
-    const Budget per_point{point.max_work, 0, 0, b.solve_threads};
+    const Budget per_point{point.max_work, 0, 0, b.solve_threads, b.hold_memory};
     for (std::size_t i = 0; i < sweep.points() && errors.size() < kMaxErrors; ++i) {
       const ProblemSpec spec = codec::parse_problem(sweep.point_spec(i));
       if (point.max_work > 0) blame(sweep, i, over_budget(spec, per_point), errors);

@@ -5,6 +5,8 @@
 // the flag that sets the budget.
 #pragma once
 
+#include <functional>
+#include <memory>
 #include <vector>
 
 #include "otoc/codec/sweep.hpp"
@@ -18,6 +20,9 @@ struct Budget {
   double max_request_memory = 0;  // --max-request-memory: one solve's peak bytes
   double max_keep_bytes = 0;      // --max-keep-bytes: a keep = full sweep's result bytes
   unsigned solve_threads = 0;     // a multi-start's threads: the worker's share (0 = no cap)
+  // A running solve's estimated peak, held until the pointer goes: the
+  // node's memory account, which heavy reads are admitted against.
+  std::function<std::shared_ptr<void>(double bytes)> hold_memory = [](double) { return nullptr; };
 };
 
 // The threads each of `workers` may give one solve: the hardware threads

@@ -120,6 +120,7 @@ void SweepService::solve_point(const ChunkPtr& k, std::size_t index, const Stop&
     std::get<PointEnd>(outcome).row =
         codec::point_row(*k->sweep, index, {std::nullopt, k->claim.lost_error});
   } else {
+    const auto held = limits_.budget.hold_memory(k->sweep->cost.point_bytes);  // the heaviest's
     const auto t0 = Clock::now();
     outcome = run_point(
         *k->sweep, index,

@@ -79,6 +79,30 @@ long wait_count(const std::string& url, const std::string& sql, long want,
   return got;
 }
 
+// Waits until `sql` (one number) reaches `want` while `progress` (one
+// number that grows while the nodes work: points stored, say) keeps
+// moving. The work waited for is bounded, not its wall time: a loaded
+// machine (the workers run at nice 10) makes it slower, not stuck, so the
+// wait gives up only after `stall` in which neither changed, and says so.
+long wait_moving(const std::string& url, const std::string& sql, long want,
+                 const std::string& progress, std::chrono::seconds stall) {
+  long got = std::stol(scalar(url, sql)), moved = std::stol(scalar(url, progress));
+  for (auto last = Clock::now(); got < want;) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    const long now = std::stol(scalar(url, sql)), work = std::stol(scalar(url, progress));
+    if (now != got || work != moved) last = Clock::now();
+    got = now;
+    moved = work;
+    if (Clock::now() - last > stall) {
+      MESSAGE("gave up: " << sql << " = " << got << " (waiting for " << want << "), and "
+                          << progress << " = " << moved << " unchanged for " << stall.count()
+                          << " s");
+      break;
+    }
+  }
+  return got;
+}
+
 // Several seconds of solving on this machine: long enough to be killed mid-run.
 // Long by construction, as support.cpp's long_spec(): at dt = 0.1 this job
 // stalled after about a second on a quiet machine, before the kill it has to
@@ -604,7 +628,11 @@ TEST_CASE(
   REQUIRE_MESSAGE(!orphaned.empty(), "a's chunk ended before the kill: make the points slower");
   CHECK(scalar(url, "SELECT count(*) FROM sweeps WHERE finished_ms IS NULL") == "1");
 
-  json end = wait_sweep(*b.client(), id, std::chrono::seconds(75));
+  // b alone solves the rest (some 150 points), at whatever pace its share
+  // of a loaded machine allows.
+  wait_moving(url, "SELECT count(*) FROM sweeps WHERE finished_ms IS NOT NULL", 1,
+              "SELECT count(*) FROM sweep_points", std::chrono::seconds(30));
+  json end = wait_sweep(*b.client(), id, std::chrono::seconds(10));
   CHECK(end["status"] == "succeeded");
   CHECK(end["counts"]["succeeded"] == 200);
   check_each_point_once(url, id, 200);
@@ -629,7 +657,9 @@ TEST_CASE(
   const std::string id = submit_sweep(*a.client(), sweep_doc(20, 10, 20));
   REQUIRE(wait_count(url, "SELECT count(*) FROM sweep_points", 20, std::chrono::seconds(60)) >= 20);
   Node b(root.path, url, "b", args);
-  json end = wait_sweep(*b.client(), id, std::chrono::seconds(75));
+  wait_moving(url, "SELECT count(*) FROM sweeps WHERE finished_ms IS NOT NULL", 1,
+              "SELECT count(*) FROM sweep_points", std::chrono::seconds(30));
+  json end = wait_sweep(*b.client(), id, std::chrono::seconds(10));
   CHECK(end["status"] == "succeeded");
   check_each_point_once(url, id, 200);
   const long sa = points_solved(*a.client()), sb = points_solved(*b.client());
@@ -751,17 +781,23 @@ TEST_CASE("cluster: a sweep cancelled on one node stops its points on every node
   auto del = b.client()->Delete(("/api/v1/sweeps/" + id).c_str());
   REQUIRE(del);
   CHECK(del->status == 200);
-  const long at_cancel = std::stol(scalar(url, "SELECT count(*) FROM sweep_points"));
+  // Counted as each node solves them: what is stored lags (a chunk's
+  // points are written at most every second, and the writes queue behind
+  // a loaded database).
+  const long at_cancel = points_solved(*a.client()) + points_solved(*b.client());
   json end = wait_sweep(*a.client(), id, std::chrono::seconds(60));
   CHECK(end["status"] == "cancelled");
   CHECK(scalar(url, "SELECT count(*) FROM sweep_chunks WHERE state IN ('queued', 'running')") ==
         "0");
+  const long solved = points_solved(*a.client()) + points_solved(*b.client());
   const long stored = std::stol(scalar(url, "SELECT count(*) FROM sweep_points"));
-  // Each node's chunk stops after the point it was solving; the points
-  // stored after the cancel are those and the ones solved in the second
-  // before it (written at most every second).
-  MESSAGE("points stored at the cancel " << at_cancel << ", at the end " << stored);
-  CHECK(stored - at_cancel <= 30);
+  // b's chunk stops at the cancel, a's once it hears of it (a NOTIFY): a
+  // solves no more than the points that end within that moment. A chunk
+  // left running would solve tens more.
+  MESSAGE("points solved when the cancel had been answered " << at_cancel << ", at the end "
+                                                             << solved << "; stored " << stored);
+  CHECK(solved - at_cancel <= 10);
+  CHECK(stored == solved);
   CHECK(end["counts"]["succeeded"].get<long>() + end["counts"]["failed"].get<long>() == stored);
   CHECK(end["counts"]["cancelled"].get<long>() == 2000 - stored);
   CHECK(end["counts"]["running"] == 0);
@@ -809,27 +845,39 @@ TEST_CASE(
   REQUIRE(wait_count(url, "SELECT count(*) FROM sweep_points WHERE node = 'a'", 1,
                      std::chrono::seconds(30)) >= 1);
   Node b(root.path, url, "b", args);
-  a.signal(SIGSTOP);
-  // The chunk a holds now, and what a had stored of it.
-  const auto held = pg::query(url,
-                              "SELECT lo, hi FROM sweep_chunks WHERE state = 'running' AND"
-                              " lease_owner = 'a' ORDER BY lo LIMIT 1");
-  REQUIRE(held.size() == 1);
+  // The chunk a holds now, and what a had stored of it: a stopped between
+  // one chunk's end and the next claim holds none, and is let go on.
+  std::vector<std::vector<std::string>> held;
+  for (int tries = 0; held.empty() && tries < 50; ++tries) {
+    a.signal(SIGSTOP);
+    held = pg::query(url,
+                     "SELECT lo, hi FROM sweep_chunks WHERE state = 'running' AND"
+                     " lease_owner = 'a' ORDER BY lo LIMIT 1");
+    if (held.empty()) {
+      a.signal(SIGCONT);
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  }
+  REQUIRE_MESSAGE(held.size() == 1, "a held no chunk whenever it was stopped");
   const std::string in_chunk =
       "sweep_id = '" + id + "' AND idx >= " + held[0][0] + " AND idx < " + held[0][1];
   const std::string by_a = "SELECT count(*) FROM sweep_points WHERE node = 'a' AND " + in_chunk;
   const std::string before = scalar(url, by_a);
-  const long taken = wait_count(url,
-                                "SELECT count(*) FROM sweep_chunks WHERE sweep_id = '" + id +
-                                    "' AND lo = " + held[0][0] + " AND lease_owner = 'b'",
-                                1, std::chrono::seconds(30));
+  // b takes the chunk once its lease is out and b's own chunk is all
+  // taken (its one worker takes the oldest chunk it holds first): however
+  // long that takes on a loaded machine, as long as b stores points.
+  const long taken = wait_moving(url,
+                                 "SELECT count(*) FROM sweep_chunks WHERE sweep_id = '" + id +
+                                     "' AND lo = " + held[0][0] + " AND lease_owner = 'b'",
+                                 1, "SELECT count(*) FROM sweep_points WHERE node = 'b'",
+                                 std::chrono::seconds(30));
   a.signal(SIGCONT);
   REQUIRE(taken == 1);
   // b ends the chunk; a, resumed, finds its lease gone at its next write.
-  CHECK(wait_count(url,
-                   "SELECT count(*) FROM sweep_chunks WHERE sweep_id = '" + id +
-                       "' AND lo = " + held[0][0] + " AND state = 'done'",
-                   1, std::chrono::seconds(60)) == 1);
+  CHECK(wait_moving(url,
+                    "SELECT count(*) FROM sweep_chunks WHERE sweep_id = '" + id +
+                        "' AND lo = " + held[0][0] + " AND state = 'done'",
+                    1, "SELECT count(*) FROM sweep_points", std::chrono::seconds(30)) == 1);
   CHECK(scalar(url, by_a) == before);
   CHECK(scalar(url, "SELECT count(*) FROM sweep_points WHERE " + in_chunk) ==
         std::to_string(std::stol(held[0][1]) - std::stol(held[0][0])));

@@ -2,6 +2,8 @@
 // idempotency, the full queue, listing, and a graceful restart.
 #include <doctest/doctest.h>
 
+#include <unistd.h>
+
 #include <atomic>
 #include <set>
 #include <sstream>
@@ -481,15 +483,21 @@ TEST_CASE(
     // Into iteration 0's line search (u_0's passes take a second or two).
     std::this_thread::sleep_for(std::chrono::seconds(3));
     const auto t0 = Clock::now();
+    const double cpu0 = cpu_seconds(::getpid());
     REQUIRE(s.http().Delete(("/api/v1/jobs/" + id).c_str())->status == 202);
-    json end = wait_job(s.http(), id, is_finished, std::chrono::seconds(60));
+    json end = wait_job(s.http(), id, is_finished, std::chrono::seconds(120));
     const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-    MESSAGE("cancel to cancelled: " << seconds << " s");
+    const double spent = cpu_seconds(::getpid()) - cpu0;
+    MESSAGE("cancel to cancelled: " << seconds << " s, " << spent << " s of CPU");
     CHECK(end["status"] == "cancelled");
     // The solver stops within a poll (2^14 intervals); what remains is the
-    // final control's gradient and trajectory and the store. Before the
-    // passes polled, a cancel waited for the batch in progress as well.
-    CHECK(seconds < 5);
+    // final control's gradient and trajectory and the store, about a second
+    // of CPU whatever the load. Before the passes polled, a cancel waited
+    // for the batch in progress as well (seconds more). The wall clock
+    // bounds the code only where the scheduler runs it: the worker is at
+    // nice 10, behind whatever else is runnable.
+    CHECK_MESSAGE(spent < 3, "the job went on for " << spent << " s of CPU after its cancel");
+    if (!oversubscribed()) CHECK_MESSAGE(seconds < 5, "cancelled only " << seconds << " s later");
     if (end.contains("summary")) {
       CHECK(end["summary"]["solver_status"] == "cancelled");
       CHECK(s.http().Get(("/api/v1/jobs/" + id + "/result?fields=J").c_str())->status == 200);
@@ -503,12 +511,19 @@ TEST_CASE(
     auto id = submit(s.http(), one_long_iteration_spec());
     wait_job(s.http(), id, [](const json& j) { return j["status"] == "running"; });
     const auto t0 = Clock::now();
-    json end = wait_job(s.http(), id, is_finished, std::chrono::seconds(60));
+    // The limit runs from the start, which came before this saw it running:
+    // from here on the job is past it.
+    std::this_thread::sleep_until(t0 + std::chrono::seconds(4));
+    const double cpu0 = cpu_seconds(::getpid());
+    json end = wait_job(s.http(), id, is_finished, std::chrono::seconds(120));
     const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-    MESSAGE("running to failed at --job-timeout 4: " << seconds << " s");
+    const double spent = cpu_seconds(::getpid()) - cpu0;
+    MESSAGE("running to failed at --job-timeout 4: " << seconds << " s, " << spent
+                                                     << " s of CPU past the limit");
     CHECK(end["status"] == "failed");
     CHECK(end["error"]["type"] == "timeout");
-    CHECK(seconds < 4 + 5);
+    CHECK_MESSAGE(spent < 3, "the job went on for " << spent << " s of CPU past its limit");
+    if (!oversubscribed()) CHECK_MESSAGE(seconds < 4 + 5, "failed only " << seconds << " s later");
   }
 }
 

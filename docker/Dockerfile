@@ -9,7 +9,8 @@
 #               makes one with debootstrap).
 #   RUN_TESTS   1 (default) builds and runs the test suites in the build stage, the store
 #               tests on a PostgreSQL cluster of their own (Debian's postgresql, installed
-#               in the build stage only); 0 skips them.
+#               in the build stage only) and the responses they recorded against the
+#               OpenAPI document (python3-jsonschema, likewise); 0 skips them.
 #   UNITY_BUILD ON (default) or OFF: unity builds where the sources allow (OTOC_UNITY).
 #   CTEST_EXCLUDE  regex of CTest names left out in the build stage: the browser tests,
 #               the format check, the short hostile load and the schema checks (the build
@@ -42,7 +43,7 @@ ARG CCACHE_REMOTE_STORAGE=
 COPY scripts/setup.sh /tmp/setup.sh
 RUN apt-get update \
  && apt-get install -y --no-install-recommends $(bash /tmp/setup.sh --print build) \
-      $(if [ "$RUN_TESTS" = 1 ]; then bash /tmp/setup.sh --print database; fi) \
+      $(if [ "$RUN_TESTS" = 1 ]; then bash /tmp/setup.sh --print database; echo python3-jsonschema; fi) \
       ${CCACHE_REMOTE_STORAGE:+ccache} \
  && rm -rf /var/lib/apt/lists/*
 

@@ -1049,7 +1049,10 @@ TEST_CASE("heavy reads: a read is admitted against what running solves hold, one
   CHECK(s.http().Get(path.c_str())->status == 200);  // alone
 
   const std::string running = submit(s.http(), long_spec());
-  wait_job(s.http(), running, [](const json& j) { return j["status"] == "running"; });
+  // Solving: past its claim, which holds its memory.
+  wait_job(s.http(), running, [](const json& j) {
+    return j.value("progress", json::object()).value("iterate", json()).is_object();
+  });
   auto refused = s.http().Get(path.c_str());
   REQUIRE(refused);
   MESSAGE("the long job's solve holds " << solve / 1e6 << " MB, the read would take " << read / 1e6

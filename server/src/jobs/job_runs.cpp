@@ -93,7 +93,10 @@ Task JobService::take(bool express) {
     // Written out before it runs: should the solve take the process down,
     // the log names the job.
     spdlog::default_logger()->flush();
-    return [this, job](const Stop& stop) { execute(job, stop); };
+    // Its memory is held from the claim, before any reader sees it running.
+    auto held = options_.budget.hold_memory(
+        estimate_cost(*job->spec, options_.budget.solve_threads).peak_bytes);
+    return [this, job, held](const Stop& stop) { execute(job, stop); };
   }
 }
 
@@ -127,8 +130,6 @@ void JobService::execute(const JobPtr& job, const Stop& stop) {
     return stop.asked();
   };
   hooks.max_threads = options_.budget.solve_threads;
-  const auto held =
-      options_.budget.hold_memory(estimate_cost(*job->spec, hooks.max_threads).peak_bytes);
   const auto t0 = Clock::now();
   SolveOutcome outcome = run_solve(*job->spec, hooks);
   const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();

@@ -103,6 +103,23 @@ long wait_moving(const std::string& url, const std::string& sql, long want,
   return got;
 }
 
+// Polls job `id` on `c` (the node running it: its status shows each
+// iterate) until `pred`, for as long as the status keeps changing: gives up
+// after `stall` without a change, as wait_moving does.
+json wait_job_moving(httplib::Client& c, const std::string& id,
+                     const std::function<bool(const json&)>& pred, std::chrono::seconds stall) {
+  json last = body_of(c.Get(("/api/v1/jobs/" + id).c_str()));
+  for (auto moved = Clock::now(); !pred(last);) {
+    REQUIRE_MESSAGE(Clock::now() - moved < stall, "job " << id << " unchanged for " << stall.count()
+                                                         << " s, and not there yet: " << last);
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    json now = body_of(c.Get(("/api/v1/jobs/" + id).c_str()));
+    if (now != last) moved = Clock::now();
+    last = std::move(now);
+  }
+  return last;
+}
+
 // Several seconds of solving on this machine: long enough to be killed mid-run.
 // Long by construction, as support.cpp's long_spec(): at dt = 0.1 this job
 // stalled after about a second on a quiet machine, before the kill it has to
@@ -342,17 +359,18 @@ TEST_CASE(
   // A stream opened on a second api node after the job has done a few
   // iterations on the worker: the worker replays its ring for the new
   // watcher, so this stream too starts at k = 0.
-  json mid = wait_job(
+  json mid = wait_job_moving(
       *b, followed,
       [](const json& j) {
         return is_finished(j) || (j["progress"]["iterate"].is_object() &&
                                   j["progress"]["iterate"]["k"].get<int>() >= 4);
       },
-      std::chrono::seconds(40));
+      std::chrono::seconds(60));
   REQUIRE_MESSAGE(mid["status"] == "running", "the job ended before the late stream opened");
   Stream late(api2.port(), followed);
 
-  CHECK(wait_job(*a, followed, is_finished, std::chrono::seconds(60))["status"] == "succeeded");
+  CHECK(wait_job_moving(*b, followed, is_finished, std::chrono::seconds(60))["status"] ==
+        "succeeded");
   on_api.thread.join();
   on_worker.thread.join();
   late.thread.join();
@@ -435,7 +453,7 @@ TEST_CASE(
                  std::chrono::seconds(20));
   a.signal(SIGCONT);
   REQUIRE(taken == 1);
-  json end = wait_job(*b.client(), slow, is_finished, std::chrono::seconds(180));
+  json end = wait_job_moving(*b.client(), slow, is_finished, std::chrono::seconds(60));
   CHECK(end["status"] == "succeeded");
   CHECK(end["attempts"] == 2);
   // a's run ended at the rescue; b's is the one success; nothing of a's came after.
@@ -655,7 +673,8 @@ TEST_CASE(
   const std::vector<std::string> args = {"--workers", "1", "--lease-seconds", "5"};
   Node a(root.path, url, "a", args);
   const std::string id = submit_sweep(*a.client(), sweep_doc(20, 10, 20));
-  REQUIRE(wait_count(url, "SELECT count(*) FROM sweep_points", 20, std::chrono::seconds(60)) >= 20);
+  REQUIRE(wait_moving(url, "SELECT count(*) FROM sweep_points", 20,
+                      "SELECT count(*) FROM sweep_points", std::chrono::seconds(60)) >= 20);
   Node b(root.path, url, "b", args);
   wait_moving(url, "SELECT count(*) FROM sweeps WHERE finished_ms IS NOT NULL", 1,
               "SELECT count(*) FROM sweep_points", std::chrono::seconds(30));

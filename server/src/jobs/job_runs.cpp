@@ -12,6 +12,7 @@
 #include "job_entry.hpp"
 #include "jobs.hpp"
 #include "otoc/codec/codec.hpp"
+#include "otoc/cost.hpp"
 
 namespace otoc::server {
 
@@ -92,7 +93,10 @@ Task JobService::take(bool express) {
     // Written out before it runs: should the solve take the process down,
     // the log names the job.
     spdlog::default_logger()->flush();
-    return [this, job](const Stop& stop) { execute(job, stop); };
+    // Its memory is held from the claim, before any reader sees it running.
+    auto held = options_.budget.hold_memory(
+        estimate_cost(*job->spec, options_.budget.solve_threads).peak_bytes);
+    return [this, job, held](const Stop& stop) { execute(job, stop); };
   }
 }
 

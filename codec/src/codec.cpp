@@ -134,6 +134,27 @@ SolveStats parse_stats(const json& j) {
   return s;
 }
 
+ConstraintReport parse_constraints(const json& j) {
+  ConstraintReport c;
+  const json& n_min = j.at("n_min");
+  c.n_min_max = n_min.is_string();
+  if (c.n_min_max && n_min != "max") throw std::invalid_argument("constraints.n_min");
+  if (!c.n_min_max) c.n_min = n_min.get<double>();
+  if (j.contains("x_min")) c.x_min = j.at("x_min").get<double>();
+  c.n_held = j.at("n_held").get<double>();
+  c.feasible = j.at("feasible").get<bool>();
+  c.max_violation = j.at("max_violation").get<double>();
+  c.multipliers = j.at("multipliers").get<std::vector<double>>();
+  if (j.contains("x_multipliers"))
+    c.x_multipliers = j.at("x_multipliers").get<std::vector<double>>();
+  for (const json& arc : j.at("active_arcs"))
+    c.active_arcs.push_back({arc.at(0).get<double>(), arc.at(1).get<double>()});
+  c.kkt_residual = j.at("kkt_residual").get<double>();
+  if (!j.at("price").is_null()) c.price = j.at("price").get<double>();
+  c.outer_iterations = j.at("outer_iterations").get<int>();
+  return c;
+}
+
 json defaults() {
   json problems = json::object();
   std::vector<std::string> required;  // every problem's, in the tables' order

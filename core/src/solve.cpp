@@ -417,8 +417,16 @@ void replay(const ProblemSpec& spec, SolveResult& r) {
     passes.forward(r.u);
     passes.backward(r.u);
     fill_solution(passes, r);
+    // Along the same forward pass as the solve's, so the same numbers; a
+    // stored result already carries the solve's warning if there were none.
+    if (spec.solver.sensitivities) {
+      std::vector<double> grad;
+      r.sensitivities = sensitivities(spec, passes, r, grad);
+    }
     return end_state(passes);
   });
+  r.sensitivities_of =
+      r.convergence == Convergence::converged ? SensitivityOf::optimum : SensitivityOf::control;
   r.after = {};
   if (grid.after_intervals > 0)
     r.after = integrate_logit(spec, end, spec.horizon, grid.dt, grid.after_intervals, {});

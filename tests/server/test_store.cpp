@@ -297,9 +297,11 @@ void check_round_trip(const std::string& what, const ProblemSpec& spec) {
   CHECK(expanded.gradient_norm_known);
   const auto again = std::make_shared<const SolveResult>(expanded.result);
   CHECK(result_text(again) == whole);
-  // Stored: the control and some hundreds of bytes per iterate.
+  // Stored: the control, some hundreds of bytes per iterate, and a floor's
+  // multipliers (which u does not determine).
   CHECK(stored.u.size() == solved.u.size());
-  CHECK(stored.doc.size() < 500 + 200 * solved.history.size());
+  const std::size_t multipliers = solved.constraints ? solved.constraints->multipliers.size() : 0;
+  CHECK(stored.doc.size() < 500 + 200 * solved.history.size() + 25 * multipliers);
 }
 
 }  // namespace
@@ -393,6 +395,19 @@ TEST_CASE("store: a result recomputed from its compact form is the same document
   ProblemSpec none = codec::parse_problem(find_preset("fig4a")->spec);
   none.solver.iterations = 0;
   check_round_trip("fig4a with no iteration", none);
+  // Sensitivities, recomputed along the replayed forward pass.
+  for (const char* name : {"fig2a", "fig4a"}) {
+    ProblemSpec sens = codec::parse_problem(find_preset(name)->spec);
+    sens.solver.iterations = 3;
+    sens.solver.sensitivities = true;
+    check_round_trip(std::string(name) + " with sensitivities", sens);
+  }
+  // A floor: its multipliers and price kept, its sensitivities those of the Lagrangian.
+  ProblemSpec floor = codec::parse_problem(find_preset("fig4a")->spec);
+  floor.solver.method = SolverMethod::lbfgsb;
+  floor.solver.sensitivities = true;
+  floor.constraints = Constraints{0.2, false, std::nullopt};
+  check_round_trip("fig4a with a floor of 0.2", floor);
   // Auto coordinates restarting in logit (test_run_solve has the case).
   check_round_trip("auto falling back to logit",
                    codec::parse_problem({{"problem", "incentive"},

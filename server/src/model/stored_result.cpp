@@ -40,6 +40,8 @@ StoredResult compact(const SolveResult& r) {
               {"stats", codec::to_json(r.stats)},
               {"warnings", r.warnings}};
   if (!r.breakdown.empty()) doc["breakdown"] = r.breakdown;
+  // A floor's multipliers are the solver's, not a function of u: kept.
+  if (r.constraints) doc["constraints"] = codec::to_json(*r.constraints);
   // A multi-start's outcomes; each guess is the spec's solver.starts[i].
   if (!r.starts.empty()) {
     json starts = json::array();
@@ -96,8 +98,10 @@ Expanded expand(const ProblemSpec& spec, const StoredResult& stored) {
       r.starts.push_back(std::move(o));
     }
   }
+  if (const auto it = doc.find("constraints"); it != doc.end())
+    r.constraints = codec::parse_constraints(*it);
   r.u = stored.u;
-  replay(spec, r);
+  replay(spec, r);  // and the sensitivities, along the same pass as the solve's
   if (!doc.contains("convergence")) {
     // Stored before the core judged convergence: judged now, by the same
     // rule, from what was kept (status, history, gradient_norm if it was).
@@ -137,6 +141,9 @@ ResultWriter::ResultWriter(std::shared_ptr<const SolveResult> result,
   skeleton.history = r.history;
   skeleton.stats = r.stats;
   skeleton.warnings = r.warnings;
+  skeleton.constraints = r.constraints;
+  skeleton.sensitivities = r.sensitivities;
+  skeleton.sensitivities_of = r.sensitivities_of;
   std::vector<const std::vector<double>*> arrays;
   for_each_array(*result_, [&](const std::vector<double>& a) { arrays.push_back(&a); });
   std::vector<std::string> markers;

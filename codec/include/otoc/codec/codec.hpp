@@ -48,6 +48,10 @@ json to_json(const SolveStats&);
 // std::invalid_argument or nlohmann::json's exceptions.
 IterationRecord parse_iteration(const json&);
 SolveStats parse_stats(const json&);
+// A floor's outcome, as a result's `constraints` member, and its inverse
+// (for a stored result: the multipliers cannot be recomputed from u).
+json to_json(const ConstraintReport&);
+ConstraintReport parse_constraints(const json&);
 json to_json(const Restart&);  // {"coordinates", "reason"}
 // {"t", "x", "n", "o"?}: states on a grid, as a result's `after` and the
 // service's `states` events (u_0's, before the result) carry them.

@@ -2,6 +2,8 @@
 // from their member tables (members.hpp), and the schemas of those tables.
 #include "results.hpp"
 
+#include <algorithm>
+
 #include "members.hpp"
 #include "otoc/codec/codec.hpp"
 #include "otoc/codec/provenance.hpp"
@@ -496,6 +498,10 @@ const std::vector<std::string>& provenance_columns() {
 json summary_schema(bool with_provenance) {
   json s = members_schema(kSummaryMembers,
                           "One solve in a few numbers: a job's summary and a sweep row's.");
+  // Summaries an earlier release stored (and serves as stored) have no floor.
+  auto& required = s["required"];
+  for (const char* key : {"n_lowest", "time_below_floor", "max_violation", "price"})
+    required.erase(std::remove(required.begin(), required.end(), key), required.end());
   if (with_provenance) describe_members(kProvenanceMembers, s);
   return s;
 }
@@ -543,6 +549,9 @@ void add_result_schemas(json& defs) {
 
 json to_json(const IterationRecord& r) { return detail::write_members(detail::kIterateMembers, r); }
 json to_json(const SolveStats& s) { return detail::write_members(detail::kStatsMembers, s); }
+json to_json(const ConstraintReport& c) {
+  return detail::write_members(detail::kConstraintMembers, c);
+}
 json to_json(const Restart& r) { return detail::write_members(detail::kRestartMembers, r); }
 json to_json(const Trajectory& t) { return detail::to_json_trajectory(t); }
 json to_json(const StartOutcome& s) { return detail::write_members(detail::kStartMembers, s); }

@@ -1,5 +1,6 @@
 #include "otoc/codec/sweep.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -613,7 +614,8 @@ void add_sweep_schemas(json& defs) {
     json required = {"index", "status"};
     for (const auto& [key, s] : summary["properties"].items()) {
       row["properties"][key] = ok ? s : json{{"type", "null"}, {"description", s["description"]}};
-      required.push_back(key);
+      const auto& needed = summary["required"];
+      if (std::find(needed.begin(), needed.end(), key) != needed.end()) required.push_back(key);
     }
     row["properties"]["error"] =
         ok ? json{{"type", "null"}}

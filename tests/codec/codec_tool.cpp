@@ -129,6 +129,9 @@ json samples() {
   s.solved(floored("propaganda", {{"n_min", 0.2}, {"x_min", 0.1}}));
   s.solved(floored("awareness", {{"n_min", "max"}}));
   s.solved(floored("incentive", {{"n_min", 0.5}}));
+  // Sensitivities of every problem (the incentive's C2 = 0: an elasticity null).
+  for (const char* kind : {"incentive", "propaganda", "awareness"})
+    s.solved(problem(kind, {{"iterations", 2}, {"sensitivities", true}}));
   // No continuation: empty arrays in after.
   ProblemSpec short_spec = problem("propaganda", {{"iterations", 1}});
   short_spec.after_horizon = 0;

@@ -889,13 +889,15 @@ TEST_CASE("connections: clients at their own caps leave the last quarter to the 
 
 namespace {
 
-// A keep = "summary" sweep of one point that takes a couple of seconds to
-// solve (again, on each read of its result): the sweep, finished.
+// A keep = "summary" sweep of one point that takes a second or more to
+// solve (again, on each read of its result), on a quiet machine too (about
+// 1.1 s at dt 0.02; at dt 0.1 it took 0.24 s, inside the 0.4 s the reads
+// below allow): the sweep, finished.
 std::string slow_summary_sweep(TestServer& s) {
   const json doc = {
       {"base",
        {{"preset", "fig2a"},
-        {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", 40}, {"dt", 0.1}}}}}}},
+        {"overrides", {{"horizon", 3000}, {"solver", {{"iterations", 40}, {"dt", 0.02}}}}}}},
       {"axes", {{{"path", "/solver/iterations"}, {"values", {40}}}}}};
   const auto id = body_of(post_json(s.http(), "/api/v1/sweeps", doc))["id"].get<std::string>();
   const auto deadline = Clock::now() + std::chrono::seconds(60);

@@ -188,7 +188,7 @@ class PgEngine final : public Engine {
     holds ? void(set.insert(token)) : void(set.erase(token));
   }
   void heartbeat_loop();
-  bool beat();  // false: the database did not answer
+  void beat();
   void housekeeping(const RetentionPolicy&);
   void listen_loop();
 
@@ -622,10 +622,10 @@ void PgEngine::heartbeat_loop() {
       if (cv_.wait_for(lock, tick, [&] { return stop_; })) return;
     }
     const auto now = Clock::now();
-    // A failed heartbeat is tried again at the next tick, not a renewal
-    // later: leases that ran out while the database was down are renewed
-    // within their grace once it is back.
-    if (now - last_renew >= renew_every && beat()) last_renew = now;
+    if (now - last_renew >= renew_every) {
+      last_renew = now;
+      beat();
+    }
     // Retention every few seconds; the rescue every tick.
     RetentionPolicy retention;
     if (now - last_retention >= std::chrono::seconds(5)) {
@@ -638,7 +638,7 @@ void PgEngine::heartbeat_loop() {
 
 // Renews this node's row and the leases of what it holds; a lease it held
 // before the heartbeat and no longer holds was rescued: its work stops.
-bool PgEngine::beat() {
+void PgEngine::beat() {
   std::vector<std::int64_t> runs, chunks;
   {
     std::lock_guard lock(mu_);
@@ -659,7 +659,7 @@ bool PgEngine::beat() {
     });
   } catch (const std::exception& e) {
     spdlog::warn("cluster: heartbeat failed: {}", e.what());
-    return false;
+    return;
   }
   std::set<std::int64_t> held_now(kept.begin(), kept.end());
   for (const auto& h : renewed) {
@@ -676,7 +676,6 @@ bool PgEngine::beat() {
   }
   for (auto t : lost)
     for (auto* l : listeners_) l->lease_lost(t);
-  return true;
 }
 
 void PgEngine::housekeeping(const RetentionPolicy& retention) {

@@ -111,18 +111,15 @@ Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lo
   // Released with the transaction.
   if (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)", kHousekeepingLock)[0].as<bool>())
     return out;
+  out.ran = true;
   // Leases that ran out while the database was down say nothing of their
-  // nodes: give them a moment to renew first, from when the first was back
-  // (a loaded postmaster may take seconds to accept connections).
+  // nodes: give them a moment to renew first.
   if (restart_grace_s > 0 &&
-      tx.exec_params1("SELECT clock_timestamp() < greatest(pg_postmaster_start_time(),"
-                      " (SELECT min(backend_start) FROM pg_stat_activity"
-                      "  WHERE backend_type = 'client backend' AND datname = current_database()))"
-                      " + make_interval(secs => $1)",
+      tx.exec_params1("SELECT clock_timestamp() < pg_postmaster_start_time() +"
+                      " make_interval(secs => $1)",
                       restart_grace_s)[0]
           .as<bool>())
     return out;
-  out.ran = true;
   // One statement, so one snapshot: the jobs whose lease has expired fail
   // (out of attempts) or go back to the queue, and exactly their runs end,
   // fenced from their nodes' writes from then on. (As three statements, a

@@ -68,9 +68,7 @@ bool finish_fenced(pqxx::connection_base&, const JobRecord&, std::int64_t token,
 bool requeue_fenced(pqxx::connection_base&, const std::string& id, std::int64_t token);
 
 struct Rescued {
-  // false: another node holds the housekeeping lock, or the database has
-  // only just come back (nothing is rescued then, jobs nor chunks)
-  bool ran = false;
+  bool ran = false;  // false: another node holds the housekeeping lock
   std::vector<std::string> requeued, failed;
 };
 

@@ -439,6 +439,53 @@ TEST_CASE("protocol: pipelined requests are all answered, in order") {
   CHECK(text.find("\"fig4a\"") > text.find("\"uptime_s\""));
 }
 
+TEST_CASE("protocol: a client that pauses before reading gets the whole of a large answer") {
+  // 6.8 MB of trajectory, more than the socket buffers hold while the client
+  // waits: the server's writes find them full, wait, and go on where they were.
+  TestServer s;
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  REQUIRE(fd >= 0);
+  const int rcvbuf = 64 * 1024;
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
+  sockaddr_in dst{};
+  dst.sin_family = AF_INET;
+  dst.sin_port = htons(static_cast<uint16_t>(s.port()));
+  ::inet_pton(AF_INET, "127.0.0.1", &dst.sin_addr);
+  REQUIRE(::connect(fd, reinterpret_cast<sockaddr*>(&dst), sizeof dst) == 0);
+  const std::string body = R"({"preset":"fig3-v2","overrides":{"horizon":1000}})";
+  const std::string req =
+      "POST /api/v1/simulate HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+      "Content-Type: application/json\r\nContent-Length: " +
+      std::to_string(body.size()) + "\r\n\r\n" + body;
+  REQUIRE(::send(fd, req.data(), req.size(), MSG_NOSIGNAL) == ssize_t(req.size()));
+  std::this_thread::sleep_for(milliseconds(1500));
+  std::string got;
+  std::size_t head = std::string::npos, length = 0;
+  const auto until = Clock::now() + std::chrono::seconds(60);  // two loaded cores
+  while (Clock::now() < until && (head == std::string::npos || got.size() < head + 4 + length)) {
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, 100) <= 0) continue;
+    char buf[16384];
+    const auto n = ::recv(fd, buf, sizeof buf, 0);
+    if (n <= 0) break;
+    got.append(buf, std::size_t(n));
+    if (head == std::string::npos && (head = got.find("\r\n\r\n")) != std::string::npos) {
+      const auto at = got.find("Content-Length: ");
+      REQUIRE(at < head);
+      length = std::stoul(got.substr(at + 16));
+    }
+  }
+  ::close(fd);
+  REQUIRE(head != std::string::npos);
+  CHECK(got.starts_with("HTTP/1.1 200"));
+  CHECK(length > 6'000'000);
+  REQUIRE_MESSAGE(got.size() == head + 4 + length, "the answer stopped after "
+                                                       << got.size() - head - 4 << " of " << length
+                                                       << " bytes");
+  const json doc = json::parse(got.substr(head + 4));
+  CHECK(doc.at("trajectory").at("x").size() == 100'001);
+}
+
 TEST_CASE("protocol: two different Content-Length headers are refused and the connection closed") {
   TestServer s;
   Conn c(s.port());

@@ -58,17 +58,6 @@ void AddressSlots::release(const std::string& address) {
   --total_;
 }
 
-int AddressSlots::held() const {
-  std::lock_guard lock(mu_);
-  return total_;
-}
-
-int AddressSlots::held(const std::string& address) const {
-  std::lock_guard lock(mu_);
-  auto it = by_address_.find(address);
-  return it == by_address_.end() ? 0 : it->second;
-}
-
 std::shared_ptr<AddressSlots::Slot> AddressSlots::take(const std::string& address,
                                                        std::string* why) {
   if (!acquire(address, why)) return nullptr;
@@ -396,16 +385,19 @@ class ConnectionStream final : public httplib::Stream {
         expired_ = true;
         return -1;
       }
-      const bool by_deadline = left.count() <= read_ms_;
-      const int ms = static_cast<int>(std::min<long long>(read_ms_, left.count()));
-      const int ready = poll_one(sock_, POLLIN, ms);
-      if (ready <= 0) {
-        if (ready == 0 && by_deadline) expired_ = true;
-        return -1;
+      // The bytes are nearly always there already (the connection's wait saw
+      // them arrive): a poll only when a read finds none.
+      ssize_t n = receive(MSG_DONTWAIT);
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+        const bool by_deadline = left.count() <= read_ms_;
+        const int ms = static_cast<int>(std::min<long long>(read_ms_, left.count()));
+        const int ready = poll_one(sock_, POLLIN, ms);
+        if (ready <= 0) {
+          if (ready == 0 && by_deadline) expired_ = true;
+          return -1;
+        }
+        n = receive(0);
       }
-      ssize_t n;
-      do n = ::recv(sock_, buf_, sizeof buf_, 0);
-      while (n < 0 && errno == EINTR);
       if (n <= 0) return n;
       pos_ = checked_ = 0;
       len_ = static_cast<std::size_t>(n);
@@ -421,11 +413,21 @@ class ConnectionStream final : public httplib::Stream {
     return static_cast<ssize_t>(n);
   }
 
+  // What fits in the socket's buffer goes at once (a poll first would only
+  // say that it fits); with no room, a wait of up to the write timeout for
+  // some. The rest is one blocking send, so a client that reads slowly gets
+  // the whole answer however long it takes.
   ssize_t write(const char* ptr, std::size_t size) override {
-    if (!is_writable()) return -1;
-    ssize_t n;
-    do n = ::send(sock_, ptr, size, MSG_NOSIGNAL);
-    while (n < 0 && errno == EINTR);
+    ssize_t n = send_some(ptr, size, MSG_DONTWAIT);
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+      if (!is_writable()) return -1;
+      n = 0;
+    }
+    if (n >= 0 && static_cast<std::size_t>(n) < size) {
+      const ssize_t rest = send_some(ptr + n, size - static_cast<std::size_t>(n), 0);
+      if (rest < 0 && n == 0) return -1;
+      n += std::max<ssize_t>(rest, 0);
+    }
     if (n > 0) written_ += static_cast<std::size_t>(n);
     return n;
   }
@@ -444,6 +446,19 @@ class ConnectionStream final : public httplib::Stream {
   socket_t socket() const override { return sock_; }
 
  private:
+  ssize_t receive(int flags) {
+    ssize_t n;
+    do n = ::recv(sock_, buf_, sizeof buf_, flags);
+    while (n < 0 && errno == EINTR);
+    return n;
+  }
+  ssize_t send_some(const char* ptr, std::size_t size, int flags) {
+    ssize_t n;
+    do n = ::send(sock_, ptr, size, MSG_NOSIGNAL | flags);
+    while (n < 0 && errno == EINTR);
+    return n;
+  }
+
   socket_t sock_;
   int read_ms_, write_ms_;
   char buf_[16 * 1024];

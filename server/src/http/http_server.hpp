@@ -44,8 +44,6 @@ class AddressSlots {
   // False when a cap is reached; `why` then names it.
   bool acquire(const std::string& address, std::string* why = nullptr);
   void release(const std::string& address);
-  int held() const;
-  int held(const std::string& address) const;
 
   // RAII: a slot released on destruction; null when refused.
   struct Slot {
@@ -56,7 +54,7 @@ class AddressSlots {
   std::shared_ptr<Slot> take(const std::string& address, std::string* why = nullptr);
 
  private:
-  mutable std::mutex mu_;
+  std::mutex mu_;
   std::map<std::string, int> by_address_;
   int total_ = 0;
   int max_total_, max_per_address_;
@@ -100,7 +98,6 @@ class HttpServer : public httplib::Server {
   // 503 beyond the connection caps, a 408).
   void set_headers_of_every_answer(httplib::Headers);
 
-  int open_connections() const { return connections_.held(); }
   // httplib listens with a backlog of 5, so a burst of connections waits
   // for SYN retries (1 s, 3 s, ...); call after binding.
   void widen_backlog();

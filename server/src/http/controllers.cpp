@@ -64,14 +64,36 @@ std::vector<std::string> split_list(const std::string& s) {
   return out;
 }
 
-std::set<JobStatus> status_filter(const httplib::Request& req) {
-  std::set<JobStatus> statuses;
-  for (const auto& s : split_list(req.get_param_value("status"))) {
-    auto status = parse_job_status(s);
-    if (!status) throw bad_request("status '" + s + "' is not one of " + job_status_names());
-    statuses.insert(*status);
+namespace {
+
+// ?PARAM=a,b as values, each read by `parse`; a name it does not know is a
+// 400 that lists the `known` ones.
+template <typename T>
+std::set<T> names_param(const httplib::Request& req, const char* param,
+                        std::optional<T> (*parse)(std::string_view), const std::string& known) {
+  std::set<T> out;
+  for (const auto& s : split_list(req.get_param_value(param))) {
+    auto v = parse(s);
+    if (!v) throw bad_request(std::string(param) + " '" + s + "' is not one of " + known);
+    out.insert(*v);
   }
-  return statuses;
+  return out;
+}
+
+// ?include=spec: with each item's spec.
+bool include_spec(const httplib::Request& req) {
+  bool with_spec = false;
+  for (const auto& what : split_list(req.get_param_value("include"))) {
+    if (what != "spec") throw bad_request("include must be 'spec'");
+    with_spec = true;
+  }
+  return with_spec;
+}
+
+}  // namespace
+
+std::set<JobStatus> status_filter(const httplib::Request& req) {
+  return names_param(req, "status", parse_job_status, job_status_names());
 }
 
 std::size_t list_limit(const httplib::Request& req) {
@@ -243,23 +265,10 @@ double range_end(const std::string& text, const std::string& range) {
 JobQuery job_query(const httplib::Request& req) {
   JobQuery q;
   q.statuses = status_filter(req);
-  for (const auto& s : split_list(req.get_param_value("problem"))) {
-    auto v = parse_problem_kind(s);
-    if (!v) throw bad_request("problem '" + s + "' is not one of incentive, propaganda, awareness");
-    q.problems.insert(*v);
-  }
-  for (const auto& s : split_list(req.get_param_value("method"))) {
-    auto v = parse_solver_method(s);
-    if (!v) throw bad_request("method '" + s + "' is not one of hill_climb, lbfgsb");
-    q.methods.insert(*v);
-  }
-  for (const auto& s : split_list(req.get_param_value("convergence"))) {
-    auto v = parse_convergence(s);
-    if (!v)
-      throw bad_request("convergence '" + s +
-                        "' is not one of converged, not_converged, undetermined");
-    q.verdicts.insert(*v);
-  }
+  q.problems = names_param(req, "problem", parse_problem_kind, "incentive, propaganda, awareness");
+  q.methods = names_param(req, "method", parse_solver_method, "hill_climb, lbfgsb");
+  q.verdicts =
+      names_param(req, "convergence", parse_convergence, "converged, not_converged, undetermined");
   q.tags = split_list(req.get_param_value("tag"));
   q.text = lower(req.get_param_value("q"));
   if (q.text.size() > 200) throw bad_request("q must be at most 200 characters");
@@ -293,11 +302,7 @@ JobQuery job_query(const httplib::Request& req) {
 void Api::list_jobs(RequestContext& c) {
   const JobQuery query = job_query(c.req);
   const std::size_t limit = list_limit(c.req);
-  bool with_spec = false;
-  for (const auto& what : split_list(c.req.get_param_value("include"))) {
-    if (what != "spec") throw bad_request("include must be 'spec'");
-    with_spec = true;
-  }
+  const bool with_spec = include_spec(c.req);
   json page = jobs_.list(query, limit, c.req.get_param_value("cursor"));
   for (auto& job : page["jobs"]) linked(job);
   if (!with_spec) return send_json(c.res, page);
@@ -561,11 +566,7 @@ json preset_json(const Preset& p, bool with_spec) {
 // ?include=spec: each with its spec, so that a client needs one request
 // for all of them, not one per preset.
 void Api::list_presets(RequestContext& c) {
-  bool with_spec = false;
-  for (const auto& what : split_list(c.req.get_param_value("include"))) {
-    if (what != "spec") throw bad_request("include must be 'spec'");
-    with_spec = true;
-  }
+  const bool with_spec = include_spec(c.req);
   json items = json::array();
   for (const auto& p : presets()) items.push_back(preset_json(p, with_spec));
   send_json(c.res, {{"presets", std::move(items)}});

@@ -12,6 +12,7 @@
 #include "errors.hpp"
 #include "job_entry.hpp"
 #include "jobs.hpp"
+#include "otoc/codec/codec.hpp"
 
 namespace otoc::server {
 
@@ -23,15 +24,11 @@ namespace {
 // An iterate as codec::to_json(IterationRecord) wrote it, for a followed
 // job's progress (the ring relays the event's JSON as it came).
 std::optional<IterationRecord> relayed_iterate(const json& j) {
-  if (!j.is_object() || !j.value("k", json()).is_number_integer()) return std::nullopt;
-  IterationRecord r;
-  r.k = j["k"].get<int>();
-  r.J = j.value("J", 0.0);
-  r.theta = j.value("theta", 0.0);
-  if (j.contains("step") && j["step"].is_number()) r.step = j["step"].get<double>();
-  if (j.contains("backtracks") && j["backtracks"].is_number_integer())
-    r.backtracks = j["backtracks"].get<int>();
-  return r;
+  try {
+    return codec::parse_iteration(j);
+  } catch (const std::exception&) {
+    return std::nullopt;  // another node's, unreadable here: no progress shown
+  }
 }
 
 // A stream's first events from the ring. With Last-Event-ID: every event
@@ -201,19 +198,17 @@ void JobService::publish(const Job& job, std::uint64_t seq, EventKind kind, cons
   if (std::none_of(it->second.begin(), it->second.end(),
                    [&](const auto& node) { return node.second > now; }))
     return;
-  {
-    std::lock_guard lock(outbox_mu_);
-    outbox_.push_back({job.record.id, job.token, seq, kind, data, replay, false});
-    if (!publisher_.joinable()) publisher_ = std::thread([this] { publish_loop(); });
-  }
-  cv_outbox_.notify_one();
+  send({job.record.id, job.token, seq, kind, data, replay, false});
 }
 
 void JobService::publish_end(const std::string& id, std::int64_t run) {
-  if (!watchers_.count(id)) return;
+  if (watchers_.count(id)) send({id, run, 0, EventKind::status, nullptr, false, true});
+}
+
+void JobService::send(Outgoing out) {
   {
     std::lock_guard lock(outbox_mu_);
-    outbox_.push_back({id, run, 0, EventKind::status, nullptr, false, true});
+    outbox_.push_back(std::move(out));
     if (!publisher_.joinable()) publisher_ = std::thread([this] { publish_loop(); });
   }
   cv_outbox_.notify_one();

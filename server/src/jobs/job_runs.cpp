@@ -105,35 +105,28 @@ void JobService::execute(const JobPtr& job, const Stop& stop) {
   // pollers and streams see the same order: a restart (which clears the
   // iterate) before the new attempt's first iteration.
   RunHooks hooks;
-  hooks.on_iteration = [&](const IterationRecord& rec) {
-    nlohmann::json data = codec::to_json(rec);
+  auto emit = [&](EventKind kind, nlohmann::json data, auto&& note) {
     {
       std::lock_guard lock(mu_);
-      job->live.iterate = rec;
-      publish(*job, job->events.push(EventKind::iteration, data), EventKind::iteration, data);
+      note(job->live);
+      publish(*job, job->events.push(kind, data), kind, data);
     }
     cv_events_.notify_all();
+  };
+  hooks.on_iteration = [&](const IterationRecord& rec) {
+    emit(EventKind::iteration, codec::to_json(rec), [&](Progress& p) { p.iterate = rec; });
   };
   // u_0's states, for a stream to draw before the result. Too large to relay
   // to another node's streams (publish_loop leaves it out), which draw the
   // result only.
   hooks.on_initial_states = [&](const Trajectory& states) {
-    nlohmann::json data = codec::to_json(states);
-    {
-      std::lock_guard lock(mu_);
-      publish(*job, job->events.push(EventKind::states, data), EventKind::states, data);
-    }
-    cv_events_.notify_all();
+    emit(EventKind::states, codec::to_json(states), [](Progress&) {});
   };
   hooks.on_restart = [&](const Restart& restart) {
-    nlohmann::json data = codec::to_json(restart);
-    {
-      std::lock_guard lock(mu_);
-      job->live.iterate.reset();
-      ++job->live.restarts;
-      publish(*job, job->events.push(EventKind::restart, data), EventKind::restart, data);
-    }
-    cv_events_.notify_all();
+    emit(EventKind::restart, codec::to_json(restart), [](Progress& p) {
+      p.iterate.reset();
+      ++p.restarts;
+    });
   };
   hooks.stop_requested = [&] {
     if (job->cancel) return StopRequest::cancel;

@@ -201,6 +201,7 @@ class JobService final : public WorkSource, EngineListener {
     bool replay = false;
     bool end = false;  // the run ended (no event)
   };
+  void send(Outgoing);    // into the outbox, the publisher started
   std::mutex outbox_mu_;  // taken inside mu_, never the other way round
   std::condition_variable cv_outbox_;
   std::vector<Outgoing> outbox_;

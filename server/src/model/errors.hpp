@@ -34,9 +34,6 @@ class HttpError : public std::runtime_error {
 inline HttpError bad_request(const std::string& detail) {
   return {400, "bad-request", "Bad Request", detail};
 }
-inline HttpError malformed_json(const std::string& detail) {
-  return {400, "malformed-json", "Malformed JSON", detail};
-}
 inline HttpError unauthorized(const std::string& detail) {
   HttpError e{401, "unauthorized", "Unauthorized", detail};
   e.headers.emplace_back("WWW-Authenticate", "Bearer");

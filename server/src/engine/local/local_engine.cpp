@@ -19,6 +19,40 @@ std::string lost_on_restart(const char* doing, int max_attempts) {
 
 enum class ChunkState : std::uint8_t { queued, running, done, cancelled };
 
+// Newest first: the id-ordered `map` of jobs or sweeps walked backwards from
+// just below `cursor`, at most `limit` of `statuses` (any when empty).
+template <typename Map, typename View>
+auto newest_first(const Map& map, const std::set<JobStatus>& statuses, std::size_t limit,
+                  const std::string& cursor, View view) {
+  std::vector<decltype(view(map.begin()->second))> out;
+  for (auto it = cursor.empty() ? map.end() : map.lower_bound(cursor);
+       it != map.begin() && out.size() < limit;) {
+    --it;
+    if (statuses.empty() || statuses.count(it->second.record.status))
+      out.push_back(view(it->second));
+  }
+  return out;
+}
+
+// A job or sweep gone from `map`, and its Idempotency-Key with it.
+template <typename Map>
+void erase(Map& map, typename Map::iterator it, IdempotencyKeys& keys) {
+  if (!it->second.record.idempotency_key.empty()) keys.forget(it->second.record.idempotency_key);
+  map.erase(it);
+}
+
+// The ids of `map` that `policy` prunes of those `finished`, erased.
+template <typename Map, typename Finished>
+std::vector<std::string> prune_map(Map& map, IdempotencyKeys& keys, const RetentionPolicy& policy,
+                                   Finished finished) {
+  std::vector<FinishedJob> done;
+  for (auto it = map.rbegin(); it != map.rend(); ++it)  // newest first
+    if (finished(it->second.record)) done.push_back({it->first, it->second.record.finished_ms});
+  auto ids = jobs_to_prune(done, policy, now_ms());
+  for (const auto& id : ids) erase(map, map.find(id), keys);
+  return ids;
+}
+
 class LocalEngine final : public Engine {
  public:
   LocalEngine(std::unique_ptr<Store> store, NodeOptions options)
@@ -266,15 +300,7 @@ std::optional<EngineJob> LocalEngine::job(const std::string& id) {
 std::vector<EngineJob> LocalEngine::jobs(const std::set<JobStatus>& statuses, std::size_t limit,
                                          const std::string& cursor) {
   std::lock_guard lock(mu_);
-  std::vector<EngineJob> out;
-  // Newest first: walk the id-ordered map backwards from just below the cursor.
-  for (auto it = cursor.empty() ? jobs_.end() : jobs_.lower_bound(cursor);
-       it != jobs_.begin() && out.size() < limit;) {
-    --it;
-    if (statuses.empty() || statuses.count(it->second.record.status))
-      out.push_back(view(it->second));
-  }
-  return out;
+  return newest_first(jobs_, statuses, limit, cursor, [this](const Job& j) { return view(j); });
 }
 
 std::optional<Claimed> LocalEngine::claim(double max_work) {
@@ -376,8 +402,7 @@ Removal LocalEngine::cancel_or_delete(const std::string& id, EngineJob& out) {
     store_->finish(out.record, {});
     return Removal::cancelled;
   }
-  if (!j.record.idempotency_key.empty()) job_keys_.forget(j.record.idempotency_key);
-  jobs_.erase(it);
+  erase(jobs_, it, job_keys_);
   lock.unlock();
   store_->remove({id});
   return Removal::deleted;
@@ -442,14 +467,7 @@ std::optional<EngineSweep> LocalEngine::sweep(const std::string& id) {
 std::vector<EngineSweep> LocalEngine::sweeps(const std::set<JobStatus>& statuses, std::size_t limit,
                                              const std::string& cursor) {
   auto page = [&] {
-    std::vector<EngineSweep> out;
-    for (auto it = cursor.empty() ? sweeps_.end() : sweeps_.lower_bound(cursor);
-         it != sweeps_.begin() && out.size() < limit;) {
-      --it;
-      if (statuses.empty() || statuses.count(it->second.record.status))
-        out.push_back(view(it->second));
-    }
-    return out;
+    return newest_first(sweeps_, statuses, limit, cursor, [](const Sweep& s) { return view(s); });
   };
   std::vector<std::string> uncounted;
   {
@@ -642,8 +660,7 @@ Removal LocalEngine::cancel_or_delete_sweep(const std::string& id, EngineSweep& 
   if (it == sweeps_.end()) return Removal::missing;
   Sweep& s = it->second;
   if (s.record.finished_ms != 0) {
-    if (!s.record.idempotency_key.empty()) sweep_keys_.forget(s.record.idempotency_key);
-    sweeps_.erase(it);
+    erase(sweeps_, it, sweep_keys_);
     lock.unlock();
     store_->remove_sweep(id);
     return Removal::deleted;
@@ -665,28 +682,10 @@ void LocalEngine::prune() {
   std::vector<std::string> jobs, sweeps;
   {
     std::lock_guard lock(mu_);
-    std::vector<FinishedJob> finished;
-    for (auto it = jobs_.rbegin(); it != jobs_.rend(); ++it)  // newest first
-      if (is_finished(it->second.record.status))
-        finished.push_back({it->first, it->second.record.finished_ms});
-    jobs = jobs_to_prune(finished, policy, now_ms());
-    for (const auto& id : jobs) {
-      auto it = jobs_.find(id);
-      if (!it->second.record.idempotency_key.empty())
-        job_keys_.forget(it->second.record.idempotency_key);
-      jobs_.erase(it);
-    }
-    finished.clear();
-    for (auto it = sweeps_.rbegin(); it != sweeps_.rend(); ++it)
-      if (it->second.record.finished_ms != 0)
-        finished.push_back({it->first, it->second.record.finished_ms});
-    sweeps = jobs_to_prune(finished, policy, now_ms());
-    for (const auto& id : sweeps) {
-      auto it = sweeps_.find(id);
-      if (!it->second.record.idempotency_key.empty())
-        sweep_keys_.forget(it->second.record.idempotency_key);
-      sweeps_.erase(it);
-    }
+    jobs = prune_map(jobs_, job_keys_, policy,
+                     [](const JobRecord& r) { return is_finished(r.status); });
+    sweeps = prune_map(sweeps_, sweep_keys_, policy,
+                       [](const SweepRecord& r) { return r.finished_ms != 0; });
   }
   try {
     if (!jobs.empty()) {

@@ -415,6 +415,9 @@ const std::vector<Member<SolveSummary>> kSummaryMembers = {
      [](const SolveSummary& s) { return optional_json(s.switches); }},
     {"n_lowest", unit_interval, "The lowest n of the returned trajectory (t_i = i dt).",
      [](const SolveSummary& s) { return json(s.n_lowest); }},
+    {"n_mean", unit_interval,
+     "The mean resource over [0, T_f]: the trapezoid rule's average of n on t_i = i dt.",
+     [](const SolveSummary& s) { return json(s.n_mean); }},
     {"time_below_floor", [] { return nullable(number()); },
      "With a floor (constraints.n_min a number): the time n spends more than 1e-6 below it on "
      "the trajectory (dt per point t_i); null without one.",
@@ -500,7 +503,7 @@ json summary_schema(bool with_provenance) {
                           "One solve in a few numbers: a job's summary and a sweep row's.");
   // Summaries an earlier release stored (and serves as stored) have no floor.
   auto& required = s["required"];
-  for (const char* key : {"n_lowest", "time_below_floor", "max_violation", "price"})
+  for (const char* key : {"n_lowest", "n_mean", "time_below_floor", "max_violation", "price"})
     required.erase(std::remove(required.begin(), required.end(), key), required.end());
   if (with_provenance) describe_members(kProvenanceMembers, s);
   return s;

@@ -31,11 +31,19 @@ SolveSummary summarise(const ProblemSpec& spec, const SolveResult& r) {
     }
     s.switches = switches;
   }
-  s.n_lowest = *std::min_element(r.trajectory.n.begin(), r.trajectory.n.end());
+  const std::vector<double>& n = r.trajectory.n;
+  s.n_lowest = *std::min_element(n.begin(), n.end());
+  if (n.size() > 1) {
+    double area = 0;
+    for (std::size_t i = 1; i < n.size(); ++i) area += n[i - 1] + n[i];
+    s.n_mean = area / (2.0 * static_cast<double>(n.size() - 1));
+  } else {
+    s.n_mean = n.front();
+  }
   if (spec.constraints && !spec.constraints->n_min_max && r.constraints) {
     const double floor = spec.constraints->n_min, dt = spec.solver.dt;
     long below = 0;
-    for (double n : r.trajectory.n) below += n < floor - 1e-6 ? 1 : 0;
+    for (double n_i : n) below += n_i < floor - 1e-6 ? 1 : 0;
     s.time_below_floor = static_cast<double>(below) * dt;
     s.max_violation = r.constraints->max_violation;
     s.price = r.constraints->price;

@@ -368,3 +368,27 @@ TEST_CASE("result JSON: the core's convergence verdict and its reason, as the co
   CHECK(s["convergence"] == "not_converged");
   CHECK(s["solver_status"] == "iterations");
 }
+
+TEST_CASE("summary: n_mean is the trapezoid rule's mean of n over [0, T_f]") {
+  const ProblemSpec spec = test::preset_spec("fig4a");
+  // n = t^2 on [0, 1] in N steps: the trapezoid rule gives 1/3 + 1/(6 N^2) exactly.
+  const int N = 8;
+  SolveResult r;
+  r.u.assign(N, 0.0);
+  for (int i = 0; i <= N; ++i) {
+    const double t = static_cast<double>(i) / N;
+    r.trajectory.n.push_back(t * t);
+    r.trajectory.x.push_back(0.5);
+  }
+  const SolveSummary s = summarise(spec, r);
+  CHECK(s.n_mean == doctest::Approx(1.0 / 3 + 1.0 / (6.0 * N * N)).epsilon(1e-15));
+  CHECK(codec::to_json(s)["n_mean"].get<double>() == s.n_mean);
+  // A solved trajectory's mean lies between its lowest and highest n.
+  ProblemSpec short_spec = spec;
+  short_spec.solver.iterations = 2;
+  const SolveResult solved = solve(short_spec);
+  const SolveSummary t = summarise(short_spec, solved);
+  const auto [lo, hi] = std::minmax_element(solved.trajectory.n.begin(), solved.trajectory.n.end());
+  CHECK(t.n_mean > *lo);
+  CHECK(t.n_mean < *hi);
+}

@@ -29,6 +29,9 @@ struct SolveSummary {
   // 1e-6 under, and the floor's max_violation and price (null without one, or
   // for "max"; price null where the floor is not held).
   double n_lowest = 0;
+  // The mean resource (1/T_f) * integral of n over [0, T_f], by the
+  // trapezoid rule on t_i = i dt: the other axis of a floor's trade-off.
+  double n_mean = 0;
   std::optional<double> time_below_floor, max_violation, price;
   std::string regime;  // classify(spec.game).label
   // SolveResult::warnings: the game's, the solver's (J's rounding near the

@@ -10,7 +10,9 @@
 # A compiler cache in the environment (CMAKE_CXX_COMPILER_LAUNCHER=ccache with
 # CCACHE_REMOTE_STORAGE=file://DIR, as .ci/run sets) is passed on, with ccache installed
 # after the bareness check and the clone mounted where this checkout is: the same paths,
-# so that the compile of the host's build is reused. CMAKE_FLAGS is passed on too.
+# so that the compile of the host's build is reused. CMAKE_FLAGS is passed on too. With
+# OTOC_CCACHE_AFTER=FILE the compiles wait until FILE exists and fail unless it says
+# "passed" (.ci/run: the host build's end), so the packages install while it fills the cache.
 . "$(dirname "$0")/../lib.sh"
 base=${1:-${BASE_IMAGE:-debian:bookworm-slim}}
 dir=${OTOC_DOCKER_DIR:?source the env file of docker/provision.sh}
@@ -48,7 +50,15 @@ ccache_dir=
 if [[ ${CMAKE_CXX_COMPILER_LAUNCHER:-} == ccache && ${CCACHE_REMOTE_STORAGE:-} == file://* ]]; then
   ccache_dir=${CCACHE_REMOTE_STORAGE#file://}
   ccache_dir=${ccache_dir%%|*}
-  opts+=(-v "$ccache_dir:$ccache_dir" -e CMAKE_CXX_COMPILER_LAUNCHER=ccache
+  launcher=ccache
+  if [[ -n ${OTOC_CCACHE_AFTER:-} ]]; then  # the cache's filler still compiles: wait for it
+    printf '#!/bin/sh\nuntil [ -e "%s" ]; do sleep 1; done\n[ "$(cat "%s")" = passed ] || exit 1\nexec ccache "$@"\n' \
+      "$OTOC_CCACHE_AFTER" "$OTOC_CCACHE_AFTER" >"$work/ccache-after"
+    chmod +x "$work/ccache-after"
+    launcher=/usr/local/bin/ccache-after
+    opts+=(-v "$work/ccache-after:$launcher:ro" -v "${OTOC_CCACHE_AFTER%/*}:${OTOC_CCACHE_AFTER%/*}:ro")
+  fi
+  opts+=(-v "$ccache_dir:$ccache_dir" -e "CMAKE_CXX_COMPILER_LAUNCHER=$launcher"
          -e "CCACHE_REMOTE_STORAGE=$CCACHE_REMOTE_STORAGE" -e CCACHE_REMOTE_ONLY=true
          -e "CCACHE_DEPEND=${CCACHE_DEPEND:-false}")
 fi
@@ -62,7 +72,7 @@ fi
 
 # The run command in a session of its own, so that Ctrl-C (SIGINT to its process group)
 # reaches make and the server as from a terminal.
-t0=$SECONDS
+t0=$SECONDS epoch0=$(date +%s)
 docker exec "$name" setsid -w bash -c 'echo $$ >/tmp/run.pid; exec bash -c "$1"' _ "$run_cmd" \
   > >(stamp >"$work/run.log") 2>&1 &
 run_pid=$!
@@ -77,7 +87,9 @@ hits=$({ docker exec "$name" sh -c 'command -v ccache >/dev/null && ccache --pri
 # The container's CPU so far (its cgroup, v1 or v2): what the host's CPU figures leave out.
 cpu=$(docker exec "$name" sh -c 'cat /sys/fs/cgroup/cpuacct/cpuacct.usage 2>/dev/null ||
   awk "\$1 == \"usage_usec\" {print \$2 * 1000}" /sys/fs/cgroup/cpu.stat' 2>/dev/null | awk '{printf "%.0f", $1 / 1e9}')
-check "'$run_cmd' serves /api/v1/health after $took s (cmake from ${cmake_at:-?} s$hits, CPU ${cpu:-?} s)" test "$(health)" = 200
+filled=
+[[ -e ${OTOC_CCACHE_AFTER:-/nonexistent} ]] && filled=", cache filled at $(($(stat -c %Y "$OTOC_CCACHE_AFTER") - epoch0)) s"
+check "'$run_cmd' serves /api/v1/health after $took s (cmake from ${cmake_at:-?} s$filled$hits, CPU ${cpu:-?} s)" test "$(health)" = 200
 # The host's compile hits here only where every header is the same: a development package
 # of another version (this machine behind its mirror) makes all that include it misses.
 if [[ -n $ccache_dir ]]; then

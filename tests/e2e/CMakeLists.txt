@@ -7,7 +7,9 @@ if(TARGET otoc-server AND OTOC_NODE)
     COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/dashboard.test.mjs
             --server $<TARGET_FILE:otoc-server>
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
-  # RUN_SERIAL: the solve and the browser share 2 cores with nothing else.
+  # RUN_SERIAL: its click-to-plot median is timed, the solve and the browser sharing 2
+  # cores with nothing else. The sweep and run pages time nothing: they run beside others,
+  # started early (COST) so as not to end the suite alone.
   set_tests_properties(e2e_dashboard PROPERTIES
     SKIP_RETURN_CODE 77 TIMEOUT 360 RUN_SERIAL TRUE LABELS e2e)
   # The sweep page: a two-axis sweep fills its heatmap, a cell opens its run.
@@ -16,14 +18,14 @@ if(TARGET otoc-server AND OTOC_NODE)
             --server $<TARGET_FILE:otoc-server>
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   set_tests_properties(e2e_sweeps PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 300 RUN_SERIAL TRUE LABELS e2e)
+    SKIP_RETURN_CODE 77 TIMEOUT 300 COST 10 LABELS e2e)
   # The run table over 500 stored jobs: page weight and requests at load, names, More.
   add_test(NAME e2e_runs
     COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/runs.test.mjs
             --server $<TARGET_FILE:otoc-server>
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   set_tests_properties(e2e_runs PROPERTIES
-    SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE LABELS e2e)
+    SKIP_RETURN_CODE 77 TIMEOUT 180 COST 10 LABELS e2e)
 elseif(NOT OTOC_NODE)
   message(STATUS "node not found: the e2e_dashboard test is not registered")
 endif()

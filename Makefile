@@ -4,6 +4,10 @@
 # CMAKE_FLAGS may come from the environment too (.ci/run sets -DOTOC_WERROR=ON so).
 BUILD ?= build
 JOBS  ?= $(shell nproc)
+# Three tests per two cores: the long tests mostly wait (leases, time limits, a browser,
+# a server's answer); at two per two cores the suite used 0.8 of the two. The one test
+# that times itself (e2e_dashboard) runs alone (RUN_SERIAL).
+TEST_JOBS ?= $(shell echo $$(( ($(JOBS) * 3 + 1) / 2 )))
 CMAKE_FLAGS ?=
 # Debian's interpreter, with Debian's NumPy, pandas and pybind11 (not a pyenv python3 on PATH).
 PYTHON ?= /usr/bin/python3
@@ -41,7 +45,7 @@ tests: setup-test
 	cmake --build $(BUILD) -j $(JOBS)
 
 test: tests
-	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+	cd $(BUILD) && ctest --output-on-failure -j $(TEST_JOBS)
 
 # The Python package: the extension built by this tree's CMake (on the objects the
 # executables use), the wheel from it by the package's backend (python -m build) into

@@ -68,6 +68,24 @@ TEST_CASE("model: a job summary is the core's summary plus the job's, and reads 
     CHECK(summary_from_json(json::parse(j.dump())) == s);
   }
 
+  // With a floor: its columns and the mean resource read back as written; a
+  // summary stored before them reads back without them, not with zeros.
+  ProblemSpec floored = preset_spec("fig4a", 20);
+  floored.solver.method = SolverMethod::lbfgsb;
+  floored.constraints.emplace().n_min = 0.05;
+  const JobSummary f = JobSummary::of(floored, solve(floored));
+  const json fj = to_json(f);
+  REQUIRE(fj["price"].is_number());
+  CHECK(fj["n_lowest"] == f.solve.n_lowest);
+  CHECK(fj["n_mean"].get<double>() > 0);
+  CHECK(to_json(summary_from_json(fj)) == fj);
+  json before = fj;
+  for (const char* key : {"n_lowest", "n_mean", "time_below_floor", "max_violation", "price"})
+    before.erase(key);
+  json again = to_json(summary_from_json(before));
+  for (const char* key : {"n_lowest", "n_mean"}) CHECK_FALSE(again.contains(key));
+  CHECK(again["price"].is_null());
+
   JobSummary broke = JobSummary::of(preset_spec("fig4a", 2), solve(preset_spec("fig4a", 2)));
   broke.solve.solver_status = SolveStatus::breakdown;
   broke.breakdown = "the costate overflows in plain coordinates at iteration 2";

@@ -149,18 +149,8 @@ ConvergenceVerdict judge_stored(const SolverOptions& solver, const SolveResult& 
               "; nothing is claimed."};
 }
 
-bool JobSummary::operator==(const JobSummary& o) const {
-  const SolveSummary &a = solve, &b = o.solve;
-  if (gradient_norm_known != o.gradient_norm_known) return false;
-  return a.J == b.J && a.theta == b.theta &&
-         (!gradient_norm_known || a.gradient_norm == b.gradient_norm) &&
-         a.solver_status == b.solver_status && a.convergence == b.convergence &&
-         a.iterations_done == b.iterations_done && a.solve_ms == b.solve_ms && a.x_T == b.x_T &&
-         a.n_T == b.n_T && a.o_T == b.o_T && a.mean_abs_u == b.mean_abs_u &&
-         a.max_abs_u == b.max_abs_u && a.switches == b.switches && a.regime == b.regime &&
-         a.warnings == b.warnings && coordinates == o.coordinates && iterations == o.iterations &&
-         breakdown == o.breakdown;
-}
+// Equal when they read the same: every member the summary is written with.
+bool JobSummary::operator==(const JobSummary& o) const { return to_json(*this) == to_json(o); }
 
 bool JobError::operator==(const JobError& o) const {
   if (type != o.type || detail != o.detail || errors.size() != o.errors.size()) return false;
@@ -176,6 +166,7 @@ json to_json(const JobSummary& s) {
   j["iterations"] = s.iterations;
   if (!s.gradient_norm_known) j["gradient_norm"] = nullptr;
   if (s.solve.solver_status == SolveStatus::breakdown) j["breakdown"] = s.breakdown;
+  for (const std::string& key : s.absent) j.erase(key);
   return j;
 }
 
@@ -199,6 +190,16 @@ JobSummary summary_from_json(const json& j) {
   v.mean_abs_u = number(j, "mean_abs_u");
   v.max_abs_u = number(j, "max_abs_u");
   if (!member(j, "switches").is_null()) v.switches = integer(j, "switches");
+  for (auto [key, out] : {std::pair{"n_lowest", &v.n_lowest}, {"n_mean", &v.n_mean}}) {
+    if (j.contains(key))
+      *out = number(j, key);
+    else
+      s.absent.emplace_back(key);
+  }
+  for (auto [key, out] : {std::pair{"time_below_floor", &v.time_below_floor},
+                          {"max_violation", &v.max_violation},
+                          {"price", &v.price}})
+    if (j.contains(key) && !j[key].is_null()) *out = number(j, key);
   v.regime = text(j, "regime");
   s.coordinates = choice(j, "coordinates", kCoordinates);
   s.iterations = integer(j, "iterations");

@@ -47,6 +47,9 @@ struct JobSummary {
   // gradient_norm: solve.gradient_norm is then meaningless and is written
   // as null, never as a number made up for it.
   bool gradient_norm_known = true;
+  // The members a summary stored by an earlier release lacks (n_lowest,
+  // n_mean): left out when it is written again, not made up.
+  std::vector<std::string> absent;
 
   // Needs r.has_solution().
   static JobSummary of(const ProblemSpec&, const SolveResult&);

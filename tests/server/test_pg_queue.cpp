@@ -256,9 +256,9 @@ TEST_CASE("postgres: after its last attempt a lost job fails, and one node rescu
 }
 
 TEST_CASE(
-    "postgres: an express claim takes the oldest job within its work, and no rescue runs within "
-    "the grace after PostgreSQL started") {
-  const std::string url = queue_of(4);
+    "postgres: an express claim takes the oldest job within its work, and a lease whose node "
+    "has not heartbeated since PostgreSQL started waits out the grace, one that has does not") {
+  const std::string url = queue_of(6);
   // Work: unknown (NULL, queued before the column), long, short, shorter.
   test::pg::query(url, "UPDATE jobs SET work = 1e9 WHERE id = '" + queued_job(1).id + "'");
   test::pg::query(url, "UPDATE jobs SET work = 100 WHERE id = '" + queued_job(2).id + "'");
@@ -273,11 +273,36 @@ TEST_CASE(
   CHECK(any.record.status == JobStatus::running);
   CHECK(any.record.attempts == 1);
 
-  // A lease run out "while the database was down": within a grace longer
-  // than this server has been up, nobody rescues it; without one, at once.
+  // A lease run out "while the database was down" (its node, "n", has no
+  // heartbeat since PostgreSQL started): within a grace longer than this
+  // server has been up, nobody rescues it; without one, at once.
   expire(url, any.id);
   auto held = pg::rescue(c, 3, kLost, 2, 1e9);
   CHECK(held.ran);
   CHECK(held.requeued.empty());
   CHECK(pg::rescue(c, 3, kLost, 2, 0).requeued == std::vector<std::string>{any.id});
+
+  // The same for a node last heard before the start; a node heard since
+  // then renewed all it holds, so its expired lease goes at once, grace or not.
+  test::pg::query(url,
+                  "INSERT INTO nodes (id, role, workers, lease_seconds, heartbeat_at) VALUES"
+                  " ('before', 'worker', 1, 30, pg_postmaster_start_time() - interval '1 s'),"
+                  " ('since', 'worker', 1, 30, clock_timestamp())");
+  const pg::Claim before = *pg::claim(c, "before", 30, 1);
+  const pg::Claim since = *pg::claim(c, "since", 30, 1);
+  expire(url, before.id);
+  expire(url, since.id);
+  CHECK(pg::rescue(c, 3, kLost, 2, 1e9).requeued == std::vector<std::string>{since.id});
+  CHECK(pg::rescue(c, 3, kLost, 2, 0).requeued == std::vector<std::string>{before.id});
+  // Sweep chunks alike.
+  insert_chunked_sweep(c, "s", 2);
+  const auto b = pg::claim_chunk(c, "before", 30, 1);
+  const auto n = pg::claim_chunk(c, "since", 30, 1);
+  REQUIRE(b);
+  REQUIRE(n);
+  expire_chunks(url);
+  CHECK(pg::rescue_chunks(c, 1e9) == 1);
+  CHECK(test::pg::query(
+            url, "SELECT count(*) FROM sweep_chunks WHERE lease_owner = 'before'")[0][0] == "1");
+  CHECK(pg::rescue_chunks(c, 0) == 1);
 }

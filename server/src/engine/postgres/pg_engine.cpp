@@ -188,7 +188,7 @@ class PgEngine final : public Engine {
     holds ? void(set.insert(token)) : void(set.erase(token));
   }
   void heartbeat_loop();
-  void beat();
+  bool beat();  // false: the database did not answer
   void housekeeping(const RetentionPolicy&);
   void listen_loop();
 
@@ -622,10 +622,10 @@ void PgEngine::heartbeat_loop() {
       if (cv_.wait_for(lock, tick, [&] { return stop_; })) return;
     }
     const auto now = Clock::now();
-    if (now - last_renew >= renew_every) {
-      last_renew = now;
-      beat();
-    }
+    // A failed heartbeat is tried again at the next tick, not a renewal
+    // later: leases that ran out while the database was down are renewed
+    // within their grace once it is back.
+    if (now - last_renew >= renew_every && beat()) last_renew = now;
     // Retention every few seconds; the rescue every tick.
     RetentionPolicy retention;
     if (now - last_retention >= std::chrono::seconds(5)) {
@@ -638,7 +638,7 @@ void PgEngine::heartbeat_loop() {
 
 // Renews this node's row and the leases of what it holds; a lease it held
 // before the heartbeat and no longer holds was rescued: its work stops.
-void PgEngine::beat() {
+bool PgEngine::beat() {
   std::vector<std::int64_t> runs, chunks;
   {
     std::lock_guard lock(mu_);
@@ -659,7 +659,7 @@ void PgEngine::beat() {
     });
   } catch (const std::exception& e) {
     spdlog::warn("cluster: heartbeat failed: {}", e.what());
-    return;
+    return false;
   }
   std::set<std::int64_t> held_now(kept.begin(), kept.end());
   for (const auto& h : renewed) {
@@ -676,6 +676,7 @@ void PgEngine::beat() {
   }
   for (auto t : lost)
     for (auto* l : listeners_) l->lease_lost(t);
+  return true;
 }
 
 void PgEngine::housekeeping(const RetentionPolicy& retention) {
@@ -683,8 +684,9 @@ void PgEngine::housekeeping(const RetentionPolicy& retention) {
       JobErrorType::lost, "the node running it " + out_of_attempts(options_.max_attempts), {}}));
   try {
     run(kRequestWait, [&](pqxx::connection& c) {
-      // A lease of grace after a restart of PostgreSQL: live nodes renew
-      // their leases (every third of one) before anyone rescues them.
+      // A lease of grace after a restart of PostgreSQL, for the leases of
+      // nodes not heard since: live nodes renew (every third of one, and at
+      // the next tick after a failed heartbeat) before anyone rescues them.
       auto rescued =
           pg::rescue(c, options_.max_attempts, lost_error, wall_ms(), options_.lease_seconds);
       for (const auto& id : rescued.requeued)
@@ -692,7 +694,7 @@ void PgEngine::housekeeping(const RetentionPolicy& retention) {
       for (const auto& id : rescued.failed)
         spdlog::warn("job {} failed as lost: its node's lease expired on its last attempt", id);
       if (!rescued.ran) return 0;
-      if (auto n = pg::rescue_chunks(c))
+      if (auto n = pg::rescue_chunks(c, options_.lease_seconds))
         spdlog::warn("{} sweep chunk(s) re-queued: their node's lease expired", n);
       if (!retention.enabled()) return 0;
       pqxx::work tx(c);

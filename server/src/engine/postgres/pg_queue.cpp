@@ -104,6 +104,24 @@ bool requeue_fenced(pqxx::connection_base& c, const std::string& id, std::int64_
   return true;
 }
 
+// A lease that ran out while PostgreSQL was down says nothing of its node,
+// which could not renew it. The grace counts from the first node back (the
+// oldest client session: a loaded postmaster may take seconds to accept
+// connections after it starts), not from the start. An owner heard since
+// the start renewed all it holds in that heartbeat: its expired lease is
+// not waited for, nor is any lease where no restart came between.
+std::string rescuable(const std::string& table, int grace_param) {
+  const std::string heard_since_start =
+      "EXISTS (SELECT 1 FROM nodes n WHERE n.id = " + table +
+      ".lease_owner AND n.heartbeat_at >= pg_postmaster_start_time())";
+  const std::string first_back =
+      "greatest(pg_postmaster_start_time(), (SELECT min(backend_start) FROM pg_stat_activity"
+      " WHERE backend_type = 'client backend' AND datname = current_database()))";
+  return table + ".lease_until < clock_timestamp() AND (" + heard_since_start +
+         " OR clock_timestamp() >= " + first_back + " + make_interval(secs => $" +
+         std::to_string(grace_param) + "::float8))";
+}
+
 Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lost_error,
                std::int64_t now_ms, double restart_grace_s) {
   Rescued out;
@@ -112,36 +130,29 @@ Rescued rescue(pqxx::connection_base& c, int max_attempts, const std::string& lo
   if (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)", kHousekeepingLock)[0].as<bool>())
     return out;
   out.ran = true;
-  // Leases that ran out while the database was down say nothing of their
-  // nodes: give them a moment to renew first.
-  if (restart_grace_s > 0 &&
-      tx.exec_params1("SELECT clock_timestamp() < pg_postmaster_start_time() +"
-                      " make_interval(secs => $1)",
-                      restart_grace_s)[0]
-          .as<bool>())
-    return out;
   // One statement, so one snapshot: the jobs whose lease has expired fail
   // (out of attempts) or go back to the queue, and exactly their runs end,
   // fenced from their nodes' writes from then on. (As three statements, a
   // lease that expired between the first and the last left its job queued
   // again with its run still open: seen under load in the kill -9 test.)
-  for (const auto& row : tx.exec_params(
-           "WITH failed AS ("
-           "  UPDATE jobs SET status = 'failed', finished_ms = $2, error = $3,"
-           "  lease_owner = NULL, lease_until = NULL"
-           "  WHERE status = 'running' AND lease_until < clock_timestamp() AND attempts >= $1"
-           "  RETURNING id, lease_token),"
-           " requeued AS ("
-           "  UPDATE jobs SET status = 'queued', started_ms = NULL, lease_owner = NULL,"
-           "  lease_until = NULL"
-           "  WHERE status = 'running' AND lease_until < clock_timestamp() AND attempts < $1"
-           "  RETURNING id, lease_token),"
-           " ended AS ("
-           "  UPDATE job_runs SET ended_at = clock_timestamp(), outcome = 'expired'"
-           "  WHERE lease_token IN (SELECT lease_token FROM failed"
-           "                        UNION ALL SELECT lease_token FROM requeued))"
-           " SELECT id, true FROM failed UNION ALL SELECT id, false FROM requeued",
-           max_attempts, now_ms, lost_error))
+  const std::string expired = " WHERE status = 'running' AND " + rescuable("jobs", 4);
+  const std::string sql =
+      "WITH failed AS ("
+      "  UPDATE jobs SET status = 'failed', finished_ms = $2, error = $3,"
+      "  lease_owner = NULL, lease_until = NULL" +
+      expired +
+      " AND attempts >= $1 RETURNING id, lease_token),"
+      " requeued AS ("
+      "  UPDATE jobs SET status = 'queued', started_ms = NULL, lease_owner = NULL,"
+      "  lease_until = NULL" +
+      expired +
+      " AND attempts < $1 RETURNING id, lease_token),"
+      " ended AS ("
+      "  UPDATE job_runs SET ended_at = clock_timestamp(), outcome = 'expired'"
+      "  WHERE lease_token IN (SELECT lease_token FROM failed"
+      "                        UNION ALL SELECT lease_token FROM requeued))"
+      " SELECT id, true FROM failed UNION ALL SELECT id, false FROM requeued";
+  for (const auto& row : tx.exec_params(sql, max_attempts, now_ms, lost_error, restart_grace_s))
     (row[1].as<bool>() ? out.failed : out.requeued).push_back(row[0].as<std::string>());
   if (!out.requeued.empty()) tx.exec(std::string("NOTIFY ") + kWorkChannel);
   tx.commit();

@@ -76,11 +76,17 @@ struct Rescued {
 // `lost_error` (a JobError's JSON) once they have had `max_attempts`. One
 // node at a time (an advisory lock), so two rescuers never race. Their runs
 // end (outcome `expired`); re-queued jobs NOTIFY kWorkChannel.
-// Nothing is rescued until `restart_grace_s` after PostgreSQL (re)started:
-// while it was down no node could renew its leases, and a live node needs
-// a moment after it comes back to renew them before anyone takes them.
+// After a restart of PostgreSQL, a lease whose node has not heartbeated
+// since waits `restart_grace_s` from when the first node was back: while
+// the database was down no node could renew, and a live node needs a
+// moment after it reconnects. Without a restart nothing waits.
 Rescued rescue(pqxx::connection_base&, int max_attempts, const std::string& lost_error,
                std::int64_t now_ms, double restart_grace_s = 0);
+
+// SQL: `table`'s row (lease_until, lease_owner) has a lease to rescue, as
+// rescue() says, with the grace in seconds the statement's parameter
+// `grace_param` ($N).
+std::string rescuable(const std::string& table, int grace_param);
 
 // A row's columns as rows.hpp reads them (NULL as "" and 0).
 struct Columns {

@@ -184,13 +184,15 @@ std::vector<std::int64_t> renew_chunks(pqxx::transaction_base& tx, const std::st
   return held;
 }
 
-std::size_t rescue_chunks(pqxx::connection_base& c) {
+std::size_t rescue_chunks(pqxx::connection_base& c, double restart_grace_s) {
   pqxx::work tx(c);
   if (!tx.exec_params1("SELECT pg_try_advisory_xact_lock($1)", kHousekeepingLock)[0].as<bool>())
     return 0;
-  auto r = tx.exec(
+  auto r = tx.exec_params(
       "UPDATE sweep_chunks SET state = 'queued', lease_owner = NULL, lease_until = NULL,"
-      " lease_token = NULL WHERE state = 'running' AND lease_until < clock_timestamp()");
+      " lease_token = NULL WHERE state = 'running' AND " +
+          rescuable("sweep_chunks", 1),
+      restart_grace_s);
   if (r.affected_rows() > 0) tx.exec(std::string("NOTIFY ") + kWorkChannel);
   tx.commit();
   return r.affected_rows();

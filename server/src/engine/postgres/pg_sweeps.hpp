@@ -49,8 +49,9 @@ std::vector<std::int64_t> renew_chunks(pqxx::transaction_base&, const std::strin
                                        double lease_s, const std::vector<std::int64_t>& tokens);
 
 // Running chunks whose lease has expired, queued again (NOTIFYs the
-// workers); under the housekeeping lock, so one node at a time. How many.
-std::size_t rescue_chunks(pqxx::connection_base&);
+// workers); under the housekeeping lock, so one node at a time, with
+// rescue()'s grace after a restart. How many.
+std::size_t rescue_chunks(pqxx::connection_base&, double restart_grace_s = 0);
 
 // Finished sweeps beyond the retention policy, with their points and chunks.
 std::vector<std::string> prune_sweeps(pqxx::transaction_base&, std::int64_t max_count,

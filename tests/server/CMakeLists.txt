@@ -74,8 +74,8 @@ set_tests_properties("server: postgres cluster start" PROPERTIES
   FIXTURES_SETUP postgres TIMEOUT 120)
 set_tests_properties("server: postgres cluster stop" PROPERTIES
   FIXTURES_CLEANUP postgres TIMEOUT 60)
-# 240 s: the cluster tests run 1,000 jobs on three server processes and wait
-# up to 180 s for them; at a load average of 9 they took over 90 s.
+# 240 s: the cluster tests run 1,000 jobs on three server processes (at a
+# load average of 9 that took over 90 s); their waits give up on a stall.
 # COST: CTest starts the costliest tests first, and on a fresh clone it has no
 # timings of an earlier run, so it would take them in the order declared; these
 # hold the longest (the cluster tests, 10-25 s each), and started late one of

@@ -85,22 +85,27 @@ long wait_count(const std::string& url, const std::string& sql, long want,
 // machine (the workers run at nice 10) makes it slower, not stuck, so the
 // wait gives up only after `stall` in which neither changed, and says so.
 long wait_moving(const std::string& url, const std::string& sql, long want,
-                 const std::string& progress, std::chrono::seconds stall) {
-  long got = std::stol(scalar(url, sql)), moved = std::stol(scalar(url, progress));
+                 const std::function<long()>& progress, const std::string& what,
+                 std::chrono::seconds stall) {
+  long got = std::stol(scalar(url, sql)), moved = progress();
   for (auto last = Clock::now(); got < want;) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    const long now = std::stol(scalar(url, sql)), work = std::stol(scalar(url, progress));
+    const long now = std::stol(scalar(url, sql)), work = progress();
     if (now != got || work != moved) last = Clock::now();
     got = now;
     moved = work;
     if (Clock::now() - last > stall) {
-      MESSAGE("gave up: " << sql << " = " << got << " (waiting for " << want << "), and "
-                          << progress << " = " << moved << " unchanged for " << stall.count()
-                          << " s");
+      MESSAGE("gave up: " << sql << " = " << got << " (waiting for " << want << "), and " << what
+                          << " = " << moved << " unchanged for " << stall.count() << " s");
       break;
     }
   }
   return got;
+}
+long wait_moving(const std::string& url, const std::string& sql, long want,
+                 const std::string& progress, std::chrono::seconds stall) {
+  return wait_moving(
+      url, sql, want, [&] { return std::stol(scalar(url, progress)); }, progress, stall);
 }
 
 // Polls job `id` on `c` (the node running it: its status shows each
@@ -274,9 +279,18 @@ TEST_CASE(
   nodes[0]->kill9();
   const std::string killed_at = scalar(url, "SELECT clock_timestamp()");
 
-  CHECK(wait_count(url,
-                   "SELECT count(*) FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled')",
-                   total + 1, std::chrono::seconds(180)) == total + 1);
+  // The rest, however slowly a loaded machine solves it: the wait gives up
+  // only when no run starts or ends and the survivors use no CPU (whole
+  // seconds of it: heartbeats alone take minutes to add one) for 30 s.
+  const auto progress = [&] {
+    return std::stol(scalar(url, "SELECT count(*) + count(ended_at) FROM job_runs")) +
+           long(test::cpu_seconds(nodes[1]->server_pid()) +
+                test::cpu_seconds(nodes[2]->server_pid()));
+  };
+  CHECK(wait_moving(
+            url, "SELECT count(*) FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled')",
+            total + 1, progress, "runs started and ended + the survivors' CPU seconds",
+            std::chrono::seconds(30)) == total + 1);
   CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE status <> 'succeeded'") == "0");
   CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE id = '" + slow + "' AND attempts = 2") == "1");
   // Exactly one successful run per job.
@@ -707,14 +721,22 @@ TEST_CASE(
     Node a(root.path, url, "a", args);
     id = submit_sweep(*a.client(), doc);
     REQUIRE(wait_count(url, held_by("a"), 1, std::chrono::seconds(30)) == 1);
-    std::this_thread::sleep_for(std::chrono::milliseconds(500));  // inside its solve
+    REQUIRE_MESSAGE(test::wait_cpu(a.server_pid(), 2.0, std::chrono::seconds(120)),
+                    "a's point did not get 2 s of CPU within 120 s");  // into its solve
     const auto t0 = Clock::now();
-    CHECK(a.terminate(std::chrono::seconds(30)) == 0);
+    const double cpu0 = test::cpu_seconds(a.server_pid());
+    double cpu = 0;
+    CHECK(a.terminate(std::chrono::seconds(30), &cpu) == 0);
     const double took = std::chrono::duration<double>(Clock::now() - t0).count();
-    MESSAGE("a exited " << took << " s after SIGTERM with the point running");
-    // The point stops within a pass (a fraction of a second); the exit adds
-    // leaving the cluster. Before, it waited for the point (minutes).
-    CHECK(took < 2.0);
+    MESSAGE("a exited " << took << " s after SIGTERM with the point running, using " << cpu - cpu0
+                        << " s of CPU meanwhile");
+    // The point stops within a pass (milliseconds of CPU); the exit adds
+    // leaving the cluster. Without the stop it runs for minutes. The CPU
+    // used after SIGTERM does not depend on the load (NaN in a container);
+    // the wall clock is held to the bound the service promises.
+    CHECK_MESSAGE(!(cpu - cpu0 >= 0.3),
+                  "a went on working for " << cpu - cpu0 << " s of CPU after SIGTERM");
+    CHECK_MESSAGE(took < 5.0, "a did not exit within 5 s of SIGTERM with the point running");
     // Released at exit, not left to its lease: queued again, nothing stored.
     CHECK(scalar(url, "SELECT state FROM sweep_chunks WHERE sweep_id = '" + id + "'") == "queued");
   }
@@ -1063,4 +1085,75 @@ TEST_CASE(
     CAPTURE(i);
     CHECK(ms < 1000);
   }
+}
+
+TEST_CASE(
+    "cluster: PostgreSQL down past a lease and back, with every node reaching it only after a "
+    "lease past its start: the node running a job keeps it, renewed within the grace") {
+  test::pg::Cluster db;  // a cluster of its own: stopped and started here
+  const std::string url = db.url();
+  TempDir root;
+  const std::vector<std::string> args = {"--workers", "1", "--lease-seconds", "4"};
+  Node a(root.path, url, "a", args);
+  json spec = slow_spec();
+  spec["overrides"]["solver"]["iterations"] = 240;  // outlives the outage and the pauses
+  const std::string id = submit(*a.client(), spec);
+  REQUIRE(wait_count(url,
+                     "SELECT count(*) FROM jobs WHERE status = 'running' AND lease_owner = 'a'", 1,
+                     std::chrono::seconds(20)) == 1);
+  Node b(root.path, url, "b", args);
+  REQUIRE(wait_count(url, "SELECT count(*) FROM nodes WHERE id = 'b'", 1,
+                     std::chrono::seconds(20)) == 1);
+
+  // Down for more than a's lease (4 s) past its last renewal...
+  const auto down = Clock::now();
+  db.stop();
+  std::this_thread::sleep_for(std::chrono::seconds(5));
+  // ... and back, but out of the nodes' reach (as when a loaded postmaster
+  // takes seconds to accept connections) until a lease after it started.
+  a.signal(SIGSTOP);
+  b.signal(SIGSTOP);
+  db.start();
+  const std::string lease_before_start = scalar(
+      url, "SELECT lease_until < pg_postmaster_start_time() FROM jobs WHERE id = '" + id + "'");
+  while (scalar(url, "SELECT clock_timestamp() > pg_postmaster_start_time() + interval '4.5 s'") !=
+         "t")
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  MESSAGE("database unreachable for " << std::chrono::duration<double>(Clock::now() - down).count()
+                                      << " s");
+  REQUIRE_MESSAGE(lease_before_start == "t", "a's lease outlived the outage: nothing to rescue");
+
+  // b comes back first: its heartbeat, then at once its rescue, which finds
+  // a's lease expired past a lease from the start. (A second more lets a
+  // loaded machine run that rescue; a, back within the grace, renews.)
+  const std::string b_back = scalar(url, "SELECT clock_timestamp()");
+  b.signal(SIGCONT);
+  REQUIRE(wait_count(url,
+                     "SELECT count(*) FROM nodes WHERE id = 'b' AND"
+                     " heartbeat_at >= pg_postmaster_start_time()",
+                     1, std::chrono::seconds(20)) == 1);
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  const std::string owner =
+      scalar(url, "SELECT coalesce(lease_owner, '-') FROM jobs WHERE id = '" + id + "'");
+  a.signal(SIGCONT);
+  CHECK_MESSAGE(owner == "a", "b rescued the job of a live node that could not reach the database");
+
+  // a renews within the grace and still holds the job after it (a lease
+  // from b's return): its one run, never expired.
+  CHECK(wait_count(url,
+                   "SELECT count(*) FROM jobs WHERE id = '" + id +
+                       "' AND lease_owner = 'a' AND lease_until > clock_timestamp()",
+                   1, std::chrono::seconds(20)) == 1);
+  while (scalar(url, "SELECT clock_timestamp() > '" + b_back + "'::timestamptz + interval '5 s'") !=
+         "t")
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  const std::string runs =
+      "SELECT string_agg(node || ':' || coalesce(outcome, 'open'), ','"
+      " ORDER BY attempt) FROM job_runs WHERE job_id = '" +
+      id + "'";
+  CHECK(scalar(url, runs) == "a:open");
+  CHECK(scalar(url, "SELECT lease_owner FROM jobs WHERE id = '" + id + "'") == "a");
+  REQUIRE(a.client()->Delete(("/api/v1/jobs/" + id).c_str())->status == 202);
+  CHECK(wait_job(*a.client(), id, is_finished, std::chrono::seconds(30))["status"] == "cancelled");
+  CHECK(scalar(url, runs) == "a:cancelled");
 }

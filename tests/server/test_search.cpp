@@ -6,9 +6,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <random>
 #include <set>
 #include <thread>
 
+#include "job_query.hpp"
 #include "support.hpp"
 
 using namespace test;
@@ -255,4 +257,48 @@ TEST_CASE("search: an annotation written while the job runs outlives its end") {
   CHECK(st["status"] == "cancelled");
   CHECK(st["name"] == "the long one");
   CHECK(ids(all_pages(s.http(), "tag=slow")) == std::vector<std::string>{id});
+}
+
+TEST_CASE(
+    "search: a sorted page of 2,000 matches holds at most twice a page of keys and ids, and "
+    "pages through them as a full sort does, ties and keyless jobs included") {
+  using otoc::server::Ranked;
+  std::mt19937 rng(7);
+  std::vector<Ranked> all;
+  for (int i = 0; i < 2000; ++i) {
+    char id[16];
+    std::snprintf(id, sizeof id, "j%05d", i);
+    const int k = int(rng() % 300);  // ties
+    all.push_back({k < 20 ? std::nullopt : std::optional<double>(k * 0.5), id});
+  }
+  for (bool ascending : {true, false}) {
+    CAPTURE(ascending);
+    auto order = all;
+    std::sort(order.begin(), order.end(), [&](const Ranked& a, const Ranked& b) {
+      return otoc::server::before(a, b, ascending);
+    });
+    const std::size_t limit = 7;
+    std::optional<Ranked> after;
+    std::size_t pages = 0, seen = 0;
+    for (;; ++pages) {
+      otoc::server::SortedPage page(ascending, limit, after);
+      std::size_t most = 0;
+      for (const auto& r : all) {  // newest first, as the engine lists them
+        page.offer(r);
+        most = std::max(most, page.held());
+      }
+      CHECK(most <= 2 * (limit + 1));
+      const auto got = page.take();
+      REQUIRE(got.size() <= limit + 1);
+      for (std::size_t i = 0; i < std::min(got.size(), limit); ++i) {
+        REQUIRE(seen + i < order.size());
+        CHECK(got[i].id == order[seen + i].id);
+      }
+      seen += std::min(got.size(), limit);
+      if (got.size() <= limit) break;
+      after = got[limit - 1];
+    }
+    CHECK(seen == all.size());
+    CHECK(pages == (all.size() + limit - 1) / limit - 1);
+  }
 }

@@ -78,4 +78,35 @@ std::optional<double> sort_key(const JobQuery& q, const json& facts) {
   return q.sort ? number_at(facts, q.sort->at) : std::nullopt;
 }
 
+bool before(const Ranked& a, const Ranked& b, bool ascending) {
+  if (a.key.has_value() != b.key.has_value()) return a.key.has_value();
+  if (a.key && *a.key != *b.key) return ascending ? *a.key < *b.key : *a.key > *b.key;
+  return a.id > b.id;
+}
+
+SortedPage::SortedPage(bool ascending, std::size_t limit, std::optional<Ranked> after)
+    : ascending_(ascending), keep_(limit + 1), after_(std::move(after)) {}
+
+void SortedPage::offer(Ranked r) {
+  if (after_ && !before(*after_, r, ascending_)) return;
+  best_.push_back(std::move(r));
+  if (best_.size() >= 2 * keep_) trim();
+}
+
+// The first keep_ in order; the rest can never be on the page.
+void SortedPage::trim() {
+  const auto order = [&](const Ranked& a, const Ranked& b) { return before(a, b, ascending_); };
+  if (best_.size() > keep_) {
+    std::nth_element(best_.begin(), best_.begin() + static_cast<std::ptrdiff_t>(keep_), best_.end(),
+                     order);
+    best_.resize(keep_);
+  }
+  std::sort(best_.begin(), best_.end(), order);
+}
+
+std::vector<Ranked> SortedPage::take() {
+  trim();
+  return std::move(best_);
+}
+
 }  // namespace otoc::server

@@ -51,4 +51,31 @@ bool matches(const JobQuery&, const JobRecord&, const nlohmann::json& facts);
 // The sort key of a job: the number at the query's sort pointer, if any.
 std::optional<double> sort_key(const JobQuery&, const nlohmann::json& facts);
 
+// A match's place in a sorted listing: the jobs with a key before those
+// without, by the key (then newest first among equal keys).
+struct Ranked {
+  std::optional<double> key;
+  std::string id;
+};
+bool before(const Ranked& a, const Ranked& b, bool ascending);
+
+// A sorted search's page: of the matches offered (every stored job's), the
+// first `limit + 1` after `after`, in order. It holds their keys and ids
+// only, at most twice that many at once, so a search over any number of
+// stored jobs keeps a page's worth; the page's status bodies are read after.
+class SortedPage {
+ public:
+  SortedPage(bool ascending, std::size_t limit, std::optional<Ranked> after);
+  void offer(Ranked);
+  std::vector<Ranked> take();  // in order; more than `limit`: there is a next page
+  std::size_t held() const { return best_.size(); }
+
+ private:
+  void trim();
+  bool ascending_;
+  std::size_t keep_;
+  std::optional<Ranked> after_;
+  std::vector<Ranked> best_;
+};
+
 }  // namespace otoc::server

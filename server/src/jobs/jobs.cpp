@@ -126,29 +126,16 @@ json JobService::listed(const EngineJob& row) const {
 
 namespace {
 
-// A sorted listing's order: the jobs with a key before those without, by
-// the key (then newest first among equal keys).
-struct Ordered {
-  std::optional<double> key;
-  std::string id;
-  json view;  // its status body
-};
-bool before(const Ordered& a, const Ordered& b, bool ascending) {
-  if (a.key.has_value() != b.key.has_value()) return a.key.has_value();
-  if (a.key && *a.key != *b.key) return ascending ? *a.key < *b.key : *a.key > *b.key;
-  return a.id > b.id;
-}
-
 // A sorted page's cursor: the last job's id and key ("<id>" alone when it
 // has none), so that the next page starts after it even if it was deleted.
-std::string sorted_cursor(const Ordered& o) {
+std::string sorted_cursor(const Ranked& o) {
   if (!o.key) return o.id;
   char key[32];
   std::snprintf(key, sizeof key, "%.17g", *o.key);
   return o.id + "~" + key;
 }
-Ordered cursor_position(const std::string& cursor) {
-  Ordered o;
+Ranked cursor_position(const std::string& cursor) {
+  Ranked o;
   const auto tilde = cursor.find('~');
   o.id = cursor.substr(0, tilde);
   if (tilde != std::string::npos) {
@@ -192,8 +179,9 @@ json JobService::list(const JobQuery& q, std::size_t limit, const std::string& c
     return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
   }
   // Every stored job is looked at, newest first: a search in the default
-  // order stops once the page is full, a sorted one reads them all.
-  std::optional<Ordered> after;
+  // order stops once the page is full, a sorted one reads them all and
+  // keeps a page's worth of keys and ids.
+  std::optional<Ranked> after;
   std::string from = cursor;
   if (q.sort && !cursor.empty()) {
     after = cursor_position(cursor);
@@ -201,33 +189,38 @@ json JobService::list(const JobQuery& q, std::size_t limit, const std::string& c
   } else if (!cursor.empty() && !looks_like_job_id(cursor)) {
     throw bad_request("cursor must be the next_cursor of an earlier page");
   }
-  std::vector<Ordered> found;
+  SortedPage sorted(q.ascending, limit, after);
   for (;;) {
     auto rows = engine_.jobs(q.statuses, kScan, from);
     for (auto& row : rows) {
       const json facts = job_facts(row.record);
       if (!matches(q, row.record, facts)) continue;
+      if (q.sort) {
+        sorted.offer({sort_key(q, facts), row.record.id});
+        continue;
+      }
+      if (items.size() == limit) {
+        next = items.back()["id"];
+        return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
+      }
       std::lock_guard lock(mu_);
-      found.push_back({sort_key(q, facts), row.record.id, listed(row)});
+      items.push_back(listed(row));
     }
-    if (rows.size() < kScan || (!q.sort && found.size() > limit)) break;
+    if (rows.size() < kScan) break;
     from = rows.back().record.id;
   }
-  if (q.sort) {
-    std::sort(found.begin(), found.end(),
-              [&](const Ordered& a, const Ordered& b) { return before(a, b, q.ascending); });
-    if (after) {
-      auto first = std::find_if(found.begin(), found.end(),
-                                [&](const Ordered& o) { return before(*after, o, q.ascending); });
-      found.erase(found.begin(), first);
-    }
-  }
-  for (std::size_t i = 0; i < found.size(); ++i) {
+  if (!q.sort) return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
+  // The page's bodies, read now: a job deleted since it was ranked is left out.
+  const std::vector<Ranked> page = sorted.take();
+  for (std::size_t i = 0; i < page.size(); ++i) {
     if (i == limit) {
-      next = q.sort ? json(sorted_cursor(found[i - 1])) : json(found[i - 1].id);
+      next = sorted_cursor(page[i - 1]);
       break;
     }
-    items.push_back(std::move(found[i].view));
+    if (auto row = engine_.job(page[i].id)) {
+      std::lock_guard lock(mu_);
+      items.push_back(listed(*row));
+    }
   }
   return {{"jobs", std::move(items)}, {"next_cursor", std::move(next)}};
 }

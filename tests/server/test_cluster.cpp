@@ -279,18 +279,23 @@ TEST_CASE(
   nodes[0]->kill9();
   const std::string killed_at = scalar(url, "SELECT clock_timestamp()");
 
-  // The rest, however slowly a loaded machine solves it: the wait gives up
-  // only when no run starts or ends and the survivors use no CPU (whole
-  // seconds of it: heartbeats alone take minutes to add one) for 30 s.
+  // The rest, however slowly a loaded machine solves it (the workers run at
+  // nice 10): the wait gives up only after 60 s in which no run started or
+  // ended and the slow job's status on its node (its iterate) did not change.
   const auto progress = [&] {
-    return std::stol(scalar(url, "SELECT count(*) + count(ended_at) FROM job_runs")) +
-           long(test::cpu_seconds(nodes[1]->server_pid()) +
-                test::cpu_seconds(nodes[2]->server_pid()));
+    const long runs = std::stol(scalar(url, "SELECT count(*) + count(ended_at) FROM job_runs"));
+    const std::string owner =
+        scalar(url, "SELECT coalesce(lease_owner, '-') FROM jobs WHERE id = '" + slow + "'");
+    for (std::size_t n = 1; n < nodes.size(); ++n)
+      if (owner == "n" + std::to_string(n))
+        if (auto r = nodes[n]->client()->Get(("/api/v1/jobs/" + slow).c_str()))
+          return runs * 1'000'003 + long(std::hash<std::string>{}(r->body) % 1'000'003);
+    return runs * 1'000'003;
   };
   CHECK(wait_moving(
             url, "SELECT count(*) FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled')",
-            total + 1, progress, "runs started and ended + the survivors' CPU seconds",
-            std::chrono::seconds(30)) == total + 1);
+            total + 1, progress, "runs started and ended, and the slow job's status",
+            std::chrono::seconds(60)) == total + 1);
   CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE status <> 'succeeded'") == "0");
   CHECK(scalar(url, "SELECT count(*) FROM jobs WHERE id = '" + slow + "' AND attempts = 2") == "1");
   // Exactly one successful run per job.

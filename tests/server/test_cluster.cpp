@@ -757,7 +757,7 @@ TEST_CASE(
   const auto resumed = Clock::now();
   bool stopped = false;
   const std::string line = "point 0 stopped after";
-  while (!stopped && Clock::now() - resumed < std::chrono::seconds(10)) {
+  while (!stopped && Clock::now() - resumed < std::chrono::seconds(60)) {
     std::ifstream log(root.path / "b.log");
     const std::string text((std::istreambuf_iterator<char>(log)), {});
     stopped = text.find(line) != std::string::npos;
@@ -765,9 +765,11 @@ TEST_CASE(
   }
   const double lost_after = std::chrono::duration<double>(Clock::now() - resumed).count();
   MESSAGE("b's point stopped " << lost_after << " s after b resumed");
-  CHECK(stopped);
-  // A heartbeat (every third of the lease) and one pass of the solver.
-  CHECK(lost_after < 3.0);
+  CHECK_MESSAGE(stopped, "b's point did not stop within 60 s of b's resuming");
+  // A heartbeat (every third of the lease) and one pass of the solver: a
+  // bound on the code where the scheduler runs it, on the scheduler's share
+  // when more runs than there are cores.
+  if (!test::oversubscribed()) CHECK(lost_after < 3.0);
   // DELETE on b stops c's point.
   const auto t0 = Clock::now();
   auto del = b.client()->Delete(("/api/v1/sweeps/" + id).c_str());
@@ -1032,10 +1034,14 @@ TEST_CASE(
 
   // Every job the database has (the acknowledged ones and perhaps some whose
   // answer was lost with the connection) ends, succeeded.
-  CHECK(wait_count(url,
-                   "SELECT count(*) FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled')",
-                   std::stol(scalar(url, "SELECT count(*) FROM jobs")), std::chrono::seconds(60)) ==
-        std::stol(scalar(url, "SELECT count(*) FROM jobs")));
+  // However slowly a loaded machine runs them: the wait gives up after 120 s
+  // in which no run started or ended (a 2 s job takes a minute at nice 10
+  // behind a load of 40).
+  CHECK(wait_moving(
+            url, "SELECT count(*) FROM jobs WHERE status IN ('succeeded', 'failed', 'cancelled')",
+            std::stol(scalar(url, "SELECT count(*) FROM jobs")),
+            "SELECT count(*) + count(ended_at) FROM job_runs",
+            std::chrono::seconds(120)) == std::stol(scalar(url, "SELECT count(*) FROM jobs")));
   MESSAGE("unfinished (id, status, node, attempts): " << pg::query(
               url,
               "SELECT coalesce(string_agg(id || ' ' || status || ' ' ||"

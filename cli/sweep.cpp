@@ -39,13 +39,6 @@ int parse_count(const std::string& flag, const std::string& text) {
   throw UsageError(flag + ": '" + text + "' is not an integer");
 }
 
-// One point, solved: its row, and with keep = full its whole result.
-ordered_json solved_row(const codec::Sweep& sweep, std::size_t index) {
-  codec::SolvedPoint solved = codec::solve_point(sweep, index);
-  if (solved.result) solved.row["result"] = std::move(*solved.result);
-  return std::move(solved.row);
-}
-
 std::string format_row(const ordered_json& row, const std::vector<std::string>& columns,
                        TableFormat format) {
   if (format == TableFormat::jsonl)
@@ -63,7 +56,8 @@ Solves every point of the sweep in FILE (- reads standard input):
    "axes": [{"path": "/objective/C2", "logspace": [0.001, 1, 13]},
             {"path": "/game/theta", "linspace": [0.3, 0.9, 7]},
             {"path": "/game/A0/0", "values": [4, 5, 6]}],
-   "mode": "grid" | "zip", "keep": "summary" | "full"}
+   "mode": "grid" | "zip", "keep": "summary" | "full",
+   "warm_start": "cold" | "continuation" | "both"}
 grid takes the cartesian product with the first axis varying slowest; zip
 takes the axes' values together. Point i is the same spec in otoc sweep and the
 service, and gives the same numbers, bit for bit, as otoc solve on that spec.
@@ -71,10 +65,15 @@ Writes one row per point in index order: index, the axis values, status, J,
 theta, gradient_norm, solver_status, convergence, iterations_done, solve_ms,
 x_T, n_T, o_T, mean_abs_u, max_abs_u, switches, regime, warnings, error,
 otoc_version, otoc_commit, spec_sha256 (keep = full adds the whole result to
-each JSON line).
+each JSON line). warm_start continuation solves each chain (a run of the last
+axis's values) in order, each point from its predecessor's solved control,
+and adds forward_passes, backward_passes, gradient_passes before error; both
+solves each point cold and continued, keeps the larger J, and adds start_won
+and start_gap.
   --format F    jsonl (one JSON object per line, the default) or csv
   --threads N   solve N points at once (default: the hardware threads)
-  --shard I/N   only the points with index % N == I, e.g. a Slurm array task:
+  --shard I/N   only the points with index % N == I (continuation: the chains
+                with chain % N == I), e.g. a Slurm array task:
                 --shard $SLURM_ARRAY_TASK_ID/$SLURM_ARRAY_TASK_COUNT
 Join shard outputs with otoc sweep-merge.
 )"))
@@ -114,8 +113,12 @@ Join shard outputs with otoc sweep-merge.
 
   const codec::Sweep sweep = codec::parse_sweep(read_json(file));
   const auto columns = codec::point_columns(sweep);
+  // The unit of work and of sharding is a chain (a point alone when cold):
+  // the shard's chains, their points in index order.
+  const std::size_t chain = sweep.chain_length();
   std::vector<std::size_t> indices;
-  for (std::size_t i = shard; i < sweep.points(); i += shards) indices.push_back(i);
+  for (std::size_t c = shard; c < sweep.chains(); c += shards)
+    for (std::size_t i = c * chain; i < (c + 1) * chain; ++i) indices.push_back(i);
 
   if (format == TableFormat::csv) std::cout << codec::csv_header(columns);
   // Workers take points in order; the main thread writes each row as soon as
@@ -125,15 +128,22 @@ Join shard outputs with otoc sweep-merge.
   std::condition_variable ready;
   std::atomic<std::size_t> next{0};
   auto work = [&] {
-    for (std::size_t k; (k = next++) < indices.size();) {
-      std::string text = format_row(solved_row(sweep, indices[k]), columns, format);
-      std::lock_guard lock(mu);
-      rows[k] = std::move(text);
-      ready.notify_one();
+    for (std::size_t c; (c = next++) * chain < indices.size();) {
+      std::optional<InitialGuess> start;  // a chain's head starts from the base's
+      for (std::size_t k = c * chain; k < (c + 1) * chain; ++k) {
+        codec::SolvedPoint solved = codec::solve_point(sweep, indices[k], {}, 0, {}, start);
+        start = std::move(solved.next);
+        if (solved.result) solved.row["result"] = std::move(*solved.result);
+        std::string text = format_row(solved.row, columns, format);
+        std::lock_guard lock(mu);
+        rows[k] = std::move(text);
+        ready.notify_one();
+      }
     }
   };
   std::vector<std::thread> pool;
-  const auto n_threads = std::min<std::size_t>(static_cast<std::size_t>(threads), indices.size());
+  const auto n_threads =
+      std::min<std::size_t>(static_cast<std::size_t>(threads), indices.size() / chain);
   for (std::size_t t = 0; t < n_threads; ++t) pool.emplace_back(work);
   for (std::size_t k = 0; k < indices.size(); ++k) {
     std::string text;

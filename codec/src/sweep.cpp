@@ -11,7 +11,9 @@
 #include "otoc/codec/presets.hpp"
 #include "otoc/cost.hpp"
 #include "otoc/solver.hpp"
+#include "otoc/validate.hpp"
 #include "results.hpp"
+#include "specs.hpp"
 
 namespace otoc::codec {
 namespace {
@@ -234,9 +236,41 @@ void validate_points(Sweep& sweep, unsigned max_threads, std::vector<FieldError>
   const std::size_t n = sweep.points();
   SweepCost& c = sweep.cost;
   c = {};
+  const bool continued = sweep.warm_start != WarmStart::cold;
+  if (continued)
+    for (std::size_t a = 0; a < sweep.axes.size(); ++a)
+      for (const char* guess : {"/solver/initial_guess", "/solver/starts"})
+        if (within(sweep.axes[a].path, guess) || within(guess, sweep.axes[a].path))
+          errors.push_back({"/axes/" + std::to_string(a) + "/path",
+                            "warm_start \"" + std::string(name(sweep.warm_start)) +
+                                "\" sets each point's start: an axis cannot set " + guess});
+  long intervals = -1;
   for (std::size_t i = 0; i < n && errors.size() < kMaxErrors; ++i) {
     try {
-      const SolveCost one = estimate_cost(parse_problem(sweep.point_spec(i)), max_threads);
+      const ProblemSpec spec = parse_problem(sweep.point_spec(i));
+      const SolveCost one = estimate_cost(spec, max_threads);
+      if (continued) {
+        // A predecessor's control is a start only on the same grid.
+        const long here = grid_intervals(spec.horizon, spec.solver.dt);
+        if (!spec.solver.starts.empty()) {
+          errors.push_back({"/warm_start",
+                            "continuation needs one start per point: the base's "
+                            "solver.starts is a multi-start"});
+          break;
+        }
+        if (intervals >= 0 && here != intervals) {
+          errors.push_back(blame_point(
+              sweep, i,
+              {"/solver/dt", "warm_start \"" + std::string(name(sweep.warm_start)) +
+                                 "\" continues each point from another's control: every "
+                                 "point needs the same grid (horizon / solver.dt), here " +
+                                 std::to_string(here) + " intervals against " +
+                                 std::to_string(intervals)}));
+          break;
+        }
+        intervals = here;
+        c.start_bytes += static_cast<double>(here) * kResultBytesPerValue;
+      }
       c.work += one.work;
       if (one.work > c.point_work) c.point_work = one.work, c.longest = i;
       const double kept = point_kept_bytes(sweep.keep, one);
@@ -324,8 +358,8 @@ Sweep parse_sweep(const json& doc, unsigned max_threads) {
   std::vector<FieldError> errors;
   Sweep sweep;
   for (const auto& [key, value] : doc.items())
-    if (key != "base" && key != "axes" && key != "mode" && key != "keep")
-      errors.push_back({"/" + key, "unknown field (allowed: base, axes, mode, keep)"});
+    if (key != "base" && key != "axes" && key != "mode" && key != "keep" && key != "warm_start")
+      errors.push_back({"/" + key, "unknown field (allowed: base, axes, mode, keep, warm_start)"});
   if (!doc.contains("base")) {
     errors.push_back({"/base", "is required: a problem spec or {\"preset\", \"overrides\"}"});
   } else {
@@ -339,6 +373,8 @@ Sweep parse_sweep(const json& doc, unsigned max_threads) {
     errors.push_back({"/mode", "must be \"grid\" or \"zip\""});
   if (auto k = doc.find("keep"); k != doc.end() && !choose(*k, kSweepKeeps, sweep.keep))
     errors.push_back({"/keep", "must be \"summary\" or \"full\""});
+  if (auto w = doc.find("warm_start"); w != doc.end() && !choose(*w, kWarmStarts, sweep.warm_start))
+    errors.push_back({"/warm_start", "must be \"cold\", \"continuation\" or \"both\""});
   check_size(doc, sweep.mode, errors);
   if (!errors.empty()) throw InvalidSpec(std::move(errors));
   if (!sweep.base.is_null()) read_axes(doc, sweep.base, sweep, errors);
@@ -350,6 +386,22 @@ Sweep parse_sweep(const json& doc, unsigned max_threads) {
 
 const char* name(SweepMode m) { return m == SweepMode::grid ? "grid" : "zip"; }
 const char* name(SweepKeep k) { return k == SweepKeep::summary ? "summary" : "full"; }
+
+const char* name(WarmStart w) {
+  switch (w) {
+    case WarmStart::cold: return "cold";
+    case WarmStart::continuation: return "continuation";
+    case WarmStart::both: return "both";
+  }
+  return "cold";
+}
+
+std::size_t Sweep::chain_length() const {
+  if (warm_start == WarmStart::cold || axes.empty()) return 1;
+  return mode == SweepMode::zip ? points() : axes.back().values.size();
+}
+
+std::size_t Sweep::chains() const { return points() / chain_length(); }
 
 const char* name(AxisSpacing s) {
   switch (s) {
@@ -370,8 +422,11 @@ json to_json(const Sweep& s) {
                       {name(a.spacing), {a.values.front(), a.values.back(), a.values.size()}}});
     }
   }
-  return {
+  json doc = {
       {"base", s.base}, {"axes", std::move(axes)}, {"mode", name(s.mode)}, {"keep", name(s.keep)}};
+  // A cold sweep's document stays as it was before warm starts existed.
+  if (s.warm_start != WarmStart::cold) doc["warm_start"] = name(s.warm_start);
+  return doc;
 }
 
 FieldError blame_point(const Sweep& sweep, std::size_t index, const FieldError& e) {
@@ -425,34 +480,135 @@ ordered_json row_of(const Sweep& s, std::size_t index, const PointOutcome& outco
   return row;
 }
 
+// The columns warm starts add to a row, before "error".
+std::vector<std::string> warm_columns(const Sweep& s) {
+  if (s.warm_start == WarmStart::cold) return {};
+  std::vector<std::string> out = {"forward_passes", "backward_passes", "gradient_passes"};
+  if (s.warm_start == WarmStart::both) out.insert(out.end(), {"start_won", "start_gap"});
+  return out;
+}
+
+// `row` with `warm`'s columns set (and absent ones null), placed before "error".
+ordered_json with_warm(const Sweep& s, const ordered_json& row, const ordered_json& warm) {
+  const auto cols = warm_columns(s);
+  if (cols.empty()) return row;
+  ordered_json out;
+  for (const auto& [key, value] : row.items()) {
+    if (key == "error")
+      for (const auto& c : cols) out[c] = warm.contains(c) ? warm[c] : ordered_json();
+    out[key] = value;
+  }
+  return out;
+}
+
+// One solve of a point's spec, as solve_point makes it.
+struct PointSolve {
+  ProblemSpec spec;
+  Provenance provenance;
+  SolveResult result;
+  bool discarded = false;
+};
+
+PointSolve solve_spec(ProblemSpec spec, const SolveHooks& hooks, unsigned max_threads,
+                      const std::function<bool()>& timed_out) {
+  PointSolve out;
+  // The provenance names the spec as submitted: the thread count below is
+  // the node's, not the point's, and leaves every result digit unchanged.
+  out.provenance = provenance(spec);
+  if (!spec.solver.starts.empty())
+    spec.solver.threads = static_cast<int>(solve_threads(spec.solver, max_threads));
+  SolveHooks h = hooks;
+  if (hooks.discard_stopped)
+    h.discard_stopped = [&] { return out.discarded = hooks.discard_stopped(); };
+  out.result = solve(spec, h);
+  if (out.result.status == SolveStatus::cancelled && timed_out && timed_out())
+    mark_time_limit(spec.solver, out.result);
+  out.spec = std::move(spec);
+  return out;
+}
+
 }  // namespace
 
 SolvedPoint solve_point(const Sweep& sweep, std::size_t index, const SolveHooks& hooks,
-                        unsigned max_threads, const std::function<bool()>& timed_out) {
-  ProblemSpec spec = parse_problem(sweep.point_spec(index));
-  // The provenance names the spec as submitted: the thread count below is
-  // the node's, not the point's, and leaves every result digit unchanged.
-  const Provenance p = provenance(spec);
-  if (!spec.solver.starts.empty())
-    spec.solver.threads = static_cast<int>(solve_threads(spec.solver, max_threads));
-  bool discarded = false;  // the caller drops the stopped solve: no row to make
-  SolveHooks h = hooks;
-  if (hooks.discard_stopped)
-    h.discard_stopped = [&] { return discarded = hooks.discard_stopped(); };
-  SolveResult r = solve(spec, h);
+                        unsigned max_threads, const std::function<bool()>& timed_out,
+                        const std::optional<InitialGuess>& start) {
+  const bool continued = sweep.warm_start != WarmStart::cold;
   SolvedPoint out;
-  if (discarded) return out;
-  if (r.status == SolveStatus::cancelled && timed_out && timed_out())
-    mark_time_limit(spec.solver, r);
+  if (continued) out.start = start;
+  // continuation: the continued solve only; both: the cold one too, unless
+  // the point heads its chain (then both start from the base's: one solve).
+  std::optional<PointSolve> cold, warm;
+  if (sweep.warm_start != WarmStart::continuation || !start) {
+    cold = solve_spec(parse_problem(sweep.point_spec(index)), hooks, max_threads, timed_out);
+    if (cold->discarded) return {};
+  }
+  if (continued && start) {
+    warm = solve_spec(point_problem(sweep, index, start), hooks, max_threads, timed_out);
+    if (warm->discarded) return {};
+  }
+  const PointSolve& chain = warm ? *warm : *cold;  // what the chain goes on from
+  const PointSolve* kept = &chain;
+  ordered_json extra;
+  if (continued) {
+    SolveStats passes = chain.result.stats;
+    if (cold && warm) {
+      passes.forward_passes += cold->result.stats.forward_passes;
+      passes.backward_passes += cold->result.stats.backward_passes;
+      passes.gradient_passes += cold->result.stats.gradient_passes;
+    }
+    extra["forward_passes"] = passes.forward_passes;
+    extra["backward_passes"] = passes.backward_passes;
+    extra["gradient_passes"] = passes.gradient_passes;
+  }
+  if (sweep.warm_start == WarmStart::both) {
+    // The larger J is kept; a tie keeps the cold start, as a multi-start
+    // keeps its first. A start that broke down loses to one that did not.
+    const PointSolve& c = *cold;
+    const PointSolve& w = warm ? *warm : *cold;
+    const bool c_ok = c.result.has_solution(), w_ok = w.result.has_solution();
+    const bool warm_won = warm && w_ok && (!c_ok || w.result.J > c.result.J);
+    kept = warm_won ? &w : &c;
+    extra["start_won"] = warm_won ? "continuation" : "cold";
+    extra["start_gap"] = c_ok && w_ok ? json(std::abs(w.result.J - c.result.J)) : json(nullptr);
+  }
+  if (continued && chain.result.has_solution() && index + 1 < sweep.points() &&
+      (index + 1) % sweep.chain_length() != 0)
+    out.next = next_start(parse_problem(sweep.point_spec(index + 1)), chain.result);
   PointOutcome outcome;
+  const SolveResult& r = kept->result;
   if (r.has_solution()) {
-    outcome.summary = summarise(spec, r);
-    if (sweep.keep == SweepKeep::full) out.result = to_json(r, p);
+    outcome.summary = summarise(kept->spec, r);
+    if (sweep.keep == SweepKeep::full) out.result = to_json(r, kept->provenance);
   } else {
     outcome.error = "numerical breakdown: " + r.breakdown;
   }
-  out.row = row_of(sweep, index, outcome, p);
+  out.row = with_warm(sweep, row_of(sweep, index, outcome, kept->provenance), extra);
   return out;
+}
+
+InitialGuess next_start(const ProblemSpec& next, const SolveResult& solved) {
+  const Bound b = control_bound(next.problem, next.u_max);
+  InitialGuess g;
+  g.kind = GuessKind::values;
+  g.values = solved.u;
+  for (double& v : g.values) v = std::clamp(v, b.min, b.max);
+  return g;
+}
+
+ProblemSpec point_problem(const Sweep& sweep, std::size_t index,
+                          const std::optional<InitialGuess>& start, bool cold_won) {
+  ProblemSpec spec = parse_problem(sweep.point_spec(index));
+  if (sweep.warm_start != WarmStart::cold && start && !cold_won) spec.solver.initial_guess = *start;
+  return spec;
+}
+
+json to_json(const InitialGuess& g) { return detail::guess_json(g); }
+
+InitialGuess start_from_json(const json& j) {
+  InitialGuess g;
+  g.kind = GuessKind::values;
+  g.values = j.at("values").get<std::vector<double>>();
+  return g;
 }
 
 std::vector<std::string> point_columns(const Sweep& s) {
@@ -461,13 +617,15 @@ std::vector<std::string> point_columns(const Sweep& s) {
   cols.push_back("status");
   for (const auto& c : detail::summary_columns()) cols.push_back(c);
   for (Parameter p : swept_sensitivities(s)) cols.push_back(sensitivity_column(p));
+  for (const auto& c : warm_columns(s)) cols.push_back(c);
   cols.push_back("error");
   for (const auto& c : detail::provenance_columns()) cols.push_back(c);
   return cols;
 }
 
 ordered_json point_row(const Sweep& s, std::size_t index, const PointOutcome& outcome) {
-  return row_of(s, index, outcome, provenance(parse_problem(s.point_spec(index))));
+  return with_warm(s, row_of(s, index, outcome, provenance(parse_problem(s.point_spec(index)))),
+                   ordered_json::object());
 }
 
 ordered_json point_table(const std::vector<std::string>& columns,
@@ -586,7 +744,17 @@ void add_sweep_schemas(json& defs) {
         {"keep",
          {{"enum", names_of(kSweepKeeps)},
           {"default", name(SweepKeep::summary)},
-          {"description", "summary: each point's row; full: also its whole result."}}}}},
+          {"description", "summary: each point's row; full: also its whole result."}}},
+        {"warm_start",
+         {{"enum", names_of(kWarmStarts)},
+          {"default", name(WarmStart::cold)},
+          {"description",
+           "cold: every point from the base's solver.initial_guess. continuation: the points "
+           "of each chain (a run of the last axis's values, the others fixed; zip: the whole "
+           "sweep) in order, each from its predecessor's solved control clipped into its "
+           "control set, the first from the base's start; every point on one grid, no axis "
+           "on the start, no multi-start. both: each point solved cold and continued, keeping "
+           "the larger J (start_won, start_gap)."}}}}},
       {"required", {"base", "axes"}},
       {"additionalProperties", false}};
 
@@ -617,6 +785,23 @@ void add_sweep_schemas(json& defs) {
       const auto& needed = summary["required"];
       if (std::find(needed.begin(), needed.end(), key) != needed.end()) required.push_back(key);
     }
+    const json count = {{"type", "integer"}, {"minimum", 0}};
+    for (const char* key : {"forward_passes", "backward_passes", "gradient_passes"})
+      row["properties"][key] = {
+          {"anyOf", {count, {{"type", "null"}}}},
+          {"description",
+           "warm_start continuation or both: the point's passes (SolveStats; for both, its "
+           "two solves'); null for a point that was not solved."}};
+    row["properties"]["start_won"] = {
+        {"enum", {"cold", "continuation", nullptr}},
+        {"description",
+         "warm_start both: whose J the row keeps (a tie keeps cold; a chain's first point "
+         "has one start: cold)."}};
+    row["properties"]["start_gap"] = {
+        {"type", {"number", "null"}},
+        {"minimum", 0},
+        {"description",
+         "warm_start both: |J(continued) - J(cold)|; null where either broke down."}};
     row["properties"]["error"] =
         ok ? json{{"type", "null"}}
            : json{{"type", "string"}, {"description", "Why the point has no summary."}};
@@ -664,7 +849,9 @@ void add_sweep_schemas(json& defs) {
       {"description",
        "text/csv (RFC 4180, CRLF line ends): a header of the columns, then one line per point. "
        "The columns: index, each axis's path, status, the summary's, with solver.sensitivities "
-       "a dJ:POINTER per parameter, error, the provenance's. A "
+       "a dJ:POINTER per parameter, with warm_start continuation forward_passes, "
+       "backward_passes, gradient_passes (both: and start_won, start_gap), error, the "
+       "provenance's. A "
        "null is an empty cell, a string is written as it is (quoted when it holds a comma, a "
        "quote or a line end), any other value as its JSON."}};
 }

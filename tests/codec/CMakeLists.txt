@@ -3,6 +3,7 @@ add_executable(otoc_codec_tests
   ../core/main.cpp
   test_codec.cpp
   test_sweep.cpp
+  test_sweep_continuation.cpp
   test_schema.cpp
   test_sweep_bounds.cpp)
 target_link_libraries(otoc_codec_tests PRIVATE otoc::codec doctest::doctest otoc::flags)

@@ -253,14 +253,22 @@ json samples() {
           {"values", {{{"type", "zero"}}, {{"type", "constant"}, {"value", 0.5}}}}},
          {{"path", "/game/A0/0"}, {"values", {4.5, 5}}}}},
        {"mode", "zip"},
-       {"keep", "full"}}};
+       {"keep", "full"}},
+      // Chains of two: each second point continued, kept if its J is larger.
+      {{"base", {{"preset", "fig4a"}, {"overrides", {{"horizon", 2}, {"after_horizon", 0}}}}},
+       {"axes",
+        {{{"path", "/objective/C2"}, {"logspace", {0.1, 1, 2}}},
+         {{"path", "/game/theta"}, {"linspace", {0.4, 0.6, 2}}}}},
+       {"warm_start", "both"}}};
   for (const json& doc : sweeps) {
     const codec::Sweep sweep = codec::parse_sweep(doc);
     s.add("SweepDocument", doc);
     s.add("SweepDocument", codec::to_json(sweep));
     std::vector<ordered_json> rows;
+    std::optional<InitialGuess> start;
     for (std::size_t i = 0; i < sweep.points(); ++i) {
-      codec::SolvedPoint p = codec::solve_point(sweep, i);
+      codec::SolvedPoint p = codec::solve_point(sweep, i, {}, 0, {}, start);
+      start = p.next;
       rows.push_back(p.row);
       if (p.result) {
         ordered_json line = p.row;  // as otoc sweep writes keep = full

@@ -35,6 +35,16 @@ const char* name(SweepMode);
 enum class SweepKeep { summary, full };
 inline constexpr SweepKeep kSweepKeeps[] = {SweepKeep::summary, SweepKeep::full};
 const char* name(SweepKeep);
+// Where a point's solve starts. cold: the base's solver.initial_guess, every
+// point on its own. continuation: the points of each chain (below) in index
+// order, each from its predecessor's solved control (the first from the
+// base's start), so a map follows a branch of optima. both: each point
+// solved cold and continued, the row keeping the larger J (start_won says
+// which, start_gap by how much); the chain follows the continued solves.
+enum class WarmStart { cold, continuation, both };
+inline constexpr WarmStart kWarmStarts[] = {WarmStart::cold, WarmStart::continuation,
+                                            WarmStart::both};
+const char* name(WarmStart);
 
 struct SweepAxis {
   std::string path;  // a JSON pointer into the spec: "/objective/C2", "/game/A0/0"
@@ -55,6 +65,10 @@ struct SweepCost {
   double keep_bytes = 0;
   double point_keep_bytes = 0;  // the largest one point's, at `heaviest_kept`
   std::size_t heaviest_kept = 0;
+  // warm_start continuation or both: the bytes of every point's stored
+  // start (a control, kResultBytesPerValue a value), kept with its row so
+  // that its result can be solved again; 0 for cold.
+  double start_bytes = 0;
 };
 
 // The bytes of a result document with `values` numbers, written out: at most
@@ -73,7 +87,15 @@ struct Sweep {
   std::vector<SweepAxis> axes;
   SweepMode mode = SweepMode::grid;
   SweepKeep keep = SweepKeep::summary;
+  WarmStart warm_start = WarmStart::cold;
   SweepCost cost;  // set by parse_sweep
+
+  // A chain: the points continuation solves one after another, the unit of
+  // parallel work and of sharding. grid: a run of the last (fastest) axis's
+  // values, the others fixed; zip: the whole sweep; cold: each point alone.
+  // Chain c holds the indices [c * chain_length(), (c + 1) * chain_length()).
+  std::size_t chain_length() const;
+  std::size_t chains() const;
 
   std::size_t points() const;
   // The index into each axis's values of point `index`.
@@ -110,6 +132,11 @@ struct PointOutcome {
 struct SolvedPoint {
   nlohmann::ordered_json row;
   std::optional<json> result;
+  // continuation and both: the start of the point's continued solve (none at
+  // a chain's head: the base's), which a caller stores to solve the point
+  // again (point_problem), and the start its chain's next point takes (none
+  // when the point broke down: the next starts from the base's).
+  std::optional<InitialGuess> start, next;
   bool succeeded() const { return row["status"] == "succeeded"; }
 };
 // `hooks` lets a caller bound the point (the server's --job-timeout); a
@@ -117,8 +144,26 @@ struct SolvedPoint {
 // `max_threads` caps a multi-start's threads (solve_threads(); 0 = no cap).
 // `timed_out`, asked of a solve that stopped: true when the caller's clock
 // stopped it, which its row and result then both say (mark_time_limit).
+// `start`: a continued point's start, its predecessor's SolvedPoint::next
+// (ignored for cold sweeps; none: the base's).
 SolvedPoint solve_point(const Sweep&, std::size_t index, const SolveHooks& hooks = {},
-                        unsigned max_threads = 0, const std::function<bool()>& timed_out = {});
+                        unsigned max_threads = 0, const std::function<bool()>& timed_out = {},
+                        const std::optional<InitialGuess>& start = {});
+
+// The start a continued point takes from its predecessor's solution: the
+// solved control, clipped into `next`'s control set (an axis on u_max moves
+// it). The CLI and the service both continue a chain with it.
+InitialGuess next_start(const ProblemSpec& next, const SolveResult& solved);
+
+// The spec whose solve is point `index`'s result: the point's spec, solved
+// from `start` (its stored SolvedPoint::start) unless the cold start is the
+// one kept (`cold_won`, a "both" row's start_won). Solving it gives the
+// point's result again, bit for bit.
+ProblemSpec point_problem(const Sweep&, std::size_t index, const std::optional<InitialGuess>& start,
+                          bool cold_won = false);
+// A start as JSON (solver.initial_guess's form) and back, for storing it.
+json to_json(const InitialGuess&);
+InitialGuess start_from_json(const json&);
 
 // Where a field error of point `index`'s spec is reported: the value of the
 // axis whose field it names ("/axes/1/values/3"), or the axes as a whole with
@@ -128,7 +173,11 @@ FieldError blame_point(const Sweep&, std::size_t index, const FieldError&);
 // The table of a sweep: "index", each axis path, "status" (succeeded or
 // failed), then the summary's fields, with solver.sensitivities in the base a
 // "dJ:" + pointer per parameter (parameter_pointer()), "error", and the point's provenance
-// (otoc_version, otoc_commit, spec_sha256). One row per point.
+// (otoc_version, otoc_commit, spec_sha256). One row per point. With warm_start
+// continuation or both, before "error": forward_passes, backward_passes,
+// gradient_passes (the point's solves', both of them for "both"), and for
+// both start_won ("cold" or "continuation") and start_gap (the kept J minus
+// the other, >= 0; null where one of them broke down).
 std::vector<std::string> point_columns(const Sweep&);
 nlohmann::ordered_json point_row(const Sweep&, std::size_t index, const PointOutcome&);
 // A job's summary; with a provenance, as the service shows it.

@@ -403,6 +403,17 @@ std::size_t Sweep::chain_length() const {
 
 std::size_t Sweep::chains() const { return points() / chain_length(); }
 
+std::size_t chain_length(const json& doc) {
+  WarmStart w = WarmStart::cold;
+  SweepMode m = SweepMode::grid;
+  if (auto it = doc.find("warm_start"); it != doc.end()) choose(*it, kWarmStarts, w);
+  if (auto it = doc.find("mode"); it != doc.end()) choose(*it, kSweepModes, m);
+  const auto axes = doc.find("axes");
+  if (w == WarmStart::cold || axes == doc.end() || !axes->is_array() || axes->empty()) return 1;
+  // zip: every axis has the points' count; grid: the last is the fastest.
+  return declared_count(m == SweepMode::zip ? axes->front() : axes->back()).value_or(1);
+}
+
 const char* name(AxisSpacing s) {
   switch (s) {
     case AxisSpacing::values: return "values";

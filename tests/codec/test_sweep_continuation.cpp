@@ -78,6 +78,10 @@ TEST_CASE("continuation: chains run along the last axis; zip is one chain, cold 
   CHECK(codec::to_json(c)["warm_start"] == "continuation");
   CHECK(codec::parse_sweep(codec::to_json(c)).warm_start == codec::WarmStart::continuation);
   CHECK_FALSE(codec::to_json(codec::parse_sweep(fig4a_chains("cold"))).contains("warm_start"));
+  // A store reads the chains off the canonical document, as the sweep has them.
+  CHECK(codec::chain_length(codec::to_json(c)) == 3);
+  CHECK(codec::chain_length(codec::to_json(z)) == 2);
+  CHECK(codec::chain_length(codec::to_json(codec::parse_sweep(fig4a_chains(nullptr)))) == 1);
 }
 
 TEST_CASE("continuation: each point starts from its predecessor's solved control") {

@@ -112,6 +112,9 @@ struct Sweep {
 // cost, as the caller of solve_point caps them (0 = no cap).
 Sweep parse_sweep(const json&, unsigned max_threads = 0);
 json to_json(const Sweep&);  // the canonical document, axes as values
+// Sweep::chain_length() of a canonical document (to_json's), read off it
+// without expanding or validating a point: what a store chunks a sweep by.
+std::size_t chain_length(const json& document);
 
 // {"preset": NAME, "overrides": {...}} as the preset's spec with the overrides
 // merged in (RFC 7386); any other document is returned as it is. `kind` is

@@ -49,7 +49,7 @@ ProblemSpec from(ProblemSpec spec, const std::vector<double>& u) {
   return spec;
 }
 
-std::vector<std::string> sweep_errors(const json& doc) {
+std::vector<std::string> continuation_errors(const json& doc) {
   try {
     codec::parse_sweep(doc);
   } catch (const InvalidSpec& e) {
@@ -198,22 +198,22 @@ TEST_CASE("continuation: both keeps the larger J and says which and by how much"
 TEST_CASE("continuation: what a warm start cannot take is named at its field") {
   using V = std::vector<std::string>;
   json bad = fig4a_chains("warm");
-  CHECK(sweep_errors(bad) == V{"/warm_start"});
+  CHECK(continuation_errors(bad) == V{"/warm_start"});
   json guess = fig4a_chains("continuation");
   guess["axes"][1] = {{"path", "/solver/initial_guess"},
                       {"values", {{{"type", "zero"}}, {{"type", "constant"}, {"value", 0.5}}}}};
-  CHECK(sweep_errors(guess) == V{"/axes/1/path"});
+  CHECK(continuation_errors(guess) == V{"/axes/1/path"});
   json multi = fig4a_chains("both");
   multi["base"]["overrides"]["solver"]["starts"] = json::array({{{"type", "zero"}}});
   multi["base"]["overrides"]["solver"]["initial_guess"] = nullptr;  // merge patch: removed
-  CAPTURE(sweep_errors(multi));
-  CHECK(sweep_errors(multi) == V{"/warm_start"});
+  CAPTURE(continuation_errors(multi));
+  CHECK(continuation_errors(multi) == V{"/warm_start"});
   // Another grid per point: a predecessor's control does not fit.
   json grid = fig4a_chains("continuation");
   grid["axes"][1] = {{"path", "/solver/dt"}, {"values", {0.05, 0.1}}};
-  CHECK(sweep_errors(grid) == V{"/axes/1/values/1"});
+  CHECK(continuation_errors(grid) == V{"/axes/1/values/1"});
   grid["warm_start"] = "cold";
-  CHECK(sweep_errors(grid).empty());
+  CHECK(continuation_errors(grid).empty());
 }
 
 TEST_CASE("continuation: the stored starts count in the sweep's kept bytes") {

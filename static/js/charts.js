@@ -116,49 +116,135 @@ const spanOf = (s) => ({ Tf: s.Tf, end: s.end });
 const NAMES = { x: 'x cooperators', n: 'n environment', o: 'o opinion', u: 'u control' };
 const many = (runs) => runs.length > 1;
 
+// A result's floor as the states plot draws it (null without one): the level
+// (the floor asked for; for "max", the floor the control holds), what the
+// result says of it, and the active arcs ([[t_start, t_end], ...]) where its
+// multipliers are positive. The result says all of it; nothing is re-derived.
+export function floorOf(res) {
+  const c = res?.constraints;
+  if (!c || c.n_held == null) return null;
+  const max = c.n_min === 'max';
+  const level = max ? c.n_held : c.n_min;
+  if (typeof level !== 'number') return null;
+  return { level, max, held: c.n_held, feasible: c.feasible, arcs: Array.isArray(c.active_arcs) ? c.active_arcs : [] };
+}
+
+const plural = (n, one, many) => `${n} ${n === 1 ? one : many}`;
+export const floorLabel = (f) =>
+  f.max ? `highest floor held, n = ${fmt(f.level, 4)}` : `floor n_min = ${fmt(f.level, 4)}`;
+export const arcsLabel = (f) => `floor binds (${plural(f.arcs.length, 'arc', 'arcs')})`;
+
+// The active arcs, shaded under the grid and the curves. The floor often binds
+// at single grid points (n touches it and rises again), so an arc is at least
+// 3 px wide and marked by a dot on the floor line, or it would not be seen.
+function arcHooks(t, k, floor) {
+  const min = () => 3 * uPlot.pxRatio * k;
+  const mid = (u, [a, b]) => (u.valToPos(a, 'x', true) + u.valToPos(b, 'x', true)) / 2;
+  const width = (u, [a, b]) => Math.max(min(), u.valToPos(b, 'x', true) - u.valToPos(a, 'x', true));
+  return {
+    band: (u) => {
+      const { top, height } = u.bbox;
+      u.ctx.save();
+      u.ctx.fillStyle = t.floorBand;
+      for (const arc of floor.arcs) u.ctx.fillRect(mid(u, arc) - width(u, arc) / 2, top, width(u, arc), height);
+      u.ctx.restore();
+    },
+    dots: (u) => {
+      const y = u.valToPos(floor.level, 'y', true),
+        r = 3.5 * uPlot.pxRatio * k;
+      u.ctx.save();
+      u.ctx.fillStyle = t.floorEdge;
+      for (const arc of floor.arcs) {
+        u.ctx.beginPath();
+        u.ctx.arc(mid(u, arc), y, r, 0, 2 * Math.PI);
+        u.ctx.fill();
+      }
+      u.ctx.restore();
+    },
+  };
+}
+
 // States x, n, o of one run, or one state of several runs (variable given).
-export function statesSpec(runs, { variable = null, end = null, file, fileTitle } = {}) {
+// floor (floorOf, one run only): the floor as a line over [0, T_f], its
+// active arcs shaded, each with a legend entry.
+export function statesSpec(runs, { variable = null, end = null, file, fileTitle, floor = null } = {}) {
   const lines = runs.map((r) => timeline(r.result));
   const vars = variable ? [variable] : ['x', 'n', 'o'].filter((v) => lines.some((l) => l[v]));
   const withVar = runs.map((r, i) => i).filter((i) => vars.some((v) => lines[i][v]));
   const data = join(withVar.map((i) => [lines[i].t, ...vars.filter((v) => lines[i][v]).map((v) => lines[i][v])]));
-  const summary = withVar
+  const onFloor = floor && runs.length === 1 && vars.includes('n') ? floor : null;
+  if (onFloor) {
+    const Tf = lines[0].Tf;
+    data.push(data[0].map((t) => (t <= Tf ? onFloor.level : null)));
+    if (onFloor.arcs.length) data.push(data[0].map(() => null)); // the arcs' legend entry draws no line
+  }
+  let summary = withVar
     .flatMap((i) =>
       vars
         .filter((v) => lines[i][v])
         .map((v) => describe(`${v}${many(runs) ? ` (${runs[i].label})` : ''}`, lines[i][v], lines[i].t)),
     )
     .join(' ');
+  if (onFloor)
+    summary +=
+      ` ${floorLabel(onFloor)}; the lowest n held is ${fmt(onFloor.held, 5)}` +
+      (onFloor.feasible === false ? ' (the floor asked for is not held).' : '.') +
+      (onFloor.arcs.length
+        ? ` The floor binds on ${plural(onFloor.arcs.length, 'arc', 'arcs')}: ${onFloor.arcs.map(([a, b]) => (a === b ? `t = ${fmt(a, 4)}` : `t = ${fmt(a, 4)} to ${fmt(b, 4)}`)).join(', ')}.`
+        : ' It binds nowhere.');
   return {
     data,
     summary,
     file,
     fileTitle,
-    build: (t, k) => ({
-      scales: { x: xScale(end), y: { range: [0, 1] } },
-      series: [
-        { label: 't', value: val },
-        ...withVar.flatMap((i) =>
-          vars
-            .filter((v) => lines[i][v])
-            .map((v) => ({
-              label: many(runs) ? runs[i].label : NAMES[v],
-              stroke: many(runs) ? runColor(t, runs[i].color ?? i) : t[v],
-              dash: scaled(many(runs) ? undefined : DASH[v], k),
-              width: 2 * k,
-              value: val,
-            })),
-        ),
-      ],
-      axes: [xAxis(t, k, 'time t'), axis(t, k, variable ? NAMES[variable] : 'state (fraction)')],
-      hooks: afterHooks(
+    floor: onFloor,
+    build: (t, k) => {
+      const hooks = afterHooks(
         t,
         k,
         withVar.map((i) => spanOf(lines[i])),
-      ),
-      cursor: { drag: { x: true, y: false } },
-      legend: { live: true },
-    }),
+      );
+      if (onFloor?.arcs.length) {
+        const arcs = arcHooks(t, k, onFloor);
+        hooks.drawClear.unshift(arcs.band);
+        hooks.draw.push(arcs.dots);
+      }
+      return {
+        scales: { x: xScale(end), y: { range: [0, 1] } },
+        series: [
+          { label: 't', value: val },
+          ...withVar.flatMap((i) =>
+            vars
+              .filter((v) => lines[i][v])
+              .map((v) => ({
+                label: many(runs) ? runs[i].label : NAMES[v],
+                stroke: many(runs) ? runColor(t, runs[i].color ?? i) : t[v],
+                dash: scaled(many(runs) ? undefined : DASH[v], k),
+                width: 2 * k,
+                value: val,
+              })),
+          ),
+          ...(onFloor
+            ? [
+                {
+                  label: floorLabel(onFloor),
+                  stroke: t.floor,
+                  dash: scaled(DASH.floor, k),
+                  width: 1.5 * k,
+                  value: val,
+                },
+                ...(onFloor.arcs.length
+                  ? [{ label: arcsLabel(onFloor), stroke: t.floorEdge, fill: t.floorBand, width: 6 * k, value: val }]
+                  : []),
+              ]
+            : []),
+        ],
+        axes: [xAxis(t, k, 'time t'), axis(t, k, variable ? NAMES[variable] : 'state (fraction)')],
+        hooks,
+        cursor: { drag: { x: true, y: false } },
+        legend: { live: true },
+      };
+    },
   };
 }
 

@@ -87,6 +87,19 @@ export const GROUPS = [
     ],
   },
   {
+    title: 'Floor',
+    id: 'floor',
+    when: 'solve',
+    fields: [
+      {
+        ptr: '/constraints/n_min',
+        label: 'n_min (floor)',
+        optional: true,
+        hint: 'n(t) ≥ n_min on the whole horizon; needs the lbfgsb method',
+      },
+    ],
+  },
+  {
     title: 'Control',
     id: 'control',
     when: 'incentive',

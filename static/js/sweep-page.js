@@ -118,8 +118,17 @@ export class SweepPage {
   }
 
   document(axes) {
+    const base = this.ctx.spec();
+    // An axis over an optional member the form leaves out (a floor, constraints.n_min):
+    // the base gets it at the axis's first value, so the server finds the field to sweep.
+    for (const a of axes) {
+      const keys = a.path.split('/').slice(1);
+      if (keys[0] !== 'constraints' || keys.length !== 2) continue;
+      base.constraints = { ...base.constraints };
+      base.constraints[keys[1]] ??= a.from;
+    }
     return {
-      base: this.ctx.spec(),
+      base,
       axes: axes.map((a) => ({ path: a.path, [a.spacing]: [a.from, a.to, a.count] })),
       mode: 'grid',
     };

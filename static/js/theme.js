@@ -19,6 +19,10 @@ const LIGHT = {
   muted: '#4b5563',
   grid: 'rgba(0,0,0,.08)',
   band: 'rgba(100,116,139,.12)',
+  // The floor under n (a line) and where it binds (a vermillion tint, apart from the grey after-horizon band).
+  floor: '#1f2937',
+  floorBand: 'rgba(213,94,0,.16)',
+  floorEdge: 'rgba(213,94,0,.75)',
   x: OKABE.blue,
   n: OKABE.green,
   o: OKABE.orange,
@@ -37,6 +41,9 @@ const DARK = {
   muted: '#a9b4c0',
   grid: 'rgba(255,255,255,.10)',
   band: 'rgba(148,163,184,.16)',
+  floor: '#e6edf3',
+  floorBand: 'rgba(230,120,40,.24)',
+  floorEdge: 'rgba(240,140,60,.85)',
   x: OKABE.sky,
   after: '#d0d7de',
   fixed: '#ffffff',
@@ -44,7 +51,7 @@ const DARK = {
 };
 
 // Dash patterns (CSS px) of the states, and of a second line of the same colour.
-export const DASH = { x: undefined, n: [9, 4], o: [2, 3], after: [5, 3] };
+export const DASH = { x: undefined, n: [9, 4], o: [2, 3], after: [5, 3], floor: [12, 3, 2, 3] };
 
 const query = typeof matchMedia === 'function' ? matchMedia('(prefers-color-scheme: dark)') : null;
 

@@ -1,9 +1,18 @@
 // The run view: the run card and the plots of one run, live while it solves.
 // It draws what it is given (a run as the controller holds it); it fetches nothing.
 import { Card, ZoomGroup, exportMenu } from '../card.js';
-import { statesSpec, controlSpec, historySpec, historyData, phaseSpec, switchingSpec } from '../charts.js';
+import {
+  statesSpec,
+  controlSpec,
+  historySpec,
+  historyData,
+  phaseSpec,
+  switchingSpec,
+  floorOf,
+  floorLabel,
+} from '../charts.js';
 import { renderCard } from './run-card.js';
-import { el, fileSafe } from '../util.js';
+import { el, fileSafe, fmt } from '../util.js';
 import { short } from '../runs.js';
 import { onThemeChange } from '../theme.js';
 
@@ -35,6 +44,18 @@ const FIGURES = {
     ],
   },
 };
+
+// What the states plot says of a floor, in words beside it.
+function floorCaption(f) {
+  const held =
+    f.feasible === false
+      ? `No control found holds it: this one holds n ≥ ${fmt(f.held, 4)}.`
+      : `The lowest n held is ${fmt(f.held, 5)}.`;
+  const arcs = f.arcs.length
+    ? `The tinted ${f.arcs.length === 1 ? 'band is where' : 'bands are where'} the floor binds (its multipliers are positive).`
+    : 'It binds nowhere.';
+  return `The dash-dotted line is the ${floorLabel(f)}. ${held} ${arcs}`;
+}
 
 export class RunView {
   constructor(root) {
@@ -278,15 +299,19 @@ export class RunView {
     const vars = res.trajectory.o ? 'x, n, o' : 'x, n';
     c.states.setTitle(run.kind === 'solve' ? `States ${vars}` : `States ${vars} (simulation, no control)`);
     const one = [{ label: run.label, result: res, history: run.history }];
-    c.states.plot(statesSpec(one, { file, end, fileTitle: `${c.states.title}: ${run.label}` }));
+    const floor = floorOf(res);
+    c.states.plot(statesSpec(one, { file, end, floor, fileTitle: `${c.states.title}: ${run.label}` }));
     c.states.root.dataset.preview = '';
+    c.states.root.dataset.floor = floor ? String(floor.level) : '';
+    c.states.root.dataset.arcs = floor ? JSON.stringify(floor.arcs) : '';
     c.states.root.dataset.afterHorizon = after
       ? `${res.trajectory.t.at(-1)}..${res.after.t.at(-1)}`
       : res.after
         ? 'none'
         : '';
     c.states.caption.textContent =
-      (after ? 'The shaded band is the after-horizon continuation without control. ' : '') +
+      (after ? 'The grey band is the after-horizon continuation without control. ' : '') +
+      (floor ? `${floorCaption(floor)} ` : '') +
       'Drag to zoom; time plots zoom together.';
     clearTimeout(this.later);
     this.later = setTimeout(() => this.drawRest(run, end), 0);

@@ -10,16 +10,34 @@ import { runColor } from '../theme.js';
 const DASHES = [undefined, [8, 4], [2, 3], [10, 3, 2, 3]];
 const val = (u, v) => (v == null ? '—' : fmt(v, 5));
 
-// xs: the axis values (numbers); rows: [{label, metric, ys}] (ys by position in xs);
-// metrics: {key: name}; xLabel, xLog.
-export function linesSpec({ xs, xLabel, xLog, lines, metrics, file, fileTitle, summary }) {
+// xs: the axis values (numbers); lines: [{label, metric, ys, colour?, dash?}] (ys by
+// position in xs); metrics: {key: name}; scales: {metric: shared scale} for metrics
+// in one unit, named by scaleNames; xLabel, xLog.
+export function linesSpec({
+  xs,
+  xLabel,
+  xLog,
+  lines,
+  metrics,
+  scales = {},
+  scaleNames = {},
+  file,
+  fileTitle,
+  summary,
+}) {
   // uPlot wants x ascending: the points in the order of their axis value.
   const order = xs.map((x, i) => i).sort((a, b) => xs[a] - xs[b]);
   const data = [order.map((i) => xs[i]), ...lines.map((l) => order.map((i) => l.ys[i] ?? null))];
-  const keys = [...new Set(lines.map((l) => l.metric))];
+  const scaleOf = (m) => scales[m] ?? m;
+  const keys = [...new Set(lines.map((l) => scaleOf(l.metric)))];
+  const nameOf = (key) => {
+    const own = lines.filter((l) => scaleOf(l.metric) === key).map((l) => l.metric);
+    return own.length > 1 || !(own[0] in metrics) ? (scaleNames[key] ?? key) : metrics[own[0]];
+  };
   return {
     data,
     order,
+    yAxes: keys.map(nameOf),
     file,
     fileTitle,
     summary,
@@ -32,12 +50,12 @@ export function linesSpec({ xs, xLabel, xLog, lines, metrics, file, fileTitle, s
         { label: xLabel, value: val },
         ...lines.map((l, i) => ({
           label: l.label,
-          scale: l.metric,
+          scale: scaleOf(l.metric),
           stroke: runColor(t, keys.length > 1 && lines.length === keys.length ? i : (l.colour ?? i)),
-          dash:
-            keys.length > 1 && lines.length > keys.length
-              ? DASHES[keys.indexOf(l.metric) % 4]?.map((d) => d * k)
-              : undefined,
+          dash: (keys.length > 1 && lines.length > keys.length
+            ? DASHES[keys.indexOf(scaleOf(l.metric)) % 4]
+            : l.dash
+          )?.map((d) => d * k),
           width: 2 * k,
           value: val,
           points: { show: true, size: 5 * k },
@@ -56,7 +74,7 @@ export function linesSpec({ xs, xLabel, xLog, lines, metrics, file, fileTitle, s
         ...keys.map((m, i) => ({
           scale: m,
           side: i % 2 ? 1 : 3,
-          label: metrics[m] ?? m,
+          label: nameOf(m),
           stroke: keys.length > 1 ? runColor(t, i) : t.ink,
           font: `${12 * k}px system-ui, sans-serif`,
           labelFont: `600 ${12 * k}px system-ui, sans-serif`,

@@ -24,7 +24,21 @@ export const METRICS = [
   ['max_abs_u', 'max |u|'],
   ['iterations_done', 'iterations done'],
   ['solve_ms', 'solve ms'],
+  ['n_mean', 'mean n (the mean resource over [0, T_f])'],
+  ['n_lowest', 'lowest n (the floor held)'],
+  ['time_below_floor', 'time below the floor'],
+  ['max_violation', 'largest violation of the floor'],
+  ['price', 'price of the floor (dJ*/dn_min)'],
 ];
+
+// Metrics in the units of n share one y axis on the line plot (the mean
+// resource and the floor held are read against each other).
+const SHARED_SCALES = { n_mean: 'n', n_lowest: 'n' };
+const SCALE_NAMES = { n: 'n (resource)' };
+// Axes whose one-axis sweep is a trade-off between the mean resource and the
+// floor held: their line plot shows those two unless the user chose others.
+const FRONT_AXES = /^\/(constraints\/|objective\/reward\/)/;
+const FRONT_METRICS = ['n_mean', 'n_lowest'];
 
 // Numeric fields of the form an axis can sweep (payoff entries included).
 const AXIS_FIELDS = ALL_FIELDS.filter((f) => !f.type && f.ptr !== '/dt');
@@ -60,6 +74,11 @@ const METRIC_SHORT = {
   max_abs_u: 'max |u|',
   iterations_done: 'k done',
   solve_ms: 'solve ms',
+  n_mean: 'mean n',
+  n_lowest: 'lowest n',
+  time_below_floor: 'time below',
+  max_violation: 'violation',
+  price: 'price',
 };
 const isPayoff = (ptr) => /^\/game\/A[01]\/\d$/.test(ptr);
 
@@ -766,6 +785,14 @@ export class SweepView {
     const s = g.s,
       two = g.axes.length === 2;
     const names = Object.fromEntries(METRICS);
+    // A new one-axis sweep over a floor or the reward's form: the front's two quantities.
+    if (!two && this.frontFor !== this.sweepId) {
+      this.frontFor = this.sweepId;
+      if (FRONT_AXES.test(g.axes[0].path)) {
+        this.lineMetrics = new Set(FRONT_METRICS);
+        for (const box of this.metricBoxes.querySelectorAll('input')) box.checked = this.lineMetrics.has(box.value);
+      }
+    }
     const metrics = METRICS.map(([k]) => k).filter((k) => this.lineMetrics.has(k) && g.cols[k]);
     this.sliceTools.hidden = !two;
     const v = (idx, m) => {
@@ -781,7 +808,12 @@ export class SweepView {
       const a = g.axes[0];
       ({ xs } = SweepView.xs(a));
       xAxis = a;
-      lines = metrics.map((m) => ({ label: names[m], metric: m, ys: xs.map((_, i) => v(i, m)) }));
+      lines = metrics.map((m) => ({
+        label: names[m],
+        metric: m,
+        dash: m === 'n_lowest' && metrics.includes('n_mean') ? [8, 4] : undefined,
+        ys: xs.map((_, i) => v(i, m)),
+      }));
       title =
         s.mode === 'zip' && s.axes.length > 1
           ? `Metrics over ${axisTitle(a)} (zip: the points in the order of this axis)`
@@ -831,6 +863,8 @@ export class SweepView {
       xLog: xAxis.spacing === 'logspace',
       lines,
       metrics: names,
+      scales: SHARED_SCALES,
+      scaleNames: SCALE_NAMES,
       file: `sweep-${(this.sweepId || '').slice(-6).toLowerCase()}`,
       fileTitle: `Sweep ${(this.sweepId || '').slice(-6).toLowerCase()}: ${title}`,
       summary,
@@ -838,6 +872,7 @@ export class SweepView {
     this.linesCard.plot(spec);
     this.lineHost.setAttribute('aria-label', `Line plot: ${summary}`);
     this.lineHost.dataset.lines = JSON.stringify(lines.map((l) => l.label));
+    this.lineHost.dataset.yAxes = JSON.stringify(spec.yAxes);
     // A click on a one-axis plot opens the point under the cursor.
     const u = this.linesCard.chart;
     if (!two && u)

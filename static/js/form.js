@@ -57,7 +57,7 @@ export class SpecForm {
     const describedBy = [id + '-err'];
     const wrap = el(
       'div',
-      { class: 'field', 'data-ptr': f.ptr },
+      { class: 'field', 'data-ptr': f.ptr, 'data-optional': f.optional ? 'true' : null },
       el('label', { for: id }, f.label, (f.star = star())),
       input,
     );

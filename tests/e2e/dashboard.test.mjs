@@ -322,13 +322,15 @@ async function main() {
     page.evaluate(() =>
       [...document.querySelectorAll('#form-fields input[type="text"]')]
         .filter((e) => e.offsetParent && e.id !== 'f-game-A0-1')
-        .map((e) => [e.closest('[data-ptr]').dataset.ptr, e.placeholder]),
+        .map((e) => [e.closest('[data-ptr]').dataset.ptr, e.placeholder, e.closest('[data-optional]') !== null]),
     );
-  const expectedPlaceholder = (doc, ptr, cell) => {
+  // A member the spec may leave out (a floor) shows "optional" where the defaults lack it.
+  const expectedPlaceholder = (doc, ptr, cell, optional) => {
     const value = ptr
       .split('/')
       .slice(1)
       .reduce((o, k) => o?.[k], doc);
+    if (optional && value === undefined) return 'optional';
     const required = value === undefined || defaults.required.some((r) => ptr === r || ptr.startsWith(r + '/'));
     if (cell) return required ? '' : String(value);
     return required ? 'required' : `default ${value}`;
@@ -342,7 +344,9 @@ async function main() {
     await page.selectOption(`#f-${kind}`, what);
     const doc = task === 'solve' ? defaults.problems[what] : defaults.simulations[what];
     const fields = await shownDefaults();
-    const wrong = fields.filter(([ptr, ph]) => ph !== expectedPlaceholder(doc, ptr, /\/A[01]\/\d$/.test(ptr)));
+    const wrong = fields.filter(
+      ([ptr, ph, optional]) => ph !== expectedPlaceholder(doc, ptr, /\/A[01]\/\d$/.test(ptr), optional),
+    );
     check(
       `${what}: every empty field shows the server's default`,
       fields.length >= 10 && wrong.length === 0,

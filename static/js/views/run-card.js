@@ -56,6 +56,21 @@ function set(id, text, value) {
 
 const kv = (k, v, attrs = {}) => el('div', { class: 'kv' }, el('dt', {}, k), el('dd', attrs, v));
 
+// The floor as the result reports it: held or not, the lowest n, its price.
+function floorItem(c) {
+  const text =
+    c.n_min === 'max'
+      ? `the highest holdable: n ≥ ${fmt(c.n_held, 5)}`
+      : c.feasible
+        ? `n ≥ ${fmt(c.n_min, 5)} held (lowest n ${fmt(c.n_held, 5)})${c.price == null ? '' : `, price dJ*/dn_min = ${fmt(c.price, 5)}`}`
+        : `n ≥ ${fmt(c.n_min, 5)} not holdable: this control holds n ≥ ${fmt(c.n_held, 5)}`;
+  return kv('Floor', text, {
+    id: 'run-floor',
+    'data-feasible': String(c.feasible),
+    title: `KKT residual ${fmt(c.kkt_residual, 3)}, largest violation ${fmt(c.max_violation, 3)}`,
+  });
+}
+
 function skeleton(run, onCancel, onPartial, onAnnotate, version) {
   const res = run.result,
     running = !FINISHED.has(run.status);
@@ -97,6 +112,7 @@ function skeleton(run, onCancel, onPartial, onAnnotate, version) {
           title: res.convergence_reason ?? '',
         }),
       );
+    if (res?.constraints) items.push(floorItem(res.constraints));
   } else if (res?.regime) {
     items.push(kv('Regime', `${res.regime.label}: ${res.regime.outcome}`, { id: 'run-regime' }));
   }

@@ -814,10 +814,11 @@ export class SweepView {
         dash: m === 'n_lowest' && metrics.includes('n_mean') ? [8, 4] : undefined,
         ys: xs.map((_, i) => v(i, m)),
       }));
+      const what = metrics.join() === FRONT_METRICS.join() ? 'The mean resource and the floor held' : 'Metrics';
       title =
         s.mode === 'zip' && s.axes.length > 1
-          ? `Metrics over ${axisTitle(a)} (zip: the points in the order of this axis)`
-          : `Metrics over ${axisTitle(a)}`;
+          ? `${what} over ${axisTitle(a)} (zip: the points in the order of this axis)`
+          : `${what} over ${axisTitle(a)}`;
     } else {
       const [ax, ay] = g.axes;
       const nx = ax.values.length,

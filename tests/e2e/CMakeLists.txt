@@ -24,6 +24,13 @@ if(TARGET otoc-server AND OTOC_NODE)
             --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
   set_tests_properties(e2e_runs PROPERTIES
     SKIP_RETURN_CODE 77 TIMEOUT 180 RUN_SERIAL TRUE LABELS e2e)
+  # A floor: the run page's floor line and active arcs; a sweep over n_min as a line plot.
+  add_test(NAME e2e_floor
+    COMMAND ${OTOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/floor.test.mjs
+            --server $<TARGET_FILE:otoc-server>
+            --static ${CMAKE_CURRENT_SOURCE_DIR}/../../static)
+  set_tests_properties(e2e_floor PROPERTIES
+    SKIP_RETURN_CODE 77 TIMEOUT 360 RUN_SERIAL TRUE LABELS e2e)
 elseif(NOT OTOC_NODE)
   message(STATUS "node not found: the e2e_dashboard test is not registered")
 endif()

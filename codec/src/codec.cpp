@@ -13,6 +13,8 @@ json guess_json(const InitialGuess& g) {
   if (g.kind == GuessKind::constant) j["value"] = g.value;
   if (g.kind == GuessKind::values) j["values"] = g.values;
   if (g.threshold) j["threshold"] = *g.threshold;
+  if (!g.multipliers.empty()) j["multipliers"] = g.multipliers;
+  if (g.penalty) j["penalty"] = *g.penalty;
   return j;
 }
 
@@ -152,6 +154,7 @@ ConstraintReport parse_constraints(const json& j) {
   c.kkt_residual = j.at("kkt_residual").get<double>();
   if (!j.at("price").is_null()) c.price = j.at("price").get<double>();
   c.outer_iterations = j.at("outer_iterations").get<int>();
+  if (j.contains("penalty")) c.penalty = j.at("penalty").get<double>();  // stored before it
   return c;
 }
 

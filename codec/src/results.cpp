@@ -130,6 +130,12 @@ const std::vector<Member<ConstraintReport>> kConstraintMembers = {
      [](const ConstraintReport& c) { return c.price ? json(*c.price) : json(nullptr); }},
     {"outer_iterations", count, "Augmented-Lagrangian (or max-min) rounds, each an lbfgsb solve.",
      [](const ConstraintReport& c) { return json(c.outer_iterations); }},
+    {"penalty", number,
+     "The augmented Lagrangian's penalty weight at the returned round (absent for a max-min "
+     "result): with the multipliers and the control, a neighbouring solve's warm start "
+     "(solver.initial_guess.penalty).",
+     [](const ConstraintReport& c) { return json(c.penalty); },
+     [](const ConstraintReport& c) { return c.penalty > 0; }},
 };
 
 const std::vector<Member<Sensitivity>> kSensitivityMembers = {

@@ -122,6 +122,30 @@ const std::vector<Field<InitialGuess>> kGuessFields = {
            return std::string("only the \"sign_feedback\" initial guess takes a threshold");
          },
      .optional_number = [](InitialGuess& g) -> std::optional<double>& { return g.threshold; }},
+    {.key = "multipliers",
+     .kind = Kind::numbers,
+     .description =
+         "With a floor (constraints): the augmented Lagrangian's first multiplier estimates, "
+         "mu_j >= 0 per unit time at each state-grid point t = j dt/2, j = 0..2N (2N + 1 of "
+         "them), e.g. a neighbouring solve's result.constraints.multipliers beside its u as "
+         "values: a warm start. Default none (from 0).",
+     .applies = [](const Scope& s) { return s.guess == GuessKind::values; },
+     .forbidden =
+         [](const Scope&) {
+           return std::string("only the \"values\" initial guess takes multipliers");
+         },
+     .numbers = [](InitialGuess& g) -> std::vector<double>& { return g.multipliers; }},
+    {.key = "penalty",
+     .kind = Kind::number,
+     .description =
+         "With multipliers: the penalty weight the augmented Lagrangian starts from, e.g. the "
+         "neighbouring solve's result.constraints.penalty. Default the cold start's, 100.",
+     .applies = [](const Scope& s) { return s.guess == GuessKind::values; },
+     .forbidden =
+         [](const Scope&) {
+           return std::string("only the \"values\" initial guess takes a penalty");
+         },
+     .optional_number = [](InitialGuess& g) -> std::optional<double>& { return g.penalty; }},
 };
 
 // Guesses are bounded and described at solver.initial_guess's pointer,

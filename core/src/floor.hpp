@@ -28,6 +28,7 @@
 #include <limits>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "exact_gradient.hpp"
@@ -44,6 +45,8 @@ namespace otoc::detail {
 inline constexpr double kFloorKkt = 1e-6;
 inline constexpr double kFloorFeasible = 1e-6;
 inline constexpr int kFloorOuter = 40;
+// The penalty weight a cold start's rounds begin at.
+inline constexpr double kFloorStartRho = 100;
 // The largest penalty weight: above it the inner solves stall on J's rounding.
 inline constexpr double kFloorMaxRho = 1e8;
 // Rounds at kFloorMaxRho with the violation above 1e-4 before the floor is
@@ -177,7 +180,9 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
   struct Best {
     double kkt = std::numeric_limits<double>::infinity();
     std::vector<double> u, mu_n, mu_x;
+    double rho = 0;
   };
+  double penalty = 0;  // the returned round's
 
   // The augmented-Lagrangian rounds from u with the multipliers at 0; false
   // when the violation stayed while rho was large (no round held the floor).
@@ -186,11 +191,16 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
   // whose control a large rho may have driven far off.
   std::vector<double> closest;
   double closest_n = -std::numeric_limits<double>::infinity();
-  auto augmented = [&](double target_floor) -> bool {
+  auto augmented = [&](double target_floor, const std::vector<double>* mu0, double rho0) -> bool {
     Best best;
-    std::fill(mu_n.begin(), mu_n.end(), 0.0);
+    if (mu0) {
+      mu_n = *mu0;
+      mu_n[0] = 0;  // y_0 is no constraint: no control moves it
+    } else {
+      std::fill(mu_n.begin(), mu_n.end(), 0.0);
+    }
     std::fill(mu_x.begin(), mu_x.end(), 0.0);
-    double rho = 100;
+    double rho = rho0;
     double last_violation = std::numeric_limits<double>::infinity();
     int stuck = 0;
     bool held = true;
@@ -242,7 +252,7 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
         if (has_x) comp = std::max(comp, mu_x[j] * std::abs(c_x(j)));
       }
       const double kkt = std::max({projected_gradient_norm(u, g, bounds, dt), comp, v});
-      if (kkt < best.kkt) best = {kkt, u, mu_n, mu_x};
+      if (kkt < best.kkt) best = {kkt, u, mu_n, mu_x, rho};
       if (const double low = FloorTerms<Problem>::lowest(passes.half_grid(), 1); low > closest_n)
         closest_n = low, closest = u;
       total.history.push_back({outer - 1, 0, 0, std::nullopt, 0});
@@ -267,7 +277,7 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
     // The round nearest a KKT point is returned: the multiplier updates of
     // later rounds can drift on J's rounding once the floor is held.
     if (held && !cancelled && !best.u.empty()) {
-      u = best.u, mu_n = best.mu_n, mu_x = best.mu_x;
+      u = best.u, mu_n = best.mu_n, mu_x = best.mu_x, penalty = best.rho;
       if (best.kkt <= kFloorKkt) status = SolveStatus::tolerance;
     }
     return held;
@@ -279,8 +289,15 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
   // soft minimum's error log(2N+1)/beta relative; J enters at a small weight
   // so that an unbounded control (propaganda, awareness) stays finite, where
   // its RK4 steps and costate remain sound.
+  const double n_ref = floor.n_min_max ? 1.0 : floor.n_min;
+  // The floor the pass `passes` holds, x's counted at the scale n_ref / x_min.
+  auto held_floor = [&] {
+    double m = FloorTerms<Problem>::lowest(passes.half_grid(), 1);
+    if (has_x)
+      m = std::min(m, n_ref * FloorTerms<Problem>::lowest(passes.half_grid(), 0) / *floor.x_min);
+    return m;
+  };
   auto max_min = [&] {
-    const double n_ref = floor.n_min_max ? 1.0 : floor.n_min;
     double beta = 0;
     AddedTerm<State> term;
     term.objective_weight = kFloorMaxMinWeight;
@@ -308,12 +325,7 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
     };
     // The soft minimum is a surrogate: each beta's control is kept only if
     // it holds a higher floor than the best so far.
-    auto held = [&] {
-      double m = FloorTerms<Problem>::lowest(passes.half_grid(), 1);
-      if (has_x)
-        m = std::min(m, n_ref * FloorTerms<Problem>::lowest(passes.half_grid(), 0) / *floor.x_min);
-      return m;
-    };
+    const auto& held = held_floor;
     passes.forward(u);
     ++total.forward_passes;
     double best_held = held();
@@ -336,8 +348,57 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
     ++total.forward_passes;
     std::fill(mu_n.begin(), mu_n.end(), 0.0);
     std::fill(mu_x.begin(), mu_x.end(), 0.0);
+    penalty = 0;
     // No optimality test for the max-min search: its budget ran out.
     status = SolveStatus::iterations;
+  };
+
+  // The constant control on the control set that holds the highest floor: a
+  // start the max-min search cannot end below (where the rounds break down
+  // in a stiff cycle, a constant control still holds what it holds). A grid
+  // over the set (log-spaced where it is unbounded), then golden section on
+  // the best point's bracket; forward passes only.
+  auto constant_start = [&]() -> std::pair<std::vector<double>, double> {
+    std::vector<double> grid;
+    if (std::isfinite(bounds.lo) && std::isfinite(bounds.hi)) {
+      for (int i = 0; i <= 16; ++i) grid.push_back(bounds.lo + (bounds.hi - bounds.lo) * i / 16);
+    } else {
+      std::vector<double> mags;
+      for (int k = -8; k <= 12; ++k) mags.push_back(std::pow(10.0, k / 4.0));
+      if (!std::isfinite(bounds.lo))
+        for (auto m = mags.rbegin(); m != mags.rend(); ++m) grid.push_back(-*m);
+      const double base = std::isfinite(bounds.lo) ? bounds.lo : 0.0;
+      grid.push_back(base);
+      for (double m : mags) grid.push_back(base + m);
+    }
+    std::vector<double> v(static_cast<std::size_t>(N));
+    auto at = [&](double c) {
+      std::fill(v.begin(), v.end(), c);
+      const double J = passes.forward(v);
+      ++total.forward_passes;
+      const double m = held_floor();
+      return std::isfinite(J) && std::isfinite(m) ? m : -std::numeric_limits<double>::infinity();
+    };
+    std::size_t b = 0;
+    double best_c = grid[0], best_m = at(grid[0]);
+    for (std::size_t i = 1; i < grid.size(); ++i)
+      if (const double m = at(grid[i]); m > best_m) best_m = m, best_c = grid[i], b = i;
+    double lo = grid[b > 0 ? b - 1 : b], hi = grid[b + 1 < grid.size() ? b + 1 : b];
+    const double g = 0.5 * (std::sqrt(5.0) - 1);
+    double c1 = hi - g * (hi - lo), c2 = lo + g * (hi - lo);
+    double m1 = at(c1), m2 = at(c2);
+    for (int it = 0; it < 30 && hi - lo > 1e-9 * std::max(1.0, std::abs(best_c)); ++it) {
+      if (m1 > best_m) best_m = m1, best_c = c1;
+      if (m2 > best_m) best_m = m2, best_c = c2;
+      if (m1 >= m2) {
+        hi = c2, c2 = c1, m2 = m1, c1 = hi - g * (hi - lo), m1 = at(c1);
+      } else {
+        lo = c1, c1 = c2, m1 = m2, c2 = lo + g * (hi - lo), m2 = at(c2);
+      }
+    }
+    if (m1 > best_m) best_m = m1, best_c = c1;
+    if (m2 > best_m) best_m = m2, best_c = c2;
+    return {std::vector<double>(static_cast<std::size_t>(N), best_c), best_m};
   };
 
   // A floor above n(0) cannot be held; "max" asks for the highest that can,
@@ -346,19 +407,30 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
   // floor, a start the max-min search then refines.
   const double n0 = spec.initial.n;
   const double target = floor.n_min_max ? n0 : std::min(floor.n_min, n0);
-  bool held = augmented(target);
+  // A warm start (a neighbour's control and multipliers) starts the first
+  // rounds from its multipliers; they are for the floor asked for.
+  const std::vector<double>& warm = spec.solver.initial_guess.multipliers;
+  const bool use_warm = warm.size() == M && !floor.n_min_max && target == floor.n_min;
+  const double warm_rho = spec.solver.initial_guess.penalty.value_or(kFloorStartRho);
+  bool held = augmented(target, use_warm ? &warm : nullptr, use_warm ? warm_rho : kFloorStartRho);
   // A breakdown of an inner solve in the final coordinates leaves the last
   // sound round's control to refine; under the corner guard the attempt ends.
   if (broke && corner_guard == CornerGuard::off && !total.history.empty()) broke = false;
   if (!held && !cancelled && !broke) {
     if (!closest.empty()) u = closest;
+    // The max-min search starts from the better of the rounds' closest
+    // control and the best constant one.
+    auto [constant_u, constant_held] = constant_start();
+    passes.forward(u);
+    ++total.forward_passes;
+    if (constant_held > held_floor()) u = std::move(constant_u);
     max_min();
     if (broke && corner_guard == CornerGuard::off) broke = false;  // its best control stands
     // The search found a control that holds the floor the rounds did not:
     // they start again from it, where the floor is held.
     if (holdable && !cancelled && !broke && violation(floor.n_min) <= kFloorFeasible) {
       const std::vector<double> holding = u;
-      held = augmented(floor.n_min);
+      held = augmented(floor.n_min, nullptr, kFloorStartRho);
       if (!held && !cancelled && !broke) u = holding;
     }
   }
@@ -411,6 +483,7 @@ FloorOutcome floor_solve(Passes<Problem>& passes, const ProblemSpec& spec, std::
       rep.active_arcs.push_back({t, t});
   }
   rep.outer_iterations = outer;
+  rep.penalty = penalty;
   // Converged only where the floor's KKT conditions hold; the max-min
   // search is never claimed converged (it has no test of optimality).
   if (status == SolveStatus::tolerance && holdable && rep.kkt_residual > kFloorKkt)

@@ -72,6 +72,8 @@ constexpr FieldBound kProblemBounds[] = {
     {"/solver/theta_tolerance", kNonNegative},
     {"/solver/max_backtracks", integers(0, 1000)},
     {"/solver/initial_guess/threshold", kOpenUnit},
+    {"/solver/initial_guess/multipliers", kNonNegative},
+    {"/solver/initial_guess/penalty", {.min = 0, .max = 1e8, .exclusive_min = true}},
     {"/solver/threads", integers(0, kMaxThreads, "(0: one per hardware thread)")},
     {"/solver/lbfgsb/memory", integers(1, 100)},
     {"/solver/lbfgsb/gradient_tolerance", kNonNegative},
@@ -236,6 +238,30 @@ std::vector<FieldError> check(const ProblemSpec& s, Grid& grid) {
         c.add(gp + "/threshold", "only the \"sign_feedback\" initial guess takes a threshold");
       else
         c.check(gp + "/threshold", *g.threshold, bound("/solver/initial_guess/threshold"));
+    }
+    if (!g.multipliers.empty()) {
+      const std::string mp = gp + "/multipliers";
+      if (g.kind != GuessKind::values)
+        c.add(mp, "only the \"values\" initial guess takes multipliers");
+      else if (!s.constraints)
+        c.add(mp, "multipliers warm-start a floor: they need constraints");
+      else if (N > 0 && static_cast<long>(g.multipliers.size()) != 2 * N + 1)
+        c.add(mp, "needs one multiplier per state-grid point t = j dt/2, j = 0..2N: " +
+                      std::to_string(2 * N + 1) + " values, got " +
+                      std::to_string(g.multipliers.size()));
+      else
+        for (std::size_t j = 0; j < g.multipliers.size(); ++j)
+          if (!bound("/solver/initial_guess/multipliers").admits(g.multipliers[j])) {
+            c.add(mp + "/" + std::to_string(j),
+                  bound("/solver/initial_guess/multipliers").message());
+            break;
+          }
+    }
+    if (g.penalty) {
+      if (g.multipliers.empty())
+        c.add(gp + "/penalty", "a penalty warm-starts the multipliers: it needs multipliers");
+      else
+        c.check(gp + "/penalty", *g.penalty, bound("/solver/initial_guess/penalty"));
     }
   };
   check_guess(o.initial_guess, "/solver/initial_guess");

@@ -311,7 +311,8 @@ TEST_CASE("result JSON: gradient_norm, gradient passes and, for multi-start, eve
   CHECK(single["gradient_norm"].get<double>() > 0);
   CHECK(single["stats"]["gradient_passes"] == 1);
   CHECK(!single.contains("starts"));
-  spec.solver.starts = {InitialGuess{}, InitialGuess{GuessKind::constant, 0.5, {}, std::nullopt}};
+  spec.solver.starts = {InitialGuess{},
+                        InitialGuess{GuessKind::constant, 0.5, {}, std::nullopt, {}, std::nullopt}};
   const json multi = codec::to_json(solve(spec));
   REQUIRE(multi["starts"].size() == 2);
   for (const auto& s : multi["starts"])

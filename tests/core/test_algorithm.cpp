@@ -290,14 +290,14 @@ TEST_CASE("initial guesses: values of zero equal the zero guess, constant, sign 
   const SolveResult values = solve(spec);
   CHECK(values.J == zero.J);
 
-  spec.solver.initial_guess = {GuessKind::constant, 0.25, {}, std::nullopt};
+  spec.solver.initial_guess = {GuessKind::constant, 0.25, {}, std::nullopt, {}, std::nullopt};
   ControlEvaluator eval(spec);
   const auto u0 = eval.initial_guess();
   CHECK(u0 == std::vector<double>(10000, 0.25));
   CHECK(solve(spec).history[0].J == *eval.objective(u0));
 
   // sgn(x - x_c) with x_c = 1/(1+theta), recorded along its own trajectory.
-  spec.solver.initial_guess = {GuessKind::sign_feedback, 0, {}, std::nullopt};
+  spec.solver.initial_guess = {GuessKind::sign_feedback, 0, {}, std::nullopt, {}, std::nullopt};
   spec.solver.iterations = 0;
   const SolveResult fb = solve(spec);
   const double x_c = 1 / 1.7;
@@ -486,7 +486,7 @@ TEST_CASE("forced plain: a breakdown at k >= 1 through solve() keeps u_{k-1}") {
   spec.horizon = 500;
   spec.solver.iterations = 30;
   spec.solver.coordinates = Coordinates::plain;
-  spec.solver.initial_guess = {GuessKind::constant, -0.5, {}, std::nullopt};
+  spec.solver.initial_guess = {GuessKind::constant, -0.5, {}, std::nullopt, {}, std::nullopt};
   std::vector<IterationRecord> reported;
   SolveHooks hooks;
   hooks.on_iteration = [&](const IterationRecord& r) { reported.push_back(r); };

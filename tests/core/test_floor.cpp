@@ -11,7 +11,9 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <limits>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "exact_gradient.hpp"
@@ -214,4 +216,103 @@ TEST_CASE("floor: one no control holds is not a failure, max gives the highest f
   // A floor just below the highest is held.
   const SolveResult below = solve(fig4a(m.constraints->n_held - 0.01));
   CHECK(below.constraints->feasible);
+}
+
+namespace {
+
+// The lowest n on the state grid of the constant control c, by a forward pass.
+template <class P>
+double constant_lowest(const ProblemSpec& spec, long N, double c) {
+  const P p(spec);
+  Passes<P> passes(p, initial_state<P>(spec), spec.solver.dt, N);
+  if (!std::isfinite(passes.forward(std::vector<double>(N, c))))
+    return -std::numeric_limits<double>::infinity();
+  double low = std::numeric_limits<double>::infinity();
+  for (const auto& y : passes.half_grid()) low = std::min(low, P::plain(y, 1));
+  return std::isfinite(low) ? low : -std::numeric_limits<double>::infinity();
+}
+
+double constant_lowest(const ProblemSpec& spec, long N, double c) {
+  switch (spec.problem) {
+    case ProblemKind::incentive: return constant_lowest<IncentiveProblem>(spec, N, c);
+    case ProblemKind::propaganda: return constant_lowest<PropagandaProblem>(spec, N, c);
+    case ProblemKind::awareness: return constant_lowest<AwarenessProblem>(spec, N, c);
+  }
+  return 0;
+}
+
+}  // namespace
+
+TEST_CASE("floor: max holds at least what every constant control holds, each problem type") {
+  // One preset per problem type (fig5b's stiff OTOC cycle among them, where
+  // the rounds alone returned 0.0012 and constant awareness holds 0.094);
+  // the list must cover every ProblemKind. The constants are the test's own
+  // (denser than any the solver tries, and other points): none may hold a
+  // higher floor than "max" returns.
+  const std::vector<std::string> presets = {"fig2a", "fig4a", "fig5b"};
+  std::vector<ProblemKind> covered;
+  for (const std::string& name : presets) {
+    CAPTURE(name);
+    ProblemSpec s = test::preset_spec(name);
+    s.solver.method = SolverMethod::lbfgsb;
+    s.solver.dt = 0.05;
+    s.after_horizon = 0;
+    s.solver.iterations = 2000;
+    covered.push_back(s.problem);
+    const long N = std::lround(s.horizon / s.solver.dt);
+    std::vector<double> constants;
+    if (s.problem == ProblemKind::incentive) {
+      for (int i = 0; i <= 40; ++i) constants.push_back(-s.u_max + s.u_max * i / 20.0);
+    } else {
+      constants.push_back(0);
+      for (int k = -15; k <= 25; ++k) {
+        const double m = std::pow(10.0, k / 8.0 + 0.01);
+        constants.push_back(m);
+        if (s.problem == ProblemKind::propaganda) constants.push_back(-m);
+      }
+    }
+    double best = -std::numeric_limits<double>::infinity(), best_c = 0;
+    for (double c : constants)
+      if (const double m = constant_lowest(s, N, c); m > best) best = m, best_c = c;
+    s.constraints = Constraints{.n_min = 0, .n_min_max = true, .x_min = {}};
+    const SolveResult r = solve(s);
+    REQUIRE(r.constraints);
+    MESSAGE(name << ": max holds " << r.constraints->n_held << ", the best constant " << best_c
+                 << " holds " << best);
+    CHECK(r.constraints->n_held >= best - 1e-12);
+    CHECK(r.constraints->n_held <= s.initial.n);
+  }
+  for (ProblemKind k : kProblemKinds)
+    CHECK(std::find(covered.begin(), covered.end(), k) != covered.end());
+}
+
+TEST_CASE("floor: a warm start from a neighbour's control and multipliers") {
+  const SolveResult a = solve(fig4a(0.2));
+  REQUIRE(a.convergence == Convergence::converged);
+  ProblemSpec next = fig4a(0.205);
+  const SolveResult cold = solve(next);
+  REQUIRE(cold.convergence == Convergence::converged);
+  next.solver.initial_guess = InitialGuess{};
+  next.solver.initial_guess.kind = GuessKind::values;
+  next.solver.initial_guess.values = a.u;
+  const SolveResult u_only = solve(next);
+  next.solver.initial_guess.multipliers = a.constraints->multipliers;
+  next.solver.initial_guess.penalty = a.constraints->penalty;
+  const SolveResult warm = solve(next);
+  REQUIRE(warm.convergence == Convergence::converged);
+  // The same optimum as the cold solve's, in fewer rounds than from the
+  // control alone and than from cold.
+  // Both converged to a KKT residual of 1e-6: J agrees to what that leaves
+  // (price times the violation, measured 2.7e-9 relative).
+  CHECK(warm.J == doctest::Approx(cold.J).epsilon(1e-8));
+  CHECK(warm.constraints->n_held >= 0.205 - 1e-6);
+  MESSAGE("gradient passes: cold "
+          << cold.stats.gradient_passes << ", from u " << u_only.stats.gradient_passes
+          << ", from u and mu " << warm.stats.gradient_passes << "; rounds "
+          << cold.constraints->outer_iterations << ", " << u_only.constraints->outer_iterations
+          << ", " << warm.constraints->outer_iterations);
+  // Measured: 15 rounds cold, 15 from u alone, 5 from u, mu and the penalty.
+  CHECK(2 * warm.constraints->outer_iterations < u_only.constraints->outer_iterations);
+  CHECK(2 * warm.constraints->outer_iterations < cold.constraints->outer_iterations);
+  CHECK(warm.stats.gradient_passes < cold.stats.gradient_passes);
 }

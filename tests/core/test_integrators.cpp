@@ -151,7 +151,7 @@ TEST_CASE("simulation is the solver's logit forward pass, bit for bit") {
     const long N = validated_grid(problem).intervals;
     std::vector<double> u(N);
     for (long i = 0; i < N; ++i) u[i] = 0.5 + 0.4 * std::sin(0.01 * static_cast<double>(i));
-    problem.solver.initial_guess = {GuessKind::values, 0, u, std::nullopt};
+    problem.solver.initial_guess = {GuessKind::values, 0, u, std::nullopt, {}, std::nullopt};
 
     SimulationSpec sim;
     sim.model = model_of(kind);

@@ -58,7 +58,7 @@ TEST_CASE("lbfgsb: J never decreases and every control stays in the control set"
     ProblemSpec again = spec;
     again.solver.method = SolverMethod::hill_climb;
     again.solver.iterations = 0;
-    again.solver.initial_guess = {GuessKind::values, 0, r.u, std::nullopt};
+    again.solver.initial_guess = {GuessKind::values, 0, r.u, std::nullopt, {}, std::nullopt};
     CHECK(solve(again).J == r.J);
   }
   // The incentive's bounds are active: a bang-bang-like control touches +-u_max.
@@ -172,8 +172,9 @@ TEST_CASE("multi-start: the same answer with 1 and 2 threads, ties to the lowest
   spec.horizon = 10;
   spec.after_horizon = 0;
   spec.solver.iterations = 5;
-  spec.solver.starts = {InitialGuess{GuessKind::constant, 0.3, {}, std::nullopt}, InitialGuess{},
-                        InitialGuess{GuessKind::constant, -0.5, {}, std::nullopt}, InitialGuess{}};
+  spec.solver.starts = {
+      InitialGuess{GuessKind::constant, 0.3, {}, std::nullopt, {}, std::nullopt}, InitialGuess{},
+      InitialGuess{GuessKind::constant, -0.5, {}, std::nullopt, {}, std::nullopt}, InitialGuess{}};
   spec.solver.threads = 1;
   const SolveResult one = solve(spec);
   spec.solver.threads = 2;

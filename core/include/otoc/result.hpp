@@ -104,6 +104,9 @@ struct ConstraintReport {
   double kkt_residual = 0;      // max of stationarity per unit time, complementarity, violation
   std::optional<double> price;  // dJ*/dn_min = -sum_j (dt/2) mu_j; a feasible floor's only
   int outer_iterations = 0;
+  // The augmented Lagrangian's penalty weight at the returned round (0: none,
+  // the max-min search's result): with the multipliers, a neighbour's warm start.
+  double penalty = 0;
 };
 
 // What a result's sensitivities are of, from its convergence verdict: of the

@@ -101,6 +101,13 @@ struct InitialGuess {
   // kind == sign_feedback: the switching level x_c of u_max sgn(x - x_c);
   // none means the interior fixed point's 1/(1+theta), as in the paper.
   std::optional<double> threshold;
+  // kind == values with a floor: a warm start of the augmented Lagrangian,
+  // its first multiplier estimates mu_j >= 0 on the state grid t = j dt/2,
+  // j = 0..2N (a neighbour's result.constraints.multipliers). Empty: from 0.
+  std::vector<double> multipliers;
+  // With multipliers: the penalty weight the rounds start from (a
+  // neighbour's result.constraints.penalty); none: the cold start's.
+  std::optional<double> penalty;
 };
 
 // Settings of method lbfgsb (ignored by hill_climb). The bounds are the

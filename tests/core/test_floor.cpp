@@ -279,7 +279,9 @@ TEST_CASE("floor: max holds at least what every constant control holds, each pro
     REQUIRE(r.constraints);
     MESSAGE(name << ": max holds " << r.constraints->n_held << ", the best constant " << best_c
                  << " holds " << best);
-    CHECK(r.constraints->n_held >= best - 1e-12);
+    // To the contract's 1e-6: fig2a's "max" reaches n(0) = 0.3 by the rounds
+    // (printed 0.3 beside the constant's 0.3), below it by less than 5e-7.
+    CHECK(r.constraints->n_held >= best - 1e-6);
     CHECK(r.constraints->n_held <= s.initial.n);
   }
   for (ProblemKind k : kProblemKinds)

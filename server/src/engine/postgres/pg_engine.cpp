@@ -201,7 +201,10 @@ class PgEngine final : public Engine {
   std::condition_variable cv_;  // stop_ set
   bool stop_ = false, started_ = false;
   std::set<std::int64_t> runs_, chunks_;  // lease tokens held
-  std::vector<std::thread> threads_;      // heartbeat and housekeeping, LISTEN
+  // Runs whose end is being written: their leases are renewed until it is
+  // (the write may wait out an outage), and never called lost.
+  std::set<std::int64_t> ending_;
+  std::vector<std::thread> threads_;  // heartbeat and housekeeping, LISTEN
   // admit(): the database's queue as last counted, this node's submissions
   // accepted since and being committed now.
   std::mutex admit_mu_;
@@ -405,6 +408,12 @@ std::optional<Claimed> PgEngine::claim(double max_work) {
 
 bool PgEngine::finish(const JobRecord& r, const StoredResult& stored, std::int64_t token) {
   held(runs_, token, false);  // ending: a heartbeat meanwhile does not call it lost
+  held(ending_, token, true);
+  struct Ended {
+    PgEngine& e;
+    std::int64_t token;
+    ~Ended() { e.held(e.ending_, token, false); }
+  } ended{*this, token};
   return run(kWorkerWait, [&](pqxx::connection& c) {
     try {
       return pg::finish_fenced(c, r, token, stored);
@@ -639,11 +648,13 @@ void PgEngine::heartbeat_loop() {
 // Renews this node's row and the leases of what it holds; a lease it held
 // before the heartbeat and no longer holds was rescued: its work stops.
 bool PgEngine::beat() {
-  std::vector<std::int64_t> runs, chunks;
+  std::vector<std::int64_t> runs, chunks, renew;
   {
     std::lock_guard lock(mu_);
     runs.assign(runs_.begin(), runs_.end());
     chunks.assign(chunks_.begin(), chunks_.end());
+    renew = runs;
+    renew.insert(renew.end(), ending_.begin(), ending_.end());
   }
   std::vector<pg::Held> renewed;
   std::vector<std::int64_t> kept;
@@ -652,7 +663,7 @@ bool PgEngine::beat() {
       pqxx::work tx(c);
       tx.exec_params("UPDATE nodes SET heartbeat_at = clock_timestamp() WHERE id = $1",
                      options_.node_id);
-      renewed = pg::renew_leases(tx, options_.node_id, options_.lease_seconds, runs);
+      renewed = pg::renew_leases(tx, options_.node_id, options_.lease_seconds, renew);
       kept = pg::renew_chunks(tx, options_.node_id, options_.lease_seconds, chunks);
       tx.commit();
       return 0;

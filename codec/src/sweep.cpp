@@ -603,6 +603,14 @@ InitialGuess next_start(const ProblemSpec& next, const SolveResult& solved) {
   g.kind = GuessKind::values;
   g.values = solved.u;
   for (double& v : g.values) v = std::clamp(v, b.min, b.max);
+  // Under a floor, the augmented Lagrangian goes on from where its
+  // predecessor's ended: its multipliers and its penalty.
+  if (next.constraints && !next.constraints->n_min_max && solved.constraints &&
+      solved.constraints->multipliers.size() == 2 * solved.u.size() + 1 &&
+      solved.constraints->penalty > 0) {
+    g.multipliers = solved.constraints->multipliers;
+    g.penalty = solved.constraints->penalty;
+  }
   return g;
 }
 
@@ -619,6 +627,8 @@ InitialGuess start_from_json(const json& j) {
   InitialGuess g;
   g.kind = GuessKind::values;
   g.values = j.at("values").get<std::vector<double>>();
+  if (j.contains("multipliers")) g.multipliers = j["multipliers"].get<std::vector<double>>();
+  if (j.contains("penalty")) g.penalty = j["penalty"].get<double>();
   return g;
 }
 

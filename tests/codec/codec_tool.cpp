@@ -129,6 +129,21 @@ json samples() {
   s.solved(floored("propaganda", {{"n_min", 0.2}, {"x_min", 0.1}}));
   s.solved(floored("awareness", {{"n_min", "max"}}));
   s.solved(floored("incentive", {{"n_min", 0.5}}));
+  {  // A floor warm-started from a solved neighbour's control, multipliers and penalty.
+    const ProblemSpec near = floored("propaganda", {{"n_min", 0.2}});
+    const SolveResult r = solve(near);
+    json doc = codec::to_json(near);
+    doc["solver"]["initial_guess"] = {{"type", "values"},
+                                      {"values", r.u},
+                                      {"multipliers", r.constraints->multipliers},
+                                      {"penalty", r.constraints->penalty}};
+    doc["constraints"]["n_min"] = 0.21;
+    s.solved(spec_of(doc));
+    // The same start among a multi-start's, whose outcomes list each guess.
+    doc["solver"]["starts"] = {doc["solver"]["initial_guess"], {{"type", "zero"}}};
+    doc["solver"].erase("initial_guess");
+    s.solved(spec_of(doc));
+  }
   // Sensitivities of every problem (the incentive's C2 = 0: an elasticity null).
   for (const char* kind : {"incentive", "propaganda", "awareness"})
     s.solved(problem(kind, {{"iterations", 2}, {"sensitivities", true}}));

@@ -169,6 +169,34 @@ TEST_CASE("continuation: a start is clipped into the next point's control set") 
   CHECK(points[1].row["max_abs_u"].get<double>() <= 0.3);
 }
 
+TEST_CASE("continuation: under a floor a point goes on with its predecessor's multipliers") {
+  const codec::Sweep s = codec::parse_sweep(
+      {{"base",
+        {{"preset", "fig4a"},
+         {"overrides",
+          {{"horizon", 10},
+           {"after_horizon", 0},
+           {"constraints", {{"n_min", 0.1}}},
+           {"solver", {{"method", "lbfgsb"}, {"iterations", 200}, {"dt", 0.05}}}}}}},
+       {"axes", {{{"path", "/constraints/n_min"}, {"values", {0.2, 0.21}}}}},
+       {"warm_start", "continuation"}});
+  const auto points = solve_all(s);
+  const SolveResult r0 = solve(codec::parse_problem(s.point_spec(0)));
+  REQUIRE(r0.constraints);
+  REQUIRE(points[0].next);
+  CHECK(points[0].next->multipliers == r0.constraints->multipliers);
+  CHECK(points[0].next->penalty == r0.constraints->penalty);
+  // The second point is the core's solve from that whole start.
+  ProblemSpec warm = from(codec::parse_problem(s.point_spec(1)), points[0].next->values);
+  warm.solver.initial_guess.multipliers = r0.constraints->multipliers;
+  warm.solver.initial_guess.penalty = r0.constraints->penalty;
+  CHECK(points[1].row["J"].get<double>() == solve(warm).J);
+  // And a stored start reads back whole.
+  const InitialGuess back = codec::start_from_json(codec::to_json(*points[0].next));
+  CHECK(back.multipliers == points[0].next->multipliers);
+  CHECK(back.penalty == points[0].next->penalty);
+}
+
 TEST_CASE("continuation: both keeps the larger J and says which and by how much") {
   const codec::Sweep b = codec::parse_sweep(fig4a_chains("both"));
   const auto both = solve_all(b);

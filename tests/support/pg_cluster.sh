@@ -47,12 +47,23 @@ case $cmd in
     # Started again after a stop: the same port, so that its URL still holds.
     port=$(cat "$dir/port" 2>/dev/null || true)
     if [[ -z "$port" ]] || (exec 3<>/dev/tcp/127.0.0.1/$port) 2>/dev/null; then port=$(free_port); fi
-    echo "$port" >"$dir/port"
     # Small and fast: a test cluster needs no durability across machine crashes,
     # but fsync stays on so that the tests exercise what real deployments do.
-    "${as_owner[@]}" "$bin/pg_ctl" -D "$dir/data" -l "$dir/server.log" -w -t 30 \
-      -o "-p $port -k $dir -c listen_addresses=127.0.0.1 -c max_connections=200 -c shared_buffers=64MB" \
-      start >/dev/null || { tail -20 "$dir/server.log" >&2; exit 1; }
+    # A port free when picked may be taken before the postmaster binds it (tests
+    # beside this one start servers on random ports): then another port.
+    for attempt in 1 2 3 4 5; do
+      echo "$port" >"$dir/port"
+      seen=0
+      [[ ! -f "$dir/server.log" ]] || seen=$(wc -l <"$dir/server.log")
+      "${as_owner[@]}" "$bin/pg_ctl" -D "$dir/data" -l "$dir/server.log" -w -t 30 \
+        -o "-p $port -k $dir -c listen_addresses=127.0.0.1 -c max_connections=200 -c shared_buffers=64MB" \
+        start >/dev/null && break
+      if [[ $attempt -lt 5 ]] && tail -n +"$((seen + 1))" "$dir/server.log" | grep -q "Address already in use"; then
+        port=$(free_port)
+        continue
+      fi
+      tail -20 "$dir/server.log" >&2; exit 1
+    done
     "${as_owner[@]}" "$bin/createdb" -h 127.0.0.1 -p "$port" -U otoc otoc 2>/dev/null || true
     echo "postgresql://otoc@127.0.0.1:$port/otoc" | tee "$dir/url"
     ;;

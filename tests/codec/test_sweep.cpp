@@ -6,6 +6,7 @@
 
 #include "helpers.hpp"
 #include "otoc/codec/sweep.hpp"
+#include "sweep_errors.hpp"
 
 using namespace otoc;
 using nlohmann::json;
@@ -16,18 +17,6 @@ json fig4a_sweep(json axes, const char* mode = "grid") {
   return {{"base", {{"preset", "fig4a"}, {"overrides", {{"solver", {{"iterations", 2}}}}}}},
           {"axes", std::move(axes)},
           {"mode", mode}};
-}
-
-// The pointers of every error parse_sweep reports.
-std::vector<std::string> sweep_errors(const json& doc) {
-  try {
-    codec::parse_sweep(doc);
-  } catch (const InvalidSpec& e) {
-    std::vector<std::string> out;
-    for (const auto& f : e.errors()) out.push_back(f.pointer);
-    return out;
-  }
-  return {};
 }
 
 std::string first_message(const json& doc) {

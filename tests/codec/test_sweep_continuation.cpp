@@ -9,6 +9,7 @@
 
 #include "helpers.hpp"
 #include "otoc/codec/sweep.hpp"
+#include "sweep_errors.hpp"
 
 using namespace otoc;
 using nlohmann::json;
@@ -47,17 +48,6 @@ ProblemSpec from(ProblemSpec spec, const std::vector<double>& u) {
   spec.solver.initial_guess.kind = GuessKind::values;
   spec.solver.initial_guess.values = u;
   return spec;
-}
-
-std::vector<std::string> continuation_errors(const json& doc) {
-  try {
-    codec::parse_sweep(doc);
-  } catch (const InvalidSpec& e) {
-    std::vector<std::string> out;
-    for (const auto& f : e.errors()) out.push_back(f.pointer);
-    return out;
-  }
-  return {};
 }
 
 }  // namespace
@@ -226,22 +216,22 @@ TEST_CASE("continuation: both keeps the larger J and says which and by how much"
 TEST_CASE("continuation: what a warm start cannot take is named at its field") {
   using V = std::vector<std::string>;
   json bad = fig4a_chains("warm");
-  CHECK(continuation_errors(bad) == V{"/warm_start"});
+  CHECK(sweep_errors(bad) == V{"/warm_start"});
   json guess = fig4a_chains("continuation");
   guess["axes"][1] = {{"path", "/solver/initial_guess"},
                       {"values", {{{"type", "zero"}}, {{"type", "constant"}, {"value", 0.5}}}}};
-  CHECK(continuation_errors(guess) == V{"/axes/1/path"});
+  CHECK(sweep_errors(guess) == V{"/axes/1/path"});
   json multi = fig4a_chains("both");
   multi["base"]["overrides"]["solver"]["starts"] = json::array({{{"type", "zero"}}});
   multi["base"]["overrides"]["solver"]["initial_guess"] = nullptr;  // merge patch: removed
-  CAPTURE(continuation_errors(multi));
-  CHECK(continuation_errors(multi) == V{"/warm_start"});
+  CAPTURE(sweep_errors(multi));
+  CHECK(sweep_errors(multi) == V{"/warm_start"});
   // Another grid per point: a predecessor's control does not fit.
   json grid = fig4a_chains("continuation");
   grid["axes"][1] = {{"path", "/solver/dt"}, {"values", {0.05, 0.1}}};
-  CHECK(continuation_errors(grid) == V{"/axes/1/values/1"});
+  CHECK(sweep_errors(grid) == V{"/axes/1/values/1"});
   grid["warm_start"] = "cold";
-  CHECK(continuation_errors(grid).empty());
+  CHECK(sweep_errors(grid).empty());
 }
 
 TEST_CASE("continuation: the stored starts count in the sweep's kept bytes") {
